@@ -1,0 +1,43 @@
+"""flexsense: sensorless identification and external-torque estimation for flexible
+multi-mass drives, from motor current and encoder position only.
+
+Implements, and goes beyond, Khalil, Naskali and Sabanovic, "Force Control in
+Multi-degree-of-freedom Flexible Systems — Sensorless Technique". Sign conventions are
+written once in :mod:`flexsense.plant.parameters`.
+"""
+
+from .errors import (
+    ConfigError,
+    DataError,
+    DesignError,
+    FlexsenseError,
+    IdentificationError,
+    ObserverDesignError,
+)
+from .plant import (
+    PRESETS,
+    Actuator,
+    Chain,
+    Measurement,
+    ObserverGains,
+    Plant,
+    PositionLoop,
+    SimulationResult,
+    SymbolicPlant,
+    TorqueProfile,
+    modes,
+    preset,
+    quasi_static_compliance,
+    simulate,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "__version__",
+    "FlexsenseError", "DataError", "ConfigError", "DesignError", "ObserverDesignError",
+    "IdentificationError",
+    "Actuator", "Chain", "ObserverGains", "Plant", "PRESETS", "preset",
+    "Measurement", "PositionLoop", "TorqueProfile", "SimulationResult", "simulate",
+    "SymbolicPlant", "modes", "quasi_static_compliance",
+]

@@ -1,0 +1,72 @@
+"""Argument helpers shared by the sub-commands (no numerics here)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Mapping
+
+from ..errors import ConfigError
+
+SCHEMA_VERSION = 1
+
+
+def key_value_map(option: str):
+    """argparse type for ``a=x,b=y`` options such as ``--columns`` and ``--units``."""
+
+    def parse(text: str) -> dict[str, str]:
+        out: dict[str, str] = {}
+        for part in text.split(","):
+            key, sep, value = part.partition("=")
+            if not sep or not key.strip() or not value.strip():
+                raise argparse.ArgumentTypeError(
+                    f"expected NAME=VALUE[,NAME=VALUE...], found {part!r}"
+                )
+            out[key.strip()] = value.strip()
+        return out
+
+    parse.__name__ = option
+    return parse
+
+
+def add_log_options(parser: argparse.ArgumentParser) -> None:
+    """``--columns`` and ``--units`` for commands that read logs."""
+    parser.add_argument("--columns", type=key_value_map("columns"), default=None,
+                        metavar="time=t,current=i_m,...",
+                        help="map canonical column names to the log's own names")
+    parser.add_argument("--units", type=key_value_map("units"), default=None,
+                        metavar="position=deg,current=mA,...",
+                        help="units of the log's columns (converted to SI)")
+
+
+def emit_json(kind: str, body: Mapping[str, Any]) -> None:
+    """Print one JSON object with ``schema_version`` on stdout."""
+    doc = {"schema_version": SCHEMA_VERSION, "kind": kind}
+    doc.update(body)
+    json.dump(doc, sys.stdout, indent=2, allow_nan=False)
+    sys.stdout.write("\n")
+
+
+def positive_float(name: str):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+        if not (v > 0 and v != float("inf")):
+            raise argparse.ArgumentTypeError(f"expected a finite number > 0, found {text!r}")
+        return v
+
+    parse.__name__ = name
+    return parse
+
+
+def say(message: str) -> None:
+    """A message for the user, on stderr."""
+    print(message, file=sys.stderr)
+
+
+def require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)

@@ -1,0 +1,118 @@
+"""``flexsense simulate``: make a log with ground truth from a plant and a signal."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..excitation import chirp, multisine, prbs
+from ..io import load_plant, log_from_simulation, read_signal, write_log
+from ..plant import Measurement, PositionLoop, TorqueProfile, simulate
+from .common import emit_json, positive_float, say
+
+SIGNALS = {"multisine": multisine, "chirp": chirp, "prbs": prbs}
+
+
+def _torque(text: str) -> TorqueProfile:
+    parts = text.split(":")
+    if len(parts) != 4 or parts[1] not in ("sine", "step"):
+        raise argparse.ArgumentTypeError(
+            f"expected MASS:sine:AMP:FREQ_RAD_S or MASS:step:AMP:T_START, found {text!r}"
+        )
+    try:
+        mass = int(parts[0])
+        amp, par = float(parts[2]), float(parts[3])
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer mass and numbers in {text!r}"
+        ) from None
+    try:
+        return TorqueProfile(mass=mass, kind=parts[1], amplitude=amp, parameter=par)  # type: ignore[arg-type]
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _band(text: str) -> tuple[float, float]:
+    lo, sep, hi = text.partition(":")
+    try:
+        band = (float(lo), float(hi))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LOW:HIGH in rad/s, found {text!r}") from None
+    if not sep or not (0 <= band[0] < band[1] < math.inf):
+        raise argparse.ArgumentTypeError(f"expected 0 <= LOW < HIGH in rad/s, found {text!r}")
+    return band
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="simulate the rig and write a log with ground truth",
+                       description="Simulate the rig (exact zero-order hold) and write a CSV "
+                       "log: time, current, position, and true_* ground-truth columns.")
+    p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
+    p.add_argument("--signal", required=True, metavar="multisine|chirp|prbs|FILE.csv",
+                   help="built-in signal, or a time,current CSV (e.g. from 'flexsense excite')")
+    p.add_argument("--duration", type=positive_float("duration"), metavar="S",
+                   help="length [s] (built-in signals)")
+    p.add_argument("--fs", type=positive_float("fs"), metavar="HZ", help="sampling rate [Hz]")
+    p.add_argument("--amplitude", type=positive_float("amplitude"), default=0.5, metavar="A",
+                   help="peak current of a built-in signal [A] (default 0.5)")
+    p.add_argument("--band", type=_band, default=(1.0, 100.0), metavar="LOW:HIGH",
+                   help="band of a built-in signal [rad/s] (default 1:100)")
+    p.add_argument("--loop", choices=("open", "position"), default="open",
+                   help="open-loop current, or a PD position loop on the motor that tracks the "
+                   "signal's rigid-body trajectory (default open)")
+    p.add_argument("--ext-torque", type=_torque, action="append", default=[],
+                   metavar="MASS:sine:AMP:FREQ_RAD_S|MASS:step:AMP:T_START",
+                   help="external torque on a chain mass [N m]; repeatable")
+    p.add_argument("--noise", choices=("none", "default"), default="default",
+                   help="'default': 16384 counts/rev encoder and 1 mA current noise; "
+                   "'none': exact data (default: default)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.add_argument("--out", required=True, metavar="LOG.csv", help="log to write")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    plant = load_plant(args.plant)
+    if args.signal in SIGNALS:
+        if args.duration is None or args.fs is None:
+            raise ConfigError(f"--signal {args.signal}: --duration and --fs are required")
+        current = SIGNALS[args.signal](args.duration, args.fs, args.amplitude, args.band)
+        fs = args.fs
+    else:
+        if not Path(args.signal).is_file():
+            raise ConfigError(
+                f"--signal: expected multisine, chirp, prbs or an existing CSV file, found "
+                f"{args.signal!r}"
+            )
+        time, current = read_signal(args.signal)
+        fs = (time.size - 1) / (time[-1] - time[0])
+        if args.fs is not None and abs(args.fs - fs) > 1e-6 * fs:
+            raise ConfigError(
+                f"--fs: {args.signal} is sampled at {fs:.6g} Hz, found --fs {args.fs:g}; "
+                "drop --fs or resample the signal"
+            )
+        if args.duration is not None:
+            raise ConfigError(f"--duration: the length comes from {args.signal}; drop --duration")
+    for prof in args.ext_torque:
+        if prof.mass > plant.n_masses:
+            raise ConfigError(
+                f"--ext-torque: mass {prof.mass} does not exist; the plant has "
+                f"{plant.n_masses} chain mass(es)"
+            )
+    loop = PositionLoop.for_plant(plant) if args.loop == "position" else None
+    meas = Measurement.exact() if args.noise == "none" else Measurement()
+    result = simulate(plant, current, fs, external=tuple(args.ext_torque), loop=loop,
+                      measurement=meas, seed=args.seed)
+    write_log(args.out, log_from_simulation(result, args.out))
+    summary = {"out": args.out, "n_samples": int(result.time.size), "fs": float(fs),
+               "duration": float(result.time[-1]), "loop": args.loop, "noise": args.noise,
+               "seed": args.seed, "n_masses": plant.n_masses}
+    if args.json:
+        emit_json("simulate", summary)
+    else:
+        say(f"wrote {args.out}: {result.time.size} samples at {fs:g} Hz "
+            f"({args.loop} loop, noise {args.noise})")
+    return 0

@@ -1,0 +1,44 @@
+"""Exception hierarchy of flexsense.
+
+Every error the toolkit raises on purpose derives from :class:`FlexsenseError` and also
+from the built-in exception a Python user would expect, so ``except ValueError`` keeps
+working (the same pattern as python-control's exceptions).
+
+The command line maps them to exit codes (see ``DESIGN.md``): ``DataError``,
+``ConfigError`` and ``DesignError`` exit 3, ``IdentificationError`` exits 4.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "FlexsenseError",
+    "DataError",
+    "ConfigError",
+    "DesignError",
+    "ObserverDesignError",
+    "IdentificationError",
+]
+
+
+class FlexsenseError(Exception):
+    """Base class of every error raised by flexsense on purpose."""
+
+
+class DataError(FlexsenseError, ValueError):
+    """A log or an array does not satisfy the data contract (shape, values, sampling)."""
+
+
+class ConfigError(FlexsenseError, ValueError):
+    """A parameter, a plant file or an option is invalid."""
+
+
+class DesignError(FlexsenseError, ValueError):
+    """An excitation or an observer cannot be designed as asked (infeasible limits, bands)."""
+
+
+class ObserverDesignError(DesignError):
+    """Observer gains or filter settings that give no stable discrete observer."""
+
+
+class IdentificationError(FlexsenseError, RuntimeError):
+    """An identification could not produce a trustworthy estimate (rank, solver status)."""

@@ -1,0 +1,19 @@
+"""File boundary: CSV logs, TOML plant files, JSON results. Units are converted here only."""
+
+from .atomic import atomic_write_text
+from .log import (
+    Log,
+    SamplingReport,
+    log_from_simulation,
+    read_log,
+    read_signal,
+    sampling_report,
+    write_log,
+)
+from .plantfile import load_plant, plant_from_mapping, plant_to_toml, read_plant, write_plant
+
+__all__ = [
+    "atomic_write_text", "Log", "SamplingReport", "log_from_simulation", "read_log",
+    "read_signal", "sampling_report", "write_log", "load_plant", "plant_from_mapping",
+    "plant_to_toml", "read_plant", "write_plant",
+]

@@ -1,0 +1,400 @@
+"""CSV logs: the only code that knows column names and units.
+
+A log is a comma-separated text file with one header row. Required columns: ``time``
+[s], ``current`` [A], ``position`` [rad]; optional ``velocity`` [rad/s]; ground-truth
+columns start with ``true_`` and are never read by estimators; other columns are
+ignored. A UTF-8 byte-order mark and Windows line endings are accepted; columns may come
+in any order. ``columns`` maps the canonical names to the file's own
+(``{"time": "t", "position": "qm"}``) and ``units`` scales them to SI
+(``{"position": "deg", "current": "mA"}``).
+
+Reading hands the open file to numpy's C parser (as fast as ``numpy.loadtxt``); only
+when that fails, or the values break the contract, does a second, line-by-line pass
+find the exact row and column to report.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Callable, Mapping
+
+import numpy as np
+
+from ..errors import DataError
+from ..plant.simulate import SimulationResult
+from .atomic import atomic_write_text
+
+__all__ = [
+    "Log",
+    "UNITS",
+    "MIN_SAMPLES",
+    "MAX_JITTER",
+    "read_log",
+    "read_signal",
+    "write_log",
+    "log_from_simulation",
+    "sampling_report",
+    "SamplingReport",
+]
+
+REQUIRED = ("time", "current", "position")
+OPTIONAL = ("velocity",)
+MIN_SAMPLES = 100
+MAX_JITTER = 0.01
+
+UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType(
+    {
+        "time": MappingProxyType({"s": 1.0, "ms": 1e-3, "us": 1e-6}),
+        "current": MappingProxyType({"A": 1.0, "mA": 1e-3}),
+        "position": MappingProxyType(
+            {"rad": 1.0, "mrad": 1e-3, "deg": math.pi / 180.0, "rev": 2.0 * math.pi,
+             "m": 1.0, "mm": 1e-3, "um": 1e-6}
+        ),
+        "velocity": MappingProxyType(
+            {"rad/s": 1.0, "deg/s": math.pi / 180.0, "rpm": 2.0 * math.pi / 60.0,
+             "rev/s": 2.0 * math.pi, "m/s": 1.0, "mm/s": 1e-3}
+        ),
+    }
+)
+
+
+@dataclass(frozen=True)
+class Log:
+    """A log in SI units, time on axis 0.
+
+    Attributes
+    ----------
+    time : ndarray, shape (N,)
+        [s], strictly increasing, uniformly sampled.
+    current : ndarray, shape (N,)
+        Motor current [A], held over ``[t_k, t_k+1)``.
+    position : ndarray, shape (N,)
+        Motor position [rad] at ``t_k``.
+    velocity : ndarray, shape (N,) or None
+        Motor velocity [rad/s] when logged.
+    truth : mapping of str to ndarray
+        ``true_*`` columns (simulator ground truth), never used by estimators.
+    source : str
+        Where the log came from (file name), for messages.
+    columns : tuple of str
+        Every column of the file, in file order.
+    """
+
+    time: np.ndarray
+    current: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray | None = None
+    truth: Mapping[str, np.ndarray] = field(default_factory=dict)
+    source: str = "<memory>"
+    columns: tuple[str, ...] = ()
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.time.size)
+
+    @property
+    def dt(self) -> float:
+        """Mean sample interval [s]."""
+        return float((self.time[-1] - self.time[0]) / (self.time.size - 1))
+
+    @property
+    def fs(self) -> float:
+        """Sampling rate [Hz]."""
+        return 1.0 / self.dt
+
+
+@dataclass(frozen=True)
+class SamplingReport:
+    """What :func:`sampling_report` found about a time column."""
+
+    n_samples: int
+    fs: float
+    duration: float
+    jitter: float
+    worst_row: int
+
+
+def sampling_report(time: np.ndarray, source: str = "<memory>", first_row: int = 2) -> SamplingReport:
+    """Check that ``time`` is a usable uniform time base and describe it.
+
+    Parameters
+    ----------
+    time : ndarray, shape (N,)
+    source : str
+        Name used in messages.
+    first_row : int
+        File row of ``time[0]`` (2 for a file with one header row), for messages.
+
+    Raises
+    ------
+    DataError
+        Fewer than :data:`MIN_SAMPLES` samples, time not increasing, a duplicated time
+        stamp, or a sampling jitter above :data:`MAX_JITTER` (relative to the mean
+        interval; the worst row is named).
+    """
+    n = time.size
+    if n < MIN_SAMPLES:
+        raise DataError(f"{source}: expected at least {MIN_SAMPLES} samples, found {n}")
+    d = np.diff(time)
+    bad = np.flatnonzero(d <= 0)
+    if bad.size:
+        r = int(bad[0]) + 1
+        kind = "duplicated time stamp" if d[bad[0]] == 0 else "time not increasing"
+        raise DataError(
+            f"{source}: row {r + first_row}, column 'time': {kind}: expected a value "
+            f"> {float(time[r - 1])!r}, found {float(time[r])!r}"
+        )
+    med = float((time[-1] - time[0]) / (n - 1))
+    dev = np.abs(d - med) / med
+    worst = int(np.argmax(dev))
+    jitter = float(dev[worst])
+    if jitter > MAX_JITTER:
+        raise DataError(
+            f"{source}: row {worst + 1 + first_row}, column 'time': sampling jitter "
+            f"{100 * jitter:.3g} % of the {med:.6g} s interval, expected at most "
+            f"{100 * MAX_JITTER:g} % (uniform sampling)"
+        )
+    duration = float(time[-1] - time[0])
+    return SamplingReport(n, (n - 1) / duration, duration, jitter, worst + 1 + first_row)
+
+
+def _parse_map(name: str, mapping: Mapping[str, str] | None) -> dict[str, str]:
+    out = dict(mapping or {})
+    for key in out:
+        if key not in REQUIRED + OPTIONAL:
+            raise DataError(
+                f"--{name}: unknown column {key!r}; expected one of: "
+                + ", ".join(REQUIRED + OPTIONAL)
+            )
+    return out
+
+
+def _header(line: str, source: str) -> list[str]:
+    names = [c.strip().strip('"').strip("'").strip() for c in line.rstrip("\r\n").split(",")]
+    if len(names) == 1 and ";" in names[0]:
+        raise DataError(f"{source}: row 1: expected ',' as separator, found ';'")
+    if len(names) == 1 and "\t" in names[0]:
+        raise DataError(f"{source}: row 1: expected ',' as separator, found a tab")
+    for i, nm in enumerate(names):
+        if not nm:
+            raise DataError(f"{source}: row 1, column {i + 1}: expected a column name, found ''")
+    seen: set[str] = set()
+    for nm in names:
+        if nm in seen:
+            raise DataError(f"{source}: row 1: duplicate column {nm!r}")
+        seen.add(nm)
+    return names
+
+
+def _diagnose(path: Path, names: list[str], source: str) -> DataError:
+    """Find the first row that breaks the contract (slow path, failures only)."""
+    width = len(names)
+    with open(path, encoding="utf-8-sig", newline=None) as f:
+        f.readline()
+        for lineno, line in enumerate(f, start=2):
+            if not line.strip():
+                continue
+            cells = line.rstrip("\n").split(",")
+            if len(cells) != width:
+                return DataError(
+                    f"{source}: row {lineno}: expected {width} fields, found {len(cells)}"
+                )
+            for name, cell in zip(names, cells):
+                try:
+                    v = float(cell)
+                except ValueError:
+                    return DataError(
+                        f"{source}: row {lineno}, column {name!r}: expected a number, "
+                        f"found {cell.strip()!r}"
+                    )
+                if not math.isfinite(v):
+                    return DataError(
+                        f"{source}: row {lineno}, column {name!r}: expected a finite number, "
+                        f"found {cell.strip()!r}"
+                    )
+    return DataError(f"{source}: could not be parsed as numbers")
+
+
+def _last_line(path: Path) -> str:
+    with open(path, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        size = f.tell()
+        f.seek(max(0, size - 65536))
+        tail = f.read().rstrip(b"\r\n")
+    return tail.rsplit(b"\n", 1)[-1].decode("utf-8", "replace")
+
+
+def _read_table(
+    path: Path, required: dict[str, str], wanted: Callable[[str], bool]
+) -> tuple[list[str], dict[str, np.ndarray]]:
+    """Header names and the parsed columns of a CSV file, validated.
+
+    ``required`` maps canonical names to the file's names of the columns that must exist;
+    only the columns for which ``wanted(name)`` holds are parsed (and checked).
+    """
+    source = str(path)
+    if not path.exists():
+        raise DataError(f"{source}: no such file")
+    if path.is_dir():
+        raise DataError(f"{source}: expected a CSV file, found a directory")
+    try:
+        with open(path, encoding="utf-8-sig", newline=None) as f:
+            first = f.readline()
+        if not first.strip():
+            raise DataError(f"{source}: empty file, expected a header row")
+        names = _header(first, source)
+        for canon, name in required.items():
+            if name not in names:
+                raise DataError(
+                    f"{source}: row 1: missing required column {name!r} ({canon}); "
+                    f"found columns: {', '.join(names)}"
+                )
+        use = [i for i, nm in enumerate(names) if wanted(nm)]
+        # The byte-order mark can only be in the header, which is skipped here; plain
+        # UTF-8, no comment scanning and only the wanted columns keep numpy's C parser at
+        # full speed.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            try:
+                data = np.loadtxt(path, delimiter=",", dtype=float, ndmin=2, comments=None,
+                                  skiprows=1, encoding="utf-8",
+                                  usecols=None if len(use) == len(names) else use)
+            except ValueError:
+                data = None
+    except UnicodeDecodeError as exc:
+        raise DataError(
+            f"{source}: byte {exc.start}: expected UTF-8 text, found binary data"
+        ) from None
+    if data is None:
+        raise _diagnose(path, names, source)
+    if data.shape[0] == 0:
+        raise DataError(f"{source}: header only, expected data rows after row 1")
+    if data.shape[1] != len(use) or not np.all(np.isfinite(data)):
+        raise _diagnose(path, names, source)
+    last = _last_line(path)
+    if last.count(",") != len(names) - 1:
+        raise DataError(
+            f"{source}: row {data.shape[0] + 1} (the last): expected {len(names)} fields, "
+            f"found {last.count(',') + 1}; the file ends mid-row (truncated?)"
+        )
+    return names, {names[i]: np.ascontiguousarray(data[:, j]) for j, i in enumerate(use)}
+
+
+def read_log(
+    path: str | os.PathLike,
+    columns: Mapping[str, str] | None = None,
+    units: Mapping[str, str] | None = None,
+    truth: bool = False,
+) -> Log:
+    """Read and validate a CSV log.
+
+    Parameters
+    ----------
+    path : path-like
+    columns : mapping, optional
+        Canonical name -> name in the file, e.g. ``{"time": "t"}``.
+    units : mapping, optional
+        Canonical name -> unit of the file, e.g. ``{"position": "deg"}``; see :data:`UNITS`.
+    truth : bool, optional
+        Also parse the ``true_*`` columns into ``Log.truth`` (for evaluation; estimators
+        never need them, so by default they are skipped, as are unknown columns).
+
+    Returns
+    -------
+    Log
+
+    Raises
+    ------
+    DataError
+        One message naming the file, the row or column, what was expected and found.
+    """
+    path = Path(path)
+    source = str(path)
+    colmap = _parse_map("columns", columns)
+    scale = _scales(units)
+    file_name = {c: colmap.get(c, c) for c in REQUIRED + OPTIONAL}
+    used = set(file_name.values())
+    names, data = _read_table(
+        path, {c: file_name[c] for c in REQUIRED},
+        lambda nm: nm in used or (truth and nm.startswith("true_")),
+    )
+
+    def col(canon: str) -> np.ndarray:
+        v = data[file_name[canon]]
+        return v * scale[canon] if canon in scale else v
+
+    time = col("time")
+    sampling_report(time, source)
+    return Log(
+        time=time,
+        current=col("current"),
+        position=col("position"),
+        velocity=col("velocity") if file_name["velocity"] in data else None,
+        truth=MappingProxyType({nm: v for nm, v in data.items() if nm.startswith("true_")}),
+        source=source,
+        columns=tuple(names),
+    )
+
+
+def _scales(units: Mapping[str, str] | None) -> dict[str, float]:
+    scale = {}
+    for key, unit in _parse_map("units", units).items():
+        table = UNITS[key]
+        if unit not in table:
+            raise DataError(
+                f"--units: unknown unit {unit!r} for {key}; expected one of: " + ", ".join(table)
+            )
+        scale[key] = table[unit]
+    return scale
+
+
+def read_signal(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """Read an excitation file (columns ``time`` [s], ``current`` [A]), as ``excite`` writes.
+
+    Returns
+    -------
+    time, current : ndarray, shape (N,)
+    """
+    path = Path(path)
+    _, data = _read_table(path, {"time": "time", "current": "current"},
+                          lambda nm: nm in ("time", "current"))
+    sampling_report(data["time"], str(path))
+    return data["time"], data["current"]
+
+
+def log_from_simulation(result: SimulationResult, source: str = "<simulation>") -> Log:
+    """The log a rig would record in ``result`` (no velocity column), with its truth."""
+    truth = result.truth()
+    return Log(
+        time=result.time,
+        current=result.current,
+        position=result.position,
+        velocity=None,
+        truth=MappingProxyType(truth),
+        source=source,
+        columns=("time", "current", "position") + tuple(truth),
+    )
+
+
+def write_log(path: str | os.PathLike, log: Log) -> None:
+    """Write ``log`` as CSV atomically (temporary file, then rename), SI units.
+
+    Values are written with 17 significant digits, so reading the file back gives the
+    same numbers bit for bit.
+    """
+    names = ["time", "current", "position"]
+    cols = [log.time, log.current, log.position]
+    if log.velocity is not None:
+        names.append("velocity")
+        cols.append(log.velocity)
+    for nm, v in log.truth.items():
+        names.append(nm)
+        cols.append(v)
+    table = np.column_stack(cols)
+    atomic_write_text(path, lambda f: np.savetxt(
+        f, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g"))

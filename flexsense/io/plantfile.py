@@ -1,0 +1,177 @@
+"""Plant TOML files (SI units), schema as in DESIGN.md.
+
+::
+
+    [actuator]
+    inertia = 2.09e-5          # J_mo, kg m^2
+    torque_constant = 0.0406   # k_to, N m / A
+    viscous_friction = 0.0     # B_m, N m s / rad   (optional)
+    coulomb_friction = 0.0     # F_c, N m           (optional)
+    offset = 0.0               # constant load torque, N m (optional)
+    [chain]                    # optional; absent = actuator alone
+    inertias = [5.1529e-4, 5.1529e-4, 6.1927e-4]
+    stiffness = 1.2            # one value (uniform) or a list of n
+    damping = 0.004            # one value or a list of n
+    [observer]                 # optional
+    g_dist = 100.0             # rad/s
+    g_ref = 100.0              # rad/s
+
+Unknown keys are errors (a typo must not be silently ignored). Files are parsed with
+:mod:`tomllib`, which only builds data: nothing in a plant file is evaluated. Values are
+written with ``repr``, so write → read gives the same floats.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+import tomllib
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..errors import ConfigError
+from ..plant.parameters import Actuator, Chain, ObserverGains, Plant
+from ..plant.presets import PRESETS
+from .atomic import atomic_write_text
+
+__all__ = ["read_plant", "write_plant", "plant_to_toml", "plant_from_mapping", "load_plant"]
+
+_SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    # table: (required keys, optional keys)
+    "actuator": (("inertia", "torque_constant"),
+                 ("viscous_friction", "coulomb_friction", "offset")),
+    "chain": (("inertias", "stiffness", "damping"), ()),
+    "observer": ((), ("g_dist", "g_ref")),
+}
+
+
+def _unknown(where: str, key: str, allowed: tuple[str, ...]) -> ConfigError:
+    close = difflib.get_close_matches(key, allowed, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return ConfigError(
+        f"{where}: unknown key {key!r}{hint}; expected one of: {', '.join(allowed)}"
+    )
+
+
+def plant_from_mapping(doc: Mapping[str, Any], source: str = "<plant>") -> Plant:
+    """Build a :class:`Plant` from parsed TOML data, checking every key.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``source``, the table and key, the rule and the value found.
+    """
+    for table in doc:
+        if table not in _SCHEMA:
+            raise _unknown(source, table, tuple(_SCHEMA))
+    if "actuator" not in doc:
+        raise ConfigError(f"{source}: missing table [actuator]")
+    parts: dict[str, dict[str, Any]] = {}
+    for table, (required, optional) in _SCHEMA.items():
+        if table not in doc:
+            continue
+        body = doc[table]
+        if not isinstance(body, Mapping):
+            raise ConfigError(f"{source}: {table}: expected a table [{table}], found {body!r}")
+        for key in body:
+            if key not in required + optional:
+                raise _unknown(f"{source}: [{table}]", key, required + optional)
+        for key in required:
+            if key not in body:
+                raise ConfigError(f"{source}: [{table}]: missing required key {key!r}")
+        parts[table] = dict(body)
+    try:
+        actuator = Actuator(**parts["actuator"])
+        chain = None
+        if "chain" in parts:
+            c = parts["chain"]
+            if not isinstance(c["inertias"], list):
+                raise ConfigError(
+                    f"chain.inertias: expected a list of inertias, found {c['inertias']!r}"
+                )
+            chain = Chain(inertias=tuple(c["inertias"]), stiffness=c["stiffness"],
+                          damping=c["damping"])
+        observer = ObserverGains(**parts.get("observer", {}))
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    return Plant(actuator=actuator, chain=chain, observer=observer)
+
+
+def read_plant(path: str | os.PathLike) -> Plant:
+    """Read a plant TOML file.
+
+    Raises
+    ------
+    ConfigError
+        Missing file, TOML syntax error (with its line), unknown key, invalid value.
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: expected a TOML file, found a directory") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: byte {exc.start}: expected UTF-8 text, found binary data") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: TOML syntax error: {exc}") from None
+    return plant_from_mapping(doc, str(p))
+
+
+def _value(v: float | tuple[float, ...]) -> str:
+    if isinstance(v, tuple):
+        if len(set(v)) == 1:
+            return repr(v[0])
+        return "[" + ", ".join(repr(x) for x in v) + "]"
+    return repr(v)
+
+
+def plant_to_toml(plant: Plant) -> str:
+    """The TOML text of ``plant`` (a uniform chain is written with scalar k and c)."""
+    a = plant.actuator
+    lines = [
+        "[actuator]",
+        f"inertia = {a.inertia!r}",
+        f"torque_constant = {a.torque_constant!r}",
+        f"viscous_friction = {a.viscous_friction!r}",
+        f"coulomb_friction = {a.coulomb_friction!r}",
+        f"offset = {a.offset!r}",
+    ]
+    if plant.chain is not None:
+        c = plant.chain
+        lines += [
+            "",
+            "[chain]",
+            "inertias = [" + ", ".join(repr(x) for x in c.inertias) + "]",
+            f"stiffness = {_value(c.stiffness)}",
+            f"damping = {_value(c.damping)}",
+        ]
+    lines += ["", "[observer]", f"g_dist = {plant.observer.g_dist!r}",
+              f"g_ref = {plant.observer.g_ref!r}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_plant(path: str | os.PathLike, plant: Plant) -> None:
+    """Write ``plant`` as TOML, atomically."""
+    text = plant_to_toml(plant)
+    atomic_write_text(path, lambda f: f.write(text))
+
+
+def load_plant(spec: str | os.PathLike) -> Plant:
+    """A plant from a preset name (``table1``, …) or a TOML file path.
+
+    A name that is both a preset and an existing file is read as the file.
+    """
+    p = Path(spec)
+    if p.exists():
+        return read_plant(p)
+    if str(spec) in PRESETS:
+        return PRESETS[str(spec)]
+    raise ConfigError(
+        f"{spec}: no such plant file, and not a preset (presets: {', '.join(sorted(PRESETS))})"
+    )

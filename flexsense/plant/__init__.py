@@ -1,0 +1,26 @@
+"""The rig: parameters, the symbolic (CasADi) and numerical models, the simulator."""
+
+from .linear import (
+    Modes,
+    QuasiStaticCompliance,
+    discretize,
+    mass_damping_stiffness,
+    modes,
+    output_matrix,
+    parameter_names,
+    parameter_vector,
+    quasi_static_compliance,
+    state_space,
+)
+from .parameters import Actuator, Chain, ObserverGains, Plant
+from .presets import PRESETS, preset
+from .simulate import Measurement, PositionLoop, SimulationResult, TorqueProfile, simulate
+from .symbolic import SymbolicPlant
+
+__all__ = [
+    "Actuator", "Chain", "ObserverGains", "Plant", "PRESETS", "preset",
+    "Modes", "QuasiStaticCompliance", "discretize", "mass_damping_stiffness", "modes",
+    "output_matrix", "parameter_names", "parameter_vector", "quasi_static_compliance",
+    "state_space", "Measurement", "PositionLoop", "SimulationResult", "TorqueProfile",
+    "simulate", "SymbolicPlant",
+]

@@ -1,0 +1,276 @@
+"""Numerical (numpy/scipy) twin of the symbolic multi-mass model.
+
+Generalised coordinates ``q = (θ_m, θ_1, …, θ_n)``, state ``x = (q, q̇)`` of length
+2(n+1), inputs ``u = (i_m, τ_ext,1, …, τ_ext,n)``. Coulomb friction and the constant
+offset are not part of the linear model; the simulator adds them as motor torques.
+
+Every function here has a counterpart in :mod:`flexsense.plant.symbolic`; the tests hold
+them equal to 1e-10.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import ConfigError
+from .parameters import Plant
+
+__all__ = [
+    "parameter_names",
+    "parameter_vector",
+    "mass_damping_stiffness",
+    "state_space",
+    "output_matrix",
+    "discretize",
+    "Modes",
+    "modes",
+    "QuasiStaticCompliance",
+    "quasi_static_compliance",
+]
+
+Boundary = Literal["free", "clamped"]
+
+
+def parameter_names(n_masses: int) -> tuple[str, ...]:
+    """Names of the entries of the parameter vector ``p`` for a chain of ``n_masses``.
+
+    ``p = (J_m, k_t, B_m, J_1..J_n, k_1..k_n, c_1..c_n)``; the first three use the TOML
+    names ``inertia``, ``torque_constant``, ``viscous_friction``.
+    """
+    n = int(n_masses)
+    return (
+        ("inertia", "torque_constant", "viscous_friction")
+        + tuple(f"J_{i}" for i in range(1, n + 1))
+        + tuple(f"k_{i}" for i in range(1, n + 1))
+        + tuple(f"c_{i}" for i in range(1, n + 1))
+    )
+
+
+def parameter_vector(plant: Plant) -> np.ndarray:
+    """The parameter vector ``p`` of ``plant``, shape (3 + 3n,), ordered as :func:`parameter_names`."""
+    a = plant.actuator
+    head = [a.inertia, a.torque_constant, a.viscous_friction]
+    if plant.chain is None:
+        return np.array(head)
+    c = plant.chain
+    return np.array(head + list(c.inertias) + list(c.stiffness) + list(c.damping))
+
+
+def _spring_matrix(values: np.ndarray, size: int) -> np.ndarray:
+    """Free-free matrix of springs (or dampers) ``values[l]`` joining DOF l and l+1."""
+    out = np.zeros((size, size))
+    for l, v in enumerate(values):
+        out[l, l] += v
+        out[l + 1, l + 1] += v
+        out[l, l + 1] -= v
+        out[l + 1, l] -= v
+    return out
+
+
+def mass_damping_stiffness(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mass, damping and stiffness matrices M, D, K, each shape (n+1, n+1).
+
+    ``M q̈ + D q̇ + K q = e_0 k_t i_m + [0; τ_ext]``; D holds B_m at (0, 0).
+    """
+    size = plant.n_dof
+    m = np.diag(plant.inertias)
+    if plant.chain is None:
+        k = np.zeros((1, 1))
+        d = np.zeros((1, 1))
+    else:
+        k = _spring_matrix(np.asarray(plant.chain.stiffness), size)
+        d = _spring_matrix(np.asarray(plant.chain.damping), size)
+    d[0, 0] += plant.actuator.viscous_friction
+    return m, d, k
+
+
+def state_space(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time ``A`` (2N, 2N) and ``B`` (2N, 1+n) with N = n + 1.
+
+    Inputs are ``(i_m [A], τ_ext,1 … τ_ext,n [N·m])``.
+    """
+    m, d, k = mass_damping_stiffness(plant)
+    size = plant.n_dof
+    minv = 1.0 / np.diag(m)
+    a = np.zeros((2 * size, 2 * size))
+    a[:size, size:] = np.eye(size)
+    a[size:, :size] = -minv[:, None] * k
+    a[size:, size:] = -minv[:, None] * d
+    b = np.zeros((2 * size, size))
+    b[size, 0] = plant.actuator.torque_constant / plant.actuator.inertia
+    for i in range(1, size):
+        b[size + i, i] = minv[i]
+    return a, b
+
+
+def output_matrix(plant: Plant) -> np.ndarray:
+    """``C`` (3, 2N): outputs (θ_m [rad], θ̇_m [rad/s], τ_ref [N·m]).
+
+    τ_ref = k_1 (θ_m − θ_1) + c_1 (θ̇_m − θ̇_1); its row is zero for the unloaded actuator.
+    """
+    size = plant.n_dof
+    c = np.zeros((3, 2 * size))
+    c[0, 0] = 1.0
+    c[1, size] = 1.0
+    if plant.chain is not None:
+        k1, c1 = plant.chain.stiffness[0], plant.chain.damping[0]
+        c[2, [0, 1, size, size + 1]] = [k1, -k1, c1, -c1]
+    return c
+
+
+def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation ``x[k+1] = Ad x[k] + Bd u[k]``.
+
+    Parameters
+    ----------
+    a : ndarray, shape (nx, nx)
+    b : ndarray, shape (nx, nu)
+    dt : float
+        Sample interval [s], > 0.
+
+    Returns
+    -------
+    ad : ndarray, shape (nx, nx)
+    bd : ndarray, shape (nx, nu)
+
+    Notes
+    -----
+    ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]`` (Van Loan): exact for inputs held
+    constant over each sample interval.
+    """
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ConfigError(f"dt: must be a finite number > 0, found {dt!r}")
+    nx, nu = b.shape
+    big = np.zeros((nx + nu, nx + nu))
+    big[:nx, :nx] = a
+    big[:nx, nx:] = b
+    e = scipy.linalg.expm(big * dt)
+    return e[:nx, :nx], e[:nx, nx:]
+
+
+@dataclass(frozen=True)
+class Modes:
+    """Undamped flexible modes of a plant.
+
+    Attributes
+    ----------
+    omega : ndarray, shape (n,)
+        Natural frequencies [rad/s], ascending (the rigid-body mode of the free plant
+        is left out).
+    shapes : ndarray, shape (n_dof, n)
+        Mass-normalised mode shapes as columns (φᵀ M φ = 1), signed so that the last
+        mass moves positively. ``n_dof`` is n + 1 for ``free`` and n for ``clamped``.
+    sensitivity : ndarray, shape (n, 3 + 3n)
+        ∂ω/∂p with respect to :func:`parameter_vector` [rad/s per unit of p].
+    boundary : {"free", "clamped"}
+        ``free``: the motor is free (current-driven, the open-loop resonances);
+        ``clamped``: the motor is held still (the chain's resonances under a stiff
+        position loop, the anti-resonances of the motor-side response).
+    """
+
+    omega: np.ndarray
+    shapes: np.ndarray
+    sensitivity: np.ndarray
+    boundary: str
+
+
+def _check_boundary(plant: Plant, boundary: str) -> None:
+    if boundary not in ("free", "clamped"):
+        raise ConfigError(f"boundary: expected 'free' or 'clamped', found {boundary!r}")
+    if plant.chain is None:
+        raise ConfigError("plant.chain: the unloaded actuator has no flexible modes")
+
+
+def modes(plant: Plant, boundary: Boundary = "free") -> Modes:
+    """Natural frequencies, mode shapes and their parameter sensitivities.
+
+    The sensitivity uses the eigenvalue derivative of the symmetric problem
+    ``K φ = λ M φ``: ``∂λ/∂p = φᵀ (∂K/∂p − λ ∂M/∂p) φ`` and ``∂ω/∂p = ∂λ/∂p / (2ω)``.
+    """
+    _check_boundary(plant, boundary)
+    m, _, k = mass_damping_stiffness(plant)
+    n = plant.n_masses
+    first = 0 if boundary == "free" else 1
+    mm, kk = m[first:, first:], k[first:, first:]
+    lam, phi = scipy.linalg.eigh(kk, mm)
+    if boundary == "free":
+        lam, phi = lam[1:], phi[:, 1:]
+    phi = phi * np.sign(phi[-1, :])
+    omega = np.sqrt(lam)
+
+    names = parameter_names(n)
+    sens = np.zeros((n, len(names)))
+    size = mm.shape[0]
+    for col, name in enumerate(names):
+        dm = np.zeros((size, size))
+        dk = np.zeros((size, size))
+        if name == "inertia" and boundary == "free":
+            dm[0, 0] = 1.0
+        elif name.startswith("J_"):
+            idx = int(name[2:]) - first
+            dm[idx, idx] = 1.0
+        elif name.startswith("k_"):
+            l = int(name[2:])  # spring l joins DOF l-1 and l (free numbering)
+            e = np.zeros(n + 1)
+            e[l - 1], e[l] = 1.0, -1.0
+            e = e[first:]
+            dk = np.outer(e, e)
+        else:
+            continue
+        dlam = np.einsum("ij,ik,kj->j", phi, dk, phi) - lam * np.einsum(
+            "ij,ik,kj->j", phi, dm, phi
+        )
+        sens[:, col] = dlam / (2.0 * omega)
+    return Modes(omega=omega, shapes=phi, sensitivity=sens, boundary=boundary)
+
+
+@dataclass(frozen=True)
+class QuasiStaticCompliance:
+    """Compliance between the motor and the chain's centre of inertia under rigid motion.
+
+    When the whole plant accelerates together, spring l carries the torque that
+    accelerates the masses behind it, ``S_l θ̈`` with ``S_l = Σ_{j≥l} J_j``. The motor
+    then leads the centre-of-inertia angle ``θ_c = Σ J_i θ_i / Σ J_i`` by
+    ``θ_m − θ_c = C_k τ_ref`` with ``C_k = Σ_l (S_l/S_1)² / k_l`` (and the same with
+    c_l for the velocities). A fit of the paper's eq. 35 with θ̂ = θ_c therefore
+    returns ``1/C_k`` and ``1/C_c`` instead of k_1 and c_1 (DESIGN.md, point 2).
+
+    Attributes
+    ----------
+    stiffness : float
+        C_k [rad/(N·m)].
+    damping : float
+        C_c [rad·s/(N·m)]; ``inf`` when some damper is zero.
+    """
+
+    stiffness: float
+    damping: float
+
+    @property
+    def equivalent_stiffness(self) -> float:
+        """1/C_k [N·m/rad]: what the rigid-mode fit of eq. 35 measures."""
+        return 1.0 / self.stiffness
+
+    @property
+    def equivalent_damping(self) -> float:
+        """1/C_c [N·m·s/rad]: what the rigid-mode fit of eq. 35 measures."""
+        return 1.0 / self.damping
+
+
+def quasi_static_compliance(plant: Plant) -> QuasiStaticCompliance:
+    """Centre-of-inertia compliance of ``plant.chain`` (closed form, see the class)."""
+    if plant.chain is None:
+        raise ConfigError("plant.chain: the unloaded actuator has no chain compliance")
+    j = np.asarray(plant.chain.inertias)
+    s = np.cumsum(j[::-1])[::-1]
+    w = (s / s[0]) ** 2
+    k = np.asarray(plant.chain.stiffness)
+    c = np.asarray(plant.chain.damping)
+    ck = float(np.sum(w / k))
+    cc = math.inf if np.any(c == 0.0) else float(np.sum(w / c))
+    return QuasiStaticCompliance(stiffness=ck, damping=cc)

@@ -1,0 +1,221 @@
+"""Physical parameters of an actuator driving a chain of lumped masses.
+
+All values are SI (rad, kg·m², N·m/rad, N·m·s/rad, N·m, A). A linear axis works the same
+way with m, kg, N/m, N·s/m and N; the code never assumes rotation.
+
+Sign conventions (used by every module of flexsense)
+----------------------------------------------------
+Motor::
+
+    J_m θ̈_m = k_t i_m − B_m θ̇_m − F_c sign(θ̇_m) − offset − τ_ref
+
+Reflected torque (the paper's eq. 11), the torque the motor transmits into the chain::
+
+    τ_ref = k_1 (θ_m − θ_1) + c_1 (θ̇_m − θ̇_1)
+
+Chain masses are numbered 1..n, mass 1 next to the motor; spring/damper i joins mass
+i−1 (0 = motor) to mass i. ``τ_ext,i`` acts on mass i, positive in the direction of
+positive θ_i, so that ``Σ J_i θ̈_i = τ_ref + Σ τ_ext,i`` (eq. 37 rearranged).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from ..errors import ConfigError
+
+__all__ = ["Actuator", "Chain", "ObserverGains", "Plant"]
+
+
+def _number(owner: str, name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{owner}.{name}: expected a number, found {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{owner}.{name}: expected a finite number, found {value!r}")
+    return value
+
+
+def _positive(owner: str, name: str, value: object) -> float:
+    v = _number(owner, name, value)
+    if v <= 0.0:
+        raise ConfigError(f"{owner}.{name}: must be > 0, found {v!r}")
+    return v
+
+
+def _nonnegative(owner: str, name: str, value: object) -> float:
+    v = _number(owner, name, value)
+    if v < 0.0:
+        raise ConfigError(f"{owner}.{name}: must be >= 0, found {v!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """The motor: inertia, torque constant and friction.
+
+    Parameters
+    ----------
+    inertia : float
+        Rotor inertia J_m (nominal J_mo in the paper) [kg·m²], > 0.
+    torque_constant : float
+        Torque constant k_t (nominal k_to) [N·m/A], > 0.
+    viscous_friction : float, optional
+        Viscous friction B_m [N·m·s/rad], >= 0.
+    coulomb_friction : float, optional
+        Coulomb friction F_c [N·m], >= 0.
+    offset : float, optional
+        Constant load torque on the motor [N·m] (gravity, bias of the current sensor
+        referred to torque); enters the motor equation with a minus sign.
+    """
+
+    inertia: float
+    torque_constant: float
+    viscous_friction: float = 0.0
+    coulomb_friction: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        o = "actuator"
+        object.__setattr__(self, "inertia", _positive(o, "inertia", self.inertia))
+        object.__setattr__(
+            self, "torque_constant", _positive(o, "torque_constant", self.torque_constant)
+        )
+        object.__setattr__(
+            self, "viscous_friction", _nonnegative(o, "viscous_friction", self.viscous_friction)
+        )
+        object.__setattr__(
+            self, "coulomb_friction", _nonnegative(o, "coulomb_friction", self.coulomb_friction)
+        )
+        object.__setattr__(self, "offset", _number(o, "offset", self.offset))
+
+
+def _per_spring(name: str, value: object, n: int, rule) -> tuple[float, ...]:
+    if isinstance(value, (list, tuple)):
+        if len(value) != n:
+            raise ConfigError(
+                f"chain.{name}: expected one value or a list of {n} (one per spring, as "
+                f"many as inertias), found a list of {len(value)}"
+            )
+        return tuple(rule("chain", f"{name}[{i}]", v) for i, v in enumerate(value))
+    return (rule("chain", name, value),) * n
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A chain of n lumped masses joined by springs and dampers.
+
+    Parameters
+    ----------
+    inertias : sequence of float, length n >= 1
+        J_1..J_n [kg·m²], J_1 next to the motor, each > 0.
+    stiffness : float or sequence of float
+        k_1..k_n [N·m/rad], each > 0; one value means a uniform chain. Spring i joins
+        mass i−1 (0 = motor) to mass i.
+    damping : float or sequence of float
+        c_1..c_n [N·m·s/rad], each >= 0; one value means uniform.
+
+    Notes
+    -----
+    The fields are stored as tuples of length n whatever was given.
+    """
+
+    inertias: tuple[float, ...]
+    stiffness: tuple[float, ...]
+    damping: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        inertias = self.inertias
+        if not isinstance(inertias, (list, tuple)) or len(inertias) == 0:
+            raise ConfigError(
+                f"chain.inertias: expected a non-empty list of inertias, found {inertias!r}"
+            )
+        j = tuple(_positive("chain", f"inertias[{i}]", v) for i, v in enumerate(inertias))
+        n = len(j)
+        object.__setattr__(self, "inertias", j)
+        object.__setattr__(self, "stiffness", _per_spring("stiffness", self.stiffness, n, _positive))
+        object.__setattr__(self, "damping", _per_spring("damping", self.damping, n, _nonnegative))
+
+    @property
+    def n(self) -> int:
+        """Number of lumped masses."""
+        return len(self.inertias)
+
+    @property
+    def total_inertia(self) -> float:
+        """Σ J_i [kg·m²]."""
+        return math.fsum(self.inertias)
+
+    @property
+    def is_uniform(self) -> bool:
+        """True when every spring has the same stiffness and every damper the same damping."""
+        return len(set(self.stiffness)) == 1 and len(set(self.damping)) == 1
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """Cut-off frequencies of the paper's observers.
+
+    Parameters
+    ----------
+    g_dist : float
+        Disturbance-observer cut-off [rad/s] (eqs. 15, 20), > 0.
+    g_ref : float
+        Reflected-torque observer cut-off [rad/s] (eq. 30), > 0.
+    """
+
+    g_dist: float = 100.0
+    g_ref: float = 100.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "g_dist", _positive("observer", "g_dist", self.g_dist))
+        object.__setattr__(self, "g_ref", _positive("observer", "g_ref", self.g_ref))
+
+
+@dataclass(frozen=True)
+class Plant:
+    """An actuator, optionally loaded by a chain, and the observer gains used on it.
+
+    Parameters
+    ----------
+    actuator : Actuator
+    chain : Chain or None
+        None for the unloaded actuator (the paper's experiment 1).
+    observer : ObserverGains, optional
+        Defaults to the paper's g_dist = g_ref = 100 rad/s.
+    """
+
+    actuator: Actuator
+    chain: Chain | None = None
+    observer: ObserverGains = field(default_factory=ObserverGains)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.actuator, Actuator):
+            raise ConfigError(f"plant.actuator: expected an Actuator, found {self.actuator!r}")
+        if self.chain is not None and not isinstance(self.chain, Chain):
+            raise ConfigError(f"plant.chain: expected a Chain or None, found {self.chain!r}")
+        if not isinstance(self.observer, ObserverGains):
+            raise ConfigError(
+                f"plant.observer: expected ObserverGains, found {self.observer!r}"
+            )
+
+    @property
+    def n_masses(self) -> int:
+        """Number of chain masses n (0 for the unloaded actuator)."""
+        return 0 if self.chain is None else self.chain.n
+
+    @property
+    def n_dof(self) -> int:
+        """Degrees of freedom n + 1 (motor plus chain)."""
+        return self.n_masses + 1
+
+    @property
+    def inertias(self) -> tuple[float, ...]:
+        """(J_m, J_1, …, J_n) [kg·m²]."""
+        return (self.actuator.inertia,) + (() if self.chain is None else self.chain.inertias)
+
+    @property
+    def total_inertia(self) -> float:
+        """J_m + Σ J_i [kg·m²]: the inertia of the rigid-body mode."""
+        return math.fsum(self.inertias)
+

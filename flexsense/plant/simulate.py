@@ -1,0 +1,378 @@
+"""Sampled-data simulation of the rig, with ground truth.
+
+Timing model (DESIGN.md, point 5): row k of a log is taken at ``t_k = k·dt``. The
+position is sampled at ``t_k``; the current of row k is the one applied (held, zero-order
+hold) over ``[t_k, t_k+1)``; external torques are held over the same interval at their
+value at ``t_k``. The linear part is discretised exactly (matrix exponential), so the
+simulation is exact for held inputs; Coulomb friction is a held torque chosen implicitly
+(see :func:`flexsense.plant.symbolic.sampled_loop`).
+
+The per-sample recursion runs inside CasADi's virtual machine over blocks of samples
+(``Function.mapaccum``), not as a Python loop: a 5-mass closed-loop rig runs at well
+over 10⁵ samples per second.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, DataError
+from .linear import discretize, state_space
+from .parameters import Plant
+from .symbolic import LoopLaw, sampled_loop
+
+__all__ = [
+    "Measurement",
+    "PositionLoop",
+    "TorqueProfile",
+    "SimulationResult",
+    "simulate",
+]
+
+_BLOCK = 8192
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Sensor models of the actuator.
+
+    Parameters
+    ----------
+    encoder_resolution : float
+        Position quantum [rad] (2π / counts per revolution); 0 for exact positions.
+    current_noise : float
+        Standard deviation of white current-sensor noise [A].
+    current_offset : float
+        Constant current-sensor offset [A] (the log shows true current + offset + noise).
+    """
+
+    encoder_resolution: float = 2.0 * math.pi / 16384
+    current_noise: float = 1e-3
+    current_offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("encoder_resolution", "current_noise", "current_offset"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"measurement.{name}: expected a finite number, found {v!r}")
+        if self.encoder_resolution < 0 or self.current_noise < 0:
+            raise ConfigError("measurement: encoder_resolution and current_noise must be >= 0")
+
+    @classmethod
+    def exact(cls) -> "Measurement":
+        """No quantization, no noise, no offset (``--noise none``)."""
+        return cls(encoder_resolution=0.0, current_noise=0.0, current_offset=0.0)
+
+    @classmethod
+    def encoder(cls, counts_per_rev: int, current_noise: float = 1e-3) -> "Measurement":
+        """An encoder of ``counts_per_rev`` counts and white current noise [A]."""
+        if isinstance(counts_per_rev, bool) or not isinstance(counts_per_rev, int) or counts_per_rev < 1:
+            raise ConfigError(
+                f"measurement.counts_per_rev: must be an integer >= 1, found {counts_per_rev!r}"
+            )
+        return cls(encoder_resolution=2.0 * math.pi / counts_per_rev, current_noise=current_noise)
+
+
+@dataclass(frozen=True)
+class PositionLoop:
+    """PD position loop on the motor, with current saturation.
+
+    The loop tracks the rigid-body trajectory of the feed-forward current
+    (``θ_ref'' = k_t i_ff / (J_m + Σ J_i)``), so the excitation keeps its spectrum while the
+    loop removes drift from friction and offsets, as on a real rig.
+
+    Parameters
+    ----------
+    kp : float
+        [A/rad], >= 0.
+    kd : float
+        [A·s/rad], >= 0, acting on the backward-difference encoder velocity filtered by a
+        first-order low-pass of cut-off ``velocity_filter``.
+    i_max : float
+        Saturation of the commanded current [A], > 0.
+    velocity_filter : float
+        Cut-off of the velocity filter [rad/s], > 0.
+    """
+
+    kp: float
+    kd: float
+    i_max: float = 5.0
+    velocity_filter: float = 200.0
+
+    def __post_init__(self) -> None:
+        for name, strict in (("kp", False), ("kd", False), ("i_max", True), ("velocity_filter", True)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
+                raise ConfigError(f"position_loop.{name}: expected a number, found {v!r}")
+            if (strict and not v > 0) or (not strict and (v < 0 or not math.isfinite(v))):
+                rule = "> 0" if strict else "a finite number >= 0"
+                raise ConfigError(f"position_loop.{name}: must be {rule}, found {v!r}")
+
+    @classmethod
+    def for_plant(
+        cls,
+        plant: Plant,
+        bandwidth: float = 5.0,
+        damping_ratio: float = 0.7,
+        i_max: float = 5.0,
+        velocity_filter: float = 200.0,
+    ) -> "PositionLoop":
+        """Gains that give the rigid-body mode a given bandwidth [rad/s] and damping ratio."""
+        if not bandwidth > 0 or not damping_ratio > 0:
+            raise ConfigError("position_loop: bandwidth and damping_ratio must be > 0")
+        jt, kt = plant.total_inertia, plant.actuator.torque_constant
+        return cls(
+            kp=jt * bandwidth**2 / kt,
+            kd=2.0 * damping_ratio * jt * bandwidth / kt,
+            i_max=i_max,
+            velocity_filter=velocity_filter,
+        )
+
+
+@dataclass(frozen=True)
+class TorqueProfile:
+    """An external torque on one chain mass.
+
+    Parameters
+    ----------
+    mass : int
+        Mass index 1..n.
+    kind : {"sine", "step"}
+    amplitude : float
+        [N·m].
+    parameter : float
+        Angular frequency [rad/s] for ``sine`` (``A sin(ω t)``), start time [s] for
+        ``step`` (``A`` for ``t >= t_start``).
+    """
+
+    mass: int
+    kind: Literal["sine", "step"]
+    amplitude: float
+    parameter: float
+
+    def __post_init__(self) -> None:
+        if isinstance(self.mass, bool) or not isinstance(self.mass, int) or self.mass < 1:
+            raise ConfigError(f"ext_torque.mass: must be an integer >= 1, found {self.mass!r}")
+        if self.kind not in ("sine", "step"):
+            raise ConfigError(f"ext_torque.kind: expected 'sine' or 'step', found {self.kind!r}")
+        for name in ("amplitude", "parameter"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"ext_torque.{name}: expected a finite number, found {v!r}")
+
+    def evaluate(self, t: np.ndarray) -> np.ndarray:
+        """The torque at times ``t`` [s], shape like ``t``."""
+        if self.kind == "sine":
+            return self.amplitude * np.sin(self.parameter * t)
+        return np.where(t >= self.parameter, self.amplitude, 0.0)
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A simulated log with its ground truth (time on axis 0).
+
+    Attributes
+    ----------
+    time : ndarray, shape (N,)
+        [s].
+    current : ndarray, shape (N,)
+        Measured current [A] (sensor noise and offset included).
+    position : ndarray, shape (N,)
+        Measured motor position [rad] (encoder quantization included).
+    true_current : ndarray, shape (N,)
+        Current applied over ``[t_k, t_k+1)`` [A].
+    theta, omega : ndarray, shape (N, n+1)
+        True positions [rad] and velocities [rad/s] of (motor, mass 1..n) at ``t_k``.
+    tau_ref : ndarray, shape (N,)
+        True reflected torque ``k_1(θ_m − θ_1) + c_1(θ̇_m − θ̇_1)`` at ``t_k`` [N·m].
+    tau_ext : ndarray, shape (N, n)
+        External torque on each mass held over ``[t_k, t_k+1)`` [N·m].
+    friction : ndarray, shape (N,)
+        Coulomb torque on the motor held over ``[t_k, t_k+1)`` [N·m].
+    plant : Plant
+    fs : float
+        Sampling rate [Hz].
+    """
+
+    time: np.ndarray
+    current: np.ndarray
+    position: np.ndarray
+    true_current: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    tau_ref: np.ndarray
+    tau_ext: np.ndarray
+    friction: np.ndarray
+    plant: Plant = field(repr=False)
+    fs: float = 1000.0
+
+    def truth(self) -> dict[str, np.ndarray]:
+        """Ground-truth columns named as in the log contract (``true_*``)."""
+        out = {"true_current": self.true_current, "true_theta_m": self.theta[:, 0],
+               "true_omega_m": self.omega[:, 0]}
+        for i in range(1, self.theta.shape[1]):
+            out[f"true_theta_{i}"] = self.theta[:, i]
+            out[f"true_omega_{i}"] = self.omega[:, i]
+        out["true_tau_ref"] = self.tau_ref
+        for i in range(self.tau_ext.shape[1]):
+            out[f"true_tau_ext_{i + 1}"] = self.tau_ext[:, i]
+        out["true_friction"] = self.friction
+        return out
+
+
+def _external_array(
+    external: np.ndarray | Sequence[TorqueProfile], t: np.ndarray, n: int
+) -> np.ndarray:
+    if isinstance(external, np.ndarray):
+        arr = np.asarray(external, dtype=float)
+        if arr.ndim == 1 and n == 1:
+            arr = arr[:, None]
+        if arr.shape != (t.size, n):
+            raise DataError(f"external: expected shape ({t.size}, {n}), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise DataError("external: contains NaN or inf")
+        return arr
+    out = np.zeros((t.size, n))
+    for prof in external:
+        if not isinstance(prof, TorqueProfile):
+            raise ConfigError(f"external: expected TorqueProfile items, found {prof!r}")
+        if prof.mass > n:
+            raise ConfigError(
+                f"ext_torque.mass: the plant has {n} chain mass(es), found mass {prof.mass}"
+            )
+        out[:, prof.mass - 1] += prof.evaluate(t)
+    return out
+
+
+def _rigid_reference(i_ff: np.ndarray, gain: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH double integration of ``gain · i_ff`` from rest: (θ_ref, ω_ref)."""
+    acc = gain * i_ff
+    omega = np.concatenate(([0.0], np.cumsum(acc[:-1]) * dt))
+    theta = np.concatenate(([0.0], np.cumsum(omega[:-1] * dt + 0.5 * acc[:-1] * dt**2)))
+    return theta, omega
+
+
+def simulate(
+    plant: Plant,
+    current: np.ndarray,
+    fs: float,
+    *,
+    external: np.ndarray | Sequence[TorqueProfile] = (),
+    loop: PositionLoop | None = None,
+    measurement: Measurement = Measurement(),
+    seed: int | None = None,
+    x0: np.ndarray | None = None,
+) -> SimulationResult:
+    """Simulate the rig sample by sample (exact ZOH) and return the log with its truth.
+
+    Parameters
+    ----------
+    plant : Plant
+    current : ndarray, shape (N,)
+        Open-loop motor current [A], or with ``loop`` the feed-forward current, one value
+        per sample held over the interval that follows it.
+    fs : float
+        Sampling rate [Hz].
+    external : ndarray of shape (N, n) or sequence of TorqueProfile, optional
+        External torque on each chain mass [N·m].
+    loop : PositionLoop, optional
+        Close a PD position loop on the motor (None = open loop).
+    measurement : Measurement, optional
+        Sensor models; ``Measurement.exact()`` for noise-free data. Default: 16384
+        counts/rev encoder and 1 mA current noise.
+    seed : int, optional
+        Seed of the current-noise generator (``numpy.random.default_rng``).
+    x0 : ndarray, shape (2(n+1),), optional
+        Initial state (q, q̇); rest by default.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    if not isinstance(plant, Plant):
+        raise ConfigError(f"plant: expected a Plant, found {type(plant).__name__}")
+    if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not (math.isfinite(fs) and fs > 0):
+        raise ConfigError(f"fs: must be a finite number > 0, found {fs!r}")
+    i_ff = np.asarray(current, dtype=float)
+    if i_ff.ndim != 1:
+        raise DataError(f"current: expected shape (N,), got {i_ff.shape}")
+    if i_ff.size < 2:
+        raise DataError(f"current: expected at least 2 samples, got {i_ff.size}")
+    if not np.all(np.isfinite(i_ff)):
+        raise DataError("current: contains NaN or inf")
+    n_samples = i_ff.size
+    dt = 1.0 / fs
+    t = np.arange(n_samples) * dt
+    n = plant.n_masses
+    nx = 2 * plant.n_dof
+    tau = _external_array(external, t, n)
+
+    a, b = state_space(plant)
+    ad, bd = discretize(a, b, dt)
+    _, bm = discretize(a, b[:, :1] / plant.actuator.torque_constant, dt)
+    bm = bm[:, 0]
+    if loop is None:
+        law = LoopLaw(0.0, 0.0, math.inf, 0.0, measurement.encoder_resolution,
+                      plant.actuator.coulomb_friction, plant.actuator.offset)
+        theta_ref = omega_ref = np.zeros(n_samples)
+    else:
+        law = LoopLaw(loop.kp, loop.kd, loop.i_max, math.exp(-loop.velocity_filter * dt),
+                      measurement.encoder_resolution, plant.actuator.coulomb_friction,
+                      plant.actuator.offset)
+        theta_ref, omega_ref = _rigid_reference(
+            i_ff, plant.actuator.torque_constant / plant.total_inertia, dt
+        )
+    if x0 is None:
+        state = np.zeros(nx)
+    else:
+        state = np.asarray(x0, dtype=float)
+        if state.shape != (nx,):
+            raise DataError(f"x0: expected shape ({nx},), got {state.shape}")
+
+    block = min(_BLOCK, n_samples)
+    fn = sampled_loop(ad, bd, bm, law, dt, block)
+    n_blocks = -(-n_samples // block)
+    pad = n_blocks * block - n_samples
+    w = np.vstack([i_ff, theta_ref, omega_ref, tau.T])
+    if pad:
+        w = np.hstack([w, np.zeros((w.shape[0], pad))])
+    q = law.quantum
+    theta0_q = q * np.floor(state[0] / q + 0.5) if q > 0 else state[0]
+    z = np.concatenate([state, [theta0_q, 0.0]])
+    states = np.empty((nx, n_blocks * block + 1))
+    states[:, 0] = state
+    applied = np.empty(n_blocks * block)
+    fric = np.empty(n_blocks * block)
+    for kb in range(n_blocks):
+        sl = slice(kb * block, (kb + 1) * block)
+        zz, ii, ff = fn(z, w[:, sl])
+        zz = np.asarray(zz)
+        states[:, 1 + kb * block : 1 + (kb + 1) * block] = zz[:nx]
+        applied[sl] = np.asarray(ii).ravel()
+        fric[sl] = np.asarray(ff).ravel()
+        z = zz[:, -1]
+    states = states[:, :n_samples].T
+    applied = applied[:n_samples]
+    fric = fric[:n_samples]
+
+    size = plant.n_dof
+    theta, omega = states[:, :size], states[:, size:]
+    if n:
+        k1, c1 = plant.chain.stiffness[0], plant.chain.damping[0]
+        tau_ref = k1 * (theta[:, 0] - theta[:, 1]) + c1 * (omega[:, 0] - omega[:, 1])
+    else:
+        tau_ref = np.zeros(n_samples)
+    position = q * np.floor(theta[:, 0] / q + 0.5) if q > 0 else theta[:, 0].copy()
+    rng = np.random.default_rng(seed)
+    measured = applied + measurement.current_offset
+    if measurement.current_noise > 0:
+        measured = measured + rng.normal(0.0, measurement.current_noise, n_samples)
+    return SimulationResult(
+        time=t, current=measured, position=position, true_current=applied,
+        theta=theta, omega=omega, tau_ref=tau_ref, tau_ext=tau, friction=fric,
+        plant=plant, fs=float(fs),
+    )
