@@ -1,1 +1,22 @@
-"""Reserved: see DESIGN.md."""
+"""Observers: the paper's disturbance, reflected-torque and chain observers, and more.
+
+Every causal observer has a streaming ``step()`` and a batch ``run()`` built on the same
+second-order sections (:mod:`flexsense.observers.filters`); ``paper_offline`` is the
+zero-phase variant for logs.
+"""
+
+from .chain import ChainEstimate, ChainObserver
+from .compensation import CompensatedDoubleIntegrator
+from .differentiators import align_current, central_derivatives, proper_derivative, zero_phase_lowpass
+from .disturbance import DisturbanceObserver
+from .filters import DiscreteFilter, discretize
+from .paper import PaperEstimate, PaperEstimator, paper_offline
+from .reflected import ActuatorVariations, ReflectedTorqueObserver
+from .rigid import RigidMotion
+
+__all__ = [
+    "ChainEstimate", "ChainObserver", "CompensatedDoubleIntegrator", "align_current",
+    "central_derivatives", "proper_derivative", "zero_phase_lowpass", "DisturbanceObserver",
+    "DiscreteFilter", "discretize", "PaperEstimate", "PaperEstimator", "paper_offline",
+    "ActuatorVariations", "ReflectedTorqueObserver", "RigidMotion",
+]

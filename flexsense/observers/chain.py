@@ -1,0 +1,110 @@
+"""Recursive chain observer (the paper's eqs. 38–42) and the external torque (eq. 49).
+
+Spring i carries ``τ_i = k_i(θ_{i−1} − θ_i) + c_i(θ̇_{i−1} − θ̇_i)`` with ``τ_1 = τ_ref``
+and θ_0 = θ_m (eq. 38 solved for θ_1, as eq. 39 does), so mass by mass::
+
+    θ̂_i     = θ̂_{i−1} − τ̂_i / (c_i s + k_i)           (eqs. 39, 41, 42)
+    θ̈̂_i     = s² L(s) θ̂_i                              (proper differentiation)
+    τ̂_{i+1} = τ̂_i − J_i θ̈̂_i                            (mass i, no external torque)
+
+and the external torque of eq. 49 is ``τ̂_ext = Σ J_i θ̈̂_i − τ̂_ref = −τ̂_{n+1}``: the
+torque the last mass needs beyond what its spring gives it. It is exact for a torque on
+the last mass; a torque on an inner mass j makes the masses beyond j wrong and
+``τ̂_ext`` is then the estimate of the total external torque only at low frequency.
+
+The causal observer uses ``L(s) = (ω_f/(s + ω_f))^r`` (Tustin), r = 2 by default; the
+zero-phase variant lives in :mod:`flexsense.observers.paper`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..plant.parameters import Chain
+from .differentiators import proper_derivative
+from .filters import DiscreteFilter, check_gain
+
+__all__ = ["ChainEstimate", "ChainObserver", "spring_filter"]
+
+
+@dataclass(frozen=True)
+class ChainEstimate:
+    """Output of the chain observer over a log (time on axis 0).
+
+    Attributes
+    ----------
+    theta : ndarray, shape (N, n)
+        θ̂_1..θ̂_n [rad].
+    acceleration : ndarray, shape (N, n)
+        θ̈̂_1..θ̈̂_n [rad/s²].
+    tau_ext : ndarray, shape (N,)
+        Eq. 49 [N·m].
+    """
+
+    theta: np.ndarray
+    acceleration: np.ndarray
+    tau_ext: np.ndarray
+
+
+def spring_filter(stiffness: float, damping: float, dt: float) -> DiscreteFilter:
+    """``1/(c s + k)`` (Tustin): twist of a spring from the torque it carries."""
+    if damping == 0.0:
+        return DiscreteFilter([1.0 / stiffness], [1.0])
+    return DiscreteFilter.from_tf([1.0], [damping, stiffness], dt, "bilinear")
+
+
+class ChainObserver:
+    """Causal recursive chain observer with a streaming and a batch face.
+
+    Parameters
+    ----------
+    chain : Chain
+        Inertias and the (identified) stiffness and damping of every spring.
+    dt : float
+        Sample interval [s].
+    bandwidth : float
+        ω_f of the proper second derivative [rad/s].
+    order : int
+        Order r >= 2 of its low-pass.
+    """
+
+    def __init__(self, chain: Chain, dt: float, bandwidth: float, order: int = 2) -> None:
+        check_gain("bandwidth", bandwidth, dt, limit=1.0)
+        self.chain = chain
+        self.bandwidth = float(bandwidth)
+        self.order = order
+        self._springs = [spring_filter(k, c, dt) for k, c in zip(chain.stiffness, chain.damping)]
+        self._diff = [proper_derivative(2, bandwidth, order, dt) for _ in chain.inertias]
+
+    def reset(self) -> None:
+        for f in self._springs + self._diff:
+            f.reset()
+
+    def step(self, theta_m: float, tau_ref: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """One sample: (θ̂ (n,), θ̈̂ (n,), τ̂_ext) from θ_m [rad] and τ̂_ref [N·m]."""
+        n = self.chain.n
+        theta = np.empty(n)
+        acc = np.empty(n)
+        prev, tau = float(theta_m), float(tau_ref)
+        for i in range(n):
+            prev = prev - self._springs[i].step(tau)
+            theta[i] = prev
+            acc[i] = self._diff[i].step(prev)
+            tau = tau - self.chain.inertias[i] * acc[i]
+        return theta, acc, -tau
+
+    def run(self, theta_m: np.ndarray, tau_ref: np.ndarray) -> ChainEstimate:
+        """The observer over arrays of shape (N,)."""
+        n = self.chain.n
+        theta_m = np.asarray(theta_m, dtype=float)
+        theta = np.empty((theta_m.size, n))
+        acc = np.empty((theta_m.size, n))
+        prev, tau = theta_m, np.asarray(tau_ref, dtype=float)
+        for i in range(n):
+            prev = prev - self._springs[i].run(tau)
+            theta[:, i] = prev
+            acc[:, i] = self._diff[i].run(prev)
+            tau = tau - self.chain.inertias[i] * acc[:, i]
+        return ChainEstimate(theta=theta, acceleration=acc, tau_ext=-tau)

@@ -1,0 +1,104 @@
+"""Proper differentiation of sampled positions (the paper's ref. [10]).
+
+Causal (real time)
+    :func:`proper_derivative` designs ``s^m · (ω_f / (s + ω_f))^r`` with ``r >= m``, a
+    derivative of order m seen through a binomial low-pass of order r and bandwidth ω_f
+    [rad/s], discretised with Tustin. Its phase lag at ω is about ``r·atan(ω/ω_f)``;
+    that lag is what costs the paper's causal chain observer accuracy.
+
+Zero phase (offline logs)
+    :func:`zero_phase_lowpass` runs a Butterworth low-pass forward and backward
+    (``sosfiltfilt``): no lag, gain ``1/(1 + (ω/ω_f)^{2p})``. :func:`central_derivatives`
+    then takes exact central differences. The second central difference of positions
+    sampled at the sample edges equals the mean of the two held accelerations around the
+    sample, so it belongs to the mean of currents k−1 and k (:func:`align_current`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.signal
+
+from ..errors import DataError, ObserverDesignError
+from .filters import DiscreteFilter, check_gain
+
+__all__ = [
+    "proper_derivative",
+    "zero_phase_lowpass",
+    "central_derivatives",
+    "align_current",
+]
+
+
+def proper_derivative(m: int, bandwidth: float, order: int, dt: float) -> DiscreteFilter:
+    """Causal filter ``s^m (ω_f/(s+ω_f))^order`` (Tustin), m = 0, 1, 2, ….
+
+    Parameters
+    ----------
+    m : int
+        Derivative order.
+    bandwidth : float
+        ω_f [rad/s].
+    order : int
+        Low-pass order r >= m (the filter must be proper).
+    dt : float
+        Sample interval [s].
+    """
+    if isinstance(m, bool) or not isinstance(m, int) or m < 0:
+        raise ObserverDesignError(f"m: expected an integer >= 0, found {m!r}")
+    if isinstance(order, bool) or not isinstance(order, int) or order < max(m, 1):
+        raise ObserverDesignError(
+            f"order: a derivative of order {m} needs a low-pass order >= {max(m, 1)}, found {order!r}"
+        )
+    w = check_gain("bandwidth", bandwidth, dt, limit=1.0)
+    num = np.zeros(m + 1)
+    num[0] = w**order
+    den = np.poly(np.full(order, -w))
+    return DiscreteFilter.from_tf(num, den, dt, "bilinear")
+
+
+def zero_phase_lowpass(x: np.ndarray, bandwidth: float, order: int, dt: float) -> np.ndarray:
+    """Butterworth low-pass of ``order`` at ``bandwidth`` [rad/s], forward and backward.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,) or (N, k)
+        Signals, time on axis 0.
+    """
+    w = check_gain("bandwidth", bandwidth, dt, limit=0.9 * math.pi)
+    if isinstance(order, bool) or not isinstance(order, int) or order < 1:
+        raise ObserverDesignError(f"order: expected an integer >= 1, found {order!r}")
+    sos = scipy.signal.butter(order, w / math.pi / (1.0 / dt), output="sos")
+    x = np.asarray(x, dtype=float)
+    pad = min(x.shape[0] - 1, 3 * int(math.ceil(2 * math.pi / (w * dt))))
+    if x.shape[0] < 8:
+        raise DataError(f"expected at least 8 samples to filter, found {x.shape[0]}")
+    return scipy.signal.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad)
+
+
+def central_derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """First and second central differences along axis 0 (one-sided at the two ends).
+
+    Returns
+    -------
+    velocity, acceleration : ndarray, same shape as ``x``
+    """
+    x = np.asarray(x, dtype=float)
+    v = np.empty_like(x)
+    a = np.empty_like(x)
+    v[1:-1] = (x[2:] - x[:-2]) / (2 * dt)
+    a[1:-1] = (x[2:] - 2 * x[1:-1] + x[:-2]) / dt**2
+    v[0], v[-1] = (x[1] - x[0]) / dt, (x[-1] - x[-2]) / dt
+    a[0], a[-1] = a[1], a[-2]
+    return v, a
+
+
+def align_current(current: np.ndarray) -> np.ndarray:
+    """Mean of currents k−1 and k: the current that belongs to a central difference at k."""
+    i = np.asarray(current, dtype=float)
+    out = np.empty_like(i)
+    out[1:] = 0.5 * (i[1:] + i[:-1])
+    out[0] = i[0]
+    return out

@@ -1,0 +1,69 @@
+"""Disturbance observer on the actuator (the paper's eqs. 8, 14–20, 25).
+
+flexsense's sign (DESIGN.md): ``d = J_mo θ̈_m − k_to i_m`` (eq. 14), the torque the motor
+loses to everything its nominal model does not hold: the reflected torque, friction and
+the parameter variations. The observer low-passes it with ``G = g/(s + g)``:
+
+- acceleration form (eq. 15): ``d̂ = G [J_mo θ̈_m − k_to i_m]``;
+- velocity form (eq. 20, which avoids differentiating the velocity):
+  ``d̂ = g J_mo θ̇_m − G [k_to i_m + g J_mo θ̇_m]``, i.e. ``J_mo g s/(s+g)`` on the
+  velocity and ``−k_to G`` on the current. (The paper prints eqs. 8, 20 and 25 with the
+  opposite overall sign, ``d = k_t i − J θ̈``; the algebra is the same.)
+
+Discretisation: the current path is exact zero-order hold (the drive holds the current
+over each sample, so ``d̂[k]`` sees currents up to k−1); the velocity/acceleration path
+is Tustin. The estimation error obeys eq. 18, ``d/dt d̃ + g d̃ = ξ``: a step disturbance
+is tracked with time constant 1/g.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from ..errors import ObserverDesignError
+from .filters import DiscreteFilter, check_gain
+
+__all__ = ["DisturbanceObserver"]
+
+
+class DisturbanceObserver:
+    """Disturbance observer with a streaming and a batch face.
+
+    Parameters
+    ----------
+    inertia : float
+        Nominal rotor inertia J_mo [kg·m²].
+    torque_constant : float
+        Nominal torque constant k_to [N·m/A].
+    g_dist : float
+        Cut-off [rad/s].
+    dt : float
+        Sample interval [s].
+    form : {"velocity", "acceleration"}
+        Which motor signal the observer takes besides the current.
+    """
+
+    def __init__(self, inertia: float, torque_constant: float, g_dist: float, dt: float,
+                 form: Literal["velocity", "acceleration"] = "velocity") -> None:
+        g = check_gain("g_dist", g_dist, dt, limit=1.0)
+        if form not in ("velocity", "acceleration"):
+            raise ObserverDesignError(f"form: expected 'velocity' or 'acceleration', found {form!r}")
+        self.form = form
+        self.g_dist = g
+        self._current = DiscreteFilter.from_tf([-torque_constant * g], [1.0, g], dt, "zoh")
+        num = [inertia * g, 0.0] if form == "velocity" else [inertia * g]
+        self._motion = DiscreteFilter.from_tf(num, [1.0, g], dt, "bilinear")
+
+    def reset(self) -> None:
+        self._current.reset()
+        self._motion.reset()
+
+    def step(self, current: float, motion: float) -> float:
+        """d̂ at this sample [N·m] from the current [A] and θ̇_m [rad/s] (or θ̈_m [rad/s²])."""
+        return self._current.step(current) + self._motion.step(motion)
+
+    def run(self, current: np.ndarray, motion: np.ndarray) -> np.ndarray:
+        """d̂ over arrays of shape (N,) [N·m]."""
+        return self._current.run(current) + self._motion.run(motion)

@@ -1,0 +1,150 @@
+"""Discrete LTI building blocks with two faces: streaming ``step`` and batch ``run``.
+
+Every causal observer in flexsense is built from :class:`DiscreteFilter` objects: a SISO
+filter ``b(z⁻¹)/a(z⁻¹)`` and its state. ``run`` hands whole arrays to
+:func:`scipy.signal.lfilter` (C code); ``step`` runs the same transposed direct-form-II
+recursion in Python for one sample. Both use the same coefficients, in the same order, on
+the same state, so they agree to rounding and can be mixed freely: a ``run`` over the
+first half of a log followed by ``step`` over the rest gives the same numbers as either
+alone. The observers' filters are of order four at most, where the polynomial form is
+well conditioned (a cascade of sections is not needed, and ``tf2sos`` would drop the
+one-sample delay of a ZOH path).
+
+Continuous designs are discretised path by path (:func:`discretize`): ``"zoh"`` for the
+motor current, which the drive holds over each sample interval (exact), and
+``"bilinear"`` (Tustin) for sampled signals such as positions and torque estimates.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Literal, Sequence
+
+import numpy as np
+import scipy.signal
+
+from ..errors import ObserverDesignError
+
+__all__ = ["DiscreteFilter", "discretize", "check_gain"]
+
+Method = Literal["zoh", "bilinear"]
+
+
+def check_gain(name: str, value: float, dt: float, limit: float = 0.5) -> float:
+    """Validate an observer cut-off [rad/s] against the sample interval.
+
+    Raises
+    ------
+    ObserverDesignError
+        If the cut-off is not a finite number > 0, or ``value·dt`` exceeds ``limit``
+        (the discrete filter would no longer approximate the continuous observer; at
+        ``value·dt`` above π it aliases).
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ObserverDesignError(f"{name}: expected a finite number in rad/s, found {value!r}")
+    if value <= 0:
+        raise ObserverDesignError(f"{name}: must be > 0 rad/s, found {value!r}")
+    if value * dt > limit:
+        raise ObserverDesignError(
+            f"{name}: {value:g} rad/s is too fast for the sample interval {dt:g} s "
+            f"({name}·dt = {value * dt:.3g}, expected at most {limit:g}); lower {name} to at "
+            f"most {limit / dt:.4g} rad/s or sample faster"
+        )
+    return float(value)
+
+
+def discretize(num: Sequence[float], den: Sequence[float], dt: float, method: Method
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Discrete ``(b, a)`` in powers of z⁻¹ of the continuous ``num(s)/den(s)``.
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Polynomial coefficients in s, highest power first; ``len(num) <= len(den)``.
+    dt : float
+        Sample interval [s].
+    method : {"zoh", "bilinear"}
+
+    Returns
+    -------
+    b, a : ndarray, same length, ``a[0] = 1``
+        A one-sample delay (ZOH of a strictly proper filter) is a leading zero of ``b``.
+    """
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+    den = np.atleast_1d(np.asarray(den, dtype=float))
+    if not np.any(num):
+        return np.zeros(1), np.ones(1)
+    if den.size == 1:
+        return num / den, np.ones(1)
+    with warnings.catch_warnings():
+        # ZOH leaves a round-off leading numerator term where the exact one is zero;
+        # scipy warns about it, and it is cleaned just below.
+        warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
+        numd, dend, _ = scipy.signal.cont2discrete((num, den), dt, method=method)
+    numd = np.atleast_1d(np.squeeze(numd)).astype(float)
+    numd[np.abs(numd) < 1e-13 * np.abs(numd).max()] = 0.0
+    dend = np.atleast_1d(np.squeeze(dend)).astype(float)
+    numd = np.concatenate([np.zeros(dend.size - numd.size), numd])
+    return numd / dend[0], dend / dend[0]
+
+
+class DiscreteFilter:
+    """A SISO discrete filter ``b(z⁻¹)/a(z⁻¹)`` and its state.
+
+    ``run`` is :func:`scipy.signal.lfilter` (transposed direct form II, in C); ``step``
+    is the same recursion for one sample, so the two agree to rounding.
+
+    Parameters
+    ----------
+    b, a : array_like
+        Coefficients in powers of z⁻¹; ``a[0]`` must be non-zero.
+    """
+
+    def __init__(self, b: Sequence[float], a: Sequence[float]) -> None:
+        b = np.atleast_1d(np.asarray(b, dtype=float))
+        a = np.atleast_1d(np.asarray(a, dtype=float))
+        if b.ndim != 1 or a.ndim != 1 or a[0] == 0:
+            raise ObserverDesignError("filter: expected 1-D b and a with a[0] != 0")
+        size = max(b.size, a.size)
+        b = np.concatenate([b, np.zeros(size - b.size)]) / a[0]
+        a = np.concatenate([a, np.zeros(size - a.size)]) / a[0]
+        self.b, self.a = b, a
+        self._b = [float(v) for v in b]
+        self._a = [float(v) for v in a]
+        self.state = np.zeros(size - 1)
+
+    @classmethod
+    def from_tf(cls, num: Sequence[float], den: Sequence[float], dt: float,
+                method: Method) -> "DiscreteFilter":
+        """Discretise a continuous transfer function (see :func:`discretize`)."""
+        return cls(*discretize(num, den, dt, method))
+
+    @property
+    def order(self) -> int:
+        return self.state.size
+
+    def reset(self) -> None:
+        """Return to rest (zero state)."""
+        self.state = np.zeros_like(self.state)
+
+    def step(self, x: float) -> float:
+        """Filter one sample; updates the state."""
+        b, a, z = self._b, self._a, self.state
+        v = float(x)
+        if z.size == 0:
+            return b[0] * v
+        y = b[0] * v + z[0]
+        last = z.size - 1
+        for i in range(last):
+            z[i] = z[i + 1] + b[i + 1] * v - a[i + 1] * y
+        z[last] = b[last + 1] * v - a[last + 1] * y
+        return y
+
+    def run(self, x: np.ndarray) -> np.ndarray:
+        """Filter an array (time on axis 0) from the current state; updates the state."""
+        x = np.asarray(x, dtype=float)
+        if self.state.size == 0:
+            return self._b[0] * x
+        y, self.state = scipy.signal.lfilter(self.b, self.a, x, zi=self.state)
+        return y
