@@ -9,11 +9,12 @@ from .log import (
     read_signal,
     sampling_report,
     write_log,
+    write_table,
 )
 from .plantfile import load_plant, plant_from_mapping, plant_to_toml, read_plant, write_plant
 
 __all__ = [
     "atomic_write_text", "Log", "SamplingReport", "log_from_simulation", "read_log",
-    "read_signal", "sampling_report", "write_log", "load_plant", "plant_from_mapping",
+    "read_signal", "sampling_report", "write_log", "write_table", "load_plant", "plant_from_mapping",
     "plant_to_toml", "read_plant", "write_plant",
 ]

@@ -37,6 +37,7 @@ __all__ = [
     "read_log",
     "read_signal",
     "write_log",
+    "write_table",
     "log_from_simulation",
     "sampling_report",
     "SamplingReport",
@@ -381,20 +382,23 @@ def log_from_simulation(result: SimulationResult, source: str = "<simulation>") 
     )
 
 
-def write_log(path: str | os.PathLike, log: Log) -> None:
-    """Write ``log`` as CSV atomically (temporary file, then rename), SI units.
+def write_table(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> None:
+    """Write named columns of equal length as CSV, atomically (temporary file + rename).
 
     Values are written with 17 significant digits, so reading the file back gives the
     same numbers bit for bit.
     """
-    names = ["time", "current", "position"]
-    cols = [log.time, log.current, log.position]
-    if log.velocity is not None:
-        names.append("velocity")
-        cols.append(log.velocity)
-    for nm, v in log.truth.items():
-        names.append(nm)
-        cols.append(v)
-    table = np.column_stack(cols)
+    names = list(columns)
+    table = np.column_stack([np.asarray(columns[nm], dtype=float) for nm in names])
     atomic_write_text(path, lambda f: np.savetxt(
         f, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g"))
+
+
+def write_log(path: str | os.PathLike, log: Log) -> None:
+    """Write ``log`` (SI units, with its truth columns) as CSV, atomically."""
+    cols: dict[str, np.ndarray] = {"time": log.time, "current": log.current,
+                                   "position": log.position}
+    if log.velocity is not None:
+        cols["velocity"] = log.velocity
+    cols.update(log.truth)
+    write_table(path, cols)

@@ -12,7 +12,7 @@ torque the last mass needs beyond what its spring gives it. It is exact for a to
 the last mass; a torque on an inner mass j makes the masses beyond j wrong and
 ``τ̂_ext`` is then the estimate of the total external torque only at low frequency.
 
-The causal observer uses ``L(s) = (ω_f/(s + ω_f))^r`` (Tustin), r = 2 by default; the
+The causal observer uses ``L(s) = (ω_f/(s + ω_f))^r`` (first-order hold), r = 2 by default; the
 zero-phase variant lives in :mod:`flexsense.observers.paper`.
 """
 
@@ -49,10 +49,10 @@ class ChainEstimate:
 
 
 def spring_filter(stiffness: float, damping: float, dt: float) -> DiscreteFilter:
-    """``1/(c s + k)`` (Tustin): twist of a spring from the torque it carries."""
+    """``1/(c s + k)`` (first-order hold): twist of a spring from the torque it carries."""
     if damping == 0.0:
         return DiscreteFilter([1.0 / stiffness], [1.0])
-    return DiscreteFilter.from_tf([1.0], [damping, stiffness], dt, "bilinear")
+    return DiscreteFilter.from_tf([1.0], [damping, stiffness], dt, "foh")
 
 
 class ChainObserver:
@@ -74,13 +74,18 @@ class ChainObserver:
         check_gain("bandwidth", bandwidth, dt, limit=1.0)
         self.chain = chain
         self.bandwidth = float(bandwidth)
-        self.order = order
+        self.derivative_order = order
         self._springs = [spring_filter(k, c, dt) for k, c in zip(chain.stiffness, chain.damping)]
         self._diff = [proper_derivative(2, bandwidth, order, dt) for _ in chain.inertias]
 
     def reset(self) -> None:
         for f in self._springs + self._diff:
             f.reset()
+
+    @property
+    def order(self) -> int:
+        """Total order of the discrete filters."""
+        return sum(f.order for f in self._springs + self._diff)
 
     def step(self, theta_m: float, tau_ref: float) -> tuple[np.ndarray, np.ndarray, float]:
         """One sample: (θ̂ (n,), θ̈̂ (n,), τ̂_ext) from θ_m [rad] and τ̂_ref [N·m]."""

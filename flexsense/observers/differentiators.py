@@ -3,7 +3,7 @@
 Causal (real time)
     :func:`proper_derivative` designs ``s^m · (ω_f / (s + ω_f))^r`` with ``r >= m``, a
     derivative of order m seen through a binomial low-pass of order r and bandwidth ω_f
-    [rad/s], discretised with Tustin. Its phase lag at ω is about ``r·atan(ω/ω_f)``;
+    [rad/s], discretised with a first-order hold. Its phase lag at ω is about ``r·atan(ω/ω_f)``;
     that lag is what costs the paper's causal chain observer accuracy.
 
 Zero phase (offline logs)
@@ -33,7 +33,7 @@ __all__ = [
 
 
 def proper_derivative(m: int, bandwidth: float, order: int, dt: float) -> DiscreteFilter:
-    """Causal filter ``s^m (ω_f/(s+ω_f))^order`` (Tustin), m = 0, 1, 2, ….
+    """Causal filter ``s^m (ω_f/(s+ω_f))^order`` (first-order hold), m = 0, 1, 2, ….
 
     Parameters
     ----------
@@ -56,7 +56,7 @@ def proper_derivative(m: int, bandwidth: float, order: int, dt: float) -> Discre
     num = np.zeros(m + 1)
     num[0] = w**order
     den = np.poly(np.full(order, -w))
-    return DiscreteFilter.from_tf(num, den, dt, "bilinear")
+    return DiscreteFilter.from_tf(num, den, dt, "foh")
 
 
 def zero_phase_lowpass(x: np.ndarray, bandwidth: float, order: int, dt: float) -> np.ndarray:

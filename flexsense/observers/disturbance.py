@@ -12,7 +12,8 @@ the parameter variations. The observer low-passes it with ``G = g/(s + g)``:
 
 Discretisation: the current path is exact zero-order hold (the drive holds the current
 over each sample, so ``d̂[k]`` sees currents up to k−1); the velocity/acceleration path
-is Tustin. The estimation error obeys eq. 18, ``d/dt d̃ + g d̃ = ξ``: a step disturbance
+is a first-order hold (exact for a velocity linear between samples, as it is for a
+held current). The estimation error obeys eq. 18, ``d/dt d̃ + g d̃ = ξ``: a step disturbance
 is tracked with time constant 1/g.
 """
 
@@ -54,11 +55,16 @@ class DisturbanceObserver:
         self.g_dist = g
         self._current = DiscreteFilter.from_tf([-torque_constant * g], [1.0, g], dt, "zoh")
         num = [inertia * g, 0.0] if form == "velocity" else [inertia * g]
-        self._motion = DiscreteFilter.from_tf(num, [1.0, g], dt, "bilinear")
+        self._motion = DiscreteFilter.from_tf(num, [1.0, g], dt, "foh")
 
     def reset(self) -> None:
         self._current.reset()
         self._motion.reset()
+
+    @property
+    def order(self) -> int:
+        """Total order of the discrete filters."""
+        return self._current.order + self._motion.order
 
     def step(self, current: float, motion: float) -> float:
         """d̂ at this sample [N·m] from the current [A] and θ̇_m [rad/s] (or θ̈_m [rad/s²])."""

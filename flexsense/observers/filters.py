@@ -12,7 +12,8 @@ one-sample delay of a ZOH path).
 
 Continuous designs are discretised path by path (:func:`discretize`): ``"zoh"`` for the
 motor current, which the drive holds over each sample interval (exact), and
-``"bilinear"`` (Tustin) for sampled signals such as positions and torque estimates.
+``"foh"`` (first-order hold: exact when the signal is linear between its samples) for
+sampled signals such as velocities, positions and torque estimates.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from ..errors import ObserverDesignError
 
 __all__ = ["DiscreteFilter", "discretize", "check_gain"]
 
-Method = Literal["zoh", "bilinear"]
+Method = Literal["zoh", "foh"]
 
 
 def check_gain(name: str, value: float, dt: float, limit: float = 0.5) -> float:
@@ -64,7 +65,7 @@ def discretize(num: Sequence[float], den: Sequence[float], dt: float, method: Me
         Polynomial coefficients in s, highest power first; ``len(num) <= len(den)``.
     dt : float
         Sample interval [s].
-    method : {"zoh", "bilinear"}
+    method : {"zoh", "foh"}
 
     Returns
     -------

@@ -120,6 +120,11 @@ class PaperEstimator:
         for part in (self._velocity, self.dob, self.rtob, self.chain):
             part.reset()
 
+    @property
+    def order(self) -> int:
+        """Total order of the discrete filters of the chain."""
+        return sum(part.order for part in (self._velocity, self.dob, self.rtob, self.chain))
+
     def step(self, current: float, position: float, velocity: float | None = None
              ) -> tuple[float, float, np.ndarray, float]:
         """One sample: (d̂, τ̂_ref, θ̂ (n,), τ̂_ext) from i_m [A], θ_m [rad] (and θ̇_m)."""

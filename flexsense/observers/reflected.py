@@ -8,7 +8,7 @@ gives ``τ_ref = Δk_t i_m − ΔJ_m θ̈_m − B_m θ̇_m − F_c sign(θ̇_m) 
     τ̂_ref = G_ref[Δk_t i_m − d̂ − B_m θ̇_m − F_c sign(θ̇_m) − offset] − ΔJ_m g_ref s/(s+g_ref) θ̇_m
 
 Current and the constant offset go through exact ZOH paths; the velocity, d̂ and the
-friction sign through Tustin paths.
+friction sign through first-order-hold paths.
 """
 
 from __future__ import annotations
@@ -78,15 +78,20 @@ class ReflectedTorqueObserver:
         self.g_ref = g
         self._current = DiscreteFilter.from_tf([v.delta_torque_constant * g], [1.0, g], dt, "zoh")
         self._offset = DiscreteFilter.from_tf([-v.offset * g], [1.0, g], dt, "zoh")
-        self._dist = DiscreteFilter.from_tf([-g], [1.0, g], dt, "bilinear")
+        self._dist = DiscreteFilter.from_tf([-g], [1.0, g], dt, "foh")
         self._velocity = DiscreteFilter.from_tf(
-            [-v.delta_inertia * g, -v.viscous_friction * g], [1.0, g], dt, "bilinear")
-        self._sign = DiscreteFilter.from_tf([-v.coulomb_friction * g], [1.0, g], dt, "bilinear")
+            [-v.delta_inertia * g, -v.viscous_friction * g], [1.0, g], dt, "foh")
+        self._sign = DiscreteFilter.from_tf([-v.coulomb_friction * g], [1.0, g], dt, "foh")
         self._filters = (self._current, self._offset, self._dist, self._velocity, self._sign)
 
     def reset(self) -> None:
         for f in self._filters:
             f.reset()
+
+    @property
+    def order(self) -> int:
+        """Total order of the discrete filters."""
+        return sum(f.order for f in self._filters)
 
     def step(self, current: float, velocity: float, disturbance: float) -> float:
         """τ̂_ref at this sample [N·m]."""

@@ -1,0 +1,100 @@
+"""``flexsense estimate``: external torque (and the chain's motion) from a log."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+
+import numpy as np
+
+from ..errors import DataError
+from ..io import Log, load_plant, read_log, write_table
+from ..observers import PaperEstimator, paper_offline
+from ..plant import Plant
+from .common import add_log_options, emit_json, positive_float, say
+
+_TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "estimate", help="estimate the external torque from current and encoder",
+        description="Estimate the reflected torque, the chain's motion and the external torque "
+        "from motor current and encoder position only. --method paper runs the paper's chain "
+        "(eqs. 14-49) zero phase over the whole log; add --causal for the real-time observers.")
+    p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
+    p.add_argument("log", metavar="LOG.csv")
+    p.add_argument("--method", choices=("paper",), default="paper")
+    p.add_argument("--causal", action="store_true",
+                   help="run the causal (real-time) observers instead of the zero-phase variant")
+    p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
+                   help="differentiation bandwidth [rad/s] (default: the plant's g_ref)")
+    add_log_options(p)
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.add_argument("--out", required=True, metavar="EST.csv")
+    p.set_defaults(run=run)
+
+
+def check_truth_matches(log: Log, plant: Plant) -> None:
+    """A log's ``true_*_i`` columns must belong to a chain of the plant's length."""
+    n = plant.n_masses
+    masses = {int(m.group(2)) for c in log.columns if (m := _TRUE_INDEXED.match(c))}
+    thetas = {int(m.group(2)) for c in log.columns
+              if (m := _TRUE_INDEXED.match(c)) and m.group(1) == "theta"}
+    if (masses and max(masses) > n) or (thetas and thetas != set(range(1, n + 1))):
+        found = max(masses | thetas)
+        raise DataError(
+            f"{log.source}: the log's true_* columns describe a chain of {found} mass(es), "
+            f"the plant has {n}; use the plant the log was made with"
+        )
+
+
+def nrmse_window(n_samples: int, dt: float, bandwidth: float) -> slice:
+    """Samples compared with the truth: the start-up transient and the ends are left out."""
+    edge = int(math.ceil(max(0.5, 20.0 / bandwidth) / dt))
+    if 2 * edge >= n_samples:
+        edge = n_samples // 10
+    return slice(edge, n_samples - edge)
+
+
+def nrmse(estimate: np.ndarray, truth: np.ndarray) -> float:
+    """RMS(estimate − truth) / RMS(truth)."""
+    return float(np.sqrt(np.mean((estimate - truth) ** 2)) / np.sqrt(np.mean(truth**2)))
+
+
+def run(args: argparse.Namespace) -> int:
+    plant = load_plant(args.plant)
+    log = read_log(args.log, columns=args.columns, units=args.units, truth=True)
+    check_truth_matches(log, plant)
+    dt = log.dt
+    bw = plant.observer.g_ref if args.bandwidth is None else args.bandwidth
+    if args.causal:
+        est = PaperEstimator(plant, dt, chain_bandwidth=bw).run(log.current, log.position,
+                                                                 log.velocity)
+    else:
+        est = paper_offline(plant, log.current, log.position, dt, bandwidth=bw)
+    cols = {"time": log.time, "disturbance": est.disturbance, "tau_ref": est.tau_ref}
+    for i in range(est.theta.shape[1]):
+        cols[f"theta_{i + 1}"] = est.theta[:, i]
+    cols["tau_ext"] = est.tau_ext
+    write_table(args.out, cols)
+    summary: dict = {"out": args.out, "method": args.method,
+                     "variant": "causal" if args.causal else "zero-phase",
+                     "n_samples": log.n_samples, "fs": log.fs, "bandwidth": bw}
+    ext_truth = [v for k, v in sorted(log.truth.items()) if k.startswith("true_tau_ext_")]
+    if ext_truth:
+        win = nrmse_window(log.n_samples, dt, bw)
+        total = np.sum(ext_truth, axis=0)
+        summary["nrmse"] = {"tau_ext": nrmse(est.tau_ext[win], total[win])}
+        if "true_tau_ref" in log.truth:
+            summary["nrmse"]["tau_ref"] = nrmse(est.tau_ref[win], log.truth["true_tau_ref"][win])
+        summary["nrmse_window_s"] = [float(log.time[win.start]), float(log.time[win.stop - 1])]
+    if args.json:
+        emit_json("estimate", summary)
+    else:
+        msg = f"wrote {args.out}: {log.n_samples} samples ({summary['variant']} paper estimator)"
+        if "nrmse" in summary:
+            msg += f"; NRMSE of tau_ext against the log's truth: {summary['nrmse']['tau_ext']:.4f}"
+        say(msg)
+    return 0
