@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 
-from ..errors import DataError
+from ..errors import ConfigError, DataError
 from ..io import Log, load_plant, read_log, write_table
 from ..observers import PaperEstimator, paper_offline
 from ..plant import Plant
@@ -65,6 +65,8 @@ def nrmse(estimate: np.ndarray, truth: np.ndarray) -> float:
 
 def run(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
+    if plant.chain is None:
+        raise ConfigError(f"{args.plant}: the paper's estimator needs a [chain] in the plant")
     log = read_log(args.log, columns=args.columns, units=args.units, truth=True)
     check_truth_matches(log, plant)
     dt = log.dt
