@@ -5,6 +5,7 @@ second-order sections (:mod:`flexsense.observers.filters`); ``paper_offline`` is
 zero-phase variant for logs.
 """
 
+from .beam import BeamEstimate, CantileverObserver, cantilever_deflection, clamped_tip_deflection
 from .chain import ChainEstimate, ChainObserver
 from .compensation import CompensatedDoubleIntegrator
 from .differentiators import align_current, central_derivatives, proper_derivative, zero_phase_lowpass
@@ -15,6 +16,7 @@ from .reflected import ActuatorVariations, ReflectedTorqueObserver
 from .rigid import RigidMotion
 
 __all__ = [
+    "BeamEstimate", "CantileverObserver", "cantilever_deflection", "clamped_tip_deflection",
     "ChainEstimate", "ChainObserver", "CompensatedDoubleIntegrator", "align_current",
     "central_derivatives", "proper_derivative", "zero_phase_lowpass", "DisturbanceObserver",
     "DiscreteFilter", "discretize", "PaperEstimate", "PaperEstimator", "paper_offline",
