@@ -1,1 +1,13 @@
-"""Reserved: see DESIGN.md."""
+"""Identification: the paper's two off-line experiments as constrained least squares."""
+
+from .actuator import identify_actuator
+from .experiment import Experiment
+from .lsq import Compressed, LeastSquaresSolution, compress, solve_bounded
+from .regressors import MotorSignals, default_bandwidth, motor_signals
+from .results import IdentificationResult, SolverInfo
+
+__all__ = [
+    "identify_actuator", "Experiment", "Compressed", "LeastSquaresSolution", "compress",
+    "solve_bounded", "MotorSignals", "default_bandwidth", "motor_signals",
+    "IdentificationResult", "SolverInfo",
+]

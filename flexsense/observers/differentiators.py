@@ -27,6 +27,7 @@ from .filters import DiscreteFilter, check_gain
 __all__ = [
     "proper_derivative",
     "zero_phase_lowpass",
+    "zero_phase_highpass",
     "central_derivatives",
     "align_current",
 ]
@@ -76,6 +77,13 @@ def zero_phase_lowpass(x: np.ndarray, bandwidth: float, order: int, dt: float) -
     if x.shape[0] < 8:
         raise DataError(f"expected at least 8 samples to filter, found {x.shape[0]}")
     return scipy.signal.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad)
+
+
+def zero_phase_highpass(x: np.ndarray, corner: float, dt: float, order: int = 2) -> np.ndarray:
+    """Butterworth high-pass of ``order`` at ``corner`` [rad/s], forward and backward."""
+    w = check_gain("corner", corner, dt, limit=0.9 * math.pi)
+    sos = scipy.signal.butter(order, w * dt / math.pi, btype="high", output="sos")
+    return scipy.signal.sosfiltfilt(sos, np.asarray(x, dtype=float), axis=0)
 
 
 def central_derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

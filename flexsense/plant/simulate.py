@@ -96,15 +96,28 @@ class PositionLoop:
         Saturation of the commanded current [A], > 0.
     velocity_filter : float
         Cut-off of the velocity filter [rad/s], > 0.
+    velocity_bias : float
+        Constant speed added to the reference [rad/s] (a constant-speed run with the
+        excitation on top keeps the motor from reversing, so Coulomb friction never
+        sticks: the usual way to run a rigid-mode identification). It is reached smoothly,
+        along a raised-cosine speed ramp of ``bias_ramp`` seconds.
+    bias_ramp : float
+        Duration of that run-up [s], > 0.
     """
 
     kp: float
     kd: float
     i_max: float = 5.0
     velocity_filter: float = 200.0
+    velocity_bias: float = 0.0
+    bias_ramp: float = 2.0
 
     def __post_init__(self) -> None:
-        for name, strict in (("kp", False), ("kd", False), ("i_max", True), ("velocity_filter", True)):
+        if not (isinstance(self.velocity_bias, (int, float)) and math.isfinite(self.velocity_bias)):
+            raise ConfigError(f"position_loop.velocity_bias: expected a finite number, found "
+                              f"{self.velocity_bias!r}")
+        for name, strict in (("kp", False), ("kd", False), ("i_max", True), ("velocity_filter", True),
+                             ("bias_ramp", True)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
                 raise ConfigError(f"position_loop.{name}: expected a number, found {v!r}")
@@ -120,6 +133,7 @@ class PositionLoop:
         damping_ratio: float = 0.7,
         i_max: float = 5.0,
         velocity_filter: float = 200.0,
+        velocity_bias: float = 0.0,
     ) -> "PositionLoop":
         """Gains that give the rigid-body mode a given bandwidth [rad/s] and damping ratio."""
         if not bandwidth > 0 or not damping_ratio > 0:
@@ -130,6 +144,7 @@ class PositionLoop:
             kd=2.0 * damping_ratio * jt * bandwidth / kt,
             i_max=i_max,
             velocity_filter=velocity_filter,
+            velocity_bias=velocity_bias,
         )
 
 
@@ -256,6 +271,15 @@ def _rigid_reference(i_ff: np.ndarray, gain: float, dt: float) -> tuple[np.ndarr
     return theta, omega
 
 
+def _speed_ramp(t: np.ndarray, speed: float, ramp: float) -> tuple[np.ndarray, np.ndarray]:
+    """Position and speed of a raised-cosine run-up to ``speed`` over ``ramp`` seconds."""
+    r = np.clip(t / ramp, 0.0, 1.0)
+    omega = speed * 0.5 * (1.0 - np.cos(np.pi * r))
+    theta_up = speed * ramp * 0.5 * (r - np.sin(np.pi * r) / np.pi)
+    theta = np.where(t < ramp, theta_up, speed * ramp * 0.5 + speed * (t - ramp))
+    return theta, omega
+
+
 def simulate(
     plant: Plant,
     current: np.ndarray,
@@ -326,6 +350,10 @@ def simulate(
         theta_ref, omega_ref = _rigid_reference(
             i_ff, plant.actuator.torque_constant / plant.total_inertia, dt
         )
+        if loop.velocity_bias:
+            bias_theta, bias_omega = _speed_ramp(t, loop.velocity_bias, loop.bias_ramp)
+            theta_ref = theta_ref + bias_theta
+            omega_ref = omega_ref + bias_omega
     if x0 is None:
         state = np.zeros(nx)
     else:

@@ -1,0 +1,146 @@
+"""Experiment 1 (the paper's eqs. 22–28): the unloaded actuator's parameters.
+
+Model (DESIGN.md signs): ``k_t i_m = J_m θ̈_m + B_m θ̇_m + F_c sign(θ̇_m) + offset``.
+
+Identifiability (DESIGN.md, point 1). From current and motion alone the five numbers
+are known only up to one common factor: scaling all of them leaves every log unchanged,
+so the regressor ``[θ̈, θ̇, sign θ̇, 1, i]`` of the homogeneous problem is rank-deficient up
+to noise. The fit reports that condition number (``details["scale_condition"]``) and
+resolves the ambiguity explicitly:
+
+- by default k_t is anchored at the plant file's value and ``(J_m, B_m, F_c, offset)`` are
+  fitted to ``k_t i``;
+- with a second run taken with a known added inertia J_add
+  (``k_t i = (J_m + J_add) θ̈ + …``), the stacked runs determine k_t too.
+
+The paper's variations ``Δk_t = k_t − k_to`` and ``ΔJ_m = J_m − J_mo`` (eq. 28) are
+reported against the plant file's nominal values. Bounds: J_m >= 0, B_m >= 0, F_c >= 0
+(and k_t >= 0) as cvxpy constraints.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..plant.parameters import Plant
+from .experiment import Experiment
+from .lsq import Compressed, compress, solve_bounded
+from .regressors import MotorSignals, default_bandwidth, motor_signals
+from .results import IdentificationResult, SolverInfo
+
+__all__ = ["identify_actuator"]
+
+
+def _columns(sig: MotorSignals, coulomb: bool, offset: bool) -> tuple[list[str], list[np.ndarray]]:
+    names = ["inertia", "viscous_friction"]
+    cols = [sig.acceleration, sig.velocity]
+    if coulomb:
+        names.append("coulomb_friction")
+        cols.append(np.sign(sig.velocity))
+    if offset:
+        names.append("offset")
+        cols.append(np.ones(sig.n_samples))
+    return names, cols
+
+
+def _scale_condition(sig: MotorSignals, cols: list[np.ndarray]) -> float:
+    """Condition number of the equilibrated homogeneous regressor [cols, i]."""
+    a = np.column_stack(cols + [sig.current])
+    g = a.T @ a
+    d = 1.0 / np.sqrt(np.diag(g))
+    eig = np.linalg.eigvalsh(g * np.outer(d, d))
+    return math.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
+
+
+def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | None = None,
+                      coulomb: bool = True, offset: bool = True,
+                      bandwidth: float | None = None) -> IdentificationResult:
+    """Identify J_m, B_m, F_c and the offset (and k_t, given ``second``).
+
+    Parameters
+    ----------
+    plant : Plant
+        Its actuator gives the nominal J_mo, k_to (k_t is anchored there by default).
+    run : Experiment
+        A log of the unloaded actuator.
+    second : Experiment, optional
+        A second log with ``added_inertia > 0``: then k_t is identified too.
+    coulomb, offset : bool
+        Fit the Coulomb friction / the constant offset (both on by default).
+    bandwidth : float, optional
+        Zero-phase low-pass [rad/s]; default fs/10 (see :mod:`.regressors`).
+
+    Returns
+    -------
+    IdentificationResult
+        ``kind="actuator"``, method ``"anchored"`` or ``"added-inertia"``.
+
+    Raises
+    ------
+    IdentificationError
+        Rank-deficient excitation (e.g. constant velocity), solver failure.
+    """
+    nominal = plant.actuator
+    bw = default_bandwidth(run.fs) if bandwidth is None else bandwidth
+    sig = motor_signals(run.time, run.current, run.position, bw, velocity=run.velocity)
+    names, cols = _columns(sig, coulomb, offset)
+    scale_cond = _scale_condition(sig, cols)
+    notes = []
+    if second is None:
+        kt = nominal.torque_constant
+        data = compress(np.column_stack(cols), kt * sig.current, names)
+        sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset)
+        values = dict(zip(names, sol.x))
+        errs = dict(zip(names, sol.stderr))
+        values["torque_constant"], errs["torque_constant"] = kt, 0.0
+        method = "anchored"
+        notes.append(
+            f"k_t anchored at the plant's {kt:.6g} N m/A: from current and motion alone k_t, "
+            f"J_m, B_m, F_c and the offset share one unknown scale (condition number of the "
+            f"homogeneous regressor: {scale_cond:.3g}); give a second run with a known added "
+            f"inertia to identify k_t")
+    else:
+        if not second.added_inertia > 0:
+            raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
+        sig2 = motor_signals(second.time, second.current, second.position, bw,
+                             velocity=second.velocity)
+        names2, cols2 = _columns(sig2, coulomb, offset)
+        full = names + ["torque_constant"]
+        d1 = compress(np.column_stack(cols + [-sig.current]), np.zeros(sig.n_samples), full)
+        d2 = compress(np.column_stack(cols2 + [-sig2.current]),
+                      -second.added_inertia * sig2.acceleration, full)
+        data = d1 + d2
+        sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset + [0.0])
+        values = dict(zip(full, sol.x))
+        errs = dict(zip(full, sol.stderr))
+        method = "added-inertia"
+        notes.append(f"k_t identified from a second run with {second.added_inertia:.6g} kg m^2 "
+                     f"added (the scale ambiguity of one run: condition number {scale_cond:.3g})")
+    for nm in ("coulomb_friction", "offset"):
+        values.setdefault(nm, 0.0)
+        errs.setdefault(nm, 0.0)
+    if sol.active:
+        notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
+    actuator = dataclasses.replace(
+        nominal, inertia=max(values["inertia"], 1e-300), torque_constant=values["torque_constant"],
+        viscous_friction=values["viscous_friction"], coulomb_friction=values["coulomb_friction"],
+        offset=values["offset"])
+    rms = math.sqrt(sol.rss / sol.n_rows)
+    fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else float("nan")
+    order = ["inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"]
+    return IdentificationResult(
+        kind="actuator", method=method,
+        parameters={k: float(values[k]) for k in order},
+        stderr={k: float(errs[k]) for k in order},
+        rms_residual=rms, fit_percent=fit, condition_number=sol.condition_number,
+        n_samples=sol.n_rows, solver=SolverInfo("CLARABEL", sol.status, sol.solve_time),
+        plant=dataclasses.replace(plant, actuator=actuator),
+        details={"delta_inertia": values["inertia"] - nominal.inertia,
+                 "delta_torque_constant": values["torque_constant"] - nominal.torque_constant,
+                 "scale_condition": scale_cond, "bandwidth": bw},
+        notes=tuple(notes),
+    )

@@ -1,0 +1,211 @@
+"""Experiment 2 (the paper's eqs. 29–36): stiffness and damping from a rigid-mode log.
+
+``paper``
+    Eq. 35 as written: ``τ̂_ref = k (θ_m − θ̂) + c (θ̇_m − θ̂̇)`` with the rigid motion of
+    eq. 33, ``θ̂ = ∬ τ̂_ref/ΣJ + c_1 t + c_2``. The unknown integration constants are
+    estimated in the same least squares (DESIGN.md, point 3): with ``Φ = ∬ τ̂_ref/ΣJ``,
+    ``τ̂_ref = k (θ_m − Φ) + c (θ̇_m − Φ̇) + β_1 t + β_0`` is linear in (k, c, β_1, β_0),
+    and ``c_1 = −β_1/k``, ``c_2 = −(β_0 + c c_1)/k``. k > 0 and c >= 0 are constraints.
+    τ̂_ref comes from the log's current and motion and the plant's actuator
+    (experiment 1): ``τ̂_ref = k_t i − J_m θ̈ − B_m θ̇ − F_c sign θ̇ − offset``.
+
+``corrected``
+    The same fit measures the compliance between the motor and the chain's centre of
+    inertia, not the first spring (DESIGN.md, point 2). The symbolic model's quasi-static
+    compliance ``C_k(p)`` turns it into the chain's stiffness: with the plant's relative
+    stiffness profile ``r`` (uniform by default), ``k_1 = k_fit · C_k(r)`` and the same for
+    the damping (factor ≈ 1.61 on Table I inertias).
+
+    It also fits only in the band the excitation occupies: both sides of eq. 35 pass the
+    same zero-phase high-pass, which removes the random walk that the double integral of
+    eq. 33 makes of sensor noise (the regressors ``t``, ``1`` absorb only its linear part).
+    What remains is an errors-in-variables bias: Φ integrates the same noise τ̂_ref
+    carries, so k is biased low by roughly the noise-to-signal power ratio in the band, and
+    the damping (at 1 rad/s its torque is a fraction of a percent of τ_ref) is poorly
+    determined at realistic noise; ``model`` has neither problem.
+
+Both check the excitation first: the fraction of τ̂_ref's energy above the first
+resonance (motor clamped, the lowest flexible frequency) must stay below 1 %, else the
+rigid-body assumption of eq. 32 does not hold and the fit is refused (exit 4) with the
+band to excite in; the fraction above a fifth of that resonance (where the quasi-static
+error reaches ≈ 4 %) is reported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.integrate
+
+from ..errors import ConfigError, IdentificationError
+from ..plant.linear import modes, parameter_vector
+from ..plant.parameters import Chain, Plant
+from ..plant.symbolic import SymbolicPlant
+from ..observers.differentiators import zero_phase_highpass
+from .experiment import Experiment
+from .lsq import compress, solve_bounded
+from .regressors import MotorSignals, default_bandwidth, motor_signals
+from .results import IdentificationResult, SolverInfo
+
+__all__ = ["identify_chain", "reflected_torque", "excitation_report", "MAX_RESONANT_ENERGY"]
+
+MAX_RESONANT_ENERGY = 0.01
+
+
+def reflected_torque(plant: Plant, sig: MotorSignals) -> np.ndarray:
+    """τ̂_ref from the motor signals and the (identified) actuator [N·m], shape (M,)."""
+    a = plant.actuator
+    return (a.torque_constant * sig.current - a.inertia * sig.acceleration
+            - a.viscous_friction * sig.velocity - a.coulomb_friction * np.sign(sig.velocity)
+            - a.offset)
+
+
+def excitation_report(tau: np.ndarray, dt: float, omega_1: float) -> dict[str, float]:
+    """Energy fractions of ``tau`` (mean removed) above ω_1 and above ω_1/5."""
+    x = tau - tau.mean()
+    spec = np.abs(np.fft.rfft(x)) ** 2
+    w = 2 * math.pi * np.fft.rfftfreq(x.size, dt)
+    total = spec.sum()
+    return {"first_resonance": omega_1,
+            "energy_above_resonance": float(spec[w >= omega_1].sum() / total),
+            "quasi_static_limit": omega_1 / 5,
+            "energy_above_quasi_static_limit": float(spec[w >= omega_1 / 5].sum() / total)}
+
+
+def _profile(chain: Chain) -> tuple[np.ndarray, np.ndarray]:
+    k = np.asarray(chain.stiffness)
+    c = np.asarray(chain.damping)
+    return k / k[0], (c / c[0] if c[0] > 0 else np.ones_like(c))
+
+
+def correction_factors(plant: Plant) -> tuple[float, float]:
+    """(k_1/k_fit, c_1/c_fit) from the symbolic quasi-static compliance."""
+    rk, rc = _profile(plant.chain)
+    unit = dataclasses.replace(plant, chain=Chain(plant.chain.inertias, tuple(rk), tuple(rc)))
+    ck, cc = SymbolicPlant(plant.n_masses).compliance(parameter_vector(unit))
+    return float(ck), float(cc)
+
+
+def _detrend(cols: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals of each column after its least-squares line in t, and the lines'
+    coefficients (slope, intercept), computed with centred t (exact, well conditioned)."""
+    tm = t.mean()
+    tc = t - tm
+    means = cols.mean(axis=0)
+    slope = tc @ (cols - means) / (tc @ tc)
+    resid = cols - means - np.outer(tc, slope)
+    return resid, np.vstack([slope, means - slope * tm])
+
+
+def _highpass_corner(tau: np.ndarray, dt: float) -> float:
+    """Half the frequency below which 2 % of τ̂_ref's (detrended) energy lies [rad/s]."""
+    spec = np.abs(np.fft.rfft(tau)) ** 2
+    w = 2 * math.pi * np.fft.rfftfreq(tau.size, dt)
+    cum = np.cumsum(spec[1:]) / spec[1:].sum()
+    return float(w[1:][np.searchsorted(cum, 0.02)] / 2)
+
+
+def identify_chain(plant: Plant, run: Experiment, method: str = "corrected", *,
+                   bandwidth: float | None = None,
+                   highpass: float | None = None) -> IdentificationResult:
+    """Identify the chain's stiffness and damping (``paper`` or ``corrected``; for
+    ``model`` see :func:`flexsense.ident.model.identify_chain_model`).
+
+    Parameters
+    ----------
+    plant : Plant
+        The actuator as identified in experiment 1, the chain's inertias (and, for a
+        non-uniform chain, its relative stiffness/damping profile).
+    run : Experiment
+        A rigid-mode log.
+    method : {"paper", "corrected"}
+    bandwidth : float, optional
+        Zero-phase low-pass [rad/s] (default :func:`.regressors.default_bandwidth`).
+    highpass : float, optional
+        ``corrected`` only: corner of the zero-phase high-pass applied to both sides of
+        eq. 35 [rad/s]; 0 for none; default half the frequency below which 2 % of the
+        reflected torque's energy lies.
+
+    Raises
+    ------
+    IdentificationError
+        The log excites the resonances, the regressors are rank-deficient, or the
+        solver fails.
+    """
+    if method not in ("paper", "corrected"):
+        raise ConfigError(f"method: expected 'paper' or 'corrected', found {method!r}")
+    if plant.chain is None:
+        raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
+    bw = default_bandwidth(run.fs, plant) if bandwidth is None else bandwidth
+    sig = motor_signals(run.time, run.current, run.position, bw, velocity=run.velocity)
+    tau = reflected_torque(plant, sig)
+    w1 = float(modes(plant, "clamped").omega[0])
+    exc = excitation_report(tau, sig.dt, w1)
+    if exc["energy_above_resonance"] > MAX_RESONANT_ENERGY:
+        raise IdentificationError(
+            f"excite below {exc['quasi_static_limit']:.3g} rad/s; the log has "
+            f"{100 * exc['energy_above_resonance']:.3g} % of its reflected-torque energy above "
+            f"the first resonance ({w1:.3g} rad/s), so the chain did not move as one body "
+            f"(use --method model for such logs)")
+    total = plant.chain.total_inertia
+    t = sig.time - sig.time[0]
+    phi_dot = scipy.integrate.cumulative_trapezoid(tau / total, t, initial=0.0)
+    phi = scipy.integrate.cumulative_trapezoid(phi_dot, t, initial=0.0)
+    cols = np.column_stack([sig.position - phi, sig.velocity - phi_dot, tau])
+    # The regressors t and 1 of the integration constants are nearly collinear with the
+    # trends of θ_m − Φ and θ̇_m − Φ̇; they are projected out exactly first (Frisch–Waugh:
+    # the same least squares, without squaring that conditioning in the normal equations).
+    resid, trend = _detrend(cols, t)
+    edge = 0
+    w_hp = 0.0
+    if method == "corrected":
+        w_hp = _highpass_corner(resid[:, 2], sig.dt) if highpass is None else float(highpass)
+        if w_hp > 0:
+            resid = zero_phase_highpass(resid, w_hp, sig.dt)
+            edge = min(int(math.ceil(3 * 2 * math.pi / (w_hp * sig.dt))), resid.shape[0] // 6)
+    keep = slice(edge, resid.shape[0] - edge)
+    sol = solve_bounded(compress(resid[keep, :2], resid[keep, 2], ("stiffness", "damping")),
+                        [0.0, 0.0])
+    k_fit, c_fit = sol.x
+    if not k_fit > 0:
+        raise IdentificationError("the fitted stiffness is zero: the log shows no twist of the "
+                                  "chain; excite harder (more acceleration) below the resonance")
+    # τ = k ξ + c η + β1 t + β0  ⇒  β = trend(τ) − k trend(ξ) − c trend(η)
+    b1, b0 = trend[:, 2] - k_fit * trend[:, 0] - c_fit * trend[:, 1]
+    c1 = -b1 / k_fit
+    c2 = -(b0 + c_fit * c1) / k_fit
+    sk, sc = sol.stderr[0], sol.stderr[1]
+    details = {"k_fit": k_fit, "c_fit": c_fit, "c1": c1, "c2": c2, "bandwidth": bw,
+               "highpass": w_hp, **exc}
+    notes = [f"{100 * exc['energy_above_quasi_static_limit']:.3g} % of the reflected-torque "
+             f"energy lies above {exc['quasi_static_limit']:.3g} rad/s, where the quasi-static "
+             f"assumption starts to cost accuracy"]
+    if method == "corrected":
+        fk, fc = correction_factors(plant)
+        k1, c1_ = k_fit * fk, c_fit * fc
+        sk, sc = sk * fk, sc * fc
+        details.update({"stiffness_factor": fk, "damping_factor": fc})
+        notes.append(f"corrected for the centre-of-inertia compliance: k = {fk:.4g} x k_fit, "
+                     f"c = {fc:.4g} x c_fit")
+    else:
+        k1, c1_ = k_fit, c_fit
+        notes.append("eq. 35 as written: this is the compliance between the motor and the "
+                     "chain's centre of inertia, not the first spring (see --method corrected)")
+    rk, rc = _profile(plant.chain)
+    stiff = tuple(float(k1 * r) for r in rk)
+    damp = tuple(float(c1_ * r) for r in rc)
+    chain = Chain(plant.chain.inertias, stiff, damp)
+    uniform = plant.chain.is_uniform
+    rms = math.sqrt(sol.rss / sol.n_rows)
+    fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2))
+    return IdentificationResult(
+        kind="chain", method=method,
+        parameters={"stiffness": stiff[0] if uniform else stiff,
+                    "damping": damp[0] if uniform else damp},
+        stderr={"stiffness": float(sk) if uniform else tuple(float(sk * r) for r in rk),
+                "damping": float(sc) if uniform else tuple(float(sc * r) for r in rc)},
+        rms_residual=rms, fit_percent=fit, condition_number=sol.condition_number,
+        n_samples=sol.n_rows, solver=SolverInfo("CLARABEL", sol.status, sol.solve_time),
+        plant=dataclasses.replace(plant, chain=chain), details=details, notes=tuple(notes))

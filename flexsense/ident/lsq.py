@@ -1,0 +1,193 @@
+"""Constrained linear least squares on compressed data (cvxpy + Clarabel).
+
+Never one row per sample to cvxpy: :func:`compress` makes one pass over the regressor
+rows, in chunks that stay in cache, and accumulates the Gram matrix ``[A b]ᵀ[A b]`` (memory
+independent of the log length; about the cost of forming ``AᵀA`` once). The small problem
+is then equilibrated (columns scaled to unit norm, which the Gram entries allow exactly),
+factored ``Gs = RᵀR`` (Cholesky), and posed as ``min ‖R₁₁ z − r₁₂‖²`` subject to the physical
+bounds on ``x = D z``. The cvxpy problem is built once per (size, bounds) with Parameters
+and is DPP, so batch jobs only re-solve it.
+
+The normal equations square the condition number of the *equilibrated* regressor; the
+condition number is reported, and above :data:`MAX_CONDITION` the problem is refused
+(``IdentificationError``) rather than solved into noise.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Sequence
+
+import cvxpy as cp
+import numpy as np
+
+from ..errors import DataError, IdentificationError
+
+__all__ = ["Compressed", "compress", "LeastSquaresSolution", "solve_bounded", "MAX_CONDITION"]
+
+MAX_CONDITION = 1e7
+_CHUNK = 262144
+
+
+@dataclass(frozen=True)
+class Compressed:
+    """Sufficient statistics of a least-squares problem ``A x ≈ b``.
+
+    Attributes
+    ----------
+    gram : ndarray, shape (p+1, p+1)
+        ``[A b]ᵀ [A b]``.
+    n_rows : int
+    names : tuple of str
+        Names of the p unknowns.
+    """
+
+    gram: np.ndarray
+    n_rows: int
+    names: tuple[str, ...]
+
+    def __add__(self, other: "Compressed") -> "Compressed":
+        if self.names != other.names:
+            raise DataError(f"cannot merge problems in {self.names} and {other.names}")
+        return Compressed(self.gram + other.gram, self.n_rows + other.n_rows, self.names)
+
+
+def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], chunk: int = _CHUNK) -> Compressed:
+    """Accumulate ``[A b]ᵀ[A b]`` in one pass over the rows.
+
+    Parameters
+    ----------
+    a : ndarray, shape (N, p)
+    b : ndarray, shape (N,)
+    names : sequence of p str
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if a.ndim != 2 or b.shape != (a.shape[0],):
+        raise DataError(f"regressors: expected A of shape (N, p) and b of shape (N,), got "
+                        f"{a.shape} and {b.shape}")
+    if a.shape[1] != len(names):
+        raise DataError(f"regressors: {a.shape[1]} columns but {len(names)} names")
+    p = a.shape[1]
+    g = np.zeros((p + 1, p + 1))
+    for s in range(0, a.shape[0], chunk):
+        ac, bc = a[s:s + chunk], b[s:s + chunk]
+        g[:p, :p] += ac.T @ ac
+        g[:p, p] += ac.T @ bc
+        g[p, p] += bc @ bc
+    g[p, :p] = g[:p, p]
+    return Compressed(g, int(a.shape[0]), tuple(names))
+
+
+@dataclass(frozen=True)
+class LeastSquaresSolution:
+    """Result of :func:`solve_bounded`.
+
+    Attributes
+    ----------
+    x : ndarray, shape (p,)
+    covariance : ndarray, shape (p, p)
+        ``σ² (AᵀA)⁻¹`` with ``σ² = rss/(N − p)`` (white-residual assumption).
+    rss : float
+        Residual sum of squares.
+    b_norm2 : float
+        ``‖b‖²``.
+    n_rows : int
+    condition_number : float
+        Of the equilibrated regressor matrix.
+    status : str
+        cvxpy status.
+    solve_time : float
+        Solver wall time [s].
+    active : tuple of str
+        Unknowns that ended on a bound.
+    """
+
+    x: np.ndarray
+    covariance: np.ndarray
+    rss: float
+    b_norm2: float
+    n_rows: int
+    condition_number: float
+    status: str
+    solve_time: float
+    active: tuple[str, ...]
+
+    @property
+    def stderr(self) -> np.ndarray:
+        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+
+@lru_cache(maxsize=64)
+def _problem(p: int, bounded: tuple[bool, ...]):
+    z = cp.Variable(p)
+    r = cp.Parameter((p, p))
+    y = cp.Parameter(p)
+    lb = cp.Parameter(p)
+    cons = [z[i] >= lb[i] for i in range(p) if bounded[i]]
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(r @ z - y)), cons)
+    return prob, z, r, y, lb
+
+
+def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquaresSolution:
+    """``min ‖A x − b‖²`` subject to ``x_i >= lower_i`` (None: free), with Clarabel.
+
+    Raises
+    ------
+    IdentificationError
+        Rank-deficient or too ill-conditioned regressors (names the weakest direction),
+        or a solver status other than optimal.
+    """
+    p = len(data.names)
+    g = data.gram
+    diag = np.diag(g)[:p]
+    if data.n_rows <= p:
+        raise IdentificationError(f"{data.n_rows} samples for {p} unknowns; record a longer log")
+    zero = [nm for nm, d in zip(data.names, diag) if not d > 0]
+    if zero:
+        raise IdentificationError(
+            f"the regressor {', '.join(zero)} is identically zero in this log; excite the "
+            f"motion that reveals it (or leave it out)")
+    d = 1.0 / np.sqrt(diag)
+    gs = g[:p, :p] * np.outer(d, d)
+    eig, vec = np.linalg.eigh(gs)
+    cond = math.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
+    if not cond < MAX_CONDITION:
+        weak = vec[:, 0]
+        order = np.argsort(-np.abs(weak))
+        combo = " and ".join(data.names[i] for i in order[:2])
+        raise IdentificationError(
+            f"the regressors are rank-deficient (condition number {cond:.3g}): the log does "
+            f"not tell {combo} apart; change the excitation so that they vary independently")
+    bs = g[:p, p] * d
+    rfac = np.linalg.cholesky(gs).T
+    y = np.linalg.solve(rfac.T, bs)
+    bounded = tuple(lb is not None for lb in lower)
+    prob, z, rp, yp, lbp = _problem(p, bounded)
+    rp.value = rfac
+    yp.value = y
+    lbp.value = np.array([0.0 if lb is None else lb / di for lb, di in zip(lower, d)])
+    t0 = _time.perf_counter()
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.SolverError as exc:
+        raise IdentificationError(f"the solver failed ({exc}); check the log's excitation") from None
+    elapsed = _time.perf_counter() - t0
+    if prob.status != cp.OPTIMAL:
+        raise IdentificationError(
+            f"the least-squares solver ended with status {prob.status!r}; the problem is badly "
+            f"posed for this log (check bounds and excitation)")
+    x = np.asarray(z.value) * d
+    xt = np.concatenate([x, [-1.0]])
+    rss = max(float(xt @ g @ xt), 0.0)
+    sigma2 = rss / (data.n_rows - p)
+    rinv = np.linalg.inv(rfac)
+    cov = sigma2 * (rinv @ rinv.T) * np.outer(d, d)
+    active = tuple(nm for nm, lb, xi, di in zip(data.names, lower, x, d)
+                   if lb is not None and abs(xi - lb) <= 1e-9 * max(1.0, abs(lb)) + 1e-9 * d.max())
+    return LeastSquaresSolution(x=x, covariance=cov, rss=rss, b_norm2=float(g[p, p]),
+                                n_rows=data.n_rows, condition_number=cond,
+                                status=str(prob.status), solve_time=elapsed, active=active)

@@ -1,0 +1,119 @@
+"""Motor signals for identification: aligned current, velocity and acceleration.
+
+Both the current and the encoder position are low-passed by the same zero-phase
+Butterworth filter (order 4 by default, as in the EMPS reference procedure), then the
+velocity and acceleration are exact central differences of the filtered position, and
+the current is aligned to them: the second central difference at sample k equals the
+mean of the accelerations held over [t_{k−1}, t_k) and [t_k, t_{k+1}), so it belongs to
+the mean of currents k−1 and k (DESIGN.md, point 5). A logged velocity column, when
+present, is filtered and differentiated instead of the position. ``edge`` samples are
+dropped at both ends, where the zero-phase filter and the differences are not valid.
+
+Default band (:func:`default_bandwidth`): fs/10 (100 Hz at 1 kHz, the EMPS choice); for a
+chain it is also kept at most twice the highest resonance of the model, so that the fit
+sees the whole chain but not the encoder's quantization noise far above it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DataError
+from ..observers.differentiators import align_current, central_derivatives, zero_phase_lowpass
+from ..plant.linear import modes
+from ..plant.parameters import Plant
+
+__all__ = ["MotorSignals", "motor_signals", "default_bandwidth"]
+
+
+def default_bandwidth(fs: float, plant: Plant | None = None) -> float:
+    """Identification low-pass [rad/s]: ``2π fs/10``, at most twice the top resonance."""
+    w = 2.0 * math.pi * fs / 10.0
+    if plant is not None and plant.chain is not None:
+        w = min(w, 2.0 * float(modes(plant).omega[-1]))
+    return w
+
+
+@dataclass(frozen=True)
+class MotorSignals:
+    """Filtered, aligned motor signals (time on axis 0, edges already dropped).
+
+    Attributes
+    ----------
+    time : ndarray, shape (M,)
+        [s].
+    current : ndarray, shape (M,)
+        Aligned, filtered current [A].
+    position, velocity, acceleration : ndarray, shape (M,)
+        [rad], [rad/s], [rad/s²].
+    dt : float
+        Sample interval [s].
+    bandwidth : float
+        Low-pass cut-off used [rad/s].
+    first : int
+        Index in the original log of the first kept sample.
+    """
+
+    time: np.ndarray
+    current: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    dt: float
+    bandwidth: float
+    first: int
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.time.size)
+
+
+def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
+                  bandwidth: float, *, velocity: np.ndarray | None = None, order: int = 4,
+                  edge: int | None = None) -> MotorSignals:
+    """Filter, differentiate and align a log's motor signals (see the module notes).
+
+    Parameters
+    ----------
+    time, current, position : ndarray, shape (N,)
+        [s], [A], [rad]; uniformly sampled.
+    bandwidth : float
+        Zero-phase low-pass cut-off [rad/s].
+    velocity : ndarray, shape (N,), optional
+        Logged motor velocity [rad/s].
+    order : int
+        Butterworth order.
+    edge : int, optional
+        Samples dropped at each end; default ``max(50, 20 / (bandwidth·dt))``.
+
+    Raises
+    ------
+    DataError
+        If the log is too short for the band (fewer than 10 samples would remain).
+    """
+    time = np.asarray(time, dtype=float)
+    n = time.size
+    dt = float((time[-1] - time[0]) / (n - 1))
+    if edge is None:
+        edge = max(50, int(math.ceil(20.0 / (bandwidth * dt))))
+    if n - 2 * edge < 10 * max(1, int(math.ceil(2 * math.pi / (bandwidth * dt)))):
+        raise DataError(
+            f"log: {n} samples are too few for a {bandwidth:.4g} rad/s band ({edge} samples are "
+            f"dropped at each end); record a longer log or raise the band"
+        )
+    cols = [align_current(current), np.asarray(position, dtype=float)]
+    if velocity is not None:
+        cols.append(np.asarray(velocity, dtype=float))
+    filt = zero_phase_lowpass(np.column_stack(cols), bandwidth, order, dt)
+    if velocity is None:
+        w, a = central_derivatives(filt[:, 1], dt)
+    else:
+        w = filt[:, 2]
+        a = central_derivatives(w, dt)[0]
+    keep = slice(edge, n - edge)
+    return MotorSignals(time=time[keep], current=filt[keep, 0], position=filt[keep, 1],
+                        velocity=w[keep], acceleration=a[keep], dt=dt, bandwidth=float(bandwidth),
+                        first=edge)
