@@ -30,6 +30,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="run the causal (real-time) observers instead of the zero-phase variant")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
                    help="differentiation bandwidth [rad/s] (default: the plant's g_ref)")
+    p.add_argument("--current-timing", choices=("held", "sampled"), default="held",
+                   help="zero-phase variant: 'held' (current k applied over [t_k, t_k+1)) or "
+                   "'sampled' (measured at t_k with the position) (default held)")
     add_log_options(p)
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--out", required=True, metavar="EST.csv")
@@ -75,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
         est = PaperEstimator(plant, dt, chain_bandwidth=bw).run(log.current, log.position,
                                                                  log.velocity)
     else:
-        est = paper_offline(plant, log.current, log.position, dt, bandwidth=bw)
+        est = paper_offline(plant, log.current, log.position, dt, bandwidth=bw,
+                            current_timing=args.current_timing)
     cols = {"time": log.time, "disturbance": est.disturbance, "tau_ref": est.tau_ref}
     for i in range(est.theta.shape[1]):
         cols[f"theta_{i + 1}"] = est.theta[:, i]

@@ -1,13 +1,15 @@
 """Identification: the paper's two off-line experiments as constrained least squares."""
 
 from .actuator import identify_actuator
+from .chain import identify_chain
+from .model import identify_chain_model
 from .experiment import Experiment
 from .lsq import Compressed, LeastSquaresSolution, compress, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import IdentificationResult, SolverInfo
 
 __all__ = [
-    "identify_actuator", "Experiment", "Compressed", "LeastSquaresSolution", "compress",
+    "identify_actuator", "identify_chain", "identify_chain_model", "Experiment", "Compressed", "LeastSquaresSolution", "compress",
     "solve_bounded", "MotorSignals", "default_bandwidth", "motor_signals",
     "IdentificationResult", "SolverInfo",
 ]

@@ -40,7 +40,7 @@ def _columns(sig: MotorSignals, coulomb: bool, offset: bool) -> tuple[list[str],
     cols = [sig.acceleration, sig.velocity]
     if coulomb:
         names.append("coulomb_friction")
-        cols.append(np.sign(sig.velocity))
+        cols.append(sig.friction_sign)
     if offset:
         names.append("offset")
         cols.append(np.ones(sig.n_samples))
@@ -86,10 +86,11 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
     """
     nominal = plant.actuator
     bw = default_bandwidth(run.fs) if bandwidth is None else bandwidth
-    sig = motor_signals(run.time, run.current, run.position, bw, velocity=run.velocity)
+    sig = motor_signals(run.time, run.current, run.position, bw,
+                        velocity=run.velocity, current_timing=run.current_timing)
     names, cols = _columns(sig, coulomb, offset)
     scale_cond = _scale_condition(sig, cols)
-    notes = []
+    notes = [f"current taken as {run.current_timing} (see Experiment.current_timing)"]
     if second is None:
         kt = nominal.torque_constant
         data = compress(np.column_stack(cols), kt * sig.current, names)
@@ -107,7 +108,7 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
         if not second.added_inertia > 0:
             raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
         sig2 = motor_signals(second.time, second.current, second.position, bw,
-                             velocity=second.velocity)
+                        velocity=second.velocity, current_timing=second.current_timing)
         names2, cols2 = _columns(sig2, coulomb, offset)
         full = names + ["torque_constant"]
         d1 = compress(np.column_stack(cols + [-sig.current]), np.zeros(sig.n_samples), full)

@@ -58,7 +58,7 @@ def reflected_torque(plant: Plant, sig: MotorSignals) -> np.ndarray:
     """τ̂_ref from the motor signals and the (identified) actuator [N·m], shape (M,)."""
     a = plant.actuator
     return (a.torque_constant * sig.current - a.inertia * sig.acceleration
-            - a.viscous_friction * sig.velocity - a.coulomb_friction * np.sign(sig.velocity)
+            - a.viscous_friction * sig.velocity - a.coulomb_friction * sig.friction_sign
             - a.offset)
 
 
@@ -139,7 +139,8 @@ def identify_chain(plant: Plant, run: Experiment, method: str = "corrected", *,
     if plant.chain is None:
         raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
     bw = default_bandwidth(run.fs, plant) if bandwidth is None else bandwidth
-    sig = motor_signals(run.time, run.current, run.position, bw, velocity=run.velocity)
+    sig = motor_signals(run.time, run.current, run.position, bw,
+                        velocity=run.velocity, current_timing=run.current_timing)
     tau = reflected_torque(plant, sig)
     w1 = float(modes(plant, "clamped").omega[0])
     exc = excitation_report(tau, sig.dt, w1)

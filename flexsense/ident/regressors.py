@@ -3,7 +3,8 @@
 Both the current and the encoder position are low-passed by the same zero-phase
 Butterworth filter (order 4 by default, as in the EMPS reference procedure), then the
 velocity and acceleration are exact central differences of the filtered position, and
-the current is aligned to them: the second central difference at sample k equals the
+the current is aligned to them (the sign of the velocity, for Coulomb friction, is
+filtered by the same low-pass: parallel filtering): the second central difference at sample k equals the
 mean of the accelerations held over [t_{k−1}, t_k) and [t_k, t_{k+1}), so it belongs to
 the mean of currents k−1 and k (DESIGN.md, point 5). A logged velocity column, when
 present, is filtered and differentiated instead of the position. ``edge`` samples are
@@ -49,6 +50,10 @@ class MotorSignals:
         Aligned, filtered current [A].
     position, velocity, acceleration : ndarray, shape (M,)
         [rad], [rad/s], [rad/s²].
+    friction_sign : ndarray, shape (M,)
+        ``sign(θ̇_m)`` passed through the same low-pass as the current (parallel
+        filtering: every term of the torque equation sees the same filter, so the
+        Coulomb jump in the filtered current meets a regressor smoothed alike).
     dt : float
         Sample interval [s].
     bandwidth : float
@@ -62,6 +67,7 @@ class MotorSignals:
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    friction_sign: np.ndarray
     dt: float
     bandwidth: float
     first: int
@@ -73,7 +79,7 @@ class MotorSignals:
 
 def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
                   bandwidth: float, *, velocity: np.ndarray | None = None, order: int = 4,
-                  edge: int | None = None) -> MotorSignals:
+                  edge: int | None = None, current_timing: str = "held") -> MotorSignals:
     """Filter, differentiate and align a log's motor signals (see the module notes).
 
     Parameters
@@ -88,6 +94,9 @@ def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
         Butterworth order.
     edge : int, optional
         Samples dropped at each end; default ``max(50, 20 / (bandwidth·dt))``.
+    current_timing : {"held", "sampled"}
+        See :class:`~flexsense.ident.Experiment`: ``held`` aligns the current to the
+        central differences, ``sampled`` leaves it as logged.
 
     Raises
     ------
@@ -104,7 +113,8 @@ def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
             f"log: {n} samples are too few for a {bandwidth:.4g} rad/s band ({edge} samples are "
             f"dropped at each end); record a longer log or raise the band"
         )
-    cols = [align_current(current), np.asarray(position, dtype=float)]
+    i = align_current(current) if current_timing == "held" else np.asarray(current, dtype=float)
+    cols = [i, np.asarray(position, dtype=float)]
     if velocity is not None:
         cols.append(np.asarray(velocity, dtype=float))
     filt = zero_phase_lowpass(np.column_stack(cols), bandwidth, order, dt)
@@ -113,7 +123,8 @@ def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
     else:
         w = filt[:, 2]
         a = central_derivatives(w, dt)[0]
+    sign = zero_phase_lowpass(np.sign(w), bandwidth, order, dt)
     keep = slice(edge, n - edge)
     return MotorSignals(time=time[keep], current=filt[keep, 0], position=filt[keep, 1],
-                        velocity=w[keep], acceleration=a[keep], dt=dt, bandwidth=float(bandwidth),
-                        first=edge)
+                        velocity=w[keep], acceleration=a[keep], friction_sign=sign[keep], dt=dt,
+                        bandwidth=float(bandwidth), first=edge)

@@ -8,7 +8,13 @@ zero-phase variant for logs.
 from .beam import BeamEstimate, CantileverObserver, cantilever_deflection, clamped_tip_deflection
 from .chain import ChainEstimate, ChainObserver
 from .compensation import CompensatedDoubleIntegrator
-from .differentiators import align_current, central_derivatives, proper_derivative, zero_phase_lowpass
+from .differentiators import (
+    align_current,
+    central_derivatives,
+    proper_derivative,
+    zero_phase_highpass,
+    zero_phase_lowpass,
+)
 from .disturbance import DisturbanceObserver
 from .filters import DiscreteFilter, discretize
 from .paper import PaperEstimate, PaperEstimator, paper_offline
@@ -18,7 +24,8 @@ from .rigid import RigidMotion
 __all__ = [
     "BeamEstimate", "CantileverObserver", "cantilever_deflection", "clamped_tip_deflection",
     "ChainEstimate", "ChainObserver", "CompensatedDoubleIntegrator", "align_current",
-    "central_derivatives", "proper_derivative", "zero_phase_lowpass", "DisturbanceObserver",
+    "central_derivatives", "proper_derivative", "zero_phase_lowpass", "zero_phase_highpass",
+    "DisturbanceObserver",
     "DiscreteFilter", "discretize", "PaperEstimate", "PaperEstimator", "paper_offline",
     "ActuatorVariations", "ReflectedTorqueObserver", "RigidMotion",
 ]

@@ -160,7 +160,7 @@ def _check_inputs(current, position, velocity=None):
 
 def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float,
                   nominal: Actuator | None = None, bandwidth: float | None = None,
-                  order: int | None = None) -> PaperEstimate:
+                  order: int | None = None, current_timing: str = "held") -> PaperEstimate:
     """The paper's estimation chain, zero phase, over a whole log.
 
     Parameters
@@ -177,6 +177,10 @@ def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: f
         ω_f of the zero-phase low-pass [rad/s]; default ``plant.observer.g_ref``.
     order : int, optional
         Butterworth order p; default n + 2.
+    current_timing : {"held", "sampled"}
+        ``held`` (current k applied over [t_k, t_k+1)): aligned to the central
+        differences as the mean of currents k−1 and k; ``sampled`` (measured at t_k
+        with the position): used as logged.
 
     Returns
     -------
@@ -190,7 +194,10 @@ def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: f
     p = chain.n + 2 if order is None else order
     nominal = plant.actuator if nominal is None else nominal
     act = plant.actuator
-    filt = zero_phase_lowpass(np.column_stack([align_current(current), position]), wf, p, dt)
+    if current_timing not in ("held", "sampled"):
+        raise ConfigError(f"current_timing: expected 'held' or 'sampled', found {current_timing!r}")
+    i_in = align_current(current) if current_timing == "held" else current
+    filt = zero_phase_lowpass(np.column_stack([i_in, position]), wf, p, dt)
     i_f, theta_f = filt[:, 0], filt[:, 1]
     w, a = central_derivatives(theta_f, dt)
     d = nominal.inertia * a - nominal.torque_constant * i_f

@@ -11,6 +11,8 @@ from .linear import (
     parameter_vector,
     quasi_static_compliance,
     state_space,
+    statespace,
+    to_control,
 )
 from .parameters import Actuator, Chain, ObserverGains, Plant
 from .presets import PRESETS, preset
@@ -21,6 +23,6 @@ __all__ = [
     "Actuator", "Chain", "ObserverGains", "Plant", "PRESETS", "preset",
     "Modes", "QuasiStaticCompliance", "discretize", "mass_damping_stiffness", "modes",
     "output_matrix", "parameter_names", "parameter_vector", "quasi_static_compliance",
-    "state_space", "Measurement", "PositionLoop", "SimulationResult", "TorqueProfile",
+    "state_space", "statespace", "to_control", "Measurement", "PositionLoop", "SimulationResult", "TorqueProfile",
     "simulate", "SymbolicPlant",
 ]

@@ -16,6 +16,7 @@ from typing import Literal
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 
 from ..errors import ConfigError
 from .parameters import Plant
@@ -31,6 +32,8 @@ __all__ = [
     "modes",
     "QuasiStaticCompliance",
     "quasi_static_compliance",
+    "statespace",
+    "to_control",
 ]
 
 Boundary = Literal["free", "clamped"]
@@ -274,3 +277,31 @@ def quasi_static_compliance(plant: Plant) -> QuasiStaticCompliance:
     ck = float(np.sum(w / k))
     cc = math.inf if np.any(c == 0.0) else float(np.sum(w / c))
     return QuasiStaticCompliance(stiffness=ck, damping=cc)
+
+
+def statespace(plant: Plant) -> scipy.signal.StateSpace:
+    """The plant as a continuous :class:`scipy.signal.StateSpace`.
+
+    Inputs ``(i_m, τ_ext,1..n)``, outputs ``(θ_m, θ̇_m, τ_ref)`` (:func:`output_matrix`),
+    state ``(q, q̇)``; Coulomb friction and the offset are not part of the linear model.
+    """
+    a, b = state_space(plant)
+    c = output_matrix(plant)
+    return scipy.signal.StateSpace(a, b, c, np.zeros((c.shape[0], b.shape[1])))
+
+
+def to_control(plant: Plant):
+    """The plant as a python-control ``StateSpace`` (same layout as :func:`statespace`).
+
+    Raises
+    ------
+    ConfigError
+        If python-control is not installed (``pip install control``).
+    """
+    try:
+        import control  # optional dependency: only this export needs it
+    except ImportError:
+        raise ConfigError("to_control: python-control is not installed (pip install control)") from None
+    ss = statespace(plant)
+    return control.ss(ss.A, ss.B, ss.C, ss.D, inputs=["current"] + [
+        f"tau_ext_{i}" for i in range(1, plant.n_dof)], outputs=["theta_m", "omega_m", "tau_ref"])

@@ -1,0 +1,111 @@
+"""``flexsense identify actuator|chain``: the paper's two off-line experiments from logs."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import ConfigError
+from ..ident import Experiment, IdentificationResult, identify_actuator, identify_chain, identify_chain_model
+from ..io import Log, load_plant, read_log, write_plant
+from .common import add_log_options, emit_json, positive_float, say
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("identify", help="identify the actuator or the chain from a log",
+                       description="Constrained least-squares identification (cvxpy + Clarabel) "
+                       "of the actuator (experiment 1) or the chain (experiment 2).")
+    kinds = p.add_subparsers(dest="kind", metavar="actuator|chain")
+    kinds.required = True
+    a = kinds.add_parser("actuator", help="J_m, B_m, F_c, offset (and k_t with --second)",
+                         description="Identify the unloaded actuator: inertia, viscous and "
+                         "Coulomb friction and offset, with k_t anchored at the plant's value, "
+                         "or identified from a second run with a known added inertia.")
+    _common(a)
+    a.add_argument("--no-coulomb", action="store_true", help="do not fit Coulomb friction")
+    a.add_argument("--no-offset", action="store_true", help="do not fit a constant offset")
+    a.add_argument("--second", metavar="LOG2.csv", help="a run with a known added inertia")
+    a.add_argument("--added-inertia", type=positive_float("added-inertia"), metavar="KG_M2",
+                   help="the inertia added for --second [kg m^2]")
+    a.set_defaults(run=run_actuator)
+    c = kinds.add_parser("chain", help="stiffness and damping of the chain",
+                         description="Identify the chain's stiffness and damping: 'paper' (eq. "
+                         "35 as written), 'corrected' (with the centre-of-inertia correction, "
+                         "rigid-mode logs), or 'model' (output-error fit, any log).")
+    _common(c)
+    c.add_argument("--method", choices=("paper", "corrected", "model"), default="corrected")
+    c.add_argument("--per-spring", action="store_true",
+                   help="model method: one stiffness and damping per spring")
+    c.set_defaults(run=run_chain)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
+    p.add_argument("log", metavar="LOG.csv")
+    p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
+                   help="zero-phase low-pass of the regressors [rad/s] (default fs/10)")
+    p.add_argument("--current-timing", choices=("held", "sampled"), default="held",
+                   help="'held': current k is applied over [t_k, t_k+1) (drives, flexsense's "
+                   "simulator); 'sampled': measured at t_k together with the position "
+                   "(e.g. EMPS) (default held)")
+    add_log_options(p)
+    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    p.add_argument("--out", metavar="P_OUT.toml", help="write the plant with the identified values")
+
+
+def _experiment(log: Log, timing: str, added_inertia: float = 0.0) -> Experiment:
+    return Experiment(log.time, log.current, log.position, log.velocity, added_inertia,
+                      timing, log.source)
+
+
+def _report(args: argparse.Namespace, result: IdentificationResult) -> int:
+    if args.out:
+        write_plant(args.out, result.plant)
+    if args.json:
+        emit_json(result.kind, result.to_dict())
+        return 0
+    print(f"{result.kind} identification ({result.method}), {result.n_samples} samples")
+    for name, value in result.parameters.items():
+        err = result.stderr[name]
+        if isinstance(value, tuple):
+            text = ", ".join(f"{v:.6g} ± {e:.2g}" for v, e in zip(value, err))  # type: ignore[arg-type]
+        else:
+            text = f"{value:.6g} ± {err:.2g}"
+        print(f"  {name:17s} {text}")
+    print(f"  fit {result.fit_percent:.2f} %, rms residual {result.rms_residual:.3g} N m, "
+          f"condition number {result.condition_number:.3g}")
+    for note in result.notes:
+        say(f"note: {note}")
+    if args.out:
+        say(f"wrote {args.out}")
+    return 0
+
+
+def run_actuator(args: argparse.Namespace) -> int:
+    plant = load_plant(args.plant)
+    if (args.second is None) != (args.added_inertia is None):
+        raise ConfigError("--second and --added-inertia go together")
+    log = read_log(args.log, columns=args.columns, units=args.units)
+    second = None
+    if args.second:
+        second = _experiment(read_log(args.second, columns=args.columns, units=args.units),
+                             args.current_timing, args.added_inertia)
+    result = identify_actuator(plant, _experiment(log, args.current_timing), second=second,
+                               coulomb=not args.no_coulomb, offset=not args.no_offset,
+                               bandwidth=args.bandwidth)
+    return _report(args, result)
+
+
+def run_chain(args: argparse.Namespace) -> int:
+    plant = load_plant(args.plant)
+    if plant.chain is None:
+        raise ConfigError(f"{args.plant}: chain identification needs a [chain] with its inertias")
+    if args.per_spring and args.method != "model":
+        raise ConfigError("--per-spring needs --method model")
+    log = read_log(args.log, columns=args.columns, units=args.units)
+    run = _experiment(log, args.current_timing)
+    if args.method == "model":
+        result = identify_chain_model(plant, run, per_spring=args.per_spring,
+                                      bandwidth=args.bandwidth)
+    else:
+        result = identify_chain(plant, run, args.method, bandwidth=args.bandwidth)
+    return _report(args, result)

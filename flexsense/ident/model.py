@@ -1,0 +1,222 @@
+"""Experiment 2 by output error: the chain's k and c from its simulated reflected torque.
+
+The chain alone, driven by the measured motor motion, is simulated and its reflected
+torque matched to the one observed from the current (:func:`.chain.reflected_torque`).
+Twist coordinates ``δ_i = θ_i − θ_m`` make this stable and well scaled: the chain is
+anchored to the motor (no rigid-body drift) and driven by the motor's acceleration,
+``J_i (δ̈_i + θ̈_m) = τ_i − τ_{i+1}``, ``τ_i = k_i (δ_{i−1} − δ_i) + c_i (δ̇_{i−1} − δ̇_i)``,
+``δ_0 = 0``, ``τ_ref = τ_1``. No double integral of a noisy torque is formed, so neither the
+drift nor the errors-in-variables bias of eq. 33 arise, and the resonances may be excited
+(broadband logs work, and inform the fit best).
+
+The motion is integrated with one classical Runge–Kutta step per sample, the motor
+acceleration taken linear between samples; both logs and model pass through the same
+zero-phase low-pass, so the comparison is consistent. The unknowns are ``log k`` and
+``log c`` (uniform: one scale on the plant's relative profile; ``per_spring``: one per
+spring), so they stay positive, plus the initial twist state. They are found by
+Levenberg–Marquardt (Gauss–Newton with damping) on CasADi's forward-mode derivatives of
+the simulated torque, started from the ``corrected`` fit when the log allows it and from
+the plant file's values otherwise. Samples where the motor stands still are left out of
+the residual: the Coulomb friction of a stuck motor is not F_c·sign(θ̇).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError, IdentificationError
+from ..plant.parameters import Chain, Plant
+from .chain import identify_chain, reflected_torque
+from .experiment import Experiment
+from .regressors import default_bandwidth, motor_signals
+from .results import IdentificationResult, SolverInfo
+
+__all__ = ["identify_chain_model", "chain_torque_function"]
+
+_MAX_ITER = 40
+_MAX_LOG_STEP = 0.5
+
+
+def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int,
+                          k_map: np.ndarray, c_map: np.ndarray) -> ca.Function:
+    """CasADi function ``(q, x0, a) -> (τ_ref (1, N), ∂τ_ref/∂[q; x0] (N, nq + 2n))``.
+
+    ``q = (log k-scales, log c-scales)``; ``k = k_map @ exp(q_k)``, ``c = c_map @ exp(q_c)``
+    with ``k_map`` (n, nq_k) and ``c_map`` (n, nq_c). ``a`` (1, N+1) is the motor
+    acceleration at the samples.
+    """
+    n = len(inertias)
+    nqk, nqc = k_map.shape[1], c_map.shape[1]
+    q = ca.SX.sym("q", nqk + nqc)
+    k = ca.DM(k_map) @ ca.exp(q[:nqk])
+    c = ca.DM(c_map) @ ca.exp(q[nqk:])
+    x = ca.SX.sym("x", 2 * n)
+
+    def spring_torques(xx):
+        d, v = xx[:n], xx[n:]
+        d_prev = ca.vertcat(0, *[d[i] for i in range(n - 1)])
+        v_prev = ca.vertcat(0, *[v[i] for i in range(n - 1)])
+        return k * (d_prev - d) + c * (v_prev - v)
+
+    def rhs(xx, a):
+        tau = spring_torques(xx)
+        tau_next = ca.vertcat(*[tau[i] for i in range(1, n)], 0)
+        acc = (tau - tau_next) / ca.DM(inertias) - a
+        return ca.vertcat(xx[n:], acc)
+
+    a0, a1 = ca.SX.sym("a0"), ca.SX.sym("a1")
+    am = 0.5 * (a0 + a1)
+    k1 = rhs(x, a0)
+    k2 = rhs(x + dt / 2 * k1, am)
+    k3 = rhs(x + dt / 2 * k2, am)
+    k4 = rhs(x + dt * k3, a1)
+    x_next = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    step = ca.Function("step", [x, a0, a1, q], [x_next, spring_torques(x)[0]])
+    sim = step.mapaccum("sim", n_samples, [0], [0])
+    qm = ca.MX.sym("q", q.shape[0])
+    x0 = ca.MX.sym("x0", 2 * n)
+    acc = ca.MX.sym("a", 1, n_samples + 1)
+    _, tau = sim(x0, acc[:, :-1], acc[:, 1:], ca.repmat(qm, 1, n_samples))
+    z = ca.vertcat(qm, x0)
+    return ca.Function("chain_torque", [qm, x0, acc], [tau, ca.jacobian(tau.T, z)],
+                       ["q", "x0", "a"], ["tau", "jac"])
+
+
+def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = False,
+                         bandwidth: float | None = None) -> IdentificationResult:
+    """Output-error identification of the chain's stiffness and damping (see module notes).
+
+    Parameters
+    ----------
+    plant : Plant
+        Identified actuator; chain inertias; the chain's k and c as relative profile and
+        fallback starting point.
+    run : Experiment
+        Any log of the loaded actuator (rigid-mode or broadband).
+    per_spring : bool
+        One k and one c per spring instead of a scale on the plant's profile.
+    bandwidth : float, optional
+        Zero-phase low-pass [rad/s]; default :func:`.regressors.default_bandwidth`.
+
+    Raises
+    ------
+    IdentificationError
+        If the fit does not converge or the log does not inform the parameters.
+    """
+    if plant.chain is None:
+        raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
+    chain = plant.chain
+    n = chain.n
+    bw = default_bandwidth(run.fs, plant) if bandwidth is None else bandwidth
+    sig = motor_signals(run.time, run.current, run.position, bw,
+                        velocity=run.velocity, current_timing=run.current_timing)
+    tau_obs = reflected_torque(plant, sig)
+    notes = []
+    try:
+        start = identify_chain(plant, run, "corrected", bandwidth=bw).plant.chain
+        notes.append("started from the corrected rigid-mode fit")
+    except IdentificationError:
+        start = chain
+        notes.append("started from the plant file's stiffness and damping (the log is not a "
+                     "rigid-mode log, so the corrected fit does not apply)")
+    k0 = np.asarray(start.stiffness)
+    c0 = np.maximum(np.asarray(start.damping), 1e-6 * k0)
+    if per_spring:
+        k_map, c_map = np.diag(k0), np.diag(c0)
+    else:
+        k_map, c_map = k0[:, None], c0[:, None]
+    nq = k_map.shape[1] + c_map.shape[1]
+
+    n_s = sig.n_samples - 1
+    fn = chain_torque_function(chain.inertias, sig.dt, n_s, k_map, c_map)
+    acc = sig.acceleration[None, :]
+    target = tau_obs[:n_s]
+    speed = np.abs(sig.velocity[:n_s])
+    mask = speed > 0.02 * speed.max() if plant.actuator.coulomb_friction > 0 else np.ones(n_s, bool)
+    if mask.sum() < 10 * (nq + 2 * n):
+        raise IdentificationError("the motor stands still for almost the whole log; excite it")
+
+    q = np.zeros(nq)
+    x0 = np.zeros(2 * n)
+    dof = max(int(mask.sum()) - nq - 2 * n, 1)
+
+    def evaluate(qv, xv):
+        tau, jac = fn(qv, xv, acc)
+        r = (np.asarray(tau).ravel() - target)[mask]
+        return r, np.asarray(jac)[mask]
+
+    t0 = _time.perf_counter()
+    r, jac = evaluate(q, x0)
+    cost = float(r @ r)
+    lam = 1e-3
+    status = "max_iter"
+    iters = 0
+    for iters in range(1, _MAX_ITER + 1):
+        scale = np.sqrt(np.sum(jac**2, axis=0))
+        scale[scale == 0] = 1.0
+        js = jac / scale
+        h = js.T @ js
+        g = js.T @ r
+        while True:
+            step = -np.linalg.solve(h + lam * np.diag(np.diag(h)), g) / scale
+            big = np.max(np.abs(step[:nq]))
+            if big > _MAX_LOG_STEP:  # trust region: at most a factor e^0.5 per iteration
+                step = step * (_MAX_LOG_STEP / big)
+            qn, xn = q + step[:nq], x0 + step[nq:]
+            rn, jn = evaluate(qn, xn)
+            cn = float(rn @ rn)
+            if cn <= cost or lam > 1e10:
+                break
+            lam *= 10
+        if cn > cost:
+            status = "stalled"
+            break
+        rel = (cost - cn) / max(cost, 1e-300)
+        q, x0, r, jac, cost = qn, xn, rn, jn, cn
+        lam = max(lam / 10, 1e-12)
+        # converged when the step is insignificant against the parameters' own
+        # uncertainty (so a direction the log does not inform stops, with a large stderr)
+        se = np.sqrt(np.maximum(np.diag(np.linalg.pinv(jac.T @ jac)) * cost / dof, 0))[:nq]
+        if rel < 1e-10 or np.all(np.abs(step[:nq]) <= 0.1 * se + 1e-9):
+            status = "converged"
+            break
+    elapsed = _time.perf_counter() - t0
+    if status != "converged":
+        raise IdentificationError(
+            f"the output-error fit did not converge ({status} after {iters} iterations); "
+            f"start from better stiffness/damping values in the plant file or excite more")
+
+    scale = np.sqrt(np.sum(jac**2, axis=0))
+    js = jac / np.where(scale == 0, 1.0, scale)
+    sv = np.linalg.svd(js, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+    sigma2 = cost / dof
+    cov_z = sigma2 * np.linalg.pinv(jac.T @ jac)
+    k = k_map @ np.exp(q[:k_map.shape[1]])
+    c = c_map @ np.exp(q[k_map.shape[1]:])
+    # d value / d q = value (log parameters)
+    sq = np.sqrt(np.maximum(np.diag(cov_z)[:nq], 0.0))
+    k_err = k_map @ (np.exp(q[:k_map.shape[1]]) * sq[:k_map.shape[1]])
+    c_err = c_map @ (np.exp(q[k_map.shape[1]:]) * sq[k_map.shape[1]:])
+    uniform = not per_spring and chain.is_uniform
+    fitted = Chain(chain.inertias, tuple(float(v) for v in k), tuple(float(v) for v in c))
+    rms = math.sqrt(cost / r.size)
+    fit = 100.0 * (1.0 - math.sqrt(cost / float(target[mask] @ target[mask])))
+    return IdentificationResult(
+        kind="chain", method="model",
+        parameters={"stiffness": float(k[0]) if uniform else tuple(map(float, k)),
+                    "damping": float(c[0]) if uniform else tuple(map(float, c))},
+        stderr={"stiffness": float(k_err[0]) if uniform else tuple(map(float, k_err)),
+                "damping": float(c_err[0]) if uniform else tuple(map(float, c_err))},
+        rms_residual=rms, fit_percent=fit, condition_number=cond, n_samples=int(r.size),
+        solver=SolverInfo("casadi-levenberg-marquardt", status, elapsed),
+        plant=dataclasses.replace(plant, chain=fitted),
+        details={"iterations": float(iters), "bandwidth": bw,
+                 "start_stiffness": float(k0[0]), "start_damping": float(c0[0]),
+                 "masked_samples": float((~mask).sum())},
+        notes=tuple(notes))
