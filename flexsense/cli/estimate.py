@@ -61,9 +61,12 @@ def nrmse_window(n_samples: int, dt: float, bandwidth: float) -> slice:
     return slice(edge, n_samples - edge)
 
 
-def nrmse(estimate: np.ndarray, truth: np.ndarray) -> float:
-    """RMS(estimate − truth) / RMS(truth)."""
-    return float(np.sqrt(np.mean((estimate - truth) ** 2)) / np.sqrt(np.mean(truth**2)))
+def errors(estimate: np.ndarray, truth: np.ndarray) -> dict[str, float | None]:
+    """RMS(estimate − truth) [N·m] and NRMSE = RMS(estimate − truth) / RMS(truth)
+    (None when the truth is zero throughout)."""
+    err = float(np.sqrt(np.mean((estimate - truth) ** 2)))
+    ref = float(np.sqrt(np.mean(truth**2)))
+    return {"rms_error": err, "nrmse": err / ref if ref > 0 else None}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -92,15 +95,21 @@ def run(args: argparse.Namespace) -> int:
     if ext_truth:
         win = nrmse_window(log.n_samples, dt, bw)
         total = np.sum(ext_truth, axis=0)
-        summary["nrmse"] = {"tau_ext": nrmse(est.tau_ext[win], total[win])}
+        e_ext = errors(est.tau_ext[win], total[win])
+        summary["nrmse"] = {"tau_ext": e_ext["nrmse"]}
+        summary["rms_error"] = {"tau_ext": e_ext["rms_error"]}
         if "true_tau_ref" in log.truth:
-            summary["nrmse"]["tau_ref"] = nrmse(est.tau_ref[win], log.truth["true_tau_ref"][win])
+            e_ref = errors(est.tau_ref[win], log.truth["true_tau_ref"][win])
+            summary["nrmse"]["tau_ref"] = e_ref["nrmse"]
+            summary["rms_error"]["tau_ref"] = e_ref["rms_error"]
         summary["nrmse_window_s"] = [float(log.time[win.start]), float(log.time[win.stop - 1])]
     if args.json:
         emit_json("estimate", summary)
     else:
         msg = f"wrote {args.out}: {log.n_samples} samples ({summary['variant']} paper estimator)"
         if "nrmse" in summary:
-            msg += f"; NRMSE of tau_ext against the log's truth: {summary['nrmse']['tau_ext']:.4f}"
+            nr = summary["nrmse"]["tau_ext"]
+            msg += (f"; NRMSE of tau_ext against the log's truth: {nr:.4f}" if nr is not None else
+                    f"; RMS error of tau_ext (the truth is zero): {summary['rms_error']['tau_ext']:.3g} N m")
         say(msg)
     return 0

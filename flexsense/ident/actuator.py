@@ -11,7 +11,10 @@ resolves the ambiguity explicitly:
 - by default k_t is anchored at the plant file's value and ``(J_m, B_m, F_c, offset)`` are
   fitted to ``k_t i``;
 - with a second run taken with a known added inertia J_add
-  (``k_t i = (J_m + J_add) θ̈ + …``), the stacked runs determine k_t too.
+  (``k_t i = (J_m + J_add) θ̈ + …``), the stacked runs determine k_t too. They are posed
+  with the current as the output, ``i = (J_m/k_t) θ̈ + … + J_add (1/k_t) θ̈``, linear in
+  the ratios and 1/k_t, so that the current sensor's noise stays output noise (a
+  homogeneous stacking would shrink every parameter towards zero).
 
 The paper's variations ``Δk_t = k_t − k_to`` and ``ΔJ_m = J_m − J_mo`` (eq. 28) are
 reported against the plant file's nominal values. Bounds: J_m >= 0, B_m >= 0, F_c >= 0
@@ -25,10 +28,10 @@ import math
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, IdentificationError
 from ..plant.parameters import Plant
 from .experiment import Experiment
-from .lsq import Compressed, compress, solve_bounded
+from .lsq import compress, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import IdentificationResult, SolverInfo
 
@@ -109,15 +112,30 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
             raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
         sig2 = motor_signals(second.time, second.current, second.position, bw,
                         velocity=second.velocity, current_timing=second.current_timing)
-        names2, cols2 = _columns(sig2, coulomb, offset)
-        full = names + ["torque_constant"]
-        d1 = compress(np.column_stack(cols + [-sig.current]), np.zeros(sig.n_samples), full)
-        d2 = compress(np.column_stack(cols2 + [-sig2.current]),
-                      -second.added_inertia * sig2.acceleration, full)
+        _, cols2 = _columns(sig2, coulomb, offset)
+        # the current stays the output (its sensor noise is the only output noise): with
+        # u = 1/k_t, i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)
+        ratio = [f"{nm}/k_t" for nm in names] + ["1/k_t"]
+        d1 = compress(np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio)
+        d2 = compress(np.column_stack(cols2 + [second.added_inertia * sig2.acceleration]),
+                      sig2.current, ratio)
         data = d1 + d2
         sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset + [0.0])
-        values = dict(zip(full, sol.x))
-        errs = dict(zip(full, sol.stderr))
+        u = sol.x[-1]
+        if not u > 0:
+            raise IdentificationError("the added-inertia run does not determine k_t (its "
+                                      "acceleration is too small); excite it harder")
+        kt = 1.0 / u
+        values = dict(zip(names, sol.x[:-1] * kt))
+        values["torque_constant"] = kt
+        # delta method: x_j = v_j / u, k_t = 1/u
+        p_ = len(names)
+        jac = np.zeros((p_ + 1, p_ + 1))
+        jac[:p_, :p_] = np.eye(p_) / u
+        jac[:p_, p_] = -sol.x[:-1] / u**2
+        jac[p_, p_] = -1.0 / u**2
+        cov = jac @ sol.covariance @ jac.T
+        errs = dict(zip(names + ["torque_constant"], np.sqrt(np.maximum(np.diag(cov), 0))))
         method = "added-inertia"
         notes.append(f"k_t identified from a second run with {second.added_inertia:.6g} kg m^2 "
                      f"added (the scale ambiguity of one run: condition number {scale_cond:.3g})")

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError
+from ..errors import IdentificationError
 from ..observers.differentiators import align_current, central_derivatives, zero_phase_lowpass
 from ..plant.linear import modes
 from ..plant.parameters import Plant
@@ -100,8 +100,9 @@ def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
 
     Raises
     ------
-    DataError
-        If the log is too short for the band (fewer than 10 samples would remain).
+    IdentificationError
+        If the log is too short for the band (fewer than ten periods of the cut-off would
+        remain after the edges are dropped).
     """
     time = np.asarray(time, dtype=float)
     n = time.size
@@ -109,7 +110,7 @@ def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
     if edge is None:
         edge = max(50, int(math.ceil(20.0 / (bandwidth * dt))))
     if n - 2 * edge < 10 * max(1, int(math.ceil(2 * math.pi / (bandwidth * dt)))):
-        raise DataError(
+        raise IdentificationError(
             f"log: {n} samples are too few for a {bandwidth:.4g} rad/s band ({edge} samples are "
             f"dropped at each end); record a longer log or raise the band"
         )

@@ -134,6 +134,7 @@ class PositionLoop:
         i_max: float = 5.0,
         velocity_filter: float = 200.0,
         velocity_bias: float = 0.0,
+        bias_ramp: float = 2.0,
     ) -> "PositionLoop":
         """Gains that give the rigid-body mode a given bandwidth [rad/s] and damping ratio."""
         if not bandwidth > 0 or not damping_ratio > 0:
@@ -145,6 +146,7 @@ class PositionLoop:
             i_max=i_max,
             velocity_filter=velocity_filter,
             velocity_bias=velocity_bias,
+            bias_ramp=bias_ramp,
         )
 
 
