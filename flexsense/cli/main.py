@@ -15,13 +15,14 @@ from typing import Sequence
 from .. import __version__
 from ..errors import DataError, DesignError, ConfigError, FlexsenseError, IdentificationError
 from . import estimate as estimate_cmd
+from . import excite as excite_cmd
 from . import identify as identify_cmd
 from . import simulate as simulate_cmd
 from . import validate as validate_cmd
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DATA, EXIT_IDENT, EXIT_BATCH = 0, 1, 2, 3, 4, 5
 
-COMMANDS = (simulate_cmd, identify_cmd, estimate_cmd, validate_cmd)
+COMMANDS = (simulate_cmd, excite_cmd, identify_cmd, estimate_cmd, validate_cmd)
 
 
 class _Parser(argparse.ArgumentParser):

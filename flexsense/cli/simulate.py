@@ -62,6 +62,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--loop", choices=("open", "position"), default="open",
                    help="open-loop current, or a PD position loop on the motor that tracks the "
                    "signal's rigid-body trajectory (default open)")
+    p.add_argument("--speed", type=float, default=0.0, metavar="RAD_S",
+                   help="position loop: constant speed added to the reference, reached along a "
+                   "2 s ramp (a rigid-mode run that never reverses the motor) (default 0)")
     p.add_argument("--ext-torque", type=_torque, action="append", default=[],
                    metavar="MASS:sine:AMP:FREQ_RAD_S|MASS:step:AMP:T_START",
                    help="external torque on a chain mass [N m]; repeatable")
@@ -102,7 +105,9 @@ def run(args: argparse.Namespace) -> int:
                 f"--ext-torque: mass {prof.mass} does not exist; the plant has "
                 f"{plant.n_masses} chain mass(es)"
             )
-    loop = PositionLoop.for_plant(plant) if args.loop == "position" else None
+    if args.speed and args.loop != "position":
+        raise ConfigError("--speed needs --loop position")
+    loop = PositionLoop.for_plant(plant, velocity_bias=args.speed) if args.loop == "position" else None
     meas = Measurement.exact() if args.noise == "none" else Measurement()
     result = simulate(plant, current, fs, external=tuple(args.ext_torque), loop=loop,
                       measurement=meas, seed=args.seed)

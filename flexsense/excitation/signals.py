@@ -14,7 +14,8 @@ import scipy.signal
 
 from ..errors import DesignError
 
-__all__ = ["n_samples", "harmonics_in_band", "multisine", "chirp", "prbs"]
+__all__ = ["n_samples", "harmonics_in_band", "multisine", "multisine_lines", "crest_factor",
+           "chirp", "prbs"]
 
 
 def _check(duration: float, fs: float, amplitude: float, band: tuple[float, float]) -> int:
@@ -50,35 +51,102 @@ def harmonics_in_band(duration: float, fs: float, band: tuple[float, float],
     return k[k * w0 < math.pi * fs]
 
 
+def crest_factor(x: np.ndarray) -> float:
+    """Peak over RMS of ``x`` (mean included)."""
+    x = np.asarray(x, dtype=float)
+    return float(np.max(np.abs(x)) / np.sqrt(np.mean(x**2)))
+
+
+def multisine_lines(n: int, fs: float, period_samples: int, harmonics: np.ndarray,
+                    amplitudes: np.ndarray | None = None, phases: np.ndarray | str = "schroeder",
+                    iterations: int = 60) -> np.ndarray:
+    """Sum of cosines at harmonics k of a period of ``period_samples`` samples.
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    fs : float
+        [Hz].
+    period_samples : int
+        Period P of the signal in samples; harmonic k has angular frequency
+        ``2π k fs / P``.
+    harmonics : ndarray of int, shape (m,)
+    amplitudes : ndarray, shape (m,), optional
+        Relative amplitudes (flat by default).
+    phases : ndarray or {"schroeder", "min-crest"}
+        ``schroeder``: ``φ_k = −π k(k−1)/m``; ``min-crest``: Schroeder phases refined by
+        clipping and restoring the spectrum (keeps the lines and their amplitudes exactly,
+        lowers the crest factor).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Unscaled signal (scale it to the peak you want).
+    """
+    k = np.asarray(harmonics, dtype=int)
+    amp = np.ones(k.size) if amplitudes is None else np.asarray(amplitudes, dtype=float)
+    if isinstance(phases, str):
+        m = np.arange(1, k.size + 1)
+        ph = -math.pi * m * (m - 1) / k.size
+    else:
+        ph = np.asarray(phases, dtype=float)
+    if isinstance(phases, str) and phases == "min-crest":
+        ph = _min_crest_phases(period_samples, k, amp, ph, iterations)
+    t = np.arange(n)
+    return (amp * np.cos(2 * math.pi * np.outer(t, k) / period_samples + ph)).sum(axis=1)
+
+
+def _min_crest_phases(p: int, k: np.ndarray, amp: np.ndarray, ph: np.ndarray,
+                      iterations: int) -> np.ndarray:
+    """Clip-and-restore iterations over one period (lines and amplitudes unchanged)."""
+    spec = np.zeros(p // 2 + 1, dtype=complex)
+    best, best_cf = ph, math.inf
+    for _ in range(iterations):
+        spec[:] = 0
+        spec[k] = amp * np.exp(1j * ph)
+        x = np.fft.irfft(spec, p)
+        cf = np.max(np.abs(x)) / np.sqrt(np.mean(x**2))
+        if cf < best_cf:
+            best, best_cf = ph, cf
+        limit = 0.85 * np.max(np.abs(x))
+        ph = np.angle(np.fft.rfft(np.clip(x, -limit, limit))[k])
+    return best
+
+
 def multisine(duration: float, fs: float, amplitude: float, band: tuple[float, float],
-              n_periods: int = 1) -> np.ndarray:
-    """Flat-spectrum multisine with Schroeder phases over ``band`` [rad/s].
+              n_periods: int = 1, phases: str = "schroeder",
+              exclude: tuple[tuple[float, float], ...] = ()) -> np.ndarray:
+    """Flat-spectrum multisine over ``band`` [rad/s], peak ``amplitude``.
 
     The signal is periodic with period ``duration / n_periods``, so an FFT over whole
-    periods has no leakage; Schroeder's phases ``φ_k = −π k(k−1)/K`` keep the crest
-    factor low.
+    periods has no leakage. ``phases``: ``schroeder`` (``φ_k = −π k(k−1)/K``) or
+    ``min-crest`` (refined by clip-and-restore). Harmonics inside any of the ``exclude``
+    bands (rad/s) are left out: the signal then has exactly zero energy there (Fourier
+    synthesis).
 
     Raises
     ------
     DesignError
-        If no harmonic of the period falls inside the band.
+        If no harmonic of the period falls inside the band (outside the exclusions).
     """
     n = _check(duration, fs, amplitude, band)
     if isinstance(n_periods, bool) or not isinstance(n_periods, int) or n_periods < 1:
         raise DesignError(f"n_periods: must be an integer >= 1, found {n_periods!r}")
+    if n % n_periods:
+        raise DesignError(f"n_periods: {n} samples do not split into {n_periods} equal periods")
     k = harmonics_in_band(duration, fs, band, n_periods)
+    w0 = 2.0 * math.pi * fs * n_periods / n
+    for lo, hi in exclude:
+        k = k[(k * w0 < lo) | (k * w0 > hi)]
     if k.size == 0:
-        w0 = 2.0 * math.pi * fs * n_periods / n
         raise DesignError(
-            f"band {band[0]:g}..{band[1]:g} rad/s holds no harmonic of the "
-            f"{n / fs / n_periods:g} s period (spacing {w0:g} rad/s); widen the band or "
-            f"lengthen the duration"
+            f"band {band[0]:g}..{band[1]:g} rad/s holds no admissible harmonic of the "
+            f"{n / fs / n_periods:g} s period (spacing {w0:g} rad/s"
+            + (", after leaving out the resonance bands" if exclude else "")
+            + "); widen the band or lengthen the duration"
         )
-    t = np.arange(n) / fs
-    w0 = 2.0 * math.pi * n_periods / (n / fs)
-    m = np.arange(1, k.size + 1)
-    phase = -math.pi * m * (m - 1) / k.size
-    x = np.cos(np.outer(t, k * w0) + phase).sum(axis=1)
+    x = multisine_lines(n, fs, n // n_periods, k, phases=phases)
     return amplitude * x / np.max(np.abs(x))
 
 

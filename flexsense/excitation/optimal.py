@@ -1,0 +1,256 @@
+"""Optimal excitation: multisine amplitudes and phases by CasADi + IPOPT.
+
+The design maximises ``log det`` of the Fisher information of the parameters to be
+identified, scaled by their nominal values (so every parameter's *relative* precision
+counts alike), subject to
+
+- no energy in the resonance bands (harmonics there are simply absent),
+- the peak current ``|i(t)| <= i_max``: amplitudes and phases are chosen alternately,
+  the phases by clip-and-restore crest-factor minimisation, the amplitudes by IPOPT
+  under ``RMS <= i_max / crest factor`` (three rounds; the final signal is checked on every
+  sample and scaled to the exact peak),
+- optional motor speed and position limits through the model's rigid-body response to
+  the current (``θ̈ = k_t i / J_tot``), as the conservative bound
+  ``Σ_k k_t A_k / (J_tot ω_k) <= v_max`` (and ``/ω_k²`` for the position).
+
+Fisher information (white current-sensor noise σ_i, so torque noise ``σ = k_t σ_i``, and
+N samples):
+
+``chain`` — (k, c), the output-error model of :mod:`flexsense.ident.model`
+    The reflected torque's response to the current, ``G(jω) = τ_ref/i``, and its
+    parameter sensitivities ``∂G/∂p`` come from the symbolic model (CasADi derivatives of
+    a real-valued solve of ``(jω − A(p)) x = B(p)``). For a multisine
+    ``FIM = N/(2σ²) Σ_k A_k² Re(S_kᴴ S_k)``: linear in the squared amplitudes; phases
+    matter only for the peak constraint.
+``actuator`` — (J_m, B_m, F_c, offset), the regression of :mod:`flexsense.ident.actuator`
+    ``FIM = N/σ² · mean_t φ φᵀ`` with ``φ = (θ̈, θ̇, sign θ̇, 1)`` along the designed
+    motion (sign smoothed as ``tanh(θ̇/ε)`` for the derivatives; friction left out of the
+    motion for the design).
+
+Both the design and a plain Schroeder multisine on the same harmonics and the same peak
+are reported, with the predicted standard deviation of every parameter.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+
+from ..errors import DesignError
+from ..plant.linear import parameter_vector
+from ..plant.parameters import Plant
+from ..plant.symbolic import SymbolicPlant
+from .bands import resonance_bands
+from .metrics import band_energy_db
+from .shaping import ExcitationDesign
+from .signals import _min_crest_phases, crest_factor, harmonics_in_band, multisine_lines, n_samples
+
+__all__ = ["optimal_excitation", "chain_sensitivities"]
+
+Kind = Literal["actuator", "chain"]
+
+
+def chain_sensitivities(plant: Plant, omega: np.ndarray) -> np.ndarray:
+    """``∂G/∂(k, c)(jω)`` per unit current [N·m/A per unit parameter], shape (m, 2), complex.
+
+    ``G = C_ref (jω − A)⁻¹ B_i`` is the open-loop reflected torque per unit current; k and c
+    scale the whole chain's profile. ``∂A/∂p`` and ``∂B/∂p`` come from the symbolic model
+    (CasADi AD, evaluated once), then ``∂G = ∂C x + C (jω − A)⁻¹ (∂A x + ∂B)``, ``x = (jω − A)⁻¹ B``.
+    """
+    n = plant.n_masses
+    sym = SymbolicPlant(n)
+    p0 = parameter_vector(plant)
+    s = ca.SX.sym("s", 2)  # multipliers of the stiffness and damping profiles
+    p = ca.vertcat(ca.DM(p0[: 3 + n]), s[0] * ca.DM(p0[3 + n: 3 + 2 * n]),
+                   s[1] * ca.DM(p0[3 + 2 * n:]))
+    a, b = sym.state_space(p)
+    b = b[:, 0]
+    size = n + 1
+    k1, c1 = p[3 + n], p[3 + 2 * n]
+    c_row = ca.vertcat(k1, -k1, ca.SX.zeros(size - 2, 1), c1, -c1, ca.SX.zeros(size - 2, 1)).T
+    f = ca.Function("abc", [s], [a, b, c_row, ca.jacobian(ca.vec(a), s), ca.jacobian(b, s),
+                                 ca.jacobian(c_row.T, s)])
+    av, bv, cv, da, db, dc = (np.asarray(v) for v in f([1.0, 1.0]))
+    nx = av.shape[0]
+    bv, cv = bv.ravel(), cv.ravel()
+    out = np.empty((omega.size, 2), dtype=complex)
+    for i, wk in enumerate(omega):
+        lhs = 1j * wk * np.eye(nx) - av
+        x = np.linalg.solve(lhs, bv)
+        for q in range(2):
+            dA = da[:, q].reshape(nx, nx, order="F")
+            dx = np.linalg.solve(lhs, dA @ x + db[:, q])
+            out[i, q] = dc[:, q] @ x + cv @ dx
+    return out
+
+
+def _select(k: np.ndarray, count: int) -> np.ndarray:
+    if k.size <= count:
+        return k
+    idx = np.unique(np.round(np.geomspace(1, k.size, count)).astype(int) - 1)
+    return k[idx]
+
+
+def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_max: float, *,
+                       band: tuple[float, float] | None = None, n_harmonics: int = 50,
+                       current_noise: float = 1e-3, velocity_limit: float | None = None,
+                       position_limit: float | None = None, avoid_resonances: bool = True,
+                       grid: int = 2000) -> tuple[np.ndarray, ExcitationDesign]:
+    """Design a D-optimal multisine (see module notes).
+
+    Parameters
+    ----------
+    plant : Plant
+    kind : {"actuator", "chain"}
+        Which experiment the information is for.
+    duration, fs : float
+        [s], [Hz]; the signal has one period over the duration.
+    i_max : float
+        Peak current [A], > 0.
+    band : (float, float), optional
+        Candidate frequencies [rad/s]; default 1 rad/s .. 50 rad/s (actuator), or the
+        fundamental .. twice the top resonance (chain).
+    n_harmonics : int
+        Number of harmonics to place (log-spaced over the admissible ones).
+    current_noise : float
+        σ_i of the current sensor [A].
+    velocity_limit, position_limit : float, optional
+        Motor speed [rad/s] and position [rad] limits (rigid-body response).
+    avoid_resonances : bool
+        Leave out the harmonics inside the resonance bands (plants with a chain).
+    grid : int
+        Time points per period on which the actuator experiment's information is
+        evaluated.
+
+    Raises
+    ------
+    DesignError
+        ``i_max <= 0``, no admissible harmonic, infeasible limits, solver failure.
+    """
+    if not (isinstance(i_max, (int, float)) and math.isfinite(i_max) and i_max > 0):
+        raise DesignError(f"i_max: must be a finite number > 0, found {i_max!r}")
+    if kind not in ("actuator", "chain"):
+        raise DesignError(f"kind: expected 'actuator' or 'chain', found {kind!r}")
+    if kind == "chain" and plant.chain is None:
+        raise DesignError("plant.chain: a chain design needs a [chain] in the plant")
+    n = n_samples(duration, fs)
+    w0 = 2 * math.pi * fs / n
+    bands = resonance_bands(plant) if (plant.chain is not None and avoid_resonances) else ()
+    if band is None:
+        if kind == "actuator":
+            band = (1.0, 50.0)
+        else:
+            top = max(c for b in resonance_bands(plant) for c in b.centers)
+            band = (w0, min(2 * top, 0.8 * math.pi * fs))
+    k_all = harmonics_in_band(duration, fs, band)
+    for b in bands:
+        k_all = k_all[~b.contains(k_all * w0)]
+    if k_all.size == 0:
+        raise DesignError(
+            f"no admissible harmonic: band {band[0]:g}..{band[1]:g} rad/s with spacing "
+            f"{w0:.3g} rad/s" + (" outside the resonance bands" if bands else "")
+            + "; widen the band or lengthen the duration")
+    k = _select(k_all, n_harmonics)
+    omega = k * w0
+    m = k.size
+    act = plant.actuator
+    jt = plant.total_inertia
+    sigma = act.torque_constant * current_noise
+
+    amp = ca.MX.sym("A", m)  # MX: a matrix product is one node, its Jacobian the matrix
+    tg = np.arange(grid) * (n / fs) / grid
+    arg = np.outer(tg, omega)
+
+    if kind == "chain":
+        sens = chain_sensitivities(plant, omega)
+        mk = np.real(np.einsum("ki,kj->kij", sens.conj(), sens))  # (m, 2, 2)
+        scale = np.array([plant.chain.stiffness[0], plant.chain.damping[0]])
+        names = ("stiffness", "damping")
+
+        def fim_expr(a, phase):
+            return sum(a[i] ** 2 * ca.DM(mk[i]) for i in range(m)) * (n / (2 * sigma**2))
+    else:
+        jm = act.inertia
+        scale = np.array([jm, max(act.viscous_friction, 1e-3 * jm * omega.mean()),
+                          max(act.coulomb_friction, 1e-3 * act.torque_constant * i_max),
+                          max(act.coulomb_friction, 1e-3 * act.torque_constant * i_max)])
+        names = ("inertia", "viscous_friction", "coulomb_friction", "offset")
+        eps = 0.05 * act.torque_constant * i_max / (jm * omega.min())
+
+        def fim_expr(a, phase):
+            c, s_ = np.cos(arg + phase), np.sin(arg + phase)
+            acc = (act.torque_constant / jm) * (ca.DM(c) @ a)
+            velm = (act.torque_constant / jm) * (ca.DM(s_ / omega) @ a)
+            phi = ca.horzcat(acc, velm, ca.tanh(velm / eps), ca.DM.ones(grid))
+            return (phi.T @ phi) * (n / grid / sigma**2)
+
+    d = ca.DM(np.diag(scale))
+
+    gain = act.torque_constant / jt
+    speed_row = gain / omega          # rigid-body speed amplitude per ampere of harmonic k
+    pos_row = gain / omega**2         # rigid-body position amplitude per ampere
+
+    def crest(a, phase):
+        x = multisine_lines(n, fs, n, k, a, phase)
+        return float(np.max(np.abs(x)) / np.sqrt(np.mean(x**2)))
+
+    # start: the plain Schroeder multisine at the same peak
+    mm = np.arange(1, m + 1)
+    plain_ph = -math.pi * mm * (mm - 1) / m
+    plain = multisine_lines(n, fs, n, k, np.ones(m), plain_ph)
+    plain_amp = np.full(m, i_max / np.max(np.abs(plain)))
+    for name, row, limit in (("speed", speed_row, velocity_limit),
+                             ("position", pos_row, position_limit)):
+        if limit is not None and row @ plain_amp > limit:
+            raise DesignError(
+                f"the {name} limit {limit:g} is too tight for a multisine at {i_max:g} A in "
+                f"{band[0]:g}..{band[1]:g} rad/s (it needs up to {row @ plain_amp:.3g}); "
+                f"relax the limit, lower i_max or move the band up")
+    a_opt, ph_opt = plain_amp, plain_ph
+    t0 = _time.perf_counter()
+    for _ in range(3):  # alternate: amplitudes (IPOPT) given phases, phases given amplitudes
+        cf = crest(a_opt, ph_opt)
+        objective = -ca.log(ca.det(d @ fim_expr(amp, ph_opt) @ d))
+        g, ub = [ca.sumsqr(amp) / 2], [(i_max / cf) ** 2]
+        if velocity_limit is not None:
+            g.append(ca.DM(speed_row).T @ amp)
+            ub.append(velocity_limit)
+        if position_limit is not None:
+            g.append(ca.DM(pos_row).T @ amp)
+            ub.append(position_limit)
+        solver = ca.nlpsol("design", "ipopt", {"x": amp, "f": objective, "g": ca.vertcat(*g)}, {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": 200, "ipopt.tol": 1e-9})
+        sol = solver(x0=a_opt, lbx=np.full(m, 1e-9 * i_max), ubx=np.full(m, i_max),
+                     lbg=-np.inf, ubg=np.array(ub))
+        status = solver.stats()["return_status"]
+        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            raise DesignError(f"the optimal design did not converge (IPOPT: {status}); relax "
+                              f"the limits or reduce the number of harmonics")
+        a_opt = np.asarray(sol["x"]).ravel()
+        ph_opt = _min_crest_phases(n, k, a_opt, ph_opt, 30)
+    elapsed = _time.perf_counter() - t0
+    signal = multisine_lines(n, fs, n, k, a_opt, ph_opt)
+    scale_to_peak = i_max / np.max(np.abs(signal))  # exactly i_max, on every sample
+    for row, limit in ((speed_row, velocity_limit), (pos_row, position_limit)):
+        if limit is not None:
+            scale_to_peak = min(scale_to_peak, limit / float(row @ a_opt))
+    a_opt = a_opt * scale_to_peak
+    signal = signal * scale_to_peak
+    cov_opt = np.linalg.inv(np.asarray(ca.Function("f", [amp], [fim_expr(amp, ph_opt)])(a_opt)))
+    cov_plain = np.linalg.inv(np.asarray(ca.Function("f", [amp], [fim_expr(amp, plain_ph)])(plain_amp)))
+    std = {nm: float(math.sqrt(cov_opt[i, i])) for i, nm in enumerate(names)}
+    std.update({f"plain:{nm}": float(math.sqrt(cov_plain[i, i])) for i, nm in enumerate(names)})
+    std["design_time"] = elapsed
+    centers = sorted({c for b in bands for c in b.centers})
+    design = ExcitationDesign(
+        kind="rigid" if (kind == "chain" and bands) else kind, method="optimal",
+        duration=float(duration), fs=float(fs), amplitude=float(np.max(np.abs(signal))),
+        band=(float(band[0]), float(band[1])), bands=bands, crest_factor=crest_factor(signal),
+        resonance_energy_db={c: band_energy_db(signal, fs, c) for c in centers},
+        predicted_std=std)
+    return signal, design
