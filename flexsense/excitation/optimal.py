@@ -17,15 +17,15 @@ Fisher information (white current-sensor noise σ_i, so torque noise ``σ = k_t 
 N samples):
 
 ``chain`` — (k, c), the output-error model of :mod:`flexsense.ident.model`
-    The reflected torque's response to the current, ``G(jω) = τ_ref/i``, and its
-    parameter sensitivities ``∂G/∂p`` come from the symbolic model (CasADi derivatives of
-    a real-valued solve of ``(jω − A(p)) x = B(p)``). For a multisine
-    ``FIM = N/(2σ²) Σ_k A_k² Re(S_kᴴ S_k)``: linear in the squared amplitudes; phases
-    matter only for the peak constraint.
+    The sensitivities ``S_k`` of the reflected torque to (k, c) given the motor's measured
+    motion (:func:`chain_sensitivities`, from the symbolic model's derivatives). For a
+    multisine ``FIM = N/(2σ²) Σ_k A_k² Re(S_kᴴ S_k)``: linear in the squared amplitudes;
+    phases matter only for the peak constraint.
 ``actuator`` — (J_m, B_m, F_c, offset), the regression of :mod:`flexsense.ident.actuator`
     ``FIM = N/σ² · mean_t φ φᵀ`` with ``φ = (θ̈, θ̇, sign θ̇, 1)`` along the designed
-    motion (sign smoothed as ``tanh(θ̇/ε)`` for the derivatives; friction left out of the
-    motion for the design).
+    motion ``θ̇ = k_t/(jωJ_m + B_m) i`` per harmonic (viscous friction included; Coulomb
+    friction left out of the motion, and the sign smoothed as ``tanh(θ̇/ε)`` for the
+    derivatives).
 
 Both the design and a plain Schroeder multisine on the same harmonics and the same peak
 are reported, with the predicted standard deviation of every parameter.
@@ -55,11 +55,15 @@ Kind = Literal["actuator", "chain"]
 
 
 def chain_sensitivities(plant: Plant, omega: np.ndarray) -> np.ndarray:
-    """``∂G/∂(k, c)(jω)`` per unit current [N·m/A per unit parameter], shape (m, 2), complex.
+    """Sensitivity of the reflected torque to (k, c) *given the motor's motion*, per unit
+    current: ``S = ∂H/∂p · M`` [N·m/A per unit parameter], shape (m, 2), complex.
 
-    ``G = C_ref (jω − A)⁻¹ B_i`` is the open-loop reflected torque per unit current; k and c
-    scale the whole chain's profile. ``∂A/∂p`` and ``∂B/∂p`` come from the symbolic model
-    (CasADi AD, evaluated once), then ``∂G = ∂C x + C (jω − A)⁻¹ (∂A x + ∂B)``, ``x = (jω − A)⁻¹ B``.
+    The output-error fit conditions on the measured motor acceleration, so the model is
+    ``H = τ_ref / a_m`` (the chain alone), driven by ``a_m = M(jω) i`` with
+    ``M = a_m / i`` of the whole plant; with ``G = τ_ref / i = H M``,
+    ``S = ∂G − G ∂M / M``. ``∂A/∂p`` and ``∂B/∂p`` come from the symbolic model (CasADi AD,
+    evaluated once); then ``∂x = (jω − A)⁻¹(∂A x + ∂B)`` with ``x = (jω − A)⁻¹ B``. k and c
+    scale the whole chain's profile.
     """
     n = plant.n_masses
     sym = SymbolicPlant(n)
@@ -77,14 +81,19 @@ def chain_sensitivities(plant: Plant, omega: np.ndarray) -> np.ndarray:
     av, bv, cv, da, db, dc = (np.asarray(v) for v in f([1.0, 1.0]))
     nx = av.shape[0]
     bv, cv = bv.ravel(), cv.ravel()
+    row = size  # the motor's acceleration is the derivative of state ``size`` (θ̇_m)
     out = np.empty((omega.size, 2), dtype=complex)
     for i, wk in enumerate(omega):
         lhs = 1j * wk * np.eye(nx) - av
         x = np.linalg.solve(lhs, bv)
+        g = cv @ x
+        m = av[row] @ x + bv[row]
         for q in range(2):
             dA = da[:, q].reshape(nx, nx, order="F")
             dx = np.linalg.solve(lhs, dA @ x + db[:, q])
-            out[i, q] = dc[:, q] @ x + cv @ dx
+            dg = dc[:, q] @ x + cv @ dx
+            dm = dA[row] @ x + av[row] @ dx + db[row, q]
+            out[i, q] = dg - g * dm / m
     return out
 
 
@@ -172,19 +181,25 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
         names = ("stiffness", "damping")
 
         def fim_expr(a, phase):
-            return sum(a[i] ** 2 * ca.DM(mk[i]) for i in range(m)) * (n / (2 * sigma**2))
+            # S is per unit multiplier of the profile (k = s_k k0): divide by k0, c0 for (k, c)
+            fim_s = sum(a[i] ** 2 * ca.DM(mk[i]) for i in range(m)) * (n / (2 * sigma**2))
+            return fim_s / ca.DM(np.outer(scale, scale))
     else:
         jm = act.inertia
         scale = np.array([jm, max(act.viscous_friction, 1e-3 * jm * omega.mean()),
                           max(act.coulomb_friction, 1e-3 * act.torque_constant * i_max),
                           max(act.coulomb_friction, 1e-3 * act.torque_constant * i_max)])
         names = ("inertia", "viscous_friction", "coulomb_friction", "offset")
-        eps = 0.05 * act.torque_constant * i_max / (jm * omega.min())
+        eps = 0.05 * act.torque_constant * i_max / abs(1j * omega.min() * jm + act.viscous_friction)
+
+        # motor speed per ampere of each harmonic, viscous friction included (below
+        # B/J the speed is limited by B, not by the inertia)
+        h = act.torque_constant / (1j * omega * jm + act.viscous_friction)
 
         def fim_expr(a, phase):
-            c, s_ = np.cos(arg + phase), np.sin(arg + phase)
-            acc = (act.torque_constant / jm) * (ca.DM(c) @ a)
-            velm = (act.torque_constant / jm) * (ca.DM(s_ / omega) @ a)
+            shifted = arg + phase + np.angle(h)
+            velm = ca.DM(np.abs(h) * np.cos(shifted)) @ a
+            acc = ca.DM(-omega * np.abs(h) * np.sin(shifted)) @ a
             phi = ca.horzcat(acc, velm, ca.tanh(velm / eps), ca.DM.ones(grid))
             return (phi.T @ phi) * (n / grid / sigma**2)
 

@@ -167,6 +167,12 @@ def rigid_excitation(plant: Plant, duration: float, fs: float, amplitude: float,
     bands = resonance_bands(plant, uncertainty)
     if band is None:
         band = (2 * math.pi * n_periods / duration, 0.5 * bands[0].low)
+        if band[0] >= band[1]:
+            raise DesignError(
+                f"duration: {duration:g} s is too short: no admissible harmonic, as its lowest "
+                f"({band[0]:.3g} rad/s) is above the rigid band's top ({band[1]:.3g} rad/s, half "
+                f"the first resonance band); lengthen the duration to at least "
+                f"{2 * math.pi * n_periods / band[1]:.3g} s")
     exclude = tuple((b.low, b.high) for b in bands)
     notch_q: tuple[float, ...] = ()
     impulses: tuple[tuple[float, float], ...] = ()

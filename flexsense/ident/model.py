@@ -10,7 +10,8 @@ drift nor the errors-in-variables bias of eq. 33 arise, and the resonances may b
 (broadband logs work, and inform the fit best).
 
 The motion is integrated with one classical Runge–Kutta step per sample, the motor
-acceleration taken linear between samples; both logs and model pass through the same
+acceleration at the half step interpolated to fourth order like the integrator (linear
+interpolation biased k by 0.8 % on a design with energy at ω·dt ≈ 0.5); both logs and model pass through the same
 zero-phase low-pass, so the comparison is consistent. The unknowns are ``log k`` and
 ``log c`` (uniform: one scale on the plant's relative profile; ``per_spring``: one per
 spring), so they stay positive, plus the initial twist state. They are found by
@@ -36,7 +37,7 @@ from .experiment import Experiment
 from .regressors import default_bandwidth, motor_signals
 from .results import IdentificationResult, SolverInfo
 
-__all__ = ["identify_chain_model", "chain_torque_function"]
+__all__ = ["identify_chain_model", "chain_torque_function", "midpoints"]
 
 _MAX_ITER = 40
 _MAX_LOG_STEP = 0.5
@@ -48,7 +49,7 @@ def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int
 
     ``q = (log k-scales, log c-scales)``; ``k = k_map @ exp(q_k)``, ``c = c_map @ exp(q_c)``
     with ``k_map`` (n, nq_k) and ``c_map`` (n, nq_c). ``a`` (1, N+1) is the motor
-    acceleration at the samples.
+    acceleration at the samples, ``a_mid`` (1, N) half way between them.
     """
     n = len(inertias)
     nqk, nqc = k_map.shape[1], c_map.shape[1]
@@ -69,22 +70,28 @@ def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int
         acc = (tau - tau_next) / ca.DM(inertias) - a
         return ca.vertcat(xx[n:], acc)
 
-    a0, a1 = ca.SX.sym("a0"), ca.SX.sym("a1")
-    am = 0.5 * (a0 + a1)
+    a0, am, a1 = ca.SX.sym("a0"), ca.SX.sym("am"), ca.SX.sym("a1")
     k1 = rhs(x, a0)
     k2 = rhs(x + dt / 2 * k1, am)
     k3 = rhs(x + dt / 2 * k2, am)
     k4 = rhs(x + dt * k3, a1)
     x_next = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    step = ca.Function("step", [x, a0, a1, q], [x_next, spring_torques(x)[0]])
+    step = ca.Function("step", [x, a0, am, a1, q], [x_next, spring_torques(x)[0]])
     sim = step.mapaccum("sim", n_samples, [0], [0])
     qm = ca.MX.sym("q", q.shape[0])
     x0 = ca.MX.sym("x0", 2 * n)
     acc = ca.MX.sym("a", 1, n_samples + 1)
-    _, tau = sim(x0, acc[:, :-1], acc[:, 1:], ca.repmat(qm, 1, n_samples))
+    mid = ca.MX.sym("m", 1, n_samples)
+    _, tau = sim(x0, acc[:, :-1], mid, acc[:, 1:], ca.repmat(qm, 1, n_samples))
     z = ca.vertcat(qm, x0)
-    return ca.Function("chain_torque", [qm, x0, acc], [tau, ca.jacobian(tau.T, z)],
-                       ["q", "x0", "a"], ["tau", "jac"])
+    return ca.Function("chain_torque", [qm, x0, acc, mid], [tau, ca.jacobian(tau.T, z)],
+                       ["q", "x0", "a", "a_mid"], ["tau", "jac"])
+
+
+def midpoints(a: np.ndarray) -> np.ndarray:
+    """Values half way between samples, 4th-order (cubic) interpolation, shape (N−1,)."""
+    p = np.concatenate([[2 * a[0] - a[1]], a, [2 * a[-1] - a[-2]]])
+    return (-p[:-3] + 9 * p[1:-2] + 9 * p[2:-1] - p[3:]) / 16
 
 
 def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = False,
@@ -135,6 +142,7 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
     n_s = sig.n_samples - 1
     fn = chain_torque_function(chain.inertias, sig.dt, n_s, k_map, c_map)
     acc = sig.acceleration[None, :]
+    acc_mid = midpoints(sig.acceleration)[None, :]
     target = tau_obs[:n_s]
     speed = np.abs(sig.velocity[:n_s])
     mask = speed > 0.02 * speed.max() if plant.actuator.coulomb_friction > 0 else np.ones(n_s, bool)
@@ -146,7 +154,7 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
     dof = max(int(mask.sum()) - nq - 2 * n, 1)
 
     def evaluate(qv, xv):
-        tau, jac = fn(qv, xv, acc)
+        tau, jac = fn(qv, xv, acc, acc_mid)
         r = (np.asarray(tau).ravel() - target)[mask]
         return r, np.asarray(jac)[mask]
 
