@@ -15,6 +15,7 @@ import time
 
 import cvxpy as cp
 import numpy as np
+from timing import best, interleaved
 import scipy.optimize
 
 from flexsense.ident import compress, solve_bounded
@@ -29,28 +30,6 @@ def problem(n, rng):
     a = np.column_stack([acc, vel, np.sign(vel), np.ones(n)])
     b = a @ np.array([2.1e-5, 5e-5, 2e-3, 1e-4]) + rng.normal(0, 4e-5, n)
     return a, b
-
-
-def best(fn, repeat=3):
-    out = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return min(out)
-
-
-def interleaved(f, g, repeat):
-    """Best times of f and g, timed back to back in each repetition (same machine load)."""
-    tf, tg = [], []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        tf.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        g()
-        tg.append(time.perf_counter() - t0)
-    return min(tf), min(tg)
 
 
 def fit(a, b):

@@ -9,22 +9,13 @@ samples (both timed in this run).
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from timing import best
 import scipy.signal
 
 from flexsense import preset
 from flexsense.observers import PaperEstimator, paper_offline
-
-
-def best(fn, repeat):
-    out = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return min(out)
 
 
 def main() -> None:

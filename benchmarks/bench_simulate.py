@@ -9,22 +9,13 @@ Both timings are taken in the same run; only the ratio is a claim.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from timing import best
 
 from flexsense import Measurement, PositionLoop, TorqueProfile, preset, simulate
 from flexsense.excitation import multisine
 from flexsense.plant import discretize, state_space
-
-
-def best_of(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:
@@ -41,7 +32,7 @@ def main() -> None:
     loop = PositionLoop.for_plant(plant)
     ext = [TorqueProfile(5, "sine", 0.02, 2.0)]
 
-    t_closed = best_of(lambda: simulate(plant, current, fs, loop=loop, external=ext, seed=1),
+    t_closed = best(lambda: simulate(plant, current, fs, loop=loop, external=ext, seed=1),
                        args.repeat)
     print(f"closed loop, 5 masses, {n} samples ({args.minutes:g} min at 1 kHz): "
           f"{t_closed:.2f} s, {n / t_closed:,.0f} samples/s")
@@ -55,9 +46,9 @@ def main() -> None:
     t = np.arange(m) / fs
     frictionless = type(lin)(type(lin.actuator)(lin.actuator.inertia, lin.actuator.torque_constant,
                                                 lin.actuator.viscous_friction), lin.chain)
-    t_ours = best_of(lambda: simulate(frictionless, current[:m], fs,
+    t_ours = best(lambda: simulate(frictionless, current[:m], fs,
                                       measurement=Measurement.exact()), args.repeat)
-    t_ctrl = best_of(lambda: control.forced_response(dsys, T=t, U=u), args.repeat)
+    t_ctrl = best(lambda: control.forced_response(dsys, T=t, U=u), args.repeat)
     print(f"open loop, {m} samples: flexsense {m / t_ours:,.0f} samples/s, "
           f"control.forced_response {m / t_ctrl:,.0f} samples/s, ratio {t_ctrl / t_ours:.1f}x")
 

@@ -31,6 +31,16 @@ from .plant import (
     simulate,
 )
 
+from .excitation import ExcitationDesign, optimal_excitation, resonance_bands, rigid_excitation
+from .ident import (
+    Experiment,
+    IdentificationResult,
+    identify_actuator,
+    identify_chain,
+    identify_chain_model,
+)
+from .observers import PaperEstimate, PaperEstimator, paper_offline
+
 __version__ = "0.1.0"
 
 __all__ = [
@@ -40,4 +50,7 @@ __all__ = [
     "Actuator", "Chain", "ObserverGains", "Plant", "PRESETS", "preset",
     "Measurement", "PositionLoop", "TorqueProfile", "SimulationResult", "simulate",
     "SymbolicPlant", "modes", "quasi_static_compliance",
+    "Experiment", "IdentificationResult", "identify_actuator", "identify_chain",
+    "identify_chain_model", "PaperEstimate", "PaperEstimator", "paper_offline",
+    "ExcitationDesign", "optimal_excitation", "resonance_bands", "rigid_excitation",
 ]

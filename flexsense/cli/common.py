@@ -7,7 +7,6 @@ import json
 import sys
 from typing import Any, Mapping
 
-from ..errors import ConfigError
 
 SCHEMA_VERSION = 1
 
@@ -65,8 +64,3 @@ def positive_float(name: str):
 def say(message: str) -> None:
     """A message for the user, on stderr."""
     print(message, file=sys.stderr)
-
-
-def require(condition: bool, message: str) -> None:
-    if not condition:
-        raise ConfigError(message)
