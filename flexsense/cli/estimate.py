@@ -10,7 +10,17 @@ import numpy as np
 
 from ..errors import ConfigError, DataError
 from ..io import Log, load_plant, read_log, write_table
-from ..observers import PaperEstimator, paper_offline
+from ..observers import (
+    PaperEstimator,
+    SteadyStateKalman,
+    TorqueModel,
+    central_derivatives,
+    kalman_design,
+    paper_offline,
+    proper_derivative,
+    rts_smoother,
+    zero_phase_lowpass,
+)
 from ..plant import Plant
 from .common import add_log_options, emit_json, positive_float, say
 
@@ -25,7 +35,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "(eqs. 14-49) zero phase over the whole log; add --causal for the real-time observers.")
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
     p.add_argument("log", metavar="LOG.csv")
-    p.add_argument("--method", choices=("paper",), default="paper")
+    p.add_argument("--method", choices=("paper", "kalman", "smoother"), default="paper",
+                   help="paper: the paper's chain (zero phase, or --causal); kalman: causal "
+                   "steady-state Kalman filter; smoother: RTS smoother (zero lag)")
+    p.add_argument("--ext-mass", type=int, default=None, metavar="MASS",
+                   help="kalman/smoother: the mass carrying the external torque (default the last)")
     p.add_argument("--causal", action="store_true",
                    help="run the causal (real-time) observers instead of the zero-phase variant")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
@@ -77,36 +91,59 @@ def run(args: argparse.Namespace) -> int:
     check_truth_matches(log, plant)
     dt = log.dt
     bw = plant.observer.g_ref if args.bandwidth is None else args.bandwidth
-    if args.causal:
-        est = PaperEstimator(plant, dt, chain_bandwidth=bw).run(log.current, log.position,
-                                                                 log.velocity)
+    if args.method == "paper":
+        if args.causal:
+            est = PaperEstimator(plant, dt, chain_bandwidth=bw).run(log.current, log.position,
+                                                                     log.velocity)
+        else:
+            est = paper_offline(plant, log.current, log.position, dt, bandwidth=bw,
+                                current_timing=args.current_timing)
+        cols = {"time": log.time, "disturbance": est.disturbance, "tau_ref": est.tau_ref}
+        for i in range(est.theta.shape[1]):
+            cols[f"theta_{i + 1}"] = est.theta[:, i]
+        tau_ext, tau_ref = est.tau_ext, est.tau_ref
+        variant = "causal" if args.causal else "zero-phase"
     else:
-        est = paper_offline(plant, log.current, log.position, dt, bandwidth=bw,
-                            current_timing=args.current_timing)
-    cols = {"time": log.time, "disturbance": est.disturbance, "tau_ref": est.tau_ref}
-    for i in range(est.theta.shape[1]):
-        cols[f"theta_{i + 1}"] = est.theta[:, i]
-    cols["tau_ext"] = est.tau_ext
+        masses = () if args.ext_mass is None else (args.ext_mass,)
+        design = kalman_design(plant, dt, TorqueModel(masses=masses))
+        # friction sign from the encoder: zero phase for the smoother, causal for the filter
+        if args.method == "smoother":
+            vel = central_derivatives(zero_phase_lowpass(log.position, bw, 4, dt), dt)[0]
+            kest = rts_smoother(plant, design, log.current, log.position, np.sign(vel))
+        else:
+            vel = proper_derivative(1, bw, 2, dt).run(log.position)
+            kest = SteadyStateKalman(plant, design).run(log.current, log.position, np.sign(vel))
+        size = plant.n_dof
+        x = kest.states
+        k1, c1 = plant.chain.stiffness[0], plant.chain.damping[0]
+        tau_ref = k1 * (x[:, 0] - x[:, 1]) + c1 * (x[:, size] - x[:, size + 1])
+        cols = {"time": log.time, "tau_ref": tau_ref}
+        for i in range(kest.theta.shape[1]):
+            cols[f"theta_{i + 1}"] = kest.theta[:, i]
+        tau_ext = kest.tau_ext[:, 0]
+        cols["tau_ext"] = tau_ext
+        cols["tau_ext_lo"] = tau_ext - 2 * kest.tau_ext_std[0]
+        cols["tau_ext_hi"] = tau_ext + 2 * kest.tau_ext_std[0]
+        variant = "causal" if args.method == "kalman" else "zero-lag"
     write_table(args.out, cols)
-    summary: dict = {"out": args.out, "method": args.method,
-                     "variant": "causal" if args.causal else "zero-phase",
+    summary: dict = {"out": args.out, "method": args.method, "variant": variant,
                      "n_samples": log.n_samples, "fs": log.fs, "bandwidth": bw}
     ext_truth = [v for k, v in sorted(log.truth.items()) if k.startswith("true_tau_ext_")]
     if ext_truth:
         win = nrmse_window(log.n_samples, dt, bw)
         total = np.sum(ext_truth, axis=0)
-        e_ext = errors(est.tau_ext[win], total[win])
+        e_ext = errors(tau_ext[win], total[win])
         summary["nrmse"] = {"tau_ext": e_ext["nrmse"]}
         summary["rms_error"] = {"tau_ext": e_ext["rms_error"]}
         if "true_tau_ref" in log.truth:
-            e_ref = errors(est.tau_ref[win], log.truth["true_tau_ref"][win])
+            e_ref = errors(tau_ref[win], log.truth["true_tau_ref"][win])
             summary["nrmse"]["tau_ref"] = e_ref["nrmse"]
             summary["rms_error"]["tau_ref"] = e_ref["rms_error"]
         summary["nrmse_window_s"] = [float(log.time[win.start]), float(log.time[win.stop - 1])]
     if args.json:
         emit_json("estimate", summary)
     else:
-        msg = f"wrote {args.out}: {log.n_samples} samples ({summary['variant']} paper estimator)"
+        msg = f"wrote {args.out}: {log.n_samples} samples ({args.method}, {variant})"
         if "nrmse" in summary:
             nr = summary["nrmse"]["tau_ext"]
             msg += (f"; NRMSE of tau_ext against the log's truth: {nr:.4f}" if nr is not None else

@@ -17,11 +17,22 @@ from .differentiators import (
 )
 from .disturbance import DisturbanceObserver
 from .filters import DiscreteFilter, discretize
+from .kalman import (
+    KalmanDesign,
+    KalmanEstimate,
+    SteadyStateKalman,
+    TorqueModel,
+    kalman_design,
+    kalman_filter,
+    rts_smoother,
+)
 from .paper import PaperEstimate, PaperEstimator, paper_offline
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
 from .rigid import RigidMotion
 
 __all__ = [
+    "KalmanDesign", "KalmanEstimate", "SteadyStateKalman", "TorqueModel", "kalman_design",
+    "kalman_filter", "rts_smoother",
     "BeamEstimate", "CantileverObserver", "cantilever_deflection", "clamped_tip_deflection",
     "ChainEstimate", "ChainObserver", "CompensatedDoubleIntegrator", "align_current",
     "central_derivatives", "proper_derivative", "zero_phase_lowpass", "zero_phase_highpass",

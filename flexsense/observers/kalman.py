@@ -1,0 +1,373 @@
+"""Model-based external-torque estimation: augmented-state Kalman filter and RTS smoother.
+
+The identified plant (actuator and chain, :mod:`flexsense.plant.linear`) is augmented with
+the external torque on the named masses as extra states:
+
+- ``random-walk``: ``τ̇ = w``;
+- ``integrated-random-walk``: ``τ̈ = w``;
+- ``harmonic``: ``τ̈ = −ω_τ² τ + w`` (a sinusoid of known frequency, drifting amplitude).
+
+Inputs: the motor current (held over each sample), and the Coulomb friction and offset as
+known motor torques (``−F_c sign θ̇ − offset``, the sign taken from the data). Measurement:
+the encoder position, variance ``q²/12`` for an encoder of resolution q. The current
+sensor's noise σ_i acts as process noise ``k_t σ_i`` on the motor torque, held over the
+sample; the torque states' intensity is ``torque_intensity``. Everything is discretised
+exactly (zero-order hold, Van Loan for the noise).
+
+Three modes, one model: the steady-state filter (:class:`SteadyStateKalman`, causal, with
+``step`` and ``run``), the time-varying filter (:func:`kalman_filter`, per-sample
+covariance, a Python loop: meant for short logs and as a reference), and the
+Rauch–Tung–Striebel smoother with the steady-state gains (:func:`rts_smoother`, zero lag,
+offline). The steady-state filter and smoother are linear time-invariant recursions: they
+are run in the eigenvector coordinates of their transition matrix, as independent
+first-order recursions through :func:`scipy.signal.lfilter`, not as a Python loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from ..errors import ConfigError, DataError, ObserverDesignError
+from ..plant.linear import discretize, state_space
+from ..plant.parameters import Plant
+
+__all__ = ["TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
+           "KalmanEstimate", "kalman_filter", "rts_smoother"]
+
+TorqueKind = Literal["random-walk", "integrated-random-walk", "harmonic"]
+
+
+@dataclass(frozen=True)
+class TorqueModel:
+    """How the external torque is modelled.
+
+    Parameters
+    ----------
+    masses : tuple of int
+        Chain masses (1..n) carrying an external torque; default the last one.
+    kind : {"random-walk", "integrated-random-walk", "harmonic"}
+    intensity : float
+        Spectral intensity of the driving white noise w [N²m²/s for random-walk,
+        N²m²/s³ otherwise]; the default 1e-3 N²m²/s suits torques of some 0.05 N·m that
+        change within a second (tune it to the torques expected).
+    frequency : float
+        ω_τ of the harmonic model [rad/s].
+    """
+
+    masses: tuple[int, ...] = ()
+    kind: TorqueKind = "random-walk"
+    intensity: float = 1e-3
+    frequency: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("random-walk", "integrated-random-walk", "harmonic"):
+            raise ConfigError(f"torque model: unknown kind {self.kind!r}")
+        if not (isinstance(self.intensity, (int, float)) and self.intensity > 0):
+            raise ConfigError(f"torque model: intensity must be > 0, found {self.intensity!r}")
+        if self.kind == "harmonic" and not self.frequency > 0:
+            raise ConfigError("torque model: the harmonic model needs a frequency > 0 rad/s")
+
+
+@dataclass(frozen=True)
+class KalmanDesign:
+    """The discretised augmented model and its steady-state filter and smoother gains.
+
+    ``x[k+1] = A x[k] + B u[k] + w``, ``y[k] = C x[k] + v``, ``u = (i_m, friction torque)``.
+    ``torque_rows`` select the external-torque states (one per mass in ``masses``).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    q: np.ndarray
+    r: np.ndarray
+    gain: np.ndarray            # K: x[k|k] = x[k|k-1] + K (y − C x[k|k-1])
+    p_pred: np.ndarray          # steady-state P[k|k-1]
+    p_filt: np.ndarray          # steady-state P[k|k]
+    smoother_gain: np.ndarray   # RTS J = P[k|k] Aᵀ P[k+1|k]⁻¹
+    p_smooth: np.ndarray        # steady-state smoothed covariance
+    torque_rows: tuple[int, ...]
+    masses: tuple[int, ...]
+
+
+def _augment(plant: Plant, model: TorqueModel):
+    a, b = state_space(plant)
+    n = a.shape[0]
+    size = plant.n_dof
+    masses = model.masses or (plant.n_masses,)
+    for m in masses:
+        if not 1 <= m <= plant.n_masses:
+            raise ConfigError(f"torque model: mass {m} does not exist (the chain has "
+                              f"{plant.n_masses})")
+    per = 1 if model.kind == "random-walk" else 2
+    na = n + per * len(masses)
+    aa = np.zeros((na, na))
+    aa[:n, :n] = a
+    gw = np.zeros((na, len(masses)))
+    rows = []
+    for j, m in enumerate(masses):
+        r0 = n + per * j
+        rows.append(r0)
+        aa[size + m, r0] = 1.0 / plant.chain.inertias[m - 1]  # the torque accelerates mass m
+        if per == 2:
+            aa[r0, r0 + 1] = 1.0
+            if model.kind == "harmonic":
+                aa[r0 + 1, r0] = -model.frequency**2
+            gw[r0 + 1, j] = 1.0
+        else:
+            gw[r0, j] = 1.0
+    bb = np.zeros((na, 2))
+    bb[:n, 0] = b[:, 0]                                   # current
+    bb[size, 1] = 1.0 / plant.actuator.inertia            # a torque on the motor
+    return aa, bb, gw, tuple(rows), masses
+
+
+def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *,
+                  current_noise: float = 1e-3, encoder_resolution: float = 2 * math.pi / 16384,
+                  position_noise: float | None = None,
+                  friction_noise: float | None = None) -> KalmanDesign:
+    """Discretise the augmented model and solve for the steady-state filter and smoother.
+
+    Parameters
+    ----------
+    plant : Plant
+        Identified actuator and chain.
+    dt : float
+        Sample interval [s].
+    model : TorqueModel
+    current_noise : float
+        Current-sensor noise σ_i [A] (process noise k_t σ_i on the motor torque).
+    encoder_resolution : float
+        Encoder quantum q [rad]; the position noise is ``q/√12`` unless ``position_noise``.
+    position_noise : float, optional
+        Position measurement noise [rad], overriding the quantization value.
+    friction_noise : float, optional
+        Extra white torque noise on the motor [N·m per sample] for what the friction model
+        misses (a stuck motor's friction is anywhere in [−F_c, F_c]); default 2 F_c, the
+        best of a sweep on the Table I rig (without it the filter blames the stuck
+        motor's friction on the external torque).
+
+    Raises
+    ------
+    ObserverDesignError
+        If an external torque cannot be told apart from the motor-side data
+        (unobservable), or the Riccati equation has no stabilising solution.
+    """
+    if plant.chain is None:
+        raise ConfigError("plant.chain: the Kalman estimator needs a [chain] in the plant")
+    aa, bb, gw, rows, masses = _augment(plant, model)
+    na = aa.shape[0]
+    c = np.zeros((1, na))
+    c[0, 0] = 1.0
+    obs = np.vstack([c @ np.linalg.matrix_power(aa, k) for k in range(na)])
+    sv = np.linalg.svd(obs / np.linalg.norm(obs, axis=1, keepdims=True), compute_uv=False)
+    if sv[-1] < 1e-10 * sv[0]:
+        raise ObserverDesignError(
+            f"the external torques on masses {', '.join(map(str, masses))} cannot be told "
+            f"apart from the motor-side data (observability rank {int(np.sum(sv > 1e-10 * sv[0]))}"
+            f" of {na}); estimate one torque (e.g. on the last mass) instead")
+    ad, bd = discretize(aa, bb, dt)
+    # process noise: current noise held on the motor torque, white torque-state drive (Van Loan)
+    kt = plant.actuator.torque_constant
+    qc = np.zeros((na, na))
+    qc += gw @ (model.intensity * np.eye(len(masses))) @ gw.T
+    big = np.zeros((2 * na, 2 * na))
+    big[:na, :na] = -aa
+    big[:na, na:] = qc
+    big[na:, na:] = aa.T
+    e = scipy.linalg.expm(big * dt)
+    q = e[na:, na:].T @ e[:na, na:]
+    fn = 2.0 * plant.actuator.coulomb_friction if friction_noise is None else friction_noise
+    q = q + ((kt * current_noise) ** 2 + fn**2) * (bd[:, 1:2] @ bd[:, 1:2].T)
+    q = 0.5 * (q + q.T) + 1e-18 * np.eye(na)
+    pn = encoder_resolution / math.sqrt(12) if position_noise is None else position_noise
+    if not pn > 0:
+        raise ConfigError("position noise must be > 0 (give position_noise for an exact encoder)")
+    r = np.array([[pn**2]])
+    try:
+        p_pred = scipy.linalg.solve_discrete_are(ad.T, c.T, q, r)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ObserverDesignError(f"no stabilising Kalman gain for this model ({exc})") from None
+    s = c @ p_pred @ c.T + r
+    k = p_pred @ c.T @ np.linalg.inv(s)
+    p_filt = (np.eye(na) - k @ c) @ p_pred
+    j = p_filt @ ad.T @ np.linalg.inv(p_pred)
+    # steady state of P_s = P_f + J (P_s − P_pred) Jᵀ
+    p_smooth = scipy.linalg.solve_discrete_lyapunov(j, p_filt - j @ p_pred @ j.T)
+    return KalmanDesign(a=ad, b=bd, c=c, q=q, r=r, gain=k, p_pred=p_pred, p_filt=p_filt,
+                        smoother_gain=j, p_smooth=0.5 * (p_smooth + p_smooth.T),
+                        torque_rows=rows, masses=tuple(masses))
+
+
+class _ModalRecursion:
+    """``x[k+1] = F x[k] + G u[k]`` in eigenvector coordinates: one lfilter per mode."""
+
+    def __init__(self, f: np.ndarray, g: np.ndarray) -> None:
+        lam, v = np.linalg.eig(f)
+        if np.linalg.cond(v) > 1e8:
+            raise ObserverDesignError("the filter's transition matrix is too close to defective "
+                                      "to run in modal form; change the noise settings")
+        self.lam, self.v = lam, v
+        self.vinv_g = np.linalg.solve(v, g.astype(complex))
+        self.z = np.zeros(lam.size, dtype=complex)
+
+    def reset(self, x0: np.ndarray | None = None) -> None:
+        self.z = np.zeros_like(self.z) if x0 is None else np.linalg.solve(self.v, x0.astype(complex))
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """Return x[k], then advance with u[k]."""
+        x = (self.v @ self.z).real
+        self.z = self.vinv_g @ u + self.lam * self.z
+        return x
+
+    def run(self, u: np.ndarray) -> np.ndarray:
+        """x[k] for every row u[k] of ``u`` (N, m); the state advances past the last."""
+        h = u @ self.vinv_g.T
+        z = np.empty_like(h)
+        for j, lam in enumerate(self.lam):
+            # b = [0, 1], a = [1, −λ]: the filter's state is z[k] itself (zi = z[0])
+            z[:, j], zf = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], h[:, j], zi=[self.z[j]])
+            self.z[j] = zf[0]
+        return (z @ self.v.T).real
+
+    @property
+    def state(self) -> np.ndarray:
+        return (self.v @ self.z).real
+
+
+@dataclass(frozen=True)
+class KalmanEstimate:
+    """States and external torque over a log (time on axis 0).
+
+    Attributes
+    ----------
+    states : ndarray, shape (N, n_states)
+        Augmented state estimates (q, q̇, torque states).
+    tau_ext : ndarray, shape (N, n_torques)
+        External torque on each modelled mass [N·m].
+    tau_ext_std : ndarray, shape (n_torques,)
+        Its steady-state standard deviation [N·m] (±2σ bands).
+    theta : ndarray, shape (N, n)
+        θ̂_1..θ̂_n [rad].
+    """
+
+    states: np.ndarray
+    tau_ext: np.ndarray
+    tau_ext_std: np.ndarray
+    theta: np.ndarray
+
+
+def _inputs(design: KalmanDesign, plant: Plant, current: np.ndarray,
+            friction_sign: np.ndarray) -> np.ndarray:
+    act = plant.actuator
+    return np.column_stack([current, -act.coulomb_friction * friction_sign - act.offset])
+
+
+class SteadyStateKalman:
+    """Causal steady-state Kalman filter with a streaming and a batch face.
+
+    The filtered estimate ``x[k|k] = (I − K C) x[k|k−1] + K y[k]`` with the prediction
+    ``x[k+1|k] = A x[k|k] + B u[k]``; as an LTI system in (y, u) it runs in modal form.
+    """
+
+    def __init__(self, plant: Plant, design: KalmanDesign) -> None:
+        self.plant, self.design = plant, design
+        d = design
+        ikc = np.eye(d.a.shape[0]) - d.gain @ d.c
+        # prediction recursion: x[k+1|k] = A (I−KC) x[k|k−1] + A K y[k] + B u[k]
+        self._pred = _ModalRecursion(d.a @ ikc, np.hstack([d.a @ d.gain, d.b]))
+        self._ikc = ikc
+
+    def reset(self) -> None:
+        self._pred.reset()
+
+    def step(self, current: float, position: float, friction_sign: float) -> np.ndarray:
+        """x[k|k] from this sample (and advance)."""
+        u = np.array([position, current, -self.plant.actuator.coulomb_friction * friction_sign
+                      - self.plant.actuator.offset])
+        xp = self._pred.step(u)
+        return self._ikc @ xp + (self.design.gain[:, 0] * position)
+
+    def run(self, current: np.ndarray, position: np.ndarray,
+            friction_sign: np.ndarray) -> KalmanEstimate:
+        u = np.column_stack([position, _inputs(self.design, self.plant, current, friction_sign)])
+        xp = self._pred.run(u)
+        xf = xp @ self._ikc.T + np.outer(position, self.design.gain[:, 0])
+        return _estimate(self.plant, self.design, xf, self.design.p_filt)
+
+
+def _estimate(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> KalmanEstimate:
+    rows = list(d.torque_rows)
+    size = plant.n_dof
+    return KalmanEstimate(states=x, tau_ext=x[:, rows],
+                          tau_ext_std=np.sqrt(np.diag(p)[rows]), theta=x[:, 1:size])
+
+
+def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
+                 friction_sign: np.ndarray) -> KalmanEstimate:
+    """Steady-state Rauch–Tung–Striebel smoother over a whole log (zero lag).
+
+    ``x[k|N] = x[k|k] + J (x[k+1|N] − x[k+1|k])``, run backwards in modal form.
+    """
+    current, position, friction_sign = _check(current, position, friction_sign)
+    filt = SteadyStateKalman(plant, design)
+    u = _inputs(design, plant, current, friction_sign)
+    est = filt.run(current, position, friction_sign)
+    xf = est.states
+    xpred_next = xf[:-1] @ design.a.T + u[:-1] @ design.b.T     # x[k+1|k], k = 0..N−2
+    j = design.smoother_gain
+    # backwards: s[k] = J s[k+1] + (x[k|k] − J x[k+1|k]), s[N−1] = x[N−1|N−1]
+    drive = xf[:-1] - xpred_next @ j.T
+    xs = np.empty_like(xf)
+    xs[-1] = xf[-1]
+    xs[:-1] = _backward(j, drive, xf[-1])
+    return _estimate(plant, design, xs, design.p_smooth)
+
+
+def _backward(j: np.ndarray, drive: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """s[k] = J s[k+1] + drive[k] for k = N−2..0, with s[N−1] = ``last``.
+
+    In reversed time r[m] = s[N−2−m] = J r[m−1] + drive[N−2−m], r[−1] = last: the modal
+    recursion's state before step m is r[m−1].
+    """
+    rec = _ModalRecursion(j, np.eye(j.shape[0]))
+    rec.reset(last)
+    z = rec.run(drive[::-1])
+    r = np.vstack([z[1:], rec.state])
+    return r[::-1]
+
+
+def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
+                  friction_sign: np.ndarray, p0: np.ndarray | None = None) -> KalmanEstimate:
+    """Time-varying Kalman filter (covariance propagated every sample; Python loop)."""
+    current, position, friction_sign = _check(current, position, friction_sign)
+    d = design
+    u = _inputs(d, plant, current, friction_sign)
+    na = d.a.shape[0]
+    x = np.zeros(na)
+    p = np.eye(na) * 1e-2 if p0 is None else p0.copy()
+    out = np.empty((current.size, na))
+    cvec = d.c[0]
+    for k in range(current.size):
+        s = cvec @ p @ cvec + d.r[0, 0]
+        kk = p @ cvec / s
+        x = x + kk * (position[k] - cvec @ x)
+        p = p - np.outer(kk, cvec @ p)
+        out[k] = x
+        x = d.a @ x + d.b @ u[k]
+        p = d.a @ p @ d.a.T + d.q
+    return _estimate(plant, d, out, p)
+
+
+def _check(current, position, friction_sign):
+    arrs = [np.asarray(v, dtype=float) for v in (current, position, friction_sign)]
+    for name, v in zip(("current", "position", "friction_sign"), arrs):
+        if v.ndim != 1 or v.shape != arrs[0].shape:
+            raise DataError(f"{name}: expected shape {arrs[0].shape}, got {v.shape}")
+    return arrs

@@ -1,0 +1,72 @@
+"""Augmented-state Kalman filter and RTS smoother against simulator truth."""
+
+import numpy as np
+import pytest
+
+from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
+from flexsense.excitation import multisine
+from flexsense.ident import Experiment, identify_actuator, identify_chain_model
+from flexsense.observers import (
+    SteadyStateKalman,
+    central_derivatives,
+    kalman_design,
+    kalman_filter,
+    rts_smoother,
+    zero_phase_lowpass,
+)
+
+FS, DT = 1000.0, 1e-3
+
+
+def fig4(plant, freq, n=20000, seed=1):
+    res = simulate(plant, np.zeros(n), FS, loop=PositionLoop.for_plant(plant), seed=seed,
+                   external=[TorqueProfile(plant.n_masses, "sine", 0.05, freq)])
+    sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
+    return res, sign
+
+
+def nrmse(est, truth, edge=2000):
+    sl = slice(edge, truth.size - edge)
+    return float(np.sqrt(np.mean((est[sl] - truth[sl]) ** 2) / np.mean(truth[sl] ** 2)))
+
+
+def test_streaming_equals_batch_and_matches_the_time_varying_filter():
+    p = preset("table1")
+    res, sign = fig4(p, 3.0, n=10000)
+    d = kalman_design(p, DT)
+    f = SteadyStateKalman(p, d)
+    batch = f.run(res.current, res.position, sign).states
+    f.reset()
+    steps = np.array([f.step(i, q, s) for i, q, s in zip(res.current, res.position, sign)])
+    scale = np.abs(batch).max(axis=0)
+    assert np.max(np.abs(steps - batch) / scale) < 1e-12
+    tv = kalman_filter(p, d, res.current, res.position, sign).states
+    # once the time-varying covariance has converged the two filters coincide
+    assert np.max(np.abs(tv[5000:] - batch[5000:]) / scale) < 1e-6
+
+
+@pytest.mark.parametrize("freq", [1.0, 3.0, 5.0])
+def test_smoother_nrmse_true_parameters(freq):
+    p = preset("table1")
+    res, sign = fig4(p, freq)
+    est = rts_smoother(p, kalman_design(p, DT), res.current, res.position, sign)
+    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.05
+    # the ±2σ band holds the truth most of the time
+    inside = np.abs(est.tau_ext[2000:-2000, 0] - res.tau_ext[2000:-2000, 2]) <= 2 * est.tau_ext_std[0]
+    assert inside.mean() > 0.9
+
+
+def test_smoother_with_identified_parameters():
+    true = preset("table1")
+    # experiment 1 on the unloaded motor, experiment 2 (model method) on a broadband log
+    act = preset("table1-actuator")
+    r1 = simulate(act, multisine(20, FS, 0.3, (1.0, 50.0)), FS, loop=PositionLoop.for_plant(act), seed=3)
+    a = identify_actuator(act, Experiment(r1.time, r1.current, r1.position)).plant.actuator
+    start = Plant(a, Chain(true.chain.inertias, 1.0, 0.006), true.observer)
+    r2 = simulate(true, multisine(15, FS, 0.3, (1.0, 300.0)), FS,
+                  loop=PositionLoop.for_plant(true, velocity_bias=80.0), seed=4)
+    ident = identify_chain_model(start, Experiment(r2.time[3000:], r2.current[3000:],
+                                                   r2.position[3000:])).plant
+    res, sign = fig4(true, 2.0)
+    est = rts_smoother(ident, kalman_design(ident, DT), res.current, res.position, sign)
+    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.05
