@@ -102,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
         for i in range(est.theta.shape[1]):
             cols[f"theta_{i + 1}"] = est.theta[:, i]
         tau_ext, tau_ref = est.tau_ext, est.tau_ref
+        cols["tau_ext"] = tau_ext
         variant = "causal" if args.causal else "zero-phase"
     else:
         masses = () if args.ext_mass is None else (args.ext_mass,)
