@@ -54,15 +54,17 @@ class TorqueModel:
     kind : {"random-walk", "integrated-random-walk", "harmonic"}
     intensity : float
         Spectral intensity of the driving white noise w [N²m²/s for random-walk,
-        N²m²/s³ otherwise]; the default 1e-3 N²m²/s suits torques of some 0.05 N·m that
-        change within a second (tune it to the torques expected).
+        N²m²/s³ otherwise]. The default, an integrated random walk of 0.1 N²m²/s³, was the
+        best of a sweep for torques of some 0.05 N·m at 1–5 rad/s on the Table I rig (both
+        for the smoother and the causal filter; the random walk lags a moving torque more);
+        tune it to the torques expected.
     frequency : float
         ω_τ of the harmonic model [rad/s].
     """
 
     masses: tuple[int, ...] = ()
-    kind: TorqueKind = "random-walk"
-    intensity: float = 1e-3
+    kind: TorqueKind = "integrated-random-walk"
+    intensity: float = 0.1
     frequency: float = 0.0
 
     def __post_init__(self) -> None:
