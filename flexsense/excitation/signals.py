@@ -146,7 +146,8 @@ def multisine(duration: float, fs: float, amplitude: float, band: tuple[float, f
             + (", after leaving out the resonance bands" if exclude else "")
             + "); widen the band or lengthen the duration"
         )
-    x = multisine_lines(n, fs, n // n_periods, k, phases=phases)
+    period = n // n_periods
+    x = np.tile(multisine_lines(period, fs, period, k, phases=phases), n_periods)
     return amplitude * x / np.max(np.abs(x))
 
 

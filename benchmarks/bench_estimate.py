@@ -1,0 +1,90 @@
+"""External-torque estimation: NRMSE with identified parameters, and smoother throughput.
+
+    python benchmarks/bench_estimate.py
+
+Rigs: Table I and five-mass, PD position loop, encoder 16384 counts/rev, 1 mA current
+noise, 0.05 N·m sin(ωt) on the last mass for ω = 1..5 rad/s (20 s each). Parameters come
+from identification (experiment 1 on the unloaded motor, the model method on a broadband
+log), not from the truth. Printed beside each other: the RTS smoother, the causal
+steady-state Kalman filter, and the paper's chain (zero phase and causal) on the same logs.
+Throughput: the batch smoother on a 3-mass rig against a plain per-sample Python Kalman
+loop on the same data (both timed in this run).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from timing import best
+
+from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
+from flexsense.excitation import multisine
+from flexsense.ident import Experiment, identify_actuator, identify_chain_model
+from flexsense.observers import (
+    PaperEstimator,
+    SteadyStateKalman,
+    central_derivatives,
+    kalman_design,
+    kalman_filter,
+    paper_offline,
+    rts_smoother,
+    zero_phase_lowpass,
+)
+
+FS, DT = 1000.0, 1e-3
+
+
+def nrmse(est, truth, edge=2000):
+    sl = slice(edge, truth.size - edge)
+    return float(np.sqrt(np.mean((est[sl] - truth[sl]) ** 2) / np.mean(truth[sl] ** 2)))
+
+
+def identified(true: Plant, actuator) -> Plant:
+    start = Plant(actuator, Chain(true.chain.inertias, 1.0, 0.006), true.observer)
+    r = simulate(true, multisine(15, FS, 0.3, (1.0, 300.0)), FS,
+                 loop=PositionLoop.for_plant(true, velocity_bias=80.0), seed=4)
+    return identify_chain_model(start, Experiment(r.time[3000:], r.current[3000:],
+                                                  r.position[3000:])).plant
+
+
+def main() -> None:
+    act = preset("table1-actuator")
+    r1 = simulate(act, multisine(20, FS, 0.3, (1.0, 50.0)), FS, loop=PositionLoop.for_plant(act), seed=3)
+    actuator = identify_actuator(act, Experiment(r1.time, r1.current, r1.position)).plant.actuator
+    print("NRMSE of the external torque (bounds: smoother 0.05, causal Kalman 0.08)")
+    print(f"  {'rig':10s} {'ω':>4s} {'smoother':>9s} {'kalman':>8s} {'paper zp':>9s} {'paper causal':>13s}")
+    for name in ("table1", "five-mass"):
+        true = preset(name)
+        plant = identified(true, actuator)
+        design = kalman_design(plant, DT)
+        for w in (1.0, 2.0, 3.0, 4.0, 5.0):
+            res = simulate(true, np.zeros(20000), FS, loop=PositionLoop.for_plant(true), seed=1,
+                           external=[TorqueProfile(true.n_masses, "sine", 0.05, w)])
+            truth = res.tau_ext[:, -1]
+            sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
+            sm = rts_smoother(plant, design, res.current, res.position, sign).tau_ext[:, 0]
+            kf = SteadyStateKalman(plant, design).run(res.current, res.position, sign).tau_ext[:, 0]
+            pz = paper_offline(plant, res.current, res.position, DT).tau_ext
+            pc = PaperEstimator(plant, DT).run(res.current, res.position).tau_ext
+            print(f"  {name:10s} {w:4.0f} {nrmse(sm, truth):9.4f} {nrmse(kf, truth):8.4f} "
+                  f"{nrmse(pz, truth):9.4f} {nrmse(pc, truth):13.3f}")
+
+    p = preset("table1")
+    n = 1_000_000
+    res = simulate(p, multisine(n / FS, FS, 0.2, (1.0, 20.0), n_periods=50), FS,
+                   loop=PositionLoop.for_plant(p), seed=2)
+    sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
+    design = kalman_design(p, DT)
+    t_s = best(lambda: rts_smoother(p, design, res.current, res.position, sign), 3)
+    m = 50_000
+    t0 = time.perf_counter()
+    kalman_filter(p, design, res.current[:m], res.position[:m], sign[:m])
+    t_loop = (time.perf_counter() - t0) / m * n
+    print(f"\nbatch RTS smoother, 3 masses: {n / t_s / 1e6:.2f} M samples/s (target 2 M); "
+          f"a per-sample Python Kalman loop (time-varying filter, forward pass only): "
+          f"{n / t_loop / 1e3:.0f} k samples/s; ratio {t_loop / t_s:.0f}x")
+
+
+if __name__ == "__main__":
+    main()
