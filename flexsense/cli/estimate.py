@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import re
 
 import numpy as np
@@ -15,6 +14,8 @@ from ..observers import (
     SteadyStateKalman,
     TorqueModel,
     central_derivatives,
+    comparison_window,
+    estimate_errors,
     kalman_design,
     paper_offline,
     proper_derivative,
@@ -67,22 +68,6 @@ def check_truth_matches(log: Log, plant: Plant) -> None:
         )
 
 
-def nrmse_window(n_samples: int, dt: float, bandwidth: float) -> slice:
-    """Samples compared with the truth: the start-up transient and the ends are left out."""
-    edge = int(math.ceil(max(0.5, 20.0 / bandwidth) / dt))
-    if 2 * edge >= n_samples:
-        edge = n_samples // 10
-    return slice(edge, n_samples - edge)
-
-
-def errors(estimate: np.ndarray, truth: np.ndarray) -> dict[str, float | None]:
-    """RMS(estimate − truth) [N·m] and NRMSE = RMS(estimate − truth) / RMS(truth)
-    (None when the truth is zero throughout)."""
-    err = float(np.sqrt(np.mean((estimate - truth) ** 2)))
-    ref = float(np.sqrt(np.mean(truth**2)))
-    return {"rms_error": err, "nrmse": err / ref if ref > 0 else None}
-
-
 def run(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
     if plant.chain is None:
@@ -131,13 +116,13 @@ def run(args: argparse.Namespace) -> int:
                      "n_samples": log.n_samples, "fs": log.fs, "bandwidth": bw}
     ext_truth = [v for k, v in sorted(log.truth.items()) if k.startswith("true_tau_ext_")]
     if ext_truth:
-        win = nrmse_window(log.n_samples, dt, bw)
+        win = comparison_window(log.n_samples, dt, bw)
         total = np.sum(ext_truth, axis=0)
-        e_ext = errors(tau_ext[win], total[win])
+        e_ext = estimate_errors(tau_ext[win], total[win])
         summary["nrmse"] = {"tau_ext": e_ext["nrmse"]}
         summary["rms_error"] = {"tau_ext": e_ext["rms_error"]}
         if "true_tau_ref" in log.truth:
-            e_ref = errors(tau_ref[win], log.truth["true_tau_ref"][win])
+            e_ref = estimate_errors(tau_ref[win], log.truth["true_tau_ref"][win])
             summary["nrmse"]["tau_ref"] = e_ref["nrmse"]
             summary["rms_error"]["tau_ref"] = e_ref["rms_error"]
         summary["nrmse_window_s"] = [float(log.time[win.start]), float(log.time[win.stop - 1])]

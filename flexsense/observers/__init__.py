@@ -5,6 +5,7 @@ second-order sections (:mod:`flexsense.observers.filters`); ``paper_offline`` is
 zero-phase variant for logs.
 """
 
+from .accuracy import comparison_window, estimate_errors
 from .beam import BeamEstimate, CantileverObserver, cantilever_deflection, clamped_tip_deflection
 from .chain import ChainEstimate, ChainObserver
 from .compensation import CompensatedDoubleIntegrator
@@ -31,6 +32,7 @@ from .reflected import ActuatorVariations, ReflectedTorqueObserver
 from .rigid import RigidMotion
 
 __all__ = [
+    "comparison_window", "estimate_errors",
     "KalmanDesign", "KalmanEstimate", "SteadyStateKalman", "TorqueModel", "kalman_design",
     "kalman_filter", "rts_smoother",
     "BeamEstimate", "CantileverObserver", "cantilever_deflection", "clamped_tip_deflection",
