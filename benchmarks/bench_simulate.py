@@ -15,7 +15,7 @@ from timing import best
 
 from flexsense import Measurement, PositionLoop, TorqueProfile, preset, simulate
 from flexsense.excitation import multisine
-from flexsense.plant import discretize, state_space
+from flexsense.plant import state_space
 
 
 def main() -> None:

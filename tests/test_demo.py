@@ -2,8 +2,6 @@
 
 import json
 
-import pytest
-
 
 def test_demo_identifies_and_estimates(cli, tmp_path):
     r = cli("demo", "--json", "--out", tmp_path / "demo")

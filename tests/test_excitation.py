@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from flexsense import Actuator, Chain, DesignError, Measurement, Plant, preset, simulate
+from flexsense import Actuator, Chain, DesignError, Measurement, preset, simulate
 from flexsense.excitation import (
     METHODS,
     band_energy_db,

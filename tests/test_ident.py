@@ -1,7 +1,6 @@
 """Identification against simulator truth, closed forms, an independent solver and EMPS."""
 
 import json
-import math
 
 import numpy as np
 import pytest

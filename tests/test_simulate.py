@@ -18,7 +18,7 @@ from flexsense import (
     preset,
     simulate,
 )
-from flexsense.plant import discretize, mass_damping_stiffness, state_space
+from flexsense.plant import mass_damping_stiffness, state_space
 
 FS = 1000.0
 

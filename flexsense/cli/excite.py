@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError
 from ..excitation import ExcitationDesign, flexible_content, multisine, optimal_excitation, resonance_bands, rigid_excitation
-from ..excitation.metrics import band_energy_db
 from ..excitation.signals import crest_factor
 from ..io import load_plant, write_table
 from .common import emit_json, positive_float, say

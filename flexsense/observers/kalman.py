@@ -265,8 +265,7 @@ class KalmanEstimate:
     theta: np.ndarray
 
 
-def _inputs(design: KalmanDesign, plant: Plant, current: np.ndarray,
-            friction_sign: np.ndarray) -> np.ndarray:
+def _inputs(plant: Plant, current: np.ndarray, friction_sign: np.ndarray) -> np.ndarray:
     act = plant.actuator
     return np.column_stack([current, -act.coulomb_friction * friction_sign - act.offset])
 
@@ -298,7 +297,7 @@ class SteadyStateKalman:
 
     def run(self, current: np.ndarray, position: np.ndarray,
             friction_sign: np.ndarray) -> KalmanEstimate:
-        u = np.column_stack([position, _inputs(self.design, self.plant, current, friction_sign)])
+        u = np.column_stack([position, _inputs(self.plant, current, friction_sign)])
         xp = self._pred.run(u)
         xf = xp @ self._ikc.T + np.outer(position, self.design.gain[:, 0])
         return _estimate(self.plant, self.design, xf, self.design.p_filt)
@@ -319,7 +318,7 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     """
     current, position, friction_sign = _check(current, position, friction_sign)
     filt = SteadyStateKalman(plant, design)
-    u = _inputs(design, plant, current, friction_sign)
+    u = _inputs(plant, current, friction_sign)
     est = filt.run(current, position, friction_sign)
     xf = est.states
     xpred_next = xf[:-1] @ design.a.T + u[:-1] @ design.b.T     # x[k+1|k], k = 0..N−2
@@ -350,7 +349,7 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     """Time-varying Kalman filter (covariance propagated every sample; Python loop)."""
     current, position, friction_sign = _check(current, position, friction_sign)
     d = design
-    u = _inputs(d, plant, current, friction_sign)
+    u = _inputs(plant, current, friction_sign)
     na = d.a.shape[0]
     x = np.zeros(na)
     p = np.eye(na) * 1e-2 if p0 is None else p0.copy()
