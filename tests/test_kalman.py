@@ -70,3 +70,18 @@ def test_smoother_with_identified_parameters():
     res, sign = fig4(true, 2.0)
     est = rts_smoother(ident, kalman_design(ident, DT), res.current, res.position, sign)
     assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.05
+
+
+def test_smoother_torque_step_settles_fast_without_overshoot():
+    # a contact: 0.05 N·m step on the last mass at t = 3 s
+    p = preset("table1")
+    amp, t0 = 0.05, 3.0
+    res = simulate(p, np.zeros(6000), FS, loop=PositionLoop.for_plant(p), seed=1,
+                   external=[TorqueProfile(3, "step", amp, t0)])
+    sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
+    est = rts_smoother(p, kalman_design(p, DT), res.current, res.position, sign).tau_ext[:, 0]
+    after = res.time >= t0
+    outside = np.flatnonzero(after & (np.abs(est - amp) > 0.02 * amp))
+    settle = res.time[outside[-1]] - t0 if outside.size else 0.0
+    assert settle < 0.2
+    assert (est[after].max() - amp) / amp < 0.05
