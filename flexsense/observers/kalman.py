@@ -208,39 +208,58 @@ def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *
 
 
 class _ModalRecursion:
-    """``x[k+1] = F x[k] + G u[k]`` in eigenvector coordinates: one lfilter per mode."""
+    """``x[k+1] = F x[k] + G u[k]`` in eigenvector coordinates: one lfilter per mode.
+
+    F is real, so its eigenvalues come in conjugate pairs and, for real inputs and a real
+    initial state, the modal state of each pair's second member is the conjugate of the
+    first: only real modes and one member of each pair are run, the pair weighted 2 in
+    the (real) output.
+    """
 
     def __init__(self, f: np.ndarray, g: np.ndarray) -> None:
         lam, v = np.linalg.eig(f)
         if np.linalg.cond(v) > 1e8:
             raise ObserverDesignError("the filter's transition matrix is too close to defective "
                                       "to run in modal form; change the noise settings")
-        self.lam, self.v = lam, v
-        self.vinv_g = np.linalg.solve(v, g.astype(complex))
-        self.z = np.zeros(lam.size, dtype=complex)
+        tol = 1e-12 * max(1.0, float(np.max(np.abs(lam))))
+        keep = np.flatnonzero(lam.imag >= -tol)
+        self._weight = np.where(np.abs(lam[keep].imag) > tol, 2.0, 1.0)
+        self._v = v
+        self.lam = lam[keep]
+        self.vw = v[:, keep] * self._weight
+        self.vinv_g = np.linalg.solve(v, g.astype(complex))[keep]
+        self._keep = keep
+        self.z = np.zeros(keep.size, dtype=complex)
 
     def reset(self, x0: np.ndarray | None = None) -> None:
-        self.z = np.zeros_like(self.z) if x0 is None else np.linalg.solve(self.v, x0.astype(complex))
+        if x0 is None:
+            self.z = np.zeros_like(self.z)
+        else:
+            self.z = np.linalg.solve(self._v, x0.astype(complex))[self._keep]
 
     def step(self, u: np.ndarray) -> np.ndarray:
         """Return x[k], then advance with u[k]."""
-        x = (self.v @ self.z).real
+        x = (self.vw @ self.z).real
         self.z = self.vinv_g @ u + self.lam * self.z
         return x
 
-    def run(self, u: np.ndarray) -> np.ndarray:
-        """x[k] for every row u[k] of ``u`` (N, m); the state advances past the last."""
-        h = u @ self.vinv_g.T
-        z = np.empty_like(h)
+    def run(self, u: np.ndarray, after: bool = False) -> np.ndarray:
+        """x[k] (or, with ``after``, x[k+1]) for every row u[k] of ``u`` (N, m); the state
+        advances past the last row."""
+        # modes on rows (contiguous for lfilter and for the products)
+        h = self.vinv_g @ np.ascontiguousarray(u.T)
         for j, lam in enumerate(self.lam):
-            # b = [0, 1], a = [1, −λ]: the filter's state is z[k] itself (zi = z[0])
-            z[:, j], zf = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], h[:, j], zi=[self.z[j]])
-            self.z[j] = zf[0]
-        return (z @ self.v.T).real
+            if after:  # b = [1], a = [1, −λ], zi = λ z[0]: the output is z[k+1]
+                h[j], zf = scipy.signal.lfilter([1.0], [1.0, -lam], h[j], zi=[lam * self.z[j]])
+                self.z[j] = h[j, -1]
+            else:      # b = [0, 1], a = [1, −λ]: the filter's state is z[k] itself (zi = z[0])
+                h[j], zf = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], h[j], zi=[self.z[j]])
+                self.z[j] = zf[0]
+        return (self.vw @ h).real.T
 
     @property
     def state(self) -> np.ndarray:
-        return (self.v @ self.z).real
+        return (self.vw @ self.z).real
 
 
 @dataclass(frozen=True)
@@ -317,31 +336,34 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     ``x[k|N] = x[k|k] + J (x[k+1|N] − x[k+1|k])``, run backwards in modal form.
     """
     current, position, friction_sign = _check(current, position, friction_sign)
-    filt = SteadyStateKalman(plant, design)
+    d = design
+    filt = SteadyStateKalman(plant, d)
     u = _inputs(plant, current, friction_sign)
-    est = filt.run(current, position, friction_sign)
-    xf = est.states
-    xpred_next = xf[:-1] @ design.a.T + u[:-1] @ design.b.T     # x[k+1|k], k = 0..N−2
-    j = design.smoother_gain
-    # backwards: s[k] = J s[k+1] + (x[k|k] − J x[k+1|k]), s[N−1] = x[N−1|N−1]
-    drive = xf[:-1] - xpred_next @ j.T
-    xs = np.empty_like(xf)
-    xs[-1] = xf[-1]
-    xs[:-1] = _backward(j, drive, xf[-1])
-    return _estimate(plant, design, xs, design.p_smooth)
+    xp = filt._pred.run(np.column_stack([position, u]))              # x[k|k−1]
+    # s[k] = J s[k+1] + drive[k] with drive = x[k|k] − J x[k+1|k] and
+    # x[k|k] = (I − KC) x[k|k−1] + K y[k], x[k+1|k] = A x[k|k] + B u[k]: one linear map of
+    # (x[k|k−1], y[k], u[k]), applied in a single product (the filtered states themselves
+    # are only needed at the last sample)
+    j = d.smoother_gain
+    ija = np.eye(j.shape[0]) - j @ d.a
+    m = np.hstack([ija @ filt._ikc, ija @ d.gain, -j @ d.b])
+    drive = np.column_stack([xp[:-1], position[:-1], u[:-1]]) @ m.T
+    last = filt._ikc @ xp[-1] + d.gain[:, 0] * position[-1]
+    xs = np.empty_like(xp)
+    xs[-1] = last
+    xs[:-1] = _backward(j, drive, last)
+    return _estimate(plant, d, xs, d.p_smooth)
 
 
 def _backward(j: np.ndarray, drive: np.ndarray, last: np.ndarray) -> np.ndarray:
     """s[k] = J s[k+1] + drive[k] for k = N−2..0, with s[N−1] = ``last``.
 
-    In reversed time r[m] = s[N−2−m] = J r[m−1] + drive[N−2−m], r[−1] = last: the modal
-    recursion's state before step m is r[m−1].
+    In reversed time r[m] = s[N−2−m] = J r[m−1] + drive[N−2−m], r[−1] = last: the states
+    after each input of a modal recursion started at ``last``.
     """
     rec = _ModalRecursion(j, np.eye(j.shape[0]))
     rec.reset(last)
-    z = rec.run(drive[::-1])
-    r = np.vstack([z[1:], rec.state])
-    return r[::-1]
+    return rec.run(drive[::-1], after=True)[::-1]
 
 
 def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
