@@ -85,3 +85,29 @@ def test_smoother_torque_step_settles_fast_without_overshoot():
     settle = res.time[outside[-1]] - t0 if outside.size else 0.0
     assert settle < 0.2
     assert (est[after].max() - amp) / amp < 0.05
+
+
+@pytest.mark.parametrize("freq", [1.0, 3.0, 5.0])
+def test_causal_filter_with_a_harmonic_model_at_the_known_frequency(freq):
+    from flexsense.observers import TorqueModel, proper_derivative
+    p = preset("table1")
+    res, _ = fig4(p, freq)
+    sign = np.sign(proper_derivative(1, 100.0, 2, DT).run(res.position))  # causal sign
+    design = kalman_design(p, DT, TorqueModel(kind="harmonic", frequency=freq))
+    est = SteadyStateKalman(p, design).run(res.current, res.position, sign)
+    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.08
+
+
+def test_cli_torque_model_option(cli, tmp_path):
+    log = tmp_path / "f.csv"
+    assert cli("simulate", "--plant", "table1", "--signal", "multisine", "--amplitude", "0.01",
+               "--band", "1:5", "--duration", "12", "--fs", "1000", "--loop", "position",
+               "--ext-torque", "3:sine:0.05:4", "--out", log).code == 0
+    r = cli("estimate", "--plant", "table1", log, "--method", "kalman", "--torque-model",
+            "harmonic:4", "--json", "--out", tmp_path / "e.csv")
+    assert r.code == 0, r.err
+    import json
+    assert json.loads(r.out)["nrmse"]["tau_ext"] <= 0.08
+    r = cli("estimate", "--plant", "table1", log, "--method", "kalman", "--torque-model",
+            "harmonic:-1", "--out", tmp_path / "e2.csv")
+    assert r.code == 2 and "harmonic:FREQ_RAD_S" in r.err

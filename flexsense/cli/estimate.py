@@ -41,6 +41,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "steady-state Kalman filter; smoother: RTS smoother (zero lag)")
     p.add_argument("--ext-mass", type=int, default=None, metavar="MASS",
                    help="kalman/smoother: the mass carrying the external torque (default the last)")
+    p.add_argument("--torque-model", type=_torque_model, default=("integrated-random-walk", 0.0),
+                   metavar="random-walk|integrated-random-walk|harmonic:FREQ_RAD_S",
+                   help="kalman/smoother: model of the external torque (default "
+                   "integrated-random-walk; harmonic:FREQ when its frequency is known)")
+    p.add_argument("--torque-intensity", type=positive_float("torque-intensity"), default=None,
+                   metavar="Q", help="kalman/smoother: intensity of the torque model's noise")
     p.add_argument("--causal", action="store_true",
                    help="run the causal (real-time) observers instead of the zero-phase variant")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
@@ -52,6 +58,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--out", required=True, metavar="EST.csv")
     p.set_defaults(run=run)
+
+
+def _torque_model(text: str) -> tuple[str, float]:
+    kind, sep, freq = text.partition(":")
+    if kind in ("random-walk", "integrated-random-walk") and not sep:
+        return kind, 0.0
+    if kind == "harmonic" and sep:
+        try:
+            w = float(freq)
+        except ValueError:
+            w = -1.0
+        if w > 0:
+            return kind, w
+    raise argparse.ArgumentTypeError(
+        f"expected random-walk, integrated-random-walk or harmonic:FREQ_RAD_S, found {text!r}")
 
 
 def check_truth_matches(log: Log, plant: Plant) -> None:
@@ -91,7 +112,9 @@ def run(args: argparse.Namespace) -> int:
         variant = "causal" if args.causal else "zero-phase"
     else:
         masses = () if args.ext_mass is None else (args.ext_mass,)
-        design = kalman_design(plant, dt, TorqueModel(masses=masses))
+        kind, freq = args.torque_model
+        design = kalman_design(plant, dt, TorqueModel(masses=masses, kind=kind, frequency=freq,
+                                                      intensity=args.torque_intensity))
         # friction sign from the encoder: zero phase for the smoother, causal for the filter
         if args.method == "smoother":
             vel = central_derivatives(zero_phase_lowpass(log.position, bw, 4, dt), dt)[0]

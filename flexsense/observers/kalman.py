@@ -41,6 +41,7 @@ __all__ = ["TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
            "KalmanEstimate", "kalman_filter", "rts_smoother"]
 
 TorqueKind = Literal["random-walk", "integrated-random-walk", "harmonic"]
+_DEFAULT_INTENSITY = {"random-walk": 1e-3, "integrated-random-walk": 0.1, "harmonic": 1e-3}
 
 
 @dataclass(frozen=True)
@@ -52,24 +53,29 @@ class TorqueModel:
     masses : tuple of int
         Chain masses (1..n) carrying an external torque; default the last one.
     kind : {"random-walk", "integrated-random-walk", "harmonic"}
-    intensity : float
+    intensity : float, optional
         Spectral intensity of the driving white noise w [N²m²/s for random-walk,
-        N²m²/s³ otherwise]. The default, an integrated random walk of 0.1 N²m²/s³, was the
-        best of a sweep for torques of some 0.05 N·m at 1–5 rad/s on the Table I rig (both
-        for the smoother and the causal filter; the random walk lags a moving torque more);
-        tune it to the torques expected.
+        N²m²/s³ otherwise]; by default 1e-3 (random walk, harmonic) or 0.1 (integrated
+        random walk), the best of sweeps for torques of some 0.05 N·m at 1–5 rad/s on the
+        Table I rig. The integrated random walk is the default kind: it lags a moving
+        torque less than the random walk, causal and smoothed; when the torque's frequency
+        is known the harmonic model is much better still for the causal filter. Tune the
+        intensity to the torques expected.
     frequency : float
         ω_τ of the harmonic model [rad/s].
     """
 
     masses: tuple[int, ...] = ()
     kind: TorqueKind = "integrated-random-walk"
-    intensity: float = 0.1
+    intensity: float | None = None
     frequency: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.kind not in ("random-walk", "integrated-random-walk", "harmonic"):
-            raise ConfigError(f"torque model: unknown kind {self.kind!r}")
+        if self.kind not in _DEFAULT_INTENSITY:
+            raise ConfigError(f"torque model: unknown kind {self.kind!r}; expected one of "
+                              f"{', '.join(_DEFAULT_INTENSITY)}")
+        if self.intensity is None:
+            object.__setattr__(self, "intensity", _DEFAULT_INTENSITY[self.kind])
         if not (isinstance(self.intensity, (int, float)) and self.intensity > 0):
             raise ConfigError(f"torque model: intensity must be > 0, found {self.intensity!r}")
         if self.kind == "harmonic" and not self.frequency > 0:
