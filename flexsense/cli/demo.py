@@ -24,13 +24,12 @@ from ..io import atomic_write_text, log_from_simulation, write_log, write_plant
 from ..observers import (
     PaperEstimator,
     SteadyStateKalman,
-    central_derivatives,
     comparison_window,
     estimate_errors,
+    friction_sign,
     kalman_design,
     paper_offline,
     rts_smoother,
-    zero_phase_lowpass,
 )
 from ..plant import Actuator, Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
 from .common import emit_json, say
@@ -77,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
                   external=[TorqueProfile(3, "sine", 0.05, 2.0)])
     say("5/5 estimating the external torque")
     dt = 1.0 / FS
-    sign = np.sign(central_derivatives(zero_phase_lowpass(r3.position, 100.0, 4, dt), dt)[0])
+    sign = friction_sign(r3.position, dt, ident.observer.g_ref, causal=False)
     design = kalman_design(ident, dt)
     estimates = {
         "paper, zero phase": paper_offline(ident, r3.current, r3.position, dt).tau_ext,

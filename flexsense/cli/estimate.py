@@ -13,16 +13,14 @@ from ..observers import (
     PaperEstimator,
     SteadyStateKalman,
     TorqueModel,
-    central_derivatives,
     comparison_window,
     estimate_errors,
+    friction_sign,
     kalman_design,
     paper_offline,
-    proper_derivative,
     rts_smoother,
-    zero_phase_lowpass,
 )
-from ..plant import Plant
+from ..plant import Plant, output_matrix
 from .common import add_log_options, emit_json, positive_float, say
 
 _TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
@@ -116,16 +114,14 @@ def run(args: argparse.Namespace) -> int:
         design = kalman_design(plant, dt, TorqueModel(masses=masses, kind=kind, frequency=freq,
                                                       intensity=args.torque_intensity))
         # friction sign from the encoder: zero phase for the smoother, causal for the filter
-        if args.method == "smoother":
-            vel = central_derivatives(zero_phase_lowpass(log.position, bw, 4, dt), dt)[0]
-            kest = rts_smoother(plant, design, log.current, log.position, np.sign(vel))
+        causal = args.method == "kalman"
+        sign = friction_sign(log.position, dt, bw, causal)
+        if causal:
+            kest = SteadyStateKalman(plant, design).run(log.current, log.position, sign)
         else:
-            vel = proper_derivative(1, bw, 2, dt).run(log.position)
-            kest = SteadyStateKalman(plant, design).run(log.current, log.position, np.sign(vel))
-        size = plant.n_dof
-        x = kest.states
-        k1, c1 = plant.chain.stiffness[0], plant.chain.damping[0]
-        tau_ref = k1 * (x[:, 0] - x[:, 1]) + c1 * (x[:, size] - x[:, size + 1])
+            kest = rts_smoother(plant, design, log.current, log.position, sign)
+        plant_states = kest.states[:, : 2 * plant.n_dof]
+        tau_ref = plant_states @ output_matrix(plant)[2]
         cols = {"time": log.time, "tau_ref": tau_ref}
         for i in range(kest.theta.shape[1]):
             cols[f"theta_{i + 1}"] = kest.theta[:, i]

@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import ConfigError, IdentificationError
 from ..plant.parameters import Plant
 from .experiment import Experiment
-from .lsq import compress, solve_bounded
+from .lsq import compress, condition_number, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import IdentificationResult, SolverInfo
 
@@ -48,15 +48,6 @@ def _columns(sig: MotorSignals, coulomb: bool, offset: bool) -> tuple[list[str],
         names.append("offset")
         cols.append(np.ones(sig.n_samples))
     return names, cols
-
-
-def _scale_condition(sig: MotorSignals, cols: list[np.ndarray]) -> float:
-    """Condition number of the equilibrated homogeneous regressor [cols, i]."""
-    a = np.column_stack(cols + [sig.current])
-    g = a.T @ a
-    d = 1.0 / np.sqrt(np.diag(g))
-    eig = np.linalg.eigvalsh(g * np.outer(d, d))
-    return math.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
 
 
 def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | None = None,
@@ -92,11 +83,12 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
     sig = motor_signals(run.time, run.current, run.position, bw,
                         velocity=run.velocity, current_timing=run.current_timing)
     names, cols = _columns(sig, coulomb, offset)
-    scale_cond = _scale_condition(sig, cols)
     notes = [f"current taken as {run.current_timing} (see Experiment.current_timing)"]
     if second is None:
         kt = nominal.torque_constant
         data = compress(np.column_stack(cols), kt * sig.current, names)
+        # the Gram of [regressors, k_t i] is that of the homogeneous regressor [.., i]
+        scale_cond = condition_number(data.gram)
         sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset)
         values = dict(zip(names, sol.x))
         errs = dict(zip(names, sol.stderr))
@@ -119,6 +111,9 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
         d1 = compress(np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio)
         d2 = compress(np.column_stack(cols2 + [second.added_inertia * sig2.acceleration]),
                       sig2.current, ratio)
+        # run 1 alone, less its zero column: the homogeneous regressor [.., i]
+        one = [i for i in range(len(ratio) + 1) if i != len(names)]
+        scale_cond = condition_number(d1.gram[np.ix_(one, one)])
         data = d1 + d2
         sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset + [0.0])
         u = sol.x[-1]

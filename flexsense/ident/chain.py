@@ -49,7 +49,8 @@ from .lsq import compress, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import IdentificationResult, SolverInfo
 
-__all__ = ["identify_chain", "reflected_torque", "excitation_report", "MAX_RESONANT_ENERGY"]
+__all__ = ["identify_chain", "rigid_fit", "reflected_torque", "excitation_report",
+           "MAX_RESONANT_ENERGY"]
 
 MAX_RESONANT_ENERGY = 0.01
 
@@ -107,6 +108,13 @@ def _highpass_corner(tau: np.ndarray, dt: float) -> float:
     return float(w[1:][np.searchsorted(cum, 0.02)] / 2)
 
 
+def _check_request(plant: Plant, method: str) -> None:
+    if method not in ("paper", "corrected"):
+        raise ConfigError(f"method: expected 'paper' or 'corrected', found {method!r}")
+    if plant.chain is None:
+        raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
+
+
 def identify_chain(plant: Plant, run: Experiment, method: str = "corrected", *,
                    bandwidth: float | None = None,
                    highpass: float | None = None) -> IdentificationResult:
@@ -134,13 +142,19 @@ def identify_chain(plant: Plant, run: Experiment, method: str = "corrected", *,
         The log excites the resonances, the regressors are rank-deficient, or the
         solver fails.
     """
-    if method not in ("paper", "corrected"):
-        raise ConfigError(f"method: expected 'paper' or 'corrected', found {method!r}")
-    if plant.chain is None:
-        raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
+    _check_request(plant, method)
     bw = default_bandwidth(run.fs, plant) if bandwidth is None else bandwidth
     sig = motor_signals(run.time, run.current, run.position, bw,
                         velocity=run.velocity, current_timing=run.current_timing)
+    return rigid_fit(plant, sig, method, highpass)
+
+
+def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
+              highpass: float | None = None) -> IdentificationResult:
+    """The ``paper`` or ``corrected`` fit of :func:`identify_chain` on motor signals that
+    are already filtered and aligned (:func:`.regressors.motor_signals`)."""
+    _check_request(plant, method)
+    bw = sig.bandwidth
     tau = reflected_torque(plant, sig)
     w1 = float(modes(plant, "clamped").omega[0])
     exc = excitation_report(tau, sig.dt, w1)

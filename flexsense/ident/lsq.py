@@ -26,7 +26,8 @@ import numpy as np
 
 from ..errors import DataError, IdentificationError
 
-__all__ = ["Compressed", "compress", "LeastSquaresSolution", "solve_bounded", "MAX_CONDITION"]
+__all__ = ["Compressed", "compress", "LeastSquaresSolution", "solve_bounded", "condition_number",
+           "MAX_CONDITION"]
 
 MAX_CONDITION = 1e7
 _CHUNK = 262144
@@ -121,6 +122,21 @@ class LeastSquaresSolution:
         return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
 
 
+def _equilibrated(gram: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Column scales d = 1/√diag, the equilibrated Gram ``d G d`` and its eigen-decomposition."""
+    d = 1.0 / np.sqrt(np.diag(gram))
+    gs = gram * np.outer(d, d)
+    eig, vec = np.linalg.eigh(gs)
+    return d, gs, eig, vec
+
+
+def condition_number(gram: np.ndarray) -> float:
+    """Condition number of the regressor matrix whose Gram matrix is ``gram``, after its
+    columns are scaled to unit norm (inf when singular)."""
+    eig = _equilibrated(gram)[2]
+    return math.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
+
+
 @lru_cache(maxsize=64)
 def _problem(p: int, bounded: tuple[bool, ...]):
     z = cp.Variable(p)
@@ -151,9 +167,7 @@ def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquar
         raise IdentificationError(
             f"the regressor {', '.join(zero)} is identically zero in this log; excite the "
             f"motion that reveals it (or leave it out)")
-    d = 1.0 / np.sqrt(diag)
-    gs = g[:p, :p] * np.outer(d, d)
-    eig, vec = np.linalg.eigh(gs)
+    d, gs, eig, vec = _equilibrated(g[:p, :p])
     cond = math.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
     if not cond < MAX_CONDITION:
         weak = vec[:, 0]

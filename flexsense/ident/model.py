@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import ConfigError, IdentificationError
 from ..plant.parameters import Chain, Plant
-from .chain import identify_chain, reflected_torque
+from .chain import reflected_torque, rigid_fit
 from .experiment import Experiment
 from .regressors import default_bandwidth, motor_signals
 from .results import IdentificationResult, SolverInfo
@@ -125,7 +125,7 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
     tau_obs = reflected_torque(plant, sig)
     notes = []
     try:
-        start = identify_chain(plant, run, "corrected", bandwidth=bw).plant.chain
+        start = rigid_fit(plant, sig, "corrected").plant.chain
         notes.append("started from the corrected rigid-mode fit")
     except IdentificationError:
         start = chain

@@ -23,6 +23,7 @@ from .kalman import (
     KalmanEstimate,
     SteadyStateKalman,
     TorqueModel,
+    friction_sign,
     kalman_design,
     kalman_filter,
     rts_smoother,
@@ -33,7 +34,8 @@ from .rigid import RigidMotion
 
 __all__ = [
     "comparison_window", "estimate_errors",
-    "KalmanDesign", "KalmanEstimate", "SteadyStateKalman", "TorqueModel", "kalman_design",
+    "KalmanDesign", "KalmanEstimate", "SteadyStateKalman", "TorqueModel", "friction_sign",
+    "kalman_design",
     "kalman_filter", "rts_smoother",
     "BeamEstimate", "CantileverObserver", "cantilever_deflection", "clamped_tip_deflection",
     "ChainEstimate", "ChainObserver", "CompensatedDoubleIntegrator", "align_current",

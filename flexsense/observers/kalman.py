@@ -36,9 +36,10 @@ import scipy.signal
 from ..errors import ConfigError, DataError, ObserverDesignError
 from ..plant.linear import discretize, state_space
 from ..plant.parameters import Plant
+from .differentiators import central_derivatives, proper_derivative, zero_phase_lowpass
 
 __all__ = ["TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
-           "KalmanEstimate", "kalman_filter", "rts_smoother"]
+           "KalmanEstimate", "kalman_filter", "rts_smoother", "friction_sign"]
 
 TorqueKind = Literal["random-walk", "integrated-random-walk", "harmonic"]
 _DEFAULT_INTENSITY = {"random-walk": 1e-3, "integrated-random-walk": 0.1, "harmonic": 1e-3}
@@ -290,9 +291,19 @@ class KalmanEstimate:
     theta: np.ndarray
 
 
-def _inputs(plant: Plant, current: np.ndarray, friction_sign: np.ndarray) -> np.ndarray:
+def _inputs(plant: Plant, current, friction_sign) -> np.ndarray:
+    """(i_m, friction torque) on the last axis: (2,) for one sample, (N, 2) for arrays."""
     act = plant.actuator
-    return np.column_stack([current, -act.coulomb_friction * friction_sign - act.offset])
+    return np.stack(np.broadcast_arrays(
+        current, -act.coulomb_friction * np.asarray(friction_sign) - act.offset), axis=-1)
+
+
+def friction_sign(position: np.ndarray, dt: float, bandwidth: float, causal: bool) -> np.ndarray:
+    """sign(θ̇_m) from the encoder for the friction input: a causal proper derivative
+    (real time) or a zero-phase low-pass and central differences (offline)."""
+    if causal:
+        return np.sign(proper_derivative(1, bandwidth, 2, dt).run(position))
+    return np.sign(central_derivatives(zero_phase_lowpass(position, bandwidth, 4, dt), dt)[0])
 
 
 class SteadyStateKalman:
@@ -315,8 +326,7 @@ class SteadyStateKalman:
 
     def step(self, current: float, position: float, friction_sign: float) -> np.ndarray:
         """x[k|k] from this sample (and advance)."""
-        u = np.array([position, current, -self.plant.actuator.coulomb_friction * friction_sign
-                      - self.plant.actuator.offset])
+        u = np.concatenate(([position], _inputs(self.plant, current, friction_sign)))
         xp = self._pred.step(u)
         return self._ikc @ xp + (self.design.gain[:, 0] * position)
 

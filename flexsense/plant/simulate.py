@@ -21,7 +21,7 @@ from typing import Literal, Sequence
 import numpy as np
 
 from ..errors import ConfigError, DataError
-from .linear import discretize, state_space
+from .linear import discretize, output_matrix, state_space
 from .parameters import Plant
 from .symbolic import LoopLaw, sampled_loop
 
@@ -339,8 +339,7 @@ def simulate(
 
     a, b = state_space(plant)
     ad, bd = discretize(a, b, dt)
-    _, bm = discretize(a, b[:, :1] / plant.actuator.torque_constant, dt)
-    bm = bm[:, 0]
+    bm = bd[:, 0] / plant.actuator.torque_constant  # a unit torque on the motor, held
     if loop is None:
         law = LoopLaw(0.0, 0.0, math.inf, 0.0, measurement.encoder_resolution,
                       plant.actuator.coulomb_friction, plant.actuator.offset)
@@ -391,11 +390,7 @@ def simulate(
 
     size = plant.n_dof
     theta, omega = states[:, :size], states[:, size:]
-    if n:
-        k1, c1 = plant.chain.stiffness[0], plant.chain.damping[0]
-        tau_ref = k1 * (theta[:, 0] - theta[:, 1]) + c1 * (omega[:, 0] - omega[:, 1])
-    else:
-        tau_ref = np.zeros(n_samples)
+    tau_ref = states @ output_matrix(plant)[2]  # zero for the unloaded actuator
     position = q * np.floor(theta[:, 0] / q + 0.5) if q > 0 else theta[:, 0].copy()
     rng = np.random.default_rng(seed)
     measured = applied + measurement.current_offset
