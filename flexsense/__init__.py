@@ -41,7 +41,7 @@ from .ident import (
 )
 from .observers import PaperEstimate, PaperEstimator, paper_offline
 
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "__version__",

@@ -1,19 +1,23 @@
 """Figures for the command line (matplotlib, the optional ``plot`` extra).
 
 Imported only when a ``--plot`` option is used; :func:`require_matplotlib` turns a missing
-installation into a clear ``ConfigError``.
+installation into a clear ``ConfigError``. Figures are written atomically, like every other
+output (rendered in memory, then temporary file + rename).
 """
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
 from .errors import ConfigError
+from .ident import FitSeries
+from .io import atomic_write_bytes
 
-__all__ = ["require_matplotlib", "plot_excitation"]
+__all__ = ["require_matplotlib", "save_figure", "plot_excitation", "plot_fit", "plot_estimate"]
 
 
 def require_matplotlib():
@@ -44,6 +48,50 @@ def plot_excitation(path: str | Path, time: np.ndarray, current: np.ndarray, fs:
     a2.set_ylim(bottom=max(spec[1:].max() * 1e-8, 1e-300))
     a2.set_xlabel("frequency [rad/s]")
     a2.set_ylabel("|I| [A]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
+
+
+def save_figure(fig, path: str | Path) -> None:
+    """Render ``fig`` as PNG and write it to ``path`` atomically; closes the figure."""
+    plt = require_matplotlib()
+    buf = io.BytesIO()
+    try:
+        fig.tight_layout()
+        fig.savefig(buf, format="png", dpi=110)
+    finally:
+        plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_fit(path: str | Path, series: FitSeries, title: str) -> None:
+    """Measured against model (top) and the residual (bottom) of an identification."""
+    plt = require_matplotlib()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    a1.plot(series.time, series.measured, lw=0.8, label="measured")
+    a1.plot(series.time, series.model, lw=0.8, label="identified model")
+    a1.set_ylabel(series.quantity)
+    a1.set_title(title)
+    a1.legend(loc="upper right", fontsize=8)
+    a2.plot(series.time, series.residual, lw=0.6, color="tab:red")
+    a2.set_ylabel("residual")
+    a2.set_xlabel("time [s]")
+    save_figure(fig, path)
+
+
+def plot_estimate(path: str | Path, time: np.ndarray, tau_ext: np.ndarray,
+                  band: tuple[np.ndarray, np.ndarray] | None, truth: np.ndarray | None,
+                  title: str) -> None:
+    """The external-torque estimate, its ±2σ band when given, and the truth when known."""
+    plt = require_matplotlib()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    if band is not None:
+        ax.fill_between(time, band[0], band[1], color="tab:blue", alpha=0.25, lw=0,
+                        label="±2σ")
+    if truth is not None:
+        ax.plot(time, truth, lw=1.6, color="black", label="true")
+    ax.plot(time, tau_ext, lw=0.8, color="tab:blue", label="estimate")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("external torque [N m]")
+    ax.set_title(title)
+    ax.legend(loc="upper right", fontsize=8)
+    save_figure(fig, path)

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any, Mapping
+from types import ModuleType
+from typing import Any, Callable, Mapping
 
+from ..errors import FlexsenseError
 
 SCHEMA_VERSION = 1
 
@@ -64,3 +66,32 @@ def positive_float(name: str):
 def say(message: str) -> None:
     """A message for the user, on stderr."""
     print(message, file=sys.stderr)
+
+
+def argparse_type(name: str, parse: Callable[[str], Any]):
+    """An argparse type from a library parser that raises a FlexsenseError (usage error)."""
+
+    def wrapped(text: str):
+        try:
+            return parse(text)
+        except FlexsenseError as exc:
+            raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[-1]) from None
+
+    wrapped.__name__ = name
+    return wrapped
+
+
+def add_plot_option(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--plot", metavar="PNG", default=None,
+                        help=f"write a figure: {what} (needs the 'plot' extra, matplotlib)")
+
+
+def load_plots(path: str | None) -> ModuleType | None:
+    """The plotting module when ``--plot`` was given, checked before any work is done
+    (so a missing matplotlib fails at once, with nothing written)."""
+    if path is None:
+        return None
+    from .. import plots  # matplotlib is an optional extra: only --plot loads it
+
+    plots.require_matplotlib()
+    return plots

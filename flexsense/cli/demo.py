@@ -138,6 +138,4 @@ def _write_outputs(out, r1, r2, r3, nominal, ident, act, chain, estimates, truth
     ax.set_xlabel("time [s]")
     ax.set_ylabel("external torque [N m]")
     ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "external_torque.png", dpi=110)
-    plt.close(fig)
+    plots.save_figure(fig, out / "external_torque.png")

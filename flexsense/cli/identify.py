@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 
 from ..errors import ConfigError
-from ..ident import Experiment, IdentificationResult, identify_actuator, identify_chain, identify_chain_model
-from ..io import Log, load_plant, read_log, write_plant
-from .common import add_log_options, emit_json, positive_float, say
+from ..ident import IdentificationResult
+from ..io import load_plant, read_log, write_plant
+from ..pipeline import IdentifyOptions, identify_log
+from .common import add_log_options, add_plot_option, emit_json, load_plots, positive_float, say
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -48,18 +49,17 @@ def _common(p: argparse.ArgumentParser) -> None:
                    "simulator); 'sampled': measured at t_k together with the position "
                    "(e.g. EMPS) (default held)")
     add_log_options(p)
+    add_plot_option(p, "measured against model torque, and the residuals")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--out", metavar="P_OUT.toml", help="write the plant with the identified values")
 
 
-def _experiment(log: Log, timing: str, added_inertia: float = 0.0) -> Experiment:
-    return Experiment(log.time, log.current, log.position, log.velocity, added_inertia,
-                      timing, log.source)
-
-
-def _report(args: argparse.Namespace, result: IdentificationResult) -> int:
+def _report(args: argparse.Namespace, result: IdentificationResult, plots) -> int:
     if args.out:
         write_plant(args.out, result.plant)
+    if plots is not None and result.series is not None:
+        plots.plot_fit(args.plot, result.series,
+                       f"{args.log}: {result.kind} identification ({result.method})")
     if args.json:
         emit_json(result.kind, result.to_dict())
         return 0
@@ -75,37 +75,36 @@ def _report(args: argparse.Namespace, result: IdentificationResult) -> int:
           f"condition number {result.condition_number:.3g}")
     for note in result.notes:
         say(f"note: {note}")
-    if args.out:
-        say(f"wrote {args.out}")
+    for path in (args.out, args.plot):
+        if path:
+            say(f"wrote {path}")
     return 0
 
 
 def run_actuator(args: argparse.Namespace) -> int:
-    plant = load_plant(args.plant)
     if (args.second is None) != (args.added_inertia is None):
         raise ConfigError("--second and --added-inertia go together")
+    options = IdentifyOptions("actuator", coulomb=not args.no_coulomb, offset=not args.no_offset,
+                              bandwidth=args.bandwidth, current_timing=args.current_timing)
+    plots = load_plots(args.plot)
+    plant = load_plant(args.plant)
     log = read_log(args.log, columns=args.columns, units=args.units)
     second = None
     if args.second:
-        second = _experiment(read_log(args.second, columns=args.columns, units=args.units),
-                             args.current_timing, args.added_inertia)
-    result = identify_actuator(plant, _experiment(log, args.current_timing), second=second,
-                               coulomb=not args.no_coulomb, offset=not args.no_offset,
-                               bandwidth=args.bandwidth)
-    return _report(args, result)
+        second = read_log(args.second, columns=args.columns, units=args.units)
+    result = identify_log(plant, log, options, second=second,
+                          added_inertia=args.added_inertia or 0.0)
+    return _report(args, result, plots)
 
 
 def run_chain(args: argparse.Namespace) -> int:
+    if args.per_spring and args.method != "model":
+        raise ConfigError("--per-spring needs --method model")
+    options = IdentifyOptions("chain", method=args.method, per_spring=args.per_spring,
+                              bandwidth=args.bandwidth, current_timing=args.current_timing)
+    plots = load_plots(args.plot)
     plant = load_plant(args.plant)
     if plant.chain is None:
         raise ConfigError(f"{args.plant}: chain identification needs a [chain] with its inertias")
-    if args.per_spring and args.method != "model":
-        raise ConfigError("--per-spring needs --method model")
     log = read_log(args.log, columns=args.columns, units=args.units)
-    run = _experiment(log, args.current_timing)
-    if args.method == "model":
-        result = identify_chain_model(plant, run, per_spring=args.per_spring,
-                                      bandwidth=args.bandwidth)
-    else:
-        result = identify_chain(plant, run, args.method, bandwidth=args.bandwidth)
-    return _report(args, result)
+    return _report(args, identify_log(plant, log, options), plots)

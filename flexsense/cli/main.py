@@ -14,6 +14,7 @@ from typing import Sequence
 
 from .. import __version__
 from ..errors import DataError, DesignError, ConfigError, FlexsenseError, IdentificationError
+from . import batch as batch_cmd
 from . import demo as demo_cmd
 from . import estimate as estimate_cmd
 from . import excite as excite_cmd
@@ -23,7 +24,8 @@ from . import validate as validate_cmd
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DATA, EXIT_IDENT, EXIT_BATCH = 0, 1, 2, 3, 4, 5
 
-COMMANDS = (demo_cmd, simulate_cmd, excite_cmd, identify_cmd, estimate_cmd, validate_cmd)
+COMMANDS = (demo_cmd, simulate_cmd, excite_cmd, identify_cmd, estimate_cmd, batch_cmd,
+            validate_cmd)
 
 
 class _Parser(argparse.ArgumentParser):

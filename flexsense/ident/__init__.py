@@ -6,10 +6,10 @@ from .model import identify_chain_model
 from .experiment import Experiment
 from .lsq import Compressed, LeastSquaresSolution, compress, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signals
-from .results import IdentificationResult, SolverInfo
+from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = [
     "identify_actuator", "identify_chain", "identify_chain_model", "Experiment", "Compressed", "LeastSquaresSolution", "compress",
     "solve_bounded", "MotorSignals", "default_bandwidth", "motor_signals",
-    "IdentificationResult", "SolverInfo",
+    "FitSeries", "IdentificationResult", "SolverInfo",
 ]

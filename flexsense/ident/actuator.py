@@ -33,7 +33,7 @@ from ..plant.parameters import Plant
 from .experiment import Experiment
 from .lsq import compress, condition_number, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signals
-from .results import IdentificationResult, SolverInfo
+from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_actuator"]
 
@@ -146,6 +146,8 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
     rms = math.sqrt(sol.rss / sol.n_rows)
     fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else float("nan")
     order = ["inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"]
+    measured = values["torque_constant"] * sig.current
+    model = np.column_stack(cols) @ np.array([values[nm] for nm in names])
     return IdentificationResult(
         kind="actuator", method=method,
         parameters={k: float(values[k]) for k in order},
@@ -157,4 +159,5 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
                  "delta_torque_constant": values["torque_constant"] - nominal.torque_constant,
                  "scale_condition": scale_cond, "bandwidth": bw},
         notes=tuple(notes),
+        series=FitSeries(sig.time, measured, model, "motor torque k_t i [N m]"),
     )

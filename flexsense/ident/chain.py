@@ -47,7 +47,7 @@ from ..observers.differentiators import zero_phase_highpass
 from .experiment import Experiment
 from .lsq import compress, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signals
-from .results import IdentificationResult, SolverInfo
+from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_chain", "rigid_fit", "reflected_torque", "excitation_report",
            "MAX_RESONANT_ENERGY"]
@@ -223,4 +223,6 @@ def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
                 "damping": float(sc) if uniform else tuple(float(sc * r) for r in rc)},
         rms_residual=rms, fit_percent=fit, condition_number=sol.condition_number,
         n_samples=sol.n_rows, solver=SolverInfo("CLARABEL", sol.status, sol.solve_time),
-        plant=dataclasses.replace(plant, chain=chain), details=details, notes=tuple(notes))
+        plant=dataclasses.replace(plant, chain=chain), details=details, notes=tuple(notes),
+        series=FitSeries(sig.time[keep], resid[keep, 2], resid[keep, :2] @ sol.x,
+                         "reflected torque, trend removed [N m]"))

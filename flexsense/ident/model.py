@@ -35,7 +35,7 @@ from ..plant.parameters import Chain, Plant
 from .chain import reflected_torque, rigid_fit
 from .experiment import Experiment
 from .regressors import default_bandwidth, motor_signals
-from .results import IdentificationResult, SolverInfo
+from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_chain_model", "chain_torque_function", "midpoints"]
 
@@ -227,4 +227,6 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
         details={"iterations": float(iters), "bandwidth": bw,
                  "start_stiffness": float(k0[0]), "start_damping": float(c0[0]),
                  "masked_samples": float((~mask).sum())},
-        notes=tuple(notes))
+        notes=tuple(notes),
+        series=FitSeries(sig.time[:n_s][mask], target[mask], target[mask] + r,
+                         "reflected torque [N m]"))

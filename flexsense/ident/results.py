@@ -6,9 +6,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
+import numpy as np
+
 from ..plant.parameters import Plant
 
-__all__ = ["SolverInfo", "IdentificationResult", "Value"]
+__all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value"]
 
 Value = float | tuple[float, ...]
 
@@ -20,6 +22,31 @@ class SolverInfo:
     name: str
     status: str
     solve_time: float
+
+
+@dataclass(frozen=True)
+class FitSeries:
+    """The fitted quantity, measured and as the identified model gives it.
+
+    Attributes
+    ----------
+    time : ndarray, shape (N,)
+        [s], of the samples used in the fit.
+    measured, model : ndarray, shape (N,)
+        The quantity the fit matched, from the log and from the identified model.
+    quantity : str
+        What it is, with its unit (``"motor torque k_t i [N m]"``, ``"reflected torque [N m]"``).
+    """
+
+    time: np.ndarray = field(repr=False)
+    measured: np.ndarray = field(repr=False)
+    model: np.ndarray = field(repr=False)
+    quantity: str = ""
+
+    @property
+    def residual(self) -> np.ndarray:
+        """``measured − model``, shape (N,)."""
+        return self.measured - self.model
 
 
 @dataclass(frozen=True)
@@ -52,6 +79,8 @@ class IdentificationResult:
         excitation energy fractions, …).
     notes : tuple of str
         What the user should know (anchoring, scale ambiguity, excitation check).
+    series : FitSeries or None
+        Measured and model series of the fit (for plots; not part of ``to_dict``).
     """
 
     kind: str
@@ -66,6 +95,7 @@ class IdentificationResult:
     plant: Plant = field(repr=False)
     details: Mapping[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    series: FitSeries | None = field(default=None, repr=False, compare=False)
 
     def interval95(self, name: str) -> tuple[float, float] | tuple[tuple[float, float], ...]:
         """95 % interval ``estimate ± 1.96 stderr`` of one parameter."""

@@ -1,6 +1,6 @@
 """File boundary: CSV logs, TOML plant files, JSON results. Units are converted here only."""
 
-from .atomic import atomic_write_text
+from .atomic import atomic_write_bytes, atomic_write_text
 from .log import (
     Log,
     SamplingReport,
@@ -11,10 +11,10 @@ from .log import (
     write_log,
     write_table,
 )
-from .plantfile import load_plant, plant_from_mapping, plant_to_toml, read_plant, write_plant
+from .plantfile import load_plant, plant_from_mapping, plant_to_toml, read_plant, read_toml, write_plant
 
 __all__ = [
-    "atomic_write_text", "Log", "SamplingReport", "log_from_simulation", "read_log",
+    "atomic_write_text", "atomic_write_bytes", "Log", "SamplingReport", "log_from_simulation", "read_log",
     "read_signal", "sampling_report", "write_log", "write_table", "load_plant", "plant_from_mapping",
-    "plant_to_toml", "read_plant", "write_plant",
+    "plant_to_toml", "read_plant", "read_toml", "write_plant",
 ]

@@ -15,7 +15,7 @@ from typing import Callable, IO
 
 from ..errors import DataError
 
-__all__ = ["atomic_write_text"]
+__all__ = ["atomic_write_text", "atomic_write_bytes"]
 
 
 def atomic_write_text(path: str | os.PathLike, write: Callable[[IO[str]], object]) -> None:
@@ -26,6 +26,15 @@ def atomic_write_text(path: str | os.PathLike, write: Callable[[IO[str]], object
     DataError
         If the destination folder does not exist or cannot be written.
     """
+    _atomic(path, write, binary=False)
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file + rename)."""
+    _atomic(path, lambda f: f.write(data), binary=True)
+
+
+def _atomic(path: str | os.PathLike, write: Callable[[IO], object], binary: bool) -> None:
     dest = Path(path)
     folder = dest.parent if str(dest.parent) else Path(".")
     if not folder.is_dir():
@@ -35,7 +44,8 @@ def atomic_write_text(path: str | os.PathLike, write: Callable[[IO[str]], object
     except OSError as exc:
         raise DataError(f"{dest}: cannot write here ({exc.strerror})") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+        mode = {"mode": "wb"} if binary else {"mode": "w", "encoding": "utf-8", "newline": "\n"}
+        with os.fdopen(fd, **mode) as f:
             write(f)
             f.flush()
             os.fsync(f.fileno())

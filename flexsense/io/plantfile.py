@@ -34,7 +34,7 @@ from ..plant.parameters import Actuator, Chain, ObserverGains, Plant
 from ..plant.presets import PRESETS
 from .atomic import atomic_write_text
 
-__all__ = ["read_plant", "write_plant", "plant_to_toml", "plant_from_mapping", "load_plant"]
+__all__ = ["read_plant", "read_toml", "write_plant", "plant_to_toml", "plant_from_mapping", "load_plant"]
 
 _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # table: (required keys, optional keys)
@@ -105,6 +105,17 @@ def read_plant(path: str | os.PathLike) -> Plant:
     ConfigError
         Missing file, TOML syntax error (with its line), unknown key, invalid value.
     """
+    return plant_from_mapping(read_toml(path), str(path))
+
+
+def read_toml(path: str | os.PathLike) -> dict:
+    """Parse a TOML file into plain data (``tomllib``: nothing in it is evaluated).
+
+    Raises
+    ------
+    ConfigError
+        Missing file, a directory, binary data, or a TOML syntax error (with its line).
+    """
     p = Path(path)
     try:
         raw = p.read_bytes()
@@ -112,15 +123,16 @@ def read_plant(path: str | os.PathLike) -> Plant:
         raise ConfigError(f"{p}: no such file") from None
     except IsADirectoryError:
         raise ConfigError(f"{p}: expected a TOML file, found a directory") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{p}: byte {exc.start}: expected UTF-8 text, found binary data") from None
     try:
-        doc = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: TOML syntax error: {exc}") from None
-    return plant_from_mapping(doc, str(p))
 
 
 def _value(v: float | tuple[float, ...]) -> str:

@@ -1,0 +1,156 @@
+"""``flexsense batch``: many logs, one command, on local workers or a Dask cluster."""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from ..pipeline import STEPS, JobRecord, jobs_from_logs, read_jobs, run_batch, summary_doc
+from .common import add_log_options, emit_json, say
+from .estimate import add_estimate_options
+
+_ESTIMATE_FIELDS = ("method", "causal", "ext_mass", "torque_model", "torque_intensity", "bandwidth")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "batch", help="run identification/estimation jobs over many logs",
+        description="Run jobs over many logs: a jobs TOML (one [job.NAME] table per job) or a "
+        "list/glob of logs with one plant. Each job's result is written atomically into --out "
+        "(NAME.json last, NAME.estimate.csv, NAME.plant.toml), with summary.csv and "
+        "summary.json. Re-running the same command reuses jobs whose inputs are unchanged. "
+        "Exit 5 when any job failed; SIGINT/SIGTERM stop cleanly (exit 130/143) and the "
+        "next run resumes.")
+    p.add_argument("logs", nargs="*", metavar="LOG.csv", help="logs (or quoted globs)")
+    p.add_argument("--jobs", metavar="JOBS.toml", help="a jobs file instead of a list of logs")
+    p.add_argument("--plant", metavar="P", help="plant TOML file or preset name (with --jobs: "
+                   "the default for jobs that name none)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes (default: the number of cores)")
+    p.add_argument("--scheduler", metavar="ADDR",
+                   help="run on a Dask cluster at ADDR (tcp://host:8786; the 'dask' extra)")
+    p.add_argument("--steps", type=_steps, default=argparse.SUPPRESS,
+                   metavar="STEP[,STEP...]", help=f"steps of every job: {', '.join(STEPS)} "
+                   "(default estimate)")
+    add_estimate_options(p, defaults=False)
+    p.add_argument("--chain-method", choices=("paper", "corrected", "model"),
+                   default=argparse.SUPPRESS, help="identify-chain step: the method")
+    add_log_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar or messages")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.set_defaults(run=run)
+
+
+def _steps(text: str) -> list[str]:
+    steps = [s.strip() for s in text.split(",")]
+    bad = [s for s in steps if s not in STEPS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"unknown step {bad[0]!r}; expected any of {', '.join(STEPS)}")
+    return steps
+
+
+def _settings(args: argparse.Namespace) -> dict[str, Any]:
+    """Settings given on the command line (below the jobs file's)."""
+    out: dict[str, Any] = {}
+    if args.plant:
+        out["plant"] = args.plant
+    if hasattr(args, "steps"):
+        out["steps"] = args.steps
+    if hasattr(args, "current_timing"):
+        out["current_timing"] = args.current_timing
+    for key in ("columns", "units"):
+        if getattr(args, key) is not None:
+            out[key] = getattr(args, key)
+    est = {k: getattr(args, k) for k in _ESTIMATE_FIELDS if hasattr(args, k)}
+    if est:
+        out["estimate"] = est
+    if hasattr(args, "chain_method"):
+        out["identify-chain"] = {"method": args.chain_method}
+    return out
+
+
+def _expand(patterns: list[str]) -> list[str]:
+    logs: list[str] = []
+    for pat in patterns:
+        if any(c in pat for c in "*?[") and not Path(pat).exists():
+            found = sorted(glob.glob(pat))
+            if not found:
+                raise ConfigError(f"{pat}: no file matches this pattern")
+            logs += found
+        else:
+            logs.append(pat)
+    return logs
+
+
+class _Progress:
+    """A tqdm bar on a terminal (the optional progress extra), else nothing."""
+
+    def __init__(self, total: int, quiet: bool) -> None:
+        self._bar = None
+        if quiet or not sys.stderr.isatty():
+            return
+        try:
+            from tqdm import tqdm  # optional: progress bars only
+        except ImportError:
+            return
+        self._bar = tqdm(total=total, unit="job", file=sys.stderr, dynamic_ncols=True)
+
+    def __call__(self, rec: JobRecord) -> None:
+        if self._bar is not None:
+            self._bar.update(1)
+            self._bar.set_postfix_str(f"{rec.name}: {rec.status}", refresh=False)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.jobs and args.logs:
+        raise ConfigError("give either --jobs JOBS.toml or a list of logs, not both")
+    if args.scheduler and args.workers is not None:
+        raise ConfigError("--workers applies to local workers; with --scheduler the cluster "
+                          "decides")
+    settings = _settings(args)
+    if args.jobs:
+        jobs = read_jobs(args.jobs, settings)
+    elif args.logs:
+        if not args.plant:
+            raise ConfigError("--plant: required with a list of logs")
+        jobs = jobs_from_logs(_expand(args.logs), settings)
+    else:
+        raise ConfigError("no jobs: give --jobs JOBS.toml or one or more logs")
+    caught: list[int] = []
+
+    def on_signal(signum, frame):  # stop at the next poll; never in the middle of a write
+        caught.append(signum)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    progress = _Progress(len(jobs), args.quiet)
+    try:
+        report = run_batch(jobs, args.out, workers=args.workers, scheduler=args.scheduler,
+                           on_record=progress, should_stop=lambda: bool(caught))
+    finally:
+        progress.close()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if args.json:
+        emit_json("batch", {k: v for k, v in summary_doc(report).items()
+                            if k not in ("schema_version", "kind")})
+    if not args.quiet:
+        for rec in report.records:
+            if rec.status == "failed":
+                say(f"job {rec.name}: {rec.error_class}: {rec.message}")
+        counts = ", ".join(f"{report.count(s)} {s}" for s in ("ok", "reused", "failed", "not-run"))
+        say(f"batch ({report.backend}): {counts}; summary in {Path(args.out) / 'summary.csv'}")
+    if caught:
+        name = signal.Signals(caught[0]).name
+        say(f"flexsense batch: stopped by {name}; run the same command again to resume")
+        return 128 + caught[0]
+    return 5 if report.n_failed else 0

@@ -1,0 +1,25 @@
+"""Jobs on logs: the steps behind ``identify``/``estimate`` and the batch engine.
+
+Sits between :mod:`flexsense.io` and :mod:`flexsense.cli` in the one-way import order
+(``plant`` ← ``excitation``, ``observers``, ``ident`` ← ``control`` ← ``io`` ← ``pipeline``
+← ``cli``).
+"""
+
+from .batch import BatchReport, JobRecord, default_workers, run_batch, summary_doc
+from .jobs import STEPS, Job, JobOutcome, check_job_name, job_hash, jobs_from_logs, read_jobs, run_job
+from .steps import (
+    Estimate,
+    EstimateOptions,
+    IdentifyOptions,
+    check_truth_matches,
+    estimate_log,
+    identify_log,
+    parse_torque_model,
+)
+
+__all__ = [
+    "BatchReport", "JobRecord", "default_workers", "run_batch", "summary_doc", "STEPS", "Job",
+    "JobOutcome", "check_job_name", "job_hash", "jobs_from_logs", "read_jobs", "run_job",
+    "Estimate", "EstimateOptions", "IdentifyOptions", "check_truth_matches", "estimate_log",
+    "identify_log", "parse_torque_model",
+]

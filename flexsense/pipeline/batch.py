@@ -1,0 +1,351 @@
+"""The batch engine: run jobs on local worker processes or a Dask cluster, never lose work.
+
+For each job the output folder receives ``NAME.json`` (the result, written last: its
+presence means the job is complete) and, by step, ``NAME.estimate.csv`` and
+``NAME.plant.toml``; every file is written atomically (temporary file + rename) by this
+process, never by a worker, so a killed worker or a stopped run leaves no partial file.
+``summary.json`` and ``summary.csv`` list every job with its status:
+
+- ``ok``: run now; ``reused``: a result with the same input hash (log, plant, options,
+  flexsense version; :func:`.jobs.job_hash`) was already there, so the job was not redone;
+- ``failed``: with its error class and message (the other jobs go on);
+- ``not-run``: the run was stopped (``should_stop``) before the job finished; the next
+  run does it.
+
+A failed job leaves any earlier result of the same name in place; that file's
+``input_hash`` says which inputs it belongs to.
+
+Backends: :class:`concurrent.futures.ProcessPoolExecutor` (``forkserver`` where the
+platform has it, workers importing flexsense once) or a ``distributed.Client`` connected
+to a scheduler address (the optional ``dask`` extra). Both run :func:`.jobs.run_job` and
+return the same outcome, so the files are identical whichever backend ran them.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import csv
+import io
+import json
+import multiprocessing
+import os
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from ..errors import ConfigError, DataError, FlexsenseError
+from ..io import atomic_write_text, write_table
+from .jobs import Job, JobOutcome, job_hash, run_job
+
+__all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers"]
+
+SCHEMA_VERSION = 1
+_SUMMARY_FIELDS = ("name", "status", "log", "plant", "steps", "seconds", "error_class", "message")
+
+
+@dataclass(frozen=True)
+class JobRecord:
+    """One line of the summary.
+
+    Attributes
+    ----------
+    name, log, plant : str
+    steps : tuple of str
+    status : {"ok", "reused", "failed", "not-run"}
+    seconds : float or None
+        Wall time of the job where it ran [s] (None when not run now).
+    error_class, message : str or None
+        Why it failed.
+    figures : mapping of str to float or None
+        Headline numbers of the result (identified parameters, NRMSE), flattened as
+        ``step.name`` for the summary CSV.
+    """
+
+    name: str
+    log: str
+    plant: str
+    steps: tuple[str, ...]
+    status: str
+    seconds: float | None = None
+    error_class: str | None = None
+    message: str | None = None
+    figures: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class BatchReport:
+    """All jobs' records, in the order given, and whether the run was stopped."""
+
+    records: tuple[JobRecord, ...]
+    interrupted: bool
+    backend: str
+
+    def count(self, status: str) -> int:
+        return sum(r.status == status for r in self.records)
+
+    @property
+    def n_failed(self) -> int:
+        return self.count("failed")
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:  # not on Linux
+        return max(os.cpu_count() or 1, 1)
+
+
+def _figures(result: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for step, doc in result.items():
+        for name, value in doc.get("parameters", {}).items():
+            out[f"{step}.{name}"] = value
+        for name, value in doc.get("nrmse", {}).items():
+            out[f"{step}.nrmse_{name}"] = value
+    return out
+
+
+def _write(out: Path, job: Job, digest: str, outcome: JobOutcome) -> None:
+    """The job's files, the result JSON last (it marks the job complete)."""
+    for suffix, columns in outcome.tables.items():
+        write_table(out / f"{job.name}.{suffix}", columns)
+    for suffix, text in outcome.texts.items():
+        atomic_write_text(out / f"{job.name}.{suffix}", lambda f, t=text: f.write(t))
+    doc = {"schema_version": SCHEMA_VERSION, "kind": "batch-job", "name": job.name,
+           "log": job.log, "plant": job.plant, "input_hash": digest,
+           "options": job.options(),
+           "outputs": [f"{job.name}.{suffix}" for suffix in (*outcome.tables, *outcome.texts)],
+           "result": dict(outcome.result)}
+    text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    atomic_write_text(out / f"{job.name}.json", lambda f: f.write(text))
+
+
+def _reusable(out: Path, job: Job, digest: str) -> Mapping[str, Any] | None:
+    """The earlier result of ``job`` when it is complete and its inputs are unchanged."""
+    try:
+        doc = json.loads((out / f"{job.name}.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not (isinstance(doc, dict) and doc.get("input_hash") == digest
+            and isinstance(doc.get("result"), dict) and isinstance(doc.get("outputs"), list)):
+        return None
+    if not all(isinstance(f, str) and (out / f).is_file() for f in doc["outputs"]):
+        return None
+    return doc["result"]
+
+
+def _ignore_sigint() -> None:
+    # workers leave Ctrl-C to the parent, which stops the run and ends them
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class _LocalBackend:
+    """Worker processes on this machine."""
+
+    name = "local"
+
+    def __init__(self, workers: int) -> None:
+        methods = multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        if ctx.get_start_method() == "forkserver":
+            ctx.set_forkserver_preload(["flexsense.pipeline.jobs"])
+        self._before = set(multiprocessing.active_children())
+        self._pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                            initializer=_ignore_sigint)
+        self.name = f"local ({workers} worker{'s' if workers != 1 else ''})"
+
+    def submit(self, job: Job):
+        return self._pool.submit(run_job, job)
+
+    def close(self, stop: bool) -> None:
+        if not stop:
+            self._pool.shutdown(wait=True)
+            return
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        workers = [p for p in multiprocessing.active_children() if p not in self._before]
+        for p in workers:
+            p.terminate()
+        for p in workers:
+            p.join(5.0)
+
+
+class _DaskBackend:
+    """A Dask distributed cluster (``distributed.Client`` at ``address``)."""
+
+    def __init__(self, address: str) -> None:
+        try:
+            from distributed import Client  # optional extra: only --scheduler needs it
+        except ImportError:
+            raise ConfigError("--scheduler needs Dask: pip install 'flexsense[dask]'") from None
+        try:
+            self._client = Client(address, set_as_default=False)  # Dask's connect timeout
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"--scheduler {address}: cannot connect ({exc})") from None
+        self._futures: list = []
+        self.name = f"dask ({address})"
+
+    def submit(self, job: Job):
+        fut = self._client.submit(run_job, job, pure=False)
+        self._futures.append(fut)
+        return fut
+
+    def close(self, stop: bool) -> None:
+        if stop and self._futures:
+            self._client.cancel(self._futures)
+        self._client.close()
+
+
+def _crash_outcome(job: Job, exc: BaseException) -> JobOutcome:
+    if isinstance(exc, cf.process.BrokenProcessPool):
+        return JobOutcome(job.name, False, error_class="WorkerDied",
+                          message="a worker process died (killed, crashed or out of memory); "
+                          "run the batch again to retry")
+    return JobOutcome(job.name, False, error_class=f"internal {type(exc).__name__}",
+                      message=f"{exc} (the backend failed to run the job)")
+
+
+def run_batch(jobs: list[Job], out: str | os.PathLike, *, workers: int | None = None,
+              scheduler: str | None = None,
+              on_record: Callable[[JobRecord], None] | None = None,
+              should_stop: Callable[[], bool] | None = None,
+              poll: float = 0.05) -> BatchReport:
+    """Run ``jobs``, writing each one's outputs and the summary into ``out``.
+
+    Parameters
+    ----------
+    jobs : list of Job
+        Names must be unique.
+    out : path
+        Output folder (created when missing).
+    workers : int, optional
+        Local worker processes (default :func:`default_workers`); ignored with ``scheduler``.
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:8786``): run the jobs there.
+    on_record : callable, optional
+        Called with each job's :class:`JobRecord` as it is settled (progress).
+    should_stop : callable, optional
+        Polled every ``poll`` seconds; when it returns True the run stops: pending jobs
+        are cancelled, running ones ended, nothing partial is left, the summary is written.
+
+    Returns
+    -------
+    BatchReport
+
+    Raises
+    ------
+    ConfigError
+        ``out`` is not a folder, duplicate job names, no Dask, or an unreachable scheduler.
+    """
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"--out: {folder} exists and is not a folder")
+    names = [j.name for j in jobs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ConfigError(f"job names must be unique; repeated: {', '.join(dup)}")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers: expected at least 1, found {workers}")
+    folder.mkdir(parents=True, exist_ok=True)
+    stop = should_stop or (lambda: False)
+    records: dict[str, JobRecord] = {}
+
+    def settle(job: Job, status: str, **kw: Any) -> None:
+        rec = JobRecord(job.name, job.log, job.plant, job.steps, status, **kw)
+        records[job.name] = rec
+        if on_record is not None:
+            on_record(rec)
+
+    todo: list[tuple[Job, str]] = []
+    for job in jobs:
+        try:
+            digest = job_hash(job)
+        except OSError as exc:
+            missing = job.log if not Path(job.log).is_file() else job.plant
+            settle(job, "failed", error_class="DataError",
+                   message=f"{missing}: cannot read ({exc.strerror or exc})")
+            continue
+        earlier = _reusable(folder, job, digest)
+        if earlier is not None:
+            settle(job, "reused", figures=_figures(earlier))
+        else:
+            todo.append((job, digest))
+
+    interrupted = False
+    backend_name = "none"
+    if todo and not stop():
+        backend = (_DaskBackend(scheduler) if scheduler else
+                   _LocalBackend(min(workers or default_workers(), len(todo))))
+        backend_name = backend.name
+        pending = {backend.submit(job): (job, digest) for job, digest in todo}
+        try:
+            while pending:
+                done = [f for f in pending if f.done()]
+                for fut in done:
+                    job, digest = pending.pop(fut)
+                    try:
+                        outcome = fut.result()
+                    except Exception as exc:  # the backend, not the job, failed
+                        outcome = _crash_outcome(job, exc)
+                    if outcome.ok:
+                        try:
+                            _write(folder, job, digest, outcome)
+                        except (FlexsenseError, OSError) as exc:
+                            outcome = JobOutcome(job.name, False, error_class=DataError.__name__,
+                                                 message=f"writing the outputs failed: {exc}",
+                                                 seconds=outcome.seconds)
+                    if outcome.ok:
+                        settle(job, "ok", seconds=outcome.seconds,
+                               figures=_figures(outcome.result))
+                    else:
+                        settle(job, "failed", seconds=outcome.seconds,
+                               error_class=outcome.error_class, message=outcome.message)
+                if pending and stop():
+                    interrupted = True
+                    break
+                if not done:
+                    time.sleep(poll)
+        finally:
+            backend.close(stop=bool(pending))
+    else:
+        interrupted = bool(todo)
+    for job in jobs:
+        if job.name not in records:
+            records[job.name] = JobRecord(job.name, job.log, job.plant, job.steps, "not-run")
+    report = BatchReport(tuple(records[n] for n in names), interrupted, backend_name)
+    write_summary(folder, report)
+    return report
+
+
+def summary_doc(report: BatchReport) -> dict[str, Any]:
+    """The ``summary.json`` object (also ``batch --json``)."""
+    counts = {s: report.count(s) for s in ("ok", "reused", "failed", "not-run")}
+    return {"schema_version": SCHEMA_VERSION, "kind": "batch", "backend": report.backend,
+            "interrupted": report.interrupted, "counts": counts,
+            "jobs": [{"name": r.name, "status": r.status, "log": r.log, "plant": r.plant,
+                      "steps": list(r.steps), "seconds": r.seconds, "error_class": r.error_class,
+                      "message": r.message, "figures": dict(r.figures)} for r in report.records]}
+
+
+def write_summary(folder: Path, report: BatchReport) -> None:
+    """``summary.json`` and ``summary.csv`` (one row per job, figures as extra columns)."""
+    doc = summary_doc(report)
+    text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    figure_names: list[str] = []
+    for r in report.records:
+        figure_names += [k for k in r.figures if k not in figure_names]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(list(_SUMMARY_FIELDS) + figure_names)
+    for r in report.records:
+        row = [r.name, r.status, r.log, r.plant, " ".join(r.steps),
+               "" if r.seconds is None else f"{r.seconds:.3f}", r.error_class or "", r.message or ""]
+        for k in figure_names:
+            v = r.figures.get(k)
+            row.append("" if v is None else (" ".join(map(repr, v)) if isinstance(v, list) else repr(v)))
+        w.writerow(row)
+    csv_text = buf.getvalue()
+    atomic_write_text(folder / "summary.csv", lambda f: f.write(csv_text))
+    atomic_write_text(folder / "summary.json", lambda f: f.write(text))

@@ -1,0 +1,280 @@
+"""The steps of a job on one log: identify the actuator, identify the chain, estimate.
+
+These are the functions behind ``flexsense identify``, ``flexsense estimate`` and every
+``flexsense batch`` job, so a batch job computes exactly what the single commands do.
+Options are frozen, validated records; the results hold arrays and a JSON-ready summary
+and write nothing (the caller decides where outputs go).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from ..errors import ConfigError, DataError
+from ..ident import Experiment, IdentificationResult, identify_actuator, identify_chain, identify_chain_model
+from ..io import Log
+from ..observers import (
+    PaperEstimator,
+    SteadyStateKalman,
+    TorqueModel,
+    comparison_window,
+    estimate_errors,
+    friction_sign,
+    kalman_design,
+    paper_offline,
+    rts_smoother,
+)
+from ..plant import Plant, output_matrix
+
+__all__ = [
+    "IdentifyOptions",
+    "EstimateOptions",
+    "Estimate",
+    "identify_log",
+    "estimate_log",
+    "check_truth_matches",
+    "parse_torque_model",
+]
+
+_TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
+_TIMINGS = ("held", "sampled")
+
+
+def _check_choice(where: str, value: object, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ConfigError(f"{where}: expected one of {', '.join(choices)}, found {value!r}")
+
+
+def _check_bandwidth(where: str, value: float | None) -> None:
+    if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                                  and math.isfinite(value) and value > 0):
+        raise ConfigError(f"{where}: expected a finite number > 0 [rad/s], found {value!r}")
+
+
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """How to identify from a log (the options of ``flexsense identify``).
+
+    Parameters
+    ----------
+    kind : {"actuator", "chain"}
+    method : {"paper", "corrected", "model"}
+        Chain only (default ``corrected``).
+    per_spring : bool
+        Chain, ``model`` method: one stiffness and damping per spring.
+    coulomb, offset : bool
+        Actuator: fit Coulomb friction / a constant offset (default both).
+    bandwidth : float or None
+        Zero-phase low-pass of the regressors [rad/s] (None: fs/10).
+    current_timing : {"held", "sampled"}
+        How the log's current relates to its position samples (DESIGN.md, point 5).
+    """
+
+    kind: str = "actuator"
+    method: str = "corrected"
+    per_spring: bool = False
+    coulomb: bool = True
+    offset: bool = True
+    bandwidth: float | None = None
+    current_timing: str = "held"
+
+    def __post_init__(self) -> None:
+        _check_choice("kind", self.kind, ("actuator", "chain"))
+        _check_choice("method", self.method, ("paper", "corrected", "model"))
+        _check_choice("current_timing", self.current_timing, _TIMINGS)
+        _check_bandwidth("bandwidth", self.bandwidth)
+        if self.per_spring and not (self.kind == "chain" and self.method == "model"):
+            raise ConfigError("per_spring: needs kind 'chain' and method 'model'")
+
+
+def parse_torque_model(text: str) -> tuple[str, float]:
+    """``random-walk``, ``integrated-random-walk`` or ``harmonic:FREQ_RAD_S`` → (kind, freq)."""
+    kind, sep, freq = str(text).partition(":")
+    if kind in ("random-walk", "integrated-random-walk") and not sep:
+        return kind, 0.0
+    if kind == "harmonic" and sep:
+        try:
+            w = float(freq)
+        except ValueError:
+            w = -1.0
+        if w > 0 and math.isfinite(w):
+            return kind, w
+    raise ConfigError("torque_model: expected random-walk, integrated-random-walk or "
+                      f"harmonic:FREQ_RAD_S, found {text!r}")
+
+
+@dataclass(frozen=True)
+class EstimateOptions:
+    """How to estimate from a log (the options of ``flexsense estimate``).
+
+    Parameters
+    ----------
+    method : {"paper", "kalman", "smoother"}
+        The paper's chain (zero phase, or causal with ``causal``), the steady-state
+        Kalman filter (causal), or the RTS smoother (zero lag).
+    causal : bool
+        ``paper`` only: the real-time observers instead of the zero-phase variant.
+    ext_mass : int or None
+        Kalman/smoother: the mass carrying the external torque (None: the last).
+    torque_model : str
+        Kalman/smoother: ``random-walk``, ``integrated-random-walk`` (default) or
+        ``harmonic:FREQ_RAD_S``.
+    torque_intensity : float or None
+        Intensity of the torque model's noise (None: the per-kind default).
+    bandwidth : float or None
+        Differentiation bandwidth [rad/s] (None: the plant's ``g_ref``).
+    current_timing : {"held", "sampled"}
+        Zero-phase paper variant: timing of the current samples.
+    """
+
+    method: str = "paper"
+    causal: bool = False
+    ext_mass: int | None = None
+    torque_model: str = "integrated-random-walk"
+    torque_intensity: float | None = None
+    bandwidth: float | None = None
+    current_timing: str = "held"
+
+    def __post_init__(self) -> None:
+        _check_choice("method", self.method, ("paper", "kalman", "smoother"))
+        _check_choice("current_timing", self.current_timing, _TIMINGS)
+        _check_bandwidth("bandwidth", self.bandwidth)
+        _check_bandwidth("torque_intensity", self.torque_intensity)
+        parse_torque_model(self.torque_model)
+        if self.causal and self.method != "paper":
+            raise ConfigError(f"causal: applies to method 'paper' (kalman is causal, smoother "
+                              f"is zero lag), found method {self.method!r}")
+        if self.ext_mass is not None and (isinstance(self.ext_mass, bool)
+                                          or not isinstance(self.ext_mass, int)
+                                          or self.ext_mass < 1):
+            raise ConfigError(f"ext_mass: expected a mass number >= 1, found {self.ext_mass!r}")
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What :func:`estimate_log` found.
+
+    Attributes
+    ----------
+    columns : mapping of str to ndarray, each shape (N,)
+        ``time``, ``tau_ref``, ``theta_1..n``, ``tau_ext`` (the paper's method adds
+        ``disturbance``; kalman/smoother add the ±2σ band ``tau_ext_lo``, ``tau_ext_hi``).
+    summary : mapping
+        JSON-ready: method, variant, n_samples, fs, bandwidth, and — when the log has
+        ``true_tau_ext_*`` columns — NRMSE and RMS error against them.
+    truth : ndarray, shape (N,) or None
+        The log's total true external torque, when present (for plots).
+    """
+
+    columns: Mapping[str, np.ndarray]
+    summary: Mapping[str, object]
+    truth: np.ndarray | None = field(default=None, repr=False)
+
+
+def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Log | None = None,
+                 added_inertia: float = 0.0) -> IdentificationResult:
+    """Identify the actuator or the chain from ``log`` (``second``: a run with
+    ``added_inertia`` added to the motor, actuator only, to identify k_t too)."""
+    def experiment(lg: Log, added: float = 0.0) -> Experiment:
+        return Experiment(lg.time, lg.current, lg.position, lg.velocity, added,
+                          options.current_timing, lg.source)
+
+    if options.kind == "actuator":
+        run2 = None if second is None else experiment(second, added_inertia)
+        return identify_actuator(plant, experiment(log), second=run2, coulomb=options.coulomb,
+                                 offset=options.offset, bandwidth=options.bandwidth)
+    if second is not None:
+        raise ConfigError("a second run with added inertia applies to the actuator only")
+    if plant.chain is None:
+        raise ConfigError(f"{log.source}: chain identification needs a plant with a [chain] "
+                          "and its inertias")
+    if options.method == "model":
+        return identify_chain_model(plant, experiment(log), per_spring=options.per_spring,
+                                    bandwidth=options.bandwidth)
+    return identify_chain(plant, experiment(log), options.method, bandwidth=options.bandwidth)
+
+
+def check_truth_matches(log: Log, plant: Plant) -> None:
+    """A log's ``true_*_i`` columns must belong to a chain of the plant's length."""
+    n = plant.n_masses
+    masses = {int(m.group(2)) for c in log.columns if (m := _TRUE_INDEXED.match(c))}
+    thetas = {int(m.group(2)) for c in log.columns
+              if (m := _TRUE_INDEXED.match(c)) and m.group(1) == "theta"}
+    if (masses and max(masses) > n) or (thetas and thetas != set(range(1, n + 1))):
+        found = max(masses | thetas)
+        raise DataError(
+            f"{log.source}: the log's true_* columns describe a chain of {found} mass(es), "
+            f"the plant has {n}; use the plant the log was made with"
+        )
+
+
+def estimate_log(plant: Plant, log: Log, options: EstimateOptions) -> Estimate:
+    """Estimate the reflected torque, the chain's motion and the external torque.
+
+    The estimators read ``time``, ``current`` and ``position`` only (``velocity`` too
+    for the causal paper chain when logged); ``true_*`` columns are used for the
+    summary's errors alone.
+    """
+    if plant.chain is None:
+        raise ConfigError(f"{log.source}: estimation needs a plant with a [chain]")
+    check_truth_matches(log, plant)
+    if options.ext_mass is not None and options.ext_mass > plant.n_masses:
+        raise ConfigError(f"ext_mass: expected a mass 1..{plant.n_masses}, found {options.ext_mass}")
+    dt = log.dt
+    bw = plant.observer.g_ref if options.bandwidth is None else options.bandwidth
+    cols: dict[str, np.ndarray] = {"time": log.time}
+    if options.method == "paper":
+        if options.causal:
+            est = PaperEstimator(plant, dt, chain_bandwidth=bw).run(log.current, log.position,
+                                                                     log.velocity)
+        else:
+            est = paper_offline(plant, log.current, log.position, dt, bandwidth=bw,
+                                current_timing=options.current_timing)
+        cols["disturbance"] = est.disturbance
+        tau_ref, tau_ext = est.tau_ref, est.tau_ext
+        theta = est.theta
+        band = None
+        variant = "causal" if options.causal else "zero-phase"
+    else:
+        kind, freq = parse_torque_model(options.torque_model)
+        masses = () if options.ext_mass is None else (options.ext_mass,)
+        design = kalman_design(plant, dt, TorqueModel(masses=masses, kind=kind, frequency=freq,
+                                                      intensity=options.torque_intensity))
+        causal = options.method == "kalman"
+        # friction sign from the encoder: causal for the filter, zero phase for the smoother
+        sign = friction_sign(log.position, dt, bw, causal)
+        if causal:
+            kest = SteadyStateKalman(plant, design).run(log.current, log.position, sign)
+        else:
+            kest = rts_smoother(plant, design, log.current, log.position, sign)
+        tau_ref = kest.states[:, : 2 * plant.n_dof] @ output_matrix(plant)[2]
+        tau_ext, theta = kest.tau_ext[:, 0], kest.theta
+        band = 2.0 * kest.tau_ext_std[0]
+        variant = "causal" if causal else "zero-lag"
+    cols["tau_ref"] = tau_ref
+    for i in range(theta.shape[1]):
+        cols[f"theta_{i + 1}"] = theta[:, i]
+    cols["tau_ext"] = tau_ext
+    if band is not None:
+        cols["tau_ext_lo"] = tau_ext - band
+        cols["tau_ext_hi"] = tau_ext + band
+    summary: dict[str, object] = {"method": options.method, "variant": variant,
+                                  "n_samples": log.n_samples, "fs": log.fs, "bandwidth": bw}
+    ext_truth = [v for k, v in sorted(log.truth.items()) if k.startswith("true_tau_ext_")]
+    truth = None
+    if ext_truth:
+        truth = np.sum(ext_truth, axis=0)
+        win = comparison_window(log.n_samples, dt, bw)
+        e_ext = estimate_errors(tau_ext[win], truth[win])
+        nrmse, rms = {"tau_ext": e_ext["nrmse"]}, {"tau_ext": e_ext["rms_error"]}
+        if "true_tau_ref" in log.truth:
+            e_ref = estimate_errors(tau_ref[win], log.truth["true_tau_ref"][win])
+            nrmse["tau_ref"], rms["tau_ref"] = e_ref["nrmse"], e_ref["rms_error"]
+        summary.update(nrmse=nrmse, rms_error=rms,
+                       nrmse_window_s=[float(log.time[win.start]), float(log.time[win.stop - 1])])
+    return Estimate(cols, summary, truth)

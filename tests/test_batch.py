@@ -1,0 +1,252 @@
+"""``flexsense batch``: results against the simulator's truth, failures recorded, atomic
+outputs, resume after SIGTERM, jobs files (precedence, path safety), and the Dask backend."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexsense.excitation import multisine
+from flexsense.io import log_from_simulation, read_log, write_log
+from flexsense.plant import PositionLoop, TorqueProfile, preset, simulate
+
+FS = 1000.0
+N_GOOD = 17
+BAD = {  # three logs that must fail, each with its error class
+    "bad01": ("garbage \x00\x01 not a log\n", "DataError"),
+    "bad02": ("time,current\n0,0\n0.001,0\n", "DataError"),
+    "bad03": ("time,current,position\n" + "".join(f"{0.001 * (i if i != 50 else 10)},0,0\n"
+                                                 for i in range(200)), "DataError"),
+}
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory) -> Path:
+    """17 closed-loop Table I logs (10 s, encoder and current noise, 0.05 N m sine on mass
+    3 at 1..5 rad/s) and 3 bad ones."""
+    folder = tmp_path_factory.mktemp("batch_logs")
+    plant = preset("table1")
+    current = multisine(10.0, FS, 0.3, (1.0, 100.0))
+    for k in range(N_GOOD):
+        w = 1.0 + k % 5
+        r = simulate(plant, current, FS, loop=PositionLoop.for_plant(plant), seed=k,
+                     external=[TorqueProfile(3, "sine", 0.05, w)])
+        write_log(folder / f"run{k:02d}.csv", log_from_simulation(r))
+    for name, (text, _) in BAD.items():
+        (folder / f"{name}.csv").write_text(text)
+    return folder
+
+
+def _command(logs: Path, out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "flexsense", "batch", *sorted(str(p) for p in logs.glob("*.csv")),
+            "--plant", "table1", "--out", str(out), "--steps", "identify-chain,estimate",
+            "--chain-method", "model", "--method", "smoother", "--quiet", *extra]
+
+
+def _table(path: Path) -> dict[str, np.ndarray]:
+    names = path.read_text().split("\n", 1)[0].split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return dict(zip(names, data.T))
+
+
+def _results(out: Path) -> dict[str, dict]:
+    return {p.stem: json.loads(p.read_text()) for p in out.glob("*.json")
+            if p.name != "summary.json"}
+
+
+def test_sigterm_midway_then_resume(logs, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen(_command(logs, out, "--workers", "2"), stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 240
+    while len(_results(out)) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the batch finished before it could be stopped"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "stopped by SIGTERM" in err
+    # nothing partial: no temporary files, every result complete and readable
+    assert not [p for p in out.iterdir() if p.name.endswith(".part")]
+    first = _results(out)
+    assert 3 <= len(first) < N_GOOD
+    for name, doc in first.items():
+        assert _table(out / f"{name}.estimate.csv")["tau_ext"].shape == (10000,)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] and summary["counts"]["not-run"] > 0
+    stamps = {n: (out / f"{n}.json").stat().st_mtime_ns for n in first}
+
+    rerun = subprocess.run(_command(logs, out, "--workers", "2"), capture_output=True,
+                           text=True, timeout=300)
+    assert rerun.returncode == 5, rerun.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    status = {j["name"]: j for j in summary["jobs"]}
+    assert summary["counts"] == {"ok": N_GOOD - len(first), "reused": len(first), "failed": 3,
+                                 "not-run": 0}
+    for name, (_, cls) in BAD.items():
+        assert status[name]["status"] == "failed" and status[name]["error_class"] == cls
+        assert f"{name}.csv" in status[name]["message"]
+    # finished jobs were not redone, every good job has exactly one complete result
+    assert {n: (out / f"{n}.json").stat().st_mtime_ns for n in first} == stamps
+    results = _results(out)
+    assert sorted(results) == [f"run{k:02d}" for k in range(N_GOOD)]
+    assert not [p for p in out.iterdir() if p.name.endswith(".part")]
+    for name, doc in results.items():
+        # against the simulator's truth: stiffness within 5 % (these are interaction
+        # runs: the fit takes the unmodelled external torque as noise, measured 0.3-3 %),
+        # external torque NRMSE below 0.05
+        k = doc["result"]["identify-chain"]["parameters"]["stiffness"]
+        assert abs(k / 1.2 - 1) < 0.05, (name, k)
+        assert doc["result"]["estimate"]["nrmse"]["tau_ext"] < 0.05, name
+
+
+def test_log_list_results_match_the_single_command(logs, tmp_path, cli):
+    out = tmp_path / "out"
+    log = logs / "run03.csv"
+    r = cli("batch", log, "--plant", "table1", "--out", out, "--method", "kalman",
+            "--workers", "1", "--json")
+    assert r.code == 0, r.err
+    doc = json.loads(r.out)
+    assert doc["counts"]["ok"] == 1 and doc["jobs"][0]["name"] == "run03"
+    single = tmp_path / "single.csv"
+    assert cli("estimate", "--plant", "table1", log, "--method", "kalman", "--out", single).code == 0
+    assert (out / "run03.estimate.csv").read_bytes() == single.read_bytes()
+    truth = read_log(log, truth=True).truth["true_tau_ext_3"]
+    est = _table(single)["tau_ext"]
+    win = slice(2000, 8000)
+    nrmse = np.sqrt(np.mean((est[win] - truth[win]) ** 2) / np.mean(truth[win] ** 2))
+    assert nrmse == pytest.approx(doc["jobs"][0]["figures"]["estimate.nrmse_tau_ext"], rel=0.5)
+    assert nrmse < 0.1
+
+
+def _jobs_file(folder: Path, text: str) -> Path:
+    path = folder / "jobs.toml"
+    path.write_text(text)
+    return path
+
+
+def test_jobs_file_precedence_and_reuse(logs, tmp_path, cli):
+    jobs = _jobs_file(tmp_path, f"""
+plant = "table1"
+steps = ["estimate"]
+[estimate]
+method = "smoother"
+[job.a]
+log = "{logs / 'run02.csv'}"
+[job.b]
+log = "{logs / 'run01.csv'}"
+[job.b.estimate]
+method = "kalman"
+torque_model = "harmonic:2.0"
+""")
+    out = tmp_path / "out"
+    r = cli("batch", "--jobs", jobs, "--out", out, "--workers", "2", "--method", "paper")
+    assert r.code == 0, r.err
+    res = _results(out)
+    # job table > file top level > command line
+    assert res["a"]["options"]["estimate"]["method"] == "smoother"
+    assert res["b"]["options"]["estimate"]["method"] == "kalman"
+    assert res["b"]["result"]["estimate"]["variant"] == "causal"
+    # run01 has its torque at 2 rad/s: the harmonic model at the right frequency is accurate
+    assert res["b"]["result"]["estimate"]["nrmse"]["tau_ext"] < 0.03
+    # unchanged inputs: reused; a changed option: only that job is redone
+    again = cli("batch", "--jobs", jobs, "--out", out, "--workers", "2", "--method", "paper",
+                "--json")
+    assert json.loads(again.out)["counts"] == {"ok": 0, "reused": 2, "failed": 0, "not-run": 0}
+    jobs.write_text(jobs.read_text().replace('harmonic:2.0', 'harmonic:3.0'))
+    third = json.loads(cli("batch", "--jobs", jobs, "--out", out, "--method", "paper",
+                           "--json").out)
+    assert {j["name"]: j["status"] for j in third["jobs"]} == {"a": "reused", "b": "ok"}
+
+
+@pytest.mark.parametrize("name", ["../../x", "a/b", ".hidden", "summary", "x" * 200])
+def test_job_names_never_leave_the_output_folder(tmp_path, cli, name, logs):
+    jobs = _jobs_file(tmp_path, f'plant = "table1"\n[job."{name}"]\nlog = "{logs / "run01.csv"}"\n')
+    out = tmp_path / "deep" / "out"
+    r = cli("batch", "--jobs", jobs, "--out", out)
+    assert r.code == 3
+    lines = r.err.strip().splitlines()
+    assert len(lines) == 1 and "jobs.toml" in lines[0] and "not a plain file name" in lines[0]
+    assert not (tmp_path / "deep").exists() and not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.parametrize("body, field", [
+    ('plant = "table1"\n[job.a]\nlog = "x.csv"\nsteps = ["estimate", "identify-chain"]\n', "steps"),
+    ('plant = "table1"\n[job.a]\nlog = "x.csv"\n[job.a.estimate]\nmethod = 3\n', "estimate.method"),
+    ('plant = "table1"\n[job.a]\nlog = "x.csv"\n[job.a.estimate]\nmetod = "kalman"\n', "metod"),
+    ('plant = "table1"\nworkers = 4\n[job.a]\nlog = "x.csv"\n', "workers"),
+    ('plant = "table1"\n[job.a]\nplant = "table1"\n', "log"),
+    ('plant = "table1"\n', "no jobs"),
+    ('plant = "table1"\n[job.a]\nlog = "x.csv"\n[job.a.estimate]\nmethod = "magic"\n', "method"),
+])
+def test_bad_jobs_files_are_one_line_exit_3(tmp_path, cli, body, field):
+    jobs = _jobs_file(tmp_path, body)
+    r = cli("batch", "--jobs", jobs, "--out", tmp_path / "out")
+    assert r.code == 3, r.err
+    assert len(r.err.strip().splitlines()) == 1 and "jobs.toml" in r.err and field in r.err
+    assert not (tmp_path / "out").exists()
+
+
+def test_nothing_in_a_jobs_file_is_evaluated(tmp_path, cli):
+    marker = tmp_path / "pwned"
+    jobs = _jobs_file(tmp_path, f'plant = "table1"\n[job.a]\n'
+                      f'log = "__import__(\'os\').system(\'touch {marker}\')"\n')
+    r = cli("batch", "--jobs", jobs, "--out", tmp_path / "out", "--json")
+    assert r.code == 5
+    job = json.loads(r.out)["jobs"][0]
+    assert job["status"] == "failed" and job["error_class"] == "DataError"
+    assert not marker.exists()
+
+
+def test_dask_backend_gives_identical_files(logs, tmp_path, cli):
+    distributed = pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
+    selected = [logs / f"run0{k}.csv" for k in (1, 2, 3)] + [logs / "bad02.csv"]
+    local = tmp_path / "local"
+    r1 = cli("batch", *selected, "--plant", "table1", "--out", local, "--steps",
+             "identify-chain,estimate", "--chain-method", "model", "--method", "smoother",
+             "--workers", "2")
+    assert r1.code == 5, r1.err
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        remote = tmp_path / "dask"
+        r2 = cli("batch", *selected, "--plant", "table1", "--out", remote, "--steps",
+                 "identify-chain,estimate", "--chain-method", "model", "--method", "smoother",
+                 "--scheduler", cluster.scheduler_address)
+    assert r2.code == 5, r2.err
+    names = sorted(p.name for p in local.iterdir() if not p.name.startswith("summary"))
+    assert names == sorted(p.name for p in remote.iterdir() if not p.name.startswith("summary"))
+    assert len(names) == 9  # 3 x (json, estimate.csv, plant.toml)
+    for name in names:
+        assert (local / name).read_bytes() == (remote / name).read_bytes(), name
+    s1, s2 = (json.loads((d / "summary.json").read_text()) for d in (local, remote))
+    assert s1["counts"] == s2["counts"] == {"ok": 3, "reused": 0, "failed": 1, "not-run": 0}
+
+
+def test_unreachable_scheduler_is_a_config_error(logs, tmp_path, cli):
+    dask = pytest.importorskip("dask", reason="the 'dask' extra is not installed")
+    pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
+    with dask.config.set({"distributed.comm.timeouts.connect": "2s"}):
+        r = cli("batch", logs / "run01.csv", "--plant", "table1", "--out", tmp_path / "o",
+                "--scheduler", "tcp://127.0.0.1:9")
+    assert r.code == 3 and "cannot connect" in r.err and len(r.err.strip().splitlines()) == 1
+
+
+def test_usage_errors(logs, tmp_path, cli):
+    assert cli("batch", "--out", tmp_path / "o").code == 3
+    assert cli("batch", logs / "run01.csv", "--out", tmp_path / "o").code == 3  # no plant
+    r = cli("batch", str(logs / "nomatch*.csv"), "--plant", "table1", "--out", tmp_path / "o")
+    assert r.code == 3 and "no file matches" in r.err
+    assert cli("batch", logs / "run01.csv", "--plant", "table1", "--out", tmp_path / "o",
+               "--steps", "fly").code == 2
+    (tmp_path / "file").write_text("x")
+    r = cli("batch", logs / "run01.csv", "--plant", "table1", "--out", tmp_path / "file")
+    assert r.code == 3 and "not a folder" in r.err
+    assert not os.path.exists(tmp_path / "o")
