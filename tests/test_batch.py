@@ -250,3 +250,41 @@ def test_usage_errors(logs, tmp_path, cli):
     r = cli("batch", logs / "run01.csv", "--plant", "table1", "--out", tmp_path / "file")
     assert r.code == 3 and "not a folder" in r.err
     assert not os.path.exists(tmp_path / "o")
+
+
+def _stderr_on_a_terminal(argv: list[str]) -> bytes:
+    """Run ``argv`` with stderr on a pseudo-terminal 100 columns wide; its stderr bytes."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    proc = subprocess.Popen(argv, stderr=slave, stdout=subprocess.DEVNULL)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    proc.wait(timeout=120)
+    os.close(master)
+    return b"".join(chunks)
+
+
+def test_progress_bar_only_on_a_terminal_and_not_with_quiet(logs, tmp_path):
+    pytest.importorskip("tqdm", reason="the 'progress' extra is not installed")
+    base = [sys.executable, "-m", "flexsense", "batch", str(logs / "run01.csv"),
+            str(logs / "run02.csv"), "--plant", "table1", "--workers", "1"]
+    on_tty = _stderr_on_a_terminal(base + ["--out", str(tmp_path / "a")])
+    assert b"0/2" in on_tty and b"job/s" in on_tty
+    quiet = _stderr_on_a_terminal(base + ["--out", str(tmp_path / "b"), "--quiet"])
+    assert quiet == b""
+    piped = subprocess.run(base + ["--out", str(tmp_path / "c")], capture_output=True, timeout=120)
+    assert piped.returncode == 0 and b"job/s" not in piped.stderr
+    assert piped.stderr.decode().strip().startswith("batch (local (1 worker)): 2 ok")

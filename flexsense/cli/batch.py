@@ -5,13 +5,12 @@ from __future__ import annotations
 import argparse
 import glob
 import signal
-import sys
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..pipeline import STEPS, JobRecord, jobs_from_logs, read_jobs, run_batch, summary_doc
-from .common import add_log_options, emit_json, say
+from ..pipeline import STEPS, jobs_from_logs, read_jobs, run_batch, summary_doc
+from .common import ProgressBar, add_log_options, emit_json, say
 from .estimate import add_estimate_options
 
 _ESTIMATE_FIELDS = ("method", "causal", "ext_mass", "torque_model", "torque_intensity", "bandwidth")
@@ -88,29 +87,6 @@ def _expand(patterns: list[str]) -> list[str]:
     return logs
 
 
-class _Progress:
-    """A tqdm bar on a terminal (the optional progress extra), else nothing."""
-
-    def __init__(self, total: int, quiet: bool) -> None:
-        self._bar = None
-        if quiet or not sys.stderr.isatty():
-            return
-        try:
-            from tqdm import tqdm  # optional: progress bars only
-        except ImportError:
-            return
-        self._bar = tqdm(total=total, unit="job", file=sys.stderr, dynamic_ncols=True)
-
-    def __call__(self, rec: JobRecord) -> None:
-        if self._bar is not None:
-            self._bar.update(1)
-            self._bar.set_postfix_str(f"{rec.name}: {rec.status}", refresh=False)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-
-
 def run(args: argparse.Namespace) -> int:
     if args.jobs and args.logs:
         raise ConfigError("give either --jobs JOBS.toml or a list of logs, not both")
@@ -132,10 +108,11 @@ def run(args: argparse.Namespace) -> int:
         caught.append(signum)
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    progress = _Progress(len(jobs), args.quiet)
+    progress = ProgressBar(len(jobs), "job", args.quiet)
     try:
         report = run_batch(jobs, args.out, workers=args.workers, scheduler=args.scheduler,
-                           on_record=progress, should_stop=lambda: bool(caught))
+                           on_record=lambda rec: progress.update(f"{rec.name}: {rec.status}"),
+                           should_stop=lambda: bool(caught))
     finally:
         progress.close()
         for s, handler in previous.items():

@@ -95,3 +95,29 @@ def load_plots(path: str | None) -> ModuleType | None:
 
     plots.require_matplotlib()
     return plots
+
+
+class ProgressBar:
+    """A tqdm bar on stderr when stderr is a terminal and not ``quiet`` (tqdm is the
+    optional ``progress`` extra; without it, or off a terminal, nothing is shown)."""
+
+    def __init__(self, total: int, unit: str, quiet: bool, desc: str | None = None) -> None:
+        self._bar = None
+        if quiet or not sys.stderr.isatty():
+            return
+        try:
+            from tqdm import tqdm  # optional extra: progress bars only
+        except ImportError:
+            return
+        self._bar = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr,
+                         dynamic_ncols=True, leave=False)
+
+    def update(self, text: str = "") -> None:
+        if self._bar is not None:
+            self._bar.update(1)
+            if text:
+                self._bar.set_postfix_str(text, refresh=False)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()

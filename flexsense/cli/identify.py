@@ -6,9 +6,10 @@ import argparse
 
 from ..errors import ConfigError
 from ..ident import IdentificationResult
+from ..ident.model import MAX_ITERATIONS
 from ..io import load_plant, read_log, write_plant
 from ..pipeline import IdentifyOptions, identify_log
-from .common import add_log_options, add_plot_option, emit_json, load_plots, positive_float, say
+from .common import ProgressBar, add_log_options, add_plot_option, emit_json, load_plots, positive_float, say
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -50,6 +51,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    "(e.g. EMPS) (default held)")
     add_log_options(p)
     add_plot_option(p, "measured against model torque, and the residuals")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--out", metavar="P_OUT.toml", help="write the plant with the identified values")
 
@@ -107,4 +109,11 @@ def run_chain(args: argparse.Namespace) -> int:
     if plant.chain is None:
         raise ConfigError(f"{args.plant}: chain identification needs a [chain] with its inertias")
     log = read_log(args.log, columns=args.columns, units=args.units)
-    return _report(args, identify_log(plant, log, options), plots)
+    bar = ProgressBar(MAX_ITERATIONS, "iteration", args.quiet or args.method != "model",
+                      desc="output-error fit")
+    try:
+        result = identify_log(plant, log, options,
+                              progress=lambda it, cost: bar.update(f"rss {cost:.3g}"))
+    finally:
+        bar.close()
+    return _report(args, result, plots)

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time as _time
+from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -39,7 +40,7 @@ from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_chain_model", "chain_torque_function", "midpoints"]
 
-_MAX_ITER = 40
+MAX_ITERATIONS = 40
 _MAX_LOG_STEP = 0.5
 
 
@@ -95,7 +96,9 @@ def midpoints(a: np.ndarray) -> np.ndarray:
 
 
 def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = False,
-                         bandwidth: float | None = None) -> IdentificationResult:
+                         bandwidth: float | None = None,
+                         progress: Callable[[int, float], None] | None = None
+                         ) -> IdentificationResult:
     """Output-error identification of the chain's stiffness and damping (see module notes).
 
     Parameters
@@ -109,6 +112,9 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
         One k and one c per spring instead of a scale on the plant's profile.
     bandwidth : float, optional
         Zero-phase low-pass [rad/s]; default :func:`.regressors.default_bandwidth`.
+    progress : callable, optional
+        Called after each accepted Levenberg–Marquardt iteration with its number and
+        the residual sum of squares [N²·m²] (at most ``MAX_ITERATIONS`` = 40 calls).
 
     Raises
     ------
@@ -164,7 +170,7 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
     lam = 1e-3
     status = "max_iter"
     iters = 0
-    for iters in range(1, _MAX_ITER + 1):
+    for iters in range(1, MAX_ITERATIONS + 1):
         scale = np.sqrt(np.sum(jac**2, axis=0))
         scale[scale == 0] = 1.0
         js = jac / scale
@@ -187,6 +193,8 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
         rel = (cost - cn) / max(cost, 1e-300)
         q, x0, r, jac, cost = qn, xn, rn, jn, cn
         lam = max(lam / 10, 1e-12)
+        if progress is not None:
+            progress(iters, cost)
         # converged when the step is insignificant against the parameters' own
         # uncertainty (so a direction the log does not inform stops, with a large stderr)
         se = np.sqrt(np.maximum(np.diag(np.linalg.pinv(jac.T @ jac)) * cost / dof, 0))[:nq]

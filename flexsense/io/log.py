@@ -15,6 +15,7 @@ find the exact row and column to report.
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import warnings
@@ -38,6 +39,7 @@ __all__ = [
     "read_signal",
     "write_log",
     "write_table",
+    "format_table",
     "log_from_simulation",
     "sampling_report",
     "SamplingReport",
@@ -382,16 +384,21 @@ def log_from_simulation(result: SimulationResult, source: str = "<simulation>") 
     )
 
 
-def write_table(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> None:
-    """Write named columns of equal length as CSV, atomically (temporary file + rename).
-
-    Values are written with 17 significant digits, so reading the file back gives the
-    same numbers bit for bit.
-    """
+def format_table(columns: Mapping[str, np.ndarray]) -> str:
+    """Named columns of equal length as CSV text (header row, 17 significant digits, so
+    reading it back gives the same numbers bit for bit)."""
     names = list(columns)
     table = np.column_stack([np.asarray(columns[nm], dtype=float) for nm in names])
-    atomic_write_text(path, lambda f: np.savetxt(
-        f, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g"))
+    buf = io.StringIO()
+    np.savetxt(buf, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    return buf.getvalue()
+
+
+def write_table(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> None:
+    """Write named columns of equal length as CSV (:func:`format_table`), atomically
+    (temporary file + rename)."""
+    text = format_table(columns)
+    atomic_write_text(path, lambda f: f.write(text))
 
 
 def write_log(path: str | os.PathLike, log: Log) -> None:

@@ -44,7 +44,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import ConfigError, FlexsenseError
-from ..io import load_plant, plant_to_toml, read_log, read_toml
+from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
 from ..plant import PRESETS
 from ..version import __version__
 from .steps import EstimateOptions, IdentifyOptions, estimate_log, identify_log
@@ -120,10 +120,9 @@ class JobOutcome:
         ``identify-chain`` as the ``identify --json`` object, ``estimate`` as the
         ``estimate --json`` summary). No timings: a job's result does not depend on
         which machine or backend ran it.
-    tables : mapping of str to mapping of str to ndarray
-        CSV outputs by file suffix (``estimate.csv``).
     texts : mapping of str to str
-        Text outputs by file suffix (``plant.toml``: the plant after the identifications).
+        Output files' text by file suffix: ``estimate.csv`` (formatted where the job ran,
+        so the writer only writes), ``plant.toml`` (the plant after the identifications).
     error_class, message : str or None
         Why a failed job failed (``internal`` in ``error_class`` marks a bug).
     seconds : float
@@ -133,7 +132,6 @@ class JobOutcome:
     name: str
     ok: bool
     result: Mapping[str, Any] = field(default_factory=dict)
-    tables: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict, repr=False)
     texts: Mapping[str, str] = field(default_factory=dict, repr=False)
     error_class: str | None = None
     message: str | None = None
@@ -361,14 +359,13 @@ def run_job(job: Job) -> JobOutcome:
         log = read_log(job.log, columns=job.columns, units=job.units,
                        truth="estimate" in job.steps)
         result: dict[str, Any] = {}
-        tables: dict[str, Mapping[str, np.ndarray]] = {}
         texts: dict[str, str] = {}
         for step in job.steps:
             if step == "estimate":
                 if plant.chain is None:
                     raise ConfigError(f"{job.plant}: estimation needs a [chain] in the plant")
                 est = estimate_log(plant, log, job.estimate)
-                tables["estimate.csv"] = est.columns
+                texts["estimate.csv"] = format_table(est.columns)
                 result[step] = _plain(est.summary)
             else:
                 options = job.identify_actuator if step == "identify-actuator" else job.identify_chain
@@ -379,7 +376,7 @@ def run_job(job: Job) -> JobOutcome:
                 result[step] = _plain(doc)
         if any(s.startswith("identify") for s in job.steps):
             texts["plant.toml"] = plant_to_toml(plant)
-        return JobOutcome(job.name, True, result, tables, texts,
+        return JobOutcome(job.name, True, result, texts,
                           seconds=time.perf_counter() - t0)
     except FlexsenseError as exc:
         return JobOutcome(job.name, False, error_class=type(exc).__name__, message=str(exc),

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -177,9 +177,12 @@ class Estimate:
 
 
 def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Log | None = None,
-                 added_inertia: float = 0.0) -> IdentificationResult:
+                 added_inertia: float = 0.0,
+                 progress: Callable[[int, float], None] | None = None) -> IdentificationResult:
     """Identify the actuator or the chain from ``log`` (``second``: a run with
-    ``added_inertia`` added to the motor, actuator only, to identify k_t too)."""
+    ``added_inertia`` added to the motor, actuator only, to identify k_t too;
+    ``progress``: per-iteration callback of the ``model`` fit, see
+    :func:`flexsense.ident.identify_chain_model`)."""
     def experiment(lg: Log, added: float = 0.0) -> Experiment:
         return Experiment(lg.time, lg.current, lg.position, lg.velocity, added,
                           options.current_timing, lg.source)
@@ -195,7 +198,7 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
                           "and its inertias")
     if options.method == "model":
         return identify_chain_model(plant, experiment(log), per_spring=options.per_spring,
-                                    bandwidth=options.bandwidth)
+                                    bandwidth=options.bandwidth, progress=progress)
     return identify_chain(plant, experiment(log), options.method, bandwidth=options.bandwidth)
 
 
