@@ -70,6 +70,16 @@ class DisturbanceObserver:
         """d̂ at this sample [N·m] from the current [A] and θ̇_m [rad/s] (or θ̈_m [rad/s²])."""
         return self._current.step(current) + self._motion.step(motion)
 
+    def update(self, motion: float) -> float:
+        """d̂ at this sample from θ̇_m (or θ̈_m) before this sample's current is chosen: the
+        held-current path is strictly proper, so d̂[k] depends on currents up to k−1 only.
+        The first half of a closed-loop step; :meth:`hold` is the second."""
+        return self._current.state[0] + self._motion.step(motion)
+
+    def hold(self, current: float) -> None:
+        """Feed the current [A] applied over this interval (after :meth:`update`)."""
+        self._current.step(current)
+
     def run(self, current: np.ndarray, motion: np.ndarray) -> np.ndarray:
         """d̂ over arrays of shape (N,) [N·m]."""
         return self._current.run(current) + self._motion.run(motion)

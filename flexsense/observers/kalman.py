@@ -320,15 +320,28 @@ class SteadyStateKalman:
         # prediction recursion: x[k+1|k] = A (I−KC) x[k|k−1] + A K y[k] + B u[k]
         self._pred = _ModalRecursion(d.a @ ikc, np.hstack([d.a @ d.gain, d.b]))
         self._ikc = ikc
+        self._y = 0.0
 
     def reset(self) -> None:
         self._pred.reset()
+        self._y = 0.0
 
     def step(self, current: float, position: float, friction_sign: float) -> np.ndarray:
-        """x[k|k] from this sample (and advance)."""
-        u = np.concatenate(([position], _inputs(self.plant, current, friction_sign)))
-        xp = self._pred.step(u)
-        return self._ikc @ xp + (self.design.gain[:, 0] * position)
+        """x[k|k] from this sample (and advance): :meth:`correct`, then :meth:`advance`."""
+        x = self.correct(position)
+        self.advance(current, friction_sign)
+        return x
+
+    def correct(self, position: float) -> np.ndarray:
+        """x[k|k] from the encoder sample y[k] [rad], before the current of sample k is
+        known (x[k|k] does not depend on it): the first half of a closed-loop step."""
+        self._y = float(position)
+        return self._ikc @ self._pred.state + self.design.gain[:, 0] * self._y
+
+    def advance(self, current: float, friction_sign: float) -> None:
+        """Predict to sample k+1 with the current [A] held over this interval and the
+        friction sign; the second half of a closed-loop step (after :meth:`correct`)."""
+        self._pred.step(np.concatenate(([self._y], _inputs(self.plant, current, friction_sign))))
 
     def run(self, current: np.ndarray, position: np.ndarray,
             friction_sign: np.ndarray) -> KalmanEstimate:

@@ -1,0 +1,231 @@
+"""Sensorless torque control at the last mass: the environment, the controller, its design.
+
+The loop, per sample k, from the motor current and the encoder alone:
+
+1. the causal Kalman filter (:class:`flexsense.observers.SteadyStateKalman`) corrects its
+   state with the encoder sample: θ̂, ω̂ of motor and chain, τ̂_ref, and τ̂_ext on the last
+   mass; the contact torque fed back is ``τ̂_c = −τ̂_ext`` (the environment pushes back);
+2. the disturbance observer (eq. 20, velocity form on ω̂_m) gives d̂ from past currents.
+   It holds the reflected torque and the actuator's own disturbance (friction, parameter
+   errors); ``d̂ + τ̂_ref`` is the latter alone, and the current cancels it: the inner
+   robust loop makes the motor an ideal torque source;
+3. the torque command is the shaped reference (first-order filter at
+   ``reference_filter``) plus the integral of the torque error, less an injected motor
+   damping ``b ω̂_m`` that damps the chain's modes (no effect at rest):
+   ``i = (τ_d,f + K_p e + K_i ∫e − b ω̂_m − d̂ − τ̂_ref)/k_to``, ``e = τ_d,f − τ̂_c``;
+4. the current, limited to ±i_max (the integral stops while it is), is held over the
+   interval; the estimators advance with the measured current.
+
+Statically every spring carries the same torque, so the static contact torque equals the
+motor's torque whatever the chain's stiffness and inertias, and the static estimate is
+``k_t i`` less friction: errors in k and J_i change the transient only, and the integral
+removes what the friction compensation leaves.
+
+Why this structure (measured on Table I, see ``tests/test_control.py``): a DOB that makes
+the motor follow an *acceleration* command fails here, because the chain's inertia is 77×
+the motor's — below g_dist the DOB's residual ``(1 − G) J_L θ̈`` dominates and the velocity
+loop came out 20× slower than designed; with the rigid body's inertia as the DOB's nominal
+inertia the loop went unstable. A proportional term on the *estimated* torque destabilises
+the loop (the estimate's own dynamics are in it), so ``K_p = 0`` by default.
+
+Design (:meth:`TorqueController.for_plant`): ``K_i = bandwidth`` [rad/s] (default 2),
+``b = 0.65 √(k_1 J_1)``, reference filter at 2.5 × bandwidth. On the Table I, 2-mass and
+5-mass rigs, over nine plants with k and J_i off by up to ±20 %, a 2 k_t N·m step settles
+within 2 % in under 1.5 s with less than 4 % overshoot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..observers import DisturbanceObserver, SteadyStateKalman, TorqueModel, kalman_design
+from ..plant import Plant, output_matrix
+
+__all__ = ["Contact", "TorqueController", "SensorlessTorqueLoop", "step_response_figures"]
+
+
+def _positive(name: str, value: float, allow_zero: bool = False) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or value < 0 or (value == 0 and not allow_zero):
+        raise ConfigError(f"{name}: expected a finite number {'>=' if allow_zero else '>'} 0, "
+                          f"found {value!r}")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact stiffness to ground on the last mass that engages at a position.
+
+    ``τ_ext,n = −K_e (θ_n − θ_c) − C_e θ̇_n`` while ``θ_n > θ_c``, zero otherwise (a
+    unilateral contact: it pushes, never pulls). The contact torque is ``τ_c = −τ_ext,n``.
+
+    Parameters
+    ----------
+    stiffness : float
+        K_e [N·m/rad].
+    damping : float
+        C_e [N·m·s/rad].
+    position : float
+        θ_c [rad], where the last mass touches.
+    """
+
+    stiffness: float
+    damping: float = 0.0
+    position: float = 0.0
+
+    def __post_init__(self) -> None:
+        _positive("contact.stiffness", self.stiffness)
+        _positive("contact.damping", self.damping, allow_zero=True)
+        if not (isinstance(self.position, (int, float)) and math.isfinite(self.position)):
+            raise ConfigError(f"contact.position: expected a finite number, found {self.position!r}")
+
+    def torque(self, theta: float, omega: float) -> float:
+        """Contact torque τ_c ≥ 0 [N·m] at the last mass's angle [rad] and speed [rad/s]."""
+        if theta <= self.position:
+            return 0.0
+        return max(self.stiffness * (theta - self.position) + self.damping * omega, 0.0)
+
+
+@dataclass(frozen=True)
+class TorqueController:
+    """Gains of the torque loop over the DOB (see the module notes).
+
+    Parameters
+    ----------
+    integral_gain : float
+        K_i [1/s] on the torque error.
+    proportional_gain : float
+        K_p [-] on the torque error (0 by default: on the estimate it destabilises).
+    damping : float
+        b [N·m·s/rad]: motor-side damping injected on ω̂_m (damps the chain's modes; no
+        effect at rest).
+    reference_filter : float
+        Corner [rad/s] of the first-order filter that shapes the torque reference.
+    i_max : float
+        Current limit [A].
+    """
+
+    integral_gain: float
+    proportional_gain: float = 0.0
+    damping: float = 0.0
+    reference_filter: float = 10.0
+    i_max: float = 5.0
+
+    def __post_init__(self) -> None:
+        _positive("controller.integral_gain", self.integral_gain)
+        _positive("controller.proportional_gain", self.proportional_gain, allow_zero=True)
+        _positive("controller.damping", self.damping, allow_zero=True)
+        _positive("controller.reference_filter", self.reference_filter)
+        _positive("controller.i_max", self.i_max)
+
+    @classmethod
+    def for_plant(cls, plant: Plant, bandwidth: float = 2.0, i_max: float = 5.0
+                  ) -> "TorqueController":
+        """Gains for a torque loop of ``bandwidth`` [rad/s] on ``plant`` (the model)."""
+        if plant.chain is None:
+            raise ConfigError("plant.chain: torque control at the last mass needs a [chain]")
+        _positive("bandwidth", bandwidth)
+        ch = plant.chain
+        damping = 0.65 * math.sqrt(ch.stiffness[0] * ch.inertias[0])
+        return cls(bandwidth, 0.0, damping, 2.5 * bandwidth, i_max)
+
+
+class SensorlessTorqueLoop:
+    """The controller of the module notes as a streaming, real-time object.
+
+    Parameters
+    ----------
+    model : Plant
+        The identified plant (actuator, chain, observer gains).
+    controller : TorqueController
+    dt : float
+        Sample interval [s].
+    torque_model : TorqueModel, optional
+        The Kalman filter's model of the external torque on the last mass (default:
+        integrated random walk).
+    current_noise, encoder_resolution : float
+        Sensor models of the Kalman filter [A], [rad].
+    """
+
+    def __init__(self, model: Plant, controller: TorqueController, dt: float,
+                 torque_model: TorqueModel = TorqueModel(), *, current_noise: float = 1e-3,
+                 encoder_resolution: float = 2 * math.pi / 16384) -> None:
+        if model.chain is None:
+            raise ConfigError("model.chain: torque control at the last mass needs a [chain]")
+        self.model, self.controller, self.dt = model, controller, dt
+        design = kalman_design(model, dt, torque_model, current_noise=current_noise,
+                               encoder_resolution=encoder_resolution)
+        self._kalman = SteadyStateKalman(model, design)
+        self._row = design.torque_rows[-1]
+        act = model.actuator
+        self._dob = DisturbanceObserver(act.inertia, act.torque_constant, model.observer.g_dist, dt)
+        self._speed_index = model.n_dof  # ω_m in (q, q̇)
+        self._tau_ref_row = np.concatenate([output_matrix(model)[2],
+                                            np.zeros(design.a.shape[0] - 2 * model.n_dof)])
+        self._alpha = 1.0 - math.exp(-controller.reference_filter * dt)
+        self.reset()
+
+    def reset(self) -> None:
+        self._kalman.reset()
+        self._dob.reset()
+        self._sign = 0.0
+        self._integral = 0.0
+        self._shaped = 0.0
+
+    def command(self, position: float, reference: float, feedback: float | None = None
+                ) -> tuple[float, float]:
+        """The current [A] for this sample, and the contact torque estimate [N·m].
+
+        Parameters
+        ----------
+        position : float
+            Encoder sample θ_m[k] [rad].
+        reference : float
+            Torque asked at the last mass τ_d[k] [N·m].
+        feedback : float, optional
+            A measured contact torque (an ideal sensor) to use instead of the estimate;
+            the estimators run either way.
+        """
+        c = self.controller
+        x = self._kalman.correct(position)
+        omega = float(x[self._speed_index])
+        estimate = -float(x[self._row])
+        tau_fb = estimate if feedback is None else float(feedback)
+        tau_ref_hat = float(self._tau_ref_row @ x)
+        d_hat = self._dob.update(omega)
+        self._shaped += self._alpha * (reference - self._shaped)
+        err = self._shaped - tau_fb
+        command = (self._shaped + c.proportional_gain * err + self._integral
+                   - c.damping * omega)
+        # the DOB removes the actuator's own disturbance (friction, parameter errors):
+        # d̂ less the reflected torque it also contains
+        current = (command - (d_hat + tau_ref_hat)) / self.model.actuator.torque_constant
+        limited = min(max(current, -c.i_max), c.i_max)
+        if limited == current:  # anti-windup: integrate only while not saturated
+            self._integral += c.integral_gain * err * self.dt
+        self._sign = math.copysign(1.0, omega) if omega != 0 else 0.0
+        return limited, estimate
+
+    def measured(self, current: float) -> None:
+        """Feed the measured current [A] of the interval that follows the last
+        :meth:`command` to the estimators (the second half of the step)."""
+        self._dob.hold(current)
+        self._kalman.advance(current, self._sign)
+
+
+def step_response_figures(time: np.ndarray, response: np.ndarray, target: float,
+                          t_step: float) -> dict[str, float]:
+    """Steady-state error (mean of the last 20 % after the step, relative), overshoot
+    (relative) and 2 % settling time [s] of a step of size ``target`` at ``t_step``."""
+    after = time >= t_step
+    t, y = time[after], response[after]
+    tail = y[int(0.8 * y.size):]
+    err = float(np.mean(tail) / target - 1.0)
+    overshoot = float(max(np.max(y) / target - 1.0, 0.0))
+    outside = np.flatnonzero(np.abs(y / target - 1.0) > 0.02)
+    settle = float(t[outside[-1] + 1] - t_step) if outside.size and outside[-1] + 1 < t.size else (
+        0.0 if not outside.size else math.inf)
+    return {"steady_state_error": err, "overshoot": overshoot, "settling_time": settle}
