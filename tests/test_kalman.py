@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import EMPS
 
 from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
 from flexsense.excitation import multisine
@@ -111,3 +112,49 @@ def test_cli_torque_model_option(cli, tmp_path):
     r = cli("estimate", "--plant", "table1", log, "--method", "kalman", "--torque-model",
             "harmonic:-1", "--out", tmp_path / "e2.csv")
     assert r.code == 2 and "harmonic:FREQ_RAD_S" in r.err
+
+
+@pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(),
+                    reason=f"EMPS data not found at {EMPS} (the shared data folder is absent)")
+def test_emps_force_pulses_from_identified_parameters(cli, tmp_path):
+    """The real rig: identify the axis from DATA_EMPS.mat, then estimate the 175.75 N
+    pulses of DATA_EMPS_PULSES.mat from the force gtau (vir - pulses) and the position
+    alone (the README's inverse-dynamics baseline: RMS error 6.4 % of the pulse)."""
+    import scipy.io
+
+    def csv(name, with_pulses):
+        d = scipy.io.loadmat(EMPS / name)
+        t, qm, vir = (d[k].ravel() for k in ("t", "qm", "vir"))
+        gtau = float(d["gtau"].ravel()[0])
+        cols, head = [t, vir, qm], "t,vir,qm"
+        if with_pulses:
+            pulses = d["pulses_N"].ravel()
+            cols = [t, vir - pulses, qm, gtau * pulses]
+            head += ",true_tau_ext_0"
+        path = tmp_path / name.replace(".mat", ".csv")
+        np.savetxt(path, np.column_stack(cols), delimiter=",", header=head, comments="",
+                   fmt="%.17g")
+        dq = np.abs(np.diff(qm))
+        return path, gtau, float(dq[dq > 0].min())
+
+    ident_log, gtau, quantum = csv("DATA_EMPS.mat", False)
+    pulse_log, _, _ = csv("DATA_EMPS_PULSES.mat", True)
+    nominal = tmp_path / "emps.toml"
+    nominal.write_text(f"[actuator]\ninertia = 90.0\ntorque_constant = {gtau!r}\n")
+    mapping = "time=t,current=vir,position=qm"
+    r = cli("identify", "actuator", "--plant", nominal, ident_log, "--columns", mapping,
+            "--current-timing", "sampled", "--out", tmp_path / "emps_identified.toml")
+    assert r.code == 0, r.err
+    out = tmp_path / "est.csv"
+    r = cli("estimate", "--plant", tmp_path / "emps_identified.toml", pulse_log, "--columns",
+            mapping, "--method", "smoother", "--ext-mass", "0", "--torque-model", "random-walk",
+            "--torque-intensity", "1e6", "--encoder-resolution", repr(quantum),
+            "--current-noise", "0", "--out", out)
+    assert r.code == 0, r.err
+    est = np.loadtxt(out, delimiter=",", skiprows=1)[:, -3]  # tau_ext (before lo, hi)
+    truth = np.loadtxt(pulse_log, delimiter=",", skiprows=1)[:, 3]
+    on = truth > 0
+    assert np.mean(est[on]) == pytest.approx(175.75, rel=0.03)  # measured -0.1 %
+    keep = slice(100, -100)
+    rms = np.sqrt(np.mean((est[keep] - truth[keep]) ** 2)) / 175.75
+    assert rms < 0.064, rms  # measured 3.6 %

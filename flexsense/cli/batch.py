@@ -13,7 +13,8 @@ from ..pipeline import STEPS, jobs_from_logs, read_jobs, run_batch, summary_doc
 from .common import ProgressBar, add_log_options, emit_json, say
 from .estimate import add_estimate_options
 
-_ESTIMATE_FIELDS = ("method", "causal", "ext_mass", "torque_model", "torque_intensity", "bandwidth")
+_ESTIMATE_FIELDS = ("method", "causal", "ext_mass", "torque_model", "torque_intensity", "bandwidth",
+                    "encoder_resolution", "current_noise")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -63,6 +63,20 @@ def positive_float(name: str):
     return parse
 
 
+def nonnegative_float(name: str):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+        if not (v >= 0 and v != float("inf")):
+            raise argparse.ArgumentTypeError(f"expected a finite number >= 0, found {text!r}")
+        return v
+
+    parse.__name__ = name
+    return parse
+
+
 def say(message: str) -> None:
     """A message for the user, on stderr."""
     print(message, file=sys.stderr)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from ..errors import ConfigError
 from ..io import load_plant, read_log, write_table
 from ..pipeline import EstimateOptions, estimate_log, parse_torque_model
-from .common import add_log_options, add_plot_option, argparse_type, emit_json, load_plots, positive_float, say
+from .common import add_log_options, add_plot_option, argparse_type, emit_json, load_plots, nonnegative_float, positive_float, say
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -36,7 +37,15 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    help="paper: the paper's chain (zero phase, or --causal); kalman: causal "
                    "steady-state Kalman filter; smoother: RTS smoother (zero lag)")
     p.add_argument("--ext-mass", type=int, default=d(None), metavar="MASS",
-                   help="kalman/smoother: the mass carrying the external torque (default the last)")
+                   help="kalman/smoother: the mass carrying the external torque, 0 for the "
+                   "motor (default the last; the motor for a plant without a chain)")
+    p.add_argument("--encoder-resolution", type=positive_float("encoder-resolution"),
+                   default=d(2 * math.pi / 16384), metavar="Q",
+                   help="kalman/smoother: the encoder's quantum in SI units, rad or m "
+                   "(default 2 pi/16384 rad)")
+    p.add_argument("--current-noise", type=nonnegative_float("current-noise"),
+                   default=d(1e-3), metavar="A",
+                   help="kalman/smoother: the current sensor's noise sigma [A] (default 0.001)")
     p.add_argument("--torque-model", type=argparse_type("torque-model", _torque_model),
                    default=d("integrated-random-walk"),
                    metavar="random-walk|integrated-random-walk|harmonic:FREQ_RAD_S",
@@ -62,15 +71,18 @@ def _torque_model(text: str) -> str:
 def estimate_options(args: argparse.Namespace) -> EstimateOptions:
     return EstimateOptions(method=args.method, causal=args.causal, ext_mass=args.ext_mass,
                            torque_model=args.torque_model, torque_intensity=args.torque_intensity,
-                           bandwidth=args.bandwidth, current_timing=args.current_timing)
+                           bandwidth=args.bandwidth, current_timing=args.current_timing,
+                           encoder_resolution=args.encoder_resolution,
+                           current_noise=args.current_noise)
 
 
 def run(args: argparse.Namespace) -> int:
     options = estimate_options(args)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    if plant.chain is None:
-        raise ConfigError(f"{args.plant}: estimation needs a [chain] in the plant")
+    if plant.chain is None and options.method == "paper":
+        raise ConfigError(f"{args.plant}: the paper's method needs a [chain] in the plant (for "
+                          "a rigid axis use --method kalman or smoother)")
     log = read_log(args.log, columns=args.columns, units=args.units, truth=True)
     est = estimate_log(plant, log, options)
     write_table(args.out, est.columns)

@@ -52,7 +52,9 @@ class TorqueModel:
     Parameters
     ----------
     masses : tuple of int
-        Chain masses (1..n) carrying an external torque; default the last one.
+        Masses carrying an external torque: 1..n along the chain, 0 the motor itself (a
+        rigid axis, or a load on the motor); default the last one (the motor when the
+        plant has no chain).
     kind : {"random-walk", "integrated-random-walk", "harmonic"}
     intensity : float, optional
         Spectral intensity of the driving white noise w [N²m²/s for random-walk,
@@ -111,9 +113,9 @@ def _augment(plant: Plant, model: TorqueModel):
     size = plant.n_dof
     masses = model.masses or (plant.n_masses,)
     for m in masses:
-        if not 1 <= m <= plant.n_masses:
-            raise ConfigError(f"torque model: mass {m} does not exist (the chain has "
-                              f"{plant.n_masses})")
+        if not 0 <= m <= plant.n_masses:
+            raise ConfigError(f"torque model: mass {m} does not exist (0 is the motor, the "
+                              f"chain has {plant.n_masses})")
     per = 1 if model.kind == "random-walk" else 2
     na = n + per * len(masses)
     aa = np.zeros((na, na))
@@ -123,7 +125,8 @@ def _augment(plant: Plant, model: TorqueModel):
     for j, m in enumerate(masses):
         r0 = n + per * j
         rows.append(r0)
-        aa[size + m, r0] = 1.0 / plant.chain.inertias[m - 1]  # the torque accelerates mass m
+        inertia = plant.actuator.inertia if m == 0 else plant.chain.inertias[m - 1]
+        aa[size + m, r0] = 1.0 / inertia  # the torque accelerates mass m
         if per == 2:
             aa[r0, r0 + 1] = 1.0
             if model.kind == "harmonic":
@@ -168,8 +171,6 @@ def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *
         If an external torque cannot be told apart from the motor-side data
         (unobservable), or the Riccati equation has no stabilising solution.
     """
-    if plant.chain is None:
-        raise ConfigError("plant.chain: the Kalman estimator needs a [chain] in the plant")
     aa, bb, gw, rows, masses = _augment(plant, model)
     na = aa.shape[0]
     c = np.zeros((1, na))
@@ -208,10 +209,27 @@ def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *
     p_filt = (np.eye(na) - k @ c) @ p_pred
     j = p_filt @ ad.T @ np.linalg.inv(p_pred)
     # steady state of P_s = P_f + J (P_s − P_pred) Jᵀ
-    p_smooth = scipy.linalg.solve_discrete_lyapunov(j, p_filt - j @ p_pred @ j.T)
+    p_smooth = _stein(j, p_filt - j @ p_pred @ j.T)
     return KalmanDesign(a=ad, b=bd, c=c, q=q, r=r, gain=k, p_pred=p_pred, p_filt=p_filt,
                         smoother_gain=j, p_smooth=0.5 * (p_smooth + p_smooth.T),
                         torque_rows=rows, masses=tuple(masses))
+
+
+def _stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """X = A X Aᵀ + Q for a stable A, by doubling (Smith): X = Σ A^k Q A^kᵀ.
+
+    Unlike the Kronecker solve, it stays accurate when A has eigenvalues close to the unit
+    circle (a rigid axis: the smoother's gain then has poles within 1e-6 of 1).
+    """
+    x, ak = q.copy(), a.copy()
+    for _ in range(64):
+        step = ak @ x @ ak.T
+        x = x + step
+        if np.max(np.abs(step)) <= 1e-15 * np.max(np.abs(x)):
+            return 0.5 * (x + x.T)
+        ak = ak @ ak
+    raise ObserverDesignError("the smoother's covariance does not converge (its gain has a "
+                              "pole on the unit circle); change the noise settings")
 
 
 class _ModalRecursion:
@@ -220,14 +238,18 @@ class _ModalRecursion:
     F is real, so its eigenvalues come in conjugate pairs and, for real inputs and a real
     initial state, the modal state of each pair's second member is the conjugate of the
     first: only real modes and one member of each pair are run, the pair weighted 2 in
-    the (real) output.
+    the (real) output. When F is too close to defective for its eigenvectors to be
+    trusted (condition number above 1e8: repeated poles, as a rigid axis with a very fine
+    encoder gives), the same recursion runs sample by sample instead (slower, same result).
     """
 
     def __init__(self, f: np.ndarray, g: np.ndarray) -> None:
+        self._f, self._g = f, g
         lam, v = np.linalg.eig(f)
-        if np.linalg.cond(v) > 1e8:
-            raise ObserverDesignError("the filter's transition matrix is too close to defective "
-                                      "to run in modal form; change the noise settings")
+        self.modal = bool(np.linalg.cond(v) <= 1e8)
+        self.x = np.zeros(f.shape[0])
+        if not self.modal:
+            return
         tol = 1e-12 * max(1.0, float(np.max(np.abs(lam))))
         keep = np.flatnonzero(lam.imag >= -tol)
         self._weight = np.where(np.abs(lam[keep].imag) > tol, 2.0, 1.0)
@@ -239,13 +261,17 @@ class _ModalRecursion:
         self.z = np.zeros(keep.size, dtype=complex)
 
     def reset(self, x0: np.ndarray | None = None) -> None:
-        if x0 is None:
-            self.z = np.zeros_like(self.z)
-        else:
+        x0 = np.zeros(self._f.shape[0]) if x0 is None else np.asarray(x0, dtype=float)
+        self.x = x0.copy()
+        if self.modal:
             self.z = np.linalg.solve(self._v, x0.astype(complex))[self._keep]
 
     def step(self, u: np.ndarray) -> np.ndarray:
         """Return x[k], then advance with u[k]."""
+        if not self.modal:
+            x = self.x
+            self.x = self._f @ x + self._g @ u
+            return x
         x = (self.vw @ self.z).real
         self.z = self.vinv_g @ u + self.lam * self.z
         return x
@@ -253,6 +279,16 @@ class _ModalRecursion:
     def run(self, u: np.ndarray, after: bool = False) -> np.ndarray:
         """x[k] (or, with ``after``, x[k+1]) for every row u[k] of ``u`` (N, m); the state
         advances past the last row."""
+        if not self.modal:
+            drive = u @ self._g.T
+            out = np.empty_like(drive)
+            x = self.x
+            for k in range(drive.shape[0]):
+                nxt = self._f @ x + drive[k]
+                out[k] = nxt if after else x
+                x = nxt
+            self.x = x
+            return out
         # modes on rows (contiguous for lfilter and for the products)
         h = self.vinv_g @ np.ascontiguousarray(u.T)
         for j, lam in enumerate(self.lam):
@@ -266,6 +302,8 @@ class _ModalRecursion:
 
     @property
     def state(self) -> np.ndarray:
+        if not self.modal:
+            return self.x
         return (self.vw @ self.z).real
 
 

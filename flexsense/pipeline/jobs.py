@@ -63,7 +63,8 @@ _STEP_KEYS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
     "identify-chain": {"method": (str,), "per_spring": (bool,), "bandwidth": (int, float)},
     "estimate": {"method": (str,), "causal": (bool,), "ext_mass": (int,),
                  "torque_model": (str,), "torque_intensity": (int, float),
-                 "bandwidth": (int, float)},
+                 "bandwidth": (int, float), "encoder_resolution": (int, float),
+                 "current_noise": (int, float)},
 })
 
 
@@ -362,8 +363,9 @@ def run_job(job: Job) -> JobOutcome:
         texts: dict[str, str] = {}
         for step in job.steps:
             if step == "estimate":
-                if plant.chain is None:
-                    raise ConfigError(f"{job.plant}: estimation needs a [chain] in the plant")
+                if plant.chain is None and job.estimate.method == "paper":
+                    raise ConfigError(f"{job.plant}: the paper's method needs a [chain] in "
+                                      "the plant (for a rigid axis use method kalman or smoother)")
                 est = estimate_log(plant, log, job.estimate)
                 texts["estimate.csv"] = format_table(est.columns)
                 result[step] = _plain(est.summary)

@@ -120,7 +120,8 @@ class EstimateOptions:
     causal : bool
         ``paper`` only: the real-time observers instead of the zero-phase variant.
     ext_mass : int or None
-        Kalman/smoother: the mass carrying the external torque (None: the last).
+        Kalman/smoother: the mass carrying the external torque, 1..n, or 0 for the motor
+        (None: the last; the motor for a plant without a chain, a rigid axis).
     torque_model : str
         Kalman/smoother: ``random-walk``, ``integrated-random-walk`` (default) or
         ``harmonic:FREQ_RAD_S``.
@@ -130,6 +131,11 @@ class EstimateOptions:
         Differentiation bandwidth [rad/s] (None: the plant's ``g_ref``).
     current_timing : {"held", "sampled"}
         Zero-phase paper variant: timing of the current samples.
+    encoder_resolution : float
+        Kalman/smoother: the encoder's quantum [rad, or m for a linear axis]; the
+        measurement noise is its uniform-quantization variance q²/12.
+    current_noise : float
+        Kalman/smoother: the current sensor's noise σ [A] (0: none).
     """
 
     method: str = "paper"
@@ -139,9 +145,16 @@ class EstimateOptions:
     torque_intensity: float | None = None
     bandwidth: float | None = None
     current_timing: str = "held"
+    encoder_resolution: float = 2.0 * math.pi / 16384
+    current_noise: float = 1e-3
 
     def __post_init__(self) -> None:
         _check_choice("method", self.method, ("paper", "kalman", "smoother"))
+        _check_bandwidth("encoder_resolution", self.encoder_resolution)
+        if not (isinstance(self.current_noise, (int, float)) and not isinstance(self.current_noise, bool)
+                and math.isfinite(self.current_noise) and self.current_noise >= 0):
+            raise ConfigError(f"current_noise: expected a finite number >= 0 [A], found "
+                              f"{self.current_noise!r}")
         _check_choice("current_timing", self.current_timing, _TIMINGS)
         _check_bandwidth("bandwidth", self.bandwidth)
         _check_bandwidth("torque_intensity", self.torque_intensity)
@@ -151,8 +164,9 @@ class EstimateOptions:
                               f"is zero lag), found method {self.method!r}")
         if self.ext_mass is not None and (isinstance(self.ext_mass, bool)
                                           or not isinstance(self.ext_mass, int)
-                                          or self.ext_mass < 1):
-            raise ConfigError(f"ext_mass: expected a mass number >= 1, found {self.ext_mass!r}")
+                                          or self.ext_mass < 0):
+            raise ConfigError(f"ext_mass: expected a mass number >= 0 (0: the motor), found "
+                              f"{self.ext_mass!r}")
 
 
 @dataclass(frozen=True)
@@ -223,11 +237,13 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions) -> Estimate:
     for the causal paper chain when logged); ``true_*`` columns are used for the
     summary's errors alone.
     """
-    if plant.chain is None:
-        raise ConfigError(f"{log.source}: estimation needs a plant with a [chain]")
+    if plant.chain is None and options.method == "paper":
+        raise ConfigError("method paper: the paper's chain needs a plant with a [chain] (for a "
+                          "rigid axis use method kalman or smoother)")
     check_truth_matches(log, plant)
     if options.ext_mass is not None and options.ext_mass > plant.n_masses:
-        raise ConfigError(f"ext_mass: expected a mass 1..{plant.n_masses}, found {options.ext_mass}")
+        raise ConfigError(f"ext_mass: expected a mass 0..{plant.n_masses} (0: the motor), found "
+                          f"{options.ext_mass}")
     dt = log.dt
     bw = plant.observer.g_ref if options.bandwidth is None else options.bandwidth
     cols: dict[str, np.ndarray] = {"time": log.time}
@@ -247,7 +263,9 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions) -> Estimate:
         kind, freq = parse_torque_model(options.torque_model)
         masses = () if options.ext_mass is None else (options.ext_mass,)
         design = kalman_design(plant, dt, TorqueModel(masses=masses, kind=kind, frequency=freq,
-                                                      intensity=options.torque_intensity))
+                                                      intensity=options.torque_intensity),
+                               current_noise=options.current_noise,
+                               encoder_resolution=options.encoder_resolution)
         causal = options.method == "kalman"
         # friction sign from the encoder: causal for the filter, zero phase for the smoother
         sign = friction_sign(log.position, dt, bw, causal)
