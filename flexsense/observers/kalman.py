@@ -279,18 +279,22 @@ class _ModalRecursion:
     def run(self, u: np.ndarray, after: bool = False) -> np.ndarray:
         """x[k] (or, with ``after``, x[k+1]) for every row u[k] of ``u`` (N, m); the state
         advances past the last row."""
+        return self.run_rows(np.ascontiguousarray(u.T), after).T
+
+    def run_rows(self, u: np.ndarray, after: bool = False) -> np.ndarray:
+        """:meth:`run` with time on axis 1: ``u`` (m, N) in, states (n, N) out (the
+        layout lfilter and the products want, so nothing is transposed or copied)."""
         if not self.modal:
-            drive = u @ self._g.T
+            drive = self._g @ u
             out = np.empty_like(drive)
             x = self.x
-            for k in range(drive.shape[0]):
-                nxt = self._f @ x + drive[k]
-                out[k] = nxt if after else x
+            for k in range(drive.shape[1]):
+                nxt = self._f @ x + drive[:, k]
+                out[:, k] = nxt if after else x
                 x = nxt
             self.x = x
             return out
-        # modes on rows (contiguous for lfilter and for the products)
-        h = self.vinv_g @ np.ascontiguousarray(u.T)
+        h = self.vinv_g @ u
         for j, lam in enumerate(self.lam):
             if after:  # b = [1], a = [1, −λ], zi = λ z[0]: the output is z[k+1]
                 h[j], zf = scipy.signal.lfilter([1.0], [1.0, -lam], h[j], zi=[lam * self.z[j]])
@@ -298,7 +302,7 @@ class _ModalRecursion:
             else:      # b = [0, 1], a = [1, −λ]: the filter's state is z[k] itself (zi = z[0])
                 h[j], zf = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], h[j], zi=[self.z[j]])
                 self.z[j] = zf[0]
-        return (self.vw @ h).real.T
+        return (self.vw @ h).real
 
     @property
     def state(self) -> np.ndarray:
@@ -405,32 +409,36 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     current, position, friction_sign = _check(current, position, friction_sign)
     d = design
     filt = SteadyStateKalman(plant, d)
-    u = _inputs(plant, current, friction_sign)
-    xp = filt._pred.run(np.column_stack([position, u]))              # x[k|k−1]
+    # time on axis 1 throughout: rows (y, i_m, friction torque), states × samples
+    act = plant.actuator
+    u = np.empty((3, position.size))
+    u[0] = position
+    u[1] = current
+    np.multiply(friction_sign, -act.coulomb_friction, out=u[2])
+    u[2] -= act.offset
+    xp = filt._pred.run_rows(u)                                      # x[k|k−1]
     # s[k] = J s[k+1] + drive[k] with drive = x[k|k] − J x[k+1|k] and
     # x[k|k] = (I − KC) x[k|k−1] + K y[k], x[k+1|k] = A x[k|k] + B u[k]: one linear map of
-    # (x[k|k−1], y[k], u[k]), applied in a single product (the filtered states themselves
-    # are only needed at the last sample)
+    # (x[k|k−1], y[k], u[k]) (the filtered states themselves are only needed at the end)
     j = d.smoother_gain
     ija = np.eye(j.shape[0]) - j @ d.a
-    m = np.hstack([ija @ filt._ikc, ija @ d.gain, -j @ d.b])
-    drive = np.column_stack([xp[:-1], position[:-1], u[:-1]]) @ m.T
-    last = filt._ikc @ xp[-1] + d.gain[:, 0] * position[-1]
+    drive = (ija @ filt._ikc) @ xp[:, :-1] + np.hstack([ija @ d.gain, -j @ d.b]) @ u[:, :-1]
+    last = filt._ikc @ xp[:, -1] + d.gain[:, 0] * position[-1]
     xs = np.empty_like(xp)
-    xs[-1] = last
-    xs[:-1] = _backward(j, drive, last)
-    return _estimate(plant, d, xs, d.p_smooth)
+    xs[:, -1] = last
+    xs[:, :-1] = _backward(j, drive, last)
+    return _estimate(plant, d, xs.T, d.p_smooth)
 
 
 def _backward(j: np.ndarray, drive: np.ndarray, last: np.ndarray) -> np.ndarray:
-    """s[k] = J s[k+1] + drive[k] for k = N−2..0, with s[N−1] = ``last``.
+    """s[k] = J s[k+1] + drive[k] for k = N−2..0, with s[N−1] = ``last`` (time on axis 1).
 
     In reversed time r[m] = s[N−2−m] = J r[m−1] + drive[N−2−m], r[−1] = last: the states
     after each input of a modal recursion started at ``last``.
     """
     rec = _ModalRecursion(j, np.eye(j.shape[0]))
     rec.reset(last)
-    return rec.run(drive[::-1], after=True)[::-1]
+    return rec.run_rows(drive[:, ::-1], after=True)[:, ::-1]
 
 
 def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
