@@ -49,32 +49,30 @@ def emit_json(kind: str, body: Mapping[str, Any]) -> None:
     sys.stdout.write("\n")
 
 
-def positive_float(name: str):
+def _bounded_float(name: str, allow_zero: bool):
+    bound = ">= 0" if allow_zero else "> 0"
+
     def parse(text: str) -> float:
         try:
             v = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-        if not (v > 0 and v != float("inf")):
-            raise argparse.ArgumentTypeError(f"expected a finite number > 0, found {text!r}")
+        if not ((v >= 0 if allow_zero else v > 0) and v != float("inf")):
+            raise argparse.ArgumentTypeError(f"expected a finite number {bound}, found {text!r}")
         return v
 
     parse.__name__ = name
     return parse
+
+
+def positive_float(name: str):
+    """argparse type: a finite number > 0."""
+    return _bounded_float(name, allow_zero=False)
 
 
 def nonnegative_float(name: str):
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-        if not (v >= 0 and v != float("inf")):
-            raise argparse.ArgumentTypeError(f"expected a finite number >= 0, found {text!r}")
-        return v
-
-    parse.__name__ = name
-    return parse
+    """argparse type: a finite number >= 0."""
+    return _bounded_float(name, allow_zero=True)
 
 
 def say(message: str) -> None:

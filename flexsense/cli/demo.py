@@ -21,16 +21,7 @@ from ..errors import ConfigError
 from ..excitation import multisine, optimal_excitation
 from ..ident import Experiment, identify_actuator, identify_chain_model
 from ..io import atomic_write_text, log_from_simulation, write_log, write_plant
-from ..observers import (
-    PaperEstimator,
-    SteadyStateKalman,
-    comparison_window,
-    estimate_errors,
-    friction_sign,
-    kalman_design,
-    paper_offline,
-    rts_smoother,
-)
+from ..pipeline import EstimateOptions, estimate_log
 from ..plant import Actuator, Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
 from .common import emit_json, say
 
@@ -75,18 +66,15 @@ def run(args: argparse.Namespace) -> int:
     r3 = simulate(true, np.zeros(20000), FS, loop=PositionLoop.for_plant(true), seed=seed + 2,
                   external=[TorqueProfile(3, "sine", 0.05, 2.0)])
     say("5/5 estimating the external torque")
-    dt = 1.0 / FS
-    sign = friction_sign(r3.position, dt, ident.observer.g_ref, causal=False)
-    design = kalman_design(ident, dt)
-    estimates = {
-        "paper, zero phase": paper_offline(ident, r3.current, r3.position, dt).tau_ext,
-        "paper, causal": PaperEstimator(ident, dt).run(r3.current, r3.position).tau_ext,
-        "Kalman filter": SteadyStateKalman(ident, design).run(r3.current, r3.position, sign).tau_ext[:, 0],
-        "RTS smoother": rts_smoother(ident, design, r3.current, r3.position, sign).tau_ext[:, 0],
-    }
-    win = comparison_window(r3.time.size, dt, true.observer.g_ref)
+    interaction = log_from_simulation(r3)
+    methods = {"paper, zero phase": EstimateOptions("paper"),
+               "paper, causal": EstimateOptions("paper", causal=True),
+               "Kalman filter": EstimateOptions("kalman"),
+               "RTS smoother": EstimateOptions("smoother")}
+    results = {k: estimate_log(ident, interaction, opt) for k, opt in methods.items()}
+    estimates = {k: est.columns["tau_ext"] for k, est in results.items()}
     truth = r3.tau_ext[:, 2]
-    errs = {k: estimate_errors(v[win], truth[win])["nrmse"] for k, v in estimates.items()}
+    errs = {k: est.summary["nrmse"]["tau_ext"] for k, est in results.items()}
     rows = [("inertia J_m", true.actuator.inertia, ident.actuator.inertia),
             ("viscous friction B_m", true.actuator.viscous_friction, ident.actuator.viscous_friction),
             ("Coulomb friction F_c", true.actuator.coulomb_friction, ident.actuator.coulomb_friction),

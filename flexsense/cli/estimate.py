@@ -8,7 +8,16 @@ import math
 from ..errors import ConfigError
 from ..io import load_plant, read_log, write_table
 from ..pipeline import EstimateOptions, estimate_log, parse_torque_model
-from .common import add_log_options, add_plot_option, argparse_type, emit_json, load_plots, nonnegative_float, positive_float, say
+from .common import (
+    add_log_options,
+    add_plot_option,
+    argparse_type,
+    emit_json,
+    load_plots,
+    nonnegative_float,
+    positive_float,
+    say,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -9,7 +9,15 @@ from ..ident import IdentificationResult
 from ..ident.model import MAX_ITERATIONS
 from ..io import load_plant, read_log, write_plant
 from ..pipeline import IdentifyOptions, identify_log
-from .common import ProgressBar, add_log_options, add_plot_option, emit_json, load_plots, positive_float, say
+from .common import (
+    ProgressBar,
+    add_log_options,
+    add_plot_option,
+    emit_json,
+    load_plots,
+    positive_float,
+    say,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

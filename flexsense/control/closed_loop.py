@@ -72,7 +72,8 @@ def _modes(plant: Plant, contact: Contact, dt: float):
     row[n] = -contact.stiffness
     row[size + n] = -contact.damping
     a_c = a + np.outer(ext, row)
-    touch = discretize(a_c, np.column_stack([b[:, 0], motor, ext * contact.stiffness * contact.position]), dt)
+    preload = ext * contact.stiffness * contact.position
+    touch = discretize(a_c, np.column_stack([b[:, 0], motor, preload]), dt)
     return free, touch
 
 
