@@ -237,6 +237,7 @@ def test_unreachable_scheduler_is_a_config_error(logs, tmp_path, cli):
         r = cli("batch", logs / "run01.csv", "--plant", "table1", "--out", tmp_path / "o",
                 "--scheduler", "tcp://127.0.0.1:9")
     assert r.code == 3 and "cannot connect" in r.err and len(r.err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()  # nothing on disk changes
 
 
 def test_usage_errors(logs, tmp_path, cli):

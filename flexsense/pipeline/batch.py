@@ -218,9 +218,12 @@ class _DaskBackend:
         self._futures = [self._client.submit(run_job, job, pure=False) for job in jobs]
         return self._futures
 
-    def close(self, stop: bool) -> None:
-        if stop and self._futures:
+    def cancel(self) -> None:
+        """Cancel what was submitted and has not finished."""
+        if self._futures:
             self._client.cancel(self._futures)
+
+    def close(self) -> None:
         self._client.close()
 
 
@@ -274,8 +277,27 @@ def run_batch(jobs: list[Job], out: str | os.PathLike, *, workers: int | None = 
         raise ConfigError(f"job names must be unique; repeated: {', '.join(dup)}")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers: expected at least 1, found {workers}")
-    folder.mkdir(parents=True, exist_ok=True)
-    stop = should_stop or (lambda: False)
+    # connect first: a wrong address or a missing Dask changes nothing on disk
+    remote = _DaskBackend(scheduler) if scheduler else None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        records, interrupted, backend_name = _run(jobs, folder, remote, workers, on_record,
+                                                  should_stop or (lambda: False), poll)
+    finally:
+        if remote is not None:
+            remote.close()
+    for job in jobs:
+        if job.name not in records:
+            records[job.name] = JobRecord(job.name, job.log, job.plant, job.steps, "not-run")
+    report = BatchReport(tuple(records[n] for n in names), interrupted, backend_name)
+    write_summary(folder, report)
+    return report
+
+
+def _run(jobs: list[Job], folder: Path, remote: "_DaskBackend | None", workers: int | None,
+         on_record: Callable[[JobRecord], None] | None, stop: Callable[[], bool],
+         poll: float) -> tuple[dict[str, JobRecord], bool, str]:
+    """Hash, reuse, submit and collect: the records by name, whether stopped, the backend."""
     records: dict[str, JobRecord] = {}
 
     def settle(job: Job, status: str, **kw: Any) -> None:
@@ -302,8 +324,7 @@ def run_batch(jobs: list[Job], out: str | os.PathLike, *, workers: int | None = 
     interrupted = False
     backend_name = "none"
     if todo and not stop():
-        backend = (_DaskBackend(scheduler) if scheduler else
-                   _LocalBackend(min(workers or default_workers(), len(todo))))
+        backend = remote or _LocalBackend(min(workers or default_workers(), len(todo)))
         backend_name = backend.name
         futures = backend.submit_all([job for job, _ in todo])
         pending = dict(zip(futures, todo))
@@ -335,15 +356,14 @@ def run_batch(jobs: list[Job], out: str | os.PathLike, *, workers: int | None = 
                 if not done:
                     time.sleep(poll)
         finally:
-            backend.close(stop=bool(pending))
+            if backend is remote:  # the caller closes the client
+                if pending:
+                    remote.cancel()
+            else:
+                backend.close(stop=bool(pending))
     else:
         interrupted = bool(todo)
-    for job in jobs:
-        if job.name not in records:
-            records[job.name] = JobRecord(job.name, job.log, job.plant, job.steps, "not-run")
-    report = BatchReport(tuple(records[n] for n in names), interrupted, backend_name)
-    write_summary(folder, report)
-    return report
+    return records, interrupted, backend_name
 
 
 def summary_doc(report: BatchReport) -> dict[str, Any]:
