@@ -17,7 +17,7 @@ from flexsense.ident import (
     identify_chain_model,
     solve_bounded,
 )
-from flexsense.ident.lsq import _problem
+from flexsense.ident.lsq import _problem, compress_instrumented, with_residuals_of
 from flexsense.plant import modes, statespace
 
 FS = 1000.0
@@ -244,3 +244,25 @@ def test_emps_reference_values(cli, tmp_path):
     assert got["viscous_friction"] == pytest.approx(203.5034, rel=0.01)
     assert got["coulomb_friction"] == pytest.approx(20.3935, rel=0.01)
     assert got["offset"] == pytest.approx(-3.1648, rel=0.02)
+
+
+def test_instrumental_variables_remove_the_errors_in_variables_bias():
+    """Synthetic errors in variables: the regressor is observed with noise that also
+    enters b. 2SLS through compress_instrumented equals the closed form (ZᵀA)⁻¹Zᵀb,
+    its residual is b − A x, and it is unbiased where least squares is not."""
+    rng = np.random.default_rng(3)
+    n = 400_000
+    s = rng.normal(size=n)                    # the true regressor
+    z = s + 0.5 * rng.normal(size=n)          # an instrument: correlated with s, not the noise
+    e = rng.normal(size=n)
+    a = np.column_stack([s - 0.8 * e, np.ones(n)])  # observed with noise ...
+    b = 2.0 * s + 0.3 + 0.2 * e + 0.1 * rng.normal(size=n)  # ... that b carries too
+    zz = np.column_stack([z, np.ones(n)])
+    inst, plain = compress_instrumented(a, b, zz, ("k", "c"))
+    sol = with_residuals_of(solve_bounded(inst, [0.0, None]), plain)
+    closed = np.linalg.solve(zz.T @ a, zz.T @ b)
+    np.testing.assert_allclose(sol.x, closed, rtol=1e-8)
+    assert sol.rss == pytest.approx(float(np.sum((b - a @ sol.x) ** 2)), rel=1e-8)
+    assert sol.x[0] == pytest.approx(2.0, rel=0.01)
+    ls = np.linalg.lstsq(a, b, rcond=None)[0]
+    assert ls[0] < 1.5  # least squares: attenuated by the regressor noise

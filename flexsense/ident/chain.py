@@ -20,9 +20,16 @@
     same zero-phase high-pass, which removes the random walk that the double integral of
     eq. 33 makes of sensor noise (the regressors ``t``, ``1`` absorb only its linear part).
     What remains is an errors-in-variables bias: Φ integrates the same noise τ̂_ref
-    carries, so k is biased low by roughly the noise-to-signal power ratio in the band, and
-    the damping (at 1 rad/s its torque is a fraction of a percent of τ_ref) is poorly
-    determined at realistic noise; ``model`` has neither problem.
+    carries, so plain least squares biases k low by roughly the noise-to-signal power
+    ratio in the band. ``corrected`` therefore solves eq. 35 by instrumental variables
+    (two-stage least squares, :func:`.lsq.compress_instrumented`, bounds as before): the
+    twist's instrument is the motor's acceleration (quasi-statically the twist is
+    ΣJ θ̈/k, and θ̈ comes from the encoder alone), the damping column is its own. On
+    seeded 33 s and 60 s rigid-mode logs with 1 mA current noise this cut the mean k error
+    from −1.0…−4.0 % to −0.3…−1.1 % and the RMS over seeds from 1.2–5.0 % to 0.9–2.1 %
+    (on 23 s logs, where plain least squares happened to be unbiased, 0.6–1.5 % became
+    0.9–1.9 %). The damping (at 1 rad/s its torque is a fraction of a percent of τ_ref)
+    stays poorly determined at realistic noise; ``model`` has neither problem.
 
 Both check the excitation first: the fraction of τ̂_ref's energy above the first
 resonance (motor clamped, the lowest flexible frequency) must stay below 1 %, else the
@@ -45,7 +52,7 @@ from ..plant.parameters import Chain, Plant
 from ..plant.symbolic import SymbolicPlant
 from ..observers.differentiators import zero_phase_highpass
 from .experiment import Experiment
-from .lsq import compress, solve_bounded
+from .lsq import compress, compress_instrumented, solve_bounded, with_residuals_of
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -168,7 +175,7 @@ def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
     t = sig.time - sig.time[0]
     phi_dot = scipy.integrate.cumulative_trapezoid(tau / total, t, initial=0.0)
     phi = scipy.integrate.cumulative_trapezoid(phi_dot, t, initial=0.0)
-    cols = np.column_stack([sig.position - phi, sig.velocity - phi_dot, tau])
+    cols = np.column_stack([sig.position - phi, sig.velocity - phi_dot, tau, sig.acceleration])
     # The regressors t and 1 of the integration constants are nearly collinear with the
     # trends of θ_m − Φ and θ̇_m − Φ̇; they are projected out exactly first (Frisch–Waugh:
     # the same least squares, without squaring that conditioning in the normal equations).
@@ -181,8 +188,16 @@ def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
             resid = zero_phase_highpass(resid, w_hp, sig.dt)
             edge = min(int(math.ceil(3 * 2 * math.pi / (w_hp * sig.dt))), resid.shape[0] // 6)
     keep = slice(edge, resid.shape[0] - edge)
-    sol = solve_bounded(compress(resid[keep, :2], resid[keep, 2], ("stiffness", "damping")),
-                        [0.0, 0.0])
+    names = ("stiffness", "damping")
+    if method == "corrected":
+        # instrument the twist θ_m − Φ by the motor's acceleration: quasi-statically the
+        # twist is ΣJ θ̈/k, and θ̈ comes from the encoder alone, free of the current noise
+        # that Φ integrates twice (the errors-in-variables bias of the plain fit)
+        inst, plain = compress_instrumented(resid[keep, :2], resid[keep, 2],
+                                            resid[keep][:, [3, 1]], names)
+        sol = with_residuals_of(solve_bounded(inst, [0.0, 0.0]), plain)
+    else:
+        sol = solve_bounded(compress(resid[keep, :2], resid[keep, 2], names), [0.0, 0.0])
     k_fit, c_fit = sol.x
     if not k_fit > 0:
         raise IdentificationError("the fitted stiffness is zero: the log shows no twist of the "

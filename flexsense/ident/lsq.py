@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Sequence
@@ -26,8 +27,8 @@ import numpy as np
 
 from ..errors import DataError, IdentificationError
 
-__all__ = ["Compressed", "compress", "LeastSquaresSolution", "solve_bounded", "condition_number",
-           "MAX_CONDITION"]
+__all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolution",
+           "solve_bounded", "with_residuals_of", "condition_number", "MAX_CONDITION"]
 
 MAX_CONDITION = 1e7
 _CHUNK = 262144
@@ -81,6 +82,47 @@ def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], chunk: int = _C
         g[p, p] += bc @ bc
     g[p, :p] = g[:p, p]
     return Compressed(g, int(a.shape[0]), tuple(names))
+
+
+def compress_instrumented(a: np.ndarray, b: np.ndarray, z: np.ndarray, names: Sequence[str]
+                          ) -> tuple[Compressed, Compressed]:
+    """Instrumental variables posed as a least-squares problem (two-stage least squares).
+
+    When the regressors A carry noise correlated with b's, least squares is biased
+    (errors in variables). With instruments Z (N, q ≥ p) correlated with A's signal but
+    not with the noise, the 2SLS estimate is the least-squares solution of
+    ``Â x ≈ b`` with ``Â = Z (ZᵀZ)⁻¹ ZᵀA``: its sufficient statistics come from one pass
+    over ``[A Z b]`` (:func:`compress`), so bounds are posed exactly as for plain least
+    squares (:func:`solve_bounded`).
+
+    Returns
+    -------
+    instrumented : Compressed
+        The Gram of ``[Â b]``.
+    plain : Compressed
+        The Gram of ``[A b]``, for the residual ``b − A x`` (:func:`with_residuals_of`).
+    """
+    a = np.asarray(a, dtype=float)
+    z = np.asarray(z, dtype=float)
+    p, q = a.shape[1], z.shape[1]
+    if z.shape[0] != a.shape[0] or q < p:
+        raise DataError(f"instruments: expected shape ({a.shape[0]}, >= {p}), got {z.shape}")
+    full = compress(np.column_stack([a, z]), b, tuple(names) + tuple(f"z{i}" for i in range(q)))
+    g = full.gram
+    ia, iz = np.arange(p), np.arange(p, p + q)
+    zz = g[np.ix_(iz, iz)]
+    za = g[np.ix_(iz, ia)]
+    zb = g[iz, p + q]
+    try:
+        h = za.T @ np.linalg.solve(zz, za)
+        hb = za.T @ np.linalg.solve(zz, zb)
+    except np.linalg.LinAlgError:
+        raise IdentificationError("the instruments are linearly dependent in this log") from None
+    two = np.zeros((p + 1, p + 1))
+    two[:p, :p], two[:p, p], two[p, :p], two[p, p] = h, hb, hb, g[p + q, p + q]
+    keep = np.concatenate([ia, [p + q]])
+    return (Compressed(two, full.n_rows, tuple(names)),
+            Compressed(g[np.ix_(keep, keep)], full.n_rows, tuple(names)))
 
 
 @dataclass(frozen=True)
@@ -205,3 +247,12 @@ def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquar
     return LeastSquaresSolution(x=x, covariance=cov, rss=rss, b_norm2=float(g[p, p]),
                                 n_rows=data.n_rows, condition_number=cond,
                                 status=str(prob.status), solve_time=elapsed, active=active)
+
+
+def with_residuals_of(sol: LeastSquaresSolution, plain: Compressed) -> LeastSquaresSolution:
+    """A 2SLS solution with its residual taken as ``b − A x`` (the original regressors)
+    and the covariance ``σ² (ÂᵀÂ)⁻¹`` scaled to that residual's variance."""
+    xt = np.concatenate([sol.x, [-1.0]])
+    rss = max(float(xt @ plain.gram @ xt), 0.0)
+    scale = rss / sol.rss if sol.rss > 0 else 1.0
+    return dataclasses.replace(sol, rss=rss, covariance=sol.covariance * scale)
