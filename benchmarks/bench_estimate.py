@@ -55,27 +55,34 @@ def main() -> None:
     r1 = simulate(act, multisine(20, FS, 0.3, (1.0, 50.0)), FS, loop=PositionLoop.for_plant(act), seed=3)
     actuator = identify_actuator(act, Experiment(r1.time, r1.current, r1.position)).plant.actuator
     print("NRMSE of the external torque (bounds: smoother 0.05, causal Kalman 0.08)")
-    print(f"  {'rig':10s} {'ω':>4s} {'smoother':>9s} {'kalman':>8s} {'kalman harmonic@ω':>18s} "
-          f"{'paper zp':>9s} {'paper causal':>13s}")
+    print("  (kalman: the causal filter's default, double-integrated random walk; kalman IRW: "
+          "the integrated random walk; both with the causal friction sign)")
+    print(f"  {'rig':10s} {'ω':>4s} {'smoother':>9s} {'kalman':>8s} {'kalman IRW':>11s} "
+          f"{'kalman harmonic@ω':>18s} {'paper zp':>9s} {'paper causal':>13s}")
     for name in ("table1", "five-mass"):
         true = preset(name)
         plant = identified(true, actuator)
         design = kalman_design(plant, DT)
+        third = kalman_design(plant, DT, TorqueModel(kind="double-integrated-random-walk"))
+        # the smoother's default (integrated random walk) is `design`
         for w in (1.0, 2.0, 3.0, 4.0, 5.0):
             res = simulate(true, np.zeros(20000), FS, loop=PositionLoop.for_plant(true), seed=1,
                            external=[TorqueProfile(true.n_masses, "sine", 0.05, w)])
             truth = res.tau_ext[:, -1]
             sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
             sm = rts_smoother(plant, design, res.current, res.position, sign).tau_ext[:, 0]
-            kf = SteadyStateKalman(plant, design).run(res.current, res.position, sign).tau_ext[:, 0]
             harmonic = kalman_design(plant, DT, TorqueModel(kind="harmonic", frequency=w))
             causal_sign = np.sign(proper_derivative(1, 100.0, 2, DT).run(res.position))
+            k3 = SteadyStateKalman(plant, third).run(res.current, res.position,
+                                                     causal_sign).tau_ext[:, 0]
+            kf = SteadyStateKalman(plant, design).run(res.current, res.position,
+                                                      causal_sign).tau_ext[:, 0]
             kh = SteadyStateKalman(plant, harmonic).run(res.current, res.position,
                                                          causal_sign).tau_ext[:, 0]
             pz = paper_offline(plant, res.current, res.position, DT).tau_ext
             pc = PaperEstimator(plant, DT).run(res.current, res.position).tau_ext
-            print(f"  {name:10s} {w:4.0f} {nrmse(sm, truth):9.4f} {nrmse(kf, truth):8.4f} "
-                  f"{nrmse(kh, truth):18.4f} {nrmse(pz, truth):9.4f} {nrmse(pc, truth):13.3f}")
+            print(f"  {name:10s} {w:4.0f} {nrmse(sm, truth):9.4f} {nrmse(k3, truth):8.4f} "
+                  f"{nrmse(kf, truth):11.4f} {nrmse(kh, truth):18.4f} {nrmse(pz, truth):9.4f} {nrmse(pc, truth):13.3f}")
 
     p = preset("table1")
     n = 1_000_000

@@ -9,9 +9,11 @@ from flexsense.excitation import multisine
 from flexsense.ident import Experiment, identify_actuator, identify_chain_model
 from flexsense.observers import (
     SteadyStateKalman,
+    TorqueModel,
     central_derivatives,
     kalman_design,
     kalman_filter,
+    proper_derivative,
     rts_smoother,
     zero_phase_lowpass,
 )
@@ -89,8 +91,18 @@ def test_smoother_torque_step_settles_fast_without_overshoot():
 
 
 @pytest.mark.parametrize("freq", [1.0, 3.0, 5.0])
+def test_causal_filter_with_the_double_integrated_random_walk(freq):
+    # the causal filter's default model: no knowledge of the frequency
+    p = preset("table1")
+    res, _ = fig4(p, freq)
+    sign = np.sign(proper_derivative(1, 100.0, 2, DT).run(res.position))  # causal sign
+    design = kalman_design(p, DT, TorqueModel(kind="double-integrated-random-walk"))
+    est = SteadyStateKalman(p, design).run(res.current, res.position, sign)
+    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.08
+
+
+@pytest.mark.parametrize("freq", [1.0, 3.0, 5.0])
 def test_causal_filter_with_a_harmonic_model_at_the_known_frequency(freq):
-    from flexsense.observers import TorqueModel, proper_derivative
     p = preset("table1")
     res, _ = fig4(p, freq)
     sign = np.sign(proper_derivative(1, 100.0, 2, DT).run(res.position))  # causal sign

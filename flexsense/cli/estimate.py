@@ -56,10 +56,12 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    default=d(1e-3), metavar="A",
                    help="kalman/smoother: the current sensor's noise sigma [A] (default 0.001)")
     p.add_argument("--torque-model", type=argparse_type("torque-model", _torque_model),
-                   default=d("integrated-random-walk"),
-                   metavar="random-walk|integrated-random-walk|harmonic:FREQ_RAD_S",
-                   help="kalman/smoother: model of the external torque (default "
-                   "integrated-random-walk; harmonic:FREQ when its frequency is known)")
+                   default=d(None),
+                   metavar="MODEL",
+                   help="kalman/smoother: model of the external torque: random-walk, "
+                   "integrated-random-walk (the smoother's default), "
+                   "double-integrated-random-walk (the causal filter's default: less lag), "
+                   "or harmonic:FREQ_RAD_S when its frequency is known")
     p.add_argument("--torque-intensity", type=positive_float("torque-intensity"), default=d(None),
                    metavar="Q", help="kalman/smoother: intensity of the torque model's noise")
     p.add_argument("--causal", action="store_true", default=d(False),

@@ -5,6 +5,8 @@ the external torque on the named masses as extra states:
 
 - ``random-walk``: ``τ̇ = w``;
 - ``integrated-random-walk``: ``τ̈ = w``;
+- ``double-integrated-random-walk``: ``τ⃛ = w`` (less lag on smooth torques: the
+  causal filter's best generic model at 3–5 rad/s, see the README);
 - ``harmonic``: ``τ̈ = −ω_τ² τ + w`` (a sinusoid of known frequency, drifting amplitude).
 
 Inputs: the motor current (held over each sample), and the Coulomb friction and offset as
@@ -41,8 +43,12 @@ from .differentiators import central_derivatives, proper_derivative, zero_phase_
 __all__ = ["TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
            "KalmanEstimate", "kalman_filter", "rts_smoother", "friction_sign"]
 
-TorqueKind = Literal["random-walk", "integrated-random-walk", "harmonic"]
-_DEFAULT_INTENSITY = {"random-walk": 1e-3, "integrated-random-walk": 0.1, "harmonic": 1e-3}
+TorqueKind = Literal["random-walk", "integrated-random-walk", "double-integrated-random-walk",
+                     "harmonic"]
+_DEFAULT_INTENSITY = {"random-walk": 1e-3, "integrated-random-walk": 0.1,
+                      "double-integrated-random-walk": 6.0, "harmonic": 1e-3}
+_ORDER = {"random-walk": 1, "integrated-random-walk": 2, "double-integrated-random-walk": 3,
+          "harmonic": 2}
 
 
 @dataclass(frozen=True)
@@ -55,15 +61,18 @@ class TorqueModel:
         Masses carrying an external torque: 1..n along the chain, 0 the motor itself (a
         rigid axis, or a load on the motor); default the last one (the motor when the
         plant has no chain).
-    kind : {"random-walk", "integrated-random-walk", "harmonic"}
+    kind : {"random-walk", "integrated-random-walk", "double-integrated-random-walk", "harmonic"}
     intensity : float, optional
         Spectral intensity of the driving white noise w [N²m²/s for random-walk,
-        N²m²/s³ otherwise]; by default 1e-3 (random walk, harmonic) or 0.1 (integrated
+        N²m²/s³ for the integrated and harmonic ones, N²m²/s⁵ for the double integrated];
+        by default 1e-3 (random walk, harmonic), 6 (double integrated) or 0.1 (integrated
         random walk), the best of sweeps for torques of some 0.05 N·m at 1–5 rad/s on the
-        Table I rig. The integrated random walk is the default kind: it lags a moving
-        torque less than the random walk, causal and smoothed; when the torque's frequency
-        is known the harmonic model is much better still for the causal filter. Tune the
-        intensity to the torques expected.
+        Table I and 5-mass rigs (for the double integrated: the smallest worst case, 5: 0.0800,
+        6: 0.0797, 8: 0.0800). The integrated random walk is the default kind (the
+        smoother's best); the double integrated one lags a moving torque less and is the
+        causal filter's best generic model (``flexsense estimate --method kalman`` uses
+        it by default); when the torque's frequency is known the harmonic model is much
+        better still for the causal filter. Tune the intensity to the torques expected.
     frequency : float
         ω_τ of the harmonic model [rad/s].
     """
@@ -116,7 +125,7 @@ def _augment(plant: Plant, model: TorqueModel):
         if not 0 <= m <= plant.n_masses:
             raise ConfigError(f"torque model: mass {m} does not exist (0 is the motor, the "
                               f"chain has {plant.n_masses})")
-    per = 1 if model.kind == "random-walk" else 2
+    per = _ORDER[model.kind]
     na = n + per * len(masses)
     aa = np.zeros((na, na))
     aa[:n, :n] = a
@@ -127,17 +136,27 @@ def _augment(plant: Plant, model: TorqueModel):
         rows.append(r0)
         inertia = plant.actuator.inertia if m == 0 else plant.chain.inertias[m - 1]
         aa[size + m, r0] = 1.0 / inertia  # the torque accelerates mass m
-        if per == 2:
-            aa[r0, r0 + 1] = 1.0
-            if model.kind == "harmonic":
-                aa[r0 + 1, r0] = -model.frequency**2
-            gw[r0 + 1, j] = 1.0
-        else:
-            gw[r0, j] = 1.0
+        for i in range(per - 1):          # τ, τ̇, (τ̈): a chain of integrators
+            aa[r0 + i, r0 + i + 1] = 1.0
+        if model.kind == "harmonic":
+            aa[r0 + 1, r0] = -model.frequency**2
+        gw[r0 + per - 1, j] = 1.0         # the white noise drives the last one
     bb = np.zeros((na, 2))
     bb[:n, 0] = b[:, 0]                                   # current
     bb[size, 1] = 1.0 / plant.actuator.inertia            # a torque on the motor
     return aa, bb, gw, tuple(rows), masses
+
+
+def _observable(a: np.ndarray, c: np.ndarray) -> bool:
+    """Popov–Belevitch–Hautus test: ``[λI − A; C]`` has full column rank at every
+    eigenvalue λ of A. Better conditioned than the rank of the observability matrix,
+    whose powers of A span many decades once the model has a few integrators."""
+    scale = np.linalg.norm(a, 2) + np.linalg.norm(c, 2)
+    for lam in np.linalg.eigvals(a):
+        m = np.vstack([lam * np.eye(a.shape[0]) - a, c])
+        if np.linalg.svd(m, compute_uv=False)[-1] < 1e-10 * scale:
+            return False
+    return True
 
 
 def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *,
@@ -175,13 +194,11 @@ def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *
     na = aa.shape[0]
     c = np.zeros((1, na))
     c[0, 0] = 1.0
-    obs = np.vstack([c @ np.linalg.matrix_power(aa, k) for k in range(na)])
-    sv = np.linalg.svd(obs / np.linalg.norm(obs, axis=1, keepdims=True), compute_uv=False)
-    if sv[-1] < 1e-10 * sv[0]:
+    if not _observable(aa, c):
         raise ObserverDesignError(
             f"the external torques on masses {', '.join(map(str, masses))} cannot be told "
-            f"apart from the motor-side data (observability rank {int(np.sum(sv > 1e-10 * sv[0]))}"
-            f" of {na}); estimate one torque (e.g. on the last mass) instead")
+            f"apart from the motor-side data (the augmented model is not observable from the "
+            f"encoder); estimate one torque (e.g. on the last mass) instead")
     ad, bd = discretize(aa, bb, dt)
     # process noise: current noise held on the motor torque, white torque-state drive (Van Loan)
     kt = plant.actuator.torque_constant

@@ -43,6 +43,9 @@ __all__ = [
 
 _TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
 _TIMINGS = ("held", "sampled")
+_GENERIC_MODELS = ("random-walk", "integrated-random-walk", "double-integrated-random-walk")
+DEFAULT_TORQUE_MODEL = {"kalman": "double-integrated-random-walk",
+                        "smoother": "integrated-random-walk"}
 
 
 def _check_choice(where: str, value: object, choices: tuple[str, ...]) -> None:
@@ -93,9 +96,10 @@ class IdentifyOptions:
 
 
 def parse_torque_model(text: str) -> tuple[str, float]:
-    """``random-walk``, ``integrated-random-walk`` or ``harmonic:FREQ_RAD_S`` → (kind, freq)."""
+    """``random-walk``, ``integrated-random-walk``, ``double-integrated-random-walk`` or
+    ``harmonic:FREQ_RAD_S`` → (kind, freq)."""
     kind, sep, freq = str(text).partition(":")
-    if kind in ("random-walk", "integrated-random-walk") and not sep:
+    if kind in _GENERIC_MODELS and not sep:
         return kind, 0.0
     if kind == "harmonic" and sep:
         try:
@@ -104,7 +108,7 @@ def parse_torque_model(text: str) -> tuple[str, float]:
             w = -1.0
         if w > 0 and math.isfinite(w):
             return kind, w
-    raise ConfigError("torque_model: expected random-walk, integrated-random-walk or "
+    raise ConfigError(f"torque_model: expected {', '.join(_GENERIC_MODELS)} or "
                       f"harmonic:FREQ_RAD_S, found {text!r}")
 
 
@@ -122,9 +126,12 @@ class EstimateOptions:
     ext_mass : int or None
         Kalman/smoother: the mass carrying the external torque, 1..n, or 0 for the motor
         (None: the last; the motor for a plant without a chain, a rigid axis).
-    torque_model : str
-        Kalman/smoother: ``random-walk``, ``integrated-random-walk`` (default) or
-        ``harmonic:FREQ_RAD_S``.
+    torque_model : str or None
+        Kalman/smoother: ``random-walk``, ``integrated-random-walk``,
+        ``double-integrated-random-walk`` or ``harmonic:FREQ_RAD_S``. None: the best
+        generic model of each mode (measured, README): the integrated random walk for the
+        smoother, the double-integrated one for the causal filter, whose lag it halves at
+        4–5 rad/s.
     torque_intensity : float or None
         Intensity of the torque model's noise (None: the per-kind default).
     bandwidth : float or None
@@ -141,7 +148,7 @@ class EstimateOptions:
     method: str = "paper"
     causal: bool = False
     ext_mass: int | None = None
-    torque_model: str = "integrated-random-walk"
+    torque_model: str | None = None
     torque_intensity: float | None = None
     bandwidth: float | None = None
     current_timing: str = "held"
@@ -158,7 +165,8 @@ class EstimateOptions:
         _check_choice("current_timing", self.current_timing, _TIMINGS)
         _check_bandwidth("bandwidth", self.bandwidth)
         _check_bandwidth("torque_intensity", self.torque_intensity)
-        parse_torque_model(self.torque_model)
+        if self.torque_model is not None:
+            parse_torque_model(self.torque_model)
         if self.causal and self.method != "paper":
             raise ConfigError(f"causal: applies to method 'paper' (kalman is causal, smoother "
                               f"is zero lag), found method {self.method!r}")
@@ -260,13 +268,13 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions) -> Estimate:
         band = None
         variant = "causal" if options.causal else "zero-phase"
     else:
-        kind, freq = parse_torque_model(options.torque_model)
+        causal = options.method == "kalman"
+        kind, freq = parse_torque_model(options.torque_model or DEFAULT_TORQUE_MODEL[options.method])
         masses = () if options.ext_mass is None else (options.ext_mass,)
         design = kalman_design(plant, dt, TorqueModel(masses=masses, kind=kind, frequency=freq,
                                                       intensity=options.torque_intensity),
                                current_noise=options.current_noise,
                                encoder_resolution=options.encoder_resolution)
-        causal = options.method == "kalman"
         # friction sign from the encoder: causal for the filter, zero phase for the smoother
         sign = friction_sign(log.position, dt, bw, causal)
         if causal:
