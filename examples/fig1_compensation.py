@@ -14,6 +14,7 @@ import argparse
 
 import numpy as np
 
+from flexsense import plots
 from flexsense.observers import CompensatedDoubleIntegrator
 
 
@@ -21,10 +22,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="fig1_compensation.png")
     args = ap.parse_args()
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = plots.require_matplotlib()
 
     dt = 1e-3
     gamma0 = 0.0406 / 2.09e-5
@@ -47,8 +45,7 @@ def main() -> None:
         print(f"Λ = {lam:g} rad/s: error RMS over the last quarter / second quarter = "
               f"{np.sqrt(np.mean(err[-q:] ** 2)) / np.sqrt(np.mean(err[q:2 * q] ** 2)):.2f}")
     ax[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
+    plots.save_figure(fig, args.out)
     print(f"wrote {args.out}")
 
 

@@ -14,7 +14,7 @@ import argparse
 
 import numpy as np
 
-from flexsense import PositionLoop, TorqueProfile, preset, simulate
+from flexsense import PositionLoop, TorqueProfile, plots, preset, simulate
 from flexsense.observers import PaperEstimator, paper_offline
 
 
@@ -22,10 +22,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="fig4_external_torque.png")
     args = ap.parse_args()
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = plots.require_matplotlib()
 
     plant, fs = preset("table1"), 1000.0
     n = 30000
@@ -48,8 +45,7 @@ def main() -> None:
         axis.set_ylabel("N·m")
         axis.legend(loc="upper right")
     ax[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
+    plots.save_figure(fig, args.out)
     print(f"wrote {args.out}")
 
 
