@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from flexsense import Actuator, Chain, DesignError, Measurement, preset, simulate
+from flexsense import Actuator, Chain, DesignError, Measurement, Plant, PositionLoop, preset, simulate
 from flexsense.excitation import (
     METHODS,
     band_energy_db,
@@ -54,6 +54,21 @@ def test_rigid_designs_keep_out_of_every_resonance(name, method):
     if method == "fourier":
         fc = flexible_content(p, x, FS)
         assert fc.to_rigid < 0.01
+
+
+@pytest.mark.parametrize("name", ["table1", "five-mass"])
+def test_identification_from_the_rigid_design_meets_its_bounds(name):
+    """The rigid design run on the rig (closed loop, constant speed, encoder and current
+    noise), then the chain's output-error fit from a 17 % / 50 % wrong start: the
+    identification issue's bounds, k within 0.5 %, c within 5 % (measured 0.01 %, 2 %)."""
+    p = preset(name)
+    x, _ = rigid_excitation(p, 30, FS, 1.0)
+    res = simulate(p, x, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=1)
+    start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)
+    r = identify_chain_model(start, Experiment(res.time[3000:], res.current[3000:],
+                                               res.position[3000:]))
+    assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
+    assert r.parameters["damping"] == pytest.approx(0.004, rel=0.05)
 
 
 def test_shapers_cancel_residual_vibration_of_a_step():

@@ -6,7 +6,8 @@ counts alike), subject to
 
 - no energy in the resonance bands (harmonics there are simply absent),
 - the peak current ``|i(t)| <= i_max``: amplitudes and phases are chosen alternately,
-  the phases by clip-and-restore crest-factor minimisation, the amplitudes by IPOPT
+  the phases by L_p-norm crest-factor minimisation (:func:`.signals.lp_crest_phases`,
+  also once before the first round), the amplitudes by IPOPT
   under ``RMS <= i_max / crest factor`` (three rounds; the final signal is checked on every
   sample and scaled to the exact peak),
 - optional motor speed and position limits through the model's rigid-body response to
@@ -47,7 +48,14 @@ from ..plant.symbolic import SymbolicPlant
 from .bands import resonance_bands
 from .metrics import band_energy_db
 from .shaping import ExcitationDesign
-from .signals import _min_crest_phases, crest_factor, harmonics_in_band, multisine_lines, n_samples
+from .signals import (
+    _min_crest_phases,
+    crest_factor,
+    harmonics_in_band,
+    lp_crest_phases,
+    multisine_lines,
+    n_samples,
+)
 
 __all__ = ["optimal_excitation", "chain_sensitivities"]
 
@@ -225,8 +233,9 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
                 f"the {name} limit {limit:g} is too tight for a multisine at {i_max:g} A in "
                 f"{band[0]:g}..{band[1]:g} rad/s (it needs up to {row @ plain_amp:.3g}); "
                 f"relax the limit, lower i_max or move the band up")
-    a_opt, ph_opt = plain_amp, plain_ph
     t0 = _time.perf_counter()
+    # phases first: at the plain amplitudes a low crest factor alone buys RMS under the peak
+    a_opt, ph_opt = plain_amp, lp_crest_phases(n, k, plain_amp, plain_ph)
     for _ in range(3):  # alternate: amplitudes (IPOPT) given phases, phases given amplitudes
         cf = crest(a_opt, ph_opt)
         objective = -ca.log(ca.det(d @ fim_expr(amp, ph_opt) @ d))

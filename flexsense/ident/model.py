@@ -125,7 +125,7 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
         raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
     chain = plant.chain
     n = chain.n
-    bw = default_bandwidth(run.fs, plant) if bandwidth is None else bandwidth
+    bw = default_bandwidth(run.fs, plant, run.current) if bandwidth is None else bandwidth
     sig = motor_signals(run.time, run.current, run.position, bw,
                         velocity=run.velocity, current_timing=run.current_timing)
     tau_obs = reflected_torque(plant, sig)

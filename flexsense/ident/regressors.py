@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.signal
 
 from ..errors import IdentificationError
 from ..observers.differentiators import align_current, central_derivatives, zero_phase_lowpass
@@ -30,11 +31,33 @@ from ..plant.parameters import Plant
 __all__ = ["MotorSignals", "motor_signals", "default_bandwidth"]
 
 
-def default_bandwidth(fs: float, plant: Plant | None = None) -> float:
-    """Identification low-pass [rad/s]: ``2π fs/10``, at most twice the top resonance."""
+def default_bandwidth(fs: float, plant: Plant | None = None,
+                      current: np.ndarray | None = None) -> float:
+    """Identification low-pass [rad/s]: ``2π fs/10``; for a chain at most twice the top
+    resonance, and — given the log's ``current`` — at most 2.5× the frequency below which
+    99.9 % of the current's energy lies (trend removed, Hann window against leakage; the
+    white noise floor of a closed loop holds some 0.01 %).
+
+    The last bound is for the output-error chain fit (:mod:`.model`) on rigid-mode logs:
+    their content ends below the first resonance, and a low-pass far above it lets
+    through the encoder's quantization noise, which the fit takes as motor motion
+    (measured on Table I with a Fourier rigid-mode log: damping −38 % at the
+    resonance-based 489 rad/s, +1.6…+2.4 % at the content-based 20 rad/s). The
+    ``paper``/``corrected`` fits do not use it: their high-pass and double integral made
+    the spread over seeds 2–4× larger at such low corners.
+    """
     w = 2.0 * math.pi * fs / 10.0
     if plant is not None and plant.chain is not None:
         w = min(w, 2.0 * float(modes(plant).omega[-1]))
+    if current is not None and current.size > 16:
+        x = scipy.signal.detrend(np.asarray(current, dtype=float))
+        spec = np.abs(np.fft.rfft(x * np.hanning(x.size))) ** 2
+        total = spec.sum()
+        if total > 0:
+            freq = 2.0 * math.pi * np.fft.rfftfreq(x.size, 1.0 / fs)
+            above = 1.0 - np.cumsum(spec) / total
+            w_content = float(freq[np.searchsorted(-above, -1e-3)])
+            w = min(w, max(2.5 * w_content, 2.0 * math.pi * fs / 500.0))
     return w
 
 
