@@ -4,10 +4,11 @@ counts/rev, 1 mA current noise), error in % of the truth.
     python benchmarks/bench_ident.py [--seeds 3]
 
 Actuator: 30 s multisine (1–50 rad/s, 0.3 A) on the unloaded Table I motor, k_t anchored
-at its true value, and at a nominal 10 % too high. Chain: a rigid-mode log for ``paper``
-and ``corrected`` (multisine 0.3–1.5 rad/s, 1 A, on a ramped 80 rad/s constant-speed run,
-so the motor never reverses), a broadband log (1–300 rad/s, 0.3 A, same speed) for
-``model``, started from k = 1.0, c = 0.006 (truth 1.2, 0.004).
+at its true value, and at a nominal 10 % too high. Chain: rigid-mode logs for ``paper``
+and ``corrected`` — a plain multisine (0.3–1.5 rad/s, 1 A) and, marked *, flexsense's
+Fourier rigid-mode design (30 s, 1 A), each on a ramped 80 rad/s constant-speed run so the
+motor never reverses — and a broadband log (1–300 rad/s, 0.3 A, same speed) for
+``model`` (also run on the * log), started from k = 1.0, c = 0.006 (truth 1.2, 0.004).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import argparse
 import numpy as np
 
 from flexsense import Actuator, Chain, Plant, PositionLoop, preset, simulate
-from flexsense.excitation import multisine
+from flexsense.excitation import multisine, rigid_excitation
 from flexsense.ident import Experiment, identify_actuator, identify_chain, identify_chain_model
 
 FS = 1000.0
@@ -58,13 +59,19 @@ def main() -> None:
           f"   F_c {r[:, 5].mean():+6.2f} %   (mean: the scale ambiguity moves all three)")
 
     print("\nchain (bounds for corrected and model: k 0.5 %, c 5 %), mean ± spread over seeds")
-    print(f"  {'rig':10s} {'method':10s} {'k error %':>16s} {'c error %':>16s}")
+    print(f"  {'rig':10s} {'method':10s} {'k error %':>16s} {'c error %':>16s}   worst |k|, |c| %")
     for name in ("table1", "two-mass", "five-mass"):
         p = preset(name)
         start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)
-        res = {"paper": [], "corrected": [], "model": []}
+        res = {"paper": [], "corrected": [], "corrected*": [], "model": [], "model*": []}
+        designed = rigid_excitation(p, 30.0, FS, 1.0)[0]
         for s in seeds:
             rigid = run(p, multisine(33, FS, 1.0, (0.3, 1.5)), s, bias=80.0, skip=3000)
+            fourier = run(p, designed, s, bias=80.0, skip=3000)
+            for m in ("corrected", "model"):
+                q = (identify_chain(p, fourier, m) if m == "corrected"
+                     else identify_chain_model(start, fourier)).parameters
+                res[m + "*"].append((pct(q["stiffness"], 1.2), pct(q["damping"], 0.004)))
             broad = run(p, multisine(18, FS, 0.3, (1.0, 300.0)), s, bias=80.0, skip=3000)
             for m in ("paper", "corrected"):
                 q = identify_chain(p, rigid, m).parameters
@@ -74,7 +81,10 @@ def main() -> None:
         for m, vals in res.items():
             v = np.array(vals)
             print(f"  {name:10s} {m:10s} {v[:, 0].mean():+8.3f} ± {v[:, 0].std():5.3f}"
-                  f" {v[:, 1].mean():+8.2f} ± {v[:, 1].std():5.2f}")
+                  f" {v[:, 1].mean():+8.2f} ± {v[:, 1].std():5.2f}"
+                  f"   {np.abs(v[:, 0]).max():6.3f} {np.abs(v[:, 1]).max():7.2f}")
+    print("  (* on the log of flexsense's Fourier rigid-mode design, 30 s, instead of the plain "
+          "0.3-1.5 rad/s multisine; model without * is on a broadband log)")
 
 
 if __name__ == "__main__":

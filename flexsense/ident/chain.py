@@ -14,7 +14,11 @@
     inertia, not the first spring (DESIGN.md, point 2). The symbolic model's quasi-static
     compliance ``C_k(p)`` turns it into the chain's stiffness: with the plant's relative
     stiffness profile ``r`` (uniform by default), ``k_1 = k_fit · C_k(r)`` and the same for
-    the damping (factor ≈ 1.61 on Table I inertias).
+    the damping (factor ≈ 1.61 on Table I inertias). That factor is exact as ω → 0; at the
+    log's own frequencies the chain does not quite move quasi-statically, so the same fit
+    is run once more on the exact response of the corrected chain to the log's motor
+    motion (:func:`chain_response`), and the ratio true/fitted is applied as a second,
+    dynamic factor (it moved k by +0.6 % on the 5-mass rig's Fourier rigid-mode design).
 
     It also fits only in the band the excitation occupies: both sides of eq. 35 pass the
     same zero-phase high-pass, which removes the random walk that the double integral of
@@ -45,10 +49,11 @@ import math
 
 import numpy as np
 import scipy.integrate
+import scipy.signal
 
 from ..errors import ConfigError, IdentificationError
-from ..plant.linear import modes, parameter_vector
-from ..plant.parameters import Chain, Plant
+from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
+from ..plant.parameters import Actuator, Chain, Plant
 from ..plant.symbolic import SymbolicPlant
 from ..observers.differentiators import zero_phase_highpass
 from .experiment import Experiment
@@ -156,6 +161,79 @@ def identify_chain(plant: Plant, run: Experiment, method: str = "corrected", *,
     return rigid_fit(plant, sig, method, highpass)
 
 
+def _regression(plant: Plant, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float):
+    """Eq. 35 on the motor signals and a reflected torque: the solution, the columns'
+    trends, the samples kept and the (detrended, high-passed) columns."""
+    total = plant.chain.total_inertia
+    t = sig.time - sig.time[0]
+    phi_dot = scipy.integrate.cumulative_trapezoid(tau / total, t, initial=0.0)
+    phi = scipy.integrate.cumulative_trapezoid(phi_dot, t, initial=0.0)
+    cols = np.column_stack([sig.position - phi, sig.velocity - phi_dot, tau, sig.acceleration])
+    # The regressors t and 1 of the integration constants are nearly collinear with the
+    # trends of θ_m − Φ and θ̇_m − Φ̇; they are projected out exactly first (Frisch–Waugh:
+    # the same least squares, without squaring that conditioning in the normal equations).
+    resid, trend = _detrend(cols, t)
+    edge = 0
+    if method == "corrected" and w_hp > 0:
+        resid = zero_phase_highpass(resid, w_hp, sig.dt)
+        edge = min(int(math.ceil(3 * 2 * math.pi / (w_hp * sig.dt))), resid.shape[0] // 6)
+    keep = slice(edge, resid.shape[0] - edge)
+    names = ("stiffness", "damping")
+    if method == "corrected":
+        # instrument the twist θ_m − Φ by the motor's acceleration: quasi-statically the
+        # twist is ΣJ θ̈/k, and θ̈ comes from the encoder alone, free of the current noise
+        # that Φ integrates twice (the errors-in-variables bias of the plain fit)
+        inst, plain = compress_instrumented(resid[keep, :2], resid[keep, 2],
+                                            resid[keep][:, [3, 1]], names)
+        sol = with_residuals_of(solve_bounded(inst, [0.0, 0.0]), plain)
+    else:
+        sol = solve_bounded(compress(resid[keep, :2], resid[keep, 2], names), [0.0, 0.0])
+    return sol, trend, keep, resid
+
+
+def chain_response(chain: Chain, acceleration: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """Reflected torque [N·m] of ``chain`` driven by the motor's acceleration (N,)
+    [rad/s²] (the chain alone, in coordinates relative to the motor, started at the
+    quasi-static deflection of the first sample; input linear between samples)."""
+    n = chain.n
+    probe = Plant(Actuator(1.0, 1.0), chain)
+    _, d, k = mass_damping_stiffness(probe)
+    kc, dc = k[1:, 1:], d[1:, 1:]
+    jinv = 1.0 / np.asarray(chain.inertias)
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n] = -jinv[:, None] * kc
+    a[n:, n:] = -jinv[:, None] * dc
+    b = np.concatenate([np.zeros(n), -np.ones(n)])[:, None]
+    c = np.zeros((1, 2 * n))
+    c[0, 0], c[0, n] = -chain.stiffness[0], -chain.damping[0]
+    x0 = np.concatenate([-np.linalg.solve(kc, np.asarray(chain.inertias)) * acceleration[0],
+                         np.zeros(n)])
+    sys = scipy.signal.StateSpace(a, b, c, np.zeros((1, 1)))
+    _, y, _ = scipy.signal.lsim(sys, acceleration, time - time[0], X0=x0)
+    return np.asarray(y, dtype=float)
+
+
+def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float,
+                     w_hp: float) -> tuple[float, float]:
+    """(true/fitted) for k and c when the same fit reads the exact response of a chain of
+    (k1, c1) to this log's motor motion: the quasi-static model's error at the log's
+    frequencies (about −0.6 % on k for the 5-mass rig's Fourier rigid-mode design). A
+    damping fitted at its bound (0) stays there (factor 1)."""
+    rk, rc = _profile(plant.chain)
+    probe_c = c1 if c1 > 0 else 1e-3 * k1  # the fit needs some damping to read
+    chain = Chain(plant.chain.inertias, tuple(k1 * rk), tuple(probe_c * rc))
+    tau = chain_response(chain, sig.acceleration, sig.time)
+    sol = _regression(plant, sig, tau, "corrected", w_hp)[0]
+    fk, fc = correction_factors(plant)
+    kf, cf = sol.x[0] * fk, sol.x[1] * fc
+    if not kf > 0:
+        raise IdentificationError("the dynamic correction of the rigid-mode fit failed (the "
+                                  "chain's own response to this log shows no twist); excite "
+                                  "harder below the resonance or use --method model")
+    return k1 / kf, (probe_c / cf if c1 > 0 and cf > 0 else 1.0)
+
+
 def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
               highpass: float | None = None) -> IdentificationResult:
     """The ``paper`` or ``corrected`` fit of :func:`identify_chain` on motor signals that
@@ -171,33 +249,11 @@ def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
             f"{100 * exc['energy_above_resonance']:.3g} % of its reflected-torque energy above "
             f"the first resonance ({w1:.3g} rad/s), so the chain did not move as one body "
             f"(use --method model for such logs)")
-    total = plant.chain.total_inertia
-    t = sig.time - sig.time[0]
-    phi_dot = scipy.integrate.cumulative_trapezoid(tau / total, t, initial=0.0)
-    phi = scipy.integrate.cumulative_trapezoid(phi_dot, t, initial=0.0)
-    cols = np.column_stack([sig.position - phi, sig.velocity - phi_dot, tau, sig.acceleration])
-    # The regressors t and 1 of the integration constants are nearly collinear with the
-    # trends of θ_m − Φ and θ̇_m − Φ̇; they are projected out exactly first (Frisch–Waugh:
-    # the same least squares, without squaring that conditioning in the normal equations).
-    resid, trend = _detrend(cols, t)
-    edge = 0
     w_hp = 0.0
     if method == "corrected":
-        w_hp = _highpass_corner(resid[:, 2], sig.dt) if highpass is None else float(highpass)
-        if w_hp > 0:
-            resid = zero_phase_highpass(resid, w_hp, sig.dt)
-            edge = min(int(math.ceil(3 * 2 * math.pi / (w_hp * sig.dt))), resid.shape[0] // 6)
-    keep = slice(edge, resid.shape[0] - edge)
-    names = ("stiffness", "damping")
-    if method == "corrected":
-        # instrument the twist θ_m − Φ by the motor's acceleration: quasi-statically the
-        # twist is ΣJ θ̈/k, and θ̈ comes from the encoder alone, free of the current noise
-        # that Φ integrates twice (the errors-in-variables bias of the plain fit)
-        inst, plain = compress_instrumented(resid[keep, :2], resid[keep, 2],
-                                            resid[keep][:, [3, 1]], names)
-        sol = with_residuals_of(solve_bounded(inst, [0.0, 0.0]), plain)
-    else:
-        sol = solve_bounded(compress(resid[keep, :2], resid[keep, 2], names), [0.0, 0.0])
+        detrended = _detrend(tau[:, None], sig.time - sig.time[0])[0][:, 0]
+        w_hp = _highpass_corner(detrended, sig.dt) if highpass is None else float(highpass)
+    sol, trend, keep, resid = _regression(plant, sig, tau, method, w_hp)
     k_fit, c_fit = sol.x
     if not k_fit > 0:
         raise IdentificationError("the fitted stiffness is zero: the log shows no twist of the "
@@ -214,11 +270,16 @@ def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
              f"assumption starts to cost accuracy"]
     if method == "corrected":
         fk, fc = correction_factors(plant)
-        k1, c1_ = k_fit * fk, c_fit * fc
-        sk, sc = sk * fk, sc * fc
-        details.update({"stiffness_factor": fk, "damping_factor": fc})
+        # then for what the quasi-static reading misses at this log's frequencies: the
+        # same fit on the chain's exact response to the log's motor motion
+        dk, dc = _dynamic_factors(plant, sig, k_fit * fk, c_fit * fc, w_hp)
+        k1, c1_ = k_fit * fk * dk, c_fit * fc * dc
+        sk, sc = sk * fk * dk, sc * fc * dc
+        details.update({"stiffness_factor": fk, "damping_factor": fc,
+                        "dynamic_stiffness_factor": dk, "dynamic_damping_factor": dc})
         notes.append(f"corrected for the centre-of-inertia compliance: k = {fk:.4g} x k_fit, "
-                     f"c = {fc:.4g} x c_fit")
+                     f"c = {fc:.4g} x c_fit, and for the chain's dynamics at the log's "
+                     f"frequencies: x {dk:.4g} on k, x {dc:.4g} on c")
     else:
         k1, c1_ = k_fit, c_fit
         notes.append("eq. 35 as written: this is the compliance between the motor and the "
