@@ -6,8 +6,8 @@ counts/rev, 1 mA current noise), error in % of the truth.
 Actuator: 30 s multisine (1–50 rad/s, 0.3 A) on the unloaded Table I motor, k_t anchored
 at its true value, and at a nominal 10 % too high. Chain: rigid-mode logs for ``paper``
 and ``corrected`` — a plain multisine (0.3–1.5 rad/s, 1 A) and, marked *, flexsense's
-Fourier rigid-mode design (30 s, 1 A), each on a ramped 80 rad/s constant-speed run so the
-motor never reverses — and a broadband log (1–300 rad/s, 0.3 A, same speed) for
+Fourier rigid-mode design (30 s, 2 A peak: 40 % of the current limit), each on a ramped
+80 rad/s constant-speed run so the motor never reverses (it stays above 55 rad/s) — and a broadband log (1–300 rad/s, 0.3 A, same speed) for
 ``model`` (also run on the * log), started from k = 1.0, c = 0.006 (truth 1.2, 0.004).
 """
 
@@ -64,7 +64,7 @@ def main() -> None:
         p = preset(name)
         start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)
         res = {"paper": [], "corrected": [], "corrected*": [], "model": [], "model*": []}
-        designed = rigid_excitation(p, 30.0, FS, 1.0)[0]
+        designed = rigid_excitation(p, 30.0, FS, 2.0)[0]
         for s in seeds:
             rigid = run(p, multisine(33, FS, 1.0, (0.3, 1.5)), s, bias=80.0, skip=3000)
             fourier = run(p, designed, s, bias=80.0, skip=3000)
@@ -83,7 +83,7 @@ def main() -> None:
             print(f"  {name:10s} {m:10s} {v[:, 0].mean():+8.3f} ± {v[:, 0].std():5.3f}"
                   f" {v[:, 1].mean():+8.2f} ± {v[:, 1].std():5.2f}"
                   f"   {np.abs(v[:, 0]).max():6.3f} {np.abs(v[:, 1]).max():7.2f}")
-    print("  (* on the log of flexsense's Fourier rigid-mode design, 30 s, instead of the plain "
+    print("  (* on the log of flexsense's Fourier rigid-mode design, 30 s, 2 A peak, instead of the plain "
           "0.3-1.5 rad/s multisine; model without * is on a broadband log)")
 
 

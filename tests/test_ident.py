@@ -268,18 +268,18 @@ def test_instrumental_variables_remove_the_errors_in_variables_bias():
     assert ls[0] < 1.5  # least squares: attenuated by the regressor noise
 
 
-@pytest.mark.parametrize("name, c_tol", [("table1", 0.05), ("five-mass", 0.10)])
-def test_corrected_fit_on_the_rigid_design(name, c_tol):
-    """flexsense's rigid-mode design (Fourier synthesis below the first band) at constant
-    speed, with encoder and current noise: the corrected fit (centre-of-inertia and
-    dynamic corrections, instrumental variables) gets k within the 0.5 % bound (without
-    the dynamic correction the 5-mass rig's k came out −0.6 %). c meets 5 % on Table I;
-    on the 5-mass rig its spread over seeds is ±4 % (worst of 8: 6.4 %), so 10 % here."""
+@pytest.mark.parametrize("name", ["table1", "five-mass"])
+def test_corrected_fit_on_the_rigid_design(name):
+    """flexsense's rigid-mode design (Fourier synthesis below the first band, 2 A peak) at
+    constant speed, with encoder and current noise: the corrected fit (centre-of-inertia
+    and dynamic corrections, instrumental variables) meets the identification bounds,
+    k within 0.5 %, c within 5 % (without the dynamic correction the 5-mass rig's k came
+    out −0.6 %; at 1 A peak the 5-mass damping spreads ±4 % over seeds)."""
     p = preset(name)
-    x, _ = rigid_excitation(p, 30, FS, 1.0)
+    x, _ = rigid_excitation(p, 30, FS, 2.0)
     res = simulate(p, x, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=2)
     r = identify_chain(p, Experiment(res.time[3000:], res.current[3000:], res.position[3000:]),
                        "corrected")
     assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
-    assert r.parameters["damping"] == pytest.approx(0.004, rel=c_tol)
+    assert r.parameters["damping"] == pytest.approx(0.004, rel=0.05)
     assert abs(r.details["dynamic_stiffness_factor"] - 1) < 0.02
