@@ -370,6 +370,9 @@ def run_job(job: Job) -> JobOutcome:
                 texts["estimate.csv"] = format_table(est.columns)
                 result[step] = _plain(est.summary)
             else:
+                if step == "identify-chain" and plant.chain is None:
+                    raise ConfigError(f"{job.plant}: chain identification needs a [chain] with "
+                                      "its inertias in the plant")
                 options = job.identify_actuator if step == "identify-actuator" else job.identify_chain
                 ident = identify_log(plant, log, options)
                 plant = ident.plant

@@ -216,8 +216,7 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
     if plant.chain is None:
-        raise ConfigError(f"{log.source}: chain identification needs a plant with a [chain] "
-                          "and its inertias")
+        raise ConfigError("chain identification needs a plant with a [chain] and its inertias")
     if options.method == "model":
         return identify_chain_model(plant, experiment(log), per_spring=options.per_spring,
                                     bandwidth=options.bandwidth, progress=progress)
