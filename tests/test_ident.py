@@ -4,7 +4,9 @@ import json
 
 import numpy as np
 import pytest
+import scipy.io
 import scipy.optimize
+import scipy.signal
 
 from conftest import EMPS
 from flexsense import Actuator, Chain, IdentificationError, Measurement, Plant, PositionLoop, preset, simulate
@@ -17,8 +19,10 @@ from flexsense.ident import (
     identify_chain_model,
     solve_bounded,
 )
+from flexsense.ident.chain import chain_response
 from flexsense.ident.lsq import _problem, compress_instrumented, with_residuals_of
 from flexsense.plant import modes, statespace
+from flexsense.plant.linear import mass_damping_stiffness
 
 FS = 1000.0
 
@@ -227,7 +231,6 @@ def test_cli_too_short_log_exit_4(cli, tmp_path):
 @pytest.mark.skipif(not (EMPS / "DATA_EMPS.mat").exists(),
                     reason=f"EMPS data not found at {EMPS} (the shared data folder is absent)")
 def test_emps_reference_values(cli, tmp_path):
-    import scipy.io
     d = scipy.io.loadmat(EMPS / "DATA_EMPS.mat")
     t, qm, vir = (d[k].ravel() for k in ("t", "qm", "vir"))
     gtau = float(d["gtau"].ravel()[0])
@@ -283,3 +286,24 @@ def test_corrected_fit_on_the_rigid_design(name):
     assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
     assert r.parameters["damping"] == pytest.approx(0.004, rel=0.05)
     assert abs(r.details["dynamic_stiffness_factor"] - 1) < 0.02
+
+
+def test_chain_response_equals_lsim():
+    """The modal first-order-hold chain response against scipy.signal.lsim (which also
+    interpolates the input linearly) on the 5-mass chain."""
+    ch = preset("five-mass").chain
+    t = np.arange(6000) * 1e-3
+    acc = np.sin(3 * t) + 0.3 * np.sin(17 * t) + 0.5
+    n = ch.n
+    _, d, k = mass_damping_stiffness(Plant(Actuator(1.0, 1.0), ch))
+    kc, dc = k[1:, 1:], d[1:, 1:]
+    jinv = 1.0 / np.asarray(ch.inertias)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-jinv[:, None] * kc, -jinv[:, None] * dc]])
+    b = np.concatenate([np.zeros(n), -np.ones(n)])[:, None]
+    c = np.zeros((1, 2 * n))
+    c[0, 0], c[0, n] = -ch.stiffness[0], -ch.damping[0]
+    x0 = np.concatenate([-np.linalg.solve(kc, np.asarray(ch.inertias)) * acc[0], np.zeros(n)])
+    _, ref, _ = scipy.signal.lsim(scipy.signal.StateSpace(a, b, c, np.zeros((1, 1))), acc, t,
+                                  X0=x0)
+    got = chain_response(ch, acc, 1e-3)
+    assert np.max(np.abs(got - ref)) <= 1e-9 * np.max(np.abs(ref))

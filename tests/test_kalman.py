@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.io
 from conftest import EMPS
 
 from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
@@ -132,8 +133,6 @@ def test_emps_force_pulses_from_identified_parameters(cli, tmp_path):
     """The real rig: identify the axis from DATA_EMPS.mat, then estimate the 175.75 N
     pulses of DATA_EMPS_PULSES.mat from the force gtau (vir - pulses) and the position
     alone (the README's inverse-dynamics baseline: RMS error 6.4 % of the pulse)."""
-    import scipy.io
-
     def csv(name, with_pulses):
         d = scipy.io.loadmat(EMPS / name)
         t, qm, vir = (d[k].ravel() for k in ("t", "qm", "vir"))

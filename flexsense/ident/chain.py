@@ -191,10 +191,12 @@ def _regression(plant: Plant, sig: MotorSignals, tau: np.ndarray, method: str, w
     return sol, trend, keep, resid
 
 
-def chain_response(chain: Chain, acceleration: np.ndarray, time: np.ndarray) -> np.ndarray:
+def chain_response(chain: Chain, acceleration: np.ndarray, dt: float) -> np.ndarray:
     """Reflected torque [N·m] of ``chain`` driven by the motor's acceleration (N,)
-    [rad/s²] (the chain alone, in coordinates relative to the motor, started at the
-    quasi-static deflection of the first sample; input linear between samples)."""
+    [rad/s²] sampled every ``dt`` [s]: the chain alone, in coordinates relative to the
+    motor, started at the quasi-static deflection of the first sample, the input linear
+    between samples (exact first-order-hold discretisation, one ``lfilter`` per mode;
+    ``scipy.signal.lsim`` gives the same to rounding, with a Python loop over samples)."""
     n = chain.n
     probe = Plant(Actuator(1.0, 1.0), chain)
     _, d, k = mass_damping_stiffness(probe)
@@ -207,11 +209,21 @@ def chain_response(chain: Chain, acceleration: np.ndarray, time: np.ndarray) -> 
     b = np.concatenate([np.zeros(n), -np.ones(n)])[:, None]
     c = np.zeros((1, 2 * n))
     c[0, 0], c[0, n] = -chain.stiffness[0], -chain.damping[0]
-    x0 = np.concatenate([-np.linalg.solve(kc, np.asarray(chain.inertias)) * acceleration[0],
-                         np.zeros(n)])
-    sys = scipy.signal.StateSpace(a, b, c, np.zeros((1, 1)))
-    _, y, _ = scipy.signal.lsim(sys, acceleration, time - time[0], X0=x0)
-    return np.asarray(y, dtype=float)
+    u = np.asarray(acceleration, dtype=float)
+    x0 = np.concatenate([-np.linalg.solve(kc, np.asarray(chain.inertias)) * u[0], np.zeros(n)])
+    lam, v = np.linalg.eig(a)       # a clamped chain: every mode damped, none at 0
+    g = np.linalg.solve(v, b[:, 0].astype(complex))
+    z0 = np.linalg.solve(v, x0.astype(complex))
+    cv = (c @ v)[0]
+    e = np.exp(lam * dt)
+    i0 = (e - 1.0) / lam                        # ∫ e^{λ(h−s)} ds
+    i1 = (e - 1.0 - lam * dt) / (lam**2 * dt)   # ∫ e^{λ(h−s)} s/h ds
+    out = np.zeros(u.size)
+    for j in range(lam.size):
+        bj = [g[j] * i1[j], g[j] * (i0[j] - i1[j])]
+        zj, _ = scipy.signal.lfilter(bj, [1.0, -e[j]], u, zi=[z0[j] - bj[0] * u[0]])
+        out += (cv[j] * zj).real
+    return out
 
 
 def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float,
@@ -223,7 +235,7 @@ def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float,
     rk, rc = _profile(plant.chain)
     probe_c = c1 if c1 > 0 else 1e-3 * k1  # the fit needs some damping to read
     chain = Chain(plant.chain.inertias, tuple(k1 * rk), tuple(probe_c * rc))
-    tau = chain_response(chain, sig.acceleration, sig.time)
+    tau = chain_response(chain, sig.acceleration, sig.dt)
     sol = _regression(plant, sig, tau, "corrected", w_hp)[0]
     fk, fc = correction_factors(plant)
     kf, cf = sol.x[0] * fk, sol.x[1] * fc
