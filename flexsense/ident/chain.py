@@ -226,8 +226,8 @@ def chain_response(chain: Chain, acceleration: np.ndarray, dt: float) -> np.ndar
     return out
 
 
-def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float,
-                     w_hp: float) -> tuple[float, float]:
+def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float, w_hp: float,
+                     factors: tuple[float, float]) -> tuple[float, float]:
     """(true/fitted) for k and c when the same fit reads the exact response of a chain of
     (k1, c1) to this log's motor motion: the quasi-static model's error at the log's
     frequencies (about −0.6 % on k for the 5-mass rig's Fourier rigid-mode design). A
@@ -237,7 +237,7 @@ def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float,
     chain = Chain(plant.chain.inertias, tuple(k1 * rk), tuple(probe_c * rc))
     tau = chain_response(chain, sig.acceleration, sig.dt)
     sol = _regression(plant, sig, tau, "corrected", w_hp)[0]
-    fk, fc = correction_factors(plant)
+    fk, fc = factors  # the quasi-static ones (correction_factors)
     kf, cf = sol.x[0] * fk, sol.x[1] * fc
     if not kf > 0:
         raise IdentificationError("the dynamic correction of the rigid-mode fit failed (the "
@@ -284,7 +284,7 @@ def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
         fk, fc = correction_factors(plant)
         # then for what the quasi-static reading misses at this log's frequencies: the
         # same fit on the chain's exact response to the log's motor motion
-        dk, dc = _dynamic_factors(plant, sig, k_fit * fk, c_fit * fc, w_hp)
+        dk, dc = _dynamic_factors(plant, sig, k_fit * fk, c_fit * fc, w_hp, (fk, fc))
         k1, c1_ = k_fit * fk * dk, c_fit * fc * dc
         sk, sc = sk * fk * dk, sc * fc * dc
         details.update({"stiffness_factor": fk, "damping_factor": fc,
