@@ -9,12 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..pipeline import STEPS, jobs_from_logs, read_jobs, run_batch, summary_doc
+from ..pipeline import STEP_OPTIONS, STEPS, jobs_from_logs, read_jobs, run_batch, summary_doc
 from .common import ProgressBar, add_log_options, emit_json, say
 from .estimate import add_estimate_options
 
-_ESTIMATE_FIELDS = ("method", "causal", "ext_mass", "torque_model", "torque_intensity", "bandwidth",
-                    "encoder_resolution", "current_noise")
+_ESTIMATE_FIELDS = tuple(STEP_OPTIONS["estimate"])  # the jobs file's [estimate] options
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -127,8 +127,7 @@ def simulate_torque_control(plant: Plant, loop: SensorlessTorqueLoop, contact: C
     fc, offset = plant.actuator.coulomb_friction, plant.actuator.offset
     q = measurement.encoder_resolution
     rng = np.random.default_rng(seed)
-    noise = rng.normal(0.0, measurement.current_noise, ref.size) if measurement.current_noise else (
-        np.zeros(ref.size))
+    noise = rng.normal(0.0, measurement.current_noise, ref.size)
     loop.reset()
     n_s = ref.size
     theta = np.empty((n_s, size))

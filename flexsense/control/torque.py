@@ -43,16 +43,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..observers import DisturbanceObserver, SteadyStateKalman, TorqueModel, kalman_design
-from ..plant import Plant, output_matrix
+from ..plant import Plant, check_nonnegative, check_positive, output_matrix
 
 __all__ = ["Contact", "TorqueController", "SensorlessTorqueLoop", "step_response_figures"]
-
-
-def _positive(name: str, value: float, allow_zero: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < 0 or (value == 0 and not allow_zero):
-        raise ConfigError(f"{name}: expected a finite number {'>=' if allow_zero else '>'} 0, "
-                          f"found {value!r}")
 
 
 @dataclass(frozen=True)
@@ -77,8 +70,8 @@ class Contact:
     position: float = 0.0
 
     def __post_init__(self) -> None:
-        _positive("contact.stiffness", self.stiffness)
-        _positive("contact.damping", self.damping, allow_zero=True)
+        check_positive("contact", "stiffness", self.stiffness)
+        check_nonnegative("contact", "damping", self.damping)
         if not (isinstance(self.position, (int, float)) and math.isfinite(self.position)):
             raise ConfigError(f"contact.position: expected a finite number, found {self.position!r}")
 
@@ -115,11 +108,10 @@ class TorqueController:
     i_max: float = 5.0
 
     def __post_init__(self) -> None:
-        _positive("controller.integral_gain", self.integral_gain)
-        _positive("controller.proportional_gain", self.proportional_gain, allow_zero=True)
-        _positive("controller.damping", self.damping, allow_zero=True)
-        _positive("controller.reference_filter", self.reference_filter)
-        _positive("controller.i_max", self.i_max)
+        for name in ("integral_gain", "reference_filter", "i_max"):
+            check_positive("controller", name, getattr(self, name))
+        for name in ("proportional_gain", "damping"):
+            check_nonnegative("controller", name, getattr(self, name))
 
     @classmethod
     def for_plant(cls, plant: Plant, bandwidth: float = 2.0, i_max: float = 5.0
@@ -127,7 +119,7 @@ class TorqueController:
         """Gains for a torque loop of ``bandwidth`` [rad/s] on ``plant`` (the model)."""
         if plant.chain is None:
             raise ConfigError("plant.chain: torque control at the last mass needs a [chain]")
-        _positive("bandwidth", bandwidth)
+        check_positive("controller", "bandwidth", bandwidth)
         ch = plant.chain
         damping = 0.65 * math.sqrt(ch.stiffness[0] * ch.inertias[0])
         return cls(bandwidth, 0.0, damping, 2.5 * bandwidth, i_max)
@@ -226,6 +218,10 @@ def step_response_figures(time: np.ndarray, response: np.ndarray, target: float,
     err = float(np.mean(tail) / target - 1.0)
     overshoot = float(max(np.max(y) / target - 1.0, 0.0))
     outside = np.flatnonzero(np.abs(y / target - 1.0) > 0.02)
-    settle = float(t[outside[-1] + 1] - t_step) if outside.size and outside[-1] + 1 < t.size else (
-        0.0 if not outside.size else math.inf)
+    if not outside.size:
+        settle = 0.0
+    elif outside[-1] + 1 < t.size:  # the first sample after the last one outside the band
+        settle = float(t[outside[-1] + 1] - t_step)
+    else:
+        settle = math.inf
     return {"steady_state_error": err, "overshoot": overshoot, "settling_time": settle}

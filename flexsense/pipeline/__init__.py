@@ -6,7 +6,7 @@ Sits between :mod:`flexsense.io` and :mod:`flexsense.cli` in the one-way import 
 """
 
 from .batch import BatchReport, JobRecord, default_workers, run_batch, summary_doc
-from .jobs import STEPS, Job, JobOutcome, check_job_name, job_hash, jobs_from_logs, read_jobs, run_job
+from .jobs import STEP_OPTIONS, STEPS, Job, JobOutcome, check_job_name, job_hash, jobs_from_logs, read_jobs, run_job
 from .steps import (
     Estimate,
     EstimateOptions,
@@ -18,7 +18,7 @@ from .steps import (
 )
 
 __all__ = [
-    "BatchReport", "JobRecord", "default_workers", "run_batch", "summary_doc", "STEPS", "Job",
+    "BatchReport", "JobRecord", "default_workers", "run_batch", "summary_doc", "STEPS", "STEP_OPTIONS", "Job",
     "JobOutcome", "check_job_name", "job_hash", "jobs_from_logs", "read_jobs", "run_job",
     "Estimate", "EstimateOptions", "IdentifyOptions", "check_truth_matches", "estimate_log",
     "identify_log", "parse_torque_model",

@@ -31,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import os
 import re
 import time
@@ -41,15 +40,13 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-import numpy as np
-
 from ..errors import ConfigError, FlexsenseError
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
 from ..plant import PRESETS
 from ..version import __version__
 from .steps import EstimateOptions, IdentifyOptions, estimate_log, identify_log
 
-__all__ = ["STEPS", "Job", "JobOutcome", "read_jobs", "jobs_from_logs", "job_hash", "run_job",
+__all__ = ["STEPS", "STEP_OPTIONS", "Job", "JobOutcome", "read_jobs", "jobs_from_logs", "job_hash", "run_job",
            "check_job_name"]
 
 STEPS = ("identify-actuator", "identify-chain", "estimate")
@@ -58,7 +55,7 @@ _NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,127}$")
 _JOB_KEYS = ("log", "plant", "steps", "current_timing", "columns", "units") + STEPS
 _TOP_KEYS = ("plant", "steps", "current_timing", "columns", "units", "job") + STEPS
 # option name -> accepted types, per step (the fields of the options records)
-_STEP_KEYS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
+STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
     "identify-actuator": {"coulomb": (bool,), "offset": (bool,), "bandwidth": (int, float)},
     "identify-chain": {"method": (str,), "per_spring": (bool,), "bandwidth": (int, float)},
     "estimate": {"method": (str,), "causal": (bool,), "ext_mass": (int,),
@@ -172,7 +169,7 @@ def _string_map(value: object, where: str) -> dict[str, str]:
 def _step_table(value: object, step: str, where: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise ConfigError(f"{where}: expected a table of {step} options, found {value!r}")
-    allowed = _STEP_KEYS[step]
+    allowed = STEP_OPTIONS[step]
     for key, v in value.items():
         if key not in allowed:
             raise ConfigError(f"{where}.{key}: unknown option; expected any of "
@@ -335,19 +332,6 @@ def job_hash(job: Job) -> str:
     return h.hexdigest()
 
 
-def _plain(value: Any) -> Any:
-    """JSON-ready copy: mappings and sequences recursively, non-finite floats as None."""
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
-
-
 def run_job(job: Job) -> JobOutcome:
     """Run one job's steps; never raises for a job's own failure (it is in the outcome).
 
@@ -368,7 +352,7 @@ def run_job(job: Job) -> JobOutcome:
                                       "the plant (for a rigid axis use method kalman or smoother)")
                 est = estimate_log(plant, log, job.estimate)
                 texts["estimate.csv"] = format_table(est.columns)
-                result[step] = _plain(est.summary)
+                result[step] = dict(est.summary)
             else:
                 if step == "identify-chain" and plant.chain is None:
                     raise ConfigError(f"{job.plant}: chain identification needs a [chain] with "
@@ -378,7 +362,7 @@ def run_job(job: Job) -> JobOutcome:
                 plant = ident.plant
                 doc = ident.to_dict()
                 doc["solver"].pop("solve_time")  # a timing, not a result (see JobOutcome)
-                result[step] = _plain(doc)
+                result[step] = doc
         if any(s.startswith("identify") for s in job.steps):
             texts["plant.toml"] = plant_to_toml(plant)
         return JobOutcome(job.name, True, result, texts,

@@ -29,7 +29,7 @@ from ..observers import (
     paper_offline,
     rts_smoother,
 )
-from ..plant import Plant, output_matrix
+from ..plant import Plant, check_nonnegative, check_positive, output_matrix
 
 __all__ = [
     "IdentifyOptions",
@@ -53,10 +53,9 @@ def _check_choice(where: str, value: object, choices: tuple[str, ...]) -> None:
         raise ConfigError(f"{where}: expected one of {', '.join(choices)}, found {value!r}")
 
 
-def _check_bandwidth(where: str, value: float | None) -> None:
-    if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                                  and math.isfinite(value) and value > 0):
-        raise ConfigError(f"{where}: expected a finite number > 0 [rad/s], found {value!r}")
+def _check_optional_positive(owner: str, name: str, value: float | None) -> None:
+    if value is not None:
+        check_positive(owner, name, value)
 
 
 @dataclass(frozen=True)
@@ -90,7 +89,7 @@ class IdentifyOptions:
         _check_choice("kind", self.kind, ("actuator", "chain"))
         _check_choice("method", self.method, ("paper", "corrected", "model"))
         _check_choice("current_timing", self.current_timing, _TIMINGS)
-        _check_bandwidth("bandwidth", self.bandwidth)
+        _check_optional_positive("identify", "bandwidth", self.bandwidth)
         if self.per_spring and not (self.kind == "chain" and self.method == "model"):
             raise ConfigError("per_spring: needs kind 'chain' and method 'model'")
 
@@ -157,14 +156,11 @@ class EstimateOptions:
 
     def __post_init__(self) -> None:
         _check_choice("method", self.method, ("paper", "kalman", "smoother"))
-        _check_bandwidth("encoder_resolution", self.encoder_resolution)
-        if not (isinstance(self.current_noise, (int, float)) and not isinstance(self.current_noise, bool)
-                and math.isfinite(self.current_noise) and self.current_noise >= 0):
-            raise ConfigError(f"current_noise: expected a finite number >= 0 [A], found "
-                              f"{self.current_noise!r}")
+        check_positive("estimate", "encoder_resolution", self.encoder_resolution)
+        check_nonnegative("estimate", "current_noise", self.current_noise)
         _check_choice("current_timing", self.current_timing, _TIMINGS)
-        _check_bandwidth("bandwidth", self.bandwidth)
-        _check_bandwidth("torque_intensity", self.torque_intensity)
+        _check_optional_positive("estimate", "bandwidth", self.bandwidth)
+        _check_optional_positive("estimate", "torque_intensity", self.torque_intensity)
         if self.torque_model is not None:
             parse_torque_model(self.torque_model)
         if self.causal and self.method != "paper":

@@ -14,13 +14,14 @@ from .linear import (
     statespace,
     to_control,
 )
-from .parameters import Actuator, Chain, ObserverGains, Plant
+from .parameters import Actuator, Chain, ObserverGains, Plant, check_nonnegative, check_positive
 from .presets import PRESETS, preset
 from .simulate import Measurement, PositionLoop, SimulationResult, TorqueProfile, simulate
 from .symbolic import SymbolicPlant
 
 __all__ = [
-    "Actuator", "Chain", "ObserverGains", "Plant", "PRESETS", "preset",
+    "Actuator", "Chain", "ObserverGains", "Plant", "check_positive", "check_nonnegative",
+    "PRESETS", "preset",
     "Modes", "QuasiStaticCompliance", "discretize", "mass_damping_stiffness", "modes",
     "output_matrix", "parameter_names", "parameter_vector", "quasi_static_compliance",
     "state_space", "statespace", "to_control", "Measurement", "PositionLoop", "SimulationResult", "TorqueProfile",

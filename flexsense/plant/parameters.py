@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass, field
 from ..errors import ConfigError
 
-__all__ = ["Actuator", "Chain", "ObserverGains", "Plant"]
+__all__ = ["Actuator", "Chain", "ObserverGains", "Plant", "check_positive", "check_nonnegative"]
 
 
 def _number(owner: str, name: str, value: object) -> float:
@@ -36,14 +36,17 @@ def _number(owner: str, name: str, value: object) -> float:
     return value
 
 
-def _positive(owner: str, name: str, value: object) -> float:
+def check_positive(owner: str, name: str, value: object) -> float:
+    """``value`` as a float if it is a finite number > 0, else a ConfigError naming
+    ``owner.name`` (shared by every frozen record's validation)."""
     v = _number(owner, name, value)
     if v <= 0.0:
         raise ConfigError(f"{owner}.{name}: must be > 0, found {v!r}")
     return v
 
 
-def _nonnegative(owner: str, name: str, value: object) -> float:
+def check_nonnegative(owner: str, name: str, value: object) -> float:
+    """``value`` as a float if it is a finite number >= 0, else a ConfigError."""
     v = _number(owner, name, value)
     if v < 0.0:
         raise ConfigError(f"{owner}.{name}: must be >= 0, found {v!r}")
@@ -77,15 +80,15 @@ class Actuator:
 
     def __post_init__(self) -> None:
         o = "actuator"
-        object.__setattr__(self, "inertia", _positive(o, "inertia", self.inertia))
+        object.__setattr__(self, "inertia", check_positive(o, "inertia", self.inertia))
         object.__setattr__(
-            self, "torque_constant", _positive(o, "torque_constant", self.torque_constant)
+            self, "torque_constant", check_positive(o, "torque_constant", self.torque_constant)
         )
         object.__setattr__(
-            self, "viscous_friction", _nonnegative(o, "viscous_friction", self.viscous_friction)
+            self, "viscous_friction", check_nonnegative(o, "viscous_friction", self.viscous_friction)
         )
         object.__setattr__(
-            self, "coulomb_friction", _nonnegative(o, "coulomb_friction", self.coulomb_friction)
+            self, "coulomb_friction", check_nonnegative(o, "coulomb_friction", self.coulomb_friction)
         )
         object.__setattr__(self, "offset", _number(o, "offset", self.offset))
 
@@ -130,11 +133,11 @@ class Chain:
             raise ConfigError(
                 f"chain.inertias: expected a non-empty list of inertias, found {inertias!r}"
             )
-        j = tuple(_positive("chain", f"inertias[{i}]", v) for i, v in enumerate(inertias))
+        j = tuple(check_positive("chain", f"inertias[{i}]", v) for i, v in enumerate(inertias))
         n = len(j)
         object.__setattr__(self, "inertias", j)
-        object.__setattr__(self, "stiffness", _per_spring("stiffness", self.stiffness, n, _positive))
-        object.__setattr__(self, "damping", _per_spring("damping", self.damping, n, _nonnegative))
+        object.__setattr__(self, "stiffness", _per_spring("stiffness", self.stiffness, n, check_positive))
+        object.__setattr__(self, "damping", _per_spring("damping", self.damping, n, check_nonnegative))
 
     @property
     def n(self) -> int:
@@ -168,8 +171,8 @@ class ObserverGains:
     g_ref: float = 100.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "g_dist", _positive("observer", "g_dist", self.g_dist))
-        object.__setattr__(self, "g_ref", _positive("observer", "g_ref", self.g_ref))
+        object.__setattr__(self, "g_dist", check_positive("observer", "g_dist", self.g_dist))
+        object.__setattr__(self, "g_ref", check_positive("observer", "g_ref", self.g_ref))
 
 
 @dataclass(frozen=True)
