@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..errors import ConfigError
 from ..io import load_plant, read_log, write_table
 from ..pipeline import EstimateOptions, estimate_log, parse_torque_model
 from .common import (
@@ -91,11 +90,8 @@ def run(args: argparse.Namespace) -> int:
     options = estimate_options(args)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    if plant.chain is None and options.method == "paper":
-        raise ConfigError(f"{args.plant}: the paper's method needs a [chain] in the plant (for "
-                          "a rigid axis use --method kalman or smoother)")
     log = read_log(args.log, columns=args.columns, units=args.units, truth=True)
-    est = estimate_log(plant, log, options)
+    est = estimate_log(plant, log, options, plant_name=str(args.plant))
     write_table(args.out, est.columns)
     if plots is not None:
         cols = est.columns

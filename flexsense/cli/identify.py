@@ -114,13 +114,11 @@ def run_chain(args: argparse.Namespace) -> int:
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    if plant.chain is None:
-        raise ConfigError(f"{args.plant}: chain identification needs a [chain] with its inertias")
     log = read_log(args.log, columns=args.columns, units=args.units)
     bar = ProgressBar(MAX_ITERATIONS, "iteration", args.quiet or args.method != "model",
                       desc="output-error fit")
     try:
-        result = identify_log(plant, log, options,
+        result = identify_log(plant, log, options, plant_name=str(args.plant),
                               progress=lambda it, cost: bar.update(f"rss {cost:.3g}"))
     finally:
         bar.close()

@@ -347,18 +347,12 @@ def run_job(job: Job) -> JobOutcome:
         texts: dict[str, str] = {}
         for step in job.steps:
             if step == "estimate":
-                if plant.chain is None and job.estimate.method == "paper":
-                    raise ConfigError(f"{job.plant}: the paper's method needs a [chain] in "
-                                      "the plant (for a rigid axis use method kalman or smoother)")
-                est = estimate_log(plant, log, job.estimate)
+                est = estimate_log(plant, log, job.estimate, plant_name=job.plant)
                 texts["estimate.csv"] = format_table(est.columns)
                 result[step] = dict(est.summary)
             else:
-                if step == "identify-chain" and plant.chain is None:
-                    raise ConfigError(f"{job.plant}: chain identification needs a [chain] with "
-                                      "its inertias in the plant")
                 options = job.identify_actuator if step == "identify-actuator" else job.identify_chain
-                ident = identify_log(plant, log, options)
+                ident = identify_log(plant, log, options, plant_name=job.plant)
                 plant = ident.plant
                 doc = ident.to_dict()
                 doc["solver"].pop("solve_time")  # a timing, not a result (see JobOutcome)

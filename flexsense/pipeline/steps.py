@@ -196,11 +196,13 @@ class Estimate:
 
 def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Log | None = None,
                  added_inertia: float = 0.0,
-                 progress: Callable[[int, float], None] | None = None) -> IdentificationResult:
+                 progress: Callable[[int, float], None] | None = None,
+                 plant_name: str = "plant") -> IdentificationResult:
     """Identify the actuator or the chain from ``log`` (``second``: a run with
     ``added_inertia`` added to the motor, actuator only, to identify k_t too;
     ``progress``: per-iteration callback of the ``model`` fit, see
-    :func:`flexsense.ident.identify_chain_model`)."""
+    :func:`flexsense.ident.identify_chain_model`; ``plant_name``: the plant's file or
+    preset, for messages)."""
     def experiment(lg: Log, added: float = 0.0) -> Experiment:
         return Experiment(lg.time, lg.current, lg.position, lg.velocity, added,
                           options.current_timing, lg.source)
@@ -212,7 +214,8 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
     if plant.chain is None:
-        raise ConfigError("chain identification needs a plant with a [chain] and its inertias")
+        raise ConfigError(f"{plant_name}: chain identification needs a [chain] with its "
+                          "inertias in the plant")
     if options.method == "model":
         return identify_chain_model(plant, experiment(log), per_spring=options.per_spring,
                                     bandwidth=options.bandwidth, progress=progress)
@@ -233,16 +236,17 @@ def check_truth_matches(log: Log, plant: Plant) -> None:
         )
 
 
-def estimate_log(plant: Plant, log: Log, options: EstimateOptions) -> Estimate:
+def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
+                 plant_name: str = "plant") -> Estimate:
     """Estimate the reflected torque, the chain's motion and the external torque.
 
     The estimators read ``time``, ``current`` and ``position`` only (``velocity`` too
     for the causal paper chain when logged); ``true_*`` columns are used for the
-    summary's errors alone.
+    summary's errors alone. ``plant_name`` (the plant's file or preset) is for messages.
     """
     if plant.chain is None and options.method == "paper":
-        raise ConfigError("method paper: the paper's chain needs a plant with a [chain] (for a "
-                          "rigid axis use method kalman or smoother)")
+        raise ConfigError(f"{plant_name}: the paper's method needs a [chain] in the plant (for "
+                          "a rigid axis use method kalman or smoother)")
     check_truth_matches(log, plant)
     if options.ext_mass is not None and options.ext_mass > plant.n_masses:
         raise ConfigError(f"ext_mass: expected a mass 0..{plant.n_masses} (0: the motor), found "
