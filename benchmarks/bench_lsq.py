@@ -40,7 +40,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rows", type=int, default=10_000_000)
     ap.add_argument("--cvxpy-rows", type=int, default=1_000_000)
-    ap.add_argument("--repeat", type=int, default=9)
+    ap.add_argument("--repeat", type=int, default=15)
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     a, b = problem(args.rows, rng)
@@ -48,6 +48,10 @@ def main() -> None:
     t_ata, t_fit = interleaved(lambda: a.T @ a, lambda: fit(a, b), args.repeat)
     print(f"{args.rows} rows x 4: flexsense fit {t_fit:.3f} s, A^T A once {t_ata:.3f} s, "
           f"ratio {t_fit / t_ata:.2f} (bound 1.5)")
+    # what the fit cannot avoid: the other two sufficient statistics, A^T b and b^T b
+    t_ata2, t_rest = interleaved(lambda: a.T @ a, lambda: (a.T @ b, b @ b), args.repeat)
+    print(f"  floor: (A^T A + A^T b + b^T b) / A^T A = {(t_ata2 + t_rest) / t_ata2:.2f} "
+          f"(A^T b and b^T b {t_rest * 1e3:.1f} ms)")
     t_lsq = best(lambda: scipy.optimize.lsq_linear(a, b, bounds=([0, 0, 0, -np.inf], np.inf)), 1)
     print(f"  scipy.optimize.lsq_linear, same bounds: {t_lsq:.3f} s ({t_lsq / t_fit:.1f}x the flexsense fit)")
 

@@ -143,6 +143,26 @@ def test_optimal_actuator_design_predicts_the_errors():
         assert 0.5 <= value / d.predicted_std[name] <= 2.0, name
 
 
+def test_actuator_design_stays_above_the_closed_form_information_bound():
+    # for any current with |i| <= i_max, a parameter known alone cannot be found better than
+    # σ/(√N max|regressor|): |sign θ̇| = 1, |θ̇| <= k_t i_max/B, |θ̈| <= 2 k_t i_max/J
+    p = preset("table1-actuator")
+    a, i_max, duration = p.actuator, 0.5, 10.0
+    x, d = optimal_excitation(p, "actuator", duration, FS, i_max)
+    sigma, root_n = a.torque_constant * 1e-3, math.sqrt(duration * FS)
+    bound = {"inertia": sigma * a.inertia / (2 * a.torque_constant * i_max * root_n),
+             "viscous_friction": sigma * a.viscous_friction / (a.torque_constant * i_max * root_n),
+             "coulomb_friction": sigma / root_n, "offset": sigma / root_n}
+    ps = d.predicted_std
+    for name, low in bound.items():
+        assert ps[name] >= low * (1 - 1e-9), name
+        assert ps["plain:" + name] >= low * (1 - 1e-9), name
+    assert ps["plain:viscous_friction"] >= 2 * ps["viscous_friction"]
+    assert ps["plain:inertia"] > ps["inertia"] and ps["plain:coulomb_friction"] > ps["coulomb_friction"]
+    # the offset's regressor is 1 on every sample: the plain multisine is already at the bound
+    assert ps["offset"] == pytest.approx(bound["offset"], rel=0.05)
+
+
 def test_bad_designs(cli, tmp_path):
     with pytest.raises(DesignError, match="i_max"):
         optimal_excitation(preset("table1"), "chain", 10, FS, 0.0)
