@@ -24,10 +24,13 @@ import math
 from dataclasses import dataclass, field
 from ..errors import ConfigError
 
-__all__ = ["Actuator", "Chain", "ObserverGains", "Plant", "check_positive", "check_nonnegative"]
+__all__ = ["Actuator", "Chain", "ObserverGains", "Plant", "check_finite", "check_positive",
+           "check_nonnegative"]
 
 
-def _number(owner: str, name: str, value: object) -> float:
+def check_finite(owner: str, name: str, value: object) -> float:
+    """``value`` as a float if it is a finite number, else a ConfigError naming
+    ``owner.name``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{owner}.{name}: expected a number, found {value!r}")
     value = float(value)
@@ -39,7 +42,7 @@ def _number(owner: str, name: str, value: object) -> float:
 def check_positive(owner: str, name: str, value: object) -> float:
     """``value`` as a float if it is a finite number > 0, else a ConfigError naming
     ``owner.name`` (shared by every frozen record's validation)."""
-    v = _number(owner, name, value)
+    v = check_finite(owner, name, value)
     if v <= 0.0:
         raise ConfigError(f"{owner}.{name}: must be > 0, found {v!r}")
     return v
@@ -47,7 +50,7 @@ def check_positive(owner: str, name: str, value: object) -> float:
 
 def check_nonnegative(owner: str, name: str, value: object) -> float:
     """``value`` as a float if it is a finite number >= 0, else a ConfigError."""
-    v = _number(owner, name, value)
+    v = check_finite(owner, name, value)
     if v < 0.0:
         raise ConfigError(f"{owner}.{name}: must be >= 0, found {v!r}")
     return v
@@ -90,7 +93,7 @@ class Actuator:
         object.__setattr__(
             self, "coulomb_friction", check_nonnegative(o, "coulomb_friction", self.coulomb_friction)
         )
-        object.__setattr__(self, "offset", _number(o, "offset", self.offset))
+        object.__setattr__(self, "offset", check_finite(o, "offset", self.offset))
 
 
 def _per_spring(name: str, value: object, n: int, rule) -> tuple[float, ...]:

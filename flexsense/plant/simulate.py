@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import ConfigError, DataError
 from .linear import discretize, output_matrix, state_space
-from .parameters import Plant
+from .parameters import Plant, check_finite, check_nonnegative, check_positive
 from .symbolic import LoopLaw, sampled_loop
 
 __all__ = [
@@ -55,12 +55,9 @@ class Measurement:
     current_offset: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("encoder_resolution", "current_noise", "current_offset"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ConfigError(f"measurement.{name}: expected a finite number, found {v!r}")
-        if self.encoder_resolution < 0 or self.current_noise < 0:
-            raise ConfigError("measurement: encoder_resolution and current_noise must be >= 0")
+        for name in ("encoder_resolution", "current_noise"):
+            check_nonnegative("measurement", name, getattr(self, name))
+        check_finite("measurement", "current_offset", self.current_offset)
 
     @classmethod
     def exact(cls) -> "Measurement":
@@ -113,17 +110,11 @@ class PositionLoop:
     bias_ramp: float = 2.0
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.velocity_bias, (int, float)) and math.isfinite(self.velocity_bias)):
-            raise ConfigError(f"position_loop.velocity_bias: expected a finite number, found "
-                              f"{self.velocity_bias!r}")
-        for name, strict in (("kp", False), ("kd", False), ("i_max", True), ("velocity_filter", True),
-                             ("bias_ramp", True)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
-                raise ConfigError(f"position_loop.{name}: expected a number, found {v!r}")
-            if (strict and not v > 0) or (not strict and (v < 0 or not math.isfinite(v))):
-                rule = "> 0" if strict else "a finite number >= 0"
-                raise ConfigError(f"position_loop.{name}: must be {rule}, found {v!r}")
+        check_finite("position_loop", "velocity_bias", self.velocity_bias)
+        for name in ("kp", "kd"):
+            check_nonnegative("position_loop", name, getattr(self, name))
+        for name in ("i_max", "velocity_filter", "bias_ramp"):
+            check_positive("position_loop", name, getattr(self, name))
 
     @classmethod
     def for_plant(
