@@ -25,14 +25,12 @@ from flexsense.observers import (
     PaperEstimator,
     SteadyStateKalman,
     TorqueModel,
-    central_derivatives,
     kalman_design,
     kalman_filter,
     paper_offline,
-    proper_derivative,
     rts_smoother,
-    zero_phase_lowpass,
 )
+from flexsense.dsp import friction_sign
 
 FS, DT = 1000.0, 1e-3
 
@@ -69,10 +67,10 @@ def main() -> None:
             res = simulate(true, np.zeros(20000), FS, loop=PositionLoop.for_plant(true), seed=1,
                            external=[TorqueProfile(true.n_masses, "sine", 0.05, w)])
             truth = res.tau_ext[:, -1]
-            sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
+            sign = friction_sign(res.position, DT, 100.0, causal=False)
             sm = rts_smoother(plant, design, res.current, res.position, sign).tau_ext[:, 0]
             harmonic = kalman_design(plant, DT, TorqueModel(kind="harmonic", frequency=w))
-            causal_sign = np.sign(proper_derivative(1, 100.0, 2, DT).run(res.position))
+            causal_sign = friction_sign(res.position, DT, 100.0, causal=True)
             k3 = SteadyStateKalman(plant, third).run(res.current, res.position,
                                                      causal_sign).tau_ext[:, 0]
             kf = SteadyStateKalman(plant, design).run(res.current, res.position,
@@ -88,7 +86,7 @@ def main() -> None:
     n = 1_000_000
     res = simulate(p, multisine(n / FS, FS, 0.2, (1.0, 20.0), n_periods=50), FS,
                    loop=PositionLoop.for_plant(p), seed=2)
-    sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
+    sign = friction_sign(res.position, DT, 100.0, causal=False)
     design = kalman_design(p, DT)
     t_s = best(lambda: rts_smoother(p, design, res.current, res.position, sign), 3)
     m = 50_000

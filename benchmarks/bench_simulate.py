@@ -15,7 +15,7 @@ from timing import best
 
 from flexsense import Measurement, PositionLoop, TorqueProfile, preset, simulate
 from flexsense.excitation import multisine
-from flexsense.plant import state_space
+from flexsense.plant import state_matrices
 
 
 def main() -> None:
@@ -39,7 +39,7 @@ def main() -> None:
 
     # same linear open-loop system through both simulators
     lin = preset("five-mass")
-    a, b = state_space(lin)
+    a, b = state_matrices(lin)
     dsys = control.c2d(control.ss(a, b, np.eye(a.shape[0]), 0), 1 / fs, "zoh")
     m = min(n, 120_000)
     u = np.vstack([current[:m], np.zeros((5, m))])

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 
 from flexsense import Actuator
+from flexsense.dsp import proper_derivative
 from flexsense.observers import (
     CantileverObserver,
     cantilever_deflection,
     clamped_tip_deflection,
-    proper_derivative,
 )
-from flexsense.plant import discretize
+from flexsense.plant import discretize_state_space
 
 # steel strip 300 × 20 × 1 mm on the Table I motor
 L, E, B, H, RHO = 0.3, 200e9, 0.02, 0.001, 7850.0
@@ -65,7 +65,7 @@ def test_tip_force_and_deflection_from_the_motor_side():
     jt = MOTOR.inertia + RHO_A * L**3 / 3
     kp, kd = jt * 30.0**2, 2 * 0.7 * jt * 30.0
     a, b, phi_tip, moment_row = hub_beam_model(kp, kd)
-    ad, bd = discretize(a, b, dt)
+    ad, bd = discretize_state_space(a, b, dt)
     t = np.arange(n) * dt
     force = 0.1 * np.sin(0.5 * t) + 0.05 * np.sin(0.2 * t)   # slowly varying tip force [N]
     x = np.zeros(a.shape[0])

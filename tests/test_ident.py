@@ -21,7 +21,7 @@ from flexsense.ident import (
 )
 from flexsense.ident.chain import chain_response
 from flexsense.ident.lsq import _problem, compress_instrumented, with_residuals_of
-from flexsense.plant import modes, statespace
+from flexsense.plant import modes, to_scipy
 from flexsense.plant.linear import mass_damping_stiffness
 
 FS = 1000.0
@@ -187,7 +187,7 @@ def test_resonant_log_is_refused_by_rigid_methods():
 def test_statespace_export_poles_are_the_modes():
     p = Plant(preset("table1").actuator, Chain(preset("table1").chain.inertias, 1.2, 0.0))
     a0 = Plant(Actuator(p.actuator.inertia, p.actuator.torque_constant), p.chain)
-    ss = statespace(a0)
+    ss = to_scipy(a0)
     w = np.sort(np.abs(np.linalg.eigvals(ss.A).imag))[::2][1:]
     np.testing.assert_allclose(w, modes(a0).omega, rtol=1e-9)
     control = pytest.importorskip("control")

@@ -8,15 +8,13 @@ from conftest import EMPS
 from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
 from flexsense.excitation import multisine
 from flexsense.ident import Experiment, identify_actuator, identify_chain_model
+from flexsense.dsp import friction_sign
 from flexsense.observers import (
     SteadyStateKalman,
     TorqueModel,
-    central_derivatives,
     kalman_design,
     kalman_filter,
-    proper_derivative,
     rts_smoother,
-    zero_phase_lowpass,
 )
 
 FS, DT = 1000.0, 1e-3
@@ -25,7 +23,7 @@ FS, DT = 1000.0, 1e-3
 def fig4(plant, freq, n=20000, seed=1):
     res = simulate(plant, np.zeros(n), FS, loop=PositionLoop.for_plant(plant), seed=seed,
                    external=[TorqueProfile(plant.n_masses, "sine", 0.05, freq)])
-    sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
+    sign = friction_sign(res.position, DT, 100.0, causal=False)
     return res, sign
 
 
@@ -82,7 +80,7 @@ def test_smoother_torque_step_settles_fast_without_overshoot():
     amp, t0 = 0.05, 3.0
     res = simulate(p, np.zeros(6000), FS, loop=PositionLoop.for_plant(p), seed=1,
                    external=[TorqueProfile(3, "step", amp, t0)])
-    sign = np.sign(central_derivatives(zero_phase_lowpass(res.position, 100.0, 4, DT), DT)[0])
+    sign = friction_sign(res.position, DT, 100.0, causal=False)
     est = rts_smoother(p, kalman_design(p, DT), res.current, res.position, sign).tau_ext[:, 0]
     after = res.time >= t0
     outside = np.flatnonzero(after & (np.abs(est - amp) > 0.02 * amp))
@@ -96,7 +94,7 @@ def test_causal_filter_with_the_double_integrated_random_walk(freq):
     # the causal filter's default model: no knowledge of the frequency
     p = preset("table1")
     res, _ = fig4(p, freq)
-    sign = np.sign(proper_derivative(1, 100.0, 2, DT).run(res.position))  # causal sign
+    sign = friction_sign(res.position, DT, 100.0, causal=True)  # causal sign
     design = kalman_design(p, DT, TorqueModel(kind="double-integrated-random-walk"))
     est = SteadyStateKalman(p, design).run(res.current, res.position, sign)
     assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.08
@@ -106,7 +104,7 @@ def test_causal_filter_with_the_double_integrated_random_walk(freq):
 def test_causal_filter_with_a_harmonic_model_at_the_known_frequency(freq):
     p = preset("table1")
     res, _ = fig4(p, freq)
-    sign = np.sign(proper_derivative(1, 100.0, 2, DT).run(res.position))  # causal sign
+    sign = friction_sign(res.position, DT, 100.0, causal=True)  # causal sign
     design = kalman_design(p, DT, TorqueModel(kind="harmonic", frequency=freq))
     est = SteadyStateKalman(p, design).run(res.current, res.position, sign)
     assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.08

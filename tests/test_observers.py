@@ -15,6 +15,7 @@ from flexsense import (
     preset,
     simulate,
 )
+from flexsense.dsp import proper_derivative, zero_phase_lowpass
 from flexsense.excitation import multisine
 from flexsense.observers import (
     ActuatorVariations,
@@ -25,8 +26,6 @@ from flexsense.observers import (
     ReflectedTorqueObserver,
     RigidMotion,
     paper_offline,
-    proper_derivative,
-    zero_phase_lowpass,
 )
 
 FS = 1000.0
@@ -96,7 +95,7 @@ def test_reflected_torque_against_truth_below_g_ref_over_10(friction):
     u = multisine(n / FS, FS, 0.2, (0.5, band))
     res = simulate(p, u, FS, loop=PositionLoop.for_plant(p), seed=3)
     win = slice(2000, n - 2000)
-    lp = lambda x: zero_phase_lowpass(x, band, 4, DT)  # noqa: E731
+    lp = lambda x: zero_phase_lowpass(x, band, DT, order=4)  # noqa: E731
     truth = lp(res.tau_ref)[win]
     off = paper_offline(p, res.current, res.position, DT)
     assert rms(lp(off.tau_ref)[win] - truth) < (0.02 if friction else 0.01) * rms(truth)

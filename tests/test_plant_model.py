@@ -11,7 +11,7 @@ from flexsense.plant import (
     modes,
     parameter_vector,
     quasi_static_compliance,
-    state_space,
+    state_matrices,
 )
 
 
@@ -75,7 +75,7 @@ def test_symbolic_matches_numpy(name):
     for x, y in ((m, m2), (d, d2), (k, k2)):
         np.testing.assert_allclose(x, y, rtol=1e-10, atol=0)
     a, b = (np.asarray(x) for x in sym.state_space(pv))
-    a2, b2 = state_space(p)
+    a2, b2 = state_matrices(p)
     np.testing.assert_allclose(a, a2, rtol=1e-10, atol=1e-10 * np.abs(a2).max())
     np.testing.assert_allclose(b, b2, rtol=1e-10, atol=1e-10 * np.abs(b2).max())
     ck, cc = (float(x) for x in sym.compliance(pv))

@@ -18,7 +18,7 @@ from flexsense import (
     preset,
     simulate,
 )
-from flexsense.plant import mass_damping_stiffness, state_space
+from flexsense.plant import mass_damping_stiffness, state_matrices
 
 FS = 1000.0
 
@@ -35,7 +35,7 @@ def test_open_loop_matches_python_control_forced_response():
     current = rng.normal(0, 0.3, n)
     ext = rng.normal(0, 0.01, (n, 3))
     res = simulate(p, current, FS, external=ext, measurement=Measurement.exact())
-    a, b = state_space(p)
+    a, b = state_matrices(p)
     dsys = control.c2d(control.ss(a, b, np.eye(a.shape[0]), 0), 1 / FS, "zoh")
     t = np.arange(n) / FS
     out = control.forced_response(dsys, T=t, U=np.vstack([current, ext.T]))

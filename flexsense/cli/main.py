@@ -12,7 +12,7 @@ import sys
 import traceback
 from typing import Sequence
 
-from .. import __version__
+from ..version import __version__
 from ..errors import DataError, DesignError, ConfigError, FlexsenseError, IdentificationError
 from . import batch as batch_cmd
 from . import demo as demo_cmd

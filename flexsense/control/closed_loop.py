@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import ConfigError, DataError
 from ..plant import Measurement, Plant
-from ..plant.linear import discretize, state_space
+from ..plant.linear import discretize_state_space, state_matrices
 from .torque import Contact, SensorlessTorqueLoop, step_response_figures
 
 __all__ = ["TorqueControlResult", "simulate_torque_control"]
@@ -62,18 +62,18 @@ class TorqueControlResult:
 
 def _modes(plant: Plant, contact: Contact, dt: float):
     """Discrete (A, B) for inputs (current, motor torque, 1), free and in contact."""
-    a, b = state_space(plant)
+    a, b = state_matrices(plant)
     n = plant.n_masses
     size = plant.n_dof
     ext = b[:, n]  # external torque on the last mass (input 0 is the current)
     motor = b[:, 0] / plant.actuator.torque_constant
-    free = discretize(a, np.column_stack([b[:, 0], motor, np.zeros_like(motor)]), dt)
+    free = discretize_state_space(a, np.column_stack([b[:, 0], motor, np.zeros_like(motor)]), dt)
     row = np.zeros(a.shape[0])
     row[n] = -contact.stiffness
     row[size + n] = -contact.damping
     a_c = a + np.outer(ext, row)
     preload = ext * contact.stiffness * contact.position
-    touch = discretize(a_c, np.column_stack([b[:, 0], motor, preload]), dt)
+    touch = discretize_state_space(a_c, np.column_stack([b[:, 0], motor, preload]), dt)
     return free, touch
 
 

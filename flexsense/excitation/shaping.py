@@ -27,7 +27,7 @@ import numpy as np
 import scipy.signal
 
 from ..errors import DesignError
-from ..plant.linear import state_space
+from ..plant.linear import state_matrices
 from ..plant.parameters import Plant
 from .bands import ResonanceBand, resonance_bands
 from .metrics import band_energy_db
@@ -96,7 +96,7 @@ class ExcitationDesign:
 
 def _free_modes(plant: Plant) -> list[tuple[float, float]]:
     """(damped frequency [rad/s], damping ratio) of every flexible free mode."""
-    a, _ = state_space(plant)
+    a, _ = state_matrices(plant)
     lam = np.linalg.eigvals(a)
     lam = lam[lam.imag > 1e-9]
     out = []

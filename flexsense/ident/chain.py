@@ -55,7 +55,7 @@ from ..errors import ConfigError, IdentificationError
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant
 from ..plant.symbolic import SymbolicPlant
-from ..observers.differentiators import zero_phase_highpass
+from ..dsp import zero_phase_highpass
 from .experiment import Experiment
 from .lsq import compress, compress_instrumented, solve_bounded, with_residuals_of
 from .regressors import MotorSignals, default_bandwidth, motor_signals

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.signal
 
 from ..errors import IdentificationError
-from ..observers.differentiators import align_current, central_derivatives, zero_phase_lowpass
+from ..dsp import align_current, central_derivatives, zero_phase_lowpass
 from ..plant.linear import modes
 from ..plant.parameters import Plant
 
@@ -141,13 +141,13 @@ def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
     cols = [i, np.asarray(position, dtype=float)]
     if velocity is not None:
         cols.append(np.asarray(velocity, dtype=float))
-    filt = zero_phase_lowpass(np.column_stack(cols), bandwidth, order, dt)
+    filt = zero_phase_lowpass(np.column_stack(cols), bandwidth, dt, order=order)
     if velocity is None:
         w, a = central_derivatives(filt[:, 1], dt)
     else:
         w = filt[:, 2]
         a = central_derivatives(w, dt)[0]
-    sign = zero_phase_lowpass(np.sign(w), bandwidth, order, dt)
+    sign = zero_phase_lowpass(np.sign(w), bandwidth, dt, order=order)
     keep = slice(edge, n - edge)
     return MotorSignals(time=time[keep], current=filt[keep, 0], position=filt[keep, 1],
                         velocity=w[keep], acceleration=a[keep], friction_sign=sign[keep], dt=dt,

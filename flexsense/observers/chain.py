@@ -23,8 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..plant.parameters import Chain
-from .differentiators import proper_derivative
-from .filters import DiscreteFilter, check_gain
+from ..dsp import DiscreteFilter, check_gain, proper_derivative
 
 __all__ = ["ChainEstimate", "ChainObserver", "spring_filter"]
 

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ..errors import ObserverDesignError
-from .filters import DiscreteFilter
+from ..dsp import DiscreteFilter
 
 __all__ = ["CompensatedDoubleIntegrator"]
 

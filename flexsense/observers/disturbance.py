@@ -24,7 +24,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import ObserverDesignError
-from .filters import DiscreteFilter, check_gain
+from ..dsp import DiscreteFilter, check_gain
 
 __all__ = ["DisturbanceObserver"]
 

@@ -36,12 +36,11 @@ import scipy.linalg
 import scipy.signal
 
 from ..errors import ConfigError, DataError, ObserverDesignError
-from ..plant.linear import discretize, state_space
+from ..plant.linear import discretize_state_space, state_matrices
 from ..plant.parameters import Plant
-from .differentiators import central_derivatives, proper_derivative, zero_phase_lowpass
 
 __all__ = ["TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
-           "KalmanEstimate", "kalman_filter", "rts_smoother", "friction_sign"]
+           "KalmanEstimate", "kalman_filter", "rts_smoother"]
 
 TorqueKind = Literal["random-walk", "integrated-random-walk", "double-integrated-random-walk",
                      "harmonic"]
@@ -117,7 +116,7 @@ class KalmanDesign:
 
 
 def _augment(plant: Plant, model: TorqueModel):
-    a, b = state_space(plant)
+    a, b = state_matrices(plant)
     n = a.shape[0]
     size = plant.n_dof
     masses = model.masses or (plant.n_masses,)
@@ -199,7 +198,7 @@ def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *
             f"the external torques on masses {', '.join(map(str, masses))} cannot be told "
             f"apart from the motor-side data (the augmented model is not observable from the "
             f"encoder); estimate one torque (e.g. on the last mass) instead")
-    ad, bd = discretize(aa, bb, dt)
+    ad, bd = discretize_state_space(aa, bb, dt)
     # process noise: current noise held on the motor torque, white torque-state drive (Van Loan)
     kt = plant.actuator.torque_constant
     qc = np.zeros((na, na))
@@ -355,14 +354,6 @@ def _inputs(plant: Plant, current, friction_sign) -> np.ndarray:
     act = plant.actuator
     return np.stack(np.broadcast_arrays(
         current, -act.coulomb_friction * np.asarray(friction_sign) - act.offset), axis=-1)
-
-
-def friction_sign(position: np.ndarray, dt: float, bandwidth: float, causal: bool) -> np.ndarray:
-    """sign(θ̇_m) from the encoder for the friction input: a causal proper derivative
-    (real time) or a zero-phase low-pass and central differences (offline)."""
-    if causal:
-        return np.sign(proper_derivative(1, bandwidth, 2, dt).run(position))
-    return np.sign(central_derivatives(zero_phase_lowpass(position, bandwidth, 4, dt), dt)[0])
 
 
 class SteadyStateKalman:

@@ -28,9 +28,8 @@ import numpy as np
 from ..errors import ConfigError, DataError
 from ..plant.parameters import Actuator, Plant
 from .chain import ChainObserver, spring_filter
-from .differentiators import align_current, central_derivatives, proper_derivative, zero_phase_lowpass
+from ..dsp import align_current, central_derivatives, check_gain, proper_derivative, zero_phase_lowpass
 from .disturbance import DisturbanceObserver
-from .filters import check_gain
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
 
 __all__ = ["PaperEstimate", "PaperEstimator", "paper_offline"]
@@ -197,7 +196,7 @@ def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: f
     if current_timing not in ("held", "sampled"):
         raise ConfigError(f"current_timing: expected 'held' or 'sampled', found {current_timing!r}")
     i_in = align_current(current) if current_timing == "held" else current
-    filt = zero_phase_lowpass(np.column_stack([i_in, position]), wf, p, dt)
+    filt = zero_phase_lowpass(np.column_stack([i_in, position]), wf, dt, order=p)
     i_f, theta_f = filt[:, 0], filt[:, 1]
     w, a = central_derivatives(theta_f, dt)
     d = nominal.inertia * a - nominal.torque_constant * i_f
@@ -214,7 +213,7 @@ def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: f
     for i in range(n):
         twist = spring_filter(chain.stiffness[i], chain.damping[i], dt).run(tau)
         prev = prev - twist
-        acc_prev = acc_prev - zero_phase_lowpass(central_derivatives(twist, dt)[1], wf, p, dt)
+        acc_prev = acc_prev - zero_phase_lowpass(central_derivatives(twist, dt)[1], wf, dt, order=p)
         theta[:, i] = prev
         acc[:, i] = acc_prev
         tau = tau - chain.inertias[i] * acc_prev

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..plant.parameters import Actuator
-from .filters import DiscreteFilter, check_gain
+from ..dsp import DiscreteFilter, check_gain
 
 __all__ = ["ActuatorVariations", "ReflectedTorqueObserver"]
 

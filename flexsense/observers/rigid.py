@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from .filters import DiscreteFilter
+from ..dsp import DiscreteFilter
 
 __all__ = ["RigidMotion"]
 

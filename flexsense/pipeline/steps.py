@@ -24,11 +24,11 @@ from ..observers import (
     TorqueModel,
     comparison_window,
     estimate_errors,
-    friction_sign,
     kalman_design,
     paper_offline,
     rts_smoother,
 )
+from ..dsp import friction_sign
 from ..plant import Plant, check_nonnegative, check_positive, output_matrix
 
 __all__ = [
@@ -275,7 +275,7 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
                                current_noise=options.current_noise,
                                encoder_resolution=options.encoder_resolution)
         # friction sign from the encoder: causal for the filter, zero phase for the smoother
-        sign = friction_sign(log.position, dt, bw, causal)
+        sign = friction_sign(log.position, dt, bw, causal=causal)
         if causal:
             kest = SteadyStateKalman(plant, design).run(log.current, log.position, sign)
         else:

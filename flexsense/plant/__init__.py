@@ -3,15 +3,15 @@
 from .linear import (
     Modes,
     QuasiStaticCompliance,
-    discretize,
+    discretize_state_space,
     mass_damping_stiffness,
     modes,
     output_matrix,
     parameter_names,
     parameter_vector,
     quasi_static_compliance,
-    state_space,
-    statespace,
+    state_matrices,
+    to_scipy,
     to_control,
 )
 from .parameters import Actuator, Chain, ObserverGains, Plant, check_nonnegative, check_positive
@@ -22,8 +22,8 @@ from .symbolic import SymbolicPlant
 __all__ = [
     "Actuator", "Chain", "ObserverGains", "Plant", "check_positive", "check_nonnegative",
     "PRESETS", "preset",
-    "Modes", "QuasiStaticCompliance", "discretize", "mass_damping_stiffness", "modes",
+    "Modes", "QuasiStaticCompliance", "discretize_state_space", "mass_damping_stiffness", "modes",
     "output_matrix", "parameter_names", "parameter_vector", "quasi_static_compliance",
-    "state_space", "statespace", "to_control", "Measurement", "PositionLoop", "SimulationResult", "TorqueProfile",
+    "state_matrices", "to_scipy", "to_control", "Measurement", "PositionLoop", "SimulationResult", "TorqueProfile",
     "simulate", "SymbolicPlant",
 ]

@@ -25,14 +25,14 @@ __all__ = [
     "parameter_names",
     "parameter_vector",
     "mass_damping_stiffness",
-    "state_space",
+    "state_matrices",
     "output_matrix",
-    "discretize",
+    "discretize_state_space",
     "Modes",
     "modes",
     "QuasiStaticCompliance",
     "quasi_static_compliance",
-    "statespace",
+    "to_scipy",
     "to_control",
 ]
 
@@ -92,7 +92,7 @@ def mass_damping_stiffness(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.nda
     return m, d, k
 
 
-def state_space(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
+def state_matrices(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
     """Continuous-time ``A`` (2N, 2N) and ``B`` (2N, 1+n) with N = n + 1.
 
     Inputs are ``(i_m [A], τ_ext,1 … τ_ext,n [N·m])``.
@@ -126,7 +126,7 @@ def output_matrix(plant: Plant) -> np.ndarray:
     return c
 
 
-def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def discretize_state_space(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation ``x[k+1] = Ad x[k] + Bd u[k]``.
 
     Parameters
@@ -279,19 +279,19 @@ def quasi_static_compliance(plant: Plant) -> QuasiStaticCompliance:
     return QuasiStaticCompliance(stiffness=ck, damping=cc)
 
 
-def statespace(plant: Plant) -> scipy.signal.StateSpace:
+def to_scipy(plant: Plant) -> scipy.signal.StateSpace:
     """The plant as a continuous :class:`scipy.signal.StateSpace`.
 
     Inputs ``(i_m, τ_ext,1..n)``, outputs ``(θ_m, θ̇_m, τ_ref)`` (:func:`output_matrix`),
     state ``(q, q̇)``; Coulomb friction and the offset are not part of the linear model.
     """
-    a, b = state_space(plant)
+    a, b = state_matrices(plant)
     c = output_matrix(plant)
     return scipy.signal.StateSpace(a, b, c, np.zeros((c.shape[0], b.shape[1])))
 
 
 def to_control(plant: Plant):
-    """The plant as a python-control ``StateSpace`` (same layout as :func:`statespace`).
+    """The plant as a python-control ``StateSpace`` (same layout as :func:`to_scipy`).
 
     Raises
     ------
@@ -302,6 +302,6 @@ def to_control(plant: Plant):
         import control  # optional dependency: only this export needs it
     except ImportError:
         raise ConfigError("to_control: python-control is not installed (pip install control)") from None
-    ss = statespace(plant)
+    ss = to_scipy(plant)
     return control.ss(ss.A, ss.B, ss.C, ss.D, inputs=["current"] + [
         f"tau_ext_{i}" for i in range(1, plant.n_dof)], outputs=["theta_m", "omega_m", "tau_ref"])

@@ -21,7 +21,7 @@ from typing import Literal, Sequence
 import numpy as np
 
 from ..errors import ConfigError, DataError
-from .linear import discretize, output_matrix, state_space
+from .linear import discretize_state_space, output_matrix, state_matrices
 from .parameters import Plant, check_finite, check_nonnegative, check_positive
 from .symbolic import LoopLaw, sampled_loop
 
@@ -328,8 +328,8 @@ def simulate(
     nx = 2 * plant.n_dof
     tau = _external_array(external, t, n)
 
-    a, b = state_space(plant)
-    ad, bd = discretize(a, b, dt)
+    a, b = state_matrices(plant)
+    ad, bd = discretize_state_space(a, b, dt)
     bm = bd[:, 0] / plant.actuator.torque_constant  # a unit torque on the motor, held
     if loop is None:
         law = LoopLaw(0.0, 0.0, math.inf, 0.0, measurement.encoder_resolution,

@@ -60,15 +60,40 @@ def proper_derivative(m: int, bandwidth: float, order: int, dt: float) -> Discre
     return DiscreteFilter.from_tf(num, den, dt, "foh")
 
 
-def zero_phase_lowpass(x: np.ndarray, bandwidth: float, order: int, dt: float) -> np.ndarray:
-    """Butterworth low-pass of ``order`` at ``bandwidth`` [rad/s], forward and backward.
+def zero_phase_lowpass(x: np.ndarray, cutoff: float, dt: float, *, order: int) -> np.ndarray:
+    """Butterworth low-pass of ``order`` at ``cutoff`` [rad/s], run forward and backward.
 
     Parameters
     ----------
     x : ndarray, shape (N,) or (N, k)
-        Signals, time on axis 0.
+        Signals, time on axis 0; N >= 8.
+    cutoff : float
+        Corner frequency ω_f [rad/s], at most 0.9 π/dt.
+    dt : float
+        Sample interval [s].
+    order : int
+        Butterworth order p >= 1 (the zero-phase gain is ``1/(1 + (ω/ω_f)^{2p})``).
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+
+    Raises
+    ------
+    ObserverDesignError
+        A cut-off that is not positive or too fast for ``dt``, or a bad order.
+    DataError
+        Fewer than 8 samples.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense.dsp import zero_phase_lowpass
+    >>> y = zero_phase_lowpass(np.ones(100), 50.0, 1e-3, order=4)
+    >>> bool(np.allclose(y, 1.0))
+    True
     """
-    w = check_gain("bandwidth", bandwidth, dt, limit=0.9 * math.pi)
+    w = check_gain("cutoff", cutoff, dt, limit=0.9 * math.pi)
     if isinstance(order, bool) or not isinstance(order, int) or order < 1:
         raise ObserverDesignError(f"order: expected an integer >= 1, found {order!r}")
     sos = scipy.signal.butter(order, w / math.pi / (1.0 / dt), output="sos")
@@ -79,9 +104,30 @@ def zero_phase_lowpass(x: np.ndarray, bandwidth: float, order: int, dt: float) -
     return scipy.signal.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad)
 
 
-def zero_phase_highpass(x: np.ndarray, corner: float, dt: float, order: int = 2) -> np.ndarray:
-    """Butterworth high-pass of ``order`` at ``corner`` [rad/s], forward and backward."""
-    w = check_gain("corner", corner, dt, limit=0.9 * math.pi)
+def zero_phase_highpass(x: np.ndarray, cutoff: float, dt: float, *, order: int = 2) -> np.ndarray:
+    """Butterworth high-pass of ``order`` at ``cutoff`` [rad/s], run forward and backward.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,) or (N, k)
+        Signals, time on axis 0.
+    cutoff : float
+        Corner frequency [rad/s], at most 0.9 π/dt.
+    dt : float
+        Sample interval [s].
+    order : int, optional
+        Butterworth order (default 2).
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+
+    Raises
+    ------
+    ObserverDesignError
+        A cut-off that is not positive or too fast for ``dt``.
+    """
+    w = check_gain("cutoff", cutoff, dt, limit=0.9 * math.pi)
     sos = scipy.signal.butter(order, w * dt / math.pi, btype="high", output="sos")
     return scipy.signal.sosfiltfilt(sos, np.asarray(x, dtype=float), axis=0)
 

@@ -10,7 +10,7 @@ alone. The observers' filters are of order four at most, where the polynomial fo
 well conditioned (a cascade of sections is not needed, and ``tf2sos`` would drop the
 one-sample delay of a ZOH path).
 
-Continuous designs are discretised path by path (:func:`discretize`): ``"zoh"`` for the
+Continuous designs are discretised path by path (:func:`discretize_tf`): ``"zoh"`` for the
 motor current, which the drive holds over each sample interval (exact), and
 ``"foh"`` (first-order hold: exact when the signal is linear between its samples) for
 sampled signals such as velocities, positions and torque estimates.
@@ -27,7 +27,7 @@ import scipy.signal
 
 from ..errors import ObserverDesignError
 
-__all__ = ["DiscreteFilter", "discretize", "check_gain"]
+__all__ = ["DiscreteFilter", "discretize_tf", "check_gain"]
 
 Method = Literal["zoh", "foh"]
 
@@ -55,7 +55,7 @@ def check_gain(name: str, value: float, dt: float, limit: float = 0.5) -> float:
     return float(value)
 
 
-def discretize(num: Sequence[float], den: Sequence[float], dt: float, method: Method
+def discretize_tf(num: Sequence[float], den: Sequence[float], dt: float, method: Method
                ) -> tuple[np.ndarray, np.ndarray]:
     """Discrete ``(b, a)`` in powers of z⁻¹ of the continuous ``num(s)/den(s)``.
 
@@ -118,8 +118,8 @@ class DiscreteFilter:
     @classmethod
     def from_tf(cls, num: Sequence[float], den: Sequence[float], dt: float,
                 method: Method) -> "DiscreteFilter":
-        """Discretise a continuous transfer function (see :func:`discretize`)."""
-        return cls(*discretize(num, den, dt, method))
+        """Discretise a continuous transfer function (see :func:`discretize_tf`)."""
+        return cls(*discretize_tf(num, den, dt, method))
 
     @property
     def order(self) -> int:

@@ -1,0 +1,22 @@
+"""Signal processing below the estimators: discrete filters with two faces, proper and
+zero-phase differentiation, and the friction sign from the encoder.
+
+This floor imports only numpy, scipy and :mod:`flexsense.errors`; the observers and the
+identifications build on it.
+"""
+
+from .differentiators import (
+    align_current,
+    central_derivatives,
+    proper_derivative,
+    zero_phase_highpass,
+    zero_phase_lowpass,
+)
+from .filters import DiscreteFilter, check_gain, discretize_tf
+from .friction import friction_sign
+
+__all__ = [
+    "DiscreteFilter", "discretize_tf", "check_gain",
+    "proper_derivative", "zero_phase_lowpass", "zero_phase_highpass", "central_derivatives",
+    "align_current", "friction_sign",
+]
