@@ -19,8 +19,10 @@ import numpy as np
 from timing import best
 
 from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
+from flexsense.dsp import friction_sign
 from flexsense.excitation import multisine
-from flexsense.ident import Experiment, identify_actuator, identify_chain_model
+from flexsense.ident import identify_actuator, identify_chain_model
+from flexsense.io import Log
 from flexsense.observers import (
     PaperEstimator,
     SteadyStateKalman,
@@ -30,7 +32,6 @@ from flexsense.observers import (
     paper_offline,
     rts_smoother,
 )
-from flexsense.dsp import friction_sign
 
 FS, DT = 1000.0, 1e-3
 
@@ -44,14 +45,14 @@ def identified(true: Plant, actuator) -> Plant:
     start = Plant(actuator, Chain(true.chain.inertias, 1.0, 0.006), true.observer)
     r = simulate(true, multisine(15, FS, 0.3, (1.0, 300.0)), FS,
                  loop=PositionLoop.for_plant(true, velocity_bias=80.0), seed=4)
-    return identify_chain_model(start, Experiment(r.time[3000:], r.current[3000:],
+    return identify_chain_model(start, Log(r.time[3000:], r.current[3000:],
                                                   r.position[3000:])).plant
 
 
 def main() -> None:
     act = preset("table1-actuator")
     r1 = simulate(act, multisine(20, FS, 0.3, (1.0, 50.0)), FS, loop=PositionLoop.for_plant(act), seed=3)
-    actuator = identify_actuator(act, Experiment(r1.time, r1.current, r1.position)).plant.actuator
+    actuator = identify_actuator(act, Log(r1.time, r1.current, r1.position)).plant.actuator
     print("NRMSE of the external torque (bounds: smoother 0.05, causal Kalman 0.08)")
     print("  (kalman: the causal filter's default, double-integrated random walk; kalman IRW: "
           "the integrated random walk; both with the causal friction sign)")

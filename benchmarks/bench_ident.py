@@ -19,7 +19,8 @@ import numpy as np
 
 from flexsense import Actuator, Chain, Plant, PositionLoop, preset, simulate
 from flexsense.excitation import multisine, rigid_excitation
-from flexsense.ident import Experiment, identify_actuator, identify_chain, identify_chain_model
+from flexsense.ident import identify_actuator, identify_chain, identify_chain_model
+from flexsense.io import Log
 
 FS = 1000.0
 
@@ -27,7 +28,7 @@ FS = 1000.0
 def run(plant, current, seed, bias=0.0, skip=0):
     res = simulate(plant, current, FS, loop=PositionLoop.for_plant(plant, velocity_bias=bias),
                    seed=seed)
-    return Experiment(res.time[skip:], res.current[skip:], res.position[skip:])
+    return Log(res.time[skip:], res.current[skip:], res.position[skip:])
 
 
 def pct(est, true):

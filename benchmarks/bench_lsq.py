@@ -15,8 +15,8 @@ import time
 
 import cvxpy as cp
 import numpy as np
-from timing import best, interleaved
 import scipy.optimize
+from timing import best, interleaved
 
 from flexsense.ident import compress, solve_bounded
 

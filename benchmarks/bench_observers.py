@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from timing import best
 import scipy.signal
+from timing import best
 
 from flexsense import preset
 from flexsense.observers import PaperEstimator, paper_offline

@@ -17,7 +17,8 @@ from flexsense.excitation import (
     resonance_bands,
     rigid_excitation,
 )
-from flexsense.ident import Experiment, identify_actuator, identify_chain_model
+from flexsense.ident import identify_actuator, identify_chain_model
+from flexsense.io import Log
 from flexsense.plant import modes
 
 FS = 1000.0
@@ -65,7 +66,7 @@ def test_identification_from_the_rigid_design_meets_its_bounds(name):
     x, _ = rigid_excitation(p, 30, FS, 1.0)
     res = simulate(p, x, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=1)
     start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)
-    r = identify_chain_model(start, Experiment(res.time[3000:], res.current[3000:],
+    r = identify_chain_model(start, Log(res.time[3000:], res.current[3000:],
                                                res.position[3000:]))
     assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
     assert r.parameters["damping"] == pytest.approx(0.004, rel=0.05)
@@ -121,7 +122,7 @@ def test_optimal_chain_design_beats_plain_and_predicts_the_errors():
     errs = []
     for seed in range(1, 6):
         res = simulate(p, x, FS, seed=seed, measurement=Measurement(0.0, 1e-3))
-        r = identify_chain_model(start, Experiment(res.time[2000:], res.current[2000:],
+        r = identify_chain_model(start, Log(res.time[2000:], res.current[2000:],
                                                    res.position[2000:]))
         errs.append((r.parameters["stiffness"] - 1.2, r.parameters["damping"] - 0.004))
     rms = np.sqrt(np.mean(np.square(errs), axis=0))
@@ -135,7 +136,7 @@ def test_optimal_actuator_design_predicts_the_errors():
     errs = []
     for seed in range(1, 13):
         res = simulate(p, x, FS, seed=seed, measurement=Measurement(0.0, 1e-3))
-        r = identify_actuator(p, Experiment(res.time, res.current, res.position))
+        r = identify_actuator(p, Log(res.time, res.current, res.position))
         errs.append([r.parameters[k] - getattr(p.actuator, k)
                      for k in ("inertia", "viscous_friction", "coulomb_friction")])
     rms = np.sqrt(np.mean(np.square(errs), axis=0))

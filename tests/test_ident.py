@@ -7,12 +7,11 @@ import pytest
 import scipy.io
 import scipy.optimize
 import scipy.signal
-
 from conftest import EMPS
+
 from flexsense import Actuator, Chain, IdentificationError, Measurement, Plant, PositionLoop, preset, simulate
 from flexsense.excitation import multisine, rigid_excitation
 from flexsense.ident import (
-    Experiment,
     compress,
     identify_actuator,
     identify_chain,
@@ -21,6 +20,7 @@ from flexsense.ident import (
 )
 from flexsense.ident.chain import chain_response
 from flexsense.ident.lsq import _problem, compress_instrumented, with_residuals_of
+from flexsense.io import Log
 from flexsense.plant import modes, to_scipy
 from flexsense.plant.linear import mass_damping_stiffness
 
@@ -82,7 +82,7 @@ def test_bounds_match_scipy_lsq_linear_and_problem_is_dpp():
 def actuator_log(plant, seed=5, duration=20.0):
     u = multisine(duration, FS, 0.3, (1.0, 50.0))
     res = simulate(plant, u, FS, loop=PositionLoop.for_plant(plant), seed=seed)
-    return Experiment(res.time, res.current, res.position)
+    return Log(res.time, res.current, res.position)
 
 
 def test_actuator_closed_loop_noisy_log():
@@ -115,7 +115,7 @@ def test_added_inertia_run_identifies_the_torque_constant():
     heavier = Plant(Actuator(2 * a.inertia, a.torque_constant, a.viscous_friction, a.coulomb_friction))
     run1 = actuator_log(true, seed=1)
     r2 = actuator_log(heavier, seed=2)
-    run2 = Experiment(r2.time, r2.current, r2.position, added_inertia=a.inertia)
+    run2 = Log(r2.time, r2.current, r2.position, added_inertia=a.inertia)
     nominal = Plant(Actuator(3e-5, 0.05))  # deliberately wrong nominal values
     r = identify_actuator(nominal, run1, second=run2)
     assert r.method == "added-inertia"
@@ -127,7 +127,7 @@ def test_constant_velocity_is_rank_deficient():
     p = preset("table1-actuator")
     res = simulate(p, np.full(5000, 0.0), FS, loop=PositionLoop.for_plant(p, velocity_bias=30.0,
                    bias_ramp=0.5), measurement=Measurement.exact())
-    run = Experiment(res.time[2000:], res.current[2000:], res.position[2000:])
+    run = Log(res.time[2000:], res.current[2000:], res.position[2000:])
     with pytest.raises(IdentificationError, match="rank-deficient|identically zero"):
         identify_actuator(p, run)
 
@@ -137,7 +137,7 @@ def rigid_log(plant, noise, seed=5):
     u = multisine(23, FS, 1.0, (0.3, 1.5))
     res = simulate(plant, u, FS, loop=PositionLoop.for_plant(plant, velocity_bias=80.0), seed=seed,
                    measurement=Measurement() if noise else Measurement.exact())
-    return Experiment(res.time[3000:], res.current[3000:], res.position[3000:])
+    return Log(res.time[3000:], res.current[3000:], res.position[3000:])
 
 
 @pytest.mark.parametrize("name", ["table1", "five-mass"])
@@ -168,7 +168,7 @@ def test_model_method_on_broadband_noisy_log(name):
     p = preset(name)
     u = multisine(15, FS, 0.3, (1.0, 300.0))
     res = simulate(p, u, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=5)
-    run = Experiment(res.time[3000:], res.current[3000:], res.position[3000:])
+    run = Log(res.time[3000:], res.current[3000:], res.position[3000:])
     start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)  # 17 %, 50 % off
     r = identify_chain_model(start, run)
     assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
@@ -181,7 +181,7 @@ def test_resonant_log_is_refused_by_rigid_methods():
     u = multisine(10, FS, 0.3, (1.0, 300.0))
     res = simulate(p, u, FS, loop=PositionLoop.for_plant(p), seed=5)
     with pytest.raises(IdentificationError, match=r"excite below .* rad/s; the log has .* % .* above"):
-        identify_chain(p, Experiment(res.time, res.current, res.position), "corrected")
+        identify_chain(p, Log(res.time, res.current, res.position), "corrected")
 
 
 def test_statespace_export_poles_are_the_modes():
@@ -281,7 +281,7 @@ def test_corrected_fit_on_the_rigid_design(name):
     p = preset(name)
     x, _ = rigid_excitation(p, 30, FS, 2.0)
     res = simulate(p, x, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=2)
-    r = identify_chain(p, Experiment(res.time[3000:], res.current[3000:], res.position[3000:]),
+    r = identify_chain(p, Log(res.time[3000:], res.current[3000:], res.position[3000:]),
                        "corrected")
     assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
     assert r.parameters["damping"] == pytest.approx(0.004, rel=0.05)

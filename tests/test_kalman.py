@@ -6,9 +6,10 @@ import scipy.io
 from conftest import EMPS
 
 from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
-from flexsense.excitation import multisine
-from flexsense.ident import Experiment, identify_actuator, identify_chain_model
 from flexsense.dsp import friction_sign
+from flexsense.excitation import multisine
+from flexsense.ident import identify_actuator, identify_chain_model
+from flexsense.io import Log
 from flexsense.observers import (
     SteadyStateKalman,
     TorqueModel,
@@ -63,11 +64,11 @@ def test_smoother_with_identified_parameters():
     # experiment 1 on the unloaded motor, experiment 2 (model method) on a broadband log
     act = preset("table1-actuator")
     r1 = simulate(act, multisine(20, FS, 0.3, (1.0, 50.0)), FS, loop=PositionLoop.for_plant(act), seed=3)
-    a = identify_actuator(act, Experiment(r1.time, r1.current, r1.position)).plant.actuator
+    a = identify_actuator(act, Log(r1.time, r1.current, r1.position)).plant.actuator
     start = Plant(a, Chain(true.chain.inertias, 1.0, 0.006), true.observer)
     r2 = simulate(true, multisine(15, FS, 0.3, (1.0, 300.0)), FS,
                   loop=PositionLoop.for_plant(true, velocity_bias=80.0), seed=4)
-    ident = identify_chain_model(start, Experiment(r2.time[3000:], r2.current[3000:],
+    ident = identify_chain_model(start, Log(r2.time[3000:], r2.current[3000:],
                                                    r2.position[3000:])).plant
     res, sign = fig4(true, 2.0)
     est = rts_smoother(ident, kalman_design(ident, DT), res.current, res.position, sign)

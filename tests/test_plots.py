@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from flexsense.excitation import multisine
-from flexsense.ident import Experiment, identify_actuator
-from flexsense.io import log_from_simulation, write_log
+from flexsense.ident import identify_actuator
+from flexsense.io import Log, log_from_simulation, write_log
 from flexsense.plant import PositionLoop, TorqueProfile, preset, simulate
 
 FS = 1000.0
@@ -36,7 +36,7 @@ def actuator_log(tmp_path_factory):
 
 def test_fit_series_matches_the_reported_residual(actuator_log):
     _, r = actuator_log
-    res = identify_actuator(preset("table1-actuator"), Experiment(r.time, r.current, r.position))
+    res = identify_actuator(preset("table1-actuator"), Log(r.time, r.current, r.position))
     s = res.series
     assert s.time.shape == s.measured.shape == s.model.shape
     rms = math.sqrt(np.mean(s.residual**2))

@@ -16,10 +16,9 @@ from .estimate import add_estimate_options
 _ESTIMATE_FIELDS = tuple(STEP_OPTIONS["estimate"])  # the jobs file's [estimate] options
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "batch", help="run identification/estimation jobs over many logs",
-        description="Run jobs over many logs: a jobs TOML (one [job.NAME] table per job) or a "
+def configure(p: argparse.ArgumentParser) -> None:
+    """The ``batch`` command's arguments (its parser is made by :mod:`.main`)."""
+    p.description = ("Run jobs over many logs: a jobs TOML (one [job.NAME] table per job) or a "
         "list/glob of logs with one plant. Each job's result is written atomically into --out "
         "(NAME.json last, NAME.estimate.csv, NAME.plant.toml), with summary.csv and "
         "summary.json. Re-running the same command reuses jobs whose inputs are unchanged. "

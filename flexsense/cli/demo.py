@@ -19,8 +19,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..excitation import multisine, optimal_excitation
-from ..ident import Experiment, identify_actuator, identify_chain_model
-from ..io import atomic_write_text, log_from_simulation, write_log, write_plant
+from ..ident import identify_actuator, identify_chain_model
+from ..io import Log, atomic_write_text, log_from_simulation, write_log, write_plant
 from ..pipeline import EstimateOptions, estimate_log
 from ..plant import Actuator, Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
 from .common import emit_json, say
@@ -28,9 +28,9 @@ from .common import emit_json, say
 FS = 1000.0
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="the whole pipeline on the built-in Table I rig",
-                       description=__doc__.split("\n\n")[0])
+def configure(p: argparse.ArgumentParser) -> None:
+    """The ``demo`` command's arguments (its parser is made by :mod:`.main`)."""
+    p.description = (__doc__.split("\n\n")[0])
     p.add_argument("--out", metavar="DIR", help="write logs, plant files, JSON and plots here")
     p.add_argument("--seed", type=int, default=1, help="seed of the simulated noise (default 1)")
     p.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
@@ -57,9 +57,9 @@ def run(args: argparse.Namespace) -> int:
     r2 = simulate(true, i_broad, FS, loop=PositionLoop.for_plant(true, velocity_bias=80.0),
                   seed=seed + 1)
     say("3/5 identifying the actuator (cvxpy + Clarabel) and the chain (CasADi output error)")
-    act = identify_actuator(nominal, Experiment(r1.time, r1.current, r1.position))
+    act = identify_actuator(nominal, Log(r1.time, r1.current, r1.position))
     skip = 3000
-    chain = identify_chain_model(act.plant, Experiment(r2.time[skip:], r2.current[skip:],
+    chain = identify_chain_model(act.plant, Log(r2.time[skip:], r2.current[skip:],
                                                        r2.position[skip:]))
     ident = chain.plant
     say("4/5 simulating an interaction run: 0.05 N m sin(2t) on mass 3")

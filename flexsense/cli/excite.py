@@ -8,7 +8,14 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
-from ..excitation import ExcitationDesign, flexible_content, multisine, optimal_excitation, resonance_bands, rigid_excitation
+from ..excitation import (
+    ExcitationDesign,
+    flexible_content,
+    multisine,
+    optimal_excitation,
+    resonance_bands,
+    rigid_excitation,
+)
 from ..excitation.signals import crest_factor
 from ..io import load_plant, write_table
 from .common import emit_json, positive_float, say
@@ -16,9 +23,9 @@ from .common import emit_json, positive_float, say
 RIGID_METHODS = ("fourier", "notch", "ZV", "ZVD", "EI", "optimal")
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("excite", help="design an excitation current",
-                       description="Design an excitation current: 'rigid' keeps its energy out "
+def configure(p: argparse.ArgumentParser) -> None:
+    """The ``excite`` command's arguments (its parser is made by :mod:`.main`)."""
+    p.description = ("Design an excitation current: 'rigid' keeps its energy out "
                        "of the chain's resonance bands (experiment 2), 'actuator' is the "
                        "D-optimal design for J_m, B_m, F_c (experiment 1), 'broadband' excites "
                        "through the resonances (for identify chain --method model).")
@@ -42,15 +49,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _broadband(plant, args, peak: float) -> tuple[np.ndarray, ExcitationDesign]:
-    nyq = 0.8 * math.pi * args.fs
-    top = (max(c for b in resonance_bands(plant) for c in b.centers) if plant.chain else 50.0)
-    band = (max(1.0, 2 * math.pi / args.duration), min(2 * top, nyq))
-    x = multisine(args.duration, args.fs, peak, band, phases="min-crest")
-    return x, ExcitationDesign(kind="broadband", method="multisine", duration=args.duration,
-                               fs=args.fs, amplitude=peak, band=band, crest_factor=crest_factor(x))
-
-
 def run(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
     i_max = args.amplitude if args.i_max is None else args.i_max
@@ -64,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                                        velocity_limit=args.speed_limit,
                                        position_limit=args.position_limit)
     elif args.kind == "broadband":
-        x, design = _broadband(plant, args, peak)
+        x, design = broadband_excitation(plant, args.duration, args.fs, peak)
     elif (args.method or "fourier") == "optimal":
         x, design = optimal_excitation(plant, "chain", args.duration, args.fs, peak,
                                        velocity_limit=args.speed_limit,

@@ -20,9 +20,9 @@ from .common import (
 )
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("identify", help="identify the actuator or the chain from a log",
-                       description="Constrained least-squares identification (cvxpy + Clarabel) "
+def configure(p: argparse.ArgumentParser) -> None:
+    """The ``identify`` command's arguments (its parser is made by :mod:`.main`)."""
+    p.description = ("Constrained least-squares identification (cvxpy + Clarabel) "
                        "of the actuator (experiment 1) or the chain (experiment 2).")
     kinds = p.add_subparsers(dest="kind", metavar="actuator|chain")
     kinds.required = True

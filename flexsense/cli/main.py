@@ -8,24 +8,27 @@ one line on stderr, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import traceback
-from typing import Sequence
+from collections.abc import Sequence
 
+from ..errors import ConfigError, DataError, DesignError, FlexsenseError, IdentificationError
 from ..version import __version__
-from ..errors import DataError, DesignError, ConfigError, FlexsenseError, IdentificationError
-from . import batch as batch_cmd
-from . import demo as demo_cmd
-from . import estimate as estimate_cmd
-from . import excite as excite_cmd
-from . import identify as identify_cmd
-from . import simulate as simulate_cmd
-from . import validate as validate_cmd
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DATA, EXIT_IDENT, EXIT_BATCH = 0, 1, 2, 3, 4, 5
 
-COMMANDS = (demo_cmd, simulate_cmd, excite_cmd, identify_cmd, estimate_cmd, batch_cmd,
-            validate_cmd)
+#: Every command: its module in this package (imported only when the command runs, so
+#: ``--help`` and ``--version`` never load CasADi or cvxpy) and its one-line help.
+COMMANDS: dict[str, str] = {
+    "demo": "the whole pipeline on the built-in Table I rig",
+    "simulate": "simulate the rig and write a log with ground truth",
+    "excite": "design an excitation current",
+    "identify": "identify the actuator or the chain from a log",
+    "estimate": "estimate the external torque from current and encoder",
+    "batch": "run identification/estimation jobs over many logs",
+    "validate": "check a log or a plant file and print what was found",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -35,7 +38,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The command named on the command line (the first word that is not an option)."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in COMMANDS else None
+    return None
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; only ``command`` (None: none) gets its full arguments, the
+    others are listed by name and help."""
     parser = _Parser(
         prog="flexsense",
         description="Sensorless identification and external-torque estimation for flexible "
@@ -44,8 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"flexsense {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for cmd in COMMANDS:
-        cmd.add_parser(sub)
+    for name, help_text in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text)
+        if name == command:
+            importlib.import_module(f".{name}", __package__).configure(p)
     return parser
 
 
@@ -59,8 +74,8 @@ def exit_code(exc: FlexsenseError) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(_command_of(words)).parse_args(words)
     try:
         return int(args.run(args))
     except FlexsenseError as exc:

@@ -45,9 +45,9 @@ def _band(text: str) -> tuple[float, float]:
     return band
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("simulate", help="simulate the rig and write a log with ground truth",
-                       description="Simulate the rig (exact zero-order hold) and write a CSV "
+def configure(p: argparse.ArgumentParser) -> None:
+    """The ``simulate`` command's arguments (its parser is made by :mod:`.main`)."""
+    p.description = ("Simulate the rig (exact zero-order hold) and write a CSV "
                        "log: time, current, position, and true_* ground-truth columns.")
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
     p.add_argument("--signal", required=True, metavar="multisine|chirp|prbs|FILE.csv",

@@ -7,9 +7,10 @@ import argparse
 from ..io import read_log, sampling_report
 from .common import add_log_options, emit_json
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("validate", help="check a log and print what was found",
-                       description="Check a CSV log against the log contract and print its "
+
+def configure(p: argparse.ArgumentParser) -> None:
+    """The ``validate`` command's arguments (its parser is made by :mod:`.main`)."""
+    p.description = ("Check a CSV log against the log contract and print its "
                        "sampling rate, duration, columns and jitter; exit 3 on a problem.")
     p.add_argument("log", metavar="LOG.csv")
     add_log_options(p)

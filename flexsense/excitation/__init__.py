@@ -6,6 +6,7 @@
 multisines (CasADi + IPOPT); :mod:`.metrics` band energy and flexible-mode content.
 """
 
+from .broadband import broadband_band, broadband_excitation
 from .bands import ResonanceBand, resonance_bands
 from .metrics import FlexibleContent, band_energy_db, flexible_content
 from .optimal import chain_sensitivities, optimal_excitation
@@ -13,6 +14,7 @@ from .shaping import METHODS, ExcitationDesign, rigid_excitation, shaper_impulse
 from .signals import chirp, crest_factor, harmonics_in_band, multisine, multisine_lines, n_samples, prbs
 
 __all__ = [
+    "broadband_band", "broadband_excitation",
     "ResonanceBand", "resonance_bands", "FlexibleContent", "band_energy_db", "flexible_content",
     "chain_sensitivities", "optimal_excitation", "METHODS", "ExcitationDesign",
     "rigid_excitation", "shaper_impulses", "chirp", "crest_factor", "harmonics_in_band",

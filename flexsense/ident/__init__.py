@@ -2,14 +2,13 @@
 
 from .actuator import identify_actuator
 from .chain import identify_chain
-from .model import identify_chain_model
-from .experiment import Experiment
 from .lsq import Compressed, LeastSquaresSolution, compress, solve_bounded
+from .model import identify_chain_model
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = [
-    "identify_actuator", "identify_chain", "identify_chain_model", "Experiment", "Compressed", "LeastSquaresSolution", "compress",
+    "identify_actuator", "identify_chain", "identify_chain_model", "Compressed", "LeastSquaresSolution", "compress",
     "solve_bounded", "MotorSignals", "default_bandwidth", "motor_signals",
     "FitSeries", "IdentificationResult", "SolverInfo",
 ]

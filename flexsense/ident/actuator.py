@@ -29,8 +29,8 @@ import math
 import numpy as np
 
 from ..errors import ConfigError, IdentificationError
+from ..io.log import Log
 from ..plant.parameters import Plant
-from .experiment import Experiment
 from .lsq import compress, condition_number, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
@@ -50,7 +50,7 @@ def _columns(sig: MotorSignals, coulomb: bool, offset: bool) -> tuple[list[str],
     return names, cols
 
 
-def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | None = None,
+def identify_actuator(plant: Plant, run: Log, *, second: Log | None = None,
                       coulomb: bool = True, offset: bool = True,
                       bandwidth: float | None = None) -> IdentificationResult:
     """Identify J_m, B_m, F_c and the offset (and k_t, given ``second``).
@@ -59,9 +59,9 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
     ----------
     plant : Plant
         Its actuator gives the nominal J_mo, k_to (k_t is anchored there by default).
-    run : Experiment
+    run : Log
         A log of the unloaded actuator.
-    second : Experiment, optional
+    second : Log, optional
         A second log with ``added_inertia > 0``: then k_t is identified too.
     coulomb, offset : bool
         Fit the Coulomb friction / the constant offset (both on by default).
@@ -80,10 +80,9 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
     """
     nominal = plant.actuator
     bw = default_bandwidth(run.fs) if bandwidth is None else bandwidth
-    sig = motor_signals(run.time, run.current, run.position, bw,
-                        velocity=run.velocity, current_timing=run.current_timing)
+    sig = motor_signals(run, bw)
     names, cols = _columns(sig, coulomb, offset)
-    notes = [f"current taken as {run.current_timing} (see Experiment.current_timing)"]
+    notes = [f"current taken as {run.current_timing} (see flexsense.Log, current_timing)"]
     if second is None:
         kt = nominal.torque_constant
         data = compress(np.column_stack(cols), kt * sig.current, names)
@@ -102,8 +101,7 @@ def identify_actuator(plant: Plant, run: Experiment, *, second: Experiment | Non
     else:
         if not second.added_inertia > 0:
             raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
-        sig2 = motor_signals(second.time, second.current, second.position, bw,
-                        velocity=second.velocity, current_timing=second.current_timing)
+        sig2 = motor_signals(second, bw)
         _, cols2 = _columns(sig2, coulomb, offset)
         # the current stays the output (its sensor noise is the only output noise): with
         # u = 1/k_t, i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)

@@ -51,12 +51,12 @@ import numpy as np
 import scipy.integrate
 import scipy.signal
 
+from ..dsp import zero_phase_highpass
 from ..errors import ConfigError, IdentificationError
+from ..io.log import Log
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant
 from ..plant.symbolic import SymbolicPlant
-from ..dsp import zero_phase_highpass
-from .experiment import Experiment
 from .lsq import compress, compress_instrumented, solve_bounded, with_residuals_of
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
@@ -127,7 +127,7 @@ def _check_request(plant: Plant, method: str) -> None:
         raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
 
 
-def identify_chain(plant: Plant, run: Experiment, method: str = "corrected", *,
+def identify_chain(plant: Plant, run: Log, method: str = "corrected", *,
                    bandwidth: float | None = None,
                    highpass: float | None = None) -> IdentificationResult:
     """Identify the chain's stiffness and damping (``paper`` or ``corrected``; for
@@ -138,7 +138,7 @@ def identify_chain(plant: Plant, run: Experiment, method: str = "corrected", *,
     plant : Plant
         The actuator as identified in experiment 1, the chain's inertias (and, for a
         non-uniform chain, its relative stiffness/damping profile).
-    run : Experiment
+    run : Log
         A rigid-mode log.
     method : {"paper", "corrected"}
     bandwidth : float, optional
@@ -156,8 +156,7 @@ def identify_chain(plant: Plant, run: Experiment, method: str = "corrected", *,
     """
     _check_request(plant, method)
     bw = default_bandwidth(run.fs, plant) if bandwidth is None else bandwidth
-    sig = motor_signals(run.time, run.current, run.position, bw,
-                        velocity=run.velocity, current_timing=run.current_timing)
+    sig = motor_signals(run, bw)
     return rigid_fit(plant, sig, method, highpass)
 
 

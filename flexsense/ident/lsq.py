@@ -15,9 +15,9 @@ condition number is reported, and above :data:`MAX_CONDITION` the problem is ref
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
-import dataclasses
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Sequence

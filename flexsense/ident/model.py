@@ -32,9 +32,9 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError, IdentificationError
+from ..io.log import Log
 from ..plant.parameters import Chain, Plant
 from .chain import reflected_torque, rigid_fit
-from .experiment import Experiment
 from .regressors import default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -95,7 +95,7 @@ def midpoints(a: np.ndarray) -> np.ndarray:
     return (-p[:-3] + 9 * p[1:-2] + 9 * p[2:-1] - p[3:]) / 16
 
 
-def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = False,
+def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                          bandwidth: float | None = None,
                          progress: Callable[[int, float], None] | None = None
                          ) -> IdentificationResult:
@@ -106,7 +106,7 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
     plant : Plant
         Identified actuator; chain inertias; the chain's k and c as relative profile and
         fallback starting point.
-    run : Experiment
+    run : Log
         Any log of the loaded actuator (rigid-mode or broadband).
     per_spring : bool
         One k and one c per spring instead of a scale on the plant's profile.
@@ -126,8 +126,7 @@ def identify_chain_model(plant: Plant, run: Experiment, *, per_spring: bool = Fa
     chain = plant.chain
     n = chain.n
     bw = default_bandwidth(run.fs, plant, run.current) if bandwidth is None else bandwidth
-    sig = motor_signals(run.time, run.current, run.position, bw,
-                        velocity=run.velocity, current_timing=run.current_timing)
+    sig = motor_signals(run, bw)
     tau_obs = reflected_torque(plant, sig)
     notes = []
     try:

@@ -23,8 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from ..errors import IdentificationError
 from ..dsp import align_current, central_derivatives, zero_phase_lowpass
+from ..errors import IdentificationError
+from ..io.log import Log
 from ..plant.linear import modes
 from ..plant.parameters import Plant
 
@@ -100,26 +101,26 @@ class MotorSignals:
         return int(self.time.size)
 
 
-def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
-                  bandwidth: float, *, velocity: np.ndarray | None = None, order: int = 4,
-                  edge: int | None = None, current_timing: str = "held") -> MotorSignals:
+def motor_signals(log: Log, bandwidth: float, *, order: int = 4,
+                  edge: int | None = None) -> MotorSignals:
     """Filter, differentiate and align a log's motor signals (see the module notes).
 
     Parameters
     ----------
-    time, current, position : ndarray, shape (N,)
-        [s], [A], [rad]; uniformly sampled.
+    log : Log
+        Time, current, position (and velocity, when logged); its ``current_timing``
+        decides the alignment: ``held`` aligns the current to the central differences,
+        ``sampled`` leaves it as logged.
     bandwidth : float
         Zero-phase low-pass cut-off [rad/s].
-    velocity : ndarray, shape (N,), optional
-        Logged motor velocity [rad/s].
-    order : int
-        Butterworth order.
+    order : int, optional
+        Butterworth order (default 4).
     edge : int, optional
         Samples dropped at each end; default ``max(50, 20 / (bandwidth·dt))``.
-    current_timing : {"held", "sampled"}
-        See :class:`~flexsense.ident.Experiment`: ``held`` aligns the current to the
-        central differences, ``sampled`` leaves it as logged.
+
+    Returns
+    -------
+    MotorSignals
 
     Raises
     ------
@@ -127,9 +128,7 @@ def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
         If the log is too short for the band (fewer than ten periods of the cut-off would
         remain after the edges are dropped).
     """
-    time = np.asarray(time, dtype=float)
-    n = time.size
-    dt = float((time[-1] - time[0]) / (n - 1))
+    time, n, dt = log.time, log.n_samples, log.dt
     if edge is None:
         edge = max(50, int(math.ceil(20.0 / (bandwidth * dt))))
     if n - 2 * edge < 10 * max(1, int(math.ceil(2 * math.pi / (bandwidth * dt)))):
@@ -137,12 +136,12 @@ def motor_signals(time: np.ndarray, current: np.ndarray, position: np.ndarray,
             f"log: {n} samples are too few for a {bandwidth:.4g} rad/s band ({edge} samples are "
             f"dropped at each end); record a longer log or raise the band"
         )
-    i = align_current(current) if current_timing == "held" else np.asarray(current, dtype=float)
-    cols = [i, np.asarray(position, dtype=float)]
-    if velocity is not None:
-        cols.append(np.asarray(velocity, dtype=float))
+    i = align_current(log.current) if log.current_timing == "held" else log.current
+    cols = [i, log.position]
+    if log.velocity is not None:
+        cols.append(log.velocity)
     filt = zero_phase_lowpass(np.column_stack(cols), bandwidth, dt, order=order)
-    if velocity is None:
+    if log.velocity is None:
         w, a = central_derivatives(filt[:, 1], dt)
     else:
         w = filt[:, 2]

@@ -19,10 +19,10 @@ import io
 import math
 import os
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import Callable, Mapping
+from typing import Callable, Literal, Mapping
 
 import numpy as np
 
@@ -32,6 +32,7 @@ from .atomic import atomic_write_text
 
 __all__ = [
     "Log",
+    "CURRENT_TIMINGS",
     "UNITS",
     "MIN_SAMPLES",
     "MAX_JITTER",
@@ -66,49 +67,115 @@ UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType(
 )
 
 
+CurrentTiming = Literal["held", "sampled"]
+CURRENT_TIMINGS: tuple[str, ...] = ("held", "sampled")
+
+
 @dataclass(frozen=True)
 class Log:
-    """A log in SI units, time on axis 0.
+    """One log, from the file to the estimators: motor signals in SI units, time on axis 0,
+    and what is known about how they were taken.
+
+    Parameters
+    ----------
+    time : ndarray, shape (N,)
+        [s], increasing, uniformly sampled (N >= 2).
+    current : ndarray, shape (N,)
+        Motor current [A].
+    position : ndarray, shape (N,)
+        Motor position [rad] at ``t_k``.
+    velocity : ndarray, shape (N,), optional
+        Motor velocity [rad/s] when logged.
+    truth : mapping of str to ndarray, optional
+        ``true_*`` columns (simulator ground truth), never used by estimators.
+    source : str, optional
+        Where the log came from (file name), for messages.
+    columns : tuple of str, optional
+        Every column of the file, in file order.
+    current_timing : {"held", "sampled"}, optional
+        ``held`` (default): current k is the one applied over [t_k, t_k+1) (a drive's
+        zero-order hold, and flexsense's simulator); the identifications then align it to
+        the central differences as the mean of currents k−1 and k. ``sampled``: current k
+        was measured at t_k together with the position (data loggers that sample both
+        channels, such as the EMPS benchmark). Half a sample of skew is enough to bias
+        friction and damping (DESIGN.md, point 5), so this is a property of the log.
+    added_inertia : float, optional
+        Known inertia added to the motor for this run [kg·m²] (0 for the plain run); a
+        second run with a known added inertia resolves the scale of experiment 1.
 
     Attributes
     ----------
-    time : ndarray, shape (N,)
-        [s], strictly increasing, uniformly sampled.
-    current : ndarray, shape (N,)
-        Motor current [A], held over ``[t_k, t_k+1)``.
-    position : ndarray, shape (N,)
-        Motor position [rad] at ``t_k``.
-    velocity : ndarray, shape (N,) or None
-        Motor velocity [rad/s] when logged.
-    truth : mapping of str to ndarray
-        ``true_*`` columns (simulator ground truth), never used by estimators.
-    source : str
-        Where the log came from (file name), for messages.
-    columns : tuple of str
-        Every column of the file, in file order.
+    dt : float
+        Mean sample interval [s], computed once from ``time``.
+
+    Raises
+    ------
+    DataError
+        Arrays of different shapes, fewer than two samples, an unknown timing or a negative
+        added inertia.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense import Log
+    >>> t = np.arange(1000) * 1e-3
+    >>> log = Log(t, np.zeros_like(t), np.sin(t))
+    >>> log.fs, log[100:].n_samples
+    (1000.0, 900)
     """
 
     time: np.ndarray
     current: np.ndarray
     position: np.ndarray
     velocity: np.ndarray | None = None
-    truth: Mapping[str, np.ndarray] = field(default_factory=dict)
+    truth: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
     source: str = "<memory>"
     columns: tuple[str, ...] = ()
+    current_timing: CurrentTiming = "held"
+    added_inertia: float = 0.0
+    dt: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.time, dtype=float)
+        if t.ndim != 1 or t.size < 2:
+            raise DataError(f"{self.source}: time: expected shape (N,) with N >= 2, found "
+                            f"{t.shape}")
+        object.__setattr__(self, "time", t)
+        names = ("current", "position") + (("velocity",) if self.velocity is not None else ())
+        for name in names:
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != t.shape:
+                raise DataError(f"{self.source}: {name}: expected shape {t.shape}, found "
+                                f"{arr.shape}")
+            object.__setattr__(self, name, arr)
+        if self.current_timing not in CURRENT_TIMINGS:
+            raise DataError(f"{self.source}: current_timing: expected 'held' or 'sampled', "
+                            f"found {self.current_timing!r}")
+        added = self.added_inertia
+        if (isinstance(added, bool) or not isinstance(added, (int, float))
+                or not math.isfinite(added) or added < 0):
+            raise DataError(f"{self.source}: added_inertia: expected a number >= 0 [kg m^2], "
+                            f"found {added!r}")
+        object.__setattr__(self, "dt", float((t[-1] - t[0]) / (t.size - 1)))
 
     @property
     def n_samples(self) -> int:
+        """Number of samples N."""
         return int(self.time.size)
-
-    @property
-    def dt(self) -> float:
-        """Mean sample interval [s]."""
-        return float((self.time[-1] - self.time[0]) / (self.time.size - 1))
 
     @property
     def fs(self) -> float:
         """Sampling rate [Hz]."""
         return 1.0 / self.dt
+
+    def __getitem__(self, rows: slice) -> Log:
+        """The same log over a contiguous range of rows (``log[3000:]``), truth included."""
+        if not isinstance(rows, slice) or rows.step not in (None, 1):
+            raise TypeError(f"a log is indexed by a contiguous slice of rows, found {rows!r}")
+        return replace(self, time=self.time[rows], current=self.current[rows],
+                       position=self.position[rows],
+                       velocity=None if self.velocity is None else self.velocity[rows],
+                       truth=MappingProxyType({k: v[rows] for k, v in self.truth.items()}))
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..plant.parameters import Chain
 from ..dsp import DiscreteFilter, check_gain, proper_derivative
+from ..plant.parameters import Chain
 
 __all__ = ["ChainEstimate", "ChainObserver", "spring_filter"]
 

@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from ..errors import ObserverDesignError
 from ..dsp import DiscreteFilter
+from ..errors import ObserverDesignError
 
 __all__ = ["CompensatedDoubleIntegrator"]
 

@@ -23,8 +23,8 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import ObserverDesignError
 from ..dsp import DiscreteFilter, check_gain
+from ..errors import ObserverDesignError
 
 __all__ = ["DisturbanceObserver"]
 

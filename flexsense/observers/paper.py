@@ -25,10 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..dsp import align_current, central_derivatives, check_gain, proper_derivative, zero_phase_lowpass
 from ..errors import ConfigError, DataError
 from ..plant.parameters import Actuator, Plant
 from .chain import ChainObserver, spring_filter
-from ..dsp import align_current, central_derivatives, check_gain, proper_derivative, zero_phase_lowpass
 from .disturbance import DisturbanceObserver
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
 

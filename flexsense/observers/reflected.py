@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..plant.parameters import Actuator
 from ..dsp import DiscreteFilter, check_gain
+from ..plant.parameters import Actuator
 
 __all__ = ["ActuatorVariations", "ReflectedTorqueObserver"]
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
 from ..dsp import DiscreteFilter
+from ..errors import ConfigError
 
 __all__ = ["RigidMotion"]
 

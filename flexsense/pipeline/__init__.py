@@ -6,7 +6,17 @@ Sits between :mod:`flexsense.io` and :mod:`flexsense.cli` in the one-way import 
 """
 
 from .batch import BatchReport, JobRecord, default_workers, run_batch, summary_doc
-from .jobs import STEP_OPTIONS, STEPS, Job, JobOutcome, check_job_name, job_hash, jobs_from_logs, read_jobs, run_job
+from .jobs import (
+    STEP_OPTIONS,
+    STEPS,
+    Job,
+    JobOutcome,
+    check_job_name,
+    job_hash,
+    jobs_from_logs,
+    read_jobs,
+    run_job,
+)
 from .steps import (
     Estimate,
     EstimateOptions,

@@ -33,8 +33,8 @@ import os
 import signal
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from multiprocessing import forkserver
+from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping
 
 from ..errors import ConfigError, DataError, FlexsenseError

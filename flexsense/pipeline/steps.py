@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Mapping
 
 import numpy as np
 
+from ..dsp import friction_sign
 from ..errors import ConfigError, DataError
-from ..ident import Experiment, IdentificationResult, identify_actuator, identify_chain, identify_chain_model
+from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
 from ..io import Log
 from ..observers import (
     PaperEstimator,
@@ -28,7 +29,6 @@ from ..observers import (
     paper_offline,
     rts_smoother,
 )
-from ..dsp import friction_sign
 from ..plant import Plant, check_nonnegative, check_positive, output_matrix
 
 __all__ = [
@@ -203,13 +203,11 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
     ``progress``: per-iteration callback of the ``model`` fit, see
     :func:`flexsense.ident.identify_chain_model`; ``plant_name``: the plant's file or
     preset, for messages)."""
-    def experiment(lg: Log, added: float = 0.0) -> Experiment:
-        return Experiment(lg.time, lg.current, lg.position, lg.velocity, added,
-                          options.current_timing, lg.source)
-
+    run = replace(log, current_timing=options.current_timing)
     if options.kind == "actuator":
-        run2 = None if second is None else experiment(second, added_inertia)
-        return identify_actuator(plant, experiment(log), second=run2, coulomb=options.coulomb,
+        run2 = None if second is None else replace(second, current_timing=options.current_timing,
+                                                         added_inertia=added_inertia)
+        return identify_actuator(plant, run, second=run2, coulomb=options.coulomb,
                                  offset=options.offset, bandwidth=options.bandwidth)
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
@@ -217,9 +215,9 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
         raise ConfigError(f"{plant_name}: chain identification needs a [chain] with its "
                           "inertias in the plant")
     if options.method == "model":
-        return identify_chain_model(plant, experiment(log), per_spring=options.per_spring,
+        return identify_chain_model(plant, run, per_spring=options.per_spring,
                                     bandwidth=options.bandwidth, progress=progress)
-    return identify_chain(plant, experiment(log), options.method, bandwidth=options.bandwidth)
+    return identify_chain(plant, run, options.method, bandwidth=options.bandwidth)
 
 
 def check_truth_matches(log: Log, plant: Plant) -> None:

@@ -11,8 +11,8 @@ from .linear import (
     parameter_vector,
     quasi_static_compliance,
     state_matrices,
-    to_scipy,
     to_control,
+    to_scipy,
 )
 from .parameters import Actuator, Chain, ObserverGains, Plant, check_nonnegative, check_positive
 from .presets import PRESETS, preset

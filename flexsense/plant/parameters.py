@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+
 from ..errors import ConfigError
 
 __all__ = ["Actuator", "Chain", "ObserverGains", "Plant", "check_finite", "check_positive",
