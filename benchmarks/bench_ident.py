@@ -72,13 +72,13 @@ def main() -> None:
             for m in ("corrected", "model"):
                 q = (identify_chain(p, fourier, m) if m == "corrected"
                      else identify_chain_model(start, fourier)).parameters
-                res[m + "*"].append((pct(q["stiffness"], 1.2), pct(q["damping"], 0.004)))
+                res[m + "*"].append((pct(q["stiffness"][0], 1.2), pct(q["damping"][0], 0.004)))
             broad = run(p, multisine(18, FS, 0.3, (1.0, 300.0)), s, bias=80.0, skip=3000)
             for m in ("paper", "corrected"):
                 q = identify_chain(p, rigid, m).parameters
-                res[m].append((pct(q["stiffness"], 1.2), pct(q["damping"], 0.004)))
+                res[m].append((pct(q["stiffness"][0], 1.2), pct(q["damping"][0], 0.004)))
             q = identify_chain_model(start, broad).parameters
-            res["model"].append((pct(q["stiffness"], 1.2), pct(q["damping"], 0.004)))
+            res["model"].append((pct(q["stiffness"][0], 1.2), pct(q["damping"][0], 0.004)))
         for m, vals in res.items():
             v = np.array(vals)
             print(f"  {name:10s} {m:10s} {v[:, 0].mean():+8.3f} ± {v[:, 0].std():5.3f}"

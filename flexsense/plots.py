@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,8 @@ from .errors import ConfigError
 from .ident import FitSeries
 from .io import atomic_write_bytes
 
-__all__ = ["require_matplotlib", "save_figure", "plot_excitation", "plot_fit", "plot_estimate"]
+__all__ = ["require_matplotlib", "save_figure", "plot_excitation", "plot_fit", "plot_estimate",
+           "plot_estimates"]
 
 
 def require_matplotlib():
@@ -90,6 +92,39 @@ def plot_estimate(path: str | Path, time: np.ndarray, tau_ext: np.ndarray,
     if truth is not None:
         ax.plot(time, truth, lw=1.6, color="black", label="true")
     ax.plot(time, tau_ext, lw=0.8, color="tab:blue", label="estimate")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("external torque [N m]")
+    ax.set_title(title)
+    ax.legend(loc="upper right", fontsize=8)
+    save_figure(fig, path)
+
+
+def plot_estimates(path: str | Path, time: np.ndarray, truth: np.ndarray,
+                   estimates: Mapping[str, np.ndarray], title: str) -> None:
+    """Several external-torque estimates against the truth (the demo's figure).
+
+    Parameters
+    ----------
+    path : path-like
+        PNG to write (atomically).
+    time : ndarray, shape (N,)
+        [s].
+    truth : ndarray, shape (N,)
+        True external torque [N·m].
+    estimates : mapping of str to ndarray, each shape (N,)
+        Label → estimate [N·m].
+    title : str
+
+    Raises
+    ------
+    ConfigError
+        Without matplotlib.
+    """
+    plt = require_matplotlib()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    ax.plot(time, truth, lw=2, label="true")
+    for name, v in estimates.items():
+        ax.plot(time, v, lw=0.8, label=name)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("external torque [N m]")
     ax.set_title(title)

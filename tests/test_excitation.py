@@ -68,8 +68,8 @@ def test_identification_from_the_rigid_design_meets_its_bounds(name):
     start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)
     r = identify_chain_model(start, Log(res.time[3000:], res.current[3000:],
                                                res.position[3000:]))
-    assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
-    assert r.parameters["damping"] == pytest.approx(0.004, rel=0.05)
+    assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)
+    assert r.parameters["damping"][0] == pytest.approx(0.004, rel=0.05)
 
 
 def test_shapers_cancel_residual_vibration_of_a_step():
@@ -124,7 +124,7 @@ def test_optimal_chain_design_beats_plain_and_predicts_the_errors():
         res = simulate(p, x, FS, seed=seed, measurement=Measurement(0.0, 1e-3))
         r = identify_chain_model(start, Log(res.time[2000:], res.current[2000:],
                                                    res.position[2000:]))
-        errs.append((r.parameters["stiffness"] - 1.2, r.parameters["damping"] - 0.004))
+        errs.append((r.parameters["stiffness"][0] - 1.2, r.parameters["damping"][0] - 0.004))
     rms = np.sqrt(np.mean(np.square(errs), axis=0))
     for value, name in zip(rms, ("stiffness", "damping")):
         assert 0.5 <= value / ps[name] <= 2.0, (name, value, ps[name])

@@ -149,9 +149,9 @@ def test_rigid_mode_fit_noise_free_paper_bias_and_correction(name):
     j = np.array(p.chain.inertias)
     s = np.cumsum(j[::-1])[::-1]
     factor = np.sum((s / s[0]) ** 2)  # DESIGN.md point 2, closed form
-    assert paper.parameters["stiffness"] == pytest.approx(1.2 / factor, rel=0.005)
-    assert corrected.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
-    assert corrected.parameters["damping"] == pytest.approx(0.004, rel=0.05)
+    assert paper.parameters["stiffness"][0] == pytest.approx(1.2 / factor, rel=0.005)
+    assert corrected.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)
+    assert corrected.parameters["damping"][0] == pytest.approx(0.004, rel=0.05)
     assert corrected.details["stiffness_factor"] == pytest.approx(factor, rel=1e-9)
 
 
@@ -160,7 +160,7 @@ def test_rigid_mode_fit_with_noise_stays_within_its_measured_bias():
     # bias (see flexsense/ident/chain.py); k is still within 3 %
     p = preset("table1")
     r = identify_chain(p, rigid_log(p, noise=True), "corrected")
-    assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.03)
+    assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.03)
 
 
 @pytest.mark.parametrize("name", ["table1", "two-mass"])
@@ -171,8 +171,8 @@ def test_model_method_on_broadband_noisy_log(name):
     run = Log(res.time[3000:], res.current[3000:], res.position[3000:])
     start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)  # 17 %, 50 % off
     r = identify_chain_model(start, run)
-    assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
-    assert r.parameters["damping"] == pytest.approx(0.004, rel=0.05)
+    assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)
+    assert r.parameters["damping"][0] == pytest.approx(0.004, rel=0.05)
     assert r.solver.status == "converged"
 
 
@@ -283,8 +283,8 @@ def test_corrected_fit_on_the_rigid_design(name):
     res = simulate(p, x, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=2)
     r = identify_chain(p, Log(res.time[3000:], res.current[3000:], res.position[3000:]),
                        "corrected")
-    assert r.parameters["stiffness"] == pytest.approx(1.2, rel=0.005)
-    assert r.parameters["damping"] == pytest.approx(0.004, rel=0.05)
+    assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)
+    assert r.parameters["damping"][0] == pytest.approx(0.004, rel=0.05)
     assert abs(r.details["dynamic_stiffness_factor"] - 1) < 0.02
 
 

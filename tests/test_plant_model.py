@@ -125,5 +125,5 @@ def test_mode_shapes_are_mass_normalised_eigenvectors():
 
 
 def test_unloaded_actuator_has_no_modes():
-    with pytest.raises(ConfigError, match="no flexible modes"):
+    with pytest.raises(ConfigError, match=r"modal analysis needs a \[chain\]"):
         modes(preset("table1-actuator"))

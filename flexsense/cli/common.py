@@ -41,12 +41,17 @@ def add_log_options(parser: argparse.ArgumentParser) -> None:
                         help="units of the log's columns (converted to SI)")
 
 
+def json_text(kind: str, body: Mapping[str, Any]) -> str:
+    """One JSON object with ``schema_version`` and ``kind`` first, as text (ends in a
+    newline)."""
+    doc: dict[str, Any] = {"schema_version": SCHEMA_VERSION, "kind": kind}
+    doc.update(body)
+    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+
+
 def emit_json(kind: str, body: Mapping[str, Any]) -> None:
     """Print one JSON object with ``schema_version`` on stdout."""
-    doc = {"schema_version": SCHEMA_VERSION, "kind": kind}
-    doc.update(body)
-    json.dump(doc, sys.stdout, indent=2, allow_nan=False)
-    sys.stdout.write("\n")
+    sys.stdout.write(json_text(kind, body))
 
 
 def _bounded_float(name: str, allow_zero: bool):

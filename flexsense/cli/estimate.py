@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from ..io import load_plant, read_log, write_table
-from ..pipeline import EstimateOptions, estimate_log, parse_torque_model
+from ..observers import TorqueSpec
+from ..pipeline import EstimateOptions, estimate_log
+from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, ENCODER_COUNTS_PER_REV
 from .common import (
     add_log_options,
     add_plot_option,
@@ -47,13 +48,13 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    help="kalman/smoother: the mass carrying the external torque, 0 for the "
                    "motor (default the last; the motor for a plant without a chain)")
     p.add_argument("--encoder-resolution", type=positive_float("encoder-resolution"),
-                   default=d(2 * math.pi / 16384), metavar="Q",
+                   default=d(DEFAULT_ENCODER_RESOLUTION), metavar="Q",
                    help="kalman/smoother: the encoder's quantum in SI units, rad or m "
-                   "(default 2 pi/16384 rad)")
+                   f"(default 2 pi/{ENCODER_COUNTS_PER_REV} rad)")
     p.add_argument("--current-noise", type=nonnegative_float("current-noise"),
-                   default=d(1e-3), metavar="A",
+                   default=d(DEFAULT_CURRENT_NOISE), metavar="A",
                    help="kalman/smoother: the current sensor's noise sigma [A] (default 0.001)")
-    p.add_argument("--torque-model", type=argparse_type("torque-model", _torque_model),
+    p.add_argument("--torque-model", type=argparse_type("torque-model", TorqueSpec.parse),
                    default=d(None),
                    metavar="MODEL",
                    help="kalman/smoother: model of the external torque: random-walk, "
@@ -70,11 +71,6 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    help="how the log's current relates to its position samples: 'held' "
                    "(current k applied over [t_k, t_k+1)) or 'sampled' (measured at t_k) "
                    "(default held)")
-
-
-def _torque_model(text: str) -> str:
-    parse_torque_model(text)
-    return text
 
 
 def estimate_options(args: argparse.Namespace) -> EstimateOptions:

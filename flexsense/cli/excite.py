@@ -9,14 +9,11 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..excitation import (
-    ExcitationDesign,
+    broadband_excitation,
     flexible_content,
-    multisine,
     optimal_excitation,
-    resonance_bands,
     rigid_excitation,
 )
-from ..excitation.signals import crest_factor
 from ..io import load_plant, write_table
 from .common import emit_json, positive_float, say
 

@@ -74,13 +74,10 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots) -> in
         emit_json(result.kind, result.to_dict())
         return 0
     print(f"{result.kind} identification ({result.method}), {result.n_samples} samples")
-    for name, value in result.parameters.items():
-        err = result.stderr[name]
-        if isinstance(value, tuple):
-            text = ", ".join(f"{v:.6g} ± {e:.2g}" for v, e in zip(value, err))  # type: ignore[arg-type]
-        else:
-            text = f"{value:.6g} ± {err:.2g}"
-        print(f"  {name:17s} {text}")
+    for name in result.parameters:
+        pairs = list(zip(result.values(name), result.errors(name)))
+        shown = pairs[:1] if result.is_uniform else pairs
+        print(f"  {name:17s} " + ", ".join(f"{v:.6g} ± {e:.2g}" for v, e in shown))
     print(f"  fit {result.fit_percent:.2f} %, rms residual {result.rms_residual:.3g} N m, "
           f"condition number {result.condition_number:.3g}")
     for note in result.notes:

@@ -44,6 +44,8 @@ import numpy as np
 from ..errors import ConfigError
 from ..observers import DisturbanceObserver, SteadyStateKalman, TorqueModel, kalman_design
 from ..plant import Plant, check_nonnegative, check_positive, output_matrix
+from ..plant.parameters import require_chain
+from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
 
 __all__ = ["Contact", "TorqueController", "SensorlessTorqueLoop", "step_response_figures"]
 
@@ -117,10 +119,8 @@ class TorqueController:
     def for_plant(cls, plant: Plant, bandwidth: float = 2.0, i_max: float = 5.0
                   ) -> "TorqueController":
         """Gains for a torque loop of ``bandwidth`` [rad/s] on ``plant`` (the model)."""
-        if plant.chain is None:
-            raise ConfigError("plant.chain: torque control at the last mass needs a [chain]")
+        ch = require_chain(plant, "torque control at the last mass")
         check_positive("controller", "bandwidth", bandwidth)
-        ch = plant.chain
         damping = 0.65 * math.sqrt(ch.stiffness[0] * ch.inertias[0])
         return cls(bandwidth, 0.0, damping, 2.5 * bandwidth, i_max)
 
@@ -143,10 +143,9 @@ class SensorlessTorqueLoop:
     """
 
     def __init__(self, model: Plant, controller: TorqueController, dt: float,
-                 torque_model: TorqueModel = TorqueModel(), *, current_noise: float = 1e-3,
-                 encoder_resolution: float = 2 * math.pi / 16384) -> None:
-        if model.chain is None:
-            raise ConfigError("model.chain: torque control at the last mass needs a [chain]")
+                 torque_model: TorqueModel = TorqueModel(), *, current_noise: float = DEFAULT_CURRENT_NOISE,
+                 encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION) -> None:
+        require_chain(model, "torque control at the last mass", name="model")
         self.model, self.controller, self.dt = model, controller, dt
         design = kalman_design(model, dt, torque_model, current_noise=current_noise,
                                encoder_resolution=encoder_resolution)

@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 import scipy.signal
+from numpy.typing import ArrayLike
 
 from ..errors import ObserverDesignError
 
@@ -55,8 +56,8 @@ def check_gain(name: str, value: float, dt: float, limit: float = 0.5) -> float:
     return float(value)
 
 
-def discretize_tf(num: Sequence[float], den: Sequence[float], dt: float, method: Method
-               ) -> tuple[np.ndarray, np.ndarray]:
+def discretize_tf(num: ArrayLike, den: ArrayLike, dt: float, method: Method
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Discrete ``(b, a)`` in powers of z⁻¹ of the continuous ``num(s)/den(s)``.
 
     Parameters
@@ -72,17 +73,17 @@ def discretize_tf(num: Sequence[float], den: Sequence[float], dt: float, method:
     b, a : ndarray, same length, ``a[0] = 1``
         A one-sample delay (ZOH of a strictly proper filter) is a leading zero of ``b``.
     """
-    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-    den = np.atleast_1d(np.asarray(den, dtype=float))
-    if not np.any(num):
+    n_s = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
+    d_s = np.atleast_1d(np.asarray(den, dtype=float))
+    if not np.any(n_s):
         return np.zeros(1), np.ones(1)
-    if den.size == 1:
-        return num / den, np.ones(1)
+    if d_s.size == 1:
+        return n_s / d_s, np.ones(1)
     with warnings.catch_warnings():
         # ZOH leaves a round-off leading numerator term where the exact one is zero;
         # scipy warns about it, and it is cleaned just below.
         warnings.simplefilter("ignore", scipy.signal.BadCoefficients)
-        numd, dend, _ = scipy.signal.cont2discrete((num, den), dt, method=method)
+        numd, dend, _ = scipy.signal.cont2discrete((n_s, d_s), dt, method=method)
     numd = np.atleast_1d(np.squeeze(numd)).astype(float)
     numd[np.abs(numd) < 1e-13 * np.abs(numd).max()] = 0.0
     dend = np.atleast_1d(np.squeeze(dend)).astype(float)
@@ -102,21 +103,20 @@ class DiscreteFilter:
         Coefficients in powers of z⁻¹; ``a[0]`` must be non-zero.
     """
 
-    def __init__(self, b: Sequence[float], a: Sequence[float]) -> None:
-        b = np.atleast_1d(np.asarray(b, dtype=float))
-        a = np.atleast_1d(np.asarray(a, dtype=float))
-        if b.ndim != 1 or a.ndim != 1 or a[0] == 0:
+    def __init__(self, b: ArrayLike, a: ArrayLike) -> None:
+        bb = np.atleast_1d(np.asarray(b, dtype=float))
+        aa = np.atleast_1d(np.asarray(a, dtype=float))
+        if bb.ndim != 1 or aa.ndim != 1 or aa[0] == 0:
             raise ObserverDesignError("filter: expected 1-D b and a with a[0] != 0")
-        size = max(b.size, a.size)
-        b = np.concatenate([b, np.zeros(size - b.size)]) / a[0]
-        a = np.concatenate([a, np.zeros(size - a.size)]) / a[0]
-        self.b, self.a = b, a
-        self._b = [float(v) for v in b]
-        self._a = [float(v) for v in a]
+        size = max(bb.size, aa.size)
+        self.b = np.concatenate([bb, np.zeros(size - bb.size)]) / aa[0]
+        self.a = np.concatenate([aa, np.zeros(size - aa.size)]) / aa[0]
+        self._b = [float(v) for v in self.b]
+        self._a = [float(v) for v in self.a]
         self.state = np.zeros(size - 1)
 
     @classmethod
-    def from_tf(cls, num: Sequence[float], den: Sequence[float], dt: float,
+    def from_tf(cls, num: ArrayLike, den: ArrayLike, dt: float,
                 method: Method) -> "DiscreteFilter":
         """Discretise a continuous transfer function (see :func:`discretize_tf`)."""
         return cls(*discretize_tf(num, den, dt, method))

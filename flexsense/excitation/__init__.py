@@ -6,8 +6,8 @@
 multisines (CasADi + IPOPT); :mod:`.metrics` band energy and flexible-mode content.
 """
 
-from .broadband import broadband_band, broadband_excitation
 from .bands import ResonanceBand, resonance_bands
+from .broadband import broadband_band, broadband_excitation
 from .metrics import FlexibleContent, band_energy_db, flexible_content
 from .optimal import chain_sensitivities, optimal_excitation
 from .shaping import METHODS, ExcitationDesign, rigid_excitation, shaper_impulses

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import DesignError
 from ..plant.linear import modes, parameter_names, parameter_vector
-from ..plant.parameters import Plant
+from ..plant.parameters import Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
 
 __all__ = ["ResonanceBand", "resonance_bands"]
@@ -52,8 +52,7 @@ def resonance_bands(plant: Plant, uncertainty: Mapping[str, float] | None = None
     margin : float
         Relative half-width before widening (0.1 = ±10 %).
     """
-    if plant.chain is None:
-        raise DesignError("plant.chain: the unloaded actuator has no resonances to avoid")
+    require_chain(plant, "the resonance-band design", error=DesignError)
     unc = {"stiffness": 0.2} if uncertainty is None else dict(uncertainty)
     for key, val in unc.items():
         if key not in _GROUPS:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import DesignError
 from ..plant.linear import mass_damping_stiffness
-from ..plant.parameters import Plant
+from ..plant.parameters import Plant, require_chain
 from ..plant.simulate import Measurement, PositionLoop, simulate
 
 __all__ = ["band_energy_db", "FlexibleContent", "flexible_content"]
@@ -54,8 +54,7 @@ def flexible_content(plant: Plant, current: np.ndarray, fs: float,
     ``K d = J_tot e_0 − M 1`` (torque on the motor, inertial loads on every mass) and
     ``Σ J_i d_i = 0``; the flexible deflection is what the masses do beyond ``θ_r + d·a``.
     """
-    if plant.chain is None:
-        raise DesignError("plant.chain: the unloaded actuator has no flexible content")
+    require_chain(plant, "the flexible-content metric", error=DesignError)
     res = simulate(plant, current, fs, loop=loop, measurement=Measurement.exact())
     m, _, k = mass_damping_stiffness(plant)
     j = np.diag(m)

@@ -43,7 +43,8 @@ import numpy as np
 
 from ..errors import DesignError
 from ..plant.linear import parameter_vector
-from ..plant.parameters import Plant
+from ..plant.parameters import Plant, require_chain
+from ..plant.simulate import DEFAULT_CURRENT_NOISE
 from ..plant.symbolic import SymbolicPlant
 from .bands import resonance_bands
 from .metrics import band_energy_db
@@ -114,7 +115,7 @@ def _select(k: np.ndarray, count: int) -> np.ndarray:
 
 def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_max: float, *,
                        band: tuple[float, float] | None = None, n_harmonics: int = 50,
-                       current_noise: float = 1e-3, velocity_limit: float | None = None,
+                       current_noise: float = DEFAULT_CURRENT_NOISE, velocity_limit: float | None = None,
                        position_limit: float | None = None, avoid_resonances: bool = True,
                        grid: int = 2000) -> tuple[np.ndarray, ExcitationDesign]:
     """Design a D-optimal multisine (see module notes).
@@ -152,8 +153,7 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
         raise DesignError(f"i_max: must be a finite number > 0, found {i_max!r}")
     if kind not in ("actuator", "chain"):
         raise DesignError(f"kind: expected 'actuator' or 'chain', found {kind!r}")
-    if kind == "chain" and plant.chain is None:
-        raise DesignError("plant.chain: a chain design needs a [chain] in the plant")
+    chain = require_chain(plant, "a chain design", error=DesignError) if kind == "chain" else None
     n = n_samples(duration, fs)
     w0 = 2 * math.pi * fs / n
     bands = resonance_bands(plant) if (plant.chain is not None and avoid_resonances) else ()
@@ -182,10 +182,11 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
     tg = np.arange(grid) * (n / fs) / grid
     arg = np.outer(tg, omega)
 
-    if kind == "chain":
+    names: tuple[str, ...]
+    if chain is not None:
         sens = chain_sensitivities(plant, omega)
         mk = np.real(np.einsum("ki,kj->kij", sens.conj(), sens))  # (m, 2, 2)
-        scale = np.array([plant.chain.stiffness[0], plant.chain.damping[0]])
+        scale = np.array([chain.stiffness[0], chain.damping[0]])
         names = ("stiffness", "damping")
 
         def fim_expr(a, phase):

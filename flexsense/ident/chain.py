@@ -55,7 +55,7 @@ from ..dsp import zero_phase_highpass
 from ..errors import ConfigError, IdentificationError
 from ..io.log import Log
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
-from ..plant.parameters import Actuator, Chain, Plant
+from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
 from .lsq import compress, compress_instrumented, solve_bounded, with_residuals_of
 from .regressors import MotorSignals, default_bandwidth, motor_signals
@@ -95,8 +95,9 @@ def _profile(chain: Chain) -> tuple[np.ndarray, np.ndarray]:
 
 def correction_factors(plant: Plant) -> tuple[float, float]:
     """(k_1/k_fit, c_1/c_fit) from the symbolic quasi-static compliance."""
-    rk, rc = _profile(plant.chain)
-    unit = dataclasses.replace(plant, chain=Chain(plant.chain.inertias, tuple(rk), tuple(rc)))
+    chain = require_chain(plant, "the centre-of-inertia correction")
+    rk, rc = _profile(chain)
+    unit = dataclasses.replace(plant, chain=Chain(chain.inertias, tuple(rk), tuple(rc)))
     ck, cc = SymbolicPlant(plant.n_masses).compliance(parameter_vector(unit))
     return float(ck), float(cc)
 
@@ -123,8 +124,7 @@ def _highpass_corner(tau: np.ndarray, dt: float) -> float:
 def _check_request(plant: Plant, method: str) -> None:
     if method not in ("paper", "corrected"):
         raise ConfigError(f"method: expected 'paper' or 'corrected', found {method!r}")
-    if plant.chain is None:
-        raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
+    require_chain(plant, "chain identification")
 
 
 def identify_chain(plant: Plant, run: Log, method: str = "corrected", *,
@@ -163,7 +163,7 @@ def identify_chain(plant: Plant, run: Log, method: str = "corrected", *,
 def _regression(plant: Plant, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float):
     """Eq. 35 on the motor signals and a reflected torque: the solution, the columns'
     trends, the samples kept and the (detrended, high-passed) columns."""
-    total = plant.chain.total_inertia
+    total = require_chain(plant, "the fit of eq. 35").total_inertia
     t = sig.time - sig.time[0]
     phi_dot = scipy.integrate.cumulative_trapezoid(tau / total, t, initial=0.0)
     phi = scipy.integrate.cumulative_trapezoid(phi_dot, t, initial=0.0)
@@ -231,9 +231,10 @@ def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float, w_hp
     (k1, c1) to this log's motor motion: the quasi-static model's error at the log's
     frequencies (about −0.6 % on k for the 5-mass rig's Fourier rigid-mode design). A
     damping fitted at its bound (0) stays there (factor 1)."""
-    rk, rc = _profile(plant.chain)
+    given = require_chain(plant, "the dynamic correction")
+    rk, rc = _profile(given)
     probe_c = c1 if c1 > 0 else 1e-3 * k1  # the fit needs some damping to read
-    chain = Chain(plant.chain.inertias, tuple(k1 * rk), tuple(probe_c * rc))
+    chain = Chain(given.inertias, tuple(k1 * rk), tuple(probe_c * rc))
     tau = chain_response(chain, sig.acceleration, sig.dt)
     sol = _regression(plant, sig, tau, "corrected", w_hp)[0]
     fk, fc = factors  # the quasi-static ones (correction_factors)
@@ -245,15 +246,24 @@ def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float, w_hp
     return k1 / kf, (probe_c / cf if c1 > 0 and cf > 0 else 1.0)
 
 
+def rigid_mode_report(plant: Plant, tau: np.ndarray, dt: float) -> dict[str, float]:
+    """:func:`excitation_report` of a reflected torque against the plant's first clamped
+    resonance: a log is a rigid-mode log when ``energy_above_resonance`` is at most
+    :data:`MAX_RESONANT_ENERGY`."""
+    return excitation_report(tau, dt, float(modes(plant, "clamped").omega[0]))
+
+
 def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
-              highpass: float | None = None) -> IdentificationResult:
+              highpass: float | None = None, *, tau: np.ndarray | None = None,
+              report: dict[str, float] | None = None) -> IdentificationResult:
     """The ``paper`` or ``corrected`` fit of :func:`identify_chain` on motor signals that
-    are already filtered and aligned (:func:`.regressors.motor_signals`)."""
+    are already filtered and aligned (:func:`.regressors.motor_signals`); ``tau`` and
+    ``report`` are τ̂_ref and its :func:`rigid_mode_report` when the caller has them."""
     _check_request(plant, method)
     bw = sig.bandwidth
-    tau = reflected_torque(plant, sig)
-    w1 = float(modes(plant, "clamped").omega[0])
-    exc = excitation_report(tau, sig.dt, w1)
+    tau = reflected_torque(plant, sig) if tau is None else tau
+    exc = rigid_mode_report(plant, tau, sig.dt) if report is None else report
+    w1 = exc["first_resonance"]
     if exc["energy_above_resonance"] > MAX_RESONANT_ENERGY:
         raise IdentificationError(
             f"excite below {exc['quasi_static_limit']:.3g} rad/s; the log has "
@@ -295,19 +305,20 @@ def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
         k1, c1_ = k_fit, c_fit
         notes.append("eq. 35 as written: this is the compliance between the motor and the "
                      "chain's centre of inertia, not the first spring (see --method corrected)")
-    rk, rc = _profile(plant.chain)
+    given = require_chain(plant, "chain identification")
+    rk, rc = _profile(given)
     stiff = tuple(float(k1 * r) for r in rk)
     damp = tuple(float(c1_ * r) for r in rc)
-    chain = Chain(plant.chain.inertias, stiff, damp)
-    uniform = plant.chain.is_uniform
+    chain = Chain(given.inertias, stiff, damp)
+    uniform = given.is_uniform
     rms = math.sqrt(sol.rss / sol.n_rows)
     fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2))
     return IdentificationResult(
         kind="chain", method=method,
-        parameters={"stiffness": stiff[0] if uniform else stiff,
-                    "damping": damp[0] if uniform else damp},
-        stderr={"stiffness": float(sk) if uniform else tuple(float(sk * r) for r in rk),
-                "damping": float(sc) if uniform else tuple(float(sc * r) for r in rc)},
+        parameters={"stiffness": stiff, "damping": damp},
+        stderr={"stiffness": tuple(float(sk * r) for r in rk),
+                "damping": tuple(float(sc * r) for r in rc)},
+        is_uniform=uniform,
         rms_residual=rms, fit_percent=fit, condition_number=sol.condition_number,
         n_samples=sol.n_rows, solver=SolverInfo("CLARABEL", sol.status, sol.solve_time),
         plant=dataclasses.replace(plant, chain=chain), details=details, notes=tuple(notes),

@@ -31,10 +31,10 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from ..errors import ConfigError, IdentificationError
+from ..errors import IdentificationError
 from ..io.log import Log
-from ..plant.parameters import Chain, Plant
-from .chain import reflected_torque, rigid_fit
+from ..plant.parameters import Chain, Plant, require_chain
+from .chain import MAX_RESONANT_ENERGY, reflected_torque, rigid_fit, rigid_mode_report
 from .regressors import default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -121,19 +121,22 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     IdentificationError
         If the fit does not converge or the log does not inform the parameters.
     """
-    if plant.chain is None:
-        raise ConfigError("plant.chain: chain identification needs a [chain] with its inertias")
-    chain = plant.chain
+    chain = require_chain(plant, "chain identification")
     n = chain.n
     bw = default_bandwidth(run.fs, plant, run.current) if bandwidth is None else bandwidth
     sig = motor_signals(run, bw)
     tau_obs = reflected_torque(plant, sig)
     notes = []
-    try:
-        start = rigid_fit(plant, sig, "corrected").plant.chain
-        notes.append("started from the corrected rigid-mode fit")
-    except IdentificationError:
-        start = chain
+    report = rigid_mode_report(plant, tau_obs, sig.dt)
+    start = chain
+    if report["energy_above_resonance"] <= MAX_RESONANT_ENERGY:
+        try:
+            rigid = rigid_fit(plant, sig, "corrected", tau=tau_obs, report=report)
+            start = require_chain(rigid.plant, "the warm start")
+            notes.append("started from the corrected rigid-mode fit")
+        except IdentificationError:  # a rigid-mode log that shows no twist
+            pass
+    if start is chain:
         notes.append("started from the plant file's stiffness and damping (the log is not a "
                      "rigid-mode log, so the corrected fit does not apply)")
     k0 = np.asarray(start.stiffness)
@@ -224,10 +227,9 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     fit = 100.0 * (1.0 - math.sqrt(cost / float(target[mask] @ target[mask])))
     return IdentificationResult(
         kind="chain", method="model",
-        parameters={"stiffness": float(k[0]) if uniform else tuple(map(float, k)),
-                    "damping": float(c[0]) if uniform else tuple(map(float, c))},
-        stderr={"stiffness": float(k_err[0]) if uniform else tuple(map(float, k_err)),
-                "damping": float(c_err[0]) if uniform else tuple(map(float, c_err))},
+        parameters={"stiffness": tuple(map(float, k)), "damping": tuple(map(float, c))},
+        stderr={"stiffness": tuple(map(float, k_err)), "damping": tuple(map(float, c_err))},
+        is_uniform=uniform,
         rms_residual=rms, fit_percent=fit, condition_number=cond, n_samples=int(r.size),
         solver=SolverInfo("casadi-levenberg-marquardt", status, elapsed),
         plant=dataclasses.replace(plant, chain=fitted),

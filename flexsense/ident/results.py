@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -60,7 +60,8 @@ class IdentificationResult:
     parameters : mapping
         Estimates named as in the plant TOML (``inertia``, ``viscous_friction``,
         ``coulomb_friction``, ``torque_constant``, ``offset``, ``stiffness``,
-        ``damping``); per-spring values are tuples.
+        ``damping``). Actuator values are floats; per-spring values (``stiffness``,
+        ``damping``) are always tuples of length n.
     stderr : mapping
         Standard errors from the least-squares covariance (white-residual assumption;
         the residuals of filtered data are correlated, so treat them as optimistic).
@@ -81,6 +82,9 @@ class IdentificationResult:
         What the user should know (anchoring, scale ambiguity, excitation check).
     series : FitSeries or None
         Measured and model series of the fit (for plots; not part of ``to_dict``).
+    is_uniform : bool
+        Chain results: the per-spring values are one common value (a uniform fit), which
+        ``to_dict`` writes as one number, as the plant file's ``stiffness = 1.2``.
     """
 
     kind: str
@@ -96,33 +100,95 @@ class IdentificationResult:
     details: Mapping[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     series: FitSeries | None = field(default=None, repr=False, compare=False)
+    is_uniform: bool = True
 
-    def interval95(self, name: str) -> tuple[float, float] | tuple[tuple[float, float], ...]:
-        """95 % interval ``estimate ± 1.96 stderr`` of one parameter."""
-        v, s = self.parameters[name], self.stderr[name]
-        if isinstance(v, tuple):
-            return tuple((a - 1.96 * b, a + 1.96 * b) for a, b in zip(v, s))  # type: ignore[arg-type]
-        return (v - 1.96 * s, v + 1.96 * s)  # type: ignore[operator]
+    def values(self, name: str) -> tuple[float, ...]:
+        """One parameter's estimate as a tuple (length 1 for an actuator value, n per
+        spring).
 
-    def to_dict(self) -> dict:
-        """The ``identify --json`` object (without ``schema_version``)."""
+        Parameters
+        ----------
+        name : str
+            A key of ``parameters``.
 
-        def plain(v):
-            if isinstance(v, tuple):
-                return [plain(x) for x in v]
-            return None if isinstance(v, float) and not math.isfinite(v) else float(v)
+        Returns
+        -------
+        tuple of float
+        """
+        return _as_tuple(self.parameters[name])
+
+    def errors(self, name: str) -> tuple[float, ...]:
+        """One parameter's standard error as a tuple, like :meth:`values`.
+
+        Parameters
+        ----------
+        name : str
+            A key of ``stderr``.
+
+        Returns
+        -------
+        tuple of float
+        """
+        return _as_tuple(self.stderr[name])
+
+    def interval95(self, name: str) -> tuple[tuple[float, float], ...]:
+        """95 % interval ``estimate ± 1.96 stderr`` of one parameter, one pair per value
+        (one for an actuator value, n per spring).
+
+        Parameters
+        ----------
+        name : str
+            A key of ``parameters``.
+
+        Returns
+        -------
+        tuple of (float, float)
+        """
+        return tuple((a - 1.96 * b, a + 1.96 * b)
+                     for a, b in zip(self.values(name), self.errors(name)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``identify --json`` object (without ``schema_version``).
+
+        Returns
+        -------
+        dict
+            Plain data: per-spring values as lists, or as one number when
+            :attr:`is_uniform`; non-finite numbers as None.
+        """
+
+        def one(name: str) -> bool:  # written as one number (or one interval)
+            return not isinstance(self.parameters[name], tuple) or self.is_uniform
+
+        def value(v: Value, single: bool) -> Any:
+            vals = _as_tuple(v)
+            return _number(vals[0]) if single else [_number(x) for x in vals]
+
+        def interval(name: str) -> Any:
+            pairs = [[_number(lo), _number(hi)] for lo, hi in self.interval95(name)]
+            return pairs[0] if one(name) else pairs
 
         return {
             "kind": self.kind,
             "method": self.method,
-            "parameters": {k: plain(v) for k, v in self.parameters.items()},
-            "stderr": {k: plain(v) for k, v in self.stderr.items()},
-            "interval95": {k: plain(self.interval95(k)) for k in self.parameters},
+            "parameters": {k: value(v, one(k)) for k, v in self.parameters.items()},
+            "stderr": {k: value(v, one(k)) for k, v in self.stderr.items()},
+            "interval95": {k: interval(k) for k in self.parameters},
             "fit": {"rms_residual": self.rms_residual, "fit_percent": self.fit_percent,
-                    "condition_number": plain(self.condition_number),
+                    "condition_number": _number(self.condition_number),
                     "n_samples": self.n_samples},
             "solver": {"name": self.solver.name, "status": self.solver.status,
                        "solve_time": self.solver.solve_time},
-            "details": {k: plain(v) for k, v in self.details.items()},
+            "details": {k: _number(v) for k, v in self.details.items()},
             "notes": list(self.notes),
         }
+
+
+def _as_tuple(v: Value) -> tuple[float, ...]:
+    return v if isinstance(v, tuple) else (float(v),)
+
+
+def _number(x: float) -> float | None:
+    """A JSON number: non-finite values (an undetermined stderr) become None."""
+    x = float(x)
+    return x if math.isfinite(x) else None

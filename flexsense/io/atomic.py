@@ -18,19 +18,36 @@ from ..errors import DataError
 __all__ = ["atomic_write_text", "atomic_write_bytes"]
 
 
-def atomic_write_text(path: str | os.PathLike, write: Callable[[IO[str]], object]) -> None:
-    """Call ``write(f)`` on a temporary text file, then rename it to ``path``.
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` (UTF-8, ``\\n`` line ends) to ``path`` atomically: a temporary file
+    in the same folder, renamed over ``path`` once complete.
+
+    Parameters
+    ----------
+    path : path-like
+    text : str
 
     Raises
     ------
     DataError
         If the destination folder does not exist or cannot be written.
     """
-    _atomic(path, write, binary=False)
+    _atomic(path, lambda f: f.write(text), binary=False)
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file + rename)."""
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file + rename).
+
+    Parameters
+    ----------
+    path : path-like
+    data : bytes
+
+    Raises
+    ------
+    DataError
+        If the destination folder does not exist or cannot be written.
+    """
     _atomic(path, lambda f: f.write(data), binary=True)
 
 
@@ -44,8 +61,8 @@ def _atomic(path: str | os.PathLike, write: Callable[[IO], object], binary: bool
     except OSError as exc:
         raise DataError(f"{dest}: cannot write here ({exc.strerror})") from None
     try:
-        mode = {"mode": "wb"} if binary else {"mode": "w", "encoding": "utf-8", "newline": "\n"}
-        with os.fdopen(fd, **mode) as f:
+        with (os.fdopen(fd, "wb") if binary
+              else os.fdopen(fd, "w", encoding="utf-8", newline="\n")) as f:
             write(f)
             f.flush()
             os.fsync(f.fileno())

@@ -165,8 +165,9 @@ class Log:
 
     @property
     def fs(self) -> float:
-        """Sampling rate [Hz]."""
-        return 1.0 / self.dt
+        """Sampling rate [Hz]: (N − 1) / duration (the identifications' band is set from
+        it, so it is computed this way and no other)."""
+        return (self.time.size - 1) / float(self.time[-1] - self.time[0])
 
     def __getitem__(self, rows: slice) -> Log:
         """The same log over a contiguous range of rows (``log[3000:]``), truth included."""
@@ -465,7 +466,7 @@ def write_table(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> N
     """Write named columns of equal length as CSV (:func:`format_table`), atomically
     (temporary file + rename)."""
     text = format_table(columns)
-    atomic_write_text(path, lambda f: f.write(text))
+    atomic_write_text(path, text)
 
 
 def write_log(path: str | os.PathLike, log: Log) -> None:

@@ -171,7 +171,7 @@ def plant_to_toml(plant: Plant) -> str:
 def write_plant(path: str | os.PathLike, plant: Plant) -> None:
     """Write ``plant`` as TOML, atomically."""
     text = plant_to_toml(plant)
-    atomic_write_text(path, lambda f: f.write(text))
+    atomic_write_text(path, text)
 
 
 def load_plant(spec: str | os.PathLike) -> Plant:

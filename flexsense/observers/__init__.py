@@ -15,6 +15,7 @@ from .kalman import (
     KalmanEstimate,
     SteadyStateKalman,
     TorqueModel,
+    TorqueSpec,
     kalman_design,
     kalman_filter,
     rts_smoother,
@@ -25,7 +26,7 @@ from .rigid import RigidMotion
 
 __all__ = [
     "comparison_window", "estimate_errors",
-    "KalmanDesign", "KalmanEstimate", "SteadyStateKalman", "TorqueModel",
+    "KalmanDesign", "KalmanEstimate", "SteadyStateKalman", "TorqueModel", "TorqueSpec",
     "kalman_design",
     "kalman_filter", "rts_smoother",
     "BeamEstimate", "CantileverObserver", "cantilever_deflection", "clamped_tip_deflection",

@@ -38,8 +38,9 @@ import scipy.signal
 from ..errors import ConfigError, DataError, ObserverDesignError
 from ..plant.linear import discretize_state_space, state_matrices
 from ..plant.parameters import Plant
+from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
 
-__all__ = ["TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
+__all__ = ["TorqueSpec", "TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
            "KalmanEstimate", "kalman_filter", "rts_smoother"]
 
 TorqueKind = Literal["random-walk", "integrated-random-walk", "double-integrated-random-walk",
@@ -48,6 +49,79 @@ _DEFAULT_INTENSITY = {"random-walk": 1e-3, "integrated-random-walk": 0.1,
                       "double-integrated-random-walk": 6.0, "harmonic": 1e-3}
 _ORDER = {"random-walk": 1, "integrated-random-walk": 2, "double-integrated-random-walk": 3,
           "harmonic": 2}
+_GENERIC_KINDS = ("random-walk", "integrated-random-walk", "double-integrated-random-walk")
+
+
+@dataclass(frozen=True)
+class TorqueSpec:
+    """Which random process models the external torque: the ``--torque-model`` option,
+    parsed once where it enters (command line, jobs file).
+
+    Parameters
+    ----------
+    kind : {"random-walk", "integrated-random-walk", "double-integrated-random-walk", "harmonic"}
+    frequency : float, optional
+        ω_τ [rad/s], > 0 for the harmonic model, 0 otherwise.
+
+    Raises
+    ------
+    ConfigError
+        An unknown kind, or a frequency that does not fit the kind.
+
+    Examples
+    --------
+    >>> from flexsense.observers import TorqueSpec
+    >>> spec = TorqueSpec.parse("harmonic:2.5")
+    >>> spec.kind, spec.frequency, str(spec)
+    ('harmonic', 2.5, 'harmonic:2.5')
+    """
+
+    kind: TorqueKind
+    frequency: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in _ORDER:
+            raise ConfigError(f"torque_model: unknown kind {self.kind!r}; expected one of "
+                              f"{', '.join(_ORDER)}")
+        harmonic = self.kind == "harmonic"
+        if harmonic != (math.isfinite(self.frequency) and self.frequency > 0):
+            raise ConfigError(f"torque_model: {self.kind} needs "
+                              + ("a frequency > 0 rad/s" if harmonic else "no frequency")
+                              + f", found {self.frequency!r}")
+
+    @classmethod
+    def parse(cls, text: str) -> TorqueSpec:
+        """``random-walk``, ``integrated-random-walk``, ``double-integrated-random-walk``
+        or ``harmonic:FREQ_RAD_S``.
+
+        Parameters
+        ----------
+        text : str
+
+        Returns
+        -------
+        TorqueSpec
+
+        Raises
+        ------
+        ConfigError
+            Any other text, naming the forms accepted.
+        """
+        kind, sep, freq = str(text).partition(":")
+        if kind in _GENERIC_KINDS and not sep:
+            return cls(kind)  # type: ignore[arg-type]  # checked just above
+        if kind == "harmonic" and sep:
+            try:
+                w = float(freq)
+            except ValueError:
+                w = -1.0
+            if w > 0 and math.isfinite(w):
+                return cls("harmonic", w)
+        raise ConfigError(f"torque_model: expected {', '.join(_GENERIC_KINDS)} or "
+                          f"harmonic:FREQ_RAD_S, found {text!r}")
+
+    def __str__(self) -> str:
+        return f"harmonic:{self.frequency!r}" if self.kind == "harmonic" else self.kind
 
 
 @dataclass(frozen=True)
@@ -81,13 +155,17 @@ class TorqueModel:
     intensity: float | None = None
     frequency: float = 0.0
 
+    @property
+    def noise_intensity(self) -> float:
+        """The intensity used: ``intensity``, or the kind's default when it is None."""
+        return _DEFAULT_INTENSITY[self.kind] if self.intensity is None else float(self.intensity)
+
     def __post_init__(self) -> None:
         if self.kind not in _DEFAULT_INTENSITY:
             raise ConfigError(f"torque model: unknown kind {self.kind!r}; expected one of "
                               f"{', '.join(_DEFAULT_INTENSITY)}")
-        if self.intensity is None:
-            object.__setattr__(self, "intensity", _DEFAULT_INTENSITY[self.kind])
-        if not (isinstance(self.intensity, (int, float)) and self.intensity > 0):
+        if self.intensity is not None and not (isinstance(self.intensity, (int, float))
+                                               and self.intensity > 0):
             raise ConfigError(f"torque model: intensity must be > 0, found {self.intensity!r}")
         if self.kind == "harmonic" and not self.frequency > 0:
             raise ConfigError("torque model: the harmonic model needs a frequency > 0 rad/s")
@@ -133,7 +211,7 @@ def _augment(plant: Plant, model: TorqueModel):
     for j, m in enumerate(masses):
         r0 = n + per * j
         rows.append(r0)
-        inertia = plant.actuator.inertia if m == 0 else plant.chain.inertias[m - 1]
+        inertia = plant.inertias[m]  # (J_m, J_1, ..., J_n)
         aa[size + m, r0] = 1.0 / inertia  # the torque accelerates mass m
         for i in range(per - 1):          # τ, τ̇, (τ̈): a chain of integrators
             aa[r0 + i, r0 + i + 1] = 1.0
@@ -159,7 +237,8 @@ def _observable(a: np.ndarray, c: np.ndarray) -> bool:
 
 
 def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *,
-                  current_noise: float = 1e-3, encoder_resolution: float = 2 * math.pi / 16384,
+                  current_noise: float = DEFAULT_CURRENT_NOISE,
+                  encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION,
                   position_noise: float | None = None,
                   friction_noise: float | None = None) -> KalmanDesign:
     """Discretise the augmented model and solve for the steady-state filter and smoother.
@@ -202,7 +281,7 @@ def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *
     # process noise: current noise held on the motor torque, white torque-state drive (Van Loan)
     kt = plant.actuator.torque_constant
     qc = np.zeros((na, na))
-    qc += gw @ (model.intensity * np.eye(len(masses))) @ gw.T
+    qc += gw @ (model.noise_intensity * np.eye(len(masses))) @ gw.T
     big = np.zeros((2 * na, 2 * na))
     big[:na, :na] = -aa
     big[:na, na:] = qc

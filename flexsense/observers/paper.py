@@ -27,7 +27,7 @@ import numpy as np
 
 from ..dsp import align_current, central_derivatives, check_gain, proper_derivative, zero_phase_lowpass
 from ..errors import ConfigError, DataError
-from ..plant.parameters import Actuator, Plant
+from ..plant.parameters import Actuator, Plant, require_chain
 from .chain import ChainObserver, spring_filter
 from .disturbance import DisturbanceObserver
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
@@ -74,9 +74,7 @@ class PaperEstimate:
 
 
 def _chain_of(plant: Plant):
-    if plant.chain is None:
-        raise ConfigError("plant.chain: the paper's estimator needs a [chain] in the plant")
-    return plant.chain
+    return require_chain(plant, "the paper's estimator")
 
 
 class PaperEstimator:

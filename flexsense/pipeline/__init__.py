@@ -24,12 +24,11 @@ from .steps import (
     check_truth_matches,
     estimate_log,
     identify_log,
-    parse_torque_model,
 )
 
 __all__ = [
     "BatchReport", "JobRecord", "default_workers", "run_batch", "summary_doc", "STEPS", "STEP_OPTIONS", "Job",
     "JobOutcome", "check_job_name", "job_hash", "jobs_from_logs", "read_jobs", "run_job",
     "Estimate", "EstimateOptions", "IdentifyOptions", "check_truth_matches", "estimate_log",
-    "identify_log", "parse_torque_model",
+    "identify_log",
 ]

@@ -113,14 +113,14 @@ def _figures(result: Mapping[str, Any]) -> dict[str, Any]:
 def _write(out: Path, job: Job, digest: str, outcome: JobOutcome) -> None:
     """The job's files, the result JSON last (it marks the job complete)."""
     for suffix, text in outcome.texts.items():
-        atomic_write_text(out / f"{job.name}.{suffix}", lambda f, t=text: f.write(t))
+        atomic_write_text(out / f"{job.name}.{suffix}", text)
     doc = {"schema_version": SCHEMA_VERSION, "kind": "batch-job", "name": job.name,
            "log": job.log, "plant": job.plant, "input_hash": digest,
            "options": job.options(),
            "outputs": [f"{job.name}.{suffix}" for suffix in outcome.texts],
            "result": dict(outcome.result)}
     text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
-    atomic_write_text(out / f"{job.name}.json", lambda f: f.write(text))
+    atomic_write_text(out / f"{job.name}.json", text)
 
 
 def _reusable(out: Path, job: Job, digest: str) -> Mapping[str, Any] | None:
@@ -356,11 +356,10 @@ def _run(jobs: list[Job], folder: Path, remote: "_DaskBackend | None", workers: 
                 if not done:
                     time.sleep(poll)
         finally:
-            if backend is remote:  # the caller closes the client
-                if pending:
-                    remote.cancel()
-            else:
+            if isinstance(backend, _LocalBackend):
                 backend.close(stop=bool(pending))
+            elif pending:  # a Dask cluster: the caller closes the client
+                backend.cancel()
     else:
         interrupted = bool(todo)
     return records, interrupted, backend_name
@@ -394,5 +393,5 @@ def write_summary(folder: Path, report: BatchReport) -> None:
             row.append("" if v is None else (" ".join(map(repr, v)) if isinstance(v, list) else repr(v)))
         w.writerow(row)
     csv_text = buf.getvalue()
-    atomic_write_text(folder / "summary.csv", lambda f: f.write(csv_text))
-    atomic_write_text(folder / "summary.json", lambda f: f.write(text))
+    atomic_write_text(folder / "summary.csv", csv_text)
+    atomic_write_text(folder / "summary.json", text)

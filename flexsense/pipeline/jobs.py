@@ -28,7 +28,6 @@ written outside the output folder.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import os
@@ -42,6 +41,7 @@ from typing import Any, Mapping
 
 from ..errors import ConfigError, FlexsenseError
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
+from ..observers import TorqueSpec
 from ..plant import PRESETS
 from ..version import __version__
 from .steps import EstimateOptions, IdentifyOptions, estimate_log, identify_log
@@ -99,7 +99,7 @@ class Job:
         """Everything but the input files, as plain data (for the hash and the result)."""
         doc: dict[str, Any] = {"steps": list(self.steps)}
         for step in self.steps:
-            doc[step] = dataclasses.asdict(getattr(self, step.replace("-", "_")))
+            doc[step] = getattr(self, step.replace("-", "_")).to_dict()
         doc["columns"] = dict(self.columns or {})
         doc["units"] = dict(self.units or {})
         return doc
@@ -178,7 +178,13 @@ def _step_table(value: object, step: str, where: str) -> dict[str, Any]:
         if not isinstance(v, types) or (bool not in types and isinstance(v, bool)):
             names = " or ".join(t.__name__ for t in types)
             raise ConfigError(f"{where}.{key}: expected {names}, found {v!r}")
-    return dict(value)
+    out = dict(value)
+    if "torque_model" in out:  # the one place a jobs file's model text is parsed
+        try:
+            out["torque_model"] = TorqueSpec.parse(out["torque_model"])
+        except ConfigError as exc:
+            raise ConfigError(f"{where}.{exc}") from None
+    return out
 
 
 def _layer(doc: Mapping[str, Any], keys: tuple[str, ...], where: str) -> dict[str, Any]:

@@ -8,28 +8,36 @@ and write nothing (the caller decides where outputs go).
 
 from __future__ import annotations
 
-import math
 import re
-from dataclasses import dataclass, field, replace
-from typing import Callable, Mapping
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from ..dsp import friction_sign
 from ..errors import ConfigError, DataError
 from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
-from ..io import Log
+from ..io.log import CURRENT_TIMINGS, CurrentTiming, Log
 from ..observers import (
     PaperEstimator,
     SteadyStateKalman,
     TorqueModel,
+    TorqueSpec,
     comparison_window,
     estimate_errors,
     kalman_design,
     paper_offline,
     rts_smoother,
 )
-from ..plant import Plant, check_nonnegative, check_positive, output_matrix
+from ..plant import (
+    DEFAULT_CURRENT_NOISE,
+    DEFAULT_ENCODER_RESOLUTION,
+    Plant,
+    check_nonnegative,
+    check_positive,
+    output_matrix,
+)
+from ..plant.parameters import require_chain
 
 __all__ = [
     "IdentifyOptions",
@@ -38,14 +46,11 @@ __all__ = [
     "identify_log",
     "estimate_log",
     "check_truth_matches",
-    "parse_torque_model",
 ]
 
 _TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
-_TIMINGS = ("held", "sampled")
-_GENERIC_MODELS = ("random-walk", "integrated-random-walk", "double-integrated-random-walk")
-DEFAULT_TORQUE_MODEL = {"kalman": "double-integrated-random-walk",
-                        "smoother": "integrated-random-walk"}
+DEFAULT_TORQUE_MODEL = {"kalman": TorqueSpec("double-integrated-random-walk"),
+                        "smoother": TorqueSpec("integrated-random-walk")}
 
 
 def _check_choice(where: str, value: object, choices: tuple[str, ...]) -> None:
@@ -83,32 +88,19 @@ class IdentifyOptions:
     coulomb: bool = True
     offset: bool = True
     bandwidth: float | None = None
-    current_timing: str = "held"
+    current_timing: CurrentTiming = "held"
 
     def __post_init__(self) -> None:
         _check_choice("kind", self.kind, ("actuator", "chain"))
         _check_choice("method", self.method, ("paper", "corrected", "model"))
-        _check_choice("current_timing", self.current_timing, _TIMINGS)
+        _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("identify", "bandwidth", self.bandwidth)
         if self.per_spring and not (self.kind == "chain" and self.method == "model"):
             raise ConfigError("per_spring: needs kind 'chain' and method 'model'")
 
-
-def parse_torque_model(text: str) -> tuple[str, float]:
-    """``random-walk``, ``integrated-random-walk``, ``double-integrated-random-walk`` or
-    ``harmonic:FREQ_RAD_S`` → (kind, freq)."""
-    kind, sep, freq = str(text).partition(":")
-    if kind in _GENERIC_MODELS and not sep:
-        return kind, 0.0
-    if kind == "harmonic" and sep:
-        try:
-            w = float(freq)
-        except ValueError:
-            w = -1.0
-        if w > 0 and math.isfinite(w):
-            return kind, w
-    raise ConfigError(f"torque_model: expected {', '.join(_GENERIC_MODELS)} or "
-                      f"harmonic:FREQ_RAD_S, found {text!r}")
+    def to_dict(self) -> dict[str, object]:
+        """The options as plain data (batch results and their input hash)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 @dataclass(frozen=True)
@@ -125,9 +117,9 @@ class EstimateOptions:
     ext_mass : int or None
         Kalman/smoother: the mass carrying the external torque, 1..n, or 0 for the motor
         (None: the last; the motor for a plant without a chain, a rigid axis).
-    torque_model : str or None
-        Kalman/smoother: ``random-walk``, ``integrated-random-walk``,
-        ``double-integrated-random-walk`` or ``harmonic:FREQ_RAD_S``. None: the best
+    torque_model : TorqueSpec or None
+        Kalman/smoother: the external torque's model (``TorqueSpec.parse("harmonic:2")``
+        for the text forms of ``--torque-model``). None: the best
         generic model of each mode (measured, README): the integrated random walk for the
         smoother, the double-integrated one for the causal filter, whose lag it halves at
         4–5 rad/s.
@@ -147,22 +139,22 @@ class EstimateOptions:
     method: str = "paper"
     causal: bool = False
     ext_mass: int | None = None
-    torque_model: str | None = None
+    torque_model: TorqueSpec | None = None
     torque_intensity: float | None = None
     bandwidth: float | None = None
-    current_timing: str = "held"
-    encoder_resolution: float = 2.0 * math.pi / 16384
-    current_noise: float = 1e-3
+    current_timing: CurrentTiming = "held"
+    encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION
+    current_noise: float = DEFAULT_CURRENT_NOISE
 
     def __post_init__(self) -> None:
         _check_choice("method", self.method, ("paper", "kalman", "smoother"))
         check_positive("estimate", "encoder_resolution", self.encoder_resolution)
         check_nonnegative("estimate", "current_noise", self.current_noise)
-        _check_choice("current_timing", self.current_timing, _TIMINGS)
+        _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("estimate", "bandwidth", self.bandwidth)
         _check_optional_positive("estimate", "torque_intensity", self.torque_intensity)
-        if self.torque_model is not None:
-            parse_torque_model(self.torque_model)
+        if self.torque_model is not None and not isinstance(self.torque_model, TorqueSpec):
+            raise ConfigError(f"torque_model: expected a TorqueSpec, found {self.torque_model!r}")
         if self.causal and self.method != "paper":
             raise ConfigError(f"causal: applies to method 'paper' (kalman is causal, smoother "
                               f"is zero lag), found method {self.method!r}")
@@ -171,6 +163,13 @@ class EstimateOptions:
                                           or self.ext_mass < 0):
             raise ConfigError(f"ext_mass: expected a mass number >= 0 (0: the motor), found "
                               f"{self.ext_mass!r}")
+
+    def to_dict(self) -> dict[str, object]:
+        """The options as plain data, the torque model in its text form (batch results and
+        their input hash)."""
+        doc: dict[str, object] = {f.name: getattr(self, f.name) for f in fields(self)}
+        doc["torque_model"] = None if self.torque_model is None else str(self.torque_model)
+        return doc
 
 
 @dataclass(frozen=True)
@@ -190,7 +189,7 @@ class Estimate:
     """
 
     columns: Mapping[str, np.ndarray]
-    summary: Mapping[str, object]
+    summary: Mapping[str, Any]
     truth: np.ndarray | None = field(default=None, repr=False)
 
 
@@ -211,9 +210,7 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
                                  offset=options.offset, bandwidth=options.bandwidth)
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
-    if plant.chain is None:
-        raise ConfigError(f"{plant_name}: chain identification needs a [chain] with its "
-                          "inertias in the plant")
+    require_chain(plant, "chain identification", name=plant_name)
     if options.method == "model":
         return identify_chain_model(plant, run, per_spring=options.per_spring,
                                     bandwidth=options.bandwidth, progress=progress)
@@ -242,9 +239,9 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
     for the causal paper chain when logged); ``true_*`` columns are used for the
     summary's errors alone. ``plant_name`` (the plant's file or preset) is for messages.
     """
-    if plant.chain is None and options.method == "paper":
-        raise ConfigError(f"{plant_name}: the paper's method needs a [chain] in the plant (for "
-                          "a rigid axis use method kalman or smoother)")
+    if options.method == "paper":
+        require_chain(plant, "the paper's method (for a rigid axis use method kalman or "
+                      "smoother)", name=plant_name)
     check_truth_matches(log, plant)
     if options.ext_mass is not None and options.ext_mass > plant.n_masses:
         raise ConfigError(f"ext_mass: expected a mass 0..{plant.n_masses} (0: the motor), found "
@@ -266,9 +263,9 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
         variant = "causal" if options.causal else "zero-phase"
     else:
         causal = options.method == "kalman"
-        kind, freq = parse_torque_model(options.torque_model or DEFAULT_TORQUE_MODEL[options.method])
+        spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
         masses = () if options.ext_mass is None else (options.ext_mass,)
-        design = kalman_design(plant, dt, TorqueModel(masses=masses, kind=kind, frequency=freq,
+        design = kalman_design(plant, dt, TorqueModel(masses=masses, kind=spec.kind, frequency=spec.frequency,
                                                       intensity=options.torque_intensity),
                                current_noise=options.current_noise,
                                encoder_resolution=options.encoder_resolution)

@@ -14,14 +14,33 @@ from .linear import (
     to_control,
     to_scipy,
 )
-from .parameters import Actuator, Chain, ObserverGains, Plant, check_nonnegative, check_positive
+from .parameters import (
+    Actuator,
+    Chain,
+    ObserverGains,
+    Plant,
+    check_nonnegative,
+    check_positive,
+    require_chain,
+)
 from .presets import PRESETS, preset
-from .simulate import Measurement, PositionLoop, SimulationResult, TorqueProfile, simulate
+from .scenarios import interaction_run, starting_guess
+from .simulate import (
+    DEFAULT_CURRENT_NOISE,
+    DEFAULT_ENCODER_RESOLUTION,
+    ENCODER_COUNTS_PER_REV,
+    Measurement,
+    PositionLoop,
+    SimulationResult,
+    TorqueProfile,
+    simulate,
+)
 from .symbolic import SymbolicPlant
 
 __all__ = [
-    "Actuator", "Chain", "ObserverGains", "Plant", "check_positive", "check_nonnegative",
-    "PRESETS", "preset",
+    "Actuator", "Chain", "ObserverGains", "Plant", "check_positive", "check_nonnegative", "require_chain",
+    "PRESETS", "preset", "interaction_run", "starting_guess",
+    "DEFAULT_CURRENT_NOISE", "DEFAULT_ENCODER_RESOLUTION", "ENCODER_COUNTS_PER_REV",
     "Modes", "QuasiStaticCompliance", "discretize_state_space", "mass_damping_stiffness", "modes",
     "output_matrix", "parameter_names", "parameter_vector", "quasi_static_compliance",
     "state_matrices", "to_scipy", "to_control", "Measurement", "PositionLoop", "SimulationResult", "TorqueProfile",

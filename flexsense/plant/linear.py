@@ -19,7 +19,7 @@ import scipy.linalg
 import scipy.signal
 
 from ..errors import ConfigError
-from .parameters import Plant
+from .parameters import Plant, require_chain
 
 __all__ = [
     "parameter_names",
@@ -185,8 +185,7 @@ class Modes:
 def _check_boundary(plant: Plant, boundary: str) -> None:
     if boundary not in ("free", "clamped"):
         raise ConfigError(f"boundary: expected 'free' or 'clamped', found {boundary!r}")
-    if plant.chain is None:
-        raise ConfigError("plant.chain: the unloaded actuator has no flexible modes")
+    require_chain(plant, "the modal analysis")
 
 
 def modes(plant: Plant, boundary: Boundary = "free") -> Modes:
@@ -267,13 +266,12 @@ class QuasiStaticCompliance:
 
 def quasi_static_compliance(plant: Plant) -> QuasiStaticCompliance:
     """Centre-of-inertia compliance of ``plant.chain`` (closed form, see the class)."""
-    if plant.chain is None:
-        raise ConfigError("plant.chain: the unloaded actuator has no chain compliance")
-    j = np.asarray(plant.chain.inertias)
+    chain = require_chain(plant, "the chain compliance")
+    j = np.asarray(chain.inertias)
     s = np.cumsum(j[::-1])[::-1]
     w = (s / s[0]) ** 2
-    k = np.asarray(plant.chain.stiffness)
-    c = np.asarray(plant.chain.damping)
+    k = np.asarray(chain.stiffness)
+    c = np.asarray(chain.damping)
     ck = float(np.sum(w / k))
     cc = math.inf if np.any(c == 0.0) else float(np.sum(w / c))
     return QuasiStaticCompliance(stiffness=ck, damping=cc)

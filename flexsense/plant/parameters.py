@@ -21,12 +21,13 @@ positive θ_i, so that ``Σ J_i θ̈_i = τ_ref + Σ τ_ext,i`` (eq. 37 rearrang
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from ..errors import ConfigError
+from ..errors import ConfigError, FlexsenseError
 
 __all__ = ["Actuator", "Chain", "ObserverGains", "Plant", "check_finite", "check_positive",
-           "check_nonnegative"]
+           "check_nonnegative", "require_chain"]
 
 
 def check_finite(owner: str, name: str, value: object) -> float:
@@ -97,7 +98,8 @@ class Actuator:
         object.__setattr__(self, "offset", check_finite(o, "offset", self.offset))
 
 
-def _per_spring(name: str, value: object, n: int, rule) -> tuple[float, ...]:
+def _per_spring(name: str, value: object, n: int, rule: Callable[[str, str, object], float]
+                ) -> tuple[float, ...]:
     if isinstance(value, (list, tuple)):
         if len(value) != n:
             raise ConfigError(
@@ -108,7 +110,7 @@ def _per_spring(name: str, value: object, n: int, rule) -> tuple[float, ...]:
     return (rule("chain", name, value),) * n
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Chain:
     """A chain of n lumped masses joined by springs and dampers.
 
@@ -122,17 +124,30 @@ class Chain:
     damping : float or sequence of float
         c_1..c_n [N·m·s/rad], each >= 0; one value means uniform.
 
-    Notes
-    -----
-    The fields are stored as tuples of length n whatever was given.
+    Attributes
+    ----------
+    inertias, stiffness, damping : tuple of float, length n
+        Always one value per mass or spring, whatever was given (see :attr:`is_uniform`).
+
+    Raises
+    ------
+    ConfigError
+        An empty chain, a list of the wrong length or a value out of range, naming the
+        field (``chain.stiffness[2]``).
+
+    Examples
+    --------
+    >>> from flexsense import Chain
+    >>> Chain((5e-4, 6e-4), stiffness=1.2, damping=0.004).stiffness
+    (1.2, 1.2)
     """
 
     inertias: tuple[float, ...]
     stiffness: tuple[float, ...]
     damping: tuple[float, ...]
 
-    def __post_init__(self) -> None:
-        inertias = self.inertias
+    def __init__(self, inertias: Sequence[float], stiffness: float | Sequence[float],
+                 damping: float | Sequence[float]) -> None:
         if not isinstance(inertias, (list, tuple)) or len(inertias) == 0:
             raise ConfigError(
                 f"chain.inertias: expected a non-empty list of inertias, found {inertias!r}"
@@ -140,8 +155,8 @@ class Chain:
         j = tuple(check_positive("chain", f"inertias[{i}]", v) for i, v in enumerate(inertias))
         n = len(j)
         object.__setattr__(self, "inertias", j)
-        object.__setattr__(self, "stiffness", _per_spring("stiffness", self.stiffness, n, check_positive))
-        object.__setattr__(self, "damping", _per_spring("damping", self.damping, n, check_nonnegative))
+        object.__setattr__(self, "stiffness", _per_spring("stiffness", stiffness, n, check_positive))
+        object.__setattr__(self, "damping", _per_spring("damping", damping, n, check_nonnegative))
 
     @property
     def n(self) -> int:
@@ -226,3 +241,32 @@ class Plant:
         """J_m + Σ J_i [kg·m²]: the inertia of the rigid-body mode."""
         return math.fsum(self.inertias)
 
+
+
+def require_chain(plant: Plant, who: str, *, name: str = "plant",
+                  error: type[FlexsenseError] = ConfigError) -> Chain:
+    """``plant.chain``, or an error saying that ``who`` needs one.
+
+    Parameters
+    ----------
+    plant : Plant
+    who : str
+        What needs the chain, for the message (``"chain identification"``).
+    name : str, optional
+        The plant's name in messages (its file or preset; default ``"plant"``).
+    error : type, optional
+        The FlexsenseError subclass to raise (default ConfigError; DesignError for the
+        excitation designs). Both exit 3 on the command line.
+
+    Returns
+    -------
+    Chain
+
+    Raises
+    ------
+    FlexsenseError
+        Of type ``error`` when the plant has no chain.
+    """
+    if plant.chain is None:
+        raise error(f"{name}: {who} needs a [chain] in the plant (the inertias at least)")
+    return plant.chain

@@ -36,6 +36,14 @@ __all__ = [
 _BLOCK = 8192
 
 
+#: Default encoder quantum [rad]: 16384 counts per revolution (the simulator's encoder, and
+#: the estimators' measurement model unless told otherwise).
+ENCODER_COUNTS_PER_REV = 16384
+DEFAULT_ENCODER_RESOLUTION = 2.0 * math.pi / ENCODER_COUNTS_PER_REV
+#: Default current-sensor noise σ [A].
+DEFAULT_CURRENT_NOISE = 1e-3
+
+
 @dataclass(frozen=True)
 class Measurement:
     """Sensor models of the actuator.
@@ -50,8 +58,8 @@ class Measurement:
         Constant current-sensor offset [A] (the log shows true current + offset + noise).
     """
 
-    encoder_resolution: float = 2.0 * math.pi / 16384
-    current_noise: float = 1e-3
+    encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION
+    current_noise: float = DEFAULT_CURRENT_NOISE
     current_offset: float = 0.0
 
     def __post_init__(self) -> None:
@@ -65,7 +73,8 @@ class Measurement:
         return cls(encoder_resolution=0.0, current_noise=0.0, current_offset=0.0)
 
     @classmethod
-    def encoder(cls, counts_per_rev: int, current_noise: float = 1e-3) -> "Measurement":
+    def encoder(cls, counts_per_rev: int, current_noise: float = DEFAULT_CURRENT_NOISE
+                ) -> Measurement:
         """An encoder of ``counts_per_rev`` counts and white current noise [A]."""
         if isinstance(counts_per_rev, bool) or not isinstance(counts_per_rev, int) or counts_per_rev < 1:
             raise ConfigError(

@@ -107,11 +107,11 @@ class SymbolicPlant:
         z0 = ca.MX.sym("z0", z.shape[0])
         pm = ca.MX.sym("p", self.p.shape[0])
         zs = solver(z0, pm)
-        lam = ca.vertcat(*[zs[q * (size + 1)] for q in range(n_modes)])
+        eig = ca.vertcat(*[zs[q * (size + 1)] for q in range(n_modes)])
         shapes = ca.horzcat(
             *[zs[q * (size + 1) + 1 : (q + 1) * (size + 1)] for q in range(n_modes)]
         )
-        omega = ca.sqrt(lam)
+        omega = ca.sqrt(eig)
         return ca.Function(
             f"modes_{boundary}",
             [z0, pm],
