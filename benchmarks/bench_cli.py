@@ -21,7 +21,7 @@ import numpy as np
 
 from flexsense.excitation import multisine
 from flexsense.io import log_from_simulation, write_log
-from flexsense.plant import PositionLoop, TorqueProfile, preset, simulate
+from flexsense.plant import PositionLoop, interaction_run, preset, simulate
 
 FS = 1000.0
 
@@ -65,8 +65,7 @@ def bench_batch(folder: Path, n_logs: int, duration: float, repeat: int) -> None
     logs.mkdir()
     current = multisine(duration, FS, 0.3, (1.0, 100.0))
     for k in range(n_logs):
-        r = simulate(plant, current, FS, loop=PositionLoop.for_plant(plant), seed=k,
-                     external=[TorqueProfile(3, "sine", 0.05, 1.0 + k % 5)])
+        r = interaction_run(plant, 1.0 + k % 5, n_samples=current.size, seed=k, current=current)
         write_log(logs / f"run{k:02d}.csv", log_from_simulation(r))
     files = sorted(str(p) for p in logs.glob("*.csv"))
     common = [*files, "--plant", "table1", "--steps", "identify-chain,estimate",

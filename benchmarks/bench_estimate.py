@@ -18,7 +18,7 @@ import time
 import numpy as np
 from timing import best
 
-from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
+from flexsense import Plant, PositionLoop, preset, simulate
 from flexsense.dsp import friction_sign
 from flexsense.excitation import multisine
 from flexsense.ident import identify_actuator, identify_chain_model
@@ -32,6 +32,7 @@ from flexsense.observers import (
     paper_offline,
     rts_smoother,
 )
+from flexsense.plant import interaction_run, starting_guess
 
 FS, DT = 1000.0, 1e-3
 
@@ -42,7 +43,7 @@ def nrmse(est, truth, edge=2000):
 
 
 def identified(true: Plant, actuator) -> Plant:
-    start = Plant(actuator, Chain(true.chain.inertias, 1.0, 0.006), true.observer)
+    start = starting_guess(true, actuator)
     r = simulate(true, multisine(15, FS, 0.3, (1.0, 300.0)), FS,
                  loop=PositionLoop.for_plant(true, velocity_bias=80.0), seed=4)
     return identify_chain_model(start, Log(r.time[3000:], r.current[3000:],
@@ -65,8 +66,7 @@ def main() -> None:
         third = kalman_design(plant, DT, TorqueModel(kind="double-integrated-random-walk"))
         # the smoother's default (integrated random walk) is `design`
         for w in (1.0, 2.0, 3.0, 4.0, 5.0):
-            res = simulate(true, np.zeros(20000), FS, loop=PositionLoop.for_plant(true), seed=1,
-                           external=[TorqueProfile(true.n_masses, "sine", 0.05, w)])
+            res = interaction_run(true, w)
             truth = res.tau_ext[:, -1]
             sign = friction_sign(res.position, DT, 100.0, causal=False)
             sm = rts_smoother(plant, design, res.current, res.position, sign).tau_ext[:, 0]

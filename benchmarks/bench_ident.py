@@ -7,7 +7,8 @@ Actuator: 30 s multisine (1–50 rad/s, 0.3 A) on the unloaded Table I motor, k_
 at its true value, and at a nominal 10 % too high. Chain: rigid-mode logs for ``paper``
 and ``corrected`` — a plain multisine (0.3–1.5 rad/s, 1 A) and, marked *, flexsense's
 Fourier rigid-mode design (30 s, 2 A peak: 40 % of the current limit), each on a ramped
-80 rad/s constant-speed run so the motor never reverses (it stays above 55 rad/s) — and a broadband log (1–300 rad/s, 0.3 A, same speed) for
+80 rad/s constant-speed run so the motor never reverses (it stays above 55 rad/s) — and a
+broadband log (1–300 rad/s, 0.3 A, same speed) for
 ``model`` (also run on the * log), started from k = 1.0, c = 0.006 (truth 1.2, 0.004).
 """
 
@@ -17,10 +18,11 @@ import argparse
 
 import numpy as np
 
-from flexsense import Actuator, Chain, Plant, PositionLoop, preset, simulate
+from flexsense import Actuator, Plant, PositionLoop, preset, simulate
 from flexsense.excitation import multisine, rigid_excitation
 from flexsense.ident import identify_actuator, identify_chain, identify_chain_model
 from flexsense.io import Log
+from flexsense.plant import starting_guess
 
 FS = 1000.0
 
@@ -63,7 +65,7 @@ def main() -> None:
     print(f"  {'rig':10s} {'method':10s} {'k error %':>16s} {'c error %':>16s}   worst |k|, |c| %")
     for name in ("table1", "two-mass", "five-mass"):
         p = preset(name)
-        start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)
+        start = starting_guess(p)
         res = {"paper": [], "corrected": [], "corrected*": [], "model": [], "model*": []}
         designed = rigid_excitation(p, 30.0, FS, 2.0)[0]
         for s in seeds:

@@ -8,7 +8,7 @@ to back in every repetition so that both see the same load.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 
 def best(fn: Callable[[], object], repeat: int = 3) -> float:

@@ -14,8 +14,9 @@ import argparse
 
 import numpy as np
 
-from flexsense import PositionLoop, TorqueProfile, plots, preset, simulate
+from flexsense import plots, preset
 from flexsense.observers import PaperEstimator, paper_offline
+from flexsense.plant import interaction_run
 
 
 def main() -> None:
@@ -28,8 +29,7 @@ def main() -> None:
     n = 30000
     fig, ax = plt.subplots(2, 1, figsize=(9, 7))
     for axis, freq in zip(ax, (2.0, 4.0)):
-        res = simulate(plant, np.zeros(n), fs, loop=PositionLoop.for_plant(plant), seed=1,
-                       external=[TorqueProfile(3, "sine", 0.05, freq)])
+        res = interaction_run(plant, freq, n_samples=n, fs=fs)
         truth = res.tau_ext[:, 2]
         causal = PaperEstimator(plant, 1 / fs).run(res.current, res.position).tau_ext
         offline = paper_offline(plant, res.current, res.position, 1 / fs).tau_ext

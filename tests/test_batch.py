@@ -16,7 +16,7 @@ import pytest
 
 from flexsense.excitation import multisine
 from flexsense.io import log_from_simulation, read_log, write_log
-from flexsense.plant import PositionLoop, TorqueProfile, preset, simulate
+from flexsense.plant import interaction_run, preset
 
 FS = 1000.0
 N_GOOD = 17
@@ -37,8 +37,7 @@ def logs(tmp_path_factory) -> Path:
     current = multisine(10.0, FS, 0.3, (1.0, 100.0))
     for k in range(N_GOOD):
         w = 1.0 + k % 5
-        r = simulate(plant, current, FS, loop=PositionLoop.for_plant(plant), seed=k,
-                     external=[TorqueProfile(3, "sine", 0.05, w)])
+        r = interaction_run(plant, w, n_samples=current.size, seed=k, current=current)
         write_log(folder / f"run{k:02d}.csv", log_from_simulation(r))
     for name, (text, _) in BAD.items():
         (folder / f"{name}.csv").write_text(text)
@@ -78,7 +77,7 @@ def test_sigterm_midway_then_resume(logs, tmp_path):
     assert not [p for p in out.iterdir() if p.name.endswith(".part")]
     first = _results(out)
     assert 3 <= len(first) < N_GOOD
-    for name, doc in first.items():
+    for name in first:
         assert _table(out / f"{name}.estimate.csv")["tau_ext"].shape == (10000,)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] and summary["counts"]["not-run"] > 0

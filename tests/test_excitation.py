@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from flexsense import Actuator, Chain, DesignError, Measurement, Plant, PositionLoop, preset, simulate
+from flexsense import Actuator, Chain, DesignError, Measurement, PositionLoop, preset, simulate
 from flexsense.excitation import (
     METHODS,
     band_energy_db,
@@ -19,7 +19,7 @@ from flexsense.excitation import (
 )
 from flexsense.ident import identify_actuator, identify_chain_model
 from flexsense.io import Log
-from flexsense.plant import modes
+from flexsense.plant import modes, starting_guess
 
 FS = 1000.0
 
@@ -65,7 +65,7 @@ def test_identification_from_the_rigid_design_meets_its_bounds(name):
     p = preset(name)
     x, _ = rigid_excitation(p, 30, FS, 1.0)
     res = simulate(p, x, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=1)
-    start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)
+    start = starting_guess(p)
     r = identify_chain_model(start, Log(res.time[3000:], res.current[3000:],
                                                res.position[3000:]))
     assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)

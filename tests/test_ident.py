@@ -21,7 +21,7 @@ from flexsense.ident import (
 from flexsense.ident.chain import chain_response
 from flexsense.ident.lsq import _problem, compress_instrumented, with_residuals_of
 from flexsense.io import Log
-from flexsense.plant import modes, to_scipy
+from flexsense.plant import modes, starting_guess, to_scipy
 from flexsense.plant.linear import mass_damping_stiffness
 
 FS = 1000.0
@@ -169,7 +169,7 @@ def test_model_method_on_broadband_noisy_log(name):
     u = multisine(15, FS, 0.3, (1.0, 300.0))
     res = simulate(p, u, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=5)
     run = Log(res.time[3000:], res.current[3000:], res.position[3000:])
-    start = Plant(p.actuator, Chain(p.chain.inertias, 1.0, 0.006), p.observer)  # 17 %, 50 % off
+    start = starting_guess(p)  # 17 %, 50 % off
     r = identify_chain_model(start, run)
     assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)
     assert r.parameters["damping"][0] == pytest.approx(0.004, rel=0.05)

@@ -5,7 +5,7 @@ import pytest
 import scipy.io
 from conftest import EMPS
 
-from flexsense import Chain, Plant, PositionLoop, TorqueProfile, preset, simulate
+from flexsense import PositionLoop, TorqueProfile, preset, simulate
 from flexsense.dsp import friction_sign
 from flexsense.excitation import multisine
 from flexsense.ident import identify_actuator, identify_chain_model
@@ -17,13 +17,13 @@ from flexsense.observers import (
     kalman_filter,
     rts_smoother,
 )
+from flexsense.plant import interaction_run, starting_guess
 
 FS, DT = 1000.0, 1e-3
 
 
 def fig4(plant, freq, n=20000, seed=1):
-    res = simulate(plant, np.zeros(n), FS, loop=PositionLoop.for_plant(plant), seed=seed,
-                   external=[TorqueProfile(plant.n_masses, "sine", 0.05, freq)])
+    res = interaction_run(plant, freq, n_samples=n, seed=seed)
     sign = friction_sign(res.position, DT, 100.0, causal=False)
     return res, sign
 
@@ -65,7 +65,7 @@ def test_smoother_with_identified_parameters():
     act = preset("table1-actuator")
     r1 = simulate(act, multisine(20, FS, 0.3, (1.0, 50.0)), FS, loop=PositionLoop.for_plant(act), seed=3)
     a = identify_actuator(act, Log(r1.time, r1.current, r1.position)).plant.actuator
-    start = Plant(a, Chain(true.chain.inertias, 1.0, 0.006), true.observer)
+    start = starting_guess(true, a)
     r2 = simulate(true, multisine(15, FS, 0.3, (1.0, 300.0)), FS,
                   loop=PositionLoop.for_plant(true, velocity_bias=80.0), seed=4)
     ident = identify_chain_model(start, Log(r2.time[3000:], r2.current[3000:],

@@ -11,7 +11,6 @@ from flexsense import (
     ObserverDesignError,
     Plant,
     PositionLoop,
-    TorqueProfile,
     preset,
     simulate,
 )
@@ -27,6 +26,7 @@ from flexsense.observers import (
     RigidMotion,
     paper_offline,
 )
+from flexsense.plant import interaction_run
 
 FS = 1000.0
 DT = 1 / FS
@@ -69,9 +69,8 @@ def test_dob_converges_to_disturbance_with_exact_parameters():
 
 def fig4_log(freq, n=30000, seed=1, noise=True):
     p = preset("table1")
-    return p, simulate(p, np.zeros(n), FS, loop=PositionLoop.for_plant(p),
-                       external=[TorqueProfile(3, "sine", 0.05, freq)], seed=seed,
-                       measurement=Measurement() if noise else Measurement.exact())
+    return p, interaction_run(p, freq, n_samples=n, seed=seed,
+                              measurement=Measurement() if noise else Measurement.exact())
 
 
 def frictionless(p):
@@ -148,8 +147,7 @@ def test_streaming_equals_batch_on_10000_samples():
     rng = np.random.default_rng(8)
     n = 10000
     u = rng.normal(0, 0.2, n)
-    res = simulate(p, u, FS, loop=PositionLoop.for_plant(p), seed=2,
-                   external=[TorqueProfile(3, "sine", 0.05, 3.0)])
+    res = interaction_run(p, 3.0, n_samples=n, seed=2, current=u)
     i, q = res.current, res.position
     nominal = Actuator(2.3e-5, 0.04, 0.0, 0.0)
 

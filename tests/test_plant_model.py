@@ -102,7 +102,7 @@ def test_sensitivity_matches_finite_differences():
     ref = modes(p)
     fields = {0: ("actuator", "inertia"), 3: ("J", 0), 5: ("J", 2), 6: ("k", 0), 8: ("k", 2)}
     for col, (kind, idx) in fields.items():
-        def omega(scale):
+        def omega(scale, kind=kind, idx=idx):
             if kind == "actuator":
                 a = Actuator(p.actuator.inertia * scale, p.actuator.torque_constant)
                 return modes(Plant(a, p.chain)).omega

@@ -13,7 +13,7 @@ import pytest
 from flexsense.excitation import multisine
 from flexsense.ident import identify_actuator
 from flexsense.io import Log, log_from_simulation, write_log
-from flexsense.plant import PositionLoop, TorqueProfile, preset, simulate
+from flexsense.plant import PositionLoop, interaction_run, preset, simulate
 
 FS = 1000.0
 
@@ -55,8 +55,7 @@ def test_identify_and_estimate_plots(actuator_log, tmp_path, cli):
     w, h = _png_size(png)
     assert w > 500 and h > 400
     plant = preset("table1")
-    sim = simulate(plant, np.zeros(8000), FS, loop=PositionLoop.for_plant(plant), seed=4,
-                   external=[TorqueProfile(3, "sine", 0.05, 2.0)])
+    sim = interaction_run(plant, 2.0, n_samples=8000, seed=4)
     log2 = tmp_path / "interaction.csv"
     write_log(log2, log_from_simulation(sim))
     png2 = tmp_path / "est.png"

@@ -2,10 +2,9 @@
 
 import math
 
+import control
 import numpy as np
 import pytest
-
-control = pytest.importorskip("control")
 
 from flexsense import (
     Actuator,

@@ -117,7 +117,7 @@ class TorqueController:
 
     @classmethod
     def for_plant(cls, plant: Plant, bandwidth: float = 2.0, i_max: float = 5.0
-                  ) -> "TorqueController":
+                  ) -> TorqueController:
         """Gains for a torque loop of ``bandwidth`` [rad/s] on ``plant`` (the model)."""
         ch = require_chain(plant, "torque control at the last mass")
         check_positive("controller", "bandwidth", bandwidth)

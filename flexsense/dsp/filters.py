@@ -117,7 +117,7 @@ class DiscreteFilter:
 
     @classmethod
     def from_tf(cls, num: ArrayLike, den: ArrayLike, dt: float,
-                method: Method) -> "DiscreteFilter":
+                method: Method) -> DiscreteFilter:
         """Discretise a continuous transfer function (see :func:`discretize_tf`)."""
         return cls(*discretize_tf(num, den, dt, method))
 

@@ -20,8 +20,8 @@ Every design returns the signal (peak = ``amplitude`` [A]) and a frozen
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 import scipy.signal
@@ -100,9 +100,9 @@ def _free_modes(plant: Plant) -> list[tuple[float, float]]:
     lam = np.linalg.eigvals(a)
     lam = lam[lam.imag > 1e-9]
     out = []
-    for l in sorted(lam, key=lambda z: abs(z)):
-        wn = abs(l)
-        out.append((float(l.imag), float(-l.real / wn)))
+    for pole in sorted(lam, key=lambda z: abs(z)):
+        wn = abs(pole)
+        out.append((float(pole.imag), float(-pole.real / wn)))
     return out
 
 

@@ -18,9 +18,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time as _time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Sequence
 
 import cvxpy as cp
 import numpy as np
@@ -51,7 +51,7 @@ class Compressed:
     n_rows: int
     names: tuple[str, ...]
 
-    def __add__(self, other: "Compressed") -> "Compressed":
+    def __add__(self, other: Compressed) -> Compressed:
         if self.names != other.names:
             raise DataError(f"cannot merge problems in {self.names} and {other.names}")
         return Compressed(self.gram + other.gram, self.n_rows + other.n_rows, self.names)

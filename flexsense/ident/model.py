@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time as _time
-from typing import Callable
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np

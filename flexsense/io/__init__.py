@@ -16,7 +16,8 @@ from .log import (
 from .plantfile import load_plant, plant_from_mapping, plant_to_toml, read_plant, read_toml, write_plant
 
 __all__ = [
-    "atomic_write_text", "atomic_write_bytes", "CURRENT_TIMINGS", "Log", "format_table", "SamplingReport", "log_from_simulation", "read_log",
+    "atomic_write_text", "atomic_write_bytes", "CURRENT_TIMINGS", "Log", "format_table",
+    "SamplingReport", "log_from_simulation", "read_log",
     "read_signal", "sampling_report", "write_log", "write_table", "load_plant", "plant_from_mapping",
     "plant_to_toml", "read_plant", "read_toml", "write_plant",
 ]

@@ -19,10 +19,11 @@ import io
 import math
 import os
 import warnings
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import Callable, Literal, Mapping
+from typing import Literal
 
 import numpy as np
 

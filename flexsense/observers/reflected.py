@@ -48,7 +48,7 @@ class ActuatorVariations:
     offset: float = 0.0
 
     @classmethod
-    def between(cls, nominal: Actuator, actual: Actuator) -> "ActuatorVariations":
+    def between(cls, nominal: Actuator, actual: Actuator) -> ActuatorVariations:
         """The variations of ``actual`` (identified) from ``nominal``."""
         return cls(
             delta_inertia=actual.inertia - nominal.inertia,

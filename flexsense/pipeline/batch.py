@@ -32,10 +32,11 @@ import multiprocessing
 import os
 import signal
 import time
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from multiprocessing import forkserver
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any
 
 from ..errors import ConfigError, DataError, FlexsenseError
 from ..io import atomic_write_text
@@ -294,7 +295,7 @@ def run_batch(jobs: list[Job], out: str | os.PathLike, *, workers: int | None = 
     return report
 
 
-def _run(jobs: list[Job], folder: Path, remote: "_DaskBackend | None", workers: int | None,
+def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: int | None,
          on_record: Callable[[JobRecord], None] | None, stop: Callable[[], bool],
          poll: float) -> tuple[dict[str, JobRecord], bool, str]:
     """Hash, reuse, submit and collect: the records by name, whether stopped, the backend."""

@@ -34,10 +34,11 @@ import os
 import re
 import time
 import traceback
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 from ..errors import ConfigError, FlexsenseError
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml

@@ -9,8 +9,9 @@ and write nothing (the caller decides where outputs go).
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -65,13 +65,13 @@ def parameter_vector(plant: Plant) -> np.ndarray:
 
 
 def _spring_matrix(values: np.ndarray, size: int) -> np.ndarray:
-    """Free-free matrix of springs (or dampers) ``values[l]`` joining DOF l and l+1."""
+    """Free-free matrix of springs (or dampers) ``values[s]`` joining DOF s and s+1."""
     out = np.zeros((size, size))
-    for l, v in enumerate(values):
-        out[l, l] += v
-        out[l + 1, l + 1] += v
-        out[l, l + 1] -= v
-        out[l + 1, l] -= v
+    for s, v in enumerate(values):
+        out[s, s] += v
+        out[s + 1, s + 1] += v
+        out[s, s + 1] -= v
+        out[s + 1, s] -= v
     return out
 
 
@@ -217,9 +217,9 @@ def modes(plant: Plant, boundary: Boundary = "free") -> Modes:
             idx = int(name[2:]) - first
             dm[idx, idx] = 1.0
         elif name.startswith("k_"):
-            l = int(name[2:])  # spring l joins DOF l-1 and l (free numbering)
+            s = int(name[2:])  # spring s joins DOF s-1 and s (free numbering)
             e = np.zeros(n + 1)
-            e[l - 1], e[l] = 1.0, -1.0
+            e[s - 1], e[s] = 1.0, -1.0
             e = e[first:]
             dk = np.outer(e, e)
         else:

@@ -20,8 +20,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from types import MappingProxyType
-from typing import Mapping
 
 from ..errors import ConfigError
 from .parameters import Actuator, Chain, ObserverGains, Plant

@@ -15,8 +15,9 @@ over 10⁵ samples per second.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -68,7 +69,7 @@ class Measurement:
         check_finite("measurement", "current_offset", self.current_offset)
 
     @classmethod
-    def exact(cls) -> "Measurement":
+    def exact(cls) -> Measurement:
         """No quantization, no noise, no offset (``--noise none``)."""
         return cls(encoder_resolution=0.0, current_noise=0.0, current_offset=0.0)
 
@@ -135,7 +136,7 @@ class PositionLoop:
         velocity_filter: float = 200.0,
         velocity_bias: float = 0.0,
         bias_ramp: float = 2.0,
-    ) -> "PositionLoop":
+    ) -> PositionLoop:
         """Gains that give the rigid-body mode a given bandwidth [rad/s] and damping ratio."""
         if not bandwidth > 0 or not damping_ratio > 0:
             raise ConfigError("position_loop: bandwidth and damping_ratio must be > 0")

@@ -34,12 +34,12 @@ __all__ = ["SymbolicPlant", "LoopLaw", "sampled_loop"]
 
 def _spring_matrix(values: ca.SX, size: int) -> ca.SX:
     out = ca.SX.zeros(size, size)
-    for l in range(values.shape[0]):
-        v = values[l]
-        out[l, l] += v
-        out[l + 1, l + 1] += v
-        out[l, l + 1] -= v
-        out[l + 1, l] -= v
+    for s in range(values.shape[0]):
+        v = values[s]
+        out[s, s] += v
+        out[s + 1, s + 1] += v
+        out[s, s + 1] -= v
+        out[s + 1, s] -= v
     return out
 
 
