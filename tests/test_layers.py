@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "flexsense"
 
 # floor of each top-level module or package of flexsense, lowest first
 FLOORS = {
-    "errors": 0, "version": 0,
+    "errors": 0, "version": 0, "records": 0,
     "plant": 1, "dsp": 1,
     "io": 2,
     "excitation": 3, "observers": 3, "ident": 3,

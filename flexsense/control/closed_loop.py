@@ -18,13 +18,14 @@ import numpy as np
 from ..errors import ConfigError, DataError
 from ..plant import Measurement, Plant
 from ..plant.linear import discretize_state_space, state_matrices
+from ..records import Record
 from .torque import Contact, SensorlessTorqueLoop, step_response_figures
 
 __all__ = ["TorqueControlResult", "simulate_torque_control"]
 
 
 @dataclass(frozen=True)
-class TorqueControlResult:
+class TorqueControlResult(Record):
     """A closed-loop run (time on axis 0).
 
     Attributes

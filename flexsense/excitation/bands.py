@@ -21,6 +21,7 @@ from ..errors import DesignError
 from ..plant.linear import modes, parameter_names, parameter_vector
 from ..plant.parameters import Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
+from ..records import Record
 
 __all__ = ["ResonanceBand", "resonance_bands"]
 
@@ -28,7 +29,7 @@ _GROUPS = {"stiffness": "k_", "damping": "c_", "inertia": "J_"}
 
 
 @dataclass(frozen=True)
-class ResonanceBand:
+class ResonanceBand(Record):
     """A band [low, high] rad/s around one or more resonances (``centers``)."""
 
     low: float

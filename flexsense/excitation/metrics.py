@@ -11,6 +11,7 @@ from ..errors import DesignError
 from ..plant.linear import mass_damping_stiffness
 from ..plant.parameters import Plant, require_chain
 from ..plant.simulate import Measurement, PositionLoop, simulate
+from ..records import Record
 
 __all__ = ["band_energy_db", "FlexibleContent", "flexible_content"]
 
@@ -29,7 +30,7 @@ def band_energy_db(x: np.ndarray, fs: float, center: float, width: float = 0.1) 
 
 
 @dataclass(frozen=True)
-class FlexibleContent:
+class FlexibleContent(Record):
     """Deflection of the chain beyond its quasi-static (rigid-body) prediction.
 
     Attributes

@@ -29,6 +29,7 @@ import scipy.signal
 from ..errors import DesignError
 from ..plant.linear import state_matrices
 from ..plant.parameters import Plant
+from ..records import Record
 from .bands import ResonanceBand, resonance_bands
 from .metrics import band_energy_db
 from .signals import crest_factor, multisine
@@ -39,7 +40,7 @@ METHODS = ("fourier", "notch", "ZV", "ZVD", "EI")
 
 
 @dataclass(frozen=True)
-class ExcitationDesign:
+class ExcitationDesign(Record):
     """What was designed, and the figures that describe it.
 
     Attributes

@@ -26,6 +26,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..errors import DataError, IdentificationError
+from ..records import Record
 
 __all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolution",
            "solve_bounded", "with_residuals_of", "condition_number", "MAX_CONDITION"]
@@ -35,7 +36,7 @@ _CHUNK = 262144
 
 
 @dataclass(frozen=True)
-class Compressed:
+class Compressed(Record):
     """Sufficient statistics of a least-squares problem ``A x ≈ b``.
 
     Attributes
@@ -126,7 +127,7 @@ def compress_instrumented(a: np.ndarray, b: np.ndarray, z: np.ndarray, names: Se
 
 
 @dataclass(frozen=True)
-class LeastSquaresSolution:
+class LeastSquaresSolution(Record):
     """Result of :func:`solve_bounded`.
 
     Attributes

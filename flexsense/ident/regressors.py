@@ -28,6 +28,7 @@ from ..errors import IdentificationError
 from ..io.log import Log
 from ..plant.linear import modes
 from ..plant.parameters import Plant
+from ..records import Record
 
 __all__ = ["MotorSignals", "motor_signals", "default_bandwidth"]
 
@@ -63,7 +64,7 @@ def default_bandwidth(fs: float, plant: Plant | None = None,
 
 
 @dataclass(frozen=True)
-class MotorSignals:
+class MotorSignals(Record):
     """Filtered, aligned motor signals (time on axis 0, edges already dropped).
 
     Attributes

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..plant.parameters import Plant
+from ..records import Record
 
 __all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value"]
 
@@ -17,7 +18,7 @@ Value = float | tuple[float, ...]
 
 
 @dataclass(frozen=True)
-class SolverInfo:
+class SolverInfo(Record):
     """Which solver ran, how it ended and how long it took [s]."""
 
     name: str
@@ -26,7 +27,7 @@ class SolverInfo:
 
 
 @dataclass(frozen=True)
-class FitSeries:
+class FitSeries(Record):
     """The fitted quantity, measured and as the identified model gives it.
 
     Attributes
@@ -51,7 +52,7 @@ class FitSeries:
 
 
 @dataclass(frozen=True)
-class IdentificationResult:
+class IdentificationResult(Record):
     """An identification: estimates, uncertainty, fit quality and the identified plant.
 
     Attributes

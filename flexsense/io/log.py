@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import DataError
 from ..plant.simulate import SimulationResult
+from ..records import Record
 from .atomic import atomic_write_text
 
 __all__ = [
@@ -181,7 +182,7 @@ class Log:
 
 
 @dataclass(frozen=True)
-class SamplingReport:
+class SamplingReport(Record):
     """What :func:`sampling_report` found about a time column."""
 
     n_samples: int

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..plant.parameters import Actuator
+from ..records import Record
 from .disturbance import DisturbanceObserver
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
 
@@ -74,7 +75,7 @@ def clamped_tip_deflection(moment: np.ndarray, x: np.ndarray, length: float,
 
 
 @dataclass(frozen=True)
-class BeamEstimate:
+class BeamEstimate(Record):
     """Root bending moment M̂ [N·m] and tip force f̂ [N], each shape (N,)."""
 
     moment: np.ndarray

@@ -24,12 +24,13 @@ import numpy as np
 
 from ..dsp import DiscreteFilter, check_gain, proper_derivative
 from ..plant.parameters import Chain
+from ..records import Record
 
 __all__ = ["ChainEstimate", "ChainObserver", "spring_filter"]
 
 
 @dataclass(frozen=True)
-class ChainEstimate:
+class ChainEstimate(Record):
     """Output of the chain observer over a log (time on axis 0).
 
     Attributes

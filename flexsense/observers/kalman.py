@@ -39,6 +39,7 @@ from ..errors import ConfigError, DataError, ObserverDesignError
 from ..plant.linear import discretize_state_space, state_matrices
 from ..plant.parameters import Plant
 from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
+from ..records import Record
 
 __all__ = ["TorqueSpec", "TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
            "KalmanEstimate", "kalman_filter", "rts_smoother"]
@@ -172,7 +173,7 @@ class TorqueModel:
 
 
 @dataclass(frozen=True)
-class KalmanDesign:
+class KalmanDesign(Record):
     """The discretised augmented model and its steady-state filter and smoother gains.
 
     ``x[k+1] = A x[k] + B u[k] + w``, ``y[k] = C x[k] + v``, ``u = (i_m, friction torque)``.
@@ -407,7 +408,7 @@ class _ModalRecursion:
 
 
 @dataclass(frozen=True)
-class KalmanEstimate:
+class KalmanEstimate(Record):
     """States and external torque over a log (time on axis 0).
 
     Attributes

@@ -28,6 +28,7 @@ import numpy as np
 from ..dsp import align_current, central_derivatives, check_gain, proper_derivative, zero_phase_lowpass
 from ..errors import ConfigError, DataError
 from ..plant.parameters import Actuator, Plant, require_chain
+from ..records import Record
 from .chain import ChainObserver, spring_filter
 from .disturbance import DisturbanceObserver
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
@@ -36,7 +37,7 @@ __all__ = ["PaperEstimate", "PaperEstimator", "paper_offline"]
 
 
 @dataclass(frozen=True)
-class PaperEstimate:
+class PaperEstimate(Record):
     """Estimates of the paper's chain over a log (time on axis 0).
 
     Attributes

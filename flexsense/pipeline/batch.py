@@ -40,6 +40,7 @@ from typing import Any
 
 from ..errors import ConfigError, DataError, FlexsenseError
 from ..io import atomic_write_text
+from ..records import Record
 from .jobs import Job, JobOutcome, job_hash, run_job
 
 __all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers"]
@@ -49,7 +50,7 @@ _SUMMARY_FIELDS = ("name", "status", "log", "plant", "steps", "seconds", "error_
 
 
 @dataclass(frozen=True)
-class JobRecord:
+class JobRecord(Record):
     """One line of the summary.
 
     Attributes
@@ -78,7 +79,7 @@ class JobRecord:
 
 
 @dataclass(frozen=True)
-class BatchReport:
+class BatchReport(Record):
     """All jobs' records, in the order given, and whether the run was stopped."""
 
     records: tuple[JobRecord, ...]

@@ -44,6 +44,7 @@ from ..errors import ConfigError, FlexsenseError
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
 from ..observers import TorqueSpec
 from ..plant import PRESETS
+from ..records import Record
 from ..version import __version__
 from .steps import EstimateOptions, IdentifyOptions, estimate_log, identify_log
 
@@ -107,7 +108,7 @@ class Job:
 
 
 @dataclass(frozen=True)
-class JobOutcome:
+class JobOutcome(Record):
     """What running a job produced (nothing is written by :func:`run_job`).
 
     Attributes

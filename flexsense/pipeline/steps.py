@@ -39,6 +39,7 @@ from ..plant import (
     output_matrix,
 )
 from ..plant.parameters import require_chain
+from ..records import Record
 
 __all__ = [
     "IdentifyOptions",
@@ -174,7 +175,7 @@ class EstimateOptions:
 
 
 @dataclass(frozen=True)
-class Estimate:
+class Estimate(Record):
     """What :func:`estimate_log` found.
 
     Attributes

@@ -19,6 +19,7 @@ import scipy.linalg
 import scipy.signal
 
 from ..errors import ConfigError
+from ..records import Record
 from .parameters import Plant, require_chain
 
 __all__ = [
@@ -157,7 +158,7 @@ def discretize_state_space(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.
 
 
 @dataclass(frozen=True)
-class Modes:
+class Modes(Record):
     """Undamped flexible modes of a plant.
 
     Attributes
@@ -232,7 +233,7 @@ def modes(plant: Plant, boundary: Boundary = "free") -> Modes:
 
 
 @dataclass(frozen=True)
-class QuasiStaticCompliance:
+class QuasiStaticCompliance(Record):
     """Compliance between the motor and the chain's centre of inertia under rigid motion.
 
     When the whole plant accelerates together, spring l carries the torque that

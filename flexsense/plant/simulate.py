@@ -22,6 +22,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import ConfigError, DataError
+from ..records import Record
 from .linear import discretize_state_space, output_matrix, state_matrices
 from .parameters import Plant, check_finite, check_nonnegative, check_positive
 from .symbolic import LoopLaw, sampled_loop
@@ -190,7 +191,7 @@ class TorqueProfile:
 
 
 @dataclass(frozen=True)
-class SimulationResult:
+class SimulationResult(Record):
     """A simulated log with its ground truth (time on axis 0).
 
     Attributes

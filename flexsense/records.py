@@ -1,0 +1,84 @@
+"""Plain data from result records: the one ``to_dict()`` that the frozen result types share.
+
+A result record is a frozen dataclass; :class:`Record` gives it ``to_dict()``, which turns
+its fields into JSON-ready data: arrays and tuples become lists, mappings dicts with string
+keys, nested records dicts, numpy scalars Python numbers, and non-finite floats None (JSON
+has no NaN). Types with a contract of their own (the ``identify --json`` object) override it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Record", "plain"]
+
+
+def plain(value: Any) -> Any:
+    """``value`` as JSON-ready data (see the module notes).
+
+    Parameters
+    ----------
+    value : object
+        A number, string, bool, None, array, sequence, mapping or dataclass instance.
+
+    Returns
+    -------
+    object
+        Built of dict, list, str, int, float, bool and None only.
+
+    Raises
+    ------
+    TypeError
+        For a value of any other type (a callable, a file, ...).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense.records import plain
+    >>> plain({"a": np.array([1.0, np.nan]), "b": (1, 2)})
+    {'a': [1.0, None], 'b': [1, 2]}
+    """
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, enum.Enum):
+        return plain(value.value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        x = float(value)
+        return x if math.isfinite(x) else None
+    if isinstance(value, (complex, np.complexfloating)):
+        return [plain(value.real), plain(value.imag)]
+    if isinstance(value, np.ndarray):
+        return [plain(v) for v in value.tolist()] if value.ndim else plain(value.item())
+    if isinstance(value, Mapping):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, Record):
+        return value.to_dict()
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    raise TypeError(f"no plain-data form for {type(value).__name__}")
+
+
+class Record:
+    """Mixin of the frozen result dataclasses: ``to_dict()`` of every field."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The record as JSON-ready data (see :func:`plain`).
+
+        Returns
+        -------
+        dict
+            Field name → plain data.
+        """
+        if not dataclasses.is_dataclass(self):
+            raise TypeError(f"{type(self).__name__} is not a dataclass")
+        return {f.name: plain(getattr(self, f.name)) for f in dataclasses.fields(self)}

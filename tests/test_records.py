@@ -1,0 +1,77 @@
+"""Every result record has ``to_dict()`` and it gives JSON-ready data equal to its fields."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+import json
+import pkgutil
+
+import numpy as np
+import pytest
+
+import flexsense
+from flexsense import Log, modes, preset, simulate
+from flexsense.io import sampling_report
+from flexsense.pipeline import EstimateOptions, estimate_log
+from flexsense.plant import interaction_run
+from flexsense.records import Record, plain
+
+# frozen records that are inputs (parameters, options, settings), not results
+INPUTS = {"Actuator", "Chain", "ObserverGains", "Plant", "Measurement", "PositionLoop",
+          "TorqueProfile", "TorqueModel", "TorqueSpec", "ActuatorVariations", "Contact",
+          "TorqueController", "LoopLaw", "Job", "Log", "IdentifyOptions", "EstimateOptions"}
+
+
+def _dataclasses():
+    for info in pkgutil.walk_packages(flexsense.__path__, "flexsense."):
+        if ".cli" in info.name or info.name.endswith("__main__"):
+            continue
+        module = importlib.import_module(info.name)
+        for name, obj in inspect.getmembers(module, inspect.isclass):
+            if obj.__module__ == module.__name__ and dataclasses.is_dataclass(obj):
+                yield name, obj
+
+
+def test_every_result_record_has_to_dict():
+    results = {name: cls for name, cls in _dataclasses() if name not in INPUTS}
+    assert len(results) >= 20  # the walk found the package's records
+    missing = sorted(name for name, cls in results.items() if not hasattr(cls, "to_dict"))
+    assert missing == []
+
+
+def test_plain_rules():
+    doc = plain({"x": np.array([[1.0, np.inf]]), 3: (np.int64(2), 1 + 2j), "s": "a"})
+    assert doc == {"x": [[1.0, None]], "3": [2, [1.0, 2.0]], "s": "a"}
+    with pytest.raises(TypeError, match="no plain-data form for function"):
+        plain(lambda: 0)
+
+
+def test_modes_to_dict_equals_its_fields_and_is_json():
+    m = modes(preset("table1"))
+    doc = json.loads(json.dumps(m.to_dict(), allow_nan=False))
+    np.testing.assert_array_equal(doc["omega"], m.omega)
+    np.testing.assert_array_equal(doc["shapes"], m.shapes)
+
+
+def test_simulation_sampling_and_estimate_records_round_trip_through_json():
+    p = preset("table1")
+    res = interaction_run(p, 2.0, n_samples=3000)
+    doc = json.loads(json.dumps(res.to_dict(), allow_nan=False))
+    np.testing.assert_array_equal(doc["position"], res.position)
+    rep = sampling_report(res.time)
+    assert json.loads(json.dumps(rep.to_dict())) == dataclasses.asdict(rep)
+    est = estimate_log(p, Log(res.time, res.current, res.position), EstimateOptions("smoother"))
+    out = json.loads(json.dumps(est.to_dict(), allow_nan=False))
+    np.testing.assert_array_equal(out["columns"]["tau_ext"], est.columns["tau_ext"])
+    assert out["summary"]["method"] == "smoother" and out["truth"] is None
+
+
+def test_a_record_subclass_that_is_not_a_dataclass_is_refused():
+    class Loose(Record):
+        pass
+
+    with pytest.raises(TypeError, match="not a dataclass"):
+        Loose().to_dict()
+    assert simulate is flexsense.simulate
