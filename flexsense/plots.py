@@ -23,7 +23,18 @@ __all__ = ["require_matplotlib", "save_figure", "plot_excitation", "plot_fit", "
 
 
 def require_matplotlib():
-    """The pyplot module with a non-interactive backend, or a ConfigError saying how to get it."""
+    """The pyplot module with a non-interactive backend, or a ConfigError saying how to get it.
+
+    Returns
+    -------
+    module
+        ``matplotlib.pyplot`` on the Agg backend.
+
+    Raises
+    ------
+    ConfigError
+        matplotlib is not installed (the ``plot`` extra).
+    """
     try:
         import matplotlib
     except ImportError:
@@ -36,7 +47,19 @@ def require_matplotlib():
 
 def plot_excitation(path: str | Path, time: np.ndarray, current: np.ndarray, fs: float,
                     bands: list[tuple[float, float]]) -> None:
-    """Current against time and its spectrum, with the resonance bands shaded."""
+    """Current against time and its spectrum, with the resonance bands shaded.
+
+    Parameters
+    ----------
+    path : path-like
+        The PNG to write.
+    time, current : ndarray, shape (N,)
+        [s], [A].
+    fs : float
+        Sampling rate [Hz].
+    bands : list of (float, float)
+        Resonance bands [rad/s] to shade.
+    """
     plt = require_matplotlib()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6))
     a1.plot(time, current, lw=0.6)
@@ -54,7 +77,14 @@ def plot_excitation(path: str | Path, time: np.ndarray, current: np.ndarray, fs:
 
 
 def save_figure(fig, path: str | Path) -> None:
-    """Render ``fig`` as PNG and write it to ``path`` atomically; closes the figure."""
+    """Render ``fig`` as PNG and write it to ``path`` atomically; closes the figure.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : path-like
+        The PNG to write.
+    """
     plt = require_matplotlib()
     buf = io.BytesIO()
     try:
@@ -66,7 +96,15 @@ def save_figure(fig, path: str | Path) -> None:
 
 
 def plot_fit(path: str | Path, series: FitSeries, title: str) -> None:
-    """Measured against model (top) and the residual (bottom) of an identification."""
+    """Measured against model (top) and the residual (bottom) of an identification.
+
+    Parameters
+    ----------
+    path : path-like
+        The PNG to write.
+    series : FitSeries
+    title : str
+    """
     plt = require_matplotlib()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     a1.plot(series.time, series.measured, lw=0.8, label="measured")
@@ -83,7 +121,19 @@ def plot_fit(path: str | Path, series: FitSeries, title: str) -> None:
 def plot_estimate(path: str | Path, time: np.ndarray, tau_ext: np.ndarray,
                   band: tuple[np.ndarray, np.ndarray] | None, truth: np.ndarray | None,
                   title: str) -> None:
-    """The external-torque estimate, its ±2σ band when given, and the truth when known."""
+    """The external-torque estimate, its ±2σ band when given, and the truth when known.
+
+    Parameters
+    ----------
+    path : path-like
+        The PNG to write.
+    time, tau_ext : ndarray, shape (N,)
+        [s], [N·m].
+    band : (ndarray, ndarray) or None
+        Lower and upper edge of the ±2σ band.
+    truth : ndarray, shape (N,), or None
+    title : str
+    """
     plt = require_matplotlib()
     fig, ax = plt.subplots(figsize=(9, 4))
     if band is not None:

@@ -78,6 +78,11 @@ class Record:
         -------
         dict
             Field name → plain data.
+
+        Raises
+        ------
+        TypeError
+            On a subclass that is not a dataclass, or a field without a plain-data form.
         """
         if not dataclasses.is_dataclass(self):
             raise TypeError(f"{type(self).__name__} is not a dataclass")

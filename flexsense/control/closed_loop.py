@@ -56,7 +56,19 @@ class TorqueControlResult(Record):
 
     def step_figures(self, t_step: float) -> dict[str, float]:
         """Steady-state error, overshoot and 2 % settling time of the true contact torque
-        for a reference step at ``t_step`` [s] (relative to the final reference)."""
+        for a reference step at ``t_step`` [s] (relative to the final reference).
+
+        Parameters
+        ----------
+        t_step : float
+            Time of the reference step [s].
+
+        Returns
+        -------
+        dict of str to float
+            ``steady_state_error``, ``overshoot`` (both relative) and ``settling_time`` [s]
+            (see :func:`~flexsense.control.step_response_figures`).
+        """
         return step_response_figures(self.time, self.contact_torque, float(self.reference[-1]),
                                      t_step)
 
@@ -108,6 +120,13 @@ def simulate_torque_control(plant: Plant, loop: SensorlessTorqueLoop, contact: C
     Returns
     -------
     TorqueControlResult
+
+    Raises
+    ------
+    DataError
+        A reference that is not a finite array of shape (N,), N >= 2.
+    ConfigError
+        A sampling rate or a chain length other than the loop's model.
     """
     ref = np.asarray(reference, dtype=float)
     if ref.ndim != 1 or ref.size < 2 or not np.all(np.isfinite(ref)):

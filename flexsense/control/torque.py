@@ -78,7 +78,20 @@ class Contact:
             raise ConfigError(f"contact.position: expected a finite number, found {self.position!r}")
 
     def torque(self, theta: float, omega: float) -> float:
-        """Contact torque τ_c ≥ 0 [N·m] at the last mass's angle [rad] and speed [rad/s]."""
+        """Contact torque τ_c ≥ 0 [N·m] at the last mass's angle [rad] and speed [rad/s].
+
+        Parameters
+        ----------
+        theta : float
+            Angle of the last mass [rad].
+        omega : float
+            Its speed [rad/s].
+
+        Returns
+        -------
+        float
+            τ_c [N·m], zero off the contact and never negative (the contact only pushes).
+        """
         if theta <= self.position:
             return 0.0
         return max(self.stiffness * (theta - self.position) + self.damping * omega, 0.0)
@@ -160,6 +173,8 @@ class SensorlessTorqueLoop:
         self.reset()
 
     def reset(self) -> None:
+        """Return the estimators and the controller's integrator to rest.
+        """
         self._kalman.reset()
         self._dob.reset()
         self._sign = 0.0
@@ -179,6 +194,13 @@ class SensorlessTorqueLoop:
         feedback : float, optional
             A measured contact torque (an ideal sensor) to use instead of the estimate;
             the estimators run either way.
+
+        Returns
+        -------
+        current : float
+            The motor current to apply over the next interval [A].
+        estimate : float
+            The contact-torque estimate τ̂_c[k] [N·m].
         """
         c = self.controller
         x = self._kalman.correct(position)
@@ -202,7 +224,13 @@ class SensorlessTorqueLoop:
 
     def measured(self, current: float) -> None:
         """Feed the measured current [A] of the interval that follows the last
-        :meth:`command` to the estimators (the second half of the step)."""
+        :meth:`command` to the estimators (the second half of the step).
+
+        Parameters
+        ----------
+        current : float
+            The current actually applied over the interval [A] (after saturation).
+        """
         self._dob.hold(current)
         self._kalman.advance(current, self._sign)
 
@@ -210,7 +238,25 @@ class SensorlessTorqueLoop:
 def step_response_figures(time: np.ndarray, response: np.ndarray, target: float,
                           t_step: float) -> dict[str, float]:
     """Steady-state error (mean of the last 20 % after the step, relative), overshoot
-    (relative) and 2 % settling time [s] of a step of size ``target`` at ``t_step``."""
+    (relative) and 2 % settling time [s] of a step of size ``target`` at ``t_step``.
+
+    Parameters
+    ----------
+    time : ndarray, shape (N,)
+        [s].
+    response : ndarray, shape (N,)
+        The quantity that should follow the step.
+    target : float
+        The step's size (its final value), non-zero.
+    t_step : float
+        When the step happens [s].
+
+    Returns
+    -------
+    dict of str to float
+        ``steady_state_error`` and ``overshoot`` (relative to ``target``) and
+        ``settling_time`` [s] (``inf`` when the response never settles in the log).
+    """
     after = time >= t_step
     t, y = time[after], response[after]
     tail = y[int(0.8 * y.size):]

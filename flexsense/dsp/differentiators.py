@@ -46,6 +46,17 @@ def proper_derivative(m: int, bandwidth: float, order: int, dt: float) -> Discre
         Low-pass order r >= m (the filter must be proper).
     dt : float
         Sample interval [s].
+
+    Returns
+    -------
+    DiscreteFilter
+        Streaming ``step()`` and batch ``run()`` of the same recursion.
+
+    Raises
+    ------
+    ObserverDesignError
+        A negative or non-integer ``m``, an ``order`` below ``max(m, 1)``, or a bandwidth
+        that is not positive or too fast for ``dt`` (``bandwidth·dt > 1``).
     """
     if isinstance(m, bool) or not isinstance(m, int) or m < 0:
         raise ObserverDesignError(f"m: expected an integer >= 0, found {m!r}")
@@ -135,6 +146,13 @@ def zero_phase_highpass(x: np.ndarray, cutoff: float, dt: float, *, order: int =
 def central_derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """First and second central differences along axis 0 (one-sided at the two ends).
 
+    Parameters
+    ----------
+    x : ndarray, shape (N,) or (N, k)
+        Samples, time on axis 0 (N >= 2).
+    dt : float
+        Sample interval [s].
+
     Returns
     -------
     velocity, acceleration : ndarray, same shape as ``x``
@@ -150,7 +168,18 @@ def central_derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarra
 
 
 def align_current(current: np.ndarray) -> np.ndarray:
-    """Mean of currents k−1 and k: the current that belongs to a central difference at k."""
+    """Mean of currents k−1 and k: the current that belongs to a central difference at k.
+
+    Parameters
+    ----------
+    current : ndarray, shape (N,)
+        Currents held over ``[t_k, t_k+1)``.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        ``(i[k−1] + i[k]) / 2``, and ``i[0]`` at k = 0.
+    """
     i = np.asarray(current, dtype=float)
     out = np.empty_like(i)
     out[1:] = 0.5 * (i[1:] + i[:-1])

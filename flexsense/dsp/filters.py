@@ -36,6 +36,22 @@ Method = Literal["zoh", "foh"]
 def check_gain(name: str, value: float, dt: float, limit: float = 0.5) -> float:
     """Validate an observer cut-off [rad/s] against the sample interval.
 
+    Parameters
+    ----------
+    name : str
+        The option's name, for the message.
+    value : float
+        The cut-off [rad/s].
+    dt : float
+        Sample interval [s].
+    limit : float, optional
+        Largest admissible ``value·dt`` (default 0.5).
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
     Raises
     ------
     ObserverDesignError
@@ -101,6 +117,11 @@ class DiscreteFilter:
     ----------
     b, a : array_like
         Coefficients in powers of z⁻¹; ``a[0]`` must be non-zero.
+
+    Raises
+    ------
+    ObserverDesignError
+        Coefficients that are not 1-D, or ``a[0] = 0``.
     """
 
     def __init__(self, b: ArrayLike, a: ArrayLike) -> None:
@@ -130,7 +151,18 @@ class DiscreteFilter:
         self.state = np.zeros_like(self.state)
 
     def step(self, x: float) -> float:
-        """Filter one sample; updates the state."""
+        """Filter one sample; updates the state.
+
+        Parameters
+        ----------
+        x : float
+            The input sample.
+
+        Returns
+        -------
+        float
+            The output sample.
+        """
         b, a, z = self._b, self._a, self.state
         v = float(x)
         if z.size == 0:
@@ -143,7 +175,18 @@ class DiscreteFilter:
         return y
 
     def run(self, x: np.ndarray) -> np.ndarray:
-        """Filter an array (time on axis 0) from the current state; updates the state."""
+        """Filter an array (time on axis 0) from the current state; updates the state.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,)
+            Input samples.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            Output samples; equal to :meth:`step` over the same samples to rounding.
+        """
         x = np.asarray(x, dtype=float)
         if self.state.size == 0:
             return self._b[0] * x

@@ -30,13 +30,32 @@ _GROUPS = {"stiffness": "k_", "damping": "c_", "inertia": "J_"}
 
 @dataclass(frozen=True)
 class ResonanceBand(Record):
-    """A band [low, high] rad/s around one or more resonances (``centers``)."""
+    """A band [low, high] rad/s around one or more resonances (``centers``).
+
+    Attributes
+    ----------
+    low, high : float
+        Edges of the band [rad/s].
+    centers : tuple of float
+        The resonances it covers [rad/s] (bands that overlap are merged).
+    """
 
     low: float
     high: float
     centers: tuple[float, ...]
 
     def contains(self, omega: np.ndarray) -> np.ndarray:
+        """Whether each frequency lies in the band.
+
+        Parameters
+        ----------
+        omega : ndarray
+            Frequencies [rad/s].
+
+        Returns
+        -------
+        ndarray of bool, same shape as ``omega``
+        """
         return (omega >= self.low) & (omega <= self.high)
 
 
@@ -52,6 +71,16 @@ def resonance_bands(plant: Plant, uncertainty: Mapping[str, float] | None = None
         default ``{"stiffness": 0.2}``.
     margin : float
         Relative half-width before widening (0.1 = ±10 %).
+
+    Returns
+    -------
+    tuple of ResonanceBand
+        Sorted by frequency, overlapping bands merged.
+
+    Raises
+    ------
+    DesignError
+        A plant without a chain, or an unknown or negative uncertainty.
     """
     require_chain(plant, "the resonance-band design", error=DesignError)
     unc = {"stiffness": 0.2} if uncertainty is None else dict(uncertainty)

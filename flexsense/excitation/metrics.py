@@ -20,6 +20,22 @@ def band_energy_db(x: np.ndarray, fs: float, center: float, width: float = 0.1) 
     """Energy of ``x`` within ``center (1 ± width)`` [rad/s] relative to all its energy [dB].
 
     From the periodogram of the whole signal (mean removed); ``-inf`` when there is none.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+        The signal (mean removed before the spectrum is taken).
+    fs : float
+        Sampling rate [Hz].
+    center : float
+        Centre of the band [rad/s].
+    width : float, optional
+        Relative half-width (default 0.1, ±10 %).
+
+    Returns
+    -------
+    float
+        10·log10 of the energy fraction [dB] (−inf for no energy in the band).
     """
     x = np.asarray(x, dtype=float) - np.mean(x)
     spec = np.abs(np.fft.rfft(x)) ** 2
@@ -41,6 +57,14 @@ class FlexibleContent(Record):
     to_quasi_static : float
         The same relative to the RMS of the quasi-static deflection itself (a much more
         demanding figure: the twist a rigid-mode identification measures).
+
+    Attributes
+    ----------
+    to_rigid : float
+        RMS flexible deflection over RMS rigid-body displacement.
+    to_quasi_static : float
+        RMS flexible deflection over RMS quasi-static deflection ``d·a`` (1 means the
+        flexible modes move as much as the rigid-body acceleration bends the chain).
     """
 
     to_rigid: float
@@ -54,6 +78,23 @@ def flexible_content(plant: Plant, current: np.ndarray, fs: float,
     The quasi-static deflection under rigid acceleration a is ``d·a``, with d solving
     ``K d = J_tot e_0 − M 1`` (torque on the motor, inertial loads on every mass) and
     ``Σ J_i d_i = 0``; the flexible deflection is what the masses do beyond ``θ_r + d·a``.
+
+    Parameters
+    ----------
+    plant : Plant
+        With a chain.
+    current : ndarray, shape (N,)
+        The excitation current [A].
+    fs : float
+        Sampling rate [Hz].
+    loop : PositionLoop, optional
+        Run it under this position loop (default open loop).
+    skip : float, optional
+        Start-up time left out of the figures [s] (default 1).
+
+    Returns
+    -------
+    FlexibleContent
     """
     require_chain(plant, "the flexible-content metric", error=DesignError)
     res = simulate(plant, current, fs, loop=loop, measurement=Measurement.exact())

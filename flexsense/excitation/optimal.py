@@ -73,6 +73,19 @@ def chain_sensitivities(plant: Plant, omega: np.ndarray) -> np.ndarray:
     ``S = ∂G − G ∂M / M``. ``∂A/∂p`` and ``∂B/∂p`` come from the symbolic model (CasADi AD,
     evaluated once); then ``∂x = (jω − A)⁻¹(∂A x + ∂B)`` with ``x = (jω − A)⁻¹ B``. k and c
     scale the whole chain's profile.
+
+    Parameters
+    ----------
+    plant : Plant
+        With a chain; the sensitivities are per unit multiplier of its stiffness and
+        damping profiles.
+    omega : ndarray, shape (m,)
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    ndarray, shape (m, 2), complex
+        ∂τ_ref/∂(s_k, s_c) per unit motor angle at each frequency.
     """
     n = plant.n_masses
     sym = SymbolicPlant(n)
@@ -143,6 +156,14 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
     grid : int
         Time points per period on which the actuator experiment's information is
         evaluated.
+
+    Returns
+    -------
+    current : ndarray, shape (N,)
+        The designed current [A], peak at most ``i_max``.
+    design : ExcitationDesign
+        The design's figures, with the predicted standard deviations of its parameters
+        and of a plain multisine of the same peak.
 
     Raises
     ------

@@ -80,6 +80,13 @@ class ExcitationDesign(Record):
     predicted_std: Mapping[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """The design record as JSON-ready data (the body of ``excite --json``).
+
+        Returns
+        -------
+        dict
+            Bands as ``[low, high]`` pairs, energies in dB (None for −inf).
+        """
         def db(v: float):
             return None if not math.isfinite(v) else float(v)
 
@@ -108,7 +115,26 @@ def _free_modes(plant: Plant) -> list[tuple[float, float]]:
 
 
 def shaper_impulses(kind: str, omega_d: float, zeta: float) -> list[tuple[float, float]]:
-    """Impulses (time [s], weight) of a ZV, ZVD or EI shaper for one mode."""
+    """Impulses (time [s], weight) of a ZV, ZVD or EI shaper for one mode.
+
+    Parameters
+    ----------
+    kind : {"ZV", "ZVD", "EI"}
+    omega_d : float
+        Damped natural frequency of the mode [rad/s].
+    zeta : float
+        Its damping ratio.
+
+    Returns
+    -------
+    list of (float, float)
+        Impulse times [s] and weights (the weights sum to 1).
+
+    Raises
+    ------
+    DesignError
+        An unknown shaper kind.
+    """
     k = math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2))
     half = math.pi / omega_d
     if kind == "ZV":
@@ -157,6 +183,13 @@ def rigid_excitation(plant: Plant, duration: float, fs: float, amplitude: float,
         See :func:`.bands.resonance_bands` (default ±20 % on the stiffness).
     n_periods : int
         Periods of the multisine in the duration.
+
+    Returns
+    -------
+    current : ndarray, shape (N,)
+        [A], peak ``amplitude``.
+    design : ExcitationDesign
+        Method, bands avoided and the energy left within ±10 % of each resonance.
 
     Raises
     ------

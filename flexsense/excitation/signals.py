@@ -36,7 +36,20 @@ def _check(duration: float, fs: float, amplitude: float, band: tuple[float, floa
 
 
 def n_samples(duration: float, fs: float) -> int:
-    """Number of samples of a signal of ``duration`` [s] at ``fs`` [Hz]."""
+    """Number of samples of a signal of ``duration`` [s] at ``fs`` [Hz].
+
+    Parameters
+    ----------
+    duration : float
+        [s], > 0.
+    fs : float
+        Sampling rate [Hz], > 0.
+
+    Returns
+    -------
+    int
+        ``round(duration·fs)``.
+    """
     return int(round(duration * fs))
 
 
@@ -45,6 +58,21 @@ def harmonics_in_band(duration: float, fs: float, band: tuple[float, float],
     """Harmonic numbers k of the period ``duration / n_periods`` with ω_k in ``band``.
 
     ω_k = 2π k n_periods / duration; the DC term (k = 0) is never included.
+
+    Parameters
+    ----------
+    duration : float
+        [s].
+    fs : float
+        Sampling rate [Hz].
+    band : (float, float)
+        [rad/s].
+    n_periods : int, optional
+        Periods in the signal (default 1).
+
+    Returns
+    -------
+    ndarray of int
     """
     period = n_samples(duration, fs) / fs / n_periods
     w0 = 2.0 * math.pi / period
@@ -53,7 +81,16 @@ def harmonics_in_band(duration: float, fs: float, band: tuple[float, float],
 
 
 def crest_factor(x: np.ndarray) -> float:
-    """Peak over RMS of ``x`` (mean included)."""
+    """Peak over RMS of ``x`` (mean included).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+
+    Returns
+    -------
+    float
+    """
     x = np.asarray(x, dtype=float)
     return float(np.max(np.abs(x)) / np.sqrt(np.mean(x**2)))
 
@@ -79,6 +116,8 @@ def multisine_lines(n: int, fs: float, period_samples: int, harmonics: np.ndarra
         ``schroeder``: ``φ_k = −π k(k−1)/m``; ``min-crest``: Schroeder phases refined by
         clipping and restoring the spectrum (keeps the lines and their amplitudes exactly,
         lowers the crest factor).
+    iterations : int, optional
+        Rounds of the ``min-crest`` refinement (default 60).
 
     Returns
     -------
@@ -169,6 +208,28 @@ def multisine(duration: float, fs: float, amplitude: float, band: tuple[float, f
     bands (rad/s) are left out: the signal then has exactly zero energy there (Fourier
     synthesis).
 
+    Parameters
+    ----------
+    duration : float
+        [s].
+    fs : float
+        Sampling rate [Hz].
+    amplitude : float
+        Peak [A].
+    band : (float, float)
+        Lowest and highest line [rad/s].
+    n_periods : int, optional
+        Periods in the signal (default 1).
+    phases : {"schroeder", "min-crest"}, optional
+        Schroeder phases (default) or an L_p-norm crest-factor minimisation.
+    exclude : sequence of (float, float), optional
+        Bands [rad/s] to leave without lines.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        [A], peak ``amplitude``.
+
     Raises
     ------
     DesignError
@@ -196,7 +257,28 @@ def multisine(duration: float, fs: float, amplitude: float, band: tuple[float, f
 
 
 def chirp(duration: float, fs: float, amplitude: float, band: tuple[float, float]) -> np.ndarray:
-    """Logarithmic sine sweep from ``band[0]`` to ``band[1]`` rad/s (``band[0]`` > 0)."""
+    """Logarithmic sine sweep from ``band[0]`` to ``band[1]`` rad/s (``band[0]`` > 0).
+
+    Parameters
+    ----------
+    duration : float
+        [s].
+    fs : float
+        Sampling rate [Hz].
+    amplitude : float
+        Peak [A].
+    band : (float, float)
+        Start and end frequency [rad/s].
+
+    Returns
+    -------
+    ndarray, shape (N,)
+
+    Raises
+    ------
+    DesignError
+        A band whose low edge is not above 0.
+    """
     n = _check(duration, fs, amplitude, band)
     if band[0] <= 0:
         raise DesignError(f"band: a logarithmic chirp needs a low edge > 0, found {band[0]!r}")
@@ -212,6 +294,21 @@ def prbs(duration: float, fs: float, amplitude: float, band: tuple[float, float]
     A PRBS of bit rate f_b has a flat spectrum up to about 0.44 f_b; the hold is chosen
     from the upper band edge, the register length so that one period covers the duration
     (at most 2²⁰ − 1 bits).
+
+    Parameters
+    ----------
+    duration : float
+        [s].
+    fs : float
+        Sampling rate [Hz].
+    amplitude : float
+        The two levels ±amplitude [A].
+    band : (float, float)
+        Only ``band[1]`` [rad/s] is used: it sets the bit length.
+
+    Returns
+    -------
+    ndarray, shape (N,)
     """
     n = _check(duration, fs, amplitude, band)
     f_hi = band[1] / (2.0 * math.pi)

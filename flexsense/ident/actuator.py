@@ -77,6 +77,18 @@ def identify_actuator(plant: Plant, run: Log, *, second: Log | None = None,
     ------
     IdentificationError
         Rank-deficient excitation (e.g. constant velocity), solver failure.
+
+    Examples
+    --------
+    >>> from flexsense import (Actuator, Plant, PositionLoop, identify_actuator,
+    ...                        log_from_simulation, multisine, preset, simulate)
+    >>> true = preset("table1-actuator")
+    >>> current = multisine(10.0, 1000.0, 0.5, (2.0, 200.0))
+    >>> run = simulate(true, current, 1000.0, loop=PositionLoop.for_plant(true), seed=0)
+    >>> nominal = Plant(Actuator(true.actuator.inertia, true.actuator.torque_constant))
+    >>> result = identify_actuator(nominal, log_from_simulation(run))
+    >>> bool(abs(result.parameters["inertia"] / true.actuator.inertia - 1) < 0.01)
+    True
     """
     nominal = plant.actuator
     bw = default_bandwidth(run.fs) if bandwidth is None else bandwidth

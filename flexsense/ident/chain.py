@@ -68,7 +68,19 @@ MAX_RESONANT_ENERGY = 0.01
 
 
 def reflected_torque(plant: Plant, sig: MotorSignals) -> np.ndarray:
-    """τ̂_ref from the motor signals and the (identified) actuator [N·m], shape (M,)."""
+    """τ̂_ref from the motor signals and the (identified) actuator [N·m], shape (M,).
+
+    Parameters
+    ----------
+    plant : Plant
+        Its actuator gives k_t, J_m, B_m, F_c and the offset.
+    sig : MotorSignals
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        ``k_t i − J_m θ̈ − B_m θ̇ − F_c sign θ̇ − offset`` (eq. 30 without the low-pass).
+    """
     a = plant.actuator
     return (a.torque_constant * sig.current - a.inertia * sig.acceleration
             - a.viscous_friction * sig.velocity - a.coulomb_friction * sig.friction_sign
@@ -76,7 +88,23 @@ def reflected_torque(plant: Plant, sig: MotorSignals) -> np.ndarray:
 
 
 def excitation_report(tau: np.ndarray, dt: float, omega_1: float) -> dict[str, float]:
-    """Energy fractions of ``tau`` (mean removed) above ω_1 and above ω_1/5."""
+    """Energy fractions of ``tau`` (mean removed) above ω_1 and above ω_1/5.
+
+    Parameters
+    ----------
+    tau : ndarray, shape (M,)
+        A reflected torque [N·m].
+    dt : float
+        Sample interval [s].
+    omega_1 : float
+        The first clamped resonance [rad/s].
+
+    Returns
+    -------
+    dict of str to float
+        ``first_resonance``, ``energy_above_resonance``, ``quasi_static_limit`` (ω_1/5)
+        and ``energy_above_quasi_static_limit``.
+    """
     x = tau - tau.mean()
     spec = np.abs(np.fft.rfft(x)) ** 2
     w = 2 * math.pi * np.fft.rfftfreq(x.size, dt)
@@ -148,11 +176,30 @@ def identify_chain(plant: Plant, run: Log, method: str = "corrected", *,
         eq. 35 [rad/s]; 0 for none; default half the frequency below which 2 % of the
         reflected torque's energy lies.
 
+    Returns
+    -------
+    IdentificationResult
+        ``kind="chain"``, stiffness and damping per spring (tuples; ``is_uniform`` for a
+        uniform chain), the identified plant, and in ``details`` the raw fit (``k_fit``,
+        ``c_fit``), the integration constants c1, c2 of eq. 33 and the correction factors.
+
     Raises
     ------
     IdentificationError
         The log excites the resonances, the regressors are rank-deficient, or the
         solver fails.
+
+    Examples
+    --------
+    >>> from flexsense import (PositionLoop, identify_chain, log_from_simulation, preset,
+    ...                        rigid_excitation, simulate)
+    >>> true = preset("table1")
+    >>> current, _ = rigid_excitation(true, 30.0, 1000.0, 2.0)
+    >>> loop = PositionLoop.for_plant(true, velocity_bias=80.0)
+    >>> log = log_from_simulation(simulate(true, current, 1000.0, loop=loop, seed=1))[3000:]
+    >>> result = identify_chain(true, log, "corrected")
+    >>> bool(abs(result.parameters["stiffness"][0] / 1.2 - 1) < 0.01)
+    True
     """
     _check_request(plant, method)
     bw = default_bandwidth(run.fs, plant) if bandwidth is None else bandwidth
@@ -258,7 +305,35 @@ def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
               report: dict[str, float] | None = None) -> IdentificationResult:
     """The ``paper`` or ``corrected`` fit of :func:`identify_chain` on motor signals that
     are already filtered and aligned (:func:`.regressors.motor_signals`); ``tau`` and
-    ``report`` are τ̂_ref and its :func:`rigid_mode_report` when the caller has them."""
+    ``report`` are τ̂_ref and its :func:`rigid_mode_report` when the caller has them.
+
+    Parameters
+    ----------
+    plant : Plant
+        With a chain: the inertias and the stiffness/damping profile.
+    sig : MotorSignals
+        Filtered, differentiated and aligned motor signals.
+    method : {"paper", "corrected"}, optional
+        Eq. 35 as written, or with the centre-of-inertia and dynamic corrections (default).
+    highpass : float, optional
+        High-pass of eq. 35's columns [rad/s] (``corrected`` only; default from the log).
+    tau : ndarray, shape (M,), optional
+        τ̂_ref of ``sig`` (:func:`reflected_torque`), when the caller has it.
+    report : dict, optional
+        Its :func:`rigid_mode_report`, when the caller has it.
+
+    Returns
+    -------
+    IdentificationResult
+
+    Raises
+    ------
+    IdentificationError
+        A log with more than :data:`MAX_RESONANT_ENERGY` of its reflected-torque energy
+        above the first resonance, or one that shows no twist (a fitted stiffness of 0).
+    ConfigError
+        An unknown method or a plant without a chain.
+    """
     _check_request(plant, method)
     bw = sig.bandwidth
     tau = reflected_torque(plant, sig) if tau is None else tau

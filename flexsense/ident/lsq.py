@@ -66,6 +66,17 @@ def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], chunk: int = _C
     a : ndarray, shape (N, p)
     b : ndarray, shape (N,)
     names : sequence of p str
+    chunk : int, optional
+        Rows per block of the accumulation (memory against BLAS efficiency).
+
+    Returns
+    -------
+    Compressed
+
+    Raises
+    ------
+    DataError
+        Arrays of the wrong shapes, or names that do not match the columns.
     """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -95,6 +106,24 @@ def compress_instrumented(a: np.ndarray, b: np.ndarray, z: np.ndarray, names: Se
     ``Â x ≈ b`` with ``Â = Z (ZᵀZ)⁻¹ ZᵀA``: its sufficient statistics come from one pass
     over ``[A Z b]`` (:func:`compress`), so bounds are posed exactly as for plain least
     squares (:func:`solve_bounded`).
+
+    Parameters
+    ----------
+    a : ndarray, shape (N, p)
+        Regressors (with noise).
+    b : ndarray, shape (N,)
+        Right-hand side.
+    z : ndarray, shape (N, q), q >= p
+        Instruments.
+    names : sequence of p str
+        Names of the unknowns.
+
+    Raises
+    ------
+    DataError
+        Instruments of the wrong shape.
+    IdentificationError
+        Linearly dependent instruments.
 
     Returns
     -------
@@ -175,7 +204,17 @@ def _equilibrated(gram: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 
 def condition_number(gram: np.ndarray) -> float:
     """Condition number of the regressor matrix whose Gram matrix is ``gram``, after its
-    columns are scaled to unit norm (inf when singular)."""
+    columns are scaled to unit norm (inf when singular).
+
+    Parameters
+    ----------
+    gram : ndarray, shape (p, p)
+        ``AᵀA``.
+
+    Returns
+    -------
+    float
+    """
     eig = _equilibrated(gram)[2]
     return math.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
 
@@ -193,6 +232,17 @@ def _problem(p: int, bounded: tuple[bool, ...]):
 
 def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquaresSolution:
     """``min ‖A x − b‖²`` subject to ``x_i >= lower_i`` (None: free), with Clarabel.
+
+    Parameters
+    ----------
+    data : Compressed
+        The problem's sufficient statistics.
+    lower : sequence of float or None, length p
+        Lower bound of each unknown (None: unbounded).
+
+    Returns
+    -------
+    LeastSquaresSolution
 
     Raises
     ------
@@ -252,7 +302,20 @@ def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquar
 
 def with_residuals_of(sol: LeastSquaresSolution, plain: Compressed) -> LeastSquaresSolution:
     """A 2SLS solution with its residual taken as ``b − A x`` (the original regressors)
-    and the covariance ``σ² (ÂᵀÂ)⁻¹`` scaled to that residual's variance."""
+    and the covariance ``σ² (ÂᵀÂ)⁻¹`` scaled to that residual's variance.
+
+    Parameters
+    ----------
+    sol : LeastSquaresSolution
+        The solution of the instrumented problem.
+    plain : Compressed
+        The Gram of the original ``[A b]``.
+
+    Returns
+    -------
+    LeastSquaresSolution
+        Same ``x``; ``rss`` and ``covariance`` from ``b − A x``.
+    """
     xt = np.concatenate([sol.x, [-1.0]])
     rss = max(float(xt @ plain.gram @ xt), 0.0)
     scale = rss / sol.rss if sol.rss > 0 else 1.0

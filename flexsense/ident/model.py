@@ -51,6 +51,21 @@ def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int
     ``q = (log k-scales, log c-scales)``; ``k = k_map @ exp(q_k)``, ``c = c_map @ exp(q_c)``
     with ``k_map`` (n, nq_k) and ``c_map`` (n, nq_c). ``a`` (1, N+1) is the motor
     acceleration at the samples, ``a_mid`` (1, N) half way between them.
+
+    Parameters
+    ----------
+    inertias : tuple of float
+        J_1..J_n [kg·m²].
+    dt : float
+        Sample interval [s].
+    n_samples : int
+        N, the samples simulated.
+    k_map, c_map : ndarray
+        Maps from the scales to the per-spring stiffness and damping.
+
+    Returns
+    -------
+    casadi.Function
     """
     n = len(inertias)
     nqk, nqc = k_map.shape[1], c_map.shape[1]
@@ -90,7 +105,16 @@ def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int
 
 
 def midpoints(a: np.ndarray) -> np.ndarray:
-    """Values half way between samples, 4th-order (cubic) interpolation, shape (N−1,)."""
+    """Values half way between samples, 4th-order (cubic) interpolation, shape (N−1,).
+
+    Parameters
+    ----------
+    a : ndarray, shape (N,)
+
+    Returns
+    -------
+    ndarray, shape (N−1,)
+    """
     p = np.concatenate([[2 * a[0] - a[1]], a, [2 * a[-1] - a[-2]]])
     return (-p[:-3] + 9 * p[1:-2] + 9 * p[2:-1] - p[3:]) / 16
 
@@ -116,10 +140,29 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         Called after each accepted Levenberg–Marquardt iteration with its number and
         the residual sum of squares [N²·m²] (at most ``MAX_ITERATIONS`` = 40 calls).
 
+    Returns
+    -------
+    IdentificationResult
+        ``kind="chain"``, ``method="model"``: stiffness and damping per spring (tuples),
+        their standard errors from the Gauss–Newton Jacobian, and the identified plant.
+
     Raises
     ------
     IdentificationError
         If the fit does not converge or the log does not inform the parameters.
+
+    Examples
+    --------
+    >>> from flexsense import (PositionLoop, identify_chain_model, log_from_simulation,
+    ...                        multisine, preset, simulate)
+    >>> from flexsense.plant import starting_guess
+    >>> true = preset("table1")
+    >>> current = multisine(10.0, 1000.0, 0.3, (1.0, 300.0))
+    >>> loop = PositionLoop.for_plant(true, velocity_bias=80.0)
+    >>> log = log_from_simulation(simulate(true, current, 1000.0, loop=loop, seed=1))[3000:]
+    >>> result = identify_chain_model(starting_guess(true), log)
+    >>> bool(abs(result.parameters["stiffness"][0] / 1.2 - 1) < 0.005)
+    True
     """
     chain = require_chain(plant, "chain identification")
     n = chain.n

@@ -47,6 +47,20 @@ def default_bandwidth(fs: float, plant: Plant | None = None,
     resonance-based 489 rad/s, +1.6…+2.4 % at the content-based 20 rad/s). The
     ``paper``/``corrected`` fits do not use it: their high-pass and double integral made
     the spread over seeds 2–4× larger at such low corners.
+
+    Parameters
+    ----------
+    fs : float
+        Sampling rate [Hz].
+    plant : Plant, optional
+        Its resonances cap the band.
+    current : ndarray, shape (N,), optional
+        The log's current; its content caps the band.
+
+    Returns
+    -------
+    float
+        [rad/s].
     """
     w = 2.0 * math.pi * fs / 10.0
     if plant is not None and plant.chain is not None:

@@ -19,7 +19,17 @@ Value = float | tuple[float, ...]
 
 @dataclass(frozen=True)
 class SolverInfo(Record):
-    """Which solver ran, how it ended and how long it took [s]."""
+    """Which solver ran, how it ended and how long it took [s].
+
+    Attributes
+    ----------
+    name : str
+        ``clarabel`` (through cvxpy) or ``casadi-levenberg-marquardt``.
+    status : str
+        The solver's final status (``optimal``, ``converged``, …).
+    solve_time : float
+        [s].
+    """
 
     name: str
     status: str

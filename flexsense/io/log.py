@@ -183,7 +183,20 @@ class Log:
 
 @dataclass(frozen=True)
 class SamplingReport(Record):
-    """What :func:`sampling_report` found about a time column."""
+    """What :func:`sampling_report` found about a time column.
+
+    Attributes
+    ----------
+    n_samples : int
+    fs : float
+        Sampling rate [Hz].
+    duration : float
+        [s].
+    jitter : float
+        Largest deviation of an interval from the mean, relative to it.
+    worst_row : int
+        The file row where it occurs.
+    """
 
     n_samples: int
     fs: float
@@ -202,6 +215,10 @@ def sampling_report(time: np.ndarray, source: str = "<memory>", first_row: int =
         Name used in messages.
     first_row : int
         File row of ``time[0]`` (2 for a file with one header row), for messages.
+
+    Returns
+    -------
+    SamplingReport
 
     Raises
     ------
@@ -385,6 +402,20 @@ def read_log(
     ------
     DataError
         One message naming the file, the row or column, what was expected and found.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from flexsense import read_log
+    >>> path = os.path.join(tempfile.mkdtemp(), "run.csv")
+    >>> t = np.arange(200) * 1e-3
+    >>> table = np.column_stack([t, np.full(t.size, 0.1), np.degrees(t)])
+    >>> np.savetxt(path, table, delimiter=",", header="t,i_m,qm_deg", comments="")
+    >>> log = read_log(path, columns={"time": "t", "current": "i_m", "position": "qm_deg"},
+    ...                units={"position": "deg"})
+    >>> log.n_samples, round(log.fs), round(float(log.position[-1]), 6)
+    (200, 1000, 0.199)
     """
     path = Path(path)
     source = str(path)
@@ -429,6 +460,10 @@ def _scales(units: Mapping[str, str] | None) -> dict[str, float]:
 def read_signal(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """Read an excitation file (columns ``time`` [s], ``current`` [A]), as ``excite`` writes.
 
+    Parameters
+    ----------
+    path : path-like
+
     Returns
     -------
     time, current : ndarray, shape (N,)
@@ -441,7 +476,19 @@ def read_signal(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
 
 
 def log_from_simulation(result: SimulationResult, source: str = "<simulation>") -> Log:
-    """The log a rig would record in ``result`` (no velocity column), with its truth."""
+    """The log a rig would record in ``result`` (no velocity column), with its truth.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    source : str, optional
+        Name for messages.
+
+    Returns
+    -------
+    Log
+        Time, current and position, with the ``true_*`` columns in ``truth``.
+    """
     truth = result.truth()
     return Log(
         time=result.time,
@@ -456,7 +503,17 @@ def log_from_simulation(result: SimulationResult, source: str = "<simulation>") 
 
 def format_table(columns: Mapping[str, np.ndarray]) -> str:
     """Named columns of equal length as CSV text (header row, 17 significant digits, so
-    reading it back gives the same numbers bit for bit)."""
+    reading it back gives the same numbers bit for bit).
+
+    Parameters
+    ----------
+    columns : mapping of str to ndarray
+        Column name → values, each shape (N,).
+
+    Returns
+    -------
+    str
+    """
     names = list(columns)
     table = np.column_stack([np.asarray(columns[nm], dtype=float) for nm in names])
     buf = io.StringIO()
@@ -466,13 +523,28 @@ def format_table(columns: Mapping[str, np.ndarray]) -> str:
 
 def write_table(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> None:
     """Write named columns of equal length as CSV (:func:`format_table`), atomically
-    (temporary file + rename)."""
+    (temporary file + rename).
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file to write (replaced atomically).
+    columns : mapping of str to ndarray
+        Column name → values, each shape (N,).
+    """
     text = format_table(columns)
     atomic_write_text(path, text)
 
 
 def write_log(path: str | os.PathLike, log: Log) -> None:
-    """Write ``log`` (SI units, with its truth columns) as CSV, atomically."""
+    """Write ``log`` (SI units, with its truth columns) as CSV, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        The CSV file to write (replaced atomically).
+    log : Log
+    """
     cols: dict[str, np.ndarray] = {"time": log.time, "current": log.current,
                                    "position": log.position}
     if log.velocity is not None:

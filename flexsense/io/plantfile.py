@@ -57,6 +57,17 @@ def _unknown(where: str, key: str, allowed: tuple[str, ...]) -> ConfigError:
 def plant_from_mapping(doc: Mapping[str, Any], source: str = "<plant>") -> Plant:
     """Build a :class:`Plant` from parsed TOML data, checking every key.
 
+    Parameters
+    ----------
+    doc : mapping
+        Parsed TOML (tables ``actuator``, ``chain``, ``observer``).
+    source : str, optional
+        Name for messages.
+
+    Returns
+    -------
+    Plant
+
     Raises
     ------
     ConfigError
@@ -101,6 +112,14 @@ def plant_from_mapping(doc: Mapping[str, Any], source: str = "<plant>") -> Plant
 def read_plant(path: str | os.PathLike) -> Plant:
     """Read a plant TOML file.
 
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    Plant
+
     Raises
     ------
     ConfigError
@@ -111,6 +130,14 @@ def read_plant(path: str | os.PathLike) -> Plant:
 
 def read_toml(path: str | os.PathLike) -> dict:
     """Parse a TOML file into plain data (``tomllib``: nothing in it is evaluated).
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    dict
 
     Raises
     ------
@@ -145,7 +172,16 @@ def _value(v: float | tuple[float, ...]) -> str:
 
 
 def plant_to_toml(plant: Plant) -> str:
-    """The TOML text of ``plant`` (a uniform chain is written with scalar k and c)."""
+    """The TOML text of ``plant`` (a uniform chain is written with scalar k and c).
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    str
+    """
     a = plant.actuator
     lines = [
         "[actuator]",
@@ -170,7 +206,14 @@ def plant_to_toml(plant: Plant) -> str:
 
 
 def write_plant(path: str | os.PathLike, plant: Plant) -> None:
-    """Write ``plant`` as TOML, atomically."""
+    """Write ``plant`` as TOML, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        The TOML file to write (replaced atomically).
+    plant : Plant
+    """
     text = plant_to_toml(plant)
     atomic_write_text(path, text)
 
@@ -179,6 +222,26 @@ def load_plant(spec: str | os.PathLike) -> Plant:
     """A plant from a preset name (``table1``, …) or a TOML file path.
 
     A name that is both a preset and an existing file is read as the file.
+
+    Parameters
+    ----------
+    spec : str or path-like
+        A preset name (:data:`~flexsense.PRESETS`) or a plant TOML file.
+
+    Returns
+    -------
+    Plant
+
+    Raises
+    ------
+    ConfigError
+        Neither an existing file nor a preset, or a plant file that breaks the schema.
+
+    Examples
+    --------
+    >>> from flexsense import load_plant
+    >>> load_plant("table1").n_masses
+    3
     """
     p = Path(spec)
     if p.exists():

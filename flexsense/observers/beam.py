@@ -67,7 +67,23 @@ def cantilever_deflection(tip_force: np.ndarray, x: np.ndarray, length: float,
 
 def clamped_tip_deflection(moment: np.ndarray, x: np.ndarray, length: float,
                            flexural_rigidity: float) -> np.ndarray:
-    """Eq. 10: ``M (x²/2 − l x + l²/2) / EI`` [m], shape (N, m), for moments of shape (N,)."""
+    """Eq. 10: ``M (x²/2 − l x + l²/2) / EI`` [m], shape (N, m), for moments of shape (N,).
+
+    Parameters
+    ----------
+    moment : ndarray, shape (N,)
+        Root bending moment [N·m].
+    x : ndarray, shape (m,)
+        Positions along the beam [m].
+    length : float
+        l [m].
+    flexural_rigidity : float
+        EI [N·m²].
+
+    Returns
+    -------
+    ndarray, shape (N, m)
+    """
     _beam(length, flexural_rigidity)
     x = np.asarray(x, dtype=float)
     shape = (x**2 / 2 - length * x + length**2 / 2) / flexural_rigidity
@@ -76,7 +92,15 @@ def clamped_tip_deflection(moment: np.ndarray, x: np.ndarray, length: float,
 
 @dataclass(frozen=True)
 class BeamEstimate(Record):
-    """Root bending moment M̂ [N·m] and tip force f̂ [N], each shape (N,)."""
+    """Root bending moment M̂ [N·m] and tip force f̂ [N], each shape (N,).
+
+    Attributes
+    ----------
+    moment : ndarray, shape (N,)
+        M̂ [N·m].
+    tip_force : ndarray, shape (N,)
+        f̂ [N].
+    """
 
     moment: np.ndarray
     tip_force: np.ndarray
@@ -109,15 +133,40 @@ class CantileverObserver:
                                             g_ref, dt)
 
     def reset(self) -> None:
+        """Return to rest: zero state, as at construction.
+        """
         self.dob.reset()
         self.rtob.reset()
 
     def step(self, current: float, velocity: float) -> tuple[float, float]:
-        """(M̂, f̂) at this sample from i_m [A] and θ̇_m [rad/s]."""
+        """(M̂, f̂) at this sample from i_m [A] and θ̇_m [rad/s].
+
+        Parameters
+        ----------
+        current : float
+            i_m [A].
+        velocity : float
+            θ̇_m [rad/s].
+
+        Returns
+        -------
+        moment, tip_force : float
+            [N·m], [N].
+        """
         m = -self.rtob.step(current, velocity, self.dob.step(current, velocity))
         return m, m / self.length
 
     def run(self, current: np.ndarray, velocity: np.ndarray) -> BeamEstimate:
-        """M̂ and f̂ over arrays of shape (N,)."""
+        """M̂ and f̂ over arrays of shape (N,).
+
+        Parameters
+        ----------
+        current, velocity : ndarray, shape (N,)
+            i_m [A], θ̇_m [rad/s].
+
+        Returns
+        -------
+        BeamEstimate
+        """
         m = -self.rtob.run(current, velocity, self.dob.run(current, velocity))
         return BeamEstimate(moment=m, tip_force=m / self.length)

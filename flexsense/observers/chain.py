@@ -49,7 +49,21 @@ class ChainEstimate(Record):
 
 
 def spring_filter(stiffness: float, damping: float, dt: float) -> DiscreteFilter:
-    """``1/(c s + k)`` (first-order hold): twist of a spring from the torque it carries."""
+    """``1/(c s + k)`` (first-order hold): twist of a spring from the torque it carries.
+
+    Parameters
+    ----------
+    stiffness : float
+        k [N·m/rad].
+    damping : float
+        c [N·m·s/rad].
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    DiscreteFilter
+    """
     if damping == 0.0:
         return DiscreteFilter([1.0 / stiffness], [1.0])
     return DiscreteFilter.from_tf([1.0], [damping, stiffness], dt, "foh")
@@ -79,6 +93,8 @@ class ChainObserver:
         self._diff = [proper_derivative(2, bandwidth, order, dt) for _ in chain.inertias]
 
     def reset(self) -> None:
+        """Return to rest: zero state, as at construction.
+        """
         for f in self._springs + self._diff:
             f.reset()
 
@@ -88,7 +104,21 @@ class ChainObserver:
         return sum(f.order for f in self._springs + self._diff)
 
     def step(self, theta_m: float, tau_ref: float) -> tuple[np.ndarray, np.ndarray, float]:
-        """One sample: (θ̂ (n,), θ̈̂ (n,), τ̂_ext) from θ_m [rad] and τ̂_ref [N·m]."""
+        """One sample: (θ̂ (n,), θ̈̂ (n,), τ̂_ext) from θ_m [rad] and τ̂_ref [N·m].
+
+        Parameters
+        ----------
+        theta_m : float
+            Motor angle [rad].
+        tau_ref : float
+            Reflected-torque estimate [N·m].
+
+        Returns
+        -------
+        theta : ndarray, shape (n,)
+        acceleration : ndarray, shape (n,)
+        tau_ext : float
+        """
         n = self.chain.n
         theta = np.empty(n)
         acc = np.empty(n)
@@ -101,7 +131,17 @@ class ChainObserver:
         return theta, acc, -tau
 
     def run(self, theta_m: np.ndarray, tau_ref: np.ndarray) -> ChainEstimate:
-        """The observer over arrays of shape (N,)."""
+        """The observer over arrays of shape (N,).
+
+        Parameters
+        ----------
+        theta_m, tau_ref : ndarray, shape (N,)
+            Motor angle [rad], reflected-torque estimate [N·m].
+
+        Returns
+        -------
+        ChainEstimate
+        """
         n = self.chain.n
         theta_m = np.asarray(theta_m, dtype=float)
         theta = np.empty((theta_m.size, n))

@@ -40,6 +40,11 @@ class CompensatedDoubleIntegrator:
         Λ [rad/s], >= 0; 0 gives the uncompensated double integral of eq. 44.
     dt : float
         Sample interval [s].
+
+    Raises
+    ------
+    ObserverDesignError
+        A gain, uncertainty or sample interval out of range.
     """
 
     def __init__(self, gain: float, uncertainty: float, dt: float) -> None:
@@ -52,12 +57,36 @@ class CompensatedDoubleIntegrator:
         self._filter = DiscreteFilter.from_tf([gain], [1.0, 2 * lam, lam * lam], dt, "zoh")
 
     def reset(self) -> None:
+        """Return to rest: zero state, as at construction.
+        """
         self._filter.reset()
 
     def step(self, current: float) -> float:
-        """θ̂ at this sample [rad] (from currents up to the previous one)."""
+        """θ̂ at this sample [rad] (from currents up to the previous one).
+
+        Parameters
+        ----------
+        current : float
+            [A], held over the interval that follows.
+
+        Returns
+        -------
+        float
+            θ̂ [rad].
+        """
         return self._filter.step(current)
 
     def run(self, current: np.ndarray) -> np.ndarray:
-        """θ̂ over an array of shape (N,) [rad]."""
+        """θ̂ over an array of shape (N,) [rad].
+
+        Parameters
+        ----------
+        current : ndarray, shape (N,)
+            [A].
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            θ̂ [rad].
+        """
         return self._filter.run(current)

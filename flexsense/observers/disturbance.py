@@ -44,6 +44,11 @@ class DisturbanceObserver:
         Sample interval [s].
     form : {"velocity", "acceleration"}
         Which motor signal the observer takes besides the current.
+
+    Raises
+    ------
+    ObserverDesignError
+        An unknown ``form`` or a cut-off too fast for ``dt``.
     """
 
     def __init__(self, inertia: float, torque_constant: float, g_dist: float, dt: float,
@@ -58,6 +63,8 @@ class DisturbanceObserver:
         self._motion = DiscreteFilter.from_tf(num, [1.0, g], dt, "foh")
 
     def reset(self) -> None:
+        """Return to rest: zero state, as at construction.
+        """
         self._current.reset()
         self._motion.reset()
 
@@ -67,19 +74,60 @@ class DisturbanceObserver:
         return self._current.order + self._motion.order
 
     def step(self, current: float, motion: float) -> float:
-        """d̂ at this sample [N·m] from the current [A] and θ̇_m [rad/s] (or θ̈_m [rad/s²])."""
+        """d̂ at this sample [N·m] from the current [A] and θ̇_m [rad/s] (or θ̈_m [rad/s²]).
+
+        Parameters
+        ----------
+        current : float
+            i_m [A], held over the interval that follows.
+        motion : float
+            θ̇_m [rad/s] (velocity form) or θ̈_m [rad/s²] (acceleration form).
+
+        Returns
+        -------
+        float
+            d̂ [N·m].
+        """
         return self._current.step(current) + self._motion.step(motion)
 
     def update(self, motion: float) -> float:
         """d̂ at this sample from θ̇_m (or θ̈_m) before this sample's current is chosen: the
         held-current path is strictly proper, so d̂[k] depends on currents up to k−1 only.
-        The first half of a closed-loop step; :meth:`hold` is the second."""
+        The first half of a closed-loop step; :meth:`hold` is the second.
+
+        Parameters
+        ----------
+        motion : float
+            θ̇_m [rad/s] (or θ̈_m [rad/s²]).
+
+        Returns
+        -------
+        float
+            d̂ [N·m].
+        """
         return self._current.state[0] + self._motion.step(motion)
 
     def hold(self, current: float) -> None:
-        """Feed the current [A] applied over this interval (after :meth:`update`)."""
+        """Feed the current [A] applied over this interval (after :meth:`update`).
+
+        Parameters
+        ----------
+        current : float
+            [A].
+        """
         self._current.step(current)
 
     def run(self, current: np.ndarray, motion: np.ndarray) -> np.ndarray:
-        """d̂ over arrays of shape (N,) [N·m]."""
+        """d̂ over arrays of shape (N,) [N·m].
+
+        Parameters
+        ----------
+        current, motion : ndarray, shape (N,)
+            i_m [A]; θ̇_m [rad/s] or θ̈_m [rad/s²].
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            d̂ [N·m].
+        """
         return self._current.run(current) + self._motion.run(motion)

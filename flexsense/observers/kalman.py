@@ -178,6 +178,25 @@ class KalmanDesign(Record):
 
     ``x[k+1] = A x[k] + B u[k] + w``, ``y[k] = C x[k] + v``, ``u = (i_m, friction torque)``.
     ``torque_rows`` select the external-torque states (one per mass in ``masses``).
+
+    Attributes
+    ----------
+    a, b, c : ndarray
+        The discrete augmented model: (n_x, n_x), (n_x, 2), (1, n_x).
+    q, r : ndarray
+        Process and measurement noise covariances.
+    gain : ndarray, shape (n_x, 1)
+        K: ``x[k|k] = x[k|k−1] + K (y − C x[k|k−1])``.
+    p_pred, p_filt : ndarray, shape (n_x, n_x)
+        Steady-state P[k|k−1] and P[k|k].
+    smoother_gain : ndarray, shape (n_x, n_x)
+        RTS ``J = P[k|k] Aᵀ P[k+1|k]⁻¹``.
+    p_smooth : ndarray, shape (n_x, n_x)
+        Steady-state smoothed covariance.
+    torque_rows : tuple of int
+        Rows of the external-torque states.
+    masses : tuple of int
+        The masses they act on (0: the motor).
     """
 
     a: np.ndarray
@@ -262,6 +281,10 @@ def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *
         misses (a stuck motor's friction is anywhere in [−F_c, F_c]); default 2 F_c, the
         best of a sweep on the Table I rig (without it the filter blames the stuck
         motor's friction on the external torque).
+
+    Returns
+    -------
+    KalmanDesign
 
     Raises
     ------
@@ -441,6 +464,27 @@ class SteadyStateKalman:
 
     The filtered estimate ``x[k|k] = (I − K C) x[k|k−1] + K y[k]`` with the prediction
     ``x[k+1|k] = A x[k|k] + B u[k]``; as an LTI system in (y, u) it runs in modal form.
+
+    Parameters
+    ----------
+    plant : Plant
+        The model the design was made for (its inputs: current, friction sign).
+    design : KalmanDesign
+        From :func:`kalman_design`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense import SteadyStateKalman, kalman_design, preset
+    >>> from flexsense.plant import interaction_run
+    >>> from flexsense.dsp import friction_sign
+    >>> plant = preset("table1")
+    >>> run = interaction_run(plant, 2.0, n_samples=4000)
+    >>> kf = SteadyStateKalman(plant, kalman_design(plant, 1e-3))
+    >>> sign = friction_sign(run.position, 1e-3, 100.0, causal=True)
+    >>> est = kf.run(run.current, run.position, sign)
+    >>> est.tau_ext.shape
+    (4000, 1)
     """
 
     def __init__(self, plant: Plant, design: KalmanDesign) -> None:
@@ -453,28 +497,75 @@ class SteadyStateKalman:
         self._y = 0.0
 
     def reset(self) -> None:
+        """Return to rest: zero state, as at construction.
+        """
         self._pred.reset()
         self._y = 0.0
 
     def step(self, current: float, position: float, friction_sign: float) -> np.ndarray:
-        """x[k|k] from this sample (and advance): :meth:`correct`, then :meth:`advance`."""
+        """x[k|k] from this sample (and advance): :meth:`correct`, then :meth:`advance`.
+
+        Parameters
+        ----------
+        current : float
+            i_m [A], held over the interval that follows.
+        position : float
+            Encoder sample θ_m[k] [rad].
+        friction_sign : float
+            sign(θ̇_m) for the friction input.
+
+        Returns
+        -------
+        ndarray, shape (n_x,)
+            x[k|k].
+        """
         x = self.correct(position)
         self.advance(current, friction_sign)
         return x
 
     def correct(self, position: float) -> np.ndarray:
         """x[k|k] from the encoder sample y[k] [rad], before the current of sample k is
-        known (x[k|k] does not depend on it): the first half of a closed-loop step."""
+        known (x[k|k] does not depend on it): the first half of a closed-loop step.
+
+        Parameters
+        ----------
+        position : float
+            θ_m[k] [rad].
+
+        Returns
+        -------
+        ndarray, shape (n_x,)
+            x[k|k].
+        """
         self._y = float(position)
         return self._ikc @ self._pred.state + self.design.gain[:, 0] * self._y
 
     def advance(self, current: float, friction_sign: float) -> None:
         """Predict to sample k+1 with the current [A] held over this interval and the
-        friction sign; the second half of a closed-loop step (after :meth:`correct`)."""
+        friction sign; the second half of a closed-loop step (after :meth:`correct`).
+
+        Parameters
+        ----------
+        current : float
+            [A].
+        friction_sign : float
+        """
         self._pred.step(np.concatenate(([self._y], _inputs(self.plant, current, friction_sign))))
 
     def run(self, current: np.ndarray, position: np.ndarray,
             friction_sign: np.ndarray) -> KalmanEstimate:
+        """The filter over a whole log (equal to :meth:`step` sample by sample to 1e-12).
+
+        Parameters
+        ----------
+        current, position, friction_sign : ndarray, shape (N,)
+            i_m [A], θ_m [rad], sign(θ̇_m).
+
+        Returns
+        -------
+        KalmanEstimate
+            x[k|k] for every sample, the external torque and its ±σ.
+        """
         u = np.column_stack([position, _inputs(self.plant, current, friction_sign)])
         xp = self._pred.run(u)
         xf = xp @ self._ikc.T + np.outer(position, self.design.gain[:, 0])
@@ -493,6 +584,36 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     """Steady-state Rauch–Tung–Striebel smoother over a whole log (zero lag).
 
     ``x[k|N] = x[k|k] + J (x[k+1|N] − x[k+1|k])``, run backwards in modal form.
+
+    Parameters
+    ----------
+    plant : Plant
+    design : KalmanDesign
+    current, position, friction_sign : ndarray, shape (N,)
+        i_m [A], θ_m [rad], sign(θ̇_m) (zero-phase: :func:`flexsense.dsp.friction_sign`
+        with ``causal=False``).
+
+    Returns
+    -------
+    KalmanEstimate
+        x[k|N]; ``tau_ext_std`` from the steady-state smoothed covariance.
+
+    Raises
+    ------
+    DataError
+        Arrays of different shapes.
+
+    Examples
+    --------
+    >>> from flexsense import kalman_design, preset, rts_smoother
+    >>> from flexsense.plant import interaction_run
+    >>> from flexsense.dsp import friction_sign
+    >>> plant = preset("table1")
+    >>> run = interaction_run(plant, 2.0, n_samples=4000)
+    >>> sign = friction_sign(run.position, 1e-3, 100.0, causal=False)
+    >>> est = rts_smoother(plant, kalman_design(plant, 1e-3), run.current, run.position, sign)
+    >>> est.theta.shape
+    (4000, 3)
     """
     current, position, friction_sign = _check(current, position, friction_sign)
     d = design
@@ -531,7 +652,26 @@ def _backward(j: np.ndarray, drive: np.ndarray, last: np.ndarray) -> np.ndarray:
 
 def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
                   friction_sign: np.ndarray, p0: np.ndarray | None = None) -> KalmanEstimate:
-    """Time-varying Kalman filter (covariance propagated every sample; Python loop)."""
+    """Time-varying Kalman filter (covariance propagated every sample; Python loop).
+
+    Parameters
+    ----------
+    plant : Plant
+    design : KalmanDesign
+    current, position, friction_sign : ndarray, shape (N,)
+        i_m [A], θ_m [rad], sign(θ̇_m).
+    p0 : ndarray, shape (n_x, n_x), optional
+        Initial covariance (default the steady-state P[k|k−1]).
+
+    Returns
+    -------
+    KalmanEstimate
+
+    Raises
+    ------
+    DataError
+        Arrays of different shapes.
+    """
     current, position, friction_sign = _check(current, position, friction_sign)
     d = design
     u = _inputs(plant, current, friction_sign)

@@ -67,6 +67,12 @@ class PaperEstimate(Record):
     causal: bool
 
     def to_dict(self) -> dict[str, list]:
+        """The estimate's arrays as lists (``theta_i`` one column each).
+
+        Returns
+        -------
+        dict of str to list
+        """
         out = {"velocity": self.velocity, "disturbance": self.disturbance,
                "tau_ref": self.tau_ref, "tau_ext": self.tau_ext}
         for i in range(self.theta.shape[1]):
@@ -115,6 +121,8 @@ class PaperEstimator:
         self.chain = ChainObserver(chain, dt, wf, chain_order)
 
     def reset(self) -> None:
+        """Return to rest: zero state, as at construction.
+        """
         for part in (self._velocity, self.dob, self.rtob, self.chain):
             part.reset()
 
@@ -125,7 +133,26 @@ class PaperEstimator:
 
     def step(self, current: float, position: float, velocity: float | None = None
              ) -> tuple[float, float, np.ndarray, float]:
-        """One sample: (d̂, τ̂_ref, θ̂ (n,), τ̂_ext) from i_m [A], θ_m [rad] (and θ̇_m)."""
+        """One sample: (d̂, τ̂_ref, θ̂ (n,), τ̂_ext) from i_m [A], θ_m [rad] (and θ̇_m).
+
+        Parameters
+        ----------
+        current : float
+            i_m [A].
+        position : float
+            θ_m [rad].
+        velocity : float, optional
+            θ̇_m [rad/s] when logged (default: the proper derivative of ``position``).
+
+        Returns
+        -------
+        disturbance, tau_ref : float
+            d̂, τ̂_ref [N·m].
+        theta : ndarray, shape (n,)
+            θ̂_1..n [rad].
+        tau_ext : float
+            τ̂_ext [N·m].
+        """
         w = self._velocity.step(position) if velocity is None else float(velocity)
         d = self.dob.step(current, w)
         tau = self.rtob.step(current, w, d)
@@ -134,7 +161,19 @@ class PaperEstimator:
 
     def run(self, current: np.ndarray, position: np.ndarray,
             velocity: np.ndarray | None = None) -> PaperEstimate:
-        """The chain over arrays of shape (N,)."""
+        """The chain over arrays of shape (N,).
+
+        Parameters
+        ----------
+        current, position : ndarray, shape (N,)
+            i_m [A], θ_m [rad].
+        velocity : ndarray, shape (N,), optional
+            θ̇_m [rad/s] when logged.
+
+        Returns
+        -------
+        PaperEstimate
+        """
         current, position = _check_inputs(current, position, velocity)
         w = self._velocity.run(position) if velocity is None else np.asarray(velocity, float)
         d = self.dob.run(current, w)
@@ -184,6 +223,25 @@ def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: f
     -------
     PaperEstimate
         With ``causal=False``.
+
+    Raises
+    ------
+    DataError
+        Arrays of different shapes.
+    ConfigError
+        A plant without a chain or an unknown current timing.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense import paper_offline, preset
+    >>> from flexsense.plant import interaction_run
+    >>> plant = preset("table1")
+    >>> run = interaction_run(plant, 2.0, n_samples=10000)
+    >>> est = paper_offline(plant, run.current, run.position, 1e-3)
+    >>> err = est.tau_ext[2000:-2000] - run.tau_ext[2000:-2000, 2]
+    >>> bool(np.sqrt(np.mean(err**2)) < 0.05 * 0.05)
+    True
     """
     chain = _chain_of(plant)
     current, position = _check_inputs(current, position)

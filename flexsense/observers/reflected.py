@@ -85,6 +85,8 @@ class ReflectedTorqueObserver:
         self._filters = (self._current, self._offset, self._dist, self._velocity, self._sign)
 
     def reset(self) -> None:
+        """Return to rest: zero state, as at construction.
+        """
         for f in self._filters:
             f.reset()
 
@@ -94,13 +96,38 @@ class ReflectedTorqueObserver:
         return sum(f.order for f in self._filters)
 
     def step(self, current: float, velocity: float, disturbance: float) -> float:
-        """τ̂_ref at this sample [N·m]."""
+        """τ̂_ref at this sample [N·m].
+
+        Parameters
+        ----------
+        current : float
+            i_m [A].
+        velocity : float
+            θ̇_m [rad/s].
+        disturbance : float
+            d̂ from the disturbance observer [N·m].
+
+        Returns
+        -------
+        float
+            τ̂_ref [N·m].
+        """
         return (self._current.step(current) + self._offset.step(1.0)
                 + self._dist.step(disturbance) + self._velocity.step(velocity)
                 + self._sign.step(float(np.sign(velocity))))
 
     def run(self, current: np.ndarray, velocity: np.ndarray, disturbance: np.ndarray) -> np.ndarray:
-        """τ̂_ref over arrays of shape (N,) [N·m]."""
+        """τ̂_ref over arrays of shape (N,) [N·m].
+
+        Parameters
+        ----------
+        current, velocity, disturbance : ndarray, shape (N,)
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            τ̂_ref [N·m].
+        """
         velocity = np.asarray(velocity, dtype=float)
         return (self._current.run(current) + self._offset.run(np.ones(velocity.shape))
                 + self._dist.run(disturbance) + self._velocity.run(velocity)

@@ -29,6 +29,11 @@ class RigidMotion:
         Sample interval [s].
     c1, c2 : float
         Integration constants [rad/s], [rad].
+
+    Raises
+    ------
+    ConfigError
+        A total inertia that is not > 0.
     """
 
     def __init__(self, total_inertia: float, dt: float, c1: float = 0.0, c2: float = 0.0) -> None:
@@ -41,17 +46,41 @@ class RigidMotion:
         self._k = 0
 
     def reset(self) -> None:
+        """Return to rest: zero state, as at construction.
+        """
         self._filter.reset()
         self._k = 0
 
     def step(self, tau_ref: float) -> float:
-        """θ̂ at this sample [rad]."""
+        """θ̂ at this sample [rad].
+
+        Parameters
+        ----------
+        tau_ref : float
+            τ̂_ref [N·m].
+
+        Returns
+        -------
+        float
+            θ̂ [rad].
+        """
         t = self._k * self.dt
         self._k += 1
         return self._filter.step(tau_ref) + self.c1 * t + self.c2
 
     def run(self, tau_ref: np.ndarray) -> np.ndarray:
-        """θ̂ over an array of shape (N,) [rad]."""
+        """θ̂ over an array of shape (N,) [rad].
+
+        Parameters
+        ----------
+        tau_ref : ndarray, shape (N,)
+            τ̂_ref [N·m].
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            θ̂ [rad].
+        """
         tau_ref = np.asarray(tau_ref, dtype=float)
         t = (self._k + np.arange(tau_ref.size)) * self.dt
         self._k += tau_ref.size

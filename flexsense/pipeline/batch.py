@@ -80,13 +80,32 @@ class JobRecord(Record):
 
 @dataclass(frozen=True)
 class BatchReport(Record):
-    """All jobs' records, in the order given, and whether the run was stopped."""
+    """All jobs' records, in the order given, and whether the run was stopped.
+
+    Attributes
+    ----------
+    records : tuple of JobRecord
+    interrupted : bool
+        The run was stopped (SIGINT/SIGTERM) before every job ran.
+    backend : str
+        Where the jobs ran (``local (2 workers)``, ``dask (tcp://…)``, ``none``).
+    """
 
     records: tuple[JobRecord, ...]
     interrupted: bool
     backend: str
 
     def count(self, status: str) -> int:
+        """The number of jobs with ``status``.
+
+        Parameters
+        ----------
+        status : {"ok", "reused", "failed", "not-run"}
+
+        Returns
+        -------
+        int
+        """
         return sum(r.status == status for r in self.records)
 
     @property
@@ -95,7 +114,13 @@ class BatchReport(Record):
 
 
 def default_workers() -> int:
-    """The cores this process may use."""
+    """The cores this process may use.
+
+    Returns
+    -------
+    int
+        At least 1.
+    """
     try:
         return max(len(os.sched_getaffinity(0)), 1)
     except AttributeError:  # not on Linux
@@ -260,6 +285,8 @@ def run_batch(jobs: list[Job], out: str | os.PathLike, *, workers: int | None = 
     should_stop : callable, optional
         Polled every ``poll`` seconds; when it returns True the run stops: pending jobs
         are cancelled, running ones ended, nothing partial is left, the summary is written.
+    poll : float, optional
+        Seconds between polls of the workers and of ``should_stop`` (default 0.05).
 
     Returns
     -------

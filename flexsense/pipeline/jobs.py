@@ -98,7 +98,12 @@ class Job:
     units: Mapping[str, str] | None = None
 
     def options(self) -> dict[str, Any]:
-        """Everything but the input files, as plain data (for the hash and the result)."""
+        """Everything but the input files, as plain data (for the hash and the result).
+
+        Returns
+        -------
+        dict
+        """
         doc: dict[str, Any] = {"steps": list(self.steps)}
         for step in self.steps:
             doc[step] = getattr(self, step.replace("-", "_")).to_dict()
@@ -139,7 +144,24 @@ class JobOutcome(Record):
 
 
 def check_job_name(name: object, where: str) -> str:
-    """``name`` if it is a plain output-file stem, else a ConfigError naming ``where``."""
+    """``name`` if it is a plain output-file stem, else a ConfigError naming ``where``.
+
+    Parameters
+    ----------
+    name : object
+        The candidate name.
+    where : str
+        Where it was given, for the message.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ConfigError
+        Not a plain file-name stem (path separators, ``..``, a reserved name).
+    """
     if not isinstance(name, str) or not _NAME.match(name) or name in RESERVED_NAMES:
         raise ConfigError(
             f"{where}: job name {name!r} is not a plain file name (expected letters, digits and "
@@ -261,6 +283,10 @@ def read_jobs(path: str | os.PathLike, defaults: Mapping[str, Any] | None = None
         Settings from the command line (``plant``, ``steps``, ``current_timing``,
         ``columns``, ``units`` and step-option tables), below the file's own.
 
+    Returns
+    -------
+    list of Job
+
     Raises
     ------
     ConfigError
@@ -295,6 +321,17 @@ def read_jobs(path: str | os.PathLike, defaults: Mapping[str, Any] | None = None
 def jobs_from_logs(logs: list[str], settings: Mapping[str, Any]) -> list[Job]:
     """One job per log, named by the log's file stem, all with the same ``settings``.
 
+    Parameters
+    ----------
+    logs : list of str
+        Log paths.
+    settings : mapping
+        The layered options (see :func:`read_jobs`).
+
+    Returns
+    -------
+    list of Job
+
     Raises
     ------
     ConfigError
@@ -324,6 +361,15 @@ def job_hash(job: Job) -> str:
     """SHA-256 over the job's inputs: the log's bytes, the plant (file bytes, or the
     preset's values), the steps and options, and the flexsense version.
 
+    Parameters
+    ----------
+    job : Job
+
+    Returns
+    -------
+    str
+        Hex digest.
+
     Raises
     ------
     OSError
@@ -345,6 +391,14 @@ def run_job(job: Job) -> JobOutcome:
 
     Runs in a worker process (or a Dask worker): it reads the job's inputs and returns
     everything it produced; the caller writes the outputs.
+
+    Parameters
+    ----------
+    job : Job
+
+    Returns
+    -------
+    JobOutcome
     """
     t0 = time.perf_counter()
     try:

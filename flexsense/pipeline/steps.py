@@ -101,7 +101,12 @@ class IdentifyOptions:
             raise ConfigError("per_spring: needs kind 'chain' and method 'model'")
 
     def to_dict(self) -> dict[str, object]:
-        """The options as plain data (batch results and their input hash)."""
+        """The options as plain data (batch results and their input hash).
+
+        Returns
+        -------
+        dict
+        """
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
@@ -168,7 +173,12 @@ class EstimateOptions:
 
     def to_dict(self) -> dict[str, object]:
         """The options as plain data, the torque model in its text form (batch results and
-        their input hash)."""
+        their input hash).
+
+        Returns
+        -------
+        dict
+        """
         doc: dict[str, object] = {f.name: getattr(self, f.name) for f in fields(self)}
         doc["torque_model"] = None if self.torque_model is None else str(self.torque_model)
         return doc
@@ -203,7 +213,34 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
     ``added_inertia`` added to the motor, actuator only, to identify k_t too;
     ``progress``: per-iteration callback of the ``model`` fit, see
     :func:`flexsense.ident.identify_chain_model`; ``plant_name``: the plant's file or
-    preset, for messages)."""
+    preset, for messages).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant as known so far (nominal actuator; chain inertias for the chain).
+    log : Log
+    options : IdentifyOptions
+    second : Log, optional
+        A second run with ``added_inertia`` on the motor (actuator only).
+    added_inertia : float, optional
+        [kg·m²].
+    progress : callable, optional
+        Per-iteration callback of the ``model`` fit.
+    plant_name : str, optional
+        The plant's file or preset, for messages.
+
+    Returns
+    -------
+    IdentificationResult
+
+    Raises
+    ------
+    ConfigError
+        A second run for the chain, or a chain step on a plant without a chain.
+    IdentificationError
+        From the identification itself.
+    """
     run = replace(log, current_timing=options.current_timing)
     if options.kind == "actuator":
         run2 = None if second is None else replace(second, current_timing=options.current_timing,
@@ -220,7 +257,18 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
 
 
 def check_truth_matches(log: Log, plant: Plant) -> None:
-    """A log's ``true_*_i`` columns must belong to a chain of the plant's length."""
+    """A log's ``true_*_i`` columns must belong to a chain of the plant's length.
+
+    Parameters
+    ----------
+    log : Log
+    plant : Plant
+
+    Raises
+    ------
+    DataError
+        When they do not.
+    """
     n = plant.n_masses
     masses = {int(m.group(2)) for c in log.columns if (m := _TRUE_INDEXED.match(c))}
     thetas = {int(m.group(2)) for c in log.columns
@@ -240,6 +288,37 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
     The estimators read ``time``, ``current`` and ``position`` only (``velocity`` too
     for the causal paper chain when logged); ``true_*`` columns are used for the
     summary's errors alone. ``plant_name`` (the plant's file or preset) is for messages.
+
+    Parameters
+    ----------
+    plant : Plant
+        The identified plant.
+    log : Log
+    options : EstimateOptions
+    plant_name : str, optional
+        The plant's file or preset, for messages.
+
+    Returns
+    -------
+    Estimate
+
+    Raises
+    ------
+    ConfigError
+        The paper's method on a plant without a chain, or an external-torque mass that the
+        plant does not have.
+    DataError
+        A log whose ``true_*`` columns belong to another chain.
+
+    Examples
+    --------
+    >>> from flexsense import EstimateOptions, estimate_log, log_from_simulation, preset
+    >>> from flexsense.plant import interaction_run
+    >>> plant = preset("table1")
+    >>> log = log_from_simulation(interaction_run(plant, 2.0, n_samples=6000))
+    >>> est = estimate_log(plant, log, EstimateOptions("smoother"))
+    >>> bool(est.summary["nrmse"]["tau_ext"] < 0.05)
+    True
     """
     if options.method == "paper":
         require_chain(plant, "the paper's method (for a rigid axis use method kalman or "

@@ -45,6 +45,14 @@ def parameter_names(n_masses: int) -> tuple[str, ...]:
 
     ``p = (J_m, k_t, B_m, J_1..J_n, k_1..k_n, c_1..c_n)``; the first three use the TOML
     names ``inertia``, ``torque_constant``, ``viscous_friction``.
+
+    Parameters
+    ----------
+    n_masses : int
+
+    Returns
+    -------
+    tuple of str, length 3 + 3n
     """
     n = int(n_masses)
     return (
@@ -56,7 +64,16 @@ def parameter_names(n_masses: int) -> tuple[str, ...]:
 
 
 def parameter_vector(plant: Plant) -> np.ndarray:
-    """The parameter vector ``p`` of ``plant``, shape (3 + 3n,), ordered as :func:`parameter_names`."""
+    """The parameter vector ``p`` of ``plant``, shape (3 + 3n,), ordered as :func:`parameter_names`.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    ndarray, shape (3 + 3n,)
+    """
     a = plant.actuator
     head = [a.inertia, a.torque_constant, a.viscous_friction]
     if plant.chain is None:
@@ -80,6 +97,14 @@ def mass_damping_stiffness(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.nda
     """Mass, damping and stiffness matrices M, D, K, each shape (n+1, n+1).
 
     ``M q̈ + D q̇ + K q = e_0 k_t i_m + [0; τ_ext]``; D holds B_m at (0, 0).
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    M, D, K : ndarray, shape (n+1, n+1)
     """
     size = plant.n_dof
     m = np.diag(plant.inertias)
@@ -97,6 +122,15 @@ def state_matrices(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
     """Continuous-time ``A`` (2N, 2N) and ``B`` (2N, 1+n) with N = n + 1.
 
     Inputs are ``(i_m [A], τ_ext,1 … τ_ext,n [N·m])``.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    A : ndarray, shape (2N, 2N)
+    B : ndarray, shape (2N, 1 + n)
     """
     m, d, k = mass_damping_stiffness(plant)
     size = plant.n_dof
@@ -116,6 +150,14 @@ def output_matrix(plant: Plant) -> np.ndarray:
     """``C`` (3, 2N): outputs (θ_m [rad], θ̇_m [rad/s], τ_ref [N·m]).
 
     τ_ref = k_1 (θ_m − θ_1) + c_1 (θ̇_m − θ̇_1); its row is zero for the unloaded actuator.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    ndarray, shape (3, 2N)
     """
     size = plant.n_dof
     c = np.zeros((3, 2 * size))
@@ -141,6 +183,11 @@ def discretize_state_space(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.
     -------
     ad : ndarray, shape (nx, nx)
     bd : ndarray, shape (nx, nu)
+
+    Raises
+    ------
+    ConfigError
+        A sample interval that is not a finite number > 0.
 
     Notes
     -----
@@ -194,6 +241,22 @@ def modes(plant: Plant, boundary: Boundary = "free") -> Modes:
 
     The sensitivity uses the eigenvalue derivative of the symmetric problem
     ``K φ = λ M φ``: ``∂λ/∂p = φᵀ (∂K/∂p − λ ∂M/∂p) φ`` and ``∂ω/∂p = ∂λ/∂p / (2ω)``.
+
+    Parameters
+    ----------
+    plant : Plant
+        With a chain.
+    boundary : {"free", "clamped"}, optional
+        The motor free (current-driven, default) or clamped.
+
+    Returns
+    -------
+    Modes
+
+    Raises
+    ------
+    ConfigError
+        A plant without a chain or an unknown boundary.
     """
     _check_boundary(plant, boundary)
     m, _, k = mass_damping_stiffness(plant)
@@ -266,7 +329,21 @@ class QuasiStaticCompliance(Record):
 
 
 def quasi_static_compliance(plant: Plant) -> QuasiStaticCompliance:
-    """Centre-of-inertia compliance of ``plant.chain`` (closed form, see the class)."""
+    """Centre-of-inertia compliance of ``plant.chain`` (closed form, see the class).
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    QuasiStaticCompliance
+
+    Raises
+    ------
+    ConfigError
+        A plant without a chain.
+    """
     chain = require_chain(plant, "the chain compliance")
     j = np.asarray(chain.inertias)
     s = np.cumsum(j[::-1])[::-1]
@@ -283,6 +360,14 @@ def to_scipy(plant: Plant) -> scipy.signal.StateSpace:
 
     Inputs ``(i_m, τ_ext,1..n)``, outputs ``(θ_m, θ̇_m, τ_ref)`` (:func:`output_matrix`),
     state ``(q, q̇)``; Coulomb friction and the offset are not part of the linear model.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    scipy.signal.StateSpace
     """
     a, b = state_matrices(plant)
     c = output_matrix(plant)
@@ -291,6 +376,14 @@ def to_scipy(plant: Plant) -> scipy.signal.StateSpace:
 
 def to_control(plant: Plant):
     """The plant as a python-control ``StateSpace`` (same layout as :func:`to_scipy`).
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    control.StateSpace
 
     Raises
     ------

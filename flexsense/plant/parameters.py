@@ -32,7 +32,23 @@ __all__ = ["Actuator", "Chain", "ObserverGains", "Plant", "check_finite", "check
 
 def check_finite(owner: str, name: str, value: object) -> float:
     """``value`` as a float if it is a finite number, else a ConfigError naming
-    ``owner.name``."""
+    ``owner.name``.
+
+    Parameters
+    ----------
+    owner, name : str
+        The record and field, for the message (``chain.stiffness[2]``).
+    value : object
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ConfigError
+        Not a number (bools included), or not finite.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{owner}.{name}: expected a number, found {value!r}")
     value = float(value)
@@ -43,7 +59,23 @@ def check_finite(owner: str, name: str, value: object) -> float:
 
 def check_positive(owner: str, name: str, value: object) -> float:
     """``value`` as a float if it is a finite number > 0, else a ConfigError naming
-    ``owner.name`` (shared by every frozen record's validation)."""
+    ``owner.name`` (shared by every frozen record's validation).
+
+    Parameters
+    ----------
+    owner, name : str
+        The record and field, for the message.
+    value : object
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ConfigError
+        Not a finite number, or not > 0.
+    """
     v = check_finite(owner, name, value)
     if v <= 0.0:
         raise ConfigError(f"{owner}.{name}: must be > 0, found {v!r}")
@@ -51,7 +83,23 @@ def check_positive(owner: str, name: str, value: object) -> float:
 
 
 def check_nonnegative(owner: str, name: str, value: object) -> float:
-    """``value`` as a float if it is a finite number >= 0, else a ConfigError."""
+    """``value`` as a float if it is a finite number >= 0, else a ConfigError.
+
+    Parameters
+    ----------
+    owner, name : str
+        The record and field, for the message.
+    value : object
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ConfigError
+        Not a finite number, or negative.
+    """
     v = check_finite(owner, name, value)
     if v < 0.0:
         raise ConfigError(f"{owner}.{name}: must be >= 0, found {v!r}")

@@ -57,6 +57,15 @@ PRESETS: Mapping[str, Plant] = MappingProxyType(
 def preset(name: str) -> Plant:
     """Return the built-in plant called ``name``.
 
+    Parameters
+    ----------
+    name : str
+        ``table1``, ``table1-actuator``, ``two-mass`` or ``five-mass``.
+
+    Returns
+    -------
+    Plant
+
     Raises
     ------
     ConfigError

@@ -184,7 +184,18 @@ class TorqueProfile:
                 raise ConfigError(f"ext_torque.{name}: expected a finite number, found {v!r}")
 
     def evaluate(self, t: np.ndarray) -> np.ndarray:
-        """The torque at times ``t`` [s], shape like ``t``."""
+        """The torque at times ``t`` [s], shape like ``t``.
+
+        Parameters
+        ----------
+        t : ndarray
+            Times [s].
+
+        Returns
+        -------
+        ndarray, same shape as ``t``
+            [N·m].
+        """
         if self.kind == "sine":
             return self.amplitude * np.sin(self.parameter * t)
         return np.where(t >= self.parameter, self.amplitude, 0.0)
@@ -230,7 +241,14 @@ class SimulationResult(Record):
     fs: float = 1000.0
 
     def truth(self) -> dict[str, np.ndarray]:
-        """Ground-truth columns named as in the log contract (``true_*``)."""
+        """Ground-truth columns named as in the log contract (``true_*``).
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``true_current``, ``true_theta_m``, ``true_omega_m``, ``true_tau_ref`` and per mass
+            ``true_theta_i``, ``true_omega_i``, ``true_tau_ext_i``.
+        """
         out = {"true_current": self.true_current, "true_theta_m": self.theta[:, 0],
                "true_omega_m": self.omega[:, 0]}
         for i in range(1, self.theta.shape[1]):
@@ -320,6 +338,23 @@ def simulate(
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    ConfigError
+        A plant that is not a Plant, or a sampling rate that is not a finite number > 0.
+    DataError
+        A current that is not a finite array of shape (N,), N >= 2, or external torques of
+        the wrong shape.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense import PositionLoop, preset, simulate
+    >>> plant = preset("table1")
+    >>> run = simulate(plant, np.zeros(1000), 1000.0, loop=PositionLoop.for_plant(plant), seed=0)
+    >>> run.theta.shape
+    (1000, 4)
     """
     if not isinstance(plant, Plant):
         raise ConfigError(f"plant: expected a Plant, found {type(plant).__name__}")

@@ -50,6 +50,11 @@ class SymbolicPlant:
     ----------
     n_masses : int
         Number of chain masses n >= 1.
+
+    Raises
+    ------
+    ConfigError
+        ``n_masses`` not an integer >= 1.
     """
 
     def __init__(self, n_masses: int) -> None:
