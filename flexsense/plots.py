@@ -11,6 +11,7 @@ import io
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ __all__ = ["require_matplotlib", "save_figure", "plot_excitation", "plot_fit", "
            "plot_estimates"]
 
 
-def require_matplotlib():
+def require_matplotlib() -> Any:
     """The pyplot module with a non-interactive backend, or a ConfigError saying how to get it.
 
     Returns
@@ -76,7 +77,7 @@ def plot_excitation(path: str | Path, time: np.ndarray, current: np.ndarray, fs:
     save_figure(fig, path)
 
 
-def save_figure(fig, path: str | Path) -> None:
+def save_figure(fig: Any, path: str | Path) -> None:
     """Render ``fig`` as PNG and write it to ``path`` atomically; closes the figure.
 
     Parameters

@@ -14,7 +14,7 @@ from ..errors import FlexsenseError
 SCHEMA_VERSION = 1
 
 
-def key_value_map(option: str):
+def key_value_map(option: str) -> Callable[[str], dict[str, str]]:
     """argparse type for ``a=x,b=y`` options such as ``--columns`` and ``--units``."""
 
     def parse(text: str) -> dict[str, str]:
@@ -55,7 +55,7 @@ def emit_json(kind: str, body: Mapping[str, Any]) -> None:
     sys.stdout.write(json_text(kind, body))
 
 
-def _bounded_float(name: str, allow_zero: bool):
+def _bounded_float(name: str, allow_zero: bool) -> Callable[[str], float]:
     bound = ">= 0" if allow_zero else "> 0"
 
     def parse(text: str) -> float:
@@ -71,12 +71,12 @@ def _bounded_float(name: str, allow_zero: bool):
     return parse
 
 
-def positive_float(name: str):
+def positive_float(name: str) -> Callable[[str], float]:
     """argparse type: a finite number > 0."""
     return _bounded_float(name, allow_zero=False)
 
 
-def nonnegative_float(name: str):
+def nonnegative_float(name: str) -> Callable[[str], float]:
     """argparse type: a finite number >= 0."""
     return _bounded_float(name, allow_zero=True)
 
@@ -86,10 +86,10 @@ def say(message: str) -> None:
     print(message, file=sys.stderr)
 
 
-def argparse_type(name: str, parse: Callable[[str], Any]):
+def argparse_type(name: str, parse: Callable[[str], Any]) -> Callable[[str], Any]:
     """An argparse type from a library parser that raises a FlexsenseError (usage error)."""
 
-    def wrapped(text: str):
+    def wrapped(text: str) -> Any:
         try:
             return parse(text)
         except FlexsenseError as exc:

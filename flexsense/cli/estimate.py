@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from ..io import load_plant, read_log, write_table
 from ..observers import TorqueSpec
@@ -38,7 +39,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> None:
     """The estimator's options (shared with ``flexsense batch``, which passes
     ``defaults=False`` so that only the options given appear in the namespace)."""
-    def d(value):
+    def d(value: Any) -> Any:
         return value if defaults else argparse.SUPPRESS
 
     p.add_argument("--method", choices=("paper", "kalman", "smoother"), default=d("paper"),

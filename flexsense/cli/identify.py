@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from types import ModuleType
 
 from ..errors import ConfigError
 from ..ident import IdentificationResult
@@ -64,7 +65,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="P_OUT.toml", help="write the plant with the identified values")
 
 
-def _report(args: argparse.Namespace, result: IdentificationResult, plots) -> int:
+def _report(args: argparse.Namespace, result: IdentificationResult, plots: ModuleType | None
+            ) -> int:
     if args.out:
         write_plant(args.out, result.plant)
     if plots is not None and result.series is not None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,7 @@ class TorqueControlResult(Record):
                                      t_step)
 
 
-def _modes(plant: Plant, contact: Contact, dt: float):
+def _modes(plant: Plant, contact: Contact, dt: float) -> tuple[Any, Any]:
     """Discrete (A, B) for inputs (current, motor torque, 1), free and in contact."""
     a, b = state_matrices(plant)
     n = plant.n_masses

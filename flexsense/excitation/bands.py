@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -105,7 +106,7 @@ def resonance_bands(plant: Plant, uncertainty: Mapping[str, float] | None = None
                 dw += abs(float(md.sensitivity[j, cols] @ pv[cols])) * frac
             raw.append((w * (1 - margin) - dw, w * (1 + margin) + dw, float(w)))
     raw.sort()
-    merged: list[list] = []
+    merged: list[list[Any]] = []
     for lo, hi, c in raw:
         if merged and lo <= merged[-1][1]:
             merged[-1][1] = max(merged[-1][1], hi)

@@ -114,5 +114,9 @@ def flexible_content(plant: Plant, current: np.ndarray, fs: float,
     sl = slice(first, res.time.size - 1)
     t = res.time[sl]
     rigid = theta_r[sl] - np.polyval(np.polyfit(t, theta_r[sl], 1), t)
-    rms = lambda v: float(np.sqrt(np.mean(np.square(v))))  # noqa: E731
-    return FlexibleContent(to_rigid=rms(flex[sl]) / rms(rigid), to_quasi_static=rms(flex[sl]) / rms(qs[sl]))
+    return FlexibleContent(to_rigid=_rms(flex[sl]) / _rms(rigid),
+                           to_quasi_static=_rms(flex[sl]) / _rms(qs[sl]))
+
+
+def _rms(v: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(v))))

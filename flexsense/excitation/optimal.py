@@ -210,7 +210,7 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
         scale = np.array([chain.stiffness[0], chain.damping[0]])
         names = ("stiffness", "damping")
 
-        def fim_expr(a, phase):
+        def fim_expr(a: ca.MX, phase: np.ndarray) -> ca.MX | ca.DM:
             # S is per unit multiplier of the profile (k = s_k k0): divide by k0, c0 for (k, c)
             fim_s = sum(a[i] ** 2 * ca.DM(mk[i]) for i in range(m)) * (n / (2 * sigma**2))
             return fim_s / ca.DM(np.outer(scale, scale))
@@ -226,7 +226,7 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
         # B/J the speed is limited by B, not by the inertia)
         h = act.torque_constant / (1j * omega * jm + act.viscous_friction)
 
-        def fim_expr(a, phase):
+        def fim_expr(a: ca.MX, phase: np.ndarray) -> ca.MX | ca.DM:
             shifted = arg + phase + np.angle(h)
             velm = ca.DM(np.abs(h) * np.cos(shifted)) @ a
             acc = ca.DM(-omega * np.abs(h) * np.sin(shifted)) @ a
@@ -239,7 +239,7 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
     speed_row = gain / omega          # rigid-body speed amplitude per ampere of harmonic k
     pos_row = gain / omega**2         # rigid-body position amplitude per ampere
 
-    def crest(a, phase):
+    def crest(a: np.ndarray, phase: np.ndarray) -> float:
         x = multisine_lines(n, fs, n, k, a, phase)
         return float(np.max(np.abs(x)) / np.sqrt(np.mean(x**2)))
 

@@ -20,8 +20,9 @@ Every design returns the signal (peak = ``amplitude`` [A]) and a frozen
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.signal
@@ -79,7 +80,7 @@ class ExcitationDesign(Record):
     resonance_energy_db: Mapping[float, float] = field(default_factory=dict)
     predicted_std: Mapping[str, float] = field(default_factory=dict)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The design record as JSON-ready data (the body of ``excite --json``).
 
         Returns
@@ -87,7 +88,7 @@ class ExcitationDesign(Record):
         dict
             Bands as ``[low, high]`` pairs, energies in dB (None for −inf).
         """
-        def db(v: float):
+        def db(v: float) -> float | None:
             return None if not math.isfinite(v) else float(v)
 
         return {
@@ -148,11 +149,13 @@ def shaper_impulses(kind: str, omega_d: float, zeta: float) -> list[tuple[float,
     raise DesignError(f"shaper: expected ZV, ZVD or EI, found {kind!r}")
 
 
-def _convolve_shapers(a: list[tuple[float, float]], b: list[tuple[float, float]]):
+def _convolve_shapers(a: list[tuple[float, float]], b: list[tuple[float, float]]
+                      ) -> list[tuple[float, float]]:
     return [(ta + tb, wa * wb) for ta, wa in a for tb, wb in b]
 
 
-def _apply_impulses(x: np.ndarray, impulses, fs: float) -> np.ndarray:
+def _apply_impulses(x: np.ndarray, impulses: Sequence[tuple[float, float]], fs: float
+                    ) -> np.ndarray:
     """y(t) = Σ w_j x(t − t_j), circularly (the multisine is periodic over the record),
     fractional delays by linear interpolation."""
     y = np.zeros_like(x)

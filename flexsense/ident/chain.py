@@ -57,7 +57,7 @@ from ..io.log import Log
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
-from .lsq import compress, compress_instrumented, solve_bounded, with_residuals_of
+from .lsq import LeastSquaresSolution, compress, compress_instrumented, solve_bounded, with_residuals_of
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -207,7 +207,8 @@ def identify_chain(plant: Plant, run: Log, method: str = "corrected", *,
     return rigid_fit(plant, sig, method, highpass)
 
 
-def _regression(plant: Plant, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float):
+def _regression(plant: Plant, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float
+                ) -> tuple[LeastSquaresSolution, np.ndarray, slice, np.ndarray]:
     """Eq. 35 on the motor signals and a reflected torque: the solution, the columns'
     trends, the samples kept and the (detrended, high-passed) columns."""
     total = require_chain(plant, "the fit of eq. 35").total_inertia

@@ -21,6 +21,7 @@ import time as _time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
@@ -220,7 +221,7 @@ def condition_number(gram: np.ndarray) -> float:
 
 
 @lru_cache(maxsize=64)
-def _problem(p: int, bounded: tuple[bool, ...]):
+def _problem(p: int, bounded: tuple[bool, ...]) -> tuple[Any, Any, Any, Any, Any]:
     z = cp.Variable(p)
     r = cp.Parameter((p, p))
     y = cp.Parameter(p)

@@ -74,13 +74,13 @@ def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int
     c = ca.DM(c_map) @ ca.exp(q[nqk:])
     x = ca.SX.sym("x", 2 * n)
 
-    def spring_torques(xx):
+    def spring_torques(xx: ca.SX) -> ca.SX:
         d, v = xx[:n], xx[n:]
         d_prev = ca.vertcat(0, *[d[i] for i in range(n - 1)])
         v_prev = ca.vertcat(0, *[v[i] for i in range(n - 1)])
         return k * (d_prev - d) + c * (v_prev - v)
 
-    def rhs(xx, a):
+    def rhs(xx: ca.SX, a: ca.SX) -> ca.SX:
         tau = spring_torques(xx)
         tau_next = ca.vertcat(*[tau[i] for i in range(1, n)], 0)
         acc = (tau - tau_next) / ca.DM(inertias) - a
@@ -204,7 +204,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     x0 = np.zeros(2 * n)
     dof = max(int(mask.sum()) - nq - 2 * n, 1)
 
-    def evaluate(qv, xv):
+    def evaluate(qv: np.ndarray, xv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         tau, jac = fn(qv, xv, acc, acc_mid)
         r = (np.asarray(tau).ravel() - target)[mask]
         return r, np.asarray(jac)[mask]

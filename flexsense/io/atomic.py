@@ -12,7 +12,7 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from ..errors import DataError
 
@@ -52,7 +52,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     _atomic(path, lambda f: f.write(data), binary=True)
 
 
-def _atomic(path: str | os.PathLike, write: Callable[[IO], object], binary: bool) -> None:
+def _atomic(path: str | os.PathLike[str], write: Callable[[IO[Any]], object], binary: bool) -> None:
     dest = Path(path)
     folder = dest.parent if str(dest.parent) else Path(".")
     if not folder.is_dir():

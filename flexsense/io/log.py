@@ -376,7 +376,7 @@ def _read_table(
 
 
 def read_log(
-    path: str | os.PathLike,
+    path: str | os.PathLike[str],
     columns: Mapping[str, str] | None = None,
     units: Mapping[str, str] | None = None,
     truth: bool = False,
@@ -457,7 +457,7 @@ def _scales(units: Mapping[str, str] | None) -> dict[str, float]:
     return scale
 
 
-def read_signal(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+def read_signal(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     """Read an excitation file (columns ``time`` [s], ``current`` [A]), as ``excite`` writes.
 
     Parameters
@@ -521,7 +521,7 @@ def format_table(columns: Mapping[str, np.ndarray]) -> str:
     return buf.getvalue()
 
 
-def write_table(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> None:
+def write_table(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray]) -> None:
     """Write named columns of equal length as CSV (:func:`format_table`), atomically
     (temporary file + rename).
 
@@ -536,7 +536,7 @@ def write_table(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> N
     atomic_write_text(path, text)
 
 
-def write_log(path: str | os.PathLike, log: Log) -> None:
+def write_log(path: str | os.PathLike[str], log: Log) -> None:
     """Write ``log`` (SI units, with its truth columns) as CSV, atomically.
 
     Parameters

@@ -109,7 +109,7 @@ def plant_from_mapping(doc: Mapping[str, Any], source: str = "<plant>") -> Plant
     return Plant(actuator=actuator, chain=chain, observer=observer)
 
 
-def read_plant(path: str | os.PathLike) -> Plant:
+def read_plant(path: str | os.PathLike[str]) -> Plant:
     """Read a plant TOML file.
 
     Parameters
@@ -128,7 +128,7 @@ def read_plant(path: str | os.PathLike) -> Plant:
     return plant_from_mapping(read_toml(path), str(path))
 
 
-def read_toml(path: str | os.PathLike) -> dict:
+def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Parse a TOML file into plain data (``tomllib``: nothing in it is evaluated).
 
     Parameters
@@ -205,7 +205,7 @@ def plant_to_toml(plant: Plant) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_plant(path: str | os.PathLike, plant: Plant) -> None:
+def write_plant(path: str | os.PathLike[str], plant: Plant) -> None:
     """Write ``plant`` as TOML, atomically.
 
     Parameters
@@ -218,7 +218,7 @@ def write_plant(path: str | os.PathLike, plant: Plant) -> None:
     atomic_write_text(path, text)
 
 
-def load_plant(spec: str | os.PathLike) -> Plant:
+def load_plant(spec: str | os.PathLike[str]) -> Plant:
     """A plant from a preset name (``table1``, …) or a TOML file path.
 
     A name that is both a preset and an existing file is read as the file.

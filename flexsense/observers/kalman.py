@@ -34,6 +34,7 @@ from typing import Literal
 import numpy as np
 import scipy.linalg
 import scipy.signal
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigError, DataError, ObserverDesignError
 from ..plant.linear import discretize_state_space, state_matrices
@@ -213,7 +214,8 @@ class KalmanDesign(Record):
     masses: tuple[int, ...]
 
 
-def _augment(plant: Plant, model: TorqueModel):
+def _augment(plant: Plant, model: TorqueModel
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, ...], tuple[int, ...]]:
     a, b = state_matrices(plant)
     n = a.shape[0]
     size = plant.n_dof
@@ -452,7 +454,7 @@ class KalmanEstimate(Record):
     theta: np.ndarray
 
 
-def _inputs(plant: Plant, current, friction_sign) -> np.ndarray:
+def _inputs(plant: Plant, current: ArrayLike, friction_sign: ArrayLike) -> np.ndarray:
     """(i_m, friction torque) on the last axis: (2,) for one sample, (N, 2) for arrays."""
     act = plant.actuator
     return np.stack(np.broadcast_arrays(
@@ -691,9 +693,10 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     return _estimate(plant, d, out, p)
 
 
-def _check(current, position, friction_sign):
+def _check(current: ArrayLike, position: ArrayLike, friction_sign: ArrayLike
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     arrs = [np.asarray(v, dtype=float) for v in (current, position, friction_sign)]
     for name, v in zip(("current", "position", "friction_sign"), arrs):
         if v.ndim != 1 or v.shape != arrs[0].shape:
             raise DataError(f"{name}: expected shape {arrs[0].shape}, got {v.shape}")
-    return arrs
+    return arrs[0], arrs[1], arrs[2]

@@ -22,12 +22,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..dsp import align_current, central_derivatives, check_gain, proper_derivative, zero_phase_lowpass
 from ..errors import ConfigError, DataError
-from ..plant.parameters import Actuator, Plant, require_chain
+from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..records import Record
 from .chain import ChainObserver, spring_filter
 from .disturbance import DisturbanceObserver
@@ -66,7 +68,7 @@ class PaperEstimate(Record):
     tau_ext: np.ndarray
     causal: bool
 
-    def to_dict(self) -> dict[str, list]:
+    def to_dict(self) -> dict[str, Any]:
         """The estimate's arrays as lists (``theta_i`` one column each).
 
         Returns
@@ -80,7 +82,7 @@ class PaperEstimate(Record):
         return {k: np.asarray(v).tolist() for k, v in out.items()}
 
 
-def _chain_of(plant: Plant):
+def _chain_of(plant: Plant) -> Chain:
     return require_chain(plant, "the paper's estimator")
 
 
@@ -183,7 +185,8 @@ class PaperEstimator:
                              acceleration=ch.acceleration, tau_ext=ch.tau_ext, causal=True)
 
 
-def _check_inputs(current, position, velocity=None):
+def _check_inputs(current: ArrayLike, position: ArrayLike, velocity: ArrayLike | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     current = np.asarray(current, dtype=float)
     position = np.asarray(position, dtype=float)
     for name, arr in (("current", current), ("position", position)) + (

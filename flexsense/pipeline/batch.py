@@ -198,10 +198,10 @@ class _LocalBackend:
                                                 else "spawn")
         self._workers = workers
         self._pool: cf.ProcessPoolExecutor | None = None
-        self._before: set = set()
+        self._before: set[Any] = set()
         self.name = f"local ({workers} worker{'s' if workers != 1 else ''})"
 
-    def submit_all(self, jobs: list[Job]) -> list:
+    def submit_all(self, jobs: list[Job]) -> list[Any]:
         with _single_threaded_children():
             if self._ctx.get_start_method() == "forkserver":
                 self._ctx.set_forkserver_preload(["flexsense.pipeline.jobs"])
@@ -237,10 +237,10 @@ class _DaskBackend:
             self._client = Client(address, set_as_default=False)  # Dask's connect timeout
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"--scheduler {address}: cannot connect ({exc})") from None
-        self._futures: list = []
+        self._futures: list[Any] = []
         self.name = f"dask ({address})"
 
-    def submit_all(self, jobs: list[Job]) -> list:
+    def submit_all(self, jobs: list[Job]) -> list[Any]:
         # Dask's workers run one thread of BLAS each by default (nanny pre-spawn environ)
         self._futures = [self._client.submit(run_job, job, pure=False) for job in jobs]
         return self._futures
@@ -263,7 +263,7 @@ def _crash_outcome(job: Job, exc: BaseException) -> JobOutcome:
                       message=f"{exc} (the backend failed to run the job)")
 
 
-def run_batch(jobs: list[Job], out: str | os.PathLike, *, workers: int | None = None,
+def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | None = None,
               scheduler: str | None = None,
               on_record: Callable[[JobRecord], None] | None = None,
               should_stop: Callable[[], bool] | None = None,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -374,7 +374,7 @@ def to_scipy(plant: Plant) -> scipy.signal.StateSpace:
     return scipy.signal.StateSpace(a, b, c, np.zeros((c.shape[0], b.shape[1])))
 
 
-def to_control(plant: Plant):
+def to_control(plant: Plant) -> Any:
     """The plant as a python-control ``StateSpace`` (same layout as :func:`to_scipy`).
 
     Parameters
