@@ -63,14 +63,14 @@ def main() -> None:
         true = preset(name)
         plant = identified(true, actuator)
         design = kalman_design(plant, DT)
-        third = kalman_design(plant, DT, TorqueModel(kind="double-integrated-random-walk"))
+        third = kalman_design(plant, DT, model=TorqueModel(kind="double-integrated-random-walk"))
         # the smoother's default (integrated random walk) is `design`
         for w in (1.0, 2.0, 3.0, 4.0, 5.0):
             res = interaction_run(true, w)
             truth = res.tau_ext[:, -1]
             sign = friction_sign(res.position, DT, 100.0, causal=False)
             sm = rts_smoother(plant, design, res.current, res.position, sign).tau_ext[:, 0]
-            harmonic = kalman_design(plant, DT, TorqueModel(kind="harmonic", frequency=w))
+            harmonic = kalman_design(plant, DT, model=TorqueModel(kind="harmonic", frequency=w))
             causal_sign = friction_sign(res.position, DT, 100.0, causal=True)
             k3 = SteadyStateKalman(plant, third).run(res.current, res.position,
                                                      causal_sign).tau_ext[:, 0]

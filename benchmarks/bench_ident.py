@@ -72,12 +72,12 @@ def main() -> None:
             rigid = run(p, multisine(33, FS, 1.0, (0.3, 1.5)), s, bias=80.0, skip=3000)
             fourier = run(p, designed, s, bias=80.0, skip=3000)
             for m in ("corrected", "model"):
-                q = (identify_chain(p, fourier, m) if m == "corrected"
+                q = (identify_chain(p, fourier, method=m) if m == "corrected"
                      else identify_chain_model(start, fourier)).parameters
                 res[m + "*"].append((pct(q["stiffness"][0], 1.2), pct(q["damping"][0], 0.004)))
             broad = run(p, multisine(18, FS, 0.3, (1.0, 300.0)), s, bias=80.0, skip=3000)
             for m in ("paper", "corrected"):
-                q = identify_chain(p, rigid, m).parameters
+                q = identify_chain(p, rigid, method=m).parameters
                 res[m].append((pct(q["stiffness"][0], 1.2), pct(q["damping"][0], 0.004)))
             q = identify_chain_model(start, broad).parameters
             res["model"].append((pct(q["stiffness"][0], 1.2), pct(q["damping"][0], 0.004)))

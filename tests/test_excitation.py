@@ -34,11 +34,11 @@ def test_bands_hold_the_resonances_of_the_stiffness_range():
     # First order says ±10 % in ω; the exact shift down is √0.8 − 1 = −10.6 %, so a small
     # margin (2 %) is needed on top of the sensitivity widening (the default is 10 %).
     p = preset("table1")
-    bands = resonance_bands(p, {"stiffness": 0.2}, margin=0.02)
+    bands = resonance_bands(p, uncertainty={"stiffness": 0.2}, margin=0.02)
     for scale in (0.8, 1.2):
         q = dataclasses.replace(p, chain=Chain(p.chain.inertias, 1.2 * scale, 0.004))
         for boundary in ("free", "clamped"):
-            for w in modes(q, boundary).omega:
+            for w in modes(q, boundary=boundary).omega:
                 assert any(b.low * 0.999 <= w <= b.high * 1.001 for b in bands), (scale, w)
 
 
@@ -49,8 +49,8 @@ def test_rigid_designs_keep_out_of_every_resonance(name, method):
     x, design = rigid_excitation(p, 30, FS, 0.5, method=method)
     assert np.max(np.abs(x)) == pytest.approx(0.5)
     for boundary in ("free", "clamped"):
-        for w in modes(p, boundary).omega:
-            assert band_energy_db(x, FS, w, 0.1) < -40, (boundary, w)
+        for w in modes(p, boundary=boundary).omega:
+            assert band_energy_db(x, FS, w, width=0.1) < -40, (boundary, w)
     assert design.crest_factor == pytest.approx(crest_factor(x))
     if method == "fourier":
         fc = flexible_content(p, x, FS)

@@ -20,7 +20,7 @@ from flexsense.ident import (
 )
 from flexsense.ident.chain import chain_response
 from flexsense.ident.lsq import _problem, compress_instrumented, with_residuals_of
-from flexsense.io import Log
+from flexsense.io import Log, log_from_simulation
 from flexsense.plant import modes, starting_guess, to_scipy
 from flexsense.plant.linear import mass_damping_stiffness
 
@@ -144,8 +144,8 @@ def rigid_log(plant, noise, seed=5):
 def test_rigid_mode_fit_noise_free_paper_bias_and_correction(name):
     p = preset(name)
     run = rigid_log(p, noise=False)
-    paper = identify_chain(p, run, "paper")
-    corrected = identify_chain(p, run, "corrected")
+    paper = identify_chain(p, run, method="paper")
+    corrected = identify_chain(p, run, method="corrected")
     j = np.array(p.chain.inertias)
     s = np.cumsum(j[::-1])[::-1]
     factor = np.sum((s / s[0]) ** 2)  # DESIGN.md point 2, closed form
@@ -159,7 +159,7 @@ def test_rigid_mode_fit_with_noise_stays_within_its_measured_bias():
     # 1 mA current noise: the double integral of eq. 33 makes an errors-in-variables
     # bias (see flexsense/ident/chain.py); k is still within 3 %
     p = preset("table1")
-    r = identify_chain(p, rigid_log(p, noise=True), "corrected")
+    r = identify_chain(p, rigid_log(p, noise=True), method="corrected")
     assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.03)
 
 
@@ -181,7 +181,7 @@ def test_resonant_log_is_refused_by_rigid_methods():
     u = multisine(10, FS, 0.3, (1.0, 300.0))
     res = simulate(p, u, FS, loop=PositionLoop.for_plant(p), seed=5)
     with pytest.raises(IdentificationError, match=r"excite below .* rad/s; the log has .* % .* above"):
-        identify_chain(p, Log(res.time, res.current, res.position), "corrected")
+        identify_chain(p, Log(res.time, res.current, res.position), method="corrected")
 
 
 def test_statespace_export_poles_are_the_modes():
@@ -281,8 +281,7 @@ def test_corrected_fit_on_the_rigid_design(name):
     p = preset(name)
     x, _ = rigid_excitation(p, 30, FS, 2.0)
     res = simulate(p, x, FS, loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=2)
-    r = identify_chain(p, Log(res.time[3000:], res.current[3000:], res.position[3000:]),
-                       "corrected")
+    r = identify_chain(p, log_from_simulation(res)[3000:], method="corrected")
     assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)
     assert r.parameters["damping"][0] == pytest.approx(0.004, rel=0.05)
     assert abs(r.details["dynamic_stiffness_factor"] - 1) < 0.02

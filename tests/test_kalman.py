@@ -96,7 +96,7 @@ def test_causal_filter_with_the_double_integrated_random_walk(freq):
     p = preset("table1")
     res, _ = fig4(p, freq)
     sign = friction_sign(res.position, DT, 100.0, causal=True)  # causal sign
-    design = kalman_design(p, DT, TorqueModel(kind="double-integrated-random-walk"))
+    design = kalman_design(p, DT, model=TorqueModel(kind="double-integrated-random-walk"))
     est = SteadyStateKalman(p, design).run(res.current, res.position, sign)
     assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.08
 
@@ -106,7 +106,7 @@ def test_causal_filter_with_a_harmonic_model_at_the_known_frequency(freq):
     p = preset("table1")
     res, _ = fig4(p, freq)
     sign = friction_sign(res.position, DT, 100.0, causal=True)  # causal sign
-    design = kalman_design(p, DT, TorqueModel(kind="harmonic", frequency=freq))
+    design = kalman_design(p, DT, model=TorqueModel(kind="harmonic", frequency=freq))
     est = SteadyStateKalman(p, design).run(res.current, res.position, sign)
     assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.08
 

@@ -22,8 +22,8 @@ def two_mass(jm=2e-5, j1=1.6e-3, k=1.2, c=0.0):
 def test_two_mass_natural_frequencies_closed_form():
     jm, j1, k = 2.09e-5, 1.65e-3, 1.2
     p = two_mass(jm, j1, k)
-    free = modes(p, "free").omega
-    clamped = modes(p, "clamped").omega
+    free = modes(p, boundary="free").omega
+    clamped = modes(p, boundary="clamped").omega
     assert free[0] == pytest.approx(math.sqrt(k * (1 / jm + 1 / j1)), rel=1e-12)
     assert clamped[0] == pytest.approx(math.sqrt(k / j1), rel=1e-12)
 
@@ -83,7 +83,7 @@ def test_symbolic_matches_numpy(name):
     assert ck == pytest.approx(qs.stiffness, rel=1e-10)
     assert cc == pytest.approx(qs.damping, rel=1e-10)
     for boundary in ("free", "clamped"):
-        ref = modes(p, boundary)
+        ref = modes(p, boundary=boundary)
         # start Newton away from the answer: it must converge on its own
         rng = np.random.default_rng(3)
         guess = type(ref)(ref.omega * (1 + 0.02 * rng.standard_normal(ref.omega.size)),

@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
                           "decides")
     settings = _settings(args)
     if args.jobs:
-        jobs = read_jobs(args.jobs, settings)
+        jobs = read_jobs(args.jobs, defaults=settings)
     elif args.logs:
         if not args.plant:
             raise ConfigError("--plant: required with a list of logs")

@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     meas = Measurement.exact() if args.noise == "none" else Measurement()
     result = simulate(plant, current, fs, external=tuple(args.ext_torque), loop=loop,
                       measurement=meas, seed=args.seed)
-    write_log(args.out, log_from_simulation(result, args.out))
+    write_log(args.out, log_from_simulation(result, source=args.out))
     summary = {"out": args.out, "n_samples": int(result.time.size), "fs": float(fs),
                "duration": float(result.time[-1]), "loop": args.loop, "noise": args.noise,
                "seed": args.seed, "n_masses": plant.n_masses}

@@ -20,7 +20,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     log = read_log(args.log, columns=args.columns, units=args.units)
-    rep = sampling_report(log.time, log.source)
+    rep = sampling_report(log.time, source=log.source)
     canon = {"time", "current", "position", "velocity"}
     mapped = set((args.columns or {}).values())
     truth = [c for c in log.columns if c.startswith("true_")]

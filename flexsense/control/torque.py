@@ -129,7 +129,7 @@ class TorqueController:
             check_nonnegative("controller", name, getattr(self, name))
 
     @classmethod
-    def for_plant(cls, plant: Plant, bandwidth: float = 2.0, i_max: float = 5.0
+    def for_plant(cls, plant: Plant, *, bandwidth: float = 2.0, i_max: float = 5.0
                   ) -> TorqueController:
         """Gains for a torque loop of ``bandwidth`` [rad/s] on ``plant`` (the model)."""
         ch = require_chain(plant, "torque control at the last mass")
@@ -160,7 +160,7 @@ class SensorlessTorqueLoop:
                  encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION) -> None:
         require_chain(model, "torque control at the last mass", name="model")
         self.model, self.controller, self.dt = model, controller, dt
-        design = kalman_design(model, dt, torque_model, current_noise=current_noise,
+        design = kalman_design(model, dt, model=torque_model, current_noise=current_noise,
                                encoder_resolution=encoder_resolution)
         self._kalman = SteadyStateKalman(model, design)
         self._row = design.torque_rows[-1]

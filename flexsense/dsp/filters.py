@@ -33,7 +33,7 @@ __all__ = ["DiscreteFilter", "discretize_tf", "check_gain"]
 Method = Literal["zoh", "foh"]
 
 
-def check_gain(name: str, value: float, dt: float, limit: float = 0.5) -> float:
+def check_gain(name: str, value: float, dt: float, *, limit: float = 0.5) -> float:
     """Validate an observer cut-off [rad/s] against the sample interval.
 
     Parameters

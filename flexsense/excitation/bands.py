@@ -60,7 +60,7 @@ class ResonanceBand(Record):
         return (omega >= self.low) & (omega <= self.high)
 
 
-def resonance_bands(plant: Plant, uncertainty: Mapping[str, float] | None = None,
+def resonance_bands(plant: Plant, *, uncertainty: Mapping[str, float] | None = None,
                     margin: float = 0.1) -> tuple[ResonanceBand, ...]:
     """Bands around every flexible resonance, free and clamped (see module notes).
 
@@ -98,7 +98,7 @@ def resonance_bands(plant: Plant, uncertainty: Mapping[str, float] | None = None
     names = parameter_names(plant.n_masses)
     raw = []
     for boundary in ("free", "clamped"):
-        md = sym.modes(pv, modes(plant, boundary))
+        md = sym.modes(pv, modes(plant, boundary=boundary))
         for j, w in enumerate(md.omega):
             dw = 0.0
             for group, frac in unc.items():

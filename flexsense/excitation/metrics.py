@@ -16,7 +16,7 @@ from ..records import Record
 __all__ = ["band_energy_db", "FlexibleContent", "flexible_content"]
 
 
-def band_energy_db(x: np.ndarray, fs: float, center: float, width: float = 0.1) -> float:
+def band_energy_db(x: np.ndarray, fs: float, center: float, *, width: float = 0.1) -> float:
     """Energy of ``x`` within ``center (1 ± width)`` [rad/s] relative to all its energy [dB].
 
     From the periodogram of the whole signal (mean removed); ``-inf`` when there is none.
@@ -72,7 +72,7 @@ class FlexibleContent(Record):
 
 
 def flexible_content(plant: Plant, current: np.ndarray, fs: float,
-                     loop: PositionLoop | None = None, skip: float = 1.0) -> FlexibleContent:
+                     *, loop: PositionLoop | None = None, skip: float = 1.0) -> FlexibleContent:
     """Simulate ``current`` on ``plant`` (exact data) and measure its flexible content.
 
     The quasi-static deflection under rigid acceleration a is ``d·a``, with d solving

@@ -240,13 +240,13 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
     pos_row = gain / omega**2         # rigid-body position amplitude per ampere
 
     def crest(a: np.ndarray, phase: np.ndarray) -> float:
-        x = multisine_lines(n, fs, n, k, a, phase)
+        x = multisine_lines(n, fs, n, k, amplitudes=a, phases=phase)
         return float(np.max(np.abs(x)) / np.sqrt(np.mean(x**2)))
 
     # start: the plain Schroeder multisine at the same peak
     mm = np.arange(1, m + 1)
     plain_ph = -math.pi * mm * (mm - 1) / m
-    plain = multisine_lines(n, fs, n, k, np.ones(m), plain_ph)
+    plain = multisine_lines(n, fs, n, k, amplitudes=np.ones(m), phases=plain_ph)
     plain_amp = np.full(m, i_max / np.max(np.abs(plain)))
     for name, row, limit in (("speed", speed_row, velocity_limit),
                              ("position", pos_row, position_limit)):
@@ -280,7 +280,7 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
         a_opt = np.asarray(sol["x"]).ravel()
         ph_opt = _min_crest_phases(n, k, a_opt, ph_opt, 30)
     elapsed = _time.perf_counter() - t0
-    signal = multisine_lines(n, fs, n, k, a_opt, ph_opt)
+    signal = multisine_lines(n, fs, n, k, amplitudes=a_opt, phases=ph_opt)
     scale_to_peak = i_max / np.max(np.abs(signal))  # exactly i_max, on every sample
     for row, limit in ((speed_row, velocity_limit), (pos_row, position_limit)):
         if limit is not None:

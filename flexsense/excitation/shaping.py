@@ -168,7 +168,7 @@ def _apply_impulses(x: np.ndarray, impulses: Sequence[tuple[float, float]], fs: 
 
 
 def rigid_excitation(plant: Plant, duration: float, fs: float, amplitude: float,
-                     band: tuple[float, float] | None = None, method: str = "fourier",
+                     *, band: tuple[float, float] | None = None, method: str = "fourier",
                      uncertainty: Mapping[str, float] | None = None,
                      n_periods: int = 1) -> tuple[np.ndarray, ExcitationDesign]:
     """A current that excites the rigid mode and leaves the flexible modes alone.
@@ -201,7 +201,7 @@ def rigid_excitation(plant: Plant, duration: float, fs: float, amplitude: float,
     """
     if method not in METHODS:
         raise DesignError(f"method: expected one of {', '.join(METHODS)}, found {method!r}")
-    bands = resonance_bands(plant, uncertainty)
+    bands = resonance_bands(plant, uncertainty=uncertainty)
     if band is None:
         band = (2 * math.pi * n_periods / duration, 0.5 * bands[0].low)
         if band[0] >= band[1]:
@@ -214,9 +214,9 @@ def rigid_excitation(plant: Plant, duration: float, fs: float, amplitude: float,
     notch_q: tuple[float, ...] = ()
     impulses: tuple[tuple[float, float], ...] = ()
     if method == "fourier":
-        x = multisine(duration, fs, amplitude, band, n_periods, exclude=exclude)
+        x = multisine(duration, fs, amplitude, band, n_periods=n_periods, exclude=exclude)
     else:
-        base = multisine(duration, fs, amplitude, band, n_periods)
+        base = multisine(duration, fs, amplitude, band, n_periods=n_periods)
         if method == "notch":
             sos = np.vstack([scipy.signal.butter(2, [b.low / (math.pi * fs), min(b.high / (math.pi * fs), 0.99)],
                                                  btype="bandstop", output="sos") for b in bands])

@@ -54,7 +54,7 @@ def n_samples(duration: float, fs: float) -> int:
 
 
 def harmonics_in_band(duration: float, fs: float, band: tuple[float, float],
-                      n_periods: int = 1) -> np.ndarray:
+                      *, n_periods: int = 1) -> np.ndarray:
     """Harmonic numbers k of the period ``duration / n_periods`` with ω_k in ``band``.
 
     ω_k = 2π k n_periods / duration; the DC term (k = 0) is never included.
@@ -96,7 +96,7 @@ def crest_factor(x: np.ndarray) -> float:
 
 
 def multisine_lines(n: int, fs: float, period_samples: int, harmonics: np.ndarray,
-                    amplitudes: np.ndarray | None = None, phases: np.ndarray | str = "schroeder",
+                    *, amplitudes: np.ndarray | None = None, phases: np.ndarray | str = "schroeder",
                     iterations: int = 60) -> np.ndarray:
     """Sum of cosines at harmonics k of a period of ``period_samples`` samples.
 
@@ -198,7 +198,7 @@ def lp_crest_phases(p: int, k: np.ndarray, amp: np.ndarray, ph: np.ndarray,
 
 
 def multisine(duration: float, fs: float, amplitude: float, band: tuple[float, float],
-              n_periods: int = 1, phases: str = "schroeder",
+              *, n_periods: int = 1, phases: str = "schroeder",
               exclude: tuple[tuple[float, float], ...] = ()) -> np.ndarray:
     """Flat-spectrum multisine over ``band`` [rad/s], peak ``amplitude``.
 
@@ -240,7 +240,7 @@ def multisine(duration: float, fs: float, amplitude: float, band: tuple[float, f
         raise DesignError(f"n_periods: must be an integer >= 1, found {n_periods!r}")
     if n % n_periods:
         raise DesignError(f"n_periods: {n} samples do not split into {n_periods} equal periods")
-    k = harmonics_in_band(duration, fs, band, n_periods)
+    k = harmonics_in_band(duration, fs, band, n_periods=n_periods)
     w0 = 2.0 * math.pi * fs * n_periods / n
     for lo, hi in exclude:
         k = k[(k * w0 < lo) | (k * w0 > hi)]

@@ -155,7 +155,7 @@ def _check_request(plant: Plant, method: str) -> None:
     require_chain(plant, "chain identification")
 
 
-def identify_chain(plant: Plant, run: Log, method: str = "corrected", *,
+def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
                    bandwidth: float | None = None,
                    highpass: float | None = None) -> IdentificationResult:
     """Identify the chain's stiffness and damping (``paper`` or ``corrected``; for
@@ -197,14 +197,14 @@ def identify_chain(plant: Plant, run: Log, method: str = "corrected", *,
     >>> current, _ = rigid_excitation(true, 30.0, 1000.0, 2.0)
     >>> loop = PositionLoop.for_plant(true, velocity_bias=80.0)
     >>> log = log_from_simulation(simulate(true, current, 1000.0, loop=loop, seed=1))[3000:]
-    >>> result = identify_chain(true, log, "corrected")
+    >>> result = identify_chain(true, log, method="corrected")
     >>> bool(abs(result.parameters["stiffness"][0] / 1.2 - 1) < 0.01)
     True
     """
     _check_request(plant, method)
-    bw = default_bandwidth(run.fs, plant) if bandwidth is None else bandwidth
+    bw = default_bandwidth(run.fs, plant=plant) if bandwidth is None else bandwidth
     sig = motor_signals(run, bw)
-    return rigid_fit(plant, sig, method, highpass)
+    return rigid_fit(plant, sig, method=method, highpass=highpass)
 
 
 def _regression(plant: Plant, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float
@@ -298,11 +298,11 @@ def rigid_mode_report(plant: Plant, tau: np.ndarray, dt: float) -> dict[str, flo
     """:func:`excitation_report` of a reflected torque against the plant's first clamped
     resonance: a log is a rigid-mode log when ``energy_above_resonance`` is at most
     :data:`MAX_RESONANT_ENERGY`."""
-    return excitation_report(tau, dt, float(modes(plant, "clamped").omega[0]))
+    return excitation_report(tau, dt, float(modes(plant, boundary="clamped").omega[0]))
 
 
-def rigid_fit(plant: Plant, sig: MotorSignals, method: str = "corrected",
-              highpass: float | None = None, *, tau: np.ndarray | None = None,
+def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
+              highpass: float | None = None, tau: np.ndarray | None = None,
               report: dict[str, float] | None = None) -> IdentificationResult:
     """The ``paper`` or ``corrected`` fit of :func:`identify_chain` on motor signals that
     are already filtered and aligned (:func:`.regressors.motor_signals`); ``tau`` and

@@ -59,7 +59,8 @@ class Compressed(Record):
         return Compressed(self.gram + other.gram, self.n_rows + other.n_rows, self.names)
 
 
-def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], chunk: int = _CHUNK) -> Compressed:
+def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], *,
+             chunk: int = _CHUNK) -> Compressed:
     """Accumulate ``[A b]ᵀ[A b]`` in one pass over the rows.
 
     Parameters

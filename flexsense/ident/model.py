@@ -166,7 +166,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     """
     chain = require_chain(plant, "chain identification")
     n = chain.n
-    bw = default_bandwidth(run.fs, plant, run.current) if bandwidth is None else bandwidth
+    bw = default_bandwidth(run.fs, plant=plant, current=run.current) if bandwidth is None else bandwidth
     sig = motor_signals(run, bw)
     tau_obs = reflected_torque(plant, sig)
     notes = []
@@ -174,7 +174,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     start = chain
     if report["energy_above_resonance"] <= MAX_RESONANT_ENERGY:
         try:
-            rigid = rigid_fit(plant, sig, "corrected", tau=tau_obs, report=report)
+            rigid = rigid_fit(plant, sig, method="corrected", tau=tau_obs, report=report)
             start = require_chain(rigid.plant, "the warm start")
             notes.append("started from the corrected rigid-mode fit")
         except IdentificationError:  # a rigid-mode log that shows no twist

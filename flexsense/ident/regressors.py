@@ -33,7 +33,7 @@ from ..records import Record
 __all__ = ["MotorSignals", "motor_signals", "default_bandwidth"]
 
 
-def default_bandwidth(fs: float, plant: Plant | None = None,
+def default_bandwidth(fs: float, *, plant: Plant | None = None,
                       current: np.ndarray | None = None) -> float:
     """Identification low-pass [rad/s]: ``2π fs/10``; for a chain at most twice the top
     resonance, and — given the log's ``current`` — at most 2.5× the frequency below which

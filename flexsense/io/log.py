@@ -205,7 +205,8 @@ class SamplingReport(Record):
     worst_row: int
 
 
-def sampling_report(time: np.ndarray, source: str = "<memory>", first_row: int = 2) -> SamplingReport:
+def sampling_report(time: np.ndarray, *, source: str = "<memory>", first_row: int = 2
+                    ) -> SamplingReport:
     """Check that ``time`` is a usable uniform time base and describe it.
 
     Parameters
@@ -377,6 +378,7 @@ def _read_table(
 
 def read_log(
     path: str | os.PathLike[str],
+    *,
     columns: Mapping[str, str] | None = None,
     units: Mapping[str, str] | None = None,
     truth: bool = False,
@@ -433,7 +435,7 @@ def read_log(
         return v * scale[canon] if canon in scale else v
 
     time = col("time")
-    sampling_report(time, source)
+    sampling_report(time, source=source)
     return Log(
         time=time,
         current=col("current"),
@@ -471,11 +473,11 @@ def read_signal(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     _, data = _read_table(path, {"time": "time", "current": "current"},
                           lambda nm: nm in ("time", "current"))
-    sampling_report(data["time"], str(path))
+    sampling_report(data["time"], source=str(path))
     return data["time"], data["current"]
 
 
-def log_from_simulation(result: SimulationResult, source: str = "<simulation>") -> Log:
+def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>") -> Log:
     """The log a rig would record in ``result`` (no velocity column), with its truth.
 
     Parameters

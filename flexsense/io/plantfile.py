@@ -54,7 +54,7 @@ def _unknown(where: str, key: str, allowed: tuple[str, ...]) -> ConfigError:
     )
 
 
-def plant_from_mapping(doc: Mapping[str, Any], source: str = "<plant>") -> Plant:
+def plant_from_mapping(doc: Mapping[str, Any], *, source: str = "<plant>") -> Plant:
     """Build a :class:`Plant` from parsed TOML data, checking every key.
 
     Parameters
@@ -125,7 +125,7 @@ def read_plant(path: str | os.PathLike[str]) -> Plant:
     ConfigError
         Missing file, TOML syntax error (with its line), unknown key, invalid value.
     """
-    return plant_from_mapping(read_toml(path), str(path))
+    return plant_from_mapping(read_toml(path), source=str(path))
 
 
 def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:

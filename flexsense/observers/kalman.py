@@ -258,7 +258,7 @@ def _observable(a: np.ndarray, c: np.ndarray) -> bool:
     return True
 
 
-def kalman_design(plant: Plant, dt: float, model: TorqueModel = TorqueModel(), *,
+def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel(),
                   current_noise: float = DEFAULT_CURRENT_NOISE,
                   encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION,
                   position_noise: float | None = None,
@@ -653,7 +653,7 @@ def _backward(j: np.ndarray, drive: np.ndarray, last: np.ndarray) -> np.ndarray:
 
 
 def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
-                  friction_sign: np.ndarray, p0: np.ndarray | None = None) -> KalmanEstimate:
+                  friction_sign: np.ndarray, *, p0: np.ndarray | None = None) -> KalmanEstimate:
     """Time-varying Kalman filter (covariance propagated every sample; Python loop).
 
     Parameters

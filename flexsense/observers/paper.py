@@ -198,7 +198,7 @@ def _check_inputs(current: ArrayLike, position: ArrayLike, velocity: ArrayLike |
     return current, position
 
 
-def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float,
+def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float, *,
                   nominal: Actuator | None = None, bandwidth: float | None = None,
                   order: int | None = None, current_timing: str = "held") -> PaperEstimate:
     """The paper's estimation chain, zero phase, over a whole log.

@@ -272,7 +272,8 @@ def _resolve(path: str, base: Path, is_plant: bool) -> str:
     return str(candidate)
 
 
-def read_jobs(path: str | os.PathLike[str], defaults: Mapping[str, Any] | None = None) -> list[Job]:
+def read_jobs(path: str | os.PathLike[str], *, defaults: Mapping[str, Any] | None = None
+              ) -> list[Job]:
     """Read a jobs file.
 
     Parameters

@@ -253,7 +253,7 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
     if options.method == "model":
         return identify_chain_model(plant, run, per_spring=options.per_spring,
                                     bandwidth=options.bandwidth, progress=progress)
-    return identify_chain(plant, run, options.method, bandwidth=options.bandwidth)
+    return identify_chain(plant, run, method=options.method, bandwidth=options.bandwidth)
 
 
 def check_truth_matches(log: Log, plant: Plant) -> None:
@@ -346,7 +346,7 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
         causal = options.method == "kalman"
         spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
         masses = () if options.ext_mass is None else (options.ext_mass,)
-        design = kalman_design(plant, dt, TorqueModel(masses=masses, kind=spec.kind, frequency=spec.frequency,
+        design = kalman_design(plant, dt, model=TorqueModel(masses=masses, kind=spec.kind, frequency=spec.frequency,
                                                       intensity=options.torque_intensity),
                                current_noise=options.current_noise,
                                encoder_resolution=options.encoder_resolution)

@@ -236,7 +236,7 @@ def _check_boundary(plant: Plant, boundary: str) -> None:
     require_chain(plant, "the modal analysis")
 
 
-def modes(plant: Plant, boundary: Boundary = "free") -> Modes:
+def modes(plant: Plant, *, boundary: Boundary = "free") -> Modes:
     """Natural frequencies, mode shapes and their parameter sensitivities.
 
     The sensitivity uses the eigenvalue derivative of the symmetric problem

@@ -75,7 +75,7 @@ class Measurement:
         return cls(encoder_resolution=0.0, current_noise=0.0, current_offset=0.0)
 
     @classmethod
-    def encoder(cls, counts_per_rev: int, current_noise: float = DEFAULT_CURRENT_NOISE
+    def encoder(cls, counts_per_rev: int, *, current_noise: float = DEFAULT_CURRENT_NOISE
                 ) -> Measurement:
         """An encoder of ``counts_per_rev`` counts and white current noise [A]."""
         if isinstance(counts_per_rev, bool) or not isinstance(counts_per_rev, int) or counts_per_rev < 1:
@@ -131,6 +131,7 @@ class PositionLoop:
     def for_plant(
         cls,
         plant: Plant,
+        *,
         bandwidth: float = 5.0,
         damping_ratio: float = 0.7,
         i_max: float = 5.0,
