@@ -25,7 +25,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     """The ``estimate`` command's arguments (its parser is made by :mod:`.main`)."""
     p.description = ("Estimate the reflected torque, the chain's motion and the external torque "
         "from motor current and encoder position only. --method paper runs the paper's chain "
-        "(eqs. 14-49) zero phase over the whole log; add --causal for the real-time observers.")
+        "(eq. 14 to eq. 49) zero phase over the whole log; add --causal for the real-time observers.")
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
     p.add_argument("log", metavar="LOG.csv")
     add_estimate_options(p)

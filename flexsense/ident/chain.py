@@ -1,4 +1,9 @@
-"""Experiment 2 (the paper's eqs. 29–36): stiffness and damping from a rigid-mode log.
+"""Experiment 2: stiffness and damping from a rigid-mode log.
+
+The paper balances the chain's torque (eq. 31), assumes the masses move together
+(eq. 32), integrates τ̂_ref twice for that common motion (eq. 33), writes the twist
+regression (eq. 34) in matrix form (eq. 35) and solves it by pseudo-inverse (eq. 36);
+τ̂_ref is the reflected-torque estimate of eq. 29 from the identified actuator.
 
 ``paper``
     Eq. 35 as written: ``τ̂_ref = k (θ_m − θ̂) + c (θ̇_m − θ̂̇)`` with the rigid motion of

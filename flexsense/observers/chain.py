@@ -1,9 +1,12 @@
-"""Recursive chain observer (the paper's eqs. 38–42) and the external torque (eq. 49).
+"""Recursive chain observer and the external torque (eq. 49).
+
+The paper writes mass 1's spring equation (eq. 38) and its solution (eq. 39), mass 2's
+(eq. 40, eq. 41), and mass i's solution (eq. 42).
 
 Spring i carries ``τ_i = k_i(θ_{i−1} − θ_i) + c_i(θ̇_{i−1} − θ̇_i)`` with ``τ_1 = τ_ref``
 and θ_0 = θ_m (eq. 38 solved for θ_1, as eq. 39 does), so mass by mass::
 
-    θ̂_i     = θ̂_{i−1} − τ̂_i / (c_i s + k_i)           (eqs. 39, 41, 42)
+    θ̂_i     = θ̂_{i−1} − τ̂_i / (c_i s + k_i)           (eq. 39, eq. 41, eq. 42)
     θ̈̂_i     = s² L(s) θ̂_i                              (proper differentiation)
     τ̂_{i+1} = τ̂_i − J_i θ̈̂_i                            (mass i, no external torque)
 

@@ -1,12 +1,12 @@
-"""Compensation function against integrator drift (the paper's eqs. 43–48, Figs. 1–2).
+"""Compensation function against integrator drift (the paper's Figs. 1–2).
 
-For ``J_m θ̈ = k_t i_m`` the open-loop estimate ``θ̂ = Γ ∬ i_m`` with ``Γ = k_t/J_m``
+For ``J_m θ̈ = k_t i_m`` (eq. 43) the open-loop estimate ``θ̂ = Γ ∬ i_m`` with ``Γ = k_t/J_m``
 (eq. 44) drifts without bound as soon as Γ is off by ΔΓ (eq. 46) or the current carries an
-offset: the double integral of almost any signal grows. Eqs. 47–48 subtract a
-compensation ``F(t)`` weighted by the uncertainty factor Λ, and the paper's Fig. 2 feeds it
+offset: the double integral of almost any signal grows. Eq. 47 defines a compensation
+``F(t)``, and eq. 48 subtracts it, weighted by the uncertainty factor Λ, and the paper's Fig. 2 feeds it
 back around the double integration.
 
-Our reading of Fig. 2, stated because the printed eqs. 47–48 are ambiguous: the
+Our reading of Fig. 2, stated because the printed eq. 47 and eq. 48 are ambiguous: the
 compensation is fed back, ``θ̂̈ = Γ i_m − 2Λ θ̂̇ − Λ² θ̂``, i.e.
 ``θ̂ = Γ/(s + Λ)² i_m``. With Λ = 0 (parameters known exactly) it is the plain double
 integral; with Λ > 0 every bounded input gives a bounded estimate, so the error no longer

@@ -1,4 +1,5 @@
-"""Disturbance observer on the actuator (the paper's eqs. 8, 14–20, 25).
+"""Disturbance observer on the actuator (the paper's eq. 14, eq. 15 and eq. 20; eq. 8 and
+eq. 25 are the same observer on the beam and on the unloaded motor).
 
 flexsense's sign (DESIGN.md): ``d = J_mo θ̈_m − k_to i_m`` (eq. 14), the torque the motor
 loses to everything its nominal model does not hold: the reflected torque, friction and
@@ -7,7 +8,7 @@ the parameter variations. The observer low-passes it with ``G = g/(s + g)``:
 - acceleration form (eq. 15): ``d̂ = G [J_mo θ̈_m − k_to i_m]``;
 - velocity form (eq. 20, which avoids differentiating the velocity):
   ``d̂ = g J_mo θ̇_m − G [k_to i_m + g J_mo θ̇_m]``, i.e. ``J_mo g s/(s+g)`` on the
-  velocity and ``−k_to G`` on the current. (The paper prints eqs. 8, 20 and 25 with the
+  velocity and ``−k_to G`` on the current. (The paper prints eq. 8, eq. 20 and eq. 25 with the
   opposite overall sign, ``d = k_t i − J θ̈``; the algebra is the same.)
 
 Discretisation: the current path is exact zero-order hold (the drive holds the current

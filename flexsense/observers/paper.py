@@ -3,14 +3,15 @@
 ``PaperEstimator`` (causal, real time; streaming ``step`` and batch ``run``)
     encoder position → proper velocity ``s ω_v/(s + ω_v)`` → disturbance observer
     (velocity form, eq. 20) → reflected-torque observer (eq. 30) → recursive chain
-    observer with proper second derivatives (eqs. 38–42) → external torque (eq. 49).
+    observer with proper second derivatives (:mod:`.chain`) → external torque (eq. 49).
     A velocity column, when logged, replaces the differentiated position.
 
 :func:`paper_offline` (zero phase, for logs; what ``flexsense estimate --method paper``
 uses)
     The same equations without the observers' lag: current and position are low-passed
     once by a zero-phase Butterworth filter of order p at ω_f (``sosfiltfilt``), then the
-    chain of eqs. 14, 21, 38–42 and 49 is evaluated with exact central differences, the
+    chain (eq. 14, eq. 21, the recursion of :mod:`.chain`, eq. 49) is evaluated with exact
+    central differences, the
     current aligned to them (mean of currents k−1 and k; DESIGN.md point 5). Everything
     downstream of the filter is linear except the friction sign, so one filter on the
     inputs is the same as filtering every stage. The stages differentiate the spring twists

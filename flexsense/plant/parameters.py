@@ -229,7 +229,7 @@ class ObserverGains:
     Parameters
     ----------
     g_dist : float
-        Disturbance-observer cut-off [rad/s] (eqs. 15, 20), > 0.
+        Disturbance-observer cut-off [rad/s] (eq. 15, eq. 20), > 0.
     g_ref : float
         Reflected-torque observer cut-off [rad/s] (eq. 30), > 0.
     """
