@@ -1,25 +1,88 @@
-"""``flexsense validate``: check a log against the contract and describe it."""
+"""``flexsense validate``: check a log or a plant file against the contract and describe it.
+
+A path ending in ``.toml``, or a preset name, is read as a plant file; anything else as a
+log.
+"""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+from typing import Any
 
-from ..io import read_log, sampling_report
+from ..io import load_plant, read_log, sampling_report
+from ..plant import PRESETS, Plant, modes
 from .common import add_log_options, emit_json
 
 
 def configure(p: argparse.ArgumentParser) -> None:
     """The ``validate`` command's arguments (its parser is made by :mod:`.main`)."""
-    p.description = ("Check a CSV log against the log contract and print its "
-                       "sampling rate, duration, columns and jitter; exit 3 on a problem.")
-    p.add_argument("log", metavar="LOG.csv")
+    p.description = ("Check a CSV log against the log contract and print its sampling rate, "
+                     "duration, columns and jitter, or a plant file (.toml, or a preset "
+                     "name) against the plant schema and print its parameters and "
+                     "resonances; exit 3 on a problem.")
+    p.add_argument("file", metavar="LOG.csv|PLANT.toml")
     add_log_options(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    log = read_log(args.log, columns=args.columns, units=args.units)
+    if Path(args.file).suffix.lower() == ".toml" or args.file in PRESETS:
+        return _plant(args)
+    return _log(args)
+
+
+def _plant(args: argparse.Namespace) -> int:
+    plant = load_plant(args.file)
+    body = _plant_doc(args.file, plant)
+    if args.json:
+        emit_json("validate", body)
+        return 0
+    a = plant.actuator
+    print(f"{args.file}: ok (plant)")
+    print(f"  actuator    J_m {a.inertia:.6g} kg m^2, k_t {a.torque_constant:.6g} N m/A, "
+          f"B_m {a.viscous_friction:.6g} N m s/rad, F_c {a.coulomb_friction:.6g} N m, "
+          f"offset {a.offset:.6g} N m")
+    if plant.chain is None:
+        print("  chain       none (the actuator alone: a rigid axis)")
+    else:
+        c = plant.chain
+        print(f"  chain       {c.n} mass(es), inertias {_list(c.inertias)} kg m^2")
+        print(f"  stiffness   {_list(c.stiffness)} N m/rad")
+        print(f"  damping     {_list(c.damping)} N m s/rad")
+        print(f"  resonances  free {_list(body['resonances']['free'])} rad/s, "
+              f"clamped {_list(body['resonances']['clamped'])} rad/s")
+    print(f"  observer    g_dist {plant.observer.g_dist:g} rad/s, "
+          f"g_ref {plant.observer.g_ref:g} rad/s")
+    return 0
+
+
+def _plant_doc(name: str, plant: Plant) -> dict[str, Any]:
+    a = plant.actuator
+    doc: dict[str, Any] = {
+        "file": name, "kind_of_file": "plant", "ok": True,
+        "actuator": {"inertia": a.inertia, "torque_constant": a.torque_constant,
+                     "viscous_friction": a.viscous_friction,
+                     "coulomb_friction": a.coulomb_friction, "offset": a.offset},
+        "chain": None,
+        "observer": {"g_dist": plant.observer.g_dist, "g_ref": plant.observer.g_ref},
+    }
+    if plant.chain is not None:
+        c = plant.chain
+        doc["chain"] = {"inertias": list(c.inertias), "stiffness": list(c.stiffness),
+                        "damping": list(c.damping), "uniform": c.is_uniform}
+        doc["resonances"] = {b: [float(w) for w in modes(plant, boundary=b).omega]
+                             for b in ("free", "clamped")}
+    return doc
+
+
+def _list(values: Any) -> str:
+    return ", ".join(f"{v:.4g}" for v in values)
+
+
+def _log(args: argparse.Namespace) -> int:
+    log = read_log(args.file, columns=args.columns, units=args.units)
     rep = sampling_report(log.time, source=log.source)
     canon = {"time", "current", "position", "velocity"}
     mapped = set((args.columns or {}).values())
@@ -30,14 +93,15 @@ def run(args: argparse.Namespace) -> int:
         notes.append("no velocity column: estimators derive velocity from position")
     if ignored:
         notes.append(f"ignored columns: {', '.join(ignored)}")
-    body = {"file": args.log, "n_samples": rep.n_samples, "fs": rep.fs, "duration": rep.duration,
-            "jitter_percent": 100 * rep.jitter, "worst_jitter_row": rep.worst_row,
-            "columns": list(log.columns), "velocity": log.velocity is not None,
-            "truth_columns": truth, "ignored_columns": ignored, "notes": notes, "ok": True}
+    body = {"file": args.file, "n_samples": rep.n_samples, "fs": rep.fs,
+            "duration": rep.duration, "jitter_percent": 100 * rep.jitter,
+            "worst_jitter_row": rep.worst_row, "columns": list(log.columns),
+            "velocity": log.velocity is not None, "truth_columns": truth,
+            "ignored_columns": ignored, "notes": notes, "ok": True}
     if args.json:
         emit_json("validate", body)
     else:
-        print(f"{args.log}: ok")
+        print(f"{args.file}: ok")
         print(f"  samples     {rep.n_samples}")
         print(f"  sampling    {rep.fs:.6g} Hz (duration {rep.duration:.6g} s)")
         print(f"  jitter      {100 * rep.jitter:.3g} % (worst at row {rep.worst_row})")

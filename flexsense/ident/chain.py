@@ -23,7 +23,7 @@ regression (eq. 34) in matrix form (eq. 35) and solves it by pseudo-inverse (eq.
     log's own frequencies the chain does not quite move quasi-statically, so the same fit
     is run once more on the exact response of the corrected chain to the log's motor
     motion (:func:`chain_response`), and the ratio true/fitted is applied as a second,
-    dynamic factor (it moved k by +0.6 % on the 5-mass rig's Fourier rigid-mode design).
+    dynamic factor.
 
     It also fits only in the band the excitation occupies: both sides of eq. 35 pass the
     same zero-phase high-pass, which removes the random walk that the double integral of
@@ -33,12 +33,10 @@ regression (eq. 34) in matrix form (eq. 35) and solves it by pseudo-inverse (eq.
     ratio in the band. ``corrected`` therefore solves eq. 35 by instrumental variables
     (two-stage least squares, :func:`.lsq.compress_instrumented`, bounds as before): the
     twist's instrument is the motor's acceleration (quasi-statically the twist is
-    ΣJ θ̈/k, and θ̈ comes from the encoder alone), the damping column is its own. On
-    seeded 33 s and 60 s rigid-mode logs with 1 mA current noise this cut the mean k error
-    from −1.0…−4.0 % to −0.3…−1.1 % and the RMS over seeds from 1.2–5.0 % to 0.9–2.1 %
-    (on 23 s logs, where plain least squares happened to be unbiased, 0.6–1.5 % became
-    0.9–1.9 %). The damping (at 1 rad/s its torque is a fraction of a percent of τ_ref)
-    stays poorly determined at realistic noise; ``model`` has neither problem.
+    ΣJ θ̈/k, and θ̈ comes from the encoder alone), the damping column is its own (the
+    figures that decided it are in CHANGELOG.md). The damping (at 1 rad/s its torque is a
+    fraction of a percent of τ_ref) stays poorly determined at realistic noise; ``model``
+    has neither problem.
 
 Both check the excitation first: the fraction of τ̂_ref's energy above the first
 resonance (motor clamped, the lowest flexible frequency) must stay below 1 %, else the

@@ -10,9 +10,9 @@ drift nor the errors-in-variables bias of eq. 33 arise, and the resonances may b
 (broadband logs work, and inform the fit best).
 
 The motion is integrated with one classical Runge–Kutta step per sample, the motor
-acceleration at the half step interpolated to fourth order like the integrator (linear
-interpolation biased k by 0.8 % on a design with energy at ω·dt ≈ 0.5); both logs and model pass through the same
-zero-phase low-pass, so the comparison is consistent. The unknowns are ``log k`` and
+acceleration at the half step interpolated to fourth order like the integrator (a linear
+interpolation biases k where the log has energy near ω·dt ≈ 0.5; see CHANGELOG.md); both
+logs and model pass through the same zero-phase low-pass, so the comparison is consistent. The unknowns are ``log k`` and
 ``log c`` (uniform: one scale on the plant's relative profile; ``per_spring``: one per
 spring), so they stay positive, plus the initial twist state. They are found by
 Levenberg–Marquardt (Gauss–Newton with damping) on CasADi's forward-mode derivatives of

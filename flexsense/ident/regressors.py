@@ -42,11 +42,10 @@ def default_bandwidth(fs: float, *, plant: Plant | None = None,
 
     The last bound is for the output-error chain fit (:mod:`.model`) on rigid-mode logs:
     their content ends below the first resonance, and a low-pass far above it lets
-    through the encoder's quantization noise, which the fit takes as motor motion
-    (measured on Table I with a Fourier rigid-mode log: damping −38 % at the
-    resonance-based 489 rad/s, +1.6…+2.4 % at the content-based 20 rad/s). The
-    ``paper``/``corrected`` fits do not use it: their high-pass and double integral made
-    the spread over seeds 2–4× larger at such low corners.
+    through the encoder's quantization noise, which the fit takes as motor motion and
+    which biases the damping. The ``paper``/``corrected`` fits do not use it: with their
+    high-pass and double integral, such low corners widen the spread over seeds (the
+    figures are in CHANGELOG.md).
 
     Parameters
     ----------

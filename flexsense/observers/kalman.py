@@ -142,8 +142,7 @@ class TorqueModel:
         N²m²/s³ for the integrated and harmonic ones, N²m²/s⁵ for the double integrated];
         by default 1e-3 (random walk, harmonic), 6 (double integrated) or 0.1 (integrated
         random walk), the best of sweeps for torques of some 0.05 N·m at 1–5 rad/s on the
-        Table I and 5-mass rigs (for the double integrated: the smallest worst case, 5: 0.0800,
-        6: 0.0797, 8: 0.0800). The integrated random walk is the default kind (the
+        Table I and 5-mass rigs (CHANGELOG.md has the sweeps). The integrated random walk is the default kind (the
         smoother's best); the double integrated one lags a moving torque less and is the
         causal filter's best generic model (``flexsense estimate --method kalman`` uses
         it by default); when the torque's frequency is known the harmonic model is much
