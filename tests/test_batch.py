@@ -61,6 +61,7 @@ def _results(out: Path) -> dict[str, dict]:
             if p.name != "summary.json"}
 
 
+@pytest.mark.slow
 def test_sigterm_midway_then_resume(logs, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen(_command(logs, out, "--workers", "2"), stderr=subprocess.PIPE,
@@ -205,6 +206,7 @@ def test_nothing_in_a_jobs_file_is_evaluated(tmp_path, cli):
     assert not marker.exists()
 
 
+@pytest.mark.slow
 def test_dask_backend_gives_identical_files(logs, tmp_path, cli):
     distributed = pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
     selected = [logs / f"run0{k}.csv" for k in (1, 2, 3)] + [logs / "bad02.csv"]
@@ -229,6 +231,7 @@ def test_dask_backend_gives_identical_files(logs, tmp_path, cli):
     assert s1["counts"] == s2["counts"] == {"ok": 3, "reused": 0, "failed": 1, "not-run": 0}
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_config_error(logs, tmp_path, cli):
     dask = pytest.importorskip("dask", reason="the 'dask' extra is not installed")
     pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
@@ -277,6 +280,7 @@ def _stderr_on_a_terminal(argv: list[str]) -> bytes:
     return b"".join(chunks)
 
 
+@pytest.mark.slow
 def test_progress_bar_only_on_a_terminal_and_not_with_quiet(logs, tmp_path):
     pytest.importorskip("tqdm", reason="the 'progress' extra is not installed")
     base = [sys.executable, "-m", "flexsense", "batch", str(logs / "run01.csv"),

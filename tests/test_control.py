@@ -48,9 +48,10 @@ def test_sensorless_step_on_table1():
     plant = preset("table1")
     res = _run(plant, plant)
     fig = res.step_figures(T_STEP)
-    assert abs(fig["steady_state_error"]) < 0.02, fig
-    assert fig["overshoot"] < 0.10, fig
-    assert fig["settling_time"] < 1.5, fig
+    # measured: error 3e-7, overshoot 1.15 %, settling 0.67 s
+    assert abs(fig["steady_state_error"]) < 0.001, fig
+    assert fig["overshoot"] < 0.015, fig
+    assert fig["settling_time"] < 0.85, fig
     # the estimate it ran on agrees with the true contact torque once settled
     tail = slice(-1000, None)
     assert np.mean(res.estimate[tail]) == pytest.approx(np.mean(res.contact_torque[tail]),
@@ -65,15 +66,17 @@ def test_robust_to_stiffness_and_inertia_errors(rig, k_scale, j_scale):
     model = preset(rig)
     truth = _perturbed(model, k_scale, j_scale)
     fig = _run(truth, model, seed=1).step_figures(T_STEP)
-    assert abs(fig["steady_state_error"]) < 0.02, fig
-    assert fig["overshoot"] < 0.10, fig
+    # measured over the 12 rigs: |error| <= 0.47 %, overshoot <= 3.9 %; bounds +50 %, +30 %
+    assert abs(fig["steady_state_error"]) < 0.007, fig
+    assert fig["overshoot"] < 0.05, fig
     assert np.isfinite(fig["settling_time"]), fig
 
 
 def test_ideal_sensor_feedback_tracks_too():
     plant = preset("table1")
     fig = _run(plant, plant, sensor=True).step_figures(T_STEP)
-    assert abs(fig["steady_state_error"]) < 0.02 and fig["overshoot"] < 0.10, fig
+    # measured: error 3.7e-7, overshoot 2.2 %
+    assert abs(fig["steady_state_error"]) < 0.001 and fig["overshoot"] < 0.03, fig
 
 
 def test_step_figures_on_a_first_order_response():

@@ -2,7 +2,10 @@
 
 import json
 
+import pytest
 
+
+@pytest.mark.slow
 def test_demo_identifies_and_estimates(cli, tmp_path):
     r = cli("demo", "--json", "--out", tmp_path / "demo")
     assert r.code == 0, r.err

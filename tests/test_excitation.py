@@ -57,6 +57,7 @@ def test_rigid_designs_keep_out_of_every_resonance(name, method):
         assert fc.to_rigid < 0.01
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["table1", "five-mass"])
 def test_identification_from_the_rigid_design_meets_its_bounds(name):
     """The rigid design run on the rig (closed loop, constant speed, encoder and current
@@ -111,6 +112,7 @@ def test_min_crest_phases_keep_the_lines_and_lower_the_crest():
     assert np.ptp(sb[lines]) < 1e-9 * sb.max()
 
 
+@pytest.mark.slow
 def test_optimal_chain_design_beats_plain_and_predicts_the_errors():
     p = frictionless(preset("table1"))
     x, d = optimal_excitation(p, "chain", 20, FS, 0.3)
@@ -130,6 +132,7 @@ def test_optimal_chain_design_beats_plain_and_predicts_the_errors():
         assert 0.5 <= value / ps[name] <= 2.0, (name, value, ps[name])
 
 
+@pytest.mark.slow
 def test_optimal_actuator_design_predicts_the_errors():
     p = frictionless(preset("table1-actuator"))
     x, d = optimal_excitation(p, "actuator", 20, FS, 0.5)
@@ -144,6 +147,7 @@ def test_optimal_actuator_design_predicts_the_errors():
         assert 0.5 <= value / d.predicted_std[name] <= 2.0, name
 
 
+@pytest.mark.slow
 def test_actuator_design_stays_above_the_closed_form_information_bound():
     # for any current with |i| <= i_max, a parameter known alone cannot be found better than
     # σ/(√N max|regressor|): |sign θ̇| = 1, |θ̇| <= k_t i_max/B, |θ̈| <= 2 k_t i_max/J

@@ -163,6 +163,7 @@ def test_rigid_mode_fit_with_noise_stays_within_its_measured_bias():
     assert r.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.03)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["table1", "two-mass"])
 def test_model_method_on_broadband_noisy_log(name):
     p = preset(name)

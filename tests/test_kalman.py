@@ -53,12 +53,14 @@ def test_smoother_nrmse_true_parameters(freq):
     p = preset("table1")
     res, sign = fig4(p, freq)
     est = rts_smoother(p, kalman_design(p, DT), res.current, res.position, sign)
-    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.05
+    # measured 0.0014-0.0028 over the three frequencies; bound the worst plus 40 %
+    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.004
     # the ±2σ band holds the truth most of the time
     inside = np.abs(est.tau_ext[2000:-2000, 0] - res.tau_ext[2000:-2000, 2]) <= 2 * est.tau_ext_std[0]
     assert inside.mean() > 0.9
 
 
+@pytest.mark.slow
 def test_smoother_with_identified_parameters():
     true = preset("table1")
     # experiment 1 on the unloaded motor, experiment 2 (model method) on a broadband log
@@ -72,7 +74,7 @@ def test_smoother_with_identified_parameters():
                                                    r2.position[3000:])).plant
     res, sign = fig4(true, 2.0)
     est = rts_smoother(ident, kalman_design(ident, DT), res.current, res.position, sign)
-    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.05
+    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.0045  # measured 0.0030, +50 %
 
 
 def test_smoother_torque_step_settles_fast_without_overshoot():
@@ -98,7 +100,8 @@ def test_causal_filter_with_the_double_integrated_random_walk(freq):
     sign = friction_sign(res.position, DT, 100.0, causal=True)  # causal sign
     design = kalman_design(p, DT, model=TorqueModel(kind="double-integrated-random-walk"))
     est = SteadyStateKalman(p, design).run(res.current, res.position, sign)
-    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.08
+    # measured 0.031 / 0.034 / 0.058 at 1 / 3 / 5 rad/s (lag grows with frequency); +30 %
+    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.075
 
 
 @pytest.mark.parametrize("freq", [1.0, 3.0, 5.0])
@@ -108,7 +111,8 @@ def test_causal_filter_with_a_harmonic_model_at_the_known_frequency(freq):
     sign = friction_sign(res.position, DT, 100.0, causal=True)  # causal sign
     design = kalman_design(p, DT, model=TorqueModel(kind="harmonic", frequency=freq))
     est = SteadyStateKalman(p, design).run(res.current, res.position, sign)
-    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.08
+    # measured 0.0093-0.0119 over the three frequencies; bound the worst plus 35 %
+    assert nrmse(est.tau_ext[:, 0], res.tau_ext[:, 2]) <= 0.016
 
 
 def test_cli_torque_model_option(cli, tmp_path):
@@ -126,6 +130,7 @@ def test_cli_torque_model_option(cli, tmp_path):
     assert r.code == 2 and "harmonic:FREQ_RAD_S" in r.err
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(),
                     reason=f"EMPS data not found at {EMPS} (the shared data folder is absent)")
 def test_emps_force_pulses_from_identified_parameters(cli, tmp_path):

@@ -117,17 +117,24 @@ def test_chain_positions_noise_free_true_parameters(variant):
         assert rms(est.theta[win, i] - truth) < 0.005 * rms(truth), i
 
 
-@pytest.mark.parametrize("freq", [2.0, 4.0])
+# measured NRMSE (seed 1; README's Fig. 4 table): zero phase, causal
+FIG4_MEASURED = {2.0: (0.0068, 0.241), 4.0: (0.0077, 0.364)}
+
+
+@pytest.mark.parametrize("freq", sorted(FIG4_MEASURED))
 def test_fig4_scenario_nrmse(freq):
+    """Bounds at the measured value plus 30 % (zero phase) and 20 % (causal: its error is
+    the phase lag of the 2n + 2 proper derivatives, deterministic on this seeded log)."""
+    zero_phase, causal_nrmse = FIG4_MEASURED[freq]
     p, res = fig4_log(freq)
     truth = res.tau_ext[:, 2]
     win = slice(2000, res.time.size - 2000)
     off = paper_offline(p, res.current, res.position, DT)
     nrmse = rms(off.tau_ext[win] - truth[win]) / rms(truth[win])
-    assert nrmse <= 0.3
+    assert nrmse <= 1.3 * zero_phase
     causal = PaperEstimator(p, DT).run(res.current, res.position)
     nrmse_c = rms(causal.tau_ext[win] - truth[win]) / rms(truth[win])
-    assert nrmse_c <= 0.5  # the paper's real-time observers: phase lag of the 2n derivatives
+    assert nrmse_c <= 1.2 * causal_nrmse
 
 
 def test_eq49_equals_momentum_balance():

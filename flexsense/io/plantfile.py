@@ -1,4 +1,4 @@
-"""Plant TOML files (SI units), schema as in DESIGN.md.
+"""Plant TOML files (SI units); the schema (README.md, "Plant files").
 
 ::
 
