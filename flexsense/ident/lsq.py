@@ -33,6 +33,8 @@ __all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolut
            "solve_bounded", "with_residuals_of", "condition_number", "MAX_CONDITION"]
 
 MAX_CONDITION = 1e7
+#: An unknown within this relative distance of its bound is reported as active.
+_ACTIVE_TOL = 1e-9
 _CHUNK = 262144
 
 
@@ -296,7 +298,8 @@ def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquar
     rinv = np.linalg.inv(rfac)
     cov = sigma2 * (rinv @ rinv.T) * np.outer(d, d)
     active = tuple(nm for nm, lb, xi, di in zip(data.names, lower, x, d)
-                   if lb is not None and abs(xi - lb) <= 1e-9 * max(1.0, abs(lb)) + 1e-9 * d.max())
+                   if lb is not None
+                   and abs(xi - lb) <= _ACTIVE_TOL * (max(1.0, abs(lb)) + d.max()))
     return LeastSquaresSolution(x=x, covariance=cov, rss=rss, b_norm2=float(g[p, p]),
                                 n_rows=data.n_rows, condition_number=cond,
                                 status=str(prob.status), solve_time=elapsed, active=active)

@@ -12,13 +12,14 @@ drift nor the errors-in-variables bias of eq. 33 arise, and the resonances may b
 The motion is integrated with one classical Runge–Kutta step per sample, the motor
 acceleration at the half step interpolated to fourth order like the integrator (a linear
 interpolation biases k where the log has energy near ω·dt ≈ 0.5; see CHANGELOG.md); both
-logs and model pass through the same zero-phase low-pass, so the comparison is consistent. The unknowns are ``log k`` and
-``log c`` (uniform: one scale on the plant's relative profile; ``per_spring``: one per
-spring), so they stay positive, plus the initial twist state. They are found by
-Levenberg–Marquardt (Gauss–Newton with damping) on CasADi's forward-mode derivatives of
-the simulated torque, started from the ``corrected`` fit when the log allows it and from
-the plant file's values otherwise. Samples where the motor stands still are left out of
-the residual: the Coulomb friction of a stuck motor is not F_c·sign(θ̇).
+logs and model pass through the same zero-phase low-pass, so the comparison is
+consistent. The unknowns are ``log k`` and ``log c`` (uniform: one scale on the plant's
+relative profile; ``per_spring``: one per spring), so they stay positive, plus the
+initial twist state. They are found by Levenberg–Marquardt (Gauss–Newton with damping)
+on CasADi's forward-mode derivatives of the simulated torque, started from the
+``corrected`` fit when the log allows it and from the plant file's values otherwise.
+Samples where the motor stands still are left out of the residual: the Coulomb friction
+of a stuck motor is not F_c·sign(θ̇).
 """
 
 from __future__ import annotations
@@ -40,8 +41,23 @@ from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_chain_model", "chain_torque_function", "midpoints"]
 
+#: Levenberg–Marquardt: accepted iterations at most (the progress bar's length).
 MAX_ITERATIONS = 40
+#: Trust region: the largest step of a log-parameter per iteration (a factor e^0.5).
 _MAX_LOG_STEP = 0.5
+#: Damping λ of the normal equations: start, factor per rejected/accepted step, range.
+_LM_LAMBDA0 = 1e-3
+_LM_FACTOR = 10.0
+_LM_LAMBDA_MIN, _LM_LAMBDA_MAX = 1e-12, 1e10
+#: Convergence: relative decrease of the cost, or every step within this fraction of the
+#: parameter's own standard error (a direction the log does not inform stops there).
+_REL_TOL = 1e-10
+_STEP_IN_STDERR = 0.1
+#: Samples slower than this fraction of the top speed count as stuck (with Coulomb
+#: friction their friction torque is unknown) and are left out of the residual.
+_STANDSTILL_FRACTION = 0.02
+#: Floor of the starting damping relative to the stiffness (log c needs c > 0).
+_MIN_DAMPING_RATIO = 1e-6
 
 
 def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int,
@@ -183,7 +199,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         notes.append("started from the plant file's stiffness and damping (the log is not a "
                      "rigid-mode log, so the corrected fit does not apply)")
     k0 = np.asarray(start.stiffness)
-    c0 = np.maximum(np.asarray(start.damping), 1e-6 * k0)
+    c0 = np.maximum(np.asarray(start.damping), _MIN_DAMPING_RATIO * k0)
     if per_spring:
         k_map, c_map = np.diag(k0), np.diag(c0)
     else:
@@ -196,7 +212,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     acc_mid = midpoints(sig.acceleration)[None, :]
     target = tau_obs[:n_s]
     speed = np.abs(sig.velocity[:n_s])
-    mask = speed > 0.02 * speed.max() if plant.actuator.coulomb_friction > 0 else np.ones(n_s, bool)
+    stuck = _STANDSTILL_FRACTION * speed.max()
+    mask = speed > stuck if plant.actuator.coulomb_friction > 0 else np.ones(n_s, bool)
     if mask.sum() < 10 * (nq + 2 * n):
         raise IdentificationError("the motor stands still for almost the whole log; excite it")
 
@@ -212,7 +229,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     t0 = _time.perf_counter()
     r, jac = evaluate(q, x0)
     cost = float(r @ r)
-    lam = 1e-3
+    lam = _LM_LAMBDA0
     status = "max_iter"
     iters = 0
     for iters in range(1, MAX_ITERATIONS + 1):
@@ -229,21 +246,21 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
             qn, xn = q + step[:nq], x0 + step[nq:]
             rn, jn = evaluate(qn, xn)
             cn = float(rn @ rn)
-            if cn <= cost or lam > 1e10:
+            if cn <= cost or lam > _LM_LAMBDA_MAX:
                 break
-            lam *= 10
+            lam *= _LM_FACTOR
         if cn > cost:
             status = "stalled"
             break
         rel = (cost - cn) / max(cost, 1e-300)
         q, x0, r, jac, cost = qn, xn, rn, jn, cn
-        lam = max(lam / 10, 1e-12)
+        lam = max(lam / _LM_FACTOR, _LM_LAMBDA_MIN)
         if progress is not None:
             progress(iters, cost)
         # converged when the step is insignificant against the parameters' own
         # uncertainty (so a direction the log does not inform stops, with a large stderr)
         se = np.sqrt(np.maximum(np.diag(np.linalg.pinv(jac.T @ jac)) * cost / dof, 0))[:nq]
-        if rel < 1e-10 or np.all(np.abs(step[:nq]) <= 0.1 * se + 1e-9):
+        if rel < _REL_TOL or np.all(np.abs(step[:nq]) <= _STEP_IN_STDERR * se + 1e-9):
             status = "converged"
             break
     elapsed = _time.perf_counter() - t0
