@@ -11,6 +11,14 @@ BAD = Path(__file__).parent / "data" / "bad"
 EXPECTED = tomllib.loads((BAD / "expected.toml").read_text())
 
 
+def _one_line_error(r, path, want):
+    """Exit 3 and one line on stderr naming the file and what was wrong, no traceback."""
+    assert r.code == 3, (r.code, r.err)
+    lines = r.err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.err
+    assert str(path) in lines[0] and want in lines[0], lines[0]
+
+
 @pytest.mark.parametrize("name", sorted(EXPECTED["logs"]))
 def test_log_corpus(cli, name):
     path = BAD / name
@@ -19,10 +27,7 @@ def test_log_corpus(cli, name):
     if want == "ok":
         assert r.code == 0, r.err
         return
-    assert r.code == 3, (r.code, r.err)
-    lines = r.err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in r.err
-    assert str(path) in lines[0] and want in lines[0], lines[0]
+    _one_line_error(r, path, want)
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED["plants"]))
@@ -36,9 +41,7 @@ def test_plant_corpus(cli, tmp_path, name):
         assert r.code == 0, r.err
         assert out.exists()
         return
-    assert r.code == 3, (r.code, r.err)
-    lines = r.err.strip().splitlines()
-    assert len(lines) == 1 and str(path) in lines[0] and want in lines[0], lines[0]
+    _one_line_error(r, path, want)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -54,9 +57,7 @@ def test_plant_corpus_through_validate(cli, name):
     if want == "ok":
         assert r.code == 0 and "ok (plant)" in r.out, r.err
         return
-    assert r.code == 3, (r.code, r.err)
-    lines = r.err.strip().splitlines()
-    assert len(lines) == 1 and str(path) in lines[0] and want in lines[0], lines[0]
+    _one_line_error(r, path, want)
 
 
 def test_validate_a_preset_reports_its_resonances(cli):
