@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from .control import SensorlessTorqueLoop as SensorlessTorqueLoop
     from .control import TorqueController as TorqueController
     from .control import simulate_torque_control as simulate_torque_control
+    from .dsp import friction_sign as friction_sign
     from .errors import ConfigError as ConfigError
     from .errors import DataError as DataError
     from .errors import DesignError as DesignError
@@ -54,6 +55,7 @@ if TYPE_CHECKING:
     from .observers import ReflectedTorqueObserver as ReflectedTorqueObserver
     from .observers import SteadyStateKalman as SteadyStateKalman
     from .observers import TorqueModel as TorqueModel
+    from .observers import TorqueSpec as TorqueSpec
     from .observers import kalman_design as kalman_design
     from .observers import kalman_filter as kalman_filter
     from .observers import paper_offline as paper_offline
@@ -103,8 +105,9 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
     "observers": (
         "DisturbanceObserver", "ReflectedTorqueObserver", "ChainObserver", "PaperEstimate",
         "PaperEstimator", "paper_offline", "TorqueModel", "KalmanDesign", "KalmanEstimate",
-        "kalman_design", "SteadyStateKalman", "kalman_filter", "rts_smoother",
+        "kalman_design", "SteadyStateKalman", "kalman_filter", "rts_smoother", "TorqueSpec",
     ),
+    "dsp": ("friction_sign",),
     "control": (
         "Contact", "TorqueController", "SensorlessTorqueLoop", "simulate_torque_control",
     ),

@@ -124,9 +124,9 @@ def _profile(chain: Chain) -> tuple[np.ndarray, np.ndarray]:
     return k / k[0], (c / c[0] if c[0] > 0 else np.ones_like(c))
 
 
-def correction_factors(plant: Plant) -> tuple[float, float]:
-    """(k_1/k_fit, c_1/c_fit) from the symbolic quasi-static compliance."""
-    chain = require_chain(plant, "the centre-of-inertia correction")
+def correction_factors(plant: Plant, chain: Chain) -> tuple[float, float]:
+    """(k_1/k_fit, c_1/c_fit) from the symbolic quasi-static compliance of ``plant``
+    whose chain is ``chain``."""
     rk, rc = _profile(chain)
     unit = dataclasses.replace(plant, chain=Chain(chain.inertias, tuple(rk), tuple(rc)))
     ck, cc = SymbolicPlant(plant.n_masses).compliance(parameter_vector(unit))
@@ -152,10 +152,11 @@ def _highpass_corner(tau: np.ndarray, dt: float) -> float:
     return float(w[1:][np.searchsorted(cum, 0.02)] / 2)
 
 
-def _check_request(plant: Plant, method: str) -> None:
+def _checked_chain(plant: Plant, method: str) -> Chain:
+    """The plant's chain, checked once per identification, and the method."""
     if method not in ("paper", "corrected"):
         raise ConfigError(f"method: expected 'paper' or 'corrected', found {method!r}")
-    require_chain(plant, "chain identification")
+    return require_chain(plant, "chain identification")
 
 
 def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
@@ -204,17 +205,15 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
     >>> bool(abs(result.parameters["stiffness"][0] / 1.2 - 1) < 0.01)
     True
     """
-    _check_request(plant, method)
     bw = default_bandwidth(run.fs, plant=plant) if bandwidth is None else bandwidth
     sig = motor_signals(run, bw)
     return rigid_fit(plant, sig, method=method, highpass=highpass)
 
 
-def _regression(plant: Plant, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float
+def _regression(total: float, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float
                 ) -> tuple[LeastSquaresSolution, np.ndarray, slice, np.ndarray]:
     """Eq. 35 on the motor signals and a reflected torque: the solution, the columns'
     trends, the samples kept and the (detrended, high-passed) columns."""
-    total = require_chain(plant, "the fit of eq. 35").total_inertia
     t = sig.time - sig.time[0]
     phi_dot = scipy.integrate.cumulative_trapezoid(tau / total, t, initial=0.0)
     phi = scipy.integrate.cumulative_trapezoid(phi_dot, t, initial=0.0)
@@ -276,18 +275,17 @@ def chain_response(chain: Chain, acceleration: np.ndarray, dt: float) -> np.ndar
     return out
 
 
-def _dynamic_factors(plant: Plant, sig: MotorSignals, k1: float, c1: float, w_hp: float,
+def _dynamic_factors(given: Chain, sig: MotorSignals, k1: float, c1: float, w_hp: float,
                      factors: tuple[float, float]) -> tuple[float, float]:
     """(true/fitted) for k and c when the same fit reads the exact response of a chain of
     (k1, c1) to this log's motor motion: the quasi-static model's error at the log's
     frequencies (about −0.6 % on k for the 5-mass rig's Fourier rigid-mode design). A
     damping fitted at its bound (0) stays there (factor 1)."""
-    given = require_chain(plant, "the dynamic correction")
     rk, rc = _profile(given)
     probe_c = c1 if c1 > 0 else 1e-3 * k1  # the fit needs some damping to read
     chain = Chain(given.inertias, tuple(k1 * rk), tuple(probe_c * rc))
     tau = chain_response(chain, sig.acceleration, sig.dt)
-    sol = _regression(plant, sig, tau, "corrected", w_hp)[0]
+    sol = _regression(given.total_inertia, sig, tau, "corrected", w_hp)[0]
     fk, fc = factors  # the quasi-static ones (correction_factors)
     kf, cf = sol.x[0] * fk, sol.x[1] * fc
     if not kf > 0:
@@ -338,7 +336,7 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
     ConfigError
         An unknown method or a plant without a chain.
     """
-    _check_request(plant, method)
+    given = _checked_chain(plant, method)
     bw = sig.bandwidth
     tau = reflected_torque(plant, sig) if tau is None else tau
     exc = rigid_mode_report(plant, tau, sig.dt) if report is None else report
@@ -353,7 +351,7 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
     if method == "corrected":
         detrended = _detrend(tau[:, None], sig.time - sig.time[0])[0][:, 0]
         w_hp = _highpass_corner(detrended, sig.dt) if highpass is None else float(highpass)
-    sol, trend, keep, resid = _regression(plant, sig, tau, method, w_hp)
+    sol, trend, keep, resid = _regression(given.total_inertia, sig, tau, method, w_hp)
     k_fit, c_fit = sol.x
     if not k_fit > 0:
         raise IdentificationError("the fitted stiffness is zero: the log shows no twist of the "
@@ -369,10 +367,10 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
              f"energy lies above {exc['quasi_static_limit']:.3g} rad/s, where the quasi-static "
              f"assumption starts to cost accuracy"]
     if method == "corrected":
-        fk, fc = correction_factors(plant)
+        fk, fc = correction_factors(plant, given)
         # then for what the quasi-static reading misses at this log's frequencies: the
         # same fit on the chain's exact response to the log's motor motion
-        dk, dc = _dynamic_factors(plant, sig, k_fit * fk, c_fit * fc, w_hp, (fk, fc))
+        dk, dc = _dynamic_factors(given, sig, k_fit * fk, c_fit * fc, w_hp, (fk, fc))
         k1, c1_ = k_fit * fk * dk, c_fit * fc * dc
         sk, sc = sk * fk * dk, sc * fc * dc
         details.update({"stiffness_factor": fk, "damping_factor": fc,
@@ -384,7 +382,6 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
         k1, c1_ = k_fit, c_fit
         notes.append("eq. 35 as written: this is the compliance between the motor and the "
                      "chain's centre of inertia, not the first spring (see --method corrected)")
-    given = require_chain(plant, "chain identification")
     rk, rc = _profile(given)
     stiff = tuple(float(k1 * r) for r in rk)
     damp = tuple(float(c1_ * r) for r in rc)
