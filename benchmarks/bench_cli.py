@@ -11,6 +11,7 @@ so the times include the interpreter start and the imports (printed separately).
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 import tempfile
@@ -26,11 +27,20 @@ from flexsense.plant import PositionLoop, interaction_run, preset, simulate
 FS = 1000.0
 
 
-def _run(argv: list[str]) -> float:
+def _run(argv: list[str], allowed: tuple[int, ...] = (0,)) -> float:
+    """Wall time of ``python -m flexsense ARGV``; an exit code outside ``allowed`` is an
+    error (a batch with failed jobs exits 5 and is still timed)."""
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "flexsense", *argv], check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    done = subprocess.run([sys.executable, "-m", "flexsense", *argv],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    if done.returncode not in allowed:
+        raise SystemExit(f"flexsense {' '.join(argv[:2])}: exit {done.returncode}")
     return time.perf_counter() - t0
+
+
+def _failed_jobs(out: Path) -> int:
+    return sum(rec["status"] == "failed" for rec in json.loads(
+        (out / "summary.json").read_text())["jobs"])
 
 
 def bench_identify(folder: Path, rows: int, repeat: int) -> None:
@@ -50,7 +60,8 @@ def bench_identify(folder: Path, rows: int, repeat: int) -> None:
             np.loadtxt(path, delimiter=",", skiprows=1)
             t_load.append(time.perf_counter() - t0)
             t_cmd.append(_run(["identify", "actuator", "--plant", "table1-actuator", str(path)]))
-            t_start.append(_run(["--version"]))
+            # the command's own start-up: interpreter and the imports it needs
+            t_start.append(_run(["identify", "actuator", "--help"]))
         a, b, s = min(t_load), min(t_cmd), min(t_start)
         print(f"identify actuator, {r.time.size} rows x {n_cols} columns")
         print(f"  numpy.loadtxt (parse only)          {a:.3f} s")
@@ -83,20 +94,24 @@ def bench_batch(folder: Path, n_logs: int, duration: float, repeat: int) -> None
         for rep in range(repeat):
             for w in ("1", "2"):
                 times[w].append(_run(["batch", *common, "--workers", w,
-                                      "--out", str(folder / f"out{w}_{rep}")]))
+                                      "--out", str(folder / f"out{w}_{rep}")], (0, 5)))
             # the fixed cost: start, hashing, reuse check, summary (every job reused)
             times["reuse"].append(_run(["batch", *common, "--workers", "2",
-                                        "--out", str(folder / f"out2_{rep}")]))
+                                        "--out", str(folder / f"out2_{rep}")], (0, 5)))
             if cluster is not None:
                 times["dask"].append(_run(["batch", *common, "--scheduler",
                                            cluster.scheduler_address,
-                                           "--out", str(folder / f"outd_{rep}")]))
+                                           "--out", str(folder / f"outd_{rep}")], (0, 5)))
     finally:
         if cluster is not None:
             cluster.close()
     t1, t2 = min(times["1"]), min(times["2"])
     print(f"batch, {n_logs} logs ({duration:g} s each at 1 kHz; identify-chain --method model, "
           "then smoother)")
+    failed = _failed_jobs(folder / "out1_0")
+    if failed:
+        print(f"  {failed} of {n_logs} jobs failed (timed all the same; a re-run redoes them, "
+              "so the reuse time includes them; see out1_0/summary.csv)")
     print(f"  re-run, every job reused (start-up, hashing, summary)  {min(times['reuse']):.2f} s")
     print(f"  --workers 1   {t1:.2f} s")
     print(f"  --workers 2   {t2:.2f} s   speed-up {t1 / t2:.2f} (bound 1.7)")
