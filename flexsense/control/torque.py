@@ -43,9 +43,15 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..observers import DisturbanceObserver, SteadyStateKalman, TorqueModel, kalman_design
-from ..plant import Plant, check_nonnegative, check_positive, output_matrix
-from ..plant.parameters import require_chain
-from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
+from ..plant import (
+    DEFAULT_CURRENT_NOISE,
+    DEFAULT_ENCODER_RESOLUTION,
+    Plant,
+    check_nonnegative,
+    check_positive,
+    output_matrix,
+    require_chain,
+)
 
 __all__ = ["Contact", "TorqueController", "SensorlessTorqueLoop", "step_response_figures"]
 

@@ -37,8 +37,8 @@ from ..plant import (
     check_nonnegative,
     check_positive,
     output_matrix,
+    require_chain,
 )
-from ..plant.parameters import require_chain
 from ..records import Record
 
 __all__ = [
