@@ -14,8 +14,6 @@ from .kalman import (
     KalmanDesign,
     KalmanEstimate,
     SteadyStateKalman,
-    TorqueModel,
-    TorqueSpec,
     kalman_design,
     kalman_filter,
     rts_smoother,
@@ -23,6 +21,7 @@ from .kalman import (
 from .paper import PaperEstimate, PaperEstimator, paper_offline
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
 from .rigid import RigidMotion
+from .torque_model import TorqueModel, TorqueSpec
 
 __all__ = [
     "comparison_window", "estimate_errors",

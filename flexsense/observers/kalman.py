@@ -1,13 +1,9 @@
 """Model-based external-torque estimation: augmented-state Kalman filter and RTS smoother.
 
 The identified plant (actuator and chain, :mod:`flexsense.plant.linear`) is augmented with
-the external torque on the named masses as extra states:
-
-- ``random-walk``: ``τ̇ = w``;
-- ``integrated-random-walk``: ``τ̈ = w``;
-- ``double-integrated-random-walk``: ``τ⃛ = w`` (less lag on smooth torques: the
-  causal filter's best generic model at 3–5 rad/s, see the README);
-- ``harmonic``: ``τ̈ = −ω_τ² τ + w`` (a sinusoid of known frequency, drifting amplitude).
+the external torque on the named masses as extra states, modelled as one of the random
+processes of :mod:`.torque_model` (random walk, integrated or double-integrated random
+walk, harmonic).
 
 Inputs: the motor current (held over each sample), and the Coulomb friction and offset as
 known motor torques (``−F_c sign θ̇ − offset``, the sign taken from the data). Measurement:
@@ -29,7 +25,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import scipy.linalg
@@ -41,136 +36,10 @@ from ..plant.linear import discretize_state_space, state_matrices
 from ..plant.parameters import Plant
 from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
 from ..records import Record
+from .torque_model import TorqueModel
 
-__all__ = ["TorqueSpec", "TorqueModel", "KalmanDesign", "kalman_design", "SteadyStateKalman",
+__all__ = ["KalmanDesign", "kalman_design", "SteadyStateKalman",
            "KalmanEstimate", "kalman_filter", "rts_smoother"]
-
-TorqueKind = Literal["random-walk", "integrated-random-walk", "double-integrated-random-walk",
-                     "harmonic"]
-_DEFAULT_INTENSITY = {"random-walk": 1e-3, "integrated-random-walk": 0.1,
-                      "double-integrated-random-walk": 6.0, "harmonic": 1e-3}
-_ORDER = {"random-walk": 1, "integrated-random-walk": 2, "double-integrated-random-walk": 3,
-          "harmonic": 2}
-_GENERIC_KINDS = ("random-walk", "integrated-random-walk", "double-integrated-random-walk")
-
-
-@dataclass(frozen=True)
-class TorqueSpec:
-    """Which random process models the external torque: the ``--torque-model`` option,
-    parsed once where it enters (command line, jobs file).
-
-    Parameters
-    ----------
-    kind : {"random-walk", "integrated-random-walk", "double-integrated-random-walk", "harmonic"}
-    frequency : float, optional
-        ω_τ [rad/s], > 0 for the harmonic model, 0 otherwise.
-
-    Raises
-    ------
-    ConfigError
-        An unknown kind, or a frequency that does not fit the kind.
-
-    Examples
-    --------
-    >>> from flexsense.observers import TorqueSpec
-    >>> spec = TorqueSpec.parse("harmonic:2.5")
-    >>> spec.kind, spec.frequency, str(spec)
-    ('harmonic', 2.5, 'harmonic:2.5')
-    """
-
-    kind: TorqueKind
-    frequency: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.kind not in _ORDER:
-            raise ConfigError(f"torque_model: unknown kind {self.kind!r}; expected one of "
-                              f"{', '.join(_ORDER)}")
-        harmonic = self.kind == "harmonic"
-        if harmonic != (math.isfinite(self.frequency) and self.frequency > 0):
-            raise ConfigError(f"torque_model: {self.kind} needs "
-                              + ("a frequency > 0 rad/s" if harmonic else "no frequency")
-                              + f", found {self.frequency!r}")
-
-    @classmethod
-    def parse(cls, text: str) -> TorqueSpec:
-        """``random-walk``, ``integrated-random-walk``, ``double-integrated-random-walk``
-        or ``harmonic:FREQ_RAD_S``.
-
-        Parameters
-        ----------
-        text : str
-
-        Returns
-        -------
-        TorqueSpec
-
-        Raises
-        ------
-        ConfigError
-            Any other text, naming the forms accepted.
-        """
-        kind, sep, freq = str(text).partition(":")
-        if kind in _GENERIC_KINDS and not sep:
-            return cls(kind)  # type: ignore[arg-type]  # checked just above
-        if kind == "harmonic" and sep:
-            try:
-                w = float(freq)
-            except ValueError:
-                w = -1.0
-            if w > 0 and math.isfinite(w):
-                return cls("harmonic", w)
-        raise ConfigError(f"torque_model: expected {', '.join(_GENERIC_KINDS)} or "
-                          f"harmonic:FREQ_RAD_S, found {text!r}")
-
-    def __str__(self) -> str:
-        return f"harmonic:{self.frequency!r}" if self.kind == "harmonic" else self.kind
-
-
-@dataclass(frozen=True)
-class TorqueModel:
-    """How the external torque is modelled.
-
-    Parameters
-    ----------
-    masses : tuple of int
-        Masses carrying an external torque: 1..n along the chain, 0 the motor itself (a
-        rigid axis, or a load on the motor); default the last one (the motor when the
-        plant has no chain).
-    kind : {"random-walk", "integrated-random-walk", "double-integrated-random-walk", "harmonic"}
-    intensity : float, optional
-        Spectral intensity of the driving white noise w [N²m²/s for random-walk,
-        N²m²/s³ for the integrated and harmonic ones, N²m²/s⁵ for the double integrated];
-        by default 1e-3 (random walk, harmonic), 6 (double integrated) or 0.1 (integrated
-        random walk), the best of sweeps for torques of some 0.05 N·m at 1–5 rad/s on the
-        Table I and 5-mass rigs (CHANGELOG.md has the sweeps). The integrated random walk is the default kind (the
-        smoother's best); the double integrated one lags a moving torque less and is the
-        causal filter's best generic model (``flexsense estimate --method kalman`` uses
-        it by default); when the torque's frequency is known the harmonic model is much
-        better still for the causal filter. Tune the intensity to the torques expected.
-    frequency : float
-        ω_τ of the harmonic model [rad/s].
-    """
-
-    masses: tuple[int, ...] = ()
-    kind: TorqueKind = "integrated-random-walk"
-    intensity: float | None = None
-    frequency: float = 0.0
-
-    @property
-    def noise_intensity(self) -> float:
-        """The intensity used: ``intensity``, or the kind's default when it is None."""
-        return _DEFAULT_INTENSITY[self.kind] if self.intensity is None else float(self.intensity)
-
-    def __post_init__(self) -> None:
-        if self.kind not in _DEFAULT_INTENSITY:
-            raise ConfigError(f"torque model: unknown kind {self.kind!r}; expected one of "
-                              f"{', '.join(_DEFAULT_INTENSITY)}")
-        if self.intensity is not None and not (isinstance(self.intensity, (int, float))
-                                               and self.intensity > 0):
-            raise ConfigError(f"torque model: intensity must be > 0, found {self.intensity!r}")
-        if self.kind == "harmonic" and not self.frequency > 0:
-            raise ConfigError("torque model: the harmonic model needs a frequency > 0 rad/s")
-
 
 @dataclass(frozen=True)
 class KalmanDesign(Record):
@@ -223,7 +92,7 @@ def _augment(plant: Plant, model: TorqueModel
         if not 0 <= m <= plant.n_masses:
             raise ConfigError(f"torque model: mass {m} does not exist (0 is the motor, the "
                               f"chain has {plant.n_masses})")
-    per = _ORDER[model.kind]
+    per = model.order
     na = n + per * len(masses)
     aa = np.zeros((na, na))
     aa[:n, :n] = a
