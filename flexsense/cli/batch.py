@@ -103,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("no jobs: give --jobs JOBS.toml or one or more logs")
     caught: list[int] = []
 
-    def on_signal(signum: int, frame: object) -> None:  # stop at the next poll; never in the middle of a write
+    # stop at the next poll; never in the middle of a write
+    def on_signal(signum: int, frame: object) -> None:
         caught.append(signum)
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}

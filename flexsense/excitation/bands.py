@@ -81,7 +81,8 @@ def resonance_bands(plant: Plant, *, uncertainty: Mapping[str, float] | None = N
     Raises
     ------
     DesignError
-        A plant without a chain, or an unknown or negative uncertainty.
+        A plant without a chain, an unknown uncertainty group, or an uncertainty or
+        margin outside [0, 1).
     """
     require_chain(plant, "the resonance-band design", error=DesignError)
     unc = {"stiffness": 0.2} if uncertainty is None else dict(uncertainty)

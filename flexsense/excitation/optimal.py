@@ -85,7 +85,8 @@ def chain_sensitivities(plant: Plant, omega: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray, shape (m, 2), complex
-        ∂τ_ref/∂(s_k, s_c) per unit motor angle at each frequency.
+        S at each frequency, for the stiffness and the damping scale [N·m/A per unit
+        parameter].
     """
     n = plant.n_masses
     sym = SymbolicPlant(n)

@@ -44,7 +44,7 @@ class CompensatedDoubleIntegrator:
     Raises
     ------
     ObserverDesignError
-        A gain, uncertainty or sample interval out of range.
+        An uncertainty Λ that is not a finite number >= 0.
     """
 
     def __init__(self, gain: float, uncertainty: float, dt: float) -> None:

@@ -160,7 +160,8 @@ def check_job_name(name: object, where: str) -> str:
     Raises
     ------
     ConfigError
-        Not a plain file-name stem (path separators, ``..``, a reserved name).
+        Not a plain file-name stem: other characters than letters, digits and ``_ . + -``,
+        a leading ``.``, more than 128 characters, or a reserved name (``summary``).
     """
     if not isinstance(name, str) or not _NAME.match(name) or name in RESERVED_NAMES:
         raise ConfigError(
