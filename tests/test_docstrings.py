@@ -130,6 +130,22 @@ def test_the_walk_finds_the_public_api():
     assert len(OBJECTS) > 100
 
 
+def test_every_public_name_is_in_its_module_s_all():
+    """A function or class without a leading underscore is public, so it is listed (and
+    then checked above): the numpydoc check cannot be dodged by leaving a name out."""
+    unlisted = []
+    for info in pkgutil.walk_packages(flexsense.__path__, "flexsense."):
+        if ".cli" in info.name or info.name.endswith("__main__"):
+            continue
+        module = importlib.import_module(info.name)
+        listed = set(getattr(module, "__all__", ()))
+        for name, obj in vars(module).items():
+            if (not name.startswith("_") and (inspect.isfunction(obj) or inspect.isclass(obj))
+                    and obj.__module__ == module.__name__ and name not in listed):
+                unlisted.append(f"{info.name}.{name}")
+    assert unlisted == []
+
+
 def test_every_public_object_has_numpydoc_sections():
     problems = _all_problems()
     assert problems == [], f"{len(problems)} problems:\n" + "\n".join(problems)

@@ -16,7 +16,7 @@ import scipy.signal
 from ..errors import DesignError
 
 __all__ = ["n_samples", "harmonics_in_band", "multisine", "multisine_lines", "crest_factor",
-           "chirp", "prbs"]
+           "lp_crest_phases", "chirp", "prbs"]
 
 
 def _check(duration: float, fs: float, amplitude: float, band: tuple[float, float]) -> int:
@@ -160,9 +160,29 @@ def lp_crest_phases(p: int, k: np.ndarray, amp: np.ndarray, ph: np.ndarray,
     (L-BFGS with the exact gradient through two FFTs; Guillaume's L_p method).
 
     Clip-and-restore (:func:`_min_crest_phases`) converges slowly on sparse, log-spaced
-    lines (40 lines over 60 s: crest 4.05 → 3.46 in 30 iterations); this reaches 2.0 in
-    about a second. The lines and amplitudes are unchanged; the best phases seen
-    (including ``ph``) are returned.
+    lines; this is much faster there (README, "Excitation design", has the figures). The
+    lines and amplitudes are unchanged; the best phases seen (including ``ph``) are
+    returned.
+
+    Parameters
+    ----------
+    p : int
+        Samples per period.
+    k : ndarray of int, shape (m,)
+        Harmonic numbers of the lines.
+    amp : ndarray, shape (m,)
+        Their amplitudes (kept).
+    ph : ndarray, shape (m,)
+        Starting phases [rad].
+    powers : tuple of int, optional
+        The rising norms q (default 8, 16, 32).
+    iterations : int, optional
+        L-BFGS iterations per norm (default 30).
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Phases [rad].
     """
     a = np.asarray(amp, dtype=float)
     a = a / math.sqrt(2.0 * float(np.sum(a**2)))  # unit RMS: keeps x**q finite

@@ -65,7 +65,7 @@ from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_chain", "rigid_fit", "reflected_torque", "excitation_report",
-           "MAX_RESONANT_ENERGY"]
+           "rigid_mode_report", "correction_factors", "chain_response", "MAX_RESONANT_ENERGY"]
 
 MAX_RESONANT_ENERGY = 0.01
 
@@ -126,7 +126,19 @@ def _profile(chain: Chain) -> tuple[np.ndarray, np.ndarray]:
 
 def correction_factors(plant: Plant, chain: Chain) -> tuple[float, float]:
     """(k_1/k_fit, c_1/c_fit) from the symbolic quasi-static compliance of ``plant``
-    whose chain is ``chain``."""
+    whose chain is ``chain``.
+
+    Parameters
+    ----------
+    plant : Plant
+    chain : Chain
+        Its chain (the inertias and the relative stiffness/damping profile).
+
+    Returns
+    -------
+    (float, float)
+        The stiffness and damping factors (≈ 1.61 on Table I inertias).
+    """
     rk, rc = _profile(chain)
     unit = dataclasses.replace(plant, chain=Chain(chain.inertias, tuple(rk), tuple(rc)))
     ck, cc = SymbolicPlant(plant.n_masses).compliance(parameter_vector(unit))
@@ -245,7 +257,21 @@ def chain_response(chain: Chain, acceleration: np.ndarray, dt: float) -> np.ndar
     [rad/s²] sampled every ``dt`` [s]: the chain alone, in coordinates relative to the
     motor, started at the quasi-static deflection of the first sample, the input linear
     between samples (exact first-order-hold discretisation, one ``lfilter`` per mode;
-    ``scipy.signal.lsim`` gives the same to rounding, with a Python loop over samples)."""
+    ``scipy.signal.lsim`` gives the same to rounding, with a Python loop over samples).
+
+    Parameters
+    ----------
+    chain : Chain
+    acceleration : ndarray, shape (N,)
+        Motor acceleration [rad/s²].
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        τ_ref [N·m].
+    """
     n = chain.n
     probe = Plant(Actuator(1.0, 1.0), chain)
     _, d, k = mass_damping_stiffness(probe)
@@ -298,7 +324,22 @@ def _dynamic_factors(given: Chain, sig: MotorSignals, k1: float, c1: float, w_hp
 def rigid_mode_report(plant: Plant, tau: np.ndarray, dt: float) -> dict[str, float]:
     """:func:`excitation_report` of a reflected torque against the plant's first clamped
     resonance: a log is a rigid-mode log when ``energy_above_resonance`` is at most
-    :data:`MAX_RESONANT_ENERGY`."""
+    :data:`MAX_RESONANT_ENERGY`.
+
+    Parameters
+    ----------
+    plant : Plant
+        With a chain.
+    tau : ndarray, shape (M,)
+        A reflected torque [N·m].
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    dict of str to float
+        As :func:`excitation_report`.
+    """
     return excitation_report(tau, dt, float(modes(plant, boundary="clamped").omega[0]))
 
 

@@ -43,7 +43,8 @@ from ..io import atomic_write_text
 from ..records import Record
 from .jobs import Job, JobOutcome, job_hash, run_job
 
-__all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers"]
+__all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers", "summary_doc",
+           "write_summary"]
 
 SCHEMA_VERSION = 1
 _SUMMARY_FIELDS = ("name", "status", "log", "plant", "steps", "seconds", "error_class", "message")
@@ -395,7 +396,16 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
 
 
 def summary_doc(report: BatchReport) -> dict[str, Any]:
-    """The ``summary.json`` object (also ``batch --json``)."""
+    """The ``summary.json`` object (also ``batch --json``).
+
+    Parameters
+    ----------
+    report : BatchReport
+
+    Returns
+    -------
+    dict
+    """
     counts = {s: report.count(s) for s in ("ok", "reused", "failed", "not-run")}
     return {"schema_version": SCHEMA_VERSION, "kind": "batch", "backend": report.backend,
             "interrupted": report.interrupted, "counts": counts,
@@ -405,7 +415,19 @@ def summary_doc(report: BatchReport) -> dict[str, Any]:
 
 
 def write_summary(folder: Path, report: BatchReport) -> None:
-    """``summary.json`` and ``summary.csv`` (one row per job, figures as extra columns)."""
+    """``summary.json`` and ``summary.csv`` (one row per job, figures as extra columns).
+
+    Parameters
+    ----------
+    folder : Path
+        The output folder.
+    report : BatchReport
+
+    Raises
+    ------
+    DataError
+        The folder cannot be written.
+    """
     doc = summary_doc(report)
     text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
     figure_names: list[str] = []
