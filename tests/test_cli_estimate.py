@@ -20,7 +20,8 @@ def fig4_log(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize("causal,bound", [(False, 0.05), (True, 0.35)])
+# measured NRMSE 0.0067 (zero phase) and 0.247 (causal); bounds +30 % and +20 %
+@pytest.mark.parametrize("causal,bound", [(False, 0.0087), (True, 0.30)])
 def test_estimate_writes_columns_and_reports_nrmse(cli, fig4_log, tmp_path, causal, bound):
     out = tmp_path / "est.csv"
     args = ["estimate", "--plant", "table1", fig4_log, "--method", "paper", "--json", "--out", out]

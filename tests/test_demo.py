@@ -10,14 +10,16 @@ def test_demo_identifies_and_estimates(cli, tmp_path):
     r = cli("demo", "--json", "--out", tmp_path / "demo")
     assert r.code == 0, r.err
     doc = json.loads(r.out)
-    bounds = {"inertia J_m": 1, "viscous friction B_m": 5, "Coulomb friction F_c": 10,
-              "stiffness k": 0.5, "damping c": 5}
+    # |error| [%] measured on the demo's seeded run: J 0.032, B 0.005, F_c 0.022, k 0.039,
+    # c 0.069; bounds twice that, at least 0.02 points above it
+    bounds = {"inertia J_m": 0.064, "viscous friction B_m": 0.025, "Coulomb friction F_c": 0.045,
+              "stiffness k": 0.078, "damping c": 0.14}
     for name, bound in bounds.items():
         assert abs(doc["parameters"][name]["error_percent"]) < bound, name
-    nr = doc["nrmse_tau_ext"]
-    assert nr["RTS smoother"] < 0.05
-    assert nr["Kalman filter"] < 0.08
-    assert nr["paper, zero phase"] < 0.3
+    nr = doc["nrmse_tau_ext"]  # measured 0.00117, 0.0284, 0.0068; bounds +50 %, +25 %, +25 %
+    assert nr["RTS smoother"] < 0.0018
+    assert nr["Kalman filter"] < 0.036
+    assert nr["paper, zero phase"] < 0.0085
     written = {p.name for p in (tmp_path / "demo").iterdir()}
     assert {"experiment1_actuator.csv", "experiment2_chain.csv", "interaction.csv",
             "nominal.toml", "identified.toml", "identify_actuator.json", "identify_chain.json",
