@@ -78,3 +78,26 @@ def test_the_reader_resolves_every_import_form():
               "    from ...cli import main\n")
     found = _imports(source, ("plant", "sub", "mod"))
     assert found == [(1, "plant"), (2, "plant"), (3, "io"), (4, "plots"), (6, "cli")]
+
+
+README = PACKAGE.parent / "README.md"
+BOTTOM = {"errors", "version", "records"}
+
+
+def test_the_readme_lists_the_real_imports():
+    """README "Layout": the part → parts list equals what the modules import."""
+    text = README.read_text(encoding="utf-8")
+    block = text.split("Today's imports, part by part", 1)[1].split("```", 2)[1]
+    drawn = {}
+    for line in block.strip().splitlines():
+        part, deps = (s.strip() for s in line.split("→"))
+        drawn[part] = set() if deps == "(nothing)" else {d.strip() for d in deps.split(",")}
+    real: dict[str, set[str]] = {}
+    for path in MODULES:
+        own = path.relative_to(PACKAGE).parts[0].removesuffix(".py")
+        if own in BOTTOM or own.startswith("__"):
+            continue
+        found = {t for _, t in _imports(path.read_text(encoding="utf-8"),
+                                        path.relative_to(PACKAGE).with_suffix("").parts)}
+        real.setdefault(own, set()).update(found - BOTTOM - {own})
+    assert drawn == real
