@@ -1,23 +1,23 @@
-"""File boundary: CSV logs, TOML plant files, JSON results. Units are converted here only."""
+"""File boundary: logs (CSV, gzip CSV, Parquet), TOML plant files, atomic output. Units are
+converted here only."""
 
-from .atomic import atomic_write_bytes, atomic_write_text
+from .atomic import atomic_write_bytes, atomic_write_file, atomic_write_text
 from .log import (
     CURRENT_TIMINGS,
     Log,
     SamplingReport,
-    format_table,
     log_from_simulation,
     read_log,
     read_signal,
     sampling_report,
     write_log,
-    write_table,
 )
 from .plantfile import load_plant, plant_from_mapping, plant_to_toml, read_plant, read_toml, write_plant
+from .tables import file_format, format_table, write_table
 
 __all__ = [
-    "atomic_write_text", "atomic_write_bytes", "CURRENT_TIMINGS", "Log", "format_table",
+    "atomic_write_text", "atomic_write_bytes", "atomic_write_file", "CURRENT_TIMINGS", "Log", "format_table",
     "SamplingReport", "log_from_simulation", "read_log",
     "read_signal", "sampling_report", "write_log", "write_table", "load_plant", "plant_from_mapping",
-    "plant_to_toml", "read_plant", "read_toml", "write_plant",
+    "plant_to_toml", "read_plant", "read_toml", "write_plant", "file_format",
 ]

@@ -16,7 +16,7 @@ from typing import IO, Any
 
 from ..errors import DataError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_file"]
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
@@ -52,7 +52,37 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     _atomic(path, lambda f: f.write(data), binary=True)
 
 
-def _atomic(path: str | os.PathLike[str], write: Callable[[IO[Any]], object], binary: bool) -> None:
+def atomic_write_file(path: str | os.PathLike[str], write: Callable[[str], object]) -> None:
+    """Call ``write(tmp)`` with the path of a new temporary file beside ``path`` (a writer
+    that opens files itself, such as pyarrow's), flush it to disk, rename it to ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+    write : callable
+        Writes the whole file at the path it is given.
+
+    Raises
+    ------
+    DataError
+        If the destination folder does not exist or cannot be written.
+    """
+    dest, tmp = _temporary(path)
+    try:
+        write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, dest)
+    except BaseException:
+        _remove(tmp)
+        raise
+
+
+def _temporary(path: str | os.PathLike[str]) -> tuple[Path, str]:
+    """The destination and a new, closed temporary file in its folder."""
     dest = Path(path)
     folder = dest.parent if str(dest.parent) else Path(".")
     if not folder.is_dir():
@@ -61,16 +91,21 @@ def _atomic(path: str | os.PathLike[str], write: Callable[[IO[Any]], object], bi
         fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".part", dir=folder)
     except OSError as exc:
         raise DataError(f"{dest}: cannot write here ({exc.strerror})") from None
+    os.close(fd)
+    return dest, tmp
+
+
+def _remove(tmp: str) -> None:
     try:
-        with (os.fdopen(fd, "wb") if binary
-              else os.fdopen(fd, "w", encoding="utf-8", newline="\n")) as f:
+        os.unlink(tmp)
+    except FileNotFoundError:
+        pass
+
+
+def _atomic(path: str | os.PathLike[str], write: Callable[[IO[Any]], object], binary: bool) -> None:
+    def to(tmp: str) -> None:
+        with (open(tmp, "wb") if binary
+              else open(tmp, "w", encoding="utf-8", newline="\n")) as f:
             write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, dest)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+
+    atomic_write_file(path, to)

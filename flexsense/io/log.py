@@ -1,25 +1,20 @@
-"""CSV logs: the only code that knows column names and units.
+"""Logs: the only code that knows column names and units.
 
-A log is a comma-separated text file with one header row. Required columns: ``time``
-[s], ``current`` [A], ``position`` [rad]; optional ``velocity`` [rad/s]; ground-truth
-columns start with ``true_`` and are never read by estimators; other columns are
-ignored. A UTF-8 byte-order mark and Windows line endings are accepted; columns may come
-in any order. ``columns`` maps the canonical names to the file's own
-(``{"time": "t", "position": "qm"}``) and ``units`` scales them to SI
+A log is a table with named columns: a comma-separated text file with one header row
+(plain, or gzip-compressed as ``.csv.gz``) or a Parquet file (:mod:`.tables` reads all
+three). Required columns: ``time`` [s], ``current`` [A], ``position`` [rad]; optional
+``velocity`` [rad/s]; ground-truth columns start with ``true_`` and are never read by
+estimators; other columns are ignored. A UTF-8 byte-order mark and Windows line endings
+are accepted; columns may come in any order. ``columns`` maps the canonical names to the
+file's own (``{"time": "t", "position": "qm"}``) and ``units`` scales them to SI
 (``{"position": "deg", "current": "mA"}``).
-
-Reading hands the open file to numpy's C parser (as fast as ``numpy.loadtxt``); only
-when that fails, or the values break the contract, does a second, line-by-line pass
-find the exact row and column to report.
 """
 
 from __future__ import annotations
 
-import io
 import math
 import os
-import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
@@ -30,7 +25,7 @@ import numpy as np
 from ..errors import DataError
 from ..plant.simulate import SimulationResult
 from ..records import Record
-from .atomic import atomic_write_text
+from .tables import read_columns, write_table
 
 __all__ = [
     "Log",
@@ -41,8 +36,6 @@ __all__ = [
     "read_log",
     "read_signal",
     "write_log",
-    "write_table",
-    "format_table",
     "log_from_simulation",
     "sampling_report",
     "SamplingReport",
@@ -265,117 +258,6 @@ def _parse_map(name: str, mapping: Mapping[str, str] | None) -> dict[str, str]:
     return out
 
 
-def _header(line: str, source: str) -> list[str]:
-    names = [c.strip().strip('"').strip("'").strip() for c in line.rstrip("\r\n").split(",")]
-    if len(names) == 1 and ";" in names[0]:
-        raise DataError(f"{source}: row 1: expected ',' as separator, found ';'")
-    if len(names) == 1 and "\t" in names[0]:
-        raise DataError(f"{source}: row 1: expected ',' as separator, found a tab")
-    for i, nm in enumerate(names):
-        if not nm:
-            raise DataError(f"{source}: row 1, column {i + 1}: expected a column name, found ''")
-    seen: set[str] = set()
-    for nm in names:
-        if nm in seen:
-            raise DataError(f"{source}: row 1: duplicate column {nm!r}")
-        seen.add(nm)
-    return names
-
-
-def _diagnose(path: Path, names: list[str], source: str) -> DataError:
-    """Find the first row that breaks the contract (slow path, failures only)."""
-    width = len(names)
-    with open(path, encoding="utf-8-sig", newline=None) as f:
-        f.readline()
-        for lineno, line in enumerate(f, start=2):
-            if not line.strip():
-                continue
-            cells = line.rstrip("\n").split(",")
-            if len(cells) != width:
-                return DataError(
-                    f"{source}: row {lineno}: expected {width} fields, found {len(cells)}"
-                )
-            for name, cell in zip(names, cells):
-                try:
-                    v = float(cell)
-                except ValueError:
-                    return DataError(
-                        f"{source}: row {lineno}, column {name!r}: expected a number, "
-                        f"found {cell.strip()!r}"
-                    )
-                if not math.isfinite(v):
-                    return DataError(
-                        f"{source}: row {lineno}, column {name!r}: expected a finite number, "
-                        f"found {cell.strip()!r}"
-                    )
-    return DataError(f"{source}: could not be parsed as numbers")
-
-
-def _last_line(path: Path) -> str:
-    with open(path, "rb") as f:
-        f.seek(0, os.SEEK_END)
-        size = f.tell()
-        f.seek(max(0, size - 65536))
-        tail = f.read().rstrip(b"\r\n")
-    return tail.rsplit(b"\n", 1)[-1].decode("utf-8", "replace")
-
-
-def _read_table(
-    path: Path, required: dict[str, str], wanted: Callable[[str], bool]
-) -> tuple[list[str], dict[str, np.ndarray]]:
-    """Header names and the parsed columns of a CSV file, validated.
-
-    ``required`` maps canonical names to the file's names of the columns that must exist;
-    only the columns for which ``wanted(name)`` holds are parsed (and checked).
-    """
-    source = str(path)
-    if not path.exists():
-        raise DataError(f"{source}: no such file")
-    if path.is_dir():
-        raise DataError(f"{source}: expected a CSV file, found a directory")
-    try:
-        with open(path, encoding="utf-8-sig", newline=None) as f:
-            first = f.readline()
-        if not first.strip():
-            raise DataError(f"{source}: empty file, expected a header row")
-        names = _header(first, source)
-        for canon, name in required.items():
-            if name not in names:
-                raise DataError(
-                    f"{source}: row 1: missing required column {name!r} ({canon}); "
-                    f"found columns: {', '.join(names)}"
-                )
-        use = [i for i, nm in enumerate(names) if wanted(nm)]
-        # The byte-order mark can only be in the header, which is skipped here; plain
-        # UTF-8, no comment scanning and only the wanted columns keep numpy's C parser at
-        # full speed.
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            try:
-                data = np.loadtxt(path, delimiter=",", dtype=float, ndmin=2, comments=None,
-                                  skiprows=1, encoding="utf-8",
-                                  usecols=None if len(use) == len(names) else use)
-            except ValueError:
-                data = None
-    except UnicodeDecodeError as exc:
-        raise DataError(
-            f"{source}: byte {exc.start}: expected UTF-8 text, found binary data"
-        ) from None
-    if data is None:
-        raise _diagnose(path, names, source)
-    if data.shape[0] == 0:
-        raise DataError(f"{source}: header only, expected data rows after row 1")
-    if data.shape[1] != len(use) or not np.all(np.isfinite(data)):
-        raise _diagnose(path, names, source)
-    last = _last_line(path)
-    if last.count(",") != len(names) - 1:
-        raise DataError(
-            f"{source}: row {data.shape[0] + 1} (the last): expected {len(names)} fields, "
-            f"found {last.count(',') + 1}; the file ends mid-row (truncated?)"
-        )
-    return names, {names[i]: np.ascontiguousarray(data[:, j]) for j, i in enumerate(use)}
-
-
 def read_log(
     path: str | os.PathLike[str],
     *,
@@ -425,7 +307,7 @@ def read_log(
     scale = _scales(units)
     file_name = {c: colmap.get(c, c) for c in REQUIRED + OPTIONAL}
     used = set(file_name.values())
-    names, data = _read_table(
+    names, data = read_columns(
         path, {c: file_name[c] for c in REQUIRED},
         lambda nm: nm in used or (truth and nm.startswith("true_")),
     )
@@ -471,7 +353,7 @@ def read_signal(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     time, current : ndarray, shape (N,)
     """
     path = Path(path)
-    _, data = _read_table(path, {"time": "time", "current": "current"},
+    _, data = read_columns(path, {"time": "time", "current": "current"},
                           lambda nm: nm in ("time", "current"))
     sampling_report(data["time"], source=str(path))
     return data["time"], data["current"]
@@ -501,41 +383,6 @@ def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>
         source=source,
         columns=("time", "current", "position") + tuple(truth),
     )
-
-
-def format_table(columns: Mapping[str, np.ndarray]) -> str:
-    """Named columns of equal length as CSV text (header row, 17 significant digits, so
-    reading it back gives the same numbers bit for bit).
-
-    Parameters
-    ----------
-    columns : mapping of str to ndarray
-        Column name → values, each shape (N,).
-
-    Returns
-    -------
-    str
-    """
-    names = list(columns)
-    table = np.column_stack([np.asarray(columns[nm], dtype=float) for nm in names])
-    buf = io.StringIO()
-    np.savetxt(buf, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
-    return buf.getvalue()
-
-
-def write_table(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray]) -> None:
-    """Write named columns of equal length as CSV (:func:`format_table`), atomically
-    (temporary file + rename).
-
-    Parameters
-    ----------
-    path : path-like
-        The CSV file to write (replaced atomically).
-    columns : mapping of str to ndarray
-        Column name → values, each shape (N,).
-    """
-    text = format_table(columns)
-    atomic_write_text(path, text)
 
 
 def write_log(path: str | os.PathLike[str], log: Log) -> None:
