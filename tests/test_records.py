@@ -21,7 +21,8 @@ from flexsense.records import Record, plain
 # frozen records that are inputs (parameters, options, settings), not results
 INPUTS = {"Actuator", "Chain", "ObserverGains", "Plant", "Measurement", "PositionLoop",
           "TorqueProfile", "TorqueModel", "TorqueSpec", "ActuatorVariations", "Contact",
-          "TorqueController", "LoopLaw", "Job", "Log", "IdentifyOptions", "EstimateOptions"}
+          "TorqueController", "LoopLaw", "Job", "Log", "IdentifyOptions", "EstimateOptions",
+          "JoinSpec", "ResampleSpec", "Table"}
 
 
 def _dataclasses():

@@ -10,6 +10,8 @@ from types import ModuleType
 from typing import Any
 
 from ..errors import FlexsenseError
+from ..io.log import Log, read_log
+from ..io.merge import JoinSpec, ResampleSpec
 
 SCHEMA_VERSION = 1
 
@@ -33,13 +35,31 @@ def key_value_map(option: str) -> Callable[[str], dict[str, str]]:
 
 
 def add_log_options(parser: argparse.ArgumentParser) -> None:
-    """``--columns`` and ``--units`` for commands that read logs."""
+    """``--columns``, ``--units``, ``--join`` and ``--resample`` for commands that read
+    logs (:func:`read_log_of` reads with them)."""
     parser.add_argument("--columns", type=key_value_map("columns"), default=None,
                         metavar="time=t,current=i_m,...",
                         help="map canonical column names to the log's own names")
     parser.add_argument("--units", type=key_value_map("units"), default=None,
                         metavar="position=deg,current=mA,...",
                         help="units of the log's columns (converted to SI)")
+    parser.add_argument("--join", type=argparse_type("join", JoinSpec.parse), default=None,
+                        metavar="OTHER[:OFFSET_S]",
+                        help="a second file on the same clock (its time + OFFSET_S is the "
+                        "log's); its columns are interpolated onto the log's time base and "
+                        "the log is cut to the span both cover")
+    parser.add_argument("--resample", type=argparse_type("resample", ResampleSpec.parse),
+                        default=None, metavar="HZ[:upsample]",
+                        help="put a jittering log on a uniform time base at HZ (anti-aliased "
+                        "where it decimates; a rate above the slowest file's needs :upsample)")
+
+
+def read_log_of(args: argparse.Namespace, path: str, *, truth: bool = False,
+                join: bool = True) -> Log:
+    """The log at ``path`` read with the command's log options (``join=False``: without
+    ``--join``, for a second run)."""
+    return read_log(path, columns=args.columns, units=args.units, truth=truth,
+                    join=args.join if join else None, resample=args.resample)
 
 
 def json_text(kind: str, body: Mapping[str, Any]) -> str:

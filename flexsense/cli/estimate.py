@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..io import load_plant, read_log, write_table
+from ..io import load_plant, write_table
 from ..observers import TorqueSpec
 from ..pipeline import EstimateOptions, estimate_log
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, ENCODER_COUNTS_PER_REV
@@ -17,6 +17,7 @@ from .common import (
     load_plots,
     nonnegative_float,
     positive_float,
+    read_log_of,
     say,
 )
 
@@ -86,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     options = estimate_options(args)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    log = read_log(args.log, columns=args.columns, units=args.units, truth=True)
+    log = read_log_of(args, args.log, truth=True)
     est = estimate_log(plant, log, options, plant_name=str(args.plant))
     write_table(args.out, est.columns)
     if plots is not None:

@@ -8,7 +8,7 @@ from types import ModuleType
 from ..errors import ConfigError
 from ..ident import IdentificationResult
 from ..ident.model import MAX_ITERATIONS
-from ..io import load_plant, read_log, write_plant
+from ..io import Log, load_plant, write_plant
 from ..pipeline import IdentifyOptions, identify_log
 from .common import (
     ProgressBar,
@@ -17,6 +17,7 @@ from .common import (
     emit_json,
     load_plots,
     positive_float,
+    read_log_of,
     say,
 )
 
@@ -65,15 +66,18 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="P_OUT.toml", help="write the plant with the identified values")
 
 
-def _report(args: argparse.Namespace, result: IdentificationResult, plots: ModuleType | None
-            ) -> int:
+def _report(args: argparse.Namespace, result: IdentificationResult, plots: ModuleType | None,
+            log: Log) -> int:
     if args.out:
         write_plant(args.out, result.plant)
     if plots is not None and result.series is not None:
         plots.plot_fit(args.plot, result.series,
                        f"{args.log}: {result.kind} identification ({result.method})")
     if args.json:
-        emit_json(result.kind, result.to_dict())
+        doc = result.to_dict()
+        if log.preparation:  # what --join / --resample did
+            doc["input"] = dict(log.preparation)
+        emit_json(result.kind, doc)
         return 0
     print(f"{result.kind} identification ({result.method}), {result.n_samples} samples")
     for name in result.parameters:
@@ -97,13 +101,13 @@ def run_actuator(args: argparse.Namespace) -> int:
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    log = read_log(args.log, columns=args.columns, units=args.units)
+    log = read_log_of(args, args.log)
     second = None
     if args.second:
-        second = read_log(args.second, columns=args.columns, units=args.units)
+        second = read_log_of(args, args.second, join=False)
     result = identify_log(plant, log, options, second=second,
                           added_inertia=args.added_inertia or 0.0)
-    return _report(args, result, plots)
+    return _report(args, result, plots, log)
 
 
 def run_chain(args: argparse.Namespace) -> int:
@@ -113,7 +117,7 @@ def run_chain(args: argparse.Namespace) -> int:
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    log = read_log(args.log, columns=args.columns, units=args.units)
+    log = read_log_of(args, args.log)
     bar = ProgressBar(MAX_ITERATIONS, "iteration", args.quiet or args.method != "model",
                       desc="output-error fit")
     try:
@@ -121,4 +125,4 @@ def run_chain(args: argparse.Namespace) -> int:
                               progress=lambda it, cost: bar.update(f"rss {cost:.3g}"))
     finally:
         bar.close()
-    return _report(args, result, plots)
+    return _report(args, result, plots, log)

@@ -10,9 +10,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ..io import load_plant, read_log, sampling_report
+from ..io import load_plant, sampling_report
 from ..plant import PRESETS, Plant, modes
-from .common import add_log_options, emit_json
+from .common import add_log_options, emit_json, read_log_of
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -82,7 +82,7 @@ def _list(values: Any) -> str:
 
 
 def _log(args: argparse.Namespace) -> int:
-    log = read_log(args.file, columns=args.columns, units=args.units)
+    log = read_log_of(args, args.file)
     rep = sampling_report(log.time, source=log.source)
     canon = {"time", "current", "position", "velocity"}
     mapped = set((args.columns or {}).values())
@@ -98,6 +98,8 @@ def _log(args: argparse.Namespace) -> int:
             "worst_jitter_row": rep.worst_row, "columns": list(log.columns),
             "velocity": log.velocity is not None, "truth_columns": truth,
             "ignored_columns": ignored, "notes": notes, "ok": True}
+    if log.preparation:
+        body["input"] = dict(log.preparation)
     if args.json:
         emit_json("validate", body)
     else:
@@ -109,4 +111,17 @@ def _log(args: argparse.Namespace) -> int:
         print(f"  truth       {', '.join(truth) if truth else 'none'}")
         for note in notes:
             print(f"  note        {note}")
+        for step, what in log.preparation.items():
+            print(f"  {step:11s} {_describe(step, what)}")
     return 0
+
+
+def _describe(step: str, what: Any) -> str:
+    """One line on what ``--join`` or ``--resample`` did."""
+    alias = (f", anti-aliased at {what['anti_alias_hz']:.4g} Hz"
+             if what.get("anti_alias_hz") else "")
+    if step == "join":
+        lo, hi = what["overlap_s"]
+        return (f"{what['file']} (offset {what['offset_s']:+g} s, {what['from_fs']:.6g} Hz): "
+                f"{', '.join(what['columns'])} interpolated onto {lo:.6g}..{hi:.6g} s{alias}")
+    return f"{what['from_fs']:.6g} Hz -> {what['fs']:.6g} Hz, linear{alias}"

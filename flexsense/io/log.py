@@ -18,13 +18,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from ..errors import DataError
 from ..plant.simulate import SimulationResult
 from ..records import Record
+from .merge import JoinSpec, ResampleSpec, Table, check_increasing, prepare
 from .tables import read_columns, write_table
 
 __all__ = [
@@ -97,6 +98,9 @@ class Log:
     added_inertia : float, optional
         Known inertia added to the motor for this run [kg·m²] (0 for the plain run); a
         second run with a known added inertia resolves the scale of experiment 1.
+    preparation : mapping, optional
+        What :func:`read_log` did to the files: ``join`` and ``resample`` reports
+        (JSON-ready; empty for a file read as it is).
 
     Attributes
     ----------
@@ -128,6 +132,8 @@ class Log:
     columns: tuple[str, ...] = ()
     current_timing: CurrentTiming = "held"
     added_inertia: float = 0.0
+    preparation: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}),
+                                           compare=False)
     dt: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -198,8 +204,8 @@ class SamplingReport(Record):
     worst_row: int
 
 
-def sampling_report(time: np.ndarray, *, source: str = "<memory>", first_row: int = 2
-                    ) -> SamplingReport:
+def sampling_report(time: np.ndarray, *, source: str = "<memory>", first_row: int = 2,
+                    jitter_advice: str = "") -> SamplingReport:
     """Check that ``time`` is a usable uniform time base and describe it.
 
     Parameters
@@ -209,6 +215,8 @@ def sampling_report(time: np.ndarray, *, source: str = "<memory>", first_row: in
         Name used in messages.
     first_row : int
         File row of ``time[0]`` (2 for a file with one header row), for messages.
+    jitter_advice : str, optional
+        Appended to the jitter refusal (what fixes it, such as ``--resample``).
 
     Returns
     -------
@@ -241,7 +249,7 @@ def sampling_report(time: np.ndarray, *, source: str = "<memory>", first_row: in
         raise DataError(
             f"{source}: row {worst + 1 + first_row}, column 'time': sampling jitter "
             f"{100 * jitter:.3g} % of the {med:.6g} s interval, expected at most "
-            f"{100 * MAX_JITTER:g} % (uniform sampling)"
+            f"{100 * MAX_JITTER:g} % (uniform sampling){jitter_advice}"
         )
     duration = float(time[-1] - time[0])
     return SamplingReport(n, (n - 1) / duration, duration, jitter, worst + 1 + first_row)
@@ -264,23 +272,34 @@ def read_log(
     columns: Mapping[str, str] | None = None,
     units: Mapping[str, str] | None = None,
     truth: bool = False,
+    join: JoinSpec | None = None,
+    resample: ResampleSpec | None = None,
 ) -> Log:
-    """Read and validate a CSV log.
+    """Read and validate a log (CSV, gzip CSV or Parquet), optionally joined with a second
+    file on the same clock and resampled onto a uniform time base.
 
     Parameters
     ----------
     path : path-like
     columns : mapping, optional
-        Canonical name -> name in the file, e.g. ``{"time": "t"}``.
+        Canonical name -> name in the file(s), e.g. ``{"time": "t"}``.
     units : mapping, optional
-        Canonical name -> unit of the file, e.g. ``{"position": "deg"}``; see :data:`UNITS`.
+        Canonical name -> unit of the file(s), e.g. ``{"position": "deg"}``; see
+        :data:`UNITS`.
     truth : bool, optional
         Also parse the ``true_*`` columns into ``Log.truth`` (for evaluation; estimators
         never need them, so by default they are skipped, as are unknown columns).
+    join : JoinSpec, optional
+        A second file on the log's clock whose columns are interpolated onto the log's
+        time base (:mod:`.merge`); the required columns may come from either file.
+    resample : ResampleSpec, optional
+        Put the log on a uniform grid at this rate (anti-aliased where it decimates); a
+        jittering log needs it.
 
     Returns
     -------
     Log
+        With what the join and the resampling did in ``preparation``.
 
     Raises
     ------
@@ -307,25 +326,52 @@ def read_log(
     scale = _scales(units)
     file_name = {c: colmap.get(c, c) for c in REQUIRED + OPTIONAL}
     used = set(file_name.values())
-    names, data = read_columns(
-        path, {c: file_name[c] for c in REQUIRED},
-        lambda nm: nm in used or (truth and nm.startswith("true_")),
-    )
 
-    def col(canon: str) -> np.ndarray:
-        v = data[file_name[canon]]
-        return v * scale[canon] if canon in scale else v
+    def wanted(nm: str) -> bool:
+        return nm in used or (truth and nm.startswith("true_"))
 
-    time = col("time")
-    sampling_report(time, source=source)
+    def table(where: Path, required: Mapping[str, str], hint: str = "") -> tuple[list[str], Table]:
+        names, data = read_columns(where, required, wanted, missing_hint=hint)
+        cols = {}
+        for canon in REQUIRED + OPTIONAL:
+            if file_name[canon] in data:
+                v = data[file_name[canon]]
+                cols[canon] = v * scale[canon] if canon in scale else v
+        cols.update({nm: v for nm, v in data.items() if nm.startswith("true_")})
+        time = cols.pop("time")
+        return names, Table(str(where), time, cols)
+
+    advice = "; give --resample HZ to make it uniform"
+    if join is None:
+        names, main = table(path, {c: file_name[c] for c in REQUIRED},
+                            " (or --join the file that has it)")
+        other = None
+    else:
+        names, main = table(path, {"time": file_name["time"]})
+        other_names, other = table(Path(join.path), {"time": file_name["time"]})
+        other = Table(other.source, other.time + join.offset, other.columns)
+        check_increasing(other.time, other.source)
+        for canon in REQUIRED[1:]:
+            if canon not in main.columns and canon not in other.columns:
+                raise DataError(
+                    f"{source}: row 1: missing required column {file_name[canon]!r} ({canon}) "
+                    f"in {source} and in {other.source}; found columns: "
+                    f"{', '.join(names + other_names)}")
+        names = names + [nm for nm in other_names if nm != file_name["time"]]
+    if resample is None:
+        sampling_report(main.time, source=source, jitter_advice=advice)
+    else:
+        check_increasing(main.time, source)
+    time, cols, report = prepare(main, other, join, resample)
     return Log(
         time=time,
-        current=col("current"),
-        position=col("position"),
-        velocity=col("velocity") if file_name["velocity"] in data else None,
-        truth=MappingProxyType({nm: v for nm, v in data.items() if nm.startswith("true_")}),
+        current=cols["current"],
+        position=cols["position"],
+        velocity=cols.get("velocity"),
+        truth=MappingProxyType({nm: v for nm, v in cols.items() if nm.startswith("true_")}),
         source=source,
         columns=tuple(names),
+        preparation=MappingProxyType(report),
     )
 
 

@@ -134,21 +134,21 @@ def _check_file(path: Path, source: str) -> None:
         raise DataError(f"{source}: expected a log file, found a directory")
 
 
-def _missing(source: str, required: Mapping[str, str], names: list[str]) -> None:
+def _missing(source: str, required: Mapping[str, str], names: list[str], hint: str) -> None:
     for canon, name in required.items():
         if name not in names:
             raise DataError(f"{source}: row 1: missing required column {name!r} ({canon}); "
-                            f"found columns: {', '.join(names)}")
+                            f"found columns: {', '.join(names)}{hint}")
 
 
 def _read_csv(path: Path, source: str, required: Mapping[str, str],
-              wanted: Callable[[str], bool]) -> tuple[list[str], dict[str, np.ndarray]]:
+              wanted: Callable[[str], bool], hint: str) -> tuple[list[str], dict[str, np.ndarray]]:
     with _text(path, source) as f:
         first = f.readline()
     if not first.strip():
         raise DataError(f"{source}: empty file, expected a header row")
     names = _header(first, source)
-    _missing(source, required, names)
+    _missing(source, required, names, hint)
     use = [nm for nm in names if wanted(nm)]
     try:
         table = pa_csv.read_csv(
@@ -178,7 +178,8 @@ def _read_csv(path: Path, source: str, required: Mapping[str, str],
 
 
 def _read_parquet(path: Path, source: str, required: Mapping[str, str],
-                  wanted: Callable[[str], bool]) -> tuple[list[str], dict[str, np.ndarray]]:
+                  wanted: Callable[[str], bool], hint: str
+                  ) -> tuple[list[str], dict[str, np.ndarray]]:
     try:
         parquet = pq.ParquetFile(path)
     except (pa.ArrowException, OSError) as exc:
@@ -188,7 +189,7 @@ def _read_parquet(path: Path, source: str, required: Mapping[str, str],
     if len(set(names)) != len(names):
         dup = next(nm for nm in names if names.count(nm) > 1)
         raise DataError(f"{source}: duplicate column {dup!r}")
-    _missing(source, required, names)
+    _missing(source, required, names, hint)
     use = [nm for nm in names if wanted(nm)]
     for nm in use:
         kind = schema.field(nm).type
@@ -215,7 +216,8 @@ def _read_parquet(path: Path, source: str, required: Mapping[str, str],
 
 
 def read_columns(path: str | os.PathLike[str], required: Mapping[str, str],
-                 wanted: Callable[[str], bool]) -> tuple[list[str], dict[str, np.ndarray]]:
+                 wanted: Callable[[str], bool], *, missing_hint: str = ""
+                 ) -> tuple[list[str], dict[str, np.ndarray]]:
     """Header names and the parsed, validated columns of a log or table file.
 
     Parameters
@@ -226,6 +228,8 @@ def read_columns(path: str | os.PathLike[str], required: Mapping[str, str],
         Canonical name → the file's name of each column that must exist.
     wanted : callable
         Which columns to parse (by the file's name); the others are not read.
+    missing_hint : str, optional
+        Appended to the missing-column refusal (what fixes it, such as ``--join``).
 
     Returns
     -------
@@ -243,8 +247,8 @@ def read_columns(path: str | os.PathLike[str], required: Mapping[str, str],
     source = str(path)
     _check_file(path, source)
     if file_format(path) == "parquet":
-        return _read_parquet(path, source, required, wanted)
-    return _read_csv(path, source, required, wanted)
+        return _read_parquet(path, source, required, wanted, missing_hint)
+    return _read_csv(path, source, required, wanted, missing_hint)
 
 
 def _table(columns: Mapping[str, np.ndarray]) -> pa.Table:

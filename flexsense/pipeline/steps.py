@@ -369,6 +369,8 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
         cols["tau_ext_hi"] = tau_ext + band
     summary: dict[str, object] = {"method": options.method, "variant": variant,
                                   "n_samples": log.n_samples, "fs": log.fs, "bandwidth": bw}
+    if log.preparation:  # what --join / --resample did to the files
+        summary["input"] = dict(log.preparation)
     ext_truth = [v for k, v in sorted(log.truth.items()) if k.startswith("true_tau_ext_")]
     truth = None
     if ext_truth:

@@ -1,0 +1,120 @@
+"""Files as benches write them: --join (a second file on the same clock, with an offset)
+and --resample (a jittering log made uniform), against closed forms and the simulator."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from flexsense import ConfigError, DataError, read_log
+from flexsense.io import write_table
+from flexsense.io.merge import JoinSpec, ResampleSpec
+
+W = 7.0  # rad/s, a smooth test signal
+
+
+def _jittered(rng, duration, lo=0.85e-3, hi=2.0e-3):
+    return np.cumsum(rng.uniform(lo, hi, int(duration / lo) + 10))[: int(duration / hi)]
+
+
+def _two_files(tmp_path, offset=0.3):
+    """Encoder file at a uniform 1 kHz; drive file jittering at 0.85-2 ms, its clock
+    ``offset`` seconds behind (its time + offset = the encoder's)."""
+    rng = np.random.default_rng(5)
+    t = np.arange(0, 10, 1e-3)
+    enc = tmp_path / "enc.csv"
+    write_table(enc, {"time": t, "position": np.sin(W * t)})
+    td = _jittered(rng, 10.5)
+    drive = tmp_path / "drive.csv"
+    write_table(drive, {"time": td - offset, "current": np.cos(W * td)})
+    return enc, drive, t
+
+
+def test_join_interpolates_the_other_file_onto_the_log(tmp_path):
+    enc, drive, t = _two_files(tmp_path)
+    log = read_log(enc, join=JoinSpec(str(drive), 0.3))
+    assert log.fs == pytest.approx(1000.0)
+    # linear interpolation of cos(7t) at <= 2 ms spacing: error <= (7·0.002)²/8 = 2.5e-5
+    assert np.max(np.abs(log.current - np.cos(W * log.time))) < 2.5e-5
+    assert np.array_equal(log.position, np.sin(W * log.time))
+    rep = log.preparation["join"]
+    assert rep["offset_s"] == 0.3 and rep["columns"] == ["current"]
+    lo, hi = rep["overlap_s"]
+    assert lo >= log.time[0] - 1e-12 and hi == pytest.approx(log.time[-1])
+
+
+def test_resample_a_jittering_log(tmp_path):
+    rng = np.random.default_rng(1)
+    t = _jittered(rng, 8.0)
+    path = tmp_path / "jitter.csv"
+    write_table(path, {"time": t, "current": np.cos(W * t), "position": np.sin(W * t)})
+    with pytest.raises(DataError, match=r"sampling jitter .*give --resample HZ"):
+        read_log(path)
+    log = read_log(path, resample=ResampleSpec(400.0))
+    assert log.fs == pytest.approx(400.0) and np.allclose(np.diff(log.time), 1 / 400.0)
+    # decimating from ~700 Hz to 400 Hz: the 0.4·400 Hz low-pass leaves 7 rad/s alone
+    assert np.max(np.abs(log.position[50:-50] - np.sin(W * log.time[50:-50]))) < 1e-4
+    assert log.preparation["resample"]["anti_alias_hz"] == pytest.approx(160.0)
+
+
+def test_resample_removes_what_would_alias(tmp_path):
+    """A 300 Hz tone in a 2 kHz log, resampled to 200 Hz: without the anti-alias filter it
+    would fold to 100 Hz at full amplitude; with it, less than 1e-3 of it remains."""
+    t = np.arange(0, 4, 1 / 2000.0)
+    tone = np.sin(2 * np.pi * 300 * t)
+    path = tmp_path / "fast.csv"
+    write_table(path, {"time": t, "current": tone, "position": np.sin(W * t)})
+    log = read_log(path, resample=ResampleSpec(200.0))
+    middle = slice(100, -100)
+    assert np.max(np.abs(log.current[middle])) < 1e-3
+
+
+def test_resample_above_the_slowest_file_needs_upsample(tmp_path, cli):
+    enc, drive, _ = _two_files(tmp_path)
+    with pytest.raises(DataError, match=r"--resample: 1000 Hz is above the .* Hz of .*drive\.csv"
+                                        r".*say --resample 1000:upsample"):
+        read_log(enc, join=JoinSpec(str(drive), 0.3), resample=ResampleSpec(1000.0))
+    log = read_log(enc, join=JoinSpec(str(drive), 0.3), resample=ResampleSpec(1000.0, True))
+    assert log.preparation["resample"]["upsample"] is True
+    r = cli("validate", enc, "--join", f"{drive}:0.3", "--resample", "1000")
+    assert r.code == 3 and len(r.err.strip().splitlines()) == 1 and "upsample" in r.err
+
+
+def test_no_overlap_in_time_is_one_line(tmp_path, cli):
+    enc, drive, _ = _two_files(tmp_path)
+    r = cli("validate", enc, "--join", f"{drive}:100")
+    assert r.code == 3 and "no overlap in time" in r.err and str(drive) in r.err
+    assert len(r.err.strip().splitlines()) == 1
+
+
+def test_required_columns_may_come_from_either_file(tmp_path):
+    enc, drive, _ = _two_files(tmp_path)
+    with pytest.raises(DataError, match=r"missing required column 'current' \(current\); "
+                                        r"found columns: time, position \(or --join"):
+        read_log(enc)  # the encoder file alone has no current
+    both = tmp_path / "both.csv"
+    t = np.arange(0, 2, 1e-3)
+    write_table(both, {"time": t, "current": np.zeros_like(t), "position": np.sin(W * t)})
+    with pytest.raises(DataError, match=r"drive\.csv: column 'current' is in .*both\.csv too"):
+        read_log(both, join=JoinSpec(str(drive), 0.3))
+
+
+def test_specs_parse_at_the_boundary():
+    assert JoinSpec.parse("a/b.csv") == JoinSpec("a/b.csv", 0.0)
+    assert JoinSpec.parse("c:/x.csv:-0.25") == JoinSpec("c:/x.csv", -0.25)
+    assert ResampleSpec.parse("500") == ResampleSpec(500.0)
+    for bad in ("0", "-3", "fast", "500:down"):
+        with pytest.raises(ConfigError, match="--resample"):
+            ResampleSpec.parse(bad)
+
+
+def test_cli_reports_what_it_did(tmp_path, cli):
+    enc, drive, _ = _two_files(tmp_path)
+    r = cli("validate", enc, "--join", f"{drive}:0.3", "--json")
+    assert r.code == 0, r.err
+    doc = json.loads(r.out)
+    assert doc["input"]["join"]["file"] == str(drive)
+    r = cli("validate", enc, "--join", f"{drive}:0.3")
+    assert "join" in r.out and "interpolated onto" in r.out
