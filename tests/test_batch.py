@@ -16,6 +16,7 @@ import pytest
 
 from flexsense.excitation import multisine
 from flexsense.io import log_from_simulation, read_log, write_log
+from flexsense.pipeline import jobs_from_logs, run_batch
 from flexsense.plant import interaction_run, preset
 
 FS = 1000.0
@@ -292,3 +293,24 @@ def test_progress_bar_only_on_a_terminal_and_not_with_quiet(logs, tmp_path):
     piped = subprocess.run(base + ["--out", str(tmp_path / "c")], capture_output=True, timeout=120)
     assert piped.returncode == 0 and b"job/s" not in piped.stderr
     assert piped.stderr.decode().strip().startswith("batch (local (1 worker)): 2 ok")
+
+
+def test_a_stop_while_hashing_a_long_log_ends_between_blocks(tmp_path, monkeypatch):
+    """Hashing looks at should_stop after every block: a stop during the first job's hash
+    leaves every job not run, and nothing but the summary is written."""
+    import flexsense.pipeline.jobs as jobs_module
+
+    monkeypatch.setattr(jobs_module, "HASH_BLOCK", 64)
+    log = tmp_path / "big.csv"
+    write_log(log, log_from_simulation(interaction_run(preset("table1"), 2.0, n_samples=500)))
+    jobs = jobs_from_logs([str(log), str(log.with_name("big2.csv"))], {"plant": "table1"})
+    asked = []
+
+    def stop() -> bool:
+        asked.append(1)
+        return len(asked) > 3  # a few blocks in
+
+    report = run_batch(jobs, tmp_path / "out", workers=1, should_stop=stop)
+    assert report.interrupted and [r.status for r in report.records] == ["not-run"] * 2
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["summary.csv", "summary.json"]
+    assert len(asked) == 4  # stopped at the 4th block, not at the end of the file

@@ -118,3 +118,30 @@ def test_cli_reports_what_it_did(tmp_path, cli):
     assert doc["input"]["join"]["file"] == str(drive)
     r = cli("validate", enc, "--join", f"{drive}:0.3")
     assert "join" in r.out and "interpolated onto" in r.out
+
+
+def test_batch_jobs_join_and_resample_like_the_commands(tmp_path, cli):
+    """A jobs file's join/resample keys give the same validate-level log as --join/--resample,
+    and the joined file is part of the job's input hash."""
+    enc, drive, _ = _two_files(tmp_path)
+    jobs = tmp_path / "jobs.toml"
+    jobs.write_text('plant = "table1"\nsteps = ["estimate"]\n[estimate]\nmethod = "smoother"\n'
+                    f'[job.a]\nlog = "{enc.name}"\njoin = "{drive.name}:0.3"\nresample = 500\n')
+    out = tmp_path / "out"
+    r = cli("batch", "--jobs", jobs, "--out", out)
+    doc = json.loads((out / "a.json").read_text())
+    assert r.code in (0, 5), r.err
+    assert doc["options"]["join"] == {"file": str(drive), "offset_s": 0.3}
+    assert doc["options"]["resample"] == {"fs": 500.0, "upsample": False}
+    est = doc["result"]["estimate"]
+    assert est["input"]["resample"]["fs"] == 500.0 and est["fs"] == pytest.approx(500.0)
+    first = doc["input_hash"]
+    write_table(drive, {"time": np.arange(0, 9, 1e-3), "current": np.zeros(9000)})
+    cli("batch", "--jobs", jobs, "--out", out)
+    assert json.loads((out / "a.json").read_text())["input_hash"] != first
+
+
+def test_batch_refuses_one_join_for_a_list_of_logs(tmp_path, cli):
+    enc, drive, _ = _two_files(tmp_path)
+    r = cli("batch", enc, "--plant", "table1", "--join", drive, "--out", tmp_path / "o")
+    assert r.code == 3 and "jobs file" in r.err and not (tmp_path / "o").exists()

@@ -62,7 +62,7 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         out["steps"] = args.steps
     if hasattr(args, "current_timing"):
         out["current_timing"] = args.current_timing
-    for key in ("columns", "units"):
+    for key in ("columns", "units", "resample"):
         if getattr(args, key) is not None:
             out[key] = getattr(args, key)
     est = {k: getattr(args, k) for k in _ESTIMATE_FIELDS if hasattr(args, k)}
@@ -89,6 +89,9 @@ def _expand(patterns: list[str]) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     if args.jobs and args.logs:
         raise ConfigError("give either --jobs JOBS.toml or a list of logs, not both")
+    if args.join is not None:
+        raise ConfigError("--join: each log has its own second file; give join = "
+                          "\"OTHER[:OFFSET_S]\" in the job's table of a jobs file")
     if args.scheduler and args.workers is not None:
         raise ConfigError("--workers applies to local workers; with --scheduler the cluster "
                           "decides")

@@ -41,7 +41,7 @@ from typing import Any
 from ..errors import ConfigError, DataError, FlexsenseError
 from ..io import atomic_write_text
 from ..records import Record
-from .jobs import Job, JobOutcome, job_hash, run_job
+from .jobs import HashInterrupted, Job, JobOutcome, job_hash, run_job
 
 __all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers", "summary_doc",
            "write_summary"]
@@ -339,7 +339,9 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
     todo: list[tuple[Job, str]] = []
     for job in jobs:
         try:
-            digest = job_hash(job)
+            digest = job_hash(job, should_stop=stop)
+        except HashInterrupted:  # a signal while hashing: the rest are not run
+            return records, True, "none"
         except OSError as exc:
             missing = job.log if not Path(job.log).is_file() else job.plant
             settle(job, "failed", error_class="DataError",

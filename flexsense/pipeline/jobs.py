@@ -34,7 +34,7 @@ import os
 import re
 import time
 import traceback
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -42,6 +42,7 @@ from typing import Any
 
 from ..errors import ConfigError, FlexsenseError
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
+from ..io.merge import JoinSpec, ResampleSpec
 from ..observers import TorqueSpec
 from ..plant import PRESETS
 from ..records import Record
@@ -49,13 +50,14 @@ from ..version import __version__
 from .steps import EstimateOptions, IdentifyOptions, estimate_log, identify_log
 
 __all__ = ["STEPS", "STEP_OPTIONS", "Job", "JobOutcome", "read_jobs", "jobs_from_logs", "job_hash", "run_job",
-           "check_job_name"]
+           "check_job_name", "HashInterrupted", "HASH_BLOCK"]
 
 STEPS = ("identify-actuator", "identify-chain", "estimate")
 RESERVED_NAMES = ("summary",)
 _NAME = re.compile(r"^[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,127}$")
-_JOB_KEYS = ("log", "plant", "steps", "current_timing", "columns", "units") + STEPS
-_TOP_KEYS = ("plant", "steps", "current_timing", "columns", "units", "job") + STEPS
+_JOB_KEYS = ("log", "plant", "steps", "current_timing", "columns", "units", "join",
+             "resample") + STEPS
+_TOP_KEYS = ("plant", "steps", "current_timing", "columns", "units", "resample", "job") + STEPS
 # option name -> accepted types, per step (the fields of the options records)
 STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
     "identify-actuator": {"coulomb": (bool,), "offset": (bool,), "bandwidth": (int, float)},
@@ -85,6 +87,10 @@ class Job:
     estimate : EstimateOptions
     columns, units : mapping or None
         The log's column names and units (as ``--columns`` / ``--units``).
+    join : JoinSpec or None
+        A second file on the log's clock (as ``--join``).
+    resample : ResampleSpec or None
+        A uniform rate for a jittering log (as ``--resample``).
     """
 
     name: str
@@ -96,6 +102,8 @@ class Job:
     estimate: EstimateOptions = field(default_factory=EstimateOptions)
     columns: Mapping[str, str] | None = None
     units: Mapping[str, str] | None = None
+    join: JoinSpec | None = None
+    resample: ResampleSpec | None = None
 
     def options(self) -> dict[str, Any]:
         """Everything but the input files, as plain data (for the hash and the result).
@@ -109,6 +117,10 @@ class Job:
             doc[step] = getattr(self, step.replace("-", "_")).to_dict()
         doc["columns"] = dict(self.columns or {})
         doc["units"] = dict(self.units or {})
+        if self.join is not None:
+            doc["join"] = {"file": self.join.path, "offset_s": self.join.offset}
+        if self.resample is not None:
+            doc["resample"] = {"fs": self.resample.fs, "upsample": self.resample.upsample}
         return doc
 
 
@@ -228,6 +240,18 @@ def _layer(doc: Mapping[str, Any], keys: tuple[str, ...], where: str) -> dict[st
     for key in ("columns", "units"):
         if key in doc:
             out[key] = _string_map(doc[key], f"{where}.{key}")
+    try:  # the one place a jobs file's join and resample texts are parsed
+        if "join" in doc:
+            if not isinstance(doc["join"], str):
+                raise ConfigError(f"--join: expected \"OTHER[:OFFSET_S]\", found {doc['join']!r}")
+            out["join"] = JoinSpec.parse(doc["join"])
+        if "resample" in doc:
+            value = doc["resample"]
+            if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+                raise ConfigError(f"--resample: expected HZ or \"HZ:upsample\", found {value!r}")
+            out["resample"] = ResampleSpec.parse(str(value))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.{str(exc).removeprefix('--')}") from None
     for step in STEPS:
         if step in doc:
             out[step] = _step_table(doc[step], step, f"{where}.{step}")
@@ -248,7 +272,8 @@ def _build(name: str, settings: Mapping[str, Any], where: str) -> Job:
     return Job(name=name, log=settings["log"], plant=settings["plant"],
                steps=settings.get("steps", ("estimate",)), identify_actuator=act,
                identify_chain=chain, estimate=est, columns=settings.get("columns"),
-               units=settings.get("units"))
+               units=settings.get("units"), join=settings.get("join"),
+               resample=settings.get("resample"))
 
 
 def _merge(*layers: Mapping[str, Any]) -> dict[str, Any]:
@@ -314,6 +339,8 @@ def read_jobs(path: str | os.PathLike[str], *, defaults: Mapping[str, Any] | Non
         if "log" not in own:
             raise ConfigError(f"{where}: missing key 'log' (the log file of the job)")
         own["log"] = _resolve(own["log"], base, False)
+        if "join" in own:
+            own["join"] = JoinSpec(_resolve(own["join"].path, base, False), own["join"].offset)
         if "plant" in own:
             own["plant"] = _resolve(own["plant"], base, True)
         jobs.append(_build(name, _merge(defaults or {}, top, own), where))
@@ -351,21 +378,34 @@ def jobs_from_logs(logs: list[str], settings: Mapping[str, Any]) -> list[Job]:
     return jobs
 
 
-def _file_digest(path: str) -> str:
+class HashInterrupted(Exception):
+    """:func:`job_hash` stopped between two blocks of a file because ``should_stop`` said so."""
+
+
+#: Bytes hashed between two looks at ``should_stop``.
+HASH_BLOCK = 1 << 20
+
+
+def _file_digest(path: str, should_stop: Callable[[], bool] | None) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
+        for block in iter(lambda: f.read(HASH_BLOCK), b""):
             h.update(block)
+            if should_stop is not None and should_stop():
+                raise HashInterrupted(path)
     return h.hexdigest()
 
 
-def job_hash(job: Job) -> str:
+def job_hash(job: Job, *, should_stop: Callable[[], bool] | None = None) -> str:
     """SHA-256 over the job's inputs: the log's bytes, the plant (file bytes, or the
-    preset's values), the steps and options, and the flexsense version.
+    preset's values), the steps and options, and the flexsense version. Files are read in
+    blocks of :data:`HASH_BLOCK` bytes, so memory stays flat on a day-long log.
 
     Parameters
     ----------
     job : Job
+    should_stop : callable, optional
+        Asked between blocks; when it returns True, hashing stops.
 
     Returns
     -------
@@ -376,12 +416,16 @@ def job_hash(job: Job) -> str:
     ------
     OSError
         When the log or plant file cannot be read (the caller records the job as failed).
+    HashInterrupted
+        When ``should_stop`` returned True (a SIGINT/SIGTERM during a long hash).
     """
     h = hashlib.sha256(b"flexsense-batch-job/1\n")
     h.update(__version__.encode())
-    h.update(_file_digest(job.log).encode())
+    h.update(_file_digest(job.log, should_stop).encode())
+    if job.join is not None:
+        h.update(_file_digest(job.join.path, should_stop).encode())
     if Path(job.plant).exists() or job.plant not in PRESETS:
-        h.update(_file_digest(job.plant).encode())
+        h.update(_file_digest(job.plant, should_stop).encode())
     else:
         h.update(plant_to_toml(PRESETS[job.plant]).encode())
     h.update(json.dumps(job.options(), sort_keys=True).encode())
@@ -406,7 +450,7 @@ def run_job(job: Job) -> JobOutcome:
     try:
         plant = load_plant(job.plant)
         log = read_log(job.log, columns=job.columns, units=job.units,
-                       truth="estimate" in job.steps)
+                       truth="estimate" in job.steps, join=job.join, resample=job.resample)
         result: dict[str, Any] = {}
         texts: dict[str, str] = {}
         for step in job.steps:
