@@ -11,6 +11,7 @@ import pytest
 from flexsense import ConfigError, DataError, read_log
 from flexsense.io import write_table
 from flexsense.io.merge import JoinSpec, ResampleSpec
+from flexsense.plant import interaction_run, preset
 
 W = 7.0  # rad/s, a smooth test signal
 
@@ -28,7 +29,8 @@ def _two_files(tmp_path, offset=0.3):
     write_table(enc, {"time": t, "position": np.sin(W * t)})
     td = _jittered(rng, 10.5)
     drive = tmp_path / "drive.csv"
-    write_table(drive, {"time": td - offset, "current": np.cos(W * td)})
+    write_table(drive, {"time": td - offset, "current": np.cos(W * td),
+                        "velocity": W * np.cos(W * td)})
     return enc, drive, t
 
 
@@ -36,11 +38,16 @@ def test_join_interpolates_the_other_file_onto_the_log(tmp_path):
     enc, drive, t = _two_files(tmp_path)
     log = read_log(enc, join=JoinSpec(str(drive), 0.3))
     assert log.fs == pytest.approx(1000.0)
-    # linear interpolation of cos(7t) at <= 2 ms spacing: error <= (7·0.002)²/8 = 2.5e-5
-    assert np.max(np.abs(log.current - np.cos(W * log.time))) < 2.5e-5
+    # a sampled column, linearly: error <= 7·(7·0.002)²/8 = 1.8e-4 for 7 cos(7t)
+    assert np.max(np.abs(log.velocity - W * np.cos(W * log.time))) < 1.8e-4
+    # the held current: the drive's first sample at or after each log instant
+    td = np.loadtxt(drive, delimiter=",", skiprows=1)[:, 0] + 0.3
+    nxt = td[np.searchsorted(td, log.time - 1e-12)]
+    assert np.allclose(log.current, np.cos(W * nxt), atol=1e-12)
     assert np.array_equal(log.position, np.sin(W * log.time))
     rep = log.preparation["join"]
-    assert rep["offset_s"] == 0.3 and rep["columns"] == ["current"]
+    assert rep["offset_s"] == 0.3 and rep["columns"] == ["current", "velocity"]
+    assert rep["interpolation"] == {"current": "next-sample", "velocity": "linear"}
     lo, hi = rep["overlap_s"]
     assert lo >= log.time[0] - 1e-12 and hi == pytest.approx(log.time[-1])
 
@@ -145,3 +152,28 @@ def test_batch_refuses_one_join_for_a_list_of_logs(tmp_path, cli):
     enc, drive, _ = _two_files(tmp_path)
     r = cli("batch", enc, "--plant", "table1", "--join", drive, "--out", tmp_path / "o")
     assert r.code == 3 and "jobs file" in r.err and not (tmp_path / "o").exists()
+
+
+def test_fig4_with_the_current_in_a_second_jittering_file(tmp_path):
+    """Issue 13's check: the Fig. 4 run logged as an encoder file and a drive file that
+    starts 0.3 s later on its own clock and samples the held current every 0.85-2 ms; the
+    joined log's smoother and Kalman errors stay within 1.2x of the single-file log's
+    (measured 0.75x and 1.01x; the paper's zero-phase chain 1.02x)."""
+    from flexsense import EstimateOptions, estimate_log, log_from_simulation
+
+    plant = preset("table1")
+    res = interaction_run(plant, 2.0, n_samples=20000, seed=1)
+    single = log_from_simulation(res)
+    rng = np.random.default_rng(2)
+    td = np.cumsum(rng.uniform(0.85e-3, 2.0e-3, 20000))
+    td = td[td < 19.99]
+    held = res.current[np.floor(td * 1000.0 + 1e-9).astype(int)]  # what the drive logs
+    write_table(tmp_path / "drive.csv", {"time": td - 0.3, "current": held})
+    write_table(tmp_path / "enc.csv", {"time": res.time, "position": res.position,
+                                       "true_tau_ext_3": res.tau_ext[:, 2]})
+    joined = read_log(tmp_path / "enc.csv", join=JoinSpec(str(tmp_path / "drive.csv"), 0.3),
+                      truth=True)
+    for method in ("smoother", "kalman", "paper"):
+        ref = estimate_log(plant, single, EstimateOptions(method)).summary["nrmse"]["tau_ext"]
+        got = estimate_log(plant, joined, EstimateOptions(method)).summary["nrmse"]["tau_ext"]
+        assert got <= 1.2 * ref, (method, got, ref)

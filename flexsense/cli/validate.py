@@ -124,4 +124,4 @@ def _describe(step: str, what: Any) -> str:
         lo, hi = what["overlap_s"]
         return (f"{what['file']} (offset {what['offset_s']:+g} s, {what['from_fs']:.6g} Hz): "
                 f"{', '.join(what['columns'])} interpolated onto {lo:.6g}..{hi:.6g} s{alias}")
-    return f"{what['from_fs']:.6g} Hz -> {what['fs']:.6g} Hz, linear{alias}"
+    return f"{what['from_fs']:.6g} Hz -> {what['fs']:.6g} Hz{alias}"
