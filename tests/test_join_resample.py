@@ -38,16 +38,16 @@ def test_join_interpolates_the_other_file_onto_the_log(tmp_path):
     enc, drive, t = _two_files(tmp_path)
     log = read_log(enc, join=JoinSpec(str(drive), 0.3))
     assert log.fs == pytest.approx(1000.0)
-    # a sampled column, linearly: error <= 7·(7·0.002)²/8 = 1.8e-4 for 7 cos(7t)
+    # linear interpolation at <= 2 ms spacing: error <= (7·0.002)²/8 = 2.5e-5 on cos(7t),
+    # 7 times that on 7 cos(7t)
+    assert np.max(np.abs(log.current - np.cos(W * log.time))) < 2.5e-5
     assert np.max(np.abs(log.velocity - W * np.cos(W * log.time))) < 1.8e-4
-    # the held current: the drive's first sample at or after each log instant
-    td = np.loadtxt(drive, delimiter=",", skiprows=1)[:, 0] + 0.3
-    nxt = td[np.searchsorted(td, log.time - 1e-12)]
-    assert np.allclose(log.current, np.cos(W * nxt), atol=1e-12)
     assert np.array_equal(log.position, np.sin(W * log.time))
+    # an interpolated current is a sampled one
+    assert log.current_timing == "sampled" and log.preparation["current_timing"] == "sampled"
     rep = log.preparation["join"]
     assert rep["offset_s"] == 0.3 and rep["columns"] == ["current", "velocity"]
-    assert rep["interpolation"] == {"current": "next-sample", "velocity": "linear"}
+    assert rep["interpolation"] == "linear"
     lo, hi = rep["overlap_s"]
     assert lo >= log.time[0] - 1e-12 and hi == pytest.approx(log.time[-1])
 
@@ -154,26 +154,55 @@ def test_batch_refuses_one_join_for_a_list_of_logs(tmp_path, cli):
     assert r.code == 3 and "jobs file" in r.err and not (tmp_path / "o").exists()
 
 
+def _split(res, folder, tag, rng_seed=2):
+    """The run as two files: the encoder's, uniform, and the drive's, which samples the
+    held current every 0.85-2 ms and starts 0.3 s later on its own clock."""
+    rng = np.random.default_rng(rng_seed)
+    td = np.cumsum(rng.uniform(0.85e-3, 2.0e-3, res.time.size))
+    td = td[td < res.time[-1] - 0.01]
+    held = res.current[np.floor(td * 1000.0 + 1e-9).astype(int)]  # what the drive logs
+    write_table(folder / f"drive_{tag}.csv", {"time": td - 0.3, "current": held})
+    cols = {"time": res.time, "position": res.position}
+    if res.tau_ext.shape[1] == 3:
+        cols["true_tau_ext_3"] = res.tau_ext[:, 2]
+    write_table(folder / f"enc_{tag}.csv", cols)
+    return read_log(folder / f"enc_{tag}.csv", truth=True,
+                    join=JoinSpec(str(folder / f"drive_{tag}.csv"), 0.3))
+
+
 def test_fig4_with_the_current_in_a_second_jittering_file(tmp_path):
-    """Issue 13's check: the Fig. 4 run logged as an encoder file and a drive file that
-    starts 0.3 s later on its own clock and samples the held current every 0.85-2 ms; the
-    joined log's smoother and Kalman errors stay within 1.2x of the single-file log's
-    (measured 0.75x and 1.01x; the paper's zero-phase chain 1.02x)."""
+    """Issue 13's check on estimation: the joined log's errors stay within 1.2x of the
+    single-file log's (measured: smoother 1.08x, Kalman 1.00x, paper zero phase 1.03x)."""
     from flexsense import EstimateOptions, estimate_log, log_from_simulation
 
     plant = preset("table1")
     res = interaction_run(plant, 2.0, n_samples=20000, seed=1)
     single = log_from_simulation(res)
-    rng = np.random.default_rng(2)
-    td = np.cumsum(rng.uniform(0.85e-3, 2.0e-3, 20000))
-    td = td[td < 19.99]
-    held = res.current[np.floor(td * 1000.0 + 1e-9).astype(int)]  # what the drive logs
-    write_table(tmp_path / "drive.csv", {"time": td - 0.3, "current": held})
-    write_table(tmp_path / "enc.csv", {"time": res.time, "position": res.position,
-                                       "true_tau_ext_3": res.tau_ext[:, 2]})
-    joined = read_log(tmp_path / "enc.csv", join=JoinSpec(str(tmp_path / "drive.csv"), 0.3),
-                      truth=True)
+    joined = _split(res, tmp_path, "fig4")
     for method in ("smoother", "kalman", "paper"):
         ref = estimate_log(plant, single, EstimateOptions(method)).summary["nrmse"]["tau_ext"]
         got = estimate_log(plant, joined, EstimateOptions(method)).summary["nrmse"]["tau_ext"]
         assert got <= 1.2 * ref, (method, got, ref)
+
+
+def test_identification_from_a_joined_log(tmp_path):
+    """Issue 13's check on identification, against the specification's bounds (J 1 %,
+    B 5 %, F_c 10 %; k 0.5 %, c 5 %); the joined log's errors are larger than the
+    single-file log's (measured J -0.22 / B +0.50 / F_c -0.64 %, k -0.18 %, c -0.46 %
+    against -0.01 / +0.24 / -0.36 %, +0.004 %, -0.03 %): the 1.2x target is not met."""
+    from flexsense import Actuator, Plant, PositionLoop, identify_actuator, identify_chain_model, multisine, simulate
+    from flexsense.plant import starting_guess
+
+    act = preset("table1-actuator")
+    res = simulate(act, multisine(30, 1000.0, 0.5, (2.0, 200.0)), 1000.0,
+                   loop=PositionLoop.for_plant(act), seed=0)
+    nominal = Plant(Actuator(act.actuator.inertia, act.actuator.torque_constant))
+    a = identify_actuator(nominal, _split(res, tmp_path, "act")).parameters
+    for name, bound in (("inertia", 0.01), ("viscous_friction", 0.05), ("coulomb_friction", 0.10)):
+        assert abs(a[name] / getattr(act.actuator, name) - 1) < bound, name
+    p = preset("table1")
+    res2 = simulate(p, multisine(15, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
+                    loop=PositionLoop.for_plant(p, velocity_bias=80.0), seed=1)
+    c = identify_chain_model(starting_guess(p), _split(res2, tmp_path, "chain")[3000:]).parameters
+    assert abs(c["stiffness"][0] / 1.2 - 1) < 0.005
+    assert abs(c["damping"][0] / 0.004 - 1) < 0.05

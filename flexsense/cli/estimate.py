@@ -69,10 +69,10 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    help="run the causal (real-time) observers instead of the zero-phase variant")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=d(None), metavar="RAD_S",
                    help="differentiation bandwidth [rad/s] (default: the plant's g_ref)")
-    p.add_argument("--current-timing", choices=("held", "sampled"), default=d("held"),
+    p.add_argument("--current-timing", choices=("held", "sampled"), default=d(None),
                    help="how the log's current relates to its position samples: 'held' "
                    "(current k applied over [t_k, t_k+1)) or 'sampled' (measured at t_k) "
-                   "(default held)")
+                   "(default: held, or sampled for a --join'ed or --resample'd current)")
 
 
 def estimate_options(args: argparse.Namespace) -> EstimateOptions:

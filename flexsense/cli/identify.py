@@ -55,10 +55,11 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", metavar="LOG.csv")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
                    help="zero-phase low-pass of the regressors [rad/s] (default fs/10)")
-    p.add_argument("--current-timing", choices=("held", "sampled"), default="held",
+    p.add_argument("--current-timing", choices=("held", "sampled"), default=None,
                    help="'held': current k is applied over [t_k, t_k+1) (drives, flexsense's "
                    "simulator); 'sampled': measured at t_k together with the position "
-                   "(e.g. EMPS) (default held)")
+                   "(e.g. EMPS) (default: held, or sampled for a --join'ed or --resample'd "
+                   "current)")
     add_log_options(p)
     add_plot_option(p, "measured against model torque, and the residuals")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

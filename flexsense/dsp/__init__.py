@@ -8,6 +8,7 @@ identifications build on it.
 from .differentiators import (
     align_current,
     central_derivatives,
+    held_from_sampled,
     proper_derivative,
     zero_phase_highpass,
     zero_phase_lowpass,
@@ -18,5 +19,5 @@ from .friction import friction_sign
 __all__ = [
     "DiscreteFilter", "discretize_tf", "check_gain",
     "proper_derivative", "zero_phase_lowpass", "zero_phase_highpass", "central_derivatives",
-    "align_current", "friction_sign",
+    "align_current", "held_from_sampled", "friction_sign",
 ]

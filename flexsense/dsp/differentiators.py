@@ -30,6 +30,7 @@ __all__ = [
     "zero_phase_highpass",
     "central_derivatives",
     "align_current",
+    "held_from_sampled",
 ]
 
 
@@ -184,4 +185,25 @@ def align_current(current: np.ndarray) -> np.ndarray:
     out = np.empty_like(i)
     out[1:] = 0.5 * (i[1:] + i[:-1])
     out[0] = i[0]
+    return out
+
+
+def held_from_sampled(current: np.ndarray) -> np.ndarray:
+    """The current held over each interval [t_k, t_k+1) from currents sampled at the
+    instants (mean of samples k and k+1): the input of the zero-order-hold models when a
+    log's current is ``sampled`` (a joined or resampled current, a data logger's).
+
+    Parameters
+    ----------
+    current : ndarray, shape (N,)
+        Currents sampled at t_k.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        ``(i[k] + i[k+1]) / 2``, and ``i[N−1]`` for the last interval.
+    """
+    i = np.asarray(current, dtype=float)
+    out = i.copy()
+    out[:-1] = 0.5 * (i[:-1] + i[1:])
     return out

@@ -363,6 +363,9 @@ def read_log(
     else:
         check_increasing(main.time, source)
     time, cols, report = prepare(main, other, join, resample)
+    interpolated = resample is not None or (other is not None and "current" in other.columns)
+    if interpolated:
+        report["current_timing"] = "sampled"  # an interpolated current is its value at t_k
     return Log(
         time=time,
         current=cols["current"],
@@ -372,6 +375,7 @@ def read_log(
         source=source,
         columns=tuple(names),
         preparation=MappingProxyType(report),
+        current_timing="sampled" if interpolated else "held",
     )
 
 

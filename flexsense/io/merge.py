@@ -12,13 +12,12 @@ Choices, stated once (README, "Logs"):
   8 at 0.4·HZ removes what would alias; then it is interpolated linearly onto the grid.
   A rate above the slowest input's own rate would invent content that no file holds:
   refused unless asked for with ``HZ:upsample``.
-- The current is held by the drive over each interval, and a drive logs the value it
-  holds: for the log's interval [t_k, t_k+1) the right sample is the first one at or after
-  t_k (next-sample interpolation), not a mean of two intervals' values. So ``current``
-  (the columns in :data:`HELD`) is interpolated that way wherever it is not decimated;
-  every other column, and a decimated current, linearly. On the Fig. 4 run with the
-  current in a second file jittering at 0.85–2 ms this keeps the smoother's error at the
-  single-file log's (linear interpolation: 1.9× it).
+- Every column is interpolated linearly, the current too, so a current that was joined
+  or resampled is a *sampled* one (its value at t_k, not the value held over
+  [t_k, t_k+1)): :func:`flexsense.read_log` marks such a log ``current_timing="sampled"``,
+  and the identifications and estimators align it as such. (Tried: next-sample
+  interpolation of a held current, which kept the smoother's error at the single-file
+  log's but biased the identified friction by 4–9 %.)
 """
 
 from __future__ import annotations
@@ -38,8 +37,6 @@ __all__ = ["JoinSpec", "ResampleSpec", "Table", "check_increasing", "prepare"]
 #: Anti-alias corner as a fraction of the target rate, and the filter's order.
 ANTI_ALIAS_FRACTION = 0.4
 ANTI_ALIAS_ORDER = 8
-#: Columns held over each sample interval (next-sample interpolation).
-HELD = ("current",)
 
 
 def _number(text: str) -> float | None:
@@ -200,10 +197,10 @@ def check_increasing(time: np.ndarray, source: str, first_row: int = 2) -> None:
 
 
 def _onto(table: Table, name: str, grid: np.ndarray, fs: float | None
-          ) -> tuple[np.ndarray, float | None, str]:
-    """Column ``name`` of ``table`` on ``grid``, anti-aliased when ``fs`` is below the
-    table's own rate; returns the values, the low-pass corner used [Hz] (or None) and the
-    interpolation (``linear`` or ``next-sample``)."""
+          ) -> tuple[np.ndarray, float | None]:
+    """Column ``name`` of ``table`` on ``grid`` (linear interpolation), anti-aliased when
+    ``fs`` is below the table's own rate; returns the values and the low-pass corner used
+    [Hz] (or None)."""
     t, v = table.time, table.columns[name]
     corner = None
     if fs is not None and table.rate > fs:
@@ -213,10 +210,8 @@ def _onto(table: Table, name: str, grid: np.ndarray, fs: float | None
         dt = float(uniform[1] - uniform[0])
         smoothed = zero_phase_lowpass(on_uniform, 2 * math.pi * corner, dt,
                                       order=ANTI_ALIAS_ORDER)
-        return np.interp(grid, uniform, smoothed), corner, "linear"
-    if name in HELD:
-        return v[np.minimum(np.searchsorted(t, grid, side="left"), t.size - 1)], None, "next-sample"
-    return np.interp(grid, t, v), corner, "linear"
+        return np.interp(grid, uniform, smoothed), corner
+    return np.interp(grid, t, v), corner
 
 
 def prepare(main: Table, other: Table | None, join: JoinSpec | None,
@@ -276,28 +271,25 @@ def prepare(main: Table, other: Table | None, join: JoinSpec | None,
     if grid.size < 2:
         raise DataError(f"{main.source}: fewer than 2 samples remain after the join/resample")
     columns: dict[str, np.ndarray] = {}
-    interpolation: dict[str, str] = {}
     main_corner = None
     for name in main.columns:
         if resample is None:
             columns[name] = main.columns[name][(main.time >= t0) & (main.time <= t1)]
         else:
-            columns[name], main_corner, how = _onto(main, name, grid, resample.fs)
-            interpolation[name] = how
+            columns[name], main_corner = _onto(main, name, grid, resample.fs)
     if resample is not None:
         report["resample"] = {"fs": resample.fs, "from_fs": main.rate,
                               "anti_alias_hz": main_corner, "upsample": resample.upsample,
-                              "interpolation": dict(interpolation)}
+                              "interpolation": "linear"}
     if other is not None and join is not None:
         fs = resample.fs if resample is not None else main.rate
         other_corner = None
-        joined: dict[str, str] = {}
         for name in other.columns:
-            columns[name], other_corner, joined[name] = _onto(other, name, grid, fs)
+            columns[name], other_corner = _onto(other, name, grid, fs)
         report["join"] = {"file": other.source, "offset_s": join.offset,
                           "overlap_s": [float(grid[0]), float(grid[-1])],
                           "log_rows_dropped": int(main.time.size - grid.size)
                           if resample is None else None,
                           "columns": sorted(other.columns), "from_fs": other.rate,
-                          "anti_alias_hz": other_corner, "interpolation": joined}
+                          "anti_alias_hz": other_corner, "interpolation": "linear"}
     return grid, columns, report

@@ -260,7 +260,7 @@ def _layer(doc: Mapping[str, Any], keys: tuple[str, ...], where: str) -> dict[st
 
 def _build(name: str, settings: Mapping[str, Any], where: str) -> Job:
     """A Job from merged settings (defaults already applied)."""
-    timing = settings.get("current_timing", "held")
+    timing = settings.get("current_timing")
     try:
         act = IdentifyOptions("actuator", current_timing=timing, **settings.get("identify-actuator", {}))
         chain = IdentifyOptions("chain", current_timing=timing, **settings.get("identify-chain", {}))

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dsp import friction_sign
+from ..dsp import friction_sign, held_from_sampled
 from ..errors import ConfigError, DataError
 from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
 from ..io.log import CURRENT_TIMINGS, CurrentTiming, Log
@@ -80,8 +80,9 @@ class IdentifyOptions:
         Actuator: fit Coulomb friction / a constant offset (default both).
     bandwidth : float or None
         Zero-phase low-pass of the regressors [rad/s] (None: fs/10).
-    current_timing : {"held", "sampled"}
-        How the log's current relates to its position samples (DESIGN.md, point 5).
+    current_timing : {"held", "sampled"} or None
+        How the log's current relates to its position samples (DESIGN.md, point 5); None
+        (default): the log's own (held, or sampled for a joined or resampled current).
     """
 
     kind: str = "actuator"
@@ -90,12 +91,13 @@ class IdentifyOptions:
     coulomb: bool = True
     offset: bool = True
     bandwidth: float | None = None
-    current_timing: CurrentTiming = "held"
+    current_timing: CurrentTiming | None = None
 
     def __post_init__(self) -> None:
         _check_choice("kind", self.kind, ("actuator", "chain"))
         _check_choice("method", self.method, ("paper", "corrected", "model"))
-        _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
+        if self.current_timing is not None:
+            _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("identify", "bandwidth", self.bandwidth)
         if self.per_spring and not (self.kind == "chain" and self.method == "model"):
             raise ConfigError("per_spring: needs kind 'chain' and method 'model'")
@@ -134,8 +136,10 @@ class EstimateOptions:
         Intensity of the torque model's noise (None: the per-kind default).
     bandwidth : float or None
         Differentiation bandwidth [rad/s] (None: the plant's ``g_ref``).
-    current_timing : {"held", "sampled"}
-        Zero-phase paper variant: timing of the current samples.
+    current_timing : {"held", "sampled"} or None
+        The timing of the log's current; None (default): the log's own. A sampled current
+        is aligned to the central differences (zero-phase paper chain) or turned into the
+        held input of the observers and the Kalman filter (mean of samples k and k+1).
     encoder_resolution : float
         Kalman/smoother: the encoder's quantum [rad, or m for a linear axis]; the
         measurement noise is its uniform-quantization variance q²/12.
@@ -149,7 +153,7 @@ class EstimateOptions:
     torque_model: TorqueSpec | None = None
     torque_intensity: float | None = None
     bandwidth: float | None = None
-    current_timing: CurrentTiming = "held"
+    current_timing: CurrentTiming | None = None
     encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION
     current_noise: float = DEFAULT_CURRENT_NOISE
 
@@ -157,7 +161,8 @@ class EstimateOptions:
         _check_choice("method", self.method, ("paper", "kalman", "smoother"))
         check_positive("estimate", "encoder_resolution", self.encoder_resolution)
         check_nonnegative("estimate", "current_noise", self.current_noise)
-        _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
+        if self.current_timing is not None:
+            _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("estimate", "bandwidth", self.bandwidth)
         _check_optional_positive("estimate", "torque_intensity", self.torque_intensity)
         if self.torque_model is not None and not isinstance(self.torque_model, TorqueSpec):
@@ -241,10 +246,12 @@ def identify_log(plant: Plant, log: Log, options: IdentifyOptions, *, second: Lo
     IdentificationError
         From the identification itself.
     """
-    run = replace(log, current_timing=options.current_timing)
+    timing = options.current_timing
+    run = log if timing is None else replace(log, current_timing=timing)
     if options.kind == "actuator":
-        run2 = None if second is None else replace(second, current_timing=options.current_timing,
-                                                         added_inertia=added_inertia)
+        run2 = None if second is None else replace(
+            second, added_inertia=added_inertia,
+            current_timing=second.current_timing if timing is None else timing)
         return identify_actuator(plant, run, second=run2, coulomb=options.coulomb,
                                  offset=options.offset, bandwidth=options.bandwidth)
     if second is not None:
@@ -329,14 +336,17 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
                           f"{options.ext_mass}")
     dt = log.dt
     bw = plant.observer.g_ref if options.bandwidth is None else options.bandwidth
+    timing = log.current_timing if options.current_timing is None else options.current_timing
+    # the observers and the Kalman filter take the current held over each interval
+    held = log.current if timing == "held" else held_from_sampled(log.current)
     cols: dict[str, np.ndarray] = {"time": log.time}
     if options.method == "paper":
         if options.causal:
-            est = PaperEstimator(plant, dt, chain_bandwidth=bw).run(log.current, log.position,
+            est = PaperEstimator(plant, dt, chain_bandwidth=bw).run(held, log.position,
                                                                      log.velocity)
         else:
             est = paper_offline(plant, log.current, log.position, dt, bandwidth=bw,
-                                current_timing=options.current_timing)
+                                current_timing=timing)
         cols["disturbance"] = est.disturbance
         tau_ref, tau_ext = est.tau_ref, est.tau_ext
         theta = est.theta
@@ -353,9 +363,9 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
         # friction sign from the encoder: causal for the filter, zero phase for the smoother
         sign = friction_sign(log.position, dt, bw, causal=causal)
         if causal:
-            kest = SteadyStateKalman(plant, design).run(log.current, log.position, sign)
+            kest = SteadyStateKalman(plant, design).run(held, log.position, sign)
         else:
-            kest = rts_smoother(plant, design, log.current, log.position, sign)
+            kest = rts_smoother(plant, design, held, log.position, sign)
         tau_ref = kest.states[:, : 2 * plant.n_dof] @ output_matrix(plant)[2]
         tau_ext, theta = kest.tau_ext[:, 0], kest.theta
         band = 2.0 * kest.tau_ext_std[0]
@@ -368,7 +378,8 @@ def estimate_log(plant: Plant, log: Log, options: EstimateOptions, *,
         cols["tau_ext_lo"] = tau_ext - band
         cols["tau_ext_hi"] = tau_ext + band
     summary: dict[str, object] = {"method": options.method, "variant": variant,
-                                  "n_samples": log.n_samples, "fs": log.fs, "bandwidth": bw}
+                                  "n_samples": log.n_samples, "fs": log.fs, "bandwidth": bw,
+                                  "current_timing": timing}
     if log.preparation:  # what --join / --resample did to the files
         summary["input"] = dict(log.preparation)
     ext_truth = [v for k, v in sorted(log.truth.items()) if k.startswith("true_tau_ext_")]
