@@ -265,8 +265,9 @@ def prepare(main: Table, other: Table | None, join: JoinSpec | None,
                 f"{slowest.rate / 2:.6g} Hz; resample at most at {slowest.rate:.6g} Hz, or say "
                 f"--resample {resample.fs:g}:upsample")
         grid = t0 + np.arange(int(math.floor((t1 - t0) * resample.fs + 1e-9)) + 1) / resample.fs
-    else:
-        keep = (main.time >= t0) & (main.time <= t1)
+    else:  # the log's own samples within the span: a slice, so its columns are views
+        keep = slice(int(np.searchsorted(main.time, t0, side="left")),
+                     int(np.searchsorted(main.time, t1, side="right")))
         grid = main.time[keep]
     if grid.size < 2:
         raise DataError(f"{main.source}: fewer than 2 samples remain after the join/resample")
@@ -274,7 +275,7 @@ def prepare(main: Table, other: Table | None, join: JoinSpec | None,
     main_corner = None
     for name in main.columns:
         if resample is None:
-            columns[name] = main.columns[name][(main.time >= t0) & (main.time <= t1)]
+            columns[name] = main.columns[name][keep]
         else:
             columns[name], main_corner = _onto(main, name, grid, resample.fs)
     if resample is not None:
