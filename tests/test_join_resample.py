@@ -206,3 +206,10 @@ def test_identification_from_a_joined_log(tmp_path):
     c = identify_chain_model(starting_guess(p), _split(res2, tmp_path, "chain")[3000:]).parameters
     assert abs(c["stiffness"][0] / 1.2 - 1) < 0.005
     assert abs(c["damping"][0] / 0.004 - 1) < 0.05
+
+
+def test_too_little_overlap_is_refused(tmp_path):
+    enc, drive, _ = _two_files(tmp_path)
+    first = float(np.loadtxt(drive, delimiter=",", skiprows=1, max_rows=1)[0])
+    with pytest.raises(DataError, match=r"expected at least 100 samples after the join"):
+        read_log(enc, join=JoinSpec(str(drive), 9.95 - first))  # 0.05 s of overlap at 1 kHz

@@ -363,6 +363,9 @@ def read_log(
     else:
         check_increasing(main.time, source)
     time, cols, report = prepare(main, other, join, resample)
+    if time.size < MIN_SAMPLES:
+        raise DataError(f"{source}: expected at least {MIN_SAMPLES} samples after the join and "
+                        f"resampling, found {time.size}")
     interpolated = resample is not None or (other is not None and "current" in other.columns)
     if interpolated:
         report["current_timing"] = "sampled"  # an interpolated current is its value at t_k
