@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -10,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..plant.parameters import Plant
-from ..records import Record
+from ..records import Record, plain
 
 __all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value"]
 
@@ -174,10 +173,10 @@ class IdentificationResult(Record):
 
         def value(v: Value, single: bool) -> Any:
             vals = _as_tuple(v)
-            return _number(vals[0]) if single else [_number(x) for x in vals]
+            return plain(vals[0]) if single else [plain(x) for x in vals]
 
         def interval(name: str) -> Any:
-            pairs = [[_number(lo), _number(hi)] for lo, hi in self.interval95(name)]
+            pairs = [[plain(lo), plain(hi)] for lo, hi in self.interval95(name)]
             return pairs[0] if one(name) else pairs
 
         return {
@@ -187,11 +186,11 @@ class IdentificationResult(Record):
             "stderr": {k: value(v, one(k)) for k, v in self.stderr.items()},
             "interval95": {k: interval(k) for k in self.parameters},
             "fit": {"rms_residual": self.rms_residual, "fit_percent": self.fit_percent,
-                    "condition_number": _number(self.condition_number),
+                    "condition_number": plain(self.condition_number),
                     "n_samples": self.n_samples},
             "solver": {"name": self.solver.name, "status": self.solver.status,
                        "solve_time": self.solver.solve_time},
-            "details": {k: _number(v) for k, v in self.details.items()},
+            "details": {k: plain(v) for k, v in self.details.items()},
             "notes": list(self.notes),
         }
 
@@ -199,8 +198,3 @@ class IdentificationResult(Record):
 def _as_tuple(v: Value) -> tuple[float, ...]:
     return v if isinstance(v, tuple) else (float(v),)
 
-
-def _number(x: float) -> float | None:
-    """A JSON number: non-finite values (an undetermined stderr) become None."""
-    x = float(x)
-    return x if math.isfinite(x) else None

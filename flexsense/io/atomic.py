@@ -12,7 +12,6 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
 
 from ..errors import DataError
 
@@ -33,7 +32,7 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
     DataError
         If the destination folder does not exist or cannot be written.
     """
-    _atomic(path, lambda f: f.write(text), binary=False)
+    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
@@ -49,7 +48,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     DataError
         If the destination folder does not exist or cannot be written.
     """
-    _atomic(path, lambda f: f.write(data), binary=True)
+    atomic_write_file(path, lambda tmp: Path(tmp).write_bytes(data))
 
 
 def atomic_write_file(path: str | os.PathLike[str], write: Callable[[str], object]) -> None:
@@ -100,12 +99,3 @@ def _remove(tmp: str) -> None:
         os.unlink(tmp)
     except FileNotFoundError:
         pass
-
-
-def _atomic(path: str | os.PathLike[str], write: Callable[[IO[Any]], object], binary: bool) -> None:
-    def to(tmp: str) -> None:
-        with (open(tmp, "wb") if binary
-              else open(tmp, "w", encoding="utf-8", newline="\n")) as f:
-            write(f)
-
-    atomic_write_file(path, to)

@@ -232,15 +232,8 @@ def sampling_report(time: np.ndarray, *, source: str = "<memory>", first_row: in
     n = time.size
     if n < MIN_SAMPLES:
         raise DataError(f"{source}: expected at least {MIN_SAMPLES} samples, found {n}")
+    check_increasing(time, source, first_row)
     d = np.diff(time)
-    bad = np.flatnonzero(d <= 0)
-    if bad.size:
-        r = int(bad[0]) + 1
-        kind = "duplicated time stamp" if d[bad[0]] == 0 else "time not increasing"
-        raise DataError(
-            f"{source}: row {r + first_row}, column 'time': {kind}: expected a value "
-            f"> {float(time[r - 1])!r}, found {float(time[r])!r}"
-        )
     med = float((time[-1] - time[0]) / (n - 1))
     dev = np.abs(d - med) / med
     worst = int(np.argmax(dev))

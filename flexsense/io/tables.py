@@ -141,6 +141,11 @@ def _missing(source: str, required: Mapping[str, str], names: list[str], hint: s
                             f"found columns: {', '.join(names)}{hint}")
 
 
+def _floats(col: pa.ChunkedArray) -> np.ndarray:
+    """An Arrow column as a contiguous float64 array (nulls as NaN)."""
+    return np.ascontiguousarray(col.to_numpy(zero_copy_only=False), dtype=float)
+
+
 def _read_csv(path: Path, source: str, required: Mapping[str, str],
               wanted: Callable[[str], bool], hint: str) -> tuple[list[str], dict[str, np.ndarray]]:
     with _text(path, source) as f:
@@ -170,7 +175,7 @@ def _read_csv(path: Path, source: str, required: Mapping[str, str],
     data = {}
     for nm in use:
         col = table.column(nm)
-        values = np.ascontiguousarray(col.to_numpy(zero_copy_only=False), dtype=float)
+        values = _floats(col)
         if col.null_count or not np.all(np.isfinite(values)):
             raise _diagnose(path, names, source)
         data[nm] = values
@@ -204,7 +209,7 @@ def _read_parquet(path: Path, source: str, required: Mapping[str, str],
     data = {}
     for nm in use:
         col = table.column(nm)
-        values = np.ascontiguousarray(col.to_numpy(zero_copy_only=False), dtype=float)
+        values = _floats(col)
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:  # nulls become NaN
             r = int(bad[0])
