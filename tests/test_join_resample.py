@@ -124,7 +124,8 @@ def test_cli_reports_what_it_did(tmp_path, cli):
     doc = json.loads(r.out)
     assert doc["input"]["join"]["file"] == str(drive)
     r = cli("validate", enc, "--join", f"{drive}:0.3")
-    assert "join" in r.out and "interpolated onto" in r.out
+    assert r.code == 0, r.err
+    assert "join" in r.out and "interpolated onto" in r.out and "sampled" in r.out
 
 
 def test_batch_jobs_join_and_resample_like_the_commands(tmp_path, cli):

@@ -159,3 +159,17 @@ class ProgressBar:
     def close(self) -> None:
         if self._bar is not None:
             self._bar.close()
+
+
+def describe_preparation(step: str, what: Any) -> str:
+    """One line on what ``--join`` or ``--resample`` did (``step`` a key of
+    ``Log.preparation``)."""
+    if step == "current_timing":
+        return f"{what} (an interpolated current is its value at t_k)"
+    alias = (f", anti-aliased at {what['anti_alias_hz']:.4g} Hz"
+             if what.get("anti_alias_hz") else "")
+    if step == "join":
+        lo, hi = what["overlap_s"]
+        return (f"{what['file']} (offset {what['offset_s']:+g} s, {what['from_fs']:.6g} Hz): "
+                f"{', '.join(what['columns'])} interpolated onto {lo:.6g}..{hi:.6g} s{alias}")
+    return f"{what['from_fs']:.6g} Hz -> {what['fs']:.6g} Hz{alias}"

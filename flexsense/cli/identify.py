@@ -14,6 +14,7 @@ from .common import (
     ProgressBar,
     add_log_options,
     add_plot_option,
+    describe_preparation,
     emit_json,
     load_plots,
     positive_float,
@@ -89,6 +90,8 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots: Modul
           f"condition number {result.condition_number:.3g}")
     for note in result.notes:
         say(f"note: {note}")
+    for step, what in log.preparation.items():  # the fit saw interpolated data
+        say(f"note: {step}: {describe_preparation(step, what)}")
     for path in (args.out, args.plot):
         if path:
             say(f"wrote {path}")

@@ -12,7 +12,7 @@ from typing import Any
 
 from ..io import load_plant, sampling_report
 from ..plant import PRESETS, Plant, modes
-from .common import add_log_options, emit_json, read_log_of
+from .common import add_log_options, describe_preparation, emit_json, read_log_of
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -112,16 +112,6 @@ def _log(args: argparse.Namespace) -> int:
         for note in notes:
             print(f"  note        {note}")
         for step, what in log.preparation.items():
-            print(f"  {step:11s} {_describe(step, what)}")
+            print(f"  {step:11s} {describe_preparation(step, what)}")
     return 0
 
-
-def _describe(step: str, what: Any) -> str:
-    """One line on what ``--join`` or ``--resample`` did."""
-    alias = (f", anti-aliased at {what['anti_alias_hz']:.4g} Hz"
-             if what.get("anti_alias_hz") else "")
-    if step == "join":
-        lo, hi = what["overlap_s"]
-        return (f"{what['file']} (offset {what['offset_s']:+g} s, {what['from_fs']:.6g} Hz): "
-                f"{', '.join(what['columns'])} interpolated onto {lo:.6g}..{hi:.6g} s{alias}")
-    return f"{what['from_fs']:.6g} Hz -> {what['fs']:.6g} Hz{alias}"
