@@ -22,7 +22,7 @@ from flexsense.records import Record, plain
 INPUTS = {"Actuator", "Chain", "ObserverGains", "Plant", "Measurement", "PositionLoop",
           "TorqueProfile", "TorqueModel", "TorqueSpec", "ActuatorVariations", "Contact",
           "TorqueController", "LoopLaw", "Job", "Log", "IdentifyOptions", "EstimateOptions",
-          "JoinSpec", "ResampleSpec", "Table"}
+          "JoinSpec", "ResampleSpec", "Table", "ColumnPlan", "SpooledLog"}
 
 
 def _dataclasses():
@@ -36,7 +36,8 @@ def _dataclasses():
 
 
 def test_every_result_record_has_to_dict():
-    results = {name: cls for name, cls in _dataclasses() if name not in INPUTS}
+    results = {name: cls for name, cls in _dataclasses()
+               if name not in INPUTS and not name.startswith("_")}
     assert len(results) >= 20  # the walk found the package's records
     missing = sorted(name for name, cls in results.items() if not hasattr(cls, "to_dict"))
     assert missing == []

@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from types import ModuleType
 from typing import Any
 
 from ..errors import FlexsenseError
 from ..io.log import Log, read_log
 from ..io.merge import JoinSpec, ResampleSpec
+from ..io.spooled import LogSource, SpooledLog, open_log
 
 SCHEMA_VERSION = 1
 
@@ -60,6 +62,20 @@ def read_log_of(args: argparse.Namespace, path: str, *, truth: bool = False,
     ``--join``, for a second run)."""
     return read_log(path, columns=args.columns, units=args.units, truth=truth,
                     join=args.join if join else None, resample=args.resample)
+
+
+@contextmanager
+def opened_log(args: argparse.Namespace, path: str, *, truth: bool = False,
+               join: bool = True) -> Iterator[LogSource]:
+    """:func:`read_log_of` for a log of any length (:func:`flexsense.io.open_log`): a long
+    log is spooled to a temporary file, removed when the block ends."""
+    log = open_log(path, columns=args.columns, units=args.units, truth=truth,
+                   join=args.join if join else None, resample=args.resample)
+    try:
+        yield log
+    finally:
+        if isinstance(log, SpooledLog):
+            log.close()
 
 
 def json_text(kind: str, body: Mapping[str, Any]) -> str:

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
-from ..io import load_plant, write_table
+import numpy as np
+
+from ..dsp import DEFAULT_CHUNK, chunk_ranges
+from ..io import LogSource, load_plant, write_table_chunks
 from ..observers import TorqueSpec
-from ..pipeline import EstimateOptions, estimate_log
+from ..pipeline import EstimateOptions, estimate_table
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, ENCODER_COUNTS_PER_REV
 from .common import (
     add_log_options,
@@ -16,8 +20,8 @@ from .common import (
     emit_json,
     load_plots,
     nonnegative_float,
+    opened_log,
     positive_float,
-    read_log_of,
     say,
 )
 
@@ -83,23 +87,30 @@ def estimate_options(args: argparse.Namespace) -> EstimateOptions:
                            current_noise=args.current_noise)
 
 
+#: Most points of an estimate's plot: a longer log is plotted every m-th sample.
+PLOT_POINTS = 200_000
+
+
 def run(args: argparse.Namespace) -> int:
     options = estimate_options(args)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    log = read_log_of(args, args.log, truth=True)
-    est = estimate_log(plant, log, options, plant_name=str(args.plant))
-    write_table(args.out, est.columns)
-    if plots is not None:
-        cols = est.columns
-        band = (cols["tau_ext_lo"], cols["tau_ext_hi"]) if "tau_ext_lo" in cols else None
-        plots.plot_estimate(args.plot, cols["time"], cols["tau_ext"], band, est.truth,
-                            f"{log.source}: {options.method} ({est.summary['variant']})")
-    summary = {"out": args.out, **est.summary}
+    with (opened_log(args, args.log, truth=True) as log,
+          estimate_table(plant, log, options, plant_name=str(args.plant)) as table):
+        write_table_chunks(args.out, table.names, table.blocks())
+        if plots is not None:
+            step = max(1, math.ceil(log.n_samples / PLOT_POINTS))
+            cols = table.every(step)
+            band = (cols["tau_ext_lo"], cols["tau_ext_hi"]) if "tau_ext_lo" in cols else None
+            plots.plot_estimate(args.plot, cols["time"], cols["tau_ext"], band,
+                                _truth_every(log, table.truth_names, step),
+                                f"{log.source}: {options.method} ({table.summary['variant']})")
+        summary = {"out": args.out, **table.summary}
     if args.json:
         emit_json("estimate", summary)
         return 0
-    msg = f"wrote {args.out}: {log.n_samples} samples ({options.method}, {summary['variant']})"
+    msg = (f"wrote {args.out}: {summary['n_samples']} samples ({options.method}, "
+           f"{summary['variant']})")
     if "nrmse" in summary:
         nr = summary["nrmse"]["tau_ext"]
         msg += (f"; NRMSE of tau_ext against the log's truth: {nr:.4f}" if nr is not None else
@@ -108,3 +119,14 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         say(f"wrote {args.plot}")
     return 0
+
+
+def _truth_every(log: LogSource, names: tuple[str, ...], step: int) -> np.ndarray | None:
+    """Every ``step``-th sample of the log's total true external torque (for the plot)."""
+    if not names:
+        return None
+    parts = []
+    for a, b in chunk_ranges(log.n_samples, DEFAULT_CHUNK):
+        truth = log[a:b].truth
+        parts.append(np.sum([truth[nm] for nm in names], axis=0)[(-a) % step::step])
+    return np.concatenate(parts)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+from contextlib import ExitStack
 from types import ModuleType
 
 from ..errors import ConfigError
 from ..ident import IdentificationResult
 from ..ident.model import MAX_ITERATIONS
-from ..io import Log, load_plant, write_plant
+from ..io import LogSource, load_plant, write_plant
 from ..pipeline import IdentifyOptions, identify_log
 from .common import (
     ProgressBar,
@@ -17,6 +18,7 @@ from .common import (
     describe_preparation,
     emit_json,
     load_plots,
+    opened_log,
     positive_float,
     read_log_of,
     say,
@@ -69,7 +71,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def _report(args: argparse.Namespace, result: IdentificationResult, plots: ModuleType | None,
-            log: Log) -> int:
+            log: LogSource) -> int:
     if args.out:
         write_plant(args.out, result.plant)
     if plots is not None and result.series is not None:
@@ -105,13 +107,14 @@ def run_actuator(args: argparse.Namespace) -> int:
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    log = read_log_of(args, args.log)
-    second = None
-    if args.second:
-        second = read_log_of(args, args.second, join=False)
-    result = identify_log(plant, log, options, second=second,
-                          added_inertia=args.added_inertia or 0.0)
-    return _report(args, result, plots, log)
+    with ExitStack() as files:  # long logs are read in chunks (spooled, removed at the end)
+        log = files.enter_context(opened_log(args, args.log))
+        second = None
+        if args.second:
+            second = files.enter_context(opened_log(args, args.second, join=False))
+        result = identify_log(plant, log, options, second=second,
+                              added_inertia=args.added_inertia or 0.0)
+        return _report(args, result, plots, log)
 
 
 def run_chain(args: argparse.Namespace) -> int:

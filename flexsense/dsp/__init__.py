@@ -5,19 +5,23 @@ This floor imports only numpy, scipy and :mod:`flexsense.errors`; the observers 
 identifications build on it.
 """
 
+from .chunked import DEFAULT_CHUNK, SPILL_ROWS, RowStore, chunk_ranges, zero_phase_lowpass_chunks
 from .differentiators import (
     align_current,
     central_derivatives,
     held_from_sampled,
+    lowpass_design,
     proper_derivative,
     zero_phase_highpass,
     zero_phase_lowpass,
 )
 from .filters import DiscreteFilter, check_gain, discretize_tf
-from .friction import friction_sign
+from .friction import friction_sign, friction_sign_chunks
 
 __all__ = [
     "DiscreteFilter", "discretize_tf", "check_gain",
     "proper_derivative", "zero_phase_lowpass", "zero_phase_highpass", "central_derivatives",
-    "align_current", "held_from_sampled", "friction_sign",
+    "align_current", "held_from_sampled", "friction_sign", "lowpass_design",
+    "DEFAULT_CHUNK", "SPILL_ROWS", "RowStore", "chunk_ranges", "zero_phase_lowpass_chunks",
+    "friction_sign_chunks",
 ]

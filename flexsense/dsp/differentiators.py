@@ -27,6 +27,7 @@ from .filters import DiscreteFilter, check_gain
 __all__ = [
     "proper_derivative",
     "zero_phase_lowpass",
+    "lowpass_design",
     "zero_phase_highpass",
     "central_derivatives",
     "align_current",
@@ -105,15 +106,47 @@ def zero_phase_lowpass(x: np.ndarray, cutoff: float, dt: float, *, order: int) -
     >>> bool(np.allclose(y, 1.0))
     True
     """
+    x = np.asarray(x, dtype=float)
+    sos, pad = lowpass_design(cutoff, dt, order=order, n_samples=x.shape[0])
+    return scipy.signal.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad)
+
+
+def lowpass_design(cutoff: float, dt: float, *, order: int, n_samples: int
+                   ) -> tuple[np.ndarray, int]:
+    """The Butterworth sections and the odd-extension length of :func:`zero_phase_lowpass`
+    (shared with its chunked form, :func:`flexsense.dsp.zero_phase_lowpass_chunks`).
+
+    Parameters
+    ----------
+    cutoff : float
+        Corner frequency [rad/s], at most 0.9 π/dt.
+    dt : float
+        Sample interval [s].
+    order : int
+        Butterworth order >= 1.
+    n_samples : int
+        Length of the signal to filter (>= 8).
+
+    Returns
+    -------
+    sos : ndarray, shape (n_sections, 6)
+    padlen : int
+        Samples of odd extension at each end: three periods of the cut-off, at most N − 1.
+
+    Raises
+    ------
+    ObserverDesignError
+        A cut-off that is not positive or too fast for ``dt``, or a bad order.
+    DataError
+        Fewer than 8 samples.
+    """
     w = check_gain("cutoff", cutoff, dt, limit=0.9 * math.pi)
     if isinstance(order, bool) or not isinstance(order, int) or order < 1:
         raise ObserverDesignError(f"order: expected an integer >= 1, found {order!r}")
+    if n_samples < 8:
+        raise DataError(f"expected at least 8 samples to filter, found {n_samples}")
     sos = scipy.signal.butter(order, w / math.pi / (1.0 / dt), output="sos")
-    x = np.asarray(x, dtype=float)
-    pad = min(x.shape[0] - 1, 3 * int(math.ceil(2 * math.pi / (w * dt))))
-    if x.shape[0] < 8:
-        raise DataError(f"expected at least 8 samples to filter, found {x.shape[0]}")
-    return scipy.signal.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad)
+    return sos, min(n_samples - 1, 3 * int(math.ceil(2 * math.pi / (w * dt))))
 
 
 def zero_phase_highpass(x: np.ndarray, cutoff: float, dt: float, *, order: int = 2) -> np.ndarray:

@@ -29,53 +29,95 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..dsp import DEFAULT_CHUNK
 from ..errors import ConfigError, IdentificationError
-from ..io.log import Log
+from ..io import LogSource
 from ..plant.parameters import Plant
-from .lsq import compress, condition_number, solve_bounded
-from .regressors import MotorSignals, default_bandwidth, motor_signals
+from .lsq import Compressed, compress, condition_number, solve_bounded
+from .regressors import MotorSignals, default_bandwidth, motor_signal_chunks
 from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_actuator"]
 
 
-def _columns(sig: MotorSignals, coulomb: bool, offset: bool) -> tuple[list[str], list[np.ndarray]]:
-    names = ["inertia", "viscous_friction"]
-    cols = [sig.acceleration, sig.velocity]
-    if coulomb:
-        names.append("coulomb_friction")
-        cols.append(sig.friction_sign)
-    if offset:
-        names.append("offset")
-        cols.append(np.ones(sig.n_samples))
-    return names, cols
+#: Most samples kept in the fit series of a result (for plots): a longer log is shown
+#: every m-th sample.
+SERIES_POINTS = 1_000_000
 
 
-def identify_actuator(plant: Plant, run: Log, *, second: Log | None = None,
+def _columns_names(coulomb: bool, offset: bool) -> list[str]:
+    return ["inertia", "viscous_friction"] + ["coulomb_friction"] * coulomb + ["offset"] * offset
+
+
+def _columns(sig: MotorSignals, coulomb: bool, offset: bool) -> list[np.ndarray]:
+    """The regressor columns of :func:`_columns_names`."""
+    return ([sig.acceleration, sig.velocity] + [sig.friction_sign] * coulomb
+            + [np.ones(sig.n_samples)] * offset)
+
+
+@dataclass
+class _Pass:
+    """One run's regressors added up over its chunks, and every m-th row for the series."""
+
+    data: Compressed | None = None
+    time: list[np.ndarray] = field(default_factory=list)
+    current: list[np.ndarray] = field(default_factory=list)
+    rows: list[np.ndarray] = field(default_factory=list)
+
+
+def _whole(one: _Pass) -> Compressed:
+    assert one.data is not None  # motor_signal_chunks yields at least one chunk
+    return one.data
+
+
+def _gather(run: LogSource, bw: float, coulomb: bool, offset: bool, chunk: int,
+            build: Callable[[MotorSignals, list[np.ndarray]], Compressed]) -> _Pass:
+    step = max(1, math.ceil(run.n_samples / SERIES_POINTS))
+    out = _Pass()
+    for sig in motor_signal_chunks(run, bw, chunk=chunk):
+        cols = _columns(sig, coulomb, offset)
+        part = build(sig, cols)
+        out.data = part if out.data is None else out.data + part
+        keep = slice((-sig.first) % step, None, step)
+        # copies: a view would keep the whole chunk alive
+        out.time.append(sig.time[keep].copy())
+        out.current.append(sig.current[keep].copy())
+        out.rows.append(np.column_stack([c[keep] for c in cols]))
+    return out
+
+
+def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None = None,
                       coulomb: bool = True, offset: bool = True,
-                      bandwidth: float | None = None) -> IdentificationResult:
+                      bandwidth: float | None = None,
+                      chunk: int = DEFAULT_CHUNK) -> IdentificationResult:
     """Identify J_m, B_m, F_c and the offset (and k_t, given ``second``).
 
     Parameters
     ----------
     plant : Plant
         Its actuator gives the nominal J_mo, k_to (k_t is anchored there by default).
-    run : Log
-        A log of the unloaded actuator.
-    second : Log, optional
+    run : Log or SpooledLog
+        A log of the unloaded actuator (a spooled one is read in chunks: memory does not
+        grow with its length, :func:`.motor_signal_chunks`).
+    second : Log or SpooledLog, optional
         A second log with ``added_inertia > 0``: then k_t is identified too.
     coulomb, offset : bool
         Fit the Coulomb friction / the constant offset (both on by default).
     bandwidth : float, optional
         Zero-phase low-pass [rad/s]; default fs/10 (see :mod:`.regressors`).
+    chunk : int, optional
+        Rows per chunk of a long log (internal; the default suits it).
 
     Returns
     -------
     IdentificationResult
-        ``kind="actuator"``, method ``"anchored"`` or ``"added-inertia"``.
+        ``kind="actuator"``, method ``"anchored"`` or ``"added-inertia"``; its fit series
+        holds every m-th sample of a log longer than :data:`SERIES_POINTS`.
 
     Raises
     ------
@@ -96,12 +138,13 @@ def identify_actuator(plant: Plant, run: Log, *, second: Log | None = None,
     """
     nominal = plant.actuator
     bw = default_bandwidth(run.fs) if bandwidth is None else bandwidth
-    sig = motor_signals(run, bw)
-    names, cols = _columns(sig, coulomb, offset)
+    names = _columns_names(coulomb, offset)
     notes = [f"current taken as {run.current_timing} (see flexsense.Log, current_timing)"]
     if second is None:
         kt = nominal.torque_constant
-        data = compress(np.column_stack(cols), kt * sig.current, names)
+        one = _gather(run, bw, coulomb, offset, chunk,
+                      lambda sig, cols: compress(np.column_stack(cols), kt * sig.current, names))
+        data = _whole(one)
         # the Gram of [regressors, k_t i] is that of the homogeneous regressor [.., i]
         scale_cond = condition_number(data.gram)
         sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset)
@@ -117,18 +160,19 @@ def identify_actuator(plant: Plant, run: Log, *, second: Log | None = None,
     else:
         if not second.added_inertia > 0:
             raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
-        sig2 = motor_signals(second, bw)
-        _, cols2 = _columns(sig2, coulomb, offset)
+        added = second.added_inertia
         # the current stays the output (its sensor noise is the only output noise): with
         # u = 1/k_t, i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)
         ratio = [f"{nm}/k_t" for nm in names] + ["1/k_t"]
-        d1 = compress(np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio)
-        d2 = compress(np.column_stack(cols2 + [second.added_inertia * sig2.acceleration]),
-                      sig2.current, ratio)
+        one = _gather(run, bw, coulomb, offset, chunk, lambda sig, cols: compress(
+            np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio))
+        two = _gather(second, bw, coulomb, offset, chunk, lambda sig, cols: compress(
+            np.column_stack(cols + [added * sig.acceleration]), sig.current, ratio))
+        d1 = _whole(one)
         # run 1 alone, less its zero column: the homogeneous regressor [.., i]
-        one = [i for i in range(len(ratio) + 1) if i != len(names)]
-        scale_cond = condition_number(d1.gram[np.ix_(one, one)])
-        data = d1 + d2
+        kept = [i for i in range(len(ratio) + 1) if i != len(names)]
+        scale_cond = condition_number(d1.gram[np.ix_(kept, kept)])
+        data = d1 + _whole(two)
         sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset + [0.0])
         u = sol.x[-1]
         if not u > 0:
@@ -160,8 +204,8 @@ def identify_actuator(plant: Plant, run: Log, *, second: Log | None = None,
     rms = math.sqrt(sol.rss / sol.n_rows)
     fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else float("nan")
     order = ["inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"]
-    measured = values["torque_constant"] * sig.current
-    model = np.column_stack(cols) @ np.array([values[nm] for nm in names])
+    measured = values["torque_constant"] * np.concatenate(one.current)
+    model = np.concatenate(one.rows) @ np.array([values[nm] for nm in names])
     return IdentificationResult(
         kind="actuator", method=method,
         parameters={k: float(values[k]) for k in order},
@@ -173,5 +217,5 @@ def identify_actuator(plant: Plant, run: Log, *, second: Log | None = None,
                  "delta_torque_constant": values["torque_constant"] - nominal.torque_constant,
                  "scale_condition": scale_cond, "bandwidth": bw},
         notes=tuple(notes),
-        series=FitSeries(sig.time, measured, model, "motor torque k_t i [N m]"),
+        series=FitSeries(np.concatenate(one.time), measured, model, "motor torque k_t i [N m]"),
     )

@@ -18,19 +18,28 @@ sees the whole chain but not the encoder's quantization noise far above it.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal
 
-from ..dsp import align_current, central_derivatives, zero_phase_lowpass
+from ..dsp import (
+    DEFAULT_CHUNK,
+    RowStore,
+    align_current,
+    central_derivatives,
+    chunk_ranges,
+    zero_phase_lowpass_chunks,
+)
+from ..dsp.chunked import MIN_CHUNK
 from ..errors import IdentificationError
-from ..io.log import Log
+from ..io import Log, LogSource
 from ..plant.linear import modes
 from ..plant.parameters import Plant
 from ..records import Record
 
-__all__ = ["MotorSignals", "motor_signals", "default_bandwidth"]
+__all__ = ["MotorSignals", "motor_signals", "motor_signal_chunks", "default_bandwidth"]
 
 
 def default_bandwidth(fs: float, *, plant: Plant | None = None,
@@ -115,6 +124,18 @@ class MotorSignals(Record):
         return int(self.time.size)
 
 
+def _edge(n: int, dt: float, bandwidth: float, edge: int | None) -> int:
+    """Samples dropped at each end, after checking that enough remain."""
+    if edge is None:
+        edge = max(50, int(math.ceil(20.0 / (bandwidth * dt))))
+    if n - 2 * edge < 10 * max(1, int(math.ceil(2 * math.pi / (bandwidth * dt)))):
+        raise IdentificationError(
+            f"log: {n} samples are too few for a {bandwidth:.4g} rad/s band ({edge} samples are "
+            f"dropped at each end); record a longer log or raise the band"
+        )
+    return edge
+
+
 def motor_signals(log: Log, bandwidth: float, *, order: int = 4,
                   edge: int | None = None) -> MotorSignals:
     """Filter, differentiate and align a log's motor signals (see the module notes).
@@ -142,26 +163,73 @@ def motor_signals(log: Log, bandwidth: float, *, order: int = 4,
         If the log is too short for the band (fewer than ten periods of the cut-off would
         remain after the edges are dropped).
     """
-    time, n, dt = log.time, log.n_samples, log.dt
-    if edge is None:
-        edge = max(50, int(math.ceil(20.0 / (bandwidth * dt))))
-    if n - 2 * edge < 10 * max(1, int(math.ceil(2 * math.pi / (bandwidth * dt)))):
-        raise IdentificationError(
-            f"log: {n} samples are too few for a {bandwidth:.4g} rad/s band ({edge} samples are "
-            f"dropped at each end); record a longer log or raise the band"
-        )
-    i = align_current(log.current) if log.current_timing == "held" else log.current
-    cols = [i, log.position]
-    if log.velocity is not None:
-        cols.append(log.velocity)
-    filt = zero_phase_lowpass(np.column_stack(cols), bandwidth, dt, order=order)
-    if log.velocity is None:
-        w, a = central_derivatives(filt[:, 1], dt)
-    else:
-        w = filt[:, 2]
-        a = central_derivatives(w, dt)[0]
-    sign = zero_phase_lowpass(np.sign(w), bandwidth, dt, order=order)
-    keep = slice(edge, n - edge)
-    return MotorSignals(time=time[keep], current=filt[keep, 0], position=filt[keep, 1],
-                        velocity=w[keep], acceleration=a[keep], friction_sign=sign[keep], dt=dt,
-                        bandwidth=float(bandwidth), first=edge)
+    return next(motor_signal_chunks(log, bandwidth, order=order, edge=edge,
+                                    chunk=max(log.n_samples, MIN_CHUNK)))
+
+
+def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
+                        edge: int | None = None, chunk: int = DEFAULT_CHUNK
+                        ) -> Iterator[MotorSignals]:
+    """:func:`motor_signals` in consecutive chunks of at most ``chunk`` kept samples, for
+    logs longer than memory (a :class:`flexsense.io.SpooledLog`): the zero-phase filters
+    run over the log in chunks (:func:`flexsense.dsp.zero_phase_lowpass_chunks`) and their
+    outputs wait on temporary row stores; the chunks joined equal :func:`motor_signals`
+    to rounding.
+
+    Parameters
+    ----------
+    log : Log or SpooledLog
+    bandwidth : float
+        Zero-phase low-pass cut-off [rad/s].
+    order : int, optional
+        Butterworth order (default 4).
+    edge : int, optional
+        Samples dropped at each end (default as :func:`motor_signals`).
+    chunk : int, optional
+        Rows per chunk.
+
+    Yields
+    ------
+    MotorSignals
+        Each over consecutive rows; ``first`` is its first row in the log.
+
+    Raises
+    ------
+    IdentificationError
+        As :func:`motor_signals`, before the first chunk.
+    """
+    n, dt = log.n_samples, log.dt
+    edge = _edge(n, dt, bandwidth, edge)
+    held = log.current_timing == "held"
+    vel = log.has_velocity
+
+    def inputs(a: int, b: int) -> np.ndarray:
+        lo = max(a - 1, 0)  # the aligned current of row a needs row a − 1
+        part = log[lo:b]
+        cols = [align_current(part.current) if held else part.current, part.position]
+        if part.velocity is not None:
+            cols.append(part.velocity)
+        return np.column_stack(cols)[a - lo:]
+
+    with (RowStore.for_rows(n, 2 + vel) as filt,
+          RowStore.for_rows(n, 3) as motion,
+          RowStore.for_rows(n, 1) as sign):
+        zero_phase_lowpass_chunks(inputs, n, filt.write, bandwidth, dt, order=order, chunk=chunk)
+        for a, b in chunk_ranges(n, chunk):
+            lo, hi = max(a - 1, 0), min(b + 1, n)  # one row of context for the differences
+            f = filt.read(lo, hi)
+            if vel:
+                w = f[:, 2]
+                acc = central_derivatives(w, dt)[0]
+            else:
+                w, acc = central_derivatives(f[:, 1], dt)
+            own = slice(a - lo, b - lo)
+            motion.write(a, np.column_stack([w[own], acc[own], np.sign(w[own])]))
+        zero_phase_lowpass_chunks(lambda a, b: motion.read(a, b)[:, 2:], n, sign.write,
+                                  bandwidth, dt, order=order, chunk=chunk)
+        for a, b in chunk_ranges(n - edge, chunk, start=edge):
+            f, m = filt.read(a, b), motion.read(a, b)
+            yield MotorSignals(time=log[a:b].time, current=f[:, 0].copy(),
+                               position=f[:, 1].copy(), velocity=m[:, 0].copy(),
+                               acceleration=m[:, 1].copy(), friction_sign=sign.read(a, b)[:, 0].copy(),
+                               dt=dt, bandwidth=float(bandwidth), first=a)

@@ -40,6 +40,9 @@ __all__ = [
     "log_from_simulation",
     "sampling_report",
     "SamplingReport",
+    "ColumnPlan",
+    "check_jitter",
+    "check_sample_count",
 ]
 
 REQUIRED = ("time", "current", "position")
@@ -165,6 +168,11 @@ class Log:
         return int(self.time.size)
 
     @property
+    def has_velocity(self) -> bool:
+        """Whether the log has a velocity column."""
+        return self.velocity is not None
+
+    @property
     def fs(self) -> float:
         """Sampling rate [Hz]: (N − 1) / duration (the identifications' band is set from
         it, so it is computed this way and no other)."""
@@ -230,22 +238,153 @@ def sampling_report(time: np.ndarray, *, source: str = "<memory>", first_row: in
         interval; the worst row is named).
     """
     n = time.size
-    if n < MIN_SAMPLES:
-        raise DataError(f"{source}: expected at least {MIN_SAMPLES} samples, found {n}")
+    check_sample_count(n, source)
     check_increasing(time, source, first_row)
     d = np.diff(time)
     med = float((time[-1] - time[0]) / (n - 1))
     dev = np.abs(d - med) / med
     worst = int(np.argmax(dev))
-    jitter = float(dev[worst])
+    return check_jitter(source, n, float(time[0]), float(time[-1]), float(dev[worst]),
+                        worst + 1 + first_row, jitter_advice)
+
+
+def check_sample_count(n: int, source: str) -> None:
+    """Refuse fewer than :data:`MIN_SAMPLES` samples.
+
+    Parameters
+    ----------
+    n : int
+    source : str
+
+    Raises
+    ------
+    DataError
+        When there are too few.
+    """
+    if n < MIN_SAMPLES:
+        raise DataError(f"{source}: expected at least {MIN_SAMPLES} samples, found {n}")
+
+
+def check_jitter(source: str, n: int, start: float, end: float, jitter: float, row: int,
+                 advice: str = "") -> SamplingReport:
+    """Refuse a sampling jitter above :data:`MAX_JITTER`, or describe the time base.
+
+    Parameters
+    ----------
+    source : str
+    n : int
+        Samples.
+    start, end : float
+        First and last time [s].
+    jitter : float
+        Largest deviation of an interval from the mean one, relative to it.
+    row : int
+        File row where it occurs.
+    advice : str, optional
+        Appended to the refusal.
+
+    Returns
+    -------
+    SamplingReport
+
+    Raises
+    ------
+    DataError
+        A jitter above :data:`MAX_JITTER`, naming the row.
+    """
+    duration = end - start
     if jitter > MAX_JITTER:
         raise DataError(
-            f"{source}: row {worst + 1 + first_row}, column 'time': sampling jitter "
-            f"{100 * jitter:.3g} % of the {med:.6g} s interval, expected at most "
-            f"{100 * MAX_JITTER:g} % (uniform sampling){jitter_advice}"
+            f"{source}: row {row}, column 'time': sampling jitter "
+            f"{100 * jitter:.3g} % of the {duration / (n - 1):.6g} s interval, expected at most "
+            f"{100 * MAX_JITTER:g} % (uniform sampling){advice}"
         )
-    duration = float(time[-1] - time[0])
-    return SamplingReport(n, (n - 1) / duration, duration, jitter, worst + 1 + first_row)
+    return SamplingReport(n, (n - 1) / duration, duration, jitter, row)
+
+
+#: What the refusals of a jittering log and of a missing column advise.
+JITTER_ADVICE = "; give --resample HZ to make it uniform"
+MISSING_ADVICE = " (or --join the file that has it)"
+
+
+@dataclass(frozen=True)
+class ColumnPlan:
+    """Which columns of a file to read and how to bring them to canonical names in SI
+    units (from the ``columns`` and ``units`` maps of :func:`read_log`).
+
+    Attributes
+    ----------
+    file_name : mapping of str to str
+        Canonical name → the file's name, for time, current, position and velocity.
+    scale : mapping of str to float
+        Canonical name → factor to SI.
+    truth : bool
+        Also read the ``true_*`` columns.
+    """
+
+    file_name: Mapping[str, str]
+    scale: Mapping[str, float]
+    truth: bool
+
+    @classmethod
+    def of(cls, columns: Mapping[str, str] | None, units: Mapping[str, str] | None,
+           truth: bool) -> ColumnPlan:
+        """The plan of :func:`read_log`'s arguments.
+
+        Parameters
+        ----------
+        columns, units : mapping or None
+        truth : bool
+
+        Returns
+        -------
+        ColumnPlan
+
+        Raises
+        ------
+        DataError
+            An unknown canonical name or unit.
+        """
+        colmap = _parse_map("columns", columns)
+        return cls({c: colmap.get(c, c) for c in REQUIRED + OPTIONAL}, _scales(units), truth)
+
+    @property
+    def required(self) -> dict[str, str]:
+        """Canonical → file name of the required columns."""
+        return {c: self.file_name[c] for c in REQUIRED}
+
+    def wanted(self, name: str) -> bool:
+        """Whether the file's column ``name`` is read.
+
+        Parameters
+        ----------
+        name : str
+
+        Returns
+        -------
+        bool
+        """
+        return name in self.file_name.values() or (self.truth and name.startswith("true_"))
+
+    def canonical(self, data: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The file's columns under canonical names, in SI units (truth columns as they are).
+
+        Parameters
+        ----------
+        data : mapping of str to ndarray
+            By the file's names.
+
+        Returns
+        -------
+        dict of str to ndarray
+        """
+        cols = {}
+        for canon in REQUIRED + OPTIONAL:
+            if self.file_name[canon] in data:
+                v = data[self.file_name[canon]]
+                cols[canon] = v * self.scale[canon] if canon in self.scale else v
+        cols.update({nm: v for nm, v in data.items() if nm.startswith("true_")})
+        return cols
 
 
 def _parse_map(name: str, mapping: Mapping[str, str] | None) -> dict[str, str]:
@@ -315,29 +454,17 @@ def read_log(
     """
     path = Path(path)
     source = str(path)
-    colmap = _parse_map("columns", columns)
-    scale = _scales(units)
-    file_name = {c: colmap.get(c, c) for c in REQUIRED + OPTIONAL}
-    used = set(file_name.values())
-
-    def wanted(nm: str) -> bool:
-        return nm in used or (truth and nm.startswith("true_"))
+    plan = ColumnPlan.of(columns, units, truth)
+    file_name = plan.file_name
 
     def table(where: Path, required: Mapping[str, str], hint: str = "") -> tuple[list[str], Table]:
-        names, data = read_columns(where, required, wanted, missing_hint=hint)
-        cols = {}
-        for canon in REQUIRED + OPTIONAL:
-            if file_name[canon] in data:
-                v = data[file_name[canon]]
-                cols[canon] = v * scale[canon] if canon in scale else v
-        cols.update({nm: v for nm, v in data.items() if nm.startswith("true_")})
+        names, data = read_columns(where, required, plan.wanted, missing_hint=hint)
+        cols = plan.canonical(data)
         time = cols.pop("time")
         return names, Table(str(where), time, cols)
 
-    advice = "; give --resample HZ to make it uniform"
     if join is None:
-        names, main = table(path, {c: file_name[c] for c in REQUIRED},
-                            " (or --join the file that has it)")
+        names, main = table(path, plan.required, MISSING_ADVICE)
         other = None
     else:
         names, main = table(path, {"time": file_name["time"]})
@@ -352,7 +479,7 @@ def read_log(
                     f"{', '.join(names + other_names)}")
         names = names + [nm for nm in other_names if nm != file_name["time"]]
     if resample is None:
-        sampling_report(main.time, source=source, jitter_advice=advice)
+        sampling_report(main.time, source=source, jitter_advice=JITTER_ADVICE)
     else:
         check_increasing(main.time, source)
     time, cols, report = prepare(main, other, join, resample)

@@ -23,7 +23,7 @@ import io
 import math
 import os
 import zlib
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Literal
@@ -36,7 +36,8 @@ import pyarrow.parquet as pq
 from ..errors import DataError
 from .atomic import atomic_write_file
 
-__all__ = ["file_format", "read_columns", "format_table", "write_table"]
+__all__ = ["file_format", "read_columns", "iter_columns", "format_table", "write_table",
+           "write_table_chunks"]
 
 FileFormat = Literal["csv", "csv.gz", "parquet"]
 
@@ -148,21 +149,43 @@ def _floats(col: pa.ChunkedArray) -> np.ndarray:
 
 def _read_csv(path: Path, source: str, required: Mapping[str, str],
               wanted: Callable[[str], bool], hint: str) -> tuple[list[str], dict[str, np.ndarray]]:
+    names, use = _csv_header(path, source, required, wanted, hint)
+    with _arrow_errors(path, names, source):
+        table = pa_csv.read_csv(path, **_csv_options(names, use))
+    if table.num_rows == 0:
+        raise DataError(f"{source}: header only, expected data rows after row 1")
+    return names, _csv_values(table, use, path, names, source)
+
+
+def _csv_header(path: Path, source: str, required: Mapping[str, str],
+                wanted: Callable[[str], bool], hint: str) -> tuple[list[str], list[str]]:
+    """Every column name of a CSV file, and those to parse."""
     with _text(path, source) as f:
         first = f.readline()
     if not first.strip():
         raise DataError(f"{source}: empty file, expected a header row")
     names = _header(first, source)
     _missing(source, required, names, hint)
-    use = [nm for nm in names if wanted(nm)]
+    return names, [nm for nm in names if wanted(nm)]
+
+
+def _csv_options(names: list[str], use: list[str], block_size: int | None = None
+                 ) -> dict[str, object]:
+    return {
+        "read_options": pa_csv.ReadOptions(column_names=names, skip_rows=1,
+                                           **({} if block_size is None else
+                                              {"block_size": block_size})),
+        "parse_options": pa_csv.ParseOptions(quote_char=False, newlines_in_values=False),
+        "convert_options": pa_csv.ConvertOptions(
+            include_columns=use, column_types={nm: pa.float64() for nm in use},
+            null_values=[""], strings_can_be_null=False, quoted_strings_can_be_null=False)}
+
+
+@contextmanager
+def _arrow_errors(path: Path, names: list[str], source: str) -> Iterator[None]:
+    """Arrow's refusals of a CSV file as the one-line messages of the contract."""
     try:
-        table = pa_csv.read_csv(
-            path,
-            read_options=pa_csv.ReadOptions(column_names=names, skip_rows=1),
-            parse_options=pa_csv.ParseOptions(quote_char=False, newlines_in_values=False),
-            convert_options=pa_csv.ConvertOptions(
-                include_columns=use, column_types={nm: pa.float64() for nm in use},
-                null_values=[""], strings_can_be_null=False, quoted_strings_can_be_null=False))
+        yield
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
         raise _diagnose(path, names, source) from None
     except (pa.ArrowException, *_GZIP_ERRORS, OSError) as exc:
@@ -170,8 +193,10 @@ def _read_csv(path: Path, source: str, required: Mapping[str, str],
             raise DataError(f"{source}: not a complete gzip file ({exc}); the file is damaged "
                             "or truncated") from None
         raise DataError(f"{source}: cannot be read ({exc})") from None
-    if table.num_rows == 0:
-        raise DataError(f"{source}: header only, expected data rows after row 1")
+
+
+def _csv_values(table: pa.Table | pa.RecordBatch, use: list[str], path: Path, names: list[str],
+                source: str) -> dict[str, np.ndarray]:
     data = {}
     for nm in use:
         col = table.column(nm)
@@ -179,12 +204,23 @@ def _read_csv(path: Path, source: str, required: Mapping[str, str],
         if col.null_count or not np.all(np.isfinite(values)):
             raise _diagnose(path, names, source)
         data[nm] = values
-    return names, data
+    return data
 
 
 def _read_parquet(path: Path, source: str, required: Mapping[str, str],
                   wanted: Callable[[str], bool], hint: str
                   ) -> tuple[list[str], dict[str, np.ndarray]]:
+    parquet, names, use = _parquet_schema(path, source, required, wanted, hint)
+    with _parquet_errors(source):
+        table = parquet.read(columns=use)
+    if table.num_rows == 0:
+        raise DataError(f"{source}: no rows, expected data")
+    return names, _parquet_values(table, use, source, 0)
+
+
+def _parquet_schema(path: Path, source: str, required: Mapping[str, str],
+                    wanted: Callable[[str], bool], hint: str
+                    ) -> tuple[pq.ParquetFile, list[str], list[str]]:
     try:
         parquet = pq.ParquetFile(path)
     except (pa.ArrowException, OSError) as exc:
@@ -200,12 +236,12 @@ def _read_parquet(path: Path, source: str, required: Mapping[str, str],
         kind = schema.field(nm).type
         if not (pa.types.is_floating(kind) or pa.types.is_integer(kind)):
             raise DataError(f"{source}: column {nm!r}: expected numbers, found {kind}")
-    try:
-        table = parquet.read(columns=use)
-    except (pa.ArrowException, OSError) as exc:
-        raise DataError(f"{source}: cannot be read ({exc})") from None
-    if table.num_rows == 0:
-        raise DataError(f"{source}: no rows, expected data")
+    return parquet, names, use
+
+
+def _parquet_values(table: pa.Table | pa.RecordBatch, use: list[str], source: str,
+                    first: int) -> dict[str, np.ndarray]:
+    """The columns of rows ``first, first + 1, …`` of a Parquet file, validated."""
     data = {}
     for nm in use:
         col = table.column(nm)
@@ -214,10 +250,10 @@ def _read_parquet(path: Path, source: str, required: Mapping[str, str],
         if bad.size:  # nulls become NaN
             r = int(bad[0])
             found = "an empty cell" if not col.is_valid()[r].as_py() else repr(float(values[r]))
-            raise DataError(f"{source}: row {r + 1}, column {nm!r}: expected a finite number, "
-                            f"found {found}")
+            raise DataError(f"{source}: row {first + r + 1}, column {nm!r}: expected a finite "
+                            f"number, found {found}")
         data[nm] = values
-    return names, data
+    return data
 
 
 def read_columns(path: str | os.PathLike[str], required: Mapping[str, str],
@@ -256,11 +292,90 @@ def read_columns(path: str | os.PathLike[str], required: Mapping[str, str],
     return _read_csv(path, source, required, wanted, missing_hint)
 
 
+#: Bytes of CSV text per parsed block of :func:`iter_columns`.
+CSV_BLOCK = 1 << 24
+
+
+def iter_columns(path: str | os.PathLike[str], required: Mapping[str, str],
+                 wanted: Callable[[str], bool], *, rows: int, missing_hint: str = ""
+                 ) -> tuple[list[str], Iterator[dict[str, np.ndarray]]]:
+    """:func:`read_columns` in consecutive blocks of rows, for files longer than memory.
+
+    The header is read and checked at once; the blocks (at most ``rows`` rows each of one
+    Parquet row group — a row group is read whole —, :data:`CSV_BLOCK` bytes of text for
+    CSV) are parsed and validated as they are drawn, with the same one-line errors, rows
+    numbered in the whole file.
+
+    Parameters
+    ----------
+    path : path-like
+    required : mapping of str to str
+    wanted : callable
+    rows : int
+        Rows per block (Parquet).
+    missing_hint : str, optional
+
+    Returns
+    -------
+    names : list of str
+        Every column of the file, in file order.
+    blocks : iterator of dict of str to ndarray
+        The wanted columns of each block, float64, finite.
+
+    Raises
+    ------
+    DataError
+        A missing file or column at once; bad values while the blocks are drawn, and a
+        file with no data rows at its end.
+    """
+    path = Path(path)
+    source = str(path)
+    _check_file(path, source)
+    if file_format(path) == "parquet":
+        parquet, names, use = _parquet_schema(path, source, required, wanted, missing_hint)
+
+        def parquet_blocks() -> Iterator[dict[str, np.ndarray]]:
+            first = 0
+            # row group by row group: iter_batches reads ahead through the whole file
+            # (its memory grew with the file's length, measured)
+            for group in range(parquet.num_row_groups):
+                with _parquet_errors(source):
+                    table = parquet.read_row_group(group, columns=use)
+                for batch in table.to_batches(max_chunksize=rows):
+                    yield _parquet_values(batch, use, source, first)
+                    first += batch.num_rows
+                del table
+            if first == 0:
+                raise DataError(f"{source}: no rows, expected data")
+        return names, parquet_blocks()
+    names, use = _csv_header(path, source, required, wanted, missing_hint)
+
+    def csv_blocks() -> Iterator[dict[str, np.ndarray]]:
+        found = 0
+        with _arrow_errors(path, names, source):
+            reader = pa_csv.open_csv(path, **_csv_options(names, use, CSV_BLOCK))
+            for batch in reader:
+                if batch.num_rows:
+                    found += batch.num_rows
+                    yield _csv_values(batch, use, path, names, source)
+        if found == 0:
+            raise DataError(f"{source}: header only, expected data rows after row 1")
+    return names, csv_blocks()
+
+
+@contextmanager
+def _parquet_errors(source: str) -> Iterator[None]:
+    try:
+        yield
+    except (pa.ArrowException, OSError) as exc:
+        raise DataError(f"{source}: cannot be read ({exc})") from None
+
+
 def _table(columns: Mapping[str, np.ndarray]) -> pa.Table:
     return pa.table({nm: np.asarray(v, dtype=float) for nm, v in columns.items()})
 
 
-def _header_line(columns: Mapping[str, np.ndarray]) -> bytes:
+def _header_line(columns: Iterable[str]) -> bytes:
     return (",".join(columns) + "\n").encode()
 
 
@@ -304,21 +419,53 @@ def write_table(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray])
     DataError
         The folder does not exist or cannot be written.
     """
+    write_table_chunks(path, list(columns), [columns])
+
+
+def write_table_chunks(path: str | os.PathLike[str], names: Sequence[str],
+                       chunks: Iterable[Mapping[str, np.ndarray]]) -> None:
+    """:func:`write_table` for a table that arrives in consecutive blocks of rows: each
+    block is written as it is drawn from ``chunks`` (memory: one block), and the file
+    appears, whole, only once the last one is written.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write (replaced atomically; nothing is left if a block fails).
+    names : sequence of str
+        The columns, in file order.
+    chunks : iterable of mapping of str to ndarray
+        Blocks of rows: column name → values, equal lengths within a block.
+
+    Raises
+    ------
+    DataError
+        The folder does not exist or cannot be written.
+    """
     fmt = file_format(path)
-    table = _table(columns)
-    header = _header_line(columns)
+    order = list(names)
+    header = _header_line(order)
+
+    def tables() -> Iterator[pa.Table]:
+        for block in chunks:
+            yield _table({nm: block[nm] for nm in order})
 
     def write(tmp: str) -> None:
         if fmt == "parquet":
-            pq.write_table(table, tmp)
+            schema = pa.schema([(nm, pa.float64()) for nm in order])
+            with pq.ParquetWriter(tmp, schema) as parquet:
+                for table in tables():
+                    parquet.write_table(table)
         elif fmt == "csv.gz":
             with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0,
                                                        compresslevel=GZIP_LEVEL) as out:
                 out.write(header)
-                pa_csv.write_csv(table, out, write_options=_NO_HEADER)
+                for table in tables():
+                    pa_csv.write_csv(table, out, write_options=_NO_HEADER)
         else:
             with pa.OSFile(tmp, "wb") as sink:
                 sink.write(header)
-                pa_csv.write_csv(table, sink, write_options=_NO_HEADER)
+                for table in tables():
+                    pa_csv.write_csv(table, sink, write_options=_NO_HEADER)
 
     atomic_write_file(path, write)

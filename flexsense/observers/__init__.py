@@ -16,18 +16,18 @@ from .kalman import (
     SteadyStateKalman,
     kalman_design,
     kalman_filter,
-    rts_smoother,
 )
 from .paper import PaperEstimate, PaperEstimator, paper_offline
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
 from .rigid import RigidMotion
+from .smoother import filter_chunks, rts_smoother, smoother_chunks
 from .torque_model import TorqueModel, TorqueSpec
 
 __all__ = [
     "comparison_window", "estimate_errors",
     "KalmanDesign", "KalmanEstimate", "SteadyStateKalman", "TorqueModel", "TorqueSpec",
     "kalman_design",
-    "kalman_filter", "rts_smoother",
+    "kalman_filter", "rts_smoother", "smoother_chunks", "filter_chunks",
     "BeamEstimate", "CantileverObserver", "cantilever_deflection", "clamped_tip_deflection",
     "ChainEstimate", "ChainObserver", "CompensatedDoubleIntegrator", "DisturbanceObserver",
     "PaperEstimate", "PaperEstimator", "paper_offline",

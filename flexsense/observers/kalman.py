@@ -16,9 +16,10 @@ Three modes, one model: the steady-state filter (:class:`SteadyStateKalman`, cau
 ``step`` and ``run``), the time-varying filter (:func:`kalman_filter`, per-sample
 covariance, a Python loop: meant for short logs and as a reference), and the
 Rauch–Tung–Striebel smoother with the steady-state gains (:func:`rts_smoother`, zero lag,
-offline). The steady-state filter and smoother are linear time-invariant recursions: they
-are run in the eigenvector coordinates of their transition matrix, as independent
-first-order recursions through :func:`scipy.signal.lfilter`, not as a Python loop.
+offline, :mod:`.smoother`). The steady-state filter and smoother are linear time-invariant
+recursions: they are run in the eigenvector coordinates of their transition matrix, as
+independent first-order recursions through :func:`scipy.signal.lfilter`, not as a Python
+loop.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from ..records import Record
 from .torque_model import TorqueModel
 
 __all__ = ["KalmanDesign", "kalman_design", "SteadyStateKalman",
-           "KalmanEstimate", "kalman_filter", "rts_smoother"]
+           "KalmanEstimate", "kalman_filter"]
 
 @dataclass(frozen=True)
 class KalmanDesign(Record):
@@ -255,6 +256,17 @@ class _ModalRecursion:
         if self.modal:
             self.z = np.linalg.solve(self._v, x0.astype(complex))[self._keep]
 
+    def snapshot(self) -> np.ndarray:
+        """The recursion's state, to :meth:`restore` later (to run a chunk again)."""
+        return (self.z if self.modal else self.x).copy()
+
+    def restore(self, saved: np.ndarray) -> None:
+        """Return to a state taken by :meth:`snapshot`."""
+        if self.modal:
+            self.z = saved.copy()
+        else:
+            self.x = saved.copy()
+
     def step(self, u: np.ndarray) -> np.ndarray:
         """Return x[k], then advance with u[k]."""
         if not self.modal:
@@ -291,13 +303,25 @@ class _ModalRecursion:
             else:      # b = [0, 1], a = [1, −λ]: the filter's state is z[k] itself (zi = z[0])
                 h[j], zf = scipy.signal.lfilter([0.0, 1.0], [1.0, -lam], h[j], zi=[self.z[j]])
                 self.z[j] = zf[0]
-        return (self.vw @ h).real
+        return _real_product(self.vw, h)
 
     @property
     def state(self) -> np.ndarray:
         if not self.modal:
             return self.x
         return (self.vw @ self.z).real
+
+
+def _real_product(m: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``(m @ x).real`` for a few complex rows m and long complex signals x, as a sum of
+    column products: each output sample is computed the same way whatever the length of x
+    (BLAS's blocking rounds a sample differently with the length), so that a log run in
+    chunks gives the same numbers as in one piece; for these shapes it is also faster."""
+    out = m[:, :1].real * x[0].real - m[:, :1].imag * x[0].imag
+    for i in range(1, m.shape[1]):
+        out += m[:, i:i + 1].real * x[i].real
+        out -= m[:, i:i + 1].imag * x[i].imag
+    return out
 
 
 @dataclass(frozen=True)
@@ -447,77 +471,6 @@ def _estimate(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> Ka
     size = plant.n_dof
     return KalmanEstimate(states=x, tau_ext=x[:, rows],
                           tau_ext_std=np.sqrt(np.diag(p)[rows]), theta=x[:, 1:size])
-
-
-def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
-                 friction_sign: np.ndarray) -> KalmanEstimate:
-    """Steady-state Rauch–Tung–Striebel smoother over a whole log (zero lag).
-
-    ``x[k|N] = x[k|k] + J (x[k+1|N] − x[k+1|k])``, run backwards in modal form.
-
-    Parameters
-    ----------
-    plant : Plant
-    design : KalmanDesign
-    current, position, friction_sign : ndarray, shape (N,)
-        i_m [A], θ_m [rad], sign(θ̇_m) (zero-phase: :func:`flexsense.dsp.friction_sign`
-        with ``causal=False``).
-
-    Returns
-    -------
-    KalmanEstimate
-        x[k|N]; ``tau_ext_std`` from the steady-state smoothed covariance.
-
-    Raises
-    ------
-    DataError
-        Arrays of different shapes.
-
-    Examples
-    --------
-    >>> from flexsense import kalman_design, preset, rts_smoother
-    >>> from flexsense.plant import interaction_run
-    >>> from flexsense.dsp import friction_sign
-    >>> plant = preset("table1")
-    >>> run = interaction_run(plant, 2.0, n_samples=4000)
-    >>> sign = friction_sign(run.position, 1e-3, 100.0, causal=False)
-    >>> est = rts_smoother(plant, kalman_design(plant, 1e-3), run.current, run.position, sign)
-    >>> est.theta.shape
-    (4000, 3)
-    """
-    current, position, friction_sign = _check(current, position, friction_sign)
-    d = design
-    filt = SteadyStateKalman(plant, d)
-    # time on axis 1 throughout: rows (y, i_m, friction torque), states × samples
-    act = plant.actuator
-    u = np.empty((3, position.size))
-    u[0] = position
-    u[1] = current
-    np.multiply(friction_sign, -act.coulomb_friction, out=u[2])
-    u[2] -= act.offset
-    xp = filt._pred.run_rows(u)                                      # x[k|k−1]
-    # s[k] = J s[k+1] + drive[k] with drive = x[k|k] − J x[k+1|k] and
-    # x[k|k] = (I − KC) x[k|k−1] + K y[k], x[k+1|k] = A x[k|k] + B u[k]: one linear map of
-    # (x[k|k−1], y[k], u[k]) (the filtered states themselves are only needed at the end)
-    j = d.smoother_gain
-    ija = np.eye(j.shape[0]) - j @ d.a
-    drive = (ija @ filt._ikc) @ xp[:, :-1] + np.hstack([ija @ d.gain, -j @ d.b]) @ u[:, :-1]
-    last = filt._ikc @ xp[:, -1] + d.gain[:, 0] * position[-1]
-    xs = np.empty_like(xp)
-    xs[:, -1] = last
-    xs[:, :-1] = _backward(j, drive, last)
-    return _estimate(plant, d, xs.T, d.p_smooth)
-
-
-def _backward(j: np.ndarray, drive: np.ndarray, last: np.ndarray) -> np.ndarray:
-    """s[k] = J s[k+1] + drive[k] for k = N−2..0, with s[N−1] = ``last`` (time on axis 1).
-
-    In reversed time r[m] = s[N−2−m] = J r[m−1] + drive[N−2−m], r[−1] = last: the states
-    after each input of a modal recursion started at ``last``.
-    """
-    rec = _ModalRecursion(j, np.eye(j.shape[0]))
-    rec.reset(last)
-    return rec.run_rows(drive[:, ::-1], after=True)[:, ::-1]
 
 
 def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,

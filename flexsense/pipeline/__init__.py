@@ -6,6 +6,7 @@ Sits between :mod:`flexsense.io` and :mod:`flexsense.cli` in the one-way import 
 """
 
 from .batch import BatchReport, JobRecord, default_workers, run_batch, summary_doc
+from .estimation import Estimate, EstimateTable, estimate_log, estimate_table
 from .jobs import (
     STEP_OPTIONS,
     STEPS,
@@ -17,18 +18,12 @@ from .jobs import (
     read_jobs,
     run_job,
 )
-from .steps import (
-    Estimate,
-    EstimateOptions,
-    IdentifyOptions,
-    check_truth_matches,
-    estimate_log,
-    identify_log,
-)
+from .options import EstimateOptions, IdentifyOptions
+from .steps import check_truth_matches, identify_log
 
 __all__ = [
     "BatchReport", "JobRecord", "default_workers", "run_batch", "summary_doc", "STEPS", "STEP_OPTIONS", "Job",
     "JobOutcome", "check_job_name", "job_hash", "jobs_from_logs", "read_jobs", "run_job",
     "Estimate", "EstimateOptions", "IdentifyOptions", "check_truth_matches", "estimate_log",
-    "identify_log",
+    "identify_log", "EstimateTable", "estimate_table",
 ]

@@ -47,7 +47,9 @@ from ..observers import TorqueSpec
 from ..plant import PRESETS
 from ..records import Record
 from ..version import __version__
-from .steps import EstimateOptions, IdentifyOptions, estimate_log, identify_log
+from .estimation import estimate_log
+from .options import EstimateOptions, IdentifyOptions
+from .steps import identify_log
 
 __all__ = ["STEPS", "STEP_OPTIONS", "Job", "JobOutcome", "read_jobs", "jobs_from_logs", "job_hash", "run_job",
            "check_job_name", "HashInterrupted", "HASH_BLOCK"]

@@ -1,0 +1,172 @@
+"""The steady-state RTS smoother, and the Kalman filter and smoother over logs in chunks.
+
+The smoother (:func:`rts_smoother`) runs the steady-state filter of :mod:`.kalman`
+forward, then ``x[k|N] = x[k|k] + J (x[k+1|N] − x[k+1|k])`` backward, both in the modal
+form of their transition matrices. Over a log longer than memory
+(:func:`smoother_chunks`), the forward pass goes through the log chunk by chunk and keeps
+only the filter's state at the start of each chunk; the backward pass then takes the
+chunks last first, runs the filter over each again from its saved state (the cheapest
+way to have x[k|k−1] back: the log is read twice, and no per-sample state is stored) and
+carries the smoother's own state from chunk to chunk. Each chunk's states go to ``write``
+as soon as they are known, last chunk first. :func:`filter_chunks` is the causal filter
+over chunks, its state carried along. Both equal the whole-log runs to rounding (tests:
+1e-12, chunk sizes that do not divide the log).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..dsp import DEFAULT_CHUNK, chunk_ranges
+from ..dsp.chunked import MIN_CHUNK
+from ..plant.parameters import Plant
+from .kalman import KalmanDesign, KalmanEstimate, SteadyStateKalman, _check, _estimate, _ModalRecursion
+
+__all__ = ["rts_smoother", "smoother_chunks", "filter_chunks"]
+
+#: ``rows(a, b)``: current (held) [A], position [rad] and friction sign over rows [a, b).
+Rows = Callable[[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: ``write(a, states)``: the estimates x of rows [a, a + m), shape (m, n_x).
+Write = Callable[[int, np.ndarray], None]
+
+
+def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
+                 friction_sign: np.ndarray) -> KalmanEstimate:
+    """Steady-state Rauch–Tung–Striebel smoother over a whole log (zero lag).
+
+    ``x[k|N] = x[k|k] + J (x[k+1|N] − x[k+1|k])``, run backwards in modal form.
+
+    Parameters
+    ----------
+    plant : Plant
+    design : KalmanDesign
+    current, position, friction_sign : ndarray, shape (N,)
+        i_m [A], θ_m [rad], sign(θ̇_m) (zero-phase: :func:`flexsense.dsp.friction_sign`
+        with ``causal=False``).
+
+    Returns
+    -------
+    KalmanEstimate
+        x[k|N]; ``tau_ext_std`` from the steady-state smoothed covariance.
+
+    Raises
+    ------
+    DataError
+        Arrays of different shapes.
+
+    Examples
+    --------
+    >>> from flexsense import kalman_design, preset, rts_smoother
+    >>> from flexsense.plant import interaction_run
+    >>> from flexsense.dsp import friction_sign
+    >>> plant = preset("table1")
+    >>> run = interaction_run(plant, 2.0, n_samples=4000)
+    >>> sign = friction_sign(run.position, 1e-3, 100.0, causal=False)
+    >>> est = rts_smoother(plant, kalman_design(plant, 1e-3), run.current, run.position, sign)
+    >>> est.theta.shape
+    (4000, 3)
+    """
+    current, position, friction_sign = _check(current, position, friction_sign)
+    n = position.size
+    states = np.empty((n, design.a.shape[0]))
+
+    def put(a: int, x: np.ndarray) -> None:
+        states[a:a + x.shape[0]] = x
+
+    smoother_chunks(plant, design, n,
+                    lambda a, b: (current[a:b], position[a:b], friction_sign[a:b]), put,
+                    chunk=max(n, MIN_CHUNK))
+    return _estimate(plant, design, states, design.p_smooth)
+
+
+def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, write: Write, *,
+                    chunk: int = DEFAULT_CHUNK) -> None:
+    """The smoother of :func:`rts_smoother` over N rows read in chunks (module notes).
+
+    Parameters
+    ----------
+    plant : Plant
+    design : KalmanDesign
+    n : int
+        Rows N of the log.
+    rows : callable
+        ``rows(a, b)``: current (held) [A], position [rad], friction sign, each (b − a,).
+    write : callable
+        ``write(a, x)`` receives x[k|N] of rows [a, a + m), shape (m, n_x), last chunk
+        first.
+    chunk : int, optional
+        Rows per chunk (memory: a few times chunk × n_x floats).
+    """
+    d = design
+    filt = SteadyStateKalman(plant, d)
+    pred = filt._pred
+    act = plant.actuator
+
+    def inputs(a: int, b: int) -> np.ndarray:
+        # time on axis 1 throughout: rows (y, i_m, friction torque), states × samples
+        current, position, sign = rows(a, b)
+        u = np.empty((3, b - a))
+        u[0] = position
+        u[1] = current
+        np.multiply(sign, -act.coulomb_friction, out=u[2])
+        u[2] -= act.offset
+        return u
+
+    ranges = chunk_ranges(n, chunk)
+    saved = []
+    for a, b in ranges:
+        saved.append(pred.snapshot())
+        u = inputs(a, b)
+        xp = pred.run_rows(u)                                       # x[k|k−1]
+    # s[k] = J s[k+1] + drive[k] with drive = x[k|k] − J x[k+1|k] and
+    # x[k|k] = (I − KC) x[k|k−1] + K y[k], x[k+1|k] = A x[k|k] + B u[k]: one linear map of
+    # (x[k|k−1], y[k], u[k]) (the filtered states themselves are only needed at the end)
+    j = d.smoother_gain
+    ija = np.eye(j.shape[0]) - j @ d.a
+    from_pred = ija @ filt._ikc
+    from_input = np.hstack([ija @ d.gain, -j @ d.b])
+    # in reversed time r[m] = s[N−2−m] = J r[m−1] + drive[N−2−m], r[−1] = s[N−1]: the
+    # states after each input of a modal recursion started at s[N−1]
+    back = _ModalRecursion(j, np.eye(j.shape[0]))
+    for index in range(len(ranges) - 1, -1, -1):
+        a, b = ranges[index]
+        if index < len(ranges) - 1:  # the last chunk's x[k|k−1] is still at hand
+            pred.restore(saved[index])
+            u = inputs(a, b)
+            xp = pred.run_rows(u)
+        if b == n:
+            last = filt._ikc @ xp[:, -1] + d.gain[:, 0] * u[0, -1]      # x[N−1|N−1]
+            back.reset(last)
+            xs = np.empty_like(xp)
+            xs[:, -1] = last
+            if b - a > 1:
+                drive = from_pred @ xp[:, :-1] + from_input @ u[:, :-1]
+                xs[:, :-1] = back.run_rows(drive[:, ::-1], after=True)[:, ::-1]
+        else:
+            drive = from_pred @ xp + from_input @ u
+            xs = back.run_rows(drive[:, ::-1], after=True)[:, ::-1]
+        write(a, xs.T)
+
+
+def filter_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, write: Write, *,
+                  chunk: int = DEFAULT_CHUNK) -> None:
+    """:meth:`.SteadyStateKalman.run` over N rows read in chunks, its state carried along.
+
+    Parameters
+    ----------
+    plant : Plant
+    design : KalmanDesign
+    n : int
+        Rows N of the log.
+    rows : callable
+        ``rows(a, b)``: current (held) [A], position [rad], friction sign, each (b − a,).
+    write : callable
+        ``write(a, x)`` receives x[k|k] of rows [a, a + m), shape (m, n_x), in order.
+    chunk : int, optional
+        Rows per chunk.
+    """
+    kf = SteadyStateKalman(plant, design)
+    for a, b in chunk_ranges(n, chunk):
+        write(a, kf.run(*rows(a, b)).states)

@@ -1,0 +1,368 @@
+"""The estimation step of a job on one log, in memory or over a log longer than memory.
+
+:func:`estimate_log` is the function behind ``flexsense estimate`` and every ``flexsense
+batch`` estimation. Its work is :func:`estimate_table`: the estimate's columns go to a row
+store (:class:`flexsense.dsp.RowStore`, on a temporary file when the log is longer than a
+chunk) as the estimators produce them — the Kalman filter and the smoother over the log in
+chunks (:mod:`flexsense.observers.smoother`), the friction sign by the chunked zero-phase
+filter — and the errors against the log's truth add up chunk by chunk, so the memory of an
+estimate does not grow with the log. The paper's chain (eq. 14 to eq. 49) runs on the
+whole log in memory: it is not chunked.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from ..dsp import DEFAULT_CHUNK, RowStore, chunk_ranges, friction_sign_chunks, held_from_sampled
+from ..errors import ConfigError
+from ..io import Log, LogSource
+from ..observers import (
+    PaperEstimator,
+    TorqueModel,
+    TorqueSpec,
+    comparison_window,
+    filter_chunks,
+    kalman_design,
+    paper_offline,
+    smoother_chunks,
+)
+from ..plant import Plant, output_matrix, require_chain
+from ..records import Record, plain
+from .options import EstimateOptions
+from .steps import check_truth_matches
+
+__all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table"]
+
+DEFAULT_TORQUE_MODEL = {"kalman": TorqueSpec("double-integrated-random-walk"),
+                        "smoother": TorqueSpec("integrated-random-walk")}
+
+
+@dataclass(frozen=True)
+class Estimate(Record):
+    """What :func:`estimate_log` found.
+
+    Attributes
+    ----------
+    columns : mapping of str to ndarray, each shape (N,)
+        ``time``, ``tau_ref``, ``theta_1..n``, ``tau_ext`` (the paper's method adds
+        ``disturbance``; kalman/smoother add the ±2σ band ``tau_ext_lo``, ``tau_ext_hi``).
+    summary : mapping
+        JSON-ready: method, variant, n_samples, fs, bandwidth, and — when the log has
+        ``true_tau_ext_*`` columns — NRMSE and RMS error against them.
+    truth : ndarray, shape (N,) or None
+        The log's total true external torque, when present (for plots).
+    """
+
+    columns: Mapping[str, np.ndarray]
+    summary: Mapping[str, Any]
+    truth: np.ndarray | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class EstimateTable:
+    """What :func:`estimate_table` found: the estimate's rows on a store, and the summary.
+
+    Close it (or use it as a context manager) to release the store's temporary file.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The columns, in file order (those of :attr:`Estimate.columns`).
+    store : RowStore
+        N rows of ``names``.
+    summary : mapping
+        As :attr:`Estimate.summary`.
+    truth_names : tuple of str
+        The log's ``true_tau_ext_*`` columns, whose sum the summary compares with.
+    """
+
+    names: tuple[str, ...]
+    store: RowStore = field(repr=False)
+    summary: Mapping[str, Any]
+    truth_names: tuple[str, ...] = ()
+
+    def blocks(self, chunk: int = DEFAULT_CHUNK) -> Iterator[dict[str, np.ndarray]]:
+        """The rows in order, ``chunk`` at a time, as column name → values (for
+        :func:`flexsense.io.write_table_chunks`).
+
+        Parameters
+        ----------
+        chunk : int, optional
+
+        Yields
+        ------
+        dict of str to ndarray
+        """
+        for a, b in chunk_ranges(self.store.n_rows, chunk):
+            rows = self.store.read(a, b)
+            yield {nm: rows[:, j] for j, nm in enumerate(self.names)}
+
+    def every(self, step: int) -> dict[str, np.ndarray]:
+        """Every ``step``-th row (a plot of a long estimate), column name → values.
+
+        Parameters
+        ----------
+        step : int
+
+        Returns
+        -------
+        dict of str to ndarray
+        """
+        parts = []
+        for a, b in chunk_ranges(self.store.n_rows, DEFAULT_CHUNK):
+            parts.append(self.store.read(a, b)[(-a) % step::step])
+        rows = np.concatenate(parts)
+        return {nm: rows[:, j] for j, nm in enumerate(self.names)}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The column names and the summary as plain data (the rows stay on the store).
+
+        Returns
+        -------
+        dict
+        """
+        return {"names": list(self.names), "summary": plain(self.summary),
+                "truth_names": list(self.truth_names)}
+
+    def close(self) -> None:
+        """Release the store."""
+        self.store.close()
+
+    def __enter__(self) -> EstimateTable:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+@dataclass
+class _Errors:
+    """Sums of squares of an estimate's error and of its truth, over chunks."""
+
+    error: float = 0.0
+    truth: float = 0.0
+    count: int = 0
+
+    def add(self, estimate: np.ndarray, truth: np.ndarray) -> None:
+        self.error += float(np.sum((estimate - truth) ** 2))
+        self.truth += float(np.sum(truth ** 2))
+        self.count += truth.size
+
+    def result(self) -> tuple[float | None, float]:
+        """NRMSE (None for a zero truth) and RMS error, as
+        :func:`flexsense.observers.estimate_errors`."""
+        err = float(np.sqrt(self.error / self.count))
+        ref = float(np.sqrt(self.truth / self.count))
+        return (err / ref if ref > 0 else None), err
+
+
+def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
+                   plant_name: str = "plant", chunk: int = DEFAULT_CHUNK) -> EstimateTable:
+    """:func:`estimate_log` with the rows on a store (see the module notes): memory that
+    does not grow with the log for the Kalman filter and the smoother.
+
+    Parameters
+    ----------
+    plant : Plant
+        The identified plant.
+    log : Log or SpooledLog
+    options : EstimateOptions
+    plant_name : str, optional
+        The plant's file or preset, for messages.
+    chunk : int, optional
+        Rows per chunk (internal; the default suits it).
+
+    Returns
+    -------
+    EstimateTable
+
+    Raises
+    ------
+    ConfigError
+        The paper's method on a plant without a chain, or an external-torque mass that the
+        plant does not have.
+    DataError
+        A log whose ``true_*`` columns belong to another chain.
+    """
+    if options.method == "paper":
+        require_chain(plant, "the paper's method (for a rigid axis use method kalman or "
+                      "smoother)", name=plant_name)
+    check_truth_matches(log, plant)
+    if options.ext_mass is not None and options.ext_mass > plant.n_masses:
+        raise ConfigError(f"ext_mass: expected a mass 0..{plant.n_masses} (0: the motor), found "
+                          f"{options.ext_mass}")
+    n = log.n_samples
+    bw = plant.observer.g_ref if options.bandwidth is None else options.bandwidth
+    timing = log.current_timing if options.current_timing is None else options.current_timing
+    thetas = [f"theta_{i + 1}" for i in range(plant.n_masses)]
+    paper = options.method == "paper"
+    names = (["time"] + ["disturbance"] * paper + ["tau_ref"] + thetas + ["tau_ext"]
+             + ["tau_ext_lo", "tau_ext_hi"] * (not paper))
+    store = RowStore.for_rows(n, len(names))
+    try:
+        if paper:
+            variant = "causal" if options.causal else "zero-phase"
+            _paper(plant, log[0:n], options, bw, timing, store)
+        else:
+            variant = "zero-lag" if options.method == "smoother" else "causal"
+            _kalman(plant, log, options, bw, timing, store, chunk)
+        summary: dict[str, object] = {"method": options.method, "variant": variant,
+                                      "n_samples": n, "fs": log.fs, "bandwidth": bw,
+                                      "current_timing": timing}
+        if log.preparation:  # what --join / --resample did to the files
+            summary["input"] = dict(log.preparation)
+        summary.update(_errors(log, names, store, bw, chunk))
+    except BaseException:
+        store.close()
+        raise
+    return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)))
+
+
+def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: str,
+           store: RowStore) -> None:
+    """The paper's chain over the whole log (in memory), its columns to ``store``."""
+    held = log.current if timing == "held" else held_from_sampled(log.current)
+    if options.causal:
+        # the observers take the current held over each interval
+        est = PaperEstimator(plant, log.dt, chain_bandwidth=bw).run(held, log.position,
+                                                                     log.velocity)
+    else:
+        est = paper_offline(plant, log.current, log.position, log.dt, bandwidth=bw,
+                            current_timing=timing)
+    store.write(0, np.column_stack([log.time, est.disturbance, est.tau_ref, est.theta,
+                                    est.tau_ext]))
+
+
+def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
+            store: RowStore, chunk: int) -> None:
+    """The Kalman filter or the smoother over the log in chunks, its columns to ``store``."""
+    n, dt = log.n_samples, log.dt
+    causal = options.method == "kalman"
+    spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
+    masses = () if options.ext_mass is None else (options.ext_mass,)
+    design = kalman_design(plant, dt, model=TorqueModel(masses=masses, kind=spec.kind,
+                                                         frequency=spec.frequency,
+                                                         intensity=options.torque_intensity),
+                           current_noise=options.current_noise,
+                           encoder_resolution=options.encoder_resolution)
+    ref = output_matrix(plant)[2]
+    size, torque = plant.n_dof, design.torque_rows[0]
+    band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
+                               else design.p_smooth[torque, torque]))
+    with RowStore.for_rows(n, 1) as sign:
+        # friction sign from the encoder: causal for the filter, zero phase for the smoother
+        friction_sign_chunks(lambda a, b: log[a:b].position[:, np.newaxis], n, sign.write, dt,
+                             bw, causal=causal, chunk=chunk)
+
+        def rows(a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            if timing == "held":
+                part = log[a:b]
+                current = part.current
+            else:  # the observers and the Kalman filter take the current held over each interval
+                part = log[a:min(b + 1, n)]
+                current = held_from_sampled(part.current)[:b - a]
+            return current, part.position[:b - a], sign.read(a, b)[:, 0]
+
+        def put(a: int, states: np.ndarray) -> None:
+            m = states.shape[0]
+            tau_ext = states[:, torque]
+            store.write(a, np.column_stack([
+                log[a:a + m].time, states[:, :2 * size] @ ref, states[:, 1:size], tau_ext,
+                tau_ext - band, tau_ext + band]))
+
+        run = filter_chunks if causal else smoother_chunks
+        run(plant, design, n, rows, put, chunk=chunk)
+
+
+def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk: int
+            ) -> dict[str, object]:
+    """NRMSE and RMS error against the log's truth over the comparison window, if any."""
+    truth_names = _ext_truth(log)
+    if not truth_names:
+        return {}
+    n, dt = log.n_samples, log.dt
+    win = comparison_window(n, dt, bw)
+    ext, ref = _Errors(), _Errors()
+    has_ref = "true_tau_ref" in _truth_names(log)
+    col_ext, col_ref = names.index("tau_ext"), names.index("tau_ref")
+    for a, b in chunk_ranges(win.stop, chunk, start=win.start):
+        part, rows = log[a:b], store.read(a, b)
+        ext.add(rows[:, col_ext], np.sum([part.truth[nm] for nm in truth_names], axis=0))
+        if has_ref:
+            ref.add(rows[:, col_ref], part.truth["true_tau_ref"])
+    nrmse, rms = {}, {}
+    nrmse["tau_ext"], rms["tau_ext"] = ext.result()
+    if has_ref:
+        nrmse["tau_ref"], rms["tau_ref"] = ref.result()
+    return {"nrmse": nrmse, "rms_error": rms,
+            "nrmse_window_s": [float(log[win.start:win.start + 2].time[0]),
+                               float(log[win.stop - 2:win.stop].time[-1])]}
+
+
+def _truth_names(log: LogSource) -> tuple[str, ...]:
+    return tuple(log.truth) if isinstance(log, Log) else log.truth_names
+
+
+def _ext_truth(log: LogSource) -> list[str]:
+    """The log's true external-torque columns, in the order they are summed."""
+    return sorted(nm for nm in _truth_names(log) if nm.startswith("true_tau_ext_"))
+
+
+def estimate_log(plant: Plant, log: LogSource, options: EstimateOptions, *,
+                 plant_name: str = "plant", chunk: int = DEFAULT_CHUNK) -> Estimate:
+    """Estimate the reflected torque, the chain's motion and the external torque.
+
+    The estimators read ``time``, ``current`` and ``position`` only (``velocity`` too
+    for the causal paper chain when logged); ``true_*`` columns are used for the
+    summary's errors alone. ``plant_name`` (the plant's file or preset) is for messages.
+
+    Parameters
+    ----------
+    plant : Plant
+        The identified plant.
+    log : Log or SpooledLog
+    options : EstimateOptions
+    plant_name : str, optional
+        The plant's file or preset, for messages.
+    chunk : int, optional
+        Rows per chunk of the estimators (internal, :func:`estimate_table`).
+
+    Returns
+    -------
+    Estimate
+
+    Raises
+    ------
+    ConfigError
+        The paper's method on a plant without a chain, or an external-torque mass that the
+        plant does not have.
+    DataError
+        A log whose ``true_*`` columns belong to another chain.
+
+    Examples
+    --------
+    >>> from flexsense import EstimateOptions, estimate_log, log_from_simulation, preset
+    >>> from flexsense.plant import interaction_run
+    >>> plant = preset("table1")
+    >>> log = log_from_simulation(interaction_run(plant, 2.0, n_samples=6000))
+    >>> est = estimate_log(plant, log, EstimateOptions("smoother"))
+    >>> bool(est.summary["nrmse"]["tau_ext"] < 0.05)
+    True
+    """
+    with estimate_table(plant, log, options, plant_name=plant_name, chunk=chunk) as table:
+        rows = table.store.read(0, log.n_samples)
+        columns = {nm: rows[:, j].copy() for j, nm in enumerate(table.names)}
+        summary = table.summary
+        truth_names = table.truth_names
+    truth = None
+    if truth_names:
+        whole = log[0:log.n_samples].truth
+        truth = np.sum([whole[nm] for nm in truth_names], axis=0)
+    return Estimate(columns, summary, truth)

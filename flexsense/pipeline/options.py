@@ -1,0 +1,148 @@
+"""Options of the steps on a log: frozen, validated records (the flags of ``flexsense
+identify`` and ``flexsense estimate``, and the keys of a batch job).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from ..errors import ConfigError
+from ..io.log import CURRENT_TIMINGS, CurrentTiming
+from ..observers import TorqueSpec
+from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, check_nonnegative, check_positive
+
+__all__ = ["IdentifyOptions", "EstimateOptions"]
+
+
+def _check_choice(where: str, value: object, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ConfigError(f"{where}: expected one of {', '.join(choices)}, found {value!r}")
+
+
+def _check_optional_positive(owner: str, name: str, value: float | None) -> None:
+    if value is not None:
+        check_positive(owner, name, value)
+
+
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """How to identify from a log (the options of ``flexsense identify``).
+
+    Parameters
+    ----------
+    kind : {"actuator", "chain"}
+    method : {"paper", "corrected", "model"}
+        Chain only (default ``corrected``).
+    per_spring : bool
+        Chain, ``model`` method: one stiffness and damping per spring.
+    coulomb, offset : bool
+        Actuator: fit Coulomb friction / a constant offset (default both).
+    bandwidth : float or None
+        Zero-phase low-pass of the regressors [rad/s] (None: fs/10).
+    current_timing : {"held", "sampled"} or None
+        How the log's current relates to its position samples (DESIGN.md, point 5); None
+        (default): the log's own (held, or sampled for a joined or resampled current).
+    """
+
+    kind: str = "actuator"
+    method: str = "corrected"
+    per_spring: bool = False
+    coulomb: bool = True
+    offset: bool = True
+    bandwidth: float | None = None
+    current_timing: CurrentTiming | None = None
+
+    def __post_init__(self) -> None:
+        _check_choice("kind", self.kind, ("actuator", "chain"))
+        _check_choice("method", self.method, ("paper", "corrected", "model"))
+        if self.current_timing is not None:
+            _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
+        _check_optional_positive("identify", "bandwidth", self.bandwidth)
+        if self.per_spring and not (self.kind == "chain" and self.method == "model"):
+            raise ConfigError("per_spring: needs kind 'chain' and method 'model'")
+
+    def to_dict(self) -> dict[str, object]:
+        """The options as plain data (batch results and their input hash).
+
+        Returns
+        -------
+        dict
+        """
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class EstimateOptions:
+    """How to estimate from a log (the options of ``flexsense estimate``).
+
+    Parameters
+    ----------
+    method : {"paper", "kalman", "smoother"}
+        The paper's chain (zero phase, or causal with ``causal``), the steady-state
+        Kalman filter (causal), or the RTS smoother (zero lag).
+    causal : bool
+        ``paper`` only: the real-time observers instead of the zero-phase variant.
+    ext_mass : int or None
+        Kalman/smoother: the mass carrying the external torque, 1..n, or 0 for the motor
+        (None: the last; the motor for a plant without a chain, a rigid axis).
+    torque_model : TorqueSpec or None
+        Kalman/smoother: the external torque's model (``TorqueSpec.parse("harmonic:2")``
+        for the text forms of ``--torque-model``). None: the best
+        generic model of each mode (measured, README): the integrated random walk for the
+        smoother, the double-integrated one for the causal filter, whose lag it halves at
+        4–5 rad/s.
+    torque_intensity : float or None
+        Intensity of the torque model's noise (None: the per-kind default).
+    bandwidth : float or None
+        Differentiation bandwidth [rad/s] (None: the plant's ``g_ref``).
+    current_timing : {"held", "sampled"} or None
+        The timing of the log's current; None (default): the log's own. A sampled current
+        is aligned to the central differences (zero-phase paper chain) or turned into the
+        held input of the observers and the Kalman filter (mean of samples k and k+1).
+    encoder_resolution : float
+        Kalman/smoother: the encoder's quantum [rad, or m for a linear axis]; the
+        measurement noise is its uniform-quantization variance q²/12.
+    current_noise : float
+        Kalman/smoother: the current sensor's noise σ [A] (0: none).
+    """
+
+    method: str = "paper"
+    causal: bool = False
+    ext_mass: int | None = None
+    torque_model: TorqueSpec | None = None
+    torque_intensity: float | None = None
+    bandwidth: float | None = None
+    current_timing: CurrentTiming | None = None
+    encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION
+    current_noise: float = DEFAULT_CURRENT_NOISE
+
+    def __post_init__(self) -> None:
+        _check_choice("method", self.method, ("paper", "kalman", "smoother"))
+        check_positive("estimate", "encoder_resolution", self.encoder_resolution)
+        check_nonnegative("estimate", "current_noise", self.current_noise)
+        if self.current_timing is not None:
+            _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
+        _check_optional_positive("estimate", "bandwidth", self.bandwidth)
+        _check_optional_positive("estimate", "torque_intensity", self.torque_intensity)
+        if self.torque_model is not None and not isinstance(self.torque_model, TorqueSpec):
+            raise ConfigError(f"torque_model: expected a TorqueSpec, found {self.torque_model!r}")
+        if self.causal and self.method != "paper":
+            raise ConfigError(f"causal: applies to method 'paper' (kalman is causal, smoother "
+                              f"is zero lag), found method {self.method!r}")
+        if self.ext_mass is not None and (isinstance(self.ext_mass, bool)
+                                          or not isinstance(self.ext_mass, int)
+                                          or self.ext_mass < 0):
+            raise ConfigError(f"ext_mass: expected a mass number >= 0 (0: the motor), found "
+                              f"{self.ext_mass!r}")
+
+    def to_dict(self) -> dict[str, object]:
+        """The options as plain data, the torque model in its text form (batch results and
+        their input hash).
+
+        Returns
+        -------
+        dict
+        """
+        doc: dict[str, object] = {f.name: getattr(self, f.name) for f in fields(self)}
+        doc["torque_model"] = None if self.torque_model is None else str(self.torque_model)
+        return doc
