@@ -9,15 +9,15 @@ a periodic multisine current (each segment starts from the state where the last 
 the log is one exact simulation), and the Table I chain under the PD loop with 0.05 N·m
 sin(2t) on mass 3 (the loop's own filter restarts with each segment; the truth columns
 record what the rig did). Every command runs as its own process; its peak resident memory
-is the ``ru_maxrss`` the system reports for it. The fitted exponent is the slope of
-log(time) against log(rows) over the sizes run (1 = linear).
+is its ``VmHWM`` (Linux). The fitted exponent is the slope of
+log(time) against log(rows) over the sizes run (1 = linear; a fixed start-up of about a
+second, the imports, pulls it below 1 over short logs), and between the two longest.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -76,20 +76,29 @@ def make_logs(n: int, folder: Path, fmt: str) -> tuple[Path, Path]:
     return act, chain
 
 
+#: Runs one command and writes its own peak resident memory (Linux ``VmHWM``, which exec
+#: resets: the ``ru_maxrss`` of a child starts at its parent's size, this process's).
+_LAUNCH = """
+import sys
+from flexsense.cli.main import main
+code = main(sys.argv[2:])
+status = open("/proc/self/status").read()
+open(sys.argv[1], "w").write(status)
+sys.exit(code)
+"""
+
+
 def measure(args: list[str], folder: Path) -> tuple[float, float, str]:
-    """Wall time [s], peak resident memory [MB] and stdout of one flexsense command (POSIX:
-    the peak is the child's ``ru_maxrss``, from ``os.wait4``)."""
-    out_path, err_path = folder / "stdout.txt", folder / "stderr.txt"
+    """Wall time [s], peak resident memory [MB] and stdout of one flexsense command."""
+    peak_file = folder / "status.txt"
     t0 = time.perf_counter()
-    with open(out_path, "w") as out, open(err_path, "w") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "flexsense", *args], stdout=out,
-                                stderr=err)
-        _, status, usage = os.wait4(proc.pid, 0)
+    proc = subprocess.run([sys.executable, "-c", _LAUNCH, str(peak_file), *args],
+                          capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
-        raise SystemExit(f"flexsense {' '.join(args)} failed: {err_path.read_text().strip()}")
-    return wall, usage.ru_maxrss / 1024, out_path.read_text()
+        raise SystemExit(f"flexsense {' '.join(args)} failed: {proc.stderr.strip()}")
+    line = next(ln for ln in peak_file.read_text().splitlines() if ln.startswith("VmHWM:"))
+    return wall, int(line.split()[1]) / 1024, proc.stdout
 
 
 def main() -> None:
@@ -129,9 +138,10 @@ def main() -> None:
             x = np.log([r[0] for r in rows])
             y = np.log([r[1] for r in rows])
             slope = float(np.polyfit(x, y, 1)[0])
+            top = float((y[-1] - y[-2]) / (x[-1] - x[-2]))
             peaks = [r[2] for r in rows]
-            print(f"  {name:18s} exponent {slope:.3f}, peak {min(peaks):.0f}..{max(peaks):.0f} MB "
-                  f"(ratio {max(peaks) / min(peaks):.2f})")
+            print(f"  {name:18s} exponent {slope:.3f} (between the two longest {top:.3f}), peak "
+                  f"{min(peaks):.0f}..{max(peaks):.0f} MB (ratio {max(peaks) / min(peaks):.2f})")
 
 
 def _figure(name: str, out: str) -> str:
