@@ -42,6 +42,7 @@ if TYPE_CHECKING:
     from .io import Log as Log
     from .io import load_plant as load_plant
     from .io import log_from_simulation as log_from_simulation
+    from .io import open_log as open_log
     from .io import read_log as read_log
     from .io import read_plant as read_plant
     from .io import write_log as write_log
@@ -92,7 +93,7 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
         "quasi_static_compliance",
     ),
     "io": (
-        "Log", "read_log", "write_log", "log_from_simulation", "load_plant", "read_plant",
+        "Log", "read_log", "open_log", "write_log", "log_from_simulation", "load_plant", "read_plant",
         "write_plant",
     ),
     "excitation": (
