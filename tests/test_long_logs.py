@@ -26,9 +26,11 @@ from flexsense import (
     identify_actuator,
     log_from_simulation,
     multisine,
+    plots,
     preset,
     simulate,
 )
+from flexsense.cli import estimate as estimate_cli
 from flexsense.dsp import (
     RowStore,
     chunk_ranges,
@@ -320,3 +322,27 @@ def test_cli_estimate_on_a_spooled_log_writes_what_the_in_memory_run_writes(cli,
 def read_log_table(path):
     table = pa_csv.read_csv(path)
     return {nm: table.column(nm).to_numpy() for nm in table.column_names}
+
+
+def test_cli_plots_a_spooled_estimate_every_mth_sample(cli, tmp_path, monkeypatch):
+    pytest.importorskip("matplotlib")
+    plant = preset("table1")
+    path = tmp_path / "run.parquet"
+    write_log(path, log_from_simulation(interaction_run(plant, 2.0, n_samples=5000)))
+    monkeypatch.setattr(chunked, "SPILL_ROWS", 64)
+    monkeypatch.setattr(spooled_module, "read_log", _not_whole)
+    monkeypatch.setattr(estimate_cli, "PLOT_POINTS", 700)  # every 8th sample
+    seen = {}
+
+    def plot_estimate(path, time, tau, band, truth, title):
+        seen.update(time=time, tau=tau, truth=truth)
+
+    monkeypatch.setattr(plots, "plot_estimate", plot_estimate)
+    r = cli("estimate", "--plant", "table1", path, "--method", "kalman", "--out",
+            tmp_path / "est.csv", "--plot", tmp_path / "est.png")
+    assert r.code == 0, r.err
+    whole = read_log_table(tmp_path / "est.csv")
+    assert np.array_equal(seen["time"], whole["time"][::8])
+    assert np.array_equal(seen["tau"], whole["tau_ext"][::8])
+    truth = read_log(path, truth=True).truth["true_tau_ext_3"]
+    assert np.array_equal(seen["truth"], truth[::8])

@@ -128,5 +128,6 @@ def _truth_every(log: LogSource, names: tuple[str, ...], step: int) -> np.ndarra
     parts = []
     for a, b in chunk_ranges(log.n_samples, DEFAULT_CHUNK):
         truth = log[a:b].truth
-        parts.append(np.sum([truth[nm] for nm in names], axis=0)[(-a) % step::step])
+        total = np.sum([truth[nm] for nm in names], axis=0)
+        parts.append(total[(-a) % step::step].copy())  # not a view of the chunk
     return np.concatenate(parts)

@@ -116,7 +116,7 @@ class EstimateTable:
         """
         parts = []
         for a, b in chunk_ranges(self.store.n_rows, DEFAULT_CHUNK):
-            parts.append(self.store.read(a, b)[(-a) % step::step])
+            parts.append(self.store.read(a, b)[(-a) % step::step].copy())  # not a view of the chunk
         rows = np.concatenate(parts)
         return {nm: rows[:, j] for j, nm in enumerate(self.names)}
 
