@@ -106,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
                                 _truth_every(log, table.truth_names, step),
                                 f"{log.source}: {options.method} ({table.summary['variant']})")
         summary = {"out": args.out, **table.summary}
+    for text in summary.get("warnings", ()):
+        say(f"warning: {text}")
     if args.json:
         emit_json("estimate", summary)
         return 0

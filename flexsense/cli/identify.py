@@ -11,6 +11,7 @@ from ..ident import IdentificationResult
 from ..ident.model import MAX_ITERATIONS
 from ..io import LogSource, load_plant, write_plant
 from ..pipeline import IdentifyOptions, identify_log
+from ..plant import Directional
 from .common import (
     ProgressBar,
     add_log_options,
@@ -38,6 +39,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     _common(a)
     a.add_argument("--no-coulomb", action="store_true", help="do not fit Coulomb friction")
     a.add_argument("--no-offset", action="store_true", help="do not fit a constant offset")
+    a.add_argument("--friction", choices=("symmetric", "asymmetric"), default="symmetric",
+                   help="asymmetric: viscous and Coulomb friction per direction of motion "
+                   "(the offset is then absorbed by the Coulomb terms)")
     a.add_argument("--second", metavar="LOG2.csv", help="a run with a known added inertia")
     a.add_argument("--added-inertia", type=positive_float("added-inertia"), metavar="KG_M2",
                    help="the inertia added for --second [kg m^2]")
@@ -84,10 +88,14 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots: Modul
         emit_json(result.kind, doc)
         return 0
     print(f"{result.kind} identification ({result.method}), {result.n_samples} samples")
-    for name in result.parameters:
+    for name, value in result.parameters.items():
         pairs = list(zip(result.values(name), result.errors(name)))
-        shown = pairs[:1] if result.is_uniform else pairs
-        print(f"  {name:17s} " + ", ".join(f"{v:.6g} ± {e:.2g}" for v, e in shown))
+        if isinstance(value, Directional):
+            text = ", ".join(f"{side} {v:.6g} ± {e:.2g}" for side, (v, e) in zip("+-", pairs))
+        else:
+            text = ", ".join(f"{v:.6g} ± {e:.2g}" for v, e in (pairs[:1] if result.is_uniform
+                                                                 else pairs))
+        print(f"  {name:17s} {text}")
     print(f"  fit {result.fit_percent:.2f} %, rms residual {result.rms_residual:.3g} N m, "
           f"condition number {result.condition_number:.3g}")
     for note in result.notes:
@@ -104,6 +112,7 @@ def run_actuator(args: argparse.Namespace) -> int:
     if (args.second is None) != (args.added_inertia is None):
         raise ConfigError("--second and --added-inertia go together")
     options = IdentifyOptions("actuator", coulomb=not args.no_coulomb, offset=not args.no_offset,
+                              friction=args.friction,
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)

@@ -37,10 +37,10 @@ import numpy as np
 from ..dsp import DEFAULT_CHUNK
 from ..errors import ConfigError, IdentificationError
 from ..io import LogSource
-from ..plant.parameters import Plant
+from ..plant.parameters import Directional, Plant
 from .lsq import Compressed, compress, condition_number, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signal_chunks
-from .results import FitSeries, IdentificationResult, SolverInfo
+from .results import FitSeries, IdentificationResult, SolverInfo, Value
 
 __all__ = ["identify_actuator"]
 
@@ -50,14 +50,29 @@ __all__ = ["identify_actuator"]
 SERIES_POINTS = 1_000_000
 
 
-def _columns_names(coulomb: bool, offset: bool) -> list[str]:
-    return ["inertia", "viscous_friction"] + ["coulomb_friction"] * coulomb + ["offset"] * offset
+FRICTIONS = ("symmetric", "asymmetric")
 
 
-def _columns(sig: MotorSignals, coulomb: bool, offset: bool) -> list[np.ndarray]:
-    """The regressor columns of :func:`_columns_names`."""
-    return ([sig.acceleration, sig.velocity] + [sig.friction_sign] * coulomb
-            + [np.ones(sig.n_samples)] * offset)
+def _columns_names(coulomb: bool, offset: bool, asymmetric: bool) -> list[str]:
+    """The unknowns; a direction-dependent one is ``name+`` and ``name-``."""
+    if not asymmetric:
+        return (["inertia", "viscous_friction"] + ["coulomb_friction"] * coulomb
+                + ["offset"] * offset)
+    return (["inertia", "viscous_friction+", "viscous_friction-"]
+            + ["coulomb_friction+", "coulomb_friction-"] * coulomb + ["offset"] * offset)
+
+
+def _columns(sig: MotorSignals, coulomb: bool, offset: bool, asymmetric: bool
+             ) -> list[np.ndarray]:
+    """The regressor columns of :func:`_columns_names`: per direction, ``θ̇⁺ = θ̇ [θ̇ > 0]``
+    and ``θ̇⁻ = θ̇ [θ̇ < 0]`` with coefficients B_m±, and the filtered ``[θ̇ > 0]`` and
+    ``−[θ̇ < 0]`` with coefficients F_c± (all >= 0)."""
+    ones = [np.ones(sig.n_samples)] * offset
+    if not asymmetric:
+        return [sig.acceleration, sig.velocity] + [sig.friction_sign] * coulomb + ones
+    w = sig.velocity
+    dry = [sig.moving_positive, sig.friction_sign - sig.moving_positive] if coulomb else []
+    return [sig.acceleration, np.where(w > 0, w, 0.0), np.where(w < 0, w, 0.0)] + dry + ones
 
 
 @dataclass
@@ -65,9 +80,26 @@ class _Pass:
     """One run's regressors added up over its chunks, and every m-th row for the series."""
 
     data: Compressed | None = None
+    moving: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=int))  # (+, −)
     time: list[np.ndarray] = field(default_factory=list)
     current: list[np.ndarray] = field(default_factory=list)
     rows: list[np.ndarray] = field(default_factory=list)
+
+
+#: Least share of a log's samples moving in each direction for a per-direction fit.
+MIN_DIRECTION_SHARE = 0.1
+
+
+def _check_directions(one: _Pass, source: str) -> None:
+    """Refuse a per-direction fit of a log that hardly moves one way (measured: 2 % of the
+    samples moving backwards gave B_m− 37 % off with an interval excluding the truth)."""
+    total = _whole(one).n_rows
+    for share, side in zip(one.moving / total, ("positive", "negative")):
+        if share < MIN_DIRECTION_SHARE:
+            raise IdentificationError(
+                f"{source}: the motor moves in the {side} direction in {100 * share:.3g} % of "
+                f"the log, expected at least {100 * MIN_DIRECTION_SHARE:g} % for friction per "
+                f"direction; excite both directions or fit one friction (--friction symmetric)")
 
 
 def _whole(one: _Pass) -> Compressed:
@@ -75,14 +107,15 @@ def _whole(one: _Pass) -> Compressed:
     return one.data
 
 
-def _gather(run: LogSource, bw: float, coulomb: bool, offset: bool, chunk: int,
-            build: Callable[[MotorSignals, list[np.ndarray]], Compressed]) -> _Pass:
+def _gather(run: LogSource, bw: float, columns: Callable[[MotorSignals], list[np.ndarray]],
+            chunk: int, build: Callable[[MotorSignals, list[np.ndarray]], Compressed]) -> _Pass:
     step = max(1, math.ceil(run.n_samples / SERIES_POINTS))
     out = _Pass()
     for sig in motor_signal_chunks(run, bw, chunk=chunk):
-        cols = _columns(sig, coulomb, offset)
+        cols = columns(sig)
         part = build(sig, cols)
         out.data = part if out.data is None else out.data + part
+        out.moving += (np.count_nonzero(sig.velocity > 0), np.count_nonzero(sig.velocity < 0))
         keep = slice((-sig.first) % step, None, step)
         # copies: a view would keep the whole chunk alive
         out.time.append(sig.time[keep].copy())
@@ -91,9 +124,16 @@ def _gather(run: LogSource, bw: float, coulomb: bool, offset: bool, chunk: int,
     return out
 
 
+def _split(value: Value) -> tuple[float, Directional | None]:
+    """A friction as the Actuator's mean and per-direction values."""
+    if isinstance(value, Directional):
+        return value.mean, value
+    return float(value) if not isinstance(value, tuple) else value[0], None
+
+
 def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None = None,
                       coulomb: bool = True, offset: bool = True,
-                      bandwidth: float | None = None,
+                      bandwidth: float | None = None, friction: str = "symmetric",
                       chunk: int = DEFAULT_CHUNK) -> IdentificationResult:
     """Identify J_m, B_m, F_c and the offset (and k_t, given ``second``).
 
@@ -110,6 +150,11 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         Fit the Coulomb friction / the constant offset (both on by default).
     bandwidth : float, optional
         Zero-phase low-pass [rad/s]; default fs/10 (see :mod:`.regressors`).
+    friction : {"symmetric", "asymmetric"}, optional
+        ``asymmetric``: B_m and F_c per direction of motion (``viscous_friction`` and
+        ``coulomb_friction`` are then :class:`flexsense.plant.Directional`). With the
+        Coulomb terms the offset is not fitted: for a moving motor a constant torque is
+        ``(F_c+ − F_c−)/2`` of them, so it is absorbed (reported as 0, said in the notes).
     chunk : int, optional
         Rows per chunk of a long log (internal; the default suits it).
 
@@ -122,7 +167,10 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
     Raises
     ------
     IdentificationError
-        Rank-deficient excitation (e.g. constant velocity), solver failure.
+        Rank-deficient excitation (e.g. constant velocity, or motion in one direction
+        only for ``asymmetric``), solver failure.
+    ConfigError
+        An unknown ``friction``, or a second run without an added inertia.
 
     Examples
     --------
@@ -136,18 +184,33 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
     >>> bool(abs(result.parameters["inertia"] / true.actuator.inertia - 1) < 0.01)
     True
     """
+    if friction not in FRICTIONS:
+        raise ConfigError(f"friction: expected one of {', '.join(FRICTIONS)}, found {friction!r}")
     nominal = plant.actuator
     bw = default_bandwidth(run.fs) if bandwidth is None else bandwidth
-    names = _columns_names(coulomb, offset)
+    asymmetric = friction == "asymmetric"
     notes = [f"current taken as {run.current_timing} (see flexsense.Log, current_timing)"]
+    if asymmetric and coulomb and offset:
+        offset = False
+        notes.append("friction per direction: the offset is absorbed by the Coulomb terms "
+                     "(a constant torque on a moving motor is (F_c+ - F_c-)/2 of them) and "
+                     "reported as 0")
+    names = _columns_names(coulomb, offset, asymmetric)
+
+    def columns(sig: MotorSignals) -> list[np.ndarray]:
+        return _columns(sig, coulomb, offset, asymmetric)
+
+    lower = [0.0] * (len(names) - offset) + [None] * offset
     if second is None:
         kt = nominal.torque_constant
-        one = _gather(run, bw, coulomb, offset, chunk,
+        one = _gather(run, bw, columns, chunk,
                       lambda sig, cols: compress(np.column_stack(cols), kt * sig.current, names))
         data = _whole(one)
+        if asymmetric:
+            _check_directions(one, run.source)
         # the Gram of [regressors, k_t i] is that of the homogeneous regressor [.., i]
         scale_cond = condition_number(data.gram)
-        sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset)
+        sol = solve_bounded(data, lower)
         values = dict(zip(names, sol.x))
         errs = dict(zip(names, sol.stderr))
         values["torque_constant"], errs["torque_constant"] = kt, 0.0
@@ -164,16 +227,19 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         # the current stays the output (its sensor noise is the only output noise): with
         # u = 1/k_t, i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)
         ratio = [f"{nm}/k_t" for nm in names] + ["1/k_t"]
-        one = _gather(run, bw, coulomb, offset, chunk, lambda sig, cols: compress(
+        one = _gather(run, bw, columns, chunk, lambda sig, cols: compress(
             np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio))
-        two = _gather(second, bw, coulomb, offset, chunk, lambda sig, cols: compress(
+        two = _gather(second, bw, columns, chunk, lambda sig, cols: compress(
             np.column_stack(cols + [added * sig.acceleration]), sig.current, ratio))
         d1 = _whole(one)
+        if asymmetric:
+            _check_directions(one, run.source)
+            _check_directions(two, second.source)
         # run 1 alone, less its zero column: the homogeneous regressor [.., i]
         kept = [i for i in range(len(ratio) + 1) if i != len(names)]
         scale_cond = condition_number(d1.gram[np.ix_(kept, kept)])
         data = d1 + _whole(two)
-        sol = solve_bounded(data, [0.0, 0.0] + [0.0] * coulomb + [None] * offset + [0.0])
+        sol = solve_bounded(data, lower + [0.0])
         u = sol.x[-1]
         if not u > 0:
             raise IdentificationError("the added-inertia run does not determine k_t (its "
@@ -192,24 +258,29 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         method = "added-inertia"
         notes.append(f"k_t identified from a second run with {second.added_inertia:.6g} kg m^2 "
                      f"added (the scale ambiguity of one run: condition number {scale_cond:.3g})")
-    for nm in ("coulomb_friction", "offset"):
-        values.setdefault(nm, 0.0)
-        errs.setdefault(nm, 0.0)
     if sol.active:
         notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
+    params: dict[str, Value] = {}
+    stderr: dict[str, Value] = {}
+    for nm in ("inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"):
+        if f"{nm}+" in values:
+            params[nm] = Directional(float(values[f"{nm}+"]), float(values[f"{nm}-"]))
+            stderr[nm] = Directional(float(errs[f"{nm}+"]), float(errs[f"{nm}-"]))
+        else:
+            params[nm] = float(values.get(nm, 0.0))
+            stderr[nm] = float(errs.get(nm, 0.0))
+    viscous, dry = _split(params["viscous_friction"]), _split(params["coulomb_friction"])
     actuator = dataclasses.replace(
         nominal, inertia=max(values["inertia"], 1e-300), torque_constant=values["torque_constant"],
-        viscous_friction=values["viscous_friction"], coulomb_friction=values["coulomb_friction"],
-        offset=values["offset"])
+        viscous_friction=viscous[0], coulomb_friction=dry[0], viscous_directions=viscous[1],
+        coulomb_directions=dry[1], offset=float(values.get("offset", 0.0)))
     rms = math.sqrt(sol.rss / sol.n_rows)
     fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else float("nan")
-    order = ["inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"]
     measured = values["torque_constant"] * np.concatenate(one.current)
     model = np.concatenate(one.rows) @ np.array([values[nm] for nm in names])
     return IdentificationResult(
         kind="actuator", method=method,
-        parameters={k: float(values[k]) for k in order},
-        stderr={k: float(errs[k]) for k in order},
+        parameters=params, stderr=stderr,
         rms_residual=rms, fit_percent=fit, condition_number=sol.condition_number,
         n_samples=sol.n_rows, solver=SolverInfo("CLARABEL", sol.status, sol.solve_time),
         plant=dataclasses.replace(plant, actuator=actuator),

@@ -219,6 +219,8 @@ def condition_number(gram: np.ndarray) -> float:
     -------
     float
     """
+    if not np.all(np.diag(gram) > 0):  # a zero column: singular (and not scalable)
+        return math.inf
     eig = _equilibrated(gram)[2]
     return math.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
 

@@ -101,6 +101,10 @@ class MotorSignals(Record):
         ``sign(θ̇_m)`` passed through the same low-pass as the current (parallel
         filtering: every term of the torque equation sees the same filter, so the
         Coulomb jump in the filtered current meets a regressor smoothed alike).
+    moving_positive : ndarray, shape (M,)
+        The indicator ``θ̇_m > 0`` through the same low-pass (the regressor of a
+        direction-dependent Coulomb friction; ``friction_sign − moving_positive`` is the
+        filtered ``−[θ̇_m < 0]``).
     dt : float
         Sample interval [s].
     bandwidth : float
@@ -115,6 +119,7 @@ class MotorSignals(Record):
     velocity: np.ndarray
     acceleration: np.ndarray
     friction_sign: np.ndarray
+    moving_positive: np.ndarray
     dt: float
     bandwidth: float
     first: int
@@ -212,8 +217,8 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
         return np.column_stack(cols)[a - lo:]
 
     with (RowStore.for_rows(n, 2 + vel) as filt,
-          RowStore.for_rows(n, 3) as motion,
-          RowStore.for_rows(n, 1) as sign):
+          RowStore.for_rows(n, 4) as motion,
+          RowStore.for_rows(n, 2) as sign):
         zero_phase_lowpass_chunks(inputs, n, filt.write, bandwidth, dt, order=order, chunk=chunk)
         for a, b in chunk_ranges(n, chunk):
             lo, hi = max(a - 1, 0), min(b + 1, n)  # one row of context for the differences
@@ -224,12 +229,13 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
             else:
                 w, acc = central_derivatives(f[:, 1], dt)
             own = slice(a - lo, b - lo)
-            motion.write(a, np.column_stack([w[own], acc[own], np.sign(w[own])]))
+            motion.write(a, np.column_stack([w[own], acc[own], np.sign(w[own]), w[own] > 0]))
         zero_phase_lowpass_chunks(lambda a, b: motion.read(a, b)[:, 2:], n, sign.write,
                                   bandwidth, dt, order=order, chunk=chunk)
         for a, b in chunk_ranges(n - edge, chunk, start=edge):
-            f, m = filt.read(a, b), motion.read(a, b)
+            f, m, g = filt.read(a, b), motion.read(a, b), sign.read(a, b)
             yield MotorSignals(time=log[a:b].time, current=f[:, 0].copy(),
                                position=f[:, 1].copy(), velocity=m[:, 0].copy(),
-                               acceleration=m[:, 1].copy(), friction_sign=sign.read(a, b)[:, 0].copy(),
-                               dt=dt, bandwidth=float(bandwidth), first=a)
+                               acceleration=m[:, 1].copy(), friction_sign=g[:, 0].copy(),
+                               moving_positive=g[:, 1].copy(), dt=dt,
+                               bandwidth=float(bandwidth), first=a)

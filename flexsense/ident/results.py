@@ -8,12 +8,13 @@ from typing import Any
 
 import numpy as np
 
-from ..plant.parameters import Plant
+from ..plant.parameters import Directional, Plant
 from ..records import Record, plain
 
 __all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value"]
 
-Value = float | tuple[float, ...]
+#: A parameter's value: a number, one per spring, or one per direction of motion.
+Value = float | tuple[float, ...] | Directional
 
 
 @dataclass(frozen=True)
@@ -71,7 +72,8 @@ class IdentificationResult(Record):
     parameters : mapping
         Estimates named as in the plant TOML (``inertia``, ``viscous_friction``,
         ``coulomb_friction``, ``torque_constant``, ``offset``, ``stiffness``,
-        ``damping``). Actuator values are floats; per-spring values (``stiffness``,
+        ``damping``). Actuator values are floats, or :class:`flexsense.plant.Directional`
+        for a friction fitted per direction; per-spring values (``stiffness``,
         ``damping``) are always tuples of length n.
     stderr : mapping
         Standard errors from the least-squares covariance (white-residual assumption;
@@ -115,7 +117,7 @@ class IdentificationResult(Record):
 
     def values(self, name: str) -> tuple[float, ...]:
         """One parameter's estimate as a tuple (length 1 for an actuator value, n per
-        spring).
+        spring, (positive, negative) per direction).
 
         Parameters
         ----------
@@ -172,11 +174,15 @@ class IdentificationResult(Record):
             return not isinstance(self.parameters[name], tuple) or self.is_uniform
 
         def value(v: Value, single: bool) -> Any:
+            if isinstance(v, Directional):
+                return {"positive": plain(v.positive), "negative": plain(v.negative)}
             vals = _as_tuple(v)
             return plain(vals[0]) if single else [plain(x) for x in vals]
 
         def interval(name: str) -> Any:
             pairs = [[plain(lo), plain(hi)] for lo, hi in self.interval95(name)]
+            if isinstance(self.parameters[name], Directional):
+                return {"positive": pairs[0], "negative": pairs[1]}
             return pairs[0] if one(name) else pairs
 
         return {
@@ -196,5 +202,7 @@ class IdentificationResult(Record):
 
 
 def _as_tuple(v: Value) -> tuple[float, ...]:
+    if isinstance(v, Directional):
+        return v.positive, v.negative
     return v if isinstance(v, tuple) else (float(v),)
 

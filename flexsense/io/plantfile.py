@@ -5,8 +5,8 @@
     [actuator]
     inertia = 2.09e-5          # J_mo, kg m^2
     torque_constant = 0.0406   # k_to, N m / A
-    viscous_friction = 0.0     # B_m, N m s / rad   (optional)
-    coulomb_friction = 0.0     # F_c, N m           (optional)
+    viscous_friction = 0.0     # B_m, N m s / rad   (optional; or per direction:
+    coulomb_friction = 0.0     # F_c, N m            { positive = …, negative = … })
     offset = 0.0               # constant load torque, N m (optional)
     [chain]                    # optional; absent = actuator alone
     inertias = [5.1529e-4, 5.1529e-4, 6.1927e-4]
@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..plant.parameters import Actuator, Chain, ObserverGains, Plant
+from ..plant.parameters import Actuator, Chain, Directional, ObserverGains, Plant, check_nonnegative
 from ..plant.presets import PRESETS
 from .atomic import atomic_write_text
 
@@ -93,7 +93,7 @@ def plant_from_mapping(doc: Mapping[str, Any], *, source: str = "<plant>") -> Pl
                 raise ConfigError(f"{source}: [{table}]: missing required key {key!r}")
         parts[table] = dict(body)
     try:
-        actuator = Actuator(**parts["actuator"])
+        actuator = _actuator(parts["actuator"])
         chain = None
         if "chain" in parts:
             c = parts["chain"]
@@ -107,6 +107,32 @@ def plant_from_mapping(doc: Mapping[str, Any], *, source: str = "<plant>") -> Pl
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
     return Plant(actuator=actuator, chain=chain, observer=observer)
+
+
+def _actuator(body: dict[str, Any]) -> Actuator:
+    """The [actuator] table; a friction may be a table ``{positive, negative}``."""
+    keys = dict(body)
+    for name in ("viscous_friction", "coulomb_friction"):
+        value = keys.get(name)
+        if isinstance(value, Mapping):
+            extra = sorted(set(value) - {"positive", "negative"})
+            missing = sorted({"positive", "negative"} - set(value))
+            if extra or missing:
+                raise ConfigError(
+                    f"actuator.{name}: expected a number or {{ positive = …, negative = … }}, "
+                    f"found the keys {sorted(value)}")
+            pair = (value["positive"], value["negative"])
+            for side, v in zip(("positive", "negative"), pair):
+                check_nonnegative("actuator", f"{name}.{side}", v)
+            keys[name.replace("_friction", "_directions")] = Directional(*map(float, pair))
+            del keys[name]
+    return Actuator(**keys)
+
+
+def _friction(value: float, directions: Directional | None) -> str:
+    if directions is None:
+        return repr(value)
+    return f"{{ positive = {directions.positive!r}, negative = {directions.negative!r} }}"
 
 
 def read_plant(path: str | os.PathLike[str]) -> Plant:
@@ -187,8 +213,8 @@ def plant_to_toml(plant: Plant) -> str:
         "[actuator]",
         f"inertia = {a.inertia!r}",
         f"torque_constant = {a.torque_constant!r}",
-        f"viscous_friction = {a.viscous_friction!r}",
-        f"coulomb_friction = {a.coulomb_friction!r}",
+        f"viscous_friction = {_friction(a.viscous_friction, a.viscous_directions)}",
+        f"coulomb_friction = {_friction(a.coulomb_friction, a.coulomb_directions)}",
         f"offset = {a.offset!r}",
     ]
     if plant.chain is not None:

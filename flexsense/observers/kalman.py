@@ -6,7 +6,9 @@ processes of :mod:`.torque_model` (random walk, integrated or double-integrated 
 walk, harmonic).
 
 Inputs: the motor current (held over each sample), and the Coulomb friction and offset as
-known motor torques (``−F_c sign θ̇ − offset``, the sign taken from the data). Measurement:
+known motor torques (``−F_c sign θ̇ − offset``, the sign taken from the data; F_c± per
+direction when the plant's differ, :meth:`flexsense.plant.Actuator.coulomb_torque`; a
+direction-dependent viscous friction is modelled by its mean B_m). Measurement:
 the encoder position, variance ``q²/12`` for an encoder of resolution q. The current
 sensor's noise σ_i acts as process noise ``k_t σ_i`` on the motor torque, held over the
 sample; the torque states' intensity is ``torque_intensity``. Everything is discretised
@@ -346,7 +348,7 @@ def _inputs(plant: Plant, current: ArrayLike, friction_sign: ArrayLike) -> np.nd
     """(i_m, friction torque) on the last axis: (2,) for one sample, (N, 2) for arrays."""
     act = plant.actuator
     return np.stack(np.broadcast_arrays(
-        current, -act.coulomb_friction * np.asarray(friction_sign) - act.offset), axis=-1)
+        current, -act.coulomb_torque(friction_sign) - act.offset), axis=-1)
 
 
 class SteadyStateKalman:

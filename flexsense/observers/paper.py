@@ -262,7 +262,7 @@ def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: f
     w, a = central_derivatives(theta_f, dt)
     d = nominal.inertia * a - nominal.torque_constant * i_f
     tau_ref = (act.torque_constant * i_f - act.inertia * a - act.viscous_friction * w
-               - act.coulomb_friction * np.sign(w) - act.offset)
+               - act.friction_torque(w) - act.offset)
     # Differentiate the small spring twists, not the absolute angles: eight differences of
     # a position of a few rad would amplify its rounding (1e-16 rad) beyond the signal.
     # Each twist's second derivative is low-passed again by the same zero-phase filter,

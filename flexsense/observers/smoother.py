@@ -110,7 +110,10 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
         u = np.empty((3, b - a))
         u[0] = position
         u[1] = current
-        np.multiply(sign, -act.coulomb_friction, out=u[2])
+        if act.coulomb_asymmetry:
+            u[2] = -act.coulomb_torque(sign)
+        else:  # in place: the common case, and the smoother's throughput
+            np.multiply(sign, -act.coulomb_friction, out=u[2])
         u[2] -= act.offset
         return u
 

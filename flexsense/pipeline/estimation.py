@@ -216,6 +216,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
+        warnings = _model_warnings(plant, options)
+        if warnings:
+            summary["warnings"] = warnings
         if log.preparation:  # what --join / --resample did to the files
             summary["input"] = dict(log.preparation)
         summary.update(_errors(log, names, store, bw, chunk))
@@ -223,6 +226,22 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         store.close()
         raise
     return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)))
+
+
+def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:
+    """What of the plant the chosen estimator does not model (it uses the mean instead)."""
+    act = plant.actuator
+    left_out = []
+    if options.method == "paper" and options.causal:
+        if not act.is_symmetric:
+            left_out.append("the direction-dependent friction (its mean is used)")
+    elif options.method != "paper" and act.viscous_asymmetry:
+        left_out.append(f"the direction-dependent viscous friction (B_m+ = "
+                        f"{act.viscous.positive:.6g}, B_m- = {act.viscous.negative:.6g}; the "
+                        f"mean {act.viscous_friction:.6g} is used)")
+    variant = f"{options.method}{' --causal' if options.causal else ''}"
+    return [f"model: {variant} does not model {what}: an error of the estimate follows it "
+            f"(the zero-phase paper method models both directions)" for what in left_out]
 
 
 def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: str,

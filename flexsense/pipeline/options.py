@@ -37,6 +37,9 @@ class IdentifyOptions:
         Chain, ``model`` method: one stiffness and damping per spring.
     coulomb, offset : bool
         Actuator: fit Coulomb friction / a constant offset (default both).
+    friction : {"symmetric", "asymmetric"}
+        Actuator: one B_m and F_c, or one per direction of motion (the offset is then
+        absorbed by the Coulomb terms).
     bandwidth : float or None
         Zero-phase low-pass of the regressors [rad/s] (None: fs/10).
     current_timing : {"held", "sampled"} or None
@@ -49,11 +52,13 @@ class IdentifyOptions:
     per_spring: bool = False
     coulomb: bool = True
     offset: bool = True
+    friction: str = "symmetric"
     bandwidth: float | None = None
     current_timing: CurrentTiming | None = None
 
     def __post_init__(self) -> None:
         _check_choice("kind", self.kind, ("actuator", "chain"))
+        _check_choice("friction", self.friction, ("symmetric", "asymmetric"))
         _check_choice("method", self.method, ("paper", "corrected", "model"))
         if self.current_timing is not None:
             _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)

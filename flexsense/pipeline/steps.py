@@ -69,7 +69,8 @@ def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
             second, added_inertia=added_inertia,
             current_timing=second.current_timing if timing is None else timing)
         return identify_actuator(plant, run, second=run2, coulomb=options.coulomb,
-                                 offset=options.offset, bandwidth=options.bandwidth)
+                                 offset=options.offset, bandwidth=options.bandwidth,
+                                 friction=options.friction)
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
     require_chain(plant, "chain identification", name=plant_name)

@@ -17,6 +17,7 @@ from .linear import (
 from .parameters import (
     Actuator,
     Chain,
+    Directional,
     ObserverGains,
     Plant,
     check_nonnegative,
@@ -38,7 +39,8 @@ from .simulate import (
 from .symbolic import SymbolicPlant
 
 __all__ = [
-    "Actuator", "Chain", "ObserverGains", "Plant", "check_positive", "check_nonnegative", "require_chain",
+    "Actuator", "Directional", "Chain", "ObserverGains", "Plant", "check_positive",
+    "check_nonnegative", "require_chain",
     "PRESETS", "preset", "interaction_run", "starting_guess",
     "DEFAULT_CURRENT_NOISE", "DEFAULT_ENCODER_RESOLUTION", "ENCODER_COUNTS_PER_REV",
     "Modes", "QuasiStaticCompliance", "discretize_state_space", "mass_damping_stiffness", "modes",

@@ -9,6 +9,14 @@ Motor::
 
     J_m θ̈_m = k_t i_m − B_m θ̇_m − F_c sign(θ̇_m) − offset − τ_ref
 
+With direction-dependent friction (B_m± and F_c± for θ̇_m > 0 and < 0) the friction is
+split into its mean and half its difference, ``B_m = (B_m+ + B_m−)/2``,
+``ΔB_m = (B_m+ − B_m−)/2`` (and alike for F_c)::
+
+    B_m± θ̇_m + F_c± sign(θ̇_m) = B_m θ̇_m + ΔB_m |θ̇_m| + F_c sign(θ̇_m) + ΔF_c |sign θ̇_m|
+
+so every model that knows only the symmetric terms uses the mean values.
+
 Reflected torque (the paper's eq. 11), the torque the motor transmits into the chain::
 
     τ_ref = k_1 (θ_m − θ_1) + c_1 (θ̇_m − θ̇_1)
@@ -24,10 +32,13 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 from ..errors import ConfigError, FlexsenseError
 
-__all__ = ["Actuator", "Chain", "ObserverGains", "Plant", "check_finite", "check_positive",
-           "check_nonnegative", "require_chain"]
+__all__ = ["Actuator", "Directional", "Chain", "ObserverGains", "Plant", "check_finite",
+           "check_positive", "check_nonnegative", "require_chain"]
 
 
 def check_finite(owner: str, name: str, value: object) -> float:
@@ -107,6 +118,39 @@ def check_nonnegative(owner: str, name: str, value: object) -> float:
 
 
 @dataclass(frozen=True)
+class Directional:
+    """A friction value per direction of motion (the plant file's ``{positive, negative}``).
+
+    Parameters
+    ----------
+    positive, negative : float
+        For θ̇_m > 0 and θ̇_m < 0.
+    """
+
+    positive: float
+    negative: float
+
+    @property
+    def mean(self) -> float:
+        """(positive + negative) / 2."""
+        return 0.5 * (self.positive + self.negative)
+
+    @property
+    def asymmetry(self) -> float:
+        """(positive − negative) / 2."""
+        return 0.5 * (self.positive - self.negative)
+
+    def to_dict(self) -> dict[str, float]:
+        """``{"positive": …, "negative": …}``.
+
+        Returns
+        -------
+        dict
+        """
+        return {"positive": self.positive, "negative": self.negative}
+
+
+@dataclass(frozen=True)
 class Actuator:
     """The motor: inertia, torque constant and friction.
 
@@ -117,12 +161,30 @@ class Actuator:
     torque_constant : float
         Torque constant k_t (nominal k_to) [N·m/A], > 0.
     viscous_friction : float, optional
-        Viscous friction B_m [N·m·s/rad], >= 0.
+        Viscous friction B_m [N·m·s/rad], >= 0: the mean of the two directions when they
+        differ (see the module notes).
     coulomb_friction : float, optional
-        Coulomb friction F_c [N·m], >= 0.
+        Coulomb friction F_c [N·m], >= 0, likewise.
     offset : float, optional
         Constant load torque on the motor [N·m] (gravity, bias of the current sensor
         referred to torque); enters the motor equation with a minus sign.
+    viscous_directions, coulomb_directions : Directional, optional
+        Per-direction values B_m± and F_c± (each >= 0), when they differ: then
+        ``viscous_friction`` / ``coulomb_friction`` are their mean (set from them; a
+        different number given as well is refused). :meth:`with_directions` takes pairs.
+
+    Raises
+    ------
+    ConfigError
+        A value that is not finite, a negative or non-positive one where it must not be,
+        or a friction given both as a number and per direction with another mean.
+
+    Examples
+    --------
+    >>> from flexsense import Actuator
+    >>> act = Actuator.with_directions(95.15, 1.0, viscous=(166.7, 240.4), coulomb=(20.14, 20.63))
+    >>> act.viscous.negative, round(act.viscous_friction, 2), act.is_symmetric
+    (240.4, 203.55, False)
     """
 
     inertia: float
@@ -130,6 +192,102 @@ class Actuator:
     viscous_friction: float = 0.0
     coulomb_friction: float = 0.0
     offset: float = 0.0
+    viscous_directions: Directional | None = None
+    coulomb_directions: Directional | None = None
+
+    @classmethod
+    def with_directions(cls, inertia: float, torque_constant: float, *,
+                        viscous: float | tuple[float, float] | Directional = 0.0,
+                        coulomb: float | tuple[float, float] | Directional = 0.0,
+                        offset: float = 0.0) -> Actuator:
+        """An actuator from per-direction friction values (a number: both directions).
+
+        Parameters
+        ----------
+        inertia, torque_constant : float
+        viscous, coulomb : float, (positive, negative) or Directional
+        offset : float, optional
+
+        Returns
+        -------
+        Actuator
+
+        Raises
+        ------
+        ConfigError
+            As the constructor; a direction's value that is negative is named.
+        """
+        b, f = _directional("viscous_friction", viscous), _directional("coulomb_friction", coulomb)
+        return cls(inertia, torque_constant, offset=offset,
+                   viscous_directions=None if b.positive == b.negative else b,
+                   coulomb_directions=None if f.positive == f.negative else f,
+                   viscous_friction=b.positive if b.positive == b.negative else 0.0,
+                   coulomb_friction=f.positive if f.positive == f.negative else 0.0)
+
+    @property
+    def viscous(self) -> Directional:
+        """B_m per direction."""
+        v = self.viscous_friction
+        return self.viscous_directions or Directional(v, v)
+
+    @property
+    def coulomb(self) -> Directional:
+        """F_c per direction."""
+        f = self.coulomb_friction
+        return self.coulomb_directions or Directional(f, f)
+
+    @property
+    def viscous_asymmetry(self) -> float:
+        """ΔB_m = (B_m+ − B_m−)/2 (0 when symmetric)."""
+        return self.viscous.asymmetry
+
+    @property
+    def coulomb_asymmetry(self) -> float:
+        """ΔF_c = (F_c+ − F_c−)/2 (0 when symmetric)."""
+        return self.coulomb.asymmetry
+
+    @property
+    def is_symmetric(self) -> bool:
+        """Whether the friction is the same in both directions."""
+        return self.viscous_asymmetry == 0.0 and self.coulomb_asymmetry == 0.0
+
+    def coulomb_torque(self, sign: ArrayLike) -> np.ndarray:
+        """``F_c sign θ̇ + ΔF_c |sign θ̇|`` [N·m]: F_c+ or −F_c− by the direction of motion
+        (a filtered sign in between), the Coulomb torque opposing it.
+
+        Parameters
+        ----------
+        sign : array_like
+            sign(θ̇_m), or a filtered sign.
+
+        Returns
+        -------
+        ndarray
+        """
+        s = np.asarray(sign, dtype=float)
+        if self.coulomb_asymmetry:
+            return self.coulomb_friction * s + self.coulomb_asymmetry * np.abs(s)
+        return self.coulomb_friction * s
+
+    def friction_torque(self, velocity: ArrayLike) -> np.ndarray:
+        """The motor's friction outside its linear model, :meth:`coulomb_torque` of
+        ``sign θ̇`` plus the direction-dependent viscous part ``ΔB_m |θ̇|`` [N·m] (the mean
+        ``B_m θ̇`` is in the linear model), opposing the motion.
+
+        Parameters
+        ----------
+        velocity : array_like
+            θ̇_m [rad/s] (an estimate).
+
+        Returns
+        -------
+        ndarray
+        """
+        v = np.asarray(velocity, dtype=float)
+        out = self.coulomb_torque(np.sign(v))
+        if self.viscous_asymmetry:
+            out = out + self.viscous_asymmetry * np.abs(v)
+        return out
 
     def __post_init__(self) -> None:
         o = "actuator"
@@ -144,6 +302,35 @@ class Actuator:
             self, "coulomb_friction", check_nonnegative(o, "coulomb_friction", self.coulomb_friction)
         )
         object.__setattr__(self, "offset", check_finite(o, "offset", self.offset))
+        for name in ("viscous", "coulomb"):
+            given: Directional | None = getattr(self, f"{name}_directions")
+            if given is None:
+                continue
+            if not isinstance(given, Directional):
+                raise ConfigError(f"{o}.{name}_directions: expected a Directional, found "
+                                  f"{given!r}")
+            both = _directional(f"{name}_friction", given)
+            number = getattr(self, f"{name}_friction")
+            if number not in (0.0, both.mean):
+                raise ConfigError(
+                    f"{o}.{name}_friction: given twice, as the number {number!r} and per "
+                    f"direction {both.to_dict()} (mean {both.mean!r}); give one of the two")
+            object.__setattr__(self, f"{name}_friction", both.mean)
+            object.__setattr__(self, f"{name}_directions", both)
+
+
+def _directional(name: str, value: float | tuple[float, float] | Directional) -> Directional:
+    if isinstance(value, Directional):
+        pair: tuple[object, object] = (value.positive, value.negative)
+    elif isinstance(value, tuple):
+        if len(value) != 2:
+            raise ConfigError(f"actuator.{name}: expected a number or (positive, negative), "
+                              f"found {len(value)} values")
+        pair = value
+    else:
+        pair = (value, value)
+    return Directional(check_nonnegative("actuator", f"{name}.positive", pair[0]),
+                       check_nonnegative("actuator", f"{name}.negative", pair[1]))
 
 
 def _per_spring(name: str, value: object, n: int, rule: Callable[[str, str, object], float]

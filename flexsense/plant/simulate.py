@@ -5,6 +5,8 @@ position is sampled at ``t_k``; the current of row k is the one applied (held, z
 hold) over ``[t_k, t_k+1)``; external torques are held over the same interval at their
 value at ``t_k``. The linear part is discretised exactly (matrix exponential), so the
 simulation is exact for held inputs; Coulomb friction is a held torque chosen implicitly
+(per direction when it differs; a direction-dependent viscous friction adds its
+asymmetric part as a torque held at its start-of-interval value, first order in dt)
 (see :func:`flexsense.plant.symbolic.sampled_loop`).
 
 The per-sample recursion runs inside CasADi's virtual machine over blocks of samples
@@ -223,7 +225,8 @@ class SimulationResult(Record):
     tau_ext : ndarray, shape (N, n)
         External torque on each mass held over ``[t_k, t_k+1)`` [N·m].
     friction : ndarray, shape (N,)
-        Coulomb torque on the motor held over ``[t_k, t_k+1)`` [N·m].
+        Coulomb torque on the motor held over ``[t_k, t_k+1)`` [N·m], with the
+        direction-dependent part of the viscous friction when there is one.
     plant : Plant
     fs : float
         Sampling rate [Hz].
@@ -375,17 +378,19 @@ def simulate(
     nx = 2 * plant.n_dof
     tau = _external_array(external, t, n)
 
+    act = plant.actuator
     a, b = state_matrices(plant)
     ad, bd = discretize_state_space(a, b, dt)
     bm = bd[:, 0] / plant.actuator.torque_constant  # a unit torque on the motor, held
     if loop is None:
         law = LoopLaw(0.0, 0.0, math.inf, 0.0, measurement.encoder_resolution,
-                      plant.actuator.coulomb_friction, plant.actuator.offset)
+                      act.coulomb_friction, act.offset, act.coulomb_asymmetry,
+                      act.viscous_asymmetry)
         theta_ref = omega_ref = np.zeros(n_samples)
     else:
         law = LoopLaw(loop.kp, loop.kd, loop.i_max, math.exp(-loop.velocity_filter * dt),
-                      measurement.encoder_resolution, plant.actuator.coulomb_friction,
-                      plant.actuator.offset)
+                      measurement.encoder_resolution, act.coulomb_friction, act.offset,
+                      act.coulomb_asymmetry, act.viscous_asymmetry)
         theta_ref, omega_ref = _rigid_reference(
             i_ff, plant.actuator.torque_constant / plant.total_inertia, dt
         )

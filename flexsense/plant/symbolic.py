@@ -179,9 +179,12 @@ class LoopLaw:
     quantum : float
         Encoder resolution [rad]; 0 for an exact position measurement.
     coulomb : float
-        Coulomb friction F_c [N·m].
+        Coulomb friction F_c [N·m] (the mean of the two directions).
     offset : float
         Constant load torque on the motor [N·m].
+    coulomb_asymmetry, viscous_asymmetry : float, optional
+        ΔF_c and ΔB_m, half the difference positive − negative direction (0: symmetric;
+        :class:`flexsense.plant.Actuator`).
     """
 
     kp: float
@@ -191,6 +194,8 @@ class LoopLaw:
     quantum: float
     coulomb: float
     offset: float
+    coulomb_asymmetry: float = 0.0
+    viscous_asymmetry: float = 0.0
 
     @property
     def closed(self) -> bool:
@@ -215,9 +220,12 @@ def sampled_loop(
         x⁺    = Ad x + Bd (i, τ_ext) − offset · b_m + F · b_m          (ZOH step)
 
     with the Coulomb torque ``F`` held over the interval and chosen implicitly: the
-    torque in [−F_c, F_c] that brings the motor velocity at the end of the interval
+    torque in [−F_c+, F_c−] that brings the motor velocity at the end of the interval
     closest to zero (time-stepping treatment of dry friction: the motor sticks without
-    chatter and slides with F = −F_c sign(θ̇_m) otherwise).
+    chatter and slides with F = −F_c± sign(θ̇_m) otherwise). The direction-dependent part
+    of the viscous friction, ``−ΔB_m |θ̇_m|``, is a torque held over the interval at its
+    value at the start (first order in dt; the symmetric part B_m is in Ad, exact); it is
+    included in ``F``.
 
     Parameters
     ----------
@@ -259,13 +267,19 @@ def sampled_loop(
     u = ca.vertcat(i_cmd, w[3:])
     bm = ca.DM(motor_torque)
     x_free = ca.DM(ad) @ x + ca.DM(bd) @ u - law.offset * bm
+    viscous = ca.SX(0.0)
+    if law.viscous_asymmetry != 0.0:
+        viscous = -law.viscous_asymmetry * ca.fabs(x[size])
+        x_free = x_free + viscous * bm
     if law.coulomb > 0.0:
         b_omega = float(motor_torque[size])
         f_stick = -x_free[size] / b_omega
-        fric = ca.fmin(ca.fmax(f_stick, -law.coulomb), law.coulomb)
+        fric = ca.fmin(ca.fmax(f_stick, -(law.coulomb + law.coulomb_asymmetry)),
+                       law.coulomb - law.coulomb_asymmetry)
         x_next = x_free + fric * bm
+        fric = fric + viscous
     else:
-        fric = ca.SX(0.0)
+        fric = viscous
         x_next = x_free
     step = ca.Function("step", [z, w], [ca.vertcat(x_next, theta_q, vel_new), i_cmd, fric])
     return step.mapaccum("block", block, [0], [0])
