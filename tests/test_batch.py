@@ -187,6 +187,8 @@ def test_job_names_never_leave_the_output_folder(tmp_path, cli, name, logs):
     ('plant = "table1"\n[job.a]\nplant = "table1"\n', "log"),
     ('plant = "table1"\n', "no jobs"),
     ('plant = "table1"\n[job.a]\nlog = "x.csv"\n[job.a.estimate]\nmethod = "magic"\n', "method"),
+    ('plant = "table1"\n[job.a]\nlog = "x.csv"\n[job.a.identify-actuator]\nfriction = "sideways"\n',
+     "friction"),
 ])
 def test_bad_jobs_files_are_one_line_exit_3(tmp_path, cli, body, field):
     jobs = _jobs_file(tmp_path, body)

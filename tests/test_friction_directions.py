@@ -202,3 +202,19 @@ def test_emps_asymmetric_reference_values(cli, tmp_path):
 def test_symmetric_plants_write_and_read_as_before():
     text = plant_to_toml(preset("table1"))
     assert "viscous_friction = 5e-05" in text and "positive" not in text
+
+
+def test_batch_jobs_fit_friction_per_direction_like_the_command(cli, tmp_path):
+    true = dataclasses.replace(BASE, actuator=ASYM)
+    log = tmp_path / "both.csv"
+    write_log(log, log_from_simulation(_both_ways(true, 0)))
+    jobs = tmp_path / "jobs.toml"
+    jobs.write_text(f'plant = "table1-actuator"\nsteps = ["identify-actuator"]\n'
+                    f'[identify-actuator]\nfriction = "asymmetric"\n[job.a]\nlog = "{log}"\n')
+    r = cli("batch", "--jobs", jobs, "--out", tmp_path / "out", "--workers", "1")
+    assert r.code == 0, r.err
+    single = cli("identify", "actuator", "--plant", "table1-actuator", log, "--friction",
+                 "asymmetric", "--json")
+    want = json.loads(single.out)["parameters"]
+    doc = json.loads((tmp_path / "out" / "a.json").read_text())
+    assert doc["result"]["identify-actuator"]["parameters"] == want
