@@ -216,5 +216,7 @@ def test_batch_jobs_fit_friction_per_direction_like_the_command(cli, tmp_path):
     single = cli("identify", "actuator", "--plant", "table1-actuator", log, "--friction",
                  "asymmetric", "--json")
     want = json.loads(single.out)["parameters"]
-    doc = json.loads((tmp_path / "out" / "a.json").read_text())
-    assert doc["result"]["identify-actuator"]["parameters"] == want
+    got = json.loads((tmp_path / "out" / "a.json").read_text())["result"]["identify-actuator"]
+    # the same to the solver's last digits (its state differs between processes: 1e-15)
+    for name, value in want.items():
+        assert got["parameters"][name] == pytest.approx(value, rel=1e-9), name

@@ -93,7 +93,7 @@ def chain_sensitivities(plant: Plant, omega: np.ndarray) -> np.ndarray:
     p0 = parameter_vector(plant)
     s = ca.SX.sym("s", 2)  # multipliers of the stiffness and damping profiles
     p = ca.vertcat(ca.DM(p0[: 3 + n]), s[0] * ca.DM(p0[3 + n: 3 + 2 * n]),
-                   s[1] * ca.DM(p0[3 + 2 * n:]))
+                   s[1] * ca.DM(p0[3 + 2 * n: 3 + 3 * n]), ca.DM(p0[3 + 3 * n:]))
     a, b = sym.state_space(p)
     b = b[:, 0]
     size = n + 1

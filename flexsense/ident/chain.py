@@ -65,7 +65,8 @@ from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_chain", "rigid_fit", "reflected_torque", "excitation_report",
-           "rigid_mode_report", "correction_factors", "chain_response", "MAX_RESONANT_ENERGY"]
+           "rigid_mode_report", "correction_factors", "chain_response", "MAX_RESONANT_ENERGY",
+           "require_free_chain"]
 
 MAX_RESONANT_ENERGY = 0.01
 
@@ -202,8 +203,8 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
     Raises
     ------
     IdentificationError
-        The log excites the resonances, the regressors are rank-deficient, or the
-        solver fails.
+        The log excites the resonances, the regressors are rank-deficient, the solver
+        fails, or the chain has friction to the frame (not modelled here).
 
     Examples
     --------
@@ -217,9 +218,31 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
     >>> bool(abs(result.parameters["stiffness"][0] / 1.2 - 1) < 0.01)
     True
     """
+    require_free_chain(plant)
     bw = default_bandwidth(run.fs, plant=plant) if bandwidth is None else bandwidth
     sig = motor_signals(run, bw)
     return rigid_fit(plant, sig, method=method, highpass=highpass)
+
+
+def require_free_chain(plant: Plant) -> None:
+    """Refuse a chain with friction to the frame: the chain identifications (eq. 33–35 and
+    the output-error fit) model the paper's free chain, and a mass's ground friction would
+    come out in its k and c.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Raises
+    ------
+    IdentificationError
+        When a chain mass has ``ground_damping``.
+    """
+    if plant.chain is not None and not plant.chain.is_free:
+        raise IdentificationError(
+            f"the plant's chain has friction to the frame (ground_damping "
+            f"{list(plant.chain.ground_damping)}), which the chain identifications do not "
+            f"model yet: its k and c would be biased; identify with ground_damping = 0")
 
 
 def _regression(total: float, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float

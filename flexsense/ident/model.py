@@ -35,7 +35,13 @@ import numpy as np
 from ..errors import IdentificationError
 from ..io.log import Log
 from ..plant.parameters import Chain, Plant, require_chain
-from .chain import MAX_RESONANT_ENERGY, reflected_torque, rigid_fit, rigid_mode_report
+from .chain import (
+    MAX_RESONANT_ENERGY,
+    reflected_torque,
+    require_free_chain,
+    rigid_fit,
+    rigid_mode_report,
+)
 from .regressors import default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -181,6 +187,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     True
     """
     chain = require_chain(plant, "chain identification")
+    require_free_chain(plant)
     n = chain.n
     bw = default_bandwidth(run.fs, plant=plant, current=run.current) if bandwidth is None else bandwidth
     sig = motor_signals(run, bw)

@@ -12,6 +12,7 @@
     inertias = [5.1529e-4, 5.1529e-4, 6.1927e-4]
     stiffness = 1.2            # one value (uniform) or a list of n
     damping = 0.004            # one value or a list of n
+    ground_damping = 0.0       # viscous friction of each mass to the frame (optional)
     [observer]                 # optional
     g_dist = 100.0             # rad/s
     g_ref = 100.0              # rad/s
@@ -41,7 +42,7 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # table: (required keys, optional keys)
     "actuator": (("inertia", "torque_constant"),
                  ("viscous_friction", "coulomb_friction", "offset")),
-    "chain": (("inertias", "stiffness", "damping"), ()),
+    "chain": (("inertias", "stiffness", "damping"), ("ground_damping", "ground_coulomb")),
     "observer": ((), ("g_dist", "g_ref")),
 }
 
@@ -101,12 +102,22 @@ def plant_from_mapping(doc: Mapping[str, Any], *, source: str = "<plant>") -> Pl
                 raise ConfigError(
                     f"chain.inertias: expected a list of inertias, found {c['inertias']!r}"
                 )
+            _not_yet(c.get("ground_coulomb", 0.0))
             chain = Chain(inertias=tuple(c["inertias"]), stiffness=c["stiffness"],
-                          damping=c["damping"])
+                          damping=c["damping"], ground_damping=c.get("ground_damping", 0.0))
         observer = ObserverGains(**parts.get("observer", {}))
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
     return Plant(actuator=actuator, chain=chain, observer=observer)
+
+
+def _not_yet(ground_coulomb: object) -> None:
+    """``ground_coulomb`` is in the contract; only its default, 0, is modelled so far."""
+    values = ground_coulomb if isinstance(ground_coulomb, list) else [ground_coulomb]
+    if any(v != 0 for v in values):
+        raise ConfigError(
+            f"chain.ground_coulomb: Coulomb friction of the chain masses to the frame is not "
+            f"modelled yet (found {ground_coulomb!r}); give 0, or model it as ground_damping")
 
 
 def _actuator(body: dict[str, Any]) -> Actuator:
@@ -226,6 +237,8 @@ def plant_to_toml(plant: Plant) -> str:
             f"stiffness = {_value(c.stiffness)}",
             f"damping = {_value(c.damping)}",
         ]
+        if not c.is_free:
+            lines.append(f"ground_damping = {_value(c.ground_damping)}")
     lines += ["", "[observer]", f"g_dist = {plant.observer.g_dist!r}",
               f"g_ref = {plant.observer.g_ref!r}"]
     return "\n".join(lines) + "\n"

@@ -239,9 +239,12 @@ def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:
         left_out.append(f"the direction-dependent viscous friction (B_m+ = "
                         f"{act.viscous.positive:.6g}, B_m- = {act.viscous.negative:.6g}; the "
                         f"mean {act.viscous_friction:.6g} is used)")
+    if options.method == "paper" and plant.chain is not None and not plant.chain.is_free:
+        left_out.append("the chain's friction to the frame (ground_damping; the paper's "
+                        "chain is free)")
     variant = f"{options.method}{' --causal' if options.causal else ''}"
-    return [f"model: {variant} does not model {what}: an error of the estimate follows it "
-            f"(the zero-phase paper method models both directions)" for what in left_out]
+    return [f"model: {variant} does not model {what}: an error of the estimate follows it"
+            for what in left_out]
 
 
 def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: str,

@@ -43,8 +43,9 @@ Boundary = Literal["free", "clamped"]
 def parameter_names(n_masses: int) -> tuple[str, ...]:
     """Names of the entries of the parameter vector ``p`` for a chain of ``n_masses``.
 
-    ``p = (J_m, k_t, B_m, J_1..J_n, k_1..k_n, c_1..c_n)``; the first three use the TOML
-    names ``inertia``, ``torque_constant``, ``viscous_friction``.
+    ``p = (J_m, k_t, B_m, J_1..J_n, k_1..k_n, c_1..c_n, g_1..g_n)``, g_i the viscous
+    friction of mass i to the frame; the first three use the TOML names ``inertia``,
+    ``torque_constant``, ``viscous_friction``.
 
     Parameters
     ----------
@@ -52,7 +53,7 @@ def parameter_names(n_masses: int) -> tuple[str, ...]:
 
     Returns
     -------
-    tuple of str, length 3 + 3n
+    tuple of str, length 3 + 4n
     """
     n = int(n_masses)
     return (
@@ -60,11 +61,12 @@ def parameter_names(n_masses: int) -> tuple[str, ...]:
         + tuple(f"J_{i}" for i in range(1, n + 1))
         + tuple(f"k_{i}" for i in range(1, n + 1))
         + tuple(f"c_{i}" for i in range(1, n + 1))
+        + tuple(f"g_{i}" for i in range(1, n + 1))
     )
 
 
 def parameter_vector(plant: Plant) -> np.ndarray:
-    """The parameter vector ``p`` of ``plant``, shape (3 + 3n,), ordered as :func:`parameter_names`.
+    """The parameter vector ``p`` of ``plant``, shape (3 + 4n,), ordered as :func:`parameter_names`.
 
     Parameters
     ----------
@@ -72,14 +74,15 @@ def parameter_vector(plant: Plant) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (3 + 3n,)
+    ndarray, shape (3 + 4n,)
     """
     a = plant.actuator
     head = [a.inertia, a.torque_constant, a.viscous_friction]
     if plant.chain is None:
         return np.array(head)
     c = plant.chain
-    return np.array(head + list(c.inertias) + list(c.stiffness) + list(c.damping))
+    return np.array(head + list(c.inertias) + list(c.stiffness) + list(c.damping)
+                    + list(c.ground_damping))
 
 
 def _spring_matrix(values: np.ndarray, size: int) -> np.ndarray:
@@ -96,7 +99,8 @@ def _spring_matrix(values: np.ndarray, size: int) -> np.ndarray:
 def mass_damping_stiffness(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mass, damping and stiffness matrices M, D, K, each shape (n+1, n+1).
 
-    ``M q̈ + D q̇ + K q = e_0 k_t i_m + [0; τ_ext]``; D holds B_m at (0, 0).
+    ``M q̈ + D q̇ + K q = e_0 k_t i_m + [0; τ_ext]``; D holds B_m at (0, 0) and the
+    masses' viscous friction to the frame g_i on its diagonal.
 
     Parameters
     ----------
@@ -114,6 +118,7 @@ def mass_damping_stiffness(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.nda
     else:
         k = _spring_matrix(np.asarray(plant.chain.stiffness), size)
         d = _spring_matrix(np.asarray(plant.chain.damping), size)
+        d[1:, 1:] += np.diag(plant.chain.ground_damping)
     d[0, 0] += plant.actuator.viscous_friction
     return m, d, k
 
@@ -216,7 +221,7 @@ class Modes(Record):
     shapes : ndarray, shape (n_dof, n)
         Mass-normalised mode shapes as columns (φᵀ M φ = 1), signed so that the last
         mass moves positively. ``n_dof`` is n + 1 for ``free`` and n for ``clamped``.
-    sensitivity : ndarray, shape (n, 3 + 3n)
+    sensitivity : ndarray, shape (n, 3 + 4n)
         ∂ω/∂p with respect to :func:`parameter_vector` [rad/s per unit of p].
     boundary : {"free", "clamped"}
         ``free``: the motor is free (current-driven, the open-loop resonances);

@@ -333,12 +333,12 @@ def _directional(name: str, value: float | tuple[float, float] | Directional) ->
                        check_nonnegative("actuator", f"{name}.negative", pair[1]))
 
 
-def _per_spring(name: str, value: object, n: int, rule: Callable[[str, str, object], float]
-                ) -> tuple[float, ...]:
+def _per_spring(name: str, value: object, n: int, rule: Callable[[str, str, object], float],
+                each: str = "one per spring") -> tuple[float, ...]:
     if isinstance(value, (list, tuple)):
         if len(value) != n:
             raise ConfigError(
-                f"chain.{name}: expected one value or a list of {n} (one per spring, as "
+                f"chain.{name}: expected one value or a list of {n} ({each}, as "
                 f"many as inertias), found a list of {len(value)}"
             )
         return tuple(rule("chain", f"{name}[{i}]", v) for i, v in enumerate(value))
@@ -358,10 +358,13 @@ class Chain:
         mass i−1 (0 = motor) to mass i.
     damping : float or sequence of float
         c_1..c_n [N·m·s/rad], each >= 0; one value means uniform.
+    ground_damping : float or sequence of float, optional
+        g_1..g_n [N·m·s/rad], each >= 0: viscous friction of mass i to the frame
+        (``−g_i θ̇_i`` on mass i; default 0, the paper's free chain).
 
     Attributes
     ----------
-    inertias, stiffness, damping : tuple of float, length n
+    inertias, stiffness, damping, ground_damping : tuple of float, length n
         Always one value per mass or spring, whatever was given (see :attr:`is_uniform`).
 
     Raises
@@ -380,9 +383,11 @@ class Chain:
     inertias: tuple[float, ...]
     stiffness: tuple[float, ...]
     damping: tuple[float, ...]
+    ground_damping: tuple[float, ...]
 
     def __init__(self, inertias: Sequence[float], stiffness: float | Sequence[float],
-                 damping: float | Sequence[float]) -> None:
+                 damping: float | Sequence[float],
+                 ground_damping: float | Sequence[float] = 0.0) -> None:
         if not isinstance(inertias, (list, tuple)) or len(inertias) == 0:
             raise ConfigError(
                 f"chain.inertias: expected a non-empty list of inertias, found {inertias!r}"
@@ -392,11 +397,18 @@ class Chain:
         object.__setattr__(self, "inertias", j)
         object.__setattr__(self, "stiffness", _per_spring("stiffness", stiffness, n, check_positive))
         object.__setattr__(self, "damping", _per_spring("damping", damping, n, check_nonnegative))
+        object.__setattr__(self, "ground_damping", _per_spring(
+            "ground_damping", ground_damping, n, check_nonnegative, "one per mass"))
 
     @property
     def n(self) -> int:
         """Number of lumped masses."""
         return len(self.inertias)
+
+    @property
+    def is_free(self) -> bool:
+        """Whether no mass has friction to the frame (the paper's chain)."""
+        return not any(self.ground_damping)
 
     @property
     def total_inertia(self) -> float:

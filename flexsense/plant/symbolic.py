@@ -1,7 +1,7 @@
 """Symbolic multi-mass model in CasADi: the only modelling code that imports casadi.
 
 :class:`SymbolicPlant` holds, for a chain of n masses, ``casadi.Function`` objects of the
-parameter vector ``p = (J_m, k_t, B_m, J_1..J_n, k_1..k_n, c_1..c_n)`` (see
+parameter vector ``p = (J_m, k_t, B_m, J_1..J_n, k_1..k_n, c_1..c_n, g_1..g_n)`` (see
 :func:`flexsense.plant.linear.parameter_names`):
 
 - ``matrices(p) -> (M, D, K)`` and ``state_space(p) -> (A, B)`` with inputs
@@ -67,12 +67,12 @@ class SymbolicPlant:
         self.p = p
         jm, kt, bm = p[0], p[1], p[2]
         j, k, c = p[3 : 3 + n], p[3 + n : 3 + 2 * n], p[3 + 2 * n : 3 + 3 * n]
+        g = p[3 + 3 * n : 3 + 4 * n]  # viscous friction of each mass to the frame
         size = n + 1
         m_diag = ca.vertcat(jm, j)
         m = ca.diag(m_diag)
         kk = _spring_matrix(k, size)
-        dd = _spring_matrix(c, size)
-        dd[0, 0] += bm
+        dd = _spring_matrix(c, size) + ca.diag(ca.vertcat(bm, g))
         minv = ca.diag(1.0 / m_diag)
         a = ca.blockcat(
             [[ca.SX.zeros(size, size), ca.SX.eye(size)], [-minv @ kk, -minv @ dd]]
@@ -138,7 +138,7 @@ class SymbolicPlant:
 
         Parameters
         ----------
-        p : ndarray, shape (3 + 3n,)
+        p : ndarray, shape (3 + 4n,)
             Parameter vector.
         guess : Modes
             Starting point (e.g. :func:`flexsense.plant.linear.modes`); only its
