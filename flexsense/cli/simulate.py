@@ -9,6 +9,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..excitation import chirp, multisine, prbs
 from ..io import load_plant, log_from_simulation, read_signal, write_log
+from ..io.log import sensor_springs
 from ..plant import Measurement, PositionLoop, TorqueProfile, simulate
 from .common import emit_json, positive_float, say
 
@@ -72,6 +73,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="'default': 16384 counts/rev encoder and 1 mA current noise; "
                    "'none': exact data (default: default)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
+    p.add_argument("--sensors", type=lambda text: [w.strip() for w in text.split(",") if w.strip()],
+                   default=[], metavar="shaft_torque_1,...",
+                   help="extra measured columns to write (ideal transducers): shaft_torque_i")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--out", required=True, metavar="LOG.csv", help="log to write")
     p.set_defaults(run=run)
@@ -105,13 +109,14 @@ def run(args: argparse.Namespace) -> int:
                 f"--ext-torque: mass {prof.mass} does not exist; the plant has "
                 f"{plant.n_masses} chain mass(es)"
             )
+    sensor_springs(args.sensors, plant.n_masses, "--sensors")  # before the work is done
     if args.speed and args.loop != "position":
         raise ConfigError("--speed needs --loop position")
     loop = PositionLoop.for_plant(plant, velocity_bias=args.speed) if args.loop == "position" else None
     meas = Measurement.exact() if args.noise == "none" else Measurement()
     result = simulate(plant, current, fs, external=tuple(args.ext_torque), loop=loop,
                       measurement=meas, seed=args.seed)
-    write_log(args.out, log_from_simulation(result, source=args.out))
+    write_log(args.out, log_from_simulation(result, source=args.out, sensors=args.sensors))
     summary = {"out": args.out, "n_samples": int(result.time.size), "fs": float(fs),
                "duration": float(result.time[-1]), "loop": args.loop, "noise": args.noise,
                "seed": args.seed, "n_masses": plant.n_masses}

@@ -3,7 +3,9 @@
 A log is a table with named columns: a comma-separated text file with one header row
 (plain, or gzip-compressed as ``.csv.gz``) or a Parquet file (:mod:`.tables` reads all
 three). Required columns: ``time`` [s], ``current`` [A], ``position`` [rad]; optional
-``velocity`` [rad/s]; ground-truth columns start with ``true_`` and are never read by
+``velocity`` [rad/s]; sensors beside the motor's: ``shaft_torque_i`` [N·m], a torque
+transducer on spring i (:data:`SENSOR_COLUMN`; compared with the estimate of that shaft's
+torque, never fed to the estimators yet); ground-truth columns start with ``true_`` and are never read by
 estimators; other columns are ignored. A UTF-8 byte-order mark and Windows line endings
 are accepted; columns may come in any order. ``columns`` maps the canonical names to the
 file's own (``{"time": "t", "position": "qm"}``) and ``units`` scales them to SI
@@ -14,7 +16,8 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
@@ -22,7 +25,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..errors import DataError
+from ..errors import ConfigError, DataError
 from ..plant.simulate import SimulationResult
 from ..records import Record
 from .merge import JoinSpec, ResampleSpec, Table, check_increasing, prepare
@@ -41,6 +44,8 @@ __all__ = [
     "sampling_report",
     "SamplingReport",
     "ColumnPlan",
+    "SENSOR_COLUMN",
+    "sensor_springs",
     "check_jitter",
     "check_sample_count",
 ]
@@ -49,6 +54,8 @@ REQUIRED = ("time", "current", "position")
 OPTIONAL = ("velocity",)
 MIN_SAMPLES = 100
 MAX_JITTER = 0.01
+#: A torque transducer's column: ``shaft_torque_i`` on spring i (joining mass i−1 to i).
+SENSOR_COLUMN = re.compile(r"^shaft_torque_(\d+)$")
 
 UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType(
     {
@@ -87,6 +94,8 @@ class Log:
         Motor velocity [rad/s] when logged.
     truth : mapping of str to ndarray, optional
         ``true_*`` columns (simulator ground truth), never used by estimators.
+    sensors : mapping of str to ndarray, optional
+        Measured columns beside the motor's, by name: ``shaft_torque_i`` [N·m].
     source : str, optional
         Where the log came from (file name), for messages.
     columns : tuple of str, optional
@@ -131,6 +140,7 @@ class Log:
     position: np.ndarray
     velocity: np.ndarray | None = None
     truth: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
+    sensors: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
     source: str = "<memory>"
     columns: tuple[str, ...] = ()
     current_timing: CurrentTiming = "held"
@@ -185,7 +195,8 @@ class Log:
         return replace(self, time=self.time[rows], current=self.current[rows],
                        position=self.position[rows],
                        velocity=None if self.velocity is None else self.velocity[rows],
-                       truth=MappingProxyType({k: v[rows] for k, v in self.truth.items()}))
+                       truth=MappingProxyType({k: v[rows] for k, v in self.truth.items()}),
+                       sensors=MappingProxyType({k: v[rows] for k, v in self.sensors.items()}))
 
 
 @dataclass(frozen=True)
@@ -364,7 +375,8 @@ class ColumnPlan:
         -------
         bool
         """
-        return name in self.file_name.values() or (self.truth and name.startswith("true_"))
+        return (name in self.file_name.values() or bool(SENSOR_COLUMN.match(name))
+                or (self.truth and name.startswith("true_")))
 
     def canonical(self, data: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The file's columns under canonical names, in SI units (truth columns as they are).
@@ -383,7 +395,8 @@ class ColumnPlan:
             if self.file_name[canon] in data:
                 v = data[self.file_name[canon]]
                 cols[canon] = v * self.scale[canon] if canon in self.scale else v
-        cols.update({nm: v for nm, v in data.items() if nm.startswith("true_")})
+        cols.update({nm: v for nm, v in data.items()
+                     if nm.startswith("true_") or SENSOR_COLUMN.match(nm)})
         return cols
 
 
@@ -495,6 +508,7 @@ def read_log(
         position=cols["position"],
         velocity=cols.get("velocity"),
         truth=MappingProxyType({nm: v for nm, v in cols.items() if nm.startswith("true_")}),
+        sensors=MappingProxyType({nm: v for nm, v in cols.items() if SENSOR_COLUMN.match(nm)}),
         source=source,
         columns=tuple(names),
         preparation=MappingProxyType(report),
@@ -532,7 +546,39 @@ def read_signal(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     return data["time"], data["current"]
 
 
-def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>") -> Log:
+def sensor_springs(names: Sequence[str], n_springs: int, where: str) -> dict[str, int]:
+    """The spring of each ``shaft_torque_i`` name, checked against the plant's springs.
+
+    Parameters
+    ----------
+    names : sequence of str
+    n_springs : int
+        Springs of the plant (its chain masses).
+    where : str
+        The option or file, for the message.
+
+    Returns
+    -------
+    dict of str to int
+
+    Raises
+    ------
+    ConfigError
+        A name that is not ``shaft_torque_i`` of one of the springs.
+    """
+    out = {}
+    for name in names:
+        match = SENSOR_COLUMN.match(name)
+        if match is None or not 1 <= int(match.group(1)) <= n_springs:
+            have = f"shaft_torque_1..{n_springs}" if n_springs else "none (no chain)"
+            raise ConfigError(f"{where}: {name!r} is not a torque transducer of this plant; "
+                              f"its springs have {have}")
+        out[name] = int(match.group(1))
+    return out
+
+
+def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>",
+                        sensors: Sequence[str] = ()) -> Log:
     """The log a rig would record in ``result`` (no velocity column), with its truth.
 
     Parameters
@@ -540,21 +586,34 @@ def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>
     result : SimulationResult
     source : str, optional
         Name for messages.
+    sensors : sequence of str, optional
+        Extra measured columns to record: ``shaft_torque_i`` (spring i's true torque, an
+        ideal transducer).
 
     Returns
     -------
     Log
-        Time, current and position, with the ``true_*`` columns in ``truth``.
+        Time, current and position (and the sensors asked for), with the ``true_*``
+        columns in ``truth``.
+
+    Raises
+    ------
+    ConfigError
+        A sensor that is not a ``shaft_torque_i`` of one of the simulated springs.
     """
     truth = result.truth()
+    shafts = result.shaft_torques()
+    measured = {name: shafts[:, spring - 1].copy()
+                for name, spring in sensor_springs(sensors, shafts.shape[1], "sensors").items()}
     return Log(
         time=result.time,
         current=result.current,
         position=result.position,
         velocity=None,
         truth=MappingProxyType(truth),
+        sensors=MappingProxyType(measured),
         source=source,
-        columns=("time", "current", "position") + tuple(truth),
+        columns=("time", "current", "position") + tuple(measured) + tuple(truth),
     )
 
 
@@ -571,5 +630,6 @@ def write_log(path: str | os.PathLike[str], log: Log) -> None:
                                    "position": log.position}
     if log.velocity is not None:
         cols["velocity"] = log.velocity
+    cols.update(log.sensors)
     cols.update(log.truth)
     write_table(path, cols)

@@ -33,6 +33,7 @@ from ..dsp import DEFAULT_CHUNK, RowStore, chunked
 from .log import (
     JITTER_ADVICE,
     MISSING_ADVICE,
+    SENSOR_COLUMN,
     ColumnPlan,
     CurrentTiming,
     Log,
@@ -63,7 +64,8 @@ class SpooledLog:
     store : RowStore
         Rows of ``names``.
     names : tuple of str
-        The store's columns: time, current, position, velocity (when logged), truth.
+        The store's columns: time, current, position, velocity (when logged), sensors,
+        truth.
     source : str
     columns : tuple of str
         Every column of the file, in file order.
@@ -106,6 +108,11 @@ class SpooledLog:
         """The ``true_*`` columns stored."""
         return tuple(nm for nm in self.names if nm.startswith("true_"))
 
+    @property
+    def sensor_names(self) -> tuple[str, ...]:
+        """The sensor columns stored (``shaft_torque_i``)."""
+        return tuple(nm for nm in self.names if SENSOR_COLUMN.match(nm))
+
     def __getitem__(self, rows: slice) -> Log:
         """Rows ``[a, b)`` as a :class:`.Log` in memory (``spooled[a:b]``, truth included)."""
         if not isinstance(rows, slice) or rows.step not in (None, 1):
@@ -116,6 +123,7 @@ class SpooledLog:
         return Log(time=col["time"], current=col["current"], position=col["position"],
                    velocity=col.get("velocity"),
                    truth=MappingProxyType({nm: col[nm] for nm in self.truth_names}),
+                   sensors=MappingProxyType({nm: col[nm] for nm in self.sensor_names}),
                    source=self.source, columns=self.columns, current_timing=self.current_timing,
                    added_inertia=self.added_inertia)
 
@@ -206,6 +214,7 @@ def _spool(path: Path, plan: ColumnPlan) -> LogSource:
             cols = plan.canonical(data)
             if order is None:
                 order = [c for c in ("time", "current", "position", "velocity") if c in cols]
+                order += sorted(nm for nm in cols if SENSOR_COLUMN.match(nm))
                 order += sorted(nm for nm in cols if nm.startswith("true_"))
                 first = float(cols["time"][0])
             t = cols["time"]
@@ -248,6 +257,8 @@ def _spool(path: Path, plan: ColumnPlan) -> LogSource:
                    velocity=col.get("velocity"),
                    truth=MappingProxyType({nm: v for nm, v in col.items()
                                            if nm.startswith("true_")}),
+                   sensors=MappingProxyType({nm: v for nm, v in col.items()
+                                             if SENSOR_COLUMN.match(nm)}),
                    source=source, columns=tuple(names))
     return SpooledLog(store=store, names=tuple(order), source=source, columns=tuple(names),
                       n_samples=n, dt=(last - first) / (n - 1), start=first, end=last)

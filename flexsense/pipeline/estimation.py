@@ -22,6 +22,7 @@ import numpy as np
 from ..dsp import DEFAULT_CHUNK, RowStore, chunk_ranges, friction_sign_chunks, held_from_sampled
 from ..errors import ConfigError
 from ..io import Log, LogSource
+from ..io.log import sensor_springs
 from ..observers import (
     PaperEstimator,
     TorqueModel,
@@ -51,10 +52,13 @@ class Estimate(Record):
     ----------
     columns : mapping of str to ndarray, each shape (N,)
         ``time``, ``tau_ref``, ``theta_1..n``, ``tau_ext`` (the paper's method adds
-        ``disturbance``; kalman/smoother add the ±2σ band ``tau_ext_lo``, ``tau_ext_hi``).
+        ``disturbance``; kalman/smoother add the ±2σ band ``tau_ext_lo``, ``tau_ext_hi``,
+        and the estimated ``shaft_torque_i`` of each spring the log has a transducer on).
     summary : mapping
         JSON-ready: method, variant, n_samples, fs, bandwidth, and — when the log has
-        ``true_tau_ext_*`` columns — NRMSE and RMS error against them.
+        ``true_tau_ext_*`` columns — NRMSE and RMS error against them; ``sensors``: each
+        transducer's NRMSE, RMS error and correlation against its estimate; ``warnings``:
+        what the method does not model.
     truth : ndarray, shape (N,) or None
         The log's total true external torque, when present (for plots).
     """
@@ -203,8 +207,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     timing = log.current_timing if options.current_timing is None else options.current_timing
     thetas = [f"theta_{i + 1}" for i in range(plant.n_masses)]
     paper = options.method == "paper"
+    shafts = sensor_springs(_sensor_names(log), plant.n_masses, log.source)
     names = (["time"] + ["disturbance"] * paper + ["tau_ref"] + thetas + ["tau_ext"]
-             + ["tau_ext_lo", "tau_ext_hi"] * (not paper))
+             + ["tau_ext_lo", "tau_ext_hi"] * (not paper) + list(shafts) * (not paper))
     store = RowStore.for_rows(n, len(names))
     try:
         if paper:
@@ -212,16 +217,21 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             _paper(plant, log[0:n], options, bw, timing, store)
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
-            _kalman(plant, log, options, bw, timing, store, chunk)
+            _kalman(plant, log, options, bw, timing, store, chunk, list(shafts.values()))
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
         warnings = _model_warnings(plant, options)
+        if paper and shafts:
+            warnings.append(f"sensors: the paper's method does not estimate shaft torques; "
+                            f"{', '.join(shafts)} not compared (use --method smoother)")
         if warnings:
             summary["warnings"] = warnings
         if log.preparation:  # what --join / --resample did to the files
             summary["input"] = dict(log.preparation)
         summary.update(_errors(log, names, store, bw, chunk))
+        if shafts and not paper:
+            summary["sensors"] = _sensor_checks(log, names, list(shafts), store, bw, chunk)
     except BaseException:
         store.close()
         raise
@@ -263,8 +273,9 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
 
 
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
-            store: RowStore, chunk: int) -> None:
-    """The Kalman filter or the smoother over the log in chunks, its columns to ``store``."""
+            store: RowStore, chunk: int, springs: list[int]) -> None:
+    """The Kalman filter or the smoother over the log in chunks, its columns to ``store``
+    (and the torque of each of ``springs``, 1-based, from the states)."""
     n, dt = log.n_samples, log.dt
     causal = options.method == "kalman"
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
@@ -276,6 +287,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                            encoder_resolution=options.encoder_resolution)
     ref = output_matrix(plant)[2]
     size, torque = plant.n_dof, design.torque_rows[0]
+    shaft = [_shaft_row(plant, i) for i in springs]
     band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
                                else design.p_smooth[torque, torque]))
     with RowStore.for_rows(n, 1) as sign:
@@ -297,10 +309,66 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
             tau_ext = states[:, torque]
             store.write(a, np.column_stack([
                 log[a:a + m].time, states[:, :2 * size] @ ref, states[:, 1:size], tau_ext,
-                tau_ext - band, tau_ext + band]))
+                tau_ext - band, tau_ext + band] + [states[:, :2 * size] @ row for row in shaft]))
 
         run = filter_chunks if causal else smoother_chunks
         run(plant, design, n, rows, put, chunk=chunk)
+
+
+def _shaft_row(plant: Plant, spring: int) -> np.ndarray:
+    """The row of spring i's torque ``k_i (θ_{i−1} − θ_i) + c_i (θ̇_{i−1} − θ̇_i)`` on (q, q̇)."""
+    chain = require_chain(plant, "a shaft torque")
+    size = plant.n_dof
+    row = np.zeros(2 * size)
+    k, c = chain.stiffness[spring - 1], chain.damping[spring - 1]
+    row[[spring - 1, spring, size + spring - 1, size + spring]] = [k, -k, c, -c]
+    return row
+
+
+@dataclass
+class _Agreement:
+    """Sums for the NRMSE and the correlation of an estimate against a measurement."""
+
+    n: int = 0
+    x: float = 0.0
+    y: float = 0.0
+    xx: float = 0.0
+    yy: float = 0.0
+    xy: float = 0.0
+
+    def add(self, estimate: np.ndarray, measured: np.ndarray) -> None:
+        self.n += measured.size
+        self.x += float(np.sum(estimate))
+        self.y += float(np.sum(measured))
+        self.xx += float(np.sum(estimate * estimate))
+        self.yy += float(np.sum(measured * measured))
+        self.xy += float(np.sum(estimate * measured))
+
+    def result(self) -> dict[str, float | None]:
+        err = max(self.xx - 2.0 * self.xy + self.yy, 0.0)
+        sx = self.xx - self.x**2 / self.n
+        sy = self.yy - self.y**2 / self.n
+        cov = self.xy - self.x * self.y / self.n
+        return {"nrmse": float(np.sqrt(err / self.yy)) if self.yy > 0 else None,
+                "rms_error": float(np.sqrt(err / self.n)),
+                "correlation": float(cov / np.sqrt(sx * sy)) if sx > 0 and sy > 0 else None}
+
+
+def _sensor_checks(log: LogSource, names: list[str], sensors: list[str], store: RowStore,
+                   bw: float, chunk: int) -> dict[str, dict[str, float | None]]:
+    """Each estimated shaft torque against the log's transducer, over the comparison
+    window: NRMSE (RMS error over the measurement's RMS), RMS error [N·m], correlation."""
+    win = comparison_window(log.n_samples, log.dt, bw)
+    sums = {nm: _Agreement() for nm in sensors}
+    for a, b in chunk_ranges(win.stop, chunk, start=win.start):
+        part, rows = log[a:b], store.read(a, b)
+        for nm, acc in sums.items():
+            acc.add(rows[:, names.index(nm)], part.sensors[nm])
+    return {nm: acc.result() for nm, acc in sums.items()}
+
+
+def _sensor_names(log: LogSource) -> tuple[str, ...]:
+    return tuple(log.sensors) if isinstance(log, Log) else log.sensor_names
 
 
 def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk: int

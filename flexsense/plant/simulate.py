@@ -244,6 +244,22 @@ class SimulationResult(Record):
     plant: Plant = field(repr=False)
     fs: float = 1000.0
 
+    def shaft_torques(self) -> np.ndarray:
+        """The torque each spring transmits, ``k_i (θ_{i−1} − θ_i) + c_i (θ̇_{i−1} − θ̇_i)``
+        at t_k [N·m] (spring 1's is ``tau_ref``).
+
+        Returns
+        -------
+        ndarray, shape (N, n)
+            Empty (N, 0) for the actuator alone.
+        """
+        chain = self.plant.chain
+        if chain is None:
+            return np.zeros((self.time.size, 0))
+        k, c = np.asarray(chain.stiffness), np.asarray(chain.damping)
+        return (k * (self.theta[:, :-1] - self.theta[:, 1:])
+                + c * (self.omega[:, :-1] - self.omega[:, 1:]))
+
     def truth(self) -> dict[str, np.ndarray]:
         """Ground-truth columns named as in the log contract (``true_*``).
 
