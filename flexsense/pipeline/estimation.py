@@ -190,8 +190,8 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     Raises
     ------
     ConfigError
-        The paper's method on a plant without a chain, or an external-torque mass that the
-        plant does not have.
+        The paper's method on a plant without a chain, an external-torque mass that the
+        plant does not have, or a ``shaft_torque_i`` column of a spring it does not have.
     DataError
         A log whose ``true_*`` columns belong to another chain.
     """
