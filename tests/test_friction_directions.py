@@ -220,3 +220,12 @@ def test_batch_jobs_fit_friction_per_direction_like_the_command(cli, tmp_path):
     # the same to the solver's last digits (its state differs between processes: 1e-15)
     for name, value in want.items():
         assert got["parameters"][name] == pytest.approx(value, rel=1e-9), name
+
+
+def test_validate_shows_the_friction_per_direction(cli, tmp_path):
+    path = tmp_path / "rig.toml"
+    write_plant(path, Plant(ASYM))
+    r = cli("validate", path)
+    assert r.code == 0 and f"B_m positive {ASYM.viscous.positive:.6g} / negative" in r.out
+    doc = json.loads(cli("validate", path, "--json").out)
+    assert doc["actuator"]["coulomb_friction"] == ASYM.coulomb.to_dict()

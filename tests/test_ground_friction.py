@@ -5,6 +5,7 @@ Kalman smoother that removes the phantom external torque a free-chain model repo
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -125,3 +126,11 @@ def test_the_paper_method_warns_that_its_chain_is_free(cli, tmp_path):
     r = cli("estimate", "--plant", plant, path, "--out", tmp_path / "e.csv")
     assert r.code == 0, r.err
     assert "warning: model: paper does not model the chain's friction to the frame" in r.err
+
+
+def test_validate_shows_the_ground_damping(cli, tmp_path):
+    path = tmp_path / "rig.toml"
+    write_plant(path, GROUNDED)
+    r = cli("validate", path)
+    assert r.code == 0 and "to frame    0.001, 0.0015, 0.002 N m s/rad" in r.out
+    assert json.loads(cli("validate", path, "--json").out)["chain"]["ground_damping"] == list(G)

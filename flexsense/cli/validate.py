@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..io import load_plant, sampling_report
-from ..plant import PRESETS, Plant, modes
+from ..plant import PRESETS, Directional, Plant, modes
 from .common import add_log_options, describe_preparation, emit_json, read_log_of
 
 
@@ -42,7 +42,8 @@ def _plant(args: argparse.Namespace) -> int:
     a = plant.actuator
     print(f"{args.file}: ok (plant)")
     print(f"  actuator    J_m {a.inertia:.6g} kg m^2, k_t {a.torque_constant:.6g} N m/A, "
-          f"B_m {a.viscous_friction:.6g} N m s/rad, F_c {a.coulomb_friction:.6g} N m, "
+          f"B_m {_friction(a.viscous_friction, a.viscous_directions)} N m s/rad, "
+          f"F_c {_friction(a.coulomb_friction, a.coulomb_directions)} N m, "
           f"offset {a.offset:.6g} N m")
     if plant.chain is None:
         print("  chain       none (the actuator alone: a rigid axis)")
@@ -51,6 +52,8 @@ def _plant(args: argparse.Namespace) -> int:
         print(f"  chain       {c.n} mass(es), inertias {_list(c.inertias)} kg m^2")
         print(f"  stiffness   {_list(c.stiffness)} N m/rad")
         print(f"  damping     {_list(c.damping)} N m s/rad")
+        if not c.is_free:
+            print(f"  to frame    {_list(c.ground_damping)} N m s/rad (ground_damping)")
         print(f"  resonances  free {_list(body['resonances']['free'])} rad/s, "
               f"clamped {_list(body['resonances']['clamped'])} rad/s")
     print(f"  observer    g_dist {plant.observer.g_dist:g} rad/s, "
@@ -63,18 +66,31 @@ def _plant_doc(name: str, plant: Plant) -> dict[str, Any]:
     doc: dict[str, Any] = {
         "file": name, "kind_of_file": "plant", "ok": True,
         "actuator": {"inertia": a.inertia, "torque_constant": a.torque_constant,
-                     "viscous_friction": a.viscous_friction,
-                     "coulomb_friction": a.coulomb_friction, "offset": a.offset},
+                     "viscous_friction": _plain(a.viscous_friction, a.viscous_directions),
+                     "coulomb_friction": _plain(a.coulomb_friction, a.coulomb_directions),
+                     "offset": a.offset},
         "chain": None,
         "observer": {"g_dist": plant.observer.g_dist, "g_ref": plant.observer.g_ref},
     }
     if plant.chain is not None:
         c = plant.chain
         doc["chain"] = {"inertias": list(c.inertias), "stiffness": list(c.stiffness),
-                        "damping": list(c.damping), "uniform": c.is_uniform}
+                        "damping": list(c.damping), "ground_damping": list(c.ground_damping),
+                        "uniform": c.is_uniform}
         doc["resonances"] = {b: [float(w) for w in modes(plant, boundary=b).omega]
                              for b in ("free", "clamped")}
     return doc
+
+
+def _friction(mean: float, directions: Directional | None) -> str:
+    if directions is None:
+        return f"{mean:.6g}"
+    return f"positive {directions.positive:.6g} / negative {directions.negative:.6g}"
+
+
+def _plain(mean: float, directions: Directional | None) -> float | dict[str, float]:
+    """A friction in the JSON: a number, or per direction as identify writes it."""
+    return mean if directions is None else directions.to_dict()
 
 
 def _list(values: Any) -> str:
