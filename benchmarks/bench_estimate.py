@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from timing import best
+from timing import best, interleaved
 
 from flexsense import Plant, PositionLoop, preset, simulate
 from flexsense.dsp import friction_sign
@@ -97,6 +97,13 @@ def main() -> None:
     print(f"\nbatch RTS smoother, 3 masses: {n / t_s / 1e6:.2f} M samples/s (target 2 M); "
           f"a per-sample Python Kalman loop (time-varying filter, forward pass only): "
           f"{n / t_loop / 1e3:.0f} k samples/s; ratio {t_loop / t_s:.0f}x")
+    # two more encoders (masses 1 and 3) as measurements: the same smoother, three outputs
+    three = kalman_design(p, DT, encoders=(0, 1, 3))
+    y = np.column_stack([res.position, res.theta[:, 1], res.theta[:, 3]])
+    t_s1, t_s3 = interleaved(lambda: rts_smoother(p, design, res.current, res.position, sign),
+                             lambda: rts_smoother(p, three, res.current, y, sign), 3)
+    print(f"same smoother with encoders on masses 1 and 3 too: {n / t_s3 / 1e6:.2f} M samples/s "
+          f"(target 1.5 M), {t_s3 / t_s1:.2f}x the motor-encoder-only time in this run")
 
 
 if __name__ == "__main__":

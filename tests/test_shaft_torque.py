@@ -71,7 +71,7 @@ def test_a_transducer_on_a_spring_the_plant_lacks_is_one_line(cli, tmp_path):
     assert not out.exists()
     r = cli("simulate", "--plant", "table1", "--signal", "multisine", "--duration", "1",
             "--fs", "1000", "--sensors", "shaft_torque_9", "--out", log)
-    assert r.code == 3 and "shaft_torque_1..3" in r.err
+    assert r.code == 3 and "its springs and chain masses are 1..3" in r.err
 
 
 def test_the_paper_method_says_it_does_not_compare_shaft_torques(tmp_path):

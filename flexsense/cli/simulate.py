@@ -9,7 +9,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..excitation import chirp, multisine, prbs
 from ..io import load_plant, log_from_simulation, read_signal, write_log
-from ..io.log import sensor_springs
+from ..io.log import sensor_targets
 from ..plant import Measurement, PositionLoop, TorqueProfile, simulate
 from .common import emit_json, positive_float, say
 
@@ -74,8 +74,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                    "'none': exact data (default: default)")
     p.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
     p.add_argument("--sensors", type=lambda text: [w.strip() for w in text.split(",") if w.strip()],
-                   default=[], metavar="shaft_torque_1,...",
-                   help="extra measured columns to write (ideal transducers): shaft_torque_i")
+                   default=[], metavar="shaft_torque_1,position_3,...",
+                   help="extra measured columns to write: shaft_torque_i (an ideal torque "
+                   "transducer on spring i), position_i (an encoder on chain mass i, the "
+                   "motor's quantum)")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--out", required=True, metavar="LOG.csv", help="log to write")
     p.set_defaults(run=run)
@@ -109,14 +111,15 @@ def run(args: argparse.Namespace) -> int:
                 f"--ext-torque: mass {prof.mass} does not exist; the plant has "
                 f"{plant.n_masses} chain mass(es)"
             )
-    sensor_springs(args.sensors, plant.n_masses, "--sensors")  # before the work is done
+    sensor_targets(args.sensors, plant.n_masses, "--sensors")  # before the work is done
     if args.speed and args.loop != "position":
         raise ConfigError("--speed needs --loop position")
     loop = PositionLoop.for_plant(plant, velocity_bias=args.speed) if args.loop == "position" else None
     meas = Measurement.exact() if args.noise == "none" else Measurement()
     result = simulate(plant, current, fs, external=tuple(args.ext_torque), loop=loop,
                       measurement=meas, seed=args.seed)
-    write_log(args.out, log_from_simulation(result, source=args.out, sensors=args.sensors))
+    write_log(args.out, log_from_simulation(result, source=args.out, sensors=args.sensors,
+                                            encoder_resolution=meas.encoder_resolution))
     summary = {"out": args.out, "n_samples": int(result.time.size), "fs": float(fs),
                "duration": float(result.time[-1]), "loop": args.loop, "noise": args.noise,
                "seed": args.seed, "n_masses": plant.n_masses}

@@ -3,9 +3,10 @@
 A log is a table with named columns: a comma-separated text file with one header row
 (plain, or gzip-compressed as ``.csv.gz``) or a Parquet file (:mod:`.tables` reads all
 three). Required columns: ``time`` [s], ``current`` [A], ``position`` [rad]; optional
-``velocity`` [rad/s]; sensors beside the motor's: ``shaft_torque_i`` [N·m], a torque
-transducer on spring i (:data:`SENSOR_COLUMN`; compared with the estimate of that shaft's
-torque, never fed to the estimators yet); ground-truth columns start with ``true_`` and are never read by
+``velocity`` [rad/s]; sensors beside the motor's (:data:`SENSOR_COLUMN`):
+``shaft_torque_i`` [N·m], a torque transducer on spring i (compared with the estimate of
+that shaft's torque), and ``position_i`` [rad], an encoder on chain mass i (a measurement
+of the Kalman filter and smoother); ground-truth columns start with ``true_`` and are never read by
 estimators; other columns are ignored. A UTF-8 byte-order mark and Windows line endings
 are accepted; columns may come in any order. ``columns`` maps the canonical names to the
 file's own (``{"time": "t", "position": "qm"}``) and ``units`` scales them to SI
@@ -26,7 +27,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import ConfigError, DataError
-from ..plant.simulate import SimulationResult
+from ..plant.simulate import DEFAULT_ENCODER_RESOLUTION, SimulationResult
 from ..records import Record
 from .merge import JoinSpec, ResampleSpec, Table, check_increasing, prepare
 from .tables import read_columns, write_table
@@ -45,7 +46,7 @@ __all__ = [
     "SamplingReport",
     "ColumnPlan",
     "SENSOR_COLUMN",
-    "sensor_springs",
+    "sensor_targets",
     "check_jitter",
     "check_sample_count",
 ]
@@ -54,8 +55,9 @@ REQUIRED = ("time", "current", "position")
 OPTIONAL = ("velocity",)
 MIN_SAMPLES = 100
 MAX_JITTER = 0.01
-#: A torque transducer's column: ``shaft_torque_i`` on spring i (joining mass i−1 to i).
-SENSOR_COLUMN = re.compile(r"^shaft_torque_(\d+)$")
+#: A sensor's column beside the motor's: ``shaft_torque_i``, a torque transducer on spring i
+#: (joining mass i−1 to i), or ``position_i``, an encoder on chain mass i.
+SENSOR_COLUMN = re.compile(r"^(shaft_torque|position)_(\d+)$")
 
 UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType(
     {
@@ -95,7 +97,8 @@ class Log:
     truth : mapping of str to ndarray, optional
         ``true_*`` columns (simulator ground truth), never used by estimators.
     sensors : mapping of str to ndarray, optional
-        Measured columns beside the motor's, by name: ``shaft_torque_i`` [N·m].
+        Measured columns beside the motor's, by name: ``shaft_torque_i`` [N·m],
+        ``position_i`` [rad].
     source : str, optional
         Where the log came from (file name), for messages.
     columns : tuple of str, optional
@@ -546,39 +549,43 @@ def read_signal(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     return data["time"], data["current"]
 
 
-def sensor_springs(names: Sequence[str], n_springs: int, where: str) -> dict[str, int]:
-    """The spring of each ``shaft_torque_i`` name, checked against the plant's springs.
+def sensor_targets(names: Sequence[str], n_masses: int, where: str) -> dict[str, tuple[str, int]]:
+    """What each sensor column measures: ``("shaft_torque", spring)`` or ``("position",
+    mass)``, checked against the plant's springs and masses (both 1..n).
 
     Parameters
     ----------
     names : sequence of str
-    n_springs : int
-        Springs of the plant (its chain masses).
+    n_masses : int
+        Chain masses (and springs) of the plant.
     where : str
         The option or file, for the message.
 
     Returns
     -------
-    dict of str to int
+    dict of str to (str, int)
 
     Raises
     ------
     ConfigError
-        A name that is not ``shaft_torque_i`` of one of the springs.
+        A name that is not a sensor of one of the plant's springs or masses.
     """
     out = {}
+    have = f"1..{n_masses}" if n_masses else "none (no chain)"
     for name in names:
         match = SENSOR_COLUMN.match(name)
-        if match is None or not 1 <= int(match.group(1)) <= n_springs:
-            have = f"shaft_torque_1..{n_springs}" if n_springs else "none (no chain)"
-            raise ConfigError(f"{where}: {name!r} is not a torque transducer of this plant; "
-                              f"its springs have {have}")
-        out[name] = int(match.group(1))
+        if match is None or not 1 <= int(match.group(2)) <= n_masses:
+            what = ("an encoder on a chain mass" if name.startswith("position_")
+                    else "a torque transducer")
+            raise ConfigError(f"{where}: {name!r} is not {what} of this plant; its springs and "
+                              f"chain masses are {have} (shaft_torque_i, position_i)")
+        out[name] = (match.group(1), int(match.group(2)))
     return out
 
 
 def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>",
-                        sensors: Sequence[str] = ()) -> Log:
+                        sensors: Sequence[str] = (),
+                        encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION) -> Log:
     """The log a rig would record in ``result`` (no velocity column), with its truth.
 
     Parameters
@@ -588,7 +595,9 @@ def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>
         Name for messages.
     sensors : sequence of str, optional
         Extra measured columns to record: ``shaft_torque_i`` (spring i's true torque, an
-        ideal transducer).
+        ideal transducer), ``position_i`` (mass i's angle through an encoder).
+    encoder_resolution : float, optional
+        Quantum of the ``position_i`` encoders [rad] (default the simulator's; 0: exact).
 
     Returns
     -------
@@ -599,12 +608,17 @@ def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>
     Raises
     ------
     ConfigError
-        A sensor that is not a ``shaft_torque_i`` of one of the simulated springs.
+        A sensor that is not a ``shaft_torque_i`` or ``position_i`` of the simulated chain.
     """
     truth = result.truth()
     shafts = result.shaft_torques()
-    measured = {name: shafts[:, spring - 1].copy()
-                for name, spring in sensor_springs(sensors, shafts.shape[1], "sensors").items()}
+    q = encoder_resolution
+    measured = {}
+    for name, (kind, i) in sensor_targets(sensors, shafts.shape[1], "sensors").items():
+        if kind == "shaft_torque":
+            measured[name] = shafts[:, i - 1].copy()
+        else:  # an encoder like the motor's
+            measured[name] = q * np.floor(result.theta[:, i] / q + 0.5) if q > 0 else result.theta[:, i].copy()
     return Log(
         time=result.time,
         current=result.current,

@@ -27,6 +27,7 @@ loop.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,10 +55,10 @@ class KalmanDesign(Record):
     Attributes
     ----------
     a, b, c : ndarray
-        The discrete augmented model: (n_x, n_x), (n_x, 2), (1, n_x).
+        The discrete augmented model: (n_x, n_x), (n_x, 2), (n_y, n_x) for n_y encoders.
     q, r : ndarray
         Process and measurement noise covariances.
-    gain : ndarray, shape (n_x, 1)
+    gain : ndarray, shape (n_x, n_y)
         K: ``x[k|k] = x[k|k−1] + K (y − C x[k|k−1])``.
     p_pred, p_filt : ndarray, shape (n_x, n_x)
         Steady-state P[k|k−1] and P[k|k].
@@ -133,7 +134,8 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
                   current_noise: float = DEFAULT_CURRENT_NOISE,
                   encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION,
                   position_noise: float | None = None,
-                  friction_noise: float | None = None) -> KalmanDesign:
+                  friction_noise: float | None = None,
+                  encoders: Sequence[int] = (0,)) -> KalmanDesign:
     """Discretise the augmented model and solve for the steady-state filter and smoother.
 
     Parameters
@@ -154,6 +156,9 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
         misses (a stuck motor's friction is anywhere in [−F_c, F_c]); default 2 F_c, the
         best of a sweep on the Table I rig (without it the filter blames the stuck
         motor's friction on the external torque).
+    encoders : sequence of int, optional
+        The masses with an encoder, the measurements in this order: 0 the motor (first,
+        always), i chain mass i (``position_i`` of a log); each with the same quantum.
 
     Returns
     -------
@@ -167,8 +172,13 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     """
     aa, bb, gw, rows, masses = _augment(plant, model)
     na = aa.shape[0]
-    c = np.zeros((1, na))
-    c[0, 0] = 1.0
+    where = list(encoders)
+    if not where or where[0] != 0 or len(set(where)) != len(where) or not all(
+            isinstance(m, int) and 0 <= m <= plant.n_masses for m in where):
+        raise ConfigError(f"encoders: expected the motor (0) first, then distinct chain masses "
+                          f"1..{plant.n_masses}, found {where!r}")
+    c = np.zeros((len(where), na))
+    c[np.arange(len(where)), where] = 1.0
     if not _observable(aa, c):
         raise ObserverDesignError(
             f"the external torques on masses {', '.join(map(str, masses))} cannot be told "
@@ -191,7 +201,7 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     pn = encoder_resolution / math.sqrt(12) if position_noise is None else position_noise
     if not pn > 0:
         raise ConfigError("position noise must be > 0 (give position_noise for an exact encoder)")
-    r = np.array([[pn**2]])
+    r = pn**2 * np.eye(len(where))
     try:
         p_pred = scipy.linalg.solve_discrete_are(ad.T, c.T, q, r)
     except (np.linalg.LinAlgError, ValueError) as exc:
@@ -386,23 +396,24 @@ class SteadyStateKalman:
         # prediction recursion: x[k+1|k] = A (I−KC) x[k|k−1] + A K y[k] + B u[k]
         self._pred = _ModalRecursion(d.a @ ikc, np.hstack([d.a @ d.gain, d.b]))
         self._ikc = ikc
-        self._y = 0.0
+        self._y = np.zeros(d.c.shape[0])
 
     def reset(self) -> None:
         """Return to rest: zero state, as at construction.
         """
         self._pred.reset()
-        self._y = 0.0
+        self._y = np.zeros(self.design.c.shape[0])
 
-    def step(self, current: float, position: float, friction_sign: float) -> np.ndarray:
+    def step(self, current: float, position: float | ArrayLike,
+             friction_sign: float) -> np.ndarray:
         """x[k|k] from this sample (and advance): :meth:`correct`, then :meth:`advance`.
 
         Parameters
         ----------
         current : float
             i_m [A], held over the interval that follows.
-        position : float
-            Encoder sample θ_m[k] [rad].
+        position : float or array_like
+            Encoder sample θ_m[k] [rad] (one per encoder of the design).
         friction_sign : float
             sign(θ̇_m) for the friction input.
 
@@ -415,22 +426,22 @@ class SteadyStateKalman:
         self.advance(current, friction_sign)
         return x
 
-    def correct(self, position: float) -> np.ndarray:
+    def correct(self, position: float | ArrayLike) -> np.ndarray:
         """x[k|k] from the encoder sample y[k] [rad], before the current of sample k is
         known (x[k|k] does not depend on it): the first half of a closed-loop step.
 
         Parameters
         ----------
-        position : float
-            θ_m[k] [rad].
+        position : float or array_like
+            θ_m[k] [rad] (one per encoder of the design).
 
         Returns
         -------
         ndarray, shape (n_x,)
             x[k|k].
         """
-        self._y = float(position)
-        return self._ikc @ self._pred.state + self.design.gain[:, 0] * self._y
+        self._y = np.atleast_1d(np.asarray(position, dtype=float))
+        return self._ikc @ self._pred.state + self.design.gain @ self._y
 
     def advance(self, current: float, friction_sign: float) -> None:
         """Predict to sample k+1 with the current [A] held over this interval and the
@@ -442,7 +453,7 @@ class SteadyStateKalman:
             [A].
         friction_sign : float
         """
-        self._pred.step(np.concatenate(([self._y], _inputs(self.plant, current, friction_sign))))
+        self._pred.step(np.concatenate((self._y, _inputs(self.plant, current, friction_sign))))
 
     def run(self, current: np.ndarray, position: np.ndarray,
             friction_sign: np.ndarray) -> KalmanEstimate:
@@ -450,17 +461,20 @@ class SteadyStateKalman:
 
         Parameters
         ----------
-        current, position, friction_sign : ndarray, shape (N,)
-            i_m [A], θ_m [rad], sign(θ̇_m).
+        current, friction_sign : ndarray, shape (N,)
+            i_m [A], sign(θ̇_m).
+        position : ndarray, shape (N,) or (N, n_y)
+            θ_m [rad] (and the chain encoders of the design, in its order).
 
         Returns
         -------
         KalmanEstimate
             x[k|k] for every sample, the external torque and its ±σ.
         """
-        u = np.column_stack([position, _inputs(self.plant, current, friction_sign)])
+        y = np.asarray(position, dtype=float).reshape(len(position), -1)
+        u = np.column_stack([y, _inputs(self.plant, current, friction_sign)])
         xp = self._pred.run(u)
-        xf = xp @ self._ikc.T + np.outer(position, self.design.gain[:, 0])
+        xf = xp @ self._ikc.T + y @ self.design.gain.T
         return _estimate(self.plant, self.design, xf, self.design.p_filt)
 
 
@@ -479,8 +493,10 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     ----------
     plant : Plant
     design : KalmanDesign
-    current, position, friction_sign : ndarray, shape (N,)
-        i_m [A], θ_m [rad], sign(θ̇_m).
+    current, friction_sign : ndarray, shape (N,)
+        i_m [A], sign(θ̇_m).
+    position : ndarray, shape (N,) or (N, n_y)
+        θ_m [rad] (and the chain encoders of the design, in its order).
     p0 : ndarray, shape (n_x, n_x), optional
         Initial covariance (default the steady-state P[k|k−1]).
 
@@ -493,29 +509,38 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     DataError
         Arrays of different shapes.
     """
-    current, position, friction_sign = _check(current, position, friction_sign)
+    current, position, friction_sign = _check(current, position, friction_sign, design)
     d = design
     u = _inputs(plant, current, friction_sign)
     na = d.a.shape[0]
     x = np.zeros(na)
     p = np.eye(na) * 1e-2 if p0 is None else p0.copy()
     out = np.empty((current.size, na))
-    cvec = d.c[0]
+    c = d.c
+    scalar = c.shape[0] == 1  # one encoder: a division, not a solve, per sample
     for k in range(current.size):
-        s = cvec @ p @ cvec + d.r[0, 0]
-        kk = p @ cvec / s
-        x = x + kk * (position[k] - cvec @ x)
-        p = p - np.outer(kk, cvec @ p)
+        pc = p @ c.T
+        s = c @ pc + d.r
+        kk = pc / s[0, 0] if scalar else np.linalg.solve(s, pc.T).T
+        x = x + kk @ (position[k] - c @ x)
+        p = p - kk @ pc.T
         out[k] = x
         x = d.a @ x + d.b @ u[k]
         p = d.a @ p @ d.a.T + d.q
     return _estimate(plant, d, out, p)
 
 
-def _check(current: ArrayLike, position: ArrayLike, friction_sign: ArrayLike
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    arrs = [np.asarray(v, dtype=float) for v in (current, position, friction_sign)]
-    for name, v in zip(("current", "position", "friction_sign"), arrs):
-        if v.ndim != 1 or v.shape != arrs[0].shape:
-            raise DataError(f"{name}: expected shape {arrs[0].shape}, got {v.shape}")
-    return arrs[0], arrs[1], arrs[2]
+def _check(current: ArrayLike, position: ArrayLike, friction_sign: ArrayLike,
+           design: KalmanDesign) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The arrays as float; the positions as (N, n_y), one column per encoder of the design."""
+    i, s = np.asarray(current, dtype=float), np.asarray(friction_sign, dtype=float)
+    y = np.asarray(position, dtype=float)
+    n_y = design.c.shape[0]
+    if i.ndim != 1:
+        raise DataError(f"current: expected shape (N,), got {i.shape}")
+    want = i.shape if n_y == 1 and y.ndim == 1 else (i.size, n_y)
+    if y.shape != want:
+        raise DataError(f"position: expected shape {want} (one column per encoder), got {y.shape}")
+    if s.shape != i.shape:
+        raise DataError(f"friction_sign: expected shape {i.shape}, got {s.shape}")
+    return i, y.reshape(i.size, n_y), s

@@ -26,7 +26,8 @@ from .kalman import KalmanDesign, KalmanEstimate, SteadyStateKalman, _check, _es
 
 __all__ = ["rts_smoother", "smoother_chunks", "filter_chunks"]
 
-#: ``rows(a, b)``: current (held) [A], position [rad] and friction sign over rows [a, b).
+#: ``rows(a, b)``: current (held) [A], position [rad] ((m,) or (m, n_y) with chain
+#: encoders) and friction sign over rows [a, b).
 Rows = Callable[[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
 #: ``write(a, states)``: the estimates x of rows [a, a + m), shape (m, n_x).
 Write = Callable[[int, np.ndarray], None]
@@ -42,9 +43,11 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     ----------
     plant : Plant
     design : KalmanDesign
-    current, position, friction_sign : ndarray, shape (N,)
-        i_m [A], θ_m [rad], sign(θ̇_m) (zero-phase: :func:`flexsense.dsp.friction_sign`
-        with ``causal=False``).
+    current, friction_sign : ndarray, shape (N,)
+        i_m [A], sign(θ̇_m) (zero-phase: :func:`flexsense.dsp.friction_sign` with
+        ``causal=False``).
+    position : ndarray, shape (N,) or (N, n_y)
+        θ_m [rad] (and the chain encoders of the design, in its order).
 
     Returns
     -------
@@ -68,8 +71,8 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     >>> est.theta.shape
     (4000, 3)
     """
-    current, position, friction_sign = _check(current, position, friction_sign)
-    n = position.size
+    current, position, friction_sign = _check(current, position, friction_sign, design)
+    n = current.size
     states = np.empty((n, design.a.shape[0]))
 
     def put(a: int, x: np.ndarray) -> None:
@@ -103,18 +106,19 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
     filt = SteadyStateKalman(plant, d)
     pred = filt._pred
     act = plant.actuator
+    n_y = d.c.shape[0]  # encoders
 
     def inputs(a: int, b: int) -> np.ndarray:
         # time on axis 1 throughout: rows (y, i_m, friction torque), states × samples
         current, position, sign = rows(a, b)
-        u = np.empty((3, b - a))
-        u[0] = position
-        u[1] = current
+        u = np.empty((n_y + 2, b - a))
+        u[:n_y] = np.reshape(position, (b - a, n_y)).T
+        u[n_y] = current
         if act.coulomb_asymmetry:
-            u[2] = -act.coulomb_torque(sign)
+            u[n_y + 1] = -act.coulomb_torque(sign)
         else:  # in place: the common case, and the smoother's throughput
-            np.multiply(sign, -act.coulomb_friction, out=u[2])
-        u[2] -= act.offset
+            np.multiply(sign, -act.coulomb_friction, out=u[n_y + 1])
+        u[n_y + 1] -= act.offset
         return u
 
     ranges = chunk_ranges(n, chunk)
@@ -140,7 +144,7 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
             u = inputs(a, b)
             xp = pred.run_rows(u)
         if b == n:
-            last = filt._ikc @ xp[:, -1] + d.gain[:, 0] * u[0, -1]      # x[N−1|N−1]
+            last = filt._ikc @ xp[:, -1] + d.gain @ u[:n_y, -1]         # x[N−1|N−1]
             back.reset(last)
             xs = np.empty_like(xp)
             xs[:, -1] = last

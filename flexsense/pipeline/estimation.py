@@ -22,7 +22,7 @@ import numpy as np
 from ..dsp import DEFAULT_CHUNK, RowStore, chunk_ranges, friction_sign_chunks, held_from_sampled
 from ..errors import ConfigError
 from ..io import Log, LogSource
-from ..io.log import sensor_springs
+from ..io.log import sensor_targets
 from ..observers import (
     PaperEstimator,
     TorqueModel,
@@ -207,7 +207,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     timing = log.current_timing if options.current_timing is None else options.current_timing
     thetas = [f"theta_{i + 1}" for i in range(plant.n_masses)]
     paper = options.method == "paper"
-    shafts = sensor_springs(_sensor_names(log), plant.n_masses, log.source)
+    targets = sensor_targets(_sensor_names(log), plant.n_masses, log.source)
+    shafts = {nm: i for nm, (kind, i) in targets.items() if kind == "shaft_torque"}
+    encoders = sorted((i, nm) for nm, (kind, i) in targets.items() if kind == "position")
     names = (["time"] + ["disturbance"] * paper + ["tau_ref"] + thetas + ["tau_ext"]
              + ["tau_ext_lo", "tau_ext_hi"] * (not paper) + list(shafts) * (not paper))
     store = RowStore.for_rows(n, len(names))
@@ -217,7 +219,8 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             _paper(plant, log[0:n], options, bw, timing, store)
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
-            _kalman(plant, log, options, bw, timing, store, chunk, list(shafts.values()))
+            _kalman(plant, log, options, bw, timing, store, chunk, list(shafts.values()),
+                    [nm for _, nm in encoders])
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
@@ -225,6 +228,12 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         if paper and shafts:
             warnings.append(f"sensors: the paper's method does not estimate shaft torques; "
                             f"{', '.join(shafts)} not compared (use --method smoother)")
+        if paper and encoders:
+            warnings.append(f"sensors: the paper's method uses the motor's encoder only; "
+                            f"{', '.join(nm for _, nm in encoders)} not used (use --method "
+                            f"smoother)")
+        if encoders and not paper:
+            summary["encoders"] = ["position"] + [nm for _, nm in encoders]
         if warnings:
             summary["warnings"] = warnings
         if log.preparation:  # what --join / --resample did to the files
@@ -273,9 +282,10 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
 
 
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
-            store: RowStore, chunk: int, springs: list[int]) -> None:
+            store: RowStore, chunk: int, springs: list[int], encoders: list[str]) -> None:
     """The Kalman filter or the smoother over the log in chunks, its columns to ``store``
-    (and the torque of each of ``springs``, 1-based, from the states)."""
+    (and the torque of each of ``springs``, 1-based, from the states); the motor's
+    encoder and the log's ``encoders`` (``position_i`` columns) are its measurements."""
     n, dt = log.n_samples, log.dt
     causal = options.method == "kalman"
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
@@ -284,7 +294,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                                                          frequency=spec.frequency,
                                                          intensity=options.torque_intensity),
                            current_noise=options.current_noise,
-                           encoder_resolution=options.encoder_resolution)
+                           encoder_resolution=options.encoder_resolution,
+                           encoders=[0] + [int(nm.rsplit("_", 1)[1]) for nm in encoders])
     ref = output_matrix(plant)[2]
     size, torque = plant.n_dof, design.torque_rows[0]
     shaft = [_shaft_row(plant, i) for i in springs]
@@ -302,7 +313,11 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
             else:  # the observers and the Kalman filter take the current held over each interval
                 part = log[a:min(b + 1, n)]
                 current = held_from_sampled(part.current)[:b - a]
-            return current, part.position[:b - a], sign.read(a, b)[:, 0]
+            position = part.position[:b - a]
+            if encoders:  # the chain's encoders beside the motor's, in the design's order
+                position = np.column_stack([position] + [part.sensors[nm][:b - a]
+                                                         for nm in encoders])
+            return current, position, sign.read(a, b)[:, 0]
 
         def put(a: int, states: np.ndarray) -> None:
             m = states.shape[0]
