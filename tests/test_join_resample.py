@@ -98,8 +98,8 @@ def test_no_overlap_in_time_is_one_line(tmp_path, cli):
 
 def test_required_columns_may_come_from_either_file(tmp_path):
     enc, drive, _ = _two_files(tmp_path)
-    with pytest.raises(DataError, match=r"missing required column 'current' \(current\); "
-                                        r"found columns: time, position \(or --join"):
+    with pytest.raises(DataError, match=r"missing required column 'current' \(current\) or "
+                                        r"'torque'; found columns: time, position \(or --join"):
         read_log(enc)  # the encoder file alone has no current
     both = tmp_path / "both.csv"
     t = np.arange(0, 2, 1e-3)

@@ -201,8 +201,14 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         return _columns(sig, coulomb, offset, asymmetric)
 
     lower = [0.0] * (len(names) - offset) + [None] * offset
+    if run.input == "torque" or (second is not None and second.input == "torque"):
+        if second is not None:
+            raise ConfigError(f"{run.source}: a second run identifies k_t, which a log of the "
+                              f"motor torque does not use; identify from the torque log alone")
+        notes.append("the log holds the motor torque: J_m, B_m, F_c and the offset are fitted "
+                     "to it directly, k_t is not used (reported as the plant's)")
     if second is None:
-        kt = nominal.torque_constant
+        kt = 1.0 if run.input == "torque" else nominal.torque_constant
         one = _gather(run, bw, columns, chunk,
                       lambda sig, cols: compress(np.column_stack(cols), kt * sig.current, names))
         data = _whole(one)
@@ -213,13 +219,14 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         sol = solve_bounded(data, lower)
         values = dict(zip(names, sol.x))
         errs = dict(zip(names, sol.stderr))
-        values["torque_constant"], errs["torque_constant"] = kt, 0.0
+        values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
         method = "anchored"
-        notes.append(
-            f"k_t anchored at the plant's {kt:.6g} N m/A: from current and motion alone k_t, "
-            f"J_m, B_m, F_c and the offset share one unknown scale (condition number of the "
-            f"homogeneous regressor: {scale_cond:.3g}); give a second run with a known added "
-            f"inertia to identify k_t")
+        if run.input != "torque":
+            notes.append(
+                f"k_t anchored at the plant's {kt:.6g} N m/A: from current and motion alone "
+                f"k_t, J_m, B_m, F_c and the offset share one unknown scale (condition number "
+                f"of the homogeneous regressor: {scale_cond:.3g}); give a second run with a "
+                f"known added inertia to identify k_t")
     else:
         if not second.added_inertia > 0:
             raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
@@ -276,7 +283,8 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         coulomb_directions=dry[1], offset=float(values.get("offset", 0.0)))
     rms = math.sqrt(sol.rss / sol.n_rows)
     fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else float("nan")
-    measured = values["torque_constant"] * np.concatenate(one.current)
+    measured = (1.0 if run.input == "torque" else values["torque_constant"]) * np.concatenate(
+        one.current)
     model = np.concatenate(one.rows) @ np.array([values[nm] for nm in names])
     return IdentificationResult(
         kind="actuator", method=method,

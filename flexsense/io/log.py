@@ -30,11 +30,12 @@ from ..errors import ConfigError, DataError
 from ..plant.simulate import DEFAULT_ENCODER_RESOLUTION, SimulationResult
 from ..records import Record
 from .merge import JoinSpec, ResampleSpec, Table, check_increasing, prepare
-from .tables import read_columns, write_table
+from .tables import Required, read_columns, write_table
 
 __all__ = [
     "Log",
     "CURRENT_TIMINGS",
+    "INPUTS",
     "UNITS",
     "MIN_SAMPLES",
     "MAX_JITTER",
@@ -52,7 +53,9 @@ __all__ = [
 ]
 
 REQUIRED = ("time", "current", "position")
-OPTIONAL = ("velocity",)
+OPTIONAL = ("velocity", "torque")
+#: Where the motor's input comes from: a current [A] (times k_t), or a torque [N·m].
+INPUTS = ("current", "torque")
 MIN_SAMPLES = 100
 MAX_JITTER = 0.01
 #: A sensor's column beside the motor's: ``shaft_torque_i``, a torque transducer on spring i
@@ -113,6 +116,10 @@ class Log:
     added_inertia : float, optional
         Known inertia added to the motor for this run [kg·m²] (0 for the plain run); a
         second run with a known added inertia resolves the scale of experiment 1.
+    input : {"current", "torque"}, optional
+        What ``current`` holds: the motor current [A] (default), or — from a log's
+        ``torque`` column, a drive that logs its torque — the motor torque [N·m], which
+        the estimators and identifications then take as it is (k_t is not used).
     preparation : mapping, optional
         What :func:`read_log` did to the files: ``join`` and ``resample`` reports
         (JSON-ready; empty for a file read as it is).
@@ -150,6 +157,7 @@ class Log:
     added_inertia: float = 0.0
     preparation: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}),
                                            compare=False)
+    input: str = "current"
     dt: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -165,6 +173,9 @@ class Log:
                 raise DataError(f"{self.source}: {name}: expected shape {t.shape}, found "
                                 f"{arr.shape}")
             object.__setattr__(self, name, arr)
+        if self.input not in INPUTS:
+            raise DataError(f"{self.source}: input: expected 'current' or 'torque', found "
+                            f"{self.input!r}")
         if self.current_timing not in CURRENT_TIMINGS:
             raise DataError(f"{self.source}: current_timing: expected 'held' or 'sampled', "
                             f"found {self.current_timing!r}")
@@ -363,9 +374,12 @@ class ColumnPlan:
         return cls({c: colmap.get(c, c) for c in REQUIRED + OPTIONAL}, _scales(units), truth)
 
     @property
-    def required(self) -> dict[str, str]:
-        """Canonical → file name of the required columns."""
-        return {c: self.file_name[c] for c in REQUIRED}
+    def required(self) -> dict[str, str | tuple[str, ...]]:
+        """Canonical → file name of the required columns (the current's alternative, the
+        torque, beside it)."""
+        out: dict[str, str | tuple[str, ...]] = {c: self.file_name[c] for c in REQUIRED}
+        out["current"] = (self.file_name["current"], self.file_name["torque"])
+        return out
 
     def wanted(self, name: str) -> bool:
         """Whether the file's column ``name`` is read.
@@ -473,7 +487,7 @@ def read_log(
     plan = ColumnPlan.of(columns, units, truth)
     file_name = plan.file_name
 
-    def table(where: Path, required: Mapping[str, str], hint: str = "") -> tuple[list[str], Table]:
+    def table(where: Path, required: Required, hint: str = "") -> tuple[list[str], Table]:
         names, data = read_columns(where, required, plan.wanted, missing_hint=hint)
         cols = plan.canonical(data)
         time = cols.pop("time")
@@ -488,7 +502,8 @@ def read_log(
         other = Table(other.source, other.time + join.offset, other.columns)
         check_increasing(other.time, other.source)
         for canon in REQUIRED[1:]:
-            if canon not in main.columns and canon not in other.columns:
+            either = (canon, "torque") if canon == "current" else (canon,)
+            if not any(c in main.columns or c in other.columns for c in either):
                 raise DataError(
                     f"{source}: row 1: missing required column {file_name[canon]!r} ({canon}) "
                     f"in {source} and in {other.source}; found columns: "
@@ -502,12 +517,14 @@ def read_log(
     if time.size < MIN_SAMPLES:
         raise DataError(f"{source}: expected at least {MIN_SAMPLES} samples after the join and "
                         f"resampling, found {time.size}")
-    interpolated = resample is not None or (other is not None and "current" in other.columns)
+    kind = "current" if "current" in cols else "torque"
+    interpolated = resample is not None or (other is not None and kind in other.columns)
     if interpolated:
         report["current_timing"] = "sampled"  # an interpolated current is its value at t_k
     return Log(
         time=time,
-        current=cols["current"],
+        current=cols[kind],
+        input=kind,
         position=cols["position"],
         velocity=cols.get("velocity"),
         truth=MappingProxyType({nm: v for nm, v in cols.items() if nm.startswith("true_")}),
@@ -640,7 +657,7 @@ def write_log(path: str | os.PathLike[str], log: Log) -> None:
         The CSV file to write (replaced atomically).
     log : Log
     """
-    cols: dict[str, np.ndarray] = {"time": log.time, "current": log.current,
+    cols: dict[str, np.ndarray] = {"time": log.time, log.input: log.current,
                                    "position": log.position}
     if log.velocity is not None:
         cols["velocity"] = log.velocity

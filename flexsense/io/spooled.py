@@ -78,6 +78,8 @@ class SpooledLog:
     added_inertia : float
     preparation : mapping
         Always empty (a joined or resampled log is read whole).
+    input : {"current", "torque"}
+        As :attr:`.Log.input` (the store's second column is named after it).
     """
 
     store: RowStore = field(repr=False)
@@ -92,6 +94,7 @@ class SpooledLog:
     added_inertia: float = 0.0
     preparation: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}),
                                            compare=False)
+    input: str = "current"
 
     @property
     def fs(self) -> float:
@@ -120,8 +123,8 @@ class SpooledLog:
         a, b, _ = rows.indices(self.n_samples)
         block = self.store.read(a, b)
         col = {nm: np.ascontiguousarray(block[:, j]) for j, nm in enumerate(self.names)}
-        return Log(time=col["time"], current=col["current"], position=col["position"],
-                   velocity=col.get("velocity"),
+        return Log(time=col["time"], current=col[self.input], position=col["position"],
+                   velocity=col.get("velocity"), input=self.input,
                    truth=MappingProxyType({nm: col[nm] for nm in self.truth_names}),
                    sensors=MappingProxyType({nm: col[nm] for nm in self.sensor_names}),
                    source=self.source, columns=self.columns, current_timing=self.current_timing,
@@ -213,7 +216,8 @@ def _spool(path: Path, plan: ColumnPlan) -> LogSource:
         for data in blocks:
             cols = plan.canonical(data)
             if order is None:
-                order = [c for c in ("time", "current", "position", "velocity") if c in cols]
+                kind = "current" if "current" in cols else "torque"
+                order = [c for c in ("time", kind, "position", "velocity") if c in cols]
                 order += sorted(nm for nm in cols if SENSOR_COLUMN.match(nm))
                 order += sorted(nm for nm in cols if nm.startswith("true_"))
                 first = float(cols["time"][0])
@@ -253,12 +257,13 @@ def _spool(path: Path, plan: ColumnPlan) -> LogSource:
     if store is None:  # shorter than its size suggested: a log in memory after all
         table = np.concatenate(held)
         col = {nm: table[:, j].copy() for j, nm in enumerate(order)}
-        return Log(time=col["time"], current=col["current"], position=col["position"],
-                   velocity=col.get("velocity"),
+        return Log(time=col["time"], current=col[order[1]], position=col["position"],
+                   velocity=col.get("velocity"), input=order[1],
                    truth=MappingProxyType({nm: v for nm, v in col.items()
                                            if nm.startswith("true_")}),
                    sensors=MappingProxyType({nm: v for nm, v in col.items()
                                              if SENSOR_COLUMN.match(nm)}),
                    source=source, columns=tuple(names))
     return SpooledLog(store=store, names=tuple(order), source=source, columns=tuple(names),
-                      n_samples=n, dt=(last - first) / (n - 1), start=first, end=last)
+                      n_samples=n, dt=(last - first) / (n - 1), start=first, end=last,
+                      input=order[1])

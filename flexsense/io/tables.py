@@ -135,11 +135,17 @@ def _check_file(path: Path, source: str) -> None:
         raise DataError(f"{source}: expected a log file, found a directory")
 
 
-def _missing(source: str, required: Mapping[str, str], names: list[str], hint: str) -> None:
+#: Canonical name → the file's name of a required column, or of its alternatives.
+Required = Mapping[str, str | tuple[str, ...]]
+
+
+def _missing(source: str, required: Required, names: list[str], hint: str) -> None:
     for canon, name in required.items():
-        if name not in names:
-            raise DataError(f"{source}: row 1: missing required column {name!r} ({canon}); "
-                            f"found columns: {', '.join(names)}{hint}")
+        either = (name,) if isinstance(name, str) else name
+        if not any(nm in names for nm in either):
+            alternatives = "".join(f" or {nm!r}" for nm in either[1:])
+            raise DataError(f"{source}: row 1: missing required column {either[0]!r} ({canon})"
+                            f"{alternatives}; found columns: {', '.join(names)}{hint}")
 
 
 def _floats(col: pa.ChunkedArray) -> np.ndarray:
@@ -147,7 +153,7 @@ def _floats(col: pa.ChunkedArray) -> np.ndarray:
     return np.ascontiguousarray(col.to_numpy(zero_copy_only=False), dtype=float)
 
 
-def _read_csv(path: Path, source: str, required: Mapping[str, str],
+def _read_csv(path: Path, source: str, required: Required,
               wanted: Callable[[str], bool], hint: str) -> tuple[list[str], dict[str, np.ndarray]]:
     names, use = _csv_header(path, source, required, wanted, hint)
     with _arrow_errors(path, names, source):
@@ -157,7 +163,7 @@ def _read_csv(path: Path, source: str, required: Mapping[str, str],
     return names, _csv_values(table, use, path, names, source)
 
 
-def _csv_header(path: Path, source: str, required: Mapping[str, str],
+def _csv_header(path: Path, source: str, required: Required,
                 wanted: Callable[[str], bool], hint: str) -> tuple[list[str], list[str]]:
     """Every column name of a CSV file, and those to parse."""
     with _text(path, source) as f:
@@ -207,7 +213,7 @@ def _csv_values(table: pa.Table | pa.RecordBatch, use: list[str], path: Path, na
     return data
 
 
-def _read_parquet(path: Path, source: str, required: Mapping[str, str],
+def _read_parquet(path: Path, source: str, required: Required,
                   wanted: Callable[[str], bool], hint: str
                   ) -> tuple[list[str], dict[str, np.ndarray]]:
     parquet, names, use = _parquet_schema(path, source, required, wanted, hint)
@@ -218,7 +224,7 @@ def _read_parquet(path: Path, source: str, required: Mapping[str, str],
     return names, _parquet_values(table, use, source, 0)
 
 
-def _parquet_schema(path: Path, source: str, required: Mapping[str, str],
+def _parquet_schema(path: Path, source: str, required: Required,
                     wanted: Callable[[str], bool], hint: str
                     ) -> tuple[pq.ParquetFile, list[str], list[str]]:
     try:
@@ -256,7 +262,7 @@ def _parquet_values(table: pa.Table | pa.RecordBatch, use: list[str], source: st
     return data
 
 
-def read_columns(path: str | os.PathLike[str], required: Mapping[str, str],
+def read_columns(path: str | os.PathLike[str], required: Required,
                  wanted: Callable[[str], bool], *, missing_hint: str = ""
                  ) -> tuple[list[str], dict[str, np.ndarray]]:
     """Header names and the parsed, validated columns of a log or table file.
@@ -296,7 +302,7 @@ def read_columns(path: str | os.PathLike[str], required: Mapping[str, str],
 CSV_BLOCK = 1 << 24
 
 
-def iter_columns(path: str | os.PathLike[str], required: Mapping[str, str],
+def iter_columns(path: str | os.PathLike[str], required: Required,
                  wanted: Callable[[str], bool], *, rows: int, missing_hint: str = ""
                  ) -> tuple[list[str], Iterator[dict[str, np.ndarray]]]:
     """:func:`read_columns` in consecutive blocks of rows, for files longer than memory.

@@ -36,7 +36,7 @@ from ..observers import (
 from ..plant import Plant, output_matrix, require_chain
 from ..records import Record, plain
 from .options import EstimateOptions
-from .steps import check_truth_matches
+from .steps import check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table"]
 
@@ -202,6 +202,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     if options.ext_mass is not None and options.ext_mass > plant.n_masses:
         raise ConfigError(f"ext_mass: expected a mass 0..{plant.n_masses} (0: the motor), found "
                           f"{options.ext_mass}")
+    plant = plant_for_input(plant, log)  # a torque log: k_t i is the logged torque
     n = log.n_samples
     bw = plant.observer.g_ref if options.bandwidth is None else options.bandwidth
     timing = log.current_timing if options.current_timing is None else options.current_timing
@@ -236,6 +237,8 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             summary["encoders"] = ["position"] + [nm for _, nm in encoders]
         if warnings:
             summary["warnings"] = warnings
+        if log.input == "torque":
+            summary["motor_input"] = "torque (k_t not used; --current-noise in N m)"
         if log.preparation:  # what --join / --resample did to the files
             summary["input"] = dict(log.preparation)
         summary.update(_errors(log, names, store, bw, chunk))

@@ -18,7 +18,7 @@ from ..io import Log, LogSource
 from ..plant import Plant, require_chain
 from .options import IdentifyOptions
 
-__all__ = ["identify_log", "check_truth_matches"]
+__all__ = ["identify_log", "check_truth_matches", "plant_for_input"]
 
 _TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
 
@@ -76,10 +76,35 @@ def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
     require_chain(plant, "chain identification", name=plant_name)
     if not isinstance(run, Log):  # the chain fits are not chunked
         run = run[0:run.n_samples]
+    model = plant_for_input(plant, run)
     if options.method == "model":
-        return identify_chain_model(plant, run, per_spring=options.per_spring,
-                                    bandwidth=options.bandwidth, progress=progress)
-    return identify_chain(plant, run, method=options.method, bandwidth=options.bandwidth)
+        result = identify_chain_model(model, run, per_spring=options.per_spring,
+                                      bandwidth=options.bandwidth, progress=progress)
+    else:
+        result = identify_chain(model, run, method=options.method, bandwidth=options.bandwidth)
+    if model is plant:
+        return result
+    return replace(result, plant=replace(result.plant, actuator=plant.actuator),
+                   notes=result.notes + ("the log holds the motor torque: k_t is not used",))
+
+
+def plant_for_input(plant: Plant, log: LogSource) -> Plant:
+    """The plant the estimators and the chain identifications see for ``log``: ``plant``
+    itself for a current, or with k_t = 1 for a log of the motor torque (``torque``
+    column), so that ``k_t i`` is the logged torque.
+
+    Parameters
+    ----------
+    plant : Plant
+    log : Log or SpooledLog
+
+    Returns
+    -------
+    Plant
+    """
+    if log.input != "torque":
+        return plant
+    return replace(plant, actuator=replace(plant.actuator, torque_constant=1.0))
 
 
 def check_truth_matches(log: LogSource, plant: Plant) -> None:
