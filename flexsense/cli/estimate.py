@@ -11,7 +11,8 @@ import numpy as np
 from ..dsp import DEFAULT_CHUNK, chunk_ranges
 from ..io import LogSource, load_plant, write_table_chunks
 from ..observers import TorqueSpec
-from ..pipeline import EstimateOptions, estimate_table
+from ..pipeline import EstimateOptions, EstimateTable, estimate_table
+from ..pipeline.estimation import unknown_truth
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, ENCODER_COUNTS_PER_REV
 from .common import (
     add_log_options,
@@ -103,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
             cols = table.every(step)
             band = (cols["tau_ext_lo"], cols["tau_ext_hi"]) if "tau_ext_lo" in cols else None
             plots.plot_estimate(args.plot, cols["time"], cols["tau_ext"], band,
-                                _truth_every(log, table.truth_names, step),
+                                _truth_every(log, table, step),
                                 f"{log.source}: {options.method} ({table.summary['variant']})")
         summary = {"out": args.out, **table.summary}
     for text in summary.get("warnings", ()):
@@ -123,13 +124,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _truth_every(log: LogSource, names: tuple[str, ...], step: int) -> np.ndarray | None:
-    """Every ``step``-th sample of the log's total true external torque (for the plot)."""
-    if not names:
+def _truth_every(log: LogSource, table: EstimateTable, step: int) -> np.ndarray | None:
+    """Every ``step``-th sample of the true external torque the estimate is compared with
+    (for the plot)."""
+    if not table.truth_names:
         return None
     parts = []
     for a, b in chunk_ranges(log.n_samples, DEFAULT_CHUNK):
-        truth = log[a:b].truth
-        total = np.sum([truth[nm] for nm in names], axis=0)
+        total = unknown_truth(log[a:b], table.truth_names, table.load_names)
         parts.append(total[(-a) % step::step].copy())  # not a view of the chunk
     return np.concatenate(parts)

@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
 
 from ..errors import ConfigError
 from ..excitation import chirp, multisine, prbs
@@ -69,6 +73,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ext-torque", type=_torque, action="append", default=[],
                    metavar="MASS:sine:AMP:FREQ_RAD_S|MASS:step:AMP:T_START",
                    help="external torque on a chain mass [N m]; repeatable")
+    p.add_argument("--load-torque", type=_torque, action="append", default=[],
+                   metavar="MASS:sine:AMP:FREQ_RAD_S|MASS:step:AMP:T_START",
+                   help="a known load on a chain mass [N m], written as load_torque_MASS (an "
+                   "input of the Kalman filter and smoother); repeatable")
     p.add_argument("--noise", choices=("none", "default"), default="default",
                    help="'default': 16384 counts/rev encoder and 1 mA current noise; "
                    "'none': exact data (default: default)")
@@ -105,21 +113,30 @@ def run(args: argparse.Namespace) -> int:
             )
         if args.duration is not None:
             raise ConfigError(f"--duration: the length comes from {args.signal}; drop --duration")
-    for prof in args.ext_torque:
-        if prof.mass > plant.n_masses:
-            raise ConfigError(
-                f"--ext-torque: mass {prof.mass} does not exist; the plant has "
-                f"{plant.n_masses} chain mass(es)"
-            )
+    for option, profiles in (("--ext-torque", args.ext_torque), ("--load-torque", args.load_torque)):
+        for prof in profiles:
+            if prof.mass > plant.n_masses:
+                raise ConfigError(
+                    f"{option}: mass {prof.mass} does not exist; the plant has "
+                    f"{plant.n_masses} chain mass(es)"
+                )
     sensor_targets(args.sensors, plant.n_masses, "--sensors")  # before the work is done
     if args.speed and args.loop != "position":
         raise ConfigError("--speed needs --loop position")
     loop = PositionLoop.for_plant(plant, velocity_bias=args.speed) if args.loop == "position" else None
     meas = Measurement.exact() if args.noise == "none" else Measurement()
-    result = simulate(plant, current, fs, external=tuple(args.ext_torque), loop=loop,
-                      measurement=meas, seed=args.seed)
-    write_log(args.out, log_from_simulation(result, source=args.out, sensors=args.sensors,
-                                            encoder_resolution=meas.encoder_resolution))
+    result = simulate(plant, current, fs, external=tuple(args.ext_torque + args.load_torque),
+                      loop=loop, measurement=meas, seed=args.seed)
+    log = log_from_simulation(result, source=args.out, sensors=args.sensors,
+                              encoder_resolution=meas.encoder_resolution)
+    loads: dict[str, np.ndarray] = {}
+    for prof in args.load_torque:  # the known part only, held like every external torque
+        name = f"load_torque_{prof.mass}"
+        loads[name] = loads.get(name, 0.0) + prof.evaluate(result.time)
+    if loads:
+        log = replace(log, sensors=MappingProxyType({**log.sensors, **loads}),
+                      columns=log.columns + tuple(nm for nm in loads if nm not in log.columns))
+    write_log(args.out, log)
     summary = {"out": args.out, "n_samples": int(result.time.size), "fs": float(fs),
                "duration": float(result.time[-1]), "loop": args.loop, "noise": args.noise,
                "seed": args.seed, "n_masses": plant.n_masses}

@@ -2,15 +2,17 @@
 
 A log is a table with named columns: a comma-separated text file with one header row
 (plain, or gzip-compressed as ``.csv.gz``) or a Parquet file (:mod:`.tables` reads all
-three). Required columns: ``time`` [s], ``current`` [A], ``position`` [rad]; optional
-``velocity`` [rad/s]; sensors beside the motor's (:data:`SENSOR_COLUMN`):
-``shaft_torque_i`` [N·m], a torque transducer on spring i (compared with the estimate of
-that shaft's torque), and ``position_i`` [rad], an encoder on chain mass i (a measurement
-of the Kalman filter and smoother); ground-truth columns start with ``true_`` and are never read by
-estimators; other columns are ignored. A UTF-8 byte-order mark and Windows line endings
-are accepted; columns may come in any order. ``columns`` maps the canonical names to the
-file's own (``{"time": "t", "position": "qm"}``) and ``units`` scales them to SI
-(``{"position": "deg", "current": "mA"}``).
+three). Required columns: ``time`` [s], ``current`` [A] (or ``torque`` [N·m], the motor
+torque, from a drive that logs it), ``position`` [rad]; optional ``velocity`` [rad/s];
+sensors beside the motor's (:data:`SENSOR_COLUMN`): ``shaft_torque_i`` [N·m], a torque
+transducer on spring i (compared with the estimate of that shaft's torque),
+``position_i`` [rad], an encoder on chain mass i (a measurement of the Kalman filter and
+smoother), and ``load_torque_i`` [N·m], a known torque on chain mass i (an input of the
+Kalman filter and smoother, not something to estimate). Ground-truth columns start with
+``true_`` and are never read by estimators; other columns are ignored. A UTF-8
+byte-order mark and Windows line endings are accepted; columns may come in any order.
+``columns`` maps the canonical names to the file's own (``{"time": "t", "position":
+"qm"}``) and ``units`` scales them to SI (``{"position": "deg", "current": "mA"}``).
 """
 
 from __future__ import annotations
@@ -59,8 +61,9 @@ INPUTS = ("current", "torque")
 MIN_SAMPLES = 100
 MAX_JITTER = 0.01
 #: A sensor's column beside the motor's: ``shaft_torque_i``, a torque transducer on spring i
-#: (joining mass i−1 to i), or ``position_i``, an encoder on chain mass i.
-SENSOR_COLUMN = re.compile(r"^(shaft_torque|position)_(\d+)$")
+#: (joining mass i−1 to i), ``position_i``, an encoder on chain mass i, or
+#: ``load_torque_i``, a known (measured) torque on chain mass i.
+SENSOR_COLUMN = re.compile(r"^(shaft_torque|position|load_torque)_(\d+)$")
 
 UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType(
     {
@@ -101,7 +104,7 @@ class Log:
         ``true_*`` columns (simulator ground truth), never used by estimators.
     sensors : mapping of str to ndarray, optional
         Measured columns beside the motor's, by name: ``shaft_torque_i`` [N·m],
-        ``position_i`` [rad].
+        ``position_i`` [rad], ``load_torque_i`` [N·m].
     source : str, optional
         Where the log came from (file name), for messages.
     columns : tuple of str, optional
@@ -567,8 +570,9 @@ def read_signal(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def sensor_targets(names: Sequence[str], n_masses: int, where: str) -> dict[str, tuple[str, int]]:
-    """What each sensor column measures: ``("shaft_torque", spring)`` or ``("position",
-    mass)``, checked against the plant's springs and masses (both 1..n).
+    """What each sensor column measures: ``("shaft_torque", spring)``, ``("position",
+    mass)`` or ``("load_torque", mass)``, checked against the plant's springs and masses
+    (both 1..n).
 
     Parameters
     ----------
@@ -592,10 +596,11 @@ def sensor_targets(names: Sequence[str], n_masses: int, where: str) -> dict[str,
     for name in names:
         match = SENSOR_COLUMN.match(name)
         if match is None or not 1 <= int(match.group(2)) <= n_masses:
-            what = ("an encoder on a chain mass" if name.startswith("position_")
-                    else "a torque transducer")
+            what = {"position": "an encoder on a chain mass", "load_torque": "a load on a chain "
+                    "mass"}.get(name.rsplit("_", 1)[0], "a torque transducer")
             raise ConfigError(f"{where}: {name!r} is not {what} of this plant; its springs and "
-                              f"chain masses are {have} (shaft_torque_i, position_i)")
+                              f"chain masses are {have} (shaft_torque_i, position_i, "
+                              f"load_torque_i)")
         out[name] = (match.group(1), int(match.group(2)))
     return out
 
@@ -612,7 +617,8 @@ def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>
         Name for messages.
     sensors : sequence of str, optional
         Extra measured columns to record: ``shaft_torque_i`` (spring i's true torque, an
-        ideal transducer), ``position_i`` (mass i's angle through an encoder).
+        ideal transducer), ``position_i`` (mass i's angle through an encoder),
+        ``load_torque_i`` (the whole external torque on mass i, as a known load).
     encoder_resolution : float, optional
         Quantum of the ``position_i`` encoders [rad] (default the simulator's; 0: exact).
 
@@ -634,6 +640,8 @@ def log_from_simulation(result: SimulationResult, *, source: str = "<simulation>
     for name, (kind, i) in sensor_targets(sensors, shafts.shape[1], "sensors").items():
         if kind == "shaft_torque":
             measured[name] = shafts[:, i - 1].copy()
+        elif kind == "load_torque":  # all the external torque on the mass, known
+            measured[name] = result.tau_ext[:, i - 1].copy()
         else:  # an encoder like the motor's
             measured[name] = q * np.floor(result.theta[:, i] / q + 0.5) if q > 0 else result.theta[:, i].copy()
     return Log(

@@ -70,6 +70,9 @@ class KalmanDesign(Record):
         Rows of the external-torque states.
     masses : tuple of int
         The masses they act on (0: the motor).
+    loads : tuple of int
+        The chain masses with a known load torque (``load_torque_i``), inputs after the
+        current and the friction torque.
     """
 
     a: np.ndarray
@@ -84,6 +87,7 @@ class KalmanDesign(Record):
     p_smooth: np.ndarray        # steady-state smoothed covariance
     torque_rows: tuple[int, ...]
     masses: tuple[int, ...]
+    loads: tuple[int, ...] = ()
 
 
 def _augment(plant: Plant, model: TorqueModel
@@ -135,7 +139,8 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
                   encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION,
                   position_noise: float | None = None,
                   friction_noise: float | None = None,
-                  encoders: Sequence[int] = (0,)) -> KalmanDesign:
+                  encoders: Sequence[int] = (0,),
+                  loads: Sequence[int] = ()) -> KalmanDesign:
     """Discretise the augmented model and solve for the steady-state filter and smoother.
 
     Parameters
@@ -159,6 +164,9 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     encoders : sequence of int, optional
         The masses with an encoder, the measurements in this order: 0 the motor (first,
         always), i chain mass i (``position_i`` of a log); each with the same quantum.
+    loads : sequence of int, optional
+        Chain masses with a known (measured) load torque, ``load_torque_i`` of a log:
+        inputs of the model, in this order after the current and the friction torque.
 
     Returns
     -------
@@ -179,6 +187,16 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
                           f"1..{plant.n_masses}, found {where!r}")
     c = np.zeros((len(where), na))
     c[np.arange(len(where)), where] = 1.0
+    known = list(loads)
+    if len(set(known)) != len(known) or not all(isinstance(m, int) and 1 <= m <= plant.n_masses
+                                                for m in known):
+        raise ConfigError(f"loads: expected distinct chain masses 1..{plant.n_masses}, found "
+                          f"{known!r}")
+    if known:  # a unit torque on each loaded mass, as the state matrices' τ_ext inputs
+        b_ext = state_matrices(plant)[1]
+        extra = np.zeros((na, len(known)))
+        extra[:b_ext.shape[0]] = b_ext[:, known]
+        bb = np.hstack([bb, extra])
     if not _observable(aa, c):
         raise ObserverDesignError(
             f"the external torques on masses {', '.join(map(str, masses))} cannot be told "
@@ -214,7 +232,7 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     p_smooth = _stein(j, p_filt - j @ p_pred @ j.T)
     return KalmanDesign(a=ad, b=bd, c=c, q=q, r=r, gain=k, p_pred=p_pred, p_filt=p_filt,
                         smoother_gain=j, p_smooth=0.5 * (p_smooth + p_smooth.T),
-                        torque_rows=rows, masses=tuple(masses))
+                        torque_rows=rows, masses=tuple(masses), loads=tuple(loads))
 
 
 def _stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -354,11 +372,17 @@ class KalmanEstimate(Record):
     theta: np.ndarray
 
 
-def _inputs(plant: Plant, current: ArrayLike, friction_sign: ArrayLike) -> np.ndarray:
-    """(i_m, friction torque) on the last axis: (2,) for one sample, (N, 2) for arrays."""
+def _inputs(plant: Plant, current: ArrayLike, friction_sign: ArrayLike,
+            loads: ArrayLike | None = None) -> np.ndarray:
+    """(i_m, friction torque, known loads) on the last axis: (2 + n_l,) for one sample,
+    (N, 2 + n_l) for arrays (``loads`` (n_l,) or (N, n_l))."""
     act = plant.actuator
-    return np.stack(np.broadcast_arrays(
+    u = np.stack(np.broadcast_arrays(
         current, -act.coulomb_torque(friction_sign) - act.offset), axis=-1)
+    if loads is None:
+        return u
+    return np.concatenate([u, np.reshape(np.asarray(loads, dtype=float), u.shape[:-1] + (-1,))],
+                          axis=-1)
 
 
 class SteadyStateKalman:
@@ -404,8 +428,8 @@ class SteadyStateKalman:
         self._pred.reset()
         self._y = np.zeros(self.design.c.shape[0])
 
-    def step(self, current: float, position: float | ArrayLike,
-             friction_sign: float) -> np.ndarray:
+    def step(self, current: float, position: float | ArrayLike, friction_sign: float,
+             loads: ArrayLike | None = None) -> np.ndarray:
         """x[k|k] from this sample (and advance): :meth:`correct`, then :meth:`advance`.
 
         Parameters
@@ -416,6 +440,8 @@ class SteadyStateKalman:
             Encoder sample θ_m[k] [rad] (one per encoder of the design).
         friction_sign : float
             sign(θ̇_m) for the friction input.
+        loads : array_like, optional
+            The known load torques of the design's ``loads`` [N·m].
 
         Returns
         -------
@@ -423,7 +449,7 @@ class SteadyStateKalman:
             x[k|k].
         """
         x = self.correct(position)
-        self.advance(current, friction_sign)
+        self.advance(current, friction_sign, loads)
         return x
 
     def correct(self, position: float | ArrayLike) -> np.ndarray:
@@ -443,7 +469,8 @@ class SteadyStateKalman:
         self._y = np.atleast_1d(np.asarray(position, dtype=float))
         return self._ikc @ self._pred.state + self.design.gain @ self._y
 
-    def advance(self, current: float, friction_sign: float) -> None:
+    def advance(self, current: float, friction_sign: float,
+                loads: ArrayLike | None = None) -> None:
         """Predict to sample k+1 with the current [A] held over this interval and the
         friction sign; the second half of a closed-loop step (after :meth:`correct`).
 
@@ -452,11 +479,14 @@ class SteadyStateKalman:
         current : float
             [A].
         friction_sign : float
+        loads : array_like, optional
+            The known load torques of the design's ``loads`` [N·m].
         """
-        self._pred.step(np.concatenate((self._y, _inputs(self.plant, current, friction_sign))))
+        self._pred.step(np.concatenate((self._y, _inputs(self.plant, current, friction_sign,
+                                                         loads))))
 
-    def run(self, current: np.ndarray, position: np.ndarray,
-            friction_sign: np.ndarray) -> KalmanEstimate:
+    def run(self, current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray,
+            loads: np.ndarray | None = None) -> KalmanEstimate:
         """The filter over a whole log (equal to :meth:`step` sample by sample to 1e-12).
 
         Parameters
@@ -465,6 +495,8 @@ class SteadyStateKalman:
             i_m [A], sign(θ̇_m).
         position : ndarray, shape (N,) or (N, n_y)
             θ_m [rad] (and the chain encoders of the design, in its order).
+        loads : ndarray, shape (N, n_l), optional
+            The known load torques of the design's ``loads`` [N·m].
 
         Returns
         -------
@@ -472,7 +504,7 @@ class SteadyStateKalman:
             x[k|k] for every sample, the external torque and its ±σ.
         """
         y = np.asarray(position, dtype=float).reshape(len(position), -1)
-        u = np.column_stack([y, _inputs(self.plant, current, friction_sign)])
+        u = np.column_stack([y, _inputs(self.plant, current, friction_sign, loads)])
         xp = self._pred.run(u)
         xf = xp @ self._ikc.T + y @ self.design.gain.T
         return _estimate(self.plant, self.design, xf, self.design.p_filt)
@@ -486,7 +518,8 @@ def _estimate(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> Ka
 
 
 def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
-                  friction_sign: np.ndarray, *, p0: np.ndarray | None = None) -> KalmanEstimate:
+                  friction_sign: np.ndarray, *, p0: np.ndarray | None = None,
+                  loads: np.ndarray | None = None) -> KalmanEstimate:
     """Time-varying Kalman filter (covariance propagated every sample; Python loop).
 
     Parameters
@@ -499,6 +532,8 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
         θ_m [rad] (and the chain encoders of the design, in its order).
     p0 : ndarray, shape (n_x, n_x), optional
         Initial covariance (default the steady-state P[k|k−1]).
+    loads : ndarray, shape (N, n_l), optional
+        The known load torques of the design's ``loads`` [N·m].
 
     Returns
     -------
@@ -511,7 +546,7 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     """
     current, position, friction_sign = _check(current, position, friction_sign, design)
     d = design
-    u = _inputs(plant, current, friction_sign)
+    u = _inputs(plant, current, friction_sign, loads)
     na = d.a.shape[0]
     x = np.zeros(na)
     p = np.eye(na) * 1e-2 if p0 is None else p0.copy()

@@ -27,14 +27,15 @@ from .kalman import KalmanDesign, KalmanEstimate, SteadyStateKalman, _check, _es
 __all__ = ["rts_smoother", "smoother_chunks", "filter_chunks"]
 
 #: ``rows(a, b)``: current (held) [A], position [rad] ((m,) or (m, n_y) with chain
-#: encoders) and friction sign over rows [a, b).
-Rows = Callable[[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: encoders) and friction sign over rows [a, b), then — for a design with ``loads`` — the
+#: known load torques (m, n_l).
+Rows = Callable[[int, int], tuple[np.ndarray, ...]]
 #: ``write(a, states)``: the estimates x of rows [a, a + m), shape (m, n_x).
 Write = Callable[[int, np.ndarray], None]
 
 
 def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
-                 friction_sign: np.ndarray) -> KalmanEstimate:
+                 friction_sign: np.ndarray, *, loads: np.ndarray | None = None) -> KalmanEstimate:
     """Steady-state Rauch–Tung–Striebel smoother over a whole log (zero lag).
 
     ``x[k|N] = x[k|k] + J (x[k+1|N] − x[k+1|k])``, run backwards in modal form.
@@ -48,6 +49,8 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
         ``causal=False``).
     position : ndarray, shape (N,) or (N, n_y)
         θ_m [rad] (and the chain encoders of the design, in its order).
+    loads : ndarray, shape (N, n_l), optional
+        The known load torques of the design's ``loads`` [N·m].
 
     Returns
     -------
@@ -78,9 +81,11 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     def put(a: int, x: np.ndarray) -> None:
         states[a:a + x.shape[0]] = x
 
-    smoother_chunks(plant, design, n,
-                    lambda a, b: (current[a:b], position[a:b], friction_sign[a:b]), put,
-                    chunk=max(n, MIN_CHUNK))
+    def rows(a: int, b: int) -> tuple[np.ndarray, ...]:
+        part = (current[a:b], position[a:b], friction_sign[a:b])
+        return part if loads is None else part + (loads[a:b],)
+
+    smoother_chunks(plant, design, n, rows, put, chunk=max(n, MIN_CHUNK))
     return _estimate(plant, design, states, design.p_smooth)
 
 
@@ -106,12 +111,12 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
     filt = SteadyStateKalman(plant, d)
     pred = filt._pred
     act = plant.actuator
-    n_y = d.c.shape[0]  # encoders
+    n_y, n_l = d.c.shape[0], len(d.loads)  # encoders, known loads
 
     def inputs(a: int, b: int) -> np.ndarray:
         # time on axis 1 throughout: rows (y, i_m, friction torque), states × samples
-        current, position, sign = rows(a, b)
-        u = np.empty((n_y + 2, b - a))
+        current, position, sign, *known = rows(a, b)
+        u = np.empty((n_y + 2 + n_l, b - a))
         u[:n_y] = np.reshape(position, (b - a, n_y)).T
         u[n_y] = current
         if act.coulomb_asymmetry:
@@ -119,6 +124,8 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
         else:  # in place: the common case, and the smoother's throughput
             np.multiply(sign, -act.coulomb_friction, out=u[n_y + 1])
         u[n_y + 1] -= act.offset
+        if n_l:
+            u[n_y + 2:] = np.reshape(known[0], (b - a, n_l)).T
         return u
 
     ranges = chunk_ranges(n, chunk)
@@ -176,4 +183,5 @@ def filter_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, write:
     """
     kf = SteadyStateKalman(plant, design)
     for a, b in chunk_ranges(n, chunk):
-        write(a, kf.run(*rows(a, b)).states)
+        current, position, sign, *known = rows(a, b)
+        write(a, kf.run(current, position, sign, known[0] if known else None).states)

@@ -12,7 +12,7 @@ whole log in memory: it is not chunked.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any
@@ -38,7 +38,7 @@ from ..records import Record, plain
 from .options import EstimateOptions
 from .steps import check_truth_matches, plant_for_input
 
-__all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table"]
+__all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
 
 DEFAULT_TORQUE_MODEL = {"kalman": TorqueSpec("double-integrated-random-walk"),
                         "smoother": TorqueSpec("integrated-random-walk")}
@@ -84,12 +84,16 @@ class EstimateTable:
         As :attr:`Estimate.summary`.
     truth_names : tuple of str
         The log's ``true_tau_ext_*`` columns, whose sum the summary compares with.
+    load_names : tuple of str
+        The ``load_torque_i`` columns the estimator took as known inputs: the truth it is
+        compared with is the sum above less these.
     """
 
     names: tuple[str, ...]
     store: RowStore = field(repr=False)
     summary: Mapping[str, Any]
     truth_names: tuple[str, ...] = ()
+    load_names: tuple[str, ...] = ()
 
     def blocks(self, chunk: int = DEFAULT_CHUNK) -> Iterator[dict[str, np.ndarray]]:
         """The rows in order, ``chunk`` at a time, as column name → values (for
@@ -132,7 +136,7 @@ class EstimateTable:
         dict
         """
         return {"names": list(self.names), "summary": plain(self.summary),
-                "truth_names": list(self.truth_names)}
+                "truth_names": list(self.truth_names), "load_names": list(self.load_names)}
 
     def close(self) -> None:
         """Release the store."""
@@ -211,6 +215,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     targets = sensor_targets(_sensor_names(log), plant.n_masses, log.source)
     shafts = {nm: i for nm, (kind, i) in targets.items() if kind == "shaft_torque"}
     encoders = sorted((i, nm) for nm, (kind, i) in targets.items() if kind == "position")
+    loads = sorted((i, nm) for nm, (kind, i) in targets.items() if kind == "load_torque")
     names = (["time"] + ["disturbance"] * paper + ["tau_ref"] + thetas + ["tau_ext"]
              + ["tau_ext_lo", "tau_ext_hi"] * (not paper) + list(shafts) * (not paper))
     store = RowStore.for_rows(n, len(names))
@@ -221,7 +226,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
             _kalman(plant, log, options, bw, timing, store, chunk, list(shafts.values()),
-                    [nm for _, nm in encoders])
+                    [nm for _, nm in encoders], [nm for _, nm in loads])
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
@@ -235,6 +240,11 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                             f"smoother)")
         if encoders and not paper:
             summary["encoders"] = ["position"] + [nm for _, nm in encoders]
+        if loads and paper:
+            warnings.append(f"sensors: the paper's method does not take known loads; "
+                            f"{', '.join(nm for _, nm in loads)} counted in tau_ext")
+        if loads and not paper:
+            summary["known_loads"] = [nm for _, nm in loads]
         if warnings:
             summary["warnings"] = warnings
         if log.input == "torque":
@@ -247,7 +257,8 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     except BaseException:
         store.close()
         raise
-    return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)))
+    return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)),
+                         tuple(nm for _, nm in loads) if not paper else ())
 
 
 def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:
@@ -285,10 +296,12 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
 
 
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
-            store: RowStore, chunk: int, springs: list[int], encoders: list[str]) -> None:
+            store: RowStore, chunk: int, springs: list[int], encoders: list[str],
+            loads: list[str]) -> None:
     """The Kalman filter or the smoother over the log in chunks, its columns to ``store``
     (and the torque of each of ``springs``, 1-based, from the states); the motor's
-    encoder and the log's ``encoders`` (``position_i`` columns) are its measurements."""
+    encoder and the log's ``encoders`` (``position_i`` columns) are its measurements, its
+    ``loads`` (``load_torque_i`` columns) known inputs."""
     n, dt = log.n_samples, log.dt
     causal = options.method == "kalman"
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
@@ -298,7 +311,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                                                          intensity=options.torque_intensity),
                            current_noise=options.current_noise,
                            encoder_resolution=options.encoder_resolution,
-                           encoders=[0] + [int(nm.rsplit("_", 1)[1]) for nm in encoders])
+                           encoders=[0] + [int(nm.rsplit("_", 1)[1]) for nm in encoders],
+                           loads=[int(nm.rsplit("_", 1)[1]) for nm in loads])
     ref = output_matrix(plant)[2]
     size, torque = plant.n_dof, design.torque_rows[0]
     shaft = [_shaft_row(plant, i) for i in springs]
@@ -309,7 +323,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         friction_sign_chunks(lambda a, b: log[a:b].position[:, np.newaxis], n, sign.write, dt,
                              bw, causal=causal, chunk=chunk)
 
-        def rows(a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def rows(a: int, b: int) -> tuple[np.ndarray, ...]:
             if timing == "held":
                 part = log[a:b]
                 current = part.current
@@ -320,7 +334,10 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
             if encoders:  # the chain's encoders beside the motor's, in the design's order
                 position = np.column_stack([position] + [part.sensors[nm][:b - a]
                                                          for nm in encoders])
-            return current, position, sign.read(a, b)[:, 0]
+            out: tuple[np.ndarray, ...] = (current, position, sign.read(a, b)[:, 0])
+            if loads:  # known torques, held over the sample like the current
+                out += (np.column_stack([part.sensors[nm][:b - a] for nm in loads]),)
+            return out
 
         def put(a: int, states: np.ndarray) -> None:
             m = states.shape[0]
@@ -400,9 +417,11 @@ def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk:
     ext, ref = _Errors(), _Errors()
     has_ref = "true_tau_ref" in _truth_names(log)
     col_ext, col_ref = names.index("tau_ext"), names.index("tau_ref")
+    known = [nm for nm in _sensor_names(log) if nm.startswith("load_torque_")
+             and "tau_ext_lo" in names]  # the Kalman filter and smoother took them as inputs
     for a, b in chunk_ranges(win.stop, chunk, start=win.start):
         part, rows = log[a:b], store.read(a, b)
-        ext.add(rows[:, col_ext], np.sum([part.truth[nm] for nm in truth_names], axis=0))
+        ext.add(rows[:, col_ext], unknown_truth(part, truth_names, known))
         if has_ref:
             ref.add(rows[:, col_ref], part.truth["true_tau_ref"])
     nrmse, rms = {}, {}
@@ -412,6 +431,26 @@ def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk:
     return {"nrmse": nrmse, "rms_error": rms,
             "nrmse_window_s": [float(log[win.start:win.start + 2].time[0]),
                                float(log[win.stop - 2:win.stop].time[-1])]}
+
+
+def unknown_truth(log: Log, truth_names: Sequence[str], load_names: Sequence[str]
+                  ) -> np.ndarray:
+    """The true external torque the estimate is compared with: the sum of the log's
+    ``truth_names`` less the known loads ``load_names`` (inputs of the estimator).
+
+    Parameters
+    ----------
+    log : Log
+    truth_names, load_names : sequence of str
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    truth = np.sum([log.truth[nm] for nm in truth_names], axis=0)
+    if load_names:
+        truth = truth - np.sum([log.sensors[nm] for nm in load_names], axis=0)
+    return truth
 
 
 def _truth_names(log: LogSource) -> tuple[str, ...]:
@@ -468,9 +507,9 @@ def estimate_log(plant: Plant, log: LogSource, options: EstimateOptions, *,
         rows = table.store.read(0, log.n_samples)
         columns = {nm: rows[:, j].copy() for j, nm in enumerate(table.names)}
         summary = table.summary
-        truth_names = table.truth_names
+        truth_names, load_names = table.truth_names, table.load_names
     truth = None
     if truth_names:
-        whole = log[0:log.n_samples].truth
-        truth = np.sum([whole[nm] for nm in truth_names], axis=0)
+        whole = log[0:log.n_samples]
+        truth = unknown_truth(whole, truth_names, load_names)
     return Estimate(columns, summary, truth)
