@@ -5,14 +5,13 @@ from .atomic import atomic_write_bytes, atomic_write_file, atomic_write_text
 from .log import (
     CURRENT_TIMINGS,
     Log,
-    SamplingReport,
     log_from_simulation,
     read_log,
     read_signal,
-    sampling_report,
     write_log,
 )
 from .plantfile import load_plant, plant_from_mapping, plant_to_toml, read_plant, read_toml, write_plant
+from .sampling import SamplingReport, sampling_report
 from .spooled import LogSource, SpooledLog, open_log
 from .tables import file_format, format_table, write_table, write_table_chunks
 

@@ -30,18 +30,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..dsp import DEFAULT_CHUNK, RowStore, chunked
-from .log import (
-    JITTER_ADVICE,
-    MISSING_ADVICE,
-    SENSOR_COLUMN,
-    ColumnPlan,
-    CurrentTiming,
-    Log,
-    check_jitter,
-    check_sample_count,
-    read_log,
-)
+from .log import JITTER_ADVICE, MISSING_ADVICE, SENSOR_COLUMN, ColumnPlan, CurrentTiming, Log, read_log
 from .merge import JoinSpec, ResampleSpec, check_increasing
+from .sampling import check_jitter, check_sample_count
 from .tables import file_format, iter_columns
 
 __all__ = ["SpooledLog", "LogSource", "open_log", "BYTES_PER_ROW"]
