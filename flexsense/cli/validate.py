@@ -54,6 +54,8 @@ def _plant(args: argparse.Namespace) -> int:
         print(f"  damping     {_list(c.damping)} N m s/rad")
         if not c.is_free:
             print(f"  to frame    {_list(c.ground_damping)} N m s/rad (ground_damping)")
+        if c.is_geared:
+            print(f"  gears       {_list(c.gear_ratios)} (speed of mass i-1 / mass i)")
         print(f"  resonances  free {_list(body['resonances']['free'])} rad/s, "
               f"clamped {_list(body['resonances']['clamped'])} rad/s")
     print(f"  observer    g_dist {plant.observer.g_dist:g} rad/s, "
@@ -76,6 +78,7 @@ def _plant_doc(name: str, plant: Plant) -> dict[str, Any]:
         c = plant.chain
         doc["chain"] = {"inertias": list(c.inertias), "stiffness": list(c.stiffness),
                         "damping": list(c.damping), "ground_damping": list(c.ground_damping),
+                        "gear_ratios": list(c.gear_ratios),
                         "uniform": c.is_uniform}
         doc["resonances"] = {b: [float(w) for w in modes(plant, boundary=b).omega]
                              for b in ("free", "clamped")}

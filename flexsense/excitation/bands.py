@@ -94,7 +94,7 @@ def resonance_bands(plant: Plant, *, uncertainty: Mapping[str, float] | None = N
             raise DesignError(f"uncertainty[{key!r}]: expected a fraction in [0, 1), found {val!r}")
     if not 0 <= margin < 1:
         raise DesignError(f"margin: expected a fraction in [0, 1), found {margin!r}")
-    sym = SymbolicPlant(plant.n_masses)
+    sym = SymbolicPlant(plant.n_masses, None if plant.chain is None else plant.chain.gear_ratios)
     pv = parameter_vector(plant)
     names = parameter_names(plant.n_masses)
     raw = []

@@ -89,7 +89,8 @@ def chain_sensitivities(plant: Plant, omega: np.ndarray) -> np.ndarray:
         parameter].
     """
     n = plant.n_masses
-    sym = SymbolicPlant(n)
+    chain = require_chain(plant, "a chain design")
+    sym = SymbolicPlant(n, chain.gear_ratios)
     p0 = parameter_vector(plant)
     s = ca.SX.sym("s", 2)  # multipliers of the stiffness and damping profiles
     p = ca.vertcat(ca.DM(p0[: 3 + n]), s[0] * ca.DM(p0[3 + n: 3 + 2 * n]),
@@ -97,8 +98,10 @@ def chain_sensitivities(plant: Plant, omega: np.ndarray) -> np.ndarray:
     a, b = sym.state_space(p)
     b = b[:, 0]
     size = n + 1
+    gear = 1.0 / chain.gear_ratios[0]  # τ_ref through spring 1's gear (output_matrix)
     k1, c1 = p[3 + n], p[3 + 2 * n]
-    c_row = ca.vertcat(k1, -k1, ca.SX.zeros(size - 2, 1), c1, -c1, ca.SX.zeros(size - 2, 1)).T
+    c_row = ca.vertcat(k1 * gear**2, -k1 * gear, ca.SX.zeros(size - 2, 1), c1 * gear**2,
+                       -c1 * gear, ca.SX.zeros(size - 2, 1)).T
     f = ca.Function("abc", [s], [a, b, c_row, ca.jacobian(ca.vec(a), s), ca.jacobian(b, s),
                                  ca.jacobian(c_row.T, s)])
     av, bv, cv, da, db, dc = (np.asarray(v) for v in f([1.0, 1.0]))

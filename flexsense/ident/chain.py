@@ -204,7 +204,7 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
     ------
     IdentificationError
         The log excites the resonances, the regressors are rank-deficient, the solver
-        fails, or the chain has friction to the frame (not modelled here).
+        fails, or the chain has friction to the frame or gears (not modelled here).
 
     Examples
     --------
@@ -225,9 +225,9 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
 
 
 def require_free_chain(plant: Plant) -> None:
-    """Refuse a chain with friction to the frame: the chain identifications (eq. 33–35 and
-    the output-error fit) model the paper's free chain, and a mass's ground friction would
-    come out in its k and c.
+    """Refuse a chain with friction to the frame or gears: the chain identifications (eq.
+    33–35 and the output-error fit) model the paper's free, ungeared chain, and a mass's
+    ground friction would come out in its k and c.
 
     Parameters
     ----------
@@ -236,13 +236,18 @@ def require_free_chain(plant: Plant) -> None:
     Raises
     ------
     IdentificationError
-        When a chain mass has ``ground_damping``.
+        When a chain mass has ``ground_damping``, or a spring a gear.
     """
     if plant.chain is not None and not plant.chain.is_free:
         raise IdentificationError(
             f"the plant's chain has friction to the frame (ground_damping "
             f"{list(plant.chain.ground_damping)}), which the chain identifications do not "
             f"model yet: its k and c would be biased; identify with ground_damping = 0")
+    if plant.chain is not None and plant.chain.is_geared:
+        raise IdentificationError(
+            f"the plant's chain has gears (gear_ratios {list(plant.chain.gear_ratios)}), which "
+            f"the chain identifications do not model yet; identify a chain referred to the "
+            f"motor side (J r², k r², c r² of every mass beyond a gear)")
 
 
 def _regression(total: float, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float

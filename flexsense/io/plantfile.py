@@ -13,6 +13,7 @@
     stiffness = 1.2            # one value (uniform) or a list of n
     damping = 0.004            # one value or a list of n
     ground_damping = 0.0       # viscous friction of each mass to the frame (optional)
+    gear_ratios = 1.0          # spring i: speed of mass i-1 / speed of mass i (optional)
     [observer]                 # optional
     g_dist = 100.0             # rad/s
     g_ref = 100.0              # rad/s
@@ -42,7 +43,8 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # table: (required keys, optional keys)
     "actuator": (("inertia", "torque_constant"),
                  ("viscous_friction", "coulomb_friction", "offset")),
-    "chain": (("inertias", "stiffness", "damping"), ("ground_damping", "ground_coulomb")),
+    "chain": (("inertias", "stiffness", "damping"),
+              ("ground_damping", "ground_coulomb", "gear_ratios")),
     "observer": ((), ("g_dist", "g_ref")),
 }
 
@@ -104,7 +106,8 @@ def plant_from_mapping(doc: Mapping[str, Any], *, source: str = "<plant>") -> Pl
                 )
             _not_yet(c.get("ground_coulomb", 0.0))
             chain = Chain(inertias=tuple(c["inertias"]), stiffness=c["stiffness"],
-                          damping=c["damping"], ground_damping=c.get("ground_damping", 0.0))
+                          damping=c["damping"], ground_damping=c.get("ground_damping", 0.0),
+                          gear_ratios=c.get("gear_ratios", 1.0))
         observer = ObserverGains(**parts.get("observer", {}))
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
@@ -239,6 +242,8 @@ def plant_to_toml(plant: Plant) -> str:
         ]
         if not c.is_free:
             lines.append(f"ground_damping = {_value(c.ground_damping)}")
+        if c.is_geared:
+            lines.append(f"gear_ratios = {_value(c.gear_ratios)}")
     lines += ["", "[observer]", f"g_dist = {plant.observer.g_dist!r}",
               f"g_ref = {plant.observer.g_ref!r}"]
     return "\n".join(lines) + "\n"

@@ -200,8 +200,12 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         A log whose ``true_*`` columns belong to another chain.
     """
     if options.method == "paper":
-        require_chain(plant, "the paper's method (for a rigid axis use method kalman or "
-                      "smoother)", name=plant_name)
+        chain = require_chain(plant, "the paper's method (for a rigid axis use method kalman "
+                              "or smoother)", name=plant_name)
+        if chain.is_geared:
+            raise ConfigError(f"{plant_name}: the paper's method models a chain without gears "
+                              f"(gear_ratios {list(chain.gear_ratios)}); use --method smoother "
+                              f"or kalman")
     check_truth_matches(log, plant)
     if options.ext_mass is not None and options.ext_mass > plant.n_masses:
         raise ConfigError(f"ext_mass: expected a mass 0..{plant.n_masses} (0: the motor), found "
@@ -351,12 +355,14 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
 
 def _shaft_row(plant: Plant, spring: int) -> np.ndarray:
-    """The row of spring i's torque ``k_i (θ_{i−1} − θ_i) + c_i (θ̇_{i−1} − θ̇_i)`` on (q, q̇)."""
+    """The row of spring i's torque ``k_i (θ_{i−1}/r_i − θ_i) + c_i (θ̇_{i−1}/r_i − θ̇_i)``
+    on (q, q̇), as :meth:`flexsense.plant.SimulationResult.shaft_torques`."""
     chain = require_chain(plant, "a shaft torque")
     size = plant.n_dof
     row = np.zeros(2 * size)
     k, c = chain.stiffness[spring - 1], chain.damping[spring - 1]
-    row[[spring - 1, spring, size + spring - 1, size + spring]] = [k, -k, c, -c]
+    g = 1.0 / chain.gear_ratios[spring - 1]
+    row[[spring - 1, spring, size + spring - 1, size + spring]] = [k * g, -k, c * g, -c]
     return row
 
 

@@ -20,7 +20,7 @@ import scipy.signal
 
 from ..errors import ConfigError
 from ..records import Record
-from .parameters import Plant, require_chain
+from .parameters import Chain, Plant, require_chain
 
 __all__ = [
     "parameter_names",
@@ -85,14 +85,17 @@ def parameter_vector(plant: Plant) -> np.ndarray:
                     + list(c.ground_damping))
 
 
-def _spring_matrix(values: np.ndarray, size: int) -> np.ndarray:
-    """Free-free matrix of springs (or dampers) ``values[s]`` joining DOF s and s+1."""
+def _spring_matrix(values: np.ndarray, size: int, ratios: np.ndarray | None = None) -> np.ndarray:
+    """Free-free matrix of springs (or dampers) ``values[s]`` joining DOF s and s+1, through
+    a gear of ratio ``ratios[s]`` (twist ``q_s / r − q_{s+1}``: the sum of ``v e eᵀ`` with
+    ``e = (1/r, −1)``)."""
     out = np.zeros((size, size))
     for s, v in enumerate(values):
-        out[s, s] += v
+        g = 1.0 if ratios is None else 1.0 / float(ratios[s])
+        out[s, s] += v * g * g
         out[s + 1, s + 1] += v
-        out[s, s + 1] -= v
-        out[s + 1, s] -= v
+        out[s, s + 1] -= v * g
+        out[s + 1, s] -= v * g
     return out
 
 
@@ -116,8 +119,9 @@ def mass_damping_stiffness(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.nda
         k = np.zeros((1, 1))
         d = np.zeros((1, 1))
     else:
-        k = _spring_matrix(np.asarray(plant.chain.stiffness), size)
-        d = _spring_matrix(np.asarray(plant.chain.damping), size)
+        gears = np.asarray(plant.chain.gear_ratios)
+        k = _spring_matrix(np.asarray(plant.chain.stiffness), size, gears)
+        d = _spring_matrix(np.asarray(plant.chain.damping), size, gears)
         d[1:, 1:] += np.diag(plant.chain.ground_damping)
     d[0, 0] += plant.actuator.viscous_friction
     return m, d, k
@@ -154,7 +158,9 @@ def state_matrices(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
 def output_matrix(plant: Plant) -> np.ndarray:
     """``C`` (3, 2N): outputs (θ_m [rad], θ̇_m [rad/s], τ_ref [N·m]).
 
-    τ_ref = k_1 (θ_m − θ_1) + c_1 (θ̇_m − θ̇_1); its row is zero for the unloaded actuator.
+    τ_ref = k_1 (θ_m − θ_1) + c_1 (θ̇_m − θ̇_1) (through a gear r_1: that of the twist
+    θ_m/r_1 − θ_1, divided by r_1, in the motor's units); its row is zero for the unloaded
+    actuator.
 
     Parameters
     ----------
@@ -168,9 +174,9 @@ def output_matrix(plant: Plant) -> np.ndarray:
     c = np.zeros((3, 2 * size))
     c[0, 0] = 1.0
     c[1, size] = 1.0
-    if plant.chain is not None:
-        k1, c1 = plant.chain.stiffness[0], plant.chain.damping[0]
-        c[2, [0, 1, size, size + 1]] = [k1, -k1, c1, -c1]
+    if plant.chain is not None:  # τ_1 / r_1 with τ_1 = k_1 (θ_m / r_1 − θ_1) + c_1 (…)
+        k1, c1, g = plant.chain.stiffness[0], plant.chain.damping[0], 1.0 / plant.chain.gear_ratios[0]
+        c[2, [0, 1, size, size + 1]] = [k1 * g * g, -k1 * g, c1 * g * g, -c1 * g]
     return c
 
 
@@ -235,10 +241,10 @@ class Modes(Record):
     boundary: str
 
 
-def _check_boundary(plant: Plant, boundary: str) -> None:
+def _check_boundary(plant: Plant, boundary: str) -> Chain:
     if boundary not in ("free", "clamped"):
         raise ConfigError(f"boundary: expected 'free' or 'clamped', found {boundary!r}")
-    require_chain(plant, "the modal analysis")
+    return require_chain(plant, "the modal analysis")
 
 
 def modes(plant: Plant, *, boundary: Boundary = "free") -> Modes:
@@ -263,7 +269,7 @@ def modes(plant: Plant, *, boundary: Boundary = "free") -> Modes:
     ConfigError
         A plant without a chain or an unknown boundary.
     """
-    _check_boundary(plant, boundary)
+    chain = _check_boundary(plant, boundary)
     m, _, k = mass_damping_stiffness(plant)
     n = plant.n_masses
     first = 0 if boundary == "free" else 1
@@ -286,9 +292,9 @@ def modes(plant: Plant, *, boundary: Boundary = "free") -> Modes:
             idx = int(name[2:]) - first
             dm[idx, idx] = 1.0
         elif name.startswith("k_"):
-            s = int(name[2:])  # spring s joins DOF s-1 and s (free numbering)
+            s = int(name[2:])  # spring s joins DOF s-1 and s (free numbering), via its gear
             e = np.zeros(n + 1)
-            e[s - 1], e[s] = 1.0, -1.0
+            e[s - 1], e[s] = 1.0 / chain.gear_ratios[s - 1], -1.0
             e = e[first:]
             dk = np.outer(e, e)
         else:

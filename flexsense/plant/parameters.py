@@ -361,10 +361,15 @@ class Chain:
     ground_damping : float or sequence of float, optional
         g_1..g_n [N·m·s/rad], each >= 0: viscous friction of mass i to the frame
         (``−g_i θ̇_i`` on mass i; default 0, the paper's free chain).
+    gear_ratios : float or sequence of float, optional
+        r_1..r_n, each > 0: a gear at spring i, r_i = speed of mass i−1 / speed of mass i
+        (default 1). Every parameter and signal stays in its own mass's units: spring i
+        twists by ``θ_{i−1}/r_i − θ_i`` and passes ``τ_i`` to mass i and ``τ_i / r_i`` back
+        to mass i−1.
 
     Attributes
     ----------
-    inertias, stiffness, damping, ground_damping : tuple of float, length n
+    inertias, stiffness, damping, ground_damping, gear_ratios : tuple of float, length n
         Always one value per mass or spring, whatever was given (see :attr:`is_uniform`).
 
     Raises
@@ -384,10 +389,12 @@ class Chain:
     stiffness: tuple[float, ...]
     damping: tuple[float, ...]
     ground_damping: tuple[float, ...]
+    gear_ratios: tuple[float, ...]
 
     def __init__(self, inertias: Sequence[float], stiffness: float | Sequence[float],
                  damping: float | Sequence[float],
-                 ground_damping: float | Sequence[float] = 0.0) -> None:
+                 ground_damping: float | Sequence[float] = 0.0,
+                 gear_ratios: float | Sequence[float] = 1.0) -> None:
         if not isinstance(inertias, (list, tuple)) or len(inertias) == 0:
             raise ConfigError(
                 f"chain.inertias: expected a non-empty list of inertias, found {inertias!r}"
@@ -399,6 +406,8 @@ class Chain:
         object.__setattr__(self, "damping", _per_spring("damping", damping, n, check_nonnegative))
         object.__setattr__(self, "ground_damping", _per_spring(
             "ground_damping", ground_damping, n, check_nonnegative, "one per mass"))
+        object.__setattr__(self, "gear_ratios", _per_spring("gear_ratios", gear_ratios, n,
+                                                            check_positive))
 
     @property
     def n(self) -> int:
@@ -409,6 +418,11 @@ class Chain:
     def is_free(self) -> bool:
         """Whether no mass has friction to the frame (the paper's chain)."""
         return not any(self.ground_damping)
+
+    @property
+    def is_geared(self) -> bool:
+        """Whether a spring has a gear (a ratio other than 1)."""
+        return any(r != 1.0 for r in self.gear_ratios)
 
     @property
     def total_inertia(self) -> float:

@@ -245,8 +245,8 @@ class SimulationResult(Record):
     fs: float = 1000.0
 
     def shaft_torques(self) -> np.ndarray:
-        """The torque each spring transmits, ``k_i (θ_{i−1} − θ_i) + c_i (θ̇_{i−1} − θ̇_i)``
-        at t_k [N·m] (spring 1's is ``tau_ref``).
+        """The torque each spring transmits, ``k_i (θ_{i−1}/r_i − θ_i) + c_i (θ̇_{i−1}/r_i −
+        θ̇_i)`` at t_k [N·m, in mass i's units] (spring 1's is ``tau_ref`` without a gear).
 
         Returns
         -------
@@ -257,8 +257,9 @@ class SimulationResult(Record):
         if chain is None:
             return np.zeros((self.time.size, 0))
         k, c = np.asarray(chain.stiffness), np.asarray(chain.damping)
-        return (k * (self.theta[:, :-1] - self.theta[:, 1:])
-                + c * (self.omega[:, :-1] - self.omega[:, 1:]))
+        g = 1.0 / np.asarray(chain.gear_ratios)
+        return (k * (g * self.theta[:, :-1] - self.theta[:, 1:])
+                + c * (g * self.omega[:, :-1] - self.omega[:, 1:]))
 
     def truth(self) -> dict[str, np.ndarray]:
         """Ground-truth columns named as in the log contract (``true_*``).

@@ -32,14 +32,16 @@ from .linear import Boundary, Modes, parameter_names
 __all__ = ["SymbolicPlant", "LoopLaw", "sampled_loop"]
 
 
-def _spring_matrix(values: ca.SX, size: int) -> ca.SX:
+def _spring_matrix(values: ca.SX, size: int, ratios: tuple[float, ...] | None = None) -> ca.SX:
+    """As :func:`flexsense.plant.linear._spring_matrix`, gears (constants) included."""
     out = ca.SX.zeros(size, size)
     for s in range(values.shape[0]):
         v = values[s]
-        out[s, s] += v
+        g = 1.0 if ratios is None else 1.0 / float(ratios[s])
+        out[s, s] += v * g * g
         out[s + 1, s + 1] += v
-        out[s, s + 1] -= v
-        out[s + 1, s] -= v
+        out[s, s + 1] -= v * g
+        out[s + 1, s] -= v * g
     return out
 
 
@@ -50,6 +52,9 @@ class SymbolicPlant:
     ----------
     n_masses : int
         Number of chain masses n >= 1.
+    gear_ratios : tuple of float, optional
+        The chain's gears (:attr:`flexsense.plant.Chain.gear_ratios`; default none). The
+        compliance function assumes none.
 
     Raises
     ------
@@ -57,10 +62,13 @@ class SymbolicPlant:
         ``n_masses`` not an integer >= 1.
     """
 
-    def __init__(self, n_masses: int) -> None:
+    def __init__(self, n_masses: int, gear_ratios: tuple[float, ...] | None = None) -> None:
         if isinstance(n_masses, bool) or not isinstance(n_masses, int) or n_masses < 1:
             raise ConfigError(f"n_masses: must be an integer >= 1, found {n_masses!r}")
         n = n_masses
+        if gear_ratios is not None and len(gear_ratios) != n:
+            raise ConfigError(f"gear_ratios: expected {n} ratios, found {len(gear_ratios)}")
+        self.gear_ratios = gear_ratios
         self.n_masses = n
         self.names = parameter_names(n)
         p = ca.SX.sym("p", len(self.names))
@@ -71,8 +79,8 @@ class SymbolicPlant:
         size = n + 1
         m_diag = ca.vertcat(jm, j)
         m = ca.diag(m_diag)
-        kk = _spring_matrix(k, size)
-        dd = _spring_matrix(c, size) + ca.diag(ca.vertcat(bm, g))
+        kk = _spring_matrix(k, size, gear_ratios)
+        dd = _spring_matrix(c, size, gear_ratios) + ca.diag(ca.vertcat(bm, g))
         minv = ca.diag(1.0 / m_diag)
         a = ca.blockcat(
             [[ca.SX.zeros(size, size), ca.SX.eye(size)], [-minv @ kk, -minv @ dd]]

@@ -1,0 +1,107 @@
+"""Gears in the chain (issue 14, seventh part): ``gear_ratios`` per spring, every parameter
+and signal in its own mass's units, referred inside the models; checked against the gear's
+kinematics (closed form), the CasADi model, a simulated rigid-body acceleration and the
+smoother's estimate on a geared rig."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flexsense import (
+    Actuator,
+    Chain,
+    EstimateOptions,
+    Measurement,
+    Plant,
+    estimate_log,
+    log_from_simulation,
+    preset,
+    simulate,
+)
+from flexsense.errors import ConfigError
+from flexsense.io import load_plant, read_plant, write_log, write_plant
+from flexsense.plant import (
+    SymbolicPlant,
+    interaction_run,
+    mass_damping_stiffness,
+    parameter_vector,
+    state_matrices,
+)
+
+BASE = preset("table1")
+C = BASE.chain
+GEARED = dataclasses.replace(BASE, chain=Chain(C.inertias, C.stiffness, C.damping,
+                                               gear_ratios=(1.0, 4.0, 1.0)))
+
+
+def test_the_rigid_motion_follows_the_gear_and_reflects_its_inertia():
+    m, _, k = mass_damping_stiffness(GEARED)
+    v = np.array([1.0, 1.0, 0.25, 0.25])  # masses 2 and 3 turn 4 times slower
+    np.testing.assert_allclose(k @ v, 0.0, atol=1e-12)
+    reflected = BASE.actuator.inertia + C.inertias[0] + (C.inertias[1] + C.inertias[2]) / 16
+    assert v @ m @ v == pytest.approx(reflected, rel=1e-14)
+
+
+def test_the_casadi_model_and_its_numpy_twin_agree_with_gears():
+    a_sym, b_sym = SymbolicPlant(3, GEARED.chain.gear_ratios).state_space(parameter_vector(GEARED))
+    a, b = state_matrices(GEARED)
+    np.testing.assert_allclose(np.asarray(a_sym), a, rtol=1e-13, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(b_sym), b, rtol=1e-13, atol=0)
+
+
+def test_a_constant_torque_accelerates_the_reflected_inertia():
+    """No friction, open loop, 0.1 A: the motor's mean acceleration over 10 s is
+    k_t i / (J_m + J_1 + (J_2 + J_3)/16) (the springs' oscillation averages out)."""
+    plant = dataclasses.replace(GEARED, actuator=Actuator(2.09e-5, 0.0406))
+    fs, n = 1000.0, 10_000
+    run = simulate(plant, np.full(n, 0.1), fs, seed=0, measurement=Measurement.exact())
+    w = run.omega[:, 0]
+    mean_acc = (w[-1] - w[0]) / (run.time[-1] - run.time[0])
+    reflected = plant.actuator.inertia + C.inertias[0] + (C.inertias[1] + C.inertias[2]) / 16
+    # measured 1.1e-10 relative (the chain's damping settles the oscillation)
+    assert mean_acc == pytest.approx(0.0406 * 0.1 / reflected, rel=1e-8)
+    # the shaft beyond the gear turns 4 times slower: measured 3.9e-5 (its twist)
+    assert run.theta[-1, 3] / run.theta[-1, 0] == pytest.approx(0.25, rel=2e-4)
+
+
+@pytest.mark.parametrize("frequency", [1.0, 2.0, 5.0])
+def test_the_smoother_on_a_geared_chain(frequency):
+    """0.05 N m sin(ωt) on mass 3 (beyond the 1:4 stage). Measured τ̂_ext NRMSE: 0.043 /
+    0.013 / 0.0042 at 1 / 2 / 5 rad/s (the issue's bound 0.05); the gear shrinks the
+    torque the motor feels by 4, hence the weaker low end. The transducer on spring 2:
+    0.049 / 0.022 / 0.0067."""
+    log = log_from_simulation(interaction_run(GEARED, frequency, n_samples=20_000),
+                              sensors=["shaft_torque_2"])
+    est = estimate_log(GEARED, log, EstimateOptions("smoother")).summary
+    assert est["nrmse"]["tau_ext"] < {1.0: 0.05, 2.0: 0.02, 5.0: 0.006}[frequency]
+    assert est["sensors"]["shaft_torque_2"]["nrmse"] < {1.0: 0.06, 2.0: 0.03, 5.0: 0.01}[frequency]
+
+
+def test_plant_files_carry_gears_and_refuse_a_zero_ratio(tmp_path):
+    path = tmp_path / "rig.toml"
+    write_plant(path, GEARED)
+    assert "gear_ratios = [1.0, 4.0, 1.0]" in path.read_text()
+    assert read_plant(path) == GEARED
+    text = path.read_text().replace("gear_ratios = [1.0, 4.0, 1.0]", "gear_ratios = [1.0, 0.0, 1.0]")
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=r"chain\.gear_ratios\[1\]: must be > 0"):
+        load_plant(path)
+    with pytest.raises(ConfigError, match=r"gear_ratios: expected one value or a list of 3"):
+        Chain(C.inertias, 1.2, 0.004, gear_ratios=[1.0, 2.0])
+
+
+def test_what_does_not_model_gears_refuses_them(cli, tmp_path):
+    plant, log = tmp_path / "p.toml", tmp_path / "run.csv"
+    write_plant(plant, GEARED)
+    write_log(log, log_from_simulation(interaction_run(GEARED, 2.0, n_samples=6000)))
+    r = cli("estimate", "--plant", plant, log, "--out", tmp_path / "e.csv")
+    assert r.code == 3 and "the paper's method models a chain without gears" in r.err
+    assert not (tmp_path / "e.csv").exists()
+    r = cli("identify", "chain", "--plant", plant, log, "--method", "model")
+    assert r.code == 4 and "has gears" in r.err
+    r = cli("validate", plant)
+    assert r.code == 0 and "gears       1, 4, 1" in r.out
+    assert Plant(BASE.actuator, GEARED.chain).chain.is_geared and not BASE.chain.is_geared
