@@ -229,3 +229,18 @@ def test_validate_shows_the_friction_per_direction(cli, tmp_path):
     assert r.code == 0 and f"B_m positive {ASYM.viscous.positive:.6g} / negative" in r.out
     doc = json.loads(cli("validate", path, "--json").out)
     assert doc["actuator"]["coulomb_friction"] == ASYM.coulomb.to_dict()
+
+
+def test_the_chain_fit_uses_the_actuator_s_friction_per_direction():
+    """The reflected torque of the chain fits takes B_m± and F_c± on the actuator fit's
+    regressors. Broadband run at 80 rad/s: measured k −0.026 %, c −0.0003 % (with the
+    means: k −0.035 %, c +0.23 %)."""
+    from flexsense import identify_chain_model
+    from flexsense.plant import starting_guess
+
+    true = dataclasses.replace(preset("table1"), actuator=ASYM)
+    run = simulate(true, multisine(15, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=1,
+                   loop=PositionLoop.for_plant(true, velocity_bias=80.0))
+    got = identify_chain_model(starting_guess(true), log_from_simulation(run)[3000:]).parameters
+    assert got["stiffness"][0] == pytest.approx(1.2, rel=5e-4)
+    assert got["damping"][0] == pytest.approx(0.004, rel=5e-4)

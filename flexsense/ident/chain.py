@@ -83,12 +83,18 @@ def reflected_torque(plant: Plant, sig: MotorSignals) -> np.ndarray:
     Returns
     -------
     ndarray, shape (M,)
-        ``k_t i − J_m θ̈ − B_m θ̇ − F_c sign θ̇ − offset`` (eq. 30 without the low-pass).
+        ``k_t i − J_m θ̈ − B_m θ̇ − F_c sign θ̇ − offset`` (eq. 30 without the low-pass);
+        with friction per direction, B_m± and F_c± on the same filtered regressors as
+        the actuator's fit (:func:`flexsense.ident.identify_actuator`).
     """
     a = plant.actuator
-    return (a.torque_constant * sig.current - a.inertia * sig.acceleration
-            - a.viscous_friction * sig.velocity - a.coulomb_friction * sig.friction_sign
-            - a.offset)
+    base = a.torque_constant * sig.current - a.inertia * sig.acceleration - a.offset
+    if a.is_symmetric:
+        return base - a.viscous_friction * sig.velocity - a.coulomb_friction * sig.friction_sign
+    w, up = sig.velocity, sig.moving_positive
+    b, f = a.viscous, a.coulomb
+    return (base - b.positive * np.where(w > 0, w, 0.0) - b.negative * np.where(w < 0, w, 0.0)
+            - f.positive * up + f.negative * (up - sig.friction_sign))
 
 
 def excitation_report(tau: np.ndarray, dt: float, omega_1: float) -> dict[str, float]:
