@@ -93,3 +93,25 @@ def test_a_spooled_log_carries_its_transducers(tmp_path, monkeypatch):
         whole.summary["sensors"]["shaft_torque_1"]["nrmse"], rel=1e-10)
     np.testing.assert_allclose(part.columns["shaft_torque_1"], whole.columns["shaft_torque_1"],
                                rtol=0, atol=1e-12 * np.max(np.abs(whole.columns["shaft_torque_1"])))
+
+
+def test_a_transducer_with_its_noise_given_is_fused():
+    """A transducer with 2 mN m of white noise on shaft 3, Fig. 4 at 5 rad/s. Measured
+    τ̂_ext NRMSE, Kalman filter: compared only 0.0588, fused (σ given) 0.0277 (2 rad/s:
+    0.0284 → 0.0260); the smoother gets worse, 0.0023 → 0.0055 (its torque model, tuned for
+    the motor encoder, now follows the transducer's noise)."""
+    import dataclasses
+    from types import MappingProxyType
+
+    log = log_from_simulation(interaction_run(PLANT, 5.0, n_samples=20_000),
+                              sensors=["shaft_torque_3"])
+    noise = np.random.default_rng(0).normal(0.0, 0.002, log.n_samples)
+    noisy = dataclasses.replace(log, sensors=MappingProxyType(
+        {"shaft_torque_3": log.sensors["shaft_torque_3"] + noise}))
+    only = estimate_log(PLANT, noisy, EstimateOptions("kalman")).summary
+    fused = estimate_log(PLANT, noisy, EstimateOptions("kalman", transducer_noise=0.002)).summary
+    assert not only["transducers_fused"] and fused["transducers_fused"]
+    assert only["nrmse"]["tau_ext"] > 0.05 and fused["nrmse"]["tau_ext"] < 0.035
+    with pytest.raises(ConfigError, match="transducer_noise: the torque transducers on springs"):
+        from flexsense import kalman_design
+        kalman_design(PLANT, 1e-3, transducers=(3,))

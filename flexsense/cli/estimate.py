@@ -61,6 +61,10 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
     p.add_argument("--current-noise", type=nonnegative_float("current-noise"),
                    default=d(DEFAULT_CURRENT_NOISE), metavar="A",
                    help="kalman/smoother: the current sensor's noise sigma [A] (default 0.001)")
+    p.add_argument("--transducer-noise", type=positive_float("transducer-noise"), default=d(None),
+                   metavar="N_M", help="kalman/smoother: the noise sigma of the log's "
+                   "shaft_torque_i transducers [N m]; given, they are measurements (fused), "
+                   "otherwise only compared with the estimate")
     p.add_argument("--torque-model", type=argparse_type("torque-model", TorqueSpec.parse),
                    default=d(None),
                    metavar="MODEL",
@@ -85,7 +89,8 @@ def estimate_options(args: argparse.Namespace) -> EstimateOptions:
                            torque_model=args.torque_model, torque_intensity=args.torque_intensity,
                            bandwidth=args.bandwidth, current_timing=args.current_timing,
                            encoder_resolution=args.encoder_resolution,
-                           current_noise=args.current_noise)
+                           current_noise=args.current_noise,
+                           transducer_noise=args.transducer_noise)
 
 
 #: Most points of an estimate's plot: a longer log is plotted every m-th sample.

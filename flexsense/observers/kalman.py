@@ -36,7 +36,7 @@ import scipy.signal
 from numpy.typing import ArrayLike
 
 from ..errors import ConfigError, DataError, ObserverDesignError
-from ..plant.linear import discretize_state_space, state_matrices
+from ..plant.linear import discretize_state_space, shaft_torque_row, state_matrices
 from ..plant.parameters import Plant
 from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
 from ..records import Record
@@ -140,7 +140,9 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
                   position_noise: float | None = None,
                   friction_noise: float | None = None,
                   encoders: Sequence[int] = (0,),
-                  loads: Sequence[int] = ()) -> KalmanDesign:
+                  loads: Sequence[int] = (),
+                  transducers: Sequence[int] = (),
+                  transducer_noise: float | None = None) -> KalmanDesign:
     """Discretise the augmented model and solve for the steady-state filter and smoother.
 
     Parameters
@@ -167,6 +169,11 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     loads : sequence of int, optional
         Chain masses with a known (measured) load torque, ``load_torque_i`` of a log:
         inputs of the model, in this order after the current and the friction torque.
+    transducers : sequence of int, optional
+        Springs with a torque transducer (``shaft_torque_i``), measurements after the
+        encoders, in this order.
+    transducer_noise : float, optional
+        Their noise σ [N·m] (needed with ``transducers``: it sets their weight).
 
     Returns
     -------
@@ -185,8 +192,15 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
             isinstance(m, int) and 0 <= m <= plant.n_masses for m in where):
         raise ConfigError(f"encoders: expected the motor (0) first, then distinct chain masses "
                           f"1..{plant.n_masses}, found {where!r}")
-    c = np.zeros((len(where), na))
+    c = np.zeros((len(where) + len(transducers), na))
     c[np.arange(len(where)), where] = 1.0
+    if transducers and not (transducer_noise is not None and transducer_noise > 0):
+        raise ConfigError(f"transducer_noise: the torque transducers on springs "
+                          f"{list(transducers)} need their noise σ > 0 [N m], found "
+                          f"{transducer_noise!r}")
+    for j, spring in enumerate(transducers):  # a shaft's torque, on (q, q̇)
+        row = shaft_torque_row(plant, spring)
+        c[len(where) + j, :row.size] = row
     known = list(loads)
     if len(set(known)) != len(known) or not all(isinstance(m, int) and 1 <= m <= plant.n_masses
                                                 for m in known):
@@ -219,7 +233,7 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     pn = encoder_resolution / math.sqrt(12) if position_noise is None else position_noise
     if not pn > 0:
         raise ConfigError("position noise must be > 0 (give position_noise for an exact encoder)")
-    r = pn**2 * np.eye(len(where))
+    r = np.diag([pn**2] * len(where) + [(transducer_noise or 0.0) ** 2] * len(transducers))
     try:
         p_pred = scipy.linalg.solve_discrete_are(ad.T, c.T, q, r)
     except (np.linalg.LinAlgError, ValueError) as exc:

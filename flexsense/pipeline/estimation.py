@@ -33,7 +33,7 @@ from ..observers import (
     paper_offline,
     smoother_chunks,
 )
-from ..plant import Plant, output_matrix, require_chain
+from ..plant import Plant, output_matrix, require_chain, shaft_torque_row
 from ..records import Record, plain
 from .options import EstimateOptions
 from .steps import check_truth_matches, plant_for_input
@@ -229,7 +229,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             _paper(plant, log[0:n], options, bw, timing, store)
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
-            _kalman(plant, log, options, bw, timing, store, chunk, list(shafts.values()),
+            _kalman(plant, log, options, bw, timing, store, chunk, shafts,
                     [nm for _, nm in encoders], [nm for _, nm in loads])
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
@@ -258,6 +258,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         summary.update(_errors(log, names, store, bw, chunk))
         if shafts and not paper:
             summary["sensors"] = _sensor_checks(log, names, list(shafts), store, bw, chunk)
+            summary["transducers_fused"] = options.transducer_noise is not None
     except BaseException:
         store.close()
         raise
@@ -300,14 +301,16 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
 
 
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
-            store: RowStore, chunk: int, springs: list[int], encoders: list[str],
+            store: RowStore, chunk: int, shafts: dict[str, int], encoders: list[str],
             loads: list[str]) -> None:
     """The Kalman filter or the smoother over the log in chunks, its columns to ``store``
-    (and the torque of each of ``springs``, 1-based, from the states); the motor's
-    encoder and the log's ``encoders`` (``position_i`` columns) are its measurements, its
-    ``loads`` (``load_torque_i`` columns) known inputs."""
+    (and the torque of each spring of ``shafts``, name → spring, from the states); the
+    motor's encoder and the log's ``encoders`` (``position_i`` columns) are its
+    measurements — the transducers too when their noise is given — and its ``loads``
+    (``load_torque_i`` columns) known inputs."""
     n, dt = log.n_samples, log.dt
     causal = options.method == "kalman"
+    fused = options.transducer_noise is not None
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
     masses = () if options.ext_mass is None else (options.ext_mass,)
     design = kalman_design(plant, dt, model=TorqueModel(masses=masses, kind=spec.kind,
@@ -316,10 +319,12 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                            current_noise=options.current_noise,
                            encoder_resolution=options.encoder_resolution,
                            encoders=[0] + [int(nm.rsplit("_", 1)[1]) for nm in encoders],
-                           loads=[int(nm.rsplit("_", 1)[1]) for nm in loads])
+                           loads=[int(nm.rsplit("_", 1)[1]) for nm in loads],
+                           transducers=list(shafts.values()) if fused else [],
+                           transducer_noise=options.transducer_noise)
     ref = output_matrix(plant)[2]
     size, torque = plant.n_dof, design.torque_rows[0]
-    shaft = [_shaft_row(plant, i) for i in springs]
+    shaft = [shaft_torque_row(plant, i) for i in shafts.values()]
     band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
                                else design.p_smooth[torque, torque]))
     with RowStore.for_rows(n, 1) as sign:
@@ -335,9 +340,10 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                 part = log[a:min(b + 1, n)]
                 current = held_from_sampled(part.current)[:b - a]
             position = part.position[:b - a]
-            if encoders:  # the chain's encoders beside the motor's, in the design's order
+            measured = encoders + (list(shafts) if fused else [])
+            if measured:  # the chain's sensors beside the motor's, in the design's order
                 position = np.column_stack([position] + [part.sensors[nm][:b - a]
-                                                         for nm in encoders])
+                                                         for nm in measured])
             out: tuple[np.ndarray, ...] = (current, position, sign.read(a, b)[:, 0])
             if loads:  # known torques, held over the sample like the current
                 out += (np.column_stack([part.sensors[nm][:b - a] for nm in loads]),)
@@ -352,18 +358,6 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
         run = filter_chunks if causal else smoother_chunks
         run(plant, design, n, rows, put, chunk=chunk)
-
-
-def _shaft_row(plant: Plant, spring: int) -> np.ndarray:
-    """The row of spring i's torque ``k_i (θ_{i−1}/r_i − θ_i) + c_i (θ̇_{i−1}/r_i − θ̇_i)``
-    on (q, q̇), as :meth:`flexsense.plant.SimulationResult.shaft_torques`."""
-    chain = require_chain(plant, "a shaft torque")
-    size = plant.n_dof
-    row = np.zeros(2 * size)
-    k, c = chain.stiffness[spring - 1], chain.damping[spring - 1]
-    g = 1.0 / chain.gear_ratios[spring - 1]
-    row[[spring - 1, spring, size + spring - 1, size + spring]] = [k * g, -k, c * g, -c]
-    return row
 
 
 @dataclass

@@ -109,6 +109,10 @@ class EstimateOptions:
         measurement noise is its uniform-quantization variance q²/12.
     current_noise : float
         Kalman/smoother: the current sensor's noise σ [A] (0: none).
+    transducer_noise : float or None
+        Kalman/smoother: the noise σ [N·m] of the log's ``shaft_torque_i`` transducers;
+        given, they are measurements of the filter (fused); None (default): they are only
+        compared with the estimate.
     """
 
     method: str = "paper"
@@ -120,6 +124,7 @@ class EstimateOptions:
     current_timing: CurrentTiming | None = None
     encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION
     current_noise: float = DEFAULT_CURRENT_NOISE
+    transducer_noise: float | None = None
 
     def __post_init__(self) -> None:
         _check_choice("method", self.method, ("paper", "kalman", "smoother"))
@@ -129,6 +134,7 @@ class EstimateOptions:
             _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("estimate", "bandwidth", self.bandwidth)
         _check_optional_positive("estimate", "torque_intensity", self.torque_intensity)
+        _check_optional_positive("estimate", "transducer_noise", self.transducer_noise)
         if self.torque_model is not None and not isinstance(self.torque_model, TorqueSpec):
             raise ConfigError(f"torque_model: expected a TorqueSpec, found {self.torque_model!r}")
         if self.causal and self.method != "paper":

@@ -26,6 +26,7 @@ __all__ = [
     "parameter_names",
     "parameter_vector",
     "mass_damping_stiffness",
+    "shaft_torque_row",
     "state_matrices",
     "output_matrix",
     "discretize_state_space",
@@ -178,6 +179,36 @@ def output_matrix(plant: Plant) -> np.ndarray:
         k1, c1, g = plant.chain.stiffness[0], plant.chain.damping[0], 1.0 / plant.chain.gear_ratios[0]
         c[2, [0, 1, size, size + 1]] = [k1 * g * g, -k1 * g, c1 * g * g, -c1 * g]
     return c
+
+
+def shaft_torque_row(plant: Plant, spring: int) -> np.ndarray:
+    """The row of spring i's torque ``k_i (θ_{i−1}/r_i − θ_i) + c_i (θ̇_{i−1}/r_i − θ̇_i)``
+    [N·m, in mass i's units] on the state (q, q̇) (spring 1 without a gear: τ_ref).
+
+    Parameters
+    ----------
+    plant : Plant
+    spring : int
+        1..n.
+
+    Returns
+    -------
+    ndarray, shape (2(n+1),)
+
+    Raises
+    ------
+    ConfigError
+        A plant without a chain, or a spring it does not have.
+    """
+    chain = require_chain(plant, "a shaft torque")
+    if not 1 <= spring <= chain.n:
+        raise ConfigError(f"spring: expected 1..{chain.n}, found {spring!r}")
+    size = plant.n_dof
+    row = np.zeros(2 * size)
+    k, c = chain.stiffness[spring - 1], chain.damping[spring - 1]
+    g = 1.0 / chain.gear_ratios[spring - 1]
+    row[[spring - 1, spring, size + spring - 1, size + spring]] = [k * g, -k, c * g, -c]
+    return row
 
 
 def discretize_state_space(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
