@@ -244,3 +244,16 @@ def test_the_chain_fit_uses_the_actuator_s_friction_per_direction():
     got = identify_chain_model(starting_guess(true), log_from_simulation(run)[3000:]).parameters
     assert got["stiffness"][0] == pytest.approx(1.2, rel=5e-4)
     assert got["damping"][0] == pytest.approx(0.004, rel=5e-4)
+
+
+def test_a_friction_given_twice_in_a_plant_file_is_one_line(cli, tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text("[actuator]\ninertia = 1.0\ntorque_constant = 1.0\nviscous_friction = 1.0\n"
+                    "viscous_friction = { positive = 1.0, negative = 2.0 }\n")
+    r = cli("validate", path)
+    assert r.code == 3 and len(r.err.strip().splitlines()) == 1
+    assert str(path) in r.err and "line 5" in r.err
+    table = tmp_path / "table.toml"  # the table form of the same key is accepted
+    table.write_text("[actuator]\ninertia = 1.0\ntorque_constant = 1.0\n"
+                     "[actuator.viscous_friction]\npositive = 1.0\nnegative = 2.0\n")
+    assert load_plant(table).actuator.viscous == Directional(1.0, 2.0)
