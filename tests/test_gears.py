@@ -93,6 +93,24 @@ def test_plant_files_carry_gears_and_refuse_a_zero_ratio(tmp_path):
         Chain(C.inertias, 1.2, 0.004, gear_ratios=[1.0, 2.0])
 
 
+def test_the_output_error_fit_identifies_a_geared_chain_from_half_its_stiffness():
+    """Broadband run at 80 rad/s, 1:4 stage at spring 2, uniform fit started from k at
+    half the truth: measured k +0.021 %, c +0.07 % (the issue: 1 % and 10 %). Per spring
+    the spring behind the gear is poorly told apart from the motor side (measured k_2
+    +12 %, c_2 +48 %): not asserted, see the README."""
+    from flexsense import PositionLoop, identify_chain_model, multisine
+
+    log = log_from_simulation(simulate(GEARED, multisine(15, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
+                                       loop=PositionLoop.for_plant(GEARED, velocity_bias=80.0),
+                                       seed=1))[3000:]
+    half = dataclasses.replace(GEARED, chain=dataclasses.replace(
+        GEARED.chain, stiffness=tuple(0.5 * k for k in GEARED.chain.stiffness)))
+    got = identify_chain_model(half, log)
+    assert got.parameters["stiffness"][0] == pytest.approx(1.2, rel=1e-3)
+    assert got.parameters["damping"][0] == pytest.approx(0.004, rel=5e-3)
+    assert any("gears" in n for n in got.notes)
+
+
 def test_what_does_not_model_gears_refuses_them(cli, tmp_path):
     plant, log = tmp_path / "p.toml", tmp_path / "run.csv"
     write_plant(plant, GEARED)
@@ -100,8 +118,8 @@ def test_what_does_not_model_gears_refuses_them(cli, tmp_path):
     r = cli("estimate", "--plant", plant, log, "--out", tmp_path / "e.csv")
     assert r.code == 3 and "the paper's method models a chain without gears" in r.err
     assert not (tmp_path / "e.csv").exists()
-    r = cli("identify", "chain", "--plant", plant, log, "--method", "model")
-    assert r.code == 4 and "has gears" in r.err
+    r = cli("identify", "chain", "--plant", plant, log, "--method", "corrected")
+    assert r.code == 4 and "has gears" in r.err and "use --method model" in r.err
     r = cli("validate", plant)
     assert r.code == 0 and "gears       1, 4, 1" in r.out
     assert Plant(BASE.actuator, GEARED.chain).chain.is_geared and not BASE.chain.is_geared

@@ -230,7 +230,7 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
     return rigid_fit(plant, sig, method=method, highpass=highpass)
 
 
-def require_free_chain(plant: Plant) -> None:
+def require_free_chain(plant: Plant, *, gears: bool = False) -> None:
     """Refuse a chain with friction to the frame or gears: the chain identifications (eq.
     33–35 and the output-error fit) model the paper's free, ungeared chain, and a mass's
     ground friction would come out in its k and c.
@@ -238,22 +238,23 @@ def require_free_chain(plant: Plant) -> None:
     Parameters
     ----------
     plant : Plant
+    gears : bool, optional
+        Gears are allowed (the output-error fit models them).
 
     Raises
     ------
     IdentificationError
-        When a chain mass has ``ground_damping``, or a spring a gear.
+        When a chain mass has ``ground_damping``, or a spring a gear (unless ``gears``).
     """
     if plant.chain is not None and not plant.chain.is_free:
         raise IdentificationError(
             f"the plant's chain has friction to the frame (ground_damping "
             f"{list(plant.chain.ground_damping)}), which the chain identifications do not "
             f"model yet: its k and c would be biased; identify with ground_damping = 0")
-    if plant.chain is not None and plant.chain.is_geared:
+    if plant.chain is not None and plant.chain.is_geared and not gears:
         raise IdentificationError(
             f"the plant's chain has gears (gear_ratios {list(plant.chain.gear_ratios)}), which "
-            f"the chain identifications do not model yet; identify a chain referred to the "
-            f"motor side (J r², k r², c r² of every mass beyond a gear)")
+            f"the paper's and the corrected identifications do not model; use --method model")
 
 
 def _regression(total: float, sig: MotorSignals, tau: np.ndarray, method: str, w_hp: float

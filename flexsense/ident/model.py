@@ -67,12 +67,15 @@ _MIN_DAMPING_RATIO = 1e-6
 
 
 def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int,
-                          k_map: np.ndarray, c_map: np.ndarray) -> ca.Function:
-    """CasADi function ``(q, x0, a) -> (τ_ref (1, N), ∂τ_ref/∂[q; x0] (N, nq + 2n))``.
+                          k_map: np.ndarray, c_map: np.ndarray, *,
+                          gear_ratios: tuple[float, ...] | None = None) -> ca.Function:
+    """CasADi function ``(q, x0, a, a_mid) -> (τ_ref (1, N), ∂τ_ref/∂[q; x0] (N, nq + 2n))``.
 
     ``q = (log k-scales, log c-scales)``; ``k = k_map @ exp(q_k)``, ``c = c_map @ exp(q_c)``
     with ``k_map`` (n, nq_k) and ``c_map`` (n, nq_c). ``a`` (1, N+1) is the motor
-    acceleration at the samples, ``a_mid`` (1, N) half way between them.
+    acceleration at the samples, ``a_mid`` (1, N) half way between them. With gears the
+    twist coordinates are ``δ_i = θ_i − θ_m / R_i`` (R_i the product of the ratios up to
+    spring i), spring i twists by ``δ_{i−1}/r_i − δ_i`` and τ_ref is ``τ_1 / r_1``.
 
     Parameters
     ----------
@@ -84,12 +87,17 @@ def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int
         N, the samples simulated.
     k_map, c_map : ndarray
         Maps from the scales to the per-spring stiffness and damping.
+    gear_ratios : tuple of float, optional
+        r_1..r_n (default none).
 
     Returns
     -------
     casadi.Function
     """
     n = len(inertias)
+    gears = None if gear_ratios is None or all(r == 1.0 for r in gear_ratios) else gear_ratios
+    # 1 / R_i, R_i the product of the ratios up to spring i (all 1 without gears)
+    inv_reach = 1.0 / np.cumprod(gears) if gears is not None else np.ones(n)
     nqk, nqc = k_map.shape[1], c_map.shape[1]
     q = ca.SX.sym("q", nqk + nqc)
     k = ca.DM(k_map) @ ca.exp(q[:nqk])
@@ -100,12 +108,20 @@ def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int
         d, v = xx[:n], xx[n:]
         d_prev = ca.vertcat(0, *[d[i] for i in range(n - 1)])
         v_prev = ca.vertcat(0, *[v[i] for i in range(n - 1)])
+        if gears is not None:  # the twist through each spring's gear
+            g = ca.DM([1.0 / r for r in gears])
+            return k * (d_prev * g - d) + c * (v_prev * g - v)
         return k * (d_prev - d) + c * (v_prev - v)
 
     def rhs(xx: ca.SX, a: ca.SX) -> ca.SX:
         tau = spring_torques(xx)
-        tau_next = ca.vertcat(*[tau[i] for i in range(1, n)], 0)
-        acc = (tau - tau_next) / ca.DM(inertias) - a
+        if gears is not None:  # mass i−1 gets τ_i / r_i back
+            tau_next = ca.vertcat(*[tau[i] / gears[i] for i in range(1, n)], 0)
+            motor = a * ca.DM(inv_reach)
+        else:
+            tau_next = ca.vertcat(*[tau[i] for i in range(1, n)], 0)
+            motor = a
+        acc = (tau - tau_next) / ca.DM(inertias) - motor
         return ca.vertcat(xx[n:], acc)
 
     a0, am, a1 = ca.SX.sym("a0"), ca.SX.sym("am"), ca.SX.sym("a1")
@@ -114,7 +130,8 @@ def chain_torque_function(inertias: tuple[float, ...], dt: float, n_samples: int
     k3 = rhs(x + dt / 2 * k2, am)
     k4 = rhs(x + dt * k3, a1)
     x_next = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    step = ca.Function("step", [x, a0, am, a1, q], [x_next, spring_torques(x)[0]])
+    out = spring_torques(x)[0] / (gears[0] if gears is not None else 1.0)
+    step = ca.Function("step", [x, a0, am, a1, q], [x_next, out])
     sim = step.mapaccum("sim", n_samples, [0], [0])
     qm = ca.MX.sym("q", q.shape[0])
     x0 = ca.MX.sym("x0", 2 * n)
@@ -187,7 +204,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     True
     """
     chain = require_chain(plant, "chain identification")
-    require_free_chain(plant)
+    require_free_chain(plant, gears=True)
     n = chain.n
     bw = default_bandwidth(run.fs, plant=plant, current=run.current) if bandwidth is None else bandwidth
     sig = motor_signals(run, bw)
@@ -195,7 +212,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     notes = []
     report = rigid_mode_report(plant, tau_obs, sig.dt)
     start = chain
-    if report["energy_above_resonance"] <= MAX_RESONANT_ENERGY:
+    plain = not chain.is_geared  # the corrected fit's chain (friction to the frame refused)
+    if plain and report["energy_above_resonance"] <= MAX_RESONANT_ENERGY:
         try:
             rigid = rigid_fit(plant, sig, method="corrected", tau=tau_obs, report=report)
             start = require_chain(rigid.plant, "the warm start")
@@ -203,8 +221,12 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         except IdentificationError:  # a rigid-mode log that shows no twist
             pass
     if start is chain:
-        notes.append("started from the plant file's stiffness and damping (the log is not a "
-                     "rigid-mode log, so the corrected fit does not apply)")
+        why = ("the log is not a rigid-mode log, so the corrected fit does not apply" if plain
+               else "the corrected fit models no gears")
+        notes.append(f"started from the plant file's stiffness and damping ({why})")
+    if not plain:
+        notes.append(f"the chain's gears {list(chain.gear_ratios)} are taken as known; k and "
+                     f"c are in each spring's own (output) units")
     k0 = np.asarray(start.stiffness)
     c0 = np.maximum(np.asarray(start.damping), _MIN_DAMPING_RATIO * k0)
     if per_spring:
@@ -214,7 +236,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     nq = k_map.shape[1] + c_map.shape[1]
 
     n_s = sig.n_samples - 1
-    fn = chain_torque_function(chain.inertias, sig.dt, n_s, k_map, c_map)
+    fn = chain_torque_function(chain.inertias, sig.dt, n_s, k_map, c_map,
+                               gear_ratios=chain.gear_ratios)
     acc = sig.acceleration[None, :]
     acc_mid = midpoints(sig.acceleration)[None, :]
     target = tau_obs[:n_s]
