@@ -123,3 +123,18 @@ def test_what_does_not_model_gears_refuses_them(cli, tmp_path):
     r = cli("validate", plant)
     assert r.code == 0 and "gears       1, 4, 1" in r.out
     assert Plant(BASE.actuator, GEARED.chain).chain.is_geared and not BASE.chain.is_geared
+
+
+def test_identify_out_keeps_the_gears_for_estimate(cli, tmp_path):
+    from flexsense import PositionLoop, multisine
+
+    plant, log, out = tmp_path / "p.toml", tmp_path / "run.csv", tmp_path / "identified.toml"
+    write_plant(plant, GEARED)
+    write_log(log, log_from_simulation(simulate(
+        GEARED, multisine(15, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=1,
+        loop=PositionLoop.for_plant(GEARED, velocity_bias=80.0)))[3000:])
+    r = cli("identify", "chain", "--plant", plant, log, "--method", "model", "--out", out)
+    assert r.code == 0, r.err
+    assert read_plant(out).chain.gear_ratios == (1.0, 4.0, 1.0)
+    r = cli("estimate", "--plant", out, log, "--method", "smoother", "--out", tmp_path / "e.csv")
+    assert r.code == 0, r.err

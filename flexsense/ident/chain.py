@@ -461,7 +461,7 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
     rk, rc = _profile(given)
     stiff = tuple(float(k1 * r) for r in rk)
     damp = tuple(float(c1_ * r) for r in rc)
-    chain = Chain(given.inertias, stiff, damp)
+    chain = dataclasses.replace(given, stiffness=stiff, damping=damp)
     uniform = given.is_uniform
     rms = math.sqrt(sol.rss / sol.n_rows)
     fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2))

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..errors import IdentificationError
 from ..io.log import Log
-from ..plant.parameters import Chain, Plant, require_chain
+from ..plant.parameters import Plant, require_chain
 from .chain import (
     MAX_RESONANT_ENERGY,
     reflected_torque,
@@ -312,7 +312,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     k_err = k_map @ (np.exp(q[:k_map.shape[1]]) * sq[:k_map.shape[1]])
     c_err = c_map @ (np.exp(q[k_map.shape[1]:]) * sq[k_map.shape[1]:])
     uniform = not per_spring and chain.is_uniform
-    fitted = Chain(chain.inertias, tuple(float(v) for v in k), tuple(float(v) for v in c))
+    fitted = dataclasses.replace(chain, stiffness=tuple(float(v) for v in k),
+                                 damping=tuple(float(v) for v in c))
     rms = math.sqrt(cost / r.size)
     fit = 100.0 * (1.0 - math.sqrt(cost / float(target[mask] @ target[mask])))
     return IdentificationResult(
