@@ -21,7 +21,7 @@ from flexsense import (
     preset,
     simulate,
 )
-from flexsense.errors import ConfigError
+from flexsense.errors import ConfigError, IdentificationError
 from flexsense.io import load_plant, read_plant, write_log, write_plant
 from flexsense.plant import (
     SymbolicPlant,
@@ -96,8 +96,8 @@ def test_plant_files_carry_gears_and_refuse_a_zero_ratio(tmp_path):
 def test_the_output_error_fit_identifies_a_geared_chain_from_half_its_stiffness():
     """Broadband run at 80 rad/s, 1:4 stage at spring 2, uniform fit started from k at
     half the truth: measured k +0.021 %, c +0.07 % (the issue: 1 % and 10 %). Per spring
-    the spring behind the gear is poorly told apart from the motor side (measured k_2
-    +12 %, c_2 +48 %): not asserted, see the README."""
+    the spring behind the gear is not told apart from the motor side (measured k_2 +12 %,
+    c_2 +48 %, the 95 % intervals excluding the truth): refused."""
     from flexsense import PositionLoop, identify_chain_model, multisine
 
     log = log_from_simulation(simulate(GEARED, multisine(15, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
@@ -109,6 +109,8 @@ def test_the_output_error_fit_identifies_a_geared_chain_from_half_its_stiffness(
     assert got.parameters["stiffness"][0] == pytest.approx(1.2, rel=1e-3)
     assert got.parameters["damping"][0] == pytest.approx(0.004, rel=5e-3)
     assert any("gears" in n for n in got.notes)
+    with pytest.raises(IdentificationError, match="per spring, the springs behind a gear"):
+        identify_chain_model(half, log, per_spring=True)
 
 
 def test_what_does_not_model_gears_refuses_them(cli, tmp_path):

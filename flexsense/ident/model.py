@@ -188,7 +188,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     Raises
     ------
     IdentificationError
-        If the fit does not converge or the log does not inform the parameters.
+        If the fit does not converge or the log does not inform the parameters, or a
+        per-spring fit of a geared chain.
 
     Examples
     --------
@@ -205,6 +206,12 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     """
     chain = require_chain(plant, "chain identification")
     require_free_chain(plant, gears=True)
+    if per_spring and chain.is_geared:
+        # measured on a 1:4 stage: k_2 +12 %, c_2 +48 %, with 95 % intervals excluding the truth
+        raise IdentificationError(
+            f"per spring, the springs behind a gear (gear_ratios {list(chain.gear_ratios)}) are "
+            f"not told apart from the motor side: the fit would be wrong with tight intervals; "
+            f"fit the uniform profile (no --per-spring)")
     n = chain.n
     bw = default_bandwidth(run.fs, plant=plant, current=run.current) if bandwidth is None else bandwidth
     sig = motor_signals(run, bw)
