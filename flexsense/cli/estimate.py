@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dsp import DEFAULT_CHUNK, chunk_ranges
+from ..dsp import every_row
 from ..io import LogSource, load_plant, write_table_chunks
 from ..observers import TorqueSpec
 from ..pipeline import EstimateOptions, EstimateTable, estimate_table
@@ -134,8 +134,6 @@ def _truth_every(log: LogSource, table: EstimateTable, step: int) -> np.ndarray 
     (for the plot)."""
     if not table.truth_names:
         return None
-    parts = []
-    for a, b in chunk_ranges(log.n_samples, DEFAULT_CHUNK):
-        total = unknown_truth(log[a:b], table.truth_names, table.load_names)
-        parts.append(total[(-a) % step::step].copy())  # not a view of the chunk
-    return np.concatenate(parts)
+    return every_row(lambda a, b: unknown_truth(log[a:b], table.truth_names,
+                                                table.load_names)[:, np.newaxis],
+                     log.n_samples, step)[:, 0]

@@ -5,7 +5,15 @@ This floor imports only numpy, scipy and :mod:`flexsense.errors`; the observers 
 identifications build on it.
 """
 
-from .chunked import DEFAULT_CHUNK, SPILL_ROWS, RowStore, chunk_ranges, zero_phase_lowpass_chunks
+from .chunked import (
+    DEFAULT_CHUNK,
+    SPILL_ROWS,
+    RowStore,
+    chunk_ranges,
+    every_row,
+    mth_of,
+    zero_phase_lowpass_chunks,
+)
 from .differentiators import (
     align_current,
     central_derivatives,
@@ -23,5 +31,5 @@ __all__ = [
     "proper_derivative", "zero_phase_lowpass", "zero_phase_highpass", "central_derivatives",
     "align_current", "held_from_sampled", "friction_sign", "lowpass_design",
     "DEFAULT_CHUNK", "SPILL_ROWS", "RowStore", "chunk_ranges", "zero_phase_lowpass_chunks",
-    "friction_sign_chunks",
+    "friction_sign_chunks", "every_row", "mth_of",
 ]

@@ -27,7 +27,8 @@ import scipy.signal
 from ..errors import DataError
 from .differentiators import lowpass_design
 
-__all__ = ["DEFAULT_CHUNK", "SPILL_ROWS", "RowStore", "chunk_ranges", "zero_phase_lowpass_chunks"]
+__all__ = ["DEFAULT_CHUNK", "SPILL_ROWS", "RowStore", "chunk_ranges", "zero_phase_lowpass_chunks",
+           "mth_of", "every_row"]
 
 #: Rows per chunk of the long-log paths (512 kB per float64 column). Measured on a 10 M-row
 #: smoother run (Table I chain): 2^16 rows 10.9 s and 487 MB peak, 2^18 13.3 s and 536 MB,
@@ -78,6 +79,40 @@ def chunk_ranges(n: int, size: int, *, start: int = 0) -> list[tuple[int, int]]:
     if len(ranges) > 1 and ranges[-1][1] - ranges[-1][0] < MIN_CHUNK:
         ranges[-2:] = [(ranges[-2][0], n)]
     return ranges
+
+
+def mth_of(first: int, step: int) -> slice:
+    """The rows of a chunk that starts at row ``first`` whose index in the whole log is a
+    multiple of ``step`` (every m-th sample of a long log, chunk by chunk).
+
+    Parameters
+    ----------
+    first, step : int
+
+    Returns
+    -------
+    slice
+    """
+    return slice((-first) % step, None, step)
+
+
+def every_row(read: Reader, n: int, step: int, *, chunk: int = DEFAULT_CHUNK) -> np.ndarray:
+    """Every ``step``-th of N rows read in chunks (a plot of a long log), as one array.
+
+    Parameters
+    ----------
+    read : callable
+        ``read(a, b)``: rows ``[a, b)``, shape (b − a, k).
+    n : int
+    step : int
+    chunk : int, optional
+
+    Returns
+    -------
+    ndarray, shape (⌈N / step⌉, k)
+    """
+    # copies: a view would keep each whole chunk alive
+    return np.concatenate([read(a, b)[mth_of(a, step)].copy() for a, b in chunk_ranges(n, chunk)])
 
 
 class RowStore:
@@ -145,16 +180,17 @@ class RowStore:
         Raises
         ------
         DataError
-            The temporary file ends early (it was truncated under the store).
+            The temporary file ends early (it was truncated under the store), or the store
+            was closed.
         """
         if self._array is not None:
             rows = self._array[a:b]
             rows.flags.writeable = False
             return rows
-        assert self._file is not None  # one of the two is set by __init__
+        file = self._disk()
         size = max(b - a, 0) * self.n_cols * 8
-        self._file.seek(a * self.n_cols * 8)
-        data = self._file.read(size)
+        file.seek(a * self.n_cols * 8)
+        data = file.read(size)
         if len(data) != size:
             raise DataError(f"temporary file: expected {size} bytes at row {a}, found "
                             f"{len(data)}")
@@ -167,28 +203,44 @@ class RowStore:
         ----------
         a : int
         rows : ndarray
+
+        Raises
+        ------
+        DataError
+            A closed store.
         """
         values = np.asarray(rows, dtype=float).reshape(-1, self.n_cols)
         if self._array is not None:
             self._array[a:a + values.shape[0]] = values
             return
-        assert self._file is not None
-        self._file.seek(a * self.n_cols * 8)
-        self._file.write(np.ascontiguousarray(values).tobytes())
+        file = self._disk()
+        file.seek(a * self.n_cols * 8)
+        file.write(np.ascontiguousarray(values).tobytes())
 
     def append(self, rows: np.ndarray) -> None:
-        """Add ``rows`` (shape (m, k)) after the last row.
+        """Add ``rows`` (shape (m, k)) after the last row (a store on disk: a log whose
+        length is not known until it has been read).
 
         Parameters
         ----------
         rows : ndarray
+
+        Raises
+        ------
+        DataError
+            A store in memory (its size is fixed) or a closed one.
         """
-        values = np.asarray(rows, dtype=float).reshape(-1, self.n_cols)
         if self._array is not None:
-            self._array = np.concatenate([self._array, values])
-        else:
-            self.write(self.n_rows, values)
+            raise DataError("row store: rows are appended to a store on disk only")
+        values = np.asarray(rows, dtype=float).reshape(-1, self.n_cols)
+        self.write(self.n_rows, values)
         self.n_rows += values.shape[0]
+
+    def _disk(self) -> IO[bytes]:
+        """The temporary file (the store is on disk and open)."""
+        if self._file is None or self._file.closed:
+            raise DataError("row store: used after it was closed")
+        return self._file
 
     def close(self) -> None:
         """Release the rows (the temporary file is removed)."""

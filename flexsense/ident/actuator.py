@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..dsp import DEFAULT_CHUNK
+from ..dsp import DEFAULT_CHUNK, mth_of
 from ..errors import ConfigError, IdentificationError
 from ..io import LogSource
 from ..plant.parameters import Directional, Plant
@@ -103,7 +103,8 @@ def _check_directions(one: _Pass, source: str) -> None:
 
 
 def _whole(one: _Pass) -> Compressed:
-    assert one.data is not None  # motor_signal_chunks yields at least one chunk
+    if one.data is None:  # motor_signal_chunks refuses a log too short to yield a chunk
+        raise IdentificationError("the log has no samples left after its edges")
     return one.data
 
 
@@ -116,7 +117,7 @@ def _gather(run: LogSource, bw: float, columns: Callable[[MotorSignals], list[np
         part = build(sig, cols)
         out.data = part if out.data is None else out.data + part
         out.moving += (np.count_nonzero(sig.velocity > 0), np.count_nonzero(sig.velocity < 0))
-        keep = slice((-sig.first) % step, None, step)
+        keep = mth_of(sig.first, step)
         # copies: a view would keep the whole chunk alive
         out.time.append(sig.time[keep].copy())
         out.current.append(sig.current[keep].copy())

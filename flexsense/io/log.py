@@ -192,6 +192,16 @@ class Log:
         return self.velocity is not None
 
     @property
+    def truth_names(self) -> tuple[str, ...]:
+        """The ``true_*`` columns held (as :attr:`.SpooledLog.truth_names`)."""
+        return tuple(self.truth)
+
+    @property
+    def sensor_names(self) -> tuple[str, ...]:
+        """The sensor columns held (as :attr:`.SpooledLog.sensor_names`)."""
+        return tuple(self.sensors)
+
+    @property
     def fs(self) -> float:
         """Sampling rate [Hz]: (N − 1) / duration (the identifications' band is set from
         it, so it is computed this way and no other)."""

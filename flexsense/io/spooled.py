@@ -60,32 +60,39 @@ class SpooledLog:
     source : str
     columns : tuple of str
         Every column of the file, in file order.
-    n_samples : int
-    dt : float
-        Mean sample interval [s] over the whole log.
     start, end : float
         First and last time [s].
     current_timing : {"held", "sampled"}
     added_inertia : float
     preparation : mapping
         Always empty (a joined or resampled log is read whole).
-    input : {"current", "torque"}
-        As :attr:`.Log.input` (the store's second column is named after it).
     """
 
     store: RowStore = field(repr=False)
     names: tuple[str, ...]
     source: str
     columns: tuple[str, ...]
-    n_samples: int
-    dt: float
     start: float
     end: float
     current_timing: CurrentTiming = "held"
     added_inertia: float = 0.0
     preparation: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}),
                                            compare=False)
-    input: str = "current"
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples N (the store's rows)."""
+        return self.store.n_rows
+
+    @property
+    def dt(self) -> float:
+        """Mean sample interval [s] over the whole log, as :attr:`.Log.dt`."""
+        return (self.end - self.start) / (self.n_samples - 1)
+
+    @property
+    def input(self) -> str:
+        """As :attr:`.Log.input`: the store's second column, ``current`` or ``torque``."""
+        return self.names[1]
 
     @property
     def fs(self) -> float:
@@ -112,14 +119,9 @@ class SpooledLog:
         if not isinstance(rows, slice) or rows.step not in (None, 1):
             raise TypeError(f"a log is indexed by a contiguous slice of rows, found {rows!r}")
         a, b, _ = rows.indices(self.n_samples)
-        block = self.store.read(a, b)
-        col = {nm: np.ascontiguousarray(block[:, j]) for j, nm in enumerate(self.names)}
-        return Log(time=col["time"], current=col[self.input], position=col["position"],
-                   velocity=col.get("velocity"), input=self.input,
-                   truth=MappingProxyType({nm: col[nm] for nm in self.truth_names}),
-                   sensors=MappingProxyType({nm: col[nm] for nm in self.sensor_names}),
-                   source=self.source, columns=self.columns, current_timing=self.current_timing,
-                   added_inertia=self.added_inertia)
+        return _log_of(self.store.read(a, b), self.names, source=self.source,
+                       columns=self.columns, current_timing=self.current_timing,
+                       added_inertia=self.added_inertia)
 
     def close(self) -> None:
         """Remove the temporary file."""
@@ -131,6 +133,16 @@ class SpooledLog:
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close()
+
+
+def _log_of(rows: np.ndarray, names: tuple[str, ...], **meta: Any) -> Log:
+    """A :class:`.Log` of stored rows whose columns are ``names`` (the input second)."""
+    col = {nm: np.ascontiguousarray(rows[:, j]) for j, nm in enumerate(names)}
+    return Log(time=col["time"], current=col[names[1]], position=col["position"],
+               velocity=col.get("velocity"), input=names[1],
+               truth=MappingProxyType({nm: v for nm, v in col.items() if nm.startswith("true_")}),
+               sensors=MappingProxyType({nm: v for nm, v in col.items()
+                                         if SENSOR_COLUMN.match(nm)}), **meta)
 
 
 #: What the long-log paths accept: a log in memory or spooled to disk.
@@ -244,17 +256,8 @@ def _spool(path: Path, plan: ColumnPlan) -> LogSource:
         if store is not None:
             store.close()
         raise
-    assert order is not None  # iter_columns refuses a file without rows
     if store is None:  # shorter than its size suggested: a log in memory after all
-        table = np.concatenate(held)
-        col = {nm: table[:, j].copy() for j, nm in enumerate(order)}
-        return Log(time=col["time"], current=col[order[1]], position=col["position"],
-                   velocity=col.get("velocity"), input=order[1],
-                   truth=MappingProxyType({nm: v for nm, v in col.items()
-                                           if nm.startswith("true_")}),
-                   sensors=MappingProxyType({nm: v for nm, v in col.items()
-                                             if SENSOR_COLUMN.match(nm)}),
-                   source=source, columns=tuple(names))
-    return SpooledLog(store=store, names=tuple(order), source=source, columns=tuple(names),
-                      n_samples=n, dt=(last - first) / (n - 1), start=first, end=last,
-                      input=order[1])
+        return _log_of(np.concatenate(held), tuple(order or ()), source=source,
+                       columns=tuple(names))
+    return SpooledLog(store=store, names=tuple(order or ()), source=source,
+                      columns=tuple(names), start=first, end=last)

@@ -22,7 +22,15 @@ import numpy as np
 from ..dsp import DEFAULT_CHUNK, chunk_ranges
 from ..dsp.chunked import MIN_CHUNK
 from ..plant.parameters import Plant
-from .kalman import KalmanDesign, KalmanEstimate, SteadyStateKalman, _check, _estimate, _ModalRecursion
+from .kalman import (
+    KalmanDesign,
+    KalmanEstimate,
+    SteadyStateKalman,
+    _check,
+    _estimate,
+    _inputs,
+    _ModalRecursion,
+)
 
 __all__ = ["rts_smoother", "smoother_chunks", "filter_chunks"]
 
@@ -110,22 +118,14 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
     d = design
     filt = SteadyStateKalman(plant, d)
     pred = filt._pred
-    act = plant.actuator
     n_y, n_l = d.c.shape[0], len(d.loads)  # encoders, known loads
 
     def inputs(a: int, b: int) -> np.ndarray:
-        # time on axis 1 throughout: rows (y, i_m, friction torque), states × samples
+        # time on axis 1 throughout: rows (y, i_m, friction torque, loads), states × samples
         current, position, sign, *known = rows(a, b)
         u = np.empty((n_y + 2 + n_l, b - a))
         u[:n_y] = np.reshape(position, (b - a, n_y)).T
-        u[n_y] = current
-        if act.coulomb_asymmetry:
-            u[n_y + 1] = -act.coulomb_torque(sign)
-        else:  # in place: the common case, and the smoother's throughput
-            np.multiply(sign, -act.coulomb_friction, out=u[n_y + 1])
-        u[n_y + 1] -= act.offset
-        if n_l:
-            u[n_y + 2:] = np.reshape(known[0], (b - a, n_l)).T
+        u[n_y:] = _inputs(plant, current, sign, known[0] if known else None).T
         return u
 
     ranges = chunk_ranges(n, chunk)

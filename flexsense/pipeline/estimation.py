@@ -19,7 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from ..dsp import DEFAULT_CHUNK, RowStore, chunk_ranges, friction_sign_chunks, held_from_sampled
+from ..dsp import (
+    DEFAULT_CHUNK,
+    RowStore,
+    chunk_ranges,
+    every_row,
+    friction_sign_chunks,
+    held_from_sampled,
+)
 from ..errors import ConfigError
 from ..io import Log, LogSource
 from ..io.log import sensor_targets
@@ -122,10 +129,7 @@ class EstimateTable:
         -------
         dict of str to ndarray
         """
-        parts = []
-        for a, b in chunk_ranges(self.store.n_rows, DEFAULT_CHUNK):
-            parts.append(self.store.read(a, b)[(-a) % step::step].copy())  # not a view of the chunk
-        rows = np.concatenate(parts)
+        rows = every_row(self.store.read, self.store.n_rows, step)
         return {nm: rows[:, j] for j, nm in enumerate(self.names)}
 
     def to_dict(self) -> dict[str, Any]:
@@ -148,27 +152,6 @@ class EstimateTable:
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.close()
-
-
-@dataclass
-class _Errors:
-    """Sums of squares of an estimate's error and of its truth, over chunks."""
-
-    error: float = 0.0
-    truth: float = 0.0
-    count: int = 0
-
-    def add(self, estimate: np.ndarray, truth: np.ndarray) -> None:
-        self.error += float(np.sum((estimate - truth) ** 2))
-        self.truth += float(np.sum(truth ** 2))
-        self.count += truth.size
-
-    def result(self) -> tuple[float | None, float]:
-        """NRMSE (None for a zero truth) and RMS error, as
-        :func:`flexsense.observers.estimate_errors`."""
-        err = float(np.sqrt(self.error / self.count))
-        ref = float(np.sqrt(self.truth / self.count))
-        return (err / ref if ref > 0 else None), err
 
 
 def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
@@ -216,10 +199,11 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     timing = log.current_timing if options.current_timing is None else options.current_timing
     thetas = [f"theta_{i + 1}" for i in range(plant.n_masses)]
     paper = options.method == "paper"
-    targets = sensor_targets(_sensor_names(log), plant.n_masses, log.source)
-    shafts = {nm: i for nm, (kind, i) in targets.items() if kind == "shaft_torque"}
-    encoders = sorted((i, nm) for nm, (kind, i) in targets.items() if kind == "position")
-    loads = sorted((i, nm) for nm, (kind, i) in targets.items() if kind == "load_torque")
+    targets = sensor_targets(log.sensor_names, plant.n_masses, log.source)
+    # name → spring or mass, by that number
+    shafts, encoders, loads = ({nm: i for nm, (k, i) in sorted(targets.items(), key=lambda t: t[1])
+                                if k == kind} for kind in ("shaft_torque", "position", "load_torque"))
+    inputs = () if paper else tuple(loads)  # the known loads the model takes
     names = (["time"] + ["disturbance"] * paper + ["tau_ref"] + thetas + ["tau_ext"]
              + ["tau_ext_lo", "tau_ext_hi"] * (not paper) + list(shafts) * (not paper))
     store = RowStore.for_rows(n, len(names))
@@ -229,8 +213,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             _paper(plant, log[0:n], options, bw, timing, store)
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
-            _kalman(plant, log, options, bw, timing, store, chunk, shafts,
-                    [nm for _, nm in encoders], [nm for _, nm in loads])
+            _kalman(plant, log, options, bw, timing, store, chunk, shafts, encoders, loads)
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
@@ -240,30 +223,29 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                             f"{', '.join(shafts)} not compared (use --method smoother)")
         if paper and encoders:
             warnings.append(f"sensors: the paper's method uses the motor's encoder only; "
-                            f"{', '.join(nm for _, nm in encoders)} not used (use --method "
+                            f"{', '.join(encoders)} not used (use --method "
                             f"smoother)")
         if encoders and not paper:
-            summary["encoders"] = ["position"] + [nm for _, nm in encoders]
+            summary["encoders"] = ["position", *encoders]
         if loads and paper:
             warnings.append(f"sensors: the paper's method does not take known loads; "
-                            f"{', '.join(nm for _, nm in loads)} counted in tau_ext")
+                            f"{', '.join(loads)} counted in tau_ext")
         if loads and not paper:
-            summary["known_loads"] = [nm for _, nm in loads]
+            summary["known_loads"] = list(loads)
         if warnings:
             summary["warnings"] = warnings
         if log.input == "torque":
             summary["motor_input"] = "torque (k_t not used; --current-noise in N m)"
         if log.preparation:  # what --join / --resample did to the files
             summary["input"] = dict(log.preparation)
-        summary.update(_errors(log, names, store, bw, chunk))
+        summary.update(_errors(log, names, store, bw, chunk, inputs))
         if shafts and not paper:
             summary["sensors"] = _sensor_checks(log, names, list(shafts), store, bw, chunk)
             summary["transducers_fused"] = options.transducer_noise is not None
     except BaseException:
         store.close()
         raise
-    return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)),
-                         tuple(nm for _, nm in loads) if not paper else ())
+    return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)), inputs)
 
 
 def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:
@@ -301,11 +283,11 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
 
 
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
-            store: RowStore, chunk: int, shafts: dict[str, int], encoders: list[str],
-            loads: list[str]) -> None:
+            store: RowStore, chunk: int, shafts: dict[str, int], encoders: dict[str, int],
+            loads: dict[str, int]) -> None:
     """The Kalman filter or the smoother over the log in chunks, its columns to ``store``
     (and the torque of each spring of ``shafts``, name → spring, from the states); the
-    motor's encoder and the log's ``encoders`` (``position_i`` columns) are its
+    motor's encoder and the log's ``encoders`` (``position_i`` columns, name → mass) are its
     measurements — the transducers too when their noise is given — and its ``loads``
     (``load_torque_i`` columns) known inputs."""
     n, dt = log.n_samples, log.dt
@@ -318,8 +300,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                                                          intensity=options.torque_intensity),
                            current_noise=options.current_noise,
                            encoder_resolution=options.encoder_resolution,
-                           encoders=[0] + [int(nm.rsplit("_", 1)[1]) for nm in encoders],
-                           loads=[int(nm.rsplit("_", 1)[1]) for nm in loads],
+                           encoders=[0, *encoders.values()], loads=list(loads.values()),
                            transducers=list(shafts.values()) if fused else [],
                            transducer_noise=options.transducer_noise)
     ref = output_matrix(plant)[2]
@@ -340,7 +321,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                 part = log[a:min(b + 1, n)]
                 current = held_from_sampled(part.current)[:b - a]
             position = part.position[:b - a]
-            measured = encoders + (list(shafts) if fused else [])
+            measured = [*encoders, *(shafts if fused else ())]
             if measured:  # the chain's sensors beside the motor's, in the design's order
                 position = np.column_stack([position] + [part.sensors[nm][:b - a]
                                                          for nm in measured])
@@ -362,9 +343,10 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
 @dataclass
 class _Agreement:
-    """Sums for the NRMSE and the correlation of an estimate against a measurement."""
+    """Sums, over chunks, for an estimate's errors against a truth or a measurement."""
 
     n: int = 0
+    error: float = 0.0  # Σ (estimate − measured)², formed directly (no cancellation)
     x: float = 0.0
     y: float = 0.0
     xx: float = 0.0
@@ -373,6 +355,7 @@ class _Agreement:
 
     def add(self, estimate: np.ndarray, measured: np.ndarray) -> None:
         self.n += measured.size
+        self.error += float(np.sum((estimate - measured) ** 2))
         self.x += float(np.sum(estimate))
         self.y += float(np.sum(measured))
         self.xx += float(np.sum(estimate * estimate))
@@ -380,12 +363,14 @@ class _Agreement:
         self.xy += float(np.sum(estimate * measured))
 
     def result(self) -> dict[str, float | None]:
-        err = max(self.xx - 2.0 * self.xy + self.yy, 0.0)
+        """NRMSE (None for a zero reference), RMS error as
+        :func:`flexsense.observers.estimate_errors`, and the correlation."""
+        err = float(np.sqrt(self.error / self.n))
+        ref = float(np.sqrt(self.yy / self.n))
         sx = self.xx - self.x**2 / self.n
         sy = self.yy - self.y**2 / self.n
         cov = self.xy - self.x * self.y / self.n
-        return {"nrmse": float(np.sqrt(err / self.yy)) if self.yy > 0 else None,
-                "rms_error": float(np.sqrt(err / self.n)),
+        return {"nrmse": err / ref if ref > 0 else None, "rms_error": err,
                 "correlation": float(cov / np.sqrt(sx * sy)) if sx > 0 and sy > 0 else None}
 
 
@@ -402,32 +387,27 @@ def _sensor_checks(log: LogSource, names: list[str], sensors: list[str], store: 
     return {nm: acc.result() for nm, acc in sums.items()}
 
 
-def _sensor_names(log: LogSource) -> tuple[str, ...]:
-    return tuple(log.sensors) if isinstance(log, Log) else log.sensor_names
-
-
-def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk: int
-            ) -> dict[str, object]:
-    """NRMSE and RMS error against the log's truth over the comparison window, if any."""
+def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk: int,
+            known: Sequence[str]) -> dict[str, object]:
+    """NRMSE and RMS error against the log's truth (less the ``known`` loads the estimator
+    took as inputs) over the comparison window, if any."""
     truth_names = _ext_truth(log)
     if not truth_names:
         return {}
     n, dt = log.n_samples, log.dt
     win = comparison_window(n, dt, bw)
-    ext, ref = _Errors(), _Errors()
-    has_ref = "true_tau_ref" in _truth_names(log)
+    ext, ref = _Agreement(), _Agreement()
+    has_ref = "true_tau_ref" in log.truth_names
     col_ext, col_ref = names.index("tau_ext"), names.index("tau_ref")
-    known = [nm for nm in _sensor_names(log) if nm.startswith("load_torque_")
-             and "tau_ext_lo" in names]  # the Kalman filter and smoother took them as inputs
     for a, b in chunk_ranges(win.stop, chunk, start=win.start):
         part, rows = log[a:b], store.read(a, b)
         ext.add(rows[:, col_ext], unknown_truth(part, truth_names, known))
         if has_ref:
             ref.add(rows[:, col_ref], part.truth["true_tau_ref"])
     nrmse, rms = {}, {}
-    nrmse["tau_ext"], rms["tau_ext"] = ext.result()
-    if has_ref:
-        nrmse["tau_ref"], rms["tau_ref"] = ref.result()
+    for key, acc in (("tau_ext", ext), ("tau_ref", ref))[:1 + has_ref]:
+        got = acc.result()
+        nrmse[key], rms[key] = got["nrmse"], got["rms_error"]
     return {"nrmse": nrmse, "rms_error": rms,
             "nrmse_window_s": [float(log[win.start:win.start + 2].time[0]),
                                float(log[win.stop - 2:win.stop].time[-1])]}
@@ -453,13 +433,9 @@ def unknown_truth(log: Log, truth_names: Sequence[str], load_names: Sequence[str
     return truth
 
 
-def _truth_names(log: LogSource) -> tuple[str, ...]:
-    return tuple(log.truth) if isinstance(log, Log) else log.truth_names
-
-
 def _ext_truth(log: LogSource) -> list[str]:
     """The log's true external-torque columns, in the order they are summed."""
-    return sorted(nm for nm in _truth_names(log) if nm.startswith("true_tau_ext_"))
+    return sorted(nm for nm in log.truth_names if nm.startswith("true_tau_ext_"))
 
 
 def estimate_log(plant: Plant, log: LogSource, options: EstimateOptions, *,
