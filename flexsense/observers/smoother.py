@@ -28,7 +28,6 @@ from .kalman import (
     SteadyStateKalman,
     _check,
     _estimate,
-    _inputs,
     _ModalRecursion,
 )
 
@@ -118,6 +117,7 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
     d = design
     filt = SteadyStateKalman(plant, d)
     pred = filt._pred
+    act = plant.actuator
     n_y, n_l = d.c.shape[0], len(d.loads)  # encoders, known loads
 
     def inputs(a: int, b: int) -> np.ndarray:
@@ -125,7 +125,11 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
         current, position, sign, *known = rows(a, b)
         u = np.empty((n_y + 2 + n_l, b - a))
         u[:n_y] = np.reshape(position, (b - a, n_y)).T
-        u[n_y:] = _inputs(plant, current, sign, known[0] if known else None).T
+        u[n_y] = current
+        # the friction input of kalman._inputs, written in place (this is the hot path)
+        np.subtract(-act.coulomb_torque(sign), act.offset, out=u[n_y + 1])
+        if n_l:
+            u[n_y + 2:] = np.reshape(known[0], (b - a, n_l)).T
         return u
 
     ranges = chunk_ranges(n, chunk)
