@@ -28,6 +28,9 @@ BASE = preset("table1")
 G = (1e-3, 1.5e-3, 2e-3)
 GROUNDED = dataclasses.replace(BASE, chain=Chain(BASE.chain.inertias, BASE.chain.stiffness,
                                                  BASE.chain.damping, ground_damping=G))
+#: friction to the frame a drive's current can pay at 20 rad/s (with G the loop saturates)
+GROUNDED_SOFT = dataclasses.replace(BASE, chain=Chain(BASE.chain.inertias, 1.2, 0.004,
+                                                      ground_damping=(1.6e-4, 1.8e-4, 2e-4)))
 
 
 def test_ground_damping_is_per_mass_and_checked():
@@ -61,16 +64,61 @@ def test_plant_files_carry_ground_damping(tmp_path):
     assert "ground_damping" not in path.read_text()  # old files stay as they were
 
 
-def test_ground_coulomb_is_refused_until_it_is_modelled(tmp_path):
+def test_ground_coulomb_is_per_mass_checked_and_round_trips(tmp_path):
     path = tmp_path / "rig.toml"
     path.write_text("[actuator]\ninertia = 2e-5\ntorque_constant = 0.04\n[chain]\n"
-                    "inertias = [5e-4]\nstiffness = 1.2\ndamping = 0.004\nground_coulomb = 0.01\n")
-    with pytest.raises(ConfigError, match=r"ground_coulomb: Coulomb friction of the chain "
-                                          r"masses to the frame is not modelled yet") as info:
-        load_plant(path)
-    assert str(path) in str(info.value)
-    path.write_text(path.read_text().replace("ground_coulomb = 0.01", "ground_coulomb = 0.0"))
-    assert load_plant(path).chain.is_free
+                    "inertias = [5e-4, 6e-4]\nstiffness = 1.2\ndamping = 0.004\n"
+                    "ground_coulomb = [0.01, 0.02]\n")
+    plant = load_plant(path)
+    assert plant.chain.ground_coulomb == (0.01, 0.02) and not plant.chain.is_free
+    write_plant(tmp_path / "out.toml", plant)
+    assert "ground_coulomb = [0.01, 0.02]" in (tmp_path / "out.toml").read_text()
+    assert read_plant(tmp_path / "out.toml") == plant
+    for bad, message in (("[0.01]", r"ground_coulomb: expected one value or a list of 2 \(one "
+                                    r"per mass"),
+                         ("[0.01, -0.02]", r"ground_coulomb\[1\]: must be >= 0")):
+        path.write_text(path.read_text().replace("ground_coulomb = [0.01, 0.02]",
+                                                 f"ground_coulomb = {bad}"))
+        with pytest.raises(ConfigError, match=message) as info:
+            load_plant(path)
+        assert str(path) in str(info.value)
+        path.write_text(path.read_text().replace(f"ground_coulomb = {bad}",
+                                                 "ground_coulomb = [0.01, 0.02]"))
+
+
+def test_at_constant_speed_the_drive_pays_every_mass_s_coulomb_friction_to_the_frame():
+    """Closed form: at a steady speed v the mean motor torque is B_m v + F_c + Σ f_i
+    (measured 3e-6 relative: the loop's ripple on the quantized encoder)."""
+    f = (0.01, 0.02, 0.015)
+    plant = dataclasses.replace(BASE, chain=Chain(BASE.chain.inertias, 1.2, 0.004,
+                                                  ground_coulomb=f))
+    run = simulate(plant, np.zeros(10_000), 1000.0, seed=0,
+                   loop=PositionLoop.for_plant(plant, velocity_bias=10.0))
+    act = plant.actuator
+    torque = act.torque_constant * float(np.mean(run.true_current[5000:]))
+    assert torque == pytest.approx(act.viscous_friction * 10.0 + act.coulomb_friction + sum(f),
+                                   rel=2e-5)
+
+
+@pytest.mark.parametrize("method", ["smoother", "kalman"])
+def test_the_estimators_model_coulomb_friction_to_the_frame(method):
+    """0.05 N m sin(3 t) on mass 3 of a chain turning one way (10 rad/s plus a
+    multisine) with Coulomb friction to the frame on every mass. Measured NRMSE with the
+    term: smoother 0.0029, Kalman 0.043; with the free-chain model 1.28 for both."""
+    from flexsense import multisine
+    from flexsense.plant import TorqueProfile
+
+    f = (0.01, 0.02, 0.015)
+    plant = dataclasses.replace(BASE, chain=Chain(BASE.chain.inertias, 1.2, 0.004,
+                                                  ground_coulomb=f))
+    run = simulate(plant, multisine(10.0, 1000.0, 0.2, (1.0, 30.0)), 1000.0, seed=0,
+                   external=[TorqueProfile(3, "sine", 0.05, 3.0)],
+                   loop=PositionLoop.for_plant(plant, velocity_bias=10.0))
+    log = log_from_simulation(run)
+    with_term = estimate_log(plant, log, EstimateOptions(method)).summary["nrmse"]["tau_ext"]
+    free = estimate_log(BASE, log, EstimateOptions(method)).summary["nrmse"]["tau_ext"]
+    assert with_term < {"smoother": 0.004, "kalman": 0.055}[method]
+    assert free > 1.0
 
 
 def test_at_constant_speed_the_drive_pays_every_mass_s_ground_friction():
@@ -103,19 +151,30 @@ def test_the_estimators_remove_the_phantom_torque_of_ground_friction(method):
     assert free > 0.5
 
 
-def test_chain_identification_refuses_a_chain_with_ground_friction(cli, tmp_path):
-    log = log_from_simulation(simulate(GROUNDED, np.zeros(5000), 1000.0, seed=0,
-                                       loop=PositionLoop.for_plant(GROUNDED)))
-    with pytest.raises(IdentificationError, match="friction to the frame"):
-        identify_chain_model(GROUNDED, log)
+def test_only_the_output_error_fit_identifies_a_chain_with_ground_friction(cli, tmp_path):
+    """The corrected fit (eq. 33–35) models a free chain: refused with exit 4. The model
+    fit takes the ground damping as known: from k at half the truth, measured k −0.059 %,
+    c +0.03 % on this log."""
+    from flexsense import multisine
+
+    run = simulate(GROUNDED_SOFT, multisine(8.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=1,
+                   loop=PositionLoop.for_plant(GROUNDED_SOFT, velocity_bias=20.0))
+    log = log_from_simulation(run)[3000:]
     plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
-    write_plant(plant, GROUNDED)
+    half = dataclasses.replace(GROUNDED_SOFT, chain=dataclasses.replace(
+        GROUNDED_SOFT.chain, stiffness=(0.6, 0.6, 0.6)))
+    write_plant(plant, half)
     write_log(path, log)
-    for method in ("corrected", "model"):
-        r = cli("identify", "chain", "--plant", plant, path, "--method", method,
-                "--out", tmp_path / "out.toml")
-        assert r.code == 4 and "friction to the frame" in r.err
-        assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "out.toml").exists()
+    r = cli("identify", "chain", "--plant", plant, path, "--method", "corrected",
+            "--out", tmp_path / "out.toml")
+    assert r.code == 4 and "friction to the frame" in r.err and "use --method model" in r.err
+    assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "out.toml").exists()
+    r = cli("identify", "chain", "--plant", plant, path, "--method", "model", "--json")
+    assert r.code == 0, r.err
+    doc = json.loads(r.out)
+    assert doc["parameters"]["stiffness"] == pytest.approx(1.2, rel=1.5e-3)
+    assert doc["parameters"]["damping"] == pytest.approx(0.004, rel=3e-3)
+    assert any("taken from the plant: ground_damping" in n for n in doc["notes"])
 
 
 def test_the_paper_method_warns_that_its_chain_is_free(cli, tmp_path):

@@ -7,7 +7,7 @@ from contextlib import ExitStack
 from types import ModuleType
 
 from ..errors import ConfigError
-from ..ident import IdentificationResult
+from ..ident import DEFAULT_FREE, FREE_PARAMETERS, IdentificationResult, parse_free
 from ..ident.model import MAX_ITERATIONS
 from ..io import LogSource, load_plant, write_plant
 from ..pipeline import IdentifyOptions, identify_log
@@ -53,7 +53,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     _common(c)
     c.add_argument("--method", choices=("paper", "corrected", "model"), default="corrected")
     c.add_argument("--per-spring", action="store_true",
-                   help="model method: one stiffness and damping per spring")
+                   help="model method: one value per spring (or mass) of each free parameter")
+    c.add_argument("--free", default=",".join(DEFAULT_FREE), metavar="NAME,...",
+                   help="model method: the parameters estimated, among "
+                   f"{', '.join(FREE_PARAMETERS)} (default %(default)s); the others are "
+                   "taken from the plant as known")
     c.set_defaults(run=run_chain)
 
 
@@ -129,7 +133,10 @@ def run_actuator(args: argparse.Namespace) -> int:
 def run_chain(args: argparse.Namespace) -> int:
     if args.per_spring and args.method != "model":
         raise ConfigError("--per-spring needs --method model")
-    options = IdentifyOptions("chain", method=args.method, per_spring=args.per_spring,
+    free = parse_free(args.free)
+    if free != DEFAULT_FREE and args.method != "model":
+        raise ConfigError("--free needs --method model")
+    options = IdentifyOptions("chain", method=args.method, per_spring=args.per_spring, free=free,
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)

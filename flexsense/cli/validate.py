@@ -52,8 +52,10 @@ def _plant(args: argparse.Namespace) -> int:
         print(f"  chain       {c.n} mass(es), inertias {_list(c.inertias)} kg m^2")
         print(f"  stiffness   {_list(c.stiffness)} N m/rad")
         print(f"  damping     {_list(c.damping)} N m s/rad")
-        if not c.is_free:
+        if any(c.ground_damping):
             print(f"  to frame    {_list(c.ground_damping)} N m s/rad (ground_damping)")
+        if c.has_ground_coulomb:
+            print(f"  to frame    {_list(c.ground_coulomb)} N m (ground_coulomb)")
         if c.is_geared:
             print(f"  gears       {_list(c.gear_ratios)} (speed of mass i-1 / mass i)")
         print(f"  resonances  free {_list(body['resonances']['free'])} rad/s, "
@@ -78,6 +80,7 @@ def _plant_doc(name: str, plant: Plant) -> dict[str, Any]:
         c = plant.chain
         doc["chain"] = {"inertias": list(c.inertias), "stiffness": list(c.stiffness),
                         "damping": list(c.damping), "ground_damping": list(c.ground_damping),
+                        "ground_coulomb": list(c.ground_coulomb),
                         "gear_ratios": list(c.gear_ratios),
                         "uniform": c.is_uniform}
         doc["resonances"] = {b: [float(w) for w in modes(plant, boundary=b).omega]

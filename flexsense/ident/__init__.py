@@ -3,12 +3,13 @@
 from .actuator import identify_actuator
 from .chain import identify_chain
 from .lsq import Compressed, LeastSquaresSolution, compress, solve_bounded
-from .model import identify_chain_model
+from .model import DEFAULT_FREE, FREE_PARAMETERS, identify_chain_model, parse_free
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = [
     "identify_actuator", "identify_chain", "identify_chain_model", "Compressed", "LeastSquaresSolution", "compress",
-    "solve_bounded", "MotorSignals", "default_bandwidth", "motor_signals",
+    "solve_bounded", "parse_free", "FREE_PARAMETERS", "DEFAULT_FREE", "MotorSignals",
+    "default_bandwidth", "motor_signals",
     "FitSeries", "IdentificationResult", "SolverInfo",
 ]

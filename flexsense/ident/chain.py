@@ -230,27 +230,30 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
     return rigid_fit(plant, sig, method=method, highpass=highpass)
 
 
-def require_free_chain(plant: Plant, *, gears: bool = False) -> None:
-    """Refuse a chain with friction to the frame or gears: the chain identifications (eq.
-    33–35 and the output-error fit) model the paper's free, ungeared chain, and a mass's
-    ground friction would come out in its k and c.
+def require_free_chain(plant: Plant, *, gears: bool = False, ground: bool = False) -> None:
+    """Refuse a chain with friction to the frame or gears: the chain identifications of eq.
+    33–35 model the paper's free, ungeared chain, and a mass's ground friction would come
+    out in its k and c (the output-error fit models both).
 
     Parameters
     ----------
     plant : Plant
     gears : bool, optional
         Gears are allowed (the output-error fit models them).
+    ground : bool, optional
+        Friction to the frame is allowed (the output-error fit models it).
 
     Raises
     ------
     IdentificationError
-        When a chain mass has ``ground_damping``, or a spring a gear (unless ``gears``).
+        When a chain mass has ``ground_damping`` (unless ``ground``), or a spring a gear
+        (unless ``gears``).
     """
-    if plant.chain is not None and not plant.chain.is_free:
+    if plant.chain is not None and not plant.chain.is_free and not ground:
         raise IdentificationError(
             f"the plant's chain has friction to the frame (ground_damping "
-            f"{list(plant.chain.ground_damping)}), which the chain identifications do not "
-            f"model yet: its k and c would be biased; identify with ground_damping = 0")
+            f"{list(plant.chain.ground_damping)}), which the paper's and the corrected "
+            f"identifications do not model: its k and c would be biased; use --method model")
     if plant.chain is not None and plant.chain.is_geared and not gears:
         raise IdentificationError(
             f"the plant's chain has gears (gear_ratios {list(plant.chain.gear_ratios)}), which "

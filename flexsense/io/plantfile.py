@@ -13,6 +13,7 @@
     stiffness = 1.2            # one value (uniform) or a list of n
     damping = 0.004            # one value or a list of n
     ground_damping = 0.0       # viscous friction of each mass to the frame (optional)
+    ground_coulomb = 0.0       # Coulomb friction of each mass to the frame, N m (optional)
     gear_ratios = 1.0          # spring i: speed of mass i-1 / speed of mass i (optional)
     [observer]                 # optional
     g_dist = 100.0             # rad/s
@@ -104,23 +105,14 @@ def plant_from_mapping(doc: Mapping[str, Any], *, source: str = "<plant>") -> Pl
                 raise ConfigError(
                     f"chain.inertias: expected a list of inertias, found {c['inertias']!r}"
                 )
-            _not_yet(c.get("ground_coulomb", 0.0))
             chain = Chain(inertias=tuple(c["inertias"]), stiffness=c["stiffness"],
                           damping=c["damping"], ground_damping=c.get("ground_damping", 0.0),
-                          gear_ratios=c.get("gear_ratios", 1.0))
+                          gear_ratios=c.get("gear_ratios", 1.0),
+                          ground_coulomb=c.get("ground_coulomb", 0.0))
         observer = ObserverGains(**parts.get("observer", {}))
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
     return Plant(actuator=actuator, chain=chain, observer=observer)
-
-
-def _not_yet(ground_coulomb: object) -> None:
-    """``ground_coulomb`` is in the contract; only its default, 0, is modelled so far."""
-    values = ground_coulomb if isinstance(ground_coulomb, list) else [ground_coulomb]
-    if any(v != 0 for v in values):
-        raise ConfigError(
-            f"chain.ground_coulomb: Coulomb friction of the chain masses to the frame is not "
-            f"modelled yet (found {ground_coulomb!r}); give 0, or model it as ground_damping")
 
 
 def _actuator(body: dict[str, Any]) -> Actuator:
@@ -240,8 +232,10 @@ def plant_to_toml(plant: Plant) -> str:
             f"stiffness = {_value(c.stiffness)}",
             f"damping = {_value(c.damping)}",
         ]
-        if not c.is_free:
+        if any(c.ground_damping):
             lines.append(f"ground_damping = {_value(c.ground_damping)}")
+        if c.has_ground_coulomb:
+            lines.append(f"ground_coulomb = {_value(c.ground_coulomb)}")
         if c.is_geared:
             lines.append(f"gear_ratios = {_value(c.gear_ratios)}")
     lines += ["", "[observer]", f"g_dist = {plant.observer.g_dist!r}",

@@ -8,7 +8,10 @@ walk, harmonic).
 Inputs: the motor current (held over each sample), and the Coulomb friction and offset as
 known motor torques (``−F_c sign θ̇ − offset``, the sign taken from the data; F_c± per
 direction when the plant's differ, :meth:`flexsense.plant.Actuator.coulomb_torque`; a
-direction-dependent viscous friction is modelled by its mean B_m). Measurement:
+direction-dependent viscous friction is modelled by its mean B_m); the chain masses'
+Coulomb friction to the frame likewise, as ``−f_i sign θ̇_m`` (the motor's direction: the
+chain turns with it away from reversals), each with its own uncertainty ``2 f_i`` as the
+motor's. Measurement:
 the encoder position, variance ``q²/12`` for an encoder of resolution q. The current
 sensor's noise σ_i acts as process noise ``k_t σ_i`` on the motor torque, held over the
 sample; the torque states' intensity is ``torque_intensity``. Everything is discretised
@@ -55,7 +58,9 @@ class KalmanDesign(Record):
     Attributes
     ----------
     a, b, c : ndarray
-        The discrete augmented model: (n_x, n_x), (n_x, 2), (n_y, n_x) for n_y encoders.
+        The discrete augmented model: (n_x, n_x), (n_x, n_u), (n_y, n_x) for n_y encoders
+        and transducers; the inputs (i_m, friction torque, known loads, and the friction
+        sign when the chain has Coulomb friction to the frame).
     q, r : ndarray
         Process and measurement noise covariances.
     gain : ndarray, shape (n_x, n_y)
@@ -211,12 +216,23 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
         extra = np.zeros((na, len(known)))
         extra[:b_ext.shape[0]] = b_ext[:, known]
         bb = np.hstack([bb, extra])
+    ground = [] if plant.chain is None else [
+        (m, f) for m, f in enumerate(plant.chain.ground_coulomb, start=1) if f > 0]
+    if ground:  # a unit torque on each mass with Coulomb friction to the frame
+        b_ext = state_matrices(plant)[1]
+        extra = np.zeros((na, len(ground)))
+        extra[:b_ext.shape[0]] = b_ext[:, [m for m, _ in ground]]
+        bb = np.hstack([bb, extra])
     if not _observable(aa, c):
         raise ObserverDesignError(
             f"the external torques on masses {', '.join(map(str, masses))} cannot be told "
             f"apart from the motor-side data (the augmented model is not observable from the "
             f"encoder); estimate one torque (e.g. on the last mass) instead")
     ad, bd = discretize_state_space(aa, bb, dt)
+    unit = bd[:, bd.shape[1] - len(ground):]
+    if ground:  # one input, the friction sign, drives −f_i sign on every such mass
+        bd = np.hstack([bd[:, :bd.shape[1] - len(ground)],
+                        -unit @ np.array([[f] for _, f in ground])])
     # process noise: current noise held on the motor torque, white torque-state drive (Van Loan)
     kt = plant.actuator.torque_constant
     qc = np.zeros((na, na))
@@ -229,6 +245,8 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     q = e[na:, na:].T @ e[:na, na:]
     fn = 2.0 * plant.actuator.coulomb_friction if friction_noise is None else friction_noise
     q = q + ((kt * current_noise) ** 2 + fn**2) * (bd[:, 1:2] @ bd[:, 1:2].T)
+    for j, (_, f) in enumerate(ground):  # what each mass's friction model misses, as the motor's
+        q = q + (2.0 * f) ** 2 * np.outer(unit[:, j], unit[:, j])
     q = 0.5 * (q + q.T) + 1e-18 * np.eye(na)
     pn = encoder_resolution / math.sqrt(12) if position_noise is None else position_noise
     if not pn > 0:
@@ -388,15 +406,18 @@ class KalmanEstimate(Record):
 
 def _inputs(plant: Plant, current: ArrayLike, friction_sign: ArrayLike,
             loads: ArrayLike | None = None) -> np.ndarray:
-    """(i_m, friction torque, known loads) on the last axis: (2 + n_l,) for one sample,
-    (N, 2 + n_l) for arrays (``loads`` (n_l,) or (N, n_l))."""
+    """(i_m, friction torque, known loads, [friction sign]) on the last axis: (2 + n_l,) or
+    (3 + n_l,) for one sample, (N, …) for arrays (``loads`` (n_l,) or (N, n_l)); the sign
+    last drives the chain's Coulomb friction to the frame, when the plant has one."""
     act = plant.actuator
     u = np.stack(np.broadcast_arrays(
         current, -act.coulomb_torque(friction_sign) - act.offset), axis=-1)
-    if loads is None:
-        return u
-    return np.concatenate([u, np.reshape(np.asarray(loads, dtype=float), u.shape[:-1] + (-1,))],
-                          axis=-1)
+    if loads is not None:
+        u = np.concatenate([u, np.reshape(np.asarray(loads, dtype=float),
+                                          u.shape[:-1] + (-1,))], axis=-1)
+    if plant.chain is not None and plant.chain.has_ground_coulomb:
+        u = np.concatenate([u, np.asarray(friction_sign, dtype=float)[..., None]], axis=-1)
+    return u
 
 
 class SteadyStateKalman:

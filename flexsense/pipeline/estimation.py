@@ -260,8 +260,8 @@ def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:
                         f"{act.viscous.positive:.6g}, B_m- = {act.viscous.negative:.6g}; the "
                         f"mean {act.viscous_friction:.6g} is used)")
     if options.method == "paper" and plant.chain is not None and not plant.chain.is_free:
-        left_out.append("the chain's friction to the frame (ground_damping; the paper's "
-                        "chain is free)")
+        left_out.append("the chain's friction to the frame (ground_damping, ground_coulomb; "
+                        "the paper's chain is free)")
     variant = f"{options.method}{' --causal' if options.causal else ''}"
     return [f"model: {variant} does not model {what}: an error of the estimate follows it"
             for what in left_out]

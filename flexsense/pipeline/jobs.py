@@ -41,6 +41,7 @@ from types import MappingProxyType
 from typing import Any
 
 from ..errors import ConfigError, FlexsenseError
+from ..ident import parse_free
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
 from ..io.merge import JoinSpec, ResampleSpec
 from ..observers import TorqueSpec
@@ -64,7 +65,8 @@ _TOP_KEYS = ("plant", "steps", "current_timing", "columns", "units", "resample",
 STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
     "identify-actuator": {"coulomb": (bool,), "offset": (bool,), "friction": (str,),
                           "bandwidth": (int, float)},
-    "identify-chain": {"method": (str,), "per_spring": (bool,), "bandwidth": (int, float)},
+    "identify-chain": {"method": (str,), "per_spring": (bool,), "free": (list, str),
+                       "bandwidth": (int, float)},
     "estimate": {"method": (str,), "causal": (bool,), "ext_mass": (int,),
                  "torque_model": (str,), "torque_intensity": (int, float),
                  "bandwidth": (int, float), "encoder_resolution": (int, float),
@@ -222,6 +224,11 @@ def _step_table(value: object, step: str, where: str) -> dict[str, Any]:
     if "torque_model" in out:  # the one place a jobs file's model text is parsed
         try:
             out["torque_model"] = TorqueSpec.parse(out["torque_model"])
+        except ConfigError as exc:
+            raise ConfigError(f"{where}.{exc}") from None
+    if "free" in out:
+        try:
+            out["free"] = parse_free(out["free"])
         except ConfigError as exc:
             raise ConfigError(f"{where}.{exc}") from None
     return out

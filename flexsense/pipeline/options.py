@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from ..errors import ConfigError
+from ..ident import DEFAULT_FREE, parse_free
 from ..io.log import CURRENT_TIMINGS, CurrentTiming
 from ..observers import TorqueSpec
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, check_nonnegative, check_positive
@@ -34,7 +35,10 @@ class IdentifyOptions:
     method : {"paper", "corrected", "model"}
         Chain only (default ``corrected``).
     per_spring : bool
-        Chain, ``model`` method: one stiffness and damping per spring.
+        Chain, ``model`` method: one value per spring (or mass) of each free parameter.
+    free : tuple of str
+        Chain, ``model`` method: the parameters estimated (default stiffness and damping;
+        also ``ground_damping``, ``inertias``), the rest taken from the plant.
     coulomb, offset : bool
         Actuator: fit Coulomb friction / a constant offset (default both).
     friction : {"symmetric", "asymmetric"}
@@ -50,6 +54,7 @@ class IdentifyOptions:
     kind: str = "actuator"
     method: str = "corrected"
     per_spring: bool = False
+    free: tuple[str, ...] = DEFAULT_FREE
     coulomb: bool = True
     offset: bool = True
     friction: str = "symmetric"
@@ -65,6 +70,9 @@ class IdentifyOptions:
         _check_optional_positive("identify", "bandwidth", self.bandwidth)
         if self.per_spring and not (self.kind == "chain" and self.method == "model"):
             raise ConfigError("per_spring: needs kind 'chain' and method 'model'")
+        object.__setattr__(self, "free", parse_free(self.free))
+        if self.free != DEFAULT_FREE and not (self.kind == "chain" and self.method == "model"):
+            raise ConfigError("free: needs kind 'chain' and method 'model'")
 
     def to_dict(self) -> dict[str, object]:
         """The options as plain data (batch results and their input hash).
@@ -73,7 +81,9 @@ class IdentifyOptions:
         -------
         dict
         """
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        doc = {f.name: getattr(self, f.name) for f in fields(self)}
+        doc["free"] = list(self.free)
+        return doc
 
 
 @dataclass(frozen=True)

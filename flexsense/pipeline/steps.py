@@ -79,7 +79,8 @@ def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
     model = plant_for_input(plant, run)
     if options.method == "model":
         result = identify_chain_model(model, run, per_spring=options.per_spring,
-                                      bandwidth=options.bandwidth, progress=progress)
+                                      bandwidth=options.bandwidth, free=options.free,
+                                      progress=progress)
     else:
         result = identify_chain(model, run, method=options.method, bandwidth=options.bandwidth)
     if model is plant:

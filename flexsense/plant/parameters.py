@@ -361,6 +361,10 @@ class Chain:
     ground_damping : float or sequence of float, optional
         g_1..g_n [N·m·s/rad], each >= 0: viscous friction of mass i to the frame
         (``−g_i θ̇_i`` on mass i; default 0, the paper's free chain).
+    ground_coulomb : float or sequence of float, optional
+        f_1..f_n [N·m], each >= 0: Coulomb friction of mass i to the frame (``−f_i
+        sign(θ̇_i)``, sticking at rest; default 0). The estimators take its direction from
+        the motor's (the chain turns with the motor away from reversals).
     gear_ratios : float or sequence of float, optional
         r_1..r_n, each > 0: a gear at spring i, r_i = speed of mass i−1 / speed of mass i
         (default 1). Every parameter and signal stays in its own mass's units: spring i
@@ -369,7 +373,8 @@ class Chain:
 
     Attributes
     ----------
-    inertias, stiffness, damping, ground_damping, gear_ratios : tuple of float, length n
+    inertias, stiffness, damping, ground_damping, gear_ratios, ground_coulomb : tuple of float
+        Length n
         Always one value per mass or spring, whatever was given (see :attr:`is_uniform`).
 
     Raises
@@ -390,11 +395,13 @@ class Chain:
     damping: tuple[float, ...]
     ground_damping: tuple[float, ...]
     gear_ratios: tuple[float, ...]
+    ground_coulomb: tuple[float, ...]
 
     def __init__(self, inertias: Sequence[float], stiffness: float | Sequence[float],
                  damping: float | Sequence[float],
                  ground_damping: float | Sequence[float] = 0.0,
-                 gear_ratios: float | Sequence[float] = 1.0) -> None:
+                 gear_ratios: float | Sequence[float] = 1.0,
+                 ground_coulomb: float | Sequence[float] = 0.0) -> None:
         if not isinstance(inertias, (list, tuple)) or len(inertias) == 0:
             raise ConfigError(
                 f"chain.inertias: expected a non-empty list of inertias, found {inertias!r}"
@@ -408,6 +415,8 @@ class Chain:
             "ground_damping", ground_damping, n, check_nonnegative, "one per mass"))
         object.__setattr__(self, "gear_ratios", _per_spring("gear_ratios", gear_ratios, n,
                                                             check_positive))
+        object.__setattr__(self, "ground_coulomb", _per_spring(
+            "ground_coulomb", ground_coulomb, n, check_nonnegative, "one per mass"))
 
     @property
     def n(self) -> int:
@@ -417,7 +426,12 @@ class Chain:
     @property
     def is_free(self) -> bool:
         """Whether no mass has friction to the frame (the paper's chain)."""
-        return not any(self.ground_damping)
+        return not any(self.ground_damping) and not any(self.ground_coulomb)
+
+    @property
+    def has_ground_coulomb(self) -> bool:
+        """Whether a mass has Coulomb friction to the frame."""
+        return any(self.ground_coulomb)
 
     @property
     def is_geared(self) -> bool:

@@ -399,15 +399,16 @@ def simulate(
     a, b = state_matrices(plant)
     ad, bd = discretize_state_space(a, b, dt)
     bm = bd[:, 0] / plant.actuator.torque_constant  # a unit torque on the motor, held
+    ground = () if plant.chain is None else plant.chain.ground_coulomb
     if loop is None:
         law = LoopLaw(0.0, 0.0, math.inf, 0.0, measurement.encoder_resolution,
                       act.coulomb_friction, act.offset, act.coulomb_asymmetry,
-                      act.viscous_asymmetry)
+                      act.viscous_asymmetry, ground)
         theta_ref = omega_ref = np.zeros(n_samples)
     else:
         law = LoopLaw(loop.kp, loop.kd, loop.i_max, math.exp(-loop.velocity_filter * dt),
                       measurement.encoder_resolution, act.coulomb_friction, act.offset,
-                      act.coulomb_asymmetry, act.viscous_asymmetry)
+                      act.coulomb_asymmetry, act.viscous_asymmetry, ground)
         theta_ref, omega_ref = _rigid_reference(
             i_ff, plant.actuator.torque_constant / plant.total_inertia, dt
         )

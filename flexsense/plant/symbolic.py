@@ -193,6 +193,8 @@ class LoopLaw:
     coulomb_asymmetry, viscous_asymmetry : float, optional
         ΔF_c and ΔB_m, half the difference positive − negative direction (0: symmetric;
         :class:`flexsense.plant.Actuator`).
+    ground_coulomb : tuple of float, optional
+        f_1..f_n [N·m], the chain masses' Coulomb friction to the frame (empty: none).
     """
 
     kp: float
@@ -204,6 +206,7 @@ class LoopLaw:
     offset: float
     coulomb_asymmetry: float = 0.0
     viscous_asymmetry: float = 0.0
+    ground_coulomb: tuple[float, ...] = ()
 
     @property
     def closed(self) -> bool:
@@ -233,7 +236,9 @@ def sampled_loop(
     chatter and slides with F = −F_c± sign(θ̇_m) otherwise). The direction-dependent part
     of the viscous friction, ``−ΔB_m |θ̇_m|``, is a torque held over the interval at its
     value at the start (first order in dt; the symmetric part B_m is in Ad, exact); it is
-    included in ``F``.
+    included in ``F``. The chain masses' Coulomb friction to the frame is treated alike,
+    mass by mass after the motor's (one Gauss–Seidel sweep of the implicit choice: exact
+    while the masses slide, a stuck mass held within its bound).
 
     Parameters
     ----------
@@ -289,5 +294,10 @@ def sampled_loop(
     else:
         fric = viscous
         x_next = x_free
+    for i, f_i in enumerate(law.ground_coulomb, start=1):  # unit torque on mass i: bd[:, i]
+        if f_i > 0.0:
+            b_i = ca.DM(bd[:, i])
+            held = ca.fmin(ca.fmax(-x_next[size + i] / float(bd[size + i, i]), -f_i), f_i)
+            x_next = x_next + held * b_i
     step = ca.Function("step", [z, w], [ca.vertcat(x_next, theta_q, vel_new), i_cmd, fric])
     return step.mapaccum("block", block, [0], [0])
