@@ -1,0 +1,157 @@
+"""The output-error chain fit on the plant real rigs have (issue 14, Deliver 3): friction to
+the frame (viscous and Coulomb) on every mass, direction-dependent motor friction, gears,
+extra encoders and shaft-torque transducers as further outputs, and ``--free``. Each case
+starts from k at half the truth and is checked against the simulator's ground truth."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from flexsense import (
+    Actuator,
+    Chain,
+    PositionLoop,
+    identify_chain_model,
+    log_from_simulation,
+    multisine,
+    preset,
+    simulate,
+)
+from flexsense.errors import IdentificationError
+from flexsense.io import write_log, write_plant
+
+BASE = preset("table1")
+ACT = BASE.actuator
+#: asymmetric motor friction, viscous and Coulomb friction to the frame on every mass
+REAL = Actuator.with_directions(ACT.inertia, ACT.torque_constant,
+                                viscous=(0.8 * ACT.viscous_friction, 1.25 * ACT.viscous_friction),
+                                coulomb=(0.8 * ACT.coulomb_friction, 1.3 * ACT.coulomb_friction))
+TRUE = dataclasses.replace(BASE, actuator=REAL, chain=Chain(
+    BASE.chain.inertias, 1.2, 0.004, ground_damping=(1.6e-4, 1.8e-4, 2e-4),
+    ground_coulomb=(2e-3, 3e-3, 2.5e-3)))
+GEARED = dataclasses.replace(BASE, chain=Chain(BASE.chain.inertias, 1.2, 0.004,
+                                               gear_ratios=(1.0, 4.0, 1.0)))
+
+
+def _half(plant, **changes):
+    chain = dataclasses.replace(plant.chain, stiffness=tuple(0.5 * k for k in plant.chain.stiffness),
+                                **changes)
+    return dataclasses.replace(plant, chain=chain)
+
+
+def _errors(result, truth, name):
+    return np.abs(np.asarray(result.parameters[name]) / np.asarray(getattr(truth.chain, name)) - 1)
+
+
+@pytest.fixture(scope="module")
+def real_log():
+    """12 s broadband (1–300 rad/s) around 20 rad/s, the first 3 s dropped."""
+    run = simulate(TRUE, multisine(12.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=1,
+                   loop=PositionLoop.for_plant(TRUE, velocity_bias=20.0))
+    return log_from_simulation(run, sensors=("position_3", "shaft_torque_2"))[3000:]
+
+
+def _without(log, *names):
+    return dataclasses.replace(log, sensors={k: v for k, v in log.sensors.items()
+                                             if k not in names})
+
+
+def test_per_spring_with_friction_to_the_frame_and_asymmetric_motor_friction(real_log):
+    """Measured: motor encoder only, k within 0.48 %, c within 3.4 % (the issue: 1 % and
+    10 %); with an encoder on mass 3, k within 0.19 % (the issue: 0.3 %)."""
+    motor_only = identify_chain_model(_half(TRUE), _without(real_log, "position_3",
+                                                            "shaft_torque_2"), per_spring=True)
+    assert _errors(motor_only, TRUE, "stiffness").max() < 0.0075
+    assert _errors(motor_only, TRUE, "damping").max() < 0.05
+    assert any("taken from the plant: ground_damping, inertias, ground_coulomb" in n
+               for n in motor_only.notes)
+    encoder = identify_chain_model(_half(TRUE), _without(real_log, "shaft_torque_2"),
+                                   per_spring=True)
+    assert _errors(encoder, TRUE, "stiffness").max() < 0.0025
+    assert encoder.details["fit_position_3"] > 99.0
+    assert any("outputs fitted beside the reflected torque: position_3" in n
+               for n in encoder.notes)
+
+
+def test_ground_damping_is_identified_where_the_sensors_determine_it(real_log, cli, tmp_path):
+    """One scale on the ground dampings' profile from the motor's data: measured 0.007 %.
+    One per mass needs sensors inside the chain: from the motor's data alone its standard
+    error is hundreds of times its value (refused, exit 4; the fit had stalled with k_3
+    −89 % ± 0.7 %); with an encoder on mass 3 and a transducer on spring 2, within 0.42 %."""
+    start = _half(TRUE, ground_damping=tuple(2 * g for g in TRUE.chain.ground_damping))
+    free = ("stiffness", "damping", "ground_damping")
+    motor_only = _without(real_log, "position_3", "shaft_torque_2")
+    uniform = identify_chain_model(start, motor_only, free=free)
+    assert _errors(uniform, TRUE, "ground_damping").max() < 1e-3
+    assert uniform.plant.chain.ground_damping == pytest.approx(TRUE.chain.ground_damping,
+                                                               rel=1e-3)
+    plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
+    write_plant(plant, start)
+    write_log(path, motor_only)
+    r = cli("identify", "chain", "--plant", plant, path, "--method", "model", "--per-spring",
+            "--free", "stiffness,damping,ground_damping", "--out", tmp_path / "out.toml")
+    assert r.code == 4 and "the log does not determine ground_damping" in r.err, r.err
+    assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "out.toml").exists()
+    sensed = identify_chain_model(start, real_log, free=free, per_spring=True)
+    assert _errors(sensed, TRUE, "ground_damping").max() < 0.008
+    assert _errors(sensed, TRUE, "stiffness").max() < 0.004
+
+
+def test_the_inertias_can_be_free(real_log):
+    """Started 30 % heavy: one scale on the inertias, measured 0.037 % (k 0.01 %)."""
+    start = _half(TRUE, inertias=tuple(1.3 * j for j in TRUE.chain.inertias))
+    got = identify_chain_model(start, _without(real_log, "position_3", "shaft_torque_2"),
+                               free=("stiffness", "damping", "inertias"))
+    assert _errors(got, TRUE, "inertias").max() < 1e-3
+    assert _errors(got, TRUE, "stiffness").max() < 1e-3
+
+
+def test_per_spring_behind_a_gear_with_an_encoder_behind_it():
+    """1:4 stage at spring 2, encoder on mass 3, 80 rad/s: measured k within 0.80 %, c
+    within 8.6 % (the issue: 1 % and 10 %). Without a sensor behind the gear: refused."""
+    run = simulate(GEARED, multisine(15.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=1,
+                   loop=PositionLoop.for_plant(GEARED, velocity_bias=80.0))
+    log = log_from_simulation(run, sensors=("position_3",))[3000:]
+    got = identify_chain_model(_half(GEARED), log, per_spring=True)
+    assert _errors(got, GEARED, "stiffness").max() < 0.01
+    assert _errors(got, GEARED, "damping").max() < 0.10
+    with pytest.raises(IdentificationError, match="log an encoder or a torque transducer "
+                                                  "behind the gear"):
+        identify_chain_model(_half(GEARED), _without(log, "position_3"), per_spring=True)
+
+
+def test_bad_free_lists_are_refused(cli, tmp_path, real_log):
+    plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
+    write_plant(plant, TRUE)
+    write_log(path, real_log[:2000])
+    cases = (
+        (["--method", "model", "--free", "stiffness,ground_coulomb"],
+         "free: expected names among stiffness, damping, ground_damping, inertias, found "
+         "'ground_coulomb' (the Coulomb friction to the frame is taken from the plant"),
+        (["--method", "model", "--free", "stiffness,stiffness"], "free: each name once"),
+        (["--method", "model", "--free", "mass"], "found 'mass'"),
+        (["--free", "stiffness,damping,inertias"], "--free needs --method model"),
+    )
+    for extra, message in cases:
+        r = cli("identify", "chain", "--plant", plant, path, *extra, "--out", tmp_path / "o.toml")
+        assert r.code == 3 and message in r.err, (extra, r.err)
+        assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()
+
+
+def test_a_batch_job_takes_free(tmp_path, real_log):
+    from flexsense.pipeline import read_jobs  # the jobs file's identify-chain table
+
+    path = tmp_path / "run.csv"
+    write_log(path, real_log[:2000])
+    jobs = tmp_path / "jobs.toml"
+    jobs.write_text(f'plant = "table1"\nsteps = ["identify-chain"]\n[identify-chain]\n'
+                    f'method = "model"\nfree = ["inertias", "stiffness"]\n'
+                    f'[job.a]\nlog = "{path}"\n')
+    (job,) = read_jobs(jobs)
+    assert job.identify_chain.free == ("stiffness", "inertias")
+    assert json.loads(json.dumps(job.identify_chain.to_dict()))["free"] == ["stiffness",
+                                                                             "inertias"]
