@@ -108,7 +108,8 @@ def estimation() -> None:
         full = estimate_log(plant, log, EstimateOptions("smoother")).summary["nrmse"]["tau_ext"]
         old = "(no friction to the frame)"
         if not plant.chain.is_free:
-            old = f"{estimate_log(_free_chain(plant), log, EstimateOptions('smoother')).summary['nrmse']['tau_ext']:.3f}"
+            summary = estimate_log(_free_chain(plant), log, EstimateOptions("smoother")).summary
+            old = f"{summary['nrmse']['tau_ext']:.3f}"
         print(f"| {rig} | {full:.4f} | {old} |")
 
 

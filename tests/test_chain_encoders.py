@@ -31,7 +31,7 @@ def test_the_design_measures_each_encoder_s_mass():
     assert d.c.shape[0] == 2 and d.gain.shape[1] == 2
     assert d.c[1, 3] == 1.0 and d.c[1].sum() == 1.0
     assert d.r[1, 1] == pytest.approx(DEFAULT_ENCODER_RESOLUTION**2 / 12, rel=1e-12)
-    for bad in ((3,), (0, 4), (0, 2, 2)):
+    for bad in ((3, 0), (0, 4), (0, 2, 2), ()):
         with pytest.raises(ConfigError, match="encoders: expected the motor"):
             kalman_design(PLANT, DT, encoders=bad)
 

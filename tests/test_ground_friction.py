@@ -15,12 +15,11 @@ from flexsense import (
     EstimateOptions,
     PositionLoop,
     estimate_log,
-    identify_chain_model,
     log_from_simulation,
     preset,
     simulate,
 )
-from flexsense.errors import ConfigError, IdentificationError
+from flexsense.errors import ConfigError
 from flexsense.io import load_plant, read_plant, write_log, write_plant
 from flexsense.plant import SymbolicPlant, parameter_vector, state_matrices
 

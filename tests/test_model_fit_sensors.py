@@ -130,8 +130,14 @@ def test_bad_free_lists_are_refused(cli, tmp_path, real_log):
     write_log(path, real_log[:2000])
     cases = (
         (["--method", "model", "--free", "stiffness,ground_coulomb"],
-         "free: expected names among stiffness, damping, ground_damping, inertias, found "
-         "'ground_coulomb' (the Coulomb friction to the frame is taken from the plant"),
+         "free: expected names among stiffness, damping, ground_damping, inertias (or name_i "
+         "for element i), found 'ground_coulomb' (the Coulomb friction to the frame is taken "
+         "from the plant"),
+        (["--method", "model", "--free", "stiffness,stiffness_2"],
+         "free: 'stiffness_2' and 'stiffness' both given"),
+        (["--method", "model", "--free", "stiffness_4"], "free: 'stiffness_4': the chain has 3 "
+                                                         "springs"),
+        (["--method", "model", "--free", "stiffness_0"], "found 'stiffness_0'"),
         (["--method", "model", "--free", "stiffness,stiffness"], "free: each name once"),
         (["--method", "model", "--free", "mass"], "found 'mass'"),
         (["--free", "stiffness,damping,inertias"], "--free needs --method model"),
@@ -140,6 +146,38 @@ def test_bad_free_lists_are_refused(cli, tmp_path, real_log):
         r = cli("identify", "chain", "--plant", plant, path, *extra, "--out", tmp_path / "o.toml")
         assert r.code == 3 and message in r.err, (extra, r.err)
         assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()
+
+
+def test_one_spring_alone_and_a_log_without_a_motor_encoder(real_log, cli, tmp_path):
+    """``--free stiffness_3,damping_3``: the other springs as the plant has them (here the
+    truth), measured k_3 −0.14 %. Without the motor's encoder, anchored at mass 1's (an
+    exact encoder here): springs 2 and 3 from the twist of mass 3 and the torque of spring
+    2 (measured k_2 +0.09 %, k_3 −0.06 %); spring 1, upstream of the anchor, refused by
+    name; the actuator's identification refused (it needs the motor's encoder)."""
+    start = dataclasses.replace(TRUE, chain=dataclasses.replace(TRUE.chain,
+                                                                stiffness=(1.2, 1.2, 0.6)))
+    motor = _without(real_log, "position_3", "shaft_torque_2")
+    got = identify_chain_model(start, motor, free=("stiffness_3", "damping_3"))
+    assert got.parameters["stiffness"][:2] == (1.2, 1.2)
+    assert got.parameters["stiffness"][2] == pytest.approx(1.2, rel=3e-3)
+    assert np.isnan(got.stderr["stiffness"][0]) and got.stderr["stiffness"][2] > 0
+    anchored = dataclasses.replace(run := real_log, position=None, sensors={
+        **run.sensors, "position_1": run.truth["true_theta_1"]})
+    plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
+    write_plant(plant, _half(TRUE))
+    write_log(path, anchored)
+    r = cli("identify", "chain", "--plant", plant, path, "--method", "model", "--per-spring",
+            "--free", "stiffness_2,stiffness_3,damping_2,damping_3", "--json")
+    assert r.code == 0, r.err
+    doc = json.loads(r.out)
+    assert doc["parameters"]["stiffness"][0] == 0.6  # upstream of the anchor: as given
+    assert doc["parameters"]["stiffness"][1:] == pytest.approx([1.2, 1.2], rel=3e-3)
+    assert any("anchored at the encoder of mass 1" in n for n in doc["notes"])
+    r = cli("identify", "chain", "--plant", plant, path, "--method", "model",
+            "--free", "stiffness_1")
+    assert r.code == 4 and "stiffness_1: it is upstream of the first encoder" in r.err
+    r = cli("identify", "actuator", "--plant", plant, path)
+    assert r.code == 3 and "needs the motor's encoder" in r.err
 
 
 def test_a_batch_job_takes_free(tmp_path, real_log):

@@ -204,6 +204,7 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
         As :func:`motor_signals`, before the first chunk.
     """
     n, dt = log.n_samples, log.dt
+    log[0:2].motor_position("the motor-side identification (actuator, chain)")
     edge = _edge(n, dt, bandwidth, edge)
     held = log.current_timing == "held"
     vel = log.has_velocity
@@ -211,7 +212,8 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
     def inputs(a: int, b: int) -> np.ndarray:
         lo = max(a - 1, 0)  # the aligned current of row a needs row a − 1
         part = log[lo:b]
-        cols = [align_current(part.current) if held else part.current, part.position]
+        cols = [align_current(part.current) if held else part.current,
+                part.motor_position("the motor-side identification")]
         if part.velocity is not None:
             cols.append(part.velocity)
         return np.column_stack(cols)[a - lo:]

@@ -49,6 +49,9 @@ __all__ = [
 ]
 
 REQUIRED = ("time", "current", "position")
+#: What a log must hold besides its time: the motor's input, and the motor's encoder or one
+#: on a chain mass.
+MOTOR_ENCODER_ADVICE = " or an encoder on a chain mass ('position_1', …)"
 OPTIONAL = ("velocity", "torque")
 #: Where the motor's input comes from: a current [A] (times k_t), or a torque [N·m].
 INPUTS = ("current", "torque")
@@ -88,8 +91,10 @@ class Log:
         [s], increasing, uniformly sampled (N >= 2).
     current : ndarray, shape (N,)
         Motor current [A].
-    position : ndarray, shape (N,)
-        Motor position [rad] at ``t_k``.
+    position : ndarray of shape (N,), or None
+        Motor position [rad] at ``t_k``; None for a rig without a motor encoder, whose
+        ``sensors`` then hold at least one ``position_i`` (the motor-side methods refuse
+        it, :meth:`motor_position`).
     velocity : ndarray, shape (N,), optional
         Motor velocity [rad/s] when logged.
     truth : mapping of str to ndarray, optional
@@ -142,7 +147,7 @@ class Log:
 
     time: np.ndarray
     current: np.ndarray
-    position: np.ndarray
+    position: np.ndarray | None
     velocity: np.ndarray | None = None
     truth: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
     sensors: Mapping[str, np.ndarray] = field(default_factory=lambda: MappingProxyType({}))
@@ -161,7 +166,11 @@ class Log:
             raise DataError(f"{self.source}: time: expected shape (N,) with N >= 2, found "
                             f"{t.shape}")
         object.__setattr__(self, "time", t)
-        names = ("current", "position") + (("velocity",) if self.velocity is not None else ())
+        names = (("current",) + (("position",) if self.position is not None else ())
+                 + (("velocity",) if self.velocity is not None else ()))
+        if self.position is None and not any(nm.startswith("position_") for nm in self.sensors):
+            raise DataError(f"{self.source}: position: a log without a motor encoder needs an "
+                            f"encoder on a chain mass (a position_i column)")
         for name in names:
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.shape != t.shape:
@@ -192,6 +201,35 @@ class Log:
         return self.velocity is not None
 
     @property
+    def has_motor_encoder(self) -> bool:
+        """Whether the log has a ``position`` column (an encoder on the motor)."""
+        return self.position is not None
+
+    def motor_position(self, who: str) -> np.ndarray:
+        """The motor encoder's positions, for a method that needs them.
+
+        Parameters
+        ----------
+        who : str
+            The method, for the message.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+
+        Raises
+        ------
+        DataError
+            When the log has no motor encoder.
+        """
+        if self.position is None:
+            encoders = ", ".join(nm for nm in self.sensors if nm.startswith("position_"))
+            raise DataError(f"{self.source}: position: {who} needs the motor's encoder (a "
+                            f"position column); this log has encoders on chain masses only "
+                            f"({encoders})")
+        return self.position
+
+    @property
     def truth_names(self) -> tuple[str, ...]:
         """The ``true_*`` columns held (as :attr:`.SpooledLog.truth_names`)."""
         return tuple(self.truth)
@@ -212,7 +250,7 @@ class Log:
         if not isinstance(rows, slice) or rows.step not in (None, 1):
             raise TypeError(f"a log is indexed by a contiguous slice of rows, found {rows!r}")
         return replace(self, time=self.time[rows], current=self.current[rows],
-                       position=self.position[rows],
+                       position=None if self.position is None else self.position[rows],
                        velocity=None if self.velocity is None else self.velocity[rows],
                        truth=MappingProxyType({k: v[rows] for k, v in self.truth.items()}),
                        sensors=MappingProxyType({k: v[rows] for k, v in self.sensors.items()}))
@@ -267,10 +305,34 @@ class ColumnPlan:
     @property
     def required(self) -> dict[str, str | tuple[str, ...]]:
         """Canonical → file name of the required columns (the current's alternative, the
-        torque, beside it)."""
-        out: dict[str, str | tuple[str, ...]] = {c: self.file_name[c] for c in REQUIRED}
-        out["current"] = (self.file_name["current"], self.file_name["torque"])
-        return out
+        torque, beside it; the position is checked by :meth:`check_encoder`, as a chain
+        encoder may stand in for it)."""
+        return {"time": self.file_name["time"],
+                "current": (self.file_name["current"], self.file_name["torque"])}
+
+    def check_encoder(self, source: str, found: Sequence[str], names: Sequence[str],
+                      hint: str = "") -> None:
+        """Refuse a log with neither the motor's encoder nor one on a chain mass.
+
+        Parameters
+        ----------
+        source : str
+            The file, for the message.
+        found : sequence of str
+            The canonical columns read.
+        names : sequence of str
+            The file's columns, for the message.
+        hint : str, optional
+            Appended to the message.
+
+        Raises
+        ------
+        DataError
+        """
+        if "position" not in found and not any(nm.startswith("position_") for nm in found):
+            raise DataError(f"{source}: row 1: missing required column "
+                            f"{self.file_name['position']!r} (position){MOTOR_ENCODER_ADVICE}; "
+                            f"found columns: {', '.join(names)}{hint}")
 
     def wanted(self, name: str) -> bool:
         """Whether the file's column ``name`` is read.
@@ -386,19 +448,20 @@ def read_log(
 
     if join is None:
         names, main = table(path, plan.required, MISSING_ADVICE)
+        plan.check_encoder(source, list(main.columns), names, MISSING_ADVICE)
         other = None
     else:
         names, main = table(path, {"time": file_name["time"]})
         other_names, other = table(Path(join.path), {"time": file_name["time"]})
         other = Table(other.source, other.time + join.offset, other.columns)
         check_increasing(other.time, other.source)
-        for canon in REQUIRED[1:]:
-            either = (canon, "torque") if canon == "current" else (canon,)
-            if not any(c in main.columns or c in other.columns for c in either):
-                raise DataError(
-                    f"{source}: row 1: missing required column {file_name[canon]!r} ({canon}) "
-                    f"in {source} and in {other.source}; found columns: "
-                    f"{', '.join(names + other_names)}")
+        if not any(c in main.columns or c in other.columns for c in ("current", "torque")):
+            raise DataError(
+                f"{source}: row 1: missing required column {file_name['current']!r} (current) "
+                f"in {source} and in {other.source}; found columns: "
+                f"{', '.join(names + other_names)}")
+        plan.check_encoder(f"{source}", list(main.columns) + list(other.columns),
+                           names + other_names, f" (in {source} and in {other.source})")
         names = names + [nm for nm in other_names if nm != file_name["time"]]
     if resample is None:
         sampling_report(main.time, source=source, jitter_advice=JITTER_ADVICE)
@@ -416,7 +479,7 @@ def read_log(
         time=time,
         current=cols[kind],
         input=kind,
-        position=cols["position"],
+        position=cols.get("position"),
         velocity=cols.get("velocity"),
         truth=MappingProxyType({nm: v for nm, v in cols.items() if nm.startswith("true_")}),
         sensors=MappingProxyType({nm: v for nm, v in cols.items() if SENSOR_COLUMN.match(nm)}),
@@ -553,8 +616,9 @@ def write_log(path: str | os.PathLike[str], log: Log) -> None:
         The CSV file to write (replaced atomically).
     log : Log
     """
-    cols: dict[str, np.ndarray] = {"time": log.time, log.input: log.current,
-                                   "position": log.position}
+    cols: dict[str, np.ndarray] = {"time": log.time, log.input: log.current}
+    if log.position is not None:
+        cols["position"] = log.position
     if log.velocity is not None:
         cols["velocity"] = log.velocity
     cols.update(log.sensors)

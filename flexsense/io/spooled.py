@@ -105,13 +105,18 @@ class SpooledLog:
         return "velocity" in self.names
 
     @property
+    def has_motor_encoder(self) -> bool:
+        """Whether the log has a ``position`` column (an encoder on the motor)."""
+        return "position" in self.names
+
+    @property
     def truth_names(self) -> tuple[str, ...]:
         """The ``true_*`` columns stored."""
         return tuple(nm for nm in self.names if nm.startswith("true_"))
 
     @property
     def sensor_names(self) -> tuple[str, ...]:
-        """The sensor columns stored (``shaft_torque_i``)."""
+        """The sensor columns stored (``shaft_torque_i``, ``position_i``, ``load_torque_i``)."""
         return tuple(nm for nm in self.names if SENSOR_COLUMN.match(nm))
 
     def __getitem__(self, rows: slice) -> Log:
@@ -138,7 +143,7 @@ class SpooledLog:
 def _log_of(rows: np.ndarray, names: tuple[str, ...], **meta: Any) -> Log:
     """A :class:`.Log` of stored rows whose columns are ``names`` (the input second)."""
     col = {nm: np.ascontiguousarray(rows[:, j]) for j, nm in enumerate(names)}
-    return Log(time=col["time"], current=col[names[1]], position=col["position"],
+    return Log(time=col["time"], current=col[names[1]], position=col.get("position"),
                velocity=col.get("velocity"), input=names[1],
                truth=MappingProxyType({nm: v for nm, v in col.items() if nm.startswith("true_")}),
                sensors=MappingProxyType({nm: v for nm, v in col.items()
@@ -219,6 +224,7 @@ def _spool(path: Path, plan: ColumnPlan) -> LogSource:
         for data in blocks:
             cols = plan.canonical(data)
             if order is None:
+                plan.check_encoder(source, list(cols), names, MISSING_ADVICE)
                 kind = "current" if "current" in cols else "torque"
                 order = [c for c in ("time", kind, "position", "velocity") if c in cols]
                 order += sorted(nm for nm in cols if SENSOR_COLUMN.match(nm))

@@ -170,7 +170,8 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
         motor's friction on the external torque).
     encoders : sequence of int, optional
         The masses with an encoder, the measurements in this order: 0 the motor (first,
-        always), i chain mass i (``position_i`` of a log); each with the same quantum.
+        when it has one), i chain mass i (``position_i`` of a log); each with the same
+        quantum.
     loads : sequence of int, optional
         Chain masses with a known (measured) load torque, ``load_torque_i`` of a log:
         inputs of the model, in this order after the current and the friction torque.
@@ -193,10 +194,10 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     aa, bb, gw, rows, masses = _augment(plant, model)
     na = aa.shape[0]
     where = list(encoders)
-    if not where or where[0] != 0 or len(set(where)) != len(where) or not all(
+    if not where or 0 in where[1:] or len(set(where)) != len(where) or not all(
             isinstance(m, int) and 0 <= m <= plant.n_masses for m in where):
-        raise ConfigError(f"encoders: expected the motor (0) first, then distinct chain masses "
-                          f"1..{plant.n_masses}, found {where!r}")
+        raise ConfigError(f"encoders: expected the motor (0) first if it has one, then "
+                          f"distinct chain masses 1..{plant.n_masses}, found {where!r}")
     c = np.zeros((len(where) + len(transducers), na))
     c[np.arange(len(where)), where] = 1.0
     if transducers and not (transducer_noise is not None and transducer_noise > 0):

@@ -273,11 +273,11 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
     held = log.current if timing == "held" else held_from_sampled(log.current)
     if options.causal:
         # the observers take the current held over each interval
-        est = PaperEstimator(plant, log.dt, chain_bandwidth=bw).run(held, log.position,
-                                                                     log.velocity)
+        est = PaperEstimator(plant, log.dt, chain_bandwidth=bw).run(
+            held, log.motor_position("the paper's method"), log.velocity)
     else:
-        est = paper_offline(plant, log.current, log.position, log.dt, bandwidth=bw,
-                            current_timing=timing)
+        est = paper_offline(plant, log.current, log.motor_position("the paper's method"),
+                            log.dt, bandwidth=bw, current_timing=timing)
     store.write(0, np.column_stack([log.time, est.disturbance, est.tau_ref, est.theta,
                                     est.tau_ext]))
 
@@ -289,10 +289,17 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     (and the torque of each spring of ``shafts``, name → spring, from the states); the
     motor's encoder and the log's ``encoders`` (``position_i`` columns, name → mass) are its
     measurements — the transducers too when their noise is given — and its ``loads``
-    (``load_torque_i`` columns) known inputs."""
+    (``load_torque_i`` columns) known inputs. Without a motor encoder the friction's sign is
+    that of the first chain encoder (gears keep the direction)."""
     n, dt = log.n_samples, log.dt
     causal = options.method == "kalman"
     fused = options.transducer_noise is not None
+    motor = log.has_motor_encoder
+    sign_from = "position" if motor else next(iter(encoders))
+
+    def direction(part: Log) -> np.ndarray:
+        return part.position if part.position is not None else part.sensors[sign_from]
+
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
     masses = () if options.ext_mass is None else (options.ext_mass,)
     design = kalman_design(plant, dt, model=TorqueModel(masses=masses, kind=spec.kind,
@@ -300,7 +307,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                                                          intensity=options.torque_intensity),
                            current_noise=options.current_noise,
                            encoder_resolution=options.encoder_resolution,
-                           encoders=[0, *encoders.values()], loads=list(loads.values()),
+                           encoders=[0, *encoders.values()] if motor else list(encoders.values()),
+                           loads=list(loads.values()),
                            transducers=list(shafts.values()) if fused else [],
                            transducer_noise=options.transducer_noise)
     ref = output_matrix(plant)[2]
@@ -310,8 +318,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                                else design.p_smooth[torque, torque]))
     with RowStore.for_rows(n, 1) as sign:
         # friction sign from the encoder: causal for the filter, zero phase for the smoother
-        friction_sign_chunks(lambda a, b: log[a:b].position[:, np.newaxis], n, sign.write, dt,
-                             bw, causal=causal, chunk=chunk)
+        friction_sign_chunks(lambda a, b: direction(log[a:b])[:, np.newaxis], n, sign.write,
+                             dt, bw, causal=causal, chunk=chunk)
 
         def rows(a: int, b: int) -> tuple[np.ndarray, ...]:
             if timing == "held":
@@ -320,11 +328,11 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
             else:  # the observers and the Kalman filter take the current held over each interval
                 part = log[a:min(b + 1, n)]
                 current = held_from_sampled(part.current)[:b - a]
-            position = part.position[:b - a]
-            measured = [*encoders, *(shafts if fused else ())]
-            if measured:  # the chain's sensors beside the motor's, in the design's order
-                position = np.column_stack([position] + [part.sensors[nm][:b - a]
-                                                         for nm in measured])
+            measured = [part.sensors[nm][:b - a] for nm in (*encoders, *(shafts if fused else ()))]
+            if part.position is not None:
+                measured.insert(0, part.position[:b - a])
+            # the motor's encoder, then the chain's sensors, in the design's order
+            position = measured[0] if len(measured) == 1 else np.column_stack(measured)
             out: tuple[np.ndarray, ...] = (current, position, sign.read(a, b)[:, 0])
             if loads:  # known torques, held over the sample like the current
                 out += (np.column_stack([part.sensors[nm][:b - a] for nm in loads]),)

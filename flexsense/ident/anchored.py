@@ -1,0 +1,223 @@
+"""The chain anchored to a measured motion, in twist coordinates, as a CasADi function: the
+simulated outputs of :mod:`.model`'s output-error fit and their derivatives.
+
+``δ_i = θ_i − θ_a/R_i`` (θ_a the anchor: the motor, or the first chain mass with an
+encoder; R_i the product of the gear ratios from the anchor to mass i)::
+
+    J_i (δ̈_i + θ̈_a/R_i) = τ_i − τ_{i+1}/r_{i+1} − g_i (δ̇_i + θ̇_a/R_i) + u_i
+    τ_i = k_i (δ_{i−1}/r_i − δ_i) + c_i (δ̇_{i−1}/r_i − δ̇_i),   δ_0 = 0
+
+with ``g_i`` the viscous friction of mass i to the frame and ``u_i`` the known torques on it.
+One classical Runge–Kutta step per sample, or more where the chain's fastest mode needs
+them (``ω_max h ≤ 1``), the inputs between samples interpolated to fourth order like the
+integrator (a linear interpolation biases k where the log has energy near ω·dt ≈ 0.5;
+CHANGELOG.md).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..plant.parameters import Chain
+
+__all__ = ["Family", "FAMILIES", "chain_outputs", "interpolated", "midpoints", "substeps_for"]
+
+#: The chain's parameter families, in the order of the fit's unknowns.
+FAMILIES = ("stiffness", "damping", "ground_damping", "inertias")
+#: Runge–Kutta sub-steps: at most this ω_max·h per sub-step.
+MAX_OMEGA_H = 1.0
+
+
+@dataclass(frozen=True)
+class Family:
+    """One kind of chain parameter in the fit: its values, ``base @ exp(q)`` when free.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`FAMILIES`.
+    values : ndarray, shape (n,)
+        The known (or starting) values.
+    base : ndarray of shape (n, nq), or None
+        The free directions (None: known): the elements a direction moves are
+        ``base @ exp(q)``, the others keep ``values``.
+    """
+
+    name: str
+    values: np.ndarray
+    base: np.ndarray | None
+
+    @property
+    def size(self) -> int:
+        """Free log-scales nq (0 when known)."""
+        return 0 if self.base is None else self.base.shape[1]
+
+
+def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Family], *,
+                  reflected: bool = True, positions: Sequence[int] = (),
+                  shafts: Sequence[int] = (), torques: Sequence[int] = (),
+                  ground: bool = False, substeps: int = 1) -> ca.Function:
+    """CasADi function ``(q, x0, u) -> (y (n_out, N), ∂vec(yᵀ)/∂[q; x0])``.
+
+    ``q`` holds the free families' log-scales in ``families``' order. ``u`` has one column
+    per sample: each input (the anchor's acceleration, then — with ``ground`` — its
+    velocity, then the known torque on each mass of ``torques``) at the ``2 substeps + 1``
+    instants ``t_k + j dt / (2 substeps)``. The outputs, at the samples: the torque the
+    chain reflects onto its anchor (``reflected``), the twist of each mass of ``positions``
+    and the torque of each spring of ``shafts`` (1-based, along ``chain``).
+
+    Parameters
+    ----------
+    chain : Chain
+        Gears, and the known values of every family not free.
+    dt : float
+        Sample interval [s].
+    n_samples : int
+        N, the samples simulated.
+    families : sequence of Family
+        ``stiffness``, ``damping``, ``ground_damping``, ``inertias``, in this order.
+    reflected : bool, optional
+        The reflected torque as the first output (default).
+    positions, shafts, torques : sequence of int, optional
+        Chain masses with an encoder, springs with a transducer, masses with a known torque.
+    ground : bool, optional
+        Whether the masses have friction to the frame (the anchor's velocity is an input).
+    substeps : int, optional
+        Runge–Kutta steps per sample.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    n = chain.n
+    ratios = np.asarray(chain.gear_ratios)
+    inv_reach = 1.0 / np.cumprod(ratios)  # 1 / R_i (all 1 without gears)
+    q = ca.SX.sym("q", sum(f.size for f in families))
+    values: dict[str, ca.SX] = {}
+    at = 0
+    for f in families:
+        if f.base is None:
+            values[f.name] = ca.SX(ca.DM(f.values))
+        else:
+            # the elements the free directions move, on top of the others' known values
+            fixed = np.where(np.any(f.base != 0, axis=1), 0.0, f.values)
+            values[f.name] = ca.DM(fixed) + ca.DM(f.base) @ ca.exp(q[at:at + f.size])
+            at += f.size
+    k, c, g, j = (values[name] for name in FAMILIES)
+    x = ca.SX.sym("x", 2 * n)
+    n_in = 1 + ground + len(torques)
+    width = 2 * substeps + 1
+    u = ca.SX.sym("u", n_in * width)
+    g_prev = ca.DM(1.0 / ratios)
+
+    def spring_torques(xx: ca.SX) -> ca.SX:
+        d, v = xx[:n], xx[n:]
+        d_prev = ca.vertcat(0, *[d[i] for i in range(n - 1)])
+        v_prev = ca.vertcat(0, *[v[i] for i in range(n - 1)])
+        return k * (d_prev * g_prev - d) + c * (v_prev * g_prev - v)
+
+    def rhs(xx: ca.SX, instant: int) -> ca.SX:
+        inp = [u[s * width + instant] for s in range(n_in)]
+        tau = spring_torques(xx)
+        tau_next = ca.vertcat(*[tau[i] / ratios[i] for i in range(1, n)], 0)
+        force = tau - tau_next
+        if ground:
+            force = force - g * (xx[n:] + inp[1] * ca.DM(inv_reach))
+        for slot, mass in enumerate(torques):
+            e = np.zeros(n)
+            e[mass - 1] = 1.0
+            force = force + ca.DM(e) * inp[1 + ground + slot]
+        return ca.vertcat(xx[n:], force / j - inp[0] * ca.DM(inv_reach))
+
+    h = dt / substeps
+    xs = x
+    for i in range(substeps):
+        k1 = rhs(xs, 2 * i)
+        k2 = rhs(xs + h / 2 * k1, 2 * i + 1)
+        k3 = rhs(xs + h / 2 * k2, 2 * i + 1)
+        k4 = rhs(xs + h * k3, 2 * i + 2)
+        xs = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    tau_x = spring_torques(x)
+    out = ca.vertcat(*([tau_x[0] / ratios[0]] if reflected else []),
+                     *[x[m - 1] for m in positions], *[tau_x[s - 1] for s in shafts])
+    step = ca.Function("step", [x, u, q], [xs, out])
+    sim = step.mapaccum("sim", n_samples, [0], [0])
+    qm = ca.MX.sym("q", q.shape[0])
+    x0 = ca.MX.sym("x0", 2 * n)
+    um = ca.MX.sym("u", n_in * width, n_samples)
+    _, y = sim(x0, um, ca.repmat(qm, 1, n_samples))
+    z = ca.vertcat(qm, x0)
+    return ca.Function("chain_outputs", [qm, x0, um], [y, ca.jacobian(ca.vec(y.T), z)],
+                       ["q", "x0", "u"], ["y", "jac"])
+
+
+def interpolated(x: np.ndarray, substeps: int) -> np.ndarray:
+    """A signal between its samples, by the cubic through samples k−1..k+2 (the ends
+    extended linearly).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N + 1,)
+    substeps : int
+        Runge–Kutta steps per sample.
+
+    Returns
+    -------
+    ndarray, shape (2 substeps + 1, N)
+        Row j: ``x`` at ``t_k + j dt / (2 substeps)``, k = 0..N−1.
+    """
+    p = np.concatenate([[2 * x[0] - x[1]], x, [2 * x[-1] - x[-2]]])
+    rows = []
+    for jj in range(2 * substeps + 1):
+        f = jj / (2 * substeps)
+        w = (-f * (f - 1) * (f - 2) / 6, (f + 1) * (f - 1) * (f - 2) / 2,
+             -(f + 1) * f * (f - 2) / 2, (f + 1) * f * (f - 1) / 6)
+        rows.append(w[0] * p[:-3] + w[1] * p[1:-2] + w[2] * p[2:-1] + w[3] * p[3:])
+    return np.array(rows)
+
+
+def midpoints(a: np.ndarray) -> np.ndarray:
+    """Values half way between samples, 4th-order (cubic) interpolation, shape (N−1,).
+
+    Parameters
+    ----------
+    a : ndarray, shape (N,)
+
+    Returns
+    -------
+    ndarray, shape (N−1,)
+    """
+    return interpolated(np.asarray(a, dtype=float), 1)[1]
+
+
+def substeps_for(chain: Chain, dt: float) -> int:
+    """Runge–Kutta steps per sample for the anchored chain: ``ω_max h ≤ 1``.
+
+    Parameters
+    ----------
+    chain : Chain
+        The chain downstream of its anchor (clamped there).
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    int
+    """
+    n = chain.n
+    r = np.asarray(chain.gear_ratios)
+    stiff = np.zeros((n, n))
+    for i, ki in enumerate(chain.stiffness):  # spring i+1: twist θ_{i}/r − θ_{i+1}
+        stiff[i, i] += ki
+        if i > 0:
+            stiff[i - 1, i - 1] += ki / r[i] ** 2
+            stiff[i - 1, i] -= ki / r[i]
+            stiff[i, i - 1] -= ki / r[i]
+    scale = 1.0 / np.sqrt(np.asarray(chain.inertias))
+    omega = math.sqrt(max(float(np.linalg.eigvalsh(scale[:, None] * stiff * scale).max()), 0))
+    return max(1, math.ceil(omega * dt / MAX_OMEGA_H))
