@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..io import load_plant, sampling_report
+from ..io.log import SENSOR_COLUMN
 from ..plant import PRESETS, Directional, Plant, modes
 from .common import add_log_options, describe_preparation, emit_json, read_log_of
 
@@ -106,19 +107,30 @@ def _list(values: Any) -> str:
 def _log(args: argparse.Namespace) -> int:
     log = read_log_of(args, args.file)
     rep = sampling_report(log.time, source=log.source)
-    canon = {"time", "current", "position", "velocity"}
+    canon = {"time", "current", "torque", "position", "velocity"}
     mapped = set((args.columns or {}).values())
     truth = [c for c in log.columns if c.startswith("true_")]
-    ignored = [c for c in log.columns if c not in canon | mapped and not c.startswith("true_")]
+    ignored = [c for c in log.columns if c not in canon | mapped
+               and not c.startswith("true_") and not SENSOR_COLUMN.match(c)]
     notes = []
-    if log.velocity is None:
+    if log.input == "torque":
+        notes.append("a torque column: the motor torque is the input (k_t is not used)")
+    if not log.has_motor_encoder:
+        notes.append("no motor encoder: the Kalman filter, the smoother and identify chain "
+                     "--method model use the chain's encoders; the motor-side methods refuse "
+                     "the log")
+    elif log.velocity is None:
         notes.append("no velocity column: estimators derive velocity from position")
+    if log.sensors:
+        notes.append(f"sensors: {', '.join(log.sensors)}")
     if ignored:
         notes.append(f"ignored columns: {', '.join(ignored)}")
     body = {"file": args.file, "n_samples": rep.n_samples, "fs": rep.fs,
             "duration": rep.duration, "jitter_percent": 100 * rep.jitter,
             "worst_jitter_row": rep.worst_row, "columns": list(log.columns),
             "velocity": log.velocity is not None, "truth_columns": truth,
+            "motor_input": log.input, "motor_encoder": log.has_motor_encoder,
+            "sensors": list(log.sensors),
             "ignored_columns": ignored, "notes": notes, "ok": True}
     if log.preparation:
         body["input"] = dict(log.preparation)

@@ -129,11 +129,17 @@ def _augment(plant: Plant, model: TorqueModel
 
 def _observable(a: np.ndarray, c: np.ndarray) -> bool:
     """Popov–Belevitch–Hautus test: ``[λI − A; C]`` has full column rank at every
-    eigenvalue λ of A. Better conditioned than the rank of the observability matrix,
-    whose powers of A span many decades once the model has a few integrators."""
-    scale = np.linalg.norm(a, 2) + np.linalg.norm(c, 2)
-    for lam in np.linalg.eigvals(a):
-        m = np.vstack([lam * np.eye(a.shape[0]) - a, c])
+    eigenvalue λ of A (balanced, C scaled to A's norm). Better conditioned than the rank of
+    the observability matrix, whose powers of A span many decades once the model has a few
+    integrators."""
+    # balanced first (a diagonal similarity, D⁻¹ A D and C D): a chain with stiff springs
+    # spans many decades in A, and the unbalanced test calls observable models unobservable
+    ab, (d, _) = scipy.linalg.matrix_balance(a, permute=False, separate=True)
+    cb = c * d[None, :]
+    cb = cb / max(np.linalg.norm(cb, 2), 1e-300) * np.linalg.norm(ab, 2)
+    scale = 2.0 * np.linalg.norm(ab, 2)
+    for lam in np.linalg.eigvals(ab):
+        m = np.vstack([lam * np.eye(ab.shape[0]) - ab, cb])
         if np.linalg.svd(m, compute_uv=False)[-1] < 1e-10 * scale:
             return False
     return True
@@ -261,11 +267,35 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     k = p_pred @ c.T @ np.linalg.inv(s)
     p_filt = (np.eye(na) - k @ c) @ p_pred
     j = p_filt @ ad.T @ np.linalg.inv(p_pred)
+    _check_covariance(p_pred, p_filt)
+    radius = float(np.max(np.abs(np.linalg.eigvals(j))))
+    if not radius < 1.0:
+        raise ObserverDesignError(f"the smoother's gain is not stable (spectral radius "
+                                  f"{radius:.6g}): {_STIFF_ADVICE}")
     # steady state of P_s = P_f + J (P_s − P_pred) Jᵀ
     p_smooth = _stein(j, p_filt - j @ p_pred @ j.T)
+    _check_covariance(p_smooth)
     return KalmanDesign(a=ad, b=bd, c=c, q=q, r=r, gain=k, p_pred=p_pred, p_filt=p_filt,
                         smoother_gain=j, p_smooth=0.5 * (p_smooth + p_smooth.T),
                         torque_rows=rows, masses=tuple(masses), loads=tuple(loads))
+
+
+#: What the refusals of a numerically meaningless design advise.
+_STIFF_ADVICE = ("the model's states span too many decades (stiff springs between light "
+                 "masses); lump the masses whose springs' modes lie above the Nyquist frequency")
+
+
+def _check_covariance(*covs: np.ndarray) -> None:
+    """Refuse covariances that rounding has made meaningless (non-finite, or a negative
+    variance): a chain whose stiff springs join light masses spans too many decades of
+    state for the steady-state equations (measured on a 7-mass bench with modes up to
+    1.9e4 rad/s at 1 kHz: P's condition number 4e18)."""
+    for m in covs:
+        diag = np.diag(m)
+        if not np.all(np.isfinite(m)) or diag.min() < -1e-9 * max(float(diag.max()), 1e-300):
+            cond = float(np.linalg.cond(m)) if np.all(np.isfinite(m)) else math.inf
+            raise ObserverDesignError(f"the filter's covariance is numerically singular "
+                                      f"(condition number {cond:.3g}): {_STIFF_ADVICE}")
 
 
 def _stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -276,7 +306,10 @@ def _stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
     """
     x, ak = q.copy(), a.copy()
     for _ in range(64):
-        step = ak @ x @ ak.T
+        with np.errstate(over="ignore", invalid="ignore"):
+            step = ak @ x @ ak.T
+        if not np.all(np.isfinite(step)):
+            break
         x = x + step
         if np.max(np.abs(step)) <= 1e-15 * np.max(np.abs(x)):
             return 0.5 * (x + x.T)
