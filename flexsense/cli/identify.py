@@ -58,6 +58,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="model method: the parameters estimated, among "
                    f"{', '.join(FREE_PARAMETERS)} (default %(default)s); the others are "
                    "taken from the plant as known")
+    c.add_argument("--outputs", default=None, metavar="NAME,...",
+                   help="model method: the log's sensor columns fitted beside the reflected "
+                   "torque (default: every position_i and shaft_torque_i it has)")
     c.set_defaults(run=run_chain)
 
 
@@ -136,7 +139,12 @@ def run_chain(args: argparse.Namespace) -> int:
     free = parse_free(args.free)
     if free != DEFAULT_FREE and args.method != "model":
         raise ConfigError("--free needs --method model")
+    if args.outputs is not None and args.method != "model":
+        raise ConfigError("--outputs needs --method model")
+    outputs = None if args.outputs is None else tuple(
+        s.strip() for s in args.outputs.split(",") if s.strip())
     options = IdentifyOptions("chain", method=args.method, per_spring=args.per_spring, free=free,
+                              outputs=outputs,
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)

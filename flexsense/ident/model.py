@@ -199,6 +199,7 @@ def _sliced(chain: Chain, anchor: int) -> Chain:
 def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                          bandwidth: float | None = None,
                          free: Sequence[str] = DEFAULT_FREE,
+                         outputs: Sequence[str] | None = None,
                          progress: Callable[[int, float], None] | None = None
                          ) -> IdentificationResult:
     """Output-error identification of the chain's parameters (see module notes).
@@ -221,6 +222,13 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     free : sequence of str, optional
         The parameters estimated, among :data:`FREE_PARAMETERS`, or ``name_i`` for one
         element (default stiffness and damping; the rest are taken from the plant).
+    outputs : sequence of str, optional
+        The log's ``position_j`` and ``shaft_torque_j`` columns fitted beside the reflected
+        torque (default every one; a sensor far from the free parameters, behind parts the
+        plant knows only roughly, can pull them off: on the Aalto bench the soft shaft came
+        out at 31.4 N·m/rad with every encoder, 34.6 with the two next to it, the
+        transducer's regression 33.4–35.0). Without a motor encoder the first encoder is
+        the anchor whatever this says.
     progress : callable, optional
         Called after each accepted Levenberg–Marquardt iteration with its number and
         the weighted residual sum of squares (at most ``MAX_ITERATIONS`` = 40 calls per
@@ -262,6 +270,16 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     pick = {kind: sorted(i for kd, i in targets.values() if kd == kind)
             for kind in ("position", "shaft_torque", "load_torque")}
     anchor = 0 if run.has_motor_encoder else pick["position"][0]
+    if outputs is not None:
+        measured = [nm for nm in run.sensor_names if not nm.startswith("load_torque_")]
+        for name in outputs:
+            if name not in measured:
+                raise ConfigError(f"outputs: {name!r} is not a sensor of {run.source}; it has "
+                                  f"{', '.join(measured) or 'none'} (position_i, "
+                                  f"shaft_torque_i)")
+        for kind in ("position", "shaft_torque"):
+            pick[kind] = [i for i in pick[kind] if f"{kind}_{i}" in outputs
+                          or (kind == "position" and i == anchor)]
     if anchor == full.n:
         raise IdentificationError(
             f"the log has no motor encoder and its first encoder is on the last mass "

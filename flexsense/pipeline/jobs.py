@@ -66,6 +66,7 @@ STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
     "identify-actuator": {"coulomb": (bool,), "offset": (bool,), "friction": (str,),
                           "bandwidth": (int, float)},
     "identify-chain": {"method": (str,), "per_spring": (bool,), "free": (list, str),
+                       "outputs": (list, str),
                        "bandwidth": (int, float)},
     "estimate": {"method": (str,), "causal": (bool,), "ext_mass": (int,),
                  "torque_model": (str,), "torque_intensity": (int, float),

@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 
 from ..errors import ConfigError
 from ..ident import DEFAULT_FREE, parse_free
-from ..io.log import CURRENT_TIMINGS, CurrentTiming
+from ..io.log import CURRENT_TIMINGS, SENSOR_COLUMN, CurrentTiming
 from ..observers import TorqueSpec
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, check_nonnegative, check_positive
 
@@ -38,7 +38,11 @@ class IdentifyOptions:
         Chain, ``model`` method: one value per spring (or mass) of each free parameter.
     free : tuple of str
         Chain, ``model`` method: the parameters estimated (default stiffness and damping;
-        also ``ground_damping``, ``inertias``), the rest taken from the plant.
+        also ``ground_damping``, ``inertias``, or ``name_i`` for one element), the rest taken
+        from the plant.
+    outputs : tuple of str or None
+        Chain, ``model`` method: the log's sensor columns fitted beside the reflected
+        torque (None: every ``position_i`` and ``shaft_torque_i`` it has).
     coulomb, offset : bool
         Actuator: fit Coulomb friction / a constant offset (default both).
     friction : {"symmetric", "asymmetric"}
@@ -55,6 +59,7 @@ class IdentifyOptions:
     method: str = "corrected"
     per_spring: bool = False
     free: tuple[str, ...] = DEFAULT_FREE
+    outputs: tuple[str, ...] | None = None
     coulomb: bool = True
     offset: bool = True
     friction: str = "symmetric"
@@ -73,6 +78,16 @@ class IdentifyOptions:
         object.__setattr__(self, "free", parse_free(self.free))
         if self.free != DEFAULT_FREE and not (self.kind == "chain" and self.method == "model"):
             raise ConfigError("free: needs kind 'chain' and method 'model'")
+        if self.outputs is not None:
+            names = (tuple(s.strip() for s in self.outputs.split(",") if s.strip())
+                     if isinstance(self.outputs, str) else tuple(self.outputs))
+            if not names or not all(isinstance(nm, str) and SENSOR_COLUMN.match(nm)
+                                    and not nm.startswith("load_torque_") for nm in names):
+                raise ConfigError(f"outputs: expected position_i and shaft_torque_i columns, "
+                                  f"found {self.outputs!r}")
+            if not (self.kind == "chain" and self.method == "model"):
+                raise ConfigError("outputs: needs kind 'chain' and method 'model'")
+            object.__setattr__(self, "outputs", names)
 
     def to_dict(self) -> dict[str, object]:
         """The options as plain data (batch results and their input hash).
@@ -83,6 +98,7 @@ class IdentifyOptions:
         """
         doc = {f.name: getattr(self, f.name) for f in fields(self)}
         doc["free"] = list(self.free)
+        doc["outputs"] = None if self.outputs is None else list(self.outputs)
         return doc
 
 

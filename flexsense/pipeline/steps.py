@@ -80,6 +80,7 @@ def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
     if options.method == "model":
         result = identify_chain_model(model, run, per_spring=options.per_spring,
                                       bandwidth=options.bandwidth, free=options.free,
+                                      outputs=options.outputs,
                                       progress=progress)
     else:
         result = identify_chain(model, run, method=options.method, bandwidth=options.bandwidth)
