@@ -68,8 +68,12 @@ def main() -> None:
             cells = []
             for outputs in (None, ("position_3", "shaft_torque_4")):
                 t0 = time.perf_counter()
-                got = identify_log(plant, log, IdentifyOptions(
-                    "chain", method="model", free=FREE, outputs=outputs))
+                try:
+                    got = identify_log(plant, log, IdentifyOptions(
+                        "chain", method="model", free=FREE, outputs=outputs))
+                except FlexsenseError as exc:
+                    cells.append(f"refused ({time.perf_counter() - t0:.0f} s): {exc}")
+                    continue
                 cells.append(f"{got.parameters['stiffness'][2]:.2f}, "
                              f"{got.parameters['damping'][2]:.4f}, "
                              f"± {got.stderr['stiffness'][2]:.2g}, "

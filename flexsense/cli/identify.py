@@ -83,6 +83,8 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def _report(args: argparse.Namespace, result: IdentificationResult, plots: ModuleType | None,
             log: LogSource) -> int:
+    for check in result.diagnostics.warnings:
+        say(f"warning: {check.name}: {check.message}")
     if args.out:
         write_plant(args.out, result.plant)
     if plots is not None and result.series is not None:

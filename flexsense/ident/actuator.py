@@ -38,6 +38,7 @@ from ..dsp import DEFAULT_CHUNK, mth_of
 from ..errors import ConfigError, IdentificationError
 from ..io import LogSource
 from ..plant.parameters import Directional, Plant
+from .diagnostics import diagnose
 from .lsq import Compressed, compress, condition_number, solve_bounded
 from .regressors import MotorSignals, default_bandwidth, motor_signal_chunks
 from .results import FitSeries, IdentificationResult, SolverInfo, Value
@@ -298,4 +299,9 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
                  "scale_condition": scale_cond, "bandwidth": bw},
         notes=tuple(notes),
         series=FitSeries(np.concatenate(one.time), measured, model, "motor torque k_t i [N m]"),
+        diagnostics=diagnose(params, {"inertia": nominal.inertia}, measured=measured,
+                             model=model, condition_number=sol.condition_number,
+                             n_parameters=len(names),
+                             bounded=("viscous_friction",) + (("coulomb_friction",)
+                                                              if coulomb else ())),
     )

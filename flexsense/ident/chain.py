@@ -60,6 +60,7 @@ from ..io.log import Log
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
+from .diagnostics import diagnose
 from .lsq import LeastSquaresSolution, compress, compress_instrumented, solve_bounded, with_residuals_of
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
@@ -225,8 +226,14 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
     True
     """
     require_free_chain(plant)
-    bw = default_bandwidth(run.fs, plant=plant) if bandwidth is None else bandwidth
-    sig = motor_signals(run, bw)
+    default = default_bandwidth(run.fs, plant=plant)
+    if bandwidth is not None and bandwidth < default:
+        # a narrower band would filter the resonances out of the check, not out of the log:
+        # the log is judged at the default band
+        wide = motor_signals(run, default)
+        report = rigid_mode_report(plant, reflected_torque(plant, wide), wide.dt)
+        _refuse_resonant(report)
+    sig = motor_signals(run, default if bandwidth is None else bandwidth)
     return rigid_fit(plant, sig, method=method, highpass=highpass)
 
 
@@ -381,6 +388,17 @@ def rigid_mode_report(plant: Plant, tau: np.ndarray, dt: float) -> dict[str, flo
     return excitation_report(tau, dt, float(modes(plant, boundary="clamped").omega[0]))
 
 
+def _refuse_resonant(report: dict[str, float]) -> None:
+    """A log that is not a rigid-mode log is refused, with the band to excite in."""
+    if report["energy_above_resonance"] > MAX_RESONANT_ENERGY:
+        raise IdentificationError(
+            f"excite below {report['quasi_static_limit']:.3g} rad/s; the log has "
+            f"{100 * report['energy_above_resonance']:.3g} % of its reflected-torque energy "
+            f"above the first resonance ({report['first_resonance']:.3g} rad/s), so the chain "
+            f"did not move as one body (use --method model for such logs; a narrower "
+            f"--bandwidth does not change what the log holds)")
+
+
 def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
               highpass: float | None = None, tau: np.ndarray | None = None,
               report: dict[str, float] | None = None) -> IdentificationResult:
@@ -419,13 +437,7 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
     bw = sig.bandwidth
     tau = reflected_torque(plant, sig) if tau is None else tau
     exc = rigid_mode_report(plant, tau, sig.dt) if report is None else report
-    w1 = exc["first_resonance"]
-    if exc["energy_above_resonance"] > MAX_RESONANT_ENERGY:
-        raise IdentificationError(
-            f"excite below {exc['quasi_static_limit']:.3g} rad/s; the log has "
-            f"{100 * exc['energy_above_resonance']:.3g} % of its reflected-torque energy above "
-            f"the first resonance ({w1:.3g} rad/s), so the chain did not move as one body "
-            f"(use --method model for such logs)")
+    _refuse_resonant(exc)
     w_hp = 0.0
     if method == "corrected":
         detrended = _detrend(tau[:, None], sig.time - sig.time[0])[0][:, 0]
@@ -478,4 +490,9 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
         n_samples=sol.n_rows, solver=SolverInfo("CLARABEL", sol.status, sol.solve_time),
         plant=dataclasses.replace(plant, chain=chain), details=details, notes=tuple(notes),
         series=FitSeries(sig.time[keep], resid[keep, 2], resid[keep, :2] @ sol.x,
-                         "reflected torque, trend removed [N m]"))
+                         "reflected torque, trend removed [N m]"),
+        diagnostics=diagnose({"stiffness": stiff, "damping": damp},
+                             {"stiffness": given.stiffness}, measured=resid[keep, 2],
+                             model=resid[keep, :2] @ sol.x,
+                             condition_number=sol.condition_number, n_parameters=4,
+                             bounded=("damping",)))

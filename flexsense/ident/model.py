@@ -56,6 +56,7 @@ from .chain import (
     rigid_fit,
     rigid_mode_report,
 )
+from .diagnostics import diagnose
 from .levenberg import MAX_ITERATIONS, levenberg_marquardt, refuse_unidentifiable, weighted
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
@@ -194,6 +195,34 @@ def _sliced(chain: Chain, anchor: int) -> Chain:
                  damping=chain.damping[anchor:], ground_damping=chain.ground_damping[anchor:],
                  gear_ratios=chain.gear_ratios[anchor:],
                  ground_coulomb=chain.ground_coulomb[anchor:])
+
+
+def _estimates(families: list[Family], z: np.ndarray, sq: np.ndarray, full: Chain,
+               anchor: int) -> tuple[dict[str, tuple[float, ...]], dict[str, tuple[float, ...]]]:
+    """Each free family over the whole chain and its standard errors (NaN where not
+    estimated: the elements it does not move keep the plant's values)."""
+    estimates, errors, at = {}, {}, 0
+    for f in families:
+        if f.base is None:
+            continue
+        e = np.exp(z[at:at + f.size])
+        moved = np.any(f.base != 0, axis=1)
+        values = np.array(getattr(full, f.name), dtype=float)
+        err = np.full(full.n, math.nan)
+        values[anchor:][moved] = (f.base @ e)[moved]
+        # d value / d q = value (log parameters)
+        err[anchor:][moved] = (f.base @ (e * sq[at:at + f.size]))[moved]
+        estimates[f.name] = tuple(map(float, values))
+        errors[f.name] = tuple(map(float, err))
+        at += f.size
+    return estimates, errors
+
+
+def _start_values(f: Family, full: Chain, anchor: int) -> tuple[float, ...]:
+    """A free family's starting values over the whole chain."""
+    values = np.array(getattr(full, f.name), dtype=float)
+    values[anchor:] = f.values
+    return tuple(map(float, values))
 
 
 def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
@@ -439,29 +468,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
             f"{100 * sq[worst]:.0f} % of its value): fix it in the plant (drop it from --free), "
             f"fit the uniform profile, excite more or add a sensor near it")
 
-    estimates, errors, fitted_values, at = {}, {}, {}, 0
-    for f in families:
-        values = np.asarray(getattr(full, f.name), dtype=float)
-        if f.base is None:
-            fitted_values[f.name] = values
-            continue
-        e = np.exp(z[at:at + f.size])
-        err = np.full(full.n, math.nan)
-        moved = np.any(f.base != 0, axis=1)
-        values = values.copy()
-        values[anchor:][moved] = (f.base @ e)[moved]
-        # d value / d q = value (log parameters)
-        err[anchor:][moved] = (f.base @ (e * sq[at:at + f.size]))[moved]
-        fitted_values[f.name] = values
-        estimates[f.name] = tuple(map(float, values))
-        errors[f.name] = tuple(map(float, err))
-        at += f.size
-    fitted = Chain(inertias=tuple(map(float, fitted_values["inertias"])),
-                   stiffness=tuple(map(float, fitted_values["stiffness"])),
-                   damping=tuple(map(float, fitted_values["damping"])),
-                   ground_damping=tuple(map(float, fitted_values["ground_damping"]))
-                   if "ground_damping" in elements else full.ground_damping,
-                   gear_ratios=full.gear_ratios, ground_coulomb=full.ground_coulomb)
+    estimates, errors = _estimates(families, z, sq, full, anchor)
+    fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
     meas = target[:, mask]
     fits = 100.0 * (1.0 - np.sqrt(np.sum(raw**2, axis=1) / np.sum(meas**2, axis=1)))
@@ -481,4 +489,9 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         plant=dataclasses.replace(plant, chain=fitted),
         details=details, notes=tuple(notes),
         series=FitSeries(sig.time[:n_s][mask], meas[0], meas[0] + raw[0], _QUANTITY.get(
-            names[0], f"{names[0]} [{'rad' if names[0].startswith('position') else 'N m'}]")))
+            names[0], f"{names[0]} [{'rad' if names[0].startswith('position') else 'N m'}]")),
+        diagnostics=diagnose(estimates, {name: getattr(full, name) for name in estimates},
+                             measured=meas[0], model=meas[0] + raw[0],
+                             condition_number=cond, n_parameters=nq + 2 * n,
+                             start={f.name: _start_values(f, full, anchor) for f in families
+                                    if f.base is not None}))

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..plant.parameters import Directional, Plant
 from ..records import Record, plain
+from .diagnostics import Diagnostics
 
 __all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value"]
 
@@ -98,6 +99,8 @@ class IdentificationResult(Record):
     is_uniform : bool
         Chain results: the per-spring values are one common value (a uniform fit), which
         ``to_dict`` writes as one number, as the plant file's ``stiffness = 1.2``.
+    diagnostics : Diagnostics
+        The named checks of :mod:`.diagnostics` (``failed`` ones: not to be used).
     """
 
     kind: str
@@ -114,6 +117,7 @@ class IdentificationResult(Record):
     notes: tuple[str, ...] = ()
     series: FitSeries | None = field(default=None, repr=False, compare=False)
     is_uniform: bool = True
+    diagnostics: Diagnostics = field(default_factory=Diagnostics)
 
     def values(self, name: str) -> tuple[float, ...]:
         """One parameter's estimate as a tuple (length 1 for an actuator value, n per
@@ -198,6 +202,7 @@ class IdentificationResult(Record):
                        "solve_time": self.solver.solve_time},
             "details": {k: plain(v) for k, v in self.details.items()},
             "notes": list(self.notes),
+            "diagnostics": self.diagnostics.to_dict(),
         }
 
 

@@ -12,7 +12,7 @@ import re
 from collections.abc import Callable
 from dataclasses import replace
 
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError, DataError, IdentificationError
 from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
 from ..io import Log, LogSource
 from ..plant import Plant, require_chain
@@ -60,7 +60,8 @@ def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
     ConfigError
         A second run for the chain, or a chain step on a plant without a chain.
     IdentificationError
-        From the identification itself.
+        From the identification itself, or a result with a failed diagnostic check
+        (:mod:`flexsense.ident.diagnostics`).
     """
     timing = options.current_timing
     run = log if timing is None else replace(log, current_timing=timing)
@@ -68,9 +69,9 @@ def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
         run2 = None if second is None else replace(
             second, added_inertia=added_inertia,
             current_timing=second.current_timing if timing is None else timing)
-        return identify_actuator(plant, run, second=run2, coulomb=options.coulomb,
-                                 offset=options.offset, bandwidth=options.bandwidth,
-                                 friction=options.friction)
+        return _refuse_failed(identify_actuator(
+            plant, run, second=run2, coulomb=options.coulomb, offset=options.offset,
+            bandwidth=options.bandwidth, friction=options.friction))
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
     require_chain(plant, "chain identification", name=plant_name)
@@ -84,10 +85,18 @@ def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
                                       progress=progress)
     else:
         result = identify_chain(model, run, method=options.method, bandwidth=options.bandwidth)
-    if model is plant:
-        return result
-    return replace(result, plant=replace(result.plant, actuator=plant.actuator),
-                   notes=result.notes + ("the log holds the motor torque: k_t is not used",))
+    if model is not plant:
+        result = replace(result, plant=replace(result.plant, actuator=plant.actuator),
+                         notes=result.notes + ("the log holds the motor torque: k_t is not used",))
+    return _refuse_failed(result)
+
+
+def _refuse_failed(result: IdentificationResult) -> IdentificationResult:
+    """A result with a failed diagnostic check is not one to write: exit 4, saying which."""
+    failed = result.diagnostics.failed
+    if failed:
+        raise IdentificationError("; ".join(f"{c.name}: {c.message}" for c in failed))
+    return result
 
 
 def plant_for_input(plant: Plant, log: LogSource) -> Plant:

@@ -1,0 +1,205 @@
+"""Named checks on every identification result: what the fit can stand behind.
+
+Each check is ``ok``, ``warning`` (doubtful: the CLI prints a ``warning:`` line) or
+``failed`` (the result is not to be used: ``identify`` exits 4 with what to change). The
+library returns the result with its :class:`Diagnostics` either way, as cvxpy returns a
+problem with its status; :func:`flexsense.pipeline.identify_log` (the CLI and the batch
+engine) refuses a failed one.
+
+- ``fit_variation``: ``100 (1 − ‖r‖ / ‖y − ȳ‖)``, the fit on the fitted signal's
+  variation (mean removed; the ``fit_percent`` of the result keeps the mean and reads
+  81–97 % on any log). Failed at or below 0 (the model explains less than a constant),
+  a warning below 50 %.
+- ``negligible``: a stiffness or inertia below 1e-6 of the plant's value (a fit that lost
+  the spring: ``2.34e-19 ± 2.8e-10``) fails.
+- ``at_bound``: a friction or damping the bounded fit put exactly at its bound 0 (the data
+  wanted it negative): a warning.
+- ``condition``: a condition number above 1e8: a warning.
+- ``start_distance``: every free parameter of an iterative fit within 0.1 % of its start
+  while the fit explains less than 90 % of the variation (a fit that did not move from a
+  wrong start; one that starts right and fits well is fine): a warning.
+- ``residual_correlation``: the residual's lag-1 autocorrelation ρ and the effective
+  samples ``N (1 − ρ)/(1 + ρ)``; fewer than 10 per parameter: a warning (the intervals
+  assume more information than the residuals hold).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..records import Record, plain
+
+__all__ = ["Check", "Diagnostics", "diagnose", "STATUSES"]
+
+STATUSES = ("ok", "warning", "failed")
+#: The limits of the checks (module notes).
+FIT_FAILED, FIT_WARNING = 0.0, 50.0
+NEGLIGIBLE = 1e-6
+CONDITION_WARNING = 1e8
+START_DISTANCE, START_FIT = 1e-3, 90.0
+EFFECTIVE_PER_PARAMETER = 10.0
+_MUST_BE_POSITIVE = ("stiffness", "inertias", "inertia")
+_BOUNDED = ("viscous_friction", "coulomb_friction", "damping", "ground_damping")
+
+
+@dataclass(frozen=True)
+class Check(Record):
+    """One named check.
+
+    Attributes
+    ----------
+    name : str
+    status : {"ok", "warning", "failed"}
+    value : float
+        What was measured.
+    limit : float
+        The limit it was held against.
+    message : str
+        What it means and what to change (empty when ok).
+    """
+
+    name: str
+    status: str
+    value: float
+    limit: float
+    message: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data.
+
+        Returns
+        -------
+        dict
+        """
+        return {"name": self.name, "status": self.status, "value": plain(self.value),
+                "limit": plain(self.limit), "message": self.message}
+
+
+@dataclass(frozen=True)
+class Diagnostics(Record):
+    """The checks of one result.
+
+    Attributes
+    ----------
+    checks : tuple of Check
+    """
+
+    checks: tuple[Check, ...] = ()
+
+    @property
+    def failed(self) -> tuple[Check, ...]:
+        """The failed checks."""
+        return tuple(c for c in self.checks if c.status == "failed")
+
+    @property
+    def warnings(self) -> tuple[Check, ...]:
+        """The doubtful checks."""
+        return tuple(c for c in self.checks if c.status == "warning")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON ``diagnostics`` object: every check, and the names of the failed and
+        doubtful ones.
+
+        Returns
+        -------
+        dict
+        """
+        return {"checks": [c.to_dict() for c in self.checks],
+                "failed": [c.name for c in self.failed],
+                "warnings": [c.name for c in self.warnings]}
+
+
+def _values(v: Any) -> tuple[float, ...]:
+    if hasattr(v, "positive"):
+        return float(v.positive), float(v.negative)
+    return tuple(float(x) for x in v) if isinstance(v, tuple) else (float(v),)
+
+
+def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
+             measured: np.ndarray | None, model: np.ndarray | None,
+             condition_number: float, n_parameters: int,
+             start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = ()
+             ) -> Diagnostics:
+    """The checks of the module notes.
+
+    Parameters
+    ----------
+    parameters : mapping
+        The estimates (names as in the plant file).
+    reference : mapping
+        The plant's values of the same names (the scale of ``negligible``).
+    measured, model : ndarray or None
+        The fitted signal and the model's (None: no fit checks).
+    condition_number : float
+    n_parameters : int
+        Unknowns of the fit (for the effective samples per parameter).
+    start : mapping, optional
+        Where an iterative fit started (``start_distance``).
+    bounded : tuple of str, optional
+        Parameters held at >= 0 by the fit (``at_bound``).
+
+    Returns
+    -------
+    Diagnostics
+    """
+    checks = []
+    fit = math.nan
+    if measured is not None and model is not None and measured.size > 1:
+        r = measured - model
+        spread = float(np.linalg.norm(measured - measured.mean()))
+        fit = 100.0 * (1.0 - float(np.linalg.norm(r)) / spread) if spread > 0 else -math.inf
+        status = "failed" if fit <= FIT_FAILED else "warning" if fit < FIT_WARNING else "ok"
+        checks.append(Check("fit_variation", status, fit, FIT_WARNING if status != "failed"
+                            else FIT_FAILED, "" if status == "ok" else
+                            f"the model explains {fit:.1f} % of the fitted signal's variation "
+                            f"(mean removed): excite more, check the plant's structure or "
+                            f"start from better values"))
+        rc = r - r.mean()
+        denom = float(rc @ rc)
+        rho = float(rc[1:] @ rc[:-1]) / denom if denom > 0 else 0.0
+        rho = min(max(rho, -0.999999), 0.999999)
+        effective = r.size * (1 - rho) / (1 + rho)
+        per = effective / max(n_parameters, 1)
+        checks.append(Check("residual_correlation", "warning" if per < EFFECTIVE_PER_PARAMETER
+                            else "ok", rho, EFFECTIVE_PER_PARAMETER,
+                            "" if per >= EFFECTIVE_PER_PARAMETER else
+                            f"the residual's lag-1 autocorrelation is {rho:.4f}: "
+                            f"{effective:.0f} effective samples for {n_parameters} "
+                            f"parameters; take a longer log"))
+    worst, where = math.inf, ""
+    for name, value in parameters.items():
+        if name not in _MUST_BE_POSITIVE or name not in reference:
+            continue
+        for i, (v, ref) in enumerate(zip(_values(value), _values(reference[name]))):
+            ratio = abs(v) / ref if ref > 0 else math.inf
+            if ratio < worst:
+                worst, where = ratio, f"{name}[{i}] = {v:.3g} (the plant's {ref:.3g})"
+    if where:
+        bad = worst < NEGLIGIBLE
+        checks.append(Check("negligible", "failed" if bad else "ok", worst, NEGLIGIBLE,
+                            f"{where} is negligible: the log does not show it; excite the "
+                            f"chain (or its motor) where it acts" if bad else ""))
+    at_zero = [f"{name}" for name, value in parameters.items()
+               if name in bounded and name in _BOUNDED and any(v == 0.0 for v in _values(value))]
+    checks.append(Check("at_bound", "warning" if at_zero else "ok", float(len(at_zero)), 0.0,
+                        f"{', '.join(at_zero)} at the bound 0 (the data wanted it negative: "
+                        f"a model error or a timing skew, DESIGN.md point 5)" if at_zero else ""))
+    cond_bad = not condition_number <= CONDITION_WARNING
+    checks.append(Check("condition", "warning" if cond_bad else "ok", condition_number,
+                        CONDITION_WARNING, f"condition number {condition_number:.3g}: the "
+                        f"parameters are nearly interchangeable in this log" if cond_bad else ""))
+    if start is not None:
+        moves = [abs(math.log(v / s)) for name, value in parameters.items() if name in start
+                 for v, s in zip(_values(value), _values(start[name])) if v > 0 and s > 0]
+        if moves:
+            moved = max(moves)
+            still = moved < START_DISTANCE and not fit >= START_FIT
+            checks.append(Check("start_distance", "warning" if still else "ok", moved,
+                                START_DISTANCE, "every parameter is within 0.1 % of its start: "
+                                "the fit did not move; start elsewhere" if still else ""))
+    return Diagnostics(tuple(checks))

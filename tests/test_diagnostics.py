@@ -1,0 +1,98 @@
+"""Named checks on every identification result (issue 15, Deliver 4): a result the tool
+cannot stand behind is exit 4 or a ``warning:`` line naming the failed check."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from flexsense import (
+    PositionLoop,
+    identify_chain_model,
+    log_from_simulation,
+    multisine,
+    preset,
+    simulate,
+)
+from flexsense.ident.diagnostics import diagnose
+from flexsense.io import write_log, write_plant
+
+TRUE = preset("table1")
+
+
+@pytest.fixture(scope="module")
+def broadband():
+    run = simulate(TRUE, multisine(10.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=1,
+                   loop=PositionLoop.for_plant(TRUE, velocity_bias=80.0))
+    return log_from_simulation(run)[3000:]
+
+
+def test_every_result_carries_its_checks_in_the_json(broadband, cli, tmp_path):
+    plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
+    write_plant(plant, TRUE)
+    write_log(path, broadband)
+    r = cli("identify", "chain", "--plant", plant, path, "--method", "model", "--json")
+    assert r.code == 0, r.err
+    diag = json.loads(r.out)["diagnostics"]
+    names = [c["name"] for c in diag["checks"]]
+    assert names[:2] == ["fit_variation", "residual_correlation"] and "condition" in names
+    fit = next(c for c in diag["checks"] if c["name"] == "fit_variation")
+    assert fit["status"] == "ok" and fit["value"] > 97.0  # measured 97.9
+    assert diag["failed"] == [] and "warning:" not in r.err
+
+
+def test_a_plant_ten_times_too_heavy_is_not_a_quiet_ok(broadband, cli, tmp_path):
+    """Chain inertias 10× the truth: the fit explains 33.9 % of the reflected torque's
+    variation (97.9 % with the right plant): a ``warning:`` line, exit 0."""
+    wrong = dataclasses.replace(TRUE, chain=dataclasses.replace(
+        TRUE.chain, inertias=tuple(10 * j for j in TRUE.chain.inertias)))
+    got = identify_chain_model(wrong, broadband)
+    check = {c.name: c for c in got.diagnostics.checks}["fit_variation"]
+    assert check.status == "warning" and check.value < 40.0
+    plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
+    write_plant(plant, wrong)
+    write_log(path, broadband)
+    r = cli("identify", "chain", "--plant", plant, path, "--method", "model")
+    assert r.code == 0 and "warning: fit_variation: the model explains 33.9 % of the fitted " \
+                           "signal's variation" in r.err
+
+
+def test_a_narrower_bandwidth_does_not_step_around_the_rigid_mode_refusal(broadband, cli,
+                                                                          tmp_path):
+    plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
+    write_plant(plant, TRUE)
+    write_log(path, broadband)
+    for extra in ([], ["--bandwidth", "10"]):
+        r = cli("identify", "chain", "--plant", plant, path, "--method", "corrected", *extra,
+                "--out", tmp_path / "o.toml")
+        assert r.code == 4 and "of its reflected-torque energy above the first resonance" in r.err
+        assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()
+
+
+def test_the_checks_against_closed_cases():
+    rng = np.random.default_rng(0)
+    y = np.sin(np.linspace(0, 20, 2000))
+    good = diagnose({"stiffness": (1.2,)}, {"stiffness": (1.2,)}, measured=y, model=y + 0.01 *
+                    rng.standard_normal(y.size), condition_number=10.0, n_parameters=2)
+    assert not good.failed and not good.warnings
+    # a constant model explains nothing of the variation: failed; a lost spring: failed
+    bad = diagnose({"stiffness": (2.34e-19,), "damping": (0.0,)}, {"stiffness": (1.2,)},
+                   measured=y, model=np.full_like(y, y.mean()), condition_number=1e9,
+                   n_parameters=2, bounded=("damping",))
+    status = {c.name: c.status for c in bad.checks}
+    assert status == {"fit_variation": "failed", "residual_correlation": "warning",
+                      "negligible": "failed", "at_bound": "warning", "condition": "warning"}
+    assert "stiffness[0] = 2.34e-19 (the plant's 1.2) is negligible" in bad.failed[1].message
+    # white residuals: ρ ≈ 0 and N effective samples; a fit that did not move is doubtful
+    # only when it also fits badly
+    noise = rng.standard_normal(y.size)
+    for scale, status in ((0.01, "ok"), (0.5, "warning")):
+        still = diagnose({"stiffness": (1.2,)}, {"stiffness": (1.2,)}, measured=y,
+                         model=y + scale * noise, condition_number=1.0, n_parameters=2,
+                         start={"stiffness": (1.2000001,)})
+        checks = {c.name: c for c in still.checks}
+        assert abs(checks["residual_correlation"].value) < 0.1
+        assert checks["start_distance"].status == status
