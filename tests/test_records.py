@@ -22,7 +22,7 @@ from flexsense.records import Record, plain
 INPUTS = {"Actuator", "Chain", "ObserverGains", "Plant", "Measurement", "PositionLoop",
           "TorqueProfile", "TorqueModel", "TorqueSpec", "ActuatorVariations", "Contact",
           "TorqueController", "LoopLaw", "Job", "Log", "IdentifyOptions", "EstimateOptions",
-          "JoinSpec", "ResampleSpec", "Table", "ColumnPlan", "SpooledLog", "Family"}
+          "JoinSpec", "ResampleSpec", "Table", "ColumnPlan", "SpooledLog", "Family", "Window"}
 
 
 def _dataclasses():

@@ -9,13 +9,14 @@ from types import ModuleType
 from ..errors import ConfigError
 from ..ident import DEFAULT_FREE, FREE_PARAMETERS, IdentificationResult, parse_free
 from ..ident.model import MAX_ITERATIONS
-from ..io import LogSource, load_plant, write_plant
+from ..io import LogSource, Window, load_plant, windowed, write_plant
 from ..pipeline import IdentifyOptions, identify_log
 from ..plant import Directional
 from .common import (
     ProgressBar,
     add_log_options,
     add_plot_option,
+    argparse_type,
     describe_preparation,
     emit_json,
     load_plots,
@@ -37,6 +38,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                          "Coulomb friction and offset, with k_t anchored at the plant's value, "
                          "or identified from a second run with a known added inertia.")
     _common(a)
+    a.add_argument("log", metavar="LOG.csv", nargs="+",
+                   help="one log, or several of one rig at one rate fitted together (their "
+                   "normal equations add up)")
     a.add_argument("--no-coulomb", action="store_true", help="do not fit Coulomb friction")
     a.add_argument("--no-offset", action="store_true", help="do not fit a constant offset")
     a.add_argument("--friction", choices=("symmetric", "asymmetric"), default="symmetric",
@@ -51,6 +55,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                          "35 as written), 'corrected' (with the centre-of-inertia correction, "
                          "rigid-mode logs), or 'model' (output-error fit, any log).")
     _common(c)
+    c.add_argument("log", metavar="LOG.csv")
     c.add_argument("--method", choices=("paper", "corrected", "model"), default="corrected")
     c.add_argument("--per-spring", action="store_true",
                    help="model method: one value per spring (or mass) of each free parameter")
@@ -66,7 +71,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
-    p.add_argument("log", metavar="LOG.csv")
+    p.add_argument("--window", type=argparse_type("window", Window.parse), default=None,
+                   metavar="T0:T1", help="fit the rows whose time (the log's own time column) "
+                   "lies in [T0, T1] seconds")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
                    help="zero-phase low-pass of the regressors [rad/s] (default fs/10)")
     p.add_argument("--current-timing", choices=("held", "sampled"), default=None,
@@ -126,13 +133,15 @@ def run_actuator(args: argparse.Namespace) -> int:
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
     with ExitStack() as files:  # long logs are read in chunks (spooled, removed at the end)
-        log = files.enter_context(opened_log(args, args.log))
+        logs = [windowed(files.enter_context(opened_log(args, path)), args.window)
+                for path in args.log]
         second = None
         if args.second:
-            second = files.enter_context(opened_log(args, args.second, join=False))
-        result = identify_log(plant, log, options, second=second,
-                              added_inertia=args.added_inertia or 0.0)
-        return _report(args, result, plots, log)
+            second = windowed(files.enter_context(opened_log(args, args.second, join=False)),
+                              args.window)
+        result = identify_log(plant, logs if len(logs) > 1 else logs[0], options,
+                              second=second, added_inertia=args.added_inertia or 0.0)
+        return _report(args, result, plots, logs[0])
 
 
 def run_chain(args: argparse.Namespace) -> int:
@@ -150,7 +159,7 @@ def run_chain(args: argparse.Namespace) -> int:
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    log = read_log_of(args, args.log)
+    log = windowed(read_log_of(args, args.log), args.window)
     bar = ProgressBar(MAX_ITERATIONS, "iteration", args.quiet or args.method != "model",
                       desc="output-error fit")
     try:

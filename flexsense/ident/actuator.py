@@ -29,14 +29,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..dsp import DEFAULT_CHUNK, mth_of
 from ..errors import ConfigError, IdentificationError
-from ..io import LogSource
+from ..io import Log, LogSource, SpooledLog
 from ..plant.parameters import Directional, Plant
 from .diagnostics import diagnose
 from .lsq import Compressed, compress, condition_number, solve_bounded
@@ -109,20 +109,41 @@ def _whole(one: _Pass) -> Compressed:
     return one.data
 
 
-def _gather(run: LogSource, bw: float, columns: Callable[[MotorSignals], list[np.ndarray]],
-            chunk: int, build: Callable[[MotorSignals, list[np.ndarray]], Compressed]) -> _Pass:
-    step = max(1, math.ceil(run.n_samples / SERIES_POINTS))
+def _same_rig(run: LogSource | Sequence[LogSource]) -> list[LogSource]:
+    """One log, or several at one sampling rate and of one input, as a list."""
+    runs = [run] if isinstance(run, (Log, SpooledLog)) else list(run)
+    if not runs:
+        raise ConfigError("run: expected at least one log")
+    first = runs[0]
+    for other in runs[1:]:
+        if abs(other.fs / first.fs - 1) > 1e-3:
+            raise ConfigError(f"{other.source}: sampled at {other.fs:.6g} Hz, {first.source} at "
+                              f"{first.fs:.6g} Hz: logs fitted together need one rate "
+                              f"(--resample HZ)")
+        if other.input != first.input:
+            raise ConfigError(f"{other.source}: its input is the motor {other.input}, "
+                              f"{first.source}'s the motor {first.input}: fit them apart")
+    return runs
+
+
+def _gather(runs: Sequence[LogSource], bw: float,
+            columns: Callable[[MotorSignals], list[np.ndarray]], chunk: int,
+            build: Callable[[MotorSignals, list[np.ndarray]], Compressed]) -> _Pass:
+    """The runs' regressors added up over their chunks."""
     out = _Pass()
-    for sig in motor_signal_chunks(run, bw, chunk=chunk):
-        cols = columns(sig)
-        part = build(sig, cols)
-        out.data = part if out.data is None else out.data + part
-        out.moving += (np.count_nonzero(sig.velocity > 0), np.count_nonzero(sig.velocity < 0))
-        keep = mth_of(sig.first, step)
-        # copies: a view would keep the whole chunk alive
-        out.time.append(sig.time[keep].copy())
-        out.current.append(sig.current[keep].copy())
-        out.rows.append(np.column_stack([c[keep] for c in cols]))
+    for run in runs:
+        step = max(1, math.ceil(run.n_samples / SERIES_POINTS))
+        for sig in motor_signal_chunks(run, bw, chunk=chunk):
+            cols = columns(sig)
+            part = build(sig, cols)
+            out.data = part if out.data is None else out.data + part
+            out.moving += (np.count_nonzero(sig.velocity > 0),
+                           np.count_nonzero(sig.velocity < 0))
+            keep = mth_of(sig.first, step)
+            # copies: a view would keep the whole chunk alive
+            out.time.append(sig.time[keep].copy())
+            out.current.append(sig.current[keep].copy())
+            out.rows.append(np.column_stack([c[keep] for c in cols]))
     return out
 
 
@@ -133,7 +154,8 @@ def _split(value: Value) -> tuple[float, Directional | None]:
     return float(value) if not isinstance(value, tuple) else value[0], None
 
 
-def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None = None,
+def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
+                      second: LogSource | None = None,
                       coulomb: bool = True, offset: bool = True,
                       bandwidth: float | None = None, friction: str = "symmetric",
                       chunk: int = DEFAULT_CHUNK) -> IdentificationResult:
@@ -143,9 +165,11 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
     ----------
     plant : Plant
         Its actuator gives the nominal J_mo, k_to (k_t is anchored there by default).
-    run : Log or SpooledLog
+    run : Log or SpooledLog, or a sequence of them
         A log of the unloaded actuator (a spooled one is read in chunks: memory does not
-        grow with its length, :func:`.motor_signal_chunks`).
+        grow with its length, :func:`.motor_signal_chunks`), or several of one rig at one
+        sampling rate, fitted together (their normal equations add up: two one-directional
+        runs, one each way, give the friction in both directions).
     second : Log or SpooledLog, optional
         A second log with ``added_inertia > 0``: then k_t is identified too.
     coulomb, offset : bool
@@ -172,7 +196,8 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         Rank-deficient excitation (e.g. constant velocity, or motion in one direction
         only for ``asymmetric``), solver failure.
     ConfigError
-        An unknown ``friction``, or a second run without an added inertia.
+        An unknown ``friction``, a second run without an added inertia, or several logs of
+        different sampling rates or inputs.
 
     Examples
     --------
@@ -188,10 +213,14 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
     """
     if friction not in FRICTIONS:
         raise ConfigError(f"friction: expected one of {', '.join(FRICTIONS)}, found {friction!r}")
+    runs = _same_rig(run)
+    lead = runs[0]
     nominal = plant.actuator
-    bw = default_bandwidth(run.fs) if bandwidth is None else bandwidth
+    bw = default_bandwidth(lead.fs) if bandwidth is None else bandwidth
     asymmetric = friction == "asymmetric"
-    notes = [f"current taken as {run.current_timing} (see flexsense.Log, current_timing)"]
+    notes = [f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)"]
+    if len(runs) > 1:
+        notes.append(f"{len(runs)} logs fitted together: " + ", ".join(r.source for r in runs))
     if asymmetric and coulomb and offset:
         offset = False
         notes.append("friction per direction: the offset is absorbed by the Coulomb terms "
@@ -203,19 +232,19 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         return _columns(sig, coulomb, offset, asymmetric)
 
     lower = [0.0] * (len(names) - offset) + [None] * offset
-    if run.input == "torque" or (second is not None and second.input == "torque"):
+    if lead.input == "torque" or (second is not None and second.input == "torque"):
         if second is not None:
-            raise ConfigError(f"{run.source}: a second run identifies k_t, which a log of the "
+            raise ConfigError(f"{lead.source}: a second run identifies k_t, which a log of the "
                               f"motor torque does not use; identify from the torque log alone")
         notes.append("the log holds the motor torque: J_m, B_m, F_c and the offset are fitted "
                      "to it directly, k_t is not used (reported as the plant's)")
     if second is None:
-        kt = 1.0 if run.input == "torque" else nominal.torque_constant
-        one = _gather(run, bw, columns, chunk,
+        kt = 1.0 if lead.input == "torque" else nominal.torque_constant
+        one = _gather(runs, bw, columns, chunk,
                       lambda sig, cols: compress(np.column_stack(cols), kt * sig.current, names))
         data = _whole(one)
         if asymmetric:
-            _check_directions(one, run.source)
+            _check_directions(one, " + ".join(r.source for r in runs))
         # the Gram of [regressors, k_t i] is that of the homogeneous regressor [.., i]
         scale_cond = condition_number(data.gram)
         sol = solve_bounded(data, lower)
@@ -223,7 +252,7 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         errs = dict(zip(names, sol.stderr))
         values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
         method = "anchored"
-        if run.input != "torque":
+        if lead.input != "torque":
             notes.append(
                 f"k_t anchored at the plant's {kt:.6g} N m/A: from current and motion alone "
                 f"k_t, J_m, B_m, F_c and the offset share one unknown scale (condition number "
@@ -236,13 +265,13 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         # the current stays the output (its sensor noise is the only output noise): with
         # u = 1/k_t, i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)
         ratio = [f"{nm}/k_t" for nm in names] + ["1/k_t"]
-        one = _gather(run, bw, columns, chunk, lambda sig, cols: compress(
+        one = _gather(runs, bw, columns, chunk, lambda sig, cols: compress(
             np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio))
-        two = _gather(second, bw, columns, chunk, lambda sig, cols: compress(
+        two = _gather([second], bw, columns, chunk, lambda sig, cols: compress(
             np.column_stack(cols + [added * sig.acceleration]), sig.current, ratio))
         d1 = _whole(one)
         if asymmetric:
-            _check_directions(one, run.source)
+            _check_directions(one, lead.source)
             _check_directions(two, second.source)
         # run 1 alone, less its zero column: the homogeneous regressor [.., i]
         kept = [i for i in range(len(ratio) + 1) if i != len(names)]
@@ -285,7 +314,7 @@ def identify_actuator(plant: Plant, run: LogSource, *, second: LogSource | None 
         coulomb_directions=dry[1], offset=float(values.get("offset", 0.0)))
     rms = math.sqrt(sol.rss / sol.n_rows)
     fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else float("nan")
-    measured = (1.0 if run.input == "torque" else values["torque_constant"]) * np.concatenate(
+    measured = (1.0 if lead.input == "torque" else values["torque_constant"]) * np.concatenate(
         one.current)
     model = np.concatenate(one.rows) @ np.array([values[nm] for nm in names])
     return IdentificationResult(

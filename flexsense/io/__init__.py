@@ -14,11 +14,12 @@ from .plantfile import load_plant, plant_from_mapping, plant_to_toml, read_plant
 from .sampling import SamplingReport, sampling_report
 from .spooled import LogSource, SpooledLog, open_log
 from .tables import file_format, format_table, write_table, write_table_chunks
+from .window import Window, windowed
 
 __all__ = [
     "atomic_write_text", "atomic_write_bytes", "atomic_write_file", "CURRENT_TIMINGS", "Log", "format_table",
     "SamplingReport", "log_from_simulation", "read_log",
     "read_signal", "sampling_report", "write_log", "write_table", "load_plant", "plant_from_mapping",
     "plant_to_toml", "read_plant", "read_toml", "write_plant", "file_format",
-    "LogSource", "SpooledLog", "open_log", "write_table_chunks",
+    "LogSource", "SpooledLog", "open_log", "write_table_chunks", "Window", "windowed",
 ]

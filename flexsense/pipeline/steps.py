@@ -9,12 +9,12 @@ and write nothing (the caller decides where outputs go).
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 from ..errors import ConfigError, DataError, IdentificationError
 from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
-from ..io import Log, LogSource
+from ..io import Log, LogSource, SpooledLog
 from ..plant import Plant, require_chain
 from .options import IdentifyOptions
 
@@ -23,7 +23,7 @@ __all__ = ["identify_log", "check_truth_matches", "plant_for_input"]
 _TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
 
 
-def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
+def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: IdentifyOptions, *,
                  second: LogSource | None = None,
                  added_inertia: float = 0.0,
                  progress: Callable[[int, float], None] | None = None,
@@ -64,16 +64,21 @@ def identify_log(plant: Plant, log: LogSource, options: IdentifyOptions, *,
         (:mod:`flexsense.ident.diagnostics`).
     """
     timing = options.current_timing
-    run = log if timing is None else replace(log, current_timing=timing)
+    logs = [log] if isinstance(log, (Log, SpooledLog)) else list(log)
+    runs = logs if timing is None else [replace(one, current_timing=timing) for one in logs]
     if options.kind == "actuator":
         run2 = None if second is None else replace(
             second, added_inertia=added_inertia,
             current_timing=second.current_timing if timing is None else timing)
         return _refuse_failed(identify_actuator(
-            plant, run, second=run2, coulomb=options.coulomb, offset=options.offset,
+            plant, runs, second=run2, coulomb=options.coulomb, offset=options.offset,
             bandwidth=options.bandwidth, friction=options.friction))
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
+    if len(runs) != 1:
+        raise ConfigError(f"the chain's identifications fit one log, found {len(runs)}; "
+                          f"several logs in one fit are for the actuator")
+    run = runs[0]
     require_chain(plant, "chain identification", name=plant_name)
     if not isinstance(run, Log):  # the chain fits are not chunked
         run = run[0:run.n_samples]
