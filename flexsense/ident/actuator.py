@@ -39,7 +39,14 @@ from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource, SpooledLog
 from ..plant.parameters import Directional, Plant
 from .diagnostics import diagnose
-from .lsq import Compressed, compress, condition_number, solve_bounded
+from .lsq import (
+    Compressed,
+    block_length,
+    compress,
+    condition_number,
+    covariance_note,
+    solve_bounded,
+)
 from .regressors import MotorSignals, default_bandwidth, motor_signal_chunks
 from .results import FitSeries, IdentificationResult, SolverInfo, Value
 
@@ -227,6 +234,9 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                      "(a constant torque on a moving motor is (F_c+ - F_c-)/2 of them) and "
                      "reported as 0")
     names = _columns_names(coulomb, offset, asymmetric)
+    # blocks of the sandwich covariance (coloured residuals), from the whole data's length
+    block = block_length(sum(r.n_samples for r in runs) + (second.n_samples if second else 0),
+                         bw, lead.dt)
 
     def columns(sig: MotorSignals) -> list[np.ndarray]:
         return _columns(sig, coulomb, offset, asymmetric)
@@ -240,8 +250,8 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                      "to it directly, k_t is not used (reported as the plant's)")
     if second is None:
         kt = 1.0 if lead.input == "torque" else nominal.torque_constant
-        one = _gather(runs, bw, columns, chunk,
-                      lambda sig, cols: compress(np.column_stack(cols), kt * sig.current, names))
+        one = _gather(runs, bw, columns, chunk, lambda sig, cols: compress(
+            np.column_stack(cols), kt * sig.current, names, block=block))
         data = _whole(one)
         if asymmetric:
             _check_directions(one, " + ".join(r.source for r in runs))
@@ -266,9 +276,10 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         # u = 1/k_t, i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)
         ratio = [f"{nm}/k_t" for nm in names] + ["1/k_t"]
         one = _gather(runs, bw, columns, chunk, lambda sig, cols: compress(
-            np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio))
+            np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio, block=block))
         two = _gather([second], bw, columns, chunk, lambda sig, cols: compress(
-            np.column_stack(cols + [added * sig.acceleration]), sig.current, ratio))
+            np.column_stack(cols + [added * sig.acceleration]), sig.current, ratio,
+            block=block))
         d1 = _whole(one)
         if asymmetric:
             _check_directions(one, lead.source)
@@ -298,6 +309,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                      f"added (the scale ambiguity of one run: condition number {scale_cond:.3g})")
     if sol.active:
         notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
+    notes.append(covariance_note(sol.covariance_kind, block))
     params: dict[str, Value] = {}
     stderr: dict[str, Value] = {}
     for nm in ("inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"):

@@ -61,7 +61,14 @@ from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
 from .diagnostics import diagnose
-from .lsq import LeastSquaresSolution, compress, compress_instrumented, solve_bounded, with_residuals_of
+from .lsq import (
+    LeastSquaresSolution,
+    block_length,
+    compress,
+    compress_instrumented,
+    solve_bounded,
+    with_residuals_of,
+)
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -293,7 +300,10 @@ def _regression(total: float, sig: MotorSignals, tau: np.ndarray, method: str, w
                                             resid[keep][:, [3, 1]], names)
         sol = with_residuals_of(solve_bounded(inst, [0.0, 0.0]), plain)
     else:
-        sol = solve_bounded(compress(resid[keep, :2], resid[keep, 2], names), [0.0, 0.0])
+        sol = solve_bounded(compress(resid[keep, :2], resid[keep, 2], names,
+                                     block=block_length(resid[keep].shape[0], sig.bandwidth,
+                                                        sig.dt)),
+                            [0.0, 0.0])
     return sol, trend, keep, resid
 
 

@@ -11,6 +11,14 @@ and is DPP, so batch jobs only re-solve it.
 The normal equations square the condition number of the *equilibrated* regressor; the
 condition number is reported, and above :data:`MAX_CONDITION` the problem is refused
 (``IdentificationError``) rather than solved into noise.
+
+Standard errors that survive coloured residuals: with ``block`` rows, :func:`compress` also
+keeps each block's ``[AᵀA | Aᵀb]``, so that once x is known each block's score
+``s_b = A_bᵀ (A_b x − b_b)`` is exact, and the covariance is the sandwich
+``G⁻¹ (Σ s_b s_bᵀ) G⁻¹`` (batch means: blocks much longer than the residual's correlation
+are nearly independent, whatever its colour). The residuals of zero-phase-filtered
+regressors are strongly correlated, and the white-residual ``σ² G⁻¹`` put F_c's standard
+error ~20× below its actual error (:func:`block_length` chooses the blocks).
 """
 
 from __future__ import annotations
@@ -30,9 +38,76 @@ from ..errors import DataError, IdentificationError
 from ..records import Record
 
 __all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolution",
-           "solve_bounded", "with_residuals_of", "condition_number", "MAX_CONDITION"]
+           "solve_bounded", "with_residuals_of", "condition_number", "MAX_CONDITION",
+           "block_length", "sandwich", "covariance_note", "MIN_BLOCKS"]
 
 MAX_CONDITION = 1e7
+#: Blocks of the sandwich covariance: at least this many periods of the regressors'
+#: low-pass each, at most this many blocks, and below this many the white-residual
+#: covariance is kept (too few blocks to estimate the scores' spread).
+BLOCK_PERIODS = 10
+MAX_BLOCKS = 2000
+MIN_BLOCKS = 12
+
+
+def block_length(n_rows: int, bandwidth: float, dt: float) -> int:
+    """Rows per block of the sandwich covariance (module notes).
+
+    Parameters
+    ----------
+    n_rows : int
+        Rows of the whole problem.
+    bandwidth : float
+        The regressors' low-pass [rad/s] (their correlation time is about its period).
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    int
+    """
+    return max(math.ceil(BLOCK_PERIODS * 2 * math.pi / (bandwidth * dt)),
+               math.ceil(n_rows / MAX_BLOCKS), 2)
+
+
+def covariance_note(kind: str, block: int) -> str:
+    """What a result's standard errors assume, for its notes.
+
+    Parameters
+    ----------
+    kind : {"blocks", "white"}
+    block : int
+        Rows per block.
+
+    Returns
+    -------
+    str
+    """
+    if kind == "blocks":
+        return (f"standard errors from the scores of {block}-sample blocks (a sandwich: valid "
+                f"for coloured residuals)")
+    return (f"standard errors assume white residuals (the log is too short for {MIN_BLOCKS} "
+            f"blocks of {block} samples): treat them as optimistic")
+
+
+def sandwich(inverse: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """``G⁻¹ (Σ s_b s_bᵀ) G⁻¹ · B/(B − p)`` from the block scores (B, p).
+
+    Parameters
+    ----------
+    inverse : ndarray, shape (p, p)
+        ``G⁻¹``, the inverse of the normal matrix.
+    scores : ndarray, shape (B, p)
+        Each block's ``A_bᵀ r_b``.
+
+    Returns
+    -------
+    ndarray, shape (p, p)
+    """
+    n_blocks, p = scores.shape
+    meat = scores.T @ scores * (n_blocks / max(n_blocks - p, 1))
+    cov = inverse @ meat @ inverse
+    return 0.5 * (cov + cov.T)
 #: An unknown within this relative distance of its bound is reported as active.
 _ACTIVE_TOL = 1e-9
 _CHUNK = 262144
@@ -49,20 +124,26 @@ class Compressed(Record):
     n_rows : int
     names : tuple of str
         Names of the p unknowns.
+    blocks : ndarray of shape (B, p, p+1), or None
+        Each block's ``[A_bᵀA_b | A_bᵀb_b]`` (for the sandwich covariance), when kept.
     """
 
     gram: np.ndarray
     n_rows: int
     names: tuple[str, ...]
+    blocks: np.ndarray | None = None
 
     def __add__(self, other: Compressed) -> Compressed:
         if self.names != other.names:
             raise DataError(f"cannot merge problems in {self.names} and {other.names}")
-        return Compressed(self.gram + other.gram, self.n_rows + other.n_rows, self.names)
+        blocks = (None if self.blocks is None or other.blocks is None
+                  else np.concatenate([self.blocks, other.blocks]))
+        return Compressed(self.gram + other.gram, self.n_rows + other.n_rows, self.names,
+                          blocks)
 
 
 def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], *,
-             chunk: int = _CHUNK) -> Compressed:
+             chunk: int = _CHUNK, block: int | None = None) -> Compressed:
     """Accumulate ``[A b]ᵀ[A b]`` in one pass over the rows.
 
     Parameters
@@ -72,6 +153,9 @@ def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], *,
     names : sequence of p str
     chunk : int, optional
         Rows per block of the accumulation (memory against BLAS efficiency).
+    block : int, optional
+        Also keep each run of ``block`` rows' own statistics (the last one shorter), for
+        the sandwich covariance.
 
     Returns
     -------
@@ -97,7 +181,12 @@ def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], *,
         g[:p, p] += ac.T @ bc
         g[p, p] += bc @ bc
     g[p, :p] = g[:p, p]
-    return Compressed(g, int(a.shape[0]), tuple(names))
+    blocks = None
+    if block is not None:
+        ab = np.column_stack([a, b])
+        starts = range(0, a.shape[0], block)
+        blocks = np.array([a[s:s + block].T @ ab[s:s + block] for s in starts]).reshape(-1, p, p + 1)
+    return Compressed(g, int(a.shape[0]), tuple(names), blocks)
 
 
 def compress_instrumented(a: np.ndarray, b: np.ndarray, z: np.ndarray, names: Sequence[str]
@@ -167,6 +256,7 @@ class LeastSquaresSolution(Record):
     ----------
     x : ndarray, shape (p,)
     covariance : ndarray, shape (p, p)
+        The sandwich of the block scores when the data kept enough blocks, else
         ``σ² (AᵀA)⁻¹`` with ``σ² = rss/(N − p)`` (white-residual assumption).
     rss : float
         Residual sum of squares.
@@ -181,6 +271,8 @@ class LeastSquaresSolution(Record):
         Solver wall time [s].
     active : tuple of str
         Unknowns that ended on a bound.
+    covariance_kind : {"blocks", "white"}
+        Which covariance it is.
     """
 
     x: np.ndarray
@@ -192,6 +284,7 @@ class LeastSquaresSolution(Record):
     status: str
     solve_time: float
     active: tuple[str, ...]
+    covariance_kind: str = "white"
 
     @property
     def stderr(self) -> np.ndarray:
@@ -298,13 +391,18 @@ def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquar
     rss = max(float(xt @ g @ xt), 0.0)
     sigma2 = rss / (data.n_rows - p)
     rinv = np.linalg.inv(rfac)
-    cov = sigma2 * (rinv @ rinv.T) * np.outer(d, d)
+    inverse = (rinv @ rinv.T) * np.outer(d, d)
+    cov, kind = sigma2 * inverse, "white"
+    if data.blocks is not None and data.blocks.shape[0] >= MIN_BLOCKS:
+        scores = data.blocks[:, :, :p] @ x - data.blocks[:, :, p]
+        cov, kind = sandwich(inverse, scores), "blocks"
     active = tuple(nm for nm, lb, xi, di in zip(data.names, lower, x, d)
                    if lb is not None
                    and abs(xi - lb) <= _ACTIVE_TOL * (max(1.0, abs(lb)) + d.max()))
     return LeastSquaresSolution(x=x, covariance=cov, rss=rss, b_norm2=float(g[p, p]),
                                 n_rows=data.n_rows, condition_number=cond,
-                                status=str(prob.status), solve_time=elapsed, active=active)
+                                status=str(prob.status), solve_time=elapsed, active=active,
+                                covariance_kind=kind)
 
 
 def with_residuals_of(sol: LeastSquaresSolution, plain: Compressed) -> LeastSquaresSolution:

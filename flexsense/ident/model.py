@@ -58,6 +58,7 @@ from .chain import (
 )
 from .diagnostics import diagnose
 from .levenberg import MAX_ITERATIONS, levenberg_marquardt, refuse_unidentifiable, weighted
+from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -458,8 +459,19 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     r = (raw * weights[:, None]).ravel()
     jac = weighted(raw_jac, weights)
     cond = refuse_unidentifiable(jac, labels, "at the optimum")
-    cost = float(r @ r)
-    cov_z = cost / dof * np.linalg.pinv(jac.T @ jac)
+    # the sandwich of block scores (the residuals of filtered signals are coloured: the
+    # white-residual covariance is optimistic); white when the log is too short for blocks
+    inverse = np.linalg.pinv(jac.T @ jac)
+    block = block_length(raw.shape[1], bw, sig.dt)
+    starts = range(0, raw.shape[1], block)
+    wr, wj = raw * weights[:, None], raw_jac * weights[:, None, None]
+    scores = np.array([np.einsum("cm,cmz->z", wr[:, s:s + block], wj[:, s:s + block])
+                       for s in starts])
+    if scores.shape[0] >= MIN_BLOCKS:
+        cov_z = sandwich(inverse, scores)
+    else:
+        cov_z = float(r @ r) / dof * inverse
+    notes.append(covariance_note("blocks" if scores.shape[0] >= MIN_BLOCKS else "white", block))
     sq = np.sqrt(np.maximum(np.diag(cov_z)[:nq], 0.0))
     if sq.size and sq.max() > MAX_RELATIVE_ERROR:  # the relative error of a log-parameter
         worst = int(np.argmax(sq))
