@@ -17,10 +17,11 @@ import numpy as np
 
 from .errors import ConfigError
 from .ident import FitSeries
+from .ident.frf import FrequencyResponse
 from .io import atomic_write_bytes
 
 __all__ = ["require_matplotlib", "save_figure", "plot_excitation", "plot_fit", "plot_estimate",
-           "plot_estimates"]
+           "plot_estimates", "plot_frf"]
 
 
 def require_matplotlib() -> Any:
@@ -116,6 +117,36 @@ def plot_fit(path: str | Path, series: FitSeries, title: str) -> None:
     a2.plot(series.time, series.residual, lw=0.6, color="tab:red")
     a2.set_ylabel("residual")
     a2.set_xlabel("time [s]")
+    save_figure(fig, path)
+
+
+def plot_frf(path: str | Path, frf: FrequencyResponse, model: np.ndarray, title: str) -> None:
+    """Bode plot of a measured frequency response with its coherence and the plant's.
+
+    Parameters
+    ----------
+    path : path-like
+        The PNG to write.
+    frf : FrequencyResponse
+    model : ndarray of complex, shape (F,)
+        The plant's response at ``frf.frequency``.
+    title : str
+    """
+    plt = require_matplotlib()
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    w = frf.frequency
+    a1.loglog(w, np.abs(frf.response), lw=0.8, label=f"measured ({frf.method})")
+    a1.loglog(w, np.abs(model), lw=0.8, ls="--", label="plant")
+    a1.set_ylabel("magnitude")
+    a1.set_title(title)
+    a1.legend(loc="upper right", fontsize=8)
+    a2.semilogx(w, np.angle(frf.response, deg=True), lw=0.8)
+    a2.semilogx(w, np.angle(model, deg=True), lw=0.8, ls="--")
+    a2.set_ylabel("phase [deg]")
+    a3.semilogx(w, frf.coherence, lw=0.8, color="tab:green")
+    a3.set_ylabel("coherence")
+    a3.set_ylim(0.0, 1.05)
+    a3.set_xlabel("frequency [rad/s]")
     save_figure(fig, path)
 
 

@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "excite": "design an excitation current",
     "identify": "identify the actuator or the chain from a log",
     "estimate": "estimate the external torque from current and encoder",
+    "frf": "the measured frequency response with coherence, and the plant's over it",
     "batch": "run identification/estimation jobs over many logs",
     "validate": "check a log or a plant file and print what was found",
 }

@@ -1,0 +1,201 @@
+"""The measured frequency response of a log, with coherence, and the plant's over it: the
+Bode plot a drive engineer looks at first (``flexsense frf``).
+
+From the motor's input (current, or torque) to the motor's position, by Welch averaging of
+Hann-windowed, linearly detrended segments (half overlap): ``H1 = S_uy / S_uu`` with the
+coherence ``|S_uy|² / (S_uu S_yy)``. In a closed loop the input is correlated with the
+measurement noise through the controller, which biases ``H1``; given a reference (the
+excitation the loop tracked, or the feed-forward current, independent of the noise) the
+estimate is ``S_ry / S_ru`` instead (the indirect method: unbiased in closed loop), and the
+coherence that of the position with the reference.
+
+The resonances are the peaks of ``|H| ω²`` (the rigid body's 1/ω² removed) where the
+coherence is high, each refined by a parabola through the log-magnitude of its three
+bins; the anti-resonances are the dips between them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.signal
+
+from ..errors import DataError
+from ..plant.linear import discretize_state_space, output_matrix, state_matrices
+from ..plant.parameters import Plant
+from ..records import Record
+
+__all__ = ["FrequencyResponse", "frequency_response", "model_response", "MIN_SEGMENT"]
+
+#: Shortest averaging segment [samples]; a log must hold two of them.
+MIN_SEGMENT = 256
+#: Coherence above which a peak counts as a resonance, and how far (in natural log of the
+#: magnitude: a factor e) it must stand out of its surroundings.
+PEAK_COHERENCE = 0.9
+PROMINENCE = 1.0
+#: A bin is excited when the input's spectral density is at least this fraction of its top.
+EXCITED_FRACTION = 1e-3
+
+
+@dataclass(frozen=True)
+class FrequencyResponse(Record):
+    """A measured frequency response.
+
+    Attributes
+    ----------
+    frequency : ndarray, shape (F,)
+        [rad/s], the zero frequency left out.
+    response : ndarray of complex, shape (F,)
+        [rad per A], or [rad per N·m] for a torque input.
+    coherence : ndarray, shape (F,)
+        In [0, 1].
+    n_averages : int
+        Segments averaged.
+    method : {"H1", "reference"}
+    excited : ndarray of bool, shape (F,)
+        Bins where the input (or the reference) has content: at least
+        :data:`EXCITED_FRACTION` of its largest spectral density. Elsewhere a closed loop's
+        current follows the position through the controller, and the response is the
+        controller's, not the plant's, however coherent.
+    resonances, anti_resonances : tuple of float
+        [rad/s], from the peaks and dips of ``|H| ω²`` over the excited bins whose
+        coherence exceeds :data:`PEAK_COHERENCE`.
+    """
+
+    frequency: np.ndarray = field(repr=False)
+    response: np.ndarray = field(repr=False)
+    coherence: np.ndarray = field(repr=False)
+    excited: np.ndarray = field(repr=False)
+    n_averages: int
+    method: str
+    resonances: tuple[float, ...] = ()
+    anti_resonances: tuple[float, ...] = ()
+
+
+def _extrema(freq: np.ndarray, level: np.ndarray, good: np.ndarray, sign: float
+             ) -> tuple[float, ...]:
+    """Peaks (sign +1) or dips (−1) of ``level`` (log-magnitude) that stand out by at least
+    :data:`PROMINENCE` where ``good``, refined by a parabola through their three bins."""
+    x = np.where(good, sign * level, -np.inf if sign > 0 else np.inf)
+    x = np.where(np.isfinite(x), x, np.nanmin(sign * level[good]) if good.any() else 0.0)
+    peaks, _ = scipy.signal.find_peaks(x, prominence=PROMINENCE)
+    out = []
+    for i in peaks:
+        if 0 < i < x.size - 1 and good[i]:
+            a, b, c = x[i - 1], x[i], x[i + 1]
+            curve = a - 2 * b + c
+            shift = 0.5 * (a - c) / curve if curve != 0 else 0.0
+            out.append(float(freq[i] + shift * (freq[i + 1] - freq[i])))
+    return tuple(out)
+
+
+def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
+                       reference: np.ndarray | None = None,
+                       segment: int | None = None) -> FrequencyResponse:
+    """Welch estimate of the response from ``u`` to ``y`` (module notes).
+
+    Parameters
+    ----------
+    u : ndarray, shape (N,)
+        The input (motor current [A] or torque [N·m]).
+    y : ndarray, shape (N,)
+        The output (motor position [rad]).
+    fs : float
+        Sampling rate [Hz].
+    reference : ndarray, shape (N,), optional
+        A signal the loop tracked, independent of the noise: the indirect estimate.
+    segment : int, optional
+        Samples per averaging segment (default: the largest power of two with at least 8
+        segments, at least :data:`MIN_SEGMENT`).
+
+    Returns
+    -------
+    FrequencyResponse
+
+    Raises
+    ------
+    DataError
+        A log shorter than two segments, arrays of different lengths, or an input with no
+        content.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense.ident.frf import frequency_response
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal(20000)
+    >>> frf = frequency_response(u, 2.0 * u, 1000.0)
+    >>> bool(np.allclose(np.abs(frf.response), 2.0) and frf.coherence.min() > 0.99)
+    True
+    """
+    u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
+    if u.shape != y.shape or u.ndim != 1:
+        raise DataError(f"frequency response: expected input and output of one shape (N,), "
+                        f"found {u.shape} and {y.shape}")
+    n = u.size
+    if segment is None:
+        segment = max(MIN_SEGMENT, 2 ** int(math.floor(math.log2(max(n // 8, 1)))))
+    if n < 2 * segment:
+        raise DataError(f"frequency response: the log has {n} samples, expected at least "
+                        f"{2 * segment} (two averaging segments of {segment}); record a "
+                        f"longer log")
+    opts = dict(fs=fs, window="hann", nperseg=segment, noverlap=segment // 2,
+                detrend="linear")
+    src = u if reference is None else np.asarray(reference, dtype=float)
+    if src.shape != u.shape:
+        raise DataError(f"frequency response: the reference has shape {src.shape}, the log "
+                        f"{u.shape}")
+    f, s_ss = scipy.signal.welch(src, **opts)
+    _, s_yy = scipy.signal.welch(y, **opts)
+    _, s_sy = scipy.signal.csd(src, y, **opts)
+    if not np.any(s_ss[1:] > 0):
+        raise DataError("frequency response: the input has no content; excite the motor")
+    if reference is None:
+        h = s_sy / s_ss
+    else:
+        _, s_su = scipy.signal.csd(src, u, **opts)
+        h = s_sy / s_su
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coh = np.where(s_ss * s_yy > 0, np.abs(s_sy) ** 2 / (s_ss * s_yy), 0.0)
+    freq = 2 * math.pi * f[1:]
+    h, coh = h[1:], np.clip(coh[1:], 0.0, 1.0)
+    excited = s_ss[1:] >= EXCITED_FRACTION * s_ss[1:].max()
+    level = np.log(np.maximum(np.abs(h) * freq**2, 1e-300))
+    good = (coh > PEAK_COHERENCE) & excited
+    averages = 1 + (n - segment) // (segment - segment // 2)
+    return FrequencyResponse(freq, h, coh, excited, averages,
+                             "H1" if reference is None else "reference",
+                             _extrema(freq, level, good, 1.0), _extrema(freq, level, good, -1.0))
+
+
+def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None) -> np.ndarray:
+    """The plant's response from the motor's input (current; a torque for a plant with
+    k_t = 1) to its position, at ``frequency`` [rad/s]: continuous, or — given ``dt`` — of
+    the input held over each sample (zero-order hold, as a drive applies it: half a sample
+    of delay is 8.6° at 300 rad/s and 1 kHz).
+
+    Parameters
+    ----------
+    plant : Plant
+    frequency : ndarray, shape (F,)
+        [rad/s], > 0.
+    dt : float, optional
+        Sample interval [s] of a held input.
+
+    Returns
+    -------
+    ndarray of complex, shape (F,)
+    """
+    a, b = state_matrices(plant)
+    c = output_matrix(plant)[0]
+    b0 = b[:, 0]
+    if dt is not None:
+        a, bd = discretize_state_space(a, b[:, :1], dt)
+        b0 = bd[:, 0]
+        points = np.exp(1j * np.asarray(frequency) * dt)
+    else:
+        points = 1j * np.asarray(frequency)
+    eye = np.eye(a.shape[0])
+    return np.array([c @ np.linalg.solve(z * eye - a, b0) for z in points])
