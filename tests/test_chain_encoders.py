@@ -101,3 +101,27 @@ def test_the_paper_method_says_it_uses_the_motor_encoder_only():
     est = estimate_log(PLANT, log_from_simulation(run, sensors=["position_2"]),
                        EstimateOptions("paper"))
     assert any("position_2 not used" in w for w in est.summary["warnings"])
+
+
+def test_a_log_needs_the_motor_s_encoder_or_a_chain_encoder(cli, tmp_path):
+    """Without ``position``, a ``position_i`` stands in (the motor-side methods then refuse
+    by name); with neither, one line naming both, exit 3 — for a short and a spooled file."""
+    import flexsense.dsp.chunked as chunked
+
+    t = [k / 1000.0 for k in range(3000)]
+    path = tmp_path / "run.csv"
+    path.write_text("time,current\n" + "".join(f"{x!r},0.1\n" for x in t))
+    for spill in (chunked.SPILL_ROWS, 1000):
+        old, chunked.SPILL_ROWS = chunked.SPILL_ROWS, spill
+        try:
+            r = cli("validate", path)
+        finally:
+            chunked.SPILL_ROWS = old
+        assert r.code == 3 and ("missing required column 'position' (position) or an encoder "
+                                "on a chain mass ('position_1', …)") in r.err, r.err
+    path.write_text("time,current,position_2\n" + "".join(f"{x!r},0.1,{x!r}\n" for x in t))
+    r = cli("validate", path, "--json")
+    assert r.code == 0 and '"motor_encoder": false' in r.out
+    r = cli("estimate", "--plant", "table1", path, "--method", "paper", "--out", tmp_path / "e.csv")
+    assert r.code == 3 and "the paper's method needs the motor's encoder" in r.err
+    assert not (tmp_path / "e.csv").exists()
