@@ -47,7 +47,14 @@ from .lsq import (
     covariance_note,
     solve_bounded,
 )
-from .regressors import MotorSignals, default_bandwidth, motor_signal_chunks
+from .regressors import (
+    EIV_FRACTION,
+    QUANTUM_ROWS,
+    MotorSignals,
+    default_bandwidth,
+    motor_signal_chunks,
+    quantum_bandwidth,
+)
 from .results import FitSeries, IdentificationResult, SolverInfo, Value
 
 __all__ = ["identify_actuator"]
@@ -224,10 +231,23 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     lead = runs[0]
     nominal = plant.actuator
     bw = default_bandwidth(lead.fs) if bandwidth is None else bandwidth
+    quantum_note = ""
+    if bandwidth is None:  # a coarse encoder: the band from its quantum (errors in variables)
+        sample = lead[0:min(lead.n_samples, QUANTUM_ROWS)]
+        eiv, quantum = quantum_bandwidth(sample.motor_position("the actuator's identification"),
+                                         lead.dt, bw)
+        if eiv < bw:
+            quantum_note = (f"band {eiv:.4g} rad/s instead of fs/10 = {bw:.4g}: the encoder's "
+                            f"quantum {quantum:.3g} (the log's smallest position step) would put "
+                            f"more than {100 * EIV_FRACTION:g} % of noise in the acceleration and "
+                            f"shrink J (errors in variables)")
+            bw = eiv
     asymmetric = friction == "asymmetric"
     notes = [f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)"]
     if len(runs) > 1:
         notes.append(f"{len(runs)} logs fitted together: " + ", ".join(r.source for r in runs))
+    if quantum_note:
+        notes.append(quantum_note)
     if asymmetric and coulomb and offset:
         offset = False
         notes.append("friction per direction: the offset is absorbed by the Coulomb terms "

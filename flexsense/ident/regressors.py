@@ -13,6 +13,15 @@ dropped at both ends, where the zero-phase filter and the differences are not va
 Default band (:func:`default_bandwidth`): fs/10 (100 Hz at 1 kHz, the EMPS choice); for a
 chain it is also kept at most twice the highest resonance of the model, so that the fit
 sees the whole chain but not the encoder's quantization noise far above it.
+
+A coarse encoder makes the acceleration noisy (errors in variables: least squares then
+shrinks J by var(θ̈)/(var(θ̈) + var(noise))): :func:`quantum_bandwidth` lowers the actuator's
+default band from the data — the encoder's quantum is the log's smallest position step,
+(or the smallest difference between two step sizes), its noise floor ``q²/12`` per sample
+is white, and the band is the widest at which the
+quantization noise in the filtered acceleration stays below :data:`EIV_FRACTION` of the
+acceleration the log's own spectrum shows there (measured on a 1024-count encoder with
+step-like one-directional runs: J −34.7 % at fs/10, −0.07 % at the 167 rad/s it chooses).
 """
 
 from __future__ import annotations
@@ -39,7 +48,14 @@ from ..plant.linear import modes
 from ..plant.parameters import Plant
 from ..records import Record
 
-__all__ = ["MotorSignals", "motor_signals", "motor_signal_chunks", "default_bandwidth"]
+__all__ = ["MotorSignals", "motor_signals", "motor_signal_chunks", "default_bandwidth",
+           "quantum_bandwidth", "EIV_FRACTION"]
+
+#: The quantization noise's share of the filtered acceleration's variance allowed by
+#: :func:`quantum_bandwidth` (the errors-in-variables bias of J it leaves).
+EIV_FRACTION = 0.002
+#: Rows of a long log that :func:`quantum_bandwidth` reads (its spectrum's estimate).
+QUANTUM_ROWS = 1 << 18
 
 
 def default_bandwidth(fs: float, *, plant: Plant | None = None,
@@ -83,6 +99,59 @@ def default_bandwidth(fs: float, *, plant: Plant | None = None,
             w_content = float(freq[np.searchsorted(-above, -1e-3)])
             w = min(w, max(2.5 * w_content, 2.0 * math.pi * fs / 500.0))
     return w
+
+
+def quantum_bandwidth(position: np.ndarray, dt: float, limit: float
+                      ) -> tuple[float, float]:
+    """The widest band up to ``limit`` at which the encoder's quantization noise stays
+    below :data:`EIV_FRACTION` of the filtered acceleration (module notes).
+
+    Parameters
+    ----------
+    position : ndarray, shape (N,)
+        The motor's encoder [rad or m].
+    dt : float
+        Sample interval [s].
+    limit : float
+        The band it may not exceed [rad/s].
+
+    Returns
+    -------
+    band : float
+        [rad/s]; ``limit`` when the encoder is fine enough (or exact).
+    quantum : float
+        The log's quantum: its smallest position step, or the smallest difference between
+        two step sizes (0: none found).
+    """
+    tol = 1e-12 * max(float(np.abs(position).max()), 1e-300)  # below this: rounding
+    steps = np.abs(np.diff(np.asarray(position, dtype=float)))
+    steps = steps[steps > tol]
+    if steps.size < 16 or position.size < 1024:
+        return limit, 0.0
+    # a quantized encoder's steps are multiples of its quantum: the smallest step, or the
+    # smallest difference between two step sizes when the motor never creeps
+    levels = np.unique(steps)
+    gaps = np.diff(levels)
+    gaps = gaps[gaps > tol]
+    quantum = float(min(levels[0], gaps.min())) if gaps.size else float(levels[0])
+    seg = min(4096, 1 << int(math.log2(position.size // 4)))
+    f, s_pos = scipy.signal.welch(position, fs=1.0 / dt, nperseg=seg, detrend="linear")
+    omega = 2 * math.pi * f
+    floor = 2.0 * dt * quantum**2 / 12.0  # one-sided density of q²/12 white per sample
+    if np.median(s_pos[f.size // 2:]) < 0.1 * floor:
+        # the log's top octave is far quieter than such a quantum would make it: the
+        # smallest step is motion (an exact encoder at a steady speed), not quantization
+        return limit, 0.0
+    # central differences: |2 sin(ω dt / 2) / dt|⁴ (ω⁴ at low frequency)
+    weight = (2 * np.sin(omega * dt / 2) / dt) ** 4
+    signal = np.maximum(s_pos - floor, 0.0) * weight
+    noise = floor * weight
+    best = 2 * math.pi / (500 * dt)  # never below fs/500 (default_bandwidth's floor)
+    for band in np.geomspace(best, limit, 60):
+        gain = 1.0 / (1.0 + (omega / band) ** 8)  # the zero-phase order-4 Butterworth
+        if (noise * gain).sum() <= EIV_FRACTION * (signal * gain).sum():
+            best = float(band)
+    return min(best, limit), quantum
 
 
 @dataclass(frozen=True)
