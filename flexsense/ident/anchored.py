@@ -25,7 +25,8 @@ import numpy as np
 
 from ..plant.parameters import Chain
 
-__all__ = ["Family", "FAMILIES", "chain_outputs", "interpolated", "midpoints", "substeps_for"]
+__all__ = ["Family", "FAMILIES", "chain_outputs", "interpolated", "midpoints", "substeps_for",
+           "fastest_mode"]
 
 #: The chain's parameter families, in the order of the fit's unknowns.
 FAMILIES = ("stiffness", "damping", "ground_damping", "inertias")
@@ -61,8 +62,10 @@ class Family:
 def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Family], *,
                   reflected: bool = True, positions: Sequence[int] = (),
                   shafts: Sequence[int] = (), torques: Sequence[int] = (),
-                  ground: bool = False, substeps: int = 1) -> ca.Function:
-    """CasADi function ``(q, x0, u) -> (y (n_out, N), ∂vec(yᵀ)/∂[q; x0])``.
+                  ground: bool = False, substeps: int = 1,
+                  jacobian: bool = True) -> ca.Function:
+    """CasADi function ``(q, x0, u) -> (y (n_out, N), ∂vec(yᵀ)/∂[q; x0])`` (or ``y``
+    alone, without ``jacobian``: a simulation at a fraction of the cost).
 
     ``q`` holds the free families' log-scales in ``families``' order. ``u`` has one column
     per sample: each input (the anchor's acceleration, then — with ``ground`` — its
@@ -89,6 +92,8 @@ def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Fa
         Whether the masses have friction to the frame (the anchor's velocity is an input).
     substeps : int, optional
         Runge–Kutta steps per sample.
+    jacobian : bool, optional
+        Also the Jacobian (default).
 
     Returns
     -------
@@ -152,6 +157,8 @@ def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Fa
     um = ca.MX.sym("u", n_in * width, n_samples)
     _, y = sim(x0, um, ca.repmat(qm, 1, n_samples))
     z = ca.vertcat(qm, x0)
+    if not jacobian:
+        return ca.Function("chain_outputs", [qm, x0, um], [y], ["q", "x0", "u"], ["y"])
     return ca.Function("chain_outputs", [qm, x0, um], [y, ca.jacobian(ca.vec(y.T), z)],
                        ["q", "x0", "u"], ["y", "jac"])
 
@@ -195,6 +202,31 @@ def midpoints(a: np.ndarray) -> np.ndarray:
     return interpolated(np.asarray(a, dtype=float), 1)[1]
 
 
+def fastest_mode(chain: Chain) -> float:
+    """The anchored chain's fastest natural frequency [rad/s] (clamped at its anchor).
+
+    Parameters
+    ----------
+    chain : Chain
+        The chain downstream of its anchor.
+
+    Returns
+    -------
+    float
+    """
+    n = chain.n
+    r = np.asarray(chain.gear_ratios)
+    stiff = np.zeros((n, n))
+    for i, ki in enumerate(chain.stiffness):  # spring i+1: twist θ_{i}/r − θ_{i+1}
+        stiff[i, i] += ki
+        if i > 0:
+            stiff[i - 1, i - 1] += ki / r[i] ** 2
+            stiff[i - 1, i] -= ki / r[i]
+            stiff[i, i - 1] -= ki / r[i]
+    scale = 1.0 / np.sqrt(np.asarray(chain.inertias))
+    return math.sqrt(max(float(np.linalg.eigvalsh(scale[:, None] * stiff * scale).max()), 0))
+
+
 def substeps_for(chain: Chain, dt: float) -> int:
     """Runge–Kutta steps per sample for the anchored chain: ``ω_max h ≤ 1``.
 
@@ -209,15 +241,4 @@ def substeps_for(chain: Chain, dt: float) -> int:
     -------
     int
     """
-    n = chain.n
-    r = np.asarray(chain.gear_ratios)
-    stiff = np.zeros((n, n))
-    for i, ki in enumerate(chain.stiffness):  # spring i+1: twist θ_{i}/r − θ_{i+1}
-        stiff[i, i] += ki
-        if i > 0:
-            stiff[i - 1, i - 1] += ki / r[i] ** 2
-            stiff[i - 1, i] -= ki / r[i]
-            stiff[i, i - 1] -= ki / r[i]
-    scale = 1.0 / np.sqrt(np.asarray(chain.inertias))
-    omega = math.sqrt(max(float(np.linalg.eigvalsh(scale[:, None] * stiff * scale).max()), 0))
-    return max(1, math.ceil(omega * dt / MAX_OMEGA_H))
+    return max(1, math.ceil(fastest_mode(chain) * dt / MAX_OMEGA_H))

@@ -48,7 +48,15 @@ from ..dsp import zero_phase_lowpass
 from ..errors import ConfigError, IdentificationError
 from ..io.log import Log, sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
-from .anchored import FAMILIES, Family, chain_outputs, interpolated, midpoints, substeps_for
+from .anchored import (
+    FAMILIES,
+    Family,
+    chain_outputs,
+    fastest_mode,
+    interpolated,
+    midpoints,
+    substeps_for,
+)
 from .chain import (
     MAX_RESONANT_ENERGY,
     reflected_torque,
@@ -79,6 +87,12 @@ MAX_RELATIVE_ERROR = 1.0
 #: Samples slower than this fraction of the top speed count as stuck (with Coulomb
 #: friction their friction torque is unknown) and are left out of the residual.
 _STANDSTILL_FRACTION = 0.02
+#: The global start: grid points of the uniform stiffness scale over 0.1–10×, and how much
+#: smaller its best residual must be than the start's to replace it. Runge–Kutta 4 is
+#: stable to ω h ≈ 2.8; the grid stays below this.
+GRID_POINTS = 21
+GRID_GAIN = 2.0
+RK4_STABLE = 2.5
 #: Floor of the starting damping relative to the stiffness (log c needs c > 0).
 _MIN_DAMPING_RATIO = 1e-6
 _FREE_NAME = re.compile(r"^(stiffness|damping|ground_damping|inertias)(?:_(\d+))?$")
@@ -196,6 +210,41 @@ def _sliced(chain: Chain, anchor: int) -> Chain:
                  damping=chain.damping[anchor:], ground_damping=chain.ground_damping[anchor:],
                  gear_ratios=chain.gear_ratios[anchor:],
                  ground_coulomb=chain.ground_coulomb[anchor:])
+
+
+def _scaled(families: list[Family], scale: float) -> np.ndarray:
+    """Log-parameters with every free stiffness × ``scale`` and damping × √scale (the
+    damping ratios kept)."""
+    q = []
+    for f in families:
+        step = {"stiffness": 1.0, "damping": 0.5}.get(f.name, 0.0) * math.log(scale)
+        q += [step] * f.size
+    return np.array(q)
+
+
+def _grid_start(simulate_only: Callable[..., object], families: list[Family], z: np.ndarray,
+                u: np.ndarray, target: np.ndarray, mask: np.ndarray, weights: np.ndarray,
+                chain: Chain, dt: float, substeps: int) -> tuple[float, float]:
+    """The best uniform stiffness scale of a log-spaced grid (1 when none beats the start
+    by :data:`GRID_GAIN`), and its residual's ratio to the start's; scales at which the
+    integrator would go unstable are skipped."""
+    nq = sum(f.size for f in families)
+    omega_h = fastest_mode(chain) * dt / substeps  # ω_max h at scale 1 (ω grows as √scale)
+    top = min(10.0, (RK4_STABLE / max(omega_h, 1e-12)) ** 2)
+
+    def cost(scale: float) -> float:
+        y = np.asarray(simulate_only(_scaled(families, scale), z[nq:], u))
+        r = (y - target)[:, mask] * weights[:, None]
+        value = float(np.sum(r * r))
+        return value if math.isfinite(value) else math.inf
+
+    base = cost(1.0)
+    grid = [g for g in np.geomspace(0.1, 10.0, GRID_POINTS) if g <= top]
+    costs = [cost(g) for g in grid]
+    best = int(np.argmin(costs))
+    if costs[best] * GRID_GAIN < base:
+        return float(grid[best]), base / costs[best]
+    return 1.0, 1.0
 
 
 def _estimates(families: list[Family], z: np.ndarray, sq: np.ndarray, full: Chain,
@@ -436,6 +485,17 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     if reflected and n_out > 1:
         weights[1:] = 0.0
     refuse_unidentifiable(weighted(evaluate(z)[1], spread), labels, "at the start")
+    if "stiffness" in elements:  # the safety net against a poor start: a global grid
+        simulate_only = chain_outputs(chain, sig.dt, n_s, families, reflected=reflected,
+                                      positions=positions, shafts=shafts, torques=torques,
+                                      ground=ground, substeps=substeps, jacobian=False)
+        scale, gain = _grid_start(simulate_only, families, z, u, target, mask, weights, start,
+                                  sig.dt, substeps)
+        if scale != 1.0:
+            z[:nq] = _scaled(families, scale)
+            notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
+                         f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual "
+                         f"{gain:.3g}× smaller than at the plant's values)")
     total_iters = passes = 0
     status = "converged"
     while passes < (_MAX_PASSES if n_out > 1 else 1):
