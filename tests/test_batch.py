@@ -47,8 +47,8 @@ def logs(tmp_path_factory) -> Path:
 
 def _command(logs: Path, out: Path, *extra: str) -> list[str]:
     return [sys.executable, "-m", "flexsense", "batch", *sorted(str(p) for p in logs.glob("*.csv")),
-            "--plant", "table1", "--out", str(out), "--steps", "identify-chain,estimate",
-            "--chain-method", "model", "--method", "smoother", "--quiet", *extra]
+            "--plant", "table1", "--out", str(out), "--steps", "estimate",
+            "--method", "smoother", "--quiet", *extra]
 
 
 def _table(path: Path) -> dict[str, np.ndarray]:
@@ -101,11 +101,9 @@ def test_sigterm_midway_then_resume(logs, tmp_path):
     assert sorted(results) == [f"run{k:02d}" for k in range(N_GOOD)]
     assert not [p for p in out.iterdir() if p.name.endswith(".part")]
     for name, doc in results.items():
-        # against the simulator's truth: stiffness within 5 % (these are interaction
-        # runs: the fit takes the unmodelled external torque as noise, measured 0.3-3 %),
-        # external torque NRMSE below 0.05
-        k = doc["result"]["identify-chain"]["parameters"]["stiffness"]
-        assert abs(k / 1.2 - 1) < 0.05, (name, k)
+        # against the simulator's truth: external torque NRMSE below 0.05 (an identify-chain
+        # step on these interaction runs is refused: the unmodelled external torque leaves
+        # residuals with under one effective sample per parameter, fit 2-17 %)
         assert doc["result"]["estimate"]["nrmse"]["tau_ext"] < 0.05, name
 
 
@@ -215,19 +213,17 @@ def test_dask_backend_gives_identical_files(logs, tmp_path, cli):
     selected = [logs / f"run0{k}.csv" for k in (1, 2, 3)] + [logs / "bad02.csv"]
     local = tmp_path / "local"
     r1 = cli("batch", *selected, "--plant", "table1", "--out", local, "--steps",
-             "identify-chain,estimate", "--chain-method", "model", "--method", "smoother",
-             "--workers", "2")
+             "estimate", "--method", "smoother", "--workers", "2")
     assert r1.code == 5, r1.err
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         remote = tmp_path / "dask"
         r2 = cli("batch", *selected, "--plant", "table1", "--out", remote, "--steps",
-                 "identify-chain,estimate", "--chain-method", "model", "--method", "smoother",
-                 "--scheduler", cluster.scheduler_address)
+                 "estimate", "--method", "smoother", "--scheduler", cluster.scheduler_address)
     assert r2.code == 5, r2.err
     names = sorted(p.name for p in local.iterdir() if not p.name.startswith("summary"))
     assert names == sorted(p.name for p in remote.iterdir() if not p.name.startswith("summary"))
-    assert len(names) == 9  # 3 x (json, estimate.csv, plant.toml)
+    assert len(names) == 6  # 3 x (json, estimate.csv)
     for name in names:
         assert (local / name).read_bytes() == (remote / name).read_bytes(), name
     s1, s2 = (json.loads((d / "summary.json").read_text()) for d in (local, remote))

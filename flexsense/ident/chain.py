@@ -297,7 +297,9 @@ def _regression(total: float, sig: MotorSignals, tau: np.ndarray, method: str, w
         # twist is ΣJ θ̈/k, and θ̈ comes from the encoder alone, free of the current noise
         # that Φ integrates twice (the errors-in-variables bias of the plain fit)
         inst, plain = compress_instrumented(resid[keep, :2], resid[keep, 2],
-                                            resid[keep][:, [3, 1]], names)
+                                            resid[keep][:, [3, 1]], names,
+                                            block=block_length(resid[keep].shape[0],
+                                                               sig.bandwidth, sig.dt))
         sol = with_residuals_of(solve_bounded(inst, [0.0, 0.0]), plain)
     else:
         sol = solve_bounded(compress(resid[keep, :2], resid[keep, 2], names,
@@ -502,7 +504,8 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
         series=FitSeries(sig.time[keep], resid[keep, 2], resid[keep, :2] @ sol.x,
                          "reflected torque, trend removed [N m]"),
         diagnostics=diagnose({"stiffness": stiff, "damping": damp},
-                             {"stiffness": given.stiffness}, measured=resid[keep, 2],
+                             {"stiffness": given.stiffness, "damping": given.damping},
+                             measured=resid[keep, 2],
                              model=resid[keep, :2] @ sol.x,
                              condition_number=sol.condition_number, n_parameters=4,
                              bounded=("damping",)))

@@ -12,15 +12,17 @@ engine) refuses a failed one.
   a warning below 50 %.
 - ``negligible``: a stiffness or inertia below 1e-6 of the plant's value (a fit that lost
   the spring: ``2.34e-19 ± 2.8e-10``) fails.
-- ``at_bound``: a friction or damping the bounded fit put exactly at its bound 0 (the data
-  wanted it negative): a warning.
+- ``at_bound``: a friction or damping the bounded fit put at its bound 0, or below 1e-6 of
+  the plant's value (the data wanted it negative, or show none): a warning.
 - ``condition``: a condition number above 1e8: a warning.
 - ``start_distance``: every free parameter of an iterative fit within 0.1 % of its start
   while the fit explains less than 90 % of the variation (a fit that did not move from a
   wrong start; one that starts right and fits well is fine): a warning.
 - ``residual_correlation``: the residual's lag-1 autocorrelation ρ and the effective
   samples ``N (1 − ρ)/(1 + ρ)``; fewer than 10 per parameter: a warning (the intervals
-  assume more information than the residuals hold).
+  assume more information than the residuals hold); fewer than 2: failed (a single sine
+  in a position loop left 2 effective samples for 4 parameters, and a log without any
+  excitation gave k 20 % off with an interval of ± 1 %).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ FIT_FAILED, FIT_WARNING = 0.0, 50.0
 NEGLIGIBLE = 1e-6
 CONDITION_WARNING = 1e8
 START_DISTANCE, START_FIT = 1e-3, 90.0
-EFFECTIVE_PER_PARAMETER = 10.0
+EFFECTIVE_PER_PARAMETER, EFFECTIVE_FAILED = 10.0, 2.0
 _MUST_BE_POSITIVE = ("stiffness", "inertias", "inertia")
 _BOUNDED = ("viscous_friction", "coulomb_friction", "damping", "ground_damping")
 
@@ -165,12 +167,14 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
         rho = min(max(rho, -0.999999), 0.999999)
         effective = r.size * (1 - rho) / (1 + rho)
         per = effective / max(n_parameters, 1)
-        checks.append(Check("residual_correlation", "warning" if per < EFFECTIVE_PER_PARAMETER
-                            else "ok", rho, EFFECTIVE_PER_PARAMETER,
-                            "" if per >= EFFECTIVE_PER_PARAMETER else
+        status = ("failed" if per < EFFECTIVE_FAILED else
+                  "warning" if per < EFFECTIVE_PER_PARAMETER else "ok")
+        checks.append(Check("residual_correlation", status, rho,
+                            EFFECTIVE_FAILED if status == "failed" else EFFECTIVE_PER_PARAMETER,
+                            "" if status == "ok" else
                             f"the residual's lag-1 autocorrelation is {rho:.4f}: "
                             f"{effective:.0f} effective samples for {n_parameters} "
-                            f"parameters; take a longer log"))
+                            f"parameters; take a longer or richer log"))
     worst, where = math.inf, ""
     for name, value in parameters.items():
         if name not in _MUST_BE_POSITIVE or name not in reference:
@@ -184,8 +188,13 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
         checks.append(Check("negligible", "failed" if bad else "ok", worst, NEGLIGIBLE,
                             f"{where} is negligible: the log does not show it; excite the "
                             f"chain (or its motor) where it acts" if bad else ""))
-    at_zero = [f"{name}" for name, value in parameters.items()
-               if name in bounded and name in _BOUNDED and any(v == 0.0 for v in _values(value))]
+    def on_bound(name: str, value: Any) -> bool:  # exactly 0, or negligible beside the plant's
+        refs = _values(reference[name]) if name in reference else ()
+        return any(v == 0.0 or (i < len(refs) and abs(v) < NEGLIGIBLE * refs[i])
+                   for i, v in enumerate(_values(value)))
+
+    at_zero = [name for name, value in parameters.items()
+               if name in bounded and name in _BOUNDED and on_bound(name, value)]
     checks.append(Check("at_bound", "warning" if at_zero else "ok", float(len(at_zero)), 0.0,
                         f"{', '.join(at_zero)} at the bound 0 (the data wanted it negative: "
                         f"a model error or a timing skew, DESIGN.md point 5)" if at_zero else ""))

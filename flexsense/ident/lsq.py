@@ -39,7 +39,7 @@ from ..records import Record
 
 __all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolution",
            "solve_bounded", "with_residuals_of", "condition_number", "MAX_CONDITION",
-           "block_length", "sandwich", "covariance_note", "MIN_BLOCKS"]
+           "block_length", "sandwich", "merged", "covariance_note", "MIN_BLOCKS"]
 
 MAX_CONDITION = 1e7
 #: Blocks of the sandwich covariance: at least this many periods of the regressors'
@@ -48,6 +48,8 @@ MAX_CONDITION = 1e7
 BLOCK_PERIODS = 10
 MAX_BLOCKS = 2000
 MIN_BLOCKS = 12
+#: Neighbouring block scores more correlated than this are merged (:func:`merged`).
+SCORE_CORRELATION = 0.2
 
 
 def block_length(n_rows: int, bandwidth: float, dt: float) -> int:
@@ -90,6 +92,32 @@ def covariance_note(kind: str, block: int) -> str:
             f"blocks of {block} samples): treat them as optimistic")
 
 
+def merged(scores: np.ndarray) -> np.ndarray:
+    """Block scores merged pairwise while neighbours stay correlated (lag-1 correlation
+    above :data:`SCORE_CORRELATION`, averaged over the parameters) and at least
+    2 × :data:`MIN_BLOCKS` blocks remain: blocks shorter than the residual's correlation
+    are not independent, and their sandwich would be optimistic (measured on a log without
+    excitation: k 20 % off inside ± 1 % before merging).
+
+    Parameters
+    ----------
+    scores : ndarray, shape (B, p)
+
+    Returns
+    -------
+    ndarray, shape (B', p), B' <= B
+    """
+    while scores.shape[0] >= 2 * MIN_BLOCKS:
+        centred = scores - scores.mean(axis=0)
+        norm = np.sum(centred**2, axis=0)
+        rho = np.sum(centred[1:] * centred[:-1], axis=0) / np.where(norm > 0, norm, 1.0)
+        if float(np.mean(rho)) <= SCORE_CORRELATION:
+            break
+        even = scores.shape[0] // 2 * 2
+        scores = np.concatenate([scores[:even:2] + scores[1:even:2], scores[even:]])
+    return scores
+
+
 def sandwich(inverse: np.ndarray, scores: np.ndarray) -> np.ndarray:
     """``G⁻¹ (Σ s_b s_bᵀ) G⁻¹ · B/(B − p)`` from the block scores (B, p).
 
@@ -104,6 +132,7 @@ def sandwich(inverse: np.ndarray, scores: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (p, p)
     """
+    scores = merged(scores)
     n_blocks, p = scores.shape
     meat = scores.T @ scores * (n_blocks / max(n_blocks - p, 1))
     cov = inverse @ meat @ inverse
@@ -189,8 +218,8 @@ def compress(a: np.ndarray, b: np.ndarray, names: Sequence[str], *,
     return Compressed(g, int(a.shape[0]), tuple(names), blocks)
 
 
-def compress_instrumented(a: np.ndarray, b: np.ndarray, z: np.ndarray, names: Sequence[str]
-                          ) -> tuple[Compressed, Compressed]:
+def compress_instrumented(a: np.ndarray, b: np.ndarray, z: np.ndarray, names: Sequence[str],
+                          *, block: int | None = None) -> tuple[Compressed, Compressed]:
     """Instrumental variables posed as a least-squares problem (two-stage least squares).
 
     When the regressors A carry noise correlated with b's, least squares is biased
@@ -210,6 +239,10 @@ def compress_instrumented(a: np.ndarray, b: np.ndarray, z: np.ndarray, names: Se
         Instruments.
     names : sequence of p str
         Names of the unknowns.
+    block : int, optional
+        Keep each block's statistics for the sandwich covariance: the instrumented
+        problem's blocks are ``Πᵀ Z_bᵀ [A_b b_b]`` with ``Π = (ZᵀZ)⁻¹ZᵀA``, so that its scores
+        are the 2SLS scores ``Â_bᵀ (A_b x − b_b)`` of the original residual.
 
     Raises
     ------
@@ -230,21 +263,26 @@ def compress_instrumented(a: np.ndarray, b: np.ndarray, z: np.ndarray, names: Se
     p, q = a.shape[1], z.shape[1]
     if z.shape[0] != a.shape[0] or q < p:
         raise DataError(f"instruments: expected shape ({a.shape[0]}, >= {p}), got {z.shape}")
-    full = compress(np.column_stack([a, z]), b, tuple(names) + tuple(f"z{i}" for i in range(q)))
+    full = compress(np.column_stack([a, z]), b, tuple(names) + tuple(f"z{i}" for i in range(q)),
+                    block=block)
     g = full.gram
     ia, iz = np.arange(p), np.arange(p, p + q)
     zz = g[np.ix_(iz, iz)]
     za = g[np.ix_(iz, ia)]
     zb = g[iz, p + q]
     try:
-        h = za.T @ np.linalg.solve(zz, za)
-        hb = za.T @ np.linalg.solve(zz, zb)
+        proj = np.linalg.solve(zz, za)  # Π = (ZᵀZ)⁻¹ZᵀA
     except np.linalg.LinAlgError:
         raise IdentificationError("the instruments are linearly dependent in this log") from None
+    h, hb = za.T @ proj, proj.T @ zb
     two = np.zeros((p + 1, p + 1))
     two[:p, :p], two[:p, p], two[p, :p], two[p, p] = h, hb, hb, g[p + q, p + q]
     keep = np.concatenate([ia, [p + q]])
-    return (Compressed(two, full.n_rows, tuple(names)),
+    blocks = None
+    if full.blocks is not None:  # rows z of each block's [A Z]ᵀ[A Z b], columns a and b
+        zab = full.blocks[:, p:, :][:, :, np.concatenate([ia, [p + q]])]
+        blocks = np.einsum("qp,bqk->bpk", proj, zab)
+    return (Compressed(two, full.n_rows, tuple(names), blocks),
             Compressed(g[np.ix_(keep, keep)], full.n_rows, tuple(names)))
 
 
@@ -423,5 +461,7 @@ def with_residuals_of(sol: LeastSquaresSolution, plain: Compressed) -> LeastSqua
     """
     xt = np.concatenate([sol.x, [-1.0]])
     rss = max(float(xt @ plain.gram @ xt), 0.0)
+    if sol.covariance_kind == "blocks":  # the 2SLS scores already use b − A x
+        return dataclasses.replace(sol, rss=rss)
     scale = rss / sol.rss if sol.rss > 0 else 1.0
     return dataclasses.replace(sol, rss=rss, covariance=sol.covariance * scale)
