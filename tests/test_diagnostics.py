@@ -46,7 +46,8 @@ def test_every_result_carries_its_checks_in_the_json(broadband, cli, tmp_path):
 
 def test_a_plant_ten_times_too_heavy_is_not_a_quiet_ok(broadband, cli, tmp_path):
     """Chain inertias 10× the truth: the fit explains 33.9 % of the reflected torque's
-    variation (97.9 % with the right plant): a ``warning:`` line, exit 0."""
+    variation (97.9 % with the right plant), a warning, and its residual leaves 6 effective
+    samples for 8 unknowns: failed, exit 4."""
     wrong = dataclasses.replace(TRUE, chain=dataclasses.replace(
         TRUE.chain, inertias=tuple(10 * j for j in TRUE.chain.inertias)))
     got = identify_chain_model(wrong, broadband)
@@ -55,9 +56,11 @@ def test_a_plant_ten_times_too_heavy_is_not_a_quiet_ok(broadband, cli, tmp_path)
     plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
     write_plant(plant, wrong)
     write_log(path, broadband)
-    r = cli("identify", "chain", "--plant", plant, path, "--method", "model")
-    assert r.code == 0 and "warning: fit_variation: the model explains 33.9 % of the fitted " \
-                           "signal's variation" in r.err
+    assert {c.name: c.status for c in got.diagnostics.checks}["residual_correlation"] == "failed"
+    r = cli("identify", "chain", "--plant", plant, path, "--method", "model",
+            "--out", tmp_path / "o.toml")
+    assert r.code == 4 and "residual_correlation: the residual's lag-1 autocorrelation" in r.err
+    assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()
 
 
 def test_a_narrower_bandwidth_does_not_step_around_the_rigid_mode_refusal(broadband, cli,
@@ -83,9 +86,9 @@ def test_the_checks_against_closed_cases():
                    measured=y, model=np.full_like(y, y.mean()), condition_number=1e9,
                    n_parameters=2, bounded=("damping",))
     status = {c.name: c.status for c in bad.checks}
-    assert status == {"fit_variation": "failed", "residual_correlation": "warning",
+    assert status == {"fit_variation": "failed", "residual_correlation": "failed",
                       "negligible": "failed", "at_bound": "warning", "condition": "warning"}
-    assert "stiffness[0] = 2.34e-19 (the plant's 1.2) is negligible" in bad.failed[1].message
+    assert "stiffness[0] = 2.34e-19 (the plant's 1.2) is negligible" in bad.failed[2].message
     # white residuals: ρ ≈ 0 and N effective samples; a fit that did not move is doubtful
     # only when it also fits badly
     noise = rng.standard_normal(y.size)
