@@ -295,10 +295,10 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     causal = options.method == "kalman"
     fused = options.transducer_noise is not None
     motor = log.has_motor_encoder
-    sign_from = "position" if motor else next(iter(encoders))
+    first = next(iter(encoders), "")  # the friction's direction without a motor encoder
 
     def direction(part: Log) -> np.ndarray:
-        return part.position if part.position is not None else part.sensors[sign_from]
+        return part.position if part.position is not None else part.sensors[first]
 
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
     masses = () if options.ext_mass is None else (options.ext_mass,)
