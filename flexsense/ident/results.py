@@ -77,8 +77,9 @@ class IdentificationResult(Record):
         for a friction fitted per direction; per-spring values (``stiffness``,
         ``damping``) are always tuples of length n.
     stderr : mapping
-        Standard errors from the least-squares covariance (white-residual assumption;
-        the residuals of filtered data are correlated, so treat them as optimistic).
+        Standard errors: the sandwich of block scores (valid for the coloured residuals of
+        filtered data), or the white-residual covariance for a log too short for blocks
+        (a note says which; :mod:`.lsq`).
     rms_residual : float
         RMS of the torque residual [N·m].
     fit_percent : float
