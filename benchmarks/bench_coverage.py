@@ -8,7 +8,7 @@ measured in the same run on the same logs.
 
 The current noise is AR(1) (pole 0.95, 20 mA RMS) beside the simulator's white 1 mA.
 Goal: 90–98 % for every parameter. Run: ``python benchmarks/bench_coverage.py [RUNS]``
-(default 200 runs; ≈ 10 minutes).
+(default 200 runs; ≈ 4 minutes).
 """
 
 from __future__ import annotations
