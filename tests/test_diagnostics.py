@@ -57,6 +57,11 @@ def test_a_plant_ten_times_too_heavy_is_not_a_quiet_ok(broadband, cli, tmp_path)
     write_plant(plant, wrong)
     write_log(path, broadband)
     assert {c.name: c.status for c in got.diagnostics.checks}["residual_correlation"] == "failed"
+    # its frequency response, against the log's: measured 10 % off (0.6 % with the right one)
+    frf = {c.name: c for c in got.diagnostics.checks}["frf_agreement"]
+    assert frf.status == "warning" and frf.value > 0.08
+    right = {c.name: c for c in identify_chain_model(TRUE, broadband).diagnostics.checks}
+    assert right["frf_agreement"].status == "ok" and right["frf_agreement"].value < 0.02
     r = cli("identify", "chain", "--plant", plant, path, "--method", "model",
             "--out", tmp_path / "o.toml")
     assert r.code == 4 and "residual_correlation: the residual's lag-1 autocorrelation" in r.err

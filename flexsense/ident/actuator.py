@@ -37,8 +37,9 @@ import numpy as np
 from ..dsp import DEFAULT_CHUNK, mth_of
 from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource, SpooledLog
-from ..plant.parameters import Directional, Plant
+from ..plant.parameters import Actuator, Directional, Plant
 from .diagnostics import diagnose
+from .frf import agreement
 from .lsq import (
     Compressed,
     block_length,
@@ -121,6 +122,15 @@ def _whole(one: _Pass) -> Compressed:
     if one.data is None:  # motor_signal_chunks refuses a log too short to yield a chunk
         raise IdentificationError("the log has no samples left after its edges")
     return one.data
+
+
+def _agreement(actuator: Actuator, run: LogSource) -> float | None:
+    """The identified rigid axis's response against the (first) log's measured one."""
+    part = run[0:min(run.n_samples, QUANTUM_ROWS)]
+    axis = actuator if run.input != "torque" else dataclasses.replace(actuator,
+                                                                      torque_constant=1.0)
+    return agreement(Plant(axis), part.current, part.motor_position("the actuator's fit"),
+                     part.dt, held=part.current_timing == "held")
 
 
 def _same_rig(run: LogSource | Sequence[LogSource]) -> list[LogSource]:
@@ -364,5 +374,6 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                              model=model, condition_number=sol.condition_number,
                              n_parameters=len(names),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
-                                                              if coulomb else ())),
+                                                              if coulomb else ()),
+                             frf_error=_agreement(actuator, lead)),
     )

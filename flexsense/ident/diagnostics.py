@@ -18,6 +18,10 @@ engine) refuses a failed one.
 - ``start_distance``: every free parameter of an iterative fit within 0.1 % of its start
   while the fit explains less than 90 % of the variation (a fit that did not move from a
   wrong start; one that starts right and fits well is fine): a warning.
+- ``frf_agreement``: the median relative error (octaves weighted alike) between the log's
+  measured frequency response and the identified plant's over the excited, coherent bins;
+  above 8 %: a warning (measured on simulated Table I logs: 0.6 % for the chain's fit,
+  2.1 % for the actuator's, 10 % for a chain fitted with inertias 10× off).
 - ``residual_correlation``: the residual's lag-1 autocorrelation ρ and the effective
   samples ``N (1 − ρ)/(1 + ρ)``; fewer than 10 per parameter: a warning (the intervals
   assume more information than the residuals hold); fewer than 2: failed (a single sine
@@ -44,6 +48,7 @@ FIT_FAILED, FIT_WARNING = 0.0, 50.0
 NEGLIGIBLE = 1e-6
 CONDITION_WARNING = 1e8
 START_DISTANCE, START_FIT = 1e-3, 90.0
+FRF_WARNING = 0.08
 EFFECTIVE_PER_PARAMETER, EFFECTIVE_FAILED = 10.0, 2.0
 _MUST_BE_POSITIVE = ("stiffness", "inertias", "inertia")
 _BOUNDED = ("viscous_friction", "coulomb_friction", "damping", "ground_damping")
@@ -125,8 +130,8 @@ def _values(v: Any) -> tuple[float, ...]:
 def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
              measured: np.ndarray | None, model: np.ndarray | None,
              condition_number: float, n_parameters: int,
-             start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = ()
-             ) -> Diagnostics:
+             start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = (),
+             frf_error: float | None = None) -> Diagnostics:
     """The checks of the module notes.
 
     Parameters
@@ -144,6 +149,8 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
         Where an iterative fit started (``start_distance``).
     bounded : tuple of str, optional
         Parameters held at >= 0 by the fit (``at_bound``).
+    frf_error : float, optional
+        :func:`flexsense.ident.frf.agreement` of the identified plant (``frf_agreement``).
 
     Returns
     -------
@@ -211,4 +218,10 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
             checks.append(Check("start_distance", "warning" if still else "ok", moved,
                                 START_DISTANCE, "every parameter is within 0.1 % of its start: "
                                 "the fit did not move; start elsewhere" if still else ""))
+    if frf_error is not None:
+        bad = frf_error > FRF_WARNING
+        checks.append(Check("frf_agreement", "warning" if bad else "ok", frf_error, FRF_WARNING,
+                            f"the identified plant's frequency response is {100 * frf_error:.0f} "
+                            f"% off the log's (median over the excited, coherent bins): check "
+                            f"its structure (flexsense frf)" if bad else ""))
     return Diagnostics(tuple(checks))

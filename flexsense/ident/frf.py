@@ -27,7 +27,8 @@ from ..plant.linear import discretize_state_space, output_matrix, state_matrices
 from ..plant.parameters import Plant
 from ..records import Record
 
-__all__ = ["FrequencyResponse", "frequency_response", "model_response", "MIN_SEGMENT"]
+__all__ = ["FrequencyResponse", "frequency_response", "model_response", "agreement",
+           "MIN_SEGMENT"]
 
 #: Shortest averaging segment [samples]; a log must hold two of them.
 MIN_SEGMENT = 256
@@ -199,3 +200,40 @@ def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None)
         points = 1j * np.asarray(frequency)
     eye = np.eye(a.shape[0])
     return np.array([c @ np.linalg.solve(z * eye - a, b0) for z in points])
+
+
+def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float, *,
+              held: bool = True) -> float | None:
+    """The median relative magnitude error between a log's measured response (H1) and the
+    plant's, over the excited bins with a coherence above :data:`PEAK_COHERENCE`, each bin
+    weighted by 1/ω (every octave alike).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant whose input is the log's (k_t = 1 for a torque).
+    current, position : ndarray, shape (N,)
+    dt : float
+        Sample interval [s].
+    held : bool, optional
+        The input held over each sample (zero-order hold).
+
+    Returns
+    -------
+    float or None
+        None when the log is too short for two segments or no bin qualifies.
+    """
+    try:
+        frf = frequency_response(current, position, 1.0 / dt)
+    except DataError:
+        return None
+    good = frf.excited & (frf.coherence > PEAK_COHERENCE)
+    if not good.any():
+        return None
+    model = model_response(plant, frf.frequency[good], dt=dt if held else None)
+    error = np.abs(np.abs(frf.response[good]) / np.maximum(np.abs(model), 1e-300) - 1)
+    # weights 1/ω: every octave counts alike (linear bins crowd the top, where the motor's
+    # own inertia dominates and any chain fits)
+    order = np.argsort(error)
+    weight = np.cumsum(1.0 / frf.frequency[good][order])
+    return float(error[order][np.searchsorted(weight, 0.5 * weight[-1])])

@@ -65,6 +65,7 @@ from .chain import (
     rigid_mode_report,
 )
 from .diagnostics import diagnose
+from .frf import agreement
 from .levenberg import MAX_ITERATIONS, levenberg_marquardt, refuse_unidentifiable, weighted
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
 from .regressors import MotorSignals, default_bandwidth, motor_signals
@@ -566,4 +567,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                              measured=meas[0], model=meas[0] + raw[0],
                              condition_number=cond, n_parameters=nq + 2 * n,
                              start={f.name: _start_values(f, full, anchor) for f in families
-                                    if f.base is not None}))
+                                    if f.base is not None},
+                             frf_error=None if anchor else agreement(
+                                 dataclasses.replace(plant, chain=fitted), run.current,
+                                 anchor_position, run.dt,
+                                 held=run.current_timing == "held")))
