@@ -305,9 +305,9 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     outputs : sequence of str, optional
         The log's ``position_j`` and ``shaft_torque_j`` columns fitted beside the reflected
         torque (default every one; a sensor far from the free parameters, behind parts the
-        plant knows only roughly, can pull them off: on the Aalto bench the soft shaft came
-        out at 31.4 N·m/rad with every encoder, 34.6 with the two next to it, the
-        transducer's regression 33.4–35.0). Without a motor encoder the first encoder is
+        plant knows only roughly, can pull them off: on run 1 of the Aalto bench the soft
+        shaft came out at 30.6 N·m/rad with every encoder, 33.7 with the two next to it, the
+        transducer's regressions 34.4–35.0). Without a motor encoder the first encoder is
         the anchor whatever this says.
     progress : callable, optional
         Called after each accepted Levenberg–Marquardt iteration with its number and
