@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..excitation import chirp, multisine, prbs
 from ..io import load_plant, log_from_simulation, read_signal, write_log
-from ..io.log import sensor_targets
+from ..io.sensors import sensor_targets
 from ..plant import Measurement, PositionLoop, TorqueProfile, simulate
 from .common import emit_json, positive_float, say
 

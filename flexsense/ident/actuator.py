@@ -124,11 +124,11 @@ def _whole(one: _Pass) -> Compressed:
     return one.data
 
 
-def _agreement(actuator: Actuator, run: LogSource) -> float | None:
-    """The identified rigid axis's response against the (first) log's measured one."""
-    part = run[0:min(run.n_samples, QUANTUM_ROWS)]
-    axis = actuator if run.input != "torque" else dataclasses.replace(actuator,
-                                                                      torque_constant=1.0)
+def _agreement(actuator: Actuator, part: Log) -> float | None:
+    """The identified rigid axis's response against the measured one of ``part`` (the
+    first rows of the first log)."""
+    axis = actuator if part.input != "torque" else dataclasses.replace(actuator,
+                                                                       torque_constant=1.0)
     return agreement(Plant(axis), part.current, part.motor_position("the actuator's fit"),
                      part.dt, held=part.current_timing == "held")
 
@@ -242,8 +242,9 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     nominal = plant.actuator
     bw = default_bandwidth(lead.fs) if bandwidth is None else bandwidth
     quantum_note = ""
+    # the first rows of the first log, read once: the band's quantum and the FRF check
+    sample = lead[0:min(lead.n_samples, QUANTUM_ROWS)]
     if bandwidth is None:  # a coarse encoder: the band from its quantum (errors in variables)
-        sample = lead[0:min(lead.n_samples, QUANTUM_ROWS)]
         eiv, quantum = quantum_bandwidth(sample.motor_position("the actuator's identification"),
                                          lead.dt, bw)
         if eiv < bw:
@@ -375,5 +376,5 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                              n_parameters=len(names),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
-                             frf_error=_agreement(actuator, lead)),
+                             frf_error=_agreement(actuator, sample)),
     )

@@ -46,7 +46,8 @@ import numpy as np
 
 from ..dsp import zero_phase_lowpass
 from ..errors import ConfigError, IdentificationError
-from ..io.log import Log, sensor_targets
+from ..io.log import Log
+from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
 from .anchored import (
     FAMILIES,
@@ -471,11 +472,19 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         x0[m - 1] = target[int(reflected) + slot, 0]
     dof = max(n_out * int(mask.sum()) - nq - 2 * n, 1)
 
+    last: list[tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]] = []
+
     def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Raw residuals (n_out, M) and their Jacobian (n_out, M, nz) at z = [q; x0]."""
+        """Raw residuals (n_out, M) and their Jacobian (n_out, M, nz) at z = [q; x0]; the
+        last point is kept (a pass ends where the next starts, and the result is read
+        where the last pass ended: each costs a whole Jacobian)."""
+        if last and np.array_equal(last[0][0], z):
+            return last[0][1]
         y, jac = fn(z[:nq], z[nq:], u)
         res = (np.asarray(y) - target)[:, mask]
-        return res, np.asarray(jac).reshape(n_out, n_s, -1)[:, mask]
+        out = res, np.asarray(jac).reshape(n_out, n_s, -1)[:, mask]
+        last[:] = [(z.copy(), out)]
+        return out
 
     t0 = _time.perf_counter()
     z = np.concatenate([np.zeros(nq), x0])

@@ -28,8 +28,8 @@ from .kalman import (
     SteadyStateKalman,
     _check,
     _estimate,
-    _ModalRecursion,
 )
+from .modal import ModalRecursion
 
 __all__ = ["rts_smoother", "smoother_chunks", "filter_chunks"]
 
@@ -151,7 +151,7 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
     from_input = np.hstack([ija @ d.gain, -j @ d.b])
     # in reversed time r[m] = s[N−2−m] = J r[m−1] + drive[N−2−m], r[−1] = s[N−1]: the
     # states after each input of a modal recursion started at s[N−1]
-    back = _ModalRecursion(j, np.eye(j.shape[0]))
+    back = ModalRecursion(j, np.eye(j.shape[0]))
     for index in range(len(ranges) - 1, -1, -1):
         a, b = ranges[index]
         if index < len(ranges) - 1:  # the last chunk's x[k|k−1] is still at hand

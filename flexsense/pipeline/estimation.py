@@ -29,7 +29,7 @@ from ..dsp import (
 )
 from ..errors import ConfigError
 from ..io import Log, LogSource
-from ..io.log import sensor_targets
+from ..io.sensors import sensor_targets
 from ..observers import (
     PaperEstimator,
     TorqueModel,
