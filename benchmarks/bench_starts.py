@@ -1,7 +1,9 @@
 """The model fit from a poor start (issue 15, Deliver 1, the global start): starts at 0.2×,
 0.5×, 2× and 5× the true stiffness on the 2-, 3- and 5-mass rigs, broadband and
-rigid-mode logs; the largest errors of k and c and the time per fit, with the grid start
-(now) and without it (before: ``GRID_GAIN`` set to infinity), in the same run.
+rigid-mode logs; the largest errors of k and c and the time per fit, now (the fit to the
+frequency response starts it, the grid is the safety net), with the grid alone
+(``FRF_START_ERROR`` below 0) and with neither (also ``GRID_GAIN`` infinite: the fit before
+issue 15), in the same run, and the ratio of the times now to neither.
 
 Run: ``python benchmarks/bench_starts.py`` (≈ 3 minutes).
 """
@@ -54,20 +56,23 @@ def fit(plant, log, factor):
 
 
 def main() -> None:
-    print("| rig | log | start × k | now: k / c error [%], time | before: k / c error [%], time |")
-    print("|---|---|---|---|---|")
-    gain = model_fit.GRID_GAIN
+    print("| rig | log | start × k | now: k / c error [%], time | grid only | neither | "
+          "time now / neither |")
+    print("|---|---|---|---|---|---|---|")
+    gain, gate = model_fit.GRID_GAIN, model_fit.FRF_START_ERROR
     for name in ("two-mass", "table1", "five-mass"):
         plant = preset(name)
         for kind, log in logs(plant):
             for factor in STARTS:
-                model_fit.GRID_GAIN = gain
-                now, t_now = fit(plant, log, factor)
-                model_fit.GRID_GAIN = math.inf
-                before, t_before = fit(plant, log, factor)
-                print(f"| {name} | {kind} | {factor:g} | {now}, {t_now:.1f} s | "
-                      f"{before}, {t_before:.1f} s |")
-    model_fit.GRID_GAIN = gain
+                cells, times = [], []
+                for grid, frf in ((gain, gate), (gain, -1.0), (math.inf, -1.0)):
+                    model_fit.GRID_GAIN, model_fit.FRF_START_ERROR = grid, frf
+                    text, seconds = fit(plant, log, factor)
+                    cells.append(f"{text}, {seconds:.1f} s")
+                    times.append(seconds)
+                print(f"| {name} | {kind} | {factor:g} | {' | '.join(cells)} | "
+                      f"{times[0] / times[2]:.2f} |")
+    model_fit.GRID_GAIN, model_fit.FRF_START_ERROR = gain, gate
 
 
 if __name__ == "__main__":

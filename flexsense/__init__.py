@@ -36,6 +36,8 @@ if TYPE_CHECKING:
     from .excitation import resonance_bands as resonance_bands
     from .excitation import rigid_excitation as rigid_excitation
     from .ident import IdentificationResult as IdentificationResult
+    from .ident import fit_frequency_response as fit_frequency_response
+    from .ident import frequency_response as frequency_response
     from .ident import identify_actuator as identify_actuator
     from .ident import identify_chain as identify_chain
     from .ident import identify_chain_model as identify_chain_model
@@ -102,6 +104,7 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
     ),
     "ident": (
         "IdentificationResult", "identify_actuator", "identify_chain", "identify_chain_model",
+        "frequency_response", "fit_frequency_response",
     ),
     "observers": (
         "DisturbanceObserver", "ReflectedTorqueObserver", "ChainObserver", "PaperEstimate",

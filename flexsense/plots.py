@@ -120,28 +120,35 @@ def plot_fit(path: str | Path, series: FitSeries, title: str) -> None:
     save_figure(fig, path)
 
 
-def plot_frf(path: str | Path, frf: FrequencyResponse, model: np.ndarray, title: str) -> None:
-    """Bode plot of a measured frequency response with its coherence and the plant's.
+def plot_frf(path: str | Path, frf: FrequencyResponse, models: Mapping[str, np.ndarray],
+             title: str) -> None:
+    """Bode plot of a measured frequency response with its coherence and models' responses.
 
     Parameters
     ----------
     path : path-like
         The PNG to write.
     frf : FrequencyResponse
-    model : ndarray of complex, shape (F,)
-        The plant's response at ``frf.frequency``.
+    models : mapping of str to ndarray of complex, shape (F,)
+        By label (the plant's, the fitted one's): the response at ``frf.frequency``.
     title : str
     """
     plt = require_matplotlib()
     fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     w = frf.frequency
-    a1.loglog(w, np.abs(frf.response), lw=0.8, label=f"measured ({frf.method})")
-    a1.loglog(w, np.abs(model), lw=0.8, ls="--", label="plant")
+    # bins without excitation in grey: there a closed loop's current follows the position
+    # through the controller, and the "response" is the controller's
+    shown = np.where(frf.excited, frf.response, np.nan)
+    a1.loglog(w, np.abs(frf.response), lw=0.6, color="0.8", label="measured, not excited")
+    a1.loglog(w, np.abs(shown), lw=0.8, color="tab:blue", label=f"measured ({frf.method})")
+    a2.semilogx(w, np.angle(frf.response, deg=True), lw=0.6, color="0.8")
+    a2.semilogx(w, np.angle(shown, deg=True), lw=0.8, color="tab:blue")
+    for label, model in models.items():
+        a1.loglog(w, np.abs(model), lw=0.8, ls="--", label=label)
+        a2.semilogx(w, np.angle(model, deg=True), lw=0.8, ls="--")
     a1.set_ylabel("magnitude")
     a1.set_title(title)
     a1.legend(loc="upper right", fontsize=8)
-    a2.semilogx(w, np.angle(frf.response, deg=True), lw=0.8)
-    a2.semilogx(w, np.angle(model, deg=True), lw=0.8, ls="--")
     a2.set_ylabel("phase [deg]")
     a3.semilogx(w, frf.coherence, lw=0.8, color="tab:green")
     a3.set_ylabel("coherence")

@@ -38,9 +38,10 @@ def test_every_result_carries_its_checks_in_the_json(broadband, cli, tmp_path):
     assert r.code == 0, r.err
     diag = json.loads(r.out)["diagnostics"]
     names = [c["name"] for c in diag["checks"]]
-    assert names[:2] == ["fit_variation", "residual_correlation"] and "condition" in names
+    assert names[:3] == ["excitation_lines", "fit_variation", "residual_correlation"]
+    assert "condition" in names and "frf_agreement" in names
     fit = next(c for c in diag["checks"] if c["name"] == "fit_variation")
-    assert fit["status"] == "ok" and fit["value"] > 97.0  # measured 97.9
+    assert fit["status"] == "ok" and fit["value"] > 95.0  # measured 96.5 (band 628 rad/s)
     assert diag["failed"] == [] and "warning:" not in r.err
 
 
@@ -104,3 +105,27 @@ def test_the_checks_against_closed_cases():
         checks = {c.name: c for c in still.checks}
         assert abs(checks["residual_correlation"].value) < 0.1
         assert checks["start_distance"].status == status
+
+
+def test_a_single_frequency_is_refused_by_every_fit(cli, tmp_path):
+    """A 2 Hz sine, open loop for the actuator and in a position loop for the chain: the
+    fits came out right (corrected k −0.14 %, J within 0.1 %) but exactly determined, with
+    nothing in the log to show a wrong model: exit 4 naming excitation_lines, nothing
+    written. A square wave of one frequency has 17 lines and passes."""
+    from flexsense.ident.frf import spectral_lines
+
+    t = np.arange(20_000) / 1000.0
+    sine = 0.3 * np.sin(2 * np.pi * 2.0 * t)
+    assert spectral_lines(sine) == 1 and spectral_lines(np.sign(np.sin(np.pi * t))) > 10
+    chain = log_from_simulation(simulate(TRUE, sine, 1000.0, seed=1, loop=PositionLoop.for_plant(
+        TRUE, velocity_bias=20.0)))[3000:]
+    motor = log_from_simulation(simulate(preset("table1-actuator"), sine, 1000.0, seed=1))
+    write_log(tmp_path / "chain.csv", chain)
+    write_log(tmp_path / "motor.csv", motor)
+    for args in (["chain", "--plant", "table1", tmp_path / "chain.csv", "--method", "corrected"],
+                 ["chain", "--plant", "table1", tmp_path / "chain.csv", "--method", "model"],
+                 ["actuator", "--plant", "table1-actuator", tmp_path / "motor.csv"]):
+        r = cli("identify", *args, "--out", tmp_path / "o.toml")
+        assert r.code == 4 and r.err.startswith("flexsense identify: error: excitation_lines: "
+                                                "the current excites 1 frequency"), r.err
+        assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()

@@ -3,16 +3,20 @@ response against the plant's, coherence, the closed-loop-aware estimate, bad inp
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
+import control
 import numpy as np
 import pytest
 
 from flexsense import PositionLoop, log_from_simulation, multisine, preset, simulate
 from flexsense.errors import DataError
 from flexsense.ident.frf import frequency_response, model_response
+from flexsense.ident.frf_fit import fit_frequency_response
 from flexsense.io import write_log, write_table
 from flexsense.plant import modes
+from flexsense.plant.linear import shaft_torque_row, state_matrices
 
 TRUE = preset("table1")
 
@@ -22,7 +26,13 @@ def closed_loop():
     current = multisine(40.0, 1000.0, 0.3, (1.0, 300.0))
     run = simulate(TRUE, current, 1000.0, seed=1,
                    loop=PositionLoop.for_plant(TRUE, velocity_bias=20.0))
-    return log_from_simulation(run)[3000:], current[3000:]  # past the speed ramp
+    log = log_from_simulation(run, sensors=("position_3", "shaft_torque_1"))
+    return log[3000:], current[3000:]  # past the speed ramp
+
+
+def _scaled(factor):
+    return dataclasses.replace(TRUE, chain=dataclasses.replace(
+        TRUE.chain, stiffness=tuple(factor * k for k in TRUE.chain.stiffness)))
 
 
 def test_the_measured_response_is_the_plant_s(closed_loop):
@@ -31,12 +41,16 @@ def test_the_measured_response_is_the_plant_s(closed_loop):
     0.36 % and the phase to 0.15° (median); the continuous model is off by the hold's half
     sample (8.6° at 300 rad/s). Peak picking at 1.53 rad/s resolution puts the first
     resonance 4.0 % (H1) and 1.2 % (reference) from the first free mode; the heavily
-    damped higher modes show no peak (the parametric fit is the tool for them)."""
+    damped higher modes show no peak (the parametric fit is the tool for them: next test).
+    The coherence exceeds 0.9 on 180 of the 185 excited bins; the five below are the two
+    lowest (1.5 and 3.1 rad/s, inside the position loop's band), one 13 % from the first
+    anti-resonance and two on the first resonance (window leakage of a sharp peak)."""
     log, current = closed_loop
     for reference in (None, current):
         frf = frequency_response(log.current, log.position, log.fs, reference=reference)
         good = frf.excited & (frf.coherence > 0.9)
         assert good.sum() > 150 and np.median(frf.coherence[good]) > 0.999  # of 196 in 1-300
+        assert (frf.excited & (frf.coherence <= 0.9)).sum() <= 6  # measured 5 of 185
         model = model_response(TRUE, frf.frequency, dt=log.dt)
         ratio = frf.response[good] / model[good]
         assert np.median(np.abs(np.abs(ratio) - 1)) < 0.005
@@ -76,3 +90,45 @@ def test_the_command_writes_and_refuses(closed_loop, cli, tmp_path):
 def test_no_content_is_refused():
     with pytest.raises(DataError, match="the input has no content"):
         frequency_response(np.zeros(4096), np.zeros(4096), 1000.0)
+
+
+def test_the_fit_finds_the_modes_from_a_poor_start(closed_loop):
+    """The model fitted to the motor's response (H1 and through the reference), started at
+    0.2× and 5× the stiffness: every free and clamped mode within 0.06 % of the plant's
+    (H1; 0.047 % through the reference), the two starts equal, in about 0.2 s."""
+    log, current = closed_loop
+    for reference in (None, current):
+        frf = {"position": frequency_response(log.current, log.position, log.fs,
+                                              reference=reference)}
+        fits = [fit_frequency_response(_scaled(f), frf, log.dt) for f in (0.2, 5.0)]
+        for fit in fits:
+            assert fit.is_usable and fit.n_bins > 150
+            assert np.abs(np.array(fit.resonances) / modes(TRUE).omega - 1).max() < 0.002
+            clamped = modes(TRUE, boundary="clamped").omega
+            assert np.abs(np.array(fit.anti_resonances) / clamped - 1).max() < 0.002
+            assert fit.magnitude_error < 0.01  # measured 0.35 % (H1)
+        assert fits[0].parameters["stiffness"] == pytest.approx(fits[1].parameters["stiffness"],
+                                                                rel=1e-6)
+
+
+def test_every_sensor_s_response_and_the_per_spring_fit(closed_loop):
+    """The responses to an encoder on mass 3 and a transducer on spring 1 are the plant's
+    (python-control's zero-order-hold discretization as the oracle, to 1e-9); with the
+    motor's, they tell the springs apart: per spring from 5× off, k within 0.98 % and c
+    within 4.4 % (H1)."""
+    log, _ = closed_loop
+    a, b = state_matrices(TRUE)
+    w = np.array([10.0, 60.0, 200.0])
+    for name, row in (("position_3", np.eye(a.shape[0])[3]),
+                      ("shaft_torque_1", shaft_torque_row(TRUE, 1))):
+        oracle = control.c2d(control.ss(a, b[:, :1], row[None, :], 0.0), log.dt, "zoh")
+        want = np.array([complex(oracle(np.exp(1j * x * log.dt))) for x in w])
+        got = model_response(TRUE, w, dt=log.dt, output=name)
+        assert np.abs(got / want - 1).max() < 1e-9
+    responses = {name: frequency_response(log.current, column, log.fs) for name, column in
+                 (("position", log.position), ("position_3", log.sensors["position_3"]),
+                  ("shaft_torque_1", log.sensors["shaft_torque_1"]))}
+    fit = fit_frequency_response(_scaled(5.0), responses, log.dt, per_spring=True)
+    k = np.array(fit.parameters["stiffness"]) / np.array(TRUE.chain.stiffness) - 1
+    c = np.array(fit.parameters["damping"]) / np.array(TRUE.chain.damping) - 1
+    assert fit.is_usable and np.abs(k).max() < 0.015 and np.abs(c).max() < 0.06

@@ -233,8 +233,9 @@ def test_validate_shows_the_friction_per_direction(cli, tmp_path):
 
 def test_the_chain_fit_uses_the_actuator_s_friction_per_direction():
     """The reflected torque of the chain fits takes B_m± and F_c± on the actuator fit's
-    regressors. Broadband run at 80 rad/s: measured k −0.026 %, c −0.0003 % (with the
-    means: k −0.035 %, c +0.23 %)."""
+    regressors. Broadband run at 80 rad/s: measured k −0.012 %, c −0.098 % ± 0.055 % (the
+    band is the log's 628 rad/s since the start no longer sets it; at the old 489 rad/s
+    c −0.019 %; with the means: k −0.035 %, c +0.23 %)."""
     from flexsense import identify_chain_model
     from flexsense.plant import starting_guess
 
@@ -243,7 +244,7 @@ def test_the_chain_fit_uses_the_actuator_s_friction_per_direction():
                    loop=PositionLoop.for_plant(true, velocity_bias=80.0))
     got = identify_chain_model(starting_guess(true), log_from_simulation(run)[3000:]).parameters
     assert got["stiffness"][0] == pytest.approx(1.2, rel=5e-4)
-    assert got["damping"][0] == pytest.approx(0.004, rel=5e-4)
+    assert got["damping"][0] == pytest.approx(0.004, rel=2e-3)  # 3.6 standard errors
 
 
 def test_a_friction_given_twice_in_a_plant_file_is_one_line(cli, tmp_path):

@@ -102,11 +102,12 @@ def test_ground_damping_is_identified_where_the_sensors_determine_it(real_log, c
 
 
 def test_the_inertias_can_be_free(real_log):
-    """Started 30 % heavy: one scale on the inertias, measured 0.037 % (k 0.01 %)."""
+    """Started 30 % heavy: one scale on the inertias, measured 0.117 % (k 0.0007 %; 0.037 %
+    when the band followed the start's resonances, 489 rad/s, rather than the log's 628)."""
     start = _half(TRUE, inertias=tuple(1.3 * j for j in TRUE.chain.inertias))
     got = identify_chain_model(start, _without(real_log, "position_3", "shaft_torque_2"),
                                free=("stiffness", "damping", "inertias"))
-    assert _errors(got, TRUE, "inertias").max() < 1e-3
+    assert _errors(got, TRUE, "inertias").max() < 2e-3
     assert _errors(got, TRUE, "stiffness").max() < 1e-3
 
 
@@ -173,6 +174,10 @@ def test_one_spring_alone_and_a_log_without_a_motor_encoder(real_log, cli, tmp_p
     assert doc["parameters"]["stiffness"][0] == 0.6  # upstream of the anchor: as given
     assert doc["parameters"]["stiffness"][1:] == pytest.approx([1.2, 1.2], rel=3e-3)
     assert any("anchored at the encoder of mass 1" in n for n in doc["notes"])
+    # the frequency response from the current to the anchor's encoder checks the whole
+    # plant: spring 1, upstream and taken as given at half its value, makes it wrong
+    frf = next(c for c in doc["diagnostics"]["checks"] if c["name"] == "frf_agreement")
+    assert frf["status"] == "warning" and "warning: frf_agreement" in r.err
     r = cli("identify", "chain", "--plant", plant, path, "--method", "model",
             "--free", "stiffness_1")
     assert r.code == 4 and "stiffness_1: it is upstream of the first encoder" in r.err

@@ -14,6 +14,7 @@ from ..errors import FlexsenseError
 from ..io.log import Log, read_log
 from ..io.merge import JoinSpec, ResampleSpec
 from ..io.spooled import LogSource, SpooledLog, open_log
+from ..io.window import Window
 
 SCHEMA_VERSION = 1
 
@@ -133,6 +134,13 @@ def argparse_type(name: str, parse: Callable[[str], Any]) -> Callable[[str], Any
 
     wrapped.__name__ = name
     return wrapped
+
+
+def add_window_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--window T0:T1`` (:class:`flexsense.io.Window`): the rows ``what`` uses."""
+    parser.add_argument("--window", type=argparse_type("window", Window.parse), default=None,
+                        metavar="T0:T1", help=f"{what} the rows whose time (the log's own time "
+                        f"column) lies in [T0, T1] seconds")
 
 
 def add_plot_option(parser: argparse.ArgumentParser, what: str) -> None:

@@ -9,14 +9,14 @@ from types import ModuleType
 from ..errors import ConfigError
 from ..ident import DEFAULT_FREE, FREE_PARAMETERS, IdentificationResult, parse_free
 from ..ident.model import MAX_ITERATIONS
-from ..io import LogSource, Window, load_plant, windowed, write_plant
+from ..io import LogSource, load_plant, windowed, write_plant
 from ..pipeline import IdentifyOptions, identify_log
 from ..plant import Directional
 from .common import (
     ProgressBar,
     add_log_options,
     add_plot_option,
-    argparse_type,
+    add_window_option,
     describe_preparation,
     emit_json,
     load_plots,
@@ -71,11 +71,11 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
-    p.add_argument("--window", type=argparse_type("window", Window.parse), default=None,
-                   metavar="T0:T1", help="fit the rows whose time (the log's own time column) "
-                   "lies in [T0, T1] seconds")
+    add_window_option(p, "fit")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
-                   help="zero-phase low-pass of the regressors [rad/s] (default fs/10)")
+                   help="zero-phase low-pass of the regressors [rad/s] (default from the log: "
+                   "fs/10, lowered where the encoder's quantum would dominate the acceleration "
+                   "(actuator) or to 2.5x the current's content (model))")
     p.add_argument("--current-timing", choices=("held", "sampled"), default=None,
                    help="'held': current k is applied over [t_k, t_k+1) (drives, flexsense's "
                    "simulator); 'sampled': measured at t_k together with the position "

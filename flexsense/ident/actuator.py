@@ -39,7 +39,7 @@ from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource, SpooledLog
 from ..plant.parameters import Actuator, Directional, Plant
 from .diagnostics import diagnose
-from .frf import agreement
+from .frf import agreement, spectral_lines
 from .lsq import (
     Compressed,
     block_length,
@@ -376,5 +376,6 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                              n_parameters=len(names),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
-                             frf_error=_agreement(actuator, sample)),
+                             frf_error=_agreement(actuator, sample),
+                             excitation=(spectral_lines(sample.current), 3 if asymmetric else 2)),
     )

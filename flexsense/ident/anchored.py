@@ -25,7 +25,7 @@ import numpy as np
 
 from ..plant.parameters import Chain
 
-__all__ = ["Family", "FAMILIES", "chain_outputs", "interpolated", "midpoints", "substeps_for",
+__all__ = ["Family", "FAMILIES", "family_values", "chain_outputs", "interpolated", "midpoints", "substeps_for",
            "fastest_mode"]
 
 #: The chain's parameter families, in the order of the fit's unknowns.
@@ -57,6 +57,33 @@ class Family:
     def size(self) -> int:
         """Free log-scales nq (0 when known)."""
         return 0 if self.base is None else self.base.shape[1]
+
+
+def family_values(families: Sequence[Family], q: ca.SX) -> dict[str, ca.SX]:
+    """Each family's values as CasADi expressions of the log-scales ``q`` (in
+    ``families``' order): ``base @ exp(q)`` on the elements a free family moves, its known
+    values elsewhere.
+
+    Parameters
+    ----------
+    families : sequence of Family
+    q : casadi.SX, shape (nq, 1)
+
+    Returns
+    -------
+    dict of str to casadi.SX
+        By family name, each shape (n, 1).
+    """
+    values: dict[str, ca.SX] = {}
+    at = 0
+    for f in families:
+        if f.base is None:
+            values[f.name] = ca.SX(ca.DM(f.values))
+        else:
+            fixed = np.where(np.any(f.base != 0, axis=1), 0.0, f.values)
+            values[f.name] = ca.DM(fixed) + ca.DM(f.base) @ ca.exp(q[at:at + f.size])
+            at += f.size
+    return values
 
 
 def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Family], *,
@@ -103,16 +130,7 @@ def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Fa
     ratios = np.asarray(chain.gear_ratios)
     inv_reach = 1.0 / np.cumprod(ratios)  # 1 / R_i (all 1 without gears)
     q = ca.SX.sym("q", sum(f.size for f in families))
-    values: dict[str, ca.SX] = {}
-    at = 0
-    for f in families:
-        if f.base is None:
-            values[f.name] = ca.SX(ca.DM(f.values))
-        else:
-            # the elements the free directions move, on top of the others' known values
-            fixed = np.where(np.any(f.base != 0, axis=1), 0.0, f.values)
-            values[f.name] = ca.DM(fixed) + ca.DM(f.base) @ ca.exp(q[at:at + f.size])
-            at += f.size
+    values = family_values(families, q)
     k, c, g, j = (values[name] for name in FAMILIES)
     x = ca.SX.sym("x", 2 * n)
     n_in = 1 + ground + len(torques)

@@ -60,7 +60,8 @@ from ..io.log import Log
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
-from .diagnostics import diagnose
+from .diagnostics import diagnose, frf_check
+from .frf import agreement, spectral_lines
 from .lsq import (
     LeastSquaresSolution,
     block_length,
@@ -241,7 +242,14 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
         report = rigid_mode_report(plant, reflected_torque(plant, wide), wide.dt)
         _refuse_resonant(report)
     sig = motor_signals(run, default if bandwidth is None else bandwidth)
-    return rigid_fit(plant, sig, method=method, highpass=highpass)
+    result = rigid_fit(plant, sig, method=method, highpass=highpass)
+    # the identified plant's response against the log's (catches a wrong inertia profile)
+    error = agreement(result.plant, run.current, run.motor_position("the chain's fit"), run.dt,
+                      held=run.current_timing == "held")
+    if error is None:
+        return result
+    return dataclasses.replace(result, diagnostics=result.diagnostics.with_check(
+        frf_check(error)))
 
 
 def require_free_chain(plant: Plant, *, gears: bool = False, ground: bool = False) -> None:
@@ -508,4 +516,5 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
                              measured=resid[keep, 2],
                              model=resid[keep, :2] @ sol.x,
                              condition_number=sol.condition_number, n_parameters=4,
-                             bounded=("damping",)))
+                             bounded=("damping",),
+                             excitation=(spectral_lines(sig.current), 2)))

@@ -22,6 +22,11 @@ engine) refuses a failed one.
   measured frequency response and the identified plant's over the excited, coherent bins;
   above 8 %: a warning (measured on simulated Table I logs: 0.6 % for the chain's fit,
   2.1 % for the actuator's, 10 % for a chain fitted with inertias 10× off).
+- ``excitation_lines``: the frequencies the input excites independently
+  (:func:`flexsense.ident.frf.spectral_lines`), each two equations for the linear part of
+  the model (J_m and B_m; k and c): when they give no more equations than that part has
+  parameters, the fit is exactly determined at best and nothing in the log could show the
+  model wrong: failed (a single sine: 1 line for 2 parameters).
 - ``residual_correlation``: the residual's lag-1 autocorrelation ρ and the effective
   samples ``N (1 − ρ)/(1 + ρ)``; fewer than 10 per parameter: a warning (the intervals
   assume more information than the residuals hold); fewer than 2: failed (a single sine
@@ -40,7 +45,7 @@ import numpy as np
 
 from ..records import Record, plain
 
-__all__ = ["Check", "Diagnostics", "diagnose", "STATUSES"]
+__all__ = ["Check", "Diagnostics", "diagnose", "frf_check", "STATUSES"]
 
 STATUSES = ("ok", "warning", "failed")
 #: The limits of the checks (module notes).
@@ -108,6 +113,19 @@ class Diagnostics(Record):
         """The doubtful checks."""
         return tuple(c for c in self.checks if c.status == "warning")
 
+    def with_check(self, check: Check) -> Diagnostics:
+        """These checks and one more.
+
+        Parameters
+        ----------
+        check : Check
+
+        Returns
+        -------
+        Diagnostics
+        """
+        return Diagnostics(self.checks + (check,))
+
     def to_dict(self) -> dict[str, Any]:
         """The JSON ``diagnostics`` object: every check, and the names of the failed and
         doubtful ones.
@@ -131,7 +149,8 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
              measured: np.ndarray | None, model: np.ndarray | None,
              condition_number: float, n_parameters: int,
              start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = (),
-             frf_error: float | None = None) -> Diagnostics:
+             frf_error: float | None = None,
+             excitation: tuple[int, int] | None = None) -> Diagnostics:
     """The checks of the module notes.
 
     Parameters
@@ -151,12 +170,24 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
         Parameters held at >= 0 by the fit (``at_bound``).
     frf_error : float, optional
         :func:`flexsense.ident.frf.agreement` of the identified plant (``frf_agreement``).
+    excitation : (int, int), optional
+        The input's :func:`flexsense.ident.frf.spectral_lines` and the fit's dynamic
+        parameters (``excitation_lines``).
 
     Returns
     -------
     Diagnostics
     """
     checks = []
+    if excitation is not None:
+        lines, dynamic = excitation
+        short = 2 * lines <= dynamic
+        checks.append(Check(
+            "excitation_lines", "failed" if short else "ok", float(lines), dynamic / 2,
+            f"the current excites {lines} frequenc{'y' if lines == 1 else 'ies'}: "
+            f"{2 * lines} equations for {dynamic} dynamic parameters, nothing to check the "
+            f"model by; excite more frequencies (a multisine or a broadband signal: flexsense "
+            f"excite)" if short else ""))
     fit = math.nan
     if measured is not None and model is not None and measured.size > 1:
         r = measured - model
@@ -219,9 +250,24 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
                                 START_DISTANCE, "every parameter is within 0.1 % of its start: "
                                 "the fit did not move; start elsewhere" if still else ""))
     if frf_error is not None:
-        bad = frf_error > FRF_WARNING
-        checks.append(Check("frf_agreement", "warning" if bad else "ok", frf_error, FRF_WARNING,
-                            f"the identified plant's frequency response is {100 * frf_error:.0f} "
-                            f"% off the log's (median over the excited, coherent bins): check "
-                            f"its structure (flexsense frf)" if bad else ""))
+        checks.append(frf_check(frf_error))
     return Diagnostics(tuple(checks))
+
+
+def frf_check(error: float) -> Check:
+    """The ``frf_agreement`` check of an agreement error (module notes).
+
+    Parameters
+    ----------
+    error : float
+        :func:`flexsense.ident.frf.agreement` of the identified plant.
+
+    Returns
+    -------
+    Check
+    """
+    bad = error > FRF_WARNING
+    return Check("frf_agreement", "warning" if bad else "ok", error, FRF_WARNING,
+                 f"the identified plant's frequency response is {100 * error:.0f} % off the "
+                 f"log's (median over the excited, coherent bins): check its structure "
+                 f"(flexsense frf)" if bad else "")

@@ -22,13 +22,18 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.signal
 
-from ..errors import DataError
-from ..plant.linear import discretize_state_space, output_matrix, state_matrices
+from ..errors import ConfigError, DataError
+from ..plant.linear import (
+    discretize_state_space,
+    output_matrix,
+    shaft_torque_row,
+    state_matrices,
+)
 from ..plant.parameters import Plant
 from ..records import Record
 
 __all__ = ["FrequencyResponse", "frequency_response", "model_response", "agreement",
-           "MIN_SEGMENT"]
+           "weighted_median", "spectral_lines", "MIN_SEGMENT"]
 
 #: Shortest averaging segment [samples]; a log must hold two of them.
 MIN_SEGMENT = 256
@@ -38,6 +43,8 @@ PEAK_COHERENCE = 0.9
 PROMINENCE = 1.0
 #: A bin is excited when the input's spectral density is at least this fraction of its top.
 EXCITED_FRACTION = 1e-3
+#: Bins of a sine's main lobe in a Hann-windowed periodogram (:func:`spectral_lines`).
+LINE_BINS = 4
 
 
 @dataclass(frozen=True)
@@ -171,9 +178,47 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
                              _extrema(freq, level, good, 1.0), _extrema(freq, level, good, -1.0))
 
 
-def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None) -> np.ndarray:
+def spectral_lines(u: np.ndarray) -> int:
+    """How many frequencies a signal excites independently: the runs of its Hann-windowed
+    periodogram (trend removed, at the log's whole resolution) at least
+    :data:`EXCITED_FRACTION` of its top, a run counting once per :data:`LINE_BINS` bins.
+
+    Each line gives a linear model two equations (a magnitude and a phase): a single sine
+    counts 1, a square wave's harmonics 17 (20 s at 1 kHz), a 1–300 rad/s multisine over
+    200.
+
+    Parameters
+    ----------
+    u : ndarray, shape (N,)
+
+    Returns
+    -------
+    int
+        0 for a constant signal.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense.ident.frf import spectral_lines
+    >>> t = np.arange(10000) / 1000.0
+    >>> spectral_lines(np.sin(2 * np.pi * 3 * t)), spectral_lines(np.sign(np.sin(np.pi * t))) > 5
+    (1, True)
+    """
+    x = scipy.signal.detrend(np.asarray(u, dtype=float))
+    power = np.abs(np.fft.rfft(x * np.hanning(x.size)))[1:] ** 2
+    top = float(power.max()) if power.size else 0.0
+    if not top > 0:
+        return 0
+    on = np.concatenate([[0], (power >= EXCITED_FRACTION * top).astype(int), [0]])
+    edges = np.flatnonzero(np.diff(on))
+    widths = edges[1::2] - edges[::2]
+    return int(np.sum(np.maximum(1, widths // LINE_BINS)))
+
+
+def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None, *,
+                   output: str = "position") -> np.ndarray:
     """The plant's response from the motor's input (current; a torque for a plant with
-    k_t = 1) to its position, at ``frequency`` [rad/s]: continuous, or — given ``dt`` — of
+    k_t = 1) to an output, at ``frequency`` [rad/s]: continuous, or — given ``dt`` — of
     the input held over each sample (zero-order hold, as a drive applies it: half a sample
     of delay is 8.6° at 300 rad/s and 1 kHz).
 
@@ -184,13 +229,32 @@ def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None)
         [rad/s], > 0.
     dt : float, optional
         Sample interval [s] of a held input.
+    output : str, optional
+        ``position`` (the motor's; default), ``position_j`` (chain mass j) or
+        ``shaft_torque_j`` (spring j).
 
     Returns
     -------
     ndarray of complex, shape (F,)
+
+    Raises
+    ------
+    ConfigError
+        An output the plant does not have.
     """
     a, b = state_matrices(plant)
-    c = output_matrix(plant)[0]
+    kind, _, index = output.rpartition("_")
+    n = plant.n_masses
+    if output == "position":
+        c = output_matrix(plant)[0]
+    elif kind == "position" and index.isdigit() and 1 <= int(index) <= n:
+        c = np.zeros(a.shape[0])
+        c[int(index)] = 1.0
+    elif kind == "shaft_torque" and index.isdigit():
+        c = shaft_torque_row(plant, int(index))
+    else:
+        raise ConfigError(f"output: expected position, position_j or shaft_torque_j with j "
+                          f"in 1..{n}, found {output!r}")
     b0 = b[:, 0]
     if dt is not None:
         a, bd = discretize_state_space(a, b[:, :1], dt)
@@ -202,8 +266,25 @@ def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None)
     return np.array([c @ np.linalg.solve(z * eye - a, b0) for z in points])
 
 
+def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
+    """The median of ``values`` with ``weights`` (the value at half the total weight).
+
+    Parameters
+    ----------
+    values, weights : ndarray, shape (F,)
+        ``weights`` > 0.
+
+    Returns
+    -------
+    float
+    """
+    order = np.argsort(values)
+    cum = np.cumsum(np.asarray(weights)[order])
+    return float(np.asarray(values)[order][np.searchsorted(cum, 0.5 * cum[-1])])
+
+
 def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float, *,
-              held: bool = True) -> float | None:
+              held: bool = True, output: str = "position") -> float | None:
     """The median relative magnitude error between a log's measured response (H1) and the
     plant's, over the excited bins with a coherence above :data:`PEAK_COHERENCE`, each bin
     weighted by 1/ω (every octave alike).
@@ -217,6 +298,8 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
         Sample interval [s].
     held : bool, optional
         The input held over each sample (zero-order hold).
+    output : str, optional
+        Whose position ``position`` is (:func:`model_response`; default the motor's).
 
     Returns
     -------
@@ -230,10 +313,9 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     good = frf.excited & (frf.coherence > PEAK_COHERENCE)
     if not good.any():
         return None
-    model = model_response(plant, frf.frequency[good], dt=dt if held else None)
+    model = model_response(plant, frf.frequency[good], dt=dt if held else None,
+                           output=output)
     error = np.abs(np.abs(frf.response[good]) / np.maximum(np.abs(model), 1e-300) - 1)
     # weights 1/ω: every octave counts alike (linear bins crowd the top, where the motor's
     # own inertia dominates and any chain fits)
-    order = np.argsort(error)
-    weight = np.cumsum(1.0 / frf.frequency[good][order])
-    return float(error[order][np.searchsorted(weight, 0.5 * weight[-1])])
+    return weighted_median(error, 1.0 / frf.frequency[good])

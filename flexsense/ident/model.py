@@ -21,8 +21,19 @@ The unknowns (``free``) are log-scales of ``stiffness``, ``damping`` and, on req
 ``per_spring``: one per spring or mass; ``stiffness_3``: that spring alone), so they stay
 positive, plus the initial twist state; the other parameters are taken from the plant as
 known. Levenberg–Marquardt (:mod:`.levenberg`) on CasADi's forward-mode derivatives finds
-them, started from the ``corrected`` fit when the log allows it and from the plant file's
-values otherwise. The reflected torque is fitted alone first (the smoothest cost surface:
+them, started from the ``corrected`` fit on a rigid-mode log, from the fit of the model to
+the log's frequency responses (:mod:`.frf_fit`, itself started from a grid: no good guess
+needed) on a log that excites the resonances, and from the plant file's values when
+neither applies; a grid of uniform stiffness scales is the safety net that replaces any of
+these starts when it fits the log at least :data:`GRID_GAIN` times better. The low-pass
+band comes from the log alone — 2.5× the frequency below which 99.9 % of the current's
+energy lies, at most fs/10 — never from the starting parameters (it used to follow the
+start's top resonance, so two starts filtered the log differently). The actuator's bound
+from the encoder's quantum (:func:`.regressors.quantum_bandwidth`) is not applied: the
+chain filters the noise of its input acceleration above its resonances and the outputs are
+not differentiated, while that bound would cut into the resonances (on the Aalto bench it
+gives 232 rad/s and leaves the soft shaft's damping undetermined). The
+reflected torque is fitted alone first (the smoothest cost surface:
 with every output at once, a start at half the stiffness was measured to stall at k_3
 +45,000 %); then every output, each weighted by the inverse of its own residual RMS,
 re-estimated until the weights settle (maximum likelihood with an unknown noise level per
@@ -38,19 +49,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 import time as _time
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from ..dsp import zero_phase_lowpass
-from ..errors import ConfigError, IdentificationError
+from ..errors import ConfigError, DataError, IdentificationError
 from ..io.log import Log
 from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
 from .anchored import (
-    FAMILIES,
     Family,
     chain_outputs,
     fastest_mode,
@@ -66,19 +75,26 @@ from .chain import (
     rigid_mode_report,
 )
 from .diagnostics import diagnose
-from .frf import agreement
+from .frf import agreement, frequency_response, spectral_lines
+from .frf_fit import fit_frequency_response
 from .levenberg import MAX_ITERATIONS, levenberg_marquardt, refuse_unidentifiable, weighted
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
+from .unknowns import (
+    DEFAULT_FREE,
+    FREE_PARAMETERS,
+    estimates_of,
+    families_for,
+    free_elements,
+    parse_free,
+    scaled,
+    start_values,
+)
 
 __all__ = ["identify_chain_model", "midpoints", "parse_free", "FREE_PARAMETERS", "DEFAULT_FREE",
            "MAX_ITERATIONS"]
 
-#: Chain parameters the model fit can estimate (``--free``; ``name_i`` for one element),
-#: and those it estimates by default.
-FREE_PARAMETERS = FAMILIES
-DEFAULT_FREE = ("stiffness", "damping")
 #: Passes of output re-weighting at most (several outputs only).
 _MAX_PASSES = 4
 #: The weights have settled when none moves by more than this fraction.
@@ -94,110 +110,13 @@ _STANDSTILL_FRACTION = 0.02
 #: stable to ω h ≈ 2.8; the grid stays below this.
 GRID_POINTS = 21
 GRID_GAIN = 2.0
+#: The fit to the frequency response starts the output-error fit when its median magnitude
+#: error is at most this.
+FRF_START_ERROR = 0.2
 RK4_STABLE = 2.5
-#: Floor of the starting damping relative to the stiffness (log c needs c > 0).
-_MIN_DAMPING_RATIO = 1e-6
-_FREE_NAME = re.compile(r"^(stiffness|damping|ground_damping|inertias)(?:_(\d+))?$")
 _QUANTITY = {"reflected_torque": "reflected torque [N m]"}
 _SINGULAR = {"stiffness": "stiffness", "damping": "damping",
              "ground_damping": "ground_damping", "inertias": "inertia"}
-
-
-def parse_free(names: str | Sequence[str]) -> tuple[str, ...]:
-    """The ``--free`` list checked: names of :data:`FREE_PARAMETERS` (a whole family) or
-    ``name_i`` (element i, 1-based, alone), each once.
-
-    Parameters
-    ----------
-    names : str or sequence of str
-        ``"stiffness,damping"``, ``"stiffness_3,damping_3"`` or a list.
-
-    Returns
-    -------
-    tuple of str
-        In :data:`FREE_PARAMETERS` order, elements by index.
-
-    Raises
-    ------
-    ConfigError
-        An unknown or repeated name, a family given whole and by element, or an empty list.
-    """
-    items = [s.strip() for s in names.split(",")] if isinstance(names, str) else list(names)
-    if not items or any(not isinstance(s, str) for s in items):
-        raise ConfigError(f"free: expected a list of {', '.join(FREE_PARAMETERS)}, found "
-                          f"{names!r}")
-    keys = []
-    for s in items:
-        name, index = _split(s)
-        keys.append((FREE_PARAMETERS.index(name), index, s))
-    if len(set(items)) != len(items):
-        raise ConfigError(f"free: each name once, found {items!r}")
-    whole = {k[0] for k in keys if k[1] == 0}
-    for rank, index, s in keys:
-        if index and rank in whole:
-            raise ConfigError(f"free: {s!r} and {FREE_PARAMETERS[rank]!r} both given; "
-                              f"name the whole family or its elements")
-    return tuple(name for *_, name in sorted(keys))
-
-
-def _split(name: str) -> tuple[str, int]:
-    """``"stiffness_3"`` → ("stiffness", 3); a whole family → (family, 0)."""
-    match = _FREE_NAME.match(name)
-    if match is None or (match.group(2) is not None and int(match.group(2)) < 1):
-        extra = (" (the Coulomb friction to the frame is taken from the plant; the model "
-                 "fit does not estimate it)" if name.startswith("ground_coulomb") else "")
-        raise ConfigError(f"free: expected names among {', '.join(FREE_PARAMETERS)} (or "
-                          f"name_i for element i), found {name!r}{extra}")
-    return match.group(1), 0 if match.group(2) is None else int(match.group(2))
-
-
-def _free_elements(free: tuple[str, ...], n: int, anchor: int, per_spring: bool
-                   ) -> dict[str, list[list[int]]]:
-    """Family → its free directions, each a list of 0-based elements of the anchored chain
-    (masses and springs ``anchor+1..n``) that one log-scale moves together."""
-    out: dict[str, list[list[int]]] = {}
-    for name in free:
-        family, index = _split(name)
-        if not index:
-            own = list(range(n - anchor))
-            out[family] = [[i] for i in own] if per_spring else [own]
-            continue
-        if index > n:
-            raise ConfigError(f"free: {name!r}: the chain has {n} "
-                              f"{'masses' if family in ('inertias', 'ground_damping') else 'springs'}")
-        if index <= anchor:
-            raise IdentificationError(
-                f"the log does not determine {name}: it is upstream of the first encoder (mass "
-                f"{anchor}), and the log has no motor encoder")
-        out.setdefault(family, []).append([index - anchor - 1])
-    return out
-
-
-def _families(plant: Plant, start: Chain, free: dict[str, list[list[int]]]) -> list[Family]:
-    """The four families of the anchored chain ``start`` with their starting values."""
-    k0 = np.asarray(start.stiffness)
-    start_values = {
-        "stiffness": k0,
-        "damping": np.maximum(np.asarray(start.damping), _MIN_DAMPING_RATIO * k0),
-        "ground_damping": np.asarray(start.ground_damping),
-        "inertias": np.asarray(start.inertias),
-    }
-    if "ground_damping" in free and not np.all(start_values["ground_damping"] > 0):
-        # log g needs g > 0: start where unknown at the motor's own viscous friction
-        b_m = plant.actuator.viscous.mean
-        floor = b_m if b_m > 0 else float(_MIN_DAMPING_RATIO * k0.mean())
-        start_values["ground_damping"] = np.where(start_values["ground_damping"] > 0,
-                                                  start_values["ground_damping"], floor)
-    out = []
-    for name in FREE_PARAMETERS:
-        v = start_values[name]
-        base = None
-        if name in free:
-            base = np.zeros((v.size, len(free[name])))
-            for j, elements in enumerate(free[name]):
-                base[elements, j] = v[elements]
-        out.append(Family(name, v, base))
-    return out
 
 
 def _filtered(x: np.ndarray, sig: MotorSignals) -> np.ndarray:
@@ -214,14 +133,30 @@ def _sliced(chain: Chain, anchor: int) -> Chain:
                  ground_coulomb=chain.ground_coulomb[anchor:])
 
 
-def _scaled(families: list[Family], scale: float) -> np.ndarray:
-    """Log-parameters with every free stiffness × ``scale`` and damping × √scale (the
-    damping ratios kept)."""
-    q = []
-    for f in families:
-        step = {"stiffness": 1.0, "damping": 0.5}.get(f.name, 0.0) * math.log(scale)
-        q += [step] * f.size
-    return np.array(q)
+def _frf_start(plant: Plant, run: Log, positions: Sequence[int], shafts: Sequence[int],
+               free: tuple[str, ...], per_spring: bool) -> tuple[Chain, str]:
+    """The chain fitted to the log's frequency responses (:mod:`.frf_fit`: from the current
+    to the motor's position and to each fitted sensor), and a note; the plant's chain
+    where that fit is not good enough to start from."""
+    chain = require_chain(plant, "the frequency-response start")
+    columns = {"position": run.motor_position("the frequency-response start")}
+    columns.update({f"position_{m}": run.sensors[f"position_{m}"] for m in positions})
+    columns.update({f"shaft_torque_{s}": run.sensors[f"shaft_torque_{s}"] for s in shafts})
+    try:
+        responses = {name: frequency_response(run.current, y, run.fs)
+                     for name, y in columns.items()}
+        fit = fit_frequency_response(plant, responses, run.dt,
+                                     held=run.current_timing == "held", free=free,
+                                     per_spring=per_spring)
+    except (DataError, IdentificationError) as exc:
+        return chain, f"the frequency response gives no start ({exc})"
+    if not fit.is_usable or fit.magnitude_error > FRF_START_ERROR:
+        return chain, (f"the frequency response gives no start (its fit {fit.status}, "
+                       f"magnitude error {100 * fit.magnitude_error:.3g} %)")
+    top = require_chain(fit.plant, "the frequency-response start")
+    return top, (f"started from the fit to the frequency response ({fit.n_bins} bins, "
+                 f"{fit.band[0]:.3g}–{fit.band[1]:.3g} rad/s, magnitude error "
+                 f"{100 * fit.magnitude_error:.3g} %)")
 
 
 def _grid_start(simulate_only: Callable[..., object], families: list[Family], z: np.ndarray,
@@ -235,7 +170,7 @@ def _grid_start(simulate_only: Callable[..., object], families: list[Family], z:
     top = min(10.0, (RK4_STABLE / max(omega_h, 1e-12)) ** 2)
 
     def cost(scale: float) -> float:
-        y = np.asarray(simulate_only(_scaled(families, scale), z[nq:], u))
+        y = np.asarray(simulate_only(scaled(families, scale), z[nq:], u))
         r = (y - target)[:, mask] * weights[:, None]
         value = float(np.sum(r * r))
         return value if math.isfinite(value) else math.inf
@@ -247,34 +182,6 @@ def _grid_start(simulate_only: Callable[..., object], families: list[Family], z:
     if costs[best] * GRID_GAIN < base:
         return float(grid[best]), base / costs[best]
     return 1.0, 1.0
-
-
-def _estimates(families: list[Family], z: np.ndarray, sq: np.ndarray, full: Chain,
-               anchor: int) -> tuple[dict[str, tuple[float, ...]], dict[str, tuple[float, ...]]]:
-    """Each free family over the whole chain and its standard errors (NaN where not
-    estimated: the elements it does not move keep the plant's values)."""
-    estimates, errors, at = {}, {}, 0
-    for f in families:
-        if f.base is None:
-            continue
-        e = np.exp(z[at:at + f.size])
-        moved = np.any(f.base != 0, axis=1)
-        values = np.array(getattr(full, f.name), dtype=float)
-        err = np.full(full.n, math.nan)
-        values[anchor:][moved] = (f.base @ e)[moved]
-        # d value / d q = value (log parameters)
-        err[anchor:][moved] = (f.base @ (e * sq[at:at + f.size]))[moved]
-        estimates[f.name] = tuple(map(float, values))
-        errors[f.name] = tuple(map(float, err))
-        at += f.size
-    return estimates, errors
-
-
-def _start_values(f: Family, full: Chain, anchor: int) -> tuple[float, ...]:
-    """A free family's starting values over the whole chain."""
-    values = np.array(getattr(full, f.name), dtype=float)
-    values[anchor:] = f.values
-    return tuple(map(float, values))
 
 
 def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
@@ -299,7 +206,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         One value per spring (or mass) of each free family instead of a scale on the
         plant's profile.
     bandwidth : float, optional
-        Zero-phase low-pass [rad/s]; default :func:`.regressors.default_bandwidth`.
+        Zero-phase low-pass [rad/s]; default from the log (module notes).
     free : sequence of str, optional
         The parameters estimated, among :data:`FREE_PARAMETERS`, or ``name_i`` for one
         element (default stiffness and damping; the rest are taken from the plant).
@@ -388,11 +295,12 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
             f"not told apart from the motor side: the fit would be wrong with tight intervals; "
             f"fit the uniform profile (no --per-spring), or log an encoder or a torque "
             f"transducer behind the gear")
-    elements = _free_elements(free, full.n, anchor, per_spring)
+    elements = free_elements(free, full.n, anchor, per_spring)
     anchor_position = (run.sensors[f"position_{anchor}"] if anchor
                        else run.motor_position("the output-error fit"))
     view = dataclasses.replace(run, position=anchor_position)
-    bw = default_bandwidth(run.fs, plant=plant, current=run.current) if bandwidth is None else bandwidth
+    # the band from the log alone (its current's content), never from the start
+    bw = default_bandwidth(run.fs, current=run.current) if bandwidth is None else bandwidth
     sig = motor_signals(view, bw)
     reflected = anchor == 0
     start = chain
@@ -407,6 +315,10 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                 notes.append("started from the corrected rigid-mode fit")
             except IdentificationError:  # a rigid-mode log that shows no twist
                 pass
+    if start is chain and reflected and "stiffness" in free:
+        start, note = _frf_start(plant, run, pick["position"], pick["shaft_torque"], free,
+                                 per_spring)
+        notes.append(note)
     if start is chain:
         why = ("the log is not a rigid-mode log, so the corrected fit does not apply" if plain
                else "the corrected fit needs a motor encoder, no gears and no friction to "
@@ -431,7 +343,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         raise IdentificationError(
             f"the log has no motor encoder and no sensor downstream of mass {anchor}'s "
             f"encoder: nothing to fit")
-    families = _families(plant, start, elements)
+    families = families_for(plant, start, elements)
     # a direction that moves one element is named by it, a profile scale by its family
     labels = [f"{_SINGULAR[name]} {anchor + moved[0] + 1}" if len(moved) == 1 else name
               for name in FREE_PARAMETERS for moved in elements.get(name, [])]
@@ -502,7 +414,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         scale, gain = _grid_start(simulate_only, families, z, u, target, mask, weights, start,
                                   sig.dt, substeps)
         if scale != 1.0:
-            z[:nq] = _scaled(families, scale)
+            z[:nq] = scaled(families, scale)
             notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
                          f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual "
                          f"{gain:.3g}× smaller than at the plant's values)")
@@ -550,7 +462,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
             f"{100 * sq[worst]:.0f} % of its value): fix it in the plant (drop it from --free), "
             f"fit the uniform profile, excite more or add a sensor near it")
 
-    estimates, errors = _estimates(families, z, sq, full, anchor)
+    estimates, errors = estimates_of(families, z, sq, full, anchor)
     fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
     meas = target[:, mask]
@@ -575,9 +487,10 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         diagnostics=diagnose(estimates, {name: getattr(full, name) for name in estimates},
                              measured=meas[0], model=meas[0] + raw[0],
                              condition_number=cond, n_parameters=nq + 2 * n,
-                             start={f.name: _start_values(f, full, anchor) for f in families
+                             start={f.name: start_values(f, full, anchor) for f in families
                                     if f.base is not None},
-                             frf_error=None if anchor else agreement(
+                             frf_error=agreement(
                                  dataclasses.replace(plant, chain=fitted), run.current,
-                                 anchor_position, run.dt,
-                                 held=run.current_timing == "held")))
+                                 anchor_position, run.dt, held=run.current_timing == "held",
+                                 output=f"position_{anchor}" if anchor else "position"),
+                             excitation=(spectral_lines(run.current), nq)))

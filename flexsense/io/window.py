@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import overload
 
 from ..errors import ConfigError, DataError
+from .log import Log
 from .sampling import MIN_SAMPLES
 from .spooled import LogSource
 
@@ -69,6 +71,10 @@ class Window:
         return cls(start, end)
 
 
+@overload
+def windowed(log: Log, window: Window | None) -> Log: ...
+@overload
+def windowed(log: LogSource, window: Window | None) -> LogSource: ...
 def windowed(log: LogSource, window: Window | None) -> LogSource:
     """The rows of ``log`` inside ``window`` (the log itself for None).
 

@@ -1,0 +1,303 @@
+"""The multi-mass model fitted to a measured frequency response: where the resonances and
+anti-resonances lie, and how sharp they are, give the chain's stiffness and damping without
+a good guess; the result starts the output-error fit (:mod:`.model`).
+
+The model is the plant's dynamic stiffness ``Z(ω) = K − ω² M + jω D`` (the matrices of
+:class:`flexsense.plant.symbolic.SymbolicPlant`), whose solve ``Z X = e_0 k_t`` gives the
+response of every degree of freedom to the motor's input: the motor's position, a chain
+encoder's ``position_j`` and, through the spring's ``k_j + jω c_j``, a transducer's
+``shaft_torque_j``. The unknowns are the log-scales of :mod:`.unknowns` (the same as the
+output-error fit's); the actuator is taken from the plant. CasADi gives the responses and
+their derivatives, one compiled function mapped over the bins.
+
+The residual of a bin is the complex logarithm of the model's response over the measured
+one (its real part the log-magnitude ratio, its imaginary part the phase difference), so a
+resonance 40 dB above an anti-resonance counts alike, weighted by
+``γ²/(1 − γ²)`` (the inverse variance of a Welch estimate's log, up to the number of
+averages; capped at :data:`MAX_WEIGHT`) and by ``Δω/ω`` (every octave alike). Bins count
+where the input has content (:attr:`.frf.FrequencyResponse.excited`), the coherence exceeds
+:data:`MIN_COHERENCE` and the frequency stays below :data:`TOP_FRACTION` of the sampling
+rate; a held input's zero-order hold (half a sample of delay and ``sinc(ωT/2)``) is divided
+out of the measurement (the aliasing it leaves is below 0.2 % there).
+
+The fit starts from a log-spaced grid of uniform stiffness scales (:data:`GRID`, the
+damping ratio kept): the cost of every point is one mapped evaluation, and
+Levenberg–Marquardt (:mod:`.levenberg`) runs from the best :data:`STARTS` local minima of
+the grid, keeping the lowest. A response that does not determine the unknowns (a log whose
+content ends below the first resonance) is reported by its status, not fitted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+from collections.abc import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from ..errors import IdentificationError
+from ..plant.linear import modes, parameter_vector
+from ..plant.parameters import Plant, require_chain
+from ..plant.symbolic import SymbolicPlant
+from ..records import Record
+from .anchored import Family, family_values
+from .frf import FrequencyResponse, model_response, weighted_median
+from .levenberg import MAX_CONDITION, levenberg_marquardt
+from .unknowns import DEFAULT_FREE, estimates_of, families_for, free_elements, parse_free, scaled
+
+__all__ = ["FrequencyFit", "fit_frequency_response", "response_outputs", "MIN_COHERENCE",
+           "TOP_FRACTION", "GRID", "STARTS", "MAX_WEIGHT"]
+
+#: Bins with a lower coherence are left out.
+MIN_COHERENCE = 0.5
+#: Bins above this fraction of the sampling rate are left out.
+TOP_FRACTION = 0.125
+#: The weight γ²/(1 − γ²) at most (a coherence of 0.999).
+MAX_WEIGHT = 1000.0
+#: Uniform stiffness scales of the global start, and the local minima refined.
+GRID = np.geomspace(0.01, 100.0, 41)
+STARTS = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class FrequencyFit(Record):
+    """The chain fitted to a frequency response.
+
+    Attributes
+    ----------
+    plant : Plant
+        The plant with the fitted chain.
+    parameters : dict of str to tuple of float
+        Each free family per spring or mass.
+    resonances, anti_resonances : tuple of float
+        The fitted plant's natural frequencies, free and clamped at the motor [rad/s].
+    magnitude_error : float
+        Median relative magnitude error of the fitted plant's response over the fitted bins
+        (octaves weighted alike; :func:`.frf.weighted_median`).
+    condition_number : float
+        Of the scaled Jacobian at the optimum.
+    n_bins : int
+        Bins fitted, over every output.
+    band : tuple of float
+        The lowest and the highest fitted bin [rad/s].
+    status : {"converged", "stalled", "max_iter", "ill-conditioned"}
+        ``ill-conditioned``: the response does not determine the unknowns (condition
+        number above :data:`.levenberg.MAX_CONDITION`).
+    grid_scale : float
+        The uniform stiffness scale the best refinement started from.
+    elapsed : float
+        [s].
+    """
+
+    plant: Plant
+    parameters: dict[str, tuple[float, ...]]
+    resonances: tuple[float, ...]
+    anti_resonances: tuple[float, ...]
+    magnitude_error: float
+    condition_number: float
+    n_bins: int
+    band: tuple[float, float]
+    status: str
+    grid_scale: float
+    elapsed: float
+
+    @property
+    def is_usable(self) -> bool:
+        """Converged and well conditioned: fit to start from."""
+        return self.status == "converged"
+
+
+def response_outputs(names: Sequence[str], n: int) -> list[tuple[str, int]]:
+    """Each output name as (kind, index): ``position`` (the motor, index 0),
+    ``position_j`` (mass j) or ``shaft_torque_j`` (spring j).
+
+    Parameters
+    ----------
+    names : sequence of str
+    n : int
+        The chain's masses.
+
+    Returns
+    -------
+    list of (str, int)
+
+    Raises
+    ------
+    IdentificationError
+        A name that is none of these, or an index outside 1..n.
+    """
+    out = []
+    for name in names:
+        kind, _, index = name.rpartition("_")
+        if name == "position":
+            out.append(("position", 0))
+        elif kind in ("position", "shaft_torque") and index.isdigit() and 1 <= int(index) <= n:
+            out.append((kind, int(index)))
+        else:
+            raise IdentificationError(f"frequency response: expected an output position, "
+                                      f"position_j or shaft_torque_j with j in 1..{n}, found "
+                                      f"{name!r}")
+    return out
+
+
+def _response_function(plant: Plant, families: Sequence[Family],
+                       outputs: Sequence[tuple[str, int]]) -> ca.Function:
+    """CasADi ``(q, ω) -> (y, ∂y/∂q)``: the real parts of the outputs' responses, then their
+    imaginary parts, at one frequency."""
+    chain = require_chain(plant, "the frequency-response fit")
+    n, size = chain.n, chain.n + 1
+    q = ca.SX.sym("q", sum(f.size for f in families))
+    v = family_values(families, q)
+    p = ca.SX(ca.DM(parameter_vector(plant)))
+    p[3:3 + n] = v["inertias"]
+    p[3 + n:3 + 2 * n] = v["stiffness"]
+    p[3 + 2 * n:3 + 3 * n] = v["damping"]
+    p[3 + 3 * n:3 + 4 * n] = v["ground_damping"]
+    m, d, k = SymbolicPlant(n, chain.gear_ratios).matrices(p)
+    w = ca.SX.sym("w")
+    real, imag = k - w**2 * m, w * d
+    rhs = ca.DM.zeros(2 * size, 1)
+    rhs[0] = plant.actuator.torque_constant
+    x = ca.solve(ca.blockcat([[real, -imag], [imag, real]]), rhs)
+    re_parts, im_parts = [], []
+    for kind, j in outputs:
+        if kind == "position":
+            re_parts.append(x[j])
+            im_parts.append(x[size + j])
+            continue
+        g = 1.0 / chain.gear_ratios[j - 1]  # twist θ_{j−1}/r_j − θ_j times k_j + jω c_j
+        tr, ti = g * x[j - 1] - x[j], g * x[size + j - 1] - x[size + j]
+        kj, cj = v["stiffness"][j - 1], w * v["damping"][j - 1]
+        re_parts.append(kj * tr - cj * ti)
+        im_parts.append(kj * ti + cj * tr)
+    y = ca.vertcat(*re_parts, *im_parts)
+    return ca.Function("response", [q, w], [y, ca.jacobian(y, q)])
+
+
+def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyResponse],
+                           dt: float, *, held: bool = True,
+                           free: Sequence[str] = DEFAULT_FREE,
+                           per_spring: bool = False) -> FrequencyFit:
+    """The chain's free parameters from measured frequency responses (module notes).
+
+    Parameters
+    ----------
+    plant : Plant
+        The identified actuator (taken as known) and a chain: its known parameters, and the
+        relative profile of the free ones (their scale need not be near).
+    responses : mapping of str to FrequencyResponse
+        By output (:func:`response_outputs`): from the motor's input to ``position`` (the
+        motor), ``position_j`` or ``shaft_torque_j``.
+    dt : float
+        The log's sample interval [s].
+    held : bool, optional
+        The input held over each sample (zero-order hold; default).
+    free : sequence of str, optional
+        As :func:`.model.identify_chain_model`'s (default stiffness and damping).
+    per_spring : bool, optional
+        One value per spring (or mass) of each free family.
+
+    Returns
+    -------
+    FrequencyFit
+
+    Raises
+    ------
+    IdentificationError
+        No output, an unknown one, or fewer fitted bins than three per unknown.
+    """
+    t0 = _time.perf_counter()
+    chain = require_chain(plant, "the frequency-response fit")
+    outputs = response_outputs(list(responses), chain.n)
+    if not outputs:
+        raise IdentificationError("frequency response: no output to fit")
+    families = families_for(plant, chain, free_elements(parse_free(free), chain.n, 0,
+                                                        per_spring))
+    nq = sum(f.size for f in families)
+    measured, freq, weight = [], [], []
+    top = 2 * math.pi * TOP_FRACTION / dt
+    for frf in responses.values():
+        good = frf.excited & (frf.coherence > MIN_COHERENCE) & (frf.frequency <= top)
+        w = frf.frequency[good]
+        h = frf.response[good]
+        if held:  # divide out the hold: e^{−jωT/2} sinc(ωT/2)
+            h = h / (np.exp(-0.5j * w * dt) * np.sinc(w * dt / (2 * math.pi)))
+        coh = np.minimum(frf.coherence[good], MAX_WEIGHT / (1 + MAX_WEIGHT))
+        measured.append(h)
+        freq.append(w)
+        weight.append(np.sqrt(coh / (1 - coh)))
+    counts = [h.size for h in measured]
+    if sum(counts) < 3 * nq or min(counts) == 0:
+        raise IdentificationError(
+            f"frequency response: {sum(counts)} bins are excited and coherent (coherence > "
+            f"{MIN_COHERENCE}, below {TOP_FRACTION:g} fs), expected at least {3 * nq} and "
+            f"some for every output; excite the resonances (a broadband log)")
+    f_one = _response_function(plant, families, outputs)
+    # one mapped evaluation per output row; bins of other outputs are dropped afterwards
+    all_w = np.concatenate(freq)
+    mapped = f_one.map(all_w.size)
+    n_out = len(outputs)
+    owner = np.repeat(np.arange(n_out), counts)
+    pick = (owner, np.arange(all_w.size))
+    h_meas = np.concatenate(measured)
+    sqrt_w = np.concatenate(weight)
+    log_meas = np.log(np.maximum(np.abs(h_meas), 1e-300))
+
+    def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        out = mapped(ca.repmat(ca.DM(z), 1, all_w.size), ca.DM(all_w).T)
+        y, jac = np.asarray(out[0]), np.asarray(out[1]).reshape(2 * n_out, all_w.size, nq)
+        h = y[:n_out][pick] + 1j * y[n_out:][pick]
+        dh = jac[:n_out][pick] + 1j * jac[n_out:][pick]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dlog = dh / h[:, None]
+            res = np.log(np.abs(h)) - log_meas, np.angle(h * np.conj(h_meas))
+        raw = np.array(res) * sqrt_w
+        jj = np.array([dlog.real, dlog.imag]) * sqrt_w[None, :, None]
+        bad = not (np.isfinite(raw).all() and np.isfinite(jj).all())
+        return (np.full_like(raw, 1e150) if bad else raw), np.nan_to_num(jj)
+
+    def cost(z: np.ndarray) -> float:
+        r = evaluate(z)[0]
+        return float(np.sum(r * r))
+
+    grid = [cost(scaled(families, s)) for s in GRID]
+    minima = [i for i in range(len(grid)) if (i == 0 or grid[i] <= grid[i - 1])
+              and (i == len(grid) - 1 or grid[i] <= grid[i + 1])]
+    minima = sorted(minima, key=lambda i: grid[i])[:STARTS]
+    ones = np.ones(2)
+    dof = max(2 * all_w.size - nq, 1)
+    best: tuple[float, np.ndarray, str, float] | None = None
+    for i in minima:
+        z, status, _ = levenberg_marquardt(evaluate, scaled(families, float(GRID[i])), ones,
+                                           nq, dof, None, 0)
+        c = cost(z)
+        if best is None or c < best[0]:
+            best = (c, z, status, float(GRID[i]))
+    if best is None:  # unreachable: the grid has at least one minimum
+        raise IdentificationError("frequency response: no start to refine")
+    _, z, status, scale = best
+    jac = evaluate(z)[1].reshape(-1, nq)
+    norms = np.sqrt(np.sum(jac**2, axis=0))
+    sv = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 and np.all(norms > 0) else math.inf
+    if cond > MAX_CONDITION:
+        status = "ill-conditioned"
+    estimates, _ = estimates_of(families, z, np.zeros(nq), chain, 0)
+    fitted = dataclasses.replace(plant, chain=dataclasses.replace(chain, **estimates))
+    model = np.concatenate([
+        model_response(fitted, w, dt=dt if held else None, output=name)
+        for name, w in zip(responses, freq)])
+    raw_meas = np.concatenate([frf.response[frf.excited & (frf.coherence > MIN_COHERENCE)
+                                            & (frf.frequency <= top)]
+                               for frf in responses.values()])
+    error = weighted_median(np.abs(np.abs(raw_meas) / np.maximum(np.abs(model), 1e-300) - 1),
+                            sqrt_w**2)
+    return FrequencyFit(
+        plant=fitted, parameters=estimates,
+        resonances=tuple(map(float, modes(fitted).omega)),
+        anti_resonances=tuple(map(float, modes(fitted, boundary="clamped").omega)),
+        magnitude_error=error, condition_number=cond, n_bins=int(all_w.size),
+        band=(float(all_w.min()), float(all_w.max())), status=status, grid_scale=scale,
+        elapsed=_time.perf_counter() - t0)
