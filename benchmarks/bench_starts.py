@@ -1,11 +1,12 @@
 """The model fit from a poor start (issue 15, Deliver 1, the global start): starts at 0.2×,
-0.5×, 2× and 5× the true stiffness on the 2-, 3- and 5-mass rigs, broadband and
-rigid-mode logs; the largest errors of k and c and the time per fit, now (the fit to the
-frequency response starts it, the grid is the safety net), with the grid alone
-(``FRF_START_ERROR`` below 0) and with neither (also ``GRID_GAIN`` infinite: the fit before
-issue 15), in the same run, and the ratio of the times now to neither.
+0.5×, 2× and 5× the true stiffness on the 2-, 3-, 4- (non-uniform) and 5-mass rigs,
+broadband and rigid-mode logs; the largest errors of k and c and the time per fit, now
+(the fit to the frequency response starts it, the grid is the safety net), with the grid
+alone (``FRF_START_ERROR`` below 0), with neither (also ``GRID_GAIN`` infinite), and with
+neither and the band from the start's resonances (the fit before issue 15), in the same
+run, and the ratio of the times now to before.
 
-Run: ``python benchmarks/bench_starts.py`` (≈ 3 minutes).
+Run: ``python benchmarks/bench_starts.py`` (≈ 6 minutes).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 
 import flexsense.ident.model as model_fit
 from flexsense import (
+    Chain,
     PositionLoop,
     identify_chain_model,
     log_from_simulation,
@@ -27,9 +29,15 @@ from flexsense import (
     simulate,
 )
 from flexsense.errors import IdentificationError
+from flexsense.ident.regressors import default_bandwidth
 from flexsense.plant import modes
 
 STARTS = (0.2, 0.5, 2.0, 5.0)
+#: The presets, and a four-mass chain with a non-uniform profile (light end, soft middle)
+FOUR = dataclasses.replace(preset("table1"), chain=Chain(
+    inertias=(4e-5, 2e-5, 3e-5, 1e-5), stiffness=(1.5, 0.8, 1.2, 0.6), damping=0.004))
+RIGS = [(name, preset(name)) for name in ("two-mass", "table1")] + [
+    ("four-mass", FOUR), ("five-mass", preset("five-mass"))]
 
 
 def logs(plant):
@@ -42,12 +50,14 @@ def logs(plant):
         yield kind, log_from_simulation(run)[3000:]
 
 
-def fit(plant, log, factor):
+def fit(plant, log, factor, old_band=False):
     start = dataclasses.replace(plant, chain=dataclasses.replace(
         plant.chain, stiffness=tuple(factor * k for k in plant.chain.stiffness)))
+    # before issue 15 the band followed the start's top resonance
+    band = default_bandwidth(log.fs, plant=start, current=log.current) if old_band else None
     t0 = time.perf_counter()
     try:
-        got = identify_chain_model(start, log)
+        got = identify_chain_model(start, log, bandwidth=band)
     except IdentificationError:
         return "refused", time.perf_counter() - t0
     k = np.abs(np.asarray(got.parameters["stiffness"]) / np.asarray(plant.chain.stiffness) - 1)
@@ -57,21 +67,21 @@ def fit(plant, log, factor):
 
 def main() -> None:
     print("| rig | log | start × k | now: k / c error [%], time | grid only | neither | "
-          "time now / neither |")
-    print("|---|---|---|---|---|---|---|")
+          "neither, band from the start (before issue 15) | time now / before |")
+    print("|---|---|---|---|---|---|---|---|")
     gain, gate = model_fit.GRID_GAIN, model_fit.FRF_START_ERROR
-    for name in ("two-mass", "table1", "five-mass"):
-        plant = preset(name)
+    for name, plant in RIGS:
         for kind, log in logs(plant):
             for factor in STARTS:
                 cells, times = [], []
-                for grid, frf in ((gain, gate), (gain, -1.0), (math.inf, -1.0)):
+                for grid, frf, old in ((gain, gate, False), (gain, -1.0, False),
+                                       (math.inf, -1.0, False), (math.inf, -1.0, True)):
                     model_fit.GRID_GAIN, model_fit.FRF_START_ERROR = grid, frf
-                    text, seconds = fit(plant, log, factor)
+                    text, seconds = fit(plant, log, factor, old)
                     cells.append(f"{text}, {seconds:.1f} s")
                     times.append(seconds)
                 print(f"| {name} | {kind} | {factor:g} | {' | '.join(cells)} | "
-                      f"{times[0] / times[2]:.2f} |")
+                      f"{times[0] / times[3]:.2f} |")
     model_fit.GRID_GAIN, model_fit.FRF_START_ERROR = gain, gate
 
 

@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pytest
 
+import flexsense.ident.model as model_fit
 from flexsense import (
     PositionLoop,
     identify_chain_model,
@@ -17,6 +18,7 @@ from flexsense import (
     preset,
     simulate,
 )
+from flexsense.errors import IdentificationError
 from flexsense.ident.diagnostics import diagnose
 from flexsense.io import write_log, write_plant
 
@@ -46,26 +48,35 @@ def test_every_result_carries_its_checks_in_the_json(broadband, cli, tmp_path):
 
 
 def test_a_plant_ten_times_too_heavy_is_not_a_quiet_ok(broadband, cli, tmp_path):
-    """Chain inertias 10× the truth: the fit explains 33.9 % of the reflected torque's
-    variation (97.9 % with the right plant), a warning, and its residual leaves 6 effective
-    samples for 8 unknowns: failed, exit 4."""
+    """Chain inertias 10× the truth. From the plant's values (the frequency-response start
+    refused) the fit explains 33.9 % of the reflected torque's variation (96.5 % with the
+    right plant), a warning; its residual leaves 6 effective samples for 8 unknowns:
+    failed; its response is 10 % off the log's (0.6 % with the right plant), a warning.
+    With the frequency-response start (the default) the fit to the response's resonances
+    puts the stiffness where the heavy masses need it and the output-error fit no longer
+    converges: refused. Either way exit 4, nothing written."""
     wrong = dataclasses.replace(TRUE, chain=dataclasses.replace(
         TRUE.chain, inertias=tuple(10 * j for j in TRUE.chain.inertias)))
-    got = identify_chain_model(wrong, broadband)
-    check = {c.name: c for c in got.diagnostics.checks}["fit_variation"]
-    assert check.status == "warning" and check.value < 40.0
+    with pytest.raises(IdentificationError, match="did not converge"):
+        identify_chain_model(wrong, broadband)
+    gate = model_fit.FRF_START_ERROR
+    try:
+        model_fit.FRF_START_ERROR = -1.0
+        got = identify_chain_model(wrong, broadband)
+    finally:
+        model_fit.FRF_START_ERROR = gate
+    checks = {c.name: c for c in got.diagnostics.checks}
+    assert checks["fit_variation"].status == "warning" and checks["fit_variation"].value < 40.0
+    assert checks["residual_correlation"].status == "failed"
+    assert checks["frf_agreement"].status == "warning" and checks["frf_agreement"].value > 0.08
+    right = {c.name: c for c in identify_chain_model(TRUE, broadband).diagnostics.checks}
+    assert right["frf_agreement"].status == "ok" and right["frf_agreement"].value < 0.02
     plant, path = tmp_path / "p.toml", tmp_path / "run.csv"
     write_plant(plant, wrong)
     write_log(path, broadband)
-    assert {c.name: c.status for c in got.diagnostics.checks}["residual_correlation"] == "failed"
-    # its frequency response, against the log's: measured 10 % off (0.6 % with the right one)
-    frf = {c.name: c for c in got.diagnostics.checks}["frf_agreement"]
-    assert frf.status == "warning" and frf.value > 0.08
-    right = {c.name: c for c in identify_chain_model(TRUE, broadband).diagnostics.checks}
-    assert right["frf_agreement"].status == "ok" and right["frf_agreement"].value < 0.02
     r = cli("identify", "chain", "--plant", plant, path, "--method", "model",
             "--out", tmp_path / "o.toml")
-    assert r.code == 4 and "residual_correlation: the residual's lag-1 autocorrelation" in r.err
+    assert r.code == 4 and "the output-error fit did not converge" in r.err
     assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()
 
 

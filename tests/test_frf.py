@@ -37,20 +37,20 @@ def _scaled(factor):
 
 def test_the_measured_response_is_the_plant_s(closed_loop):
     """Position loop at 20 rad/s, 1–300 rad/s multisine: over the excited, coherent bins
-    (180 of the band's 196) the magnitude agrees with the plant's held-input response to
-    0.36 % and the phase to 0.15° (median); the continuous model is off by the hold's half
+    (182 of the band's 196) the magnitude agrees with the plant's held-input response to
+    0.37 % and the phase to 0.19° (median); the continuous model is off by the hold's half
     sample (8.6° at 300 rad/s). Peak picking at 1.53 rad/s resolution puts the first
     resonance 4.0 % (H1) and 1.2 % (reference) from the first free mode; the heavily
     damped higher modes show no peak (the parametric fit is the tool for them: next test).
-    The coherence exceeds 0.9 on 180 of the 185 excited bins; the five below are the two
-    lowest (1.5 and 3.1 rad/s, inside the position loop's band), one 13 % from the first
-    anti-resonance and two on the first resonance (window leakage of a sharp peak)."""
+    The coherence exceeds 0.9 on 182 of the 185 excited bins (H1; 183 through the
+    reference); below it are the two lowest (1.5 and 3.1 rad/s, inside the position loop's
+    band) and, for H1, one on the first resonance (window leakage of a sharp peak)."""
     log, current = closed_loop
     for reference in (None, current):
         frf = frequency_response(log.current, log.position, log.fs, reference=reference)
         good = frf.excited & (frf.coherence > 0.9)
         assert good.sum() > 150 and np.median(frf.coherence[good]) > 0.999  # of 196 in 1-300
-        assert (frf.excited & (frf.coherence <= 0.9)).sum() <= 6  # measured 5 of 185
+        assert (frf.excited & (frf.coherence <= 0.9)).sum() <= 4  # measured 3 (H1) of 185
         model = model_response(TRUE, frf.frequency, dt=log.dt)
         ratio = frf.response[good] / model[good]
         assert np.median(np.abs(np.abs(ratio) - 1)) < 0.005
@@ -94,8 +94,9 @@ def test_no_content_is_refused():
 
 def test_the_fit_finds_the_modes_from_a_poor_start(closed_loop):
     """The model fitted to the motor's response (H1 and through the reference), started at
-    0.2× and 5× the stiffness: every free and clamped mode within 0.06 % of the plant's
-    (H1; 0.047 % through the reference), the two starts equal, in about 0.2 s."""
+    0.2× and 5× the stiffness: every free and clamped mode within 0.014 % of the plant's
+    (H1; 0.019 % through the reference; 12 of the 185 bins left out as outliers, the loop's
+    lowest among them), the two starts equal, in about 0.2 s."""
     log, current = closed_loop
     for reference in (None, current):
         frf = {"position": frequency_response(log.current, log.position, log.fs,
@@ -103,10 +104,10 @@ def test_the_fit_finds_the_modes_from_a_poor_start(closed_loop):
         fits = [fit_frequency_response(_scaled(f), frf, log.dt) for f in (0.2, 5.0)]
         for fit in fits:
             assert fit.is_usable and fit.n_bins > 150
-            assert np.abs(np.array(fit.resonances) / modes(TRUE).omega - 1).max() < 0.002
+            assert np.abs(np.array(fit.resonances) / modes(TRUE).omega - 1).max() < 0.0005
             clamped = modes(TRUE, boundary="clamped").omega
-            assert np.abs(np.array(fit.anti_resonances) / clamped - 1).max() < 0.002
-            assert fit.magnitude_error < 0.01  # measured 0.35 % (H1)
+            assert np.abs(np.array(fit.anti_resonances) / clamped - 1).max() < 0.0005
+            assert fit.magnitude_error < 0.006  # measured 0.33 % (H1)
         assert fits[0].parameters["stiffness"] == pytest.approx(fits[1].parameters["stiffness"],
                                                                 rel=1e-6)
 
@@ -114,8 +115,8 @@ def test_the_fit_finds_the_modes_from_a_poor_start(closed_loop):
 def test_every_sensor_s_response_and_the_per_spring_fit(closed_loop):
     """The responses to an encoder on mass 3 and a transducer on spring 1 are the plant's
     (python-control's zero-order-hold discretization as the oracle, to 1e-9); with the
-    motor's, they tell the springs apart: per spring from 5× off, k within 0.98 % and c
-    within 4.4 % (H1)."""
+    motor's, they tell the springs apart: per spring from 5× off, k within 0.22 % and c
+    within 1.8 % (H1)."""
     log, _ = closed_loop
     a, b = state_matrices(TRUE)
     w = np.array([10.0, 60.0, 200.0])
@@ -128,7 +129,9 @@ def test_every_sensor_s_response_and_the_per_spring_fit(closed_loop):
     responses = {name: frequency_response(log.current, column, log.fs) for name, column in
                  (("position", log.position), ("position_3", log.sensors["position_3"]),
                   ("shaft_torque_1", log.sensors["shaft_torque_1"]))}
+    responses["shaft_torque_1"] = frequency_response(log.current, log.sensors["shaft_torque_1"],
+                                                     log.fs, drifts=False)
     fit = fit_frequency_response(_scaled(5.0), responses, log.dt, per_spring=True)
     k = np.array(fit.parameters["stiffness"]) / np.array(TRUE.chain.stiffness) - 1
     c = np.array(fit.parameters["damping"]) / np.array(TRUE.chain.damping) - 1
-    assert fit.is_usable and np.abs(k).max() < 0.015 and np.abs(c).max() < 0.06
+    assert fit.is_usable and np.abs(k).max() < 0.005 and np.abs(c).max() < 0.03

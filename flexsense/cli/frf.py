@@ -128,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
         raise DataError(f"{args.log}: no position or sensor column to respond; expected "
                         f"position, position_j or shaft_torque_j")
     responses = {name: frequency_response(log.current, y, log.fs, reference=reference,
-                                          segment=args.segment)
+                                          segment=args.segment,
+                                          drifts=name.startswith("position"))
                  for name, y in columns.items()}
     effective = plant_for_input(plant, log)
     held = log.current_timing == "held"

@@ -46,6 +46,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     a.add_argument("--friction", choices=("symmetric", "asymmetric"), default="symmetric",
                    help="asymmetric: viscous and Coulomb friction per direction of motion "
                    "(the offset is then absorbed by the Coulomb terms)")
+    a.add_argument("--method", choices=("auto", "lsq", "model"), default="auto",
+                   help="lsq: the regression on the filtered, differentiated encoder; model: "
+                   "the output-error fit (the motor simulated from the current, its position "
+                   "matched: a coarse encoder's noise does not shrink J); auto (default): model "
+                   "where the encoder's quantum would bias the regression, else lsq")
     a.add_argument("--second", metavar="LOG2.csv", help="a run with a known added inertia")
     a.add_argument("--added-inertia", type=positive_float("added-inertia"), metavar="KG_M2",
                    help="the inertia added for --second [kg m^2]")
@@ -127,8 +132,8 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots: Modul
 def run_actuator(args: argparse.Namespace) -> int:
     if (args.second is None) != (args.added_inertia is None):
         raise ConfigError("--second and --added-inertia go together")
-    options = IdentifyOptions("actuator", coulomb=not args.no_coulomb, offset=not args.no_offset,
-                              friction=args.friction,
+    options = IdentifyOptions("actuator", method=args.method, coulomb=not args.no_coulomb,
+                              offset=not args.no_offset, friction=args.friction,
                               bandwidth=args.bandwidth, current_timing=args.current_timing)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)

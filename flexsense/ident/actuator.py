@@ -38,6 +38,7 @@ from ..dsp import DEFAULT_CHUNK, mth_of
 from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource, SpooledLog
 from ..plant.parameters import Actuator, Directional, Plant
+from .actuator_model import identify_actuator_model
 from .diagnostics import diagnose
 from .frf import agreement, spectral_lines
 from .lsq import (
@@ -67,6 +68,10 @@ SERIES_POINTS = 1_000_000
 
 
 FRICTIONS = ("symmetric", "asymmetric")
+METHODS = ("auto", "lsq", "model")
+#: The output-error fit holds its logs in memory: at most this many rows (else ``auto``
+#: keeps the regression with the band from the quantum).
+OUTPUT_ERROR_ROWS = 1 << 20
 
 
 def _columns_names(coulomb: bool, offset: bool, asymmetric: bool) -> list[str]:
@@ -182,6 +187,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                       second: LogSource | None = None,
                       coulomb: bool = True, offset: bool = True,
                       bandwidth: float | None = None, friction: str = "symmetric",
+                      method: str = "auto",
                       chunk: int = DEFAULT_CHUNK) -> IdentificationResult:
     """Identify J_m, B_m, F_c and the offset (and k_t, given ``second``).
 
@@ -205,14 +211,22 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         ``coulomb_friction`` are then :class:`flexsense.plant.Directional`). With the
         Coulomb terms the offset is not fitted: for a moving motor a constant torque is
         ``(F_c+ − F_c−)/2`` of them, so it is absorbed (reported as 0, said in the notes).
+    method : {"auto", "lsq", "model"}, optional
+        ``lsq``: the regression of this module; ``model``: the output-error fit of
+        :mod:`.actuator_model` (nothing differentiated: a coarse encoder's quantization
+        does not shrink J; symmetric friction, k_t anchored, logs of at most
+        :data:`OUTPUT_ERROR_ROWS` rows); ``auto`` (default): ``model`` where the encoder's
+        quantum would put noise in the regression's acceleration at fs/10
+        (:func:`.regressors.quantum_bandwidth` lowers the band) and the log allows it,
+        ``lsq`` otherwise — the note says which and why.
     chunk : int, optional
         Rows per chunk of a long log (internal; the default suits it).
 
     Returns
     -------
     IdentificationResult
-        ``kind="actuator"``, method ``"anchored"`` or ``"added-inertia"``; its fit series
-        holds every m-th sample of a log longer than :data:`SERIES_POINTS`.
+        ``kind="actuator"``, method ``"anchored"``, ``"added-inertia"`` or ``"model"``; its
+        fit series holds every m-th sample of a log longer than :data:`SERIES_POINTS`.
 
     Raises
     ------
@@ -237,7 +251,19 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     """
     if friction not in FRICTIONS:
         raise ConfigError(f"friction: expected one of {', '.join(FRICTIONS)}, found {friction!r}")
+    if method not in METHODS:
+        raise ConfigError(f"method: expected one of {', '.join(METHODS)}, found {method!r}")
     runs = _same_rig(run)
+    rows = sum(r.n_samples for r in runs)
+    if method == "model":
+        why = ("a second run (k_t) needs the regression (method lsq)" if second is not None
+               else "friction per direction needs the regression (method lsq)"
+               if friction == "asymmetric"
+               else f"the logs have {rows} rows, the output-error fit reads at most "
+                    f"{OUTPUT_ERROR_ROWS}" if rows > OUTPUT_ERROR_ROWS else "")
+        if why:
+            raise ConfigError(f"method model: {why}")
+        return identify_actuator_model(plant, runs, coulomb=coulomb, offset=offset)
     lead = runs[0]
     nominal = plant.actuator
     bw = default_bandwidth(lead.fs) if bandwidth is None else bandwidth
@@ -247,6 +273,13 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     if bandwidth is None:  # a coarse encoder: the band from its quantum (errors in variables)
         eiv, quantum = quantum_bandwidth(sample.motor_position("the actuator's identification"),
                                          lead.dt, bw)
+        if eiv < bw and method == "auto" and second is None and friction == "symmetric" \
+                and rows <= OUTPUT_ERROR_ROWS:
+            return identify_actuator_model(plant, runs, coulomb=coulomb, offset=offset, notes=(
+                f"output error chosen (method auto): the encoder's quantum {quantum:.3g} (the "
+                f"log's smallest position step) would put more than {100 * EIV_FRACTION:g} % "
+                f"of noise in the regression's acceleration at fs/10 = {bw:.4g} rad/s and "
+                f"shrink J (errors in variables)",))
         if eiv < bw:
             quantum_note = (f"band {eiv:.4g} rad/s instead of fs/10 = {bw:.4g}: the encoder's "
                             f"quantum {quantum:.3g} (the log's smallest position step) would put "

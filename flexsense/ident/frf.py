@@ -1,9 +1,13 @@
 """The measured frequency response of a log, with coherence, and the plant's over it: the
 Bode plot a drive engineer looks at first (``flexsense frf``).
 
-From the motor's input (current, or torque) to the motor's position, by Welch averaging of
-Hann-windowed, linearly detrended segments (half overlap): ``H1 = S_uy / S_uu`` with the
-coherence ``|S_uy|² / (S_uu S_yy)``. In a closed loop the input is correlated with the
+From the motor's input (current, or torque) to the motor's position (or a chain sensor), by
+Welch averaging of Hann-windowed, linearly detrended segments (half overlap): ``H1 = S_uy /
+S_uu`` with the coherence ``|S_uy|² / (S_uu S_yy)``; for a position, taken on its first
+difference and divided by the difference's ``1 − e^{−jωT}`` (a drifting position — a
+parabola under a constant current — leaks through a segment's linear detrend; its
+difference does not).
+In a closed loop the input is correlated with the
 measurement noise through the controller, which biases ``H1``; given a reference (the
 excitation the loop tracked, or the feed-forward current, independent of the noise) the
 estimate is ``S_ry / S_ru`` instead (the indirect method: unbiased in closed loop), and the
@@ -101,7 +105,7 @@ def _extrema(freq: np.ndarray, level: np.ndarray, good: np.ndarray, sign: float
 
 def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
                        reference: np.ndarray | None = None,
-                       segment: int | None = None) -> FrequencyResponse:
+                       segment: int | None = None, drifts: bool = True) -> FrequencyResponse:
     """Welch estimate of the response from ``u`` to ``y`` (module notes).
 
     Parameters
@@ -117,6 +121,9 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     segment : int, optional
         Samples per averaging segment (default: the largest power of two with at least 8
         segments, at least :data:`MIN_SEGMENT`).
+    drifts : bool, optional
+        The output drifts, as a position does (default): its first difference is averaged
+        (module notes). False for an output with a flat spectrum, such as a torque.
 
     Returns
     -------
@@ -134,7 +141,7 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     >>> from flexsense.ident.frf import frequency_response
     >>> rng = np.random.default_rng(0)
     >>> u = rng.standard_normal(20000)
-    >>> frf = frequency_response(u, 2.0 * u, 1000.0)
+    >>> frf = frequency_response(u, 2.0 * u, 1000.0, drifts=False)
     >>> bool(np.allclose(np.abs(frf.response), 2.0) and frf.coherence.min() > 0.99)
     True
     """
@@ -155,9 +162,14 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     if src.shape != u.shape:
         raise DataError(f"frequency response: the reference has shape {src.shape}, the log "
                         f"{u.shape}")
+    # a drifting output (a position: a parabola under a constant current) would leak
+    # through a segment's linear detrend; its difference is a ramp, which does not, and the
+    # response of y is that of Δy over 1 − e^{−jωT}. A flat-spectrum output is not
+    # differenced: its difference's high-frequency power would leak into the low bins.
+    src, u, dy = (src[1:], u[1:], np.diff(y)) if drifts else (src, u, y)
     f, s_ss = scipy.signal.welch(src, **opts)
-    _, s_yy = scipy.signal.welch(y, **opts)
-    _, s_sy = scipy.signal.csd(src, y, **opts)
+    _, s_yy = scipy.signal.welch(dy, **opts)
+    _, s_sy = scipy.signal.csd(src, dy, **opts)
     if not np.any(s_ss[1:] > 0):
         raise DataError("frequency response: the input has no content; excite the motor")
     if reference is None:
@@ -169,6 +181,8 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
         coh = np.where(s_ss * s_yy > 0, np.abs(s_sy) ** 2 / (s_ss * s_yy), 0.0)
     freq = 2 * math.pi * f[1:]
     h, coh = h[1:], np.clip(coh[1:], 0.0, 1.0)
+    if drifts:
+        h = h / (1.0 - np.exp(-2j * math.pi * f[1:] / fs))
     excited = s_ss[1:] >= EXCITED_FRACTION * s_ss[1:].max()
     level = np.log(np.maximum(np.abs(h) * freq**2, 1e-300))
     good = (coh > PEAK_COHERENCE) & excited

@@ -23,7 +23,10 @@ out of the measurement (the aliasing it leaves is below 0.2 % there).
 The fit starts from a log-spaced grid of uniform stiffness scales (:data:`GRID`, the
 damping ratio kept): the cost of every point is one mapped evaluation, and
 Levenberg–Marquardt (:mod:`.levenberg`) runs from the best :data:`STARTS` local minima of
-the grid, keeping the lowest. A response that does not determine the unknowns (a log whose
+the grid, keeping the lowest. Bins the fit cannot follow at all — a residual above
+:data:`OUTLIER_FLOOR` and :data:`OUTLIER_FACTOR` times the median, such as a closed loop's
+lowest bins, where the current follows the position through the controller — are left out
+and the fit refined once without them. A response that does not determine the unknowns (a log whose
 content ends below the first resonance) is reported by its status, not fitted.
 """
 
@@ -56,6 +59,10 @@ MIN_COHERENCE = 0.5
 TOP_FRACTION = 0.125
 #: The weight γ²/(1 − γ²) at most (a coherence of 0.999).
 MAX_WEIGHT = 1000.0
+#: A bin whose complex log residual exceeds this, and this many times the median, is
+#: left out (module notes).
+OUTLIER_FLOOR = 0.1
+OUTLIER_FACTOR = 5.0
 #: Uniform stiffness scales of the global start, and the local minima refined.
 GRID = np.geomspace(0.01, 100.0, 41)
 STARTS = 3
@@ -79,7 +86,7 @@ class FrequencyFit(Record):
     condition_number : float
         Of the scaled Jacobian at the optimum.
     n_bins : int
-        Bins fitted, over every output.
+        Bins fitted, over every output (the outliers left out).
     band : tuple of float
         The lowest and the highest fitted bin [rad/s].
     status : {"converged", "stalled", "max_iter", "ill-conditioned"}
@@ -278,6 +285,15 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
     if best is None:  # unreachable: the grid has at least one minimum
         raise IdentificationError("frequency response: no start to refine")
     _, z, status, scale = best
+    # bins the model cannot follow at all (a closed loop's bias where its controller
+    # dominates, a spur) are left out and the fit refined once without them
+    raw = evaluate(z)[0] / np.where(sqrt_w > 0, sqrt_w, 1.0)
+    miss = np.hypot(raw[0], raw[1])
+    outliers = miss > max(OUTLIER_FLOOR, OUTLIER_FACTOR * float(np.median(miss)))
+    if outliers.any() and (~outliers).sum() >= 3 * nq:
+        sqrt_w[outliers] = 0.0
+        z, status, _ = levenberg_marquardt(evaluate, z, ones, nq, dof, None, 0)
+    kept = ~outliers if (~outliers).sum() >= 3 * nq else np.ones(outliers.size, bool)
     jac = evaluate(z)[1].reshape(-1, nq)
     norms = np.sqrt(np.sum(jac**2, axis=0))
     sv = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), compute_uv=False)
@@ -292,12 +308,12 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
     raw_meas = np.concatenate([frf.response[frf.excited & (frf.coherence > MIN_COHERENCE)
                                             & (frf.frequency <= top)]
                                for frf in responses.values()])
-    error = weighted_median(np.abs(np.abs(raw_meas) / np.maximum(np.abs(model), 1e-300) - 1),
-                            sqrt_w**2)
+    error = weighted_median(np.abs(np.abs(raw_meas) / np.maximum(np.abs(model), 1e-300) - 1)[kept],
+                            (sqrt_w**2)[kept])
     return FrequencyFit(
         plant=fitted, parameters=estimates,
         resonances=tuple(map(float, modes(fitted).omega)),
         anti_resonances=tuple(map(float, modes(fitted, boundary="clamped").omega)),
-        magnitude_error=error, condition_number=cond, n_bins=int(all_w.size),
-        band=(float(all_w.min()), float(all_w.max())), status=status, grid_scale=scale,
+        magnitude_error=error, condition_number=cond, n_bins=int(kept.sum()),
+        band=(float(all_w[kept].min()), float(all_w[kept].max())), status=status, grid_scale=scale,
         elapsed=_time.perf_counter() - t0)

@@ -143,7 +143,8 @@ def _frf_start(plant: Plant, run: Log, positions: Sequence[int], shafts: Sequenc
     columns.update({f"position_{m}": run.sensors[f"position_{m}"] for m in positions})
     columns.update({f"shaft_torque_{s}": run.sensors[f"shaft_torque_{s}"] for s in shafts})
     try:
-        responses = {name: frequency_response(run.current, y, run.fs)
+        responses = {name: frequency_response(run.current, y, run.fs,
+                                              drifts=name.startswith("position"))
                      for name, y in columns.items()}
         fit = fit_frequency_response(plant, responses, run.dt,
                                      held=run.current_timing == "held", free=free,

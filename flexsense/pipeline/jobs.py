@@ -63,8 +63,8 @@ _JOB_KEYS = ("log", "plant", "steps", "current_timing", "columns", "units", "joi
 _TOP_KEYS = ("plant", "steps", "current_timing", "columns", "units", "resample", "job") + STEPS
 # option name -> accepted types, per step (the fields of the options records)
 STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
-    "identify-actuator": {"coulomb": (bool,), "offset": (bool,), "friction": (str,),
-                          "bandwidth": (int, float)},
+    "identify-actuator": {"method": (str,), "coulomb": (bool,), "offset": (bool,),
+                          "friction": (str,), "bandwidth": (int, float)},
     "identify-chain": {"method": (str,), "per_spring": (bool,), "free": (list, str),
                        "outputs": (list, str),
                        "bandwidth": (int, float)},

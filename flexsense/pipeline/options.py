@@ -32,8 +32,9 @@ class IdentifyOptions:
     Parameters
     ----------
     kind : {"actuator", "chain"}
-    method : {"paper", "corrected", "model"}
-        Chain only (default ``corrected``).
+    method : str, optional
+        Chain: ``paper``, ``corrected`` (default) or ``model``; actuator: ``auto``
+        (default), ``lsq`` or ``model`` (:func:`flexsense.identify_actuator`).
     per_spring : bool
         Chain, ``model`` method: one value per spring (or mass) of each free parameter.
     free : tuple of str
@@ -56,7 +57,7 @@ class IdentifyOptions:
     """
 
     kind: str = "actuator"
-    method: str = "corrected"
+    method: str = ""
     per_spring: bool = False
     free: tuple[str, ...] = DEFAULT_FREE
     outputs: tuple[str, ...] | None = None
@@ -69,7 +70,10 @@ class IdentifyOptions:
     def __post_init__(self) -> None:
         _check_choice("kind", self.kind, ("actuator", "chain"))
         _check_choice("friction", self.friction, ("symmetric", "asymmetric"))
-        _check_choice("method", self.method, ("paper", "corrected", "model"))
+        if not self.method:  # the kind's default
+            object.__setattr__(self, "method", "corrected" if self.kind == "chain" else "auto")
+        _check_choice("method", self.method, ("paper", "corrected", "model")
+                      if self.kind == "chain" else ("auto", "lsq", "model"))
         if self.current_timing is not None:
             _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("identify", "bandwidth", self.bandwidth)

@@ -72,7 +72,7 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
             current_timing=second.current_timing if timing is None else timing)
         return _refuse_failed(identify_actuator(
             plant, runs, second=run2, coulomb=options.coulomb, offset=options.offset,
-            bandwidth=options.bandwidth, friction=options.friction))
+            bandwidth=options.bandwidth, friction=options.friction, method=options.method))
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
     if len(runs) != 1:
