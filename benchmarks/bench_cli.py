@@ -3,6 +3,7 @@
 local workers and on a 2-worker Dask ``LocalCluster`` (ratios measured in this run).
 
     python benchmarks/bench_cli.py [--rows 1000000] [--logs 20] [--duration 30] [--skip-batch]
+        [--skip-identify]
 
 The commands run as a user runs them: a fresh ``python -m flexsense`` process each time,
 so the times include the interpreter start and the imports (printed separately).
@@ -22,7 +23,7 @@ import numpy as np
 
 from flexsense.excitation import multisine
 from flexsense.io import log_from_simulation, write_log
-from flexsense.plant import PositionLoop, interaction_run, preset, simulate
+from flexsense.plant import PositionLoop, preset, simulate
 
 FS = 1000.0
 
@@ -74,9 +75,12 @@ def bench_batch(folder: Path, n_logs: int, duration: float, repeat: int) -> None
     plant = preset("table1")
     logs = folder / "logs"
     logs.mkdir()
-    current = multisine(duration, FS, 0.3, (1.0, 100.0))
+    current = multisine(duration, FS, 0.3, (1.0, 300.0))
     for k in range(n_logs):
-        r = interaction_run(plant, 1.0 + k % 5, n_samples=current.size, seed=k, current=current)
+        # broadband identification runs, one seed each: the chain's fit must succeed (an
+        # interaction run's unmodelled external torque is rightly refused by identify chain)
+        r = simulate(plant, current, FS, seed=k,
+                     loop=PositionLoop.for_plant(plant, velocity_bias=20.0))
         write_log(logs / f"run{k:02d}.csv", log_from_simulation(r))
     files = sorted(str(p) for p in logs.glob("*.csv"))
     common = [*files, "--plant", "table1", "--steps", "identify-chain,estimate",
@@ -130,9 +134,11 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=30.0, help="length of each log [s]")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--skip-batch", action="store_true")
+    ap.add_argument("--skip-identify", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        bench_identify(Path(tmp), args.rows, args.repeat)
+        if not args.skip_identify:
+            bench_identify(Path(tmp), args.rows, args.repeat)
         if not args.skip_batch:
             bench_batch(Path(tmp), args.logs, args.duration, args.repeat)
 

@@ -248,6 +248,19 @@ def test_emps_reference_values(cli, tmp_path):
     assert got["viscous_friction"] == pytest.approx(203.5034, rel=0.01)
     assert got["coulomb_friction"] == pytest.approx(20.3935, rel=0.01)
     assert got["offset"] == pytest.approx(-3.1648, rel=0.02)
+    # the output-error fit (position matched, nothing differentiated), started from the
+    # regression, on the same real log: measured J −1.0 %, B_m −2.5 %, F_c +2.3 % from the
+    # published IDIM-LS values, its J interval (± 0.85) covering them
+    r = cli("identify", "actuator", "--plant", plant, log, "--columns",
+            "time=t,current=vir,position=qm", "--current-timing", "sampled", "--json",
+            "--method", "model")
+    assert r.code == 0, r.err
+    doc = json.loads(r.out)
+    got = doc["parameters"]
+    assert got["inertia"] == pytest.approx(95.1089, rel=0.02)
+    assert got["viscous_friction"] == pytest.approx(203.5034, rel=0.04)
+    assert got["coulomb_friction"] == pytest.approx(20.3935, rel=0.04)
+    assert abs(got["inertia"] - 95.1089) < 2 * doc["stderr"]["inertia"]
 
 
 def test_instrumental_variables_remove_the_errors_in_variables_bias():

@@ -69,9 +69,12 @@ SERIES_POINTS = 1_000_000
 
 FRICTIONS = ("symmetric", "asymmetric")
 METHODS = ("auto", "lsq", "model")
-#: The output-error fit holds its logs in memory: at most this many rows (else ``auto``
-#: keeps the regression with the band from the quantum).
-OUTPUT_ERROR_ROWS = 1 << 20
+#: ``auto`` chooses the output-error fit where the quantum's band is below this fraction of
+#: fs/10 (the regression would lose most of the fast transients), on logs of at most
+#: ``OUTPUT_ERROR_ROWS`` rows (it holds them in memory; longer ones keep the regression with
+#: the band from the quantum).
+OUTPUT_ERROR_BAND = 0.5
+OUTPUT_ERROR_ROWS = 1 << 18
 
 
 def _columns_names(coulomb: bool, offset: bool, asymmetric: bool) -> list[str]:
@@ -183,6 +186,16 @@ def _split(value: Value) -> tuple[float, Directional | None]:
     return float(value) if not isinstance(value, tuple) else value[0], None
 
 
+def _regression_start(plant: Plant, runs: list[LogSource], coulomb: bool, offset: bool
+                      ) -> Actuator:
+    """The regression's actuator (band from the quantum), where the output-error fit starts."""
+    try:
+        return identify_actuator(plant, runs, coulomb=coulomb, offset=offset,
+                                 method="lsq").plant.actuator
+    except IdentificationError:
+        return plant.actuator
+
+
 def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                       second: LogSource | None = None,
                       coulomb: bool = True, offset: bool = True,
@@ -216,9 +229,10 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         :mod:`.actuator_model` (nothing differentiated: a coarse encoder's quantization
         does not shrink J; symmetric friction, k_t anchored, logs of at most
         :data:`OUTPUT_ERROR_ROWS` rows); ``auto`` (default): ``model`` where the encoder's
-        quantum would put noise in the regression's acceleration at fs/10
-        (:func:`.regressors.quantum_bandwidth` lowers the band) and the log allows it,
-        ``lsq`` otherwise — the note says which and why.
+        quantum would put noise in the regression's acceleration at fs/10 and
+        :func:`.regressors.quantum_bandwidth` has to lower the band below
+        :data:`OUTPUT_ERROR_BAND` of it, and the log allows it; ``lsq`` otherwise — the
+        note says which and why.
     chunk : int, optional
         Rows per chunk of a long log (internal; the default suits it).
 
@@ -263,7 +277,8 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                     f"{OUTPUT_ERROR_ROWS}" if rows > OUTPUT_ERROR_ROWS else "")
         if why:
             raise ConfigError(f"method model: {why}")
-        return identify_actuator_model(plant, runs, coulomb=coulomb, offset=offset)
+        return identify_actuator_model(plant, runs, coulomb=coulomb, offset=offset,
+                                       start=_regression_start(plant, runs, coulomb, offset))
     lead = runs[0]
     nominal = plant.actuator
     bw = default_bandwidth(lead.fs) if bandwidth is None else bandwidth
@@ -273,9 +288,11 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     if bandwidth is None:  # a coarse encoder: the band from its quantum (errors in variables)
         eiv, quantum = quantum_bandwidth(sample.motor_position("the actuator's identification"),
                                          lead.dt, bw)
-        if eiv < bw and method == "auto" and second is None and friction == "symmetric" \
-                and rows <= OUTPUT_ERROR_ROWS:
-            return identify_actuator_model(plant, runs, coulomb=coulomb, offset=offset, notes=(
+        if eiv < OUTPUT_ERROR_BAND * bw and method == "auto" and second is None \
+                and friction == "symmetric" and rows <= OUTPUT_ERROR_ROWS:
+            return identify_actuator_model(
+                plant, runs, coulomb=coulomb, offset=offset,
+                start=_regression_start(plant, runs, coulomb, offset), notes=(
                 f"output error chosen (method auto): the encoder's quantum {quantum:.3g} (the "
                 f"log's smallest position step) would put more than {100 * EIV_FRACTION:g} % "
                 f"of noise in the regression's acceleration at fs/10 = {bw:.4g} rad/s and "

@@ -37,7 +37,7 @@ import numpy as np
 from ..dsp import friction_sign, zero_phase_lowpass
 from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource
-from ..plant.parameters import Plant
+from ..plant.parameters import Actuator, Plant
 from .diagnostics import diagnose
 from .frf import agreement, spectral_lines
 from .levenberg import levenberg_marquardt, refuse_unidentifiable
@@ -90,6 +90,7 @@ def _segment_function(length: int, dt: float, kt: float, names: Sequence[str]
 def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], *,
                             coulomb: bool = True, offset: bool = True,
                             segment: float = SEGMENT_SECONDS,
+                            start: Actuator | None = None,
                             notes: Sequence[str] = ()) -> IdentificationResult:
     """Output-error identification of J_m, B_m, F_c and the offset (module notes).
 
@@ -104,6 +105,10 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
         Fit the Coulomb friction / the constant offset (both on by default).
     segment : float, optional
         Seconds per segment with its own initial state (default :data:`SEGMENT_SECONDS`).
+    start : Actuator, optional
+        Where the fit starts (default the plant's actuator); :func:`.identify_actuator`
+        passes its regression's result: a friction that starts near 0 on a log-scale
+        hardly moves the position, and the fit would stop there.
     notes : sequence of str, optional
         Put first in the result's notes (why this fit was chosen).
 
@@ -181,12 +186,14 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
     u_all = np.hstack(inputs)
     meas = np.array(theta)
     mask = np.array(masks)
-    start = {"inertia": nominal.inertia,
-             "viscous_friction": max(nominal.viscous.mean, 1e-6 * nominal.inertia),
-             "coulomb_friction": max(nominal.coulomb.mean, 1e-6 * kt),
-             "offset": 0.0}
+    first = nominal if start is None else start
+    start_values = {"inertia": first.inertia,
+                    "viscous_friction": max(first.viscous.mean, 1e-6 * first.inertia),
+                    "coulomb_friction": max(first.coulomb.mean, 1e-6 * kt),
+                    "offset": first.offset}
     nq = len(names) - offset
-    z = np.array([math.log(start[nm]) if nm != "offset" else 0.0 for nm in names])
+    z = np.array([math.log(start_values[nm]) if nm != "offset" else start_values[nm]
+                  for nm in names])
 
     def project(z_: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Residual (n_seg, L), its Jacobian (n_seg, L, nz) with the initial states
@@ -251,8 +258,7 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
                                 times[k] - times[k][0]) for k in range(n_seg)])
     keep = mask.ravel()
     shown_meas, shown_model = (meas - line).ravel()[keep], (model - line).ravel()[keep]
-    told = list(notes)
-    notes = told + [f"output error: the motor simulated from the {lead.input} over {n_seg} segments "
+    notes = [*notes, f"output error: the motor simulated from the {lead.input} over {n_seg} segments "
              f"of {length * dt:.3g} s (each with its own initial state), its position matched "
              f"to the encoder's; nothing is differentiated, so the encoder's quantization is "
              f"output noise and does not shrink J",
@@ -261,10 +267,9 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
     if lead.input != "torque":
         notes.append(f"k_t anchored at the plant's {kt:.6g} N m/A (see --method lsq with a "
                      f"second run to identify it)")
-    sample = lead
     frf = agreement(Plant(actuator if lead.input != "torque" else dataclasses.replace(
-        actuator, torque_constant=1.0)), sample.current, sample.motor_position("the fit"), dt,
-        held=sample.current_timing == "held")
+        actuator, torque_constant=1.0)), lead.current, lead.motor_position("the fit"), dt,
+        held=lead.current_timing == "held")
     spread = float(np.linalg.norm(shown_meas - shown_meas.mean()))
     return IdentificationResult(
         kind="actuator", method="model", parameters=dict(params), stderr=dict(stderr),

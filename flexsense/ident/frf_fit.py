@@ -40,7 +40,7 @@ from collections.abc import Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from ..errors import IdentificationError
+from ..errors import ConfigError, IdentificationError
 from ..plant.linear import modes, parameter_vector
 from ..plant.parameters import Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
@@ -132,7 +132,7 @@ def response_outputs(names: Sequence[str], n: int) -> list[tuple[str, int]]:
 
     Raises
     ------
-    IdentificationError
+    ConfigError
         A name that is none of these, or an index outside 1..n.
     """
     out = []
@@ -143,9 +143,9 @@ def response_outputs(names: Sequence[str], n: int) -> list[tuple[str, int]]:
         elif kind in ("position", "shaft_torque") and index.isdigit() and 1 <= int(index) <= n:
             out.append((kind, int(index)))
         else:
-            raise IdentificationError(f"frequency response: expected an output position, "
-                                      f"position_j or shaft_torque_j with j in 1..{n}, found "
-                                      f"{name!r}")
+            raise ConfigError(f"frequency response: expected an output position, "
+                              f"position_j or shaft_torque_j with j in 1..{n}, found "
+                              f"{name!r}")
     return out
 
 
@@ -213,7 +213,9 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
     Raises
     ------
     IdentificationError
-        No output, an unknown one, or fewer fitted bins than three per unknown.
+        No output, or fewer fitted bins than three per unknown.
+    ConfigError
+        An unknown output.
     """
     t0 = _time.perf_counter()
     chain = require_chain(plant, "the frequency-response fit")
@@ -242,7 +244,7 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
             f"{MIN_COHERENCE}, below {TOP_FRACTION:g} fs), expected at least {3 * nq} and "
             f"some for every output; excite the resonances (a broadband log)")
     f_one = _response_function(plant, families, outputs)
-    # one mapped evaluation per output row; bins of other outputs are dropped afterwards
+    # every output at every bin in one mapped evaluation; each bin keeps its own output's
     all_w = np.concatenate(freq)
     mapped = f_one.map(all_w.size)
     n_out = len(outputs)
