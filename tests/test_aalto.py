@@ -5,6 +5,8 @@ they cannot yet hold. Skips without the data."""
 
 from __future__ import annotations
 
+import json
+import math
 import sys
 
 import numpy as np
@@ -74,10 +76,20 @@ def test_the_soft_shaft_by_the_model_fit_against_the_transducer(bench):
 
 def test_the_estimators_refuse_the_stiff_unlumped_bench(bench, cli, tmp_path):
     """Springs of 5–44 kN·m/rad between masses of 1e-4 kg·m² (modes up to 1.9e4 rad/s at
-    1 kHz): the steady-state design is meaningless in rounding, and says so (exit 3, nothing
-    written) instead of returning NaN."""
+    1 kHz): the steady-state design sits at the edge of rounding. With the 2π/16384 rad
+    the estimator assumed before it read the log's quantum, the smoother's gain has a
+    spectral radius of 2.0: refused (exit 3, nothing written) instead of returning NaN.
+    With the log's own quantum (20,000 counts, 3.14e-4 rad) the design passes its checks
+    and its estimate of shaft 4 follows the transducer: correlation 0.79, NRMSE 0.175."""
     out = tmp_path / "e.csv"
     r = cli("estimate", "--plant", bench / "bench.toml", bench / "sensors1.csv", "--join",
-            bench / "motor1.csv", "--method", "smoother", "--out", out)
+            bench / "motor1.csv", "--method", "smoother", "--encoder-resolution",
+            repr(2 * math.pi / 16384), "--out", out)
     assert r.code == 3 and "lump the masses whose springs' modes lie above the Nyquist" in r.err
     assert len(r.err.strip().splitlines()) == 1 and not out.exists()
+    r = cli("estimate", "--plant", bench / "bench.toml", bench / "sensors1.csv", "--join",
+            bench / "motor1.csv", "--method", "smoother", "--out", out, "--json")
+    assert r.code == 0, r.err
+    doc = json.loads(r.out)
+    assert doc["encoder_quantum"]["value"] == pytest.approx(2 * math.pi / 20000, rel=1e-6)
+    assert doc["sensors"]["shaft_torque_4"]["correlation"] > 0.7

@@ -13,7 +13,7 @@ from ..io import LogSource, load_plant, write_table_chunks
 from ..observers import TorqueSpec
 from ..pipeline import EstimateOptions, EstimateTable, estimate_table
 from ..pipeline.estimation import unknown_truth
-from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, ENCODER_COUNTS_PER_REV
+from ..plant import DEFAULT_CURRENT_NOISE, ENCODER_COUNTS_PER_REV
 from .common import (
     add_log_options,
     add_plot_option,
@@ -55,9 +55,10 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    help="kalman/smoother: the mass carrying the external torque, 0 for the "
                    "motor (default the last; the motor for a plant without a chain)")
     p.add_argument("--encoder-resolution", type=positive_float("encoder-resolution"),
-                   default=d(DEFAULT_ENCODER_RESOLUTION), metavar="Q",
+                   default=d(None), metavar="Q",
                    help="kalman/smoother: the encoder's quantum in SI units, rad or m "
-                   f"(default 2 pi/{ENCODER_COUNTS_PER_REV} rad)")
+                   f"(default: the log's smallest position step, reported in the summary; "
+                   f"2 pi/{ENCODER_COUNTS_PER_REV} rad with a warning when it shows none)")
     p.add_argument("--current-noise", type=nonnegative_float("current-noise"),
                    default=d(DEFAULT_CURRENT_NOISE), metavar="A",
                    help="kalman/smoother: the current sensor's noise sigma [A] (default 0.001)")

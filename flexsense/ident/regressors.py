@@ -42,6 +42,7 @@ from ..dsp import (
     zero_phase_lowpass_chunks,
 )
 from ..dsp.chunked import MIN_CHUNK
+from ..dsp.quantum import encoder_quantum
 from ..errors import IdentificationError
 from ..io import Log, LogSource
 from ..plant.linear import modes
@@ -123,25 +124,13 @@ def quantum_bandwidth(position: np.ndarray, dt: float, limit: float
         The log's quantum: its smallest position step, or the smallest difference between
         two step sizes (0: none found).
     """
-    tol = 1e-12 * max(float(np.abs(position).max()), 1e-300)  # below this: rounding
-    steps = np.abs(np.diff(np.asarray(position, dtype=float)))
-    steps = steps[steps > tol]
-    if steps.size < 16 or position.size < 1024:
+    quantum = encoder_quantum(position, dt)
+    if quantum == 0.0:  # none, or an exact encoder whose smallest step is motion
         return limit, 0.0
-    # a quantized encoder's steps are multiples of its quantum: the smallest step, or the
-    # smallest difference between two step sizes when the motor never creeps
-    levels = np.unique(steps)
-    gaps = np.diff(levels)
-    gaps = gaps[gaps > tol]
-    quantum = float(min(levels[0], gaps.min())) if gaps.size else float(levels[0])
     seg = min(4096, 1 << int(math.log2(position.size // 4)))
     f, s_pos = scipy.signal.welch(position, fs=1.0 / dt, nperseg=seg, detrend="linear")
     omega = 2 * math.pi * f
     floor = 2.0 * dt * quantum**2 / 12.0  # one-sided density of q²/12 white per sample
-    if np.median(s_pos[f.size // 2:]) < 0.1 * floor:
-        # the log's top octave is far quieter than such a quantum would make it: the
-        # smallest step is motion (an exact encoder at a steady speed), not quantization
-        return limit, 0.0
     # central differences: |2 sin(ω dt / 2) / dt|⁴ (ω⁴ at low frequency)
     weight = (2 * np.sin(omega * dt / 2) / dt) ** 4
     signal = np.maximum(s_pos - floor, 0.0) * weight

@@ -394,10 +394,16 @@ class SteadyStateKalman:
         self._ikc = ikc
         self._y = np.zeros(d.c.shape[0])
 
-    def reset(self) -> None:
-        """Return to rest: zero state, as at construction.
+    def reset(self, x0: np.ndarray | None = None) -> None:
+        """Start again: at rest (zero state, as at construction), or at the predicted state
+        ``x0`` = x[0|−1] (:func:`flexsense.observers.start.start_state` gives it from a
+        log's first samples, for a log that opens with the rig moving).
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n_x,), optional
         """
-        self._pred.reset()
+        self._pred.reset(x0)
         self._y = np.zeros(self.design.c.shape[0])
 
     def step(self, current: float, position: float | ArrayLike, friction_sign: float,

@@ -42,7 +42,8 @@ Write = Callable[[int, np.ndarray], None]
 
 
 def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
-                 friction_sign: np.ndarray, *, loads: np.ndarray | None = None) -> KalmanEstimate:
+                 friction_sign: np.ndarray, *, loads: np.ndarray | None = None,
+                 x0: np.ndarray | None = None) -> KalmanEstimate:
     """Steady-state Rauch–Tung–Striebel smoother over a whole log (zero lag).
 
     ``x[k|N] = x[k|k] + J (x[k+1|N] − x[k+1|k])``, run backwards in modal form.
@@ -58,6 +59,8 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
         θ_m [rad] (and the chain encoders of the design, in its order).
     loads : ndarray, shape (N, n_l), optional
         The known load torques of the design's ``loads`` [N·m].
+    x0 : ndarray, shape (n_x,), optional
+        The first predicted state (default rest; :func:`.start.start_state`).
 
     Returns
     -------
@@ -92,12 +95,12 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
         part = (current[a:b], position[a:b], friction_sign[a:b])
         return part if loads is None else part + (loads[a:b],)
 
-    smoother_chunks(plant, design, n, rows, put, chunk=max(n, MIN_CHUNK))
+    smoother_chunks(plant, design, n, rows, put, chunk=max(n, MIN_CHUNK), x0=x0)
     return _estimate(plant, design, states, design.p_smooth)
 
 
 def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, write: Write, *,
-                    chunk: int = DEFAULT_CHUNK) -> None:
+                    chunk: int = DEFAULT_CHUNK, x0: np.ndarray | None = None) -> None:
     """The smoother of :func:`rts_smoother` over N rows read in chunks (module notes).
 
     Parameters
@@ -113,9 +116,12 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
         first.
     chunk : int, optional
         Rows per chunk (memory: a few times chunk × n_x floats).
+    x0 : ndarray, shape (n_x,), optional
+        The first predicted state (default rest).
     """
     d = design
     filt = SteadyStateKalman(plant, d)
+    filt.reset(x0)
     pred = filt._pred
     act = plant.actuator
     n_y, n_l = d.c.shape[0], len(d.loads)  # encoders, known loads
@@ -173,7 +179,7 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
 
 
 def filter_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, write: Write, *,
-                  chunk: int = DEFAULT_CHUNK) -> None:
+                  chunk: int = DEFAULT_CHUNK, x0: np.ndarray | None = None) -> None:
     """:meth:`.SteadyStateKalman.run` over N rows read in chunks, its state carried along.
 
     Parameters
@@ -188,8 +194,11 @@ def filter_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, write:
         ``write(a, x)`` receives x[k|k] of rows [a, a + m), shape (m, n_x), in order.
     chunk : int, optional
         Rows per chunk.
+    x0 : ndarray, shape (n_x,), optional
+        The first predicted state (default rest).
     """
     kf = SteadyStateKalman(plant, design)
+    kf.reset(x0)
     for a, b in chunk_ranges(n, chunk):
         current, position, sign, *known = rows(a, b)
         write(a, kf.run(current, position, sign, known[0] if known else None).states)

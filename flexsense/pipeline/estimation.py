@@ -12,6 +12,7 @@ whole log in memory: it is not chunked.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -27,7 +28,9 @@ from ..dsp import (
     friction_sign_chunks,
     held_from_sampled,
 )
+from ..dsp.quantum import encoder_quantum, noise_floor
 from ..errors import ConfigError
+from ..ident.regressors import QUANTUM_ROWS
 from ..io import Log, LogSource
 from ..io.sensors import sensor_targets
 from ..observers import (
@@ -40,7 +43,14 @@ from ..observers import (
     paper_offline,
     smoother_chunks,
 )
-from ..plant import Plant, output_matrix, require_chain, shaft_torque_row
+from ..observers.start import START_SECONDS, start_state
+from ..plant import (
+    DEFAULT_ENCODER_RESOLUTION,
+    Plant,
+    output_matrix,
+    require_chain,
+    shaft_torque_row,
+)
 from ..records import Record, plain
 from .options import EstimateOptions
 from .steps import check_truth_matches, plant_for_input
@@ -213,11 +223,16 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             _paper(plant, log[0:n], options, bw, timing, store)
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
-            _kalman(plant, log, options, bw, timing, store, chunk, shafts, encoders, loads)
+            quantum = _kalman(plant, log, options, bw, timing, store, chunk, shafts, encoders,
+                              loads)
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
         warnings = _model_warnings(plant, options)
+        if not paper:
+            summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
+            if "warning" in quantum:
+                warnings.append(quantum["warning"])
         if paper and shafts:
             warnings.append(f"sensors: the paper's method does not estimate shaft torques; "
                             f"{', '.join(shafts)} not compared (use --method smoother)")
@@ -282,9 +297,36 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
                                     est.tau_ext]))
 
 
+def _quantum(log: LogSource, options: EstimateOptions, column: str) -> dict[str, Any]:
+    """The encoder quantum the design uses: the option's, else the log's own (read from
+    its first rows), else the default with a warning."""
+    if options.encoder_resolution is not None:
+        return {"value": options.encoder_resolution, "source": "option"}
+    part = log[0:min(log.n_samples, QUANTUM_ROWS)]
+    values = part.motor_position("the encoder's quantum") if column == "position" \
+        else part.sensors[column]
+    found = encoder_quantum(values, log.dt)
+    if found > 0:
+        return {"value": found, "source": f"the log ({column}'s smallest step)"}
+    floor = noise_floor(values, log.dt)
+    if floor > 1e-12 * float(np.abs(values).max()):  # not an exact position's rounding:
+        # the white noise of its top octave, as a quantum of the same variance
+        return {"value": floor * math.sqrt(12.0),
+                "source": f"the log ({column} shows no quantum; its top octave's noise "
+                          f"floor {floor:.3g})",
+                "warning": f"encoder: {column}'s steps are no multiples of one quantum (a "
+                           f"filtered or resampled position); the measurement noise is its "
+                           f"top octave's floor, sigma {floor:.3g}: give "
+                           f"--encoder-resolution if you know the quantum"}
+    return {"value": DEFAULT_ENCODER_RESOLUTION, "source": "default",
+            "warning": f"encoder: {column} shows no quantum and no noise floor (an exact "
+                       f"position); the measurement noise assumes 2 pi/16384 rad: give "
+                       f"--encoder-resolution"}
+
+
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
             store: RowStore, chunk: int, shafts: dict[str, int], encoders: dict[str, int],
-            loads: dict[str, int]) -> None:
+            loads: dict[str, int]) -> dict[str, Any]:
     """The Kalman filter or the smoother over the log in chunks, its columns to ``store``
     (and the torque of each spring of ``shafts``, name → spring, from the states); the
     motor's encoder and the log's ``encoders`` (``position_i`` columns, name → mass) are its
@@ -302,11 +344,12 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
     masses = () if options.ext_mass is None else (options.ext_mass,)
+    quantum = _quantum(log, options, "position" if motor else first)
     design = kalman_design(plant, dt, model=TorqueModel(masses=masses, kind=spec.kind,
                                                          frequency=spec.frequency,
                                                          intensity=options.torque_intensity),
                            current_noise=options.current_noise,
-                           encoder_resolution=options.encoder_resolution,
+                           encoder_resolution=quantum["value"],
                            encoders=[0, *encoders.values()] if motor else list(encoders.values()),
                            loads=list(loads.values()),
                            transducers=list(shafts.values()) if fused else [],
@@ -346,7 +389,11 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                 tau_ext - band, tau_ext + band] + [states[:, :2 * size] @ row for row in shaft]))
 
         run = filter_chunks if causal else smoother_chunks
-        run(plant, design, n, rows, put, chunk=chunk)
+        # the first state from the first samples: a log may open with the rig moving
+        opening = min(n, max(3, math.ceil(START_SECONDS / dt)))
+        x0 = start_state(plant, design, rows(0, opening)[1], dt)
+        run(plant, design, n, rows, put, chunk=chunk, x0=x0)
+    return quantum
 
 
 @dataclass

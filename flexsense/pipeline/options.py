@@ -10,7 +10,7 @@ from ..errors import ConfigError
 from ..ident import DEFAULT_FREE, parse_free
 from ..io.log import CURRENT_TIMINGS, SENSOR_COLUMN, CurrentTiming
 from ..observers import TorqueSpec
-from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, check_nonnegative, check_positive
+from ..plant import DEFAULT_CURRENT_NOISE, check_nonnegative, check_positive
 
 __all__ = ["IdentifyOptions", "EstimateOptions"]
 
@@ -134,9 +134,11 @@ class EstimateOptions:
         The timing of the log's current; None (default): the log's own. A sampled current
         is aligned to the central differences (zero-phase paper chain) or turned into the
         held input of the observers and the Kalman filter (mean of samples k and k+1).
-    encoder_resolution : float
+    encoder_resolution : float or None
         Kalman/smoother: the encoder's quantum [rad, or m for a linear axis]; the
-        measurement noise is its uniform-quantization variance q²/12.
+        measurement noise is its uniform-quantization variance q²/12. None (default): the
+        log's own (:func:`flexsense.dsp.quantum.encoder_quantum`, reported in the summary),
+        or 2π/16384 rad with a warning when the log shows none.
     current_noise : float
         Kalman/smoother: the current sensor's noise σ [A] (0: none).
     transducer_noise : float or None
@@ -152,13 +154,13 @@ class EstimateOptions:
     torque_intensity: float | None = None
     bandwidth: float | None = None
     current_timing: CurrentTiming | None = None
-    encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION
+    encoder_resolution: float | None = None
     current_noise: float = DEFAULT_CURRENT_NOISE
     transducer_noise: float | None = None
 
     def __post_init__(self) -> None:
         _check_choice("method", self.method, ("paper", "kalman", "smoother"))
-        check_positive("estimate", "encoder_resolution", self.encoder_resolution)
+        _check_optional_positive("estimate", "encoder_resolution", self.encoder_resolution)
         check_nonnegative("estimate", "current_noise", self.current_noise)
         if self.current_timing is not None:
             _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
