@@ -74,3 +74,18 @@ def test_log_without_position(cli, tmp_path):
 def test_unloaded_actuator_plant_is_rejected(cli, fig4_log, tmp_path):
     r = cli("estimate", "--plant", "table1-actuator", fig4_log, "--out", tmp_path / "e.csv")
     assert r.code == 3 and "needs a [chain]" in r.err
+
+
+def test_help_shows_the_torque_models_default_intensities_and_units():
+    """``estimate --help`` states each torque model's default intensity with its unit,
+    from the values the estimators use."""
+    import subprocess
+    import sys
+
+    from flexsense.observers.torque_model import DEFAULT_INTENSITY, INTENSITY_UNITS
+
+    text = subprocess.run([sys.executable, "-m", "flexsense", "estimate", "--help"],
+                          capture_output=True, text=True, check=True).stdout
+    flat = " ".join(text.split())
+    for kind, value in DEFAULT_INTENSITY.items():
+        assert f"{kind} {value:g} {INTENSITY_UNITS[kind]}" in flat

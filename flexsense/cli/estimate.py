@@ -11,6 +11,7 @@ import numpy as np
 from ..dsp import every_row
 from ..io import LogSource, load_plant, write_table_chunks
 from ..observers import TorqueSpec
+from ..observers.torque_model import DEFAULT_INTENSITY, INTENSITY_UNITS
 from ..pipeline import EstimateOptions, EstimateTable, estimate_table
 from ..pipeline.estimation import unknown_truth
 from ..plant import DEFAULT_CURRENT_NOISE, ENCODER_COUNTS_PER_REV
@@ -74,7 +75,11 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    "double-integrated-random-walk (the causal filter's default: less lag), "
                    "or harmonic:FREQ_RAD_S when its frequency is known")
     p.add_argument("--torque-intensity", type=positive_float("torque-intensity"), default=d(None),
-                   metavar="Q", help="kalman/smoother: intensity of the torque model's noise")
+                   metavar="Q", help="kalman/smoother: intensity of the torque model's "
+                   "driving white noise (default per kind, chosen for torques of some 0.05 N m "
+                   "at 1-5 rad/s: " + ", ".join(f"{kind} {value:g} {INTENSITY_UNITS[kind]}"
+                                                for kind, value in DEFAULT_INTENSITY.items())
+                   + "; scale it with the square of the torques you expect)")
     p.add_argument("--causal", action="store_true", default=d(False),
                    help="run the causal (real-time) observers instead of the zero-phase variant")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=d(None), metavar="RAD_S",

@@ -19,12 +19,15 @@ from typing import Literal
 
 from ..errors import ConfigError
 
-__all__ = ["TorqueKind", "TorqueSpec", "TorqueModel"]
+__all__ = ["TorqueKind", "TorqueSpec", "TorqueModel", "DEFAULT_INTENSITY", "INTENSITY_UNITS"]
 
 TorqueKind = Literal["random-walk", "integrated-random-walk", "double-integrated-random-walk",
                      "harmonic"]
-_DEFAULT_INTENSITY = {"random-walk": 1e-3, "integrated-random-walk": 0.1,
-                      "double-integrated-random-walk": 6.0, "harmonic": 1e-3}
+#: The default intensity of each kind (:class:`TorqueModel`), and its unit.
+DEFAULT_INTENSITY = {"random-walk": 1e-3, "integrated-random-walk": 0.1,
+                     "double-integrated-random-walk": 6.0, "harmonic": 1e-3}
+INTENSITY_UNITS = {"random-walk": "N^2 m^2/s", "integrated-random-walk": "N^2 m^2/s^3",
+                   "double-integrated-random-walk": "N^2 m^2/s^5", "harmonic": "N^2 m^2/s^3"}
 _ORDER = {"random-walk": 1, "integrated-random-walk": 2, "double-integrated-random-walk": 3,
           "harmonic": 2}
 _GENERIC_KINDS = ("random-walk", "integrated-random-walk", "double-integrated-random-walk")
@@ -140,12 +143,12 @@ class TorqueModel:
     @property
     def noise_intensity(self) -> float:
         """The intensity used: ``intensity``, or the kind's default when it is None."""
-        return _DEFAULT_INTENSITY[self.kind] if self.intensity is None else float(self.intensity)
+        return DEFAULT_INTENSITY[self.kind] if self.intensity is None else float(self.intensity)
 
     def __post_init__(self) -> None:
-        if self.kind not in _DEFAULT_INTENSITY:
+        if self.kind not in DEFAULT_INTENSITY:
             raise ConfigError(f"torque model: unknown kind {self.kind!r}; expected one of "
-                              f"{', '.join(_DEFAULT_INTENSITY)}")
+                              f"{', '.join(DEFAULT_INTENSITY)}")
         if self.intensity is not None and not (isinstance(self.intensity, (int, float))
                                                and self.intensity > 0):
             raise ConfigError(f"torque model: intensity must be > 0, found {self.intensity!r}")
