@@ -86,6 +86,6 @@ def test_help_shows_the_torque_models_default_intensities_and_units():
 
     text = subprocess.run([sys.executable, "-m", "flexsense", "estimate", "--help"],
                           capture_output=True, text=True, check=True).stdout
-    flat = " ".join(text.split())
+    flat = "".join(text.split())  # argparse wraps at spaces and hyphens
     for kind, value in DEFAULT_INTENSITY.items():
-        assert f"{kind} {value:g} {INTENSITY_UNITS[kind]}" in flat
+        assert "".join(f"{kind} {value:g} {INTENSITY_UNITS[kind]}".split()) in flat

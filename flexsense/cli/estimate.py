@@ -43,6 +43,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.set_defaults(run=run)
 
 
+def _intensity(text: str) -> float | str:
+    """``--torque-intensity``: a positive number or ``auto``."""
+    return "auto" if text == "auto" else positive_float("torque-intensity")(text)
+
+
 def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> None:
     """The estimator's options (shared with ``flexsense batch``, which passes
     ``defaults=False`` so that only the options given appear in the namespace)."""
@@ -74,8 +79,10 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    "integrated-random-walk (the smoother's default), "
                    "double-integrated-random-walk (the causal filter's default: less lag), "
                    "or harmonic:FREQ_RAD_S when its frequency is known")
-    p.add_argument("--torque-intensity", type=positive_float("torque-intensity"), default=d(None),
-                   metavar="Q", help="kalman/smoother: intensity of the torque model's "
+    p.add_argument("--torque-intensity", type=_intensity, default=d(None),
+                   metavar="Q|auto", help="kalman/smoother: 'auto' chooses it by maximum "
+                   "likelihood of the filter's innovations on the log (reported in the JSON's "
+                   "tuning); otherwise the intensity of the torque model's "
                    "driving white noise (default per kind, chosen for torques of some 0.05 N m "
                    "at 1-5 rad/s: " + ", ".join(f"{kind} {value:g} {INTENSITY_UNITS[kind]}"
                                                 for kind, value in DEFAULT_INTENSITY.items())

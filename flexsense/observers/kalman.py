@@ -488,6 +488,27 @@ class SteadyStateKalman:
         return _estimate(self.plant, self.design, xf, self.design.p_filt)
 
 
+    def innovations(self, current: np.ndarray, position: np.ndarray,
+                    friction_sign: np.ndarray, loads: np.ndarray | None = None) -> np.ndarray:
+        """The innovations ``y[k] − C x[k|k−1]`` over a log, from the present state (call
+        :meth:`reset` first); their covariance is ``C P_pred Cᵀ + R`` when the model is
+        right (the prediction-error likelihood of :mod:`.tuning`).
+
+        Parameters
+        ----------
+        current, friction_sign : ndarray, shape (N,)
+        position : ndarray, shape (N,) or (N, n_y)
+        loads : ndarray, shape (N, n_l), optional
+
+        Returns
+        -------
+        ndarray, shape (N, n_y)
+        """
+        y = np.asarray(position, dtype=float).reshape(len(position), -1)
+        u = np.column_stack([y, _inputs(self.plant, current, friction_sign, loads)])
+        return y - self._pred.run(u) @ self.design.c.T
+
+
 def _estimate(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> KalmanEstimate:
     rows = list(d.torque_rows)
     size = plant.n_dof

@@ -29,7 +29,7 @@ from ..dsp import (
     held_from_sampled,
 )
 from ..dsp.quantum import encoder_quantum, noise_floor
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError, ObserverDesignError
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import Log, LogSource
 from ..io.sensors import sensor_targets
@@ -43,7 +43,10 @@ from ..observers import (
     paper_offline,
     smoother_chunks,
 )
+from ..observers.kalman import KalmanDesign
 from ..observers.start import START_SECONDS, start_state
+from ..observers.torque_model import INTENSITY_UNITS
+from ..observers.tuning import TUNE_ROWS, IntensityTuning, tune_intensity
 from ..plant import (
     DEFAULT_ENCODER_RESOLUTION,
     Plant,
@@ -57,6 +60,8 @@ from .steps import check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
 
+#: Above this lag-1 autocorrelation of the tuned filter's innovations, a warning.
+MAX_INNOVATION_CORRELATION = 0.5
 DEFAULT_TORQUE_MODEL = {"kalman": TorqueSpec("double-integrated-random-walk"),
                         "smoother": TorqueSpec("integrated-random-walk")}
 
@@ -223,16 +228,31 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             _paper(plant, log[0:n], options, bw, timing, store)
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
-            quantum = _kalman(plant, log, options, bw, timing, store, chunk, shafts, encoders,
-                              loads)
+            found = _kalman(plant, log, options, bw, timing, store, chunk, shafts, encoders,
+                            loads)
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
         warnings = _model_warnings(plant, options)
         if not paper:
+            quantum = found["encoder_quantum"]
             summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
             if "warning" in quantum:
                 warnings.append(quantum["warning"])
+            if "tuning_warning" in found:
+                warnings.append(found["tuning_warning"])
+            if "tuning" in found:
+                summary["tuning"] = found["tuning"]
+                if found["tuning"]["innovation_whiteness"] > MAX_INNOVATION_CORRELATION:
+                    warnings.append(
+                        f"tuning: the filter's innovations are not white (lag-1 "
+                        f"autocorrelation {found['tuning']['innovation_whiteness']:.2f}): the "
+                        f"model or its noise levels miss something the log shows (friction, "
+                        f"a delay, the current's noise), and the chosen intensity carries it")
+                if found["tuning"]["at_search_edge"]:
+                    warnings.append("tuning: the torque intensity's likelihood is largest at "
+                                    "the edge of its search: the log does not bound it; give "
+                                    "--torque-intensity")
         if paper and shafts:
             warnings.append(f"sensors: the paper's method does not estimate shaft torques; "
                             f"{', '.join(shafts)} not compared (use --method smoother)")
@@ -345,20 +365,22 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
     masses = () if options.ext_mass is None else (options.ext_mass,)
     quantum = _quantum(log, options, "position" if motor else first)
-    design = kalman_design(plant, dt, model=TorqueModel(masses=masses, kind=spec.kind,
-                                                         frequency=spec.frequency,
-                                                         intensity=options.torque_intensity),
-                           current_noise=options.current_noise,
-                           encoder_resolution=quantum["value"],
-                           encoders=[0, *encoders.values()] if motor else list(encoders.values()),
-                           loads=list(loads.values()),
-                           transducers=list(shafts.values()) if fused else [],
-                           transducer_noise=options.transducer_noise)
+    auto = options.torque_intensity == "auto"
+
+    def design_for(intensity: float | None) -> KalmanDesign:
+        return kalman_design(
+            plant, dt, model=TorqueModel(masses=masses, kind=spec.kind,
+                                         frequency=spec.frequency, intensity=intensity),
+            current_noise=options.current_noise, encoder_resolution=quantum["value"],
+            encoders=[0, *encoders.values()] if motor else list(encoders.values()),
+            loads=list(loads.values()), transducers=list(shafts.values()) if fused else [],
+            transducer_noise=options.transducer_noise)
+
+    fixed = options.torque_intensity
+    design = design_for(None if auto or isinstance(fixed, str) else fixed)
     ref = output_matrix(plant)[2]
     size, torque = plant.n_dof, design.torque_rows[0]
     shaft = [shaft_torque_row(plant, i) for i in shafts.values()]
-    band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
-                               else design.p_smooth[torque, torque]))
     with RowStore.for_rows(n, 1) as sign:
         # friction sign from the encoder: causal for the filter, zero phase for the smoother
         friction_sign_chunks(lambda a, b: direction(log[a:b])[:, np.newaxis], n, sign.write,
@@ -391,9 +413,34 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         run = filter_chunks if causal else smoother_chunks
         # the first state from the first samples: a log may open with the rig moving
         opening = min(n, max(3, math.ceil(START_SECONDS / dt)))
-        x0 = start_state(plant, design, rows(0, opening)[1], dt)
+        first_rows = rows(0, opening)[1]
+        tuning: IntensityTuning | str | None = None
+        if auto:  # the intensity by the innovations' likelihood on the log's first rows
+            data = rows(0, min(n, TUNE_ROWS))
+            try:
+                tuning = tune_intensity(
+                    plant, design_for, dt, data[0], data[1], data[2],
+                    loads=data[3] if loads else None,
+                    start=TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity,
+                    x0=lambda d: start_state(plant, d, first_rows, dt))
+                design = design_for(tuning.intensity)
+            except (DataError, ObserverDesignError) as exc:  # the stated fallback
+                tuning = f"tuning: not done ({exc}); the {spec.kind} model's default intensity used"
+        band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
+                                   else design.p_smooth[torque, torque]))
+        x0 = start_state(plant, design, first_rows, dt)
         run(plant, design, n, rows, put, chunk=chunk, x0=x0)
-    return quantum
+    found: dict[str, Any] = {"encoder_quantum": quantum}
+    if isinstance(tuning, str):
+        found["tuning_warning"] = tuning
+    elif tuning is not None:  # no time in it: batch files are byte-identical whatever runs them
+        found["tuning"] = {"torque_intensity": tuning.intensity,
+                           "unit": INTENSITY_UNITS[spec.kind],
+                           "log_likelihood_per_sample": tuning.log_likelihood,
+                           "innovation_whiteness": tuning.whiteness,
+                           "at_search_edge": tuning.at_bound,
+                           "evaluations": tuning.evaluations}
+    return found
 
 
 @dataclass

@@ -69,7 +69,7 @@ STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
                        "outputs": (list, str),
                        "bandwidth": (int, float)},
     "estimate": {"method": (str,), "causal": (bool,), "ext_mass": (int,),
-                 "torque_model": (str,), "torque_intensity": (int, float),
+                 "torque_model": (str,), "torque_intensity": (int, float, str),
                  "bandwidth": (int, float), "encoder_resolution": (int, float),
                  "current_noise": (int, float), "transducer_noise": (int, float)},
 })

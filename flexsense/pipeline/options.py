@@ -126,8 +126,11 @@ class EstimateOptions:
         generic model of each mode (measured, README): the integrated random walk for the
         smoother, the double-integrated one for the causal filter, whose lag it halves at
         4–5 rad/s.
-    torque_intensity : float or None
-        Intensity of the torque model's noise (None: the per-kind default).
+    torque_intensity : float, "auto" or None
+        Intensity of the torque model's noise (None: the per-kind default; ``"auto"``: by
+        maximum likelihood of the filter's innovations on the log,
+        :func:`flexsense.observers.tuning.tune_intensity`, reported in the summary's
+        ``tuning``).
     bandwidth : float or None
         Differentiation bandwidth [rad/s] (None: the plant's ``g_ref``).
     current_timing : {"held", "sampled"} or None
@@ -151,7 +154,7 @@ class EstimateOptions:
     causal: bool = False
     ext_mass: int | None = None
     torque_model: TorqueSpec | None = None
-    torque_intensity: float | None = None
+    torque_intensity: float | str | None = None
     bandwidth: float | None = None
     current_timing: CurrentTiming | None = None
     encoder_resolution: float | None = None
@@ -165,7 +168,12 @@ class EstimateOptions:
         if self.current_timing is not None:
             _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("estimate", "bandwidth", self.bandwidth)
-        _check_optional_positive("estimate", "torque_intensity", self.torque_intensity)
+        if isinstance(self.torque_intensity, str):
+            if self.torque_intensity != "auto":
+                raise ConfigError(f"torque_intensity: expected a positive number or 'auto', "
+                                  f"found {self.torque_intensity!r}")
+        else:
+            _check_optional_positive("estimate", "torque_intensity", self.torque_intensity)
         _check_optional_positive("estimate", "transducer_noise", self.transducer_noise)
         if self.torque_model is not None and not isinstance(self.torque_model, TorqueSpec):
             raise ConfigError(f"torque_model: expected a TorqueSpec, found {self.torque_model!r}")

@@ -1,0 +1,167 @@
+"""The torque model's intensity from the log: the maximum of the innovations' likelihood
+(prediction-error method) of the steady-state Kalman filter.
+
+For a model whose noise is right, the filter's innovations ``e[k] = y[k] − C x[k|k−1]``
+are white with covariance ``S = C P_pred Cᵀ + R``, and the log-likelihood of the log is
+``−½ Σ_k (log det S + e[k]ᵀ S⁻¹ e[k])`` (up to a constant). The steady-state design makes
+each evaluation one Riccati solution and one pass of the modal filter. The intensity is
+searched on log10, over :data:`DECADES` decades either side of the kind's default on a
+grid of :data:`GRID_POINTS` (extended by half its width, up to :data:`MAX_EXTENSIONS`
+times, while the best point lies at its edge: an axis in newtons needs intensities far
+above those of a small motor in N·m), then refined by a bounded scalar search within one grid step
+of the best point — deterministic: the same log gives the same number. The first
+:data:`SKIP_SECONDS` of innovations (the filter's start) are left out, and at most
+:data:`TUNE_ROWS` rows are read (the cost stays bounded on a long log). The result records
+the likelihood per sample, whether the optimum sits at the search's edge, and the lag-1
+autocorrelation of the normalised innovations (their whiteness: near 0 for a right model).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from ..errors import DataError, ObserverDesignError
+from ..plant.parameters import Plant
+from ..records import Record
+from .kalman import KalmanDesign, SteadyStateKalman
+
+__all__ = ["IntensityTuning", "tune_intensity", "DECADES", "GRID_POINTS", "MAX_EXTENSIONS",
+           "TUNE_ROWS", "SKIP_SECONDS"]
+
+#: Search range either side of the start [decades], its grid, and how many times it is
+#: extended by half its width where the maximum lies at its edge.
+DECADES = 6.0
+GRID_POINTS = 13
+MAX_EXTENSIONS = 2
+#: Rows read at most, and the start left out of the likelihood [s].
+TUNE_ROWS = 1 << 17
+SKIP_SECONDS = 0.2
+
+
+@dataclass(frozen=True)
+class IntensityTuning(Record):
+    """The chosen intensity and how it was found.
+
+    Attributes
+    ----------
+    intensity : float
+        The torque model's intensity at the likelihood's maximum (its kind's unit).
+    log_likelihood : float
+        Per sample, at the maximum (up to a constant).
+    whiteness : float
+        Lag-1 autocorrelation of the normalised innovations (0 for white ones).
+    at_bound : bool
+        The maximum lies at the edge of the search: the log does not bound the intensity.
+    evaluations : int
+    seconds : float
+    """
+
+    intensity: float
+    log_likelihood: float
+    whiteness: float
+    at_bound: bool
+    evaluations: int
+    seconds: float
+
+
+def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
+                   current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray, *,
+                   start: float, loads: np.ndarray | None = None,
+                   x0: Callable[[KalmanDesign], np.ndarray] | None = None) -> IntensityTuning:
+    """The torque model's intensity by maximum likelihood (module notes).
+
+    Parameters
+    ----------
+    plant : Plant
+    design_for : callable
+        ``design_for(intensity) -> KalmanDesign``: every other design choice fixed.
+    dt : float
+        Sample interval [s].
+    current, friction_sign : ndarray, shape (N,)
+    position : ndarray, shape (N,) or (N, n_y)
+        As :meth:`.SteadyStateKalman.run` takes them.
+    start : float
+        The centre of the search (the kind's default intensity).
+    loads : ndarray, shape (N, n_l), optional
+    x0 : callable, optional
+        ``x0(design)``: the first predicted state (default rest).
+
+    Returns
+    -------
+    IntensityTuning
+
+    Raises
+    ------
+    DataError
+        A log too short to tune on (fewer than 10 samples after the start left out).
+    ObserverDesignError
+        No intensity of the search gives a design.
+    """
+    t0 = _time.perf_counter()
+    rows = min(len(current), TUNE_ROWS)
+    skip = int(math.ceil(SKIP_SECONDS / dt))
+    if rows - skip < 10:
+        raise DataError(f"tuning: the log has {rows} samples, expected at least "
+                        f"{skip + 10} (the first {SKIP_SECONDS:g} s are the filter's start)")
+    u, y, s = current[:rows], position[:rows], friction_sign[:rows]
+    known = None if loads is None else loads[:rows]
+    count = [0]
+
+    def cost(log_q: float) -> float:
+        count[0] += 1
+        try:
+            design = design_for(10.0**log_q)
+        except ObserverDesignError:
+            return math.inf
+        kf = SteadyStateKalman(plant, design)
+        kf.reset(None if x0 is None else x0(design))
+        e = kf.innovations(u, y, s, known)[skip:]
+        cov = design.c @ design.p_pred @ design.c.T + design.r
+        sign, logdet = np.linalg.slogdet(cov)
+        if sign <= 0:
+            return math.inf
+        quad = float(np.sum(np.linalg.solve(cov, e.T) * e.T))
+        value = 0.5 * (e.shape[0] * logdet + quad) / e.shape[0]
+        return value if math.isfinite(value) else math.inf
+
+    centre = math.log10(start)
+    points = [float(g) for g in np.linspace(centre - DECADES, centre + DECADES, GRID_POINTS)]
+    step = points[1] - points[0]
+    values = [cost(g) for g in points]
+    best = int(np.argmin(values))
+    # a maximum at an edge: the search goes on that way, up to MAX_EXTENSIONS times
+    for _ in range(MAX_EXTENSIONS):
+        if 0 < best < len(points) - 1:
+            break
+        more = [points[0] - step * (k + 1) for k in range(GRID_POINTS // 2)] if best == 0 else \
+            [points[-1] + step * (k + 1) for k in range(GRID_POINTS // 2)]
+        costs = [cost(g) for g in more]
+        if best == 0:
+            points, values = more[::-1] + points, costs[::-1] + values
+        else:
+            points, values = points + more, values + costs
+        best = int(np.argmin(values))
+    grid = np.array(points)
+    if not math.isfinite(values[best]):
+        raise ObserverDesignError("tuning: no intensity of the search gives a Kalman design")
+    lo, hi = max(grid[0], grid[best] - step), min(grid[-1], grid[best] + step)
+    found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                           options={"xatol": 1e-3})
+    log_q = float(found.x) if found.fun <= values[best] else float(grid[best])
+    design = design_for(10.0**log_q)
+    kf = SteadyStateKalman(plant, design)
+    kf.reset(None if x0 is None else x0(design))
+    e = kf.innovations(u, y, s, known)[skip:]
+    cov = design.c @ design.p_pred @ design.c.T + design.r
+    white = np.linalg.solve(np.linalg.cholesky(cov), e.T)
+    rho = float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in white]))
+    edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
+    return IntensityTuning(intensity=10.0**log_q, log_likelihood=-min(found.fun, values[best]),
+                           whiteness=rho, at_bound=bool(edge), evaluations=count[0],
+                           seconds=_time.perf_counter() - t0)
