@@ -43,6 +43,19 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.set_defaults(run=run)
 
 
+def _delay(text: str) -> float | str:
+    """``--delay``: seconds or ``auto``."""
+    if text == "auto":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds or 'auto', found {text!r}") from None
+    if not (math.isfinite(value) and abs(value) < 1.0):
+        raise argparse.ArgumentTypeError(f"expected seconds within +-1 s, found {text!r}")
+    return value
+
+
 def _intensity(text: str) -> float | str:
     """``--torque-intensity``: a positive number or ``auto``."""
     return "auto" if text == "auto" else positive_float("torque-intensity")(text)
@@ -87,6 +100,10 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    "at 1-5 rad/s: " + ", ".join(f"{kind} {value:g} {INTENSITY_UNITS[kind]}"
                                                 for kind, value in DEFAULT_INTENSITY.items())
                    + "; scale it with the square of the torques you expect)")
+    p.add_argument("--delay", type=_delay, default=d(None), metavar="SECONDS|auto",
+                   help="kalman/smoother: how much later the current (or torque) column was "
+                   "logged than the encoder [s], undone before the estimate; 'auto' finds it "
+                   "by the filter's likelihood within +-20 ms (reported in the JSON's delay)")
     p.add_argument("--causal", action="store_true", default=d(False),
                    help="run the causal (real-time) observers instead of the zero-phase variant")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=d(None), metavar="RAD_S",
@@ -100,6 +117,7 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
 def estimate_options(args: argparse.Namespace) -> EstimateOptions:
     return EstimateOptions(method=args.method, causal=args.causal, ext_mass=args.ext_mass,
                            torque_model=args.torque_model, torque_intensity=args.torque_intensity,
+                           delay=args.delay,
                            bandwidth=args.bandwidth, current_timing=args.current_timing,
                            encoder_resolution=args.encoder_resolution,
                            current_noise=args.current_noise,

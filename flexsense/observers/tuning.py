@@ -1,5 +1,5 @@
-"""The torque model's intensity from the log: the maximum of the innovations' likelihood
-(prediction-error method) of the steady-state Kalman filter.
+"""The torque model's intensity and the input's delay from the log: the maximum of the
+innovations' likelihood (prediction-error method) of the steady-state Kalman filter.
 
 For a model whose noise is right, the filter's innovations ``e[k] = y[k] − C x[k|k−1]``
 are white with covariance ``S = C P_pred Cᵀ + R``, and the log-likelihood of the log is
@@ -14,6 +14,10 @@ of the best point — deterministic: the same log gives the same number. The fir
 :data:`TUNE_ROWS` rows are read (the cost stays bounded on a long log). The result records
 the likelihood per sample, whether the optimum sits at the search's edge, and the lag-1
 autocorrelation of the normalised innovations (their whiteness: near 0 for a right model).
+
+The delay between the input column and the encoder (drives log them from different tasks)
+is found the same way (:func:`tune_delay`): the input shifted by every whole sample within
+±:data:`MAX_DELAY`, then a fractional refinement.
 """
 
 from __future__ import annotations
@@ -31,14 +35,16 @@ from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
-__all__ = ["IntensityTuning", "tune_intensity", "DECADES", "GRID_POINTS", "MAX_EXTENSIONS",
-           "TUNE_ROWS", "SKIP_SECONDS"]
+__all__ = ["IntensityTuning", "tune_intensity", "DelayTuning", "tune_delay", "innovations_cost",
+           "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "MAX_DELAY", "TUNE_ROWS", "SKIP_SECONDS"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
 #: extended by half its width where the maximum lies at its edge.
 DECADES = 6.0
 GRID_POINTS = 13
 MAX_EXTENSIONS = 2
+#: The delays searched: ±this [s].
+MAX_DELAY = 0.02
 #: Rows read at most, and the start left out of the likelihood [s].
 TUNE_ROWS = 1 << 17
 SKIP_SECONDS = 0.2
@@ -68,6 +74,94 @@ class IntensityTuning(Record):
     at_bound: bool
     evaluations: int
     seconds: float
+
+
+def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
+                     position: np.ndarray, friction_sign: np.ndarray, *,
+                     loads: np.ndarray | None = None, x0: np.ndarray | None = None,
+                     skip: int = 0) -> float:
+    """The innovations' negative log-likelihood per sample (module notes), the first
+    ``skip`` samples left out; inf where it is not finite.
+
+    Parameters
+    ----------
+    plant : Plant
+    design : KalmanDesign
+    current, friction_sign : ndarray, shape (N,)
+    position : ndarray, shape (N,) or (N, n_y)
+    loads : ndarray, shape (N, n_l), optional
+    x0 : ndarray, shape (n_x,), optional
+        The first predicted state (default rest).
+    skip : int, optional
+
+    Returns
+    -------
+    float
+    """
+    kf = SteadyStateKalman(plant, design)
+    kf.reset(x0)
+    e = kf.innovations(current, position, friction_sign, loads)[skip:]
+    cov = design.c @ design.p_pred @ design.c.T + design.r
+    sign, logdet = np.linalg.slogdet(cov)
+    if sign <= 0 or e.shape[0] == 0:
+        return math.inf
+    quad = float(np.sum(np.linalg.solve(cov, e.T) * e.T))
+    value = 0.5 * (e.shape[0] * logdet + quad) / e.shape[0]
+    return value if math.isfinite(value) else math.inf
+
+
+@dataclass(frozen=True)
+class DelayTuning(Record):
+    """The delay of the input column behind the encoder, by likelihood.
+
+    Attributes
+    ----------
+    delay : float
+        [s]: the input was logged this much later than the encoder (negative: earlier).
+    log_likelihood : float
+        Per sample, at the maximum.
+    at_bound : bool
+        The maximum lies at ±``max_delay``.
+    evaluations : int
+    """
+
+    delay: float
+    log_likelihood: float
+    at_bound: bool
+    evaluations: int
+
+
+def tune_delay(cost: Callable[[float], float], dt: float, max_delay: float = MAX_DELAY
+               ) -> DelayTuning:
+    """The delay that minimises ``cost`` (the innovations' negative log-likelihood with the
+    input shifted by that many samples): every whole sample within ±``max_delay``, then a
+    bounded scalar search between the best one's neighbours (the input interpolated
+    linearly between its samples).
+
+    Parameters
+    ----------
+    cost : callable
+        ``cost(shift)`` for a shift in samples (float).
+    dt : float
+        Sample interval [s].
+    max_delay : float, optional
+        [s] (default :data:`MAX_DELAY`).
+
+    Returns
+    -------
+    DelayTuning
+    """
+    reach = max(1, int(round(max_delay / dt)))
+    shifts = np.arange(-reach, reach + 1, dtype=float)
+    values = [cost(float(k)) for k in shifts]
+    best = int(np.argmin(values))
+    lo, hi = shifts[max(best - 1, 0)], shifts[min(best + 1, shifts.size - 1)]
+    found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                           options={"xatol": 1e-3})
+    shift = float(found.x) if found.fun <= values[best] else float(shifts[best])
+    return DelayTuning(delay=shift * dt, log_likelihood=-min(float(found.fun), values[best]),
+                       at_bound=bool(best in (0, shifts.size - 1)),
+                       evaluations=len(values) + int(found.nfev))
 
 
 def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
@@ -119,16 +213,8 @@ def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt
             design = design_for(10.0**log_q)
         except ObserverDesignError:
             return math.inf
-        kf = SteadyStateKalman(plant, design)
-        kf.reset(None if x0 is None else x0(design))
-        e = kf.innovations(u, y, s, known)[skip:]
-        cov = design.c @ design.p_pred @ design.c.T + design.r
-        sign, logdet = np.linalg.slogdet(cov)
-        if sign <= 0:
-            return math.inf
-        quad = float(np.sum(np.linalg.solve(cov, e.T) * e.T))
-        value = 0.5 * (e.shape[0] * logdet + quad) / e.shape[0]
-        return value if math.isfinite(value) else math.inf
+        return innovations_cost(plant, design, u, y, s, loads=known,
+                                x0=None if x0 is None else x0(design), skip=skip)
 
     centre = math.log10(start)
     points = [float(g) for g in np.linspace(centre - DECADES, centre + DECADES, GRID_POINTS)]
@@ -157,7 +243,7 @@ def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt
     design = design_for(10.0**log_q)
     kf = SteadyStateKalman(plant, design)
     kf.reset(None if x0 is None else x0(design))
-    e = kf.innovations(u, y, s, known)[skip:]
+    e = kf.innovations(u, y, s, known)[skip:]  # again, for their whiteness
     cov = design.c @ design.p_pred @ design.c.T + design.r
     white = np.linalg.solve(np.linalg.cholesky(cov), e.T)
     rho = float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in white]))

@@ -46,7 +46,16 @@ from ..observers import (
 from ..observers.kalman import KalmanDesign
 from ..observers.start import START_SECONDS, start_state
 from ..observers.torque_model import INTENSITY_UNITS
-from ..observers.tuning import TUNE_ROWS, IntensityTuning, tune_intensity
+from ..observers.tuning import (
+    MAX_DELAY,
+    SKIP_SECONDS,
+    TUNE_ROWS,
+    DelayTuning,
+    IntensityTuning,
+    innovations_cost,
+    tune_delay,
+    tune_intensity,
+)
 from ..plant import (
     DEFAULT_ENCODER_RESOLUTION,
     Plant,
@@ -239,6 +248,11 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
             if "warning" in quantum:
                 warnings.append(quantum["warning"])
+            if "delay" in found:
+                summary["delay"] = found["delay"]
+                if found["delay"].get("at_search_edge"):
+                    warnings.append(f"delay: the likelihood is largest at the edge of the search "
+                                    f"(±{MAX_DELAY * 1e3:g} ms): give --delay SECONDS")
             if "tuning_warning" in found:
                 warnings.append(found["tuning_warning"])
             if "tuning" in found:
@@ -366,6 +380,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     masses = () if options.ext_mass is None else (options.ext_mass,)
     quantum = _quantum(log, options, "position" if motor else first)
     auto = options.torque_intensity == "auto"
+    delay_option = options.delay
 
     def design_for(intensity: float | None) -> KalmanDesign:
         return kalman_design(
@@ -386,13 +401,25 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         friction_sign_chunks(lambda a, b: direction(log[a:b])[:, np.newaxis], n, sign.write,
                              dt, bw, causal=causal, chunk=chunk)
 
+        shift = [0.0 if delay_option in (None, "auto") else float(delay_option) / dt]
+
+        def raw_current(a: int, b: int) -> np.ndarray:
+            """The input column of rows [a, b) with its delay undone: taken ``shift``
+            samples later, interpolated linearly (its first and last values held)."""
+            if shift[0] == 0.0:
+                return log[a:b].current
+            lo = max(0, a + math.floor(shift[0]) - 1)
+            hi = min(n, b + math.ceil(shift[0]) + 2)
+            return np.interp(np.arange(a, b) + shift[0], np.arange(lo, hi),
+                             log[lo:max(hi, lo + 1)].current)
+
         def rows(a: int, b: int) -> tuple[np.ndarray, ...]:
             if timing == "held":
                 part = log[a:b]
-                current = part.current
+                current = raw_current(a, b)
             else:  # the observers and the Kalman filter take the current held over each interval
                 part = log[a:min(b + 1, n)]
-                current = held_from_sampled(part.current)[:b - a]
+                current = held_from_sampled(raw_current(a, min(b + 1, n)))[:b - a]
             measured = [part.sensors[nm][:b - a] for nm in (*encoders, *(shafts if fused else ()))]
             if part.position is not None:
                 measured.insert(0, part.position[:b - a])
@@ -414,6 +441,21 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         # the first state from the first samples: a log may open with the rig moving
         opening = min(n, max(3, math.ceil(START_SECONDS / dt)))
         first_rows = rows(0, opening)[1]
+        delayed: DelayTuning | None = None
+        if delay_option == "auto":  # the input's delay by the innovations' likelihood
+            m = min(n, TUNE_ROWS)
+            skip = min(m - 1, math.ceil(SKIP_SECONDS / dt))
+            x0_first = start_state(plant, design, first_rows, dt)
+
+            def delay_cost(samples: float) -> float:
+                shift[0] = samples
+                data = rows(0, m)
+                return innovations_cost(plant, design, data[0], data[1], data[2],
+                                        loads=data[3] if loads else None, x0=x0_first,
+                                        skip=skip)
+
+            delayed = tune_delay(delay_cost, dt)
+            shift[0] = delayed.delay / dt
         tuning: IntensityTuning | str | None = None
         if auto:  # the intensity by the innovations' likelihood on the log's first rows
             data = rows(0, min(n, TUNE_ROWS))
@@ -431,6 +473,12 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         x0 = start_state(plant, design, first_rows, dt)
         run(plant, design, n, rows, put, chunk=chunk, x0=x0)
     found: dict[str, Any] = {"encoder_quantum": quantum}
+    if delay_option is not None:
+        found["delay"] = ({"seconds": float(delay_option), "source": "option"}
+                          if delayed is None else
+                          {"seconds": delayed.delay, "source": "likelihood",
+                           "at_search_edge": delayed.at_bound,
+                           "evaluations": delayed.evaluations})
     if isinstance(tuning, str):
         found["tuning_warning"] = tuning
     elif tuning is not None:  # no time in it: batch files are byte-identical whatever runs them

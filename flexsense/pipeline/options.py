@@ -4,6 +4,7 @@ identify`` and ``flexsense estimate``, and the keys of a batch job).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 from ..errors import ConfigError
@@ -144,6 +145,12 @@ class EstimateOptions:
         or 2π/16384 rad with a warning when the log shows none.
     current_noise : float
         Kalman/smoother: the current sensor's noise σ [A] (0: none).
+    delay : float, "auto" or None
+        Kalman/smoother: how much later [s] the input column was logged than the encoder
+        (negative: earlier); the input is shifted back by it before the estimate.
+        ``"auto"``: by the innovations' likelihood within ±20 ms
+        (:func:`flexsense.observers.tuning.tune_delay`), reported in the summary's
+        ``delay``. None (default): none.
     transducer_noise : float or None
         Kalman/smoother: the noise σ [N·m] of the log's ``shaft_torque_i`` transducers;
         given, they are measurements of the filter (fused); None (default): they are only
@@ -160,9 +167,18 @@ class EstimateOptions:
     encoder_resolution: float | None = None
     current_noise: float = DEFAULT_CURRENT_NOISE
     transducer_noise: float | None = None
+    delay: float | str | None = None
 
     def __post_init__(self) -> None:
         _check_choice("method", self.method, ("paper", "kalman", "smoother"))
+        if isinstance(self.delay, str) and self.delay != "auto":
+            raise ConfigError(f"delay: expected seconds or 'auto', found {self.delay!r}")
+        if self.delay is not None and not isinstance(self.delay, str):
+            if not (isinstance(self.delay, (int, float)) and math.isfinite(self.delay)
+                    and abs(self.delay) < 1.0):
+                raise ConfigError(f"delay: expected seconds within ±1 s, found {self.delay!r}")
+            if self.method == "paper":
+                raise ConfigError("delay: applies to methods kalman and smoother")
         _check_optional_positive("estimate", "encoder_resolution", self.encoder_resolution)
         check_nonnegative("estimate", "current_noise", self.current_noise)
         if self.current_timing is not None:

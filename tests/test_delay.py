@@ -1,0 +1,72 @@
+"""A delay between the input column and the encoder (issue 16, Deliver 3): ``--delay
+SECONDS|auto`` undoes it before the Kalman filter or the smoother."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from flexsense import (
+    EstimateOptions,
+    PositionLoop,
+    estimate_log,
+    log_from_simulation,
+    multisine,
+    preset,
+    simulate,
+)
+from flexsense.errors import ConfigError
+from flexsense.io import write_log
+from flexsense.plant import TorqueProfile
+
+TRUE = preset("table1")
+
+
+@pytest.fixture(scope="module")
+def logs():
+    """0.05 N·m sin(2t) on mass 3 at 5 rad/s, and the same log with its current column 2 ms
+    late."""
+    run = simulate(TRUE, multisine(20.0, 1000.0, 0.1, (1.0, 30.0)), 1000.0, seed=3,
+                   external=[TorqueProfile(3, "sine", 0.05, 2.0)],
+                   loop=PositionLoop.for_plant(TRUE, velocity_bias=5.0))
+    log = log_from_simulation(run)
+    late = np.concatenate([np.full(2, log.current[0]), log.current[:-2]])
+    return log, dataclasses.replace(log, current=late)
+
+
+@pytest.mark.parametrize("method", ["smoother", "kalman"])
+def test_auto_finds_the_delay_and_undoes_it(logs, method):
+    """Measured: 2.000 ms found (goal within 0.25 ms), NRMSE 0.0010 / 0.0101 (smoother /
+    filter) as on the undelayed log (delayed and not undone: 0.0056 / 0.0115); 0 ms found on
+    the undelayed log."""
+    log, late = logs
+    base = estimate_log(TRUE, log, EstimateOptions(method)).summary["nrmse"]["tau_ext"]
+    got = estimate_log(TRUE, late, EstimateOptions(method, delay="auto")).summary
+    assert got["delay"]["seconds"] == pytest.approx(0.002, abs=2.5e-4)
+    assert got["delay"]["source"] == "likelihood" and not got["delay"]["at_search_edge"]
+    assert got["nrmse"]["tau_ext"] < 1.2 * base
+    given = estimate_log(TRUE, late, EstimateOptions(method, delay=0.002)).summary
+    assert given["delay"] == {"seconds": 0.002, "source": "option"}
+    assert given["nrmse"]["tau_ext"] == pytest.approx(got["nrmse"]["tau_ext"], rel=1e-3)
+    none = estimate_log(TRUE, log, EstimateOptions(method, delay="auto")).summary
+    assert abs(none["delay"]["seconds"]) < 2.5e-4
+
+
+def test_bad_delays_are_refused(logs, cli, tmp_path):
+    log, _ = logs
+    path = tmp_path / "run.csv"
+    write_log(path, log[:3000])
+    for value, code, message in (("soon", 2, "expected seconds or 'auto'"),
+                                 ("5", 2, "expected seconds within +-1 s")):
+        r = cli("estimate", "--plant", "table1", path, "--method", "smoother", "--delay", value,
+                "--out", tmp_path / "e.csv")
+        assert r.code == code and message in r.err, r.err
+        assert not (tmp_path / "e.csv").exists()
+    with pytest.raises(ConfigError, match="delay: applies to methods kalman and smoother"):
+        EstimateOptions("paper", delay=0.001)
+    r = cli("estimate", "--plant", "table1", path, "--method", "kalman", "--delay", "auto",
+            "--json", "--out", tmp_path / "e.csv")
+    assert r.code == 0 and "delay" in json.loads(r.out)
