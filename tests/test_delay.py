@@ -11,8 +11,10 @@ import pytest
 
 from flexsense import (
     EstimateOptions,
+    IdentifyOptions,
     PositionLoop,
     estimate_log,
+    identify_log,
     log_from_simulation,
     multisine,
     preset,
@@ -70,3 +72,26 @@ def test_bad_delays_are_refused(logs, cli, tmp_path):
     r = cli("estimate", "--plant", "table1", path, "--method", "kalman", "--delay", "auto",
             "--json", "--out", tmp_path / "e.csv")
     assert r.code == 0 and "delay" in json.loads(r.out)
+
+
+def test_the_identifications_undo_a_given_delay(cli, tmp_path):
+    """The actuator from a closed-loop log whose current column is 2 ms late: B_m +53.5 %
+    and F_c +28.4 % (J −3.3 %) without a word; with --delay 0.002 the clean log's values to
+    1e-9 (J +0.05 %, B_m +0.15 %)."""
+    plant = preset("table1-actuator")
+    run = simulate(plant, multisine(10.0, 1000.0, 0.5, (2.0, 200.0)), 1000.0, seed=0,
+                   loop=PositionLoop.for_plant(plant))
+    log = log_from_simulation(run)
+    late = dataclasses.replace(log, current=np.concatenate([np.full(2, log.current[0]),
+                                                            log.current[:-2]]))
+    clean = identify_log(plant, log, IdentifyOptions("actuator")).parameters
+    wrong = identify_log(plant, late, IdentifyOptions("actuator")).parameters
+    assert wrong["viscous_friction"] / clean["viscous_friction"] > 1.4
+    path = tmp_path / "late.csv"
+    write_log(path, late)
+    r = cli("identify", "actuator", "--plant", "table1-actuator", path, "--delay", "0.002",
+            "--json")
+    assert r.code == 0, r.err
+    got = json.loads(r.out)["parameters"]
+    for name in ("inertia", "viscous_friction", "coulomb_friction"):
+        assert got[name] == pytest.approx(clean[name], rel=1e-9)

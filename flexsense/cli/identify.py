@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from contextlib import ExitStack
 from types import ModuleType
 
@@ -74,9 +75,23 @@ def configure(p: argparse.ArgumentParser) -> None:
     c.set_defaults(run=run_chain)
 
 
+def _delay_seconds(text: str) -> float:
+    """``--delay``: seconds within ±1 s."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, found {text!r}") from None
+    if not (math.isfinite(value) and abs(value) < 1.0):
+        raise argparse.ArgumentTypeError(f"expected seconds within +-1 s, found {text!r}")
+    return value
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
     add_window_option(p, "fit")
+    p.add_argument("--delay", type=_delay_seconds, default=None, metavar="SECONDS",
+                   help="how much later the current (or torque) column was logged than the "
+                   "encoder [s], undone before the fit (estimate --delay auto finds it)")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
                    help="zero-phase low-pass of the regressors [rad/s] (default from the log: "
                    "fs/10, lowered where the encoder's quantum would dominate the acceleration "
@@ -134,7 +149,8 @@ def run_actuator(args: argparse.Namespace) -> int:
         raise ConfigError("--second and --added-inertia go together")
     options = IdentifyOptions("actuator", method=args.method, coulomb=not args.no_coulomb,
                               offset=not args.no_offset, friction=args.friction,
-                              bandwidth=args.bandwidth, current_timing=args.current_timing)
+                              bandwidth=args.bandwidth, current_timing=args.current_timing,
+                              delay=args.delay)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
     with ExitStack() as files:  # long logs are read in chunks (spooled, removed at the end)
@@ -161,7 +177,8 @@ def run_chain(args: argparse.Namespace) -> int:
         s.strip() for s in args.outputs.split(",") if s.strip())
     options = IdentifyOptions("chain", method=args.method, per_spring=args.per_spring, free=free,
                               outputs=outputs,
-                              bandwidth=args.bandwidth, current_timing=args.current_timing)
+                              bandwidth=args.bandwidth, current_timing=args.current_timing,
+                              delay=args.delay)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
     log = windowed(read_log_of(args, args.log), args.window)

@@ -32,6 +32,7 @@ from ..dsp.quantum import encoder_quantum, noise_floor
 from ..errors import ConfigError, DataError, ObserverDesignError
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import Log, LogSource
+from ..io.delay import shifted
 from ..io.sensors import sensor_targets
 from ..observers import (
     PaperEstimator,
@@ -405,13 +406,12 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
         def raw_current(a: int, b: int) -> np.ndarray:
             """The input column of rows [a, b) with its delay undone: taken ``shift``
-            samples later, interpolated linearly (its first and last values held)."""
+            samples later (:func:`flexsense.io.delay.shifted`, on the rows around)."""
             if shift[0] == 0.0:
                 return log[a:b].current
-            lo = max(0, a + math.floor(shift[0]) - 1)
-            hi = min(n, b + math.ceil(shift[0]) + 2)
-            return np.interp(np.arange(a, b) + shift[0], np.arange(lo, hi),
-                             log[lo:max(hi, lo + 1)].current)
+            lo = max(0, a + min(0, math.floor(shift[0])) - 1)
+            hi = min(n, b + max(0, math.ceil(shift[0])) + 2)
+            return shifted(log[lo:hi].current, shift[0])[a - lo:b - lo]
 
         def rows(a: int, b: int) -> tuple[np.ndarray, ...]:
             if timing == "held":

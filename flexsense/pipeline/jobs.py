@@ -64,10 +64,11 @@ _TOP_KEYS = ("plant", "steps", "current_timing", "columns", "units", "resample",
 # option name -> accepted types, per step (the fields of the options records)
 STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
     "identify-actuator": {"method": (str,), "coulomb": (bool,), "offset": (bool,),
-                          "friction": (str,), "bandwidth": (int, float)},
+                          "friction": (str,), "bandwidth": (int, float),
+                          "delay": (int, float)},
     "identify-chain": {"method": (str,), "per_spring": (bool,), "free": (list, str),
                        "outputs": (list, str),
-                       "bandwidth": (int, float)},
+                       "bandwidth": (int, float), "delay": (int, float)},
     "estimate": {"method": (str,), "causal": (bool,), "ext_mass": (int,),
                  "torque_model": (str,), "torque_intensity": (int, float, str),
                  "bandwidth": (int, float), "encoder_resolution": (int, float),

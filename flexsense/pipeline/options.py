@@ -55,6 +55,9 @@ class IdentifyOptions:
     current_timing : {"held", "sampled"} or None
         How the log's current relates to its position samples (DESIGN.md, point 5); None
         (default): the log's own (held, or sampled for a joined or resampled current).
+    delay : float or None
+        How much later [s] the input column was logged than the encoder, undone before the
+        fit (:func:`flexsense.io.delay.delayed`; ``estimate --delay auto`` finds it).
     """
 
     kind: str = "actuator"
@@ -67,9 +70,14 @@ class IdentifyOptions:
     friction: str = "symmetric"
     bandwidth: float | None = None
     current_timing: CurrentTiming | None = None
+    delay: float | None = None
 
     def __post_init__(self) -> None:
         _check_choice("kind", self.kind, ("actuator", "chain"))
+        if self.delay is not None and not (isinstance(self.delay, (int, float))
+                                           and math.isfinite(self.delay)
+                                           and abs(self.delay) < 1.0):
+            raise ConfigError(f"delay: expected seconds within ±1 s, found {self.delay!r}")
         _check_choice("friction", self.friction, ("symmetric", "asymmetric"))
         if not self.method:  # the kind's default
             object.__setattr__(self, "method", "corrected" if self.kind == "chain" else "auto")

@@ -15,6 +15,7 @@ from dataclasses import replace
 from ..errors import ConfigError, DataError, IdentificationError
 from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
 from ..io import Log, LogSource, SpooledLog
+from ..io.delay import delayed
 from ..plant import Plant, require_chain
 from .options import IdentifyOptions
 
@@ -64,7 +65,9 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
         (:mod:`flexsense.ident.diagnostics`).
     """
     timing = options.current_timing
-    logs = [log] if isinstance(log, (Log, SpooledLog)) else list(log)
+    logs = [delayed(one, options.delay) for one in
+            ([log] if isinstance(log, (Log, SpooledLog)) else list(log))]
+    second = None if second is None else delayed(second, options.delay)
     runs = logs if timing is None else [replace(one, current_timing=timing) for one in logs]
     if options.kind == "actuator":
         run2 = None if second is None else replace(
