@@ -28,9 +28,7 @@ from ..dsp import (
     friction_sign_chunks,
     held_from_sampled,
 )
-from ..dsp.quantum import encoder_quantum, noise_floor
-from ..errors import ConfigError, DataError, ObserverDesignError
-from ..ident.regressors import QUANTUM_ROWS
+from ..errors import ConfigError
 from ..io import Log, LogSource
 from ..io.delay import shifted
 from ..io.sensors import sensor_targets
@@ -46,25 +44,17 @@ from ..observers import (
 )
 from ..observers.kalman import KalmanDesign
 from ..observers.start import START_SECONDS, start_state
-from ..observers.torque_model import INTENSITY_UNITS
 from ..observers.tuning import (
     MAX_DELAY,
-    SKIP_SECONDS,
-    TUNE_ROWS,
-    DelayTuning,
-    IntensityTuning,
-    innovations_cost,
-    tune_delay,
-    tune_intensity,
 )
 from ..plant import (
-    DEFAULT_ENCODER_RESOLUTION,
     Plant,
     output_matrix,
     require_chain,
     shaft_torque_row,
 )
 from ..records import Record, plain
+from .from_log import encoder_quantum_of, tuned
 from .options import EstimateOptions
 from .steps import check_truth_matches, plant_for_input
 
@@ -332,33 +322,6 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
                                     est.tau_ext]))
 
 
-def _quantum(log: LogSource, options: EstimateOptions, column: str) -> dict[str, Any]:
-    """The encoder quantum the design uses: the option's, else the log's own (read from
-    its first rows), else the default with a warning."""
-    if options.encoder_resolution is not None:
-        return {"value": options.encoder_resolution, "source": "option"}
-    part = log[0:min(log.n_samples, QUANTUM_ROWS)]
-    values = part.motor_position("the encoder's quantum") if column == "position" \
-        else part.sensors[column]
-    found = encoder_quantum(values, log.dt)
-    if found > 0:
-        return {"value": found, "source": f"the log ({column}'s smallest step)"}
-    floor = noise_floor(values, log.dt)
-    if floor > 1e-12 * float(np.abs(values).max()):  # not an exact position's rounding:
-        # the white noise of its top octave, as a quantum of the same variance
-        return {"value": floor * math.sqrt(12.0),
-                "source": f"the log ({column} shows no quantum; its top octave's noise "
-                          f"floor {floor:.3g})",
-                "warning": f"encoder: {column}'s steps are no multiples of one quantum (a "
-                           f"filtered or resampled position); the measurement noise is its "
-                           f"top octave's floor, sigma {floor:.3g}: give "
-                           f"--encoder-resolution if you know the quantum"}
-    return {"value": DEFAULT_ENCODER_RESOLUTION, "source": "default",
-            "warning": f"encoder: {column} shows no quantum and no noise floor (an exact "
-                       f"position); the measurement noise assumes 2 pi/16384 rad: give "
-                       f"--encoder-resolution"}
-
-
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
             store: RowStore, chunk: int, shafts: dict[str, int], encoders: dict[str, int],
             loads: dict[str, int]) -> dict[str, Any]:
@@ -379,7 +342,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
     spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
     masses = () if options.ext_mass is None else (options.ext_mass,)
-    quantum = _quantum(log, options, "position" if motor else first)
+    quantum = encoder_quantum_of(log, options, "position" if motor else first)
     auto = options.torque_intensity == "auto"
     delay_option = options.delay
 
@@ -441,53 +404,14 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         # the first state from the first samples: a log may open with the rig moving
         opening = min(n, max(3, math.ceil(START_SECONDS / dt)))
         first_rows = rows(0, opening)[1]
-        delayed: DelayTuning | None = None
-        if delay_option == "auto":  # the input's delay by the innovations' likelihood
-            m = min(n, TUNE_ROWS)
-            skip = min(m - 1, math.ceil(SKIP_SECONDS / dt))
-            x0_first = start_state(plant, design, first_rows, dt)
-
-            def delay_cost(samples: float) -> float:
-                shift[0] = samples
-                data = rows(0, m)
-                return innovations_cost(plant, design, data[0], data[1], data[2],
-                                        loads=data[3] if loads else None, x0=x0_first,
-                                        skip=skip)
-
-            delayed = tune_delay(delay_cost, dt)
-            shift[0] = delayed.delay / dt
-        tuning: IntensityTuning | str | None = None
-        if auto:  # the intensity by the innovations' likelihood on the log's first rows
-            data = rows(0, min(n, TUNE_ROWS))
-            try:
-                tuning = tune_intensity(
-                    plant, design_for, dt, data[0], data[1], data[2],
-                    loads=data[3] if loads else None,
-                    start=TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity,
-                    x0=lambda d: start_state(plant, d, first_rows, dt))
-                design = design_for(tuning.intensity)
-            except (DataError, ObserverDesignError) as exc:  # the stated fallback
-                tuning = f"tuning: not done ({exc}); the {spec.kind} model's default intensity used"
+        design, found = tuned(plant, design, design_for, rows, shift, n, dt, first_rows,
+                              spec, delay_option=delay_option, intensity=auto,
+                              loads=bool(loads))
+        found["encoder_quantum"] = quantum
         band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
                                    else design.p_smooth[torque, torque]))
         x0 = start_state(plant, design, first_rows, dt)
         run(plant, design, n, rows, put, chunk=chunk, x0=x0)
-    found: dict[str, Any] = {"encoder_quantum": quantum}
-    if delay_option is not None:
-        found["delay"] = ({"seconds": float(delay_option), "source": "option"}
-                          if delayed is None else
-                          {"seconds": delayed.delay, "source": "likelihood",
-                           "at_search_edge": delayed.at_bound,
-                           "evaluations": delayed.evaluations})
-    if isinstance(tuning, str):
-        found["tuning_warning"] = tuning
-    elif tuning is not None:  # no time in it: batch files are byte-identical whatever runs them
-        found["tuning"] = {"torque_intensity": tuning.intensity,
-                           "unit": INTENSITY_UNITS[spec.kind],
-                           "log_likelihood_per_sample": tuning.log_likelihood,
-                           "innovation_whiteness": tuning.whiteness,
-                           "at_search_edge": tuning.at_bound,
-                           "evaluations": tuning.evaluations}
     return found
 
 

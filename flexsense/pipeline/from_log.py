@@ -1,0 +1,164 @@
+"""What the Kalman filter and the smoother read off the log before they run (issue 16):
+the encoder's quantum, the input's delay and the torque model's intensity, each reported
+with where it came from.
+
+The quantum is the option's, else the log's own (:mod:`flexsense.dsp.quantum`), else its
+top octave's noise floor, else 2π/16384 rad (the last two with a warning). The delay
+(``--delay auto``) and the intensity (``--torque-intensity auto``) maximise the
+innovations' likelihood of the steady-state filter (:mod:`flexsense.observers.tuning`) on
+the log's first rows; the delay first, with the design as given, then the intensity with
+the delay undone. A log too short to tune on keeps the default intensity, with a warning.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..dsp.quantum import encoder_quantum, noise_floor
+from ..errors import DataError, ObserverDesignError
+from ..ident.regressors import QUANTUM_ROWS
+from ..io import LogSource
+from ..observers import TorqueModel, TorqueSpec
+from ..observers.kalman import KalmanDesign
+from ..observers.start import start_state
+from ..observers.torque_model import INTENSITY_UNITS
+from ..observers.tuning import (
+    SKIP_SECONDS,
+    TUNE_ROWS,
+    DelayTuning,
+    IntensityTuning,
+    innovations_cost,
+    tune_delay,
+    tune_intensity,
+)
+from ..plant import DEFAULT_ENCODER_RESOLUTION, Plant
+from .options import EstimateOptions
+
+__all__ = ["encoder_quantum_of", "tuned"]
+
+Rows = Callable[[int, int], tuple[np.ndarray, ...]]
+
+
+def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
+                       ) -> dict[str, Any]:
+    """The encoder quantum the design uses, from where, and a warning when it is a guess.
+
+    Parameters
+    ----------
+    log : Log or SpooledLog
+    options : EstimateOptions
+    column : str
+        ``position`` (the motor's encoder) or the first chain encoder's column.
+
+    Returns
+    -------
+    dict
+        ``value`` [rad or m], ``source``, and ``warning`` where the log shows no quantum.
+    """
+    if options.encoder_resolution is not None:
+        return {"value": options.encoder_resolution, "source": "option"}
+    part = log[0:min(log.n_samples, QUANTUM_ROWS)]
+    values = part.motor_position("the encoder's quantum") if column == "position" \
+        else part.sensors[column]
+    found = encoder_quantum(values, log.dt)
+    if found > 0:
+        return {"value": found, "source": f"the log ({column}'s smallest step)"}
+    floor = noise_floor(values, log.dt)
+    if floor > 1e-12 * float(np.abs(values).max()):  # not an exact position's rounding:
+        # the white noise of its top octave, as a quantum of the same variance
+        return {"value": floor * math.sqrt(12.0),
+                "source": f"the log ({column} shows no quantum; its top octave's noise "
+                          f"floor {floor:.3g})",
+                "warning": f"encoder: {column}'s steps are no multiples of one quantum (a "
+                           f"filtered or resampled position); the measurement noise is its "
+                           f"top octave's floor, sigma {floor:.3g}: give "
+                           f"--encoder-resolution if you know the quantum"}
+    return {"value": DEFAULT_ENCODER_RESOLUTION, "source": "default",
+            "warning": f"encoder: {column} shows no quantum and no noise floor (an exact "
+                       f"position); the measurement noise assumes 2 pi/16384 rad: give "
+                       f"--encoder-resolution"}
+
+
+def tuned(plant: Plant, design: KalmanDesign, design_for: Callable[[float | None], KalmanDesign],
+          rows: Rows, shift: list[float], n: int, dt: float, first_rows: np.ndarray,
+          spec: TorqueSpec, *, delay_option: float | str | None, intensity: bool,
+          loads: bool) -> tuple[KalmanDesign, dict[str, Any]]:
+    """The delay and the intensity the options ask to find, and the design to run.
+
+    Parameters
+    ----------
+    plant : Plant
+    design : KalmanDesign
+        The design as the options give it.
+    design_for : callable
+        ``design_for(intensity)``, every other choice fixed.
+    rows : callable
+        ``rows(a, b)``: current (held, its delay undone by ``shift``), position, friction
+        sign (and known loads) of rows [a, b).
+    shift : list of one float
+        The input's delay in samples, which ``rows`` reads: set here when it is found.
+    n : int
+        The log's rows.
+    dt : float
+    first_rows : ndarray
+        The measurements of the first rows (the start state).
+    spec : TorqueSpec
+        The torque model's kind.
+    delay_option : float, "auto" or None
+    intensity : bool
+        Find the intensity.
+    loads : bool
+        ``rows`` gives known loads too.
+
+    Returns
+    -------
+    design : KalmanDesign
+    found : dict
+        ``delay`` and ``tuning`` as the summary reports them, or ``tuning_warning``.
+    """
+    found: dict[str, Any] = {}
+    m = min(n, TUNE_ROWS)
+    delayed: DelayTuning | None = None
+    if delay_option == "auto":  # the input's delay by the innovations' likelihood
+        skip = min(m - 1, math.ceil(SKIP_SECONDS / dt))
+        x0 = start_state(plant, design, first_rows, dt)
+
+        def delay_cost(samples: float) -> float:
+            shift[0] = samples
+            data = rows(0, m)
+            return innovations_cost(plant, design, data[0], data[1], data[2],
+                                    loads=data[3] if loads else None, x0=x0, skip=skip)
+
+        delayed = tune_delay(delay_cost, dt)
+        shift[0] = delayed.delay / dt
+    if delay_option is not None:
+        found["delay"] = ({"seconds": float(delay_option), "source": "option"}
+                          if delayed is None else
+                          {"seconds": delayed.delay, "source": "likelihood",
+                           "at_search_edge": delayed.at_bound,
+                           "evaluations": delayed.evaluations})
+    if intensity:  # the intensity by the innovations' likelihood on the log's first rows
+        data = rows(0, m)
+        try:
+            tuning: IntensityTuning = tune_intensity(
+                plant, design_for, dt, data[0], data[1], data[2],
+                loads=data[3] if loads else None,
+                start=TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity,
+                x0=lambda d: start_state(plant, d, first_rows, dt))
+        except (DataError, ObserverDesignError) as exc:  # the stated fallback
+            found["tuning_warning"] = (f"tuning: not done ({exc}); the {spec.kind} model's "
+                                       f"default intensity used")
+        else:
+            design = design_for(tuning.intensity)
+            # no time in it: batch files are byte-identical whatever runs them
+            found["tuning"] = {"torque_intensity": tuning.intensity,
+                               "unit": INTENSITY_UNITS[spec.kind],
+                               "log_likelihood_per_sample": tuning.log_likelihood,
+                               "innovation_whiteness": tuning.whiteness,
+                               "at_search_edge": tuning.at_bound,
+                               "evaluations": tuning.evaluations}
+    return design, found
