@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -134,6 +135,31 @@ def argparse_type(name: str, parse: Callable[[str], Any]) -> Callable[[str], Any
 
     wrapped.__name__ = name
     return wrapped
+
+
+def delay_seconds(text: str) -> float:
+    """``--delay``: seconds within ±1 s (argparse's type; ``auto`` is the estimator's).
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Not a number, or not within ±1 s.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds or 'auto', found {text!r}") from None
+    if not (math.isfinite(value) and abs(value) < 1.0):
+        raise argparse.ArgumentTypeError(f"expected seconds within +-1 s, found {text!r}")
+    return value
 
 
 def add_window_option(parser: argparse.ArgumentParser, what: str) -> None:

@@ -19,6 +19,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     argparse_type,
+    delay_seconds,
     emit_json,
     load_plots,
     nonnegative_float,
@@ -45,15 +46,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def _delay(text: str) -> float | str:
     """``--delay``: seconds or ``auto``."""
-    if text == "auto":
-        return text
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds or 'auto', found {text!r}") from None
-    if not (math.isfinite(value) and abs(value) < 1.0):
-        raise argparse.ArgumentTypeError(f"expected seconds within +-1 s, found {text!r}")
-    return value
+    return "auto" if text == "auto" else delay_seconds(text)
 
 
 def _intensity(text: str) -> float | str:

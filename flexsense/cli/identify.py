@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from contextlib import ExitStack
 from types import ModuleType
 
@@ -18,6 +17,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     add_window_option,
+    delay_seconds,
     describe_preparation,
     emit_json,
     load_plots,
@@ -75,21 +75,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     c.set_defaults(run=run_chain)
 
 
-def _delay_seconds(text: str) -> float:
-    """``--delay``: seconds within ±1 s."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, found {text!r}") from None
-    if not (math.isfinite(value) and abs(value) < 1.0):
-        raise argparse.ArgumentTypeError(f"expected seconds within +-1 s, found {text!r}")
-    return value
-
-
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
     add_window_option(p, "fit")
-    p.add_argument("--delay", type=_delay_seconds, default=None, metavar="SECONDS",
+    p.add_argument("--delay", type=delay_seconds, default=None, metavar="SECONDS",
                    help="how much later the current (or torque) column was logged than the "
                    "encoder [s], undone before the fit (estimate --delay auto finds it)")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
