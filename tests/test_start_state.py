@@ -10,13 +10,16 @@ import flexsense.pipeline.estimation as estimation
 from flexsense import (
     EstimateOptions,
     PositionLoop,
+    TorqueModel,
     estimate_log,
     kalman_design,
+    kalman_filter,
     log_from_simulation,
     multisine,
     preset,
     simulate,
 )
+from flexsense.dsp import friction_sign
 from flexsense.errors import DataError
 from flexsense.observers.start import start_state
 from flexsense.plant import Chain, TorqueProfile
@@ -79,3 +82,21 @@ def test_the_start_state_follows_the_gears_and_the_encoders():
     assert not x0[8:].any()
     with pytest.raises(DataError, match="at least 3 samples"):
         start_state(geared, design, np.zeros((2, 2)), 1e-3)
+
+
+def test_the_time_varying_filter_takes_the_start_state_too(logs):
+    """kalman_filter(..., x0=): over the cut log's first 2 s, measured τ̂_ext RMS error
+    0.0036 N·m from the start state against 1.38 from rest. A wide initial covariance on
+    the torque states as well (p0) was measured to bring the filter's NRMSE from 0.2 s on
+    only from 0.053 to 0.033: the rest is the time the encoder needs to show a torque."""
+    _, cut = logs
+    rows = slice(0, 2000)
+    design = kalman_design(TRUE, cut.dt, model=TorqueModel(kind="double-integrated-random-walk"))
+    sign = friction_sign(cut.position[rows], cut.dt, TRUE.observer.g_ref, causal=True)
+    truth = cut.truth["true_tau_ext_3"][rows]
+    x0 = start_state(TRUE, design, cut.position[:20], cut.dt)
+    errors = []
+    for start in (x0, None):
+        est = kalman_filter(TRUE, design, cut.current[rows], cut.position[rows], sign, x0=start)
+        errors.append(float(np.sqrt(np.mean((est.tau_ext[:, 0] - truth) ** 2))))
+    assert errors[0] < 0.006 and errors[1] > 100 * errors[0], errors

@@ -518,7 +518,8 @@ def _estimate(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> Ka
 
 def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, position: np.ndarray,
                   friction_sign: np.ndarray, *, p0: np.ndarray | None = None,
-                  loads: np.ndarray | None = None) -> KalmanEstimate:
+                  loads: np.ndarray | None = None,
+                  x0: np.ndarray | None = None) -> KalmanEstimate:
     """Time-varying Kalman filter (covariance propagated every sample; Python loop).
 
     Parameters
@@ -533,6 +534,8 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
         Initial covariance (default the steady-state P[k|k−1]).
     loads : ndarray, shape (N, n_l), optional
         The known load torques of the design's ``loads`` [N·m].
+    x0 : ndarray, shape (n_x,), optional
+        The first predicted state x[0|−1] (default rest; :func:`.start.start_state`).
 
     Returns
     -------
@@ -547,7 +550,7 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     d = design
     u = _inputs(plant, current, friction_sign, loads)
     na = d.a.shape[0]
-    x = np.zeros(na)
+    x = np.zeros(na) if x0 is None else np.asarray(x0, dtype=float).copy()
     p = np.eye(na) * 1e-2 if p0 is None else p0.copy()
     out = np.empty((current.size, na))
     c = d.c
