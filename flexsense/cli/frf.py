@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import DataError, IdentificationError
 from ..ident import DEFAULT_FREE, parse_free
 from ..ident.frf import PEAK_COHERENCE, FrequencyResponse, frequency_response, model_response
-from ..ident.frf_fit import FrequencyFit, fit_frequency_response
+from ..ident.frf_fit import MAX_MAGNITUDE_ERROR, FrequencyFit, fit_frequency_response
 from ..io import load_plant, windowed, write_table
 from ..io.log import Log, read_signal
 from ..pipeline.steps import plant_for_input
@@ -209,6 +209,10 @@ def run(args: argparse.Namespace) -> int:
         say(f"warning: the fit to the frequency response is {fit.status} (condition number "
             f"{fit.condition_number:.3g}): the responses do not determine its parameters; "
             f"excite the resonances")
+    elif fit is not None and fit.magnitude_error > MAX_MAGNITUDE_ERROR:
+        say(f"warning: the fitted chain misses the measured responses by "
+            f"{100 * fit.magnitude_error:.3g} % (median): the plant's structure (its inertias, "
+            f"the number of masses) does not describe this log")
     elif fit is None and why_not not in ("not asked", "the plant has no chain"):
         say(f"warning: no fit to the frequency response: {why_not}")
     if frf0.method == "H1":

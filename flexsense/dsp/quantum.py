@@ -16,13 +16,38 @@ import math
 import numpy as np
 import scipy.signal
 
-__all__ = ["encoder_quantum", "noise_floor", "MIN_ROWS"]
+__all__ = ["encoder_quantum", "noise_floor", "position_spectrum", "MIN_ROWS"]
 
 #: Fewest rows from which a quantum is read.
 MIN_ROWS = 1024
 
 
-def encoder_quantum(position: np.ndarray, dt: float) -> float:
+def position_spectrum(position: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The one-sided Welch density of a position (segments of at most 4096 samples, linear
+    trend removed): what :func:`encoder_quantum`, :func:`noise_floor` and the actuator's
+    band read, computed once.
+
+    Parameters
+    ----------
+    position : ndarray, shape (N,), N ≥ :data:`MIN_ROWS`
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    f : ndarray
+        [Hz].
+    density : ndarray
+        [unit² / Hz].
+    """
+    x = np.asarray(position, dtype=float)
+    seg = min(4096, 1 << int(math.log2(x.size // 4)))
+    f, density = scipy.signal.welch(x, fs=1.0 / dt, nperseg=seg, detrend="linear")
+    return f, density
+
+
+def encoder_quantum(position: np.ndarray, dt: float, *,
+                    spectrum: tuple[np.ndarray, np.ndarray] | None = None) -> float:
     """The encoder's quantum of a log (module notes).
 
     Parameters
@@ -31,6 +56,8 @@ def encoder_quantum(position: np.ndarray, dt: float) -> float:
         The encoder [rad or m].
     dt : float
         Sample interval [s].
+    spectrum : (ndarray, ndarray), optional
+        Its :func:`position_spectrum`, when the caller has it.
 
     Returns
     -------
@@ -67,15 +94,15 @@ def encoder_quantum(position: np.ndarray, dt: float) -> float:
         ratio = steps / quantum
         if np.quantile(np.abs(ratio - np.round(ratio)), 0.99) > 0.05:
             return 0.0  # the steps are no multiples of one quantum: filtered or resampled
-    seg = min(4096, 1 << int(math.log2(x.size // 4)))
-    f, s_pos = scipy.signal.welch(x, fs=1.0 / dt, nperseg=seg, detrend="linear")
+    f, s_pos = position_spectrum(x, dt) if spectrum is None else spectrum
     floor = 2.0 * dt * quantum**2 / 12.0  # one-sided density of q²/12 white per sample
     if np.median(s_pos[f.size // 2:]) < 0.1 * floor:
         return 0.0
     return quantum
 
 
-def noise_floor(position: np.ndarray, dt: float) -> float:
+def noise_floor(position: np.ndarray, dt: float, *,
+                spectrum: tuple[np.ndarray, np.ndarray] | None = None) -> float:
     """The white noise σ of a position from its spectrum's top octave (the median of the
     Welch density over fs/4..fs/2, linear trend removed): the measurement noise of an
     encoder whose log shows no quantum.
@@ -85,6 +112,8 @@ def noise_floor(position: np.ndarray, dt: float) -> float:
     position : ndarray, shape (N,)
     dt : float
         Sample interval [s].
+    spectrum : (ndarray, ndarray), optional
+        Its :func:`position_spectrum`, when the caller has it.
 
     Returns
     -------
@@ -94,6 +123,5 @@ def noise_floor(position: np.ndarray, dt: float) -> float:
     x = np.asarray(position, dtype=float)
     if x.size < MIN_ROWS:
         return 0.0
-    seg = min(4096, 1 << int(math.log2(x.size // 4)))
-    f, s_pos = scipy.signal.welch(x, fs=1.0 / dt, nperseg=seg, detrend="linear")
+    f, s_pos = position_spectrum(x, dt) if spectrum is None else spectrum
     return math.sqrt(float(np.median(s_pos[f.size // 2:])) / (2.0 * dt))

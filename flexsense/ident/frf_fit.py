@@ -51,7 +51,7 @@ from .levenberg import MAX_CONDITION, levenberg_marquardt
 from .unknowns import DEFAULT_FREE, estimates_of, families_for, free_elements, parse_free, scaled
 
 __all__ = ["FrequencyFit", "fit_frequency_response", "response_outputs", "MIN_COHERENCE",
-           "TOP_FRACTION", "GRID", "STARTS", "MAX_WEIGHT"]
+           "TOP_FRACTION", "GRID", "STARTS", "MAX_WEIGHT", "MAX_MAGNITUDE_ERROR"]
 
 #: Bins with a lower coherence are left out.
 MIN_COHERENCE = 0.5
@@ -63,6 +63,9 @@ MAX_WEIGHT = 1000.0
 #: left out (module notes).
 OUTLIER_FLOOR = 0.1
 OUTLIER_FACTOR = 5.0
+#: A fit whose median magnitude error exceeds this does not describe the responses (it
+#: starts no output-error fit, and ``flexsense frf`` warns).
+MAX_MAGNITUDE_ERROR = 0.2
 #: Uniform stiffness scales of the global start, and the local minima refined.
 GRID = np.geomspace(0.01, 100.0, 41)
 STARTS = 3

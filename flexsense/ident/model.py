@@ -76,7 +76,7 @@ from .chain import (
 )
 from .diagnostics import diagnose
 from .frf import agreement, frequency_response, spectral_lines
-from .frf_fit import fit_frequency_response
+from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
 from .levenberg import MAX_ITERATIONS, levenberg_marquardt, refuse_unidentifiable, weighted
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
 from .regressors import MotorSignals, default_bandwidth, motor_signals
@@ -112,7 +112,7 @@ GRID_POINTS = 21
 GRID_GAIN = 2.0
 #: The fit to the frequency response starts the output-error fit when its median magnitude
 #: error is at most this.
-FRF_START_ERROR = 0.2
+FRF_START_ERROR = MAX_MAGNITUDE_ERROR
 RK4_STABLE = 2.5
 _QUANTITY = {"reflected_torque": "reflected torque [N m]"}
 _SINGULAR = {"stiffness": "stiffness", "damping": "damping",

@@ -42,7 +42,7 @@ from ..dsp import (
     zero_phase_lowpass_chunks,
 )
 from ..dsp.chunked import MIN_CHUNK
-from ..dsp.quantum import encoder_quantum
+from ..dsp.quantum import MIN_ROWS, encoder_quantum, position_spectrum
 from ..errors import IdentificationError
 from ..io import Log, LogSource
 from ..plant.linear import modes
@@ -124,11 +124,13 @@ def quantum_bandwidth(position: np.ndarray, dt: float, limit: float
         The log's quantum: its smallest position step, or the smallest difference between
         two step sizes (0: none found).
     """
-    quantum = encoder_quantum(position, dt)
+    if position.size < MIN_ROWS:
+        return limit, 0.0
+    spectrum = position_spectrum(position, dt)
+    quantum = encoder_quantum(position, dt, spectrum=spectrum)
     if quantum == 0.0:  # none, or an exact encoder whose smallest step is motion
         return limit, 0.0
-    seg = min(4096, 1 << int(math.log2(position.size // 4)))
-    f, s_pos = scipy.signal.welch(position, fs=1.0 / dt, nperseg=seg, detrend="linear")
+    f, s_pos = spectrum
     omega = 2 * math.pi * f
     floor = 2.0 * dt * quantum**2 / 12.0  # one-sided density of q²/12 white per sample
     # central differences: |2 sin(ω dt / 2) / dt|⁴ (ω⁴ at low frequency)

@@ -376,13 +376,15 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
             hi = min(n, b + max(0, math.ceil(shift[0])) + 2)
             return shifted(log[lo:hi].current, shift[0])[a - lo:b - lo]
 
-        def rows(a: int, b: int) -> tuple[np.ndarray, ...]:
+        def held_current(a: int, b: int) -> np.ndarray:
+            """The input the model takes over rows [a, b): held over each interval."""
             if timing == "held":
-                part = log[a:b]
-                current = raw_current(a, b)
-            else:  # the observers and the Kalman filter take the current held over each interval
-                part = log[a:min(b + 1, n)]
-                current = held_from_sampled(raw_current(a, min(b + 1, n)))[:b - a]
+                return raw_current(a, b)
+            return held_from_sampled(raw_current(a, min(b + 1, n)))[:b - a]
+
+        def rows(a: int, b: int) -> tuple[np.ndarray, ...]:
+            part = log[a:b] if timing == "held" else log[a:min(b + 1, n)]
+            current = held_current(a, b)
             measured = [part.sensors[nm][:b - a] for nm in (*encoders, *(shafts if fused else ()))]
             if part.position is not None:
                 measured.insert(0, part.position[:b - a])
@@ -404,8 +406,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         # the first state from the first samples: a log may open with the rig moving
         opening = min(n, max(3, math.ceil(START_SECONDS / dt)))
         first_rows = rows(0, opening)[1]
-        design, found = tuned(plant, design, design_for, rows, shift, n, dt, first_rows,
-                              spec, delay_option=delay_option, intensity=auto,
+        design, found = tuned(plant, design, design_for, rows, held_current, shift, n, dt,
+                              first_rows, spec, delay_option=delay_option, intensity=auto,
                               loads=bool(loads))
         found["encoder_quantum"] = quantum
         band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dsp.quantum import encoder_quantum, noise_floor
+from ..dsp.quantum import MIN_ROWS, encoder_quantum, noise_floor, position_spectrum
 from ..errors import DataError, ObserverDesignError
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
@@ -64,10 +64,11 @@ def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
     part = log[0:min(log.n_samples, QUANTUM_ROWS)]
     values = part.motor_position("the encoder's quantum") if column == "position" \
         else part.sensors[column]
-    found = encoder_quantum(values, log.dt)
+    spectrum = position_spectrum(values, log.dt) if values.size >= MIN_ROWS else None
+    found = encoder_quantum(values, log.dt, spectrum=spectrum)
     if found > 0:
         return {"value": found, "source": f"the log ({column}'s smallest step)"}
-    floor = noise_floor(values, log.dt)
+    floor = noise_floor(values, log.dt, spectrum=spectrum)
     if floor > 1e-12 * float(np.abs(values).max()):  # not an exact position's rounding:
         # the white noise of its top octave, as a quantum of the same variance
         return {"value": floor * math.sqrt(12.0),
@@ -84,8 +85,9 @@ def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
 
 
 def tuned(plant: Plant, design: KalmanDesign, design_for: Callable[[float | None], KalmanDesign],
-          rows: Rows, shift: list[float], n: int, dt: float, first_rows: np.ndarray,
-          spec: TorqueSpec, *, delay_option: float | str | None, intensity: bool,
+          rows: Rows, current_rows: Callable[[int, int], np.ndarray], shift: list[float],
+          n: int, dt: float, first_rows: np.ndarray, spec: TorqueSpec, *,
+          delay_option: float | str | None, intensity: bool,
           loads: bool) -> tuple[KalmanDesign, dict[str, Any]]:
     """The delay and the intensity the options ask to find, and the design to run.
 
@@ -99,6 +101,9 @@ def tuned(plant: Plant, design: KalmanDesign, design_for: Callable[[float | None
     rows : callable
         ``rows(a, b)``: current (held, its delay undone by ``shift``), position, friction
         sign (and known loads) of rows [a, b).
+    current_rows : callable
+        ``current_rows(a, b)``: the current of ``rows`` alone (the delay's search moves only
+        it, and reads nothing else again).
     shift : list of one float
         The input's delay in samples, which ``rows`` reads: set here when it is found.
     n : int
@@ -126,12 +131,12 @@ def tuned(plant: Plant, design: KalmanDesign, design_for: Callable[[float | None
     if delay_option == "auto":  # the input's delay by the innovations' likelihood
         skip = min(m - 1, math.ceil(SKIP_SECONDS / dt))
         x0 = start_state(plant, design, first_rows, dt)
+        fixed = rows(0, m)  # positions, friction sign and loads: the delay does not move them
 
         def delay_cost(samples: float) -> float:
             shift[0] = samples
-            data = rows(0, m)
-            return innovations_cost(plant, design, data[0], data[1], data[2],
-                                    loads=data[3] if loads else None, x0=x0, skip=skip)
+            return innovations_cost(plant, design, current_rows(0, m), fixed[1], fixed[2],
+                                    loads=fixed[3] if loads else None, x0=x0, skip=skip)
 
         delayed = tune_delay(delay_cost, dt)
         shift[0] = delayed.delay / dt
