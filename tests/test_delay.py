@@ -95,3 +95,39 @@ def test_the_identifications_undo_a_given_delay(cli, tmp_path):
     got = json.loads(r.out)["parameters"]
     for name in ("inertia", "viscous_friction", "coulomb_friction"):
         assert got[name] == pytest.approx(clean[name], rel=1e-9)
+
+
+def test_the_actuator_finds_a_delay_and_every_fit_checks_for_one(cli, tmp_path):
+    """The regression's residual against the current's shift (flexsense.ident.input_delay):
+    measured 2.0016 ms found on a log whose current is 2 ms (2 samples) late (goal 0.25 ms),
+    J, B_m, F_c then within 0.02 % of the clean log's; 0.0013 ms on the clean log. Without
+    --delay the late log's fit warns (its residual 152× smaller 2 ms on); the clean one
+    does not; the chain refuses 'auto'."""
+    plant = preset("table1-actuator")
+    run = simulate(plant, multisine(10.0, 1000.0, 0.5, (2.0, 200.0)), 1000.0, seed=0,
+                   loop=PositionLoop.for_plant(plant))
+    log = log_from_simulation(run)
+    late = dataclasses.replace(log, current=np.concatenate([np.full(2, log.current[0]),
+                                                            log.current[:-2]]))
+    clean = identify_log(plant, log, IdentifyOptions("actuator"))
+    found = identify_log(plant, late, IdentifyOptions("actuator", delay="auto"))
+    assert found.details["delay"] == pytest.approx(0.002, abs=2.5e-4)
+    for name in ("inertia", "viscous_friction", "coulomb_friction"):
+        assert found.parameters[name] == pytest.approx(clean.parameters[name], rel=5e-4)
+    assert abs(identify_log(plant, log, IdentifyOptions("actuator", delay="auto"))
+               .details["delay"]) < 1e-4
+    checks = {c.name: c for c in clean.diagnostics.checks}
+    assert checks["input_delay"].status == "ok"
+    path = tmp_path / "late.csv"
+    write_log(path, late)
+    r = cli("identify", "actuator", "--plant", "table1-actuator", path, "--out",
+            tmp_path / "p.toml")
+    assert r.code == 0
+    assert "warning: input_delay: the residual is 152 times smaller with the current taken " \
+           "2 ms later" in r.err, r.err
+    r = cli("identify", "actuator", "--plant", "table1-actuator", path, "--delay", "auto",
+            "--json")
+    assert r.code == 0 and "input_delay" not in r.err
+    assert json.loads(r.out)["details"]["delay"] == pytest.approx(0.002, abs=2.5e-4)
+    with pytest.raises(ConfigError, match="delay: 'auto' is the actuator's"):
+        IdentifyOptions("chain", delay="auto")

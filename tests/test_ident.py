@@ -243,6 +243,8 @@ def test_emps_reference_values(cli, tmp_path):
     r = cli("identify", "actuator", "--plant", plant, log, "--columns",
             "time=t,current=vir,position=qm", "--current-timing", "sampled", "--json")
     assert r.code == 0, r.err
+    # the delay check on a real log: its residual least at -0.33 samples, no warning
+    assert "input_delay" not in r.err
     got = json.loads(r.out)["parameters"]
     assert got["inertia"] == pytest.approx(95.1089, rel=0.01)
     assert got["viscous_friction"] == pytest.approx(203.5034, rel=0.01)

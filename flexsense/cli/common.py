@@ -137,8 +137,8 @@ def argparse_type(name: str, parse: Callable[[str], Any]) -> Callable[[str], Any
     return wrapped
 
 
-def delay_seconds(text: str) -> float:
-    """``--delay``: seconds within ±1 s (argparse's type; ``auto`` is the estimator's).
+def delay_option(text: str) -> float | str:
+    """``--delay``: seconds within ±1 s, or ``auto`` (argparse's type).
 
     Parameters
     ----------
@@ -146,13 +146,15 @@ def delay_seconds(text: str) -> float:
 
     Returns
     -------
-    float
+    float or "auto"
 
     Raises
     ------
     argparse.ArgumentTypeError
-        Not a number, or not within ±1 s.
+        Neither ``auto`` nor a number, or not within ±1 s.
     """
+    if text == "auto":
+        return text
     try:
         value = float(text)
     except ValueError:

@@ -19,7 +19,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     argparse_type,
-    delay_seconds,
+    delay_option,
     emit_json,
     load_plots,
     nonnegative_float,
@@ -42,11 +42,6 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--out", required=True, metavar="EST.csv")
     p.set_defaults(run=run)
-
-
-def _delay(text: str) -> float | str:
-    """``--delay``: seconds or ``auto``."""
-    return "auto" if text == "auto" else delay_seconds(text)
 
 
 def _intensity(text: str) -> float | str:
@@ -93,7 +88,7 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    "at 1-5 rad/s: " + ", ".join(f"{kind} {value:g} {INTENSITY_UNITS[kind]}"
                                                 for kind, value in DEFAULT_INTENSITY.items())
                    + "; scale it with the square of the torques you expect)")
-    p.add_argument("--delay", type=_delay, default=d(None), metavar="SECONDS|auto",
+    p.add_argument("--delay", type=delay_option, default=d(None), metavar="SECONDS|auto",
                    help="kalman/smoother: how much later the current (or torque) column was "
                    "logged than the encoder [s], undone before the estimate; 'auto' finds it "
                    "by the filter's likelihood within +-20 ms (reported in the JSON's delay)")

@@ -17,7 +17,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     add_window_option,
-    delay_seconds,
+    delay_option,
     describe_preparation,
     emit_json,
     load_plots,
@@ -78,9 +78,11 @@ def configure(p: argparse.ArgumentParser) -> None:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
     add_window_option(p, "fit")
-    p.add_argument("--delay", type=delay_seconds, default=None, metavar="SECONDS",
+    p.add_argument("--delay", type=delay_option, default=None, metavar="SECONDS|auto",
                    help="how much later the current (or torque) column was logged than the "
-                   "encoder [s], undone before the fit (estimate --delay auto finds it)")
+                   "encoder [s], undone before the fit; 'auto' (actuator): the shift that "
+                   "makes the regression's residual least (every actuator fit warns when "
+                   "one does by 10 %% or more)")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
                    help="zero-phase low-pass of the regressors [rad/s] (default from the log: "
                    "fs/10, lowered where the encoder's quantum would dominate the acceleration "

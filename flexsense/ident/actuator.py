@@ -37,10 +37,12 @@ import numpy as np
 from ..dsp import DEFAULT_CHUNK, mth_of
 from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource, SpooledLog
+from ..io.delay import delayed
 from ..plant.parameters import Actuator, Directional, Plant
 from .actuator_model import identify_actuator_model
-from .diagnostics import diagnose
+from .diagnostics import Check, diagnose
 from .frf import agreement, spectral_lines
+from .input_delay import delay_check, regression_delay
 from .lsq import (
     Compressed,
     block_length,
@@ -196,11 +198,45 @@ def _regression_start(plant: Plant, runs: list[LogSource], coulomb: bool, offset
         return plant.actuator
 
 
+def _undo_delay(runs: list[LogSource], second: LogSource | None, delay: float | str | None,
+                bandwidth: float | None
+                ) -> tuple[list[LogSource], LogSource | None, Check, float | None]:
+    """The runs with the input's delay undone (given, or found on the first), the
+    ``input_delay`` check of the first as it is then fitted, and the delay found."""
+    lead = runs[0]
+    band = default_bandwidth(lead.fs) if bandwidth is None else bandwidth
+    sample = lead[0:min(lead.n_samples, QUANTUM_ROWS)]
+    if delay == "auto":
+        found = regression_delay(sample, band)
+        seconds: float | None = found.delay
+        check = delay_check(found, lead.dt, undone=True)
+    else:
+        seconds = None if delay is None else float(delay)
+        check = delay_check(regression_delay(delayed(sample, seconds), band), lead.dt)
+    runs = [delayed(r, seconds) for r in runs]
+    second = None if second is None else delayed(second, seconds)
+    return runs, second, check, seconds if delay == "auto" else None
+
+
+def _delay_note(found: float | None) -> tuple[str, ...]:
+    return () if found is None else (
+        f"input delay {1e3 * found:.4g} ms found (delay auto: the shift of the current that "
+        f"makes the regression's residual least) and undone",)
+
+
+def _checked(result: IdentificationResult, check: Check, found: float | None
+             ) -> IdentificationResult:
+    """The result with the ``input_delay`` check, and a found delay in its details."""
+    details = dict(result.details) | ({} if found is None else {"delay": found})
+    return dataclasses.replace(result, diagnostics=result.diagnostics.with_check(check),
+                               details=details)
+
+
 def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                       second: LogSource | None = None,
                       coulomb: bool = True, offset: bool = True,
                       bandwidth: float | None = None, friction: str = "symmetric",
-                      method: str = "auto",
+                      method: str = "auto", delay: float | str | None = None,
                       chunk: int = DEFAULT_CHUNK) -> IdentificationResult:
     """Identify J_m, B_m, F_c and the offset (and k_t, given ``second``).
 
@@ -233,6 +269,12 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         :func:`.regressors.quantum_bandwidth` has to lower the band below
         :data:`OUTPUT_ERROR_BAND` of it, and the log allows it; ``lsq`` otherwise — the
         note says which and why.
+    delay : float, "auto" or None, optional
+        How much later [s] the current column was logged than the encoder, undone before
+        the fit (:func:`flexsense.io.delay.delayed`; logs in memory); ``"auto"``: the shift
+        that minimises the regression's residual on the first log
+        (:func:`.input_delay.regression_delay`), reported in ``details["delay"]`` and the
+        notes. Every fit carries the ``input_delay`` check (:mod:`.input_delay`).
     chunk : int, optional
         Rows per chunk of a long log (internal; the default suits it).
 
@@ -268,6 +310,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     if method not in METHODS:
         raise ConfigError(f"method: expected one of {', '.join(METHODS)}, found {method!r}")
     runs = _same_rig(run)
+    runs, second, check, found = _undo_delay(runs, second, delay, bandwidth)
     rows = sum(r.n_samples for r in runs)
     if method == "model":
         why = ("a second run (k_t) needs the regression (method lsq)" if second is not None
@@ -277,8 +320,9 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                     f"{OUTPUT_ERROR_ROWS}" if rows > OUTPUT_ERROR_ROWS else "")
         if why:
             raise ConfigError(f"method model: {why}")
-        return identify_actuator_model(plant, runs, coulomb=coulomb, offset=offset,
-                                       start=_regression_start(plant, runs, coulomb, offset))
+        return _checked(identify_actuator_model(
+            plant, runs, coulomb=coulomb, offset=offset,
+            start=_regression_start(plant, runs, coulomb, offset), notes=_delay_note(found)), check, found)
     lead = runs[0]
     nominal = plant.actuator
     bw = default_bandwidth(lead.fs) if bandwidth is None else bandwidth
@@ -290,13 +334,13 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                                          lead.dt, bw)
         if eiv < OUTPUT_ERROR_BAND * bw and method == "auto" and second is None \
                 and friction == "symmetric" and rows <= OUTPUT_ERROR_ROWS:
-            return identify_actuator_model(
+            return _checked(identify_actuator_model(
                 plant, runs, coulomb=coulomb, offset=offset,
-                start=_regression_start(plant, runs, coulomb, offset), notes=(
+                start=_regression_start(plant, runs, coulomb, offset), notes=_delay_note(found) + (
                 f"output error chosen (method auto): the encoder's quantum {quantum:.3g} (the "
                 f"log's smallest position step) would put more than {100 * EIV_FRACTION:g} % "
                 f"of noise in the regression's acceleration at fs/10 = {bw:.4g} rad/s and "
-                f"shrink J (errors in variables)",))
+                f"shrink J (errors in variables)",)), check, found)
         if eiv < bw:
             quantum_note = (f"band {eiv:.4g} rad/s instead of fs/10 = {bw:.4g}: the encoder's "
                             f"quantum {quantum:.3g} (the log's smallest position step) would put "
@@ -304,7 +348,8 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                             f"shrink J (errors in variables)")
             bw = eiv
     asymmetric = friction == "asymmetric"
-    notes = [f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)"]
+    notes = [f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)",
+             *_delay_note(found)]
     if len(runs) > 1:
         notes.append(f"{len(runs)} logs fitted together: " + ", ".join(r.source for r in runs))
     if quantum_note:
@@ -410,7 +455,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     measured = (1.0 if lead.input == "torque" else values["torque_constant"]) * np.concatenate(
         one.current)
     model = np.concatenate(one.rows) @ np.array([values[nm] for nm in names])
-    return IdentificationResult(
+    return _checked(IdentificationResult(
         kind="actuator", method=method,
         parameters=params, stderr=stderr,
         rms_residual=rms, fit_percent=fit, condition_number=sol.condition_number,
@@ -428,4 +473,4 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                                                               if coulomb else ()),
                              frf_error=_agreement(actuator, sample),
                              excitation=(spectral_lines(sample.current), 3 if asymmetric else 2)),
-    )
+    ), check, found)

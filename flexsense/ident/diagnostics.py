@@ -32,6 +32,9 @@ engine) refuses a failed one.
   assume more information than the residuals hold); fewer than 2: failed (a single sine
   in a position loop left 2 effective samples for 4 parameters, and a log without any
   excitation gave k 20 % off with an interval of ± 1 %).
+- ``input_delay`` (the actuator's): the current's shift that makes the regression's
+  residual least (:mod:`flexsense.ident.input_delay`); a shift of 0.75 samples or more
+  that makes it 1.1× smaller or more: a warning (the current column is late or early).
 """
 
 from __future__ import annotations

@@ -4,23 +4,32 @@ taken that much later, so that it lines up with the positions it drove.
 Drives often log the current and the encoder from different tasks; a current column that
 is ``d`` seconds late is ``i_logged(t) = i(t − d)``, and ``i(t) = i_logged(t + d)`` is
 read off it by linear interpolation between samples (its last value held over the final
-``d``). The estimators apply the same shift chunk by chunk (and can find ``d``:
-``estimate --delay auto``); this is the in-memory form the identifications use.
+``d``). The estimators apply the same shift chunk by chunk; this is the in-memory form
+the identifications use. :func:`tune_delay` finds ``d`` as the minimum of a cost over the
+shifts (``estimate --delay auto``: the Kalman filter's innovations' negative
+log-likelihood; ``identify actuator --delay auto``: the regression's residual).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import overload
 
 import numpy as np
+import scipy.optimize
 
 from ..errors import ConfigError
+from ..records import Record
 from .log import Log
 from .spooled import LogSource, SpooledLog
 
-__all__ = ["delayed", "shifted"]
+__all__ = ["delayed", "shifted", "DelayTuning", "tune_delay", "MAX_DELAY"]
+
+#: The delays searched: ±this [s].
+MAX_DELAY = 0.02
 
 
 def shifted(values: np.ndarray, samples: float) -> np.ndarray:
@@ -78,3 +87,63 @@ def delayed(log: LogSource, seconds: float | None) -> LogSource:
         raise ConfigError(f"{log.source}: --delay for an identification needs the log in "
                           f"memory; this one has {log.n_samples} rows (cut it with --window)")
     return dataclasses.replace(log, current=shifted(log.current, seconds / log.dt))
+
+
+@dataclass(frozen=True)
+class DelayTuning(Record):
+    """The delay of the input column behind the encoder, at the minimum of a cost (a
+    negative log-likelihood per sample).
+
+    Attributes
+    ----------
+    delay : float
+        [s]: the input was logged this much later than the encoder (negative: earlier).
+    log_likelihood : float
+        Per sample, at the maximum (minus the cost).
+    gain : float
+        The log-likelihood per sample gained over no shift (0 when none is best).
+    at_bound : bool
+        The maximum lies at ±``max_delay``.
+    evaluations : int
+    """
+
+    delay: float
+    log_likelihood: float
+    gain: float
+    at_bound: bool
+    evaluations: int
+
+
+def tune_delay(cost: Callable[[float], float], dt: float, max_delay: float = MAX_DELAY
+               ) -> DelayTuning:
+    """The delay that minimises ``cost`` (e.g. the innovations' negative log-likelihood
+    with the input shifted by that many samples): every whole sample within ±``max_delay``, then a
+    bounded scalar search between the best one's neighbours (the input interpolated
+    linearly between its samples).
+
+    Parameters
+    ----------
+    cost : callable
+        ``cost(shift)`` for a shift in samples (float).
+    dt : float
+        Sample interval [s].
+    max_delay : float, optional
+        [s] (default :data:`MAX_DELAY`).
+
+    Returns
+    -------
+    DelayTuning
+    """
+    reach = max(1, int(round(max_delay / dt)))
+    shifts = np.arange(-reach, reach + 1, dtype=float)
+    values = [cost(float(k)) for k in shifts]
+    best = int(np.argmin(values))
+    lo, hi = shifts[max(best - 1, 0)], shifts[min(best + 1, shifts.size - 1)]
+    found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                           options={"xatol": 1e-3})
+    shift = float(found.x) if found.fun <= values[best] else float(shifts[best])
+    least = min(float(found.fun), values[best])
+    return DelayTuning(delay=shift * dt, log_likelihood=-least,
+                       gain=max(values[reach] - least, 0.0),
+                       at_bound=bool(best in (0, shifts.size - 1)),
+                       evaluations=len(values) + int(found.nfev))

@@ -16,8 +16,8 @@ the likelihood per sample, whether the optimum sits at the search's edge, and th
 autocorrelation of the normalised innovations (their whiteness: near 0 for a right model).
 
 The delay between the input column and the encoder (drives log them from different tasks)
-is found the same way (:func:`tune_delay`): the input shifted by every whole sample within
-±:data:`MAX_DELAY`, then a fractional refinement.
+is found the same way, :func:`flexsense.io.delay.tune_delay` over this module's
+:func:`innovations_cost`.
 """
 
 from __future__ import annotations
@@ -35,16 +35,14 @@ from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
-__all__ = ["IntensityTuning", "tune_intensity", "DelayTuning", "tune_delay", "innovations_cost",
-           "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "MAX_DELAY", "TUNE_ROWS", "SKIP_SECONDS"]
+__all__ = ["IntensityTuning", "tune_intensity", "innovations_cost",
+           "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "SKIP_SECONDS"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
 #: extended by half its width where the maximum lies at its edge.
 DECADES = 6.0
 GRID_POINTS = 13
 MAX_EXTENSIONS = 2
-#: The delays searched: ±this [s].
-MAX_DELAY = 0.02
 #: Rows read at most, and the start left out of the likelihood [s].
 TUNE_ROWS = 1 << 17
 SKIP_SECONDS = 0.2
@@ -108,60 +106,6 @@ def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     quad = float(np.sum(np.linalg.solve(cov, e.T) * e.T))
     value = 0.5 * (e.shape[0] * logdet + quad) / e.shape[0]
     return value if math.isfinite(value) else math.inf
-
-
-@dataclass(frozen=True)
-class DelayTuning(Record):
-    """The delay of the input column behind the encoder, by likelihood.
-
-    Attributes
-    ----------
-    delay : float
-        [s]: the input was logged this much later than the encoder (negative: earlier).
-    log_likelihood : float
-        Per sample, at the maximum.
-    at_bound : bool
-        The maximum lies at ±``max_delay``.
-    evaluations : int
-    """
-
-    delay: float
-    log_likelihood: float
-    at_bound: bool
-    evaluations: int
-
-
-def tune_delay(cost: Callable[[float], float], dt: float, max_delay: float = MAX_DELAY
-               ) -> DelayTuning:
-    """The delay that minimises ``cost`` (the innovations' negative log-likelihood with the
-    input shifted by that many samples): every whole sample within ±``max_delay``, then a
-    bounded scalar search between the best one's neighbours (the input interpolated
-    linearly between its samples).
-
-    Parameters
-    ----------
-    cost : callable
-        ``cost(shift)`` for a shift in samples (float).
-    dt : float
-        Sample interval [s].
-    max_delay : float, optional
-        [s] (default :data:`MAX_DELAY`).
-
-    Returns
-    -------
-    DelayTuning
-    """
-    reach = max(1, int(round(max_delay / dt)))
-    shifts = np.arange(-reach, reach + 1, dtype=float)
-    values = [cost(float(k)) for k in shifts]
-    best = int(np.argmin(values))
-    lo, hi = shifts[max(best - 1, 0)], shifts[min(best + 1, shifts.size - 1)]
-    found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
-                                           options={"xatol": 1e-3})
-    shift = float(found.x) if found.fun <= values[best] else float(shifts[best])
-    return DelayTuning(delay=shift * dt, log_likelihood=-min(float(found.fun), values[best]),
-                       at_bound=bool(best in (0, shifts.size - 1)),
-                       evaluations=len(values) + int(found.nfev))
 
 
 def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,

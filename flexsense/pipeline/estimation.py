@@ -30,7 +30,7 @@ from ..dsp import (
 )
 from ..errors import ConfigError
 from ..io import Log, LogSource
-from ..io.delay import shifted
+from ..io.delay import MAX_DELAY, shifted
 from ..io.sensors import sensor_targets
 from ..observers import (
     PaperEstimator,
@@ -44,9 +44,6 @@ from ..observers import (
 )
 from ..observers.kalman import KalmanDesign
 from ..observers.start import START_SECONDS, start_state
-from ..observers.tuning import (
-    MAX_DELAY,
-)
 from ..plant import (
     Plant,
     output_matrix,

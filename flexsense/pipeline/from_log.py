@@ -22,6 +22,7 @@ from ..dsp.quantum import MIN_ROWS, encoder_quantum, noise_floor, position_spect
 from ..errors import DataError, ObserverDesignError
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
+from ..io.delay import DelayTuning, tune_delay
 from ..observers import TorqueModel, TorqueSpec
 from ..observers.kalman import KalmanDesign
 from ..observers.start import start_state
@@ -29,10 +30,8 @@ from ..observers.torque_model import INTENSITY_UNITS
 from ..observers.tuning import (
     SKIP_SECONDS,
     TUNE_ROWS,
-    DelayTuning,
     IntensityTuning,
     innovations_cost,
-    tune_delay,
     tune_intensity,
 )
 from ..plant import DEFAULT_ENCODER_RESOLUTION, Plant

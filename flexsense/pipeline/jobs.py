@@ -65,7 +65,7 @@ _TOP_KEYS = ("plant", "steps", "current_timing", "columns", "units", "resample",
 STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
     "identify-actuator": {"method": (str,), "coulomb": (bool,), "offset": (bool,),
                           "friction": (str,), "bandwidth": (int, float),
-                          "delay": (int, float)},
+                          "delay": (int, float, str)},
     "identify-chain": {"method": (str,), "per_spring": (bool,), "free": (list, str),
                        "outputs": (list, str),
                        "bandwidth": (int, float), "delay": (int, float)},

@@ -55,9 +55,13 @@ class IdentifyOptions:
     current_timing : {"held", "sampled"} or None
         How the log's current relates to its position samples (DESIGN.md, point 5); None
         (default): the log's own (held, or sampled for a joined or resampled current).
-    delay : float or None
+    delay : float, "auto" or None
         How much later [s] the input column was logged than the encoder, undone before the
-        fit (:func:`flexsense.io.delay.delayed`; ``estimate --delay auto`` finds it).
+        fit (:func:`flexsense.io.delay.delayed`). ``"auto"`` (actuator only): the shift that
+        makes the actuator regression's residual least
+        (:func:`flexsense.ident.input_delay.regression_delay`); for the chain, whose
+        reflected torque the motor equation lacks, find it on the same drive's actuator log
+        (or with ``estimate --delay auto``) and give the seconds.
     """
 
     kind: str = "actuator"
@@ -70,14 +74,21 @@ class IdentifyOptions:
     friction: str = "symmetric"
     bandwidth: float | None = None
     current_timing: CurrentTiming | None = None
-    delay: float | None = None
+    delay: float | str | None = None
 
     def __post_init__(self) -> None:
         _check_choice("kind", self.kind, ("actuator", "chain"))
-        if self.delay is not None and not (isinstance(self.delay, (int, float))
-                                           and math.isfinite(self.delay)
-                                           and abs(self.delay) < 1.0):
-            raise ConfigError(f"delay: expected seconds within ±1 s, found {self.delay!r}")
+        if self.delay == "auto":
+            if self.kind != "actuator":
+                raise ConfigError("delay: 'auto' is the actuator's (the motor equation finds "
+                                  "it); for the chain give the seconds that identify actuator "
+                                  "--delay auto finds on the same drive")
+        elif self.delay is not None and not (isinstance(self.delay, (int, float))
+                                             and not isinstance(self.delay, bool)
+                                             and math.isfinite(self.delay)
+                                             and abs(self.delay) < 1.0):
+            raise ConfigError(f"delay: expected seconds within ±1 s or 'auto', "
+                              f"found {self.delay!r}")
         _check_choice("friction", self.friction, ("symmetric", "asymmetric"))
         if not self.method:  # the kind's default
             object.__setattr__(self, "method", "corrected" if self.kind == "chain" else "auto")
@@ -157,7 +168,7 @@ class EstimateOptions:
         Kalman/smoother: how much later [s] the input column was logged than the encoder
         (negative: earlier); the input is shifted back by it before the estimate.
         ``"auto"``: by the innovations' likelihood within ±20 ms
-        (:func:`flexsense.observers.tuning.tune_delay`), reported in the summary's
+        (:func:`flexsense.io.delay.tune_delay`), reported in the summary's
         ``delay``. None (default): none.
     transducer_noise : float or None
         Kalman/smoother: the noise σ [N·m] of the log's ``shaft_torque_i`` transducers;

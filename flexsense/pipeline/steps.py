@@ -65,19 +65,19 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
         (:mod:`flexsense.ident.diagnostics`).
     """
     timing = options.current_timing
-    logs = [delayed(one, options.delay) for one in
-            ([log] if isinstance(log, (Log, SpooledLog)) else list(log))]
-    second = None if second is None else delayed(second, options.delay)
+    logs = [log] if isinstance(log, (Log, SpooledLog)) else list(log)
     runs = logs if timing is None else [replace(one, current_timing=timing) for one in logs]
-    if options.kind == "actuator":
+    if options.kind == "actuator":  # it undoes the delay itself (and finds it: "auto")
         run2 = None if second is None else replace(
             second, added_inertia=added_inertia,
             current_timing=second.current_timing if timing is None else timing)
         return _refuse_failed(identify_actuator(
             plant, runs, second=run2, coulomb=options.coulomb, offset=options.offset,
-            bandwidth=options.bandwidth, friction=options.friction, method=options.method))
+            bandwidth=options.bandwidth, friction=options.friction, method=options.method,
+            delay=options.delay))
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
+    runs = [delayed(one, float(options.delay) if options.delay else None) for one in runs]
     if len(runs) != 1:
         raise ConfigError(f"the chain's identifications fit one log, found {len(runs)}; "
                           f"several logs in one fit are for the actuator")
