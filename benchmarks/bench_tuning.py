@@ -1,5 +1,6 @@
 """The torque model's intensity by likelihood (issue 16, Deliver 2): NRMSE with the
-per-kind defaults and with ``torque_intensity="auto"`` on simulated rigs (Table I, 5-mass,
+per-kind defaults (``torque_intensity="default"``) and with ``"auto"`` (the default: the
+likelihood's optimum where it gains at least ``MIN_GAIN`` per sample) on simulated rigs (Table I, 5-mass,
 Table I with a 4096-count encoder and 5 mA current noise; 0.05 N·m at 1 and 5 rad/s on the
 last mass), the EMPS force pulses when ``../shared`` has them, and the cost of tuning on a
 1 M-sample log as a ratio to the untuned estimate, measured in the same run.
@@ -40,7 +41,8 @@ RIGS = [("table1", preset("table1"), Measurement()),
 
 
 def simulated() -> None:
-    print("| rig | torque [rad/s] | smoother: default / auto | causal: default / auto |")
+    print("| rig | torque [rad/s] | smoother: default / auto | causal: default / auto |"
+          " gain per sample (smoother, causal) |")
     print("|---|---|---|---|")
     for name, plant, meas in RIGS:
         for w in (1.0, 5.0):
@@ -49,13 +51,15 @@ def simulated() -> None:
                            external=[TorqueProfile(plant.n_masses, "sine", 0.05, w)],
                            loop=PositionLoop.for_plant(plant, velocity_bias=5.0))
             log = log_from_simulation(run, encoder_resolution=meas.encoder_resolution)
-            cells = []
+            cells, gains = [], []
             for method in ("smoother", "kalman"):
                 got = [estimate_log(plant, log, EstimateOptions(
-                    method, torque_intensity=q, current_noise=meas.current_noise)).summary[
-                        "nrmse"]["tau_ext"] for q in (None, "auto")]
-                cells.append(f"{got[0]:.4f} / {got[1]:.4f}")
-            print(f"| {name} | {w:g} | {' | '.join(cells)} |")
+                    method, torque_intensity=q, current_noise=meas.current_noise)).summary
+                    for q in ("default", "auto")]
+                cells.append(f"{got[0]['nrmse']['tau_ext']:.4f} / "
+                             f"{got[1]['nrmse']['tau_ext']:.4f}")
+                gains.append(f"{got[1]['tuning']['gain_over_default']:.4f}")
+            print(f"| {name} | {w:g} | {' | '.join(cells)} | {', '.join(gains)} |")
 
 
 def emps() -> None:
@@ -75,18 +79,25 @@ def emps() -> None:
     print("\n| EMPS pulses (175.75 N) | mean on the pulses [N] | RMS error [% of the pulse] |")
     print("|---|---|---|")
     for label, options in (
-            ("smoother, defaults", EstimateOptions("smoother", torque_intensity=None)),
-            ("smoother, auto", EstimateOptions("smoother", torque_intensity="auto")),
+            ("smoother, per-kind default", EstimateOptions("smoother", torque_intensity="default")),
+            ("smoother, no options (auto)", EstimateOptions("smoother")),
             ("smoother, hand-chosen (random walk 1e6, 4.6 nm, no current noise)",
              EstimateOptions("smoother", torque_intensity=1e6, current_noise=0.0,
                              encoder_resolution=4.578e-9,
                              torque_model=TorqueSpec("random-walk"))),
-            ("causal, defaults", EstimateOptions("kalman", torque_intensity=None)),
-            ("causal, auto", EstimateOptions("kalman", torque_intensity="auto"))):
-        est = estimate_log(plant, log, options).columns["tau_ext"]
+            ("smoother, auto model and intensity",
+             EstimateOptions("smoother", torque_intensity="auto", torque_model="auto")),
+            ("causal, per-kind default", EstimateOptions("kalman", torque_intensity="default")),
+            ("causal, no options (auto)", EstimateOptions("kalman")),
+            ("causal, auto model and intensity",
+             EstimateOptions("kalman", torque_intensity="auto", torque_model="auto"))):
+        got = estimate_log(plant, log, options)
+        est = got.columns["tau_ext"]
         on = truth > 0
         rms = float(np.sqrt(np.mean((est[100:-100] - truth[100:-100]) ** 2))) / 175.75
-        print(f"| {label} | {float(np.mean(est[on])):.2f} | {100 * rms:.2f} |")
+        kind = f" ({got.summary['torque_model']['kind']})" if "torque_model" in got.summary \
+            else ""
+        print(f"| {label}{kind} | {float(np.mean(est[on])):.2f} | {100 * rms:.2f} |")
 
 
 def cost() -> None:
@@ -100,15 +111,15 @@ def cost() -> None:
     print(f"\ncost on {log.n_samples} samples (best of 2):")
     for method in ("smoother", "kalman"):
         times = {}
-        for q in (None, "auto"):
+        for q in ("default", "auto"):
             best = math.inf
             for _ in range(2):
                 t0 = time.perf_counter()
                 estimate_log(plant, log, EstimateOptions(method, torque_intensity=q))
                 best = min(best, time.perf_counter() - t0)
             times[q] = best
-        print(f"  {method}: untuned {times[None]:.2f} s, auto {times['auto']:.2f} s, ratio "
-              f"{times['auto'] / times[None]:.2f} (goal at most 5)")
+        print(f"  {method}: untuned {times['default']:.2f} s, auto {times['auto']:.2f} s, ratio "
+              f"{times['auto'] / times['default']:.2f} (goal at most 5)")
 
 
 def main() -> None:

@@ -42,14 +42,16 @@ def test_the_estimators_take_the_log_s_quantum(coarse):
     τ_ref 0.0081); the old default 2π/16384 weighs the encoder 16× too much: τ_ref 0.0201
     (τ_ext 0.00185)."""
     log, q = coarse
-    auto = estimate_log(TRUE, log, EstimateOptions("smoother")).summary
+    # the intensity untuned: its search would amplify the quantum's last digits
+    auto = estimate_log(TRUE, log, EstimateOptions("smoother", torque_intensity="default")).summary
     assert auto["encoder_quantum"]["value"] == pytest.approx(q, rel=1e-9)
     assert auto["encoder_quantum"]["source"].startswith("the log")
-    told = estimate_log(TRUE, log, EstimateOptions("smoother", encoder_resolution=q)).summary
+    told = estimate_log(TRUE, log, EstimateOptions("smoother", encoder_resolution=q,
+                                                   torque_intensity="default")).summary
     assert told["encoder_quantum"] == {"value": q, "source": "option"}
     assert auto["nrmse"]["tau_ext"] == pytest.approx(told["nrmse"]["tau_ext"], rel=1e-9)
     wrong = estimate_log(TRUE, log, EstimateOptions(
-        "smoother", encoder_resolution=2 * math.pi / 16384)).summary
+        "smoother", encoder_resolution=2 * math.pi / 16384, torque_intensity="default")).summary
     assert auto["nrmse"]["tau_ref"] < 0.5 * wrong["nrmse"]["tau_ref"]
     assert auto["nrmse"]["tau_ext"] <= wrong["nrmse"]["tau_ext"]
 

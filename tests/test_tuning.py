@@ -1,5 +1,6 @@
 """The torque model's intensity by the innovations' likelihood (issue 16, Deliver 2):
-``torque_intensity="auto"`` (``--torque-intensity auto``), opt-in."""
+``torque_intensity="auto"`` (``--torque-intensity auto``), opt-in; and its kind
+(``torque_model="auto"``)."""
 
 from __future__ import annotations
 
@@ -11,12 +12,15 @@ from conftest import EMPS
 from flexsense import (
     EstimateOptions,
     PositionLoop,
+    TorqueModel,
     estimate_log,
+    kalman_design,
     log_from_simulation,
     multisine,
     preset,
     simulate,
 )
+from flexsense.errors import ConfigError
 from flexsense.plant import TorqueProfile
 
 TRUE = preset("table1")
@@ -40,7 +44,12 @@ def test_auto_is_deterministic_and_reported(slow_torque):
     assert runs[0].summary["tuning"] == runs[1].summary["tuning"]
     tuning = runs[0].summary["tuning"]
     assert tuning["unit"] == "N^2 m^2/s^5" and not tuning["at_search_edge"]
-    default = estimate_log(TRUE, slow_torque, EstimateOptions("kalman")).summary
+    default = estimate_log(TRUE, slow_torque,
+                           EstimateOptions("kalman", torque_intensity="default")).summary
+    assert "tuning" not in default
+    # auto is the default (None too), adopted here: it gains 0.02 per sample over the default
+    assert estimate_log(TRUE, slow_torque, EstimateOptions("kalman")).summary["tuning"] \
+        == tuning and tuning["source"] == "likelihood" and tuning["gain_over_default"] > 0.01
     assert runs[0].summary["nrmse"]["tau_ext"] < 0.8 * default["nrmse"]["tau_ext"]
     smooth = estimate_log(TRUE, slow_torque, EstimateOptions("smoother", torque_intensity="auto"))
     assert smooth.summary["nrmse"]["tau_ext"] < 0.001
@@ -56,11 +65,13 @@ def test_a_log_too_short_to_tune_falls_back_with_a_warning(slow_torque):
 
 @pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(),
                     reason=f"EMPS data not found at {EMPS} (the shared data folder is absent)")
-def test_emps_pulses_with_auto_and_no_other_option(cli, tmp_path):
-    """The real rig, the published axis, `--torque-intensity auto` and nothing else (no
-    encoder quantum, no current noise, the smoother's default kind): mean 175.17 N
-    (−0.33 %) and RMS error 4.14 % of the pulse (the inverse-dynamics baseline 6.4 %; with
-    the defaults 50 %)."""
+def test_emps_pulses_with_no_tuning_option(cli, tmp_path):
+    """The real rig, the published axis and no tuning option (the intensity auto, the
+    encoder's quantum and the current noise as they come; the smoother's default kind):
+    measured mean 175.35 N (−0.23 %), RMS error 4.15 % of the pulse (the inverse-dynamics
+    baseline 6.4 %; with the per-kind default intensity 50 %). The causal filter: 175.79 N,
+    14.0 % — the issue's goal, 8 %, is not met (9.5 % with --torque-model auto, which
+    picks the random walk)."""
     d = scipy.io.loadmat(EMPS / "DATA_EMPS_PULSES.mat")
     t, qm, vir = (d[k].ravel() for k in ("t", "qm", "vir"))
     gtau = float(d["gtau"].ravel()[0])
@@ -72,13 +83,53 @@ def test_emps_pulses_with_auto_and_no_other_option(cli, tmp_path):
     plant.write_text(f"[actuator]\ninertia = 95.0265\ntorque_constant = {gtau!r}\n"
                      f"viscous_friction = 203.957\ncoulomb_friction = 20.3515\n"
                      f"offset = -3.16994\n")
-    out = tmp_path / "est.csv"
-    r = cli("estimate", "--plant", plant, log, "--columns", "time=t,current=vir,position=qm",
-            "--current-timing", "sampled", "--method", "smoother", "--torque-intensity", "auto",
-            "--out", out)
-    assert r.code == 0, r.err
-    est = np.loadtxt(out, delimiter=",", skiprows=1)[:, -3]
     truth = gtau * pulses
-    assert np.mean(est[truth > 0]) == pytest.approx(175.75, rel=0.03)
-    rms = np.sqrt(np.mean((est[100:-100] - truth[100:-100]) ** 2)) / 175.75
-    assert rms < 0.064, rms
+    for method, bound in (("smoother", 0.064), ("kalman", 0.15)):
+        out = tmp_path / f"{method}.csv"
+        r = cli("estimate", "--plant", plant, log, "--columns",
+                "time=t,current=vir,position=qm", "--current-timing", "sampled", "--method",
+                method, "--out", out)
+        assert r.code == 0, r.err
+        est = np.loadtxt(out, delimiter=",", skiprows=1)[:, -3]
+        assert np.mean(est[truth > 0]) == pytest.approx(175.75, rel=0.03)
+        rms = np.sqrt(np.mean((est[100:-100] - truth[100:-100]) ** 2)) / 175.75
+        assert rms < bound, (method, rms)
+
+
+def test_the_torque_models_kind_by_likelihood(slow_torque):
+    """``torque_model="auto"``: each generic kind at its tuned intensity, the most likely
+    kept. Measured: a 0.05 N·m step at 8 s gives the random walk (smoother NRMSE 0.0206
+    against 0.0234 with its default kind, causal 0.075 against 0.165); the slow sine the
+    double-integrated walk (causal 0.0071, as its default kind)."""
+    run = simulate(TRUE, multisine(20.0, 1000.0, 0.05, (1.0, 30.0)), 1000.0, seed=3,
+                   external=[TorqueProfile(3, "step", 0.05, 8.0)],
+                   loop=PositionLoop.for_plant(TRUE, velocity_bias=5.0))
+    step = log_from_simulation(run)
+    for method, bound in (("smoother", 0.022), ("kalman", 0.08)):
+        got = estimate_log(TRUE, step, EstimateOptions(method, torque_model="auto",
+                                                       torque_intensity="auto"))
+        kinds = got.summary["torque_model"]
+        assert kinds["kind"] == "random-walk" and kinds["source"] == "likelihood"
+        assert len(kinds["log_likelihood_per_sample"]) == 3
+        assert got.summary["nrmse"]["tau_ext"] < bound
+        # the design it ran with: one torque state (a random walk) beside the chain's
+        assert got.design is not None and got.design.a.shape[0] == 2 * TRUE.n_dof + 1
+    sine = estimate_log(TRUE, slow_torque, EstimateOptions("kalman", torque_model="auto",
+                                                           torque_intensity="auto"))
+    assert sine.summary["torque_model"]["kind"] == "double-integrated-random-walk"
+    assert sine.summary["nrmse"]["tau_ext"] < 0.008
+    with pytest.raises(ConfigError, match="with torque_model 'auto' give 'auto' or 'default'"):
+        EstimateOptions("kalman", torque_model="auto", torque_intensity=1.0)
+
+
+def test_the_estimate_hands_back_its_tuned_design(slow_torque):
+    """One path (Deliver 5): the design estimate_log ran with is kalman_design's at the
+    tuned intensity and the log's quantum, for a Python user's SteadyStateKalman.step()."""
+    got = estimate_log(TRUE, slow_torque, EstimateOptions("kalman", torque_intensity="auto"))
+    expected = kalman_design(TRUE, slow_torque.dt, model=TorqueModel(
+        kind="double-integrated-random-walk",
+        intensity=got.summary["tuning"]["torque_intensity"]),
+        encoder_resolution=got.summary["encoder_quantum"]["value"], current_noise=1e-3)
+    assert got.design is not None
+    np.testing.assert_allclose(got.design.gain, expected.gain, rtol=1e-12, atol=0)
+    assert estimate_log(TRUE, slow_torque, EstimateOptions("paper")).design is None

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..dsp import every_row
+from ..errors import ConfigError
 from ..io import LogSource, load_plant, write_table_chunks
 from ..observers import TorqueSpec
 from ..observers.torque_model import DEFAULT_INTENSITY, INTENSITY_UNITS
@@ -44,9 +45,20 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.set_defaults(run=run)
 
 
+def _torque_model(text: str) -> TorqueSpec | str:
+    """``--torque-model``: a kind, or ``auto``."""
+    if text == "auto":
+        return text
+    try:
+        return TorqueSpec.parse(text)
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace(" or harmonic:", ", harmonic:").replace(
+            ", found", " or auto, found")) from None
+
+
 def _intensity(text: str) -> float | str:
-    """``--torque-intensity``: a positive number or ``auto``."""
-    return "auto" if text == "auto" else positive_float("torque-intensity")(text)
+    """``--torque-intensity``: a positive number, ``auto`` or ``default``."""
+    return text if text in ("auto", "default") else positive_float("torque-intensity")(text)
 
 
 def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> None:
@@ -73,21 +85,24 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    metavar="N_M", help="kalman/smoother: the noise sigma of the log's "
                    "shaft_torque_i transducers [N m]; given, they are measurements (fused), "
                    "otherwise only compared with the estimate")
-    p.add_argument("--torque-model", type=argparse_type("torque-model", TorqueSpec.parse),
+    p.add_argument("--torque-model", type=argparse_type("torque-model", _torque_model),
                    default=d(None),
-                   metavar="MODEL",
+                   metavar="MODEL|auto",
                    help="kalman/smoother: model of the external torque: random-walk, "
                    "integrated-random-walk (the smoother's default), "
                    "double-integrated-random-walk (the causal filter's default: less lag), "
-                   "or harmonic:FREQ_RAD_S when its frequency is known")
-    p.add_argument("--torque-intensity", type=_intensity, default=d(None),
-                   metavar="Q|auto", help="kalman/smoother: 'auto' chooses it by maximum "
-                   "likelihood of the filter's innovations on the log (reported in the JSON's "
-                   "tuning); otherwise the intensity of the torque model's "
-                   "driving white noise (default per kind, chosen for torques of some 0.05 N m "
-                   "at 1-5 rad/s: " + ", ".join(f"{kind} {value:g} {INTENSITY_UNITS[kind]}"
-                                                for kind, value in DEFAULT_INTENSITY.items())
-                   + "; scale it with the square of the torques you expect)")
+                   "harmonic:FREQ_RAD_S when its frequency is known, or 'auto': the first "
+                   "three's most likely on the log (reported in the JSON's torque_model)")
+    p.add_argument("--torque-intensity", type=_intensity, default=d("auto"),
+                   metavar="Q|auto|default", help="kalman/smoother: the intensity of the torque "
+                   "model's driving white noise. 'auto' (the default): by maximum likelihood "
+                   "of the filter's innovations on the log, kept only where it is at least "
+                   "0.01 per sample more likely than the kind's default (reported in the "
+                   "JSON's tuning); 'default': the kind's default, untuned (chosen for torques "
+                   "of some 0.05 N m at 1-5 rad/s: "
+                   + ", ".join(f"{kind} {value:g} {INTENSITY_UNITS[kind]}"
+                               for kind, value in DEFAULT_INTENSITY.items())
+                   + "; scale it with the square of the torques you expect); or a number")
     p.add_argument("--delay", type=delay_option, default=d(None), metavar="SECONDS|auto",
                    help="kalman/smoother: how much later the current (or torque) column was "
                    "logged than the encoder [s], undone before the estimate; 'auto' finds it "

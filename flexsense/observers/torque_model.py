@@ -19,7 +19,8 @@ from typing import Literal
 
 from ..errors import ConfigError
 
-__all__ = ["TorqueKind", "TorqueSpec", "TorqueModel", "DEFAULT_INTENSITY", "INTENSITY_UNITS"]
+__all__ = ["TorqueKind", "TorqueSpec", "TorqueModel", "DEFAULT_INTENSITY", "INTENSITY_UNITS",
+           "GENERIC_KINDS"]
 
 TorqueKind = Literal["random-walk", "integrated-random-walk", "double-integrated-random-walk",
                      "harmonic"]
@@ -30,7 +31,9 @@ INTENSITY_UNITS = {"random-walk": "N^2 m^2/s", "integrated-random-walk": "N^2 m^
                    "double-integrated-random-walk": "N^2 m^2/s^5", "harmonic": "N^2 m^2/s^3"}
 _ORDER = {"random-walk": 1, "integrated-random-walk": 2, "double-integrated-random-walk": 3,
           "harmonic": 2}
-_GENERIC_KINDS = ("random-walk", "integrated-random-walk", "double-integrated-random-walk")
+#: The kinds that need no frequency (``--torque-model auto`` chooses among them).
+GENERIC_KINDS: tuple[TorqueKind, ...] = ("random-walk", "integrated-random-walk",
+                                         "double-integrated-random-walk")
 
 
 @dataclass(frozen=True)
@@ -89,8 +92,8 @@ class TorqueSpec:
             Any other text, naming the forms accepted.
         """
         kind, sep, freq = str(text).partition(":")
-        if kind in _GENERIC_KINDS and not sep:
-            return cls(kind)  # type: ignore[arg-type]  # checked just above
+        if kind in GENERIC_KINDS and not sep:
+            return cls(GENERIC_KINDS[GENERIC_KINDS.index(kind)])  # the kind, typed
         if kind == "harmonic" and sep:
             try:
                 w = float(freq)
@@ -98,7 +101,7 @@ class TorqueSpec:
                 w = -1.0
             if w > 0 and math.isfinite(w):
                 return cls("harmonic", w)
-        raise ConfigError(f"torque_model: expected {', '.join(_GENERIC_KINDS)} or "
+        raise ConfigError(f"torque_model: expected {', '.join(GENERIC_KINDS)} or "
                           f"harmonic:FREQ_RAD_S, found {text!r}")
 
     def __str__(self) -> str:

@@ -36,13 +36,22 @@ from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
 __all__ = ["IntensityTuning", "tune_intensity", "innovations_cost",
-           "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "SKIP_SECONDS"]
+           "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "SKIP_SECONDS", "MIN_GAIN"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
 #: extended by half its width where the maximum lies at its edge.
 DECADES = 6.0
 GRID_POINTS = 13
 MAX_EXTENSIONS = 2
+#: The least log-likelihood per sample the tuned intensity must gain over the kind's
+#: default to be adopted (``torque_intensity="auto"``). Measured (``python
+#: benchmarks/bench_tuning.py``): where tuning helped — torques at 1 rad/s on Table I, the
+#: 5-mass rig, a 4096-count encoder (causal NRMSE 0.0099 → 0.0071, 0.0123 → 0.0065, 0.0181
+#: → 0.0078) — it gained 0.020–0.028 per sample, on the real EMPS axis 2.2–4.1; where it
+#: hurt — torques at 5 rad/s, a rig with friction to the frame, a torque step (causal
+#: 0.0473 → 0.0561, 0.041 → 0.055, 0.155 → 0.165) — 0.0004–0.006: a gain that small is
+#: the likelihood fitting what the model misses, not the torque.
+MIN_GAIN = 0.01
 #: Rows read at most, and the start left out of the likelihood [s].
 TUNE_ROWS = 1 << 17
 SKIP_SECONDS = 0.2
@@ -58,6 +67,8 @@ class IntensityTuning(Record):
         The torque model's intensity at the likelihood's maximum (its kind's unit).
     log_likelihood : float
         Per sample, at the maximum (up to a constant).
+    gain : float
+        The log-likelihood per sample gained over the search's centre (the kind's default).
     whiteness : float
         Lag-1 autocorrelation of the normalised innovations (0 for white ones).
     at_bound : bool
@@ -68,6 +79,7 @@ class IntensityTuning(Record):
 
     intensity: float
     log_likelihood: float
+    gain: float
     whiteness: float
     at_bound: bool
     evaluations: int
@@ -164,6 +176,7 @@ def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt
     points = [float(g) for g in np.linspace(centre - DECADES, centre + DECADES, GRID_POINTS)]
     step = points[1] - points[0]
     values = [cost(g) for g in points]
+    at_centre = values[GRID_POINTS // 2]
     best = int(np.argmin(values))
     # a maximum at an edge: the search goes on that way, up to MAX_EXTENSIONS times
     for _ in range(MAX_EXTENSIONS):
@@ -180,10 +193,17 @@ def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt
     grid = np.array(points)
     if not math.isfinite(values[best]):
         raise ObserverDesignError("tuning: no intensity of the search gives a Kalman design")
-    lo, hi = max(grid[0], grid[best] - step), min(grid[-1], grid[best] + step)
-    found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
-                                           options={"xatol": 1e-3})
-    log_q = float(found.x) if found.fun <= values[best] else float(grid[best])
+    # refined between the best point's neighbours where they give a design (a bound
+    # where one does not: Brent's parabolas do not take infinities)
+    lo = grid[best - 1] if best > 0 and math.isfinite(values[best - 1]) else grid[best]
+    hi = grid[best + 1] if best < len(grid) - 1 and math.isfinite(values[best + 1]) \
+        else grid[best]
+    log_q, least = float(grid[best]), values[best]
+    if hi > lo:
+        found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                               options={"xatol": 1e-3})
+        if found.fun <= least:
+            log_q, least = float(found.x), float(found.fun)
     design = design_for(10.0**log_q)
     kf = SteadyStateKalman(plant, design)
     kf.reset(None if x0 is None else x0(design))
@@ -192,6 +212,7 @@ def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt
     white = np.linalg.solve(np.linalg.cholesky(cov), e.T)
     rho = float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in white]))
     edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
-    return IntensityTuning(intensity=10.0**log_q, log_likelihood=-min(found.fun, values[best]),
+    return IntensityTuning(intensity=10.0**log_q, log_likelihood=-least,
+                           gain=at_centre - least if math.isfinite(at_centre) else math.inf,
                            whiteness=rho, at_bound=bool(edge), evaluations=count[0],
                            seconds=_time.perf_counter() - t0)

@@ -44,6 +44,7 @@ from ..observers import (
 )
 from ..observers.kalman import KalmanDesign
 from ..observers.start import START_SECONDS, start_state
+from ..observers.torque_model import GENERIC_KINDS
 from ..plant import (
     Plant,
     output_matrix,
@@ -80,11 +81,16 @@ class Estimate(Record):
         what the method does not model.
     truth : ndarray, shape (N,) or None
         The log's total true external torque, when present (for plots).
+    design : KalmanDesign or None
+        Kalman/smoother: the design they ran with, everything the options left to the log
+        (quantum, delay's shift aside, kind, intensity) set — the same one for
+        :class:`flexsense.observers.SteadyStateKalman` (``step()``) or an export.
     """
 
     columns: Mapping[str, np.ndarray]
     summary: Mapping[str, Any]
     truth: np.ndarray | None = field(default=None, repr=False)
+    design: KalmanDesign | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -106,6 +112,8 @@ class EstimateTable:
     load_names : tuple of str
         The ``load_torque_i`` columns the estimator took as known inputs: the truth it is
         compared with is the sum above less these.
+    design : KalmanDesign or None
+        As :attr:`Estimate.design`.
     """
 
     names: tuple[str, ...]
@@ -113,6 +121,7 @@ class EstimateTable:
     summary: Mapping[str, Any]
     truth_names: tuple[str, ...] = ()
     load_names: tuple[str, ...] = ()
+    design: KalmanDesign | None = field(default=None, repr=False)
 
     def blocks(self, chunk: int = DEFAULT_CHUNK) -> Iterator[dict[str, np.ndarray]]:
         """The rows in order, ``chunk`` at a time, as column name → values (for
@@ -241,17 +250,20 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                 if found["delay"].get("at_search_edge"):
                     warnings.append(f"delay: the likelihood is largest at the edge of the search "
                                     f"(±{MAX_DELAY * 1e3:g} ms): give --delay SECONDS")
-            if "tuning_warning" in found:
-                warnings.append(found["tuning_warning"])
+            warnings.extend(found["warnings"])
+            if "torque_model" in found:
+                summary["torque_model"] = found["torque_model"]
             if "tuning" in found:
                 summary["tuning"] = found["tuning"]
-                if found["tuning"]["innovation_whiteness"] > MAX_INNOVATION_CORRELATION:
+                adopted = found["tuning"]["source"] == "likelihood"
+                if adopted and found["tuning"]["innovation_whiteness"] > \
+                        MAX_INNOVATION_CORRELATION:
                     warnings.append(
                         f"tuning: the filter's innovations are not white (lag-1 "
                         f"autocorrelation {found['tuning']['innovation_whiteness']:.2f}): the "
                         f"model or its noise levels miss something the log shows (friction, "
                         f"a delay, the current's noise), and the chosen intensity carries it")
-                if found["tuning"]["at_search_edge"]:
+                if adopted and found["tuning"]["at_search_edge"]:
                     warnings.append("tuning: the torque intensity's likelihood is largest at "
                                     "the edge of its search: the log does not bound it; give "
                                     "--torque-intensity")
@@ -282,7 +294,8 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     except BaseException:
         store.close()
         raise
-    return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)), inputs)
+    return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)), inputs,
+                         None if paper else found["design"])
 
 
 def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:
@@ -337,13 +350,17 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     def direction(part: Log) -> np.ndarray:
         return part.position if part.position is not None else part.sensors[first]
 
-    spec = options.torque_model or DEFAULT_TORQUE_MODEL[options.method]
+    default = DEFAULT_TORQUE_MODEL[options.method]
+    specs = ((default, *(TorqueSpec(k) for k in GENERIC_KINDS if k != default.kind))
+             if options.torque_model == "auto" else
+             (options.torque_model if isinstance(options.torque_model, TorqueSpec)
+              else default,))
     masses = () if options.ext_mass is None else (options.ext_mass,)
     quantum = encoder_quantum_of(log, options, "position" if motor else first)
     auto = options.torque_intensity == "auto"
     delay_option = options.delay
 
-    def design_for(intensity: float | None) -> KalmanDesign:
+    def design_for(spec: TorqueSpec, intensity: float | None) -> KalmanDesign:
         return kalman_design(
             plant, dt, model=TorqueModel(masses=masses, kind=spec.kind,
                                          frequency=spec.frequency, intensity=intensity),
@@ -353,9 +370,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
             transducer_noise=options.transducer_noise)
 
     fixed = options.torque_intensity
-    design = design_for(None if auto or isinstance(fixed, str) else fixed)
     ref = output_matrix(plant)[2]
-    size, torque = plant.n_dof, design.torque_rows[0]
+    size = plant.n_dof
     shaft = [shaft_torque_row(plant, i) for i in shafts.values()]
     with RowStore.for_rows(n, 1) as sign:
         # friction sign from the encoder: causal for the filter, zero phase for the smoother
@@ -403,10 +419,12 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         # the first state from the first samples: a log may open with the rig moving
         opening = min(n, max(3, math.ceil(START_SECONDS / dt)))
         first_rows = rows(0, opening)[1]
-        design, found = tuned(plant, design, design_for, rows, held_current, shift, n, dt,
-                              first_rows, spec, delay_option=delay_option, intensity=auto,
+        design, found = tuned(plant, design_for, rows, held_current, shift, n, dt,
+                              first_rows, specs, delay_option=delay_option, intensity=auto,
+                              fixed=None if isinstance(fixed, str) else fixed,
                               loads=bool(loads))
-        found["encoder_quantum"] = quantum
+        found["encoder_quantum"], found["design"] = quantum, design
+        torque = design.torque_rows[0]
         band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
                                    else design.p_smooth[torque, torque]))
         x0 = start_state(plant, design, first_rows, dt)
@@ -561,4 +579,4 @@ def estimate_log(plant: Plant, log: LogSource, options: EstimateOptions, *,
     if truth_names:
         whole = log[0:log.n_samples]
         truth = unknown_truth(whole, truth_names, load_names)
-    return Estimate(columns, summary, truth)
+    return Estimate(columns, summary, truth, table.design)

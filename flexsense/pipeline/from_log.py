@@ -12,8 +12,9 @@ the delay undone. A log too short to tune on keeps the default intensity, with a
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,7 @@ from ..observers.kalman import KalmanDesign
 from ..observers.start import start_state
 from ..observers.torque_model import INTENSITY_UNITS
 from ..observers.tuning import (
+    MIN_GAIN,
     SKIP_SECONDS,
     TUNE_ROWS,
     IntensityTuning,
@@ -83,20 +85,20 @@ def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
                        f"--encoder-resolution"}
 
 
-def tuned(plant: Plant, design: KalmanDesign, design_for: Callable[[float | None], KalmanDesign],
+def tuned(plant: Plant, design_for: Callable[[TorqueSpec, float | None], KalmanDesign],
           rows: Rows, current_rows: Callable[[int, int], np.ndarray], shift: list[float],
-          n: int, dt: float, first_rows: np.ndarray, spec: TorqueSpec, *,
-          delay_option: float | str | None, intensity: bool,
+          n: int, dt: float, first_rows: np.ndarray, specs: Sequence[TorqueSpec], *,
+          fixed: float | None, delay_option: float | str | None, intensity: bool,
           loads: bool) -> tuple[KalmanDesign, dict[str, Any]]:
-    """The delay and the intensity the options ask to find, and the design to run.
+    """The delay, the torque model's kind and its intensity the options ask to find, and
+    the design to run.
 
     Parameters
     ----------
     plant : Plant
-    design : KalmanDesign
-        The design as the options give it.
     design_for : callable
-        ``design_for(intensity)``, every other choice fixed.
+        ``design_for(spec, intensity)``, every other choice fixed (None: the kind's
+        default intensity).
     rows : callable
         ``rows(a, b)``: current (held, its delay undone by ``shift``), position, friction
         sign (and known loads) of rows [a, b).
@@ -110,8 +112,11 @@ def tuned(plant: Plant, design: KalmanDesign, design_for: Callable[[float | None
     dt : float
     first_rows : ndarray
         The measurements of the first rows (the start state).
-    spec : TorqueSpec
-        The torque model's kind.
+    specs : sequence of TorqueSpec
+        The torque model's kind, or the kinds to choose from by likelihood (the first one
+        the delay's search designs with).
+    fixed : float or None
+        The intensity given (None: each kind's default), unless ``intensity``.
     delay_option : float, "auto" or None
     intensity : bool
         Find the intensity.
@@ -122,20 +127,23 @@ def tuned(plant: Plant, design: KalmanDesign, design_for: Callable[[float | None
     -------
     design : KalmanDesign
     found : dict
-        ``delay`` and ``tuning`` as the summary reports them, or ``tuning_warning``.
+        ``delay``, ``tuning`` and ``torque_model`` as the summary reports them, and
+        ``warnings``.
     """
-    found: dict[str, Any] = {}
+    found: dict[str, Any] = {"warnings": []}
     m = min(n, TUNE_ROWS)
+    skip = min(m - 1, math.ceil(SKIP_SECONDS / dt))
+    design = design_for(specs[0], fixed)
     delayed: DelayTuning | None = None
     if delay_option == "auto":  # the input's delay by the innovations' likelihood
-        skip = min(m - 1, math.ceil(SKIP_SECONDS / dt))
         x0 = start_state(plant, design, first_rows, dt)
-        fixed = rows(0, m)  # positions, friction sign and loads: the delay does not move them
+        fixed_rows = rows(0, m)  # positions, friction sign, loads: the delay does not move them
 
         def delay_cost(samples: float) -> float:
             shift[0] = samples
-            return innovations_cost(plant, design, current_rows(0, m), fixed[1], fixed[2],
-                                    loads=fixed[3] if loads else None, x0=x0, skip=skip)
+            return innovations_cost(plant, design, current_rows(0, m), fixed_rows[1],
+                                    fixed_rows[2], loads=fixed_rows[3] if loads else None,
+                                    x0=x0, skip=skip)
 
         delayed = tune_delay(delay_cost, dt)
         shift[0] = delayed.delay / dt
@@ -145,24 +153,55 @@ def tuned(plant: Plant, design: KalmanDesign, design_for: Callable[[float | None
                           {"seconds": delayed.delay, "source": "likelihood",
                            "at_search_edge": delayed.at_bound,
                            "evaluations": delayed.evaluations})
-    if intensity:  # the intensity by the innovations' likelihood on the log's first rows
-        data = rows(0, m)
-        try:
-            tuning: IntensityTuning = tune_intensity(
-                plant, design_for, dt, data[0], data[1], data[2],
-                loads=data[3] if loads else None,
-                start=TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity,
-                x0=lambda d: start_state(plant, d, first_rows, dt))
-        except (DataError, ObserverDesignError) as exc:  # the stated fallback
-            found["tuning_warning"] = (f"tuning: not done ({exc}); the {spec.kind} model's "
-                                       f"default intensity used")
-        else:
-            design = design_for(tuning.intensity)
-            # no time in it: batch files are byte-identical whatever runs them
-            found["tuning"] = {"torque_intensity": tuning.intensity,
-                               "unit": INTENSITY_UNITS[spec.kind],
-                               "log_likelihood_per_sample": tuning.log_likelihood,
-                               "innovation_whiteness": tuning.whiteness,
-                               "at_search_edge": tuning.at_bound,
-                               "evaluations": tuning.evaluations}
+    if not intensity and len(specs) == 1:
+        return design, found
+    data = rows(0, m)  # the log's first rows, with the delay undone
+    known = data[3] if loads else None
+    # per kind: (log-likelihood per sample, design, tuning record or None)
+    options: list[tuple[float, KalmanDesign, dict[str, Any] | None]] = []
+    for spec in specs:
+        record: dict[str, Any] | None = None
+        chosen = fixed
+        if intensity:
+            try:
+                tuning: IntensityTuning = tune_intensity(
+                    plant, functools.partial(design_for, spec), dt, data[0], data[1],
+                    data[2], loads=known,
+                    start=TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity,
+                    x0=lambda d: start_state(plant, d, first_rows, dt))
+            except (DataError, ObserverDesignError) as exc:  # the stated fallback
+                found["warnings"].append(f"tuning: not done ({exc}); the {spec.kind} model's "
+                                         f"default intensity used")
+            else:
+                adopted = tuning.gain >= MIN_GAIN
+                default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
+                chosen = tuning.intensity if adopted else None
+                # no time in it: batch files are byte-identical whatever runs them
+                record = {"torque_intensity": tuning.intensity if adopted else default,
+                          "source": "likelihood" if adopted else
+                          f"default (the likelihood's optimum gains less than {MIN_GAIN:g} "
+                          f"per sample)",
+                          "unit": INTENSITY_UNITS[spec.kind],
+                          "likelihood_optimum": tuning.intensity,
+                          "log_likelihood_per_sample": tuning.log_likelihood - (
+                              0.0 if adopted else tuning.gain),
+                          "gain_over_default": (tuning.gain if math.isfinite(tuning.gain)
+                                                else None),
+                          "innovation_whiteness": tuning.whiteness,
+                          "at_search_edge": tuning.at_bound,
+                          "evaluations": tuning.evaluations}
+        one = design_for(spec, chosen)
+        likelihood = record["log_likelihood_per_sample"] if record is not None else -(
+            innovations_cost(plant, one, data[0], data[1], data[2], loads=known,
+                             x0=start_state(plant, one, first_rows, dt), skip=skip)
+            if len(specs) > 1 else 0.0)
+        options.append((float(likelihood), one, record))
+    best = max(range(len(specs)), key=lambda i: options[i][0])
+    design = options[best][1]
+    if options[best][2] is not None:
+        found["tuning"] = options[best][2]
+    if len(specs) > 1:
+        found["torque_model"] = {
+            "kind": str(specs[best]), "source": "likelihood",
+            "log_likelihood_per_sample": {str(sp): opt[0] for sp, opt in zip(specs, options)}}
     return design, found

@@ -224,8 +224,8 @@ def _step_table(value: object, step: str, where: str) -> dict[str, Any]:
             names = " or ".join(t.__name__ for t in types)
             raise ConfigError(f"{where}.{key}: expected {names}, found {v!r}")
     out = dict(value)
-    if "torque_model" in out:  # the one place a jobs file's model text is parsed
-        try:
+    if "torque_model" in out and out["torque_model"] != "auto":  # the one place a jobs
+        try:  # file's model text is parsed
             out["torque_model"] = TorqueSpec.parse(out["torque_model"])
         except ConfigError as exc:
             raise ConfigError(f"{where}.{exc}") from None

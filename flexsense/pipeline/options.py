@@ -140,17 +140,22 @@ class EstimateOptions:
     ext_mass : int or None
         Kalman/smoother: the mass carrying the external torque, 1..n, or 0 for the motor
         (None: the last; the motor for a plant without a chain, a rigid axis).
-    torque_model : TorqueSpec or None
+    torque_model : TorqueSpec, "auto" or None
         Kalman/smoother: the external torque's model (``TorqueSpec.parse("harmonic:2")``
         for the text forms of ``--torque-model``). None: the best
         generic model of each mode (measured, README): the integrated random walk for the
         smoother, the double-integrated one for the causal filter, whose lag it halves at
-        4–5 rad/s.
-    torque_intensity : float, "auto" or None
-        Intensity of the torque model's noise (None: the per-kind default; ``"auto"``: by
-        maximum likelihood of the filter's innovations on the log,
-        :func:`flexsense.observers.tuning.tune_intensity`, reported in the summary's
-        ``tuning``).
+        4–5 rad/s. ``"auto"``: the generic kind (random walk, integrated,
+        double-integrated) whose innovations are the most likely on the log, each at its
+        tuned intensity (``torque_intensity="auto"``) or its default (None), reported in
+        the summary's ``torque_model``.
+    torque_intensity : float, "auto", "default" or None
+        Intensity of the torque model's noise. ``"auto"`` (default; None is the same): by
+        maximum likelihood of the filter's innovations on the log
+        (:func:`flexsense.observers.tuning.tune_intensity`), adopted where it is at least
+        :data:`flexsense.observers.tuning.MIN_GAIN` per sample more likely than the kind's
+        default and the default kept otherwise, either way reported in the summary's
+        ``tuning``; ``"default"``: the kind's default, untuned; a number: that.
     bandwidth : float or None
         Differentiation bandwidth [rad/s] (None: the plant's ``g_ref``).
     current_timing : {"held", "sampled"} or None
@@ -179,8 +184,8 @@ class EstimateOptions:
     method: str = "paper"
     causal: bool = False
     ext_mass: int | None = None
-    torque_model: TorqueSpec | None = None
-    torque_intensity: float | str | None = None
+    torque_model: TorqueSpec | str | None = None
+    torque_intensity: float | str | None = "auto"
     bandwidth: float | None = None
     current_timing: CurrentTiming | None = None
     encoder_resolution: float | None = None
@@ -203,15 +208,23 @@ class EstimateOptions:
         if self.current_timing is not None:
             _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("estimate", "bandwidth", self.bandwidth)
+        if self.torque_intensity is None:
+            object.__setattr__(self, "torque_intensity", "auto")
         if isinstance(self.torque_intensity, str):
-            if self.torque_intensity != "auto":
-                raise ConfigError(f"torque_intensity: expected a positive number or 'auto', "
-                                  f"found {self.torque_intensity!r}")
+            if self.torque_intensity not in ("auto", "default"):
+                raise ConfigError(f"torque_intensity: expected a positive number, 'auto' or "
+                                  f"'default', found {self.torque_intensity!r}")
         else:
             _check_optional_positive("estimate", "torque_intensity", self.torque_intensity)
         _check_optional_positive("estimate", "transducer_noise", self.transducer_noise)
-        if self.torque_model is not None and not isinstance(self.torque_model, TorqueSpec):
-            raise ConfigError(f"torque_model: expected a TorqueSpec, found {self.torque_model!r}")
+        if self.torque_model is not None and not isinstance(self.torque_model, TorqueSpec) \
+                and self.torque_model != "auto":
+            raise ConfigError(f"torque_model: expected a TorqueSpec or 'auto', found "
+                              f"{self.torque_model!r}")
+        if self.torque_model == "auto" and not isinstance(self.torque_intensity, str):
+            raise ConfigError(f"torque_intensity: {self.torque_intensity!r} has the unit of "
+                              f"one torque model's kind; with torque_model 'auto' give 'auto' "
+                              f"or 'default'")
         if self.causal and self.method != "paper":
             raise ConfigError(f"causal: applies to method 'paper' (kalman is causal, smoother "
                               f"is zero lag), found method {self.method!r}")
