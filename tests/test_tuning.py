@@ -11,6 +11,7 @@ from conftest import EMPS
 
 from flexsense import (
     EstimateOptions,
+    Measurement,
     PositionLoop,
     TorqueModel,
     estimate_log,
@@ -60,7 +61,8 @@ def test_a_log_too_short_to_tune_falls_back_with_a_warning(slow_torque):
     got = estimate_log(TRUE, short, EstimateOptions("smoother", torque_intensity="auto")).summary
     assert "tuning" not in got
     assert any(w.startswith("tuning: not done (tuning: the log has 150 samples")
-               and "default intensity used" in w for w in got["warnings"])
+               and w.endswith("the default integrated-random-walk model's intensity used")
+               for w in got["warnings"])
 
 
 @pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(),
@@ -133,3 +135,24 @@ def test_the_estimate_hands_back_its_tuned_design(slow_torque):
     assert got.design is not None
     np.testing.assert_allclose(got.design.gain, expected.gain, rtol=1e-12, atol=0)
     assert estimate_log(TRUE, slow_torque, EstimateOptions("paper")).design is None
+
+
+def test_the_current_noise_by_likelihood_keeps_what_the_log_cannot_tell():
+    """``current_noise="auto"`` on a log with 5 mA of current noise (4096-count encoder):
+    measured, the current's noise is all but invisible in the encoder's innovations (the
+    optimum runs to the search's floor and gains 9e-6 per sample), so the 1 mA default is
+    kept, with its reason, and the estimate is the default's (NRMSE 0.0077 either way)."""
+    plant = preset("table1")
+    meas = Measurement(encoder_resolution=2 * np.pi / 4096, current_noise=5e-3)
+    run = simulate(plant, multisine(20.0, 1000.0, 0.05, (1.0, 30.0)), 1000.0, seed=3,
+                   measurement=meas, external=[TorqueProfile(3, "sine", 0.05, 1.0)],
+                   loop=PositionLoop.for_plant(plant, velocity_bias=5.0))
+    log = log_from_simulation(run, encoder_resolution=meas.encoder_resolution)
+    auto = estimate_log(plant, log, EstimateOptions("kalman", current_noise="auto")).summary
+    noise = auto["current_noise"]
+    assert noise["value"] == 1e-3 and noise["source"].startswith("default")
+    assert noise["gain_over_default"] < 1e-4
+    given = estimate_log(plant, log, EstimateOptions("kalman")).summary
+    assert auto["nrmse"]["tau_ext"] == given["nrmse"]["tau_ext"] < 0.0085
+    with pytest.raises(ConfigError, match="current_noise"):
+        EstimateOptions("kalman", current_noise="loud")

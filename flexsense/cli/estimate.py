@@ -56,6 +56,11 @@ def _torque_model(text: str) -> TorqueSpec | str:
             ", found", " or auto, found")) from None
 
 
+def _current_noise(text: str) -> float | str:
+    """``--current-noise``: a number >= 0, or ``auto``."""
+    return text if text == "auto" else nonnegative_float("current-noise")(text)
+
+
 def _intensity(text: str) -> float | str:
     """``--torque-intensity``: a positive number, ``auto`` or ``default``."""
     return text if text in ("auto", "default") else positive_float("torque-intensity")(text)
@@ -78,9 +83,11 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    help="kalman/smoother: the encoder's quantum in SI units, rad or m "
                    f"(default: the log's smallest position step, reported in the summary; "
                    f"2 pi/{ENCODER_COUNTS_PER_REV} rad with a warning when it shows none)")
-    p.add_argument("--current-noise", type=nonnegative_float("current-noise"),
-                   default=d(DEFAULT_CURRENT_NOISE), metavar="A",
-                   help="kalman/smoother: the current sensor's noise sigma [A] (default 0.001)")
+    p.add_argument("--current-noise", type=_current_noise,
+                   default=d(DEFAULT_CURRENT_NOISE), metavar="A|auto",
+                   help="kalman/smoother: the current sensor's noise sigma [A] (default 0.001); "
+                   "'auto': by the filter's likelihood from 0.001, adopted where it gains at "
+                   "least 0.01 per sample (reported in the JSON's current_noise)")
     p.add_argument("--transducer-noise", type=positive_float("transducer-noise"), default=d(None),
                    metavar="N_M", help="kalman/smoother: the noise sigma of the log's "
                    "shaft_torque_i transducers [N m]; given, they are measurements (fused), "

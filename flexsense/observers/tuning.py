@@ -1,11 +1,13 @@
-"""The torque model's intensity and the input's delay from the log: the maximum of the
-innovations' likelihood (prediction-error method) of the steady-state Kalman filter.
+"""The torque model's intensity, the current noise and the input's delay from the log:
+the maximum of the innovations' likelihood (prediction-error method) of the steady-state
+Kalman filter.
 
 For a model whose noise is right, the filter's innovations ``e[k] = y[k] − C x[k|k−1]``
 are white with covariance ``S = C P_pred Cᵀ + R``, and the log-likelihood of the log is
 ``−½ Σ_k (log det S + e[k]ᵀ S⁻¹ e[k])`` (up to a constant). The steady-state design makes
-each evaluation one Riccati solution and one pass of the modal filter. The intensity is
-searched on log10, over :data:`DECADES` decades either side of the kind's default on a
+each evaluation one Riccati solution and one pass of the modal filter. A positive scalar
+of the design (:func:`tune_scalar`: the intensity, or the current sensor's noise σ) is
+searched on log10, over :data:`DECADES` decades either side of its default on a
 grid of :data:`GRID_POINTS` (extended by half its width, up to :data:`MAX_EXTENSIONS`
 times, while the best point lies at its edge: an axis in newtons needs intensities far
 above those of a small motor in N·m), then refined by a bounded scalar search within one grid step
@@ -35,7 +37,7 @@ from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
-__all__ = ["IntensityTuning", "tune_intensity", "innovations_cost",
+__all__ = ["Tuning", "tune_scalar", "innovations_cost",
            "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "SKIP_SECONDS", "MIN_GAIN"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
@@ -58,13 +60,13 @@ SKIP_SECONDS = 0.2
 
 
 @dataclass(frozen=True)
-class IntensityTuning(Record):
-    """The chosen intensity and how it was found.
+class Tuning(Record):
+    """The chosen scalar and how it was found.
 
     Attributes
     ----------
-    intensity : float
-        The torque model's intensity at the likelihood's maximum (its kind's unit).
+    value : float
+        At the likelihood's maximum (the intensity in its kind's unit, or σ [A]).
     log_likelihood : float
         Per sample, at the maximum (up to a constant).
     gain : float
@@ -77,7 +79,7 @@ class IntensityTuning(Record):
     seconds : float
     """
 
-    intensity: float
+    value: float
     log_likelihood: float
     gain: float
     whiteness: float
@@ -120,38 +122,39 @@ def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     return value if math.isfinite(value) else math.inf
 
 
-def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
-                   current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray, *,
-                   start: float, loads: np.ndarray | None = None,
-                   x0: Callable[[KalmanDesign], np.ndarray] | None = None) -> IntensityTuning:
-    """The torque model's intensity by maximum likelihood (module notes).
+def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
+                current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray, *,
+                start: float, loads: np.ndarray | None = None,
+                x0: Callable[[KalmanDesign], np.ndarray] | None = None) -> Tuning:
+    """A positive scalar of the design — the torque model's intensity, the current
+    noise — by maximum likelihood (module notes).
 
     Parameters
     ----------
     plant : Plant
     design_for : callable
-        ``design_for(intensity) -> KalmanDesign``: every other design choice fixed.
+        ``design_for(value) -> KalmanDesign``: every other design choice fixed.
     dt : float
         Sample interval [s].
     current, friction_sign : ndarray, shape (N,)
     position : ndarray, shape (N,) or (N, n_y)
         As :meth:`.SteadyStateKalman.run` takes them.
     start : float
-        The centre of the search (the kind's default intensity).
+        The centre of the search (its default: the kind's intensity, 1 mA).
     loads : ndarray, shape (N, n_l), optional
     x0 : callable, optional
         ``x0(design)``: the first predicted state (default rest).
 
     Returns
     -------
-    IntensityTuning
+    Tuning
 
     Raises
     ------
     DataError
         A log too short to tune on (fewer than 10 samples after the start left out).
     ObserverDesignError
-        No intensity of the search gives a design.
+        No value of the search gives a design.
     """
     t0 = _time.perf_counter()
     rows = min(len(current), TUNE_ROWS)
@@ -192,7 +195,7 @@ def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt
         best = int(np.argmin(values))
     grid = np.array(points)
     if not math.isfinite(values[best]):
-        raise ObserverDesignError("tuning: no intensity of the search gives a Kalman design")
+        raise ObserverDesignError("tuning: no value of the search gives a Kalman design")
     # refined between the best point's neighbours where they give a design (a bound
     # where one does not: Brent's parabolas do not take infinities)
     lo = grid[best - 1] if best > 0 and math.isfinite(values[best - 1]) else grid[best]
@@ -212,7 +215,7 @@ def tune_intensity(plant: Plant, design_for: Callable[[float], KalmanDesign], dt
     white = np.linalg.solve(np.linalg.cholesky(cov), e.T)
     rho = float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in white]))
     edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
-    return IntensityTuning(intensity=10.0**log_q, log_likelihood=-least,
+    return Tuning(value=10.0**log_q, log_likelihood=-least,
                            gain=at_centre - least if math.isfinite(at_centre) else math.inf,
                            whiteness=rho, at_bound=bool(edge), evaluations=count[0],
                            seconds=_time.perf_counter() - t0)

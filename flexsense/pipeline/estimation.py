@@ -46,6 +46,7 @@ from ..observers.kalman import KalmanDesign
 from ..observers.start import START_SECONDS, start_state
 from ..observers.torque_model import GENERIC_KINDS
 from ..plant import (
+    DEFAULT_CURRENT_NOISE,
     Plant,
     output_matrix,
     require_chain,
@@ -251,8 +252,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                     warnings.append(f"delay: the likelihood is largest at the edge of the search "
                                     f"(±{MAX_DELAY * 1e3:g} ms): give --delay SECONDS")
             warnings.extend(found["warnings"])
-            if "torque_model" in found:
-                summary["torque_model"] = found["torque_model"]
+            for key in ("torque_model", "current_noise"):
+                if key in found:
+                    summary[key] = found[key]
             if "tuning" in found:
                 summary["tuning"] = found["tuning"]
                 adopted = found["tuning"]["source"] == "likelihood"
@@ -360,11 +362,16 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     auto = options.torque_intensity == "auto"
     delay_option = options.delay
 
-    def design_for(spec: TorqueSpec, intensity: float | None) -> KalmanDesign:
+    noise_auto = options.current_noise == "auto"
+
+    def design_for(spec: TorqueSpec, intensity: float | None, sigma: float | None
+                   ) -> KalmanDesign:
         return kalman_design(
             plant, dt, model=TorqueModel(masses=masses, kind=spec.kind,
                                          frequency=spec.frequency, intensity=intensity),
-            current_noise=options.current_noise, encoder_resolution=quantum["value"],
+            current_noise=(sigma if sigma is not None else DEFAULT_CURRENT_NOISE if noise_auto
+                           else float(options.current_noise)),
+            encoder_resolution=quantum["value"],
             encoders=[0, *encoders.values()] if motor else list(encoders.values()),
             loads=list(loads.values()), transducers=list(shafts.values()) if fused else [],
             transducer_noise=options.transducer_noise)
@@ -422,6 +429,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         design, found = tuned(plant, design_for, rows, held_current, shift, n, dt,
                               first_rows, specs, delay_option=delay_option, intensity=auto,
                               fixed=None if isinstance(fixed, str) else fixed,
+                              noise_start=DEFAULT_CURRENT_NOISE if noise_auto else None,
                               loads=bool(loads))
         found["encoder_quantum"], found["design"] = quantum, design
         torque = design.torque_rows[0]

@@ -12,7 +12,6 @@ the delay undone. A log too short to tune on keeps the default intensity, with a
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -32,9 +31,9 @@ from ..observers.tuning import (
     MIN_GAIN,
     SKIP_SECONDS,
     TUNE_ROWS,
-    IntensityTuning,
+    Tuning,
     innovations_cost,
-    tune_intensity,
+    tune_scalar,
 )
 from ..plant import DEFAULT_ENCODER_RESOLUTION, Plant
 from .options import EstimateOptions
@@ -85,11 +84,12 @@ def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
                        f"--encoder-resolution"}
 
 
-def tuned(plant: Plant, design_for: Callable[[TorqueSpec, float | None], KalmanDesign],
+def tuned(plant: Plant,
+          design_for: Callable[[TorqueSpec, float | None, float | None], KalmanDesign],
           rows: Rows, current_rows: Callable[[int, int], np.ndarray], shift: list[float],
           n: int, dt: float, first_rows: np.ndarray, specs: Sequence[TorqueSpec], *,
           fixed: float | None, delay_option: float | str | None, intensity: bool,
-          loads: bool) -> tuple[KalmanDesign, dict[str, Any]]:
+          noise_start: float | None, loads: bool) -> tuple[KalmanDesign, dict[str, Any]]:
     """The delay, the torque model's kind and its intensity the options ask to find, and
     the design to run.
 
@@ -97,8 +97,8 @@ def tuned(plant: Plant, design_for: Callable[[TorqueSpec, float | None], KalmanD
     ----------
     plant : Plant
     design_for : callable
-        ``design_for(spec, intensity)``, every other choice fixed (None: the kind's
-        default intensity).
+        ``design_for(spec, intensity, current_noise)``, every other choice fixed (None:
+        the kind's default intensity, the options' current noise).
     rows : callable
         ``rows(a, b)``: current (held, its delay undone by ``shift``), position, friction
         sign (and known loads) of rows [a, b).
@@ -120,6 +120,9 @@ def tuned(plant: Plant, design_for: Callable[[TorqueSpec, float | None], KalmanD
     delay_option : float, "auto" or None
     intensity : bool
         Find the intensity.
+    noise_start : float or None
+        Find the current noise too, from this default [A] (after the kind and its
+        intensity, which are then found again at the noise chosen).
     loads : bool
         ``rows`` gives known loads too.
 
@@ -127,23 +130,23 @@ def tuned(plant: Plant, design_for: Callable[[TorqueSpec, float | None], KalmanD
     -------
     design : KalmanDesign
     found : dict
-        ``delay``, ``tuning`` and ``torque_model`` as the summary reports them, and
-        ``warnings``.
+        ``delay``, ``tuning``, ``torque_model`` and ``current_noise`` as the summary
+        reports them, and ``warnings``.
     """
     found: dict[str, Any] = {"warnings": []}
     m = min(n, TUNE_ROWS)
     skip = min(m - 1, math.ceil(SKIP_SECONDS / dt))
-    design = design_for(specs[0], fixed)
+    design = design_for(specs[0], fixed, None)
     delayed: DelayTuning | None = None
     if delay_option == "auto":  # the input's delay by the innovations' likelihood
-        x0 = start_state(plant, design, first_rows, dt)
+        first = start_state(plant, design, first_rows, dt)
         fixed_rows = rows(0, m)  # positions, friction sign, loads: the delay does not move them
 
         def delay_cost(samples: float) -> float:
             shift[0] = samples
             return innovations_cost(plant, design, current_rows(0, m), fixed_rows[1],
                                     fixed_rows[2], loads=fixed_rows[3] if loads else None,
-                                    x0=x0, skip=skip)
+                                    x0=first, skip=skip)
 
         delayed = tune_delay(delay_cost, dt)
         shift[0] = delayed.delay / dt
@@ -153,55 +156,72 @@ def tuned(plant: Plant, design_for: Callable[[TorqueSpec, float | None], KalmanD
                           {"seconds": delayed.delay, "source": "likelihood",
                            "at_search_edge": delayed.at_bound,
                            "evaluations": delayed.evaluations})
-    if not intensity and len(specs) == 1:
+    if not intensity and len(specs) == 1 and noise_start is None:
         return design, found
     data = rows(0, m)  # the log's first rows, with the delay undone
     known = data[3] if loads else None
-    # per kind: (log-likelihood per sample, design, tuning record or None)
-    options: list[tuple[float, KalmanDesign, dict[str, Any] | None]] = []
-    for spec in specs:
-        record: dict[str, Any] | None = None
-        chosen = fixed
-        if intensity:
-            try:
-                tuning: IntensityTuning = tune_intensity(
-                    plant, functools.partial(design_for, spec), dt, data[0], data[1],
-                    data[2], loads=known,
-                    start=TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity,
-                    x0=lambda d: start_state(plant, d, first_rows, dt))
-            except (DataError, ObserverDesignError) as exc:  # the stated fallback
-                found["warnings"].append(f"tuning: not done ({exc}); the {spec.kind} model's "
-                                         f"default intensity used")
-            else:
-                adopted = tuning.gain >= MIN_GAIN
-                default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
-                chosen = tuning.intensity if adopted else None
-                # no time in it: batch files are byte-identical whatever runs them
-                record = {"torque_intensity": tuning.intensity if adopted else default,
-                          "source": "likelihood" if adopted else
-                          f"default (the likelihood's optimum gains less than {MIN_GAIN:g} "
-                          f"per sample)",
-                          "unit": INTENSITY_UNITS[spec.kind],
-                          "likelihood_optimum": tuning.intensity,
-                          "log_likelihood_per_sample": tuning.log_likelihood - (
-                              0.0 if adopted else tuning.gain),
-                          "gain_over_default": (tuning.gain if math.isfinite(tuning.gain)
-                                                else None),
-                          "innovation_whiteness": tuning.whiteness,
-                          "at_search_edge": tuning.at_bound,
-                          "evaluations": tuning.evaluations}
-        one = design_for(spec, chosen)
-        likelihood = record["log_likelihood_per_sample"] if record is not None else -(
-            innovations_cost(plant, one, data[0], data[1], data[2], loads=known,
-                             x0=start_state(plant, one, first_rows, dt), skip=skip)
-            if len(specs) > 1 else 0.0)
-        options.append((float(likelihood), one, record))
+
+    def x0(d: KalmanDesign) -> np.ndarray:
+        return start_state(plant, d, first_rows, dt)
+
+    def search(design_of: Callable[[float], KalmanDesign], start: float, what: str
+               ) -> Tuning | None:
+        try:
+            return tune_scalar(plant, design_of, dt, data[0], data[1], data[2], loads=known,
+                               start=start, x0=x0)
+        except (DataError, ObserverDesignError) as exc:  # the stated fallback
+            found["warnings"].append(f"tuning: not done ({exc}); the default {what} used")
+            return None
+
+    def kind(spec: TorqueSpec, sigma: float | None
+             ) -> tuple[float, KalmanDesign, dict[str, Any] | None]:
+        """The kind's log-likelihood per sample, design and tuning record at noise sigma."""
+        default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
+        tuning = search(lambda q: design_for(spec, q, sigma), default,
+                        f"{spec.kind} model's intensity") if intensity else None
+        if tuning is None:
+            one = design_for(spec, fixed, sigma)
+            return (-innovations_cost(plant, one, data[0], data[1], data[2], loads=known,
+                                      x0=x0(one), skip=skip) if len(specs) > 1 else 0.0,
+                    one, None)
+        adopted = tuning.gain >= MIN_GAIN
+        # no time in it: batch files are byte-identical whatever runs them
+        record = {"torque_intensity": tuning.value if adopted else default,
+                  "source": "likelihood" if adopted else
+                  f"default (the likelihood's optimum gains less than {MIN_GAIN:g} per sample)",
+                  "unit": INTENSITY_UNITS[spec.kind],
+                  "likelihood_optimum": tuning.value,
+                  "log_likelihood_per_sample": tuning.log_likelihood - (
+                      0.0 if adopted else tuning.gain),
+                  "gain_over_default": tuning.gain if math.isfinite(tuning.gain) else None,
+                  "innovation_whiteness": tuning.whiteness,
+                  "at_search_edge": tuning.at_bound,
+                  "evaluations": tuning.evaluations}
+        return (tuning.log_likelihood - (0.0 if adopted else tuning.gain),
+                design_for(spec, tuning.value if adopted else None, sigma), record)
+
+    options = [kind(spec, None) for spec in specs]
     best = max(range(len(specs)), key=lambda i: options[i][0])
-    design = options[best][1]
-    if options[best][2] is not None:
-        found["tuning"] = options[best][2]
     if len(specs) > 1:
         found["torque_model"] = {
             "kind": str(specs[best]), "source": "likelihood",
             "log_likelihood_per_sample": {str(sp): opt[0] for sp, opt in zip(specs, options)}}
+    likelihood, design, record = options[best]
+    if noise_start is not None:  # the current noise, at the kind's intensity as chosen
+        spec = specs[best]
+        q = fixed if record is None else float(record["torque_intensity"])
+        noise = search(lambda sg: design_for(spec, q, sg), noise_start, "current noise")
+        if noise is not None:
+            adopted = noise.gain >= MIN_GAIN
+            found["current_noise"] = {
+                "value": noise.value if adopted else noise_start,
+                "source": "likelihood" if adopted else
+                f"default (the likelihood's optimum gains less than {MIN_GAIN:g} per sample)",
+                "likelihood_optimum": noise.value,
+                "gain_over_default": noise.gain if math.isfinite(noise.gain) else None,
+                "at_search_edge": noise.at_bound, "evaluations": noise.evaluations}
+            if adopted:  # the intensity again, at the noise found
+                likelihood, design, record = kind(spec, noise.value)
+    if record is not None:
+        found["tuning"] = record
     return design, found

@@ -72,7 +72,7 @@ STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
     "estimate": {"method": (str,), "causal": (bool,), "ext_mass": (int,),
                  "torque_model": (str,), "torque_intensity": (int, float, str),
                  "bandwidth": (int, float), "encoder_resolution": (int, float),
-                 "current_noise": (int, float), "transducer_noise": (int, float),
+                 "current_noise": (int, float, str), "transducer_noise": (int, float),
                  "delay": (int, float, str)},
 })
 

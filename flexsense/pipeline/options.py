@@ -167,8 +167,11 @@ class EstimateOptions:
         measurement noise is its uniform-quantization variance q²/12. None (default): the
         log's own (:func:`flexsense.dsp.quantum.encoder_quantum`, reported in the summary),
         or 2π/16384 rad with a warning when the log shows none.
-    current_noise : float
-        Kalman/smoother: the current sensor's noise σ [A] (0: none).
+    current_noise : float or "auto"
+        Kalman/smoother: the current sensor's noise σ [A] (0: none; default 1 mA).
+        ``"auto"``: by the innovations' likelihood from 1 mA, after the torque model, and
+        adopted by the same rule as the intensity (the intensity and kind then found again
+        at it), reported in the summary's ``current_noise``.
     delay : float, "auto" or None
         Kalman/smoother: how much later [s] the input column was logged than the encoder
         (negative: earlier); the input is shifted back by it before the estimate.
@@ -189,7 +192,7 @@ class EstimateOptions:
     bandwidth: float | None = None
     current_timing: CurrentTiming | None = None
     encoder_resolution: float | None = None
-    current_noise: float = DEFAULT_CURRENT_NOISE
+    current_noise: float | str = DEFAULT_CURRENT_NOISE
     transducer_noise: float | None = None
     delay: float | str | None = None
 
@@ -204,7 +207,8 @@ class EstimateOptions:
             if self.method == "paper":
                 raise ConfigError("delay: applies to methods kalman and smoother")
         _check_optional_positive("estimate", "encoder_resolution", self.encoder_resolution)
-        check_nonnegative("estimate", "current_noise", self.current_noise)
+        if self.current_noise != "auto":
+            check_nonnegative("estimate", "current_noise", self.current_noise)
         if self.current_timing is not None:
             _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("estimate", "bandwidth", self.bandwidth)
