@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     from .errors import DesignError as DesignError
     from .errors import FlexsenseError as FlexsenseError
     from .errors import IdentificationError as IdentificationError
+    from .errors import NumericalError as NumericalError
     from .errors import ObserverDesignError as ObserverDesignError
     from .excitation import ExcitationDesign as ExcitationDesign
     from .excitation import broadband_excitation as broadband_excitation
@@ -87,7 +88,7 @@ if TYPE_CHECKING:
 _PUBLIC: dict[str, tuple[str, ...]] = {
     "errors": (
         "FlexsenseError", "DataError", "ConfigError", "DesignError", "ObserverDesignError",
-        "IdentificationError",
+        "IdentificationError", "NumericalError",
     ),
     "plant": (
         "Actuator", "Chain", "ObserverGains", "Plant", "PRESETS", "preset", "Measurement",

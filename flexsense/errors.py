@@ -5,7 +5,8 @@ from the built-in exception a Python user would expect, so ``except ValueError``
 working (the same pattern as python-control's exceptions).
 
 The command line maps them to exit codes (see ``DESIGN.md``): ``DataError``,
-``ConfigError`` and ``DesignError`` exit 3, ``IdentificationError`` exits 4.
+``ConfigError`` and ``DesignError`` exit 3, ``IdentificationError`` and
+``NumericalError`` exit 4.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ __all__ = [
     "DesignError",
     "ObserverDesignError",
     "IdentificationError",
+    "NumericalError",
 ]
 
 
@@ -42,3 +44,8 @@ class ObserverDesignError(DesignError):
 
 class IdentificationError(FlexsenseError, RuntimeError):
     """An identification could not produce a trustworthy estimate (rank, solver status)."""
+
+
+class NumericalError(FlexsenseError, ArithmeticError):
+    """A computation diverged or overflowed (an estimate or a simulation that is not
+    finite): nothing is written, and the message says what diverged and where."""

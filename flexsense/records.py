@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import json
 import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Record", "plain"]
+__all__ = ["Record", "plain", "json_document"]
 
 
 def plain(value: Any) -> Any:
@@ -87,3 +88,26 @@ class Record:
         if not dataclasses.is_dataclass(self):
             raise TypeError(f"{type(self).__name__} is not a dataclass")
         return {f.name: plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def json_document(doc: Mapping[str, Any]) -> str:
+    """``doc`` as indented JSON text ending in a newline, through :func:`plain` (a NaN or an
+    infinity anywhere becomes null: one non-finite figure never costs the whole document).
+
+    Parameters
+    ----------
+    doc : mapping
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> from flexsense.records import json_document
+    >>> print(json_document({"nrmse": float("nan")}), end="")
+    {
+      "nrmse": null
+    }
+    """
+    return json.dumps(plain(doc), indent=2, allow_nan=False) + "\n"

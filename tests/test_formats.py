@@ -23,9 +23,11 @@ FORMATS = [".csv", ".csv.gz", ".parquet"]
 def _log(n: int = 400) -> Log:
     rng = np.random.default_rng(3)
     t = np.arange(n) * 1e-3
-    extremes = np.array([5e-324, -2.2250738585072014e-308, 1.7976931348623157e308, 0.1, -0.0])
+    # subnormal, smallest normal, the largest a log may hold (MAX_MAGNITUDE: beyond it
+    # the reader refuses the value, see test_values_beyond_the_contract_are_refused), 0.1, -0
+    extremes = np.array([5e-324, -2.2250738585072014e-308, 1e100, 0.1, -0.0])
     truth = rng.normal(size=n)
-    truth[: extremes.size] = extremes  # subnormal, smallest normal, largest, 0.1, -0
+    truth[: extremes.size] = extremes
     return Log(t, rng.normal(0, 0.3, n), np.cumsum(rng.normal(0, 1e-3, n)),
                truth={"true_x": truth, "true_tau_ext_1": rng.normal(size=n)})
 
@@ -42,6 +44,19 @@ def test_round_trip_is_bit_exact(tmp_path, suffix):
         assert back.truth[name].tobytes() == values.tobytes(), name  # -0.0 kept too
     assert back.columns == ("time", "current", "position", "true_x", "true_tau_ext_1")
     assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temporary left
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+def test_values_beyond_the_contract_are_refused(tmp_path, suffix):
+    """The largest double round-trips through the file, but the reader refuses it: a log
+    of such values overflowed the estimators into an all-NaN estimate with exit 0."""
+    log = _log()
+    log.truth["true_x"][7] = 1.7976931348623157e308
+    path = tmp_path / f"log{suffix}"
+    write_log(path, log)
+    with pytest.raises(DataError, match=r"column 'true_x': expected a number of magnitude at "
+                                        r"most 1e\+100, found 1.797"):
+        read_log(path, truth=True)
 
 
 @settings(max_examples=60, deadline=None)

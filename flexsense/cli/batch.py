@@ -10,7 +10,8 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..pipeline import STEP_OPTIONS, STEPS, jobs_from_logs, read_jobs, run_batch, summary_doc
-from .common import ProgressBar, add_log_options, emit_json, say
+from ..pipeline.batch import CONNECT_TIMEOUT
+from .common import ProgressBar, add_log_options, emit_json, positive_float, say
 from .estimate import add_estimate_options
 
 _ESTIMATE_FIELDS = tuple(STEP_OPTIONS["estimate"])  # the jobs file's [estimate] options
@@ -32,7 +33,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default: the number of cores)")
     p.add_argument("--scheduler", metavar="ADDR",
-                   help="run on a Dask cluster at ADDR (tcp://host:8786; the 'dask' extra)")
+                   help="run on a Dask cluster at ADDR (tcp://host:8786; the 'dask' extra); "
+                   "the log and plant paths are sent as absolute paths")
+    p.add_argument("--connect-timeout", type=positive_float("connect-timeout"),
+                   default=CONNECT_TIMEOUT, metavar="SECONDS",
+                   help=f"how long to wait for the Dask scheduler (default {CONNECT_TIMEOUT:g})")
     p.add_argument("--steps", type=_steps, default=argparse.SUPPRESS,
                    metavar="STEP[,STEP...]", help=f"steps of every job: {', '.join(STEPS)} "
                    "(default estimate)")
@@ -114,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
     progress = ProgressBar(len(jobs), "job", args.quiet)
     try:
         report = run_batch(jobs, args.out, workers=args.workers, scheduler=args.scheduler,
+                           timeout=args.connect_timeout,
                            on_record=lambda rec: progress.update(f"{rec.name}: {rec.status}"),
                            should_stop=lambda: bool(caught))
     finally:

@@ -3,19 +3,21 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import os
 import sys
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from types import ModuleType
 from typing import Any
 
-from ..errors import FlexsenseError
+from ..errors import DataError, FlexsenseError
+from ..io.atomic import check_destination
 from ..io.log import Log, read_log
 from ..io.merge import JoinSpec, ResampleSpec
 from ..io.spooled import LogSource, SpooledLog, open_log
 from ..io.window import Window
+from ..records import json_document
 
 SCHEMA_VERSION = 1
 
@@ -85,7 +87,7 @@ def json_text(kind: str, body: Mapping[str, Any]) -> str:
     newline)."""
     doc: dict[str, Any] = {"schema_version": SCHEMA_VERSION, "kind": kind}
     doc.update(body)
-    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    return json_document(doc)
 
 
 def emit_json(kind: str, body: Mapping[str, Any]) -> None:
@@ -174,6 +176,58 @@ def add_window_option(parser: argparse.ArgumentParser, what: str) -> None:
 def add_plot_option(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--plot", metavar="PNG", default=None,
                         help=f"write a figure: {what} (needs the 'plot' extra, matplotlib)")
+
+
+def seed_option(text: str) -> int:
+    """``--seed``: an integer in [0, 2^63) (argparse's type).
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Not an integer, or out of range.
+    """
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2^63), found {text!r}")
+    return value
+
+
+def check_outputs(args: argparse.Namespace, *inputs: str | None) -> None:
+    """Every file the command will write (``--out``, ``--plot``) checked before any work
+    (:func:`flexsense.io.atomic.check_destination`), none of them one of its ``inputs``
+    (a log written over by its own estimate is lost).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+    *inputs : str or None
+        The files the command reads.
+
+    Raises
+    ------
+    DataError
+        A destination that cannot take the file, or one that is an input.
+    """
+    read = {os.path.realpath(p) for p in inputs if p}
+    for option in ("out", "plot"):
+        path = getattr(args, option, None)
+        if not path:
+            continue
+        check_destination(path)
+        if os.path.realpath(path) in read:
+            raise DataError(f"{path}: --{option} is one of the command's inputs; write "
+                            f"elsewhere (it would be lost)")
 
 
 def load_plots(path: str | None) -> ModuleType | None:

@@ -30,7 +30,7 @@ from ..plant import (
     simulate,
     starting_guess,
 )
-from .common import emit_json, json_text, load_plots, say
+from .common import emit_json, json_text, load_plots, say, seed_option
 
 FS = 1000.0
 #: Samples of experiment 2 left out while the position loop's speed bias ramps up.
@@ -41,7 +41,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     """The ``demo`` command's arguments (its parser is made by :mod:`.main`)."""
     p.description = __doc__.split("\n\n")[0]
     p.add_argument("--out", metavar="DIR", help="write logs, plant files, JSON and plots here")
-    p.add_argument("--seed", type=int, default=1, help="seed of the simulated noise (default 1)")
+    p.add_argument("--seed", type=seed_option, default=1, help="seed of the simulated noise (default 1)")
     p.add_argument("--json", action="store_true", help="print the results as JSON on stdout")
     p.set_defaults(run=run)
 

@@ -20,6 +20,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     argparse_type,
+    check_outputs,
     delay_option,
     emit_json,
     load_plots,
@@ -139,6 +140,7 @@ PLOT_POINTS = 200_000
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs(args, args.log)
     options = estimate_options(args)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)

@@ -15,7 +15,7 @@ from ..excitation import (
     rigid_excitation,
 )
 from ..io import load_plant, write_table
-from .common import emit_json, positive_float, say
+from .common import check_outputs, emit_json, positive_float, say
 
 RIGID_METHODS = ("fourier", "notch", "ZV", "ZVD", "EI", "optimal")
 
@@ -47,6 +47,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs(args)
     plant = load_plant(args.plant)
     i_max = args.amplitude if args.i_max is None else args.i_max
     if not i_max > 0:

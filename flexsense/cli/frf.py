@@ -21,6 +21,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     add_window_option,
+    check_outputs,
     emit_json,
     load_plots,
     read_log_of,
@@ -114,6 +115,7 @@ def _line(values: tuple[float, ...] | list[float]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs(args, args.log)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
     free = parse_free(args.free)

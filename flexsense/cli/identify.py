@@ -17,6 +17,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     add_window_option,
+    check_outputs,
     delay_option,
     describe_preparation,
     emit_json,
@@ -136,6 +137,7 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots: Modul
 
 
 def run_actuator(args: argparse.Namespace) -> int:
+    check_outputs(args, *args.log, args.second)
     if (args.second is None) != (args.added_inertia is None):
         raise ConfigError("--second and --added-inertia go together")
     options = IdentifyOptions("actuator", method=args.method, coulomb=not args.no_coulomb,
@@ -157,6 +159,7 @@ def run_actuator(args: argparse.Namespace) -> int:
 
 
 def run_chain(args: argparse.Namespace) -> int:
+    check_outputs(args, args.log)
     if args.per_spring and args.method != "model":
         raise ConfigError("--per-spring needs --method model")
     free = parse_free(args.free)

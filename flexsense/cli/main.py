@@ -2,19 +2,32 @@
 
 Exit codes (DESIGN.md): 0 ok, 1 internal error, 2 usage, 3 bad data/config, 4
 identification/solver failure, 5 batch finished with some jobs failed. A user error is
-one line on stderr, never a traceback.
+one line on stderr, never a traceback: besides the toolkit's own errors, the operating
+system's (a file that cannot be read or written, a full or read-only file system: exit 3,
+naming the file), memory that runs out and input nested too deep (exit 3) are said in one
+line here, at the boundary. Numerical warnings are not printed: every result is checked
+for finite values before it is written (:class:`flexsense.errors.NumericalError`, exit 4).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 from typing import NoReturn
 
-from ..errors import ConfigError, DataError, DesignError, FlexsenseError, IdentificationError
+from ..errors import (
+    ConfigError,
+    DataError,
+    DesignError,
+    FlexsenseError,
+    IdentificationError,
+    NumericalError,
+)
 from ..version import __version__
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_DATA, EXIT_IDENT, EXIT_BATCH = 0, 1, 2, 3, 4, 5
@@ -67,7 +80,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 
 def exit_code(exc: FlexsenseError) -> int:
-    if isinstance(exc, IdentificationError):
+    """The DESIGN.md exit code of a toolkit error."""
+    if isinstance(exc, (IdentificationError, NumericalError)):
         return EXIT_IDENT
     if isinstance(exc, (DataError, ConfigError, DesignError)):
         return EXIT_DATA
@@ -79,15 +93,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     words = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(_command_of(words)).parse_args(words)
     try:
-        return int(args.run(args))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # results are checked instead
+            return int(args.run(args))
     except FlexsenseError as exc:
         print(f"flexsense {args.command}: error: {exc}", file=sys.stderr)
         return exit_code(exc)
+    except OSError as exc:  # the file system's answer, about the user's file
+        if isinstance(exc, BrokenPipeError):
+            return EXIT_OK
+        where = f"{exc.filename}: " if exc.filename else ""
+        what = exc.strerror or (os.strerror(exc.errno) if exc.errno else str(exc))
+        print(f"flexsense {args.command}: error: {where}{what}", file=sys.stderr)
+        return EXIT_DATA
+    except MemoryError:
+        print(f"flexsense {args.command}: error: not enough memory for what the inputs ask "
+              f"(a shorter log or duration, a lower rate, or fewer masses)", file=sys.stderr)
+        return EXIT_DATA
+    except RecursionError:
+        print(f"flexsense {args.command}: error: an input is nested too deeply to read",
+              file=sys.stderr)
+        return EXIT_DATA
     except KeyboardInterrupt:
         print(f"flexsense {args.command}: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return EXIT_OK
     except Exception as exc:  # a bug: say so, with the traceback for the report
         traceback.print_exc()
         print(f"flexsense {args.command}: internal error: {type(exc).__name__}: {exc} "

@@ -15,7 +15,7 @@ from ..excitation import chirp, multisine, prbs
 from ..io import load_plant, log_from_simulation, read_signal, write_log
 from ..io.sensors import sensor_targets
 from ..plant import Measurement, PositionLoop, TorqueProfile, simulate
-from .common import emit_json, positive_float, say
+from .common import check_outputs, emit_json, positive_float, say, seed_option
 
 SIGNALS = {"multisine": multisine, "chirp": chirp, "prbs": prbs}
 
@@ -80,7 +80,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise", choices=("none", "default"), default="default",
                    help="'default': 16384 counts/rev encoder and 1 mA current noise; "
                    "'none': exact data (default: default)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
+    p.add_argument("--seed", type=seed_option, default=0, help="seed of the noise (default 0)")
     p.add_argument("--sensors", type=lambda text: [w.strip() for w in text.split(",") if w.strip()],
                    default=[], metavar="shaft_torque_1,position_3,...",
                    help="extra measured columns to write: shaft_torque_i (an ideal torque "
@@ -92,6 +92,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs(args)
     plant = load_plant(args.plant)
     if args.signal in SIGNALS:
         if args.duration is None or args.fs is None:

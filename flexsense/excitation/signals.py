@@ -95,6 +95,11 @@ def crest_factor(x: np.ndarray) -> float:
     return float(np.max(np.abs(x)) / np.sqrt(np.mean(x**2)))
 
 
+#: The largest n × m grid summed directly by :func:`multisine_lines` (32 MB of float64);
+#: larger signals are built from one period's inverse FFT.
+DIRECT_SUM_ELEMENTS = 1 << 22
+
+
 def multisine_lines(n: int, fs: float, period_samples: int, harmonics: np.ndarray,
                     *, amplitudes: np.ndarray | None = None, phases: np.ndarray | str = "schroeder",
                     iterations: int = 60) -> np.ndarray:
@@ -133,6 +138,21 @@ def multisine_lines(n: int, fs: float, period_samples: int, harmonics: np.ndarra
         ph = np.asarray(phases, dtype=float)
     if isinstance(phases, str) and phases == "min-crest":
         ph = _min_crest_phases(period_samples, k, amp, ph, iterations)
+    p = int(period_samples)
+    if n * k.size > DIRECT_SUM_ELEMENTS and k.min() >= 0 and k.max() <= p // 2:
+        # one period by the inverse FFT, repeated: memory and time linear in n (the sum of
+        # cosines over an n × m grid grows with the square of the duration: 6 GB at 150 s).
+        # Equal to the sum to 5e-13 of the peak; below the limit the sum is kept, because
+        # the D-optimal design's IPOPT path follows its last digits (measured: the demo's
+        # design moved, and its F_c error with it from 0.02 % to 0.75 %).
+        spec = np.zeros(p // 2 + 1, dtype=complex)
+        np.add.at(spec, k, amp * np.exp(1j * ph))
+        weight = np.full(spec.size, p / 2.0)
+        weight[0] = p  # the mean, and the Nyquist line when p is even, appear once
+        if p % 2 == 0:
+            weight[-1] = p
+        period = np.fft.irfft(spec * weight, p)
+        return np.resize(period, n) if n else np.zeros(0)
     t = np.arange(n)
     return (amp * np.cos(2 * math.pi * np.outer(t, k) / period_samples + ph)).sum(axis=1)
 

@@ -71,7 +71,7 @@ def regression_delay(log: Log, bandwidth: float) -> DelayTuning:
         b = shifted(sig.current, samples)
         atb = a.T @ b
         x = np.linalg.lstsq(gram, atb, rcond=None)[0]
-        rss = max(float(b @ b - atb @ x), 1e-300 * max(float(b @ b), 1e-300))
+        rss = max(float(b @ b - atb @ x), 1e-12 * float(b @ b), 1e-300)  # rounding's floor
         return 0.5 * math.log(rss / n)
 
     return tune_delay(cost, log.dt)

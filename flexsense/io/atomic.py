@@ -3,7 +3,12 @@
 Everything flexsense writes goes to a temporary file in the destination folder first and
 is renamed over the destination only once complete (``os.replace`` is atomic on POSIX and
 Windows). If writing fails or is interrupted, the temporary file is removed and the
-destination is left as it was.
+destination is left as it was. Files get the mode the umask allows (``0666 & ~umask``), as
+``open()`` would give them, not the temporary file's private 0600. The commands check
+every destination before they start (:func:`check_destination`): a folder named as the
+file, a missing folder, a folder below a file or one that cannot be written is said in one
+line before any work, and a write that fails on the way (a full or read-only file system)
+is a :class:`flexsense.errors.DataError` naming the destination.
 """
 
 from __future__ import annotations
@@ -15,7 +20,8 @@ from pathlib import Path
 
 from ..errors import DataError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_file"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_write_file", "check_destination",
+           "current_umask"]
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
@@ -74,18 +80,60 @@ def atomic_write_file(path: str | os.PathLike[str], write: Callable[[str], objec
             os.fsync(fd)
         finally:
             os.close(fd)
+        os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, dest)
+    except OSError as exc:  # a full or read-only file system, on the way
+        _remove(tmp)
+        raise DataError(f"{dest}: cannot be written ({exc.strerror or exc})") from None
     except BaseException:
         _remove(tmp)
         raise
 
 
+def current_umask() -> int:
+    """The process's umask (reading it means setting it: it is put back at once).
+
+    Returns
+    -------
+    int
+    """
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def check_destination(path: str | os.PathLike[str]) -> None:
+    """Refuse a destination that cannot take a file, before any work is done.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Raises
+    ------
+    DataError
+        ``path`` is a folder, its folder does not exist (or lies below a file), or cannot
+        be written.
+    """
+    dest = Path(path)
+    if dest.is_dir():
+        raise DataError(f"{dest}: is a folder, expected a file name")
+    folder = dest.parent if str(dest.parent) else Path(".")
+    if not folder.is_dir():
+        above = next((p for p in folder.parents if p.exists()), None)
+        if folder.exists() or (above is not None and not above.is_dir()):
+            raise DataError(f"{dest}: {str(above if not folder.exists() else folder)!r} is a "
+                            f"file, not a folder")
+        raise DataError(f"{dest}: the folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise DataError(f"{dest}: the folder {str(folder)!r} cannot be written")
+
+
 def _temporary(path: str | os.PathLike[str]) -> tuple[Path, str]:
     """The destination and a new, closed temporary file in its folder."""
     dest = Path(path)
+    check_destination(dest)
     folder = dest.parent if str(dest.parent) else Path(".")
-    if not folder.is_dir():
-        raise DataError(f"{dest}: the folder {str(folder)!r} does not exist")
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".part", dir=folder)
     except OSError as exc:

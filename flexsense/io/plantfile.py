@@ -33,10 +33,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError
 from ..plant.parameters import Actuator, Chain, Directional, ObserverGains, Plant, check_nonnegative
 from ..plant.presets import PRESETS
 from .atomic import atomic_write_text
+from .tables import check_regular_file
 
 __all__ = ["read_plant", "read_toml", "write_plant", "plant_to_toml", "plant_from_mapping", "load_plant"]
 
@@ -160,6 +161,10 @@ def read_plant(path: str | os.PathLike[str]) -> Plant:
     return plant_from_mapping(read_toml(path), source=str(path))
 
 
+#: The largest TOML file read [bytes]: a jobs file of 100,000 jobs is some 10 MB.
+MAX_TOML_BYTES = 64 << 20
+
+
 def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Parse a TOML file into plain data (``tomllib``: nothing in it is evaluated).
 
@@ -174,15 +179,18 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     Raises
     ------
     ConfigError
-        Missing file, a directory, binary data, or a TOML syntax error (with its line).
+        Missing file, not a regular file, larger than :data:`MAX_TOML_BYTES`, binary data,
+        nesting too deep, or a TOML syntax error (with its line).
     """
     p = Path(path)
     try:
+        check_regular_file(p, str(p), "a TOML file")
+        if p.stat().st_size > MAX_TOML_BYTES:
+            raise ConfigError(f"{p}: {p.stat().st_size} bytes, expected a TOML file of at most "
+                              f"{MAX_TOML_BYTES} (a plant or jobs file is a few kB)")
         raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{p}: expected a TOML file, found a directory") from None
+    except DataError as exc:
+        raise ConfigError(str(exc)) from None
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
     try:
@@ -193,6 +201,9 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: TOML syntax error: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{p}: arrays or tables nested too deeply to read (a plant or jobs "
+                          f"file nests two levels)") from None
 
 
 def _value(v: float | tuple[float, ...]) -> str:

@@ -22,6 +22,7 @@ import gzip
 import io
 import math
 import os
+import stat
 import zlib
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -36,7 +37,7 @@ import pyarrow.parquet as pq
 from ..errors import DataError
 from .atomic import atomic_write_file
 
-__all__ = ["file_format", "read_columns", "iter_columns", "format_table", "write_table",
+__all__ = ["file_format", "check_regular_file", "read_columns", "iter_columns", "format_table", "write_table",
            "write_table_chunks"]
 
 FileFormat = Literal["csv", "csv.gz", "parquet"]
@@ -99,6 +100,17 @@ def _header(line: str, source: str) -> list[str]:
     return names
 
 
+#: The largest magnitude a log's value may have: beyond it the estimators' squares and
+#: sums overflow (a log of ±1e308 gave an all-NaN estimate); no SI quantity of a drive
+#: comes near it, so a value this large is a unit or format error.
+MAX_MAGNITUDE = 1e100
+
+
+def _too_large(source: str, row: int, name: str, found: str) -> str:
+    return (f"{source}: row {row}, column {name!r}: expected a number of magnitude at most "
+            f"{MAX_MAGNITUDE:g}, found {found} (a unit or format error?)")
+
+
 def _diagnose(path: Path, names: list[str], source: str) -> DataError:
     """The first row that breaks the contract (the slow path, taken on failures only)."""
     width = len(names)
@@ -118,6 +130,8 @@ def _diagnose(path: Path, names: list[str], source: str) -> DataError:
                                  f"{len(cells)}")
             for name, cell in zip(names, cells):
                 try:
+                    if "_" in cell:  # Python's float() takes 1_000; a CSV reader does not
+                        raise ValueError(cell)
                     v = float(cell)
                 except ValueError:
                     return DataError(f"{source}: row {lineno}, column {name!r}: expected a "
@@ -125,14 +139,45 @@ def _diagnose(path: Path, names: list[str], source: str) -> DataError:
                 if not math.isfinite(v):
                     return DataError(f"{source}: row {lineno}, column {name!r}: expected a "
                                      f"finite number, found {cell.strip()!r}")
+                if abs(v) > MAX_MAGNITUDE:
+                    return DataError(_too_large(source, lineno, name, cell.strip()))
     return DataError(f"{source}: could not be parsed as numbers")
 
 
 def _check_file(path: Path, source: str) -> None:
-    if not path.exists():
-        raise DataError(f"{source}: no such file")
-    if path.is_dir():
-        raise DataError(f"{source}: expected a log file, found a directory")
+    check_regular_file(path, source, "a log file")
+
+
+def check_regular_file(path: Path, source: str, what: str) -> None:
+    """Refuse what is not a regular file before it is opened: a folder, and a FIFO or a
+    device, whose reads never end (``/dev/zero``) or wait for a writer forever.
+
+    Parameters
+    ----------
+    path : Path
+    source : str
+        The name for messages.
+    what : str
+        What was expected (``"a log file"``).
+
+    Raises
+    ------
+    DataError
+        No such file, or not a regular one.
+    """
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise DataError(f"{source}: no such file") from None
+    except OSError as exc:
+        raise DataError(f"{source}: cannot be read ({exc.strerror})") from None
+    if stat.S_ISDIR(mode):
+        raise DataError(f"{source}: expected {what}, found a directory")
+    if not stat.S_ISREG(mode):
+        kind = "a FIFO" if stat.S_ISFIFO(mode) else "a device" if (
+            stat.S_ISCHR(mode) or stat.S_ISBLK(mode)) else "a socket or other special file"
+        raise DataError(f"{source}: expected {what}, found {kind} (only regular files are "
+                        f"read)")
 
 
 #: Canonical name → the file's name of a required column, or of its alternatives.
@@ -207,7 +252,8 @@ def _csv_values(table: pa.Table | pa.RecordBatch, use: list[str], path: Path, na
     for nm in use:
         col = table.column(nm)
         values = _floats(col)
-        if col.null_count or not np.all(np.isfinite(values)):
+        if col.null_count or not np.all(np.isfinite(values)) \
+                or float(np.abs(values).max(initial=0.0)) > MAX_MAGNITUDE:
             raise _diagnose(path, names, source)
         data[nm] = values
     return data
@@ -258,6 +304,10 @@ def _parquet_values(table: pa.Table | pa.RecordBatch, use: list[str], source: st
             found = "an empty cell" if not col.is_valid()[r].as_py() else repr(float(values[r]))
             raise DataError(f"{source}: row {first + r + 1}, column {nm!r}: expected a finite "
                             f"number, found {found}")
+        big = np.flatnonzero(np.abs(values) > MAX_MAGNITUDE)
+        if big.size:
+            raise DataError(_too_large(source, first + int(big[0]) + 1, nm,
+                                       repr(float(values[big[0]]))))
         data[nm] = values
     return data
 

@@ -252,10 +252,15 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     e = scipy.linalg.expm(big * dt)
     q = e[na:, na:].T @ e[:na, na:]
     fn = 2.0 * plant.actuator.coulomb_friction if friction_noise is None else friction_noise
-    q = q + ((kt * current_noise) ** 2 + fn**2) * (bd[:, 1:2] @ bd[:, 1:2].T)
+    held = np.float64(kt * current_noise) ** 2 + np.float64(fn) ** 2  # inf, not an error
+    q = q + held * (bd[:, 1:2] @ bd[:, 1:2].T)
     for j, (_, f) in enumerate(ground):  # what each mass's friction model misses, as the motor's
         q = q + (2.0 * f) ** 2 * np.outer(unit[:, j], unit[:, j])
     q = 0.5 * (q + q.T) + 1e-18 * np.eye(na)
+    if not np.all(np.isfinite(q)):
+        raise ObserverDesignError(f"the process noise overflows (current noise {current_noise:g}, "
+                                  f"torque intensity {model.noise_intensity:g}): give values "
+                                  f"of the size the rig has")
     pn = encoder_resolution / math.sqrt(12) if position_noise is None else position_noise
     if not pn > 0:
         raise ConfigError("position noise must be > 0 (give position_noise for an exact encoder)")

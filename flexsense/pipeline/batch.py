@@ -26,22 +26,33 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import csv
+import dataclasses
 import io
 import json
 import multiprocessing
 import os
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from multiprocessing import forkserver
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from ..errors import ConfigError, DataError, FlexsenseError
 from ..io import atomic_write_text
-from ..records import Record
+from ..io.atomic import current_umask
+from ..plant import PRESETS
+from ..records import Record, json_document
 from .jobs import HashInterrupted, Job, JobOutcome, job_hash, run_job
+
+fcntl: ModuleType | None
+try:  # POSIX: the output folder's lock
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None
 
 __all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers", "summary_doc",
            "write_summary"]
@@ -147,7 +158,7 @@ def _write(out: Path, job: Job, digest: str, outcome: JobOutcome) -> None:
            "options": job.options(),
            "outputs": [f"{job.name}.{suffix}" for suffix in outcome.texts],
            "result": dict(outcome.result)}
-    text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    text = json_document(doc)
     atomic_write_text(out / f"{job.name}.json", text)
 
 
@@ -165,9 +176,27 @@ def _reusable(out: Path, job: Job, digest: str) -> Mapping[str, Any] | None:
     return doc["result"]
 
 
-def _ignore_sigint() -> None:
-    # workers leave Ctrl-C to the parent, which stops the run and ends them
+def _worker_start(parent: int) -> None:
+    """A worker leaves Ctrl-C to the parent, which stops the run and ends it, and ends
+    itself when the parent is gone (killed with -9, it cannot end its workers: a worker
+    left behind held 450 MB for 13 minutes)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL)
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # alive, another user's: not ours to judge
+                pass
+
+    threading.Thread(target=watch, name="flexsense-parent-watch", daemon=True).start()
+
+
+#: Seconds between a worker's looks at its parent.
+PARENT_POLL = 0.5
 
 
 # BLAS/OpenMP thread pools of the worker processes: one thread each, since the workers
@@ -207,9 +236,12 @@ class _LocalBackend:
             if self._ctx.get_start_method() == "forkserver":
                 self._ctx.set_forkserver_preload(["flexsense.pipeline.jobs"])
                 forkserver.ensure_running()  # now, so it inherits the environment above
+            if self._pool is not None:  # a pool a dead worker broke: a new one
+                self._pool.shutdown(wait=False, cancel_futures=True)
             self._before = set(multiprocessing.active_children())
             self._pool = cf.ProcessPoolExecutor(max_workers=self._workers, mp_context=self._ctx,
-                                                initializer=_ignore_sigint)
+                                                initializer=_worker_start,
+                                                initargs=(os.getpid(),))
             return [self._pool.submit(run_job, job) for job in jobs]
 
     def close(self, stop: bool) -> None:
@@ -229,21 +261,28 @@ class _LocalBackend:
 class _DaskBackend:
     """A Dask distributed cluster (``distributed.Client`` at ``address``)."""
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, timeout: float) -> None:
+        scheme, sep, rest = address.partition("://")
+        if (sep and scheme not in DASK_SCHEMES) or not (rest if sep else address).strip():
+            raise ConfigError(f"--scheduler {address!r}: expected HOST:PORT or "
+                              f"{'|'.join(DASK_SCHEMES)}://HOST:PORT")
         try:
             from distributed import Client  # optional extra: only --scheduler needs it
         except ImportError:
             raise ConfigError("--scheduler needs Dask: pip install 'flexsense[dask]'") from None
         try:
-            self._client = Client(address, set_as_default=False)  # Dask's connect timeout
+            self._client = Client(address, set_as_default=False, timeout=timeout)
         except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"--scheduler {address}: cannot connect ({exc})") from None
+            raise ConfigError(f"--scheduler {address}: cannot connect within {timeout:g} s "
+                              f"({exc})") from None
         self._futures: list[Any] = []
         self.name = f"dask ({address})"
 
     def submit_all(self, jobs: list[Job]) -> list[Any]:
-        # Dask's workers run one thread of BLAS each by default (nanny pre-spawn environ)
-        self._futures = [self._client.submit(run_job, job, pure=False) for job in jobs]
+        # Dask's workers run one thread of BLAS each by default (nanny pre-spawn environ);
+        # they may run in another folder: the paths they get are absolute
+        self._futures = [self._client.submit(run_job, _absolute(job), pure=False)
+                         for job in jobs]
         return self._futures
 
     def cancel(self) -> None:
@@ -255,11 +294,25 @@ class _DaskBackend:
         self._client.close()
 
 
+#: Seconds to wait for a Dask scheduler, and the address schemes Dask takes.
+CONNECT_TIMEOUT = 10.0
+DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+def _absolute(job: Job) -> Job:
+    """The job with its files as absolute paths (presets stay names)."""
+    return dataclasses.replace(
+        job, log=os.path.abspath(job.log),
+        plant=job.plant if job.plant in PRESETS else os.path.abspath(job.plant),
+        join=None if job.join is None else dataclasses.replace(
+            job.join, path=os.path.abspath(job.join.path)))
+
+
 def _crash_outcome(job: Job, exc: BaseException) -> JobOutcome:
     if isinstance(exc, cf.process.BrokenProcessPool):
         return JobOutcome(job.name, False, error_class="WorkerDied",
-                          message="a worker process died (killed, crashed or out of memory); "
-                          "run the batch again to retry")
+                          message="a worker process died running it, twice (killed, crashed "
+                          "or out of memory); run the batch again to retry")
     return JobOutcome(job.name, False, error_class=f"internal {type(exc).__name__}",
                       message=f"{exc} (the backend failed to run the job)")
 
@@ -268,7 +321,7 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
               scheduler: str | None = None,
               on_record: Callable[[JobRecord], None] | None = None,
               should_stop: Callable[[], bool] | None = None,
-              poll: float = 0.05) -> BatchReport:
+              poll: float = 0.05, timeout: float = CONNECT_TIMEOUT) -> BatchReport:
     """Run ``jobs``, writing each one's outputs and the summary into ``out``.
 
     Parameters
@@ -288,6 +341,8 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
         are cancelled, running ones ended, nothing partial is left, the summary is written.
     poll : float, optional
         Seconds between polls of the workers and of ``should_stop`` (default 0.05).
+    timeout : float, optional
+        Seconds to wait for the Dask scheduler (default :data:`CONNECT_TIMEOUT`).
 
     Returns
     -------
@@ -296,7 +351,8 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
     Raises
     ------
     ConfigError
-        ``out`` is not a folder, duplicate job names, no Dask, or an unreachable scheduler.
+        ``out`` is not a folder, duplicate job names, an output that would land on an
+        input, another run holding ``out``, no Dask, or an unreachable scheduler.
     """
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
@@ -307,21 +363,81 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
         raise ConfigError(f"job names must be unique; repeated: {', '.join(dup)}")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers: expected at least 1, found {workers}")
+    _refuse_outputs_on_inputs(jobs, folder)
     # connect first: a wrong address or a missing Dask changes nothing on disk
-    remote = _DaskBackend(scheduler) if scheduler else None
+    remote = _DaskBackend(scheduler, timeout) if scheduler else None
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        records, interrupted, backend_name = _run(jobs, folder, remote, workers, on_record,
-                                                  should_stop or (lambda: False), poll)
+        with _locked(folder):
+            _remove_stale_parts(folder)
+            records, interrupted, backend_name = _run(jobs, folder, remote, workers, on_record,
+                                                      should_stop or (lambda: False), poll)
+            for job in jobs:
+                if job.name not in records:
+                    records[job.name] = JobRecord(job.name, job.log, job.plant, job.steps,
+                                                  "not-run")
+            report = BatchReport(tuple(records[n] for n in names), interrupted, backend_name)
+            write_summary(folder, report)
     finally:
         if remote is not None:
             remote.close()
-    for job in jobs:
-        if job.name not in records:
-            records[job.name] = JobRecord(job.name, job.log, job.plant, job.steps, "not-run")
-    report = BatchReport(tuple(records[n] for n in names), interrupted, backend_name)
-    write_summary(folder, report)
     return report
+
+
+#: Outputs a job may write, by suffix (:func:`flexsense.pipeline.jobs.run_job`), and the
+#: run's own files.
+_JOB_SUFFIXES = ("json", "estimate.csv", "plant.toml")
+_RUN_FILES = ("summary.csv", "summary.json")
+LOCK_NAME = ".flexsense-batch.lock"
+
+
+def _refuse_outputs_on_inputs(jobs: list[Job], folder: Path) -> None:
+    """No output may land on an input (a log called ``a.estimate.csv`` in ``--out`` would
+    be overwritten by job ``a``): checked by real path before any work."""
+    inputs = {os.path.realpath(p): p for j in jobs for p in (j.log, j.plant)
+              if p not in PRESETS}
+    outputs = [folder / f"{j.name}.{sfx}" for j in jobs for sfx in _JOB_SUFFIXES]
+    for path in outputs + [folder / nm for nm in _RUN_FILES]:
+        hit = inputs.get(os.path.realpath(path))
+        if hit is not None:
+            raise ConfigError(f"{hit}: an input of the batch is also one of its outputs "
+                              f"({path}); write to another --out or rename the input")
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """An exclusive lock on ``folder`` for the run: a second run on it refuses at once."""
+    if fcntl is None:  # not POSIX: no lock (said in the docs)
+        yield
+        return
+    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666 & ~current_umask())
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
+            raise ConfigError(f"--out {folder}: another flexsense batch (pid {holder}) is "
+                              f"writing there; wait for it to finish or choose another "
+                              f"folder") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        try:
+            yield
+        finally:  # removed while still held: a run that finished leaves no lock file
+            with contextlib.suppress(OSError):
+                os.unlink(folder / LOCK_NAME)
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _remove_stale_parts(folder: Path) -> None:
+    """Temporary files of an earlier run that was killed (kill -9) before it renamed
+    them: under the lock no one else is writing them."""
+    for part in folder.glob(".*.part"):
+        try:
+            part.unlink()
+        except OSError:
+            pass
 
 
 def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: int | None,
@@ -347,6 +463,9 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
             settle(job, "failed", error_class="DataError",
                    message=f"{missing}: cannot read ({exc.strerror or exc})")
             continue
+        except FlexsenseError as exc:  # not a regular file (a FIFO would never end)
+            settle(job, "failed", error_class=type(exc).__name__, message=str(exc))
+            continue
         earlier = _reusable(folder, job, digest)
         if earlier is not None:
             settle(job, "reused", figures=_figures(earlier))
@@ -360,13 +479,26 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
         backend_name = backend.name
         futures = backend.submit_all([job for job, _ in todo])
         pending = dict(zip(futures, todo))
+        # a dead worker breaks the local pool and every job queued on it: those are run
+        # again once on a new pool, so that it costs only the job it was running
+        again: list[tuple[Job, str]] = []
+        tried: set[str] = set()
         try:
-            while pending:
+            while pending or again:
+                if again and not pending:
+                    pending = dict(zip(backend.submit_all([j for j, _ in again]), again))
+                    again = []
                 done = [f for f in pending if f.done()]
                 for fut in done:
                     job, digest = pending.pop(fut)
                     try:
                         outcome = fut.result()
+                    except cf.process.BrokenProcessPool as exc:
+                        if isinstance(backend, _LocalBackend) and job.name not in tried:
+                            tried.add(job.name)
+                            again.append((job, digest))
+                            continue
+                        outcome = _crash_outcome(job, exc)
                     except Exception as exc:  # the backend, not the job, failed
                         outcome = _crash_outcome(job, exc)
                     if outcome.ok:
@@ -382,7 +514,7 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
                     else:
                         settle(job, "failed", seconds=outcome.seconds,
                                error_class=outcome.error_class, message=outcome.message)
-                if pending and stop():
+                if (pending or again) and stop():
                     interrupted = True
                     break
                 if not done:
@@ -431,7 +563,7 @@ def write_summary(folder: Path, report: BatchReport) -> None:
         The folder cannot be written.
     """
     doc = summary_doc(report)
-    text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    text = json_document(doc)
     figure_names: list[str] = []
     for r in report.records:
         figure_names += [k for k in r.figures if k not in figure_names]

@@ -28,7 +28,7 @@ from ..dsp import (
     friction_sign_chunks,
     held_from_sampled,
 )
-from ..errors import ConfigError
+from ..errors import ConfigError, NumericalError
 from ..io import Log, LogSource
 from ..io.delay import MAX_DELAY, shifted
 from ..io.sensors import sensor_targets
@@ -237,6 +237,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             variant = "zero-lag" if options.method == "smoother" else "causal"
             found = _kalman(plant, log, options, bw, timing, store, chunk, shafts, encoders,
                             loads)
+        _check_finite(log, names, store, chunk)
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
@@ -298,6 +299,20 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         raise
     return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)), inputs,
                          None if paper else found["design"])
+
+
+def _check_finite(log: LogSource, names: list[str], store: RowStore, chunk: int) -> None:
+    """Refuse an estimate that diverged (nothing is written): its first non-finite value."""
+    for a, b in chunk_ranges(log.n_samples, chunk):
+        bad = np.argwhere(~np.isfinite(store.read(a, b)))
+        if bad.size:
+            row, col = int(bad[0, 0]) + a, int(bad[0, 1])
+            first = min(row, log.n_samples - 2)  # a log's slice holds two rows at least
+            when = float(log[first:first + 2].time[row - first])
+            raise NumericalError(
+                f"{log.source}: the estimate diverged: {names[col]} is not finite from row "
+                f"{row + 2} (t = {when:.6g} s) on; check the plant against the log (its "
+                f"units, its inertias and stiffnesses)")
 
 
 def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:

@@ -44,6 +44,7 @@ from ..errors import ConfigError, FlexsenseError
 from ..ident import parse_free
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
 from ..io.merge import JoinSpec, ResampleSpec
+from ..io.tables import check_regular_file
 from ..observers import TorqueSpec
 from ..plant import PRESETS
 from ..records import Record
@@ -401,6 +402,7 @@ HASH_BLOCK = 1 << 20
 
 def _file_digest(path: str, should_stop: Callable[[], bool] | None) -> str:
     h = hashlib.sha256()
+    check_regular_file(Path(path), path, "a file")  # a FIFO or /dev/zero would never end
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(HASH_BLOCK), b""):
             h.update(block)

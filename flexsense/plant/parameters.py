@@ -62,7 +62,11 @@ def check_finite(owner: str, name: str, value: object) -> float:
     """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{owner}.{name}: expected a number, found {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        raise ConfigError(f"{owner}.{name}: expected a finite number, found an integer of "
+                          f"{len(str(abs(value)))} digits") from None
     if not math.isfinite(value):
         raise ConfigError(f"{owner}.{name}: expected a finite number, found {value!r}")
     return value

@@ -23,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError, DataError, NumericalError
 from ..records import Record
 from .linear import discretize_state_space, output_matrix, state_matrices
 from .parameters import Plant, check_finite, check_nonnegative, check_positive
@@ -448,6 +448,12 @@ def simulate(
     states = states[:, :n_samples].T
     applied = applied[:n_samples]
     fric = fric[:n_samples]
+    diverged = ~(np.isfinite(states).all(axis=1) & np.isfinite(applied) & np.isfinite(fric))
+    if diverged.any():  # checked before anything is built on it, or written
+        k = int(np.argmax(diverged))
+        raise NumericalError(f"the simulation diverged at sample {k} (t = {t[k]:.6g} s): the "
+                             f"state is not finite; the plant at {fs:g} Hz overflows (check "
+                             f"its inertias, stiffnesses and the current's amplitude)")
 
     size = plant.n_dof
     theta, omega = states[:, :size], states[:, size:]

@@ -1,0 +1,536 @@
+"""Hostile inputs, OS faults and dying processes (issue 17): every case through the command
+line gets its DESIGN.md exit code, one line on stderr naming what was wrong, no traceback
+and no output file; the batch keeps its outputs off its inputs, holds a lock on its folder,
+survives a killed worker and leaves no process behind a killed parent."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexsense import log_from_simulation, multisine, preset, simulate
+from flexsense.io import write_log
+from flexsense.pipeline import batch as batch_module
+from flexsense.records import json_document
+
+TABLE1 = preset("table1")
+ROOT = os.geteuid() == 0 if hasattr(os, "geteuid") else False
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    """A good 3 s Table I log, its columns, and a scratch folder."""
+    folder = tmp_path_factory.mktemp("reliability")
+    run = simulate(TABLE1, multisine(3.0, 1000.0, 0.1, (1.0, 30.0)), 1000.0, seed=1)
+    log = log_from_simulation(run)
+    path = folder / "ok.csv"
+    write_log(path, log)
+    return folder, path, log
+
+
+def _csv(path: Path, header: str, rows: np.ndarray | list[str]) -> Path:
+    if isinstance(rows, np.ndarray):
+        body = "\n".join(",".join(repr(float(v)) for v in row) for row in rows)
+    else:
+        body = "\n".join(rows)
+    path.write_text(header + "\n" + body + "\n")
+    return path
+
+
+def _columns(log, **replace):
+    """time, current, position of ``log`` with columns replaced."""
+    cols = {"time": log.time, "current": log.current, "position": log.position}
+    cols.update(replace)
+    return np.column_stack([cols["time"], cols["current"], cols["position"]])
+
+
+def _one_line(r, code, want):
+    assert r.code == code, (r.code, r.err)
+    lines = r.err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.err, r.err
+    assert want in lines[0], lines[0]
+
+
+def _nothing_new(folder: Path, before: set[str]) -> None:
+    assert {p.name for p in folder.iterdir()} == before
+
+
+# ------------------------------------------------------------------ hostile logs
+
+
+LOG_CASES = {
+    "positions of ±1e308": (
+        lambda log: _columns(log, position=np.where(np.arange(log.n_samples) % 2, 1e308,
+                                                    -1e308)),
+        "expected a number of magnitude at most 1e+100"),
+    "a current of 1e200": (lambda log: _columns(log, current=np.full(log.n_samples, 1e200)),
+                           "magnitude at most"),
+    "a time column spanning ±1e307": (
+        lambda log: _columns(log, time=np.linspace(-1e307, 1e307, log.n_samples)),
+        "magnitude at most"),
+    "positions of 1e101": (lambda log: _columns(log, position=log.position + 1e101),
+                           "magnitude at most"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(LOG_CASES))
+@pytest.mark.parametrize("command", ["validate", "estimate", "identify"])
+def test_overflowing_values_are_refused(cli, base, tmp_path, case, command):
+    """Measured before: an all-NaN estimate with exit 0, "ok, 0 Hz, duration inf"."""
+    _, _, log = base
+    make, want = LOG_CASES[case]
+    path = _csv(tmp_path / "log.csv", "time,current,position", make(log))
+    out = tmp_path / "out.csv"
+    argv = {"validate": ("validate", path),
+            "estimate": ("estimate", "--plant", "table1", path, "--method", "smoother",
+                         "--out", out),
+            "identify": ("identify", "actuator", "--plant", "table1-actuator", path,
+                         "--out", tmp_path / "p.toml")}[command]
+    _one_line(cli(*argv), 3, want)
+    assert not out.exists() and not (tmp_path / "p.toml").exists()
+
+
+@pytest.mark.parametrize("current", [0.0, 0.5])
+def test_a_current_without_excitation_is_exit_4(cli, base, tmp_path, current):
+    """All-zero or constant current: before, a LinAlgError traceback (exit 1); now the fit
+    says what it lacks (the motor does not move, or the model explains nothing)."""
+    want = ""
+    _, _, log = base
+    path = _csv(tmp_path / "flat.csv", "time,current,position",
+                _columns(log, current=np.full(log.n_samples, current)))
+    r = cli("identify", "actuator", "--plant", "table1-actuator", path, "--out",
+            tmp_path / "p.toml")
+    _one_line(r, 4, want)
+    assert not (tmp_path / "p.toml").exists()
+
+
+@pytest.mark.parametrize("cell", ["1_000", "0x10", "1e", "--1", "1,5"])
+def test_cells_python_would_take_but_a_csv_does_not(cli, base, tmp_path, cell):
+    _, _, log = base
+    rows = [f"{float(t)!r},{float(i)!r},{float(p)!r}"
+            for t, i, p in zip(log.time, log.current, log.position)]
+    rows[5] = f"{float(log.time[5])!r},{cell},{float(log.position[5])!r}"
+    path = _csv(tmp_path / "cell.csv", "time,current,position", rows)
+    r = cli("validate", path)
+    assert r.code == 3 and len(r.err.strip().splitlines()) == 1, r.err
+    assert "row 7" in r.err, r.err
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero", "dev-null", "folder"])
+@pytest.mark.parametrize("command", ["validate", "estimate"])
+def test_only_regular_files_are_read(cli, tmp_path, kind, command):
+    """A FIFO hung `validate` until kill -9; /dev/zero was hashed forever by a batch."""
+    if kind == "fifo":
+        if not hasattr(os, "mkfifo"):
+            pytest.skip("no FIFOs on this system")
+        path = tmp_path / "pipe.csv"
+        os.mkfifo(path)
+        want = "found a FIFO"
+    elif kind == "folder":
+        path = tmp_path / "logs"
+        path.mkdir()
+        want = "found a directory"
+    else:
+        path = Path("/dev/zero" if kind == "dev-zero" else "/dev/null")
+        if not path.exists():
+            pytest.skip(f"{path} does not exist here")
+        want = "found a device"
+    argv = ("validate", path) if command == "validate" else (
+        "estimate", "--plant", "table1", path, "--method", "smoother", "--out",
+        tmp_path / "e.csv")
+    t0 = time.perf_counter()
+    _one_line(cli(*argv), 3, want)
+    assert time.perf_counter() - t0 < 5.0
+    assert not (tmp_path / "e.csv").exists()
+
+
+# ------------------------------------------------------------------ hostile plants
+
+
+def _plant_cases(tmp_path: Path) -> dict[str, tuple[Path, int, str]]:
+    deep = tmp_path / "deep.toml"
+    deep.write_text("a = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    digits = tmp_path / "digits.toml"
+    digits.write_text("[actuator]\ninertia = " + "9" * 400 + "\ntorque_constant = 0.1\n")
+    stiff = tmp_path / "stiff.toml"
+    stiff.write_text("[actuator]\ninertia = 2e-5\ntorque_constant = 0.1\n[chain]\n"
+                     "inertias = [1e-5, 1e-5]\nstiffness = 1e300\ndamping = 0.001\n")
+    folder = tmp_path / "plant.toml"
+    folder.mkdir()
+    cases = {"nested 100,000 deep": (deep, 3, "nested too deeply"),
+             "a 400-digit integer": (digits, 3, "an integer of 400 digits"),
+             "stiffness 1e300": (stiff, 4, "the simulation diverged at sample 1"),
+             "a folder": (folder, 3, "found a directory")}
+    if hasattr(os, "mkfifo"):
+        fifo = tmp_path / "fifo.toml"
+        os.mkfifo(fifo)
+        cases["a FIFO"] = (fifo, 3, "found a FIFO")
+    return cases
+
+
+def test_hostile_plant_files(cli, tmp_path):
+    """Before: RecursionError, OverflowError tracebacks; a NaN log from row 2 with exit 0;
+    a FIFO plant file hung the command."""
+    plants = tmp_path / "plants"
+    plants.mkdir()
+    for name, (path, code, want) in _plant_cases(plants).items():
+        out = tmp_path / "log.csv"
+        r = cli("simulate", "--plant", path, "--signal", "multisine", "--duration", "0.5",
+                "--fs", "1000", "--out", out)
+        _one_line(r, code, want)
+        assert not out.exists(), name
+
+
+def test_a_toml_file_too_large_is_refused(cli, tmp_path, monkeypatch):
+    import flexsense.io.plantfile as plantfile
+
+    monkeypatch.setattr(plantfile, "MAX_TOML_BYTES", 100)
+    path = tmp_path / "big.toml"
+    path.write_text("[actuator]\ninertia = 2e-5\ntorque_constant = 0.1\n" + "# pad\n" * 40)
+    _one_line(cli("validate", path), 3, "expected a TOML file of at most 100")
+
+
+# ------------------------------------------------------------------ options
+
+
+@pytest.mark.parametrize("argv, code, want", [
+    (("simulate", "--seed", "-1"), 2, "expected an integer in [0, 2^63)"),
+    (("simulate", "--seed", "1.5"), 2, "expected an integer >= 0"),
+    (("simulate", "--seed", str(2**64)), 2, "expected an integer in [0, 2^63)"),
+    (("estimate", "--current-noise", "1e300"), 3, "the process noise overflows"),
+    (("estimate", "--current-noise", "-1"), 2, "--current-noise"),
+    (("estimate", "--current-noise", "loud"), 2, "--current-noise"),
+    (("estimate", "--torque-intensity", "0"), 2, "--torque-intensity"),
+    (("estimate", "--torque-intensity", "inf"), 2, "--torque-intensity"),
+    (("estimate", "--torque-model", "bogus"), 2, "harmonic:FREQ_RAD_S or auto"),
+    (("estimate", "--torque-model", "auto", "--torque-intensity", "5"), 3,
+     "with torque_model 'auto' give 'auto' or 'default'"),
+    (("estimate", "--delay", "5"), 2, "expected seconds within +-1 s"),
+    (("estimate", "--delay", "soon"), 2, "expected seconds or 'auto'"),
+    (("identify-chain", "--delay", "auto"), 3, "delay: 'auto' is the actuator's"),
+])
+def test_bad_option_values(cli, base, tmp_path, argv, code, want):
+    _, log, _ = base
+    out = tmp_path / "out.csv"
+    command, *rest = argv
+    if command == "simulate":
+        full = ("simulate", "--plant", "table1", "--signal", "multisine", "--duration", "0.5",
+                "--fs", "1000", *rest, "--out", out)
+    elif command == "estimate":
+        full = ("estimate", "--plant", "table1", log, "--method", "smoother", *rest,
+                "--out", out)
+    else:
+        full = ("identify", "chain", "--plant", "table1", log, *rest, "--out", out)
+    _one_line(cli(*full), code, want)
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------ destinations
+
+
+@pytest.mark.parametrize("where, want", [
+    ("folder", "is a folder, expected a file name"),
+    ("below-a-file", "is a file, not a folder"),
+    ("missing-folder", "does not exist"),
+    ("the-input", "is one of the command's inputs"),
+])
+@pytest.mark.parametrize("command", ["estimate", "simulate", "identify", "excite", "frf"])
+def test_bad_destinations_are_refused_before_any_work(cli, base, tmp_path, where, want,
+                                                      command):
+    """Before: an IsADirectoryError traceback after the work (`--out` a folder), and
+    `--plot nodir/p.png` exit 3 after the CSV was written."""
+    _, good, _ = base
+    log = tmp_path / "in.csv"
+    log.write_bytes(good.read_bytes())
+    (tmp_path / "dir").mkdir()
+    if where == "the-input":
+        if command in ("simulate", "excite"):
+            pytest.skip("reads no log")
+        out = log
+    else:
+        out = {"folder": tmp_path / "dir", "below-a-file": log / "x.csv",
+               "missing-folder": tmp_path / "nodir" / "x.csv"}[where]
+    before = {p.name for p in tmp_path.iterdir()}
+    argv = {"estimate": ("estimate", "--plant", "table1", log, "--method", "smoother"),
+            "simulate": ("simulate", "--plant", "table1", "--signal", "multisine",
+                         "--duration", "0.5", "--fs", "1000"),
+            "identify": ("identify", "actuator", "--plant", "table1-actuator", log),
+            "excite": ("excite", "--plant", "table1", "--kind", "rigid", "--duration", "1",
+                       "--fs", "1000", "--amplitude", "1"),
+            "frf": ("frf", "--plant", "table1", log)}[command]
+    t0 = time.perf_counter()
+    _one_line(cli(*argv, "--out", out), 3, want)
+    assert time.perf_counter() - t0 < 20.0
+    _nothing_new(tmp_path, before)
+    assert log.read_bytes() == good.read_bytes()
+
+
+def test_a_plot_that_cannot_be_written_stops_before_the_estimate(cli, base, tmp_path):
+    _, log, _ = base
+    r = cli("estimate", "--plant", "table1", log, "--method", "smoother", "--out",
+            tmp_path / "e.csv", "--plot", tmp_path / "nodir" / "p.png")
+    _one_line(r, 3, "the folder")
+    assert not (tmp_path / "e.csv").exists()
+
+
+@pytest.mark.skipif(ROOT, reason="root writes into read-only folders")
+def test_a_read_only_folder_is_refused(cli, base, tmp_path):
+    _, log, _ = base
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        _one_line(cli("estimate", "--plant", "table1", log, "--method", "smoother", "--out",
+                      ro / "e.csv"), 3, "cannot be written")
+    finally:
+        ro.chmod(0o755)
+
+
+def test_outputs_follow_the_umask(cli, base, tmp_path):
+    """Before: every output 0600 whatever the umask."""
+    _, log, _ = base
+    old = os.umask(0o027)
+    try:
+        assert cli("estimate", "--plant", "table1", log, "--method", "smoother",
+                   "--torque-intensity", "default", "--out", tmp_path / "e.csv").code == 0
+    finally:
+        os.umask(old)
+    assert (tmp_path / "e.csv").stat().st_mode & 0o777 == 0o640
+
+
+def test_a_full_file_system_is_one_line(cli, base, tmp_path, monkeypatch):
+    """ENOSPC while the estimate is written (simulated: the write raises it): one line
+    naming the destination, exit 3, no partial file."""
+    _, log, _ = base
+    import flexsense.io.atomic as atomic
+
+    real = atomic.os.fsync
+
+    def full(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(atomic.os, "fsync", full)
+    r = cli("estimate", "--plant", "table1", log, "--method", "smoother",
+            "--torque-intensity", "default", "--out", tmp_path / "e.csv")
+    monkeypatch.setattr(atomic.os, "fsync", real)
+    _one_line(r, 3, "e.csv: cannot be written (No space left on device)")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_non_finite_figures_become_null_in_json():
+    """A NaN in one job's result crashed the whole batch (json.dumps(allow_nan=False))."""
+    assert json_document({"a": math.nan, "b": [1.0, math.inf]}) == \
+        '{\n  "a": null,\n  "b": [\n    1.0,\n    null\n  ]\n}\n'
+
+
+def test_a_diverged_estimate_is_exit_4_and_writes_nothing(cli, base, tmp_path, monkeypatch):
+    """Non-finite values are checked before anything is written: the store's first NaN
+    (injected here into the smoother's output) is named, with its row and time."""
+    _, log, _ = base
+    import flexsense.pipeline.estimation as estimation
+
+    real = estimation.smoother_chunks
+
+    def poisoned(plant, design, n, rows, put, **kw):
+        def bad(a, states):
+            states = states.copy()
+            if a <= 1500 < a + states.shape[0]:
+                states[1500 - a:, 0] = np.nan
+            put(a, states)
+        return real(plant, design, n, rows, bad, **kw)
+
+    monkeypatch.setattr(estimation, "smoother_chunks", poisoned)
+    r = cli("estimate", "--plant", "table1", log, "--method", "smoother", "--json",
+            "--out", tmp_path / "e.csv")
+    _one_line(r, 4, "the estimate diverged: tau_ref is not finite from row 1502 (t = 1.5 s)")
+    assert r.out == "" and not (tmp_path / "e.csv").exists()
+
+
+# ------------------------------------------------------------------ the batch
+
+
+def test_no_batch_output_lands_on_an_input(cli, base, tmp_path):
+    """Logs a.csv and a.estimate.csv batched into their own folder: job a overwrote the
+    input a.estimate.csv, exit 0."""
+    _, good, _ = base
+    for name in ("a.csv", "a.estimate.csv"):
+        (tmp_path / name).write_bytes(good.read_bytes())
+    r = cli("batch", tmp_path / "a.csv", tmp_path / "a.estimate.csv", "--plant", "table1",
+            "--out", tmp_path)
+    _one_line(r, 3, "an input of the batch is also one of its outputs")
+    assert (tmp_path / "a.estimate.csv").read_bytes() == good.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "a.estimate.csv"]
+
+
+def test_a_second_run_on_one_folder_refuses(cli, base, tmp_path):
+    _, good, _ = base
+    out = tmp_path / "out"
+    out.mkdir()
+    held = threading.Event()
+    release = threading.Event()
+
+    def hold():
+        with batch_module._locked(out):
+            held.set()
+            release.wait(30)
+
+    t = threading.Thread(target=hold)
+    t.start()
+    try:
+        assert held.wait(10)
+        r = cli("batch", good, "--plant", "table1", "--out", out)
+        _one_line(r, 3, "another flexsense batch")
+        assert f"(pid {os.getpid()})" in r.err
+    finally:
+        release.set()
+        t.join()
+    assert not (out / batch_module.LOCK_NAME).exists()
+
+
+def test_stale_part_files_are_cleaned_and_special_files_fail_their_job(cli, base, tmp_path):
+    _, good, _ = base
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".good.estimate.csv.abc123.part").write_text("half a file")
+    logs = [good]
+    if hasattr(os, "mkfifo"):
+        fifo = tmp_path / "pipe.csv"
+        os.mkfifo(fifo)
+        logs.append(fifo)
+    t0 = time.perf_counter()
+    r = cli("batch", *logs, "--plant", "table1", "--out", out, "--workers", "1",
+            "--torque-intensity", "default")
+    assert time.perf_counter() - t0 < 60
+    assert r.code == (5 if len(logs) > 1 else 0), r.err
+    assert not list(out.glob(".*.part"))
+    if len(logs) > 1:
+        assert "pipe.csv: expected a file, found a FIFO" in (out / "summary.csv").read_text()
+
+
+def _logs(folder: Path, good: Path, n: int) -> list[Path]:
+    paths = []
+    for k in range(n):
+        p = folder / f"run{k}.csv"
+        p.write_bytes(good.read_bytes())
+        paths.append(p)
+    return paths
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (Linux /proc)."""
+    found: set[int] = set()
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = (task / "children").read_text().split()
+            except OSError:
+                continue
+            for k in map(int, kids):
+                if k not in found:
+                    found.add(k)
+                    todo.append(k)
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+def test_workers_die_with_a_killed_parent(base, tmp_path):
+    """kill -9 of the batch's process: its workers (and the forkserver) are gone within
+    5 s (before: 8 of 11 trials left them alive, one for 13 minutes holding 450 MB)."""
+    _, good, _ = base
+    logs = _logs(tmp_path, good, 8)
+    proc = subprocess.Popen([sys.executable, "-m", "flexsense", "batch", *map(str, logs),
+                             "--plant", "table1", "--out", str(tmp_path / "out"),
+                             "--workers", "2", "--method", "kalman"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    kids: set[int] = set()
+    while time.time() < deadline and len(kids) < 3:  # the forkserver and two workers
+        time.sleep(0.2)
+        kids = _descendants(proc.pid)
+    assert len(kids) >= 3, kids
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    time.sleep(5.0)
+    assert not [k for k in kids if _alive(k)]
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+def test_a_killed_worker_costs_no_job(base, tmp_path):
+    """kill -9 of one local worker: before, every queued job failed (WorkerDied); now the
+    pool is rebuilt and the jobs it held run again once."""
+    _, good, _ = base
+    logs = _logs(tmp_path, good, 6)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "flexsense", "batch", *map(str, logs),
+                             "--plant", "table1", "--out", str(out), "--workers", "2",
+                             "--method", "kalman"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    workers: list[int] = []
+    while time.time() < deadline and not workers:
+        time.sleep(0.1)
+        server = [k for k in _descendants(proc.pid) if _descendants(k)]
+        workers = sorted(_descendants(server[0])) if server else []
+    assert workers
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    summary = (out / "summary.csv").read_text()
+    assert summary.count(",ok,") == 6, summary
+
+
+def test_dask_scheduler_addresses_are_checked_up_front(cli, base, tmp_path):
+    """A bad scheme cost 60 s and a Client.__del__ traceback; a refused connection 32 s."""
+    pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
+    _, good, _ = base
+    t0 = time.perf_counter()
+    r = cli("batch", good, "--plant", "table1", "--out", tmp_path / "o",
+            "--scheduler", "ftp://host:1")
+    _one_line(r, 3, "expected HOST:PORT or tcp|tls")
+    assert time.perf_counter() - t0 < 5
+    t0 = time.perf_counter()
+    r = cli("batch", good, "--plant", "table1", "--out", tmp_path / "o",
+            "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "1")
+    _one_line(r, 3, "cannot connect within 1 s")
+    assert time.perf_counter() - t0 < 10
+    assert not (tmp_path / "o").exists()
+
+
+def test_dask_workers_in_another_folder_get_absolute_paths(cli, base, tmp_path, monkeypatch):
+    """The README promises identical output either way; relative log paths were sent to
+    the workers unchanged, and a worker started in another folder failed every job."""
+    distributed = pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
+    _, good, _ = base
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    here = tmp_path / "here"
+    here.mkdir()
+    (here / "run.csv").write_bytes(good.read_bytes())
+    monkeypatch.chdir(elsewhere)  # the workers start here
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        monkeypatch.chdir(here)
+        r = cli("batch", "run.csv", "--plant", "table1", "--out", "out", "--method",
+                "smoother", "--torque-intensity", "default", "--scheduler",
+                cluster.scheduler_address)
+    assert r.code == 0, r.err
+    assert (here / "out" / "run.estimate.csv").exists()
