@@ -5,8 +5,8 @@ from the built-in exception a Python user would expect, so ``except ValueError``
 working (the same pattern as python-control's exceptions).
 
 The command line maps them to exit codes (see ``DESIGN.md``): ``DataError``,
-``ConfigError`` and ``DesignError`` exit 3, ``IdentificationError`` and
-``NumericalError`` exit 4.
+``ConfigError`` and ``DesignError`` exit 3, ``UsageError`` (options of a command that do
+not go together) exits 2, ``IdentificationError`` and ``NumericalError`` exit 4.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ __all__ = [
     "FlexsenseError",
     "DataError",
     "ConfigError",
+    "UsageError",
     "DesignError",
     "ObserverDesignError",
     "IdentificationError",
@@ -32,6 +33,10 @@ class DataError(FlexsenseError, ValueError):
 
 class ConfigError(FlexsenseError, ValueError):
     """A parameter, a plant file or an option is invalid."""
+
+
+class UsageError(ConfigError):
+    """A command's options that do not go together (a usage error: exit 2)."""
 
 
 class DesignError(FlexsenseError, ValueError):

@@ -242,8 +242,8 @@ def test_unreachable_scheduler_is_a_config_error(logs, tmp_path, cli):
 
 
 def test_usage_errors(logs, tmp_path, cli):
-    assert cli("batch", "--out", tmp_path / "o").code == 3
-    assert cli("batch", logs / "run01.csv", "--out", tmp_path / "o").code == 3  # no plant
+    assert cli("batch", "--out", tmp_path / "o").code == 2  # no jobs: options missing
+    assert cli("batch", logs / "run01.csv", "--out", tmp_path / "o").code == 2  # no plant
     r = cli("batch", str(logs / "nomatch*.csv"), "--plant", "table1", "--out", tmp_path / "o")
     assert r.code == 3 and "no file matches" in r.err
     assert cli("batch", logs / "run01.csv", "--plant", "table1", "--out", tmp_path / "o",

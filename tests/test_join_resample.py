@@ -152,7 +152,7 @@ def test_batch_jobs_join_and_resample_like_the_commands(tmp_path, cli):
 def test_batch_refuses_one_join_for_a_list_of_logs(tmp_path, cli):
     enc, drive, _ = _two_files(tmp_path)
     r = cli("batch", enc, "--plant", "table1", "--join", drive, "--out", tmp_path / "o")
-    assert r.code == 3 and "jobs file" in r.err and not (tmp_path / "o").exists()
+    assert r.code == 2 and "jobs file" in r.err and not (tmp_path / "o").exists()
 
 
 def _split(res, folder, tag, rng_seed=2):

@@ -145,7 +145,9 @@ def test_bad_free_lists_are_refused(cli, tmp_path, real_log):
     )
     for extra, message in cases:
         r = cli("identify", "chain", "--plant", plant, path, *extra, "--out", tmp_path / "o.toml")
-        assert r.code == 3 and message in r.err, (extra, r.err)
+        # the option's own form is a usage error (2); a name the plant lacks, the plant's (3)
+        assert r.code == (3 if "the chain has" in message else 2) and message in r.err, \
+            (extra, r.err)
         assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()
 
 

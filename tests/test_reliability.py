@@ -212,11 +212,13 @@ def test_a_toml_file_too_large_is_refused(cli, tmp_path, monkeypatch):
     (("estimate", "--torque-intensity", "0"), 2, "--torque-intensity"),
     (("estimate", "--torque-intensity", "inf"), 2, "--torque-intensity"),
     (("estimate", "--torque-model", "bogus"), 2, "harmonic:FREQ_RAD_S or auto"),
-    (("estimate", "--torque-model", "auto", "--torque-intensity", "5"), 3,
+    (("estimate", "--torque-model", "auto", "--torque-intensity", "5"), 2,
      "with torque_model 'auto' give 'auto' or 'default'"),
     (("estimate", "--delay", "5"), 2, "expected seconds within +-1 s"),
     (("estimate", "--delay", "soon"), 2, "expected seconds or 'auto'"),
-    (("identify-chain", "--delay", "auto"), 3, "delay: 'auto' is the actuator's"),
+    (("identify-chain", "--delay", "auto"), 2, "delay: 'auto' is the actuator's"),
+    (("simulate", "--speed", "3"), 2, "--speed needs --loop position"),
+    (("identify-chain", "--per-spring"), 2, "--per-spring needs --method model"),
 ])
 def test_bad_option_values(cli, base, tmp_path, argv, code, want):
     _, log, _ = base

@@ -8,7 +8,7 @@ import signal
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, UsageError
 from ..pipeline import STEP_OPTIONS, STEPS, jobs_from_logs, read_jobs, run_batch, summary_doc
 from ..pipeline.batch import CONNECT_TIMEOUT
 from .common import ProgressBar, add_log_options, emit_json, positive_float, say
@@ -93,22 +93,22 @@ def _expand(patterns: list[str]) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     if args.jobs and args.logs:
-        raise ConfigError("give either --jobs JOBS.toml or a list of logs, not both")
+        raise UsageError("give either --jobs JOBS.toml or a list of logs, not both")
     if args.join is not None:
-        raise ConfigError("--join: each log has its own second file; give join = "
+        raise UsageError("--join: each log has its own second file; give join = "
                           "\"OTHER[:OFFSET_S]\" in the job's table of a jobs file")
     if args.scheduler and args.workers is not None:
-        raise ConfigError("--workers applies to local workers; with --scheduler the cluster "
+        raise UsageError("--workers applies to local workers; with --scheduler the cluster "
                           "decides")
     settings = _settings(args)
     if args.jobs:
         jobs = read_jobs(args.jobs, defaults=settings)
     elif args.logs:
         if not args.plant:
-            raise ConfigError("--plant: required with a list of logs")
+            raise UsageError("--plant: required with a list of logs")
         jobs = jobs_from_logs(_expand(args.logs), settings)
     else:
-        raise ConfigError("no jobs: give --jobs JOBS.toml or one or more logs")
+        raise UsageError("no jobs: give --jobs JOBS.toml or one or more logs")
     caught: list[int] = []
 
     # stop at the next poll; never in the middle of a write

@@ -11,7 +11,7 @@ from contextlib import contextmanager
 from types import ModuleType
 from typing import Any
 
-from ..errors import DataError, FlexsenseError
+from ..errors import ConfigError, DataError, FlexsenseError, UsageError
 from ..io.atomic import check_destination
 from ..io.log import Log, read_log
 from ..io.merge import JoinSpec, ResampleSpec
@@ -201,6 +201,28 @@ def seed_option(text: str) -> int:
     if not 0 <= value < 2**63:
         raise argparse.ArgumentTypeError(f"expected an integer in [0, 2^63), found {text!r}")
     return value
+
+
+@contextmanager
+def as_usage() -> Iterator[None]:
+    """The options record built from the command line: what it refuses is a usage error
+    (exit 2), as argparse's own are (a jobs file's refusals stay exit 3).
+
+    Yields
+    ------
+    None
+
+    Raises
+    ------
+    UsageError
+        In place of the record's ConfigError, with its message.
+    """
+    try:
+        yield
+    except UsageError:
+        raise
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def check_outputs(args: argparse.Namespace, *inputs: str | None) -> None:

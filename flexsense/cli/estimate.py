@@ -20,6 +20,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     argparse_type,
+    as_usage,
     check_outputs,
     delay_option,
     emit_json,
@@ -126,6 +127,11 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
 
 
 def estimate_options(args: argparse.Namespace) -> EstimateOptions:
+    with as_usage():
+        return _estimate_options(args)
+
+
+def _estimate_options(args: argparse.Namespace) -> EstimateOptions:
     return EstimateOptions(method=args.method, causal=args.causal, ext_mass=args.ext_mass,
                            torque_model=args.torque_model, torque_intensity=args.torque_intensity,
                            delay=args.delay,

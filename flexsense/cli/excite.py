@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, UsageError
 from ..excitation import (
     broadband_excitation,
     flexible_content,
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--i-max: must be > 0 A, found {args.i_max!r}")
     peak = min(args.amplitude, i_max)
     if args.method is not None and args.kind != "rigid":
-        raise ConfigError("--method applies to --kind rigid only")
+        raise UsageError("--method applies to --kind rigid only")
     if args.kind == "actuator":
         x, design = optimal_excitation(plant, "actuator", args.duration, args.fs, peak,
                                        velocity_limit=args.speed_limit,

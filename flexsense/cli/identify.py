@@ -6,7 +6,7 @@ import argparse
 from contextlib import ExitStack
 from types import ModuleType
 
-from ..errors import ConfigError
+from ..errors import UsageError
 from ..ident import DEFAULT_FREE, FREE_PARAMETERS, IdentificationResult, parse_free
 from ..ident.model import MAX_ITERATIONS
 from ..io import LogSource, load_plant, windowed, write_plant
@@ -17,6 +17,7 @@ from .common import (
     add_log_options,
     add_plot_option,
     add_window_option,
+    as_usage,
     check_outputs,
     delay_option,
     describe_preparation,
@@ -139,11 +140,12 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots: Modul
 def run_actuator(args: argparse.Namespace) -> int:
     check_outputs(args, *args.log, args.second)
     if (args.second is None) != (args.added_inertia is None):
-        raise ConfigError("--second and --added-inertia go together")
-    options = IdentifyOptions("actuator", method=args.method, coulomb=not args.no_coulomb,
-                              offset=not args.no_offset, friction=args.friction,
-                              bandwidth=args.bandwidth, current_timing=args.current_timing,
-                              delay=args.delay)
+        raise UsageError("--second and --added-inertia go together")
+    with as_usage():
+        options = IdentifyOptions("actuator", method=args.method, coulomb=not args.no_coulomb,
+                                  offset=not args.no_offset, friction=args.friction,
+                                  bandwidth=args.bandwidth, current_timing=args.current_timing,
+                                  delay=args.delay)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
     with ExitStack() as files:  # long logs are read in chunks (spooled, removed at the end)
@@ -161,18 +163,20 @@ def run_actuator(args: argparse.Namespace) -> int:
 def run_chain(args: argparse.Namespace) -> int:
     check_outputs(args, args.log)
     if args.per_spring and args.method != "model":
-        raise ConfigError("--per-spring needs --method model")
-    free = parse_free(args.free)
+        raise UsageError("--per-spring needs --method model")
+    with as_usage():
+        free = parse_free(args.free)
     if free != DEFAULT_FREE and args.method != "model":
-        raise ConfigError("--free needs --method model")
+        raise UsageError("--free needs --method model")
     if args.outputs is not None and args.method != "model":
-        raise ConfigError("--outputs needs --method model")
+        raise UsageError("--outputs needs --method model")
     outputs = None if args.outputs is None else tuple(
         s.strip() for s in args.outputs.split(",") if s.strip())
-    options = IdentifyOptions("chain", method=args.method, per_spring=args.per_spring, free=free,
-                              outputs=outputs,
-                              bandwidth=args.bandwidth, current_timing=args.current_timing,
-                              delay=args.delay)
+    with as_usage():
+        options = IdentifyOptions("chain", method=args.method, per_spring=args.per_spring, free=free,
+                                  outputs=outputs,
+                                  bandwidth=args.bandwidth, current_timing=args.current_timing,
+                                  delay=args.delay)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
     log = windowed(read_log_of(args, args.log), args.window)

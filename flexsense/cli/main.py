@@ -27,6 +27,7 @@ from ..errors import (
     FlexsenseError,
     IdentificationError,
     NumericalError,
+    UsageError,
 )
 from ..version import __version__
 
@@ -83,6 +84,8 @@ def exit_code(exc: FlexsenseError) -> int:
     """The DESIGN.md exit code of a toolkit error."""
     if isinstance(exc, (IdentificationError, NumericalError)):
         return EXIT_IDENT
+    if isinstance(exc, UsageError):
+        return EXIT_USAGE
     if isinstance(exc, (DataError, ConfigError, DesignError)):
         return EXIT_DATA
     return EXIT_INTERNAL

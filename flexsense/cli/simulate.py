@@ -10,7 +10,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, UsageError
 from ..excitation import chirp, multisine, prbs
 from ..io import load_plant, log_from_simulation, read_signal, write_log
 from ..io.sensors import sensor_targets
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
     if args.signal in SIGNALS:
         if args.duration is None or args.fs is None:
-            raise ConfigError(f"--signal {args.signal}: --duration and --fs are required")
+            raise UsageError(f"--signal {args.signal}: --duration and --fs are required")
         current = SIGNALS[args.signal](args.duration, args.fs, args.amplitude, args.band)
         fs = args.fs
     else:
@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
                 "drop --fs or resample the signal"
             )
         if args.duration is not None:
-            raise ConfigError(f"--duration: the length comes from {args.signal}; drop --duration")
+            raise UsageError(f"--duration: the length comes from {args.signal}; drop --duration")
     for option, profiles in (("--ext-torque", args.ext_torque), ("--load-torque", args.load_torque)):
         for prof in profiles:
             if prof.mass > plant.n_masses:
@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
                 )
     sensor_targets(args.sensors, plant.n_masses, "--sensors")  # before the work is done
     if args.speed and args.loop != "position":
-        raise ConfigError("--speed needs --loop position")
+        raise UsageError("--speed needs --loop position")
     loop = PositionLoop.for_plant(plant, velocity_bias=args.speed) if args.loop == "position" else None
     meas = Measurement.exact() if args.noise == "none" else Measurement()
     result = simulate(plant, current, fs, external=tuple(args.ext_torque + args.load_torque),
