@@ -536,3 +536,141 @@ def test_dask_workers_in_another_folder_get_absolute_paths(cli, base, tmp_path, 
                 cluster.scheduler_address)
     assert r.code == 0, r.err
     assert (here / "out" / "run.estimate.csv").exists()
+
+
+def test_a_dask_cluster_without_workers_fails_its_jobs(cli, base, tmp_path, monkeypatch):
+    """Every worker gone: the jobs waited for ever (SIGTERM aside); now they fail after
+    NO_WORKERS seconds (30; 3 here) with a line saying why."""
+    distributed = pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
+    _, good, _ = base
+    monkeypatch.setattr(batch_module, "NO_WORKERS", 3.0)
+    with distributed.LocalCluster(n_workers=0, processes=False,
+                                  dashboard_address=None) as cluster:
+        t0 = time.perf_counter()
+        r = cli("batch", good, "--plant", "table1", "--out", tmp_path / "o", "--scheduler",
+                cluster.scheduler_address)
+        assert time.perf_counter() - t0 < 20
+    assert r.code == 5, r.err
+    assert "NoWorkers" in (tmp_path / "o" / "summary.csv").read_text()
+
+
+def test_a_chain_too_long_is_refused_at_once(cli, tmp_path):
+    """A 3,000-mass chain hung the commands (setting the model up grows as n^4)."""
+    path = tmp_path / "long.toml"
+    path.write_text("[actuator]\ninertia = 2e-5\ntorque_constant = 0.1\n[chain]\n"
+                    f"inertias = [{', '.join(['1e-5'] * 3000)}]\nstiffness = 1.0\n"
+                    "damping = 0.001\n")
+    t0 = time.perf_counter()
+    _one_line(cli("validate", path), 3, "3000 masses, expected at most 100")
+    assert time.perf_counter() - t0 < 5
+
+
+def test_cr_only_line_ends_are_read(cli, base, tmp_path):
+    """Old Mac line ends: read as rows (they were said to end mid-row)."""
+    _, _, log = base
+    rows = [f"{float(t)!r},{float(i)!r},{float(p)!r}"
+            for t, i, p in zip(log.time, log.current, log.position)]
+    path = tmp_path / "cr.csv"
+    path.write_bytes(("time,current,position\r" + "\r".join(rows) + "\r").encode())
+    r = cli("validate", path)
+    assert r.code == 0 and f"samples     {log.n_samples}" in r.out, r.err
+
+
+def test_implausible_units_warn(cli, tmp_path):
+    """A position in degrees or a time in ms gave J 0.0175x or 1e6x the nominal value and a
+    plant file without a word; an estimate with a plant 10x off exited 0 silently."""
+    plant = preset("table1-actuator")
+    run = simulate(plant, multisine(10.0, 1000.0, 0.5, (2.0, 200.0)), 1000.0, seed=0)
+    log = log_from_simulation(run)
+    for name, cols, want in (
+            ("deg", (log.time, log.current, np.degrees(log.position)),
+             "nominal_distance: inertia 3.6"),
+            ("ms", (1000 * log.time, log.current, log.position),
+             "sampling_rate: the log is sampled at 1 Hz")):
+        path = _csv(tmp_path / f"{name}.csv", "time,current,position", np.column_stack(cols))
+        r = cli("identify", "actuator", "--plant", "table1-actuator", path, "--method", "lsq")
+        assert r.code == 0 and f"warning: {want}" in r.err, r.err
+    right = tmp_path / "right.csv"
+    write_log(right, log)
+    r = cli("identify", "actuator", "--plant", "table1-actuator", right, "--method", "lsq")
+    assert "nominal_distance" not in r.err and "sampling_rate" not in r.err
+
+
+def test_an_estimate_with_a_plant_that_does_not_fit_warns(cli, tmp_path):
+    """plant_agreement: measured 4.8 % with the right plant on this log, a warning (above
+    8 %) with J 10x."""
+    import json
+
+    run = simulate(TABLE1, multisine(20.0, 1000.0, 0.1, (1.0, 30.0)), 1000.0, seed=3,
+                   loop=__import__("flexsense").PositionLoop.for_plant(TABLE1,
+                                                                      velocity_bias=5.0))
+    path = tmp_path / "log.csv"
+    write_log(path, log_from_simulation(run))
+    r = cli("estimate", "--plant", "table1", path, "--method", "smoother", "--json", "--out",
+            tmp_path / "e.csv")
+    assert r.code == 0 and json.loads(r.out)["plant_agreement"] < 0.06  # measured 0.048
+    assert "plant_agreement" not in r.err
+    heavy = tmp_path / "heavy.toml"
+    heavy.write_text("[actuator]\ninertia = 2.09e-4\ntorque_constant = 0.1\n"
+                     "viscous_friction = 5e-5\ncoulomb_friction = 0.002\n[chain]\n"
+                     "inertias = [1.3e-5, 1.3e-5, 1.3e-5]\nstiffness = 1.2\ndamping = 0.004\n")
+    r = cli("estimate", "--plant", heavy, path, "--method", "smoother", "--out",
+            tmp_path / "e2.csv")
+    assert r.code == 0 and "warning: plant_agreement: the plant's frequency response is" in r.err
+
+
+def test_sigterm_ends_a_command_within_a_second_and_leaves_nothing(tmp_path):
+    """SIGTERM during the output-error chain fit: exit 143 within a second, nothing
+    written (the fit's plant file is not there, nor any temporary file)."""
+    run = simulate(TABLE1, multisine(60.0, 1000.0, 0.1, (1.0, 300.0)), 1000.0, seed=3,
+                   loop=__import__("flexsense").PositionLoop.for_plant(TABLE1,
+                                                                      velocity_bias=5.0))
+    log = tmp_path / "log.csv"
+    write_log(log, log_from_simulation(run))
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "flexsense", "identify", "chain", "--plant",
+                             "table1", str(log), "--method", "model", "--out",
+                             str(out / "p.toml")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(5.0)  # imported, reading or fitting
+    assert proc.poll() is None, "the fit ended before the signal: lengthen the log"
+    t0 = time.perf_counter()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert time.perf_counter() - t0 < 1.5
+    assert proc.returncode == 143 and "terminated" in err, err
+    assert list(out.iterdir()) == []
+
+
+@pytest.fixture
+def tiny_filesystem(tmp_path):
+    """A 200 KB tmpfs (root only; skipped where it cannot be mounted)."""
+    if not ROOT or not Path("/proc/mounts").exists():
+        pytest.skip("mounting a 200 KB tmpfs needs root on Linux")
+    where = tmp_path / "tiny"
+    where.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(where)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({done.stderr.strip()})")
+    try:
+        yield where
+    finally:
+        subprocess.run(["umount", str(where)], capture_output=True)
+
+
+def test_a_really_full_file_system(cli, base, tiny_filesystem):
+    """ENOSPC for real: a 200 KB tmpfs takes neither a 3 s estimate (≈ 450 KB) nor a
+    batch's outputs; one line, exit 3 (the batch: 5, each job failed on its write, or 3
+    when the summary itself cannot be written), no partial file left."""
+    _, good, _ = base
+    r = cli("estimate", "--plant", "table1", good, "--method", "smoother",
+            "--torque-intensity", "default", "--out", tiny_filesystem / "e.csv")
+    _one_line(r, 3, "e.csv: cannot be written (")
+    assert "No space left on device" in r.err
+    assert list(tiny_filesystem.iterdir()) == []
+    r = cli("batch", good, "--plant", "table1", "--out", tiny_filesystem / "out",
+            "--torque-intensity", "default", "--workers", "1")
+    assert r.code in (3, 5) and "Traceback" not in r.err, r.err
+    assert not list((tiny_filesystem / "out").glob(".*.part"))

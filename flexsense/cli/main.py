@@ -14,7 +14,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
+import threading
 import traceback
 import warnings
 from collections.abc import Sequence
@@ -91,10 +93,31 @@ def exit_code(exc: FlexsenseError) -> int:
     return EXIT_INTERNAL
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised where the command is (so that its ``finally`` clauses run)."""
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     words = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(_command_of(words)).parse_args(words)
+    # SIGTERM ends a command as Ctrl-C does: its temporary files are removed on the way
+    # out (the batch command installs its own handlers, which stop at the next poll)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    try:
+        return _run(args)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command, its errors as one line and an exit code."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # results are checked instead
@@ -120,6 +143,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"flexsense {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print(f"flexsense {args.command}: terminated", file=sys.stderr)
+        return 143
     except Exception as exc:  # a bug: say so, with the traceback for the report
         traceback.print_exc()
         print(f"flexsense {args.command}: internal error: {type(exc).__name__}: {exc} "

@@ -29,6 +29,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 import multiprocessing
 import os
 import signal
@@ -276,6 +277,8 @@ class _DaskBackend:
             raise ConfigError(f"--scheduler {address}: cannot connect within {timeout:g} s "
                               f"({exc})") from None
         self._futures: list[Any] = []
+        self._asked: float = -math.inf
+        self._since: float | None = None
         self.name = f"dask ({address})"
 
     def submit_all(self, jobs: list[Job]) -> list[Any]:
@@ -284,6 +287,19 @@ class _DaskBackend:
         self._futures = [self._client.submit(run_job, _absolute(job), pure=False)
                          for job in jobs]
         return self._futures
+
+    def workerless(self) -> float:
+        """Seconds the cluster has had no worker (0 while it has one), asked of the
+        scheduler at most every 2 s."""
+        now = time.monotonic()
+        if now - self._asked >= 2.0:
+            self._asked = now
+            try:
+                alive = bool(self._client.scheduler_info().get("workers"))
+            except (OSError, TimeoutError):
+                alive = False
+            self._since = None if alive else (self._since or now)
+        return 0.0 if self._since is None else now - self._since
 
     def cancel(self) -> None:
         """Cancel what was submitted and has not finished."""
@@ -294,8 +310,10 @@ class _DaskBackend:
         self._client.close()
 
 
-#: Seconds to wait for a Dask scheduler, and the address schemes Dask takes.
+#: Seconds to wait for a Dask scheduler, the address schemes Dask takes, and the seconds
+#: without a worker after which the jobs still waiting fail.
 CONNECT_TIMEOUT = 10.0
+NO_WORKERS = 30.0
 DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
 
 
@@ -516,6 +534,12 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
                                error_class=outcome.error_class, message=outcome.message)
                 if (pending or again) and stop():
                     interrupted = True
+                    break
+                if remote is not None and pending and remote.workerless() > NO_WORKERS:
+                    for job, _ in pending.values():  # they would wait for ever
+                        settle(job, "failed", error_class="NoWorkers",
+                               message=f"the Dask cluster has had no worker for "
+                                       f"{NO_WORKERS:g} s; start workers and run again")
                     break
                 if not done:
                     time.sleep(poll)

@@ -349,6 +349,11 @@ def _per_spring(name: str, value: object, n: int, rule: Callable[[str, str, obje
     return (rule("chain", name, value),) * n
 
 
+#: The longest chain taken [masses]: 100 masses set up in 0.4 s, 300 in 36 s, and a
+#: 3,000-mass chain hung the commands.
+MAX_MASSES = 100
+
+
 @dataclass(frozen=True, init=False)
 class Chain:
     """A chain of n lumped masses joined by springs and dampers.
@@ -410,6 +415,10 @@ class Chain:
             raise ConfigError(
                 f"chain.inertias: expected a non-empty list of inertias, found {inertias!r}"
             )
+        if len(inertias) > MAX_MASSES:
+            raise ConfigError(f"chain.inertias: {len(inertias)} masses, expected at most "
+                              f"{MAX_MASSES} (setting the model up grows as n^4: 100 masses "
+                              f"take 0.4 s, 300 took 36 s); lump the chain")
         j = tuple(check_positive("chain", f"inertias[{i}]", v) for i, v in enumerate(inertias))
         n = len(j)
         object.__setattr__(self, "inertias", j)
