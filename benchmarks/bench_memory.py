@@ -43,13 +43,15 @@ def main() -> None:
         print("\n| command | rows | peak [MB] | bytes per row over the baseline | seconds |")
         print("|---|---|---|---|---|")
         for rows in (1_000_000, 5_000_000):
-            log = folder / f"log{rows}.csv"
+            log, motor = folder / f"log{rows}.csv", folder / f"motor{rows}.csv"
+            _peak("simulate", "--plant", "table1-actuator", "--signal", "multisine",
+                  "--duration", str(rows // 1000), "--fs", "1000", "--out", str(motor))
             runs = [
                 ("simulate", ("simulate", "--plant", "table1", "--signal", "multisine",
                               "--duration", str(rows // 1000), "--fs", "1000",
                               "--ext-torque", "3:sine:0.05:2", "--out", str(log))),
                 ("identify actuator", ("identify", "actuator", "--plant", "table1-actuator",
-                                       str(log), "--method", "lsq")),
+                                       str(motor), "--method", "lsq")),
                 ("estimate --method smoother", ("estimate", "--plant", "table1", str(log),
                                                 "--method", "smoother", "--out",
                                                 str(folder / "est.csv"))),
@@ -59,6 +61,7 @@ def main() -> None:
                 print(f"| {name} | {rows:,} | {peak / 1e6:.0f} | "
                       f"{(peak - baseline) / rows:.0f} | {seconds:.1f} |")
             log.unlink()
+            motor.unlink()
 
 
 if __name__ == "__main__":
