@@ -39,6 +39,19 @@ def logs():
     return log, dataclasses.replace(log, current=late)
 
 
+@pytest.fixture(scope="module")
+def actuator_logs():
+    """The Table I actuator in its position loop, 10 s of multisine, and the same log with
+    its current column 2 ms (2 samples) late."""
+    plant = preset("table1-actuator")
+    run = simulate(plant, multisine(10.0, 1000.0, 0.5, (2.0, 200.0)), 1000.0, seed=0,
+                   loop=PositionLoop.for_plant(plant))
+    log = log_from_simulation(run)
+    late = dataclasses.replace(log, current=np.concatenate([np.full(2, log.current[0]),
+                                                            log.current[:-2]]))
+    return log, late
+
+
 @pytest.mark.parametrize("method", ["smoother", "kalman"])
 def test_auto_finds_the_delay_and_undoes_it(logs, method):
     """Measured: 2.000 ms found (goal within 0.25 ms), NRMSE 0.0010 / 0.0101 (smoother /
@@ -74,16 +87,12 @@ def test_bad_delays_are_refused(logs, cli, tmp_path):
     assert r.code == 0 and "delay" in json.loads(r.out)
 
 
-def test_the_identifications_undo_a_given_delay(cli, tmp_path):
+def test_the_identifications_undo_a_given_delay(actuator_logs, cli, tmp_path):
     """The actuator from a closed-loop log whose current column is 2 ms late: B_m +53.5 %
     and F_c +28.4 % (J −3.3 %) without a word; with --delay 0.002 the clean log's values to
     1e-9 (J +0.05 %, B_m +0.15 %)."""
     plant = preset("table1-actuator")
-    run = simulate(plant, multisine(10.0, 1000.0, 0.5, (2.0, 200.0)), 1000.0, seed=0,
-                   loop=PositionLoop.for_plant(plant))
-    log = log_from_simulation(run)
-    late = dataclasses.replace(log, current=np.concatenate([np.full(2, log.current[0]),
-                                                            log.current[:-2]]))
+    log, late = actuator_logs
     clean = identify_log(plant, log, IdentifyOptions("actuator")).parameters
     wrong = identify_log(plant, late, IdentifyOptions("actuator")).parameters
     assert wrong["viscous_friction"] / clean["viscous_friction"] > 1.4
@@ -97,18 +106,14 @@ def test_the_identifications_undo_a_given_delay(cli, tmp_path):
         assert got[name] == pytest.approx(clean[name], rel=1e-9)
 
 
-def test_the_actuator_finds_a_delay_and_every_fit_checks_for_one(cli, tmp_path):
+def test_the_actuator_finds_a_delay_and_every_fit_checks_for_one(actuator_logs, cli, tmp_path):
     """The regression's residual against the current's shift (flexsense.ident.input_delay):
     measured 2.0016 ms found on a log whose current is 2 ms (2 samples) late (goal 0.25 ms),
     J, B_m, F_c then within 0.02 % of the clean log's; 0.0013 ms on the clean log. Without
     --delay the late log's fit warns (its residual 152× smaller 2 ms on); the clean one
     does not; the chain refuses 'auto'."""
     plant = preset("table1-actuator")
-    run = simulate(plant, multisine(10.0, 1000.0, 0.5, (2.0, 200.0)), 1000.0, seed=0,
-                   loop=PositionLoop.for_plant(plant))
-    log = log_from_simulation(run)
-    late = dataclasses.replace(log, current=np.concatenate([np.full(2, log.current[0]),
-                                                            log.current[:-2]]))
+    log, late = actuator_logs
     clean = identify_log(plant, log, IdentifyOptions("actuator"))
     found = identify_log(plant, late, IdentifyOptions("actuator", delay="auto"))
     assert found.details["delay"] == pytest.approx(0.002, abs=2.5e-4)

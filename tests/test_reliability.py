@@ -218,6 +218,8 @@ def test_a_toml_file_too_large_is_refused(cli, tmp_path, monkeypatch):
     (("estimate", "--delay", "soon"), 2, "expected seconds or 'auto'"),
     (("identify-chain", "--delay", "auto"), 2, "delay: 'auto' is the actuator's"),
     (("simulate", "--speed", "3"), 2, "--speed needs --loop position"),
+    (("simulate", "--fs", "1e10"), 3, "samples need about 1.2e+03 GB, this machine has"),
+    (("simulate", "--duration", "1e7"), 3, "samples need about"),
     (("identify-chain", "--per-spring"), 2, "--per-spring needs --method model"),
 ])
 def test_bad_option_values(cli, base, tmp_path, argv, code, want):

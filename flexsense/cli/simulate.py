@@ -15,6 +15,7 @@ from ..excitation import chirp, multisine, prbs
 from ..io import load_plant, log_from_simulation, read_signal, write_log
 from ..io.sensors import sensor_targets
 from ..plant import Measurement, PositionLoop, TorqueProfile, simulate
+from ..plant.simulate import check_simulation_size
 from .common import check_outputs, emit_json, positive_float, say, seed_option
 
 SIGNALS = {"multisine": multisine, "chirp": chirp, "prbs": prbs}
@@ -97,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
     if args.signal in SIGNALS:
         if args.duration is None or args.fs is None:
             raise UsageError(f"--signal {args.signal}: --duration and --fs are required")
+        check_simulation_size(plant, args.duration * args.fs)  # before the signal is built
         current = SIGNALS[args.signal](args.duration, args.fs, args.amplitude, args.band)
         fs = args.fs
     else:

@@ -1,13 +1,17 @@
 """What the Kalman filter and the smoother read off the log before they run (issue 16):
-the encoder's quantum, the input's delay and the torque model's intensity, each reported
-with where it came from.
+the encoder's quantum, the input's delay, the torque model's kind and intensity and the
+current noise, each reported with where it came from.
 
 The quantum is the option's, else the log's own (:mod:`flexsense.dsp.quantum`), else its
 top octave's noise floor, else 2π/16384 rad (the last two with a warning). The delay
-(``--delay auto``) and the intensity (``--torque-intensity auto``) maximise the
+(``--delay auto``), the kind (``--torque-model auto``), the intensity (``--torque-intensity
+auto``, the default) and the current noise (``--current-noise auto``) maximise the
 innovations' likelihood of the steady-state filter (:mod:`flexsense.observers.tuning`) on
-the log's first rows; the delay first, with the design as given, then the intensity with
-the delay undone. A log too short to tune on keeps the default intensity, with a warning.
+the log's first rows, in that order: the delay with the design as given, then each kind
+at its intensity with the delay undone, then the noise at the kind chosen (and the
+intensity again at an adopted noise). An intensity or a noise is adopted only where it is
+:data:`flexsense.observers.tuning.MIN_GAIN` per sample more likely than its default. A log
+too short to tune on keeps the defaults, with a warning.
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ over 10⁵ samples per second.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -35,6 +36,7 @@ __all__ = [
     "TorqueProfile",
     "SimulationResult",
     "simulate",
+    "check_simulation_size",
 ]
 
 _BLOCK = 8192
@@ -323,6 +325,42 @@ def _speed_ramp(t: np.ndarray, speed: float, ramp: float) -> tuple[np.ndarray, n
     return theta, omega
 
 
+def _physical_memory() -> float | None:
+    """This machine's memory [bytes], where the system says it."""
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def check_simulation_size(plant: Plant, n_samples: float) -> None:
+    """Refuse a simulation whose arrays would not fit in this machine's memory, before any
+    is allocated (``simulate --fs 1e9`` ran into a MemoryError after allocating gigabytes).
+
+    The simulator holds about ``8 (4 n_dof + 14)`` bytes per sample (states, inputs and
+    the log's columns; measured 236 bytes per row for Table I, 4 degrees of freedom:
+    ``python benchmarks/bench_memory.py``); more than 80 % of the machine's memory is
+    refused.
+
+    Parameters
+    ----------
+    plant : Plant
+    n_samples : float
+        Samples asked for (duration × rate).
+
+    Raises
+    ------
+    ConfigError
+        With the samples, the memory they need and the machine's.
+    """
+    need = float(n_samples) * 8.0 * (4 * plant.n_dof + 14)
+    have = _physical_memory()
+    if have is not None and need > 0.8 * have:
+        raise ConfigError(f"simulation: {n_samples:.4g} samples need about {need / 1e9:.3g} GB, "
+                          f"this machine has {have / 1e9:.3g} GB; shorten the duration or "
+                          f"lower the rate")
+
+
 def simulate(
     plant: Plant,
     current: np.ndarray,
@@ -389,6 +427,7 @@ def simulate(
     if not np.all(np.isfinite(i_ff)):
         raise DataError("current: contains NaN or inf")
     n_samples = i_ff.size
+    check_simulation_size(plant, n_samples)
     dt = 1.0 / fs
     t = np.arange(n_samples) * dt
     n = plant.n_masses
