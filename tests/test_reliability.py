@@ -676,3 +676,32 @@ def test_a_really_full_file_system(cli, base, tiny_filesystem):
             "--torque-intensity", "default", "--workers", "1")
     assert r.code in (3, 5) and "Traceback" not in r.err, r.err
     assert not list((tiny_filesystem / "out").glob(".*.part"))
+
+
+def test_a_killed_dask_worker_costs_no_job(cli, tmp_path):
+    """kill -9 of a Dask worker mid-run: its nanny starts another and the scheduler runs
+    the lost job again; every job ends ok (a SIGTERM while waiting on Dask is the local
+    stop's poll, tested in test_batch)."""
+    distributed = pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
+    run = simulate(TABLE1, multisine(20.0, 1000.0, 0.1, (1.0, 30.0)), 1000.0, seed=1)
+    logs = []
+    for k in range(6):
+        p = tmp_path / f"run{k}.csv"
+        write_log(p, log_from_simulation(run))
+        logs.append(p)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        pids = list(client.run(os.getpid).values())
+
+        def kill_one():
+            time.sleep(1.5)
+            os.kill(pids[0], signal.SIGKILL)
+
+        killer = threading.Thread(target=kill_one)
+        killer.start()
+        r = cli("batch", *logs, "--plant", "table1", "--out", tmp_path / "o", "--method",
+                "kalman", "--scheduler", cluster.scheduler_address)
+        killer.join()
+    assert r.code == 0, r.err
+    assert (tmp_path / "o" / "summary.csv").read_text().count(",ok,") == 6
