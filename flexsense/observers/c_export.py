@@ -1,0 +1,247 @@
+"""The steady-state Kalman filter as dependency-free C99, for the drive (issue 18).
+
+:func:`export_kalman_c` writes what :class:`.SteadyStateKalman` and the estimate's causal
+friction sign compute, sample by sample, from the same design objects, so the two cannot
+drift: per sample ``k``,
+
+1. the friction sign ``s[k] = sign(D(z) θ_m[k])``, ``D`` the causal proper derivative
+   ``s (ω_f/(s+ω_f))²`` of :func:`flexsense.dsp.friction_sign` (its ``b``, ``a`` in
+   transposed direct form II, as :func:`scipy.signal.lfilter` runs it);
+2. the correction ``x[k|k] = (I − K C) x[k|k−1] + K y[k]`` — τ̂_ext is its torque state,
+   ``±2σ`` from the steady-state ``P[k|k]``, τ̂_ref its reflected-torque row;
+3. the prediction ``x[k+1|k] = A (I − K C) x[k|k−1] + A K y[k] + B u[k]`` with
+   ``u = (i_m, −F_c(s) − offset[, s])`` (:func:`.kalman._inputs`: the Coulomb torque per
+   direction, the sign again for friction to the frame).
+
+The module: ``flexsense_est.h`` / ``flexsense_est.c`` with a state struct, ``*_init``,
+``*_reset``, ``*_step(state, input, position, out)``, fixed-size arrays, no ``malloc``,
+no libm (nothing it computes needs one), ``float`` or ``double`` (``fs_real``), the
+constants with their provenance in a comment block. The Python recursion runs in modal
+coordinates and the C one densely: they agree to rounding (measured in the tests). Left
+out (said in the README): the encoder counter's wrap-around, a saturation of the estimate,
+the paper's causal observers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from ..dsp.differentiators import proper_derivative
+from ..dsp.friction import CAUSAL_ORDER
+from ..errors import ConfigError
+from ..plant import Plant, output_matrix
+from .kalman import KalmanDesign
+
+__all__ = ["export_kalman_c", "REALS", "PREFIX", "REBASE_AT"]
+
+#: How far [rad or m] the motor's state may move from the base before the base follows.
+REBASE_AT = 0.125
+#: The floating-point types the module can be written for, and its names' prefix.
+REALS = ("double", "float")
+PREFIX = "flexsense"
+
+
+def _literal(v: float, real: str) -> str:
+    text = repr(float(v))
+    if "e" not in text and "." not in text and "inf" not in text and "nan" not in text:
+        text += ".0"
+    return text + ("f" if real == "float" else "")
+
+
+def _array(name: str, values: np.ndarray, real: str) -> str:
+    flat = [_literal(v, real) for v in np.asarray(values, dtype=float).ravel()]
+    rows = [", ".join(flat[i:i + 4]) for i in range(0, len(flat), 4)]
+    body = ",\n    ".join(rows)
+    return f"static const fs_real {name}[{max(len(flat), 1)}] = {{\n    {body or '0'}\n}};\n"
+
+
+def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth: float,
+                    real: str = "double",
+                    provenance: Mapping[str, str] | Sequence[tuple[str, str]] = ()
+                    ) -> dict[str, str]:
+    """The C99 module of the causal steady-state filter (module notes).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant the design was made for (with k_t = 1 for a drive that gives its torque).
+    design : KalmanDesign
+        One motor encoder, no known loads, no transducers, one external torque.
+    dt : float
+        The sample interval the design was made for [s].
+    bandwidth : float
+        The friction sign's differentiation bandwidth [rad/s] (the estimate's: the plant's
+        ``g_ref`` by default).
+    real : {"double", "float"}, optional
+    provenance : mapping or sequence of (str, str), optional
+        Lines for the comment block (plant file hash, flexsense version, design choices).
+
+    Returns
+    -------
+    dict
+        ``flexsense_est.h`` and ``flexsense_est.c`` → their text.
+
+    Raises
+    ------
+    ConfigError
+        A design the export does not take (several encoders, loads, transducers or
+        external torques), or an unknown ``real``.
+    """
+    if real not in REALS:
+        raise ConfigError(f"real: expected one of {', '.join(REALS)}, found {real!r}")
+    if design.c.shape[0] != 1 or design.loads or len(design.torque_rows) != 1:
+        raise ConfigError("export: the C module takes the motor's encoder alone, no known "
+                          "loads or transducers and one external torque")
+    nx = design.a.shape[0]
+    act = plant.actuator
+    ground = plant.chain is not None and plant.chain.has_ground_coulomb
+    b_i, b_fric = design.b[:, 0], design.b[:, 1]     # the current, the friction torque
+    b_sign = design.b[:, 2] if ground else np.zeros(nx)
+    torque = design.torque_rows[0]
+    ref = np.zeros(nx)
+    ref[:2 * plant.n_dof] = output_matrix(plant)[2]
+    band = 2.0 * float(np.sqrt(design.p_filt[torque, torque]))
+    deriv = proper_derivative(1, bandwidth, CAUSAL_ORDER, dt)
+    nd = deriv.order
+    # the rigid motion: every position through the gears, the chain as one body. Shifting
+    # the state along it and the measurement alike changes nothing (C v = 1, A v = v), so
+    # positions are kept within ±1 rad of a base: float arithmetic never meets 500 rad
+    gears = () if plant.chain is None else plant.chain.gear_ratios
+    rigid = np.zeros(nx)
+    rigid[:plant.n_dof] = 1.0 / np.concatenate([[1.0], np.cumprod(gears)])
+    if not (np.allclose(design.a @ rigid, rigid, rtol=0, atol=1e-9)
+            and np.isclose(float(design.c[0] @ rigid), 1.0)):
+        rigid[:] = 0.0  # not invariant: no rebasing
+    # the derivative filter's state for a constant input: the same shift, exactly
+    tail = np.concatenate([np.cumsum(deriv.b[::-1])[::-1][1:], [0.0]])[:nd]
+    asym = act.coulomb_asymmetry
+    lines = "\n".join(f" *   {k}: {v}" for k, v in (provenance.items()
+                                                     if isinstance(provenance, Mapping)
+                                                     else provenance))
+    header = f"""/* flexsense_est.h: the steady-state Kalman filter of a flexible drive, exported by
+ * flexsense (dependency-free C99, no malloc, no libm). Generated: do not edit.
+ *
+{lines}
+ *
+ * Per sample: flexsense_step(&state, current, position, &out) takes the motor current
+ * [A] (the motor torque [N m] for a drive logged in torque) held over the coming sample
+ * and the encoder position [rad or m] sampled now (a double: the module keeps its state
+ * near a base position, so that fs_real arithmetic never meets a large angle), and gives
+ * tau_ext with its +-2 sigma band and tau_ref.
+ */
+#ifndef FLEXSENSE_EST_H
+#define FLEXSENSE_EST_H
+
+#ifndef FS_REAL
+#define FS_REAL {real}
+#endif
+typedef FS_REAL fs_real;
+
+#define FS_NX {nx}
+#define FS_ND {nd}
+
+typedef struct {{
+    fs_real x[FS_NX];      /* x[k|k-1], the predicted state, positions less base */
+    fs_real d[FS_ND];      /* the friction sign's derivative filter, of position - base */
+    double base;           /* the position the state is kept near [rad or m] */
+}} {PREFIX}_state;
+
+typedef struct {{
+    fs_real tau_ext;       /* the external torque estimate [N m] */
+    fs_real tau_ext_lo;    /* its -2 sigma bound */
+    fs_real tau_ext_hi;    /* its +2 sigma bound */
+    fs_real tau_ref;       /* the reflected torque at the motor [N m] */
+    fs_real friction_sign; /* sign of the motor's speed, the friction model's input */
+}} {PREFIX}_out;
+
+void {PREFIX}_init({PREFIX}_state *s);
+void {PREFIX}_reset({PREFIX}_state *s, const fs_real x0[FS_NX]);
+void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_out *out);
+
+#endif
+"""
+    predict = "".join(_array(nm, v, real) for nm, v in (
+        ("A", design.a), ("BI", b_i), ("BF", b_fric), ("BS", b_sign)))
+    correct = _array("C", design.c[0], real) + _array("K", design.gain[:, 0], real)
+    source = f"""/* flexsense_est.c: see flexsense_est.h. Generated by flexsense: do not edit. */
+#include "flexsense_est.h"
+
+/* x[k|k] = x[k|k-1] + K (y[k] - C x[k|k-1]): the innovation form, which keeps the bits
+ * that (I - K C), close to the identity, would lose in float */
+{correct}
+/* x[k+1|k] = A x[k|k] + BI i[k] + BF f[k] + BS s[k] */
+{predict}
+/* tau_ref = REF x[k|k]; tau_ext = x[k|k][TORQUE] +- BAND */
+{_array("REF", ref, real)}#define TORQUE {torque}
+static const fs_real BAND = {_literal(band, real)};
+
+/* the friction sign's derivative s (w/(s+w))^2, transposed direct form II; DS: its
+ * state's share of a constant input (the shift when the base moves) */
+{_array("DB", deriv.b, real)}{_array("DA", deriv.a, real)}{_array("DS", tail, real)}
+/* the rigid motion (positions through the gears): the state moves along it with the base */
+{_array("V", rigid, real)}#define REBASE {int(bool(rigid.any()))}
+#define REBASE_AT ((fs_real){REBASE_AT})
+/* Coulomb friction: F_c s + dF_c |s| (per direction), the offset */
+static const fs_real FC = {_literal(act.coulomb_friction, real)};
+static const fs_real DFC = {_literal(asym, real)};
+static const fs_real OFFSET = {_literal(act.offset, real)};
+
+void {PREFIX}_init({PREFIX}_state *s)
+{{
+    int i;
+    for (i = 0; i < FS_NX; ++i) s->x[i] = 0;
+    for (i = 0; i < FS_ND; ++i) s->d[i] = 0;
+    s->base = 0.0;
+}}
+
+void {PREFIX}_reset({PREFIX}_state *s, const fs_real x0[FS_NX])
+{{
+    int i;
+    {PREFIX}_init(s);
+    if (x0)
+        for (i = 0; i < FS_NX; ++i) s->x[i] = x0[i];
+}}
+
+void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_out *out)
+{{
+    fs_real xf[FS_NX], xn[FS_NX], y, e, v, sg, fr, tr;
+    int i, j;
+    if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {{  /* the base follows */
+        fs_real c = s->x[0];
+        for (i = 0; i < FS_NX; ++i) s->x[i] -= c * V[i];
+        for (i = 0; i < FS_ND; ++i) s->d[i] -= c * DS[i];
+        s->base += (double)c;
+    }}
+    y = (fs_real)(position - s->base);
+    /* 1. the friction sign from the encoder (causal) */
+    v = DB[0] * y + s->d[0];
+    for (i = 0; i < FS_ND - 1; ++i) s->d[i] = DB[i + 1] * y + s->d[i + 1] - DA[i + 1] * v;
+    s->d[FS_ND - 1] = DB[FS_ND] * y - DA[FS_ND] * v;
+    sg = (v > 0) ? (fs_real)1 : ((v < 0) ? (fs_real)-1 : (fs_real)0);
+    /* 2. the correction */
+    e = y;
+    for (j = 0; j < FS_NX; ++j) e -= C[j] * s->x[j];
+    tr = 0;
+    for (i = 0; i < FS_NX; ++i) {{
+        xf[i] = s->x[i] + K[i] * e;
+        tr += REF[i] * xf[i];
+    }}
+    out->tau_ext = xf[TORQUE];
+    out->tau_ext_lo = xf[TORQUE] - BAND;
+    out->tau_ext_hi = xf[TORQUE] + BAND;
+    out->tau_ref = tr;
+    out->friction_sign = sg;
+    /* 3. the prediction */
+    fr = -(FC * sg + DFC * (sg < 0 ? -sg : sg)) - OFFSET;
+    for (i = 0; i < FS_NX; ++i) {{
+        fs_real acc = BI[i] * input + BF[i] * fr + BS[i] * sg;
+        for (j = 0; j < FS_NX; ++j) acc += A[i * FS_NX + j] * xf[j];
+        xn[i] = acc;
+    }}
+    for (i = 0; i < FS_NX; ++i) s->x[i] = xn[i];
+}}
+"""
+    return {"flexsense_est.h": header, "flexsense_est.c": source}
+
