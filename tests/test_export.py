@@ -120,3 +120,29 @@ def test_bad_exports_write_nothing(cli, tmp_path, argv, code, want):
     assert r.code == code and want in r.err, r.err
     assert len(r.err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@needs_cc
+def test_a_wrapping_position_is_unwrapped(cli, logs, tmp_path):
+    """The drive reports its angle in [−π, π) (``--wrap 2π``): the module's estimate is
+    the unwrapped log's to 1e-9 of its range (the unwrapped angle differs from the log's
+    by the rounding of the added turns)."""
+    plant, log, _ = logs["table1"]
+    span = 2 * np.pi
+    wrapped = np.mod(log.position + np.pi, span) - np.pi
+    assert np.max(np.abs(np.diff(wrapped))) > np.pi  # it does wrap
+    path = tmp_path / "wrapped.csv"
+    path.write_text("current,position\n" + "\n".join(
+        f"{i!r},{p!r}" for i, p in zip(log.current.tolist(), wrapped.tolist())) + "\n")
+    r = cli("export", "--plant", "table1", "--fs", "1000", "--wrap", repr(span), "--harness",
+            "--out", tmp_path / "c")
+    assert r.code == 0, r.err
+    exe = tmp_path / "c" / "harness"
+    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(tmp_path / "c" / "flexsense_harness.c"),
+                           str(tmp_path / "c" / "flexsense_est.c")], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    with open(path) as f:
+        run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
+    c = np.loadtxt(run.stdout.splitlines()[1:], delimiter=",")
+    tau, _ = _python(plant, log)
+    assert np.max(np.abs(c[:, 0] - tau)) / np.max(np.abs(tau)) < 1e-9

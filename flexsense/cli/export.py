@@ -115,6 +115,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="the friction sign's differentiation bandwidth (default the plant's g_ref)")
     p.add_argument("--torque-input", action="store_true",
                    help="the drive gives its motor torque [N m] instead of the current")
+    p.add_argument("--wrap", type=nonnegative_float("wrap"), default=0.0, metavar="SPAN",
+                   help="the span after which the drive's position wraps, unwrapped by the "
+                   "module (2^16 quanta for a 16-bit counter, 6.283185307179586 for an angle "
+                   "in [-pi, pi); default 0: none)")
     p.add_argument("--float", choices=REALS, default="double", dest="real",
                    help="the C type of the arithmetic (default double)")
     p.add_argument("--harness", action="store_true",
@@ -160,10 +164,11 @@ def run(args: argparse.Namespace) -> int:
         "current noise": f"{args.current_noise:g} {'N m' if args.torque_input else 'A'}",
         "friction sign": f"causal derivative at {bandwidth:g} rad/s",
         "arithmetic": args.real,
+        "position wrap": f"{args.wrap!r}" if args.wrap else "none",
         "input": "motor torque [N m]" if args.torque_input else "motor current [A]",
     }
     files = export_kalman_c(plant, design, dt, bandwidth=bandwidth, real=args.real,
-                            provenance=provenance)
+                            wrap=args.wrap, provenance=provenance)
     if args.harness:
         files["flexsense_harness.c"] = HARNESS
     out.mkdir(parents=True, exist_ok=True)

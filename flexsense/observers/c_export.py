@@ -17,9 +17,10 @@ The module: ``flexsense_est.h`` / ``flexsense_est.c`` with a state struct, ``*_i
 ``*_reset``, ``*_step(state, input, position, out)``, fixed-size arrays, no ``malloc``,
 no libm (nothing it computes needs one), ``float`` or ``double`` (``fs_real``), the
 constants with their provenance in a comment block. The Python recursion runs in modal
-coordinates and the C one densely: they agree to rounding (measured in the tests). Left
-out (said in the README): the encoder counter's wrap-around, a saturation of the estimate,
-the paper's causal observers.
+coordinates and the C one densely: they agree to rounding (measured in the tests). A
+position that wraps (an encoder counter, an angle in [−π, π)) is unwrapped first
+(``wrap``). Left out (said in the README): a saturation of the estimate, the paper's
+causal observers.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def _array(name: str, values: np.ndarray, real: str) -> str:
 
 
 def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth: float,
-                    real: str = "double",
+                    real: str = "double", wrap: float = 0.0,
                     provenance: Mapping[str, str] | Sequence[tuple[str, str]] = ()
                     ) -> dict[str, str]:
     """The C99 module of the causal steady-state filter (module notes).
@@ -75,6 +76,10 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         The friction sign's differentiation bandwidth [rad/s] (the estimate's: the plant's
         ``g_ref`` by default).
     real : {"double", "float"}, optional
+    wrap : float, optional
+        The span [rad or m] after which the drive's position wraps (an encoder counter
+        of 2^16 counts: 2^16 quanta; an angle reported in [−π, π): 2π); the module
+        unwraps it (a step of more than half the span is a wrap). 0 (default): none.
     provenance : mapping or sequence of (str, str), optional
         Lines for the comment block (plant file hash, flexsense version, design choices).
 
@@ -91,6 +96,8 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
     """
     if real not in REALS:
         raise ConfigError(f"real: expected one of {', '.join(REALS)}, found {real!r}")
+    if not (np.isfinite(wrap) and wrap >= 0):
+        raise ConfigError(f"wrap: expected a span >= 0, found {wrap!r}")
     if design.c.shape[0] != 1 or design.loads or len(design.torque_rows) != 1:
         raise ConfigError("export: the C module takes the motor's encoder alone, no known "
                           "loads or transducers and one external torque")
@@ -141,11 +148,15 @@ typedef FS_REAL fs_real;
 
 #define FS_NX {nx}
 #define FS_ND {nd}
+#define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
 
 typedef struct {{
     fs_real x[FS_NX];      /* x[k|k-1], the predicted state, positions less base */
     fs_real d[FS_ND];      /* the friction sign's derivative filter, of position - base */
     double base;           /* the position the state is kept near [rad or m] */
+    double raw;            /* the last position as the drive gave it (FS_WRAP) */
+    double turns;          /* the wraps counted, as a position */
+    int started;
 }} {PREFIX}_state;
 
 typedef struct {{
@@ -194,6 +205,9 @@ void {PREFIX}_init({PREFIX}_state *s)
     for (i = 0; i < FS_NX; ++i) s->x[i] = 0;
     for (i = 0; i < FS_ND; ++i) s->d[i] = 0;
     s->base = 0.0;
+    s->raw = 0.0;
+    s->turns = 0.0;
+    s->started = 0;
 }}
 
 void {PREFIX}_reset({PREFIX}_state *s, const fs_real x0[FS_NX])
@@ -208,6 +222,17 @@ void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_o
 {{
     fs_real xf[FS_NX], xn[FS_NX], y, e, v, sg, fr, tr;
     int i, j;
+    if (FS_WRAP > 0) {{  /* unwrap: a step of more than half the span is a wrap */
+        double raw = position;
+        if (s->started) {{
+            double d = raw - s->raw;
+            if (d > 0.5 * FS_WRAP) s->turns -= FS_WRAP;
+            else if (d < -0.5 * FS_WRAP) s->turns += FS_WRAP;
+        }}
+        s->raw = raw;
+        s->started = 1;
+        position = raw + s->turns;
+    }}
     if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {{  /* the base follows */
         fs_real c = s->x[0];
         for (i = 0; i < FS_NX; ++i) s->x[i] -= c * V[i];
