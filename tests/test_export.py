@@ -108,7 +108,7 @@ def test_the_header_says_where_its_constants_come_from(cli, tmp_path):
 
 
 @pytest.mark.parametrize("argv, code, want", [
-    (("--method", "dob"), 3, "method 'dob' is not exported yet"),
+    (("--method", "paper"), 3, "method 'paper' is not exported yet"),
     (("--method", "smoother"), 2, "invalid choice"),
     (("--float", "half"), 2, "invalid choice"),
     (("--ext-mass", "7"), 3, "mass 7 does not exist"),
@@ -146,3 +146,29 @@ def test_a_wrapping_position_is_unwrapped(cli, logs, tmp_path):
     c = np.loadtxt(run.stdout.splitlines()[1:], delimiter=",")
     tau, _ = _python(plant, log)
     assert np.max(np.abs(c[:, 0] - tau)) / np.max(np.abs(tau)) < 1e-9
+
+
+@needs_cc
+@pytest.mark.parametrize("real, bound", [("double", 1e-11), ("float", 5e-6)])
+def test_the_paper_observers_exported_on_their_own(cli, logs, tmp_path, real, bound):
+    """``--method dob``: the velocity's proper derivative, the disturbance observer and the
+    reflected-torque observer as PaperEstimator steps them; over 100 000 samples of the
+    5-mass log, max difference of each output to the Python's relative to its range:
+    measured below 3e-12 in double and 9e-7 in float (on a Table I log)."""
+    from flexsense.observers import PaperEstimator
+
+    plant, log, path = logs["five-mass"]
+    r = cli("export", "--plant", "five-mass", "--fs", "1000", "--method", "dob", "--float",
+            real, "--harness", "--out", tmp_path)
+    assert r.code == 0, r.err
+    exe = tmp_path / "harness"
+    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(tmp_path / "flexsense_harness.c"),
+                           str(tmp_path / "flexsense_obs.c")], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    with open(path) as f:
+        run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    c = np.loadtxt(run.stdout.splitlines()[1:], delimiter=",")
+    est = PaperEstimator(plant, log.dt).run(log.current, log.position)
+    for j, ref in enumerate((est.velocity, est.disturbance, est.tau_ref)):
+        assert np.max(np.abs(c[:, j + 1] - ref)) / np.max(np.abs(ref)) < bound, j

@@ -19,8 +19,9 @@ no libm (nothing it computes needs one), ``float`` or ``double`` (``fs_real``), 
 constants with their provenance in a comment block. The Python recursion runs in modal
 coordinates and the C one densely: they agree to rounding (measured in the tests). A
 position that wraps (an encoder counter, an angle in [−π, π)) is unwrapped first
-(``wrap``). Left out (said in the README): a saturation of the estimate, the paper's
-causal observers.
+(``wrap``). :func:`export_observers_c` writes the paper's causal disturbance and
+reflected-torque observers the same way. Left out (said in the README): a saturation of
+the estimate, the paper's chain observers after τ̂_ref.
 """
 
 from __future__ import annotations
@@ -29,13 +30,15 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ..dsp import DiscreteFilter
 from ..dsp.differentiators import proper_derivative
 from ..dsp.friction import CAUSAL_ORDER
 from ..errors import ConfigError
 from ..plant import Plant, output_matrix
 from .kalman import KalmanDesign
+from .paper import PaperEstimator
 
-__all__ = ["export_kalman_c", "REALS", "PREFIX", "REBASE_AT"]
+__all__ = ["export_kalman_c", "export_observers_c", "REALS", "PREFIX", "REBASE_AT"]
 
 #: How far [rad or m] the motor's state may move from the base before the base follows.
 REBASE_AT = 0.125
@@ -270,3 +273,147 @@ void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_o
 """
     return {"flexsense_est.h": header, "flexsense_est.c": source}
 
+
+def _filter_c(name: str, filt: DiscreteFilter, real: str) -> tuple[str, str]:
+    """The coefficients of one filter (its state ``s->NAME``) and its step function."""
+    n = filt.order
+    tables = _array(f"{name}_B", filt.b, real) + (_array(f"{name}_A", filt.a, real) if n else "")
+    if n == 0:
+        return tables, (f"static fs_real {name}(fs_real *z, fs_real x)\n{{\n    (void)z;\n"
+                        f"    return {name}_B[0] * x;\n}}\n")
+    body = (f"static fs_real {name}(fs_real *z, fs_real x)\n{{\n"
+            f"    fs_real y = {name}_B[0] * x + z[0];\n    int i;\n"
+            f"    for (i = 0; i < {n - 1}; ++i) z[i] = {name}_B[i + 1] * x + z[i + 1] - "
+            f"{name}_A[i + 1] * y;\n"
+            f"    z[{n - 1}] = {name}_B[{n}] * x - {name}_A[{n}] * y;\n    return y;\n}}\n")
+    return tables, body
+
+
+def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap: float = 0.0,
+                       provenance: Mapping[str, str] | Sequence[tuple[str, str]] = ()
+                       ) -> dict[str, str]:
+    """The paper's causal observers as C99: the velocity's proper derivative, the
+    disturbance observer (eqs. 23–24) and the reflected-torque observer (eq. 30), as
+    :class:`.PaperEstimator` steps them (the chain observers after them are not exported).
+
+    Every filter is its :class:`flexsense.dsp.DiscreteFilter`'s ``b``, ``a`` in transposed
+    direct form II, as :func:`scipy.signal.lfilter` runs it; the position is kept near a
+    base (the velocity filter's state shifted with it) as in :func:`export_kalman_c`.
+
+    Parameters
+    ----------
+    estimator : PaperEstimator
+    real : {"double", "float"}, optional
+    wrap : float, optional
+        As :func:`export_kalman_c`.
+    provenance : mapping or sequence of (str, str), optional
+
+    Returns
+    -------
+    dict
+        ``flexsense_obs.h`` and ``flexsense_obs.c`` → their text.
+
+    Raises
+    ------
+    ConfigError
+        An unknown ``real``, or a negative ``wrap``.
+    """
+    if real not in REALS:
+        raise ConfigError(f"real: expected one of {', '.join(REALS)}, found {real!r}")
+    if not (np.isfinite(wrap) and wrap >= 0):
+        raise ConfigError(f"wrap: expected a span >= 0, found {wrap!r}")
+    vel = estimator.velocity_filter
+    dob_i, dob_w = estimator.dob.filters
+    r_i, r_one, r_d, r_w, r_s = estimator.rtob.filters
+    parts = [("VEL", vel), ("DOB_I", dob_i), ("DOB_W", dob_w), ("REF_I", r_i),
+             ("REF_ONE", r_one), ("REF_D", r_d), ("REF_W", r_w), ("REF_S", r_s)]
+    states = "\n".join(f"    fs_real {nm.lower()}[{max(flt.order, 1)}];" for nm, flt in parts)
+    code = [_filter_c(nm, flt, real) for nm, flt in parts]
+    tail = np.concatenate([np.cumsum(vel.b[::-1])[::-1][1:], [0.0]])[:max(vel.order, 1)]
+    lines = "\n".join(f" *   {k}: {v}" for k, v in (provenance.items()
+                                                     if isinstance(provenance, Mapping)
+                                                     else provenance))
+    header = f"""/* flexsense_obs.h: the paper's causal disturbance and reflected-torque observers,
+ * exported by flexsense (dependency-free C99, no malloc, no libm). Generated: do not edit.
+ *
+{lines}
+ *
+ * Per sample: flexsense_obs_step(&state, current, position, &out) takes the motor current
+ * [A] held over the coming sample and the encoder position [rad] (a double: the state is
+ * kept near a base position) and gives the velocity, the disturbance d and tau_ref.
+ */
+#ifndef FLEXSENSE_OBS_H
+#define FLEXSENSE_OBS_H
+
+#ifndef FS_REAL
+#define FS_REAL {real}
+#endif
+typedef FS_REAL fs_real;
+
+#define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
+
+typedef struct {{
+{states}
+    double base, raw, turns;
+    int started;
+}} {PREFIX}_obs_state;
+
+typedef struct {{
+    fs_real velocity;      /* the motor's speed [rad/s] */
+    fs_real disturbance;   /* the disturbance observer's d [N m] (eq. 24) */
+    fs_real tau_ref;       /* the reflected torque [N m] (eq. 30) */
+}} {PREFIX}_obs_out;
+
+void {PREFIX}_obs_init({PREFIX}_obs_state *s);
+void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
+                       {PREFIX}_obs_out *out);
+
+#endif
+"""
+    inits = "\n".join(f"    for (i = 0; i < {max(flt.order, 1)}; ++i) s->{nm.lower()}[i] = 0;"
+                       for nm, flt in parts)
+    source = f"""/* flexsense_obs.c: see flexsense_obs.h. Generated by flexsense: do not edit. */
+#include "flexsense_obs.h"
+
+{"".join(t for t, _ in code)}{_array("VEL_SHIFT", tail, real)}
+{"".join(b for _, b in code)}
+void {PREFIX}_obs_init({PREFIX}_obs_state *s)
+{{
+    int i;
+{inits}
+    s->base = s->raw = s->turns = 0.0;
+    s->started = 0;
+}}
+
+void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
+                       {PREFIX}_obs_out *out)
+{{
+    fs_real y, w, d, sg;
+    int i;
+    if (FS_WRAP > 0) {{  /* unwrap: a step of more than half the span is a wrap */
+        double raw = position;
+        if (s->started) {{
+            double dd = raw - s->raw;
+            if (dd > 0.5 * FS_WRAP) s->turns -= FS_WRAP;
+            else if (dd < -0.5 * FS_WRAP) s->turns += FS_WRAP;
+        }}
+        s->raw = raw;
+        s->started = 1;
+        position = raw + s->turns;
+    }}
+    if (position - s->base > {REBASE_AT} || position - s->base < -{REBASE_AT}) {{
+        fs_real c = (fs_real)(position - s->base);  /* the velocity filter's input moves */
+        for (i = 0; i < {max(vel.order, 1)}; ++i) s->vel[i] -= c * VEL_SHIFT[i];
+        s->base += (double)c;
+    }}
+    y = (fs_real)(position - s->base);
+    w = VEL(s->vel, y);
+    d = DOB_I(s->dob_i, current) + DOB_W(s->dob_w, w);
+    sg = (w > 0) ? (fs_real)1 : ((w < 0) ? (fs_real)-1 : (fs_real)0);
+    out->velocity = w;
+    out->disturbance = d;
+    out->tau_ref = REF_I(s->ref_i, current) + REF_ONE(s->ref_one, (fs_real)1)
+                   + REF_D(s->ref_d, d) + REF_W(s->ref_w, w) + REF_S(s->ref_s, sg);
+}}
+"""
+    return {"flexsense_obs.h": header, "flexsense_obs.c": source}

@@ -74,6 +74,12 @@ class DisturbanceObserver:
         """Total order of the discrete filters."""
         return self._current.order + self._motion.order
 
+    @property
+    def filters(self) -> tuple[DiscreteFilter, DiscreteFilter]:
+        """The current's and the motion's filters, whose outputs add up to d̂ (for the C
+        export)."""
+        return self._current, self._motion
+
     def step(self, current: float, motion: float) -> float:
         """d̂ at this sample [N·m] from the current [A] and θ̇_m [rad/s] (or θ̈_m [rad/s²]).
 

@@ -28,7 +28,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..dsp import align_current, central_derivatives, check_gain, proper_derivative, zero_phase_lowpass
+from ..dsp import (
+    DiscreteFilter,
+    align_current,
+    central_derivatives,
+    check_gain,
+    proper_derivative,
+    zero_phase_lowpass,
+)
 from ..errors import ConfigError, DataError
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..records import Record
@@ -128,6 +135,11 @@ class PaperEstimator:
         """
         for part in (self._velocity, self.dob, self.rtob, self.chain):
             part.reset()
+
+    @property
+    def velocity_filter(self) -> DiscreteFilter:
+        """θ̇_m from θ_m: the proper derivative the chain starts with (for the C export)."""
+        return self._velocity
 
     @property
     def order(self) -> int:

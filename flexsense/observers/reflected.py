@@ -95,6 +95,12 @@ class ReflectedTorqueObserver:
         """Total order of the discrete filters."""
         return sum(f.order for f in self._filters)
 
+    @property
+    def filters(self) -> tuple[DiscreteFilter, ...]:
+        """The filters of the current, the constant 1 (the offset), d̂, θ̇_m and sign θ̇_m,
+        whose outputs add up to τ̂_ref (for the C export)."""
+        return self._filters
+
     def step(self, current: float, velocity: float, disturbance: float) -> float:
         """τ̂_ref at this sample [N·m].
 
