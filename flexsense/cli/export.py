@@ -177,9 +177,7 @@ def run(args: argparse.Namespace) -> int:
             "flexsense_est.h", "flexsense", "tau_ext,tau_ext_lo,tau_ext_hi,tau_ref,friction_sign",
             'printf("%.17g,%.17g,%.17g,%.17g,%g\\n", (double)o.tau_ext, (double)o.tau_ext_lo, '
             '(double)o.tau_ext_hi, (double)o.tau_ref, (double)o.friction_sign);')
-    out.mkdir(parents=True, exist_ok=True)
-    for name, text in files.items():  # every file built before the first is written
-        atomic_write_text(out / name, text)
+    _write(out, files)
     band = 2.0 * math.sqrt(design.p_filt[design.torque_rows[0], design.torque_rows[0]])
     summary = {"out": str(out), "files": sorted(files), "states": design.a.shape[0],
                "tau_ext_band": band, **provenance}
@@ -189,6 +187,13 @@ def run(args: argparse.Namespace) -> int:
         say(f"wrote {', '.join(sorted(files))} to {out}: {design.a.shape[0]} states, "
             f"{args.real}, tau_ext +-{band:.3g} N m (2 sigma)")
     return 0
+
+
+def _write(out: Path, files: dict[str, str]) -> None:
+    """The module's files, every one built before the first is written."""
+    out.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        atomic_write_text(out / name, text)
 
 
 def _harness(header: str, prefix: str, columns: str, print_row: str) -> str:
@@ -215,9 +220,7 @@ def _observers(args: argparse.Namespace, plant: Plant, dt: float, out: Path) -> 
             "flexsense_obs.h", "flexsense_obs", "velocity,disturbance,tau_ref",
             'printf("%.17g,%.17g,%.17g\\n", (double)o.velocity, (double)o.disturbance, '
             '(double)o.tau_ref);')
-    out.mkdir(parents=True, exist_ok=True)
-    for name, text in files.items():
-        atomic_write_text(out / name, text)
+    _write(out, files)
     summary = {"out": str(out), "files": sorted(files), **provenance}
     if args.json:
         emit_json("export", summary)

@@ -47,6 +47,21 @@ REALS = ("double", "float")
 PREFIX = "flexsense"
 
 
+#: The unwrapping of a position that wraps, shared by the modules' step functions.
+UNWRAP = """    if (FS_WRAP > 0) {  /* unwrap: a step of more than half the span is a wrap */
+        double raw = position;
+        if (s->started) {
+            double step = raw - s->raw;
+            if (step > 0.5 * FS_WRAP) s->turns -= FS_WRAP;
+            else if (step < -0.5 * FS_WRAP) s->turns += FS_WRAP;
+        }
+        s->raw = raw;
+        s->started = 1;
+        position = raw + s->turns;
+    }
+"""
+
+
 def _literal(v: float, real: str) -> str:
     text = repr(float(v))
     if "e" not in text and "." not in text and "inf" not in text and "nan" not in text:
@@ -225,18 +240,7 @@ void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_o
 {{
     fs_real xf[FS_NX], xn[FS_NX], y, e, v, sg, fr, tr;
     int i, j;
-    if (FS_WRAP > 0) {{  /* unwrap: a step of more than half the span is a wrap */
-        double raw = position;
-        if (s->started) {{
-            double d = raw - s->raw;
-            if (d > 0.5 * FS_WRAP) s->turns -= FS_WRAP;
-            else if (d < -0.5 * FS_WRAP) s->turns += FS_WRAP;
-        }}
-        s->raw = raw;
-        s->started = 1;
-        position = raw + s->turns;
-    }}
-    if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {{  /* the base follows */
+{UNWRAP}    if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {{  /* the base follows */
         fs_real c = s->x[0];
         for (i = 0; i < FS_NX; ++i) s->x[i] -= c * V[i];
         for (i = 0; i < FS_ND; ++i) s->d[i] -= c * DS[i];
@@ -390,18 +394,7 @@ void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
 {{
     fs_real y, w, d, sg;
     int i;
-    if (FS_WRAP > 0) {{  /* unwrap: a step of more than half the span is a wrap */
-        double raw = position;
-        if (s->started) {{
-            double dd = raw - s->raw;
-            if (dd > 0.5 * FS_WRAP) s->turns -= FS_WRAP;
-            else if (dd < -0.5 * FS_WRAP) s->turns += FS_WRAP;
-        }}
-        s->raw = raw;
-        s->started = 1;
-        position = raw + s->turns;
-    }}
-    if (position - s->base > {REBASE_AT} || position - s->base < -{REBASE_AT}) {{
+{UNWRAP}    if (position - s->base > {REBASE_AT} || position - s->base < -{REBASE_AT}) {{
         fs_real c = (fs_real)(position - s->base);  /* the velocity filter's input moves */
         for (i = 0; i < {max(vel.order, 1)}; ++i) s->vel[i] -= c * VEL_SHIFT[i];
         s->base += (double)c;
