@@ -108,8 +108,7 @@ def test_the_header_says_where_its_constants_come_from(cli, tmp_path):
 
 
 @pytest.mark.parametrize("argv, code, want", [
-    (("--method", "paper"), 3, "method 'paper' is not exported yet"),
-    (("--method", "smoother"), 2, "invalid choice"),
+    (("--method", "smoother"), 2, "invalid choice: 'smoother'"),
     (("--float", "half"), 2, "invalid choice"),
     (("--ext-mass", "7"), 3, "mass 7 does not exist"),
     (("--fs", "0"), 2, "--fs"),
@@ -149,16 +148,24 @@ def test_a_wrapping_position_is_unwrapped(cli, logs, tmp_path):
 
 
 @needs_cc
-@pytest.mark.parametrize("real, bound", [("double", 1e-11), ("float", 5e-6)])
-def test_the_paper_observers_exported_on_their_own(cli, logs, tmp_path, real, bound):
+@pytest.mark.parametrize("method, real, bound", [
+    ("dob", "double", 1e-11), ("dob", "float", 5e-6),
+    ("paper", "double", 5e-8), ("paper", "float", 4e-4),
+])
+def test_the_paper_observers_exported(cli, logs, tmp_path, method, real, bound):
     """``--method dob``: the velocity's proper derivative, the disturbance observer and the
-    reflected-torque observer as PaperEstimator steps them; over 100 000 samples of the
-    5-mass log, max difference of each output to the Python's relative to its range:
-    measured below 3e-12 in double and 9e-7 in float (on a Table I log)."""
+    reflected-torque observer as PaperEstimator steps them; ``--method paper`` the chain
+    observer to τ̂_ext too. Max difference of each output to the Python's, relative to its
+    range, on a Table I log: velocity, d̂, τ̂_ref below 3e-12 in double and 9e-7 in float;
+    τ̂_ext 3.0e-9 and 2.2e-5 (its second derivatives of positions amplify the rounding —
+    the Python's of absolute angles, up to 500 rad here, more than the C's near its base:
+    the difference grows along the log). On the 5-mass log held here, τ̂_ext measured
+    2.6e-8 in double and 2.5e-4 in float (the issue's 1e-4 is the Kalman filter's goal;
+    the chain's second derivatives in float do not meet it)."""
     from flexsense.observers import PaperEstimator
 
     plant, log, path = logs["five-mass"]
-    r = cli("export", "--plant", "five-mass", "--fs", "1000", "--method", "dob", "--float",
+    r = cli("export", "--plant", "five-mass", "--fs", "1000", "--method", method, "--float",
             real, "--harness", "--out", tmp_path)
     assert r.code == 0, r.err
     exe = tmp_path / "harness"
@@ -170,5 +177,9 @@ def test_the_paper_observers_exported_on_their_own(cli, logs, tmp_path, real, bo
     assert run.returncode == 0, run.stderr
     c = np.loadtxt(run.stdout.splitlines()[1:], delimiter=",")
     est = PaperEstimator(plant, log.dt).run(log.current, log.position)
-    for j, ref in enumerate((est.velocity, est.disturbance, est.tau_ref)):
-        assert np.max(np.abs(c[:, j + 1] - ref)) / np.max(np.abs(ref)) < bound, j
+    outputs = [est.velocity, est.disturbance, est.tau_ref] + [est.tau_ext] * (method == "paper")
+    for j, ref in enumerate(outputs):
+        limit = bound if j == 3 else min(bound, 1e-11 if real == "double" else 5e-6)
+        assert np.max(np.abs(c[:, j + 1] - ref)) / np.max(np.abs(ref)) < limit, j
+    if method == "dob":
+        assert np.all(c[:, 4] == 0)

@@ -17,9 +17,8 @@ from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, PRESETS, 
 from ..version import __version__
 from .common import argparse_type, emit_json, nonnegative_float, positive_float, say
 
-#: The methods a user may ask for, and those exported today.
+#: The methods exported.
 METHODS = ("kalman", "dob", "paper")
-EXPORTED = ("kalman", "dob")
 
 HARNESS = r"""/* flexsense_harness.c (or _obs): reads a log CSV on stdin (a header naming `current` or
  * `torque`, and `position`; `time` passed through when present) and writes the
@@ -94,7 +93,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=METHODS, default="kalman",
                    help="kalman: the causal steady-state Kalman filter; dob: the paper's "
                    "causal disturbance and reflected-torque observers (d, tau_ref); paper: "
-                   "the whole chain to tau_ext (not exported yet)")
+                   "those and the recursive chain observer to tau_ext")
     p.add_argument("--fs", type=positive_float("fs"), required=True, metavar="HZ",
                    help="the drive's sampling rate the filter is designed for")
     p.add_argument("--ext-mass", type=int, default=None, metavar="M",
@@ -140,15 +139,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")
-    if args.method not in EXPORTED:
-        raise ConfigError(f"export: method {args.method!r} is not exported yet (the paper's "
-                          f"chain observers after tau_ref); export --method kalman or dob")
     plant = load_plant(args.plant)
     if args.torque_input:  # k_t i is the torque the drive gives
         plant = dataclasses.replace(plant, actuator=dataclasses.replace(plant.actuator,
                                                                         torque_constant=1.0))
     dt = 1.0 / args.fs
-    if args.method == "dob":
+    if args.method in ("dob", "paper"):
         return _observers(args, plant, dt, out)
     masses = () if args.ext_mass is None else (args.ext_mass,)
     spec = args.torque_model
@@ -205,7 +201,8 @@ def _harness(header: str, prefix: str, columns: str, print_row: str) -> str:
 
 
 def _observers(args: argparse.Namespace, plant: Plant, dt: float, out: Path) -> int:
-    """``--method dob``: the paper's disturbance and reflected-torque observers."""
+    """``--method dob|paper``: the paper's disturbance and reflected-torque observers (and
+    the chain observer to τ̂_ext)."""
     estimator = PaperEstimator(plant, dt)
     g = plant.observer
     provenance = {"plant": _plant_identity(str(args.plant)), "flexsense": __version__,
@@ -214,17 +211,18 @@ def _observers(args: argparse.Namespace, plant: Plant, dt: float, out: Path) -> 
                   "arithmetic": args.real,
                   "position wrap": f"{args.wrap!r}" if args.wrap else "none"}
     files = export_observers_c(estimator, real=args.real, wrap=args.wrap,
-                               provenance=provenance)
+                               chain=args.method == "paper", provenance=provenance)
     if args.harness:
         files["flexsense_harness.c"] = _harness(
-            "flexsense_obs.h", "flexsense_obs", "velocity,disturbance,tau_ref",
-            'printf("%.17g,%.17g,%.17g\\n", (double)o.velocity, (double)o.disturbance, '
-            '(double)o.tau_ref);')
+            "flexsense_obs.h", "flexsense_obs", "velocity,disturbance,tau_ref,tau_ext",
+            'printf("%.17g,%.17g,%.17g,%.17g\\n", (double)o.velocity, (double)o.disturbance, '
+            '(double)o.tau_ref, (double)o.tau_ext);')
     _write(out, files)
     summary = {"out": str(out), "files": sorted(files), **provenance}
     if args.json:
         emit_json("export", summary)
     else:
         say(f"wrote {', '.join(sorted(files))} to {out}: the paper's causal DOB and "
-            f"reflected-torque observers, {args.real}")
+            f"reflected-torque observers{' and chain observer' if args.method == 'paper' else ''}, "
+            f"{args.real}")
     return 0

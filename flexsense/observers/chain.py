@@ -102,6 +102,12 @@ class ChainObserver:
             f.reset()
 
     @property
+    def filters(self) -> tuple[list[DiscreteFilter], list[DiscreteFilter]]:
+        """Each spring's filter (twist from torque) and each mass's second derivative, in
+        the order :meth:`step` runs them (for the C export)."""
+        return self._springs, self._diff
+
+    @property
     def order(self) -> int:
         """Total order of the discrete filters."""
         return sum(f.order for f in self._springs + self._diff)
