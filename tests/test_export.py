@@ -183,3 +183,21 @@ def test_the_paper_observers_exported(cli, logs, tmp_path, method, real, bound):
         assert np.max(np.abs(c[:, j + 1] - ref)) / np.max(np.abs(ref)) < limit, j
     if method == "dob":
         assert np.all(c[:, 4] == 0)
+
+
+@needs_cc
+def test_the_harness_refuses_a_log_of_another_rate(cli, logs, tmp_path):
+    """A module designed for 2 kHz on a 1 kHz log: the harness stops at row 3 with one
+    line (exit 3) instead of estimating with the wrong discretisation."""
+    _, _, path = logs["table1"]
+    r = cli("export", "--plant", "table1", "--fs", "2000", "--harness", "--out", tmp_path)
+    assert r.code == 0, r.err
+    exe = tmp_path / "harness"
+    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(tmp_path / "flexsense_harness.c"),
+                           str(tmp_path / "flexsense_est.c")], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    with open(path) as f:
+        run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
+    assert run.returncode == 3
+    assert run.stderr.strip() == ("row 3: sampled every 0.001 s, the module was designed for "
+                                  "0.0005 s (export it with --fs for this log's rate)")

@@ -51,6 +51,7 @@ int main(void)
     char *cells[FIELDS];
     int n, i, ct = -1, ci = -1, cp = -1;
     long row = 1;
+    double t0 = 0.0;
     @STATE@ s;
     @OUT@ o;
     if (!fgets(line, sizeof line, stdin)) { fprintf(stderr, "no header\n"); return 3; }
@@ -68,7 +69,7 @@ int main(void)
     printf("%s@COLUMNS@\n", ct >= 0 ? "time," : "");
     while (fgets(line, sizeof line, stdin)) {
         char *end;
-        double cur, pos;
+        double cur, pos, t;
         ++row;
         n = split(line, cells);
         if (n <= ci || n <= cp || (ct >= 0 && n <= ct)) {
@@ -79,6 +80,16 @@ int main(void)
         if (end == cells[ci]) { fprintf(stderr, "row %ld: current is not a number\n", row); return 3; }
         pos = strtod(cells[cp], &end);
         if (end == cells[cp]) { fprintf(stderr, "row %ld: position is not a number\n", row); return 3; }
+        if (ct >= 0) {  /* the rate the module was designed for, or nothing */
+            t = strtod(cells[ct], &end);
+            if (end == cells[ct]) { fprintf(stderr, "row %ld: time is not a number\n", row); return 3; }
+            if (row == 3 && (t - t0 > 1.01 * FS_DT || t - t0 < 0.99 * FS_DT)) {
+                fprintf(stderr, "row 3: sampled every %g s, the module was designed for %g s "
+                        "(export it with --fs for this log's rate)\n", t - t0, FS_DT);
+                return 3;
+            }
+            t0 = t;
+        }
         @STEP@(&s, (fs_real)cur, pos, &o);
         if (ct >= 0) printf("%s,", cells[ct]);
         @PRINT@

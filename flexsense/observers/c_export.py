@@ -167,6 +167,7 @@ typedef FS_REAL fs_real;
 #define FS_NX {nx}
 #define FS_ND {nd}
 #define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
+#define FS_DT {_literal(dt, "double")}  /* the sample interval it was designed for [s] */
 
 typedef struct {{
     fs_real x[FS_NX];      /* x[k|k-1], the predicted state, positions less base */
@@ -374,6 +375,7 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
 typedef FS_REAL fs_real;
 
 #define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
+#define FS_DT {_literal(estimator.dt, "double")}  /* the sample interval it was designed for [s] */
 
 typedef struct {{
 {states}
