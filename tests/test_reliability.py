@@ -20,6 +20,7 @@ import pytest
 from flexsense import log_from_simulation, multisine, preset, simulate
 from flexsense.io import write_log
 from flexsense.pipeline import batch as batch_module
+from flexsense.pipeline import out_folder
 from flexsense.records import json_document
 
 TABLE1 = preset("table1")
@@ -383,7 +384,7 @@ def test_a_second_run_on_one_folder_refuses(cli, base, tmp_path):
     release = threading.Event()
 
     def hold():
-        with batch_module._locked(out):
+        with out_folder.locked(out):
             held.set()
             release.wait(30)
 
@@ -397,7 +398,7 @@ def test_a_second_run_on_one_folder_refuses(cli, base, tmp_path):
     finally:
         release.set()
         t.join()
-    assert not (out / batch_module.LOCK_NAME).exists()
+    assert not (out / out_folder.LOCK_NAME).exists()
 
 
 def test_stale_part_files_are_cleaned_and_special_files_fail_their_job(cli, base, tmp_path):

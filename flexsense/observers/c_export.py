@@ -62,6 +62,26 @@ UNWRAP = """    if (FS_WRAP > 0) {  /* unwrap: a step of more than half the span
 """
 
 
+def _check_options(real: str, wrap: float) -> None:
+    if real not in REALS:
+        raise ConfigError(f"real: expected one of {', '.join(REALS)}, found {real!r}")
+    if not (np.isfinite(wrap) and wrap >= 0):
+        raise ConfigError(f"wrap: expected a span >= 0, found {wrap!r}")
+
+
+def _comment(provenance: Mapping[str, str] | Sequence[tuple[str, str]]) -> str:
+    """The provenance as lines of the header's comment block."""
+    pairs = provenance.items() if isinstance(provenance, Mapping) else provenance
+    return "\n".join(f" *   {k}: {v}" for k, v in pairs)
+
+
+def _constant_shift(filt: DiscreteFilter) -> np.ndarray:
+    """A transposed-direct-form-II state's share of a constant input, per unit: shifting
+    the input by ``c`` and the state by ``c`` times this leaves the output as it was, for
+    a filter that does not pass a constant (a derivative)."""
+    return np.concatenate([np.cumsum(filt.b[::-1])[::-1][1:], [0.0]])[:max(filt.order, 1)]
+
+
 def _literal(v: float, real: str) -> str:
     text = repr(float(v))
     if "e" not in text and "." not in text and "inf" not in text and "nan" not in text:
@@ -112,10 +132,7 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         A design the export does not take (several encoders, loads, transducers or
         external torques), or an unknown ``real``.
     """
-    if real not in REALS:
-        raise ConfigError(f"real: expected one of {', '.join(REALS)}, found {real!r}")
-    if not (np.isfinite(wrap) and wrap >= 0):
-        raise ConfigError(f"wrap: expected a span >= 0, found {wrap!r}")
+    _check_options(real, wrap)
     if design.c.shape[0] != 1 or design.loads or len(design.torque_rows) != 1:
         raise ConfigError("export: the C module takes the motor's encoder alone, no known "
                           "loads or transducers and one external torque")
@@ -140,11 +157,9 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
             and np.isclose(float(design.c[0] @ rigid), 1.0)):
         rigid[:] = 0.0  # not invariant: no rebasing
     # the derivative filter's state for a constant input: the same shift, exactly
-    tail = np.concatenate([np.cumsum(deriv.b[::-1])[::-1][1:], [0.0]])[:nd]
+    tail = _constant_shift(deriv)
     asym = act.coulomb_asymmetry
-    lines = "\n".join(f" *   {k}: {v}" for k, v in (provenance.items()
-                                                     if isinstance(provenance, Mapping)
-                                                     else provenance))
+    lines = _comment(provenance)
     header = f"""/* flexsense_est.h: the steady-state Kalman filter of a flexible drive, exported by
  * flexsense (dependency-free C99, no malloc, no libm). Generated: do not edit.
  *
@@ -327,10 +342,7 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
     ConfigError
         An unknown ``real``, or a negative ``wrap``.
     """
-    if real not in REALS:
-        raise ConfigError(f"real: expected one of {', '.join(REALS)}, found {real!r}")
-    if not (np.isfinite(wrap) and wrap >= 0):
-        raise ConfigError(f"wrap: expected a span >= 0, found {wrap!r}")
+    _check_options(real, wrap)
     vel = estimator.velocity_filter
     dob_i, dob_w = estimator.dob.filters
     r_i, r_one, r_d, r_w, r_s = estimator.rtob.filters
@@ -342,8 +354,7 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
     inertias = estimator.chain.chain.inertias if chain else ()
     # each mass's derivative takes θ_i = θ_m − twists: it moves with the base as the
     # velocity's does (each filter's state shifted by its constant-input share)
-    shifts = "".join(_array(f"{nm}_SHIFT", np.concatenate([np.cumsum(flt.b[::-1])[::-1][1:],
-                                                           [0.0]])[:max(flt.order, 1)], real)
+    shifts = "".join(_array(f"{nm}_SHIFT", _constant_shift(flt), real)
                      for nm, flt in parts if nm == "VEL" or nm.startswith("ACC"))
     walk = "".join(
         f"    th = th - SPRING{i + 1}(s->spring{i + 1}, tr);\n"
@@ -354,9 +365,7 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
         f"c * {nm}_SHIFT[i];\n" for nm, flt in parts if nm == "VEL" or nm.startswith("ACC"))
     states = "\n".join(f"    fs_real {nm.lower()}[{max(flt.order, 1)}];" for nm, flt in parts)
     code = [_filter_c(nm, flt, real) for nm, flt in parts]
-    lines = "\n".join(f" *   {k}: {v}" for k, v in (provenance.items()
-                                                     if isinstance(provenance, Mapping)
-                                                     else provenance))
+    lines = _comment(provenance)
     header = f"""/* flexsense_obs.h: the paper's causal disturbance and reflected-torque observers,
  * exported by flexsense (dependency-free C99, no malloc, no libm). Generated: do not edit.
  *

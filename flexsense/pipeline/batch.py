@@ -39,21 +39,14 @@ from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from multiprocessing import forkserver
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 from ..errors import ConfigError, DataError, FlexsenseError
 from ..io import atomic_write_text
-from ..io.atomic import current_umask
 from ..plant import PRESETS
 from ..records import Record, json_document
 from .jobs import HashInterrupted, Job, JobOutcome, job_hash, run_job
-
-fcntl: ModuleType | None
-try:  # POSIX: the output folder's lock
-    import fcntl
-except ImportError:  # pragma: no cover - Windows
-    fcntl = None
+from .out_folder import locked, refuse_outputs_on_inputs, remove_stale_parts
 
 __all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers", "summary_doc",
            "write_summary"]
@@ -381,13 +374,13 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
         raise ConfigError(f"job names must be unique; repeated: {', '.join(dup)}")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers: expected at least 1, found {workers}")
-    _refuse_outputs_on_inputs(jobs, folder)
+    refuse_outputs_on_inputs(jobs, folder)
     # connect first: a wrong address or a missing Dask changes nothing on disk
     remote = _DaskBackend(scheduler, timeout) if scheduler else None
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        with _locked(folder):
-            _remove_stale_parts(folder)
+        with locked(folder):
+            remove_stale_parts(folder)
             records, interrupted, backend_name = _run(jobs, folder, remote, workers, on_record,
                                                       should_stop or (lambda: False), poll)
             for job in jobs:
@@ -400,62 +393,6 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
         if remote is not None:
             remote.close()
     return report
-
-
-#: Outputs a job may write, by suffix (:func:`flexsense.pipeline.jobs.run_job`), and the
-#: run's own files.
-_JOB_SUFFIXES = ("json", "estimate.csv", "plant.toml")
-_RUN_FILES = ("summary.csv", "summary.json")
-LOCK_NAME = ".flexsense-batch.lock"
-
-
-def _refuse_outputs_on_inputs(jobs: list[Job], folder: Path) -> None:
-    """No output may land on an input (a log called ``a.estimate.csv`` in ``--out`` would
-    be overwritten by job ``a``): checked by real path before any work."""
-    inputs = {os.path.realpath(p): p for j in jobs for p in (j.log, j.plant)
-              if p not in PRESETS}
-    outputs = [folder / f"{j.name}.{sfx}" for j in jobs for sfx in _JOB_SUFFIXES]
-    for path in outputs + [folder / nm for nm in _RUN_FILES]:
-        hit = inputs.get(os.path.realpath(path))
-        if hit is not None:
-            raise ConfigError(f"{hit}: an input of the batch is also one of its outputs "
-                              f"({path}); write to another --out or rename the input")
-
-
-@contextlib.contextmanager
-def _locked(folder: Path) -> Iterator[None]:
-    """An exclusive lock on ``folder`` for the run: a second run on it refuses at once."""
-    if fcntl is None:  # not POSIX: no lock (said in the docs)
-        yield
-        return
-    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o666 & ~current_umask())
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
-            raise ConfigError(f"--out {folder}: another flexsense batch (pid {holder}) is "
-                              f"writing there; wait for it to finish or choose another "
-                              f"folder") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
-        try:
-            yield
-        finally:  # removed while still held: a run that finished leaves no lock file
-            with contextlib.suppress(OSError):
-                os.unlink(folder / LOCK_NAME)
-    finally:
-        os.close(fd)  # releases the lock
-
-
-def _remove_stale_parts(folder: Path) -> None:
-    """Temporary files of an earlier run that was killed (kill -9) before it renamed
-    them: under the lock no one else is writing them."""
-    for part in folder.glob(".*.part"):
-        try:
-            part.unlink()
-        except OSError:
-            pass
 
 
 def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: int | None,

@@ -28,10 +28,7 @@ from ..dsp import (
     friction_sign_chunks,
     held_from_sampled,
 )
-from ..errors import ConfigError, NumericalError
-from ..ident.diagnostics import FRF_WARNING
-from ..ident.frf import agreement
-from ..ident.regressors import QUANTUM_ROWS
+from ..errors import ConfigError
 from ..io import Log, LogSource
 from ..io.delay import MAX_DELAY, shifted
 from ..io.sensors import sensor_targets
@@ -58,7 +55,8 @@ from ..plant import (
 from ..records import Record, plain
 from .from_log import encoder_quantum_of, tuned
 from .options import EstimateOptions
-from .steps import PLAUSIBLE_RATES, check_truth_matches, plant_for_input
+from .plausibility import check_finite, estimate_checks
+from .steps import check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
 
@@ -240,11 +238,11 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             variant = "zero-lag" if options.method == "smoother" else "causal"
             found = _kalman(plant, log, options, bw, timing, store, chunk, shafts, encoders,
                             loads)
-        _check_finite(log, names, store, chunk)
+        check_finite(log, names, store, chunk)
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
-        warnings = _model_warnings(plant, options) + _plausibility(plant, log, timing, summary)
+        warnings = _model_warnings(plant, options) + estimate_checks(plant, log, timing, summary)
         if not paper:
             quantum = found["encoder_quantum"]
             summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
@@ -302,46 +300,6 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         raise
     return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)), inputs,
                          None if paper else found["design"])
-
-
-def _plausibility(plant: Plant, log: LogSource, timing: str, summary: dict[str, object]
-                  ) -> list[str]:
-    """Does the plant describe the log? Its frequency response against the log's measured
-    one (:func:`flexsense.ident.frf.agreement`, first rows, motor encoder) into the
-    summary's ``plant_agreement``, a warning above the identifications' own limit
-    (measured: 2.0 % on a Table I log with its plant, 2.9 % on EMPS; J 10× off 20 %,
-    k 10× off 479 %); and a sampling rate that looks like a unit mistake."""
-    out = []
-    low, high = PLAUSIBLE_RATES
-    if not low <= log.fs <= high:
-        out.append(f"sampling_rate: the log is sampled at {log.fs:.4g} Hz, outside {low:g} Hz "
-                   f"to {high:g} Hz: is its time in seconds?")
-    if not log.has_motor_encoder:
-        return out
-    part = log[0:min(log.n_samples, QUANTUM_ROWS)]
-    error = agreement(plant, part.current, part.motor_position("the plant's check"), log.dt,
-                      held=timing == "held")
-    summary["plant_agreement"] = error
-    if error is not None and error > FRF_WARNING:
-        out.append(f"plant_agreement: the plant's frequency response is {100 * error:.0f} % off "
-                   f"the log's (median over the excited, coherent bins): the estimate assumes "
-                   f"a plant this log does not show; identify it again or check the log's "
-                   f"units (flexsense frf)")
-    return out
-
-
-def _check_finite(log: LogSource, names: list[str], store: RowStore, chunk: int) -> None:
-    """Refuse an estimate that diverged (nothing is written): its first non-finite value."""
-    for a, b in chunk_ranges(log.n_samples, chunk):
-        bad = np.argwhere(~np.isfinite(store.read(a, b)))
-        if bad.size:
-            row, col = int(bad[0, 0]) + a, int(bad[0, 1])
-            first = min(row, log.n_samples - 2)  # a log's slice holds two rows at least
-            when = float(log[first:first + 2].time[row - first])
-            raise NumericalError(
-                f"{log.source}: the estimate diverged: {names[col]} is not finite from row "
-                f"{row + 2} (t = {when:.6g} s) on; check the plant against the log (its "
-                f"units, its inertias and stiffnesses)")
 
 
 def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:

@@ -14,13 +14,13 @@ from dataclasses import replace
 
 from ..errors import ConfigError, DataError, IdentificationError
 from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
-from ..ident.diagnostics import Check
 from ..io import Log, LogSource, SpooledLog
 from ..io.delay import delayed
 from ..plant import Plant, require_chain
 from .options import IdentifyOptions
+from .plausibility import plausibility
 
-__all__ = ["identify_log", "check_truth_matches", "plant_for_input", "plausibility"]
+__all__ = ["identify_log", "check_truth_matches", "plant_for_input"]
 
 _TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
 
@@ -98,61 +98,6 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
         result = replace(result, plant=replace(result.plant, actuator=plant.actuator),
                          notes=result.notes + ("the log holds the motor torque: k_t is not used",))
     return _refuse_failed(plausibility(result, plant, run.fs))
-
-
-#: An identified inertia or stiffness this many times from the plant file's (either way)
-#: is a ``nominal_distance`` warning; a sampling rate outside these bounds [Hz] a
-#: ``sampling_rate`` one.
-NOMINAL_RATIO = 10.0
-PLAUSIBLE_RATES = (50.0, 1e6)
-
-
-def plausibility(result: IdentificationResult, plant: Plant, fs: float
-                 ) -> IdentificationResult:
-    """The result with the ``nominal_distance`` and ``sampling_rate`` checks: values 10×
-    or more from the plant file's nominal ones (measured: a position in degrees, a time in
-    ms or a log of another plant gave J 10–10⁶× off and a plant file, without a word), and
-    a sampling rate that looks like a unit mistake.
-
-    Parameters
-    ----------
-    result : IdentificationResult
-    plant : Plant
-        The plant as given (the nominal values).
-    fs : float
-        The log's sampling rate [Hz].
-
-    Returns
-    -------
-    IdentificationResult
-    """
-    nominal: dict[str, tuple[float, ...]] = {"inertia": (plant.actuator.inertia,)}
-    if plant.chain is not None:
-        nominal |= {"stiffness": plant.chain.stiffness, "inertias": plant.chain.inertias}
-    far = []
-    for name, ref in nominal.items():
-        if name not in result.parameters or (name == "inertia" and result.kind != "actuator"):
-            continue
-        got = result.parameters[name]
-        values = tuple(v for v in (got if isinstance(got, tuple) else (got,))
-                       if isinstance(v, (int, float)))
-        refs = ref if len(ref) == len(values) else ref[:1] * len(values)
-        for i, (v, r) in enumerate(zip(values, refs)):
-            ratio = float(v) / r if r > 0 else 1.0
-            if not 1.0 / NOMINAL_RATIO < ratio < NOMINAL_RATIO:
-                which = f"{name}[{i + 1}]" if len(values) > 1 else name
-                far.append(f"{which} {float(v):.4g} is {ratio:.3g}x the plant file's {r:.4g}")
-    checks = result.diagnostics.with_check(Check(
-        "nominal_distance", "warning" if far else "ok", float(len(far)), NOMINAL_RATIO,
-        "; ".join(far) + ": check the log's units (a position in degrees, a time in ms?) "
-        "and that the plant file is this rig's" if far else ""))
-    low, high = PLAUSIBLE_RATES
-    odd = not low <= fs <= high
-    checks = checks.with_check(Check(
-        "sampling_rate", "warning" if odd else "ok", fs, low if fs < low else high,
-        f"the log is sampled at {fs:.4g} Hz, outside {low:g} Hz to {high:g} Hz: is its time "
-        f"in seconds?" if odd else ""))
-    return replace(result, diagnostics=checks)
 
 
 def _refuse_failed(result: IdentificationResult) -> IdentificationResult:

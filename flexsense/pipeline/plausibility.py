@@ -1,0 +1,161 @@
+"""Can the result be stood behind? The checks that the inputs fit together, beside each
+method's own (:mod:`flexsense.ident.diagnostics`): an identified inertia or stiffness
+far from the plant file's, a sampling rate that looks like a unit mistake, a plant whose
+frequency response the log does not show, an estimate that diverged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ..dsp import RowStore, chunk_ranges
+from ..errors import NumericalError
+from ..ident import IdentificationResult
+from ..ident.diagnostics import FRF_WARNING, Check
+from ..ident.frf import agreement
+from ..ident.regressors import QUANTUM_ROWS
+from ..io import LogSource
+from ..plant import Plant
+
+__all__ = ["plausibility", "estimate_checks", "check_finite", "rate_problem",
+           "NOMINAL_RATIO", "PLAUSIBLE_RATES"]
+
+
+def rate_problem(fs: float) -> str:
+    """What is odd about a sampling rate outside :data:`PLAUSIBLE_RATES` ("" otherwise).
+
+    Parameters
+    ----------
+    fs : float
+        [Hz].
+
+    Returns
+    -------
+    str
+    """
+    low, high = PLAUSIBLE_RATES
+    if low <= fs <= high:
+        return ""
+    return (f"the log is sampled at {fs:.4g} Hz, outside {low:g} Hz to {high:g} Hz: is its "
+            f"time in seconds?")
+
+
+#: An identified inertia or stiffness this many times from the plant file's (either way)
+#: is a ``nominal_distance`` warning; a sampling rate outside these bounds [Hz] a
+#: ``sampling_rate`` one.
+NOMINAL_RATIO = 10.0
+PLAUSIBLE_RATES = (50.0, 1e6)
+
+
+def plausibility(result: IdentificationResult, plant: Plant, fs: float
+                 ) -> IdentificationResult:
+    """The result with the ``nominal_distance`` and ``sampling_rate`` checks: values 10×
+    or more from the plant file's nominal ones (measured: a position in degrees, a time in
+    ms or a log of another plant gave J 10–10⁶× off and a plant file, without a word), and
+    a sampling rate that looks like a unit mistake.
+
+    Parameters
+    ----------
+    result : IdentificationResult
+    plant : Plant
+        The plant as given (the nominal values).
+    fs : float
+        The log's sampling rate [Hz].
+
+    Returns
+    -------
+    IdentificationResult
+    """
+    nominal: dict[str, tuple[float, ...]] = {"inertia": (plant.actuator.inertia,)}
+    if plant.chain is not None:
+        nominal |= {"stiffness": plant.chain.stiffness, "inertias": plant.chain.inertias}
+    far = []
+    for name, ref in nominal.items():
+        if name not in result.parameters or (name == "inertia" and result.kind != "actuator"):
+            continue
+        got = result.parameters[name]
+        values = tuple(v for v in (got if isinstance(got, tuple) else (got,))
+                       if isinstance(v, (int, float)))
+        refs = ref if len(ref) == len(values) else ref[:1] * len(values)
+        for i, (v, r) in enumerate(zip(values, refs)):
+            ratio = float(v) / r if r > 0 else 1.0
+            if not 1.0 / NOMINAL_RATIO < ratio < NOMINAL_RATIO:
+                which = f"{name}[{i + 1}]" if len(values) > 1 else name
+                far.append(f"{which} {float(v):.4g} is {ratio:.3g}x the plant file's {r:.4g}")
+    checks = result.diagnostics.with_check(Check(
+        "nominal_distance", "warning" if far else "ok", float(len(far)), NOMINAL_RATIO,
+        "; ".join(far) + ": check the log's units (a position in degrees, a time in ms?) "
+        "and that the plant file is this rig's" if far else ""))
+    low, high = PLAUSIBLE_RATES
+    odd = rate_problem(fs)
+    checks = checks.with_check(Check("sampling_rate", "warning" if odd else "ok", fs,
+                                     low if fs < low else high, odd))
+    return replace(result, diagnostics=checks)
+
+
+def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object]
+                  ) -> list[str]:
+    """Does the plant describe the log? Its frequency response against the log's measured
+    one (:func:`flexsense.ident.frf.agreement`, first rows, motor encoder) into the
+    summary's ``plant_agreement``, a warning above the identifications' own limit
+    (measured: 2.0 % on a Table I log with its plant, 2.9 % on EMPS; J 10× off 20 %,
+    k 10× off 479 %); and a sampling rate that looks like a unit mistake.
+
+    Parameters
+    ----------
+    plant : Plant
+        As the estimators see it (k_t = 1 for a torque log).
+    log : Log or SpooledLog
+    timing : {"held", "sampled"}
+    summary : dict
+        Receives ``plant_agreement``.
+
+    Returns
+    -------
+    list of str
+        The ``warning:`` lines.
+    """
+    out = [f"sampling_rate: {rate_problem(log.fs)}"] if rate_problem(log.fs) else []
+    if not log.has_motor_encoder:
+        return out
+    part = log[0:min(log.n_samples, QUANTUM_ROWS)]
+    error = agreement(plant, part.current, part.motor_position("the plant's check"), log.dt,
+                      held=timing == "held")
+    summary["plant_agreement"] = error
+    if error is not None and error > FRF_WARNING:
+        out.append(f"plant_agreement: the plant's frequency response is {100 * error:.0f} % off "
+                   f"the log's (median over the excited, coherent bins): the estimate assumes "
+                   f"a plant this log does not show; identify it again or check the log's "
+                   f"units (flexsense frf)")
+    return out
+
+
+def check_finite(log: LogSource, names: list[str], store: RowStore, chunk: int) -> None:
+    """Refuse an estimate that diverged (nothing is written): its first non-finite value.
+
+    Parameters
+    ----------
+    log : Log or SpooledLog
+    names : list of str
+        The store's columns.
+    store : RowStore
+    chunk : int
+        Rows read at a time.
+
+    Raises
+    ------
+    NumericalError
+        Naming the column, the row and the time.
+    """
+    for a, b in chunk_ranges(log.n_samples, chunk):
+        bad = np.argwhere(~np.isfinite(store.read(a, b)))
+        if bad.size:
+            row, col = int(bad[0, 0]) + a, int(bad[0, 1])
+            first = min(row, log.n_samples - 2)  # a log's slice holds two rows at least
+            when = float(log[first:first + 2].time[row - first])
+            raise NumericalError(
+                f"{log.source}: the estimate diverged: {names[col]} is not finite from row "
+                f"{row + 2} (t = {when:.6g} s) on; check the plant against the log (its "
+                f"units, its inertias and stiffnesses)")
