@@ -83,7 +83,7 @@ def test_the_c_module_is_the_python_filter(cli, logs, tmp_path, name, real, boun
         done = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     c = np.loadtxt(done.stdout.splitlines()[1:], delimiter=",")
-    assert c.shape == (log.n_samples, 6)
+    assert c.shape == (log.n_samples, 7)
     tau, sign = _python(plant, log)
     np.testing.assert_array_equal(c[:, 5], sign)
     assert np.max(np.abs(c[:, 1] - tau)) / np.max(np.abs(tau)) < bound
@@ -112,6 +112,10 @@ def test_the_header_says_where_its_constants_come_from(cli, tmp_path):
     (("--float", "half"), 2, "invalid choice"),
     (("--ext-mass", "7"), 3, "mass 7 does not exist"),
     (("--fs", "0"), 2, "--fs"),
+    (("--limit", "-1"), 2, "--limit"),
+    (("--torque-intensity", "auto"), 2, "--torque-intensity auto: expected --log"),
+    (("--current-noise", "auto"), 2, "--current-noise auto: expected --log"),
+    (("--method", "dob", "--log", "x.csv"), 2, "nothing to tune on a log"),
 ])
 def test_bad_exports_write_nothing(cli, tmp_path, argv, code, want):
     out = tmp_path / "c"
@@ -201,3 +205,104 @@ def test_the_harness_refuses_a_log_of_another_rate(cli, logs, tmp_path):
     assert run.returncode == 3
     assert run.stderr.strip() == ("row 3: sampled every 0.001 s, the module was designed for "
                                   "0.0005 s (export it with --fs for this log's rate)")
+
+
+def _compiled(cli, folder: Path, *argv) -> Path:
+    """The module of ``export *argv --harness`` compiled with its harness (no warning)."""
+    r = cli("export", *argv, "--harness", "--out", folder)
+    assert r.code == 0, r.err
+    exe = folder / "harness"
+    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(folder / "flexsense_harness.c"),
+                           str(folder / "flexsense_est.c")], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    return exe
+
+
+def _run(exe: Path, log_path: Path) -> np.ndarray:
+    with open(log_path) as f:
+        done = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return np.loadtxt(done.stdout.splitlines()[1:], delimiter=",")
+
+
+@needs_cc
+def test_the_estimate_saturates_and_the_filter_does_not(cli, logs, tmp_path):
+    """``--limit 0.04`` N·m, 80 % of the torque's amplitude: the module's τ̂_ext is the Python's
+    through ``numpy.clip`` to 1e-9 of its range (the state is not clipped, so the estimate
+    leaves the limit with the torque), ``saturated`` set on exactly the samples beyond it
+    (those within 1e-9 of the limit aside), the bounds clipped too."""
+    plant, log, path = logs["table1"]
+    tau, _ = _python(plant, log)
+    limit = 0.04
+    c = _run(_compiled(cli, tmp_path, "--plant", "table1", "--fs", "1000", "--limit",
+                       repr(limit)), path)
+    span = np.max(np.abs(tau))
+    assert np.max(np.abs(c[:, 1] - np.clip(tau, -limit, limit))) / span < 1e-9
+    clear = np.abs(np.abs(tau) - limit) > 1e-9 * span
+    beyond = np.abs(tau) > limit
+    assert 0.2 < beyond.mean() < 0.6  # it does saturate, and recovers (a sine: 41 %)
+    np.testing.assert_array_equal(c[clear, 6] == 1, beyond[clear])
+    assert np.all(np.abs(c[:, 2:4]) <= limit * (1 + 1e-12))
+
+
+@pytest.fixture(scope="module")
+def slow_log(tmp_path_factory):
+    """30 s of Table I at 1 rad/s, 0.05 N·m sin(2t) on the last mass: a log on which the
+    intensity's likelihood is adopted (it gains 0.02 per sample over the default)."""
+    plant = preset("table1")
+    n = 30_000
+    run = simulate(plant, multisine(30.0, 1000.0, 0.05, (1.0, 30.0)), 1000.0, seed=4,
+                   external=np.column_stack([np.zeros((n, 2)), 0.05 * np.sin(2e-3 * np.arange(n))]),
+                   loop=PositionLoop.for_plant(plant, velocity_bias=1.0))
+    path = tmp_path_factory.mktemp("slow") / "slow.csv"
+    log = log_from_simulation(run)
+    write_log(path, log)
+    return plant, log, path
+
+
+@needs_cc
+def test_the_design_tuned_on_a_log_is_exported_in_one_command(cli, slow_log, tmp_path):
+    """``export --log``: the module runs the design ``estimate --method kalman`` runs on
+    that log (its rate, the encoder quantum it reads, the intensity its likelihood
+    adopts): the C estimate is ``SteadyStateKalman`` with :attr:`Estimate.design` to 1e-9
+    of its range, and that design is not the untuned default (the header says where its
+    intensity came from)."""
+    from flexsense import EstimateOptions, estimate_log
+
+    plant, log, path = slow_log
+    exe = _compiled(cli, tmp_path, "--plant", "table1", "--log", path)
+    est = estimate_log(plant, log, EstimateOptions("kalman"))
+    tuning = est.summary["tuning"]
+    assert tuning["source"] == "likelihood"
+    header = (tmp_path / "flexsense_est.h").read_text()
+    assert f"intensity {tuning['torque_intensity']:g} (likelihood)" in header
+    assert "sampling: 1000 Hz (the log's)" in header and "slow.csv (sha256 " in header
+    sign = friction_sign(log.position, log.dt, plant.observer.g_ref, causal=True)
+    tau = SteadyStateKalman(plant, est.design).run(log.current, log.position, sign).tau_ext[:, 0]
+    c = _run(exe, path)
+    assert np.max(np.abs(c[:, 1] - tau)) / np.max(np.abs(tau)) < 1e-9
+    untuned = kalman_design(plant, log.dt, model=TorqueModel(kind="double-integrated-random-walk"),
+                            encoder_resolution=est.summary["encoder_quantum"]["value"])
+    other = SteadyStateKalman(plant, untuned).run(log.current, log.position, sign).tau_ext[:, 0]
+    assert np.max(np.abs(other - tau)) / np.max(np.abs(tau)) > 1e-3  # the tuning reached C
+
+
+def test_a_log_of_another_rate_than_fs_is_refused(cli, slow_log, tmp_path):
+    _, _, path = slow_log
+    r = cli("export", "--plant", "table1", "--log", path, "--fs", "2000", "--out", tmp_path / "c")
+    assert r.code == 3 and "is sampled at 1000 Hz, found --fs 2000" in r.err, r.err
+    assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "c").exists()
+
+
+def test_a_log_whose_design_the_module_cannot_take_is_refused(cli, slow_log, tmp_path):
+    """A chain encoder in the log (``position_3``) makes a design with two measurements,
+    which the module's step does not take: exit 3, one line, nothing written."""
+    _, log, _ = slow_log
+    path = tmp_path / "two.csv"
+    path.write_text("time,current,position,position_3\n" + "\n".join(
+        f"{t!r},{i!r},{p!r},{p!r}" for t, i, p in zip(log.time[:3000].tolist(),
+                                                   log.current[:3000].tolist(),
+                                                   log.position[:3000].tolist())) + "\n")
+    r = cli("export", "--plant", "table1", "--log", path, "--out", tmp_path / "c")
+    assert r.code == 3 and "takes the motor's encoder alone" in r.err, r.err
+    assert not (tmp_path / "c").exists()

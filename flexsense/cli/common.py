@@ -17,6 +17,7 @@ from ..io.log import Log, read_log
 from ..io.merge import JoinSpec, ResampleSpec
 from ..io.spooled import LogSource, SpooledLog, open_log
 from ..io.window import Window
+from ..observers.torque_model import TorqueSpec
 from ..records import json_document
 
 SCHEMA_VERSION = 1
@@ -137,6 +138,27 @@ def argparse_type(name: str, parse: Callable[[str], Any]) -> Callable[[str], Any
 
     wrapped.__name__ = name
     return wrapped
+
+
+def torque_model_option(text: str) -> TorqueSpec | str:
+    """``--torque-model``: a kind, or ``auto`` (through :func:`argparse_type`)."""
+    if text == "auto":
+        return text
+    try:
+        return TorqueSpec.parse(text)
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace(" or harmonic:", ", harmonic:").replace(
+            ", found", " or auto, found")) from None
+
+
+def current_noise_option(text: str) -> float | str:
+    """``--current-noise``: a number >= 0, or ``auto`` (argparse's type)."""
+    return text if text == "auto" else nonnegative_float("current-noise")(text)
+
+
+def intensity_option(text: str) -> float | str:
+    """``--torque-intensity``: a positive number, ``auto`` or ``default`` (argparse's type)."""
+    return text if text in ("auto", "default") else positive_float("torque-intensity")(text)
 
 
 def delay_option(text: str) -> float | str:

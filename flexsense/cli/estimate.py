@@ -9,9 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..dsp import every_row
-from ..errors import ConfigError
 from ..io import LogSource, load_plant, write_table_chunks
-from ..observers import TorqueSpec
 from ..observers.torque_model import DEFAULT_INTENSITY, INTENSITY_UNITS
 from ..pipeline import EstimateOptions, EstimateTable, estimate_table
 from ..pipeline.estimation import unknown_truth
@@ -22,13 +20,15 @@ from .common import (
     argparse_type,
     as_usage,
     check_outputs,
+    current_noise_option,
     delay_option,
     emit_json,
+    intensity_option,
     load_plots,
-    nonnegative_float,
     opened_log,
     positive_float,
     say,
+    torque_model_option,
 )
 
 
@@ -45,27 +45,6 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     p.add_argument("--out", required=True, metavar="EST.csv")
     p.set_defaults(run=run)
-
-
-def _torque_model(text: str) -> TorqueSpec | str:
-    """``--torque-model``: a kind, or ``auto``."""
-    if text == "auto":
-        return text
-    try:
-        return TorqueSpec.parse(text)
-    except ConfigError as exc:
-        raise ConfigError(str(exc).replace(" or harmonic:", ", harmonic:").replace(
-            ", found", " or auto, found")) from None
-
-
-def _current_noise(text: str) -> float | str:
-    """``--current-noise``: a number >= 0, or ``auto``."""
-    return text if text == "auto" else nonnegative_float("current-noise")(text)
-
-
-def _intensity(text: str) -> float | str:
-    """``--torque-intensity``: a positive number, ``auto`` or ``default``."""
-    return text if text in ("auto", "default") else positive_float("torque-intensity")(text)
 
 
 def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> None:
@@ -85,7 +64,7 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    help="kalman/smoother: the encoder's quantum in SI units, rad or m "
                    f"(default: the log's smallest position step, reported in the summary; "
                    f"2 pi/{ENCODER_COUNTS_PER_REV} rad with a warning when it shows none)")
-    p.add_argument("--current-noise", type=_current_noise,
+    p.add_argument("--current-noise", type=current_noise_option,
                    default=d(DEFAULT_CURRENT_NOISE), metavar="A|auto",
                    help="kalman/smoother: the current sensor's noise sigma [A] (default 0.001); "
                    "'auto': by the filter's likelihood from 0.001, adopted where it gains at "
@@ -94,7 +73,7 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    metavar="N_M", help="kalman/smoother: the noise sigma of the log's "
                    "shaft_torque_i transducers [N m]; given, they are measurements (fused), "
                    "otherwise only compared with the estimate")
-    p.add_argument("--torque-model", type=argparse_type("torque-model", _torque_model),
+    p.add_argument("--torque-model", type=argparse_type("torque-model", torque_model_option),
                    default=d(None),
                    metavar="MODEL|auto",
                    help="kalman/smoother: model of the external torque: random-walk, "
@@ -102,7 +81,7 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    "double-integrated-random-walk (the causal filter's default: less lag), "
                    "harmonic:FREQ_RAD_S when its frequency is known, or 'auto': the first "
                    "three's most likely on the log (reported in the JSON's torque_model)")
-    p.add_argument("--torque-intensity", type=_intensity, default=d("auto"),
+    p.add_argument("--torque-intensity", type=intensity_option, default=d("auto"),
                    metavar="Q|auto|default", help="kalman/smoother: the intensity of the torque "
                    "model's driving white noise. 'auto' (the default): by maximum likelihood "
                    "of the filter's innovations on the log, kept only where it is at least "

@@ -8,17 +8,34 @@ import hashlib
 import math
 from pathlib import Path
 
-from ..errors import ConfigError
+from ..errors import ConfigError, UsageError
 from ..io import atomic_write_text, load_plant
-from ..observers import TorqueModel, TorqueSpec, kalman_design
+from ..observers import KalmanDesign, TorqueModel, TorqueSpec, kalman_design
 from ..observers.c_export import REALS, export_kalman_c, export_observers_c
 from ..observers.paper import PaperEstimator
+from ..pipeline import EstimateOptions, estimate_log
+from ..pipeline.estimation import DEFAULT_TORQUE_MODEL
+from ..pipeline.steps import plant_for_input
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, PRESETS, Plant
 from ..version import __version__
-from .common import argparse_type, emit_json, nonnegative_float, positive_float, say
+from .common import (
+    add_log_options,
+    argparse_type,
+    as_usage,
+    current_noise_option,
+    emit_json,
+    intensity_option,
+    nonnegative_float,
+    opened_log,
+    positive_float,
+    say,
+    torque_model_option,
+)
 
 #: The methods exported.
 METHODS = ("kalman", "dob", "paper")
+#: The causal filter's torque model, as ``estimate --method kalman`` has it.
+CAUSAL_MODEL = DEFAULT_TORQUE_MODEL["kalman"]
 
 HARNESS = r"""/* flexsense_harness.c (or _obs): reads a log CSV on stdin (a header naming `current` or
  * `torque`, and `position`; `time` passed through when present) and writes the
@@ -105,31 +122,42 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="kalman: the causal steady-state Kalman filter; dob: the paper's "
                    "causal disturbance and reflected-torque observers (d, tau_ref); paper: "
                    "those and the recursive chain observer to tau_ext")
-    p.add_argument("--fs", type=positive_float("fs"), required=True, metavar="HZ",
-                   help="the drive's sampling rate the filter is designed for")
+    p.add_argument("--log", default=None, metavar="LOG.csv",
+                   help="kalman: a log of the rig, on which the filter is designed as "
+                   "`estimate --method kalman` designs it (the log's rate and encoder quantum, "
+                   "the intensity by likelihood; --torque-model and --current-noise may be "
+                   "auto), its warnings printed")
+    add_log_options(p)
+    p.add_argument("--fs", type=positive_float("fs"), default=None, metavar="HZ",
+                   help="the drive's sampling rate the filter is designed for (required "
+                   "without --log; with it, the log's)")
     p.add_argument("--ext-mass", type=int, default=None, metavar="M",
                    help="the mass carrying the external torque (default the last; 0 the motor)")
-    p.add_argument("--torque-model", type=argparse_type("torque-model", TorqueSpec.parse),
-                   default=TorqueSpec("double-integrated-random-walk"), metavar="MODEL",
-                   help="the external torque's model (default double-integrated-random-walk, "
-                   "the causal filter's)")
-    p.add_argument("--torque-intensity", type=positive_float("torque-intensity"), default=None,
-                   metavar="Q", help="its intensity (default the kind's; `estimate "
-                   "--json` on a log of the rig reports the one its likelihood chose)")
+    p.add_argument("--torque-model", type=argparse_type("torque-model", torque_model_option),
+                   default=None, metavar="MODEL",
+                   help=f"the external torque's model (default {CAUSAL_MODEL}, the causal "
+                   "filter's; auto with --log)")
+    p.add_argument("--torque-intensity", type=intensity_option, default=None,
+                   metavar="Q|auto|default", help="its intensity (default: the kind's, or "
+                   "auto with --log: by the filter's likelihood on the log, as `estimate`)")
     p.add_argument("--encoder-resolution", type=positive_float("encoder-resolution"),
-                   default=DEFAULT_ENCODER_RESOLUTION, metavar="Q",
-                   help="the encoder's quantum [rad or m] (default 2 pi/16384)")
-    p.add_argument("--current-noise", type=nonnegative_float("current-noise"),
-                   default=DEFAULT_CURRENT_NOISE, metavar="A",
-                   help="the current sensor's noise sigma [A] (default 0.001)")
+                   default=None, metavar="Q",
+                   help="the encoder's quantum [rad or m] (default 2 pi/16384, or the log's)")
+    p.add_argument("--current-noise", type=current_noise_option,
+                   default=None, metavar="A",
+                   help="the current sensor's noise sigma [A] (default 0.001; auto with --log)")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=None, metavar="RAD_S",
                    help="the friction sign's differentiation bandwidth (default the plant's g_ref)")
     p.add_argument("--torque-input", action="store_true",
-                   help="the drive gives its motor torque [N m] instead of the current")
+                   help="the drive gives its motor torque [N m] instead of the current "
+                   "(implied by a log with a torque column)")
     p.add_argument("--wrap", type=nonnegative_float("wrap"), default=0.0, metavar="SPAN",
                    help="the span after which the drive's position wraps, unwrapped by the "
                    "module (2^16 quanta for a 16-bit counter, 6.283185307179586 for an angle "
                    "in [-pi, pi); default 0: none)")
+    p.add_argument("--limit", type=nonnegative_float("limit"), default=0.0, metavar="N_M",
+                   help="clip tau_ext (and its bounds) to +-N_M, out.saturated saying when; "
+                   "the filter's state is not clipped (default 0: no limit)")
     p.add_argument("--float", choices=REALS, default="double", dest="real",
                    help="the C type of the arithmetic (default double)")
     p.add_argument("--harness", action="store_true",
@@ -139,14 +167,31 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.set_defaults(run=run)
 
 
-def _plant_identity(name: str) -> str:
+def _file_identity(name: str) -> str:
     if name in PRESETS and not Path(name).exists():
         return f"preset {name}"
     digest = hashlib.sha256(Path(name).read_bytes()).hexdigest()
     return f"{name} (sha256 {digest})"
 
 
+def _check_usage(args: argparse.Namespace) -> None:
+    """What goes together: --fs or --log; auto values need a log to tune on."""
+    if args.log is None and args.fs is None:
+        raise UsageError("--fs: expected the drive's sampling rate [Hz] (or --log, a log of "
+                         "the rig at it)")
+    if args.log is not None and args.method != "kalman":
+        raise UsageError(f"--log: the {args.method} observers are set by the plant file's "
+                         f"bandwidths and have nothing to tune on a log; give --fs")
+    if args.log is None:
+        for name, value in (("torque-model", args.torque_model),
+                            ("torque-intensity", args.torque_intensity),
+                            ("current-noise", args.current_noise)):
+            if value == "auto":
+                raise UsageError(f"--{name} auto: expected --log, a log of the rig to tune on")
+
+
 def run(args: argparse.Namespace) -> int:
+    _check_usage(args)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")
@@ -154,36 +199,27 @@ def run(args: argparse.Namespace) -> int:
     if args.torque_input:  # k_t i is the torque the drive gives
         plant = dataclasses.replace(plant, actuator=dataclasses.replace(plant.actuator,
                                                                         torque_constant=1.0))
-    dt = 1.0 / args.fs
     if args.method in ("dob", "paper"):
-        return _observers(args, plant, dt, out)
-    masses = () if args.ext_mass is None else (args.ext_mass,)
-    spec = args.torque_model
-    model = TorqueModel(masses=masses, kind=spec.kind, frequency=spec.frequency,
-                        intensity=args.torque_intensity)
-    design = kalman_design(plant, dt, model=model, current_noise=args.current_noise,
-                           encoder_resolution=args.encoder_resolution)
+        return _observers(args, plant, 1.0 / args.fs, out)
+    made = _design(args, plant) if args.log is None else _design_on_log(args, plant)
+    design, dt, provenance, plant = made.design, made.dt, made.provenance, made.plant
     bandwidth = plant.observer.g_ref if args.bandwidth is None else args.bandwidth
-    provenance = {
-        "plant": _plant_identity(str(args.plant)),
-        "flexsense": __version__,
-        "sampling": f"{args.fs:g} Hz",
-        "torque model": f"{spec} on mass {design.masses[0]}, intensity "
-                        f"{model.noise_intensity:g}",
-        "encoder quantum": f"{args.encoder_resolution:g}",
-        "current noise": f"{args.current_noise:g} {'N m' if args.torque_input else 'A'}",
+    provenance.update({
         "friction sign": f"causal derivative at {bandwidth:g} rad/s",
         "arithmetic": args.real,
         "position wrap": f"{args.wrap!r}" if args.wrap else "none",
-        "input": "motor torque [N m]" if args.torque_input else "motor current [A]",
-    }
+        "estimate limit": f"+-{args.limit:g} N m" if args.limit else "none",
+    })
     files = export_kalman_c(plant, design, dt, bandwidth=bandwidth, real=args.real,
-                            wrap=args.wrap, provenance=provenance)
+                            wrap=args.wrap, limit=args.limit, provenance=provenance)
     if args.harness:
         files["flexsense_harness.c"] = _harness(
-            "flexsense_est.h", "flexsense", "tau_ext,tau_ext_lo,tau_ext_hi,tau_ref,friction_sign",
-            'printf("%.17g,%.17g,%.17g,%.17g,%g\\n", (double)o.tau_ext, (double)o.tau_ext_lo, '
-            '(double)o.tau_ext_hi, (double)o.tau_ref, (double)o.friction_sign);')
+            "flexsense_est.h", "flexsense",
+            "tau_ext,tau_ext_lo,tau_ext_hi,tau_ref,friction_sign,saturated",
+            'printf("%.17g,%.17g,%.17g,%.17g,%g,%d\\n", (double)o.tau_ext, (double)o.tau_ext_lo, '
+            '(double)o.tau_ext_hi, (double)o.tau_ref, (double)o.friction_sign, o.saturated);')
+    for text in made.warnings:  # the log's, once the module is known to be made
+        say(f"warning: {text}")
     _write(out, files)
     band = 2.0 * math.sqrt(design.p_filt[design.torque_rows[0], design.torque_rows[0]])
     summary = {"out": str(out), "files": sorted(files), "states": design.a.shape[0],
@@ -194,6 +230,91 @@ def run(args: argparse.Namespace) -> int:
         say(f"wrote {', '.join(sorted(files))} to {out}: {design.a.shape[0]} states, "
             f"{args.real}, tau_ext +-{band:.3g} N m (2 sigma)")
     return 0
+
+
+@dataclasses.dataclass(frozen=True)
+class _Made:
+    """A design to export, with what the header says of it and the estimate's warnings."""
+
+    design: KalmanDesign
+    dt: float
+    provenance: dict[str, str]
+    plant: Plant
+    warnings: tuple[str, ...] = ()
+
+
+def _design(args: argparse.Namespace, plant: Plant) -> _Made:
+    """The design from the options alone (no log)."""
+    dt = 1.0 / args.fs
+    masses = () if args.ext_mass is None else (args.ext_mass,)
+    spec = CAUSAL_MODEL if args.torque_model is None else args.torque_model
+    intensity = args.torque_intensity if isinstance(args.torque_intensity, float) else None
+    model = TorqueModel(masses=masses, kind=spec.kind, frequency=spec.frequency,
+                        intensity=intensity)
+    quantum = (DEFAULT_ENCODER_RESOLUTION if args.encoder_resolution is None
+               else args.encoder_resolution)
+    noise = DEFAULT_CURRENT_NOISE if args.current_noise is None else args.current_noise
+    design = kalman_design(plant, dt, model=model, current_noise=noise,
+                           encoder_resolution=quantum)
+    unit = "N m" if args.torque_input else "A"
+    return _Made(design, dt, {
+        "plant": _file_identity(str(args.plant)),
+        "flexsense": __version__,
+        "sampling": f"{args.fs:g} Hz",
+        "torque model": f"{spec} on mass {design.masses[0]}, intensity "
+                        f"{model.noise_intensity:g}",
+        "encoder quantum": f"{quantum:g}",
+        "current noise": f"{noise:g} {unit}",
+        "input": "motor torque [N m]" if args.torque_input else "motor current [A]"}, plant)
+
+
+def _design_on_log(args: argparse.Namespace, plant: Plant) -> _Made:
+    """``--log``: the design ``estimate --method kalman`` runs on the log (the same
+    :func:`flexsense.pipeline.estimate_log`, whose :attr:`Estimate.design` it is), with its
+    warnings; the plant as the estimate saw it (k_t = 1 for a torque log)."""
+    with opened_log(args, args.log) as log:
+        if args.torque_input and log.input != "torque":
+            raise UsageError(f"--torque-input: {args.log} logs the current; leave the option "
+                             f"out (a log of the motor torque has a torque column)")
+        if args.fs is not None and not math.isclose(args.fs, log.fs, rel_tol=1e-3):
+            raise ConfigError(f"--fs: {args.log} is sampled at {log.fs:g} Hz, found --fs "
+                              f"{args.fs:g}; the filter is designed on the log at its rate "
+                              f"(leave --fs out, or give a log at the drive's rate)")
+        with as_usage():
+            options = EstimateOptions(
+                "kalman", ext_mass=args.ext_mass, torque_model=args.torque_model,
+                torque_intensity="auto" if args.torque_intensity is None
+                else args.torque_intensity,
+                encoder_resolution=args.encoder_resolution,
+                current_noise=DEFAULT_CURRENT_NOISE if args.current_noise is None
+                else args.current_noise, bandwidth=args.bandwidth)
+        seen = plant_for_input(plant, log)
+        est = estimate_log(seen, log, options, plant_name=str(args.plant))
+        fs, dt, source = log.fs, log.dt, _file_identity(str(args.log))
+    summary = est.summary
+    if est.design is None:  # estimate_log's kalman path always designs
+        raise ConfigError(f"--log: {args.log} gave no design")
+    design = est.design
+    kind = summary.get("torque_model", {}).get("kind", str(
+        CAUSAL_MODEL if not isinstance(args.torque_model, TorqueSpec) else args.torque_model))
+    tuning = summary.get("tuning")
+    intensity = (f"{tuning['torque_intensity']:g} ({tuning['source']})" if tuning else
+                 f"{args.torque_intensity}" if args.torque_intensity is not None else "default")
+    quantum = summary["encoder_quantum"]
+    noise = summary.get("current_noise") or (
+        {"value": DEFAULT_CURRENT_NOISE, "source": "default"} if args.current_noise is None
+        else {"value": args.current_noise, "source": "option"})
+    unit = "N m" if log.input == "torque" else "A"
+    return _Made(design, dt, {
+        "plant": _file_identity(str(args.plant)),
+        "flexsense": __version__,
+        "log": source,
+        "sampling": f"{fs:g} Hz (the log's)",
+        "torque model": f"{kind} on mass {design.masses[0]}, intensity {intensity}",
+        "encoder quantum": f"{quantum['value']:g} ({quantum['source']})",
+        "current noise": f"{noise['value']:g} {unit} ({noise['source']})",
+        "input": "motor torque [N m]" if unit == "N m" else "motor current [A]"}, seen,
+        tuple(summary.get("warnings", ())))
 
 
 def _write(out: Path, files: dict[str, str]) -> None:
@@ -216,18 +337,19 @@ def _observers(args: argparse.Namespace, plant: Plant, dt: float, out: Path) -> 
     the chain observer to τ̂_ext)."""
     estimator = PaperEstimator(plant, dt)
     g = plant.observer
-    provenance = {"plant": _plant_identity(str(args.plant)), "flexsense": __version__,
+    provenance = {"plant": _file_identity(str(args.plant)), "flexsense": __version__,
                   "sampling": f"{args.fs:g} Hz",
                   "observers": f"g_dist {g.g_dist:g} rad/s, g_ref {g.g_ref:g} rad/s",
                   "arithmetic": args.real,
-                  "position wrap": f"{args.wrap!r}" if args.wrap else "none"}
-    files = export_observers_c(estimator, real=args.real, wrap=args.wrap,
+                  "position wrap": f"{args.wrap!r}" if args.wrap else "none",
+                  "estimate limit": f"+-{args.limit:g} N m" if args.limit else "none"}
+    files = export_observers_c(estimator, real=args.real, wrap=args.wrap, limit=args.limit,
                                chain=args.method == "paper", provenance=provenance)
     if args.harness:
         files["flexsense_harness.c"] = _harness(
-            "flexsense_obs.h", "flexsense_obs", "velocity,disturbance,tau_ref,tau_ext",
-            'printf("%.17g,%.17g,%.17g,%.17g\\n", (double)o.velocity, (double)o.disturbance, '
-            '(double)o.tau_ref, (double)o.tau_ext);')
+            "flexsense_obs.h", "flexsense_obs", "velocity,disturbance,tau_ref,tau_ext,saturated",
+            'printf("%.17g,%.17g,%.17g,%.17g,%d\\n", (double)o.velocity, (double)o.disturbance, '
+            '(double)o.tau_ref, (double)o.tau_ext, o.saturated);')
     _write(out, files)
     summary = {"out": str(out), "files": sorted(files), **provenance}
     if args.json:

@@ -20,8 +20,9 @@ constants with their provenance in a comment block. The Python recursion runs in
 coordinates and the C one densely: they agree to rounding (measured in the tests). A
 position that wraps (an encoder counter, an angle in [−π, π)) is unwrapped first
 (``wrap``). :func:`export_observers_c` writes the paper's causal observers the same way
-(disturbance, reflected torque, and the chain to τ̂_ext). Left out (said in the README): a
-saturation of the estimate.
+(disturbance, reflected torque, and the chain to τ̂_ext). A saturation of the estimate
+(``limit``) clips the outputs, not the state: the Python estimators have none, and the C
+module's clipped ``tau_ext`` is theirs through ``numpy.clip`` (tested).
 """
 
 from __future__ import annotations
@@ -62,11 +63,23 @@ UNWRAP = """    if (FS_WRAP > 0) {  /* unwrap: a step of more than half the span
 """
 
 
-def _check_options(real: str, wrap: float) -> None:
+#: The clipping of the estimate to ±FS_LIMIT: an output stage, the state is left alone.
+CLIP = """static fs_real clip(fs_real v, int *hit)
+{
+    if (FS_LIMIT > 0 && v > (fs_real)FS_LIMIT) { *hit = 1; return (fs_real)FS_LIMIT; }
+    if (FS_LIMIT > 0 && v < -(fs_real)FS_LIMIT) { *hit = 1; return -(fs_real)FS_LIMIT; }
+    return v;
+}
+"""
+
+
+def _check_options(real: str, wrap: float, limit: float) -> None:
     if real not in REALS:
         raise ConfigError(f"real: expected one of {', '.join(REALS)}, found {real!r}")
     if not (np.isfinite(wrap) and wrap >= 0):
         raise ConfigError(f"wrap: expected a span >= 0, found {wrap!r}")
+    if not (np.isfinite(limit) and limit >= 0):
+        raise ConfigError(f"limit: expected a torque >= 0 [N m], found {limit!r}")
 
 
 def _comment(provenance: Mapping[str, str] | Sequence[tuple[str, str]]) -> str:
@@ -97,7 +110,7 @@ def _array(name: str, values: np.ndarray, real: str) -> str:
 
 
 def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth: float,
-                    real: str = "double", wrap: float = 0.0,
+                    real: str = "double", wrap: float = 0.0, limit: float = 0.0,
                     provenance: Mapping[str, str] | Sequence[tuple[str, str]] = ()
                     ) -> dict[str, str]:
     """The C99 module of the causal steady-state filter (module notes).
@@ -118,6 +131,11 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         The span [rad or m] after which the drive's position wraps (an encoder counter
         of 2^16 counts: 2^16 quanta; an angle reported in [−π, π): 2π); the module
         unwraps it (a step of more than half the span is a wrap). 0 (default): none.
+    limit : float, optional
+        The saturation of the estimate [N·m]: ``tau_ext`` and its bounds are clipped to
+        ``±limit`` and ``out.saturated`` says when ``tau_ext`` was; the filter's state is
+        not (it keeps tracking, so the estimate leaves the limit as soon as the torque
+        does). 0 (default): none.
     provenance : mapping or sequence of (str, str), optional
         Lines for the comment block (plant file hash, flexsense version, design choices).
 
@@ -132,7 +150,7 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         A design the export does not take (several encoders, loads, transducers or
         external torques), or an unknown ``real``.
     """
-    _check_options(real, wrap)
+    _check_options(real, wrap, limit)
     if design.c.shape[0] != 1 or design.loads or len(design.torque_rows) != 1:
         raise ConfigError("export: the C module takes the motor's encoder alone, no known "
                           "loads or transducers and one external torque")
@@ -183,6 +201,7 @@ typedef FS_REAL fs_real;
 #define FS_ND {nd}
 #define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
 #define FS_DT {_literal(dt, "double")}  /* the sample interval it was designed for [s] */
+#define FS_LIMIT {_literal(limit, "double")}  /* |tau_ext| is clipped to it [N m] (0: none) */
 
 typedef struct {{
     fs_real x[FS_NX];      /* x[k|k-1], the predicted state, positions less base */
@@ -199,6 +218,7 @@ typedef struct {{
     fs_real tau_ext_hi;    /* its +2 sigma bound */
     fs_real tau_ref;       /* the reflected torque at the motor [N m] */
     fs_real friction_sign; /* sign of the motor's speed, the friction model's input */
+    int saturated;         /* tau_ext was clipped to +-FS_LIMIT (its bounds are too) */
 }} {PREFIX}_out;
 
 void {PREFIX}_init({PREFIX}_state *s);
@@ -233,6 +253,7 @@ static const fs_real FC = {_literal(act.coulomb_friction, real)};
 static const fs_real DFC = {_literal(asym, real)};
 static const fs_real OFFSET = {_literal(act.offset, real)};
 
+{CLIP}
 void {PREFIX}_init({PREFIX}_state *s)
 {{
     int i;
@@ -255,7 +276,7 @@ void {PREFIX}_reset({PREFIX}_state *s, const fs_real x0[FS_NX])
 void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_out *out)
 {{
     fs_real xf[FS_NX], xn[FS_NX], y, e, v, sg, fr, tr;
-    int i, j;
+    int i, j, bound;
 {UNWRAP}    if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {{  /* the base follows */
         fs_real c = s->x[0];
         for (i = 0; i < FS_NX; ++i) s->x[i] -= c * V[i];
@@ -276,9 +297,10 @@ void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_o
         xf[i] = s->x[i] + K[i] * e;
         tr += REF[i] * xf[i];
     }}
-    out->tau_ext = xf[TORQUE];
-    out->tau_ext_lo = xf[TORQUE] - BAND;
-    out->tau_ext_hi = xf[TORQUE] + BAND;
+    out->saturated = 0;
+    out->tau_ext = clip(xf[TORQUE], &out->saturated);
+    out->tau_ext_lo = clip(xf[TORQUE] - BAND, &bound);
+    out->tau_ext_hi = clip(xf[TORQUE] + BAND, &bound);
     out->tau_ref = tr;
     out->friction_sign = sg;
     /* 3. the prediction */
@@ -310,7 +332,7 @@ def _filter_c(name: str, filt: DiscreteFilter, real: str) -> tuple[str, str]:
 
 
 def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap: float = 0.0,
-                       chain: bool = False,
+                       chain: bool = False, limit: float = 0.0,
                        provenance: Mapping[str, str] | Sequence[tuple[str, str]] = ()
                        ) -> dict[str, str]:
     """The paper's causal observers as C99: the velocity's proper derivative, the
@@ -330,6 +352,9 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
         As :func:`export_kalman_c`.
     chain : bool, optional
         The chain observer too: ``out.tau_ext`` (otherwise 0).
+    limit : float, optional
+        ``out.tau_ext`` clipped to ``±limit`` [N·m], ``out.saturated`` set when it is, as
+        in :func:`export_kalman_c`. 0 (default): none.
     provenance : mapping or sequence of (str, str), optional
 
     Returns
@@ -340,9 +365,9 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
     Raises
     ------
     ConfigError
-        An unknown ``real``, or a negative ``wrap``.
+        An unknown ``real``, or a negative ``wrap`` or ``limit``.
     """
-    _check_options(real, wrap)
+    _check_options(real, wrap, limit)
     vel = estimator.velocity_filter
     dob_i, dob_w = estimator.dob.filters
     r_i, r_one, r_d, r_w, r_s = estimator.rtob.filters
@@ -385,6 +410,7 @@ typedef FS_REAL fs_real;
 
 #define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
 #define FS_DT {_literal(estimator.dt, "double")}  /* the sample interval it was designed for [s] */
+#define FS_LIMIT {_literal(limit, "double")}  /* |tau_ext| is clipped to it [N m] (0: none) */
 
 typedef struct {{
 {states}
@@ -397,6 +423,7 @@ typedef struct {{
     fs_real disturbance;   /* the disturbance observer's d [N m] (eq. 24) */
     fs_real tau_ref;       /* the reflected torque [N m] (eq. 30) */
     fs_real tau_ext;       /* the external torque [N m] (eq. 33; 0 without the chain) */
+    int saturated;         /* tau_ext was clipped to +-FS_LIMIT */
 }} {PREFIX}_obs_out;
 
 void {PREFIX}_obs_init({PREFIX}_obs_state *s);
@@ -411,7 +438,7 @@ void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
 #include "flexsense_obs.h"
 
 {"".join(t for t, _ in code)}{shifts}
-{"".join(b for _, b in code)}
+{"".join(b for _, b in code)}{CLIP}
 void {PREFIX}_obs_init({PREFIX}_obs_state *s)
 {{
     int i;
@@ -439,7 +466,8 @@ void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
          + REF_D(s->ref_d, d) + REF_W(s->ref_w, w) + REF_S(s->ref_s, sg);
     out->tau_ref = tr;
     th = y;  /* the chain, mass by mass: twist, angle, acceleration, the torque left */
-{walk}    out->tau_ext = {"-tr" if chain else "0"};
+{walk}    out->saturated = 0;
+    out->tau_ext = clip({"-tr" if chain else "0"}, &out->saturated);
     (void)th;
 }}
 """
