@@ -113,6 +113,7 @@ def test_the_header_says_where_its_constants_come_from(cli, tmp_path):
     (("--ext-mass", "7"), 3, "mass 7 does not exist"),
     (("--fs", "0"), 2, "--fs"),
     (("--limit", "-1"), 2, "--limit"),
+    (("--torque-model", "harmonic:3141.592653589793"), 3, "is not observable"),  # at Nyquist
     (("--torque-intensity", "auto"), 2, "--torque-intensity auto: expected --log"),
     (("--current-noise", "auto"), 2, "--current-noise auto: expected --log"),
     (("--method", "dob", "--log", "x.csv"), 2, "nothing to tune on a log"),
