@@ -25,8 +25,8 @@ import numpy as np
 
 from ..plant.parameters import Chain
 
-__all__ = ["Family", "FAMILIES", "family_values", "chain_outputs", "interpolated", "midpoints", "substeps_for",
-           "fastest_mode"]
+__all__ = ["Family", "FAMILIES", "family_values", "chain_outputs", "chain_matrices", "interpolated",
+           "midpoints", "substeps_for", "fastest_mode"]
 
 #: The chain's parameter families, in the order of the fit's unknowns.
 FAMILIES = ("stiffness", "damping", "ground_damping", "inertias")
@@ -86,46 +86,12 @@ def family_values(families: Sequence[Family], q: ca.SX) -> dict[str, ca.SX]:
     return values
 
 
-def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Family], *,
-                  reflected: bool = True, positions: Sequence[int] = (),
-                  shafts: Sequence[int] = (), torques: Sequence[int] = (),
-                  ground: bool = False, substeps: int = 1,
-                  jacobian: bool = True) -> ca.Function:
-    """CasADi function ``(q, x0, u) -> (y (n_out, N), ∂vec(yᵀ)/∂[q; x0])`` (or ``y``
-    alone, without ``jacobian``: a simulation at a fraction of the cost).
-
-    ``q`` holds the free families' log-scales in ``families``' order. ``u`` has one column
-    per sample: each input (the anchor's acceleration, then — with ``ground`` — its
-    velocity, then the known torque on each mass of ``torques``) at the ``2 substeps + 1``
-    instants ``t_k + j dt / (2 substeps)``. The outputs, at the samples: the torque the
-    chain reflects onto its anchor (``reflected``), the twist of each mass of ``positions``
-    and the torque of each spring of ``shafts`` (1-based, along ``chain``).
-
-    Parameters
-    ----------
-    chain : Chain
-        Gears, and the known values of every family not free.
-    dt : float
-        Sample interval [s].
-    n_samples : int
-        N, the samples simulated.
-    families : sequence of Family
-        ``stiffness``, ``damping``, ``ground_damping``, ``inertias``, in this order.
-    reflected : bool, optional
-        The reflected torque as the first output (default).
-    positions, shafts, torques : sequence of int, optional
-        Chain masses with an encoder, springs with a transducer, masses with a known torque.
-    ground : bool, optional
-        Whether the masses have friction to the frame (the anchor's velocity is an input).
-    substeps : int, optional
-        Runge–Kutta steps per sample.
-    jacobian : bool, optional
-        Also the Jacobian (default).
-
-    Returns
-    -------
-    casadi.Function
-    """
+def _step(chain: Chain, dt: float, families: Sequence[Family], *, reflected: bool,
+          positions: Sequence[int], shafts: Sequence[int], torques: Sequence[int],
+          ground: bool, substeps: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """One sample of the anchored chain as CasADi expressions: the symbols ``x`` (state),
+    ``u`` (the inputs at the sample's instants) and ``q`` (log-scales), the next state and
+    the outputs at ``x`` (both linear in ``x`` and ``u``)."""
     n = chain.n
     ratios = np.asarray(chain.gear_ratios)
     inv_reach = 1.0 / np.cumprod(ratios)  # 1 / R_i (all 1 without gears)
@@ -168,17 +134,97 @@ def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Fa
     tau_x = spring_torques(x)
     out = ca.vertcat(*([tau_x[0] / ratios[0]] if reflected else []),
                      *[x[m - 1] for m in positions], *[tau_x[s - 1] for s in shafts])
+    return x, u, q, xs, out
+
+
+def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Family], *,
+                  reflected: bool = True, positions: Sequence[int] = (),
+                  shafts: Sequence[int] = (), torques: Sequence[int] = (),
+                  ground: bool = False, substeps: int = 1,
+                  jacobian: bool = True) -> ca.Function:
+    """CasADi function ``(q, x0, u) -> (y (n_out, N), ∂vec(yᵀ)/∂[q; x0])`` (or ``y``
+    alone, without ``jacobian``: a simulation at a fraction of the cost).
+
+    ``q`` holds the free families' log-scales in ``families``' order. ``u`` has one column
+    per sample: each input (the anchor's acceleration, then — with ``ground`` — its
+    velocity, then the known torque on each mass of ``torques``) at the ``2 substeps + 1``
+    instants ``t_k + j dt / (2 substeps)``. The outputs, at the samples: the torque the
+    chain reflects onto its anchor (``reflected``), the twist of each mass of ``positions``
+    and the torque of each spring of ``shafts`` (1-based, along ``chain``).
+
+    Parameters
+    ----------
+    chain : Chain
+        Gears, and the known values of every family not free.
+    dt : float
+        Sample interval [s].
+    n_samples : int
+        N, the samples simulated.
+    families : sequence of Family
+        ``stiffness``, ``damping``, ``ground_damping``, ``inertias``, in this order.
+    reflected : bool, optional
+        The reflected torque as the first output (default).
+    positions, shafts, torques : sequence of int, optional
+        Chain masses with an encoder, springs with a transducer, masses with a known torque.
+    ground : bool, optional
+        Whether the masses have friction to the frame (the anchor's velocity is an input).
+    substeps : int, optional
+        Runge–Kutta steps per sample.
+    jacobian : bool, optional
+        Also the Jacobian (default).
+
+    Returns
+    -------
+    casadi.Function
+    """
+    x, u, q, xs, out = _step(chain, dt, families, reflected=reflected, positions=positions,
+                             shafts=shafts, torques=torques, ground=ground, substeps=substeps)
+    n = chain.n
     step = ca.Function("step", [x, u, q], [xs, out])
     sim = step.mapaccum("sim", n_samples, [0], [0])
     qm = ca.MX.sym("q", q.shape[0])
     x0 = ca.MX.sym("x0", 2 * n)
-    um = ca.MX.sym("u", n_in * width, n_samples)
+    um = ca.MX.sym("u", u.shape[0], n_samples)
     _, y = sim(x0, um, ca.repmat(qm, 1, n_samples))
     z = ca.vertcat(qm, x0)
     if not jacobian:
         return ca.Function("chain_outputs", [qm, x0, um], [y], ["q", "x0", "u"], ["y"])
     return ca.Function("chain_outputs", [qm, x0, um], [y, ca.jacobian(ca.vec(y.T), z)],
                        ["q", "x0", "u"], ["y", "jac"])
+
+
+def chain_matrices(chain: Chain, dt: float, families: Sequence[Family], *,
+                   reflected: bool = True, positions: Sequence[int] = (),
+                   shafts: Sequence[int] = (), torques: Sequence[int] = (),
+                   ground: bool = False, substeps: int = 1) -> ca.Function:
+    """The sample of :func:`chain_outputs` as matrices: CasADi function ``q -> (Φ, G, C,
+    dΦ, dG, dC)`` with ``x[k+1] = Φ x[k] + G u[k]``, ``y[k] = C x[k]`` (the step is linear
+    in the state and the inputs) and each matrix's derivative in the log-scales, stacked
+    along the rows per scale (``dΦ`` is ``(nq 2n, 2n)``: rows ``i 2n … (i+1) 2n`` are
+    ``∂Φ/∂q_i``). Independent of the log's length: built once per structure.
+
+    Parameters
+    ----------
+    chain, dt, families, reflected, positions, shafts, torques, ground, substeps
+        As :func:`chain_outputs`.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    x, u, q, xs, out = _step(chain, dt, families, reflected=reflected, positions=positions,
+                             shafts=shafts, torques=torques, ground=ground, substeps=substeps)
+    mats = [ca.jacobian(xs, x), ca.jacobian(xs, u), ca.jacobian(out, x)]
+    nq = q.shape[0]
+
+    def along_q(m: ca.SX) -> ca.SX:
+        """∂m/∂q_i for each i, stacked along the rows."""
+        return ca.vertcat(ca.SX(0, m.shape[1]), *[
+            ca.reshape(ca.jacobian(ca.vec(m), q[i]), m.shape[0], m.shape[1]) for i in range(nq)])
+
+    # the step is linear in x and u: these Jacobians hold q alone
+    return ca.Function("chain_matrices", [q], mats + [along_q(m) for m in mats],
+                       ["q"], ["phi", "g", "c", "d_phi", "d_g", "d_c"])
 
 
 def interpolated(x: np.ndarray, substeps: int) -> np.ndarray:

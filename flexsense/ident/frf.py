@@ -37,10 +37,15 @@ from ..plant.parameters import Plant
 from ..records import Record
 
 __all__ = ["FrequencyResponse", "frequency_response", "model_response", "agreement",
-           "weighted_median", "spectral_lines", "MIN_SEGMENT"]
+           "weighted_median", "spectral_lines", "MIN_SEGMENT",
+           "MAX_SEGMENT"]
 
 #: Shortest averaging segment [samples]; a log must hold two of them.
 MIN_SEGMENT = 256
+#: The longest averaging segment: beyond it a longer log averages more segments instead of
+#: resolving finer (2^15 samples: 0.03 Hz at 1 kHz; a 1 M-sample log's 2^17 gave 65,000
+#: bins, and the frequency-response start of the model fit spent 2.3 s on them).
+MAX_SEGMENT = 2 ** 15
 #: Coherence above which a peak counts as a resonance, and how far (in natural log of the
 #: magnitude: a factor e) it must stand out of its surroundings.
 PEAK_COHERENCE = 0.9
@@ -120,7 +125,7 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
         A signal the loop tracked, independent of the noise: the indirect estimate.
     segment : int, optional
         Samples per averaging segment (default: the largest power of two with at least 8
-        segments, at least :data:`MIN_SEGMENT`).
+        segments, at least :data:`MIN_SEGMENT`, at most :data:`MAX_SEGMENT`).
     drifts : bool, optional
         The output drifts, as a position does (default): its first difference is averaged
         (module notes). False for an output with a flat spectrum, such as a torque.
@@ -151,7 +156,8 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
                         f"found {u.shape} and {y.shape}")
     n = u.size
     if segment is None:
-        segment = max(MIN_SEGMENT, 2 ** int(math.floor(math.log2(max(n // 8, 1)))))
+        segment = max(MIN_SEGMENT, min(MAX_SEGMENT,
+                                       2 ** int(math.floor(math.log2(max(n // 8, 1))))))
     if n < 2 * segment:
         raise DataError(f"frequency response: the log has {n} samples, expected at least "
                         f"{2 * segment} (two averaging segments of {segment}); record a "

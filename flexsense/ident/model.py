@@ -61,7 +61,6 @@ from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
 from .anchored import (
     Family,
-    chain_outputs,
     fastest_mode,
     interpolated,
     midpoints,
@@ -79,6 +78,7 @@ from .frf import agreement, frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
 from .levenberg import MAX_ITERATIONS, levenberg_marquardt, refuse_unidentifiable, weighted
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
+from .modal_runner import ChainRunner
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 from .unknowns import (
@@ -160,7 +160,7 @@ def _frf_start(plant: Plant, run: Log, positions: Sequence[int], shafts: Sequenc
                  f"{100 * fit.magnitude_error:.3g} %)")
 
 
-def _grid_start(simulate_only: Callable[..., object], families: list[Family], z: np.ndarray,
+def _grid_start(simulate_only: Callable[..., np.ndarray], families: list[Family], z: np.ndarray,
                 u: np.ndarray, target: np.ndarray, mask: np.ndarray, weights: np.ndarray,
                 chain: Chain, dt: float, substeps: int) -> tuple[float, float]:
     """The best uniform stiffness scale of a log-spaced grid (1 when none beats the start
@@ -359,8 +359,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     # known torques: the logged loads, and the Coulomb friction to the frame in the anchor's
     # direction (the sign through the same low-pass as every other signal)
     torques = sorted(set(loads) | {m for m, f in enumerate(chain.ground_coulomb, 1) if f > 0})
-    fn = chain_outputs(chain, sig.dt, n_s, families, reflected=reflected, positions=positions,
-                       shafts=shafts, torques=torques, ground=ground, substeps=substeps)
+    runner = ChainRunner(chain, sig.dt, families, n_s, reflected=reflected, positions=positions,
+                         shafts=shafts, torques=torques, ground=ground, substeps=substeps)
     inputs = [sig.acceleration] + ([sig.velocity] if ground else [])
     inputs += [(_filtered(run.sensors[f"load_torque_{m + anchor}"], sig) if m in loads else 0.0)
                - chain.ground_coulomb[m - 1] * sig.friction_sign for m in torques]
@@ -393,7 +393,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         where the last pass ended: each costs a whole Jacobian)."""
         if last and np.array_equal(last[0][0], z):
             return last[0][1]
-        y, jac = fn(z[:nq], z[nq:], u)
+        y, jac = runner.outputs_and_jacobian(z[:nq], z[nq:], u)
         res = (np.asarray(y) - target)[:, mask]
         out = res, np.asarray(jac).reshape(n_out, n_s, -1)[:, mask]
         last[:] = [(z.copy(), out)]
@@ -409,10 +409,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         weights[1:] = 0.0
     refuse_unidentifiable(weighted(evaluate(z)[1], spread), labels, "at the start")
     if "stiffness" in elements:  # the safety net against a poor start: a global grid
-        simulate_only = chain_outputs(chain, sig.dt, n_s, families, reflected=reflected,
-                                      positions=positions, shafts=shafts, torques=torques,
-                                      ground=ground, substeps=substeps, jacobian=False)
-        scale, gain = _grid_start(simulate_only, families, z, u, target, mask, weights, start,
+        scale, gain = _grid_start(runner.outputs, families, z, u, target, mask, weights, start,
                                   sig.dt, substeps)
         if scale != 1.0:
             z[:nq] = scaled(families, scale)
@@ -473,6 +470,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                "start_damping": float(families[1].values[0]),
                "masked_samples": float((~mask).sum()), "substeps": float(substeps),
                "weighting_passes": float(passes), "anchor": float(anchor)}
+    notes.append(f"simulated by the {runner.runner} recursion ({runner.runs['modal']} modal, "
+                 f"{runner.runs['exact']} exact runs)")
     if n_out > 1:
         details.update({f"fit_{nm}": float(v) for nm, v in zip(names, fits)})
     return IdentificationResult(

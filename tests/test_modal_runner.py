@@ -1,0 +1,86 @@
+"""The output-error fit's modal runner (issue 19) against the exact sample-by-sample CasADi
+recursion it replaces: the same outputs and Jacobian, the same identification."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flexsense import PositionLoop, identify_chain_model, log_from_simulation, multisine, preset, simulate
+from flexsense.ident import modal_runner
+from flexsense.ident.anchored import chain_outputs, interpolated
+from flexsense.ident.modal_runner import ChainRunner
+from flexsense.ident.unknowns import families_for, free_elements, parse_free
+from flexsense.plant import starting_guess
+
+
+def _case(name: str, ground: bool, substeps: int):
+    plant = preset(name)
+    chain = plant.chain
+    if ground:
+        chain = dataclasses.replace(chain, ground_damping=(2e-4,) * chain.n)
+        plant = dataclasses.replace(plant, chain=chain)
+    free = ("stiffness", "damping") + (("ground_damping",) if ground else ())
+    families = families_for(plant, chain, free_elements(parse_free(free), chain.n, 0, True))
+    n = 5000
+    rng = np.random.default_rng(2)
+    acc = np.convolve(rng.standard_normal(n + 1), np.ones(7) / 7, "same") * 50.0
+    torques = (chain.n,)
+    inputs = [acc] + ([np.cumsum(acc) * 1e-3] if ground else []) + [np.sin(1e-2 * np.arange(n + 1))]
+    u = np.vstack([interpolated(s, substeps) for s in inputs])
+    kw = dict(reflected=True, positions=(chain.n,), shafts=(1,), torques=torques, ground=ground,
+              substeps=substeps)
+    q = 0.1 * rng.standard_normal(sum(f.size for f in families))
+    x0 = 1e-3 * rng.standard_normal(2 * chain.n)
+    return chain, families, n, kw, q, x0, u
+
+
+@pytest.mark.parametrize("name, ground, substeps", [
+    ("table1", False, 1), ("table1", True, 2), ("five-mass", True, 1), ("two-mass", False, 3),
+])
+def test_the_modal_runner_is_the_exact_recursion(name, ground, substeps):
+    """Outputs and every column of the Jacobian (per-spring stiffness, damping and ground
+    damping, the initial state) against CasADi's mapaccum: measured below 5e-12 of each
+    column's range on every case; asserted 1e-10."""
+    chain, families, n, kw, q, x0, u = _case(name, ground, substeps)
+    y_ref, j_ref = (np.asarray(a) for a in chain_outputs(chain, 1e-3, n, families, **kw)(q, x0, u))
+    runner = ChainRunner(chain, 1e-3, families, n, **kw)
+    y, jac = runner.outputs_and_jacobian(q, x0, u)
+    assert runner.runs == {"modal": 1, "exact": 0}
+    assert np.max(np.abs(y - y_ref)) / np.max(np.abs(y_ref)) < 1e-10
+    scale = np.max(np.abs(j_ref), axis=0)
+    assert np.all(np.max(np.abs(jac - j_ref), axis=0) <= 1e-10 * scale)
+    assert np.max(np.abs(runner.outputs(q, x0, u) - y_ref)) / np.max(np.abs(y_ref)) < 1e-10
+
+
+def test_an_ill_conditioned_basis_runs_the_exact_recursion(monkeypatch):
+    """Above MAX_BASIS_CONDITION the runner falls back, counts it, and gives CasADi's
+    numbers exactly."""
+    chain, families, n, kw, q, x0, u = _case("table1", False, 1)
+    monkeypatch.setattr(modal_runner, "MAX_BASIS_CONDITION", 0.0)
+    runner = ChainRunner(chain, 1e-3, families, n, **kw)
+    y, _ = runner.outputs_and_jacobian(q, x0, u)
+    y_ref = np.asarray(chain_outputs(chain, 1e-3, n, families, **kw)(q, x0, u)[0])
+    np.testing.assert_array_equal(y, y_ref)
+    assert runner.runs == {"modal": 0, "exact": 1} and runner.runner == "exact"
+
+
+def test_the_identification_is_the_one_the_exact_recursion_gives(monkeypatch):
+    """identify_chain_model on a broadband Table I log, the modal runner against the exact
+    one forced: k and c equal to 1e-9 relative (measured 2e-13 and 5e-14 at 100 k
+    samples), and the note says which recursion ran."""
+    true = preset("table1")
+    loop = PositionLoop.for_plant(true, velocity_bias=80.0)
+    log = log_from_simulation(simulate(true, multisine(13.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
+                                       loop=loop, seed=1))[3000:]
+    fast = identify_chain_model(starting_guess(true), log)
+    monkeypatch.setattr(modal_runner, "MAX_BASIS_CONDITION", 0.0)
+    exact = identify_chain_model(starting_guess(true), log)
+    for name in ("stiffness", "damping"):
+        a, b = fast.parameters[name][0], exact.parameters[name][0]
+        assert abs(a / b - 1) < 1e-9, (name, a, b)
+    assert any("modal recursion" in note for note in fast.notes)
+    assert any("exact recursion" in note for note in exact.notes)
+    assert abs(fast.parameters["stiffness"][0] / 1.2 - 1) < 5e-4
