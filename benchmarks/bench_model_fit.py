@@ -1,0 +1,127 @@
+"""``identify chain --method model`` in the log's length and the chain's masses (issue 19).
+
+Each case is the command itself in a fresh process (time and peak memory of the whole
+command, imports and the log's read included) on a simulated broadband log — the rig in
+its position loop at 80 rad/s, a 0.3 A multisine over 1–300 rad/s, started from
+``starting_guess`` (k 1.0, c 0.006 against the truth's 1.2, 0.004). The baseline, in the
+same run, is the exact sample-by-sample CasADi recursion the modal runner replaced
+(``MAX_BASIS_CONDITION = 0`` forces it), at the lengths where it takes minutes at most.
+
+    python benchmarks/bench_model_fit.py            # ≈ 6 min
+    python benchmarks/bench_model_fit.py --quick    # 10 k and 100 k only
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from flexsense import PositionLoop, log_from_simulation, multisine, preset, simulate
+from flexsense.io import write_log, write_plant
+from flexsense.plant import Chain, starting_guess
+
+CHILD = """
+import json, resource, sys, time
+from flexsense.ident import modal_runner
+if sys.argv[4] == "exact":
+    modal_runner.MAX_BASIS_CONDITION = 0.0
+from flexsense.cli.main import main
+t = time.perf_counter()
+code = main(["identify", "chain", "--method", "model", "--plant", sys.argv[1], sys.argv[2],
+             "--out", sys.argv[3], "--quiet"])
+elapsed = time.perf_counter() - t
+print(json.dumps({"code": code, "seconds": elapsed,
+                  "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def rig(masses: int):
+    """Table I's motor and a uniform chain of ``masses`` (Table I itself for 3)."""
+    if masses == 3:
+        return preset("table1")
+    base = preset("table1")
+    return dataclasses.replace(base, chain=Chain(inertias=(1.64985e-3 / masses,) * masses,
+                                                 stiffness=1.2, damping=0.004))
+
+
+def make_log(folder: Path, masses: int, samples: int) -> tuple[Path, Path]:
+    true = rig(masses)
+    loop = PositionLoop.for_plant(true, velocity_bias=80.0)
+    current = multisine(samples / 1000.0 + 3.0, 1000.0, 0.3, (1.0, 300.0))
+    log = log_from_simulation(simulate(true, current, 1000.0, loop=loop, seed=1))[3000:]
+    path = folder / f"m{masses}_{samples}.parquet"
+    write_log(path, log)
+    plant = folder / f"m{masses}.toml"
+    write_plant(plant, starting_guess(true))
+    return path, plant
+
+
+def fit(log: Path, plant: Path, runner: str) -> dict:
+    import json
+    import tomllib
+    out = log.with_suffix(f".{runner}.toml")
+    done = subprocess.run([sys.executable, "-c", CHILD, str(plant), str(log), str(out), runner],
+                          capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr)
+    res = json.loads(done.stdout.strip().splitlines()[-1])
+    chain = tomllib.loads(out.read_text())["chain"]
+    k, c = np.atleast_1d(chain["stiffness"]), np.atleast_1d(chain["damping"])
+    res["k_err"] = 100 * float(np.max(np.abs(k / 1.2 - 1)))
+    res["c_err"] = 100 * float(np.max(np.abs(c / 0.004 - 1)))
+    res["k"] = float(k[0])
+    return res
+
+
+def exponent(xs, ys) -> float:
+    return float(np.polyfit(np.log(xs), np.log(ys), 1)[0])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    lengths = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
+    exact_up_to = 100_000
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        print("| samples | runner | time [s] | peak [MB] | k error | c error |")
+        print("|---|---|---|---|---|---|")
+        times = {}
+        for n in lengths:
+            log, plant = make_log(folder, 3, n)
+            for runner in ("modal", "exact") if n <= exact_up_to else ("modal",):
+                r = fit(log, plant, runner)
+                times[(n, runner)] = r
+                print(f"| {n:,} | {runner} | {r['seconds']:.1f} | {r['peak_mb']:.0f} | "
+                      f"{r['k_err']:.3f} % | {r['c_err']:.2f} % |", flush=True)
+            if n <= exact_up_to:
+                ratio = times[(n, "exact")]["seconds"] / times[(n, "modal")]["seconds"]
+                same = abs(times[(n, "exact")]["k"] / times[(n, "modal")]["k"] - 1)
+                print(f"|   | exact / modal | {ratio:.1f}x | | k differs by {same:.1e} | |")
+        big = [n for n in lengths if n >= 100_000]
+        if len(big) > 1:
+            print(f"\nlength exponent (modal, {big[0]:,}–{big[-1]:,}): "
+                  f"{exponent(big, [times[(n, 'modal')]['seconds'] for n in big]):.2f}")
+        print("\n| masses (chain) | time [s], 30 k samples | k error | c error |")
+        print("|---|---|---|---|")
+        counts, secs = [], []
+        for m in (2, 3, 5, 10) if args.quick else (2, 3, 5, 10, 20):
+            log, plant = make_log(folder, m, 30_000)
+            r = fit(log, plant, "modal")
+            counts.append(m)
+            secs.append(r["seconds"])
+            print(f"| {m} | {r['seconds']:.1f} | {r['k_err']:.3f} % | {r['c_err']:.2f} % |",
+                  flush=True)
+        print(f"\nmass exponent (2–{counts[-1]}): {exponent(counts, secs):.2f} "
+              f"(5–{counts[-1]}: {exponent(counts[2:], secs[2:]):.2f})")
+
+
+if __name__ == "__main__":
+    main()
