@@ -1,5 +1,6 @@
-"""The output-error fit's modal runner (issue 19) against the exact sample-by-sample CasADi
-recursion it replaces: the same outputs and Jacobian, the same identification."""
+"""The output-error fit's modal runner (issue 19) against the sample-by-sample CasADi
+recursion it replaced (:func:`chain_outputs`, the oracle here): the same outputs and
+Jacobian, in modal form and as the blocked scan, and the same identification."""
 
 from __future__ import annotations
 
@@ -46,41 +47,74 @@ def test_the_modal_runner_is_the_exact_recursion(name, ground, substeps):
     column's range on every case; asserted 1e-10."""
     chain, families, n, kw, q, x0, u = _case(name, ground, substeps)
     y_ref, j_ref = (np.asarray(a) for a in chain_outputs(chain, 1e-3, n, families, **kw)(q, x0, u))
-    runner = ChainRunner(chain, 1e-3, families, n, **kw)
+    runner = ChainRunner(chain, 1e-3, families, **kw)
     y, jac = runner.outputs_and_jacobian(q, x0, u)
-    assert runner.runs == {"modal": 1, "exact": 0}
+    assert runner.runs == {"modal": 1 + len(q), "blocked scan": 0}
     assert np.max(np.abs(y - y_ref)) / np.max(np.abs(y_ref)) < 1e-10
     scale = np.max(np.abs(j_ref), axis=0)
     assert np.all(np.max(np.abs(jac - j_ref), axis=0) <= 1e-10 * scale)
     assert np.max(np.abs(runner.outputs(q, x0, u) - y_ref)) / np.max(np.abs(y_ref)) < 1e-10
 
 
-def test_an_ill_conditioned_basis_runs_the_exact_recursion(monkeypatch):
-    """Above MAX_BASIS_CONDITION the runner falls back, counts it, and gives CasADi's
-    numbers exactly."""
-    chain, families, n, kw, q, x0, u = _case("table1", False, 1)
+@pytest.mark.parametrize("name, ground, substeps", [("table1", True, 1), ("five-mass", False, 2)])
+def test_an_ill_conditioned_basis_runs_the_blocked_scan(monkeypatch, name, ground, substeps):
+    """Above MAX_BASIS_CONDITION the runner scans instead (every run counted), with
+    CasADi's numbers: measured below 3e-13 of each column's range; asserted 1e-10."""
+    chain, families, n, kw, q, x0, u = _case(name, ground, substeps)
     monkeypatch.setattr(modal_runner, "MAX_BASIS_CONDITION", 0.0)
-    runner = ChainRunner(chain, 1e-3, families, n, **kw)
-    y, _ = runner.outputs_and_jacobian(q, x0, u)
-    y_ref = np.asarray(chain_outputs(chain, 1e-3, n, families, **kw)(q, x0, u)[0])
-    np.testing.assert_array_equal(y, y_ref)
-    assert runner.runs == {"modal": 0, "exact": 1} and runner.runner == "exact"
+    runner = ChainRunner(chain, 1e-3, families, **kw)
+    y, jac = runner.outputs_and_jacobian(q, x0, u)
+    y_ref, j_ref = (np.asarray(a) for a in chain_outputs(chain, 1e-3, n, families, **kw)(q, x0, u))
+    assert np.max(np.abs(y - y_ref)) / np.max(np.abs(y_ref)) < 1e-10
+    assert np.all(np.max(np.abs(jac - j_ref), axis=0) <= 1e-10 * np.max(np.abs(j_ref), axis=0))
+    assert runner.runs["modal"] == 0 and runner.runner == "blocked scan"
 
 
-def test_the_identification_is_the_one_the_exact_recursion_gives(monkeypatch):
-    """identify_chain_model on a broadband Table I log, the modal runner against the exact
-    one forced: k and c equal to 1e-9 relative (measured 2e-13 and 5e-14 at 100 k
-    samples), and the note says which recursion ran."""
+class _CasadiRunner:
+    """The fit's simulation as it was before issue 19: CasADi's mapaccum over the log,
+    its Jacobian built for the log's length."""
+
+    runner = "CasADi"
+
+    def __init__(self, chain, dt, families, **kw):
+        self._args = (chain, dt, families)
+        self._kw = kw
+        self.runs = {"modal": 0, "blocked scan": 0}
+
+    def _fn(self, u, jacobian):
+        return chain_outputs(*self._args[:2], u.shape[1], self._args[2], jacobian=jacobian,
+                             **self._kw)
+
+    def outputs(self, q, x0, u):
+        return np.asarray(self._fn(u, False)(q, x0, u))
+
+    def outputs_and_jacobian(self, q, x0, u):
+        y, jac = self._fn(u, True)(q, x0, u)
+        return np.asarray(y), np.asarray(jac)
+
+
+def test_the_identification_is_the_one_the_casadi_recursion_gave(monkeypatch):
+    """identify_chain_model on a broadband Table I log (10 s) with the modal runner, the
+    blocked scan forced, and the CasADi recursion it replaced: k and c equal to 1e-9
+    relative (measured 2e-13 and 5e-14 at 100 k samples), and the note says which
+    recursion ran."""
+    from flexsense.ident import model
+
     true = preset("table1")
     loop = PositionLoop.for_plant(true, velocity_bias=80.0)
     log = log_from_simulation(simulate(true, multisine(13.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
                                        loop=loop, seed=1))[3000:]
     fast = identify_chain_model(starting_guess(true), log)
-    monkeypatch.setattr(modal_runner, "MAX_BASIS_CONDITION", 0.0)
-    exact = identify_chain_model(starting_guess(true), log)
+    with monkeypatch.context() as m:
+        m.setattr(modal_runner, "MAX_BASIS_CONDITION", 0.0)
+        scan = identify_chain_model(starting_guess(true), log)
+    with monkeypatch.context() as m:
+        m.setattr(model, "ChainRunner", _CasadiRunner)
+        old = identify_chain_model(starting_guess(true), log)
     for name in ("stiffness", "damping"):
-        a, b = fast.parameters[name][0], exact.parameters[name][0]
-        assert abs(a / b - 1) < 1e-9, (name, a, b)
-    assert any("modal recursion" in note for note in fast.notes)
-    assert any("exact recursion" in note for note in exact.notes)
+        for other in (scan, old):
+            a, b = fast.parameters[name][0], other.parameters[name][0]
+            assert abs(a / b - 1) < 1e-9, (name, a, b)
+    assert any("by the modal recursion" in note for note in fast.notes)
+    assert any("by the blocked scan recursion" in note for note in scan.notes)
     assert abs(fast.parameters["stiffness"][0] / 1.2 - 1) < 5e-4

@@ -359,7 +359,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     # known torques: the logged loads, and the Coulomb friction to the frame in the anchor's
     # direction (the sign through the same low-pass as every other signal)
     torques = sorted(set(loads) | {m for m, f in enumerate(chain.ground_coulomb, 1) if f > 0})
-    runner = ChainRunner(chain, sig.dt, families, n_s, reflected=reflected, positions=positions,
+    runner = ChainRunner(chain, sig.dt, families, reflected=reflected, positions=positions,
                          shafts=shafts, torques=torques, ground=ground, substeps=substeps)
     inputs = [sig.acceleration] + ([sig.velocity] if ground else [])
     inputs += [(_filtered(run.sensors[f"load_torque_{m + anchor}"], sig) if m in loads else 0.0)
@@ -470,8 +470,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                "start_damping": float(families[1].values[0]),
                "masked_samples": float((~mask).sum()), "substeps": float(substeps),
                "weighting_passes": float(passes), "anchor": float(anchor)}
-    notes.append(f"simulated by the {runner.runner} recursion ({runner.runs['modal']} modal, "
-                 f"{runner.runs['exact']} exact runs)")
+    notes.append(f"the chain simulated by the {runner.runner} recursion "
+                 f"({runner.runs['modal']} modal runs, {runner.runs['blocked scan']} scans)")
     if n_out > 1:
         details.update({f"fit_{nm}": float(v) for nm, v in zip(names, fits)})
     return IdentificationResult(

@@ -38,12 +38,12 @@ import scipy.linalg
 import scipy.signal
 from numpy.typing import ArrayLike
 
+from ..dsp.modal import ModalRecursion
 from ..errors import ConfigError, DataError, ObserverDesignError
 from ..plant.linear import discretize_state_space, shaft_torque_row, state_matrices
 from ..plant.parameters import Plant
 from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
 from ..records import Record
-from .modal import ModalRecursion
 from .torque_model import TorqueModel
 
 __all__ = ["KalmanDesign", "kalman_design", "SteadyStateKalman",

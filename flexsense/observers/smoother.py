@@ -21,6 +21,7 @@ import numpy as np
 
 from ..dsp import DEFAULT_CHUNK, chunk_ranges
 from ..dsp.chunked import MIN_CHUNK
+from ..dsp.modal import ModalRecursion
 from ..plant.parameters import Plant
 from .kalman import (
     KalmanDesign,
@@ -29,7 +30,6 @@ from .kalman import (
     _check,
     _estimate,
 )
-from .modal import ModalRecursion
 
 __all__ = ["rts_smoother", "smoother_chunks", "filter_chunks"]
 

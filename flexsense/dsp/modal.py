@@ -1,12 +1,26 @@
-"""A linear recursion ``x[k+1] = F x[k] + G u[k]`` run mode by mode (the steady-state
-Kalman filter's and the RTS smoother's hot path, :mod:`.kalman`, :mod:`.smoother`)."""
+"""A linear recursion ``x[k+1] = F x[k] + G u[k]`` run mode by mode: the hot path of the
+steady-state Kalman filter and the RTS smoother (:mod:`flexsense.observers.kalman`,
+:mod:`flexsense.observers.smoother`) and of the model fit's simulation
+(:mod:`flexsense.ident.modal_runner`).
+
+Where F's eigenvector basis is too ill-conditioned to be trusted it runs as a blocked
+scan instead (:func:`blocked_scan`): exact, no basis, vectorised across blocks — the long
+chains' smoother gain (22 masses: condition number 4e8) and a rigid axis with a very fine
+encoder (repeated poles) take it.
+"""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy.signal
 
-__all__ = ["ModalRecursion", "real_product"]
+__all__ = ["ModalRecursion", "real_product", "blocked_scan", "MAX_CONDITION"]
+
+#: Above this condition number of F's eigenvector basis the recursion runs as a blocked
+#: scan (the modal form would lose the condition number times the rounding).
+MAX_CONDITION = 1e8
 
 
 class ModalRecursion:
@@ -16,8 +30,10 @@ class ModalRecursion:
     initial state, the modal state of each pair's second member is the conjugate of the
     first: only real modes and one member of each pair are run, the pair weighted 2 in
     the (real) output. When F is too close to defective for its eigenvectors to be
-    trusted (condition number above 1e8: repeated poles, as a rigid axis with a very fine
-    encoder gives), the same recursion runs sample by sample instead (slower, same result).
+    trusted (condition number above ``max_condition``: repeated poles, as a rigid axis
+    with a very fine encoder gives, or a long chain's smoother gain), the same recursion
+    runs as a blocked scan instead (:func:`blocked_scan`: slower, exact); :attr:`modal`
+    says which.
 
     Parameters
     ----------
@@ -25,12 +41,18 @@ class ModalRecursion:
         F.
     g : ndarray, shape (n, m)
         G.
+    max_condition : float, optional
+        The largest condition number of F's eigenvector basis run in modal form (default
+        :data:`MAX_CONDITION`).
     """
 
-    def __init__(self, f: np.ndarray, g: np.ndarray) -> None:
+    def __init__(self, f: np.ndarray, g: np.ndarray, max_condition: float = MAX_CONDITION
+                 ) -> None:
         self._f, self._g = f, g
-        lam, v = np.linalg.eig(f)
-        self.modal = bool(np.linalg.cond(v) <= 1e8)
+        finite = bool(np.all(np.isfinite(f)))
+        lam, v = np.linalg.eig(f) if finite else (np.zeros(0), np.eye(0))
+        self.modal = finite and bool(np.all(np.isfinite(v))) and bool(
+            np.linalg.cond(v) <= max_condition)
         self.x = np.zeros(f.shape[0])
         if not self.modal:
             return
@@ -126,14 +148,7 @@ class ModalRecursion:
         ndarray, shape (n, N)
         """
         if not self.modal:
-            drive = self._g @ u
-            out = np.empty_like(drive)
-            x = self.x
-            for k in range(drive.shape[1]):
-                nxt = self._f @ x + drive[:, k]
-                out[:, k] = nxt if after else x
-                x = nxt
-            self.x = x
+            out, self.x = blocked_scan(self._f, self._g @ u, self.x, after)
             return out
         h = self.vinv_g @ u
         for j, lam in enumerate(self.lam):
@@ -169,3 +184,61 @@ def real_product(m: np.ndarray, x: np.ndarray) -> np.ndarray:
     ndarray, shape (n, N)
     """
     return np.hstack([m.real, -m.imag]) @ np.vstack([x.real, x.imag])
+
+
+def blocked_scan(f: np.ndarray, drive: np.ndarray, x0: np.ndarray, after: bool = False
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """``x[k+1] = F x[k] + drive[:, k]`` from ``x0`` without a basis: the log cut into B
+    blocks of L ≈ √N samples, every block run from zero at once (L vectorised steps of a
+    (B, n) @ (n, n) product), the blocks' starts chained (B matrix–vector steps with
+    F^L), and each block's free response ``F^j start`` added (L more vectorised steps).
+    Exact up to rounding for any F whose powers stay bounded (the stable or marginal F
+    of a filter or a smoother); O(N n²) work in O(√N) Python steps.
+
+    Parameters
+    ----------
+    f : ndarray, shape (n, n)
+    drive : ndarray, shape (n, N)
+    x0 : ndarray, shape (n,)
+    after : bool, optional
+        Return x[k+1] instead of x[k].
+
+    Returns
+    -------
+    states : ndarray, shape (n, N)
+        x[k] (or x[k+1]) for k = 0..N−1.
+    final : ndarray, shape (n,)
+        x[N], the state after the last input.
+    """
+    n, count = drive.shape
+    if count == 0:
+        return np.empty((n, 0)), np.asarray(x0, dtype=float).copy()
+    length = max(1, math.ceil(math.sqrt(count)))
+    blocks = math.ceil(count / length)
+    padded = np.zeros((n, blocks * length))
+    padded[:, :count] = drive
+    steps = np.ascontiguousarray(padded.reshape(n, blocks, length).transpose(2, 1, 0))
+    ft = f.T
+    out = np.empty((length, blocks, n))
+    s = np.zeros((blocks, n))
+    for j in range(length):  # every block from zero
+        if not after:
+            out[j] = s
+        s = s @ ft + steps[j]
+        if after:
+            out[j] = s
+    starts = np.empty((blocks, n))
+    starts[0] = x0
+    power = np.linalg.matrix_power(f, length)
+    for b in range(1, blocks):  # the blocks' true starts, chained
+        starts[b] = power @ starts[b - 1] + s[b - 1]
+    c = starts
+    for j in range(length):  # each block's free response F^j start (F^{j+1} after)
+        if after:
+            c = c @ ft
+        out[j] += c
+        if not after:
+            c = c @ ft
+    states = out.transpose(2, 1, 0).reshape(n, blocks * length)[:, :count]
+    final = states[:, -1].copy() if after else f @ states[:, -1] + drive[:, -1]
+    return np.ascontiguousarray(states), final
