@@ -624,11 +624,13 @@ def test_an_estimate_with_a_plant_that_does_not_fit_warns(cli, tmp_path):
 
 def test_sigterm_ends_a_command_within_a_second_and_leaves_nothing(tmp_path):
     """SIGTERM during the output-error chain fit: exit 143 within a second, nothing
-    written (the fit's plant file is not there, nor any temporary file)."""
-    run = simulate(TABLE1, multisine(60.0, 1000.0, 0.1, (1.0, 300.0)), 1000.0, seed=3,
+    written (the fit's plant file is not there, nor any temporary file). The log is
+    1 M samples (Parquet, fast to write and read) so that the fit — 9 s here since issue
+    19 — is still running when the signal comes."""
+    run = simulate(TABLE1, multisine(1000.0, 1000.0, 0.1, (1.0, 300.0)), 1000.0, seed=3,
                    loop=__import__("flexsense").PositionLoop.for_plant(TABLE1,
                                                                       velocity_bias=5.0))
-    log = tmp_path / "log.csv"
+    log = tmp_path / "log.parquet"
     write_log(log, log_from_simulation(run))
     out = tmp_path / "out"
     out.mkdir()
@@ -636,7 +638,7 @@ def test_sigterm_ends_a_command_within_a_second_and_leaves_nothing(tmp_path):
                              "table1", str(log), "--method", "model", "--out",
                              str(out / "p.toml")],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    time.sleep(5.0)  # imported, reading or fitting
+    time.sleep(4.0)  # imported, reading or fitting
     assert proc.poll() is None, "the fit ended before the signal: lengthen the log"
     t0 = time.perf_counter()
     proc.send_signal(signal.SIGTERM)

@@ -44,6 +44,7 @@ from ..plant.linear import discretize_state_space, shaft_torque_row, state_matri
 from ..plant.parameters import Plant
 from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
 from ..records import Record
+from .riccati import steady_state
 from .torque_model import TorqueModel
 
 __all__ = ["KalmanDesign", "kalman_design", "SteadyStateKalman",
@@ -79,6 +80,9 @@ class KalmanDesign(Record):
     loads : tuple of int
         The chain masses with a known load torque (``load_torque_i``), inputs after the
         current and the friction torque.
+    riccati : str
+        How the steady-state equations were solved (:mod:`.riccati`): ``"schur"``, or
+        ``"doubling"`` for a long chain whose states span too many decades for it.
     """
 
     a: np.ndarray
@@ -94,6 +98,7 @@ class KalmanDesign(Record):
     torque_rows: tuple[int, ...]
     masses: tuple[int, ...]
     loads: tuple[int, ...] = ()
+    riccati: str = "schur"
 
 
 def _augment(plant: Plant, model: TorqueModel
@@ -128,11 +133,42 @@ def _augment(plant: Plant, model: TorqueModel
     return aa, bb, gw, tuple(rows), masses
 
 
-def _observable(a: np.ndarray, c: np.ndarray) -> bool:
-    """Popov–Belevitch–Hautus test: ``[λI − A; C]`` has full column rank at every
-    eigenvalue λ of A (balanced, C scaled to A's norm). Better conditioned than the rank of
-    the observability matrix, whose powers of A span many decades once the model has a few
-    integrators."""
+def _van_loan(a: np.ndarray, qc: np.ndarray, dt: float) -> np.ndarray:
+    """The sampled process noise ``∫₀^dt e^{Aτ} Qc e^{Aᵀτ} dτ`` (Van Loan's block
+    exponential). Its block holds ``e^{−A h}``, which overflows for a stiff chain's fast
+    modes (the unlumped Aalto bench: e^{400}); so it is taken over ``h = dt / 2^s`` and
+    doubled back, ``Q(2h) = Q(h) + Φ(h) Q(h) Φ(h)ᵀ``, ``Φ(2h) = Φ(h)²``
+    (exact: the integral's semigroup property) with ``ρ(A) h ≤ 50`` (e^50 is far from
+    overflowing): ``s = 0``, the one exponential over ``dt`` as before, for every rig
+    whose fastest mode has ``|λ| dt ≤ 50`` (the lumped Aalto bench: 19)."""
+    na = a.shape[0]
+    radius = float(np.max(np.abs(np.linalg.eigvals(a)))) if na else 0.0
+    squarings = max(0, math.ceil(math.log2(max(radius * dt / 50.0, 1.0))))
+    h = dt / 2**squarings
+    big = np.zeros((2 * na, 2 * na))
+    big[:na, :na] = -a
+    big[:na, na:] = qc
+    big[na:, na:] = a.T
+    e = scipy.linalg.expm(big * h)
+    phi = e[na:, na:].T
+    q = phi @ e[:na, na:]
+    for _ in range(squarings):
+        q = q + phi @ q @ phi.T
+        phi = phi @ phi
+    return q
+
+
+def _observable(a: np.ndarray, c: np.ndarray, dt: float) -> bool:
+    """Detectability by the Popov–Belevitch–Hautus test: ``[λI − A; C]`` has full column
+    rank at every marginal eigenvalue λ of A (balanced, C scaled to A's norm): those that
+    decay by less than 0.1 % per sample (Re λ dt ≥ −1e-3) — the rigid motion, the torque
+    model's integrators or its harmonic, an undamped mode. Better conditioned than the rank
+    of the observability matrix, whose powers of A span many decades once the model has a
+    few integrators. A stable mode need not be seen (the filter needs detectability, and
+    an external torque that cannot be told apart is a marginal direction); testing every
+    mode refused the unlumped Aalto bench, whose two identical 90 N·m/rad stages give a
+    mode the motor cannot see (decaying at 378 rad/s) and whose stiff springs between
+    grams of inertia give overdamped modes at 2e3–4e5 rad/s seen only to rounding."""
     # balanced first (a diagonal similarity, D⁻¹ A D and C D): a chain with stiff springs
     # spans many decades in A, and the unbalanced test calls observable models unobservable
     ab, (d, _) = scipy.linalg.matrix_balance(a, permute=False, separate=True)
@@ -140,6 +176,8 @@ def _observable(a: np.ndarray, c: np.ndarray) -> bool:
     cb = cb / max(np.linalg.norm(cb, 2), 1e-300) * np.linalg.norm(ab, 2)
     scale = 2.0 * np.linalg.norm(ab, 2)
     for lam in np.linalg.eigvals(ab):
+        if lam.real * dt < -1e-3:
+            continue
         m = np.vstack([lam * np.eye(ab.shape[0]) - ab, cb])
         if np.linalg.svd(m, compute_uv=False)[-1] < 1e-10 * scale:
             return False
@@ -231,7 +269,7 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
         extra = np.zeros((na, len(ground)))
         extra[:b_ext.shape[0]] = b_ext[:, [m for m, _ in ground]]
         bb = np.hstack([bb, extra])
-    if not _observable(aa, c):
+    if not _observable(aa, c, dt):
         raise ObserverDesignError(
             f"the external torques on masses {', '.join(map(str, masses))} cannot be told "
             f"apart from the motor-side data (the augmented model is not observable from the "
@@ -245,12 +283,7 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     kt = plant.actuator.torque_constant
     qc = np.zeros((na, na))
     qc += gw @ (model.noise_intensity * np.eye(len(masses))) @ gw.T
-    big = np.zeros((2 * na, 2 * na))
-    big[:na, :na] = -aa
-    big[:na, na:] = qc
-    big[na:, na:] = aa.T
-    e = scipy.linalg.expm(big * dt)
-    q = e[na:, na:].T @ e[:na, na:]
+    q = _van_loan(aa, qc, dt)
     fn = 2.0 * plant.actuator.coulomb_friction if friction_noise is None else friction_noise
     held = np.float64(kt * current_noise) ** 2 + np.float64(fn) ** 2  # inf, not an error
     q = q + held * (bd[:, 1:2] @ bd[:, 1:2].T)
@@ -265,63 +298,11 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
     if not pn > 0:
         raise ConfigError("position noise must be > 0 (give position_noise for an exact encoder)")
     r = np.diag([pn**2] * len(where) + [(transducer_noise or 0.0) ** 2] * len(transducers))
-    try:
-        p_pred = scipy.linalg.solve_discrete_are(ad.T, c.T, q, r)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise ObserverDesignError(f"no stabilising Kalman gain for this model ({exc})") from None
-    s = c @ p_pred @ c.T + r
-    k = p_pred @ c.T @ np.linalg.inv(s)
-    p_filt = (np.eye(na) - k @ c) @ p_pred
-    j = p_filt @ ad.T @ np.linalg.inv(p_pred)
-    _check_covariance(p_pred, p_filt)
-    radius = float(np.max(np.abs(np.linalg.eigvals(j))))
-    if not radius < 1.0:
-        raise ObserverDesignError(f"the smoother's gain is not stable (spectral radius "
-                                  f"{radius:.6g}): {_STIFF_ADVICE}")
-    # steady state of P_s = P_f + J (P_s − P_pred) Jᵀ
-    p_smooth = _stein(j, p_filt - j @ p_pred @ j.T)
-    _check_covariance(p_smooth)
-    return KalmanDesign(a=ad, b=bd, c=c, q=q, r=r, gain=k, p_pred=p_pred, p_filt=p_filt,
-                        smoother_gain=j, p_smooth=0.5 * (p_smooth + p_smooth.T),
-                        torque_rows=rows, masses=tuple(masses), loads=tuple(loads))
-
-
-#: What the refusals of a numerically meaningless design advise.
-_STIFF_ADVICE = ("the model's states span too many decades (stiff springs between light "
-                 "masses); lump the masses whose springs' modes lie above the Nyquist frequency")
-
-
-def _check_covariance(*covs: np.ndarray) -> None:
-    """Refuse covariances that rounding has made meaningless (non-finite, or a negative
-    variance): a chain whose stiff springs join light masses spans too many decades of
-    state for the steady-state equations (measured on a 7-mass bench with modes up to
-    1.9e4 rad/s at 1 kHz: P's condition number 4e18)."""
-    for m in covs:
-        diag = np.diag(m)
-        if not np.all(np.isfinite(m)) or diag.min() < -1e-9 * max(float(diag.max()), 1e-300):
-            cond = float(np.linalg.cond(m)) if np.all(np.isfinite(m)) else math.inf
-            raise ObserverDesignError(f"the filter's covariance is numerically singular "
-                                      f"(condition number {cond:.3g}): {_STIFF_ADVICE}")
-
-
-def _stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """X = A X Aᵀ + Q for a stable A, by doubling (Smith): X = Σ A^k Q A^kᵀ.
-
-    Unlike the Kronecker solve, it stays accurate when A has eigenvalues close to the unit
-    circle (a rigid axis: the smoother's gain then has poles within 1e-6 of 1).
-    """
-    x, ak = q.copy(), a.copy()
-    for _ in range(64):
-        with np.errstate(over="ignore", invalid="ignore"):
-            step = ak @ x @ ak.T
-        if not np.all(np.isfinite(step)):
-            break
-        x = x + step
-        if np.max(np.abs(step)) <= 1e-15 * np.max(np.abs(x)):
-            return 0.5 * (x + x.T)
-        ak = ak @ ak
-    raise ObserverDesignError("the smoother's covariance does not converge (its gain has a "
-                              "pole on the unit circle); change the noise settings")
+    solved = steady_state(ad, c, q, r)
+    return KalmanDesign(a=ad, b=bd, c=c, q=q, r=r, gain=solved.gain, p_pred=solved.p_pred,
+                        p_filt=solved.p_filt, smoother_gain=solved.smoother_gain,
+                        p_smooth=solved.p_smooth, torque_rows=rows, masses=tuple(masses),
+                        loads=tuple(loads), riccati=solved.riccati)
 
 
 @dataclass(frozen=True)

@@ -148,33 +148,29 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
         saved.append(pred.snapshot())
         u = inputs(a, b)
         xp = pred.run_rows(u)                                       # x[k|k−1]
-    # s[k] = J s[k+1] + drive[k] with drive = x[k|k] − J x[k+1|k] and
-    # x[k|k] = (I − KC) x[k|k−1] + K y[k], x[k+1|k] = A x[k|k] + B u[k]: one linear map of
-    # (x[k|k−1], y[k], u[k]) (the filtered states themselves are only needed at the end)
-    j = d.smoother_gain
-    ija = np.eye(j.shape[0]) - j @ d.a
-    from_pred = ija @ filt._ikc
-    from_input = np.hstack([ija @ d.gain, -j @ d.b])
-    # in reversed time r[m] = s[N−2−m] = J r[m−1] + drive[N−2−m], r[−1] = s[N−1]: the
-    # states after each input of a modal recursion started at s[N−1]
-    back = ModalRecursion(j, np.eye(j.shape[0]))
+    # x[k|N] = x[k|k] + e[k] with e[N−1] = 0, e[k] = J e[k+1] + J K ν[k+1] (as
+    # x[k+1|k+1] − x[k+1|k] = K ν[k+1]): J multiplies innovations and the smoother's small
+    # corrections only, never a whole state — a long chain's J, accurate to 1e-9, times
+    # positions of many rad spoiled the estimate (22 masses: NRMSE 0.014 against 0.0005)
+    # in reversed time r[m] = e[b−1−m]: the states after each input of a recursion
+    # started at e[b] (0 at the log's end), its inputs ν[b], ν[b−1], …, ν[a+1]
+    back = ModalRecursion(d.smoother_gain, d.smoother_gain @ d.gain)
+    ahead = np.zeros(n_y)  # ν at the first row of the chunk after
     for index in range(len(ranges) - 1, -1, -1):
         a, b = ranges[index]
         if index < len(ranges) - 1:  # the last chunk's x[k|k−1] is still at hand
             pred.restore(saved[index])
             u = inputs(a, b)
             xp = pred.run_rows(u)
+        nu = u[:n_y] - d.c @ xp                                    # ν[k] = y[k] − C x[k|k−1]
+        xs = xp + d.gain @ nu                                      # x[k|k]
         if b == n:
-            last = filt._ikc @ xp[:, -1] + d.gain @ u[:n_y, -1]         # x[N−1|N−1]
-            back.reset(last)
-            xs = np.empty_like(xp)
-            xs[:, -1] = last
             if b - a > 1:
-                drive = from_pred @ xp[:, :-1] + from_input @ u[:, :-1]
-                xs[:, :-1] = back.run_rows(drive[:, ::-1], after=True)[:, ::-1]
+                xs[:, :-1] += back.run_rows(nu[:, :0:-1], after=True)[:, ::-1]
         else:
-            drive = from_pred @ xp + from_input @ u
-            xs = back.run_rows(drive[:, ::-1], after=True)[:, ::-1]
+            drive = np.hstack([nu[:, 1:], ahead[:, None]])
+            xs += back.run_rows(drive[:, ::-1], after=True)[:, ::-1]
+        ahead = nu[:, 0]
         write(a, xs.T)
 
 
