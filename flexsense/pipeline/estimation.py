@@ -246,6 +246,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         if not paper:
             quantum = found["encoder_quantum"]
             summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
+            summary["riccati"] = found["design"].riccati  # schur, or doubling (long chains)
             if "warning" in quantum:
                 warnings.append(quantum["warning"])
             if "delay" in found:

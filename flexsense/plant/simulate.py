@@ -9,15 +9,18 @@ simulation is exact for held inputs; Coulomb friction is a held torque chosen im
 asymmetric part as a torque held at its start-of-interval value, first order in dt)
 (see :func:`flexsense.plant.symbolic.sampled_loop`).
 
-The per-sample recursion runs inside CasADi's virtual machine over blocks of samples
-(``Function.mapaccum``), not as a Python loop: a 5-mass closed-loop rig runs at well
-over 10⁵ samples per second.
+The per-sample recursion runs over blocks of samples (``Function.mapaccum``), not as a
+Python loop, through CasADi's copy-free buffer interface: in CasADi's virtual machine for
+a short simulation, compiled by its JIT where the virtual machine would take longer than
+:data:`COMPILE_ABOVE` (issue 19: 57 ns per sample at 3 masses, 220 at 10, against 1.6 and
+5.4 µs; the compile costs about 0.3 s, once per rig and process).
 """
 
 from __future__ import annotations
 
 import math
 import os
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -28,7 +31,7 @@ from ..errors import ConfigError, DataError, NumericalError
 from ..records import Record
 from .linear import discretize_state_space, output_matrix, state_matrices
 from .parameters import Plant, check_finite, check_nonnegative, check_positive
-from .symbolic import LoopLaw, sampled_loop
+from .symbolic import BlockRunner, LoopLaw, sampled_loop
 
 __all__ = [
     "Measurement",
@@ -40,6 +43,36 @@ __all__ = [
 ]
 
 _BLOCK = 8192
+#: The virtual machine's estimated time [s] above which the block function is compiled,
+#: and its cost per sample [s] (measured: 1.0 µs + 9 ns per state²).
+COMPILE_ABOVE = 0.5
+
+
+def _vm_seconds(n_samples: int, n_states: int) -> float:
+    return n_samples * (1.0e-6 + 9e-9 * n_states**2)
+
+
+#: The compiled block functions of this process, by rig (the last few): a batch or a
+#: study that simulates one rig many times compiles it once.
+_COMPILED: OrderedDict[tuple[object, ...], BlockRunner] = OrderedDict()
+_COMPILED_KEEP = 8
+
+
+def _block_runner(ad: np.ndarray, bd: np.ndarray, bm: np.ndarray, law: LoopLaw, dt: float,
+                  block: int, n_samples: int) -> BlockRunner:
+    """The block function, compiled (and kept) where the virtual machine would take longer
+    than :data:`COMPILE_ABOVE`."""
+    if _vm_seconds(n_samples, ad.shape[0]) <= COMPILE_ABOVE:
+        return BlockRunner(sampled_loop(ad, bd, bm, law, dt, block), compiled=False)
+    key = (ad.tobytes(), bd.tobytes(), bm.tobytes(), ad.shape, bd.shape, law, dt, block)
+    if key in _COMPILED:
+        _COMPILED.move_to_end(key)
+        return _COMPILED[key]
+    runner = BlockRunner(sampled_loop(ad, bd, bm, law, dt, block), compiled=True)
+    _COMPILED[key] = runner
+    while len(_COMPILED) > _COMPILED_KEEP:
+        _COMPILED.popitem(last=False)
+    return runner
 
 
 #: Default encoder quantum [rad]: 16384 counts per revolution (the simulator's encoder, and
@@ -463,28 +496,22 @@ def simulate(
             raise DataError(f"x0: expected shape ({nx},), got {state.shape}")
 
     block = min(_BLOCK, n_samples)
-    fn = sampled_loop(ad, bd, bm, law, dt, block)
+    run_block = _block_runner(ad, bd, bm, law, dt, block, n_samples)
     n_blocks = -(-n_samples // block)
-    pad = n_blocks * block - n_samples
-    w = np.vstack([i_ff, theta_ref, omega_ref, tau.T])
-    if pad:
-        w = np.hstack([w, np.zeros((w.shape[0], pad))])
+    # time on axis 0 throughout: a block of rows is CasADi's matrix of columns, in place
+    w = np.zeros((n_blocks * block, 3 + n))
+    w[:n_samples] = np.column_stack([i_ff, theta_ref, omega_ref, tau])
     q = law.quantum
     theta0_q = q * np.floor(state[0] / q + 0.5) if q > 0 else state[0]
-    z = np.concatenate([state, [theta0_q, 0.0]])
-    states = np.empty((nx, n_blocks * block + 1))
-    states[:, 0] = state
+    z = np.empty((n_blocks * block + 1, nx + 2))  # row k + 1: after sample k
+    z[0] = np.concatenate([state, [theta0_q, 0.0]])
     applied = np.empty(n_blocks * block)
     fric = np.empty(n_blocks * block)
     for kb in range(n_blocks):
         sl = slice(kb * block, (kb + 1) * block)
-        zz, ii, ff = fn(z, w[:, sl])
-        zz = np.asarray(zz)
-        states[:, 1 + kb * block : 1 + (kb + 1) * block] = zz[:nx]
-        applied[sl] = np.asarray(ii).ravel()
-        fric[sl] = np.asarray(ff).ravel()
-        z = zz[:, -1]
-    states = states[:, :n_samples].T
+        run_block(z[kb * block], w[sl], z[1 + kb * block:1 + (kb + 1) * block], applied[sl],
+                  fric[sl])
+    states = z[:n_samples, :nx]
     applied = applied[:n_samples]
     fric = fric[:n_samples]
     diverged = ~(np.isfinite(states).all(axis=1) & np.isfinite(applied) & np.isfinite(fric))
