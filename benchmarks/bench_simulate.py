@@ -98,19 +98,25 @@ def closed_loop(masses: int, minutes: float, repeat: int, run) -> None:
     a, b = state_matrices(plant)
     ad, bd = discretize_state_space(a, b, dt)
     bm = bd[:, 0] / plant.actuator.torque_constant
-    theta_ref, omega_ref = references(current, plant, dt, loop.velocity_bias, loop.bias_ramp)
-    w = np.column_stack([current, theta_ref, omega_ref])
     act = plant.actuator
     q = Measurement().encoder_resolution
     nx = ad.shape[0]
-    states, applied, fric = np.empty((n, nx)), np.empty(n), np.empty(n)
-    args = (ad, bm, bd[:, 0], w, np.zeros(nx), loop.kp, loop.kd, loop.i_max,
-            math.exp(-loop.velocity_filter * dt), q, act.coulomb_friction + act.coulomb_asymmetry,
-            act.coulomb_friction - act.coulomb_asymmetry, act.offset, dt, states, applied, fric)
+    law = (loop.kp, loop.kd, loop.i_max, math.exp(-loop.velocity_filter * dt), q,
+           act.coulomb_friction + act.coulomb_asymmetry,
+           act.coulomb_friction - act.coulomb_asymmetry, act.offset, dt)
+
+    def compiled() -> np.ndarray:
+        """As a simulator must: the references formed, the outputs allocated, the loop."""
+        theta_ref, omega_ref = references(current, plant, dt, loop.velocity_bias, loop.bias_ramp)
+        w = np.column_stack([current, theta_ref, omega_ref])
+        states, applied, fric = np.empty((n, nx)), np.empty(n), np.empty(n)
+        run(ad, bm, bd[:, 0], w, np.zeros(nx), *law, states, applied, fric)
+        return states
+
     t0 = time.perf_counter()
-    run(*args)
+    states = compiled()
     compile_numba = time.perf_counter() - t0
-    t_numba = best(lambda: run(*args), repeat)
+    t_numba = best(compiled, repeat)
     counts = np.round(ours.theta[:, 0] / q)
     theirs = np.round(states[:, 0] / q)
     differ = np.flatnonzero(counts != theirs)

@@ -350,11 +350,14 @@ def _rigid_reference(i_ff: np.ndarray, gain: float, dt: float) -> tuple[np.ndarr
 
 
 def _speed_ramp(t: np.ndarray, speed: float, ramp: float) -> tuple[np.ndarray, np.ndarray]:
-    """Position and speed of a raised-cosine run-up to ``speed`` over ``ramp`` seconds."""
-    r = np.clip(t / ramp, 0.0, 1.0)
-    omega = speed * 0.5 * (1.0 - np.cos(np.pi * r))
-    theta_up = speed * ramp * 0.5 * (r - np.sin(np.pi * r) / np.pi)
-    theta = np.where(t < ramp, theta_up, speed * ramp * 0.5 + speed * (t - ramp))
+    """Position and speed of a raised-cosine run-up to ``speed`` over ``ramp`` seconds
+    (the cosine computed over the run-up alone)."""
+    up = int(np.searchsorted(t, ramp))
+    r = t[:up] / ramp
+    omega = np.full(t.size, float(speed))
+    omega[:up] = speed * 0.5 * (1.0 - np.cos(np.pi * r))
+    theta = speed * ramp * 0.5 + speed * (t - ramp)
+    theta[:up] = speed * ramp * 0.5 * (r - np.sin(np.pi * r) / np.pi)
     return theta, omega
 
 
@@ -500,7 +503,9 @@ def simulate(
     n_blocks = -(-n_samples // block)
     # time on axis 0 throughout: a block of rows is CasADi's matrix of columns, in place
     w = np.zeros((n_blocks * block, 3 + n))
-    w[:n_samples] = np.column_stack([i_ff, theta_ref, omega_ref, tau])
+    for col, values in enumerate((i_ff, theta_ref, omega_ref)):
+        w[:n_samples, col] = values
+    w[:n_samples, 3:] = tau
     q = law.quantum
     theta0_q = q * np.floor(state[0] / q + 0.5) if q > 0 else state[0]
     z = np.empty((n_blocks * block + 1, nx + 2))  # row k + 1: after sample k
@@ -514,8 +519,11 @@ def simulate(
     states = z[:n_samples, :nx]
     applied = applied[:n_samples]
     fric = fric[:n_samples]
-    diverged = ~(np.isfinite(states).all(axis=1) & np.isfinite(applied) & np.isfinite(fric))
-    if diverged.any():  # checked before anything is built on it, or written
+    # a state that overflows stays non-finite (A x carries it on): the last state and the
+    # sums tell, and only then is the first such sample looked for
+    if not (np.isfinite(z[n_samples - 1]).all() and math.isfinite(float(applied.sum()))
+            and math.isfinite(float(fric.sum()))):  # checked before anything is built on it
+        diverged = ~(np.isfinite(states).all(axis=1) & np.isfinite(applied) & np.isfinite(fric))
         k = int(np.argmax(diverged))
         raise NumericalError(f"the simulation diverged at sample {k} (t = {t[k]:.6g} s): the "
                              f"state is not finite; the plant at {fs:g} Hz overflows (check "
