@@ -5,7 +5,9 @@ command, imports and the log's read included) on a simulated broadband log — t
 its position loop at 80 rad/s, a 0.3 A multisine over 1–300 rad/s, started from
 ``starting_guess`` (k 1.0, c 0.006 against the truth's 1.2, 0.004). The baseline, in the
 same run, is the exact sample-by-sample CasADi recursion the modal runner replaced
-(``MAX_BASIS_CONDITION = 0`` forces it), at the lengths where it takes minutes at most.
+(``casadi``: the sample-by-sample mapaccum the fit ran before issue 19, its Jacobian built
+per log length; 115 s and 3.3 GB at 1 M samples, so it runs to 100 k here), with the
+blocked scan (``scan``: the runner for an ill-conditioned basis, forced).
 
     python benchmarks/bench_model_fit.py            # ≈ 6 min
     python benchmarks/bench_model_fit.py --quick    # 10 k and 100 k only
@@ -28,9 +30,25 @@ from flexsense.plant import Chain, starting_guess
 
 CHILD = """
 import json, resource, sys, time
-from flexsense.ident import modal_runner
-if sys.argv[4] == "exact":
+import numpy as np
+from flexsense.ident import model, modal_runner
+from flexsense.ident.anchored import chain_outputs
+if sys.argv[4] == "scan":
     modal_runner.MAX_BASIS_CONDITION = 0.0
+if sys.argv[4] == "casadi":  # the fit's simulation before issue 19
+    class Before:
+        runner = "casadi"
+        def __init__(self, chain, dt, families, **kw):
+            self.args, self.kw, self.runs = (chain, dt, families), kw, {"modal": 0, "blocked scan": 0}
+        def fn(self, u, jacobian):
+            chain, dt, families = self.args
+            return chain_outputs(chain, dt, u.shape[1], families, jacobian=jacobian, **self.kw)
+        def outputs(self, q, x0, u):
+            return np.asarray(self.fn(u, False)(q, x0, u))
+        def outputs_and_jacobian(self, q, x0, u):
+            y, jac = self.fn(u, True)(q, x0, u)
+            return np.asarray(y), np.asarray(jac)
+    model.ChainRunner = Before
 from flexsense.cli.main import main
 t = time.perf_counter()
 code = main(["identify", "chain", "--method", "model", "--plant", sys.argv[1], sys.argv[2],
@@ -71,6 +89,9 @@ def fit(log: Path, plant: Path, runner: str) -> dict:
     if done.returncode != 0:
         raise RuntimeError(done.stderr)
     res = json.loads(done.stdout.strip().splitlines()[-1])
+    if res["code"] != 0:
+        res["refused"] = done.stderr.strip().splitlines()[-1][:100]
+        return res
     chain = tomllib.loads(out.read_text())["chain"]
     k, c = np.atleast_1d(chain["stiffness"]), np.atleast_1d(chain["damping"])
     res["k_err"] = 100 * float(np.max(np.abs(k / 1.2 - 1)))
@@ -88,7 +109,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     lengths = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
-    exact_up_to = 100_000
+    exact_up_to = 100_000  # the CasADi recursion's lengths
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         print("| samples | runner | time [s] | peak [MB] | k error | c error |")
@@ -96,15 +117,15 @@ def main() -> None:
         times = {}
         for n in lengths:
             log, plant = make_log(folder, 3, n)
-            for runner in ("modal", "exact") if n <= exact_up_to else ("modal",):
+            for runner in ("modal", "scan", "casadi") if n <= exact_up_to else ("modal", "scan"):
                 r = fit(log, plant, runner)
                 times[(n, runner)] = r
                 print(f"| {n:,} | {runner} | {r['seconds']:.1f} | {r['peak_mb']:.0f} | "
                       f"{r['k_err']:.3f} % | {r['c_err']:.2f} % |", flush=True)
             if n <= exact_up_to:
-                ratio = times[(n, "exact")]["seconds"] / times[(n, "modal")]["seconds"]
-                same = abs(times[(n, "exact")]["k"] / times[(n, "modal")]["k"] - 1)
-                print(f"|   | exact / modal | {ratio:.1f}x | | k differs by {same:.1e} | |")
+                ratio = times[(n, "casadi")]["seconds"] / times[(n, "modal")]["seconds"]
+                same = abs(times[(n, "casadi")]["k"] / times[(n, "modal")]["k"] - 1)
+                print(f"|   | casadi / modal | {ratio:.1f}x | | k differs by {same:.1e} | |")
         big = [n for n in lengths if n >= 100_000]
         if len(big) > 1:
             print(f"\nlength exponent (modal, {big[0]:,}–{big[-1]:,}): "
@@ -112,15 +133,18 @@ def main() -> None:
         print("\n| masses (chain) | time [s], 30 k samples | k error | c error |")
         print("|---|---|---|---|")
         counts, secs = [], []
-        for m in (2, 3, 5, 10) if args.quick else (2, 3, 5, 10, 20):
+        for m in (2, 3, 5, 10) if args.quick else (2, 3, 5, 10, 15, 20):
             log, plant = make_log(folder, m, 30_000)
             r = fit(log, plant, "modal")
+            if "refused" in r:
+                print(f"| {m} | {r['seconds']:.1f} | refused (exit {r['code']}): {r['refused']} | |")
+                continue
             counts.append(m)
             secs.append(r["seconds"])
             print(f"| {m} | {r['seconds']:.1f} | {r['k_err']:.3f} % | {r['c_err']:.2f} % |",
                   flush=True)
-        print(f"\nmass exponent (2–{counts[-1]}): {exponent(counts, secs):.2f} "
-              f"(5–{counts[-1]}: {exponent(counts[2:], secs[2:]):.2f})")
+        print(f"\nmass exponent ({counts[0]}–{counts[-1]}): {exponent(counts, secs):.2f} "
+              f"({counts[2]}–{counts[-1]}: {exponent(counts[2:], secs[2:]):.2f})")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """The simulator against python-control, conservation of energy and closed forms."""
 
+import importlib
 import math
 
 import control
@@ -14,6 +15,7 @@ from flexsense import (
     Plant,
     PositionLoop,
     TorqueProfile,
+    multisine,
     preset,
     simulate,
 )
@@ -143,3 +145,54 @@ def test_bad_simulation_inputs():
         simulate(p, np.array([0.0, np.nan, 0.0]), FS)
     with pytest.raises(DataError, match=r"expected shape \(10, 3\)"):
         simulate(p, np.zeros(10), FS, external=np.zeros((10, 2)))
+
+
+def test_the_compiled_simulator_is_the_virtual_machine_s(monkeypatch):
+    """Issue 19: the block function compiled by CasADi's JIT (forced here on a short run)
+    against the virtual machine: the same encoder counts over 20 s of the closed loop at
+    5 rad/s with Coulomb friction (measured: identical), the states to 1e-9 of their
+    range; the compiled function is kept for the same rig."""
+    sim_module = importlib.import_module("flexsense.plant.simulate")  # the module, not the function
+    plant = preset("table1")
+    current = multisine(20.0, 1000.0, 0.3, (1.0, 20.0))
+    loop = PositionLoop.for_plant(plant, velocity_bias=5.0)
+    monkeypatch.setattr(sim_module, "COMPILE_ABOVE", float("inf"))
+    vm = simulate(plant, current, 1000.0, loop=loop, seed=1)
+    monkeypatch.setattr(sim_module, "COMPILE_ABOVE", 0.0)
+    sim_module._COMPILED.clear()
+    fast = simulate(plant, current, 1000.0, loop=loop, seed=1)
+    runners = list(sim_module._COMPILED.values())
+    assert len(runners) == 1 and runners[0].compiled
+    np.testing.assert_array_equal(fast.position, vm.position)
+    span = np.ptp(vm.theta, axis=0)
+    assert np.all(np.max(np.abs(fast.theta - vm.theta), axis=0) <= 1e-9 * span)
+    again = simulate(plant, current, 1000.0, loop=loop, seed=1)
+    assert list(sim_module._COMPILED.values()) == runners  # kept, not compiled again
+    np.testing.assert_array_equal(again.position, fast.position)
+
+
+def test_without_a_compiler_the_virtual_machine_runs(tmp_path):
+    """No C compiler on PATH: the JIT fails and the simulation runs in the virtual machine,
+    with the same result (a subprocess with an empty PATH)."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np\n"
+            "from flexsense import PositionLoop, preset, simulate, multisine\n"
+            "import importlib\n"
+            "s = importlib.import_module('flexsense.plant.simulate')\n"
+            "s.COMPILE_ABOVE = 0.0\n"
+            "p = preset('table1')\n"
+            "r = simulate(p, multisine(2.0, 1000.0, 0.3, (1.0, 20.0)), 1000.0, "
+            "loop=PositionLoop.for_plant(p), seed=1)\n"
+            "print([v.compiled for v in s._COMPILED.values()], repr(float(r.position.sum())))\n")
+    env = {"PATH": str(tmp_path), "HOME": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                          cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    compiled, total = done.stdout.split("] ")
+    assert compiled == "[False"
+    plant = preset("table1")
+    ref = simulate(plant, multisine(2.0, 1000.0, 0.3, (1.0, 20.0)), 1000.0,
+                   loop=PositionLoop.for_plant(plant), seed=1)
+    assert float(total) == float(ref.position.sum())
