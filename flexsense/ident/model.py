@@ -185,6 +185,25 @@ def _grid_start(simulate_only: Callable[..., np.ndarray], families: list[Family]
     return 1.0, 1.0
 
 
+#: The initial state's directions kept: those whose singular value in the start's scaled
+#: Jacobian is within this factor of the largest (only when some are not, so that every
+#: log whose initial state is determined is fitted exactly as before).
+INITIAL_STATE_CONDITION = 1e6
+
+
+def _shown_initial_states(jac: np.ndarray) -> np.ndarray | None:
+    """The basis (2n, r) of the initial twist directions the log determines, in the
+    state's own coordinates, or None when it determines them all (the scaled block's
+    condition number within :data:`INITIAL_STATE_CONDITION`)."""
+    scale = np.sqrt(np.sum(jac**2, axis=0))
+    safe = np.where(scale > 0, scale, 1.0)
+    _, sv, vt = np.linalg.svd(jac / safe, full_matrices=False)
+    if np.all(scale > 0) and sv[-1] * INITIAL_STATE_CONDITION >= sv[0]:
+        return None
+    keep = sv * INITIAL_STATE_CONDITION >= sv[0]
+    return vt[keep].T / safe[:, None]
+
+
 def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                          bandwidth: float | None = None,
                          free: Sequence[str] = DEFAULT_FREE,
@@ -383,19 +402,26 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     x0 = np.zeros(2 * n)
     for slot, m in enumerate(positions):  # start each measured twist where the log does
         x0[m - 1] = target[int(reflected) + slot, 0]
-    dof = max(n_out * int(mask.sum()) - nq - 2 * n, 1)
-
     last: list[tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]] = []
+    # x0 = x_start + reduce @ z[nq:] where the log does not determine every initial
+    # direction (None: z[nq:] is x0 itself)
+    reduce: list[np.ndarray] = []
+
+    def state_of(rest: np.ndarray) -> np.ndarray:
+        return x0 + reduce[0] @ rest if reduce else rest
 
     def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Raw residuals (n_out, M) and their Jacobian (n_out, M, nz) at z = [q; x0]; the
-        last point is kept (a pass ends where the next starts, and the result is read
-        where the last pass ended: each costs a whole Jacobian)."""
+        """Raw residuals (n_out, M) and their Jacobian (n_out, M, nz) at z = [q; x0] (or
+        [q; β], x0 = state_of(β)); the last point is kept (a pass ends where the next
+        starts, and the result is read where the last pass ended: each costs a whole
+        Jacobian)."""
         if last and np.array_equal(last[0][0], z):
             return last[0][1]
-        y, jac = runner.outputs_and_jacobian(z[:nq], z[nq:], u)
+        y, jac = runner.outputs_and_jacobian(z[:nq], state_of(z[nq:]), u)
         res = (np.asarray(y) - target)[:, mask]
-        out = res, np.asarray(jac).reshape(n_out, n_s, -1)[:, mask]
+        full = np.asarray(jac).reshape(n_out, n_s, -1)[:, mask]
+        out = res, (np.concatenate([full[..., :nq], full[..., nq:] @ reduce[0]], axis=-1)
+                    if reduce else full)
         last[:] = [(z.copy(), out)]
         return out
 
@@ -407,10 +433,24 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     weights = spread.copy()
     if reflected and n_out > 1:
         weights[1:] = 0.0
+    # initial directions the log does not show (a long chain's far, fast-decaying modes)
+    # are nuisance parameters: left at the log's first twist, the rest estimated
+    shown = _shown_initial_states(weighted(evaluate(z)[1], spread)[:, nq:])
+    if shown is not None:
+        reduce.append(shown)
+        last.clear()
+        z = np.concatenate([z[:nq], np.zeros(shown.shape[1])])
+        labels = labels[:nq] + [f"the initial state's direction {i + 1}"
+                                for i in range(shown.shape[1])]
+        notes.append(f"the log determines {shown.shape[1]} of the {2 * n} directions of the "
+                     f"initial twist state; the others (modes it does not show) are left at "
+                     f"its first samples")
+    dof = max(n_out * int(mask.sum()) - z.size, 1)
     refuse_unidentifiable(weighted(evaluate(z)[1], spread), labels, "at the start")
     if "stiffness" in elements:  # the safety net against a poor start: a global grid
-        scale, gain = _grid_start(runner.outputs, families, z, u, target, mask, weights, start,
-                                  sig.dt, substeps)
+        scale, gain = _grid_start(lambda q, rest, uu: runner.outputs(q, state_of(rest), uu),
+                                  families, z, u, target, mask, weights, start, sig.dt,
+                                  substeps)
         if scale != 1.0:
             z[:nq] = scaled(families, scale)
             notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
@@ -486,7 +526,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
             names[0], f"{names[0]} [{'rad' if names[0].startswith('position') else 'N m'}]")),
         diagnostics=diagnose(estimates, {name: getattr(full, name) for name in estimates},
                              measured=meas[0], model=meas[0] + raw[0],
-                             condition_number=cond, n_parameters=nq + 2 * n,
+                             condition_number=cond, n_parameters=z.size,
                              start={f.name: start_values(f, full, anchor) for f in families
                                     if f.base is not None},
                              frf_error=agreement(
