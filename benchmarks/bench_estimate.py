@@ -16,10 +16,12 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import scipy.signal
 from timing import best, interleaved
 
 from flexsense import Plant, PositionLoop, preset, simulate
 from flexsense.dsp import friction_sign
+from flexsense.dsp.modal import ModalRecursion
 from flexsense.excitation import multisine
 from flexsense.ident import identify_actuator, identify_chain_model
 from flexsense.io import Log
@@ -104,6 +106,22 @@ def main() -> None:
                              lambda: rts_smoother(p, three, res.current, y, sign), 3)
     print(f"same smoother with encoders on masses 1 and 3 too: {n / t_s3 / 1e6:.2f} M samples/s "
           f"(target 1.5 M), {t_s3 / t_s1:.2f}x the motor-encoder-only time in this run")
+    # its floor: the first-order lfilter passes of its two modal recursions (the forward
+    # filter's and the backward smoother's kept modes) over the log, nothing else
+    modes = [ModalRecursion(design.a @ (np.eye(design.a.shape[0]) - design.gain @ design.c),
+                            np.eye(design.a.shape[0])),
+             ModalRecursion(design.smoother_gain, np.eye(design.a.shape[0]))]
+    poles = [lam for rec in modes for lam in rec.lam]
+    drive = np.random.default_rng(0).standard_normal(n) + 0j
+
+    def floor() -> None:
+        for lam in poles:
+            scipy.signal.lfilter([1.0], [1.0, -lam], drive)
+
+    t_s, t_floor = interleaved(lambda: rts_smoother(p, design, res.current, res.position, sign),
+                               floor, 3)
+    print(f"smoother at 1 M samples: {t_s:.3f} s, its floor ({len(poles)} first-order lfilter "
+          f"passes) {t_floor:.3f} s: {t_s / t_floor:.2f}x (goal 3x)")
 
 
 if __name__ == "__main__":
