@@ -5,7 +5,7 @@ steady-state Kalman filter and the RTS smoother (:mod:`flexsense.observers.kalma
 
 Where F's eigenvector basis is too ill-conditioned to be trusted it runs as a blocked
 scan instead (:func:`blocked_scan`): exact, no basis, vectorised across blocks — the long
-chains' smoother gain (22 masses: condition number 4e8) and a rigid axis with a very fine
+chains' smoother gain (22 uniform masses: condition number 1e12) and a rigid axis with a very fine
 encoder (repeated poles) take it.
 """
 

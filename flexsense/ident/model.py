@@ -403,8 +403,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     for slot, m in enumerate(positions):  # start each measured twist where the log does
         x0[m - 1] = target[int(reflected) + slot, 0]
     last: list[tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]] = []
-    # x0 = x_start + reduce @ z[nq:] where the log does not determine every initial
-    # direction (None: z[nq:] is x0 itself)
+    # x0 = (the log's first twist) + reduce[0] @ z[nq:] where the log does not determine
+    # every initial direction (reduce empty: z[nq:] is x0 itself)
     reduce: list[np.ndarray] = []
 
     def state_of(rest: np.ndarray) -> np.ndarray:
