@@ -48,6 +48,9 @@ if sys.argv[4] == "casadi":  # the fit's simulation before issue 19
         def outputs_and_jacobian(self, q, x0, u):
             y, jac = self.fn(u, True)(q, x0, u)
             return np.asarray(y), np.asarray(jac)
+        def chunks(self, q, x0, u, chunk):
+            y, jac = self.outputs_and_jacobian(q, x0, u)
+            yield 0, y, jac.reshape(y.shape[0], y.shape[1], -1)
     model.ChainRunner = Before
 from flexsense.cli.main import main
 t = time.perf_counter()

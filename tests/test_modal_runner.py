@@ -92,6 +92,10 @@ class _CasadiRunner:
         y, jac = self._fn(u, True)(q, x0, u)
         return np.asarray(y), np.asarray(jac)
 
+    def chunks(self, q, x0, u, chunk):
+        y, jac = self.outputs_and_jacobian(q, x0, u)
+        yield 0, y, jac.reshape(y.shape[0], y.shape[1], -1)
+
 
 def test_the_identification_is_the_one_the_casadi_recursion_gave(monkeypatch):
     """identify_chain_model on a broadband Table I log (10 s) with the modal runner, the

@@ -40,7 +40,7 @@ from ..io import Log, LogSource
 from ..plant.parameters import Actuator, Plant
 from .diagnostics import diagnose
 from .frf import agreement, spectral_lines
-from .levenberg import levenberg_marquardt, refuse_unidentifiable
+from .levenberg import levenberg_marquardt, refuse_unidentifiable, residuals_of
 from .lsq import MIN_BLOCKS, covariance_note, sandwich
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -226,7 +226,8 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
     weights = np.ones(1)
     dof = max(int(mask.sum()) - len(names) - 2 * n_seg, 1)
     refuse_unidentifiable(evaluate(z)[1][0], labels, "at the start")
-    z, status, iters = levenberg_marquardt(evaluate, z, weights, nq, dof, None, 0)
+    z, status, iters = levenberg_marquardt(lambda zz: residuals_of(*evaluate(zz)), z, weights,
+                                           nq, dof, None, 0)
     elapsed = _time.perf_counter() - t0
     if status != "converged":
         raise IdentificationError(f"the output-error actuator fit did not converge ({status} "

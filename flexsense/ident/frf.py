@@ -21,7 +21,9 @@ bins; the anti-resonances are the dips between them.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.signal
@@ -173,15 +175,15 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     # response of y is that of Δy over 1 − e^{−jωT}. A flat-spectrum output is not
     # differenced: its difference's high-frequency power would leak into the low bins.
     src, u, dy = (src[1:], u[1:], np.diff(y)) if drifts else (src, u, y)
-    f, s_ss = scipy.signal.welch(src, **opts)
-    _, s_yy = scipy.signal.welch(dy, **opts)
-    _, s_sy = scipy.signal.csd(src, dy, **opts)
+    f, s_ss = _averaged(scipy.signal.welch, (src,), opts)
+    _, s_yy = _averaged(scipy.signal.welch, (dy,), opts)
+    _, s_sy = _averaged(scipy.signal.csd, (src, dy), opts)
     if not np.any(s_ss[1:] > 0):
         raise DataError("frequency response: the input has no content; excite the motor")
     if reference is None:
         h = s_sy / s_ss
     else:
-        _, s_su = scipy.signal.csd(src, u, **opts)
+        _, s_su = _averaged(scipy.signal.csd, (src, u), opts)
         h = s_sy / s_su
     with np.errstate(divide="ignore", invalid="ignore"):
         coh = np.where(s_ss * s_yy > 0, np.abs(s_sy) ** 2 / (s_ss * s_yy), 0.0)
@@ -196,6 +198,31 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     return FrequencyResponse(freq, h, coh, excited, averages,
                              "H1" if reference is None else "reference",
                              _extrema(freq, level, good, 1.0), _extrema(freq, level, good, -1.0))
+
+
+#: Welch segments averaged per call (a long log's spectra are averaged over chunks of
+#: this many segments, so that no whole-log segment matrix is held).
+SEGMENTS_PER_CALL = 64
+
+
+def _averaged(spectrum: Callable[..., tuple[np.ndarray, np.ndarray]],
+              signals: tuple[np.ndarray, ...], opts: dict[str, Any]
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """``scipy.signal.welch`` or ``csd`` of ``signals``, its segments taken
+    :data:`SEGMENTS_PER_CALL` at a time and their means combined by count: the same
+    segments, the same average (one call for a log of fewer segments)."""
+    segment, step = opts["nperseg"], opts["nperseg"] - opts["noverlap"]
+    n = signals[0].size
+    total = 1 + (n - segment) // step
+    if total <= SEGMENTS_PER_CALL:
+        return spectrum(*signals, **opts)
+    sums = []
+    for first in range(0, total, SEGMENTS_PER_CALL):
+        count = min(SEGMENTS_PER_CALL, total - first)
+        lo, hi = first * step, first * step + (count - 1) * step + segment
+        freq, part = spectrum(*(x[lo:hi] for x in signals), **opts)
+        sums.append(part * count)
+    return freq, np.sum(sums, axis=0) / total
 
 
 def spectral_lines(u: np.ndarray) -> int:
@@ -225,7 +252,8 @@ def spectral_lines(u: np.ndarray) -> int:
     (1, True)
     """
     x = scipy.signal.detrend(np.asarray(u, dtype=float))
-    power = np.abs(np.fft.rfft(x * np.hanning(x.size)))[1:] ** 2
+    x *= np.hanning(x.size)  # in place: a long log's copies add up
+    power = np.abs(np.fft.rfft(x))[1:] ** 2
     top = float(power.max()) if power.size else 0.0
     if not top > 0:
         return 0

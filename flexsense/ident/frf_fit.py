@@ -47,7 +47,7 @@ from ..plant.symbolic import SymbolicPlant
 from ..records import Record
 from .anchored import Family, family_values
 from .frf import FrequencyResponse, model_response, weighted_median
-from .levenberg import MAX_CONDITION, levenberg_marquardt
+from .levenberg import MAX_CONDITION, Residuals, levenberg_marquardt, residuals_of
 from .unknowns import DEFAULT_FREE, estimates_of, families_for, free_elements, parse_free, scaled
 
 __all__ = ["FrequencyFit", "fit_frequency_response", "response_outputs", "MIN_COHERENCE",
@@ -270,6 +270,9 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
         bad = not (np.isfinite(raw).all() and np.isfinite(jj).all())
         return (np.full_like(raw, 1e150) if bad else raw), np.nan_to_num(jj)
 
+    def summary(z: np.ndarray) -> Residuals:
+        return residuals_of(*evaluate(z))
+
     def cost(z: np.ndarray) -> float:
         r = evaluate(z)[0]
         return float(np.sum(r * r))
@@ -282,7 +285,7 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
     dof = max(2 * all_w.size - nq, 1)
     best: tuple[float, np.ndarray, str, float] | None = None
     for i in minima:
-        z, status, _ = levenberg_marquardt(evaluate, scaled(families, float(GRID[i])), ones,
+        z, status, _ = levenberg_marquardt(summary, scaled(families, float(GRID[i])), ones,
                                            nq, dof, None, 0)
         c = cost(z)
         if best is None or c < best[0]:
@@ -297,7 +300,7 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
     outliers = miss > max(OUTLIER_FLOOR, OUTLIER_FACTOR * float(np.median(miss)))
     if outliers.any() and (~outliers).sum() >= 3 * nq:
         sqrt_w[outliers] = 0.0
-        z, status, _ = levenberg_marquardt(evaluate, z, ones, nq, dof, None, 0)
+        z, status, _ = levenberg_marquardt(summary, z, ones, nq, dof, None, 0)
     kept = ~outliers if (~outliers).sum() >= 3 * nq else np.ones(outliers.size, bool)
     jac = evaluate(z)[1].reshape(-1, nq)
     norms = np.sqrt(np.sum(jac**2, axis=0))

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import IdentificationError
+from ..records import Record
 
 __all__ = ["levenberg_marquardt", "refuse_unidentifiable", "weighted", "MAX_ITERATIONS",
-           "MAX_CONDITION"]
+           "MAX_CONDITION", "Residuals", "ResidualChunks", "residuals_of"]
 
 #: Accepted iterations at most per pass (the progress bar's length).
 MAX_ITERATIONS = 40
@@ -35,12 +37,130 @@ _STEP_IN_STDERR = 0.1
 MAX_CONDITION = 1e8
 
 
+@dataclass(frozen=True)
+class Residuals(Record):
+    """The residuals at one point as Levenberg–Marquardt needs them, per output: the
+    residuals, the triangular factor R of the output's Jacobian (``J = Q R``: R's columns
+    have J's norms and its singular values, and ``RᵀR = JᵀJ``), ``Jᵀr`` and ``rᵀr``. A
+    long log's is gathered chunk by chunk (:class:`ResidualChunks`), so that no whole
+    Jacobian is held.
+
+    Attributes
+    ----------
+    raw : ndarray, shape (n_out, M)
+    factor : ndarray, shape (n_out, nz, nz)
+    gradient : ndarray, shape (n_out, nz)
+    squares : ndarray, shape (n_out,)
+    """
+
+    raw: np.ndarray
+    factor: np.ndarray
+    gradient: np.ndarray
+    squares: np.ndarray
+
+    def weighted_factor(self, weights: np.ndarray) -> np.ndarray:
+        """R of the outputs' Jacobians weighted and stacked, shape (nz, nz).
+
+        Parameters
+        ----------
+        weights : ndarray, shape (n_out,)
+
+        Returns
+        -------
+        ndarray
+        """
+        stacked = (self.factor * weights[:, None, None]).reshape(-1, self.factor.shape[-1])
+        return _r_factor(stacked)
+
+    def normal_equations(self, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """``JᵀJ``, ``Jᵀr`` and ``rᵀr`` of the weighted residuals.
+
+        Parameters
+        ----------
+        weights : ndarray, shape (n_out,)
+
+        Returns
+        -------
+        tuple of ndarray, ndarray, float
+        """
+        r = self.weighted_factor(weights)
+        w2 = weights**2
+        return r.T @ r, w2 @ self.gradient, float(w2 @ self.squares)
+
+
+class ResidualChunks:
+    """:class:`Residuals` gathered over consecutive chunks of samples (TSQR for R).
+
+    Parameters
+    ----------
+    n_out, n_samples, nz : int
+        Outputs, samples in all, unknowns.
+    """
+
+    def __init__(self, n_out: int, n_samples: int, nz: int) -> None:
+        self._raw = np.empty((n_out, n_samples))
+        self._factor = np.zeros((n_out, nz, nz))
+        self._gradient = np.zeros((n_out, nz))
+        self._squares = np.zeros(n_out)
+        self._at = 0
+
+    def add(self, raw: np.ndarray, jac: np.ndarray) -> None:
+        """The next chunk's residuals (n_out, m) and Jacobian (n_out, m, nz).
+
+        Parameters
+        ----------
+        raw, jac : ndarray
+        """
+        m = raw.shape[1]
+        self._raw[:, self._at:self._at + m] = raw
+        self._at += m
+        for o in range(raw.shape[0]):
+            r = _r_factor(np.vstack([self._factor[o], jac[o]]))
+            self._factor[o] = 0.0
+            self._factor[o, :r.shape[0]] = r
+        self._gradient += np.einsum("om,omz->oz", raw, jac)
+        self._squares += np.einsum("om,om->o", raw, raw)
+
+    def result(self) -> Residuals:
+        """The residuals of every chunk added.
+
+        Returns
+        -------
+        Residuals
+        """
+        return Residuals(self._raw[:, :self._at], self._factor, self._gradient, self._squares)
+
+
+def _r_factor(a: np.ndarray) -> np.ndarray:
+    """R of ``a = Q R``, shape (min(m, n), n)."""
+    return np.asarray(np.linalg.qr(a, mode="r"))
+
+
+def residuals_of(raw: np.ndarray, jac: np.ndarray) -> Residuals:
+    """:class:`Residuals` of whole arrays.
+
+    Parameters
+    ----------
+    raw : ndarray, shape (n_out, M)
+    jac : ndarray, shape (n_out, M, nz)
+
+    Returns
+    -------
+    Residuals
+    """
+    chunks = ResidualChunks(raw.shape[0], raw.shape[1], jac.shape[-1])
+    chunks.add(raw, jac)
+    return chunks.result()
+
+
 def refuse_unidentifiable(jac: np.ndarray, labels: list[str], when: str) -> float:
     """The scaled Jacobian's condition number, refused above :data:`MAX_CONDITION`.
 
     Parameters
     ----------
     jac : ndarray, shape (m, nz)
+        The (weighted) Jacobian, or its triangular factor R (the same column norms and
+        singular values).
     labels : list of str
         Each column's parameter, for the message.
     when : str
@@ -87,7 +207,7 @@ def weighted(jac: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return (jac * weights[:, None, None]).reshape(-1, jac.shape[-1])
 
 
-def levenberg_marquardt(evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+def levenberg_marquardt(evaluate: Callable[[np.ndarray], Residuals],
                          z: np.ndarray, weights: np.ndarray, nq: int, dof: int,
                          progress: Callable[[int, float], None] | None, done: int
                          ) -> tuple[np.ndarray, str, int]:
@@ -96,7 +216,7 @@ def levenberg_marquardt(evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.nd
     Parameters
     ----------
     evaluate : callable
-        ``evaluate(z) -> (residuals (n_out, M), Jacobian (n_out, M, nz))``.
+        ``evaluate(z) -> Residuals`` (:func:`residuals_of` for whole arrays).
     z : ndarray, shape (nz,)
         Start: ``nq`` log-parameters, then the initial state.
     weights : ndarray, shape (n_out,)
@@ -118,37 +238,34 @@ def levenberg_marquardt(evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.nd
         Accepted steps.
     """
     def at(zz: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        raw, jac = evaluate(zz)
-        r = (raw * weights[:, None]).ravel()
-        return r, weighted(jac, weights), float(r @ r)
+        return evaluate(zz).normal_equations(weights)
 
-    r, jac, cost = at(z)
+    h, g, cost = at(z)
     lam = _LM_LAMBDA0
     for iters in range(1, MAX_ITERATIONS + 1):
-        scale = np.sqrt(np.sum(jac**2, axis=0))
+        scale = np.sqrt(np.diag(h))
         scale[scale == 0] = 1.0
-        js = jac / scale
-        h = js.T @ js
-        g = js.T @ r
+        hs = h / np.outer(scale, scale)
+        gs = g / scale
         while True:
-            step = -np.linalg.solve(h + lam * np.diag(np.diag(h)), g) / scale
+            step = -np.linalg.solve(hs + lam * np.diag(np.diag(hs)), gs) / scale
             big = np.max(np.abs(step[:nq]))
             if big > _MAX_LOG_STEP:  # trust region: at most a factor e^0.5 per iteration
                 step = step * (_MAX_LOG_STEP / big)
-            rn, jn, cn = at(z + step)
+            hn, gn, cn = at(z + step)
             if cn <= cost or lam > _LM_LAMBDA_MAX:
                 break
             lam *= _LM_FACTOR
         if cn > cost:
             return z, "stalled", iters - 1
         rel = (cost - cn) / max(cost, 1e-300)
-        z, r, jac, cost = z + step, rn, jn, cn
+        z, h, g, cost = z + step, hn, gn, cn
         lam = max(lam / _LM_FACTOR, _LM_LAMBDA_MIN)
         if progress is not None:
             progress(done + iters, cost)
         # converged when the step is insignificant against the parameters' own
         # uncertainty (so a direction the log does not inform stops, with a large stderr)
-        se = np.sqrt(np.maximum(np.diag(np.linalg.pinv(jac.T @ jac)) * cost / dof, 0))[:nq]
+        se = np.sqrt(np.maximum(np.diag(np.linalg.pinv(h)) * cost / dof, 0))[:nq]
         if rel < _REL_TOL or np.all(np.abs(step[:nq]) <= _STEP_IN_STDERR * se + 1e-9):
             return z, "converged", iters
     return z, "max_iter", MAX_ITERATIONS

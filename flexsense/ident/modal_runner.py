@@ -22,7 +22,7 @@ and its construction 1–4 s per log length.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -34,6 +34,8 @@ __all__ = ["ChainRunner", "MAX_BASIS_CONDITION"]
 
 #: Above this condition number of Φ's eigenvector basis the blocked scan runs instead.
 MAX_BASIS_CONDITION = 1e7
+#: Samples per chunk of :meth:`ChainRunner.outputs` (its states are held a chunk at a time).
+CHUNK = 2**16
 
 
 class ChainRunner:
@@ -77,11 +79,17 @@ class ChainRunner:
         ndarray, shape (n_out, N)
         """
         phi, g, c = self._at(q)[:3]
-        return c @ self._states(ModalRecursion(phi, g, MAX_BASIS_CONDITION), u, x0)
+        main = ModalRecursion(phi, g, MAX_BASIS_CONDITION)
+        main.reset(x0)
+        y = np.empty((c.shape[0], u.shape[1]))
+        for a in range(0, u.shape[1], CHUNK):  # the states of one chunk at a time
+            y[:, a:a + CHUNK] = c @ self._states(main, u[:, a:a + CHUNK])
+        return y
 
     def outputs_and_jacobian(self, q: np.ndarray, x0: np.ndarray, u: np.ndarray
                              ) -> tuple[np.ndarray, np.ndarray]:
-        """The outputs and their Jacobian, as :func:`.anchored.chain_outputs` gives them.
+        """The outputs and their Jacobian, as :func:`.anchored.chain_outputs` gives them
+        (:meth:`chunks` over the whole log at once).
 
         Parameters
         ----------
@@ -94,33 +102,67 @@ class ChainRunner:
         jacobian : ndarray, shape (n_out N, nq + 2n)
             ``∂vec(yᵀ)/∂[q; x0]``.
         """
-        phi, g, c, d_phi, d_g, d_c = self._at(q)
-        nx, nq = phi.shape[0], q.size
-        x = self._states(ModalRecursion(phi, g, MAX_BASIS_CONDITION), u, x0)
-        y = c @ x
-        n_out, n = y.shape
-        jac = np.empty((n_out, n, nq + nx))
-        free = ModalRecursion(phi, np.eye(nx), MAX_BASIS_CONDITION)  # the same Φ, any drive
-        for i in range(nq):  # the sensitivity to q_i: the same recursion, its own input
-            rows = slice(i * nx, (i + 1) * nx)
-            s = self._states(free, d_phi[rows] @ x + d_g[rows] @ u, np.zeros(nx))
-            jac[:, :, i] = c @ s + d_c[i * n_out:(i + 1) * n_out] @ x
-        if free.modal:  # ∂y/∂x0 = C Φ^k = Σ_m (C V)_m λ_m^k (V⁻¹)_m
-            powers = np.exp(np.log(free.lam)[:, None] * np.arange(n))
-            parts = np.vstack([powers.real, powers.imag])
-            cv = c @ free.vw
-            for o in range(n_out):
-                coef = cv[o][:, None] * free.vinv_g  # Re(coef λ^k) = Re coef Re λ^k − Im …
-                jac[o, :, nq:] = (np.vstack([coef.real, -coef.imag]).T @ parts).T
-        else:  # the free response of each state, scanned
-            rest = np.zeros((nx, n))
-            for j in range(nx):
-                jac[:, :, nq + j] = c @ self._states(free, rest, np.eye(nx)[j])
-        return y, jac.reshape(n_out * n, nq + nx)
+        n = u.shape[1]
+        _, y, jac = next(self.chunks(q, x0, u, max(n, 1)))
+        return y, jac.reshape(y.shape[0] * n, -1)
 
-    def _states(self, recursion: ModalRecursion, drive: np.ndarray, x0: np.ndarray
-                ) -> np.ndarray:
-        recursion.reset(x0)
+    def chunks(self, q: np.ndarray, x0: np.ndarray, u: np.ndarray, chunk: int
+               ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+        """The outputs and their Jacobian over the log in chunks of ``chunk`` samples,
+        every recursion's state carried from one chunk to the next (the fit's memory then
+        holds one chunk's Jacobian, not the log's).
+
+        Parameters
+        ----------
+        q, x0, u
+            As :meth:`outputs`.
+        chunk : int
+            Samples per chunk.
+
+        Yields
+        ------
+        start : int
+            The chunk's first sample.
+        y : ndarray, shape (n_out, m)
+        jacobian : ndarray, shape (n_out, m, nq + 2n)
+            ``∂y/∂[q; x0]`` of the chunk's samples.
+        """
+        phi, g, c, d_phi, d_g, d_c = self._at(q)
+        nx, nq, n_out = phi.shape[0], q.size, c.shape[0]
+        main = ModalRecursion(phi, g, MAX_BASIS_CONDITION)
+        main.reset(x0)
+        # the sensitivities to each q_i and to the initial state: the same Φ, their drives
+        sens = [ModalRecursion(phi, np.eye(nx), MAX_BASIS_CONDITION) for _ in range(nq)]
+        free = [ModalRecursion(phi, np.eye(nx), MAX_BASIS_CONDITION)
+                for _ in range(0 if main.modal else nx)]
+        for j, rec in enumerate(free):
+            rec.reset(np.eye(nx)[j])
+        unit = ModalRecursion(phi, np.eye(nx), MAX_BASIS_CONDITION)  # its vinv_g: V⁻¹'s rows
+        log_lam = np.log(unit.lam) if unit.modal else np.zeros(0)
+        # Re(coef λ^k) = Re coef Re λ^k − Im coef Im λ^k, coef = (C V)_m (V⁻¹)_m
+        coefs = [np.vstack([(coef := (c @ unit.vw)[o][:, None] * unit.vinv_g).real, -coef.imag])
+                 for o in range(n_out)] if unit.modal else []
+        for a in range(0, u.shape[1], chunk):
+            uc = u[:, a:a + chunk]
+            m = uc.shape[1]
+            x = self._states(main, uc)
+            jac = np.empty((n_out, m, nq + nx))
+            for i, rec in enumerate(sens):
+                rows = slice(i * nx, (i + 1) * nx)
+                s_i = self._states(rec, d_phi[rows] @ x + d_g[rows] @ uc)
+                jac[:, :, i] = c @ s_i + d_c[i * n_out:(i + 1) * n_out] @ x
+            if main.modal:  # ∂y/∂x0 = C Φ^k = Σ_m (C V)_m λ_m^k (V⁻¹)_m
+                powers = np.exp(log_lam[:, None] * np.arange(a, a + m))
+                parts = np.vstack([powers.real, powers.imag])
+                for o in range(n_out):
+                    jac[o, :, nq:] = (coefs[o].T @ parts).T
+            else:  # the free response of each state, scanned
+                rest = np.zeros((nx, m))
+                for j, rec in enumerate(free):
+                    jac[:, :, nq + j] = c @ self._states(rec, rest)
+            yield a, c @ x, jac
+
+    def _states(self, recursion: ModalRecursion, drive: np.ndarray) -> np.ndarray:
         self.runs["modal" if recursion.modal else "blocked scan"] += 1
         return recursion.run_rows(drive)
 

@@ -76,7 +76,13 @@ from .chain import (
 from .diagnostics import diagnose
 from .frf import agreement, frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
-from .levenberg import MAX_ITERATIONS, levenberg_marquardt, refuse_unidentifiable, weighted
+from .levenberg import (
+    MAX_ITERATIONS,
+    ResidualChunks,
+    Residuals,
+    levenberg_marquardt,
+    refuse_unidentifiable,
+)
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
 from .modal_runner import ChainRunner
 from .regressors import MotorSignals, default_bandwidth, motor_signals
@@ -172,8 +178,11 @@ def _grid_start(simulate_only: Callable[..., np.ndarray], families: list[Family]
 
     def cost(scale: float) -> float:
         y = np.asarray(simulate_only(scaled(families, scale), z[nq:], u))
-        r = (y - target)[:, mask] * weights[:, None]
-        value = float(np.sum(r * r))
+        value = 0.0
+        for a in range(0, y.shape[1], FIT_CHUNK):  # no whole-log temporaries
+            r = ((y[:, a:a + FIT_CHUNK] - target[:, a:a + FIT_CHUNK])[:, mask[a:a + FIT_CHUNK]]
+                 * weights[:, None])
+            value += float(np.sum(r * r))
         return value if math.isfinite(value) else math.inf
 
     base = cost(1.0)
@@ -185,6 +194,9 @@ def _grid_start(simulate_only: Callable[..., np.ndarray], families: list[Family]
     return 1.0, 1.0
 
 
+#: Samples per chunk of the fit's residuals and Jacobian (memory: a few chunk × unknowns
+#: floats per output, whatever the log's length).
+FIT_CHUNK = 2**16
 #: The initial state's directions kept: those whose singular value in the start's scaled
 #: Jacobian is within this factor of the largest (only when some are not, so that every
 #: log whose initial state is determined is fitted exactly as before).
@@ -402,7 +414,6 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     x0 = np.zeros(2 * n)
     for slot, m in enumerate(positions):  # start each measured twist where the log does
         x0[m - 1] = target[int(reflected) + slot, 0]
-    last: list[tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]] = []
     # x0 = (the log's first twist) + reduce[0] @ z[nq:] where the log does not determine
     # every initial direction (reduce empty: z[nq:] is x0 itself)
     reduce: list[np.ndarray] = []
@@ -410,19 +421,37 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     def state_of(rest: np.ndarray) -> np.ndarray:
         return x0 + reduce[0] @ rest if reduce else rest
 
-    def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Raw residuals (n_out, M) and their Jacobian (n_out, M, nz) at z = [q; x0] (or
-        [q; β], x0 = state_of(β)); the last point is kept (a pass ends where the next
-        starts, and the result is read where the last pass ended: each costs a whole
-        Jacobian)."""
+    kept = int(mask.sum())
+    # the covariance's blocks of kept samples (the residuals of filtered signals are coloured)
+    block = block_length(kept, bw, sig.dt)
+    n_blocks = -(-kept // block)
+    last: list[tuple[np.ndarray, Residuals, np.ndarray]] = []
+
+    def evaluate(z: np.ndarray) -> Residuals:
+        """The residuals at z = [q; x0] (or [q; β], x0 = state_of(β)), gathered over the
+        log in chunks of :data:`FIT_CHUNK` samples (no whole Jacobian is held), with each
+        output's block scores; the last point is kept (a pass ends where the next starts,
+        and the result is read where the last pass ended: each costs a whole Jacobian)."""
         if last and np.array_equal(last[0][0], z):
             return last[0][1]
-        y, jac = runner.outputs_and_jacobian(z[:nq], state_of(z[nq:]), u)
-        res = (np.asarray(y) - target)[:, mask]
-        full = np.asarray(jac).reshape(n_out, n_s, -1)[:, mask]
-        out = res, (np.concatenate([full[..., :nq], full[..., nq:] @ reduce[0]], axis=-1)
-                    if reduce else full)
-        last[:] = [(z.copy(), out)]
+        sums = ResidualChunks(n_out, kept, z.size)
+        scores = np.zeros((n_out, n_blocks, z.size))
+        done = 0  # kept samples before the chunk
+        for a, y, jac in runner.chunks(z[:nq], state_of(z[nq:]), u, FIT_CHUNK):
+            keep = mask[a:a + y.shape[1]]
+            res = (y - target[:, a:a + y.shape[1]])[:, keep]
+            part = jac[:, keep]
+            if reduce:
+                part = np.concatenate([part[..., :nq], part[..., nq:] @ reduce[0]], axis=-1)
+            sums.add(res, part)
+            ids = (done + np.arange(res.shape[1])) // block
+            done += res.shape[1]
+            if ids.size:  # ids rise: each block's run of the chunk summed at once
+                firsts = np.concatenate([[0], np.flatnonzero(np.diff(ids)) + 1])
+                scores[:, ids[firsts]] += np.add.reduceat(res[:, :, None] * part, firsts,
+                                                          axis=1)
+        out = sums.result()
+        last[:] = [(z.copy(), out, scores)]
         return out
 
     t0 = _time.perf_counter()
@@ -435,7 +464,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         weights[1:] = 0.0
     # initial directions the log does not show (a long chain's far, fast-decaying modes)
     # are nuisance parameters: left at the log's first twist, the rest estimated
-    shown = _shown_initial_states(weighted(evaluate(z)[1], spread)[:, nq:])
+    shown = _shown_initial_states(evaluate(z).weighted_factor(spread)[:, nq:])
     if shown is not None:
         reduce.append(shown)
         last.clear()
@@ -446,7 +475,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                      f"initial twist state; the others (modes it does not show) are left at "
                      f"its first samples")
     dof = max(n_out * int(mask.sum()) - z.size, 1)
-    refuse_unidentifiable(weighted(evaluate(z)[1], spread), labels, "at the start")
+    refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start")
     if "stiffness" in elements:  # the safety net against a poor start: a global grid
         scale, gain = _grid_start(lambda q, rest, uu: runner.outputs(q, state_of(rest), uu),
                                   families, z, u, target, mask, weights, start, sig.dt,
@@ -465,7 +494,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         total_iters += iters
         if status != "converged" or n_out == 1:
             break
-        new = 1.0 / np.maximum(np.sqrt(np.mean(evaluate(z)[0] ** 2, axis=1)), 1e-300)
+        new = 1.0 / np.maximum(np.sqrt(evaluate(z).squares / kept), 1e-300)
         settled = bool(np.all(weights > 0) and np.all(np.abs(new / weights - 1) <= _WEIGHT_TOL))
         weights = new
         if settled:
@@ -475,23 +504,25 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         raise IdentificationError(
             f"the output-error fit did not converge ({status} after {total_iters} "
             f"iterations); start from better values in the plant file or excite more")
-    raw, raw_jac = evaluate(z)
-    r = (raw * weights[:, None]).ravel()
-    jac = weighted(raw_jac, weights)
-    cond = refuse_unidentifiable(jac, labels, "at the optimum")
+    final = evaluate(z)
+    raw = final.raw
+    scores = np.einsum("o,obz->bz", weights**2, last[0][2])
+    # what is left is the diagnostics' (the log's frequency response among them): the
+    # fit's whole-log arrays it no longer needs go first (a 10 M-sample log's peak was here)
+    meas = target[:, mask]
+    series_time = sig.time[:n_s][mask]
+    last.clear()
+    del inputs, sig, tau_obs
+    factor = final.weighted_factor(weights)
+    cond = refuse_unidentifiable(factor, labels, "at the optimum")
     # the sandwich of block scores (the residuals of filtered signals are coloured: the
     # white-residual covariance is optimistic); white when the log is too short for blocks
-    inverse = np.linalg.pinv(jac.T @ jac)
-    block = block_length(raw.shape[1], bw, sig.dt)
-    starts = range(0, raw.shape[1], block)
-    wr, wj = raw * weights[:, None], raw_jac * weights[:, None, None]
-    scores = np.array([np.einsum("cm,cmz->z", wr[:, s:s + block], wj[:, s:s + block])
-                       for s in starts])
-    if scores.shape[0] >= MIN_BLOCKS:
+    inverse = np.linalg.pinv(factor.T @ factor)
+    if n_blocks >= MIN_BLOCKS:
         cov_z = sandwich(inverse, scores)
     else:
-        cov_z = float(r @ r) / dof * inverse
-    notes.append(covariance_note("blocks" if scores.shape[0] >= MIN_BLOCKS else "white", block))
+        cov_z = float(weights**2 @ final.squares) / dof * inverse
+    notes.append(covariance_note("blocks" if n_blocks >= MIN_BLOCKS else "white", block))
     sq = np.sqrt(np.maximum(np.diag(cov_z)[:nq], 0.0))
     if sq.size and sq.max() > MAX_RELATIVE_ERROR:  # the relative error of a log-parameter
         worst = int(np.argmax(sq))
@@ -503,7 +534,6 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     estimates, errors = estimates_of(families, z, sq, full, anchor)
     fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
-    meas = target[:, mask]
     fits = 100.0 * (1.0 - np.sqrt(np.sum(raw**2, axis=1) / np.sum(meas**2, axis=1)))
     details = {"iterations": float(total_iters), "bandwidth": bw,
                "start_stiffness": float(families[0].values[0]),
@@ -522,7 +552,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         solver=SolverInfo("casadi-levenberg-marquardt", status, elapsed),
         plant=dataclasses.replace(plant, chain=fitted),
         details=details, notes=tuple(notes),
-        series=FitSeries(sig.time[:n_s][mask], meas[0], meas[0] + raw[0], _QUANTITY.get(
+        series=FitSeries(series_time, meas[0], meas[0] + raw[0], _QUANTITY.get(
             names[0], f"{names[0]} [{'rad' if names[0].startswith('position') else 'N m'}]")),
         diagnostics=diagnose(estimates, {name: getattr(full, name) for name in estimates},
                              measured=meas[0], model=meas[0] + raw[0],
