@@ -9,7 +9,8 @@ same run, is the exact sample-by-sample CasADi recursion the modal runner replac
 per log length; 115 s and 3.3 GB at 1 M samples, so it runs to 100 k here), with the
 blocked scan (``scan``: the runner for an ill-conditioned basis, forced).
 
-    python benchmarks/bench_model_fit.py            # ≈ 6 min
+    python benchmarks/bench_model_fit.py            # ≈ 5 min
+    python benchmarks/bench_model_fit.py --long     # and 10 M samples
     python benchmarks/bench_model_fit.py --quick    # 10 k and 100 k only
 """
 
@@ -110,8 +111,10 @@ def exponent(xs, ys) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--long", action="store_true", help="10 M samples too (≈ 2 min more)")
     args = ap.parse_args()
     lengths = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
+    lengths += (10_000_000,) if args.long else ()
     exact_up_to = 100_000  # the CasADi recursion's lengths
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -120,7 +123,9 @@ def main() -> None:
         times = {}
         for n in lengths:
             log, plant = make_log(folder, 3, n)
-            for runner in ("modal", "scan", "casadi") if n <= exact_up_to else ("modal", "scan"):
+            runners = ("modal", "scan", "casadi") if n <= exact_up_to else (
+                ("modal", "scan") if n <= 1_000_000 else ("modal",))
+            for runner in runners:
                 r = fit(log, plant, runner)
                 times[(n, runner)] = r
                 print(f"| {n:,} | {runner} | {r['seconds']:.1f} | {r['peak_mb']:.0f} | "

@@ -135,3 +135,19 @@ def test_every_sensor_s_response_and_the_per_spring_fit(closed_loop):
     k = np.array(fit.parameters["stiffness"]) / np.array(TRUE.chain.stiffness) - 1
     c = np.array(fit.parameters["damping"]) / np.array(TRUE.chain.damping) - 1
     assert fit.is_usable and np.abs(k).max() < 0.005 and np.abs(c).max() < 0.03
+
+
+def test_a_long_log_s_spectra_are_averaged_in_chunks_of_segments(monkeypatch):
+    """3 M samples (182 segments of 2^15): the spectra averaged 64 segments per call are
+    the one call's to 1e-14 (measured 1e-15), so no whole-log segment matrix is held."""
+    from flexsense.ident import frf
+
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal(3_000_000)
+    y = np.cumsum(u) * 1e-3 + rng.standard_normal(u.size) * 1e-4
+    chunked = frf.frequency_response(u, y, 1000.0)
+    monkeypatch.setattr(frf, "SEGMENTS_PER_CALL", 10**9)
+    whole = frf.frequency_response(u, y, 1000.0)
+    assert chunked.n_averages == whole.n_averages == 182
+    assert np.max(np.abs(chunked.response / whole.response - 1)) < 1e-14
+    assert np.max(np.abs(chunked.coherence - whole.coherence)) < 1e-14

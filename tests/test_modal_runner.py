@@ -122,3 +122,40 @@ def test_the_identification_is_the_one_the_casadi_recursion_gave(monkeypatch):
     assert any("by the modal recursion" in note for note in fast.notes)
     assert any("by the blocked scan recursion" in note for note in scan.notes)
     assert abs(fast.parameters["stiffness"][0] / 1.2 - 1) < 5e-4
+
+
+def test_the_runner_in_chunks_is_the_runner_in_one_piece():
+    """The fit holds one chunk at a time: chunks of 777 samples, every recursion's state
+    carried, give the one-piece outputs and Jacobian to 1e-12 of their range."""
+    chain, families, n, kw, q, x0, u = _case("five-mass", True, 1)
+    runner = ChainRunner(chain, 1e-3, families, **kw)
+    y_all, j_all = runner.outputs_and_jacobian(q, x0, u)
+    j_all = j_all.reshape(y_all.shape[0], n, -1)
+    parts = list(runner.chunks(q, x0, u, 777))
+    assert [a for a, _, _ in parts] == list(range(0, n, 777))
+    y = np.concatenate([p[1] for p in parts], axis=1)
+    jac = np.concatenate([p[2] for p in parts], axis=1)
+    assert np.max(np.abs(y - y_all)) <= 1e-12 * np.max(np.abs(y_all))
+    assert np.all(np.max(np.abs(jac - j_all), axis=(0, 1)) <= 1e-12 * np.max(np.abs(j_all), axis=(0, 1)))
+
+
+def test_the_residuals_gathered_in_chunks_are_the_whole_arrays():
+    """TSQR over chunks: the weighted R factor's RᵀR is JᵀJ, Jᵀr and rᵀr the whole
+    arrays' (1e-12 relative), the raw residuals in order."""
+    from flexsense.ident.levenberg import ResidualChunks, residuals_of
+
+    rng = np.random.default_rng(5)
+    raw, jac = rng.standard_normal((2, 5000)), rng.standard_normal((2, 5000, 6))
+    chunks = ResidualChunks(2, 5000, 6)
+    for a in range(0, 5000, 1234):
+        chunks.add(raw[:, a:a + 1234], jac[:, a:a + 1234])
+    got, whole = chunks.result(), residuals_of(raw, jac)
+    w = np.array([0.7, 2.0])
+    wj = (jac * w[:, None, None]).reshape(-1, 6)
+    h, g, c = got.normal_equations(w)
+    np.testing.assert_allclose(h, wj.T @ wj, rtol=1e-12, atol=1e-12 * np.abs(wj.T @ wj).max())
+    np.testing.assert_allclose(g, wj.T @ (raw * w[:, None]).ravel(), rtol=1e-12)
+    assert c == pytest.approx(float(np.sum((raw * w[:, None]) ** 2)), rel=1e-12)
+    np.testing.assert_array_equal(got.raw, raw)
+    np.testing.assert_allclose(whole.normal_equations(w)[0], h, rtol=1e-12,
+                               atol=1e-12 * np.abs(h).max())
