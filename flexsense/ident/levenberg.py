@@ -1,10 +1,11 @@
 """Levenberg–Marquardt for the output-error fits (Gauss–Newton with damping, a trust
 region on the log-parameters) and the refusal of what a log does not determine.
 
-Every output is weighted (:func:`weighted`); the iteration stops when the cost no longer
-falls or every step is insignificant against the parameters' own standard errors, so a
-direction the log does not inform stops there with a large error, which
-:func:`refuse_unidentifiable` and the fit then refuse.
+Every output is weighted (:meth:`Residuals.normal_equations`: the iteration sees each
+output's R factor, Jᵀr and rᵀr, gathered over a long log in chunks, never its whole
+Jacobian); it stops when the cost no longer falls or every step is insignificant against
+the parameters' own standard errors, so a direction the log does not inform stops there
+with a large error, which :func:`refuse_unidentifiable` and the fit then refuse.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from ..errors import IdentificationError
 from ..records import Record
 
-__all__ = ["levenberg_marquardt", "refuse_unidentifiable", "weighted", "MAX_ITERATIONS",
+__all__ = ["levenberg_marquardt", "refuse_unidentifiable", "MAX_ITERATIONS",
            "MAX_CONDITION", "Residuals", "ResidualChunks", "residuals_of"]
 
 #: Accepted iterations at most per pass (the progress bar's length).
@@ -190,21 +191,6 @@ def refuse_unidentifiable(jac: np.ndarray, labels: list[str], when: str) -> floa
             f"{MAX_CONDITION:.0e}): fix it in the plant (drop it from --free), excite more or "
             f"add a sensor near it")
     return cond
-
-
-def weighted(jac: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """A per-output Jacobian (n_out, M, nz) weighted and stacked to (n_out M, nz).
-
-    Parameters
-    ----------
-    jac : ndarray, shape (n_out, M, nz)
-    weights : ndarray, shape (n_out,)
-
-    Returns
-    -------
-    ndarray, shape (n_out M, nz)
-    """
-    return (jac * weights[:, None, None]).reshape(-1, jac.shape[-1])
 
 
 def levenberg_marquardt(evaluate: Callable[[np.ndarray], Residuals],
