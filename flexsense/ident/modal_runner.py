@@ -30,11 +30,12 @@ from ..dsp.modal import ModalRecursion
 from ..plant.parameters import Chain
 from .anchored import Family, chain_matrices
 
-__all__ = ["ChainRunner", "MAX_BASIS_CONDITION"]
+__all__ = ["ChainRunner", "MAX_BASIS_CONDITION", "CHUNK"]
 
 #: Above this condition number of Φ's eigenvector basis the blocked scan runs instead.
 MAX_BASIS_CONDITION = 1e7
-#: Samples per chunk of :meth:`ChainRunner.outputs` (its states are held a chunk at a time).
+#: Samples per chunk of :meth:`ChainRunner.outputs` and of the fit's residuals and Jacobian
+#: (memory: a few chunk × unknowns floats per output, whatever the log's length).
 CHUNK = 2**16
 
 

@@ -84,7 +84,7 @@ from .levenberg import (
     refuse_unidentifiable,
 )
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
-from .modal_runner import ChainRunner
+from .modal_runner import CHUNK, ChainRunner
 from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 from .unknowns import (
@@ -179,8 +179,8 @@ def _grid_start(simulate_only: Callable[..., np.ndarray], families: list[Family]
     def cost(scale: float) -> float:
         y = np.asarray(simulate_only(scaled(families, scale), z[nq:], u))
         value = 0.0
-        for a in range(0, y.shape[1], FIT_CHUNK):  # no whole-log temporaries
-            r = ((y[:, a:a + FIT_CHUNK] - target[:, a:a + FIT_CHUNK])[:, mask[a:a + FIT_CHUNK]]
+        for a in range(0, y.shape[1], CHUNK):  # no whole-log temporaries
+            r = ((y[:, a:a + CHUNK] - target[:, a:a + CHUNK])[:, mask[a:a + CHUNK]]
                  * weights[:, None])
             value += float(np.sum(r * r))
         return value if math.isfinite(value) else math.inf
@@ -194,9 +194,6 @@ def _grid_start(simulate_only: Callable[..., np.ndarray], families: list[Family]
     return 1.0, 1.0
 
 
-#: Samples per chunk of the fit's residuals and Jacobian (memory: a few chunk × unknowns
-#: floats per output, whatever the log's length).
-FIT_CHUNK = 2**16
 #: The initial state's directions kept: those whose singular value in the start's scaled
 #: Jacobian is within this factor of the largest (only when some are not, so that every
 #: log whose initial state is determined is fitted exactly as before).
@@ -429,7 +426,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
 
     def evaluate(z: np.ndarray) -> Residuals:
         """The residuals at z = [q; x0] (or [q; β], x0 = state_of(β)), gathered over the
-        log in chunks of :data:`FIT_CHUNK` samples (no whole Jacobian is held), with each
+        log in chunks of :data:`.modal_runner.CHUNK` samples (no whole Jacobian is held), with each
         output's block scores; the last point is kept (a pass ends where the next starts,
         and the result is read where the last pass ended: each costs a whole Jacobian)."""
         if last and np.array_equal(last[0][0], z):
@@ -437,7 +434,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         sums = ResidualChunks(n_out, kept, z.size)
         scores = np.zeros((n_out, n_blocks, z.size))
         done = 0  # kept samples before the chunk
-        for a, y, jac in runner.chunks(z[:nq], state_of(z[nq:]), u, FIT_CHUNK):
+        for a, y, jac in runner.chunks(z[:nq], state_of(z[nq:]), u, CHUNK):
             keep = mask[a:a + y.shape[1]]
             res = (y - target[:, a:a + y.shape[1]])[:, keep]
             part = jac[:, keep]
