@@ -510,6 +510,7 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     series_time = sig.time[:n_s][mask]
     last.clear()
     del inputs, sig, tau_obs
+    u = target = np.empty((0, 0))  # the closures' whole-log inputs: evaluate is done
     factor = final.weighted_factor(weights)
     cond = refuse_unidentifiable(factor, labels, "at the optimum")
     # the sandwich of block scores (the residuals of filtered signals are coloured: the

@@ -232,6 +232,10 @@ def motor_signals(log: Log, bandwidth: float, *, order: int = 4,
                                     chunk=max(log.n_samples, MIN_CHUNK)))
 
 
+#: Rows of the stores read at a time when the motor signals' columns are filled.
+READ_ROWS = 1 << 16
+
+
 def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
                         edge: int | None = None, chunk: int = DEFAULT_CHUNK
                         ) -> Iterator[MotorSignals]:
@@ -295,9 +299,14 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
         zero_phase_lowpass_chunks(lambda a, b: motion.read(a, b)[:, 2:], n, sign.write,
                                   bandwidth, dt, order=order, chunk=chunk)
         for a, b in chunk_ranges(n - edge, chunk, start=edge):
-            f, m, g = filt.read(a, b), motion.read(a, b), sign.read(a, b)
-            yield MotorSignals(time=log[a:b].time, current=f[:, 0].copy(),
-                               position=f[:, 1].copy(), velocity=m[:, 0].copy(),
-                               acceleration=m[:, 1].copy(), friction_sign=g[:, 0].copy(),
-                               moving_positive=g[:, 1].copy(), dt=dt,
-                               bandwidth=float(bandwidth), first=a)
+            # the columns filled a few rows of the stores at a time: reading a long log's
+            # whole range at once held every store's rows beside the columns (at 10 M rows,
+            # 0.7 GB more at the model fit's peak)
+            out = np.empty((6, b - a))
+            for c0, c1 in chunk_ranges(b, READ_ROWS, start=a):
+                f, m, g = filt.read(c0, c1), motion.read(c0, c1), sign.read(c0, c1)
+                out[:, c0 - a:c1 - a] = (f[:, 0], f[:, 1], m[:, 0], m[:, 1], g[:, 0], g[:, 1])
+            yield MotorSignals(time=log[a:b].time, current=out[0], position=out[1],
+                               velocity=out[2], acceleration=out[3], friction_sign=out[4],
+                               moving_positive=out[5], dt=dt, bandwidth=float(bandwidth),
+                               first=a)
