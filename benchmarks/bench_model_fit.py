@@ -84,6 +84,17 @@ def make_log(folder: Path, masses: int, samples: int) -> tuple[Path, Path]:
     return path, plant
 
 
+def made_log(folder: Path, masses: int, samples: int) -> tuple[Path, Path]:
+    """:func:`make_log` in a process of its own: this one stays small, so that the fits'
+    processes, forked from it, do not start with its pages in their peak (ru_maxrss counts
+    them: a 10 M-row log made here put 0.5 GB into the fit's figure)."""
+    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); "
+            f"from pathlib import Path; import bench_model_fit as b; "
+            f"b.make_log(Path({str(folder)!r}), {masses}, {samples})")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    return folder / f"m{masses}_{samples}.parquet", folder / f"m{masses}.toml"
+
+
 def fit(log: Path, plant: Path, runner: str) -> dict:
     import json
     import tomllib
@@ -122,7 +133,7 @@ def main() -> None:
         print("|---|---|---|---|---|---|")
         times = {}
         for n in lengths:
-            log, plant = make_log(folder, 3, n)
+            log, plant = made_log(folder, 3, n)
             runners = ("modal", "scan", "casadi") if n <= exact_up_to else (
                 ("modal", "scan") if n <= 1_000_000 else ("modal",))
             for runner in runners:
@@ -142,7 +153,7 @@ def main() -> None:
         print("|---|---|---|---|")
         counts, secs = [], []
         for m in (2, 3, 5, 10) if args.quick else (2, 3, 5, 10, 15, 20):
-            log, plant = make_log(folder, m, 30_000)
+            log, plant = made_log(folder, m, 30_000)
             r = fit(log, plant, "modal")
             if "refused" in r:
                 print(f"| {m} | {r['seconds']:.1f} | refused (exit {r['code']}): {r['refused']} | |")
