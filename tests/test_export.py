@@ -56,16 +56,22 @@ def _python(plant, log):
     return est.tau_ext[:, 0], sign
 
 
-def _build(cli, folder: Path, name: str, real: str) -> Path:
-    r = cli("export", "--plant", name, "--fs", "1000", "--float", real, "--harness", "--out",
-            folder)
+def _compiled(cli, folder: Path, *argv, module: str = "flexsense_est.c") -> Path:
+    """The module of ``export *argv --harness`` compiled with its harness (no warning)."""
+    r = cli("export", *argv, "--harness", "--out", folder)
     assert r.code == 0, r.err
-    done = subprocess.run([CC, *FLAGS, "-o", str(folder / "harness"),
-                           str(folder / "flexsense_harness.c"), str(folder / "flexsense_est.c")],
-                          capture_output=True, text=True)
-    assert done.returncode == 0 and done.stderr == "", done.stderr  # no warning either
-    return folder / "harness"
+    exe = folder / "harness"
+    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(folder / "flexsense_harness.c"),
+                           str(folder / module)], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    return exe
 
+
+def _run(exe: Path, log_path: Path) -> np.ndarray:
+    with open(log_path) as f:
+        done = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return np.loadtxt(done.stdout.splitlines()[1:], delimiter=",")
 
 @needs_cc
 @pytest.mark.parametrize("name, real, bound", [
@@ -78,11 +84,7 @@ def test_the_c_module_is_the_python_filter(cli, logs, tmp_path, name, real, boun
     the 5-mass rig meets it by 1 %, so its bound is 1.5e-9), 3.4e-5 and 5.0e-5 in float
     (goal 1e-4). The friction sign agrees on every sample."""
     plant, log, path = logs[name]
-    exe = _build(cli, tmp_path, name, real)
-    with open(path) as f:
-        done = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    c = np.loadtxt(done.stdout.splitlines()[1:], delimiter=",")
+    c = _run(_compiled(cli, tmp_path, "--plant", name, "--fs", "1000", "--float", real), path)
     assert c.shape == (log.n_samples, 7)
     tau, sign = _python(plant, log)
     np.testing.assert_array_equal(c[:, 5], sign)
@@ -138,16 +140,8 @@ def test_a_wrapping_position_is_unwrapped(cli, logs, tmp_path):
     path = tmp_path / "wrapped.csv"
     path.write_text("current,position\n" + "\n".join(
         f"{i!r},{p!r}" for i, p in zip(log.current.tolist(), wrapped.tolist())) + "\n")
-    r = cli("export", "--plant", "table1", "--fs", "1000", "--wrap", repr(span), "--harness",
-            "--out", tmp_path / "c")
-    assert r.code == 0, r.err
-    exe = tmp_path / "c" / "harness"
-    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(tmp_path / "c" / "flexsense_harness.c"),
-                           str(tmp_path / "c" / "flexsense_est.c")], capture_output=True, text=True)
-    assert done.returncode == 0 and done.stderr == "", done.stderr
-    with open(path) as f:
-        run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
-    c = np.loadtxt(run.stdout.splitlines()[1:], delimiter=",")
+    c = _run(_compiled(cli, tmp_path / "c", "--plant", "table1", "--fs", "1000", "--wrap",
+                       repr(span)), path)
     tau, _ = _python(plant, log)
     assert np.max(np.abs(c[:, 0] - tau)) / np.max(np.abs(tau)) < 1e-9
 
@@ -170,17 +164,8 @@ def test_the_paper_observers_exported(cli, logs, tmp_path, method, real, bound):
     from flexsense.observers import PaperEstimator
 
     plant, log, path = logs["five-mass"]
-    r = cli("export", "--plant", "five-mass", "--fs", "1000", "--method", method, "--float",
-            real, "--harness", "--out", tmp_path)
-    assert r.code == 0, r.err
-    exe = tmp_path / "harness"
-    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(tmp_path / "flexsense_harness.c"),
-                           str(tmp_path / "flexsense_obs.c")], capture_output=True, text=True)
-    assert done.returncode == 0 and done.stderr == "", done.stderr
-    with open(path) as f:
-        run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
-    c = np.loadtxt(run.stdout.splitlines()[1:], delimiter=",")
+    c = _run(_compiled(cli, tmp_path, "--plant", "five-mass", "--fs", "1000", "--method", method,
+                       "--float", real, module="flexsense_obs.c"), path)
     est = PaperEstimator(plant, log.dt).run(log.current, log.position)
     outputs = [est.velocity, est.disturbance, est.tau_ref] + [est.tau_ext] * (method == "paper")
     for j, ref in enumerate(outputs):
@@ -195,35 +180,12 @@ def test_the_harness_refuses_a_log_of_another_rate(cli, logs, tmp_path):
     """A module designed for 2 kHz on a 1 kHz log: the harness stops at row 3 with one
     line (exit 3) instead of estimating with the wrong discretisation."""
     _, _, path = logs["table1"]
-    r = cli("export", "--plant", "table1", "--fs", "2000", "--harness", "--out", tmp_path)
-    assert r.code == 0, r.err
-    exe = tmp_path / "harness"
-    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(tmp_path / "flexsense_harness.c"),
-                           str(tmp_path / "flexsense_est.c")], capture_output=True, text=True)
-    assert done.returncode == 0 and done.stderr == "", done.stderr
+    exe = _compiled(cli, tmp_path, "--plant", "table1", "--fs", "2000")
     with open(path) as f:
         run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
     assert run.returncode == 3
     assert run.stderr.strip() == ("row 3: sampled every 0.001 s, the module was designed for "
                                   "0.0005 s (export it with --fs for this log's rate)")
-
-
-def _compiled(cli, folder: Path, *argv) -> Path:
-    """The module of ``export *argv --harness`` compiled with its harness (no warning)."""
-    r = cli("export", *argv, "--harness", "--out", folder)
-    assert r.code == 0, r.err
-    exe = folder / "harness"
-    done = subprocess.run([CC, *FLAGS, "-o", str(exe), str(folder / "flexsense_harness.c"),
-                           str(folder / "flexsense_est.c")], capture_output=True, text=True)
-    assert done.returncode == 0 and done.stderr == "", done.stderr
-    return exe
-
-
-def _run(exe: Path, log_path: Path) -> np.ndarray:
-    with open(log_path) as f:
-        done = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    return np.loadtxt(done.stdout.splitlines()[1:], delimiter=",")
 
 
 @needs_cc

@@ -15,7 +15,7 @@ from ..observers.c_export import REALS, export_kalman_c, export_observers_c
 from ..observers.paper import PaperEstimator
 from ..pipeline import EstimateOptions, estimate_log
 from ..pipeline.estimation import DEFAULT_TORQUE_MODEL
-from ..pipeline.steps import plant_for_input
+from ..pipeline.steps import plant_for_input, torque_input
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, PRESETS, Plant
 from ..version import __version__
 from .common import (
@@ -174,6 +174,18 @@ def _file_identity(name: str) -> str:
     return f"{name} (sha256 {digest})"
 
 
+def _origin(args: argparse.Namespace) -> dict[str, str]:
+    """The header's first lines: the plant file (or preset) and flexsense's version."""
+    return {"plant": _file_identity(str(args.plant)), "flexsense": __version__}
+
+
+def _module_options(args: argparse.Namespace) -> dict[str, str]:
+    """The header's lines of the module's own options: arithmetic, wrap, limit."""
+    return {"arithmetic": args.real,
+            "position wrap": f"{args.wrap!r}" if args.wrap else "none",
+            "estimate limit": f"+-{args.limit:g} N m" if args.limit else "none"}
+
+
 def _check_usage(args: argparse.Namespace) -> None:
     """What goes together: --fs or --log; auto values need a log to tune on."""
     if args.log is None and args.fs is None:
@@ -197,8 +209,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out: {out} exists and is not a folder")
     plant = load_plant(args.plant)
     if args.torque_input:  # k_t i is the torque the drive gives
-        plant = dataclasses.replace(plant, actuator=dataclasses.replace(plant.actuator,
-                                                                        torque_constant=1.0))
+        plant = torque_input(plant)
     if args.method in ("dob", "paper"):
         return _observers(args, plant, 1.0 / args.fs, out)
     made = _design(args, plant) if args.log is None else _design_on_log(args, plant)
@@ -206,9 +217,7 @@ def run(args: argparse.Namespace) -> int:
     bandwidth = plant.observer.g_ref if args.bandwidth is None else args.bandwidth
     provenance.update({
         "friction sign": f"causal derivative at {bandwidth:g} rad/s",
-        "arithmetic": args.real,
-        "position wrap": f"{args.wrap!r}" if args.wrap else "none",
-        "estimate limit": f"+-{args.limit:g} N m" if args.limit else "none",
+        **_module_options(args),
     })
     files = export_kalman_c(plant, design, dt, bandwidth=bandwidth, real=args.real,
                             wrap=args.wrap, limit=args.limit, provenance=provenance)
@@ -258,8 +267,7 @@ def _design(args: argparse.Namespace, plant: Plant) -> _Made:
                            encoder_resolution=quantum)
     unit = "N m" if args.torque_input else "A"
     return _Made(design, dt, {
-        "plant": _file_identity(str(args.plant)),
-        "flexsense": __version__,
+        **_origin(args),
         "sampling": f"{args.fs:g} Hz",
         "torque model": f"{spec} on mass {design.masses[0]}, intensity "
                         f"{model.noise_intensity:g}",
@@ -306,8 +314,7 @@ def _design_on_log(args: argparse.Namespace, plant: Plant) -> _Made:
         else {"value": args.current_noise, "source": "option"})
     unit = "N m" if log.input == "torque" else "A"
     return _Made(design, dt, {
-        "plant": _file_identity(str(args.plant)),
-        "flexsense": __version__,
+        **_origin(args),
         "log": source,
         "sampling": f"{fs:g} Hz (the log's)",
         "torque model": f"{kind} on mass {design.masses[0]}, intensity {intensity}",
@@ -337,12 +344,9 @@ def _observers(args: argparse.Namespace, plant: Plant, dt: float, out: Path) -> 
     the chain observer to τ̂_ext)."""
     estimator = PaperEstimator(plant, dt)
     g = plant.observer
-    provenance = {"plant": _file_identity(str(args.plant)), "flexsense": __version__,
-                  "sampling": f"{args.fs:g} Hz",
+    provenance = {**_origin(args), "sampling": f"{args.fs:g} Hz",
                   "observers": f"g_dist {g.g_dist:g} rad/s, g_ref {g.g_ref:g} rad/s",
-                  "arithmetic": args.real,
-                  "position wrap": f"{args.wrap!r}" if args.wrap else "none",
-                  "estimate limit": f"+-{args.limit:g} N m" if args.limit else "none"}
+                  **_module_options(args)}
     files = export_observers_c(estimator, real=args.real, wrap=args.wrap, limit=args.limit,
                                chain=args.method == "paper", provenance=provenance)
     if args.harness:

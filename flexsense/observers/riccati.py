@@ -104,12 +104,7 @@ def _plain(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> Steady
     k = p_pred @ c.T @ np.linalg.inv(s)
     p_filt = (np.eye(na) - k @ c) @ p_pred
     j = p_filt @ a.T @ np.linalg.inv(p_pred)
-    _check_covariance(p_pred, p_filt)
-    _check_stable(j)
-    # steady state of P_s = P_f + J (P_s − P_pred) Jᵀ
-    p_smooth = _stein(j, p_filt - j @ p_pred @ j.T)
-    _check_covariance(p_smooth)
-    return SteadyState(p_pred, p_filt, k, j, 0.5 * (p_smooth + p_smooth.T), "schur")
+    return _checked(p_pred, p_filt, k, j, "schur")
 
 
 def _doubling(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> SteadyState:
@@ -127,11 +122,18 @@ def _doubling(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> Ste
     d = np.sqrt(np.maximum(np.diag(p_pred), 1e-300))
     jt = np.linalg.solve(p_pred / np.outer(d, d), (a / d[:, None]) @ p_filt / d[None, :]).T
     j = jt * d[:, None] / d[None, :]
+    return _checked(p_pred, p_filt, k, j, "doubling")
+
+
+def _checked(p_pred: np.ndarray, p_filt: np.ndarray, k: np.ndarray, j: np.ndarray,
+             riccati: str) -> SteadyState:
+    """Either method's covariances and gains checked, with the smoothed covariance, the
+    steady state of P_s = P_f + J (P_s − P_pred) Jᵀ."""
     _check_covariance(p_pred, p_filt)
     _check_stable(j)
-    p_smooth = _stein(j, p_filt - j @ p_pred @ j.T)
+    p_smooth = _stein(j, p_filt - j @ p_pred @ j.T)  # symmetric as it returns it
     _check_covariance(p_smooth)
-    return SteadyState(p_pred, p_filt, k, j, p_smooth, "doubling")
+    return SteadyState(p_pred, p_filt, k, j, p_smooth, riccati)
 
 
 def _sda(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ from ..plant import Plant, require_chain
 from .options import IdentifyOptions
 from .plausibility import plausibility
 
-__all__ = ["identify_log", "check_truth_matches", "plant_for_input"]
+__all__ = ["identify_log", "check_truth_matches", "plant_for_input", "torque_input"]
 
 _TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
 
@@ -122,8 +122,21 @@ def plant_for_input(plant: Plant, log: LogSource) -> Plant:
     -------
     Plant
     """
-    if log.input != "torque":
-        return plant
+    return plant if log.input != "torque" else torque_input(plant)
+
+
+def torque_input(plant: Plant) -> Plant:
+    """``plant`` for a drive that gives its motor torque instead of the current: k_t = 1,
+    so that ``k_t i`` is the torque.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    Plant
+    """
     return replace(plant, actuator=replace(plant.actuator, torque_constant=1.0))
 
 
