@@ -49,8 +49,10 @@ if sys.argv[4] == "casadi":  # the fit's simulation before issue 19
         def outputs_and_jacobian(self, q, x0, u):
             y, jac = self.fn(u, True)(q, x0, u)
             return np.asarray(y), np.asarray(jac)
-        def chunks(self, q, x0, u, chunk):
-            y, jac = self.outputs_and_jacobian(q, x0, u)
+        def output_chunks(self, q, x0, inputs):
+            yield self.outputs(q, x0, np.concatenate(list(inputs), axis=1))
+        def chunks(self, q, x0, inputs):
+            y, jac = self.outputs_and_jacobian(q, x0, np.concatenate(list(inputs), axis=1))
             yield 0, y, jac.reshape(y.shape[0], y.shape[1], -1)
     model.ChainRunner = Before
 from flexsense.cli.main import main

@@ -117,7 +117,15 @@ def test_log_list_results_match_the_single_command(logs, tmp_path, cli):
     assert doc["counts"]["ok"] == 1 and doc["jobs"][0]["name"] == "run03"
     single = tmp_path / "single.csv"
     assert cli("estimate", "--plant", "table1", log, "--method", "kalman", "--out", single).code == 0
-    assert (out / "run03.estimate.csv").read_bytes() == single.read_bytes()
+    # the same computation, to rounding: the workers' BLAS runs on one thread (batch.py),
+    # the command's on every core, and on some machines (AMD EPYC) the two round apart in
+    # the last digits (measured there: 1.7e-11 of τ̂_ext's largest value, the intensity's
+    # tuning by the likelihood amplifying the rounding; bytes equal on others)
+    a, b = _table(out / "run03.estimate.csv"), _table(single)
+    assert list(a) == list(b)
+    for name in a:
+        scale = max(float(np.max(np.abs(b[name]))), 1e-300)
+        assert float(np.max(np.abs(a[name] - b[name]))) <= 1e-9 * scale, name
     truth = read_log(log, truth=True).truth["true_tau_ext_3"]
     est = _table(single)["tau_ext"]
     win = slice(2000, 8000)

@@ -92,8 +92,11 @@ class _CasadiRunner:
         y, jac = self._fn(u, True)(q, x0, u)
         return np.asarray(y), np.asarray(jac)
 
-    def chunks(self, q, x0, u, chunk):
-        y, jac = self.outputs_and_jacobian(q, x0, u)
+    def output_chunks(self, q, x0, inputs):
+        yield self.outputs(q, x0, np.concatenate(list(inputs), axis=1))
+
+    def chunks(self, q, x0, inputs):
+        y, jac = self.outputs_and_jacobian(q, x0, np.concatenate(list(inputs), axis=1))
         yield 0, y, jac.reshape(y.shape[0], y.shape[1], -1)
 
 
@@ -131,7 +134,7 @@ def test_the_runner_in_chunks_is_the_runner_in_one_piece():
     runner = ChainRunner(chain, 1e-3, families, **kw)
     y_all, j_all = runner.outputs_and_jacobian(q, x0, u)
     j_all = j_all.reshape(y_all.shape[0], n, -1)
-    parts = list(runner.chunks(q, x0, u, 777))
+    parts = list(runner.chunks(q, x0, (u[:, a:a + 777] for a in range(0, n, 777))))
     assert [a for a, _, _ in parts] == list(range(0, n, 777))
     y = np.concatenate([p[1] for p in parts], axis=1)
     jac = np.concatenate([p[2] for p in parts], axis=1)
@@ -141,12 +144,12 @@ def test_the_runner_in_chunks_is_the_runner_in_one_piece():
 
 def test_the_residuals_gathered_in_chunks_are_the_whole_arrays():
     """TSQR over chunks: the weighted R factor's RᵀR is JᵀJ, Jᵀr and rᵀr the whole
-    arrays' (1e-12 relative), the raw residuals in order."""
+    arrays' (1e-12 relative)."""
     from flexsense.ident.levenberg import ResidualChunks, residuals_of
 
     rng = np.random.default_rng(5)
     raw, jac = rng.standard_normal((2, 5000)), rng.standard_normal((2, 5000, 6))
-    chunks = ResidualChunks(2, 5000, 6)
+    chunks = ResidualChunks(2, 6)
     for a in range(0, 5000, 1234):
         chunks.add(raw[:, a:a + 1234], jac[:, a:a + 1234])
     got, whole = chunks.result(), residuals_of(raw, jac)
@@ -156,6 +159,5 @@ def test_the_residuals_gathered_in_chunks_are_the_whole_arrays():
     np.testing.assert_allclose(h, wj.T @ wj, rtol=1e-12, atol=1e-12 * np.abs(wj.T @ wj).max())
     np.testing.assert_allclose(g, wj.T @ (raw * w[:, None]).ravel(), rtol=1e-12)
     assert c == pytest.approx(float(np.sum((raw * w[:, None]) ** 2)), rel=1e-12)
-    np.testing.assert_array_equal(got.raw, raw)
     np.testing.assert_allclose(whole.normal_equations(w)[0], h, rtol=1e-12,
                                atol=1e-12 * np.abs(h).max())

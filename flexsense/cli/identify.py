@@ -25,7 +25,6 @@ from .common import (
     load_plots,
     opened_log,
     positive_float,
-    read_log_of,
     say,
 )
 
@@ -179,12 +178,13 @@ def run_chain(args: argparse.Namespace) -> int:
                                   delay=args.delay)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
-    log = windowed(read_log_of(args, args.log), args.window)
-    bar = ProgressBar(MAX_ITERATIONS, "iteration", args.quiet or args.method != "model",
-                      desc="output-error fit")
-    try:
-        result = identify_log(plant, log, options, plant_name=str(args.plant),
-                              progress=lambda it, cost: bar.update(f"rss {cost:.3g}"))
-    finally:
-        bar.close()
-    return _report(args, result, plots, log)
+    with opened_log(args, args.log) as whole:  # a long log is read in chunks (spooled)
+        log = windowed(whole, args.window)
+        bar = ProgressBar(MAX_ITERATIONS, "iteration", args.quiet or args.method != "model",
+                          desc="output-error fit")
+        try:
+            result = identify_log(plant, log, options, plant_name=str(args.plant),
+                                  progress=lambda it, cost: bar.update(f"rss {cost:.3g}"))
+        finally:
+            bar.close()
+        return _report(args, result, plots, log)

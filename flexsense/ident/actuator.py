@@ -59,14 +59,11 @@ from .regressors import (
     motor_signal_chunks,
     quantum_bandwidth,
 )
-from .results import FitSeries, IdentificationResult, SolverInfo, Value
+from .results import SERIES_POINTS, FitSeries, IdentificationResult, SolverInfo, Value
 
 __all__ = ["identify_actuator"]
 
 
-#: Most samples kept in the fit series of a result (for plots): a longer log is shown
-#: every m-th sample.
-SERIES_POINTS = 1_000_000
 
 
 FRICTIONS = ("symmetric", "asymmetric")
@@ -282,7 +279,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     -------
     IdentificationResult
         ``kind="actuator"``, method ``"anchored"``, ``"added-inertia"`` or ``"model"``; its
-        fit series holds every m-th sample of a log longer than :data:`SERIES_POINTS`.
+        fit series holds every m-th sample of a log longer than :data:`.results.SERIES_POINTS`.
 
     Raises
     ------

@@ -26,7 +26,7 @@ import numpy as np
 from ..plant.parameters import Chain
 
 __all__ = ["Family", "FAMILIES", "family_values", "chain_outputs", "chain_matrices", "interpolated",
-           "midpoints", "substeps_for", "fastest_mode"]
+           "cubic_rows", "midpoints", "substeps_for", "fastest_mode"]
 
 #: The chain's parameter families, in the order of the fit's unknowns.
 FAMILIES = ("stiffness", "damping", "ground_damping", "inertias")
@@ -233,16 +233,31 @@ def interpolated(x: np.ndarray, substeps: int) -> np.ndarray:
 
     Parameters
     ----------
-    x : ndarray, shape (N + 1,)
+    x : ndarray, shape (N + 1,) or (N + 1, k)
     substeps : int
         Runge–Kutta steps per sample.
 
     Returns
     -------
-    ndarray, shape (2 substeps + 1, N)
+    ndarray, shape (2 substeps + 1, N) or (2 substeps + 1, N, k)
         Row j: ``x`` at ``t_k + j dt / (2 substeps)``, k = 0..N−1.
     """
-    p = np.concatenate([[2 * x[0] - x[1]], x, [2 * x[-1] - x[-2]]])
+    return cubic_rows(np.concatenate([2 * x[:1] - x[1:2], x, 2 * x[-1:] - x[-2:-1]]), substeps)
+
+
+def cubic_rows(p: np.ndarray, substeps: int) -> np.ndarray:
+    """:func:`interpolated` of samples already extended by one on each side: ``p`` holds
+    samples k−1 … N+1 (a chunk of a long signal, its neighbours included).
+
+    Parameters
+    ----------
+    p : ndarray, shape (N + 3,) or (N + 3, k)
+    substeps : int
+
+    Returns
+    -------
+    ndarray, shape (2 substeps + 1, N) or (2 substeps + 1, N, k)
+    """
     rows = []
     for jj in range(2 * substeps + 1):
         f = jj / (2 * substeps)

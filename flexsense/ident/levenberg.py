@@ -41,20 +41,18 @@ MAX_CONDITION = 1e8
 @dataclass(frozen=True)
 class Residuals(Record):
     """The residuals at one point as Levenberg–Marquardt needs them, per output: the
-    residuals, the triangular factor R of the output's Jacobian (``J = Q R``: R's columns
+    triangular factor R of the output's Jacobian (``J = Q R``: R's columns
     have J's norms and its singular values, and ``RᵀR = JᵀJ``), ``Jᵀr`` and ``rᵀr``. A
     long log's is gathered chunk by chunk (:class:`ResidualChunks`), so that no whole
     Jacobian is held.
 
     Attributes
     ----------
-    raw : ndarray, shape (n_out, M)
     factor : ndarray, shape (n_out, nz, nz)
     gradient : ndarray, shape (n_out, nz)
     squares : ndarray, shape (n_out,)
     """
 
-    raw: np.ndarray
     factor: np.ndarray
     gradient: np.ndarray
     squares: np.ndarray
@@ -94,16 +92,14 @@ class ResidualChunks:
 
     Parameters
     ----------
-    n_out, n_samples, nz : int
-        Outputs, samples in all, unknowns.
+    n_out, nz : int
+        Outputs, unknowns.
     """
 
-    def __init__(self, n_out: int, n_samples: int, nz: int) -> None:
-        self._raw = np.empty((n_out, n_samples))
+    def __init__(self, n_out: int, nz: int) -> None:
         self._factor = np.zeros((n_out, nz, nz))
         self._gradient = np.zeros((n_out, nz))
         self._squares = np.zeros(n_out)
-        self._at = 0
 
     def add(self, raw: np.ndarray, jac: np.ndarray) -> None:
         """The next chunk's residuals (n_out, m) and Jacobian (n_out, m, nz).
@@ -112,9 +108,6 @@ class ResidualChunks:
         ----------
         raw, jac : ndarray
         """
-        m = raw.shape[1]
-        self._raw[:, self._at:self._at + m] = raw
-        self._at += m
         for o in range(raw.shape[0]):
             r = _r_factor(np.vstack([self._factor[o], jac[o]]))
             self._factor[o] = 0.0
@@ -129,7 +122,7 @@ class ResidualChunks:
         -------
         Residuals
         """
-        return Residuals(self._raw[:, :self._at], self._factor, self._gradient, self._squares)
+        return Residuals(self._factor, self._gradient, self._squares)
 
 
 def _r_factor(a: np.ndarray) -> np.ndarray:
@@ -149,7 +142,7 @@ def residuals_of(raw: np.ndarray, jac: np.ndarray) -> Residuals:
     -------
     Residuals
     """
-    chunks = ResidualChunks(raw.shape[0], raw.shape[1], jac.shape[-1])
+    chunks = ResidualChunks(raw.shape[0], jac.shape[-1])
     chunks.add(raw, jac)
     return chunks.result()
 

@@ -22,7 +22,7 @@ and its construction 1–4 s per log length.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -79,13 +79,29 @@ class ChainRunner:
         -------
         ndarray, shape (n_out, N)
         """
+        parts = (u[:, a:a + CHUNK] for a in range(0, u.shape[1], CHUNK))
+        return np.concatenate(list(self.output_chunks(q, x0, parts)), axis=1)
+
+    def output_chunks(self, q: np.ndarray, x0: np.ndarray, inputs: Iterable[np.ndarray]
+                      ) -> Iterator[np.ndarray]:
+        """:meth:`outputs` over consecutive chunks of the inputs, the state carried.
+
+        Parameters
+        ----------
+        q, x0
+            As :meth:`outputs`.
+        inputs : iterable of ndarray, each shape (n_u, m)
+            The inputs' consecutive chunks.
+
+        Yields
+        ------
+        ndarray, shape (n_out, m)
+        """
         phi, g, c = self._at(q)[:3]
         main = ModalRecursion(phi, g, MAX_BASIS_CONDITION)
         main.reset(x0)
-        y = np.empty((c.shape[0], u.shape[1]))
-        for a in range(0, u.shape[1], CHUNK):  # the states of one chunk at a time
-            y[:, a:a + CHUNK] = c @ self._states(main, u[:, a:a + CHUNK])
-        return y
+        for uc in inputs:
+            yield c @ self._states(main, uc)
 
     def outputs_and_jacobian(self, q: np.ndarray, x0: np.ndarray, u: np.ndarray
                              ) -> tuple[np.ndarray, np.ndarray]:
@@ -103,22 +119,21 @@ class ChainRunner:
         jacobian : ndarray, shape (n_out N, nq + 2n)
             ``∂vec(yᵀ)/∂[q; x0]``.
         """
-        n = u.shape[1]
-        _, y, jac = next(self.chunks(q, x0, u, max(n, 1)))
-        return y, jac.reshape(y.shape[0] * n, -1)
+        _, y, jac = next(self.chunks(q, x0, [u]))
+        return y, jac.reshape(y.shape[0] * u.shape[1], -1)
 
-    def chunks(self, q: np.ndarray, x0: np.ndarray, u: np.ndarray, chunk: int
+    def chunks(self, q: np.ndarray, x0: np.ndarray, inputs: Iterable[np.ndarray]
                ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
-        """The outputs and their Jacobian over the log in chunks of ``chunk`` samples,
+        """The outputs and their Jacobian over the log's consecutive chunks of inputs,
         every recursion's state carried from one chunk to the next (the fit's memory then
-        holds one chunk's Jacobian, not the log's).
+        holds one chunk's Jacobian and inputs, not the log's).
 
         Parameters
         ----------
-        q, x0, u
+        q, x0
             As :meth:`outputs`.
-        chunk : int
-            Samples per chunk.
+        inputs : iterable of ndarray, each shape (n_u, m)
+            The inputs' consecutive chunks (read from a store as they are needed).
 
         Yields
         ------
@@ -143,8 +158,8 @@ class ChainRunner:
         # Re(coef λ^k) = Re coef Re λ^k − Im coef Im λ^k, coef = (C V)_m (V⁻¹)_m
         coefs = [np.vstack([(coef := (c @ unit.vw)[o][:, None] * unit.vinv_g).real, -coef.imag])
                  for o in range(n_out)] if unit.modal else []
-        for a in range(0, u.shape[1], chunk):
-            uc = u[:, a:a + chunk]
+        a = 0
+        for uc in inputs:
             m = uc.shape[1]
             x = self._states(main, uc)
             jac = np.empty((n_out, m, nq + nx))
@@ -162,6 +177,7 @@ class ChainRunner:
                 for j, rec in enumerate(free):
                     jac[:, :, nq + j] = c @ self._states(rec, rest)
             yield a, c @ x, jac
+            a += m
 
     def _states(self, recursion: ModalRecursion, drive: np.ndarray) -> np.ndarray:
         self.runs["modal" if recursion.modal else "blocked scan"] += 1

@@ -51,21 +51,16 @@ import dataclasses
 import math
 import time as _time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..dsp import zero_phase_lowpass
+from ..dsp import SPILL_ROWS
 from ..errors import ConfigError, DataError, IdentificationError
-from ..io.log import Log
+from ..io import Log, LogSource
 from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
-from .anchored import (
-    Family,
-    fastest_mode,
-    interpolated,
-    midpoints,
-    substeps_for,
-)
+from .anchored import Family, fastest_mode, midpoints, substeps_for
 from .chain import (
     MAX_RESONANT_ENERGY,
     reflected_torque,
@@ -74,6 +69,7 @@ from .chain import (
     rigid_mode_report,
 )
 from .diagnostics import diagnose
+from .fit_data import FitColumns, FitData, fit_data
 from .frf import agreement, frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
 from .levenberg import (
@@ -85,8 +81,8 @@ from .levenberg import (
 )
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
 from .modal_runner import CHUNK, ChainRunner
-from .regressors import MotorSignals, default_bandwidth, motor_signals
-from .results import FitSeries, IdentificationResult, SolverInfo
+from .regressors import default_bandwidth, motor_signal_chunks, motor_signals
+from .results import SERIES_POINTS, FitSeries, IdentificationResult, SolverInfo
 from .unknowns import (
     DEFAULT_FREE,
     FREE_PARAMETERS,
@@ -108,9 +104,6 @@ _WEIGHT_TOL = 0.05
 #: A fit whose standard error of a parameter exceeds this fraction of its value does not
 #: determine it.
 MAX_RELATIVE_ERROR = 1.0
-#: Samples slower than this fraction of the top speed count as stuck (with Coulomb
-#: friction their friction torque is unknown) and are left out of the residual.
-_STANDSTILL_FRACTION = 0.02
 #: The global start: grid points of the uniform stiffness scale over 0.1–10×, and how much
 #: smaller its best residual must be than the start's to replace it. Runge–Kutta 4 is
 #: stable to ω h ≈ 2.8; the grid stays below this.
@@ -120,15 +113,12 @@ GRID_GAIN = 2.0
 #: error is at most this.
 FRF_START_ERROR = MAX_MAGNITUDE_ERROR
 RK4_STABLE = 2.5
+#: The rows of a long log that the band, the starts (the rigid-mode fit, the frequency
+#: response) and the diagnostics see: its first ones; the fit itself sees every row.
+HEAD_ROWS = SPILL_ROWS
 _QUANTITY = {"reflected_torque": "reflected torque [N m]"}
 _SINGULAR = {"stiffness": "stiffness", "damping": "damping",
              "ground_damping": "ground_damping", "inertias": "inertia"}
-
-
-def _filtered(x: np.ndarray, sig: MotorSignals) -> np.ndarray:
-    """A log column through the motor signals' zero-phase low-pass, at their samples."""
-    y = zero_phase_lowpass(x, sig.bandwidth, sig.dt, order=4)
-    return y[sig.first:sig.first + sig.time.size]
 
 
 def _sliced(chain: Chain, anchor: int) -> Chain:
@@ -166,28 +156,17 @@ def _frf_start(plant: Plant, run: Log, positions: Sequence[int], shafts: Sequenc
                  f"{100 * fit.magnitude_error:.3g} %)")
 
 
-def _grid_start(simulate_only: Callable[..., np.ndarray], families: list[Family], z: np.ndarray,
-                u: np.ndarray, target: np.ndarray, mask: np.ndarray, weights: np.ndarray,
-                chain: Chain, dt: float, substeps: int) -> tuple[float, float]:
+def _grid_start(cost: Callable[[np.ndarray], float], families: list[Family], chain: Chain,
+                dt: float, substeps: int) -> tuple[float, float]:
     """The best uniform stiffness scale of a log-spaced grid (1 when none beats the start
-    by :data:`GRID_GAIN`), and its residual's ratio to the start's; scales at which the
-    integrator would go unstable are skipped."""
-    nq = sum(f.size for f in families)
+    by :data:`GRID_GAIN`), and its residual's ratio to the start's; ``cost(q)`` is the
+    weighted residual sum of squares at log-scales q. Scales at which the integrator would
+    go unstable are skipped."""
     omega_h = fastest_mode(chain) * dt / substeps  # ω_max h at scale 1 (ω grows as √scale)
     top = min(10.0, (RK4_STABLE / max(omega_h, 1e-12)) ** 2)
-
-    def cost(scale: float) -> float:
-        y = np.asarray(simulate_only(scaled(families, scale), z[nq:], u))
-        value = 0.0
-        for a in range(0, y.shape[1], CHUNK):  # no whole-log temporaries
-            r = ((y[:, a:a + CHUNK] - target[:, a:a + CHUNK])[:, mask[a:a + CHUNK]]
-                 * weights[:, None])
-            value += float(np.sum(r * r))
-        return value if math.isfinite(value) else math.inf
-
-    base = cost(1.0)
+    base = cost(scaled(families, 1.0))
     grid = [g for g in np.geomspace(0.1, 10.0, GRID_POINTS) if g <= top]
-    costs = [cost(g) for g in grid]
+    costs = [cost(scaled(families, g)) for g in grid]
     best = int(np.argmin(costs))
     if costs[best] * GRID_GAIN < base:
         return float(grid[best]), base / costs[best]
@@ -213,7 +192,7 @@ def _shown_initial_states(jac: np.ndarray) -> np.ndarray | None:
     return vt[keep].T / safe[:, None]
 
 
-def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
+def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = False,
                          bandwidth: float | None = None,
                          free: Sequence[str] = DEFAULT_FREE,
                          outputs: Sequence[str] | None = None,
@@ -226,8 +205,9 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     plant : Plant
         Identified actuator; the chain's known parameters, and the relative profile and
         fallback starting point of the free ones.
-    run : Log
-        Any log of the loaded actuator (rigid-mode or broadband); its ``position_j`` and
+    run : Log or SpooledLog
+        Any log of the loaded actuator (rigid-mode or broadband), of any length (a log of
+        more than :data:`HEAD_ROWS` rows is fitted in chunks: module notes); its ``position_j`` and
         ``shaft_torque_j`` columns are fitted as further outputs, its ``load_torque_j``
         columns taken as known inputs. Without a motor encoder, the chain downstream of
         its first ``position_j`` is fitted.
@@ -257,7 +237,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         ``kind="chain"``, ``method="model"``: each free family per spring or mass (tuples
         of length n; elements not estimated as the plant has them, with a NaN standard
         error), and the identified plant; ``details`` holds the fit of every output
-        (``fit_position_3`` …).
+        (``fit_position_3`` …); its fit series holds every m-th kept sample of a log
+        longer than :data:`.results.SERIES_POINTS`.
 
     Raises
     ------
@@ -325,17 +306,23 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
             f"fit the uniform profile (no --per-spring), or log an encoder or a torque "
             f"transducer behind the gear")
     elements = free_elements(free, full.n, anchor, per_spring)
-    anchor_position = (run.sensors[f"position_{anchor}"] if anchor
-                       else run.motor_position("the output-error fit"))
-    view = dataclasses.replace(run, position=anchor_position)
+    encoder = f"position_{anchor}" if anchor else "position"
+    # what needs whole arrays — the band, the starts, the diagnostics — sees the log's first
+    # HEAD_ROWS rows (a log of up to that many rows whole); the fit sees every row, chunked
+    head = run[0:min(run.n_samples, HEAD_ROWS)] if not isinstance(run, Log) else (
+        run if run.n_samples <= HEAD_ROWS else run[0:HEAD_ROWS])
+    long = head.n_samples < run.n_samples
+    if long:
+        notes.append(f"the band, the starts and the diagnostics from the log's first "
+                     f"{head.n_samples} rows; the fit over all {run.n_samples}")
     # the band from the log alone (its current's content), never from the start
-    bw = default_bandwidth(run.fs, current=run.current) if bandwidth is None else bandwidth
-    sig = motor_signals(view, bw)
+    bw = default_bandwidth(run.fs, current=head.current) if bandwidth is None else bandwidth
+    sig = motor_signals(head, bw, encoder=encoder)
     reflected = anchor == 0
     start = chain
     plain = reflected and chain.is_free and not chain.is_geared  # the corrected fit's chain
-    tau_obs = reflected_torque(plant, sig) if reflected else None
-    if plain and tau_obs is not None:
+    if plain:
+        tau_obs = reflected_torque(plant, sig)
         report = rigid_mode_report(plant, tau_obs, sig.dt)
         if report["energy_above_resonance"] <= MAX_RESONANT_ENERGY:
             try:
@@ -344,8 +331,9 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
                 notes.append("started from the corrected rigid-mode fit")
             except IdentificationError:  # a rigid-mode log that shows no twist
                 pass
+        del tau_obs
     if start is chain and reflected and "stiffness" in free:
-        start, note = _frf_start(plant, run, pick["position"], pick["shaft_torque"], free,
+        start, note = _frf_start(plant, head, pick["position"], pick["shaft_torque"], free,
                                  per_spring)
         notes.append(note)
     if start is chain:
@@ -379,7 +367,6 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     labels += [f"the initial state {i + 1}" for i in range(2 * n)]
     nq = sum(f.size for f in families)
 
-    n_s = sig.time.size - 1
     ground = any(chain.ground_damping) or "ground_damping" in elements
     substeps = substeps_for(start, sig.dt)
     if substeps > 1:
@@ -389,28 +376,89 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     torques = sorted(set(loads) | {m for m, f in enumerate(chain.ground_coulomb, 1) if f > 0})
     runner = ChainRunner(chain, sig.dt, families, reflected=reflected, positions=positions,
                          shafts=shafts, torques=torques, ground=ground, substeps=substeps)
-    inputs = [sig.acceleration] + ([sig.velocity] if ground else [])
-    inputs += [(_filtered(run.sensors[f"load_torque_{m + anchor}"], sig) if m in loads else 0.0)
-               - chain.ground_coulomb[m - 1] * sig.friction_sign for m in torques]
-    u = np.vstack([interpolated(s, substeps) for s in inputs])
     reach = np.cumprod(chain.gear_ratios)
-    rows = [] if tau_obs is None else [tau_obs[:n_s]]
-    for m in positions:  # the measured twist δ_m = θ_m − θ_anchor / R_m
-        twist = run.sensors[f"position_{m + anchor}"] - anchor_position / reach[m - 1]
-        rows.append(_filtered(twist, sig)[:n_s])
-    rows += [_filtered(run.sensors[f"shaft_torque_{s + anchor}"], sig)[:n_s] for s in shafts]
-    target = np.array(rows)
+    columns = FitColumns(
+        anchor=encoder, reflected=reflected,
+        twists=tuple((f"position_{m + anchor}", float(reach[m - 1])) for m in positions),
+        shafts=tuple(f"shaft_torque_{s + anchor}" for s in shafts),
+        torques=tuple((f"load_torque_{m + anchor}" if m in loads else None,
+                       float(chain.ground_coulomb[m - 1])) for m in torques),
+        ground=ground, coulomb=plant.actuator.coulomb.mean > 0 or chain.has_ground_coulomb)
+    signals = motor_signal_chunks(run, bw, encoder=encoder, chunk=CHUNK) if long else [sig]
+    del sig
+    with fit_data(plant, run, signals, columns, bw, substeps) as data:
+        x0 = np.zeros(2 * n)
+        first = data.outputs(0, 1)[0][:, 0]
+        for slot, m in enumerate(positions):  # start each measured twist where the log does
+            x0[m - 1] = first[int(reflected) + slot]
+        fit = _fit(data, runner, families, start, labels, notes, x0, reflected, nq, bw,
+                   run.dt, substeps, "stiffness" in elements, progress)
+    estimates, errors = estimates_of(families, fit.z, fit.stderr, full, anchor)
+    fitted = dataclasses.replace(full, **estimates)
+    uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
     names = (["reflected_torque"] if reflected else []) + sensors
-    speed = np.abs(sig.velocity[:n_s])
-    stuck = _STANDSTILL_FRACTION * speed.max()
-    coulomb = plant.actuator.coulomb.mean > 0 or chain.has_ground_coulomb
-    mask = speed > stuck if coulomb else np.ones(n_s, bool)
-    if mask.sum() < 10 * (nq + 2 * n):
+    details = {"iterations": float(fit.iterations), "bandwidth": bw,
+               "start_stiffness": float(families[0].values[0]),
+               "start_damping": float(families[1].values[0]),
+               "masked_samples": float(data.n_samples - fit.kept), "substeps": float(substeps),
+               "weighting_passes": float(fit.passes), "anchor": float(anchor)}
+    notes.append(f"the chain simulated by the {runner.runner} recursion "
+                 f"({runner.runs['modal']} modal runs, {runner.runs['blocked scan']} scans)")
+    if len(names) > 1:
+        details.update({f"fit_{nm}": float(v) for nm, v in zip(names, fit.fits)})
+    series = fit.series
+    return IdentificationResult(
+        kind="chain", method="model", parameters=estimates, stderr=errors,
+        is_uniform=uniform, rms_residual=fit.rms, fit_percent=float(fit.fits[0]),
+        condition_number=fit.condition, n_samples=fit.kept,
+        solver=SolverInfo("casadi-levenberg-marquardt", fit.status, fit.elapsed),
+        plant=dataclasses.replace(plant, chain=fitted),
+        details=details, notes=tuple(notes),
+        series=FitSeries(series[0], series[1], series[2], _QUANTITY.get(
+            names[0], f"{names[0]} [{'rad' if names[0].startswith('position') else 'N m'}]")),
+        diagnostics=diagnose(estimates, {name: getattr(full, name) for name in estimates},
+                             measured=series[1], model=series[2],
+                             condition_number=fit.condition, n_parameters=fit.z.size,
+                             start={f.name: start_values(f, full, anchor) for f in families
+                                    if f.base is not None},
+                             frf_error=agreement(
+                                 dataclasses.replace(plant, chain=fitted), head.current,
+                                 head.sensors[encoder] if anchor
+                                 else head.motor_position("the output-error fit"), head.dt,
+                                 held=head.current_timing == "held",
+                                 output=encoder),
+                             excitation=(spectral_lines(head.current), nq)))
+
+
+@dataclass(frozen=True)
+class _Fit:
+    """What :func:`_fit` found: the unknowns, their log-parameters' standard errors, and
+    the fit's figures (``series``: time, measured and model of the first output at every
+    m-th kept sample)."""
+
+    z: np.ndarray
+    stderr: np.ndarray
+    status: str
+    iterations: int
+    passes: int
+    elapsed: float
+    kept: int
+    condition: float
+    rms: float
+    fits: np.ndarray
+    series: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _fit(data: FitData, runner: ChainRunner, families: list[Family], start: Chain,
+         labels: list[str], notes: list[str], x0: np.ndarray, reflected: bool, nq: int,
+         bw: float, dt: float, substeps: int, grid: bool,
+         progress: Callable[[int, float], None] | None) -> _Fit:
+    """Levenberg–Marquardt on the store's samples, read a chunk at a time (module notes),
+    from the initial twist ``x0``; appends its notes to ``notes``."""
+    n_out, nx = data.n_outputs, x0.size
+    kept, _, std = data.kept_statistics()
+    if kept < 10 * (nq + nx):
         raise IdentificationError("the motor stands still for almost the whole log; excite it")
-    n_out = target.shape[0]
-    x0 = np.zeros(2 * n)
-    for slot, m in enumerate(positions):  # start each measured twist where the log does
-        x0[m - 1] = target[int(reflected) + slot, 0]
     # x0 = (the log's first twist) + reduce[0] @ z[nq:] where the log does not determine
     # every initial direction (reduce empty: z[nq:] is x0 itself)
     reduce: list[np.ndarray] = []
@@ -418,25 +466,24 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
     def state_of(rest: np.ndarray) -> np.ndarray:
         return x0 + reduce[0] @ rest if reduce else rest
 
-    kept = int(mask.sum())
     # the covariance's blocks of kept samples (the residuals of filtered signals are coloured)
-    block = block_length(kept, bw, sig.dt)
+    block = block_length(kept, bw, dt)
     n_blocks = -(-kept // block)
     last: list[tuple[np.ndarray, Residuals, np.ndarray]] = []
 
     def evaluate(z: np.ndarray) -> Residuals:
         """The residuals at z = [q; x0] (or [q; β], x0 = state_of(β)), gathered over the
-        log in chunks of :data:`.modal_runner.CHUNK` samples (no whole Jacobian is held), with each
-        output's block scores; the last point is kept (a pass ends where the next starts,
-        and the result is read where the last pass ended: each costs a whole Jacobian)."""
+        store in chunks (no whole Jacobian is held), with each output's block scores; the
+        last point is kept (a pass ends where the next starts, and the result is read where
+        the last pass ended: each costs a whole Jacobian)."""
         if last and np.array_equal(last[0][0], z):
             return last[0][1]
-        sums = ResidualChunks(n_out, kept, z.size)
+        sums = ResidualChunks(n_out, z.size)
         scores = np.zeros((n_out, n_blocks, z.size))
         done = 0  # kept samples before the chunk
-        for a, y, jac in runner.chunks(z[:nq], state_of(z[nq:]), u, CHUNK):
-            keep = mask[a:a + y.shape[1]]
-            res = (y - target[:, a:a + y.shape[1]])[:, keep]
+        for a, y, jac in runner.chunks(z[:nq], state_of(z[nq:]), data.inputs()):
+            target, keep = data.outputs(a, a + y.shape[1])
+            res = (y - target)[:, keep]
             part = jac[:, keep]
             if reduce:
                 part = np.concatenate([part[..., :nq], part[..., nq:] @ reduce[0]], axis=-1)
@@ -451,9 +498,19 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         last[:] = [(z.copy(), out, scores)]
         return out
 
+    def squares(z: np.ndarray, weights: np.ndarray) -> float:
+        """The weighted residual sum of squares at z (outputs alone: the grid's cost)."""
+        value, a = 0.0, 0
+        for y in runner.output_chunks(z[:nq], state_of(z[nq:]), data.inputs()):
+            target, keep = data.outputs(a, a + y.shape[1])
+            a += y.shape[1]
+            r = (y - target)[:, keep] * weights[:, None]
+            value += float(np.sum(r * r))
+        return value if math.isfinite(value) else math.inf
+
     t0 = _time.perf_counter()
     z = np.concatenate([np.zeros(nq), x0])
-    spread = 1.0 / np.maximum(target[:, mask].std(axis=1), 1e-300)
+    spread = 1.0 / np.maximum(std, 1e-300)
     # the reflected torque alone first (its cost surface is the smoothest), then every
     # output, each weighted by its own residual RMS until the weights settle
     weights = spread.copy()
@@ -468,15 +525,14 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
         z = np.concatenate([z[:nq], np.zeros(shown.shape[1])])
         labels = labels[:nq] + [f"the initial state's direction {i + 1}"
                                 for i in range(shown.shape[1])]
-        notes.append(f"the log determines {shown.shape[1]} of the {2 * n} directions of the "
+        notes.append(f"the log determines {shown.shape[1]} of the {nx} directions of the "
                      f"initial twist state; the others (modes it does not show) are left at "
                      f"its first samples")
-    dof = max(n_out * int(mask.sum()) - z.size, 1)
+    dof = max(n_out * kept - z.size, 1)
     refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start")
-    if "stiffness" in elements:  # the safety net against a poor start: a global grid
-        scale, gain = _grid_start(lambda q, rest, uu: runner.outputs(q, state_of(rest), uu),
-                                  families, z, u, target, mask, weights, start, sig.dt,
-                                  substeps)
+    if grid:  # the safety net against a poor start: a global grid
+        scale, gain = _grid_start(lambda q: squares(np.concatenate([q, z[nq:]]), weights),
+                                  families, start, dt, substeps)
         if scale != 1.0:
             z[:nq] = scaled(families, scale)
             notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
@@ -502,15 +558,8 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
             f"the output-error fit did not converge ({status} after {total_iters} "
             f"iterations); start from better values in the plant file or excite more")
     final = evaluate(z)
-    raw = final.raw
     scores = np.einsum("o,obz->bz", weights**2, last[0][2])
-    # what is left is the diagnostics' (the log's frequency response among them): the
-    # fit's whole-log arrays it no longer needs go first (a 10 M-sample log's peak was here)
-    meas = target[:, mask]
-    series_time = sig.time[:n_s][mask]
-    last.clear()
-    del inputs, sig, tau_obs
-    u = target = np.empty((0, 0))  # the closures' whole-log inputs: evaluate is done
+    series, measured, residual = _series(data, runner, nq, z[:nq], state_of(z[nq:]))
     factor = final.weighted_factor(weights)
     cond = refuse_unidentifiable(factor, labels, "at the optimum")
     # the sandwich of block scores (the residuals of filtered signals are coloured: the
@@ -528,37 +577,29 @@ def identify_chain_model(plant: Plant, run: Log, *, per_spring: bool = False,
             f"the log does not determine {labels[worst]} (its standard error is "
             f"{100 * sq[worst]:.0f} % of its value): fix it in the plant (drop it from --free), "
             f"fit the uniform profile, excite more or add a sensor near it")
+    return _Fit(z=z, stderr=sq, status=status, iterations=total_iters, passes=passes,
+                elapsed=elapsed, kept=kept, condition=cond,
+                rms=math.sqrt(residual[0] / kept),
+                fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series)
 
-    estimates, errors = estimates_of(families, z, sq, full, anchor)
-    fitted = dataclasses.replace(full, **estimates)
-    uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
-    fits = 100.0 * (1.0 - np.sqrt(np.sum(raw**2, axis=1) / np.sum(meas**2, axis=1)))
-    details = {"iterations": float(total_iters), "bandwidth": bw,
-               "start_stiffness": float(families[0].values[0]),
-               "start_damping": float(families[1].values[0]),
-               "masked_samples": float((~mask).sum()), "substeps": float(substeps),
-               "weighting_passes": float(passes), "anchor": float(anchor)}
-    notes.append(f"the chain simulated by the {runner.runner} recursion "
-                 f"({runner.runs['modal']} modal runs, {runner.runs['blocked scan']} scans)")
-    if n_out > 1:
-        details.update({f"fit_{nm}": float(v) for nm, v in zip(names, fits)})
-    return IdentificationResult(
-        kind="chain", method="model", parameters=estimates, stderr=errors,
-        is_uniform=uniform,
-        rms_residual=math.sqrt(float(raw[0] @ raw[0]) / raw.shape[1]),
-        fit_percent=float(fits[0]), condition_number=cond, n_samples=int(mask.sum()),
-        solver=SolverInfo("casadi-levenberg-marquardt", status, elapsed),
-        plant=dataclasses.replace(plant, chain=fitted),
-        details=details, notes=tuple(notes),
-        series=FitSeries(series_time, meas[0], meas[0] + raw[0], _QUANTITY.get(
-            names[0], f"{names[0]} [{'rad' if names[0].startswith('position') else 'N m'}]")),
-        diagnostics=diagnose(estimates, {name: getattr(full, name) for name in estimates},
-                             measured=meas[0], model=meas[0] + raw[0],
-                             condition_number=cond, n_parameters=z.size,
-                             start={f.name: start_values(f, full, anchor) for f in families
-                                    if f.base is not None},
-                             frf_error=agreement(
-                                 dataclasses.replace(plant, chain=fitted), run.current,
-                                 anchor_position, run.dt, held=run.current_timing == "held",
-                                 output=f"position_{anchor}" if anchor else "position"),
-                             excitation=(spectral_lines(run.current), nq)))
+
+def _series(data: FitData, runner: ChainRunner, nq: int, q: np.ndarray, x0: np.ndarray
+            ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray, np.ndarray]:
+    """The fit at the optimum: the first output's series (time, measured, model at every
+    m-th kept sample, :data:`.results.SERIES_POINTS` at most) and each output's sums of
+    squares of the measured and of the residual over the kept samples."""
+    step = max(1, math.ceil(data.n_samples / SERIES_POINTS))
+    measured, residual = np.zeros(data.n_outputs), np.zeros(data.n_outputs)
+    parts: list[list[np.ndarray]] = [[], [], []]
+    a = 0
+    for y in runner.output_chunks(q, x0, data.inputs()):
+        target, keep = data.outputs(a, a + y.shape[1])
+        shown = keep & (np.arange(a, a + y.shape[1]) % step == 0)
+        measured += np.sum(target[:, keep] ** 2, axis=1)
+        residual += np.sum((y - target)[:, keep] ** 2, axis=1)
+        parts[0].append(data.times(a, a + y.shape[1])[shown])
+        parts[1].append(np.array(target[0, shown]))
+        parts[2].append(y[0, shown])
+        a += y.shape[1]
+    whole = tuple(np.concatenate(p) for p in parts)
+    return (whole[0], whole[1], whole[2]), measured, residual

@@ -202,7 +202,7 @@ def _edge(n: int, dt: float, bandwidth: float, edge: int | None) -> int:
 
 
 def motor_signals(log: Log, bandwidth: float, *, order: int = 4,
-                  edge: int | None = None) -> MotorSignals:
+                  edge: int | None = None, encoder: str = "position") -> MotorSignals:
     """Filter, differentiate and align a log's motor signals (see the module notes).
 
     Parameters
@@ -217,6 +217,11 @@ def motor_signals(log: Log, bandwidth: float, *, order: int = 4,
         Butterworth order (default 4).
     edge : int, optional
         Samples dropped at each end; default ``max(50, 20 / (bandwidth·dt))``.
+    encoder : str, optional
+        The position column differentiated: ``position`` (the motor's encoder, or its
+        logged velocity) or a chain encoder ``position_j``, whose motion the signals then
+        are (the output-error fit anchored at it; the velocity column is the motor's, so
+        it is not used).
 
     Returns
     -------
@@ -229,7 +234,7 @@ def motor_signals(log: Log, bandwidth: float, *, order: int = 4,
         remain after the edges are dropped).
     """
     return next(motor_signal_chunks(log, bandwidth, order=order, edge=edge,
-                                    chunk=max(log.n_samples, MIN_CHUNK)))
+                                    chunk=max(log.n_samples, MIN_CHUNK), encoder=encoder))
 
 
 #: Rows of the stores read at a time when the motor signals' columns are filled.
@@ -237,8 +242,8 @@ READ_ROWS = 1 << 16
 
 
 def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
-                        edge: int | None = None, chunk: int = DEFAULT_CHUNK
-                        ) -> Iterator[MotorSignals]:
+                        edge: int | None = None, chunk: int = DEFAULT_CHUNK,
+                        encoder: str = "position") -> Iterator[MotorSignals]:
     """:func:`motor_signals` in consecutive chunks of at most ``chunk`` kept samples, for
     logs longer than memory (a :class:`flexsense.io.SpooledLog`): the zero-phase filters
     run over the log in chunks (:func:`flexsense.dsp.zero_phase_lowpass_chunks`) and their
@@ -256,6 +261,8 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
         Samples dropped at each end (default as :func:`motor_signals`).
     chunk : int, optional
         Rows per chunk.
+    encoder : str, optional
+        As :func:`motor_signals`.
 
     Yields
     ------
@@ -268,17 +275,23 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
         As :func:`motor_signals`, before the first chunk.
     """
     n, dt = log.n_samples, log.dt
-    log[0:2].motor_position("the motor-side identification (actuator, chain)")
+    motor = encoder == "position"
+
+    def position(part: Log) -> np.ndarray:
+        if motor:
+            return part.motor_position("the motor-side identification (actuator, chain)")
+        return part.sensors[encoder]
+
+    position(log[0:2])
     edge = _edge(n, dt, bandwidth, edge)
     held = log.current_timing == "held"
-    vel = log.has_velocity
+    vel = motor and log.has_velocity
 
     def inputs(a: int, b: int) -> np.ndarray:
         lo = max(a - 1, 0)  # the aligned current of row a needs row a − 1
         part = log[lo:b]
-        cols = [align_current(part.current) if held else part.current,
-                part.motor_position("the motor-side identification")]
-        if part.velocity is not None:
+        cols = [align_current(part.current) if held else part.current, position(part)]
+        if vel and part.velocity is not None:
             cols.append(part.velocity)
         return np.column_stack(cols)[a - lo:]
 

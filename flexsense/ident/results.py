@@ -12,7 +12,11 @@ from ..plant.parameters import Directional, Plant
 from ..records import Record, plain
 from .diagnostics import Diagnostics
 
-__all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value"]
+__all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value", "SERIES_POINTS"]
+
+#: Most samples kept in the fit series of a result (for plots): a longer log is shown
+#: every m-th sample.
+SERIES_POINTS = 1_000_000
 
 #: A parameter's value: a number, one per spring, or one per direction of motion.
 Value = float | tuple[float, ...] | Directional

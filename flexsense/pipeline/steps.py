@@ -41,8 +41,9 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
     plant : Plant
         The plant as known so far (nominal actuator; chain inertias for the chain).
     log : Log or SpooledLog
-        A spooled log is read in chunks by the actuator's identification (memory that does
-        not grow with the log); the chain's identifications read it whole.
+        A spooled log is read in chunks by the actuator's identifications and the chain's
+        output-error fit (memory that does not grow with the log); the chain's regressions
+        (``paper``, ``corrected``) read it whole.
     options : IdentifyOptions
     second : Log or SpooledLog, optional
         A second run with ``added_inertia`` on the motor (actuator only).
@@ -84,16 +85,15 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
                           f"several logs in one fit are for the actuator")
     run = runs[0]
     require_chain(plant, "chain identification", name=plant_name)
-    if not isinstance(run, Log):  # the chain fits are not chunked
-        run = run[0:run.n_samples]
     model = plant_for_input(plant, run)
     if options.method == "model":
         result = identify_chain_model(model, run, per_spring=options.per_spring,
                                       bandwidth=options.bandwidth, free=options.free,
                                       outputs=options.outputs,
                                       progress=progress)
-    else:
-        result = identify_chain(model, run, method=options.method, bandwidth=options.bandwidth)
+    else:  # the regressions read the log whole
+        whole = run if isinstance(run, Log) else run[0:run.n_samples]
+        result = identify_chain(model, whole, method=options.method, bandwidth=options.bandwidth)
     if model is not plant:
         result = replace(result, plant=replace(result.plant, actuator=plant.actuator),
                          notes=result.notes + ("the log holds the motor torque: k_t is not used",))
