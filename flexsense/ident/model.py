@@ -43,6 +43,20 @@ is refused, naming the parameter (a fit that stalls on a parameter the log hardl
 otherwise returns the others wrong with tight intervals: measured with three per-mass
 ground dampings free, k_3 −89 % ± 0.7 %). Samples where the anchor stands still are left
 out of the residual: the Coulomb friction of a stuck motor is not F_c·sign(θ̇).
+
+Logs of any length (issue 19): the fit's samples — inputs, outputs, the anchor's speed —
+wait on a row store (:mod:`.fit_data`, a temporary file beyond
+:data:`flexsense.dsp.SPILL_ROWS` rows) that every pass of the fit reads a chunk at a time,
+and a spooled log (:class:`flexsense.io.SpooledLog`) is read in chunks too, so memory does
+not grow with the log's length (10 M samples: 450 MB, 1 M: 418 MB). What needs whole
+arrays — the band, the starts (the rigid-mode fit, the frequency response) and the
+diagnostics (the frequency-response agreement, the excitation's lines) — sees the log's
+first :data:`HEAD_ROWS` rows (2^20: every row of a shorter log, which is fitted exactly as
+before), the fit itself every row; a note says so. The choice: a start only needs to be
+good enough for the fit that follows (and the grid is its safety net), and a million rows
+of a drive's log hold its band and its resonances; a log whose excitation changes after
+its first 2^20 rows should be given ``--bandwidth``. The fit series of a log longer than
+:data:`.results.SERIES_POINTS` holds every m-th kept sample.
 """
 
 from __future__ import annotations
