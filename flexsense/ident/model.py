@@ -323,8 +323,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     encoder = f"position_{anchor}" if anchor else "position"
     # what needs whole arrays — the band, the starts, the diagnostics — sees the log's first
     # HEAD_ROWS rows (a log of up to that many rows whole); the fit sees every row, chunked
-    head = run[0:min(run.n_samples, HEAD_ROWS)] if not isinstance(run, Log) else (
-        run if run.n_samples <= HEAD_ROWS else run[0:HEAD_ROWS])
+    head = (run if isinstance(run, Log) and run.n_samples <= HEAD_ROWS
+            else run[0:min(run.n_samples, HEAD_ROWS)])
     long = head.n_samples < run.n_samples
     if long:
         notes.append(f"the band, the starts and the diagnostics from the log's first "
