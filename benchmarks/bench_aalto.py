@@ -15,7 +15,8 @@ For each of the three ice-excitation runs it prints:
 - the smoother's estimate of the shaft-4 torque against the transducer, or why it was
   refused.
 
-Run: ``python benchmarks/bench_aalto.py`` (≈ 25 minutes; skips without ../shared/data/aalto).
+Run: ``python benchmarks/bench_aalto.py`` (≈ 20 s since issue 19, 25 minutes before; skips
+without ../shared/data/aalto).
 """
 
 from __future__ import annotations
