@@ -20,7 +20,7 @@ import numpy as np
 import scipy.signal
 
 import flexsense.ident.lsq as lsq
-import flexsense.ident.model as model_fit
+import flexsense.ident.output_error as output_error
 from flexsense import (
     PositionLoop,
     identify_actuator,
@@ -55,7 +55,7 @@ def _white(flag: bool) -> None:
     """Force the white-residual covariance (the code before the sandwich) or not."""
     blocks = 10**9 if flag else _MIN_BLOCKS
     lsq.MIN_BLOCKS = blocks
-    model_fit.MIN_BLOCKS = blocks
+    output_error.MIN_BLOCKS = blocks
 
 
 def actuator_log(seed: int):

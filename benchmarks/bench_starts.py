@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 import flexsense.ident.model as model_fit
+import flexsense.ident.output_error as output_error
 from flexsense import (
     Chain,
     PositionLoop,
@@ -69,20 +70,20 @@ def main() -> None:
     print("| rig | log | start × k | now: k / c error [%], time | grid only | neither | "
           "neither, band from the start (before issue 15) | time now / before |")
     print("|---|---|---|---|---|---|---|---|")
-    gain, gate = model_fit.GRID_GAIN, model_fit.FRF_START_ERROR
+    gain, gate = output_error.GRID_GAIN, model_fit.FRF_START_ERROR
     for name, plant in RIGS:
         for kind, log in logs(plant):
             for factor in STARTS:
                 cells, times = [], []
                 for grid, frf, old in ((gain, gate, False), (gain, -1.0, False),
                                        (math.inf, -1.0, False), (math.inf, -1.0, True)):
-                    model_fit.GRID_GAIN, model_fit.FRF_START_ERROR = grid, frf
+                    output_error.GRID_GAIN, model_fit.FRF_START_ERROR = grid, frf
                     text, seconds = fit(plant, log, factor, old)
                     cells.append(f"{text}, {seconds:.1f} s")
                     times.append(seconds)
                 print(f"| {name} | {kind} | {factor:g} | {' | '.join(cells)} | "
                       f"{times[0] / times[3]:.2f} |")
-    model_fit.GRID_GAIN, model_fit.FRF_START_ERROR = gain, gate
+    output_error.GRID_GAIN, model_fit.FRF_START_ERROR = gain, gate
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from flexsense import (
     simulate,
 )
 from flexsense.dsp import chunked
-from flexsense.ident import fit_data, model
+from flexsense.ident import fit_data, model, output_error
 from flexsense.io import open_log, write_log, write_plant
 from flexsense.io import spooled as spooled_module
 from flexsense.plant import starting_guess
@@ -84,7 +84,7 @@ def test_a_log_longer_than_its_head_is_started_from_its_first_rows(broadband, tm
     whole = identify_chain_model(starting_guess(TRUE), broadband, bandwidth=BAND)
     monkeypatch.setattr(model, "HEAD_ROWS", 4000)
     monkeypatch.setattr(model, "CHUNK", 1000)  # the motor signals in 9 chunks
-    monkeypatch.setattr(model, "SERIES_POINTS", 4500)
+    monkeypatch.setattr(output_error, "SERIES_POINTS", 4500)
     with _spooled(broadband, tmp_path, monkeypatch) as log:
         long = identify_chain_model(starting_guess(TRUE), log, bandwidth=BAND)
     assert any("first 4000 rows; the fit over all 9000" in note for note in long.notes)

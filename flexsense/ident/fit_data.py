@@ -211,8 +211,8 @@ def fit_data(plant: Plant, run: LogSource, signals: Iterable[MotorSignals], colu
         To be closed (a context manager).
     """
     n = run.n_samples
-    twists = [c for c, _ in columns.twists]
-    sensed = twists + list(columns.shafts) + [c for c, _ in columns.torques if c is not None]
+    measured = [c for c, _ in columns.twists] + list(columns.shafts)
+    sensed = measured + [c for c, _ in columns.torques if c is not None]
 
     def sensor_rows(a: int, b: int) -> np.ndarray:
         part = run[a:b]
@@ -233,13 +233,10 @@ def fit_data(plant: Plant, run: LogSource, signals: Iterable[MotorSignals], colu
                 first = sig.first if first is None else first
                 f = filtered.read(sig.first, sig.first + sig.n_samples)
                 inputs = [sig.acceleration] + ([sig.velocity] if columns.ground else [])
-                load = len(columns.twists) + len(columns.shafts)  # the loads' first column
-                for c, coulomb in columns.torques:
-                    known = 0.0 if c is None else f[:, load]
-                    load += c is not None
-                    inputs.append(known - coulomb * sig.friction_sign)
+                inputs += [(0.0 if c is None else f[:, sensed.index(c)])
+                           - coulomb * sig.friction_sign for c, coulomb in columns.torques]
                 outputs = [reflected_torque(plant, sig)] if columns.reflected else []
-                outputs += [f[:, j] for j in range(len(columns.twists) + len(columns.shafts))]
+                outputs += [f[:, j] for j in range(len(measured))]
                 store.write(sig.first - first, np.column_stack(
                     [sig.time, *inputs, *outputs, np.abs(sig.velocity)]))
                 rows = sig.first - first + sig.n_samples

@@ -1,0 +1,316 @@
+"""Levenberg–Marquardt on the output-error fit's samples (:mod:`.model`, issue 19).
+
+:func:`fit_output_error` runs the fit of :mod:`.model` on a :class:`.fit_data.FitData`
+store, read a chunk at a time by every pass: the initial-state directions the log shows,
+the refusal of what it does not determine (at the start and at the optimum), the grid of
+uniform stiffness scales that replaces a poor start, the reflected torque alone then every
+output weighted by its own residual RMS until the weights settle, and the sandwich
+covariance of block scores. The module notes of :mod:`.model` say why each step is there.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import IdentificationError
+from ..plant.parameters import Chain
+from .anchored import Family, fastest_mode
+from .fit_data import FitData
+from .levenberg import ResidualChunks, Residuals, levenberg_marquardt, refuse_unidentifiable
+from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
+from .modal_runner import ChainRunner
+from .results import SERIES_POINTS
+from .unknowns import scaled
+
+__all__ = ["OutputErrorFit", "fit_output_error", "MAX_RELATIVE_ERROR", "GRID_POINTS",
+           "GRID_GAIN", "RK4_STABLE", "INITIAL_STATE_CONDITION"]
+
+#: Passes of output re-weighting at most (several outputs only).
+_MAX_PASSES = 4
+#: The weights have settled when none moves by more than this fraction.
+_WEIGHT_TOL = 0.05
+#: A fit whose standard error of a parameter exceeds this fraction of its value does not
+#: determine it.
+MAX_RELATIVE_ERROR = 1.0
+#: The global start: grid points of the uniform stiffness scale over 0.1–10×, and how much
+#: smaller its best residual must be than the start's to replace it. Runge–Kutta 4 is
+#: stable to ω h ≈ 2.8; the grid stays below this.
+GRID_POINTS = 21
+GRID_GAIN = 2.0
+RK4_STABLE = 2.5
+
+
+def _grid_start(cost: Callable[[np.ndarray], float], families: list[Family], chain: Chain,
+                dt: float, substeps: int) -> tuple[float, float]:
+    """The best uniform stiffness scale of a log-spaced grid (1 when none beats the start
+    by :data:`GRID_GAIN`), and its residual's ratio to the start's; ``cost(q)`` is the
+    weighted residual sum of squares at log-scales q. Scales at which the integrator would
+    go unstable are skipped."""
+    omega_h = fastest_mode(chain) * dt / substeps  # ω_max h at scale 1 (ω grows as √scale)
+    top = min(10.0, (RK4_STABLE / max(omega_h, 1e-12)) ** 2)
+    base = cost(scaled(families, 1.0))
+    grid = [g for g in np.geomspace(0.1, 10.0, GRID_POINTS) if g <= top]
+    costs = [cost(scaled(families, g)) for g in grid]
+    best = int(np.argmin(costs))
+    if costs[best] * GRID_GAIN < base:
+        return float(grid[best]), base / costs[best]
+    return 1.0, 1.0
+
+
+#: The initial state's directions kept: those whose singular value in the start's scaled
+#: Jacobian is within this factor of the largest (only when some are not, so that every
+#: log whose initial state is determined is fitted exactly as before).
+INITIAL_STATE_CONDITION = 1e6
+
+
+def _shown_initial_states(jac: np.ndarray) -> np.ndarray | None:
+    """The basis (2n, r) of the initial twist directions the log determines, in the
+    state's own coordinates, or None when it determines them all (the scaled block's
+    condition number within :data:`INITIAL_STATE_CONDITION`)."""
+    scale = np.sqrt(np.sum(jac**2, axis=0))
+    safe = np.where(scale > 0, scale, 1.0)
+    _, sv, vt = np.linalg.svd(jac / safe, full_matrices=False)
+    if np.all(scale > 0) and sv[-1] * INITIAL_STATE_CONDITION >= sv[0]:
+        return None
+    keep = sv * INITIAL_STATE_CONDITION >= sv[0]
+    return vt[keep].T / safe[:, None]
+
+
+
+@dataclass(frozen=True)
+class OutputErrorFit:
+    """What :func:`fit_output_error` found: the unknowns, their log-parameters' standard
+    errors, and the fit's figures (``series``: time, measured and model of the first output
+    at every m-th kept sample).
+
+    Attributes
+    ----------
+    z : ndarray
+        The log-parameters, then the initial state (or its shown directions).
+    stderr : ndarray
+        The log-parameters' standard errors (relative errors of the parameters).
+    status : str
+    iterations, passes : int
+        Accepted Levenberg–Marquardt steps, weighting passes.
+    elapsed : float
+        [s].
+    kept : int
+        Samples in the residual (the standstill left out).
+    condition : float
+        The scaled Jacobian's condition number at the optimum.
+    rms : float
+        The first output's residual RMS.
+    fits : ndarray
+        Each output's fit [%].
+    series : tuple of ndarray
+    """
+
+    z: np.ndarray
+    stderr: np.ndarray
+    status: str
+    iterations: int
+    passes: int
+    elapsed: float
+    kept: int
+    condition: float
+    rms: float
+    fits: np.ndarray
+    series: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family], start: Chain,
+         labels: list[str], notes: list[str], x0: np.ndarray, reflected: bool, nq: int,
+         bw: float, dt: float, substeps: int, grid: bool,
+         progress: Callable[[int, float], None] | None) -> OutputErrorFit:
+    """Levenberg–Marquardt on the store's samples, read a chunk at a time (module notes).
+
+    Parameters
+    ----------
+    data : FitData
+    runner : ChainRunner
+    families : list of Family
+        The free families (their log-scales are the first unknowns).
+    start : Chain
+        The starting chain (the grid's stability bound).
+    labels : list of str
+        Each unknown's name, for the refusals.
+    notes : list of str
+        The fit's notes, appended to.
+    x0 : ndarray, shape (2n,)
+        The log's first twist.
+    reflected : bool
+        Whether the first output is the reflected torque (fitted alone first).
+    nq : int
+        The log-scales' count.
+    bw, dt : float
+        The low-pass [rad/s] (the covariance's blocks) and the sample interval [s].
+    substeps : int
+        Runge–Kutta steps per sample.
+    grid : bool
+        Whether the stiffness grid may replace the start.
+    progress : callable or None
+        As :func:`.model.identify_chain_model`'s.
+
+    Returns
+    -------
+    OutputErrorFit
+
+    Raises
+    ------
+    IdentificationError
+        The motor stands still, the fit does not converge, or the log does not determine
+        an unknown.
+    """
+    n_out, nx = data.n_outputs, x0.size
+    kept, _, std = data.kept_statistics()
+    if kept < 10 * (nq + nx):
+        raise IdentificationError("the motor stands still for almost the whole log; excite it")
+    # x0 = (the log's first twist) + reduce[0] @ z[nq:] where the log does not determine
+    # every initial direction (reduce empty: z[nq:] is x0 itself)
+    reduce: list[np.ndarray] = []
+
+    def state_of(rest: np.ndarray) -> np.ndarray:
+        return x0 + reduce[0] @ rest if reduce else rest
+
+    # the covariance's blocks of kept samples (the residuals of filtered signals are coloured)
+    block = block_length(kept, bw, dt)
+    n_blocks = -(-kept // block)
+    last: list[tuple[np.ndarray, Residuals, np.ndarray]] = []
+
+    def evaluate(z: np.ndarray) -> Residuals:
+        """The residuals at z = [q; x0] (or [q; β], x0 = state_of(β)), gathered over the
+        store in chunks (no whole Jacobian is held), with each output's block scores; the
+        last point is kept (a pass ends where the next starts, and the result is read where
+        the last pass ended: each costs a whole Jacobian)."""
+        if last and np.array_equal(last[0][0], z):
+            return last[0][1]
+        sums = ResidualChunks(n_out, z.size)
+        scores = np.zeros((n_out, n_blocks, z.size))
+        done = 0  # kept samples before the chunk
+        for a, y, jac in runner.chunks(z[:nq], state_of(z[nq:]), data.inputs()):
+            target, keep = data.outputs(a, a + y.shape[1])
+            res = (y - target)[:, keep]
+            part = jac[:, keep]
+            if reduce:
+                part = np.concatenate([part[..., :nq], part[..., nq:] @ reduce[0]], axis=-1)
+            sums.add(res, part)
+            ids = (done + np.arange(res.shape[1])) // block
+            done += res.shape[1]
+            if ids.size:  # ids rise: each block's run of the chunk summed at once
+                firsts = np.concatenate([[0], np.flatnonzero(np.diff(ids)) + 1])
+                scores[:, ids[firsts]] += np.add.reduceat(res[:, :, None] * part, firsts,
+                                                          axis=1)
+        out = sums.result()
+        last[:] = [(z.copy(), out, scores)]
+        return out
+
+    def squares(z: np.ndarray, weights: np.ndarray) -> float:
+        """The weighted residual sum of squares at z (outputs alone: the grid's cost)."""
+        value, a = 0.0, 0
+        for y in runner.output_chunks(z[:nq], state_of(z[nq:]), data.inputs()):
+            target, keep = data.outputs(a, a + y.shape[1])
+            a += y.shape[1]
+            r = (y - target)[:, keep] * weights[:, None]
+            value += float(np.sum(r * r))
+        return value if math.isfinite(value) else math.inf
+
+    t0 = _time.perf_counter()
+    z = np.concatenate([np.zeros(nq), x0])
+    spread = 1.0 / np.maximum(std, 1e-300)
+    # the reflected torque alone first (its cost surface is the smoothest), then every
+    # output, each weighted by its own residual RMS until the weights settle
+    weights = spread.copy()
+    if reflected and n_out > 1:
+        weights[1:] = 0.0
+    # initial directions the log does not show (a long chain's far, fast-decaying modes)
+    # are nuisance parameters: left at the log's first twist, the rest estimated
+    shown = _shown_initial_states(evaluate(z).weighted_factor(spread)[:, nq:])
+    if shown is not None:
+        reduce.append(shown)
+        last.clear()
+        z = np.concatenate([z[:nq], np.zeros(shown.shape[1])])
+        labels = labels[:nq] + [f"the initial state's direction {i + 1}"
+                                for i in range(shown.shape[1])]
+        notes.append(f"the log determines {shown.shape[1]} of the {nx} directions of the "
+                     f"initial twist state; the others (modes it does not show) are left at "
+                     f"its first samples")
+    dof = max(n_out * kept - z.size, 1)
+    refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start")
+    if grid:  # the safety net against a poor start: a global grid
+        scale, gain = _grid_start(lambda q: squares(np.concatenate([q, z[nq:]]), weights),
+                                  families, start, dt, substeps)
+        if scale != 1.0:
+            z[:nq] = scaled(families, scale)
+            notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
+                         f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual "
+                         f"{gain:.3g}× smaller than at the plant's values)")
+    total_iters = passes = 0
+    status = "converged"
+    while passes < (_MAX_PASSES if n_out > 1 else 1):
+        passes += 1
+        z, status, iters = levenberg_marquardt(evaluate, z, weights, nq, dof, progress,
+                                               total_iters)
+        total_iters += iters
+        if status != "converged" or n_out == 1:
+            break
+        new = 1.0 / np.maximum(np.sqrt(evaluate(z).squares / kept), 1e-300)
+        settled = bool(np.all(weights > 0) and np.all(np.abs(new / weights - 1) <= _WEIGHT_TOL))
+        weights = new
+        if settled:
+            break
+    elapsed = _time.perf_counter() - t0
+    if status != "converged":
+        raise IdentificationError(
+            f"the output-error fit did not converge ({status} after {total_iters} "
+            f"iterations); start from better values in the plant file or excite more")
+    final = evaluate(z)
+    scores = np.einsum("o,obz->bz", weights**2, last[0][2])
+    series, measured, residual = _series(data, runner, nq, z[:nq], state_of(z[nq:]))
+    factor = final.weighted_factor(weights)
+    cond = refuse_unidentifiable(factor, labels, "at the optimum")
+    # the sandwich of block scores (the residuals of filtered signals are coloured: the
+    # white-residual covariance is optimistic); white when the log is too short for blocks
+    inverse = np.linalg.pinv(factor.T @ factor)
+    if n_blocks >= MIN_BLOCKS:
+        cov_z = sandwich(inverse, scores)
+    else:
+        cov_z = float(weights**2 @ final.squares) / dof * inverse
+    notes.append(covariance_note("blocks" if n_blocks >= MIN_BLOCKS else "white", block))
+    sq = np.sqrt(np.maximum(np.diag(cov_z)[:nq], 0.0))
+    if sq.size and sq.max() > MAX_RELATIVE_ERROR:  # the relative error of a log-parameter
+        worst = int(np.argmax(sq))
+        raise IdentificationError(
+            f"the log does not determine {labels[worst]} (its standard error is "
+            f"{100 * sq[worst]:.0f} % of its value): fix it in the plant (drop it from --free), "
+            f"fit the uniform profile, excite more or add a sensor near it")
+    return OutputErrorFit(z=z, stderr=sq, status=status, iterations=total_iters, passes=passes,
+                elapsed=elapsed, kept=kept, condition=cond,
+                rms=math.sqrt(residual[0] / kept),
+                fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series)
+
+
+def _series(data: FitData, runner: ChainRunner, nq: int, q: np.ndarray, x0: np.ndarray
+            ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray, np.ndarray]:
+    """The fit at the optimum: the first output's series (time, measured, model at every
+    m-th kept sample, :data:`.results.SERIES_POINTS` at most) and each output's sums of
+    squares of the measured and of the residual over the kept samples."""
+    step = max(1, math.ceil(data.n_samples / SERIES_POINTS))
+    measured, residual = np.zeros(data.n_outputs), np.zeros(data.n_outputs)
+    parts: list[list[np.ndarray]] = [[], [], []]
+    a = 0
+    for y in runner.output_chunks(q, x0, data.inputs()):
+        target, keep = data.outputs(a, a + y.shape[1])
+        shown = keep & (np.arange(a, a + y.shape[1]) % step == 0)
+        measured += np.sum(target[:, keep] ** 2, axis=1)
+        residual += np.sum((y - target)[:, keep] ** 2, axis=1)
+        parts[0].append(data.times(a, a + y.shape[1])[shown])
+        parts[1].append(np.array(target[0, shown]))
+        parts[2].append(y[0, shown])
+        a += y.shape[1]
+    whole = tuple(np.concatenate(p) for p in parts)
+    return (whole[0], whole[1], whole[2]), measured, residual
