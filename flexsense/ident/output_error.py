@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import IdentificationError
 from ..plant.parameters import Chain
+from ..records import Record
 from .anchored import Family, fastest_mode
 from .fit_data import FitData
 from .levenberg import ResidualChunks, Residuals, levenberg_marquardt, refuse_unidentifiable
@@ -83,7 +84,7 @@ def _shown_initial_states(jac: np.ndarray) -> np.ndarray | None:
 
 
 @dataclass(frozen=True)
-class OutputErrorFit:
+class OutputErrorFit(Record):
     """What :func:`fit_output_error` found: the unknowns, their log-parameters' standard
     errors, and the fit's figures (``series``: time, measured and model of the first output
     at every m-th kept sample).
