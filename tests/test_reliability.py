@@ -371,7 +371,7 @@ def test_no_batch_output_lands_on_an_input(cli, base, tmp_path):
         (tmp_path / name).write_bytes(good.read_bytes())
     r = cli("batch", tmp_path / "a.csv", tmp_path / "a.estimate.csv", "--plant", "table1",
             "--out", tmp_path)
-    _one_line(r, 3, "an input of the batch is also one of its outputs")
+    _one_line(r, 3, "a.estimate.csv in --out is one of the command's inputs")
     assert (tmp_path / "a.estimate.csv").read_bytes() == good.read_bytes()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "a.estimate.csv"]
 
@@ -405,7 +405,7 @@ def test_stale_part_files_are_cleaned_and_special_files_fail_their_job(cli, base
     _, good, _ = base
     out = tmp_path / "out"
     out.mkdir()
-    (out / ".good.estimate.csv.abc123.part").write_text("half a file")
+    (out / ".good.estimate.csv.flexsense-abc123.part").write_text("half a file")
     logs = [good]
     if hasattr(os, "mkfifo"):
         fifo = tmp_path / "pipe.csv"

@@ -23,7 +23,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         "list/glob of logs with one plant. Each job's result is written atomically into --out "
         "(NAME.json last, NAME.estimate.csv, NAME.plant.toml), with summary.csv and "
         "summary.json. Re-running the same command reuses jobs whose inputs are unchanged. "
-        "Exit 5 when any job failed; SIGINT/SIGTERM stop cleanly (exit 130/143) and the "
+        "Exit 5 when any job failed; SIGINT/SIGTERM/SIGHUP stop cleanly (exit 130/143/129) and the "
         "next run resumes.")
     p.add_argument("logs", nargs="*", metavar="LOG.csv", help="logs (or quoted globs)")
     p.add_argument("--jobs", metavar="JOBS.toml", help="a jobs file instead of a list of logs")
@@ -115,13 +115,15 @@ def run(args: argparse.Namespace) -> int:
     def on_signal(signum: int, frame: object) -> None:
         caught.append(signum)
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    stops = [signal.SIGINT, signal.SIGTERM, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])]
+    previous = {s: signal.signal(s, on_signal) for s in stops}
     progress = ProgressBar(len(jobs), "job", args.quiet)
     try:
         report = run_batch(jobs, args.out, workers=args.workers, scheduler=args.scheduler,
                            timeout=args.connect_timeout,
                            on_record=lambda rec: progress.update(f"{rec.name}: {rec.status}"),
-                           should_stop=lambda: bool(caught))
+                           should_stop=lambda: bool(caught),
+                           inputs=[args.jobs] if args.jobs else [])
     finally:
         progress.close()
         for s, handler in previous.items():
@@ -130,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
         emit_json("batch", {k: v for k, v in summary_doc(report).items()
                             if k not in ("schema_version", "kind")})
     if not args.quiet:
+        for part in report.stale_parts:
+            say(f"removed {part}: left by an interrupted run")
         for rec in report.records:
             if rec.status == "failed":
                 say(f"job {rec.name}: {rec.error_class}: {rec.message}")

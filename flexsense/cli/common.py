@@ -11,8 +11,9 @@ from contextlib import contextmanager
 from types import ModuleType
 from typing import Any
 
-from ..errors import ConfigError, DataError, FlexsenseError, UsageError
-from ..io.atomic import check_destination
+from ..errors import ConfigError, FlexsenseError, UsageError
+from ..io.atomic import remove_stale_parts
+from ..io.guard import refuse_outputs_on_inputs
 from ..io.log import Log, read_log
 from ..io.merge import JoinSpec, ResampleSpec
 from ..io.spooled import LogSource, SpooledLog, open_log
@@ -247,31 +248,46 @@ def as_usage() -> Iterator[None]:
         raise UsageError(str(exc)) from None
 
 
-def check_outputs(args: argparse.Namespace, *inputs: str | None) -> None:
+#: The options through which a command reads files (a value that is no existing file, such
+#: as a preset name or a signal kind, is skipped by the guard).
+INPUT_OPTIONS = ("plant", "log", "logs", "second", "signal", "reference", "jobs", "join")
+
+
+def command_inputs(args: argparse.Namespace) -> list[str]:
+    """Every file the command reads, from its options (:data:`INPUT_OPTIONS`)."""
+    found: list[str] = []
+    for option in INPUT_OPTIONS:
+        value = getattr(args, option, None)
+        for item in value if isinstance(value, list) else [value]:
+            path = item.path if isinstance(item, JoinSpec) else item
+            if isinstance(path, str) and path:
+                found.append(path)
+    return found
+
+
+def check_outputs(args: argparse.Namespace) -> None:
     """Every file the command will write (``--out``, ``--plot``) checked before any work
-    (:func:`flexsense.io.atomic.check_destination`), none of them one of its ``inputs``
-    (a log written over by its own estimate is lost).
+    (:func:`flexsense.io.guard.refuse_outputs_on_inputs`): a regular file or a new path,
+    neither one of the command's inputs (:func:`command_inputs`) nor the other output;
+    the temporary files that an interrupted write of the same destination left are removed,
+    said in a line.
 
     Parameters
     ----------
     args : argparse.Namespace
-    *inputs : str or None
-        The files the command reads.
 
     Raises
     ------
     DataError
-        A destination that cannot take the file, or one that is an input.
+        A destination that cannot take the file, or one that is an input or the other
+        output.
     """
-    read = {os.path.realpath(p) for p in inputs if p}
-    for option in ("out", "plot"):
-        path = getattr(args, option, None)
-        if not path:
-            continue
-        check_destination(path)
-        if os.path.realpath(path) in read:
-            raise DataError(f"{path}: --{option} is one of the command's inputs; write "
-                            f"elsewhere (it would be lost)")
+    outputs = {f"--{o}": getattr(args, o, None) for o in ("out", "plot")}
+    refuse_outputs_on_inputs(outputs, command_inputs(args))
+    for path in (p for p in outputs.values() if p):
+        dest = os.path.realpath(path)
+        for part in remove_stale_parts(os.path.dirname(dest), [os.path.basename(dest)]):
+            say(f"removed {part}: left by an interrupted write of {path}")
 
 
 def load_plots(path: str | None) -> ModuleType | None:

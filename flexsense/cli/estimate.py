@@ -125,7 +125,7 @@ PLOT_POINTS = 200_000
 
 
 def run(args: argparse.Namespace) -> int:
-    check_outputs(args, args.log)
+    check_outputs(args)
     options = estimate_options(args)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)

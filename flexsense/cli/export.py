@@ -10,6 +10,7 @@ from pathlib import Path
 
 from ..errors import ConfigError, UsageError
 from ..io import atomic_write_text, load_plant
+from ..io.guard import refuse_outputs_on_inputs
 from ..observers import KalmanDesign, TorqueModel, TorqueSpec, kalman_design
 from ..observers.c_export import REALS, export_kalman_c, export_observers_c
 from ..observers.paper import PaperEstimator
@@ -22,6 +23,7 @@ from .common import (
     add_log_options,
     argparse_type,
     as_usage,
+    command_inputs,
     current_noise_option,
     emit_json,
     intensity_option,
@@ -34,6 +36,9 @@ from .common import (
 
 #: The methods exported.
 METHODS = ("kalman", "dob", "paper")
+#: Every file an export may write into its folder (checked against its inputs first).
+EXPORT_FILES = ("flexsense_est.h", "flexsense_est.c", "flexsense_obs.h", "flexsense_obs.c",
+                "flexsense_harness.c")
 #: The causal filter's torque model, as ``estimate --method kalman`` has it.
 CAUSAL_MODEL = DEFAULT_TORQUE_MODEL["kalman"]
 
@@ -207,6 +212,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")
+    refuse_outputs_on_inputs({f"{name} in --out": out / name for name in EXPORT_FILES},
+                             command_inputs(args), check=out.is_dir())
     plant = load_plant(args.plant)
     if args.torque_input:  # k_t i is the torque the drive gives
         plant = torque_input(plant)

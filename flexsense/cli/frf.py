@@ -115,7 +115,7 @@ def _line(values: tuple[float, ...] | list[float]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    check_outputs(args, args.log)
+    check_outputs(args)
     plots = load_plots(args.plot)
     plant = load_plant(args.plant)
     free = parse_free(args.free)

@@ -137,7 +137,7 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots: Modul
 
 
 def run_actuator(args: argparse.Namespace) -> int:
-    check_outputs(args, *args.log, args.second)
+    check_outputs(args)
     if (args.second is None) != (args.added_inertia is None):
         raise UsageError("--second and --added-inertia go together")
     with as_usage():
@@ -160,7 +160,7 @@ def run_actuator(args: argparse.Namespace) -> int:
 
 
 def run_chain(args: argparse.Namespace) -> int:
-    check_outputs(args, args.log)
+    check_outputs(args)
     if args.per_spring and args.method != "model":
         raise UsageError("--per-spring needs --method model")
     with as_usage():

@@ -95,26 +95,35 @@ def exit_code(exc: FlexsenseError) -> int:
 
 
 class Terminated(BaseException):
-    """SIGTERM, raised where the command is (so that its ``finally`` clauses run)."""
+    """SIGTERM or SIGHUP, raised where the command is (so that its ``finally`` clauses
+    run and its temporary files are removed)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
 
 
 def _terminated(signum: int, frame: object) -> None:
-    raise Terminated
+    raise Terminated(signum)
+
+
+#: The signals that end a command as Ctrl-C does (SIGHUP: its terminal closed).
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     words = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(_command_of(words)).parse_args(words)
-    # SIGTERM ends a command as Ctrl-C does: its temporary files are removed on the way
-    # out (the batch command installs its own handlers, which stop at the next poll)
+    # SIGTERM and SIGHUP end a command as Ctrl-C does: its temporary files are removed on
+    # the way out (the batch command installs its own handlers, which stop at the next poll)
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    previous = {s: signal.signal(s, _terminated) for s in STOP_SIGNALS} if main_thread else {}
     try:
         return _run(args)
     finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -144,9 +153,10 @@ def _run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"flexsense {args.command}: interrupted", file=sys.stderr)
         return 130
-    except Terminated:
-        print(f"flexsense {args.command}: terminated", file=sys.stderr)
-        return 143
+    except Terminated as stop:
+        print(f"flexsense {args.command}: terminated by {signal.Signals(stop.signum).name}",
+              file=sys.stderr)
+        return 128 + stop.signum
     except Exception as exc:  # a bug: say so, with the traceback for the report
         traceback.print_exc()
         print(f"flexsense {args.command}: internal error: {type(exc).__name__}: {exc} "

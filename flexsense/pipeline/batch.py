@@ -35,7 +35,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from multiprocessing import forkserver
 from pathlib import Path
@@ -43,10 +43,11 @@ from typing import Any
 
 from ..errors import ConfigError, DataError, FlexsenseError
 from ..io import atomic_write_text
+from ..io.atomic import remove_stale_parts
 from ..plant import PRESETS
 from ..records import Record, json_document
 from .jobs import HashInterrupted, Job, JobOutcome, job_hash, run_job
-from .out_folder import locked, refuse_outputs_on_inputs, remove_stale_parts
+from .out_folder import locked, refuse_outputs_on_inputs
 
 __all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers", "summary_doc",
            "write_summary"]
@@ -95,11 +96,15 @@ class BatchReport(Record):
         The run was stopped (SIGINT/SIGTERM) before every job ran.
     backend : str
         Where the jobs ran (``local (2 workers)``, ``dask (tcp://…)``, ``none``).
+    stale_parts : tuple of str
+        Temporary files that an interrupted earlier run had left in the folder, removed at
+        the start.
     """
 
     records: tuple[JobRecord, ...]
     interrupted: bool
     backend: str
+    stale_parts: tuple[str, ...] = ()
 
     def count(self, status: str) -> int:
         """The number of jobs with ``status``.
@@ -332,7 +337,8 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
               scheduler: str | None = None,
               on_record: Callable[[JobRecord], None] | None = None,
               should_stop: Callable[[], bool] | None = None,
-              poll: float = 0.05, timeout: float = CONNECT_TIMEOUT) -> BatchReport:
+              poll: float = 0.05, timeout: float = CONNECT_TIMEOUT,
+              inputs: Sequence[str] = ()) -> BatchReport:
     """Run ``jobs``, writing each one's outputs and the summary into ``out``.
 
     Parameters
@@ -354,6 +360,9 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
         Seconds between polls of the workers and of ``should_stop`` (default 0.05).
     timeout : float, optional
         Seconds to wait for the Dask scheduler (default :data:`CONNECT_TIMEOUT`).
+    inputs : sequence of str, optional
+        Files the run reads besides the jobs' own (the jobs file): no output may replace
+        them.
 
     Returns
     -------
@@ -374,20 +383,21 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
         raise ConfigError(f"job names must be unique; repeated: {', '.join(dup)}")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers: expected at least 1, found {workers}")
-    refuse_outputs_on_inputs(jobs, folder)
+    refuse_outputs_on_inputs(jobs, folder, inputs)
     # connect first: a wrong address or a missing Dask changes nothing on disk
     remote = _DaskBackend(scheduler, timeout) if scheduler else None
     try:
         folder.mkdir(parents=True, exist_ok=True)
         with locked(folder):
-            remove_stale_parts(folder)
+            stale = tuple(str(p) for p in remove_stale_parts(folder))
             records, interrupted, backend_name = _run(jobs, folder, remote, workers, on_record,
                                                       should_stop or (lambda: False), poll)
             for job in jobs:
                 if job.name not in records:
                     records[job.name] = JobRecord(job.name, job.log, job.plant, job.steps,
                                                   "not-run")
-            report = BatchReport(tuple(records[n] for n in names), interrupted, backend_name)
+            report = BatchReport(tuple(records[n] for n in names), interrupted, backend_name,
+                                 stale)
             write_summary(folder, report)
     finally:
         if remote is not None:

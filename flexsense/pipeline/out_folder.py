@@ -1,17 +1,19 @@
-"""A batch run's output folder: kept off the run's inputs, locked for one run at a time,
-and cleared of the temporary files a killed run left behind (issue 17).
+"""A batch run's output folder: kept off the run's inputs and locked for one run at a
+time (the temporary files a killed run left behind are cleared under the lock with
+:func:`flexsense.io.atomic.remove_stale_parts`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import ModuleType
 
 from ..errors import ConfigError
 from ..io.atomic import current_umask
+from ..io.guard import refuse_outputs_on_inputs as guard_outputs
 from ..plant import PRESETS
 from .jobs import Job
 
@@ -21,7 +23,7 @@ try:  # POSIX: the output folder's lock
 except ImportError:  # pragma: no cover - Windows
     fcntl = None
 
-__all__ = ["refuse_outputs_on_inputs", "locked", "remove_stale_parts", "LOCK_NAME"]
+__all__ = ["refuse_outputs_on_inputs", "locked", "LOCK_NAME"]
 
 
 #: Outputs a job may write, by suffix (:func:`flexsense.pipeline.jobs.run_job`), and the
@@ -31,29 +33,31 @@ _RUN_FILES = ("summary.csv", "summary.json")
 LOCK_NAME = ".flexsense-batch.lock"
 
 
-def refuse_outputs_on_inputs(jobs: list[Job], folder: Path) -> None:
+def refuse_outputs_on_inputs(jobs: list[Job], folder: Path,
+                             inputs: Sequence[str] = ()) -> None:
     """No output may land on an input (a log called ``a.estimate.csv`` in ``--out`` would
-    be overwritten by job ``a``): checked by real path before any work.
+    be overwritten by job ``a``; a jobs file kept as ``summary.json`` by the run):
+    :func:`flexsense.io.guard.refuse_outputs_on_inputs` before any work.
 
     Parameters
     ----------
     jobs : list of Job
     folder : Path
         The run's ``--out``.
+    inputs : sequence of str, optional
+        Files the run reads besides the jobs' logs, plants and joins (the jobs file).
 
     Raises
     ------
-    ConfigError
-        Naming the input and the output.
+    DataError
+        Naming the input and the output, or an output that cannot take a file.
     """
-    inputs = {os.path.realpath(p): p for j in jobs for p in (j.log, j.plant)
-              if p not in PRESETS}
-    outputs = [folder / f"{j.name}.{sfx}" for j in jobs for sfx in _JOB_SUFFIXES]
-    for path in outputs + [folder / nm for nm in _RUN_FILES]:
-        hit = inputs.get(os.path.realpath(path))
-        if hit is not None:
-            raise ConfigError(f"{hit}: an input of the batch is also one of its outputs "
-                              f"({path}); write to another --out or rename the input")
+    read = [p for j in jobs for p in (j.log, j.plant, j.join.path if j.join else None)
+            if p is not None and p not in PRESETS]
+    outputs: dict[str, Path | None] = {
+        f"{name} in --out": folder / name
+        for name in [f"{j.name}.{sfx}" for j in jobs for sfx in _JOB_SUFFIXES] + list(_RUN_FILES)}
+    guard_outputs(outputs, [*read, *inputs], check=folder.is_dir())
 
 
 @contextlib.contextmanager
@@ -96,16 +100,3 @@ def locked(folder: Path) -> Iterator[None]:
         os.close(fd)  # releases the lock
 
 
-def remove_stale_parts(folder: Path) -> None:
-    """Temporary files of an earlier run that was killed (kill -9) before it renamed
-    them: under the lock no one else is writing them.
-
-    Parameters
-    ----------
-    folder : Path
-    """
-    for part in folder.glob(".*.part"):
-        try:
-            part.unlink()
-        except OSError:
-            pass
