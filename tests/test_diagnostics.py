@@ -40,7 +40,7 @@ def test_every_result_carries_its_checks_in_the_json(broadband, cli, tmp_path):
     assert r.code == 0, r.err
     diag = json.loads(r.out)["diagnostics"]
     names = [c["name"] for c in diag["checks"]]
-    assert names[:3] == ["excitation_lines", "fit_variation", "residual_correlation"]
+    assert names[:3] == ["excitation_lines", "fit_variation", "residual_information"]
     assert "condition" in names and "frf_agreement" in names
     fit = next(c for c in diag["checks"] if c["name"] == "fit_variation")
     assert fit["status"] == "ok" and fit["value"] > 95.0  # measured 96.5 (band 628 rad/s)
@@ -67,7 +67,7 @@ def test_a_plant_ten_times_too_heavy_is_not_a_quiet_ok(broadband, cli, tmp_path)
         model_fit.FRF_START_ERROR = gate
     checks = {c.name: c for c in got.diagnostics.checks}
     assert checks["fit_variation"].status == "warning" and checks["fit_variation"].value < 40.0
-    assert checks["residual_correlation"].status == "failed"
+    assert checks["residual_information"].status == "failed"
     assert checks["frf_agreement"].status == "warning" and checks["frf_agreement"].value > 0.08
     right = {c.name: c for c in identify_chain_model(TRUE, broadband).diagnostics.checks}
     assert right["frf_agreement"].status == "ok" and right["frf_agreement"].value < 0.02
@@ -103,10 +103,13 @@ def test_the_checks_against_closed_cases():
                    measured=y, model=np.full_like(y, y.mean()), condition_number=1e9,
                    n_parameters=2, bounded=("damping",))
     status = {c.name: c.status for c in bad.checks}
-    assert status == {"fit_variation": "failed", "residual_correlation": "failed",
+    assert status == {"fit_variation": "failed", "residual_information": "warning",
                       "negligible": "failed", "at_bound": "warning", "condition": "warning"}
-    assert "stiffness[0] = 2.34e-19 (the plant's 1.2) is negligible" in bad.failed[2].message
-    # white residuals: ρ ≈ 0 and N effective samples; a fit that did not move is doubtful
+    # the residual is one slow sine: a few independent samples (its window's main lobe),
+    # where N = 2000 would be white
+    assert {c.name: c for c in bad.checks}["residual_information"].value < 5.0
+    assert "stiffness[0] = 2.34e-19 (the plant's 1.2) is negligible" in bad.failed[1].message
+    # white residuals: about N independent samples; a fit that did not move is doubtful
     # only when it also fits badly
     noise = rng.standard_normal(y.size)
     for scale, status in ((0.01, "ok"), (0.5, "warning")):
@@ -114,7 +117,7 @@ def test_the_checks_against_closed_cases():
                          model=y + scale * noise, condition_number=1.0, n_parameters=2,
                          start={"stiffness": (1.2000001,)})
         checks = {c.name: c for c in still.checks}
-        assert abs(checks["residual_correlation"].value) < 0.1
+        assert checks["residual_information"].value > 0.9 * y.size / 2  # per parameter
         assert checks["start_distance"].status == status
 
 

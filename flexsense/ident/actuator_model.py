@@ -44,7 +44,7 @@ from .levenberg import levenberg_marquardt, refuse_unidentifiable, residuals_of
 from .lsq import MIN_BLOCKS, covariance_note, sandwich
 from .results import FitSeries, IdentificationResult, SolverInfo
 
-__all__ = ["identify_actuator_model", "SEGMENT_SECONDS", "MAX_STUCK_SHARE"]
+__all__ = ["identify_actuator_model", "actuator_remedy", "SEGMENT_SECONDS", "MAX_STUCK_SHARE"]
 
 #: Length of the segments with their own initial state [s].
 SEGMENT_SECONDS = 0.5
@@ -57,6 +57,28 @@ MAX_STUCK_SHARE = 0.1
 #: Low-pass of the velocity whose sign drives the Coulomb term [fraction of fs, rad/s].
 SIGN_BAND = 2 * math.pi / 50
 
+
+
+#: ``identify actuator``'s options for a parameter its log does not determine.
+_ACTUATOR_REMEDIES = {"coulomb_friction": "leave it out (--no-coulomb)",
+                      "offset": "leave it out (--no-offset)"}
+
+
+def actuator_remedy(label: str) -> str:
+    """What ``identify actuator`` can do about a parameter its log does not determine: an
+    option it has.
+
+    Parameters
+    ----------
+    label : str
+        The parameter (``inertia``, ``viscous_friction``, ``coulomb_friction``, ``offset``).
+
+    Returns
+    -------
+    str
+    """
+    return _ACTUATOR_REMEDIES.get(label, "give the motor a richer current (flexsense excite "
+                                         "--kind actuator)")
 
 def _segment_function(length: int, dt: float, kt: float, names: Sequence[str]
                       ) -> ca.Function:
@@ -225,7 +247,7 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
     labels = list(names)
     weights = np.ones(1)
     dof = max(int(mask.sum()) - len(names) - 2 * n_seg, 1)
-    refuse_unidentifiable(evaluate(z)[1][0], labels, "at the start")
+    refuse_unidentifiable(evaluate(z)[1][0], labels, "at the start", actuator_remedy)
     z, status, iters = levenberg_marquardt(lambda zz: residuals_of(*evaluate(zz)), z, weights,
                                            nq, dof, None, 0)
     elapsed = _time.perf_counter() - t0
@@ -234,7 +256,7 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
                                   f"after {iters} iterations); excite the motor more")
     res, jac, x0 = project(z)
     flat = jac.reshape(-1, len(names))
-    cond = refuse_unidentifiable(flat, labels, "at the optimum")
+    cond = refuse_unidentifiable(flat, labels, "at the optimum", actuator_remedy)
     inverse = np.linalg.pinv(flat.T @ flat)
     scores = np.einsum("sl,slz->sz", res, jac)
     rss = float(np.sum(res**2))

@@ -1,7 +1,8 @@
 """Named checks on every identification result: what the fit can stand behind.
 
-Each check is ``ok``, ``warning`` (doubtful: the CLI prints a ``warning:`` line) or
-``failed`` (the result is not to be used: ``identify`` exits 4 with what to change). The
+Each check is ``ok``, ``warning`` (doubtful: the CLI prints a ``warning:`` line),
+``failed`` (the result is not to be used: ``identify`` exits 4 with what to change) or
+``skipped`` (it could not be computed on this log: its message says why). The
 library returns the result with its :class:`Diagnostics` either way, as cvxpy returns a
 problem with its status; :func:`flexsense.pipeline.identify_log` (the CLI and the batch
 engine) refuses a failed one.
@@ -27,11 +28,13 @@ engine) refuses a failed one.
   the model (J_m and B_m; k and c): when they give no more equations than that part has
   parameters, the fit is exactly determined at best and nothing in the log could show the
   model wrong: failed (a single sine: 1 line for 2 parameters).
-- ``residual_correlation``: the residual's lag-1 autocorrelation ρ and the effective
-  samples ``N (1 − ρ)/(1 + ρ)``; fewer than 10 per parameter: a warning (the intervals
-  assume more information than the residuals hold); fewer than 2: failed (a single sine
-  in a position loop left 2 effective samples for 4 parameters, and a log without any
-  excitation gave k 20 % off with an interval of ± 1 %).
+- ``residual_information``: the independent samples the residual holds, from its
+  spectrum (:func:`effective_samples`: a white residual holds N, one low-passed to a
+  fraction β of the Nyquist band β N, a single sine under 10), per parameter; fewer than
+  10: a warning (the intervals assume more information than the residuals hold); fewer
+  than 2: failed (a single sine in a position loop, a log without excitation). A count
+  from the lag-1 autocorrelation would say nothing here: the fits low-pass what they fit,
+  so neighbouring samples are alike whatever the log holds.
 - ``input_delay`` (the actuator's): the current's shift that makes the regression's
   residual least (:mod:`flexsense.ident.input_delay`); a shift of 0.75 samples or more
   that makes it 1.1× smaller or more: a warning (the current column is late or early).
@@ -48,9 +51,9 @@ import numpy as np
 
 from ..records import Record, plain
 
-__all__ = ["Check", "Diagnostics", "diagnose", "frf_check", "STATUSES"]
+__all__ = ["Check", "Diagnostics", "diagnose", "effective_samples", "frf_check", "STATUSES"]
 
-STATUSES = ("ok", "warning", "failed")
+STATUSES = ("ok", "warning", "failed", "skipped")
 #: The limits of the checks (module notes).
 FIT_FAILED, FIT_WARNING = 0.0, 50.0
 NEGLIGIBLE = 1e-6
@@ -69,13 +72,13 @@ class Check(Record):
     Attributes
     ----------
     name : str
-    status : {"ok", "warning", "failed"}
+    status : {"ok", "warning", "failed", "skipped"}
     value : float
         What was measured.
     limit : float
         The limit it was held against.
     message : str
-        What it means and what to change (empty when ok).
+        What it means and what to change (empty when ok; why, when skipped).
     """
 
     name: str
@@ -116,6 +119,11 @@ class Diagnostics(Record):
         """The doubtful checks."""
         return tuple(c for c in self.checks if c.status == "warning")
 
+    @property
+    def skipped(self) -> tuple[Check, ...]:
+        """The checks that could not be computed on this log."""
+        return tuple(c for c in self.checks if c.status == "skipped")
+
     def with_check(self, check: Check) -> Diagnostics:
         """These checks and one more.
 
@@ -130,8 +138,8 @@ class Diagnostics(Record):
         return Diagnostics(self.checks + (check,))
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON ``diagnostics`` object: every check, and the names of the failed and
-        doubtful ones.
+        """The JSON ``diagnostics`` object: every check, and the names of the failed,
+        doubtful and skipped ones.
 
         Returns
         -------
@@ -139,7 +147,8 @@ class Diagnostics(Record):
         """
         return {"checks": [c.to_dict() for c in self.checks],
                 "failed": [c.name for c in self.failed],
-                "warnings": [c.name for c in self.warnings]}
+                "warnings": [c.name for c in self.warnings],
+                "skipped": [c.name for c in self.skipped]}
 
 
 def _values(v: Any) -> tuple[float, ...]:
@@ -202,20 +211,17 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
                             f"the model explains {fit:.1f} % of the fitted signal's variation "
                             f"(mean removed): excite more, check the plant's structure or "
                             f"start from better values"))
-        rc = r - r.mean()
-        denom = float(rc @ rc)
-        rho = float(rc[1:] @ rc[:-1]) / denom if denom > 0 else 0.0
-        rho = min(max(rho, -0.999999), 0.999999)
-        effective = r.size * (1 - rho) / (1 + rho)
+        effective = effective_samples(r)
         per = effective / max(n_parameters, 1)
         status = ("failed" if per < EFFECTIVE_FAILED else
                   "warning" if per < EFFECTIVE_PER_PARAMETER else "ok")
-        checks.append(Check("residual_correlation", status, rho,
+        checks.append(Check("residual_information", status, per,
                             EFFECTIVE_FAILED if status == "failed" else EFFECTIVE_PER_PARAMETER,
                             "" if status == "ok" else
-                            f"the residual's lag-1 autocorrelation is {rho:.4f}: "
-                            f"{effective:.0f} effective samples for {n_parameters} "
-                            f"parameters; take a longer or richer log"))
+                            f"the residual's spectrum holds {effective:.0f} independent "
+                            f"samples for {n_parameters} parameters: the intervals assume "
+                            f"more information than the log gives; take a longer log or "
+                            f"excite more frequencies"))
     worst, where = math.inf, ""
     for name, value in parameters.items():
         if name not in _MUST_BE_POSITIVE or name not in reference:
@@ -255,6 +261,39 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
     if frf_error is not None:
         checks.append(frf_check(frf_error))
     return Diagnostics(tuple(checks))
+
+
+def effective_samples(residual: np.ndarray) -> float:
+    """The independent samples a residual holds, from its periodogram: ``4 (Σ S)² / Σ S²``
+    over the bins of its Hann-windowed spectrum (each bin two degrees of freedom, less the
+    periodogram's own scatter, which doubles Σ S²), at most N.
+
+    Parameters
+    ----------
+    residual : ndarray, shape (N,)
+
+    Returns
+    -------
+    float
+        N for a white residual, β N for one that holds a fraction β of the band, under
+        10 for a single sine (its window's main lobe counted as noise would be); N for a
+        residual that is constant (nothing to count against).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense.ident.diagnostics import effective_samples
+    >>> round(effective_samples(np.sin(0.3 * np.arange(4096))))
+    9
+    """
+    r = np.asarray(residual, dtype=float).ravel()
+    n = r.size
+    x = (r - r.mean()) * np.hanning(n)
+    spectrum = np.abs(np.fft.rfft(x)[1:]) ** 2
+    total = float(spectrum.sum())
+    if n < 4 or not total > 0:
+        return float(n)
+    return float(min(n, 4.0 * total**2 / float(spectrum @ spectrum)))
 
 
 def frf_check(error: float) -> Check:

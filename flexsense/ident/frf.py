@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
+from ..dsp.differentiators import central_derivatives, zero_phase_lowpass
 from ..errors import ConfigError, DataError
 from ..plant.linear import (
     discretize_state_space,
@@ -112,7 +113,8 @@ def _extrema(freq: np.ndarray, level: np.ndarray, good: np.ndarray, sign: float
 
 def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
                        reference: np.ndarray | None = None,
-                       segment: int | None = None, drifts: bool = True) -> FrequencyResponse:
+                       segment: int | None = None, drifts: bool = True,
+                       excited_by: np.ndarray | None = None) -> FrequencyResponse:
     """Welch estimate of the response from ``u`` to ``y`` (module notes).
 
     Parameters
@@ -131,6 +133,10 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     drifts : bool, optional
         The output drifts, as a position does (default): its first difference is averaged
         (module notes). False for an output with a flat spectrum, such as a torque.
+    excited_by : ndarray, shape (N,), optional
+        The signal whose spectrum says which bins are excited (default the input, or the
+        reference): the current that was commanded, where ``u`` is what the plant's linear
+        part saw of it.
 
     Returns
     -------
@@ -191,6 +197,9 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     h, coh = h[1:], np.clip(coh[1:], 0.0, 1.0)
     if drifts:
         h = h / (1.0 - np.exp(-2j * math.pi * f[1:] / fs))
+    if excited_by is not None:
+        _, s_ss = _averaged(scipy.signal.welch, (np.asarray(excited_by, dtype=float)[1:]
+                                                 if drifts else excited_by,), opts)
     excited = s_ss[1:] >= EXCITED_FRACTION * s_ss[1:].max()
     level = np.log(np.maximum(np.abs(h) * freq**2, 1e-300))
     good = (coh > PEAK_COHERENCE) & excited
@@ -332,30 +341,43 @@ def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
 
 
 def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float, *,
-              held: bool = True, output: str = "position") -> float | None:
+              held: bool = True, output: str = "position",
+              motor_position: np.ndarray | None = None) -> float | None:
     """The median relative magnitude error between a log's measured response (H1) and the
     plant's, over the excited bins with a coherence above :data:`PEAK_COHERENCE`, each bin
     weighted by 1/ω (every octave alike).
+
+    The response is taken from what the plant's linear part sees: the input less the
+    plant's own friction outside its linear model (Coulomb, and the direction-dependent
+    viscous part, :meth:`~flexsense.plant.Actuator.friction_torque` of the encoder's
+    speed), so that a friction the plant models is not counted against it; which bins are
+    excited is read from the input as logged.
 
     Parameters
     ----------
     plant : Plant
         The plant whose input is the log's (k_t = 1 for a torque).
     current, position : ndarray, shape (N,)
+        The motor's input and the position of ``output``.
     dt : float
         Sample interval [s].
     held : bool, optional
         The input held over each sample (zero-order hold).
     output : str, optional
         Whose position ``position`` is (:func:`model_response`; default the motor's).
+    motor_position : ndarray, shape (N,), optional
+        The motor's position, for the friction's speed (default ``position`` when
+        ``output`` is the motor's; none, so no friction removed, otherwise).
 
     Returns
     -------
     float or None
         None when the log is too short for two segments or no bin qualifies.
     """
+    motor = position if output == "position" and motor_position is None else motor_position
+    seen = current if motor is None else current - _friction_current(plant, motor, dt)
     try:
-        frf = frequency_response(current, position, 1.0 / dt)
+        frf = frequency_response(seen, position, 1.0 / dt, excited_by=current)
     except DataError:
         return None
     good = frf.excited & (frf.coherence > PEAK_COHERENCE)
@@ -367,3 +389,20 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     # weights 1/ω: every octave counts alike (linear bins crowd the top, where the motor's
     # own inertia dominates and any chain fits)
     return weighted_median(error, 1.0 / frf.frequency[good])
+
+
+#: The low-pass of the motor's position before its speed is taken for the friction
+#: removed by :func:`agreement`, as a fraction of the sampling rate (fs/10, in rad/s).
+FRICTION_SPEED_CUTOFF = 0.1
+
+
+def _friction_current(plant: Plant, position: np.ndarray, dt: float) -> np.ndarray:
+    """The plant's friction outside its linear model over the log, in units of its input
+    (the torque over k_t)."""
+    act = plant.actuator
+    if not (act.coulomb_friction or act.coulomb_asymmetry or act.viscous_asymmetry):
+        return np.zeros(np.shape(position))
+    cutoff = 2 * math.pi * FRICTION_SPEED_CUTOFF / dt
+    smooth = zero_phase_lowpass(np.asarray(position, dtype=float), cutoff, dt, order=4)
+    speed, _ = central_derivatives(smooth, dt)
+    return act.friction_torque(speed) / act.torque_constant

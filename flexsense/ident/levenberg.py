@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import IdentificationError
 from ..records import Record
 
-__all__ = ["levenberg_marquardt", "refuse_unidentifiable", "MAX_ITERATIONS",
+__all__ = ["levenberg_marquardt", "refuse_unidentifiable", "chain_remedy", "MAX_ITERATIONS",
            "MAX_CONDITION", "Residuals", "ResidualChunks", "residuals_of"]
 
 #: Accepted iterations at most per pass (the progress bar's length).
@@ -147,7 +147,24 @@ def residuals_of(raw: np.ndarray, jac: np.ndarray) -> Residuals:
     return chunks.result()
 
 
-def refuse_unidentifiable(jac: np.ndarray, labels: list[str], when: str) -> float:
+def chain_remedy(label: str) -> str:
+    """What ``identify chain`` can do about a parameter its log does not determine (the
+    default advice; :func:`flexsense.ident.unknowns.free_remedy` names the option).
+
+    Parameters
+    ----------
+    label : str
+        The parameter's label.
+
+    Returns
+    -------
+    str
+    """
+    return "fix it in the plant (drop it from --free)"
+
+
+def refuse_unidentifiable(jac: np.ndarray, labels: list[str], when: str,
+                          remedy: Callable[[str], str] = chain_remedy) -> float:
     """The scaled Jacobian's condition number, refused above :data:`MAX_CONDITION`.
 
     Parameters
@@ -159,6 +176,9 @@ def refuse_unidentifiable(jac: np.ndarray, labels: list[str], when: str) -> floa
         Each column's parameter, for the message.
     when : str
         ``"at the start"`` or ``"at the optimum"``.
+    remedy : callable, optional
+        What the command can do about a parameter (its options), for the message; default
+        :func:`chain_remedy`.
 
     Returns
     -------
@@ -173,16 +193,14 @@ def refuse_unidentifiable(jac: np.ndarray, labels: list[str], when: str) -> floa
     if np.any(scale == 0):
         worst = labels[int(np.argmin(scale))]
         raise IdentificationError(f"the log does not determine {worst} {when}: the outputs "
-                                  f"do not depend on it; fix it in the plant (drop it from "
-                                  f"--free) or add a sensor near it")
+                                  f"do not depend on it; {remedy(worst)} or add a sensor near it")
     _, sv, vt = np.linalg.svd(jac / scale, full_matrices=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
     if cond > MAX_CONDITION:
         worst = labels[int(np.argmax(np.abs(vt[-1])))]
         raise IdentificationError(
             f"the log does not determine {worst} {when} (condition number {cond:.3g} > "
-            f"{MAX_CONDITION:.0e}): fix it in the plant (drop it from --free), excite more or "
-            f"add a sensor near it")
+            f"{MAX_CONDITION:.0e}): {remedy(worst)}, excite more or add a sensor near it")
     return cond
 
 

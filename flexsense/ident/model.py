@@ -96,6 +96,7 @@ from .unknowns import (
     estimates_of,
     families_for,
     free_elements,
+    free_remedy,
     parse_free,
     start_values,
 )
@@ -350,7 +351,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
         for slot, m in enumerate(positions):  # start each measured twist where the log does
             x0[m - 1] = first[int(reflected) + slot]
         fit = fit_output_error(data, runner, families, start, labels, notes, x0, reflected,
-                               nq, bw, run.dt, substeps, "stiffness" in elements, progress)
+                               nq, bw, run.dt, substeps, "stiffness" in elements, progress,
+                               remedy=free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n)))
     estimates, errors = estimates_of(families, fit.z, fit.stderr, full, anchor)
     fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
@@ -384,5 +386,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                                  head.sensors[encoder] if anchor
                                  else head.motor_position("the output-error fit"), head.dt,
                                  held=head.current_timing == "held",
-                                 output=encoder),
+                                 output=encoder, motor_position=head.motor_position(
+                                     "the output-error fit") if head.has_motor_encoder
+                                 else None),
                              excitation=(spectral_lines(head.current), nq)))

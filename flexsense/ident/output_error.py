@@ -22,7 +22,13 @@ from ..plant.parameters import Chain
 from ..records import Record
 from .anchored import Family, fastest_mode
 from .fit_data import FitData
-from .levenberg import ResidualChunks, Residuals, levenberg_marquardt, refuse_unidentifiable
+from .levenberg import (
+    ResidualChunks,
+    Residuals,
+    chain_remedy,
+    levenberg_marquardt,
+    refuse_unidentifiable,
+)
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
 from .modal_runner import ChainRunner
 from .results import SERIES_POINTS
@@ -127,7 +133,8 @@ class OutputErrorFit(Record):
 def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family], start: Chain,
          labels: list[str], notes: list[str], x0: np.ndarray, reflected: bool, nq: int,
          bw: float, dt: float, substeps: int, grid: bool,
-         progress: Callable[[int, float], None] | None) -> OutputErrorFit:
+         progress: Callable[[int, float], None] | None, *,
+         remedy: Callable[[str], str] = chain_remedy) -> OutputErrorFit:
     """Levenberg–Marquardt on the store's samples, read a chunk at a time (module notes).
 
     Parameters
@@ -156,6 +163,9 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         Whether the stiffness grid may replace the start.
     progress : callable or None
         As :func:`.model.identify_chain_model`'s.
+    remedy : callable, optional
+        From a label to what the command can do about a parameter the log does not
+        determine (:func:`.unknowns.free_remedy`; default :func:`.levenberg.chain_remedy`).
 
     Returns
     -------
@@ -241,7 +251,7 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
                      f"initial twist state; the others (modes it does not show) are left at "
                      f"its first samples")
     dof = max(n_out * kept - z.size, 1)
-    refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start")
+    refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start", remedy)
     if grid:  # the safety net against a poor start: a global grid
         scale, gain = _grid_start(lambda q: squares(np.concatenate([q, z[nq:]]), weights),
                                   families, start, dt, substeps)
@@ -273,7 +283,7 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
     scores = np.einsum("o,obz->bz", weights**2, last[0][2])
     series, measured, residual = _series(data, runner, nq, z[:nq], state_of(z[nq:]))
     factor = final.weighted_factor(weights)
-    cond = refuse_unidentifiable(factor, labels, "at the optimum")
+    cond = refuse_unidentifiable(factor, labels, "at the optimum", remedy)
     # the sandwich of block scores (the residuals of filtered signals are coloured: the
     # white-residual covariance is optimistic); white when the log is too short for blocks
     inverse = np.linalg.pinv(factor.T @ factor)
@@ -287,8 +297,8 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         worst = int(np.argmax(sq))
         raise IdentificationError(
             f"the log does not determine {labels[worst]} (its standard error is "
-            f"{100 * sq[worst]:.0f} % of its value): fix it in the plant (drop it from --free), "
-            f"fit the uniform profile, excite more or add a sensor near it")
+            f"{100 * sq[worst]:.0f} % of its value): {remedy(labels[worst])}, excite more or "
+            f"add a sensor near it")
     return OutputErrorFit(z=z, stderr=sq, status=status, iterations=total_iters, passes=passes,
                 elapsed=elapsed, kept=kept, condition=cond,
                 rms=math.sqrt(residual[0] / kept),

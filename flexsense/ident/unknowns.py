@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -21,7 +21,7 @@ from ..plant.parameters import Chain, Plant
 from .anchored import FAMILIES, Family
 
 __all__ = ["FREE_PARAMETERS", "DEFAULT_FREE", "parse_free", "split_name", "free_elements",
-           "families_for", "scaled", "estimates_of", "start_values"]
+           "families_for", "scaled", "estimates_of", "start_values", "free_remedy"]
 
 #: Chain parameters the fits can estimate (``--free``; ``name_i`` for one element), and
 #: those they estimate by default.
@@ -67,6 +67,44 @@ def parse_free(names: str | Sequence[str]) -> tuple[str, ...]:
             raise ConfigError(f"free: {s!r} and {FREE_PARAMETERS[rank]!r} both given; "
                               f"name the whole family or its elements")
     return tuple(name for *_, name in sorted(keys))
+
+
+def free_remedy(free: Sequence[str], sizes: dict[str, int]) -> Callable[[str], str]:
+    """What ``identify chain`` can do about a parameter its log does not determine: the
+    ``--free`` list without it, as an option to give.
+
+    Parameters
+    ----------
+    free : sequence of str
+        The fit's ``--free`` list (:func:`parse_free`'s).
+    sizes : dict of str to int
+        Elements of each family (springs, masses).
+
+    Returns
+    -------
+    callable
+        From a fit's label (``"damping"``, ``"stiffness 2"``, ``"the initial state 3"``)
+        to the advice.
+    """
+    def remedy(label: str) -> str:
+        family, _, index = label.partition(" ")
+        family = "inertias" if family == "inertia" else family
+        if family not in FREE_PARAMETERS:  # an initial state
+            return "start the log with the chain at rest"
+        rest: list[str] = []
+        for name in free:
+            fam, i = split_name(name)
+            if fam != family:
+                rest.append(name)
+            elif index and i == 0:  # one element of a family fitted per element
+                rest += [f"{fam}_{j}" for j in range(1, sizes.get(fam, 0) + 1)
+                         if str(j) != index]
+            elif index and str(i) != index:
+                rest.append(name)
+        if not rest:
+            return "fix it in the plant (it is the only free parameter)"
+        return f"fix it in the plant (--free {','.join(rest)})"
+    return remedy
 
 
 def split_name(name: str) -> tuple[str, int]:

@@ -6,6 +6,7 @@ frequency response the log does not show, an estimate that diverged.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -18,6 +19,7 @@ from ..ident.frf import agreement
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..plant import Plant
+from .sensor_faults import sensor_checks
 
 __all__ = ["plausibility", "estimate_checks", "check_finite", "rate_problem",
            "NOMINAL_RATIO", "PLAUSIBLE_RATES"]
@@ -49,7 +51,7 @@ NOMINAL_RATIO = 10.0
 PLAUSIBLE_RATES = (50.0, 1e6)
 
 
-def plausibility(result: IdentificationResult, plant: Plant, fs: float
+def plausibility(result: IdentificationResult, plant: Plant, logs: Sequence[LogSource]
                  ) -> IdentificationResult:
     """The result with the ``nominal_distance`` and ``sampling_rate`` checks: values 10×
     or more from the plant file's nominal ones (measured: a position in degrees, a time in
@@ -60,14 +62,16 @@ def plausibility(result: IdentificationResult, plant: Plant, fs: float
     ----------
     result : IdentificationResult
     plant : Plant
-        The plant as given (the nominal values).
-    fs : float
-        The log's sampling rate [Hz].
+        The plant as given (the nominal values; k_t = 1 for a torque log).
+    logs : sequence of Log or SpooledLog
+        The logs fitted (the first one's sampling rate; every one's sensor checks,
+        :func:`flexsense.pipeline.sensor_faults.sensor_checks`).
 
     Returns
     -------
     IdentificationResult
     """
+    fs = logs[0].fs
     nominal: dict[str, tuple[float, ...]] = {"inertia": (plant.actuator.inertia,)}
     if plant.chain is not None:
         nominal |= {"stiffness": plant.chain.stiffness, "inertias": plant.chain.inertias}
@@ -92,6 +96,10 @@ def plausibility(result: IdentificationResult, plant: Plant, fs: float
     odd = rate_problem(fs)
     checks = checks.with_check(Check("sampling_rate", "warning" if odd else "ok", fs,
                                      low if fs < low else high, odd))
+    for log in logs:
+        for check in sensor_checks(plant, log):
+            where = f"{log.source}: " if len(logs) > 1 and check.message else ""
+            checks = checks.with_check(replace(check, message=where + check.message))
     return replace(result, diagnostics=checks)
 
 
@@ -118,6 +126,7 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
         The ``warning:`` lines.
     """
     out = [f"sampling_rate: {rate_problem(log.fs)}"] if rate_problem(log.fs) else []
+    out += [f"{c.name}: {c.message}" for c in sensor_checks(plant, log) if c.status == "warning"]
     if not log.has_motor_encoder:
         return out
     part = log[0:min(log.n_samples, QUANTUM_ROWS)]

@@ -76,7 +76,7 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
         return _refuse_failed(plausibility(identify_actuator(
             plant, runs, second=run2, coulomb=options.coulomb, offset=options.offset,
             bandwidth=options.bandwidth, friction=options.friction, method=options.method,
-            delay=options.delay), plant, runs[0].fs))
+            delay=options.delay), plant_for_input(plant, runs[0]), runs))
     if second is not None:
         raise ConfigError("a second run with added inertia applies to the actuator only")
     runs = [delayed(one, float(options.delay) if options.delay else None) for one in runs]
@@ -97,7 +97,7 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
     if model is not plant:
         result = replace(result, plant=replace(result.plant, actuator=plant.actuator),
                          notes=result.notes + ("the log holds the motor torque: k_t is not used",))
-    return _refuse_failed(plausibility(result, plant, run.fs))
+    return _refuse_failed(plausibility(result, model, [run]))
 
 
 def _refuse_failed(result: IdentificationResult) -> IdentificationResult:

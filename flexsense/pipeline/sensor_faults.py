@@ -1,0 +1,141 @@
+"""Sensor faults a log shows before it is used: a current of the wrong sign, a current
+sensor that clipped.
+
+Both compare the current with what the motion asks of the motor, through the plant's
+rigid body below its first anti-resonance (where the chain follows the motor as one body):
+``u_motion = (J θ̈ + B_m θ̇ + friction(θ̇)) / k_t`` with ``J`` the motor's and the chain's
+inertias together (reflected through the gears), both signals low-passed (zero phase) at
+half the first anti-resonance (the clamped chain's first mode; a tenth of the sampling rate
+for an axis alone), from the motor's encoder.
+
+- ``current_sign``: the least-squares gain from the current to ``u_motion`` (1 for a right
+  log, whatever external torque acts, as long as it is not in step with the current;
+  −1 for a reversed current or encoder), with a 2σ spread from what the current does not
+  explain (its independent samples counted from its spectrum,
+  :func:`flexsense.ident.diagnostics.effective_samples`): below 0 beyond the spread, a
+  warning; within the spread of 0 (an external torque that dwarfs the motor's), skipped.
+- ``current_clipping``: the current at its largest (or smallest) value on at least
+  :data:`PLATEAU_FRACTION` of the samples, in runs (a plateau), while the motion asks for
+  more there than the log holds (by :data:`CLIP_EXCESS` of the level, on average): a
+  sensor that clipped, which biases every fit (a drive that saturates gives the motor what
+  it logs, and is not flagged).
+
+A check that cannot be computed (no motor encoder, a log too short for the low-pass, a
+current without content below the resonance) is ``skipped``, with why.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..dsp.differentiators import central_derivatives, zero_phase_lowpass
+from ..ident.diagnostics import Check, effective_samples
+from ..io import LogSource
+from ..plant import Plant, modes
+
+__all__ = ["sensor_checks", "PLATEAU_FRACTION", "CLIP_EXCESS", "HEAD_ROWS"]
+
+#: The share of samples at an extreme that makes a plateau, and how much more than the
+#: plateau's level the motion must ask there (a fraction of the level) to call it clipped.
+PLATEAU_FRACTION, CLIP_EXCESS = 0.005, 0.1
+#: The rows looked at (the log's head).
+HEAD_ROWS = 1 << 20
+_MIN_ROWS = 64
+
+
+def _rigid_band(plant: Plant, fs: float) -> float:
+    """The low-pass [rad/s]: half the first anti-resonance (above it the chain no longer
+    follows the motor as one body), at most a tenth of fs."""
+    top = 2 * math.pi * fs / 10
+    if plant.chain is None:
+        return top
+    clamped = [float(w) for w in modes(plant, boundary="clamped").omega if w > 1e-9]
+    return min(top, 0.5 * clamped[0]) if clamped else top
+
+
+def _motion_current(plant: Plant, position: np.ndarray, dt: float, cutoff: float
+                    ) -> np.ndarray:
+    """What the motion asks of the motor, in the input's units (rigid body)."""
+    act = plant.actuator
+    total = act.inertia
+    if plant.chain is not None:  # each mass at the motor's speed (its gears reflected)
+        speed = np.cumprod(1.0 / np.asarray(plant.chain.gear_ratios, dtype=float))
+        total += float(np.asarray(plant.chain.inertias) @ speed**2)
+    speed, accel = central_derivatives(zero_phase_lowpass(position, cutoff, dt, order=4), dt)
+    torque = total * accel + act.viscous_friction * speed + act.friction_torque(speed)
+    return np.asarray(torque / act.torque_constant)
+
+
+def sensor_checks(plant: Plant, log: LogSource) -> tuple[Check, ...]:
+    """``current_sign`` and ``current_clipping`` of the log's head (module notes).
+
+    Parameters
+    ----------
+    plant : Plant
+        As the estimators see it (k_t = 1 for a torque log).
+    log : Log or SpooledLog
+
+    Returns
+    -------
+    tuple of Check
+    """
+    if not log.has_motor_encoder:
+        why = "the log has no motor encoder"
+        return (Check("current_sign", "skipped", math.nan, 0.0, why),
+                Check("current_clipping", "skipped", math.nan, PLATEAU_FRACTION, why))
+    head = log[0:min(log.n_samples, HEAD_ROWS)]
+    if head.n_samples < _MIN_ROWS:
+        why = f"the log has {head.n_samples} rows, fewer than {_MIN_ROWS}"
+        return (Check("current_sign", "skipped", math.nan, 0.0, why),
+                Check("current_clipping", "skipped", math.nan, PLATEAU_FRACTION, why))
+    cutoff = _rigid_band(plant, head.fs)
+    current = np.asarray(head.current, dtype=float)
+    asked = _motion_current(plant, np.asarray(head.motor_position("the sensor checks")),
+                            head.dt, cutoff)
+    seen = zero_phase_lowpass(current, cutoff, head.dt, order=4)
+    return _sign(seen, asked), _clipping(current, seen, asked)
+
+
+def _sign(seen: np.ndarray, asked: np.ndarray) -> Check:
+    u = seen - seen.mean()
+    power = float(u @ u)
+    if not power > 0:
+        return Check("current_sign", "skipped", math.nan, 0.0,
+                     "the current has no content below the first resonance")
+    a = asked - asked.mean()
+    gain = float(a @ u) / power
+    rest = a - gain * u  # what the current does not explain: external torques, noise
+    spread = 2.0 * math.sqrt(float(rest @ rest) / power / max(effective_samples(rest), 1.0))
+    if abs(gain) <= spread:
+        return Check("current_sign", "skipped", gain, 0.0,
+                     f"the current explains too little of the motion to tell its sign (gain "
+                     f"{gain:.2f} ± {spread:.2f} from the current to what the motion asks)")
+    bad = gain < 0
+    return Check("current_sign", "warning" if bad else "ok", gain, 0.0,
+                 f"the motor moves against its current (gain {gain:.2f} ± {spread:.2f} from "
+                 f"the current to what the motion asks, 1 for a right log): the current's "
+                 f"sign or the encoder's direction is reversed; negate one of them in the log"
+                 if bad else "")
+
+
+def _clipping(current: np.ndarray, seen: np.ndarray, asked: np.ndarray) -> Check:
+    """The worse extreme's plateau, and whether the motion asks for more there."""
+    span = float(current.max() - current.min())
+    worst = (0.0, 0.0, "")
+    for level, side in ((float(current.max()), 1.0), (float(current.min()), -1.0)):
+        at = np.abs(current - level) <= 1e-9 * max(span, abs(level))
+        runs = at[1:] & at[:-1]
+        share = float(at.mean())
+        if share < PLATEAU_FRACTION or runs.sum() < 2 or level * side <= 0:
+            continue
+        excess = float(np.mean((asked[at] - seen[at]) * side)) / abs(level)
+        rows = np.flatnonzero(at)
+        if excess > CLIP_EXCESS and share > worst[0]:
+            worst = (share, excess, f"the current sits at {level:.6g} on {100 * share:.1f} % "
+                     f"of the samples (rows {rows[0] + 2} to {rows[-1] + 2}) while the motion "
+                     f"asks {100 * excess:.0f} % more there: a clipped current sensor; the "
+                     f"fits and estimates are biased: log with a wider range")
+    return Check("current_clipping", "warning" if worst[0] else "ok", worst[0],
+                 PLATEAU_FRACTION, worst[2])
