@@ -152,6 +152,8 @@ def run(args: argparse.Namespace) -> int:
         msg += (f"; NRMSE of tau_ext against the log's truth: {nr:.4f}" if nr is not None else
                 f"; RMS error of tau_ext (the truth is zero): {summary['rms_error']['tau_ext']:.3g} N m")
     say(msg)
+    for name, why in summary.get("skipped_checks", {}).items():
+        say(f"note: {name} not checked: {why}")
     if args.plot:
         say(f"wrote {args.plot}")
     return 0

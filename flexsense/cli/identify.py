@@ -128,6 +128,8 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots: Modul
           f"condition number {result.condition_number:.3g}")
     for note in result.notes:
         say(f"note: {note}")
+    for check in result.diagnostics.skipped:
+        say(f"note: {check.name} not checked: {check.message}")
     for step, what in log.preparation.items():  # the fit saw interpolated data
         say(f"note: {step}: {describe_preparation(step, what)}")
     for path in (args.out, args.plot):

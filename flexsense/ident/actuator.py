@@ -39,8 +39,8 @@ from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource, SpooledLog
 from ..io.delay import delayed
 from ..plant.parameters import Actuator, Directional, Plant
-from .actuator_model import identify_actuator_model
-from .diagnostics import Check, diagnose
+from .actuator_model import actuator_remedy, identify_actuator_model
+from .diagnostics import Check, diagnose, frf_check
 from .frf import agreement, spectral_lines
 from .input_delay import delay_check, regression_delay
 from .lsq import (
@@ -380,7 +380,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
             _check_directions(one, " + ".join(r.source for r in runs))
         # the Gram of [regressors, k_t i] is that of the homogeneous regressor [.., i]
         scale_cond = condition_number(data.gram)
-        sol = solve_bounded(data, lower)
+        sol = solve_bounded(data, lower, remedy=actuator_remedy)
         values = dict(zip(names, sol.x))
         errs = dict(zip(names, sol.stderr))
         values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
@@ -411,7 +411,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         kept = [i for i in range(len(ratio) + 1) if i != len(names)]
         scale_cond = condition_number(d1.gram[np.ix_(kept, kept)])
         data = d1 + _whole(two)
-        sol = solve_bounded(data, lower + [0.0])
+        sol = solve_bounded(data, lower + [0.0], remedy=actuator_remedy)
         u = sol.x[-1]
         if not u > 0:
             raise IdentificationError("the added-inertia run does not determine k_t (its "
@@ -468,6 +468,6 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                              n_parameters=len(names),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
-                             frf_error=_agreement(actuator, sample),
+                             frf=frf_check(_agreement(actuator, sample)),
                              excitation=(spectral_lines(sample.current), 3 if asymmetric else 2)),
     ), check, found)

@@ -38,7 +38,7 @@ from ..dsp import friction_sign, zero_phase_lowpass
 from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource
 from ..plant.parameters import Actuator, Plant
-from .diagnostics import diagnose
+from .diagnostics import diagnose, frf_check
 from .frf import agreement, spectral_lines
 from .levenberg import levenberg_marquardt, refuse_unidentifiable, residuals_of
 from .lsq import MIN_BLOCKS, covariance_note, sandwich
@@ -315,4 +315,4 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
                              n_parameters=len(names),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
-                             frf_error=frf, excitation=(spectral_lines(lead.current), 2)))
+                             frf=frf_check(frf), excitation=(spectral_lines(lead.current), 2)))

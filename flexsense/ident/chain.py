@@ -246,8 +246,6 @@ def identify_chain(plant: Plant, run: Log, *, method: str = "corrected",
     # the identified plant's response against the log's (catches a wrong inertia profile)
     error = agreement(result.plant, run.current, run.motor_position("the chain's fit"), run.dt,
                       held=run.current_timing == "held")
-    if error is None:
-        return result
     return dataclasses.replace(result, diagnostics=result.diagnostics.with_check(
         frf_check(error)))
 

@@ -161,7 +161,7 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
              measured: np.ndarray | None, model: np.ndarray | None,
              condition_number: float, n_parameters: int,
              start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = (),
-             frf_error: float | None = None,
+             frf: Check | None = None,
              excitation: tuple[int, int] | None = None) -> Diagnostics:
     """The checks of the module notes.
 
@@ -180,8 +180,8 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
         Where an iterative fit started (``start_distance``).
     bounded : tuple of str, optional
         Parameters held at >= 0 by the fit (``at_bound``).
-    frf_error : float, optional
-        :func:`flexsense.ident.frf.agreement` of the identified plant (``frf_agreement``).
+    frf : Check, optional
+        The ``frf_agreement`` check (:func:`frf_check`).
     excitation : (int, int), optional
         The input's :func:`flexsense.ident.frf.spectral_lines` and the fit's dynamic
         parameters (``excitation_lines``).
@@ -258,8 +258,8 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
             checks.append(Check("start_distance", "warning" if still else "ok", moved,
                                 START_DISTANCE, "every parameter is within 0.1 % of its start: "
                                 "the fit did not move; start elsewhere" if still else ""))
-    if frf_error is not None:
-        checks.append(frf_check(frf_error))
+    if frf is not None:
+        checks.append(frf)
     return Diagnostics(tuple(checks))
 
 
@@ -296,20 +296,29 @@ def effective_samples(residual: np.ndarray) -> float:
     return float(min(n, 4.0 * total**2 / float(spectrum @ spectrum)))
 
 
-def frf_check(error: float) -> Check:
+def frf_check(error: float | None) -> Check:
     """The ``frf_agreement`` check of an agreement error (module notes).
 
     Parameters
     ----------
-    error : float
-        :func:`flexsense.ident.frf.agreement` of the identified plant.
+    error : float or None
+        :func:`flexsense.ident.frf.agreement` of the identified plant; None (it found
+        nothing to compare): the check is skipped, saying why.
 
     Returns
     -------
     Check
     """
+    if error is None:
+        return Check("frf_agreement", "skipped", math.nan, FRF_WARNING, SKIPPED_FRF)
     bad = error > FRF_WARNING
     return Check("frf_agreement", "warning" if bad else "ok", error, FRF_WARNING,
                  f"the identified plant's frequency response is {100 * error:.0f} % off the "
                  f"log's (median over the excited, coherent bins): check its structure "
                  f"(flexsense frf)" if bad else "")
+
+
+#: Why a frequency-response agreement could not be computed.
+SKIPPED_FRF = ("fewer than 3 excited bins of the log's frequency response have a coherence "
+               "above 0.9 (or the log is shorter than two averaging segments): too little to "
+               "compare")

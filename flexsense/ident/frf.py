@@ -372,7 +372,8 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     Returns
     -------
     float or None
-        None when the log is too short for two segments or no bin qualifies.
+        None when the log is too short for two segments or fewer than
+        :data:`MIN_AGREEMENT_BINS` bins qualify (a median of one bin is that bin's leakage).
     """
     motor = position if output == "position" and motor_position is None else motor_position
     seen = current if motor is None else current - _friction_current(plant, motor, dt)
@@ -381,7 +382,7 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     except DataError:
         return None
     good = frf.excited & (frf.coherence > PEAK_COHERENCE)
-    if not good.any():
+    if good.sum() < MIN_AGREEMENT_BINS:
         return None
     model = model_response(plant, frf.frequency[good], dt=dt if held else None,
                            output=output)
@@ -391,6 +392,8 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     return weighted_median(error, 1.0 / frf.frequency[good])
 
 
+#: The fewest excited, coherent bins an agreement is taken over.
+MIN_AGREEMENT_BINS = 3
 #: The low-pass of the motor's position before its speed is taken for the friction
 #: removed by :func:`agreement`, as a fraction of the sampling rate (fs/10, in rad/s).
 FRICTION_SPEED_CUTOFF = 0.1

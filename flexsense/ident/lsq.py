@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time as _time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -367,7 +367,8 @@ def _problem(p: int, bounded: tuple[bool, ...]) -> tuple[Any, Any, Any, Any, Any
     return prob, z, r, y, lb
 
 
-def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquaresSolution:
+def solve_bounded(data: Compressed, lower: Sequence[float | None], *,
+                  remedy: Callable[[str], str] | None = None) -> LeastSquaresSolution:
     """``min ‖A x − b‖²`` subject to ``x_i >= lower_i`` (None: free), with Clarabel.
 
     Parameters
@@ -376,6 +377,9 @@ def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquar
         The problem's sufficient statistics.
     lower : sequence of float or None, length p
         Lower bound of each unknown (None: unbounded).
+    remedy : callable, optional
+        From an unknown's name to what the command can do about it (an option it has),
+        for the message of a refusal.
 
     Returns
     -------
@@ -402,10 +406,12 @@ def solve_bounded(data: Compressed, lower: Sequence[float | None]) -> LeastSquar
     if not cond < MAX_CONDITION:
         weak = vec[:, 0]
         order = np.argsort(-np.abs(weak))
-        combo = " and ".join(data.names[i] for i in order[:2])
+        pair = [data.names[i] for i in order[:2]]
+        fixes = list(dict.fromkeys(remedy(n) for n in pair)) if remedy is not None else []
         raise IdentificationError(
             f"the regressors are rank-deficient (condition number {cond:.3g}): the log does "
-            f"not tell {combo} apart; change the excitation so that they vary independently")
+            f"not tell {' and '.join(pair)} apart; {''.join(f + ', ' for f in fixes)}"
+            f"{'or ' if fixes else ''}change the excitation so that they vary independently")
     bs = g[:p, p] * d
     rfac = np.linalg.cholesky(gs).T
     y = np.linalg.solve(rfac.T, bs)

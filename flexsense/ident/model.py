@@ -79,7 +79,7 @@ from .chain import (
     rigid_fit,
     rigid_mode_report,
 )
-from .diagnostics import diagnose
+from .diagnostics import diagnose, frf_check
 from .fit_data import FitColumns, fit_data
 from .frf import agreement, frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
@@ -367,6 +367,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     if len(names) > 1:
         details.update({f"fit_{nm}": float(v) for nm, v in zip(names, fit.fits)})
     series = fit.series
+    motor = head.motor_position("the output-error fit") if head.has_motor_encoder else None
     return IdentificationResult(
         kind="chain", method="model", parameters=estimates, stderr=errors,
         is_uniform=uniform, rms_residual=fit.rms, fit_percent=float(fit.fits[0]),
@@ -381,12 +382,10 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                              condition_number=fit.condition, n_parameters=fit.z.size,
                              start={f.name: start_values(f, full, anchor) for f in families
                                     if f.base is not None},
-                             frf_error=agreement(
+                             frf=frf_check(agreement(
                                  dataclasses.replace(plant, chain=fitted), head.current,
                                  head.sensors[encoder] if anchor
                                  else head.motor_position("the output-error fit"), head.dt,
-                                 held=head.current_timing == "held",
-                                 output=encoder, motor_position=head.motor_position(
-                                     "the output-error fit") if head.has_motor_encoder
-                                 else None),
+                                 held=head.current_timing == "held", output=encoder,
+                                 motor_position=motor)),
                              excitation=(spectral_lines(head.current), nq)))

@@ -60,8 +60,11 @@ from .steps import check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
 
-#: Above this lag-1 autocorrelation of the tuned filter's innovations, a warning.
-MAX_INNOVATION_CORRELATION = 0.5
+#: Outside these bounds of the lag-1 autocorrelation of the tuned filter's innovations, a
+#: warning: above, the model misses something slow; below, the innovations alternate in sign
+#: (the filter follows the encoder's noise). A quantised encoder alone pulls it to about
+#: −0.5, so the lower bound lies further out.
+MIN_INNOVATION_CORRELATION, MAX_INNOVATION_CORRELATION = -0.8, 0.5
 DEFAULT_TORQUE_MODEL = {"kalman": TorqueSpec("double-integrated-random-walk"),
                         "smoother": TorqueSpec("integrated-random-walk")}
 
@@ -261,13 +264,19 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             if "tuning" in found:
                 summary["tuning"] = found["tuning"]
                 adopted = found["tuning"]["source"] == "likelihood"
-                if adopted and found["tuning"]["innovation_whiteness"] > \
-                        MAX_INNOVATION_CORRELATION:
+                rho = found["tuning"]["innovation_whiteness"]
+                if adopted and rho > MAX_INNOVATION_CORRELATION:
                     warnings.append(
                         f"tuning: the filter's innovations are not white (lag-1 "
-                        f"autocorrelation {found['tuning']['innovation_whiteness']:.2f}): the "
-                        f"model or its noise levels miss something the log shows (friction, "
-                        f"a delay, the current's noise), and the chosen intensity carries it")
+                        f"autocorrelation {rho:.2f}): the model or its noise levels miss "
+                        f"something the log shows (friction, a delay, the current's noise), "
+                        f"and the chosen intensity carries it")
+                elif adopted and rho < MIN_INNOVATION_CORRELATION:
+                    warnings.append(
+                        f"tuning: the filter's innovations alternate in sign (lag-1 "
+                        f"autocorrelation {rho:.2f}): the chosen intensity makes the filter "
+                        f"follow the encoder's noise; give a lower --torque-intensity or the "
+                        f"encoder's quantum (--encoder-resolution)")
                 if adopted and found["tuning"]["at_search_edge"]:
                     warnings.append("tuning: the torque intensity's likelihood is largest at "
                                     "the edge of its search: the log does not bound it; give "

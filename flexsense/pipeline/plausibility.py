@@ -14,7 +14,7 @@ import numpy as np
 from ..dsp import RowStore, chunk_ranges
 from ..errors import NumericalError
 from ..ident import IdentificationResult
-from ..ident.diagnostics import FRF_WARNING, Check
+from ..ident.diagnostics import FRF_WARNING, SKIPPED_FRF, Check
 from ..ident.frf import agreement
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
@@ -105,7 +105,8 @@ def plausibility(result: IdentificationResult, plant: Plant, logs: Sequence[LogS
 
 def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object]
                   ) -> list[str]:
-    """Does the plant describe the log? Its frequency response against the log's measured
+    """Does the plant describe the log, and do its sensors? The sensor checks
+    (:mod:`.sensor_faults`), and the plant's frequency response against the log's measured
     one (:func:`flexsense.ident.frf.agreement`, first rows, motor encoder) into the
     summary's ``plant_agreement``, a warning above the identifications' own limit
     (measured: 2.0 % on a Table I log with its plant, 2.9 % on EMPS; J 10× off 20 %,
@@ -118,7 +119,8 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     log : Log or SpooledLog
     timing : {"held", "sampled"}
     summary : dict
-        Receives ``plant_agreement``.
+        Receives ``plant_agreement`` and, for the checks that could not be computed,
+        ``skipped_checks`` (name: why).
 
     Returns
     -------
@@ -126,13 +128,21 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
         The ``warning:`` lines.
     """
     out = [f"sampling_rate: {rate_problem(log.fs)}"] if rate_problem(log.fs) else []
-    out += [f"{c.name}: {c.message}" for c in sensor_checks(plant, log) if c.status == "warning"]
-    if not log.has_motor_encoder:
-        return out
-    part = log[0:min(log.n_samples, QUANTUM_ROWS)]
-    error = agreement(plant, part.current, part.motor_position("the plant's check"), log.dt,
-                      held=timing == "held")
+    sensors = sensor_checks(plant, log)
+    out += [f"{c.name}: {c.message}" for c in sensors if c.status == "warning"]
+    skipped = {c.name: c.message for c in sensors if c.status == "skipped"}
+    error = None
+    if log.has_motor_encoder:
+        part = log[0:min(log.n_samples, QUANTUM_ROWS)]
+        error = agreement(plant, part.current, part.motor_position("the plant's check"),
+                          log.dt, held=timing == "held")
+        if error is None:
+            skipped["plant_agreement"] = SKIPPED_FRF
+    else:
+        skipped["plant_agreement"] = "the log has no motor encoder"
     summary["plant_agreement"] = error
+    if skipped:
+        summary["skipped_checks"] = skipped
     if error is not None and error > FRF_WARNING:
         out.append(f"plant_agreement: the plant's frequency response is {100 * error:.0f} % off "
                    f"the log's (median over the excited, coherent bins): the estimate assumes "

@@ -32,16 +32,15 @@ import numpy as np
 
 from ..dsp.differentiators import central_derivatives, zero_phase_lowpass
 from ..ident.diagnostics import Check, effective_samples
+from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..plant import Plant, modes
 
-__all__ = ["sensor_checks", "PLATEAU_FRACTION", "CLIP_EXCESS", "HEAD_ROWS"]
+__all__ = ["sensor_checks", "PLATEAU_FRACTION", "CLIP_EXCESS"]
 
 #: The share of samples at an extreme that makes a plateau, and how much more than the
 #: plateau's level the motion must ask there (a fraction of the level) to call it clipped.
 PLATEAU_FRACTION, CLIP_EXCESS = 0.005, 0.1
-#: The rows looked at (the log's head).
-HEAD_ROWS = 1 << 20
 _MIN_ROWS = 64
 
 
@@ -85,7 +84,7 @@ def sensor_checks(plant: Plant, log: LogSource) -> tuple[Check, ...]:
         why = "the log has no motor encoder"
         return (Check("current_sign", "skipped", math.nan, 0.0, why),
                 Check("current_clipping", "skipped", math.nan, PLATEAU_FRACTION, why))
-    head = log[0:min(log.n_samples, HEAD_ROWS)]
+    head = log[0:min(log.n_samples, QUANTUM_ROWS)]  # the head, as the other checks
     if head.n_samples < _MIN_ROWS:
         why = f"the log has {head.n_samples} rows, fewer than {_MIN_ROWS}"
         return (Check("current_sign", "skipped", math.nan, 0.0, why),

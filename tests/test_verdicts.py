@@ -1,0 +1,152 @@
+"""Checks that measure what they say, on logs whose truth is known: the residual's
+information from its spectrum, the sensor faults (a clipped or reversed current), the
+frequency-response agreement that does not count the plant's own friction against it,
+refusals whose advice the command accepts, and a seeded subset of the verdict corpus
+(benchmarks/bench_verdicts.py, whose rig differs from flexsense's model as a bench does)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from flexsense import (
+    Log,
+    PositionLoop,
+    log_from_simulation,
+    multisine,
+    preset,
+    simulate,
+    write_log,
+)
+from flexsense.ident.diagnostics import effective_samples
+from flexsense.ident.frf import agreement
+from flexsense.pipeline.sensor_faults import sensor_checks
+
+REPO = Path(__file__).resolve().parents[1]
+ACTUATOR = preset("table1-actuator")
+TWO_MASS = preset("two-mass")
+
+
+def test_effective_samples_against_closed_forms():
+    """White: N; white low-passed to a fraction β of the band: β N; one sine: under 10
+    (its window's main lobe) however long the log."""
+    rng = np.random.default_rng(4)
+    white = rng.standard_normal(20000)
+    assert effective_samples(white) == pytest.approx(20000, rel=0.05)  # measured 0.980 N
+    for beta, rel in ((0.1, 0.05), (0.01, 0.25)):  # measured 0.0996, 0.0118 (200 samples:
+        b, a = scipy.signal.butter(4, beta)       # the periodogram's own scatter)
+        low = scipy.signal.filtfilt(b, a, white)
+        assert effective_samples(low) / 20000 == pytest.approx(beta, rel=rel)
+    for n in (4096, 40960):
+        assert 8.0 < effective_samples(np.sin(0.3 * np.arange(n))) < 9.0  # measured 8.4-8.6
+
+
+def _actuator_log(seed: int, amplitude: float = 0.3, loop: PositionLoop | None = None) -> Log:
+    u = multisine(10.0, 1000.0, amplitude, (1.0, 60.0))
+    return log_from_simulation(simulate(ACTUATOR, u, 1000.0, loop=loop, seed=seed))
+
+
+def _checks(plant, log):
+    return {c.name: c for c in sensor_checks(plant, log)}
+
+
+def test_a_clipped_current_sensor_is_named_and_a_saturated_drive_is_not():
+    """Clipped at half its peak (the motion asks for more than the log holds there):
+    ``current_clipping`` names the share and rows. A drive that saturates gives the motor
+    what it logs: nothing said, though the current sits at its limit as long."""
+    log = _actuator_log(1)
+    peak = float(np.abs(log.current).max())
+    clipped = dataclasses.replace(log, current=np.clip(log.current, -0.5 * peak, 0.5 * peak))
+    got = _checks(ACTUATOR, clipped)["current_clipping"]
+    assert got.status == "warning" and got.value > 0.1
+    assert "a clipped current sensor" in got.message and "rows " in got.message
+    assert _checks(ACTUATOR, log)["current_clipping"].status == "ok"
+    # a position loop that saturates at 0.05 A on a reference it cannot follow
+    sat = _actuator_log(2, amplitude=0.05, loop=PositionLoop(kp=5.0, kd=0.05, i_max=0.05))
+    at_limit = float(np.mean(np.abs(np.abs(sat.current) - 0.05) < 2e-3))
+    assert at_limit > 0.05  # the drive did saturate
+    assert _checks(ACTUATOR, sat)["current_clipping"].status == "ok"
+
+
+def test_a_reversed_current_is_named_and_a_log_without_motor_encoder_is_skipped():
+    log = _actuator_log(3)
+    right = _checks(ACTUATOR, log)["current_sign"]
+    assert right.status == "ok" and right.value == pytest.approx(1.0, abs=0.05)
+    flipped = _checks(ACTUATOR, dataclasses.replace(log, current=-log.current))["current_sign"]
+    assert flipped.status == "warning" and flipped.value == pytest.approx(-1.0, abs=0.05)
+    chain = log_from_simulation(simulate(TWO_MASS, multisine(4.0, 1000.0, 0.3, (1.0, 30.0)),
+                                         1000.0, seed=1), sensors=("position_1",))
+    blind = dataclasses.replace(chain, position=None)
+    assert {c.status for c in sensor_checks(TWO_MASS, blind)} == {"skipped"}
+
+
+def test_the_plants_own_friction_is_not_counted_against_it():
+    """A two-mass log with Coulomb friction: its response taken from the current less the
+    plant's friction matches the plant; taken from the current itself (the friction counted
+    as the plant's error, as before) it did not."""
+    u = multisine(8.0, 1000.0, 0.3, (5.0, 400.0))
+    log = log_from_simulation(simulate(TWO_MASS, u, 1000.0, seed=5))
+    with_friction = agreement(TWO_MASS, log.current, log.position, log.dt)
+    frictionless = dataclasses.replace(TWO_MASS, actuator=dataclasses.replace(
+        TWO_MASS.actuator, coulomb_friction=0.0))
+    counted = agreement(frictionless, log.current, log.position, log.dt)
+    assert with_friction is not None and counted is not None
+    assert with_friction < 0.06 and counted > 0.10, (with_friction, counted)
+
+
+def _suggested(message: str) -> list[str]:
+    """The options a refusal suggests, as words of a command line."""
+    found = re.findall(r"\((--[a-z-]+(?: [^)\s]+)?)\)", message)
+    assert found, message
+    return found[0].split()
+
+
+@pytest.fixture(scope="module")
+def one_way(tmp_path_factory):
+    """A motor that never reverses (offset and Coulomb friction cannot be told apart)."""
+    u = 0.2 + 0.05 * multisine(5.0, 1000.0, 1.0, (1.0, 30.0))
+    path = tmp_path_factory.mktemp("advice") / "one-way.csv"
+    write_log(path, log_from_simulation(simulate(ACTUATOR, u, 1000.0, seed=2)))
+    return path
+
+
+@pytest.mark.parametrize("method", ["lsq", "model"])
+def test_a_refusals_advice_is_an_option_the_command_accepts(cli, one_way, method):
+    argv = ["identify", "actuator", "--plant", "table1-actuator", one_way, "--method", method]
+    refused = cli(*argv)
+    assert refused.code == 4 and "--free" not in refused.err, refused.err
+    accepted = cli(*argv, *_suggested(refused.err))
+    assert accepted.code == 0, accepted.err
+
+
+def _corpus(*cases: str) -> dict:
+    out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_verdicts.py"),
+                          "--cases", ",".join(cases), "--json"], capture_output=True,
+                         text=True, timeout=600, check=True)
+    return {r["case"]: r for r in json.loads(out.stdout)["rows"]}
+
+
+def test_a_seeded_subset_of_the_verdict_corpus():
+    """Good cases that used to draw a false alarm (a rigid-mode fit refused by the lag-1
+    count, frf_agreement at 15 % on a right chain fit) now silent and right; bad cases named
+    by the check meant for them."""
+    rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1",
+                   "actuator-open-clipped-0", "actuator-open-single-sine-0",
+                   "actuator-open-degrees-0", "chain-broadband-inertias-3x-1")
+    for name in ("chain-rigid-0", "chain-broadband-0", "actuator-open-1"):
+        assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
+    assert abs(rows["chain-rigid-0"]["error"]) < 0.06  # measured +4.8 % (stiffness alone)
+    assert abs(rows["chain-broadband-0"]["error"]) < 0.02  # measured -1.0 %
+    assert rows["actuator-open-clipped-0"]["said"] == ["current_clipping"]
+    assert rows["actuator-open-single-sine-0"]["exit"] == 4
+    assert rows["actuator-open-single-sine-0"]["said"] == ["excitation_lines"]
+    assert rows["actuator-open-degrees-0"]["said"] == ["nominal_distance"]
+    assert {"fit_variation", "frf_agreement"} <= set(rows["chain-broadband-inertias-3x-1"]["said"])
