@@ -10,7 +10,6 @@ import os
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -259,17 +258,30 @@ def test_an_interrupted_write_leaves_nothing_or_is_cleaned_next_time(cli, rig, h
     assert not parts[0].exists() and dest.exists()
 
 
+_BLOCKED_COMMAND = """
+import sys, time
+import flexsense.cli.simulate as simulate
+def run(args):
+    print("running", flush=True)
+    time.sleep(60)
+    return 0
+simulate.run = run  # configure() hands the module's run to argparse
+from flexsense.cli.main import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def test_sighup_ends_a_command_like_sigterm(rig):
-    """A command stopped by SIGHUP (its terminal closed) exits 129 with one line and
-    leaves no file."""
-    proc = subprocess.Popen([sys.executable, "-m", "flexsense", "simulate", "--plant", "table1",
-                             "--signal", "multisine", "--duration", "600", "--fs", "2000",
-                             "--out", str(rig / "long.csv")], stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
+    """A command stopped by SIGHUP (its terminal closed) exits 129 with one line."""
+    proc = subprocess.Popen([sys.executable, "-c", _BLOCKED_COMMAND, "simulate", "--plant",
+                             "table1", "--signal", "multisine", "--duration", "1", "--fs",
+                             "1000", "--out", str(rig / "x.csv")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "running"
     proc.send_signal(1)
     _, err = proc.communicate(timeout=20)
-    assert proc.returncode == 129 and "terminated by SIGHUP" in err, err
-    assert not list(rig.glob("long.csv*")) and not list(rig.glob(".long.csv*"))
+    assert proc.returncode == 129, err
+    assert err.strip().splitlines() == ["flexsense simulate: terminated by SIGHUP"]
 
 
 def test_the_library_writer_refuses_a_device_too(tmp_path):

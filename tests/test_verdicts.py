@@ -136,8 +136,8 @@ def _corpus(*cases: str) -> dict:
 
 def test_a_seeded_subset_of_the_verdict_corpus():
     """Good cases that used to draw a false alarm (a rigid-mode fit refused by the lag-1
-    count, frf_agreement at 15 % on a right chain fit) now silent and right; bad cases named
-    by the check meant for them."""
+    count, frf_agreement at 15 % on a right chain fit) now silent and right, an interval
+    that now holds the truth; bad cases named by the check meant for them."""
     rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
                    "actuator-open-degrees-0", "chain-broadband-inertias-3x-1")
@@ -145,8 +145,45 @@ def test_a_seeded_subset_of_the_verdict_corpus():
         assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
     assert abs(rows["chain-rigid-0"]["error"]) < 0.06  # measured +4.8 % (stiffness alone)
     assert abs(rows["chain-broadband-0"]["error"]) < 0.02  # measured -1.0 %
+    # a 4096-count encoder biases the regression's J by +0.30 %: the band's allowance
+    # widens its interval to ± 0.37 % (the sandwich alone: ± 0.07 %, which missed it)
+    assert 0.002 < rows["actuator-open-1"]["error"] < 0.004
+    assert rows["actuator-open-1"]["covered"]["inertia"]
     assert rows["actuator-open-clipped-0"]["said"] == ["current_clipping"]
     assert rows["actuator-open-single-sine-0"]["exit"] == 4
     assert rows["actuator-open-single-sine-0"]["said"] == ["excitation_lines"]
     assert rows["actuator-open-degrees-0"]["said"] == ["nominal_distance"]
     assert {"fit_variation", "frf_agreement"} <= set(rows["chain-broadband-inertias-3x-1"]["said"])
+
+
+def test_the_probe_reports_another_minimum_that_fits_alike_and_only_then():
+    """A cost with two minima in the stiffness's log-scale, at 0 and 1.5 (k × e^1.5), as
+    the start's grid would show them: the probe from the one at 0 reaches the other, which
+    fits alike, and reports it; a grid with one minimum is not probed."""
+    import scipy.optimize
+
+    from flexsense.ident.anchored import Family
+    from flexsense.ident.output_error import probe_starts
+
+    families = [Family("stiffness", np.array([1.2]), np.ones((1, 1)))]
+
+    def minimise(cost):
+        def fit(z0):
+            got = scipy.optimize.minimize(cost, z0, method="Nelder-Mead",
+                                          options={"xatol": 1e-9, "fatol": 1e-14})
+            return got.x, "converged", int(got.nit)
+        return fit
+
+    def two(z):
+        return float((z[0] * (z[0] - 1.5)) ** 2 + 1.0 + 1e-4 * z[0])  # 0.015 % apart
+
+    def one(z):
+        return float(z[0] ** 2 + 1.0)
+
+    found = probe_starts(two, minimise(two), np.array([0.0]), np.array([0.01]), families,
+                         (1.0, float(np.exp(1.5))))
+    assert len(found) == 1
+    (z, ratio), = found
+    assert z[0] == pytest.approx(1.5, abs=1e-3) and ratio == pytest.approx(1.00015, abs=2e-5)
+    assert probe_starts(one, minimise(one), np.array([0.0]), np.array([0.01]), families,
+                        (1.0,)) == ()

@@ -45,6 +45,7 @@ from .frf import agreement, spectral_lines
 from .input_delay import delay_check, regression_delay
 from .lsq import (
     Compressed,
+    LeastSquaresSolution,
     block_length,
     compress,
     condition_number,
@@ -74,6 +75,10 @@ METHODS = ("auto", "lsq", "model")
 #: the band from the quantum).
 OUTPUT_ERROR_BAND = 0.5
 OUTPUT_ERROR_ROWS = 1 << 18
+#: The regression's standard errors include how much each estimate moves when the band is
+#: lowered to this fraction (a bias the sandwich of the residuals cannot see: friction at
+#: the reversals and the encoder's quantum enter as far as the band lets them).
+ALLOWANCE_BAND = 1.0 / math.sqrt(2.0)
 
 
 def _columns_names(coulomb: bool, offset: bool, asymmetric: bool) -> list[str]:
@@ -155,6 +160,25 @@ def _same_rig(run: LogSource | Sequence[LogSource]) -> list[LogSource]:
             raise ConfigError(f"{other.source}: its input is the motor {other.input}, "
                               f"{first.source}'s the motor {first.input}: fit them apart")
     return runs
+
+
+def _allowance(regress: Callable[[float], _Pass], bw: float, lower: list[float | None],
+               sol: LeastSquaresSolution, notes: list[str]) -> np.ndarray:
+    """How far each estimate moves with the band lowered to :data:`ALLOWANCE_BAND` of
+    itself (zeros, said in a note, where the lowered band's regression is refused)."""
+    try:
+        lowered = solve_bounded(_whole(regress(bw * ALLOWANCE_BAND)), lower,
+                                remedy=actuator_remedy)
+    except IdentificationError as exc:
+        notes.append(f"standard errors without the band's allowance: the regression at "
+                     f"{bw * ALLOWANCE_BAND:.4g} rad/s was refused ({exc})")
+        return np.zeros_like(sol.x)
+    notes.append(f"standard errors with the band's allowance: the sandwich's and the change "
+                 f"of each estimate with the band lowered to {ALLOWANCE_BAND:.3g}x "
+                 f"({bw * ALLOWANCE_BAND:.4g} rad/s), added in quadrature (the friction at "
+                 f"reversals and the encoder's quantum bias the regression by what the band "
+                 f"lets through)")
+    return np.abs(sol.x - lowered.x)
 
 
 def _gather(runs: Sequence[LogSource], bw: float,
@@ -373,8 +397,12 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                      "to it directly, k_t is not used (reported as the plant's)")
     if second is None:
         kt = 1.0 if lead.input == "torque" else nominal.torque_constant
-        one = _gather(runs, bw, columns, chunk, lambda sig, cols: compress(
-            np.column_stack(cols), kt * sig.current, names, block=block))
+
+        def regress(band: float) -> _Pass:
+            return _gather(runs, band, columns, chunk, lambda sig, cols: compress(
+                np.column_stack(cols), kt * sig.current, names, block=block))
+
+        one = regress(bw)
         data = _whole(one)
         if asymmetric:
             _check_directions(one, " + ".join(r.source for r in runs))
@@ -382,8 +410,6 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         scale_cond = condition_number(data.gram)
         sol = solve_bounded(data, lower, remedy=actuator_remedy)
         values = dict(zip(names, sol.x))
-        errs = dict(zip(names, sol.stderr))
-        values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
         method = "anchored"
         if lead.input != "torque":
             notes.append(
@@ -391,6 +417,8 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                 f"k_t, J_m, B_m, F_c and the offset share one unknown scale (condition number "
                 f"of the homogeneous regressor: {scale_cond:.3g}); give a second run with a "
                 f"known added inertia to identify k_t")
+        errs = dict(zip(names, np.hypot(sol.stderr, _allowance(regress, bw, lower, sol, notes))))
+        values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
     else:
         if not second.added_inertia > 0:
             raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")

@@ -71,7 +71,7 @@ from ..errors import ConfigError, DataError, IdentificationError
 from ..io import Log, LogSource
 from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
-from .anchored import midpoints, substeps_for
+from .anchored import Family, midpoints, substeps_for
 from .chain import (
     MAX_RESONANT_ENERGY,
     reflected_torque,
@@ -79,7 +79,7 @@ from .chain import (
     rigid_fit,
     rigid_mode_report,
 )
-from .diagnostics import diagnose, frf_check
+from .diagnostics import Check, diagnose, frf_check
 from .fit_data import FitColumns, fit_data
 from .frf import agreement, frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
@@ -87,7 +87,7 @@ from .levenberg import (
     MAX_ITERATIONS,
 )
 from .modal_runner import CHUNK, ChainRunner
-from .output_error import fit_output_error
+from .output_error import PROBE_ALIKE, OutputErrorFit, fit_output_error
 from .regressors import default_bandwidth, motor_signal_chunks, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 from .unknowns import (
@@ -388,4 +388,28 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                                  else head.motor_position("the output-error fit"), head.dt,
                                  held=head.current_timing == "held", output=encoder,
                                  motor_position=motor)),
-                             excitation=(spectral_lines(head.current), nq)))
+                             excitation=(spectral_lines(head.current), nq)
+                             ).with_check(_start_dependence(fit, families, full, anchor,
+                                                            estimates)))
+
+
+def _start_dependence(fit: OutputErrorFit, families: list[Family], full: Chain, anchor: int,
+                      estimates: dict[str, tuple[float, ...]]) -> Check:
+    """The ``start_dependence`` check: other minima the probe found
+    (:func:`.output_error.probe_starts`), with their values beside the fit's."""
+    if not fit.others:
+        return Check("start_dependence", "ok", 0.0, PROBE_ALIKE)
+    shown = []
+    for z, ratio in fit.others:
+        other, _ = estimates_of(families, z, fit.stderr, full, anchor)
+        values = ", ".join(f"{name} {_values(other[name])}" for name in other)
+        shown.append(f"{values} (its residual {100 * (ratio - 1):+.2g} %)")
+    here = ", ".join(f"{name} {_values(v)}" for name, v in estimates.items())
+    return Check("start_dependence", "warning", float(len(fit.others)), PROBE_ALIKE,
+                 f"from other starts the fit also ends at {'; '.join(shown)}, beside "
+                 f"{here}: the log has more than one minimum that fits alike; excite more "
+                 f"(broadband, through the resonances) or add a sensor on the chain")
+
+
+def _values(v: tuple[float, ...]) -> str:
+    return f"{v[0]:.4g}" if len(set(v)) == 1 else "[" + ", ".join(f"{x:.4g}" for x in v) + "]"

@@ -4,15 +4,19 @@
 store, read a chunk at a time by every pass: the initial-state directions the log shows,
 the refusal of what it does not determine (at the start and at the optimum), the grid of
 uniform stiffness scales that replaces a poor start, the reflected torque alone then every
-output weighted by its own residual RMS until the weights settle, and the sandwich
-covariance of block scores. The module notes of :mod:`.model` say why each step is there.
+output weighted by its own residual RMS until the weights settle, the sandwich
+covariance of block scores, and a probe for other minima (:func:`probe_starts`: the fit
+again from the optimum with the stiffness moved to each other local minimum of the
+start's stiffness grid; an end that fits alike or better and lies apart is reported,
+never picked silently). The module notes of
+:mod:`.model` say why each step is there.
 """
 
 from __future__ import annotations
 
 import math
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,8 +38,9 @@ from .modal_runner import ChainRunner
 from .results import SERIES_POINTS
 from .unknowns import scaled
 
-__all__ = ["OutputErrorFit", "fit_output_error", "MAX_RELATIVE_ERROR", "GRID_POINTS",
-           "GRID_GAIN", "RK4_STABLE", "INITIAL_STATE_CONDITION"]
+__all__ = ["OutputErrorFit", "fit_output_error", "probe_starts", "MAX_RELATIVE_ERROR",
+           "GRID_POINTS", "GRID_GAIN", "RK4_STABLE", "INITIAL_STATE_CONDITION", "PROBE_ALIKE",
+           "PROBE_APART", "PROBE_APART_SCALE"]
 
 #: Passes of output re-weighting at most (several outputs only).
 _MAX_PASSES = 4
@@ -53,20 +58,24 @@ RK4_STABLE = 2.5
 
 
 def _grid_start(cost: Callable[[np.ndarray], float], families: list[Family], chain: Chain,
-                dt: float, substeps: int) -> tuple[float, float]:
+                dt: float, substeps: int) -> tuple[float, float, tuple[float, ...]]:
     """The best uniform stiffness scale of a log-spaced grid (1 when none beats the start
-    by :data:`GRID_GAIN`), and its residual's ratio to the start's; ``cost(q)`` is the
-    weighted residual sum of squares at log-scales q. Scales at which the integrator would
-    go unstable are skipped."""
+    by :data:`GRID_GAIN`), its residual's ratio to the start's, and the scales of the
+    grid's local minima (the starts of :func:`probe_starts`); ``cost(q)`` is the weighted
+    residual sum of squares at log-scales q. Scales at which the integrator would go
+    unstable are skipped."""
     omega_h = fastest_mode(chain) * dt / substeps  # ω_max h at scale 1 (ω grows as √scale)
     top = min(10.0, (RK4_STABLE / max(omega_h, 1e-12)) ** 2)
     base = cost(scaled(families, 1.0))
     grid = [g for g in np.geomspace(0.1, 10.0, GRID_POINTS) if g <= top]
     costs = [cost(scaled(families, g)) for g in grid]
     best = int(np.argmin(costs))
+    padded = [math.inf, *costs, math.inf]
+    minima = tuple(float(grid[i]) for i in range(len(grid))
+                   if padded[i + 1] < padded[i] and padded[i + 1] < padded[i + 2])
     if costs[best] * GRID_GAIN < base:
-        return float(grid[best]), base / costs[best]
-    return 1.0, 1.0
+        return float(grid[best]), base / costs[best], minima
+    return 1.0, 1.0, minima
 
 
 #: The initial state's directions kept: those whose singular value in the start's scaled
@@ -115,6 +124,9 @@ class OutputErrorFit(Record):
     fits : ndarray
         Each output's fit [%].
     series : tuple of ndarray
+    others : tuple of (ndarray, float)
+        Other minima the probe found (:func:`probe_starts`): their log-parameters and
+        their residual's ratio to this one's.
     """
 
     z: np.ndarray
@@ -128,6 +140,7 @@ class OutputErrorFit(Record):
     rms: float
     fits: np.ndarray
     series: tuple[np.ndarray, np.ndarray, np.ndarray]
+    others: tuple[tuple[np.ndarray, float], ...] = ()
 
 
 def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family], start: Chain,
@@ -252,9 +265,11 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
                      f"its first samples")
     dof = max(n_out * kept - z.size, 1)
     refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start", remedy)
+    minima: tuple[float, ...] = ()
     if grid:  # the safety net against a poor start: a global grid
-        scale, gain = _grid_start(lambda q: squares(np.concatenate([q, z[nq:]]), weights),
-                                  families, start, dt, substeps)
+        scale, gain, minima = _grid_start(
+            lambda q: squares(np.concatenate([q, z[nq:]]), weights), families, start, dt,
+            substeps)
         if scale != 1.0:
             z[:nq] = scaled(families, scale)
             notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
@@ -274,7 +289,6 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         weights = new
         if settled:
             break
-    elapsed = _time.perf_counter() - t0
     if status != "converged":
         raise IdentificationError(
             f"the output-error fit did not converge ({status} after {total_iters} "
@@ -299,10 +313,74 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
             f"the log does not determine {labels[worst]} (its standard error is "
             f"{100 * sq[worst]:.0f} % of its value): {remedy(labels[worst])}, excite more or "
             f"add a sensor near it")
+    others = probe_starts(lambda zz: float(weights**2 @ evaluate(zz).squares),
+                          lambda zz: levenberg_marquardt(evaluate, zz, weights, nq, dof, None, 0),
+                          z, sq, families, minima)
     return OutputErrorFit(z=z, stderr=sq, status=status, iterations=total_iters, passes=passes,
-                elapsed=elapsed, kept=kept, condition=cond,
+                elapsed=_time.perf_counter() - t0, kept=kept, condition=cond,
                 rms=math.sqrt(residual[0] / kept),
-                fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series)
+                fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series,
+                others=others)
+
+
+#: Another minimum is reported when its residual is within this fraction of the optimum's
+#: (or smaller) and it lies apart: beyond 2 standard errors and :data:`PROBE_APART` (a
+#: log-scale) in some parameter. A grid minimum within :data:`PROBE_APART_SCALE` of the
+#: optimum's uniform stiffness scale is its own basin and not probed.
+PROBE_ALIKE, PROBE_APART, PROBE_APART_SCALE = 0.01, 0.01, 1.5
+
+
+def probe_starts(cost: Callable[[np.ndarray], float],
+                 fit: Callable[[np.ndarray], tuple[np.ndarray, str, int]],
+                 z: np.ndarray, stderr: np.ndarray, families: list[Family],
+                 minima: Sequence[float]) -> tuple[tuple[np.ndarray, float], ...]:
+    """Other minima of the fit: Levenberg–Marquardt again from the optimum with its
+    stiffness moved to each local minimum of the start's stiffness grid that lies away from
+    it, each end kept when it fits alike or better and lies apart (module notes). A grid
+    with one minimum costs nothing.
+
+    Parameters
+    ----------
+    cost : callable
+        The weighted residual sum of squares at a point.
+    fit : callable
+        Levenberg–Marquardt from a point: (z, status, iterations).
+    z : ndarray
+        The optimum.
+    stderr : ndarray
+        Its log-parameters' standard errors.
+    families : list of Family
+    minima : sequence of float
+        The uniform stiffness scales (relative to the start) of the grid's local minima.
+
+    Returns
+    -------
+    tuple of (ndarray, float)
+        Each other minimum and its residual's ratio to the optimum's.
+    """
+    nq = stderr.size
+    unit = scaled(families, math.e)  # the log-scales of a uniform stiffness × e
+    moved = unit != 0
+    here = math.exp(float(np.mean(z[:nq][moved] / unit[moved]))) if moved.any() else 1.0
+    starts = [g / here for g in minima
+              if max(g / here, here / g) > PROBE_APART_SCALE]
+    if not starts:
+        return ()
+    best = cost(z)
+    found: list[tuple[np.ndarray, float]] = []
+    for factor in starts:
+        start = z.copy()
+        start[:nq] += scaled(families, factor)
+        end, status, _ = fit(start)
+        if status != "converged":
+            continue
+        ratio = cost(end) / best if best > 0 else 1.0
+        gap = np.abs(end[:nq] - z[:nq])
+        apart = bool(np.any((gap > 2 * stderr) & (gap > PROBE_APART)))
+        if apart and ratio < 1 + PROBE_ALIKE and not any(
+                np.allclose(end[:nq], other[:nq], atol=PROBE_APART) for other, _ in found):
+            found.append((end, ratio))
+    return tuple(found)
 
 
 def _series(data: FitData, runner: ChainRunner, nq: int, q: np.ndarray, x0: np.ndarray
