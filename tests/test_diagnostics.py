@@ -48,17 +48,19 @@ def test_every_result_carries_its_checks_in_the_json(broadband, cli, tmp_path):
 
 
 def test_a_plant_ten_times_too_heavy_is_not_a_quiet_ok(broadband, cli, tmp_path):
-    """Chain inertias 10× the truth. From the plant's values (the frequency-response start
-    refused) the fit explains 33.9 % of the reflected torque's variation (96.5 % with the
-    right plant), a warning; its residual leaves 6 effective samples for 8 unknowns:
-    failed; its response is 10 % off the log's (0.6 % with the right plant), a warning.
-    With the frequency-response start (the default) the fit to the response's resonances
-    puts the stiffness where the heavy masses need it and the output-error fit no longer
-    converges: refused. Either way exit 4, nothing written."""
+    """Chain inertias 10× the truth. From the frequency-response start (the default) the
+    fit puts the stiffness where the heavy masses need it and explains 34.1 % of the
+    reflected torque's variation (a fit_variation warning); its residual holds 6
+    independent samples for 8 unknowns (residual_information failed) and its response is
+    9 % off the log's (a warning). From the plant's values the same: under 40 %, failed,
+    off the log. Either way exit 4, nothing written (0.6 % off and 96.5 % with the right
+    plant)."""
     wrong = dataclasses.replace(TRUE, chain=dataclasses.replace(
         TRUE.chain, inertias=tuple(10 * j for j in TRUE.chain.inertias)))
-    with pytest.raises(IdentificationError, match="did not converge"):
-        identify_chain_model(wrong, broadband)
+    default = {c.name: c for c in identify_chain_model(wrong, broadband).diagnostics.checks}
+    assert default["fit_variation"].status == "warning" and default["fit_variation"].value < 40
+    assert default["residual_information"].status == "failed"
+    assert default["frf_agreement"].status == "warning"
     gate = model_fit.FRF_START_ERROR
     try:
         model_fit.FRF_START_ERROR = -1.0
@@ -76,7 +78,7 @@ def test_a_plant_ten_times_too_heavy_is_not_a_quiet_ok(broadband, cli, tmp_path)
     write_log(path, broadband)
     r = cli("identify", "chain", "--plant", plant, path, "--method", "model",
             "--out", tmp_path / "o.toml")
-    assert r.code == 4 and "the output-error fit did not converge" in r.err
+    assert r.code == 4 and "residual_information: the residual's spectrum holds" in r.err
     assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()
 
 

@@ -102,6 +102,26 @@ def test_the_plants_own_friction_is_not_counted_against_it():
     assert with_friction < 0.06 and counted > 0.10, (with_friction, counted)
 
 
+def test_a_rigid_mode_fit_is_not_pulled_to_the_stiffest_grid_scale():
+    """Exact rigid-mode data of Table I without Coulomb friction, stiffness and damping
+    free: the start's grid compared its scales with the initial state at its guess, whose
+    transient a stiffer, more damped chain hides, and moved the start to 10x; the fit then
+    ended at k = 11.98 (10x the truth, fit 94 %) with no warning. With the initial state at
+    its best for each grid scale, the fit ends at the truth."""
+    from flexsense import Measurement, identify_chain_model, rigid_excitation
+
+    plant = preset("table1")
+    plant = dataclasses.replace(plant, actuator=dataclasses.replace(plant.actuator,
+                                                                    coulomb_friction=0.0))
+    u, _ = rigid_excitation(plant, 20.0, 1000.0, 0.4)
+    run = simulate(plant, u, 1000.0, measurement=Measurement.exact(), seed=1)
+    got = identify_chain_model(plant, Log(run.time, run.current, run.position),
+                               free=("stiffness", "damping"))
+    assert got.parameters["stiffness"][0] == pytest.approx(1.2, rel=1e-3)  # measured 1.19998
+    assert got.parameters["damping"][0] == pytest.approx(0.004, rel=0.01)
+    assert not any("stiffness ×" in n for n in got.notes)
+
+
 def _suggested(message: str) -> list[str]:
     """The options a refusal suggests, as words of a command line."""
     found = re.findall(r"\((--[a-z-]+(?: [^)\s]+)?)\)", message)

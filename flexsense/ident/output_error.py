@@ -233,16 +233,6 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         last[:] = [(z.copy(), out, scores)]
         return out
 
-    def squares(z: np.ndarray, weights: np.ndarray) -> float:
-        """The weighted residual sum of squares at z (outputs alone: the grid's cost)."""
-        value, a = 0.0, 0
-        for y in runner.output_chunks(z[:nq], state_of(z[nq:]), data.inputs()):
-            target, keep = data.outputs(a, a + y.shape[1])
-            a += y.shape[1]
-            r = (y - target)[:, keep] * weights[:, None]
-            value += float(np.sum(r * r))
-        return value if math.isfinite(value) else math.inf
-
     t0 = _time.perf_counter()
     z = np.concatenate([np.zeros(nq), x0])
     spread = 1.0 / np.maximum(std, 1e-300)
@@ -265,11 +255,20 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
                      f"its first samples")
     dof = max(n_out * kept - z.size, 1)
     refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start", remedy)
+    def projected(q: np.ndarray) -> float:
+        """The weighted residual at log-scales q with the initial state at its best for
+        them (the outputs are linear in it): a chain's transient from a guessed initial
+        state decays faster the stiffer and more damped it is, which would pull a grid
+        that kept the guess toward the stiffest scale."""
+        normal, grad, value = evaluate(np.concatenate([q, z[nq:]])).normal_equations(weights)
+        if z.size > nq:
+            gx = grad[nq:]
+            value -= float(gx @ np.linalg.lstsq(normal[nq:, nq:], gx, rcond=None)[0])
+        return max(value, 0.0) if math.isfinite(value) else math.inf
+
     minima: tuple[float, ...] = ()
     if grid:  # the safety net against a poor start: a global grid
-        scale, gain, minima = _grid_start(
-            lambda q: squares(np.concatenate([q, z[nq:]]), weights), families, start, dt,
-            substeps)
+        scale, gain, minima = _grid_start(projected, families, start, dt, substeps)
         if scale != 1.0:
             z[:nq] = scaled(families, scale)
             notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
