@@ -18,7 +18,6 @@ from flexsense import (
     preset,
     simulate,
 )
-from flexsense.errors import IdentificationError
 from flexsense.ident.diagnostics import diagnose
 from flexsense.io import write_log, write_plant
 
