@@ -6,7 +6,8 @@ integrator, stiction, a delayed current, coloured noise, a floor-quantised encod
 plant file and one command, run as a user runs it (``flexsense …`` in-process, with
 ``--json``). A *good* case has a plant within 5 % of the rig and a log that excites what
 is asked; a *bad* one has one fault (a plant 3× off, positions in degrees, a single sine,
-a clipped or flipped current, stiction-dominated motion, an unmodelled resonance). Each
+a clipped or flipped current, stiction-dominated motion, an unmodelled resonance, the
+Coulomb friction left out of the fit). Each
 family has six variants (seeds, and for good cases a nuisance each: a coarse encoder, a
 delay with coloured noise, stiction, a start at speed).
 
@@ -124,8 +125,9 @@ def _actuator_open(v: int, good: bool = True, fault: str = "") -> Case:
             cols["current"] = np.clip(cols["current"], -0.5 * peak, 0.5 * peak)
         return cols, plant_of(r, inertia_scale=1.03)
     name = f"actuator-open{'-' + fault.replace(' ', '-') if fault else ''}-{v}"
+    extra = ("--no-coulomb",) if fault == "no coulomb" else ()
     return Case(name, good, "actuator open loop" + (f", {fault}" if fault else ""), make,
-                ("identify", "actuator", "--plant", "{plant}", "{log}"),
+                ("identify", "actuator", "--plant", "{plant}", "{log}", *extra),
                 {"inertia": ACTUATOR["j_m"], "viscous_friction": ACTUATOR["b_m"]})
 
 
@@ -197,7 +199,7 @@ def _estimate_kalman(v: int) -> Case:
 
 
 def corpus() -> list[Case]:
-    """Every case: 42 good, 40 bad."""
+    """Every case: 42 good, 45 bad."""
     six, five = range(6), range(5)
     return [
         *(_actuator_open(v) for v in six), *(_actuator_loop(v) for v in six),
@@ -209,6 +211,7 @@ def corpus() -> list[Case]:
         *(_actuator_open(v, False, "single sine") for v in five),
         *(_actuator_open(v, False, "clipped") for v in five),
         *(_actuator_open(v, False, "stiction") for v in five),
+        *(_actuator_open(v, False, "no coulomb") for v in five),
         *(_resonance_as_actuator(v) for v in five),
         *(_estimate(v, False, "stiffness 3x") for v in five),
         *(_estimate(v, False, "flipped current") for v in five),

@@ -160,7 +160,8 @@ def test_a_seeded_subset_of_the_verdict_corpus():
     that now holds the truth; bad cases named by the check meant for them."""
     rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
-                   "actuator-open-degrees-0", "chain-broadband-inertias-3x-1")
+                   "actuator-open-degrees-0", "chain-broadband-inertias-3x-1",
+                   "actuator-open-no-coulomb-0")
     for name in ("chain-rigid-0", "chain-broadband-0", "actuator-open-1"):
         assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
     assert abs(rows["chain-rigid-0"]["error"]) < 0.06  # measured +4.8 % (stiffness alone)
@@ -174,6 +175,8 @@ def test_a_seeded_subset_of_the_verdict_corpus():
     assert rows["actuator-open-single-sine-0"]["said"] == ["excitation_lines"]
     assert rows["actuator-open-degrees-0"]["said"] == ["nominal_distance"]
     assert {"fit_variation", "frf_agreement"} <= set(rows["chain-broadband-inertias-3x-1"]["said"])
+    # Coulomb friction left out (--no-coulomb): B_m +129 %, silent before
+    assert rows["actuator-open-no-coulomb-0"]["said"] == ["direction_residual"]
 
 
 def test_the_probe_reports_another_minimum_that_fits_alike_and_only_then():

@@ -40,7 +40,7 @@ from ..io import Log, LogSource, SpooledLog
 from ..io.delay import delayed
 from ..plant.parameters import Actuator, Directional, Plant
 from .actuator_model import actuator_remedy, identify_actuator_model
-from .diagnostics import Check, diagnose, frf_check
+from .diagnostics import Check, diagnose, direction_check, frf_check
 from .frf import agreement, spectral_lines
 from .input_delay import delay_check, regression_delay
 from .lsq import (
@@ -112,6 +112,7 @@ class _Pass:
     time: list[np.ndarray] = field(default_factory=list)
     current: list[np.ndarray] = field(default_factory=list)
     rows: list[np.ndarray] = field(default_factory=list)
+    direction: list[np.ndarray] = field(default_factory=list)  # sign of the speed
 
 
 #: Least share of a log's samples moving in each direction for a per-direction fit.
@@ -199,6 +200,7 @@ def _gather(runs: Sequence[LogSource], bw: float,
             out.time.append(sig.time[keep].copy())
             out.current.append(sig.current[keep].copy())
             out.rows.append(np.column_stack([c[keep] for c in cols]))
+            out.direction.append(np.sign(sig.velocity[keep]))
     return out
 
 
@@ -497,5 +499,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
                              frf=frf_check(_agreement(actuator, sample)),
-                             excitation=(spectral_lines(sample.current), 3 if asymmetric else 2)),
+                             excitation=(spectral_lines(sample.current), 3 if asymmetric else 2)
+                             ).with_check(direction_check(measured - model,
+                                                          np.concatenate(one.direction))),
     ), check, found)

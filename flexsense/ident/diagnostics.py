@@ -51,7 +51,8 @@ import numpy as np
 
 from ..records import Record, plain
 
-__all__ = ["Check", "Diagnostics", "diagnose", "effective_samples", "frf_check", "STATUSES"]
+__all__ = ["Check", "Diagnostics", "diagnose", "direction_check", "effective_samples",
+           "frf_check", "STATUSES"]
 
 STATUSES = ("ok", "warning", "failed", "skipped")
 #: The limits of the checks (module notes).
@@ -316,6 +317,50 @@ def frf_check(error: float | None) -> Check:
                  f"the identified plant's frequency response is {100 * error:.0f} % off the "
                  f"log's (median over the excited, coherent bins): check its structure "
                  f"(flexsense frf)" if bad else "")
+
+
+#: A residual that differs between the directions of motion by more than this many standard
+#: errors, and by more than :data:`DIRECTION_SHARE` of its RMS, is a ``direction_residual``
+#: warning.
+DIRECTION_SIGMAS, DIRECTION_SHARE = 4.0, 0.2
+
+
+def direction_check(residual: np.ndarray, direction: np.ndarray) -> Check:
+    """``direction_residual``: half the difference of the residual's mean moving positive
+    and moving negative (a friction by direction the model leaves out shows as such a step),
+    against its standard error (the residual's independent samples counted from its
+    spectrum, :func:`effective_samples`, shared by the two sides).
+
+    Parameters
+    ----------
+    residual : ndarray, shape (N,)
+        Measured less model, in the fitted signal's units.
+    direction : ndarray, shape (N,)
+        The sign of the speed at the same samples.
+
+    Returns
+    -------
+    Check
+        ``skipped`` when the motor hardly moves one way.
+    """
+    r = np.asarray(residual, dtype=float)
+    d = np.asarray(direction)
+    up, down = d > 0, d < 0
+    if min(up.sum(), down.sum()) < 0.05 * r.size:
+        return Check("direction_residual", "skipped", math.nan, DIRECTION_SIGMAS,
+                     "the motor hardly moves one of the two ways")
+    step = 0.5 * float(r[up].mean() - r[down].mean())
+    rms = float(np.sqrt(np.mean(r**2)))
+    independent = effective_samples(r)
+    se = 0.5 * rms * math.sqrt(1 / (independent * up.mean()) + 1 / (independent * down.mean()))
+    ratio = abs(step) / se if se > 0 else math.inf
+    bad = ratio > DIRECTION_SIGMAS and abs(step) > DIRECTION_SHARE * rms
+    return Check("direction_residual", "warning" if bad else "ok", ratio, DIRECTION_SIGMAS,
+                 f"the residual is {2 * step:.3g} higher moving positive than negative "
+                 f"({ratio:.0f} standard errors, {100 * abs(step) / rms:.0f} % of its RMS): "
+                 f"a friction that depends on the direction of motion is left out of the "
+                 f"model; fit the Coulomb friction (without --no-coulomb) or per direction "
+                 f"(--friction asymmetric)" if bad else "")
 
 
 #: Why a frequency-response agreement could not be computed.

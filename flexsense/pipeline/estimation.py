@@ -55,16 +55,11 @@ from ..plant import (
 from ..records import Record, plain
 from .from_log import encoder_quantum_of, tuned
 from .options import EstimateOptions
-from .plausibility import check_finite, estimate_checks
+from .plausibility import check_finite, estimate_checks, follows_current, tuning_warnings
 from .steps import check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
 
-#: Outside these bounds of the lag-1 autocorrelation of the tuned filter's innovations, a
-#: warning: above, the model misses something slow; below, the innovations alternate in sign
-#: (the filter follows the encoder's noise). A quantised encoder alone pulls it to about
-#: −0.5, so the lower bound lies further out.
-MIN_INNOVATION_CORRELATION, MAX_INNOVATION_CORRELATION = -0.8, 0.5
 DEFAULT_TORQUE_MODEL = {"kalman": TorqueSpec("double-integrated-random-walk"),
                         "smoother": TorqueSpec("integrated-random-walk")}
 
@@ -263,24 +258,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                     summary[key] = found[key]
             if "tuning" in found:
                 summary["tuning"] = found["tuning"]
-                adopted = found["tuning"]["source"] == "likelihood"
-                rho = found["tuning"]["innovation_whiteness"]
-                if adopted and rho > MAX_INNOVATION_CORRELATION:
-                    warnings.append(
-                        f"tuning: the filter's innovations are not white (lag-1 "
-                        f"autocorrelation {rho:.2f}): the model or its noise levels miss "
-                        f"something the log shows (friction, a delay, the current's noise), "
-                        f"and the chosen intensity carries it")
-                elif adopted and rho < MIN_INNOVATION_CORRELATION:
-                    warnings.append(
-                        f"tuning: the filter's innovations alternate in sign (lag-1 "
-                        f"autocorrelation {rho:.2f}): the chosen intensity makes the filter "
-                        f"follow the encoder's noise; give a lower --torque-intensity or the "
-                        f"encoder's quantum (--encoder-resolution)")
-                if adopted and found["tuning"]["at_search_edge"]:
-                    warnings.append("tuning: the torque intensity's likelihood is largest at "
-                                    "the edge of its search: the log does not bound it; give "
-                                    "--torque-intensity")
+                warnings += tuning_warnings(found["tuning"])
         if paper and shafts:
             warnings.append(f"sensors: the paper's method does not estimate shaft torques; "
                             f"{', '.join(shafts)} not compared (use --method smoother)")
@@ -295,6 +273,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                             f"{', '.join(loads)} counted in tau_ext")
         if loads and not paper:
             summary["known_loads"] = list(loads)
+        follows_current(log, names, store, summary)
         if warnings:
             summary["warnings"] = warnings
         if log.input == "torque":

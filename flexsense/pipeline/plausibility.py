@@ -6,22 +6,26 @@ frequency response the log does not show, an estimate that diverged.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
 import numpy as np
+import scipy.signal
 
 from ..dsp import RowStore, chunk_ranges
 from ..errors import NumericalError
 from ..ident import IdentificationResult
 from ..ident.diagnostics import FRF_WARNING, SKIPPED_FRF, Check
-from ..ident.frf import agreement
+from ..ident.frf import EXCITED_FRACTION, agreement
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..plant import Plant
 from .sensor_faults import sensor_checks
 
-__all__ = ["plausibility", "estimate_checks", "check_finite", "rate_problem",
+__all__ = ["plausibility", "estimate_checks", "check_finite", "current_coherence",
+           "follows_current", "tuning_warnings",
+           "MIN_INNOVATION_CORRELATION", "MAX_INNOVATION_CORRELATION", "rate_problem",
            "NOMINAL_RATIO", "PLAUSIBLE_RATES"]
 
 
@@ -148,6 +152,106 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
                    f"the log's (median over the excited, coherent bins): the estimate assumes "
                    f"a plant this log does not show; identify it again or check the log's "
                    f"units (flexsense frf)")
+    return out
+
+
+def current_coherence(log: LogSource, tau: np.ndarray) -> tuple[float | None, str]:
+    """The median coherence between the log's current and ``tau`` (the estimated external
+    torque, its first rows) over the current's excited bins, and why it could not be
+    computed ("" when it was).
+
+    In open loop an external torque is not in step with the current, and an estimate whose
+    "external torque" is holds the plant's error or a current of the wrong sign or scale;
+    in a position loop the current follows the external torque it holds (see
+    :func:`follows_current`).
+
+    Parameters
+    ----------
+    log : Log or SpooledLog
+    tau : ndarray, shape (M,)
+        The estimate of the log's first M rows.
+
+    Returns
+    -------
+    (float or None, str)
+    """
+    m = tau.shape[0]
+    segment = min(1 << 15, 1 << int(math.floor(math.log2(max(m / 3, 1)))))
+    if segment < 256:
+        return None, f"the log has {m} rows, fewer than 768 to compare the estimate with"
+    current = np.asarray(log[0:m].current, dtype=float)
+    _, coh = scipy.signal.coherence(current, tau, nperseg=segment)
+    _, power = scipy.signal.welch(current, nperseg=segment)
+    excited = power >= EXCITED_FRACTION * power[1:].max()
+    excited[0] = False
+    if excited.sum() < 3 or not np.all(np.isfinite(coh[excited])):
+        return None, "the current excites fewer than 3 bins of the comparison"
+    return float(np.median(coh[excited])), ""
+
+
+def follows_current(log: LogSource, names: list[str], store: RowStore,
+                    summary: dict[str, object]) -> None:
+    """The summary's ``current_coherence`` (:func:`current_coherence` of the estimate's
+    first rows), or why not into its ``skipped_checks``. A figure, not a warning: on an
+    open-loop log a plant 3x too stiff or a reversed current puts the estimate in step with
+    the current (0.82-0.95 where right logs read 0.07-0.13), but so does a position loop
+    that holds an external torque (1.00), which the log cannot tell apart.
+
+    Parameters
+    ----------
+    log : Log or SpooledLog
+    names : list of str
+        The store's columns (``tau_ext`` among them).
+    store : RowStore
+        The estimate.
+    summary : dict
+    """
+    m = min(log.n_samples, QUANTUM_ROWS)
+    value, why = current_coherence(log, store.read(0, m)[:, names.index("tau_ext")])
+    summary["current_coherence"] = value
+    if value is None:
+        skipped = summary.setdefault("skipped_checks", {})
+        if isinstance(skipped, dict):
+            skipped["current_coherence"] = why
+
+
+#: Outside these bounds of the lag-1 autocorrelation of the tuned filter's innovations, a
+#: warning: above, the model misses something slow; below, the innovations alternate in sign
+#: (the filter follows the encoder's noise). A quantised encoder alone pulls it to about
+#: −0.5, so the lower bound lies further out.
+MIN_INNOVATION_CORRELATION, MAX_INNOVATION_CORRELATION = -0.8, 0.5
+
+
+def tuning_warnings(tuning: Mapping[str, object]) -> list[str]:
+    """The ``tuning:`` warnings of an intensity the likelihood chose: innovations that are
+    not white (either way), a likelihood largest at the edge of its search.
+
+    Parameters
+    ----------
+    tuning : mapping
+        The summary's ``tuning`` (``source``, ``innovation_whiteness``, ``at_search_edge``).
+
+    Returns
+    -------
+    list of str
+    """
+    if tuning.get("source") != "likelihood":
+        return []
+    out = []
+    rho = float(tuning["innovation_whiteness"])  # type: ignore[arg-type]
+    if rho > MAX_INNOVATION_CORRELATION:
+        out.append(f"tuning: the filter's innovations are not white (lag-1 autocorrelation "
+                   f"{rho:.2f}): the model or its noise levels miss something the log shows "
+                   f"(friction, a delay, the current's noise), and the chosen intensity "
+                   f"carries it")
+    elif rho < MIN_INNOVATION_CORRELATION:
+        out.append(f"tuning: the filter's innovations alternate in sign (lag-1 autocorrelation "
+                   f"{rho:.2f}): the chosen intensity makes the filter follow the encoder's "
+                   f"noise; give a lower --torque-intensity or the encoder's quantum "
+                   f"(--encoder-resolution)")
+    if tuning.get("at_search_edge"):
+        out.append("tuning: the torque intensity's likelihood is largest at the edge of its "
+                   "search: the log does not bound it; give --torque-intensity")
     return out
 
 
