@@ -263,6 +263,11 @@ def test_emps_reference_values(cli, tmp_path):
     assert got["viscous_friction"] == pytest.approx(203.5034, rel=0.04)
     assert got["coulomb_friction"] == pytest.approx(20.3935, rel=0.04)
     assert abs(got["inertia"] - 95.1089) < 2 * doc["stderr"]["inertia"]
+    # the Coulomb friction left out: B_m comes out twice the published value (+101 %); the
+    # residual steps with the direction of motion (2.7 standard errors, 0.006 fitted right)
+    r = cli("identify", "actuator", "--plant", plant, log, "--columns",
+            "time=t,current=vir,position=qm", "--current-timing", "sampled", "--no-coulomb")
+    assert r.code == 0 and "warning: direction_residual: the residual is" in r.err, r.err
 
 
 def test_instrumental_variables_remove_the_errors_in_variables_bias():

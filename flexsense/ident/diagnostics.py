@@ -322,7 +322,7 @@ def frf_check(error: float | None) -> Check:
 #: A residual that differs between the directions of motion by more than this many standard
 #: errors, and by more than :data:`DIRECTION_SHARE` of its RMS, is a ``direction_residual``
 #: warning.
-DIRECTION_SIGMAS, DIRECTION_SHARE = 4.0, 0.2
+DIRECTION_SIGMAS, DIRECTION_SHARE = 2.5, 0.2
 
 
 def direction_check(residual: np.ndarray, direction: np.ndarray) -> Check:
