@@ -5,6 +5,7 @@ survives a killed worker and leaves no process behind a killed parent."""
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import math
 import os
 import signal
@@ -21,6 +22,7 @@ from flexsense import log_from_simulation, multisine, preset, simulate
 from flexsense.io import write_log
 from flexsense.pipeline import batch as batch_module
 from flexsense.pipeline import out_folder
+from flexsense.pipeline.jobs import Job
 from flexsense.records import json_document
 
 TABLE1 = preset("table1")
@@ -476,6 +478,20 @@ def test_workers_die_with_a_killed_parent(base, tmp_path):
     proc.wait()
     time.sleep(5.0)
     assert not [k for k in kids if _alive(k)]
+
+
+def test_a_pool_broken_while_jobs_are_handed_to_it_gives_failed_futures():
+    """A worker killed while the batch was still handing jobs to the pool made the next
+    submit raise, and the batch ended in a traceback (seen once in CI); now the job's
+    future fails as the queued ones do, so it runs again on a new pool."""
+    pool = cf.ProcessPoolExecutor(1)
+    try:
+        pool._broken = "a child process terminated abruptly"  # as a dead worker leaves it
+        fut = batch_module._submitted(pool, Job("a", "a.csv", "table1"))
+        assert isinstance(fut.exception(timeout=1), cf.process.BrokenProcessPool)
+    finally:
+        pool._broken = False
+        pool.shutdown()
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")

@@ -15,19 +15,25 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.optimize
 import scipy.signal
 
 from flexsense import (
     Log,
+    Measurement,
     PositionLoop,
+    identify_chain_model,
     log_from_simulation,
     multisine,
     preset,
+    rigid_excitation,
     simulate,
     write_log,
 )
+from flexsense.ident.anchored import Family
 from flexsense.ident.diagnostics import effective_samples
 from flexsense.ident.frf import agreement
+from flexsense.ident.output_error import probe_starts
 from flexsense.pipeline.sensor_faults import sensor_checks
 
 REPO = Path(__file__).resolve().parents[1]
@@ -108,8 +114,6 @@ def test_a_rigid_mode_fit_is_not_pulled_to_the_stiffest_grid_scale():
     transient a stiffer, more damped chain hides, and moved the start to 10x; the fit then
     ended at k = 11.98 (10x the truth, fit 94 %) with no warning. With the initial state at
     its best for each grid scale, the fit ends at the truth."""
-    from flexsense import Measurement, identify_chain_model, rigid_excitation
-
     plant = preset("table1")
     plant = dataclasses.replace(plant, actuator=dataclasses.replace(plant.actuator,
                                                                     coulomb_friction=0.0))
@@ -183,11 +187,6 @@ def test_the_probe_reports_another_minimum_that_fits_alike_and_only_then():
     """A cost with two minima in the stiffness's log-scale, at 0 and 1.5 (k × e^1.5), as
     the start's grid would show them: the probe from the one at 0 reaches the other, which
     fits alike, and reports it; a grid with one minimum is not probed."""
-    import scipy.optimize
-
-    from flexsense.ident.anchored import Family
-    from flexsense.ident.output_error import probe_starts
-
     families = [Family("stiffness", np.array([1.2]), np.ones((1, 1)))]
 
     def minimise(cost):

@@ -218,6 +218,17 @@ def _single_threaded_children() -> Iterator[None]:
             os.environ.pop(k, None)
 
 
+def _submitted(pool: cf.ProcessPoolExecutor, job: Job) -> Any:
+    """The job's future; a pool that a dead worker broke while the jobs were being handed
+    to it gives a future failed as the queued ones fail (so the job runs again once)."""
+    try:
+        return pool.submit(run_job, job)
+    except cf.process.BrokenProcessPool as exc:
+        failed: cf.Future[Any] = cf.Future()
+        failed.set_exception(exc)
+        return failed
+
+
 class _LocalBackend:
     """Worker processes on this machine."""
 
@@ -238,10 +249,10 @@ class _LocalBackend:
             if self._pool is not None:  # a pool a dead worker broke: a new one
                 self._pool.shutdown(wait=False, cancel_futures=True)
             self._before = set(multiprocessing.active_children())
-            self._pool = cf.ProcessPoolExecutor(max_workers=self._workers, mp_context=self._ctx,
-                                                initializer=_worker_start,
-                                                initargs=(os.getpid(),))
-            return [self._pool.submit(run_job, job) for job in jobs]
+            pool = cf.ProcessPoolExecutor(max_workers=self._workers, mp_context=self._ctx,
+                                          initializer=_worker_start, initargs=(os.getpid(),))
+            self._pool = pool
+            return [_submitted(pool, job) for job in jobs]
 
     def close(self, stop: bool) -> None:
         if self._pool is None:
