@@ -3,8 +3,9 @@ sensor that clipped.
 
 Both compare the current with what the motion asks of the motor, through the plant's
 rigid body below its first anti-resonance (where the chain follows the motor as one body):
-``u_motion = (J θ̈ + B_m θ̇ + friction(θ̇)) / k_t`` with ``J`` the motor's and the chain's
-inertias together (reflected through the gears), both signals low-passed (zero phase) at
+``u_motion = (J θ̈ + B θ̇ + friction(θ̇)) / k_t`` with ``J`` the motor's and the chain's
+inertias together and ``B`` the motor's and the chain's viscous friction to the frame
+(reflected through the gears), both signals low-passed (zero phase) at
 half the first anti-resonance (the clamped chain's first mode; a tenth of the sampling rate
 for an axis alone), from the motor's encoder.
 
@@ -58,12 +59,13 @@ def _motion_current(plant: Plant, position: np.ndarray, dt: float, cutoff: float
                     ) -> np.ndarray:
     """What the motion asks of the motor, in the input's units (rigid body)."""
     act = plant.actuator
-    total = act.inertia
+    inertia, viscous = act.inertia, act.viscous_friction
     if plant.chain is not None:  # each mass at the motor's speed (its gears reflected)
-        speed = np.cumprod(1.0 / np.asarray(plant.chain.gear_ratios, dtype=float))
-        total += float(np.asarray(plant.chain.inertias) @ speed**2)
+        ratio = np.cumprod(1.0 / np.asarray(plant.chain.gear_ratios, dtype=float))
+        inertia += float(np.asarray(plant.chain.inertias) @ ratio**2)
+        viscous += float(np.asarray(plant.chain.ground_damping) @ ratio**2)
     speed, accel = central_derivatives(zero_phase_lowpass(position, cutoff, dt, order=4), dt)
-    torque = total * accel + act.viscous_friction * speed + act.friction_torque(speed)
+    torque = inertia * accel + viscous * speed + act.friction_torque(speed)
     return np.asarray(torque / act.torque_constant)
 
 
