@@ -33,6 +33,7 @@ from flexsense import (
 from flexsense.ident.anchored import Family
 from flexsense.ident.diagnostics import effective_samples
 from flexsense.ident.frf import agreement
+from flexsense.ident.levenberg import scaled_inverse
 from flexsense.ident.output_error import probe_starts
 from flexsense.pipeline.sensor_faults import sensor_checks
 
@@ -209,3 +210,15 @@ def test_the_probe_reports_another_minimum_that_fits_alike_and_only_then():
     assert z[0] == pytest.approx(1.5, abs=1e-3) and ratio == pytest.approx(1.00015, abs=2e-5)
     assert probe_starts(one, minimise(one), np.array([0.0]), np.array([0.01]), families,
                         (1.0,)) == ()
+
+
+def test_a_parameter_the_log_hardly_informs_keeps_its_variance():
+    """JᵀJ with one column 1e-9 of the other's norm (a stiffness a rigid-mode log under
+    coloured noise does not show, 8e-19 on the diagonal): the pseudo-inverse cuts it off
+    (variance 0, a 'known' parameter); the scaled inverse gives its exact 1/h_kk."""
+    jac = np.column_stack([1e-9 * np.linspace(-1, 1, 50), np.linspace(0, 1, 50) ** 2])
+    normal = jac.T @ jac
+    exact = np.linalg.inv(normal)
+    assert np.linalg.pinv(normal)[0, 0] < 1e-6 * exact[0, 0]
+    assert scaled_inverse(normal) == pytest.approx(exact, rel=1e-9)
+    assert scaled_inverse(np.diag([0.0, 2.0]))[0, 0] == np.inf

@@ -40,7 +40,7 @@ from ..io import Log, LogSource
 from ..plant.parameters import Actuator, Plant
 from .diagnostics import diagnose, frf_check
 from .frf import agreement, spectral_lines
-from .levenberg import levenberg_marquardt, refuse_unidentifiable, residuals_of
+from .levenberg import levenberg_marquardt, refuse_unidentifiable, residuals_of, scaled_inverse
 from .lsq import MIN_BLOCKS, covariance_note, sandwich
 from .results import FitSeries, IdentificationResult, SolverInfo
 
@@ -257,7 +257,7 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
     res, jac, x0 = project(z)
     flat = jac.reshape(-1, len(names))
     cond = refuse_unidentifiable(flat, labels, "at the optimum", actuator_remedy)
-    inverse = np.linalg.pinv(flat.T @ flat)
+    inverse = scaled_inverse(flat.T @ flat)
     scores = np.einsum("sl,slz->sz", res, jac)
     rss = float(np.sum(res**2))
     blocks = scores.shape[0] >= MIN_BLOCKS

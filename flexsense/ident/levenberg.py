@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import IdentificationError
 from ..records import Record
 
-__all__ = ["levenberg_marquardt", "refuse_unidentifiable", "chain_remedy", "MAX_ITERATIONS",
+__all__ = ["levenberg_marquardt", "refuse_unidentifiable", "chain_remedy", "scaled_inverse", "MAX_ITERATIONS",
            "MAX_CONDITION", "Residuals", "ResidualChunks", "residuals_of"]
 
 #: Accepted iterations at most per pass (the progress bar's length).
@@ -147,6 +147,29 @@ def residuals_of(raw: np.ndarray, jac: np.ndarray) -> Residuals:
     return chunks.result()
 
 
+def scaled_inverse(normal: np.ndarray) -> np.ndarray:
+    """``(JᵀJ)⁻¹`` taken in the columns' own scale (unit diagonal, then back), so that a
+    parameter the log hardly informs keeps its large variance: a plain pseudo-inverse cuts
+    such a column's tiny singular value off and reports a variance near zero.
+
+    Parameters
+    ----------
+    normal : ndarray, shape (p, p)
+        ``JᵀJ``.
+
+    Returns
+    -------
+    ndarray, shape (p, p)
+        Infinite variance for a column that is exactly zero.
+    """
+    d = np.sqrt(np.maximum(np.diag(normal), 0.0))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        unit = np.where(d > 0, 1.0 / d, 0.0)
+        inverse = np.linalg.pinv(normal * np.outer(unit, unit)) * np.outer(unit, unit)
+    inverse[np.diag_indices_from(inverse)] = np.where(d > 0, np.diag(inverse), np.inf)
+    return inverse
+
+
 def chain_remedy(label: str) -> str:
     """What ``identify chain`` can do about a parameter its log does not determine (the
     default advice; :func:`flexsense.ident.unknowns.free_remedy` names the option).
@@ -262,7 +285,7 @@ def levenberg_marquardt(evaluate: Callable[[np.ndarray], Residuals],
             progress(done + iters, cost)
         # converged when the step is insignificant against the parameters' own
         # uncertainty (so a direction the log does not inform stops, with a large stderr)
-        se = np.sqrt(np.maximum(np.diag(np.linalg.pinv(h)) * cost / dof, 0))[:nq]
+        se = np.sqrt(np.maximum(np.diag(scaled_inverse(h)) * cost / dof, 0))[:nq]
         if rel < _REL_TOL or np.all(np.abs(step[:nq]) <= _STEP_IN_STDERR * se + 1e-9):
             return z, "converged", iters
     return z, "max_iter", MAX_ITERATIONS

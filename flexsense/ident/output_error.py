@@ -32,6 +32,7 @@ from .levenberg import (
     chain_remedy,
     levenberg_marquardt,
     refuse_unidentifiable,
+    scaled_inverse,
 )
 from .lsq import MIN_BLOCKS, block_length, covariance_note, sandwich
 from .modal_runner import ChainRunner
@@ -289,6 +290,7 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         if settled:
             break
     if status != "converged":
+        _refuse_flat(evaluate(z).normal_equations(weights), dof, labels, nq, remedy)
         raise IdentificationError(
             f"the output-error fit did not converge ({status} after {total_iters} "
             f"iterations); start from better values in the plant file or excite more")
@@ -299,7 +301,7 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
     cond = refuse_unidentifiable(factor, labels, "at the optimum", remedy)
     # the sandwich of block scores (the residuals of filtered signals are coloured: the
     # white-residual covariance is optimistic); white when the log is too short for blocks
-    inverse = np.linalg.pinv(factor.T @ factor)
+    inverse = scaled_inverse(factor.T @ factor)
     if n_blocks >= MIN_BLOCKS:
         cov_z = sandwich(inverse, scores)
     else:
@@ -380,6 +382,21 @@ def probe_starts(cost: Callable[[np.ndarray], float],
                 np.allclose(end[:nq], other[:nq], atol=PROBE_APART) for other, _ in found):
             found.append((end, ratio))
     return tuple(found)
+
+
+def _refuse_flat(normal: tuple[np.ndarray, np.ndarray, float], dof: int, labels: list[str],
+                 nq: int, remedy: Callable[[str], str]) -> None:
+    """A fit that could not move because the log does not determine a parameter (its
+    white-residual standard error above :data:`MAX_RELATIVE_ERROR` of its value where it
+    stopped) is refused as such, not as one that did not converge."""
+    h, _, cost = normal
+    sq = np.sqrt(np.maximum(np.diag(scaled_inverse(h)) * cost / dof, 0.0))[:nq]
+    if sq.size and sq.max() > MAX_RELATIVE_ERROR:
+        worst = int(np.argmax(sq))
+        raise IdentificationError(
+            f"the log does not determine {labels[worst]} (its standard error is "
+            f"{100 * sq[worst]:.3g} % of its value where the fit stopped): "
+            f"{remedy(labels[worst])}, excite more or add a sensor near it")
 
 
 def _series(data: FitData, runner: ChainRunner, nq: int, q: np.ndarray, x0: np.ndarray
