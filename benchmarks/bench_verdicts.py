@@ -11,8 +11,11 @@ Coulomb friction left out of the fit). Each
 family has six variants (seeds, and for good cases a nuisance each: a coarse encoder, a
 delay with coloured noise, stiction, a start at speed).
 
-Printed: per check, its false-alarm rate on the good cases and its detection rate on the
-bad ones; per case, the exit code, what was said and the error of the main figure.
+A good case's answer is right when its main figure is within its bound (15 %) and every
+95 % interval it reports holds the truth: a warning on a right answer is a false alarm, one
+on a wrong answer (an interval that misses, too) a detection. Printed: per check, its false
+alarms and detections; per case, the exit code, what was said and the error of the main
+figure (``!`` marks a wrong answer); the intervals' coverage per family.
 
 Run: ``python benchmarks/bench_verdicts.py [--cases NAME,...|--family F;...] [--json]``
 (the whole corpus: about 10 minutes on 2 cores). A case or family that does not exist is
@@ -80,7 +83,7 @@ class Case:
     make: Callable[[], tuple[dict[str, np.ndarray], Plant]]
     argv: tuple[str, ...]
     truth: dict[str, float] = dataclasses.field(default_factory=dict)
-    bound: float = 0.15  # |error| at most this is a right answer
+    bound: float = 0.15  # a right answer: |error| at most this, and intervals that hold it
 
 
 def _variant(v: int, good: bool) -> dict[str, Any]:
@@ -175,6 +178,25 @@ def _chain_rigid(v: int) -> Case:
                 {"stiffness": 1.2})
 
 
+def _chain_rigid_at_speed(v: int) -> Case:
+    """The rigid-mode run as flexsense recommends it: a position loop (5 rad/s, ζ 0.7)
+    tracking a 20 rad/s ramp with the rigid excitation on top, so the motor never
+    reverses (Coulomb friction never switches); every mass starts at that speed."""
+    def make() -> tuple[dict[str, np.ndarray], Plant]:
+        plant = plant_of(TABLE1)
+        u, _ = rigid_excitation(plant, 20.0, FS, 0.4)
+        total = TABLE1.j_m + sum(TABLE1.inertias)
+        gains = (total * 25.0 / TABLE1.k_t, 2 * 0.7 * total * 5.0 / TABLE1.k_t, 5.0)
+        nuis = _variant(v, True)
+        r = dataclasses.replace(TABLE1, **nuis.get("rig", {}))
+        cols = rigs.run(r, np.roll(u, 97 * v), FS, sensors=rigs.Sensors(**nuis.get("sensors", {})),
+                        loop=gains, v0=20.0, seed=100 + v)
+        return cols, plant
+    return Case(f"chain-rigid-loop-{v}", True, "chain model fit, rigid mode at speed, Table I",
+                make, ("identify", "chain", "--method", "model", "--free", "stiffness",
+                       "--plant", "{plant}", "{log}"), {"stiffness": 1.2})
+
+
 def _estimate(v: int, good: bool = True, fault: str = "") -> Case:
     def make() -> tuple[dict[str, np.ndarray], Plant]:
         u = _broadband(6.0, 0.15, (1.0, 30.0), v)
@@ -199,11 +221,12 @@ def _estimate_kalman(v: int) -> Case:
 
 
 def corpus() -> list[Case]:
-    """Every case: 42 good, 45 bad."""
+    """Every case: 48 good, 45 bad."""
     six, five = range(6), range(5)
     return [
         *(_actuator_open(v) for v in six), *(_actuator_loop(v) for v in six),
         *(_chain_broadband(v) for v in six), *(_chain_rigid(v) for v in six),
+        *(_chain_rigid_at_speed(v) for v in six),
         *(_estimate(v) for v in six), *(_estimate_kalman(v) for v in six),
         *(_chain_broadband(v, True, 1.03) for v in six),
         *(_chain_broadband(v, False, 3.0) for v in five),
@@ -292,10 +315,11 @@ def run_case(case: Case, folder: Path) -> dict[str, Any]:
         code = flexsense_main(argv)
     doc = json.loads(stdout.getvalue()) if code == 0 and stdout.getvalue().strip() else None
     said = _said(code, doc, stderr.getvalue())
-    error = _error(case, doc)
+    error, covered = _error(case, doc), _coverage(case, doc)
     return {"case": case.name, "good": case.good, "family": case.family, "exit": code,
-            "said": said, "error": error, "right": bool(abs(error) <= case.bound),
-            "covered": _coverage(case, doc), "innovation_whiteness": _innovations(doc),
+            "said": said, "error": error, "covered": covered,
+            "right": bool(abs(error) <= case.bound and all(covered.values())),
+            "innovation_whiteness": _innovations(doc),
             "seconds": time.perf_counter() - t0,
             "stderr": stderr.getvalue().strip().splitlines()[-1:] if code else []}
 
