@@ -55,7 +55,12 @@ from ..plant import (
 from ..records import Record, plain
 from .from_log import encoder_quantum_of, tuned
 from .options import EstimateOptions
-from .plausibility import check_finite, estimate_checks, follows_current, tuning_warnings
+from .plausibility import (
+    check_finite,
+    estimate_checks,
+    record_current_coherence,
+    tuning_warnings,
+)
 from .steps import check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
@@ -273,7 +278,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                             f"{', '.join(loads)} counted in tau_ext")
         if loads and not paper:
             summary["known_loads"] = list(loads)
-        follows_current(log, names, store, summary)
+        record_current_coherence(log, names, store, summary)
         if warnings:
             summary["warnings"] = warnings
         if log.input == "torque":

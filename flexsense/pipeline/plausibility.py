@@ -24,7 +24,7 @@ from ..plant import Plant
 from .sensor_faults import sensor_checks
 
 __all__ = ["plausibility", "estimate_checks", "check_finite", "current_coherence",
-           "follows_current", "tuning_warnings",
+           "record_current_coherence", "tuning_warnings",
            "MIN_INNOVATION_CORRELATION", "MAX_INNOVATION_CORRELATION", "rate_problem",
            "NOMINAL_RATIO", "PLAUSIBLE_RATES"]
 
@@ -163,7 +163,7 @@ def current_coherence(log: LogSource, tau: np.ndarray) -> tuple[float | None, st
     In open loop an external torque is not in step with the current, and an estimate whose
     "external torque" is holds the plant's error or a current of the wrong sign or scale;
     in a position loop the current follows the external torque it holds (see
-    :func:`follows_current`).
+    :func:`record_current_coherence`).
 
     Parameters
     ----------
@@ -189,13 +189,13 @@ def current_coherence(log: LogSource, tau: np.ndarray) -> tuple[float | None, st
     return float(np.median(coh[excited])), ""
 
 
-def follows_current(log: LogSource, names: list[str], store: RowStore,
-                    summary: dict[str, object]) -> None:
+def record_current_coherence(log: LogSource, names: list[str], store: RowStore,
+                             summary: dict[str, object]) -> None:
     """The summary's ``current_coherence`` (:func:`current_coherence` of the estimate's
     first rows), or why not into its ``skipped_checks``. A figure, not a warning: on an
-    open-loop log a plant 3x too stiff or a reversed current puts the estimate in step with
-    the current (0.82-0.95 where right logs read 0.07-0.13), but so does a position loop
-    that holds an external torque (1.00), which the log cannot tell apart.
+    open-loop log a wrong plant or a reversed current puts the estimate in step with the
+    current, but so does a position loop that holds an external torque, and the log cannot
+    tell the two apart.
 
     Parameters
     ----------
@@ -217,8 +217,8 @@ def follows_current(log: LogSource, names: list[str], store: RowStore,
 
 #: Outside these bounds of the lag-1 autocorrelation of the tuned filter's innovations, a
 #: warning: above, the model misses something slow; below, the innovations alternate in sign
-#: (the filter follows the encoder's noise). A quantised encoder alone pulls it to about
-#: −0.5, so the lower bound lies further out.
+#: (the filter follows the encoder's noise). A quantised encoder alone pulls it negative,
+#: so the lower bound lies further out than the upper.
 MIN_INNOVATION_CORRELATION, MAX_INNOVATION_CORRELATION = -0.8, 0.5
 
 
