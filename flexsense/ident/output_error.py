@@ -308,12 +308,7 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         cov_z = float(weights**2 @ final.squares) / dof * inverse
     notes.append(covariance_note("blocks" if n_blocks >= MIN_BLOCKS else "white", block))
     sq = np.sqrt(np.maximum(np.diag(cov_z)[:nq], 0.0))
-    if sq.size and sq.max() > MAX_RELATIVE_ERROR:  # the relative error of a log-parameter
-        worst = int(np.argmax(sq))
-        raise IdentificationError(
-            f"the log does not determine {labels[worst]} (its standard error is "
-            f"{100 * sq[worst]:.0f} % of its value): {remedy(labels[worst])}, excite more or "
-            f"add a sensor near it")
+    _refuse_undetermined(sq, labels, remedy)
     others = probe_starts(lambda zz: float(weights**2 @ evaluate(zz).squares),
                           lambda zz: levenberg_marquardt(evaluate, zz, weights, nq, dof, None, 0),
                           z, sq, families, minima)
@@ -387,16 +382,25 @@ def probe_starts(cost: Callable[[np.ndarray], float],
 def _refuse_flat(normal: tuple[np.ndarray, np.ndarray, float], dof: int, labels: list[str],
                  nq: int, remedy: Callable[[str], str]) -> None:
     """A fit that could not move because the log does not determine a parameter (its
-    white-residual standard error above :data:`MAX_RELATIVE_ERROR` of its value where it
-    stopped) is refused as such, not as one that did not converge."""
+    white-residual standard error where it stopped) is refused as such, not as one that
+    did not converge."""
     h, _, cost = normal
     sq = np.sqrt(np.maximum(np.diag(scaled_inverse(h)) * cost / dof, 0.0))[:nq]
-    if sq.size and sq.max() > MAX_RELATIVE_ERROR:
-        worst = int(np.argmax(sq))
-        raise IdentificationError(
-            f"the log does not determine {labels[worst]} (its standard error is "
-            f"{100 * sq[worst]:.3g} % of its value where the fit stopped): "
-            f"{remedy(labels[worst])}, excite more or add a sensor near it")
+    _refuse_undetermined(sq, labels, remedy, " where the fit stopped")
+
+
+def _refuse_undetermined(sq: np.ndarray, labels: list[str], remedy: Callable[[str], str],
+                         where: str = "") -> None:
+    """Refuse a log-parameter whose standard error (its relative error) exceeds
+    :data:`MAX_RELATIVE_ERROR`, naming it and what the command can do about it."""
+    if not (sq.size and sq.max() > MAX_RELATIVE_ERROR):
+        return
+    worst = int(np.argmax(sq))
+    pct = 100 * float(sq[worst])
+    shown = f"{pct:.0f}" if pct < 1e6 else f"{pct:.3g}"
+    raise IdentificationError(
+        f"the log does not determine {labels[worst]} (its standard error is {shown} % of "
+        f"its value{where}): {remedy(labels[worst])}, excite more or add a sensor near it")
 
 
 def _series(data: FitData, runner: ChainRunner, nq: int, q: np.ndarray, x0: np.ndarray

@@ -132,12 +132,12 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
         The ``warning:`` lines.
     """
     out = [f"sampling_rate: {rate_problem(log.fs)}"] if rate_problem(log.fs) else []
-    sensors = sensor_checks(plant, log)
+    part = log[0:min(log.n_samples, QUANTUM_ROWS)]  # the head, read once for both checks
+    sensors = sensor_checks(plant, part)
     out += [f"{c.name}: {c.message}" for c in sensors if c.status == "warning"]
     skipped = {c.name: c.message for c in sensors if c.status == "skipped"}
     error = None
     if log.has_motor_encoder:
-        part = log[0:min(log.n_samples, QUANTUM_ROWS)]
         error = agreement(plant, part.current, part.motor_position("the plant's check"),
                           log.dt, held=timing == "held")
         if error is None:
