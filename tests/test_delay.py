@@ -110,7 +110,7 @@ def test_the_actuator_finds_a_delay_and_every_fit_checks_for_one(actuator_logs, 
     """The regression's residual against the current's shift (flexsense.ident.input_delay):
     measured 2.0016 ms found on a log whose current is 2 ms (2 samples) late (goal 0.25 ms),
     J, B_m, F_c then within 0.02 % of the clean log's; 0.0013 ms on the clean log. Without
-    --delay the late log's fit warns (its residual 152× smaller 2 ms on); the clean one
+    --delay the late log's fit warns (its residual 169× smaller 2 ms on); the clean one
     does not; the chain refuses 'auto'."""
     plant = preset("table1-actuator")
     log, late = actuator_logs
@@ -128,7 +128,7 @@ def test_the_actuator_finds_a_delay_and_every_fit_checks_for_one(actuator_logs, 
     r = cli("identify", "actuator", "--plant", "table1-actuator", path, "--out",
             tmp_path / "p.toml")
     assert r.code == 0
-    assert "warning: input_delay: the residual is 152 times smaller with the current taken " \
+    assert "warning: input_delay: the residual is 169 times smaller with the current taken " \
            "2 ms later" in r.err, r.err
     r = cli("identify", "actuator", "--plant", "table1-actuator", path, "--delay", "auto",
             "--json")

@@ -161,20 +161,25 @@ def _corpus(*cases: str) -> dict:
 
 def test_a_seeded_subset_of_the_verdict_corpus():
     """Good cases that used to draw a false alarm (a rigid-mode fit refused by the lag-1
-    count, frf_agreement at 15 % on a right chain fit) now silent and right, an interval
-    that now holds the truth; bad cases named by the check meant for them."""
-    rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1",
+    count, frf_agreement at 15 % on a right chain fit) now silent and right, intervals
+    that now hold the truth (the band's allowance, the friction's sign from the encoder's
+    own steps); bad cases named by the check meant for them."""
+    rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1", "chain-rigid-loop-0",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
                    "actuator-open-degrees-0", "chain-broadband-inertias-3x-1",
                    "actuator-open-no-coulomb-0")
     for name in ("chain-rigid-0", "chain-broadband-0", "actuator-open-1"):
         assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
-    assert abs(rows["chain-rigid-0"]["error"]) < 0.06  # measured +4.8 % (stiffness alone)
-    assert abs(rows["chain-broadband-0"]["error"]) < 0.02  # measured -1.0 %
-    # a 4096-count encoder biases the regression's J by +0.30 %: the band's allowance
-    # widens its interval to ± 0.37 % (the sandwich alone: ± 0.07 %, which missed it)
-    assert 0.002 < rows["actuator-open-1"]["error"] < 0.004
+    assert abs(rows["chain-rigid-0"]["error"]) < 0.04  # measured -2.9 % (stiffness alone)
+    # measured -0.03 % (-1.0 % with the friction's sign from the filtered velocity)
+    assert abs(rows["chain-broadband-0"]["error"]) < 0.003
+    assert rows["chain-broadband-0"]["covered"] == {"stiffness": True, "damping": True}
+    # a 4096-count encoder biases the regression's J by +0.11 %; its interval holds it
+    assert 0.0005 < rows["actuator-open-1"]["error"] < 0.002
     assert rows["actuator-open-1"]["covered"]["inertia"]
+    # at speed, no reversal: k +0.39 %, inside the band's allowance (± 0.04 % without it)
+    loop = rows["chain-rigid-loop-0"]
+    assert loop["said"] == [] and 0.002 < loop["error"] < 0.006 and loop["right"]
     assert rows["actuator-open-clipped-0"]["said"] == ["current_clipping"]
     assert rows["actuator-open-single-sine-0"]["exit"] == 4
     assert rows["actuator-open-single-sine-0"]["said"] == ["excitation_lines"]

@@ -53,6 +53,7 @@ from .lsq import (
     solve_bounded,
 )
 from .regressors import (
+    ALLOWANCE_BAND,
     EIV_FRACTION,
     QUANTUM_ROWS,
     MotorSignals,
@@ -75,10 +76,6 @@ METHODS = ("auto", "lsq", "model")
 #: the band from the quantum).
 OUTPUT_ERROR_BAND = 0.5
 OUTPUT_ERROR_ROWS = 1 << 18
-#: The regression's standard errors include how much each estimate moves when the band is
-#: lowered to this fraction (a bias the sandwich of the residuals cannot see: friction at
-#: the reversals and the encoder's quantum enter as far as the band lets them).
-ALLOWANCE_BAND = 1.0 / math.sqrt(2.0)
 
 
 def _columns_names(coulomb: bool, offset: bool, asymmetric: bool) -> list[str]:
@@ -462,7 +459,8 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                      f"added (the scale ambiguity of one run: condition number {scale_cond:.3g})")
     if sol.active:
         notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
-    notes.append(covariance_note(sol.covariance_kind, block))
+    notes.append(covariance_note(sol.covariance_kind, block,
+                                 periods=block * bw * lead.dt / (2 * math.pi)))
     params: dict[str, Value] = {}
     stderr: dict[str, Value] = {}
     for nm in ("inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"):

@@ -30,9 +30,11 @@ engine) refuses a failed one.
   model wrong: failed (a single sine: 1 line for 2 parameters).
 - ``residual_information``: the independent samples the residual holds, from its
   spectrum (:func:`effective_samples`: a white residual holds N, one low-passed to a
-  fraction β of the Nyquist band β N, a single sine under 10), per parameter; fewer than
-  10: a warning (the intervals assume more information than the residuals hold); fewer
-  than 2: failed (a single sine in a position loop, a log without excitation). A count
+  fraction β of the Nyquist band β N, a single sine under 10): fewer than 10 per model
+  parameter, a warning (the intervals assume more information than the residuals hold);
+  fewer than 2 per unknown, an initial state's included, failed (a single sine in a
+  position loop, a log without excitation). An initial state is not counted against the
+  warning: the log's first transient fixes it, not the residual's spread over the band. A count
   from the lag-1 autocorrelation would say nothing here: the fits low-pass what they fit,
   so neighbouring samples are alike whatever the log holds.
 - ``input_delay`` (the actuator's): the current's shift that makes the regression's
@@ -160,7 +162,7 @@ def _values(v: Any) -> tuple[float, ...]:
 
 def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
              measured: np.ndarray | None, model: np.ndarray | None,
-             condition_number: float, n_parameters: int,
+             condition_number: float, n_parameters: int, n_unknowns: int | None = None,
              start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = (),
              frf: Check | None = None,
              excitation: tuple[int, int] | None = None) -> Diagnostics:
@@ -176,7 +178,10 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
         The fitted signal and the model's (None: no fit checks).
     condition_number : float
     n_parameters : int
-        Unknowns of the fit (for the effective samples per parameter).
+        The model's unknowns of the fit (the effective samples per parameter's warning).
+    n_unknowns : int, optional
+        Every unknown, an initial state's included (the failure: a residual with fewer
+        independent samples than twice these fits nothing); default ``n_parameters``.
     start : mapping, optional
         Where an iterative fit started (``start_distance``).
     bounded : tuple of str, optional
@@ -214,13 +219,16 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
                             f"start from better values"))
         effective = effective_samples(r)
         per = effective / max(n_parameters, 1)
-        status = ("failed" if per < EFFECTIVE_FAILED else
-                  "warning" if per < EFFECTIVE_PER_PARAMETER else "ok")
-        checks.append(Check("residual_information", status, per,
-                            EFFECTIVE_FAILED if status == "failed" else EFFECTIVE_PER_PARAMETER,
+        every = n_parameters if n_unknowns is None else n_unknowns
+        failed = effective / max(every, 1) < EFFECTIVE_FAILED
+        status = "failed" if failed else "warning" if per < EFFECTIVE_PER_PARAMETER else "ok"
+        checks.append(Check("residual_information", status,
+                            effective / max(every, 1) if failed else per,
+                            EFFECTIVE_FAILED if failed else EFFECTIVE_PER_PARAMETER,
                             "" if status == "ok" else
                             f"the residual's spectrum holds {effective:.0f} independent "
-                            f"samples for {n_parameters} parameters: the intervals assume "
+                            f"samples for {every if failed else n_parameters} "
+                            f"{'unknowns' if failed else 'parameters'}: the intervals assume "
                             f"more information than the log gives; take a longer log or "
                             f"excite more frequencies"))
     worst, where = math.inf, ""

@@ -43,8 +43,10 @@ __all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolut
 
 MAX_CONDITION = 1e7
 #: Blocks of the sandwich covariance: at least this many periods of the regressors'
-#: low-pass each, at most this many blocks, and below this many the white-residual
-#: covariance is kept (too few blocks to estimate the scores' spread).
+#: low-pass each, at most this many blocks, and at least this many: a log too short for
+#: that many blocks of those periods gets shorter blocks (still longer than a sample,
+#: so less optimistic than the white-residual covariance, which is kept only below
+#: this many rows' worth of two-row blocks).
 BLOCK_PERIODS = 10
 MAX_BLOCKS = 2000
 MIN_BLOCKS = 12
@@ -68,11 +70,11 @@ def block_length(n_rows: int, bandwidth: float, dt: float) -> int:
     -------
     int
     """
-    return max(math.ceil(BLOCK_PERIODS * 2 * math.pi / (bandwidth * dt)),
-               math.ceil(n_rows / MAX_BLOCKS), 2)
+    periods = math.ceil(BLOCK_PERIODS * 2 * math.pi / (bandwidth * dt))
+    return max(min(periods, n_rows // MIN_BLOCKS), math.ceil(n_rows / MAX_BLOCKS), 2)
 
 
-def covariance_note(kind: str, block: int) -> str:
+def covariance_note(kind: str, block: int, *, periods: float = math.inf) -> str:
     """What a result's standard errors assume, for its notes.
 
     Parameters
@@ -80,11 +82,18 @@ def covariance_note(kind: str, block: int) -> str:
     kind : {"blocks", "white"}
     block : int
         Rows per block.
+    periods : float, optional
+        The block's length in periods of the band (below :data:`BLOCK_PERIODS`: a short
+        log's blocks, said to be somewhat optimistic).
 
     Returns
     -------
     str
     """
+    if kind == "blocks" and periods < BLOCK_PERIODS:
+        return (f"standard errors from the scores of {block}-sample blocks, "
+                f"{periods:.2g} periods of the band (the log is too short for {MIN_BLOCKS} "
+                f"blocks of {BLOCK_PERIODS}): treat them as somewhat optimistic")
     if kind == "blocks":
         return (f"standard errors from the scores of {block}-sample blocks (a sandwich: valid "
                 f"for coloured residuals)")

@@ -88,7 +88,7 @@ from .levenberg import (
 )
 from .modal_runner import CHUNK, ChainRunner
 from .output_error import PROBE_ALIKE, OutputErrorFit, fit_output_error
-from .regressors import default_bandwidth, motor_signal_chunks, motor_signals
+from .regressors import ALLOWANCE_BAND, default_bandwidth, motor_signal_chunks, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 from .unknowns import (
     DEFAULT_FREE,
@@ -343,24 +343,34 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
         torques=tuple((f"load_torque_{m + anchor}" if m in loads else None,
                        float(chain.ground_coulomb[m - 1])) for m in torques),
         ground=ground, coulomb=plant.actuator.coulomb.mean > 0 or chain.has_ground_coulomb)
-    signals = motor_signal_chunks(run, bw, encoder=encoder, chunk=CHUNK) if long else [sig]
+    remedy = free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n))
+
+    def fit_at(band: float, grid: bool, told: list[str], scales: np.ndarray | None = None,
+               report: Callable[[int, float], None] | None = None) -> OutputErrorFit:
+        """The output-error fit of the log filtered at ``band``."""
+        signals = (motor_signal_chunks(run, band, encoder=encoder, chunk=CHUNK) if long
+                   else [motor_signals(head, band, encoder=encoder)])
+        with fit_data(plant, run, signals, columns, band, substeps) as data:
+            x0 = np.zeros(2 * n)
+            first = data.outputs(0, 1)[0][:, 0]
+            for slot, m in enumerate(positions):  # each measured twist starts as the log's
+                x0[m - 1] = first[int(reflected) + slot]
+            return fit_output_error(data, runner, families, start, labels, told, x0,
+                                    reflected, nq, band, run.dt, substeps, grid, report,
+                                    remedy=remedy, scales=scales)
+
     del sig
-    with fit_data(plant, run, signals, columns, bw, substeps) as data:
-        x0 = np.zeros(2 * n)
-        first = data.outputs(0, 1)[0][:, 0]
-        for slot, m in enumerate(positions):  # start each measured twist where the log does
-            x0[m - 1] = first[int(reflected) + slot]
-        fit = fit_output_error(data, runner, families, start, labels, notes, x0, reflected,
-                               nq, bw, run.dt, substeps, "stiffness" in elements, progress,
-                               remedy=free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n)))
-    estimates, errors = estimates_of(families, fit.z, fit.stderr, full, anchor)
+    fit = fit_at(bw, "stiffness" in elements, notes, report=progress)
+    moved = _band_allowance(lambda: fit_at(bw * ALLOWANCE_BAND, False, [], fit.z[:nq]).z[:nq],
+                            fit.z[:nq], bw, notes)
+    estimates, errors = estimates_of(families, fit.z, np.hypot(fit.stderr, moved), full, anchor)
     fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
     names = (["reflected_torque"] if reflected else []) + sensors
     details = {"iterations": float(fit.iterations), "bandwidth": bw,
                "start_stiffness": float(families[0].values[0]),
                "start_damping": float(families[1].values[0]),
-               "masked_samples": float(data.n_samples - fit.kept), "substeps": float(substeps),
+               "masked_samples": float(fit.masked), "substeps": float(substeps),
                "weighting_passes": float(fit.passes), "anchor": float(anchor)}
     notes.append(f"the chain simulated by the {runner.runner} recursion "
                  f"({runner.runs['modal']} modal runs, {runner.runs['blocked scan']} scans)")
@@ -379,7 +389,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
             names[0], f"{names[0]} [{'rad' if names[0].startswith('position') else 'N m'}]")),
         diagnostics=diagnose(estimates, {name: getattr(full, name) for name in estimates},
                              measured=series[1], model=series[2],
-                             condition_number=fit.condition, n_parameters=fit.z.size,
+                             condition_number=fit.condition, n_parameters=nq,
+                             n_unknowns=fit.z.size,
                              start={f.name: start_values(f, full, anchor) for f in families
                                     if f.base is not None},
                              frf=frf_check(agreement(
@@ -391,6 +402,25 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                              excitation=(spectral_lines(head.current), nq)
                              ).with_check(_start_dependence(fit, families, full, anchor,
                                                             estimates)))
+
+
+def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: float,
+                    notes: list[str]) -> np.ndarray:
+    """How far each log-scale moves with the band lowered to :data:`ALLOWANCE_BAND` of
+    itself, the fit started from the optimum (zeros, said in a note, where that fit is
+    refused): the friction at reversals, the encoder's quantum and a delay bias the fit by
+    what the band lets through, which the sandwich does not see."""
+    lowered = bw * ALLOWANCE_BAND
+    try:
+        moved = np.abs(refit() - scales)
+    except IdentificationError as exc:
+        notes.append(f"standard errors without the band's allowance: the fit at "
+                     f"{lowered:.4g} rad/s was refused ({exc})")
+        return np.zeros_like(scales)
+    notes.append(f"standard errors with the band's allowance: the sandwich's and the change "
+                 f"of each estimate with the band lowered to {ALLOWANCE_BAND:.3g}x "
+                 f"({lowered:.4g} rad/s), added in quadrature")
+    return moved
 
 
 def _start_dependence(fit: OutputErrorFit, families: list[Family], full: Chain, anchor: int,

@@ -116,8 +116,8 @@ class OutputErrorFit(Record):
         Accepted Levenberg–Marquardt steps, weighting passes.
     elapsed : float
         [s].
-    kept : int
-        Samples in the residual (the standstill left out).
+    kept, masked : int
+        Samples in the residual, and those left out (the standstill).
     condition : float
         The scaled Jacobian's condition number at the optimum.
     rms : float
@@ -137,6 +137,7 @@ class OutputErrorFit(Record):
     passes: int
     elapsed: float
     kept: int
+    masked: int
     condition: float
     rms: float
     fits: np.ndarray
@@ -148,7 +149,8 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
          labels: list[str], notes: list[str], x0: np.ndarray, reflected: bool, nq: int,
          bw: float, dt: float, substeps: int, grid: bool,
          progress: Callable[[int, float], None] | None, *,
-         remedy: Callable[[str], str] = chain_remedy) -> OutputErrorFit:
+         remedy: Callable[[str], str] = chain_remedy,
+         scales: np.ndarray | None = None) -> OutputErrorFit:
     """Levenberg–Marquardt on the store's samples, read a chunk at a time (module notes).
 
     Parameters
@@ -180,6 +182,8 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
     remedy : callable, optional
         From a label to what the command can do about a parameter the log does not
         determine (:func:`.unknowns.free_remedy`; default :func:`.levenberg.chain_remedy`).
+    scales : ndarray, shape (nq,), optional
+        The log-scales to start from (default zeros: the families' own values).
 
     Returns
     -------
@@ -235,7 +239,7 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         return out
 
     t0 = _time.perf_counter()
-    z = np.concatenate([np.zeros(nq), x0])
+    z = np.concatenate([np.zeros(nq) if scales is None else scales, x0])
     spread = 1.0 / np.maximum(std, 1e-300)
     # the reflected torque alone first (its cost surface is the smoothest), then every
     # output, each weighted by its own residual RMS until the weights settle
@@ -306,14 +310,16 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         cov_z = sandwich(inverse, scores)
     else:
         cov_z = float(weights**2 @ final.squares) / dof * inverse
-    notes.append(covariance_note("blocks" if n_blocks >= MIN_BLOCKS else "white", block))
+    notes.append(covariance_note("blocks" if n_blocks >= MIN_BLOCKS else "white", block,
+                                 periods=block * bw * dt / (2 * math.pi)))
     sq = np.sqrt(np.maximum(np.diag(cov_z)[:nq], 0.0))
     _refuse_undetermined(sq, labels, remedy)
     others = probe_starts(lambda zz: float(weights**2 @ evaluate(zz).squares),
                           lambda zz: levenberg_marquardt(evaluate, zz, weights, nq, dof, None, 0),
                           z, sq, families, minima)
     return OutputErrorFit(z=z, stderr=sq, status=status, iterations=total_iters, passes=passes,
-                elapsed=_time.perf_counter() - t0, kept=kept, condition=cond,
+                elapsed=_time.perf_counter() - t0, kept=kept,
+                masked=data.n_samples - kept, condition=cond,
                 rms=math.sqrt(residual[0] / kept),
                 fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series,
                 others=others)

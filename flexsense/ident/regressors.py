@@ -50,7 +50,13 @@ from ..plant.parameters import Plant
 from ..records import Record
 
 __all__ = ["MotorSignals", "motor_signals", "motor_signal_chunks", "default_bandwidth",
-           "quantum_bandwidth", "EIV_FRACTION"]
+           "quantum_bandwidth", "EIV_FRACTION", "ALLOWANCE_BAND"]
+
+#: The identifications' standard errors include how much each estimate moves when the band
+#: is lowered to this fraction of itself (a bias the sandwich of the residuals cannot see:
+#: friction at the reversals, the encoder's quantum and a delay enter as far as the band
+#: lets them).
+ALLOWANCE_BAND = 1.0 / math.sqrt(2.0)
 
 #: The quantization noise's share of the filtered acceleration's variance allowed by
 #: :func:`quantum_bandwidth` (the errors-in-variables bias of J it leaves).
@@ -158,9 +164,10 @@ class MotorSignals(Record):
     position, velocity, acceleration : ndarray, shape (M,)
         [rad], [rad/s], [rad/s²].
     friction_sign : ndarray, shape (M,)
-        ``sign(θ̇_m)`` passed through the same low-pass as the current (parallel
-        filtering: every term of the torque equation sees the same filter, so the
-        Coulomb jump in the filtered current meets a regressor smoothed alike).
+        ``sign(θ̇_m)`` of the encoder's own differences (:func:`_moving`) passed through
+        the same low-pass as the current (parallel filtering: every term of the torque
+        equation sees the same filter, so the Coulomb jump in the filtered current meets a
+        regressor smoothed alike).
     moving_positive : ndarray, shape (M,)
         The indicator ``θ̇_m > 0`` through the same low-pass (the regressor of a
         direction-dependent Coulomb friction; ``friction_sign − moving_positive`` is the
@@ -239,6 +246,22 @@ def motor_signals(log: Log, bandwidth: float, *, order: int = 4,
 
 #: Rows of the stores read at a time when the motor signals' columns are filled.
 READ_ROWS = 1 << 16
+#: Rows of the encoder its quantum is read from (:func:`_moving`).
+STEP_ROWS = 1 << 16
+
+
+def _moving(raw: np.ndarray, filtered: np.ndarray, logged: bool, dt: float, step: float
+            ) -> np.ndarray:
+    """The motor's motion whose sign is the friction's: the encoder's own central
+    differences (or the logged velocity), not the filtered velocity. A light motor's
+    velocity reverses and sticks faster than the band follows, and the filtered velocity's
+    sign would then put the full Coulomb torque where the motor stood. A zero difference
+    is a standstill (sign 0: the friction's mean over ``±F_c``) unless the filtered speed
+    is at least ``step`` (one quantum per two samples), when the encoder must have counted
+    and the zero is its quantization: then the filtered velocity's sign."""
+    moving = raw[:, 2] if logged else central_derivatives(raw[:, 1], dt)[0]
+    counted = (moving == 0.0) & (np.abs(filtered) >= step) if step > 0 else False
+    return np.where(counted, filtered, moving)
 
 
 def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
@@ -284,6 +307,8 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
 
     position(log[0:2])
     edge = _edge(n, dt, bandwidth, edge)
+    head = position(log[0:min(n, STEP_ROWS)])
+    step = encoder_quantum(head, dt) / (2.0 * dt) if head.size >= MIN_ROWS else 0.0
     held = log.current_timing == "held"
     vel = motor and log.has_velocity
 
@@ -308,7 +333,8 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
             else:
                 w, acc = central_derivatives(f[:, 1], dt)
             own = slice(a - lo, b - lo)
-            motion.write(a, np.column_stack([w[own], acc[own], np.sign(w[own]), w[own] > 0]))
+            moving = _moving(inputs(lo, hi), w, vel, dt, step)[own]
+            motion.write(a, np.column_stack([w[own], acc[own], np.sign(moving), moving > 0]))
         zero_phase_lowpass_chunks(lambda a, b: motion.read(a, b)[:, 2:], n, sign.write,
                                   bandwidth, dt, order=order, chunk=chunk)
         for a, b in chunk_ranges(n - edge, chunk, start=edge):
