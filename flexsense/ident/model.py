@@ -42,7 +42,12 @@ sensor). What the log does not determine — a scaled Jacobian with a condition 
 is refused, naming the parameter (a fit that stalls on a parameter the log hardly informs
 otherwise returns the others wrong with tight intervals: measured with three per-mass
 ground dampings free, k_3 −89 % ± 0.7 %). Samples where the anchor stands still are left
-out of the residual: the Coulomb friction of a stuck motor is not F_c·sign(θ̇).
+out of the residual: the Coulomb friction of a stuck motor is not F_c·sign(θ̇). The
+standard errors are the sandwich of block scores with the band's allowance added in
+quadrature: how far each estimate moves when the fit, started from its optimum, sees the
+log through a band lowered to :data:`.regressors.ALLOWANCE_BAND` of itself (the mismatch
+with a real rig — friction at reversals, the encoder's quantum, a delay — biases the fit
+by what the band lets in, alike in every block, which the sandwich cannot see).
 
 Logs of any length (issue 19): the fit's samples — inputs, outputs, the anchor's speed —
 wait on a row store (:mod:`.fit_data`, a temporary file beyond
