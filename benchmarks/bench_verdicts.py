@@ -18,7 +18,7 @@ alarms and detections; per case, the exit code, what was said and the error of t
 figure (``!`` marks a wrong answer); the intervals' coverage per family.
 
 Run: ``python benchmarks/bench_verdicts.py [--cases NAME,...|--family F;...] [--json]``
-(the whole corpus: about 10 minutes on 2 cores). A case or family that does not exist is
+(the whole corpus: about 2 minutes on 2 cores). A case or family that does not exist is
 one line, exit 3.
 """
 
