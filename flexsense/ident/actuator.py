@@ -57,6 +57,7 @@ from .regressors import (
     EIV_FRACTION,
     QUANTUM_ROWS,
     MotorSignals,
+    allowance_note,
     default_bandwidth,
     motor_signal_chunks,
     quantum_bandwidth,
@@ -168,14 +169,9 @@ def _allowance(regress: Callable[[float], _Pass], bw: float, lower: list[float |
         lowered = solve_bounded(_whole(regress(bw * ALLOWANCE_BAND)), lower,
                                 remedy=actuator_remedy)
     except IdentificationError as exc:
-        notes.append(f"standard errors without the band's allowance: the regression at "
-                     f"{bw * ALLOWANCE_BAND:.4g} rad/s was refused ({exc})")
+        notes.append(allowance_note(bw * ALLOWANCE_BAND, exc))
         return np.zeros_like(sol.x)
-    notes.append(f"standard errors with the band's allowance: the sandwich's and the change "
-                 f"of each estimate with the band lowered to {ALLOWANCE_BAND:.3g}x "
-                 f"({bw * ALLOWANCE_BAND:.4g} rad/s), added in quadrature (the friction at "
-                 f"reversals and the encoder's quantum bias the regression by what the band "
-                 f"lets through)")
+    notes.append(allowance_note(bw * ALLOWANCE_BAND))
     return np.abs(sol.x - lowered.x)
 
 

@@ -42,11 +42,11 @@ __all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolut
            "block_length", "sandwich", "merged", "covariance_note", "MIN_BLOCKS"]
 
 MAX_CONDITION = 1e7
-#: Blocks of the sandwich covariance: at least this many periods of the regressors'
-#: low-pass each, at most this many blocks, and at least this many: a log too short for
-#: that many blocks of those periods gets shorter blocks (still longer than a sample,
-#: so less optimistic than the white-residual covariance, which is kept only below
-#: this many rows' worth of two-row blocks).
+#: Blocks of the sandwich covariance: at least BLOCK_PERIODS periods of the regressors'
+#: low-pass each and at most MAX_BLOCKS blocks; a log too short for MIN_BLOCKS such blocks
+#: gets MIN_BLOCKS shorter ones (fewer would not estimate the scores' spread; shorter ones
+#: are somewhat optimistic, and one sample each — the white-residual covariance — far
+#: more).
 BLOCK_PERIODS = 10
 MAX_BLOCKS = 2000
 MIN_BLOCKS = 12

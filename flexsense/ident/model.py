@@ -67,7 +67,7 @@ its first 2^20 rows should be given ``--bandwidth``. The fit series of a log lon
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -93,7 +93,14 @@ from .levenberg import (
 )
 from .modal_runner import CHUNK, ChainRunner
 from .output_error import PROBE_ALIKE, OutputErrorFit, fit_output_error
-from .regressors import ALLOWANCE_BAND, default_bandwidth, motor_signal_chunks, motor_signals
+from .regressors import (
+    ALLOWANCE_BAND,
+    MotorSignals,
+    allowance_note,
+    default_bandwidth,
+    motor_signal_chunks,
+    motor_signals,
+)
 from .results import FitSeries, IdentificationResult, SolverInfo
 from .unknowns import (
     DEFAULT_FREE,
@@ -351,10 +358,13 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     remedy = free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n))
 
     def fit_at(band: float, grid: bool, told: list[str], scales: np.ndarray | None = None,
-               report: Callable[[int, float], None] | None = None) -> OutputErrorFit:
-        """The output-error fit of the log filtered at ``band``."""
-        signals = (motor_signal_chunks(run, band, encoder=encoder, chunk=CHUNK) if long
-                   else [motor_signals(head, band, encoder=encoder)])
+               report: Callable[[int, float], None] | None = None,
+               signals: Iterable[MotorSignals] | None = None) -> OutputErrorFit:
+        """The output-error fit of the log filtered at ``band`` (``signals``: its motor
+        signals, when the caller has them)."""
+        if signals is None:
+            signals = (motor_signal_chunks(run, band, encoder=encoder, chunk=CHUNK) if long
+                       else [motor_signals(head, band, encoder=encoder)])
         with fit_data(plant, run, signals, columns, band, substeps) as data:
             x0 = np.zeros(2 * n)
             first = data.outputs(0, 1)[0][:, 0]
@@ -364,8 +374,9 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                                     reflected, nq, band, run.dt, substeps, grid, report,
                                     remedy=remedy, scales=scales)
 
+    fit = fit_at(bw, "stiffness" in elements, notes, report=progress,
+                 signals=None if long else [sig])
     del sig
-    fit = fit_at(bw, "stiffness" in elements, notes, report=progress)
     moved = _band_allowance(lambda: fit_at(bw * ALLOWANCE_BAND, False, [], fit.z[:nq]).z[:nq],
                             fit.z[:nq], bw, notes)
     estimates, errors = estimates_of(families, fit.z, np.hypot(fit.stderr, moved), full, anchor)
@@ -415,16 +426,12 @@ def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: flo
     itself, the fit started from the optimum (zeros, said in a note, where that fit is
     refused): the friction at reversals, the encoder's quantum and a delay bias the fit by
     what the band lets through, which the sandwich does not see."""
-    lowered = bw * ALLOWANCE_BAND
     try:
         moved = np.abs(refit() - scales)
     except IdentificationError as exc:
-        notes.append(f"standard errors without the band's allowance: the fit at "
-                     f"{lowered:.4g} rad/s was refused ({exc})")
+        notes.append(allowance_note(bw * ALLOWANCE_BAND, exc))
         return np.zeros_like(scales)
-    notes.append(f"standard errors with the band's allowance: the sandwich's and the change "
-                 f"of each estimate with the band lowered to {ALLOWANCE_BAND:.3g}x "
-                 f"({lowered:.4g} rad/s), added in quadrature")
+    notes.append(allowance_note(bw * ALLOWANCE_BAND))
     return moved
 
 

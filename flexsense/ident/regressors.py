@@ -50,13 +50,36 @@ from ..plant.parameters import Plant
 from ..records import Record
 
 __all__ = ["MotorSignals", "motor_signals", "motor_signal_chunks", "default_bandwidth",
-           "quantum_bandwidth", "EIV_FRACTION", "ALLOWANCE_BAND"]
+           "quantum_bandwidth", "EIV_FRACTION", "ALLOWANCE_BAND", "allowance_note"]
 
 #: The identifications' standard errors include how much each estimate moves when the band
 #: is lowered to this fraction of itself (a bias the sandwich of the residuals cannot see:
 #: friction at the reversals, the encoder's quantum and a delay enter as far as the band
 #: lets them).
 ALLOWANCE_BAND = 1.0 / math.sqrt(2.0)
+
+
+def allowance_note(band: float, refused: Exception | None = None) -> str:
+    """What an identification's standard errors hold of the band's allowance, for its notes.
+
+    Parameters
+    ----------
+    band : float
+        The lowered band [rad/s].
+    refused : Exception, optional
+        Why the fit at the lowered band was refused (the intervals then lack the allowance).
+
+    Returns
+    -------
+    str
+    """
+    if refused is not None:
+        return (f"standard errors without the band's allowance: the fit at {band:.4g} rad/s "
+                f"was refused ({refused})")
+    return (f"standard errors with the band's allowance: the sandwich's and the change of "
+            f"each estimate with the band lowered to {ALLOWANCE_BAND:.3g}x ({band:.4g} rad/s), "
+            f"added in quadrature (the friction at reversals, the encoder's quantum and a "
+            f"delay bias the fit by what the band lets through)")
 
 #: The quantization noise's share of the filtered acceleration's variance allowed by
 #: :func:`quantum_bandwidth` (the errors-in-variables bias of J it leaves).
