@@ -12,12 +12,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import casadi as ca
 import pytest
 
 from flexsense import log_from_simulation, simulate, write_log, write_plant
 from flexsense.excitation import multisine
 from flexsense.io.atomic import PART_MARK, atomic_write_text, remove_stale_parts
 from flexsense.plant import preset
+from flexsense.plant.symbolic import BlockRunner
 
 TABLE1 = preset("table1")
 
@@ -288,3 +290,14 @@ def test_the_library_writer_refuses_a_device_too(tmp_path):
     os.mkfifo(tmp_path / "fifo")
     with pytest.raises(ValueError, match="is a FIFO, expected a regular file or a new path"):
         atomic_write_text(tmp_path / "fifo", "x")
+
+
+def test_the_compiled_simulator_writes_nothing_into_the_working_folder(tmp_path, monkeypatch):
+    """CasADi's JIT writes its C source into the working folder by default, and an abrupt
+    exit leaves it there; the compiled runner puts it in the temporary folder."""
+    monkeypatch.chdir(tmp_path)
+    x = ca.MX.sym("x", 2)
+    runner = BlockRunner(ca.Function("f", [x], [2 * x]), compiled=True)
+    if not runner.compiled:
+        pytest.skip("no C compiler here: the virtual machine writes nothing")
+    assert list(tmp_path.iterdir()) == []

@@ -22,6 +22,8 @@ machine code by CasADi's JIT (the system's C compiler) for a long simulation.
 
 from __future__ import annotations
 
+import os
+import tempfile
 import threading
 from dataclasses import dataclass
 from functools import cached_property
@@ -330,9 +332,12 @@ class BlockRunner:
         if compiled:
             try:
                 args = fn.mx_in()
+                # the generated source in the temporary folder, never the user's
+                # working folder (CasADi's default), where an abrupt exit would leave it
                 fn = ca.Function(fn.name(), args, fn.call(args),
                                  {"jit": True, "compiler": "shell",
-                                  "jit_options": {"flags": ["-O2"], "verbose": False}})
+                                  "jit_options": {"flags": ["-O2"], "verbose": False,
+                                                  "directory": tempfile.gettempdir() + os.sep}})
                 self.compiled = True
             except RuntimeError:  # no C compiler here: the virtual machine
                 pass
