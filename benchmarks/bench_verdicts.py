@@ -210,6 +210,25 @@ def _estimate(v: int, good: bool = True, fault: str = "") -> Case:
                        "--out", "{out}"), {"tau_ext_nrmse": 0.0})
 
 
+def _estimate_loop(v: int) -> Case:
+    """A position loop (5 rad/s, ζ 0.7) holds the last mass against a sine torque while
+    the broadband current rides on it as feed-forward: the current follows the external
+    torque it holds."""
+    def make() -> tuple[dict[str, np.ndarray], Plant]:
+        u = _broadband(6.0, 0.15, (1.0, 30.0), v)
+        total = TABLE1.j_m + sum(TABLE1.inertias)
+        gains = (total * 25.0 / TABLE1.k_t, 2 * 0.7 * total * 5.0 / TABLE1.k_t, 5.0)
+        nuis = _variant(v, True)
+        r = dataclasses.replace(TABLE1, **nuis.get("rig", {}))
+        cols = rigs.run(r, u, FS, sensors=rigs.Sensors(**nuis.get("sensors", {})), loop=gains,
+                        v0=nuis.get("v0", 0.0), seed=100 + v,
+                        external=_sine_torque(3, 0.006, 3.0 + v))
+        return cols, plant_of(TABLE1)
+    return Case(f"estimate-loop-{v}", True, "estimate, smoother, position loop holding a sine "
+                "on mass 3", make, ("estimate", "--plant", "{plant}", "{log}", "--method",
+                                    "smoother", "--out", "{out}"), {"tau_ext_nrmse": 0.0})
+
+
 def _estimate_kalman(v: int) -> Case:
     def make() -> tuple[dict[str, np.ndarray], Plant]:
         u = _broadband(6.0, 0.15, (1.0, 30.0), v)
@@ -221,13 +240,14 @@ def _estimate_kalman(v: int) -> Case:
 
 
 def corpus() -> list[Case]:
-    """Every case: 48 good, 45 bad."""
+    """Every case: 54 good, 45 bad."""
     six, five = range(6), range(5)
     return [
         *(_actuator_open(v) for v in six), *(_actuator_loop(v) for v in six),
         *(_chain_broadband(v) for v in six), *(_chain_rigid(v) for v in six),
         *(_chain_rigid_at_speed(v) for v in six),
         *(_estimate(v) for v in six), *(_estimate_kalman(v) for v in six),
+        *(_estimate_loop(v) for v in six),
         *(_chain_broadband(v, True, 1.03) for v in six),
         *(_chain_broadband(v, False, 3.0) for v in five),
         *(_actuator_open(v, False, "degrees") for v in five),

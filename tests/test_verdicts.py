@@ -31,7 +31,7 @@ from flexsense import (
     write_log,
 )
 from flexsense.ident.anchored import Family
-from flexsense.ident.diagnostics import effective_samples
+from flexsense.ident.diagnostics import effective_samples, reversal_check
 from flexsense.ident.frf import agreement
 from flexsense.ident.levenberg import scaled_inverse
 from flexsense.ident.output_error import probe_starts
@@ -54,6 +54,18 @@ def test_effective_samples_against_closed_forms():
         assert effective_samples(low) / 20000 == pytest.approx(beta, rel=rel)
     for n in (4096, 40960):
         assert 8.0 < effective_samples(np.sin(0.3 * np.arange(n))) < 9.0  # measured 8.4-8.6
+
+
+def test_reversals_are_counted_as_the_filtered_velocity_changes_sign():
+    """Ten periods of a sine reverse twenty times (a warning); a run at speed with a
+    ripple, and a stop with exact zeros, not at all."""
+    t = np.arange(10_000) * 1e-3
+    back_and_forth = reversal_check(np.sin(2 * np.pi * t + 0.1))
+    assert back_and_forth.status == "warning" and back_and_forth.value == 20.0
+    assert "20 times" in back_and_forth.message
+    assert reversal_check(2.0 + np.sin(2 * np.pi * t)).value == 0.0
+    stop = reversal_check(np.concatenate([np.ones(50), np.zeros(50), np.ones(50)]))
+    assert stop.status == "ok" and stop.value == 0.0
 
 
 def _actuator_log(seed: int, amplitude: float = 0.3, loop: PositionLoop | None = None) -> Log:
@@ -161,16 +173,20 @@ def _corpus(*cases: str) -> dict:
 
 def test_a_seeded_subset_of_the_verdict_corpus():
     """Good cases that used to draw a false alarm (a rigid-mode fit refused by the lag-1
-    count, frf_agreement at 15 % on a right chain fit) now silent and right, intervals
+    count, frf_agreement at 15 % on a right chain fit) now right, intervals
     that now hold the truth (the band's allowance, the friction's sign from the encoder's
     own steps); bad cases named by the check meant for them."""
     rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1", "chain-rigid-loop-0",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
                    "actuator-open-degrees-0", "chain-broadband-inertias-3x-1",
                    "actuator-open-no-coulomb-0")
-    for name in ("chain-rigid-0", "chain-broadband-0", "actuator-open-1"):
+    for name in ("chain-broadband-0", "actuator-open-1"):
         assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
-    assert abs(rows["chain-rigid-0"]["error"]) < 0.04  # measured -2.9 % (stiffness alone)
+    # a rigid-mode log with reversals: k -2.9 % (stiffness alone), outside its interval,
+    # and the friction at the reversals named (24 of them)
+    assert rows["chain-rigid-0"]["exit"] == 0 and rows["chain-rigid-0"]["said"] == [
+        "rigid_reversals"]
+    assert -0.04 < rows["chain-rigid-0"]["error"] < -0.02
     # measured -0.03 % (-1.0 % with the friction's sign from the filtered velocity)
     assert abs(rows["chain-broadband-0"]["error"]) < 0.003
     assert rows["chain-broadband-0"]["covered"] == {"stiffness": True, "damping": True}

@@ -60,7 +60,7 @@ from ..io.log import Log
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
-from .diagnostics import diagnose, frf_check
+from .diagnostics import diagnose, frf_check, reversal_check
 from .frf import agreement, spectral_lines
 from .lsq import (
     LeastSquaresSolution,
@@ -515,4 +515,5 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
                              model=resid[keep, :2] @ sol.x,
                              condition_number=sol.condition_number, n_parameters=4,
                              bounded=("damping",),
-                             excitation=(spectral_lines(sig.current), 2)))
+                             excitation=(spectral_lines(sig.current), 2)
+                             ).with_check(reversal_check(sig.velocity)))

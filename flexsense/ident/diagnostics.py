@@ -37,6 +37,9 @@ engine) refuses a failed one.
   warning: the log's first transient fixes it, not the residual's spread over the band. A count
   from the lag-1 autocorrelation would say nothing here: the fits low-pass what they fit,
   so neighbouring samples are alike whatever the log holds.
+- ``rigid_reversals`` (the chain's, on a rigid-mode log): the motor reverses more than
+  :data:`MAX_RIGID_REVERSALS` times (:func:`reversal_check`): a warning, the friction at
+  the reversals biases the stiffness.
 - ``input_delay`` (the actuator's): the current's shift that makes the regression's
   residual least (:mod:`flexsense.ident.input_delay`); a shift of 0.75 samples or more
   that makes it 1.1× smaller or more: a warning (the current column is late or early).
@@ -54,7 +57,7 @@ import numpy as np
 from ..records import Record, plain
 
 __all__ = ["Check", "Diagnostics", "diagnose", "direction_check", "effective_samples",
-           "frf_check", "STATUSES"]
+           "frf_check", "reversal_check", "STATUSES", "MAX_RIGID_REVERSALS"]
 
 STATUSES = ("ok", "warning", "failed", "skipped")
 #: The limits of the checks (module notes).
@@ -127,18 +130,18 @@ class Diagnostics(Record):
         """The checks that could not be computed on this log."""
         return tuple(c for c in self.checks if c.status == "skipped")
 
-    def with_check(self, check: Check) -> Diagnostics:
-        """These checks and one more.
+    def with_check(self, *checks: Check) -> Diagnostics:
+        """These checks and more.
 
         Parameters
         ----------
-        check : Check
+        *checks : Check
 
         Returns
         -------
         Diagnostics
         """
-        return Diagnostics(self.checks + (check,))
+        return Diagnostics(self.checks + checks)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON ``diagnostics`` object: every check, and the names of the failed,
@@ -369,6 +372,40 @@ def direction_check(residual: np.ndarray, direction: np.ndarray) -> Check:
                  f"a friction that depends on the direction of motion is left out of the "
                  f"model; fit the Coulomb friction (without --no-coulomb) or per direction "
                  f"(--friction asymmetric)" if bad else "")
+
+
+#: A rigid-mode log whose motor reverses more often than this is a ``rigid_reversals``
+#: warning (a stop, or one way and back, is allowed).
+MAX_RIGID_REVERSALS = 2
+
+
+def reversal_check(velocity: np.ndarray) -> Check:
+    """``rigid_reversals``: how often the motor reverses in a rigid-mode log (the sign
+    changes of its filtered velocity). Such a log shows the springs only as the small
+    compliance of a chain moving as one body, and the Coulomb friction at each reversal —
+    stiction, a sign that switches within a sample — is of its size, so it biases the
+    stiffness by several per cent whatever the intervals say.
+
+    Parameters
+    ----------
+    velocity : ndarray, shape (N,)
+        The motor's filtered velocity [rad/s].
+
+    Returns
+    -------
+    Check
+    """
+    s = np.sign(np.asarray(velocity, dtype=float))
+    s = s[s != 0]
+    reversals = int(np.count_nonzero(s[1:] != s[:-1]))
+    bad = reversals > MAX_RIGID_REVERSALS
+    return Check("rigid_reversals", "warning" if bad else "ok", float(reversals),
+                 float(MAX_RIGID_REVERSALS),
+                 f"the motor reverses {reversals} times in this rigid-mode log: the Coulomb "
+                 f"friction at each reversal biases the stiffness, which such a log shows "
+                 f"only as a small compliance; record it at constant speed with the "
+                 f"excitation on top (a position loop with a velocity offset: flexsense "
+                 f"simulate --loop position --speed RAD_S shows how)" if bad else "")
 
 
 #: Why a frequency-response agreement could not be computed.

@@ -84,7 +84,7 @@ from .chain import (
     rigid_fit,
     rigid_mode_report,
 )
-from .diagnostics import Check, diagnose, frf_check
+from .diagnostics import Check, diagnose, frf_check, reversal_check
 from .fit_data import FitColumns, fit_data
 from .frf import agreement, frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
@@ -292,10 +292,12 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     reflected = anchor == 0
     start = chain
     plain = reflected and chain.is_free and not chain.is_geared  # the corrected fit's chain
+    reversals: Check | None = None  # on a rigid-mode log with the stiffness free
     if plain:
         tau_obs = reflected_torque(plant, sig)
         report = rigid_mode_report(plant, tau_obs, sig.dt)
         if report["energy_above_resonance"] <= MAX_RESONANT_ENERGY:
+            reversals = reversal_check(sig.velocity) if "stiffness" in free else None
             try:
                 rigid = rigid_fit(plant, sig, method="corrected", tau=tau_obs, report=report)
                 start = require_chain(rigid.plant, "the warm start")
@@ -417,7 +419,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                                  motor_position=motor)),
                              excitation=(spectral_lines(head.current), nq)
                              ).with_check(_start_dependence(fit, families, full, anchor,
-                                                            estimates)))
+                                                            estimates),
+                                          *(() if reversals is None else (reversals,))))
 
 
 def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: float,
