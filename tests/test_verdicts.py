@@ -179,7 +179,7 @@ def test_a_seeded_subset_of_the_verdict_corpus():
     rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1", "chain-rigid-loop-0",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
                    "actuator-open-degrees-0", "chain-broadband-inertias-3x-1",
-                   "actuator-open-no-coulomb-0")
+                   "actuator-open-no-coulomb-0", "estimate-flipped-current-0")
     for name in ("chain-broadband-0", "actuator-open-1"):
         assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
     # a rigid-mode log with reversals: k -2.9 % (stiffness alone), outside its interval,
@@ -203,6 +203,10 @@ def test_a_seeded_subset_of_the_verdict_corpus():
     assert {"fit_variation", "frf_agreement"} <= set(rows["chain-broadband-inertias-3x-1"]["said"])
     # Coulomb friction left out (--no-coulomb): B_m +129 %, silent before
     assert rows["actuator-open-no-coulomb-0"]["said"] == ["direction_residual"]
+    # a reversed current under an external torque as large as the motor's, in its band:
+    # the whitened gain -0.80 ± 0.16 (the plain least-squares one, -1.34 ± 1.51, was
+    # skipped as undecided)
+    assert rows["estimate-flipped-current-0"]["said"] == ["current_sign"]
 
 
 def test_the_probe_reports_another_minimum_that_fits_alike_and_only_then():

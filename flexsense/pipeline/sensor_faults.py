@@ -9,12 +9,15 @@ inertias together and ``B`` the motor's and the chain's viscous friction to the 
 half the first anti-resonance (the clamped chain's first mode; a tenth of the sampling rate
 for an axis alone), from the motor's encoder.
 
-- ``current_sign``: the least-squares gain from the current to ``u_motion`` (1 for a right
-  log, whatever external torque acts, as long as it is not in step with the current;
-  −1 for a reversed current or encoder), with a 2σ spread from what the current does not
-  explain (its independent samples counted from its spectrum,
-  :func:`flexsense.ident.diagnostics.effective_samples`): below 0 beyond the spread, a
-  warning; within the spread of 0 (an external torque that dwarfs the motor's), skipped.
+- ``current_sign``: the gain from the current to ``u_motion`` (1 for a right log, whatever
+  external torque acts, as long as it is not in step with the current; −1 for a reversed
+  current or encoder), with a 2σ spread; below 0 beyond the spread, a warning; within the
+  spread of 0 (an external torque that dwarfs the motor's), skipped. The gain is feasible
+  generalized least squares: what the current does not explain (external torques, noise)
+  is coloured, often a few strong lines, so both signals are filtered by the inverse of
+  its autoregressive model before the gain and its error are taken (a plain least-squares
+  gain with the residual's independent samples counted from its spectrum lets an external
+  torque in the band hide a reversed current).
 - ``current_clipping``: the current at its largest (or smallest) value on at least
   :data:`PLATEAU_FRACTION` of the samples, in runs (a plateau), while the motion asks for
   more there than the log holds (by :data:`CLIP_EXCESS` of the level, on average): a
@@ -30,18 +33,24 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.signal
 
 from ..dsp.differentiators import central_derivatives, zero_phase_lowpass
-from ..ident.diagnostics import Check, effective_samples
+from ..ident.diagnostics import Check
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..plant import Plant, modes
 
-__all__ = ["sensor_checks", "PLATEAU_FRACTION", "CLIP_EXCESS"]
+__all__ = ["sensor_checks", "PLATEAU_FRACTION", "CLIP_EXCESS", "SAMPLES_PER_PERIOD",
+           "WHITENING_ORDER"]
 
 #: The share of samples at an extreme that makes a plateau, and how much more than the
 #: plateau's level the motion must ask there (a fraction of the level) to call it clipped.
 PLATEAU_FRACTION, CLIP_EXCESS = 0.005, 0.1
+#: ``current_sign``: the low-passed signals are taken at this many samples per period of
+#: the band's top, and what the current does not explain is whitened by an autoregressive
+#: model of this many lags.
+SAMPLES_PER_PERIOD, WHITENING_ORDER = 8, 8
 _MIN_ROWS = 64
 
 
@@ -96,19 +105,39 @@ def sensor_checks(plant: Plant, log: LogSource) -> tuple[Check, ...]:
     asked = _motion_current(plant, np.asarray(head.motor_position("the sensor checks")),
                             head.dt, cutoff)
     seen = zero_phase_lowpass(current, cutoff, head.dt, order=4)
-    return _sign(seen, asked), _clipping(current, seen, asked)
+    return _sign(seen, asked, head.dt, cutoff), _clipping(current, seen, asked)
 
 
-def _sign(seen: np.ndarray, asked: np.ndarray) -> Check:
-    u = seen - seen.mean()
-    power = float(u @ u)
-    if not power > 0:
+def _whitened_gain(u: np.ndarray, a: np.ndarray) -> tuple[float, float]:
+    """The gain from ``u`` to ``a`` by feasible generalized least squares: least squares,
+    then both signals filtered by the inverse of an autoregressive model of what the
+    current does not explain (:data:`WHITENING_ORDER` lags), twice; and the gain's standard
+    error from the whitened residual."""
+    gain = float(a @ u) / float(u @ u)
+    p = WHITENING_ORDER
+    uw, aw = u, a
+    if u.size > 4 * p:
+        for _ in range(2):
+            rest = a - gain * u
+            lags = np.column_stack([rest[p - j - 1:rest.size - j - 1] for j in range(p)])
+            phi = np.linalg.lstsq(lags, rest[p:], rcond=None)[0]
+            inverse = np.concatenate([[1.0], -phi])
+            uw = scipy.signal.lfilter(inverse, [1.0], u)[p:]
+            aw = scipy.signal.lfilter(inverse, [1.0], a)[p:]
+            gain = float(aw @ uw) / float(uw @ uw)
+    e = aw - gain * uw
+    return gain, math.sqrt(float(e @ e) / max(e.size - p - 1, 1) / float(uw @ uw))
+
+
+def _sign(seen: np.ndarray, asked: np.ndarray, dt: float, cutoff: float) -> Check:
+    # the low-passed signals at SAMPLES_PER_PERIOD samples per period of the band's top
+    step = max(1, int(2 * math.pi / (dt * SAMPLES_PER_PERIOD * cutoff)))
+    u = seen[::step] - seen.mean()
+    if not float(u @ u) > 0:
         return Check("current_sign", "skipped", math.nan, 0.0,
                      "the current has no content below the first resonance")
-    a = asked - asked.mean()
-    gain = float(a @ u) / power
-    rest = a - gain * u  # what the current does not explain: external torques, noise
-    spread = 2.0 * math.sqrt(float(rest @ rest) / power / max(effective_samples(rest), 1.0))
+    gain, error = _whitened_gain(u, asked[::step] - asked.mean())
+    spread = 2.0 * error
     if abs(gain) <= spread:
         return Check("current_sign", "skipped", gain, 0.0,
                      f"the current explains too little of the motion to tell its sign (gain "
