@@ -177,6 +177,7 @@ def test_a_seeded_subset_of_the_verdict_corpus():
     that now hold the truth (the band's allowance, the friction's sign from the encoder's
     own steps); bad cases named by the check meant for them."""
     rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1", "chain-rigid-loop-0",
+                   "chain-rigid-loop-5",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
                    "actuator-open-degrees-0", "chain-broadband-inertias-3x-1",
                    "actuator-open-no-coulomb-0", "estimate-flipped-current-0")
@@ -196,6 +197,11 @@ def test_a_seeded_subset_of_the_verdict_corpus():
     # at speed, no reversal: k +0.39 %, inside the band's allowance (± 0.04 % without it)
     loop = rows["chain-rigid-loop-0"]
     assert loop["said"] == [] and 0.002 < loop["error"] < 0.006 and loop["right"]
+    # under 10 mA of coloured noise the corrected fit ends at its bound (k 3.8e-14): no
+    # longer the start (the fit was refused as not determining k); k -1.7 %, covered
+    noisy = rows["chain-rigid-loop-5"]
+    assert noisy["exit"] == 0 and noisy["said"] == [] and noisy["right"]
+    assert -0.03 < noisy["error"] < -0.005
     assert rows["actuator-open-clipped-0"]["said"] == ["current_clipping"]
     assert rows["actuator-open-single-sine-0"]["exit"] == 4
     assert rows["actuator-open-single-sine-0"]["said"] == ["excitation_lines"]

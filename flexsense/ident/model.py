@@ -119,6 +119,10 @@ __all__ = ["identify_chain_model", "midpoints", "parse_free", "FREE_PARAMETERS",
 #: The fit to the frequency response starts the output-error fit when its median magnitude
 #: error is at most this.
 FRF_START_ERROR = MAX_MAGNITUDE_ERROR
+#: The corrected rigid-mode fit starts the output-error fit only when its stiffness lies
+#: more than this many standard errors above 0 (its bound, where it ends on a log it cannot
+#: read: a start within its own error of 0 is none).
+WARM_START_SIGMAS = 1.0
 #: The rows of a long log that the band, the starts (the rigid-mode fit, the frequency
 #: response) and the diagnostics see: its first ones; the fit itself sees every row.
 HEAD_ROWS = SPILL_ROWS
@@ -300,8 +304,13 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
             reversals = reversal_check(sig.velocity) if "stiffness" in free else None
             try:
                 rigid = rigid_fit(plant, sig, method="corrected", tau=tau_obs, report=report)
-                start = require_chain(rigid.plant, "the warm start")
-                notes.append("started from the corrected rigid-mode fit")
+                k0, e0 = rigid.parameters["stiffness"][0], rigid.stderr["stiffness"][0]
+                if k0 > WARM_START_SIGMAS * e0:
+                    start = require_chain(rigid.plant, "the warm start")
+                    notes.append("started from the corrected rigid-mode fit")
+                else:  # at its bound 0: far beyond the grid's reach of any right value
+                    notes.append(f"the corrected rigid-mode fit's stiffness ({k0:.3g} ± "
+                                 f"{e0:.3g}) is not told from 0: not a start")
             except IdentificationError:  # a rigid-mode log that shows no twist
                 pass
         del tau_obs
