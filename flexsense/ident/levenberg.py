@@ -22,8 +22,10 @@ from ..records import Record
 __all__ = ["levenberg_marquardt", "refuse_unidentifiable", "chain_remedy", "scaled_inverse", "MAX_ITERATIONS",
            "MAX_CONDITION", "Residuals", "ResidualChunks", "residuals_of"]
 
-#: Accepted iterations at most per pass (the progress bar's length).
-MAX_ITERATIONS = 40
+#: Accepted iterations at most per pass (the progress bar's length). A fit whose residual
+#: is mostly the model's mismatch with the rig (a delay, friction at reversals) is a
+#: large-residual problem, where Gauss–Newton converges linearly and takes some 60 steps.
+MAX_ITERATIONS = 100
 #: Trust region: the largest step of a log-parameter per iteration (a factor e^0.5).
 _MAX_LOG_STEP = 0.5
 #: Damping λ of the normal equations: start, factor per rejected/accepted step, range.

@@ -203,7 +203,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
         the anchor whatever this says.
     progress : callable, optional
         Called after each accepted Levenberg–Marquardt iteration with its number and
-        the weighted residual sum of squares (at most ``MAX_ITERATIONS`` = 40 calls per
+        the weighted residual sum of squares (at most ``MAX_ITERATIONS`` = 100 calls per
         weighting pass).
 
     Returns
