@@ -13,12 +13,14 @@ import subprocess
 import sys
 import threading
 import time
+from argparse import Namespace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from flexsense import log_from_simulation, multisine, preset, simulate
+from flexsense.cli.main import Terminated, _run
 from flexsense.io import write_log
 from flexsense.pipeline import batch as batch_module
 from flexsense.pipeline import out_folder
@@ -724,3 +726,18 @@ def test_a_killed_dask_worker_costs_no_job(cli, tmp_path):
         killer.join()
     assert r.code == 0, r.err
     assert (tmp_path / "o" / "summary.csv").read_text().count(",ok,") == 6
+
+
+def test_a_signal_wrapped_by_a_c_extension_still_ends_the_command(capsys):
+    """A signal that arrives while CasADi converts its result to numpy comes out as
+    CasADi's SystemError with the signal's exception as its cause: still exit 143 and one
+    line, not an internal error with a traceback (seen once in the SIGTERM test above)."""
+    def wrapped(_args):
+        try:
+            raise Terminated(signal.SIGTERM)
+        except Terminated as stop:
+            raise SystemError("DM.__array__ returned a result with an exception set") from stop
+
+    assert _run(Namespace(command="identify", run=wrapped)) == 143
+    err = capsys.readouterr().err
+    assert err == "flexsense identify: terminated by SIGTERM\n"

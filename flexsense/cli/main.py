@@ -150,18 +150,40 @@ def _run(args: argparse.Namespace) -> int:
         print(f"flexsense {args.command}: error: an input is nested too deeply to read",
               file=sys.stderr)
         return EXIT_DATA
-    except KeyboardInterrupt:
-        print(f"flexsense {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except Terminated as stop:
-        print(f"flexsense {args.command}: terminated by {signal.Signals(stop.signum).name}",
-              file=sys.stderr)
-        return 128 + stop.signum
+    except (KeyboardInterrupt, Terminated) as stop:
+        return _stopped(args.command, stop)
     except Exception as exc:  # a bug: say so, with the traceback for the report
+        wrapped = _stop_within(exc)
+        if wrapped is not None:  # a signal that came inside a C extension, which wrapped it
+            return _stopped(args.command, wrapped)
         traceback.print_exc()
         print(f"flexsense {args.command}: internal error: {type(exc).__name__}: {exc} "
               "(this is a bug in flexsense; please report it)", file=sys.stderr)
         return EXIT_INTERNAL
+
+
+def _stop_within(exc: BaseException) -> KeyboardInterrupt | Terminated | None:
+    """The Ctrl-C or the stop signal an exception was raised from: a signal that arrives
+    while a C extension (CasADi, numpy) calls back into Python comes out as that
+    extension's ``SystemError`` with the signal's exception as its cause."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, (KeyboardInterrupt, Terminated)):
+            return link
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return None
+
+
+def _stopped(command: str, stop: KeyboardInterrupt | Terminated) -> int:
+    """The line and the exit code of a command stopped by Ctrl-C or a signal."""
+    if isinstance(stop, Terminated):
+        print(f"flexsense {command}: terminated by {signal.Signals(stop.signum).name}",
+              file=sys.stderr)
+        return 128 + stop.signum
+    print(f"flexsense {command}: interrupted", file=sys.stderr)
+    return 130
 
 
 def console_main() -> None:  # pragma: no cover - thin wrapper for the console script

@@ -304,7 +304,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
             reversals = reversal_check(sig.velocity) if "stiffness" in free else None
             try:
                 rigid = rigid_fit(plant, sig, method="corrected", tau=tau_obs, report=report)
-                k0, e0 = rigid.parameters["stiffness"][0], rigid.stderr["stiffness"][0]
+                k0, e0 = rigid.values("stiffness")[0], rigid.errors("stiffness")[0]
                 if k0 > WARM_START_SIGMAS * e0:
                     start = require_chain(rigid.plant, "the warm start")
                     notes.append("started from the corrected rigid-mode fit")
