@@ -128,8 +128,11 @@ def run(rig: Rig, current: np.ndarray, fs: float, *, sensors: Sensors = Sensors(
         if tau:
             ext_log[k, :len(tau)] = tau
         for _ in range(substeps):
-            drive = rig.k_t * i_k + float(stiff_row @ x) + rig.b_m * x[m]
-            friction, stuck = _friction(rig, float(x[m]), drive, band)
+            speed = float(x[m])
+            # the drive decides only near standstill (and costs a product per sub-step)
+            drive = (rig.k_t * i_k + float(stiff_row @ x) + rig.b_m * speed
+                     if abs(speed) < band else 0.0)
+            friction, stuck = _friction(rig, speed, drive, band)
             if stuck:
                 x[m] = 0.0
             u[0] = rig.k_t * i_k - friction

@@ -244,8 +244,9 @@ def test_unreachable_scheduler_is_a_config_error(logs, tmp_path, cli):
     pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
     with dask.config.set({"distributed.comm.timeouts.connect": "2s"}):
         r = cli("batch", logs / "run01.csv", "--plant", "table1", "--out", tmp_path / "o",
-                "--scheduler", "tcp://127.0.0.1:9")
-    assert r.code == 3 and "cannot connect" in r.err and len(r.err.strip().splitlines()) == 1
+                "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout", "1")
+    assert r.code == 3 and "cannot connect within 1 s" in r.err
+    assert len(r.err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()  # nothing on disk changes
 
 
