@@ -7,7 +7,7 @@ refusals whose advice the command accepts, and a seeded subset of the verdict co
 from __future__ import annotations
 
 import dataclasses
-import json
+import importlib
 import re
 import subprocess
 import sys
@@ -164,19 +164,36 @@ def test_a_refusals_advice_is_an_option_the_command_accepts(cli, one_way, method
     assert accepted.code == 0, accepted.err
 
 
-def _corpus(*cases: str) -> dict:
+def _bench():
+    """benchmarks/bench_verdicts.py as a module (its rig beside it)."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        return importlib.import_module("bench_verdicts")
+    finally:
+        sys.path.pop(0)
+
+
+def _corpus(folder: Path, *cases: str) -> dict:
+    """The named corpus cases, run in-process as the benchmark runs them."""
+    bench = _bench()
+    known = {c.name: c for c in bench.corpus()}
+    return {name: bench.run_case(known[name], folder) for name in cases}
+
+
+def test_the_corpus_refuses_a_case_it_does_not_have():
     out = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bench_verdicts.py"),
-                          "--cases", ",".join(cases), "--json"], capture_output=True,
-                         text=True, timeout=600, check=True)
-    return {r["case"]: r for r in json.loads(out.stdout)["rows"]}
+                          "--cases", "chain-rigid-0,no-such-case", "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 3 and out.stdout == ""
+    assert out.stderr.startswith("bench_verdicts: error: --cases: no case 'no-such-case'")
 
 
-def test_a_seeded_subset_of_the_verdict_corpus():
+def test_a_seeded_subset_of_the_verdict_corpus(tmp_path):
     """Good cases that used to draw a false alarm (a rigid-mode fit refused by the lag-1
     count, frf_agreement at 15 % on a right chain fit) now right, intervals
     that now hold the truth (the band's allowance, the friction's sign from the encoder's
     own steps); bad cases named by the check meant for them."""
-    rows = _corpus("chain-rigid-0", "chain-broadband-0", "actuator-open-1", "chain-rigid-loop-0",
+    rows = _corpus(tmp_path, "chain-rigid-0", "chain-broadband-0", "actuator-open-1", "chain-rigid-loop-0",
                    "chain-rigid-loop-5",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
                    "actuator-open-degrees-0", "chain-broadband-inertias-3x-1",
