@@ -294,35 +294,21 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     bw = default_bandwidth(run.fs, current=head.current) if bandwidth is None else bandwidth
     sig = motor_signals(head, bw, encoder=encoder)
     reflected = anchor == 0
-    start = chain
     plain = reflected and chain.is_free and not chain.is_geared  # the corrected fit's chain
-    reversals: Check | None = None  # on a rigid-mode log with the stiffness free
-    if plain:
-        tau_obs = reflected_torque(plant, sig)
-        report = rigid_mode_report(plant, tau_obs, sig.dt)
-        if report["energy_above_resonance"] <= MAX_RESONANT_ENERGY:
-            reversals = reversal_check(sig.velocity) if "stiffness" in free else None
-            try:
-                rigid = rigid_fit(plant, sig, method="corrected", tau=tau_obs, report=report)
-                k0, e0 = rigid.values("stiffness")[0], rigid.errors("stiffness")[0]
-                if k0 > WARM_START_SIGMAS * e0:
-                    start = require_chain(rigid.plant, "the warm start")
-                    notes.append("started from the corrected rigid-mode fit")
-                else:  # at its bound 0: far beyond the grid's reach of any right value
-                    notes.append(f"the corrected rigid-mode fit's stiffness ({k0:.3g} ± "
-                                 f"{e0:.3g}) is not told from 0: not a start")
-            except IdentificationError:  # a rigid-mode log that shows no twist
-                pass
-        del tau_obs
-    if start is chain and reflected and "stiffness" in free:
+    start, rigid_log = (_rigid_start(plant, sig, notes) if plain else (None, False))
+    # on a rigid-mode log with the stiffness free
+    reversals = reversal_check(sig.velocity) if rigid_log and "stiffness" in free else None
+    if start is None and reflected and "stiffness" in free:
         start, note = _frf_start(plant, head, pick["position"], pick["shaft_torque"], free,
                                  per_spring)
         notes.append(note)
-    if start is chain:
-        why = ("the log is not a rigid-mode log, so the corrected fit does not apply" if plain
+    if start is None or start is chain:
+        why = ("the corrected rigid-mode fit gave none" if rigid_log else
+               "the log is not a rigid-mode log, so the corrected fit does not apply" if plain
                else "the corrected fit needs a motor encoder, no gears and no friction to "
                     "the frame")
         notes.append(f"started from the plant file's values ({why})")
+        start = chain
     if chain.is_geared:
         notes.append(f"the chain's gears {list(full.gear_ratios)} are taken as known; every "
                      f"parameter is in its own mass's (output) units")
@@ -430,6 +416,28 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                              ).with_check(_start_dependence(fit, families, full, anchor,
                                                             estimates),
                                           *(() if reversals is None else (reversals,))))
+
+
+def _rigid_start(plant: Plant, sig: MotorSignals, notes: list[str]) -> tuple[Chain | None, bool]:
+    """The corrected rigid-mode fit as the start (None where it gives none), and whether
+    the log is a rigid-mode log. A fit whose stiffness lies within its own standard error
+    of 0 (at its bound, ten orders below any right value and beyond the grid's reach) is
+    no start."""
+    tau_obs = reflected_torque(plant, sig)
+    report = rigid_mode_report(plant, tau_obs, sig.dt)
+    if report["energy_above_resonance"] > MAX_RESONANT_ENERGY:
+        return None, False
+    try:
+        rigid = rigid_fit(plant, sig, method="corrected", tau=tau_obs, report=report)
+    except IdentificationError:  # a rigid-mode log that shows no twist
+        return None, True
+    k0, e0 = rigid.values("stiffness")[0], rigid.errors("stiffness")[0]
+    if not k0 > WARM_START_SIGMAS * e0:
+        notes.append(f"the corrected rigid-mode fit's stiffness ({k0:.3g} ± {e0:.3g}) is not "
+                     f"told from 0: not a start")
+        return None, True
+    notes.append("started from the corrected rigid-mode fit")
+    return require_chain(rigid.plant, "the warm start"), True
 
 
 def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: float,
