@@ -7,7 +7,8 @@ plant file and one command, run as a user runs it (``flexsense …`` in-process,
 ``--json``). A *good* case has a plant within 5 % of the rig and a log that excites what
 is asked; a *bad* one has one fault (a plant 3× off, positions in degrees, a single sine,
 a clipped or flipped current, stiction-dominated motion, an unmodelled resonance, the
-Coulomb friction left out of the fit). Each
+Coulomb friction left out of the fit, a rigid-mode log in open loop whose stiffness hinges
+on the friction at its reversals). Each
 family has six variants (seeds, and for good cases a nuisance each: a coarse encoder, a
 delay with coloured noise, stiction, a start at speed).
 
@@ -166,15 +167,31 @@ def _chain_broadband(v: int, good: bool = True, inertia_scale: float = 1.0) -> C
                 {"stiffness": 1.2, "damping": 0.004})
 
 
+#: The plant file's Coulomb friction, as a fraction of the rig's, per variant of the
+#: open-loop rigid-mode family: within the 5 % a good plant is allowed.
+FRICTION_SCALES = (1.0, 0.98, 1.02, 0.95, 1.05)
+
+
 def _chain_rigid(v: int) -> Case:
+    """The rigid-mode run in open loop, as the paper records it: the motor reverses with
+    the excitation. A bad case: such a log shows the springs only as the small compliance
+    of a chain moving as one body, the same size as the error of the Coulomb friction at
+    each reversal, so that the stiffness hinges on a friction no identification knows that
+    well: a plant whose Coulomb friction is a few per cent off moves it by tens of per
+    cent (the variants' errors show it), where a log at speed or a broadband one hardly
+    moves. The plant file is the rig's with its Coulomb friction within 5 %
+    (:data:`FRICTION_SCALES`); what the tool must do is name it (``rigid_reversals``)."""
     def make() -> tuple[dict[str, np.ndarray], Plant]:
-        plant = plant_of(TABLE1)
-        u, _ = rigid_excitation(plant, 20.0, FS, 0.4)
-        cols = _simulate(TABLE1, np.roll(u, 97 * v), v, True)
-        return cols, plant
-    return Case(f"chain-rigid-{v}", True, "chain model fit, rigid mode, Table I", make,
-                ("identify", "chain", "--method", "model", "--free", "stiffness", "--plant",
-                 "{plant}", "{log}"),
+        truth = plant_of(TABLE1)
+        u, _ = rigid_excitation(truth, 20.0, FS, 0.4)
+        cols = _simulate(TABLE1, np.roll(u, 97 * v), v, False)
+        friction = FRICTION_SCALES[v % len(FRICTION_SCALES)] * TABLE1.f_c
+        return cols, dataclasses.replace(truth, actuator=dataclasses.replace(
+            truth.actuator, coulomb_friction=friction))
+    return Case(f"chain-rigid-{v}", False,
+                "chain model fit, rigid mode open loop (reversing), Coulomb friction within 5 %",
+                make, ("identify", "chain", "--method", "model", "--free", "stiffness",
+                       "--plant", "{plant}", "{log}"),
                 {"stiffness": 1.2})
 
 
@@ -240,11 +257,11 @@ def _estimate_kalman(v: int) -> Case:
 
 
 def corpus() -> list[Case]:
-    """Every case: 54 good, 45 bad."""
+    """Every case: 48 good, 50 bad."""
     six, five = range(6), range(5)
     return [
         *(_actuator_open(v) for v in six), *(_actuator_loop(v) for v in six),
-        *(_chain_broadband(v) for v in six), *(_chain_rigid(v) for v in six),
+        *(_chain_broadband(v) for v in six),
         *(_chain_rigid_at_speed(v) for v in six),
         *(_estimate(v) for v in six), *(_estimate_kalman(v) for v in six),
         *(_estimate_loop(v) for v in six),
@@ -255,6 +272,7 @@ def corpus() -> list[Case]:
         *(_actuator_open(v, False, "clipped") for v in five),
         *(_actuator_open(v, False, "stiction") for v in five),
         *(_actuator_open(v, False, "no coulomb") for v in five),
+        *(_chain_rigid(v) for v in five),
         *(_resonance_as_actuator(v) for v in five),
         *(_estimate(v, False, "stiffness 3x") for v in five),
         *(_estimate(v, False, "flipped current") for v in five),

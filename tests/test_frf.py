@@ -9,14 +9,29 @@ import json
 import control
 import numpy as np
 import pytest
+import scipy.signal
 
-from flexsense import PositionLoop, log_from_simulation, multisine, preset, simulate
+from flexsense import (
+    PositionLoop,
+    log_from_simulation,
+    multisine,
+    preset,
+    rigid_excitation,
+    simulate,
+)
 from flexsense.errors import DataError
-from flexsense.ident.frf import frequency_response, model_response
+from flexsense.ident import frf as frf_module
+from flexsense.ident.frf import agreement, frequency_response, model_response, weighted_median
 from flexsense.ident.frf_fit import fit_frequency_response
 from flexsense.io import write_log, write_table
 from flexsense.plant import modes
-from flexsense.plant.linear import shaft_torque_row, state_matrices
+from flexsense.plant.linear import (
+    discretize_state_space,
+    held_response,
+    output_matrix,
+    shaft_torque_row,
+    state_matrices,
+)
 
 TRUE = preset("table1")
 
@@ -151,3 +166,37 @@ def test_a_long_log_s_spectra_are_averaged_in_chunks_of_segments(monkeypatch):
     assert chunked.n_averages == whole.n_averages == 182
     assert np.max(np.abs(chunked.response / whole.response - 1)) < 1e-14
     assert np.max(np.abs(chunked.coherence - whole.coherence)) < 1e-14
+
+
+def test_the_held_response_is_scipy_s():
+    """Table I's motor position under 3000 samples of held white current, block by block
+    (3000 is not a multiple of the block): scipy.signal.dlsim's to 1e-12 of its peak."""
+    a, b = state_matrices(TRUE)
+    ad, bd = discretize_state_space(a, b[:, :1], 1e-3)
+    c = output_matrix(TRUE)[0]
+    u = np.random.default_rng(0).standard_normal(3000)
+    _, ref, _ = scipy.signal.dlsim((ad, bd, c[None, :], np.zeros((1, 1)), 1e-3), u)
+    y = held_response(ad, bd, c, u)
+    assert np.max(np.abs(y - ref[:, 0])) < 1e-12 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("loop", [None, PositionLoop.for_plant(TRUE, velocity_bias=20.0)],
+                         ids=["open", "position loop"])
+def test_agreement_does_not_count_the_window_s_leakage_against_a_right_plant(loop, monkeypatch):
+    """A 20 s rigid-mode log leaves one coherent bin (9.2 rad/s), where the window's leakage
+    of the stronger lines below it dominates: the log's H1 there is 51 % (open) and 50 %
+    (in the loop) above the plant's response. Compared with the plant's own H1 of the same
+    input, the true plant agrees to 0.24 % and 0.006 %; inertias 3x too large are 290 %
+    off (bounds: 1 %, 40 %, 200 %)."""
+    monkeypatch.setattr(frf_module, "MIN_AGREEMENT_BINS", 1)
+    current, _ = rigid_excitation(TRUE, 20.0, 1000.0, 0.4)
+    log = log_from_simulation(simulate(TRUE, current, 1000.0, seed=1, loop=loop))
+    frf = frequency_response(log.current, log.position, log.fs)
+    good = frf.excited & (frf.coherence > 0.9)
+    plain = weighted_median(np.abs(np.abs(frf.response[good] / model_response(
+        TRUE, frf.frequency[good], dt=log.dt)) - 1), 1.0 / frf.frequency[good])
+    assert plain > 0.4
+    assert agreement(TRUE, log.current, log.position, log.dt) < 0.01
+    heavy = dataclasses.replace(TRUE, chain=dataclasses.replace(
+        TRUE.chain, inertias=tuple(3 * j for j in TRUE.chain.inertias)))
+    assert agreement(heavy, log.current, log.position, log.dt) > 2.0

@@ -190,21 +190,24 @@ def test_the_corpus_refuses_a_case_it_does_not_have():
 
 def test_a_seeded_subset_of_the_verdict_corpus(tmp_path):
     """Good cases that used to draw a false alarm (a rigid-mode fit refused by the lag-1
-    count, frf_agreement at 15 % on a right chain fit) now right, intervals
+    count, frf_agreement at 15 % on a right chain fit, or on a rigid-mode log at speed read
+    off the window's leakage) now right, intervals
     that now hold the truth (the band's allowance, the friction's sign from the encoder's
     own steps); bad cases named by the check meant for them."""
-    rows = _corpus(tmp_path, "chain-rigid-0", "chain-broadband-0", "actuator-open-1", "chain-rigid-loop-0",
+    rows = _corpus(tmp_path, "chain-rigid-0", "chain-rigid-1", "chain-broadband-0",
+                   "actuator-open-1", "chain-rigid-loop-0", "chain-rigid-loop-4",
                    "chain-rigid-loop-5",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
                    "actuator-open-degrees-0", "chain-broadband-inertias-3x-1",
                    "actuator-open-no-coulomb-0", "estimate-flipped-current-0")
     for name in ("chain-broadband-0", "actuator-open-1"):
         assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
-    # a rigid-mode log with reversals: k -2.9 % (stiffness alone), outside its interval,
-    # and the friction at the reversals named (24 of them)
-    assert rows["chain-rigid-0"]["exit"] == 0 and rows["chain-rigid-0"]["said"] == [
-        "rigid_reversals"]
-    assert -0.04 < rows["chain-rigid-0"]["error"] < -0.02
+    # a rigid-mode log in open loop (a bad case: its stiffness hinges on the friction at
+    # the reversals): with the rig's own friction k -2.9 %, outside its interval, with a
+    # Coulomb friction 2 % low +30 %; both name the friction at the reversals
+    for name, low, high in (("chain-rigid-0", -0.04, -0.02), ("chain-rigid-1", 0.2, 0.4)):
+        assert rows[name]["exit"] == 0 and rows[name]["said"] == ["rigid_reversals"]
+        assert low < rows[name]["error"] < high
     # measured -0.03 % (-1.0 % with the friction's sign from the filtered velocity)
     assert abs(rows["chain-broadband-0"]["error"]) < 0.003
     assert rows["chain-broadband-0"]["covered"] == {"stiffness": True, "damping": True}
@@ -214,6 +217,11 @@ def test_a_seeded_subset_of_the_verdict_corpus(tmp_path):
     # at speed, no reversal: k +0.39 %, inside the band's allowance (± 0.04 % without it)
     loop = rows["chain-rigid-loop-0"]
     assert loop["said"] == [] and 0.002 < loop["error"] < 0.006 and loop["right"]
+    # its frequency response in three bins, two of them the window's leakage from the
+    # excitation's lines (the log's H1 there 49 % above the plant's response), compared
+    # with the plant's own H1 of the same input: no frf_agreement; k +0.21 %
+    assert rows["chain-rigid-loop-4"]["said"] == [] and rows["chain-rigid-loop-4"]["right"]
+    assert 0.0 < rows["chain-rigid-loop-4"]["error"] < 0.005
     # under 10 mA of coloured noise the corrected fit ends at its bound (k 3.8e-14): no
     # longer the start (the fit was refused as not determining k); k -1.7 %, covered
     noisy = rows["chain-rigid-loop-5"]

@@ -32,6 +32,7 @@ from ..dsp.differentiators import central_derivatives, zero_phase_lowpass
 from ..errors import ConfigError, DataError
 from ..plant.linear import (
     discretize_state_space,
+    held_response,
     output_matrix,
     shaft_torque_row,
     state_matrices,
@@ -300,18 +301,7 @@ def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None,
         An output the plant does not have.
     """
     a, b = state_matrices(plant)
-    kind, _, index = output.rpartition("_")
-    n = plant.n_masses
-    if output == "position":
-        c = output_matrix(plant)[0]
-    elif kind == "position" and index.isdigit() and 1 <= int(index) <= n:
-        c = np.zeros(a.shape[0])
-        c[int(index)] = 1.0
-    elif kind == "shaft_torque" and index.isdigit():
-        c = shaft_torque_row(plant, int(index))
-    else:
-        raise ConfigError(f"output: expected position, position_j or shaft_torque_j with j "
-                          f"in 1..{n}, found {output!r}")
+    c = _output_row(plant, output)
     b0 = b[:, 0]
     if dt is not None:
         a, bd = discretize_state_space(a, b[:, :1], dt)
@@ -321,6 +311,24 @@ def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None,
         points = 1j * np.asarray(frequency)
     eye = np.eye(a.shape[0])
     return np.array([c @ np.linalg.solve(z * eye - a, b0) for z in points])
+
+
+def _output_row(plant: Plant, output: str) -> np.ndarray:
+    """The row of the plant's state that is ``output`` (:func:`model_response`)."""
+    size = 2 * plant.n_dof
+    kind, _, index = output.rpartition("_")
+    n = plant.n_masses
+    if output == "position":
+        c = output_matrix(plant)[0]
+    elif kind == "position" and index.isdigit() and 1 <= int(index) <= n:
+        c = np.zeros(size)
+        c[int(index)] = 1.0
+    elif kind == "shaft_torque" and index.isdigit():
+        c = shaft_torque_row(plant, int(index))
+    else:
+        raise ConfigError(f"output: expected position, position_j or shaft_torque_j with j "
+                          f"in 1..{n}, found {output!r}")
+    return c
 
 
 def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
@@ -353,6 +361,14 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     speed), so that a friction the plant models is not counted against it; which bins are
     excited is read from the input as logged.
 
+    The plant's side is its output to that same input (:func:`.linear.held_response`),
+    through the same segments, window and averages: what the estimate does to a right
+    plant — the window's leakage from a strong neighbouring line into a bin of little input
+    (a rigid-mode excitation fills few bins, and a position's response falls as 1/ω²
+    across them), a segment's transient — is done to the model too, and not counted
+    against it. A log whose input is not held is compared with the continuous response:
+    the held model's H1 times the continuous-to-held ratio of :func:`model_response`.
+
     Parameters
     ----------
     plant : Plant
@@ -384,12 +400,18 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     good = frf.excited & (frf.coherence > PEAK_COHERENCE)
     if good.sum() < MIN_AGREEMENT_BINS:
         return None
-    model = model_response(plant, frf.frequency[good], dt=dt if held else None,
-                           output=output)
+    a, b = state_matrices(plant)
+    ad, bd = discretize_state_space(a, b[:, :1], dt)
+    simulated = held_response(ad, bd, _output_row(plant, output), seen)
+    model = frequency_response(seen, simulated, 1.0 / dt).response[good]
+    freq = frf.frequency[good]
+    if not held:
+        model = model * (model_response(plant, freq, output=output)
+                         / model_response(plant, freq, dt=dt, output=output))
     error = np.abs(np.abs(frf.response[good]) / np.maximum(np.abs(model), 1e-300) - 1)
     # weights 1/ω: every octave counts alike (linear bins crowd the top, where the motor's
     # own inertia dominates and any chain fits)
-    return weighted_median(error, 1.0 / frf.frequency[good])
+    return weighted_median(error, 1.0 / freq)
 
 
 #: The fewest excited, coherent bins an agreement is taken over.

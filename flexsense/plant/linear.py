@@ -30,6 +30,7 @@ __all__ = [
     "state_matrices",
     "output_matrix",
     "discretize_state_space",
+    "held_response",
     "Modes",
     "modes",
     "QuasiStaticCompliance",
@@ -244,6 +245,53 @@ def discretize_state_space(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.
     big[:nx, nx:] = b
     e = scipy.linalg.expm(big * dt)
     return e[:nx, :nx], e[:nx, nx:]
+
+
+#: Samples per block of :func:`held_response` (its cost per sample grows with it, its
+#: Python loop's length falls with it).
+RESPONSE_BLOCK = 256
+
+
+def held_response(ad: np.ndarray, bd: np.ndarray, c: np.ndarray, u: np.ndarray
+                  ) -> np.ndarray:
+    """The output ``y[k] = c x[k]`` of ``x[k+1] = Ad x[k] + Bd u[k]`` from rest, for one
+    input held over each sample (``Ad``, ``Bd`` from :func:`discretize_state_space`).
+
+    Block by block: within a block of :data:`RESPONSE_BLOCK` samples the forced response
+    is a Toeplitz product of the Markov parameters ``c Ad^{m−1} Bd``, and the state is
+    carried from block to block, so that the loop runs once per block, not per sample,
+    and no power beyond the block's is formed (a rigid-body mode grows, it does not
+    overflow).
+
+    Parameters
+    ----------
+    ad : ndarray, shape (nx, nx)
+    bd : ndarray, shape (nx,) or (nx, 1)
+    c : ndarray, shape (nx,)
+    u : ndarray, shape (N,)
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    u = np.asarray(u, dtype=float)
+    bd = np.asarray(bd, dtype=float).reshape(-1)
+    c = np.asarray(c, dtype=float)
+    size = min(RESPONSE_BLOCK, max(u.size, 1))
+    powers = [np.eye(ad.shape[0])]  # Ad^0 … Ad^size
+    for _ in range(size):
+        powers.append(ad @ powers[-1])
+    free = np.array([c @ p for p in powers[:size]])          # (size, nx): c Ad^i
+    markov = np.concatenate([[0.0], free[:-1] @ bd])         # c Ad^{m−1} Bd, m = 0…size−1
+    toeplitz = scipy.linalg.toeplitz(markov, np.zeros(size))  # y_i = Σ_j markov[i−j] u_j
+    carry = np.array([powers[size - 1 - j] @ bd for j in range(size)]).T  # (nx, size)
+    padded = np.concatenate([u, np.zeros(-u.size % size)]).reshape(-1, size)
+    y = np.empty_like(padded)
+    x = np.zeros(ad.shape[0])
+    for k, block in enumerate(padded):
+        y[k] = free @ x + toeplitz @ block
+        x = powers[size] @ x + carry @ block
+    return y.reshape(-1)[:u.size]
 
 
 @dataclass(frozen=True)
