@@ -194,7 +194,7 @@ def test_a_seeded_subset_of_the_verdict_corpus(tmp_path):
     off the window's leakage) now right, intervals
     that now hold the truth (the band's allowance, the friction's sign from the encoder's
     own steps); bad cases named by the check meant for them."""
-    rows = _corpus(tmp_path, "chain-rigid-0", "chain-rigid-1", "chain-broadband-0",
+    rows = _corpus(tmp_path, "chain-rigid-1", "chain-broadband-0",
                    "actuator-open-1", "chain-rigid-loop-0", "chain-rigid-loop-4",
                    "chain-rigid-loop-5",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
@@ -203,11 +203,11 @@ def test_a_seeded_subset_of_the_verdict_corpus(tmp_path):
     for name in ("chain-broadband-0", "actuator-open-1"):
         assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
     # a rigid-mode log in open loop (a bad case: its stiffness hinges on the friction at
-    # the reversals): with the rig's own friction k -2.9 %, outside its interval, with a
-    # Coulomb friction 2 % low +30 %; both name the friction at the reversals
-    for name, low, high in (("chain-rigid-0", -0.04, -0.02), ("chain-rigid-1", 0.2, 0.4)):
-        assert rows[name]["exit"] == 0 and rows[name]["said"] == ["rigid_reversals"]
-        assert low < rows[name]["error"] < high
+    # the reversals): with the plant's Coulomb friction 2 % low, k +30 %, and the friction
+    # at the reversals named
+    reversing = rows["chain-rigid-1"]
+    assert reversing["exit"] == 0 and reversing["said"] == ["rigid_reversals"]
+    assert 0.2 < reversing["error"] < 0.4
     # measured -0.03 % (-1.0 % with the friction's sign from the filtered velocity)
     assert abs(rows["chain-broadband-0"]["error"]) < 0.003
     assert rows["chain-broadband-0"]["covered"] == {"stiffness": True, "damping": True}

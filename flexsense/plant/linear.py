@@ -258,10 +258,10 @@ def held_response(ad: np.ndarray, bd: np.ndarray, c: np.ndarray, u: np.ndarray
     input held over each sample (``Ad``, ``Bd`` from :func:`discretize_state_space`).
 
     Block by block: within a block of :data:`RESPONSE_BLOCK` samples the forced response
-    is a Toeplitz product of the Markov parameters ``c Ad^{m−1} Bd``, and the state is
-    carried from block to block, so that the loop runs once per block, not per sample,
-    and no power beyond the block's is formed (a rigid-body mode grows, it does not
-    overflow).
+    is a Toeplitz product of the Markov parameters ``c Ad^{m−1} Bd`` (every block in one
+    product), and only the state at each block's start is carried from block to block:
+    the loop runs once per block, not per sample, and no power beyond the block's is
+    formed (a rigid-body mode grows, it does not overflow).
 
     Parameters
     ----------
@@ -284,13 +284,15 @@ def held_response(ad: np.ndarray, bd: np.ndarray, c: np.ndarray, u: np.ndarray
     free = np.array([c @ p for p in powers[:size]])          # (size, nx): c Ad^i
     markov = np.concatenate([[0.0], free[:-1] @ bd])         # c Ad^{m−1} Bd, m = 0…size−1
     toeplitz = scipy.linalg.toeplitz(markov, np.zeros(size))  # y_i = Σ_j markov[i−j] u_j
-    carry = np.array([powers[size - 1 - j] @ bd for j in range(size)]).T  # (nx, size)
+    carry = np.array([powers[size - 1 - j] @ bd for j in range(size)])  # (size, nx)
     padded = np.concatenate([u, np.zeros(-u.size % size)]).reshape(-1, size)
-    y = np.empty_like(padded)
+    pushed = padded @ carry  # each block's input's share of the next block's state
+    starts = np.empty((padded.shape[0], ad.shape[0]))
     x = np.zeros(ad.shape[0])
-    for k, block in enumerate(padded):
-        y[k] = free @ x + toeplitz @ block
-        x = powers[size] @ x + carry @ block
+    for k, push in enumerate(pushed):
+        starts[k] = x
+        x = powers[size] @ x + push
+    y = padded @ toeplitz.T + starts @ free.T
     return y.reshape(-1)[:u.size]
 
 
