@@ -256,7 +256,7 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
                if name in bounded and name in _BOUNDED and on_bound(name, value)]
     checks.append(Check("at_bound", "warning" if at_zero else "ok", float(len(at_zero)), 0.0,
                         f"{', '.join(at_zero)} at the bound 0 (the data wanted it negative: "
-                        f"a model error or a timing skew, DESIGN.md point 5)" if at_zero else ""))
+                        f"a model error, or the current and the encoder sampled out of step)" if at_zero else ""))
     cond_bad = not condition_number <= CONDITION_WARNING
     checks.append(Check("condition", "warning" if cond_bad else "ok", condition_number,
                         CONDITION_WARNING, f"condition number {condition_number:.3g}: the "

@@ -1,4 +1,4 @@
-"""The output-error fit's samples (:mod:`.model`) on a row store, read in chunks (issue 19).
+"""The output-error fit's samples (:mod:`.model`) on a row store, read in chunks.
 
 Per kept sample of the anchor's motor signals (:func:`.regressors.motor_signal_chunks`),
 the store holds the time, the chain's inputs — the anchor's acceleration, its velocity when

@@ -1,4 +1,4 @@
-"""The output-error fit's simulation of the anchored chain, mode by mode (issue 19).
+"""The output-error fit's simulation of the anchored chain, mode by mode.
 
 The sample of :func:`.anchored.chain_outputs` — Runge–Kutta over the sample, the inputs
 interpolated between samples — is linear in the state and the inputs:

@@ -49,11 +49,11 @@ log through a band lowered to :data:`.regressors.ALLOWANCE_BAND` of itself (the 
 with a real rig — friction at reversals, the encoder's quantum, a delay — biases the fit
 by what the band lets in, alike in every block, which the sandwich cannot see).
 
-Logs of any length (issue 19): the fit's samples — inputs, outputs, the anchor's speed —
+Logs of any length: the fit's samples — inputs, outputs, the anchor's speed —
 wait on a row store (:mod:`.fit_data`, a temporary file beyond
 :data:`flexsense.dsp.SPILL_ROWS` rows) that every pass of the fit reads a chunk at a time,
 and a spooled log (:class:`flexsense.io.SpooledLog`) is read in chunks too, so memory does
-not grow with the log's length (10 M samples: 450 MB, 1 M: 418 MB). What needs whole
+not grow with the log's length. What needs whole
 arrays — the band, the starts (the rigid-mode fit, the frequency response) and the
 diagnostics (the frequency-response agreement, the excitation's lines) — sees the log's
 first :data:`HEAD_ROWS` rows (2^20: every row of a shorter log, which is fitted exactly as

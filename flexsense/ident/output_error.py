@@ -1,4 +1,4 @@
-"""Levenberg–Marquardt on the output-error fit's samples (:mod:`.model`, issue 19).
+"""Levenberg–Marquardt on the output-error fit's samples (:mod:`.model`).
 
 :func:`fit_output_error` runs the fit of :mod:`.model` on a :class:`.fit_data.FitData`
 store, read a chunk at a time by every pass: the initial-state directions the log shows,

@@ -1,5 +1,5 @@
 """The steady-state covariances and gains of the Kalman filter and the RTS smoother
-(issue 19: sound on long chains).
+(sound on long chains).
 
 :func:`steady_state` solves the discrete Riccati equation for ``P[k|k−1]``, forms the
 filter's gain and ``P[k|k]``, the smoother's gain ``J = P[k|k] Aᵀ P[k+1|k]⁻¹`` and the

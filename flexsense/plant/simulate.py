@@ -12,8 +12,7 @@ asymmetric part as a torque held at its start-of-interval value, first order in 
 The per-sample recursion runs over blocks of samples (``Function.mapaccum``), not as a
 Python loop, through CasADi's copy-free buffer interface: in CasADi's virtual machine for
 a short simulation, compiled by its JIT where the virtual machine would take longer than
-:data:`COMPILE_ABOVE` (issue 19: 57 ns per sample at 3 masses, 220 at 10, against 1.6 and
-5.4 µs; the compile costs about 0.3 s, once per rig and process).
+:data:`COMPILE_ABOVE` (the compile is paid once per rig and process).
 """
 
 from __future__ import annotations
