@@ -289,17 +289,18 @@ def _stderr_on_a_terminal(argv: list[str]) -> bytes:
 
 
 @pytest.mark.slow
-def test_progress_bar_only_on_a_terminal_and_not_with_quiet(logs, tmp_path):
+def test_progress_bar_only_on_a_terminal_and_not_with_quiet(logs, tmp_path, cli):
     pytest.importorskip("tqdm", reason="the 'progress' extra is not installed")
-    base = [sys.executable, "-m", "flexsense", "batch", str(logs / "run01.csv"),
-            str(logs / "run02.csv"), "--plant", "table1", "--workers", "1"]
+    jobs = ["batch", str(logs / "run01.csv"), str(logs / "run02.csv"), "--plant", "table1",
+            "--workers", "1"]
+    base = [sys.executable, "-m", "flexsense", *jobs]
     on_tty = _stderr_on_a_terminal(base + ["--out", str(tmp_path / "a")])
     assert b"0/2" in on_tty and b"job/s" in on_tty
     quiet = _stderr_on_a_terminal(base + ["--out", str(tmp_path / "b"), "--quiet"])
     assert quiet == b""
-    piped = subprocess.run(base + ["--out", str(tmp_path / "c")], capture_output=True, timeout=120)
-    assert piped.returncode == 0 and b"job/s" not in piped.stderr
-    assert piped.stderr.decode().strip().startswith("batch (local (1 worker)): 2 ok")
+    piped = cli(*jobs, "--out", tmp_path / "c")  # in-process: stderr is pytest's capture
+    assert piped.code == 0 and "job/s" not in piped.err
+    assert piped.err.strip().startswith("batch (local (1 worker)): 2 ok")
 
 
 def test_a_stop_while_hashing_a_long_log_ends_between_blocks(tmp_path, monkeypatch):

@@ -29,6 +29,12 @@ def uniform(masses: int) -> Plant:
         damping=0.004 * masses / 5))
 
 
+def fixed_intensity(method: str) -> EstimateOptions:
+    """The intensity at the torque model's default: the design on a long chain is what is
+    tested here, not the search (tests/test_tuning.py), which costs 20-odd designs."""
+    return EstimateOptions(method, torque_intensity="default")
+
+
 def log_of(plant: Plant, amplitude: float = 0.05, n: int = 20_000):
     ext = np.zeros((n, plant.n_masses))
     ext[:, -1] = amplitude * np.sin(2e-3 * np.arange(n))
@@ -39,23 +45,24 @@ def log_of(plant: Plant, amplitude: float = 0.05, n: int = 20_000):
 
 @pytest.fixture(scope="module")
 def five_mass():
-    """The 5-mass figures at the same excitation: smoother 0.00097, Kalman 0.0170."""
+    """The 5-mass figures at the same excitation and intensity: smoother 0.00119, Kalman
+    0.0381."""
     plant = uniform(5)
     log = log_of(plant)
-    return {m: estimate_log(plant, log, EstimateOptions(m)).summary["nrmse"]["tau_ext"]
+    return {m: estimate_log(plant, log, fixed_intensity(m)).summary["nrmse"]["tau_ext"]
             for m in ("smoother", "kalman")}
 
 
 @pytest.mark.parametrize("masses", [15, 30])
 def test_long_chains_are_estimated_within_twice_the_five_mass_figure(five_mass, masses):
     """15 and 30 masses: the Schur method refuses them (P's condition number 2e16–6e16),
-    the doubling solves them. NRMSE of τ_ext measured: smoother 0.00103 and 0.00103
-    (5-mass 0.00097), causal filter 0.0164 and 0.0159 (5-mass 0.0170); asserted within
-    the issue's 2× of the 5-mass figure."""
+    the doubling solves them. NRMSE of τ_ext measured at the kind's default intensity:
+    smoother 0.00117 and 0.00117 (5-mass 0.00119), causal filter 0.0387 and 0.0368 (5-mass
+    0.0381); asserted within the issue's 2× of the 5-mass figure."""
     plant = uniform(masses)
     log = log_of(plant)
     for method in ("smoother", "kalman"):
-        est = estimate_log(plant, log, EstimateOptions(method))
+        est = estimate_log(plant, log, fixed_intensity(method))
         assert est.design.riccati == "doubling"
         assert est.summary["nrmse"]["tau_ext"] < 2.0 * five_mass[method], method
 

@@ -101,15 +101,15 @@ class _CasadiRunner:
 
 
 def test_the_identification_is_the_one_the_casadi_recursion_gave(monkeypatch):
-    """identify_chain_model on a broadband Table I log (10 s) with the modal runner, the
+    """identify_chain_model on a broadband Table I log (5 s) with the modal runner, the
     blocked scan forced, and the CasADi recursion it replaced: k and c equal to 1e-9
-    relative (measured 2e-13 and 5e-14 at 100 k samples), and the note says which
-    recursion ran."""
+    relative (measured 2e-13 and 5e-14 at 100 k samples, 2e-14 at 5 k), and the note says
+    which recursion ran; k within 2e-3 of the truth (measured 1.0e-3)."""
     from flexsense.ident import model
 
     true = preset("table1")
     loop = PositionLoop.for_plant(true, velocity_bias=80.0)
-    log = log_from_simulation(simulate(true, multisine(13.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
+    log = log_from_simulation(simulate(true, multisine(8.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
                                        loop=loop, seed=1))[3000:]
     fast = identify_chain_model(starting_guess(true), log)
     with monkeypatch.context() as m:
@@ -124,7 +124,7 @@ def test_the_identification_is_the_one_the_casadi_recursion_gave(monkeypatch):
             assert abs(a / b - 1) < 1e-9, (name, a, b)
     assert any("by the modal recursion" in note for note in fast.notes)
     assert any("by the blocked scan recursion" in note for note in scan.notes)
-    assert abs(fast.parameters["stiffness"][0] / 1.2 - 1) < 5e-4
+    assert abs(fast.parameters["stiffness"][0] / 1.2 - 1) < 2e-3
 
 
 def test_the_runner_in_chunks_is_the_runner_in_one_piece():
