@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import json
 import re
 import subprocess
 import sys
@@ -29,12 +30,14 @@ from flexsense import (
     rigid_excitation,
     simulate,
     write_log,
+    write_plant,
 )
 from flexsense.ident.anchored import Family
 from flexsense.ident.diagnostics import effective_samples, reversal_check
 from flexsense.ident.frf import agreement
 from flexsense.ident.levenberg import scaled_inverse
 from flexsense.ident.output_error import probe_starts
+from flexsense.io import write_table
 from flexsense.pipeline.sensor_faults import sensor_checks
 
 REPO = Path(__file__).resolve().parents[1]
@@ -278,3 +281,59 @@ def test_a_parameter_the_log_hardly_informs_keeps_its_variance():
     assert np.linalg.pinv(normal)[0, 0] < 1e-6 * exact[0, 0]
     assert scaled_inverse(normal) == pytest.approx(exact, rel=1e-9)
     assert scaled_inverse(np.diag([0.0, 2.0]))[0, 0] == np.inf
+
+
+def _late_chain_log(folder: Path, delay: float) -> tuple[Path, Path]:
+    """The corpus's broadband two-mass log (its rig: stiction, a finer integrator) with the
+    logged current ``delay`` seconds behind the applied one, and the rig's plant file."""
+    bench = _bench()
+    cols = bench.rigs.run(bench.TWO_MASS, bench._broadband(8.0, 0.3, (5.0, 400.0), 0), bench.FS,
+                          sensors=bench.rigs.Sensors(delay=delay), seed=100)
+    log, plant = folder / f"late{delay:g}.csv", folder / "two-mass.toml"
+    write_table(log, cols)
+    write_plant(plant, bench.plant_of(bench.TWO_MASS))
+    return log, plant
+
+
+def _chain_fit(cli, *argv) -> tuple[dict, dict]:
+    done = cli("identify", "chain", "--method", "model", *argv, "--json")
+    assert done.code == 0, done.err
+    doc = json.loads(done.out)
+    return doc, {c["name"]: c for c in doc["diagnostics"]["checks"]}
+
+
+def test_the_chain_fit_s_intervals_allow_for_a_fraction_of_a_sample_of_delay(cli, tmp_path):
+    """The current 0.3 sample late: k +2.4 % (the phase error at the resonance), which the
+    sandwich put at ± 0.9 %; refitted half a sample either way, the residual is least at
+    0.25 ms (the probe's parabola), below the warning's 0.75 sample, and how far k moves
+    toward it widens its interval to ± 4.9 %, which holds the truth. Without a delay the
+    probe finds 0.03 ms and k's interval stays within ± 1.3 %."""
+    log, plant = _late_chain_log(tmp_path, 0.3e-3)
+    doc, checks = _chain_fit(cli, "--plant", plant, log)
+    k, dk = doc["parameters"]["stiffness"], doc["stderr"]["stiffness"]
+    assert checks["input_delay"]["status"] == "ok"
+    assert 0.2e-3 < checks["input_delay"]["value"] < 0.3e-3  # measured 0.254 ms
+    assert 0.015 < k / 1.2 - 1 < 0.035  # measured +2.4 %
+    assert abs(k - 1.2) <= 1.96 * dk < 0.06 * 1.2  # measured 1.96 σ = 4.9 %
+    plain, checks = _chain_fit(cli, "--plant", plant, _late_chain_log(tmp_path, 0.0)[0])
+    assert abs(checks["input_delay"]["value"]) < 0.05e-3  # measured -0.026 ms
+    assert abs(plain["parameters"]["stiffness"] / 1.2 - 1) < 0.005  # measured -0.03 %
+    assert 1.96 * plain["stderr"]["stiffness"] < 0.013 * 1.2  # measured 1.1 %
+
+
+def test_a_late_current_is_named_by_the_chain_fit_and_its_advice_gives_the_truth(cli, tmp_path):
+    """The current a whole sample late: k +10 % at exit 0 without a word before; now
+    ``input_delay`` warns with the delay the search over refitted shifts finds (0.959 ms),
+    and the command it gives (``--delay`` with that value) fits k within 1 % and the
+    interval holds it, with no warning."""
+    log, plant = _late_chain_log(tmp_path, 1e-3)
+    doc, checks = _chain_fit(cli, "--plant", plant, log)
+    late = checks["input_delay"]
+    assert late["status"] == "warning" and 0.9e-3 < late["value"] < 1.0e-3, late
+    advice = re.search(r"give (--delay \S+)$", late["message"])
+    assert advice is not None, late["message"]
+    assert abs(doc["parameters"]["stiffness"] - 1.2) <= 1.96 * doc["stderr"]["stiffness"]
+    followed, checks = _chain_fit(cli, "--plant", plant, log, *advice.group(1).split())
+    assert checks["input_delay"]["status"] == "ok"
+    k, dk = followed["parameters"]["stiffness"], followed["stderr"]["stiffness"]
+    assert abs(k / 1.2 - 1) < 0.01 and abs(k - 1.2) <= 1.96 * dk  # measured +0.44 % ± 0.42 %

@@ -161,28 +161,45 @@ def _same_rig(run: LogSource | Sequence[LogSource]) -> list[LogSource]:
     return runs
 
 
-def _allowance(regress: Callable[[float], _Pass], bw: float, lower: list[float | None],
-               sol: LeastSquaresSolution, notes: list[str]) -> np.ndarray:
-    """How far each estimate moves with the band lowered to :data:`ALLOWANCE_BAND` of
-    itself (zeros, said in a note, where the lowered band's regression is refused)."""
+def _allowance(regress: Callable[[float, float], _Pass], bw: float, lower: list[float | None],
+               sol: LeastSquaresSolution, late: float, notes: list[str]) -> np.ndarray:
+    """The band's and the delay's allowances, in quadrature: how far each estimate moves
+    with the band lowered to :data:`ALLOWANCE_BAND` of itself, and with the current taken
+    ``late`` samples later (the shift the ``input_delay`` check found the regression's
+    residual least at; below the check's limit a delay is not undone, but it biases the
+    fit). Each is zeros, said in a note, where its regression is refused."""
+    def moved(band: float, shift: float) -> np.ndarray:
+        other = solve_bounded(_whole(regress(band, shift)), lower, remedy=actuator_remedy)
+        return np.abs(sol.x - other.x)
     try:
-        lowered = solve_bounded(_whole(regress(bw * ALLOWANCE_BAND)), lower,
-                                remedy=actuator_remedy)
+        lowered = moved(bw * ALLOWANCE_BAND, 0.0)
+        notes.append(allowance_note(bw * ALLOWANCE_BAND))
     except IdentificationError as exc:
         notes.append(allowance_note(bw * ALLOWANCE_BAND, exc))
-        return np.zeros_like(sol.x)
-    notes.append(allowance_note(bw * ALLOWANCE_BAND))
-    return np.abs(sol.x - lowered.x)
+        lowered = np.zeros_like(sol.x)
+    shifted = np.zeros_like(sol.x)
+    if late:
+        try:
+            shifted = moved(bw, late)
+            notes.append(f"standard errors hold the delay's allowance too: the change of each "
+                         f"estimate with the current taken {late:.3g} samples later, where "
+                         f"the regression's residual is least")
+        except IdentificationError as exc:
+            notes.append(f"standard errors without the delay's allowance: the regression "
+                         f"with the current {late:.3g} samples later was refused ({exc})")
+    return np.hypot(lowered, shifted)
 
 
 def _gather(runs: Sequence[LogSource], bw: float,
             columns: Callable[[MotorSignals], list[np.ndarray]], chunk: int,
-            build: Callable[[MotorSignals, list[np.ndarray]], Compressed]) -> _Pass:
-    """The runs' regressors added up over their chunks."""
+            build: Callable[[MotorSignals, list[np.ndarray]], Compressed],
+            late: float = 0.0) -> _Pass:
+    """The runs' regressors added up over their chunks (the current taken ``late``
+    samples later)."""
     out = _Pass()
     for run in runs:
         step = max(1, math.ceil(run.n_samples / SERIES_POINTS))
-        for sig in motor_signal_chunks(run, bw, chunk=chunk):
+        for sig in motor_signal_chunks(run, bw, chunk=chunk, late=late):
             cols = columns(sig)
             part = build(sig, cols)
             out.data = part if out.data is None else out.data + part
@@ -393,9 +410,9 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     if second is None:
         kt = 1.0 if lead.input == "torque" else nominal.torque_constant
 
-        def regress(band: float) -> _Pass:
+        def regress(band: float, late: float = 0.0) -> _Pass:
             return _gather(runs, band, columns, chunk, lambda sig, cols: compress(
-                np.column_stack(cols), kt * sig.current, names, block=block))
+                np.column_stack(cols), kt * sig.current, names, block=block), late)
 
         one = regress(bw)
         data = _whole(one)
@@ -412,7 +429,9 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                 f"k_t, J_m, B_m, F_c and the offset share one unknown scale (condition number "
                 f"of the homogeneous regressor: {scale_cond:.3g}); give a second run with a "
                 f"known added inertia to identify k_t")
-        errs = dict(zip(names, np.hypot(sol.stderr, _allowance(regress, bw, lower, sol, notes))))
+        late = 0.0 if found is not None else check.value / lead.dt  # auto: undone
+        errs = dict(zip(names, np.hypot(sol.stderr, _allowance(regress, bw, lower, sol, late,
+                                                               notes))))
         values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
     else:
         if not second.added_inertia > 0:

@@ -15,27 +15,42 @@ Measured: a simulated closed-loop Table I actuator log with its current 1, 2, 5 
 late has its residual 40×, 152×, 683× smaller at the right shift than at none; on the real
 EMPS axis the least lies at −0.33 samples (the residual 22 % larger one sample either
 way), so the check warns only for a shift of at least :data:`DELAY_SAMPLES` samples that
-makes the residual :data:`DELAY_RATIO` times smaller. The motor alone is modelled: the
-check is the actuator's, not the chain's (whose reflected torque the motor equation lacks).
+makes the residual :data:`DELAY_RATIO` times smaller. The motor alone is modelled here;
+the chain's output-error fit probes its own residual (:func:`probed_delay`): refitted from
+its optimum with the current shifted half a sample either way, the vertex of the parabola
+through the three costs is the delay the log prefers (where it would warn, the delay is
+refined over whole samples and between them: :func:`refined_delay`), and the same
+limits decide whether it warns. Below them the delay is one the fit cannot be asked to undo (a fraction of a
+sample, as on most drives), and how far the parameters move toward it is an allowance in
+their standard errors.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
+import scipy.optimize
 
 from ..io import Log
 from ..io.delay import DelayTuning, shifted, tune_delay
 from .diagnostics import Check
 from .regressors import motor_signals
 
-__all__ = ["regression_delay", "delay_check", "DELAY_SAMPLES", "DELAY_RATIO"]
+__all__ = ["regression_delay", "probed_delay", "delay_check", "DELAY_SAMPLES", "DELAY_RATIO",
+           "refined_delay", "PROBE_SAMPLES", "PROBE_REACH", "SEARCH_TOLERANCE", "SEARCH_SAMPLES"]
 
 #: The check's limits: a shift of at least this many samples, making the residual at
 #: least this many times smaller than at none.
 DELAY_SAMPLES = 0.75
 DELAY_RATIO = 1.1
+#: The chain fit's probe: the current shifted by ± this many samples; its parabola's
+#: vertex is taken within ± :data:`PROBE_REACH` samples (beyond: at the bound).
+PROBE_SAMPLES, PROBE_REACH = 0.5, 1.5
+#: A preferred delay that would warn is refined (:func:`refined_delay`) within
+#: ± :data:`SEARCH_SAMPLES` samples, to :data:`SEARCH_TOLERANCE` samples.
+SEARCH_SAMPLES, SEARCH_TOLERANCE = 5, 0.05
 
 
 def regression_delay(log: Log, bandwidth: float) -> DelayTuning:
@@ -77,17 +92,108 @@ def regression_delay(log: Log, bandwidth: float) -> DelayTuning:
     return tune_delay(cost, log.dt)
 
 
-def delay_check(found: DelayTuning, dt: float, *, undone: bool = False) -> Check:
+def probed_delay(costs: tuple[float, float, float], dt: float) -> DelayTuning:
+    """The delay at the vertex of the parabola through a fit's costs with the input shifted
+    by −h, 0 and +h samples (h = :data:`PROBE_SAMPLES`), within ± :data:`PROBE_REACH`
+    samples (module notes).
+
+    Parameters
+    ----------
+    costs : tuple of float
+        The negative log-likelihood per sample at the three shifts.
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    DelayTuning
+        ``at_bound`` where the vertex lies beyond the reach, or the costs have no
+        minimum between the shifts (then the better shift's side).
+
+    Examples
+    --------
+    >>> from flexsense.ident.input_delay import probed_delay
+    >>> found = probed_delay((1.45, 1.0, 1.05), 1e-3)  # (s - 0.2)² + 0.96
+    >>> round(found.delay * 1e3, 6), round(found.gain, 6)
+    (0.2, 0.04)
+    """
+    lo, mid, hi = costs
+    h = PROBE_SAMPLES
+    slope, curvature = (hi - lo) / (2 * h), (lo - 2 * mid + hi) / (2 * h * h)
+    if curvature > 0:
+        shift = -slope / (2 * curvature)
+    else:  # no least between: toward the better side, at the bound
+        shift = math.copysign(PROBE_REACH, -slope)
+    at_bound = abs(shift) >= PROBE_REACH
+    shift = max(-PROBE_REACH, min(PROBE_REACH, shift))
+    least = min(mid + slope * shift + curvature * shift * shift, lo, mid, hi)
+    return DelayTuning(delay=shift * dt, log_likelihood=-least, gain=max(mid - least, 0.0),
+                       at_bound=at_bound, evaluations=3)
+
+
+def refined_delay(cost: Callable[[float], float], found: DelayTuning, dt: float
+                  ) -> DelayTuning:
+    """:func:`probed_delay`'s delay refined: whole-sample shifts walked in its direction
+    while the cost falls (at most :data:`SEARCH_SAMPLES`), then a bounded scalar search
+    between the least one's neighbours (module notes).
+
+    Parameters
+    ----------
+    cost : callable
+        ``cost(shift)``: the negative log-likelihood per sample with the input shifted by
+        ``shift`` samples (``inf`` where the fit is refused).
+    found : DelayTuning
+        :func:`probed_delay`'s, about no shift.
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    DelayTuning
+        Its ``gain`` over no shift; ``at_bound`` where the walk ended at
+        :data:`SEARCH_SAMPLES`.
+
+    Examples
+    --------
+    >>> from flexsense.ident.input_delay import probed_delay, refined_delay
+    >>> cost = lambda s: abs(s - 2.4) ** 1.5  # sharper than a parabola, least at 2.4
+    >>> first = probed_delay((cost(-0.5), cost(0.0), cost(0.5)), 1e-3)
+    >>> round(first.delay * 1e3, 2), round(refined_delay(cost, first, 1e-3).delay * 1e3, 2)
+    (1.5, 2.4)
+    """
+    zero = -found.log_likelihood + found.gain
+    way = 1.0 if found.delay > 0 else -1.0
+    walked = [zero, cost(way)]
+    while len(walked) <= SEARCH_SAMPLES and walked[-1] < walked[-2]:
+        walked.append(cost(way * len(walked)))
+    best = int(np.argmin(walked))
+    lo, hi = sorted((way * max(best - 1, 0), way * (best + 1)))
+    end = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                         options={"xatol": SEARCH_TOLERANCE})
+    shift, least = ((float(end.x), float(end.fun)) if end.fun <= walked[best]
+                    else (way * best, walked[best]))
+    return DelayTuning(delay=shift * dt, log_likelihood=-least, gain=max(zero - least, 0.0),
+                       at_bound=best >= SEARCH_SAMPLES,
+                       evaluations=found.evaluations + len(walked) - 1 + int(end.nfev))
+
+
+def delay_check(found: DelayTuning, dt: float, *, undone: bool = False,
+                chain: bool = False) -> Check:
     """The ``input_delay`` check (module notes).
 
     Parameters
     ----------
     found : DelayTuning
-        :func:`regression_delay` of the log as fitted.
+        :func:`regression_delay` (or the chain fit's :func:`probed_delay`) of the log as
+        fitted.
     dt : float
         Sample interval [s].
     undone : bool, optional
         ``found`` is the delay the fit undid (``--delay auto``): ok, with its value.
+    chain : bool, optional
+        The chain's fit: no ``--delay auto`` to suggest, and a plant whose chain is off
+        (its inertias, a lag it lacks) also moves the residual's least, so the message
+        names both.
 
     Returns
     -------
@@ -99,9 +205,12 @@ def delay_check(found: DelayTuning, dt: float, *, undone: bool = False) -> Check
     message = ""
     if late and not undone:
         edge = " (the edge of the search)" if found.at_bound else ""
+        looks = f"the current column looks {'late' if found.delay > 0 else 'early'}"
+        advice = (f"{looks}, or the plant's chain is off (its inertias, a lag it lacks: "
+                  f"compare flexsense frf); if the drive logs its current so, give --delay "
+                  f"{found.delay:.3g}" if chain else
+                  f"{looks}; give --delay {found.delay:.3g} (or --delay auto)")
         message = (f"the residual is {ratio:.3g} times smaller with the current taken "
-                   f"{1e3 * found.delay:.3g} ms later{edge}: the current column looks "
-                   f"{'late' if found.delay > 0 else 'early'}; give --delay "
-                   f"{found.delay:.3g} (or --delay auto)")
+                   f"{1e3 * found.delay:.3g} ms later{edge}: {advice}")
     return Check("input_delay", "warning" if message else "ok", found.delay,
                  DELAY_SAMPLES * dt, message)

@@ -47,7 +47,14 @@ standard errors are the sandwich of block scores with the band's allowance added
 quadrature: how far each estimate moves when the fit, started from its optimum, sees the
 log through a band lowered to :data:`.regressors.ALLOWANCE_BAND` of itself (the mismatch
 with a real rig — friction at reversals, the encoder's quantum, a delay — biases the fit
-by what the band lets in, alike in every block, which the sandwich cannot see).
+by what the band lets in, alike in every block, which the sandwich cannot see), and the
+delay's allowance in quadrature too: how far they move toward the delay of the current the
+residual prefers (refitted half a sample either way, :func:`.input_delay.probed_delay`; a
+drive's current is often a fraction of a sample off its encoder, which biases the
+stiffness as a phase error at the resonance would). A preferred delay of at least
+:data:`.input_delay.DELAY_SAMPLES` samples that makes the residual
+:data:`.input_delay.DELAY_RATIO` times smaller is a warning (``input_delay``) instead: give
+``--delay``.
 
 Logs of any length: the fit's samples — inputs, outputs, the anchor's speed —
 wait on a row store (:mod:`.fit_data`, a temporary file beyond
@@ -67,6 +74,7 @@ its first 2^20 rows should be given ``--bandwidth``. The fit series of a log lon
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
@@ -74,6 +82,7 @@ import numpy as np
 from ..dsp import SPILL_ROWS
 from ..errors import ConfigError, DataError, IdentificationError
 from ..io import Log, LogSource
+from ..io.delay import delayed
 from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
 from .anchored import Family, midpoints, substeps_for
@@ -88,6 +97,13 @@ from .diagnostics import Check, diagnose, frf_check, reversal_check
 from .fit_data import FitColumns, fit_data
 from .frf import agreement, frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
+from .input_delay import (
+    DELAY_SAMPLES,
+    PROBE_SAMPLES,
+    delay_check,
+    probed_delay,
+    refined_delay,
+)
 from .levenberg import (
     MAX_ITERATIONS,
 )
@@ -356,12 +372,14 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
 
     def fit_at(band: float, grid: bool, told: list[str], scales: np.ndarray | None = None,
                report: Callable[[int, float], None] | None = None,
-               signals: Iterable[MotorSignals] | None = None) -> OutputErrorFit:
+               signals: Iterable[MotorSignals] | None = None, late: float = 0.0
+               ) -> OutputErrorFit:
         """The output-error fit of the log filtered at ``band`` (``signals``: its motor
-        signals, when the caller has them)."""
+        signals, when the caller has them), its current taken ``late`` seconds later."""
         if signals is None:
-            signals = (motor_signal_chunks(run, band, encoder=encoder, chunk=CHUNK) if long
-                       else [motor_signals(head, band, encoder=encoder)])
+            signals = (motor_signal_chunks(run, band, encoder=encoder, chunk=CHUNK,
+                                           late=late / run.dt) if long
+                       else [motor_signals(delayed(head, late), band, encoder=encoder)])
         with fit_data(plant, run, signals, columns, band, substeps) as data:
             x0 = np.zeros(2 * n)
             first = data.outputs(0, 1)[0][:, 0]
@@ -376,7 +394,10 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     del sig
     moved = _band_allowance(lambda: fit_at(bw * ALLOWANCE_BAND, False, [], fit.z[:nq]).z[:nq],
                             fit.z[:nq], bw, notes)
-    estimates, errors = estimates_of(families, fit.z, np.hypot(fit.stderr, moved), full, anchor)
+    later, delay = _delay_allowance(lambda late: fit_at(bw, False, [], fit.z[:nq], late=late),
+                                    fit, nq, run.dt, notes, reversals)
+    estimates, errors = estimates_of(families, fit.z, np.sqrt(fit.stderr**2 + moved**2
+                                                              + later**2), full, anchor)
     fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
     names = (["reflected_torque"] if reflected else []) + sensors
@@ -414,7 +435,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                                  motor_position=motor)),
                              excitation=(spectral_lines(head.current), nq)
                              ).with_check(_start_dependence(fit, families, full, anchor,
-                                                            estimates),
+                                                            estimates), delay,
                                           *(() if reversals is None else (reversals,))))
 
 
@@ -453,6 +474,52 @@ def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: flo
         return np.zeros_like(scales)
     notes.append(allowance_note(bw * ALLOWANCE_BAND))
     return moved
+
+
+def _delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputErrorFit,
+                     nq: int, dt: float, notes: list[str], reversals: Check | None
+                     ) -> tuple[np.ndarray, Check]:
+    """The ``input_delay`` check of the chain fit, and how far each log-scale moves toward
+    the delay its residual prefers (:func:`.input_delay.probed_delay`: the fit refitted
+    from its optimum with the current half a sample later and earlier); zeros, and the
+    check skipped, where a shifted fit is refused, or on a rigid-mode log whose motor
+    reverses (``reversals`` a warning: the friction's switch at each reversal, which no
+    model has right, is what a shifted current then fits). Every output's residual
+    counts: the cost is the likelihood with an unknown noise level per output."""
+    h = PROBE_SAMPLES * dt
+    if reversals is not None and reversals.status == "warning":
+        return _without_delay(nq, dt, notes, "the motor reverses on a rigid-mode log: the "
+                                             "friction at the reversals is not told from a "
+                                             "delay")
+    try:
+        early, late = refit(-h), refit(h)
+    except IdentificationError as exc:
+        return _without_delay(nq, dt, notes, f"the fit with the current shifted half a "
+                                             f"sample was refused ({exc})")
+
+    def cost(f: OutputErrorFit) -> float:
+        return 0.5 * float(np.sum(np.log(np.maximum(f.squares, 1e-300) / f.kept)))
+
+    def cost_at(samples: float) -> float:  # a shift the fit refuses is no candidate
+        try:
+            return cost(refit(samples * dt))
+        except IdentificationError:
+            return math.inf
+    found = probed_delay((cost(early), cost(fit), cost(late)), dt)
+    if delay_check(found, dt, chain=True).status == "warning":  # beyond the parabola: refined
+        found = refined_delay(cost_at, found, dt)
+    slope = (late.z[:nq] - early.z[:nq]) / (2 * h)
+    notes.append(f"standard errors hold the delay's allowance: the residual is least with "
+                 f"the current {1e3 * found.delay:.3g} ms later (the fit refitted half a "
+                 f"sample either way)")
+    return np.abs(slope * found.delay), delay_check(found, dt, chain=True)
+
+
+def _without_delay(nq: int, dt: float, notes: list[str], why: str
+                   ) -> tuple[np.ndarray, Check]:
+    """No delay's allowance, said in a note, and the ``input_delay`` check skipped."""
+    notes.append(f"standard errors without the delay's allowance: {why}")
+    return np.zeros(nq), Check("input_delay", "skipped", math.nan, DELAY_SAMPLES * dt, why)
 
 
 def _start_dependence(fit: OutputErrorFit, families: list[Family], full: Chain, anchor: int,

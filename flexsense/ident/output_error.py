@@ -122,6 +122,8 @@ class OutputErrorFit(Record):
         The scaled Jacobian's condition number at the optimum.
     rms : float
         The first output's residual RMS.
+    squares : ndarray
+        Each output's residual sum of squares over the kept samples.
     fits : ndarray
         Each output's fit [%].
     series : tuple of ndarray
@@ -140,6 +142,7 @@ class OutputErrorFit(Record):
     masked: int
     condition: float
     rms: float
+    squares: np.ndarray
     fits: np.ndarray
     series: tuple[np.ndarray, np.ndarray, np.ndarray]
     others: tuple[tuple[np.ndarray, float], ...] = ()
@@ -320,7 +323,7 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
     return OutputErrorFit(z=z, stderr=sq, status=status, iterations=total_iters, passes=passes,
                 elapsed=_time.perf_counter() - t0, kept=kept,
                 masked=data.n_samples - kept, condition=cond,
-                rms=math.sqrt(residual[0] / kept),
+                rms=math.sqrt(residual[0] / kept), squares=residual,
                 fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series,
                 others=others)
 

@@ -45,6 +45,7 @@ from ..dsp.chunked import MIN_CHUNK
 from ..dsp.quantum import MIN_ROWS, encoder_quantum, position_spectrum
 from ..errors import IdentificationError
 from ..io import Log, LogSource
+from ..io.delay import shifted_rows
 from ..plant.linear import modes
 from ..plant.parameters import Plant
 from ..records import Record
@@ -289,7 +290,8 @@ def _moving(raw: np.ndarray, filtered: np.ndarray, logged: bool, dt: float, step
 
 def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
                         edge: int | None = None, chunk: int = DEFAULT_CHUNK,
-                        encoder: str = "position") -> Iterator[MotorSignals]:
+                        encoder: str = "position", late: float = 0.0
+                        ) -> Iterator[MotorSignals]:
     """:func:`motor_signals` in consecutive chunks of at most ``chunk`` kept samples, for
     logs longer than memory (a :class:`flexsense.io.SpooledLog`): the zero-phase filters
     run over the log in chunks (:func:`flexsense.dsp.zero_phase_lowpass_chunks`) and their
@@ -309,6 +311,9 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
         Rows per chunk.
     encoder : str, optional
         As :func:`motor_signals`.
+    late : float, optional
+        The current taken this many samples later (:func:`flexsense.io.delay.shifted_rows`:
+        as :func:`flexsense.io.delay.delayed` shifts a log in memory).
 
     Yields
     ------
@@ -338,7 +343,9 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
     def inputs(a: int, b: int) -> np.ndarray:
         lo = max(a - 1, 0)  # the aligned current of row a needs row a − 1
         part = log[lo:b]
-        cols = [align_current(part.current) if held else part.current, position(part)]
+        current = (shifted_rows(lambda c0, c1: log[c0:c1].current, n, lo, b, late) if late
+                   else part.current)
+        cols = [align_current(current) if held else current, position(part)]
         if vel and part.velocity is not None:
             cols.append(part.velocity)
         return np.column_stack(cols)[a - lo:]

@@ -26,7 +26,7 @@ from ..records import Record
 from .log import Log
 from .spooled import LogSource, SpooledLog
 
-__all__ = ["delayed", "shifted", "DelayTuning", "tune_delay", "MAX_DELAY"]
+__all__ = ["delayed", "shifted", "shifted_rows", "DelayTuning", "tune_delay", "MAX_DELAY"]
 
 #: The delays searched: ±this [s].
 MAX_DELAY = 0.02
@@ -55,6 +55,43 @@ def shifted(values: np.ndarray, samples: float) -> np.ndarray:
     x = np.asarray(values, dtype=float)
     k = np.arange(x.size, dtype=float)
     return np.interp(k + samples, k, x)
+
+
+def shifted_rows(column: Callable[[int, int], np.ndarray], n: int, a: int, b: int,
+                 samples: float) -> np.ndarray:
+    """Rows [a, b) of a column of ``n`` rows taken ``samples`` later, as :func:`shifted`
+    gives them on the whole column, read with the few rows around them that the
+    interpolation needs (a log read in chunks).
+
+    Parameters
+    ----------
+    column : callable
+        ``column(lo, hi)``: the column's rows [lo, hi).
+    n : int
+        The column's length.
+    a, b : int
+        The rows wanted.
+    samples : float
+        The shift [samples].
+
+    Returns
+    -------
+    ndarray, shape (b - a,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from flexsense.io.delay import shifted, shifted_rows
+    >>> x = np.arange(10.0) ** 2
+    >>> bool(np.array_equal(shifted_rows(lambda lo, hi: x[lo:hi], 10, 3, 7, 1.5),
+    ...                     shifted(x, 1.5)[3:7]))
+    True
+    """
+    if samples == 0.0:
+        return column(a, b)
+    lo = max(0, a + min(0, math.floor(samples)) - 1)
+    hi = min(n, b + max(0, math.ceil(samples)) + 2)
+    return shifted(column(lo, hi), samples)[a - lo:b - lo]
 
 
 @overload

@@ -30,7 +30,7 @@ from ..dsp import (
 )
 from ..errors import ConfigError
 from ..io import Log, LogSource
-from ..io.delay import MAX_DELAY, shifted
+from ..io.delay import MAX_DELAY, shifted_rows
 from ..io.sensors import sensor_targets
 from ..observers import (
     PaperEstimator,
@@ -385,12 +385,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
         def raw_current(a: int, b: int) -> np.ndarray:
             """The input column of rows [a, b) with its delay undone: taken ``shift``
-            samples later (:func:`flexsense.io.delay.shifted`, on the rows around)."""
-            if shift[0] == 0.0:
-                return log[a:b].current
-            lo = max(0, a + min(0, math.floor(shift[0])) - 1)
-            hi = min(n, b + max(0, math.ceil(shift[0])) + 2)
-            return shifted(log[lo:hi].current, shift[0])[a - lo:b - lo]
+            samples later (:func:`flexsense.io.delay.shifted_rows`)."""
+            return shifted_rows(lambda lo, hi: log[lo:hi].current, n, a, b, shift[0])
 
         def held_current(a: int, b: int) -> np.ndarray:
             """The input the model takes over rows [a, b): held over each interval."""
