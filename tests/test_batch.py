@@ -289,18 +289,23 @@ def _stderr_on_a_terminal(argv: list[str]) -> bytes:
 
 
 @pytest.mark.slow
-def test_progress_bar_only_on_a_terminal_and_not_with_quiet(logs, tmp_path, cli):
+def test_progress_bar_only_on_a_terminal_and_not_with_quiet(tmp_path, cli):
     pytest.importorskip("tqdm", reason="the 'progress' extra is not installed")
-    jobs = ["batch", str(logs / "run01.csv"), str(logs / "run02.csv"), "--plant", "table1",
-            "--workers", "1"]
+    short = [tmp_path / "run01.csv", tmp_path / "run02.csv"]  # 1 s each: the bar is tested
+    for k, path in enumerate(short):
+        write_log(path, log_from_simulation(interaction_run(preset("table1"), 2.0,
+                                                            n_samples=1000, seed=k)))
+    jobs = ["batch", *map(str, short), "--plant", "table1", "--workers", "1"]
     base = [sys.executable, "-m", "flexsense", *jobs]
     on_tty = _stderr_on_a_terminal(base + ["--out", str(tmp_path / "a")])
     assert b"0/2" in on_tty and b"job/s" in on_tty
-    quiet = _stderr_on_a_terminal(base + ["--out", str(tmp_path / "b"), "--quiet"])
-    assert quiet == b""
     piped = cli(*jobs, "--out", tmp_path / "c")  # in-process: stderr is pytest's capture
     assert piped.code == 0 and "job/s" not in piped.err
     assert piped.err.strip().startswith("batch (local (1 worker)): 2 ok")
+    with pytest.MonkeyPatch.context() as m:  # a terminal, as the bar sees it, but --quiet
+        m.setattr(sys.stderr, "isatty", lambda: True)
+        quiet = cli(*jobs, "--out", tmp_path / "b", "--quiet")
+    assert quiet.code == 0 and quiet.err == ""
 
 
 def test_a_stop_while_hashing_a_long_log_ends_between_blocks(tmp_path, monkeypatch):

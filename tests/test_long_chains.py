@@ -139,15 +139,15 @@ def test_a_long_chain_is_fitted_though_the_log_does_not_show_its_whole_initial_s
     """identify_chain_model on 15 uniform masses (k = 1.2 each), a broadband log at 80
     rad/s: 4 of the 30 initial twist directions (far, fast-decaying modes) are not
     determined by the log — refused before, as if k were not — and are now left at the
-    log's first twist while the other 26 and k, c are fitted: measured k +0.008 %,
-    c −0.14 % (30 k samples, 3.8 s); asserted 0.05 % and 1 %."""
+    log's first twist while the other 26 and k, c are fitted: measured k +0.006 %,
+    c −0.22 % (20 k samples); asserted 0.05 % and 1 %."""
     from flexsense import identify_chain_model
     from flexsense.plant import starting_guess
 
     true = dataclasses.replace(preset("table1"), chain=Chain(
         inertias=(1.64985e-3 / 15,) * 15, stiffness=1.2, damping=0.004))
     loop = PositionLoop.for_plant(true, velocity_bias=80.0)
-    log = log_from_simulation(simulate(true, multisine(33.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
+    log = log_from_simulation(simulate(true, multisine(23.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
                                        loop=loop, seed=1))[3000:]
     got = identify_chain_model(starting_guess(true), log)
     assert abs(got.parameters["stiffness"][0] / 1.2 - 1) < 5e-4

@@ -478,7 +478,9 @@ def test_workers_die_with_a_killed_parent(base, tmp_path):
     assert len(kids) >= 3, kids
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    time.sleep(5.0)
+    gone = time.time() + 5.0
+    while time.time() < gone and [k for k in kids if _alive(k)]:
+        time.sleep(0.1)
     assert not [k for k in kids if _alive(k)]
 
 

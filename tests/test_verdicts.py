@@ -323,7 +323,7 @@ def test_the_chain_fit_s_intervals_allow_for_a_fraction_of_a_sample_of_delay(cli
 
 def test_a_late_current_is_named_by_the_chain_fit_and_its_advice_gives_the_truth(cli, tmp_path):
     """The current a whole sample late: k +10 % at exit 0 without a word before; now
-    ``input_delay`` warns with the delay the search over refitted shifts finds (0.959 ms),
+    ``input_delay`` warns with the delay the walk over refitted shifts finds (0.987 ms),
     and the command it gives (``--delay`` with that value) fits k within 1 % and the
     interval holds it, with no warning."""
     log, plant = _late_chain_log(tmp_path, 1e-3)
@@ -336,4 +336,4 @@ def test_a_late_current_is_named_by_the_chain_fit_and_its_advice_gives_the_truth
     followed, checks = _chain_fit(cli, "--plant", plant, log, *advice.group(1).split())
     assert checks["input_delay"]["status"] == "ok"
     k, dk = followed["parameters"]["stiffness"], followed["stderr"]["stiffness"]
-    assert abs(k / 1.2 - 1) < 0.01 and abs(k - 1.2) <= 1.96 * dk  # measured +0.44 % ± 0.42 %
+    assert abs(k / 1.2 - 1) < 0.01 and abs(k - 1.2) <= 1.96 * dk  # measured +0.12 % ± 0.50 %

@@ -18,8 +18,8 @@ way), so the check warns only for a shift of at least :data:`DELAY_SAMPLES` samp
 makes the residual :data:`DELAY_RATIO` times smaller. The motor alone is modelled here;
 the chain's output-error fit probes its own residual (:func:`probed_delay`): refitted from
 its optimum with the current shifted half a sample either way, the vertex of the parabola
-through the three costs is the delay the log prefers (where it would warn, the delay is
-refined over whole samples and between them: :func:`refined_delay`), and the same
+through the three costs is the delay the log prefers (where it lies at the probe's reach and would
+warn, it is refined over whole samples: :func:`refined_delay`), and the same
 limits decide whether it warns. Below them the delay is one the fit cannot be asked to undo (a fraction of a
 sample, as on most drives), and how far the parameters move toward it is an allowance in
 their standard errors.
@@ -31,7 +31,6 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-import scipy.optimize
 
 from ..io import Log
 from ..io.delay import DelayTuning, shifted, tune_delay
@@ -39,7 +38,7 @@ from .diagnostics import Check
 from .regressors import motor_signals
 
 __all__ = ["regression_delay", "probed_delay", "delay_check", "DELAY_SAMPLES", "DELAY_RATIO",
-           "refined_delay", "PROBE_SAMPLES", "PROBE_REACH", "SEARCH_TOLERANCE", "SEARCH_SAMPLES"]
+           "refined_delay", "PROBE_SAMPLES", "PROBE_REACH", "SEARCH_SAMPLES"]
 
 #: The check's limits: a shift of at least this many samples, making the residual at
 #: least this many times smaller than at none.
@@ -48,9 +47,9 @@ DELAY_RATIO = 1.1
 #: The chain fit's probe: the current shifted by ± this many samples; its parabola's
 #: vertex is taken within ± :data:`PROBE_REACH` samples (beyond: at the bound).
 PROBE_SAMPLES, PROBE_REACH = 0.5, 1.5
-#: A preferred delay that would warn is refined (:func:`refined_delay`) within
-#: ± :data:`SEARCH_SAMPLES` samples, to :data:`SEARCH_TOLERANCE` samples.
-SEARCH_SAMPLES, SEARCH_TOLERANCE = 5, 0.05
+#: A preferred delay at the probe's reach is refined (:func:`refined_delay`) within
+#: ± this many samples.
+SEARCH_SAMPLES = 5
 
 
 def regression_delay(log: Log, bandwidth: float) -> DelayTuning:
@@ -92,6 +91,18 @@ def regression_delay(log: Log, bandwidth: float) -> DelayTuning:
     return tune_delay(cost, log.dt)
 
 
+def _vertex(lo: float, mid: float, hi: float, h: float, reach: float
+            ) -> tuple[float, float, bool]:
+    """The least of the parabola through costs at −h, 0, +h: where (within ± reach, or
+    toward the better side at the reach where the costs have no least), its cost, and
+    whether it lies at the reach."""
+    slope, curvature = (hi - lo) / (2 * h), (lo - 2 * mid + hi) / (2 * h * h)
+    shift = -slope / (2 * curvature) if curvature > 0 else math.copysign(reach, -slope)
+    at_bound = abs(shift) >= reach
+    shift = max(-reach, min(reach, shift))
+    return shift, min(mid + slope * shift + curvature * shift * shift, lo, mid, hi), at_bound
+
+
 def probed_delay(costs: tuple[float, float, float], dt: float) -> DelayTuning:
     """The delay at the vertex of the parabola through a fit's costs with the input shifted
     by −h, 0 and +h samples (h = :data:`PROBE_SAMPLES`), within ± :data:`PROBE_REACH`
@@ -117,25 +128,17 @@ def probed_delay(costs: tuple[float, float, float], dt: float) -> DelayTuning:
     >>> round(found.delay * 1e3, 6), round(found.gain, 6)
     (0.2, 0.04)
     """
-    lo, mid, hi = costs
-    h = PROBE_SAMPLES
-    slope, curvature = (hi - lo) / (2 * h), (lo - 2 * mid + hi) / (2 * h * h)
-    if curvature > 0:
-        shift = -slope / (2 * curvature)
-    else:  # no least between: toward the better side, at the bound
-        shift = math.copysign(PROBE_REACH, -slope)
-    at_bound = abs(shift) >= PROBE_REACH
-    shift = max(-PROBE_REACH, min(PROBE_REACH, shift))
-    least = min(mid + slope * shift + curvature * shift * shift, lo, mid, hi)
-    return DelayTuning(delay=shift * dt, log_likelihood=-least, gain=max(mid - least, 0.0),
+    shift, least, at_bound = _vertex(*costs, PROBE_SAMPLES, PROBE_REACH)
+    return DelayTuning(delay=shift * dt, log_likelihood=-least, gain=max(costs[1] - least, 0.0),
                        at_bound=at_bound, evaluations=3)
 
 
 def refined_delay(cost: Callable[[float], float], found: DelayTuning, dt: float
                   ) -> DelayTuning:
-    """:func:`probed_delay`'s delay refined: whole-sample shifts walked in its direction
-    while the cost falls (at most :data:`SEARCH_SAMPLES`), then a bounded scalar search
-    between the least one's neighbours (module notes).
+    """:func:`probed_delay`'s delay where it lies at the probe's reach, refined: whole-sample
+    shifts walked in its direction while the cost falls (at most :data:`SEARCH_SAMPLES`),
+    then the vertex of the parabola through the least one and its neighbours (module
+    notes). A walk whose first step costs more than no shift keeps ``found``.
 
     Parameters
     ----------
@@ -156,7 +159,7 @@ def refined_delay(cost: Callable[[float], float], found: DelayTuning, dt: float
     Examples
     --------
     >>> from flexsense.ident.input_delay import probed_delay, refined_delay
-    >>> cost = lambda s: abs(s - 2.4) ** 1.5  # sharper than a parabola, least at 2.4
+    >>> cost = lambda s: (s - 2.4) ** 2  # least at 2.4 samples, past the probe's reach
     >>> first = probed_delay((cost(-0.5), cost(0.0), cost(0.5)), 1e-3)
     >>> round(first.delay * 1e3, 2), round(refined_delay(cost, first, 1e-3).delay * 1e3, 2)
     (1.5, 2.4)
@@ -167,14 +170,16 @@ def refined_delay(cost: Callable[[float], float], found: DelayTuning, dt: float
     while len(walked) <= SEARCH_SAMPLES and walked[-1] < walked[-2]:
         walked.append(cost(way * len(walked)))
     best = int(np.argmin(walked))
-    lo, hi = sorted((way * max(best - 1, 0), way * (best + 1)))
-    end = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
-                                         options={"xatol": SEARCH_TOLERANCE})
-    shift, least = ((float(end.x), float(end.fun)) if end.fun <= walked[best]
-                    else (way * best, walked[best]))
-    return DelayTuning(delay=shift * dt, log_likelihood=-least, gain=max(zero - least, 0.0),
-                       at_bound=best >= SEARCH_SAMPLES,
-                       evaluations=found.evaluations + len(walked) - 1 + int(end.nfev))
+    if best == 0:
+        return found
+    ends = best == len(walked) - 1  # the walk's last step: at its bound
+    shift, least = float(best), walked[best]
+    if not ends:
+        step, least, _ = _vertex(walked[best - 1], walked[best], walked[best + 1], 1.0, 1.0)
+        shift += step
+    return DelayTuning(delay=way * shift * dt, log_likelihood=-least,
+                       gain=max(zero - least, 0.0), at_bound=ends,
+                       evaluations=found.evaluations + len(walked) - 1)
 
 
 def delay_check(found: DelayTuning, dt: float, *, undone: bool = False,

@@ -506,8 +506,8 @@ def _delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputErrorF
         except IdentificationError:
             return math.inf
     found = probed_delay((cost(early), cost(fit), cost(late)), dt)
-    if delay_check(found, dt, chain=True).status == "warning":  # beyond the parabola: refined
-        found = refined_delay(cost_at, found, dt)
+    if found.at_bound and delay_check(found, dt, chain=True).status == "warning":
+        found = refined_delay(cost_at, found, dt)  # past the probe's reach
     slope = (late.z[:nq] - early.z[:nq]) / (2 * h)
     notes.append(f"standard errors hold the delay's allowance: the residual is least with "
                  f"the current {1e3 * found.delay:.3g} ms later (the fit refitted half a "
