@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import math
 import re
 import subprocess
 import sys
@@ -35,9 +36,11 @@ from flexsense import (
 from flexsense.ident.anchored import Family
 from flexsense.ident.diagnostics import effective_samples, reversal_check
 from flexsense.ident.frf import agreement
+from flexsense.ident.input_delay import delay_check
 from flexsense.ident.levenberg import scaled_inverse
 from flexsense.ident.output_error import probe_starts
 from flexsense.io import write_table
+from flexsense.io.delay import DelayTuning
 from flexsense.pipeline.sensor_faults import sensor_checks
 
 REPO = Path(__file__).resolve().parents[1]
@@ -337,3 +340,20 @@ def test_a_late_current_is_named_by_the_chain_fit_and_its_advice_gives_the_truth
     assert checks["input_delay"]["status"] == "ok"
     k, dk = followed["parameters"]["stiffness"], followed["stderr"]["stiffness"]
     assert abs(k / 1.2 - 1) < 0.01 and abs(k - 1.2) <= 1.96 * dk  # measured +0.12 % ± 0.50 %
+
+
+def test_a_delay_warning_names_both_of_its_causes_and_options_the_command_has():
+    """A residual 4× smaller one sample later: the actuator's warning suggests --delay and
+    --delay auto, the chain's only --delay (its command has no auto), each naming the
+    other cause a lag can have (a resonance the motor's plant lacks; a chain that is off);
+    half a sample, or a residual only 5 % smaller, is no warning."""
+    late = DelayTuning(delay=1e-3, log_likelihood=0.0, gain=math.log(2.0), at_bound=False,
+                       evaluations=3)
+    actuator, chain = delay_check(late, 1e-3), delay_check(late, 1e-3, chain=True)
+    assert actuator.status == chain.status == "warning"
+    assert actuator.message.endswith("give --delay 0.001 (or --delay auto)")
+    assert "a resonance in the band" in actuator.message and "4 times smaller" in chain.message
+    assert chain.message.endswith("give --delay 0.001") and "inertias" in chain.message
+    for quiet in (dataclasses.replace(late, delay=0.5e-3),
+                  dataclasses.replace(late, gain=0.5 * math.log(1.05))):
+        assert delay_check(quiet, 1e-3).status == "ok" and delay_check(quiet, 1e-3).message == ""

@@ -196,9 +196,9 @@ def delay_check(found: DelayTuning, dt: float, *, undone: bool = False,
     undone : bool, optional
         ``found`` is the delay the fit undid (``--delay auto``): ok, with its value.
     chain : bool, optional
-        The chain's fit: no ``--delay auto`` to suggest, and a plant whose chain is off
-        (its inertias, a lag it lacks) also moves the residual's least, so the message
-        names both.
+        The chain's fit: no ``--delay auto`` to suggest. A plant whose chain is off (its
+        inertias, a lag it lacks; for the actuator, a resonance it lacks) also moves the
+        residual's least, so the message names both causes.
 
     Returns
     -------
@@ -214,7 +214,9 @@ def delay_check(found: DelayTuning, dt: float, *, undone: bool = False,
         advice = (f"{looks}, or the plant's chain is off (its inertias, a lag it lacks: "
                   f"compare flexsense frf); if the drive logs its current so, give --delay "
                   f"{found.delay:.3g}" if chain else
-                  f"{looks}; give --delay {found.delay:.3g} (or --delay auto)")
+                  f"{looks}, or the motor is not alone (a resonance in the band: compare "
+                  f"flexsense frf); if the drive logs its current so, give --delay "
+                  f"{found.delay:.3g} (or --delay auto)")
         message = (f"the residual is {ratio:.3g} times smaller with the current taken "
                    f"{1e3 * found.delay:.3g} ms later{edge}: {advice}")
     return Check("input_delay", "warning" if message else "ok", found.delay,
