@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
+import os
 
-import pytest
+# One BLAS thread for the suite and the commands it starts (before numpy is imported): the
+# tests run one at a time on small matrices, often beside a batch's worker processes,
+# where OpenBLAS's spinning threads cost more than they give. A value the caller set
+# stays.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from flexsense.cli.main import main
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+from flexsense.cli.main import main  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
