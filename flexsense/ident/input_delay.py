@@ -1,5 +1,5 @@
-"""The input column's delay behind the encoder as the actuator's regression sees it: found
-(``identify actuator --delay auto``) and checked on every actuator fit (``input_delay``).
+"""The input column's delay behind the encoder: found (``identify actuator --delay auto``)
+and checked on every actuator fit and every chain model fit (``input_delay``).
 
 A current logged ``d`` seconds after the encoder it drove (drives often log them from
 different tasks) biases the fit without any other sign: 2 ms at 1 kHz gave B_m +53 % and
@@ -15,14 +15,14 @@ Measured: a simulated closed-loop Table I actuator log with its current 1, 2, 5 
 late has its residual 40×, 152×, 683× smaller at the right shift than at none; on the real
 EMPS axis the least lies at −0.33 samples (the residual 22 % larger one sample either
 way), so the check warns only for a shift of at least :data:`DELAY_SAMPLES` samples that
-makes the residual :data:`DELAY_RATIO` times smaller. The motor alone is modelled here;
-the chain's output-error fit probes its own residual (:func:`probed_delay`): refitted from
-its optimum with the current shifted half a sample either way, the vertex of the parabola
-through the three costs is the delay the log prefers (where it lies at the probe's reach and would
-warn, it is refined over whole samples: :func:`refined_delay`), and the same
-limits decide whether it warns. Below them the delay is one the fit cannot be asked to undo (a fraction of a
-sample, as on most drives), and how far the parameters move toward it is an allowance in
-their standard errors.
+makes the residual :data:`DELAY_RATIO` times smaller. The motor alone is modelled
+here; the chain's output-error fit probes its own residual (:func:`probed_delay`):
+refitted from its optimum with the current shifted half a sample either way, the vertex of
+the parabola through the three costs is the delay the log prefers (where it lies at the
+probe's reach and would warn, it is refined over whole samples: :func:`refined_delay`),
+and the same limits decide whether it warns. Below them the delay is one the fit cannot be
+asked to undo (a fraction of a sample, as on most drives), and how far the parameters move
+toward it is an allowance in their standard errors.
 """
 
 from __future__ import annotations
