@@ -255,20 +255,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     full = require_chain(plant, "chain identification")
     require_free_chain(plant, gears=True, ground=True)
     free = parse_free(free)
-    targets = sensor_targets(run.sensor_names, full.n, run.source)
-    pick = {kind: sorted(i for kd, i in targets.values() if kd == kind)
-            for kind in ("position", "shaft_torque", "load_torque")}
-    anchor = 0 if run.has_motor_encoder else pick["position"][0]
-    if outputs is not None:
-        measured = [nm for nm in run.sensor_names if not nm.startswith("load_torque_")]
-        for name in outputs:
-            if name not in measured:
-                raise ConfigError(f"outputs: {name!r} is not a sensor of {run.source}; it has "
-                                  f"{', '.join(measured) or 'none'} (position_i, "
-                                  f"shaft_torque_i)")
-        for kind in ("position", "shaft_torque"):
-            pick[kind] = [i for i in pick[kind] if f"{kind}_{i}" in outputs
-                          or (kind == "position" and i == anchor)]
+    pick, anchor = _sensors(run, full.n, outputs)
     if anchor == full.n:
         raise IdentificationError(
             f"the log has no motor encoder and its first encoder is on the last mass "
@@ -437,6 +424,28 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                              ).with_check(_start_dependence(fit, families, full, anchor,
                                                             estimates), delay,
                                           *(() if reversals is None else (reversals,))))
+
+
+def _sensors(run: LogSource, n: int, outputs: Sequence[str] | None
+             ) -> tuple[dict[str, list[int]], int]:
+    """The masses of the log's ``position``, ``shaft_torque`` and ``load_torque`` columns
+    (those fitted: ``outputs``, the anchor's encoder always), and the anchor: the motor's
+    encoder (0), or the first chain encoder on a log without one."""
+    targets = sensor_targets(run.sensor_names, n, run.source)
+    pick = {kind: sorted(i for kd, i in targets.values() if kd == kind)
+            for kind in ("position", "shaft_torque", "load_torque")}
+    anchor = 0 if run.has_motor_encoder else pick["position"][0]
+    if outputs is not None:
+        measured = [nm for nm in run.sensor_names if not nm.startswith("load_torque_")]
+        for name in outputs:
+            if name not in measured:
+                raise ConfigError(f"outputs: {name!r} is not a sensor of {run.source}; it has "
+                                  f"{', '.join(measured) or 'none'} (position_i, "
+                                  f"shaft_torque_i)")
+        for kind in ("position", "shaft_torque"):
+            pick[kind] = [i for i in pick[kind] if f"{kind}_{i}" in outputs
+                          or (kind == "position" and i == anchor)]
+    return pick, anchor
 
 
 def _rigid_start(plant: Plant, sig: MotorSignals, notes: list[str]) -> tuple[Chain | None, bool]:
