@@ -164,7 +164,7 @@ def refined_delay(cost: Callable[[float], float], found: DelayTuning, dt: float
     >>> round(first.delay * 1e3, 2), round(refined_delay(cost, first, 1e-3).delay * 1e3, 2)
     (1.5, 2.4)
     """
-    zero = -found.log_likelihood + found.gain
+    zero = -found.log_likelihood + found.gain  # the cost at no shift, which found holds
     way = 1.0 if found.delay > 0 else -1.0
     walked = [zero, cost(way)]
     while len(walked) <= SEARCH_SAMPLES and walked[-1] < walked[-2]:

@@ -45,7 +45,7 @@ from ..dsp.chunked import MIN_CHUNK
 from ..dsp.quantum import MIN_ROWS, encoder_quantum, position_spectrum
 from ..errors import IdentificationError
 from ..io import Log, LogSource
-from ..io.delay import shifted_rows
+from ..io.delay import shift_window, shifted
 from ..plant.linear import modes
 from ..plant.parameters import Plant
 from ..records import Record
@@ -312,8 +312,8 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
     encoder : str, optional
         As :func:`motor_signals`.
     late : float, optional
-        The current taken this many samples later (:func:`flexsense.io.delay.shifted_rows`:
-        as :func:`flexsense.io.delay.delayed` shifts a log in memory).
+        The current taken this many samples later, chunk by chunk as
+        :func:`flexsense.io.delay.delayed` shifts a log in memory.
 
     Yields
     ------
@@ -342,9 +342,14 @@ def motor_signal_chunks(log: LogSource, bandwidth: float, *, order: int = 4,
 
     def inputs(a: int, b: int) -> np.ndarray:
         lo = max(a - 1, 0)  # the aligned current of row a needs row a − 1
-        part = log[lo:b]
-        current = (shifted_rows(lambda c0, c1: log[c0:c1].current, n, lo, b, late) if late
-                   else part.current)
+        if late:  # one read: the rows the shift needs too
+            w0, w1 = shift_window(n, lo, b, late)
+            wide = log[w0:w1]
+            part = wide[lo - w0:b - w0]
+            current = shifted(wide.current, late)[lo - w0:b - w0]
+        else:
+            part = log[lo:b]
+            current = part.current
         cols = [align_current(current) if held else current, position(part)]
         if vel and part.velocity is not None:
             cols.append(part.velocity)

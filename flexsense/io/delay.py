@@ -26,7 +26,7 @@ from ..records import Record
 from .log import Log
 from .spooled import LogSource, SpooledLog
 
-__all__ = ["delayed", "shifted", "shifted_rows", "DelayTuning", "tune_delay", "MAX_DELAY"]
+__all__ = ["delayed", "shifted", "shifted_rows", "shift_window", "DelayTuning", "tune_delay", "MAX_DELAY"]
 
 #: The delays searched: ±this [s].
 MAX_DELAY = 0.02
@@ -89,9 +89,35 @@ def shifted_rows(column: Callable[[int, int], np.ndarray], n: int, a: int, b: in
     """
     if samples == 0.0:
         return column(a, b)
-    lo = max(0, a + min(0, math.floor(samples)) - 1)
-    hi = min(n, b + max(0, math.ceil(samples)) + 2)
+    lo, hi = shift_window(n, a, b, samples)
     return shifted(column(lo, hi), samples)[a - lo:b - lo]
+
+
+def shift_window(n: int, a: int, b: int, samples: float) -> tuple[int, int]:
+    """The rows [lo, hi) of a column of ``n`` rows that rows [a, b) taken ``samples``
+    later are interpolated from (:func:`shifted_rows`; for a caller that reads the other
+    columns of those rows in the same read).
+
+    Parameters
+    ----------
+    n : int
+    a, b : int
+    samples : float
+
+    Returns
+    -------
+    tuple of int
+
+    Examples
+    --------
+    >>> from flexsense.io.delay import shift_window
+    >>> shift_window(100, 10, 20, 1.5), shift_window(100, 10, 20, 0.0)
+    ((9, 24), (10, 20))
+    """
+    if samples == 0.0:
+        return a, b
+    return (max(0, a + min(0, math.floor(samples)) - 1),
+            min(n, b + max(0, math.ceil(samples)) + 2))
 
 
 @overload
