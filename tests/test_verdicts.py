@@ -127,6 +127,22 @@ def test_the_plants_own_friction_is_not_counted_against_it():
     assert with_friction < 0.06 and counted > 0.10, (with_friction, counted)
 
 
+def test_an_excitation_below_the_default_bins_is_compared_on_longer_segments():
+    """Corpus interaction logs (6 s, excitation 1–30 rad/s, a sine torque on mass 3): the
+    default segments (512 samples, bins 12 rad/s apart) leave no coherent bin, so the plant
+    went unchecked. On 2048-sample segments (4 averages) the right plant agrees (measured
+    0.000 with the scatter allowance; 0.094 without it under 3 mA of coloured noise and a
+    0.3-sample delay) and a chain 3× too stiff does not (measured 0.21)."""
+    known = {c.name: c for c in _bench().corpus()}
+    found = {}
+    for name in ("estimate-2", "estimate-stiffness-3x-0"):
+        cols, plant = known[name].make()
+        dt = float(cols["time"][1] - cols["time"][0])
+        found[name] = agreement(plant, cols["current"], cols["position"], dt)
+    assert found["estimate-2"] == pytest.approx(0.0, abs=0.02), found
+    assert 0.15 < found["estimate-stiffness-3x-0"] < 0.3, found
+
+
 def test_a_rigid_mode_fit_is_not_pulled_to_the_stiffest_grid_scale():
     """Exact rigid-mode data of Table I without Coulomb friction, stiffness and damping
     free: the start's grid compared its scales with the initial state at its guess, whose

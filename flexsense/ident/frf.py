@@ -41,7 +41,7 @@ from ..plant.parameters import Plant
 from ..records import Record
 
 __all__ = ["FrequencyResponse", "frequency_response", "model_response", "agreement",
-           "weighted_median", "spectral_lines", "MIN_SEGMENT",
+           "weighted_median", "magnitude_scatter", "spectral_lines", "MIN_SEGMENT",
            "MAX_SEGMENT"]
 
 #: Shortest averaging segment [samples]; a log must hold two of them.
@@ -74,6 +74,8 @@ class FrequencyResponse(Record):
         In [0, 1].
     n_averages : int
         Segments averaged.
+    segment : int
+        Samples per segment.
     method : {"H1", "reference"}
     excited : ndarray of bool, shape (F,)
         Bins where the input (or the reference) has content: at least
@@ -90,6 +92,7 @@ class FrequencyResponse(Record):
     coherence: np.ndarray = field(repr=False)
     excited: np.ndarray = field(repr=False)
     n_averages: int
+    segment: int
     method: str
     resonances: tuple[float, ...] = ()
     anti_resonances: tuple[float, ...] = ()
@@ -205,7 +208,7 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     level = np.log(np.maximum(np.abs(h) * freq**2, 1e-300))
     good = (coh > PEAK_COHERENCE) & excited
     averages = 1 + (n - segment) // (segment - segment // 2)
-    return FrequencyResponse(freq, h, coh, excited, averages,
+    return FrequencyResponse(freq, h, coh, excited, averages, segment,
                              "H1" if reference is None else "reference",
                              _extrema(freq, level, good, 1.0), _extrema(freq, level, good, -1.0))
 
@@ -355,6 +358,16 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     plant's, over the excited bins with a coherence above :data:`PEAK_COHERENCE`, each bin
     weighted by 1/ω (every octave alike).
 
+    The segments are the default of :func:`frequency_response` (at least 8, so 15
+    averages or more with their overlap: the scatter that noise and unmeasured inputs —
+    an external torque, a load — leave in a coherent bin is then within what the callers'
+    limits allow for). Where those resolve fewer than :data:`MIN_AGREEMENT_BINS` excited,
+    coherent bins (an excitation below their first bins), the shortest longer segments
+    that do are used, with at least :data:`MIN_AGREEMENT_AVERAGES` averages; fewer
+    averages scatter more, so there each bin's error counts only beyond
+    :data:`SCATTER_ALLOWANCE` standard errors of its measured magnitude
+    (:func:`magnitude_scatter`).
+
     The response is taken from what the plant's linear part sees: the input less the
     plant's own friction outside its linear model (Coulomb, and the direction-dependent
     viscous part, :meth:`~flexsense.plant.Actuator.friction_torque` of the encoder's
@@ -389,33 +402,84 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     -------
     float or None
         None when the log is too short for two segments or fewer than
-        :data:`MIN_AGREEMENT_BINS` bins qualify (a median of one bin is that bin's leakage).
+        :data:`MIN_AGREEMENT_BINS` bins qualify at any segment tried (a median of one bin
+        is that bin's leakage).
     """
     motor = position if output == "position" and motor_position is None else motor_position
     seen = current if motor is None else current - _friction_current(plant, motor, dt)
-    try:
-        frf = frequency_response(seen, position, 1.0 / dt, excited_by=current)
-    except DataError:
+    found = _resolved_response(seen, position, current, dt)
+    if found is None:
         return None
-    good = frf.excited & (frf.coherence > PEAK_COHERENCE)
-    if good.sum() < MIN_AGREEMENT_BINS:
-        return None
+    frf, good, lengthened = found
     a, b = state_matrices(plant)
     ad, bd = discretize_state_space(a, b[:, :1], dt)
     simulated = held_response(ad, bd, _output_row(plant, output), seen)
-    model = frequency_response(seen, simulated, 1.0 / dt).response[good]
+    model = frequency_response(seen, simulated, 1.0 / dt,
+                               segment=frf.segment).response[good]
     freq = frf.frequency[good]
     if not held:
         model = model * (model_response(plant, freq, output=output)
                          / model_response(plant, freq, dt=dt, output=output))
     error = np.abs(np.abs(frf.response[good]) / np.maximum(np.abs(model), 1e-300) - 1)
+    if lengthened:
+        error = np.maximum(error - SCATTER_ALLOWANCE * magnitude_scatter(frf)[good], 0.0)
     # weights 1/ω: every octave counts alike (linear bins crowd the top, where the motor's
     # own inertia dominates and any chain fits)
     return weighted_median(error, 1.0 / freq)
 
 
+def magnitude_scatter(frf: FrequencyResponse) -> np.ndarray:
+    """The relative standard error of each bin's measured magnitude |H1|,
+    √((1 − γ²) / (2 n γ²)) for coherence γ² over n averages (Bendat and Piersol, Random
+    Data, 9.3): what noise and unmeasured inputs leave in it, zero where γ² = 1.
+
+    Parameters
+    ----------
+    frf : FrequencyResponse
+
+    Returns
+    -------
+    ndarray, shape (F,)
+    """
+    coh = np.clip(frf.coherence, 1e-12, 1.0)
+    return np.sqrt((1.0 - coh) / (2.0 * frf.n_averages * coh))
+
+
+#: Standard errors of a bin's magnitude (:func:`magnitude_scatter`) that :func:`agreement`
+#: does not count against the plant on lengthened segments: the log's own scatter is not
+#: the model's error.
+SCATTER_ALLOWANCE = 2.0
+
 #: The fewest excited, coherent bins an agreement is taken over.
 MIN_AGREEMENT_BINS = 3
+#: The fewest segments :func:`agreement` averages when it lengthens them to resolve an
+#: excitation that the default segments put in too few bins.
+MIN_AGREEMENT_AVERAGES = 4
+
+
+def _resolved_response(seen: np.ndarray, position: np.ndarray, current: np.ndarray,
+                       dt: float) -> tuple[FrequencyResponse, np.ndarray, bool] | None:
+    """The log's response, its excited, coherent bins and whether its segments were
+    lengthened: the default segment or, where that leaves fewer than
+    :data:`MIN_AGREEMENT_BINS` (an excitation below the default's first bins), the
+    shortest longer one that does not, while at least :data:`MIN_AGREEMENT_AVERAGES`
+    segments are averaged; None when none does."""
+    segment: int | None = None
+    while True:
+        try:
+            frf = frequency_response(seen, position, 1.0 / dt, excited_by=current,
+                                     segment=segment)
+        except DataError:
+            return None
+        good = frf.excited & (frf.coherence > PEAK_COHERENCE)
+        if good.sum() >= MIN_AGREEMENT_BINS:
+            return frf, good, segment is not None
+        segment = 2 * frf.segment
+        averages = 1 + (seen.size - segment) // (segment // 2)
+        if averages < MIN_AGREEMENT_AVERAGES or segment > MAX_SEGMENT:
+            return None
+
+
 #: The low-pass of the motor's position before its speed is taken for the friction
 #: removed by :func:`agreement`, as a fraction of the sampling rate (fs/10, in rad/s).
 FRICTION_SPEED_CUTOFF = 0.1
