@@ -24,6 +24,7 @@ from flexsense import (
     Log,
     Measurement,
     PositionLoop,
+    identify_actuator,
     identify_chain_model,
     log_from_simulation,
     multisine,
@@ -141,6 +142,32 @@ def test_an_excitation_below_the_default_bins_is_compared_on_longer_segments():
         found[name] = agreement(plant, cols["current"], cols["position"], dt)
     assert found["estimate-2"] == pytest.approx(0.0, abs=0.02), found
     assert 0.15 < found["estimate-stiffness-3x-0"] < 0.3, found
+
+
+def test_the_friction_across_a_reversal_is_in_the_actuator_s_intervals():
+    """Table I's motor in flexsense's own simulator, a fine encoder, no noise, a multisine
+    to 300 rad/s: 472 reversals, each a sample across which the Coulomb friction switched,
+    which the encoder's sign does not hold; J reads +2.55 % (the regression without the
+    samples around the reversals −0.05 %), outside the sandwich's and the band's interval
+    (± 0.44 %). With the reversals' allowance the 95 % interval holds it (measured
+    ± 5.6 %), and without Coulomb friction J is exact and the interval stays tight."""
+    plant = preset("table1-actuator")
+    u = multisine(10.0, 1000.0, 0.3, (1.0, 300.0))
+    fine = Measurement(encoder_resolution=1e-9, current_noise=0.0)
+    got = identify_actuator(plant, log_from_simulation(simulate(plant, u, 1000.0, seed=0,
+                                                                 measurement=fine)))
+    error = got.parameters["inertia"] / plant.actuator.inertia - 1
+    half = 1.96 * got.stderr["inertia"] / plant.actuator.inertia
+    assert 0.022 < error < 0.029, error
+    assert error < half < 3 * error, half
+    assert any("reversals' allowance" in n for n in got.notes)
+    still = dataclasses.replace(plant, actuator=dataclasses.replace(plant.actuator,
+                                                                    coulomb_friction=0.0))
+    got = identify_actuator(still, log_from_simulation(simulate(still, u, 1000.0, seed=0,
+                                                                measurement=fine)),
+                            coulomb=False)
+    assert abs(got.parameters["inertia"] / still.actuator.inertia - 1) < 1e-4
+    assert 1.96 * got.stderr["inertia"] / still.actuator.inertia < 0.005
 
 
 def test_a_rigid_mode_fit_is_not_pulled_to_the_stiffest_grid_scale():

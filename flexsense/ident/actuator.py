@@ -161,15 +161,19 @@ def _same_rig(run: LogSource | Sequence[LogSource]) -> list[LogSource]:
     return runs
 
 
-def _allowance(regress: Callable[[float, float], _Pass], bw: float, lower: list[float | None],
-               sol: LeastSquaresSolution, late: float, notes: list[str]) -> np.ndarray:
-    """The band's and the delay's allowances, in quadrature: how far each estimate moves
-    with the band lowered to :data:`ALLOWANCE_BAND` of itself, and with the current taken
-    ``late`` samples later (the shift the ``input_delay`` check found the regression's
-    residual least at; below the check's limit a delay is not undone, but it biases the
-    fit). Each is zeros, said in a note, where its regression is refused."""
-    def moved(band: float, shift: float) -> np.ndarray:
-        other = solve_bounded(_whole(regress(band, shift)), lower, remedy=actuator_remedy)
+def _allowance(regress: Callable[[float, float, int], _Pass], bw: float,
+               lower: list[float | None], sol: LeastSquaresSolution, late: float,
+               dt: float, notes: list[str]) -> np.ndarray:
+    """The band's, the delay's and the reversals' allowances, in quadrature: how far each
+    estimate moves with the band lowered to :data:`ALLOWANCE_BAND` of itself, with the
+    current taken ``late`` samples later (the shift the ``input_delay`` check found the
+    regression's residual least at; below the check's limit a delay is not undone, but it
+    biases the fit), and with the samples around each reversal of the motor left out
+    (:func:`_without_reversals`). Each is zeros, said in a note, where its regression is
+    refused."""
+    def moved(band: float, shift: float, width: int = 0) -> np.ndarray:
+        other = solve_bounded(_whole(regress(band, shift, width)), lower,
+                              remedy=actuator_remedy)
         return np.abs(sol.x - other.x)
     try:
         lowered = moved(bw * ALLOWANCE_BAND, 0.0)
@@ -187,19 +191,70 @@ def _allowance(regress: Callable[[float, float], _Pass], bw: float, lower: list[
         except IdentificationError as exc:
             notes.append(f"standard errors without the delay's allowance: the regression "
                          f"with the current {late:.3g} samples later was refused ({exc})")
-    return np.hypot(lowered, shifted)
+    width = reversal_width(bw, dt)
+    try:
+        reversed_ = moved(bw, 0.0, width)
+        notes.append(f"standard errors hold the reversals' allowance too: the change of each "
+                     f"estimate with the {width} samples either side of each reversal of "
+                     f"the motor left out (the friction across a reversal's sample is not "
+                     f"the model's)")
+    except IdentificationError as exc:
+        reversed_ = np.zeros_like(sol.x)
+        notes.append(f"standard errors without the reversals' allowance: the regression "
+                     f"without the samples around the reversals was refused ({exc})")
+    return np.sqrt(lowered**2 + shifted**2 + reversed_**2)
+
+
+#: The samples either side of a reversal that the reversals' allowance leaves out, in
+#: periods of the band's cutoff: about the support of the zero-phase low-pass there,
+#: through which the friction's jump at the reversal reaches its neighbours.
+REVERSAL_PERIODS = 0.5
+
+
+def reversal_width(bandwidth: float, dt: float) -> int:
+    """Samples either side of a reversal left out by the reversals' allowance
+    (:data:`REVERSAL_PERIODS` of the band's cutoff, at least 1).
+
+    Parameters
+    ----------
+    bandwidth : float
+        The regression's band [rad/s].
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    int
+    """
+    return max(1, math.ceil(REVERSAL_PERIODS * 2 * math.pi / (bandwidth * dt)))
+
+
+def _without_reversals(sig: MotorSignals, width: int) -> MotorSignals:
+    """``sig`` less its rows within ``width`` samples of a change of the filtered speed's
+    sign: there the Coulomb friction switched inside a sample, which neither the encoder's
+    sign nor the sampled model holds."""
+    change = np.flatnonzero(np.diff(np.sign(sig.velocity)) != 0)
+    near = (change[:, None] + np.arange(1 - width, width + 1)[None, :]).ravel()
+    keep = np.ones(sig.velocity.size, dtype=bool)
+    keep[near[(near >= 0) & (near < keep.size)]] = False
+    return dataclasses.replace(sig, **{name: getattr(sig, name)[keep] for name in (
+        "time", "current", "position", "velocity", "acceleration", "friction_sign",
+        "moving_positive")})
 
 
 def _gather(runs: Sequence[LogSource], bw: float,
             columns: Callable[[MotorSignals], list[np.ndarray]], chunk: int,
             build: Callable[[MotorSignals, list[np.ndarray]], Compressed],
-            late: float = 0.0) -> _Pass:
+            late: float = 0.0, reversals: int = 0) -> _Pass:
     """The runs' regressors added up over their chunks (the current taken ``late``
-    samples later)."""
+    samples later; the rows within ``reversals`` samples of a reversal left out when it is
+    positive)."""
     out = _Pass()
     for run in runs:
         step = max(1, math.ceil(run.n_samples / SERIES_POINTS))
         for sig in motor_signal_chunks(run, bw, chunk=chunk, late=late):
+            if reversals:
+                sig = _without_reversals(sig, reversals)
             cols = columns(sig)
             part = build(sig, cols)
             out.data = part if out.data is None else out.data + part
@@ -410,9 +465,10 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     if second is None:
         kt = 1.0 if lead.input == "torque" else nominal.torque_constant
 
-        def regress(band: float, late: float = 0.0) -> _Pass:
+        def regress(band: float, late: float = 0.0, reversals: int = 0) -> _Pass:
             return _gather(runs, band, columns, chunk, lambda sig, cols: compress(
-                np.column_stack(cols), kt * sig.current, names, block=block), late)
+                np.column_stack(cols), kt * sig.current, names, block=block), late,
+                reversals)
 
         one = regress(bw)
         data = _whole(one)
@@ -431,7 +487,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                 f"known added inertia to identify k_t")
         late = 0.0 if found is not None else check.value / lead.dt  # auto: undone
         errs = dict(zip(names, np.hypot(sol.stderr, _allowance(regress, bw, lower, sol, late,
-                                                               notes))))
+                                                               lead.dt, notes))))
         values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
     else:
         if not second.added_inertia > 0:
