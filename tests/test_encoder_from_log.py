@@ -20,7 +20,7 @@ from flexsense import (
     simulate,
 )
 from flexsense.dsp import zero_phase_lowpass
-from flexsense.dsp.quantum import encoder_quantum, noise_floor
+from flexsense.dsp.quantum import encoder_quantum, noise_floor, read_quantum
 from flexsense.plant import TorqueProfile
 
 TRUE = preset("table1")
@@ -66,6 +66,39 @@ def test_a_filtered_position_has_no_quantum_and_says_so(coarse):
     assert noise_floor(smooth.position, smooth.dt) > 0
     summary = estimate_log(TRUE, smooth, EstimateOptions("smoother")).summary
     assert summary["encoder_quantum"]["source"].startswith("the log (position shows no quantum")
-    assert any(w.startswith("encoder: position's steps are no multiples of one quantum")
-               for w in summary["warnings"])
+    assert any(w.startswith("encoder: position shows no quantum (the steps are no multiples "
+                            "of one quantum") for w in summary["warnings"])
     assert np.isfinite(summary["nrmse"]["tau_ext"])
+
+
+def _written(q, offset, digits, n=20000):
+    """A quantized position (3 rad/s, a sine and a random walk on top) as a file with
+    ``digits`` significant digits would hold it."""
+    t = np.arange(n) * 1e-3
+    rng = np.random.default_rng(0)
+    motion = offset + 3.0 * t + 0.5 * np.sin(7 * t) + np.cumsum(rng.normal(0, 1e-4, n))
+    return np.array([float(f"{v:.{digits}g}") for v in q * np.round(motion / q)])
+
+
+@pytest.mark.parametrize(("q", "offset", "digits", "rel"), [
+    (2 * math.pi / 4096, 0.0, 6, 1e-3),     # measured +0.03 % (the reader before: none)
+    (2 * math.pi / 20000, 100.0, 8, 1e-3),  # measured +0.01 % (before: 0.032 q)
+    (2 * math.pi / 20000, 100.0, 12, 1e-9),
+])
+def test_the_quantum_of_a_file_written_with_few_digits(q, offset, digits, rel):
+    """The steps are whole multiples of the quantum within the file's rounding (half a
+    unit of each value's last digit either way): read within its rounding's average."""
+    got = read_quantum(_written(q, offset, digits), 1e-3)
+    assert got.value == pytest.approx(q, rel=rel), got
+    assert got.why.startswith("every step a whole multiple of it")
+
+
+def test_a_quantum_that_is_the_last_digit_and_a_rounding_that_hides_one():
+    """A 1 µm scale logged in µm: exact, and the reading says it is the last digit (a
+    coarser encoder rounded to it would read the same). A 4096-count encoder at 100 rad
+    written to 6 digits (1e-3 rad, 0.65 of its quantum): the steps are whole multiples of
+    that digit only, reported as such, never as the encoder's."""
+    micro = read_quantum(_written(1e-6, 0.0, 8), 1e-3)
+    assert micro.value == pytest.approx(1e-6, rel=1e-9) and "last digit" in micro.why
+    hidden = read_quantum(_written(2 * math.pi / 4096, 100.0, 6), 1e-3)
+    assert hidden.rounding == pytest.approx(1e-3) and "last digit" in hidden.why

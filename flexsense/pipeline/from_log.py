@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dsp.quantum import MIN_ROWS, encoder_quantum, noise_floor, position_spectrum
+from ..dsp.quantum import MIN_ROWS, noise_floor, position_spectrum, read_quantum
 from ..errors import DataError, ObserverDesignError
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
@@ -61,7 +61,10 @@ def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
     Returns
     -------
     dict
-        ``value`` [rad or m], ``source``, and ``warning`` where the log shows no quantum.
+        ``value`` [rad or m], ``source`` (how it was read, or why none was),
+        ``rounding`` (the median unit the log's values were written to, 0 for full
+        precision; where the quantum was read from the log), and ``warning`` where the
+        log shows no quantum.
     """
     if options.encoder_resolution is not None:
         return {"value": options.encoder_resolution, "source": "option"}
@@ -69,19 +72,20 @@ def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
     values = part.motor_position("the encoder's quantum") if column == "position" \
         else part.sensors[column]
     spectrum = position_spectrum(values, log.dt) if values.size >= MIN_ROWS else None
-    found = encoder_quantum(values, log.dt, spectrum=spectrum)
-    if found > 0:
-        return {"value": found, "source": f"the log ({column}'s smallest step)"}
+    reading = read_quantum(values, log.dt, spectrum=spectrum)
+    if reading.value > 0:
+        return {"value": reading.value, "source": f"the log ({column}: {reading.why})",
+                "rounding": reading.rounding}
     floor = noise_floor(values, log.dt, spectrum=spectrum)
     if floor > 1e-12 * float(np.abs(values).max()):  # not an exact position's rounding:
         # the white noise of its top octave, as a quantum of the same variance
         return {"value": floor * math.sqrt(12.0),
-                "source": f"the log ({column} shows no quantum; its top octave's noise "
-                          f"floor {floor:.3g})",
-                "warning": f"encoder: {column}'s steps are no multiples of one quantum (a "
-                           f"filtered or resampled position); the measurement noise is its "
-                           f"top octave's floor, sigma {floor:.3g}: give "
-                           f"--encoder-resolution if you know the quantum"}
+                "source": f"the log ({column} shows no quantum: {reading.why}; its top "
+                          f"octave's noise floor {floor:.3g})",
+                "rounding": reading.rounding,
+                "warning": f"encoder: {column} shows no quantum ({reading.why}); the "
+                           f"measurement noise is its top octave's floor, sigma "
+                           f"{floor:.3g}: give --encoder-resolution if you know the quantum"}
     return {"value": DEFAULT_ENCODER_RESOLUTION, "source": "default",
             "warning": f"encoder: {column} shows no quantum and no noise floor (an exact "
                        f"position); the measurement noise assumes 2 pi/16384 rad: give "
