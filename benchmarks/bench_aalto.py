@@ -82,7 +82,8 @@ def main() -> None:
             try:
                 est = estimate_log(plant, log, EstimateOptions("smoother"))
                 sensor = est.summary["sensors"]["shaft_torque_4"]
-                cells.append(f"NRMSE {sensor['nrmse']:.3f}, corr {sensor['correlation']:.3f}")
+                cells.append(f"NRMSE {sensor['nrmse']:.3f} ({sensor['nrmse_varying']:.3f} "
+                             f"without the means), corr {sensor['correlation']:.3f}")
             except FlexsenseError as exc:
                 cells.append(f"refused: {exc}")
             print(f"| {r} | {static:.2f} | {affine:.2f} | {band:.2f} ({corr:.3f}) | "

@@ -4,6 +4,7 @@ torque with the measured one — the check a bench engineer makes first."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -14,6 +15,7 @@ from flexsense import EstimateOptions, estimate_log, log_from_simulation, preset
 from flexsense.dsp import chunked
 from flexsense.errors import ConfigError
 from flexsense.io import open_log, read_log, write_log, write_table
+from flexsense.observers import comparison_window
 from flexsense.plant import interaction_run
 
 PLANT = preset("table1")
@@ -115,3 +117,28 @@ def test_a_transducer_with_its_noise_given_is_fused():
     with pytest.raises(ConfigError, match="transducer_noise: the torque transducers on springs"):
         from flexsense import kalman_design
         kalman_design(PLANT, 1e-3, transducers=(3,))
+
+
+def test_every_figure_of_accuracy_also_without_its_mean_and_the_band_s_coverage():
+    """The summary's NRMSE with the means removed and the ±2σ band's share of samples
+    holding the truth, against numpy's own over the comparison window of the estimate's
+    columns (to 1e-9); a constant offset added to a shaft's transducer moves its NRMSE and
+    leaves the mean-removed one as it was."""
+    log = log_from_simulation(interaction_run(PLANT, 2.0, n_samples=8000),
+                              sensors=["shaft_torque_1"])
+    est = estimate_log(PLANT, log, EstimateOptions("kalman"))
+    win = comparison_window(log.n_samples, log.dt, est.summary["bandwidth"])
+    truth, got = est.truth[win], est.columns["tau_ext"][win]
+    error = got - truth
+    varying = np.std(error) / np.std(truth)
+    assert est.summary["nrmse_varying"]["tau_ext"] == pytest.approx(varying, rel=1e-9)
+    lo, hi = est.columns["tau_ext_lo"][win], est.columns["tau_ext_hi"][win]
+    held = np.mean((lo <= truth) & (truth <= hi))
+    assert est.summary["band_coverage"]["tau_ext"] == pytest.approx(held, rel=1e-12)
+    offset = dataclasses.replace(log, sensors={"shaft_torque_1": log.sensors["shaft_torque_1"]
+                                               + 0.05})
+    moved = estimate_log(PLANT, offset, EstimateOptions("kalman")).summary["sensors"]
+    plain = est.summary["sensors"]["shaft_torque_1"]
+    assert moved["shaft_torque_1"]["nrmse"] > 2 * plain["nrmse"]
+    assert moved["shaft_torque_1"]["nrmse_varying"] == pytest.approx(
+        plain["nrmse_varying"], rel=1e-6)

@@ -148,9 +148,14 @@ def run(args: argparse.Namespace) -> int:
     msg = (f"wrote {args.out}: {summary['n_samples']} samples ({options.method}, "
            f"{summary['variant']})")
     if "nrmse" in summary:
-        nr = summary["nrmse"]["tau_ext"]
+        nr, nv = summary["nrmse"]["tau_ext"], summary["nrmse_varying"]["tau_ext"]
         msg += (f"; NRMSE of tau_ext against the log's truth: {nr:.4f}" if nr is not None else
                 f"; RMS error of tau_ext (the truth is zero): {summary['rms_error']['tau_ext']:.3g} N m")
+        if nv is not None:
+            msg += f" ({nv:.4f} with the means removed)"
+        if "band_coverage" in summary:
+            msg += (f"; its ±2 sigma band holds the truth at "
+                    f"{100 * summary['band_coverage']['tau_ext']:.1f} % of the samples")
     say(msg)
     for name, why in summary.get("skipped_checks", {}).items():
         say(f"note: {name} not checked: {why}")

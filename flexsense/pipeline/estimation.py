@@ -81,8 +81,10 @@ class Estimate(Record):
         and the estimated ``shaft_torque_i`` of each spring the log has a transducer on).
     summary : mapping
         JSON-ready: method, variant, n_samples, fs, bandwidth, and — when the log has
-        ``true_tau_ext_*`` columns — NRMSE and RMS error against them; ``sensors``: each
-        transducer's NRMSE, RMS error and correlation against its estimate; ``warnings``:
+        ``true_tau_ext_*`` columns — NRMSE (``nrmse``, and ``nrmse_varying`` with the
+        means removed) and RMS error against them, and ``band_coverage``, the share of
+        samples at which the ±2σ band holds the truth; ``sensors``: each transducer's
+        NRMSE (both ways), RMS error and correlation against its estimate; ``warnings``:
         what the method does not model.
     truth : ndarray, shape (N,) or None
         The log's total true external torque, when present (for plots).
@@ -455,20 +457,26 @@ class _Agreement:
 
     def result(self) -> dict[str, float | None]:
         """NRMSE (None for a zero reference), RMS error as
-        :func:`flexsense.observers.estimate_errors`, and the correlation."""
+        :func:`flexsense.observers.estimate_errors`, the correlation, and the NRMSE with
+        the means removed (``nrmse_varying``: the error's variation over the measured
+        one's; a mean that is most of the signal hides an error in the part that varies).
+        """
         err = float(np.sqrt(self.error / self.n))
         ref = float(np.sqrt(self.yy / self.n))
         sx = self.xx - self.x**2 / self.n
         sy = self.yy - self.y**2 / self.n
         cov = self.xy - self.x * self.y / self.n
+        varying = max(self.error / self.n - ((self.x - self.y) / self.n) ** 2, 0.0)
         return {"nrmse": err / ref if ref > 0 else None, "rms_error": err,
-                "correlation": float(cov / np.sqrt(sx * sy)) if sx > 0 and sy > 0 else None}
+                "correlation": float(cov / np.sqrt(sx * sy)) if sx > 0 and sy > 0 else None,
+                "nrmse_varying": float(np.sqrt(varying / (sy / self.n))) if sy > 0 else None}
 
 
 def _sensor_checks(log: LogSource, names: list[str], sensors: list[str], store: RowStore,
                    bw: float, chunk: int) -> dict[str, dict[str, float | None]]:
     """Each estimated shaft torque against the log's transducer, over the comparison
-    window: NRMSE (RMS error over the measurement's RMS), RMS error [N·m], correlation."""
+    window: NRMSE (RMS error over the measurement's RMS), the same with the means removed,
+    RMS error [N·m], correlation."""
     win = comparison_window(log.n_samples, log.dt, bw)
     sums = {nm: _Agreement() for nm in sensors}
     for a, b in chunk_ranges(win.stop, chunk, start=win.start):
@@ -480,8 +488,9 @@ def _sensor_checks(log: LogSource, names: list[str], sensors: list[str], store: 
 
 def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk: int,
             known: Sequence[str]) -> dict[str, object]:
-    """NRMSE and RMS error against the log's truth (less the ``known`` loads the estimator
-    took as inputs) over the comparison window, if any."""
+    """NRMSE (as it is and with the means removed) and RMS error against the log's truth
+    (less the ``known`` loads the estimator took as inputs) over the comparison window, if
+    any, and the share of its samples at which the ±2σ band holds the truth."""
     truth_names = _ext_truth(log)
     if not truth_names:
         return {}
@@ -490,18 +499,27 @@ def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk:
     ext, ref = _Agreement(), _Agreement()
     has_ref = "true_tau_ref" in log.truth_names
     col_ext, col_ref = names.index("tau_ext"), names.index("tau_ref")
+    band = [names.index(c) for c in ("tau_ext_lo", "tau_ext_hi") if c in names]
+    held = 0
     for a, b in chunk_ranges(win.stop, chunk, start=win.start):
         part, rows = log[a:b], store.read(a, b)
-        ext.add(rows[:, col_ext], unknown_truth(part, truth_names, known))
+        truth = unknown_truth(part, truth_names, known)
+        ext.add(rows[:, col_ext], truth)
+        if len(band) == 2:
+            held += int(np.count_nonzero((rows[:, band[0]] <= truth) & (truth <= rows[:, band[1]])))
         if has_ref:
             ref.add(rows[:, col_ref], part.truth["true_tau_ref"])
-    nrmse, rms = {}, {}
+    nrmse, varying, rms = {}, {}, {}
     for key, acc in (("tau_ext", ext), ("tau_ref", ref))[:1 + has_ref]:
         got = acc.result()
-        nrmse[key], rms[key] = got["nrmse"], got["rms_error"]
-    return {"nrmse": nrmse, "rms_error": rms,
-            "nrmse_window_s": [float(log[win.start:win.start + 2].time[0]),
-                               float(log[win.stop - 2:win.stop].time[-1])]}
+        nrmse[key], varying[key], rms[key] = got["nrmse"], got["nrmse_varying"], got["rms_error"]
+    out: dict[str, object] = {
+        "nrmse": nrmse, "nrmse_varying": varying, "rms_error": rms,
+        "nrmse_window_s": [float(log[win.start:win.start + 2].time[0]),
+                           float(log[win.stop - 2:win.stop].time[-1])]}
+    if len(band) == 2:
+        out["band_coverage"] = {"tau_ext": held / max(win.stop - win.start, 1)}
+    return out
 
 
 def unknown_truth(log: Log, truth_names: Sequence[str], load_names: Sequence[str]
