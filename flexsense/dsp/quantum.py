@@ -145,7 +145,7 @@ def rounding_units(values: np.ndarray) -> np.ndarray:
     x = np.abs(np.asarray(values, dtype=float))
     res = decimal_resolution(x)
     written = (res > 0) & (x > 0)
-    if not written.any() or np.count_nonzero(res == 0) > 0.01 * x.size:
+    if not written.any() or np.count_nonzero((res == 0) & (x > 0)) > 0.01 * x.size:
         return np.zeros_like(x)  # full precision (a binary float's digits)
     digits = float(np.max(np.floor(np.log10(x[written])) - np.log10(res[written])))
     with np.errstate(divide="ignore"):
@@ -153,42 +153,54 @@ def rounding_units(values: np.ndarray) -> np.ndarray:
     return np.maximum(unit, float(res[written].min()))
 
 
-def _candidates(steps: np.ndarray, slack: np.ndarray, tol: float, finest: float
-                ) -> list[float]:
+def _candidates(steps: np.ndarray, slack: np.ndarray, finest: float) -> list[float]:
     """The quanta :func:`_multiples` tries, largest first: ``s₀/m`` for ``m`` = 1 …
-    :data:`MAX_DIVISOR` (``s₀`` the smallest steps' median where the steps are exact,
-    their mean where rounded: a rounded file's smallest steps are a few discrete values),
-    then the smallest difference between two step sizes beyond the rounding (a motor that
-    moves many counts per sample and never by one); none finer than ``finest`` (below
-    the last digit most values were written with, every step is a whole multiple of any
-    finer digit)."""
+    :data:`MAX_DIVISOR` (``s₀`` the smallest step size: the smallest steps' median where
+    they are exact, their mean where rounded, a few discrete values around it),
+    then the spacing of the step sizes told apart beyond the rounding (the slope of their
+    line over the counts between them, each difference of neighbouring sizes counted in
+    multiples of the smallest: a motor that moves many counts per sample and never by
+    one); none finer than ``finest`` (the
+    floats' own rounding, and the last digit most values were written with: every step is
+    a whole multiple of any finer digit)."""
     exact = not slack.any()
-    low = steps <= 1.5 * steps.min() + 2.0 * float(np.median(slack))
+    # the smallest step size: the smallest step and its rounded variants
+    low = steps <= steps.min() * (1.0 + 1e-9) + 2.0 * float(slack.max(initial=0.0))
     base = float(np.median(steps[low]) if exact else np.mean(steps[low]))
-    out = [base / m for m in range(1, MAX_DIVISOR + 1) if base / m > max(tol, finest)]
-    gaps = np.diff(np.unique(steps))
-    gaps = gaps[gaps > max(tol, 2.0 * float(slack.max(initial=0.0)), finest)]
-    if gaps.size and (not out or gaps.min() < out[-1]):
-        out.append(float(gaps.min()))
+    out = [base / m for m in range(1, MAX_DIVISOR + 1) if base / m > finest]
+    # the step sizes: the sorted steps split where they jump by more than the rounding;
+    # their span over the counts between them, each difference of neighbouring sizes
+    # counted in multiples of the smallest one
+    ordered = np.sort(steps)
+    cut = np.flatnonzero(np.diff(ordered) > max(2.0 * float(slack.max(initial=0.0)), finest))
+    sizes = np.array([part.mean() for part in np.split(ordered, cut + 1)])
+    if sizes.size > 1:
+        apart = np.diff(sizes)
+        counted = np.concatenate([[0.0], np.cumsum(np.round(apart / apart.min()))])
+        spacing = float(np.polyfit(counted, sizes, 1)[0])  # the sizes' line over the counts
+        if not out or spacing < out[-1]:
+            out.append(spacing)
     return out
 
 
-def _multiples(steps: np.ndarray, slack: np.ndarray, tol: float, finest: float
+def _multiples(steps: np.ndarray, slack: np.ndarray, error: float, finest: float
                ) -> tuple[float, float] | None:
     """The first of :func:`_candidates` of which at least :data:`EXPLAINED` of ``steps``
     are whole multiples within ``slack`` (with :data:`STEP_TOLERANCE` of it to spare) and
-    ``tol`` (the values' float error), as it is or refined once or twice by least squares
+    ``error`` (the values' float error), as it is or refined once or twice by least squares
     over the steps nearest a multiple (a rounded file's smallest steps are a few discrete
     values, so their mean is only near the quantum), and the median slack's share of it;
     None when none is."""
-    allowed = (1.0 + STEP_TOLERANCE) * slack + tol
-    for q in _candidates(steps, slack, tol, finest):
+    allowed = (1.0 + STEP_TOLERANCE) * slack + error
+    for q in _candidates(steps, slack, finest):
         for _ in range(3):
             n = np.maximum(np.round(steps / q), 1.0)
             miss = np.abs(steps - n * q)
             if np.mean(miss <= allowed) >= EXPLAINED:
                 return q, float(np.median(slack)) / q
             near = miss <= 0.25 * q
+            if not near.any():
+                break
             q = float(np.sum(n[near] * steps[near]) / np.sum(n[near] ** 2))
     return None
 
@@ -224,7 +236,7 @@ def read_quantum(position: np.ndarray, dt: float, *,
     slack = 0.5 * (resolution[1:] + resolution[:-1])[moved]
     # whole multiples without the rounding's slack first: a quantum that is itself the
     # last digit written (a 1 µm scale logged in µm) leaves no rounding error
-    finest = 0.99 * rounding
+    finest = max(tol, 0.99 * rounding)
     error = 32.0 * np.finfo(float).eps * top  # a difference of two floats near the top
     found = _multiples(step[moved], np.zeros_like(slack), error, finest)
     if rounding > 0 and (found is None or found[0] < rounding / ROUNDING_SHARE):
