@@ -143,8 +143,9 @@ def _figures(result: Mapping[str, Any]) -> dict[str, Any]:
     for step, doc in result.items():
         for name, value in doc.get("parameters", {}).items():
             out[f"{step}.{name}"] = value
-        for name, value in doc.get("nrmse", {}).items():
-            out[f"{step}.nrmse_{name}"] = value
+        for key in ("nrmse", "nrmse_varying", "band_coverage"):
+            for name, value in doc.get(key, {}).items():
+                out[f"{step}.{key}_{name}"] = value
     return out
 
 
