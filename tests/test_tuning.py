@@ -22,6 +22,7 @@ from flexsense import (
     simulate,
 )
 from flexsense.errors import ConfigError
+from flexsense.pipeline.plausibility import tuning_warnings
 from flexsense.plant import TorqueProfile
 
 TRUE = preset("table1")
@@ -156,3 +157,25 @@ def test_the_current_noise_by_likelihood_keeps_what_the_log_cannot_tell():
     assert auto["nrmse"]["tau_ext"] == given["nrmse"]["tau_ext"] < 0.0085
     with pytest.raises(ConfigError, match="current_noise"):
         EstimateOptions("kalman", current_noise="loud")
+
+
+def test_a_default_kept_by_the_likelihood_is_checked_for_whiteness_too():
+    """An intensity search that keeps the kind's default (its optimum gained too little)
+    is no silent pass: where the default's innovations alternate in sign or are not
+    white, the warning says so and names the optimum as the fix; white ones say nothing;
+    the adopted optimum keeps its own message."""
+    kept = {"source": "default (the likelihood's optimum gains less than 0.01 per sample)",
+            "likelihood_optimum": 312.5, "unit": "N^2 m^2/s", "at_search_edge": True}
+    (alternating,) = tuning_warnings({**kept, "innovation_whiteness": -0.95})
+    assert alternating.startswith("tuning: the filter's innovations alternate in sign "
+                                  "(lag-1 autocorrelation -0.95) at the kind's default")
+    assert alternating.endswith("give --torque-intensity 312, or another kind "
+                                "(--torque-model auto)")
+    (slow,) = tuning_warnings({**kept, "innovation_whiteness": 0.7})
+    assert "are not white (lag-1 autocorrelation 0.70)" in slow and "312" in slow
+    assert tuning_warnings({**kept, "innovation_whiteness": -0.3}) == []
+    adopted = {"source": "likelihood", "innovation_whiteness": -0.9, "at_search_edge": False}
+    (own,) = tuning_warnings(adopted)
+    assert own.endswith("give a lower --torque-intensity or the encoder's quantum "
+                        "(--encoder-resolution)")
+    assert tuning_warnings({"source": "option", "innovation_whiteness": -0.99}) == []

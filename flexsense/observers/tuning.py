@@ -73,6 +73,9 @@ class Tuning(Record):
         The log-likelihood per sample gained over the search's centre (the kind's default).
     whiteness : float
         Lag-1 autocorrelation of the normalised innovations (0 for white ones).
+    start_whiteness : float
+        The same at the search's centre (the default the value is compared with; NaN
+        where it gives no design).
     at_bound : bool
         The maximum lies at the edge of the search: the log does not bound the intensity.
     evaluations : int
@@ -83,6 +86,7 @@ class Tuning(Record):
     log_likelihood: float
     gain: float
     whiteness: float
+    start_whiteness: float
     at_bound: bool
     evaluations: int
     seconds: float
@@ -207,15 +211,20 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
                                                options={"xatol": 1e-3})
         if found.fun <= least:
             log_q, least = float(found.x), float(found.fun)
-    design = design_for(10.0**log_q)
-    kf = SteadyStateKalman(plant, design)
-    kf.reset(None if x0 is None else x0(design))
-    e = kf.innovations(u, y, s, known)[skip:]  # again, for their whiteness
-    cov = design.c @ design.p_pred @ design.c.T + design.r
-    white = np.linalg.solve(np.linalg.cholesky(cov), e.T)
-    rho = float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in white]))
+    def whiteness(value: float) -> float:
+        """The lag-1 autocorrelation of the normalised innovations at ``value``."""
+        design = design_for(value)
+        kf = SteadyStateKalman(plant, design)
+        kf.reset(None if x0 is None else x0(design))
+        e = kf.innovations(u, y, s, known)[skip:]
+        cov = design.c @ design.p_pred @ design.c.T + design.r
+        white = np.linalg.solve(np.linalg.cholesky(cov), e.T)
+        return float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in white]))
+
     edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
     return Tuning(value=10.0**log_q, log_likelihood=-least,
-                           gain=at_centre - least if math.isfinite(at_centre) else math.inf,
-                           whiteness=rho, at_bound=bool(edge), evaluations=count[0],
-                           seconds=_time.perf_counter() - t0)
+                  gain=at_centre - least if math.isfinite(at_centre) else math.inf,
+                  whiteness=whiteness(10.0**log_q),
+                  start_whiteness=whiteness(start) if math.isfinite(at_centre) else math.nan,
+                  at_bound=bool(edge), evaluations=count[0],
+                  seconds=_time.perf_counter() - t0)

@@ -202,7 +202,8 @@ def tuned(plant: Plant,
                   "log_likelihood_per_sample": tuning.log_likelihood - (
                       0.0 if adopted else tuning.gain),
                   "gain_over_default": tuning.gain if math.isfinite(tuning.gain) else None,
-                  "innovation_whiteness": tuning.whiteness,
+                  "innovation_whiteness": tuning.whiteness if adopted else
+                  tuning.start_whiteness,
                   "at_search_edge": tuning.at_bound,
                   "evaluations": tuning.evaluations}
         return (tuning.log_likelihood - (0.0 if adopted else tuning.gain),

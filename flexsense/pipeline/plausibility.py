@@ -223,33 +223,44 @@ MIN_INNOVATION_CORRELATION, MAX_INNOVATION_CORRELATION = -0.8, 0.5
 
 
 def tuning_warnings(tuning: Mapping[str, object]) -> list[str]:
-    """The ``tuning:`` warnings of an intensity the likelihood chose: innovations that are
-    not white (either way), a likelihood largest at the edge of its search.
+    """The ``tuning:`` warnings of a searched intensity: innovations that are not white
+    (either way) at the intensity used, whether the likelihood's optimum or the kind's
+    default it did not gain enough over (a default that does not fit is not kept
+    silently), and a likelihood largest at the edge of its search.
 
     Parameters
     ----------
     tuning : mapping
-        The summary's ``tuning`` (``source``, ``innovation_whiteness``, ``at_search_edge``).
+        The summary's ``tuning`` (``source``, ``innovation_whiteness`` at the intensity
+        used, ``likelihood_optimum``, ``unit``, ``at_search_edge``).
 
     Returns
     -------
     list of str
     """
-    if tuning.get("source") != "likelihood":
+    source = str(tuning.get("source", ""))
+    if source != "likelihood" and not source.startswith("default ("):
         return []
     out = []
     rho = float(tuning["innovation_whiteness"])  # type: ignore[arg-type]
+    if source == "likelihood":
+        used = "the chosen intensity"
+        fix = "give a lower --torque-intensity or the encoder's quantum (--encoder-resolution)"
+    else:
+        optimum = float(tuning["likelihood_optimum"])  # type: ignore[arg-type]
+        used = (f"the kind's default intensity (kept: the likelihood's optimum, "
+                f"{optimum:.3g} {tuning.get('unit', '')}, gains too little over it)")
+        fix = (f"give --torque-intensity {optimum:.3g}, or another kind "
+               f"(--torque-model auto)")
     if rho > MAX_INNOVATION_CORRELATION:
         out.append(f"tuning: the filter's innovations are not white (lag-1 autocorrelation "
-                   f"{rho:.2f}): the model or its noise levels miss something the log shows "
-                   f"(friction, a delay, the current's noise), and the chosen intensity "
-                   f"carries it")
+                   f"{rho:.2f}) at {used}: the model or its noise levels miss something "
+                   f"the log shows (friction, a delay, the current's noise), and the "
+                   f"intensity carries it" + ("" if source == "likelihood" else f"; {fix}"))
     elif rho < MIN_INNOVATION_CORRELATION:
         out.append(f"tuning: the filter's innovations alternate in sign (lag-1 autocorrelation "
-                   f"{rho:.2f}): the chosen intensity makes the filter follow the encoder's "
-                   f"noise; give a lower --torque-intensity or the encoder's quantum "
-                   f"(--encoder-resolution)")
-    if tuning.get("at_search_edge"):
+                   f"{rho:.2f}) at {used}: the filter follows the encoder's noise; {fix}")
+    if source == "likelihood" and tuning.get("at_search_edge"):
         out.append("tuning: the torque intensity's likelihood is largest at the edge of its "
                    "search: the log does not bound it; give --torque-intensity")
     return out
