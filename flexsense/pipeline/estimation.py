@@ -61,6 +61,7 @@ from .plausibility import (
     record_current_coherence,
     tuning_warnings,
 )
+from .standstill import friction_at_rest
 from .steps import check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
@@ -83,7 +84,9 @@ class Estimate(Record):
         JSON-ready: method, variant, n_samples, fs, bandwidth, and — when the log has
         ``true_tau_ext_*`` columns — NRMSE (``nrmse``, and ``nrmse_varying`` with the
         means removed) and RMS error against them, and ``band_coverage``, the share of
-        samples at which the ±2σ band holds the truth; ``sensors``: each transducer's
+        samples at which the ±2σ band holds the truth; ``standstill``: where the motor
+        was at rest and by how much the band was widened there
+        (:func:`.standstill.friction_at_rest`); ``sensors``: each transducer's
         NRMSE (both ways), RMS error and correlation against its estimate; ``warnings``:
         what the method does not model.
     truth : ndarray, shape (N,) or None
@@ -251,6 +254,10 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         if not paper:
             quantum = found["encoder_quantum"]
             summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
+            rest = friction_at_rest(plant, log, names, store, float(quantum["value"]),
+                                    options.ext_mass, chunk)
+            if rest is not None:
+                summary["standstill"] = rest
             summary["riccati"] = found["design"].riccati  # schur, or doubling (long chains)
             if "warning" in quantum:
                 warnings.append(quantum["warning"])
