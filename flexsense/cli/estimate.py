@@ -12,7 +12,7 @@ from ..dsp import every_row
 from ..io import LogSource, load_plant, write_table_chunks
 from ..observers.torque_model import DEFAULT_INTENSITY, INTENSITY_UNITS
 from ..pipeline import EstimateOptions, EstimateTable, estimate_table
-from ..pipeline.estimation import unknown_truth
+from ..pipeline.accuracy import unknown_truth
 from ..plant import DEFAULT_CURRENT_NOISE, ENCODER_COUNTS_PER_REV
 from .common import (
     add_log_options,

@@ -13,7 +13,7 @@ whole log in memory: it is not chunked.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any
@@ -36,7 +36,6 @@ from ..observers import (
     PaperEstimator,
     TorqueModel,
     TorqueSpec,
-    comparison_window,
     filter_chunks,
     kalman_design,
     paper_offline,
@@ -53,6 +52,7 @@ from ..plant import (
     shaft_torque_row,
 )
 from ..records import Record, plain
+from .accuracy import sensor_agreement, truth_columns, truth_errors, unknown_truth
 from .from_log import encoder_quantum_of, tuned
 from .options import EstimateOptions
 from .plausibility import (
@@ -294,14 +294,14 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             summary["motor_input"] = "torque (k_t not used; --current-noise in N m)"
         if log.preparation:  # what --join / --resample did to the files
             summary["input"] = dict(log.preparation)
-        summary.update(_errors(log, names, store, bw, chunk, inputs))
+        summary.update(truth_errors(log, names, store, bw, chunk, inputs))
         if shafts and not paper:
-            summary["sensors"] = _sensor_checks(log, names, list(shafts), store, bw, chunk)
+            summary["sensors"] = sensor_agreement(log, names, list(shafts), store, bw, chunk)
             summary["transducers_fused"] = options.transducer_noise is not None
     except BaseException:
         store.close()
         raise
-    return EstimateTable(tuple(names), store, summary, tuple(_ext_truth(log)), inputs,
+    return EstimateTable(tuple(names), store, summary, tuple(truth_columns(log)), inputs,
                          None if paper else found["design"])
 
 
@@ -439,119 +439,6 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         x0 = start_state(plant, design, first_rows, dt)
         run(plant, design, n, rows, put, chunk=chunk, x0=x0)
     return found
-
-
-@dataclass
-class _Agreement:
-    """Sums, over chunks, for an estimate's errors against a truth or a measurement."""
-
-    n: int = 0
-    error: float = 0.0  # Σ (estimate − measured)², formed directly (no cancellation)
-    x: float = 0.0
-    y: float = 0.0
-    xx: float = 0.0
-    yy: float = 0.0
-    xy: float = 0.0
-
-    def add(self, estimate: np.ndarray, measured: np.ndarray) -> None:
-        self.n += measured.size
-        self.error += float(np.sum((estimate - measured) ** 2))
-        self.x += float(np.sum(estimate))
-        self.y += float(np.sum(measured))
-        self.xx += float(np.sum(estimate * estimate))
-        self.yy += float(np.sum(measured * measured))
-        self.xy += float(np.sum(estimate * measured))
-
-    def result(self) -> dict[str, float | None]:
-        """NRMSE (None for a zero reference), RMS error as
-        :func:`flexsense.observers.estimate_errors`, the correlation, and the NRMSE with
-        the means removed (``nrmse_varying``: the error's variation over the measured
-        one's; a mean that is most of the signal hides an error in the part that varies).
-        """
-        err = float(np.sqrt(self.error / self.n))
-        ref = float(np.sqrt(self.yy / self.n))
-        sx = self.xx - self.x**2 / self.n
-        sy = self.yy - self.y**2 / self.n
-        cov = self.xy - self.x * self.y / self.n
-        varying = max(self.error / self.n - ((self.x - self.y) / self.n) ** 2, 0.0)
-        return {"nrmse": err / ref if ref > 0 else None, "rms_error": err,
-                "correlation": float(cov / np.sqrt(sx * sy)) if sx > 0 and sy > 0 else None,
-                "nrmse_varying": float(np.sqrt(varying / (sy / self.n))) if sy > 0 else None}
-
-
-def _sensor_checks(log: LogSource, names: list[str], sensors: list[str], store: RowStore,
-                   bw: float, chunk: int) -> dict[str, dict[str, float | None]]:
-    """Each estimated shaft torque against the log's transducer, over the comparison
-    window: NRMSE (RMS error over the measurement's RMS), the same with the means removed,
-    RMS error [N·m], correlation."""
-    win = comparison_window(log.n_samples, log.dt, bw)
-    sums = {nm: _Agreement() for nm in sensors}
-    for a, b in chunk_ranges(win.stop, chunk, start=win.start):
-        part, rows = log[a:b], store.read(a, b)
-        for nm, acc in sums.items():
-            acc.add(rows[:, names.index(nm)], part.sensors[nm])
-    return {nm: acc.result() for nm, acc in sums.items()}
-
-
-def _errors(log: LogSource, names: list[str], store: RowStore, bw: float, chunk: int,
-            known: Sequence[str]) -> dict[str, object]:
-    """NRMSE (as it is and with the means removed) and RMS error against the log's truth
-    (less the ``known`` loads the estimator took as inputs) over the comparison window, if
-    any, and the share of its samples at which the ±2σ band holds the truth."""
-    truth_names = _ext_truth(log)
-    if not truth_names:
-        return {}
-    n, dt = log.n_samples, log.dt
-    win = comparison_window(n, dt, bw)
-    ext, ref = _Agreement(), _Agreement()
-    has_ref = "true_tau_ref" in log.truth_names
-    col_ext, col_ref = names.index("tau_ext"), names.index("tau_ref")
-    band = [names.index(c) for c in ("tau_ext_lo", "tau_ext_hi") if c in names]
-    held = 0
-    for a, b in chunk_ranges(win.stop, chunk, start=win.start):
-        part, rows = log[a:b], store.read(a, b)
-        truth = unknown_truth(part, truth_names, known)
-        ext.add(rows[:, col_ext], truth)
-        if len(band) == 2:
-            held += int(np.count_nonzero((rows[:, band[0]] <= truth) & (truth <= rows[:, band[1]])))
-        if has_ref:
-            ref.add(rows[:, col_ref], part.truth["true_tau_ref"])
-    nrmse, varying, rms = {}, {}, {}
-    for key, acc in (("tau_ext", ext), ("tau_ref", ref))[:1 + has_ref]:
-        got = acc.result()
-        nrmse[key], varying[key], rms[key] = got["nrmse"], got["nrmse_varying"], got["rms_error"]
-    out: dict[str, object] = {
-        "nrmse": nrmse, "nrmse_varying": varying, "rms_error": rms,
-        "nrmse_window_s": [float(log[win.start:win.start + 2].time[0]),
-                           float(log[win.stop - 2:win.stop].time[-1])]}
-    if len(band) == 2:
-        out["band_coverage"] = {"tau_ext": held / max(win.stop - win.start, 1)}
-    return out
-
-
-def unknown_truth(log: Log, truth_names: Sequence[str], load_names: Sequence[str]
-                  ) -> np.ndarray:
-    """The true external torque the estimate is compared with: the sum of the log's
-    ``truth_names`` less the known loads ``load_names`` (inputs of the estimator).
-
-    Parameters
-    ----------
-    log : Log
-    truth_names, load_names : sequence of str
-
-    Returns
-    -------
-    ndarray, shape (N,)
-    """
-    truth = np.sum([log.truth[nm] for nm in truth_names], axis=0)
-    if load_names:
-        truth = truth - np.sum([log.sensors[nm] for nm in load_names], axis=0)
-    return truth
-
-
-def _ext_truth(log: LogSource) -> list[str]:
-    """The log's true external-torque columns, in the order they are summed."""
-    return sorted(nm for nm in log.truth_names if nm.startswith("true_tau_ext_"))
 
 
 def estimate_log(plant: Plant, log: LogSource, options: EstimateOptions, *,
