@@ -179,3 +179,20 @@ def test_a_default_kept_by_the_likelihood_is_checked_for_whiteness_too():
     assert own.endswith("give a lower --torque-intensity or the encoder's quantum "
                         "(--encoder-resolution)")
     assert tuning_warnings({"source": "option", "innovation_whiteness": -0.99}) == []
+
+
+def test_an_estimate_that_runs_away_is_named_by_its_scale():
+    """Table I, a 0.01 N·m sine at 4 rad/s on mass 3: the estimate's RMS is 1.02x the
+    motor torque's (reflected to mass 3); forced to an intensity of 1e12 the causal filter
+    follows the encoder's noise, 2.2e3x, and says so with the fix."""
+    run = simulate(TRUE, multisine(10.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=4,
+                   external=[TorqueProfile(3, "sine", 0.01, 4.0)])
+    log = log_from_simulation(run)
+    right = estimate_log(TRUE, log, EstimateOptions("smoother")).summary
+    assert right["torque_scale"] == pytest.approx(1.02, abs=0.1)
+    assert not any(w.startswith("torque_scale") for w in right.get("warnings", ()))
+    away = estimate_log(TRUE, log, EstimateOptions("kalman", torque_intensity=1e12)).summary
+    assert away["torque_scale"] > 1000
+    assert any(w.startswith("torque_scale: the estimated external torque's RMS is") and
+               w.endswith("give a lower --torque-intensity, or the encoder's quantum "
+                          "(--encoder-resolution)") for w in away["warnings"])

@@ -59,6 +59,7 @@ from .plausibility import (
     check_finite,
     estimate_checks,
     record_current_coherence,
+    torque_scale,
     tuning_warnings,
 )
 from .standstill import friction_at_rest
@@ -288,6 +289,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         if loads and not paper:
             summary["known_loads"] = list(loads)
         record_current_coherence(log, names, store, summary)
+        warnings += torque_scale(plant, log, names, store, options.ext_mass, chunk, summary)
         if warnings:
             summary["warnings"] = warnings
         if log.input == "torque":

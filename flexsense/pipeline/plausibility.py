@@ -24,6 +24,7 @@ from ..plant import Plant
 from .sensor_faults import sensor_checks
 
 __all__ = ["plausibility", "estimate_checks", "check_finite", "current_coherence",
+           "torque_scale",
            "record_current_coherence", "tuning_warnings",
            "MIN_INNOVATION_CORRELATION", "MAX_INNOVATION_CORRELATION", "rate_problem",
            "NOMINAL_RATIO", "PLAUSIBLE_RATES"]
@@ -213,6 +214,57 @@ def record_current_coherence(log: LogSource, names: list[str], store: RowStore,
         skipped = summary.setdefault("skipped_checks", {})
         if isinstance(skipped, dict):
             skipped["current_coherence"] = why
+
+
+#: How many times the motor's torque (its RMS, reflected to the external torque's mass)
+#: the estimated external torque's RMS may be before it is a warning: a chain the motor
+#: drives and holds does not carry, over a whole log, loads many times what the motor
+#: could balance; an estimate that does has run away with the encoder's noise.
+TORQUE_SCALE_LIMIT = 10.0
+
+
+def torque_scale(plant: Plant, log: LogSource, names: list[str], store: RowStore,
+                 ext_mass: int | None, chunk: int, summary: dict[str, object]) -> list[str]:
+    """The summary's ``torque_scale`` (the RMS of the estimated external torque over that
+    of the motor's torque reflected to its mass through the gears) and a warning above
+    :data:`TORQUE_SCALE_LIMIT`.
+
+    Parameters
+    ----------
+    plant : Plant
+        As the estimators see it (k_t = 1 for a torque log).
+    log : Log or SpooledLog
+    names : list of str
+        The store's columns (``tau_ext`` among them).
+    store : RowStore
+        The estimate.
+    ext_mass : int or None
+        The mass the external torque acts on (None: the last).
+    chunk : int
+        Rows per read.
+    summary : dict
+        Receives ``torque_scale``.
+
+    Returns
+    -------
+    list of str
+        The ``warning:`` line, if any.
+    """
+    mass = plant.n_masses if ext_mass is None else ext_mass
+    gears = math.prod(plant.chain.gear_ratios[:mass]) if plant.chain is not None else 1.0
+    col = names.index("tau_ext")
+    est = drive = 0.0
+    for a, b in chunk_ranges(log.n_samples, chunk):
+        est += float(np.sum(store.read(a, b)[:, col] ** 2))
+        drive += float(np.sum((plant.actuator.torque_constant * gears * log[a:b].current) ** 2))
+    ratio = math.sqrt(est / drive) if drive > 0 else None
+    summary["torque_scale"] = ratio
+    if ratio is None or ratio <= TORQUE_SCALE_LIMIT:
+        return []
+    return [f"torque_scale: the estimated external torque's RMS is {ratio:.3g}x the motor's "
+            f"torque's at its mass (above {TORQUE_SCALE_LIMIT:g}x): the estimate follows "
+            f"noise, not a load; give a lower --torque-intensity, or the encoder's quantum "
+            f"(--encoder-resolution)"]
 
 
 #: Outside these bounds of the lag-1 autocorrelation of the tuned filter's innovations, a
