@@ -33,6 +33,7 @@ Run: ``python benchmarks/bench_reported.py`` (≈ 25 s).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -54,8 +55,10 @@ from flexsense import (
     rigid_excitation,
     simulate,
     write_log,
+    write_plant,
 )
 from flexsense.cli.main import main as flexsense_main
+from flexsense.io import load_plant
 
 HERE = Path(__file__).resolve().parent
 SHARED = HERE.parents[1] / "shared" / "data"
@@ -143,10 +146,13 @@ def aalto(folder: Path) -> None:
     twist = col["position_2"] - col["position_3"]
     k_ref = float(np.linalg.lstsq(np.column_stack([twist, np.ones_like(twist)]),
                                   col["shaft_torque_4"], rcond=None)[0][0])
-    base = (folder / "bench.toml").read_text()
+    base = load_plant(folder / "bench.toml")
     for start in (1.0, None, 900.0):
         plant = folder / f"start-{start}.toml"
-        plant.write_text(base if start is None else _with_stiffness_3(base, start))
+        stiffness = list(base.chain.stiffness)
+        stiffness[2] = stiffness[2] if start is None else start
+        write_plant(plant, dataclasses.replace(base, chain=dataclasses.replace(
+            base.chain, stiffness=tuple(stiffness))))
         code, doc, said = cli("identify", "chain", "--plant", plant, head, "--join",
                               folder / "motor1.csv", "--method", "model", "--free",
                               "stiffness_3,damping_3", "--outputs", "position_3,shaft_torque_4")
@@ -156,17 +162,6 @@ def aalto(folder: Path) -> None:
         show(f"Aalto soft shaft, k started at {label}", code, said,
              f"k {k:.2f} ± {1.96 * se:.2f} (transducer {k_ref:.2f}: {k / k_ref - 1:+.1%})",
              [k / k_ref - 1])
-
-
-def _with_stiffness_3(toml: str, k: float) -> str:
-    """The plant file with its chain's third stiffness replaced."""
-    lines = toml.splitlines()
-    for i, line in enumerate(lines):
-        if line.strip().startswith("stiffness"):
-            values = [float(v) for v in line.split("=", 1)[1].strip(" []").split(",")]
-            values[2] = k
-            lines[i] = "stiffness = [" + ", ".join(repr(v) for v in values) + "]"
-    return "\n".join(lines) + "\n"
 
 
 def rigid_mode(folder: Path) -> None:

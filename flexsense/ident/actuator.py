@@ -237,9 +237,9 @@ def _without_reversals(sig: MotorSignals, width: int) -> MotorSignals:
     near = (change[:, None] + np.arange(1 - width, width + 1)[None, :]).ravel()
     keep = np.ones(sig.velocity.size, dtype=bool)
     keep[near[(near >= 0) & (near < keep.size)]] = False
-    return dataclasses.replace(sig, **{name: getattr(sig, name)[keep] for name in (
-        "time", "current", "position", "velocity", "acceleration", "friction_sign",
-        "moving_positive")})
+    return dataclasses.replace(sig, **{f.name: getattr(sig, f.name)[keep]
+                                       for f in dataclasses.fields(sig)
+                                       if isinstance(getattr(sig, f.name), np.ndarray)})
 
 
 def _gather(runs: Sequence[LogSource], bw: float,

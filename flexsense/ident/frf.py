@@ -207,10 +207,14 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     excited = s_ss[1:] >= EXCITED_FRACTION * s_ss[1:].max()
     level = np.log(np.maximum(np.abs(h) * freq**2, 1e-300))
     good = (coh > PEAK_COHERENCE) & excited
-    averages = 1 + (n - segment) // (segment - segment // 2)
-    return FrequencyResponse(freq, h, coh, excited, averages, segment,
+    return FrequencyResponse(freq, h, coh, excited, _averages(n, segment), segment,
                              "H1" if reference is None else "reference",
                              _extrema(freq, level, good, 1.0), _extrema(freq, level, good, -1.0))
+
+
+def _averages(n: int, segment: int) -> int:
+    """Segments of ``segment`` samples, half-overlapping, in ``n`` samples."""
+    return 1 + (n - segment) // (segment - segment // 2)
 
 
 #: Welch segments averaged per call (a long log's spectra are averaged over chunks of
@@ -475,8 +479,7 @@ def _resolved_response(seen: np.ndarray, position: np.ndarray, current: np.ndarr
         if good.sum() >= MIN_AGREEMENT_BINS:
             return frf, good, segment is not None
         segment = 2 * frf.segment
-        averages = 1 + (seen.size - segment) // (segment // 2)
-        if averages < MIN_AGREEMENT_AVERAGES or segment > MAX_SEGMENT:
+        if _averages(seen.size, segment) < MIN_AGREEMENT_AVERAGES or segment > MAX_SEGMENT:
             return None
 
 

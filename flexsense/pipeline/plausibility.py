@@ -250,8 +250,7 @@ def torque_scale(plant: Plant, log: LogSource, names: list[str], store: RowStore
     list of str
         The ``warning:`` line, if any.
     """
-    mass = plant.n_masses if ext_mass is None else ext_mass
-    gears = math.prod(plant.chain.gear_ratios[:mass]) if plant.chain is not None else 1.0
+    gears = plant.gear_product(ext_mass)
     col = names.index("tau_ext")
     est = drive = 0.0
     for a, b in chunk_ranges(log.n_samples, chunk):

@@ -62,15 +62,12 @@ def rest_seconds(plant: Plant) -> float:
 
 def _held(position: np.ndarray, quantum: float, width: int) -> np.ndarray:
     """Samples whose encoder moved less than half a quantum from one sample to the next
-    over ``width`` samples either side (the first ``width`` and last ``width`` of the
-    array are context only and come back False)."""
+    over ``width`` samples either side (none within ``width`` of the array's ends, whose
+    window it does not hold)."""
     still = np.zeros(position.size, dtype=bool)
     still[1:] = np.abs(np.diff(position)) < 0.5 * max(quantum, 1e-300)
-    rest = scipy.ndimage.minimum_filter1d(still.astype(np.int8), size=2 * width + 1,
+    return scipy.ndimage.minimum_filter1d(still.astype(np.int8), size=2 * width + 1,
                                           mode="constant", cval=0).astype(bool)
-    rest[:width] = False
-    rest[position.size - width:] = False
-    return rest
 
 
 def friction_at_rest(plant: Plant, log: LogSource, names: list[str], store: RowStore,
@@ -103,24 +100,19 @@ def friction_at_rest(plant: Plant, log: LogSource, names: list[str], store: RowS
         the band at them, in the external torque's units) and ``seconds`` (the rest's
         criterion).
     """
-    act = plant.actuator
-    f_c = max(act.coulomb_friction + abs(act.coulomb_asymmetry),
-              act.coulomb_friction - abs(act.coulomb_asymmetry))
+    coulomb = plant.actuator.coulomb
+    f_c = max(coulomb.positive, coulomb.negative)
     if not (f_c > 0 and log.has_motor_encoder and "tau_ext_lo" in names):
         return None
-    mass = plant.n_masses if ext_mass is None else ext_mass
-    gears = plant.chain.gear_ratios[:mass] if plant.chain is not None else ()
-    reach = f_c * math.prod(gears)
+    reach = f_c * plant.gear_product(ext_mass)
     width = max(1, math.ceil(rest_seconds(plant) / log.dt))
     col = [names.index(c) for c in ("tau_ext", "tau_ext_lo", "tau_ext_hi")]
     held = 0
     for a, b in chunk_ranges(log.n_samples, chunk):
-        lo_row, hi_row = max(a - width, 0), min(b + width, log.n_samples)
+        # context: the step into row a − width needs the row before it
+        lo_row, hi_row = max(a - width - 1, 0), min(b + width, log.n_samples)
         position = log[lo_row:hi_row].motor_position("the friction at rest")
-        pad_lo, pad_hi = a - lo_row, hi_row - b
-        rest = _held(np.concatenate([np.full(width - pad_lo, np.nan), position,
-                                     np.full(width - pad_hi, np.nan)]), quantum, width)
-        rest = rest[width:width + b - a]
+        rest = _held(position, quantum, width)[a - lo_row:b - lo_row]
         if not rest.any():
             continue
         rows = np.array(store.read(a, b))

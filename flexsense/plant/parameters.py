@@ -529,6 +529,22 @@ class Plant:
         """J_m + Σ J_i [kg·m²]: the inertia of the rigid-body mode."""
         return math.fsum(self.inertias)
 
+    def gear_product(self, mass: int | None = None) -> float:
+        """r_1 ⋯ r_j for mass j (default the last; 1 for the motor and without gears): a
+        static torque on mass j reaches the motor divided by it.
+
+        Parameters
+        ----------
+        mass : int, optional
+            0..n.
+
+        Returns
+        -------
+        float
+        """
+        j = self.n_masses if mass is None else mass
+        return math.prod(self.chain.gear_ratios[:j]) if self.chain is not None else 1.0
+
 
 
 def require_chain(plant: Plant, who: str, *, name: str = "plant",
