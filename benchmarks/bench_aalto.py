@@ -13,7 +13,11 @@ For each of the three ice-excitation runs it prints:
   only the two next to the soft shaft (``--outputs position_3,shaft_torque_4``): k, c,
   the standard error of k, the time;
 - the smoother's estimate of the shaft-4 torque against the transducer, or why it was
-  refused.
+  refused;
+- the same on the plant that ``flexsense lump`` makes from the unlumped description
+  (``bench_full.toml``, keeping the second, fourth and fifth encoders and the load at
+  1 kHz): the torque of its spring 2 (the elastomer stage and the soft shaft) against the
+  upper transducer, 5.7e-5 kg·m² further on; and on the unlumped plant itself.
 
 Run: ``python benchmarks/bench_aalto.py`` (≈ 20 s since issue 19, 25 minutes before; skips
 without ../shared/data/aalto).
@@ -31,13 +35,14 @@ import scipy.signal
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
-from aalto_bench import DATA, RUNS, write_bench  # noqa: E402
+from aalto_bench import DATA, FULL_COLUMNS, FULL_LOAD, RUNS, write_bench, write_runs  # noqa: E402
 
 from flexsense import EstimateOptions, IdentifyOptions, estimate_log, read_log  # noqa: E402
 from flexsense.errors import FlexsenseError  # noqa: E402
 from flexsense.io import load_plant  # noqa: E402
 from flexsense.io.merge import JoinSpec  # noqa: E402
 from flexsense.pipeline import identify_log  # noqa: E402
+from flexsense.plant import lump_chain  # noqa: E402
 
 FREE = ("stiffness_3", "damping_3")
 
@@ -52,6 +57,37 @@ def regression(log) -> tuple[float, float, float, float]:
             float(np.corrcoef(tb, qb)[0, 1]))
 
 
+#: The lumped plant's columns (``flexsense lump bench_full.toml --fs 1000 --keep
+#: position_7,position_14,position_21,load_torque_21``; the transducer read as spring 2's).
+LUMPED = {"second encoder": "position_2", "fourth encoder": "position_3",
+          "fifth encoder": "position_4", "upper torque sensor": "shaft_torque_2"}
+
+
+def _smoother(plant, log, sensor: str) -> str:
+    try:
+        est = estimate_log(plant, log, EstimateOptions("smoother"))
+    except FlexsenseError as exc:
+        return f"refused: {exc}"
+    got = est.summary["sensors"][sensor]
+    return (f"NRMSE {got['nrmse']:.3f} ({got['nrmse_varying']:.3f} without the means), "
+            f"corr {got['correlation']:.3f}")
+
+
+def lumped_cells(out: Path, r: int) -> list[str]:
+    """The smoother on the plant flexsense lumped and on the unlumped one, run r."""
+    full = load_plant(out / "bench_full.toml")
+    lumped = lump_chain(full, 1000.0 * np.pi, keep_masses=(7, 14, 21)).plant
+    write_runs(out, LUMPED, "load_torque_4", prefix="auto_")
+    write_runs(out, FULL_COLUMNS, FULL_LOAD, prefix="full_")
+    cells = []
+    for plant, prefix, sensor in ((lumped, "auto_", "shaft_torque_2"),
+                                  (full, "full_", "shaft_torque_9")):
+        log = read_log(out / f"{prefix}sensors{r}.csv",
+                       join=JoinSpec(str(out / f"{prefix}motor{r}.csv")))
+        cells.append(_smoother(plant, log, sensor))
+    return cells
+
+
 def main() -> None:
     if not DATA.is_dir():
         print(f"skipped: {DATA} is absent")
@@ -61,8 +97,9 @@ def main() -> None:
         write_bench(out)
         plant = load_plant(out / "bench.toml")
         print("| run | static | affine | 10-30 Hz (corr) | fit, every sensor: k, c, σ_k, time |"
-              " fit, position_3 + shaft_torque_4 | smoother shaft_torque_4 |")
-        print("|---|---|---|---|---|---|---|")
+              " fit, position_3 + shaft_torque_4 | smoother shaft_torque_4 |"
+              " smoother, lumped by flexsense | smoother, unlumped |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for r in RUNS:
             log = read_log(out / f"sensors{r}.csv", join=JoinSpec(str(out / f"motor{r}.csv")))
             static, affine, band, corr = regression(log)
@@ -79,13 +116,8 @@ def main() -> None:
                              f"{got.parameters['damping'][2]:.4f}, "
                              f"± {got.stderr['stiffness'][2]:.2g}, "
                              f"{time.perf_counter() - t0:.0f} s")
-            try:
-                est = estimate_log(plant, log, EstimateOptions("smoother"))
-                sensor = est.summary["sensors"]["shaft_torque_4"]
-                cells.append(f"NRMSE {sensor['nrmse']:.3f} ({sensor['nrmse_varying']:.3f} "
-                             f"without the means), corr {sensor['correlation']:.3f}")
-            except FlexsenseError as exc:
-                cells.append(f"refused: {exc}")
+            cells.append(_smoother(plant, log, "shaft_torque_4"))
+            cells += lumped_cells(out, r)
             print(f"| {r} | {static:.2f} | {affine:.2f} | {band:.2f} ({corr:.3f}) | "
                   + " | ".join(cells) + " |")
 

@@ -66,6 +66,12 @@ ENCODERS = {"first encoder": "position_2", "second encoder": "position_3",
             "third encoder": "position_5", "fourth encoder": "position_6",
             "fifth encoder": "position_7"}
 UPPER = ("upper torque sensor", "shaft_torque_4")
+#: the same columns on the full plant (``bench_full.toml``): a sensor on bench mass m is on
+#: flexsense's DOF m − 1, the upper transducer on bench shaft 9 is flexsense's spring 9
+FULL_COLUMNS = {"first encoder": "position_6", "second encoder": "position_7",
+                "third encoder": "position_13", "fourth encoder": "position_14",
+                "fifth encoder": "position_21", "upper torque sensor": "shaft_torque_9"}
+FULL_LOAD = "load_torque_21"
 LOAD_BELT = 8.0  # the load motor's belt (readme.txt: "Propeller motor gear ratio 1:8")
 
 _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
@@ -148,6 +154,19 @@ def _column(table: np.ndarray, name: str) -> np.ndarray:
     return np.asarray(table[name.replace(" ", "_")], dtype=float)
 
 
+def _friction(data: Path, reach: float) -> tuple[float, float, float]:
+    """The motor's Coulomb friction, and what is lost between the transducers (at the
+    upper one's side) and beyond the lower one (at the propeller's side, ``reach`` the
+    gears' product), from the three runs' steady state (module notes)."""
+    motor, between, beyond = [], [], []
+    for sensors, drive in _runs(data).values():
+        upper, lower = _column(sensors, "upper torque sensor"), _column(sensors, "lower torque sensor")
+        motor.append(_column(drive, "motor real").mean() - upper.mean())
+        between.append(upper.mean() - lower.mean() / reach)
+        beyond.append(lower.mean() - LOAD_BELT * _column(drive, "propeller real").mean())
+    return float(np.mean(motor)), float(np.mean(between)), float(np.mean(beyond))
+
+
 def bench_plant(data: Path = DATA) -> Plant:
     """The lumped plant (module notes), its friction from the three runs' steady state."""
     bench = read_bench_data(data / "TestBenchData.m")
@@ -157,31 +176,52 @@ def bench_plant(data: Path = DATA) -> Plant:
     k = [_series([stiff[s - 1] for s in group]) for group in SPRINGS]
     c = [_series([damp[s - 1] for s in group]) for group in SPRINGS]
     gears = [math.prod(ratios[s - 1] for s in group) for group in SPRINGS]
-    motor, between, beyond = [], [], []
-    for sensors, drive in _runs(data).values():
-        upper, lower = _column(sensors, "upper torque sensor"), _column(sensors, "lower torque sensor")
-        reach = math.prod(gears)  # the lower transducer is in mass 7's units
-        motor.append(_column(drive, "motor real").mean() - upper.mean())
-        between.append(upper.mean() - lower.mean() / reach)
-        beyond.append(lower.mean() - LOAD_BELT * _column(drive, "propeller real").mean())
+    motor, between, beyond = _friction(data, math.prod(gears))
     ground = [0.0] * len(SPRINGS)
-    ground[3], ground[6] = float(np.mean(between)), float(np.mean(beyond))
-    return Plant(actuator=Actuator(lumped[0], 1.0, coulomb_friction=float(np.mean(motor))),
+    ground[3], ground[6] = between, beyond
+    return Plant(actuator=Actuator(lumped[0], 1.0, coulomb_friction=motor),
                  chain=Chain(lumped[1:], k, c, gear_ratios=gears, ground_coulomb=ground))
 
 
-def write_bench(out: Path, data: Path = DATA) -> None:
-    """``bench.toml`` and the runs' ``sensorsR.csv`` / ``motorR.csv`` into ``out``."""
+def bench_full_plant(data: Path = DATA) -> Plant:
+    """The bench as ``TestBenchData.m`` describes it, unlumped: the drive motor and 21
+    chain masses (bench mass m is DOF m − 1, bench shaft s is spring s), the friction of
+    :func:`bench_plant` on bench masses 10 and 22."""
+    bench = read_bench_data(data / "TestBenchData.m")
+    inertia = bench["inertias"]
+    ratios = [1.0 / g for g in bench["GearRatios"]][:len(inertia) - 1]
+    motor, between, beyond = _friction(data, math.prod(ratios))
+    ground = [0.0] * (len(inertia) - 1)
+    ground[8], ground[-1] = between, beyond
+    return Plant(actuator=Actuator(inertia[0], 1.0, coulomb_friction=motor),
+                 chain=Chain(inertia[1:], bench["StiffnessK"], bench["DampingC"],
+                             gear_ratios=ratios, ground_coulomb=ground))
+
+
+def write_runs(out: Path, columns: dict[str, str], load: str | None, data: Path = DATA,
+               prefix: str = "") -> None:
+    """``{prefix}sensorsR.csv`` and ``{prefix}motorR.csv`` for the runs R into ``out``:
+    the bench's ``columns`` under flexsense's names (encoders in radians), the drive's
+    torque as the input and the load motor's as ``load`` (None: left out)."""
     out.mkdir(parents=True, exist_ok=True)
-    write_plant(out / "bench.toml", bench_plant(data))
     for r, (sensors, drive) in _runs(data).items():
         cols = {"time": _column(sensors, "time")}
-        cols.update({col: np.radians(_column(sensors, name)) for name, col in ENCODERS.items()})
-        cols[UPPER[1]] = _column(sensors, UPPER[0])
-        write_table(out / f"sensors{r}.csv", cols)
-        write_table(out / f"motor{r}.csv", {
-            "time": _column(drive, "time"), "torque": _column(drive, "motor real"),
-            "load_torque_7": -LOAD_BELT * _column(drive, "propeller real")})
+        cols.update({col: np.radians(_column(sensors, name)) if "encoder" in name
+                     else _column(sensors, name) for name, col in columns.items()})
+        write_table(out / f"{prefix}sensors{r}.csv", cols)
+        motor = {"time": _column(drive, "time"), "torque": _column(drive, "motor real")}
+        if load is not None:
+            motor[load] = -LOAD_BELT * _column(drive, "propeller real")
+        write_table(out / f"{prefix}motor{r}.csv", motor)
+
+
+def write_bench(out: Path, data: Path = DATA) -> None:
+    """``bench.toml`` (lumped by hand), ``bench_full.toml`` (unlumped) and the runs'
+    ``sensorsR.csv`` / ``motorR.csv`` for the hand-lumped plant into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_plant(out / "bench.toml", bench_plant(data))
+    write_plant(out / "bench_full.toml", bench_full_plant(data))
+    write_runs(out, {**ENCODERS, UPPER[0]: UPPER[1]}, "load_torque_7", data)
 
 
 def main() -> None:
@@ -191,7 +231,8 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=DATA)
     args = ap.parse_args()
     write_bench(args.out, args.data)
-    print(f"wrote {args.out / 'bench.toml'} and sensors/motor files for runs {RUNS}")
+    print(f"wrote {args.out / 'bench.toml'}, {args.out / 'bench_full.toml'} and sensors/motor "
+          f"files for runs {RUNS}")
 
 
 if __name__ == "__main__":

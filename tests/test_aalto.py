@@ -1,11 +1,11 @@
 """The real thruster bench of ../shared/data/aalto (issue 14): the plant of
 ``examples/aalto_bench.py`` against the README's facts, the soft shaft by the output-error
-fit against the upper transducer's own regression, and the estimators' refusal of a chain
-they cannot yet hold. Skips without the data."""
+fit against the upper transducer's own regression, the bench's full description lumped by
+``flexsense lump`` and its estimate of the shaft torque against the transducer, and the
+refusal of a design that rounding defeats. Skips without the data."""
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
@@ -13,10 +13,12 @@ import numpy as np
 import pytest
 from conftest import REPO, SHARED
 
-from flexsense import IdentifyOptions, read_log
+from flexsense import EstimateOptions, IdentifyOptions, estimate_log, read_log
+from flexsense.cli.main import main
 from flexsense.io import load_plant
 from flexsense.io.merge import JoinSpec
 from flexsense.pipeline import identify_log
+from flexsense.plant import modes
 
 AALTO = SHARED / "data" / "aalto"
 pytestmark = pytest.mark.skipif(not (AALTO / "TestBenchData.m").exists(),
@@ -74,30 +76,74 @@ def test_the_soft_shaft_by_the_model_fit_against_the_transducer(bench):
     assert any("anchored at the encoder of mass 2" in n for n in got.notes)
 
 
-def test_the_estimators_refuse_the_stiff_unlumped_bench(bench, cli, tmp_path):
-    """Springs of 5–44 kN·m/rad between masses of 1e-4 kg·m² (modes up to 1.9e4 rad/s at
-    1 kHz): the steady-state design sits at the edge of rounding. With the 2π/16384 rad
-    the estimator assumed before it read the log's quantum, the smoother's gain has a
-    spectral radius of 2.0: refused (exit 3, nothing written) instead of returning NaN.
-    With the log's own quantum (20,000 counts, 3.14e-4 rad) the design passes its checks
-    and its estimate of shaft 4 follows the transducer: correlation 0.79, NRMSE 0.175 — on
-    the machine that measured it; on another (AMD EPYC, the same code and packages) the
-    filter's covariance there has a condition number of 2.0e17 and the design is refused
-    by name (exit 3, one line, nothing written). At the edge of rounding either is right;
-    a NaN or an estimate that does not follow the transducer is not."""
+def test_a_design_the_rounding_defeats_is_refused_with_the_lump_command(bench, cli, tmp_path):
+    """With the 2π/16384 rad the estimator assumed before it read the log's quantum, the
+    hand-lumped bench's smoother gain has a spectral radius of 2.0: refused (exit 3,
+    nothing written) instead of returning NaN, and the refusal is the command to run."""
     out = tmp_path / "e.csv"
-    r = cli("estimate", "--plant", bench / "bench.toml", bench / "sensors1.csv", "--join",
+    plant = bench / "bench.toml"
+    r = cli("estimate", "--plant", plant, bench / "sensors1.csv", "--join",
             bench / "motor1.csv", "--method", "smoother", "--encoder-resolution",
             repr(2 * math.pi / 16384), "--out", out)
     assert r.code == 3 and "lump the masses whose springs' modes lie above the Nyquist" in r.err
+    assert (f"run `flexsense lump {plant} --fs 1000 --keep load_torque_7,position_2,position_3,"
+            f"position_5,position_6,position_7,shaft_torque_4 --out ") in r.err
     assert len(r.err.strip().splitlines()) == 1 and not out.exists()
-    r = cli("estimate", "--plant", bench / "bench.toml", bench / "sensors1.csv", "--join",
-            bench / "motor1.csv", "--method", "smoother", "--out", out, "--json")
-    if r.code == 3:  # refused at the edge of rounding (docstring)
-        assert "numerically singular" in r.err and "lump the masses" in r.err
-        assert len(r.err.strip().splitlines()) == 1 and not out.exists()
-        return
-    assert r.code == 0, r.err
-    doc = json.loads(r.out)
-    assert doc["encoder_quantum"]["value"] == pytest.approx(2 * math.pi / 20000, rel=1e-6)
-    assert doc["sensors"]["shaft_torque_4"]["correlation"] > 0.7
+
+
+#: The encoders the lumping keeps at 1 kHz: the second (past the soft shaft), the fourth
+#: and the fifth (at the load); keeping the first or the third as well leaves a mode of
+#: 3,286 or 7,298 rad/s between light hubs that must stay apart (above Nyquist, 3,142).
+KEEP = "position_7,position_14,position_21,load_torque_21"
+
+
+@pytest.fixture(scope="module")
+def lumped(bench):
+    out = bench / "auto.toml"
+    assert main(["lump", str(bench / "bench_full.toml"), "--fs", "1000", "--keep", KEEP,
+                 "--out", str(out)]) == 0
+    return out
+
+
+def test_flexsense_lumps_the_full_bench_keeping_its_low_modes(bench, lumped, cli, tmp_path):
+    """The 21-mass description of TestBenchData.m to 4 masses at 1 kHz: the four modes
+    below Nyquist kept within 3.4 % (143.4, 248.5, 410.9, 1891 rad/s → 144.1, 248.5,
+    418.1, 1955); every encoder as well is refused by name (bench shafts 9–11 between the
+    second and third encoders ring at 7,272 rad/s), nothing written."""
+    plant = load_plant(lumped)
+    assert plant.n_masses == 4 and plant.chain.gear_ratios == (1.0, 1.0, 3.0, 4.0)
+    assert lumped.read_text().count("-> position_") == 3
+    assert "position_7 -> position_2, position_14 -> position_3, position_21 -> position_4, " \
+        "load_torque_21 -> load_torque_4" in lumped.read_text()
+    got = modes(plant).omega
+    assert got == pytest.approx([144.09, 248.46, 418.15, 1954.8], rel=1e-3)
+    bad = tmp_path / "all.toml"
+    r = cli("lump", bench / "bench_full.toml", "--fs", "1000", "--keep",
+            "position_6,position_7,position_13,position_14,position_21", "--out", bad)
+    assert r.code == 3 and "spring 9+10+11 rings at 7272.4 rad/s" in r.err
+    assert len(r.err.strip().splitlines()) == 1 and not bad.exists()
+
+
+def test_the_lumped_bench_estimates_the_shaft_torque(bench, lumped):
+    """Run 1, defaults, the plant flexsense lumped: the smoother's torque of lumped spring
+    2 (the elastomer stage and the soft shaft in series) against the upper transducer,
+    which sits 5.7e-5 kg·m² (bench masses 8–9) past the soft shaft, inside lumped mass 2.
+    Measured NRMSE 0.146 (0.547 with the means removed), correlation 0.842; the
+    hand-lumped bench gives 0.180 (0.649) on the same run, the unlumped one 0.168 (0.581)."""
+    sys.path.insert(0, str(REPO / "examples"))
+    try:
+        from aalto_bench import FULL_COLUMNS, write_runs
+    finally:
+        sys.path.pop(0)
+    names = {"second encoder": "position_2", "fourth encoder": "position_3",
+             "fifth encoder": "position_4", "upper torque sensor": "shaft_torque_2"}
+    assert {FULL_COLUMNS[k] for k in names if k != "upper torque sensor"} == {
+        "position_7", "position_14", "position_21"}
+    write_runs(bench, names, "load_torque_4", AALTO, prefix="auto_")
+    log = read_log(bench / "auto_sensors1.csv", join=JoinSpec(str(bench / "auto_motor1.csv")))
+    est = estimate_log(load_plant(lumped), log, EstimateOptions("smoother"))
+    shaft = est.summary["sensors"]["shaft_torque_2"]
+    assert shaft["nrmse"] == pytest.approx(0.146, abs=0.02)
+    assert shaft["nrmse_varying"] == pytest.approx(0.547, abs=0.03)
+    assert shaft["correlation"] == pytest.approx(0.842, abs=0.02)
+    assert "warnings" not in est.summary

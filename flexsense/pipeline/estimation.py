@@ -28,7 +28,7 @@ from ..dsp import (
     friction_sign_chunks,
     held_from_sampled,
 )
-from ..errors import ConfigError
+from ..errors import ConfigError, ObserverDesignError
 from ..io import Log, LogSource
 from ..io.delay import MAX_DELAY, shifted_rows
 from ..io.sensors import sensor_targets
@@ -42,6 +42,7 @@ from ..observers import (
     smoother_chunks,
 )
 from ..observers.kalman import KalmanDesign
+from ..observers.riccati import STIFF_ADVICE
 from ..observers.start import START_SECONDS, start_state
 from ..observers.torque_model import GENERIC_KINDS
 from ..plant import (
@@ -51,6 +52,7 @@ from ..plant import (
     require_chain,
     shaft_torque_row,
 )
+from ..plant.lumping import lump_command
 from ..records import Record, plain
 from .accuracy import sensor_agreement, truth_columns, truth_errors, unknown_truth
 from .from_log import encoder_quantum_of, tuned
@@ -245,8 +247,14 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
             _paper(plant, log[0:n], options, bw, timing, store)
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
-            found = _kalman(plant, log, options, bw, timing, store, chunk, shafts, encoders,
-                            loads)
+            try:
+                found = _kalman(plant, log, options, bw, timing, store, chunk, shafts,
+                                encoders, loads)
+            except ObserverDesignError as exc:
+                if STIFF_ADVICE not in str(exc):
+                    raise
+                raise ObserverDesignError(f"{exc}: {lump_command(plant_name, log.fs, targets)}"
+                                          ) from None
         check_finite(log, names, store, chunk)
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,

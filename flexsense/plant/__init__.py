@@ -15,6 +15,7 @@ from .linear import (
     to_control,
     to_scipy,
 )
+from .lumping import Lumping, lump_chain
 from .parameters import (
     Actuator,
     Chain,
@@ -47,5 +48,5 @@ __all__ = [
     "Modes", "QuasiStaticCompliance", "discretize_state_space", "mass_damping_stiffness", "shaft_torque_row", "modes",
     "output_matrix", "parameter_names", "parameter_vector", "quasi_static_compliance",
     "state_matrices", "to_scipy", "to_control", "Measurement", "PositionLoop", "SimulationResult", "TorqueProfile",
-    "simulate", "SymbolicPlant",
+    "simulate", "SymbolicPlant", "Lumping", "lump_chain",
 ]
