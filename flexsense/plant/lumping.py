@@ -19,13 +19,16 @@ or below a limit (by default the Nyquist frequency π·fs), by two reductions:
 Each quantity is carried in its own mass's units through the gears (module
 :mod:`flexsense.plant.parameters`): a mass whose speed is ρ times the reference's adds
 ``ρ² J``, its viscous friction to the frame ``ρ² g``, its Coulomb friction ``|ρ| f``. At
-each step the reduction chosen is the one that moves the modes that are to stay (the full
-chain's modes below the limit) least, so the stiff, light elements go first and the soft
-shafts that set the low modes stay. Masses that carry a sensor or a known load, the motor
+each step the reduction taken is the one whose element rings fastest (a mass between its
+neighbours held still, or two masses against each other on their spring), among those
+that ring above the limit: the stiff, light elements go first and the soft shafts that set
+the low modes stay; :attr:`Lumping.worst_mode_error` says how far the modes below the
+limit moved. Masses that carry a sensor or a known load, the motor
 and the last mass (where an external torque is estimated by default) are never condensed
 and never merged with each other, and a spring that carries a torque transducer stays as
-it is; where those rules leave no reduction and a mode is still above the limit, the
-request is refused, naming the element that rings too fast.
+it is, the mass it drives in its own units (so that the torque is too); where those rules
+leave no reduction and a mode is still above the limit, the request is refused, naming the
+element that rings too fast.
 """
 
 from __future__ import annotations
@@ -267,15 +270,6 @@ def _local(form: _Form, kind: str, i: int) -> float:
     return form.stiffness[i - 1] * (1.0 / (form.inertia[i - 1] * r**2) + 1.0 / form.inertia[i])
 
 
-def _error(modes: np.ndarray, target: np.ndarray) -> float:
-    """How far ``modes`` moved the kept ``target`` modes (largest relative error)."""
-    if len(modes) < len(target):
-        return math.inf
-    if len(target) == 0:
-        return 0.0
-    return float(np.max(np.abs(modes[:len(target)] / target - 1.0)))
-
-
 def lump_chain(plant: Plant, limit: float, *, keep_masses: Collection[int] = (),
                keep_springs: Collection[int] = (), name: str = "plant") -> Lumping:
     """Reduce ``plant``'s chain until its free modes lie at or below ``limit``.
@@ -291,7 +285,8 @@ def lump_chain(plant: Plant, limit: float, *, keep_masses: Collection[int] = (),
         never condensed, never merged with each other, each in its own units. The motor
         and the last mass are always kept.
     keep_springs : collection of int, optional
-        Springs (1..n) with a torque transducer: kept as they are.
+        Springs (1..n) with a torque transducer: kept as they are, and the mass each
+        drives kept in its units.
     name : str, optional
         The plant's file or preset, for messages.
 
@@ -308,15 +303,14 @@ def lump_chain(plant: Plant, limit: float, *, keep_masses: Collection[int] = (),
     chain = require_chain(plant, "lumping", name=name)
     if not (isinstance(limit, (int, float)) and math.isfinite(limit) and limit > 0):
         raise ConfigError(f"limit: expected a positive frequency in rad/s, found {limit!r}")
-    for what, given, top, first in (("mass", keep_masses, chain.n, 0),
-                                    ("spring", keep_springs, chain.n, 1)):
+    for what, given, first in (("mass", keep_masses, 0), ("spring", keep_springs, 1)):
         for i in given:
-            if not first <= i <= top:
-                raise ConfigError(f"{name}: keep {what} {i}: the plant has {what}es "
-                                  f"{first}..{top}" if what == "mass" else
-                                  f"{name}: keep spring {i}: the plant has springs "
-                                  f"{first}..{top}")
-    form, lumped = _form(plant, {0, chain.n, *keep_masses}), plant
+            if not first <= i <= chain.n:
+                raise ConfigError(f"{name}: keep {what} {i}: the plant has "
+                                  f"{'masses' if what == 'mass' else 'springs'} "
+                                  f"{first}..{chain.n}")
+    # a transducer's spring keeps the units of the mass it drives, so its torque does too
+    form, lumped = _form(plant, {0, chain.n, *keep_masses, *keep_springs}), plant
     full = _frequencies(plant)
     target = full[full <= limit]
     while (now := _frequencies(lumped)).size and now[-1] > limit:
