@@ -181,6 +181,22 @@ def test_a_default_kept_by_the_likelihood_is_checked_for_whiteness_too():
     assert tuning_warnings({"source": "option", "innovation_whiteness": -0.99}) == []
 
 
+def test_a_search_where_most_intensities_give_no_design_is_named():
+    """The unlumped Aalto bench: 2 of the 13 intensities gave a design and the default
+    was kept at a log-likelihood of −312 per sample, with white-enough innovations (0.45):
+    no silent pass. Half the grid is the line (a search that designs 7 of 13 says
+    nothing)."""
+    kept = {"source": "default (the likelihood's optimum gains less than 0.01 per sample)",
+            "likelihood_optimum": 0.1, "unit": "N^2 m^2/s^3", "at_search_edge": False,
+            "innovation_whiteness": 0.45}
+    (few,) = tuning_warnings({**kept, "designs": [2, 13]})
+    assert few.startswith("tuning: only 2 of the search's 13 intensities gave a Kalman "
+                          "design") and "`flexsense lump`" in few
+    assert tuning_warnings({**kept, "designs": [7, 13]}) == []
+    assert tuning_warnings({**kept, "source": "likelihood", "designs": [6, 13]})[0] \
+        .startswith("tuning: only 6 of")
+
+
 def test_an_estimate_that_runs_away_is_named_by_its_scale():
     """Table I, a 0.01 N·m sine at 4 rad/s on mass 3: the estimate's RMS is 1.02x the
     motor torque's (reflected to mass 3); forced to an intensity of 1e12 the causal filter

@@ -78,6 +78,9 @@ class Tuning(Record):
         where it gives no design).
     at_bound : bool
         The maximum lies at the edge of the search: the log does not bound the intensity.
+    designed, searched : int
+        The search's grid points that gave a design, and all of them (few designs: the
+        likelihood was compared over too little to choose by it).
     evaluations : int
     seconds : float
     """
@@ -88,6 +91,8 @@ class Tuning(Record):
     whiteness: float
     start_whiteness: float
     at_bound: bool
+    designed: int
+    searched: int
     evaluations: int
     seconds: float
 
@@ -226,5 +231,6 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
                   gain=at_centre - least if math.isfinite(at_centre) else math.inf,
                   whiteness=whiteness(10.0**log_q),
                   start_whiteness=whiteness(start) if math.isfinite(at_centre) else math.nan,
-                  at_bound=bool(edge), evaluations=count[0],
+                  at_bound=bool(edge), designed=sum(map(math.isfinite, values)),
+                  searched=len(values), evaluations=count[0],
                   seconds=_time.perf_counter() - t0)

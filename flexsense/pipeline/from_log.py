@@ -205,6 +205,7 @@ def tuned(plant: Plant,
                   "innovation_whiteness": tuning.whiteness if adopted else
                   tuning.start_whiteness,
                   "at_search_edge": tuning.at_bound,
+                  "designs": [tuning.designed, tuning.searched],
                   "evaluations": tuning.evaluations}
         return (tuning.log_likelihood - (0.0 if adopted else tuning.gain),
                 design_for(spec, tuning.value if adopted else None, sigma), record)

@@ -277,13 +277,14 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[str]:
     """The ``tuning:`` warnings of a searched intensity: innovations that are not white
     (either way) at the intensity used, whether the likelihood's optimum or the kind's
     default it did not gain enough over (a default that does not fit is not kept
-    silently), and a likelihood largest at the edge of its search.
+    silently), a search where fewer than half the intensities gave a design, and a
+    likelihood largest at the edge of its search.
 
     Parameters
     ----------
     tuning : mapping
         The summary's ``tuning`` (``source``, ``innovation_whiteness`` at the intensity
-        used, ``likelihood_optimum``, ``unit``, ``at_search_edge``).
+        used, ``likelihood_optimum``, ``unit``, ``at_search_edge``, ``designs``).
 
     Returns
     -------
@@ -311,6 +312,13 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[str]:
     elif rho < MIN_INNOVATION_CORRELATION:
         out.append(f"tuning: the filter's innovations alternate in sign (lag-1 autocorrelation "
                    f"{rho:.2f}) at {used}: the filter follows the encoder's noise; {fix}")
+    designs = tuning.get("designs")
+    designed, searched = designs if isinstance(designs, (list, tuple)) else (0, 0)
+    if 2 * designed < searched:
+        out.append(f"tuning: only {designed} of the search's {searched} intensities gave a "
+                   f"Kalman design, so the likelihood chose among too few; the plant is "
+                   f"likely too stiff for the log's rate (lump it: `flexsense lump`) or its "
+                   f"noise levels are wrong; give --torque-intensity to choose by hand")
     if source == "likelihood" and tuning.get("at_search_edge"):
         out.append("tuning: the torque intensity's likelihood is largest at the edge of its "
                    "search: the log does not bound it; give --torque-intensity")
