@@ -124,23 +124,22 @@ def test_flexsense_lumps_the_full_bench_keeping_its_low_modes(bench, lumped, cli
     assert len(r.err.strip().splitlines()) == 1 and not bad.exists()
 
 
-def test_the_lumped_bench_estimates_the_shaft_torque(bench, lumped):
-    """Run 1, defaults, the plant flexsense lumped: the smoother's torque of lumped spring
-    2 (the elastomer stage and the soft shaft in series) against the upper transducer,
+def test_the_lumped_bench_estimates_the_shaft_torque_from_the_bench_s_own_file(bench, lumped):
+    """Run 1, defaults, the plant flexsense lumped, read from the operators' own CSV
+    (cumulative degrees, their column names) by --columns and --units, the drive's torque
+    and the load from the example's motor file: the smoother's torque of lumped spring 2
+    (the elastomer stage and the soft shaft in series) against the upper transducer,
     which sits 5.7e-5 kg·m² (bench masses 8–9) past the soft shaft, inside lumped mass 2.
     Measured NRMSE 0.146 (0.547 with the means removed), correlation 0.842; the
     hand-lumped bench gives 0.180 (0.649) on the same run, the unlumped one 0.168 (0.581)."""
-    sys.path.insert(0, str(REPO / "examples"))
-    try:
-        from aalto_bench import FULL_COLUMNS, write_runs
-    finally:
-        sys.path.pop(0)
-    names = {"second encoder": "position_2", "fourth encoder": "position_3",
-             "fifth encoder": "position_4", "upper torque sensor": "shaft_torque_2"}
-    assert {FULL_COLUMNS[k] for k in names if k != "upper torque sensor"} == {
-        "position_7", "position_14", "position_21"}
-    write_runs(bench, names, "load_torque_4", AALTO, prefix="auto_")
-    log = read_log(bench / "auto_sensors1.csv", join=JoinSpec(str(bench / "auto_motor1.csv")))
+    columns = {"position_2": "second encoder", "position_3": "fourth encoder",
+               "position_4": "fifth encoder", "shaft_torque_2": "upper torque sensor",
+               "load_torque_4": "load_torque_7"}
+    units = {k: "deg" for k in ("position_2", "position_3", "position_4")}
+    log = read_log(AALTO / "Ice_excitation1.csv", columns=columns, units=units,
+                   join=JoinSpec(str(bench / "motor1.csv")))
+    assert sorted(log.sensors) == ["load_torque_4", "position_2", "position_3", "position_4",
+                                   "shaft_torque_2"]
     est = estimate_log(load_plant(lumped), log, EstimateOptions("smoother"))
     shaft = est.summary["sensors"]["shaft_torque_2"]
     assert shaft["nrmse"] == pytest.approx(0.146, abs=0.02)

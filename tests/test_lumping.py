@@ -107,6 +107,7 @@ def test_the_command_writes_the_plant_and_names_the_columns(cli, tmp_path):
     assert r.code == 0, r.err
     doc = json.loads(r.out)
     assert doc["columns"] == {"load_torque_2": "load_torque_1"}
+    assert doc["columns_option"] == "load_torque_1=load_torque_2"
     lumped = load_plant(out)
     assert lumped.chain.n == 1 and out.read_text().startswith("# lumped by `flexsense lump`")
     # a kept pair the rate cannot hold apart: one line, exit 3, nothing written

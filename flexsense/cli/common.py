@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -29,7 +30,7 @@ def key_value_map(option: str) -> Callable[[str], dict[str, str]]:
 
     def parse(text: str) -> dict[str, str]:
         out: dict[str, str] = {}
-        for part in text.split(","):
+        for part in re.split(r",(?![^\[]*\])", text):  # not the comma of y[:,1]
             key, sep, value = part.partition("=")
             if not sep or not key.strip() or not value.strip():
                 raise argparse.ArgumentTypeError(
@@ -47,10 +48,14 @@ def add_log_options(parser: argparse.ArgumentParser) -> None:
     logs (:func:`read_log_of` reads with them)."""
     parser.add_argument("--columns", type=key_value_map("columns"), default=None,
                         metavar="time=t,current=i_m,...",
-                        help="map canonical column names to the log's own names")
+                        help="map canonical column names to the log's own names, any kind "
+                        "(time, current, torque, position, velocity, position_i, "
+                        "shaft_torque_i, load_torque_i, true_*; names with spaces quoted)")
     parser.add_argument("--units", type=key_value_map("units"), default=None,
                         metavar="position=deg,current=mA,...",
-                        help="units of the log's columns (converted to SI)")
+                        help="units of the log's columns by canonical name (converted to SI; "
+                        "position_i like position, shaft_torque_i, load_torque_i and torque "
+                        "in 'N m', 'mN m', 'N mm', 'kN m', N or kN)")
     parser.add_argument("--join", type=argparse_type("join", JoinSpec.parse), default=None,
                         metavar="OTHER[:OFFSET_S]",
                         help="a second file on the same clock (its time + OFFSET_S is the "

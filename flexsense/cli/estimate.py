@@ -159,6 +159,10 @@ def run(args: argparse.Namespace) -> int:
     say(msg)
     for name, why in summary.get("skipped_checks", {}).items():
         say(f"note: {name} not checked: {why}")
+    for name in summary.get("unused_truth", ()):
+        say(f"note: {name} not compared: a truth is true_tau_ext_i (i the mass, 0 the "
+            f"motor), true_theta_i or true_omega_i; name it with --columns "
+            f"true_tau_ext_0={name}")
     if args.plot:
         say(f"wrote {args.plot}")
     return 0

@@ -76,6 +76,21 @@ def renamed(lumping: Lumping, names: list[str]) -> dict[str, str]:
     return out
 
 
+def columns_option(columns: dict[str, str]) -> str:
+    """The ``--columns`` value that reads a log of the full plant for the lumped one.
+
+    Parameters
+    ----------
+    columns : dict of str to str
+        Full name → lumped name (:func:`renamed`).
+
+    Returns
+    -------
+    str
+    """
+    return ",".join(f"{new}={old}" for old, new in columns.items() if new != old)
+
+
 def comments(lumping: Lumping, source: str, fs: float, columns: dict[str, str]) -> str:
     """The lumped file's header: what was done, from what, and how the modes moved."""
     lines = [f"# lumped by `flexsense lump` from {source} for a log at {fs:g} Hz: every free",
@@ -94,6 +109,7 @@ def comments(lumping: Lumping, source: str, fs: float, columns: dict[str, str]) 
         for i, (w, f) in enumerate(zip(lumping.modes_lumped, _padded(lumping)))))
     if columns:
         lines.append("# columns: " + ", ".join(f"{a} -> {b}" for a, b in columns.items()))
+        lines.append(f"# a log of the full plant: --columns {columns_option(columns)}")
     return "\n".join(lines) + "\n\n"
 
 
@@ -136,6 +152,9 @@ def run(args: argparse.Namespace) -> int:
     print("  modes       " + ", ".join(f"{w:.6g}" for w in lumping.modes_lumped) + " rad/s")
     for old, new in columns.items():
         print(f"  column      {old} -> {new}")
+    if columns:
+        print(f"  a log of the full plant reads as one of this with --columns "
+              f"{columns_option(columns)}")
     say(f"wrote {args.out}")
     return 0
 
@@ -144,6 +163,7 @@ def _doc(lumping: Lumping, columns: dict[str, str], warnings: list[str]) -> dict
     return {"n_masses": lumping.plant.n_masses, "limit": lumping.limit,
             "masses": [[list(m) for m in members] for members in lumping.masses],
             "springs": [list(s) for s in lumping.springs], "columns": columns,
+            "columns_option": columns_option(columns),
             "modes_lumped": lumping.modes_lumped.tolist(),
             "modes_full": lumping.modes_full.tolist(),
             "worst_mode_error": lumping.worst_mode_error, "warnings": warnings}

@@ -1,7 +1,8 @@
-"""File boundary: logs (CSV, gzip CSV, Parquet), TOML plant files, atomic output. Units are
-converted here only."""
+"""File boundary: logs (CSV, gzip CSV, Parquet; MATLAB, HDF5 and TDMS read), TOML plant
+files, atomic output. Column names and units are converted here only."""
 
 from .atomic import atomic_write_bytes, atomic_write_file, atomic_write_text
+from .columns import UNITS
 from .log import (
     CURRENT_TIMINGS,
     Log,
@@ -21,5 +22,5 @@ __all__ = [
     "SamplingReport", "log_from_simulation", "read_log",
     "read_signal", "sampling_report", "write_log", "write_table", "load_plant", "plant_from_mapping",
     "plant_to_toml", "read_plant", "read_toml", "write_plant", "file_format",
-    "LogSource", "SpooledLog", "open_log", "write_table_chunks", "Window", "windowed",
+    "LogSource", "SpooledLog", "open_log", "write_table_chunks", "Window", "windowed", "UNITS",
 ]

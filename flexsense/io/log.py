@@ -12,7 +12,8 @@ Kalman filter and smoother, not something to estimate). Ground-truth columns sta
 ``true_`` and are never read by estimators; other columns are ignored. A UTF-8
 byte-order mark and Windows line endings are accepted; columns may come in any order.
 ``columns`` maps the canonical names to the file's own (``{"time": "t", "position":
-"qm"}``) and ``units`` scales them to SI (``{"position": "deg", "current": "mA"}``).
+"qm"}``) and ``units`` scales them to SI (``{"position": "deg", "current": "mA"}``), for
+every column kind (:mod:`.columns`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 
 from ..errors import DataError
 from ..plant.simulate import DEFAULT_ENCODER_RESOLUTION, SimulationResult
+from .columns import UNITS, ColumnPlan
 from .merge import JoinSpec, ResampleSpec, Table, check_increasing, prepare
 from .sampling import MIN_SAMPLES, sampling_report
 from .sensors import SENSOR_COLUMN, sensor_targets
@@ -48,29 +50,8 @@ __all__ = [
     "sensor_targets",
 ]
 
-REQUIRED = ("time", "current", "position")
-#: What a log must hold besides its time: the motor's input, and the motor's encoder or one
-#: on a chain mass.
-MOTOR_ENCODER_ADVICE = " or an encoder on a chain mass ('position_1', …)"
-OPTIONAL = ("velocity", "torque")
 #: Where the motor's input comes from: a current [A] (times k_t), or a torque [N·m].
 INPUTS = ("current", "torque")
-
-UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType(
-    {
-        "time": MappingProxyType({"s": 1.0, "ms": 1e-3, "us": 1e-6}),
-        "current": MappingProxyType({"A": 1.0, "mA": 1e-3}),
-        "position": MappingProxyType(
-            {"rad": 1.0, "mrad": 1e-3, "deg": math.pi / 180.0, "rev": 2.0 * math.pi,
-             "m": 1.0, "mm": 1e-3, "um": 1e-6}
-        ),
-        "velocity": MappingProxyType(
-            {"rad/s": 1.0, "deg/s": math.pi / 180.0, "rpm": 2.0 * math.pi / 60.0,
-             "rev/s": 2.0 * math.pi, "m/s": 1.0, "mm/s": 1e-3}
-        ),
-    }
-)
-
 
 CurrentTiming = Literal["held", "sampled"]
 CURRENT_TIMINGS: tuple[str, ...] = ("held", "sampled")
@@ -257,126 +238,6 @@ JITTER_ADVICE = "; give --resample HZ to make it uniform"
 MISSING_ADVICE = " (or --join the file that has it)"
 
 
-@dataclass(frozen=True)
-class ColumnPlan:
-    """Which columns of a file to read and how to bring them to canonical names in SI
-    units (from the ``columns`` and ``units`` maps of :func:`read_log`).
-
-    Attributes
-    ----------
-    file_name : mapping of str to str
-        Canonical name → the file's name, for time, current, position and velocity.
-    scale : mapping of str to float
-        Canonical name → factor to SI.
-    truth : bool
-        Also read the ``true_*`` columns.
-    """
-
-    file_name: Mapping[str, str]
-    scale: Mapping[str, float]
-    truth: bool
-
-    @classmethod
-    def of(cls, columns: Mapping[str, str] | None, units: Mapping[str, str] | None,
-           truth: bool) -> ColumnPlan:
-        """The plan of :func:`read_log`'s arguments.
-
-        Parameters
-        ----------
-        columns, units : mapping or None
-        truth : bool
-
-        Returns
-        -------
-        ColumnPlan
-
-        Raises
-        ------
-        DataError
-            An unknown canonical name or unit.
-        """
-        colmap = _parse_map("columns", columns)
-        return cls({c: colmap.get(c, c) for c in REQUIRED + OPTIONAL}, _scales(units), truth)
-
-    @property
-    def required(self) -> dict[str, str | tuple[str, ...]]:
-        """Canonical → file name of the required columns (the current's alternative, the
-        torque, beside it; the position is checked by :meth:`check_encoder`, as a chain
-        encoder may stand in for it)."""
-        return {"time": self.file_name["time"],
-                "current": (self.file_name["current"], self.file_name["torque"])}
-
-    def check_encoder(self, source: str, found: Sequence[str], names: Sequence[str],
-                      hint: str = "") -> None:
-        """Refuse a log with neither the motor's encoder nor one on a chain mass.
-
-        Parameters
-        ----------
-        source : str
-            The file, for the message.
-        found : sequence of str
-            The canonical columns read.
-        names : sequence of str
-            The file's columns, for the message.
-        hint : str, optional
-            Appended to the message.
-
-        Raises
-        ------
-        DataError
-        """
-        if "position" not in found and not any(nm.startswith("position_") for nm in found):
-            raise DataError(f"{source}: row 1: missing required column "
-                            f"{self.file_name['position']!r} (position){MOTOR_ENCODER_ADVICE}; "
-                            f"found columns: {', '.join(names)}{hint}")
-
-    def wanted(self, name: str) -> bool:
-        """Whether the file's column ``name`` is read.
-
-        Parameters
-        ----------
-        name : str
-
-        Returns
-        -------
-        bool
-        """
-        return (name in self.file_name.values() or bool(SENSOR_COLUMN.match(name))
-                or (self.truth and name.startswith("true_")))
-
-    def canonical(self, data: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The file's columns under canonical names, in SI units (truth columns as they are).
-
-        Parameters
-        ----------
-        data : mapping of str to ndarray
-            By the file's names.
-
-        Returns
-        -------
-        dict of str to ndarray
-        """
-        cols = {}
-        for canon in REQUIRED + OPTIONAL:
-            if self.file_name[canon] in data:
-                v = data[self.file_name[canon]]
-                cols[canon] = v * self.scale[canon] if canon in self.scale else v
-        cols.update({nm: v for nm, v in data.items()
-                     if nm.startswith("true_") or SENSOR_COLUMN.match(nm)})
-        return cols
-
-
-def _parse_map(name: str, mapping: Mapping[str, str] | None) -> dict[str, str]:
-    out = dict(mapping or {})
-    for key in out:
-        if key not in REQUIRED + OPTIONAL:
-            raise DataError(
-                f"--{name}: unknown column {key!r}; expected one of: "
-                + ", ".join(REQUIRED + OPTIONAL)
-            )
-    return out
-
-
 def read_log(
     path: str | os.PathLike[str],
     *,
@@ -393,10 +254,11 @@ def read_log(
     ----------
     path : path-like
     columns : mapping, optional
-        Canonical name -> name in the file(s), e.g. ``{"time": "t"}``.
+        Canonical name -> name in the file(s), e.g. ``{"time": "t", "position_2": "second
+        encoder"}``, for any column kind (:mod:`flexsense.io.columns`).
     units : mapping, optional
-        Canonical name -> unit of the file(s), e.g. ``{"position": "deg"}``; see
-        :data:`UNITS`.
+        Canonical name -> unit of the file(s), e.g. ``{"position": "deg", "load_torque_1":
+        "kN m"}``; see :data:`UNITS`.
     truth : bool, optional
         Also parse the ``true_*`` columns into ``Log.truth`` (for evaluation; estimators
         never need them, so by default they are skipped, as are unknown columns).
@@ -484,18 +346,6 @@ def read_log(
         preparation=MappingProxyType(report),
         current_timing="sampled" if interpolated else "held",
     )
-
-
-def _scales(units: Mapping[str, str] | None) -> dict[str, float]:
-    scale = {}
-    for key, unit in _parse_map("units", units).items():
-        table = UNITS[key]
-        if unit not in table:
-            raise DataError(
-                f"--units: unknown unit {unit!r} for {key}; expected one of: " + ", ".join(table)
-            )
-        scale[key] = table[unit]
-    return scale
 
 
 def read_signal(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:

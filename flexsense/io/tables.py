@@ -1,4 +1,5 @@
-"""Named columns of numbers in files, through pyarrow: CSV (plain or gzip) and Parquet.
+"""Named columns of numbers in files, through pyarrow: CSV (plain or gzip) and Parquet;
+MATLAB, HDF5 and TDMS files are read by :mod:`.bench_files` and checked here the same way.
 
 The format follows the file name: ``.parquet``; ``.csv.gz`` (or any ``.gz``) for gzip
 CSV; anything else is plain CSV. Every reader and writer of logs and tables in flexsense
@@ -36,6 +37,7 @@ import pyarrow.parquet as pq
 
 from ..errors import DataError
 from .atomic import atomic_write_file
+from .bench_files import bench_format, read_arrays
 
 __all__ = ["file_format", "check_regular_file", "read_columns", "iter_columns", "format_table", "write_table",
            "write_table_chunks"]
@@ -343,9 +345,27 @@ def read_columns(path: str | os.PathLike[str], required: Required,
     path = Path(path)
     source = str(path)
     _check_file(path, source)
+    if bench_format(path) is not None:
+        return _read_bench(path, source, required, wanted, missing_hint)
     if file_format(path) == "parquet":
         return _read_parquet(path, source, required, wanted, missing_hint)
     return _read_csv(path, source, required, wanted, missing_hint)
+
+
+def _read_bench(path: Path, source: str, required: Required,
+                wanted: Callable[[str], bool], hint: str
+                ) -> tuple[list[str], dict[str, np.ndarray]]:
+    """A MATLAB, HDF5 or TDMS file's columns (:mod:`.bench_files`), checked as Parquet's."""
+    arrays = read_arrays(path, source)
+    names = list(arrays)
+    _missing(source, required, names, hint)
+    use = [nm for nm in names if wanted(nm)]
+    lengths = {nm: arrays[nm].size for nm in use}
+    if len(set(lengths.values())) > 1:
+        short, long = min(lengths, key=lengths.__getitem__), max(lengths, key=lengths.__getitem__)
+        raise DataError(f"{source}: column {long!r} has {lengths[long]} samples, {short!r} "
+                        f"{lengths[short]}: expected columns of one length")
+    return names, _parquet_values(pa.table({nm: arrays[nm] for nm in use}), use, source, 0)
 
 
 #: Bytes of CSV text per parsed block of :func:`iter_columns`.
@@ -387,6 +407,9 @@ def iter_columns(path: str | os.PathLike[str], required: Required,
     path = Path(path)
     source = str(path)
     _check_file(path, source)
+    if bench_format(path) is not None:  # read whole: one block
+        names, data = _read_bench(path, source, required, wanted, missing_hint)
+        return names, iter([data])
     if file_format(path) == "parquet":
         parquet, names, use = _parquet_schema(path, source, required, wanted, missing_hint)
 
@@ -499,6 +522,9 @@ def write_table_chunks(path: str | os.PathLike[str], names: Sequence[str],
         The folder does not exist or cannot be written.
     """
     fmt = file_format(path)
+    if bench_format(path) is not None:
+        raise DataError(f"{path}: flexsense writes tables as .csv, .csv.gz or .parquet, not "
+                        f"{Path(path).suffix}")
     order = list(names)
     header = _header_line(order)
 

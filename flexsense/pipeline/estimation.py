@@ -65,7 +65,7 @@ from .plausibility import (
     tuning_warnings,
 )
 from .standstill import friction_at_rest
-from .steps import check_truth_matches, plant_for_input
+from .steps import TRUE_INDEXED, check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
 
@@ -305,6 +305,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         if log.preparation:  # what --join / --resample did to the files
             summary["input"] = dict(log.preparation)
         summary.update(truth_errors(log, names, store, bw, chunk, inputs))
+        unused = [nm for nm in log.truth_names if not TRUE_INDEXED.match(nm)]
+        if unused:  # a truth under a name the comparison does not know is said
+            summary["unused_truth"] = unused
         if shafts and not paper:
             summary["sensors"] = sensor_agreement(log, names, list(shafts), store, bw, chunk)
             summary["transducers_fused"] = options.transducer_noise is not None

@@ -20,9 +20,10 @@ from ..plant import Plant, require_chain
 from .options import IdentifyOptions
 from .plausibility import plausibility
 
-__all__ = ["identify_log", "check_truth_matches", "plant_for_input", "torque_input"]
+__all__ = ["identify_log", "check_truth_matches", "plant_for_input", "torque_input", "TRUE_INDEXED"]
 
-_TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
+#: A truth column of a mass: ``true_theta_i``, ``true_omega_i``, ``true_tau_ext_i``.
+TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
 
 
 def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: IdentifyOptions, *,
@@ -154,9 +155,9 @@ def check_truth_matches(log: LogSource, plant: Plant) -> None:
         When they do not.
     """
     n = plant.n_masses
-    masses = {int(m.group(2)) for c in log.columns if (m := _TRUE_INDEXED.match(c))}
+    masses = {int(m.group(2)) for c in log.columns if (m := TRUE_INDEXED.match(c))}
     thetas = {int(m.group(2)) for c in log.columns
-              if (m := _TRUE_INDEXED.match(c)) and m.group(1) == "theta"}
+              if (m := TRUE_INDEXED.match(c)) and m.group(1) == "theta"}
     if (masses and max(masses) > n) or (thetas and thetas != set(range(1, n + 1))):
         found = max(masses | thetas)
         raise DataError(
