@@ -58,7 +58,7 @@ def test_bad_observer_gains(cli, fig4_log, tmp_path, key, value, needle):
                      "inertias = [5.1529e-4, 5.1529e-4, 6.1927e-4]\nstiffness = 1.2\n"
                      f"damping = 0.004\n[observer]\n{key} = {value}\n")
     out = tmp_path / "e.csv"
-    r = cli("estimate", "--plant", plant, fig4_log, "--causal", "--out", out)
+    r = cli("estimate", "--plant", plant, fig4_log, "--method", "paper", "--causal", "--out", out)
     assert r.code == 3, r.err
     assert needle in r.err and len(r.err.strip().splitlines()) == 1 and not out.exists()
 
@@ -72,7 +72,8 @@ def test_log_without_position(cli, tmp_path):
 
 
 def test_unloaded_actuator_plant_is_rejected(cli, fig4_log, tmp_path):
-    r = cli("estimate", "--plant", "table1-actuator", fig4_log, "--out", tmp_path / "e.csv")
+    r = cli("estimate", "--plant", "table1-actuator", fig4_log, "--method", "paper", "--out",
+            tmp_path / "e.csv")
     assert r.code == 3 and "needs a [chain]" in r.err
 
 

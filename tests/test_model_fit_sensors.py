@@ -141,7 +141,8 @@ def test_bad_free_lists_are_refused(cli, tmp_path, real_log):
         (["--method", "model", "--free", "stiffness_0"], "found 'stiffness_0'"),
         (["--method", "model", "--free", "stiffness,stiffness"], "free: each name once"),
         (["--method", "model", "--free", "mass"], "found 'mass'"),
-        (["--free", "stiffness,damping,inertias"], "--free needs --method model"),
+        (["--method", "corrected", "--free", "stiffness,damping,inertias"],
+         "--free needs --method model"),
     )
     for extra, message in cases:
         r = cli("identify", "chain", "--plant", plant, path, *extra, "--out", tmp_path / "o.toml")

@@ -225,7 +225,8 @@ def test_a_toml_file_too_large_is_refused(cli, tmp_path, monkeypatch):
     (("simulate", "--speed", "3"), 2, "--speed needs --loop position"),
     (("simulate", "--fs", "1e10"), 3, "samples need about 1.2e+03 GB, this machine has"),
     (("simulate", "--duration", "1e7"), 3, "samples need about"),
-    (("identify-chain", "--per-spring"), 2, "--per-spring needs --method model"),
+    (("identify-chain", "--method", "corrected", "--per-spring"), 2,
+     "--per-spring needs --method model"),
 ])
 def test_bad_option_values(cli, base, tmp_path, argv, code, want):
     _, log, _ = base

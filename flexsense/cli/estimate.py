@@ -35,8 +35,10 @@ from .common import (
 def configure(p: argparse.ArgumentParser) -> None:
     """The ``estimate`` command's arguments (its parser is made by :mod:`.main`)."""
     p.description = ("Estimate the reflected torque, the chain's motion and the external torque "
-        "from motor current and encoder position only. --method paper runs the paper's chain "
-        "(eq. 14 to eq. 49) zero phase over the whole log; add --causal for the real-time observers.")
+        "from motor current and encoder position only. By default the RTS smoother (zero lag, "
+        "the most accurate); --causal alone gives the causal Kalman filter; --method paper runs "
+        "the paper's chain (eq. 14 to eq. 49) zero phase, or with --causal its real-time "
+        "observers.")
     p.add_argument("--plant", required=True, metavar="P", help="plant TOML file or preset name")
     p.add_argument("log", metavar="LOG.csv")
     add_estimate_options(p)
@@ -53,9 +55,10 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
     def d(value: Any) -> Any:
         return value if defaults else argparse.SUPPRESS
 
-    p.add_argument("--method", choices=("paper", "kalman", "smoother"), default=d("paper"),
-                   help="paper: the paper's chain (zero phase, or --causal); kalman: causal "
-                   "steady-state Kalman filter; smoother: RTS smoother (zero lag)")
+    p.add_argument("--method", choices=("paper", "kalman", "smoother"), default=d(None),
+                   help="smoother (default, the most accurate): RTS smoother (zero lag); "
+                   "kalman (the default with --causal): causal steady-state Kalman filter; "
+                   "paper: the paper's chain (zero phase, or --causal)")
     p.add_argument("--ext-mass", type=int, default=d(None), metavar="MASS",
                    help="kalman/smoother: the mass carrying the external torque, 0 for the "
                    "motor (default the last; the motor for a plant without a chain)")
@@ -96,7 +99,8 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    "logged than the encoder [s], undone before the estimate; 'auto' finds it "
                    "by the filter's likelihood within +-20 ms (reported in the JSON's delay)")
     p.add_argument("--causal", action="store_true", default=d(False),
-                   help="run the causal (real-time) observers instead of the zero-phase variant")
+                   help="a causal (real-time) estimate: the Kalman filter by default, the "
+                   "paper's observers with --method paper")
     p.add_argument("--bandwidth", type=positive_float("bandwidth"), default=d(None), metavar="RAD_S",
                    help="differentiation bandwidth [rad/s] (default: the plant's g_ref)")
     p.add_argument("--current-timing", choices=("held", "sampled"), default=d(None),
@@ -111,7 +115,7 @@ def estimate_options(args: argparse.Namespace) -> EstimateOptions:
 
 
 def _estimate_options(args: argparse.Namespace) -> EstimateOptions:
-    return EstimateOptions(method=args.method, causal=args.causal, ext_mass=args.ext_mass,
+    return EstimateOptions(method=args.method or "", causal=args.causal, ext_mass=args.ext_mass,
                            torque_model=args.torque_model, torque_intensity=args.torque_intensity,
                            delay=args.delay,
                            bandwidth=args.bandwidth, current_timing=args.current_timing,
@@ -159,10 +163,15 @@ def run(args: argparse.Namespace) -> int:
     say(msg)
     for name, why in summary.get("skipped_checks", {}).items():
         say(f"note: {name} not checked: {why}")
+    if args.method is None:
+        say(f"note: method {options.method}, the default: "
+            + ("the causal estimate --causal asks for; --method paper --causal for the "
+               "paper's observers" if options.method == "kalman" else
+               "the most accurate the log allows; --method kalman for a causal estimate, "
+               "paper for the paper's chain"))
     for name in summary.get("unused_truth", ()):
-        say(f"note: {name} not compared: a truth is true_tau_ext_i (i the mass, 0 the "
-            f"motor), true_theta_i or true_omega_i; name it with --columns "
-            f"true_tau_ext_0={name}")
+        say(f"note: {name} not compared: an external torque's truth is true_tau_ext_i (i the "
+            f"mass, 0 the motor); name it with --columns true_tau_ext_0={name}")
     if args.plot:
         say(f"wrote {args.plot}")
     return 0

@@ -60,10 +60,15 @@ def configure(p: argparse.ArgumentParser) -> None:
     c = kinds.add_parser("chain", help="stiffness and damping of the chain",
                          description="Identify the chain's stiffness and damping: 'paper' (eq. "
                          "35 as written), 'corrected' (with the centre-of-inertia correction, "
-                         "rigid-mode logs), or 'model' (output-error fit, any log).")
+                         "rigid-mode logs), or 'model' (output-error fit, any log); 'auto', "
+                         "the default, picks corrected or model from the log.")
     _common(c)
     c.add_argument("log", metavar="LOG.csv")
-    c.add_argument("--method", choices=("paper", "corrected", "model"), default="corrected")
+    c.add_argument("--method", choices=("auto", "paper", "corrected", "model"), default="auto",
+                   help="auto (default): corrected on a rigid-mode log of a free, ungeared "
+                   "chain with the motor's encoder, model otherwise (said in a note); "
+                   "paper: eq. 35 as written; corrected: with the centre-of-inertia "
+                   "correction, rigid-mode logs; model: the output-error fit, any log")
     c.add_argument("--per-spring", action="store_true",
                    help="model method: one value per spring (or mass) of each free parameter")
     c.add_argument("--free", default=",".join(DEFAULT_FREE), metavar="NAME,...",
@@ -163,13 +168,14 @@ def run_actuator(args: argparse.Namespace) -> int:
 
 def run_chain(args: argparse.Namespace) -> int:
     check_outputs(args)
-    if args.per_spring and args.method != "model":
+    model_fit = args.method in ("model", "auto")  # auto takes model with these options
+    if args.per_spring and not model_fit:
         raise UsageError("--per-spring needs --method model")
     with as_usage():
         free = parse_free(args.free)
-    if free != DEFAULT_FREE and args.method != "model":
+    if free != DEFAULT_FREE and not model_fit:
         raise UsageError("--free needs --method model")
-    if args.outputs is not None and args.method != "model":
+    if args.outputs is not None and not model_fit:
         raise UsageError("--outputs needs --method model")
     outputs = None if args.outputs is None else tuple(
         s.strip() for s in args.outputs.split(",") if s.strip())
@@ -182,7 +188,7 @@ def run_chain(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
     with opened_log(args, args.log) as whole:  # a long log is read in chunks (spooled)
         log = windowed(whole, args.window)
-        bar = ProgressBar(MAX_ITERATIONS, "iteration", args.quiet or args.method != "model",
+        bar = ProgressBar(MAX_ITERATIONS, "iteration", args.quiet or not model_fit,
                           desc="output-error fit")
         try:
             result = identify_log(plant, log, options, plant_name=str(args.plant),

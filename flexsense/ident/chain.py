@@ -74,7 +74,8 @@ from .regressors import MotorSignals, default_bandwidth, motor_signals
 from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_chain", "rigid_fit", "reflected_torque", "excitation_report",
-           "rigid_mode_report", "correction_factors", "chain_response", "MAX_RESONANT_ENERGY",
+           "rigid_mode_report", "chain_method", "AUTO_ROWS", "correction_factors",
+           "chain_response", "MAX_RESONANT_ENERGY",
            "require_free_chain"]
 
 MAX_RESONANT_ENERGY = 0.01
@@ -404,6 +405,44 @@ def rigid_mode_report(plant: Plant, tau: np.ndarray, dt: float) -> dict[str, flo
         As :func:`excitation_report`.
     """
     return excitation_report(tau, dt, float(modes(plant, boundary="clamped").omega[0]))
+
+
+#: The rows of a log that the choice of ``auto`` looks at (the start of a long one).
+AUTO_ROWS = 1 << 18
+
+
+def chain_method(plant: Plant, run: Log) -> tuple[str, str]:
+    """The method ``auto`` picks for a log, and why: ``corrected`` (the rigid-mode fit of
+    eq. 35) on a rigid-mode log of a free, ungeared chain with the motor's encoder, the
+    output-error fit ``model`` otherwise.
+
+    Parameters
+    ----------
+    plant : Plant
+        With a chain.
+    run : Log
+        The log, or its first :data:`AUTO_ROWS` rows.
+
+    Returns
+    -------
+    method : {"corrected", "model"}
+    why : str
+        For the result's notes.
+    """
+    chain = require_chain(plant, "chain identification")
+    if not run.has_motor_encoder:
+        return "model", "the log has no motor encoder, which the rigid-mode fit needs"
+    if chain.is_geared or not chain.is_free:
+        return "model", ("the chain has gears or friction to the frame, which the rigid-mode "
+                         "fit does not model")
+    sig = motor_signals(run, default_bandwidth(run.fs, plant=plant))
+    report = rigid_mode_report(plant, reflected_torque(plant, sig), sig.dt)
+    share, first = report["energy_above_resonance"], report["first_resonance"]
+    if share <= MAX_RESONANT_ENERGY:
+        return "corrected", (f"a rigid-mode log: {100 * share:.2g} % of the reflected torque's "
+                             f"energy above the first resonance, {first:.3g} rad/s")
+    return "model", (f"{100 * share:.3g} % of the reflected torque's energy lies above the "
+                     f"first resonance, {first:.3g} rad/s: not a rigid-mode log")
 
 
 def _refuse_resonant(report: dict[str, float]) -> None:

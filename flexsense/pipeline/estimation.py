@@ -305,8 +305,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         if log.preparation:  # what --join / --resample did to the files
             summary["input"] = dict(log.preparation)
         summary.update(truth_errors(log, names, store, bw, chunk, inputs))
-        unused = [nm for nm in log.truth_names if not TRUE_INDEXED.match(nm)]
-        if unused:  # a truth under a name the comparison does not know is said
+        unused = [nm for nm in log.truth_names
+                  if nm.startswith("true_tau_ext") and not TRUE_INDEXED.match(nm)]
+        if unused:  # an external torque's truth without its mass is said, not dropped
             summary["unused_truth"] = unused
         if shafts and not paper:
             summary["sensors"] = sensor_agreement(log, names, list(shafts), store, bw, chunk)

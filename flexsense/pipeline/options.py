@@ -34,8 +34,11 @@ class IdentifyOptions:
     ----------
     kind : {"actuator", "chain"}
     method : str, optional
-        Chain: ``paper``, ``corrected`` (default) or ``model``; actuator: ``auto``
-        (default), ``lsq`` or ``model`` (:func:`flexsense.identify_actuator`).
+        Chain: ``auto`` (default: ``corrected`` on a rigid-mode log of a free, ungeared
+        chain with the motor's encoder, ``model`` otherwise and whenever an option of the
+        model fit alone is given; :func:`flexsense.ident.chain.chain_method`), ``paper``,
+        ``corrected`` or ``model``; actuator: ``auto`` (default), ``lsq`` or ``model``
+        (:func:`flexsense.identify_actuator`).
     per_spring : bool
         Chain, ``model`` method: one value per spring (or mass) of each free parameter.
     free : tuple of str
@@ -91,9 +94,12 @@ class IdentifyOptions:
                               f"found {self.delay!r}")
         _check_choice("friction", self.friction, ("symmetric", "asymmetric"))
         if not self.method:  # the kind's default
-            object.__setattr__(self, "method", "corrected" if self.kind == "chain" else "auto")
-        _check_choice("method", self.method, ("paper", "corrected", "model")
+            object.__setattr__(self, "method", "auto")
+        _check_choice("method", self.method, ("auto", "paper", "corrected", "model")
                       if self.kind == "chain" else ("auto", "lsq", "model"))
+        if self.kind == "chain" and self.method == "auto" and (
+                self.per_spring or self.free != DEFAULT_FREE or self.outputs is not None):
+            object.__setattr__(self, "method", "model")  # options of the model fit alone
         if self.current_timing is not None:
             _check_choice("current_timing", self.current_timing, CURRENT_TIMINGS)
         _check_optional_positive("identify", "bandwidth", self.bandwidth)
@@ -132,11 +138,13 @@ class EstimateOptions:
 
     Parameters
     ----------
-    method : {"paper", "kalman", "smoother"}
+    method : {"paper", "kalman", "smoother"}, optional
         The paper's chain (zero phase, or causal with ``causal``), the steady-state
-        Kalman filter (causal), or the RTS smoother (zero lag).
+        Kalman filter (causal), or the RTS smoother (zero lag). Default: the smoother, the
+        most accurate estimate a log allows, or with ``causal`` the Kalman filter.
     causal : bool
-        ``paper`` only: the real-time observers instead of the zero-phase variant.
+        ``paper``: the real-time observers instead of the zero-phase variant; with the
+        default method, the causal Kalman filter (and then False, the filter being causal).
     ext_mass : int or None
         Kalman/smoother: the mass carrying the external torque, 1..n, or 0 for the motor
         (None: the last; the motor for a plant without a chain, a rigid axis).
@@ -184,7 +192,7 @@ class EstimateOptions:
         compared with the estimate.
     """
 
-    method: str = "paper"
+    method: str = ""
     causal: bool = False
     ext_mass: int | None = None
     torque_model: TorqueSpec | str | None = None
@@ -197,6 +205,9 @@ class EstimateOptions:
     delay: float | str | None = None
 
     def __post_init__(self) -> None:
+        if not self.method:  # the default: the most accurate, or the causal one asked for
+            object.__setattr__(self, "method", "kalman" if self.causal else "smoother")
+            object.__setattr__(self, "causal", False)
         _check_choice("method", self.method, ("paper", "kalman", "smoother"))
         if isinstance(self.delay, str) and self.delay != "auto":
             raise ConfigError(f"delay: expected seconds or 'auto', found {self.delay!r}")

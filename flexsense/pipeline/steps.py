@@ -14,6 +14,7 @@ from dataclasses import replace
 
 from ..errors import ConfigError, DataError, IdentificationError
 from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
+from ..ident.chain import AUTO_ROWS, chain_method
 from ..io import Log, LogSource, SpooledLog
 from ..io.delay import delayed
 from ..plant import Plant, require_chain
@@ -87,14 +88,19 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
     run = runs[0]
     require_chain(plant, "chain identification", name=plant_name)
     model = plant_for_input(plant, run)
-    if options.method == "model":
+    method, why = options.method, ""
+    if method == "auto":
+        method, why = chain_method(model, run[0:min(run.n_samples, AUTO_ROWS)])
+    if method == "model":
         result = identify_chain_model(model, run, per_spring=options.per_spring,
                                       bandwidth=options.bandwidth, free=options.free,
                                       outputs=options.outputs,
                                       progress=progress)
     else:  # the regressions read the log whole
         whole = run if isinstance(run, Log) else run[0:run.n_samples]
-        result = identify_chain(model, whole, method=options.method, bandwidth=options.bandwidth)
+        result = identify_chain(model, whole, method=method, bandwidth=options.bandwidth)
+    if why:
+        result = replace(result, notes=(f"method auto: {method} ({why})",) + result.notes)
     if model is not plant:
         result = replace(result, plant=replace(result.plant, actuator=plant.actuator),
                          notes=result.notes + ("the log holds the motor torque: k_t is not used",))
