@@ -17,7 +17,9 @@ For each of the three ice-excitation runs it prints:
 - the same on the plant that ``flexsense lump`` makes from the unlumped description
   (``bench_full.toml``, keeping the second, fourth and fifth encoders and the load at
   1 kHz): the torque of its spring 2 (the elastomer stage and the soft shaft) against the
-  upper transducer, 5.7e-5 kg·m² further on; and on the unlumped plant itself.
+  upper transducer, 5.7e-5 kg·m² further on; and on the unlumped plant itself;
+- on the lumped plant, the load motor's torque estimated as unknown: the gain of τ̂_ext on
+  it (the slope with the means removed), the correlation and the means.
 
 Run: ``python benchmarks/bench_aalto.py`` (≈ 20 s since issue 19, 25 minutes before; skips
 without ../shared/data/aalto).
@@ -75,13 +77,30 @@ def _smoother(plant, log, sensor: str) -> str:
                                                else ""))
 
 
+def load_gain(plant, out: Path, r: int) -> str:
+    """The load motor's torque estimated as unknown (a truth column) on the lumped plant:
+    the slope of τ̂_ext on it with the means removed (its gain), the correlation, and the
+    means (the part the encoders' static twist does not resolve)."""
+    write_runs(out, {k: v for k, v in LUMPED.items() if v.startswith("position")},
+               "true_tau_ext_4", prefix="gain_")
+    log = read_log(out / f"gain_sensors{r}.csv", join=JoinSpec(str(out / f"gain_motor{r}.csv")),
+                   truth=True)
+    est = estimate_log(plant, log, EstimateOptions("smoother"))
+    keep = slice(500, -500)  # the smoother's ends
+    tau, truth = est.columns["tau_ext"][keep], est.truth[keep]
+    gain = np.cov(tau, truth)[0, 1] / np.var(truth, ddof=1)
+    return (f"gain {gain:.3f}, corr {np.corrcoef(tau, truth)[0, 1]:.3f}, mean "
+            f"{tau.mean():.2f} vs {truth.mean():.2f} N m")
+
+
 def lumped_cells(out: Path, r: int) -> list[str]:
-    """The smoother on the plant flexsense lumped and on the unlumped one, run r."""
+    """The smoother on the plant flexsense lumped and on the unlumped one, run r, and the
+    load's gain on the lumped one."""
     full = load_plant(out / "bench_full.toml")
     lumped = lump_chain(full, 1000.0 * np.pi, keep_masses=(7, 14, 21)).plant
     write_runs(out, LUMPED, "load_torque_4", prefix="auto_")
     write_runs(out, FULL_COLUMNS, FULL_LOAD, prefix="full_")
-    cells = []
+    cells = [load_gain(lumped, out, r)]
     for plant, prefix, sensor in ((lumped, "auto_", "shaft_torque_2"),
                                   (full, "full_", "shaft_torque_9")):
         log = read_log(out / f"{prefix}sensors{r}.csv",
@@ -100,8 +119,8 @@ def main() -> None:
         plant = load_plant(out / "bench.toml")
         print("| run | static | affine | 10-30 Hz (corr) | fit, every sensor: k, c, σ_k, time |"
               " fit, position_3 + shaft_torque_4 | smoother shaft_torque_4 |"
-              " smoother, lumped by flexsense | smoother, unlumped |")
-        print("|---|---|---|---|---|---|---|---|---|")
+              " load unknown, lumped: gain | smoother, lumped by flexsense | smoother, unlumped |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for r in RUNS:
             log = read_log(out / f"sensors{r}.csv", join=JoinSpec(str(out / f"motor{r}.csv")))
             static, affine, band, corr = regression(log)

@@ -117,7 +117,8 @@ def test_what_does_not_model_gears_refuses_them(cli, tmp_path):
     plant, log = tmp_path / "p.toml", tmp_path / "run.csv"
     write_plant(plant, GEARED)
     write_log(log, log_from_simulation(interaction_run(GEARED, 2.0, n_samples=6000)))
-    r = cli("estimate", "--plant", plant, log, "--out", tmp_path / "e.csv")
+    r = cli("estimate", "--plant", plant, log, "--method", "paper", "--out",
+            tmp_path / "e.csv")
     assert r.code == 3 and "the paper's method models a chain without gears" in r.err
     assert not (tmp_path / "e.csv").exists()
     r = cli("identify", "chain", "--plant", plant, log, "--method", "corrected")

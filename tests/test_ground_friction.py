@@ -181,7 +181,8 @@ def test_the_paper_method_warns_that_its_chain_is_free(cli, tmp_path):
     write_plant(plant, GROUNDED)
     write_log(path, log_from_simulation(simulate(GROUNDED, np.zeros(6000), 1000.0, seed=0,
                                                  loop=PositionLoop.for_plant(GROUNDED))))
-    r = cli("estimate", "--plant", plant, path, "--out", tmp_path / "e.csv")
+    r = cli("estimate", "--plant", plant, path, "--method", "paper", "--out",
+            tmp_path / "e.csv")
     assert r.code == 0, r.err
     assert "warning: model: paper does not model the chain's friction to the frame" in r.err
 
