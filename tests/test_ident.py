@@ -98,7 +98,7 @@ def test_actuator_closed_loop_noisy_log():
 
 
 def test_wrong_anchor_scales_everything_by_the_same_factor():
-    # DESIGN.md point 1: anchoring k_t 10 % high scales J, B, F_c by 1.1 as well
+    # README "What the paper leaves out", 1: anchoring k_t 10 % high scales J, B, F_c by 1.1 as well
     p = preset("table1-actuator")
     run = actuator_log(p)
     good = identify_actuator(p, run)
@@ -148,7 +148,7 @@ def test_rigid_mode_fit_noise_free_paper_bias_and_correction(name):
     corrected = identify_chain(p, run, method="corrected")
     j = np.array(p.chain.inertias)
     s = np.cumsum(j[::-1])[::-1]
-    factor = np.sum((s / s[0]) ** 2)  # DESIGN.md point 2, closed form
+    factor = np.sum((s / s[0]) ** 2)  # README "What the paper leaves out", 2, closed form
     assert paper.parameters["stiffness"][0] == pytest.approx(1.2 / factor, rel=0.005)
     assert corrected.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)
     assert corrected.parameters["damping"][0] == pytest.approx(0.004, rel=0.05)

@@ -41,7 +41,7 @@ def test_two_mass_frequency_sensitivity_closed_form():
 
 
 def test_centre_of_inertia_factor_on_table1_matches_design_note():
-    # DESIGN.md point 2: factor Σ (S_l/S_1)² ≈ 1.61 on Table I; k = 1.2 gives k_fit ≈ 0.74
+    # README "What the paper leaves out", 2: factor Σ (S_l/S_1)² ≈ 1.61 on Table I; k = 1.2 gives k_fit ≈ 0.74
     p = preset("table1")
     j = np.array(p.chain.inertias)
     s = np.array([j.sum(), j[1:].sum(), j[2:].sum()])

@@ -1,5 +1,5 @@
 """Hostile inputs, OS faults and dying processes (issue 17): every case through the command
-line gets its DESIGN.md exit code, one line on stderr naming what was wrong, no traceback
+line gets its exit code, one line on stderr naming what was wrong, no traceback
 and no output file; the batch keeps its outputs off its inputs, holds a lock on its folder,
 survives a killed worker and leaves no process behind a killed parent."""
 

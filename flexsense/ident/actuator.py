@@ -1,12 +1,12 @@
 """Experiment 1: the unloaded actuator's parameters.
 
-Model (DESIGN.md signs): ``k_t i_m = J_m θ̈_m + B_m θ̇_m + F_c sign(θ̇_m) + offset``: the
+Model (the signs of :mod:`flexsense.plant.parameters`): ``k_t i_m = J_m θ̈_m + B_m θ̇_m + F_c sign(θ̇_m) + offset``: the
 unloaded motor of eq. 22 with Coulomb friction and an offset added. The paper goes through
 the disturbance of eq. 23 to eq. 26 to the regressor of eq. 27, ``[Δk_t, −B, −ΔJ_m] H = d̂_par``;
 flexsense fits the same motor equation directly to the current (no observer lag in the
 regressors), as the bounded least squares that replaces the pseudo-inverse of eq. 28.
 
-Identifiability (DESIGN.md, point 1). From current and motion alone the five numbers
+Identifiability (the README's "What the paper leaves out", 1). From current and motion alone the five numbers
 are known only up to one common factor: scaling all of them leaves every log unchanged,
 so the regressor ``[θ̈, θ̇, sign θ̇, 1, i]`` of the homogeneous problem is rank-deficient up
 to noise. The fit reports that condition number (``details["scale_condition"]``) and

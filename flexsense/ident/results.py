@@ -1,4 +1,5 @@
-"""Typed results of the identifications, with the JSON contract of DESIGN.md."""
+"""Typed results of the identifications, with the JSON contract of the README's "Exit
+codes and JSON"."""
 
 from __future__ import annotations
 

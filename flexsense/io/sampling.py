@@ -1,4 +1,4 @@
-"""The time base of a log: enough samples, increasing, uniform to 1 % (DESIGN.md).
+"""The time base of a log: enough samples, increasing, uniform to 1 %.
 
 :func:`sampling_report` checks a whole time column; :func:`check_sample_count` and
 :func:`check_jitter` are its two refusals, shared with the streaming reader of long logs

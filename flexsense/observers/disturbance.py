@@ -1,7 +1,7 @@
 """Disturbance observer on the actuator (the paper's eq. 14, eq. 15 and eq. 20; eq. 8 and
 eq. 25 are the same observer on the beam and on the unloaded motor).
 
-flexsense's sign (DESIGN.md): ``d = J_mo θ̈_m − k_to i_m`` (eq. 14), the torque the motor
+flexsense's sign (:mod:`flexsense.plant.parameters`): ``d = J_mo θ̈_m − k_to i_m`` (eq. 14), the torque the motor
 loses to everything its nominal model does not hold: the reflected torque, friction and
 the parameter variations. The observer low-passes it with ``G = g/(s + g)``:
 

@@ -1,6 +1,6 @@
 """Reflected-torque observer (the paper's eq. 21, eq. 29 and eq. 30).
 
-With ``J_m = J_mo + ΔJ_m`` and ``k_t = k_to + Δk_t`` the motor equation of DESIGN.md
+With ``J_m = J_mo + ΔJ_m`` and ``k_t = k_to + Δk_t`` the motor equation of :mod:`flexsense.plant.parameters`
 gives ``τ_ref = Δk_t i_m − ΔJ_m θ̈_m − B_m θ̇_m − F_c sign(θ̇_m) − offset − d``
 (eq. 21 with friction kept; eq. 29 with the identified variations). The observer (eq. 30) low-passes it with its own
 ``G_ref = g_ref/(s + g_ref)`` and avoids differentiating the velocity the same way::

@@ -4,8 +4,8 @@
 modes alone, the whole chain moves as one body driven by the reflected torque. The
 double integral is trapezoidal (Tustin ``dt²/4 (1+z⁻¹)²/(1−z⁻¹)²``), from rest at the
 first sample; ``c_1`` [rad/s] and ``c_2`` [rad] are the integration constants, which the
-chain identification estimates (DESIGN.md, point 3). As DESIGN.md point 2 explains, what
-this integrates to is the angle of the chain's centre of inertia.
+chain identification estimates (the README's "What the paper leaves out", 3). As its
+point 2 explains, what this integrates to is the angle of the chain's centre of inertia.
 """
 
 from __future__ import annotations

@@ -56,7 +56,7 @@ class IdentifyOptions:
     bandwidth : float or None
         Zero-phase low-pass of the regressors [rad/s] (None: fs/10).
     current_timing : {"held", "sampled"} or None
-        How the log's current relates to its position samples (DESIGN.md, point 5); None
+        How the log's current relates to its position samples (the README's "What the paper leaves out", 5); None
         (default): the log's own (held, or sampled for a joined or resampled current).
     delay : float, "auto" or None
         How much later [s] the input column was logged than the encoder, undone before the
