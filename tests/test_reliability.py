@@ -659,6 +659,7 @@ def test_sigterm_ends_a_command_within_a_second_and_leaves_nothing(tmp_path):
                              "table1", str(log), "--method", "model", "--out",
                              str(out / "p.toml")],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    _wait_for_handler(proc)
     time.sleep(4.0)  # imported, reading or fitting
     assert proc.poll() is None, "the fit ended before the signal: lengthen the log"
     t0 = time.perf_counter()
@@ -667,6 +668,38 @@ def test_sigterm_ends_a_command_within_a_second_and_leaves_nothing(tmp_path):
     assert time.perf_counter() - t0 < 1.5
     assert proc.returncode == 143 and "terminated" in err, err
     assert list(out.iterdir()) == []
+
+
+def _wait_for_handler(proc: subprocess.Popen, timeout: float = 30.0) -> None:
+    """Until the process catches SIGTERM (its handler is installed: the kernel's SigCgt
+    mask in /proc), the readiness signal of a signal test; skipped where there is no
+    /proc."""
+    status = Path(f"/proc/{proc.pid}/status")
+    if not status.exists():
+        pytest.skip("no /proc to see when the process catches SIGTERM")
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        masks = dict(line.split(":", 1) for line in status.read_text().splitlines()
+                     if ":" in line)
+        if int(masks["SigCgt"].strip(), 16) >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.005)
+    raise AssertionError("the process never installed its SIGTERM handler")
+
+
+def test_sigterm_while_the_command_loads_is_one_line(tmp_path):
+    """SIGTERM as soon as ``main`` catches it, while the parser still imports CasADi and
+    cvxpy (seconds): exit 143 and one line, not a process killed without a word."""
+    proc = subprocess.Popen([sys.executable, "-m", "flexsense", "estimate", "--plant",
+                             "table1", str(tmp_path / "none.csv"), "--out",
+                             str(tmp_path / "e.csv")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    _wait_for_handler(proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines()[-1].endswith("terminated by SIGTERM")
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "e.csv").exists()
 
 
 @pytest.fixture

@@ -115,12 +115,21 @@ STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasatt
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     words = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser(_command_of(words)).parse_args(words)
-    # SIGTERM and SIGHUP end a command as Ctrl-C does: its temporary files are removed on
+    # SIGTERM and SIGHUP end a command as Ctrl-C does, from before the parser imports the
+    # command's modules (seconds, for CasADi and cvxpy): its temporary files are removed on
     # the way out (the batch command installs its own handlers, which stop at the next poll)
     main_thread = threading.current_thread() is threading.main_thread()
     previous = {s: signal.signal(s, _terminated) for s in STOP_SIGNALS} if main_thread else {}
     try:
+        try:
+            args = build_parser(_command_of(words)).parse_args(words)
+        except (KeyboardInterrupt, Terminated) as stop:
+            return _stopped(_command_of(words), stop)
+        except Exception as exc:  # a signal inside an extension's import comes out wrapped
+            wrapped = _stop_within(exc)
+            if wrapped is None:
+                raise
+            return _stopped(_command_of(words), wrapped)
         return _run(args)
     finally:
         for s, handler in previous.items():
@@ -177,13 +186,13 @@ def _stop_within(exc: BaseException) -> KeyboardInterrupt | Terminated | None:
     return None
 
 
-def _stopped(command: str, stop: KeyboardInterrupt | Terminated) -> int:
+def _stopped(command: str | None, stop: KeyboardInterrupt | Terminated) -> int:
     """The line and the exit code of a command stopped by Ctrl-C or a signal."""
+    who = f"flexsense {command}" if command else "flexsense"
     if isinstance(stop, Terminated):
-        print(f"flexsense {command}: terminated by {signal.Signals(stop.signum).name}",
-              file=sys.stderr)
+        print(f"{who}: terminated by {signal.Signals(stop.signum).name}", file=sys.stderr)
         return 128 + stop.signum
-    print(f"flexsense {command}: interrupted", file=sys.stderr)
+    print(f"{who}: interrupted", file=sys.stderr)
     return 130
 
 
