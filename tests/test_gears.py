@@ -6,6 +6,7 @@ smoother's estimate on a geared rig."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -93,24 +94,50 @@ def test_plant_files_carry_gears_and_refuse_a_zero_ratio(tmp_path):
         Chain(C.inertias, 1.2, 0.004, gear_ratios=[1.0, 2.0])
 
 
+def _geared_log(counts: int, seed: int = 1):
+    from flexsense import Measurement, PositionLoop, multisine
+
+    q = 2 * math.pi / counts
+    run = simulate(GEARED, multisine(15, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=seed,
+                   measurement=Measurement(encoder_resolution=q),
+                   loop=PositionLoop.for_plant(GEARED, velocity_bias=80.0))
+    return log_from_simulation(run, encoder_resolution=q)[3000:]
+
+
+HALF = dataclasses.replace(GEARED, chain=dataclasses.replace(
+    GEARED.chain, stiffness=tuple(0.5 * k for k in GEARED.chain.stiffness)))
+
+
 def test_the_output_error_fit_identifies_a_geared_chain_from_half_its_stiffness():
     """Broadband run at 80 rad/s, 1:4 stage at spring 2, uniform fit started from k at
-    half the truth: measured k +0.021 %, c +0.07 % (the issue: 1 % and 10 %). Per spring
-    the spring behind the gear is not told apart from the motor side (measured k_2 +12 %,
-    c_2 +48 %, the 95 % intervals excluding the truth): refused."""
-    from flexsense import PositionLoop, identify_chain_model, multisine
+    half the truth: measured k +0.04 %, c −0.02 %."""
+    from flexsense import identify_chain_model
 
-    log = log_from_simulation(simulate(GEARED, multisine(15, 1000.0, 0.3, (1.0, 300.0)), 1000.0,
-                                       loop=PositionLoop.for_plant(GEARED, velocity_bias=80.0),
-                                       seed=1))[3000:]
-    half = dataclasses.replace(GEARED, chain=dataclasses.replace(
-        GEARED.chain, stiffness=tuple(0.5 * k for k in GEARED.chain.stiffness)))
-    got = identify_chain_model(half, log)
+    got = identify_chain_model(HALF, _geared_log(16384))
     assert got.parameters["stiffness"][0] == pytest.approx(1.2, rel=1e-3)
     assert got.parameters["damping"][0] == pytest.approx(0.004, rel=5e-3)
     assert any("gears" in n for n in got.notes)
-    with pytest.raises(IdentificationError, match="per spring, the springs behind a gear"):
-        identify_chain_model(half, log, per_spring=True)
+
+
+def test_per_spring_behind_a_gear_the_encoder_s_quantum_decides():
+    """Per spring, motor side only, from half the stiffness. With exact data the fit
+    recovers every spring (k within 0.07 %); what biases the spring behind the gear is the
+    motor encoder's quantum in the motion that drives the model (errors in variables):
+    at 65,536 counts k within 2 % and c within 10 % (measured +0.18 % and −1.4 %); at
+    16,384, k_2 +13 % and c_2 +57 %, but the quantum's allowance (the fit again with the
+    encoder √2 coarser) widens their intervals to hold the truth (measured 1.66 and 1.58
+    standard errors); at 8,192 the coarser quantum moves k_2 by a factor 1.83: refused."""
+    from flexsense import identify_chain_model
+
+    fine = identify_chain_model(HALF, _geared_log(65536), per_spring=True)
+    assert fine.parameters["stiffness"] == pytest.approx((1.2,) * 3, rel=0.02)
+    assert fine.parameters["damping"] == pytest.approx((0.004,) * 3, rel=0.10)
+    coarse = identify_chain_model(HALF, _geared_log(16384), per_spring=True)
+    k2, s2 = coarse.parameters["stiffness"][1], coarse.stderr["stiffness"][1]
+    assert k2 == pytest.approx(1.36, rel=0.02) and abs(k2 - 1.2) < 2 * s2
+    assert any("the quantum's allowance" in n for n in coarse.notes)
+    with pytest.raises(IdentificationError, match="the encoder's quantum decides stiffness 2"):
+        identify_chain_model(HALF, _geared_log(8192), per_spring=True)
 
 
 def test_what_does_not_model_gears_refuses_them(cli, tmp_path):

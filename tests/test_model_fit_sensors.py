@@ -21,7 +21,6 @@ from flexsense import (
     preset,
     simulate,
 )
-from flexsense.errors import IdentificationError
 from flexsense.io import write_log, write_plant
 
 BASE = preset("table1")
@@ -113,16 +112,18 @@ def test_the_inertias_can_be_free(real_log):
 
 def test_per_spring_behind_a_gear_with_an_encoder_behind_it():
     """1:4 stage at spring 2, encoder on mass 3, 80 rad/s: measured k within 0.80 %, c
-    within 8.6 % (the issue: 1 % and 10 %). Without a sensor behind the gear: refused."""
+    within 8.6 % (the issue: 1 % and 10 %). Without the sensor behind the gear the motor
+    encoder's quantum biases spring 2, and its interval widens to hold the truth
+    (``tests/test_gears.py``)."""
     run = simulate(GEARED, multisine(15.0, 1000.0, 0.3, (1.0, 300.0)), 1000.0, seed=1,
                    loop=PositionLoop.for_plant(GEARED, velocity_bias=80.0))
     log = log_from_simulation(run, sensors=("position_3",))[3000:]
     got = identify_chain_model(_half(GEARED), log, per_spring=True)
     assert _errors(got, GEARED, "stiffness").max() < 0.01
     assert _errors(got, GEARED, "damping").max() < 0.10
-    with pytest.raises(IdentificationError, match="log an encoder or a torque transducer "
-                                                  "behind the gear"):
-        identify_chain_model(_half(GEARED), _without(log, "position_3"), per_spring=True)
+    blind = identify_chain_model(_half(GEARED), _without(log, "position_3"), per_spring=True)
+    k2, s2 = blind.parameters["stiffness"][1], blind.stderr["stiffness"][1]
+    assert abs(k2 - GEARED.chain.stiffness[1]) < 2 * s2
 
 
 def test_bad_free_lists_are_refused(cli, tmp_path, real_log):

@@ -353,7 +353,8 @@ def test_the_chain_fit_s_intervals_allow_for_a_fraction_of_a_sample_of_delay(cli
     sandwich put at ± 0.9 %; refitted half a sample either way, the residual is least at
     0.25 ms (the probe's parabola), below the warning's 0.75 sample, and how far k moves
     toward it widens its interval to ± 4.9 %, which holds the truth. Without a delay the
-    probe finds 0.03 ms and k's interval stays within ± 1.3 %."""
+    probe finds 0.03 ms and k's interval stays within ± 1.6 % (the quantum's allowance
+    in it)."""
     log, plant = _late_chain_log(tmp_path, 0.3e-3)
     doc, checks = _chain_fit(cli, "--plant", plant, log)
     k, dk = doc["parameters"]["stiffness"], doc["stderr"]["stiffness"]
@@ -364,7 +365,7 @@ def test_the_chain_fit_s_intervals_allow_for_a_fraction_of_a_sample_of_delay(cli
     plain, checks = _chain_fit(cli, "--plant", plant, _late_chain_log(tmp_path, 0.0)[0])
     assert abs(checks["input_delay"]["value"]) < 0.05e-3  # measured -0.026 ms
     assert abs(plain["parameters"]["stiffness"] / 1.2 - 1) < 0.005  # measured -0.03 %
-    assert 1.96 * plain["stderr"]["stiffness"] < 0.013 * 1.2  # measured 1.1 %
+    assert 1.96 * plain["stderr"]["stiffness"] < 0.016 * 1.2  # measured 1.35 %
 
 
 def test_a_late_current_is_named_by_the_chain_fit_and_its_advice_gives_the_truth(cli, tmp_path):

@@ -109,6 +109,7 @@ from .levenberg import (
 )
 from .modal_runner import CHUNK, ChainRunner
 from .output_error import PROBE_ALIKE, OutputErrorFit, fit_output_error
+from .quantum_allowance import coarsened, quantum_allowance
 from .regressors import (
     ALLOWANCE_BAND,
     MotorSignals,
@@ -274,15 +275,6 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     loads = [m - anchor for m in pick["load_torque"] if m > anchor]
     chain = _sliced(full, anchor)
     n = chain.n
-    first_gear = next((i + 1 for i, r in enumerate(chain.gear_ratios) if r != 1.0), 0)
-    behind = [m for m in positions + shafts if first_gear and m >= first_gear]
-    if per_spring and chain.is_geared and not behind:
-        # measured on a 1:4 stage: k_2 +12 %, c_2 +48 %, with 95 % intervals excluding the truth
-        raise IdentificationError(
-            f"per spring, the springs behind a gear (gear_ratios {list(full.gear_ratios)}) are "
-            f"not told apart from the motor side: the fit would be wrong with tight intervals; "
-            f"fit the uniform profile (no --per-spring), or log an encoder or a torque "
-            f"transducer behind the gear")
     elements = free_elements(free, full.n, anchor, per_spring)
     encoder = f"position_{anchor}" if anchor else "position"
     # what needs whole arrays — the band, the starts, the diagnostics — sees the log's first
@@ -359,14 +351,16 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
 
     def fit_at(band: float, grid: bool, told: list[str], scales: np.ndarray | None = None,
                report: Callable[[int, float], None] | None = None,
-               signals: Iterable[MotorSignals] | None = None, late: float = 0.0
-               ) -> OutputErrorFit:
-        """The output-error fit of the log filtered at ``band`` (``signals``: its motor
-        signals, when the caller has them), its current taken ``late`` seconds later."""
+               signals: Iterable[MotorSignals] | None = None, late: float = 0.0,
+               log: Log | None = None) -> OutputErrorFit:
+        """The output-error fit of the log (``log``: another reading of its head) filtered
+        at ``band`` (``signals``: its motor signals, when the caller has them), its
+        current taken ``late`` seconds later."""
         if signals is None:
             signals = (motor_signal_chunks(run, band, encoder=encoder, chunk=CHUNK,
-                                           late=late / run.dt) if long
-                       else [motor_signals(delayed(head, late), band, encoder=encoder)])
+                                           late=late / run.dt) if long and log is None
+                       else [motor_signals(delayed(head if log is None else log, late), band,
+                                           encoder=encoder)])
         with fit_data(plant, run, signals, columns, band, substeps) as data:
             x0 = np.zeros(2 * n)
             first = data.outputs(0, 1)[0][:, 0]
@@ -383,8 +377,13 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                             fit.z[:nq], bw, notes)
     later, delay = _delay_allowance(lambda late: fit_at(bw, False, [], fit.z[:nq], late=late),
                                     fit, nq, run.dt, notes, reversals)
-    estimates, errors = estimates_of(families, fit.z, np.sqrt(fit.stderr**2 + moved**2
-                                                              + later**2), full, anchor)
+    coarse = None if long else coarsened(head, encoder)
+    grain = quantum_allowance(
+        None if coarse is None else lambda: fit_at(bw, False, [], fit.z[:nq],
+                                                   log=coarse[0]).z[:nq],
+        fit.z[:nq], labels, 0.0 if coarse is None else coarse[1], notes)
+    estimates, errors = estimates_of(families, fit.z, np.sqrt(
+        fit.stderr**2 + moved**2 + later**2 + grain**2), full, anchor)
     fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
     names = (["reflected_torque"] if reflected else []) + sensors
