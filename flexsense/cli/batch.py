@@ -11,6 +11,7 @@ from typing import Any
 from ..errors import ConfigError, UsageError
 from ..pipeline import STEP_OPTIONS, STEPS, jobs_from_logs, read_jobs, run_batch, summary_doc
 from ..pipeline.batch import CONNECT_TIMEOUT
+from ..pipeline.options import CHAIN_METHODS
 from .common import ProgressBar, add_log_options, emit_json, positive_float, say
 from .estimate import add_estimate_options
 
@@ -42,7 +43,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                    metavar="STEP[,STEP...]", help=f"steps of every job: {', '.join(STEPS)} "
                    "(default estimate)")
     add_estimate_options(p, defaults=False)
-    p.add_argument("--chain-method", choices=("paper", "corrected", "model"),
+    p.add_argument("--chain-method", choices=CHAIN_METHODS,
                    default=argparse.SUPPRESS, help="identify-chain step: the method")
     add_log_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or messages")

@@ -13,6 +13,7 @@ from ..io import LogSource, load_plant, write_table_chunks
 from ..observers.torque_model import DEFAULT_INTENSITY, INTENSITY_UNITS
 from ..pipeline import EstimateOptions, EstimateTable, estimate_table
 from ..pipeline.accuracy import unknown_truth
+from ..pipeline.options import ESTIMATE_METHODS
 from ..plant import DEFAULT_CURRENT_NOISE, ENCODER_COUNTS_PER_REV
 from .common import (
     add_log_options,
@@ -55,7 +56,7 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
     def d(value: Any) -> Any:
         return value if defaults else argparse.SUPPRESS
 
-    p.add_argument("--method", choices=("paper", "kalman", "smoother"), default=d(None),
+    p.add_argument("--method", choices=ESTIMATE_METHODS, default=d(None),
                    help="smoother (default, the most accurate): RTS smoother (zero lag); "
                    "kalman (the default with --causal): causal steady-state Kalman filter; "
                    "paper: the paper's chain (zero phase, or --causal)")

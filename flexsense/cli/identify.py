@@ -11,6 +11,7 @@ from ..ident import DEFAULT_FREE, FREE_PARAMETERS, IdentificationResult, parse_f
 from ..ident.model import MAX_ITERATIONS
 from ..io import LogSource, load_plant, windowed, write_plant
 from ..pipeline import IdentifyOptions, identify_log
+from ..pipeline.options import ACTUATOR_METHODS, CHAIN_METHODS, FRICTIONS
 from ..plant import Directional
 from .common import (
     ProgressBar,
@@ -45,10 +46,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                    "normal equations add up)")
     a.add_argument("--no-coulomb", action="store_true", help="do not fit Coulomb friction")
     a.add_argument("--no-offset", action="store_true", help="do not fit a constant offset")
-    a.add_argument("--friction", choices=("symmetric", "asymmetric"), default="symmetric",
+    a.add_argument("--friction", choices=FRICTIONS, default="symmetric",
                    help="asymmetric: viscous and Coulomb friction per direction of motion "
                    "(the offset is then absorbed by the Coulomb terms)")
-    a.add_argument("--method", choices=("auto", "lsq", "model"), default="auto",
+    a.add_argument("--method", choices=ACTUATOR_METHODS, default="auto",
                    help="lsq: the regression on the filtered, differentiated encoder; model: "
                    "the output-error fit (the motor simulated from the current, its position "
                    "matched: a coarse encoder's noise does not shrink J); auto (default): model "
@@ -64,7 +65,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                          "the default, picks corrected or model from the log.")
     _common(c)
     c.add_argument("log", metavar="LOG.csv")
-    c.add_argument("--method", choices=("auto", "paper", "corrected", "model"), default="auto",
+    c.add_argument("--method", choices=CHAIN_METHODS, default="auto",
                    help="auto (default): corrected on a rigid-mode log of a free, ungeared "
                    "chain with the motor's encoder, model otherwise (said in a note); "
                    "paper: eq. 35 as written; corrected: with the centre-of-inertia "

@@ -64,7 +64,7 @@ from .regressors import (
 )
 from .results import SERIES_POINTS, FitSeries, IdentificationResult, SolverInfo, Value
 
-__all__ = ["identify_actuator", "reversal_width"]
+__all__ = ["identify_actuator", "reversal_width", "FRICTIONS", "METHODS"]
 
 
 

@@ -9,11 +9,19 @@ from dataclasses import dataclass, fields
 
 from ..errors import ConfigError
 from ..ident import DEFAULT_FREE, parse_free
+from ..ident.actuator import FRICTIONS, METHODS
 from ..io.log import CURRENT_TIMINGS, SENSOR_COLUMN, CurrentTiming
 from ..observers import TorqueSpec
 from ..plant import DEFAULT_CURRENT_NOISE, check_nonnegative, check_positive
 
-__all__ = ["IdentifyOptions", "EstimateOptions"]
+__all__ = ["IdentifyOptions", "EstimateOptions", "ESTIMATE_METHODS", "CHAIN_METHODS",
+           "ACTUATOR_METHODS", "FRICTIONS"]
+
+#: The choices of the options, named once for the records and the command line (the
+#: actuator's where :func:`flexsense.identify_actuator` checks them).
+ESTIMATE_METHODS = ("paper", "kalman", "smoother")
+CHAIN_METHODS = ("auto", "paper", "corrected", "model")
+ACTUATOR_METHODS = METHODS
 
 
 def _check_choice(where: str, value: object, choices: tuple[str, ...]) -> None:
@@ -92,11 +100,11 @@ class IdentifyOptions:
                                              and abs(self.delay) < 1.0):
             raise ConfigError(f"delay: expected seconds within ±1 s or 'auto', "
                               f"found {self.delay!r}")
-        _check_choice("friction", self.friction, ("symmetric", "asymmetric"))
+        _check_choice("friction", self.friction, FRICTIONS)
         if not self.method:  # the kind's default
             object.__setattr__(self, "method", "auto")
-        _check_choice("method", self.method, ("auto", "paper", "corrected", "model")
-                      if self.kind == "chain" else ("auto", "lsq", "model"))
+        _check_choice("method", self.method,
+                      CHAIN_METHODS if self.kind == "chain" else ACTUATOR_METHODS)
         if self.kind == "chain" and self.method == "auto" and (
                 self.per_spring or self.free != DEFAULT_FREE or self.outputs is not None):
             object.__setattr__(self, "method", "model")  # options of the model fit alone
@@ -208,7 +216,7 @@ class EstimateOptions:
         if not self.method:  # the default: the most accurate, or the causal one asked for
             object.__setattr__(self, "method", "kalman" if self.causal else "smoother")
             object.__setattr__(self, "causal", False)
-        _check_choice("method", self.method, ("paper", "kalman", "smoother"))
+        _check_choice("method", self.method, ESTIMATE_METHODS)
         if isinstance(self.delay, str) and self.delay != "auto":
             raise ConfigError(f"delay: expected seconds or 'auto', found {self.delay!r}")
         if self.delay is not None and not isinstance(self.delay, str):
