@@ -48,7 +48,7 @@ from .riccati import steady_state
 from .torque_model import TorqueModel
 
 __all__ = ["KalmanDesign", "kalman_design", "SteadyStateKalman",
-           "KalmanEstimate", "kalman_filter"]
+           "KalmanEstimate", "kalman_filter", "input_rows"]
 
 @dataclass(frozen=True)
 class KalmanDesign(Record):
@@ -327,19 +327,40 @@ class KalmanEstimate(Record):
     theta: np.ndarray
 
 
-def _inputs(plant: Plant, current: ArrayLike, friction_sign: ArrayLike,
-            loads: ArrayLike | None = None) -> np.ndarray:
-    """(i_m, friction torque, known loads, [friction sign]) on the last axis: (2 + n_l,) or
-    (3 + n_l,) for one sample, (N, …) for arrays (``loads`` (n_l,) or (N, n_l)); the sign
-    last drives the chain's Coulomb friction to the frame, when the plant has one."""
+def input_rows(plant: Plant, n_y: int, current: ArrayLike, position: ArrayLike,
+               friction_sign: ArrayLike, loads: ArrayLike | None = None) -> np.ndarray:
+    """The prediction's inputs, time on axis 1: the measurements y (n_y rows), the current,
+    the friction torque ``−F_c(s) − offset``, the known loads (n_l rows) and, when the
+    plant's chain has Coulomb friction to the frame, the friction sign that drives it.
+
+    Parameters
+    ----------
+    plant : Plant
+    n_y : int
+        Measurements per sample.
+    current, friction_sign : array_like, shape (m,)
+    position : array_like, shape (m,) or (m, n_y)
+    loads : array_like, shape (m, n_l), optional
+
+    Returns
+    -------
+    ndarray, shape (n_y + 2 + n_l [+ 1], m)
+    """
     act = plant.actuator
-    u = np.stack(np.broadcast_arrays(
-        current, -act.coulomb_torque(friction_sign) - act.offset), axis=-1)
-    if loads is not None:
-        u = np.concatenate([u, np.reshape(np.asarray(loads, dtype=float),
-                                          u.shape[:-1] + (-1,))], axis=-1)
-    if plant.chain is not None and plant.chain.has_ground_coulomb:
-        u = np.concatenate([u, np.asarray(friction_sign, dtype=float)[..., None]], axis=-1)
+    current = np.atleast_1d(np.asarray(current, dtype=float))
+    m = current.size
+    known = None if loads is None else np.reshape(np.asarray(loads, dtype=float), (m, -1))
+    n_l = 0 if known is None else known.shape[1]
+    ground = plant.chain is not None and plant.chain.has_ground_coulomb
+    u = np.empty((n_y + 2 + n_l + ground, m))
+    u[:n_y] = np.reshape(np.asarray(position, dtype=float), (m, n_y)).T
+    u[n_y] = current
+    sign = np.atleast_1d(np.asarray(friction_sign, dtype=float))
+    np.subtract(-act.coulomb_torque(sign), act.offset, out=u[n_y + 1])
+    if known is not None:
+        u[n_y + 2:n_y + 2 + n_l] = known.T
+    if ground:
+        u[-1] = sign
     return u
 
 
@@ -379,6 +400,12 @@ class SteadyStateKalman:
         self._pred = ModalRecursion(d.a @ ikc, np.hstack([d.a @ d.gain, d.b]))
         self._ikc = ikc
         self._y = np.zeros(d.c.shape[0])
+
+    @property
+    def prediction(self) -> ModalRecursion:
+        """The recursion of x[k+1|k] over the rows of :func:`input_rows` (what the smoother
+        runs chunk by chunk, with its snapshots)."""
+        return self._pred
 
     def reset(self, x0: np.ndarray | None = None) -> None:
         """Start again: at rest (zero state, as at construction), or at the predicted state
@@ -446,8 +473,8 @@ class SteadyStateKalman:
         loads : array_like, optional
             The known load torques of the design's ``loads`` [N·m].
         """
-        self._pred.step(np.concatenate((self._y, _inputs(self.plant, current, friction_sign,
-                                                         loads))))
+        self._pred.step(input_rows(self.plant, self._y.size, current, self._y, friction_sign,
+                                   None if loads is None else np.atleast_2d(loads))[:, 0])
 
     def run(self, current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray,
             loads: np.ndarray | None = None) -> KalmanEstimate:
@@ -468,8 +495,8 @@ class SteadyStateKalman:
             x[k|k] for every sample, the external torque and its ±σ.
         """
         y = np.asarray(position, dtype=float).reshape(len(position), -1)
-        u = np.column_stack([y, _inputs(self.plant, current, friction_sign, loads)])
-        xp = self._pred.run(u)
+        xp = self._pred.run_rows(input_rows(self.plant, y.shape[1], current, y, friction_sign,
+                                            loads)).T
         xf = xp @ self._ikc.T + y @ self.design.gain.T
         return _estimate(self.plant, self.design, xf, self.design.p_filt)
 
@@ -491,8 +518,9 @@ class SteadyStateKalman:
         ndarray, shape (N, n_y)
         """
         y = np.asarray(position, dtype=float).reshape(len(position), -1)
-        u = np.column_stack([y, _inputs(self.plant, current, friction_sign, loads)])
-        return y - self._pred.run(u) @ self.design.c.T
+        xp = self._pred.run_rows(input_rows(self.plant, y.shape[1], current, y, friction_sign,
+                                            loads)).T
+        return y - xp @ self.design.c.T
 
 
 def _estimate(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> KalmanEstimate:
@@ -534,7 +562,8 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     """
     current, position, friction_sign = _check(current, position, friction_sign, design)
     d = design
-    u = _inputs(plant, current, friction_sign, loads)
+    n_y = d.c.shape[0]
+    u = input_rows(plant, n_y, current, position, friction_sign, loads)[n_y:].T  # u[k]: no y
     na = d.a.shape[0]
     x = np.zeros(na) if x0 is None else np.asarray(x0, dtype=float).copy()
     p = np.eye(na) * 1e-2 if p0 is None else p0.copy()

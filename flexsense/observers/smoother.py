@@ -29,6 +29,7 @@ from .kalman import (
     SteadyStateKalman,
     _check,
     _estimate,
+    input_rows,
 )
 
 __all__ = ["rts_smoother", "smoother_chunks", "filter_chunks"]
@@ -122,25 +123,14 @@ def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, writ
     d = design
     filt = SteadyStateKalman(plant, d)
     filt.reset(x0)
-    pred = filt._pred
-    act = plant.actuator
-    n_y, n_l = d.c.shape[0], len(d.loads)  # encoders, known loads
-    ground = plant.chain is not None and plant.chain.has_ground_coulomb
+    pred = filt.prediction
+    n_y = d.c.shape[0]  # encoders
 
     def inputs(a: int, b: int) -> np.ndarray:
         # time on axis 1 throughout: rows (y, i_m, friction torque, loads, [sign]), states ×
         # samples
         current, position, sign, *known = rows(a, b)
-        u = np.empty((n_y + 2 + n_l + ground, b - a))
-        u[:n_y] = np.reshape(position, (b - a, n_y)).T
-        u[n_y] = current
-        # the friction input of kalman._inputs, written in place (this is the hot path)
-        np.subtract(-act.coulomb_torque(sign), act.offset, out=u[n_y + 1])
-        if n_l:
-            u[n_y + 2:n_y + 2 + n_l] = np.reshape(known[0], (b - a, n_l)).T
-        if ground:  # the chain's Coulomb friction to the frame, as kalman._inputs
-            u[-1] = sign
-        return u
+        return input_rows(plant, n_y, current, position, sign, known[0] if known else None)
 
     ranges = chunk_ranges(n, chunk)
     saved = []
