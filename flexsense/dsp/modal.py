@@ -16,11 +16,11 @@ import math
 import numpy as np
 import scipy.signal
 
-__all__ = ["ModalRecursion", "real_product", "blocked_scan", "MAX_CONDITION"]
+__all__ = ["ModalRecursion", "real_product", "blocked_scan", "MAX_EIGENVECTOR_CONDITION"]
 
 #: Above this condition number of F's eigenvector basis the recursion runs as a blocked
 #: scan (the modal form would lose the condition number times the rounding).
-MAX_CONDITION = 1e8
+MAX_EIGENVECTOR_CONDITION = 1e8
 
 
 class ModalRecursion:
@@ -43,10 +43,10 @@ class ModalRecursion:
         G.
     max_condition : float, optional
         The largest condition number of F's eigenvector basis run in modal form (default
-        :data:`MAX_CONDITION`).
+        :data:`MAX_EIGENVECTOR_CONDITION`).
     """
 
-    def __init__(self, f: np.ndarray, g: np.ndarray, max_condition: float = MAX_CONDITION
+    def __init__(self, f: np.ndarray, g: np.ndarray, max_condition: float = MAX_EIGENVECTOR_CONDITION
                  ) -> None:
         self._f, self._g = f, g
         finite = bool(np.all(np.isfinite(f)))

@@ -47,7 +47,7 @@ from ..plant.symbolic import SymbolicPlant
 from ..records import Record
 from .anchored import Family, family_values
 from .frf import FrequencyResponse, model_response, weighted_median
-from .levenberg import MAX_CONDITION, Residuals, levenberg_marquardt, residuals_of
+from .levenberg import MAX_JACOBIAN_CONDITION, Residuals, levenberg_marquardt, residuals_of
 from .unknowns import DEFAULT_FREE, estimates_of, families_for, free_elements, parse_free, scaled
 
 __all__ = ["FrequencyFit", "fit_frequency_response", "response_outputs", "MIN_COHERENCE",
@@ -94,7 +94,7 @@ class FrequencyFit(Record):
         The lowest and the highest fitted bin [rad/s].
     status : {"converged", "stalled", "max_iter", "ill-conditioned"}
         ``ill-conditioned``: the response does not determine the unknowns (condition
-        number above :data:`.levenberg.MAX_CONDITION`).
+        number above :data:`.levenberg.MAX_JACOBIAN_CONDITION`).
     grid_scale : float
         The uniform stiffness scale the best refinement started from.
     elapsed : float
@@ -306,7 +306,7 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
     norms = np.sqrt(np.sum(jac**2, axis=0))
     sv = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), compute_uv=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 and np.all(norms > 0) else math.inf
-    if cond > MAX_CONDITION:
+    if cond > MAX_JACOBIAN_CONDITION:
         status = "ill-conditioned"
     estimates, _ = estimates_of(families, z, np.zeros(nq), chain, 0)
     fitted = dataclasses.replace(plant, chain=dataclasses.replace(chain, **estimates))

@@ -20,7 +20,7 @@ from ..errors import IdentificationError
 from ..records import Record
 
 __all__ = ["levenberg_marquardt", "refuse_unidentifiable", "chain_remedy", "scaled_inverse", "MAX_ITERATIONS",
-           "MAX_CONDITION", "Residuals", "ResidualChunks", "residuals_of"]
+           "MAX_JACOBIAN_CONDITION", "Residuals", "ResidualChunks", "residuals_of"]
 
 #: Accepted iterations at most per pass (the progress bar's length). A fit whose residual
 #: is mostly the model's mismatch with the rig (a delay, friction at reversals) is a
@@ -37,7 +37,7 @@ _LM_LAMBDA_MIN, _LM_LAMBDA_MAX = 1e-12, 1e10
 _REL_TOL = 1e-10
 _STEP_IN_STDERR = 0.1
 #: A scaled Jacobian worse conditioned than this does not determine its parameters.
-MAX_CONDITION = 1e8
+MAX_JACOBIAN_CONDITION = 1e8
 
 
 @dataclass(frozen=True)
@@ -190,7 +190,7 @@ def chain_remedy(label: str) -> str:
 
 def refuse_unidentifiable(jac: np.ndarray, labels: list[str], when: str,
                           remedy: Callable[[str], str] = chain_remedy) -> float:
-    """The scaled Jacobian's condition number, refused above :data:`MAX_CONDITION`.
+    """The scaled Jacobian's condition number, refused above :data:`MAX_JACOBIAN_CONDITION`.
 
     Parameters
     ----------
@@ -221,11 +221,11 @@ def refuse_unidentifiable(jac: np.ndarray, labels: list[str], when: str,
                                   f"do not depend on it; {remedy(worst)} or add a sensor near it")
     _, sv, vt = np.linalg.svd(jac / scale, full_matrices=False)
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
-    if cond > MAX_CONDITION:
+    if cond > MAX_JACOBIAN_CONDITION:
         worst = labels[int(np.argmax(np.abs(vt[-1])))]
         raise IdentificationError(
             f"the log does not determine {worst} {when} (condition number {cond:.3g} > "
-            f"{MAX_CONDITION:.0e}): {remedy(worst)}, excite more or add a sensor near it")
+            f"{MAX_JACOBIAN_CONDITION:.0e}): {remedy(worst)}, excite more or add a sensor near it")
     return cond
 
 

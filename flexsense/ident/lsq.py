@@ -9,7 +9,7 @@ bounds on ``x = D z``. The cvxpy problem is built once per (size, bounds) with P
 and is DPP, so batch jobs only re-solve it.
 
 The normal equations square the condition number of the *equilibrated* regressor; the
-condition number is reported, and above :data:`MAX_CONDITION` the problem is refused
+condition number is reported, and above :data:`MAX_REGRESSOR_CONDITION` the problem is refused
 (``IdentificationError``) rather than solved into noise.
 
 Standard errors that survive coloured residuals: with ``block`` rows, :func:`compress` also
@@ -38,10 +38,12 @@ from ..errors import DataError, IdentificationError
 from ..records import Record
 
 __all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolution",
-           "solve_bounded", "with_residuals_of", "condition_number", "MAX_CONDITION",
+           "solve_bounded", "with_residuals_of", "condition_number", "MAX_REGRESSOR_CONDITION",
            "block_length", "sandwich", "merged", "covariance_note", "MIN_BLOCKS"]
 
-MAX_CONDITION = 1e7
+#: An equilibrated regressor matrix worse conditioned than this does not determine its
+#: parameters: the least squares is refused.
+MAX_REGRESSOR_CONDITION = 1e7
 #: Blocks of the sandwich covariance: at least BLOCK_PERIODS periods of the regressors'
 #: low-pass each and at most MAX_BLOCKS blocks; a log too short for MIN_BLOCKS such blocks
 #: gets MIN_BLOCKS shorter ones (fewer would not estimate the scores' spread; shorter ones
@@ -412,7 +414,7 @@ def solve_bounded(data: Compressed, lower: Sequence[float | None], *,
             f"motion that reveals it (or leave it out)")
     d, gs, eig, vec = _equilibrated(g[:p, :p])
     cond = math.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
-    if not cond < MAX_CONDITION:
+    if not cond < MAX_REGRESSOR_CONDITION:
         weak = vec[:, 0]
         order = np.argsort(-np.abs(weak))
         pair = [data.names[i] for i in order[:2]]

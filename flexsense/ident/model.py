@@ -38,7 +38,7 @@ with every output at once, a start at half the stiffness was measured to stall a
 +45,000 %); then every output, each weighted by the inverse of its own residual RMS,
 re-estimated until the weights settle (maximum likelihood with an unknown noise level per
 sensor). What the log does not determine — a scaled Jacobian with a condition number above
-``MAX_CONDITION``, or a standard error above :data:`.output_error.MAX_RELATIVE_ERROR` (100 %) of the value —
+``MAX_JACOBIAN_CONDITION``, or a standard error above :data:`.output_error.MAX_RELATIVE_ERROR` (100 %) of the value —
 is refused, naming the parameter (a fit that stalls on a parameter the log hardly informs
 otherwise returns the others wrong with tight intervals: measured with three per-mass
 ground dampings free, k_3 −89 % ± 0.7 %). Samples where the anchor stands still are left
