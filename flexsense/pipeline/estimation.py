@@ -261,41 +261,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                                       "current_timing": timing}
         warnings = _model_warnings(plant, options) + estimate_checks(plant, log, timing, summary)
         if not paper:
-            quantum = found["encoder_quantum"]
-            summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
-            rest = friction_at_rest(plant, log, names, store, float(quantum["value"]),
-                                    options.ext_mass, chunk)
-            if rest is not None:
-                summary["standstill"] = rest
-            summary["riccati"] = found["design"].riccati  # schur, or doubling (long chains)
-            if "warning" in quantum:
-                warnings.append(quantum["warning"])
-            if "delay" in found:
-                summary["delay"] = found["delay"]
-                if found["delay"].get("at_search_edge"):
-                    warnings.append(f"delay: the likelihood is largest at the edge of the search "
-                                    f"(±{MAX_DELAY * 1e3:g} ms): give --delay SECONDS")
-            warnings.extend(found["warnings"])
-            for key in ("torque_model", "current_noise"):
-                if key in found:
-                    summary[key] = found[key]
-            if "tuning" in found:
-                summary["tuning"] = found["tuning"]
-                warnings += tuning_warnings(found["tuning"])
-        if paper and shafts:
-            warnings.append(f"sensors: the paper's method does not estimate shaft torques; "
-                            f"{', '.join(shafts)} not compared (use --method smoother)")
-        if paper and encoders:
-            warnings.append(f"sensors: the paper's method uses the motor's encoder only; "
-                            f"{', '.join(encoders)} not used (use --method "
-                            f"smoother)")
-        if encoders and not paper:
-            summary["encoders"] = ["position", *encoders]
-        if loads and paper:
-            warnings.append(f"sensors: the paper's method does not take known loads; "
-                            f"{', '.join(loads)} counted in tau_ext")
-        if loads and not paper:
-            summary["known_loads"] = list(loads)
+            warnings += _kalman_summary(found, plant, log, names, store, options.ext_mass,
+                                        chunk, summary)
+        warnings += _sensors_summary(paper, list(shafts), list(encoders), list(loads), summary)
         record_current_coherence(log, names, store, summary)
         warnings += torque_scale(plant, log, names, store, options.ext_mass, chunk, summary)
         if warnings:
@@ -317,6 +285,58 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         raise
     return EstimateTable(tuple(names), store, summary, tuple(truth_columns(log)), inputs,
                          None if paper else found["design"])
+
+
+def _kalman_summary(found: dict[str, Any], plant: Plant, log: LogSource, names: list[str],
+                    store: RowStore, ext_mass: int | None, chunk: int,
+                    summary: dict[str, object]) -> list[str]:
+    """What the Kalman filter or smoother found (the quantum, the friction at rest, the
+    Riccati solver, the delay, the tuning) into ``summary``; their warnings."""
+    warnings: list[str] = []
+    quantum = found["encoder_quantum"]
+    summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
+    rest = friction_at_rest(plant, log, names, store, float(quantum["value"]), ext_mass, chunk)
+    if rest is not None:
+        summary["standstill"] = rest
+    summary["riccati"] = found["design"].riccati  # schur, or doubling (long chains)
+    if "warning" in quantum:
+        warnings.append(quantum["warning"])
+    if "delay" in found:
+        summary["delay"] = found["delay"]
+        if found["delay"].get("at_search_edge"):
+            warnings.append(f"delay: the likelihood is largest at the edge of the search "
+                            f"(±{MAX_DELAY * 1e3:g} ms): give --delay SECONDS")
+    warnings.extend(found["warnings"])
+    for key in ("torque_model", "current_noise"):
+        if key in found:
+            summary[key] = found[key]
+    if "tuning" in found:
+        summary["tuning"] = found["tuning"]
+        warnings += tuning_warnings(found["tuning"])
+    return warnings
+
+
+def _sensors_summary(paper: bool, shafts: list[str], encoders: list[str], loads: list[str],
+                     summary: dict[str, object]) -> list[str]:
+    """The chain's sensors the method uses into ``summary``; what the paper's method
+    leaves unused, as warnings."""
+    if not paper:
+        if encoders:
+            summary["encoders"] = ["position", *encoders]
+        if loads:
+            summary["known_loads"] = loads
+        return []
+    out = []
+    if shafts:
+        out.append(f"sensors: the paper's method does not estimate shaft torques; "
+                   f"{', '.join(shafts)} not compared (use --method smoother)")
+    if encoders:
+        out.append(f"sensors: the paper's method uses the motor's encoder only; "
+                   f"{', '.join(encoders)} not used (use --method smoother)")
+    if loads:
+        out.append(f"sensors: the paper's method does not take known loads; "
+                   f"{', '.join(loads)} counted in tau_ext")
+    return out
 
 
 def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:
