@@ -114,6 +114,79 @@ def _line(values: tuple[float, ...] | list[float]) -> str:
     return ", ".join(f"{w:.4g}" for w in values) or "none"
 
 
+def _table(responses: dict[str, FrequencyResponse], models: dict[str, np.ndarray],
+           fitted: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The ``--out`` table: each response measured, the plant's and the fitted."""
+    frf0 = next(iter(responses.values()))
+    table = {"frequency": frf0.frequency, "frequency_hz": frf0.frequency / (2 * np.pi)}
+    for name, frf in responses.items():
+        tag = "" if name == "position" else f"_{name}"
+        table.update({f"magnitude{tag}": np.abs(frf.response),
+                      f"phase_deg{tag}": np.angle(frf.response, deg=True),
+                      f"coherence{tag}": frf.coherence,
+                      f"excited{tag}": frf.excited.astype(float),
+                      f"model_magnitude{tag}": np.abs(models[name]),
+                      f"model_phase_deg{tag}": np.angle(models[name], deg=True)})
+        if name in fitted:
+            table.update({f"fit_magnitude{tag}": np.abs(fitted[name]),
+                          f"fit_phase_deg{tag}": np.angle(fitted[name], deg=True)})
+    return table
+
+
+def _fit_doc(fit: FrequencyFit | None) -> dict[str, Any] | None:
+    return None if fit is None else {
+        "parameters": {k: list(v) for k, v in fit.parameters.items()},
+        "modes": {"free": list(fit.resonances), "clamped": list(fit.anti_resonances)},
+        "magnitude_error": fit.magnitude_error, "condition_number": fit.condition_number,
+        "bins": fit.n_bins, "band": list(fit.band), "status": fit.status,
+        "grid_scale": fit.grid_scale, "seconds": fit.elapsed}
+
+
+def _print_report(source: str, log: Log, responses: dict[str, FrequencyResponse],
+                  agreements: dict[str, dict[str, Any]],
+                  resonances: dict[str, list[float]] | None, fit: FrequencyFit | None) -> None:
+    frf0 = next(iter(responses.values()))
+    print(f"frequency response ({frf0.method}) of {source}: {log.input} to "
+          f"{', '.join(responses)}, {frf0.n_averages} averages, resolution "
+          f"{frf0.frequency[1] - frf0.frequency[0]:.3g} rad/s")
+    for name, frf in responses.items():
+        agree = agreements[name]
+        print(f"  {name}: peaks {_line(frf.resonances)}, dips {_line(frf.anti_resonances)} "
+              f"rad/s (of |H| w^2, coherence > {PEAK_COHERENCE})")
+        if agree["coherent_bins"]:
+            print(f"    plant agrees to {100 * agree['median_magnitude_error']:.3g} % in "
+                  f"magnitude, {agree['median_phase_error_deg']:.3g} deg in phase (median "
+                  f"over {agree['coherent_bins']} coherent bins)")
+        else:
+            print(f"    no bin has a coherence above {PEAK_COHERENCE}: excite more")
+    if resonances is not None:
+        print(f"  plant modes free {_line(resonances['free'])}, clamped "
+              f"{_line(resonances['clamped'])} rad/s")
+    if fit is not None:
+        print(f"  fitted ({fit.status}, {fit.n_bins} bins {fit.band[0]:.3g}-"
+              f"{fit.band[1]:.3g} rad/s, magnitude error {100 * fit.magnitude_error:.3g} %): "
+              + "; ".join(f"{k} {_line(v)}" for k, v in fit.parameters.items()))
+        print(f"  fitted modes free {_line(fit.resonances)}, clamped "
+              f"{_line(fit.anti_resonances)} rad/s")
+
+
+def _warn(fit: FrequencyFit | None, why_not: str | None, method: str) -> None:
+    if fit is not None and not fit.is_usable:
+        say(f"warning: the fit to the frequency response is {fit.status} (condition number "
+            f"{fit.condition_number:.3g}): the responses do not determine its parameters; "
+            f"excite the resonances")
+    elif fit is not None and fit.magnitude_error > MAX_MAGNITUDE_ERROR:
+        say(f"warning: the fitted chain misses the measured responses by "
+            f"{100 * fit.magnitude_error:.3g} % (median): the plant's structure (its inertias, "
+            f"the number of masses) does not describe this log")
+    elif fit is None and why_not not in ("not asked", "the plant has no chain"):
+        say(f"warning: no fit to the frequency response: {why_not}")
+    if method == "H1":
+        say("note: in a closed loop the current follows the position through the controller, "
+            "which biases H1 where the excitation is weak; give --reference (the excitation "
+            "the loop tracked) for an estimate the loop does not bias")
+
+
 def run(args: argparse.Namespace) -> int:
     check_outputs(args)
     plots = load_plots(args.plot)
@@ -134,8 +207,7 @@ def run(args: argparse.Namespace) -> int:
                                           drifts=name.startswith("position"))
                  for name, y in columns.items()}
     effective = plant_for_input(plant, log)
-    held = log.current_timing == "held"
-    dt = log.dt if held else None
+    dt = log.dt if log.current_timing == "held" else None
     fit, why_not = _fit(args, effective, log, responses, free)
     models = {name: model_response(effective, frf.frequency, dt=dt, output=name)
               for name, frf in responses.items()}
@@ -144,19 +216,7 @@ def run(args: argparse.Namespace) -> int:
     first = next(iter(responses))
     frf0 = responses[first]
     if args.out:
-        table = {"frequency": frf0.frequency, "frequency_hz": frf0.frequency / (2 * np.pi)}
-        for name, frf in responses.items():
-            tag = "" if name == "position" else f"_{name}"
-            table.update({f"magnitude{tag}": np.abs(frf.response),
-                          f"phase_deg{tag}": np.angle(frf.response, deg=True),
-                          f"coherence{tag}": frf.coherence,
-                          f"excited{tag}": frf.excited.astype(float),
-                          f"model_magnitude{tag}": np.abs(models[name]),
-                          f"model_phase_deg{tag}": np.angle(models[name], deg=True)})
-            if name in fitted:
-                table.update({f"fit_magnitude{tag}": np.abs(fitted[name]),
-                              f"fit_phase_deg{tag}": np.angle(fitted[name], deg=True)})
-        write_table(args.out, table)
+        write_table(args.out, _table(responses, models, fitted))
     if plots is not None:
         curves = {"plant": models[first]}
         if first in fitted:
@@ -166,61 +226,21 @@ def run(args: argparse.Namespace) -> int:
                    "clamped": [float(w) for w in modes(plant, boundary="clamped").omega]}
                   if plant.chain is not None else None)
     agreements = {name: _agreement(frf, models[name]) for name, frf in responses.items()}
-    per_output = {name: {"peaks": list(frf.resonances), "dips": list(frf.anti_resonances),
-                         "agreement": agreements[name],
-                         **({"fit_agreement": _agreement(frf, fitted[name])}
-                            if name in fitted else {})}
-                  for name, frf in responses.items()}
-    fit_doc = None if fit is None else {
-        "parameters": {k: list(v) for k, v in fit.parameters.items()},
-        "modes": {"free": list(fit.resonances), "clamped": list(fit.anti_resonances)},
-        "magnitude_error": fit.magnitude_error, "condition_number": fit.condition_number,
-        "bins": fit.n_bins, "band": list(fit.band), "status": fit.status,
-        "grid_scale": fit.grid_scale, "seconds": fit.elapsed}
     if args.json:
+        per_output = {name: {"peaks": list(frf.resonances), "dips": list(frf.anti_resonances),
+                             "agreement": agreements[name],
+                             **({"fit_agreement": _agreement(frf, fitted[name])}
+                                if name in fitted else {})}
+                      for name, frf in responses.items()}
         emit_json("frf", {"file": args.log, "method": frf0.method, "n_averages": frf0.n_averages,
                           "resolution": float(frf0.frequency[1] - frf0.frequency[0]),
                           "peaks": list(frf0.resonances), "dips": list(frf0.anti_resonances),
                           "model_modes": resonances, "agreement": agreements[first],
-                          "outputs": per_output, "fit": fit_doc, "fit_not_done": why_not,
+                          "outputs": per_output, "fit": _fit_doc(fit), "fit_not_done": why_not,
                           "input": log.input})
     else:
-        print(f"frequency response ({frf0.method}) of {args.log}: {log.input} to "
-              f"{', '.join(responses)}, {frf0.n_averages} averages, resolution "
-              f"{frf0.frequency[1] - frf0.frequency[0]:.3g} rad/s")
-        for name, frf in responses.items():
-            agree = agreements[name]
-            print(f"  {name}: peaks {_line(frf.resonances)}, dips {_line(frf.anti_resonances)} "
-                  f"rad/s (of |H| w^2, coherence > {PEAK_COHERENCE})")
-            if agree["coherent_bins"]:
-                print(f"    plant agrees to {100 * agree['median_magnitude_error']:.3g} % in "
-                      f"magnitude, {agree['median_phase_error_deg']:.3g} deg in phase (median "
-                      f"over {agree['coherent_bins']} coherent bins)")
-            else:
-                print(f"    no bin has a coherence above {PEAK_COHERENCE}: excite more")
-        if resonances is not None:
-            print(f"  plant modes free {_line(resonances['free'])}, clamped "
-                  f"{_line(resonances['clamped'])} rad/s")
-        if fit is not None:
-            print(f"  fitted ({fit.status}, {fit.n_bins} bins {fit.band[0]:.3g}-"
-                  f"{fit.band[1]:.3g} rad/s, magnitude error {100 * fit.magnitude_error:.3g} %): "
-                  + "; ".join(f"{k} {_line(v)}" for k, v in fit.parameters.items()))
-            print(f"  fitted modes free {_line(fit.resonances)}, clamped "
-                  f"{_line(fit.anti_resonances)} rad/s")
-    if fit is not None and not fit.is_usable:
-        say(f"warning: the fit to the frequency response is {fit.status} (condition number "
-            f"{fit.condition_number:.3g}): the responses do not determine its parameters; "
-            f"excite the resonances")
-    elif fit is not None and fit.magnitude_error > MAX_MAGNITUDE_ERROR:
-        say(f"warning: the fitted chain misses the measured responses by "
-            f"{100 * fit.magnitude_error:.3g} % (median): the plant's structure (its inertias, "
-            f"the number of masses) does not describe this log")
-    elif fit is None and why_not not in ("not asked", "the plant has no chain"):
-        say(f"warning: no fit to the frequency response: {why_not}")
-    if frf0.method == "H1":
-        say("note: in a closed loop the current follows the position through the controller, "
-            "which biases H1 where the excitation is weak; give --reference (the excitation "
-            "the loop tracked) for an estimate the loop does not bias")
+        _print_report(args.log, log, responses, agreements, resonances, fit)
+    _warn(fit, why_not, frf0.method)
     for path in (args.out, args.plot):
         if path:
             say(f"wrote {path}")
