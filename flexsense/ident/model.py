@@ -54,7 +54,10 @@ drive's current is often a fraction of a sample off its encoder, which biases th
 stiffness as a phase error at the resonance would). A preferred delay of at least
 :data:`.input_delay.DELAY_SAMPLES` samples that makes the residual
 :data:`.input_delay.DELAY_RATIO` times smaller is a warning (``input_delay``) instead: give
-``--delay``.
+``--delay``. And the quantum's allowance: how far each estimate moves when the anchor's
+encoder is read at √2 its quantum (:mod:`.quantum_allowance`: the quantum is noise in the
+motion that drives the model, an errors-in-variables bias that is worst behind a gear);
+an estimate it moves by more than half is refused as decided by the quantum.
 
 Logs of any length: the fit's samples — inputs, outputs, the anchor's speed —
 wait on a row store (:mod:`.fit_data`, a temporary file beyond
@@ -235,8 +238,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     Raises
     ------
     IdentificationError
-        If the fit does not converge, the log does not determine a free parameter, or a
-        per-spring fit of a geared chain without a sensor behind the gear.
+        If the fit does not converge, the log does not determine a free parameter, or the
+        encoder's quantum decides one (:mod:`.quantum_allowance`).
     ConfigError
         A ``free`` name that is not a chain parameter.
 
