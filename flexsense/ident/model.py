@@ -79,6 +79,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -259,27 +260,11 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     full = require_chain(plant, "chain identification")
     require_free_chain(plant, gears=True, ground=True)
     free = parse_free(free)
-    pick, anchor = _sensors(run, full.n, outputs)
-    if anchor == full.n:
-        raise IdentificationError(
-            f"the log has no motor encoder and its first encoder is on the last mass "
-            f"({anchor}): no spring downstream of it to identify")
-    notes = []
-    if anchor:
-        notes.append(f"no motor encoder: the chain is anchored at the encoder of mass "
-                     f"{anchor}; springs 1..{anchor} upstream of it are taken from the plant")
-        skipped = [f"shaft_torque_{s}" for s in pick["shaft_torque"] if s <= anchor] + [
-            f"load_torque_{m}" for m in pick["load_torque"] if m <= anchor]
-        if skipped:
-            notes.append(f"not used (upstream of the anchor): {', '.join(skipped)}")
-    # everything below in the anchored chain's numbering: mass anchor + i is mass i
-    positions = [m - anchor for m in pick["position"] if m > anchor]
-    shafts = [s - anchor for s in pick["shaft_torque"] if s > anchor]
-    loads = [m - anchor for m in pick["load_torque"] if m > anchor]
-    chain = _sliced(full, anchor)
+    at = _anchored(full, run, outputs, free, per_spring)
+    notes = at.notes
+    anchor, positions, shafts, loads = at.anchor, at.positions, at.shafts, at.loads
+    chain, elements, encoder = at.chain, at.elements, at.encoder
     n = chain.n
-    elements = free_elements(free, full.n, anchor, per_spring)
-    encoder = f"position_{anchor}" if anchor else "position"
     # what needs whole arrays — the band, the starts, the diagnostics — sees the log's first
     # HEAD_ROWS rows (a log of up to that many rows whole); the fit sees every row, chunked
     head = (run if isinstance(run, Log) and run.n_samples <= HEAD_ROWS
@@ -292,40 +277,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     bw = default_bandwidth(run.fs, current=head.current) if bandwidth is None else bandwidth
     sig = motor_signals(head, bw, encoder=encoder)
     reflected = anchor == 0
-    plain = reflected and chain.is_free and not chain.is_geared  # the corrected fit's chain
-    start, rigid_log = (_rigid_start(plant, sig, notes) if plain else (None, False))
-    # on a rigid-mode log with the stiffness free
-    reversals = reversal_check(sig.velocity) if rigid_log and "stiffness" in free else None
-    if start is None and reflected and "stiffness" in free:
-        start, note = _frf_start(plant, head, pick["position"], pick["shaft_torque"], free,
-                                 per_spring)
-        notes.append(note)
-    if start is None or start is chain:
-        why = ("the corrected rigid-mode fit gave none" if rigid_log else
-               "the log is not a rigid-mode log, so the corrected fit does not apply" if plain
-               else "the corrected fit needs a motor encoder, no gears and no friction to "
-                    "the frame")
-        notes.append(f"started from the plant file's values ({why})")
-        start = chain
-    if chain.is_geared:
-        notes.append(f"the chain's gears {list(full.gear_ratios)} are taken as known; every "
-                     f"parameter is in its own mass's (output) units")
-    known = [f for f in FREE_PARAMETERS if f not in elements
-             and (f != "ground_damping" or any(chain.ground_damping))]
-    known += ["ground_coulomb"] if chain.has_ground_coulomb else []
-    notes.append(f"estimated: {', '.join(free)}; taken from the plant: "
-                 f"{', '.join(known) or 'nothing else'}")
-    sensors = [f"position_{m + anchor}" for m in positions] + [
-        f"shaft_torque_{s + anchor}" for s in shafts]
-    if sensors:
-        notes.append(f"outputs fitted{' beside the reflected torque' if reflected else ''}: "
-                     + ", ".join(sensors))
-    if loads:
-        notes.append("known inputs: " + ", ".join(f"load_torque_{m + anchor}" for m in loads))
-    if not (reflected or sensors):
-        raise IdentificationError(
-            f"the log has no motor encoder and no sensor downstream of mass {anchor}'s "
-            f"encoder: nothing to fit")
+    start, reversals = _start(plant, at, head, sig, free, per_spring)
+    sensors = _fit_notes(full, at, free)
     families = families_for(plant, start, elements)
     # a direction that moves one element is named by it, a profile scale by its family
     labels = [f"{_SINGULAR[name]} {anchor + moved[0] + 1}" if len(moved) == 1 else name
@@ -426,6 +379,98 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                              ).with_check(_start_dependence(fit, families, full, anchor,
                                                             estimates), delay,
                                           *(() if reversals is None else (reversals,))))
+
+
+@dataclass(frozen=True)
+class _Anchored:
+    """Where the fit is anchored and what it fits, in the anchored chain's numbering (mass
+    anchor + i is mass i), with the notes so far."""
+
+    pick: dict[str, list[int]]
+    anchor: int
+    positions: list[int]
+    shafts: list[int]
+    loads: list[int]
+    chain: Chain
+    elements: dict[str, list[list[int]]]
+    encoder: str
+    notes: list[str]
+
+
+def _anchored(full: Chain, run: LogSource, outputs: Sequence[str] | None,
+              free: tuple[str, ...], per_spring: bool) -> _Anchored:
+    """The anchor (the motor's encoder, or the first chain encoder) and the sensors, loads
+    and free elements downstream of it."""
+    pick, anchor = _sensors(run, full.n, outputs)
+    if anchor == full.n:
+        raise IdentificationError(
+            f"the log has no motor encoder and its first encoder is on the last mass "
+            f"({anchor}): no spring downstream of it to identify")
+    notes = []
+    if anchor:
+        notes.append(f"no motor encoder: the chain is anchored at the encoder of mass "
+                     f"{anchor}; springs 1..{anchor} upstream of it are taken from the plant")
+        skipped = [f"shaft_torque_{s}" for s in pick["shaft_torque"] if s <= anchor] + [
+            f"load_torque_{m}" for m in pick["load_torque"] if m <= anchor]
+        if skipped:
+            notes.append(f"not used (upstream of the anchor): {', '.join(skipped)}")
+    return _Anchored(
+        pick=pick, anchor=anchor,
+        positions=[m - anchor for m in pick["position"] if m > anchor],
+        shafts=[s - anchor for s in pick["shaft_torque"] if s > anchor],
+        loads=[m - anchor for m in pick["load_torque"] if m > anchor],
+        chain=_sliced(full, anchor), elements=free_elements(free, full.n, anchor, per_spring),
+        encoder=f"position_{anchor}" if anchor else "position", notes=notes)
+
+
+def _start(plant: Plant, at: _Anchored, head: Log, sig: MotorSignals, free: tuple[str, ...],
+           per_spring: bool) -> tuple[Chain, Check | None]:
+    """Where the fit starts — the corrected rigid-mode fit on a rigid-mode log, the fit to
+    the frequency response, or the plant file's values, said in the notes — and, on a
+    rigid-mode log with the stiffness free, the ``rigid_reversals`` check."""
+    chain, notes = at.chain, at.notes
+    reflected = at.anchor == 0
+    plain = reflected and chain.is_free and not chain.is_geared  # the corrected fit's chain
+    start, rigid_log = (_rigid_start(plant, sig, notes) if plain else (None, False))
+    reversals = reversal_check(sig.velocity) if rigid_log and "stiffness" in free else None
+    if start is None and reflected and "stiffness" in free:
+        start, note = _frf_start(plant, head, at.pick["position"], at.pick["shaft_torque"],
+                                 free, per_spring)
+        notes.append(note)
+    if start is None or start is chain:
+        why = ("the corrected rigid-mode fit gave none" if rigid_log else
+               "the log is not a rigid-mode log, so the corrected fit does not apply" if plain
+               else "the corrected fit needs a motor encoder, no gears and no friction to "
+                    "the frame")
+        notes.append(f"started from the plant file's values ({why})")
+        start = chain
+    return start, reversals
+
+
+def _fit_notes(full: Chain, at: _Anchored, free: Sequence[str]) -> list[str]:
+    """What is estimated, known and fitted, in the notes; the sensor outputs' names.
+    Refused: nothing to fit (no motor encoder and no sensor downstream of the anchor)."""
+    chain, notes, anchor = at.chain, at.notes, at.anchor
+    if chain.is_geared:
+        notes.append(f"the chain's gears {list(full.gear_ratios)} are taken as known; every "
+                     f"parameter is in its own mass's (output) units")
+    known = [f for f in FREE_PARAMETERS if f not in at.elements
+             and (f != "ground_damping" or any(chain.ground_damping))]
+    known += ["ground_coulomb"] if chain.has_ground_coulomb else []
+    notes.append(f"estimated: {', '.join(free)}; taken from the plant: "
+                 f"{', '.join(known) or 'nothing else'}")
+    sensors = [f"position_{m + anchor}" for m in at.positions] + [
+        f"shaft_torque_{s + anchor}" for s in at.shafts]
+    if sensors:
+        notes.append(f"outputs fitted{' beside the reflected torque' if anchor == 0 else ''}: "
+                     + ", ".join(sensors))
+    if at.loads:
+        notes.append("known inputs: " + ", ".join(f"load_torque_{m + anchor}" for m in at.loads))
+    if not (anchor == 0 or sensors):
+        raise IdentificationError(
+            f"the log has no motor encoder and no sensor downstream of mass {anchor}'s "
+            f"encoder: nothing to fit")
+    return sensors
 
 
 def _sensors(run: LogSource, n: int, outputs: Sequence[str] | None
