@@ -276,6 +276,27 @@ def _split(value: Value) -> tuple[float, Directional | None]:
     return float(value) if not isinstance(value, tuple) else value[0], None
 
 
+def _estimates(values: dict[str, float], errs: dict[str, float], nominal: Actuator
+               ) -> tuple[dict[str, Value], dict[str, Value], Actuator]:
+    """The regression's values and errors by TOML name (a friction per direction as a
+    :class:`~flexsense.plant.Directional`), and the identified actuator."""
+    params: dict[str, Value] = {}
+    stderr: dict[str, Value] = {}
+    for nm in ("inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"):
+        if f"{nm}+" in values:
+            params[nm] = Directional(float(values[f"{nm}+"]), float(values[f"{nm}-"]))
+            stderr[nm] = Directional(float(errs[f"{nm}+"]), float(errs[f"{nm}-"]))
+        else:
+            params[nm] = float(values.get(nm, 0.0))
+            stderr[nm] = float(errs.get(nm, 0.0))
+    viscous, dry = _split(params["viscous_friction"]), _split(params["coulomb_friction"])
+    actuator = dataclasses.replace(
+        nominal, inertia=max(values["inertia"], 1e-300), torque_constant=values["torque_constant"],
+        viscous_friction=viscous[0], coulomb_friction=dry[0], viscous_directions=viscous[1],
+        coulomb_directions=dry[1], offset=float(values.get("offset", 0.0)))
+    return params, stderr, actuator
+
+
 def _regression_start(plant: Plant, runs: list[LogSource], coulomb: bool, offset: bool
                       ) -> Actuator:
     """The regression's actuator (band from the quantum), where the output-error fit starts."""
@@ -532,20 +553,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
     notes.append(covariance_note(sol.covariance_kind, block,
                                  periods=block * bw * lead.dt / (2 * math.pi)))
-    params: dict[str, Value] = {}
-    stderr: dict[str, Value] = {}
-    for nm in ("inertia", "viscous_friction", "coulomb_friction", "offset", "torque_constant"):
-        if f"{nm}+" in values:
-            params[nm] = Directional(float(values[f"{nm}+"]), float(values[f"{nm}-"]))
-            stderr[nm] = Directional(float(errs[f"{nm}+"]), float(errs[f"{nm}-"]))
-        else:
-            params[nm] = float(values.get(nm, 0.0))
-            stderr[nm] = float(errs.get(nm, 0.0))
-    viscous, dry = _split(params["viscous_friction"]), _split(params["coulomb_friction"])
-    actuator = dataclasses.replace(
-        nominal, inertia=max(values["inertia"], 1e-300), torque_constant=values["torque_constant"],
-        viscous_friction=viscous[0], coulomb_friction=dry[0], viscous_directions=viscous[1],
-        coulomb_directions=dry[1], offset=float(values.get("offset", 0.0)))
+    params, stderr, actuator = _estimates(values, errs, nominal)
     rms = math.sqrt(sol.rss / sol.n_rows)
     fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else float("nan")
     measured = (1.0 if lead.input == "torque" else values["torque_constant"]) * np.concatenate(
