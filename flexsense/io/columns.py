@@ -26,6 +26,7 @@ from types import MappingProxyType
 import numpy as np
 
 from ..errors import DataError
+from .encoder_steps import check_encoder_steps
 from .sensors import SENSOR_COLUMN
 
 __all__ = ["ColumnPlan", "UNITS", "REQUIRED", "OPTIONAL", "MOTOR_ENCODER_ADVICE", "unit_kind"]
@@ -204,6 +205,41 @@ class ColumnPlan:
             raise DataError(f"{source}: row 1: missing required column "
                             f"{self.file_name['position']!r} (position){MOTOR_ENCODER_ADVICE}; "
                             f"found columns: {', '.join(names)}{hint}")
+
+    def file_column(self, canon: str) -> str:
+        """The file's name of canonical column ``canon``, for messages.
+
+        Parameters
+        ----------
+        canon : str
+
+        Returns
+        -------
+        str
+        """
+        return {**self.file_name, **self.mapped}.get(canon, canon)
+
+    def check_encoders(self, cols: Mapping[str, np.ndarray], source: str,
+                       first_row: int = 2) -> None:
+        """Refuse an encoder column with a glitch or a stuck stretch
+        (:func:`flexsense.io.encoder_steps.check_encoder_steps`).
+
+        Parameters
+        ----------
+        cols : mapping of str to ndarray
+            By canonical name.
+        source : str
+        first_row : int, optional
+            The file row of the columns' first value.
+
+        Raises
+        ------
+        DataError
+        """
+        for canon, values in cols.items():
+            if canon == "position" or (canon.startswith("position_")
+                                       and SENSOR_COLUMN.match(canon)):
+                check_encoder_steps(values, self.file_column(canon), source, first_row)
 
     def _literal(self, name: str) -> bool:
         """A file column read under its own name: a sensor's or (when read) a truth

@@ -301,6 +301,7 @@ def read_log(
     def table(where: Path, required: Required, hint: str = "") -> tuple[list[str], Table]:
         names, data = read_columns(where, required, plan.wanted, missing_hint=hint)
         cols = plan.canonical(data)
+        plan.check_encoders(cols, str(where))
         time = cols.pop("time")
         return names, Table(str(where), time, cols)
 

@@ -223,6 +223,7 @@ def _spool(path: Path, plan: ColumnPlan) -> LogSource:
     try:
         for data in blocks:
             cols = plan.canonical(data)
+            plan.check_encoders(cols, source, _FIRST_ROW + n)
             if order is None:
                 plan.check_encoder(source, list(cols), names, MISSING_ADVICE)
                 kind = "current" if "current" in cols else "torque"
