@@ -15,6 +15,7 @@ from flexsense import (
     identify_actuator,
     log_from_simulation,
     multisine,
+    preset,
     simulate,
 )
 from flexsense.errors import ConfigError, DataError, IdentificationError
@@ -111,3 +112,17 @@ def test_window_and_runs_refuse_what_they_cannot_do(two_ways):
     torque = dataclasses.replace(two_ways[1], input="torque")
     with pytest.raises(ConfigError, match="fit them apart"):
         identify_actuator(NOMINAL, [two_ways[0], torque])
+
+
+def test_one_log_given_twice_is_refused(cli, tmp_path):
+    """The same samples under two names would count twice and shrink the intervals by
+    √2: one line, exit 3."""
+    motor = preset("table1-actuator")
+    log = log_from_simulation(simulate(motor, multisine(3.0, 1000.0, 0.3, (2.0, 200.0)),
+                                       1000.0, seed=1))
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    write_log(a, log)
+    write_log(b, log)
+    r = cli("identify", "actuator", "--plant", "table1", a, b)
+    assert r.code == 3 and r.err.strip() == (f"flexsense identify: error: {b}: the same samples "
+                                             f"as {a}: a log counts once in a fit")

@@ -28,6 +28,7 @@ reported against the plant file's nominal values. Bounds: J_m >= 0, B_m >= 0, F_
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -158,7 +159,23 @@ def _same_rig(run: LogSource | Sequence[LogSource]) -> list[LogSource]:
         if other.input != first.input:
             raise ConfigError(f"{other.source}: its input is the motor {other.input}, "
                               f"{first.source}'s the motor {first.input}: fit them apart")
+    seen: dict[tuple[int, bytes], str] = {}
+    for one in runs:  # the same samples twice would shrink the intervals by √2
+        key = _fingerprint(one)
+        if key in seen:
+            raise ConfigError(f"{one.source}: the same samples as {seen[key]}: a log counts "
+                              f"once in a fit")
+        seen[key] = one.source
     return runs
+
+
+def _fingerprint(log: LogSource) -> tuple[int, bytes]:
+    """A log's length and a digest of its first rows' current and position (two logs with
+    both equal are one log given twice)."""
+    head = log[0:min(log.n_samples, 4096)]
+    motion = head.motor_position("the actuator's identification")
+    return log.n_samples, hashlib.sha1(np.ascontiguousarray(head.current).tobytes()
+                                       + np.ascontiguousarray(motion).tobytes()).digest()
 
 
 def _allowance(regress: Callable[[float, float, int], _Pass], bw: float,
