@@ -5,10 +5,9 @@ allows; a fault shows as one step far larger than every other: a glitch (one sam
 off, the next back: two such steps), or a stuck encoder (the same value held, then one
 step to where the motor has gone meanwhile). A step more than :data:`STEP_FACTOR` times
 the log's :data:`STEP_QUANTILE` quantile of its steps (and more than a few quanta) is such
-a fault: the log is refused, naming the row and what the steps around it are. Every
-estimate and fit downstream would otherwise follow it (an encoder stuck for a second put
-an external torque of 8e6 times the motor's into a smoother's estimate; a glitch of 1e90
-rad left no stable Kalman gain).
+a fault: the log is refused, naming the row and what the steps around it are, since
+every estimate and fit downstream would follow it (the model reads a stuck encoder as a
+motor held by a huge torque, a glitch as an impulse).
 """
 
 from __future__ import annotations
