@@ -48,7 +48,7 @@ from .riccati import steady_state
 from .torque_model import TorqueModel
 
 __all__ = ["KalmanDesign", "kalman_design", "SteadyStateKalman",
-           "KalmanEstimate", "kalman_filter", "input_rows"]
+           "KalmanEstimate", "kalman_filter", "input_rows", "checked_signals", "estimate_of"]
 
 @dataclass(frozen=True)
 class KalmanDesign(Record):
@@ -498,7 +498,7 @@ class SteadyStateKalman:
         xp = self._pred.run_rows(input_rows(self.plant, y.shape[1], current, y, friction_sign,
                                             loads)).T
         xf = xp @ self._ikc.T + y @ self.design.gain.T
-        return _estimate(self.plant, self.design, xf, self.design.p_filt)
+        return estimate_of(self.plant, self.design, xf, self.design.p_filt)
 
 
     def innovations(self, current: np.ndarray, position: np.ndarray,
@@ -523,7 +523,22 @@ class SteadyStateKalman:
         return y - xp @ self.design.c.T
 
 
-def _estimate(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> KalmanEstimate:
+def estimate_of(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> KalmanEstimate:
+    """The estimate record of states ``x`` (filtered or smoothed) with covariance ``p``:
+    the external torque and its ±σ, the chain's angles.
+
+    Parameters
+    ----------
+    plant : Plant
+    d : KalmanDesign
+    x : ndarray, shape (N, n_x)
+    p : ndarray, shape (n_x, n_x)
+        The states' steady-state covariance (``p_filt`` or ``p_smooth``).
+
+    Returns
+    -------
+    KalmanEstimate
+    """
     rows = list(d.torque_rows)
     size = plant.n_dof
     return KalmanEstimate(states=x, tau_ext=x[:, rows],
@@ -560,7 +575,7 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     DataError
         Arrays of different shapes.
     """
-    current, position, friction_sign = _check(current, position, friction_sign, design)
+    current, position, friction_sign = checked_signals(current, position, friction_sign, design)
     d = design
     n_y = d.c.shape[0]
     u = input_rows(plant, n_y, current, position, friction_sign, loads)[n_y:].T  # u[k]: no y
@@ -579,12 +594,28 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
         out[k] = x
         x = d.a @ x + d.b @ u[k]
         p = d.a @ p @ d.a.T + d.q
-    return _estimate(plant, d, out, p)
+    return estimate_of(plant, d, out, p)
 
 
-def _check(current: ArrayLike, position: ArrayLike, friction_sign: ArrayLike,
-           design: KalmanDesign) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The arrays as float; the positions as (N, n_y), one column per encoder of the design."""
+def checked_signals(current: ArrayLike, position: ArrayLike, friction_sign: ArrayLike,
+                    design: KalmanDesign) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The arrays as float; the positions as (N, n_y), one column per encoder of the design.
+
+    Parameters
+    ----------
+    current, friction_sign : array_like, shape (N,)
+    position : array_like, shape (N,) or (N, n_y)
+    design : KalmanDesign
+
+    Returns
+    -------
+    current, position, friction_sign : ndarray
+
+    Raises
+    ------
+    DataError
+        Arrays of shapes that do not fit together or the design.
+    """
     i, s = np.asarray(current, dtype=float), np.asarray(friction_sign, dtype=float)
     y = np.asarray(position, dtype=float)
     n_y = design.c.shape[0]

@@ -27,8 +27,8 @@ from .kalman import (
     KalmanDesign,
     KalmanEstimate,
     SteadyStateKalman,
-    _check,
-    _estimate,
+    checked_signals,
+    estimate_of,
     input_rows,
 )
 
@@ -85,7 +85,7 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     >>> est.theta.shape
     (4000, 3)
     """
-    current, position, friction_sign = _check(current, position, friction_sign, design)
+    current, position, friction_sign = checked_signals(current, position, friction_sign, design)
     n = current.size
     states = np.empty((n, design.a.shape[0]))
 
@@ -97,7 +97,7 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
         return part if loads is None else part + (loads[a:b],)
 
     smoother_chunks(plant, design, n, rows, put, chunk=max(n, MIN_CHUNK), x0=x0)
-    return _estimate(plant, design, states, design.p_smooth)
+    return estimate_of(plant, design, states, design.p_smooth)
 
 
 def smoother_chunks(plant: Plant, design: KalmanDesign, n: int, rows: Rows, write: Write, *,
