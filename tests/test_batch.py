@@ -172,6 +172,13 @@ torque_model = "harmonic:2.0"
     third = json.loads(cli("batch", "--jobs", jobs, "--out", out, "--method", "paper",
                            "--json").out)
     assert {j["name"]: j["status"] for j in third["jobs"]} == {"a": "reused", "b": "ok"}
+    # an output edited since it was written no longer matches its checksum: redone
+    estimate = out / "a.estimate.csv"
+    estimate.write_text(estimate.read_text().replace(",", ";", 1))
+    fourth = json.loads(cli("batch", "--jobs", jobs, "--out", out, "--method", "paper",
+                            "--json").out)
+    assert {j["name"]: j["status"] for j in fourth["jobs"]} == {"a": "ok", "b": "reused"}
+    assert "," in estimate.read_text().split("\n", 1)[0]
 
 
 @pytest.mark.parametrize("name", ["../../x", "a/b", ".hidden", "summary", "x" * 200])

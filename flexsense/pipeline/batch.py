@@ -7,7 +7,8 @@ process, never by a worker, so a killed worker or a stopped run leaves no partia
 ``summary.json`` and ``summary.csv`` list every job with its status:
 
 - ``ok``: run now; ``reused``: a result with the same input hash (log, plant, options,
-  flexsense version; :func:`.jobs.job_hash`) was already there, so the job was not redone;
+  flexsense version; :func:`.jobs.job_hash`) was already there, its files unchanged since
+  they were written (their SHA-256 in the result), so the job was not redone;
 - ``failed``: with its error class and message (the other jobs go on);
 - ``not-run``: the run was stopped (``should_stop``) before the job finished; the next
   run does it.
@@ -27,6 +28,7 @@ import concurrent.futures as cf
 import contextlib
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import math
@@ -157,6 +159,8 @@ def _write(out: Path, job: Job, digest: str, outcome: JobOutcome) -> None:
            "log": job.log, "plant": job.plant, "input_hash": digest,
            "options": job.options(),
            "outputs": [f"{job.name}.{suffix}" for suffix in outcome.texts],
+           "output_sha256": {f"{job.name}.{suffix}": _sha256(text.encode())
+                             for suffix, text in outcome.texts.items()},
            "result": dict(outcome.result)}
     text = json_document(doc)
     atomic_write_text(out / f"{job.name}.json", text)
@@ -173,7 +177,20 @@ def _reusable(out: Path, job: Job, digest: str) -> Mapping[str, Any] | None:
         return None
     if not all(isinstance(f, str) and (out / f).is_file() for f in doc["outputs"]):
         return None
+    sums = doc.get("output_sha256")
+    if not isinstance(sums, dict) or set(sums) != set(doc["outputs"]):
+        return None  # no checksums: a result this engine did not write whole
+    for name, want in sums.items():  # a file changed since (edited, truncated): redone
+        try:
+            if _sha256((out / name).read_bytes()) != want:
+                return None
+        except OSError:
+            return None
     return doc["result"]
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
 
 
 def _worker_start(parent: int) -> None:
