@@ -1,4 +1,4 @@
-"""The steady-state Kalman filter as dependency-free C99, for the drive (issue 18).
+"""The steady-state Kalman filter as dependency-free C99, for the drive.
 
 :func:`export_kalman_c` writes what :class:`.SteadyStateKalman` and the estimate's causal
 friction sign compute, sample by sample, from the same design objects, so the two cannot
@@ -10,7 +10,7 @@ drift: per sample ``k``,
 2. the correction ``x[k|k] = (I − K C) x[k|k−1] + K y[k]`` — τ̂_ext is its torque state,
    ``±2σ`` from the steady-state ``P[k|k]``, τ̂_ref its reflected-torque row;
 3. the prediction ``x[k+1|k] = A (I − K C) x[k|k−1] + A K y[k] + B u[k]`` with
-   ``u = (i_m, −F_c(s) − offset[, s])`` (:func:`.kalman.input_rows`: the Coulomb torque per
+   ``u = (i_m, −F_c(s) − offset[, s])`` (:func:`.kalman_rows.input_rows`: the Coulomb torque per
    direction, the sign again for friction to the frame).
 
 The module: ``flexsense_est.h`` / ``flexsense_est.c`` with a state struct, ``*_init``,

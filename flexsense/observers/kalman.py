@@ -39,16 +39,17 @@ import scipy.signal
 from numpy.typing import ArrayLike
 
 from ..dsp.modal import ModalRecursion
-from ..errors import ConfigError, DataError, ObserverDesignError
+from ..errors import ConfigError, ObserverDesignError
 from ..plant.linear import discretize_state_space, shaft_torque_row, state_matrices
 from ..plant.parameters import Plant
 from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
 from ..records import Record
+from .kalman_rows import checked_signals, input_rows
 from .riccati import steady_state
 from .torque_model import TorqueModel
 
 __all__ = ["KalmanDesign", "kalman_design", "SteadyStateKalman",
-           "KalmanEstimate", "kalman_filter", "input_rows", "checked_signals", "estimate_of"]
+           "KalmanEstimate", "kalman_filter", "estimate_of"]
 
 @dataclass(frozen=True)
 class KalmanDesign(Record):
@@ -327,43 +328,6 @@ class KalmanEstimate(Record):
     theta: np.ndarray
 
 
-def input_rows(plant: Plant, n_y: int, current: ArrayLike, position: ArrayLike,
-               friction_sign: ArrayLike, loads: ArrayLike | None = None) -> np.ndarray:
-    """The prediction's inputs, time on axis 1: the measurements y (n_y rows), the current,
-    the friction torque ``−F_c(s) − offset``, the known loads (n_l rows) and, when the
-    plant's chain has Coulomb friction to the frame, the friction sign that drives it.
-
-    Parameters
-    ----------
-    plant : Plant
-    n_y : int
-        Measurements per sample.
-    current, friction_sign : array_like, shape (m,)
-    position : array_like, shape (m,) or (m, n_y)
-    loads : array_like, shape (m, n_l), optional
-
-    Returns
-    -------
-    ndarray, shape (n_y + 2 + n_l [+ 1], m)
-    """
-    act = plant.actuator
-    current = np.atleast_1d(np.asarray(current, dtype=float))
-    m = current.size
-    known = None if loads is None else np.reshape(np.asarray(loads, dtype=float), (m, -1))
-    n_l = 0 if known is None else known.shape[1]
-    ground = plant.chain is not None and plant.chain.has_ground_coulomb
-    u = np.empty((n_y + 2 + n_l + ground, m))
-    u[:n_y] = np.reshape(np.asarray(position, dtype=float), (m, n_y)).T
-    u[n_y] = current
-    sign = np.atleast_1d(np.asarray(friction_sign, dtype=float))
-    np.subtract(-act.coulomb_torque(sign), act.offset, out=u[n_y + 1])
-    if known is not None:
-        u[n_y + 2:n_y + 2 + n_l] = known.T
-    if ground:
-        u[-1] = sign
-    return u
-
-
 class SteadyStateKalman:
     """Causal steady-state Kalman filter with a streaming and a batch face.
 
@@ -575,7 +539,7 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
     DataError
         Arrays of different shapes.
     """
-    current, position, friction_sign = checked_signals(current, position, friction_sign, design)
+    current, position, friction_sign = checked_signals(current, position, friction_sign, design.c.shape[0])
     d = design
     n_y = d.c.shape[0]
     u = input_rows(plant, n_y, current, position, friction_sign, loads)[n_y:].T  # u[k]: no y
@@ -595,35 +559,3 @@ def kalman_filter(plant: Plant, design: KalmanDesign, current: np.ndarray, posit
         x = d.a @ x + d.b @ u[k]
         p = d.a @ p @ d.a.T + d.q
     return estimate_of(plant, d, out, p)
-
-
-def checked_signals(current: ArrayLike, position: ArrayLike, friction_sign: ArrayLike,
-                    design: KalmanDesign) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The arrays as float; the positions as (N, n_y), one column per encoder of the design.
-
-    Parameters
-    ----------
-    current, friction_sign : array_like, shape (N,)
-    position : array_like, shape (N,) or (N, n_y)
-    design : KalmanDesign
-
-    Returns
-    -------
-    current, position, friction_sign : ndarray
-
-    Raises
-    ------
-    DataError
-        Arrays of shapes that do not fit together or the design.
-    """
-    i, s = np.asarray(current, dtype=float), np.asarray(friction_sign, dtype=float)
-    y = np.asarray(position, dtype=float)
-    n_y = design.c.shape[0]
-    if i.ndim != 1:
-        raise DataError(f"current: expected shape (N,), got {i.shape}")
-    want = i.shape if n_y == 1 and y.ndim == 1 else (i.size, n_y)
-    if y.shape != want:
-        raise DataError(f"position: expected shape {want} (one column per encoder), got {y.shape}")
-    if s.shape != i.shape:
-        raise DataError(f"friction_sign: expected shape {i.shape}, got {s.shape}")
-    return i, y.reshape(i.size, n_y), s

@@ -27,10 +27,9 @@ from .kalman import (
     KalmanDesign,
     KalmanEstimate,
     SteadyStateKalman,
-    checked_signals,
     estimate_of,
-    input_rows,
 )
+from .kalman_rows import checked_signals, input_rows
 
 __all__ = ["rts_smoother", "smoother_chunks", "filter_chunks"]
 
@@ -85,7 +84,7 @@ def rts_smoother(plant: Plant, design: KalmanDesign, current: np.ndarray, positi
     >>> est.theta.shape
     (4000, 3)
     """
-    current, position, friction_sign = checked_signals(current, position, friction_sign, design)
+    current, position, friction_sign = checked_signals(current, position, friction_sign, design.c.shape[0])
     n = current.size
     states = np.empty((n, design.a.shape[0]))
 

@@ -1,4 +1,4 @@
-"""What the Kalman filter and the smoother read off the log before they run (issue 16):
+"""What the Kalman filter and the smoother read off the log before they run:
 the encoder's quantum, the input's delay, the torque model's kind and intensity and the
 current noise, each reported with where it came from.
 
