@@ -81,8 +81,6 @@ def load_gain(plant, out: Path, r: int) -> str:
     """The load motor's torque estimated as unknown (a truth column) on the lumped plant:
     the slope of τ̂_ext on it with the means removed (its gain), the correlation, and the
     means (the part the encoders' static twist does not resolve)."""
-    write_runs(out, {k: v for k, v in LUMPED.items() if v.startswith("position")},
-               "true_tau_ext_4", prefix="gain_")
     log = read_log(out / f"gain_sensors{r}.csv", join=JoinSpec(str(out / f"gain_motor{r}.csv")),
                    truth=True)
     est = estimate_log(plant, log, EstimateOptions("smoother"))
@@ -93,13 +91,21 @@ def load_gain(plant, out: Path, r: int) -> str:
             f"{tau.mean():.2f} vs {truth.mean():.2f} N m")
 
 
-def lumped_cells(out: Path, r: int) -> list[str]:
-    """The smoother on the plant flexsense lumped and on the unlumped one, run r, and the
-    load's gain on the lumped one."""
+def lumped_logs(out: Path):
+    """The plant flexsense lumps from the unlumped description, and the runs written once
+    for it (the load known, and the load as a truth) and for the unlumped one."""
     full = load_plant(out / "bench_full.toml")
     lumped = lump_chain(full, 1000.0 * np.pi, keep_masses=(7, 14, 21)).plant
     write_runs(out, LUMPED, "load_torque_4", prefix="auto_")
+    write_runs(out, {k: v for k, v in LUMPED.items() if v.startswith("position")},
+               "true_tau_ext_4", prefix="gain_")
     write_runs(out, FULL_COLUMNS, FULL_LOAD, prefix="full_")
+    return full, lumped
+
+
+def lumped_cells(out: Path, r: int, full, lumped) -> list[str]:
+    """The smoother on the plant flexsense lumped and on the unlumped one, run r, and the
+    load's gain on the lumped one."""
     cells = [load_gain(lumped, out, r)]
     for plant, prefix, sensor in ((lumped, "auto_", "shaft_torque_2"),
                                   (full, "full_", "shaft_torque_9")):
@@ -117,6 +123,7 @@ def main() -> None:
         out = Path(tmp)
         write_bench(out)
         plant = load_plant(out / "bench.toml")
+        full, lumped = lumped_logs(out)
         print("| run | static | affine | 10-30 Hz (corr) | fit, every sensor: k, c, σ_k, time |"
               " fit, position_3 + shaft_torque_4 | smoother shaft_torque_4 |"
               " load unknown, lumped: gain | smoother, lumped by flexsense | smoother, unlumped |")
@@ -138,7 +145,7 @@ def main() -> None:
                              f"± {got.stderr['stiffness'][2]:.2g}, "
                              f"{time.perf_counter() - t0:.0f} s")
             cells.append(_smoother(plant, log, "shaft_torque_4"))
-            cells += lumped_cells(out, r)
+            cells += lumped_cells(out, r, full, lumped)
             print(f"| {r} | {static:.2f} | {affine:.2f} | {band:.2f} ({corr:.3f}) | "
                   + " | ".join(cells) + " |")
 

@@ -12,6 +12,7 @@ from ..io import atomic_write_text, load_plant
 from ..io.plantfile import plant_to_toml
 from ..io.sensors import sensor_targets
 from ..plant.lumping import Lumping, lump_chain
+from ..plant.parameters import require_chain
 from .common import check_outputs, emit_json, positive_float, say
 
 #: A kept mode that moved by more than this share is warned of.
@@ -132,8 +133,7 @@ def _warnings(lumping: Lumping) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     check_outputs(args)
     plant = load_plant(args.plant)
-    if plant.chain is None:
-        raise ConfigError(f"{args.plant}: lumping needs a [chain] in the plant")
+    require_chain(plant, "lumping", name=str(args.plant))
     names, masses, springs = _kept(args.keep, plant.n_masses)
     limit = math.pi * args.fs if args.max_mode is None else args.max_mode
     lumping = lump_chain(plant, limit, keep_masses=masses, keep_springs=springs,

@@ -61,8 +61,8 @@ def check_encoder_steps(values: np.ndarray, name: str, source: str, first_row: i
     if steps[worst] <= limit:
         return
     row = first_row + worst + 1
-    held = worst - int(np.flatnonzero(steps[:worst] > 0)[-1]) if np.any(steps[:worst] > 0) \
-        else worst
+    before = np.flatnonzero(steps[:worst] > 0)
+    held = worst - int(before[-1]) if before.size else worst
     what = (f"held one value for {held} samples before it: a stuck encoder" if held > 10
             else "an isolated glitch" if worst + 1 < steps.size
             and steps[worst + 1] > limit else "a jump no motion makes in one sample")
