@@ -73,8 +73,9 @@ def _problems(name: str, obj, *, is_method: bool = False) -> list[str]:
     params = [p for p in sig.parameters if p not in ("self", "cls")
               and sig.parameters[p].kind not in (inspect.Parameter.VAR_POSITIONAL,
                                                   inspect.Parameter.VAR_KEYWORD)]
+    every = [p for p in sig.parameters if p not in ("self", "cls")]  # *args may be listed
     if inspect.isclass(obj) and target is object.__init__:
-        params = []
+        params = every = []
     # a record's fields may be documented as Attributes (numpydoc's form for dataclasses)
     listed = [s for s in (("Parameters", "Attributes") if inspect.isclass(obj) else
                           ("Parameters",)) if s in secs]
@@ -85,8 +86,8 @@ def _problems(name: str, obj, *, is_method: bool = False) -> list[str]:
             got = set().union(*(_documented(secs[s]) for s in listed))
             if set(params) - got:
                 out.append(f"{name}: parameters not documented: {sorted(set(params) - got)}")
-            if got - set(params) and "Attributes" not in listed:
-                out.append(f"{name}: documented but not parameters: {sorted(got - set(params))}")
+            if got - set(every) and "Attributes" not in listed:
+                out.append(f"{name}: documented but not parameters: {sorted(got - set(every))}")
     if not inspect.isclass(obj):
         ret = sig.return_annotation
         if ret not in (inspect.Signature.empty, None, "None") and not name.endswith(".__init__"):

@@ -11,7 +11,7 @@ import pytest
 import scipy.signal
 
 from flexsense import PositionLoop, identify_actuator, log_from_simulation, multisine, preset, simulate
-from flexsense.ident.lsq import block_length, compress, solve_bounded
+from flexsense.ident.lsq import block_length, compress, jackknife, sandwich, solve_bounded
 
 
 def _ar1(rng, rho, n):
@@ -38,6 +38,39 @@ def test_the_sandwich_matches_the_closed_form_of_ar1_regressor_and_noise():
     assert np.var(est) == pytest.approx(closed, rel=0.2)        # the closed form itself
     assert np.mean(var_blocks) == pytest.approx(closed, rel=0.15)
     assert np.mean(var_white) * factor == pytest.approx(closed, rel=0.15)
+
+
+def test_the_jackknife_sees_blocks_of_unequal_information_that_the_sandwich_does_not():
+    """y = x + e, e white (σ = 1), in 15 blocks whose regressor's scale spans 0.05 to 3:
+    Var(â) = 1/Σx². Over 1000 replications the estimates' variance is 0.98 × the closed form,
+    the jackknife's mean variance 1.23 × (conservative, as a jackknife is), the sandwich's
+    0.78 × (a few blocks carry all the information, and it is blind to their leverage);
+    95 % coverage 89 % against the sandwich's 84 %. Bounds: ± 0.12 on the ratios."""
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((15, 200)) * np.geomspace(0.05, 3.0, 15)[:, None]
+    closed = 1.0 / np.sum(x**2)
+    grams = np.sum(x**2, axis=1)[:, None, None]
+    est, var_jack, var_sandwich = [], [], []
+    for _ in range(1000):
+        y = x + rng.standard_normal(x.shape)
+        a = np.sum(x * y) * closed
+        scores = np.sum(x * (y - a * x), axis=1)[:, None]
+        est.append(a)
+        var_jack.append(jackknife(grams, scores)[0, 0])
+        var_sandwich.append(sandwich(np.array([[closed]]), scores)[0, 0])
+    assert np.var(est) / closed == pytest.approx(1.0, abs=0.1)          # the closed form itself
+    assert np.mean(var_jack) / closed == pytest.approx(1.23, abs=0.12)
+    assert np.mean(var_sandwich) / closed == pytest.approx(0.78, abs=0.12)
+    assert np.mean(np.abs(np.array(est) - 1) < 1.96 * np.sqrt(var_jack)) > 0.87
+
+
+def test_a_parameter_only_one_block_informs_gets_an_infinite_variance():
+    grams = np.zeros((12, 2, 2))
+    grams[:, 0, 0] = 1.0
+    grams[3, 1, 1] = 1.0
+    scores = np.random.default_rng(0).standard_normal((12, 2))
+    cov = jackknife(grams, scores)
+    assert np.isinf(cov[1, 1]) and np.isfinite(cov[0, 0]) and cov[0, 1] == 0.0
 
 
 def test_block_length_follows_the_band_and_the_log():

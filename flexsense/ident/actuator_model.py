@@ -20,8 +20,10 @@ every evaluation (variable projection, Kaufman's Jacobian); Levenberg–Marquard
 (:mod:`.levenberg`) runs over log J, log B, log F_c and the offset only, whatever the log's
 length. Samples where the motor stands still are left out (a stuck motor's friction is not
 F_c·s), and a segment with more than :data:`MAX_STUCK_SHARE` of them is dropped. k_t is
-anchored at the plant's value, as in the regression. The standard errors are the sandwich
-of the segments' scores (each segment a block).
+anchored at the plant's value, as in the regression. The standard errors are the
+delete-one-segment jackknife (:func:`.lsq.jackknife`): the segments differ widely in what
+they say about J (a transient or none), and the sandwich of their scores, blind to that
+leverage, is then optimistic.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from ..plant.parameters import Actuator, Plant
 from .diagnostics import diagnose, frf_check
 from .frf import agreement, spectral_lines
 from .levenberg import levenberg_marquardt, refuse_unidentifiable, residuals_of, scaled_inverse
-from .lsq import MIN_BLOCKS, covariance_note, sandwich
+from .lsq import MIN_BLOCKS, covariance_note, jackknife
 from .results import FitSeries, IdentificationResult, SolverInfo
 
 __all__ = ["identify_actuator_model", "actuator_remedy", "SEGMENT_SECONDS", "MAX_STUCK_SHARE"]
@@ -261,7 +263,8 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
     scores = np.einsum("sl,slz->sz", res, jac)
     rss = float(np.sum(res**2))
     blocks = scores.shape[0] >= MIN_BLOCKS
-    cov = sandwich(inverse, scores) if blocks else rss / dof * inverse
+    grams = np.einsum("slz,sly->szy", jac, jac)
+    cov = jackknife(grams, scores) if blocks else rss / dof * inverse
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     values = {nm: (math.exp(z[k]) if nm != "offset" else float(z[k])) for k, nm in enumerate(names)}
     errors = {nm: (values[nm] * se[k] if nm != "offset" else float(se[k]))
@@ -286,7 +289,7 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
              f"to the encoder's; nothing is differentiated, so the encoder's quantization is "
              f"output noise and does not shrink J",
              f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)",
-             covariance_note("blocks" if blocks else "white", length)]
+             covariance_note("jackknife" if blocks else "white", length)]
     if lead.input != "torque":
         notes.append(f"k_t anchored at the plant's {kt:.6g} N m/A (see --method lsq with a "
                      f"second run to identify it)")

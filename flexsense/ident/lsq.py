@@ -39,7 +39,7 @@ from ..records import Record
 
 __all__ = ["Compressed", "compress", "compress_instrumented", "LeastSquaresSolution",
            "solve_bounded", "with_residuals_of", "condition_number", "MAX_REGRESSOR_CONDITION",
-           "block_length", "sandwich", "merged", "covariance_note", "MIN_BLOCKS"]
+           "block_length", "sandwich", "jackknife", "merged", "covariance_note", "MIN_BLOCKS"]
 
 #: An equilibrated regressor matrix worse conditioned than this does not determine its
 #: parameters: the least squares is refused.
@@ -81,7 +81,7 @@ def covariance_note(kind: str, block: int, *, periods: float = math.inf) -> str:
 
     Parameters
     ----------
-    kind : {"blocks", "white"}
+    kind : {"blocks", "jackknife", "white"}
     block : int
         Rows per block.
     periods : float, optional
@@ -99,25 +99,32 @@ def covariance_note(kind: str, block: int, *, periods: float = math.inf) -> str:
     if kind == "blocks":
         return (f"standard errors from the scores of {block}-sample blocks (a sandwich: valid "
                 f"for coloured residuals)")
+    if kind == "jackknife":
+        return (f"standard errors from a delete-one-block jackknife over {block}-sample "
+                f"blocks (valid for coloured residuals and blocks of unequal information)")
     return (f"standard errors assume white residuals (the log is too short for {MIN_BLOCKS} "
             f"blocks of {block} samples): treat them as optimistic")
 
 
-def merged(scores: np.ndarray) -> np.ndarray:
+def merged(scores: np.ndarray, *also: np.ndarray) -> tuple[np.ndarray, ...]:
     """Block scores merged pairwise while neighbours stay correlated (lag-1 correlation
     above :data:`SCORE_CORRELATION`, averaged over the parameters) and at least
     2 × :data:`MIN_BLOCKS` blocks remain: blocks shorter than the residual's correlation
-    are not independent, and their sandwich would be optimistic (measured on a log without
-    excitation: k 20 % off inside ± 1 % before merging).
+    are not independent, and their sandwich would be optimistic (on a log without
+    excitation, a stiffness well off its truth inside a narrow interval before merging).
 
     Parameters
     ----------
     scores : ndarray, shape (B, p)
+    *also : ndarray, shape (B, ...)
+        Other per-block sums (e.g. each block's normal matrix), merged in the same pairs.
 
     Returns
     -------
-    ndarray, shape (B', p), B' <= B
+    tuple of ndarray
+        The merged scores, shape (B', p) with B' <= B, then each of ``also`` merged alike.
     """
+    arrays = (scores, *also)
     while scores.shape[0] >= 2 * MIN_BLOCKS:
         centred = scores - scores.mean(axis=0)
         norm = np.sum(centred**2, axis=0)
@@ -125,8 +132,9 @@ def merged(scores: np.ndarray) -> np.ndarray:
         if float(np.mean(rho)) <= SCORE_CORRELATION:
             break
         even = scores.shape[0] // 2 * 2
-        scores = np.concatenate([scores[:even:2] + scores[1:even:2], scores[even:]])
-    return scores
+        arrays = tuple(np.concatenate([a[:even:2] + a[1:even:2], a[even:]]) for a in arrays)
+        scores = arrays[0]
+    return arrays
 
 
 def sandwich(inverse: np.ndarray, scores: np.ndarray) -> np.ndarray:
@@ -143,11 +151,50 @@ def sandwich(inverse: np.ndarray, scores: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (p, p)
     """
-    scores = merged(scores)
+    (scores,) = merged(scores)
     n_blocks, p = scores.shape
     meat = scores.T @ scores * (n_blocks / max(n_blocks - p, 1))
     cov = inverse @ meat @ inverse
     return 0.5 * (cov + cov.T)
+
+
+def jackknife(grams: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """Delete-one-block jackknife covariance, linearised at the optimum: leaving block b
+    out moves the estimate by ``(G − G_b)⁻¹ s_b`` (one Gauss–Newton step, the gradient of
+    the other blocks being ``−s_b``), and the covariance is ``(B − 1)/B`` times the spread
+    of those moves. Unlike the sandwich it sees each block's leverage: with few blocks of
+    unequal information (a log whose excitation is in a few transients) the sandwich is
+    optimistic and the jackknife is not.
+
+    Parameters
+    ----------
+    grams : ndarray, shape (B, p, p)
+        Each block's ``J_bᵀ J_b``.
+    scores : ndarray, shape (B, p)
+        Each block's ``J_bᵀ r_b``.
+
+    Returns
+    -------
+    ndarray, shape (p, p)
+        Infinite variance for a parameter that only one block informs.
+    """
+    scores, grams = merged(scores, grams)
+    total = grams.sum(axis=0)
+    moves = np.empty_like(scores)
+    blind = np.zeros(scores.shape[1], dtype=bool)
+    for b in range(scores.shape[0]):
+        rest = total - grams[b]
+        d = np.sqrt(np.maximum(np.diag(rest), 0.0))
+        blind |= d == 0
+        unit = np.where(d > 0, 1.0 / np.where(d > 0, d, 1.0), 0.0)
+        moves[b] = unit * (np.linalg.pinv(rest * np.outer(unit, unit)) @ (unit * scores[b]))
+    n_blocks = scores.shape[0]
+    centred = moves - moves.mean(axis=0)
+    cov = (n_blocks - 1) / n_blocks * centred.T @ centred
+    cov = 0.5 * (cov + cov.T)
+    cov[blind, :] = cov[:, blind] = 0.0
+    cov[blind, blind] = np.inf
+    return cov
 #: An unknown within this relative distance of its bound is reported as active.
 _ACTIVE_TOL = 1e-9
 _CHUNK = 262144
