@@ -295,9 +295,13 @@ def _kalman_summary(found: dict[str, Any], plant: Plant, log: LogSource, names: 
     warnings: list[str] = []
     quantum = found["encoder_quantum"]
     summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
-    rest = friction_at_rest(plant, log, names, store, float(quantum["value"]), ext_mass, chunk)
+    rest = friction_at_rest(plant, log, names, store, float(quantum["value"]), ext_mass, chunk,
+                            causal=summary["variant"] == "causal")
     if rest is not None:
         summary["standstill"] = rest
+        if rest["unsolved"]:
+            warnings.append(f"standstill: the least-varying torque through {rest['unsolved']} "
+                            f"rest window(s) was not found; the model's estimate is kept there")
     summary["riccati"] = found["design"].riccati  # schur, or doubling (long chains)
     if "warning" in quantum:
         warnings.append(quantum["warning"])
