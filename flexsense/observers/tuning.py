@@ -14,8 +14,10 @@ above those of a small motor in N·m), then refined by a bounded scalar search w
 of the best point — deterministic: the same log gives the same number. The first
 :data:`SKIP_SECONDS` of innovations (the filter's start) are left out, and at most
 :data:`TUNE_ROWS` rows are read (the cost stays bounded on a long log). The result records
-the likelihood per sample, whether the optimum sits at the search's edge, and the lag-1
-autocorrelation of the normalised innovations (their whiteness: near 0 for a right model).
+the likelihood per sample, its gain over the default (which decides adoption:
+:data:`MIN_GAIN`), whether the optimum sits at the search's edge, and the lag-1
+autocorrelation of the normalised innovations (their whiteness: near 0 for a right model;
+negative, an estimate that follows the encoder's noise).
 
 The delay between the input column and the encoder (drives log them from different tasks)
 is found the same way, :func:`flexsense.io.delay.tune_delay` over this module's
@@ -45,14 +47,10 @@ __all__ = ["Tuning", "tune_scalar", "innovations_cost",
 DECADES = 6.0
 GRID_POINTS = 13
 MAX_EXTENSIONS = 2
-#: The least log-likelihood per sample the tuned intensity must gain over the kind's
-#: default to be adopted (``torque_intensity="auto"``). Measured (``python
-#: benchmarks/bench_tuning.py``): where tuning helped — torques at 1 rad/s on Table I, the
-#: 5-mass rig, a 4096-count encoder (causal NRMSE 0.0099 → 0.0071, 0.0123 → 0.0065, 0.0181
-#: → 0.0078) — it gained 0.020–0.028 per sample, on the real EMPS axis 2.2–4.1; where it
-#: hurt — torques at 5 rad/s, a rig with friction to the frame, a torque step (causal
-#: 0.0473 → 0.0561, 0.041 → 0.055, 0.155 → 0.165) — 0.0004–0.006: a gain that small is
-#: the likelihood fitting what the model misses, not the torque.
+#: The least log-likelihood per sample the tuned value must gain over the default to be
+#: adopted (``torque_intensity="auto"``): a gain smaller than that is
+#: the likelihood fitting what the model misses, not the torque (the cases that decided
+#: it: ``python benchmarks/bench_tuning.py``).
 MIN_GAIN = 0.01
 #: Rows read at most, and the start left out of the likelihood [s].
 TUNE_ROWS = 1 << 17
@@ -131,6 +129,47 @@ def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     return value if math.isfinite(value) else math.inf
 
 
+def _searched(cost: Callable[[float], float], centre: float
+              ) -> tuple[np.ndarray, list[float], int]:
+    """The grid over log10 of the scalar (module notes), extended where its least cost lies
+    at an edge: the points, their costs and the least one's index."""
+    points = [float(g) for g in np.linspace(centre - DECADES, centre + DECADES, GRID_POINTS)]
+    step = points[1] - points[0]
+    values = [cost(g) for g in points]
+    best = int(np.argmin(values))
+    for _ in range(MAX_EXTENSIONS):
+        if 0 < best < len(points) - 1:
+            break
+        more = [points[0] - step * (k + 1) for k in range(GRID_POINTS // 2)] if best == 0 else \
+            [points[-1] + step * (k + 1) for k in range(GRID_POINTS // 2)]
+        costs = [cost(g) for g in more]
+        if best == 0:
+            points, values = more[::-1] + points, costs[::-1] + values
+        else:
+            points, values = points + more, values + costs
+        best = int(np.argmin(values))
+    if not math.isfinite(values[best]):
+        raise ObserverDesignError("tuning: no value of the search gives a Kalman design")
+    return np.array(points), values, best
+
+
+def _refined(cost: Callable[[float], float], grid: np.ndarray, values: list[float],
+             best: int) -> tuple[float, float]:
+    """log10 of the scalar and its cost, refined between the best grid point's neighbours
+    where they give a design (a bound where one does not: Brent's parabolas do not take
+    infinities)."""
+    lo = grid[best - 1] if best > 0 and math.isfinite(values[best - 1]) else grid[best]
+    hi = grid[best + 1] if best < len(grid) - 1 and math.isfinite(values[best + 1]) \
+        else grid[best]
+    log_q, least = float(grid[best]), values[best]
+    if hi > lo:
+        found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+                                               options={"xatol": 1e-3})
+        if found.fun <= least:
+            log_q, least = float(found.x), float(found.fun)
+    return log_q, least
+
+
 def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
                 current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray, *,
                 start: float, loads: np.ndarray | None = None,
@@ -185,52 +224,33 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
                                 x0=None if x0 is None else x0(design), skip=skip)
 
     centre = math.log10(start)
-    points = [float(g) for g in np.linspace(centre - DECADES, centre + DECADES, GRID_POINTS)]
-    step = points[1] - points[0]
-    values = [cost(g) for g in points]
-    at_centre = values[GRID_POINTS // 2]
-    best = int(np.argmin(values))
-    # a maximum at an edge: the search goes on that way, up to MAX_EXTENSIONS times
-    for _ in range(MAX_EXTENSIONS):
-        if 0 < best < len(points) - 1:
-            break
-        more = [points[0] - step * (k + 1) for k in range(GRID_POINTS // 2)] if best == 0 else \
-            [points[-1] + step * (k + 1) for k in range(GRID_POINTS // 2)]
-        costs = [cost(g) for g in more]
-        if best == 0:
-            points, values = more[::-1] + points, costs[::-1] + values
-        else:
-            points, values = points + more, values + costs
-        best = int(np.argmin(values))
-    grid = np.array(points)
-    if not math.isfinite(values[best]):
-        raise ObserverDesignError("tuning: no value of the search gives a Kalman design")
-    # refined between the best point's neighbours where they give a design (a bound
-    # where one does not: Brent's parabolas do not take infinities)
-    lo = grid[best - 1] if best > 0 and math.isfinite(values[best - 1]) else grid[best]
-    hi = grid[best + 1] if best < len(grid) - 1 and math.isfinite(values[best + 1]) \
-        else grid[best]
-    log_q, least = float(grid[best]), values[best]
-    if hi > lo:
-        found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
-                                               options={"xatol": 1e-3})
-        if found.fun <= least:
-            log_q, least = float(found.x), float(found.fun)
-    def whiteness(value: float) -> float:
-        """The lag-1 autocorrelation of the normalised innovations at ``value``."""
+    grid, values, best = _searched(cost, centre)
+    at_centre = values[int(np.argmin(np.abs(grid - centre)))]
+    log_q, least = _refined(cost, grid, values, best)
+    step = grid[1] - grid[0]
+    edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
+    white = _whiteness(plant, design_for, u, y, s, known, x0, skip)
+    return Tuning(value=10.0**log_q, log_likelihood=-least,
+                  gain=at_centre - least if math.isfinite(at_centre) else math.inf,
+                  whiteness=white(10.0**log_q),
+                  start_whiteness=white(start) if math.isfinite(at_centre) else math.nan,
+                  at_bound=bool(edge), designed=sum(map(math.isfinite, values)),
+                  searched=len(values), evaluations=count[0],
+                  seconds=_time.perf_counter() - t0)
+
+
+def _whiteness(plant: Plant, design_for: Callable[[float], KalmanDesign], u: np.ndarray,
+               y: np.ndarray, s: np.ndarray, known: np.ndarray | None,
+               x0: Callable[[KalmanDesign], np.ndarray] | None, skip: int
+               ) -> Callable[[float], float]:
+    """``white(value)``: the lag-1 autocorrelation of the normalised innovations at a
+    value of the scalar, averaged over the measurements."""
+    def white(value: float) -> float:
         design = design_for(value)
         kf = SteadyStateKalman(plant, design)
         kf.reset(None if x0 is None else x0(design))
         e = kf.innovations(u, y, s, known)[skip:]
         cov = design.c @ design.p_pred @ design.c.T + design.r
-        white = np.linalg.solve(np.linalg.cholesky(cov), e.T)
-        return float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in white]))
-
-    edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
-    return Tuning(value=10.0**log_q, log_likelihood=-least,
-                  gain=at_centre - least if math.isfinite(at_centre) else math.inf,
-                  whiteness=whiteness(10.0**log_q),
-                  start_whiteness=whiteness(start) if math.isfinite(at_centre) else math.nan,
-                  at_bound=bool(edge), designed=sum(map(math.isfinite, values)),
-                  searched=len(values), evaluations=count[0],
-                  seconds=_time.perf_counter() - t0)
+        normal = np.linalg.solve(np.linalg.cholesky(cov), e.T)
+        return float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in normal]))
+    return white
