@@ -45,6 +45,7 @@ COMMANDS: dict[str, str] = {
     "estimate": "estimate the external torque from current and encoder",
     "frf": "the measured frequency response with coherence, and the plant's over it",
     "lump": "reduce a long chain to one whose modes a log can hold",
+    "init": "a starting plant file: the chain read off the log's frequency response",
     "export": "the causal Kalman filter as dependency-free C99 for the drive",
     "batch": "run identification/estimation jobs over many logs",
     "validate": "check a log or a plant file and print what was found",

@@ -97,6 +97,11 @@ class FrequencyFit(Record):
         number above :data:`.levenberg.MAX_JACOBIAN_CONDITION`).
     grid_scale : float
         The uniform stiffness scale the best refinement started from.
+    cost : float
+        The weighted sum of squared log-residuals at the optimum, over the bins kept (twice
+        ``n_bins`` residuals: magnitude and phase).
+    n_free : int
+        The unknowns fitted.
     elapsed : float
         [s].
     """
@@ -111,6 +116,8 @@ class FrequencyFit(Record):
     band: tuple[float, float]
     status: str
     grid_scale: float
+    cost: float
+    n_free: int
     elapsed: float
 
     @property
@@ -324,4 +331,4 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
         anti_resonances=tuple(map(float, modes(fitted, boundary="clamped").omega)),
         magnitude_error=error, condition_number=cond, n_bins=int(kept.sum()),
         band=(float(all_w[kept].min()), float(all_w[kept].max())), status=status, grid_scale=scale,
-        elapsed=_time.perf_counter() - t0)
+        cost=cost(z), n_free=nq, elapsed=_time.perf_counter() - t0)

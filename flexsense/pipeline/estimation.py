@@ -259,12 +259,12 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         summary: dict[str, object] = {"method": options.method, "variant": variant,
                                       "n_samples": n, "fs": log.fs, "bandwidth": bw,
                                       "current_timing": timing}
-        warnings = _model_warnings(plant, options) + estimate_checks(plant, log, timing, summary)
-        if not paper:
-            warnings += _kalman_summary(found, plant, log, names, store, options.ext_mass,
-                                        chunk, summary)
+        kalman = [] if paper else _kalman_summary(found, plant, log, names, store,
+                                                  options.ext_mass, chunk, summary)
+        coherence = record_current_coherence(log, names, store, summary)  # the estimate as carried
+        warnings = _model_warnings(plant, options) + estimate_checks(
+            plant, log, timing, summary, current_coherence=coherence) + kalman
         warnings += _sensors_summary(paper, list(shafts), list(encoders), list(loads), summary)
-        record_current_coherence(log, names, store, summary)
         warnings += torque_scale(plant, log, names, store, options.ext_mass, chunk, summary)
         if warnings:
             summary["warnings"] = warnings

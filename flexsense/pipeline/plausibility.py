@@ -25,7 +25,7 @@ from .sensor_faults import sensor_checks
 
 __all__ = ["plausibility", "estimate_checks", "check_finite", "current_coherence",
            "torque_scale",
-           "record_current_coherence", "tuning_warnings",
+           "record_current_coherence", "tuning_warnings", "LOOP_COHERENCE",
            "MIN_INNOVATION_CORRELATION", "MAX_INNOVATION_CORRELATION", "rate_problem",
            "NOMINAL_RATIO", "PLAUSIBLE_RATES"]
 
@@ -108,14 +108,22 @@ def plausibility(result: IdentificationResult, plant: Plant, logs: Sequence[LogS
     return replace(result, diagnostics=checks)
 
 
-def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object]
-                  ) -> list[str]:
+#: A current at least this coherent with the estimated external torque moves with it: a
+#: loop that holds an external torque while nothing else excites the motor shows the
+#: loop's response from the current to the position, not the plant's — and so does a plant
+#: whose torque constant is too high (a held load is what it needs to explain the motion).
+#: Motor-side data cannot tell the two apart, so ``plant_agreement`` then names both.
+LOOP_COHERENCE = 0.95
+
+
+def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object],
+                    *, current_coherence: float | None = None) -> list[str]:
     """Does the plant describe the log, and do its sensors? The sensor checks
     (:mod:`.sensor_faults`), and the plant's frequency response against the log's measured
     one (:func:`flexsense.ident.frf.agreement`, first rows, motor encoder) into the
-    summary's ``plant_agreement``, a warning above the identifications' own limit
-    (measured: 2.0 % on a Table I log with its plant, 2.9 % on EMPS; J 10× off 20 %,
-    k 10× off 479 %); and a sampling rate that looks like a unit mistake.
+    summary's ``plant_agreement``, a warning above the identifications' own limit that
+    names the loop as the other cause where the current moves with the external torque
+    (:data:`LOOP_COHERENCE`); and a sampling rate that looks like a unit mistake.
 
     Parameters
     ----------
@@ -126,6 +134,9 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     summary : dict
         Receives ``plant_agreement`` and, for the checks that could not be computed,
         ``skipped_checks`` (name: why).
+    current_coherence : float, optional
+        The current's coherence with the estimated external torque
+        (:func:`record_current_coherence`).
 
     Returns
     -------
@@ -149,10 +160,19 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     if skipped:
         summary["skipped_checks"] = skipped
     if error is not None and error > FRF_WARNING:
-        out.append(f"plant_agreement: the plant's frequency response is {100 * error:.0f} % off "
-                   f"the log's (median over the excited, coherent bins): the estimate assumes "
-                   f"a plant this log does not show; identify it again or check the log's "
-                   f"units (flexsense frf)")
+        head = (f"plant_agreement: the plant's frequency response is {100 * error:.0f} % off "
+                f"the log's (median over the excited, coherent bins)")
+        if current_coherence is not None and current_coherence >= LOOP_COHERENCE:
+            out.append(f"{head}, and the current moves with the estimated external torque "
+                       f"(coherence {current_coherence:.3f}): either a loop holds an external "
+                       f"torque and nothing else excites the motor (its response is then the "
+                       f"loop's, and the plant is not checked by this log: check it on one "
+                       f"with an excitation), or the plant is wrong (a torque constant too "
+                       f"high needs a held load to explain the motion); identify it again if "
+                       f"it was not identified on this rig")
+        else:
+            out.append(f"{head}: the estimate assumes a plant this log does not show; identify "
+                       f"it again or check the log's units (flexsense frf)")
     return out
 
 
@@ -191,7 +211,7 @@ def current_coherence(log: LogSource, tau: np.ndarray) -> tuple[float | None, st
 
 
 def record_current_coherence(log: LogSource, names: list[str], store: RowStore,
-                             summary: dict[str, object]) -> None:
+                             summary: dict[str, object]) -> float | None:
     """The summary's ``current_coherence`` (:func:`current_coherence` of the estimate's
     first rows), or why not into its ``skipped_checks``. A figure, not a warning: on an
     open-loop log a wrong plant or a reversed current puts the estimate in step with the
@@ -206,6 +226,11 @@ def record_current_coherence(log: LogSource, names: list[str], store: RowStore,
     store : RowStore
         The estimate.
     summary : dict
+
+    Returns
+    -------
+    float or None
+        The coherence recorded.
     """
     m = min(log.n_samples, QUANTUM_ROWS)
     value, why = current_coherence(log, store.read(0, m)[:, names.index("tau_ext")])
@@ -214,6 +239,7 @@ def record_current_coherence(log: LogSource, names: list[str], store: RowStore,
         skipped = summary.setdefault("skipped_checks", {})
         if isinstance(skipped, dict):
             skipped["current_coherence"] = why
+    return value
 
 
 #: How many times the motor's torque (its RMS, reflected to the external torque's mass)

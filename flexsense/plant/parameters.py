@@ -572,5 +572,7 @@ def require_chain(plant: Plant, who: str, *, name: str = "plant",
         Of type ``error`` when the plant has no chain.
     """
     if plant.chain is None:
-        raise error(f"{name}: {who} needs a [chain] in the plant (the inertias at least)")
+        raise error(f"{name}: {who} needs a [chain] in the plant (the inertias at least); "
+                    f"`flexsense init LOG --plant {name} --out PLANT.toml` reads one off a "
+                    f"broadband log")
     return plant.chain
