@@ -232,9 +232,12 @@ def test_bad_option_values(cli, base, tmp_path, argv, code, want):
     _, log, _ = base
     out = tmp_path / "out.csv"
     command, *rest = argv
-    if command == "simulate":
-        full = ("simulate", "--plant", "table1", "--signal", "multisine", "--duration", "0.5",
-                "--fs", "1000", *rest, "--out", out)
+    if command == "simulate":  # the case's own --duration or --fs, else these
+        given = {w for w in rest if w.startswith("--")}
+        defaults = [w for opt, value in (("--duration", "0.5"), ("--fs", "1000"))
+                    if opt not in given for w in (opt, value)]
+        full = ("simulate", "--plant", "table1", "--signal", "multisine", *defaults, *rest,
+                "--out", out)
     elif command == "estimate":
         full = ("estimate", "--plant", "table1", log, "--method", "smoother", *rest,
                 "--out", out)
@@ -777,3 +780,45 @@ def test_a_signal_wrapped_by_a_c_extension_still_ends_the_command(capsys):
     assert _run(Namespace(command="identify", run=wrapped)) == 143
     err = capsys.readouterr().err
     assert err == "flexsense identify: terminated by SIGTERM\n"
+
+
+# ------------------------------------------------------------------ said once, or refused
+
+
+@pytest.mark.parametrize("extra, want", [
+    (("--out", "again.csv"), "argument --out: given twice"),
+    (("--json", "--json"), "argument --json: given twice"),
+    (("--columns", "time=time,time=t"), "'time' is given twice ('time' and 't')"),
+    (("--join", "other.csv:nan"), "the offset after ':' must be a finite number of seconds"),
+])
+def test_a_repeated_option_or_key_is_refused_not_kept_last(cli, base, tmp_path, extra, want):
+    """argparse keeps an option's last value and a dict its last key: both refused (exit
+    2, one line), as is a join offset that is not a finite number (it was taken as part of
+    the file's name: "no such file")."""
+    _, log, _ = base
+    out = tmp_path / "out.csv"
+    _one_line(cli("estimate", "--plant", "table1", log, "--out", out, *extra), 2, want)
+    assert not out.exists() and not (tmp_path / "again.csv").exists()
+
+
+@pytest.mark.parametrize("extra, name", [
+    (("--torque-model", "random-walk"), "torque_model"),
+    (("--current-noise", "0"), "current_noise"),
+    (("--ext-mass", "2"), "ext_mass"),
+    (("--transducer-noise", "0.001"), "transducer_noise"),
+])
+def test_an_option_the_paper_s_chain_ignores_is_refused(cli, base, tmp_path, extra, name):
+    _, log, _ = base
+    out = tmp_path / "out.csv"
+    _one_line(cli("estimate", "--plant", "table1", log, "--method", "paper", *extra,
+                  "--out", out), 2, f"{name}: applies to methods kalman and smoother")
+    assert not out.exists()
+
+
+def test_a_gear_ratio_that_puts_the_chain_beyond_a_double_is_refused(cli, tmp_path):
+    """gear_ratios [1, 1e-200, 1] made `validate` end in a traceback (its modes NaN)."""
+    plant = tmp_path / "g.toml"
+    plant.write_text("[actuator]\ninertia = 2e-5\ntorque_constant = 0.04\n[chain]\n"
+                     "inertias = [1e-4, 1e-4, 1e-4]\nstiffness = 1.2\ndamping = 0.004\n"
+                     "gear_ratios = [1, 1e-200, 1]\n")
+    _one_line(cli("validate", plant), 3, "chain.gear_ratios[1]: 1e-200 puts inertias[1]")

@@ -36,6 +36,10 @@ def key_value_map(option: str) -> Callable[[str], dict[str, str]]:
                 raise argparse.ArgumentTypeError(
                     f"expected NAME=VALUE[,NAME=VALUE...], found {part!r}"
                 )
+            if key.strip() in out:
+                raise argparse.ArgumentTypeError(
+                    f"{key.strip()!r} is given twice ({out[key.strip()]!r} and "
+                    f"{value.strip()!r}); expected each name once")
             out[key.strip()] = value.strip()
         return out
 

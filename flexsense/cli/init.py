@@ -78,7 +78,8 @@ def _header(found: Structure, log: str, actuator: str) -> str:
     lines.append("# free modes [rad/s]: " + ", ".join(f"{w:.6g}" for w in found.modes_free)
                  + "; with the motor clamped: "
                  + ", ".join(f"{w:.6g}" for w in found.modes_clamped))
-    lines.append("# a start: identify chain --plant THIS LOG (--method auto) refines it")
+    lines.append("# a start: identify chain --plant THIS LOG refines it; the inertias are read off")
+    lines.append("# the response too: --per-spring --free inertias,stiffness,damping fits them all")
     return "\n".join(lines) + "\n\n"
 
 

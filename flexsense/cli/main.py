@@ -20,7 +20,7 @@ import threading
 import traceback
 import warnings
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from ..errors import (
     ConfigError,
@@ -52,11 +52,46 @@ COMMANDS: dict[str, str] = {
 }
 
 
+def _given_once(base: type[argparse.Action]) -> type[argparse.Action]:
+    """``base`` refusing an option given twice (argparse keeps the last, silently)."""
+
+    class Once(base):  # type: ignore[misc, valid-type]
+        def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                     values: Any, option_string: str | None = None) -> None:
+            given = getattr(parser, "given", None)
+            if option_string is not None and isinstance(given, set):
+                if self.dest in given:
+                    parser.error(f"argument {'/'.join(self.option_strings)}: given twice; "
+                                 f"expected it once")
+                given.add(self.dest)
+            super().__call__(parser, namespace, values, option_string)
+
+    Once.__name__ = f"Once{base.__name__}"
+    return Once
+
+
+#: The actions that keep one value, each refusing a repeat.
+_ONCE: dict[type[argparse.Action], type[argparse.Action]] = {base: _given_once(base) for base in (
+    argparse._StoreAction, argparse._StoreConstAction, argparse._StoreTrueAction,
+    argparse._StoreFalseAction)}
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line usage error (exit 2) instead of the usage block."""
+    """argparse with a one-line usage error (exit 2) instead of the usage block, and an
+    option given twice refused (argparse would keep the last)."""
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
+        self.given: set[str] = set()
+        return super().parse_known_args(args, namespace)
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
+        action = super().add_argument(*args, **kwargs)
+        if type(action) in _ONCE:
+            action.__class__ = _ONCE[type(action)]
+        return action
 
 
 def _command_of(argv: Sequence[str]) -> str | None:

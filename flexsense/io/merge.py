@@ -39,6 +39,14 @@ ANTI_ALIAS_FRACTION = 0.4
 ANTI_ALIAS_ORDER = 8
 
 
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _number(text: str) -> float | None:
     try:
         value = float(text)
@@ -83,10 +91,13 @@ class JoinSpec:
         Raises
         ------
         ConfigError
-            An empty path.
+            An empty path, or an offset that is not finite.
         """
         path, sep, tail = str(text).rpartition(":")
         offset = _number(tail) if sep else None
+        if sep and offset is None and _is_float(tail):
+            raise ConfigError(f"--join: the offset after ':' must be a finite number of "
+                              f"seconds, found {tail!r} in {text!r}")
         if offset is None:
             path, offset = str(text), 0.0
         if not path:

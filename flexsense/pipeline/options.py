@@ -140,6 +140,20 @@ class IdentifyOptions:
         return doc
 
 
+def _refuse_kalman_only(options: EstimateOptions) -> None:
+    """The paper's chain takes none of the Kalman filter's and the smoother's own options:
+    one given with it is refused (it would be ignored)."""
+    given = [name for name, value, default in (
+        ("ext_mass", options.ext_mass, None), ("torque_model", options.torque_model, None),
+        ("torque_intensity", options.torque_intensity, "auto"),
+        ("encoder_resolution", options.encoder_resolution, None),
+        ("current_noise", options.current_noise, DEFAULT_CURRENT_NOISE),
+        ("transducer_noise", options.transducer_noise, None)) if value != default]
+    if given:
+        raise ConfigError(f"{given[0]}: applies to methods kalman and smoother; method 'paper' "
+                          f"takes none of {', '.join(given)}")
+
+
 @dataclass(frozen=True)
 class EstimateOptions:
     """How to estimate from a log (the options of ``flexsense estimate``).
@@ -248,6 +262,8 @@ class EstimateOptions:
             raise ConfigError(f"torque_intensity: {self.torque_intensity!r} has the unit of "
                               f"one torque model's kind; with torque_model 'auto' give 'auto' "
                               f"or 'default'")
+        if self.method == "paper":
+            _refuse_kalman_only(self)
         if self.causal and self.method != "paper":
             raise ConfigError(f"causal: applies to method 'paper' (kalman is causal, smoother "
                               f"is zero lag), found method {self.method!r}")

@@ -352,6 +352,9 @@ def _per_spring(name: str, value: object, n: int, rule: Callable[[str, str, obje
 #: The longest chain taken [masses]: 100 masses set up in 0.4 s, 300 in 36 s, and a
 #: 3,000-mass chain hung the commands.
 MAX_MASSES = 100
+#: A mass or spring reflected to the motor must stay within 1e±this (a double's range, with
+#: room for the products the models form of them).
+MAX_REFLECTED_DECADES = 150.0
 
 
 @dataclass(frozen=True, init=False)
@@ -430,6 +433,7 @@ class Chain:
                                                             check_positive))
         object.__setattr__(self, "ground_coulomb", _per_spring(
             "ground_coulomb", ground_coulomb, n, check_nonnegative, "one per mass"))
+        _check_reflected(self)
 
     @property
     def n(self) -> int:
@@ -545,6 +549,23 @@ class Plant:
         j = self.n_masses if mass is None else mass
         return math.prod(self.chain.gear_ratios[:j]) if self.chain is not None else 1.0
 
+
+
+def _check_reflected(chain: Chain) -> None:
+    """Refuse gear ratios whose products put a mass or spring, reflected to the motor,
+    beyond a double's range (the plant's matrices would hold inf or 0); a value that is
+    already there by itself is the solver's to refuse, not the gears'."""
+    decades = 0.0  # log10 of the ratios' product so far
+    for i, r in enumerate(chain.gear_ratios):
+        decades += math.log10(r)
+        for kind, value in (("inertias", chain.inertias[i]), ("stiffness", chain.stiffness[i])):
+            own = abs(math.log10(value))
+            if own <= MAX_REFLECTED_DECADES < abs(math.log10(value) - 2 * decades):
+                raise ConfigError(
+                    f"chain.gear_ratios[{i}]: {r!r} puts {kind}[{i}] reflected to the motor "
+                    f"(divided by the ratios' product squared, 1e{decades:.3g} squared) "
+                    f"beyond 1e±{MAX_REFLECTED_DECADES:g}; expected ratios whose product keeps "
+                    f"it in range")
 
 
 def require_chain(plant: Plant, who: str, *, name: str = "plant",
