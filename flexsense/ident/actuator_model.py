@@ -31,7 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time as _time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -164,6 +164,59 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
     >>> bool(abs(got.parameters["inertia"] / true.actuator.inertia - 1) < 0.01)
     True
     """
+    logs = _same_rate(run)
+    lead, dt = logs[0], logs[0].dt
+    length = int(round(segment / dt))
+    if length < MIN_SEGMENT_SAMPLES:
+        raise ConfigError(f"segment: expected at least {MIN_SEGMENT_SAMPLES} samples "
+                          f"({MIN_SEGMENT_SAMPLES * dt:.3g} s), found {segment:g} s")
+    nominal = plant.actuator
+    kt = 1.0 if lead.input == "torque" else nominal.torque_constant
+    names = ["inertia", "viscous_friction"] + ["coulomb_friction"] * coulomb + ["offset"] * offset
+    segs = _segments(logs, length, coulomb)
+    if segs.n < 2:
+        raise IdentificationError(
+            f"the output-error fit needs at least 2 segments of {segment:g} s in which the "
+            f"motor keeps moving, found {segs.n}; record a longer log or turn --method lsq")
+    project = _projector(_segment_function(length, dt, kt, names).map(segs.n), segs, len(names))
+
+    def evaluate(z_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        res, jac, _ = project(z_)
+        return res.reshape(1, -1), jac.reshape(1, segs.n * length, -1)
+
+    t0 = _time.perf_counter()
+    z = _start(nominal if start is None else start, names, kt)
+    dof = max(int(segs.mask.sum()) - len(names) - 2 * segs.n, 1)
+    refuse_unidentifiable(evaluate(z)[1][0], names, "at the start", actuator_remedy)
+    z, status, iters = levenberg_marquardt(lambda zz: residuals_of(*evaluate(zz)), z,
+                                           np.ones(1), len(names) - offset, dof, None, 0)
+    elapsed = _time.perf_counter() - t0
+    if status != "converged":
+        raise IdentificationError(f"the output-error actuator fit did not converge ({status} "
+                                  f"after {iters} iterations); excite the motor more")
+    res, jac, x0 = project(z)
+    flat = jac.reshape(-1, len(names))
+    cond = refuse_unidentifiable(flat, names, "at the optimum", actuator_remedy)
+    scores = np.einsum("sl,slz->sz", res, jac)
+    blocks = scores.shape[0] >= MIN_BLOCKS
+    cov = (jackknife(np.einsum("slz,sly->szy", jac, jac), scores) if blocks else
+           float(np.sum(res**2)) / dof * scaled_inverse(flat.T @ flat))
+    fit = _Fit(names, z, np.sqrt(np.maximum(np.diag(cov), 0.0)), res, x0, cond, status,
+               iters, elapsed)
+    notes = [*notes, f"output error: the motor simulated from the {lead.input} over {segs.n} "
+             f"segments of {length * dt:.3g} s (each with its own initial state), its position "
+             f"matched to the encoder's; nothing is differentiated, so the encoder's "
+             f"quantization is output noise and does not shrink J",
+             f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)",
+             covariance_note("jackknife" if blocks else "white", length)]
+    if lead.input != "torque":
+        notes.append(f"k_t anchored at the plant's {kt:.6g} N m/A (see --method lsq with a "
+                     f"second run to identify it)")
+    return _result(plant, lead, segs, fit, notes, coulomb)
+
+
+def _same_rate(run: LogSource | Sequence[LogSource]) -> list[Log]:
+    """The logs, read into memory, checked to share one sampling rate and one input."""
     runs = [run] if isinstance(run, Log) or not isinstance(run, Sequence) else list(run)
     if not runs:
         raise ConfigError("run: expected at least one log")
@@ -174,24 +227,37 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
             raise ConfigError(f"{other.source}: logs fitted together need one sampling rate "
                               f"and one input ({lead.source}: {lead.fs:.6g} Hz, "
                               f"{lead.input})")
-    dt = lead.dt
-    length = int(round(segment / dt))
-    if length < MIN_SEGMENT_SAMPLES:
-        raise ConfigError(f"segment: expected at least {MIN_SEGMENT_SAMPLES} samples "
-                          f"({MIN_SEGMENT_SAMPLES * dt:.3g} s), found {segment:g} s")
-    nominal = plant.actuator
-    kt = 1.0 if lead.input == "torque" else nominal.torque_constant
-    names = ["inertia", "viscous_friction"] + ["coulomb_friction"] * coulomb + ["offset"] * offset
-    # every log cut into segments; a segment is (measured θ, U (4, L), moving mask)
+    return logs
+
+
+@dataclasses.dataclass(frozen=True)
+class _Segments:
+    """The logs cut into segments: measured position (n, L), inputs (4, n·L: the current at
+    the sample, half-way and at the next sample, the friction's sign), the moving samples
+    (n, L) and each segment's time."""
+
+    theta: np.ndarray
+    inputs: np.ndarray
+    mask: np.ndarray
+    times: list[np.ndarray]
+
+    @property
+    def n(self) -> int:
+        return int(self.theta.shape[0])
+
+
+def _segments(logs: Sequence[Log], length: int, coulomb: bool) -> _Segments:
+    """Every log cut into segments of ``length`` samples; a segment with more than
+    :data:`MAX_STUCK_SHARE` of its samples stuck is dropped (module notes)."""
     theta, inputs, masks, times = [], [], [], []
     for log in logs:
+        dt = log.dt
         pos = log.motor_position("the output-error actuator fit")
         sign = friction_sign(pos, dt, SIGN_BAND / dt, causal=False)
         speed = np.abs(np.gradient(zero_phase_lowpass(pos, SIGN_BAND / dt, dt, order=4), dt))
         i = np.asarray(log.current, dtype=float)
         nxt = np.concatenate([i[1:], i[-1:]])
-        held = log.current_timing == "held"
-        mid, end = (i, i) if held else (0.5 * (i + nxt), nxt)
+        mid, end = (i, i) if log.current_timing == "held" else (0.5 * (i + nxt), nxt)
         moving = speed > STUCK_FRACTION * speed.max() if coulomb else np.ones(i.size, bool)
         for s in range(0, i.size - length + 1, length):
             cut = slice(s, s + length)
@@ -201,121 +267,111 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
             inputs.append(np.vstack([i[cut], mid[cut], end[cut], sign[cut]]))
             masks.append(moving[cut])
             times.append(log.time[cut])
-    n_seg = len(theta)
-    if n_seg < 2:
-        raise IdentificationError(
-            f"the output-error fit needs at least 2 segments of {segment:g} s in which the "
-            f"motor keeps moving, found {n_seg}; record a longer log or turn --method lsq")
-    fn = _segment_function(length, dt, kt, names).map(n_seg)
-    u_all = np.hstack(inputs)
-    meas = np.array(theta)
-    mask = np.array(masks)
-    first = nominal if start is None else start
-    start_values = {"inertia": first.inertia,
-                    "viscous_friction": max(first.viscous.mean, 1e-6 * first.inertia),
-                    "coulomb_friction": max(first.coulomb.mean, 1e-6 * kt),
-                    "offset": first.offset}
-    nq = len(names) - offset
-    z = np.array([math.log(start_values[nm]) if nm != "offset" else start_values[nm]
-                  for nm in names])
+    if not theta:
+        return _Segments(np.zeros((0, length)), np.zeros((4, 0)), np.zeros((0, length), bool),
+                         [])
+    return _Segments(np.array(theta), np.hstack(inputs), np.array(masks), times)
+
+
+def _projector(fn: ca.Function, segs: _Segments, nz: int
+               ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``project(z)``: the residual (n, L), its Jacobian (n, L, nz) with each segment's
+    initial state projected out (variable projection, Kaufman's Jacobian), and those
+    states (n, 2)."""
+    n, length = segs.theta.shape
 
     def project(z_: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Residual (n_seg, L), its Jacobian (n_seg, L, nz) with the initial states
-        projected out, and those states (n_seg, 2)."""
-        zeros = np.zeros((2, n_seg))
-        zz = ca.repmat(ca.DM(z_), 1, n_seg)
-        free, _, phi = fn(zeros, u_all, zz)
-        free = np.asarray(free).reshape(n_seg, length)
-        phi = np.asarray(phi).reshape(length, n_seg, 2).transpose(1, 0, 2)
-        x0 = np.zeros((n_seg, 2))
-        for k in range(n_seg):
-            m = mask[k]
-            x0[k] = np.linalg.lstsq(phi[k][m], (meas[k] - free[k])[m], rcond=None)[0]
-        y, jz, _ = fn(x0.T, u_all, zz)
-        y = np.asarray(y).reshape(n_seg, length)
-        jz = np.asarray(jz).reshape(length, n_seg, len(names)).transpose(1, 0, 2)
-        res = np.where(mask, y - meas, 0.0)
-        jac = np.where(mask[:, :, None], jz, 0.0)
-        for k in range(n_seg):  # Kaufman: the Jacobian orthogonal to the initial states
-            q, _ = np.linalg.qr(np.where(mask[k][:, None], phi[k], 0.0))
+        zz = ca.repmat(ca.DM(z_), 1, n)
+        free, _, phi = fn(np.zeros((2, n)), segs.inputs, zz)
+        free = np.asarray(free).reshape(n, length)
+        phi = np.asarray(phi).reshape(length, n, 2).transpose(1, 0, 2)
+        x0 = np.zeros((n, 2))
+        for k in range(n):
+            m = segs.mask[k]
+            x0[k] = np.linalg.lstsq(phi[k][m], (segs.theta[k] - free[k])[m], rcond=None)[0]
+        y, jz, _ = fn(x0.T, segs.inputs, zz)
+        y = np.asarray(y).reshape(n, length)
+        jz = np.asarray(jz).reshape(length, n, nz).transpose(1, 0, 2)
+        res = np.where(segs.mask, y - segs.theta, 0.0)
+        jac = np.where(segs.mask[:, :, None], jz, 0.0)
+        for k in range(n):  # Kaufman: the Jacobian orthogonal to the initial states
+            q, _ = np.linalg.qr(np.where(segs.mask[k][:, None], phi[k], 0.0))
             jac[k] -= q @ (q.T @ jac[k])
         return res, jac, x0
 
-    def evaluate(z_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        res, jac, _ = project(z_)
-        return res.reshape(1, -1), jac.reshape(1, n_seg * length, -1)
+    return project
 
-    t0 = _time.perf_counter()
-    labels = list(names)
-    weights = np.ones(1)
-    dof = max(int(mask.sum()) - len(names) - 2 * n_seg, 1)
-    refuse_unidentifiable(evaluate(z)[1][0], labels, "at the start", actuator_remedy)
-    z, status, iters = levenberg_marquardt(lambda zz: residuals_of(*evaluate(zz)), z, weights,
-                                           nq, dof, None, 0)
-    elapsed = _time.perf_counter() - t0
-    if status != "converged":
-        raise IdentificationError(f"the output-error actuator fit did not converge ({status} "
-                                  f"after {iters} iterations); excite the motor more")
-    res, jac, x0 = project(z)
-    flat = jac.reshape(-1, len(names))
-    cond = refuse_unidentifiable(flat, labels, "at the optimum", actuator_remedy)
-    inverse = scaled_inverse(flat.T @ flat)
-    scores = np.einsum("sl,slz->sz", res, jac)
-    rss = float(np.sum(res**2))
-    blocks = scores.shape[0] >= MIN_BLOCKS
-    grams = np.einsum("slz,sly->szy", jac, jac)
-    cov = jackknife(grams, scores) if blocks else rss / dof * inverse
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    values = {nm: (math.exp(z[k]) if nm != "offset" else float(z[k])) for k, nm in enumerate(names)}
-    errors = {nm: (values[nm] * se[k] if nm != "offset" else float(se[k]))
-              for k, nm in enumerate(names)}
-    params: dict[str, float] = {nm: float(values.get(nm, 0.0)) for nm in
-                                ("inertia", "viscous_friction", "coulomb_friction", "offset")}
-    stderr: dict[str, float] = {nm: float(errors.get(nm, 0.0)) for nm in params}
+
+def _start(first: Actuator, names: Sequence[str], kt: float) -> np.ndarray:
+    """The fit's start in its unknowns (log J, log B, log F_c, the offset): a friction that
+    starts near 0 on a log scale hardly moves the position, so it starts off zero."""
+    values = {"inertia": first.inertia,
+              "viscous_friction": max(first.viscous.mean, 1e-6 * first.inertia),
+              "coulomb_friction": max(first.coulomb.mean, 1e-6 * kt), "offset": first.offset}
+    return np.array([math.log(values[nm]) if nm != "offset" else values[nm] for nm in names])
+
+
+@dataclasses.dataclass(frozen=True)
+class _Fit:
+    """The fit at its optimum: unknowns, their standard errors, residual, initial states."""
+
+    names: list[str]
+    z: np.ndarray
+    se: np.ndarray
+    res: np.ndarray
+    x0: np.ndarray
+    cond: float
+    status: str
+    iters: int
+    elapsed: float
+
+
+def _result(plant: Plant, lead: Log, segs: _Segments, fit: _Fit, notes: list[str],
+            coulomb: bool) -> IdentificationResult:
+    """The identification result of the fit (its fit series: each segment's position less
+    its straight line, what the dynamics explain)."""
+    nominal = plant.actuator
+    values = {nm: (math.exp(fit.z[k]) if nm != "offset" else float(fit.z[k]))
+              for k, nm in enumerate(fit.names)}
+    errors = {nm: (values[nm] * fit.se[k] if nm != "offset" else float(fit.se[k]))
+              for k, nm in enumerate(fit.names)}
+    params = {nm: float(values.get(nm, 0.0)) for nm in
+              ("inertia", "viscous_friction", "coulomb_friction", "offset")}
+    stderr = {nm: float(errors.get(nm, 0.0)) for nm in params}
     params["torque_constant"], stderr["torque_constant"] = nominal.torque_constant, 0.0
     actuator = dataclasses.replace(
         nominal, inertia=params["inertia"], viscous_friction=params["viscous_friction"],
         coulomb_friction=params["coulomb_friction"], viscous_directions=None,
         coulomb_directions=None, offset=params["offset"])
-    # what the dynamics explain: each segment's position less its straight line
-    model = meas + res
-    time = np.concatenate(times)
-    line = np.array([np.polyval(np.polyfit(times[k] - times[k][0], meas[k], 1),
-                                times[k] - times[k][0]) for k in range(n_seg)])
-    keep = mask.ravel()
-    shown_meas, shown_model = (meas - line).ravel()[keep], (model - line).ravel()[keep]
-    notes = [*notes, f"output error: the motor simulated from the {lead.input} over {n_seg} segments "
-             f"of {length * dt:.3g} s (each with its own initial state), its position matched "
-             f"to the encoder's; nothing is differentiated, so the encoder's quantization is "
-             f"output noise and does not shrink J",
-             f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)",
-             covariance_note("jackknife" if blocks else "white", length)]
-    if lead.input != "torque":
-        notes.append(f"k_t anchored at the plant's {kt:.6g} N m/A (see --method lsq with a "
-                     f"second run to identify it)")
+    line = np.array([np.polyval(np.polyfit(t - t[0], th, 1), t - t[0])
+                     for t, th in zip(segs.times, segs.theta)])
+    keep = segs.mask.ravel()
+    shown_meas = (segs.theta - line).ravel()[keep]
+    shown_model = (segs.theta + fit.res - line).ravel()[keep]
     frf = agreement(Plant(actuator if lead.input != "torque" else dataclasses.replace(
-        actuator, torque_constant=1.0)), lead.current, lead.motor_position("the fit"), dt,
+        actuator, torque_constant=1.0)), lead.current, lead.motor_position("the fit"), lead.dt,
         held=lead.current_timing == "held")
+    rss = float(np.sum(fit.res**2))
     spread = float(np.linalg.norm(shown_meas - shown_meas.mean()))
     return IdentificationResult(
         kind="actuator", method="model", parameters=dict(params), stderr=dict(stderr),
         rms_residual=math.sqrt(rss / max(int(keep.sum()), 1)),
         fit_percent=100.0 * (1.0 - math.sqrt(rss) / spread) if spread > 0 else math.nan,
-        condition_number=cond, n_samples=int(keep.sum()),
-        solver=SolverInfo("casadi-levenberg-marquardt", status, elapsed),
+        condition_number=fit.cond, n_samples=int(keep.sum()),
+        solver=SolverInfo("casadi-levenberg-marquardt", fit.status, fit.elapsed),
         plant=dataclasses.replace(plant, actuator=actuator),
-        details={"iterations": float(iters), "segments": float(n_seg),
-                 "segment_seconds": length * dt,
+        details={"iterations": float(fit.iters), "segments": float(segs.n),
+                 "segment_seconds": segs.theta.shape[1] * lead.dt,
                  "delta_inertia": params["inertia"] - nominal.inertia,
-                 "initial_velocity_spread": float(np.std(x0[:, 1]))},
+                 "initial_velocity_spread": float(np.std(fit.x0[:, 1]))},
         notes=tuple(notes),
-        series=FitSeries(time[keep], shown_meas, shown_model,
+        series=FitSeries(np.concatenate(segs.times)[keep], shown_meas, shown_model,
                          "motor position, each segment's straight line removed [rad]"),
         diagnostics=diagnose(params, {"inertia": nominal.inertia}, measured=shown_meas,
-                             model=shown_model, condition_number=cond,
+                             model=shown_model, condition_number=fit.cond,
                              # the segments' initial states are solved in closed form
                              # (nuisance parameters): the check counts the model's own
-                             n_parameters=len(names),
+                             n_parameters=len(fit.names),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
                              frf=frf_check(frf), excitation=(spectral_lines(lead.current), 2)))
