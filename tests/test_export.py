@@ -85,7 +85,7 @@ def test_the_c_module_is_the_python_filter(cli, logs, tmp_path, name, real, boun
     (goal 1e-4). The friction sign agrees on every sample."""
     plant, log, path = logs[name]
     c = _run(_compiled(cli, tmp_path, "--plant", name, "--fs", "1000", "--float", real), path)
-    assert c.shape == (log.n_samples, 7)
+    assert c.shape == (log.n_samples, 8) and not c[:, 7].any()  # no sample skipped
     tau, sign = _python(plant, log)
     np.testing.assert_array_equal(c[:, 5], sign)
     assert np.max(np.abs(c[:, 1] - tau)) / np.max(np.abs(tau)) < bound
@@ -269,3 +269,81 @@ def test_a_log_whose_design_the_module_cannot_take_is_refused(cli, slow_log, tmp
     r = cli("export", "--plant", "table1", "--log", path, "--out", tmp_path / "c")
     assert r.code == 3 and "takes the motor's encoder alone" in r.err, r.err
     assert not (tmp_path / "c").exists()
+
+
+@needs_cc
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_a_bad_sample_is_skipped_and_the_module_comes_back(cli, logs, tmp_path, real):
+    """A NaN current at 20 s, an Inf position at 40 s, a current of 1e300 at 60 s and a
+    position of 1e999 (Inf once read) at 80 s: each sample is skipped (``skipped`` set on
+    exactly those four), the state predicted from the last good input, and the estimate
+    comes back to the clean log's: relative to its range, in double within 1.3e-6 over the
+    second after each bad sample and 3e-9 over the next (a missed position is the slowest
+    to fade); in float within 1.1e-5 of the clean float run (its rounding, which a
+    perturbation sets on another path). Without the skip one NaN made every later sample
+    NaN. Compiled with ASan and UBSan where the
+    compiler has them (no report)."""
+    plant, log, path = logs["table1"]
+    lines = path.read_text().splitlines()
+    head = lines[0].split(",")
+    ci, cp = head.index("current"), head.index("position")
+    bad = {20_000: (ci, "nan"), 40_000: (cp, "inf"), 60_000: (ci, "1e300"), 80_000: (cp, "1e999")}
+    for row, (col, text) in bad.items():
+        cells = lines[row + 1].split(",")
+        cells[col] = text
+        lines[row + 1] = ",".join(cells)
+    dirty = tmp_path / "dirty.csv"
+    dirty.write_text("\n".join(lines) + "\n")
+    exe = _compiled(cli, tmp_path, "--plant", "table1", "--fs", "1000", "--float", real)
+    clean, got = _run(exe, path), _run(exe, dirty)
+    assert np.flatnonzero(got[:, 7]).tolist() == sorted(bad)
+    assert np.all(np.isfinite(got[:, 1:5]))
+    span = np.max(np.abs(clean[:, 1]))
+    first, second = {"double": (2e-6, 1e-8), "float": (2e-5, 2e-5)}[real]
+    for row in bad:
+        one = np.abs(got[row + 1000:row + 2000, 1] - clean[row + 1000:row + 2000, 1])
+        two = np.abs(got[row + 2000:row + 3000, 1] - clean[row + 2000:row + 3000, 1])
+        assert np.max(one) / span < first and np.max(two) / span < second, row
+    sanitized = [CC, "-std=c99", "-O1", "-g", "-fsanitize=address,undefined",
+                 "-fno-sanitize-recover=all", "-o", str(tmp_path / "asan"),
+                 str(tmp_path / "flexsense_harness.c"), str(tmp_path / "flexsense_est.c")]
+    if subprocess.run(sanitized, capture_output=True).returncode != 0:
+        pytest.skip("the compiler has no -fsanitize=address,undefined")
+    with open(dirty) as f:
+        run = subprocess.run([str(tmp_path / "asan")], stdin=f, capture_output=True, text=True)
+    assert run.returncode == 0 and "runtime error" not in run.stderr, run.stderr[-2000:]
+
+
+@needs_cc
+@pytest.mark.parametrize("cell, want", [
+    ("0.0123abc", "position is not a number: '0.0123abc'"),
+    ("0x10", "position is not a number: '0x10'"),
+])
+def test_the_harness_reads_a_number_and_nothing_else(cli, logs, tmp_path, cell, want):
+    _, _, path = logs["table1"]
+    lines = path.read_text().splitlines()[:20]
+    head = lines[0].split(",")
+    cells = lines[5].split(",")
+    cells[head.index("position")] = cell
+    lines[5] = ",".join(cells)
+    log = tmp_path / "bad.csv"
+    log.write_text("\n".join(lines) + "\n")
+    exe = _compiled(cli, tmp_path, "--plant", "table1", "--fs", "1000")
+    with open(log) as f:
+        run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
+    assert run.returncode == 3 and run.stderr.strip() == f"row 6: {want}"
+
+
+@needs_cc
+def test_the_harness_checks_the_rate_on_every_row_and_reads_past_a_bom(cli, logs, tmp_path):
+    """100 missing rows after row 500 (the rate was checked at row 3 only), and a UTF-8
+    byte-order mark before the header (it hid the time column)."""
+    _, _, path = logs["table1"]
+    lines = path.read_text().splitlines()[:1000]
+    gap = tmp_path / "gap.csv"
+    gap.write_text("\ufeff" + "\n".join(lines[:500] + lines[600:]) + "\n", encoding="utf-8")
+    exe = _compiled(cli, tmp_path, "--plant", "table1", "--fs", "1000")
+    with open(gap) as f:
+        run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
+    assert run.returncode == 3 and run.stderr.startswith("row 501: sampled every 0.101 s"), \
+        run.stderr

@@ -12,7 +12,7 @@ from ..errors import ConfigError, UsageError
 from ..io import atomic_write_text, load_plant
 from ..io.guard import refuse_outputs_on_inputs
 from ..observers import KalmanDesign, TorqueModel, TorqueSpec, kalman_design
-from ..observers.c_export import REALS, export_kalman_c, export_observers_c
+from ..observers.c_export import MAX_INPUT, MAX_POSITION, REALS, export_kalman_c, export_observers_c
 from ..observers.paper import PaperEstimator
 from ..pipeline import EstimateOptions, estimate_log
 from ..pipeline.estimation import DEFAULT_TORQUE_MODEL
@@ -55,6 +55,24 @@ HARNESS = r"""/* flexsense_harness.c (or _obs): reads a log CSV on stdin (a head
 #define LINE 65536
 #define FIELDS 256
 
+/* a cell that is a number and nothing else (no hexadecimal, no trailing text) */
+static int number(const char *cell, double *value)
+{
+    char *end;
+    if (strpbrk(cell, "xX")) return 0;
+    *value = strtod(cell, &end);
+    if (end == cell) return 0;
+    while (*end == ' ' || *end == '\t') ++end;
+    return *end == '\0';
+}
+
+static int field(const char *cell, const char *name, long row, double *value)
+{
+    if (number(cell, value)) return 1;
+    fprintf(stderr, "row %ld: %s is not a number: '%s'\n", row, name, cell);
+    return 0;
+}
+
 static int split(char *line, char **cells)
 {
     int n = 0;
@@ -77,6 +95,7 @@ int main(void)
     @STATE@ s;
     @OUT@ o;
     if (!fgets(line, sizeof line, stdin)) { fprintf(stderr, "no header\n"); return 3; }
+    if (!strncmp(line, "\xEF\xBB\xBF", 3)) memmove(line, line + 3, strlen(line + 3) + 1);
     n = split(line, cells);
     for (i = 0; i < n; ++i) {
         if (!strcmp(cells[i], "time")) ct = i;
@@ -90,7 +109,6 @@ int main(void)
     @INIT@(&s);
     printf("%s@COLUMNS@\n", ct >= 0 ? "time," : "");
     while (fgets(line, sizeof line, stdin)) {
-        char *end;
         double cur, pos, t;
         ++row;
         n = split(line, cells);
@@ -98,16 +116,14 @@ int main(void)
             fprintf(stderr, "row %ld: too few fields\n", row);
             return 3;
         }
-        cur = strtod(cells[ci], &end);
-        if (end == cells[ci]) { fprintf(stderr, "row %ld: current is not a number\n", row); return 3; }
-        pos = strtod(cells[cp], &end);
-        if (end == cells[cp]) { fprintf(stderr, "row %ld: position is not a number\n", row); return 3; }
-        if (ct >= 0) {  /* the rate the module was designed for, or nothing */
-            t = strtod(cells[ct], &end);
-            if (end == cells[ct]) { fprintf(stderr, "row %ld: time is not a number\n", row); return 3; }
-            if (row == 3 && (t - t0 > 1.01 * FS_DT || t - t0 < 0.99 * FS_DT)) {
-                fprintf(stderr, "row 3: sampled every %g s, the module was designed for %g s "
-                        "(export it with --fs for this log's rate)\n", t - t0, FS_DT);
+        /* nan and inf are numbers: the module skips such a sample, and says so */
+        if (!field(cells[ci], "current", row, &cur) || !field(cells[cp], "position", row, &pos))
+            return 3;
+        if (ct >= 0) {  /* the rate the module was designed for, on every row, or nothing */
+            if (!field(cells[ct], "time", row, &t)) return 3;
+            if (row >= 3 && !(t - t0 <= 1.01 * FS_DT && t - t0 >= 0.99 * FS_DT)) {
+                fprintf(stderr, "row %ld: sampled every %g s, the module was designed for %g s "
+                        "(export it with --fs for this log's rate)\n", row, t - t0, FS_DT);
                 return 3;
             }
             t0 = t;
@@ -163,6 +179,13 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--limit", type=nonnegative_float("limit"), default=0.0, metavar="N_M",
                    help="clip tau_ext (and its bounds) to +-N_M, out.saturated saying when; "
                    "the filter's state is not clipped (default 0: no limit)")
+    p.add_argument("--max-input", type=positive_float("max-input"), default=MAX_INPUT,
+                   metavar="VALUE", help="kalman: a sample whose |current| (or |torque|) is "
+                   "larger, or not finite, is skipped (out.skipped; the state predicted "
+                   "from the last good sample; default %(default)g)")
+    p.add_argument("--max-position", type=positive_float("max-position"),
+                   default=MAX_POSITION, metavar="VALUE", help="kalman: the same for "
+                   "|position| [rad or m] (default %(default)g)")
     p.add_argument("--float", choices=REALS, default="double", dest="real",
                    help="the C type of the arithmetic (default double)")
     p.add_argument("--harness", action="store_true",
@@ -227,13 +250,15 @@ def run(args: argparse.Namespace) -> int:
         **_module_options(args),
     })
     files = export_kalman_c(plant, design, dt, bandwidth=bandwidth, real=args.real,
-                            wrap=args.wrap, limit=args.limit, provenance=provenance)
+                            wrap=args.wrap, limit=args.limit, max_input=args.max_input,
+                            max_position=args.max_position, provenance=provenance)
     if args.harness:
         files["flexsense_harness.c"] = _harness(
             "flexsense_est.h", "flexsense",
-            "tau_ext,tau_ext_lo,tau_ext_hi,tau_ref,friction_sign,saturated",
-            'printf("%.17g,%.17g,%.17g,%.17g,%g,%d\\n", (double)o.tau_ext, (double)o.tau_ext_lo, '
-            '(double)o.tau_ext_hi, (double)o.tau_ref, (double)o.friction_sign, o.saturated);')
+            "tau_ext,tau_ext_lo,tau_ext_hi,tau_ref,friction_sign,saturated,skipped",
+            'printf("%.17g,%.17g,%.17g,%.17g,%g,%d,%d\\n", (double)o.tau_ext, (double)o.tau_ext_lo, '
+            '(double)o.tau_ext_hi, (double)o.tau_ref, (double)o.friction_sign, o.saturated, '
+            'o.skipped);')
     for text in made.warnings:  # the log's, once the module is known to be made
         say(f"warning: {text}")
     _write(out, files)

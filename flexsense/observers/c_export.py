@@ -39,7 +39,8 @@ from ..plant import Plant, output_matrix
 from .kalman import KalmanDesign
 from .paper import PaperEstimator
 
-__all__ = ["export_kalman_c", "export_observers_c", "REALS", "PREFIX", "REBASE_AT"]
+__all__ = ["export_kalman_c", "export_observers_c", "REALS", "PREFIX", "REBASE_AT", "MAX_INPUT",
+           "MAX_POSITION"]
 
 #: How far [rad or m] the motor's state may move from the base before the base follows.
 REBASE_AT = 0.125
@@ -48,6 +49,11 @@ REALS = ("double", "float")
 PREFIX = "flexsense"
 
 
+#: A sample's input [A or N·m] and position [rad or m] beyond these are bad samples (the
+#: Kalman module's defaults: far beyond any drive, within the range where the filter's
+#: arithmetic stays exact enough).
+MAX_INPUT = 1e6
+MAX_POSITION = 1e9
 #: The unwrapping of a position that wraps, shared by the modules' step functions.
 UNWRAP = """    if (FS_WRAP > 0) {  /* unwrap: a step of more than half the span is a wrap */
         double raw = position;
@@ -66,6 +72,7 @@ UNWRAP = """    if (FS_WRAP > 0) {  /* unwrap: a step of more than half the span
 #: The clipping of the estimate to ±FS_LIMIT: an output stage, the state is left alone.
 CLIP = """static fs_real clip(fs_real v, int *hit)
 {
+    if (v != v) { *hit = 1; return 0; }  /* NaN: saturated, whatever FS_LIMIT is */
     if (FS_LIMIT > 0 && v > (fs_real)FS_LIMIT) { *hit = 1; return (fs_real)FS_LIMIT; }
     if (FS_LIMIT > 0 && v < -(fs_real)FS_LIMIT) { *hit = 1; return -(fs_real)FS_LIMIT; }
     return v;
@@ -111,6 +118,7 @@ def _array(name: str, values: np.ndarray, real: str) -> str:
 
 def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth: float,
                     real: str = "double", wrap: float = 0.0, limit: float = 0.0,
+                    max_input: float = MAX_INPUT, max_position: float = MAX_POSITION,
                     provenance: Mapping[str, str] | Sequence[tuple[str, str]] = ()
                     ) -> dict[str, str]:
     """The C99 module of the causal steady-state filter (module notes).
@@ -136,6 +144,11 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         ``±limit`` and ``out.saturated`` says when ``tau_ext`` was; the filter's state is
         not (it keeps tracking, so the estimate leaves the limit as soon as the torque
         does). 0 (default): none.
+    max_input, max_position : float, optional
+        A sample whose input's or position's magnitude exceeds these (or that is not
+        finite) is a bad sample: not used, the state predicted from the last good input,
+        ``out.skipped`` set (defaults :data:`MAX_INPUT` [A or N·m], :data:`MAX_POSITION`
+        [rad or m]).
     provenance : mapping or sequence of (str, str), optional
         Lines for the comment block (plant file hash, flexsense version, design choices).
 
@@ -151,6 +164,9 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         external torques), or an unknown ``real``.
     """
     _check_options(real, wrap, limit)
+    for name, value in (("max_input", max_input), ("max_position", max_position)):
+        if not (np.isfinite(value) and value > 0):
+            raise ConfigError(f"{name}: expected a positive bound, found {value!r}")
     if design.c.shape[0] != 1 or design.loads or len(design.torque_rows) != 1:
         raise ConfigError("export: the C module takes the motor's encoder alone, no known "
                           "loads or transducers and one external torque")
@@ -202,6 +218,8 @@ typedef FS_REAL fs_real;
 #define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
 #define FS_DT {_literal(dt, "double")}  /* the sample interval it was designed for [s] */
 #define FS_LIMIT {_literal(limit, "double")}  /* |tau_ext| is clipped to it [N m] (0: none) */
+#define FS_MAX_INPUT {_literal(max_input, "double")}  /* a larger |input| is a bad sample */
+#define FS_MAX_POSITION {_literal(max_position, "double")}  /* a larger |position| is a bad sample */
 
 typedef struct {{
     fs_real x[FS_NX];      /* x[k|k-1], the predicted state, positions less base */
@@ -210,6 +228,9 @@ typedef struct {{
     double raw;            /* the last position as the drive gave it (FS_WRAP) */
     double turns;          /* the wraps counted, as a position */
     int started;
+    fs_real input;         /* the last good sample's input, friction sign and friction */
+    fs_real sign;
+    fs_real fric;
 }} {PREFIX}_state;
 
 typedef struct {{
@@ -219,6 +240,9 @@ typedef struct {{
     fs_real tau_ref;       /* the reflected torque at the motor [N m] */
     fs_real friction_sign; /* sign of the motor's speed, the friction model's input */
     int saturated;         /* tau_ext was clipped to +-FS_LIMIT (its bounds are too) */
+    int skipped;           /* the sample was not finite or beyond FS_MAX_INPUT or
+                              FS_MAX_POSITION: not used, the state predicted from the last
+                              good input (the outputs are the prediction's) */
 }} {PREFIX}_out;
 
 void {PREFIX}_init({PREFIX}_state *s);
@@ -263,6 +287,9 @@ void {PREFIX}_init({PREFIX}_state *s)
     s->raw = 0.0;
     s->turns = 0.0;
     s->started = 0;
+    s->input = 0;
+    s->sign = 0;
+    s->fric = -OFFSET;
 }}
 
 void {PREFIX}_reset({PREFIX}_state *s, const fs_real x0[FS_NX])
@@ -273,10 +300,50 @@ void {PREFIX}_reset({PREFIX}_state *s, const fs_real x0[FS_NX])
         for (i = 0; i < FS_NX; ++i) s->x[i] = x0[i];
 }}
 
+/* x[k+1|k] from x[k|k] and the sample's input, friction and sign */
+static void predict({PREFIX}_state *s, const fs_real xf[FS_NX], fs_real input, fs_real fr,
+                    fs_real sg)
+{{
+    fs_real xn[FS_NX];
+    int i, j;
+    for (i = 0; i < FS_NX; ++i) {{
+        fs_real acc = BI[i] * input + BF[i] * fr + BS[i] * sg;
+        for (j = 0; j < FS_NX; ++j) acc += A[i * FS_NX + j] * xf[j];
+        xn[i] = acc;
+    }}
+    for (i = 0; i < FS_NX; ++i) s->x[i] = xn[i];
+}}
+
+/* the outputs of a state (the corrected one, or a bad sample's prediction) */
+static void emit(const fs_real x[FS_NX], fs_real sg, {PREFIX}_out *out)
+{{
+    fs_real tr = 0;
+    int i, bound;
+    for (i = 0; i < FS_NX; ++i) tr += REF[i] * x[i];
+    out->saturated = 0;
+    out->tau_ext = clip(x[TORQUE], &out->saturated);
+    out->tau_ext_lo = clip(x[TORQUE] - BAND, &bound);
+    out->tau_ext_hi = clip(x[TORQUE] + BAND, &bound);
+    out->tau_ref = tr;
+    out->friction_sign = sg;
+}}
+
 void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_out *out)
 {{
-    fs_real xf[FS_NX], xn[FS_NX], y, e, v, sg, fr, tr;
-    int i, j, bound;
+    fs_real xf[FS_NX], y, e, v, sg, fr;
+    int i, j;
+    /* a bad sample (not finite: x - x is 0 for a finite x only; or beyond the bounds):
+     * neither the correction nor the sign's filter sees it, the state is predicted from
+     * the last good input */
+    if (!(input - input == 0 && position - position == 0 && input <= FS_MAX_INPUT
+          && input >= -FS_MAX_INPUT && position <= FS_MAX_POSITION
+          && position >= -FS_MAX_POSITION)) {{
+        emit(s->x, s->sign, out);
+        out->skipped = 1;
+        predict(s, s->x, s->input, s->fric, s->sign);
+        return;
+    }}
+    out->skipped = 0;
 {UNWRAP}    if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {{  /* the base follows */
         fs_real c = s->x[0];
         for (i = 0; i < FS_NX; ++i) s->x[i] -= c * V[i];
@@ -292,25 +359,14 @@ void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_o
     /* 2. the correction */
     e = y;
     for (j = 0; j < FS_NX; ++j) e -= C[j] * s->x[j];
-    tr = 0;
-    for (i = 0; i < FS_NX; ++i) {{
-        xf[i] = s->x[i] + K[i] * e;
-        tr += REF[i] * xf[i];
-    }}
-    out->saturated = 0;
-    out->tau_ext = clip(xf[TORQUE], &out->saturated);
-    out->tau_ext_lo = clip(xf[TORQUE] - BAND, &bound);
-    out->tau_ext_hi = clip(xf[TORQUE] + BAND, &bound);
-    out->tau_ref = tr;
-    out->friction_sign = sg;
+    for (i = 0; i < FS_NX; ++i) xf[i] = s->x[i] + K[i] * e;
+    emit(xf, sg, out);
     /* 3. the prediction */
     fr = -(FC * sg + DFC * (sg < 0 ? -sg : sg)) - OFFSET;
-    for (i = 0; i < FS_NX; ++i) {{
-        fs_real acc = BI[i] * input + BF[i] * fr + BS[i] * sg;
-        for (j = 0; j < FS_NX; ++j) acc += A[i * FS_NX + j] * xf[j];
-        xn[i] = acc;
-    }}
-    for (i = 0; i < FS_NX; ++i) s->x[i] = xn[i];
+    s->input = input;
+    s->sign = sg;
+    s->fric = fr;
+    predict(s, xf, input, fr, sg);
 }}
 """
     return {"flexsense_est.h": header, "flexsense_est.c": source}
