@@ -12,12 +12,47 @@ import dataclasses
 import enum
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Record", "plain", "json_document"]
+__all__ = ["Record", "FrozenMapping", "plain", "json_document"]
+
+
+class FrozenMapping(Mapping[str, Any]):
+    """A read-only mapping of its own (a copy of what it is given) that pickles, unlike
+    ``types.MappingProxyType``: a record's mapping fields, sent to a worker process.
+
+    Parameters
+    ----------
+    data : mapping or iterable of (str, object), optional
+
+    Examples
+    --------
+    >>> from flexsense.records import FrozenMapping
+    >>> m = FrozenMapping({"k": 1.2})
+    >>> m["k"], dict(m) == {"k": 1.2}
+    (1.2, True)
+    """
+
+    def __init__(self, data: Mapping[str, Any] | Any = ()) -> None:
+        self._data = dict(data)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __repr__(self) -> str:
+        return f"FrozenMapping({self._data!r})"
+
+    def __reduce__(self) -> tuple[type, tuple[dict[str, Any]]]:
+        return FrozenMapping, (self._data,)
 
 
 def plain(value: Any) -> Any:

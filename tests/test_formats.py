@@ -3,6 +3,7 @@ one-line errors, and the command line reading and writing every format."""
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import json
 
@@ -51,7 +52,9 @@ def test_values_beyond_the_contract_are_refused(tmp_path, suffix):
     """The largest double round-trips through the file, but the reader refuses it: a log
     of such values overflowed the estimators into an all-NaN estimate with exit 0."""
     log = _log()
-    log.truth["true_x"][7] = 1.7976931348623157e308
+    x = log.truth["true_x"].copy()  # a log's arrays are read-only
+    x[7] = 1.7976931348623157e308
+    log = dataclasses.replace(log, truth={**log.truth, "true_x": x})
     path = tmp_path / f"log{suffix}"
     write_log(path, log)
     with pytest.raises(DataError, match=r"column 'true_x': expected a number of magnitude at "

@@ -1,6 +1,7 @@
 """Logs and plant files: round trips, column/unit maps, and tolerated formats."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -8,7 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from flexsense import Actuator, Chain, ObserverGains, Plant, preset, simulate
-from flexsense.io import log_from_simulation, plant_to_toml, read_log, read_plant, write_log, write_plant
+from flexsense.errors import DataError
+from flexsense.io import Log, log_from_simulation, plant_to_toml, read_log, read_plant, write_log, write_plant
 from flexsense.plant import Measurement
 
 
@@ -106,3 +108,26 @@ def test_exact_measurement_logs_true_signals():
     log = log_from_simulation(res)
     np.testing.assert_array_equal(log.current, res.true_current)
     np.testing.assert_array_equal(log.position, res.theta[:, 0])
+
+
+@pytest.mark.parametrize("change, want", [
+    ("nan", "row 3, column 'current': expected a finite number, found nan"),
+    ("decreasing", "row 4, column 'time': time not increasing"),
+    ("jitter", "row 51, column 'time': sampling jitter 29.8 %"),
+    ("complex", "current: expected real numbers, found complex values"),
+])
+def test_a_log_in_memory_is_refused_as_the_file_reader_refuses_it(change, want):
+    """``fs.Log`` took NaN, decreasing or 30 % jittered time and complex currents (J came
+    back 75x off from one); the same checks as the reader's, rows by sample index."""
+    n = 200
+    t, i, x = np.arange(n) / 1e3, np.zeros(n), np.zeros(n)
+    if change == "nan":
+        i[3] = np.nan
+    elif change == "decreasing":
+        t[4] = t[2]
+    elif change == "jitter":
+        t[51:] += 0.3e-3
+    else:
+        i = i + 1j
+    with pytest.raises(DataError, match=re.escape(want)):
+        Log(t, i, x)

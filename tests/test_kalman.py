@@ -7,6 +7,7 @@ from conftest import EMPS
 
 from flexsense import PositionLoop, TorqueProfile, preset, simulate
 from flexsense.dsp import friction_sign
+from flexsense.errors import DataError
 from flexsense.excitation import multisine
 from flexsense.ident import identify_actuator, identify_chain_model
 from flexsense.io import Log
@@ -173,3 +174,21 @@ def test_emps_force_pulses_from_identified_parameters(cli, tmp_path):
     keep = slice(100, -100)
     rms = np.sqrt(np.mean((est[keep] - truth[keep]) ** 2)) / 175.75
     assert rms < 0.064, rms  # measured 3.6 %
+
+
+def test_a_sample_that_is_not_finite_is_refused_and_the_state_kept():
+    """``step(nan)`` used to put NaN in the state for good: it is refused (DataError, the
+    argument named) and the filter goes on from where it was, equal to one that never saw
+    the sample."""
+    plant = preset("table1")
+    design = kalman_design(plant, 1e-3)
+    kf, ref = SteadyStateKalman(plant, design), SteadyStateKalman(plant, design)
+    for k in range(5):
+        kf.step(0.1, 1e-3 * k, 1.0)
+        ref.step(0.1, 1e-3 * k, 1.0)
+    for args, name in (((float("nan"), 0.005, 1.0), "current"),
+                       ((0.1, float("inf"), 1.0), "position"),
+                       ((0.1, 0.005, float("nan")), "friction_sign")):
+        with pytest.raises(DataError, match=f"^{name}: expected a finite sample"):
+            kf.step(*args)
+    assert np.array_equal(kf.step(0.1, 0.005, 1.0), ref.step(0.1, 0.005, 1.0))

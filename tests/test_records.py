@@ -6,13 +6,24 @@ import dataclasses
 import importlib
 import inspect
 import json
+import pickle
 import pkgutil
 
 import numpy as np
 import pytest
 
 import flexsense
-from flexsense import Log, modes, preset, simulate
+from flexsense import (
+    Actuator,
+    Chain,
+    Log,
+    identify_actuator,
+    log_from_simulation,
+    modes,
+    multisine,
+    preset,
+    simulate,
+)
 from flexsense.io import sampling_report
 from flexsense.pipeline import EstimateOptions, estimate_log
 from flexsense.plant import interaction_run
@@ -77,3 +88,27 @@ def test_a_record_subclass_that_is_not_a_dataclass_is_refused():
     with pytest.raises(TypeError, match="not a dataclass"):
         Loose().to_dict()
     assert simulate is flexsense.simulate
+
+
+def test_records_take_numpy_numbers_and_keep_their_own_read_only_data():
+    """numpy scalars and 1-D arrays are numbers to the records (they were refused as "not a
+    number"); a log keeps read-only copies of its arrays (it shared the caller's writeable
+    ones) and a result's figures cannot be changed after the fact (``to_dict()`` could then
+    disagree with ``result.plant``); both pickle, for a worker process."""
+    act = Actuator(np.float32(2e-5), np.float64(0.04))
+    assert act.inertia == pytest.approx(2e-5, rel=1e-6)
+    chain = Chain(np.full(3, 1e-4), np.array([1.2, 1.3, 1.4]), np.float32(0.004))
+    assert chain.stiffness == (1.2, 1.3, 1.4)
+    t, i = np.arange(200) / 1e3, np.zeros(200)
+    log = Log(t, i, np.zeros(200))
+    i[0] = 5.0
+    assert log.current[0] == 0.0 and not log.current.flags.writeable
+    plant = preset("table1-actuator")
+    run = log_from_simulation(simulate(plant, multisine(5.0, 1000.0, 0.3, (2.0, 200.0)),
+                                       1000.0, seed=1))[500:]
+    result = identify_actuator(plant, run, offset=False)
+    with pytest.raises(TypeError):
+        result.parameters["inertia"] = 1.0  # type: ignore[index]
+    back = pickle.loads(pickle.dumps(result))
+    assert back.parameters["inertia"] == result.parameters["inertia"]
+    assert pickle.loads(pickle.dumps(run)).n_samples == run.n_samples

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..plant.parameters import Directional, Plant
-from ..records import Record, plain
+from ..records import FrozenMapping, Record, plain
 from .diagnostics import Diagnostics
 
 __all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value", "SERIES_POINTS"]
@@ -124,6 +124,12 @@ class IdentificationResult(Record):
     series: FitSeries | None = field(default=None, repr=False, compare=False)
     is_uniform: bool = True
     diagnostics: Diagnostics = field(default_factory=Diagnostics)
+
+    def __post_init__(self) -> None:
+        # read-only copies: a result whose figures could be changed after the fact would
+        # no longer agree with its plant
+        for name in ("parameters", "stderr", "details"):
+            object.__setattr__(self, name, FrozenMapping(getattr(self, name)))
 
     def values(self, name: str) -> tuple[float, ...]:
         """One parameter's estimate as a tuple (length 1 for an actuator value, n per

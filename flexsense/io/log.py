@@ -30,9 +30,10 @@ import numpy as np
 
 from ..errors import DataError
 from ..plant.simulate import DEFAULT_ENCODER_RESOLUTION, SimulationResult
+from ..records import FrozenMapping
 from .columns import UNITS, ColumnPlan
 from .merge import JoinSpec, ResampleSpec, Table, check_increasing, prepare
-from .sampling import MIN_SAMPLES, sampling_report
+from .sampling import MIN_SAMPLES, check_jitter, sampling_report
 from .sensors import SENSOR_COLUMN, sensor_targets
 from .tables import Required, read_columns, write_table
 
@@ -55,6 +56,29 @@ INPUTS = ("current", "torque")
 
 CurrentTiming = Literal["held", "sampled"]
 CURRENT_TIMINGS: tuple[str, ...] = ("held", "sampled")
+
+
+def _real(source: str, name: str, values: Any) -> np.ndarray:
+    """``values`` as a read-only float array of its own; complex values refused (a cast
+    would drop their imaginary part silently)."""
+    if np.iscomplexobj(values):
+        raise DataError(f"{source}: {name}: expected real numbers, found complex values")
+    try:
+        out = np.array(values, dtype=float)  # a copy, read-only: the record owns its data
+    except (TypeError, ValueError):
+        raise DataError(f"{source}: {name}: expected numbers, found "
+                        f"{type(values).__name__}") from None
+    out.flags.writeable = False
+    return out
+
+
+def _finite(source: str, name: str, values: np.ndarray) -> None:
+    """Refuse a NaN or infinite value, naming its row (the sample's index)."""
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        r = int(bad[0])
+        raise DataError(f"{source}: row {r}, column {name!r}: expected a finite number, found "
+                        f"{float(values[r])!r}")
 
 
 @dataclass(frozen=True)
@@ -138,10 +162,17 @@ class Log:
     dt: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        t = np.asarray(self.time, dtype=float)
+        t = _real(self.source, "time", self.time)
         if t.ndim != 1 or t.size < 2:
             raise DataError(f"{self.source}: time: expected shape (N,) with N >= 2, found "
                             f"{t.shape}")
+        _finite(self.source, "time", t)
+        check_increasing(t, self.source, first_row=0)
+        step = float((t[-1] - t[0]) / (t.size - 1))
+        jitter = np.abs(np.diff(t) - step) / step
+        worst = int(np.argmax(jitter))
+        check_jitter(self.source, t.size, float(t[0]), float(t[-1]), float(jitter[worst]),
+                     worst + 1, JITTER_ADVICE)
         object.__setattr__(self, "time", t)
         names = (("current",) + (("position",) if self.position is not None else ())
                  + (("velocity",) if self.velocity is not None else ()))
@@ -149,11 +180,21 @@ class Log:
             raise DataError(f"{self.source}: position: a log without a motor encoder needs an "
                             f"encoder on a chain mass (a position_i column)")
         for name in names:
-            arr = np.asarray(getattr(self, name), dtype=float)
+            arr = _real(self.source, name, getattr(self, name))
             if arr.shape != t.shape:
                 raise DataError(f"{self.source}: {name}: expected shape {t.shape}, found "
                                 f"{arr.shape}")
+            _finite(self.source, name, arr)
             object.__setattr__(self, name, arr)
+        sensors = {}
+        for key, values in self.sensors.items():
+            arr = _real(self.source, key, values)
+            _finite(self.source, key, arr)
+            sensors[key] = arr
+        object.__setattr__(self, "sensors", FrozenMapping(sensors))
+        object.__setattr__(self, "truth", FrozenMapping(
+            {key: _real(self.source, key, values) for key, values in self.truth.items()}))
+        object.__setattr__(self, "preparation", FrozenMapping(self.preparation))
         if self.input not in INPUTS:
             raise DataError(f"{self.source}: input: expected 'current' or 'torque', found "
                             f"{self.input!r}")

@@ -39,7 +39,7 @@ import scipy.signal
 from numpy.typing import ArrayLike
 
 from ..dsp.modal import ModalRecursion
-from ..errors import ConfigError, ObserverDesignError
+from ..errors import ConfigError, DataError, ObserverDesignError
 from ..plant.linear import discretize_state_space, shaft_torque_row, state_matrices
 from ..plant.parameters import Plant
 from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
@@ -328,6 +328,14 @@ class KalmanEstimate(Record):
     theta: np.ndarray
 
 
+def _finite_sample(name: str, values: np.ndarray) -> None:
+    """Refuse a sample that is not finite before it reaches the state (one NaN would stay
+    in it for good); the state is left as it was."""
+    if not np.all(np.isfinite(values)):
+        raise DataError(f"{name}: expected a finite sample, found {values.tolist()!r}; the "
+                        f"filter's state is unchanged")
+
+
 class SteadyStateKalman:
     """Causal steady-state Kalman filter with a streaming and a batch face.
 
@@ -402,6 +410,11 @@ class SteadyStateKalman:
         -------
         ndarray, shape (n_x,)
             x[k|k].
+
+        Raises
+        ------
+        DataError
+            A sample that is not finite (the state unchanged).
         """
         x = self.correct(position)
         self.advance(current, friction_sign, loads)
@@ -420,8 +433,15 @@ class SteadyStateKalman:
         -------
         ndarray, shape (n_x,)
             x[k|k].
+
+        Raises
+        ------
+        DataError
+            A position that is not finite (the state unchanged).
         """
-        self._y = np.atleast_1d(np.asarray(position, dtype=float))
+        y = np.atleast_1d(np.asarray(position, dtype=float))
+        _finite_sample("position", y)
+        self._y = y
         return self._ikc @ self._pred.state + self.design.gain @ self._y
 
     def advance(self, current: float, friction_sign: float,
@@ -436,7 +456,16 @@ class SteadyStateKalman:
         friction_sign : float
         loads : array_like, optional
             The known load torques of the design's ``loads`` [N·m].
+
+        Raises
+        ------
+        DataError
+            A sample that is not finite (the state unchanged).
         """
+        _finite_sample("current", np.atleast_1d(np.asarray(current, dtype=float)))
+        _finite_sample("friction_sign", np.atleast_1d(np.asarray(friction_sign, dtype=float)))
+        if loads is not None:
+            _finite_sample("loads", np.atleast_1d(np.asarray(loads, dtype=float)))
         self._pred.step(input_rows(self.plant, self._y.size, current, self._y, friction_sign,
                                    None if loads is None else np.atleast_2d(loads))[:, 0])
 

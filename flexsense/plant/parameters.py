@@ -60,7 +60,10 @@ def check_finite(owner: str, name: str, value: object) -> float:
     ConfigError
         Not a number (bools included), or not finite.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, np.ndarray) and value.ndim == 0:  # a 0-d array is a number
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer,
+                                                                     np.floating)):
         raise ConfigError(f"{owner}.{name}: expected a number, found {value!r}")
     try:
         value = float(value)
@@ -339,6 +342,8 @@ def _directional(name: str, value: float | tuple[float, float] | Directional) ->
 
 def _per_spring(name: str, value: object, n: int, rule: Callable[[str, str, object], float],
                 each: str = "one per spring") -> tuple[float, ...]:
+    if isinstance(value, np.ndarray) and value.ndim == 1:  # numbers, one per spring or mass
+        value = value.tolist()
     if isinstance(value, (list, tuple)):
         if len(value) != n:
             raise ConfigError(
@@ -414,6 +419,8 @@ class Chain:
                  ground_damping: float | Sequence[float] = 0.0,
                  gear_ratios: float | Sequence[float] = 1.0,
                  ground_coulomb: float | Sequence[float] = 0.0) -> None:
+        if isinstance(inertias, np.ndarray) and inertias.ndim == 1:  # numbers, one per mass
+            inertias = inertias.tolist()
         if not isinstance(inertias, (list, tuple)) or len(inertias) == 0:
             raise ConfigError(
                 f"chain.inertias: expected a non-empty list of inertias, found {inertias!r}"
