@@ -16,6 +16,7 @@ import flexsense
 from flexsense import (
     Actuator,
     Chain,
+    DisturbanceObserver,
     Log,
     identify_actuator,
     log_from_simulation,
@@ -24,6 +25,7 @@ from flexsense import (
     preset,
     simulate,
 )
+from flexsense.errors import ObserverDesignError
 from flexsense.io import sampling_report
 from flexsense.pipeline import EstimateOptions, estimate_log
 from flexsense.plant import interaction_run
@@ -112,3 +114,13 @@ def test_records_take_numpy_numbers_and_keep_their_own_read_only_data():
     back = pickle.loads(pickle.dumps(result))
     assert back.parameters["inertia"] == result.parameters["inertia"]
     assert pickle.loads(pickle.dumps(run)).n_samples == run.n_samples
+
+
+@pytest.mark.parametrize("args, want", [
+    ((0.0, 0.04, 100.0, 1e-3), "inertia: expected a number > 0"),
+    ((2e-5, 0.04, 100.0, -1e-3), "dt: expected a sample interval > 0 s"),
+])
+def test_an_observer_with_no_inertia_or_a_negative_step_is_refused(args, want):
+    """A ``DisturbanceObserver`` with inertia 0 or dt < 0 ran (and said nothing)."""
+    with pytest.raises(ObserverDesignError, match=want):
+        DisturbanceObserver(*args)

@@ -55,11 +55,16 @@ def check_gain(name: str, value: float, dt: float, *, limit: float = 0.5) -> flo
     Raises
     ------
     ObserverDesignError
-        If the cut-off is not a finite number > 0, or ``value·dt`` exceeds ``limit``
+        If ``dt`` is not a positive number, the cut-off not a finite number > 0, or
+        ``value·dt`` exceeds ``limit``
         (the discrete filter would no longer approximate the continuous observer; at
         ``value·dt`` above π it aliases).
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(dt) and dt > 0):
+        raise ObserverDesignError(f"dt: expected a sample interval > 0 s, found {dt!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value):
         raise ObserverDesignError(f"{name}: expected a finite number in rad/s, found {value!r}")
     if value <= 0:
         raise ObserverDesignError(f"{name}: must be > 0 rad/s, found {value!r}")

@@ -49,12 +49,18 @@ class DisturbanceObserver:
     Raises
     ------
     ObserverDesignError
-        An unknown ``form`` or a cut-off too fast for ``dt``.
+        An unknown ``form``, an inertia or torque constant that is not > 0, a ``dt`` that
+        is not > 0, or a cut-off too fast for ``dt``.
     """
 
     def __init__(self, inertia: float, torque_constant: float, g_dist: float, dt: float,
                  form: Literal["velocity", "acceleration"] = "velocity") -> None:
         g = check_gain("g_dist", g_dist, dt, limit=1.0)
+        for name, value in (("inertia", inertia), ("torque_constant", torque_constant)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                                 np.floating)) \
+                    or not (np.isfinite(value) and value > 0):
+                raise ObserverDesignError(f"{name}: expected a number > 0, found {value!r}")
         if form not in ("velocity", "acceleration"):
             raise ObserverDesignError(f"form: expected 'velocity' or 'acceleration', found {form!r}")
         self.form = form
