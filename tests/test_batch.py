@@ -3,6 +3,7 @@ outputs, resume after SIGTERM, jobs files (precedence, path safety), and the Das
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -255,6 +256,19 @@ def test_unreachable_scheduler_is_a_config_error(logs, tmp_path, cli):
     assert r.code == 3 and "cannot connect within 1 s" in r.err
     assert len(r.err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()  # nothing on disk changes
+
+
+def test_a_malformed_scheduler_address_is_one_line_at_once(logs, tmp_path, cli, capsys):
+    """``tcp://[::1`` (an unclosed bracket) was the right line, then a ``Client.__del__``
+    traceback 20 s later: the address is checked before a Client exists."""
+    pytest.importorskip("distributed", reason="the 'dask' extra is not installed")
+    t0 = time.perf_counter()
+    r = cli("batch", logs / "run01.csv", "--plant", "table1", "--out", tmp_path / "o",
+            "--scheduler", "tcp://[::1")
+    assert r.code == 3 and "expected HOST:PORT ([IPV6]:PORT)" in r.err
+    assert len(r.err.strip().splitlines()) == 1 and time.perf_counter() - t0 < 5.0
+    gc.collect()
+    assert "Traceback" not in capsys.readouterr().err and not (tmp_path / "o").exists()
 
 
 def test_usage_errors(logs, tmp_path, cli):

@@ -296,8 +296,15 @@ class _DaskBackend:
                               f"{'|'.join(DASK_SCHEMES)}://HOST:PORT")
         try:
             from distributed import Client  # optional extra: only --scheduler needs it
+            from distributed.comm.addressing import parse_host_port
         except ImportError:
             raise ConfigError("--scheduler needs Dask: pip install 'flexsense[dask]'") from None
+        if scheme in ("", "tcp", "tls"):  # checked before a Client exists: a half-made one
+            try:                          # prints a traceback when it is collected
+                parse_host_port(rest if sep else address, default_port=8786)
+            except ValueError as exc:
+                raise ConfigError(f"--scheduler {address!r}: expected HOST:PORT "
+                                  f"([IPV6]:PORT) ({exc})") from None
         try:
             self._client = Client(address, set_as_default=False, timeout=timeout)
         except (OSError, TimeoutError, ValueError) as exc:
