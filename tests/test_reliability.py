@@ -822,3 +822,17 @@ def test_a_gear_ratio_that_puts_the_chain_beyond_a_double_is_refused(cli, tmp_pa
                      "inertias = [1e-4, 1e-4, 1e-4]\nstiffness = 1.2\ndamping = 0.004\n"
                      "gear_ratios = [1, 1e-200, 1]\n")
     _one_line(cli("validate", plant), 3, "chain.gear_ratios[1]: 1e-200 puts inertias[1]")
+
+
+def test_a_sparse_file_of_nul_bytes_is_refused_within_a_second(cli, tmp_path):
+    """A 2 GiB sparse file given as a log took its whole self as one header line, and its
+    refusal printed gigabytes; now the header row is read up to 1 MiB."""
+    sparse = tmp_path / "sparse.csv"
+    with open(sparse, "wb") as f:
+        f.truncate(2 << 30)
+    t0 = time.perf_counter()
+    _one_line(cli("validate", sparse), 3, "row 1: no line end within 1048576 characters")
+    assert time.perf_counter() - t0 < 1.0
+    nul = tmp_path / "nul.csv"
+    nul.write_bytes(b"time,\x00current,position\n0,0,0\n")
+    _one_line(cli("validate", nul), 3, "row 1: NUL bytes")

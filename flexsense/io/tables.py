@@ -210,11 +210,22 @@ def _read_csv(path: Path, source: str, required: Required,
     return names, _csv_values(table, use, path, names, source)
 
 
+#: The longest header row read [characters]: beyond it the file is no CSV log (a sparse
+#: file of NUL bytes made the reader take gigabytes as one header line).
+MAX_HEADER_CHARS = 1 << 20
+
+
 def _csv_header(path: Path, source: str, required: Required,
                 wanted: Callable[[str], bool], hint: str) -> tuple[list[str], list[str]]:
     """Every column name of a CSV file, and those to parse."""
     with _text(path, source) as f:
-        first = f.readline()
+        first = f.readline(MAX_HEADER_CHARS + 1)
+    if len(first) > MAX_HEADER_CHARS and not first.endswith("\n"):
+        raise DataError(f"{source}: row 1: no line end within {MAX_HEADER_CHARS} characters, "
+                        f"expected a header row of column names (a binary or truncated file?)")
+    if "\x00" in first:
+        raise DataError(f"{source}: row 1: NUL bytes, expected a header row of column names "
+                        f"(a binary file?)")
     if not first.strip():
         raise DataError(f"{source}: empty file, expected a header row")
     names = _header(first, source)
