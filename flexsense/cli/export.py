@@ -173,9 +173,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="the drive gives its motor torque [N m] instead of the current "
                    "(implied by a log with a torque column)")
     p.add_argument("--wrap", type=nonnegative_float("wrap"), default=0.0, metavar="SPAN",
-                   help="the span after which the drive's position wraps, unwrapped by the "
-                   "module (2^16 quanta for a 16-bit counter, 6.283185307179586 for an angle "
-                   "in [-pi, pi); default 0: none)")
+                   help="the span after which the drive's position wraps, in the position's "
+                   "unit (rad or m), unwrapped by the module: a 16-bit counter's is 65536 "
+                   "times its quantum (65536 * 2*pi/65536 = 6.283185307179586 rad for one "
+                   "turn), an angle in [-pi, pi) 6.283185307179586; default 0: none")
     p.add_argument("--limit", type=nonnegative_float("limit"), default=0.0, metavar="N_M",
                    help="clip tau_ext (and its bounds) to +-N_M, out.saturated saying when; "
                    "the filter's state is not clipped (default 0: no limit)")

@@ -136,8 +136,9 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         ``g_ref`` by default).
     real : {"double", "float"}, optional
     wrap : float, optional
-        The span [rad or m] after which the drive's position wraps (an encoder counter
-        of 2^16 counts: 2^16 quanta; an angle reported in [−π, π): 2π); the module
+        The span [rad or m, the position's unit] after which the drive's position wraps
+        (an encoder counter of 2^16 counts: 2^16 times its quantum; an angle reported in
+        [−π, π): 2π); the module
         unwraps it (a step of more than half the span is a wrap). 0 (default): none.
     limit : float, optional
         The saturation of the estimate [N·m]: ``tau_ext`` and its bounds are clipped to
