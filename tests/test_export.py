@@ -347,3 +347,20 @@ def test_the_harness_checks_the_rate_on_every_row_and_reads_past_a_bom(cli, logs
         run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
     assert run.returncode == 3 and run.stderr.startswith("row 501: sampled every 0.101 s"), \
         run.stderr
+
+
+@needs_cc
+def test_the_harness_refuses_a_log_of_the_input_the_module_was_not_designed_for(
+        cli, logs, tmp_path):
+    """A torque log through a current-designed module ran (the torque read as amperes)."""
+    _, _, path = logs["table1"]
+    lines = path.read_text().splitlines()[:50]
+    lines[0] = lines[0].replace("current", "torque")
+    log = tmp_path / "torque.csv"
+    log.write_text("\n".join(lines) + "\n")
+    exe = _compiled(cli, tmp_path, "--plant", "table1", "--fs", "1000")
+    with open(log) as f:
+        run = subprocess.run([str(exe)], stdin=f, capture_output=True, text=True)
+    assert run.returncode == 3 and run.stderr.strip() == (
+        "row 1: the module takes the motor's current, the log has its torque (export it "
+        "with --torque-input)")

@@ -89,7 +89,7 @@ int main(void)
 {
     static char line[LINE];
     char *cells[FIELDS];
-    int n, i, ct = -1, ci = -1, cp = -1;
+    int n, i, ct = -1, ci = -1, co = -1, cp = -1;
     long row = 1;
     double t0 = 0.0;
     @STATE@ s;
@@ -99,11 +99,17 @@ int main(void)
     n = split(line, cells);
     for (i = 0; i < n; ++i) {
         if (!strcmp(cells[i], "time")) ct = i;
-        if (!strcmp(cells[i], "current") || !strcmp(cells[i], "torque")) ci = i;
+        if (!strcmp(cells[i], "@INPUT@")) ci = i;
+        if (!strcmp(cells[i], "@OTHER@")) co = i;
         if (!strcmp(cells[i], "position")) cp = i;
     }
+    if (ci < 0 && co >= 0) {  /* the module was designed for the other input */
+        fprintf(stderr, "row 1: the module takes the motor's @INPUT@, the log has its @OTHER@ "
+                "(export it @FIX@)\n");
+        return 3;
+    }
     if (ci < 0 || cp < 0) {
-        fprintf(stderr, "row 1: expected columns current (or torque) and position\n");
+        fprintf(stderr, "row 1: expected columns @INPUT@ and position\n");
         return 3;
     }
     @INIT@(&s);
@@ -259,7 +265,7 @@ def run(args: argparse.Namespace) -> int:
             "tau_ext,tau_ext_lo,tau_ext_hi,tau_ref,friction_sign,saturated,skipped",
             'printf("%.17g,%.17g,%.17g,%.17g,%g,%d,%d\\n", (double)o.tau_ext, (double)o.tau_ext_lo, '
             '(double)o.tau_ext_hi, (double)o.tau_ref, (double)o.friction_sign, o.saturated, '
-            'o.skipped);')
+            'o.skipped);', made.torque)
     for text in made.warnings:  # the log's, once the module is known to be made
         say(f"warning: {text}")
     _write(out, files)
@@ -283,6 +289,7 @@ class _Made:
     provenance: dict[str, str]
     plant: Plant
     warnings: tuple[str, ...] = ()
+    torque: bool = False  # designed for the motor's torque, not its current
 
 
 def _design(args: argparse.Namespace, plant: Plant) -> _Made:
@@ -306,7 +313,8 @@ def _design(args: argparse.Namespace, plant: Plant) -> _Made:
                         f"{model.noise_intensity:g}",
         "encoder quantum": f"{quantum:g}",
         "current noise": f"{noise:g} {unit}",
-        "input": "motor torque [N m]" if args.torque_input else "motor current [A]"}, plant)
+        "input": "motor torque [N m]" if args.torque_input else "motor current [A]"}, plant,
+        torque=args.torque_input)
 
 
 def _design_on_log(args: argparse.Namespace, plant: Plant) -> _Made:
@@ -354,7 +362,7 @@ def _design_on_log(args: argparse.Namespace, plant: Plant) -> _Made:
         "encoder quantum": f"{quantum['value']:g} ({quantum['source']})",
         "current noise": f"{noise['value']:g} {unit} ({noise['source']})",
         "input": "motor torque [N m]" if unit == "N m" else "motor current [A]"}, seen,
-        tuple(summary.get("warnings", ())))
+        tuple(summary.get("warnings", ())), log.input == "torque")
 
 
 def _write(out: Path, files: dict[str, str]) -> None:
@@ -364,9 +372,13 @@ def _write(out: Path, files: dict[str, str]) -> None:
         atomic_write_text(out / name, text)
 
 
-def _harness(header: str, prefix: str, columns: str, print_row: str) -> str:
-    """The harness for one module: its header, types, functions and output row."""
+def _harness(header: str, prefix: str, columns: str, print_row: str, torque: bool) -> str:
+    """The harness for one module: its header, types, functions, output row and input
+    column (``torque`` for a module designed for the motor's torque, else ``current``)."""
+    given, other, fix = (("torque", "current", "without --torque-input") if torque else
+                         ("current", "torque", "with --torque-input"))
     return (HARNESS.replace("@HEADER@", header).replace("@STATE@", f"{prefix}_state")
+            .replace("@INPUT@", given).replace("@OTHER@", other).replace("@FIX@", fix)
             .replace("@OUT@", f"{prefix}_out").replace("@INIT@", f"{prefix}_init")
             .replace("@STEP@", f"{prefix}_step").replace("@COLUMNS@", columns)
             .replace("@PRINT@", print_row))
@@ -386,7 +398,7 @@ def _observers(args: argparse.Namespace, plant: Plant, dt: float, out: Path) -> 
         files["flexsense_harness.c"] = _harness(
             "flexsense_obs.h", "flexsense_obs", "velocity,disturbance,tau_ref,tau_ext,saturated",
             'printf("%.17g,%.17g,%.17g,%.17g,%d\\n", (double)o.velocity, (double)o.disturbance, '
-            '(double)o.tau_ref, (double)o.tau_ext, o.saturated);')
+            '(double)o.tau_ref, (double)o.tau_ext, o.saturated);', args.torque_input)
     _write(out, files)
     summary = {"out": str(out), "files": sorted(files), **provenance}
     if args.json:
