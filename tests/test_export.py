@@ -364,3 +364,30 @@ def test_the_harness_refuses_a_log_of_the_input_the_module_was_not_designed_for(
     assert run.returncode == 3 and run.stderr.strip() == (
         "row 1: the module takes the motor's current, the log has its torque (export it "
         "with --torque-input)")
+
+
+@needs_cc
+def test_the_paper_observers_skip_a_bad_sample_too(cli, logs, tmp_path):
+    """``--method dob`` with a NaN current at 20 s and a position of 1e300 at 40 s: exactly
+    those two samples are skipped (the filters held, the last good outputs given again),
+    every output stays finite, and the disturbance estimate is back within 1e-9 of the
+    clean log's (relative to its range) a second later (its observer's 10 ms time
+    constant)."""
+    _, _, path = logs["table1"]
+    lines = path.read_text().splitlines()
+    head = lines[0].split(",")
+    for row, col, text in ((20_000, "current", "nan"), (40_000, "position", "1e300")):
+        cells = lines[row + 1].split(",")
+        cells[head.index(col)] = text
+        lines[row + 1] = ",".join(cells)
+    dirty = tmp_path / "dirty.csv"
+    dirty.write_text("\n".join(lines) + "\n")
+    exe = _compiled(cli, tmp_path, "--plant", "table1", "--fs", "1000", "--method", "dob",
+                    module="flexsense_obs.c")
+    clean, got = _run(exe, path), _run(exe, dirty)
+    assert np.flatnonzero(got[:, 6]).tolist() == [20_000, 40_000]
+    assert np.all(np.isfinite(got[:, 1:4]))
+    span = np.max(np.abs(clean[:, 2]))
+    for row in (20_000, 40_000):
+        after = slice(row + 1000, row + 2000)
+        assert np.max(np.abs(got[after, 2] - clean[after, 2])) / span < 1e-9, row

@@ -187,12 +187,12 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="clip tau_ext (and its bounds) to +-N_M, out.saturated saying when; "
                    "the filter's state is not clipped (default 0: no limit)")
     p.add_argument("--max-input", type=positive_float("max-input"), default=MAX_INPUT,
-                   metavar="VALUE", help="kalman: a sample whose |current| (or |torque|) is "
-                   "larger, or not finite, is skipped (out.skipped; the state predicted "
-                   "from the last good sample; default %(default)g)")
+                   metavar="VALUE", help="a sample whose |current| (or |torque|) is larger, "
+                   "or not finite, is skipped (out.skipped; kalman: the state predicted from "
+                   "the last good sample; dob, paper: the filters held; default %(default)g)")
     p.add_argument("--max-position", type=positive_float("max-position"),
-                   default=MAX_POSITION, metavar="VALUE", help="kalman: the same for "
-                   "|position| [rad or m] (default %(default)g)")
+                   default=MAX_POSITION, metavar="VALUE", help="the same for |position| "
+                   "[rad or m] (default %(default)g)")
     p.add_argument("--float", choices=REALS, default="double", dest="real",
                    help="the C type of the arithmetic (default double)")
     p.add_argument("--harness", action="store_true",
@@ -393,12 +393,14 @@ def _observers(args: argparse.Namespace, plant: Plant, dt: float, out: Path) -> 
                   "observers": f"g_dist {g.g_dist:g} rad/s, g_ref {g.g_ref:g} rad/s",
                   **_module_options(args)}
     files = export_observers_c(estimator, real=args.real, wrap=args.wrap, limit=args.limit,
-                               chain=args.method == "paper", provenance=provenance)
+                               chain=args.method == "paper", max_input=args.max_input,
+                               max_position=args.max_position, provenance=provenance)
     if args.harness:
         files["flexsense_harness.c"] = _harness(
-            "flexsense_obs.h", "flexsense_obs", "velocity,disturbance,tau_ref,tau_ext,saturated",
-            'printf("%.17g,%.17g,%.17g,%.17g,%d\\n", (double)o.velocity, (double)o.disturbance, '
-            '(double)o.tau_ref, (double)o.tau_ext, o.saturated);', args.torque_input)
+            "flexsense_obs.h", "flexsense_obs",
+            "velocity,disturbance,tau_ref,tau_ext,saturated,skipped",
+            'printf("%.17g,%.17g,%.17g,%.17g,%d,%d\\n", (double)o.velocity, (double)o.disturbance, '
+            '(double)o.tau_ref, (double)o.tau_ext, o.saturated, o.skipped);', args.torque_input)
     _write(out, files)
     summary = {"out": str(out), "files": sorted(files), **provenance}
     if args.json:

@@ -80,6 +80,12 @@ CLIP = """static fs_real clip(fs_real v, int *hit)
 """
 
 
+def _check_bounds(max_input: float, max_position: float) -> None:
+    for name, value in (("max_input", max_input), ("max_position", max_position)):
+        if not (np.isfinite(value) and value > 0):
+            raise ConfigError(f"{name}: expected a positive bound, found {value!r}")
+
+
 def _check_options(real: str, wrap: float, limit: float) -> None:
     if real not in REALS:
         raise ConfigError(f"real: expected one of {', '.join(REALS)}, found {real!r}")
@@ -165,9 +171,7 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         external torques), or an unknown ``real``.
     """
     _check_options(real, wrap, limit)
-    for name, value in (("max_input", max_input), ("max_position", max_position)):
-        if not (np.isfinite(value) and value > 0):
-            raise ConfigError(f"{name}: expected a positive bound, found {value!r}")
+    _check_bounds(max_input, max_position)
     if design.c.shape[0] != 1 or design.loads or len(design.torque_rows) != 1:
         raise ConfigError("export: the C module takes the motor's encoder alone, no known "
                           "loads or transducers and one external torque")
@@ -390,6 +394,7 @@ def _filter_c(name: str, filt: DiscreteFilter, real: str) -> tuple[str, str]:
 
 def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap: float = 0.0,
                        chain: bool = False, limit: float = 0.0,
+                       max_input: float = MAX_INPUT, max_position: float = MAX_POSITION,
                        provenance: Mapping[str, str] | Sequence[tuple[str, str]] = ()
                        ) -> dict[str, str]:
     """The paper's causal observers as C99: the velocity's proper derivative, the
@@ -412,6 +417,10 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
     limit : float, optional
         ``out.tau_ext`` clipped to ``±limit`` [N·m], ``out.saturated`` set when it is, as
         in :func:`export_kalman_c`. 0 (default): none.
+    max_input, max_position : float, optional
+        A sample beyond these (or not finite) is a bad sample: the filters' states are held
+        and the last good sample's outputs given again, ``out.skipped`` set (defaults as
+        :func:`export_kalman_c`'s).
     provenance : mapping or sequence of (str, str), optional
 
     Returns
@@ -425,6 +434,7 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
         An unknown ``real``, or a negative ``wrap`` or ``limit``.
     """
     _check_options(real, wrap, limit)
+    _check_bounds(max_input, max_position)
     vel = estimator.velocity_filter
     dob_i, dob_w = estimator.dob.filters
     r_i, r_one, r_d, r_w, r_s = estimator.rtob.filters
@@ -468,12 +478,8 @@ typedef FS_REAL fs_real;
 #define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
 #define FS_DT {_literal(estimator.dt, "double")}  /* the sample interval it was designed for [s] */
 #define FS_LIMIT {_literal(limit, "double")}  /* |tau_ext| is clipped to it [N m] (0: none) */
-
-typedef struct {{
-{states}
-    double base, raw, turns;
-    int started;
-}} {PREFIX}_obs_state;
+#define FS_MAX_INPUT {_literal(max_input, "double")}  /* a larger |current| is a bad sample */
+#define FS_MAX_POSITION {_literal(max_position, "double")}  /* a larger |position| is a bad sample */
 
 typedef struct {{
     fs_real velocity;      /* the motor's speed [rad/s] */
@@ -481,7 +487,17 @@ typedef struct {{
     fs_real tau_ref;       /* the reflected torque [N m] (eq. 30) */
     fs_real tau_ext;       /* the external torque [N m] (eq. 33; 0 without the chain) */
     int saturated;         /* tau_ext was clipped to +-FS_LIMIT */
+    int skipped;           /* the sample was not finite or beyond FS_MAX_INPUT or
+                              FS_MAX_POSITION: not used, the filters held, the last good
+                              sample's outputs given again */
 }} {PREFIX}_obs_out;
+
+typedef struct {{
+{states}
+    double base, raw, turns;
+    int started;
+    {PREFIX}_obs_out last; /* the last good sample's outputs */
+}} {PREFIX}_obs_state;
 
 void {PREFIX}_obs_init({PREFIX}_obs_state *s);
 void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
@@ -502,6 +518,8 @@ void {PREFIX}_obs_init({PREFIX}_obs_state *s)
 {inits}
     s->base = s->raw = s->turns = 0.0;
     s->started = 0;
+    s->last.velocity = s->last.disturbance = s->last.tau_ref = s->last.tau_ext = 0;
+    s->last.saturated = s->last.skipped = 0;
 }}
 
 void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
@@ -509,6 +527,14 @@ void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
 {{
     fs_real y, w, d, sg, tr, th;
     int i;
+    /* a bad sample (not finite: x - x is 0 for a finite x only; or beyond the bounds) */
+    if (!(current - current == 0 && position - position == 0 && current <= FS_MAX_INPUT
+          && current >= -FS_MAX_INPUT && position <= FS_MAX_POSITION
+          && position >= -FS_MAX_POSITION)) {{
+        *out = s->last;
+        out->skipped = 1;
+        return;
+    }}
 {UNWRAP}    if (position - s->base > {REBASE_AT} || position - s->base < -{REBASE_AT}) {{
         fs_real c = (fs_real)(position - s->base);  /* the position filters' input moves */
 {moved}        s->base += (double)c;
@@ -525,6 +551,8 @@ void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
     th = y;  /* the chain, mass by mass: twist, angle, acceleration, the torque left */
 {walk}    out->saturated = 0;
     out->tau_ext = clip({"-tr" if chain else "0"}, &out->saturated);
+    out->skipped = 0;
+    s->last = *out;
     (void)th;
 }}
 """
