@@ -233,4 +233,11 @@ def _stopped(command: str | None, stop: KeyboardInterrupt | Terminated) -> int:
 
 
 def console_main() -> None:  # pragma: no cover - thin wrapper for the console script
-    sys.exit(main())
+    code = main()
+    if code >= 128:  # stopped by a signal: everything is written or removed already, and
+        # the interpreter's teardown can wait for good on a process pool whose worker was
+        # killed mid-send (concurrent.futures joins its manager thread at exit)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
