@@ -9,8 +9,10 @@ long-log paths (temporary files) and compare with the in-memory ones.
 
 from __future__ import annotations
 
+import errno
 import gzip
 import json
+import tempfile
 from collections.abc import Callable
 
 import numpy as np
@@ -346,3 +348,17 @@ def test_cli_plots_a_spooled_estimate_every_mth_sample(cli, tmp_path, monkeypatc
     assert np.array_equal(seen["tau"], whole["tau_ext"][::8])
     truth = read_log(path, truth=True).truth["true_tau_ext_3"]
     assert np.array_equal(seen["truth"], truth[::8])
+
+
+def test_a_full_temporary_folder_is_named(monkeypatch, tmp_path):
+    """The store of a long estimate spills to the temporary folder; a full one was "No space
+    left on device" with no path: the folder, the room needed and the fix are named."""
+    class Full:
+        def truncate(self, size):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(chunked.tempfile, "TemporaryFile", lambda: Full())
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    with pytest.raises(DataError, match=rf"the temporary folder {tmp_path}: No space left on "
+                                        rf"device \(a store of 8 MB .*set TMPDIR"):
+        RowStore(1_000_000, 1, on_disk=True)

@@ -115,6 +115,15 @@ def every_row(read: Reader, n: int, step: int, *, chunk: int = DEFAULT_CHUNK) ->
     return np.concatenate([read(a, b)[mth_of(a, step)].copy() for a, b in chunk_ranges(n, chunk)])
 
 
+def _spill_error(exc: OSError, n_bytes: int) -> DataError:
+    """A failed write of the store's temporary file, naming its folder (the system's own
+    message names none) and the room it needs."""
+    what = exc.strerror or str(exc)
+    return DataError(f"the temporary folder {tempfile.gettempdir()}: {what} (a store of "
+                     f"{n_bytes / 1e6:.3g} MB is kept there for a long log; set TMPDIR to a "
+                     f"folder with room)")
+
+
 class RowStore:
     """An (N, k) float64 table read and written by row ranges, in memory or on disk.
 
@@ -142,8 +151,11 @@ class RowStore:
         self._file: IO[bytes] | None = None
         self._array: np.ndarray | None = None
         if on_disk:
-            self._file = tempfile.TemporaryFile()
-            self._file.truncate(self.n_rows * self.n_cols * 8)
+            try:
+                self._file = tempfile.TemporaryFile()
+                self._file.truncate(self.n_rows * self.n_cols * 8)
+            except OSError as exc:
+                raise _spill_error(exc, self.n_rows * self.n_cols * 8) from None
         else:
             self._array = np.zeros((self.n_rows, self.n_cols))
 
@@ -214,8 +226,12 @@ class RowStore:
             self._array[a:a + values.shape[0]] = values
             return
         file = self._disk()
-        file.seek(a * self.n_cols * 8)
-        file.write(np.ascontiguousarray(values).tobytes())
+        try:
+            file.seek(a * self.n_cols * 8)
+            file.write(np.ascontiguousarray(values).tobytes())
+        except OSError as exc:
+            raise _spill_error(exc, max(self.n_rows, a + values.shape[0]) * self.n_cols * 8
+                               ) from None
 
     def append(self, rows: np.ndarray) -> None:
         """Add ``rows`` (shape (m, k)) after the last row (a store on disk: a log whose
