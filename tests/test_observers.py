@@ -14,7 +14,8 @@ from flexsense import (
     preset,
     simulate,
 )
-from flexsense.dsp import proper_derivative, zero_phase_lowpass
+from flexsense.dsp import DiscreteFilter, proper_derivative, zero_phase_lowpass
+from flexsense.errors import DataError
 from flexsense.excitation import multisine
 from flexsense.observers import (
     ActuatorVariations,
@@ -235,3 +236,23 @@ def test_bad_gains_raise_observer_design_error():
         ReflectedTorqueObserver(ActuatorVariations(), -1.0, DT)
     with pytest.raises(ObserverDesignError, match="order"):
         proper_derivative(2, 100.0, 1, DT)
+
+
+def test_every_observer_s_step_refuses_a_sample_that_is_not_finite():
+    """``step(nan)`` put NaN in a filter's state for good; every estimator's step refuses
+    it (DataError, the input named) before any state moves, and goes on equal to one that
+    never saw it."""
+    plant = preset("table1")
+    make = lambda: PaperEstimator(plant, 1e-3)  # noqa: E731
+    est, ref = make(), make()
+    for k in range(20):
+        est.step(0.1, 1e-3 * k)
+        ref.step(0.1, 1e-3 * k)
+    with pytest.raises(DataError, match="^position: expected a finite sample"):
+        est.step(0.1, float("nan"))
+    with pytest.raises(DataError, match="^current: expected a finite sample"):
+        est.step(float("inf"), 0.02)
+    a, b = est.step(0.1, 0.02), ref.step(0.1, 0.02)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    with pytest.raises(DataError, match="^x: expected a finite sample"):
+        DiscreteFilter.from_tf([1.0], [1.0, 1.0], 1e-3, "zoh").step(float("nan"))

@@ -136,6 +136,11 @@ class RowStore:
     on_disk : bool
         Keep the rows on a temporary file (True) or in an array (False).
 
+    Raises
+    ------
+    DataError
+        A temporary file that cannot be made or written (a full folder), named.
+
     Examples
     --------
     >>> import numpy as np

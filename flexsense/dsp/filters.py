@@ -26,11 +26,37 @@ import numpy as np
 import scipy.signal
 from numpy.typing import ArrayLike
 
-from ..errors import ObserverDesignError
+from ..errors import DataError, ObserverDesignError
 
-__all__ = ["DiscreteFilter", "discretize_tf", "check_gain"]
+__all__ = ["DiscreteFilter", "discretize_tf", "check_gain", "check_sample"]
 
 Method = Literal["zoh", "foh"]
+
+
+def check_sample(**values: float | np.ndarray) -> None:
+    """Refuse a sample that is not finite before it reaches an estimator's state (one NaN
+    would stay in it for good); the state is left as it was.
+
+    Parameters
+    ----------
+    **values : float or ndarray
+        The sample's inputs by name.
+
+    Raises
+    ------
+    DataError
+        Naming the first input that is not finite.
+
+    Examples
+    --------
+    >>> from flexsense.dsp.filters import check_sample
+    >>> check_sample(current=0.1, position=2.0)
+    """
+    for name, value in values.items():
+        if not np.all(np.isfinite(np.asarray(value, dtype=float))):
+            raise DataError(f"{name}: expected a finite sample, found "
+                            f"{np.asarray(value).tolist()!r}; the estimator's state is "
+                            f"unchanged")
 
 
 def check_gain(name: str, value: float, dt: float, *, limit: float = 0.5) -> float:
@@ -168,6 +194,7 @@ class DiscreteFilter:
         float
             The output sample.
         """
+        check_sample(x=x)
         b, a, z = self._b, self._a, self.state
         v = float(x)
         if z.size == 0:

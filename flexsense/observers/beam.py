@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..dsp import check_sample
 from ..errors import ConfigError
 from ..plant.parameters import Actuator
 from ..records import Record
@@ -153,6 +154,7 @@ class CantileverObserver:
         moment, tip_force : float
             [N·m], [N].
         """
+        check_sample(current=current, velocity=velocity)
         m = -self.rtob.step(current, velocity, self.dob.step(current, velocity))
         return m, m / self.length
 

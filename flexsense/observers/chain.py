@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dsp import DiscreteFilter, check_gain, proper_derivative
+from ..dsp import DiscreteFilter, check_gain, check_sample, proper_derivative
 from ..plant.parameters import Chain
 from ..records import Record
 
@@ -128,6 +128,7 @@ class ChainObserver:
         acceleration : ndarray, shape (n,)
         tau_ext : float
         """
+        check_sample(theta_m=theta_m, tau_ref=tau_ref)
         n = self.chain.n
         theta = np.empty(n)
         acc = np.empty(n)

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ..dsp import DiscreteFilter
+from ..dsp import DiscreteFilter, check_sample
 from ..errors import ObserverDesignError
 
 __all__ = ["CompensatedDoubleIntegrator"]
@@ -74,6 +74,7 @@ class CompensatedDoubleIntegrator:
         float
             θ̂ [rad].
         """
+        check_sample(current=current)
         return self._filter.step(current)
 
     def run(self, current: np.ndarray) -> np.ndarray:

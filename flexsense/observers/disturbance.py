@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..dsp import DiscreteFilter, check_gain
+from ..dsp import DiscreteFilter, check_gain, check_sample
 from ..errors import ObserverDesignError
 
 __all__ = ["DisturbanceObserver"]
@@ -101,6 +101,7 @@ class DisturbanceObserver:
         float
             d̂ [N·m].
         """
+        check_sample(current=current, motion=motion)
         return self._current.step(current) + self._motion.step(motion)
 
     def update(self, motion: float) -> float:

@@ -38,8 +38,9 @@ import scipy.linalg
 import scipy.signal
 from numpy.typing import ArrayLike
 
+from ..dsp.filters import check_sample
 from ..dsp.modal import ModalRecursion
-from ..errors import ConfigError, DataError, ObserverDesignError
+from ..errors import ConfigError, ObserverDesignError
 from ..plant.linear import discretize_state_space, shaft_torque_row, state_matrices
 from ..plant.parameters import Plant
 from ..plant.simulate import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION
@@ -328,13 +329,6 @@ class KalmanEstimate(Record):
     theta: np.ndarray
 
 
-def _finite_sample(name: str, values: np.ndarray) -> None:
-    """Refuse a sample that is not finite before it reaches the state (one NaN would stay
-    in it for good); the state is left as it was."""
-    if not np.all(np.isfinite(values)):
-        raise DataError(f"{name}: expected a finite sample, found {values.tolist()!r}; the "
-                        f"filter's state is unchanged")
-
 
 class SteadyStateKalman:
     """Causal steady-state Kalman filter with a streaming and a batch face.
@@ -440,7 +434,7 @@ class SteadyStateKalman:
             A position that is not finite (the state unchanged).
         """
         y = np.atleast_1d(np.asarray(position, dtype=float))
-        _finite_sample("position", y)
+        check_sample(position=y)
         self._y = y
         return self._ikc @ self._pred.state + self.design.gain @ self._y
 
@@ -462,10 +456,8 @@ class SteadyStateKalman:
         DataError
             A sample that is not finite (the state unchanged).
         """
-        _finite_sample("current", np.atleast_1d(np.asarray(current, dtype=float)))
-        _finite_sample("friction_sign", np.atleast_1d(np.asarray(friction_sign, dtype=float)))
-        if loads is not None:
-            _finite_sample("loads", np.atleast_1d(np.asarray(loads, dtype=float)))
+        check_sample(current=current, friction_sign=friction_sign,
+                     **({} if loads is None else {"loads": np.asarray(loads, dtype=float)}))
         self._pred.step(input_rows(self.plant, self._y.size, current, self._y, friction_sign,
                                    None if loads is None else np.atleast_2d(loads))[:, 0])
 

@@ -33,6 +33,7 @@ from ..dsp import (
     align_current,
     central_derivatives,
     check_gain,
+    check_sample,
     proper_derivative,
     zero_phase_lowpass,
 )
@@ -168,6 +169,7 @@ class PaperEstimator:
         tau_ext : float
             τ̂_ext [N·m].
         """
+        check_sample(current=current, position=position, velocity=0.0 if velocity is None else velocity)
         w = self._velocity.step(position) if velocity is None else float(velocity)
         d = self.dob.step(current, w)
         tau = self.rtob.step(current, w, d)

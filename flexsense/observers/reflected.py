@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dsp import DiscreteFilter, check_gain
+from ..dsp import DiscreteFilter, check_gain, check_sample
 from ..plant.parameters import Actuator
 
 __all__ = ["ActuatorVariations", "ReflectedTorqueObserver"]
@@ -118,6 +118,7 @@ class ReflectedTorqueObserver:
         float
             τ̂_ref [N·m].
         """
+        check_sample(current=current, velocity=velocity, disturbance=disturbance)
         return (self._current.step(current) + self._offset.step(1.0)
                 + self._dist.step(disturbance) + self._velocity.step(velocity)
                 + self._sign.step(float(np.sign(velocity))))

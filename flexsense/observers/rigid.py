@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dsp import DiscreteFilter
+from ..dsp import DiscreteFilter, check_sample
 from ..errors import ConfigError
 
 __all__ = ["RigidMotion"]
@@ -64,6 +64,7 @@ class RigidMotion:
         float
             θ̂ [rad].
         """
+        check_sample(tau_ref=tau_ref)
         t = self._k * self.dt
         self._k += 1
         return self._filter.step(tau_ref) + self.c1 * t + self.c2
