@@ -28,6 +28,7 @@ module's clipped ``tau_ext`` is theirs through ``numpy.clip`` (tested).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from string import Template
 
 import numpy as np
 
@@ -78,6 +79,150 @@ CLIP = """static fs_real clip(fs_real v, int *hit)
     return v;
 }
 """
+
+
+#: The Kalman module's functions (``${PREFIX}``: the names' prefix, ``${UNWRAP}``: the
+#: position's unwrapping), after its tables.
+KALMAN_FUNCTIONS = Template("""void ${PREFIX}_init(${PREFIX}_state *s)
+{
+    int i;
+    for (i = 0; i < FS_NX; ++i) s->x[i] = 0;
+    for (i = 0; i < FS_ND; ++i) s->d[i] = 0;
+    s->base = 0.0;
+    s->raw = 0.0;
+    s->turns = 0.0;
+    s->started = 0;
+    s->input = 0;
+    s->sign = 0;
+    s->fric = -OFFSET;
+}
+
+void ${PREFIX}_reset(${PREFIX}_state *s, const fs_real x0[FS_NX])
+{
+    int i;
+    ${PREFIX}_init(s);
+    if (x0)
+        for (i = 0; i < FS_NX; ++i) s->x[i] = x0[i];
+}
+
+/* x[k+1|k] from x[k|k] and the sample's input, friction and sign */
+static void predict(${PREFIX}_state *s, const fs_real xf[FS_NX], fs_real input, fs_real fr,
+                    fs_real sg)
+{
+    fs_real xn[FS_NX];
+    int i, j;
+    for (i = 0; i < FS_NX; ++i) {
+        fs_real acc = BI[i] * input + BF[i] * fr + BS[i] * sg;
+        for (j = 0; j < FS_NX; ++j) acc += A[i * FS_NX + j] * xf[j];
+        xn[i] = acc;
+    }
+    for (i = 0; i < FS_NX; ++i) s->x[i] = xn[i];
+}
+
+/* the outputs of a state (the corrected one, or a bad sample's prediction) */
+static void emit(const fs_real x[FS_NX], fs_real sg, ${PREFIX}_out *out)
+{
+    fs_real tr = 0;
+    int i, bound;
+    for (i = 0; i < FS_NX; ++i) tr += REF[i] * x[i];
+    out->saturated = 0;
+    out->tau_ext = clip(x[TORQUE], &out->saturated);
+    out->tau_ext_lo = clip(x[TORQUE] - BAND, &bound);
+    out->tau_ext_hi = clip(x[TORQUE] + BAND, &bound);
+    out->tau_ref = tr;
+    out->friction_sign = sg;
+}
+
+void ${PREFIX}_step(${PREFIX}_state *s, fs_real input, double position, ${PREFIX}_out *out)
+{
+    fs_real xf[FS_NX], y, e, v, sg, fr;
+    int i, j;
+    /* a bad sample (not finite: x - x is 0 for a finite x only; or beyond the bounds):
+     * neither the correction nor the sign's filter sees it, the state is predicted from
+     * the last good input */
+    if (!(input - input == 0 && position - position == 0 && input <= FS_MAX_INPUT
+          && input >= -FS_MAX_INPUT && position <= FS_MAX_POSITION
+          && position >= -FS_MAX_POSITION)) {
+        emit(s->x, s->sign, out);
+        out->skipped = 1;
+        predict(s, s->x, s->input, s->fric, s->sign);
+        return;
+    }
+    out->skipped = 0;
+${UNWRAP}    if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {  /* the base follows */
+        fs_real c = s->x[0];
+        for (i = 0; i < FS_NX; ++i) s->x[i] -= c * V[i];
+        for (i = 0; i < FS_ND; ++i) s->d[i] -= c * DS[i];
+        s->base += (double)c;
+    }
+    y = (fs_real)(position - s->base);
+    /* 1. the friction sign from the encoder (causal) */
+    v = DB[0] * y + s->d[0];
+    for (i = 0; i < FS_ND - 1; ++i) s->d[i] = DB[i + 1] * y + s->d[i + 1] - DA[i + 1] * v;
+    s->d[FS_ND - 1] = DB[FS_ND] * y - DA[FS_ND] * v;
+    sg = (v > 0) ? (fs_real)1 : ((v < 0) ? (fs_real)-1 : (fs_real)0);
+    /* 2. the correction */
+    e = y;
+    for (j = 0; j < FS_NX; ++j) e -= C[j] * s->x[j];
+    for (i = 0; i < FS_NX; ++i) xf[i] = s->x[i] + K[i] * e;
+    emit(xf, sg, out);
+    /* 3. the prediction */
+    fr = -(FC * sg + DFC * (sg < 0 ? -sg : sg)) - OFFSET;
+    s->input = input;
+    s->sign = sg;
+    s->fric = fr;
+    predict(s, xf, input, fr, sg);
+}
+""")
+
+
+#: The observers' module's functions (``${PREFIX}``, ``${UNWRAP}``, ``${INITS}``: the
+#: filters' resets, ``${MOVED}``: their shift with the base, ``${WALK}``: the chain
+#: observer's walk, ``${EXT}``: its torque, or 0), after its filters.
+OBSERVER_FUNCTIONS = Template("""void ${PREFIX}_obs_init(${PREFIX}_obs_state *s)
+{
+    int i;
+${INITS}
+    s->base = s->raw = s->turns = 0.0;
+    s->started = 0;
+    s->last.velocity = s->last.disturbance = s->last.tau_ref = s->last.tau_ext = 0;
+    s->last.saturated = s->last.skipped = 0;
+}
+
+void ${PREFIX}_obs_step(${PREFIX}_obs_state *s, fs_real current, double position,
+                       ${PREFIX}_obs_out *out)
+{
+    fs_real y, w, d, sg, tr, th;
+    int i;
+    /* a bad sample (not finite: x - x is 0 for a finite x only; or beyond the bounds) */
+    if (!(current - current == 0 && position - position == 0 && current <= FS_MAX_INPUT
+          && current >= -FS_MAX_INPUT && position <= FS_MAX_POSITION
+          && position >= -FS_MAX_POSITION)) {
+        *out = s->last;
+        out->skipped = 1;
+        return;
+    }
+${UNWRAP}    if (position - s->base > ${REBASE_AT} || position - s->base < -${REBASE_AT}) {
+        fs_real c = (fs_real)(position - s->base);  /* the position filters' input moves */
+${MOVED}        s->base += (double)c;
+    }
+    y = (fs_real)(position - s->base);
+    w = VEL(s->vel, y);
+    d = DOB_I(s->dob_i, current) + DOB_W(s->dob_w, w);
+    sg = (w > 0) ? (fs_real)1 : ((w < 0) ? (fs_real)-1 : (fs_real)0);
+    out->velocity = w;
+    out->disturbance = d;
+    tr = REF_I(s->ref_i, current) + REF_ONE(s->ref_one, (fs_real)1)
+         + REF_D(s->ref_d, d) + REF_W(s->ref_w, w) + REF_S(s->ref_s, sg);
+    out->tau_ref = tr;
+    th = y;  /* the chain, mass by mass: twist, angle, acceleration, the torque left */
+${WALK}    out->saturated = 0;
+    out->tau_ext = clip(${EXT}, &out->saturated);
+    out->skipped = 0;
+    s->last = *out;
+    (void)th;
+}
+""")
 
 
 def _check_bounds(max_input: float, max_position: float) -> None:
@@ -283,97 +428,7 @@ static const fs_real DFC = {_literal(asym, real)};
 static const fs_real OFFSET = {_literal(act.offset, real)};
 
 {CLIP}
-void {PREFIX}_init({PREFIX}_state *s)
-{{
-    int i;
-    for (i = 0; i < FS_NX; ++i) s->x[i] = 0;
-    for (i = 0; i < FS_ND; ++i) s->d[i] = 0;
-    s->base = 0.0;
-    s->raw = 0.0;
-    s->turns = 0.0;
-    s->started = 0;
-    s->input = 0;
-    s->sign = 0;
-    s->fric = -OFFSET;
-}}
-
-void {PREFIX}_reset({PREFIX}_state *s, const fs_real x0[FS_NX])
-{{
-    int i;
-    {PREFIX}_init(s);
-    if (x0)
-        for (i = 0; i < FS_NX; ++i) s->x[i] = x0[i];
-}}
-
-/* x[k+1|k] from x[k|k] and the sample's input, friction and sign */
-static void predict({PREFIX}_state *s, const fs_real xf[FS_NX], fs_real input, fs_real fr,
-                    fs_real sg)
-{{
-    fs_real xn[FS_NX];
-    int i, j;
-    for (i = 0; i < FS_NX; ++i) {{
-        fs_real acc = BI[i] * input + BF[i] * fr + BS[i] * sg;
-        for (j = 0; j < FS_NX; ++j) acc += A[i * FS_NX + j] * xf[j];
-        xn[i] = acc;
-    }}
-    for (i = 0; i < FS_NX; ++i) s->x[i] = xn[i];
-}}
-
-/* the outputs of a state (the corrected one, or a bad sample's prediction) */
-static void emit(const fs_real x[FS_NX], fs_real sg, {PREFIX}_out *out)
-{{
-    fs_real tr = 0;
-    int i, bound;
-    for (i = 0; i < FS_NX; ++i) tr += REF[i] * x[i];
-    out->saturated = 0;
-    out->tau_ext = clip(x[TORQUE], &out->saturated);
-    out->tau_ext_lo = clip(x[TORQUE] - BAND, &bound);
-    out->tau_ext_hi = clip(x[TORQUE] + BAND, &bound);
-    out->tau_ref = tr;
-    out->friction_sign = sg;
-}}
-
-void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_out *out)
-{{
-    fs_real xf[FS_NX], y, e, v, sg, fr;
-    int i, j;
-    /* a bad sample (not finite: x - x is 0 for a finite x only; or beyond the bounds):
-     * neither the correction nor the sign's filter sees it, the state is predicted from
-     * the last good input */
-    if (!(input - input == 0 && position - position == 0 && input <= FS_MAX_INPUT
-          && input >= -FS_MAX_INPUT && position <= FS_MAX_POSITION
-          && position >= -FS_MAX_POSITION)) {{
-        emit(s->x, s->sign, out);
-        out->skipped = 1;
-        predict(s, s->x, s->input, s->fric, s->sign);
-        return;
-    }}
-    out->skipped = 0;
-{UNWRAP}    if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {{  /* the base follows */
-        fs_real c = s->x[0];
-        for (i = 0; i < FS_NX; ++i) s->x[i] -= c * V[i];
-        for (i = 0; i < FS_ND; ++i) s->d[i] -= c * DS[i];
-        s->base += (double)c;
-    }}
-    y = (fs_real)(position - s->base);
-    /* 1. the friction sign from the encoder (causal) */
-    v = DB[0] * y + s->d[0];
-    for (i = 0; i < FS_ND - 1; ++i) s->d[i] = DB[i + 1] * y + s->d[i + 1] - DA[i + 1] * v;
-    s->d[FS_ND - 1] = DB[FS_ND] * y - DA[FS_ND] * v;
-    sg = (v > 0) ? (fs_real)1 : ((v < 0) ? (fs_real)-1 : (fs_real)0);
-    /* 2. the correction */
-    e = y;
-    for (j = 0; j < FS_NX; ++j) e -= C[j] * s->x[j];
-    for (i = 0; i < FS_NX; ++i) xf[i] = s->x[i] + K[i] * e;
-    emit(xf, sg, out);
-    /* 3. the prediction */
-    fr = -(FC * sg + DFC * (sg < 0 ? -sg : sg)) - OFFSET;
-    s->input = input;
-    s->sign = sg;
-    s->fric = fr;
-    predict(s, xf, input, fr, sg);
-}}
-"""
+{KALMAN_FUNCTIONS.substitute(PREFIX=PREFIX, UNWRAP=UNWRAP)}"""
     return {"flexsense_est.h": header, "flexsense_est.c": source}
 
 
@@ -507,53 +562,13 @@ void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
 """
     inits = "\n".join(f"    for (i = 0; i < {max(flt.order, 1)}; ++i) s->{nm.lower()}[i] = 0;"
                        for nm, flt in parts)
+    functions = OBSERVER_FUNCTIONS.substitute(
+        PREFIX=PREFIX, UNWRAP=UNWRAP, INITS=inits, REBASE_AT=REBASE_AT, MOVED=moved, WALK=walk,
+        EXT="-tr" if chain else "0")
     source = f"""/* flexsense_obs.c: see flexsense_obs.h. Generated by flexsense: do not edit. */
 #include "flexsense_obs.h"
 
 {"".join(t for t, _ in code)}{shifts}
 {"".join(b for _, b in code)}{CLIP}
-void {PREFIX}_obs_init({PREFIX}_obs_state *s)
-{{
-    int i;
-{inits}
-    s->base = s->raw = s->turns = 0.0;
-    s->started = 0;
-    s->last.velocity = s->last.disturbance = s->last.tau_ref = s->last.tau_ext = 0;
-    s->last.saturated = s->last.skipped = 0;
-}}
-
-void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
-                       {PREFIX}_obs_out *out)
-{{
-    fs_real y, w, d, sg, tr, th;
-    int i;
-    /* a bad sample (not finite: x - x is 0 for a finite x only; or beyond the bounds) */
-    if (!(current - current == 0 && position - position == 0 && current <= FS_MAX_INPUT
-          && current >= -FS_MAX_INPUT && position <= FS_MAX_POSITION
-          && position >= -FS_MAX_POSITION)) {{
-        *out = s->last;
-        out->skipped = 1;
-        return;
-    }}
-{UNWRAP}    if (position - s->base > {REBASE_AT} || position - s->base < -{REBASE_AT}) {{
-        fs_real c = (fs_real)(position - s->base);  /* the position filters' input moves */
-{moved}        s->base += (double)c;
-    }}
-    y = (fs_real)(position - s->base);
-    w = VEL(s->vel, y);
-    d = DOB_I(s->dob_i, current) + DOB_W(s->dob_w, w);
-    sg = (w > 0) ? (fs_real)1 : ((w < 0) ? (fs_real)-1 : (fs_real)0);
-    out->velocity = w;
-    out->disturbance = d;
-    tr = REF_I(s->ref_i, current) + REF_ONE(s->ref_one, (fs_real)1)
-         + REF_D(s->ref_d, d) + REF_W(s->ref_w, w) + REF_S(s->ref_s, sg);
-    out->tau_ref = tr;
-    th = y;  /* the chain, mass by mass: twist, angle, acceleration, the torque left */
-{walk}    out->saturated = 0;
-    out->tau_ext = clip({"-tr" if chain else "0"}, &out->saturated);
-    out->skipped = 0;
-    s->last = *out;
-    (void)th;
-}}
-"""
+{functions}"""
     return {"flexsense_obs.h": header, "flexsense_obs.c": source}
