@@ -65,7 +65,7 @@ def test_a_motor_held_by_its_friction_is_not_read_as_an_external_torque(tmp_path
     assert np.mean((lo <= 0) & (0 <= hi)) >= 0.94
     rest = est.summary["standstill"]
     assert rest["friction_range"] == pytest.approx(0.002) and 0.6 < rest["share"] < 0.7
-    assert rest["carried"] == "taut string" and rest["unsolved"] == 0
+    assert rest["carried"] == "taut string"
 
 
 def test_a_load_held_at_rest_shows_and_its_band_excludes_zero(tmp_path):

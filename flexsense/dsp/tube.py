@@ -5,14 +5,15 @@ is held by a friction anywhere in its range), the estimate that claims no change
 do not force is the path inside the tube that varies least. Looking ahead (a smoother), it
 is the *taut string* between the values at the tube's ends: among all paths inside the
 tube it minimises the total variation and, at once, the sum of squared increments (any
-strictly convex function of them), and it is solved here as that quadratic programme
-(Clarabel). Causally (a filter), it is the *play operator*: the path holds its value until
+strictly convex function of them); it is the shortest path through the tube's corridor,
+found in one sweep by string pulling. Causally (a filter), it is the *play operator*: the path holds its value until
 the tube's edge pushes it, and then moves with the edge by the least amount.
 """
 
 from __future__ import annotations
 
-import cvxpy as cp
+import math
+
 import numpy as np
 
 from ..errors import DataError
@@ -31,8 +32,12 @@ def _checked(center: np.ndarray, reach: float) -> np.ndarray:
 
 
 def taut_string(center: np.ndarray, reach: float, left: float | None = None,
-                right: float | None = None) -> tuple[np.ndarray, bool]:
-    """The least-varying path inside ``center ± reach`` from ``left`` to ``right``.
+                right: float | None = None) -> np.ndarray:
+    """The least-varying path inside ``center ± reach`` from ``left`` to ``right``: the
+    shortest path through the tube's corridor (the funnel, or string-pulling, algorithm:
+    from each corner the string touches, the narrowest wedge of slopes the tube's edges
+    allow is kept until a later edge closes it, where the string bends at the edge's
+    tightest point).
 
     Parameters
     ----------
@@ -41,14 +46,13 @@ def taut_string(center: np.ndarray, reach: float, left: float | None = None,
     reach : float
         The tube's half-width (> 0).
     left, right : float, optional
-        The path's values just before and just after the tube (None: that end is free).
-        With both free the least variation does not fix the path: ``center`` is returned.
+        The path's values just before and just after the tube (None: that end is free; the
+        string leaves it level, as from the tube's mirror image). With both free the
+        least variation does not fix the path: ``center`` is returned.
 
     Returns
     -------
-    path : ndarray, shape (n,)
-    solved : bool
-        False when the solver did not reach an optimum (``center`` is then returned).
+    ndarray, shape (n,)
 
     Raises
     ------
@@ -59,28 +63,53 @@ def taut_string(center: np.ndarray, reach: float, left: float | None = None,
     --------
     >>> import numpy as np
     >>> from flexsense.dsp.tube import taut_string
-    >>> path, ok = taut_string(np.array([0.5, -0.5, 0.5, -0.5]), 1.0, left=0.0, right=0.0)
-    >>> bool(ok and np.allclose(path, 0.0, atol=1e-6))
+    >>> path = taut_string(np.array([0.5, -0.5, 0.5, -0.5]), 1.0, left=0.0, right=0.0)
+    >>> bool(np.allclose(path, 0.0))
     True
     """
     c = _checked(center, reach)
     if left is None and right is None:
-        return c.copy(), True
-    # in the tube's own scale: x = c + reach z with |z| <= 1
-    z = cp.Variable(c.size)
-    terms = [cp.sum_squares(np.diff(c) / reach + cp.diff(z))] if c.size > 1 else []
-    if left is not None:
-        terms.append(cp.square((c[0] - left) / reach + z[0]))
-    if right is not None:
-        terms.append(cp.square((right - c[-1]) / reach - z[-1]))
-    problem = cp.Problem(cp.Minimize(cp.sum(cp.hstack(terms))), [cp.abs(z) <= 1])
-    try:
-        problem.solve(solver=cp.CLARABEL)
-    except cp.SolverError:
-        return c.copy(), False
-    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or z.value is None:
-        return c.copy(), False
-    return c + reach * np.clip(np.asarray(z.value), -1.0, 1.0), True
+        return c.copy()
+    if left is None:  # the free end on the left: the same string, read backwards
+        assert right is not None  # both free returned above
+        return taut_string(c[::-1], reach, float(right), None)[::-1]
+    if right is None:  # a free end leaves level: the tube and its mirror, pinned alike
+        mirrored = np.concatenate([c, c[::-1]])
+        return _funnel(mirrored - reach, mirrored + reach, float(left), float(left))[:c.size]
+    return _funnel(c - reach, c + reach, float(left), float(right))
+
+
+def _funnel(lo: np.ndarray, hi: np.ndarray, start: float, end: float) -> np.ndarray:
+    """The taut string from ``start`` (at index −1) through ``[lo_k, hi_k]`` to ``end``
+    (at index n)."""
+    n = lo.size
+    low, high = lo.tolist(), hi.tolist()
+    out = np.empty(n)
+    a, ya = -1, start  # the corner the string last touched: its index and value
+    while a < n - 1:
+        smax, ju, smin, jl = math.inf, a, -math.inf, a
+        bend: tuple[int, float] | None = None
+        for k in range(a + 1, n + 1):
+            if k == n:
+                su = sl = (end - ya) / (k - a)
+            else:
+                su, sl = (high[k] - ya) / (k - a), (low[k] - ya) / (k - a)
+            if sl > smax:  # the lower edge rises above the wedge: bend at its top corner
+                bend = (ju, smax)
+                break
+            if su < smin:  # the upper edge falls below it: bend at its bottom corner
+                bend = (jl, smin)
+                break
+            if su < smax:
+                smax, ju = su, k
+            if sl > smin:
+                smin, jl = sl, k
+        if bend is None:  # straight to the end
+            bend = (n - 1, (end - ya) / (n - a))
+        j, slope = bend
+        out[a + 1:j + 1] = ya + slope * np.arange(1, j - a + 1)
+        a, ya = j, float(out[j])
+    return out
 
 
 def play(center: np.ndarray, reach: float, start: float | None = None) -> np.ndarray:

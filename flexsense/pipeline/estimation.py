@@ -299,9 +299,6 @@ def _kalman_summary(found: dict[str, Any], plant: Plant, log: LogSource, names: 
                             causal=summary["variant"] == "causal")
     if rest is not None:
         summary["standstill"] = rest
-        if rest["unsolved"]:
-            warnings.append(f"standstill: the least-varying torque through {rest['unsolved']} "
-                            f"rest window(s) was not found; the model's estimate is kept there")
     summary["riccati"] = found["design"].riccati  # schur, or doubling (long chains)
     if "warning" in quantum:
         warnings.append(quantum["warning"])

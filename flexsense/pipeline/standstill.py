@@ -115,28 +115,23 @@ def _stillness(runs: list[tuple[int, int]], width: int, n: int) -> list[tuple[in
 
 
 def _carry(store: RowStore, col: list[int], run: tuple[int, int], reach: float,
-           causal: bool) -> int:
+           causal: bool) -> None:
     """Widen the band over one rest and carry the estimate through it (module notes), in
-    windows of :data:`REST_WINDOW`; the number of windows the solver left as they were."""
+    windows of :data:`REST_WINDOW`."""
     s, e = run
     n = store.n_rows
     left = float(store.read(s - 1, s)[0, col[0]]) if s > 0 else None
     right = float(store.read(e, e + 1)[0, col[0]]) if e < n else None
-    unsolved = 0
     for a, b in chunk_ranges(e, REST_WINDOW, start=s):
         rows = np.array(store.read(a, b))
         tau = rows[:, col[0]]
-        if causal:
-            path = play(tau, reach, left)
-        else:
-            path, solved = taut_string(tau, reach, left, right if b == e else None)
-            unsolved += not solved
+        path = (play(tau, reach, left) if causal else
+                taut_string(tau, reach, left, right if b == e else None))
         rows[:, col[0]] = path
         rows[:, col[1]] -= reach
         rows[:, col[2]] += reach
         store.write(a, rows)
         left = float(path[-1])
-    return unsolved
 
 
 def friction_at_rest(plant: Plant, log: LogSource, names: list[str], store: RowStore,
@@ -170,8 +165,7 @@ def friction_at_rest(plant: Plant, log: LogSource, names: list[str], store: RowS
     dict or None
         ``share`` (of the samples at rest), ``friction_range`` (the half-width added to
         the band at them, in the external torque's units), ``seconds`` (the rest's
-        criterion), ``carried`` (``"taut string"`` or ``"play"``) and ``unsolved`` (rest
-        windows whose taut string the solver did not find: the model's estimate kept).
+        criterion) and ``carried`` (``"taut string"`` or ``"play"``).
     """
     coulomb = plant.actuator.coulomb
     f_c = max(coulomb.positive, coulomb.negative)
@@ -181,7 +175,7 @@ def friction_at_rest(plant: Plant, log: LogSource, names: list[str], store: RowS
     width = max(1, math.ceil(rest_seconds(plant) / log.dt))
     col = [names.index(c) for c in ("tau_ext", "tau_ext_lo", "tau_ext_hi")]
     runs = _rest_runs(log, quantum, width, chunk)
-    unsolved = sum(_carry(store, col, run, reach, causal) for run in runs)
+    for run in runs:
+        _carry(store, col, run, reach, causal)
     return {"share": sum(e - s for s, e in runs) / log.n_samples, "friction_range": reach,
-            "seconds": width * log.dt, "carried": "play" if causal else "taut string",
-            "unsolved": unsolved}
+            "seconds": width * log.dt, "carried": "play" if causal else "taut string"}
