@@ -31,21 +31,29 @@ import dataclasses
 import hashlib
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..dsp import DEFAULT_CHUNK, mth_of
+from ..dsp import DEFAULT_CHUNK
 from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource, SpooledLog
 from ..io.delay import delayed
 from ..plant.parameters import Actuator, Directional, Plant
 from .actuator_model import actuator_remedy, identify_actuator_model
+from .actuator_passes import (
+    Pass,
+    check_directions,
+    column_names,
+    gather,
+    regressor_columns,
+    reversal_width,
+    whole,
+)
 from .diagnostics import Check, diagnose, direction_check, frf_check
 from .frf import agreement, spectral_lines
 from .input_delay import delay_check, regression_delay
 from .lsq import (
-    Compressed,
     LeastSquaresSolution,
     block_length,
     compress,
@@ -60,10 +68,9 @@ from .regressors import (
     MotorSignals,
     allowance_note,
     default_bandwidth,
-    motor_signal_chunks,
     quantum_bandwidth,
 )
-from .results import SERIES_POINTS, FitSeries, IdentificationResult, SolverInfo, Value
+from .results import FitSeries, IdentificationResult, SolverInfo, Value
 
 __all__ = ["identify_actuator", "reversal_width", "FRICTIONS", "METHODS"]
 
@@ -78,62 +85,6 @@ METHODS = ("auto", "lsq", "model")
 #: the band from the quantum).
 OUTPUT_ERROR_BAND = 0.5
 OUTPUT_ERROR_ROWS = 1 << 18
-
-
-def _columns_names(coulomb: bool, offset: bool, asymmetric: bool) -> list[str]:
-    """The unknowns; a direction-dependent one is ``name+`` and ``name-``."""
-    if not asymmetric:
-        return (["inertia", "viscous_friction"] + ["coulomb_friction"] * coulomb
-                + ["offset"] * offset)
-    return (["inertia", "viscous_friction+", "viscous_friction-"]
-            + ["coulomb_friction+", "coulomb_friction-"] * coulomb + ["offset"] * offset)
-
-
-def _columns(sig: MotorSignals, coulomb: bool, offset: bool, asymmetric: bool
-             ) -> list[np.ndarray]:
-    """The regressor columns of :func:`_columns_names`: per direction, ``θ̇⁺ = θ̇ [θ̇ > 0]``
-    and ``θ̇⁻ = θ̇ [θ̇ < 0]`` with coefficients B_m±, and the filtered ``[θ̇ > 0]`` and
-    ``−[θ̇ < 0]`` with coefficients F_c± (all >= 0)."""
-    ones = [np.ones(sig.n_samples)] * offset
-    if not asymmetric:
-        return [sig.acceleration, sig.velocity] + [sig.friction_sign] * coulomb + ones
-    w = sig.velocity
-    dry = [sig.moving_positive, sig.friction_sign - sig.moving_positive] if coulomb else []
-    return [sig.acceleration, np.where(w > 0, w, 0.0), np.where(w < 0, w, 0.0)] + dry + ones
-
-
-@dataclass
-class _Pass:
-    """One run's regressors added up over its chunks, and every m-th row for the series."""
-
-    data: Compressed | None = None
-    moving: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=int))  # (+, −)
-    time: list[np.ndarray] = field(default_factory=list)
-    current: list[np.ndarray] = field(default_factory=list)
-    rows: list[np.ndarray] = field(default_factory=list)
-    direction: list[np.ndarray] = field(default_factory=list)  # sign of the speed
-
-
-#: Least share of a log's samples moving in each direction for a per-direction fit.
-MIN_DIRECTION_SHARE = 0.1
-
-
-def _check_directions(one: _Pass, source: str) -> None:
-    """Refuse a per-direction fit of a log that hardly moves one way (measured: 2 % of the
-    samples moving backwards gave B_m− 37 % off with an interval excluding the truth)."""
-    total = _whole(one).n_rows
-    for share, side in zip(one.moving / total, ("positive", "negative")):
-        if share < MIN_DIRECTION_SHARE:
-            raise IdentificationError(
-                f"{source}: the motor moves in the {side} direction in {100 * share:.3g} % of "
-                f"the log, expected at least {100 * MIN_DIRECTION_SHARE:g} % for friction per "
-                f"direction; excite both directions or fit one friction (--friction symmetric)")
-
-
-def _whole(one: _Pass) -> Compressed:
-    if one.data is None:  # motor_signal_chunks refuses a log too short to yield a chunk
-        raise IdentificationError("the log has no samples left after its edges")
-    return one.data
 
 
 def _agreement(actuator: Actuator, part: Log) -> float | None:
@@ -178,7 +129,7 @@ def _fingerprint(log: LogSource) -> tuple[int, bytes]:
                                        + np.ascontiguousarray(motion).tobytes()).digest()
 
 
-def _allowance(regress: Callable[[float, float, int], _Pass], bw: float,
+def _allowance(regress: Callable[[float, float, int], Pass], bw: float,
                lower: list[float | None], sol: LeastSquaresSolution, late: float,
                dt: float, notes: list[str]) -> np.ndarray:
     """The band's, the delay's and the reversals' allowances, in quadrature: how far each
@@ -186,10 +137,10 @@ def _allowance(regress: Callable[[float, float, int], _Pass], bw: float,
     current taken ``late`` samples later (the shift the ``input_delay`` check found the
     regression's residual least at; below the check's limit a delay is not undone, but it
     biases the fit), and with the samples around each reversal of the motor left out
-    (:func:`_without_reversals`). Each is zeros, said in a note, where its regression is
+    (:func:`without_reversals`). Each is zeros, said in a note, where its regression is
     refused."""
     def moved(band: float, shift: float, width: int = 0) -> np.ndarray:
-        other = solve_bounded(_whole(regress(band, shift, width)), lower,
+        other = solve_bounded(whole(regress(band, shift, width)), lower,
                               remedy=actuator_remedy)
         return np.abs(sol.x - other.x)
     try:
@@ -220,70 +171,6 @@ def _allowance(regress: Callable[[float, float, int], _Pass], bw: float,
         notes.append(f"standard errors without the reversals' allowance: the regression "
                      f"without the samples around the reversals was refused ({exc})")
     return np.sqrt(lowered**2 + shifted**2 + reversed_**2)
-
-
-#: The samples either side of a reversal that the reversals' allowance leaves out, in
-#: periods of the band's cutoff: about the support of the zero-phase low-pass there,
-#: through which the friction's jump at the reversal reaches its neighbours.
-REVERSAL_PERIODS = 0.5
-
-
-def reversal_width(bandwidth: float, dt: float) -> int:
-    """Samples either side of a reversal left out by the reversals' allowance
-    (:data:`REVERSAL_PERIODS` of the band's cutoff, at least 1).
-
-    Parameters
-    ----------
-    bandwidth : float
-        The regression's band [rad/s].
-    dt : float
-        Sample interval [s].
-
-    Returns
-    -------
-    int
-    """
-    return max(1, math.ceil(REVERSAL_PERIODS * 2 * math.pi / (bandwidth * dt)))
-
-
-def _without_reversals(sig: MotorSignals, width: int) -> MotorSignals:
-    """``sig`` less its rows within ``width`` samples of a change of the filtered speed's
-    sign: there the Coulomb friction switched inside a sample, which neither the encoder's
-    sign nor the sampled model holds."""
-    change = np.flatnonzero(np.diff(np.sign(sig.velocity)) != 0)
-    near = (change[:, None] + np.arange(1 - width, width + 1)[None, :]).ravel()
-    keep = np.ones(sig.velocity.size, dtype=bool)
-    keep[near[(near >= 0) & (near < keep.size)]] = False
-    return dataclasses.replace(sig, **{f.name: getattr(sig, f.name)[keep]
-                                       for f in dataclasses.fields(sig)
-                                       if isinstance(getattr(sig, f.name), np.ndarray)})
-
-
-def _gather(runs: Sequence[LogSource], bw: float,
-            columns: Callable[[MotorSignals], list[np.ndarray]], chunk: int,
-            build: Callable[[MotorSignals, list[np.ndarray]], Compressed],
-            late: float = 0.0, reversals: int = 0) -> _Pass:
-    """The runs' regressors added up over their chunks (the current taken ``late``
-    samples later; the rows within ``reversals`` samples of a reversal left out when it is
-    positive)."""
-    out = _Pass()
-    for run in runs:
-        step = max(1, math.ceil(run.n_samples / SERIES_POINTS))
-        for sig in motor_signal_chunks(run, bw, chunk=chunk, late=late):
-            if reversals:
-                sig = _without_reversals(sig, reversals)
-            cols = columns(sig)
-            part = build(sig, cols)
-            out.data = part if out.data is None else out.data + part
-            out.moving += (np.count_nonzero(sig.velocity > 0),
-                           np.count_nonzero(sig.velocity < 0))
-            keep = mth_of(sig.first, step)
-            # copies: a view would keep the whole chunk alive
-            out.time.append(sig.time[keep].copy())
-            out.current.append(sig.current[keep].copy())
-            out.rows.append(np.column_stack([c[keep] for c in cols]))
-            out.direction.append(np.sign(sig.velocity[keep]))
-    return out
 
 
 def _split(value: Value) -> tuple[float, Directional | None]:
@@ -485,13 +372,13 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         notes.append("friction per direction: the offset is absorbed by the Coulomb terms "
                      "(a constant torque on a moving motor is (F_c+ - F_c-)/2 of them) and "
                      "reported as 0")
-    names = _columns_names(coulomb, offset, asymmetric)
+    names = column_names(coulomb, offset, asymmetric)
     # blocks of the sandwich covariance (coloured residuals), from the whole data's length
     block = block_length(sum(r.n_samples for r in runs) + (second.n_samples if second else 0),
                          bw, lead.dt)
 
     def columns(sig: MotorSignals) -> list[np.ndarray]:
-        return _columns(sig, coulomb, offset, asymmetric)
+        return regressor_columns(sig, coulomb, offset, asymmetric)
 
     lower = [0.0] * (len(names) - offset) + [None] * offset
     if lead.input == "torque" or (second is not None and second.input == "torque"):
@@ -503,15 +390,15 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
     if second is None:
         kt = 1.0 if lead.input == "torque" else nominal.torque_constant
 
-        def regress(band: float, late: float = 0.0, reversals: int = 0) -> _Pass:
-            return _gather(runs, band, columns, chunk, lambda sig, cols: compress(
+        def regress(band: float, late: float = 0.0, reversals: int = 0) -> Pass:
+            return gather(runs, band, columns, chunk, lambda sig, cols: compress(
                 np.column_stack(cols), kt * sig.current, names, block=block), late,
                 reversals)
 
         one = regress(bw)
-        data = _whole(one)
+        data = whole(one)
         if asymmetric:
-            _check_directions(one, " + ".join(r.source for r in runs))
+            check_directions(one, " + ".join(r.source for r in runs))
         # the Gram of [regressors, k_t i] is that of the homogeneous regressor [.., i]
         scale_cond = condition_number(data.gram)
         sol = solve_bounded(data, lower, remedy=actuator_remedy)
@@ -528,41 +415,9 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                                                                lead.dt, notes))))
         values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
     else:
-        if not second.added_inertia > 0:
-            raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
-        added = second.added_inertia
-        # the current stays the output (its sensor noise is the only output noise): with
-        # u = 1/k_t, i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)
-        ratio = [f"{nm}/k_t" for nm in names] + ["1/k_t"]
-        one = _gather(runs, bw, columns, chunk, lambda sig, cols: compress(
-            np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio, block=block))
-        two = _gather([second], bw, columns, chunk, lambda sig, cols: compress(
-            np.column_stack(cols + [added * sig.acceleration]), sig.current, ratio,
-            block=block))
-        d1 = _whole(one)
-        if asymmetric:
-            _check_directions(one, lead.source)
-            _check_directions(two, second.source)
-        # run 1 alone, less its zero column: the homogeneous regressor [.., i]
-        kept = [i for i in range(len(ratio) + 1) if i != len(names)]
-        scale_cond = condition_number(d1.gram[np.ix_(kept, kept)])
-        data = d1 + _whole(two)
-        sol = solve_bounded(data, lower + [0.0], remedy=actuator_remedy)
-        u = sol.x[-1]
-        if not u > 0:
-            raise IdentificationError("the added-inertia run does not determine k_t (its "
-                                      "acceleration is too small); excite it harder")
-        kt = 1.0 / u
-        values = dict(zip(names, sol.x[:-1] * kt))
-        values["torque_constant"] = kt
-        # delta method: x_j = v_j / u, k_t = 1/u
-        p_ = len(names)
-        jac = np.zeros((p_ + 1, p_ + 1))
-        jac[:p_, :p_] = np.eye(p_) / u
-        jac[:p_, p_] = -sol.x[:-1] / u**2
-        jac[p_, p_] = -1.0 / u**2
-        cov = jac @ sol.covariance @ jac.T
-        errs = dict(zip(names + ["torque_constant"], np.sqrt(np.maximum(np.diag(cov), 0))))
+        fit = _with_added_inertia(runs, second, bw, columns, chunk, names, lower, block,
+                                  asymmetric)
+        one, sol, values, errs, scale_cond = fit.one, fit.sol, fit.values, fit.errs, fit.cond
         method = "added-inertia"
         notes.append(f"k_t identified from a second run with {second.added_inertia:.6g} kg m^2 "
                      f"added (the scale ambiguity of one run: condition number {scale_cond:.3g})")
@@ -570,21 +425,84 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
     notes.append(covariance_note(sol.covariance_kind, block,
                                  periods=block * bw * lead.dt / (2 * math.pi)))
-    params, stderr, actuator = _estimates(values, errs, nominal)
+    return _checked(_result(plant, _Fit(one, sol, values, errs, scale_cond), method, names,
+                            notes, sample, bw, coulomb, asymmetric), check, found)
+
+
+@dataclass(frozen=True)
+class _Fit:
+    """A regression's result: the first run's pass (its series), the solution, the
+    values and standard errors by name (k_t among them), the scale's condition number."""
+
+    one: Pass
+    sol: LeastSquaresSolution
+    values: dict[str, float]
+    errs: dict[str, float]
+    cond: float
+
+
+def _with_added_inertia(runs: Sequence[LogSource], second: LogSource, bw: float,
+                        columns: Callable[[MotorSignals], list[np.ndarray]], chunk: int,
+                        names: list[str], lower: list[float | None], block: int,
+                        asymmetric: bool) -> _Fit:
+    """k_t from a second run with a known added inertia: the current stays the output (its
+    sensor noise is the only output noise), with u = 1/k_t,
+    ``i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)``."""
+    if not second.added_inertia > 0:
+        raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
+    added = second.added_inertia
+    ratio = [f"{nm}/k_t" for nm in names] + ["1/k_t"]
+    one = gather(runs, bw, columns, chunk, lambda sig, cols: compress(
+        np.column_stack(cols + [np.zeros(sig.n_samples)]), sig.current, ratio, block=block))
+    two = gather([second], bw, columns, chunk, lambda sig, cols: compress(
+        np.column_stack(cols + [added * sig.acceleration]), sig.current, ratio, block=block))
+    d1 = whole(one)
+    if asymmetric:
+        check_directions(one, runs[0].source)
+        check_directions(two, second.source)
+    # run 1 alone, less its zero column: the homogeneous regressor [.., i]
+    kept = [i for i in range(len(ratio) + 1) if i != len(names)]
+    cond = condition_number(d1.gram[np.ix_(kept, kept)])
+    sol = solve_bounded(d1 + whole(two), lower + [0.0], remedy=actuator_remedy)
+    u = sol.x[-1]
+    if not u > 0:
+        raise IdentificationError("the added-inertia run does not determine k_t (its "
+                                  "acceleration is too small); excite it harder")
+    kt = 1.0 / u
+    values = dict(zip(names, sol.x[:-1] * kt))
+    values["torque_constant"] = kt
+    # delta method: x_j = v_j / u, k_t = 1/u
+    p_ = len(names)
+    jac = np.zeros((p_ + 1, p_ + 1))
+    jac[:p_, :p_] = np.eye(p_) / u
+    jac[:p_, p_] = -sol.x[:-1] / u**2
+    jac[p_, p_] = -1.0 / u**2
+    cov = jac @ sol.covariance @ jac.T
+    errs = dict(zip(names + ["torque_constant"], np.sqrt(np.maximum(np.diag(cov), 0))))
+    return _Fit(one, sol, values, errs, cond)
+
+
+def _result(plant: Plant, fit: _Fit, method: str, names: list[str], notes: list[str],
+            sample: Log, bw: float, coulomb: bool, asymmetric: bool) -> IdentificationResult:
+    """The identification result of a regression (its series: the first run's motor
+    torque against the model's; its checks)."""
+    nominal = plant.actuator
+    one, sol, values = fit.one, fit.sol, fit.values
+    params, stderr, actuator = _estimates(values, fit.errs, nominal)
     rms = math.sqrt(sol.rss / sol.n_rows)
-    fit = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else float("nan")
-    measured = (1.0 if lead.input == "torque" else values["torque_constant"]) * np.concatenate(
+    percent = 100.0 * (1.0 - math.sqrt(sol.rss / sol.b_norm2)) if sol.b_norm2 > 0 else math.nan
+    measured = (1.0 if sample.input == "torque" else values["torque_constant"]) * np.concatenate(
         one.current)
     model = np.concatenate(one.rows) @ np.array([values[nm] for nm in names])
-    return _checked(IdentificationResult(
+    return IdentificationResult(
         kind="actuator", method=method,
         parameters=params, stderr=stderr,
-        rms_residual=rms, fit_percent=fit, condition_number=sol.condition_number,
+        rms_residual=rms, fit_percent=percent, condition_number=sol.condition_number,
         n_samples=sol.n_rows, solver=SolverInfo("CLARABEL", sol.status, sol.solve_time),
         plant=dataclasses.replace(plant, actuator=actuator),
         details={"delta_inertia": values["inertia"] - nominal.inertia,
                  "delta_torque_constant": values["torque_constant"] - nominal.torque_constant,
-                 "scale_condition": scale_cond, "bandwidth": bw},
+                 "scale_condition": fit.cond, "bandwidth": bw},
         notes=tuple(notes),
         series=FitSeries(np.concatenate(one.time), measured, model, "motor torque k_t i [N m]"),
         diagnostics=diagnose(params, {"inertia": nominal.inertia}, measured=measured,
@@ -595,5 +513,4 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                              frf=frf_check(_agreement(actuator, sample)),
                              excitation=(spectral_lines(sample.current), 3 if asymmetric else 2)
                              ).with_check(direction_check(measured - model,
-                                                          np.concatenate(one.direction))),
-    ), check, found)
+                                                          np.concatenate(one.direction))))
