@@ -71,8 +71,7 @@ def taut_string(center: np.ndarray, reach: float, left: float | None = None,
     if left is None and right is None:
         return c.copy()
     if left is None:  # the free end on the left: the same string, read backwards
-        assert right is not None  # both free returned above
-        return taut_string(c[::-1], reach, float(right), None)[::-1]
+        return taut_string(c[::-1], reach, right, None)[::-1]
     if right is None:  # a free end leaves level: the tube and its mirror, pinned alike
         mirrored = np.concatenate([c, c[::-1]])
         return _funnel(mirrored - reach, mirrored + reach, float(left), float(left))[:c.size]
