@@ -13,6 +13,7 @@ from ..ident.structure import MAX_MASSES, Structure, initial_plant
 from ..io import atomic_write_text, load_plant, windowed
 from ..io.plantfile import plant_to_toml
 from ..pipeline.steps import plant_for_input
+from ..plant.parameters import require_chain
 from .common import (
     add_log_options,
     add_window_option,
@@ -84,8 +85,7 @@ def _header(found: Structure, log: str, actuator: str) -> str:
 
 
 def _doc(found: Structure) -> dict[str, Any]:
-    chain = found.plant.chain
-    assert chain is not None  # initial_plant always writes one
+    chain = require_chain(found.plant, "init's result")
     return {"n_masses": found.plant.n_masses, "inertias": list(chain.inertias),
             "stiffness": list(chain.stiffness), "damping": list(chain.damping),
             "resonances": list(found.resonances), "anti_resonances": list(found.anti_resonances),
@@ -119,8 +119,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         emit_json("init", {**_doc(found), "warnings": warnings})
         return 0
-    chain = plant.chain
-    assert chain is not None
+    chain = require_chain(plant, "init's result")
     print(f"{args.log}: {plant.n_masses} masses")
     print("  inertias    " + ", ".join(f"{j:.6g}" for j in chain.inertias) + " kg m^2")
     print("  stiffness   " + ", ".join(f"{k:.6g}" for k in chain.stiffness) + " N m/rad")
