@@ -17,10 +17,6 @@ Run: ``python benchmarks/bench_sensor_faults.py`` (≈ 1 minute).
 
 from __future__ import annotations
 
-import contextlib
-import io
-import json
-import re
 import sys
 import tempfile
 from collections.abc import Callable
@@ -29,8 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from flexsense import PositionLoop, TorqueProfile, log_from_simulation, multisine, preset, simulate
-from flexsense.cli.main import main as flexsense
 from flexsense.io import Log, write_log
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_reported import cli  # noqa: E402  (flexsense ARGV --json in-process)
 
 MOTOR, CHAIN = preset("table1-actuator"), preset("table1")
 Q = 2 * np.pi / 16384  # the simulator's encoder quantum
@@ -96,15 +94,6 @@ FAULTS: dict[str, list[tuple[str, Callable[[Log], Log]]]] = {
     "encoder glitch": [("100 quanta", _glitch(100 * Q)), ("1e4 rad", _glitch(1e4)),
                        ("1e90 rad", _glitch(1e90))],
 }
-
-
-def cli(*argv: object) -> tuple[int, dict | None, list[str]]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = flexsense([str(a) for a in argv] + ["--json"])
-    doc = json.loads(out.getvalue()) if code == 0 and out.getvalue().strip() else None
-    said = sorted({m.group(1) for m in re.finditer(r"warning: (\w+):", err.getvalue())})
-    return code, doc, said
 
 
 def verdict(code: int, said: list[str], within: bool) -> str:

@@ -50,7 +50,7 @@ from .frf import FrequencyResponse, model_response, weighted_median
 from .levenberg import MAX_JACOBIAN_CONDITION, Residuals, levenberg_marquardt, residuals_of
 from .unknowns import DEFAULT_FREE, estimates_of, families_for, free_elements, parse_free, scaled
 
-__all__ = ["FrequencyFit", "fit_frequency_response", "response_outputs", "MIN_COHERENCE",
+__all__ = ["fit_bins", "FrequencyFit", "fit_frequency_response", "response_outputs", "MIN_COHERENCE",
            "TOP_FRACTION", "GRID", "STARTS", "MAX_WEIGHT", "MAX_MAGNITUDE_ERROR"]
 
 #: Bins with a lower coherence are left out.
@@ -193,6 +193,37 @@ def _response_function(plant: Plant, families: Sequence[Family],
     return ca.Function("response", [q, w], [y, ca.jacobian(y, q)])
 
 
+def fit_bins(frf: FrequencyResponse, dt: float, held: bool = True
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The bins a response fit uses (module notes): excited, coherence above
+    :data:`MIN_COHERENCE`, below :data:`TOP_FRACTION` of the sampling rate; the hold
+    divided out of a held input's response.
+
+    Parameters
+    ----------
+    frf : FrequencyResponse
+    dt : float
+        The log's sample interval [s].
+    held : bool, optional
+        The input held over each sample (default).
+
+    Returns
+    -------
+    frequency : ndarray
+        [rad/s].
+    response : ndarray of complex
+    coherence : ndarray
+        Capped where its weight ``γ²/(1 − γ²)`` would pass :data:`MAX_WEIGHT`.
+    """
+    good = frf.excited & (frf.coherence > MIN_COHERENCE) & (
+        frf.frequency <= 2 * math.pi * TOP_FRACTION / dt)
+    w = frf.frequency[good]
+    h = frf.response[good]
+    if held:  # divide out the hold: e^{−jωT/2} sinc(ωT/2)
+        h = h / (np.exp(-0.5j * w * dt) * np.sinc(w * dt / (2 * math.pi)))
+    return w, h, np.minimum(frf.coherence[good], MAX_WEIGHT / (1 + MAX_WEIGHT))
+
+
 def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyResponse],
                            dt: float, *, held: bool = True,
                            free: Sequence[str] = DEFAULT_FREE,
@@ -238,12 +269,7 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
     measured, freq, weight = [], [], []
     top = 2 * math.pi * TOP_FRACTION / dt
     for frf in responses.values():
-        good = frf.excited & (frf.coherence > MIN_COHERENCE) & (frf.frequency <= top)
-        w = frf.frequency[good]
-        h = frf.response[good]
-        if held:  # divide out the hold: e^{−jωT/2} sinc(ωT/2)
-            h = h / (np.exp(-0.5j * w * dt) * np.sinc(w * dt / (2 * math.pi)))
-        coh = np.minimum(frf.coherence[good], MAX_WEIGHT / (1 + MAX_WEIGHT))
+        w, h, coh = fit_bins(frf, dt, held)
         measured.append(h)
         freq.append(w)
         weight.append(np.sqrt(coh / (1 - coh)))

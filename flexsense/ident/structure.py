@@ -37,7 +37,7 @@ from ..plant.inverse_modes import chain_from_modes
 from ..plant.parameters import Chain, Plant
 from ..records import Record
 from .frf import FrequencyResponse, frequency_response
-from .frf_fit import MIN_COHERENCE, TOP_FRACTION, FrequencyFit, fit_frequency_response
+from .frf_fit import FrequencyFit, fit_bins, fit_frequency_response
 from .rational import RationalFit, fit_rational
 
 __all__ = ["Structure", "initial_plant", "FREE_IN_INIT", "MAX_MASSES", "BIC_MARGIN", "CANCEL"]
@@ -50,8 +50,6 @@ MAX_MASSES = 6
 BIC_MARGIN = 10.0
 #: A resonance and an anti-resonance closer than this share cancel.
 CANCEL = 0.02
-#: The coherence's weight is capped here (γ² of 0.999).
-MAX_COHERENCE = 0.999
 
 
 @dataclass(frozen=True)
@@ -92,15 +90,9 @@ class Structure(Record):
 
 def _bins(frf: FrequencyResponse, plant: Plant, dt: float, held: bool
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The bins the chain's response fit uses: frequency, ``s² H / k_t`` (the hold divided
-    out) and each bin's weight (its coherence's, every octave alike)."""
-    good = frf.excited & (frf.coherence > MIN_COHERENCE) & (frf.frequency <= 2 * math.pi
-                                                              * TOP_FRACTION / dt)
-    w = frf.frequency[good]
-    h = frf.response[good]
-    if held:
-        h = h / (np.exp(-0.5j * w * dt) * np.sinc(w * dt / (2 * math.pi)))
-    coh = np.minimum(frf.coherence[good], MAX_COHERENCE)
+    """The response fit's bins (:func:`.frf_fit.fit_bins`): frequency, ``s² H / k_t`` and
+    each bin's weight (its coherence's, every octave alike)."""
+    w, h, coh = fit_bins(frf, dt, held)
     weight = coh / (1 - coh) * np.gradient(w) / w if w.size > 1 else coh
     return w, -(w**2) * h / plant.actuator.torque_constant, weight
 

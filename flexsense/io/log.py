@@ -18,10 +18,11 @@ every column kind (:mod:`.columns`).
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Literal
@@ -264,14 +265,25 @@ class Log:
         return (self.time.size - 1) / float(self.time[-1] - self.time[0])
 
     def __getitem__(self, rows: slice) -> Log:
-        """The same log over a contiguous range of rows (``log[3000:]``), truth included."""
+        """The same log over a contiguous range of rows (``log[3000:]``), truth included:
+        read-only views of this log's checked arrays (a slice is not copied or checked
+        again; the chunked estimators slice a long log thousands of times)."""
         if not isinstance(rows, slice) or rows.step not in (None, 1):
             raise TypeError(f"a log is indexed by a contiguous slice of rows, found {rows!r}")
-        return replace(self, time=self.time[rows], current=self.current[rows],
-                       position=None if self.position is None else self.position[rows],
-                       velocity=None if self.velocity is None else self.velocity[rows],
-                       truth=MappingProxyType({k: v[rows] for k, v in self.truth.items()}),
-                       sensors=MappingProxyType({k: v[rows] for k, v in self.sensors.items()}))
+        part = copy.copy(self)
+        t = self.time[rows]
+        if t.size < 2:
+            raise DataError(f"{self.source}: time: expected shape (N,) with N >= 2, found "
+                            f"{t.shape}")
+        views = {"time": t, "current": self.current[rows],
+                 "position": None if self.position is None else self.position[rows],
+                 "velocity": None if self.velocity is None else self.velocity[rows],
+                 "truth": FrozenMapping({k: v[rows] for k, v in self.truth.items()}),
+                 "sensors": FrozenMapping({k: v[rows] for k, v in self.sensors.items()}),
+                 "dt": float((t[-1] - t[0]) / (t.size - 1))}
+        for name, value in views.items():
+            object.__setattr__(part, name, value)
+        return part
 
 
 #: What the refusals of a jittering log and of a missing column advise.
