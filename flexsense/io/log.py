@@ -337,7 +337,8 @@ def read_log(
     >>> import os, tempfile
     >>> import numpy as np
     >>> from flexsense import read_log
-    >>> path = os.path.join(tempfile.mkdtemp(), "run.csv")
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = os.path.join(tmp.name, "run.csv")
     >>> t = np.arange(200) * 1e-3
     >>> table = np.column_stack([t, np.full(t.size, 0.1), np.degrees(t)])
     >>> np.savetxt(path, table, delimiter=",", header="t,i_m,qm_deg", comments="")
@@ -345,6 +346,7 @@ def read_log(
     ...                units={"position": "deg"})
     >>> log.n_samples, round(log.fs), round(float(log.position[-1]), 6)
     (200, 1000, 0.199)
+    >>> tmp.cleanup()
     """
     path = Path(path)
     source = str(path)

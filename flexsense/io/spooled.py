@@ -195,12 +195,14 @@ def open_log(path: str | os.PathLike[str], *, columns: Mapping[str, str] | None 
     >>> import os, tempfile
     >>> import numpy as np
     >>> from flexsense.io import Log, open_log, write_log
-    >>> path = os.path.join(tempfile.mkdtemp(), "run.csv")
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> path = os.path.join(tmp.name, "run.csv")
     >>> t = np.arange(5000) * 1e-3
     >>> write_log(path, Log(t, np.zeros_like(t), np.sin(t)))
     >>> log = open_log(path)  # short: read whole, as read_log does
     >>> log.n_samples, type(log).__name__, log[1000:1003].n_samples
     (5000, 'Log', 3)
+    >>> tmp.cleanup()
     """
     path = Path(path)
     if join is not None or resample is not None or _short(path):
