@@ -155,16 +155,42 @@ def test_the_smoother_uses_the_coulomb_friction_per_direction():
     assert "warnings" not in with_directions
 
 
-def test_estimate_warns_about_the_viscous_asymmetry_it_does_not_model(cli, tmp_path):
+def test_the_smoother_and_filter_use_the_viscous_friction_per_direction():
+    """Table I chain with B_m± = 1.6 / 0.4 of the motor's B_m, a 0.5 Hz current of 0.2 A:
+    the part ``−ΔB_m |θ̇_m|`` a known torque on the motor against the mean alone (the
+    structure before). Measured smoother NRMSE 0.00101 against 0.00272; the causal
+    filter's error is its lag (0.01295 against 0.01251: the speed it takes lags too)."""
+    act = Actuator.with_directions(A.inertia, A.torque_constant, coulomb=A.coulomb_friction,
+                                   viscous=(1.6 * A.viscous_friction, 0.4 * A.viscous_friction))
+    plant = dataclasses.replace(preset("table1"), actuator=act)
+    t = np.arange(20_000) / 1000.0
+    log = log_from_simulation(interaction_run(plant, 2.0, n_samples=t.size,
+                                              current=0.2 * np.sin(2 * np.pi * 0.5 * t)))
+    mean = dataclasses.replace(plant, actuator=Actuator(A.inertia, A.torque_constant,
+                                                        act.viscous_friction, act.coulomb_friction))
+    smooth = estimate_log(plant, log, EstimateOptions("smoother"))
+    assert smooth.summary["nrmse"]["tau_ext"] < 0.0012
+    assert estimate_log(mean, log, EstimateOptions("smoother")).summary["nrmse"]["tau_ext"] > 0.0025
+    assert "warnings" not in smooth.summary
+    assert smooth.design is not None and smooth.design.loads == (0,)  # a known motor torque
+    causal = estimate_log(plant, log, EstimateOptions("kalman")).summary
+    assert causal["nrmse"]["tau_ext"] < 0.0142 and "warnings" not in causal
+
+
+def test_estimate_warns_of_the_viscous_asymmetry_without_the_motor_s_speed(cli, tmp_path):
+    """Without a motor encoder (a chain encoder gives the direction, not the motor's
+    speed), the mean is used and said."""
     plant = dataclasses.replace(preset("table1"), actuator=ASYM)
     path = tmp_path / "p.toml"
     write_plant(path, plant)
     log = tmp_path / "run.csv"
-    write_log(log, log_from_simulation(interaction_run(plant, 2.0, n_samples=6000)))
+    sim = log_from_simulation(interaction_run(plant, 2.0, n_samples=6000), sensors=("position_3",))
+    write_log(log, dataclasses.replace(sim, position=None))
     r = cli("estimate", "--plant", path, log, "--method", "smoother", "--out", tmp_path / "e.csv",
             "--json")
     assert r.code == 0, r.err
-    assert "warning: model: smoother does not model the direction-dependent viscous friction" in r.err
+    assert ("warning: model: smoother does not model the direction-dependent viscous friction "
+            "(B_m+ = ") in r.err and "the log has no motor encoder to take the motor's speed" in r.err
     assert json.loads(r.out)["warnings"][0].startswith("model: smoother")
 
 
@@ -197,6 +223,22 @@ def test_emps_asymmetric_reference_values(cli, tmp_path):
     r = cli("identify", "actuator", "--plant", plant, log, "--current-timing", "sampled",
             "--friction", "asymmetric")
     assert r.code == 0 and "viscous_friction  + 167" in r.out and ", - 240" in r.out
+    # the force pulses estimated from the per-direction axis, defaults only: measured mean
+    # on the pulses 175.37 N (−0.22 %), RMS error 4.07 % of the 175.75 N pulse (with the
+    # viscous friction's mean alone: +1.42 %, 4.52 %)
+    d = scipy.io.loadmat(EMPS / "DATA_EMPS_PULSES.mat")
+    t, qm, vir = (d[k].ravel() for k in ("t", "qm", "vir"))
+    truth = float(d["gtau"].ravel()[0]) * d["pulses_N"].ravel()
+    pulses = tmp_path / "pulses.csv"
+    np.savetxt(pulses, np.column_stack([t, vir - d["pulses_N"].ravel(), qm, truth]),
+               delimiter=",", header="time,current,position,true_tau_ext_0", comments="",
+               fmt="%.17g")
+    r = cli("estimate", "--plant", out, pulses, "--current-timing", "sampled", "--method",
+            "smoother", "--out", tmp_path / "est.csv")
+    assert r.code == 0 and "warning: model" not in r.err, r.err
+    est = np.loadtxt(tmp_path / "est.csv", delimiter=",", skiprows=1)[:, -3]
+    assert np.mean(est[truth > 0]) == pytest.approx(175.75, abs=0.005 * 175.75)
+    assert np.sqrt(np.mean((est[100:-100] - truth[100:-100]) ** 2)) / 175.75 < 0.043
 
 
 def test_symmetric_plants_write_and_read_as_before():

@@ -58,11 +58,19 @@ def test_a_known_load_leaves_the_unknown_torque_to_estimate():
     assert nrmse(blind.columns["tau_ext"]) > 1.0
 
 
-def test_the_design_takes_loads_on_chain_masses_only():
+def test_the_design_takes_loads_on_the_plant_s_masses_only():
+    """A known torque on the motor (mass 0) enters as the friction torque does: the same
+    column of B, per N·m (the current's column is per A)."""
     d = kalman_design(PLANT, 1e-3, loads=(3,))
     assert d.loads == (3,) and d.b.shape[1] == 3
-    with pytest.raises(ConfigError, match="loads: expected distinct chain masses 1..3"):
-        kalman_design(PLANT, 1e-3, loads=(0,))
+    motor = kalman_design(PLANT, 1e-3, loads=(0, 2))
+    np.testing.assert_allclose(motor.b[:, 2], motor.b[:, 1], rtol=1e-12, atol=0)
+    np.testing.assert_allclose(motor.b[:, 1] * PLANT.actuator.torque_constant, motor.b[:, 0],
+                               rtol=1e-12, atol=0)
+    for bad in ((4,), (2, 2), (-1,)):
+        with pytest.raises(ConfigError, match=r"loads: expected distinct masses 0..3 \(0: the "
+                                              r"motor\)"):
+            kalman_design(PLANT, 1e-3, loads=bad)
 
 
 def test_cli_simulates_a_known_load_and_estimates_the_rest(cli, tmp_path):

@@ -24,12 +24,12 @@ from .differentiators import (
     zero_phase_lowpass,
 )
 from .filters import DiscreteFilter, check_gain, check_sample, discretize_tf
-from .friction import friction_sign, friction_sign_chunks
+from .friction import friction_sign, friction_sign_chunks, friction_velocity_chunks
 
 __all__ = [
     "DiscreteFilter", "discretize_tf", "check_gain", "check_sample",
     "proper_derivative", "zero_phase_lowpass", "zero_phase_highpass", "central_derivatives",
     "align_current", "held_from_sampled", "friction_sign", "lowpass_design",
     "DEFAULT_CHUNK", "SPILL_ROWS", "RowStore", "chunk_ranges", "zero_phase_lowpass_chunks",
-    "friction_sign_chunks", "every_row", "mth_of",
+    "friction_sign_chunks", "friction_velocity_chunks", "every_row", "mth_of",
 ]

@@ -1,4 +1,4 @@
-"""The sign of the motor velocity, as the friction models need it, from the encoder alone."""
+"""The motor velocity and its sign, as the friction models need them, from the encoder alone."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from .chunked import (
 )
 from .differentiators import central_derivatives, proper_derivative
 
-__all__ = ["friction_sign", "friction_sign_chunks"]
+__all__ = ["friction_sign", "friction_sign_chunks", "friction_velocity_chunks"]
 
 #: Order of the zero-phase low-pass before the offline sign (a Butterworth run both ways).
 OFFLINE_ORDER = 4
@@ -84,11 +84,37 @@ def friction_sign_chunks(read: Reader, n: int, write: Writer, dt: float, bandwid
     chunk : int, optional
         Rows per chunk.
     """
+    friction_velocity_chunks(read, n, lambda a, v: write(a, np.sign(v)), dt, bandwidth,
+                             causal=causal, chunk=chunk)
+
+
+def friction_velocity_chunks(read: Reader, n: int, write: Writer, dt: float, bandwidth: float,
+                             *, causal: bool, chunk: int = DEFAULT_CHUNK) -> None:
+    """The velocity whose sign :func:`friction_sign` is, over N positions read in chunks:
+    the input of the direction-dependent viscous friction ``ΔB_m |θ̇_m|`` as well.
+
+    Parameters
+    ----------
+    read : callable
+        ``read(a, b)``: positions of rows [a, b), shape (b − a, 1).
+    n : int
+        Rows N.
+    write : callable
+        ``write(a, velocity)`` receives θ̇ [rad/s] of rows [a, a + m), shape (m,), in order.
+    dt : float
+        Sample interval [s].
+    bandwidth : float
+        Differentiation bandwidth [rad/s].
+    causal : bool
+        As :func:`friction_sign`.
+    chunk : int, optional
+        Rows per chunk.
+    """
     ranges = chunk_ranges(n, chunk)
     if causal:
         derivative = proper_derivative(1, bandwidth, CAUSAL_ORDER, dt)
         for a, b in ranges:
-            write(a, np.sign(derivative.run(read(a, b)[:, 0])))
+            write(a, derivative.run(read(a, b)[:, 0]))
         return
     with RowStore.for_rows(n, 1) as smooth:
         zero_phase_lowpass_chunks(read, n, smooth.write, bandwidth, dt, order=OFFLINE_ORDER,
@@ -96,4 +122,4 @@ def friction_sign_chunks(read: Reader, n: int, write: Writer, dt: float, bandwid
         for a, b in ranges:
             lo, hi = max(a - 1, 0), min(b + 1, n)  # one row of context for the differences
             velocity = central_derivatives(smooth.read(lo, hi)[:, 0], dt)[0]
-            write(a, np.sign(velocity[a - lo:b - lo]))
+            write(a, velocity[a - lo:b - lo])

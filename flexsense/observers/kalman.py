@@ -7,8 +7,10 @@ walk, harmonic).
 
 Inputs: the motor current (held over each sample), and the Coulomb friction and offset as
 known motor torques (``−F_c sign θ̇ − offset``, the sign taken from the data; F_c± per
-direction when the plant's differ, :meth:`flexsense.plant.Actuator.coulomb_torque`; a
-direction-dependent viscous friction is modelled by its mean B_m); the chain masses'
+direction when the plant's differ, :meth:`flexsense.plant.Actuator.coulomb_torque`; the
+linear model has the viscous friction's mean B_m, and its direction-dependent part
+``−ΔB_m |θ̇_m|`` is a known torque on the motor where the caller has the speed: a load on
+mass 0, as :func:`flexsense.estimate_log` gives it); the chain masses'
 Coulomb friction to the frame likewise, as ``−f_i sign θ̇_m`` (the motor's direction: the
 chain turns with it away from reversals), each with its own uncertainty ``2 f_i`` as the
 motor's. Measurement:
@@ -80,8 +82,8 @@ class KalmanDesign(Record):
     masses : tuple of int
         The masses they act on (0: the motor).
     loads : tuple of int
-        The chain masses with a known load torque (``load_torque_i``), inputs after the
-        current and the friction torque.
+        The masses with a known load torque (``load_torque_i``; 0: a known torque on the
+        motor), inputs after the current and the friction torque.
     riccati : str
         How the steady-state equations were solved (:mod:`.riccati`): ``"schur"``, or
         ``"doubling"`` for a long chain whose states span too many decades for it.
@@ -220,8 +222,10 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
         when it has one), i chain mass i (``position_i`` of a log); each with the same
         quantum.
     loads : sequence of int, optional
-        Chain masses with a known (measured) load torque, ``load_torque_i`` of a log:
-        inputs of the model, in this order after the current and the friction torque.
+        Masses with a known (measured) load torque, ``load_torque_i`` of a log: inputs of
+        the model, in this order after the current and the friction torque. 0 is a known
+        torque on the motor (what :func:`flexsense.estimate_log` gives the direction-dependent
+        part of the motor's viscous friction, ``−ΔB_m |θ̇_m|``, as).
     transducers : sequence of int, optional
         Springs with a torque transducer (``shaft_torque_i``), measurements after the
         encoders, in this order.
@@ -255,12 +259,13 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
         row = shaft_torque_row(plant, spring)
         c[len(where) + j, :row.size] = row
     known = list(loads)
-    if len(set(known)) != len(known) or not all(isinstance(m, int) and 1 <= m <= plant.n_masses
+    if len(set(known)) != len(known) or not all(isinstance(m, int) and 0 <= m <= plant.n_masses
                                                 for m in known):
-        raise ConfigError(f"loads: expected distinct chain masses 1..{plant.n_masses}, found "
-                          f"{known!r}")
+        raise ConfigError(f"loads: expected distinct masses 0..{plant.n_masses} (0: the "
+                          f"motor), found {known!r}")
     if known:  # a unit torque on each loaded mass, as the state matrices' τ_ext inputs
-        b_ext = state_matrices(plant)[1]
+        b_ext = state_matrices(plant)[1].copy()
+        b_ext[:, 0] /= plant.actuator.torque_constant  # the motor's column: per N·m, not A
         extra = np.zeros((na, len(known)))
         extra[:b_ext.shape[0]] = b_ext[:, known]
         bb = np.hstack([bb, extra])

@@ -25,7 +25,7 @@ from ..dsp import (
     RowStore,
     chunk_ranges,
     every_row,
-    friction_sign_chunks,
+    friction_velocity_chunks,
     held_from_sampled,
 )
 from ..errors import ConfigError, ObserverDesignError
@@ -262,7 +262,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         kalman = [] if paper else _kalman_summary(found, plant, log, names, store,
                                                   options.ext_mass, chunk, summary)
         coherence = record_current_coherence(log, names, store, summary)  # the estimate as carried
-        warnings = _model_warnings(plant, options) + estimate_checks(
+        warnings = _model_warnings(plant, options, log.has_motor_encoder) + estimate_checks(
             plant, log, timing, summary, current_coherence=coherence) + kalman
         warnings += _sensors_summary(paper, list(shafts), list(encoders), list(loads), summary)
         warnings += torque_scale(plant, log, names, store, options.ext_mass, chunk, summary)
@@ -340,17 +340,20 @@ def _sensors_summary(paper: bool, shafts: list[str], encoders: list[str], loads:
     return out
 
 
-def _model_warnings(plant: Plant, options: EstimateOptions) -> list[str]:
-    """What of the plant the chosen estimator does not model (it uses the mean instead)."""
+def _model_warnings(plant: Plant, options: EstimateOptions, motor: bool) -> list[str]:
+    """What of the plant the chosen estimator does not model (it uses the mean instead);
+    ``motor``: whether the log has the motor's encoder (the speed the Kalman filter and
+    smoother take a direction-dependent viscous friction from)."""
     act = plant.actuator
     left_out = []
     if options.method == "paper" and options.causal:
         if not act.is_symmetric:
             left_out.append("the direction-dependent friction (its mean is used)")
-    elif options.method != "paper" and act.viscous_asymmetry:
+    elif options.method != "paper" and act.viscous_asymmetry and not motor:
         left_out.append(f"the direction-dependent viscous friction (B_m+ = "
                         f"{act.viscous.positive:.6g}, B_m- = {act.viscous.negative:.6g}; the "
-                        f"mean {act.viscous_friction:.6g} is used)")
+                        f"mean {act.viscous_friction:.6g} is used: the log has no motor "
+                        f"encoder to take the motor's speed from)")
     if options.method == "paper" and plant.chain is not None and not plant.chain.is_free:
         left_out.append("the chain's friction to the frame (ground_damping, ground_coulomb; "
                         "the paper's chain is free)")
@@ -403,6 +406,10 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     delay_option = options.delay
 
     noise_auto = options.current_noise == "auto"
+    # the direction-dependent part of the motor's viscous friction, −ΔB_m |θ̇_m|, a known
+    # torque on the motor (mass 0) after the log's known loads: it needs the motor's speed
+    viscous = -plant.actuator.viscous_asymmetry if motor else 0.0
+    known = [*loads.values(), *((0,) if viscous else ())]
 
     def design_for(spec: TorqueSpec, intensity: float | None, sigma: float | None
                    ) -> KalmanDesign:
@@ -413,17 +420,18 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                            else float(options.current_noise)),
             encoder_resolution=quantum["value"],
             encoders=[0, *encoders.values()] if motor else list(encoders.values()),
-            loads=list(loads.values()), transducers=list(shafts.values()) if fused else [],
+            loads=known, transducers=list(shafts.values()) if fused else [],
             transducer_noise=options.transducer_noise)
 
     fixed = options.torque_intensity
     ref = output_matrix(plant)[2]
     size = plant.n_dof
     shaft = [shaft_torque_row(plant, i) for i in shafts.values()]
-    with RowStore.for_rows(n, 1) as sign:
-        # friction sign from the encoder: causal for the filter, zero phase for the smoother
-        friction_sign_chunks(lambda a, b: direction(log[a:b])[:, np.newaxis], n, sign.write,
-                             dt, bw, causal=causal, chunk=chunk)
+    with RowStore.for_rows(n, 1) as motion:
+        # the friction's velocity from the encoder: causal for the filter, zero phase for
+        # the smoother
+        friction_velocity_chunks(lambda a, b: direction(log[a:b])[:, np.newaxis], n,
+                                 motion.write, dt, bw, causal=causal, chunk=chunk)
 
         shift = [0.0 if delay_option in (None, "auto") else float(delay_option) / dt]
 
@@ -446,9 +454,11 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                 measured.insert(0, part.position[:b - a])
             # the motor's encoder, then the chain's sensors, in the design's order
             position = measured[0] if len(measured) == 1 else np.column_stack(measured)
-            out: tuple[np.ndarray, ...] = (current, position, sign.read(a, b)[:, 0])
-            if loads:  # known torques, held over the sample like the current
-                out += (np.column_stack([part.sensors[nm][:b - a] for nm in loads]),)
+            velocity = motion.read(a, b)[:, 0]
+            out: tuple[np.ndarray, ...] = (current, position, np.sign(velocity))
+            if known:  # known torques, held over the sample like the current
+                out += (np.column_stack([part.sensors[nm][:b - a] for nm in loads]
+                                        + ([viscous * np.abs(velocity)] if viscous else [])),)
             return out
 
         def put(a: int, states: np.ndarray) -> None:
@@ -466,7 +476,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                               first_rows, specs, delay_option=delay_option, intensity=auto,
                               fixed=None if isinstance(fixed, str) else fixed,
                               noise_start=DEFAULT_CURRENT_NOISE if noise_auto else None,
-                              loads=bool(loads))
+                              loads=bool(known))
         found["encoder_quantum"], found["design"] = quantum, design
         torque = design.torque_rows[0]
         band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
