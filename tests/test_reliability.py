@@ -663,7 +663,7 @@ def test_sigterm_ends_a_command_within_a_second_and_leaves_nothing(tmp_path):
                              str(out / "p.toml")],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     _wait_for_handler(proc)
-    time.sleep(4.0)  # imported, reading or fitting
+    _wait_until_read(proc, log)  # imported and read: fitting
     assert proc.poll() is None, "the fit ended before the signal: lengthen the log"
     t0 = time.perf_counter()
     proc.send_signal(signal.SIGTERM)
@@ -688,6 +688,23 @@ def _wait_for_handler(proc: subprocess.Popen, timeout: float = 30.0) -> None:
             return
         time.sleep(0.005)
     raise AssertionError("the process never installed its SIGTERM handler")
+
+
+def _wait_until_read(proc: subprocess.Popen, path: Path, timeout: float = 60.0) -> None:
+    """Until the process has opened ``path`` and closed it again (its fds in /proc): the
+    readiness signal of a signal sent during the work that follows the reading."""
+    fds, target, seen = Path(f"/proc/{proc.pid}/fd"), str(path.resolve()), False
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout and proc.poll() is None:
+        try:
+            now = any(os.readlink(fd) == target for fd in fds.iterdir())
+        except (FileNotFoundError, ProcessLookupError):  # an fd closed while listed
+            continue
+        if seen and not now:
+            return
+        seen = seen or now
+        time.sleep(0.001)
+    raise AssertionError(f"the process never read {path} and closed it (seen open: {seen})")
 
 
 def test_sigterm_while_the_command_loads_is_one_line(tmp_path):
