@@ -5,6 +5,7 @@ Jacobian, in modal form and as the blocked scan, and the same identification."""
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ import pytest
 from flexsense import PositionLoop, identify_chain_model, log_from_simulation, multisine, preset, simulate
 from flexsense.ident import modal_runner
 from flexsense.ident.anchored import chain_outputs, interpolated
+from flexsense.ident.levenberg import Residuals, levenberg_marquardt, residuals_of
 from flexsense.ident.modal_runner import ChainRunner
 from flexsense.ident.unknowns import families_for, free_elements, parse_free
 from flexsense.plant import starting_guess
@@ -161,3 +163,27 @@ def test_the_residuals_gathered_in_chunks_are_the_whole_arrays():
     assert c == pytest.approx(float(np.sum((raw * w[:, None]) ** 2)), rel=1e-12)
     np.testing.assert_allclose(whole.normal_equations(w)[0], h, rtol=1e-12,
                                atol=1e-12 * np.abs(h).max())
+
+
+def test_a_trial_step_that_overflows_is_refused_not_taken():
+    """A residual that is finite only at the start (its simulation overflows elsewhere):
+    every trial step's cost is NaN, none is taken — the fit stalls where it started, with
+    no floating-point warning — and on a well-posed one the same fit converges."""
+    target = np.array([1.0, -2.0])
+
+    def evaluate(z: np.ndarray) -> Residuals:
+        with np.errstate(invalid="ignore"):
+            raw = (z - target)[None, :] + (np.nan if np.any(z != 0) else 0.0)
+        return residuals_of(raw, np.eye(2)[None, :, :])
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        z, status, iterations = levenberg_marquardt(evaluate, np.zeros(2), np.ones(1), 2, 1,
+                                                    None, 0)
+    assert status == "stalled" and iterations == 0 and np.array_equal(z, np.zeros(2))
+
+    def quadratic(z: np.ndarray) -> Residuals:
+        return residuals_of((z - target)[None, :], np.eye(2)[None, :, :])
+
+    z, status, _ = levenberg_marquardt(quadratic, np.zeros(2), np.ones(1), 2, 1, None, 0)
+    assert status == "converged" and np.allclose(z, target, atol=1e-6)

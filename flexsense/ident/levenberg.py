@@ -262,6 +262,14 @@ def levenberg_marquardt(evaluate: Callable[[np.ndarray], Residuals],
     def at(zz: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         return evaluate(zz).normal_equations(weights)
 
+    def trial(zz: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """A trial step's normal equations: a step may leave the region where the model's
+        simulation stays finite; its cost is then inf (never accepted) and the overflow on
+        the way there is not a warning."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            hn, gn, cn = at(zz)
+        return hn, gn, cn if math.isfinite(cn) else math.inf
+
     h, g, cost = at(z)
     lam = _LM_LAMBDA0
     for iters in range(1, MAX_ITERATIONS + 1):
@@ -274,7 +282,7 @@ def levenberg_marquardt(evaluate: Callable[[np.ndarray], Residuals],
             big = np.max(np.abs(step[:nq]))
             if big > _MAX_LOG_STEP:  # trust region: at most a factor e^0.5 per iteration
                 step = step * (_MAX_LOG_STEP / big)
-            hn, gn, cn = at(z + step)
+            hn, gn, cn = trial(z + step)
             if cn <= cost or lam > _LM_LAMBDA_MAX:
                 break
             lam *= _LM_FACTOR
