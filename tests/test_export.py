@@ -4,6 +4,7 @@ estimate's causal friction sign. Skipped with a reason when no C compiler is fou
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import subprocess
 from pathlib import Path
@@ -12,15 +13,18 @@ import numpy as np
 import pytest
 
 from flexsense import (
+    Actuator,
+    EstimateOptions,
     PositionLoop,
     SteadyStateKalman,
+    estimate_log,
     log_from_simulation,
     multisine,
     preset,
     simulate,
 )
 from flexsense.dsp import friction_sign
-from flexsense.io import write_log
+from flexsense.io import write_log, write_plant
 from flexsense.observers import TorqueModel, kalman_design
 
 CC = shutil.which("cc") or shutil.which("gcc")
@@ -248,6 +252,33 @@ def test_the_design_tuned_on_a_log_is_exported_in_one_command(cli, slow_log, tmp
                             encoder_resolution=est.summary["encoder_quantum"]["value"])
     other = SteadyStateKalman(plant, untuned).run(log.current, log.position, sign).tau_ext[:, 0]
     assert np.max(np.abs(other - tau)) / np.max(np.abs(tau)) > 1e-3  # the tuning reached C
+
+
+@needs_cc
+def test_a_viscous_friction_per_direction_is_exported_as_its_mean_and_said(cli, slow_log,
+                                                                          tmp_path):
+    """The estimate gives the part ``−ΔB_m |θ̇_m|`` as a known torque on the motor, an
+    input the module does not take: ``export --log`` drops it (the gains do not depend on
+    B) and says so; the C estimate is ``SteadyStateKalman`` of that design to 1e-9."""
+    plant, log, path = slow_log
+    a = plant.actuator
+    act = Actuator.with_directions(a.inertia, a.torque_constant, coulomb=a.coulomb_friction,
+                                   viscous=(1.6 * a.viscous_friction, 0.4 * a.viscous_friction))
+    asym = dataclasses.replace(plant, actuator=act)
+    write_plant(tmp_path / "asym.toml", asym)
+    r = cli("export", "--plant", tmp_path / "asym.toml", "--log", path, "--harness", "--out",
+            tmp_path / "c")
+    assert r.code == 0, r.err
+    assert ("warning: model: the exported module does not model the direction-dependent "
+            "viscous friction (B_m+ = ") in r.err
+    exe = _compiled(cli, tmp_path / "c", "--plant", tmp_path / "asym.toml", "--log", path)
+    design = estimate_log(asym, log, EstimateOptions("kalman")).design
+    assert design is not None and design.loads == (0,)
+    mean = dataclasses.replace(design, b=np.delete(design.b, 2, axis=1), loads=())
+    sign = friction_sign(log.position, log.dt, plant.observer.g_ref, causal=True)
+    tau = SteadyStateKalman(asym, mean).run(log.current, log.position, sign).tau_ext[:, 0]
+    c = _run(exe, path)
+    assert np.max(np.abs(c[:, 1] - tau)) / np.max(np.abs(tau)) < 1e-9
 
 
 def test_a_log_of_another_rate_than_fs_is_refused(cli, slow_log, tmp_path):

@@ -8,6 +8,8 @@ import hashlib
 import math
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import ConfigError, UsageError
 from ..io import atomic_write_text, load_plant
 from ..io.guard import refuse_outputs_on_inputs
@@ -249,7 +251,8 @@ def run(args: argparse.Namespace) -> int:
         plant = torque_input(plant)
     if args.method in ("dob", "paper"):
         return _observers(args, plant, 1.0 / args.fs, out)
-    made = _design(args, plant) if args.log is None else _design_on_log(args, plant)
+    made = _without_viscous_part(
+        _design(args, plant) if args.log is None else _design_on_log(args, plant))
     design, dt, provenance, plant = made.design, made.dt, made.provenance, made.plant
     bandwidth = plant.observer.g_ref if args.bandwidth is None else args.bandwidth
     provenance.update({
@@ -290,6 +293,26 @@ class _Made:
     plant: Plant
     warnings: tuple[str, ...] = ()
     torque: bool = False  # designed for the motor's torque, not its current
+
+
+def _without_viscous_part(made: _Made) -> _Made:
+    """The module takes the current and the position alone: a direction-dependent viscous
+    friction is its mean B_m there, and said. The estimate's design gives the part
+    ``−ΔB_m |θ̇_m|`` as a known torque on the motor (load 0, the input after the current
+    and the friction torque); without that input the gains are the same (they do not
+    depend on B), so the column is dropped."""
+    act = made.plant.actuator
+    if not act.viscous_asymmetry:
+        return made
+    design = made.design
+    if 0 in design.loads:
+        design = dataclasses.replace(design, b=np.delete(design.b, 2 + design.loads.index(0),
+                                                         axis=1),
+                                     loads=tuple(m for m in design.loads if m != 0))
+    return dataclasses.replace(made, design=design, warnings=(*made.warnings, (
+        f"model: the exported module does not model the direction-dependent viscous friction "
+        f"(B_m+ = {act.viscous.positive:.6g}, B_m- = {act.viscous.negative:.6g}; the mean "
+        f"{act.viscous_friction:.6g} is used): an error of its estimate follows it")))
 
 
 def _design(args: argparse.Namespace, plant: Plant) -> _Made:
