@@ -97,7 +97,9 @@ class Estimate(Record):
     design : KalmanDesign or None
         Kalman/smoother: the design they ran with, everything the options left to the log
         (quantum, delay's shift aside, kind, intensity) set — the same one for
-        :class:`flexsense.observers.SteadyStateKalman` (``step()``) or an export.
+        :class:`flexsense.observers.SteadyStateKalman` (``step()``) or an export. For a
+        plant with a viscous friction per direction its ``loads`` end with 0: the known
+        motor torque ``−ΔB_m |θ̇_m|``, the speed from :func:`flexsense.dsp.friction_velocity_chunks`.
     """
 
     columns: Mapping[str, np.ndarray]
