@@ -319,7 +319,11 @@ def _coverage(case: Case, doc: dict[str, Any] | None) -> dict[str, bool]:
 
 
 def _innovations(doc: dict[str, Any] | None) -> float:
+    """The tuned design's lag-1 autocorrelation; for a causal filter tuned to the
+    smoother's hindsight, the smoother's (the design whose intensity the likelihood chose)."""
     tuning = (doc or {}).get("tuning")
+    if isinstance(tuning, dict) and tuning.get("source") == "hindsight":
+        tuning = tuning.get("reference")
     return float(tuning.get("innovation_whiteness", math.nan)) if isinstance(tuning, dict) \
         else math.nan
 

@@ -72,9 +72,9 @@ def test_emps_pulses_with_no_tuning_option(cli, tmp_path):
     """The real rig, the published axis and no tuning option (the intensity auto, the
     encoder's quantum and the current noise as they come; the smoother's default kind):
     measured mean 175.35 N (−0.23 %), RMS error 4.15 % of the pulse (the inverse-dynamics
-    baseline 6.4 %; with the per-kind default intensity 50 %). The causal filter: 175.79 N,
-    14.0 % — the issue's goal, 8 %, is not met (9.5 % with --torque-model auto, which
-    picks the random walk)."""
+    baseline 6.4 %; with the per-kind default intensity 50 %). The causal filter, tuned to
+    the smoother's hindsight (``tests/test_hindsight.py``): 175.48 N, 5.46 % (by the
+    likelihood alone 14.0 %)."""
     d = scipy.io.loadmat(EMPS / "DATA_EMPS_PULSES.mat")
     t, qm, vir = (d[k].ravel() for k in ("t", "qm", "vir"))
     gtau = float(d["gtau"].ravel()[0])
@@ -87,7 +87,7 @@ def test_emps_pulses_with_no_tuning_option(cli, tmp_path):
                      f"viscous_friction = 203.957\ncoulomb_friction = 20.3515\n"
                      f"offset = -3.16994\n")
     truth = gtau * pulses
-    for method, bound in (("smoother", 0.064), ("kalman", 0.15)):
+    for method, bound in (("smoother", 0.064), ("kalman", 0.058)):
         out = tmp_path / f"{method}.csv"
         r = cli("estimate", "--plant", plant, log, "--columns",
                 "time=t,current=vir,position=qm", "--current-timing", "sampled", "--method",

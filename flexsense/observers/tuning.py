@@ -39,7 +39,7 @@ from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
-__all__ = ["Tuning", "tune_scalar", "innovations_cost",
+__all__ = ["Tuning", "tune_scalar", "innovations_cost", "grid_minimum", "refined_minimum",
            "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "SKIP_SECONDS", "MIN_GAIN"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
@@ -129,42 +129,81 @@ def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     return value if math.isfinite(value) else math.inf
 
 
-def _searched(cost: Callable[[float], float], centre: float
-              ) -> tuple[np.ndarray, list[float], int]:
-    """The grid over log10 of the scalar (module notes), extended where its least cost lies
-    at an edge: the points, their costs and the least one's index."""
-    points = [float(g) for g in np.linspace(centre - DECADES, centre + DECADES, GRID_POINTS)]
-    step = points[1] - points[0]
-    values = [cost(g) for g in points]
+def grid_minimum(cost: Callable[[float], float], centre: float, *, decades: float = DECADES,
+                 points: int = GRID_POINTS) -> tuple[np.ndarray, list[float], int]:
+    """The grid over log10 of a positive scalar (module notes), extended where its least
+    cost lies at an edge.
+
+    Parameters
+    ----------
+    cost : callable
+        ``cost(log10 value)``; inf where the value gives no design.
+    centre : float
+        log10 of the search's centre.
+    decades : float, optional
+        The grid's reach either side of the centre.
+    points : int, optional
+        The grid's points (odd: the centre is one).
+
+    Returns
+    -------
+    points : ndarray
+        The grid's log10 values, ascending.
+    costs : list of float
+    best : int
+        The least cost's index.
+
+    Raises
+    ------
+    ObserverDesignError
+        No point of the grid has a finite cost.
+    """
+    grid = [float(g) for g in np.linspace(centre - decades, centre + decades, points)]
+    step = grid[1] - grid[0]
+    values = [cost(g) for g in grid]
     best = int(np.argmin(values))
     for _ in range(MAX_EXTENSIONS):
-        if 0 < best < len(points) - 1:
+        if 0 < best < len(grid) - 1:
             break
-        more = [points[0] - step * (k + 1) for k in range(GRID_POINTS // 2)] if best == 0 else \
-            [points[-1] + step * (k + 1) for k in range(GRID_POINTS // 2)]
+        more = [grid[0] - step * (k + 1) for k in range(points // 2)] if best == 0 else \
+            [grid[-1] + step * (k + 1) for k in range(points // 2)]
         costs = [cost(g) for g in more]
         if best == 0:
-            points, values = more[::-1] + points, costs[::-1] + values
+            grid, values = more[::-1] + grid, costs[::-1] + values
         else:
-            points, values = points + more, values + costs
+            grid, values = grid + more, values + costs
         best = int(np.argmin(values))
     if not math.isfinite(values[best]):
         raise ObserverDesignError("tuning: no value of the search gives a Kalman design")
-    return np.array(points), values, best
+    return np.array(grid), values, best
 
 
-def _refined(cost: Callable[[float], float], grid: np.ndarray, values: list[float],
-             best: int) -> tuple[float, float]:
+def refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: list[float],
+                    best: int, *, tolerance: float = 1e-3) -> tuple[float, float]:
     """log10 of the scalar and its cost, refined between the best grid point's neighbours
     where they give a design (a bound where one does not: Brent's parabolas do not take
-    infinities)."""
+    infinities).
+
+    Parameters
+    ----------
+    cost : callable
+        As :func:`grid_minimum`.
+    grid, values, best
+        What :func:`grid_minimum` returned.
+    tolerance : float, optional
+        On log10 of the scalar.
+
+    Returns
+    -------
+    log_value, least : float
+    """
     lo = grid[best - 1] if best > 0 and math.isfinite(values[best - 1]) else grid[best]
     hi = grid[best + 1] if best < len(grid) - 1 and math.isfinite(values[best + 1]) \
         else grid[best]
     log_q, least = float(grid[best]), values[best]
     if hi > lo:
         found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
-                                               options={"xatol": 1e-3})
+                                               options={"xatol": tolerance})
         if found.fun <= least:
             log_q, least = float(found.x), float(found.fun)
     return log_q, least
@@ -224,9 +263,9 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
                                 x0=None if x0 is None else x0(design), skip=skip)
 
     centre = math.log10(start)
-    grid, values, best = _searched(cost, centre)
+    grid, values, best = grid_minimum(cost, centre)
     at_centre = values[int(np.argmin(np.abs(grid - centre)))]
-    log_q, least = _refined(cost, grid, values, best)
+    log_q, least = refined_minimum(cost, grid, values, best)
     step = grid[1] - grid[0]
     edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
     white = _whiteness(plant, design_for, u, y, s, known, x0, skip)

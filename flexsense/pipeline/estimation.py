@@ -41,6 +41,7 @@ from ..observers import (
     paper_offline,
     smoother_chunks,
 )
+from ..observers.hindsight import HINDSIGHT_ROWS
 from ..observers.kalman import KalmanDesign
 from ..observers.riccati import STIFF_ADVICE
 from ..observers.start import START_SECONDS, start_state
@@ -55,7 +56,7 @@ from ..plant import (
 from ..plant.lumping import lump_command
 from ..records import Record, plain
 from .accuracy import sensor_agreement, truth_columns, truth_errors, unknown_truth
-from .from_log import encoder_quantum_of, tuned
+from .from_log import encoder_quantum_of, tuned, tuned_to_hindsight
 from .options import EstimateOptions
 from .plausibility import (
     check_finite,
@@ -479,6 +480,12 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                               fixed=None if isinstance(fixed, str) else fixed,
                               noise_start=DEFAULT_CURRENT_NOISE if noise_auto else None,
                               loads=bool(known))
+        if causal and auto and "tuning" in found:  # the kind and intensity nearest the smoother
+            kinds = specs if isinstance(options.torque_model, TorqueSpec) else (
+                default, *(TorqueSpec(k) for k in GENERIC_KINDS if k != default.kind))
+            design = tuned_to_hindsight(plant, design_for, rows(0, min(n, HINDSIGHT_ROWS)), dt,
+                                        first_rows, kinds, DEFAULT_TORQUE_MODEL["smoother"],
+                                        found, design) or design
         found["encoder_quantum"], found["design"] = quantum, design
         torque = design.torque_rows[0]
         band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal

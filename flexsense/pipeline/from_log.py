@@ -28,7 +28,9 @@ from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..io.delay import DelayTuning, tune_delay
 from ..observers import TorqueModel, TorqueSpec
+from ..observers.hindsight import HindsightTuning, hindsight_cost, tune_to_reference
 from ..observers.kalman import KalmanDesign
+from ..observers.smoother import rts_smoother
 from ..observers.start import start_state
 from ..observers.torque_model import INTENSITY_UNITS
 from ..observers.tuning import (
@@ -42,9 +44,14 @@ from ..observers.tuning import (
 from ..plant import DEFAULT_ENCODER_RESOLUTION, Plant
 from .options import EstimateOptions
 
-__all__ = ["encoder_quantum_of", "tuned"]
+__all__ = ["encoder_quantum_of", "tuned", "tuned_to_hindsight"]
 
 Rows = Callable[[int, int], tuple[np.ndarray, ...]]
+#: How many times nearer the smoother's estimate than the likelihood's design the causal
+#: filter tuned to it must come to be adopted: the smoother is the conditional mean only
+#: where its model holds, and a small gain is within what a model that misses something
+#: (the current's noise, friction, the log's start) moves it by.
+MIN_HINDSIGHT_RATIO = 1.5
 
 
 def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
@@ -235,3 +242,113 @@ def tuned(plant: Plant,
     if record is not None:
         found["tuning"] = record
     return design, found
+
+
+def tuned_to_hindsight(plant: Plant,
+                       design_for: Callable[[TorqueSpec, float | None, float | None],
+                                            KalmanDesign],
+                       data: tuple[np.ndarray, ...], dt: float, first_rows: np.ndarray,
+                       specs: Sequence[TorqueSpec], reference: TorqueSpec,
+                       found: dict[str, Any], likely: KalmanDesign) -> KalmanDesign | None:
+    """The causal filter's kind and intensity whose estimate is nearest the smoother's
+    (:mod:`flexsense.observers.hindsight`), recorded in ``found``; None (and ``found`` as it
+    was) where the smoother's tuning or every kind's search fails.
+
+    Parameters
+    ----------
+    plant : Plant
+    design_for : callable
+        As :func:`tuned`'s.
+    data : tuple of ndarray
+        ``rows(0, m)`` of :func:`tuned` (its delay undone): current, position, friction
+        sign (and known loads) of the tuning rows.
+    dt : float
+    first_rows : ndarray
+        The measurements of the first rows (the start state).
+    specs : sequence of TorqueSpec
+        The kinds the causal filter may take.
+    reference : TorqueSpec
+        The smoother's kind (its intensity by the likelihood).
+    found : dict
+        :func:`tuned`'s record: its ``current_noise`` is used; ``tuning`` and
+        ``torque_model`` are replaced where the hindsight's design is adopted, and
+        ``tuning["hindsight"]`` says what it found where it is not.
+    likely : KalmanDesign
+        :func:`tuned`'s design (by the likelihood): kept unless the hindsight's comes
+        :data:`MIN_HINDSIGHT_RATIO` times nearer the smoother.
+
+    Returns
+    -------
+    KalmanDesign or None
+        The design nearest the smoother, where adopted.
+    """
+    current, position, sign = data[:3]
+    known = data[3] if len(data) > 3 else None
+    noise = found.get("current_noise", {})
+    sigma = float(noise["value"]) if "value" in noise else None
+
+    def x0(d: KalmanDesign) -> np.ndarray:
+        return start_state(plant, d, first_rows, dt)
+
+    def causal(spec: TorqueSpec) -> Callable[[float], KalmanDesign]:
+        return lambda q: design_for(spec, q, sigma)
+
+    try:
+        smooth, record = _smoother_reference(plant, causal(reference), data, dt, reference, x0)
+    except (DataError, ObserverDesignError):
+        return None
+    searched: dict[TorqueSpec, HindsightTuning] = {}
+    for spec in specs:
+        start = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
+        try:
+            searched[spec] = tune_to_reference(plant, causal(spec), dt, current, position,
+                                               sign, smooth, start=start, loads=known, x0=x0)
+        except (DataError, ObserverDesignError):
+            continue
+    if not searched:
+        return None
+    best = min(searched, key=lambda sp: searched[sp].rms)
+    chosen = searched[best]
+    skip = int(math.ceil(SKIP_SECONDS / dt))
+    before = math.sqrt(hindsight_cost(plant, likely, current, position, sign, smooth,
+                                      loads=known, x0=x0(likely), skip=skip))
+    if not before >= MIN_HINDSIGHT_RATIO * chosen.rms:  # NaN too: the likelihood's kept
+        found["tuning"]["hindsight"] = {"kind": str(best), "torque_intensity": chosen.value,
+                                        "rms": chosen.rms, "likelihood_rms": before,
+                                        "adopted": False}
+        return None
+    found["tuning"] = {
+        "torque_intensity": chosen.value, "source": "hindsight", "kind": str(best),
+        "unit": INTENSITY_UNITS[best.kind], "hindsight_rms": chosen.rms,
+        "likelihood_rms": before,
+        "at_search_edge": chosen.at_bound, "evaluations": chosen.evaluations,
+        "likelihood": found.get("tuning"), "reference": record}
+    if len(searched) > 1:
+        found["torque_model"] = {"kind": str(best), "source": "hindsight",
+                                 "hindsight_rms": {str(sp): r.rms for sp, r in searched.items()}}
+    return causal(best)(chosen.value)
+
+
+def _smoother_reference(plant: Plant, design_for: Callable[[float], KalmanDesign],
+                        data: tuple[np.ndarray, ...], dt: float, spec: TorqueSpec,
+                        x0: Callable[[KalmanDesign], np.ndarray]
+                        ) -> tuple[np.ndarray, dict[str, Any]]:
+    """The smoother's external torque over the tuning rows at its kind's intensity by the
+    likelihood (the default where the optimum gains too little), and its tuning record
+    (the keys :func:`.plausibility.tuning_warnings` reads)."""
+    current, position, sign = data[:3]
+    known = data[3] if len(data) > 3 else None
+    default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
+    likely = tune_scalar(plant, design_for, dt, current, position, sign, loads=known,
+                         start=default, x0=x0)
+    adopted = likely.gain >= MIN_GAIN
+    design = design_for(likely.value if adopted else default)
+    smooth = rts_smoother(plant, design, current, position, sign, loads=known,
+                          x0=x0(design)).tau_ext[:, 0]
+    return smooth, {
+        "kind": str(spec), "torque_intensity": likely.value if adopted else default,
+        "source": "likelihood" if adopted else
+        f"default (the likelihood's optimum gains less than {MIN_GAIN:g} per sample)",
+        "likelihood_optimum": likely.value, "unit": INTENSITY_UNITS[spec.kind],
+        "innovation_whiteness": likely.whiteness if adopted else likely.start_whiteness,
+        "at_search_edge": likely.at_bound, "designs": [likely.designed, likely.searched]}

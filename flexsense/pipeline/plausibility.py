@@ -310,13 +310,23 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[str]:
     ----------
     tuning : mapping
         The summary's ``tuning`` (``source``, ``innovation_whiteness`` at the intensity
-        used, ``likelihood_optimum``, ``unit``, ``at_search_edge``, ``designs``).
+        used, ``likelihood_optimum``, ``unit``, ``at_search_edge``, ``designs``); for the
+        causal filter tuned to the smoother (``source`` ``hindsight``), the smoother's own
+        under ``reference``.
 
     Returns
     -------
     list of str
     """
     source = str(tuning.get("source", ""))
+    if source == "hindsight":  # the causal filter follows the smoother's estimate: its tuning
+        reference = tuning["reference"]
+        out = [text.replace("tuning: ", "tuning: the smoother the causal filter is tuned to: ", 1)
+               for text in tuning_warnings(reference)] if isinstance(reference, Mapping) else []
+        if tuning.get("at_search_edge"):
+            out.append("tuning: the causal filter's intensity nearest the smoother's estimate "
+                       "lies at the edge of its search; give --torque-intensity")
+        return out
     if source != "likelihood" and not source.startswith("default ("):
         return []
     out = []
