@@ -4,7 +4,8 @@ Every error the toolkit raises on purpose derives from :class:`FlexsenseError` a
 from the built-in exception a Python user would expect, so ``except ValueError`` keeps
 working (the same pattern as python-control's exceptions).
 
-The command line maps them to exit codes (the README's "What a bad input gets"): ``DataError``,
+The command line maps them to exit codes (docs/bad-input.md, "What a bad input gets"):
+``DataError``,
 ``ConfigError`` and ``DesignError`` exit 3, ``UsageError`` (options of a command that do
 not go together) exits 2, ``IdentificationError`` and ``NumericalError`` exit 4.
 """

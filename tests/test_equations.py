@@ -1,4 +1,4 @@
-"""README's "Paper equations → code" table against the docstrings: every row's object
+"""The documentation's "Paper equations → code" table (docs/equations.md) against the docstrings: every row's object
 (or its module) cites the equation by its own number, as "eq. N"."""
 
 from __future__ import annotations
@@ -10,13 +10,12 @@ from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+TABLE = Path(__file__).resolve().parent.parent / "docs" / "equations.md"
 ROW = re.compile(r"^\| (\d+) \| [^|]+ \| (.+) \|$")
 
 
 def _rows() -> list[tuple[int, str]]:
-    text = README.read_text(encoding="utf-8")
-    section = text.split("## Paper equations → code", 1)[1].split("\n## ", 1)[0]
+    section = TABLE.read_text(encoding="utf-8")
     out = []
     for line in section.splitlines():
         m = ROW.match(line)

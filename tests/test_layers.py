@@ -1,4 +1,4 @@
-"""The import floors of README "Layout": a module imports only from lower floors (or from
+"""The import floors of the documentation's "Layout" (docs/layout.md): a module imports only from lower floors (or from
 its own package). The test reads every module's imports, those inside functions too, so a
 lazy import that runs upward fails as well."""
 
@@ -80,13 +80,13 @@ def test_the_reader_resolves_every_import_form():
     assert found == [(1, "plant"), (2, "plant"), (3, "io"), (4, "plots"), (6, "cli")]
 
 
-README = PACKAGE.parent / "README.md"
+LAYOUT = PACKAGE.parent / "docs" / "layout.md"
 BOTTOM = {"errors", "version", "records"}
 
 
-def test_the_readme_lists_the_real_imports():
-    """README "Layout": the part → parts list equals what the modules import."""
-    text = README.read_text(encoding="utf-8")
+def test_the_layout_page_lists_the_real_imports():
+    """docs/layout.md: the part → parts list equals what the modules import."""
+    text = LAYOUT.read_text(encoding="utf-8")
     block = text.split("Today's imports, part by part", 1)[1].split("```", 2)[1]
     drawn = {}
     for line in block.strip().splitlines():

@@ -1,6 +1,6 @@
 """Command-line entry point: parsing, dispatch, and the mapping of errors to exit codes.
 
-Exit codes (the README's "Exit codes and JSON"): 0 ok, 1 internal error, 2 usage, 3 bad data/config, 4
+Exit codes (docs/conventions.md, "Exit codes and JSON"): 0 ok, 1 internal error, 2 usage, 3 bad data/config, 4
 identification/solver failure, 5 batch finished with some jobs failed. A user error is
 one line on stderr, never a traceback: besides the toolkit's own errors, the operating
 system's (a file that cannot be read or written, a full or read-only file system: exit 3,

@@ -194,9 +194,9 @@ class SensorlessTorqueLoop:
         Parameters
         ----------
         position : float
-            Encoder sample θ_m[k] [rad].
+            Encoder sample θ_m at sample k [rad].
         reference : float
-            Torque asked at the last mass τ_d[k] [N·m].
+            Torque asked at the last mass, τ_d at sample k [N·m].
         feedback : float, optional
             A measured contact torque (an ideal sensor) to use instead of the estimate;
             the estimators run either way.
@@ -206,7 +206,7 @@ class SensorlessTorqueLoop:
         current : float
             The motor current to apply over the next interval [A].
         estimate : float
-            The contact-torque estimate τ̂_c[k] [N·m].
+            The contact-torque estimate τ̂_c at sample k [N·m].
         """
         c = self.controller
         x = self._kalman.correct(position)

@@ -180,7 +180,7 @@ def lp_crest_phases(p: int, k: np.ndarray, amp: np.ndarray, ph: np.ndarray,
     (L-BFGS with the exact gradient through two FFTs; Guillaume's L_p method).
 
     Clip-and-restore (:func:`_min_crest_phases`) converges slowly on sparse, log-spaced
-    lines; this is much faster there (README, "Excitation design", has the figures). The
+    lines; this is much faster there (docs/excitation.md has the figures). The
     lines and amplitudes are unchanged; the best phases seen (including ``ph``) are
     returned.
 

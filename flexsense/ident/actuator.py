@@ -6,7 +6,7 @@ the disturbance of eq. 23 to eq. 26 to the regressor of eq. 27, ``[Δk_t, −B, 
 flexsense fits the same motor equation directly to the current (no observer lag in the
 regressors), as the bounded least squares that replaces the pseudo-inverse of eq. 28.
 
-Identifiability (the README's "What the paper leaves out", 1). From current and motion alone the five numbers
+Identifiability (docs/conventions.md, "What the paper leaves out", 1). From current and motion alone the five numbers
 are known only up to one common factor: scaling all of them leaves every log unchanged,
 so the regressor ``[θ̈, θ̇, sign θ̇, 1, i]`` of the homogeneous problem is rank-deficient up
 to noise. The fit reports that condition number (``details["scale_condition"]``) and

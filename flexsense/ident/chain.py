@@ -8,7 +8,7 @@ regression (eq. 34) in matrix form (eq. 35) and solves it by pseudo-inverse (eq.
 ``paper``
     Eq. 35 as written: ``τ̂_ref = k (θ_m − θ̂) + c (θ̇_m − θ̂̇)`` with the rigid motion of
     eq. 33, ``θ̂ = ∬ τ̂_ref/ΣJ + c_1 t + c_2``. The unknown integration constants are
-    estimated in the same least squares (the README's "What the paper leaves out", 3): with ``Φ = ∬ τ̂_ref/ΣJ``,
+    estimated in the same least squares (docs/conventions.md, "What the paper leaves out", 3): with ``Φ = ∬ τ̂_ref/ΣJ``,
     ``τ̂_ref = k (θ_m − Φ) + c (θ̇_m − Φ̇) + β_1 t + β_0`` is linear in (k, c, β_1, β_0),
     and ``c_1 = −β_1/k``, ``c_2 = −(β_0 + c c_1)/k``. k > 0 and c >= 0 are constraints.
     τ̂_ref comes from the log's current and motion and the plant's actuator
@@ -16,7 +16,8 @@ regression (eq. 34) in matrix form (eq. 35) and solves it by pseudo-inverse (eq.
 
 ``corrected``
     The same fit measures the compliance between the motor and the chain's centre of
-    inertia, not the first spring (the README's "What the paper leaves out", 2). The symbolic model's quasi-static
+    inertia, not the first spring (docs/conventions.md, "What the paper leaves out", 2).
+    The symbolic model's quasi-static
     compliance ``C_k(p)`` turns it into the chain's stiffness: with the plant's relative
     stiffness profile ``r`` (uniform by default), ``k_1 = k_fit · C_k(r)`` and the same for
     the damping (factor ≈ 1.61 on Table I inertias). That factor is exact as ω → 0; at the

@@ -6,7 +6,7 @@ velocity and acceleration are exact central differences of the filtered position
 the current is aligned to them (the sign of the velocity, for Coulomb friction, is
 filtered by the same low-pass: parallel filtering): the second central difference at sample k equals the
 mean of the accelerations held over [t_{k−1}, t_k) and [t_k, t_{k+1}), so it belongs to
-the mean of currents k−1 and k (the README's "What the paper leaves out", 5). A logged velocity column, when
+the mean of currents k−1 and k (docs/conventions.md, "What the paper leaves out", 5). A logged velocity column, when
 present, is filtered and differentiated instead of the position. ``edge`` samples are
 dropped at both ends, where the zero-phase filter and the differences are not valid.
 

@@ -1,4 +1,4 @@
-"""Typed results of the identifications, with the JSON contract of the README's "Exit
+"""Typed results of the identifications, with the JSON contract of the docs/conventions.md, "Exit
 codes and JSON"."""
 
 from __future__ import annotations

@@ -114,7 +114,7 @@ class Log:
         the central differences as the mean of currents k−1 and k. ``sampled``: current k
         was measured at t_k together with the position (data loggers that sample both
         channels, such as the EMPS benchmark). Half a sample of skew is enough to bias
-        friction and damping (the README's "What the paper leaves out", 5), so this is a property of the log.
+        friction and damping (docs/conventions.md, "What the paper leaves out", 5), so this is a property of the log.
     added_inertia : float, optional
         Known inertia added to the motor for this run [kg·m²] (0 for the plain run); a
         second run with a known added inertia resolves the scale of experiment 1.

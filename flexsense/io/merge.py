@@ -1,7 +1,7 @@
 """Files as real benches write them: a second file on the same clock (``--join``) and a
 jittering time base made uniform (``--resample``).
 
-Choices, stated once (README, "Logs"):
+Choices, stated once (docs/logs.md):
 
 - **Join.** ``OTHER[:OFFSET_S]``: the other file's time plus ``OFFSET_S`` is the log's
   time. Its columns are interpolated linearly onto the log's time base; the log is cut to

@@ -1,4 +1,4 @@
-"""Plant TOML files (SI units); the schema (README.md, "Plant files").
+"""Plant TOML files (SI units); the schema (docs/plant-files.md).
 
 ::
 

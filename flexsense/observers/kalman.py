@@ -399,7 +399,7 @@ class SteadyStateKalman:
         current : float
             i_m [A], held over the interval that follows.
         position : float or array_like
-            Encoder sample θ_m[k] [rad] (one per encoder of the design).
+            Encoder sample θ_m at sample k [rad] (one per encoder of the design).
         friction_sign : float
             sign(θ̇_m) for the friction input.
         loads : array_like, optional
@@ -420,13 +420,13 @@ class SteadyStateKalman:
         return x
 
     def correct(self, position: float | ArrayLike) -> np.ndarray:
-        """x[k|k] from the encoder sample y[k] [rad], before the current of sample k is
+        """x[k|k] from the encoder sample y at k [rad], before the current of sample k is
         known (x[k|k] does not depend on it): the first half of a closed-loop step.
 
         Parameters
         ----------
         position : float or array_like
-            θ_m[k] [rad] (one per encoder of the design).
+            θ_m at sample k [rad] (one per encoder of the design).
 
         Returns
         -------

@@ -12,7 +12,8 @@ uses)
     once by a zero-phase Butterworth filter of order p at ω_f (``sosfiltfilt``), then the
     chain (eq. 14, eq. 21, the recursion of :mod:`.chain`, eq. 49) is evaluated with exact
     central differences, the
-    current aligned to them (mean of currents k−1 and k; the README's "What the paper leaves out", 5). Everything
+    current aligned to them (mean of currents k−1 and k; docs/conventions.md, "What the
+    paper leaves out", 5). Everything
     downstream of the filter is linear except the friction sign, so one filter on the
     inputs is the same as filtering every stage. The stages differentiate the spring twists
     (small numbers) rather than the angles, and low-pass each twist's second derivative

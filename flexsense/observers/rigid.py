@@ -4,7 +4,7 @@
 modes alone, the whole chain moves as one body driven by the reflected torque. The
 double integral is trapezoidal (Tustin ``dt²/4 (1+z⁻¹)²/(1−z⁻¹)²``), from rest at the
 first sample; ``c_1`` [rad/s] and ``c_2`` [rad] are the integration constants, which the
-chain identification estimates (the README's "What the paper leaves out", 3). As its
+chain identification estimates (docs/conventions.md, "What the paper leaves out", 3). As its
 point 2 explains, what this integrates to is the angle of the chain's centre of inertia.
 """
 

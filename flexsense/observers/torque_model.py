@@ -4,7 +4,7 @@ the smoother (:mod:`.kalman`):
 - ``random-walk``: ``τ̇ = w``;
 - ``integrated-random-walk``: ``τ̈ = w``;
 - ``double-integrated-random-walk``: ``τ⃛ = w`` (less lag on smooth torques: the
-  causal filter's best generic model at 3–5 rad/s, see the README);
+  causal filter's best generic model at 3–5 rad/s, docs/estimation.md);
 - ``harmonic``: ``τ̈ = −ω_τ² τ + w`` (a sinusoid of known frequency, drifting amplitude).
 
 :class:`TorqueSpec` is the choice as the command line and jobs files name it;

@@ -64,7 +64,8 @@ class IdentifyOptions:
     bandwidth : float or None
         Zero-phase low-pass of the regressors [rad/s] (None: fs/10).
     current_timing : {"held", "sampled"} or None
-        How the log's current relates to its position samples (the README's "What the paper leaves out", 5); None
+        How the log's current relates to its position samples (docs/conventions.md,
+        "What the paper leaves out", 5); None
         (default): the log's own (held, or sampled for a joined or resampled current).
     delay : float, "auto" or None
         How much later [s] the input column was logged than the encoder, undone before the
@@ -173,7 +174,7 @@ class EstimateOptions:
     torque_model : TorqueSpec, "auto" or None
         Kalman/smoother: the external torque's model (``TorqueSpec.parse("harmonic:2")``
         for the text forms of ``--torque-model``). None: the best
-        generic model of each mode (measured, README): the integrated random walk for the
+        generic model of each mode (measured: docs/estimation.md): the integrated random walk for the
         smoother, the double-integrated one for the causal filter, whose lag it halves at
         4–5 rad/s. ``"auto"``: the generic kind (random walk, integrated,
         double-integrated) whose innovations are the most likely on the log, each at its

@@ -396,7 +396,7 @@ class QuasiStaticCompliance(Record):
     then leads the centre-of-inertia angle ``θ_c = Σ J_i θ_i / Σ J_i`` by
     ``θ_m − θ_c = C_k τ_ref`` with ``C_k = Σ_l (S_l/S_1)² / k_l`` (and the same with
     c_l for the velocities). A fit of the paper's eq. 35 with θ̂ = θ_c therefore
-    returns ``1/C_k`` and ``1/C_c`` instead of k_1 and c_1 (the README's "What the paper leaves out", 2).
+    returns ``1/C_k`` and ``1/C_c`` instead of k_1 and c_1 (docs/conventions.md, "What the paper leaves out", 2).
 
     Attributes
     ----------

@@ -1,6 +1,6 @@
 """Sampled-data simulation of the rig, with ground truth.
 
-Timing model (the README's "What the paper leaves out", 5): row k of a log is taken at ``t_k = k·dt``. The
+Timing model (docs/conventions.md, "What the paper leaves out", 5): row k of a log is taken at ``t_k = k·dt``. The
 position is sampled at ``t_k``; the current of row k is the one applied (held, zero-order
 hold) over ``[t_k, t_k+1)``; external torques are held over the same interval at their
 value at ``t_k``. The linear part is discretised exactly (matrix exponential), so the
