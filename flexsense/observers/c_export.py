@@ -22,12 +22,15 @@ position that wraps (an encoder counter, an angle in [−π, π)) is unwrapped f
 (``wrap``). :func:`export_observers_c` writes the paper's causal observers the same way
 (disturbance, reflected torque, and the chain to τ̂_ext). A saturation of the estimate
 (``limit``) clips the outputs, not the state: the Python estimators have none, and the C
-module's clipped ``tau_ext`` is theirs through ``numpy.clip`` (tested).
+module's clipped ``tau_ext`` is theirs through ``numpy.clip`` (tested). The C text is
+package data (``c_templates/*.in``, :class:`string.Template` text): the functions here
+compute the tables and fill it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from importlib import resources
 from string import Template
 
 import numpy as np
@@ -55,174 +58,18 @@ PREFIX = "flexsense"
 #: arithmetic stays exact enough).
 MAX_INPUT = 1e6
 MAX_POSITION = 1e9
-#: The unwrapping of a position that wraps, shared by the modules' step functions.
-UNWRAP = """    if (FS_WRAP > 0) {  /* unwrap: a step of more than half the span is a wrap */
-        double raw = position;
-        if (s->started) {
-            double step = raw - s->raw;
-            if (step > 0.5 * FS_WRAP) s->turns -= FS_WRAP;
-            else if (step < -0.5 * FS_WRAP) s->turns += FS_WRAP;
-        }
-        s->raw = raw;
-        s->started = 1;
-        position = raw + s->turns;
-    }
-"""
+#: The C text of the modules: package data files beside this module (``c_templates/``),
+#: ``string.Template`` text whose ``${NAME}`` are filled here.
+TEMPLATES = resources.files(__package__) / "c_templates"
 
 
-#: The clipping of the estimate to ±FS_LIMIT: an output stage, the state is left alone.
-CLIP = """static fs_real clip(fs_real v, int *hit)
-{
-    if (v != v) { *hit = 1; return 0; }  /* NaN: saturated, whatever FS_LIMIT is */
-    if (FS_LIMIT > 0 && v > (fs_real)FS_LIMIT) { *hit = 1; return (fs_real)FS_LIMIT; }
-    if (FS_LIMIT > 0 && v < -(fs_real)FS_LIMIT) { *hit = 1; return -(fs_real)FS_LIMIT; }
-    return v;
-}
-"""
+def _text(name: str) -> str:
+    """A template file's text (``c_templates/NAME``)."""
+    return (TEMPLATES / name).read_text(encoding="utf-8")
 
 
-#: The Kalman module's functions (``${PREFIX}``: the names' prefix, ``${UNWRAP}``: the
-#: position's unwrapping), after its tables.
-KALMAN_FUNCTIONS = Template("""void ${PREFIX}_init(${PREFIX}_state *s)
-{
-    int i;
-    for (i = 0; i < FS_NX; ++i) s->x[i] = 0;
-    for (i = 0; i < FS_ND; ++i) s->d[i] = 0;
-    s->base = 0.0;
-    s->raw = 0.0;
-    s->turns = 0.0;
-    s->started = 0;
-    s->input = 0;
-    s->sign = 0;
-    s->fric = -OFFSET;
-}
-
-void ${PREFIX}_reset(${PREFIX}_state *s, const fs_real x0[FS_NX])
-{
-    int i;
-    ${PREFIX}_init(s);
-    if (x0)
-        for (i = 0; i < FS_NX; ++i) s->x[i] = x0[i];
-}
-
-/* x[k+1|k] from x[k|k] and the sample's input, friction and sign */
-static void predict(${PREFIX}_state *s, const fs_real xf[FS_NX], fs_real input, fs_real fr,
-                    fs_real sg)
-{
-    fs_real xn[FS_NX];
-    int i, j;
-    for (i = 0; i < FS_NX; ++i) {
-        fs_real acc = BI[i] * input + BF[i] * fr + BS[i] * sg;
-        for (j = 0; j < FS_NX; ++j) acc += A[i * FS_NX + j] * xf[j];
-        xn[i] = acc;
-    }
-    for (i = 0; i < FS_NX; ++i) s->x[i] = xn[i];
-}
-
-/* the outputs of a state (the corrected one, or a bad sample's prediction) */
-static void emit(const fs_real x[FS_NX], fs_real sg, ${PREFIX}_out *out)
-{
-    fs_real tr = 0;
-    int i, bound;
-    for (i = 0; i < FS_NX; ++i) tr += REF[i] * x[i];
-    out->saturated = 0;
-    out->tau_ext = clip(x[TORQUE], &out->saturated);
-    out->tau_ext_lo = clip(x[TORQUE] - BAND, &bound);
-    out->tau_ext_hi = clip(x[TORQUE] + BAND, &bound);
-    out->tau_ref = tr;
-    out->friction_sign = sg;
-}
-
-void ${PREFIX}_step(${PREFIX}_state *s, fs_real input, double position, ${PREFIX}_out *out)
-{
-    fs_real xf[FS_NX], y, e, v, sg, fr;
-    int i, j;
-    /* a bad sample (not finite: x - x is 0 for a finite x only; or beyond the bounds):
-     * neither the correction nor the sign's filter sees it, the state is predicted from
-     * the last good input */
-    if (!(input - input == 0 && position - position == 0 && input <= FS_MAX_INPUT
-          && input >= -FS_MAX_INPUT && position <= FS_MAX_POSITION
-          && position >= -FS_MAX_POSITION)) {
-        emit(s->x, s->sign, out);
-        out->skipped = 1;
-        predict(s, s->x, s->input, s->fric, s->sign);
-        return;
-    }
-    out->skipped = 0;
-${UNWRAP}    if (REBASE && (s->x[0] > REBASE_AT || s->x[0] < -REBASE_AT)) {  /* the base follows */
-        fs_real c = s->x[0];
-        for (i = 0; i < FS_NX; ++i) s->x[i] -= c * V[i];
-        for (i = 0; i < FS_ND; ++i) s->d[i] -= c * DS[i];
-        s->base += (double)c;
-    }
-    y = (fs_real)(position - s->base);
-    /* 1. the friction sign from the encoder (causal) */
-    v = DB[0] * y + s->d[0];
-    for (i = 0; i < FS_ND - 1; ++i) s->d[i] = DB[i + 1] * y + s->d[i + 1] - DA[i + 1] * v;
-    s->d[FS_ND - 1] = DB[FS_ND] * y - DA[FS_ND] * v;
-    sg = (v > 0) ? (fs_real)1 : ((v < 0) ? (fs_real)-1 : (fs_real)0);
-    /* 2. the correction */
-    e = y;
-    for (j = 0; j < FS_NX; ++j) e -= C[j] * s->x[j];
-    for (i = 0; i < FS_NX; ++i) xf[i] = s->x[i] + K[i] * e;
-    emit(xf, sg, out);
-    /* 3. the prediction */
-    fr = -(FC * sg + DFC * (sg < 0 ? -sg : sg)) - OFFSET;
-    s->input = input;
-    s->sign = sg;
-    s->fric = fr;
-    predict(s, xf, input, fr, sg);
-}
-""")
-
-
-#: The observers' module's functions (``${PREFIX}``, ``${UNWRAP}``, ``${INITS}``: the
-#: filters' resets, ``${MOVED}``: their shift with the base, ``${WALK}``: the chain
-#: observer's walk, ``${EXT}``: its torque, or 0), after its filters.
-OBSERVER_FUNCTIONS = Template("""void ${PREFIX}_obs_init(${PREFIX}_obs_state *s)
-{
-    int i;
-${INITS}
-    s->base = s->raw = s->turns = 0.0;
-    s->started = 0;
-    s->last.velocity = s->last.disturbance = s->last.tau_ref = s->last.tau_ext = 0;
-    s->last.saturated = s->last.skipped = 0;
-}
-
-void ${PREFIX}_obs_step(${PREFIX}_obs_state *s, fs_real current, double position,
-                       ${PREFIX}_obs_out *out)
-{
-    fs_real y, w, d, sg, tr, th;
-    int i;
-    /* a bad sample (not finite: x - x is 0 for a finite x only; or beyond the bounds) */
-    if (!(current - current == 0 && position - position == 0 && current <= FS_MAX_INPUT
-          && current >= -FS_MAX_INPUT && position <= FS_MAX_POSITION
-          && position >= -FS_MAX_POSITION)) {
-        *out = s->last;
-        out->skipped = 1;
-        return;
-    }
-${UNWRAP}    if (position - s->base > ${REBASE_AT} || position - s->base < -${REBASE_AT}) {
-        fs_real c = (fs_real)(position - s->base);  /* the position filters' input moves */
-${MOVED}        s->base += (double)c;
-    }
-    y = (fs_real)(position - s->base);
-    w = VEL(s->vel, y);
-    d = DOB_I(s->dob_i, current) + DOB_W(s->dob_w, w);
-    sg = (w > 0) ? (fs_real)1 : ((w < 0) ? (fs_real)-1 : (fs_real)0);
-    out->velocity = w;
-    out->disturbance = d;
-    tr = REF_I(s->ref_i, current) + REF_ONE(s->ref_one, (fs_real)1)
-         + REF_D(s->ref_d, d) + REF_W(s->ref_w, w) + REF_S(s->ref_s, sg);
-    out->tau_ref = tr;
-    th = y;  /* the chain, mass by mass: twist, angle, acceleration, the torque left */
-${WALK}    out->saturated = 0;
-    out->tau_ext = clip(${EXT}, &out->saturated);
-    out->skipped = 0;
-    s->last = *out;
-    (void)th;
-}
-""")
+def _template(name: str) -> Template:
+    return Template(_text(name))
 
 
 def _check_bounds(max_input: float, max_position: float) -> None:
@@ -342,93 +189,23 @@ def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth:
         rigid[:] = 0.0  # not invariant: no rebasing
     # the derivative filter's state for a constant input: the same shift, exactly
     tail = _constant_shift(deriv)
-    asym = act.coulomb_asymmetry
-    lines = _comment(provenance)
-    header = f"""/* flexsense_est.h: the steady-state Kalman filter of a flexible drive, exported by
- * flexsense (dependency-free C99, no malloc, no libm). Generated: do not edit.
- *
-{lines}
- *
- * Per sample: flexsense_step(&state, current, position, &out) takes the motor current
- * [A] (the motor torque [N m] for a drive logged in torque) held over the coming sample
- * and the encoder position [rad or m] sampled now (a double: the module keeps its state
- * near a base position, so that fs_real arithmetic never meets a large angle), and gives
- * tau_ext with its +-2 sigma band and tau_ref.
- */
-#ifndef FLEXSENSE_EST_H
-#define FLEXSENSE_EST_H
-
-#ifndef FS_REAL
-#define FS_REAL {real}
-#endif
-typedef FS_REAL fs_real;
-
-#define FS_NX {nx}
-#define FS_ND {nd}
-#define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
-#define FS_DT {_literal(dt, "double")}  /* the sample interval it was designed for [s] */
-#define FS_LIMIT {_literal(limit, "double")}  /* |tau_ext| is clipped to it [N m] (0: none) */
-#define FS_MAX_INPUT {_literal(max_input, "double")}  /* a larger |input| is a bad sample */
-#define FS_MAX_POSITION {_literal(max_position, "double")}  /* a larger |position| is a bad sample */
-
-typedef struct {{
-    fs_real x[FS_NX];      /* x[k|k-1], the predicted state, positions less base */
-    fs_real d[FS_ND];      /* the friction sign's derivative filter, of position - base */
-    double base;           /* the position the state is kept near [rad or m] */
-    double raw;            /* the last position as the drive gave it (FS_WRAP) */
-    double turns;          /* the wraps counted, as a position */
-    int started;
-    fs_real input;         /* the last good sample's input, friction sign and friction */
-    fs_real sign;
-    fs_real fric;
-}} {PREFIX}_state;
-
-typedef struct {{
-    fs_real tau_ext;       /* the external torque estimate [N m] */
-    fs_real tau_ext_lo;    /* its -2 sigma bound */
-    fs_real tau_ext_hi;    /* its +2 sigma bound */
-    fs_real tau_ref;       /* the reflected torque at the motor [N m] */
-    fs_real friction_sign; /* sign of the motor's speed, the friction model's input */
-    int saturated;         /* tau_ext was clipped to +-FS_LIMIT (its bounds are too) */
-    int skipped;           /* the sample was not finite or beyond FS_MAX_INPUT or
-                              FS_MAX_POSITION: not used, the state predicted from the last
-                              good input (the outputs are the prediction's) */
-}} {PREFIX}_out;
-
-void {PREFIX}_init({PREFIX}_state *s);
-void {PREFIX}_reset({PREFIX}_state *s, const fs_real x0[FS_NX]);
-void {PREFIX}_step({PREFIX}_state *s, fs_real input, double position, {PREFIX}_out *out);
-
-#endif
-"""
+    header = _template("kalman.h.in").substitute(
+        lines=_comment(provenance), real=real, nx=nx, nd=nd, wrap=_literal(wrap, "double"),
+        dt=_literal(dt, "double"), limit=_literal(limit, "double"),
+        max_input=_literal(max_input, "double"), max_position=_literal(max_position, "double"),
+        PREFIX=PREFIX)
     predict = "".join(_array(nm, v, real) for nm, v in (
         ("A", design.a), ("BI", b_i), ("BF", b_fric), ("BS", b_sign)))
-    correct = _array("C", design.c[0], real) + _array("K", design.gain[:, 0], real)
-    source = f"""/* flexsense_est.c: see flexsense_est.h. Generated by flexsense: do not edit. */
-#include "flexsense_est.h"
-
-/* x[k|k] = x[k|k-1] + K (y[k] - C x[k|k-1]): the innovation form, which keeps the bits
- * that (I - K C), close to the identity, would lose in float */
-{correct}
-/* x[k+1|k] = A x[k|k] + BI i[k] + BF f[k] + BS s[k] */
-{predict}
-/* tau_ref = REF x[k|k]; tau_ext = x[k|k][TORQUE] +- BAND */
-{_array("REF", ref, real)}#define TORQUE {torque}
-static const fs_real BAND = {_literal(band, real)};
-
-/* the friction sign's derivative s (w/(s+w))^2, transposed direct form II; DS: its
- * state's share of a constant input (the shift when the base moves) */
-{_array("DB", deriv.b, real)}{_array("DA", deriv.a, real)}{_array("DS", tail, real)}
-/* the rigid motion (positions through the gears): the state moves along it with the base */
-{_array("V", rigid, real)}#define REBASE {int(bool(rigid.any()))}
-#define REBASE_AT ((fs_real){REBASE_AT})
-/* Coulomb friction: F_c s + dF_c |s| (per direction), the offset */
-static const fs_real FC = {_literal(act.coulomb_friction, real)};
-static const fs_real DFC = {_literal(asym, real)};
-static const fs_real OFFSET = {_literal(act.offset, real)};
-
-{CLIP}
-{KALMAN_FUNCTIONS.substitute(PREFIX=PREFIX, UNWRAP=UNWRAP)}"""
+    source = _template("kalman.c.in").substitute(
+        correct=_array("C", design.c[0], real) + _array("K", design.gain[:, 0], real),
+        predict=predict, ref=_array("REF", ref, real), torque=torque,
+        band=_literal(band, real), db=_array("DB", deriv.b, real),
+        da=_array("DA", deriv.a, real), ds=_array("DS", tail, real),
+        v=_array("V", rigid, real), rebase=int(bool(rigid.any())), REBASE_AT=REBASE_AT,
+        fc=_literal(act.coulomb_friction, real), dfc=_literal(act.coulomb_asymmetry, real),
+        offset=_literal(act.offset, real), clip=_text("clip.c.in"),
+        functions=_template("kalman_functions.c.in").substitute(PREFIX=PREFIX,
+                                                                 UNWRAP=_text("unwrap.c.in")))
     return {"flexsense_est.h": header, "flexsense_est.c": source}
 
 
@@ -512,63 +289,17 @@ def export_observers_c(estimator: PaperEstimator, *, real: str = "double", wrap:
         f"c * {nm}_SHIFT[i];\n" for nm, flt in parts if nm == "VEL" or nm.startswith("ACC"))
     states = "\n".join(f"    fs_real {nm.lower()}[{max(flt.order, 1)}];" for nm, flt in parts)
     code = [_filter_c(nm, flt, real) for nm, flt in parts]
-    lines = _comment(provenance)
-    header = f"""/* flexsense_obs.h: the paper's causal disturbance and reflected-torque observers,
- * exported by flexsense (dependency-free C99, no malloc, no libm). Generated: do not edit.
- *
-{lines}
- *
- * Per sample: flexsense_obs_step(&state, current, position, &out) takes the motor current
- * [A] held over the coming sample and the encoder position [rad] (a double: the state is
- * kept near a base position) and gives the velocity, the disturbance d and tau_ref.
- */
-#ifndef FLEXSENSE_OBS_H
-#define FLEXSENSE_OBS_H
-
-#ifndef FS_REAL
-#define FS_REAL {real}
-#endif
-typedef FS_REAL fs_real;
-
-#define FS_WRAP {_literal(wrap, "double")}  /* the position's wrap span (0: none) */
-#define FS_DT {_literal(estimator.dt, "double")}  /* the sample interval it was designed for [s] */
-#define FS_LIMIT {_literal(limit, "double")}  /* |tau_ext| is clipped to it [N m] (0: none) */
-#define FS_MAX_INPUT {_literal(max_input, "double")}  /* a larger |current| is a bad sample */
-#define FS_MAX_POSITION {_literal(max_position, "double")}  /* a larger |position| is a bad sample */
-
-typedef struct {{
-    fs_real velocity;      /* the motor's speed [rad/s] */
-    fs_real disturbance;   /* the disturbance observer's d [N m] (eq. 24) */
-    fs_real tau_ref;       /* the reflected torque [N m] (eq. 30) */
-    fs_real tau_ext;       /* the external torque [N m] (eq. 33; 0 without the chain) */
-    int saturated;         /* tau_ext was clipped to +-FS_LIMIT */
-    int skipped;           /* the sample was not finite or beyond FS_MAX_INPUT or
-                              FS_MAX_POSITION: not used, the filters held, the last good
-                              sample's outputs given again */
-}} {PREFIX}_obs_out;
-
-typedef struct {{
-{states}
-    double base, raw, turns;
-    int started;
-    {PREFIX}_obs_out last; /* the last good sample's outputs */
-}} {PREFIX}_obs_state;
-
-void {PREFIX}_obs_init({PREFIX}_obs_state *s);
-void {PREFIX}_obs_step({PREFIX}_obs_state *s, fs_real current, double position,
-                       {PREFIX}_obs_out *out);
-
-#endif
-"""
+    header = _template("observers.h.in").substitute(
+        lines=_comment(provenance), real=real, wrap=_literal(wrap, "double"),
+        dt=_literal(estimator.dt, "double"), limit=_literal(limit, "double"),
+        max_input=_literal(max_input, "double"), max_position=_literal(max_position, "double"),
+        PREFIX=PREFIX, states=states)
     inits = "\n".join(f"    for (i = 0; i < {max(flt.order, 1)}; ++i) s->{nm.lower()}[i] = 0;"
                        for nm, flt in parts)
-    functions = OBSERVER_FUNCTIONS.substitute(
-        PREFIX=PREFIX, UNWRAP=UNWRAP, INITS=inits, REBASE_AT=REBASE_AT, MOVED=moved, WALK=walk,
-        EXT="-tr" if chain else "0")
-    source = f"""/* flexsense_obs.c: see flexsense_obs.h. Generated by flexsense: do not edit. */
-#include "flexsense_obs.h"
-
-{"".join(t for t, _ in code)}{shifts}
-{"".join(b for _, b in code)}{CLIP}
-{functions}"""
+    functions = _template("observer_functions.c.in").substitute(
+        PREFIX=PREFIX, UNWRAP=_text("unwrap.c.in"), INITS=inits, REBASE_AT=REBASE_AT,
+        MOVED=moved, WALK=walk, EXT="-tr" if chain else "0")
+    source = _template("observers.c.in").substitute(
+        tables="".join(t for t, _ in code), shifts=shifts, filters="".join(b for _, b in code),
+        clip=_text("clip.c.in"), functions=functions)
     return {"flexsense_obs.h": header, "flexsense_obs.c": source}
