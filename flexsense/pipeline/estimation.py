@@ -380,6 +380,62 @@ def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: 
                                     est.tau_ext]))
 
 
+def _torque_kinds(options: EstimateOptions
+                  ) -> tuple[tuple[TorqueSpec, ...], tuple[TorqueSpec, ...]]:
+    """The torque model's kinds the likelihood chooses among (the option's, or each
+    generic kind for ``auto``), and those the causal filter's hindsight searches (the
+    option's kind, or each generic kind)."""
+    default = DEFAULT_TORQUE_MODEL[options.method]
+    generic = (default, *(TorqueSpec(k) for k in GENERIC_KINDS if k != default.kind))
+    given = options.torque_model if isinstance(options.torque_model, TorqueSpec) else None
+    return (generic if options.torque_model == "auto" else (given or default,),
+            generic if given is None else (given,))
+
+
+@dataclass(frozen=True)
+class _LogRows:
+    """The rows of a log as the Kalman filter and the smoother take them
+    (:data:`flexsense.observers.smoother.Rows`): the input held over each interval with its
+    delay undone (``shift`` samples, which the tuning sets), the motor's encoder then the
+    chain's ``measured`` sensors, the friction's sign from ``motion`` (the friction's
+    velocity) and the known torques: the ``loads`` columns, then ``viscous |θ̇_m|`` where
+    ``viscous`` (−ΔB_m) is not 0."""
+
+    log: LogSource
+    timing: str
+    measured: tuple[str, ...]
+    loads: tuple[str, ...]
+    viscous: float
+    motion: RowStore
+    shift: list[float]
+
+    def current(self, a: int, b: int) -> np.ndarray:
+        """The input the model takes over rows [a, b): taken ``shift`` samples later
+        (:func:`flexsense.io.delay.shifted_rows`), held over each interval."""
+        n, log = self.log.n_samples, self.log
+
+        def raw(lo: int, hi: int) -> np.ndarray:
+            return shifted_rows(lambda c, d: log[c:d].current, n, lo, hi, self.shift[0])
+
+        if self.timing == "held":
+            return raw(a, b)
+        return held_from_sampled(raw(a, min(b + 1, n)))[:b - a]
+
+    def __call__(self, a: int, b: int) -> tuple[np.ndarray, ...]:
+        part = self.log[a:b] if self.timing == "held" else self.log[a:min(b + 1, self.log.n_samples)]
+        measured = [part.sensors[nm][:b - a] for nm in self.measured]
+        if part.position is not None:
+            measured.insert(0, part.position[:b - a])
+        # the motor's encoder, then the chain's sensors, in the design's order
+        position = measured[0] if len(measured) == 1 else np.column_stack(measured)
+        velocity = self.motion.read(a, b)[:, 0]
+        out: tuple[np.ndarray, ...] = (self.current(a, b), position, np.sign(velocity))
+        if self.loads or self.viscous:  # known torques, held over the sample like the current
+            out += (np.column_stack([part.sensors[nm][:b - a] for nm in self.loads] + (
+                [self.viscous * np.abs(velocity)] if self.viscous else [])),)
+        return out
+
+
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
             store: RowStore, chunk: int, shafts: dict[str, int], encoders: dict[str, int],
             loads: dict[str, int]) -> dict[str, Any]:
@@ -398,16 +454,10 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     def direction(part: Log) -> np.ndarray:
         return part.position if part.position is not None else part.sensors[first]
 
-    default = DEFAULT_TORQUE_MODEL[options.method]
-    specs = ((default, *(TorqueSpec(k) for k in GENERIC_KINDS if k != default.kind))
-             if options.torque_model == "auto" else
-             (options.torque_model if isinstance(options.torque_model, TorqueSpec)
-              else default,))
+    specs, kinds = _torque_kinds(options)
     masses = () if options.ext_mass is None else (options.ext_mass,)
     quantum = encoder_quantum_of(log, options, "position" if motor else first)
     auto = options.torque_intensity == "auto"
-    delay_option = options.delay
-
     noise_auto = options.current_noise == "auto"
     # the direction-dependent part of the motor's viscous friction, −ΔB_m |θ̇_m|, a known
     # torque on the motor (mass 0) after the log's known loads: it needs the motor's speed
@@ -426,43 +476,16 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
             loads=known, transducers=list(shafts.values()) if fused else [],
             transducer_noise=options.transducer_noise)
 
-    fixed = options.torque_intensity
-    ref = output_matrix(plant)[2]
-    size = plant.n_dof
+    fixed, delay = options.torque_intensity, options.delay
+    ref, size = output_matrix(plant)[2], plant.n_dof
     shaft = [shaft_torque_row(plant, i) for i in shafts.values()]
     with RowStore.for_rows(n, 1) as motion:
         # the friction's velocity from the encoder: causal for the filter, zero phase for
         # the smoother
         friction_velocity_chunks(lambda a, b: direction(log[a:b])[:, np.newaxis], n,
                                  motion.write, dt, bw, causal=causal, chunk=chunk)
-
-        shift = [0.0 if delay_option in (None, "auto") else float(delay_option) / dt]
-
-        def raw_current(a: int, b: int) -> np.ndarray:
-            """The input column of rows [a, b) with its delay undone: taken ``shift``
-            samples later (:func:`flexsense.io.delay.shifted_rows`)."""
-            return shifted_rows(lambda lo, hi: log[lo:hi].current, n, a, b, shift[0])
-
-        def held_current(a: int, b: int) -> np.ndarray:
-            """The input the model takes over rows [a, b): held over each interval."""
-            if timing == "held":
-                return raw_current(a, b)
-            return held_from_sampled(raw_current(a, min(b + 1, n)))[:b - a]
-
-        def rows(a: int, b: int) -> tuple[np.ndarray, ...]:
-            part = log[a:b] if timing == "held" else log[a:min(b + 1, n)]
-            current = held_current(a, b)
-            measured = [part.sensors[nm][:b - a] for nm in (*encoders, *(shafts if fused else ()))]
-            if part.position is not None:
-                measured.insert(0, part.position[:b - a])
-            # the motor's encoder, then the chain's sensors, in the design's order
-            position = measured[0] if len(measured) == 1 else np.column_stack(measured)
-            velocity = motion.read(a, b)[:, 0]
-            out: tuple[np.ndarray, ...] = (current, position, np.sign(velocity))
-            if known:  # known torques, held over the sample like the current
-                out += (np.column_stack([part.sensors[nm][:b - a] for nm in loads]
-                                        + ([viscous * np.abs(velocity)] if viscous else [])),)
-            return out
+        rows = _LogRows(log, timing, (*encoders, *(shafts if fused else ())), tuple(loads),
+                        viscous, motion, [0.0 if delay in (None, "auto") else float(delay) / dt])
 
         def put(a: int, states: np.ndarray) -> None:
             m = states.shape[0]
@@ -471,18 +494,14 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
                 log[a:a + m].time, states[:, :2 * size] @ ref, states[:, 1:size], tau_ext,
                 tau_ext - band, tau_ext + band] + [states[:, :2 * size] @ row for row in shaft]))
 
-        run = filter_chunks if causal else smoother_chunks
         # the first state from the first samples: a log may open with the rig moving
-        opening = min(n, max(3, math.ceil(START_SECONDS / dt)))
-        first_rows = rows(0, opening)[1]
-        design, found = tuned(plant, design_for, rows, held_current, shift, n, dt,
-                              first_rows, specs, delay_option=delay_option, intensity=auto,
+        first_rows = rows(0, min(n, max(3, math.ceil(START_SECONDS / dt))))[1]
+        design, found = tuned(plant, design_for, rows, rows.current, rows.shift, n, dt,
+                              first_rows, specs, delay_option=delay, intensity=auto,
                               fixed=None if isinstance(fixed, str) else fixed,
                               noise_start=DEFAULT_CURRENT_NOISE if noise_auto else None,
                               loads=bool(known))
         if causal and auto and "tuning" in found:  # the kind and intensity nearest the smoother
-            kinds = specs if isinstance(options.torque_model, TorqueSpec) else (
-                default, *(TorqueSpec(k) for k in GENERIC_KINDS if k != default.kind))
             design = tuned_to_hindsight(plant, design_for, rows(0, min(n, HINDSIGHT_ROWS)), dt,
                                         first_rows, kinds, DEFAULT_TORQUE_MODEL["smoother"],
                                         found, design) or design
@@ -490,8 +509,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         torque = design.torque_rows[0]
         band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
                                    else design.p_smooth[torque, torque]))
-        x0 = start_state(plant, design, first_rows, dt)
-        run(plant, design, n, rows, put, chunk=chunk, x0=x0)
+        run = filter_chunks if causal else smoother_chunks
+        run(plant, design, n, rows, put, chunk=chunk, x0=start_state(plant, design, first_rows, dt))
     return found
 
 
