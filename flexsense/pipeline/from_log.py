@@ -199,23 +199,10 @@ def tuned(plant: Plant,
             return (-innovations_cost(plant, one, data[0], data[1], data[2], loads=known,
                                       x0=x0(one), skip=skip) if len(specs) > 1 else 0.0,
                     one, None)
-        adopted = tuning.gain >= MIN_GAIN
-        # no time in it: batch files are byte-identical whatever runs them
-        record = {"torque_intensity": tuning.value if adopted else default,
-                  "source": "likelihood" if adopted else
-                  f"default (the likelihood's optimum gains less than {MIN_GAIN:g} per sample)",
-                  "unit": INTENSITY_UNITS[spec.kind],
-                  "likelihood_optimum": tuning.value,
-                  "log_likelihood_per_sample": tuning.log_likelihood - (
-                      0.0 if adopted else tuning.gain),
-                  "gain_over_default": tuning.gain if math.isfinite(tuning.gain) else None,
-                  "innovation_whiteness": tuning.whiteness if adopted else
-                  tuning.start_whiteness,
-                  "at_search_edge": tuning.at_bound,
-                  "designs": [tuning.designed, tuning.searched],
-                  "evaluations": tuning.evaluations}
-        return (tuning.log_likelihood - (0.0 if adopted else tuning.gain),
-                design_for(spec, tuning.value if adopted else None, sigma), record)
+        record = _intensity_record(tuning, spec, default)
+        return (float(record["log_likelihood_per_sample"]),
+                design_for(spec, record["torque_intensity"] if tuning.gain >= MIN_GAIN
+                           else None, sigma), record)
 
     options = [kind(spec, None) for spec in specs]
     best = max(range(len(specs)), key=lambda i: options[i][0])
@@ -229,15 +216,12 @@ def tuned(plant: Plant,
         q = fixed if record is None else float(record["torque_intensity"])
         noise = search(lambda sg: design_for(spec, q, sg), noise_start, "current noise")
         if noise is not None:
-            adopted = noise.gain >= MIN_GAIN
             found["current_noise"] = {
-                "value": noise.value if adopted else noise_start,
-                "source": "likelihood" if adopted else
-                f"default (the likelihood's optimum gains less than {MIN_GAIN:g} per sample)",
-                "likelihood_optimum": noise.value,
+                "value": noise.value if noise.gain >= MIN_GAIN else noise_start,
+                "source": _source(noise), "likelihood_optimum": noise.value,
                 "gain_over_default": noise.gain if math.isfinite(noise.gain) else None,
                 "at_search_edge": noise.at_bound, "evaluations": noise.evaluations}
-            if adopted:  # the intensity again, at the noise found
+            if noise.gain >= MIN_GAIN:  # the intensity again, at the noise found
                 likelihood, design, record = kind(spec, noise.value)
     if record is not None:
         found["tuning"] = record
@@ -341,14 +325,30 @@ def _smoother_reference(plant: Plant, design_for: Callable[[float], KalmanDesign
     default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
     likely = tune_scalar(plant, design_for, dt, current, position, sign, loads=known,
                          start=default, x0=x0)
-    adopted = likely.gain >= MIN_GAIN
-    design = design_for(likely.value if adopted else default)
+    record = {"kind": str(spec), **_intensity_record(likely, spec, default)}
+    design = design_for(float(record["torque_intensity"]))
     smooth = rts_smoother(plant, design, current, position, sign, loads=known,
                           x0=x0(design)).tau_ext[:, 0]
-    return smooth, {
-        "kind": str(spec), "torque_intensity": likely.value if adopted else default,
-        "source": "likelihood" if adopted else
-        f"default (the likelihood's optimum gains less than {MIN_GAIN:g} per sample)",
-        "likelihood_optimum": likely.value, "unit": INTENSITY_UNITS[spec.kind],
-        "innovation_whiteness": likely.whiteness if adopted else likely.start_whiteness,
-        "at_search_edge": likely.at_bound, "designs": [likely.designed, likely.searched]}
+    return smooth, record
+
+
+def _source(tuning: Tuning) -> str:
+    """Where a searched scalar came from: the likelihood, or its default and why."""
+    return ("likelihood" if tuning.gain >= MIN_GAIN else
+            f"default (the likelihood's optimum gains less than {MIN_GAIN:g} per sample)")
+
+
+def _intensity_record(tuning: Tuning, spec: TorqueSpec, default: float) -> dict[str, Any]:
+    """The summary's record of a kind's intensity search (the keys
+    :func:`.plausibility.tuning_warnings` reads): the intensity used (the optimum where it
+    gains :data:`MIN_GAIN`, else the kind's ``default``), where from, and the search. No
+    time in it: batch files are byte-identical whatever runs them."""
+    adopted = tuning.gain >= MIN_GAIN
+    return {"torque_intensity": tuning.value if adopted else default,
+            "source": _source(tuning), "unit": INTENSITY_UNITS[spec.kind],
+            "likelihood_optimum": tuning.value,
+            "log_likelihood_per_sample": tuning.log_likelihood - (0.0 if adopted else tuning.gain),
+            "gain_over_default": tuning.gain if math.isfinite(tuning.gain) else None,
+            "innovation_whiteness": tuning.whiteness if adopted else tuning.start_whiteness,
+            "at_search_edge": tuning.at_bound, "designs": [tuning.designed, tuning.searched],
+            "evaluations": tuning.evaluations}
