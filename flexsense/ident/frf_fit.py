@@ -35,7 +35,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time as _time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -266,8 +266,58 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
     families = families_for(plant, chain, free_elements(parse_free(free), chain.n, 0,
                                                         per_spring))
     nq = sum(f.size for f in families)
-    measured, freq, weight = [], [], []
+    freq, h_meas, sqrt_w, counts = _measured_bins(responses, dt, held, nq)
+    evaluate = _log_residuals(_response_function(plant, families, outputs), freq, counts,
+                              h_meas, sqrt_w, nq)
+
+    def summary(z: np.ndarray) -> Residuals:
+        return residuals_of(*evaluate(z))
+
+    def cost(z: np.ndarray) -> float:
+        r = evaluate(z)[0]
+        return float(np.sum(r * r))
+
+    all_w = np.concatenate(freq)
+    dof = max(2 * all_w.size - nq, 1)
+    z, status, scale = _best_start(summary, cost, families, nq, dof)
+    # bins the model cannot follow at all (a closed loop's bias where its controller
+    # dominates, a spur) are left out and the fit refined once without them
+    raw = evaluate(z)[0] / np.where(sqrt_w > 0, sqrt_w, 1.0)
+    miss = np.hypot(raw[0], raw[1])
+    outliers = miss > max(OUTLIER_FLOOR, OUTLIER_FACTOR * float(np.median(miss)))
+    if outliers.any() and (~outliers).sum() >= 3 * nq:
+        sqrt_w[outliers] = 0.0  # the residuals' weights: evaluate sees them
+        z, status, _ = levenberg_marquardt(summary, z, np.ones(2), nq, dof, None, 0)
+    kept = ~outliers if (~outliers).sum() >= 3 * nq else np.ones(outliers.size, bool)
+    cond = _condition(evaluate(z)[1].reshape(-1, nq))
+    if cond > MAX_JACOBIAN_CONDITION:
+        status = "ill-conditioned"
+    estimates, _ = estimates_of(families, z, np.zeros(nq), chain, 0)
+    fitted = dataclasses.replace(plant, chain=dataclasses.replace(chain, **estimates))
+    model = np.concatenate([
+        model_response(fitted, w, dt=dt if held else None, output=name)
+        for name, w in zip(responses, freq)])
     top = 2 * math.pi * TOP_FRACTION / dt
+    raw_meas = np.concatenate([frf.response[frf.excited & (frf.coherence > MIN_COHERENCE)
+                                            & (frf.frequency <= top)]
+                               for frf in responses.values()])
+    error = weighted_median(np.abs(np.abs(raw_meas) / np.maximum(np.abs(model), 1e-300) - 1)[kept],
+                            (sqrt_w**2)[kept])
+    return FrequencyFit(
+        plant=fitted, parameters=estimates,
+        resonances=tuple(map(float, modes(fitted).omega)),
+        anti_resonances=tuple(map(float, modes(fitted, boundary="clamped").omega)),
+        magnitude_error=error, condition_number=cond, n_bins=int(kept.sum()),
+        band=(float(all_w[kept].min()), float(all_w[kept].max())), status=status, grid_scale=scale,
+        cost=cost(z), n_free=nq, elapsed=_time.perf_counter() - t0)
+
+
+def _measured_bins(responses: Mapping[str, FrequencyResponse], dt: float, held: bool, nq: int
+                   ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, list[int]]:
+    """Each output's fitted bins (:func:`fit_bins`): their frequencies, the responses and
+    weights ``sqrt(γ²/(1 − γ²))`` of all of them, and each output's count; refused where
+    there are fewer than three per unknown or an output has none."""
+    measured, freq, weight = [], [], []
     for frf in responses.values():
         w, h, coh = fit_bins(frf, dt, held)
         measured.append(h)
@@ -279,15 +329,20 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
             f"frequency response: {sum(counts)} bins are excited and coherent (coherence > "
             f"{MIN_COHERENCE}, below {TOP_FRACTION:g} fs), expected at least {3 * nq} and "
             f"some for every output; excite the resonances (a broadband log)")
-    f_one = _response_function(plant, families, outputs)
-    # every output at every bin in one mapped evaluation; each bin keeps its own output's
+    return freq, np.concatenate(measured), np.concatenate(weight), counts
+
+
+def _log_residuals(f_one: ca.Function, freq: list[np.ndarray], counts: list[int],
+                   h_meas: np.ndarray, sqrt_w: np.ndarray, nq: int
+                   ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """``evaluate(z)``: the weighted residuals of log |H| and of the phase at every bin,
+    shape (2, M), and their Jacobian (2, M, nq) — every output at every bin in one mapped
+    evaluation, each bin keeping its own output's. ``sqrt_w`` is read at each call (its
+    outliers zeroed by the caller)."""
     all_w = np.concatenate(freq)
     mapped = f_one.map(all_w.size)
-    n_out = len(outputs)
-    owner = np.repeat(np.arange(n_out), counts)
-    pick = (owner, np.arange(all_w.size))
-    h_meas = np.concatenate(measured)
-    sqrt_w = np.concatenate(weight)
+    n_out = len(counts)
+    pick = (np.repeat(np.arange(n_out), counts), np.arange(all_w.size))
     log_meas = np.log(np.maximum(np.abs(h_meas), 1e-300))
 
     def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -303,58 +358,31 @@ def fit_frequency_response(plant: Plant, responses: Mapping[str, FrequencyRespon
         bad = not (np.isfinite(raw).all() and np.isfinite(jj).all())
         return (np.full_like(raw, 1e150) if bad else raw), np.nan_to_num(jj)
 
-    def summary(z: np.ndarray) -> Residuals:
-        return residuals_of(*evaluate(z))
+    return evaluate
 
-    def cost(z: np.ndarray) -> float:
-        r = evaluate(z)[0]
-        return float(np.sum(r * r))
 
+def _best_start(summary: Callable[[np.ndarray], Residuals], cost: Callable[[np.ndarray], float],
+                families: list[Family], nq: int, dof: int) -> tuple[np.ndarray, str, float]:
+    """The fit from the :data:`STARTS` best local minima of the cost over the uniform
+    scales of :data:`GRID`, the least one kept: its unknowns, status and starting scale."""
     grid = [cost(scaled(families, s)) for s in GRID]
     minima = [i for i in range(len(grid)) if (i == 0 or grid[i] <= grid[i - 1])
               and (i == len(grid) - 1 or grid[i] <= grid[i + 1])]
-    minima = sorted(minima, key=lambda i: grid[i])[:STARTS]
-    ones = np.ones(2)
-    dof = max(2 * all_w.size - nq, 1)
     best: tuple[float, np.ndarray, str, float] | None = None
-    for i in minima:
-        z, status, _ = levenberg_marquardt(summary, scaled(families, float(GRID[i])), ones,
-                                           nq, dof, None, 0)
+    for i in sorted(minima, key=lambda i: grid[i])[:STARTS]:
+        z, status, _ = levenberg_marquardt(summary, scaled(families, float(GRID[i])),
+                                           np.ones(2), nq, dof, None, 0)
         c = cost(z)
         if best is None or c < best[0]:
             best = (c, z, status, float(GRID[i]))
     if best is None:  # unreachable: the grid has at least one minimum
         raise IdentificationError("frequency response: no start to refine")
-    _, z, status, scale = best
-    # bins the model cannot follow at all (a closed loop's bias where its controller
-    # dominates, a spur) are left out and the fit refined once without them
-    raw = evaluate(z)[0] / np.where(sqrt_w > 0, sqrt_w, 1.0)
-    miss = np.hypot(raw[0], raw[1])
-    outliers = miss > max(OUTLIER_FLOOR, OUTLIER_FACTOR * float(np.median(miss)))
-    if outliers.any() and (~outliers).sum() >= 3 * nq:
-        sqrt_w[outliers] = 0.0
-        z, status, _ = levenberg_marquardt(summary, z, ones, nq, dof, None, 0)
-    kept = ~outliers if (~outliers).sum() >= 3 * nq else np.ones(outliers.size, bool)
-    jac = evaluate(z)[1].reshape(-1, nq)
+    return best[1], best[2], best[3]
+
+
+def _condition(jac: np.ndarray) -> float:
+    """The condition number of a Jacobian with its columns scaled to unit norm (inf where
+    a column is zero)."""
     norms = np.sqrt(np.sum(jac**2, axis=0))
     sv = np.linalg.svd(jac / np.where(norms > 0, norms, 1.0), compute_uv=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 and np.all(norms > 0) else math.inf
-    if cond > MAX_JACOBIAN_CONDITION:
-        status = "ill-conditioned"
-    estimates, _ = estimates_of(families, z, np.zeros(nq), chain, 0)
-    fitted = dataclasses.replace(plant, chain=dataclasses.replace(chain, **estimates))
-    model = np.concatenate([
-        model_response(fitted, w, dt=dt if held else None, output=name)
-        for name, w in zip(responses, freq)])
-    raw_meas = np.concatenate([frf.response[frf.excited & (frf.coherence > MIN_COHERENCE)
-                                            & (frf.frequency <= top)]
-                               for frf in responses.values()])
-    error = weighted_median(np.abs(np.abs(raw_meas) / np.maximum(np.abs(model), 1e-300) - 1)[kept],
-                            (sqrt_w**2)[kept])
-    return FrequencyFit(
-        plant=fitted, parameters=estimates,
-        resonances=tuple(map(float, modes(fitted).omega)),
-        anti_resonances=tuple(map(float, modes(fitted, boundary="clamped").omega)),
-        magnitude_error=error, condition_number=cond, n_bins=int(kept.sum()),
-        band=(float(all_w[kept].min()), float(all_w[kept].max())), status=status, grid_scale=scale,
-        cost=cost(z), n_free=nq, elapsed=_time.perf_counter() - t0)
+    return float(sv[0] / sv[-1]) if sv[-1] > 0 and np.all(norms > 0) else math.inf
