@@ -361,72 +361,35 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
                             f"shrink J (errors in variables)")
             bw = eiv
     asymmetric = friction == "asymmetric"
-    notes = [f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)",
-             *_delay_note(found)]
-    if len(runs) > 1:
-        notes.append(f"{len(runs)} logs fitted together: " + ", ".join(r.source for r in runs))
-    if quantum_note:
-        notes.append(quantum_note)
+    notes = _opening_notes(runs, second, found, quantum_note)
     if asymmetric and coulomb and offset:
         offset = False
         notes.append("friction per direction: the offset is absorbed by the Coulomb terms "
                      "(a constant torque on a moving motor is (F_c+ - F_c-)/2 of them) and "
                      "reported as 0")
     names = column_names(coulomb, offset, asymmetric)
-    # blocks of the sandwich covariance (coloured residuals), from the whole data's length
-    block = block_length(sum(r.n_samples for r in runs) + (second.n_samples if second else 0),
-                         bw, lead.dt)
-
-    def columns(sig: MotorSignals) -> list[np.ndarray]:
-        return regressor_columns(sig, coulomb, offset, asymmetric)
-
-    lower = [0.0] * (len(names) - offset) + [None] * offset
-    if lead.input == "torque" or (second is not None and second.input == "torque"):
-        if second is not None:
-            raise ConfigError(f"{lead.source}: a second run identifies k_t, which a log of the "
-                              f"motor torque does not use; identify from the torque log alone")
-        notes.append("the log holds the motor torque: J_m, B_m, F_c and the offset are fitted "
-                     "to it directly, k_t is not used (reported as the plant's)")
+    setup = _Regression(
+        runs, lambda sig: regressor_columns(sig, coulomb, offset, asymmetric), names,
+        [0.0] * (len(names) - offset) + [None] * offset,
+        # blocks of the sandwich covariance (coloured residuals), from the whole data's length
+        block_length(sum(r.n_samples for r in runs) + (second.n_samples if second else 0),
+                     bw, lead.dt), chunk, asymmetric)
     if second is None:
-        kt = 1.0 if lead.input == "torque" else nominal.torque_constant
-
-        def regress(band: float, late: float = 0.0, reversals: int = 0) -> Pass:
-            return gather(runs, band, columns, chunk, lambda sig, cols: compress(
-                np.column_stack(cols), kt * sig.current, names, block=block), late,
-                reversals)
-
-        one = regress(bw)
-        data = whole(one)
-        if asymmetric:
-            check_directions(one, " + ".join(r.source for r in runs))
-        # the Gram of [regressors, k_t i] is that of the homogeneous regressor [.., i]
-        scale_cond = condition_number(data.gram)
-        sol = solve_bounded(data, lower, remedy=actuator_remedy)
-        values = dict(zip(names, sol.x))
-        method = "anchored"
-        if lead.input != "torque":
-            notes.append(
-                f"k_t anchored at the plant's {kt:.6g} N m/A: from current and motion alone "
-                f"k_t, J_m, B_m, F_c and the offset share one unknown scale (condition number "
-                f"of the homogeneous regressor: {scale_cond:.3g}); give a second run with a "
-                f"known added inertia to identify k_t")
         late = 0.0 if found is not None else check.value / lead.dt  # auto: undone
-        errs = dict(zip(names, np.hypot(sol.stderr, _allowance(regress, bw, lower, sol, late,
-                                                               lead.dt, notes))))
-        values["torque_constant"], errs["torque_constant"] = nominal.torque_constant, 0.0
+        fit = _anchored_fit(setup, bw, nominal.torque_constant, lead, late, notes)
+        method = "anchored"
     else:
-        fit = _with_added_inertia(runs, second, bw, columns, chunk, names, lower, block,
-                                  asymmetric)
-        one, sol, values, errs, scale_cond = fit.one, fit.sol, fit.values, fit.errs, fit.cond
+        fit = _with_added_inertia(setup, second, bw)
         method = "added-inertia"
         notes.append(f"k_t identified from a second run with {second.added_inertia:.6g} kg m^2 "
-                     f"added (the scale ambiguity of one run: condition number {scale_cond:.3g})")
+                     f"added (the scale ambiguity of one run: condition number {fit.cond:.3g})")
+    sol = fit.sol
     if sol.active:
         notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
-    notes.append(covariance_note(sol.covariance_kind, block,
-                                 periods=block * bw * lead.dt / (2 * math.pi)))
-    return _checked(_result(plant, _Fit(one, sol, values, errs, scale_cond), method, names,
-                            notes, sample, bw, coulomb, asymmetric), check, found)
+    notes.append(covariance_note(sol.covariance_kind, setup.block,
+                                 periods=setup.block * bw * lead.dt / (2 * math.pi)))
+    return _checked(_result(plant, fit, method, names, notes, sample, bw, coulomb, asymmetric),
+                    check, found)
 
 
 @dataclass(frozen=True)
@@ -441,13 +404,81 @@ class _Fit:
     cond: float
 
 
-def _with_added_inertia(runs: Sequence[LogSource], second: LogSource, bw: float,
-                        columns: Callable[[MotorSignals], list[np.ndarray]], chunk: int,
-                        names: list[str], lower: list[float | None], block: int,
-                        asymmetric: bool) -> _Fit:
+def _opening_notes(runs: Sequence[LogSource], second: LogSource | None,
+                   found: float | None, quantum_note: str) -> list[str]:
+    """The notes every regression starts with: the current's timing, the delay, the logs
+    fitted together, the band's quantum and a log of the motor's torque (refused with a
+    second run, which identifies k_t: such a log does not use it)."""
+    lead = runs[0]
+    notes = [f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)",
+             *_delay_note(found)]
+    if len(runs) > 1:
+        notes.append(f"{len(runs)} logs fitted together: " + ", ".join(r.source for r in runs))
+    if quantum_note:
+        notes.append(quantum_note)
+    if lead.input == "torque" or (second is not None and second.input == "torque"):
+        if second is not None:
+            raise ConfigError(f"{lead.source}: a second run identifies k_t, which a log of the "
+                              f"motor torque does not use; identify from the torque log alone")
+        notes.append("the log holds the motor torque: J_m, B_m, F_c and the offset are fitted "
+                     "to it directly, k_t is not used (reported as the plant's)")
+    return notes
+
+
+@dataclass(frozen=True)
+class _Regression:
+    """What every pass of the regression takes: the logs, their regressor columns by
+    name, the lower bounds (None: free), the covariance's block length, the rows read at
+    a time, and whether the friction is per direction."""
+
+    runs: Sequence[LogSource]
+    columns: Callable[[MotorSignals], list[np.ndarray]]
+    names: list[str]
+    lower: list[float | None]
+    block: int
+    chunk: int
+    asymmetric: bool
+
+
+def _anchored_fit(setup: _Regression, bw: float, nominal: float, lead: LogSource, late: float,
+                  notes: list[str]) -> _Fit:
+    """J_m, B_m, F_c and the offset with k_t anchored at the plant's ``nominal`` (1 for a
+    log of the motor's torque, k_t reported as the plant's), their errors with the
+    allowances (:func:`_allowance`; ``late``: the delay left in the log, in samples); the
+    anchoring said in ``notes``."""
+    kt = 1.0 if lead.input == "torque" else nominal
+
+    def regress(band: float, late: float = 0.0, reversals: int = 0) -> Pass:
+        return gather(setup.runs, band, setup.columns, setup.chunk, lambda sig, cols: compress(
+            np.column_stack(cols), kt * sig.current, setup.names, block=setup.block), late,
+            reversals)
+
+    one = regress(bw)
+    data = whole(one)
+    if setup.asymmetric:
+        check_directions(one, " + ".join(r.source for r in setup.runs))
+    # the Gram of [regressors, k_t i] is that of the homogeneous regressor [.., i]
+    cond = condition_number(data.gram)
+    sol = solve_bounded(data, setup.lower, remedy=actuator_remedy)
+    values = dict(zip(setup.names, sol.x))
+    if lead.input != "torque":
+        notes.append(
+            f"k_t anchored at the plant's {kt:.6g} N m/A: from current and motion alone "
+            f"k_t, J_m, B_m, F_c and the offset share one unknown scale (condition number "
+            f"of the homogeneous regressor: {cond:.3g}); give a second run with a "
+            f"known added inertia to identify k_t")
+    errs = dict(zip(setup.names, np.hypot(sol.stderr, _allowance(
+        regress, bw, setup.lower, sol, late, lead.dt, notes))))
+    values["torque_constant"], errs["torque_constant"] = nominal, 0.0
+    return _Fit(one, sol, values, errs, cond)
+
+
+def _with_added_inertia(setup: _Regression, second: LogSource, bw: float) -> _Fit:
     """k_t from a second run with a known added inertia: the current stays the output (its
     sensor noise is the only output noise), with u = 1/k_t,
     ``i = (J/k_t) θ̈ + (B/k_t) θ̇ + (F_c/k_t) s + offset/k_t (+ J_add u θ̈)``."""
+    runs, columns, chunk, names = setup.runs, setup.columns, setup.chunk, setup.names
+    lower, block, asymmetric = setup.lower, setup.block, setup.asymmetric
     if not second.added_inertia > 0:
         raise ConfigError(f"{second.source}: the second run needs added_inertia > 0")
     added = second.added_inertia
