@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ConfigError, DataError, NumericalError
 from ..records import Record
@@ -396,6 +397,74 @@ def check_simulation_size(plant: Plant, n_samples: float) -> None:
                           f"lower the rate")
 
 
+def _checked_current(plant: Plant, current: ArrayLike, fs: float) -> np.ndarray:
+    """The feed-forward current as a float array, refused by name where the plant, the
+    rate or the current is not one the simulator takes."""
+    if not isinstance(plant, Plant):
+        raise ConfigError(f"plant: expected a Plant, found {type(plant).__name__}")
+    if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not (math.isfinite(fs) and fs > 0):
+        raise ConfigError(f"fs: must be a finite number > 0, found {fs!r}")
+    i_ff = np.asarray(current, dtype=float)
+    if i_ff.ndim != 1:
+        raise DataError(f"current: expected shape (N,), got {i_ff.shape}")
+    if i_ff.size < 2:
+        raise DataError(f"current: expected at least 2 samples, got {i_ff.size}")
+    if not np.all(np.isfinite(i_ff)):
+        raise DataError("current: contains NaN or inf")
+    return i_ff
+
+
+def _loop_law(plant: Plant, loop: PositionLoop | None, measurement: Measurement,
+              i_ff: np.ndarray, t: np.ndarray) -> tuple[LoopLaw, np.ndarray, np.ndarray]:
+    """The per-sample law (the loop's gains, the encoder's quantum, the friction outside
+    the linear model) and the loop's position and speed references: the rigid body's
+    response to the feed-forward current, plus the loop's speed ramp (zero references
+    open loop)."""
+    act, dt = plant.actuator, float(t[1] - t[0])
+    ground = () if plant.chain is None else plant.chain.ground_coulomb
+    friction = (act.coulomb_friction, act.offset, act.coulomb_asymmetry, act.viscous_asymmetry,
+                ground)
+    if loop is None:
+        zero = np.zeros(t.size)
+        return (LoopLaw(0.0, 0.0, math.inf, 0.0, measurement.encoder_resolution, *friction),
+                zero, zero)
+    law = LoopLaw(loop.kp, loop.kd, loop.i_max, math.exp(-loop.velocity_filter * dt),
+                  measurement.encoder_resolution, *friction)
+    theta_ref, omega_ref = _rigid_reference(i_ff, act.torque_constant / plant.total_inertia, dt)
+    if loop.velocity_bias:
+        bias_theta, bias_omega = _speed_ramp(t, loop.velocity_bias, loop.bias_ramp)
+        theta_ref, omega_ref = theta_ref + bias_theta, omega_ref + bias_omega
+    return law, theta_ref, omega_ref
+
+
+def _run_blocks(ad: np.ndarray, bd: np.ndarray, bm: np.ndarray, law: LoopLaw, dt: float,
+                state: np.ndarray, inputs: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The simulation block by block (:func:`_block_runner`): ``inputs`` per sample are
+    the feed-forward current, the position and speed references and the external
+    torques; the states after each sample (row k + 1: after sample k; the row's last two
+    the quantised position and the loop's filtered speed), the current applied and the
+    friction, each of N rows."""
+    n_samples, nx = inputs.shape[0], state.size
+    block = min(_BLOCK, n_samples)
+    run_block = _block_runner(ad, bd, bm, law, dt, block, n_samples)
+    n_blocks = -(-n_samples // block)
+    # time on axis 0 throughout: a block of rows is CasADi's matrix of columns, in place
+    w = np.zeros((n_blocks * block, inputs.shape[1]))
+    w[:n_samples] = inputs
+    q = law.quantum
+    theta0_q = q * np.floor(state[0] / q + 0.5) if q > 0 else state[0]
+    z = np.empty((n_blocks * block + 1, nx + 2))
+    z[0] = np.concatenate([state, [theta0_q, 0.0]])
+    applied = np.empty(n_blocks * block)
+    fric = np.empty(n_blocks * block)
+    for kb in range(n_blocks):
+        sl = slice(kb * block, (kb + 1) * block)
+        run_block(z[kb * block], w[sl], z[1 + kb * block:1 + (kb + 1) * block], applied[sl],
+                  fric[sl])
+    return z, applied[:n_samples], fric[:n_samples]
+
+
 def simulate(
     plant: Plant,
     current: np.ndarray,
@@ -450,17 +519,7 @@ def simulate(
     >>> run.theta.shape
     (1000, 4)
     """
-    if not isinstance(plant, Plant):
-        raise ConfigError(f"plant: expected a Plant, found {type(plant).__name__}")
-    if isinstance(fs, bool) or not isinstance(fs, (int, float)) or not (math.isfinite(fs) and fs > 0):
-        raise ConfigError(f"fs: must be a finite number > 0, found {fs!r}")
-    i_ff = np.asarray(current, dtype=float)
-    if i_ff.ndim != 1:
-        raise DataError(f"current: expected shape (N,), got {i_ff.shape}")
-    if i_ff.size < 2:
-        raise DataError(f"current: expected at least 2 samples, got {i_ff.size}")
-    if not np.all(np.isfinite(i_ff)):
-        raise DataError("current: contains NaN or inf")
+    i_ff = _checked_current(plant, current, fs)
     n_samples = i_ff.size
     check_simulation_size(plant, n_samples)
     dt = 1.0 / fs
@@ -469,27 +528,10 @@ def simulate(
     nx = 2 * plant.n_dof
     tau = _external_array(external, t, n)
 
-    act = plant.actuator
     a, b = state_matrices(plant)
     ad, bd = discretize_state_space(a, b, dt)
     bm = bd[:, 0] / plant.actuator.torque_constant  # a unit torque on the motor, held
-    ground = () if plant.chain is None else plant.chain.ground_coulomb
-    if loop is None:
-        law = LoopLaw(0.0, 0.0, math.inf, 0.0, measurement.encoder_resolution,
-                      act.coulomb_friction, act.offset, act.coulomb_asymmetry,
-                      act.viscous_asymmetry, ground)
-        theta_ref = omega_ref = np.zeros(n_samples)
-    else:
-        law = LoopLaw(loop.kp, loop.kd, loop.i_max, math.exp(-loop.velocity_filter * dt),
-                      measurement.encoder_resolution, act.coulomb_friction, act.offset,
-                      act.coulomb_asymmetry, act.viscous_asymmetry, ground)
-        theta_ref, omega_ref = _rigid_reference(
-            i_ff, plant.actuator.torque_constant / plant.total_inertia, dt
-        )
-        if loop.velocity_bias:
-            bias_theta, bias_omega = _speed_ramp(t, loop.velocity_bias, loop.bias_ramp)
-            theta_ref = theta_ref + bias_theta
-            omega_ref = omega_ref + bias_omega
+    law, theta_ref, omega_ref = _loop_law(plant, loop, measurement, i_ff, t)
     if x0 is None:
         state = np.zeros(nx)
     else:
@@ -497,27 +539,10 @@ def simulate(
         if state.shape != (nx,):
             raise DataError(f"x0: expected shape ({nx},), got {state.shape}")
 
-    block = min(_BLOCK, n_samples)
-    run_block = _block_runner(ad, bd, bm, law, dt, block, n_samples)
-    n_blocks = -(-n_samples // block)
-    # time on axis 0 throughout: a block of rows is CasADi's matrix of columns, in place
-    w = np.zeros((n_blocks * block, 3 + n))
-    for col, values in enumerate((i_ff, theta_ref, omega_ref)):
-        w[:n_samples, col] = values
-    w[:n_samples, 3:] = tau
-    q = law.quantum
-    theta0_q = q * np.floor(state[0] / q + 0.5) if q > 0 else state[0]
-    z = np.empty((n_blocks * block + 1, nx + 2))  # row k + 1: after sample k
-    z[0] = np.concatenate([state, [theta0_q, 0.0]])
-    applied = np.empty(n_blocks * block)
-    fric = np.empty(n_blocks * block)
-    for kb in range(n_blocks):
-        sl = slice(kb * block, (kb + 1) * block)
-        run_block(z[kb * block], w[sl], z[1 + kb * block:1 + (kb + 1) * block], applied[sl],
-                  fric[sl])
+    z, applied, fric = _run_blocks(ad, bd, bm, law, dt, state,
+                                   np.column_stack([i_ff, theta_ref, omega_ref, tau]))
     states = z[:n_samples, :nx]
-    applied = applied[:n_samples]
-    fric = fric[:n_samples]
+    q = law.quantum
     # a state that overflows stays non-finite (A x carries it on): the last state and the
     # sums tell, and only then is the first such sample looked for
     if not (np.isfinite(z[n_samples - 1]).all() and math.isfinite(float(applied.sum()))
