@@ -26,10 +26,8 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
-import csv
 import dataclasses
 import hashlib
-import io
 import json
 import math
 import multiprocessing
@@ -38,7 +36,6 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
 from multiprocessing import forkserver
 from pathlib import Path
 from typing import Any
@@ -47,85 +44,13 @@ from ..errors import ConfigError, DataError, FlexsenseError
 from ..io import atomic_write_text
 from ..io.atomic import remove_stale_parts
 from ..plant import PRESETS
-from ..records import Record, json_document
+from ..records import json_document
+from .batch_report import SCHEMA_VERSION, BatchReport, JobRecord, summary_doc, write_summary
 from .jobs import HashInterrupted, Job, JobOutcome, job_hash, run_job
 from .out_folder import locked, refuse_outputs_on_inputs
 
 __all__ = ["JobRecord", "BatchReport", "run_batch", "default_workers", "summary_doc",
            "write_summary"]
-
-SCHEMA_VERSION = 1
-_SUMMARY_FIELDS = ("name", "status", "log", "plant", "steps", "seconds", "error_class", "message")
-
-
-@dataclass(frozen=True)
-class JobRecord(Record):
-    """One line of the summary.
-
-    Attributes
-    ----------
-    name, log, plant : str
-    steps : tuple of str
-    status : {"ok", "reused", "failed", "not-run"}
-    seconds : float or None
-        Wall time of the job where it ran [s] (None when not run now).
-    error_class, message : str or None
-        Why it failed.
-    figures : mapping of str to float or None
-        Headline numbers of the result (identified parameters, NRMSE), flattened as
-        ``step.name`` for the summary CSV.
-    """
-
-    name: str
-    log: str
-    plant: str
-    steps: tuple[str, ...]
-    status: str
-    seconds: float | None = None
-    error_class: str | None = None
-    message: str | None = None
-    figures: Mapping[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class BatchReport(Record):
-    """All jobs' records, in the order given, and whether the run was stopped.
-
-    Attributes
-    ----------
-    records : tuple of JobRecord
-    interrupted : bool
-        The run was stopped (SIGINT/SIGTERM) before every job ran.
-    backend : str
-        Where the jobs ran (``local (2 workers)``, ``dask (tcp://…)``, ``none``).
-    stale_parts : tuple of str
-        Temporary files that an interrupted earlier run had left in the folder, removed at
-        the start.
-    """
-
-    records: tuple[JobRecord, ...]
-    interrupted: bool
-    backend: str
-    stale_parts: tuple[str, ...] = ()
-
-    def count(self, status: str) -> int:
-        """The number of jobs with ``status``.
-
-        Parameters
-        ----------
-        status : {"ok", "reused", "failed", "not-run"}
-
-        Returns
-        -------
-        int
-        """
-        return sum(r.status == status for r in self.records)
-
-    @property
-    def n_failed(self) -> int:
-        return self.count("failed")
-
-
 def default_workers() -> int:
     """The cores this process may use.
 
@@ -441,24 +366,16 @@ def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | No
     return report
 
 
-def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: int | None,
-         on_record: Callable[[JobRecord], None] | None, stop: Callable[[], bool],
-         poll: float) -> tuple[dict[str, JobRecord], bool, str]:
-    """Hash, reuse, submit and collect: the records by name, whether stopped, the backend."""
-    records: dict[str, JobRecord] = {}
-
-    def settle(job: Job, status: str, **kw: Any) -> None:
-        rec = JobRecord(job.name, job.log, job.plant, job.steps, status, **kw)
-        records[job.name] = rec
-        if on_record is not None:
-            on_record(rec)
-
+def _hashed(jobs: list[Job], folder: Path, stop: Callable[[], bool],
+            settle: Callable[..., None]) -> list[tuple[Job, str]] | None:
+    """The jobs to run with their hashes; a job whose files cannot be read is settled as
+    failed and one whose outputs are there as reused. None: a signal came while hashing."""
     todo: list[tuple[Job, str]] = []
     for job in jobs:
         try:
             digest = job_hash(job, should_stop=stop)
-        except HashInterrupted:  # a signal while hashing: the rest are not run
-            return records, True, "none"
+        except HashInterrupted:
+            return None
         except OSError as exc:
             missing = job.log if not Path(job.log).is_file() else job.plant
             settle(job, "failed", error_class="DataError",
@@ -472,7 +389,47 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
             settle(job, "reused", figures=_figures(earlier))
         else:
             todo.append((job, digest))
+    return todo
 
+
+def _collected(fut: Any, job: Job, digest: str, folder: Path, retry: bool
+               ) -> JobOutcome | None:
+    """A finished job's outcome, its outputs written where it succeeded (a failed write
+    fails the job); None where its local pool broke under it and ``retry`` allows one
+    more run (a dead worker breaks every job queued on its pool, not only its own)."""
+    try:
+        outcome: JobOutcome = fut.result()
+    except cf.process.BrokenProcessPool as exc:
+        if retry:
+            return None
+        outcome = _crash_outcome(job, exc)
+    except Exception as exc:  # the backend, not the job, failed
+        outcome = _crash_outcome(job, exc)
+    if outcome.ok:
+        try:
+            _write(folder, job, digest, outcome)
+        except (FlexsenseError, OSError) as exc:
+            outcome = JobOutcome(job.name, False, error_class=DataError.__name__,
+                                 message=f"writing the outputs failed: {exc}",
+                                 seconds=outcome.seconds)
+    return outcome
+
+
+def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: int | None,
+         on_record: Callable[[JobRecord], None] | None, stop: Callable[[], bool],
+         poll: float) -> tuple[dict[str, JobRecord], bool, str]:
+    """Hash, reuse, submit and collect: the records by name, whether stopped, the backend."""
+    records: dict[str, JobRecord] = {}
+
+    def settle(job: Job, status: str, **kw: Any) -> None:
+        rec = JobRecord(job.name, job.log, job.plant, job.steps, status, **kw)
+        records[job.name] = rec
+        if on_record is not None:
+            on_record(rec)
+
+    todo = _hashed(jobs, folder, stop, settle)
+    if todo is None:  # a signal while hashing: the rest are not run
+        return records, True, "none"
     interrupted = False
     backend_name = "none"
     if todo and not stop():
@@ -492,23 +449,12 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
                 done = [f for f in pending if f.done()]
                 for fut in done:
                     job, digest = pending.pop(fut)
-                    try:
-                        outcome = fut.result()
-                    except cf.process.BrokenProcessPool as exc:
-                        if isinstance(backend, _LocalBackend) and job.name not in tried:
-                            tried.add(job.name)
-                            again.append((job, digest))
-                            continue
-                        outcome = _crash_outcome(job, exc)
-                    except Exception as exc:  # the backend, not the job, failed
-                        outcome = _crash_outcome(job, exc)
-                    if outcome.ok:
-                        try:
-                            _write(folder, job, digest, outcome)
-                        except (FlexsenseError, OSError) as exc:
-                            outcome = JobOutcome(job.name, False, error_class=DataError.__name__,
-                                                 message=f"writing the outputs failed: {exc}",
-                                                 seconds=outcome.seconds)
+                    retry = isinstance(backend, _LocalBackend) and job.name not in tried
+                    outcome = _collected(fut, job, digest, folder, retry)
+                    if outcome is None:  # its pool broke under it: run it again, once
+                        tried.add(job.name)
+                        again.append((job, digest))
+                        continue
                     if outcome.ok:
                         settle(job, "ok", seconds=outcome.seconds,
                                figures=_figures(outcome.result))
@@ -534,56 +480,3 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
     else:
         interrupted = bool(todo)
     return records, interrupted, backend_name
-
-
-def summary_doc(report: BatchReport) -> dict[str, Any]:
-    """The ``summary.json`` object (also ``batch --json``).
-
-    Parameters
-    ----------
-    report : BatchReport
-
-    Returns
-    -------
-    dict
-    """
-    counts = {s: report.count(s) for s in ("ok", "reused", "failed", "not-run")}
-    return {"schema_version": SCHEMA_VERSION, "kind": "batch", "backend": report.backend,
-            "interrupted": report.interrupted, "counts": counts,
-            "jobs": [{"name": r.name, "status": r.status, "log": r.log, "plant": r.plant,
-                      "steps": list(r.steps), "seconds": r.seconds, "error_class": r.error_class,
-                      "message": r.message, "figures": dict(r.figures)} for r in report.records]}
-
-
-def write_summary(folder: Path, report: BatchReport) -> None:
-    """``summary.json`` and ``summary.csv`` (one row per job, figures as extra columns).
-
-    Parameters
-    ----------
-    folder : Path
-        The output folder.
-    report : BatchReport
-
-    Raises
-    ------
-    DataError
-        The folder cannot be written.
-    """
-    doc = summary_doc(report)
-    text = json_document(doc)
-    figure_names: list[str] = []
-    for r in report.records:
-        figure_names += [k for k in r.figures if k not in figure_names]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(list(_SUMMARY_FIELDS) + figure_names)
-    for r in report.records:
-        row = [r.name, r.status, r.log, r.plant, " ".join(r.steps),
-               "" if r.seconds is None else f"{r.seconds:.3f}", r.error_class or "", r.message or ""]
-        for k in figure_names:
-            v = r.figures.get(k)
-            row.append("" if v is None else (" ".join(map(repr, v)) if isinstance(v, list) else repr(v)))
-        w.writerow(row)
-    csv_text = buf.getvalue()
-    atomic_write_text(folder / "summary.csv", csv_text)
-    atomic_write_text(folder / "summary.json", text)
