@@ -112,7 +112,7 @@ from .levenberg import (
     MAX_ITERATIONS,
 )
 from .modal_runner import CHUNK, ChainRunner
-from .output_error import PROBE_ALIKE, OutputErrorFit, fit_output_error
+from .output_error import PROBE_ALIKE, OutputErrorFit, OutputErrorProblem, fit_output_error
 from .quantum_allowance import coarsened, quantum_allowance
 from .regressors import (
     ALLOWANCE_BAND,
@@ -303,7 +303,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
         torques=tuple((f"load_torque_{m + anchor}" if m in loads else None,
                        float(chain.ground_coulomb[m - 1])) for m in torques),
         ground=ground, coulomb=plant.actuator.coulomb.mean > 0 or chain.has_ground_coulomb)
-    remedy = free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n))
+    problem = OutputErrorProblem(runner, families, start, labels, reflected, run.dt, substeps,
+                                 free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n)))
 
     def fit_at(band: float, grid: bool, told: list[str], scales: np.ndarray | None = None,
                report: Callable[[int, float], None] | None = None,
@@ -322,9 +323,10 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
             first = data.outputs(0, 1)[0][:, 0]
             for slot, m in enumerate(positions):  # each measured twist starts as the log's
                 x0[m - 1] = first[int(reflected) + slot]
-            return fit_output_error(data, runner, families, start, labels, told, x0,
-                                    reflected, nq, band, run.dt, substeps, grid, report,
-                                    remedy=remedy, scales=scales)
+            fit = fit_output_error(data, problem, x0, band, grid=grid, progress=report,
+                                   scales=scales)
+        told.extend(fit.notes)
+        return fit
 
     fit = fit_at(bw, "stiffness" in elements, notes, report=progress,
                  signals=None if long else [sig])

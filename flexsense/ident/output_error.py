@@ -39,7 +39,7 @@ from .modal_runner import ChainRunner
 from .results import SERIES_POINTS
 from .unknowns import scaled
 
-__all__ = ["OutputErrorFit", "fit_output_error", "probe_starts", "MAX_RELATIVE_ERROR",
+__all__ = ["OutputErrorFit", "OutputErrorProblem", "fit_output_error", "probe_starts", "MAX_RELATIVE_ERROR",
            "GRID_POINTS", "GRID_GAIN", "RK4_STABLE", "INITIAL_STATE_CONDITION", "PROBE_ALIKE",
            "PROBE_APART", "PROBE_APART_SCALE"]
 
@@ -130,6 +130,9 @@ class OutputErrorFit(Record):
     others : tuple of (ndarray, float)
         Other minima the probe found (:func:`probe_starts`): their log-parameters and
         their residual's ratio to this one's.
+    notes : tuple of str
+        What the fit did that the result should say (a grid's start, the initial state's
+        directions, the covariance).
     """
 
     z: np.ndarray
@@ -146,45 +149,66 @@ class OutputErrorFit(Record):
     fits: np.ndarray
     series: tuple[np.ndarray, np.ndarray, np.ndarray]
     others: tuple[tuple[np.ndarray, float], ...] = ()
+    notes: tuple[str, ...] = ()
 
 
-def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family], start: Chain,
-         labels: list[str], notes: list[str], x0: np.ndarray, reflected: bool, nq: int,
-         bw: float, dt: float, substeps: int, grid: bool,
-         progress: Callable[[int, float], None] | None, *,
-         remedy: Callable[[str], str] = chain_remedy,
-         scales: np.ndarray | None = None) -> OutputErrorFit:
-    """Levenberg–Marquardt on the store's samples, read a chunk at a time (module notes).
+@dataclass(frozen=True)
+class OutputErrorProblem(Record):
+    """What every output-error fit of one log's chain shares, whatever its band or start.
 
-    Parameters
+    Attributes
     ----------
-    data : FitData
     runner : ChainRunner
+        The chain's simulation and its Jacobian.
     families : list of Family
         The free families (their log-scales are the first unknowns).
     start : Chain
         The starting chain (the grid's stability bound).
     labels : list of str
-        Each unknown's name, for the refusals.
-    notes : list of str
-        The fit's notes, appended to.
-    x0 : ndarray, shape (2n,)
-        The log's first twist.
+        Each unknown's name (the log-scales, then the initial state), for the refusals.
     reflected : bool
         Whether the first output is the reflected torque (fitted alone first).
-    nq : int
-        The log-scales' count.
-    bw, dt : float
-        The low-pass [rad/s] (the covariance's blocks) and the sample interval [s].
+    dt : float
+        The sample interval [s].
     substeps : int
         Runge–Kutta steps per sample.
-    grid : bool
-        Whether the stiffness grid may replace the start.
-    progress : callable or None
-        As :func:`.model.identify_chain_model`'s.
-    remedy : callable, optional
+    remedy : callable
         From a label to what the command can do about a parameter the log does not
-        determine (:func:`.unknowns.free_remedy`; default :func:`.levenberg.chain_remedy`).
+        determine (:func:`.unknowns.free_remedy`, :func:`.levenberg.chain_remedy`).
+    """
+
+    runner: ChainRunner
+    families: list[Family]
+    start: Chain
+    labels: list[str]
+    reflected: bool
+    dt: float
+    substeps: int
+    remedy: Callable[[str], str] = chain_remedy
+
+    @property
+    def nq(self) -> int:
+        """The log-scales' count."""
+        return sum(f.size for f in self.families)
+
+
+def fit_output_error(data: FitData, problem: OutputErrorProblem, x0: np.ndarray, bw: float,
+                     *, grid: bool = False, progress: Callable[[int, float], None] | None = None,
+                     scales: np.ndarray | None = None) -> OutputErrorFit:
+    """Levenberg–Marquardt on the store's samples, read a chunk at a time (module notes).
+
+    Parameters
+    ----------
+    data : FitData
+    problem : OutputErrorProblem
+    x0 : ndarray, shape (2n,)
+        The log's first twist.
+    bw : float
+        The low-pass [rad/s] (the covariance's blocks).
+    grid : bool, optional
+        Whether the stiffness grid may replace the start.
+    progress : callable, optional
+        As :func:`.model.identify_chain_model`'s.
     scales : ndarray, shape (nq,), optional
         The log-scales to start from (default zeros: the families' own values).
 
@@ -198,63 +222,26 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         The motor stands still, the fit does not converge, or the log does not determine
         an unknown.
     """
-    n_out, nx = data.n_outputs, x0.size
+    nq, n_out, nx = problem.nq, data.n_outputs, x0.size
     kept, _, std = data.kept_statistics()
     if kept < 10 * (nq + nx):
         raise IdentificationError("the motor stands still for almost the whole log; excite it")
-    # x0 = (the log's first twist) + reduce[0] @ z[nq:] where the log does not determine
-    # every initial direction (reduce empty: z[nq:] is x0 itself)
-    reduce: list[np.ndarray] = []
-
-    def state_of(rest: np.ndarray) -> np.ndarray:
-        return x0 + reduce[0] @ rest if reduce else rest
-
-    # the covariance's blocks of kept samples (the residuals of filtered signals are coloured)
-    block = block_length(kept, bw, dt)
-    n_blocks = -(-kept // block)
-    last: list[tuple[np.ndarray, Residuals, np.ndarray]] = []
-
-    def evaluate(z: np.ndarray) -> Residuals:
-        """The residuals at z = [q; x0] (or [q; β], x0 = state_of(β)), gathered over the
-        store in chunks (no whole Jacobian is held), with each output's block scores; the
-        last point is kept (a pass ends where the next starts, and the result is read where
-        the last pass ended: each costs a whole Jacobian)."""
-        if last and np.array_equal(last[0][0], z):
-            return last[0][1]
-        sums = ResidualChunks(n_out, z.size)
-        scores = np.zeros((n_out, n_blocks, z.size))
-        done = 0  # kept samples before the chunk
-        for a, y, jac in runner.chunks(z[:nq], state_of(z[nq:]), data.inputs()):
-            target, keep = data.outputs(a, a + y.shape[1])
-            res = (y - target)[:, keep]
-            part = jac[:, keep]
-            if reduce:
-                part = np.concatenate([part[..., :nq], part[..., nq:] @ reduce[0]], axis=-1)
-            sums.add(res, part)
-            ids = (done + np.arange(res.shape[1])) // block
-            done += res.shape[1]
-            if ids.size:  # ids rise: each block's run of the chunk summed at once
-                firsts = np.concatenate([[0], np.flatnonzero(np.diff(ids)) + 1])
-                scores[:, ids[firsts]] += np.add.reduceat(res[:, :, None] * part, firsts,
-                                                          axis=1)
-        out = sums.result()
-        last[:] = [(z.copy(), out, scores)]
-        return out
-
+    evaluate = _Evaluator(data, problem.runner, nq, x0, block_length(kept, bw, problem.dt), kept)
     t0 = _time.perf_counter()
+    notes: list[str] = []
     z = np.concatenate([np.zeros(nq) if scales is None else scales, x0])
     spread = 1.0 / np.maximum(std, 1e-300)
     # the reflected torque alone first (its cost surface is the smoothest), then every
     # output, each weighted by its own residual RMS until the weights settle
     weights = spread.copy()
-    if reflected and n_out > 1:
+    if problem.reflected and n_out > 1:
         weights[1:] = 0.0
     # initial directions the log does not show (a long chain's far, fast-decaying modes)
     # are nuisance parameters: left at the log's first twist, the rest estimated
+    labels = problem.labels
     shown = _shown_initial_states(evaluate(z).weighted_factor(spread)[:, nq:])
     if shown is not None:
-        reduce.append(shown)
-        last.clear()
+        evaluate.reduce(shown)
         z = np.concatenate([z[:nq], np.zeros(shown.shape[1])])
         labels = labels[:nq] + [f"the initial state's direction {i + 1}"
                                 for i in range(shown.shape[1])]
@@ -262,7 +249,95 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
                      f"initial twist state; the others (modes it does not show) are left at "
                      f"its first samples")
     dof = max(n_out * kept - z.size, 1)
-    refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start", remedy)
+    refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start",
+                          problem.remedy)
+    minima: tuple[float, ...] = ()
+    if grid:  # the safety net against a poor start: a global grid
+        z, minima = _grid_scaled(evaluate, z, weights, problem, notes)
+    z, status, total_iters, passes, weights = _weighted_passes(
+        evaluate, z, weights, nq, dof, progress, kept)
+    if status != "converged":
+        _refuse_flat(evaluate(z).normal_equations(weights), dof, labels, nq, problem.remedy)
+        raise IdentificationError(
+            f"the output-error fit did not converge ({status} after {total_iters} "
+            f"iterations); start from better values in the plant file or excite more")
+    series, measured, residual = _series(data, problem.runner, nq, z[:nq],
+                                         evaluate.state_of(z[nq:]))
+    cond, sq = _covariance(evaluate, z, weights, dof, labels, problem.remedy, bw, problem.dt,
+                           notes)
+    others = probe_starts(lambda zz: float(weights**2 @ evaluate(zz).squares),
+                          lambda zz: levenberg_marquardt(evaluate, zz, weights, nq, dof, None, 0),
+                          z, sq, problem.families, minima)
+    return OutputErrorFit(z=z, stderr=sq, status=status, iterations=total_iters, passes=passes,
+                          elapsed=_time.perf_counter() - t0, kept=kept,
+                          masked=data.n_samples - kept, condition=cond,
+                          rms=math.sqrt(residual[0] / kept), squares=residual,
+                          fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series,
+                          others=others, notes=tuple(notes))
+
+
+class _Evaluator:
+    """``evaluate(z)``: the residuals at z = [q; x0] (or [q; β], x0 = ``state_of(β)`` once
+    :meth:`reduce` has left the directions the log does not show at the log's first
+    twist), gathered over the store in chunks (no whole Jacobian is held), with each
+    output's scores per block of ``block`` kept samples (the residuals of filtered signals
+    are coloured). The last point is kept: a pass ends where the next starts, and the
+    result is read where the last pass ended (each costs a whole Jacobian)."""
+
+    def __init__(self, data: FitData, runner: ChainRunner, nq: int, x0: np.ndarray,
+                 block: int, kept: int) -> None:
+        self.data, self.runner, self.nq, self.x0 = data, runner, nq, x0
+        self.block, self.n_blocks = block, -(-kept // block)
+        self.shown: np.ndarray | None = None
+        self.last: tuple[np.ndarray, Residuals, np.ndarray] | None = None
+
+    def reduce(self, shown: np.ndarray) -> None:
+        """Estimate the initial state along ``shown``'s columns only."""
+        self.shown, self.last = shown, None
+
+    def state_of(self, rest: np.ndarray) -> np.ndarray:
+        """The initial state of the unknowns after the log-scales."""
+        return self.x0 + self.shown @ rest if self.shown is not None else rest
+
+    @property
+    def scores(self) -> np.ndarray:
+        """The last point's block scores, shape (n_out, n_blocks, nz)."""
+        if self.last is None:  # unreachable: the fit evaluates before it reads scores
+            raise IdentificationError("the output-error fit: no point evaluated yet")
+        return self.last[2]
+
+    def __call__(self, z: np.ndarray) -> Residuals:
+        if self.last is not None and np.array_equal(self.last[0], z):
+            return self.last[1]
+        nq, n_out = self.nq, self.data.n_outputs
+        sums = ResidualChunks(n_out, z.size)
+        scores = np.zeros((n_out, self.n_blocks, z.size))
+        done = 0  # kept samples before the chunk
+        for a, y, jac in self.runner.chunks(z[:nq], self.state_of(z[nq:]), self.data.inputs()):
+            target, keep = self.data.outputs(a, a + y.shape[1])
+            res = (y - target)[:, keep]
+            part = jac[:, keep]
+            if self.shown is not None:
+                part = np.concatenate([part[..., :nq], part[..., nq:] @ self.shown], axis=-1)
+            sums.add(res, part)
+            ids = (done + np.arange(res.shape[1])) // self.block
+            done += res.shape[1]
+            if ids.size:  # ids rise: each block's run of the chunk summed at once
+                firsts = np.concatenate([[0], np.flatnonzero(np.diff(ids)) + 1])
+                scores[:, ids[firsts]] += np.add.reduceat(res[:, :, None] * part, firsts,
+                                                          axis=1)
+        out = sums.result()
+        self.last = (z.copy(), out, scores)
+        return out
+
+
+def _grid_scaled(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray,
+                 problem: OutputErrorProblem, notes: list[str]
+                 ) -> tuple[np.ndarray, tuple[float, ...]]:
+    """The start moved to the best uniform stiffness scale of the grid where it is
+    :data:`GRID_GAIN` better (said in ``notes``), and the grid's other minima."""
+    nq = problem.nq
+
     def projected(q: np.ndarray) -> float:
         """The weighted residual at log-scales q with the initial state at its best for
         them (the outputs are linear in it): a chain's transient from a guessed initial
@@ -274,14 +349,24 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
             value -= float(gx @ np.linalg.lstsq(normal[nq:, nq:], gx, rcond=None)[0])
         return max(value, 0.0) if math.isfinite(value) else math.inf
 
-    minima: tuple[float, ...] = ()
-    if grid:  # the safety net against a poor start: a global grid
-        scale, gain, minima = _grid_start(projected, families, start, dt, substeps)
-        if scale != 1.0:
-            z[:nq] = scaled(families, scale)
-            notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
-                         f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual "
-                         f"{gain:.3g}× smaller than at the plant's values)")
+    scale, gain, minima = _grid_start(projected, problem.families, problem.start, problem.dt,
+                                      problem.substeps)
+    if scale != 1.0:
+        z = z.copy()
+        z[:nq] = scaled(problem.families, scale)
+        notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
+                     f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual "
+                     f"{gain:.3g}× smaller than at the plant's values)")
+    return z, minima
+
+
+def _weighted_passes(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray, nq: int,
+                     dof: int, progress: Callable[[int, float], None] | None, kept: int
+                     ) -> tuple[np.ndarray, str, int, int, np.ndarray]:
+    """Levenberg–Marquardt passes, each output reweighted by its residual RMS after each,
+    until the weights settle (one pass for one output): the unknowns, the status, the
+    iterations and passes, and the weights."""
+    n_out = weights.size
     total_iters = passes = 0
     status = "converged"
     while passes < (_MAX_PASSES if n_out > 1 else 1):
@@ -296,36 +381,29 @@ def fit_output_error(data: FitData, runner: ChainRunner, families: list[Family],
         weights = new
         if settled:
             break
-    if status != "converged":
-        _refuse_flat(evaluate(z).normal_equations(weights), dof, labels, nq, remedy)
-        raise IdentificationError(
-            f"the output-error fit did not converge ({status} after {total_iters} "
-            f"iterations); start from better values in the plant file or excite more")
+    return z, status, total_iters, passes, weights
+
+
+def _covariance(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray, dof: int,
+                labels: list[str], remedy: Callable[[str], str], bw: float, dt: float,
+                notes: list[str]) -> tuple[float, np.ndarray]:
+    """The condition number at the optimum and the log-scales' standard errors: the
+    sandwich of block scores (the white-residual covariance is optimistic for coloured
+    residuals), white when the log is too short for blocks; refused where the log does not
+    determine an unknown."""
     final = evaluate(z)
-    scores = np.einsum("o,obz->bz", weights**2, last[0][2])
-    series, measured, residual = _series(data, runner, nq, z[:nq], state_of(z[nq:]))
+    scores = np.einsum("o,obz->bz", weights**2, evaluate.scores)
     factor = final.weighted_factor(weights)
     cond = refuse_unidentifiable(factor, labels, "at the optimum", remedy)
-    # the sandwich of block scores (the residuals of filtered signals are coloured: the
-    # white-residual covariance is optimistic); white when the log is too short for blocks
     inverse = scaled_inverse(factor.T @ factor)
-    if n_blocks >= MIN_BLOCKS:
-        cov_z = sandwich(inverse, scores)
-    else:
-        cov_z = float(weights**2 @ final.squares) / dof * inverse
-    notes.append(covariance_note("blocks" if n_blocks >= MIN_BLOCKS else "white", block,
-                                 periods=block * bw * dt / (2 * math.pi)))
-    sq = np.sqrt(np.maximum(np.diag(cov_z)[:nq], 0.0))
+    blocks = evaluate.n_blocks >= MIN_BLOCKS
+    cov_z = sandwich(inverse, scores) if blocks else \
+        float(weights**2 @ final.squares) / dof * inverse
+    notes.append(covariance_note("blocks" if blocks else "white", evaluate.block,
+                                 periods=evaluate.block * bw * dt / (2 * math.pi)))
+    sq = np.sqrt(np.maximum(np.diag(cov_z)[:evaluate.nq], 0.0))
     _refuse_undetermined(sq, labels, remedy)
-    others = probe_starts(lambda zz: float(weights**2 @ evaluate(zz).squares),
-                          lambda zz: levenberg_marquardt(evaluate, zz, weights, nq, dof, None, 0),
-                          z, sq, families, minima)
-    return OutputErrorFit(z=z, stderr=sq, status=status, iterations=total_iters, passes=passes,
-                elapsed=_time.perf_counter() - t0, kept=kept,
-                masked=data.n_samples - kept, condition=cond,
-                rms=math.sqrt(residual[0] / kept), squares=residual,
-                fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series,
-                others=others)
+    return cond, sq
 
 
 #: Another minimum is reported when its residual is within this fraction of the optimum's
