@@ -32,12 +32,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..errors import IdentificationError
 from ..io import Log
 from ..io.delay import DelayTuning, shifted, tune_delay
 from .diagnostics import Check
+from .output_error import OutputErrorFit
 from .regressors import motor_signals
 
-__all__ = ["regression_delay", "probed_delay", "delay_check", "DELAY_SAMPLES", "DELAY_RATIO",
+__all__ = ["regression_delay", "probed_delay", "delay_check", "chain_delay_allowance", "DELAY_SAMPLES", "DELAY_RATIO",
            "refined_delay", "PROBE_SAMPLES", "PROBE_REACH", "SEARCH_SAMPLES"]
 
 #: The check's limits: a shift of at least this many samples, making the residual at
@@ -221,3 +223,71 @@ def delay_check(found: DelayTuning, dt: float, *, undone: bool = False,
                    f"{1e3 * found.delay:.3g} ms later{edge}: {advice}")
     return Check("input_delay", "warning" if message else "ok", found.delay,
                  DELAY_SAMPLES * dt, message)
+
+
+def chain_delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputErrorFit,
+                          nq: int, dt: float, notes: list[str], reversals: Check | None
+                          ) -> tuple[np.ndarray, Check]:
+    """The ``input_delay`` check of the chain's output-error fit, and how far each
+    log-scale moves toward the delay its residual prefers (:func:`probed_delay`: the fit
+    refitted from its optimum with the current half a sample later and earlier); zeros,
+    and the check skipped, where a shifted fit is refused, or on a rigid-mode log whose
+    motor reverses (``reversals`` a warning: the friction's switch at each reversal, which
+    no model has right, is what a shifted current then fits). Every output's residual
+    counts: the cost is the likelihood with an unknown noise level per output.
+
+    Parameters
+    ----------
+    refit : callable
+        ``refit(late)``: the fit with the current taken ``late`` seconds later.
+    fit : OutputErrorFit
+        The fit at no shift.
+    nq : int
+        The log-scales' count.
+    dt : float
+        The sample interval [s].
+    notes : list of str
+        The fit's notes: what the allowance found is appended.
+    reversals : Check or None
+        The ``rigid_reversals`` check of a rigid-mode log.
+
+    Returns
+    -------
+    allowance : ndarray, shape (nq,)
+    check : Check
+        ``input_delay``.
+    """
+    h = PROBE_SAMPLES * dt
+    if reversals is not None and reversals.status == "warning":
+        return _without_delay(nq, dt, notes, "the motor reverses on a rigid-mode log: the "
+                                             "friction at the reversals is not told from a "
+                                             "delay")
+    try:
+        early, late = refit(-h), refit(h)
+    except IdentificationError as exc:
+        return _without_delay(nq, dt, notes, f"the fit with the current shifted half a "
+                                             f"sample was refused ({exc})")
+
+    def cost(f: OutputErrorFit) -> float:
+        return 0.5 * float(np.sum(np.log(np.maximum(f.squares, 1e-300) / f.kept)))
+
+    def cost_at(samples: float) -> float:  # a shift the fit refuses is no candidate
+        try:
+            return cost(refit(samples * dt))
+        except IdentificationError:
+            return math.inf
+    found = probed_delay((cost(early), cost(fit), cost(late)), dt)
+    if found.at_bound and delay_check(found, dt, chain=True).status == "warning":
+        found = refined_delay(cost_at, found, dt)  # past the probe's reach
+    slope = (late.z[:nq] - early.z[:nq]) / (2 * h)
+    notes.append(f"standard errors hold the delay's allowance: the residual is least with "
+                 f"the current {1e3 * found.delay:.3g} ms later (the fit refitted half a "
+                 f"sample either way)")
+    return np.abs(slope * found.delay), delay_check(found, dt, chain=True)
+
+
+def _without_delay(nq: int, dt: float, notes: list[str], why: str
+                   ) -> tuple[np.ndarray, Check]:
+    """No delay's allowance, said in a note, and the ``input_delay`` check skipped."""
+    notes.append(f"standard errors without the delay's allowance: {why}")
+    return np.zeros(nq), Check("input_delay", "skipped", math.nan, DELAY_SAMPLES * dt, why)

@@ -77,7 +77,6 @@ its first 2^20 rows should be given ``--bandwidth``. The fit series of a log lon
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
@@ -97,17 +96,11 @@ from .chain import (
     rigid_fit,
     rigid_mode_report,
 )
-from .diagnostics import Check, diagnose, frf_check, reversal_check
+from .diagnostics import Check, Diagnostics, diagnose, frf_check, reversal_check
 from .fit_data import FitColumns, fit_data
 from .frf import agreement, frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
-from .input_delay import (
-    DELAY_SAMPLES,
-    PROBE_SAMPLES,
-    delay_check,
-    probed_delay,
-    refined_delay,
-)
+from .input_delay import chain_delay_allowance
 from .levenberg import (
     MAX_ITERATIONS,
 )
@@ -262,9 +255,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     free = parse_free(free)
     at = _anchored(full, run, outputs, free, per_spring)
     notes = at.notes
-    anchor, positions, shafts, loads = at.anchor, at.positions, at.shafts, at.loads
-    chain, elements, encoder = at.chain, at.elements, at.encoder
-    n = chain.n
+    anchor, positions, elements, encoder = at.anchor, at.positions, at.elements, at.encoder
     # what needs whole arrays — the band, the starts, the diagnostics — sees the log's first
     # HEAD_ROWS rows (a log of up to that many rows whole); the fit sees every row, chunked
     head = (run if isinstance(run, Log) and run.n_samples <= HEAD_ROWS
@@ -279,32 +270,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     reflected = anchor == 0
     start, reversals = _start(plant, at, head, sig, free, per_spring)
     sensors = _fit_notes(full, at, free)
-    families = families_for(plant, start, elements)
-    # a direction that moves one element is named by it, a profile scale by its family
-    labels = [f"{_SINGULAR[name]} {anchor + moved[0] + 1}" if len(moved) == 1 else name
-              for name in FREE_PARAMETERS for moved in elements.get(name, [])]
-    labels += [f"the initial state {i + 1}" for i in range(2 * n)]
-    nq = sum(f.size for f in families)
-
-    ground = any(chain.ground_damping) or "ground_damping" in elements
-    substeps = substeps_for(start, sig.dt)
-    if substeps > 1:
-        notes.append(f"{substeps} Runge-Kutta steps per sample (the chain's fastest mode)")
-    # known torques: the logged loads, and the Coulomb friction to the frame in the anchor's
-    # direction (the sign through the same low-pass as every other signal)
-    torques = sorted(set(loads) | {m for m, f in enumerate(chain.ground_coulomb, 1) if f > 0})
-    runner = ChainRunner(chain, sig.dt, families, reflected=reflected, positions=positions,
-                         shafts=shafts, torques=torques, ground=ground, substeps=substeps)
-    reach = np.cumprod(chain.gear_ratios)
-    columns = FitColumns(
-        anchor=encoder, reflected=reflected,
-        twists=tuple((f"position_{m + anchor}", float(reach[m - 1])) for m in positions),
-        shafts=tuple(f"shaft_torque_{s + anchor}" for s in shafts),
-        torques=tuple((f"load_torque_{m + anchor}" if m in loads else None,
-                       float(chain.ground_coulomb[m - 1])) for m in torques),
-        ground=ground, coulomb=plant.actuator.coulomb.mean > 0 or chain.has_ground_coulomb)
-    problem = OutputErrorProblem(runner, families, start, labels, reflected, run.dt, substeps,
-                                 free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n)))
+    problem, columns = _problem(plant, at, start, free, sig.dt, run.dt, notes)
+    families, nq, runner, labels = problem.families, problem.nq, problem.runner, problem.labels
 
     def fit_at(band: float, grid: bool, told: list[str], scales: np.ndarray | None = None,
                report: Callable[[int, float], None] | None = None,
@@ -318,8 +285,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
                                            late=late / run.dt) if long and log is None
                        else [motor_signals(delayed(head if log is None else log, late), band,
                                            encoder=encoder)])
-        with fit_data(plant, run, signals, columns, band, substeps) as data:
-            x0 = np.zeros(2 * n)
+        with fit_data(plant, run, signals, columns, band, problem.substeps) as data:
+            x0 = np.zeros(2 * at.chain.n)
             first = data.outputs(0, 1)[0][:, 0]
             for slot, m in enumerate(positions):  # each measured twist starts as the log's
                 x0[m - 1] = first[int(reflected) + slot]
@@ -333,8 +300,9 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     del sig
     moved = _band_allowance(lambda: fit_at(bw * ALLOWANCE_BAND, False, [], fit.z[:nq]).z[:nq],
                             fit.z[:nq], bw, notes)
-    later, delay = _delay_allowance(lambda late: fit_at(bw, False, [], fit.z[:nq], late=late),
-                                    fit, nq, run.dt, notes, reversals)
+    later, delay = chain_delay_allowance(
+        lambda late: fit_at(bw, False, [], fit.z[:nq], late=late), fit, nq, run.dt, notes,
+        reversals)
     coarse = None if long else coarsened(head, encoder)
     grain = quantum_allowance(
         None if coarse is None else lambda: fit_at(bw, False, [], fit.z[:nq],
@@ -345,42 +313,91 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
     names = (["reflected_torque"] if reflected else []) + sensors
-    details = {"iterations": float(fit.iterations), "bandwidth": bw,
-               "start_stiffness": float(families[0].values[0]),
-               "start_damping": float(families[1].values[0]),
-               "masked_samples": float(fit.masked), "substeps": float(substeps),
-               "weighting_passes": float(fit.passes), "anchor": float(anchor)}
     notes.append(f"the chain simulated by the {runner.runner} recursion "
                  f"({runner.runs['modal']} modal runs, {runner.runs['blocked scan']} scans)")
-    if len(names) > 1:
-        details.update({f"fit_{nm}": float(v) for nm, v in zip(names, fit.fits)})
     series = fit.series
-    motor = head.motor_position("the output-error fit") if head.has_motor_encoder else None
     return IdentificationResult(
         kind="chain", method="model", parameters=estimates, stderr=errors,
         is_uniform=uniform, rms_residual=fit.rms, fit_percent=float(fit.fits[0]),
         condition_number=fit.condition, n_samples=fit.kept,
         solver=SolverInfo("casadi-levenberg-marquardt", fit.status, fit.elapsed),
         plant=dataclasses.replace(plant, chain=fitted),
-        details=details, notes=tuple(notes),
+        details=_details(fit, problem, bw, anchor, names), notes=tuple(notes),
         series=FitSeries(series[0], series[1], series[2], _QUANTITY.get(
             names[0], f"{names[0]} [{'rad' if names[0].startswith('position') else 'N m'}]")),
-        diagnostics=diagnose(estimates, {name: getattr(full, name) for name in estimates},
-                             measured=series[1], model=series[2],
-                             condition_number=fit.condition, n_parameters=nq,
-                             n_unknowns=fit.z.size,
-                             start={f.name: start_values(f, full, anchor) for f in families
-                                    if f.base is not None},
-                             frf=frf_check(agreement(
-                                 dataclasses.replace(plant, chain=fitted), head.current,
-                                 head.sensors[encoder] if anchor
-                                 else head.motor_position("the output-error fit"), head.dt,
-                                 held=head.current_timing == "held", output=encoder,
-                                 motor_position=motor)),
-                             excitation=(spectral_lines(head.current), nq)
-                             ).with_check(_start_dependence(fit, families, full, anchor,
-                                                            estimates), delay,
-                                          *(() if reversals is None else (reversals,))))
+        diagnostics=_diagnostics(plant, at, problem, head, fit, estimates).with_check(
+            _start_dependence(fit, families, full, anchor, estimates), delay,
+            *(() if reversals is None else (reversals,))))
+
+
+def _details(fit: OutputErrorFit, problem: OutputErrorProblem, bw: float, anchor: int,
+             names: list[str]) -> dict[str, float]:
+    """The result's ``details``: how the fit ran, where it started, and each output's fit
+    [%] where there are several."""
+    details = {"iterations": float(fit.iterations), "bandwidth": bw,
+               "start_stiffness": float(problem.families[0].values[0]),
+               "start_damping": float(problem.families[1].values[0]),
+               "masked_samples": float(fit.masked), "substeps": float(problem.substeps),
+               "weighting_passes": float(fit.passes), "anchor": float(anchor)}
+    if len(names) > 1:
+        details.update({f"fit_{nm}": float(v) for nm, v in zip(names, fit.fits)})
+    return details
+
+
+def _problem(plant: Plant, at: _Anchored, start: Chain, free: tuple[str, ...], dt: float,
+             run_dt: float, notes: list[str]) -> tuple[OutputErrorProblem, FitColumns]:
+    """What every output-error fit of the log shares — the free families from the start,
+    the unknowns' labels, the Runge–Kutta sub-steps (said in ``notes`` where more than
+    one), the chain's runner — and the log's columns it reads."""
+    chain, elements, anchor = at.chain, at.elements, at.anchor
+    full = require_chain(plant, "chain identification")
+    families = families_for(plant, start, elements)
+    # a direction that moves one element is named by it, a profile scale by its family
+    labels = [f"{_SINGULAR[name]} {anchor + moved[0] + 1}" if len(moved) == 1 else name
+              for name in FREE_PARAMETERS for moved in elements.get(name, [])]
+    labels += [f"the initial state {i + 1}" for i in range(2 * chain.n)]
+    ground = any(chain.ground_damping) or "ground_damping" in elements
+    substeps = substeps_for(start, dt)
+    if substeps > 1:
+        notes.append(f"{substeps} Runge-Kutta steps per sample (the chain's fastest mode)")
+    # known torques: the logged loads, and the Coulomb friction to the frame in the anchor's
+    # direction (the sign through the same low-pass as every other signal)
+    torques = sorted(set(at.loads) | {m for m, f in enumerate(chain.ground_coulomb, 1) if f > 0})
+    reflected = anchor == 0
+    runner = ChainRunner(chain, dt, families, reflected=reflected, positions=at.positions,
+                         shafts=at.shafts, torques=torques, ground=ground, substeps=substeps)
+    reach = np.cumprod(chain.gear_ratios)
+    columns = FitColumns(
+        anchor=at.encoder, reflected=reflected,
+        twists=tuple((f"position_{m + anchor}", float(reach[m - 1])) for m in at.positions),
+        shafts=tuple(f"shaft_torque_{s + anchor}" for s in at.shafts),
+        torques=tuple((f"load_torque_{m + anchor}" if m in at.loads else None,
+                       float(chain.ground_coulomb[m - 1])) for m in torques),
+        ground=ground, coulomb=plant.actuator.coulomb.mean > 0 or chain.has_ground_coulomb)
+    return OutputErrorProblem(runner, families, start, labels, reflected, run_dt, substeps,
+                              free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n))), columns
+
+
+def _diagnostics(plant: Plant, at: _Anchored, problem: OutputErrorProblem, head: Log,
+                 fit: OutputErrorFit, estimates: dict[str, tuple[float, ...]]) -> Diagnostics:
+    """The fit's checks (:func:`.diagnostics.diagnose`): its residual against the measured
+    series, the condition, the distance from the start, the fitted plant's frequency
+    response against the log's, the excitation's lines."""
+    full = require_chain(plant, "chain identification")
+    fitted = dataclasses.replace(plant, chain=dataclasses.replace(full, **estimates))
+    motor = head.motor_position("the output-error fit") if head.has_motor_encoder else None
+    return diagnose(
+        estimates, {name: getattr(full, name) for name in estimates},
+        measured=fit.series[1], model=fit.series[2], condition_number=fit.condition,
+        n_parameters=problem.nq, n_unknowns=fit.z.size,
+        start={f.name: start_values(f, full, at.anchor) for f in problem.families
+               if f.base is not None},
+        frf=frf_check(agreement(
+            fitted, head.current,
+            head.sensors[at.encoder] if at.anchor else head.motor_position("the output-error fit"),
+            head.dt, held=head.current_timing == "held", output=at.encoder,
+            motor_position=motor)),
+        excitation=(spectral_lines(head.current), problem.nq))
 
 
 @dataclass(frozen=True)
@@ -532,52 +549,6 @@ def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: flo
         return np.zeros_like(scales)
     notes.append(allowance_note(bw * ALLOWANCE_BAND))
     return moved
-
-
-def _delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputErrorFit,
-                     nq: int, dt: float, notes: list[str], reversals: Check | None
-                     ) -> tuple[np.ndarray, Check]:
-    """The ``input_delay`` check of the chain fit, and how far each log-scale moves toward
-    the delay its residual prefers (:func:`.input_delay.probed_delay`: the fit refitted
-    from its optimum with the current half a sample later and earlier); zeros, and the
-    check skipped, where a shifted fit is refused, or on a rigid-mode log whose motor
-    reverses (``reversals`` a warning: the friction's switch at each reversal, which no
-    model has right, is what a shifted current then fits). Every output's residual
-    counts: the cost is the likelihood with an unknown noise level per output."""
-    h = PROBE_SAMPLES * dt
-    if reversals is not None and reversals.status == "warning":
-        return _without_delay(nq, dt, notes, "the motor reverses on a rigid-mode log: the "
-                                             "friction at the reversals is not told from a "
-                                             "delay")
-    try:
-        early, late = refit(-h), refit(h)
-    except IdentificationError as exc:
-        return _without_delay(nq, dt, notes, f"the fit with the current shifted half a "
-                                             f"sample was refused ({exc})")
-
-    def cost(f: OutputErrorFit) -> float:
-        return 0.5 * float(np.sum(np.log(np.maximum(f.squares, 1e-300) / f.kept)))
-
-    def cost_at(samples: float) -> float:  # a shift the fit refuses is no candidate
-        try:
-            return cost(refit(samples * dt))
-        except IdentificationError:
-            return math.inf
-    found = probed_delay((cost(early), cost(fit), cost(late)), dt)
-    if found.at_bound and delay_check(found, dt, chain=True).status == "warning":
-        found = refined_delay(cost_at, found, dt)  # past the probe's reach
-    slope = (late.z[:nq] - early.z[:nq]) / (2 * h)
-    notes.append(f"standard errors hold the delay's allowance: the residual is least with "
-                 f"the current {1e3 * found.delay:.3g} ms later (the fit refitted half a "
-                 f"sample either way)")
-    return np.abs(slope * found.delay), delay_check(found, dt, chain=True)
-
-
-def _without_delay(nq: int, dt: float, notes: list[str], why: str
-                   ) -> tuple[np.ndarray, Check]:
-    """No delay's allowance, said in a note, and the ``input_delay`` check skipped."""
-    notes.append(f"standard errors without the delay's allowance: {why}")
-    return np.zeros(nq), Check("input_delay", "skipped", math.nan, DELAY_SAMPLES * dt, why)
 
 
 def _start_dependence(fit: OutputErrorFit, families: list[Family], full: Chain, anchor: int,
