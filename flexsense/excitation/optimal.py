@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+from collections.abc import Callable
 from typing import Literal
 
 import casadi as ca
@@ -46,7 +47,7 @@ from ..plant.linear import parameter_vector
 from ..plant.parameters import Plant, require_chain
 from ..plant.simulate import DEFAULT_CURRENT_NOISE
 from ..plant.symbolic import SymbolicPlant
-from .bands import resonance_bands
+from .bands import ResonanceBand, resonance_bands
 from .metrics import band_energy_db
 from .shaping import ExcitationDesign
 from .signals import (
@@ -178,24 +179,11 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
         raise DesignError(f"i_max: must be a finite number > 0, found {i_max!r}")
     if kind not in ("actuator", "chain"):
         raise DesignError(f"kind: expected 'actuator' or 'chain', found {kind!r}")
-    chain = require_chain(plant, "a chain design", error=DesignError) if kind == "chain" else None
+    if kind == "chain":  # refused first: a design of the chain needs one
+        require_chain(plant, "a chain design", error=DesignError)
     n = n_samples(duration, fs)
     w0 = 2 * math.pi * fs / n
-    bands = resonance_bands(plant) if (plant.chain is not None and avoid_resonances) else ()
-    if band is None:
-        if kind == "actuator":
-            band = (1.0, 50.0)
-        else:
-            top = max(c for b in resonance_bands(plant) for c in b.centers)
-            band = (w0, min(2 * top, 0.8 * math.pi * fs))
-    k_all = harmonics_in_band(duration, fs, band)
-    for b in bands:
-        k_all = k_all[~b.contains(k_all * w0)]
-    if k_all.size == 0:
-        raise DesignError(
-            f"no admissible harmonic: band {band[0]:g}..{band[1]:g} rad/s with spacing "
-            f"{w0:.3g} rad/s" + (" outside the resonance bands" if bands else "")
-            + "; widen the band or lengthen the duration")
+    band, bands, k_all = _admissible(plant, kind, duration, fs, band, avoid_resonances)
     k = _select(k_all, n_harmonics)
     omega = k * w0
     m = k.size
@@ -207,36 +195,7 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
     tg = np.arange(grid) * (n / fs) / grid
     arg = np.outer(tg, omega)
 
-    names: tuple[str, ...]
-    if chain is not None:
-        sens = chain_sensitivities(plant, omega)
-        mk = np.real(np.einsum("ki,kj->kij", sens.conj(), sens))  # (m, 2, 2)
-        scale = np.array([chain.stiffness[0], chain.damping[0]])
-        names = ("stiffness", "damping")
-
-        def fim_expr(a: ca.MX, phase: np.ndarray) -> ca.MX | ca.DM:
-            # S is per unit multiplier of the profile (k = s_k k0): divide by k0, c0 for (k, c)
-            fim_s = sum(a[i] ** 2 * ca.DM(mk[i]) for i in range(m)) * (n / (2 * sigma**2))
-            return fim_s / ca.DM(np.outer(scale, scale))
-    else:
-        jm = act.inertia
-        scale = np.array([jm, max(act.viscous_friction, 1e-3 * jm * omega.mean()),
-                          max(act.coulomb_friction, 1e-3 * act.torque_constant * i_max),
-                          max(act.coulomb_friction, 1e-3 * act.torque_constant * i_max)])
-        names = ("inertia", "viscous_friction", "coulomb_friction", "offset")
-        eps = 0.05 * act.torque_constant * i_max / abs(1j * omega.min() * jm + act.viscous_friction)
-
-        # motor speed per ampere of each harmonic, viscous friction included (below
-        # B/J the speed is limited by B, not by the inertia)
-        h = act.torque_constant / (1j * omega * jm + act.viscous_friction)
-
-        def fim_expr(a: ca.MX, phase: np.ndarray) -> ca.MX | ca.DM:
-            shifted = arg + phase + np.angle(h)
-            velm = ca.DM(np.abs(h) * np.cos(shifted)) @ a
-            acc = ca.DM(-omega * np.abs(h) * np.sin(shifted)) @ a
-            phi = ca.horzcat(acc, velm, ca.tanh(velm / eps), ca.DM.ones(grid))
-            return (phi.T @ phi) * (n / grid / sigma**2)
-
+    fim_expr, scale, names = _information(plant, kind, omega, n, sigma, arg, i_max)
     d = ca.DM(np.diag(scale))
 
     gain = act.torque_constant / jt
@@ -262,31 +221,13 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
     t0 = _time.perf_counter()
     # phases first: at the plain amplitudes a low crest factor alone buys RMS under the peak
     a_opt, ph_opt = plain_amp, lp_crest_phases(n, k, plain_amp, plain_ph)
-    for _ in range(3):  # alternate: amplitudes (IPOPT) given phases, phases given amplitudes
-        cf = crest(a_opt, ph_opt)
-        objective = -ca.log(ca.det(d @ fim_expr(amp, ph_opt) @ d))
-        g, ub = [ca.sumsqr(amp) / 2], [(i_max / cf) ** 2]
-        if velocity_limit is not None:
-            g.append(ca.DM(speed_row).T @ amp)
-            ub.append(velocity_limit)
-        if position_limit is not None:
-            g.append(ca.DM(pos_row).T @ amp)
-            ub.append(position_limit)
-        solver = ca.nlpsol("design", "ipopt", {"x": amp, "f": objective, "g": ca.vertcat(*g)}, {
-            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": 200, "ipopt.tol": 1e-9})
-        sol = solver(x0=a_opt, lbx=np.full(m, 1e-9 * i_max), ubx=np.full(m, i_max),
-                     lbg=-np.inf, ubg=np.array(ub))
-        status = solver.stats()["return_status"]
-        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-            raise DesignError(f"the optimal design did not converge (IPOPT: {status}); relax "
-                              f"the limits or reduce the number of harmonics")
-        a_opt = np.asarray(sol["x"]).ravel()
-        ph_opt = _min_crest_phases(n, k, a_opt, ph_opt, 30)
+    limits = ((speed_row, velocity_limit), (pos_row, position_limit))
+    a_opt, ph_opt = _alternated(lambda a, ph: -ca.log(ca.det(d @ fim_expr(a, ph) @ d)), amp,
+                                a_opt, ph_opt, crest, n, k, i_max, limits)
     elapsed = _time.perf_counter() - t0
     signal = multisine_lines(n, fs, n, k, amplitudes=a_opt, phases=ph_opt)
     scale_to_peak = i_max / np.max(np.abs(signal))  # exactly i_max, on every sample
-    for row, limit in ((speed_row, velocity_limit), (pos_row, position_limit)):
+    for row, limit in limits:
         if limit is not None:
             scale_to_peak = min(scale_to_peak, limit / float(row @ a_opt))
     a_opt = a_opt * scale_to_peak
@@ -304,3 +245,100 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
         resonance_energy_db={c: band_energy_db(signal, fs, c) for c in centers},
         predicted_std=std)
     return signal, design
+
+
+def _admissible(plant: Plant, kind: Kind, duration: float, fs: float,
+                band: tuple[float, float] | None, avoid_resonances: bool
+                ) -> tuple[tuple[float, float], tuple[ResonanceBand, ...], np.ndarray]:
+    """The design's band (the kind's default where None: 1–50 rad/s for the actuator, up to
+    twice the top resonance for the chain), the resonance bands it keeps off, and the
+    harmonics of the period within the band and outside them; refused where none is."""
+    n = n_samples(duration, fs)
+    w0 = 2 * math.pi * fs / n
+    bands = resonance_bands(plant) if (plant.chain is not None and avoid_resonances) else ()
+    if band is None:
+        if kind == "actuator":
+            band = (1.0, 50.0)
+        else:
+            top = max(c for b in resonance_bands(plant) for c in b.centers)
+            band = (w0, min(2 * top, 0.8 * math.pi * fs))
+    k_all = harmonics_in_band(duration, fs, band)
+    for b in bands:
+        k_all = k_all[~b.contains(k_all * w0)]
+    if k_all.size == 0:
+        raise DesignError(
+            f"no admissible harmonic: band {band[0]:g}..{band[1]:g} rad/s with spacing "
+            f"{w0:.3g} rad/s" + (" outside the resonance bands" if bands else "")
+            + "; widen the band or lengthen the duration")
+    return band, bands, k_all
+
+
+Information = Callable[[ca.MX, np.ndarray], "ca.MX | ca.DM"]
+
+
+def _information(plant: Plant, kind: Kind, omega: np.ndarray, n: int, sigma: float,
+                 arg: np.ndarray, i_max: float
+                 ) -> tuple[Information, np.ndarray, tuple[str, ...]]:
+    """The Fisher information of the design's parameters as a CasADi expression of the
+    amplitudes and phases (the chain's k, c from the modes' sensitivities; the actuator's
+    J, B, F_c and the offset from the motion a multisine makes on the time grid ``arg``),
+    their scales and names."""
+    act = plant.actuator
+    if kind == "chain":
+        chain = require_chain(plant, "a chain design", error=DesignError)
+        sens = chain_sensitivities(plant, omega)
+        mk = np.real(np.einsum("ki,kj->kij", sens.conj(), sens))  # (m, 2, 2)
+        chain_scale = np.array([chain.stiffness[0], chain.damping[0]])
+
+        def chain_fim(a: ca.MX, phase: np.ndarray) -> ca.MX | ca.DM:
+            # S is per unit multiplier of the profile (k = s_k k0): divide by k0, c0 for (k, c)
+            fim_s = sum(a[i] ** 2 * ca.DM(mk[i]) for i in range(omega.size)) * (n / (2 * sigma**2))
+            return fim_s / ca.DM(np.outer(chain_scale, chain_scale))
+        return chain_fim, chain_scale, ("stiffness", "damping")
+    jm, grid = act.inertia, arg.shape[0]
+    scale = np.array([jm, max(act.viscous_friction, 1e-3 * jm * omega.mean()),
+                      max(act.coulomb_friction, 1e-3 * act.torque_constant * i_max),
+                      max(act.coulomb_friction, 1e-3 * act.torque_constant * i_max)])
+    eps = 0.05 * act.torque_constant * i_max / abs(1j * omega.min() * jm + act.viscous_friction)
+    # motor speed per ampere of each harmonic, viscous friction included (below
+    # B/J the speed is limited by B, not by the inertia)
+    h = act.torque_constant / (1j * omega * jm + act.viscous_friction)
+
+    def actuator_fim(a: ca.MX, phase: np.ndarray) -> ca.MX | ca.DM:
+        shifted = arg + phase + np.angle(h)
+        velm = ca.DM(np.abs(h) * np.cos(shifted)) @ a
+        acc = ca.DM(-omega * np.abs(h) * np.sin(shifted)) @ a
+        phi = ca.horzcat(acc, velm, ca.tanh(velm / eps), ca.DM.ones(grid))
+        return (phi.T @ phi) * (n / grid / sigma**2)
+    return actuator_fim, scale, ("inertia", "viscous_friction", "coulomb_friction", "offset")
+
+
+def _alternated(objective_of: Callable[[ca.MX, np.ndarray], ca.MX], amp: ca.MX,
+                a_opt: np.ndarray, ph_opt: np.ndarray,
+                crest: Callable[[np.ndarray, np.ndarray], float], n: int, k: np.ndarray,
+                i_max: float, limits: tuple[tuple[np.ndarray, float | None], ...]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Three rounds of the amplitudes by IPOPT given the phases (the RMS under the peak at
+    the phases' crest factor, the speed and position limits as linear constraints), then
+    the phases given the amplitudes; refused where IPOPT does not converge."""
+    m = k.size
+    for _ in range(3):
+        cf = crest(a_opt, ph_opt)
+        g, ub = [ca.sumsqr(amp) / 2], [(i_max / cf) ** 2]
+        for row, limit in limits:
+            if limit is not None:
+                g.append(ca.DM(row).T @ amp)
+                ub.append(limit)
+        solver = ca.nlpsol("design", "ipopt", {"x": amp, "f": objective_of(amp, ph_opt),
+                                               "g": ca.vertcat(*g)}, {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": 200, "ipopt.tol": 1e-9})
+        sol = solver(x0=a_opt, lbx=np.full(m, 1e-9 * i_max), ubx=np.full(m, i_max),
+                     lbg=-np.inf, ubg=np.array(ub))
+        status = solver.stats()["return_status"]
+        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            raise DesignError(f"the optimal design did not converge (IPOPT: {status}); relax "
+                              f"the limits or reduce the number of harmonics")
+        a_opt = np.asarray(sol["x"]).ravel()
+        ph_opt = _min_crest_phases(n, k, a_opt, ph_opt, 30)
+    return a_opt, ph_opt
