@@ -415,6 +415,15 @@ def _collected(fut: Any, job: Job, digest: str, folder: Path, retry: bool
     return outcome
 
 
+def _settle(settle: Callable[..., None], job: Job, outcome: JobOutcome) -> None:
+    """A job that ran: ok with its figures, or failed with why."""
+    if outcome.ok:
+        settle(job, "ok", seconds=outcome.seconds, figures=_figures(outcome.result))
+    else:
+        settle(job, "failed", seconds=outcome.seconds, error_class=outcome.error_class,
+               message=outcome.message)
+
+
 def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: int | None,
          on_record: Callable[[JobRecord], None] | None, stop: Callable[[], bool],
          poll: float) -> tuple[dict[str, JobRecord], bool, str]:
@@ -455,12 +464,7 @@ def _run(jobs: list[Job], folder: Path, remote: _DaskBackend | None, workers: in
                         tried.add(job.name)
                         again.append((job, digest))
                         continue
-                    if outcome.ok:
-                        settle(job, "ok", seconds=outcome.seconds,
-                               figures=_figures(outcome.result))
-                    else:
-                        settle(job, "failed", seconds=outcome.seconds,
-                               error_class=outcome.error_class, message=outcome.message)
+                    _settle(settle, job, outcome)
                 if (pending or again) and stop():
                     interrupted = True
                     break

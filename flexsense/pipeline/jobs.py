@@ -238,6 +238,21 @@ def _step_table(value: object, step: str, where: str) -> dict[str, Any]:
     return out
 
 
+def _join_and_resample(doc: Mapping[str, Any]) -> dict[str, Any]:
+    """A level's ``join`` and ``resample`` settings, parsed as the options' texts are."""
+    out: dict[str, Any] = {}
+    if "join" in doc:
+        if not isinstance(doc["join"], str):
+            raise ConfigError(f"--join: expected \"OTHER[:OFFSET_S]\", found {doc['join']!r}")
+        out["join"] = JoinSpec.parse(doc["join"])
+    if "resample" in doc:
+        value = doc["resample"]
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise ConfigError(f"--resample: expected HZ or \"HZ:upsample\", found {value!r}")
+        out["resample"] = ResampleSpec.parse(str(value))
+    return out
+
+
 def _layer(doc: Mapping[str, Any], keys: tuple[str, ...], where: str) -> dict[str, Any]:
     """Validate one level of the jobs file (top level or a job) into plain settings."""
     for key in doc:
@@ -255,15 +270,7 @@ def _layer(doc: Mapping[str, Any], keys: tuple[str, ...], where: str) -> dict[st
         if key in doc:
             out[key] = _string_map(doc[key], f"{where}.{key}")
     try:  # the one place a jobs file's join and resample texts are parsed
-        if "join" in doc:
-            if not isinstance(doc["join"], str):
-                raise ConfigError(f"--join: expected \"OTHER[:OFFSET_S]\", found {doc['join']!r}")
-            out["join"] = JoinSpec.parse(doc["join"])
-        if "resample" in doc:
-            value = doc["resample"]
-            if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-                raise ConfigError(f"--resample: expected HZ or \"HZ:upsample\", found {value!r}")
-            out["resample"] = ResampleSpec.parse(str(value))
+        out.update(_join_and_resample(doc))
     except ConfigError as exc:
         raise ConfigError(f"{where}.{str(exc).removeprefix('--')}") from None
     for step in STEPS:

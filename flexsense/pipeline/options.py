@@ -5,6 +5,7 @@ identify`` and ``flexsense estimate``, and the keys of a batch job).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 from ..errors import ConfigError
@@ -90,17 +91,7 @@ class IdentifyOptions:
 
     def __post_init__(self) -> None:
         _check_choice("kind", self.kind, ("actuator", "chain"))
-        if self.delay == "auto":
-            if self.kind != "actuator":
-                raise ConfigError("delay: 'auto' is the actuator's (the motor equation finds "
-                                  "it); for the chain give the seconds that identify actuator "
-                                  "--delay auto finds on the same drive")
-        elif self.delay is not None and not (isinstance(self.delay, (int, float))
-                                             and not isinstance(self.delay, bool)
-                                             and math.isfinite(self.delay)
-                                             and abs(self.delay) < 1.0):
-            raise ConfigError(f"delay: expected seconds within ±1 s or 'auto', "
-                              f"found {self.delay!r}")
+        _check_identify_delay(self.kind, self.delay)
         _check_choice("friction", self.friction, FRICTIONS)
         if not self.method:  # the kind's default
             object.__setattr__(self, "method", "auto")
@@ -118,15 +109,10 @@ class IdentifyOptions:
         if self.free != DEFAULT_FREE and not (self.kind == "chain" and self.method == "model"):
             raise ConfigError("free: needs kind 'chain' and method 'model'")
         if self.outputs is not None:
-            names = (tuple(s.strip() for s in self.outputs.split(",") if s.strip())
-                     if isinstance(self.outputs, str) else tuple(self.outputs))
-            if not names or not all(isinstance(nm, str) and SENSOR_COLUMN.match(nm)
-                                    and not nm.startswith("load_torque_") for nm in names):
-                raise ConfigError(f"outputs: expected position_i and shaft_torque_i columns, "
-                                  f"found {self.outputs!r}")
             if not (self.kind == "chain" and self.method == "model"):
+                _outputs(self.outputs)  # a malformed list is said first
                 raise ConfigError("outputs: needs kind 'chain' and method 'model'")
-            object.__setattr__(self, "outputs", names)
+            object.__setattr__(self, "outputs", _outputs(self.outputs))
 
     def to_dict(self) -> dict[str, object]:
         """The options as plain data (batch results and their input hash).
@@ -232,14 +218,7 @@ class EstimateOptions:
             object.__setattr__(self, "method", "kalman" if self.causal else "smoother")
             object.__setattr__(self, "causal", False)
         _check_choice("method", self.method, ESTIMATE_METHODS)
-        if isinstance(self.delay, str) and self.delay != "auto":
-            raise ConfigError(f"delay: expected seconds or 'auto', found {self.delay!r}")
-        if self.delay is not None and not isinstance(self.delay, str):
-            if not (isinstance(self.delay, (int, float)) and math.isfinite(self.delay)
-                    and abs(self.delay) < 1.0):
-                raise ConfigError(f"delay: expected seconds within ±1 s, found {self.delay!r}")
-            if self.method == "paper":
-                raise ConfigError("delay: applies to methods kalman and smoother")
+        _check_estimate_delay(self.delay, self.method)
         _check_optional_positive("estimate", "encoder_resolution", self.encoder_resolution)
         if self.current_noise != "auto":
             check_nonnegative("estimate", "current_noise", self.current_noise)
@@ -285,3 +264,41 @@ class EstimateOptions:
         doc: dict[str, object] = {f.name: getattr(self, f.name) for f in fields(self)}
         doc["torque_model"] = None if self.torque_model is None else str(self.torque_model)
         return doc
+
+
+def _check_identify_delay(kind: str, delay: object) -> None:
+    """An identification's delay: seconds within ±1 s, or ``auto`` (the actuator's alone:
+    the motor equation finds it)."""
+    if delay == "auto":
+        if kind != "actuator":
+            raise ConfigError("delay: 'auto' is the actuator's (the motor equation finds "
+                              "it); for the chain give the seconds that identify actuator "
+                              "--delay auto finds on the same drive")
+    elif delay is not None and not (isinstance(delay, (int, float))
+                                    and not isinstance(delay, bool)
+                                    and math.isfinite(delay) and abs(delay) < 1.0):
+        raise ConfigError(f"delay: expected seconds within ±1 s or 'auto', found {delay!r}")
+
+
+def _outputs(outputs: str | Sequence[str]) -> tuple[str, ...]:
+    """The model fit's output columns (a comma-separated text or names): position_i and
+    shaft_torque_i columns only."""
+    names = (tuple(s.strip() for s in outputs.split(",") if s.strip())
+             if isinstance(outputs, str) else tuple(outputs))
+    if not names or not all(isinstance(nm, str) and SENSOR_COLUMN.match(nm)
+                            and not nm.startswith("load_torque_") for nm in names):
+        raise ConfigError(f"outputs: expected position_i and shaft_torque_i columns, "
+                          f"found {outputs!r}")
+    return names
+
+
+def _check_estimate_delay(delay: object, method: str) -> None:
+    """An estimate's delay: seconds within ±1 s or ``auto``, for the Kalman filter and the
+    smoother (the paper's observers take the log as it is)."""
+    if isinstance(delay, str) and delay != "auto":
+        raise ConfigError(f"delay: expected seconds or 'auto', found {delay!r}")
+    if delay is not None and not isinstance(delay, str):
+        if not (isinstance(delay, (int, float)) and math.isfinite(delay) and abs(delay) < 1.0):
+            raise ConfigError(f"delay: expected seconds within ±1 s, found {delay!r}")
+        if method == "paper":
+            raise ConfigError("delay: applies to methods kalman and smoother")
