@@ -72,7 +72,7 @@ def _reference(path: str, time: np.ndarray, origin: float) -> np.ndarray:
     if rel[-1] > t[-1] + 1e-9 or rel[0] < t[0] - 1e-9:
         raise DataError(f"{path}: the reference covers {t[0]:.6g}..{t[-1]:.6g} s, the log "
                         f"{rel[0]:.6g}..{rel[-1]:.6g} s from its start")
-    return np.interp(rel, t, current)
+    return np.asarray(np.interp(rel, t, current))
 
 
 def _outputs(log: Log) -> dict[str, np.ndarray]:

@@ -108,7 +108,7 @@ def zero_phase_lowpass(x: np.ndarray, cutoff: float, dt: float, *, order: int) -
     """
     x = np.asarray(x, dtype=float)
     sos, pad = lowpass_design(cutoff, dt, order=order, n_samples=x.shape[0])
-    return scipy.signal.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad)
+    return np.asarray(scipy.signal.sosfiltfilt(sos, x, axis=0, padtype="odd", padlen=pad))
 
 
 def lowpass_design(cutoff: float, dt: float, *, order: int, n_samples: int
@@ -174,7 +174,7 @@ def zero_phase_highpass(x: np.ndarray, cutoff: float, dt: float, *, order: int =
     """
     w = check_gain("cutoff", cutoff, dt, limit=0.9 * math.pi)
     sos = scipy.signal.butter(order, w * dt / math.pi, btype="high", output="sos")
-    return scipy.signal.sosfiltfilt(sos, np.asarray(x, dtype=float), axis=0)
+    return np.asarray(scipy.signal.sosfiltfilt(sos, np.asarray(x, dtype=float), axis=0))
 
 
 def central_derivatives(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

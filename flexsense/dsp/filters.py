@@ -204,7 +204,7 @@ class DiscreteFilter:
         for i in range(last):
             z[i] = z[i + 1] + b[i + 1] * v - a[i + 1] * y
         z[last] = b[last + 1] * v - a[last + 1] * y
-        return y
+        return float(y)
 
     def run(self, x: np.ndarray) -> np.ndarray:
         """Filter an array (time on axis 0) from the current state; updates the state.
@@ -221,6 +221,6 @@ class DiscreteFilter:
         """
         x = np.asarray(x, dtype=float)
         if self.state.size == 0:
-            return self._b[0] * x
+            return np.asarray(self._b[0] * x)
         y, self.state = scipy.signal.lfilter(self.b, self.a, x, zi=self.state)
-        return y
+        return np.asarray(y)

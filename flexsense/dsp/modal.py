@@ -183,7 +183,7 @@ def real_product(m: np.ndarray, x: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (n, N)
     """
-    return np.hstack([m.real, -m.imag]) @ np.vstack([x.real, x.imag])
+    return np.asarray(np.hstack([m.real, -m.imag]) @ np.vstack([x.real, x.imag]))
 
 
 def blocked_scan(f: np.ndarray, drive: np.ndarray, x0: np.ndarray, after: bool = False

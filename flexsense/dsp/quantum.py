@@ -124,7 +124,7 @@ def decimal_resolution(values: np.ndarray) -> np.ndarray:
         whole = left & (np.round(k) >= 1) & (np.abs(k - np.round(k)) <= slack) & (k < 1e14)
         out[whole] = 10.0**e
         left &= ~whole
-    return out
+    return np.asarray(out)
 
 
 def rounding_units(values: np.ndarray) -> np.ndarray:
@@ -146,7 +146,7 @@ def rounding_units(values: np.ndarray) -> np.ndarray:
     res = decimal_resolution(x)
     written = (res > 0) & (x > 0)
     if not written.any() or np.count_nonzero((res == 0) & (x > 0)) > 0.01 * x.size:
-        return np.zeros_like(x)  # full precision (a binary float's digits)
+        return np.zeros(np.shape(x))  # full precision (a binary float's digits)
     digits = float(np.max(np.floor(np.log10(x[written])) - np.log10(res[written])))
     with np.errstate(divide="ignore"):
         unit = 10.0 ** (np.floor(np.log10(np.where(x > 0, x, 1.0))) - digits)

@@ -128,7 +128,7 @@ def _select(k: np.ndarray, count: int) -> np.ndarray:
     if k.size <= count:
         return k
     idx = np.unique(np.round(np.geomspace(1, k.size, count)).astype(int) - 1)
-    return k[idx]
+    return np.asarray(k[idx])
 
 
 def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_max: float, *,
@@ -309,7 +309,8 @@ def _information(plant: Plant, kind: Kind, omega: np.ndarray, n: int, sigma: flo
         velm = ca.DM(np.abs(h) * np.cos(shifted)) @ a
         acc = ca.DM(-omega * np.abs(h) * np.sin(shifted)) @ a
         phi = ca.horzcat(acc, velm, ca.tanh(velm / eps), ca.DM.ones(grid))
-        return (phi.T @ phi) * (n / grid / sigma**2)
+        information: ca.MX = (phi.T @ phi) * (n / grid / sigma**2)
+        return information
     return actuator_fim, scale, ("inertia", "viscous_friction", "coulomb_friction", "offset")
 
 

@@ -154,7 +154,7 @@ def multisine_lines(n: int, fs: float, period_samples: int, harmonics: np.ndarra
         period = np.fft.irfft(spec * weight, p)
         return np.resize(period, n) if n else np.zeros(0)
     t = np.arange(n)
-    return (amp * np.cos(2 * math.pi * np.outer(t, k) / period_samples + ph)).sum(axis=1)
+    return np.asarray((amp * np.cos(2 * math.pi * np.outer(t, k) / period_samples + ph)).sum(axis=1))
 
 
 def _min_crest_phases(p: int, k: np.ndarray, amp: np.ndarray, ph: np.ndarray,
@@ -293,7 +293,7 @@ def multisine(duration: float, fs: float, amplitude: float, band: tuple[float, f
         )
     period = n // n_periods
     x = np.tile(multisine_lines(period, fs, period, k, phases=phases), n_periods)
-    return amplitude * x / np.max(np.abs(x))
+    return np.asarray(amplitude * x / np.max(np.abs(x)))
 
 
 def chirp(duration: float, fs: float, amplitude: float, band: tuple[float, float]) -> np.ndarray:
@@ -325,7 +325,7 @@ def chirp(duration: float, fs: float, amplitude: float, band: tuple[float, float
     t = np.arange(n) / fs
     x = scipy.signal.chirp(t, band[0] / (2 * math.pi), t[-1], band[1] / (2 * math.pi),
                            method="logarithmic", phi=-90.0)
-    return amplitude * x
+    return np.asarray(amplitude * x)
 
 
 def prbs(duration: float, fs: float, amplitude: float, band: tuple[float, float]) -> np.ndarray:
@@ -357,4 +357,4 @@ def prbs(duration: float, fs: float, amplitude: float, band: tuple[float, float]
     seq = scipy.signal.max_len_seq(bits)[0].astype(float) * 2.0 - 1.0
     x = np.repeat(seq, hold)
     reps = -(-n // x.size)
-    return amplitude * np.tile(x, reps)[:n]
+    return np.asarray(amplitude * np.tile(x, reps)[:n])

@@ -142,7 +142,7 @@ def _allowance(regress: Callable[[float, float, int], Pass], bw: float,
     def moved(band: float, shift: float, width: int = 0) -> np.ndarray:
         other = solve_bounded(whole(regress(band, shift, width)), lower,
                               remedy=actuator_remedy)
-        return np.abs(sol.x - other.x)
+        return np.asarray(np.abs(sol.x - other.x))
     try:
         lowered = moved(bw * ALLOWANCE_BAND, 0.0)
         notes.append(allowance_note(bw * ALLOWANCE_BAND))
@@ -170,7 +170,7 @@ def _allowance(regress: Callable[[float, float, int], Pass], bw: float,
         reversed_ = np.zeros_like(sol.x)
         notes.append(f"standard errors without the reversals' allowance: the regression "
                      f"without the samples around the reversals was refused ({exc})")
-    return np.sqrt(lowered**2 + shifted**2 + reversed_**2)
+    return np.asarray(np.sqrt(lowered**2 + shifted**2 + reversed_**2))
 
 
 def _split(value: Value) -> tuple[float, Directional | None]:

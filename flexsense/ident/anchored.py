@@ -278,7 +278,7 @@ def midpoints(a: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (N−1,)
     """
-    return interpolated(np.asarray(a, dtype=float), 1)[1]
+    return np.asarray(interpolated(np.asarray(a, dtype=float), 1)[1])
 
 
 def fastest_mode(chain: Chain) -> float:

@@ -101,11 +101,12 @@ def reflected_torque(plant: Plant, sig: MotorSignals) -> np.ndarray:
     a = plant.actuator
     base = a.torque_constant * sig.current - a.inertia * sig.acceleration - a.offset
     if a.is_symmetric:
-        return base - a.viscous_friction * sig.velocity - a.coulomb_friction * sig.friction_sign
+        return np.asarray(base - a.viscous_friction * sig.velocity - a.coulomb_friction * sig.friction_sign)
     w, up = sig.velocity, sig.moving_positive
     b, f = a.viscous, a.coulomb
-    return (base - b.positive * np.where(w > 0, w, 0.0) - b.negative * np.where(w < 0, w, 0.0)
-            - f.positive * up + f.negative * (up - sig.friction_sign))
+    return np.asarray(base - b.positive * np.where(w > 0, w, 0.0)
+                      - b.negative * np.where(w < 0, w, 0.0)
+                      - f.positive * up + f.negative * (up - sig.friction_sign))
 
 
 def excitation_report(tau: np.ndarray, dt: float, omega_1: float) -> dict[str, float]:

@@ -335,7 +335,7 @@ def _output_row(plant: Plant, output: str) -> np.ndarray:
     else:
         raise ConfigError(f"output: expected position, position_j or shaft_torque_j with j "
                           f"in 1..{n}, found {output!r}")
-    return c
+    return np.asarray(c)
 
 
 def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
@@ -446,7 +446,7 @@ def magnitude_scatter(frf: FrequencyResponse) -> np.ndarray:
     ndarray, shape (F,)
     """
     coh = np.clip(frf.coherence, 1e-12, 1.0)
-    return np.sqrt((1.0 - coh) / (2.0 * frf.n_averages * coh))
+    return np.asarray(np.sqrt((1.0 - coh) / (2.0 * frf.n_averages * coh)))
 
 
 #: Standard errors of a bin's magnitude (:func:`magnitude_scatter`) that :func:`agreement`
@@ -497,4 +497,4 @@ def _friction_current(plant: Plant, position: np.ndarray, dt: float) -> np.ndarr
     cutoff = 2 * math.pi * FRICTION_SPEED_CUTOFF / dt
     smooth = zero_phase_lowpass(np.asarray(position, dtype=float), cutoff, dt, order=4)
     speed, _ = central_derivatives(smooth, dt)
-    return act.friction_torque(speed) / act.torque_constant
+    return np.asarray(act.friction_torque(speed) / act.torque_constant)

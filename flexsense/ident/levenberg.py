@@ -169,7 +169,7 @@ def scaled_inverse(normal: np.ndarray) -> np.ndarray:
         unit = np.where(d > 0, 1.0 / d, 0.0)
         inverse = np.linalg.pinv(normal * np.outer(unit, unit)) * np.outer(unit, unit)
     inverse[np.diag_indices_from(inverse)] = np.where(d > 0, np.diag(inverse), np.inf)
-    return inverse
+    return np.asarray(inverse)
 
 
 def chain_remedy(label: str) -> str:

@@ -155,7 +155,7 @@ def sandwich(inverse: np.ndarray, scores: np.ndarray) -> np.ndarray:
     n_blocks, p = scores.shape
     meat = scores.T @ scores * (n_blocks / max(n_blocks - p, 1))
     cov = inverse @ meat @ inverse
-    return 0.5 * (cov + cov.T)
+    return np.asarray(0.5 * (cov + cov.T))
 
 
 def jackknife(grams: np.ndarray, scores: np.ndarray) -> np.ndarray:
@@ -194,7 +194,7 @@ def jackknife(grams: np.ndarray, scores: np.ndarray) -> np.ndarray:
     cov = 0.5 * (cov + cov.T)
     cov[blind, :] = cov[:, blind] = 0.0
     cov[blind, blind] = np.inf
-    return cov
+    return np.asarray(cov)
 #: An unknown within this relative distance of its bound is reported as active.
 _ACTIVE_TOL = 1e-9
 _CHUNK = 262144
@@ -384,7 +384,7 @@ class LeastSquaresSolution(Record):
 
     @property
     def stderr(self) -> np.ndarray:
-        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+        return np.asarray(np.sqrt(np.maximum(np.diag(self.covariance), 0.0)))
 
 
 def _equilibrated(gram: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -548,7 +548,7 @@ def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: flo
         notes.append(allowance_note(bw * ALLOWANCE_BAND, exc))
         return np.zeros_like(scales)
     notes.append(allowance_note(bw * ALLOWANCE_BAND))
-    return moved
+    return np.asarray(moved)
 
 
 def _start_dependence(fit: OutputErrorFit, families: list[Family], full: Chain, anchor: int,

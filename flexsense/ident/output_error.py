@@ -95,7 +95,7 @@ def _shown_initial_states(jac: np.ndarray) -> np.ndarray | None:
     if np.all(scale > 0) and sv[-1] * INITIAL_STATE_CONDITION >= sv[0]:
         return None
     keep = sv * INITIAL_STATE_CONDITION >= sv[0]
-    return vt[keep].T / safe[:, None]
+    return np.asarray(vt[keep].T / safe[:, None])
 
 
 

@@ -109,4 +109,4 @@ def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray
             f"uniform profile (no --per-spring), or log a sensor behind the gear")
     notes.append(f"standard errors hold the quantum's allowance: the change of each estimate "
                  f"with the encoder read at {COARSER:.3g}x its quantum ({quantum:.3g})")
-    return moved
+    return np.asarray(moved)

@@ -64,7 +64,7 @@ class FitSeries(Record):
     @property
     def residual(self) -> np.ndarray:
         """``measured − model``, shape (N,)."""
-        return self.measured - self.model
+        return np.asarray(self.measured - self.model)
 
 
 @dataclass(frozen=True)

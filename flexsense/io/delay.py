@@ -54,7 +54,7 @@ def shifted(values: np.ndarray, samples: float) -> np.ndarray:
     """
     x = np.asarray(values, dtype=float)
     k = np.arange(x.size, dtype=float)
-    return np.interp(k + samples, k, x)
+    return np.asarray(np.interp(k + samples, k, x))
 
 
 def shifted_rows(column: Callable[[int, int], np.ndarray], n: int, a: int, b: int,

@@ -63,7 +63,7 @@ def cantilever_deflection(tip_force: np.ndarray, x: np.ndarray, length: float,
     _beam(length, flexural_rigidity)
     x = np.asarray(x, dtype=float)
     shape = x**2 * (3 * length - x) / (6 * flexural_rigidity)
-    return np.multiply.outer(np.asarray(tip_force, dtype=float), shape)
+    return np.asarray(np.multiply.outer(np.asarray(tip_force, dtype=float), shape))
 
 
 def clamped_tip_deflection(moment: np.ndarray, x: np.ndarray, length: float,
@@ -88,7 +88,7 @@ def clamped_tip_deflection(moment: np.ndarray, x: np.ndarray, length: float,
     _beam(length, flexural_rigidity)
     x = np.asarray(x, dtype=float)
     shape = (x**2 / 2 - length * x + length**2 / 2) / flexural_rigidity
-    return np.multiply.outer(np.asarray(moment, dtype=float), shape)
+    return np.asarray(np.multiply.outer(np.asarray(moment, dtype=float), shape))
 
 
 @dataclass(frozen=True)

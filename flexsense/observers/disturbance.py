@@ -119,7 +119,7 @@ class DisturbanceObserver:
         float
             d̂ [N·m].
         """
-        return self._current.state[0] + self._motion.step(motion)
+        return float(self._current.state[0] + self._motion.step(motion))
 
     def hold(self, current: float) -> None:
         """Feed the current [A] applied over this interval (after :meth:`update`).
@@ -144,4 +144,4 @@ class DisturbanceObserver:
         ndarray, shape (N,)
             d̂ [N·m].
         """
-        return self._current.run(current) + self._motion.run(motion)
+        return np.asarray(self._current.run(current) + self._motion.run(motion))

@@ -159,7 +159,7 @@ def _van_loan(a: np.ndarray, qc: np.ndarray, dt: float) -> np.ndarray:
     for _ in range(squarings):
         q = q + phi @ q @ phi.T
         phi = phi @ phi
-    return q
+    return np.asarray(q)
 
 
 def _observable(a: np.ndarray, c: np.ndarray, dt: float) -> bool:
@@ -441,7 +441,7 @@ class SteadyStateKalman:
         y = np.atleast_1d(np.asarray(position, dtype=float))
         check_sample(position=y)
         self._y = y
-        return self._ikc @ self._pred.state + self.design.gain @ self._y
+        return np.asarray(self._ikc @ self._pred.state + self.design.gain @ self._y)
 
     def advance(self, current: float, friction_sign: float,
                 loads: ArrayLike | None = None) -> None:
@@ -510,7 +510,7 @@ class SteadyStateKalman:
         y = np.asarray(position, dtype=float).reshape(len(position), -1)
         xp = self._pred.run_rows(input_rows(self.plant, y.shape[1], current, y, friction_sign,
                                             loads)).T
-        return y - xp @ self.design.c.T
+        return np.asarray(y - xp @ self.design.c.T)
 
 
 def estimate_of(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> KalmanEstimate:

@@ -136,6 +136,6 @@ class ReflectedTorqueObserver:
             τ̂_ref [N·m].
         """
         velocity = np.asarray(velocity, dtype=float)
-        return (self._current.run(current) + self._offset.run(np.ones(velocity.shape))
-                + self._dist.run(disturbance) + self._velocity.run(velocity)
-                + self._sign.run(np.sign(velocity)))
+        return np.asarray(self._current.run(current) + self._offset.run(np.ones(velocity.shape))
+                          + self._dist.run(disturbance) + self._velocity.run(velocity)
+                          + self._sign.run(np.sign(velocity)))

@@ -157,7 +157,7 @@ def _sda(a: np.ndarray, c: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarr
         done = np.max(np.abs(h_next - hk)) <= 1e-14 * np.max(np.abs(h_next))
         hk = h_next
         if done:
-            return hk
+            return np.asarray(hk)
     raise ObserverDesignError("no stabilising Kalman gain for this model (the doubling "
                               f"algorithm did not converge in {DOUBLINGS} steps)")
 
@@ -196,7 +196,7 @@ def _stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
             break
         x = x + step
         if np.max(np.abs(step)) <= 1e-15 * np.max(np.abs(x)):
-            return 0.5 * (x + x.T)
+            return np.asarray(0.5 * (x + x.T))
         ak = ak @ ak
     raise ObserverDesignError("the smoother's covariance does not converge (its gain has a "
                               "pole on the unit circle); change the noise settings")

@@ -85,4 +85,4 @@ class RigidMotion:
         tau_ref = np.asarray(tau_ref, dtype=float)
         t = (self._k + np.arange(tau_ref.size)) * self.dt
         self._k += tau_ref.size
-        return self._filter.run(tau_ref) + self.c1 * t + self.c2
+        return np.asarray(self._filter.run(tau_ref) + self.c1 * t + self.c2)

@@ -167,7 +167,7 @@ def unknown_truth(log: Log, truth_names: Sequence[str], load_names: Sequence[str
     truth = np.sum([log.truth[nm] for nm in truth_names], axis=0)
     if load_names:
         truth = truth - np.sum([log.sensors[nm] for nm in load_names], axis=0)
-    return truth
+    return np.asarray(truth)
 
 
 def truth_columns(log: LogSource) -> list[str]:

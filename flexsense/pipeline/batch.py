@@ -111,7 +111,8 @@ def _reusable(out: Path, job: Job, digest: str) -> Mapping[str, Any] | None:
                 return None
         except OSError:
             return None
-    return doc["result"]
+    result = doc["result"]
+    return result if isinstance(result, Mapping) else None
 
 
 def _sha256(data: bytes) -> str:

@@ -77,8 +77,8 @@ def _held(position: np.ndarray, quantum: float, width: int) -> np.ndarray:
     window it does not hold)."""
     still = np.zeros(position.size, dtype=bool)
     still[1:] = np.abs(np.diff(position)) < 0.5 * max(quantum, 1e-300)
-    return scipy.ndimage.minimum_filter1d(still.astype(np.int8), size=2 * width + 1,
-                                          mode="constant", cval=0).astype(bool)
+    return np.asarray(scipy.ndimage.minimum_filter1d(still.astype(np.int8), size=2 * width + 1,
+                                                     mode="constant", cval=0), dtype=bool)
 
 
 def _rest_runs(log: LogSource, quantum: float, width: int, chunk: int

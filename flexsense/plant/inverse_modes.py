@@ -76,7 +76,7 @@ def mode_shares(resonances: Sequence[float], anti_resonances: Sequence[float]) -
     for p, lp in enumerate(lam):
         others = np.delete(lam, p)
         shares[p + 1] = float(np.prod(lp - mu) / (lp * np.prod(lp - others)))
-    return shares / shares.sum()
+    return np.asarray(shares / shares.sum())
 
 
 def _lanczos(values: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

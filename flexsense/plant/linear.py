@@ -293,7 +293,7 @@ def held_response(ad: np.ndarray, bd: np.ndarray, c: np.ndarray, u: np.ndarray
         starts[k] = x
         x = powers[size] @ x + push
     y = padded @ toeplitz.T + starts @ free.T
-    return y.reshape(-1)[:u.size]
+    return np.asarray(y.reshape(-1)[:u.size])
 
 
 @dataclass(frozen=True)

@@ -256,7 +256,7 @@ def _frequencies(plant: Plant) -> np.ndarray:
     """The free undamped natural frequencies [rad/s], ascending, the rigid one left out."""
     m, _, k = mass_damping_stiffness(plant)
     lam = scipy.linalg.eigh(k, m, eigvals_only=True)
-    return np.sqrt(np.clip(lam[1:], 0.0, None))
+    return np.asarray(np.sqrt(np.clip(lam[1:], 0.0, None)))
 
 
 def _local(form: _Form, kind: str, i: int) -> float:

@@ -191,8 +191,8 @@ class Actuator:
         """
         s = np.asarray(sign, dtype=float)
         if self.coulomb_asymmetry:
-            return self.coulomb_friction * s + self.coulomb_asymmetry * np.abs(s)
-        return self.coulomb_friction * s
+            return np.asarray(self.coulomb_friction * s + self.coulomb_asymmetry * np.abs(s))
+        return np.asarray(self.coulomb_friction * s)
 
     def friction_torque(self, velocity: ArrayLike) -> np.ndarray:
         """The motor's friction outside its linear model, :meth:`coulomb_torque` of

@@ -235,7 +235,7 @@ class TorqueProfile:
             [N·m].
         """
         if self.kind == "sine":
-            return self.amplitude * np.sin(self.parameter * t)
+            return np.asarray(self.amplitude * np.sin(self.parameter * t))
         return np.where(t >= self.parameter, self.amplitude, 0.0)
 
 
@@ -293,8 +293,8 @@ class SimulationResult(Record):
             return np.zeros((self.time.size, 0))
         k, c = np.asarray(chain.stiffness), np.asarray(chain.damping)
         g = 1.0 / np.asarray(chain.gear_ratios)
-        return (k * (g * self.theta[:, :-1] - self.theta[:, 1:])
-                + c * (g * self.omega[:, :-1] - self.omega[:, 1:]))
+        return np.asarray(k * (g * self.theta[:, :-1] - self.theta[:, 1:])
+                          + c * (g * self.omega[:, :-1] - self.omega[:, 1:]))
 
     def truth(self) -> dict[str, np.ndarray]:
         """Ground-truth columns named as in the log contract (``true_*``).
