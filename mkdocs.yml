@@ -50,6 +50,7 @@ nav:
       - The filter as C: export.md
       - Verdicts you can trust: verdicts.md
       - What a bad input gets: bad-input.md
+      - Real rigs: real-rigs.md
   - Design:
       - Conventions: conventions.md
       - Layout: layout.md
