@@ -165,3 +165,19 @@ def test_interaction_log_through_parquet_keeps_its_truth(tmp_path):
     write_log(tmp_path / "i.parquet", log_from_simulation(res))
     back = read_log(tmp_path / "i.parquet", truth=True)
     assert np.array_equal(back.truth["true_tau_ext_3"], res.tau_ext[:, 2])
+
+
+def test_parquet_float_columns_are_written_without_a_dictionary(tmp_path):
+    """Every column plainly encoded (a dictionary of distinct floats only costs the writer
+    and the reader), and read back exactly."""
+    t = np.arange(50_000) * 1e-3
+    log = Log(t, np.sin(t), np.cos(t))
+    path = tmp_path / "run.parquet"
+    write_log(path, log)
+    meta = pq.ParquetFile(path).metadata
+    encodings = {e for g in range(meta.num_row_groups) for c in range(meta.num_columns)
+                 for e in meta.row_group(g).column(c).encodings}
+    assert not encodings & {"PLAIN_DICTIONARY", "RLE_DICTIONARY"}, encodings
+    back = read_log(path)
+    np.testing.assert_array_equal(back.position, log.position)
+    np.testing.assert_array_equal(back.current, log.current)

@@ -546,7 +546,9 @@ def write_table_chunks(path: str | os.PathLike[str], names: Sequence[str],
     def write(tmp: str) -> None:
         if fmt == "parquet":
             schema = pa.schema([(nm, pa.float64()) for nm in order])
-            with pq.ParquetWriter(tmp, schema) as parquet:
+            # no dictionary encoding: float columns rarely repeat, and a dictionary of a
+            # million distinct values costs the writer and the reader more than it saves
+            with pq.ParquetWriter(tmp, schema, use_dictionary=False) as parquet:
                 for table in tables():
                     parquet.write_table(table)
         elif fmt == "csv.gz":
