@@ -21,11 +21,11 @@ motor's torque whatever the chain's stiffness and inertias, and the static estim
 ``k_t i`` less friction: errors in k and J_i change the transient only, and the integral
 removes what the friction compensation leaves.
 
-Why this structure (measured on Table I, see ``tests/test_control.py``): a DOB that makes
-the motor follow an *acceleration* command fails here, because the chain's inertia is 77×
-the motor's — below g_dist the DOB's residual ``(1 − G) J_L θ̈`` dominates and the velocity
-loop came out 20× slower than designed; with the rigid body's inertia as the DOB's nominal
-inertia the loop went unstable. A proportional term on the *estimated* torque destabilises
+Why this structure (``tests/test_control.py`` shows it on Table I): a DOB that makes the
+motor follow an *acceleration* command fails here, because the chain's inertia is many
+times the motor's — below g_dist the DOB's residual ``(1 − G) J_L θ̈`` dominates and the
+velocity loop comes out far slower than designed; with the rigid body's inertia as the
+DOB's nominal inertia the loop goes unstable. A proportional term on the *estimated* torque destabilises
 the loop (the estimate's own dynamics are in it), so ``K_p = 0`` by default.
 
 Design (:meth:`TorqueController.for_plant`): ``K_i = bandwidth`` [rad/s] (default 2),

@@ -143,8 +143,8 @@ def multisine_lines(n: int, fs: float, period_samples: int, harmonics: np.ndarra
         # one period by the inverse FFT, repeated: memory and time linear in n (the sum of
         # cosines over an n × m grid grows with the square of the duration: 6 GB at 150 s).
         # Equal to the sum to 5e-13 of the peak; below the limit the sum is kept, because
-        # the D-optimal design's IPOPT path follows its last digits (measured: the demo's
-        # design moved, and its F_c error with it from 0.02 % to 0.75 %).
+        # the D-optimal design's IPOPT path follows its last digits (the demo's design, and
+        # its identified friction with it, would move).
         spec = np.zeros(p // 2 + 1, dtype=complex)
         np.add.at(spec, k, amp * np.exp(1j * ph))
         weight = np.full(spec.size, p / 2.0)

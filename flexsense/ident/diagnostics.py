@@ -21,8 +21,8 @@ engine) refuses a failed one.
   wrong start; one that starts right and fits well is fine): a warning.
 - ``frf_agreement``: the median relative error (octaves weighted alike) between the log's
   measured frequency response and the identified plant's over the excited, coherent bins;
-  above 8 %: a warning (measured on simulated Table I logs: 0.6 % for the chain's fit,
-  2.1 % for the actuator's, 10 % for a chain fitted with inertias 10× off).
+  above 8 %: a warning (a limit between what right plants reach on simulated logs and
+  what a chain fitted with wrong inertias gives: docs/verdicts.md).
 - ``excitation_lines``: the frequencies the input excites independently
   (:func:`flexsense.ident.frf.spectral_lines`), each two equations for the linear part of
   the model (J_m and B_m; k and c): when they give no more equations than that part has

@@ -20,8 +20,9 @@ default band from the data — the encoder's quantum is the log's smallest posit
 (or the smallest difference between two step sizes), its noise floor ``q²/12`` per sample
 is white, and the band is the widest at which the
 quantization noise in the filtered acceleration stays below :data:`EIV_FRACTION` of the
-acceleration the log's own spectrum shows there (measured on a 1024-count encoder with
-step-like one-directional runs: J −34.7 % at fs/10, −0.07 % at the 167 rad/s it chooses).
+acceleration the log's own spectrum shows there (on a coarse encoder, fs/10 lets
+enough quantization noise into the acceleration to shrink J: errors in variables,
+docs/identification.md).
 """
 
 from __future__ import annotations

@@ -214,9 +214,9 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
         Position measurement noise [rad], overriding the quantization value.
     friction_noise : float, optional
         Extra white torque noise on the motor [N·m per sample] for what the friction model
-        misses (a stuck motor's friction is anywhere in [−F_c, F_c]); default 2 F_c, the
-        best of a sweep on the Table I rig (without it the filter blames the stuck
-        motor's friction on the external torque).
+        misses (a stuck motor's friction is anywhere in [−F_c, F_c]); default 2 F_c, which
+        covers that range (without it the filter blames the stuck motor's friction on
+        the external torque).
     encoders : sequence of int, optional
         The masses with an encoder, the measurements in this order: 0 the motor (first,
         when it has one), i chain mass i (``position_i`` of a log); each with the same

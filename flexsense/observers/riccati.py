@@ -4,10 +4,9 @@
 :func:`steady_state` solves the discrete Riccati equation for ``P[k|k−1]``, forms the
 filter's gain and ``P[k|k]``, the smoother's gain ``J = P[k|k] Aᵀ P[k+1|k]⁻¹`` and the
 smoothed covariance (a Stein equation, by doubling). It first does so as it always has:
-SciPy's Schur method, an inverse for J. A long chain spans too many decades for that —
-measured on a uniform chain of 1.65e-3 kg·m² at 1 kHz, at 12 masses P's condition number
-is 3e15 and J came out with a spectral radius of 1.01; on the unlumped Aalto bench the
-Schur method returned a negative variance — and where any check then fails (no
+SciPy's Schur method, an inverse for J. A long chain spans too many decades for that — P's
+condition number beyond what double precision holds, a J whose spectral radius rounds
+above 1, a negative variance from the Schur method — and where any check then fails (no
 stabilising solution, a covariance that rounding made indefinite, an unstable J) the
 equations are solved again by **doubling**: P by the structure-preserving doubling
 algorithm (every step a solve with ``I + G H``, H symmetric and positive by
@@ -172,8 +171,8 @@ def _check_stable(j: np.ndarray) -> None:
 def _check_covariance(*covs: np.ndarray) -> None:
     """Refuse covariances that rounding has made meaningless (non-finite, or a negative
     variance): a chain whose stiff springs join light masses spans too many decades of
-    state for the steady-state equations (measured on a 7-mass bench with modes up to
-    1.9e4 rad/s at 1 kHz: P's condition number 4e18)."""
+    state for the steady-state equations (modes far above the sampling rate make P's
+    condition number exceed what double precision holds)."""
     for m in covs:
         diag = np.diag(m)
         if not np.all(np.isfinite(m)) or diag.min() < -1e-9 * max(float(diag.max()), 1e-300):

@@ -2,9 +2,8 @@
 first samples, so a log may open with the rig already moving.
 
 Started at rest, a filter that meets a log opening at 30 rad/s takes the missing speed for
-an external torque: seconds of a transient of the size of the motor's acceleration torque
-(measured on a simulated 3-mass log: the smoother's NRMSE over the log 1.33 against 0.004
-from rest). Here each encoder's first :data:`START_SECONDS` are fitted by a straight line:
+an external torque: seconds of a transient of the size of the motor's acceleration
+torque. Here each encoder's first :data:`START_SECONDS` are fitted by a straight line:
 its value at the first sample and its slope are that degree of freedom's position and
 velocity; a mass without an encoder moves with the nearest measured one through the gears
 between them (no twist: the chain's static twist under the friction is far below the

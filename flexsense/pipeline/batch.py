@@ -143,8 +143,8 @@ PARENT_POLL = 0.5
 
 
 # BLAS/OpenMP thread pools of the worker processes: one thread each, since the workers
-# already occupy the cores (measured: 2 workers on 2 cores run 15 % faster so). A value
-# the user has set is kept.
+# already occupy the cores (threads of their own would contend with the other workers
+# for them). A value the user has set is kept.
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                      "VECLIB_MAXIMUM_THREADS")
 

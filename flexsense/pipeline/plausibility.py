@@ -59,8 +59,8 @@ PLAUSIBLE_RATES = (50.0, 1e6)
 def plausibility(result: IdentificationResult, plant: Plant, logs: Sequence[LogSource]
                  ) -> IdentificationResult:
     """The result with the ``nominal_distance`` and ``sampling_rate`` checks: values 10×
-    or more from the plant file's nominal ones (measured: a position in degrees, a time in
-    ms or a log of another plant gave J 10–10⁶× off and a plant file, without a word), and
+    or more from the plant file's nominal ones (a position in degrees, a time in ms or a
+    log of another plant gives such values, and a plant file, without a word), and
     a sampling rate that looks like a unit mistake.
 
     Parameters

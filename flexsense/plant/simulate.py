@@ -44,7 +44,7 @@ __all__ = [
 
 _BLOCK = 8192
 #: The virtual machine's estimated time [s] above which the block function is compiled,
-#: and its cost per sample [s] (measured: 1.0 µs + 9 ns per state²).
+#: and its cost per sample [s] (a fixed part and one per state², fitted to its timings).
 COMPILE_ABOVE = 0.5
 
 
