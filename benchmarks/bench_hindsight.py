@@ -21,6 +21,7 @@ off).
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -43,11 +44,9 @@ from flexsense import (
 from flexsense.io import Log
 from flexsense.pipeline import Estimate, estimation
 
-EMPS = Path(__file__).resolve().parents[2] / "shared" / "data" / "emps"
-RIGS = [("table1", preset("table1"), Measurement()),
-        ("five-mass", preset("five-mass"), Measurement()),
-        ("table1, 4096 counts, 5 mA", preset("table1"),
-         Measurement(encoder_resolution=2 * math.pi / 4096, current_noise=5e-3))]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_tuning import EMPS, RIGS  # noqa: E402  (the same rigs and data as the tuning's)
+
 FS, SECONDS = 1000.0, 20.0
 
 

@@ -29,6 +29,7 @@ compute the tables and fill it.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from string import Template
@@ -63,8 +64,9 @@ MAX_POSITION = 1e9
 TEMPLATES = resources.files(__package__) / "c_templates"
 
 
+@functools.cache
 def _text(name: str) -> str:
-    """A template file's text (``c_templates/NAME``)."""
+    """A template file's text (``c_templates/NAME``), read once per process."""
     return (TEMPLATES / name).read_text(encoding="utf-8")
 
 

@@ -30,11 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DataError, ObserverDesignError
+from ..errors import DataError
 from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
-from .tuning import SKIP_SECONDS, grid_minimum, refined_minimum
+from .tuning import search_rows, search_scalar
 
 __all__ = ["HindsightTuning", "hindsight_cost", "tune_to_reference", "HINDSIGHT_ROWS",
            "GRID_DECADES", "GRID_POINTS", "TOLERANCE"]
@@ -141,30 +141,13 @@ def tune_to_reference(plant: Plant, design_for: Callable[[float], KalmanDesign],
     ObserverDesignError
         No intensity of the search gives a design.
     """
-    rows = min(len(current), HINDSIGHT_ROWS)
-    skip = int(math.ceil(SKIP_SECONDS / dt))
-    if rows - skip < 10:
-        raise DataError(f"tuning: the log has {rows} samples, expected at least "
-                        f"{skip + 10} (the first {SKIP_SECONDS:g} s are the filter's start)")
-    if reference.shape != (rows,):
-        raise DataError(f"reference: expected shape ({rows},), found {reference.shape}")
-    u, y, s = current[:rows], position[:rows], friction_sign[:rows]
-    known = None if loads is None else loads[:rows]
-    count = [0]
-
-    def cost(log_q: float) -> float:
-        count[0] += 1
-        try:
-            design = design_for(10.0**log_q)
-        except ObserverDesignError:
-            return math.inf
-        return hindsight_cost(plant, design, u, y, s, reference, loads=known,
-                              x0=None if x0 is None else x0(design), skip=skip)
-
-    grid, values, best = grid_minimum(cost, math.log10(start), decades=GRID_DECADES,
-                                      points=GRID_POINTS)
-    log_q, least = refined_minimum(cost, grid, values, best, tolerance=TOLERANCE)
-    step = grid[1] - grid[0]
-    edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
-    return HindsightTuning(value=10.0**log_q, rms=math.sqrt(least), at_bound=bool(edge),
-                           evaluations=count[0])
+    u, y, s, known, skip = search_rows(current, position, friction_sign, loads, dt,
+                                       HINDSIGHT_ROWS)
+    if reference.shape != (u.shape[0],):
+        raise DataError(f"reference: expected shape ({u.shape[0]},), found {reference.shape}")
+    found = search_scalar(lambda design: hindsight_cost(
+        plant, design, u, y, s, reference, loads=known, x0=None if x0 is None else x0(design),
+        skip=skip), design_for, start, decades=GRID_DECADES, points=GRID_POINTS,
+        tolerance=TOLERANCE)
+    return HindsightTuning(value=10.0**found.log_value, rms=math.sqrt(found.least),
+                           at_bound=found.at_bound, evaluations=found.evaluations)

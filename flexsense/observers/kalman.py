@@ -263,16 +263,17 @@ def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel()
                                                 for m in known):
         raise ConfigError(f"loads: expected distinct masses 0..{plant.n_masses} (0: the "
                           f"motor), found {known!r}")
-    if known:  # a unit torque on each loaded mass, as the state matrices' τ_ext inputs
-        b_ext = state_matrices(plant)[1].copy()
-        b_ext[:, 0] /= plant.actuator.torque_constant  # the motor's column: per N·m, not A
+    # a unit torque on each mass, as the state matrices' τ_ext inputs (the motor's column
+    # per N·m, not per A)
+    b_ext = state_matrices(plant)[1]
+    b_ext[:, 0] /= plant.actuator.torque_constant
+    if known:  # on each loaded mass
         extra = np.zeros((na, len(known)))
         extra[:b_ext.shape[0]] = b_ext[:, known]
         bb = np.hstack([bb, extra])
     ground = [] if plant.chain is None else [
         (m, f) for m, f in enumerate(plant.chain.ground_coulomb, start=1) if f > 0]
-    if ground:  # a unit torque on each mass with Coulomb friction to the frame
-        b_ext = state_matrices(plant)[1]
+    if ground:  # on each mass with Coulomb friction to the frame
         extra = np.zeros((na, len(ground)))
         extra[:b_ext.shape[0]] = b_ext[:, [m for m, _ in ground]]
         bb = np.hstack([bb, extra])

@@ -39,7 +39,8 @@ from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
-__all__ = ["Tuning", "tune_scalar", "innovations_cost", "grid_minimum", "refined_minimum",
+__all__ = ["Tuning", "ScalarSearch", "tune_scalar", "innovations_cost", "search_rows",
+           "search_scalar",
            "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "SKIP_SECONDS", "MIN_GAIN"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
@@ -129,7 +130,7 @@ def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     return value if math.isfinite(value) else math.inf
 
 
-def grid_minimum(cost: Callable[[float], float], centre: float, *, decades: float = DECADES,
+def _grid_minimum(cost: Callable[[float], float], centre: float, *, decades: float = DECADES,
                  points: int = GRID_POINTS) -> tuple[np.ndarray, list[float], int]:
     """The grid over log10 of a positive scalar (module notes), extended where its least
     cost lies at an edge.
@@ -178,7 +179,7 @@ def grid_minimum(cost: Callable[[float], float], centre: float, *, decades: floa
     return np.array(grid), values, best
 
 
-def refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: list[float],
+def _refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: list[float],
                     best: int, *, tolerance: float = 1e-3) -> tuple[float, float]:
     """log10 of the scalar and its cost, refined between the best grid point's neighbours
     where they give a design (a bound where one does not: Brent's parabolas do not take
@@ -187,9 +188,9 @@ def refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: li
     Parameters
     ----------
     cost : callable
-        As :func:`grid_minimum`.
+        As :func:`_grid_minimum`.
     grid, values, best
-        What :func:`grid_minimum` returned.
+        What :func:`_grid_minimum` returned.
     tolerance : float, optional
         On log10 of the scalar.
 
@@ -207,6 +208,116 @@ def refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: li
         if found.fun <= least:
             log_q, least = float(found.x), float(found.fun)
     return log_q, least
+
+
+@dataclass(frozen=True)
+class ScalarSearch(Record):
+    """A positive scalar's search on log10 (module notes): its grid and the costs there,
+    the refined optimum, and how it was found.
+
+    Attributes
+    ----------
+    grid : ndarray
+        log10 of the values tried on the grid, ascending (its extensions included).
+    values : list of float
+        The cost at each (inf where the value gives no design).
+    log_value, least : float
+        log10 of the optimum and its cost.
+    at_bound : bool
+        The optimum lies at the edge of the grid.
+    evaluations : int
+        Costs evaluated (the grid's and the refinement's).
+    """
+
+    grid: np.ndarray
+    values: list[float]
+    log_value: float
+    least: float
+    at_bound: bool
+    evaluations: int
+
+
+def search_rows(current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray,
+                loads: np.ndarray | None, dt: float, limit: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, int]:
+    """The first ``limit`` rows a search reads, and the samples of the filter's start its
+    cost leaves out (:data:`SKIP_SECONDS`).
+
+    Parameters
+    ----------
+    current, friction_sign : ndarray, shape (N,)
+    position : ndarray, shape (N,) or (N, n_y)
+    loads : ndarray, shape (N, n_l) or None
+    dt : float
+        Sample interval [s].
+    limit : int
+        Rows read at most.
+
+    Returns
+    -------
+    current, position, friction_sign, loads : ndarray (loads or None)
+    skip : int
+
+    Raises
+    ------
+    DataError
+        Fewer than 10 samples after the start left out.
+    """
+    rows = min(len(current), limit)
+    skip = int(math.ceil(SKIP_SECONDS / dt))
+    if rows - skip < 10:
+        raise DataError(f"tuning: the log has {rows} samples, expected at least "
+                        f"{skip + 10} (the first {SKIP_SECONDS:g} s are the filter's start)")
+    return (current[:rows], position[:rows], friction_sign[:rows],
+            None if loads is None else loads[:rows], skip)
+
+
+def search_scalar(cost_of: Callable[[KalmanDesign], float],
+                  design_for: Callable[[float], KalmanDesign], start: float, *,
+                  decades: float = DECADES, points: int = GRID_POINTS,
+                  tolerance: float = 1e-3) -> ScalarSearch:
+    """The value of a positive scalar of the design whose design's cost is least: the grid
+    on log10 around ``start``, extended at an edge, then the refinement.
+
+    Parameters
+    ----------
+    cost_of : callable
+        ``cost_of(design)`` for a design of the search (the innovations' likelihood, the
+        distance to the smoother).
+    design_for : callable
+        ``design_for(value) -> KalmanDesign``; a value without a design costs inf.
+    start : float
+        The search's centre.
+    decades, points : optional
+        The grid's reach either side of the centre and its points.
+    tolerance : float, optional
+        The refinement's, on log10 of the scalar.
+
+    Returns
+    -------
+    ScalarSearch
+
+    Raises
+    ------
+    ObserverDesignError
+        No value of the grid gives a design.
+    """
+    count = [0]
+
+    def cost(log_q: float) -> float:
+        count[0] += 1
+        try:
+            design = design_for(10.0**log_q)
+        except ObserverDesignError:
+            return math.inf
+        return cost_of(design)
+
+    grid, values, best = _grid_minimum(cost, math.log10(start), decades=decades, points=points)
+    log_q, least = _refined_minimum(cost, grid, values, best, tolerance=tolerance)
+    step = grid[1] - grid[0]
+    edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
+    return ScalarSearch(grid=grid, values=values, log_value=log_q, least=least,
+                        at_bound=bool(edge), evaluations=count[0])
 
 
 def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
@@ -244,37 +355,20 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
         No value of the search gives a design.
     """
     t0 = _time.perf_counter()
-    rows = min(len(current), TUNE_ROWS)
-    skip = int(math.ceil(SKIP_SECONDS / dt))
-    if rows - skip < 10:
-        raise DataError(f"tuning: the log has {rows} samples, expected at least "
-                        f"{skip + 10} (the first {SKIP_SECONDS:g} s are the filter's start)")
-    u, y, s = current[:rows], position[:rows], friction_sign[:rows]
-    known = None if loads is None else loads[:rows]
-    count = [0]
-
-    def cost(log_q: float) -> float:
-        count[0] += 1
-        try:
-            design = design_for(10.0**log_q)
-        except ObserverDesignError:
-            return math.inf
-        return innovations_cost(plant, design, u, y, s, loads=known,
-                                x0=None if x0 is None else x0(design), skip=skip)
-
+    u, y, s, known, skip = search_rows(current, position, friction_sign, loads, dt, TUNE_ROWS)
+    found = search_scalar(lambda design: innovations_cost(
+        plant, design, u, y, s, loads=known, x0=None if x0 is None else x0(design), skip=skip),
+        design_for, start)
     centre = math.log10(start)
-    grid, values, best = grid_minimum(cost, centre)
-    at_centre = values[int(np.argmin(np.abs(grid - centre)))]
-    log_q, least = refined_minimum(cost, grid, values, best)
-    step = grid[1] - grid[0]
-    edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
+    at_centre = found.values[int(np.argmin(np.abs(found.grid - centre)))]
+    log_q, least = found.log_value, found.least
     white = _whiteness(plant, design_for, u, y, s, known, x0, skip)
     return Tuning(value=10.0**log_q, log_likelihood=-least,
                   gain=at_centre - least if math.isfinite(at_centre) else math.inf,
                   whiteness=white(10.0**log_q),
                   start_whiteness=white(start) if math.isfinite(at_centre) else math.nan,
-                  at_bound=bool(edge), designed=sum(map(math.isfinite, values)),
-                  searched=len(values), evaluations=count[0],
+                  at_bound=found.at_bound, designed=sum(map(math.isfinite, found.values)),
+                  searched=len(found.values), evaluations=found.evaluations,
                   seconds=_time.perf_counter() - t0)
 
 
