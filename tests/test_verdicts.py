@@ -21,9 +21,11 @@ import scipy.optimize
 import scipy.signal
 
 from flexsense import (
+    EstimateOptions,
     Log,
     Measurement,
     PositionLoop,
+    estimate_log,
     identify_actuator,
     identify_chain_model,
     log_from_simulation,
@@ -428,3 +430,15 @@ def test_a_loop_that_only_holds_an_external_torque_is_named_beside_a_wrong_plant
     else:
         assert doc["plant_agreement"] == pytest.approx(0.415, abs=0.03)
         assert "either a loop holds an external torque" in r.err
+
+
+def test_every_check_that_could_not_be_computed_is_kept_with_its_reason():
+    """A 0.6 s log is too short for the current's coherence with the estimate (768 rows)
+    and for the plant's frequency response (3 coherent bins): both are listed as skipped
+    with why, the one recorded first not replaced by the later ones."""
+    plant = preset("table1")
+    log = log_from_simulation(simulate(plant, multisine(0.6, 1000.0, 0.1, (1.0, 30.0)),
+                                       1000.0, seed=3))
+    skipped = estimate_log(plant, log, EstimateOptions("smoother")).summary["skipped_checks"]
+    assert skipped["current_coherence"].startswith("the log has 600 rows, fewer than 768")
+    assert skipped["plant_agreement"].startswith("fewer than 3 excited bins")

@@ -158,7 +158,7 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
         skipped["plant_agreement"] = "the log has no motor encoder"
     summary["plant_agreement"] = error
     if skipped:
-        summary["skipped_checks"] = skipped
+        _skip(summary, skipped)
     if error is not None and error > FRF_WARNING:
         head = (f"plant_agreement: the plant's frequency response is {100 * error:.0f} % off "
                 f"the log's (median over the excited, coherent bins)")
@@ -236,10 +236,16 @@ def record_current_coherence(log: LogSource, names: list[str], store: RowStore,
     value, why = current_coherence(log, store.read(0, m)[:, names.index("tau_ext")])
     summary["current_coherence"] = value
     if value is None:
-        skipped = summary.setdefault("skipped_checks", {})
-        if isinstance(skipped, dict):
-            skipped["current_coherence"] = why
+        _skip(summary, {"current_coherence": why})
     return value
+
+
+def _skip(summary: dict[str, object], why: dict[str, str]) -> None:
+    """Add ``why`` (check: reason) to the summary's ``skipped_checks``, keeping what is
+    there."""
+    skipped = summary.setdefault("skipped_checks", {})
+    if isinstance(skipped, dict):
+        skipped.update(why)
 
 
 #: How many times the motor's torque (its RMS, reflected to the external torque's mass)
