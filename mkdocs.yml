@@ -46,6 +46,7 @@ nav:
       - "The paper's estimator": paper-estimator.md
       - Model-based estimation: estimation.md
       - Batch jobs: batch.md
+      - Watching a drive: monitor.md
       - Sensorless torque control: control.md
       - The filter as C: export.md
       - Verdicts you can trust: verdicts.md

@@ -21,7 +21,7 @@ from .ident.frf import FrequencyResponse
 from .io import atomic_write_bytes
 
 __all__ = ["require_matplotlib", "save_figure", "plot_excitation", "plot_fit", "plot_estimate",
-           "plot_estimates", "plot_frf"]
+           "plot_estimates", "plot_frf", "plot_trends"]
 
 
 def require_matplotlib() -> Any:
@@ -218,4 +218,46 @@ def plot_estimates(path: str | Path, time: np.ndarray, truth: np.ndarray,
     ax.set_ylabel("external torque [N m]")
     ax.set_title(title)
     ax.legend(loc="upper right", fontsize=8)
+    save_figure(fig, path)
+
+
+def plot_trends(path: str | Path, labels: list[str],
+                series: Mapping[str, tuple[list[float], list[float], list[bool]]],
+                alarms: list[tuple[int, str]]) -> None:
+    """Each parameter's value per window with its 95 % interval (windows not used
+    hollow), and its alarms as vertical lines (a monitor's figure).
+
+    Parameters
+    ----------
+    path : path-like
+        PNG to write (atomically).
+    labels : list of str
+        The windows' names, in order.
+    series : mapping of str to (values, standard errors, usable)
+        Per parameter, each a list over the windows.
+    alarms : list of (int, str)
+        (window index, parameter).
+
+    Raises
+    ------
+    ConfigError
+        Without matplotlib.
+    """
+    plt = require_matplotlib()
+    names = list(series)
+    fig, axes = plt.subplots(max(len(names), 1), 1, figsize=(9, 1.9 * max(len(names), 1) + 0.8),
+                             sharex=True, squeeze=False)
+    index = np.arange(len(labels))
+    for ax, name in zip(axes[:, 0], names):
+        x, s, ok = (np.asarray(v, dtype=float) for v in series[name])
+        used = ok.astype(bool)
+        ax.errorbar(index[used], x[used], yerr=1.96 * np.nan_to_num(s[used]), fmt="o", ms=3,
+                    lw=0.8, color="tab:blue")
+        ax.plot(index[~used], x[~used], "o", ms=4, mfc="none", color="tab:gray")
+        for at, which in alarms:
+            if which == name:
+                ax.axvline(at, color="tab:red", lw=1.2)
+        ax.set_ylabel(name.split(".")[-1], fontsize=8)
+    axes[-1, 0].set_xlabel("window")
+    fig.suptitle("trends (95 % intervals; hollow: not used; red: alarm)", fontsize=9)
     save_figure(fig, path)

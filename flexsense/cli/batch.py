@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import glob
 import signal
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, UsageError
-from ..pipeline import STEP_OPTIONS, STEPS, jobs_from_logs, read_jobs, run_batch, summary_doc
+from ..pipeline import (
+    STEP_OPTIONS,
+    STEPS,
+    Job,
+    jobs_from_logs,
+    read_jobs,
+    run_batch,
+    summary_doc,
+)
 from ..pipeline.batch import CONNECT_TIMEOUT
 from ..pipeline.options import CHAIN_METHODS
 from .common import ProgressBar, add_log_options, emit_json, positive_float, say
@@ -59,8 +69,17 @@ def _steps(text: str) -> list[str]:
     return steps
 
 
-def _settings(args: argparse.Namespace) -> dict[str, Any]:
-    """Settings given on the command line (below the jobs file's)."""
+def settings_of(args: argparse.Namespace) -> dict[str, Any]:
+    """Settings given on the command line (below the jobs file's).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    dict
+    """
     out: dict[str, Any] = {}
     if args.plant:
         out["plant"] = args.plant
@@ -92,7 +111,25 @@ def _expand(patterns: list[str]) -> list[str]:
     return logs
 
 
-def run(args: argparse.Namespace) -> int:
+def jobs_of(args: argparse.Namespace, settings: dict[str, Any] | None = None) -> list[Job]:
+    """The jobs the command line asks for: a jobs file's, or one per log given (with
+    ``--plant``), the command's options below the file's.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+    settings : dict, optional
+        The options below the jobs file's (default the command line's, :func:`settings_of`).
+
+    Returns
+    -------
+    list of Job
+
+    Raises
+    ------
+    UsageError
+        Both or neither of --jobs and logs, --join, or logs without --plant.
+    """
     if args.jobs and args.logs:
         raise UsageError("give either --jobs JOBS.toml or a list of logs, not both")
     if args.join is not None:
@@ -101,34 +138,46 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler and args.workers is not None:
         raise UsageError("--workers applies to local workers; with --scheduler the cluster "
                           "decides")
-    settings = _settings(args)
+    settings = settings_of(args) if settings is None else settings
     if args.jobs:
-        jobs = read_jobs(args.jobs, defaults=settings)
-    elif args.logs:
+        return read_jobs(args.jobs, defaults=settings)
+    if args.logs:
         if not args.plant:
             raise UsageError("--plant: required with a list of logs")
-        jobs = jobs_from_logs(_expand(args.logs), settings)
-    else:
-        raise UsageError("no jobs: give --jobs JOBS.toml or one or more logs")
+        return jobs_from_logs(_expand(args.logs), settings)
+    raise UsageError("no jobs: give --jobs JOBS.toml or one or more logs")
+
+
+@contextlib.contextmanager
+def stopped_by_signals() -> Iterator[list[int]]:
+    """The signals caught (SIGINT, SIGTERM, SIGHUP) while the block runs, in a list the
+    block polls: a run stops at its next poll, never in the middle of a write."""
     caught: list[int] = []
 
-    # stop at the next poll; never in the middle of a write
     def on_signal(signum: int, frame: object) -> None:
         caught.append(signum)
 
     stops = [signal.SIGINT, signal.SIGTERM, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])]
     previous = {s: signal.signal(s, on_signal) for s in stops}
-    progress = ProgressBar(len(jobs), "job", args.quiet)
     try:
-        report = run_batch(jobs, args.out, workers=args.workers, scheduler=args.scheduler,
-                           timeout=args.connect_timeout,
-                           on_record=lambda rec: progress.update(f"{rec.name}: {rec.status}"),
-                           should_stop=lambda: bool(caught),
-                           inputs=[args.jobs] if args.jobs else [])
+        yield caught
     finally:
-        progress.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+def run(args: argparse.Namespace) -> int:
+    jobs = jobs_of(args)
+    progress = ProgressBar(len(jobs), "job", args.quiet)
+    with stopped_by_signals() as caught:
+        try:
+            report = run_batch(jobs, args.out, workers=args.workers, scheduler=args.scheduler,
+                               timeout=args.connect_timeout,
+                               on_record=lambda rec: progress.update(f"{rec.name}: {rec.status}"),
+                               should_stop=lambda: bool(caught),
+                               inputs=[args.jobs] if args.jobs else [])
+        finally:
+            progress.close()
     if args.json:
         emit_json("batch", {k: v for k, v in summary_doc(report).items()
                             if k not in ("schema_version", "kind")})
@@ -141,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
         counts = ", ".join(f"{report.count(s)} {s}" for s in ("ok", "reused", "failed", "not-run"))
         say(f"batch ({report.backend}): {counts}; summary in {Path(args.out) / 'summary.csv'}")
     if caught:
-        name = signal.Signals(caught[0]).name
-        say(f"flexsense batch: stopped by {name}; run the same command again to resume")
+        say(f"flexsense batch: stopped by {signal.Signals(caught[0]).name}; run the same "
+            f"command again to resume")
         return 128 + caught[0]
     return 5 if report.n_failed else 0

@@ -48,6 +48,7 @@ COMMANDS: dict[str, str] = {
     "init": "a starting plant file: the chain read off the log's frequency response",
     "export": "the causal Kalman filter as dependency-free C99 for the drive",
     "batch": "run identification/estimation jobs over many logs",
+    "monitor": "identify over windows or logs and watch each parameter for changes",
     "validate": "check a log or a plant file and print what was found",
 }
 

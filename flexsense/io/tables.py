@@ -462,7 +462,10 @@ def _parquet_errors(source: str) -> Iterator[None]:
 
 
 def _table(columns: Mapping[str, np.ndarray]) -> pa.Table:
-    return pa.table({nm: np.asarray(v, dtype=float) for nm, v in columns.items()})
+    """Float columns, and text where a column holds strings (a monitor's window names)."""
+    return pa.table({nm: pa.array(np.asarray(v).tolist(), pa.string())
+                     if np.asarray(v).dtype.kind in "US" else np.asarray(v, dtype=float)
+                     for nm, v in columns.items()})
 
 
 def _header_line(columns: Iterable[str]) -> bytes:
@@ -502,7 +505,7 @@ def write_table(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray])
     path : path-like
         The file to write (replaced atomically).
     columns : mapping of str to ndarray
-        Column name → values, each shape (N,).
+        Column name → values, each shape (N,): numbers, or strings (written as text).
 
     Raises
     ------
@@ -545,11 +548,14 @@ def write_table_chunks(path: str | os.PathLike[str], names: Sequence[str],
 
     def write(tmp: str) -> None:
         if fmt == "parquet":
-            schema = pa.schema([(nm, pa.float64()) for nm in order])
+            blocks = tables()
+            first = next(blocks, None) or pa.table({nm: pa.array([], pa.float64())
+                                                    for nm in order})
             # no dictionary encoding: float columns rarely repeat, and a dictionary of a
             # million distinct values costs the writer and the reader more than it saves
-            with pq.ParquetWriter(tmp, schema, use_dictionary=False) as parquet:
-                for table in tables():
+            with pq.ParquetWriter(tmp, first.schema, use_dictionary=False) as parquet:
+                parquet.write_table(first)
+                for table in blocks:
                     parquet.write_table(table)
         elif fmt == "csv.gz":
             with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0,

@@ -6,6 +6,7 @@ Sits between :mod:`flexsense.io` and :mod:`flexsense.cli` in the one-way import 
 """
 
 from .batch import BatchReport, JobRecord, default_workers, run_batch, summary_doc
+from .changes import Alarm, cusum_threshold, detect_changes
 from .estimation import Estimate, EstimateTable, estimate_log, estimate_table
 from .jobs import (
     STEP_OPTIONS,
@@ -18,6 +19,7 @@ from .jobs import (
     read_jobs,
     run_job,
 )
+from .monitor import MonitorResult, MonitorWindow, monitor_windows, run_monitor
 from .options import EstimateOptions, IdentifyOptions
 from .steps import check_truth_matches, identify_log
 
@@ -25,5 +27,6 @@ __all__ = [
     "BatchReport", "JobRecord", "default_workers", "run_batch", "summary_doc", "STEPS", "STEP_OPTIONS", "Job",
     "JobOutcome", "check_job_name", "job_hash", "jobs_from_logs", "read_jobs", "run_job",
     "Estimate", "EstimateOptions", "IdentifyOptions", "check_truth_matches", "estimate_log",
-    "identify_log", "EstimateTable", "estimate_table",
+    "identify_log", "EstimateTable", "estimate_table", "Alarm", "cusum_threshold",
+    "detect_changes", "MonitorResult", "MonitorWindow", "monitor_windows", "run_monitor",
 ]

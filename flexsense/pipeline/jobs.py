@@ -45,6 +45,7 @@ from ..ident import parse_free
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
 from ..io.merge import JoinSpec, ResampleSpec
 from ..io.tables import check_regular_file
+from ..io.window import Window, windowed
 from ..observers import TorqueSpec
 from ..plant import PRESETS
 from ..records import Record
@@ -100,6 +101,9 @@ class Job:
         A second file on the log's clock (as ``--join``).
     resample : ResampleSpec or None
         A uniform rate for a jittering log (as ``--resample``).
+    window : Window or None
+        Only the log's rows in this span of its own time (a monitor's window,
+        :mod:`.monitor`); the whole log when None.
     """
 
     name: str
@@ -113,6 +117,7 @@ class Job:
     units: Mapping[str, str] | None = None
     join: JoinSpec | None = None
     resample: ResampleSpec | None = None
+    window: Window | None = None
 
     def options(self) -> dict[str, Any]:
         """Everything but the input files, as plain data (for the hash and the result).
@@ -130,6 +135,8 @@ class Job:
             doc["join"] = {"file": self.join.path, "offset_s": self.join.offset}
         if self.resample is not None:
             doc["resample"] = {"fs": self.resample.fs, "upsample": self.resample.upsample}
+        if self.window is not None:
+            doc["window_s"] = [self.window.start, self.window.end]
         return doc
 
 
@@ -473,6 +480,7 @@ def run_job(job: Job) -> JobOutcome:
         plant = load_plant(job.plant)
         log = read_log(job.log, columns=job.columns, units=job.units,
                        truth="estimate" in job.steps, join=job.join, resample=job.resample)
+        log = windowed(log, job.window)
         result: dict[str, Any] = {}
         texts: dict[str, str] = {}
         for step in job.steps:
