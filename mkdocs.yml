@@ -47,6 +47,7 @@ nav:
       - Model-based estimation: estimation.md
       - Batch jobs: batch.md
       - Watching a drive: monitor.md
+      - Reports: report.md
       - Sensorless torque control: control.md
       - The filter as C: export.md
       - Verdicts you can trust: verdicts.md
@@ -66,6 +67,7 @@ nav:
       - flexsense.ident: reference/ident.md
       - flexsense.observers: reference/observers.md
       - flexsense.pipeline: reference/pipeline.md
+      - flexsense.report: reference/report.md
       - flexsense.control: reference/control.md
       - flexsense.errors: reference/errors.md
   - Measured: measured.md

@@ -18,7 +18,7 @@ FLOORS = {
     "io": 2,
     "excitation": 3, "observers": 3, "ident": 3,
     "control": 4,
-    "pipeline": 5, "plots": 5,
+    "pipeline": 5, "plots": 5, "report": 5,
     "cli": 6, "__main__": 7,
 }
 

@@ -49,6 +49,7 @@ COMMANDS: dict[str, str] = {
     "export": "the causal Kalman filter as dependency-free C99 for the drive",
     "batch": "run identification/estimation jobs over many logs",
     "monitor": "identify over windows or logs and watch each parameter for changes",
+    "report": "one self-contained HTML page of results, to read in a browser",
     "validate": "check a log or a plant file and print what was found",
 }
 

@@ -94,6 +94,9 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="identify-chain, model method: one value per spring")
     p.add_argument("--free", default=None, metavar="NAME,...",
                    help="identify-chain, model method: the parameters estimated")
+    p.add_argument("--current-timing", choices=("held", "sampled"), default=argparse.SUPPRESS,
+                   help="the current as logged: held over each sample (a drive's command) or "
+                   "sampled (a sensor's reading)")
     p.add_argument("--rate", type=positive_float("rate"), default=DEFAULT_RATE,
                    metavar="R", help=f"false alarms per window the detector is set for "
                    f"(default {DEFAULT_RATE:g})")

@@ -41,7 +41,7 @@ from ..plant.parameters import Plant
 from ..records import Record
 
 __all__ = ["FrequencyResponse", "frequency_response", "model_response", "agreement",
-           "weighted_median", "magnitude_scatter", "spectral_lines", "MIN_SEGMENT",
+           "friction_current", "weighted_median", "magnitude_scatter", "spectral_lines", "MIN_SEGMENT",
            "MAX_SEGMENT"]
 
 #: Shortest averaging segment [samples]; a log must hold two of them.
@@ -410,7 +410,7 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
         is that bin's leakage).
     """
     motor = position if output == "position" and motor_position is None else motor_position
-    seen = current if motor is None else current - _friction_current(plant, motor, dt)
+    seen = current if motor is None else current - friction_current(plant, motor, dt)
     found = _resolved_response(seen, position, current, dt)
     if found is None:
         return None
@@ -488,9 +488,24 @@ def _resolved_response(seen: np.ndarray, position: np.ndarray, current: np.ndarr
 FRICTION_SPEED_CUTOFF = 0.1
 
 
-def _friction_current(plant: Plant, position: np.ndarray, dt: float) -> np.ndarray:
-    """The plant's friction outside its linear model over the log, in units of its input
-    (the torque over k_t)."""
+def friction_current(plant: Plant, position: np.ndarray, dt: float) -> np.ndarray:
+    """The plant's friction outside its linear model over a log (Coulomb, and the
+    direction-dependent viscous part), in units of its input (the torque over k_t), from
+    the motor's position: what :func:`agreement` takes off the input before it compares
+    the log's response with the plant's linear one.
+
+    Parameters
+    ----------
+    plant : Plant
+    position : ndarray, shape (N,)
+        The motor's position [rad].
+    dt : float
+        [s].
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
     act = plant.actuator
     if not (act.coulomb_friction or act.coulomb_asymmetry or act.viscous_asymmetry):
         return np.zeros(np.shape(position))

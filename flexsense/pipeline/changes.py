@@ -194,7 +194,8 @@ def _run(x: np.ndarray, s: np.ndarray, before: list[int], later: list[int], h: f
     Self-starting: each window is standardised against the reference of every usable
     window before it (``before`` and the ones of ``later`` already passed), so that the
     reference's own error is not a shift the CUSUM accumulates, and the scatter τ² is
-    learnt as the windows come."""
+    learnt as the windows come (intervals that understate it raise fewer false alarms; a
+    change that the windows before it already show in part is found later)."""
     seen = list(before)
     high = low = 0.0
     for i in later:

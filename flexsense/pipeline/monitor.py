@@ -159,7 +159,7 @@ class MonitorWindow(Record):
         not read. Only ``ok`` windows are given to the detector.
     values, stderrs : mapping of str to float
         The identified parameters (``step.name``, a tuple's elements as ``name_1`` …) and
-        their standard errors (NaN where the method gives none).
+        their standard errors: those with an interval (the others are the plant file's).
     reasons : tuple of str
         The warnings, or why it failed.
     """
@@ -175,12 +175,13 @@ class MonitorWindow(Record):
 
 
 def _flat(step: str, doc: Mapping[str, Any], key: str) -> dict[str, float]:
-    """``doc[key]`` (a result's parameters or standard errors) as ``step.name`` floats."""
+    """``doc[key]`` (a result's parameters or standard errors) as ``step.name`` floats, a
+    tuple's elements as ``name_1`` … (those it does not give left out)."""
     out: dict[str, float] = {}
     for name, value in (doc.get(key) or {}).items():
-        if isinstance(value, (list, tuple)):
-            for i, v in enumerate(value):
-                out[f"{step}.{name}_{i + 1}"] = math.nan if v is None else float(v)
+        if isinstance(value, (list, tuple)):  # the elements not identified are None
+            out |= {f"{step}.{name}_{i + 1}": float(v) for i, v in enumerate(value)
+                    if isinstance(v, (int, float))}
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
             out[f"{step}.{name}"] = float(value)
     return out
@@ -224,7 +225,9 @@ def window_record(job: Job, status: str, result: Mapping[str, Any] | None,
         values |= _flat(step, doc, "parameters")
         stderrs |= _flat(step, doc, "stderr")
         reasons += _warnings(doc)
-    stderrs = {k: stderrs.get(k, math.nan) for k in values}
+    # a value without an interval (or a zero one) is the plant file's, taken as known
+    values = {k: v for k, v in values.items() if stderrs.get(k, math.nan) > 0}
+    stderrs = {k: stderrs[k] for k in values}
     return MonitorWindow(job.name, job.log, start, end, "warning" if reasons else "ok",
                          values, stderrs, tuple(reasons))
 
@@ -257,10 +260,6 @@ class MonitorResult(Record):
     parameters: tuple[str, ...]
 
 
-#: Parameters that are not watched: the plant's anchors, copied into every result.
-_ANCHORS = ("torque_constant",)
-
-
 def monitor_windows(windows: Sequence[MonitorWindow], *, rate: float = DEFAULT_RATE,
                     baseline: int = DEFAULT_BASELINE) -> MonitorResult:
     """The change detector on every parameter's series over ``windows``.
@@ -285,8 +284,7 @@ def monitor_windows(windows: Sequence[MonitorWindow], *, rate: float = DEFAULT_R
     """
     names: list[str] = []
     for w in windows:
-        names += [k for k in w.values if k not in names
-                  and not k.rsplit(".", 1)[-1].startswith(_ANCHORS)]
+        names += [k for k in w.values if k not in names]
     alarms: list[Alarm] = []
     for name in names:
         usable = [w.status == "ok" and name in w.values for w in windows]
