@@ -11,7 +11,12 @@ and viscous) grows 30 % at hour 14. Printed: each alarm with how many of its ser
 windows after the change it came; then, over the no-change days (seeds), the alarms per
 window against the rate the detector was set for.
 
-    python benchmarks/bench_monitor.py [--days N] [--hours H]     # ≈ 2 min per day
+With ``--dask N``: N axis logs (the rig's motor alone, its Coulomb friction 30 % up from
+the last third on) through ``monitor`` on local workers and on a local Dask cluster, the
+tables compared (the largest relative difference of any figure) and the alarms.
+
+    python benchmarks/bench_monitor.py [--days N] [--hours H]     # ≈ 1.5 min per day
+    python benchmarks/bench_monitor.py --days 0 --dask 100        # ≈ 3 min
 """
 
 from __future__ import annotations
@@ -111,13 +116,60 @@ def _series_delay(doc: dict, alarm: dict, first: int) -> int:
     return sum(first <= h <= at for h in hours)
 
 
+def dask_check(root: Path, n: int) -> None:
+    """N axis logs on local workers and on a local Dask cluster: the same table?"""
+    import distributed
+    import pyarrow.parquet as pq
+
+    axis = rigs.Rig(j_m=RIG.j_m, k_t=RIG.k_t, b_m=RIG.b_m, f_c=RIG.f_c)
+    write_plant(root / "axis.toml", Plant(Actuator(axis.j_m, axis.k_t, viscous_friction=axis.b_m,
+                                                   coulomb_friction=axis.f_c)))
+    u = multisine(4.0, FS, 0.3, (1.0, 60.0))
+    logs = []
+    for k in range(n):
+        rig = dataclasses.replace(axis, f_c=1.3 * axis.f_c) if k >= 2 * n // 3 else axis
+        logs.append(str(root / f"run{k:03d}.csv"))
+        write_table(logs[-1], rigs.run(rig, np.roll(u, 37 * k), FS, seed=k))
+    args = ["monitor", *logs, "--plant", str(root / "axis.toml"), "--quiet", "--out"]
+    t0 = time.perf_counter()
+    assert flexsense_main([*args, str(root / "local")]) == 0
+    t_local = time.perf_counter() - t0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        t0 = time.perf_counter()
+        assert flexsense_main([*args, str(root / "dask"), "--scheduler",
+                               cluster.scheduler_address]) == 0
+        t_dask = time.perf_counter() - t0
+    a, b = (pq.read_table(root / d / "monitor.parquet") for d in ("local", "dask"))
+    worst = 0.0
+    for name in a.column_names:
+        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
+        if x and isinstance(x[0], str):
+            assert x == y, name
+            continue
+        xa, ya = np.asarray(x, float), np.asarray(y, float)
+        ok = np.isfinite(xa) & (xa != 0)
+        worst = max(worst, float(np.max(np.abs(xa[ok] - ya[ok]) / np.abs(xa[ok]), initial=0.0)))
+    docs = [json.loads((root / d / "monitor.json").read_text()) for d in ("local", "dask")]
+    same = [(x["parameter"], x["at"]) for x in docs[0]["alarms"]] == [
+        (x["parameter"], x["at"]) for x in docs[1]["alarms"]]
+    print(f"{n} logs: local {t_local:.0f} s, Dask {t_dask:.0f} s; the same windows and "
+          f"statuses; largest relative difference {worst:.2g}; the same alarms: {same} "
+          f"({', '.join(x['parameter'] + ' at ' + x['at'] for x in docs[0]['alarms'])})")
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--days", type=int, default=20, help="no-change days (seeds)")
     p.add_argument("--hours", type=int, default=24)
+    p.add_argument("--dask", type=int, default=0, metavar="N", help="also N logs on Dask")
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
+        if args.dask:
+            dask_check(root, args.dask)
+            if not args.days:
+                return
         t0 = time.perf_counter()
         day = root / "change"
         day.mkdir()

@@ -104,12 +104,11 @@ def logs(tmp_path_factory) -> Path:
 
 @pytest.mark.slow
 def test_monitor_finds_the_friction_step_and_nothing_else(logs, tmp_path, cli):
-    """One alarm: the Coulomb friction up, at the first log of the step, from 2.00 to
-    2.60 mN m (measured 2.00 → 2.60, within 1 %); the table and the JSON hold every
-    window."""
+    """The folder of logs (its logs in name order; the plant file in it is no log): one
+    alarm, the Coulomb friction up, at the first log of the step, from 2.00 to 2.60 mN m
+    (measured 2.00 → 2.60, within 1 %); the table and the JSON hold every window."""
     out = tmp_path / "out"
-    r = cli("monitor", *sorted(str(p) for p in logs.glob("run*.csv")), "--plant",
-            logs / "axis.toml", "--out", out, "--json", "--quiet")
+    r = cli("monitor", logs, "--plant", logs / "axis.toml", "--out", out, "--json", "--quiet")
     assert r.code == 0, r.err
     doc = json.loads(r.out)
     assert doc["counts"] == {"ok": 9, "warning": 0, "failed": 0}

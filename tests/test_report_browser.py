@@ -152,3 +152,28 @@ def test_a_report_never_replaces_a_result(results, cli):
     before = target.read_bytes()
     r = cli("report", results / "watch", "--out", target)
     assert r.code == 3 and "monitor.json" in r.err and target.read_bytes() == before
+
+
+EMPS = REPO.parent / "shared" / "data" / "emps"
+
+
+@pytest.mark.slow
+def test_the_emps_monitor_report_renders(tmp_path, cli):
+    """The EMPS axis over 8 s windows of both its files (``../shared/data/emps``), through
+    monitor and report, in Chromium: ten windows, every one ok, four trends, no alarm."""
+    if not (EMPS / "DATA_EMPS.mat").is_file():
+        pytest.skip(f"the EMPS data are not in {EMPS}")
+    browser = _browser()
+    if browser.browser() is None:
+        pytest.skip("no Chromium on PATH (Debian: apt-get install chromium)")
+    plant = tmp_path / "emps.toml"
+    plant.write_text("[actuator]\ninertia = 90.0\ntorque_constant = 35.15065188248547\n")
+    assert cli("monitor", "--plant", plant, EMPS / "DATA_EMPS.mat", EMPS / "DATA_EMPS_PULSES.mat",
+               "--columns", "time=t,current=vir,position=qm", "--current-timing", "sampled",
+               "--window", "8s", "--step", "4s", "--out", tmp_path / "watch",
+               "--quiet").code == 0
+    assert cli("report", tmp_path / "watch", "--out", tmp_path / "emps.html").code == 0
+    page = browser.render(tmp_path / "emps.html", tmp_path / "emps.png")
+    assert page.console_errors == ()
+    assert len(re.findall(r"<svg", page.dom)) == 4 and "no alarm" in page.dom
+    assert page.dom.count('class="ok">ok<') == 10

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, UsageError
+from ..io.bench_files import BENCH_FORMATS
 from ..pipeline import (
     STEP_OPTIONS,
     STEPS,
@@ -36,7 +37,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         "summary.json. Re-running the same command reuses jobs whose inputs are unchanged. "
         "Exit 5 when any job failed; SIGINT/SIGTERM/SIGHUP stop cleanly (exit 130/143/129) and the "
         "next run resumes.")
-    p.add_argument("logs", nargs="*", metavar="LOG.csv", help="logs (or quoted globs)")
+    p.add_argument("logs", nargs="*", metavar="LOG.csv", help="logs, quoted globs or folders "
+                   "(a folder: its logs in name order)")
     p.add_argument("--jobs", metavar="JOBS.toml", help="a jobs file instead of a list of logs")
     p.add_argument("--plant", metavar="P", help="plant TOML file or preset name (with --jobs: "
                    "the default for jobs that name none)")
@@ -98,10 +100,22 @@ def settings_of(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+#: The files a folder given as a log stands for (its logs, in name order).
+LOG_SUFFIXES = (".csv", ".csv.gz", ".parquet", *BENCH_FORMATS)
+
+
 def _expand(patterns: list[str]) -> list[str]:
+    """The logs of the command line: globs expanded, a folder's logs in name order."""
     logs: list[str] = []
     for pat in patterns:
-        if any(c in pat for c in "*?[") and not Path(pat).exists():
+        if Path(pat).is_dir():
+            found = sorted(str(p) for p in Path(pat).iterdir() if p.is_file()
+                           and p.name.lower().endswith(LOG_SUFFIXES))
+            if not found:
+                raise ConfigError(f"{pat}: a folder with no log in it (expected files ending "
+                                  f"in {', '.join(LOG_SUFFIXES)})")
+            logs += found
+        elif any(c in pat for c in "*?[") and not Path(pat).exists():
             found = sorted(glob.glob(pat))
             if not found:
                 raise ConfigError(f"{pat}: no file matches this pattern")

@@ -77,7 +77,8 @@ def configure(p: argparse.ArgumentParser) -> None:
         "alarms per window. Windows whose identification fails or warns are recorded and "
         "not used. Writes into --out the windows' results (as flexsense batch does), "
         "monitor.csv, monitor.parquet and monitor.json.")
-    p.add_argument("logs", nargs="*", metavar="LOG", help="logs (or quoted globs), in time order")
+    p.add_argument("logs", nargs="*", metavar="LOG", help="logs, quoted globs or folders (a "
+                   "folder: its logs in name order), in time order")
     p.add_argument("--jobs", metavar="JOBS.toml", help="a jobs file instead of a list of logs")
     p.add_argument("--plant", metavar="P", help="plant TOML file or preset name")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
