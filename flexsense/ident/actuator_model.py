@@ -374,4 +374,5 @@ def _result(plant: Plant, lead: Log, segs: _Segments, fit: _Fit, notes: list[str
                              n_parameters=len(fit.names),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
-                             frf=frf_check(frf), excitation=(spectral_lines(lead.current), 2)))
+                             frf=frf_check(frf), excitation=(spectral_lines(lead.current), 2),
+                             log_scale_stderr=stderr))

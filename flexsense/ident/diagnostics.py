@@ -14,7 +14,9 @@ engine) refuses a failed one.
 - ``negligible``: a stiffness or inertia below 1e-6 of the plant's value (a fit that lost
   the spring: ``2.34e-19 ± 2.8e-10``) fails.
 - ``at_bound``: a friction or damping the bounded fit put at its bound 0, or below 1e-6 of
-  the plant's value (the data wanted it negative, or show none): a warning.
+  the plant's value, or — a fit held positive through a logarithm, which runs towards 0
+  without reaching it — with a standard error at least its value (the data wanted it
+  negative, or show none): a warning.
 - ``condition``: a condition number above 1e8: a warning.
 - ``start_distance``: every free parameter of an iterative fit within 0.1 % of its start
   while the fit explains less than 90 % of the variation (a fit that did not move from a
@@ -167,8 +169,8 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
              measured: np.ndarray | None, model: np.ndarray | None,
              condition_number: float, n_parameters: int, n_unknowns: int | None = None,
              start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = (),
-             frf: Check | None = None,
-             excitation: tuple[int, int] | None = None) -> Diagnostics:
+             frf: Check | None = None, excitation: tuple[int, int] | None = None,
+             log_scale_stderr: Mapping[str, Any] | None = None) -> Diagnostics:
     """The checks of the module notes.
 
     Parameters
@@ -194,6 +196,11 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
     excitation : (int, int), optional
         The input's :func:`flexsense.ident.frf.spectral_lines` and the fit's dynamic
         parameters (``excitation_lines``).
+    log_scale_stderr : mapping, optional
+        The standard errors of ``bounded`` parameters that the fit holds positive through
+        a logarithm: such a fit never reaches 0, it runs towards it, and its interval
+        (the logarithm's, mapped back) shrinks with the value. One whose standard error is
+        at least its value is at its bound (``at_bound``).
 
     Returns
     -------
@@ -249,14 +256,20 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
                             f"chain (or its motor) where it acts" if bad else ""))
     def on_bound(name: str, value: Any) -> bool:  # exactly 0, or negligible beside the plant's
         refs = _values(reference[name]) if name in reference else ()
+        spread = _values((log_scale_stderr or {}).get(name, ()))
         return any(v == 0.0 or (i < len(refs) and abs(v) < NEGLIGIBLE * refs[i])
+                   or (i < len(spread) and spread[i] >= abs(v))
                    for i, v in enumerate(_values(value)))
 
     at_zero = [name for name, value in parameters.items()
                if name in bounded and name in _BOUNDED and on_bound(name, value)]
     checks.append(Check("at_bound", "warning" if at_zero else "ok", float(len(at_zero)), 0.0,
-                        f"{', '.join(at_zero)} at the bound 0 (the data wanted it negative: "
-                        f"a model error, or the current and the encoder sampled out of step)" if at_zero else ""))
+                        f"{', '.join(at_zero)} at the bound 0, or run towards it with an "
+                        f"interval that reaches it (the data wanted it negative or do not "
+                        f"show it: a model error, a friction traded for another, or the "
+                        f"current and the encoder sampled out of step); check the friction "
+                        f"model (--no-coulomb, --friction) or excite a wider speed range"
+                        if at_zero else ""))
     cond_bad = not condition_number <= CONDITION_WARNING
     checks.append(Check("condition", "warning" if cond_bad else "ok", condition_number,
                         CONDITION_WARNING, f"condition number {condition_number:.3g}: the "
