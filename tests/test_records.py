@@ -35,7 +35,8 @@ from flexsense.records import Record, plain
 INPUTS = {"Actuator", "Chain", "ObserverGains", "Plant", "Measurement", "PositionLoop",
           "TorqueProfile", "TorqueModel", "TorqueSpec", "ActuatorVariations", "Contact",
           "TorqueController", "LoopLaw", "Job", "Log", "IdentifyOptions", "EstimateOptions",
-          "JoinSpec", "ResampleSpec", "Table", "ColumnPlan", "SpooledLog", "Family", "Window"}
+          "JoinSpec", "ResampleSpec", "Table", "ColumnPlan", "SpooledLog", "Family", "Window",
+          "Axis", "Line", "Band", "Points", "Chart"}  # the last: what a report chart draws
 
 
 def _dataclasses():
