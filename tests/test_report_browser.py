@@ -7,6 +7,7 @@ clean, the key figures' text is there; a screenshot is saved."""
 from __future__ import annotations
 
 import importlib
+import json
 import re
 import struct
 import sys
@@ -177,3 +178,40 @@ def test_the_emps_monitor_report_renders(tmp_path, cli):
     assert page.console_errors == ()
     assert len(re.findall(r"<svg", page.dom)) == 4 and "no alarm" in page.dom
     assert page.dom.count('class="ok">ok<') == 10
+
+
+AALTO = REPO.parent / "shared" / "data" / "aalto"
+
+
+@pytest.mark.slow
+def test_the_thruster_bench_monitor_report_renders(tmp_path, cli):
+    """The Aalto bench's first run (``../shared/data/aalto``, written as flexsense files by
+    ``examples/aalto_bench.py``): its soft shaft through monitor and report, in Chromium.
+    k₃ 33.72 (the upper transducer's regression: 35), the window marked warning by
+    fit_variation and frf_agreement, its two trends drawn hollow."""
+    if not (AALTO / "Ice_excitation1.csv").is_file():
+        pytest.skip(f"the thruster bench's data are not in {AALTO}")
+    browser = _browser()
+    if browser.browser() is None:
+        pytest.skip("no Chromium on PATH (Debian: apt-get install chromium)")
+    sys.path.insert(0, str(REPO / "examples"))
+    try:
+        importlib.import_module("aalto_bench").write_bench(tmp_path, AALTO)
+    finally:
+        sys.path.pop(0)
+    (tmp_path / "run1.toml").write_text(
+        '[job.run1]\nlog = "sensors1.csv"\njoin = "motor1.csv"\nplant = "bench.toml"\n'
+        'steps = ["identify-chain"]\n[job.run1.identify-chain]\nmethod = "model"\n'
+        'free = ["stiffness_3", "damping_3"]\noutputs = ["position_3", "shaft_torque_4"]\n')
+    r = cli("monitor", "--jobs", tmp_path / "run1.toml", "--out", tmp_path / "watch", "--json",
+            "--quiet")
+    assert r.code == 0, r.err
+    (window,) = json.loads(r.out)["windows"]
+    assert window["values"]["identify-chain.stiffness_3"] == pytest.approx(33.72, abs=0.05)
+    assert window["status"] == "warning"
+    assert [x.split(":")[0] for x in window["reasons"]] == ["fit_variation", "frf_agreement"]
+    assert cli("report", tmp_path / "watch", "--out", tmp_path / "aalto.html").code == 0
+    page = browser.render(tmp_path / "aalto.html", tmp_path / "aalto.png")
+    assert page.console_errors == ()
+    assert len(re.findall(r"<svg", page.dom)) == 2
+    assert page.dom.count('fill="white"') == 2  # the one window, hollow in both trends
