@@ -16,13 +16,21 @@ the last third on) through ``monitor`` on local workers and on a local Dask clus
 tables compared (the largest relative difference of any figure) and the alarms.
 
     python benchmarks/bench_monitor.py [--days N] [--hours H]     # ≈ 1.5 min per day
-    python benchmarks/bench_monitor.py --days 0 --dask 100        # ≈ 3 min
+    python benchmarks/bench_monitor.py --days 0 --dask 100        # ≈ 30 s
+
+With ``--long MINUTES``: one CSV log of that many minutes (the axis, 1 kHz) in 60 s
+windows: ``monitor`` (the log read once, its windows written as files) against the same
+windows' jobs each reading the whole log (``Job.window`` alone), in the same run.
+
+    python benchmarks/bench_monitor.py --days 0 --long 20         # ≈ 2 min
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import io
 import json
 import sys
 import tempfile
@@ -34,8 +42,10 @@ import rig as rigs
 
 from flexsense import multisine, rigid_excitation, write_plant
 from flexsense.cli.main import main as flexsense_main
-from flexsense.io import write_table
-from flexsense.plant import Actuator, Chain, Plant
+from flexsense.io import log_from_simulation, write_log, write_table
+from flexsense.pipeline import jobs_from_logs, run_batch
+from flexsense.pipeline.monitor import log_span, window_jobs
+from flexsense.plant import Actuator, Chain, Plant, simulate
 
 FS = 1000.0
 RIG = rigs.Rig(j_m=2.09e-5, k_t=0.0406, b_m=5e-5, f_c=0.002,
@@ -94,9 +104,6 @@ def write_day(folder: Path, hours: int, change: bool, seed: int) -> Path:
 
 def monitor(jobs: Path, out: Path) -> dict:
     """``flexsense monitor --jobs JOBS --out OUT --json``, in-process."""
-    import contextlib
-    import io
-
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(io.StringIO()):
         code = flexsense_main(["monitor", "--jobs", str(jobs), "--out", str(out), "--json",
@@ -158,18 +165,41 @@ def dask_check(root: Path, n: int) -> None:
           f"({', '.join(x['parameter'] + ' at ' + x['at'] for x in docs[0]['alarms'])})")
 
 
+def long_log(root: Path, minutes: int) -> None:
+    """One long log in 60 s windows: read once (monitor) against once per window."""
+    axis = Plant(Actuator(RIG.j_m, RIG.k_t, viscous_friction=RIG.b_m, coulomb_friction=RIG.f_c))
+    write_plant(root / "axis.toml", axis)
+    u = np.tile(multisine(60.0, FS, 0.3, (1.0, 60.0)), minutes)
+    write_log(root / "long.csv", log_from_simulation(simulate(axis, u, FS, seed=1)))
+    t0 = time.perf_counter()
+    assert flexsense_main(["monitor", str(root / "long.csv"), "--plant", str(root / "axis.toml"),
+                           "--window", "60s", "--out", str(root / "once"), "--quiet"]) == 0
+    once = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    (job,) = jobs_from_logs([str(root / "long.csv")], {"plant": str(root / "axis.toml"),
+                                                        "steps": ["identify-actuator"]})
+    report = run_batch(window_jobs(job, log_span(job), 60.0, 60.0), root / "each")
+    each = time.perf_counter() - t0
+    print(f"{minutes} min log, {len(report.records)} windows of 60 s: read once {once:.1f} s, "
+          f"the whole log read by every window {each:.1f} s ({each / once:.1f}x)")
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--days", type=int, default=20, help="no-change days (seeds)")
     p.add_argument("--hours", type=int, default=24)
     p.add_argument("--dask", type=int, default=0, metavar="N", help="also N logs on Dask")
+    p.add_argument("--long", type=int, default=0, metavar="MINUTES",
+                   help="also one long log in 60 s windows")
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
+        if args.long:
+            long_log(root, args.long)
         if args.dask:
             dask_check(root, args.dask)
-            if not args.days:
-                return
+        if not args.days:
+            return
         t0 = time.perf_counter()
         day = root / "change"
         day.mkdir()

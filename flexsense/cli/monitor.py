@@ -15,14 +15,7 @@ from ..io import load_plant
 from ..pipeline import STEPS, Job
 from ..pipeline.batch import CONNECT_TIMEOUT
 from ..pipeline.changes import DEFAULT_BASELINE, DEFAULT_RATE
-from ..pipeline.monitor import (
-    MonitorResult,
-    log_span,
-    monitor_doc,
-    run_monitor,
-    same_rig,
-    window_jobs,
-)
+from ..pipeline.monitor import MonitorResult, monitor_doc, run_monitor
 from ..pipeline.options import CHAIN_METHODS
 from .batch import jobs_of, settings_of, stopped_by_signals
 from .common import (
@@ -145,32 +138,29 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     return settings
 
 
-def _windows(args: argparse.Namespace, jobs: list[Job]) -> list[Job]:
-    """Each job over its windows (or whole), every log checked to be the same rig's."""
-    if args.step is not None and args.window is None:
-        raise UsageError("--step: give --window too")
+def _checked(jobs: list[Job]) -> list[Job]:
+    """``jobs``, each of which must identify something."""
     for job in jobs:
         if not any(s.startswith("identify") for s in job.steps):
             raise ConfigError(f"job {job.name}: steps {', '.join(job.steps)} identify "
                               f"nothing; a monitor needs identify-actuator or identify-chain")
-    window = None if args.window is None else duration("window", args.window)
-    step = window if args.step is None else duration("step", args.step)
-    spans = [log_span(job) for job in jobs]
-    same_rig(spans)
-    if window is None or step is None:
-        return jobs
-    return [w for job, span in zip(jobs, spans) for w in window_jobs(job, span, window, step)]
+    return jobs
 
 
 def run(args: argparse.Namespace) -> int:
     if args.baseline < 2:
         raise ConfigError(f"--baseline: expected at least 2 windows, found {args.baseline}")
+    if args.step is not None and args.window is None:
+        raise UsageError("--step: give --window too")
+    window = None if args.window is None else duration("window", args.window)
+    step = None if args.step is None else duration("step", args.step)
     plots = load_plots(args.plot)
-    jobs = _windows(args, jobs_of(args, _settings(args)))
+    jobs = _checked(jobs_of(args, _settings(args)))
     progress = ProgressBar(len(jobs), "window", args.quiet)
     with stopped_by_signals() as caught:
         try:
-            result = run_monitor(jobs, args.out, rate=args.rate, baseline=args.baseline,
+            result = run_monitor(jobs, args.out, window=window, step=step, rate=args.rate,
+                                 baseline=args.baseline,
                                  workers=args.workers, scheduler=args.scheduler,
                                  timeout=args.connect_timeout,
                                  on_record=lambda rec: progress.update(f"{rec.name}: "

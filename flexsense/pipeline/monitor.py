@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..io import read_log, write_table
+from ..io import SpooledLog, open_log, read_log, write_log, write_table
 from ..io.atomic import atomic_write_text
 from ..io.guard import refuse_outputs_on_inputs as guard_outputs
-from ..io.window import Window
+from ..io.window import Window, windowed
 from ..records import Record, json_document
 from .batch import run_batch
 from .batch_report import SCHEMA_VERSION, BatchReport
@@ -34,7 +34,8 @@ from .out_folder import locked
 
 __all__ = ["LogSpan", "MonitorWindow", "MonitorResult", "log_span", "window_jobs",
            "same_rig", "window_record", "monitor_windows", "monitor_table", "monitor_doc",
-           "write_monitor", "run_monitor", "read_job_doc", "MONITOR_FILES"]
+           "write_monitor", "run_monitor", "read_job_doc", "MONITOR_FILES", "window_files",
+           "WINDOWS_FOLDER"]
 
 
 @dataclass(frozen=True)
@@ -397,19 +398,78 @@ def write_monitor(folder: str | os.PathLike[str], result: MonitorResult) -> list
     return paths
 
 
+def window_files(job: Job, windows: Sequence[Job], folder: Path) -> list[Job]:
+    """The windows' rows of ``job``'s log written once, each as ``folder/NAME.parquet`` in
+    flexsense's columns and SI units (its truth too), and the windows' jobs reading their
+    own file: a long log is read once (spooled, in bounded memory), not once per window.
+
+    Parameters
+    ----------
+    job : Job
+        The whole log's.
+    windows : sequence of Job
+        Its windows (:func:`window_jobs`).
+    folder : Path
+        Where the windows' files go (made when missing).
+
+    Returns
+    -------
+    list of Job
+        ``windows``, each reading its file (its columns, units, join and resampling done).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    log = open_log(job.log, columns=job.columns, units=job.units, truth=True, join=job.join,
+                   resample=job.resample)
+    try:
+        for w in windows:
+            if w.window is not None:  # every window of window_jobs has one
+                write_log(folder / f"{w.name}.parquet", windowed(log, w.window))
+    finally:
+        if isinstance(log, SpooledLog):
+            log.close()
+    return [replace(w, log=str(folder / f"{w.name}.parquet"), columns=None, units=None,
+                    join=None, resample=None) for w in windows]
+
+
+#: The folder of an output folder that holds the windows' rows (:func:`window_files`).
+WINDOWS_FOLDER = "windows"
+
+
+def _windowed_jobs(jobs: Sequence[Job], spans: Sequence[LogSpan], folder: Path,
+                   window: float | None, step: float | None) -> tuple[list[Job], list[Job]]:
+    """The jobs to run and, for each, the job of the whole log it came from."""
+    if window is None:
+        return list(jobs), list(jobs)
+    step = window if step is None else step
+    cut = [window_jobs(job, span, window, step) for job, span in zip(jobs, spans)]
+    run: list[Job] = []
+    origin: list[Job] = []
+    with locked(folder):
+        for job, windows in zip(jobs, cut):
+            run += window_files(job, windows, folder / WINDOWS_FOLDER)
+            origin += [job] * len(windows)
+    return run, origin
+
+
 def run_monitor(jobs: Sequence[Job], out: str | os.PathLike[str], *,
+                window: float | None = None, step: float | None = None,
                 rate: float = DEFAULT_RATE, baseline: int = DEFAULT_BASELINE,
                 run: Callable[..., BatchReport] = run_batch, **batch: Any
                 ) -> MonitorResult:
-    """Run the windows' jobs (:func:`.batch.run_batch`, its options in ``batch``), then
-    the detector; writes the batch's outputs and :func:`write_monitor`'s into ``out``.
+    """Check that the logs are one rig's (:func:`same_rig`), cut them into windows
+    (:func:`window_jobs`, :func:`window_files`) where asked, run the windows' jobs
+    (:func:`.batch.run_batch`, its options in ``batch``), then the detector; writes the
+    windows' files, the batch's outputs and :func:`write_monitor`'s into ``out``.
 
     Parameters
     ----------
     jobs : sequence of Job
-        One per window, in time order.
+        One per log, in time order.
     out : path
         The output folder.
+    window, step : float, optional
+        [s]: each log cut into windows this long, this far apart (default ``window``);
+        whole logs when None.
     rate, baseline : optional
         As for :func:`monitor_windows`.
     run : callable, optional
@@ -424,19 +484,29 @@ def run_monitor(jobs: Sequence[Job], out: str | os.PathLike[str], *,
     Raises
     ------
     ConfigError
-        As :func:`.batch.run_batch` and :func:`monitor_windows` do.
+        Logs of different rigs, a window longer than a log, a bad rate or baseline, and
+        as :func:`.batch.run_batch`; nothing is written then.
     """
     cusum_threshold(rate)  # a bad rate is refused before anything runs or is written
     if baseline < 2:
         raise ConfigError(f"--baseline: expected at least 2 windows, found {baseline}")
     folder = Path(out)
+    spans = [log_span(job) for job in jobs]
+    same_rig(spans)
+    if window is not None:  # every window checked before any is written
+        [window_jobs(job, span, window, window if step is None else step)
+         for job, span in zip(jobs, spans)]
     read = [p for j in jobs for p in (j.log, j.plant, j.join.path if j.join else None)]
     guard_outputs({f"{name} in --out": folder / name for name in MONITOR_FILES},
                   [*read, *batch.get("inputs", ())], check=folder.is_dir())
-    report = run(list(jobs), out, **batch)
+    if window is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+    todo, origin = _windowed_jobs(jobs, spans, folder, window, step)
+    report = run(todo, out, **batch)
     results = _results(folder, report)
-    windows = [window_record(job, rec.status, results.get(job.name), rec.message)
-               for job, rec in zip(jobs, report.records)]
+    windows = [replace(window_record(job, rec.status, results.get(job.name), rec.message),
+                       log=whole.log)
+               for job, whole, rec in zip(todo, origin, report.records)]
     result = monitor_windows(windows, rate=rate, baseline=baseline)
     with locked(folder):
         write_monitor(folder, result)
