@@ -221,7 +221,7 @@ def plot_estimates(path: str | Path, time: np.ndarray, truth: np.ndarray,
     save_figure(fig, path)
 
 
-def plot_trends(path: str | Path, labels: list[str],
+def plot_trends(path: str | Path,
                 series: Mapping[str, tuple[list[float], list[float], list[bool]]],
                 alarms: list[tuple[int, str]]) -> None:
     """Each parameter's value per window with its 95 % interval (windows not used
@@ -231,8 +231,6 @@ def plot_trends(path: str | Path, labels: list[str],
     ----------
     path : path-like
         PNG to write (atomically).
-    labels : list of str
-        The windows' names, in order.
     series : mapping of str to (values, standard errors, usable)
         Per parameter, each a list over the windows.
     alarms : list of (int, str)
@@ -247,9 +245,9 @@ def plot_trends(path: str | Path, labels: list[str],
     names = list(series)
     fig, axes = plt.subplots(max(len(names), 1), 1, figsize=(9, 1.9 * max(len(names), 1) + 0.8),
                              sharex=True, squeeze=False)
-    index = np.arange(len(labels))
     for ax, name in zip(axes[:, 0], names):
         x, s, ok = (np.asarray(v, dtype=float) for v in series[name])
+        index = np.arange(x.size)
         used = ok.astype(bool)
         ax.errorbar(index[used], x[used], yerr=1.96 * np.nan_to_num(s[used]), fmt="o", ms=3,
                     lw=0.8, color="tab:blue")

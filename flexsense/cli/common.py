@@ -314,7 +314,8 @@ class ProgressBar:
     """A tqdm bar on stderr when stderr is a terminal and not ``quiet`` (tqdm is the
     optional ``progress`` extra; without it, or off a terminal, nothing is shown)."""
 
-    def __init__(self, total: int, unit: str, quiet: bool, desc: str | None = None) -> None:
+    def __init__(self, total: int | None, unit: str, quiet: bool,
+                 desc: str | None = None) -> None:
         self._bar = None
         if quiet or not sys.stderr.isatty():
             return

@@ -92,7 +92,7 @@ def configure(p: argparse.ArgumentParser) -> None:
                    help="the current as logged: held over each sample (a drive's command) or "
                    "sampled (a sensor's reading)")
     p.add_argument("--rate", type=positive_float("rate"), default=DEFAULT_RATE,
-                   metavar="R", help=f"false alarms per window the detector is set for "
+                   metavar="R", help=f"false alarms per window (of each parameter's series) the detector is set for "
                    f"(default {DEFAULT_RATE:g})")
     p.add_argument("--baseline", type=int, default=DEFAULT_BASELINE, metavar="N",
                    help=f"usable windows that set each reference (default {DEFAULT_BASELINE})")
@@ -148,15 +148,13 @@ def _checked(jobs: list[Job]) -> list[Job]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.baseline < 2:
-        raise ConfigError(f"--baseline: expected at least 2 windows, found {args.baseline}")
     if args.step is not None and args.window is None:
         raise UsageError("--step: give --window too")
     window = None if args.window is None else duration("window", args.window)
     step = None if args.step is None else duration("step", args.step)
     plots = load_plots(args.plot)
     jobs = _checked(jobs_of(args, _settings(args)))
-    progress = ProgressBar(len(jobs), "window", args.quiet)
+    progress = ProgressBar(None if window else len(jobs), "window", args.quiet)
     with stopped_by_signals() as caught:
         try:
             result = run_monitor(jobs, args.out, window=window, step=step, rate=args.rate,
@@ -183,15 +181,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _trends(result: MonitorResult) -> tuple[list[str], dict[str, Any], list[tuple[int, str]]]:
-    """The plot's window labels, each parameter's (values, standard errors, usable) and
-    the alarms as (window, parameter)."""
-    labels = [w.name for w in result.windows]
+def _trends(result: MonitorResult) -> tuple[dict[str, Any], list[tuple[int, str]]]:
+    """The plot's series, each parameter's (values, standard errors, usable), and the
+    alarms as (window, parameter)."""
     series = {name: ([w.values.get(name, math.nan) for w in result.windows],
                      [w.stderrs.get(name, math.nan) for w in result.windows],
                      [w.status == "ok" for w in result.windows])
               for name in result.parameters}
-    return labels, series, [(a.window, a.parameter) for a in result.alarms]
+    return series, [(a.window, a.parameter) for a in result.alarms]
 
 
 def _report(result: MonitorResult, out: Path) -> None:
