@@ -10,6 +10,7 @@ import pytest
 from flexsense import (
     Actuator,
     Chain,
+    ConfigError,
     DataError,
     Measurement,
     Plant,
@@ -196,3 +197,15 @@ def test_without_a_compiler_the_virtual_machine_runs(tmp_path):
     ref = simulate(plant, multisine(2.0, 1000.0, 0.3, (1.0, 20.0)), 1000.0,
                    loop=PositionLoop.for_plant(plant), seed=1)
     assert float(total) == float(ref.position.sum())
+
+
+def test_external_none_is_no_torque_and_a_callable_is_one_line():
+    """``external=None`` is the default (no torque: the same log as without it); a
+    function of time, which the API does not take, is a ConfigError naming what it does."""
+    plant = preset("table1")
+    u = multisine(1.0, 1000.0, 0.1, (1.0, 30.0))
+    a, b = simulate(plant, u, 1000.0, seed=0), simulate(plant, u, 1000.0, seed=0, external=None)
+    assert np.array_equal(a.theta, b.theta) and not np.any(b.tau_ext)
+    with pytest.raises(ConfigError, match=r"external: expected an array of shape \(1000, 3\) "
+                       r"or a sequence of TorqueProfile, found function"):
+        simulate(plant, u, 1000.0, external=lambda t: 0.0)

@@ -318,7 +318,7 @@ class SimulationResult(Record):
 
 
 def _external_array(
-    external: np.ndarray | Sequence[TorqueProfile], t: np.ndarray, n: int
+    external: np.ndarray | Sequence[TorqueProfile] | None, t: np.ndarray, n: int
 ) -> np.ndarray:
     if isinstance(external, np.ndarray):
         arr = np.asarray(external, dtype=float)
@@ -330,6 +330,11 @@ def _external_array(
             raise DataError("external: contains NaN or inf")
         return arr
     out = np.zeros((t.size, n))
+    if external is None:
+        return out
+    if not isinstance(external, Sequence):
+        raise ConfigError(f"external: expected an array of shape ({t.size}, {n}) or a sequence "
+                          f"of TorqueProfile, found {type(external).__name__}")
     for prof in external:
         if not isinstance(prof, TorqueProfile):
             raise ConfigError(f"external: expected TorqueProfile items, found {prof!r}")
@@ -470,7 +475,7 @@ def simulate(
     current: np.ndarray,
     fs: float,
     *,
-    external: np.ndarray | Sequence[TorqueProfile] = (),
+    external: np.ndarray | Sequence[TorqueProfile] | None = None,
     loop: PositionLoop | None = None,
     measurement: Measurement = Measurement(),
     seed: int | None = None,
@@ -487,7 +492,7 @@ def simulate(
     fs : float
         Sampling rate [Hz].
     external : ndarray of shape (N, n) or sequence of TorqueProfile, optional
-        External torque on each chain mass [N·m].
+        External torque on each chain mass [N·m] (None: none).
     loop : PositionLoop, optional
         Close a PD position loop on the motor (None = open loop).
     measurement : Measurement, optional
