@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
 
 # One BLAS thread for the suite and the commands it starts (before numpy is imported): the
 # tests run one at a time on small matrices, often beside a batch's worker processes,
@@ -42,3 +44,17 @@ def cli(capsys):
         return CliResult(code, cap.out, cap.err)
 
     return run
+
+
+@pytest.fixture(scope="session")
+def bench():
+    """A module of ``benchmarks/`` by name (``bench("rig")``: the verdict corpus's rig),
+    imported with its folder on the path, as the benchmarks import each other."""
+    def load(name: str):
+        sys.path.insert(0, str(REPO / "benchmarks"))
+        try:
+            return importlib.import_module(name)
+        finally:
+            sys.path.pop(0)
+
+    return load

@@ -4,10 +4,7 @@ cannot stand behind is exit 4 or a ``warning:`` line naming the failed check."""
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -150,23 +147,15 @@ def test_a_single_frequency_is_refused_by_every_fit(cli, tmp_path):
         assert len(r.err.strip().splitlines()) == 1 and not (tmp_path / "o.toml").exists()
 
 
-def _rig():
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    try:
-        return importlib.import_module("rig")
-    finally:
-        sys.path.pop(0)
-
-
 @pytest.mark.parametrize(("seed", "warned"), [(0, True), (5, False)])
 def test_a_friction_run_towards_zero_with_an_interval_that_reaches_it_is_named(
-        cli, tmp_path, seed, warned):
+        cli, tmp_path, bench, seed, warned):
     """An axis (the corpus's rig: J 1.67e-3, B 5e-5, F_c 2 mN m) under 8 s of a rigid-mode
     current: the output-error fit, holding B positive through a logarithm, ran B to
     1-2e-8 ± 1.1e-6 and took F_c +7.5 % instead on this stretch (4 of 6 tried), an
     interval 45 standard errors from the rig's B; the warning names it. Where B is found
     (4.96e-5 ± 2.3e-7, within 1 %) nothing is said."""
-    rigs = _rig()
+    rigs = bench("rig")
     axis = rigs.Rig(j_m=1.6695e-3, k_t=0.0406, b_m=5e-5, f_c=0.002)
     u, _ = rigid_excitation(preset("table1"), 8.0, 1000.0, 0.4)
     write_table(tmp_path / "axis.csv", rigs.run(axis, np.roll(u, 97 * seed), 1000.0, seed=seed))

@@ -6,9 +6,7 @@ steps up; the bad inputs it refuses."""
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -78,19 +76,11 @@ def test_windows_not_usable_are_stepped_over():
 # ---------------------------------------------------------------- the command
 
 
-def _rig():
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    try:
-        return importlib.import_module("rig")
-    finally:
-        sys.path.pop(0)
-
-
 @pytest.fixture(scope="module")
-def logs(tmp_path_factory) -> Path:
+def logs(tmp_path_factory, bench) -> Path:
     """Nine 6 s logs of an axis on the corpus's rig (J 2.09e-5, B 5e-5, F_c 2 mN m,
     16384 counts, 1 mA noise), a 0.3 A multisine each; F_c 30 % higher from log 6."""
-    rigs = _rig()
+    rigs = bench("rig")
     folder = tmp_path_factory.mktemp("monitor")
     axis = rigs.Rig(j_m=2.09e-5, k_t=0.0406, b_m=5e-5, f_c=0.002)
     u = multisine(6.0, 1000.0, 0.3, (1.0, 60.0))

@@ -32,14 +32,6 @@ from flexsense.plant import preset
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _browser():
-    sys.path.insert(0, str(REPO / "benchmarks"))
-    try:
-        return importlib.import_module("browser")
-    finally:
-        sys.path.pop(0)
-
-
 @pytest.fixture(scope="module")
 def results(tmp_path_factory) -> Path:
     """A batch folder (Table I: a chain identification on a broadband log, an estimate of
@@ -103,8 +95,8 @@ def _chunks(data: bytes, kind: bytes) -> list[int]:
     return found
 
 
-def test_every_figure_and_table_renders_in_chromium(results):
-    browser = _browser()
+def test_every_figure_and_table_renders_in_chromium(results, bench):
+    browser = bench("browser")
     if browser.browser() is None:
         pytest.skip("no Chromium on PATH (Debian: apt-get install chromium; .ci/run installs "
                     "it where it can)")
@@ -159,12 +151,12 @@ EMPS = REPO.parent / "shared" / "data" / "emps"
 
 
 @pytest.mark.slow
-def test_the_emps_monitor_report_renders(tmp_path, cli):
+def test_the_emps_monitor_report_renders(tmp_path, cli, bench):
     """The EMPS axis over 8 s windows of both its files (``../shared/data/emps``), through
     monitor and report, in Chromium: ten windows, every one ok, four trends, no alarm."""
     if not (EMPS / "DATA_EMPS.mat").is_file():
         pytest.skip(f"the EMPS data are not in {EMPS}")
-    browser = _browser()
+    browser = bench("browser")
     if browser.browser() is None:
         pytest.skip("no Chromium on PATH (Debian: apt-get install chromium)")
     plant = tmp_path / "emps.toml"
@@ -184,14 +176,14 @@ AALTO = REPO.parent / "shared" / "data" / "aalto"
 
 
 @pytest.mark.slow
-def test_the_thruster_bench_monitor_report_renders(tmp_path, cli):
+def test_the_thruster_bench_monitor_report_renders(tmp_path, cli, bench):
     """The Aalto bench's first run (``../shared/data/aalto``, written as flexsense files by
     ``examples/aalto_bench.py``): its soft shaft through monitor and report, in Chromium.
     k₃ 33.72 (the upper transducer's regression: 35), the window marked warning by
     fit_variation and frf_agreement, its two trends drawn hollow."""
     if not (AALTO / "Ice_excitation1.csv").is_file():
         pytest.skip(f"the thruster bench's data are not in {AALTO}")
-    browser = _browser()
+    browser = bench("browser")
     if browser.browser() is None:
         pytest.skip("no Chromium on PATH (Debian: apt-get install chromium)")
     sys.path.insert(0, str(REPO / "examples"))
