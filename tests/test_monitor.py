@@ -175,3 +175,16 @@ def test_a_dask_cluster_gives_the_same_table(logs, tmp_path, cli):
     (one,), (two,) = docs[0]["alarms"], docs[1]["alarms"]
     assert (one["at"], one["since"], one["parameter"]) == (two["at"], two["since"], two["parameter"])
     assert one["after"] == pytest.approx(two["after"], rel=1e-8)
+
+
+def test_logs_with_other_columns_are_refused(logs, tmp_path, cli):
+    """A log with a chain encoder beside ones without: not one rig's series."""
+    other = tmp_path / "encoders.csv"
+    t = np.arange(6000) / 1000.0
+    write_table(other, {"time": t, "current": 0.1 * np.sin(40 * t), "position": np.sin(t),
+                        "position_1": np.sin(t)})
+    out = tmp_path / "out"
+    r = cli("monitor", logs / "run0.csv", other, "--plant", logs / "axis.toml", "--out", out)
+    assert r.code == 3 and "encoders.csv: columns current, position, position_1, expected " \
+        "current, position as" in r.err, r.err
+    assert not out.exists()
