@@ -201,7 +201,6 @@ def _report(result: MonitorResult, out: Path) -> None:
     for w in result.windows:
         if w.status != "ok":
             say(f"window {w.name}: {w.status}, not used: {w.reasons[0] if w.reasons else ''}")
-    counts = ", ".join(f"{sum(w.status == s for w in result.windows)} {s}"
-                       for s in ("ok", "warning", "failed"))
+    counts = ", ".join(f"{n} {status}" for status, n in result.counts().items())
     say(f"monitor: {len(result.windows)} windows ({counts}), {len(result.alarms)} alarms at "
         f"{result.rate:g} false alarms per window; table in {out / 'monitor.csv'}")

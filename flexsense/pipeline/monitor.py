@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..io import SpooledLog, open_log, read_log, write_log, write_table
+from ..io import LogSource, SpooledLog, open_log, write_log, write_table
 from ..io.atomic import atomic_write_text
 from ..io.guard import refuse_outputs_on_inputs as guard_outputs
 from ..io.window import Window, windowed
@@ -32,7 +32,8 @@ from .changes import DEFAULT_BASELINE, DEFAULT_RATE, Alarm, cusum_threshold, det
 from .jobs import Job, check_job_name
 from .out_folder import locked
 
-__all__ = ["LogSpan", "MonitorWindow", "MonitorResult", "log_span", "window_jobs",
+__all__ = ["LogSpan", "MonitorWindow", "MonitorResult", "log_span", "opened", "span_of",
+           "window_jobs",
            "same_rig", "window_record", "monitor_windows", "monitor_table", "monitor_doc",
            "write_monitor", "run_monitor", "read_job_doc", "MONITOR_FILES", "window_files",
            "WINDOWS_FOLDER"]
@@ -60,9 +61,48 @@ class LogSpan(Record):
     columns: tuple[str, ...]
 
 
+def opened(job: Job) -> LogSource:
+    """``job``'s log read as the job reads it (its columns, units, join and resampling),
+    its truth too, in bounded memory (:func:`flexsense.io.open_log`; close a spooled one).
+
+    Parameters
+    ----------
+    job : Job
+
+    Returns
+    -------
+    Log or SpooledLog
+
+    Raises
+    ------
+    DataError, ConfigError
+        The log cannot be read.
+    """
+    return open_log(job.log, columns=job.columns, units=job.units, truth=True, join=job.join,
+                    resample=job.resample)
+
+
+def span_of(path: str, log: LogSource) -> LogSpan:
+    """The span of an opened log.
+
+    Parameters
+    ----------
+    path : str
+        Its file, for the messages.
+    log : Log or SpooledLog
+
+    Returns
+    -------
+    LogSpan
+    """
+    start = float(log[0:2].time[0])
+    columns = ("current",) + (("position",) if log.has_motor_encoder else ()) + tuple(
+        sorted(log.sensor_names))
+    return LogSpan(path, float(log.fs), start, start + (log.n_samples - 1) * log.dt, columns)
+
+
 def log_span(job: Job) -> LogSpan:
-    """The span of ``job``'s log, read as the job reads it (its columns, units, join and
-    resampling).
+    """The span of ``job``'s log (:func:`opened`, :func:`span_of`).
 
     Parameters
     ----------
@@ -77,11 +117,16 @@ def log_span(job: Job) -> LogSpan:
     DataError, ConfigError
         The log cannot be read.
     """
-    log = read_log(job.log, columns=job.columns, units=job.units, join=job.join,
-                   resample=job.resample)
-    columns = ("current",) + (("position",) if log.position is not None else ()) + tuple(
-        sorted(log.sensors))
-    return LogSpan(job.log, float(log.fs), float(log.time[0]), float(log.time[-1]), columns)
+    log = opened(job)
+    try:
+        return span_of(job.log, log)
+    finally:
+        _close(log)
+
+
+def _close(log: LogSource) -> None:
+    if isinstance(log, SpooledLog):
+        log.close()
 
 
 def same_rig(spans: Sequence[LogSpan]) -> None:
@@ -260,6 +305,16 @@ class MonitorResult(Record):
     baseline: int
     parameters: tuple[str, ...]
 
+    def counts(self) -> dict[str, int]:
+        """The windows per status.
+
+        Returns
+        -------
+        dict of str to int
+            ``ok``, ``warning``, ``failed``.
+        """
+        return {st: sum(w.status == st for w in self.windows) for st in ("ok", "warning", "failed")}
+
 
 def monitor_windows(windows: Sequence[MonitorWindow], *, rate: float = DEFAULT_RATE,
                     baseline: int = DEFAULT_BASELINE) -> MonitorResult:
@@ -365,8 +420,7 @@ def monitor_doc(result: MonitorResult) -> dict[str, Any]:
                          "intervals", "rate_per_window": result.rate,
                          "threshold": result.threshold, "baseline_windows": result.baseline},
             "parameters": list(result.parameters),
-            "counts": {s: sum(w.status == s for w in result.windows)
-                       for s in ("ok", "warning", "failed")},
+            "counts": result.counts(),
             "alarms": [{**a.to_dict(), "at": names[a.window], "since": names[a.start],
                         "relative": a.relative} for a in result.alarms],
             "windows": [w.to_dict() for w in result.windows]}
@@ -398,15 +452,15 @@ def write_monitor(folder: str | os.PathLike[str], result: MonitorResult) -> list
     return paths
 
 
-def window_files(job: Job, windows: Sequence[Job], folder: Path) -> list[Job]:
-    """The windows' rows of ``job``'s log written once, each as ``folder/NAME.parquet`` in
+def window_files(log: LogSource, windows: Sequence[Job], folder: Path) -> list[Job]:
+    """The windows' rows of a log written once, each as ``folder/NAME.parquet`` in
     flexsense's columns and SI units (its truth too), and the windows' jobs reading their
     own file: a long log is read once (spooled, in bounded memory), not once per window.
 
     Parameters
     ----------
-    job : Job
-        The whole log's.
+    log : Log or SpooledLog
+        The whole log, as its job reads it (:func:`opened`).
     windows : sequence of Job
         Its windows (:func:`window_jobs`).
     folder : Path
@@ -418,37 +472,15 @@ def window_files(job: Job, windows: Sequence[Job], folder: Path) -> list[Job]:
         ``windows``, each reading its file (its columns, units, join and resampling done).
     """
     folder.mkdir(parents=True, exist_ok=True)
-    log = open_log(job.log, columns=job.columns, units=job.units, truth=True, join=job.join,
-                   resample=job.resample)
-    try:
-        for w in windows:
-            if w.window is not None:  # every window of window_jobs has one
-                write_log(folder / f"{w.name}.parquet", windowed(log, w.window))
-    finally:
-        if isinstance(log, SpooledLog):
-            log.close()
+    for w in windows:
+        if w.window is not None:  # every window of window_jobs has one
+            write_log(folder / f"{w.name}.parquet", windowed(log, w.window))
     return [replace(w, log=str(folder / f"{w.name}.parquet"), columns=None, units=None,
                     join=None, resample=None) for w in windows]
 
 
 #: The folder of an output folder that holds the windows' rows (:func:`window_files`).
 WINDOWS_FOLDER = "windows"
-
-
-def _windowed_jobs(jobs: Sequence[Job], spans: Sequence[LogSpan], folder: Path,
-                   window: float | None, step: float | None) -> tuple[list[Job], list[Job]]:
-    """The jobs to run and, for each, the job of the whole log it came from."""
-    if window is None:
-        return list(jobs), list(jobs)
-    step = window if step is None else step
-    cut = [window_jobs(job, span, window, step) for job, span in zip(jobs, spans)]
-    run: list[Job] = []
-    origin: list[Job] = []
-    with locked(folder):
-        for job, windows in zip(jobs, cut):
-            run += window_files(job, windows, folder / WINDOWS_FOLDER)
-            origin += [job] * len(windows)
-    return run, origin
 
 
 def run_monitor(jobs: Sequence[Job], out: str | os.PathLike[str], *,
@@ -491,17 +523,7 @@ def run_monitor(jobs: Sequence[Job], out: str | os.PathLike[str], *,
     if baseline < 2:
         raise ConfigError(f"--baseline: expected at least 2 windows, found {baseline}")
     folder = Path(out)
-    spans = [log_span(job) for job in jobs]
-    same_rig(spans)
-    if window is not None:  # every window checked before any is written
-        [window_jobs(job, span, window, window if step is None else step)
-         for job, span in zip(jobs, spans)]
-    read = [p for j in jobs for p in (j.log, j.plant, j.join.path if j.join else None)]
-    guard_outputs({f"{name} in --out": folder / name for name in MONITOR_FILES},
-                  [*read, *batch.get("inputs", ())], check=folder.is_dir())
-    if window is not None:
-        folder.mkdir(parents=True, exist_ok=True)
-    todo, origin = _windowed_jobs(jobs, spans, folder, window, step)
+    todo, origin = _planned(jobs, folder, window, step, batch.get("inputs", ()))
     report = run(todo, out, **batch)
     results = _results(folder, report)
     windows = [replace(window_record(job, rec.status, results.get(job.name), rec.message),
@@ -511,6 +533,38 @@ def run_monitor(jobs: Sequence[Job], out: str | os.PathLike[str], *,
     with locked(folder):
         write_monitor(folder, result)
     return result
+
+
+def _planned(jobs: Sequence[Job], folder: Path, window: float | None, step: float | None,
+             inputs: Sequence[str]) -> tuple[list[Job], list[Job]]:
+    """The jobs to run and, for each, the job of the whole log it came from: every log read
+    once, checked to be one rig's and, with ``window``, cut into its windows' files (every
+    window checked before any is written, the outputs checked against the inputs)."""
+    read = [p for j in jobs for p in (j.log, j.plant, j.join.path if j.join else None)]
+    if window is None:  # whole logs: each read for its span alone, one at a time
+        same_rig([log_span(job) for job in jobs])
+        guard_outputs({f"{name} in --out": folder / name for name in MONITOR_FILES},
+                      [*read, *inputs], check=folder.is_dir())
+        return list(jobs), list(jobs)
+    logs = [opened(job) for job in jobs]  # kept open (spooled) until their windows are cut
+    try:
+        spans = [span_of(job.log, log) for job, log in zip(jobs, logs)]
+        same_rig(spans)
+        cut = [window_jobs(job, span, window, window if step is None else step)
+               for job, span in zip(jobs, spans)]
+        guard_outputs({f"{name} in --out": folder / name for name in MONITOR_FILES},
+                      [*read, *inputs], check=folder.is_dir())
+        folder.mkdir(parents=True, exist_ok=True)
+        todo: list[Job] = []
+        origin: list[Job] = []
+        with locked(folder):
+            for job, log, windows in zip(jobs, logs, cut):
+                todo += window_files(log, windows, folder / WINDOWS_FOLDER)
+                origin += [job] * len(windows)
+        return todo, origin
+    finally:
+        for log in logs:
+            _close(log)
 
 
 def _results(folder: Path, report: BatchReport) -> dict[str, Mapping[str, Any]]:
