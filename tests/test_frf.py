@@ -20,8 +20,9 @@ from flexsense import (
     simulate,
 )
 from flexsense.errors import DataError
-from flexsense.ident import frf as frf_module
-from flexsense.ident.frf import agreement, frequency_response, model_response, weighted_median
+from flexsense.ident import agreement as agreement_module
+from flexsense.ident.agreement import agreement
+from flexsense.ident.frf import frequency_response, model_response, weighted_median
 from flexsense.ident.frf_fit import fit_frequency_response
 from flexsense.io import write_log, write_table
 from flexsense.plant import modes
@@ -188,7 +189,7 @@ def test_agreement_does_not_count_the_window_s_leakage_against_a_right_plant(loo
     (in the loop) above the plant's response. Compared with the plant's own H1 of the same
     input, the true plant agrees to 0.24 % and 0.006 %; inertias 3x too large are 290 %
     off (bounds: 1 %, 40 %, 200 %)."""
-    monkeypatch.setattr(frf_module, "MIN_AGREEMENT_BINS", 1)
+    monkeypatch.setattr(agreement_module, "MIN_AGREEMENT_BINS", 1)
     current, _ = rigid_excitation(TRUE, 20.0, 1000.0, 0.4)
     log = log_from_simulation(simulate(TRUE, current, 1000.0, seed=1, loop=loop))
     frf = frequency_response(log.current, log.position, log.fs)

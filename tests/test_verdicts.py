@@ -36,16 +36,15 @@ from flexsense import (
     write_log,
     write_plant,
 )
+from flexsense.ident.agreement import agreement
 from flexsense.ident.anchored import Family
 from flexsense.ident.diagnostics import effective_samples, reversal_check
-from flexsense.ident.frf import agreement
 from flexsense.ident.input_delay import delay_check
 from flexsense.ident.levenberg import scaled_inverse
 from flexsense.ident.output_error import probe_starts
 from flexsense.io import write_table
 from flexsense.io.delay import DelayTuning
 from flexsense.pipeline.sensor_faults import sensor_checks
-from flexsense.plant import interaction_run
 
 REPO = Path(__file__).resolve().parents[1]
 ACTUATOR = preset("table1-actuator")
@@ -404,32 +403,6 @@ def test_a_delay_warning_names_both_of_its_causes_and_options_the_command_has():
     for quiet in (dataclasses.replace(late, delay=0.5e-3),
                   dataclasses.replace(late, gain=0.5 * math.log(1.05))):
         assert delay_check(quiet, 1e-3).status == "ok" and delay_check(quiet, 1e-3).message == ""
-
-
-@pytest.mark.parametrize("frequency", [1.0, 5.0])
-def test_a_loop_that_only_holds_an_external_torque_is_named_beside_a_wrong_plant(
-        cli, tmp_path, frequency):
-    """The paper's Fig. 4 log (a position loop holds Table I while a sine acts on its last
-    mass; nothing else excites the motor) with the true plant: the estimate is right (NRMSE
-    0.0010, 0.0023) but the log's current-to-position response is the loop's, so
-    ``plant_agreement`` reads 42–74 % off. The current follows the estimated torque
-    (coherence 0.993, 0.9999), and so it does for a plant whose torque constant is too
-    high (0.999999 in ``test_an_estimate_with_a_plant_that_does_not_fit_warns``, where a
-    held load is what that plant needs; the corpus's open-loop logs with a 3x stiffness
-    read 0.50–0.68, its good ones at most 0.38): the warning names both causes."""
-    plant = preset("table1")
-    log = tmp_path / "fig4.csv"
-    write_log(log, log_from_simulation(interaction_run(plant, frequency, n_samples=20000)))
-    r = cli("estimate", "--plant", "table1", log, "--out", tmp_path / "est.csv", "--json")
-    doc = json.loads(r.out)
-    assert r.code == 0 and doc["current_coherence"] > 0.99
-    assert doc["nrmse"]["tau_ext"] < {1.0: 0.0015, 5.0: 0.003}[frequency]
-    if frequency == 1.0:  # too few coherent bins there: the check is skipped, and says so
-        assert doc["plant_agreement"] is None and "plant_agreement" in doc["skipped_checks"]
-        assert "warning: plant_agreement" not in r.err
-    else:
-        assert doc["plant_agreement"] == pytest.approx(0.415, abs=0.03)
-        assert "either a loop holds an external torque" in r.err
 
 
 def test_every_check_that_could_not_be_computed_is_kept_with_its_reason():

@@ -50,8 +50,9 @@ from .actuator_passes import (
     reversal_width,
     whole,
 )
+from .agreement import agreement
 from .diagnostics import Check, diagnose, direction_check, frf_check
-from .frf import agreement, spectral_lines
+from .frf import spectral_lines
 from .input_delay import delay_check, regression_delay
 from .lsq import (
     LeastSquaresSolution,

@@ -40,8 +40,9 @@ from ..dsp import friction_sign, zero_phase_lowpass
 from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource
 from ..plant.parameters import Actuator, Plant
+from .agreement import agreement
 from .diagnostics import diagnose, frf_check
-from .frf import agreement, spectral_lines
+from .frf import spectral_lines
 from .levenberg import levenberg_marquardt, refuse_unidentifiable, residuals_of, scaled_inverse
 from .lsq import MIN_BLOCKS, covariance_note, jackknife
 from .results import FitSeries, IdentificationResult, SolverInfo

@@ -61,8 +61,9 @@ from ..io.log import Log
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
+from .agreement import agreement
 from .diagnostics import diagnose, frf_check, reversal_check
-from .frf import agreement, spectral_lines
+from .frf import spectral_lines
 from .lsq import (
     LeastSquaresSolution,
     block_length,

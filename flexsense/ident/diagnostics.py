@@ -327,7 +327,7 @@ def frf_check(error: float | None) -> Check:
     Parameters
     ----------
     error : float or None
-        :func:`flexsense.ident.frf.agreement` of the identified plant; None (it found
+        :func:`flexsense.ident.agreement.agreement` of the identified plant; None (it found
         nothing to compare): the check is skipped, saying why.
 
     Returns

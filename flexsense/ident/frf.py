@@ -28,11 +28,9 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
-from ..dsp.differentiators import central_derivatives, zero_phase_lowpass
 from ..errors import ConfigError, DataError
 from ..plant.linear import (
     discretize_state_space,
-    held_response,
     output_matrix,
     shaft_torque_row,
     state_matrices,
@@ -40,9 +38,8 @@ from ..plant.linear import (
 from ..plant.parameters import Plant
 from ..records import Record
 
-__all__ = ["FrequencyResponse", "frequency_response", "model_response", "agreement",
-           "friction_current", "weighted_median", "magnitude_scatter", "spectral_lines", "MIN_SEGMENT",
-           "MAX_SEGMENT"]
+__all__ = ["FrequencyResponse", "frequency_response", "model_response", "output_row",
+           "segment_count", "weighted_median", "spectral_lines", "MIN_SEGMENT", "MAX_SEGMENT"]
 
 #: Shortest averaging segment [samples]; a log must hold two of them.
 MIN_SEGMENT = 256
@@ -82,6 +79,9 @@ class FrequencyResponse(Record):
         :data:`EXCITED_FRACTION` of its largest spectral density. Elsewhere a closed loop's
         current follows the position through the controller, and the response is the
         controller's, not the plant's, however coherent.
+    input_density : ndarray, shape (F,)
+        The spectral density that ``excited`` was read from (the input's, the
+        reference's, or that of the signal given as ``excited_by``).
     resonances, anti_resonances : tuple of float
         [rad/s], from the peaks and dips of ``|H| ω²`` over the excited bins whose
         coherence exceeds :data:`PEAK_COHERENCE`.
@@ -91,6 +91,7 @@ class FrequencyResponse(Record):
     response: np.ndarray = field(repr=False)
     coherence: np.ndarray = field(repr=False)
     excited: np.ndarray = field(repr=False)
+    input_density: np.ndarray = field(repr=False)
     n_averages: int
     segment: int
     method: str
@@ -207,13 +208,22 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     excited = s_ss[1:] >= EXCITED_FRACTION * s_ss[1:].max()
     level = np.log(np.maximum(np.abs(h) * freq**2, 1e-300))
     good = (coh > PEAK_COHERENCE) & excited
-    return FrequencyResponse(freq, h, coh, excited, _averages(n, segment), segment,
+    return FrequencyResponse(freq, h, coh, excited, s_ss[1:], segment_count(n, segment), segment,
                              "H1" if reference is None else "reference",
                              _extrema(freq, level, good, 1.0), _extrema(freq, level, good, -1.0))
 
 
-def _averages(n: int, segment: int) -> int:
-    """Segments of ``segment`` samples, half-overlapping, in ``n`` samples."""
+def segment_count(n: int, segment: int) -> int:
+    """Segments of ``segment`` samples, half-overlapping, in ``n`` samples.
+
+    Parameters
+    ----------
+    n, segment : int
+
+    Returns
+    -------
+    int
+    """
     return 1 + (n - segment) // (segment - segment // 2)
 
 
@@ -308,7 +318,7 @@ def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None,
         An output the plant does not have.
     """
     a, b = state_matrices(plant)
-    c = _output_row(plant, output)
+    c = output_row(plant, output)
     b0 = b[:, 0]
     if dt is not None:
         a, bd = discretize_state_space(a, b[:, :1], dt)
@@ -320,8 +330,24 @@ def model_response(plant: Plant, frequency: np.ndarray, dt: float | None = None,
     return np.array([c @ np.linalg.solve(z * eye - a, b0) for z in points])
 
 
-def _output_row(plant: Plant, output: str) -> np.ndarray:
-    """The row of the plant's state that is ``output`` (:func:`model_response`)."""
+def output_row(plant: Plant, output: str) -> np.ndarray:
+    """The row of the plant's state that is ``output``.
+
+    Parameters
+    ----------
+    plant : Plant
+    output : str
+        As :func:`model_response` takes it.
+
+    Returns
+    -------
+    ndarray, shape (2 n_dof,)
+
+    Raises
+    ------
+    ConfigError
+        An output the plant does not have.
+    """
     size = 2 * plant.n_dof
     kind, _, index = output.rpartition("_")
     n = plant.n_masses
@@ -353,163 +379,3 @@ def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
     order = np.argsort(values)
     cum = np.cumsum(np.asarray(weights)[order])
     return float(np.asarray(values)[order][np.searchsorted(cum, 0.5 * cum[-1])])
-
-
-def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float, *,
-              held: bool = True, output: str = "position",
-              motor_position: np.ndarray | None = None) -> float | None:
-    """The median relative magnitude error between a log's measured response (H1) and the
-    plant's, over the excited bins with a coherence above :data:`PEAK_COHERENCE`, each bin
-    weighted by 1/ω (every octave alike).
-
-    The segments are the default of :func:`frequency_response` (at least 8, so 15
-    averages or more with their overlap: the scatter that noise and unmeasured inputs —
-    an external torque, a load — leave in a coherent bin is then within what the callers'
-    limits allow for). Where those resolve fewer than :data:`MIN_AGREEMENT_BINS` excited,
-    coherent bins (an excitation below their first bins), the shortest longer segments
-    that do are used, with at least :data:`MIN_AGREEMENT_AVERAGES` averages; fewer
-    averages scatter more, so there each bin's error counts only beyond
-    :data:`SCATTER_ALLOWANCE` standard errors of its measured magnitude
-    (:func:`magnitude_scatter`).
-
-    The response is taken from what the plant's linear part sees: the input less the
-    plant's own friction outside its linear model (Coulomb, and the direction-dependent
-    viscous part, :meth:`~flexsense.plant.Actuator.friction_torque` of the encoder's
-    speed), so that a friction the plant models is not counted against it; which bins are
-    excited is read from the input as logged.
-
-    The plant's side is its output to that same input (:func:`.linear.held_response`),
-    through the same segments, window and averages: what the estimate does to a right
-    plant — the window's leakage from a strong neighbouring line into a bin of little input
-    (a rigid-mode excitation fills few bins, and a position's response falls as 1/ω²
-    across them), a segment's transient — is done to the model too, and not counted
-    against it. A log whose input is not held is compared with the continuous response:
-    the held model's H1 times the continuous-to-held ratio of :func:`model_response`.
-
-    Parameters
-    ----------
-    plant : Plant
-        The plant whose input is the log's (k_t = 1 for a torque).
-    current, position : ndarray, shape (N,)
-        The motor's input and the position of ``output``.
-    dt : float
-        Sample interval [s].
-    held : bool, optional
-        The input held over each sample (zero-order hold).
-    output : str, optional
-        Whose position ``position`` is (:func:`model_response`; default the motor's).
-    motor_position : ndarray, shape (N,), optional
-        The motor's position, for the friction's speed (default ``position`` when
-        ``output`` is the motor's; none, so no friction removed, otherwise).
-
-    Returns
-    -------
-    float or None
-        None when the log is too short for two segments or fewer than
-        :data:`MIN_AGREEMENT_BINS` bins qualify at any segment tried (a median of one bin
-        is that bin's leakage).
-    """
-    motor = position if output == "position" and motor_position is None else motor_position
-    seen = current if motor is None else current - friction_current(plant, motor, dt)
-    found = _resolved_response(seen, position, current, dt)
-    if found is None:
-        return None
-    frf, good, lengthened = found
-    a, b = state_matrices(plant)
-    ad, bd = discretize_state_space(a, b[:, :1], dt)
-    simulated = held_response(ad, bd, _output_row(plant, output), seen)
-    model = frequency_response(seen, simulated, 1.0 / dt,
-                               segment=frf.segment).response[good]
-    freq = frf.frequency[good]
-    if not held:
-        model = model * (model_response(plant, freq, output=output)
-                         / model_response(plant, freq, dt=dt, output=output))
-    error = np.abs(np.abs(frf.response[good]) / np.maximum(np.abs(model), 1e-300) - 1)
-    if lengthened:
-        error = np.maximum(error - SCATTER_ALLOWANCE * magnitude_scatter(frf)[good], 0.0)
-    # weights 1/ω: every octave counts alike (linear bins crowd the top, where the motor's
-    # own inertia dominates and any chain fits)
-    return weighted_median(error, 1.0 / freq)
-
-
-def magnitude_scatter(frf: FrequencyResponse) -> np.ndarray:
-    """The relative standard error of each bin's measured magnitude |H1|,
-    √((1 − γ²) / (2 n γ²)) for coherence γ² over n averages (Bendat and Piersol, Random
-    Data, 9.3): what noise and unmeasured inputs leave in it, zero where γ² = 1.
-
-    Parameters
-    ----------
-    frf : FrequencyResponse
-
-    Returns
-    -------
-    ndarray, shape (F,)
-    """
-    coh = np.clip(frf.coherence, 1e-12, 1.0)
-    return np.asarray(np.sqrt((1.0 - coh) / (2.0 * frf.n_averages * coh)))
-
-
-#: Standard errors of a bin's magnitude (:func:`magnitude_scatter`) that :func:`agreement`
-#: does not count against the plant on lengthened segments: the log's own scatter is not
-#: the model's error.
-SCATTER_ALLOWANCE = 2.0
-
-#: The fewest excited, coherent bins an agreement is taken over.
-MIN_AGREEMENT_BINS = 3
-#: The fewest segments :func:`agreement` averages when it lengthens them to resolve an
-#: excitation that the default segments put in too few bins.
-MIN_AGREEMENT_AVERAGES = 4
-
-
-def _resolved_response(seen: np.ndarray, position: np.ndarray, current: np.ndarray,
-                       dt: float) -> tuple[FrequencyResponse, np.ndarray, bool] | None:
-    """The log's response, its excited, coherent bins and whether its segments were
-    lengthened: the default segment or, where that leaves fewer than
-    :data:`MIN_AGREEMENT_BINS` (an excitation below the default's first bins), the
-    shortest longer one that does not, while at least :data:`MIN_AGREEMENT_AVERAGES`
-    segments are averaged; None when none does."""
-    segment: int | None = None
-    while True:
-        try:
-            frf = frequency_response(seen, position, 1.0 / dt, excited_by=current,
-                                     segment=segment)
-        except DataError:
-            return None
-        good = frf.excited & (frf.coherence > PEAK_COHERENCE)
-        if good.sum() >= MIN_AGREEMENT_BINS:
-            return frf, good, segment is not None
-        segment = 2 * frf.segment
-        if _averages(seen.size, segment) < MIN_AGREEMENT_AVERAGES or segment > MAX_SEGMENT:
-            return None
-
-
-#: The low-pass of the motor's position before its speed is taken for the friction
-#: removed by :func:`agreement`, as a fraction of the sampling rate (fs/10, in rad/s).
-FRICTION_SPEED_CUTOFF = 0.1
-
-
-def friction_current(plant: Plant, position: np.ndarray, dt: float) -> np.ndarray:
-    """The plant's friction outside its linear model over a log (Coulomb, and the
-    direction-dependent viscous part), in units of its input (the torque over k_t), from
-    the motor's position: what :func:`agreement` takes off the input before it compares
-    the log's response with the plant's linear one.
-
-    Parameters
-    ----------
-    plant : Plant
-    position : ndarray, shape (N,)
-        The motor's position [rad].
-    dt : float
-        [s].
-
-    Returns
-    -------
-    ndarray, shape (N,)
-    """
-    act = plant.actuator
-    if not (act.coulomb_friction or act.coulomb_asymmetry or act.viscous_asymmetry):
-        return np.zeros(np.shape(position))
-    cutoff = 2 * math.pi * FRICTION_SPEED_CUTOFF / dt
-    smooth = zero_phase_lowpass(np.asarray(position, dtype=float), cutoff, dt, order=4)
-    speed, _ = central_derivatives(smooth, dt)
-    return np.asarray(act.friction_torque(speed) / act.torque_constant)

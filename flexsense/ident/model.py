@@ -88,6 +88,7 @@ from ..io import Log, LogSource
 from ..io.delay import delayed
 from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
+from .agreement import agreement
 from .anchored import Family, midpoints, substeps_for
 from .chain import (
     MAX_RESONANT_ENERGY,
@@ -98,7 +99,7 @@ from .chain import (
 )
 from .diagnostics import Check, Diagnostics, diagnose, frf_check, reversal_check
 from .fit_data import FitColumns, fit_data
-from .frf import agreement, frequency_response, spectral_lines
+from .frf import frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
 from .input_delay import chain_delay_allowance
 from .levenberg import (

@@ -264,9 +264,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                                       "current_timing": timing}
         kalman = [] if paper else _kalman_summary(found, plant, log, names, store,
                                                   options.ext_mass, chunk, summary)
-        coherence = record_current_coherence(log, names, store, summary)  # the estimate as carried
+        record_current_coherence(log, names, store, summary)  # the estimate as carried
         warnings = _model_warnings(plant, options, log.has_motor_encoder) + estimate_checks(
-            plant, log, timing, summary, current_coherence=coherence) + kalman
+            plant, log, timing, summary) + kalman
         warnings += _sensors_summary(paper, list(shafts), list(encoders), list(loads), summary)
         warnings += torque_scale(plant, log, names, store, options.ext_mass, chunk, summary)
         if warnings:

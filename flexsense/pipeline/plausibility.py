@@ -16,8 +16,9 @@ import scipy.signal
 from ..dsp import RowStore, chunk_ranges
 from ..errors import NumericalError
 from ..ident import IdentificationResult
+from ..ident.agreement import response_agreement
 from ..ident.diagnostics import FRF_WARNING, SKIPPED_FRF, Check
-from ..ident.frf import EXCITED_FRACTION, agreement
+from ..ident.frf import EXCITED_FRACTION
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..plant import Plant
@@ -25,7 +26,7 @@ from .sensor_faults import sensor_checks
 
 __all__ = ["plausibility", "estimate_checks", "check_finite", "current_coherence",
            "torque_scale",
-           "record_current_coherence", "tuning_warnings", "LOOP_COHERENCE",
+           "record_current_coherence", "tuning_warnings", "SKIPPED_LOOP",
            "MIN_INNOVATION_CORRELATION", "MAX_INNOVATION_CORRELATION", "rate_problem",
            "NOMINAL_RATIO", "PLAUSIBLE_RATES"]
 
@@ -108,22 +109,22 @@ def plausibility(result: IdentificationResult, plant: Plant, logs: Sequence[LogS
     return replace(result, diagnostics=checks)
 
 
-#: A current at least this coherent with the estimated external torque moves with it: a
-#: loop that holds an external torque while nothing else excites the motor shows the
-#: loop's response from the current to the position, not the plant's — and so does a plant
-#: whose torque constant is too high (a held load is what it needs to explain the motion).
-#: Motor-side data cannot tell the two apart, so ``plant_agreement`` then names both.
-LOOP_COHERENCE = 0.95
+#: Why ``plant_agreement`` is skipped where every excited, coherent bin is a loop's answer.
+SKIPPED_LOOP = ("the log's response in its {n} excited, coherent bins is a loop's answer, "
+                "not a plant's (the current follows the position there, as a position loop's "
+                "does while it holds an external torque): this log cannot check the plant, "
+                "right or wrong; check it on a log with an excitation the loop does not hold "
+                "(flexsense frf)")
 
 
-def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object],
-                    *, current_coherence: float | None = None) -> list[str]:
+def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object]
+                    ) -> list[str]:
     """Does the plant describe the log, and do its sensors? The sensor checks
     (:mod:`.sensor_faults`), and the plant's frequency response against the log's measured
-    one (:func:`flexsense.ident.frf.agreement`, first rows, motor encoder) into the
-    summary's ``plant_agreement``, a warning above the identifications' own limit that
-    names the loop as the other cause where the current moves with the external torque
-    (:data:`LOOP_COHERENCE`); and a sampling rate that looks like a unit mistake.
+    one (:func:`flexsense.ident.agreement.response_agreement`, first rows, motor encoder,
+    the bins a loop answered left out: an estimate's log carries external torques by
+    design) into the summary's ``plant_agreement``, a warning above the identifications'
+    own limit; and a sampling rate that looks like a unit mistake.
 
     Parameters
     ----------
@@ -132,11 +133,9 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     log : Log or SpooledLog
     timing : {"held", "sampled"}
     summary : dict
-        Receives ``plant_agreement`` and, for the checks that could not be computed,
-        ``skipped_checks`` (name: why).
-    current_coherence : float, optional
-        The current's coherence with the estimated external torque
-        (:func:`record_current_coherence`).
+        Receives ``plant_agreement``, ``plant_agreement_bins`` (compared, and left out as
+        a loop's) and, for the checks that could not be computed, ``skipped_checks``
+        (name: why).
 
     Returns
     -------
@@ -150,29 +149,23 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     skipped = {c.name: c.message for c in sensors if c.status == "skipped"}
     error = None
     if log.has_motor_encoder:
-        error = agreement(plant, part.current, part.motor_position("the plant's check"),
-                          log.dt, held=timing == "held")
+        found = response_agreement(plant, part.current, part.motor_position("the plant's check"),
+                                   log.dt, held=timing == "held", leave_out_loop=True)
+        error = found.error
+        summary["plant_agreement_bins"] = {"compared": found.bins, "loop": found.loop_bins}
         if error is None:
-            skipped["plant_agreement"] = SKIPPED_FRF
+            skipped["plant_agreement"] = (SKIPPED_LOOP.format(n=found.loop_bins)
+                                          if found.loop_bins else SKIPPED_FRF)
     else:
         skipped["plant_agreement"] = "the log has no motor encoder"
     summary["plant_agreement"] = error
     if skipped:
         _skip(summary, skipped)
     if error is not None and error > FRF_WARNING:
-        head = (f"plant_agreement: the plant's frequency response is {100 * error:.0f} % off "
-                f"the log's (median over the excited, coherent bins)")
-        if current_coherence is not None and current_coherence >= LOOP_COHERENCE:
-            out.append(f"{head}, and the current moves with the estimated external torque "
-                       f"(coherence {current_coherence:.3f}): either a loop holds an external "
-                       f"torque and nothing else excites the motor (its response is then the "
-                       f"loop's, and the plant is not checked by this log: check it on one "
-                       f"with an excitation), or the plant is wrong (a torque constant too "
-                       f"high needs a held load to explain the motion); identify it again if "
-                       f"it was not identified on this rig")
-        else:
-            out.append(f"{head}: the estimate assumes a plant this log does not show; identify "
-                       f"it again or check the log's units (flexsense frf)")
+        out.append(f"plant_agreement: the plant's frequency response is {100 * error:.0f} % "
+                   f"off the log's (median over the excited, coherent bins): the estimate "
+                   f"assumes a plant this log does not show; identify it again or check the "
+                   f"log's units (flexsense frf)")
     return out
 
 

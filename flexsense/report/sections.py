@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from ..ident.frf import PEAK_COHERENCE, frequency_response, friction_current, model_response
+from ..ident.agreement import friction_current
+from ..ident.frf import PEAK_COHERENCE, frequency_response, model_response
 from ..io import Log
 from ..plant import Plant
 from .page import fmt, section, status_cell, table
