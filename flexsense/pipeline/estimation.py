@@ -12,6 +12,7 @@ whole log in memory: it is not chunked.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -56,7 +57,13 @@ from ..plant import (
 from ..plant.lumping import lump_command
 from ..records import Record, plain
 from .accuracy import sensor_agreement, truth_columns, truth_errors, unknown_truth
-from .from_log import encoder_quantum_of, tuned, tuned_to_hindsight
+from .from_log import (
+    TuningContext,
+    TuningRequest,
+    encoder_quantum_of,
+    tuned,
+    tuned_to_hindsight,
+)
 from .options import EstimateOptions
 from .plausibility import (
     check_finite,
@@ -396,7 +403,8 @@ def _torque_kinds(options: EstimateOptions
 class _LogRows:
     """The rows of a log as the Kalman filter and the smoother take them
     (:data:`flexsense.observers.smoother.Rows`): the input held over each interval with its
-    delay undone (``shift`` samples, which the tuning sets), the motor's encoder then the
+    delay undone (``shift`` samples: :meth:`shifted` gives the rows the tuning found), the
+    motor's encoder then the
     chain's ``measured`` sensors, the friction's sign from ``motion`` (the friction's
     velocity) and the known torques: the ``loads`` columns, then ``viscous |θ̇_m|`` where
     ``viscous`` (−ΔB_m) is not 0."""
@@ -407,7 +415,11 @@ class _LogRows:
     loads: tuple[str, ...]
     viscous: float
     motion: RowStore
-    shift: list[float]
+    shift: float
+
+    def shifted(self, samples: float) -> _LogRows:
+        """These rows with the input read ``samples`` later."""
+        return dataclasses.replace(self, shift=samples)
 
     def current(self, a: int, b: int) -> np.ndarray:
         """The input the model takes over rows [a, b): taken ``shift`` samples later
@@ -415,7 +427,7 @@ class _LogRows:
         n, log = self.log.n_samples, self.log
 
         def raw(lo: int, hi: int) -> np.ndarray:
-            return shifted_rows(lambda c, d: log[c:d].current, n, lo, hi, self.shift[0])
+            return shifted_rows(lambda c, d: log[c:d].current, n, lo, hi, self.shift)
 
         if self.timing == "held":
             return raw(a, b)
@@ -485,7 +497,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         friction_velocity_chunks(lambda a, b: direction(log[a:b])[:, np.newaxis], n,
                                  motion.write, dt, bw, causal=causal, chunk=chunk)
         rows = _LogRows(log, timing, (*encoders, *(shafts if fused else ())), tuple(loads),
-                        viscous, motion, [0.0 if delay in (None, "auto") else float(delay) / dt])
+                        viscous, motion, 0.0 if delay in (None, "auto") else float(delay) / dt)
 
         def put(a: int, states: np.ndarray) -> None:
             m = states.shape[0]
@@ -496,21 +508,22 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
         # the first state from the first samples: a log may open with the rig moving
         first_rows = rows(0, min(n, max(3, math.ceil(START_SECONDS / dt))))[1]
-        design, found = tuned(plant, design_for, rows, rows.current, rows.shift, n, dt,
-                              first_rows, specs, delay_option=delay, intensity=auto,
-                              fixed=None if isinstance(fixed, str) else fixed,
-                              noise_start=DEFAULT_CURRENT_NOISE if noise_auto else None,
-                              loads=bool(known))
+        context = TuningContext(plant, design_for, rows, n, dt, first_rows, bool(known))
+        done = tuned(context, TuningRequest(
+            specs, None if isinstance(fixed, str) else fixed, delay, auto,
+            DEFAULT_CURRENT_NOISE if noise_auto else None))
+        design, found, undone = done.design, done.found, done.rows
         if causal and auto and "tuning" in found:  # the kind and intensity nearest the smoother
-            design = tuned_to_hindsight(plant, design_for, rows(0, min(n, HINDSIGHT_ROWS)), dt,
-                                        first_rows, kinds, DEFAULT_TORQUE_MODEL["smoother"],
-                                        found, design) or design
+            design = tuned_to_hindsight(
+                dataclasses.replace(context, rows=undone), undone(0, min(n, HINDSIGHT_ROWS)),
+                kinds, DEFAULT_TORQUE_MODEL["smoother"], found, design) or design
         found["encoder_quantum"], found["design"] = quantum, design
         torque = design.torque_rows[0]
         band = 2.0 * float(np.sqrt(design.p_filt[torque, torque] if causal
                                    else design.p_smooth[torque, torque]))
         run = filter_chunks if causal else smoother_chunks
-        run(plant, design, n, rows, put, chunk=chunk, x0=start_state(plant, design, first_rows, dt))
+        run(plant, design, n, undone, put, chunk=chunk,
+            x0=start_state(plant, design, first_rows, dt))
     return found
 
 

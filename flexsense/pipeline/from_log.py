@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -44,9 +45,9 @@ from ..observers.tuning import (
 from ..plant import DEFAULT_ENCODER_RESOLUTION, Plant
 from .options import EstimateOptions
 
-__all__ = ["encoder_quantum_of", "tuned", "tuned_to_hindsight"]
+__all__ = ["encoder_quantum_of", "tuned", "tuned_to_hindsight", "TuningContext",
+           "TuningRequest", "Tuned", "ShiftedRows", "DesignFor"]
 
-Rows = Callable[[int, int], tuple[np.ndarray, ...]]
 #: How many times nearer the smoother's estimate than the likelihood's design the causal
 #: filter tuned to it must come to be adopted: the smoother is the conditional mean only
 #: where its model holds, and a small gain is within what a model that misses something
@@ -99,139 +100,227 @@ def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
                        f"--encoder-resolution"}
 
 
-def tuned(plant: Plant,
-          design_for: Callable[[TorqueSpec, float | None, float | None], KalmanDesign],
-          rows: Rows, current_rows: Callable[[int, int], np.ndarray], shift: list[float],
-          n: int, dt: float, first_rows: np.ndarray, specs: Sequence[TorqueSpec], *,
-          fixed: float | None, delay_option: float | str | None, intensity: bool,
-          noise_start: float | None, loads: bool) -> tuple[KalmanDesign, dict[str, Any]]:
-    """The delay, the torque model's kind and its intensity the options ask to find, and
-    the design to run.
+DesignFor = Callable[[TorqueSpec, float | None, float | None], KalmanDesign]
 
-    Parameters
+
+class ShiftedRows(Protocol):
+    """The rows of a log as the estimators take them, their input read ``shift`` samples
+    later (:func:`flexsense.io.delay.shifted_rows`): the input's delay undone."""
+
+    @property
+    def shift(self) -> float:
+        """The input's delay undone [samples]."""
+
+    def __call__(self, a: int, b: int) -> tuple[np.ndarray, ...]:
+        """Current, position, friction sign (and known loads) of rows [a, b)."""
+
+    def current(self, a: int, b: int) -> np.ndarray:
+        """The current of rows [a, b) alone."""
+
+    def shifted(self, samples: float) -> ShiftedRows:
+        """The same rows with the input read ``samples`` later."""
+
+
+@dataclass(frozen=True)
+class TuningContext:
+    """What the tuning searches over: the plant, its designs and the log's rows.
+
+    Attributes
     ----------
     plant : Plant
     design_for : callable
         ``design_for(spec, intensity, current_noise)``, every other choice fixed (None:
         the kind's default intensity, the options' current noise).
-    rows : callable
-        ``rows(a, b)``: current (held, its delay undone by ``shift``), position, friction
-        sign (and known loads) of rows [a, b).
-    current_rows : callable
-        ``current_rows(a, b)``: the current of ``rows`` alone (the delay's search moves only
-        it, and reads nothing else again).
-    shift : list of one float
-        The input's delay in samples, which ``rows`` reads: set here when it is found.
+    rows : ShiftedRows
     n : int
         The log's rows.
     dt : float
     first_rows : ndarray
         The measurements of the first rows (the start state).
-    specs : sequence of TorqueSpec
+    loads : bool
+        ``rows`` gives known loads too.
+    """
+
+    plant: Plant
+    design_for: DesignFor
+    rows: ShiftedRows
+    n: int
+    dt: float
+    first_rows: np.ndarray
+    loads: bool
+
+    def x0(self, design: KalmanDesign) -> np.ndarray:
+        """The start state of ``design`` from the first rows.
+
+        Parameters
+        ----------
+        design : KalmanDesign
+
+        Returns
+        -------
+        ndarray
+        """
+        return start_state(self.plant, design, self.first_rows, self.dt)
+
+
+@dataclass(frozen=True)
+class TuningRequest:
+    """What the options ask the tuning to find.
+
+    Attributes
+    ----------
+    specs : tuple of TorqueSpec
         The torque model's kind, or the kinds to choose from by likelihood (the first one
         the delay's search designs with).
     fixed : float or None
         The intensity given (None: each kind's default), unless ``intensity``.
-    delay_option : float, "auto" or None
+    delay : float, "auto" or None
     intensity : bool
         Find the intensity.
     noise_start : float or None
         Find the current noise too, from this default [A] (after the kind and its
         intensity, which are then found again at the noise chosen).
-    loads : bool
-        ``rows`` gives known loads too.
+    """
 
-    Returns
-    -------
+    specs: tuple[TorqueSpec, ...]
+    fixed: float | None
+    delay: float | str | None
+    intensity: bool
+    noise_start: float | None
+
+
+@dataclass(frozen=True)
+class Tuned:
+    """The tuning's outcome.
+
+    Attributes
+    ----------
     design : KalmanDesign
+        The design to run.
     found : dict
         ``delay``, ``tuning``, ``torque_model`` and ``current_noise`` as the summary
         reports them, and ``warnings``.
+    rows : ShiftedRows
+        The log's rows with the delay found undone.
+    """
+
+    design: KalmanDesign
+    found: dict[str, Any]
+    rows: ShiftedRows
+
+
+def tuned(context: TuningContext, request: TuningRequest) -> Tuned:
+    """The delay, the torque model's kind and its intensity the options ask to find, and
+    the design to run (module notes).
+
+    Parameters
+    ----------
+    context : TuningContext
+    request : TuningRequest
+
+    Returns
+    -------
+    Tuned
     """
     found: dict[str, Any] = {"warnings": []}
-    m = min(n, TUNE_ROWS)
-    skip = min(m - 1, math.ceil(SKIP_SECONDS / dt))
-    design = design_for(specs[0], fixed, None)
-    delayed: DelayTuning | None = None
-    if delay_option == "auto":  # the input's delay by the innovations' likelihood
-        first = start_state(plant, design, first_rows, dt)
-        fixed_rows = rows(0, m)  # positions, friction sign, loads: the delay does not move them
-
-        def delay_cost(samples: float) -> float:
-            shift[0] = samples
-            return innovations_cost(plant, design, current_rows(0, m), fixed_rows[1],
-                                    fixed_rows[2], loads=fixed_rows[3] if loads else None,
-                                    x0=first, skip=skip)
-
-        delayed = tune_delay(delay_cost, dt)
-        shift[0] = delayed.delay / dt
-    if delay_option is not None:
-        found["delay"] = ({"seconds": float(delay_option), "source": "option"}
-                          if delayed is None else
-                          {"seconds": delayed.delay, "source": "likelihood",
-                           "at_search_edge": delayed.at_bound,
-                           "evaluations": delayed.evaluations})
-    if not intensity and len(specs) == 1 and noise_start is None:
-        return design, found
-    data = rows(0, m)  # the log's first rows, with the delay undone
-    known = data[3] if loads else None
-
-    def x0(d: KalmanDesign) -> np.ndarray:
-        return start_state(plant, d, first_rows, dt)
-
-    def search(design_of: Callable[[float], KalmanDesign], start: float, what: str
-               ) -> Tuning | None:
-        try:
-            return tune_scalar(plant, design_of, dt, data[0], data[1], data[2], loads=known,
-                               start=start, x0=x0)
-        except (DataError, ObserverDesignError) as exc:  # the stated fallback
-            found["warnings"].append(f"tuning: not done ({exc}); the default {what} used")
-            return None
-
-    def kind(spec: TorqueSpec, sigma: float | None
-             ) -> tuple[float, KalmanDesign, dict[str, Any] | None]:
-        """The kind's log-likelihood per sample, design and tuning record at noise sigma."""
-        default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
-        tuning = search(lambda q: design_for(spec, q, sigma), default,
-                        f"{spec.kind} model's intensity") if intensity else None
-        if tuning is None:
-            one = design_for(spec, fixed, sigma)
-            return (-innovations_cost(plant, one, data[0], data[1], data[2], loads=known,
-                                      x0=x0(one), skip=skip) if len(specs) > 1 else 0.0,
-                    one, None)
-        record = _intensity_record(tuning, spec, default)
-        return (float(record["log_likelihood_per_sample"]),
-                design_for(spec, record["torque_intensity"] if tuning.gain >= MIN_GAIN
-                           else None, sigma), record)
-
-    options = [kind(spec, None) for spec in specs]
-    best = max(range(len(specs)), key=lambda i: options[i][0])
-    if len(specs) > 1:
+    m = min(context.n, TUNE_ROWS)
+    design = context.design_for(request.specs[0], request.fixed, None)
+    rows = context.rows
+    if request.delay == "auto":  # the input's delay by the innovations' likelihood
+        delayed = _delay(context, design, m)
+        rows = rows.shifted(delayed.delay / context.dt)
+        found["delay"] = {"seconds": delayed.delay, "source": "likelihood",
+                          "at_search_edge": delayed.at_bound,
+                          "evaluations": delayed.evaluations}
+    elif request.delay is not None:
+        found["delay"] = {"seconds": float(request.delay), "source": "option"}
+    if not request.intensity and len(request.specs) == 1 and request.noise_start is None:
+        return Tuned(design, found, rows)
+    search = _Search(context, rows(0, m), found["warnings"])
+    options = [search.kind(spec, None, request) for spec in request.specs]
+    best = max(range(len(request.specs)), key=lambda i: options[i][0])
+    if len(request.specs) > 1:
         found["torque_model"] = {
-            "kind": str(specs[best]), "source": "likelihood",
-            "log_likelihood_per_sample": {str(sp): opt[0] for sp, opt in zip(specs, options)}}
-    likelihood, design, record = options[best]
-    if noise_start is not None:  # the current noise, at the kind's intensity as chosen
-        spec = specs[best]
-        q = fixed if record is None else float(record["torque_intensity"])
-        noise = search(lambda sg: design_for(spec, q, sg), noise_start, "current noise")
+            "kind": str(request.specs[best]), "source": "likelihood",
+            "log_likelihood_per_sample": {str(sp): opt[0]
+                                          for sp, opt in zip(request.specs, options)}}
+    _, design, record = options[best]
+    if request.noise_start is not None:  # the current noise, at the kind's intensity as chosen
+        spec = request.specs[best]
+        q = request.fixed if record is None else float(record["torque_intensity"])
+        noise = search.scalar(lambda sg: context.design_for(spec, q, sg), request.noise_start,
+                              "current noise")
         if noise is not None:
             found["current_noise"] = {
-                "value": noise.value if noise.gain >= MIN_GAIN else noise_start,
+                "value": noise.value if noise.gain >= MIN_GAIN else request.noise_start,
                 "source": _source(noise), "likelihood_optimum": noise.value,
                 "gain_over_default": noise.gain if math.isfinite(noise.gain) else None,
                 "at_search_edge": noise.at_bound, "evaluations": noise.evaluations}
             if noise.gain >= MIN_GAIN:  # the intensity again, at the noise found
-                likelihood, design, record = kind(spec, noise.value)
+                _, design, record = search.kind(spec, noise.value, request)
     if record is not None:
         found["tuning"] = record
-    return design, found
+    return Tuned(design, found, rows)
 
 
-def tuned_to_hindsight(plant: Plant,
-                       design_for: Callable[[TorqueSpec, float | None, float | None],
-                                            KalmanDesign],
-                       data: tuple[np.ndarray, ...], dt: float, first_rows: np.ndarray,
+def _delay(context: TuningContext, design: KalmanDesign, m: int) -> DelayTuning:
+    """The input's delay that maximises the innovations' likelihood of ``design`` over the
+    first ``m`` rows (only the current moves with it: the rest is read once)."""
+    first, fixed = context.x0(design), context.rows(0, m)
+    skip = _skip(context, m)
+
+    def cost(samples: float) -> float:
+        return innovations_cost(context.plant, design,
+                                context.rows.shifted(samples).current(0, m), fixed[1], fixed[2],
+                                loads=fixed[3] if context.loads else None, x0=first, skip=skip)
+
+    return tune_delay(cost, context.dt)
+
+
+def _skip(context: TuningContext, m: int) -> int:
+    """The start's rows the likelihood leaves out (:data:`.tuning.SKIP_SECONDS`)."""
+    return min(m - 1, math.ceil(SKIP_SECONDS / context.dt))
+
+
+class _Search:
+    """A scalar's search and a kind's likelihood over the tuning rows ``data``; a search
+    that cannot run keeps the default, with a warning appended to ``warnings``."""
+
+    def __init__(self, context: TuningContext, data: tuple[np.ndarray, ...],
+                 warnings: list[str]) -> None:
+        self.context, self.data, self.warnings = context, data, warnings
+        self.known = data[3] if context.loads else None
+
+    def scalar(self, design_of: Callable[[float], KalmanDesign], start: float, what: str
+               ) -> Tuning | None:
+        """:func:`.tuning.tune_scalar` of ``design_of`` from ``start``, or None."""
+        c, d = self.context, self.data
+        try:
+            return tune_scalar(c.plant, design_of, c.dt, d[0], d[1], d[2], loads=self.known,
+                               start=start, x0=c.x0)
+        except (DataError, ObserverDesignError) as exc:  # the stated fallback
+            self.warnings.append(f"tuning: not done ({exc}); the default {what} used")
+            return None
+
+    def kind(self, spec: TorqueSpec, sigma: float | None, request: TuningRequest
+             ) -> tuple[float, KalmanDesign, dict[str, Any] | None]:
+        """The kind's log-likelihood per sample, design and tuning record at noise sigma."""
+        c, d = self.context, self.data
+        default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
+        tuning = self.scalar(lambda q: c.design_for(spec, q, sigma), default,
+                             f"{spec.kind} model's intensity") if request.intensity else None
+        if tuning is None:
+            one = c.design_for(spec, request.fixed, sigma)
+            return (-innovations_cost(c.plant, one, d[0], d[1], d[2], loads=self.known,
+                                      x0=c.x0(one), skip=_skip(c, d[0].shape[0]))
+                    if len(request.specs) > 1 else 0.0, one, None)
+        record = _intensity_record(tuning, spec, default)
+        return (float(record["log_likelihood_per_sample"]),
+                c.design_for(spec, record["torque_intensity"] if tuning.gain >= MIN_GAIN
+                             else None, sigma), record)
+
+
+def tuned_to_hindsight(context: TuningContext, data: tuple[np.ndarray, ...],
                        specs: Sequence[TorqueSpec], reference: TorqueSpec,
                        found: dict[str, Any], likely: KalmanDesign) -> KalmanDesign | None:
     """The causal filter's kind and intensity whose estimate is nearest the smoother's
@@ -240,15 +329,11 @@ def tuned_to_hindsight(plant: Plant,
 
     Parameters
     ----------
-    plant : Plant
-    design_for : callable
-        As :func:`tuned`'s.
+    context : TuningContext
+        Its rows with the delay undone.
     data : tuple of ndarray
-        ``rows(0, m)`` of :func:`tuned` (its delay undone): current, position, friction
-        sign (and known loads) of the tuning rows.
-    dt : float
-    first_rows : ndarray
-        The measurements of the first rows (the start state).
+        The context's rows over the search's rows: current, position, friction sign (and
+        known loads).
     specs : sequence of TorqueSpec
         The kinds the causal filter may take.
     reference : TorqueSpec
@@ -266,19 +351,17 @@ def tuned_to_hindsight(plant: Plant,
     KalmanDesign or None
         The design nearest the smoother, where adopted.
     """
+    plant, dt = context.plant, context.dt
     current, position, sign = data[:3]
     known = data[3] if len(data) > 3 else None
     noise = found.get("current_noise", {})
     sigma = float(noise["value"]) if "value" in noise else None
 
-    def x0(d: KalmanDesign) -> np.ndarray:
-        return start_state(plant, d, first_rows, dt)
-
     def causal(spec: TorqueSpec) -> Callable[[float], KalmanDesign]:
-        return lambda q: design_for(spec, q, sigma)
+        return lambda q: context.design_for(spec, q, sigma)
 
     try:
-        smooth, record = _smoother_reference(plant, causal(reference), data, dt, reference, x0)
+        smooth, record = _smoother_reference(context, causal(reference), data, reference)
     except (DataError, ObserverDesignError):
         return None
     searched: dict[TorqueSpec, HindsightTuning] = {}
@@ -286,7 +369,8 @@ def tuned_to_hindsight(plant: Plant,
         start = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
         try:
             searched[spec] = tune_to_reference(plant, causal(spec), dt, current, position,
-                                               sign, smooth, start=start, loads=known, x0=x0)
+                                               sign, smooth, start=start, loads=known,
+                                               x0=context.x0)
         except (DataError, ObserverDesignError):
             continue
     if not searched:
@@ -295,7 +379,7 @@ def tuned_to_hindsight(plant: Plant,
     chosen = searched[best]
     skip = int(math.ceil(SKIP_SECONDS / dt))
     before = math.sqrt(hindsight_cost(plant, likely, current, position, sign, smooth,
-                                      loads=known, x0=x0(likely), skip=skip))
+                                      loads=known, x0=context.x0(likely), skip=skip))
     if not before >= MIN_HINDSIGHT_RATIO * chosen.rms:  # NaN too: the likelihood's kept
         found["tuning"]["hindsight"] = {"kind": str(best), "torque_intensity": chosen.value,
                                         "rms": chosen.rms, "likelihood_rms": before,
@@ -313,9 +397,8 @@ def tuned_to_hindsight(plant: Plant,
     return causal(best)(chosen.value)
 
 
-def _smoother_reference(plant: Plant, design_for: Callable[[float], KalmanDesign],
-                        data: tuple[np.ndarray, ...], dt: float, spec: TorqueSpec,
-                        x0: Callable[[KalmanDesign], np.ndarray]
+def _smoother_reference(context: TuningContext, design_for: Callable[[float], KalmanDesign],
+                        data: tuple[np.ndarray, ...], spec: TorqueSpec
                         ) -> tuple[np.ndarray, dict[str, Any]]:
     """The smoother's external torque over the tuning rows at its kind's intensity by the
     likelihood (the default where the optimum gains too little), and its tuning record
@@ -323,12 +406,12 @@ def _smoother_reference(plant: Plant, design_for: Callable[[float], KalmanDesign
     current, position, sign = data[:3]
     known = data[3] if len(data) > 3 else None
     default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
-    likely = tune_scalar(plant, design_for, dt, current, position, sign, loads=known,
-                         start=default, x0=x0)
+    likely = tune_scalar(context.plant, design_for, context.dt, current, position, sign,
+                         loads=known, start=default, x0=context.x0)
     record = {"kind": str(spec), **_intensity_record(likely, spec, default)}
     design = design_for(float(record["torque_intensity"]))
-    smooth = rts_smoother(plant, design, current, position, sign, loads=known,
-                          x0=x0(design)).tau_ext[:, 0]
+    smooth = rts_smoother(context.plant, design, current, position, sign, loads=known,
+                          x0=context.x0(design)).tau_ext[:, 0]
     return smooth, record
 
 
