@@ -29,6 +29,7 @@ from flexsense import (
 from flexsense.dsp import friction_sign
 from flexsense.io import Log
 from flexsense.observers.hindsight import hindsight_cost
+from flexsense.observers.tuning import SearchRows
 from flexsense.pipeline import estimation
 from flexsense.pipeline.from_log import MIN_HINDSIGHT_RATIO
 from flexsense.pipeline.plausibility import tuning_warnings
@@ -108,9 +109,10 @@ def test_the_cost_is_the_mean_square_of_the_gap():
     ref = 0.01 * np.cos(np.arange(3000) / 300.0)
     tau = SteadyStateKalman(TRUE, design).run(log.current, log.position, sign).tau_ext[:, 0]
     want = float(np.mean((tau[200:] - ref[200:]) ** 2))
-    got = hindsight_cost(TRUE, design, log.current, log.position, sign, ref, skip=200)
+    rows = SearchRows(log.current, log.position, sign)
+    got = hindsight_cost(TRUE, design, rows, ref, skip=200)
     assert got == pytest.approx(want, rel=1e-12)
-    assert hindsight_cost(TRUE, design, log.current, log.position, sign, ref * np.nan) == math.inf
+    assert hindsight_cost(TRUE, design, rows, ref * np.nan) == math.inf
 
 
 def test_the_warnings_of_a_hindsight_tuning_are_the_smoother_s():

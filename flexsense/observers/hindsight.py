@@ -34,7 +34,7 @@ from ..errors import DataError
 from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
-from .tuning import search_rows, search_scalar
+from .tuning import SearchRows, search_rows, search_scalar
 
 __all__ = ["HindsightTuning", "hindsight_cost", "tune_to_reference", "HINDSIGHT_ROWS",
            "GRID_DECADES", "GRID_POINTS", "TOLERANCE"]
@@ -71,9 +71,8 @@ class HindsightTuning(Record):
     evaluations: int
 
 
-def hindsight_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
-                   position: np.ndarray, friction_sign: np.ndarray, reference: np.ndarray, *,
-                   loads: np.ndarray | None = None, x0: np.ndarray | None = None,
+def hindsight_cost(plant: Plant, design: KalmanDesign, rows: SearchRows,
+                   reference: np.ndarray, *, x0: np.ndarray | None = None,
                    skip: int = 0) -> float:
     """The mean square of the causal filter's external torque less ``reference``, the
     first ``skip`` samples left out; inf where it is not finite.
@@ -83,11 +82,9 @@ def hindsight_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     plant : Plant
     design : KalmanDesign
         One external torque.
-    current, friction_sign : ndarray, shape (N,)
-    position : ndarray, shape (N,) or (N, n_y)
+    rows : SearchRows
     reference : ndarray, shape (N,)
         The smoother's external torque over the same rows [N·m].
-    loads : ndarray, shape (N, n_l), optional
     x0 : ndarray, shape (n_x,), optional
         The first predicted state (default rest).
     skip : int, optional
@@ -100,14 +97,14 @@ def hindsight_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     kf = SteadyStateKalman(plant, design)
     kf.reset(x0)
     with np.errstate(over="ignore", invalid="ignore"):
-        gap = kf.run(current, position, friction_sign, loads).tau_ext[skip:, 0] - reference[skip:]
+        gap = (kf.run(rows.current, rows.position, rows.friction_sign, rows.loads)
+               .tau_ext[skip:, 0] - reference[skip:])
         value = float(np.mean(gap * gap)) if gap.size else math.inf
     return value if math.isfinite(value) else math.inf
 
 
 def tune_to_reference(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
-                      current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray,
-                      reference: np.ndarray, *, start: float, loads: np.ndarray | None = None,
+                      rows: SearchRows, reference: np.ndarray, *, start: float,
                       x0: Callable[[KalmanDesign], np.ndarray] | None = None
                       ) -> HindsightTuning:
     """The intensity whose causal estimate is nearest ``reference`` (module notes).
@@ -119,14 +116,12 @@ def tune_to_reference(plant: Plant, design_for: Callable[[float], KalmanDesign],
         ``design_for(intensity) -> KalmanDesign``: every other design choice fixed.
     dt : float
         Sample interval [s].
-    current, friction_sign : ndarray, shape (N,)
-    position : ndarray, shape (N,) or (N, n_y)
+    rows : SearchRows
     reference : ndarray, shape (M,)
         The smoother's external torque over the first M = min(N, :data:`HINDSIGHT_ROWS`)
         rows.
     start : float
         The centre of the search (the kind's default intensity).
-    loads : ndarray, shape (N, n_l), optional
     x0 : callable, optional
         ``x0(design)``: the first predicted state (default rest).
 
@@ -141,13 +136,12 @@ def tune_to_reference(plant: Plant, design_for: Callable[[float], KalmanDesign],
     ObserverDesignError
         No intensity of the search gives a design.
     """
-    u, y, s, known, skip = search_rows(current, position, friction_sign, loads, dt,
-                                       HINDSIGHT_ROWS)
-    if reference.shape != (u.shape[0],):
-        raise DataError(f"reference: expected shape ({u.shape[0]},), found {reference.shape}")
+    head, skip = search_rows(rows, dt, HINDSIGHT_ROWS)
+    if reference.shape != (head.current.shape[0],):
+        raise DataError(f"reference: expected shape ({head.current.shape[0]},), found "
+                        f"{reference.shape}")
     found = search_scalar(lambda design: hindsight_cost(
-        plant, design, u, y, s, reference, loads=known, x0=None if x0 is None else x0(design),
-        skip=skip), design_for, start, decades=GRID_DECADES, points=GRID_POINTS,
-        tolerance=TOLERANCE)
+        plant, design, head, reference, x0=None if x0 is None else x0(design), skip=skip),
+        design_for, start, decades=GRID_DECADES, points=GRID_POINTS, tolerance=TOLERANCE)
     return HindsightTuning(value=10.0**found.log_value, rms=math.sqrt(found.least),
                            at_bound=found.at_bound, evaluations=found.evaluations)

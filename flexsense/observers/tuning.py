@@ -39,7 +39,7 @@ from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
-__all__ = ["Tuning", "ScalarSearch", "tune_scalar", "innovations_cost", "search_rows",
+__all__ = ["Tuning", "ScalarSearch", "SearchRows", "tune_scalar", "innovations_cost", "search_rows",
            "search_scalar",
            "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "SKIP_SECONDS", "MIN_GAIN"]
 
@@ -96,10 +96,40 @@ class Tuning(Record):
     seconds: float
 
 
-def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
-                     position: np.ndarray, friction_sign: np.ndarray, *,
-                     loads: np.ndarray | None = None, x0: np.ndarray | None = None,
-                     skip: int = 0) -> float:
+@dataclass(frozen=True)
+class SearchRows:
+    """The rows a search runs the filter over, as :meth:`.SteadyStateKalman.run` takes
+    them.
+
+    Attributes
+    ----------
+    current, friction_sign : ndarray, shape (N,)
+    position : ndarray, shape (N,) or (N, n_y)
+    loads : ndarray, shape (N, n_l), or None
+    """
+
+    current: np.ndarray
+    position: np.ndarray
+    friction_sign: np.ndarray
+    loads: np.ndarray | None = None
+
+    def head(self, rows: int) -> SearchRows:
+        """The first ``rows`` rows.
+
+        Parameters
+        ----------
+        rows : int
+
+        Returns
+        -------
+        SearchRows
+        """
+        return SearchRows(self.current[:rows], self.position[:rows], self.friction_sign[:rows],
+                          None if self.loads is None else self.loads[:rows])
+
+
+def innovations_cost(plant: Plant, design: KalmanDesign, rows: SearchRows, *,
+                     x0: np.ndarray | None = None, skip: int = 0) -> float:
     """The innovations' negative log-likelihood per sample (module notes), the first
     ``skip`` samples left out; inf where it is not finite.
 
@@ -107,9 +137,7 @@ def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     ----------
     plant : Plant
     design : KalmanDesign
-    current, friction_sign : ndarray, shape (N,)
-    position : ndarray, shape (N,) or (N, n_y)
-    loads : ndarray, shape (N, n_l), optional
+    rows : SearchRows
     x0 : ndarray, shape (n_x,), optional
         The first predicted state (default rest).
     skip : int, optional
@@ -120,7 +148,7 @@ def innovations_cost(plant: Plant, design: KalmanDesign, current: np.ndarray,
     """
     kf = SteadyStateKalman(plant, design)
     kf.reset(x0)
-    e = kf.innovations(current, position, friction_sign, loads)[skip:]
+    e = kf.innovations(rows.current, rows.position, rows.friction_sign, rows.loads)[skip:]
     cov = design.c @ design.p_pred @ design.c.T + design.r
     sign, logdet = np.linalg.slogdet(cov)
     if sign <= 0 or e.shape[0] == 0:
@@ -237,17 +265,13 @@ class ScalarSearch(Record):
     evaluations: int
 
 
-def search_rows(current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray,
-                loads: np.ndarray | None, dt: float, limit: int
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, int]:
+def search_rows(rows: SearchRows, dt: float, limit: int) -> tuple[SearchRows, int]:
     """The first ``limit`` rows a search reads, and the samples of the filter's start its
     cost leaves out (:data:`SKIP_SECONDS`).
 
     Parameters
     ----------
-    current, friction_sign : ndarray, shape (N,)
-    position : ndarray, shape (N,) or (N, n_y)
-    loads : ndarray, shape (N, n_l) or None
+    rows : SearchRows
     dt : float
         Sample interval [s].
     limit : int
@@ -255,7 +279,7 @@ def search_rows(current: np.ndarray, position: np.ndarray, friction_sign: np.nda
 
     Returns
     -------
-    current, position, friction_sign, loads : ndarray (loads or None)
+    rows : SearchRows
     skip : int
 
     Raises
@@ -263,13 +287,12 @@ def search_rows(current: np.ndarray, position: np.ndarray, friction_sign: np.nda
     DataError
         Fewer than 10 samples after the start left out.
     """
-    rows = min(len(current), limit)
+    count = min(len(rows.current), limit)
     skip = int(math.ceil(SKIP_SECONDS / dt))
-    if rows - skip < 10:
-        raise DataError(f"tuning: the log has {rows} samples, expected at least "
+    if count - skip < 10:
+        raise DataError(f"tuning: the log has {count} samples, expected at least "
                         f"{skip + 10} (the first {SKIP_SECONDS:g} s are the filter's start)")
-    return (current[:rows], position[:rows], friction_sign[:rows],
-            None if loads is None else loads[:rows], skip)
+    return rows.head(count), skip
 
 
 def search_scalar(cost_of: Callable[[KalmanDesign], float],
@@ -321,8 +344,7 @@ def search_scalar(cost_of: Callable[[KalmanDesign], float],
 
 
 def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
-                current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray, *,
-                start: float, loads: np.ndarray | None = None,
+                rows: SearchRows, *, start: float,
                 x0: Callable[[KalmanDesign], np.ndarray] | None = None) -> Tuning:
     """A positive scalar of the design — the torque model's intensity, the current
     noise — by maximum likelihood (module notes).
@@ -334,12 +356,9 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
         ``design_for(value) -> KalmanDesign``: every other design choice fixed.
     dt : float
         Sample interval [s].
-    current, friction_sign : ndarray, shape (N,)
-    position : ndarray, shape (N,) or (N, n_y)
-        As :meth:`.SteadyStateKalman.run` takes them.
+    rows : SearchRows
     start : float
         The centre of the search (its default: the kind's intensity, 1 mA).
-    loads : ndarray, shape (N, n_l), optional
     x0 : callable, optional
         ``x0(design)``: the first predicted state (default rest).
 
@@ -355,14 +374,14 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
         No value of the search gives a design.
     """
     t0 = _time.perf_counter()
-    u, y, s, known, skip = search_rows(current, position, friction_sign, loads, dt, TUNE_ROWS)
+    head, skip = search_rows(rows, dt, TUNE_ROWS)
     found = search_scalar(lambda design: innovations_cost(
-        plant, design, u, y, s, loads=known, x0=None if x0 is None else x0(design), skip=skip),
+        plant, design, head, x0=None if x0 is None else x0(design), skip=skip),
         design_for, start)
     centre = math.log10(start)
     at_centre = found.values[int(np.argmin(np.abs(found.grid - centre)))]
     log_q, least = found.log_value, found.least
-    white = _whiteness(plant, design_for, u, y, s, known, x0, skip)
+    white = _whiteness(plant, design_for, head, x0, skip)
     return Tuning(value=10.0**log_q, log_likelihood=-least,
                   gain=at_centre - least if math.isfinite(at_centre) else math.inf,
                   whiteness=white(10.0**log_q),
@@ -372,8 +391,7 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
                   seconds=_time.perf_counter() - t0)
 
 
-def _whiteness(plant: Plant, design_for: Callable[[float], KalmanDesign], u: np.ndarray,
-               y: np.ndarray, s: np.ndarray, known: np.ndarray | None,
+def _whiteness(plant: Plant, design_for: Callable[[float], KalmanDesign], rows: SearchRows,
                x0: Callable[[KalmanDesign], np.ndarray] | None, skip: int
                ) -> Callable[[float], float]:
     """``white(value)``: the lag-1 autocorrelation of the normalised innovations at a
@@ -382,7 +400,7 @@ def _whiteness(plant: Plant, design_for: Callable[[float], KalmanDesign], u: np.
         design = design_for(value)
         kf = SteadyStateKalman(plant, design)
         kf.reset(None if x0 is None else x0(design))
-        e = kf.innovations(u, y, s, known)[skip:]
+        e = kf.innovations(rows.current, rows.position, rows.friction_sign, rows.loads)[skip:]
         cov = design.c @ design.p_pred @ design.c.T + design.r
         normal = np.linalg.solve(np.linalg.cholesky(cov), e.T)
         return float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in normal]))

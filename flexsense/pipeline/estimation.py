@@ -47,6 +47,7 @@ from ..observers.kalman import KalmanDesign
 from ..observers.riccati import STIFF_ADVICE
 from ..observers.start import START_SECONDS, start_state
 from ..observers.torque_model import GENERIC_KINDS
+from ..observers.tuning import SearchRows
 from ..plant import (
     DEFAULT_CURRENT_NOISE,
     Plant,
@@ -515,7 +516,8 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
         design, found, undone = done.design, done.found, done.rows
         if causal and auto and "tuning" in found:  # the kind and intensity nearest the smoother
             design = tuned_to_hindsight(
-                dataclasses.replace(context, rows=undone), undone(0, min(n, HINDSIGHT_ROWS)),
+                dataclasses.replace(context, rows=undone),
+                SearchRows(*undone(0, min(n, HINDSIGHT_ROWS))),
                 kinds, DEFAULT_TORQUE_MODEL["smoother"], found, design) or design
         found["encoder_quantum"], found["design"] = quantum, design
         torque = design.torque_rows[0]

@@ -16,6 +16,7 @@ too short to tune on keeps the defaults, with a warning.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -38,6 +39,7 @@ from ..observers.tuning import (
     MIN_GAIN,
     SKIP_SECONDS,
     TUNE_ROWS,
+    SearchRows,
     Tuning,
     innovations_cost,
     tune_scalar,
@@ -236,7 +238,7 @@ def tuned(context: TuningContext, request: TuningRequest) -> Tuned:
         found["delay"] = {"seconds": float(request.delay), "source": "option"}
     if not request.intensity and len(request.specs) == 1 and request.noise_start is None:
         return Tuned(design, found, rows)
-    search = _Search(context, rows(0, m), found["warnings"])
+    search = _Search(context, SearchRows(*rows(0, m)), found["warnings"])
     options = [search.kind(spec, None, request) for spec in request.specs]
     best = max(range(len(request.specs)), key=lambda i: options[i][0])
     if len(request.specs) > 1:
@@ -266,13 +268,12 @@ def tuned(context: TuningContext, request: TuningRequest) -> Tuned:
 def _delay(context: TuningContext, design: KalmanDesign, m: int) -> DelayTuning:
     """The input's delay that maximises the innovations' likelihood of ``design`` over the
     first ``m`` rows (only the current moves with it: the rest is read once)."""
-    first, fixed = context.x0(design), context.rows(0, m)
+    first, fixed = context.x0(design), SearchRows(*context.rows(0, m))
     skip = _skip(context, m)
 
     def cost(samples: float) -> float:
-        return innovations_cost(context.plant, design,
-                                context.rows.shifted(samples).current(0, m), fixed[1], fixed[2],
-                                loads=fixed[3] if context.loads else None, x0=first, skip=skip)
+        moved = dataclasses.replace(fixed, current=context.rows.shifted(samples).current(0, m))
+        return innovations_cost(context.plant, design, moved, x0=first, skip=skip)
 
     return tune_delay(cost, context.dt)
 
@@ -286,18 +287,15 @@ class _Search:
     """A scalar's search and a kind's likelihood over the tuning rows ``data``; a search
     that cannot run keeps the default, with a warning appended to ``warnings``."""
 
-    def __init__(self, context: TuningContext, data: tuple[np.ndarray, ...],
-                 warnings: list[str]) -> None:
+    def __init__(self, context: TuningContext, data: SearchRows, warnings: list[str]) -> None:
         self.context, self.data, self.warnings = context, data, warnings
-        self.known = data[3] if context.loads else None
 
     def scalar(self, design_of: Callable[[float], KalmanDesign], start: float, what: str
                ) -> Tuning | None:
         """:func:`.tuning.tune_scalar` of ``design_of`` from ``start``, or None."""
-        c, d = self.context, self.data
+        c = self.context
         try:
-            return tune_scalar(c.plant, design_of, c.dt, d[0], d[1], d[2], loads=self.known,
-                               start=start, x0=c.x0)
+            return tune_scalar(c.plant, design_of, c.dt, self.data, start=start, x0=c.x0)
         except (DataError, ObserverDesignError) as exc:  # the stated fallback
             self.warnings.append(f"tuning: not done ({exc}); the default {what} used")
             return None
@@ -311,8 +309,8 @@ class _Search:
                              f"{spec.kind} model's intensity") if request.intensity else None
         if tuning is None:
             one = c.design_for(spec, request.fixed, sigma)
-            return (-innovations_cost(c.plant, one, d[0], d[1], d[2], loads=self.known,
-                                      x0=c.x0(one), skip=_skip(c, d[0].shape[0]))
+            return (-innovations_cost(c.plant, one, d, x0=c.x0(one),
+                                      skip=_skip(c, d.current.shape[0]))
                     if len(request.specs) > 1 else 0.0, one, None)
         record = _intensity_record(tuning, spec, default)
         return (float(record["log_likelihood_per_sample"]),
@@ -320,7 +318,7 @@ class _Search:
                              else None, sigma), record)
 
 
-def tuned_to_hindsight(context: TuningContext, data: tuple[np.ndarray, ...],
+def tuned_to_hindsight(context: TuningContext, data: SearchRows,
                        specs: Sequence[TorqueSpec], reference: TorqueSpec,
                        found: dict[str, Any], likely: KalmanDesign) -> KalmanDesign | None:
     """The causal filter's kind and intensity whose estimate is nearest the smoother's
@@ -331,9 +329,8 @@ def tuned_to_hindsight(context: TuningContext, data: tuple[np.ndarray, ...],
     ----------
     context : TuningContext
         Its rows with the delay undone.
-    data : tuple of ndarray
-        The context's rows over the search's rows: current, position, friction sign (and
-        known loads).
+    data : SearchRows
+        The context's rows over the search's rows.
     specs : sequence of TorqueSpec
         The kinds the causal filter may take.
     reference : TorqueSpec
@@ -352,8 +349,6 @@ def tuned_to_hindsight(context: TuningContext, data: tuple[np.ndarray, ...],
         The design nearest the smoother, where adopted.
     """
     plant, dt = context.plant, context.dt
-    current, position, sign = data[:3]
-    known = data[3] if len(data) > 3 else None
     noise = found.get("current_noise", {})
     sigma = float(noise["value"]) if "value" in noise else None
 
@@ -368,9 +363,8 @@ def tuned_to_hindsight(context: TuningContext, data: tuple[np.ndarray, ...],
     for spec in specs:
         start = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
         try:
-            searched[spec] = tune_to_reference(plant, causal(spec), dt, current, position,
-                                               sign, smooth, start=start, loads=known,
-                                               x0=context.x0)
+            searched[spec] = tune_to_reference(plant, causal(spec), dt, data, smooth,
+                                               start=start, x0=context.x0)
         except (DataError, ObserverDesignError):
             continue
     if not searched:
@@ -378,8 +372,8 @@ def tuned_to_hindsight(context: TuningContext, data: tuple[np.ndarray, ...],
     best = min(searched, key=lambda sp: searched[sp].rms)
     chosen = searched[best]
     skip = int(math.ceil(SKIP_SECONDS / dt))
-    before = math.sqrt(hindsight_cost(plant, likely, current, position, sign, smooth,
-                                      loads=known, x0=context.x0(likely), skip=skip))
+    before = math.sqrt(hindsight_cost(plant, likely, data, smooth, x0=context.x0(likely),
+                                      skip=skip))
     if not before >= MIN_HINDSIGHT_RATIO * chosen.rms:  # NaN too: the likelihood's kept
         found["tuning"]["hindsight"] = {"kind": str(best), "torque_intensity": chosen.value,
                                         "rms": chosen.rms, "likelihood_rms": before,
@@ -398,19 +392,18 @@ def tuned_to_hindsight(context: TuningContext, data: tuple[np.ndarray, ...],
 
 
 def _smoother_reference(context: TuningContext, design_for: Callable[[float], KalmanDesign],
-                        data: tuple[np.ndarray, ...], spec: TorqueSpec
+                        data: SearchRows, spec: TorqueSpec
                         ) -> tuple[np.ndarray, dict[str, Any]]:
     """The smoother's external torque over the tuning rows at its kind's intensity by the
     likelihood (the default where the optimum gains too little), and its tuning record
     (the keys :func:`.plausibility.tuning_warnings` reads)."""
-    current, position, sign = data[:3]
-    known = data[3] if len(data) > 3 else None
     default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
-    likely = tune_scalar(context.plant, design_for, context.dt, current, position, sign,
-                         loads=known, start=default, x0=context.x0)
+    likely = tune_scalar(context.plant, design_for, context.dt, data, start=default,
+                         x0=context.x0)
     record = {"kind": str(spec), **_intensity_record(likely, spec, default)}
     design = design_for(float(record["torque_intensity"]))
-    smooth = rts_smoother(context.plant, design, current, position, sign, loads=known,
+    smooth = rts_smoother(context.plant, design, data.current, data.position,
+                          data.friction_sign, loads=data.loads,
                           x0=context.x0(design)).tau_ext[:, 0]
     return smooth, record
 
