@@ -39,11 +39,11 @@ if sys.argv[4] == "scan":
 if sys.argv[4] == "casadi":  # the fit's simulation before issue 19
     class Before:
         runner = "casadi"
-        def __init__(self, chain, dt, families, **kw):
-            self.args, self.kw, self.runs = (chain, dt, families), kw, {"modal": 0, "blocked scan": 0}
+        def __init__(self, chain, dt, families, layout):
+            self.args, self.kw, self.runs = (chain, dt, families), layout, {"modal": 0, "blocked scan": 0}
         def fn(self, u, jacobian):
             chain, dt, families = self.args
-            return chain_outputs(chain, dt, u.shape[1], families, jacobian=jacobian, **self.kw)
+            return chain_outputs(chain, dt, u.shape[1], families, self.kw, jacobian=jacobian)
         def outputs(self, q, x0, u):
             return np.asarray(self.fn(u, False)(q, x0, u))
         def outputs_and_jacobian(self, q, x0, u):

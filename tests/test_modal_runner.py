@@ -12,7 +12,7 @@ import pytest
 
 from flexsense import PositionLoop, identify_chain_model, log_from_simulation, multisine, preset, simulate
 from flexsense.ident import modal_runner
-from flexsense.ident.anchored import chain_outputs, interpolated
+from flexsense.ident.anchored import Layout, chain_outputs, interpolated
 from flexsense.ident.levenberg import Residuals, levenberg_marquardt, residuals_of
 from flexsense.ident.modal_runner import ChainRunner
 from flexsense.ident.unknowns import families_for, free_elements, parse_free
@@ -33,11 +33,10 @@ def _case(name: str, ground: bool, substeps: int):
     torques = (chain.n,)
     inputs = [acc] + ([np.cumsum(acc) * 1e-3] if ground else []) + [np.sin(1e-2 * np.arange(n + 1))]
     u = np.vstack([interpolated(s, substeps) for s in inputs])
-    kw = dict(reflected=True, positions=(chain.n,), shafts=(1,), torques=torques, ground=ground,
-              substeps=substeps)
+    layout = Layout(True, (chain.n,), (1,), torques, ground, substeps)
     q = 0.1 * rng.standard_normal(sum(f.size for f in families))
     x0 = 1e-3 * rng.standard_normal(2 * chain.n)
-    return chain, families, n, kw, q, x0, u
+    return chain, families, n, layout, q, x0, u
 
 
 @pytest.mark.parametrize("name, ground, substeps", [
@@ -47,9 +46,9 @@ def test_the_modal_runner_is_the_exact_recursion(name, ground, substeps):
     """Outputs and every column of the Jacobian (per-spring stiffness, damping and ground
     damping, the initial state) against CasADi's mapaccum: measured below 5e-12 of each
     column's range on every case; asserted 1e-10."""
-    chain, families, n, kw, q, x0, u = _case(name, ground, substeps)
-    y_ref, j_ref = (np.asarray(a) for a in chain_outputs(chain, 1e-3, n, families, **kw)(q, x0, u))
-    runner = ChainRunner(chain, 1e-3, families, **kw)
+    chain, families, n, layout, q, x0, u = _case(name, ground, substeps)
+    y_ref, j_ref = (np.asarray(a) for a in chain_outputs(chain, 1e-3, n, families, layout)(q, x0, u))
+    runner = ChainRunner(chain, 1e-3, families, layout)
     y, jac = runner.outputs_and_jacobian(q, x0, u)
     assert runner.runs == {"modal": 1 + len(q), "blocked scan": 0}
     assert np.max(np.abs(y - y_ref)) / np.max(np.abs(y_ref)) < 1e-10
@@ -62,11 +61,11 @@ def test_the_modal_runner_is_the_exact_recursion(name, ground, substeps):
 def test_an_ill_conditioned_basis_runs_the_blocked_scan(monkeypatch, name, ground, substeps):
     """Above MAX_BASIS_CONDITION the runner scans instead (every run counted), with
     CasADi's numbers: measured below 3e-13 of each column's range; asserted 1e-10."""
-    chain, families, n, kw, q, x0, u = _case(name, ground, substeps)
+    chain, families, n, layout, q, x0, u = _case(name, ground, substeps)
     monkeypatch.setattr(modal_runner, "MAX_BASIS_CONDITION", 0.0)
-    runner = ChainRunner(chain, 1e-3, families, **kw)
+    runner = ChainRunner(chain, 1e-3, families, layout)
     y, jac = runner.outputs_and_jacobian(q, x0, u)
-    y_ref, j_ref = (np.asarray(a) for a in chain_outputs(chain, 1e-3, n, families, **kw)(q, x0, u))
+    y_ref, j_ref = (np.asarray(a) for a in chain_outputs(chain, 1e-3, n, families, layout)(q, x0, u))
     assert np.max(np.abs(y - y_ref)) / np.max(np.abs(y_ref)) < 1e-10
     assert np.all(np.max(np.abs(jac - j_ref), axis=0) <= 1e-10 * np.max(np.abs(j_ref), axis=0))
     assert runner.runs["modal"] == 0 and runner.runner == "blocked scan"
@@ -78,14 +77,14 @@ class _CasadiRunner:
 
     runner = "CasADi"
 
-    def __init__(self, chain, dt, families, **kw):
+    def __init__(self, chain, dt, families, layout):
         self._args = (chain, dt, families)
-        self._kw = kw
+        self._layout = layout
         self.runs = {"modal": 0, "blocked scan": 0}
 
     def _fn(self, u, jacobian):
-        return chain_outputs(*self._args[:2], u.shape[1], self._args[2], jacobian=jacobian,
-                             **self._kw)
+        return chain_outputs(*self._args[:2], u.shape[1], self._args[2], self._layout,
+                             jacobian=jacobian)
 
     def outputs(self, q, x0, u):
         return np.asarray(self._fn(u, False)(q, x0, u))
@@ -132,8 +131,8 @@ def test_the_identification_is_the_one_the_casadi_recursion_gave(monkeypatch):
 def test_the_runner_in_chunks_is_the_runner_in_one_piece():
     """The fit holds one chunk at a time: chunks of 777 samples, every recursion's state
     carried, give the one-piece outputs and Jacobian to 1e-12 of their range."""
-    chain, families, n, kw, q, x0, u = _case("five-mass", True, 1)
-    runner = ChainRunner(chain, 1e-3, families, **kw)
+    chain, families, n, layout, q, x0, u = _case("five-mass", True, 1)
+    runner = ChainRunner(chain, 1e-3, families, layout)
     y_all, j_all = runner.outputs_and_jacobian(q, x0, u)
     j_all = j_all.reshape(y_all.shape[0], n, -1)
     parts = list(runner.chunks(q, x0, (u[:, a:a + 777] for a in range(0, n, 777))))

@@ -25,7 +25,8 @@ import numpy as np
 
 from ..plant.parameters import Chain
 
-__all__ = ["Family", "FAMILIES", "family_values", "chain_outputs", "chain_matrices", "interpolated",
+__all__ = ["Family", "Layout", "FAMILIES", "family_values", "chain_outputs", "chain_matrices",
+           "interpolated",
            "cubic_rows", "midpoints", "substeps_for", "fastest_mode"]
 
 #: The chain's parameter families, in the order of the fit's unknowns.
@@ -86,12 +87,37 @@ def family_values(families: Sequence[Family], q: ca.SX) -> dict[str, ca.SX]:
     return values
 
 
-def _step(chain: Chain, dt: float, families: Sequence[Family], *, reflected: bool,
-          positions: Sequence[int], shafts: Sequence[int], torques: Sequence[int],
-          ground: bool, substeps: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+@dataclass(frozen=True)
+class Layout:
+    """What the anchored chain takes in and gives out (:func:`chain_outputs`).
+
+    Attributes
+    ----------
+    reflected : bool
+        The reflected torque as the first output.
+    positions, shafts, torques : tuple of int
+        Chain masses with an encoder, springs with a transducer, masses with a known
+        torque (1-based, along the chain).
+    ground : bool
+        The masses have friction to the frame (the anchor's velocity is an input).
+    substeps : int
+        Runge–Kutta steps per sample.
+    """
+
+    reflected: bool = True
+    positions: tuple[int, ...] = ()
+    shafts: tuple[int, ...] = ()
+    torques: tuple[int, ...] = ()
+    ground: bool = False
+    substeps: int = 1
+
+
+def _step(chain: Chain, dt: float, families: Sequence[Family], layout: Layout
+          ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
     """One sample of the anchored chain as CasADi expressions: the symbols ``x`` (state),
     ``u`` (the inputs at the sample's instants) and ``q`` (log-scales), the next state and
     the outputs at ``x`` (both linear in ``x`` and ``u``)."""
+    ground, torques, substeps = layout.ground, layout.torques, layout.substeps
     n = chain.n
     ratios = np.asarray(chain.gear_ratios)
     inv_reach = 1.0 / np.cumprod(ratios)  # 1 / R_i (all 1 without gears)
@@ -132,25 +158,24 @@ def _step(chain: Chain, dt: float, families: Sequence[Family], *, reflected: boo
         k4 = rhs(xs + h * k3, 2 * i + 2)
         xs = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     tau_x = spring_torques(x)
-    out = ca.vertcat(*([tau_x[0] / ratios[0]] if reflected else []),
-                     *[x[m - 1] for m in positions], *[tau_x[s - 1] for s in shafts])
+    out = ca.vertcat(*([tau_x[0] / ratios[0]] if layout.reflected else []),
+                     *[x[m - 1] for m in layout.positions],
+                     *[tau_x[s - 1] for s in layout.shafts])
     return x, u, q, xs, out
 
 
-def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Family], *,
-                  reflected: bool = True, positions: Sequence[int] = (),
-                  shafts: Sequence[int] = (), torques: Sequence[int] = (),
-                  ground: bool = False, substeps: int = 1,
-                  jacobian: bool = True) -> ca.Function:
+def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Family],
+                  layout: Layout = Layout(), *, jacobian: bool = True) -> ca.Function:
     """CasADi function ``(q, x0, u) -> (y (n_out, N), ∂vec(yᵀ)/∂[q; x0])`` (or ``y``
     alone, without ``jacobian``: a simulation at a fraction of the cost).
 
     ``q`` holds the free families' log-scales in ``families``' order. ``u`` has one column
-    per sample: each input (the anchor's acceleration, then — with ``ground`` — its
-    velocity, then the known torque on each mass of ``torques``) at the ``2 substeps + 1``
-    instants ``t_k + j dt / (2 substeps)``. The outputs, at the samples: the torque the
-    chain reflects onto its anchor (``reflected``), the twist of each mass of ``positions``
-    and the torque of each spring of ``shafts`` (1-based, along ``chain``).
+    per sample: each input (the anchor's acceleration, then — with the layout's ``ground``
+    — its velocity, then the known torque on each mass of its ``torques``) at the
+    ``2 substeps + 1`` instants ``t_k + j dt / (2 substeps)``. The outputs, at the samples:
+    the torque the chain reflects onto its anchor (``reflected``), the twist of each mass
+    of ``positions`` and the torque of each spring of ``shafts`` (1-based, along
+    ``chain``).
 
     Parameters
     ----------
@@ -162,14 +187,8 @@ def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Fa
         N, the samples simulated.
     families : sequence of Family
         ``stiffness``, ``damping``, ``ground_damping``, ``inertias``, in this order.
-    reflected : bool, optional
-        The reflected torque as the first output (default).
-    positions, shafts, torques : sequence of int, optional
-        Chain masses with an encoder, springs with a transducer, masses with a known torque.
-    ground : bool, optional
-        Whether the masses have friction to the frame (the anchor's velocity is an input).
-    substeps : int, optional
-        Runge–Kutta steps per sample.
+    layout : Layout, optional
+        Its inputs and outputs (default: the reflected torque alone, one step per sample).
     jacobian : bool, optional
         Also the Jacobian (default).
 
@@ -177,8 +196,7 @@ def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Fa
     -------
     casadi.Function
     """
-    x, u, q, xs, out = _step(chain, dt, families, reflected=reflected, positions=positions,
-                             shafts=shafts, torques=torques, ground=ground, substeps=substeps)
+    x, u, q, xs, out = _step(chain, dt, families, layout)
     n = chain.n
     step = ca.Function("step", [x, u, q], [xs, out])
     sim = step.mapaccum("sim", n_samples, [0], [0])
@@ -193,10 +211,8 @@ def chain_outputs(chain: Chain, dt: float, n_samples: int, families: Sequence[Fa
                        ["q", "x0", "u"], ["y", "jac"])
 
 
-def chain_matrices(chain: Chain, dt: float, families: Sequence[Family], *,
-                   reflected: bool = True, positions: Sequence[int] = (),
-                   shafts: Sequence[int] = (), torques: Sequence[int] = (),
-                   ground: bool = False, substeps: int = 1) -> ca.Function:
+def chain_matrices(chain: Chain, dt: float, families: Sequence[Family],
+                   layout: Layout = Layout()) -> ca.Function:
     """The sample of :func:`chain_outputs` as matrices: CasADi function ``q -> (Φ, G, C,
     dΦ, dG, dC)`` with ``x[k+1] = Φ x[k] + G u[k]``, ``y[k] = C x[k]`` (the step is linear
     in the state and the inputs) and each matrix's derivative in the log-scales, stacked
@@ -205,15 +221,14 @@ def chain_matrices(chain: Chain, dt: float, families: Sequence[Family], *,
 
     Parameters
     ----------
-    chain, dt, families, reflected, positions, shafts, torques, ground, substeps
+    chain, dt, families, layout
         As :func:`chain_outputs`.
 
     Returns
     -------
     casadi.Function
     """
-    x, u, q, xs, out = _step(chain, dt, families, reflected=reflected, positions=positions,
-                             shafts=shafts, torques=torques, ground=ground, substeps=substeps)
+    x, u, q, xs, out = _step(chain, dt, families, layout)
     mats = [ca.jacobian(xs, x), ca.jacobian(xs, u), ca.jacobian(out, x)]
     nq = q.shape[0]
 

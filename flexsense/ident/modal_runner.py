@@ -28,7 +28,7 @@ import numpy as np
 
 from ..dsp.modal import ModalRecursion
 from ..plant.parameters import Chain
-from .anchored import Family, chain_matrices
+from .anchored import Family, Layout, chain_matrices
 
 __all__ = ["ChainRunner", "MAX_BASIS_CONDITION", "CHUNK"]
 
@@ -44,17 +44,13 @@ class ChainRunner:
 
     Parameters
     ----------
-    chain, dt, families, reflected, positions, shafts, torques, ground, substeps
+    chain, dt, families, layout
         As :func:`.anchored.chain_outputs` (its ``n_samples`` is the log's, here any).
     """
 
-    def __init__(self, chain: Chain, dt: float, families: Sequence[Family], *,
-                 reflected: bool = True, positions: Sequence[int] = (),
-                 shafts: Sequence[int] = (), torques: Sequence[int] = (),
-                 ground: bool = False, substeps: int = 1) -> None:
-        self._matrices = chain_matrices(chain, dt, families, reflected=reflected,
-                                        positions=positions, shafts=shafts, torques=torques,
-                                        ground=ground, substeps=substeps)
+    def __init__(self, chain: Chain, dt: float, families: Sequence[Family],
+                 layout: Layout = Layout()) -> None:
+        self._matrices = chain_matrices(chain, dt, families, layout)
         self.runs = {"modal": 0, "blocked scan": 0}
 
     @property

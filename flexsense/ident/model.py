@@ -89,7 +89,7 @@ from ..io.delay import delayed
 from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
 from .agreement import agreement
-from .anchored import Family, midpoints, substeps_for
+from .anchored import Family, Layout, midpoints, substeps_for
 from .chain import (
     MAX_RESONANT_ENERGY,
     reflected_torque,
@@ -365,8 +365,9 @@ def _problem(plant: Plant, at: _Anchored, start: Chain, free: tuple[str, ...], d
     # direction (the sign through the same low-pass as every other signal)
     torques = sorted(set(at.loads) | {m for m, f in enumerate(chain.ground_coulomb, 1) if f > 0})
     reflected = anchor == 0
-    runner = ChainRunner(chain, dt, families, reflected=reflected, positions=at.positions,
-                         shafts=at.shafts, torques=torques, ground=ground, substeps=substeps)
+    runner = ChainRunner(chain, dt, families, Layout(reflected, tuple(at.positions),
+                                                     tuple(at.shafts), tuple(torques), ground,
+                                                     substeps))
     reach = np.cumprod(chain.gear_ratios)
     columns = FitColumns(
         anchor=at.encoder, reflected=reflected,

@@ -245,9 +245,8 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     thetas = [f"theta_{i + 1}" for i in range(plant.n_masses)]
     paper = options.method == "paper"
     targets = sensor_targets(log.sensor_names, plant.n_masses, log.source)
-    # name → spring or mass, by that number
-    shafts, encoders, loads = ({nm: i for nm, (k, i) in sorted(targets.items(), key=lambda t: t[1])
-                                if k == kind} for kind in ("shaft_torque", "position", "load_torque"))
+    sensors = _Sensors.of(targets)
+    shafts, encoders, loads = sensors.shafts, sensors.encoders, sensors.loads
     inputs = () if paper else tuple(loads)  # the known loads the model takes
     names = (["time"] + ["disturbance"] * paper + ["tau_ref"] + thetas + ["tau_ext"]
              + ["tau_ext_lo", "tau_ext_hi"] * (not paper) + list(shafts) * (not paper))
@@ -259,8 +258,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         else:
             variant = "zero-lag" if options.method == "smoother" else "causal"
             try:
-                found = _kalman(plant, log, options, bw, timing, store, chunk, shafts,
-                                encoders, loads)
+                found = _kalman(plant, log, options, bw, timing, store, chunk, sensors)
             except ObserverDesignError as exc:
                 if STIFF_ADVICE not in str(exc):
                     raise
@@ -401,6 +399,24 @@ def _torque_kinds(options: EstimateOptions
 
 
 @dataclass(frozen=True)
+class _Sensors:
+    """A log's sensor columns by kind: name → spring (``shafts``) or mass (``encoders``,
+    ``loads``), in that number's order."""
+
+    shafts: dict[str, int]
+    encoders: dict[str, int]
+    loads: dict[str, int]
+
+    @classmethod
+    def of(cls, targets: dict[str, tuple[str, int]]) -> _Sensors:
+        """From :func:`flexsense.io.sensors.sensor_targets`."""
+        ordered = sorted(targets.items(), key=lambda t: t[1])
+        shafts, encoders, loads = ({nm: i for nm, (k, i) in ordered if k == kind}
+                                   for kind in ("shaft_torque", "position", "load_torque"))
+        return cls(shafts, encoders, loads)
+
+
+@dataclass(frozen=True)
 class _LogRows:
     """The rows of a log as the Kalman filter and the smoother take them
     (:data:`flexsense.observers.smoother.Rows`): the input held over each interval with its
@@ -450,14 +466,13 @@ class _LogRows:
 
 
 def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, timing: str,
-            store: RowStore, chunk: int, shafts: dict[str, int], encoders: dict[str, int],
-            loads: dict[str, int]) -> dict[str, Any]:
+            store: RowStore, chunk: int, sensors: _Sensors) -> dict[str, Any]:
     """The Kalman filter or the smoother over the log in chunks, its columns to ``store``
-    (and the torque of each spring of ``shafts``, name → spring, from the states); the
-    motor's encoder and the log's ``encoders`` (``position_i`` columns, name → mass) are its
-    measurements — the transducers too when their noise is given — and its ``loads``
-    (``load_torque_i`` columns) known inputs. Without a motor encoder the friction's sign is
-    that of the first chain encoder (gears keep the direction)."""
+    (and the torque of each spring of the ``sensors``' shafts from the states); the
+    motor's encoder and the log's encoders are its measurements — the transducers too when
+    their noise is given — and its loads known inputs. Without a motor encoder the
+    friction's sign is that of the first chain encoder (gears keep the direction)."""
+    shafts, encoders, loads = sensors.shafts, sensors.encoders, sensors.loads
     n, dt = log.n_samples, log.dt
     causal = options.method == "kalman"
     fused = options.transducer_noise is not None
