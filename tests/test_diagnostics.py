@@ -19,7 +19,7 @@ from flexsense import (
     rigid_excitation,
     simulate,
 )
-from flexsense.ident.diagnostics import diagnose
+from flexsense.ident.diagnostics import FitFigures, diagnose
 from flexsense.io import write_log, write_plant, write_table
 
 TRUE = preset("table1")
@@ -97,13 +97,12 @@ def test_a_narrower_bandwidth_does_not_step_around_the_rigid_mode_refusal(broadb
 def test_the_checks_against_closed_cases():
     rng = np.random.default_rng(0)
     y = np.sin(np.linspace(0, 20, 2000))
-    good = diagnose({"stiffness": (1.2,)}, {"stiffness": (1.2,)}, measured=y, model=y + 0.01 *
-                    rng.standard_normal(y.size), condition_number=10.0, n_parameters=2)
+    good = diagnose({"stiffness": (1.2,)}, {"stiffness": (1.2,)},
+                    FitFigures(y, y + 0.01 * rng.standard_normal(y.size), 10.0, 2))
     assert not good.failed and not good.warnings
     # a constant model explains nothing of the variation: failed; a lost spring: failed
     bad = diagnose({"stiffness": (2.34e-19,), "damping": (0.0,)}, {"stiffness": (1.2,)},
-                   measured=y, model=np.full_like(y, y.mean()), condition_number=1e9,
-                   n_parameters=2, bounded=("damping",))
+                   FitFigures(y, np.full_like(y, y.mean()), 1e9, 2), bounded=("damping",))
     status = {c.name: c.status for c in bad.checks}
     assert status == {"fit_variation": "failed", "residual_information": "warning",
                       "negligible": "failed", "at_bound": "warning", "condition": "warning"}
@@ -115,8 +114,8 @@ def test_the_checks_against_closed_cases():
     # only when it also fits badly
     noise = rng.standard_normal(y.size)
     for scale, status in ((0.01, "ok"), (0.5, "warning")):
-        still = diagnose({"stiffness": (1.2,)}, {"stiffness": (1.2,)}, measured=y,
-                         model=y + scale * noise, condition_number=1.0, n_parameters=2,
+        still = diagnose({"stiffness": (1.2,)}, {"stiffness": (1.2,)},
+                         FitFigures(y, y + scale * noise, 1.0, 2),
                          start={"stiffness": (1.2000001,)})
         checks = {c.name: c for c in still.checks}
         assert checks["residual_information"].value > 0.9 * y.size / 2  # per parameter

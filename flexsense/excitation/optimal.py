@@ -223,7 +223,7 @@ def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_m
     a_opt, ph_opt = plain_amp, lp_crest_phases(n, k, plain_amp, plain_ph)
     limits = ((speed_row, velocity_limit), (pos_row, position_limit))
     a_opt, ph_opt = _alternated(lambda a, ph: -ca.log(ca.det(d @ fim_expr(a, ph) @ d)), amp,
-                                a_opt, ph_opt, crest, n, k, i_max, limits)
+                                (a_opt, ph_opt), crest, (n, k), i_max, limits)
     elapsed = _time.perf_counter() - t0
     signal = multisine_lines(n, fs, n, k, amplitudes=a_opt, phases=ph_opt)
     scale_to_peak = i_max / np.max(np.abs(signal))  # exactly i_max, on every sample
@@ -315,13 +315,17 @@ def _information(plant: Plant, kind: Kind, omega: np.ndarray, n: int, sigma: flo
 
 
 def _alternated(objective_of: Callable[[ca.MX, np.ndarray], ca.MX], amp: ca.MX,
-                a_opt: np.ndarray, ph_opt: np.ndarray,
-                crest: Callable[[np.ndarray, np.ndarray], float], n: int, k: np.ndarray,
+                start: tuple[np.ndarray, np.ndarray],
+                crest: Callable[[np.ndarray, np.ndarray], float], lines: tuple[int, np.ndarray],
                 i_max: float, limits: tuple[tuple[np.ndarray, float | None], ...]
                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Three rounds of the amplitudes by IPOPT given the phases (the RMS under the peak at
-    the phases' crest factor, the speed and position limits as linear constraints), then
-    the phases given the amplitudes; refused where IPOPT does not converge."""
+    """From the ``start`` amplitudes and phases, three rounds of the amplitudes by IPOPT
+    given the phases (the RMS under the peak at the phases' crest factor, the speed and
+    position limits as linear constraints), then the phases given the amplitudes (the
+    ``lines`` (period's samples, harmonic numbers) they sit on); refused where IPOPT does
+    not converge."""
+    a_opt, ph_opt = start
+    n, k = lines
     m = k.size
     for _ in range(3):
         cf = crest(a_opt, ph_opt)

@@ -51,7 +51,7 @@ from .actuator_passes import (
     whole,
 )
 from .agreement import agreement
-from .diagnostics import Check, diagnose, direction_check, frf_check
+from .diagnostics import Check, FitFigures, diagnose, direction_check, frf_check
 from .frf import spectral_lines
 from .input_delay import delay_check, regression_delay
 from .lsq import (
@@ -389,8 +389,7 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
         notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
     notes.append(covariance_note(sol.covariance_kind, setup.block,
                                  periods=setup.block * bw * lead.dt / (2 * math.pi)))
-    return _checked(_result(plant, fit, method, names, notes, sample, bw, coulomb, asymmetric),
-                    check, found)
+    return _checked(_result(plant, fit, setup, method, notes, sample, bw), check, found)
 
 
 @dataclass(frozen=True)
@@ -514,11 +513,12 @@ def _with_added_inertia(setup: _Regression, second: LogSource, bw: float) -> _Fi
     return _Fit(one, sol, values, errs, cond)
 
 
-def _result(plant: Plant, fit: _Fit, method: str, names: list[str], notes: list[str],
-            sample: Log, bw: float, coulomb: bool, asymmetric: bool) -> IdentificationResult:
-    """The identification result of a regression (its series: the first run's motor
-    torque against the model's; its checks)."""
-    nominal = plant.actuator
+def _result(plant: Plant, fit: _Fit, setup: _Regression, method: str, notes: list[str],
+            sample: Log, bw: float) -> IdentificationResult:
+    """The identification result of the regression ``setup`` (its series: the first run's
+    motor torque against the model's; its checks)."""
+    nominal, names = plant.actuator, setup.names
+    coulomb = any(nm.startswith("coulomb_friction") for nm in names)
     one, sol, values = fit.one, fit.sol, fit.values
     params, stderr, actuator = _estimates(values, fit.errs, nominal)
     rms = math.sqrt(sol.rss / sol.n_rows)
@@ -537,12 +537,12 @@ def _result(plant: Plant, fit: _Fit, method: str, names: list[str], notes: list[
                  "scale_condition": fit.cond, "bandwidth": bw},
         notes=tuple(notes),
         series=FitSeries(np.concatenate(one.time), measured, model, "motor torque k_t i [N m]"),
-        diagnostics=diagnose(params, {"inertia": nominal.inertia}, measured=measured,
-                             model=model, condition_number=sol.condition_number,
-                             n_parameters=len(names),
+        diagnostics=diagnose(params, {"inertia": nominal.inertia},
+                             FitFigures(measured, model, sol.condition_number, len(names)),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
                              frf=frf_check(_agreement(actuator, sample)),
-                             excitation=(spectral_lines(sample.current), 3 if asymmetric else 2)
+                             excitation=(spectral_lines(sample.current),
+                                         3 if setup.asymmetric else 2)
                              ).with_check(direction_check(measured - model,
                                                           np.concatenate(one.direction))))

@@ -41,7 +41,7 @@ from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource
 from ..plant.parameters import Actuator, Plant
 from .agreement import agreement
-from .diagnostics import diagnose, frf_check
+from .diagnostics import FitFigures, diagnose, frf_check
 from .frf import spectral_lines
 from .levenberg import levenberg_marquardt, refuse_unidentifiable, residuals_of, scaled_inverse
 from .lsq import MIN_BLOCKS, covariance_note, jackknife
@@ -368,11 +368,10 @@ def _result(plant: Plant, lead: Log, segs: _Segments, fit: _Fit, notes: list[str
         notes=tuple(notes),
         series=FitSeries(np.concatenate(segs.times)[keep], shown_meas, shown_model,
                          "motor position, each segment's straight line removed [rad]"),
-        diagnostics=diagnose(params, {"inertia": nominal.inertia}, measured=shown_meas,
-                             model=shown_model, condition_number=fit.cond,
+        diagnostics=diagnose(params, {"inertia": nominal.inertia},
                              # the segments' initial states are solved in closed form
                              # (nuisance parameters): the check counts the model's own
-                             n_parameters=len(fit.names),
+                             FitFigures(shown_meas, shown_model, fit.cond, len(fit.names)),
                              bounded=("viscous_friction",) + (("coulomb_friction",)
                                                               if coulomb else ()),
                              frf=frf_check(frf), excitation=(spectral_lines(lead.current), 2),

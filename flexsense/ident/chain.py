@@ -62,7 +62,7 @@ from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
 from .agreement import agreement
-from .diagnostics import diagnose, frf_check, reversal_check
+from .diagnostics import FitFigures, diagnose, frf_check, reversal_check
 from .frf import spectral_lines
 from .lsq import (
     LeastSquaresSolution,
@@ -553,9 +553,8 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
                          "reflected torque, trend removed [N m]"),
         diagnostics=diagnose({"stiffness": stiff, "damping": damp},
                              {"stiffness": given.stiffness, "damping": given.damping},
-                             measured=resid[keep, 2],
-                             model=resid[keep, :2] @ sol.x,
-                             condition_number=sol.condition_number, n_parameters=4,
+                             FitFigures(resid[keep, 2], resid[keep, :2] @ sol.x,
+                                        sol.condition_number, 4),
                              bounded=("damping",),
                              excitation=(spectral_lines(sig.current), 2)
                              ).with_check(reversal_check(sig.velocity)))

@@ -58,7 +58,7 @@ import numpy as np
 
 from ..records import Record, plain
 
-__all__ = ["Check", "Diagnostics", "diagnose", "direction_check", "effective_samples",
+__all__ = ["Check", "Diagnostics", "FitFigures", "diagnose", "direction_check", "effective_samples",
            "frf_check", "reversal_check", "STATUSES", "MAX_RIGID_REVERSALS"]
 
 STATUSES = ("ok", "warning", "failed", "skipped")
@@ -165,10 +165,31 @@ def _values(v: Any) -> tuple[float, ...]:
     return tuple(float(x) for x in v) if isinstance(v, tuple) else (float(v),)
 
 
-def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
-             measured: np.ndarray | None, model: np.ndarray | None,
-             condition_number: float, n_parameters: int, n_unknowns: int | None = None,
-             start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = (),
+@dataclass(frozen=True)
+class FitFigures:
+    """What a fit gives its checks (:func:`diagnose`).
+
+    Attributes
+    ----------
+    measured, model : ndarray or None
+        The fitted signal and the model's (None: no fit checks).
+    condition_number : float
+    n_parameters : int
+        The model's unknowns of the fit (the effective samples per parameter's warning).
+    n_unknowns : int, optional
+        Every unknown, an initial state's included (the failure: a residual with fewer
+        independent samples than twice these fits nothing); default ``n_parameters``.
+    """
+
+    measured: np.ndarray | None
+    model: np.ndarray | None
+    condition_number: float
+    n_parameters: int
+    n_unknowns: int | None = None
+
+
+def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], figures: FitFigures,
+             *, start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = (),
              frf: Check | None = None, excitation: tuple[int, int] | None = None,
              log_scale_stderr: Mapping[str, Any] | None = None) -> Diagnostics:
     """The checks of the module notes.
@@ -179,14 +200,7 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
         The estimates (names as in the plant file).
     reference : mapping
         The plant's values of the same names (the scale of ``negligible``).
-    measured, model : ndarray or None
-        The fitted signal and the model's (None: no fit checks).
-    condition_number : float
-    n_parameters : int
-        The model's unknowns of the fit (the effective samples per parameter's warning).
-    n_unknowns : int, optional
-        Every unknown, an initial state's included (the failure: a residual with fewer
-        independent samples than twice these fits nothing); default ``n_parameters``.
+    figures : FitFigures
     start : mapping, optional
         Where an iterative fit started (``start_distance``).
     bounded : tuple of str, optional
@@ -206,6 +220,9 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], *,
     -------
     Diagnostics
     """
+    measured, model = figures.measured, figures.model
+    n_parameters, n_unknowns = figures.n_parameters, figures.n_unknowns
+    condition_number = figures.condition_number
     checks = []
     if excitation is not None:
         lines, dynamic = excitation

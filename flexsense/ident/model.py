@@ -97,7 +97,7 @@ from .chain import (
     rigid_fit,
     rigid_mode_report,
 )
-from .diagnostics import Check, Diagnostics, diagnose, frf_check, reversal_check
+from .diagnostics import Check, Diagnostics, FitFigures, diagnose, frf_check, reversal_check
 from .fit_data import FitColumns, fit_data
 from .frf import frequency_response, spectral_lines
 from .frf_fit import MAX_MAGNITUDE_ERROR, fit_frequency_response
@@ -390,8 +390,7 @@ def _diagnostics(plant: Plant, at: _Anchored, problem: OutputErrorProblem, head:
     motor = head.motor_position("the output-error fit") if head.has_motor_encoder else None
     return diagnose(
         estimates, {name: getattr(full, name) for name in estimates},
-        measured=fit.series[1], model=fit.series[2], condition_number=fit.condition,
-        n_parameters=problem.nq, n_unknowns=fit.z.size,
+        FitFigures(fit.series[1], fit.series[2], fit.condition, problem.nq, fit.z.size),
         start={f.name: start_values(f, full, at.anchor) for f in problem.families
                if f.base is not None},
         frf=frf_check(agreement(

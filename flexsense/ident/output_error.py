@@ -263,8 +263,8 @@ def fit_output_error(data: FitData, problem: OutputErrorProblem, x0: np.ndarray,
             f"iterations); start from better values in the plant file or excite more")
     series, measured, residual = _series(data, problem.runner, nq, z[:nq],
                                          evaluate.state_of(z[nq:]))
-    cond, sq = _covariance(evaluate, z, weights, dof, labels, problem.remedy, bw, problem.dt,
-                           notes)
+    cond, sq, note = _covariance(evaluate, z, weights, dof, labels, problem, bw)
+    notes.append(note)
     others = probe_starts(lambda zz: float(weights**2 @ evaluate(zz).squares),
                           lambda zz: levenberg_marquardt(evaluate, zz, weights, nq, dof, None, 0),
                           z, sq, problem.families, minima)
@@ -385,12 +385,13 @@ def _weighted_passes(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray, n
 
 
 def _covariance(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray, dof: int,
-                labels: list[str], remedy: Callable[[str], str], bw: float, dt: float,
-                notes: list[str]) -> tuple[float, np.ndarray]:
-    """The condition number at the optimum and the log-scales' standard errors: the
-    sandwich of block scores (the white-residual covariance is optimistic for coloured
-    residuals), white when the log is too short for blocks; refused where the log does not
-    determine an unknown."""
+                labels: list[str], problem: OutputErrorProblem, bw: float
+                ) -> tuple[float, np.ndarray, str]:
+    """The condition number at the optimum, the log-scales' standard errors and the note
+    that says how they were taken: the sandwich of block scores (the white-residual
+    covariance is optimistic for coloured residuals), white when the log is too short for
+    blocks; refused where the log does not determine an unknown."""
+    remedy = problem.remedy
     final = evaluate(z)
     scores = np.einsum("o,obz->bz", weights**2, evaluate.scores)
     factor = final.weighted_factor(weights)
@@ -399,11 +400,11 @@ def _covariance(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray, dof: i
     blocks = evaluate.n_blocks >= MIN_BLOCKS
     cov_z = sandwich(inverse, scores) if blocks else \
         float(weights**2 @ final.squares) / dof * inverse
-    notes.append(covariance_note("blocks" if blocks else "white", evaluate.block,
-                                 periods=evaluate.block * bw * dt / (2 * math.pi)))
+    note = covariance_note("blocks" if blocks else "white", evaluate.block,
+                           periods=evaluate.block * bw * problem.dt / (2 * math.pi))
     sq = np.sqrt(np.maximum(np.diag(cov_z)[:evaluate.nq], 0.0))
     _refuse_undetermined(sq, labels, remedy)
-    return cond, sq
+    return cond, sq, note
 
 
 #: Another minimum is reported when its residual is within this fraction of the optimum's
