@@ -52,7 +52,8 @@ def numba_loop():
     import numba
 
     @numba.njit(cache=False, fastmath=False)
-    def run(ad, bm, b_i, w, x0, kp, kd, imax, pole, quantum, f_pos, f_neg, offset, dt,
+    # a numba kernel takes plain arrays and scalars
+    def run(ad, bm, b_i, w, x0, kp, kd, imax, pole, quantum, f_pos, f_neg, offset, dt,  # noqa: PLR0913
             states, applied, friction):
         nx = ad.shape[0]
         size = nx // 2

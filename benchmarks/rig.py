@@ -92,7 +92,8 @@ def _friction(rig: Rig, v: float, drive: float, band: float) -> tuple[float, boo
     return math.copysign(level, v), False
 
 
-def run(rig: Rig, current: np.ndarray, fs: float, *, sensors: Sensors = Sensors(),
+# its options are keyword-only, as scipy's
+def run(rig: Rig, current: np.ndarray, fs: float, *, sensors: Sensors = Sensors(),  # noqa: PLR0913
         external: Callable[[float], Sequence[float]] | None = None,
         loop: tuple[float, float, float] | None = None, substeps: int = 16,
         v0: float = 0.0, seed: int = 0) -> dict[str, np.ndarray]:

@@ -91,7 +91,8 @@ def _modes(plant: Plant, contact: Contact, dt: float) -> tuple[Any, Any]:
     return free, touch
 
 
-def simulate_torque_control(plant: Plant, loop: SensorlessTorqueLoop, contact: Contact,
+# its options are keyword-only, as scipy's
+def simulate_torque_control(plant: Plant, loop: SensorlessTorqueLoop, contact: Contact,  # noqa: PLR0913
                             reference: np.ndarray, fs: float, *, sensor: bool = False,
                             measurement: Measurement = Measurement(), seed: int | None = None,
                             x0: np.ndarray | None = None) -> TorqueControlResult:

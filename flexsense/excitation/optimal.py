@@ -131,7 +131,8 @@ def _select(k: np.ndarray, count: int) -> np.ndarray:
     return np.asarray(k[idx])
 
 
-def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_max: float, *,
+# its options are keyword-only, as scipy's
+def optimal_excitation(plant: Plant, kind: Kind, duration: float, fs: float, i_max: float, *,  # noqa: PLR0913
                        band: tuple[float, float] | None = None, n_harmonics: int = 50,
                        current_noise: float = DEFAULT_CURRENT_NOISE, velocity_limit: float | None = None,
                        position_limit: float | None = None, avoid_resonances: bool = True,

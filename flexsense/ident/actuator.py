@@ -246,7 +246,8 @@ def _checked(result: IdentificationResult, check: Check, found: float | None
                                details=details)
 
 
-def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,
+# its options are keyword-only, as scipy's
+def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,  # noqa: PLR0913
                       second: LogSource | None = None,
                       coulomb: bool = True, offset: bool = True,
                       bandwidth: float | None = None, friction: str = "symmetric",

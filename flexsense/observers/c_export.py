@@ -116,7 +116,8 @@ def _array(name: str, values: np.ndarray, real: str) -> str:
     return f"static const fs_real {name}[{max(len(flat), 1)}] = {{\n    {body or '0'}\n}};\n"
 
 
-def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth: float,
+# its options are keyword-only, as scipy's
+def export_kalman_c(plant: Plant, design: KalmanDesign, dt: float, *, bandwidth: float,  # noqa: PLR0913
                     real: str = "double", wrap: float = 0.0, limit: float = 0.0,
                     max_input: float = MAX_INPUT, max_position: float = MAX_POSITION,
                     provenance: Mapping[str, str] | Sequence[tuple[str, str]] = ()

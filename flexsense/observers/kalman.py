@@ -188,7 +188,8 @@ def _observable(a: np.ndarray, c: np.ndarray, dt: float) -> bool:
     return True
 
 
-def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel(),
+# its options are keyword-only, as scipy's
+def kalman_design(plant: Plant, dt: float, *, model: TorqueModel = TorqueModel(),  # noqa: PLR0913
                   current_noise: float = DEFAULT_CURRENT_NOISE,
                   encoder_resolution: float = DEFAULT_ENCODER_RESOLUTION,
                   position_noise: float | None = None,

@@ -295,7 +295,8 @@ def _crash_outcome(job: Job, exc: BaseException) -> JobOutcome:
                       message=f"{exc} (the backend failed to run the job)")
 
 
-def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | None = None,
+# its options are keyword-only, as scipy's
+def run_batch(jobs: list[Job], out: str | os.PathLike[str], *, workers: int | None = None,  # noqa: PLR0913
               scheduler: str | None = None,
               on_record: Callable[[JobRecord], None] | None = None,
               should_stop: Callable[[], bool] | None = None,

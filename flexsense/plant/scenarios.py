@@ -27,7 +27,8 @@ GUESS_STIFFNESS = 1.0
 GUESS_DAMPING = 0.006
 
 
-def interaction_run(plant: Plant, frequency: float, *, n_samples: int = 20000,
+# its options are keyword-only, as scipy's
+def interaction_run(plant: Plant, frequency: float, *, n_samples: int = 20000,  # noqa: PLR0913
                     seed: int | None = 1, mass: int | None = None,
                     amplitude: float = FIG4_AMPLITUDE, current: np.ndarray | None = None,
                     measurement: Measurement | None = None, fs: float = FIG4_FS
