@@ -36,7 +36,8 @@ INPUTS = {"Actuator", "Chain", "ObserverGains", "Plant", "Measurement", "Positio
           "TorqueProfile", "TorqueModel", "TorqueSpec", "ActuatorVariations", "Contact",
           "TorqueController", "LoopLaw", "Job", "Log", "IdentifyOptions", "EstimateOptions",
           "JoinSpec", "ResampleSpec", "Table", "ColumnPlan", "SpooledLog", "Family", "Window",
-          "Axis", "Line", "Band", "Points", "Chart"}  # the last: what a report chart draws
+          "Axis", "Line", "Band", "Points", "Chart",  # what a report chart draws
+          "FitFigures", "Layout", "SearchRows", "TuningContext", "TuningRequest"}
 
 
 def _dataclasses():

@@ -45,6 +45,7 @@ from ..observers.tuning import (
     tune_scalar,
 )
 from ..plant import DEFAULT_ENCODER_RESOLUTION, Plant
+from ..records import Record, plain
 from .options import EstimateOptions
 
 __all__ = ["encoder_quantum_of", "tuned", "tuned_to_hindsight", "TuningContext",
@@ -107,20 +108,44 @@ DesignFor = Callable[[TorqueSpec, float | None, float | None], KalmanDesign]
 
 class ShiftedRows(Protocol):
     """The rows of a log as the estimators take them, their input read ``shift`` samples
-    later (:func:`flexsense.io.delay.shifted_rows`): the input's delay undone."""
+    later (:func:`flexsense.io.delay.shifted_rows`): the input's delay undone. Called with
+    rows ``(a, b)``, they give current, position, friction sign (and known loads).
+
+    Raises
+    ------
+    TypeError
+        Instantiated: a protocol types the rows, it builds none.
+    """
 
     @property
     def shift(self) -> float:
         """The input's delay undone [samples]."""
 
-    def __call__(self, a: int, b: int) -> tuple[np.ndarray, ...]:
-        """Current, position, friction sign (and known loads) of rows [a, b)."""
+    def __call__(self, a: int, b: int) -> tuple[np.ndarray, ...]: ...
 
     def current(self, a: int, b: int) -> np.ndarray:
-        """The current of rows [a, b) alone."""
+        """The current of rows [a, b) alone.
+
+        Parameters
+        ----------
+        a, b : int
+
+        Returns
+        -------
+        ndarray, shape (b - a,)
+        """
 
     def shifted(self, samples: float) -> ShiftedRows:
-        """The same rows with the input read ``samples`` later."""
+        """The same rows with the input read ``samples`` later.
+
+        Parameters
+        ----------
+        samples : float
+
+        Returns
+        -------
+        ShiftedRows
+        """
 
 
 @dataclass(frozen=True)
@@ -192,7 +217,7 @@ class TuningRequest:
 
 
 @dataclass(frozen=True)
-class Tuned:
+class Tuned(Record):
     """The tuning's outcome.
 
     Attributes
@@ -209,6 +234,15 @@ class Tuned:
     design: KalmanDesign
     found: dict[str, Any]
     rows: ShiftedRows
+
+    def to_dict(self) -> dict[str, Any]:
+        """The design and the record (the rows are the log's, not data of their own).
+
+        Returns
+        -------
+        dict
+        """
+        return {"design": plain(self.design), "found": plain(self.found)}
 
 
 def tuned(context: TuningContext, request: TuningRequest) -> Tuned:
