@@ -71,7 +71,7 @@ def _smoother(plant, log, sensor: str) -> str:
     except FlexsenseError as exc:
         return f"refused: {exc}"
     got = est.summary["sensors"][sensor]
-    warned = sorted({w.split(":", 1)[0] for w in est.summary.get("warnings", [])})
+    warned = sorted({w.code for w in est.summary.get("warnings", [])})
     return (f"NRMSE {got['nrmse']:.3f} ({got['nrmse_varying']:.3f} without the means), "
             f"corr {got['correlation']:.3f}" + (f", warnings: {', '.join(warned)}" if warned
                                                else ""))

@@ -46,6 +46,7 @@ from flexsense import multisine, rigid_excitation, write_plant
 from flexsense.cli.main import main as flexsense_main
 from flexsense.io import write_table
 from flexsense.plant import Actuator, Chain, Plant
+from flexsense.records import Finding
 
 FS = 1000.0
 ACTUATOR = dict(j_m=2.09e-5, k_t=0.0406, b_m=5e-5, f_c=0.002)
@@ -288,7 +289,7 @@ def _said(code: int, doc: dict[str, Any] | None, err: str) -> list[str]:
     if doc is not None:
         diag = doc.get("diagnostics") or {}
         names += list(diag.get("warnings", [])) + list(diag.get("failed", []))
-        names += [str(w).split(":", 1)[0] for w in doc.get("warnings", [])]
+        names += [Finding.of(w).code for w in doc.get("warnings", [])]
     for line in err.splitlines():
         if ": error: " in line and code == 4:
             names += re.findall(r"(?:^|; )([a-z][a-z_]*): ", line.split(": error: ", 1)[1])

@@ -13,11 +13,12 @@ import enum
 import json
 import math
 from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Record", "FrozenMapping", "plain", "json_document"]
+__all__ = ["Record", "Finding", "FrozenMapping", "plain", "json_document"]
 
 
 class FrozenMapping(Mapping[str, Any]):
@@ -123,6 +124,52 @@ class Record:
         if not dataclasses.is_dataclass(self):
             raise TypeError(f"{type(self).__name__} is not a dataclass")
         return {f.name: plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+@dataclass(frozen=True)
+class Finding(Record):
+    """A warning: a code a script tests (the check or the part it comes from) and the
+    message a user reads; printed as ``code: message``, in JSON ``{"code", "message"}``.
+
+    Attributes
+    ----------
+    code : str
+        A name such as ``plant_agreement``, ``tuning`` or ``encoder``.
+    message : str
+        What was found and what to do.
+
+    Examples
+    --------
+    >>> from flexsense.records import Finding
+    >>> str(Finding("tuning", "give --torque-intensity"))
+    'tuning: give --torque-intensity'
+    """
+
+    code: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.code}: {self.message}"
+
+    @classmethod
+    def of(cls, value: Any) -> Finding:
+        """A finding from what a JSON document holds: ``{"code", "message"}``, a finding,
+        or a ``code: message`` line.
+
+        Parameters
+        ----------
+        value : mapping, Finding or str
+
+        Returns
+        -------
+        Finding
+        """
+        if isinstance(value, Finding):
+            return value
+        if isinstance(value, Mapping):
+            return cls(str(value.get("code", "")), str(value.get("message", "")))
+        code, _, message = str(value).partition(": ")
+        return cls(code, message)
 
 
 def json_document(doc: Mapping[str, Any]) -> str:

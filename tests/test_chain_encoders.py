@@ -100,7 +100,8 @@ def test_the_paper_method_says_it_uses_the_motor_encoder_only():
     run = interaction_run(PLANT, 2.0, n_samples=6000)
     est = estimate_log(PLANT, log_from_simulation(run, sensors=["position_2"]),
                        EstimateOptions("paper"))
-    assert any("position_2 not used" in w for w in est.summary["warnings"])
+    assert any(w.code == "sensors" and "position_2 not used" in w.message
+               for w in est.summary["warnings"])
 
 
 def test_a_log_needs_the_motor_s_encoder_or_a_chain_encoder(cli, tmp_path):

@@ -68,8 +68,9 @@ def test_a_filtered_position_has_no_quantum_and_says_so(coarse):
     assert noise_floor(smooth.position, smooth.dt) > 0
     summary = estimate_log(TRUE, smooth, EstimateOptions("smoother")).summary
     assert summary["encoder_quantum"]["source"].startswith("the log (position shows no quantum")
-    assert any(w.startswith("encoder: position shows no quantum (the steps are no multiples "
-                            "of one quantum") for w in summary["warnings"])
+    assert any(w.code == "encoder" and w.message.startswith(
+        "position shows no quantum (the steps are no multiples of one quantum")
+        for w in summary["warnings"])
     assert np.isfinite(summary["nrmse"]["tau_ext"])
 
 

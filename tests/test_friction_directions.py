@@ -191,7 +191,8 @@ def test_estimate_warns_of_the_viscous_asymmetry_without_the_motor_s_speed(cli, 
     assert r.code == 0, r.err
     assert ("warning: model: smoother does not model the direction-dependent viscous friction "
             "(B_m+ = ") in r.err and "the log has no motor encoder to take the motor's speed" in r.err
-    assert json.loads(r.out)["warnings"][0].startswith("model: smoother")
+    first = json.loads(r.out)["warnings"][0]
+    assert first["code"] == "model" and first["message"].startswith("smoother")
 
 
 @pytest.mark.skipif(not (EMPS / "DATA_EMPS.mat").exists(),

@@ -73,7 +73,7 @@ def test_a_torque_step_is_followed_as_the_smoother_sees_it(monkeypatch):
     assert _likelihood_alone(monkeypatch, log) > 0.15
     # the design handed back is the one that ran: its kind's one torque state
     assert est.design is not None and est.design.a.shape[0] == 2 * TRUE.n_dof + 1
-    assert not [w for w in est.summary.get("warnings", []) if w.startswith("tuning")]
+    assert not [w for w in est.summary.get("warnings", []) if w.code == "tuning"]
 
 
 def test_little_gain_keeps_the_likelihood_s_design(monkeypatch):
@@ -121,7 +121,7 @@ def test_the_warnings_of_a_hindsight_tuning_are_the_smoother_s():
     record = {"source": "hindsight", "at_search_edge": True,
               "reference": {"source": "likelihood", "innovation_whiteness": -0.9,
                             "at_search_edge": False, "designs": [25, 25]}}
-    got = tuning_warnings(record)
+    got = [str(w) for w in tuning_warnings(record)]
     assert got[0].startswith("tuning: the smoother the causal filter is tuned to: the "
                              "filter's innovations alternate in sign (lag-1 autocorrelation "
                              "-0.90)")

@@ -69,7 +69,7 @@ def test_a_loop_that_only_holds_an_external_torque_does_not_check_the_plant(freq
     for candidate in (plant, heavy):
         summary = _estimate(candidate, log)
         assert summary["plant_agreement"] is None
-        assert not any(w.startswith("plant_agreement") for w in summary.get("warnings", []))
+        assert not any(w.code == "plant_agreement" for w in summary.get("warnings", []))
         why = summary["skipped_checks"]["plant_agreement"]
         if frequency == 5.0:
             assert why == SKIPPED_LOOP.format(n=4)
@@ -108,5 +108,5 @@ def test_a_wrong_plant_on_a_loop_log_its_excitation_drives_is_still_named(scale,
     summary = _estimate(wrong, log)
     assert summary["plant_agreement_bins"] == {"compared": 5, "loop": 0}
     assert summary["plant_agreement"] == pytest.approx(expected, abs=0.01)
-    warned = any(w.startswith("plant_agreement") for w in summary.get("warnings", []))
+    warned = any(w.code == "plant_agreement" for w in summary.get("warnings", []))
     assert warned == (scale != 1.0)

@@ -80,7 +80,8 @@ def test_the_paper_method_says_it_does_not_compare_shaft_torques(tmp_path):
     log = log_from_simulation(interaction_run(PLANT, 2.0, n_samples=6000), sensors=["shaft_torque_1"])
     est = estimate_log(PLANT, log, EstimateOptions("paper"))
     assert "sensors" not in est.summary
-    assert any("does not estimate shaft torques" in w for w in est.summary["warnings"])
+    assert any(w.code == "sensors" and "does not estimate shaft torques" in w.message
+               for w in est.summary["warnings"])
 
 
 def test_a_spooled_log_carries_its_transducers(tmp_path, monkeypatch):

@@ -61,8 +61,9 @@ def test_a_log_too_short_to_tune_falls_back_with_a_warning(slow_torque):
     short = slow_torque[:150]
     got = estimate_log(TRUE, short, EstimateOptions("smoother", torque_intensity="auto")).summary
     assert "tuning" not in got
-    assert any(w.startswith("tuning: not done (tuning: the log has 150 samples")
-               and w.endswith("the default integrated-random-walk model's intensity used")
+    assert any(w.code == "tuning"
+               and w.message.startswith("not done (tuning: the log has 150 samples")
+               and w.message.endswith("the default integrated-random-walk model's intensity used")
                for w in got["warnings"])
 
 
@@ -166,16 +167,16 @@ def test_a_default_kept_by_the_likelihood_is_checked_for_whiteness_too():
     the adopted optimum keeps its own message."""
     kept = {"source": "default (the likelihood's optimum gains less than 0.01 per sample)",
             "likelihood_optimum": 312.5, "unit": "N^2 m^2/s", "at_search_edge": True}
-    (alternating,) = tuning_warnings({**kept, "innovation_whiteness": -0.95})
+    (alternating,) = map(str, tuning_warnings({**kept, "innovation_whiteness": -0.95}))
     assert alternating.startswith("tuning: the filter's innovations alternate in sign "
                                   "(lag-1 autocorrelation -0.95) at the kind's default")
     assert alternating.endswith("give --torque-intensity 312, or another kind "
                                 "(--torque-model auto)")
-    (slow,) = tuning_warnings({**kept, "innovation_whiteness": 0.7})
+    (slow,) = map(str, tuning_warnings({**kept, "innovation_whiteness": 0.7}))
     assert "are not white (lag-1 autocorrelation 0.70)" in slow and "312" in slow
     assert tuning_warnings({**kept, "innovation_whiteness": -0.3}) == []
     adopted = {"source": "likelihood", "innovation_whiteness": -0.9, "at_search_edge": False}
-    (own,) = tuning_warnings(adopted)
+    (own,) = map(str, tuning_warnings(adopted))
     assert own.endswith("give a lower --torque-intensity or the encoder's quantum "
                         "(--encoder-resolution)")
     assert tuning_warnings({"source": "option", "innovation_whiteness": -0.99}) == []
@@ -189,11 +190,11 @@ def test_a_search_where_most_intensities_give_no_design_is_named():
     kept = {"source": "default (the likelihood's optimum gains less than 0.01 per sample)",
             "likelihood_optimum": 0.1, "unit": "N^2 m^2/s^3", "at_search_edge": False,
             "innovation_whiteness": 0.45}
-    (few,) = tuning_warnings({**kept, "designs": [2, 13]})
+    (few,) = map(str, tuning_warnings({**kept, "designs": [2, 13]}))
     assert few.startswith("tuning: only 2 of the search's 13 intensities gave a Kalman "
                           "design") and "`flexsense lump`" in few
     assert tuning_warnings({**kept, "designs": [7, 13]}) == []
-    assert tuning_warnings({**kept, "source": "likelihood", "designs": [6, 13]})[0] \
+    assert str(tuning_warnings({**kept, "source": "likelihood", "designs": [6, 13]})[0]) \
         .startswith("tuning: only 6 of")
 
 
@@ -206,9 +207,10 @@ def test_an_estimate_that_runs_away_is_named_by_its_scale():
     log = log_from_simulation(run)
     right = estimate_log(TRUE, log, EstimateOptions("smoother")).summary
     assert right["torque_scale"] == pytest.approx(1.02, abs=0.1)
-    assert not any(w.startswith("torque_scale") for w in right.get("warnings", ()))
+    assert not any(w.code == "torque_scale" for w in right.get("warnings", ()))
     away = estimate_log(TRUE, log, EstimateOptions("kalman", torque_intensity=1e12)).summary
     assert away["torque_scale"] > 1000
-    assert any(w.startswith("torque_scale: the estimated external torque's RMS is") and
-               w.endswith("give a lower --torque-intensity, or the encoder's quantum "
-                          "(--encoder-resolution)") for w in away["warnings"])
+    assert any(w.code == "torque_scale" and
+               w.message.startswith("the estimated external torque's RMS is") and
+               w.message.endswith("give a lower --torque-intensity, or the encoder's quantum "
+                                  "(--encoder-resolution)") for w in away["warnings"])

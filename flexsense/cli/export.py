@@ -20,6 +20,7 @@ from ..pipeline import EstimateOptions, estimate_log
 from ..pipeline.estimation import DEFAULT_TORQUE_MODEL
 from ..pipeline.steps import plant_for_input, torque_input
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, PRESETS, Plant
+from ..records import Finding
 from ..version import __version__
 from .common import (
     add_log_options,
@@ -291,7 +292,7 @@ class _Made:
     dt: float
     provenance: dict[str, str]
     plant: Plant
-    warnings: tuple[str, ...] = ()
+    warnings: tuple[Finding, ...] = ()
     torque: bool = False  # designed for the motor's torque, not its current
 
 
@@ -309,10 +310,10 @@ def _without_viscous_part(made: _Made) -> _Made:
         design = dataclasses.replace(design, b=np.delete(design.b, 2 + design.loads.index(0),
                                                          axis=1),
                                      loads=tuple(m for m in design.loads if m != 0))
-    return dataclasses.replace(made, design=design, warnings=(*made.warnings, (
-        f"model: the exported module does not model the direction-dependent viscous friction "
-        f"(B_m+ = {act.viscous.positive:.6g}, B_m- = {act.viscous.negative:.6g}; the mean "
-        f"{act.viscous_friction:.6g} is used): an error of its estimate follows it")))
+    return dataclasses.replace(made, design=design, warnings=(*made.warnings, Finding(
+        "model", f"the exported module does not model the direction-dependent viscous "
+        f"friction (B_m+ = {act.viscous.positive:.6g}, B_m- = {act.viscous.negative:.6g}; the "
+        f"mean {act.viscous_friction:.6g} is used): an error of its estimate follows it")))
 
 
 def _design(args: argparse.Namespace, plant: Plant) -> _Made:

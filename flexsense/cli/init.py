@@ -14,6 +14,7 @@ from ..io import atomic_write_text, load_plant, windowed
 from ..io.plantfile import plant_to_toml
 from ..pipeline.steps import plant_for_input
 from ..plant.parameters import require_chain
+from ..records import Finding
 from .common import (
     add_log_options,
     add_window_option,
@@ -108,12 +109,14 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(args.out, _header(found, args.log, str(args.plant)) + plant_to_toml(plant))
     warnings = []
     if abs(found.motor_inertia_ratio - 1.0) > MOTOR_INERTIA_TOLERANCE:
-        warnings.append(f"motor_inertia: the log's motor inertia (its response far above the "
-                        f"modes) is {found.motor_inertia_ratio:.3g}x the actuator's: check the "
-                        f"actuator file, the torque constant or the log's units")
+        warnings.append(Finding("motor_inertia", f"the log's motor inertia (its response far "
+                                f"above the modes) is {found.motor_inertia_ratio:.3g}x the "
+                                f"actuator's: check the actuator file, the torque constant or "
+                                f"the log's units"))
     if found.fit is None or not found.fit.is_usable:
-        warnings.append("response_fit: the chain's fit to the response did not converge; the "
-                        "inverse problem's chain is written (a rougher start)")
+        warnings.append(Finding("response_fit", "the chain's fit to the response did not "
+                                "converge; the inverse problem's chain is written (a rougher "
+                                "start)"))
     for w in warnings:
         say(f"warning: {w}")
     if args.json:

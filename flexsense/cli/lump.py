@@ -13,6 +13,7 @@ from ..io.plantfile import plant_to_toml
 from ..io.sensors import sensor_targets
 from ..plant.lumping import Lumping, lump_chain
 from ..plant.parameters import require_chain
+from ..records import Finding
 from .common import check_outputs, emit_json, positive_float, say
 
 #: A kept mode that moved by more than this share is warned of.
@@ -119,14 +120,14 @@ def _padded(lumping: Lumping) -> list[float]:
     return full + [math.nan] * (len(lumping.modes_lumped) - len(full))
 
 
-def _warnings(lumping: Lumping) -> list[str]:
+def _warnings(lumping: Lumping) -> list[Finding]:
     out = []
     for i, (w, f) in enumerate(zip(lumping.modes_lumped, lumping.modes_full), start=1):
         if abs(w / f - 1.0) > MODE_TOLERANCE:
-            out.append(f"mode_error: the lumped plant's mode {i} is {w:.6g} rad/s, the full "
-                       f"plant's {f:.6g} ({100 * (w / f - 1):+.1f} %): the kept masses "
-                       f"forced a reduction the log can see; keep fewer, or allow faster "
-                       f"modes (--max-mode)")
+            out.append(Finding("mode_error", f"the lumped plant's mode {i} is {w:.6g} rad/s, "
+                               f"the full plant's {f:.6g} ({100 * (w / f - 1):+.1f} %): the "
+                               f"kept masses forced a reduction the log can see; keep fewer, "
+                               f"or allow faster modes (--max-mode)"))
     return out
 
 
@@ -159,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _doc(lumping: Lumping, columns: dict[str, str], warnings: list[str]) -> dict[str, Any]:
+def _doc(lumping: Lumping, columns: dict[str, str], warnings: list[Finding]
+         ) -> dict[str, Any]:
     return {"n_masses": lumping.plant.n_masses, "limit": lumping.limit,
             "masses": [[list(m) for m in members] for members in lumping.masses],
             "springs": [list(s) for s in lumping.springs], "columns": columns,

@@ -56,7 +56,7 @@ from ..plant import (
     shaft_torque_row,
 )
 from ..plant.lumping import lump_command
-from ..records import Record, plain
+from ..records import Finding, Record, plain
 from .accuracy import sensor_agreement, truth_columns, truth_errors, unknown_truth
 from .from_log import (
     TuningContext,
@@ -298,10 +298,10 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
 
 def _kalman_summary(found: dict[str, Any], plant: Plant, log: LogSource, names: list[str],
                     store: RowStore, ext_mass: int | None, chunk: int,
-                    summary: dict[str, object]) -> list[str]:
+                    summary: dict[str, object]) -> list[Finding]:
     """What the Kalman filter or smoother found (the quantum, the friction at rest, the
     Riccati solver, the delay, the tuning) into ``summary``; their warnings."""
-    warnings: list[str] = []
+    warnings: list[Finding] = []
     quantum = found["encoder_quantum"]
     summary["encoder_quantum"] = {k: v for k, v in quantum.items() if k != "warning"}
     rest = friction_at_rest(plant, log, names, store, float(quantum["value"]), ext_mass, chunk,
@@ -314,8 +314,8 @@ def _kalman_summary(found: dict[str, Any], plant: Plant, log: LogSource, names: 
     if "delay" in found:
         summary["delay"] = found["delay"]
         if found["delay"].get("at_search_edge"):
-            warnings.append(f"delay: the likelihood is largest at the edge of the search "
-                            f"(±{MAX_DELAY * 1e3:g} ms): give --delay SECONDS")
+            warnings.append(Finding("delay", f"the likelihood is largest at the edge of the "
+                                    f"search (±{MAX_DELAY * 1e3:g} ms): give --delay SECONDS"))
     warnings.extend(found["warnings"])
     for key in ("torque_model", "current_noise"):
         if key in found:
@@ -327,7 +327,7 @@ def _kalman_summary(found: dict[str, Any], plant: Plant, log: LogSource, names: 
 
 
 def _sensors_summary(paper: bool, shafts: list[str], encoders: list[str], loads: list[str],
-                     summary: dict[str, object]) -> list[str]:
+                     summary: dict[str, object]) -> list[Finding]:
     """The chain's sensors the method uses into ``summary``; what the paper's method
     leaves unused, as warnings."""
     if not paper:
@@ -336,20 +336,20 @@ def _sensors_summary(paper: bool, shafts: list[str], encoders: list[str], loads:
         if loads:
             summary["known_loads"] = loads
         return []
-    out = []
+    out: list[Finding] = []
     if shafts:
-        out.append(f"sensors: the paper's method does not estimate shaft torques; "
-                   f"{', '.join(shafts)} not compared (use --method smoother)")
+        out.append(Finding("sensors", f"the paper's method does not estimate shaft torques; "
+                           f"{', '.join(shafts)} not compared (use --method smoother)"))
     if encoders:
-        out.append(f"sensors: the paper's method uses the motor's encoder only; "
-                   f"{', '.join(encoders)} not used (use --method smoother)")
+        out.append(Finding("sensors", f"the paper's method uses the motor's encoder only; "
+                           f"{', '.join(encoders)} not used (use --method smoother)"))
     if loads:
-        out.append(f"sensors: the paper's method does not take known loads; "
-                   f"{', '.join(loads)} counted in tau_ext")
+        out.append(Finding("sensors", f"the paper's method does not take known loads; "
+                           f"{', '.join(loads)} counted in tau_ext"))
     return out
 
 
-def _model_warnings(plant: Plant, options: EstimateOptions, motor: bool) -> list[str]:
+def _model_warnings(plant: Plant, options: EstimateOptions, motor: bool) -> list[Finding]:
     """What of the plant the chosen estimator does not model (it uses the mean instead);
     ``motor``: whether the log has the motor's encoder (the speed the Kalman filter and
     smoother take a direction-dependent viscous friction from)."""
@@ -367,8 +367,8 @@ def _model_warnings(plant: Plant, options: EstimateOptions, motor: bool) -> list
         left_out.append("the chain's friction to the frame (ground_damping, ground_coulomb; "
                         "the paper's chain is free)")
     variant = f"{options.method}{' --causal' if options.causal else ''}"
-    return [f"model: {variant} does not model {what}: an error of the estimate follows it"
-            for what in left_out]
+    return [Finding("model", f"{variant} does not model {what}: an error of the estimate "
+                             f"follows it") for what in left_out]
 
 
 def _paper(plant: Plant, log: Log, options: EstimateOptions, bw: float, timing: str,

@@ -45,7 +45,7 @@ from ..observers.tuning import (
     tune_scalar,
 )
 from ..plant import DEFAULT_ENCODER_RESOLUTION, Plant
-from ..records import Record, plain
+from ..records import Finding, Record, plain
 from .options import EstimateOptions
 
 __all__ = ["encoder_quantum_of", "tuned", "tuned_to_hindsight", "TuningContext",
@@ -94,13 +94,14 @@ def encoder_quantum_of(log: LogSource, options: EstimateOptions, column: str
                 "source": f"the log ({column} shows no quantum: {reading.why}; its top "
                           f"octave's noise floor {floor:.3g})",
                 "rounding": reading.rounding,
-                "warning": f"encoder: {column} shows no quantum ({reading.why}); the "
-                           f"measurement noise is its top octave's floor, sigma "
-                           f"{floor:.3g}: give --encoder-resolution if you know the quantum"}
+                "warning": Finding("encoder", f"{column} shows no quantum ({reading.why}); the "
+                                   f"measurement noise is its top octave's floor, sigma "
+                                   f"{floor:.3g}: give --encoder-resolution if you know the "
+                                   f"quantum")}
     return {"value": DEFAULT_ENCODER_RESOLUTION, "source": "default",
-            "warning": f"encoder: {column} shows no quantum and no noise floor (an exact "
-                       f"position); the measurement noise assumes 2 pi/16384 rad: give "
-                       f"--encoder-resolution"}
+            "warning": Finding("encoder", f"{column} shows no quantum and no noise floor (an "
+                               f"exact position); the measurement noise assumes 2 pi/16384 "
+                               f"rad: give --encoder-resolution")}
 
 
 DesignFor = Callable[[TorqueSpec, float | None, float | None], KalmanDesign]
@@ -321,7 +322,8 @@ class _Search:
     """A scalar's search and a kind's likelihood over the tuning rows ``data``; a search
     that cannot run keeps the default, with a warning appended to ``warnings``."""
 
-    def __init__(self, context: TuningContext, data: SearchRows, warnings: list[str]) -> None:
+    def __init__(self, context: TuningContext, data: SearchRows,
+                 warnings: list[Finding]) -> None:
         self.context, self.data, self.warnings = context, data, warnings
 
     def scalar(self, design_of: Callable[[float], KalmanDesign], start: float, what: str
@@ -331,7 +333,7 @@ class _Search:
         try:
             return tune_scalar(c.plant, design_of, c.dt, self.data, start=start, x0=c.x0)
         except (DataError, ObserverDesignError) as exc:  # the stated fallback
-            self.warnings.append(f"tuning: not done ({exc}); the default {what} used")
+            self.warnings.append(Finding("tuning", f"not done ({exc}); the default {what} used"))
             return None
 
     def kind(self, spec: TorqueSpec, sigma: float | None, request: TuningRequest

@@ -25,7 +25,7 @@ from ..io import LogSource, SpooledLog, open_log, write_log, write_table
 from ..io.atomic import atomic_write_text
 from ..io.guard import refuse_outputs_on_inputs as guard_outputs
 from ..io.window import Window, windowed
-from ..records import Record, json_document
+from ..records import Finding, Record, json_document
 from .batch import run_batch
 from .batch_report import SCHEMA_VERSION, BatchReport
 from .changes import DEFAULT_BASELINE, DEFAULT_RATE, Alarm, cusum_threshold, detect_changes
@@ -238,7 +238,7 @@ def _warnings(doc: Mapping[str, Any]) -> list[str]:
     checks = (doc.get("diagnostics") or {}).get("checks", [])
     found = [f"{c['name']}: {c.get('message', '')}" for c in checks
              if isinstance(c, Mapping) and c.get("status") in ("warning", "failed")]
-    return found + [str(w) for w in doc.get("warnings", [])]
+    return found + [str(Finding.of(w)) for w in doc.get("warnings", [])]
 
 
 def window_record(job: Job, status: str, result: Mapping[str, Any] | None,

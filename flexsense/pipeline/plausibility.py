@@ -22,6 +22,7 @@ from ..ident.frf import EXCITED_FRACTION
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..plant import Plant
+from ..records import Finding
 from .sensor_faults import sensor_checks
 
 __all__ = ["plausibility", "estimate_checks", "check_finite", "current_coherence",
@@ -118,7 +119,7 @@ SKIPPED_LOOP = ("the log's response in its {n} excited, coherent bins is a loop'
 
 
 def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object]
-                    ) -> list[str]:
+                    ) -> list[Finding]:
     """Does the plant describe the log, and do its sensors? The sensor checks
     (:mod:`.sensor_faults`), and the plant's frequency response against the log's measured
     one (:func:`flexsense.ident.agreement.response_agreement`, first rows, motor encoder,
@@ -139,13 +140,13 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
 
     Returns
     -------
-    list of str
+    list of Finding
         The ``warning:`` lines.
     """
-    out = [f"sampling_rate: {rate_problem(log.fs)}"] if rate_problem(log.fs) else []
+    out = [Finding("sampling_rate", rate_problem(log.fs))] if rate_problem(log.fs) else []
     part = log[0:min(log.n_samples, QUANTUM_ROWS)]  # the head, read once for both checks
     sensors = sensor_checks(plant, part)
-    out += [f"{c.name}: {c.message}" for c in sensors if c.status == "warning"]
+    out += [Finding(c.name, c.message) for c in sensors if c.status == "warning"]
     skipped = {c.name: c.message for c in sensors if c.status == "skipped"}
     error = None
     if log.has_motor_encoder:
@@ -162,10 +163,11 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     if skipped:
         _skip(summary, skipped)
     if error is not None and error > FRF_WARNING:
-        out.append(f"plant_agreement: the plant's frequency response is {100 * error:.0f} % "
-                   f"off the log's (median over the excited, coherent bins): the estimate "
-                   f"assumes a plant this log does not show; identify it again or check the "
-                   f"log's units (flexsense frf)")
+        out.append(Finding("plant_agreement",
+                           f"the plant's frequency response is {100 * error:.0f} % off the "
+                           f"log's (median over the excited, coherent bins): the estimate "
+                           f"assumes a plant this log does not show; identify it again or "
+                           f"check the log's units (flexsense frf)"))
     return out
 
 
@@ -249,7 +251,7 @@ TORQUE_SCALE_LIMIT = 10.0
 
 
 def torque_scale(plant: Plant, log: LogSource, names: list[str], store: RowStore,
-                 ext_mass: int | None, chunk: int, summary: dict[str, object]) -> list[str]:
+                 ext_mass: int | None, chunk: int, summary: dict[str, object]) -> list[Finding]:
     """The summary's ``torque_scale`` (the RMS of the estimated external torque over that
     of the motor's torque reflected to its mass through the gears) and a warning above
     :data:`TORQUE_SCALE_LIMIT`.
@@ -272,7 +274,7 @@ def torque_scale(plant: Plant, log: LogSource, names: list[str], store: RowStore
 
     Returns
     -------
-    list of str
+    list of Finding
         The ``warning:`` line, if any.
     """
     gears = plant.gear_product(ext_mass)
@@ -285,10 +287,11 @@ def torque_scale(plant: Plant, log: LogSource, names: list[str], store: RowStore
     summary["torque_scale"] = ratio
     if ratio is None or ratio <= TORQUE_SCALE_LIMIT:
         return []
-    return [f"torque_scale: the estimated external torque's RMS is {ratio:.3g}x the motor's "
-            f"torque's at its mass (above {TORQUE_SCALE_LIMIT:g}x): the estimate follows "
-            f"noise, not a load; give a lower --torque-intensity, or the encoder's quantum "
-            f"(--encoder-resolution)"]
+    return [Finding("torque_scale",
+                    f"the estimated external torque's RMS is {ratio:.3g}x the motor's torque's "
+                    f"at its mass (above {TORQUE_SCALE_LIMIT:g}x): the estimate follows noise, "
+                    f"not a load; give a lower --torque-intensity, or the encoder's quantum "
+                    f"(--encoder-resolution)")]
 
 
 #: Outside these bounds of the lag-1 autocorrelation of the tuned filter's innovations, a
@@ -298,7 +301,7 @@ def torque_scale(plant: Plant, log: LogSource, names: list[str], store: RowStore
 MIN_INNOVATION_CORRELATION, MAX_INNOVATION_CORRELATION = -0.8, 0.5
 
 
-def tuning_warnings(tuning: Mapping[str, object]) -> list[str]:
+def tuning_warnings(tuning: Mapping[str, object]) -> list[Finding]:
     """The ``tuning:`` warnings of a searched intensity: innovations that are not white
     (either way) at the intensity used, whether the likelihood's optimum or the kind's
     default it did not gain enough over (a default that does not fit is not kept
@@ -315,16 +318,17 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[str]:
 
     Returns
     -------
-    list of str
+    list of Finding
     """
     source = str(tuning.get("source", ""))
     if source == "hindsight":  # the causal filter follows the smoother's estimate: its tuning
         reference = tuning["reference"]
-        out = [text.replace("tuning: ", "tuning: the smoother the causal filter is tuned to: ", 1)
-               for text in tuning_warnings(reference)] if isinstance(reference, Mapping) else []
+        out = [Finding(w.code, f"the smoother the causal filter is tuned to: {w.message}")
+               for w in tuning_warnings(reference)] if isinstance(reference, Mapping) else []
         if tuning.get("at_search_edge"):
-            out.append("tuning: the causal filter's intensity nearest the smoother's estimate "
-                       "lies at the edge of its search; give --torque-intensity")
+            out.append(Finding("tuning", "the causal filter's intensity nearest the smoother's "
+                               "estimate lies at the edge of its search; give "
+                               "--torque-intensity"))
         return out
     if source != "likelihood" and not source.startswith("default ("):
         return []
@@ -340,23 +344,27 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[str]:
         fix = (f"give --torque-intensity {optimum:.3g}, or another kind "
                f"(--torque-model auto)")
     if rho > MAX_INNOVATION_CORRELATION:
-        out.append(f"tuning: the filter's innovations are not white (lag-1 autocorrelation "
-                   f"{rho:.2f}) at {used}: the model or its noise levels miss something "
-                   f"the log shows (friction, a delay, the current's noise), and the "
-                   f"intensity carries it" + ("" if source == "likelihood" else f"; {fix}"))
+        out.append(Finding("tuning", f"the filter's innovations are not white (lag-1 "
+                           f"autocorrelation {rho:.2f}) at {used}: the model or its noise "
+                           f"levels miss something the log shows (friction, a delay, the "
+                           f"current's noise), and the intensity carries it"
+                           + ("" if source == "likelihood" else f"; {fix}")))
     elif rho < MIN_INNOVATION_CORRELATION:
-        out.append(f"tuning: the filter's innovations alternate in sign (lag-1 autocorrelation "
-                   f"{rho:.2f}) at {used}: the filter follows the encoder's noise; {fix}")
+        out.append(Finding("tuning", f"the filter's innovations alternate in sign (lag-1 "
+                           f"autocorrelation {rho:.2f}) at {used}: the filter follows the "
+                           f"encoder's noise; {fix}"))
     designs = tuning.get("designs")
     designed, searched = designs if isinstance(designs, (list, tuple)) else (0, 0)
     if 2 * designed < searched:
-        out.append(f"tuning: only {designed} of the search's {searched} intensities gave a "
-                   f"Kalman design, so the likelihood chose among too few; the plant is "
-                   f"likely too stiff for the log's rate (lump it: `flexsense lump`) or its "
-                   f"noise levels are wrong; give --torque-intensity to choose by hand")
+        out.append(Finding("tuning", f"only {designed} of the search's {searched} "
+                           f"intensities gave a Kalman design, so the likelihood chose among "
+                           f"too few; the plant is likely too stiff for the log's rate (lump "
+                           f"it: `flexsense lump`) or its noise levels are wrong; give "
+                           f"--torque-intensity to choose by hand"))
     if source == "likelihood" and tuning.get("at_search_edge"):
-        out.append("tuning: the torque intensity's likelihood is largest at the edge of its "
-                   "search: the log does not bound it; give --torque-intensity")
+        out.append(Finding("tuning", "the torque intensity's likelihood is largest at the "
+                           "edge of its search: the log does not bound it; give "
+                           "--torque-intensity"))
     return out
 
 

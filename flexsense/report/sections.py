@@ -16,6 +16,7 @@ from ..ident.agreement import friction_current
 from ..ident.frf import PEAK_COHERENCE, frequency_response, model_response
 from ..io import Log
 from ..plant import Plant
+from ..records import Finding
 from .page import fmt, section, status_cell, table
 from .svg import Axis, Band, Chart, Line, Points, chart_svg
 
@@ -203,8 +204,8 @@ def estimate_section(title: str, summary: Mapping[str, Any],
                                          "torque_scale") if k in summary]
     for key in ("nrmse", "nrmse_varying", "band_coverage"):
         figures += [[f"{key} {name}", v] for name, v in (summary.get(key) or {}).items()]
-    checks = [[w.split(":", 1)[0], status_cell("warning"), w.split(":", 1)[-1].strip()]
-              for w in summary.get("warnings", [])]
+    checks = [[w.code, status_cell("warning"), w.message]
+              for w in map(Finding.of, summary.get("warnings", []))]
     checks += [[name, status_cell("skipped"), why]
                for name, why in (summary.get("skipped_checks") or {}).items()]
     return section(title, table(["figure", "value"], figures) if figures else "",
