@@ -24,6 +24,7 @@ from flexsense.ident import agreement as agreement_module
 from flexsense.ident.agreement import agreement
 from flexsense.ident.frf import frequency_response, model_response, weighted_median
 from flexsense.ident.frf_fit import fit_frequency_response
+from flexsense.ident.regressors import QUANTUM_ROWS
 from flexsense.io import write_log, write_table
 from flexsense.plant import modes
 from flexsense.plant.linear import (
@@ -88,6 +89,11 @@ def test_the_command_writes_and_refuses(closed_loop, cli, tmp_path):
     assert r.code == 0, r.err
     doc = json.loads(r.out)
     assert doc["method"] == "reference" and doc["agreement"]["median_magnitude_error"] < 0.005
+    # beside the per-bin figures, the checks' own measure, as frf_agreement computes it
+    m = min(log.n_samples, QUANTUM_ROWS)
+    assert doc["agreement"]["check_agreement"] == pytest.approx(
+        agreement(TRUE, log.current[:m], log.position[:m], log.dt), rel=1e-12)
+    assert doc["outputs"]["shaft_torque_1"]["agreement"]["check_agreement"] is None
     assert (tmp_path / "frf.csv").read_text().startswith("frequency,frequency_hz,magnitude")
     r = cli("frf", "--plant", "table1", path)
     assert r.code == 0 and "give --reference" in r.err

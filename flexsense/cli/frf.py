@@ -10,8 +10,10 @@ import numpy as np
 
 from ..errors import DataError, IdentificationError
 from ..ident import DEFAULT_FREE, parse_free
+from ..ident.agreement import agreement
 from ..ident.frf import PEAK_COHERENCE, FrequencyResponse, frequency_response, model_response
 from ..ident.frf_fit import MAX_MAGNITUDE_ERROR, FrequencyFit, fit_frequency_response
+from ..ident.regressors import QUANTUM_ROWS
 from ..io import load_plant, windowed, write_table
 from ..io.log import Log, read_signal
 from ..pipeline.steps import plant_for_input
@@ -83,16 +85,34 @@ def _outputs(log: Log) -> dict[str, np.ndarray]:
     return out
 
 
-def _agreement(frf: FrequencyResponse, model: np.ndarray) -> dict[str, Any]:
-    """Median magnitude and phase error of a model over the coherent, excited bins."""
+def _agreement(frf: FrequencyResponse, model: np.ndarray, check: float | None
+               ) -> dict[str, Any]:
+    """Median magnitude and phase error of a model at each coherent, excited bin's
+    frequency (the plot's comparison), beside ``check``: the checks' own measure
+    (:func:`flexsense.ident.agreement.agreement`, the figure ``frf_agreement`` and
+    ``plant_agreement`` report: the model through the same segments and window, octaves
+    weighted alike)."""
     good = (frf.coherence > PEAK_COHERENCE) & frf.excited
     if not good.any():
         return {"coherent_bins": 0, "median_magnitude_error": None,
-                "median_phase_error_deg": None}
+                "median_phase_error_deg": None, "check_agreement": check}
     ratio = frf.response[good] / np.where(model[good] != 0, model[good], 1e-300)
     return {"coherent_bins": int(good.sum()),
             "median_magnitude_error": float(np.median(np.abs(np.abs(ratio) - 1))),
-            "median_phase_error_deg": float(np.median(np.abs(np.angle(ratio, deg=True))))}
+            "median_phase_error_deg": float(np.median(np.abs(np.angle(ratio, deg=True)))),
+            "check_agreement": check}
+
+
+def _checks(plant: Plant, log: Log, columns: dict[str, np.ndarray]) -> dict[str, float | None]:
+    """Each position's agreement by the checks' measure, over the rows the checks read
+    (the log's first :data:`flexsense.ident.regressors.QUANTUM_ROWS`); None for a shaft
+    torque (the measure is a position's) or where it found too little to compare."""
+    m = min(log.n_samples, QUANTUM_ROWS)
+    motor = None if log.position is None else log.position[:m]
+    return {name: agreement(plant, log.current[:m], y[:m], log.dt,
+                            held=log.current_timing == "held", output=name,
+                            motor_position=motor) if name.startswith("position") else None
+            for name, y in columns.items()}
 
 
 def _fit(args: argparse.Namespace, plant: Plant, log: Log,
@@ -157,6 +177,9 @@ def _print_report(source: str, log: Log, responses: dict[str, FrequencyResponse]
             print(f"    plant agrees to {100 * agree['median_magnitude_error']:.3g} % in "
                   f"magnitude, {agree['median_phase_error_deg']:.3g} deg in phase (median "
                   f"over {agree['coherent_bins']} coherent bins)")
+        if agree["check_agreement"] is not None:
+            print(f"    the checks' measure (frf_agreement, plant_agreement): "
+                  f"{100 * agree['check_agreement']:.3g} %")
         else:
             print(f"    no bin has a coherence above {PEAK_COHERENCE}: excite more")
     if resonances is not None:
@@ -225,11 +248,13 @@ def run(args: argparse.Namespace) -> int:
     resonances = ({"free": [float(w) for w in modes(plant).omega],
                    "clamped": [float(w) for w in modes(plant, boundary="clamped").omega]}
                   if plant.chain is not None else None)
-    agreements = {name: _agreement(frf, models[name]) for name, frf in responses.items()}
+    checks = _checks(effective, log, columns)
+    agreements = {name: _agreement(frf, models[name], checks[name])
+                  for name, frf in responses.items()}
     if args.json:
         per_output = {name: {"peaks": list(frf.resonances), "dips": list(frf.anti_resonances),
                              "agreement": agreements[name],
-                             **({"fit_agreement": _agreement(frf, fitted[name])}
+                             **({"fit_agreement": _agreement(frf, fitted[name], None)}
                                 if name in fitted else {})}
                       for name, frf in responses.items()}
         emit_json("frf", {"file": args.log, "method": frf0.method, "n_averages": frf0.n_averages,
