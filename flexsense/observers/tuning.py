@@ -11,9 +11,12 @@ searched on log10, over :data:`DECADES` decades either side of its default on a
 grid of :data:`GRID_POINTS` (extended by half its width, up to :data:`MAX_EXTENSIONS`
 times, while the best point lies at its edge: an axis in newtons needs intensities far
 above those of a small motor in N·m), then refined by a bounded scalar search within one grid step
-of the best point — deterministic: the same log gives the same number. The first
-:data:`SKIP_SECONDS` of innovations (the filter's start) are left out, and at most
-:data:`TUNE_ROWS` rows are read (the cost stays bounded on a long log). The result records
+of the best point to :data:`REFINE_TOLERANCE` — deterministic: the same log gives the same
+number. The first :data:`SKIP_SECONDS` of innovations (the filter's start) are left out,
+and at most :data:`TUNE_ROWS` rows are read (the cost stays bounded on a long log); the
+grid, which only finds the basin a decade apart, reads the first :data:`GRID_ROWS` of them,
+and its best point, the default and the refinement are costed on them all. The
+innovations' whiteness is taken from the same passes as their likelihood. The result records
 the likelihood per sample, its gain over the default (which decides adoption:
 :data:`MIN_GAIN`), whether the optimum sits at the search's edge, and the lag-1
 autocorrelation of the normalised innovations (their whiteness: near 0 for a right model;
@@ -41,7 +44,8 @@ from .kalman import KalmanDesign, SteadyStateKalman
 
 __all__ = ["Tuning", "ScalarSearch", "SearchRows", "tune_scalar", "innovations_cost", "search_rows",
            "search_scalar",
-           "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "SKIP_SECONDS", "MIN_GAIN"]
+           "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "GRID_ROWS", "SKIP_SECONDS", "REFINE_TOLERANCE",
+           "MIN_GAIN"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
 #: extended by half its width where the maximum lies at its edge.
@@ -53,8 +57,13 @@ MAX_EXTENSIONS = 2
 #: the likelihood fitting what the model misses, not the torque (the cases that decided
 #: it: ``python benchmarks/bench_tuning.py``).
 MIN_GAIN = 0.01
-#: Rows read at most, and the start left out of the likelihood [s].
+#: The refinement's tolerance on log10 of the scalar: a hundredth of a decade (2 % of the
+#: intensity) moves the estimate far less than the noise of the likelihood's optimum.
+REFINE_TOLERANCE = 0.01
+#: Rows read at most, the rows the grid reads (it finds the basin, a decade apart; the
+#: refinement reads them all), and the start left out of the likelihood [s].
 TUNE_ROWS = 1 << 17
+GRID_ROWS = 1 << 15
 SKIP_SECONDS = 0.2
 
 
@@ -146,9 +155,20 @@ def innovations_cost(plant: Plant, design: KalmanDesign, rows: SearchRows, *,
     -------
     float
     """
+    return _cost(design, _innovations(plant, design, rows, x0, skip))
+
+
+def _innovations(plant: Plant, design: KalmanDesign, rows: SearchRows,
+                 x0: np.ndarray | None, skip: int) -> np.ndarray:
+    """The filter's innovations over ``rows``, the first ``skip`` left out."""
     kf = SteadyStateKalman(plant, design)
     kf.reset(x0)
-    e = kf.innovations(rows.current, rows.position, rows.friction_sign, rows.loads)[skip:]
+    return np.asarray(
+        kf.innovations(rows.current, rows.position, rows.friction_sign, rows.loads)[skip:])
+
+
+def _cost(design: KalmanDesign, e: np.ndarray) -> float:
+    """The negative log-likelihood per sample of innovations ``e`` (inf where not finite)."""
     cov = design.c @ design.p_pred @ design.c.T + design.r
     sign, logdet = np.linalg.slogdet(cov)
     if sign <= 0 or e.shape[0] == 0:
@@ -156,6 +176,14 @@ def innovations_cost(plant: Plant, design: KalmanDesign, rows: SearchRows, *,
     quad = float(np.sum(np.linalg.solve(cov, e.T) * e.T))
     value = 0.5 * (e.shape[0] * logdet + quad) / e.shape[0]
     return value if math.isfinite(value) else math.inf
+
+
+def _lag1(design: KalmanDesign, e: np.ndarray) -> float:
+    """The lag-1 autocorrelation of the normalised innovations ``e``, averaged over the
+    measurements (0 for white ones)."""
+    cov = design.c @ design.p_pred @ design.c.T + design.r
+    normal = np.linalg.solve(np.linalg.cholesky(cov), e.T)
+    return float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in normal]))
 
 
 def _grid_minimum(cost: Callable[[float], float], centre: float, *, decades: float = DECADES,
@@ -208,7 +236,7 @@ def _grid_minimum(cost: Callable[[float], float], centre: float, *, decades: flo
 
 
 def _refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: list[float],
-                    best: int, *, tolerance: float = 1e-3) -> tuple[float, float]:
+                    best: int, *, tolerance: float = REFINE_TOLERANCE) -> tuple[float, float]:
     """log10 of the scalar and its cost, refined between the best grid point's neighbours
     where they give a design (a bound where one does not: Brent's parabolas do not take
     infinities).
@@ -298,7 +326,8 @@ def search_rows(rows: SearchRows, dt: float, limit: int) -> tuple[SearchRows, in
 def search_scalar(cost_of: Callable[[KalmanDesign], float],
                   design_for: Callable[[float], KalmanDesign], start: float, *,
                   decades: float = DECADES, points: int = GRID_POINTS,
-                  tolerance: float = 1e-3) -> ScalarSearch:
+                  tolerance: float = REFINE_TOLERANCE,
+                  grid_cost_of: Callable[[KalmanDesign], float] | None = None) -> ScalarSearch:
     """The value of a positive scalar of the design whose design's cost is least: the grid
     on log10 around ``start``, extended at an edge, then the refinement.
 
@@ -315,10 +344,14 @@ def search_scalar(cost_of: Callable[[KalmanDesign], float],
         The grid's reach either side of the centre and its points.
     tolerance : float, optional
         The refinement's, on log10 of the scalar.
+    grid_cost_of : callable, optional
+        The grid's cost, where it is cheaper than the refinement's (fewer rows: the grid
+        only finds the basin); the grid's best point is then costed again by ``cost_of``.
 
     Returns
     -------
     ScalarSearch
+        Its ``values`` are the grid's costs, its ``least`` the refinement's.
 
     Raises
     ------
@@ -327,16 +360,22 @@ def search_scalar(cost_of: Callable[[KalmanDesign], float],
     """
     count = [0]
 
-    def cost(log_q: float) -> float:
-        count[0] += 1
-        try:
-            design = design_for(10.0**log_q)
-        except ObserverDesignError:
-            return math.inf
-        return cost_of(design)
+    def costed(of: Callable[[KalmanDesign], float]) -> Callable[[float], float]:
+        def cost(log_q: float) -> float:
+            count[0] += 1
+            try:
+                design = design_for(10.0 ** float(log_q))
+            except ObserverDesignError:
+                return math.inf
+            return of(design)
+        return cost
 
-    grid, values, best = _grid_minimum(cost, math.log10(start), decades=decades, points=points)
-    log_q, least = _refined_minimum(cost, grid, values, best, tolerance=tolerance)
+    cost = costed(cost_of)
+    grid, values, best = _grid_minimum(cost if grid_cost_of is None else costed(grid_cost_of),
+                                       math.log10(start), decades=decades, points=points)
+    refined = values if grid_cost_of is None else [
+        cost(float(g)) if i == best else v for i, (g, v) in enumerate(zip(grid, values))]
+    log_q, least = _refined_minimum(cost, grid, refined, best, tolerance=tolerance)
     step = grid[1] - grid[0]
     edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
     return ScalarSearch(grid=grid, values=values, log_value=log_q, least=least,
@@ -375,33 +414,37 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
     """
     t0 = _time.perf_counter()
     head, skip = search_rows(rows, dt, TUNE_ROWS)
-    found = search_scalar(lambda design: innovations_cost(
-        plant, design, head, x0=None if x0 is None else x0(design), skip=skip),
-        design_for, start)
-    centre = math.log10(start)
-    at_centre = found.values[int(np.argmin(np.abs(found.grid - centre)))]
-    log_q, least = found.log_value, found.least
-    white = _whiteness(plant, design_for, head, x0, skip)
-    return Tuning(value=10.0**log_q, log_likelihood=-least,
-                  gain=at_centre - least if math.isfinite(at_centre) else math.inf,
-                  whiteness=white(10.0**log_q),
-                  start_whiteness=white(start) if math.isfinite(at_centre) else math.nan,
+    designs: dict[float, KalmanDesign] = {}  # each value's, once (the grid's best is costed twice)
+    whiteness: dict[int, float] = {}  # id(design) → lag-1 of its innovations over ``head``
+
+    def design_of(value: float) -> KalmanDesign:
+        if value not in designs:
+            designs[value] = design_for(value)
+        return designs[value]
+
+    def likelihood(design: KalmanDesign) -> float:
+        e = _innovations(plant, design, head, None if x0 is None else x0(design), skip)
+        whiteness[id(design)] = _lag1(design, e) if np.all(np.isfinite(e)) else math.nan
+        return _cost(design, e)
+
+    coarse = len(head.current) > GRID_ROWS  # the grid on the first rows, the optimum on all
+    grid_rows = head.head(GRID_ROWS)
+    found = search_scalar(likelihood, design_of, start, grid_cost_of=(lambda design: (
+        innovations_cost(plant, design, grid_rows, x0=None if x0 is None else x0(design),
+                         skip=skip))) if coarse else None)
+    nearest = int(np.argmin(np.abs(found.grid - math.log10(start))))
+    at_centre = found.values[nearest]
+    centre = designs.get(10.0 ** float(found.grid[nearest]))  # None: it gave no design
+    if coarse and centre is not None:  # the default's likelihood on the optimum's rows
+        at_centre = likelihood(centre)
+    optimum = designs.get(10.0 ** float(found.log_value))
+    return Tuning(value=10.0 ** float(found.log_value), log_likelihood=-found.least,
+                  gain=at_centre - found.least if math.isfinite(at_centre) else math.inf,
+                  whiteness=math.nan if optimum is None else whiteness.get(id(optimum), math.nan),
+                  start_whiteness=whiteness.get(id(centre), math.nan) if centre is not None and
+                  math.isfinite(at_centre) else math.nan,
                   at_bound=found.at_bound, designed=sum(map(math.isfinite, found.values)),
                   searched=len(found.values), evaluations=found.evaluations,
                   seconds=_time.perf_counter() - t0)
 
 
-def _whiteness(plant: Plant, design_for: Callable[[float], KalmanDesign], rows: SearchRows,
-               x0: Callable[[KalmanDesign], np.ndarray] | None, skip: int
-               ) -> Callable[[float], float]:
-    """``white(value)``: the lag-1 autocorrelation of the normalised innovations at a
-    value of the scalar, averaged over the measurements."""
-    def white(value: float) -> float:
-        design = design_for(value)
-        kf = SteadyStateKalman(plant, design)
-        kf.reset(None if x0 is None else x0(design))
-        e = kf.innovations(rows.current, rows.position, rows.friction_sign, rows.loads)[skip:]
-        cov = design.c @ design.p_pred @ design.c.T + design.r
-        normal = np.linalg.solve(np.linalg.cholesky(cov), e.T)
-        return float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in normal]))
-    return white
