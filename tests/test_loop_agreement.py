@@ -10,9 +10,13 @@ import math
 
 import numpy as np
 import pytest
+import scipy.io
+from conftest import EMPS
 
 from flexsense import (
+    Actuator,
     EstimateOptions,
+    Plant,
     PositionLoop,
     TorqueProfile,
     estimate_log,
@@ -23,6 +27,7 @@ from flexsense import (
 )
 from flexsense.ident.agreement import LOOP_LEAD, loop_answered
 from flexsense.ident.frf import FrequencyResponse, model_response
+from flexsense.io import Log
 from flexsense.pipeline.plausibility import SKIPPED_LOOP
 from flexsense.plant import interaction_run
 
@@ -110,3 +115,24 @@ def test_a_wrong_plant_on_a_loop_log_its_excitation_drives_is_still_named(scale,
     assert summary["plant_agreement"] == pytest.approx(expected, abs=0.01)
     warned = any(w.code == "plant_agreement" for w in summary.get("warnings", []))
     assert warned == (scale != 1.0)
+
+
+@pytest.mark.skipif(not (EMPS / "DATA_EMPS_PULSES.mat").exists(),
+                    reason=f"EMPS data not found at {EMPS} (the shared data folder is absent)")
+def test_the_real_axis_holding_its_pulses_leaves_the_loop_s_bins_out():
+    """EMPS, a real position loop: on the run without pulses no bin is the loop's and the
+    published axis reads 0.8 %; while the loop holds the 175.75 N pulses, 18 of the 31
+    coherent bins are its answer and the other 13 read 2.6 % (3.8 % with them in)."""
+    plain, pulses = (scipy.io.loadmat(EMPS / f"{name}.mat") for name in ("DATA_EMPS",
+                                                                        "DATA_EMPS_PULSES"))
+    figures = {}
+    for name, d in (("plain", plain), ("pulses", pulses)):
+        t, qm, vir = (d[k].ravel() for k in ("t", "qm", "vir"))
+        gtau = float(d["gtau"].ravel()[0])
+        current = vir - d["pulses_N"].ravel() if "pulses_N" in d else vir
+        plant = Plant(Actuator(95.0265, gtau, 203.957, 20.3515, offset=-3.16994))
+        figures[name] = _estimate(plant, Log(t, current, qm, current_timing="sampled"))
+    assert figures["plain"]["plant_agreement_bins"] == {"compared": 65, "loop": 0}
+    assert figures["plain"]["plant_agreement"] == pytest.approx(0.0078, abs=0.002)
+    assert figures["pulses"]["plant_agreement_bins"] == {"compared": 13, "loop": 18}
+    assert figures["pulses"]["plant_agreement"] == pytest.approx(0.0256, abs=0.005)

@@ -22,6 +22,7 @@ from flexsense import (
     simulate,
 )
 from flexsense.errors import ConfigError
+from flexsense.observers import tuning
 from flexsense.pipeline.plausibility import tuning_warnings
 from flexsense.plant import TorqueProfile
 
@@ -214,3 +215,23 @@ def test_an_estimate_that_runs_away_is_named_by_its_scale():
                w.message.startswith("the estimated external torque's RMS is") and
                w.message.endswith("give a lower --torque-intensity, or the encoder's quantum "
                                   "(--encoder-resolution)") for w in away["warnings"])
+
+
+def test_the_grid_on_the_first_rows_finds_the_optimum_of_all_of_them(monkeypatch):
+    """A 60 s log (more than GRID_ROWS): the grid read on its first 2^15 rows and on all
+    of its 2^16 lead the refinement, on all of them, to the same intensity, likelihood and
+    gain (measured equal to the last digit, with one evaluation more: the grid's best point
+    costed again on every row)."""
+    run = simulate(TRUE, multisine(60.0, 1000.0, 0.1, (1.0, 30.0)), 1000.0, seed=5,
+                   external=[TorqueProfile(3, "sine", 0.02, 2.0)])
+    log = log_from_simulation(run)
+    assert log.n_samples > tuning.GRID_ROWS
+    coarse = estimate_log(TRUE, log, EstimateOptions("smoother")).summary["tuning"]
+    monkeypatch.setattr(tuning, "GRID_ROWS", tuning.TUNE_ROWS)
+    full = estimate_log(TRUE, log, EstimateOptions("smoother")).summary["tuning"]
+    assert coarse["source"] == full["source"] == "likelihood"
+    assert coarse["torque_intensity"] == pytest.approx(full["torque_intensity"], rel=1e-6)
+    assert coarse["evaluations"] == full["evaluations"] + 1
+    assert coarse["log_likelihood_per_sample"] == pytest.approx(
+        full["log_likelihood_per_sample"], abs=1e-6)
+    assert coarse["gain_over_default"] == pytest.approx(full["gain_over_default"], abs=1e-6)
