@@ -16,10 +16,12 @@ from flexsense import (
     estimate_log,
     kalman_design,
     log_from_simulation,
+    multisine,
     preset,
     simulate,
 )
 from flexsense.errors import ConfigError
+from flexsense.ident.agreement import agreement, known_loads
 
 PLANT = preset("table1")
 
@@ -88,3 +90,28 @@ def test_cli_simulates_a_known_load_and_estimates_the_rest(cli, tmp_path):
             "--fs", "1000", "--load-torque", "4:sine:0.05:2", "--out", tmp_path / "x.csv")
     assert r.code == 3 and "--load-torque: mass 4 does not exist" in r.err
     assert not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize("loop", [False, True])
+def test_the_plant_s_check_takes_a_known_load_s_response_off_the_position(loop):
+    """Table I under a 0.1 A multisine and a logged 0.05 N·m load on mass 3 (a sine and a
+    square wave), the true plant. Open loop, the load leaves no bin coherent above 0.9
+    (nothing compared); with its response taken off the position, 0.12 % off. In a
+    position loop the current answers the load: the log's response read 71 % off the true
+    plant (a false alarm); with the load's response off, too few bins stay coherent (the
+    rigid body's drift under the load, taken off a position the loop held, leaks into the
+    window), and the check is skipped."""
+    t = np.arange(20_000) / 1000.0
+    tau = np.zeros((t.size, 3))
+    tau[:, 2] = 0.05 * np.sin(2 * t) + 0.025 * np.sign(np.sin(0.7 * t))
+    run = simulate(PLANT, multisine(20.0, 1000.0, 0.1, (1.0, 60.0)), 1000.0, seed=3,
+                   external=tau,
+                   loop=PositionLoop.for_plant(PLANT, velocity_bias=5.0) if loop else None)
+    log = log_from_simulation(run, sensors=["load_torque_3"])
+    position = log.motor_position("the test")
+    plain = agreement(PLANT, log.current, position, log.dt)
+    loaded = agreement(PLANT, log.current, position, log.dt, loads=known_loads(log))
+    if loop:
+        assert plain == pytest.approx(0.706, abs=0.05) and loaded is None
+    else:
+        assert plain is None and loaded == pytest.approx(0.0012, abs=0.003)

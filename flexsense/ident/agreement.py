@@ -7,13 +7,14 @@ it holds — not counted against the plant.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..dsp.differentiators import central_derivatives, zero_phase_lowpass
 from ..errors import ConfigError, DataError
+from ..io.log import Log
 from ..plant.linear import discretize_state_space, held_response, state_matrices
 from ..plant.parameters import Plant
 from ..records import Record
@@ -28,7 +29,7 @@ from .frf import (
     weighted_median,
 )
 
-__all__ = ["Agreement", "agreement", "response_agreement", "loop_answered",
+__all__ = ["Agreement", "ResponseLog", "agreement", "known_loads", "response_agreement", "loop_answered",
            "magnitude_scatter", "friction_current", "LOOP_LEAD", "SCATTER_ALLOWANCE",
            "MIN_AGREEMENT_BINS", "MIN_AGREEMENT_AVERAGES", "FRICTION_SPEED_CUTOFF"]
 
@@ -56,7 +57,8 @@ class Agreement(Record):
 
 def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float, *,
               held: bool = True, output: str = "position",
-              motor_position: np.ndarray | None = None) -> float | None:
+              motor_position: np.ndarray | None = None,
+              loads: Mapping[int, np.ndarray] | None = None) -> float | None:
     """The median relative magnitude error between a log's measured response (H1) and the
     plant's: :func:`response_agreement`'s ``error``, every excited coherent bin compared
     (an identification's log is one without external torques, so a loop's answer to one
@@ -77,6 +79,9 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
     motor_position : ndarray, shape (N,), optional
         The motor's position, for the friction's speed (default ``position`` when
         ``output`` is the motor's; none, so no friction removed, otherwise).
+    loads : mapping of int to ndarray, optional
+        Known torques [N·m] by chain mass (1..n, held like the input), whose response the
+        plant takes off the position (:func:`response_agreement`).
 
     Returns
     -------
@@ -84,14 +89,43 @@ def agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float
         None when the log is too short for two segments or fewer than
         :data:`MIN_AGREEMENT_BINS` bins qualify at any segment tried.
     """
-    return response_agreement(plant, current, position, dt, held=held, output=output,
-                              motor_position=motor_position).error
+    return response_agreement(plant, ResponseLog(current, position, dt, held, output,
+                                                 motor_position, dict(loads or {}))).error
 
 
-def response_agreement(plant: Plant, current: np.ndarray, position: np.ndarray, dt: float,
-                       *, held: bool = True, output: str = "position",
-                       motor_position: np.ndarray | None = None,
-                       leave_out_loop: bool = False) -> Agreement:
+@dataclass(frozen=True)
+class ResponseLog:
+    """What a log gives the comparison of :func:`response_agreement`.
+
+    Attributes
+    ----------
+    current, position : ndarray, shape (N,)
+        The motor's input and the position of ``output``.
+    dt : float
+        Sample interval [s].
+    held : bool
+        The input held over each sample (zero-order hold).
+    output : str
+        Whose position ``position`` is (:func:`model_response`: the motor's ``position``,
+        or ``position_j``).
+    motor_position : ndarray, shape (N,), or None
+        The motor's position, for the friction's speed (None: ``position`` when ``output``
+        is the motor's; no friction removed otherwise).
+    loads : mapping of int to ndarray
+        Known torques [N·m] by chain mass (1..n), each held over the sample like the input.
+    """
+
+    current: np.ndarray
+    position: np.ndarray
+    dt: float
+    held: bool = True
+    output: str = "position"
+    motor_position: np.ndarray | None = None
+    loads: Mapping[int, np.ndarray] = field(default_factory=dict)
+
+
+def response_agreement(plant: Plant, log: ResponseLog, *, leave_out_loop: bool = False
+                       ) -> Agreement:
     """The median relative magnitude error between a log's measured response (H1) and the
     plant's, over the excited bins with a coherence above :data:`PEAK_COHERENCE`, each bin
     weighted by 1/ω (every octave alike).
@@ -105,6 +139,11 @@ def response_agreement(plant: Plant, current: np.ndarray, position: np.ndarray, 
     averages scatter more, so there each bin's error counts only beyond
     :data:`SCATTER_ALLOWANCE` standard errors of its measured magnitude
     (:func:`magnitude_scatter`).
+
+    A known torque (a load motor's, logged) moves the position too, in step with the
+    input where a loop answers it: the plant's response to each of ``loads`` is taken off
+    the position first, so that what the log measured of it is not counted against the
+    plant (the plant's own model of that response is in the comparison instead).
 
     With ``leave_out_loop`` the bins whose measured response is no plant's but a loop's
     answer to a torque it holds (:func:`loop_answered`) are not compared either: there the
@@ -128,17 +167,7 @@ def response_agreement(plant: Plant, current: np.ndarray, position: np.ndarray, 
     ----------
     plant : Plant
         The plant whose input is the log's (k_t = 1 for a torque).
-    current, position : ndarray, shape (N,)
-        The motor's input and the position of ``output``.
-    dt : float
-        Sample interval [s].
-    held : bool, optional
-        The input held over each sample (zero-order hold).
-    output : str, optional
-        Whose position ``position`` is (:func:`model_response`; default the motor's).
-    motor_position : ndarray, shape (N,), optional
-        The motor's position, for the friction's speed (default ``position`` when
-        ``output`` is the motor's; none, so no friction removed, otherwise).
+    log : ResponseLog
     leave_out_loop : bool, optional
         Leave out the bins a loop answered (the motor's own position only: a sensor
         further along the chain is not collocated with the input, and its response need
@@ -153,11 +182,14 @@ def response_agreement(plant: Plant, current: np.ndarray, position: np.ndarray, 
     ConfigError
         ``leave_out_loop`` for an output other than the motor's position.
     """
+    current, dt, held, output = log.current, log.dt, log.held, log.output
     if leave_out_loop and output != "position":
         raise ConfigError(f"agreement: a loop's bins are told only on the motor's own "
                           f"position, found output {output!r}")
-    motor = position if output == "position" and motor_position is None else motor_position
+    motor = (log.position if output == "position" and log.motor_position is None
+             else log.motor_position)
     seen = current if motor is None else current - friction_current(plant, motor, dt)
+    position = log.position - _load_response(plant, log.loads, dt, output, log.position.size)
     loop = (lambda frf: loop_answered(frf, dt, held)) if leave_out_loop else None
     frf, good, lengthened, loop_bins = _resolved_response(seen, position, current, dt, loop)
     if frf is None:
@@ -177,6 +209,39 @@ def response_agreement(plant: Plant, current: np.ndarray, position: np.ndarray, 
     # weights 1/ω: every octave counts alike (linear bins crowd the top, where the motor's
     # own inertia dominates and any chain fits)
     return Agreement(weighted_median(error, 1.0 / freq), int(good.sum()), loop_bins)
+
+
+def known_loads(log: Log) -> dict[int, np.ndarray]:
+    """A log's known torques (its ``load_torque_j`` columns) by chain mass.
+
+    Parameters
+    ----------
+    log : Log
+
+    Returns
+    -------
+    dict of int to ndarray
+    """
+    return {int(name.rsplit("_", 1)[1]): np.asarray(values, dtype=float)
+            for name, values in log.sensors.items() if name.startswith("load_torque_")}
+
+
+def _load_response(plant: Plant, loads: Mapping[int, np.ndarray], dt: float, output: str,
+                   n: int) -> np.ndarray:
+    """The plant's ``output`` from rest under the known torques ``loads`` (mass → torque,
+    each held over the sample), zero without any."""
+    out = np.zeros(n)
+    if not loads:
+        return out
+    a, b = state_matrices(plant)
+    row = output_row(plant, output)
+    for mass, torque in loads.items():
+        if not 1 <= mass <= plant.n_masses:
+            raise ConfigError(f"agreement: a known torque on mass {mass}; the plant's chain "
+                              f"masses are 1..{plant.n_masses}")
+        ad, bd = discretize_state_space(a, b[:, mass:mass + 1], dt)
+        out += held_response(ad, bd, row, np.asarray(torque, dtype=float)[:n])
+    return out
 
 
 #: How far (the sine of the angle) a bin's measured response from the motor's input to its

@@ -88,7 +88,7 @@ from ..io import Log, LogSource
 from ..io.delay import delayed
 from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
-from .agreement import agreement
+from .agreement import agreement, known_loads
 from .anchored import Family, Layout, midpoints, substeps_for
 from .chain import (
     MAX_RESONANT_ENERGY,
@@ -397,7 +397,7 @@ def _diagnostics(plant: Plant, at: _Anchored, problem: OutputErrorProblem, head:
             fitted, head.current,
             head.sensors[at.encoder] if at.anchor else head.motor_position("the output-error fit"),
             head.dt, held=head.current_timing == "held", output=at.encoder,
-            motor_position=motor)),
+            motor_position=motor, loads=known_loads(head))),
         excitation=(spectral_lines(head.current), problem.nq))
 
 

@@ -16,7 +16,7 @@ import scipy.signal
 from ..dsp import RowStore, chunk_ranges
 from ..errors import NumericalError
 from ..ident import IdentificationResult
-from ..ident.agreement import response_agreement
+from ..ident.agreement import ResponseLog, known_loads, response_agreement
 from ..ident.diagnostics import FRF_WARNING, SKIPPED_FRF, Check
 from ..ident.frf import EXCITED_FRACTION
 from ..ident.regressors import QUANTUM_ROWS
@@ -150,8 +150,9 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     skipped = {c.name: c.message for c in sensors if c.status == "skipped"}
     error = None
     if log.has_motor_encoder:
-        found = response_agreement(plant, part.current, part.motor_position("the plant's check"),
-                                   log.dt, held=timing == "held", leave_out_loop=True)
+        found = response_agreement(plant, ResponseLog(
+            part.current, part.motor_position("the plant's check"), log.dt, timing == "held",
+            loads=known_loads(part)), leave_out_loop=True)
         error = found.error
         summary["plant_agreement_bins"] = {"compared": found.bins, "loop": found.loop_bins}
         if error is None:
