@@ -108,18 +108,18 @@ def cost() -> None:
                    external=[TorqueProfile(3, "sine", 0.05, 2.0)],
                    loop=PositionLoop.for_plant(plant, velocity_bias=5.0))
     log = log_from_simulation(run)
-    print(f"\ncost on {log.n_samples} samples (best of 2):")
+    print(f"\ncost on {log.n_samples} samples (5 rounds, interleaved):")
     for method in ("smoother", "kalman"):
-        times = {}
-        for q in ("default", "auto"):
-            best = math.inf
-            for _ in range(2):
+        times: dict[str, list[float]] = {"default": [], "auto": []}
+        for _ in range(5):
+            for q in ("default", "auto"):
                 t0 = time.perf_counter()
                 estimate_log(plant, log, EstimateOptions(method, torque_intensity=q))
-                best = min(best, time.perf_counter() - t0)
-            times[q] = best
-        print(f"  {method}: untuned {times['default']:.2f} s, auto {times['auto']:.2f} s, ratio "
-              f"{times['auto'] / times['default']:.2f} (goal at most 5)")
+                times[q].append(time.perf_counter() - t0)
+        med = {q: float(np.median(v)) for q, v in times.items()}
+        print(f"  {method}: untuned {med['default']:.2f} s, auto {med['auto']:.2f} s (medians), "
+              f"ratio {med['auto'] / med['default']:.2f}; best of 5 "
+              f"{min(times['auto']) / min(times['default']):.2f} (issue 34's goal: 1.5)")
 
 
 def main() -> None:

@@ -29,8 +29,8 @@ from .frf import (
     weighted_median,
 )
 
-__all__ = ["Agreement", "ResponseLog", "agreement", "known_loads", "response_agreement", "loop_answered",
-           "magnitude_scatter", "friction_current", "LOOP_LEAD", "SCATTER_ALLOWANCE",
+__all__ = ["Agreement", "ResponseLog", "agreement", "known_loads", "response_agreement",
+           "loop_answered", "magnitude_scatter", "friction_current", "LOOP_LEAD", "SCATTER_ALLOWANCE",
            "MIN_AGREEMENT_BINS", "MIN_AGREEMENT_AVERAGES", "FRICTION_SPEED_CUTOFF"]
 
 

@@ -42,10 +42,9 @@ from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
-__all__ = ["Tuning", "ScalarSearch", "SearchRows", "tune_scalar", "innovations_cost", "search_rows",
-           "search_scalar",
-           "DECADES", "GRID_POINTS", "MAX_EXTENSIONS", "TUNE_ROWS", "GRID_ROWS", "SKIP_SECONDS", "REFINE_TOLERANCE",
-           "MIN_GAIN"]
+__all__ = ["Tuning", "ScalarSearch", "SearchRows", "tune_scalar", "innovations_cost",
+           "search_rows", "search_scalar", "DECADES", "GRID_POINTS", "MAX_EXTENSIONS",
+           "TUNE_ROWS", "GRID_ROWS", "SKIP_SECONDS", "REFINE_TOLERANCE", "MIN_GAIN"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
 #: extended by half its width where the maximum lies at its edge.
@@ -424,8 +423,9 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
 
     def likelihood(design: KalmanDesign) -> float:
         e = _innovations(plant, design, head, None if x0 is None else x0(design), skip)
-        whiteness[id(design)] = _lag1(design, e) if np.all(np.isfinite(e)) else math.nan
-        return _cost(design, e)
+        cost = _cost(design, e)
+        whiteness[id(design)] = _lag1(design, e) if math.isfinite(cost) else math.nan
+        return cost
 
     coarse = len(head.current) > GRID_ROWS  # the grid on the first rows, the optimum on all
     grid_rows = head.head(GRID_ROWS)

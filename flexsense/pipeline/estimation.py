@@ -420,11 +420,10 @@ class _Sensors:
 class _LogRows:
     """The rows of a log as the Kalman filter and the smoother take them
     (:data:`flexsense.observers.smoother.Rows`): the input held over each interval with its
-    delay undone (``shift`` samples: :meth:`shifted` gives the rows the tuning found), the
-    motor's encoder then the
-    chain's ``measured`` sensors, the friction's sign from ``motion`` (the friction's
-    velocity) and the known torques: the ``loads`` columns, then ``viscous |θ̇_m|`` where
-    ``viscous`` (−ΔB_m) is not 0."""
+    delay undone (``shift`` samples; :meth:`shifted` gives the rows at the delay the tuning
+    found), the motor's encoder then the chain's ``measured`` sensors, the friction's sign
+    from ``motion`` (the friction's velocity) and the known torques: the ``loads`` columns,
+    then ``viscous |θ̇_m|`` where ``viscous`` (−ΔB_m) is not 0."""
 
     log: LogSource
     timing: str
