@@ -37,7 +37,7 @@ INPUTS = {"Actuator", "Chain", "ObserverGains", "Plant", "Measurement", "Positio
           "TorqueController", "LoopLaw", "Job", "Log", "IdentifyOptions", "EstimateOptions",
           "JoinSpec", "ResampleSpec", "Table", "ColumnPlan", "SpooledLog", "Family", "Window",
           "Axis", "Line", "Band", "Points", "Chart",  # what a report chart draws
-          "FitFigures", "Layout", "SearchRows", "TuningContext", "TuningRequest"}
+          "FitFigures", "Layout", "SearchRows", "TuningContext", "TuningRequest", "ResponseLog"}
 
 
 def _dataclasses():
