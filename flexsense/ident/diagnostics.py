@@ -188,6 +188,40 @@ class FitFigures:
     n_unknowns: int | None = None
 
 
+def _fit_checks(figures: FitFigures) -> tuple[list[Check], float]:
+    """``fit_variation`` and ``residual_information`` of a fit's residual (none without a
+    fitted signal), and the fit's percentage (NaN without)."""
+    measured, model = figures.measured, figures.model
+    n_parameters, n_unknowns = figures.n_parameters, figures.n_unknowns
+    checks: list[Check] = []
+    fit = math.nan
+    if measured is not None and model is not None and measured.size > 1:
+        r = measured - model
+        spread = float(np.linalg.norm(measured - measured.mean()))
+        fit = 100.0 * (1.0 - float(np.linalg.norm(r)) / spread) if spread > 0 else -math.inf
+        status = "failed" if fit <= FIT_FAILED else "warning" if fit < FIT_WARNING else "ok"
+        checks.append(Check("fit_variation", status, fit, FIT_WARNING if status != "failed"
+                            else FIT_FAILED, "" if status == "ok" else
+                            f"the model explains {fit:.1f} % of the fitted signal's variation "
+                            f"(mean removed): excite more, check the plant's structure or "
+                            f"start from better values"))
+        effective = effective_samples(r)
+        per = effective / max(n_parameters, 1)
+        every = n_parameters if n_unknowns is None else n_unknowns
+        failed = effective / max(every, 1) < EFFECTIVE_FAILED
+        status = "failed" if failed else "warning" if per < EFFECTIVE_PER_PARAMETER else "ok"
+        checks.append(Check("residual_information", status,
+                            effective / max(every, 1) if failed else per,
+                            EFFECTIVE_FAILED if failed else EFFECTIVE_PER_PARAMETER,
+                            "" if status == "ok" else
+                            f"the residual's spectrum holds {effective:.0f} independent "
+                            f"samples for {every if failed else n_parameters} "
+                            f"{'unknowns' if failed else 'parameters'}: the intervals assume "
+                            f"more information than the log gives; take a longer log or "
+                            f"excite more frequencies"))
+    return checks, fit
+
+
 def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], figures: FitFigures,
              *, start: Mapping[str, Any] | None = None, bounded: tuple[str, ...] = (),
              frf: Check | None = None, excitation: tuple[int, int] | None = None,
@@ -220,8 +254,6 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], figure
     -------
     Diagnostics
     """
-    measured, model = figures.measured, figures.model
-    n_parameters, n_unknowns = figures.n_parameters, figures.n_unknowns
     condition_number = figures.condition_number
     checks = []
     if excitation is not None:
@@ -233,31 +265,8 @@ def diagnose(parameters: Mapping[str, Any], reference: Mapping[str, Any], figure
             f"{2 * lines} equations for {dynamic} dynamic parameters, nothing to check the "
             f"model by; excite more frequencies (a multisine or a broadband signal: flexsense "
             f"excite)" if short else ""))
-    fit = math.nan
-    if measured is not None and model is not None and measured.size > 1:
-        r = measured - model
-        spread = float(np.linalg.norm(measured - measured.mean()))
-        fit = 100.0 * (1.0 - float(np.linalg.norm(r)) / spread) if spread > 0 else -math.inf
-        status = "failed" if fit <= FIT_FAILED else "warning" if fit < FIT_WARNING else "ok"
-        checks.append(Check("fit_variation", status, fit, FIT_WARNING if status != "failed"
-                            else FIT_FAILED, "" if status == "ok" else
-                            f"the model explains {fit:.1f} % of the fitted signal's variation "
-                            f"(mean removed): excite more, check the plant's structure or "
-                            f"start from better values"))
-        effective = effective_samples(r)
-        per = effective / max(n_parameters, 1)
-        every = n_parameters if n_unknowns is None else n_unknowns
-        failed = effective / max(every, 1) < EFFECTIVE_FAILED
-        status = "failed" if failed else "warning" if per < EFFECTIVE_PER_PARAMETER else "ok"
-        checks.append(Check("residual_information", status,
-                            effective / max(every, 1) if failed else per,
-                            EFFECTIVE_FAILED if failed else EFFECTIVE_PER_PARAMETER,
-                            "" if status == "ok" else
-                            f"the residual's spectrum holds {effective:.0f} independent "
-                            f"samples for {every if failed else n_parameters} "
-                            f"{'unknowns' if failed else 'parameters'}: the intervals assume "
-                            f"more information than the log gives; take a longer log or "
-                            f"excite more frequencies"))
+    fit_checks, fit = _fit_checks(figures)
+    checks += fit_checks
     worst, where = math.inf, ""
     for name, value in parameters.items():
         if name not in _MUST_BE_POSITIVE or name not in reference:
