@@ -10,8 +10,10 @@ import scipy.io
 from conftest import EMPS
 
 from flexsense import (
+    Actuator,
     EstimateOptions,
     Measurement,
+    Plant,
     PositionLoop,
     TorqueModel,
     estimate_log,
@@ -22,6 +24,7 @@ from flexsense import (
     simulate,
 )
 from flexsense.errors import ConfigError
+from flexsense.io import Log
 from flexsense.observers import tuning
 from flexsense.pipeline.plausibility import tuning_warnings
 from flexsense.plant import TorqueProfile
@@ -163,16 +166,15 @@ def test_the_current_noise_by_likelihood_keeps_what_the_log_cannot_tell():
 
 def test_a_default_kept_by_the_likelihood_is_checked_for_whiteness_too():
     """An intensity search that keeps the kind's default (its optimum gained too little)
-    is no silent pass: where the default's innovations alternate in sign or are not
-    white, the warning says so and names the optimum as the fix; white ones say nothing;
-    the adopted optimum keeps its own message."""
+    is no silent pass: where the default's innovations are slow (not white), the warning
+    says so and names the optimum as the fix; white ones say nothing, and neither do
+    alternating ones (no intensity is more likely, so it is not the intensity that follows
+    the encoder's noise: EMPS's run without pulses keeps the default at −0.91 with an
+    estimate 0.4 % of the motor's force, ``test_the_real_axis_without_pulses_says_nothing``);
+    the adopted optimum keeps its own message, alternating included."""
     kept = {"source": "default (the likelihood's optimum gains less than 0.01 per sample)",
             "likelihood_optimum": 312.5, "unit": "N^2 m^2/s", "at_search_edge": True}
-    (alternating,) = map(str, tuning_warnings({**kept, "innovation_whiteness": -0.95}))
-    assert alternating.startswith("tuning: the filter's innovations alternate in sign "
-                                  "(lag-1 autocorrelation -0.95) at the kind's default")
-    assert alternating.endswith("give --torque-intensity 312, or another kind "
-                                "(--torque-model auto)")
+    assert tuning_warnings({**kept, "innovation_whiteness": -0.95}) == []
     (slow,) = map(str, tuning_warnings({**kept, "innovation_whiteness": 0.7}))
     assert "are not white (lag-1 autocorrelation 0.70)" in slow and "312" in slow
     assert tuning_warnings({**kept, "innovation_whiteness": -0.3}) == []
@@ -235,3 +237,21 @@ def test_the_grid_on_the_first_rows_finds_the_optimum_of_all_of_them(monkeypatch
     assert coarse["log_likelihood_per_sample"] == pytest.approx(
         full["log_likelihood_per_sample"], abs=1e-6)
     assert coarse["gain_over_default"] == pytest.approx(full["gain_over_default"], abs=1e-6)
+
+
+@pytest.mark.skipif(not (EMPS / "DATA_EMPS.mat").exists(),
+                    reason=f"EMPS data not found at {EMPS} (the shared data folder is absent)")
+@pytest.mark.parametrize("method", ["smoother", "kalman"])
+def test_the_real_axis_without_pulses_says_nothing(method):
+    """EMPS's run without external force, the published axis, defaults: the estimate's RMS
+    is 0.4 % of the motor's force (measured 0.22 N and 0.21 N against 54 N), with no
+    warning (the kept default's innovations alternate, −0.91: no intensity is more likely,
+    so that is not a tuning fault)."""
+    d = scipy.io.loadmat(EMPS / "DATA_EMPS.mat")
+    t, qm, vir = (d[k].ravel() for k in ("t", "qm", "vir"))
+    gtau = float(d["gtau"].ravel()[0])
+    plant = Plant(Actuator(95.0265, gtau, 203.957, 20.3515, offset=-3.16994))
+    est = estimate_log(plant, Log(t, vir, qm, current_timing="sampled"), EstimateOptions(method))
+    rms = float(np.sqrt(np.mean(est.columns["tau_ext"] ** 2)))
+    assert rms < 0.3 and rms / float(np.sqrt(np.mean((gtau * vir) ** 2))) < 0.006
+    assert "warnings" not in est.summary

@@ -303,10 +303,11 @@ MIN_INNOVATION_CORRELATION, MAX_INNOVATION_CORRELATION = -0.8, 0.5
 
 
 def tuning_warnings(tuning: Mapping[str, object]) -> list[Finding]:
-    """The ``tuning:`` warnings of a searched intensity: innovations that are not white
-    (either way) at the intensity used, whether the likelihood's optimum or the kind's
-    default it did not gain enough over (a default that does not fit is not kept
-    silently), a search where fewer than half the intensities gave a design, and a
+    """The ``tuning:`` warnings of a searched intensity: innovations that are not white at
+    the intensity used (slow, either at the likelihood's optimum or at the kind's default
+    it did not gain enough over: a default that does not fit is not kept silently;
+    alternating in sign, at the optimum: the intensity the likelihood chose follows the
+    encoder's noise), a search where fewer than half the intensities gave a design, and a
     likelihood largest at the edge of its search.
 
     Parameters
@@ -350,7 +351,9 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[Finding]:
                            f"levels miss something the log shows (friction, a delay, the "
                            f"current's noise), and the intensity carries it"
                            + ("" if source == "likelihood" else f"; {fix}")))
-    elif rho < MIN_INNOVATION_CORRELATION:
+    elif rho < MIN_INNOVATION_CORRELATION and source == "likelihood":
+        # at a kept default the intensity is not what makes them alternate (no other one
+        # is more likely): an estimate that follows the encoder's noise is torque_scale's
         out.append(Finding("tuning", f"the filter's innovations alternate in sign (lag-1 "
                            f"autocorrelation {rho:.2f}) at {used}: the filter follows the "
                            f"encoder's noise; {fix}"))
