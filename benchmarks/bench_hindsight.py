@@ -6,9 +6,10 @@ smoother's (``flexsense.observers.hindsight``), adopted where it comes
 ``MIN_HINDSIGHT_RATIO`` times nearer than the likelihood's design. Printed per case: the
 causal NRMSE of τ̂_ext against the simulator's truth with the likelihood alone (the
 hindsight's search not run) and with the default, the hindsight distance's ratio and whether it was
-adopted; the EMPS force pulses (RMS error in % of the 175.75 N pulse) when ``../shared``
-has them; and the cost of a default causal estimate of a 1 M-sample log against the
-likelihood alone, in the same run.
+adopted, and the default estimate's ``plant_agreement`` (a loop that holds the torque
+leaves no bin to check the true plant by, and says so); the EMPS force pulses (RMS error
+in % of the 175.75 N pulse) when ``../shared`` has them; and the cost of a default causal
+estimate of a 1 M-sample log against the likelihood alone, in the same run.
 
 Cases: Table I, the 5-mass rig and Table I with a 4096-count encoder and 5 mA current
 noise, each in a position loop at 5 rad/s with a 0.05 A multisine, 20 s, carrying on its
@@ -84,9 +85,20 @@ def _ratio(summary: dict[str, Any]) -> tuple[float, bool]:
     return (found["likelihood_rms"] / found["rms"], False) if found else (math.nan, False)
 
 
+def _agreement(summary: dict[str, Any]) -> str:
+    """The plant's check as the estimate reports it: its error, or skipped and why (the
+    bins a loop answered, or too few coherent ones)."""
+    if summary.get("plant_agreement") is not None:
+        return f"{summary['plant_agreement']:.3f}"
+    bins = summary.get("plant_agreement_bins", {})
+    return f"skipped ({bins.get('loop', 0)} bins the loop's)" if bins.get("loop") else \
+        "skipped (too few coherent bins)"
+
+
 def _simulated() -> None:
-    print("| rig | torque | NRMSE, likelihood | NRMSE, default | distance ratio | adopted |")
-    print("|---|---|---|---|---|---|")
+    print("| rig | torque | NRMSE, likelihood | NRMSE, default | distance ratio | adopted | "
+          "plant_agreement |")
+    print("|---|---|---|---|---|---|---|")
     for name, plant, meas in RIGS:
         for what, torque in _torques(int(SECONDS * FS)).items():
             log = _log(plant, meas, torque)
@@ -94,7 +106,8 @@ def _simulated() -> None:
             after = dict(_estimate(plant, log, True).summary)
             ratio, adopted = _ratio(after)
             print(f"| {name} | {what} | {before['nrmse']['tau_ext']:.4f} | "
-                  f"{after['nrmse']['tau_ext']:.4f} | {ratio:.2f} | {'yes' if adopted else 'no'} |")
+                  f"{after['nrmse']['tau_ext']:.4f} | {ratio:.2f} | {'yes' if adopted else 'no'} | "
+                  f"{_agreement(after)} |")
 
 
 def _emps() -> None:
