@@ -110,7 +110,7 @@ def test_the_plant_s_check_takes_a_known_load_s_response_off_the_position(loop):
     log = log_from_simulation(run, sensors=["load_torque_3"])
     position = log.motor_position("the test")
     plain = agreement(PLANT, log.current, position, log.dt)
-    loaded = agreement(PLANT, log.current, position, log.dt, loads=known_loads(log))
+    loaded = agreement(PLANT, log.current, position, log.dt, loads=known_loads(log, PLANT))
     if loop:
         assert plain == pytest.approx(0.706, abs=0.05) and loaded is None
     else:

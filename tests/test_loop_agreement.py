@@ -37,7 +37,7 @@ FS = 1000.0
 def _response(h: np.ndarray, w: np.ndarray) -> FrequencyResponse:
     """A measured response of ``h`` with a coherence of 1 over 15 averages."""
     ones = np.ones(w.size)
-    return FrequencyResponse(w, h, ones, ones.astype(bool), ones, 15, 512, "H1")
+    return FrequencyResponse(w, h, ones, ones.astype(bool), 15, 512, "H1")
 
 
 @pytest.mark.parametrize("name", ["table1", "five-mass"])

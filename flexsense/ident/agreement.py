@@ -15,6 +15,7 @@ import numpy as np
 from ..dsp.differentiators import central_derivatives, zero_phase_lowpass
 from ..errors import ConfigError, DataError
 from ..io.log import Log
+from ..io.sensors import sensor_targets
 from ..plant.linear import discretize_state_space, held_response, state_matrices
 from ..plant.parameters import Plant
 from ..records import Record
@@ -211,19 +212,27 @@ def response_agreement(plant: Plant, log: ResponseLog, *, leave_out_loop: bool =
     return Agreement(weighted_median(error, 1.0 / freq), int(good.sum()), loop_bins)
 
 
-def known_loads(log: Log) -> dict[int, np.ndarray]:
-    """A log's known torques (its ``load_torque_j`` columns) by chain mass.
+def known_loads(log: Log, plant: Plant) -> dict[int, np.ndarray]:
+    """A log's known torques (its ``load_torque_j`` columns) by chain mass, as
+    :func:`flexsense.io.sensors.sensor_targets` reads the columns against ``plant``.
 
     Parameters
     ----------
     log : Log
+    plant : Plant
 
     Returns
     -------
     dict of int to ndarray
+
+    Raises
+    ------
+    ConfigError
+        A sensor column of a spring or mass the plant does not have.
     """
-    return {int(name.rsplit("_", 1)[1]): np.asarray(values, dtype=float)
-            for name, values in log.sensors.items() if name.startswith("load_torque_")}
+    targets = sensor_targets(list(log.sensors), plant.n_masses, log.source)
+    return {mass: np.asarray(log.sensors[name], dtype=float)
+            for name, (kind, mass) in targets.items() if kind == "load_torque"}
 
 
 def _load_response(plant: Plant, loads: Mapping[int, np.ndarray], dt: float, output: str,
@@ -236,9 +245,6 @@ def _load_response(plant: Plant, loads: Mapping[int, np.ndarray], dt: float, out
     a, b = state_matrices(plant)
     row = output_row(plant, output)
     for mass, torque in loads.items():
-        if not 1 <= mass <= plant.n_masses:
-            raise ConfigError(f"agreement: a known torque on mass {mass}; the plant's chain "
-                              f"masses are 1..{plant.n_masses}")
         ad, bd = discretize_state_space(a, b[:, mass:mass + 1], dt)
         out += held_response(ad, bd, row, np.asarray(torque, dtype=float)[:n])
     return out

@@ -79,9 +79,6 @@ class FrequencyResponse(Record):
         :data:`EXCITED_FRACTION` of its largest spectral density. Elsewhere a closed loop's
         current follows the position through the controller, and the response is the
         controller's, not the plant's, however coherent.
-    input_density : ndarray, shape (F,)
-        The spectral density that ``excited`` was read from (the input's, the
-        reference's, or that of the signal given as ``excited_by``).
     resonances, anti_resonances : tuple of float
         [rad/s], from the peaks and dips of ``|H| ω²`` over the excited bins whose
         coherence exceeds :data:`PEAK_COHERENCE`.
@@ -91,7 +88,6 @@ class FrequencyResponse(Record):
     response: np.ndarray = field(repr=False)
     coherence: np.ndarray = field(repr=False)
     excited: np.ndarray = field(repr=False)
-    input_density: np.ndarray = field(repr=False)
     n_averages: int
     segment: int
     method: str
@@ -208,7 +204,7 @@ def frequency_response(u: np.ndarray, y: np.ndarray, fs: float, *,
     excited = s_ss[1:] >= EXCITED_FRACTION * s_ss[1:].max()
     level = np.log(np.maximum(np.abs(h) * freq**2, 1e-300))
     good = (coh > PEAK_COHERENCE) & excited
-    return FrequencyResponse(freq, h, coh, excited, s_ss[1:], segment_count(n, segment), segment,
+    return FrequencyResponse(freq, h, coh, excited, segment_count(n, segment), segment,
                              "H1" if reference is None else "reference",
                              _extrema(freq, level, good, 1.0), _extrema(freq, level, good, -1.0))
 

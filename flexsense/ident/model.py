@@ -397,7 +397,7 @@ def _diagnostics(plant: Plant, at: _Anchored, problem: OutputErrorProblem, head:
             fitted, head.current,
             head.sensors[at.encoder] if at.anchor else head.motor_position("the output-error fit"),
             head.dt, held=head.current_timing == "held", output=at.encoder,
-            motor_position=motor, loads=known_loads(head))),
+            motor_position=motor, loads=known_loads(head, fitted))),
         excitation=(spectral_lines(head.current), problem.nq))
 
 

@@ -414,7 +414,9 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
     t0 = _time.perf_counter()
     head, skip = search_rows(rows, dt, TUNE_ROWS)
     designs: dict[float, KalmanDesign] = {}  # each value's, once (the grid's best is costed twice)
-    whiteness: dict[int, float] = {}  # id(design) → lag-1 of its innovations over ``head``
+    # id(design) → lag-1 of its innovations over ``head``: ``designs`` keeps every design
+    # alive, so no id is reused
+    whiteness: dict[int, float] = {}
 
     def design_of(value: float) -> KalmanDesign:
         if value not in designs:

@@ -118,10 +118,6 @@ class ShiftedRows(Protocol):
         Instantiated: a protocol types the rows, it builds none.
     """
 
-    @property
-    def shift(self) -> float:
-        """The input's delay undone [samples]."""
-
     def __call__(self, a: int, b: int) -> tuple[np.ndarray, ...]: ...
 
     def current(self, a: int, b: int) -> np.ndarray:

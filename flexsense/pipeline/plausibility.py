@@ -152,7 +152,7 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     if log.has_motor_encoder:
         found = response_agreement(plant, ResponseLog(
             part.current, part.motor_position("the plant's check"), log.dt, timing == "held",
-            loads=known_loads(part)), leave_out_loop=True)
+            loads=known_loads(part, plant)), leave_out_loop=True)
         error = found.error
         summary["plant_agreement_bins"] = {"compared": found.bins, "loop": found.loop_bins}
         if error is None:
