@@ -12,9 +12,9 @@ cvxpy until a name that needs them is touched.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from .lazy import lazy_names
 from .version import __version__
 
 if TYPE_CHECKING:
@@ -84,57 +84,22 @@ if TYPE_CHECKING:
     from .plant import quasi_static_compliance as quasi_static_compliance
     from .plant import simulate as simulate
 
-# the public names, by the subpackage that defines them
-_PUBLIC: dict[str, tuple[str, ...]] = {
-    "errors": (
-        "FlexsenseError", "DataError", "ConfigError", "DesignError", "ObserverDesignError",
-        "IdentificationError", "NumericalError",
-    ),
-    "plant": (
-        "Actuator", "Chain", "ObserverGains", "Plant", "PRESETS", "preset", "Measurement",
-        "PositionLoop", "TorqueProfile", "SimulationResult", "simulate", "SymbolicPlant", "modes",
-        "quasi_static_compliance",
-    ),
-    "io": (
-        "Log", "read_log", "open_log", "write_log", "log_from_simulation", "load_plant", "read_plant",
-        "write_plant",
-    ),
-    "excitation": (
-        "ExcitationDesign", "multisine", "optimal_excitation", "resonance_bands",
-        "rigid_excitation", "broadband_excitation",
-    ),
-    "ident": (
-        "IdentificationResult", "identify_actuator", "identify_chain", "identify_chain_model",
-        "frequency_response", "fit_frequency_response",
-    ),
-    "observers": (
-        "DisturbanceObserver", "ReflectedTorqueObserver", "ChainObserver", "PaperEstimate",
-        "PaperEstimator", "paper_offline", "TorqueModel", "KalmanDesign", "KalmanEstimate",
-        "kalman_design", "SteadyStateKalman", "kalman_filter", "rts_smoother", "TorqueSpec",
-    ),
-    "dsp": ("friction_sign",),
-    "control": (
-        "Contact", "TorqueController", "SensorlessTorqueLoop", "simulate_torque_control",
-    ),
-    "pipeline": (
-        "IdentifyOptions", "EstimateOptions", "Estimate", "identify_log", "estimate_log",
-    ),
-}
-_SUBMODULE_OF = {name: module for module, names in _PUBLIC.items() for name in names}
-
-__all__ = ["__version__", *_SUBMODULE_OF]
-
-
-def __getattr__(name: str) -> Any:
-    """Import the public name ``name`` from its subpackage on first use."""
-    try:
-        module = _SUBMODULE_OF[name]
-    except KeyError:
-        raise AttributeError(f"module 'flexsense' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__all__ = [
+    "__version__", "FlexsenseError", "DataError", "ConfigError", "DesignError",
+    "ObserverDesignError", "IdentificationError", "NumericalError", "Actuator", "Chain",
+    "ObserverGains", "Plant", "PRESETS", "preset", "Measurement", "PositionLoop",
+    "TorqueProfile", "SimulationResult", "simulate", "SymbolicPlant", "modes",
+    "quasi_static_compliance", "Log", "read_log", "open_log", "write_log",
+    "log_from_simulation", "load_plant", "read_plant", "write_plant", "ExcitationDesign",
+    "multisine", "optimal_excitation", "resonance_bands", "rigid_excitation",
+    "broadband_excitation", "IdentificationResult", "identify_actuator", "identify_chain",
+    "identify_chain_model", "frequency_response", "fit_frequency_response",
+    "DisturbanceObserver", "ReflectedTorqueObserver", "ChainObserver", "PaperEstimate",
+    "PaperEstimator", "paper_offline", "TorqueModel", "KalmanDesign", "KalmanEstimate",
+    "kalman_design", "SteadyStateKalman", "kalman_filter", "rts_smoother", "TorqueSpec",
+    "friction_sign", "Contact", "TorqueController", "SensorlessTorqueLoop",
+    "simulate_torque_control", "IdentifyOptions", "EstimateOptions", "Estimate",
+    "identify_log", "estimate_log",
+]
+# __version__ is bound above; every other name on first use
+__getattr__, __dir__ = lazy_names(__name__, __file__, __all__[1:])

@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "flexsense"
 
 # floor of each top-level module or package of flexsense, lowest first
 FLOORS = {
-    "errors": 0, "version": 0, "records": 0,
+    "errors": 0, "version": 0, "records": 0, "lazy": 0,
     "plant": 1, "dsp": 1,
     "io": 2,
     "excitation": 3, "observers": 3, "ident": 3,
@@ -81,7 +81,7 @@ def test_the_reader_resolves_every_import_form():
 
 
 LAYOUT = PACKAGE.parent / "docs" / "layout.md"
-BOTTOM = {"errors", "version", "records"}
+BOTTOM = {"errors", "version", "records", "lazy"}
 
 
 def test_the_layout_page_lists_the_real_imports():

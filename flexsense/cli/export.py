@@ -18,7 +18,7 @@ from ..observers.c_export import MAX_INPUT, MAX_POSITION, REALS, export_kalman_c
 from ..observers.paper import PaperEstimator
 from ..pipeline import EstimateOptions, estimate_log
 from ..pipeline.estimation import DEFAULT_TORQUE_MODEL
-from ..pipeline.steps import plant_for_input, torque_input
+from ..pipeline.inputs import plant_for_input, torque_input
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, PRESETS, Plant
 from ..records import Finding
 from ..version import __version__

@@ -16,7 +16,7 @@ from ..ident.frf_fit import MAX_MAGNITUDE_ERROR, FrequencyFit, fit_frequency_res
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import load_plant, windowed, write_table
 from ..io.log import Log, read_signal
-from ..pipeline.steps import plant_for_input
+from ..pipeline.inputs import plant_for_input
 from ..plant import modes
 from ..plant.parameters import Plant
 from .common import (

@@ -12,7 +12,7 @@ from typing import Any
 from ..ident.structure import MAX_MASSES, Structure, initial_plant
 from ..io import atomic_write_text, load_plant, windowed
 from ..io.plantfile import plant_to_toml
-from ..pipeline.steps import plant_for_input
+from ..pipeline.inputs import plant_for_input
 from ..plant.parameters import require_chain
 from ..records import Finding
 from .common import (

@@ -51,6 +51,7 @@ from .actuator_passes import (
     whole,
 )
 from .agreement import agreement
+from .choices import FRICTIONS, METHODS
 from .diagnostics import Check, FitFigures, diagnose, direction_check, frf_check
 from .frf import spectral_lines
 from .input_delay import delay_check, regression_delay
@@ -73,13 +74,8 @@ from .regressors import (
 )
 from .results import FitSeries, IdentificationResult, SolverInfo, Value
 
-__all__ = ["identify_actuator", "reversal_width", "FRICTIONS", "METHODS"]
+__all__ = ["identify_actuator", "reversal_width"]
 
-
-
-
-FRICTIONS = ("symmetric", "asymmetric")
-METHODS = ("auto", "lsq", "model")
 #: ``auto`` chooses the output-error fit where the quantum's band is below this fraction of
 #: fs/10 (the regression would lose most of the fast transients), on logs of at most
 #: ``OUTPUT_ERROR_ROWS`` rows (it holds them in memory; longer ones keep the regression with

@@ -65,6 +65,7 @@ from .from_log import (
     tuned,
     tuned_to_hindsight,
 )
+from .inputs import TRUE_INDEXED, check_truth_matches, plant_for_input
 from .options import EstimateOptions
 from .plausibility import (
     check_finite,
@@ -74,7 +75,6 @@ from .plausibility import (
     tuning_warnings,
 )
 from .standstill import friction_at_rest
-from .steps import TRUE_INDEXED, check_truth_matches, plant_for_input
 
 __all__ = ["Estimate", "EstimateTable", "estimate_log", "estimate_table", "unknown_truth"]
 

@@ -9,8 +9,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 from ..errors import ConfigError
-from ..ident import DEFAULT_FREE, parse_free
-from ..ident.actuator import FRICTIONS, METHODS
+from ..ident.choices import FRICTIONS, METHODS
+from ..ident.unknowns import DEFAULT_FREE, parse_free
 from ..io.log import CURRENT_TIMINGS, SENSOR_COLUMN, CurrentTiming
 from ..observers import TorqueSpec
 from ..plant import DEFAULT_CURRENT_NOISE, check_nonnegative, check_positive

@@ -1,4 +1,4 @@
-"""The identification step of a job on one log, and the check of a log's truth columns.
+"""The identification step of a job on one log.
 
 :func:`identify_log` is the function behind ``flexsense identify`` and every ``flexsense
 batch`` identification, so a batch job computes exactly what the single command does
@@ -8,23 +8,20 @@ and write nothing (the caller decides where outputs go).
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
-from ..errors import ConfigError, DataError, IdentificationError
+from ..errors import ConfigError, IdentificationError
 from ..ident import IdentificationResult, identify_actuator, identify_chain, identify_chain_model
 from ..ident.chain import AUTO_ROWS, chain_method
 from ..io import Log, LogSource, SpooledLog
 from ..io.delay import delayed
 from ..plant import Plant, require_chain
+from .inputs import plant_for_input
 from .options import IdentifyOptions
 from .plausibility import plausibility
 
-__all__ = ["identify_log", "check_truth_matches", "plant_for_input", "torque_input", "TRUE_INDEXED"]
-
-#: A truth column of a mass: ``true_theta_i``, ``true_omega_i``, ``true_tau_ext_i``.
-TRUE_INDEXED = re.compile(r"^true_(theta|omega|tau_ext)_(\d+)$")
+__all__ = ["identify_log"]
 
 
 def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: IdentifyOptions, *,
@@ -113,60 +110,3 @@ def _refuse_failed(result: IdentificationResult) -> IdentificationResult:
     if failed:
         raise IdentificationError("; ".join(f"{c.name}: {c.message}" for c in failed))
     return result
-
-
-def plant_for_input(plant: Plant, log: LogSource) -> Plant:
-    """The plant the estimators and the chain identifications see for ``log``: ``plant``
-    itself for a current, or with k_t = 1 for a log of the motor torque (``torque``
-    column), so that ``k_t i`` is the logged torque.
-
-    Parameters
-    ----------
-    plant : Plant
-    log : Log or SpooledLog
-
-    Returns
-    -------
-    Plant
-    """
-    return plant if log.input != "torque" else torque_input(plant)
-
-
-def torque_input(plant: Plant) -> Plant:
-    """``plant`` for a drive that gives its motor torque instead of the current: k_t = 1,
-    so that ``k_t i`` is the torque.
-
-    Parameters
-    ----------
-    plant : Plant
-
-    Returns
-    -------
-    Plant
-    """
-    return replace(plant, actuator=replace(plant.actuator, torque_constant=1.0))
-
-
-def check_truth_matches(log: LogSource, plant: Plant) -> None:
-    """A log's ``true_*_i`` columns must belong to a chain of the plant's length.
-
-    Parameters
-    ----------
-    log : Log or SpooledLog
-    plant : Plant
-
-    Raises
-    ------
-    DataError
-        When they do not.
-    """
-    n = plant.n_masses
-    masses = {int(m.group(2)) for c in log.columns if (m := TRUE_INDEXED.match(c))}
-    thetas = {int(m.group(2)) for c in log.columns
-              if (m := TRUE_INDEXED.match(c)) and m.group(1) == "theta"}
-    if (masses and max(masses) > n) or (thetas and thetas != set(range(1, n + 1))):
-        found = max(masses | thetas)
-        raise DataError(
-            f"{log.source}: the log's true_* columns describe a chain of {found} mass(es), "
-            f"the plant has {n}; use the plant the log was made with"
-        )
