@@ -43,8 +43,9 @@ from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
 __all__ = ["Tuning", "ScalarSearch", "SearchRows", "tune_scalar", "innovations_cost",
-           "search_rows", "search_scalar", "DECADES", "GRID_POINTS", "MAX_EXTENSIONS",
-           "TUNE_ROWS", "GRID_ROWS", "SKIP_SECONDS", "REFINE_TOLERANCE", "MIN_GAIN"]
+           "search_rows", "search_scalar", "sample_costs", "DECADES", "GRID_POINTS",
+           "MAX_EXTENSIONS", "TUNE_ROWS", "GRID_ROWS", "SKIP_SECONDS", "REFINE_TOLERANCE",
+           "MIN_GAIN"]
 
 #: Search range either side of the start [decades], its grid, and how many times it is
 #: extended by half its width where the maximum lies at its edge.
@@ -157,6 +158,31 @@ def innovations_cost(plant: Plant, design: KalmanDesign, rows: SearchRows, *,
     return _cost(design, _innovations(plant, design, rows, x0, skip))
 
 
+def sample_costs(plant: Plant, design: KalmanDesign, rows: SearchRows, *,
+                 x0: np.ndarray | None = None, skip: int = 0) -> np.ndarray:
+    """The innovations' negative log-likelihood of each sample (up to a constant; their
+    mean is :func:`innovations_cost`), the first ``skip`` samples left out: two designs
+    compared sample by sample, as a test of two hypotheses about the log (Vuong's).
+
+    Parameters
+    ----------
+    plant : Plant
+    design : KalmanDesign
+    rows : SearchRows
+    x0 : ndarray, shape (n_x,), optional
+        The first predicted state (default rest).
+    skip : int, optional
+
+    Returns
+    -------
+    ndarray, shape (N - skip,)
+    """
+    e = _innovations(plant, design, rows, x0, skip)
+    chol = np.linalg.cholesky(design.c @ design.p_pred @ design.c.T + design.r)
+    normal = np.linalg.solve(chol, e.T)
+    return np.asarray(0.5 * np.sum(normal * normal, axis=0) + np.sum(np.log(np.diag(chol))))
+
+
 def _innovations(plant: Plant, design: KalmanDesign, rows: SearchRows,
                  x0: np.ndarray | None, skip: int) -> np.ndarray:
     """The filter's innovations over ``rows``, the first ``skip`` left out."""
@@ -238,7 +264,7 @@ def _refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: l
                     best: int, *, tolerance: float = REFINE_TOLERANCE) -> tuple[float, float]:
     """log10 of the scalar and its cost, refined between the best grid point's neighbours
     where they give a design (a bound where one does not: Brent's parabolas do not take
-    infinities).
+    infinities, so a failed design between them costs more than the grid's worst).
 
     Parameters
     ----------
@@ -257,8 +283,15 @@ def _refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: l
     hi = grid[best + 1] if best < len(grid) - 1 and math.isfinite(values[best + 1]) \
         else grid[best]
     log_q, least = float(grid[best]), values[best]
+    # a design that fails between two that do costs more than the grid's worst, not inf
+    worst = max(v for v in values if math.isfinite(v)) + 1.0
+
+    def finite(x: float) -> float:
+        c = cost(x)
+        return c if math.isfinite(c) else worst
+
     if hi > lo:
-        found = scipy.optimize.minimize_scalar(cost, bounds=(lo, hi), method="bounded",
+        found = scipy.optimize.minimize_scalar(finite, bounds=(lo, hi), method="bounded",
                                                options={"xatol": tolerance})
         if found.fun <= least:
             log_q, least = float(found.x), float(found.fun)

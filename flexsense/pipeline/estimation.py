@@ -13,6 +13,7 @@ whole log in memory: it is not chunked.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -272,7 +273,8 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
                                                   options.ext_mass, chunk, summary)
         record_current_coherence(log, names, store, summary)  # the estimate as carried
         warnings = _model_warnings(plant, options, log.has_motor_encoder) + estimate_checks(
-            plant, log, timing, summary) + kalman
+            plant, log, timing, summary, sign=None if paper else found.get("current_sign")
+        ) + kalman
         warnings += _sensors_summary(paper, list(shafts), list(encoders), list(loads), summary)
         warnings += torque_scale(plant, log, names, store, options.ext_mass, chunk, summary)
         if warnings:
@@ -491,6 +493,9 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     viscous = -plant.actuator.viscous_asymmetry if motor else 0.0
     known = [*loads.values(), *((0,) if viscous else ())]
 
+    # every search asks for its designs here: the same (kind, intensity, noise) is
+    # designed once (the sign's search shares its grid with the intensity's)
+    @functools.cache
     def design_for(spec: TorqueSpec, intensity: float | None, sigma: float | None
                    ) -> KalmanDesign:
         return kalman_design(

@@ -47,6 +47,7 @@ from ..observers.tuning import (
 from ..plant import DEFAULT_ENCODER_RESOLUTION, Plant
 from ..records import Finding, Record, plain
 from .options import EstimateOptions
+from .sign_likelihood import SIGN_ROWS, SignEvidence, reversed_gain, sign_evidence
 
 __all__ = ["encoder_quantum_of", "tuned", "tuned_to_hindsight", "TuningContext",
            "TuningRequest", "Tuned", "ShiftedRows", "DesignFor"]
@@ -223,7 +224,8 @@ class Tuned(Record):
         The design to run.
     found : dict
         ``delay``, ``tuning``, ``torque_model`` and ``current_noise`` as the summary
-        reports them, and ``warnings``.
+        reports them, ``warnings``, and with the intensity tuned ``current_sign`` (a
+        :class:`.sign_likelihood.SignEvidence`, or None where it could not be computed).
     rows : ShiftedRows
         The log's rows with the delay found undone.
     """
@@ -293,7 +295,26 @@ def tuned(context: TuningContext, request: TuningRequest) -> Tuned:
                 _, design, record = search.kind(spec, noise.value, request)
     if record is not None:
         found["tuning"] = record
+        sigma = found.get("current_noise", {}).get("value")
+        found["current_sign"] = _sign(context, rows, request.specs[best], sigma, record)
     return Tuned(design, found, rows)
+
+
+def _sign(context: TuningContext, rows: ShiftedRows, spec: TorqueSpec, sigma: float | None,
+          record: dict[str, Any]) -> SignEvidence | None:
+    """The current's sign by the likelihood over the head (:mod:`.sign_likelihood`), at the
+    kind and noise chosen; None where it cannot be computed."""
+    m = min(context.n, SIGN_ROWS)
+    skip = _skip(context, m)
+    default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
+    try:
+        gain = reversed_gain(context.plant, lambda q: context.design_for(spec, q, sigma),
+                             SearchRows(*rows(0, m)),
+                             logged=float(record["likelihood_optimum"]), start=default,
+                             x0=context.x0, skip=skip)
+    except ObserverDesignError:
+        return None
+    return sign_evidence(gain, skip)
 
 
 def _delay(context: TuningContext, design: KalmanDesign, m: int) -> DelayTuning:

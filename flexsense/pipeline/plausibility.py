@@ -23,7 +23,8 @@ from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..plant import Plant
 from ..records import Finding
-from .sensor_faults import sensor_checks
+from .sensor_faults import sensor_checks, with_likelihood
+from .sign_likelihood import SignEvidence
 
 __all__ = ["plausibility", "estimate_checks", "check_finite", "current_coherence",
            "torque_scale",
@@ -118,8 +119,8 @@ SKIPPED_LOOP = ("the log's response in its {n} excited, coherent bins is a loop'
                 "(flexsense frf)")
 
 
-def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object]
-                    ) -> list[Finding]:
+def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str, object], *,
+                    sign: SignEvidence | None = None) -> list[Finding]:
     """Does the plant describe the log, and do its sensors? The sensor checks
     (:mod:`.sensor_faults`), and the plant's frequency response against the log's measured
     one (:func:`flexsense.ident.agreement.response_agreement`, first rows, motor encoder,
@@ -135,8 +136,11 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     timing : {"held", "sampled"}
     summary : dict
         Receives ``plant_agreement``, ``plant_agreement_bins`` (compared, and left out as
-        a loop's) and, for the checks that could not be computed, ``skipped_checks``
-        (name: why).
+        a loop's), ``current_sign_likelihood`` (where ``sign`` is given) and, for the
+        checks that could not be computed, ``skipped_checks`` (name: why).
+    sign : SignEvidence, optional
+        The likelihood's test of the current's sign (:mod:`.sign_likelihood`), joined with
+        the rigid-body one (:func:`.sensor_faults.with_likelihood`).
 
     Returns
     -------
@@ -145,7 +149,10 @@ def estimate_checks(plant: Plant, log: LogSource, timing: str, summary: dict[str
     """
     out = [Finding("sampling_rate", rate_problem(log.fs))] if rate_problem(log.fs) else []
     part = log[0:min(log.n_samples, QUANTUM_ROWS)]  # the head, read once for both checks
-    sensors = sensor_checks(plant, part)
+    sensors = tuple(with_likelihood(c, sign) if c.name == "current_sign" else c
+                    for c in sensor_checks(plant, part))
+    if sign is not None:
+        summary["current_sign_likelihood"] = sign.to_dict()
     out += [Finding(c.name, c.message) for c in sensors if c.status == "warning"]
     skipped = {c.name: c.message for c in sensors if c.status == "skipped"}
     error = None

@@ -40,8 +40,9 @@ from ..ident.diagnostics import Check
 from ..ident.regressors import QUANTUM_ROWS
 from ..io import LogSource
 from ..plant import Plant, modes
+from .sign_likelihood import SIGN_Z, SignEvidence
 
-__all__ = ["sensor_checks", "PLATEAU_FRACTION", "CLIP_EXCESS", "SAMPLES_PER_PERIOD",
+__all__ = ["sensor_checks", "with_likelihood", "PLATEAU_FRACTION", "CLIP_EXCESS", "SAMPLES_PER_PERIOD",
            "WHITENING_ORDER"]
 
 #: The share of samples at an extreme that makes a plateau, and how much more than the
@@ -148,6 +149,48 @@ def _sign(seen: np.ndarray, asked: np.ndarray, dt: float, cutoff: float) -> Chec
                  f"the current to what the motion asks, 1 for a right log): the current's "
                  f"sign or the encoder's direction is reversed; negate one of them in the log"
                  if bad else "")
+
+
+def with_likelihood(rigid: Check, evidence: SignEvidence | None) -> Check:
+    """``current_sign`` from the rigid-body test and the likelihood's
+    (:mod:`.sign_likelihood`): a reversal either finds is a warning (the likelihood's
+    first: it names the rows); where the rigid body cannot tell, the likelihood's verdict.
+
+    Parameters
+    ----------
+    rigid : Check
+        The rigid-body ``current_sign``.
+    evidence : SignEvidence or None
+        None where the likelihood was not computed (an intensity given, a short log).
+
+    Returns
+    -------
+    Check
+    """
+    if evidence is None:
+        return rigid
+    if evidence.reversed_rows is not None:
+        a, b = (r + 2 for r in evidence.reversed_rows)  # the file's rows, after its header
+        first, last = (r + 2 for r in evidence.compared)
+        if math.isnan(evidence.inside):
+            where = f"on every block of rows {a} to {b - 1} compared (z {evidence.z:.1f})"
+            fix = ("the current's sign or the encoder's direction is reversed; negate one of "
+                   "them in the log")
+        else:
+            where = (f"on rows about {a} to {b - 1} (z {evidence.inside:.1f}) and as logged "
+                     f"on the rest of rows {first} to {last - 1} (z {evidence.outside:.1f})")
+            fix = ("the current's sign flips within the log (a sensor or wiring fault): "
+                   "leave those rows out, or negate them")
+        return Check("current_sign", "warning", evidence.z, -SIGN_Z,
+                     f"the motion is explained better by the current reversed {where}, by "
+                     f"the innovations' likelihood: {fix}")
+    if rigid.status != "skipped":
+        return rigid
+    if evidence.z > SIGN_Z:
+        return Check("current_sign", "ok", evidence.z, SIGN_Z)
+    return Check("current_sign", "skipped", evidence.z, SIGN_Z,
+                 f"{rigid.message}; the innovations' likelihood cannot tell either (z "
+                 f"{evidence.z:.1f} for the current as logged against reversed)")
 
 
 def _clipping(current: np.ndarray, seen: np.ndarray, asked: np.ndarray) -> Check:
