@@ -66,6 +66,7 @@ def test_a_motor_held_by_its_friction_is_not_read_as_an_external_torque(tmp_path
     rest = est.summary["standstill"]
     assert rest["friction_range"] == pytest.approx(0.002) and 0.6 < rest["share"] < 0.7
     assert rest["carried"] == "taut string"
+    assert not [w for w in est.summary.get("warnings", ()) if w.code == "encoder_stuck"]
 
 
 def test_a_load_held_at_rest_shows_and_its_band_excludes_zero(tmp_path):

@@ -116,6 +116,28 @@ def test_a_reversed_current_is_named_and_a_log_without_motor_encoder_is_skipped(
     assert {c.status for c in sensor_checks(TWO_MASS, blind)} == {"skipped"}
 
 
+def test_a_stuck_encoder_is_named_and_a_motor_that_stops_is_not():
+    """The motor in a position loop at 20 rad/s (52 counts a sample): the encoder stuck for
+    10 ms is named with its rows. A multisine that reverses the motor (it stops at each
+    reversal and starts from rest) and one that barely turns it (its encoder repeats
+    values for many samples, then counts one) are not."""
+    loop = PositionLoop.for_plant(ACTUATOR, velocity_bias=20.0)
+    log = log_from_simulation(simulate(ACTUATOR, multisine(4.0, 1000.0, 0.3, (2.0, 200.0)),
+                                       1000.0, seed=1, loop=loop))
+    x = log.position.copy()
+    x[2000:2010] = x[2000]
+    got = _checks(ACTUATOR, dataclasses.replace(log, position=x))["encoder_stuck"]
+    assert got.status == "warning" and got.value == 9
+    assert "on rows 2002 to 2011 (10 samples)" in got.message
+    assert _checks(ACTUATOR, log)["encoder_stuck"].status == "ok"
+    reversing = _actuator_log(4)
+    assert np.sum(np.diff(np.sign(np.diff(reversing.position))) != 0) > 20
+    slow = _actuator_log(5, amplitude=0.06)
+    assert np.max(np.diff(np.flatnonzero(np.diff(slow.position)))) > 50  # long repeats
+    for quiet in (reversing, slow):
+        assert _checks(ACTUATOR, quiet)["encoder_stuck"].status == "ok"
+
+
 def test_the_plants_own_friction_is_not_counted_against_it():
     """A two-mass log with Coulomb friction: its response taken from the current less the
     plant's friction matches the plant; taken from the current itself (the friction counted

@@ -1,5 +1,5 @@
 """Sensor faults a log shows before it is used: a current of the wrong sign, a current
-sensor that clipped.
+sensor that clipped, an encoder that stuck.
 
 Both compare the current with what the motion asks of the motor, through the plant's
 rigid body below its first anti-resonance (where the chain follows the motor as one body):
@@ -24,6 +24,14 @@ for an axis alone), from the motor's encoder.
   sensor that clipped, which biases every fit (a drive that saturates gives the motor what
   it logs, and is not flagged).
 
+- ``encoder_stuck``: the motor's encoder repeats one value on at least
+  :data:`STUCK_ROWS` samples although it counted on every one of as many samples before,
+  then jumps by at least :data:`CATCH_UP` of the distance their speed would have covered
+  meanwhile, and by more than twice any step before: the encoder stopped while the motor
+  turned on, and caught up. A motor that stops (a reversal, stiction) starts again from rest, with no
+  such jump; an encoder that counts rarely (a slow motor) did not count on every sample
+  before.
+
 A check that cannot be computed (no motor encoder, a log too short for the low-pass, a
 current without content below the resonance) is ``skipped``, with why.
 """
@@ -42,8 +50,8 @@ from ..io import LogSource
 from ..plant import Plant, modes
 from .sign_likelihood import SIGN_Z, SignEvidence
 
-__all__ = ["sensor_checks", "with_likelihood", "PLATEAU_FRACTION", "CLIP_EXCESS", "SAMPLES_PER_PERIOD",
-           "WHITENING_ORDER"]
+__all__ = ["sensor_checks", "with_likelihood", "PLATEAU_FRACTION", "CLIP_EXCESS",
+           "SAMPLES_PER_PERIOD", "WHITENING_ORDER", "STUCK_ROWS", "CATCH_UP"]
 
 #: The share of samples at an extreme that makes a plateau, and how much more than the
 #: plateau's level the motion must ask there (a fraction of the level) to call it clipped.
@@ -52,6 +60,9 @@ PLATEAU_FRACTION, CLIP_EXCESS = 0.005, 0.1
 #: the band's top, and what the current does not explain is whitened by an autoregressive
 #: model of this many lags.
 SAMPLES_PER_PERIOD, WHITENING_ORDER = 8, 8
+#: ``encoder_stuck``: the fewest repeated samples, and the share of the distance the speed
+#: before would have covered meanwhile that the jump after must make up.
+STUCK_ROWS, CATCH_UP = 5, 0.8
 _MIN_ROWS = 64
 
 
@@ -80,7 +91,8 @@ def _motion_current(plant: Plant, position: np.ndarray, dt: float, cutoff: float
 
 
 def sensor_checks(plant: Plant, log: LogSource) -> tuple[Check, ...]:
-    """``current_sign`` and ``current_clipping`` of the log's head (module notes).
+    """``current_sign``, ``current_clipping`` and ``encoder_stuck`` of the log's head
+    (module notes).
 
     Parameters
     ----------
@@ -93,20 +105,51 @@ def sensor_checks(plant: Plant, log: LogSource) -> tuple[Check, ...]:
     tuple of Check
     """
     if not log.has_motor_encoder:
-        why = "the log has no motor encoder"
-        return (Check("current_sign", "skipped", math.nan, 0.0, why),
-                Check("current_clipping", "skipped", math.nan, PLATEAU_FRACTION, why))
+        return _skipped("the log has no motor encoder")
     head = log[0:min(log.n_samples, QUANTUM_ROWS)]  # the head, as the other checks
     if head.n_samples < _MIN_ROWS:
-        why = f"the log has {head.n_samples} rows, fewer than {_MIN_ROWS}"
-        return (Check("current_sign", "skipped", math.nan, 0.0, why),
-                Check("current_clipping", "skipped", math.nan, PLATEAU_FRACTION, why))
+        return _skipped(f"the log has {head.n_samples} rows, fewer than {_MIN_ROWS}")
     cutoff = _rigid_band(plant, head.fs)
     current = np.asarray(head.current, dtype=float)
-    asked = _motion_current(plant, np.asarray(head.motor_position("the sensor checks")),
-                            head.dt, cutoff)
+    position = np.asarray(head.motor_position("the sensor checks"), dtype=float)
+    asked = _motion_current(plant, position, head.dt, cutoff)
     seen = zero_phase_lowpass(current, cutoff, head.dt, order=4)
-    return _sign(seen, asked, head.dt, cutoff), _clipping(current, seen, asked)
+    return (_sign(seen, asked, head.dt, cutoff), _clipping(current, seen, asked),
+            _stuck(position, head.dt))
+
+
+def _skipped(why: str) -> tuple[Check, ...]:
+    return (Check("current_sign", "skipped", math.nan, 0.0, why),
+            Check("current_clipping", "skipped", math.nan, PLATEAU_FRACTION, why),
+            Check("encoder_stuck", "skipped", math.nan, CATCH_UP, why))
+
+
+def _stuck(position: np.ndarray, dt: float) -> Check:
+    """The longest stretch where the encoder stuck while the motor turned (module notes)."""
+    step = np.diff(position)
+    still = np.concatenate([[0], (step == 0).astype(np.int8), [0]])
+    starts, ends = np.flatnonzero(np.diff(still) == 1), np.flatnonzero(np.diff(still) == -1)
+    length = ends - starts  # runs of repeated values: steps [start, end) are zero
+    keep = (length >= STUCK_ROWS) & (starts >= length) & (ends < step.size)
+    starts, ends, length = starts[keep], ends[keep], length[keep]
+    moved = np.concatenate([[0.0], np.cumsum(np.abs(step))])
+    counted = np.concatenate([[0], np.cumsum(step != 0)])
+    every = counted[starts] - counted[starts - length] == length  # counted on each before
+    speed = (moved[starts] - moved[starts - length]) / np.maximum(length, 1)  # per sample
+    jump = np.abs(step[np.minimum(ends, step.size - 1)])
+    stuck = every & (jump >= CATCH_UP * speed * length)
+    for i in np.flatnonzero(stuck):  # the few left: a jump that stands out of the steps before
+        stuck[i] = jump[i] > 2 * float(np.max(np.abs(step[starts[i] - length[i]:starts[i]])))
+    if not stuck.any():
+        return Check("encoder_stuck", "ok", 0.0, CATCH_UP)
+    worst = int(np.argmax(np.where(stuck, length, 0)))
+    a, b = int(starts[worst]), int(ends[worst])  # the repeated samples are a .. b
+    return Check("encoder_stuck", "warning", float(length[worst]), CATCH_UP,
+                 f"the motor's encoder repeats {position[a]:.6g} on rows {a + 2} to {b + 2} "
+                 f"({b - a + 1} samples) after counting on each of as many before (at "
+                 f"{speed[worst] / dt:.3g} per second), then jumps by {jump[worst]:.3g}: "
+                 f"it stuck while the motor turned ({int(stuck.sum())} such stretch(es)); "
+                 f"what it missed reads as a torque: leave those rows out")
 
 
 def _whitened_gain(u: np.ndarray, a: np.ndarray) -> tuple[float, float]:
