@@ -95,16 +95,19 @@ _LOGS = {"actuator": ("table1-actuator", "identify", "actuator"), "chain": ("tab
 
 def _import_times(tmp_path, kind: str) -> dict[str, int]:
     """Self time [us] of every module imported by the command on a 2 s log of ``kind``,
-    read from ``python -X importtime`` (bytecode cached first, as an installed package has)."""
+    read from ``python -X importtime`` on its second run (the first writes the bytecode, as
+    installing a package does)."""
     plant, *command = _LOGS[kind]
     log = tmp_path / f"{kind}.csv"
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     subprocess.run([sys.executable, "-m", "flexsense", "simulate", "--plant", plant, "--signal",
                     "multisine", "--duration", "2", "--fs", "1000", "--out", str(log)], env=env, check=True,
                    capture_output=True)
-    run = [sys.executable, "-X", "importtime", "-m", "flexsense", *command, "--plant", plant, str(log),
+    run = ["-m", "flexsense", *command, "--plant", plant, str(log),
            "--out", str(tmp_path / ("out.toml" if kind == "actuator" else "out.csv"))]
-    stderr = subprocess.run(run, env=env, check=True, capture_output=True, text=True).stderr
+    subprocess.run([sys.executable, *run], env=env, check=True, capture_output=True)  # the bytecode
+    stderr = subprocess.run([sys.executable, "-X", "importtime", *run], env=env, check=True,
+                            capture_output=True, text=True).stderr
     times = {}
     for line in stderr.splitlines():
         if line.startswith("import time:") and "self [us]" not in line:

@@ -1,13 +1,13 @@
 """Sensor faults a log shows before it is used: a current of the wrong sign, a current
 sensor that clipped, an encoder that stuck.
 
-Both compare the current with what the motion asks of the motor, through the plant's
-rigid body below its first anti-resonance (where the chain follows the motor as one body):
-``u_motion = (J θ̈ + B θ̇ + friction(θ̇)) / k_t`` with ``J`` the motor's and the chain's
-inertias together and ``B`` the motor's and the chain's viscous friction to the frame
-(reflected through the gears), both signals low-passed (zero phase) at
-half the first anti-resonance (the clamped chain's first mode; a tenth of the sampling rate
-for an axis alone), from the motor's encoder.
+The two checks of the current compare it with what the motion asks of the motor, through
+the plant's rigid body below its first anti-resonance (where the chain follows the motor
+as one body): ``u_motion = (J θ̈ + B θ̇ + friction(θ̇)) / k_t`` with ``J`` the motor's and
+the chain's inertias together and ``B`` the motor's and the chain's viscous friction to
+the frame (reflected through the gears), both signals low-passed (zero phase) at half the
+first anti-resonance (the clamped chain's first mode; a tenth of the sampling rate for an
+axis alone), from the motor's encoder.
 
 - ``current_sign``: the gain from the current to ``u_motion`` (1 for a right log, whatever
   external torque acts, as long as it is not in step with the current; −1 for a reversed
@@ -28,9 +28,9 @@ for an axis alone), from the motor's encoder.
   :data:`STUCK_ROWS` samples although it counted on every one of as many samples before,
   then jumps by at least :data:`CATCH_UP` of the distance their speed would have covered
   meanwhile, and by more than twice any step before: the encoder stopped while the motor
-  turned on, and caught up. A motor that stops (a reversal, stiction) starts again from rest, with no
-  such jump; an encoder that counts rarely (a slow motor) did not count on every sample
-  before.
+  turned on, and caught up. A motor that stops (a reversal, stiction) starts again from
+  rest, with no such jump; an encoder that counts rarely (a slow motor) did not count on
+  every sample before.
 
 A check that cannot be computed (no motor encoder, a log too short for the low-pass, a
 current without content below the resonance) is ``skipped``, with why.
