@@ -272,9 +272,9 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
         kalman = [] if paper else _kalman_summary(found, plant, log, names, store,
                                                   options.ext_mass, chunk, summary)
         record_current_coherence(log, names, store, summary)  # the estimate as carried
+        sign = None if paper else found.get("current_sign")
         warnings = _model_warnings(plant, options, log.has_motor_encoder) + estimate_checks(
-            plant, log, timing, summary, sign=None if paper else found.get("current_sign")
-        ) + kalman
+            plant, log, timing, summary, sign=sign) + kalman
         warnings += _sensors_summary(paper, list(shafts), list(encoders), list(loads), summary)
         warnings += torque_scale(plant, log, names, store, options.ext_mass, chunk, summary)
         if warnings:
@@ -493,9 +493,7 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
     viscous = -plant.actuator.viscous_asymmetry if motor else 0.0
     known = [*loads.values(), *((0,) if viscous else ())]
 
-    # every search asks for its designs here: the same (kind, intensity, noise) is
-    # designed once (the sign's search shares its grid with the intensity's)
-    @functools.cache
+    @functools.cache  # each (kind, intensity, noise) designed once: the searches share them
     def design_for(spec: TorqueSpec, intensity: float | None, sigma: float | None
                    ) -> KalmanDesign:
         return kalman_design(
