@@ -9,6 +9,7 @@ chunks made small and ``HEAD_ROWS`` lowered, so that a 12 s log takes the long-l
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -118,3 +119,18 @@ def test_cli_identify_chain_model_spools_a_long_log(broadband, cli, tmp_path, mo
     np.testing.assert_allclose(b["parameters"]["stiffness"], a["parameters"]["stiffness"],
                                rtol=1e-9)
     np.testing.assert_allclose(b["parameters"]["damping"], a["parameters"]["damping"], rtol=1e-9)
+
+
+def test_the_stiffness_grid_on_the_first_rows_leaves_the_fit_as_it_was(broadband, monkeypatch):
+    """The grid of uniform stiffness scales reads only the first ``SEARCH_ROWS`` samples of
+    a longer log (it finds the basin; the fit descends on every row): lowered to 2,000 of
+    the 9,000 samples, from the plant file's stiffness at 0.2× and at the starting guess,
+    the fit is the same to the last digit (measured equal)."""
+    far = dataclasses.replace(TRUE, chain=dataclasses.replace(TRUE.chain, stiffness=(0.2,) * 3))
+    for start in (far, starting_guess(TRUE)):
+        whole = identify_chain_model(start, broadband, bandwidth=BAND)
+        with monkeypatch.context() as m:
+            m.setattr(output_error, "SEARCH_ROWS", 2000)
+            head = identify_chain_model(start, broadband, bandwidth=BAND)
+        assert _k(head) == pytest.approx(_k(whole), rel=1e-12)
+        assert head.stderr["stiffness"] == pytest.approx(whole.stderr["stiffness"], rel=1e-12)

@@ -16,6 +16,7 @@ neighbouring samples: the values are those of the whole signal's interpolation e
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from types import TracebackType
@@ -103,6 +104,23 @@ class FitData:
         top = max((float(np.max(np.abs(self._store.read(a, b)[:, -1])))
                    for a, b in self._ranges()), default=0.0)
         self.stuck = STANDSTILL_FRACTION * top if columns.coulomb else -np.inf
+
+    def head(self, samples: int) -> FitData:
+        """The first ``samples`` samples, a view on the same store with the same
+        standstill threshold (close the whole, never a view).
+
+        Parameters
+        ----------
+        samples : int
+
+        Returns
+        -------
+        FitData
+        """
+        view = copy.copy(self)
+        view._rows = min(samples + 1, self._rows)  # and the inputs' interpolation's row
+        view.n_samples = view._rows - 1
+        return view
 
     def _ranges(self) -> list[tuple[int, int]]:
         return chunk_ranges(self.n_samples, CHUNK)

@@ -3,7 +3,8 @@
 :func:`fit_output_error` runs the fit of :mod:`.model` on a :class:`.fit_data.FitData`
 store, read a chunk at a time by every pass: the initial-state directions the log shows,
 the refusal of what it does not determine (at the start and at the optimum), the grid of
-uniform stiffness scales that replaces a poor start, the reflected torque alone then every
+uniform stiffness scales that replaces a poor start (read on the first :data:`SEARCH_ROWS`
+samples of a longer log: it only finds the basin), the reflected torque alone then every
 output weighted by its own residual RMS until the weights settle, the sandwich
 covariance of block scores, and a probe for other minima (:func:`probe_starts`: the fit
 again from the optimum with the stiffness moved to each other local minimum of the
@@ -56,6 +57,8 @@ MAX_RELATIVE_ERROR = 1.0
 GRID_POINTS = 21
 GRID_GAIN = 2.0
 RK4_STABLE = 2.5
+#: The samples the stiffness grid reads on a longer log: it only finds the basin.
+SEARCH_ROWS = 1 << 15
 
 
 def _grid_start(cost: Callable[[np.ndarray], float], families: list[Family], chain: Chain,
@@ -253,7 +256,8 @@ def fit_output_error(data: FitData, problem: OutputErrorProblem, x0: np.ndarray,
                           problem.remedy)
     minima: tuple[float, ...] = ()
     if grid:  # the safety net against a poor start: a global grid
-        z, minima = _grid_scaled(evaluate, z, weights, problem, notes)
+        z, minima = _grid_scaled(_search_evaluator(evaluate, data, problem, bw, shown), z,
+                                 weights, problem, notes)
     z, status, total_iters, passes, weights = _weighted_passes(
         evaluate, z, weights, nq, dof, progress, kept)
     if status != "converged":
@@ -274,6 +278,22 @@ def fit_output_error(data: FitData, problem: OutputErrorProblem, x0: np.ndarray,
                           rms=math.sqrt(residual[0] / kept), squares=residual,
                           fits=100.0 * (1.0 - np.sqrt(residual / measured)), series=series,
                           others=others, notes=tuple(notes))
+
+
+def _search_evaluator(evaluate: _Evaluator, data: FitData, problem: OutputErrorProblem,
+                      bw: float, shown: np.ndarray | None) -> _Evaluator:
+    """The evaluator the stiffness grid searches with: ``evaluate`` itself, or on a log of
+    more than :data:`SEARCH_ROWS` samples one over its first rows (the grid only finds the
+    basin the fit then descends on every row)."""
+    if data.n_samples <= SEARCH_ROWS:
+        return evaluate
+    head = data.head(SEARCH_ROWS)
+    kept = head.kept_statistics()[0]
+    search = _Evaluator(head, problem.runner, problem.nq, evaluate.x0,
+                        block_length(kept, bw, problem.dt), kept)
+    if shown is not None:
+        search.reduce(shown)
+    return search
 
 
 class _Evaluator:
