@@ -177,9 +177,7 @@ def sample_costs(plant: Plant, design: KalmanDesign, rows: SearchRows, *,
     -------
     ndarray, shape (N - skip,)
     """
-    e = _innovations(plant, design, rows, x0, skip)
-    chol = np.linalg.cholesky(design.c @ design.p_pred @ design.c.T + design.r)
-    normal = np.linalg.solve(chol, e.T)
+    normal, chol = _whitened(design, _innovations(plant, design, rows, x0, skip))
     return np.asarray(0.5 * np.sum(normal * normal, axis=0) + np.sum(np.log(np.diag(chol))))
 
 
@@ -192,9 +190,21 @@ def _innovations(plant: Plant, design: KalmanDesign, rows: SearchRows,
         kf.innovations(rows.current, rows.position, rows.friction_sign, rows.loads)[skip:])
 
 
+def _covariance(design: KalmanDesign) -> np.ndarray:
+    """The innovations' covariance ``C P_pred Cᵀ + R`` where the model is right."""
+    return np.asarray(design.c @ design.p_pred @ design.c.T + design.r)
+
+
+def _whitened(design: KalmanDesign, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Innovations ``e`` normalised by their covariance's Cholesky factor (shape (n_y, N)),
+    and the factor."""
+    chol = np.linalg.cholesky(_covariance(design))
+    return np.linalg.solve(chol, e.T), chol
+
+
 def _cost(design: KalmanDesign, e: np.ndarray) -> float:
     """The negative log-likelihood per sample of innovations ``e`` (inf where not finite)."""
-    cov = design.c @ design.p_pred @ design.c.T + design.r
+    cov = _covariance(design)
     sign, logdet = np.linalg.slogdet(cov)
     if sign <= 0 or e.shape[0] == 0:
         return math.inf
@@ -206,8 +216,7 @@ def _cost(design: KalmanDesign, e: np.ndarray) -> float:
 def _lag1(design: KalmanDesign, e: np.ndarray) -> float:
     """The lag-1 autocorrelation of the normalised innovations ``e``, averaged over the
     measurements (0 for white ones)."""
-    cov = design.c @ design.p_pred @ design.c.T + design.r
-    normal = np.linalg.solve(np.linalg.cholesky(cov), e.T)
+    normal, _ = _whitened(design, e)
     return float(np.mean([np.corrcoef(w[:-1], w[1:])[0, 1] for w in normal]))
 
 

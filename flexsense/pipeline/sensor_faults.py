@@ -135,8 +135,8 @@ def _stuck(position: np.ndarray, dt: float) -> Check:
     moved = np.concatenate([[0.0], np.cumsum(np.abs(step))])
     counted = np.concatenate([[0], np.cumsum(step != 0)])
     every = counted[starts] - counted[starts - length] == length  # counted on each before
-    speed = (moved[starts] - moved[starts - length]) / np.maximum(length, 1)  # per sample
-    jump = np.abs(step[np.minimum(ends, step.size - 1)])
+    speed = (moved[starts] - moved[starts - length]) / length  # per sample
+    jump = np.abs(step[ends])  # the step that ends the run
     stuck = every & (jump >= CATCH_UP * speed * length)
     for i in np.flatnonzero(stuck):  # the few left: a jump that stands out of the steps before
         stuck[i] = jump[i] > 2 * float(np.max(np.abs(step[starts[i] - length[i]:starts[i]])))
