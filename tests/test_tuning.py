@@ -255,3 +255,96 @@ def test_the_real_axis_without_pulses_says_nothing(method):
     rms = float(np.sqrt(np.mean(est.columns["tau_ext"] ** 2)))
     assert rms < 0.3 and rms / float(np.sqrt(np.mean((gtau * vir) ** 2))) < 0.006
     assert "warnings" not in est.summary
+
+
+def test_the_search_ends_on_its_ceiling():
+    """A cost that falls without end: the grid, cut at the ceiling, ends on it and says
+    so; a cost whose minimum lies below the ceiling finds the same minimum with it as
+    without (to the refinement's tolerance)."""
+    designs = {}
+
+    def design_for(q):
+        return designs.setdefault(q, q)  # the cost reads the value back
+
+    falling = tuning.search_scalar(lambda q: -np.log10(q), design_for, 1.0,
+                                   within=tuning.SearchRange(ceiling=1e4))
+    assert falling.at_ceiling and falling.at_bound
+    assert falling.grid[-1] == pytest.approx(4.0) and falling.log_value == pytest.approx(4.0)
+    bowl = [tuning.search_scalar(lambda q: (np.log10(q) - 2.3) ** 2, design_for, 1.0,
+                                 within=tuning.SearchRange(ceiling=c)) for c in (1e4, np.inf)]
+    assert not bowl[0].at_ceiling and not bowl[1].at_ceiling
+    assert bowl[0].log_value == pytest.approx(2.3, abs=0.01)
+    assert bowl[1].log_value == pytest.approx(2.3, abs=0.01)
+    # a ceiling below the whole grid: the search runs down from it
+    low = tuning.search_scalar(lambda q: (np.log10(q) + 9.0) ** 2, design_for, 1.0,
+                               within=tuning.SearchRange(ceiling=1e-7))
+    assert low.grid[-1] == pytest.approx(-7.0) and low.log_value == pytest.approx(-9.0, abs=0.01)
+    # a floor: the search ends on it, and never runs below it
+    floored = tuning.search_scalar(lambda q: np.log10(q), design_for, 1.0,
+                                   within=tuning.SearchRange(floor=1e-3))
+    assert floored.grid[0] == pytest.approx(-3.0) and floored.log_value == pytest.approx(-3.0)
+    assert floored.at_bound and not floored.at_ceiling
+
+
+def test_a_likelihood_that_runs_to_the_rig_s_ceiling_keeps_the_default_and_says_why():
+    """Table I with a chain encoder on mass 3 logged at 2π/16384 rad while the quantum
+    given is 1.23e-5 rad (one quantum for every encoder): the likelihood grows without end
+    with the intensity, and at the intensity it would take (4e9) the smoother's NRMSE is
+    8.9, its RMS only 8.4× the motor's, under the scale check's 10×. The search stops at
+    the rig's ceiling (the torque moving by the motor's largest within one sample, 9.7e6),
+    keeps the kind's default and names the fix; the estimate's NRMSE is then 0.0146 (bound
+    0.02); the sign check, whose likelihood the misfit would mislead, stays silent."""
+    run = simulate(TRUE, multisine(10.0, 1000.0, 0.05, (1.0, 30.0)), 1000.0, seed=4,
+                   external=[TorqueProfile(3, "sine", 0.05, 2.0)],
+                   loop=PositionLoop.for_plant(TRUE),
+                   measurement=Measurement(encoder_resolution=1.23e-5))
+    log = log_from_simulation(run, sensors=["position_3"])
+    away = estimate_log(TRUE, log, EstimateOptions("smoother", encoder_resolution=1.23e-5,
+                                                   torque_intensity=4e9)).summary
+    assert away["nrmse"]["tau_ext"] > 5 and away["torque_scale"] < 10
+    est = estimate_log(TRUE, log, EstimateOptions("smoother", encoder_resolution=1.23e-5))
+    found = est.summary["tuning"]
+    assert found["at_ceiling"] and found["source"].startswith("default (the likelihood is "
+                                                              "largest at the rig's ceiling")
+    assert found["ceiling"] == pytest.approx(9.7e6, rel=0.01)
+    assert found["torque_intensity"] == 0.1
+    assert found["likelihood_optimum"] == pytest.approx(found["ceiling"], rel=1e-9)
+    assert est.summary["nrmse"]["tau_ext"] < 0.02
+    (warning,) = est.summary["warnings"]
+    assert warning.code == "tuning" and "ceiling" in warning.message and \
+        warning.message.endswith("or give --torque-intensity")
+
+
+def test_an_intensity_range_bounds_the_search(slow_torque, cli, tmp_path):
+    """``intensity_range``: the search runs within it and its optimum is used (the slow
+    torque's smoother optimum, 2.4e-4 unbounded, is found to 2 % within 1e-4..1e-2; a range
+    of 0.01..1 above it ends on its floor, said as the search's edge). An empty range, a range
+    with a fixed intensity or with ``--torque-model auto``: one line, exit 2 (a usage error,
+    as every option's value), nothing written; a jobs file's range is read the same way."""
+    free = estimate_log(TRUE, slow_torque, EstimateOptions("smoother")).summary["tuning"]
+    around = estimate_log(TRUE, slow_torque, EstimateOptions(
+        "smoother", intensity_range=(1e-4, 1e-2))).summary["tuning"]
+    assert around["torque_intensity"] == pytest.approx(free["torque_intensity"], rel=0.02)
+    above = estimate_log(TRUE, slow_torque, EstimateOptions(
+        "smoother", intensity_range=(0.01, 1.0)))
+    assert above.summary["tuning"]["likelihood_optimum"] == pytest.approx(0.01)
+    assert above.summary["tuning"]["at_search_edge"]
+    assert any("edge of its search" in w.message for w in above.summary["warnings"])
+    log = tmp_path / "log.csv"
+    assert cli("simulate", "--plant", "table1", "--signal", "multisine", "--duration", "2", "--fs",
+               "1000",
+               "--out", log).code == 0
+    out = tmp_path / "est.csv"
+    for extra, says in ((["--intensity-range", "1:0.1"], "expected two numbers lo < hi"),
+                        (["--intensity-range", "0:1"], "expected a finite number > 0"),
+                        (["--intensity-range", "1"], "expected LO:HI"),
+                        (["--intensity-range", "1:2", "--torque-intensity", "3"],
+                         "bounds the search of torque_intensity 'auto'"),
+                        (["--intensity-range", "1:2", "--torque-model", "auto"],
+                         "bounds the search of torque_intensity 'auto'")):
+        r = cli("estimate", "--plant", "table1", log, "--out", out, *extra)
+        assert r.code == 2 and says in r.err, (extra, r.err)  # an option's value: usage
+        assert len(r.err.strip().splitlines()) == 1 and not out.exists()
+    with pytest.raises(ConfigError, match="expected two numbers lo < hi"):
+        EstimateOptions("smoother", intensity_range=[2.0, 2.0])
+    assert EstimateOptions("smoother", intensity_range=[1, 2]).intensity_range == (1.0, 2.0)

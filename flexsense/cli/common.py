@@ -171,6 +171,16 @@ def intensity_option(text: str) -> float | str:
     return text if text in ("auto", "default") else positive_float("torque-intensity")(text)
 
 
+def intensity_range_option(text: str) -> tuple[float, float]:
+    """``--intensity-range``: ``LO:HI``, two numbers > 0 (argparse's type; LO < HI is the
+    options' check)."""
+    lo, sep, hi = text.partition(":")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"expected LO:HI, found {text!r}")
+    bound = positive_float("intensity-range")
+    return bound(lo), bound(hi)
+
+
 def delay_option(text: str) -> float | str:
     """``--delay``: seconds within ±1 s, or ``auto`` (argparse's type).
 

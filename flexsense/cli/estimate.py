@@ -25,6 +25,7 @@ from .common import (
     delay_option,
     emit_json,
     intensity_option,
+    intensity_range_option,
     load_plots,
     opened_log,
     positive_float,
@@ -95,6 +96,12 @@ def add_estimate_options(p: argparse.ArgumentParser, defaults: bool = True) -> N
                    + ", ".join(f"{kind} {value:g} {INTENSITY_UNITS[kind]}"
                                for kind, value in DEFAULT_INTENSITY.items())
                    + "; scale it with the square of the torques you expect); or a number")
+    p.add_argument("--intensity-range", type=intensity_range_option, default=d(None),
+                   metavar="LO:HI", help="kalman/smoother with --torque-intensity auto and one "
+                   "torque model: search the intensity within LO..HI (its kind's unit) instead "
+                   "of around the kind's default, and use the likelihood's optimum there (the "
+                   "range's geometric centre where it lies at the rig's ceiling, which still "
+                   "holds)")
     p.add_argument("--delay", type=delay_option, default=d(None), metavar="SECONDS|auto",
                    help="kalman/smoother: how much later the current (or torque) column was "
                    "logged than the encoder [s], undone before the estimate; 'auto' finds it "
@@ -118,6 +125,7 @@ def estimate_options(args: argparse.Namespace) -> EstimateOptions:
 def _estimate_options(args: argparse.Namespace) -> EstimateOptions:
     return EstimateOptions(method=args.method or "", causal=args.causal, ext_mass=args.ext_mass,
                            torque_model=args.torque_model, torque_intensity=args.torque_intensity,
+                           intensity_range=args.intensity_range,
                            delay=args.delay,
                            bandwidth=args.bandwidth, current_timing=args.current_timing,
                            encoder_resolution=args.encoder_resolution,

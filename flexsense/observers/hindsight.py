@@ -34,7 +34,7 @@ from ..errors import DataError
 from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
-from .tuning import SearchRows, search_rows, search_scalar
+from .tuning import SearchRange, SearchRows, search_rows, search_scalar
 
 __all__ = ["HindsightTuning", "hindsight_cost", "tune_to_reference", "HINDSIGHT_ROWS",
            "GRID_DECADES", "GRID_POINTS", "TOLERANCE"]
@@ -142,6 +142,7 @@ def tune_to_reference(plant: Plant, design_for: Callable[[float], KalmanDesign],
                         f"{reference.shape}")
     found = search_scalar(lambda design: hindsight_cost(
         plant, design, head, reference, x0=None if x0 is None else x0(design), skip=skip),
-        design_for, start, decades=GRID_DECADES, points=GRID_POINTS, tolerance=TOLERANCE)
+        design_for, start, within=SearchRange(decades=GRID_DECADES), points=GRID_POINTS,
+        tolerance=TOLERANCE)
     return HindsightTuning(value=10.0**found.log_value, rms=math.sqrt(found.least),
                            at_bound=found.at_bound, evaluations=found.evaluations)

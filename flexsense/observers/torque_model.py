@@ -20,7 +20,7 @@ from typing import Literal
 from ..errors import ConfigError
 
 __all__ = ["TorqueKind", "TorqueSpec", "TorqueModel", "DEFAULT_INTENSITY", "INTENSITY_UNITS",
-           "GENERIC_KINDS"]
+           "GENERIC_KINDS", "intensity_for_step"]
 
 TorqueKind = Literal["random-walk", "integrated-random-walk", "double-integrated-random-walk",
                      "harmonic"]
@@ -34,6 +34,37 @@ _ORDER = {"random-walk": 1, "integrated-random-walk": 2, "double-integrated-rand
 #: The kinds that need no frequency (``--torque-model auto`` chooses among them).
 GENERIC_KINDS: tuple[TorqueKind, ...] = ("random-walk", "integrated-random-walk",
                                          "double-integrated-random-walk")
+
+
+def intensity_for_step(kind: TorqueKind, torque: float, dt: float) -> float:
+    """The intensity at which the kind's torque, from rest, moves by ``torque`` (one standard
+    deviation) within one sample interval: the ``n``-fold integral of white noise of
+    intensity ``q`` has variance ``q dtᵃ / (a ((n−1)!)²)`` after ``dt``, with ``a = 2n − 1``
+    (the harmonic kind as the integrated random walk: over one sample its frequency does
+    not matter).
+
+    Parameters
+    ----------
+    kind : TorqueKind
+    torque : float
+        [N·m, or N on a linear axis].
+    dt : float
+        Sample interval [s].
+
+    Returns
+    -------
+    float
+        In the kind's unit (:data:`INTENSITY_UNITS`).
+
+    Examples
+    --------
+    >>> from flexsense.observers.torque_model import intensity_for_step
+    >>> intensity_for_step("random-walk", 2.0, 0.01), intensity_for_step("integrated-random-walk", 1.0, 0.5)
+    (400.0, 24.0)
+    """
+    n = _ORDER[kind]
+    a = 2 * n - 1
+    return torque * torque * a * math.factorial(n - 1) ** 2 / dt ** a
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,8 @@ of the design (:func:`tune_scalar`: the intensity, or the current sensor's noise
 searched on log10, over :data:`DECADES` decades either side of its default on a
 grid of :data:`GRID_POINTS` (extended by half its width, up to :data:`MAX_EXTENSIONS`
 times, while the best point lies at its edge: an axis in newtons needs intensities far
-above those of a small motor in N·m), then refined by a bounded scalar search within one grid step
+above those of a small motor in N·m) and cut at a ceiling where one is given (the grid then ends
+on it: :func:`search_scalar`), then refined by a bounded scalar search within one grid step
 of the best point to :data:`REFINE_TOLERANCE` — deterministic: the same log gives the same
 number. The first :data:`SKIP_SECONDS` of innovations (the filter's start) are left out,
 and at most :data:`TUNE_ROWS` rows are read (the cost stays bounded on a long log); the
@@ -18,7 +19,7 @@ grid, which only finds the basin a decade apart, reads the first :data:`GRID_ROW
 and its best point, the default and the refinement are costed on them all. The
 innovations' whiteness is taken from the same passes as their likelihood. The result records
 the likelihood per sample, its gain over the default (which decides adoption:
-:data:`MIN_GAIN`), whether the optimum sits at the search's edge, and the lag-1
+:data:`MIN_GAIN`), whether the optimum sits at the search's edge or its ceiling, and the lag-1
 autocorrelation of the normalised innovations (their whiteness: near 0 for a right model;
 negative, an estimate that follows the encoder's noise).
 
@@ -42,7 +43,7 @@ from ..plant.parameters import Plant
 from ..records import Record
 from .kalman import KalmanDesign, SteadyStateKalman
 
-__all__ = ["Tuning", "ScalarSearch", "SearchRows", "tune_scalar", "innovations_cost",
+__all__ = ["Tuning", "ScalarSearch", "SearchRows", "SearchRange", "tune_scalar", "innovations_cost",
            "search_rows", "search_scalar", "sample_costs", "DECADES", "GRID_POINTS",
            "MAX_EXTENSIONS", "TUNE_ROWS", "GRID_ROWS", "SKIP_SECONDS", "REFINE_TOLERANCE",
            "MIN_GAIN"]
@@ -91,6 +92,11 @@ class Tuning(Record):
         likelihood was compared over too little to choose by it).
     evaluations : int
     seconds : float
+    ceiling : float
+        The largest value searched (inf: none).
+    at_ceiling : bool
+        The maximum lies at ``ceiling``: the likelihood would take the value higher than
+        the search allows.
     """
 
     value: float
@@ -103,6 +109,8 @@ class Tuning(Record):
     searched: int
     evaluations: int
     seconds: float
+    ceiling: float = math.inf
+    at_ceiling: bool = False
 
 
 @dataclass(frozen=True)
@@ -221,9 +229,10 @@ def _lag1(design: KalmanDesign, e: np.ndarray) -> float:
 
 
 def _grid_minimum(cost: Callable[[float], float], centre: float, *, decades: float = DECADES,
-                 points: int = GRID_POINTS) -> tuple[np.ndarray, list[float], int]:
+                 points: int = GRID_POINTS, top: float = math.inf, bottom: float = -math.inf
+                 ) -> tuple[np.ndarray, list[float], int]:
     """The grid over log10 of a positive scalar (module notes), extended where its least
-    cost lies at an edge.
+    cost lies at an edge, and cut at ``top`` and ``bottom`` (which it then ends on).
 
     Parameters
     ----------
@@ -235,6 +244,8 @@ def _grid_minimum(cost: Callable[[float], float], centre: float, *, decades: flo
         The grid's reach either side of the centre.
     points : int, optional
         The grid's points (odd: the centre is one).
+    top, bottom : float, optional
+        log10 of the largest value searched (the ceiling) and of the least.
 
     Returns
     -------
@@ -249,24 +260,35 @@ def _grid_minimum(cost: Callable[[float], float], centre: float, *, decades: flo
     ObserverDesignError
         No point of the grid has a finite cost.
     """
-    grid = [float(g) for g in np.linspace(centre - decades, centre + decades, points)]
-    step = grid[1] - grid[0]
+    grid = _within(np.linspace(centre - decades, centre + decades, points), bottom, top)
+    step = 2.0 * decades / (points - 1)
     values = [cost(g) for g in grid]
     best = int(np.argmin(values))
     for _ in range(MAX_EXTENSIONS):
-        if 0 < best < len(grid) - 1:
+        # at an end the grid extends beyond, unless a bound is there
+        ends = grid[0] <= bottom if best == 0 else grid[-1] >= top
+        if 0 < best < len(grid) - 1 or ends:
             break
-        more = [grid[0] - step * (k + 1) for k in range(points // 2)] if best == 0 else \
-            [grid[-1] + step * (k + 1) for k in range(points // 2)]
+        more = _within(grid[0] - step * np.arange(points // 2, 0, -1), bottom, top) \
+            if best == 0 else _within(grid[-1] + step * np.arange(1, points // 2 + 1), bottom, top)
         costs = [cost(g) for g in more]
         if best == 0:
-            grid, values = more[::-1] + grid, costs[::-1] + values
+            grid, values = more + grid, costs + values
         else:
             grid, values = grid + more, values + costs
         best = int(np.argmin(values))
     if not math.isfinite(values[best]):
         raise ObserverDesignError("tuning: no value of the search gives a Kalman design")
     return np.array(grid), values, best
+
+
+def _within(grid: np.ndarray, bottom: float, top: float) -> list[float]:
+    """The points of ``grid`` between ``bottom`` and ``top``, with each bound that cuts the
+    grid as a point of its own."""
+    kept = [float(g) for g in grid if bottom < g < top]
+    low = [bottom] if grid[0] <= bottom else []
+    high = [top] if grid[-1] >= top and top > bottom else []
+    return low + kept + high
 
 
 def _refined_minimum(cost: Callable[[float], float], grid: np.ndarray, values: list[float],
@@ -324,6 +346,8 @@ class ScalarSearch(Record):
         The optimum lies at the edge of the grid.
     evaluations : int
         Costs evaluated (the grid's and the refinement's).
+    at_ceiling : bool
+        The optimum lies at the search's ceiling (at its upper edge, where one was given).
     """
 
     grid: np.ndarray
@@ -332,6 +356,27 @@ class ScalarSearch(Record):
     least: float
     at_bound: bool
     evaluations: int
+    at_ceiling: bool = False
+
+
+@dataclass(frozen=True)
+class SearchRange(Record):
+    """Where a scalar's search runs: the grid's reach either side of its centre (its
+    points a decade apart at most where :func:`tune_scalar` lays it), and the largest and
+    least values searched (the grid is cut at them and ends on them).
+
+    Attributes
+    ----------
+    decades : float
+    ceiling : float
+        inf: none.
+    floor : float
+        0: none.
+    """
+
+    decades: float = DECADES
+    ceiling: float = math.inf
+    floor: float = 0.0
 
 
 def search_rows(rows: SearchRows, dt: float, limit: int) -> tuple[SearchRows, int]:
@@ -366,7 +411,7 @@ def search_rows(rows: SearchRows, dt: float, limit: int) -> tuple[SearchRows, in
 
 def search_scalar(cost_of: Callable[[KalmanDesign], float],
                   design_for: Callable[[float], KalmanDesign], start: float, *,
-                  decades: float = DECADES, points: int = GRID_POINTS,
+                  within: SearchRange = SearchRange(), points: int = GRID_POINTS,
                   tolerance: float = REFINE_TOLERANCE,
                   grid_cost_of: Callable[[KalmanDesign], float] | None = None) -> ScalarSearch:
     """The value of a positive scalar of the design whose design's cost is least: the grid
@@ -381,8 +426,10 @@ def search_scalar(cost_of: Callable[[KalmanDesign], float],
         ``design_for(value) -> KalmanDesign``; a value without a design costs inf.
     start : float
         The search's centre.
-    decades, points : optional
-        The grid's reach either side of the centre and its points.
+    within : SearchRange, optional
+        The grid's reach either side of the centre, and the values' bounds.
+    points : int, optional
+        The grid's points.
     tolerance : float, optional
         The refinement's, on log10 of the scalar.
     grid_cost_of : callable, optional
@@ -413,19 +460,23 @@ def search_scalar(cost_of: Callable[[KalmanDesign], float],
 
     cost = costed(cost_of)
     grid, values, best = _grid_minimum(cost if grid_cost_of is None else costed(grid_cost_of),
-                                       math.log10(start), decades=decades, points=points)
+                                       math.log10(start), decades=within.decades, points=points,
+                                       top=math.log10(within.ceiling), bottom=math.log10(
+                                           within.floor) if within.floor > 0 else -math.inf)
     refined = values if grid_cost_of is None else [
         cost(float(g)) if i == best else v for i, (g, v) in enumerate(zip(grid, values))]
     log_q, least = _refined_minimum(cost, grid, refined, best, tolerance=tolerance)
-    step = grid[1] - grid[0]
+    step = 2.0 * within.decades / (points - 1)
     edge = abs(log_q - grid[0]) < 0.05 * step or abs(log_q - grid[-1]) < 0.05 * step
+    top = math.isfinite(within.ceiling) and abs(log_q - math.log10(within.ceiling)) < 0.05 * step
     return ScalarSearch(grid=grid, values=values, log_value=log_q, least=least,
-                        at_bound=bool(edge), evaluations=count[0])
+                        at_bound=bool(edge), evaluations=count[0], at_ceiling=bool(top))
 
 
 def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: float,
                 rows: SearchRows, *, start: float,
-                x0: Callable[[KalmanDesign], np.ndarray] | None = None) -> Tuning:
+                x0: Callable[[KalmanDesign], np.ndarray] | None = None,
+                within: SearchRange = SearchRange()) -> Tuning:
     """A positive scalar of the design — the torque model's intensity, the current
     noise — by maximum likelihood (module notes).
 
@@ -441,6 +492,8 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
         The centre of the search (its default: the kind's intensity, 1 mA).
     x0 : callable, optional
         ``x0(design)``: the first predicted state (default rest).
+    within : SearchRange, optional
+        The grid's reach and the values' bounds (its points a decade apart at most).
 
     Returns
     -------
@@ -475,7 +528,8 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
     grid_rows = head.head(GRID_ROWS)
     found = search_scalar(likelihood, design_of, start, grid_cost_of=(lambda design: (
         innovations_cost(plant, design, grid_rows, x0=None if x0 is None else x0(design),
-                         skip=skip))) if coarse else None)
+                         skip=skip))) if coarse else None, within=within,
+                         points=max(GRID_POINTS, 2 * math.ceil(within.decades) + 1))
     nearest = int(np.argmin(np.abs(found.grid - math.log10(start))))
     at_centre = found.values[nearest]
     centre = designs.get(10.0 ** float(found.grid[nearest]))  # None: it gave no design
@@ -489,6 +543,7 @@ def tune_scalar(plant: Plant, design_for: Callable[[float], KalmanDesign], dt: f
                   math.isfinite(at_centre) else math.nan,
                   at_bound=found.at_bound, designed=sum(map(math.isfinite, found.values)),
                   searched=len(found.values), evaluations=found.evaluations,
-                  seconds=_time.perf_counter() - t0)
+                  seconds=_time.perf_counter() - t0, ceiling=within.ceiling,
+                  at_ceiling=found.at_ceiling)
 
 

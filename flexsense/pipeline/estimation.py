@@ -59,13 +59,7 @@ from ..plant import (
 from ..plant.lumping import lump_command
 from ..records import Finding, Record, plain
 from .accuracy import sensor_agreement, truth_columns, truth_errors, unknown_truth
-from .from_log import (
-    TuningContext,
-    TuningRequest,
-    encoder_quantum_of,
-    tuned,
-    tuned_to_hindsight,
-)
+from .from_log import TuningContext, TuningRequest, encoder_quantum_of, tuned, tuned_to_hindsight
 from .inputs import TRUE_INDEXED, check_truth_matches, plant_for_input
 from .options import EstimateOptions
 from .plausibility import (
@@ -526,12 +520,14 @@ def _kalman(plant: Plant, log: LogSource, options: EstimateOptions, bw: float, t
 
         # the first state from the first samples: a log may open with the rig moving
         first_rows = rows(0, min(n, max(3, math.ceil(START_SECONDS / dt))))[1]
-        context = TuningContext(plant, design_for, rows, n, dt, first_rows, bool(known))
+        context = TuningContext(plant, design_for, rows, n, dt, first_rows, bool(known),
+                                quantum["value"])
         done = tuned(context, TuningRequest(
             specs, None if isinstance(fixed, str) else fixed, delay, auto,
-            DEFAULT_CURRENT_NOISE if noise_auto else None))
+            DEFAULT_CURRENT_NOISE if noise_auto else None, options.intensity_range))
         design, found, undone = done.design, done.found, done.rows
-        if causal and auto and "tuning" in found:  # the kind and intensity nearest the smoother
+        # the kind and intensity nearest the smoother, unless the intensity's range is given
+        if causal and auto and "tuning" in found and options.intensity_range is None:
             design = tuned_to_hindsight(
                 dataclasses.replace(context, rows=undone),
                 SearchRows(*undone(0, min(n, HINDSIGHT_ROWS))),

@@ -12,6 +12,16 @@ at its intensity with the delay undone, then the noise at the kind chosen (and t
 intensity again at an adopted noise). An intensity or a noise is adopted only where it is
 :data:`flexsense.observers.tuning.MIN_GAIN` per sample more likely than its default. A log
 too short to tune on keeps the defaults, with a warning.
+
+The intensity's search has a ceiling set by the rig (:meth:`TuningContext.ceiling`): the
+intensity at which the modelled torque moves by the rig's largest torque within one
+sample (:func:`flexsense.observers.torque_model.intensity_for_step`). The rig's largest
+torque is the motor's (k_t times the :data:`RIG_QUANTILE` quantile of the current's
+magnitude, through the gears to the torque's mass) or, where the log barely drives the
+rig, the torque that moves its whole inertia by one encoder quantum within one sample.
+Above it a sampled log cannot tell a torque from the encoder's noise, so an optimum at the
+ceiling is the model missing what the encoders show, not a load: it is not adopted, and
+the current's sign is not judged by that likelihood.
 """
 
 from __future__ import annotations
@@ -34,11 +44,12 @@ from ..observers.hindsight import HindsightTuning, hindsight_cost, tune_to_refer
 from ..observers.kalman import KalmanDesign
 from ..observers.smoother import rts_smoother
 from ..observers.start import start_state
-from ..observers.torque_model import INTENSITY_UNITS
+from ..observers.torque_model import INTENSITY_UNITS, intensity_for_step
 from ..observers.tuning import (
     MIN_GAIN,
     SKIP_SECONDS,
     TUNE_ROWS,
+    SearchRange,
     SearchRows,
     Tuning,
     innovations_cost,
@@ -52,6 +63,9 @@ from .sign_likelihood import SIGN_ROWS, SignEvidence, reversed_gain, sign_eviden
 __all__ = ["encoder_quantum_of", "tuned", "tuned_to_hindsight", "TuningContext",
            "TuningRequest", "Tuned", "ShiftedRows", "DesignFor"]
 
+#: The quantile of the tuning rows' absolute current taken as the rig's largest drive (an
+#: isolated glitch does not set it).
+RIG_QUANTILE = 0.999
 #: How many times nearer the smoother's estimate than the likelihood's design the causal
 #: filter tuned to it must come to be adopted: the smoother is the conditional mean only
 #: where its model holds, and a small gain is within what a model that misses something
@@ -164,6 +178,8 @@ class TuningContext:
         The measurements of the first rows (the start state).
     loads : bool
         ``rows`` gives known loads too.
+    quantum : float
+        The encoder's quantum the designs use [rad].
     """
 
     plant: Plant
@@ -173,6 +189,7 @@ class TuningContext:
     dt: float
     first_rows: np.ndarray
     loads: bool
+    quantum: float
 
     def x0(self, design: KalmanDesign) -> np.ndarray:
         """The start state of ``design`` from the first rows.
@@ -186,6 +203,29 @@ class TuningContext:
         ndarray
         """
         return start_state(self.plant, design, self.first_rows, self.dt)
+
+    def ceiling(self, spec: TorqueSpec, design: KalmanDesign, current: np.ndarray) -> float:
+        """The largest intensity of ``spec`` searched: the one at which its torque moves by
+        the rig's largest torque within one sample (module notes).
+
+        Parameters
+        ----------
+        spec : TorqueSpec
+        design : KalmanDesign
+            A design of the kind (its external torque's masses).
+        current : ndarray
+            The tuning rows' current (or torque input).
+
+        Returns
+        -------
+        float
+        """
+        plant = self.plant
+        gear = max(plant.gear_product(m) for m in design.masses)
+        drive = plant.actuator.torque_constant * gear * float(
+            np.quantile(np.abs(current), RIG_QUANTILE))
+        torque = max(drive, plant.total_inertia * self.quantum / self.dt ** 2)
+        return intensity_for_step(spec.kind, torque, self.dt) if torque > 0 else math.inf
 
 
 @dataclass(frozen=True)
@@ -205,6 +245,8 @@ class TuningRequest:
     noise_start : float or None
         Find the current noise too, from this default [A] (after the kind and its
         intensity, which are then found again at the noise chosen).
+    span : (float, float) or None
+        The intensity's search range (None: around the kind's default).
     """
 
     specs: tuple[TorqueSpec, ...]
@@ -212,6 +254,7 @@ class TuningRequest:
     delay: float | str | None
     intensity: bool
     noise_start: float | None
+    span: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -287,16 +330,18 @@ def tuned(context: TuningContext, request: TuningRequest) -> Tuned:
                               "current noise")
         if noise is not None:
             found["current_noise"] = {
-                "value": noise.value if noise.gain >= MIN_GAIN else request.noise_start,
+                "value": noise.value if _adopted(noise) else request.noise_start,
                 "source": _source(noise), "likelihood_optimum": noise.value,
                 "gain_over_default": noise.gain if math.isfinite(noise.gain) else None,
                 "at_search_edge": noise.at_bound, "evaluations": noise.evaluations}
-            if noise.gain >= MIN_GAIN:  # the intensity again, at the noise found
+            if _adopted(noise):  # the intensity again, at the noise found
                 _, design, record = search.kind(spec, noise.value, request)
     if record is not None:
         found["tuning"] = record
         sigma = found.get("current_noise", {}).get("value")
-        found["current_sign"] = _sign(context, rows, request.specs[best], sigma, record)
+        # at the ceiling the model does not explain the log: its likelihood tells no sign
+        found["current_sign"] = None if record["at_ceiling"] else _sign(
+            context, rows, request.specs[best], sigma, record)
     return Tuned(design, found, rows)
 
 
@@ -343,12 +388,14 @@ class _Search:
                  warnings: list[Finding]) -> None:
         self.context, self.data, self.warnings = context, data, warnings
 
-    def scalar(self, design_of: Callable[[float], KalmanDesign], start: float, what: str
-               ) -> Tuning | None:
-        """:func:`.tuning.tune_scalar` of ``design_of`` from ``start``, or None."""
+    def scalar(self, design_of: Callable[[float], KalmanDesign], start: float, what: str,
+               within: SearchRange = SearchRange()) -> Tuning | None:
+        """:func:`.tuning.tune_scalar` of ``design_of`` from ``start`` over ``within``, or
+        None."""
         c = self.context
         try:
-            return tune_scalar(c.plant, design_of, c.dt, self.data, start=start, x0=c.x0)
+            return tune_scalar(c.plant, design_of, c.dt, self.data, start=start, x0=c.x0,
+                               within=within)
         except (DataError, ObserverDesignError) as exc:  # the stated fallback
             self.warnings.append(Finding("tuning", f"not done ({exc}); the default {what} used"))
             return None
@@ -358,17 +405,28 @@ class _Search:
         """The kind's log-likelihood per sample, design and tuning record at noise sigma."""
         c, d = self.context, self.data
         default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
+        ceiling = c.ceiling(spec, c.design_for(spec, None, sigma), d.current)
+        within = SearchRange(ceiling=ceiling)
+        if request.span:  # the grid over the range given, centred on it (the default's stand-in)
+            lo, hi = request.span
+            if lo >= ceiling:
+                raise DataError(f"intensity_range: {lo:g} to {hi:g} {INTENSITY_UNITS[spec.kind]} "
+                                f"lies above the rig's ceiling, {ceiling:.3g} (the torque moving "
+                                f"by the rig's largest within one sample); give a lower range")
+            within = SearchRange(0.5 * math.log10(hi / lo), min(ceiling, hi), lo)
+            default = math.sqrt(lo * hi)
         tuning = self.scalar(lambda q: c.design_for(spec, q, sigma), default,
-                             f"{spec.kind} model's intensity") if request.intensity else None
+                             f"{spec.kind} model's intensity", within) \
+            if request.intensity else None
         if tuning is None:
             one = c.design_for(spec, request.fixed, sigma)
             return (-innovations_cost(c.plant, one, d, x0=c.x0(one),
                                       skip=_skip(c, d.current.shape[0]))
                     if len(request.specs) > 1 else 0.0, one, None)
-        record = _intensity_record(tuning, spec, default)
+        record = _intensity_record(tuning, spec, default, request.span)
         return (float(record["log_likelihood_per_sample"]),
-                c.design_for(spec, record["torque_intensity"] if tuning.gain >= MIN_GAIN
-                             else None, sigma), record)
+                c.design_for(spec, record["torque_intensity"] if request.span or
+                             _adopted(tuning) else None, sigma), record)
 
 
 def tuned_to_hindsight(context: TuningContext, data: SearchRows,
@@ -452,7 +510,8 @@ def _smoother_reference(context: TuningContext, design_for: Callable[[float], Ka
     (the keys :func:`.plausibility.tuning_warnings` reads)."""
     default = TorqueModel(kind=spec.kind, frequency=spec.frequency).noise_intensity
     likely = tune_scalar(context.plant, design_for, context.dt, data, start=default,
-                         x0=context.x0)
+                         x0=context.x0, within=SearchRange(
+                             ceiling=context.ceiling(spec, design_for(default), data.current)))
     record = {"kind": str(spec), **_intensity_record(likely, spec, default)}
     design = design_for(float(record["torque_intensity"]))
     smooth = rts_smoother(context.plant, design, data.current, data.position,
@@ -461,23 +520,36 @@ def _smoother_reference(context: TuningContext, design_for: Callable[[float], Ka
     return smooth, record
 
 
-def _source(tuning: Tuning) -> str:
+def _adopted(tuning: Tuning, span: tuple[float, float] | None = None) -> bool:
+    """The likelihood's optimum is used: it lies below the search's ceiling and gains
+    :data:`MIN_GAIN` over the default, or lies within the range ``span`` the user gave."""
+    return not tuning.at_ceiling and (span is not None or tuning.gain >= MIN_GAIN)
+
+
+def _source(tuning: Tuning, span: tuple[float, float] | None = None) -> str:
     """Where a searched scalar came from: the likelihood, or its default and why."""
-    return ("likelihood" if tuning.gain >= MIN_GAIN else
+    if tuning.at_ceiling:
+        return ("default (the likelihood is largest at the rig's ceiling: the torque would "
+                "move by the rig's largest within one sample)")
+    return ("likelihood" if _adopted(tuning, span) else
             f"default (the likelihood's optimum gains less than {MIN_GAIN:g} per sample)")
 
 
-def _intensity_record(tuning: Tuning, spec: TorqueSpec, default: float) -> dict[str, Any]:
+def _intensity_record(tuning: Tuning, spec: TorqueSpec, default: float,
+                      span: tuple[float, float] | None = None) -> dict[str, Any]:
     """The summary's record of a kind's intensity search (the keys
-    :func:`.plausibility.tuning_warnings` reads): the intensity used (the optimum where it
-    gains :data:`MIN_GAIN`, else the kind's ``default``), where from, and the search. No
+    :func:`.plausibility.tuning_warnings` reads): the intensity used (the optimum where
+    :func:`_adopted`, else ``default``: the kind's, or the centre of the range ``span``
+    given), where from, and the search. No
     time in it: batch files are byte-identical whatever runs them."""
-    adopted = tuning.gain >= MIN_GAIN
+    adopted = _adopted(tuning, span)
     return {"torque_intensity": tuning.value if adopted else default,
-            "source": _source(tuning), "unit": INTENSITY_UNITS[spec.kind],
+            "source": _source(tuning, span), "unit": INTENSITY_UNITS[spec.kind],
+            **({} if span is None else {"range": list(span)}),
             "likelihood_optimum": tuning.value,
             "log_likelihood_per_sample": tuning.log_likelihood - (0.0 if adopted else tuning.gain),
             "gain_over_default": tuning.gain if math.isfinite(tuning.gain) else None,
             "innovation_whiteness": tuning.whiteness if adopted else tuning.start_whiteness,
             "at_search_edge": tuning.at_bound, "designs": [tuning.designed, tuning.searched],
+            "ceiling": tuning.ceiling, "at_ceiling": tuning.at_ceiling,
             "evaluations": tuning.evaluations}

@@ -73,6 +73,7 @@ STEP_OPTIONS: Mapping[str, Mapping[str, tuple[type, ...]]] = MappingProxyType({
                        "bandwidth": (int, float), "delay": (int, float)},
     "estimate": {"method": (str,), "causal": (bool,), "ext_mass": (int,),
                  "torque_model": (str,), "torque_intensity": (int, float, str),
+                 "intensity_range": (list,),
                  "bandwidth": (int, float), "encoder_resolution": (int, float),
                  "current_noise": (int, float, str), "transducer_noise": (int, float),
                  "delay": (int, float, str)},

@@ -133,12 +133,33 @@ def _refuse_kalman_only(options: EstimateOptions) -> None:
     given = [name for name, value, default in (
         ("ext_mass", options.ext_mass, None), ("torque_model", options.torque_model, None),
         ("torque_intensity", options.torque_intensity, "auto"),
+        ("intensity_range", options.intensity_range, None),
         ("encoder_resolution", options.encoder_resolution, None),
         ("current_noise", options.current_noise, DEFAULT_CURRENT_NOISE),
         ("transducer_noise", options.transducer_noise, None)) if value != default]
     if given:
         raise ConfigError(f"{given[0]}: applies to methods kalman and smoother; method 'paper' "
                           f"takes none of {', '.join(given)}")
+
+
+def _check_intensity_range(options: EstimateOptions) -> None:
+    """``intensity_range``: two positive numbers, lo < hi, for a searched intensity of one
+    kind (normalised to a tuple of floats)."""
+    span = options.intensity_range
+    if span is None:
+        return
+    values = list(span) if isinstance(span, (list, tuple)) else []
+    if len(values) != 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                   and math.isfinite(v) and v > 0 for v in values) \
+            or not values[0] < values[1]:
+        raise ConfigError(f"intensity_range: expected two numbers lo < hi, both > 0, found "
+                          f"{span!r}")
+    if options.torque_intensity != "auto" or options.torque_model == "auto":
+        raise ConfigError("intensity_range: bounds the search of torque_intensity 'auto' for "
+                          f"one torque model's kind, found torque_intensity "
+                          f"{options.torque_intensity!r} and torque_model "
+                          f"{options.torque_model!r}")
+    object.__setattr__(options, "intensity_range", (float(values[0]), float(values[1])))
 
 
 @dataclass(frozen=True)
@@ -173,6 +194,12 @@ class EstimateOptions:
         :data:`flexsense.observers.tuning.MIN_GAIN` per sample more likely than the kind's
         default and the default kept otherwise, either way reported in the summary's
         ``tuning``; ``"default"``: the kind's default, untuned; a number: that.
+    intensity_range : (float, float) or None
+        Kalman/smoother with ``torque_intensity="auto"`` and one kind: the search's range
+        (lo, hi), 0 < lo < hi, in the kind's unit (None, default: the search's own, around
+        the kind's default up to the rig's ceiling). The likelihood's optimum within it is
+        used, unless it lies at the rig's ceiling (which still holds): then its geometric
+        centre.
     bandwidth : float or None
         Differentiation bandwidth [rad/s] (None: the plant's ``g_ref``).
     current_timing : {"held", "sampled"} or None
@@ -212,6 +239,7 @@ class EstimateOptions:
     current_noise: float | str = DEFAULT_CURRENT_NOISE
     transducer_noise: float | None = None
     delay: float | str | None = None
+    intensity_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if not self.method:  # the default: the most accurate, or the causal one asked for
@@ -242,6 +270,7 @@ class EstimateOptions:
             raise ConfigError(f"torque_intensity: {self.torque_intensity!r} has the unit of "
                               f"one torque model's kind; with torque_model 'auto' give 'auto' "
                               f"or 'default'")
+        _check_intensity_range(self)
         if self.method == "paper":
             _refuse_kalman_only(self)
         if self.causal and self.method != "paper":

@@ -314,8 +314,9 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[Finding]:
     the intensity used (slow, either at the likelihood's optimum or at the kind's default
     it did not gain enough over: a default that does not fit is not kept silently;
     alternating in sign, at the optimum: the intensity the likelihood chose follows the
-    encoder's noise), a search where fewer than half the intensities gave a design, and a
-    likelihood largest at the edge of its search.
+    encoder's noise), a search where fewer than half the intensities gave a design, a
+    likelihood largest at the edge of its search, and one largest at the rig's ceiling
+    (the model misses what the encoders show: the default was kept).
 
     Parameters
     ----------
@@ -341,6 +342,15 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[Finding]:
         return out
     if source != "likelihood" and not source.startswith("default ("):
         return []
+    if tuning.get("at_ceiling"):
+        return [Finding("tuning", f"the innovations' likelihood is largest at the rig's "
+                        f"ceiling for the intensity ({float(tuning['ceiling']):.3g} "  # type: ignore[arg-type]
+                        f"{tuning.get('unit', '')}: the torque moving by the rig's largest "
+                        f"within one sample), where the estimate would follow the encoders, "
+                        f"not a load; the kind's default is used. The model misses what the "
+                        f"encoders show: check the plant (`flexsense validate`, `identify "
+                        f"chain`) and each encoder's quantum (--encoder-resolution), or give "
+                        f"--torque-intensity")]
     out = []
     rho = float(tuning["innovation_whiteness"])  # type: ignore[arg-type]
     if source == "likelihood":
