@@ -348,3 +348,8 @@ def test_an_intensity_range_bounds_the_search(slow_torque, cli, tmp_path):
     with pytest.raises(ConfigError, match="expected two numbers lo < hi"):
         EstimateOptions("smoother", intensity_range=[2.0, 2.0])
     assert EstimateOptions("smoother", intensity_range=[1, 2]).intensity_range == (1.0, 2.0)
+    # a range wholly above the rig's ceiling: refused by name, not searched
+    r = cli("estimate", "--plant", "table1", log, "--out", out, "--intensity-range", "1e12:1e13")
+    assert r.code == 3 and r.err.startswith("flexsense estimate: error: intensity_range: 1e+12 "
+                                            "to 1e+13 N^2 m^2/s^3 lies above the rig's ceiling")
+    assert len(r.err.strip().splitlines()) == 1 and not out.exists()
