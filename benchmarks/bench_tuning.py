@@ -58,7 +58,9 @@ def simulated() -> None:
                     for q in ("default", "auto")]
                 cells.append(f"{got[0]['nrmse']['tau_ext']:.4f} / "
                              f"{got[1]['nrmse']['tau_ext']:.4f}")
-                gains.append(f"{got[1]['tuning']['gain_over_default']:.4f}")
+                found = got[1]["tuning"]  # the causal filter's may follow the smoother's
+                gains.append(f"{found.get('likelihood', found)['gain_over_default']:.4f}"
+                             + (" (hindsight)" if found["source"] == "hindsight" else ""))
             print(f"| {name} | {w:g} | {' | '.join(cells)} | {', '.join(gains)} |")
 
 

@@ -320,7 +320,8 @@ def test_an_intensity_range_bounds_the_search(slow_torque, cli, tmp_path):
     torque's smoother optimum, 2.4e-4 unbounded, is found to 2 % within 1e-4..1e-2; a range
     of 0.01..1 above it ends on its floor, said as the search's edge). An empty range, a range
     with a fixed intensity or with ``--torque-model auto``: one line, exit 2 (a usage error,
-    as every option's value), nothing written; a jobs file's range is read the same way."""
+    as every option's value), nothing written; a range wholly above the rig's ceiling: exit
+    3."""
     free = estimate_log(TRUE, slow_torque, EstimateOptions("smoother")).summary["tuning"]
     around = estimate_log(TRUE, slow_torque, EstimateOptions(
         "smoother", intensity_range=(1e-4, 1e-2))).summary["tuning"]
