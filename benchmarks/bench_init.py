@@ -20,7 +20,16 @@ import time
 
 import numpy as np
 
-from flexsense import Chain, Plant, identify_chain_model, log_from_simulation, multisine, preset, simulate
+from flexsense import (
+    Chain,
+    Plant,
+    identify_chain_model,
+    log_from_simulation,
+    modes,
+    multisine,
+    preset,
+    simulate,
+)
 from flexsense.errors import IdentificationError
 from flexsense.ident.structure import initial_plant
 
@@ -30,7 +39,16 @@ CHAINS = {
     "3 masses": ((8e-4, 6e-4), (1.5, 0.9)),
     "4 masses (Table I)": ((5.1529e-4, 5.1529e-4, 6.1927e-4), (1.2, 1.2, 1.2)),
     "5 masses": ((4e-4, 4e-4, 3e-4, 5e-4), (1.2, 2.0, 1.0, 1.5)),
+    "5 masses, 1 mode barely seen": ((4e-4, 3e-4, 2e-4, 1e-4), (1.2, 1.0, 0.8, 0.5)),
+    "5 masses, every mode seen": ((4e-4, 4e-4, 4e-4, 4e-4), (2.0, 1.5, 1.0, 0.5)),
 }
+
+
+def nearest_pair(plant: Plant) -> float:
+    """How far apart [relative] the motor's response's closest resonance and
+    anti-resonance lie: a mode whose pair nearly cancels barely shows in the response."""
+    res, anti = modes(plant).omega, modes(plant, boundary="clamped").omega
+    return float(min(np.min(np.abs(anti - r)) / r for r in res))
 
 
 def broadband_log(plant: Plant, seed: int):
@@ -68,8 +86,9 @@ def one(plant: Plant, seed: int) -> dict[str, float] | None:
 
 
 def main(seeds: int) -> None:
-    print("| rig | damping | masses right | init: worst k / J error | identify chain from it: "
-          "worst k / J error, intervals holding all | init time |\n|---|---|---|---|---|---|")
+    print("| rig | closest pole-zero pair | damping | masses right | init: worst k / J error | "
+          "identify chain from it: worst k / J error, intervals holding all | init time |\n"
+          "|---|---|---|---|---|---|---|")
     for name, (inertias, stiffness) in CHAINS.items():
         for c in (0.004, 0.002):
             plant = Plant(MOTOR, Chain(inertias, stiffness, c))
@@ -84,7 +103,8 @@ def main(seeds: int) -> None:
                        f"{int(sum(r['held'] for r in fitted))} of {len(fitted)}"
                        if fitted else "-")
             secs = max(r["seconds"] for r in rows if r)
-            print(f"| {name} | {c:g} | {len(right)} of {seeds} (found {counts}) | {init_err} | "
+            print(f"| {name} | {100 * nearest_pair(plant):.1f} % | {c:g} | {len(right)} of "
+                  f"{seeds} (found {counts}) | {init_err} | "
                   f"{fit_err} | ≤ {secs:.2f} s |", flush=True)
 
 

@@ -19,6 +19,7 @@ from flexsense import Chain, Plant, log_from_simulation, multisine, preset, simu
 from flexsense.errors import ConfigError
 from flexsense.ident.frf import model_response
 from flexsense.ident.rational import fit_rational
+from flexsense.ident.structure import initial_plant
 from flexsense.io import load_plant, write_log, write_plant
 from flexsense.plant import modes
 from flexsense.plant.inverse_modes import chain_from_modes
@@ -115,3 +116,16 @@ def test_init_refuses_what_the_log_does_not_resolve(three_mass, cli, tmp_path):
                                                                   seed=2))[10000:])
     r = cli("init", tmp_path / "slow.csv", "--plant", folder / "act.toml", "--out", out)
     assert r.code == 4 and "shows no resonance" in r.err and not out.exists(), r.err
+
+
+def test_init_finds_five_masses_where_the_motor_sees_every_mode():
+    """A 5-mass chain whose every resonance lies at least 10.8 % from the nearest
+    anti-resonance of the motor's response (c = 0.002): five masses, every spring within
+    2.2 % and every inertia within 2 % (measured 1.9 %, 1.7 %; the issue's bound 20 %).
+    Where a pair lies within 3.2 % or 0.8 % (the benchmark's other 5-mass rigs) the mode
+    barely shows from the motor and ``init`` finds four: ``python benchmarks/bench_init.py``."""
+    plant = Plant(MOTOR, Chain((4e-4, 4e-4, 4e-4, 4e-4), (2.0, 1.5, 1.0, 0.5), 0.002))
+    found = initial_plant(plant, broadband_log(plant, 0)).plant.chain
+    assert found.n == 4
+    assert np.allclose(found.stiffness, plant.chain.stiffness, rtol=0.022, atol=0)
+    assert np.allclose(found.inertias, plant.chain.inertias, rtol=0.02, atol=0)

@@ -259,8 +259,8 @@ def test_the_real_axis_without_pulses_says_nothing(method):
 
 def test_the_search_ends_on_its_ceiling():
     """A cost that falls without end: the grid, cut at the ceiling, ends on it and says
-    so; a cost whose minimum lies below the ceiling finds the same minimum with it as
-    without (to the refinement's tolerance)."""
+    so, however far above the start it lies; a cost whose minimum lies below the ceiling
+    finds the same minimum with it as without (to the refinement's tolerance)."""
     designs = {}
 
     def design_for(q):
@@ -279,6 +279,12 @@ def test_the_search_ends_on_its_ceiling():
     low = tuning.search_scalar(lambda q: (np.log10(q) + 9.0) ** 2, design_for, 1.0,
                                within=tuning.SearchRange(ceiling=1e-7))
     assert low.grid[-1] == pytest.approx(-7.0) and low.log_value == pytest.approx(-9.0, abs=0.01)
+    # below a ceiling the grid extends upward as far as it (without one, twice at most)
+    far = tuning.search_scalar(lambda q: -np.log10(q), design_for, 1.0,
+                               within=tuning.SearchRange(ceiling=1e30))
+    assert far.at_ceiling and far.grid[-1] == pytest.approx(30.0)
+    free = tuning.search_scalar(lambda q: -np.log10(q), design_for, 1.0)
+    assert free.at_bound and not free.at_ceiling and free.grid[-1] == pytest.approx(18.0)
     # a floor: the search ends on it, and never runs below it
     floored = tuning.search_scalar(lambda q: np.log10(q), design_for, 1.0,
                                    within=tuning.SearchRange(floor=1e-3))

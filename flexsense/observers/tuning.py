@@ -10,18 +10,19 @@ of the design (:func:`tune_scalar`: the intensity, or the current sensor's noise
 searched on log10, over :data:`DECADES` decades either side of its default on a
 grid of :data:`GRID_POINTS` (extended by half its width, up to :data:`MAX_EXTENSIONS`
 times, while the best point lies at its edge: an axis in newtons needs intensities far
-above those of a small motor in N·m) and cut at a ceiling where one is given (the grid then ends
-on it: :func:`search_scalar`), then refined by a bounded scalar search within one grid step
-of the best point to :data:`REFINE_TOLERANCE` — deterministic: the same log gives the same
-number. The first :data:`SKIP_SECONDS` of innovations (the filter's start) are left out,
-and at most :data:`TUNE_ROWS` rows are read (the cost stays bounded on a long log); the
-grid, which only finds the basin a decade apart, reads the first :data:`GRID_ROWS` of them,
-and its best point, the default and the refinement are costed on them all. The
-innovations' whiteness is taken from the same passes as their likelihood. The result records
-the likelihood per sample, its gain over the default (which decides adoption:
-:data:`MIN_GAIN`), whether the optimum sits at the search's edge or its ceiling, and the lag-1
-autocorrelation of the normalised innovations (their whiteness: near 0 for a right model;
-negative, an estimate that follows the encoder's noise).
+above those of a small motor in N·m) and cut at a ceiling where one is given (the grid then
+ends on it, and extends upward as far as it: :func:`search_scalar`), then refined by a
+bounded scalar search within one grid step of the best point to :data:`REFINE_TOLERANCE` —
+deterministic: the same log gives the same number. The first :data:`SKIP_SECONDS` of
+innovations (the filter's start) are left out, and at most :data:`TUNE_ROWS` rows are
+read (the cost stays bounded on a long log); the grid, which only finds the basin a decade
+apart, reads the first :data:`GRID_ROWS` of them, and its best point, the default and the
+refinement are costed on them all. The innovations' whiteness is taken from the same passes
+as their likelihood. The result records the likelihood per sample, its gain over the
+default (which decides adoption: :data:`MIN_GAIN`), whether the optimum sits at the
+search's edge or its ceiling, and the lag-1 autocorrelation of the normalised innovations
+(their whiteness: near 0 for a right model; negative, an estimate that follows the
+encoder's noise).
 
 The delay between the input column and the encoder (drives log them from different tasks)
 is found the same way, :func:`flexsense.io.delay.tune_delay` over this module's
@@ -232,7 +233,8 @@ def _grid_minimum(cost: Callable[[float], float], centre: float, *, decades: flo
                  points: int = GRID_POINTS, top: float = math.inf, bottom: float = -math.inf
                  ) -> tuple[np.ndarray, list[float], int]:
     """The grid over log10 of a positive scalar (module notes), extended where its least
-    cost lies at an edge, and cut at ``top`` and ``bottom`` (which it then ends on).
+    cost lies at an edge (upward as far as ``top`` where that is finite), and cut at
+    ``top`` and ``bottom`` (which it then ends on).
 
     Parameters
     ----------
@@ -264,11 +266,14 @@ def _grid_minimum(cost: Callable[[float], float], centre: float, *, decades: flo
     step = 2.0 * decades / (points - 1)
     values = [cost(g) for g in grid]
     best = int(np.argmin(values))
-    for _ in range(MAX_EXTENSIONS):
+    down = up = 0  # extensions each way: upward without a limit below a ceiling
+    while not 0 < best < len(grid) - 1:
         # at an end the grid extends beyond, unless a bound is there
-        ends = grid[0] <= bottom if best == 0 else grid[-1] >= top
-        if 0 < best < len(grid) - 1 or ends:
+        blocked = (grid[0] <= bottom or down == MAX_EXTENSIONS) if best == 0 else (
+            grid[-1] >= top or (up == MAX_EXTENSIONS and not math.isfinite(top)))
+        if blocked:
             break
+        down, up = (down + 1, up) if best == 0 else (down, up + 1)
         more = _within(grid[0] - step * np.arange(points // 2, 0, -1), bottom, top) \
             if best == 0 else _within(grid[-1] + step * np.arange(1, points // 2 + 1), bottom, top)
         costs = [cost(g) for g in more]
