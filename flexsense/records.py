@@ -128,8 +128,8 @@ class Record:
 
 @dataclass(frozen=True)
 class Finding(Record):
-    """A warning: a code a script tests (the check or the part it comes from) and the
-    message a user reads; printed as ``code: message``, in JSON ``{"code", "message"}``.
+    """A warning or a note: a code a script tests (the check or the part it comes from) and
+    the message a user reads; printed as ``code: message``, in JSON ``{"code", "message"}``.
 
     Attributes
     ----------

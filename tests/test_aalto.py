@@ -73,7 +73,8 @@ def test_the_soft_shaft_by_the_model_fit_against_the_transducer(bench):
     k = got.parameters["stiffness"][2]
     assert k == pytest.approx(regression, rel=0.04)
     assert got.parameters["stiffness"][3] == plant.chain.stiffness[3]  # not free: as given
-    assert any("anchored at the encoder of mass 2" in n for n in got.notes)
+    assert any(n.code == "anchor" and "anchored at the encoder of mass 2" in n.message
+               for n in got.notes)
 
 
 def test_a_design_the_rounding_defeats_is_refused_with_the_lump_command(bench, cli, tmp_path):

@@ -35,7 +35,8 @@ def test_auto_takes_the_rigid_mode_fit_on_a_rigid_mode_log(rigid_log):
     method, why = chain_method(TRUE, rigid_log)
     assert method == "corrected" and why.startswith("a rigid-mode log")
     got = identify_log(TRUE, rigid_log, IdentifyOptions("chain"))
-    assert got.method == "corrected" and got.notes[0].startswith("method auto: corrected")
+    assert got.method == "corrected" and got.notes[0].code == "method" \
+        and got.notes[0].message.startswith("method auto: corrected")
     assert got.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.01)
 
 
@@ -44,7 +45,8 @@ def test_auto_takes_the_model_fit_elsewhere_and_says_why(broadband_log, rigid_lo
     share = float(why.split(" %")[0])
     assert method == "model" and share > 100 * MAX_RESONANT_ENERGY
     got = identify_log(TRUE, broadband_log, IdentifyOptions("chain"))
-    assert got.method == "model" and "not a rigid-mode log" in got.notes[0]
+    assert got.method == "model" and got.notes[0].code == "method" \
+        and "not a rigid-mode log" in got.notes[0].message
     assert got.parameters["stiffness"][0] == pytest.approx(1.2, rel=0.005)
     # no motor encoder: the model fit, which anchors at a chain encoder
     chained = rigid_log.__class__(time=rigid_log.time, current=rigid_log.current,

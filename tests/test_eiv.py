@@ -45,13 +45,15 @@ def test_a_coarse_encoder_no_longer_shrinks_the_inertia(counts, old_error):
     old = identify_actuator(PLANT, log, offset=False, bandwidth=2 * math.pi * 100.0)
     assert old.parameters["inertia"] / a.inertia - 1 == pytest.approx(old_error, abs=0.01)
     new = identify_actuator(PLANT, log, offset=False)
-    assert new.method == "model" and any("output error chosen" in n for n in new.notes)
+    assert new.method == "model" and any(n.code == "method" and "output error chosen" in n.message
+                                                for n in new.notes)
     assert new.parameters["inertia"] == pytest.approx(a.inertia, rel=5e-4)
     assert new.parameters["viscous_friction"] == pytest.approx(a.viscous_friction, rel=1e-3)
     assert new.parameters["coulomb_friction"] == pytest.approx(a.coulomb_friction, rel=1e-3)
-    assert any(f"the encoder's quantum {q:.3g}" in n for n in new.notes)
+    assert any(f"the encoder's quantum {q:.3g}" in n.message for n in new.notes)
     lsq = identify_actuator(PLANT, log, offset=False, method="lsq")
-    assert lsq.method == "anchored" and any(f"the encoder's quantum {q:.3g}" in n
+    assert lsq.method == "anchored" and any(n.code == "quantum" and
+                                            f"the encoder's quantum {q:.3g}" in n.message
                                             for n in lsq.notes)
     assert lsq.parameters["inertia"] == pytest.approx(a.inertia, rel=0.002)
     assert lsq.parameters["viscous_friction"] == pytest.approx(a.viscous_friction, rel=0.002)

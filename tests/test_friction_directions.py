@@ -108,7 +108,8 @@ def test_asymmetric_fit_recovers_the_simulated_friction_per_direction():
             for side in ("positive", "negative"):
                 assert getattr(p[name], side) == pytest.approx(
                     getattr(getattr(ASYM, name.split("_")[0]), side), rel=bound), (name, side)
-        assert p["offset"] == 0.0 and any("absorbed" in n for n in got.notes)
+        assert p["offset"] == 0.0 and any(n.code == "offset" and "absorbed" in n.message
+                                             for n in got.notes)
         # the identified plant carries the directions on to the estimators
         assert got.plant.actuator.viscous == p["viscous_friction"]
         doc = got.to_dict()

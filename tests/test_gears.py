@@ -116,7 +116,7 @@ def test_the_output_error_fit_identifies_a_geared_chain_from_half_its_stiffness(
     got = identify_chain_model(HALF, _geared_log(16384))
     assert got.parameters["stiffness"][0] == pytest.approx(1.2, rel=1e-3)
     assert got.parameters["damping"][0] == pytest.approx(0.004, rel=5e-3)
-    assert any("gears" in n for n in got.notes)
+    assert any(n.code == "gears" for n in got.notes)
 
 
 def test_per_spring_behind_a_gear_the_encoder_s_quantum_decides():
@@ -135,7 +135,8 @@ def test_per_spring_behind_a_gear_the_encoder_s_quantum_decides():
     coarse = identify_chain_model(HALF, _geared_log(16384), per_spring=True)
     k2, s2 = coarse.parameters["stiffness"][1], coarse.stderr["stiffness"][1]
     assert k2 == pytest.approx(1.36, rel=0.02) and abs(k2 - 1.2) < 2 * s2
-    assert any("the quantum's allowance" in n for n in coarse.notes)
+    assert any(n.code == "quantum" and "the quantum's allowance" in n.message
+               for n in coarse.notes)
     with pytest.raises(IdentificationError, match="the encoder's quantum decides stiffness 2"):
         identify_chain_model(HALF, _geared_log(8192), per_spring=True)
 

@@ -173,7 +173,8 @@ def test_only_the_output_error_fit_identifies_a_chain_with_ground_friction(cli, 
     doc = json.loads(r.out)
     assert doc["parameters"]["stiffness"] == pytest.approx(1.2, rel=1.5e-3)
     assert doc["parameters"]["damping"] == pytest.approx(0.004, rel=3e-3)
-    assert any("taken from the plant: ground_damping" in n for n in doc["notes"])
+    assert any(n["code"] == "unknowns" and "taken from the plant: ground_damping" in n["message"]
+               for n in doc["notes"])
 
 
 def test_the_paper_method_warns_that_its_chain_is_free(cli, tmp_path):

@@ -94,7 +94,7 @@ def test_actuator_closed_loop_noisy_log():
     assert r.parameters["coulomb_friction"] == pytest.approx(a.coulomb_friction, rel=0.10)
     assert abs(r.parameters["offset"]) < 0.05 * a.coulomb_friction
     assert r.details["delta_inertia"] == pytest.approx(r.parameters["inertia"] - a.inertia)
-    assert "anchored" in r.notes[1]
+    assert any(n.code == "torque_constant" and "anchored" in n.message for n in r.notes)
 
 
 def test_wrong_anchor_scales_everything_by_the_same_factor():

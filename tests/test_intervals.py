@@ -96,4 +96,4 @@ def test_the_actuator_s_intervals_cover_the_truth_under_coloured_noise():
         (lo, hi), = got.interval95("coulomb_friction")
         cover += lo <= f_c <= hi
     assert 0.82 <= cover / 40 <= 1.0
-    assert any("sandwich" in n for n in got.notes)
+    assert any(n.code == "covariance" and "sandwich" in n.message for n in got.notes)

@@ -152,4 +152,5 @@ def test_a_long_chain_is_fitted_though_the_log_does_not_show_its_whole_initial_s
     got = identify_chain_model(starting_guess(true), log)
     assert abs(got.parameters["stiffness"][0] / 1.2 - 1) < 5e-4
     assert abs(got.parameters["damping"][0] / 0.004 - 1) < 0.01
-    assert any("determines 26 of the 30 directions" in note for note in got.notes)
+    assert any(note.code == "initial_state" and "determines 26 of the 30 directions" in note.message
+               for note in got.notes)

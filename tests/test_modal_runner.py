@@ -123,8 +123,10 @@ def test_the_identification_is_the_one_the_casadi_recursion_gave(monkeypatch):
         for other in (scan, old):
             a, b = fast.parameters[name][0], other.parameters[name][0]
             assert abs(a / b - 1) < 1e-9, (name, a, b)
-    assert any("by the modal recursion" in note for note in fast.notes)
-    assert any("by the blocked scan recursion" in note for note in scan.notes)
+    assert any(note.code == "runner" and "by the modal recursion" in note.message
+               for note in fast.notes)
+    assert any(note.code == "runner" and "by the blocked scan recursion" in note.message
+               for note in scan.notes)
     assert abs(fast.parameters["stiffness"][0] / 1.2 - 1) < 2e-3
 
 

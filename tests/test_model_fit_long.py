@@ -88,7 +88,8 @@ def test_a_log_longer_than_its_head_is_started_from_its_first_rows(broadband, tm
     monkeypatch.setattr(output_error, "SERIES_POINTS", 4500)
     with _spooled(broadband, tmp_path, monkeypatch) as log:
         long = identify_chain_model(starting_guess(TRUE), log, bandwidth=BAND)
-    assert any("first 4000 rows; the fit over all 9000" in note for note in long.notes)
+    assert any(note.code == "head" and "first 4000 rows; the fit over all 9000" in note.message
+               for note in long.notes)
     assert abs(_k(long)[0] - _k(whole)[0]) <= 0.1 * whole.stderr["stiffness"][0]
     assert abs(_k(long)[0] / 1.2 - 1) < 1e-3
     assert long.n_samples == whole.n_samples

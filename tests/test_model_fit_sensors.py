@@ -66,14 +66,14 @@ def test_per_spring_with_friction_to_the_frame_and_asymmetric_motor_friction(rea
                                                             "shaft_torque_2"), per_spring=True)
     assert _errors(motor_only, TRUE, "stiffness").max() < 0.0075
     assert _errors(motor_only, TRUE, "damping").max() < 0.05
-    assert any("taken from the plant: ground_damping, inertias, ground_coulomb" in n
-               for n in motor_only.notes)
+    assert any("taken from the plant: ground_damping, inertias, ground_coulomb" in n.message
+               for n in motor_only.notes if n.code == "unknowns")
     encoder = identify_chain_model(_half(TRUE), _without(real_log, "shaft_torque_2"),
                                    per_spring=True)
     assert _errors(encoder, TRUE, "stiffness").max() < 0.0025
     assert encoder.details["fit_position_3"] > 99.0
-    assert any("outputs fitted beside the reflected torque: position_3" in n
-               for n in encoder.notes)
+    assert any("outputs fitted beside the reflected torque: position_3" in n.message
+               for n in encoder.notes if n.code == "outputs")
 
 
 def test_ground_damping_is_identified_where_the_sensors_determine_it(real_log, cli, tmp_path):
@@ -177,7 +177,8 @@ def test_one_spring_alone_and_a_log_without_a_motor_encoder(real_log, cli, tmp_p
     doc = json.loads(r.out)
     assert doc["parameters"]["stiffness"][0] == 0.6  # upstream of the anchor: as given
     assert doc["parameters"]["stiffness"][1:] == pytest.approx([1.2, 1.2], rel=3e-3)
-    assert any("anchored at the encoder of mass 1" in n for n in doc["notes"])
+    assert any(n["code"] == "anchor" and "anchored at the encoder of mass 1" in n["message"]
+               for n in doc["notes"])
     # the frequency response from the current to the anchor's encoder checks the whole
     # plant: spring 1, upstream and taken as given at half its value, makes it wrong
     frf = next(c for c in doc["diagnostics"]["checks"] if c["name"] == "frf_agreement")

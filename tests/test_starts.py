@@ -42,7 +42,8 @@ def test_every_start_gives_the_same_answer(broadband):
     for got in results:
         k, c = _errors(got)
         assert k < 0.0005 and c < 0.002  # measured 0.019 % / 0.071 %
-        assert any(n.startswith("started from the fit to the frequency response")
+        assert any(n.code == "start" and
+                   n.message.startswith("started from the fit to the frequency response")
                    for n in got.notes)
     stiffness = np.array([got.parameters["stiffness"] for got in results])
     assert np.ptp(stiffness, axis=0).max() / stiffness.mean() < 1e-6
@@ -57,5 +58,7 @@ def test_the_grid_catches_a_start_the_frequency_response_does_not_give(broadband
     got = identify_chain_model(_start(5.0), broadband)
     k, c = _errors(got)
     assert k < 0.0005 and c < 0.002
-    assert any("a log-spaced grid of 21 uniform scales" in n for n in got.notes)
-    assert any(n.startswith("the frequency response gives no start") for n in got.notes)
+    assert any(n.code == "start" and "a log-spaced grid of 21 uniform scales" in n.message
+               for n in got.notes)
+    assert any(n.code == "start" and n.message.startswith("the frequency response gives no start")
+               for n in got.notes)

@@ -73,8 +73,9 @@ def test_identify_actuator_from_torque_equals_from_current(tmp_path, cli):
         # 8e-15 (B), 6e-10 (the offset, a small number near the solver's tolerance)
         assert b.parameters[name] == pytest.approx(a.parameters[name], rel=1e-8, abs=1e-15), name
     assert b.parameters["torque_constant"] == KT
-    assert any("motor torque" in n and "k_t is not used" in n for n in b.notes)
-    assert not any("k_t anchored" in n for n in b.notes)
+    assert any(n.code == "input" and "motor torque" in n.message and "k_t is not used" in n.message
+               for n in b.notes)
+    assert not any(n.code == "torque_constant" for n in b.notes)
     r = cli("identify", "actuator", "--plant", "table1-actuator", tor, "--second", cur,
             "--added-inertia", "1e-5")
     assert r.code == 3 and "does not use" in r.err

@@ -184,7 +184,7 @@ def test_the_friction_across_a_reversal_is_in_the_actuator_s_intervals():
     half = 1.96 * got.stderr["inertia"] / plant.actuator.inertia
     assert 0.022 < error < 0.029, error
     assert error < half < 3 * error, half
-    assert any("reversals' allowance" in n for n in got.notes)
+    assert any(n.code == "reversals" and "reversals' allowance" in n.message for n in got.notes)
     still = dataclasses.replace(plant, actuator=dataclasses.replace(plant.actuator,
                                                                     coulomb_friction=0.0))
     got = identify_actuator(still, log_from_simulation(simulate(still, u, 1000.0, seed=0,
@@ -209,7 +209,7 @@ def test_a_rigid_mode_fit_is_not_pulled_to_the_stiffest_grid_scale():
                                free=("stiffness", "damping"))
     assert got.parameters["stiffness"][0] == pytest.approx(1.2, rel=1e-3)  # measured 1.19998
     assert got.parameters["damping"][0] == pytest.approx(0.004, rel=0.01)
-    assert not any("stiffness ×" in n for n in got.notes)
+    assert not any(n.code == "start" and "stiffness ×" in n.message for n in got.notes)
 
 
 def _suggested(message: str) -> list[str]:

@@ -55,7 +55,7 @@ def test_two_one_directional_runs_give_the_friction_both_ways(two_ways):
     assert v.negative == pytest.approx(act.viscous.negative, rel=0.05)
     assert f.positive == pytest.approx(act.coulomb.positive, rel=0.08)
     assert f.negative == pytest.approx(act.coulomb.negative, rel=0.08)
-    assert any("2 logs fitted together" in n for n in got.notes)
+    assert any(n.code == "logs" and "2 logs fitted together" in n.message for n in got.notes)
 
 
 def test_the_cli_fits_several_logs_and_refuses_mixed_rates(two_ways, cli, tmp_path):

@@ -132,8 +132,8 @@ def _report(args: argparse.Namespace, result: IdentificationResult, plots: Modul
         print(f"  {name:17s} {text}")
     print(f"  fit {result.fit_percent:.2f} %, rms residual {result.rms_residual:.3g} N m, "
           f"condition number {result.condition_number:.3g}")
-    for note in result.notes:
-        say(f"note: {note}")
+    for note in result.notes:  # the message (the JSON has its code too)
+        say(f"note: {note.message}")
     for check in result.diagnostics.skipped:
         say(f"note: {check.name} not checked: {check.message}")
     for step, what in log.preparation.items():  # the fit saw interpolated data

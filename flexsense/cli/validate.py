@@ -13,6 +13,7 @@ from typing import Any
 from ..io import load_plant, sampling_report
 from ..io.log import SENSOR_COLUMN
 from ..plant import PRESETS, Directional, Plant, modes
+from ..records import Finding
 from .common import add_log_options, describe_preparation, emit_json, read_log_of
 
 
@@ -112,19 +113,25 @@ def _log(args: argparse.Namespace) -> int:
     truth = [c for c in log.columns if c.startswith("true_")]
     ignored = [c for c in log.columns if c not in canon | mapped
                and not c.startswith("true_") and not SENSOR_COLUMN.match(c)]
-    notes = []
+    notes: list[Finding] = []
     if log.input == "torque":
-        notes.append("a torque column: the motor torque is the input (k_t is not used)")
+        notes.append(Finding(
+            "input",
+            "a torque column: the motor torque is the input (k_t is not used)"))
     if not log.has_motor_encoder:
-        notes.append("no motor encoder: the Kalman filter, the smoother and identify chain "
-                     "--method model use the chain's encoders; the motor-side methods refuse "
-                     "the log")
+        notes.append(Finding(
+            "encoders",
+            "no motor encoder: the Kalman filter, the smoother and identify chain "
+            "--method model use the chain's encoders; the motor-side methods refuse "
+            "the log"))
     elif log.velocity is None:
-        notes.append("no velocity column: estimators derive velocity from position")
+        notes.append(Finding(
+            "velocity",
+            "no velocity column: estimators derive velocity from position"))
     if log.sensors:
-        notes.append(f"sensors: {', '.join(log.sensors)}")
+        notes.append(Finding("sensors", f"sensors: {', '.join(log.sensors)}"))
     if ignored:
-        notes.append(f"ignored columns: {', '.join(ignored)}")
+        notes.append(Finding("columns", f"ignored columns: {', '.join(ignored)}"))
     body = {"file": args.file, "n_samples": rep.n_samples, "fs": rep.fs,
             "duration": rep.duration, "jitter_percent": 100 * rep.jitter,
             "worst_jitter_row": rep.worst_row, "columns": list(log.columns),
@@ -144,7 +151,7 @@ def _log(args: argparse.Namespace) -> int:
         print(f"  columns     {', '.join(log.columns)}")
         print(f"  truth       {', '.join(truth) if truth else 'none'}")
         for note in notes:
-            print(f"  note        {note}")
+            print(f"  note        {note.message}")
         for step, what in log.preparation.items():
             print(f"  {step:11s} {describe_preparation(step, what)}")
     return 0

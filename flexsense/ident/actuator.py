@@ -40,6 +40,7 @@ from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource, SpooledLog
 from ..io.delay import delayed
 from ..plant.parameters import Actuator, Directional, Plant
+from ..records import Finding
 from .actuator_model import actuator_remedy, identify_actuator_model
 from .actuator_passes import (
     Pass,
@@ -128,7 +129,7 @@ def _fingerprint(log: LogSource) -> tuple[int, bytes]:
 
 def _allowance(regress: Callable[[float, float, int], Pass], bw: float,
                lower: list[float | None], sol: LeastSquaresSolution, late: float,
-               dt: float, notes: list[str]) -> np.ndarray:
+               dt: float, notes: list[Finding]) -> np.ndarray:
     """The band's, the delay's and the reversals' allowances, in quadrature: how far each
     estimate moves with the band lowered to :data:`ALLOWANCE_BAND` of itself, with the
     current taken ``late`` samples later (the shift the ``input_delay`` check found the
@@ -142,31 +143,39 @@ def _allowance(regress: Callable[[float, float, int], Pass], bw: float,
         return np.asarray(np.abs(sol.x - other.x))
     try:
         lowered = moved(bw * ALLOWANCE_BAND, 0.0)
-        notes.append(allowance_note(bw * ALLOWANCE_BAND))
+        notes.append(Finding("allowance", allowance_note(bw * ALLOWANCE_BAND)))
     except IdentificationError as exc:
-        notes.append(allowance_note(bw * ALLOWANCE_BAND, exc))
+        notes.append(Finding("allowance", allowance_note(bw * ALLOWANCE_BAND, exc)))
         lowered = np.zeros_like(sol.x)
     shifted = np.zeros_like(sol.x)
     if late:
         try:
             shifted = moved(bw, late)
-            notes.append(f"standard errors hold the delay's allowance too: the change of each "
-                         f"estimate with the current taken {late:.3g} samples later, where "
-                         f"the regression's residual is least")
+            notes.append(Finding(
+                "delay",
+                f"standard errors hold the delay's allowance too: the change of each "
+                f"estimate with the current taken {late:.3g} samples later, where "
+                f"the regression's residual is least"))
         except IdentificationError as exc:
-            notes.append(f"standard errors without the delay's allowance: the regression "
-                         f"with the current {late:.3g} samples later was refused ({exc})")
+            notes.append(Finding(
+                "delay",
+                f"standard errors without the delay's allowance: the regression "
+                f"with the current {late:.3g} samples later was refused ({exc})"))
     width = reversal_width(bw, dt)
     try:
         reversed_ = moved(bw, 0.0, width)
-        notes.append(f"standard errors hold the reversals' allowance too: the change of each "
-                     f"estimate with the {width} samples either side of each reversal of "
-                     f"the motor left out (the friction across a reversal's sample is not "
-                     f"the model's)")
+        notes.append(Finding(
+            "reversals",
+            f"standard errors hold the reversals' allowance too: the change of each "
+            f"estimate with the {width} samples either side of each reversal of "
+            f"the motor left out (the friction across a reversal's sample is not "
+            f"the model's)"))
     except IdentificationError as exc:
         reversed_ = np.zeros_like(sol.x)
-        notes.append(f"standard errors without the reversals' allowance: the regression "
-                     f"without the samples around the reversals was refused ({exc})")
+        notes.append(Finding(
+            "reversals",
+            f"standard errors without the reversals' allowance: the regression "
+            f"without the samples around the reversals was refused ({exc})"))
     return np.asarray(np.sqrt(lowered**2 + shifted**2 + reversed_**2))
 
 
@@ -228,10 +237,10 @@ def _undo_delay(runs: list[LogSource], second: LogSource | None, delay: float | 
     return runs, second, check, seconds if delay == "auto" else None
 
 
-def _delay_note(found: float | None) -> tuple[str, ...]:
-    return () if found is None else (
-        f"input delay {1e3 * found:.4g} ms found (delay auto: the shift of the current that "
-        f"makes the regression's residual least) and undone",)
+def _delay_note(found: float | None) -> tuple[Finding, ...]:
+    return () if found is None else (Finding(
+        "delay", f"input delay {1e3 * found:.4g} ms found (delay auto: the shift of the "
+        f"current that makes the regression's residual least) and undone"),)
 
 
 def _checked(result: IdentificationResult, check: Check, found: float | None
@@ -348,10 +357,11 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,  # 
             return _checked(identify_actuator_model(
                 plant, runs, coulomb=coulomb, offset=offset,
                 start=_regression_start(plant, runs, coulomb, offset), notes=_delay_note(found) + (
-                f"output error chosen (method auto): the encoder's quantum {quantum:.3g} (the "
-                f"log's smallest position step) would put more than {100 * EIV_FRACTION:g} % "
-                f"of noise in the regression's acceleration at fs/10 = {bw:.4g} rad/s and "
-                f"shrink J (errors in variables)",)), check, found)
+                Finding("method", f"output error chosen (method auto): the encoder's quantum "
+                        f"{quantum:.3g} (the log's smallest position step) would put more than "
+                        f"{100 * EIV_FRACTION:g} % of noise in the regression's acceleration at "
+                        f"fs/10 = {bw:.4g} rad/s and shrink J (errors in variables)"),)),
+                check, found)
         if eiv < bw:
             quantum_note = (f"band {eiv:.4g} rad/s instead of fs/10 = {bw:.4g}: the encoder's "
                             f"quantum {quantum:.3g} (the log's smallest position step) would put "
@@ -362,9 +372,11 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,  # 
     notes = _opening_notes(runs, second, found, quantum_note)
     if asymmetric and coulomb and offset:
         offset = False
-        notes.append("friction per direction: the offset is absorbed by the Coulomb terms "
-                     "(a constant torque on a moving motor is (F_c+ - F_c-)/2 of them) and "
-                     "reported as 0")
+        notes.append(Finding(
+            "offset",
+            "friction per direction: the offset is absorbed by the Coulomb terms "
+            "(a constant torque on a moving motor is (F_c+ - F_c-)/2 of them) and "
+            "reported as 0"))
     names = column_names(coulomb, offset, asymmetric)
     setup = _Regression(
         runs, lambda sig: regressor_columns(sig, coulomb, offset, asymmetric), names,
@@ -379,13 +391,17 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,  # 
     else:
         fit = _with_added_inertia(setup, second, bw)
         method = "added-inertia"
-        notes.append(f"k_t identified from a second run with {second.added_inertia:.6g} kg m^2 "
-                     f"added (the scale ambiguity of one run: condition number {fit.cond:.3g})")
+        notes.append(Finding(
+            "torque_constant",
+            f"k_t identified from a second run with {second.added_inertia:.6g} kg m^2 "
+            f"added (the scale ambiguity of one run: condition number {fit.cond:.3g})"))
     sol = fit.sol
     if sol.active:
-        notes.append(f"at a bound (the data push it below zero): {', '.join(sol.active)}")
-    notes.append(covariance_note(sol.covariance_kind, setup.block,
-                                 periods=setup.block * bw * lead.dt / (2 * math.pi)))
+        notes.append(Finding(
+            "bound",
+            f"at a bound (the data push it below zero): {', '.join(sol.active)}"))
+    notes.append(Finding("covariance", covariance_note(sol.covariance_kind, setup.block,
+                                 periods=setup.block * bw * lead.dt / (2 * math.pi))))
     return _checked(_result(plant, fit, setup, method, notes, sample, bw), check, found)
 
 
@@ -402,23 +418,27 @@ class _Fit:
 
 
 def _opening_notes(runs: Sequence[LogSource], second: LogSource | None,
-                   found: float | None, quantum_note: str) -> list[str]:
+                   found: float | None, quantum_note: str) -> list[Finding]:
     """The notes every regression starts with: the current's timing, the delay, the logs
     fitted together, the band's quantum and a log of the motor's torque (refused with a
     second run, which identifies k_t: such a log does not use it)."""
     lead = runs[0]
-    notes = [f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)",
-             *_delay_note(found)]
+    notes = [Finding("timing", f"current taken as {lead.current_timing} (see flexsense.Log, "
+                               f"current_timing)"), *_delay_note(found)]
     if len(runs) > 1:
-        notes.append(f"{len(runs)} logs fitted together: " + ", ".join(r.source for r in runs))
+        notes.append(Finding(
+            "logs",
+            f"{len(runs)} logs fitted together: " + ", ".join(r.source for r in runs)))
     if quantum_note:
-        notes.append(quantum_note)
+        notes.append(Finding("quantum", quantum_note))
     if lead.input == "torque" or (second is not None and second.input == "torque"):
         if second is not None:
             raise ConfigError(f"{lead.source}: a second run identifies k_t, which a log of the "
                               f"motor torque does not use; identify from the torque log alone")
-        notes.append("the log holds the motor torque: J_m, B_m, F_c and the offset are fitted "
-                     "to it directly, k_t is not used (reported as the plant's)")
+        notes.append(Finding(
+            "input",
+            "the log holds the motor torque: J_m, B_m, F_c and the offset are fitted "
+            "to it directly, k_t is not used (reported as the plant's)"))
     return notes
 
 
@@ -438,7 +458,7 @@ class _Regression:
 
 
 def _anchored_fit(setup: _Regression, bw: float, nominal: float, lead: LogSource, late: float,
-                  notes: list[str]) -> _Fit:
+                  notes: list[Finding]) -> _Fit:
     """J_m, B_m, F_c and the offset with k_t anchored at the plant's ``nominal`` (1 for a
     log of the motor's torque, k_t reported as the plant's), their errors with the
     allowances (:func:`_allowance`; ``late``: the delay left in the log, in samples); the
@@ -459,11 +479,11 @@ def _anchored_fit(setup: _Regression, bw: float, nominal: float, lead: LogSource
     sol = solve_bounded(data, setup.lower, remedy=actuator_remedy)
     values = dict(zip(setup.names, sol.x))
     if lead.input != "torque":
-        notes.append(
+        notes.append(Finding("torque_constant", 
             f"k_t anchored at the plant's {kt:.6g} N m/A: from current and motion alone "
             f"k_t, J_m, B_m, F_c and the offset share one unknown scale (condition number "
             f"of the homogeneous regressor: {cond:.3g}); give a second run with a "
-            f"known added inertia to identify k_t")
+            f"known added inertia to identify k_t"))
     errs = dict(zip(setup.names, np.hypot(sol.stderr, _allowance(
         regress, bw, setup.lower, sol, late, lead.dt, notes))))
     values["torque_constant"], errs["torque_constant"] = nominal, 0.0
@@ -510,7 +530,7 @@ def _with_added_inertia(setup: _Regression, second: LogSource, bw: float) -> _Fi
     return _Fit(one, sol, values, errs, cond)
 
 
-def _result(plant: Plant, fit: _Fit, setup: _Regression, method: str, notes: list[str],
+def _result(plant: Plant, fit: _Fit, setup: _Regression, method: str, notes: list[Finding],
             sample: Log, bw: float) -> IdentificationResult:
     """The identification result of the regression ``setup`` (its series: the first run's
     motor torque against the model's; its checks)."""

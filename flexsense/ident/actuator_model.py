@@ -40,6 +40,7 @@ from ..dsp import friction_sign, zero_phase_lowpass
 from ..errors import ConfigError, IdentificationError
 from ..io import Log, LogSource
 from ..plant.parameters import Actuator, Plant
+from ..records import Finding
 from .agreement import agreement
 from .diagnostics import FitFigures, diagnose, frf_check
 from .frf import spectral_lines
@@ -116,7 +117,7 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
                             coulomb: bool = True, offset: bool = True,
                             segment: float = SEGMENT_SECONDS,
                             start: Actuator | None = None,
-                            notes: Sequence[str] = ()) -> IdentificationResult:
+                            notes: Sequence[Finding] = ()) -> IdentificationResult:
     """Output-error identification of J_m, B_m, F_c and the offset (module notes).
 
     Parameters
@@ -134,7 +135,7 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
         Where the fit starts (default the plant's actuator); :func:`.identify_actuator`
         passes its regression's result: a friction that starts near 0 on a log-scale
         hardly moves the position, and the fit would stop there.
-    notes : sequence of str, optional
+    notes : sequence of Finding, optional
         Put first in the result's notes (why this fit was chosen).
 
     Returns
@@ -204,15 +205,19 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
            float(np.sum(res**2)) / dof * scaled_inverse(flat.T @ flat))
     fit = _Fit(names, z, np.sqrt(np.maximum(np.diag(cov), 0.0)), res, x0, cond, status,
                iters, elapsed)
-    notes = [*notes, f"output error: the motor simulated from the {lead.input} over {segs.n} "
-             f"segments of {length * dt:.3g} s (each with its own initial state), its position "
-             f"matched to the encoder's; nothing is differentiated, so the encoder's "
-             f"quantization is output noise and does not shrink J",
-             f"current taken as {lead.current_timing} (see flexsense.Log, current_timing)",
-             covariance_note("jackknife" if blocks else "white", length)]
+    notes = [*notes, Finding(
+        "method", f"output error: the motor simulated from the {lead.input} over {segs.n} "
+        f"segments of {length * dt:.3g} s (each with its own initial state), its position "
+        f"matched to the encoder's; nothing is differentiated, so the encoder's "
+        f"quantization is output noise and does not shrink J"),
+        Finding("timing", f"current taken as {lead.current_timing} (see flexsense.Log, "
+                          f"current_timing)"),
+        Finding("covariance", covariance_note("jackknife" if blocks else "white", length))]
     if lead.input != "torque":
-        notes.append(f"k_t anchored at the plant's {kt:.6g} N m/A (see --method lsq with a "
-                     f"second run to identify it)")
+        notes.append(Finding(
+            "torque_constant",
+            f"k_t anchored at the plant's {kt:.6g} N m/A (see --method lsq with a "
+            f"second run to identify it)"))
     return _result(plant, lead, segs, fit, notes, coulomb)
 
 
@@ -327,7 +332,7 @@ class _Fit:
     elapsed: float
 
 
-def _result(plant: Plant, lead: Log, segs: _Segments, fit: _Fit, notes: list[str],
+def _result(plant: Plant, lead: Log, segs: _Segments, fit: _Fit, notes: list[Finding],
             coulomb: bool) -> IdentificationResult:
     """The identification result of the fit (its fit series: each segment's position less
     its straight line, what the dynamics explain)."""

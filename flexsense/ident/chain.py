@@ -61,6 +61,7 @@ from ..io.log import Log
 from ..plant.linear import mass_damping_stiffness, modes, parameter_vector
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..plant.symbolic import SymbolicPlant
+from ..records import Finding
 from .agreement import agreement
 from .diagnostics import FitFigures, diagnose, frf_check, reversal_check
 from .frf import spectral_lines
@@ -514,9 +515,9 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
     sk, sc = sol.stderr[0], sol.stderr[1]
     details = {"k_fit": k_fit, "c_fit": c_fit, "c1": c1, "c2": c2, "bandwidth": bw,
                "highpass": w_hp, **exc}
-    notes = [f"{100 * exc['energy_above_quasi_static_limit']:.3g} % of the reflected-torque "
-             f"energy lies above {exc['quasi_static_limit']:.3g} rad/s, where the quasi-static "
-             f"assumption starts to cost accuracy"]
+    notes = [Finding("quasi_static", f"{100 * exc['energy_above_quasi_static_limit']:.3g} % of "
+                     f"the reflected-torque energy lies above {exc['quasi_static_limit']:.3g} "
+                     f"rad/s, where the quasi-static assumption starts to cost accuracy")]
     if method == "corrected":
         fk, fc = correction_factors(plant, given)
         # then for what the quasi-static reading misses at this log's frequencies: the
@@ -526,13 +527,17 @@ def rigid_fit(plant: Plant, sig: MotorSignals, *, method: str = "corrected",
         sk, sc = sk * fk * dk, sc * fc * dc
         details.update({"stiffness_factor": fk, "damping_factor": fc,
                         "dynamic_stiffness_factor": dk, "dynamic_damping_factor": dc})
-        notes.append(f"corrected for the centre-of-inertia compliance: k = {fk:.4g} x k_fit, "
-                     f"c = {fc:.4g} x c_fit, and for the chain's dynamics at the log's "
-                     f"frequencies: x {dk:.4g} on k, x {dc:.4g} on c")
+        notes.append(Finding(
+            "correction",
+            f"corrected for the centre-of-inertia compliance: k = {fk:.4g} x k_fit, "
+            f"c = {fc:.4g} x c_fit, and for the chain's dynamics at the log's "
+            f"frequencies: x {dk:.4g} on k, x {dc:.4g} on c"))
     else:
         k1, c1_ = k_fit, c_fit
-        notes.append("eq. 35 as written: this is the compliance between the motor and the "
-                     "chain's centre of inertia, not the first spring (see --method corrected)")
+        notes.append(Finding(
+            "correction",
+            "eq. 35 as written: this is the compliance between the motor and the "
+            "chain's centre of inertia, not the first spring (see --method corrected)"))
     rk, rc = _profile(given)
     stiff = tuple(float(k1 * r) for r in rk)
     damp = tuple(float(c1_ * r) for r in rc)

@@ -35,6 +35,7 @@ import numpy as np
 from ..errors import IdentificationError
 from ..io import Log
 from ..io.delay import DelayTuning, shifted, tune_delay
+from ..records import Finding
 from .diagnostics import Check
 from .output_error import OutputErrorFit
 from .regressors import motor_signals
@@ -226,7 +227,7 @@ def delay_check(found: DelayTuning, dt: float, *, undone: bool = False,
 
 
 def chain_delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputErrorFit,
-                          nq: int, dt: float, notes: list[str], reversals: Check | None
+                          nq: int, dt: float, notes: list[Finding], reversals: Check | None
                           ) -> tuple[np.ndarray, Check]:
     """The ``input_delay`` check of the chain's output-error fit, and how far each
     log-scale moves toward the delay its residual prefers (:func:`probed_delay`: the fit
@@ -246,7 +247,7 @@ def chain_delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputE
         The log-scales' count.
     dt : float
         The sample interval [s].
-    notes : list of str
+    notes : list of Finding
         The fit's notes: what the allowance found is appended.
     reversals : Check or None
         The ``rigid_reversals`` check of a rigid-mode log.
@@ -280,14 +281,16 @@ def chain_delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputE
     if found.at_bound and delay_check(found, dt, chain=True).status == "warning":
         found = refined_delay(cost_at, found, dt)  # past the probe's reach
     slope = (late.z[:nq] - early.z[:nq]) / (2 * h)
-    notes.append(f"standard errors hold the delay's allowance: the residual is least with "
-                 f"the current {1e3 * found.delay:.3g} ms later (the fit refitted half a "
-                 f"sample either way)")
+    notes.append(Finding(
+        "delay",
+        f"standard errors hold the delay's allowance: the residual is least with "
+        f"the current {1e3 * found.delay:.3g} ms later (the fit refitted half a "
+        f"sample either way)"))
     return np.abs(slope * found.delay), delay_check(found, dt, chain=True)
 
 
-def _without_delay(nq: int, dt: float, notes: list[str], why: str
+def _without_delay(nq: int, dt: float, notes: list[Finding], why: str
                    ) -> tuple[np.ndarray, Check]:
     """No delay's allowance, said in a note, and the ``input_delay`` check skipped."""
-    notes.append(f"standard errors without the delay's allowance: {why}")
+    notes.append(Finding("delay", f"standard errors without the delay's allowance: {why}"))
     return np.zeros(nq), Check("input_delay", "skipped", math.nan, DELAY_SAMPLES * dt, why)

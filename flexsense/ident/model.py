@@ -88,6 +88,7 @@ from ..io import Log, LogSource
 from ..io.delay import delayed
 from ..io.sensors import sensor_targets
 from ..plant.parameters import Chain, Plant, require_chain
+from ..records import Finding
 from .agreement import agreement, known_loads
 from .anchored import Family, Layout, midpoints, substeps_for
 from .chain import (
@@ -263,8 +264,10 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
             else run[0:min(run.n_samples, HEAD_ROWS)])
     long = head.n_samples < run.n_samples
     if long:
-        notes.append(f"the band, the starts and the diagnostics from the log's first "
-                     f"{head.n_samples} rows; the fit over all {run.n_samples}")
+        notes.append(Finding(
+            "head",
+            f"the band, the starts and the diagnostics from the log's first "
+            f"{head.n_samples} rows; the fit over all {run.n_samples}"))
     # the band from the log alone (its current's content), never from the start
     bw = default_bandwidth(run.fs, current=head.current) if bandwidth is None else bandwidth
     sig = motor_signals(head, bw, encoder=encoder)
@@ -274,7 +277,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     problem, columns = _problem(plant, at, start, free, sig.dt, run.dt, notes)
     families, nq, runner, labels = problem.families, problem.nq, problem.runner, problem.labels
 
-    def fit_at(band: float, grid: bool, told: list[str], scales: np.ndarray | None = None,
+    def fit_at(band: float, grid: bool, told: list[Finding], scales: np.ndarray | None = None,
                report: Callable[[int, float], None] | None = None,
                signals: Iterable[MotorSignals] | None = None, late: float = 0.0,
                log: Log | None = None) -> OutputErrorFit:
@@ -314,8 +317,8 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     fitted = dataclasses.replace(full, **estimates)
     uniform = not per_spring and all(len(set(v)) == 1 for v in estimates.values())
     names = (["reflected_torque"] if reflected else []) + sensors
-    notes.append(f"the chain simulated by the {runner.runner} recursion "
-                 f"({runner.runs['modal']} modal runs, {runner.runs['blocked scan']} scans)")
+    notes.append(Finding("runner", f"the chain simulated by the {runner.runner} recursion "
+                 f"({runner.runs['modal']} modal runs, {runner.runs['blocked scan']} scans)"))
     series = fit.series
     return IdentificationResult(
         kind="chain", method="model", parameters=estimates, stderr=errors,
@@ -346,7 +349,7 @@ def _details(fit: OutputErrorFit, problem: OutputErrorProblem, bw: float, anchor
 
 
 def _problem(plant: Plant, at: _Anchored, start: Chain, free: tuple[str, ...], dt: float,
-             run_dt: float, notes: list[str]) -> tuple[OutputErrorProblem, FitColumns]:
+             run_dt: float, notes: list[Finding]) -> tuple[OutputErrorProblem, FitColumns]:
     """What every output-error fit of the log shares — the free families from the start,
     the unknowns' labels, the Runge–Kutta sub-steps (said in ``notes`` where more than
     one), the chain's runner — and the log's columns it reads."""
@@ -360,7 +363,9 @@ def _problem(plant: Plant, at: _Anchored, start: Chain, free: tuple[str, ...], d
     ground = any(chain.ground_damping) or "ground_damping" in elements
     substeps = substeps_for(start, dt)
     if substeps > 1:
-        notes.append(f"{substeps} Runge-Kutta steps per sample (the chain's fastest mode)")
+        notes.append(Finding(
+            "substeps",
+            f"{substeps} Runge-Kutta steps per sample (the chain's fastest mode)"))
     # known torques: the logged loads, and the Coulomb friction to the frame in the anchor's
     # direction (the sign through the same low-pass as every other signal)
     torques = sorted(set(at.loads) | {m for m, f in enumerate(chain.ground_coulomb, 1) if f > 0})
@@ -414,7 +419,7 @@ class _Anchored:
     chain: Chain
     elements: dict[str, list[list[int]]]
     encoder: str
-    notes: list[str]
+    notes: list[Finding]
 
 
 def _anchored(full: Chain, run: LogSource, outputs: Sequence[str] | None,
@@ -428,12 +433,16 @@ def _anchored(full: Chain, run: LogSource, outputs: Sequence[str] | None,
             f"({anchor}): no spring downstream of it to identify")
     notes = []
     if anchor:
-        notes.append(f"no motor encoder: the chain is anchored at the encoder of mass "
-                     f"{anchor}; springs 1..{anchor} upstream of it are taken from the plant")
+        notes.append(Finding(
+            "anchor",
+            f"no motor encoder: the chain is anchored at the encoder of mass "
+            f"{anchor}; springs 1..{anchor} upstream of it are taken from the plant"))
         skipped = [f"shaft_torque_{s}" for s in pick["shaft_torque"] if s <= anchor] + [
             f"load_torque_{m}" for m in pick["load_torque"] if m <= anchor]
         if skipped:
-            notes.append(f"not used (upstream of the anchor): {', '.join(skipped)}")
+            notes.append(Finding(
+                "anchor",
+                f"not used (upstream of the anchor): {', '.join(skipped)}"))
     return _Anchored(
         pick=pick, anchor=anchor,
         positions=[m - anchor for m in pick["position"] if m > anchor],
@@ -456,13 +465,13 @@ def _start(plant: Plant, at: _Anchored, head: Log, sig: MotorSignals, free: tupl
     if start is None and reflected and "stiffness" in free:
         start, note = _frf_start(plant, head, at.pick["position"], at.pick["shaft_torque"],
                                  free, per_spring)
-        notes.append(note)
+        notes.append(Finding("start", note))
     if start is None or start is chain:
         why = ("the corrected rigid-mode fit gave none" if rigid_log else
                "the log is not a rigid-mode log, so the corrected fit does not apply" if plain
                else "the corrected fit needs a motor encoder, no gears and no friction to "
                     "the frame")
-        notes.append(f"started from the plant file's values ({why})")
+        notes.append(Finding("start", f"started from the plant file's values ({why})"))
         start = chain
     return start, reversals
 
@@ -472,20 +481,26 @@ def _fit_notes(full: Chain, at: _Anchored, free: Sequence[str]) -> list[str]:
     Refused: nothing to fit (no motor encoder and no sensor downstream of the anchor)."""
     chain, notes, anchor = at.chain, at.notes, at.anchor
     if chain.is_geared:
-        notes.append(f"the chain's gears {list(full.gear_ratios)} are taken as known; every "
-                     f"parameter is in its own mass's (output) units")
+        notes.append(Finding(
+            "gears",
+            f"the chain's gears {list(full.gear_ratios)} are taken as known; every "
+            f"parameter is in its own mass's (output) units"))
     known = [f for f in FREE_PARAMETERS if f not in at.elements
              and (f != "ground_damping" or any(chain.ground_damping))]
     known += ["ground_coulomb"] if chain.has_ground_coulomb else []
-    notes.append(f"estimated: {', '.join(free)}; taken from the plant: "
-                 f"{', '.join(known) or 'nothing else'}")
+    notes.append(Finding("unknowns", f"estimated: {', '.join(free)}; taken from the plant: "
+                 f"{', '.join(known) or 'nothing else'}"))
     sensors = [f"position_{m + anchor}" for m in at.positions] + [
         f"shaft_torque_{s + anchor}" for s in at.shafts]
     if sensors:
-        notes.append(f"outputs fitted{' beside the reflected torque' if anchor == 0 else ''}: "
-                     + ", ".join(sensors))
+        notes.append(Finding(
+            "outputs",
+            f"outputs fitted{' beside the reflected torque' if anchor == 0 else ''}: "
+            + ", ".join(sensors)))
     if at.loads:
-        notes.append("known inputs: " + ", ".join(f"load_torque_{m + anchor}" for m in at.loads))
+        notes.append(Finding(
+            "loads",
+            "known inputs: " + ", ".join(f"load_torque_{m + anchor}" for m in at.loads)))
     if not (anchor == 0 or sensors):
         raise IdentificationError(
             f"the log has no motor encoder and no sensor downstream of mass {anchor}'s "
@@ -515,7 +530,7 @@ def _sensors(run: LogSource, n: int, outputs: Sequence[str] | None
     return pick, anchor
 
 
-def _rigid_start(plant: Plant, sig: MotorSignals, notes: list[str]) -> tuple[Chain | None, bool]:
+def _rigid_start(plant: Plant, sig: MotorSignals, notes: list[Finding]) -> tuple[Chain | None, bool]:
     """The corrected rigid-mode fit as the start (None where it gives none), and whether
     the log is a rigid-mode log. A fit whose stiffness lies within its own standard error
     of 0 (at its bound, ten orders below any right value and beyond the grid's reach) is
@@ -530,15 +545,17 @@ def _rigid_start(plant: Plant, sig: MotorSignals, notes: list[str]) -> tuple[Cha
         return None, True
     k0, e0 = rigid.values("stiffness")[0], rigid.errors("stiffness")[0]
     if not k0 > WARM_START_SIGMAS * e0:
-        notes.append(f"the corrected rigid-mode fit's stiffness ({k0:.3g} ± {e0:.3g}) is not "
-                     f"told from 0: not a start")
+        notes.append(Finding(
+            "start",
+            f"the corrected rigid-mode fit's stiffness ({k0:.3g} ± {e0:.3g}) is not "
+            f"told from 0: not a start"))
         return None, True
-    notes.append("started from the corrected rigid-mode fit")
+    notes.append(Finding("start", "started from the corrected rigid-mode fit"))
     return require_chain(rigid.plant, "the warm start"), True
 
 
 def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: float,
-                    notes: list[str]) -> np.ndarray:
+                    notes: list[Finding]) -> np.ndarray:
     """How far each log-scale moves with the band lowered to :data:`ALLOWANCE_BAND` of
     itself, the fit started from the optimum (zeros, said in a note, where that fit is
     refused): the friction at reversals, the encoder's quantum and a delay bias the fit by
@@ -546,9 +563,9 @@ def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: flo
     try:
         moved = np.abs(refit() - scales)
     except IdentificationError as exc:
-        notes.append(allowance_note(bw * ALLOWANCE_BAND, exc))
+        notes.append(Finding("allowance", allowance_note(bw * ALLOWANCE_BAND, exc)))
         return np.zeros_like(scales)
-    notes.append(allowance_note(bw * ALLOWANCE_BAND))
+    notes.append(Finding("allowance", allowance_note(bw * ALLOWANCE_BAND)))
     return np.asarray(moved)
 
 

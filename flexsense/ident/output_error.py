@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import IdentificationError
 from ..plant.parameters import Chain
-from ..records import Record
+from ..records import Finding, Record
 from .anchored import Family, fastest_mode
 from .fit_data import FitData
 from .levenberg import (
@@ -133,7 +133,7 @@ class OutputErrorFit(Record):
     others : tuple of (ndarray, float)
         Other minima the probe found (:func:`probe_starts`): their log-parameters and
         their residual's ratio to this one's.
-    notes : tuple of str
+    notes : tuple of Finding
         What the fit did that the result should say (a grid's start, the initial state's
         directions, the covariance).
     """
@@ -152,7 +152,7 @@ class OutputErrorFit(Record):
     fits: np.ndarray
     series: tuple[np.ndarray, np.ndarray, np.ndarray]
     others: tuple[tuple[np.ndarray, float], ...] = ()
-    notes: tuple[str, ...] = ()
+    notes: tuple[Finding, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -231,7 +231,7 @@ def fit_output_error(data: FitData, problem: OutputErrorProblem, x0: np.ndarray,
         raise IdentificationError("the motor stands still for almost the whole log; excite it")
     evaluate = _Evaluator(data, problem.runner, nq, x0, block_length(kept, bw, problem.dt), kept)
     t0 = _time.perf_counter()
-    notes: list[str] = []
+    notes: list[Finding] = []
     z = np.concatenate([np.zeros(nq) if scales is None else scales, x0])
     spread = 1.0 / np.maximum(std, 1e-300)
     # the reflected torque alone first (its cost surface is the smoothest), then every
@@ -248,9 +248,11 @@ def fit_output_error(data: FitData, problem: OutputErrorProblem, x0: np.ndarray,
         z = np.concatenate([z[:nq], np.zeros(shown.shape[1])])
         labels = labels[:nq] + [f"the initial state's direction {i + 1}"
                                 for i in range(shown.shape[1])]
-        notes.append(f"the log determines {shown.shape[1]} of the {nx} directions of the "
-                     f"initial twist state; the others (modes it does not show) are left at "
-                     f"its first samples")
+        notes.append(Finding(
+            "initial_state",
+            f"the log determines {shown.shape[1]} of the {nx} directions of the "
+            f"initial twist state; the others (modes it does not show) are left at "
+            f"its first samples"))
     dof = max(n_out * kept - z.size, 1)
     refuse_unidentifiable(evaluate(z).weighted_factor(spread), labels, "at the start",
                           problem.remedy)
@@ -268,7 +270,7 @@ def fit_output_error(data: FitData, problem: OutputErrorProblem, x0: np.ndarray,
     series, measured, residual = _series(data, problem.runner, nq, z[:nq],
                                          evaluate.state_of(z[nq:]))
     cond, sq, note = _covariance(evaluate, z, weights, dof, labels, problem, bw)
-    notes.append(note)
+    notes.append(Finding("covariance", note))
     others = probe_starts(lambda zz: float(weights**2 @ evaluate(zz).squares),
                           lambda zz: levenberg_marquardt(evaluate, zz, weights, nq, dof, None, 0),
                           z, sq, problem.families, minima)
@@ -352,7 +354,7 @@ class _Evaluator:
 
 
 def _grid_scaled(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray,
-                 problem: OutputErrorProblem, notes: list[str]
+                 problem: OutputErrorProblem, notes: list[Finding]
                  ) -> tuple[np.ndarray, tuple[float, ...]]:
     """The start moved to the best uniform stiffness scale of the grid where it is
     :data:`GRID_GAIN` better (said in ``notes``), and the grid's other minima."""
@@ -374,9 +376,11 @@ def _grid_scaled(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray,
     if scale != 1.0:
         z = z.copy()
         z[:nq] = scaled(problem.families, scale)
-        notes.append(f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
-                     f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual "
-                     f"{gain:.3g}× smaller than at the plant's values)")
+        notes.append(Finding(
+            "start",
+            f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
+            f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual "
+            f"{gain:.3g}× smaller than at the plant's values)"))
     return z, minima
 
 

@@ -23,6 +23,7 @@ import numpy as np
 from ..dsp.quantum import read_quantum
 from ..errors import IdentificationError
 from ..io import Log
+from ..records import Finding
 
 __all__ = ["COARSER", "DECIDES", "coarsened", "quantum_allowance"]
 
@@ -62,7 +63,7 @@ def coarsened(log: Log, encoder: str) -> tuple[Log, float] | None:
 
 
 def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray,
-                      labels: Sequence[str], quantum: float, notes: list[str]
+                      labels: Sequence[str], quantum: float, notes: list[Finding]
                       ) -> np.ndarray:
     """How far each log-scale moves with the coarser quantum (module notes).
 
@@ -77,7 +78,7 @@ def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray
         What each log-scale is, for the refusal.
     quantum : float
         The encoder's quantum, for the notes.
-    notes : list of str
+    notes : list of Finding
         Where the note goes.
 
     Returns
@@ -91,8 +92,10 @@ def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray
         An estimate the quantum decides.
     """
     if refit is None:
-        notes.append("standard errors without the quantum's allowance: the encoder shows no "
-                     "quantum")
+        notes.append(Finding(
+            "quantum",
+            "standard errors without the quantum's allowance: the encoder shows no "
+            "quantum"))
         return np.zeros_like(scales)
     try:
         moved = np.abs(refit() - scales)
@@ -107,6 +110,8 @@ def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray
             f"{math.exp(moved[worst]):.3g} with the quantum {COARSER:.3g}x coarser "
             f"({quantum:.3g} -> {COARSER * quantum:.3g}); log a finer encoder, fit the "
             f"uniform profile (no --per-spring), or log a sensor behind the gear")
-    notes.append(f"standard errors hold the quantum's allowance: the change of each estimate "
-                 f"with the encoder read at {COARSER:.3g}x its quantum ({quantum:.3g})")
+    notes.append(Finding(
+        "quantum",
+        f"standard errors hold the quantum's allowance: the change of each estimate "
+        f"with the encoder read at {COARSER:.3g}x its quantum ({quantum:.3g})"))
     return np.asarray(moved)

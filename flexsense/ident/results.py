@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..plant.parameters import Directional, Plant
-from ..records import FrozenMapping, Record, plain
+from ..records import Finding, FrozenMapping, Record, plain
 from .diagnostics import Diagnostics
 
 __all__ = ["SolverInfo", "FitSeries", "IdentificationResult", "Value", "SERIES_POINTS"]
@@ -98,8 +98,9 @@ class IdentificationResult(Record):
     details : mapping of str to float
         Method-specific figures (Δk_t and ΔJ_m, integration constants, correction factor,
         excitation energy fractions, …).
-    notes : tuple of str
-        What the user should know (anchoring, scale ambiguity, excitation check).
+    notes : tuple of Finding
+        What the user should know (anchoring, scale ambiguity, excitation check), each
+        with a code a script tests (``start``, ``covariance``, ``delay``, …).
     series : FitSeries or None
         Measured and model series of the fit (for plots; not part of ``to_dict``).
     is_uniform : bool
@@ -120,7 +121,7 @@ class IdentificationResult(Record):
     solver: SolverInfo
     plant: Plant = field(repr=False)
     details: Mapping[str, float] = field(default_factory=dict)
-    notes: tuple[str, ...] = ()
+    notes: tuple[Finding, ...] = ()
     series: FitSeries | None = field(default=None, repr=False, compare=False)
     is_uniform: bool = True
     diagnostics: Diagnostics = field(default_factory=Diagnostics)
@@ -213,7 +214,7 @@ class IdentificationResult(Record):
             "solver": {"name": self.solver.name, "status": self.solver.status,
                        "solve_time": self.solver.solve_time},
             "details": {k: plain(v) for k, v in self.details.items()},
-            "notes": list(self.notes),
+            "notes": [note.to_dict() for note in self.notes],
             "diagnostics": self.diagnostics.to_dict(),
         }
 

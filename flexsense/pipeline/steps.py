@@ -17,6 +17,7 @@ from ..ident.chain import AUTO_ROWS, chain_method
 from ..io import Log, LogSource, SpooledLog
 from ..io.delay import delayed
 from ..plant import Plant, require_chain
+from ..records import Finding
 from .inputs import plant_for_input
 from .options import IdentifyOptions
 from .plausibility import plausibility
@@ -97,10 +98,12 @@ def identify_log(plant: Plant, log: LogSource | Sequence[LogSource], options: Id
         whole = run if isinstance(run, Log) else run[0:run.n_samples]
         result = identify_chain(model, whole, method=method, bandwidth=options.bandwidth)
     if why:
-        result = replace(result, notes=(f"method auto: {method} ({why})",) + result.notes)
+        result = replace(result, notes=(Finding("method", f"method auto: {method} ({why})"),)
+                         + result.notes)
     if model is not plant:
         result = replace(result, plant=replace(result.plant, actuator=plant.actuator),
-                         notes=result.notes + ("the log holds the motor torque: k_t is not used",))
+                         notes=result.notes + (Finding(
+                             "input", "the log holds the motor torque: k_t is not used"),))
     return _refuse_failed(plausibility(result, model, [run]))
 
 
