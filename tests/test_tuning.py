@@ -26,6 +26,7 @@ from flexsense import (
 from flexsense.errors import ConfigError
 from flexsense.io import Log
 from flexsense.observers import tuning
+from flexsense.pipeline.jobs import read_jobs
 from flexsense.pipeline.plausibility import tuning_warnings
 from flexsense.plant import TorqueProfile
 
@@ -326,8 +327,8 @@ def test_an_intensity_range_bounds_the_search(slow_torque, cli, tmp_path):
     torque's smoother optimum, 2.4e-4 unbounded, is found to 2 % within 1e-4..1e-2; a range
     of 0.01..1 above it ends on its floor, said as the search's edge). An empty range, a range
     with a fixed intensity or with ``--torque-model auto``: one line, exit 2 (a usage error,
-    as every option's value), nothing written; a range wholly above the rig's ceiling: exit
-    3."""
+    as every option's value), nothing written; the same in a jobs file, named by the file;
+    a range wholly above the rig's ceiling: exit 3."""
     free = estimate_log(TRUE, slow_torque, EstimateOptions("smoother")).summary["tuning"]
     around = estimate_log(TRUE, slow_torque, EstimateOptions(
         "smoother", intensity_range=(1e-4, 1e-2))).summary["tuning"]
@@ -355,6 +356,13 @@ def test_an_intensity_range_bounds_the_search(slow_torque, cli, tmp_path):
     with pytest.raises(ConfigError, match="expected two numbers lo < hi"):
         EstimateOptions("smoother", intensity_range=[2.0, 2.0])
     assert EstimateOptions("smoother", intensity_range=[1, 2]).intensity_range == (1.0, 2.0)
+    jobs = tmp_path / "jobs.toml"  # a jobs file's range: read the same way, named by its file
+    jobs.write_text('plant = "table1"\n[estimate]\nintensity_range = [1e-2, 1e-4]\n'
+                    '[job.a]\nlog = "a.csv"\n')
+    with pytest.raises(ConfigError, match=r"jobs.toml: job 'a': intensity_range: expected two"):
+        read_jobs(jobs)
+    jobs.write_text(jobs.read_text().replace("[1e-2, 1e-4]", "[1e-4, 1e-2]"))
+    assert read_jobs(jobs)[0].estimate.intensity_range == (1e-4, 1e-2)
     # a range wholly above the rig's ceiling: refused by name, not searched
     r = cli("estimate", "--plant", "table1", log, "--out", out, "--intensity-range", "1e12:1e13")
     assert r.code == 3 and r.err.startswith("flexsense estimate: error: intensity_range: 1e+12 "
