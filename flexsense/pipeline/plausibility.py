@@ -347,10 +347,10 @@ def tuning_warnings(tuning: Mapping[str, object]) -> list[Finding]:
                         f"ceiling for the intensity ({float(tuning['ceiling']):.3g} "  # type: ignore[arg-type]
                         f"{tuning.get('unit', '')}: the torque moving by the rig's largest "
                         f"within one sample), where the estimate would follow the encoders, "
-                        f"not a load; the kind's default is used. The model misses what the "
-                        f"encoders show: check the plant (`flexsense validate`, `identify "
-                        f"chain`) and each encoder's quantum (--encoder-resolution), or give "
-                        f"--torque-intensity")]
+                        f"not a load; the kind's default (or the range's centre) is used. The "
+                        f"model misses what the encoders show: check the plant (`flexsense "
+                        f"validate`, `identify chain`) and each encoder's quantum "
+                        f"(--encoder-resolution), or give --torque-intensity")]
     out = []
     rho = float(tuning["innovation_whiteness"])  # type: ignore[arg-type]
     if source == "likelihood":
