@@ -199,7 +199,7 @@ class EstimateOptions:
         (lo, hi), 0 < lo < hi, in the kind's unit (None, default: the search's own, around
         the kind's default up to the rig's ceiling). The likelihood's optimum within it is
         used, unless it lies at the rig's ceiling (which still holds): then its geometric
-        centre.
+        centre. The causal filter is then not tuned to the smoother's hindsight.
     bandwidth : float or None
         Differentiation bandwidth [rad/s] (None: the plant's ``g_ref``).
     current_timing : {"held", "sampled"} or None
