@@ -102,7 +102,8 @@ def identification_section(title: str, doc: Mapping[str, Any], *extra: str) -> s
             f"<b>{escape(str(doc.get('method', '')))}</b>; fit {fmt(fit.get('fit_percent'))} %, "
             f"{fmt(fit.get('n_samples'))} samples.</p>")
     checks = (doc.get("diagnostics") or {}).get("checks", [])
-    notes = "".join(f"<li>{escape(Finding.of(n).message)}</li>" for n in doc.get("notes", []))
+    notes = "".join(f"<li>{escape(str(n['message'] if isinstance(n, Mapping) else n))}</li>"
+                    for n in doc.get("notes", []))  # {code, message}, or an older file's line
     return section(title, head, parameters_table(doc),
                    section("Checks", checks_table(checks), level=3),
                    section("Notes", f"<ul>{notes}</ul>", level=3) if notes else "", *extra)
