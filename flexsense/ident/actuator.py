@@ -57,6 +57,7 @@ from .diagnostics import Check, FitFigures, diagnose, direction_check, frf_check
 from .frf import spectral_lines
 from .input_delay import delay_check, regression_delay
 from .lsq import (
+    Compressed,
     LeastSquaresSolution,
     block_length,
     compress,
@@ -127,19 +128,20 @@ def _fingerprint(log: LogSource) -> tuple[int, bytes]:
                                        + np.ascontiguousarray(motion).tobytes()).digest()
 
 
-def _allowance(regress: Callable[[float, float, int], Pass], bw: float,
+def _allowance(regress: Callable[[float, float], Pass], bw: float,
                lower: list[float | None], sol: LeastSquaresSolution, late: float,
-               dt: float, notes: list[Finding]) -> np.ndarray:
+               width: int, without: Compressed | None, notes: list[Finding]) -> np.ndarray:
     """The band's, the delay's and the reversals' allowances, in quadrature: how far each
     estimate moves with the band lowered to :data:`ALLOWANCE_BAND` of itself, with the
     current taken ``late`` samples later (the shift the ``input_delay`` check found the
     regression's residual least at; below the check's limit a delay is not undone, but it
     biases the fit), and with the samples around each reversal of the motor left out
-    (:func:`without_reversals`). Each is zeros, said in a note, where its regression is
+    (:func:`without_reversals`, ``width`` samples either side; ``without``: the main
+    pass's sums without them). Each is zeros, said in a note, where its regression is
     refused."""
-    def moved(band: float, shift: float, width: int = 0) -> np.ndarray:
-        other = solve_bounded(whole(regress(band, shift, width)), lower,
-                              remedy=actuator_remedy)
+    def moved(band: float, shift: float, sums: Compressed | None = None) -> np.ndarray:
+        data = whole(regress(band, shift)) if sums is None else sums
+        other = solve_bounded(data, lower, remedy=actuator_remedy)
         return np.asarray(np.abs(sol.x - other.x))
     try:
         lowered = moved(bw * ALLOWANCE_BAND, 0.0)
@@ -161,9 +163,10 @@ def _allowance(regress: Callable[[float, float, int], Pass], bw: float,
                 "delay",
                 f"standard errors without the delay's allowance: the regression "
                 f"with the current {late:.3g} samples later was refused ({exc})"))
-    width = reversal_width(bw, dt)
     try:
-        reversed_ = moved(bw, 0.0, width)
+        if without is None:
+            raise IdentificationError("no rows left around the reversals")
+        reversed_ = moved(bw, 0.0, without)
         notes.append(Finding(
             "reversals",
             f"standard errors hold the reversals' allowance too: the change of each "
@@ -465,12 +468,13 @@ def _anchored_fit(setup: _Regression, bw: float, nominal: float, lead: LogSource
     anchoring said in ``notes``."""
     kt = 1.0 if lead.input == "torque" else nominal
 
-    def regress(band: float, late: float = 0.0, reversals: int = 0) -> Pass:
+    def regress(band: float, late: float = 0.0, also_without: int = 0) -> Pass:
         return gather(setup.runs, band, setup.columns, setup.chunk, lambda sig, cols: compress(
             np.column_stack(cols), kt * sig.current, setup.names, block=setup.block), late,
-            reversals)
+            also_without=also_without)
 
-    one = regress(bw)
+    width = reversal_width(bw, lead.dt)
+    one = regress(bw, also_without=width)  # the reversals' refit from the same chunks
     data = whole(one)
     if setup.asymmetric:
         check_directions(one, " + ".join(r.source for r in setup.runs))
@@ -485,7 +489,7 @@ def _anchored_fit(setup: _Regression, bw: float, nominal: float, lead: LogSource
             f"of the homogeneous regressor: {cond:.3g}); give a second run with a "
             f"known added inertia to identify k_t"))
     errs = dict(zip(setup.names, np.hypot(sol.stderr, _allowance(
-        regress, bw, setup.lower, sol, late, lead.dt, notes))))
+        regress, bw, setup.lower, sol, late, width, one.without_reversals, notes))))
     values["torque_constant"], errs["torque_constant"] = nominal, 0.0
     return _Fit(one, sol, values, errs, cond)
 

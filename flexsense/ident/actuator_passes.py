@@ -80,6 +80,9 @@ class Pass(Record):
         Samples moving in the positive and in the negative direction.
     time, current, rows, direction : list of ndarray
         Every m-th row's time, current, regressors and speed sign, chunk by chunk.
+    without_reversals : Compressed or None
+        The same sums with the rows around each reversal left out, where asked
+        (:func:`gather`'s ``also_without``).
     """
 
     data: Compressed | None = None
@@ -88,6 +91,7 @@ class Pass(Record):
     current: list[np.ndarray] = field(default_factory=list)
     rows: list[np.ndarray] = field(default_factory=list)
     direction: list[np.ndarray] = field(default_factory=list)  # sign of the speed
+    without_reversals: Compressed | None = None
 
 
 #: Least share of a log's samples moving in each direction for a per-direction fit.
@@ -189,10 +193,11 @@ def without_reversals(sig: MotorSignals, width: int) -> MotorSignals:
 def gather(runs: Sequence[LogSource], bw: float,
             columns: Callable[[MotorSignals], list[np.ndarray]], chunk: int,
             build: Callable[[MotorSignals, list[np.ndarray]], Compressed],
-            late: float = 0.0, reversals: int = 0) -> Pass:
+            late: float = 0.0, reversals: int = 0, also_without: int = 0) -> Pass:
     """The runs' regressors added up over their chunks (the current taken ``late``
     samples later; the rows within ``reversals`` samples of a reversal left out when it is
-    positive).
+    positive), and with ``also_without`` positive the same sums without the rows within
+    that many samples of a reversal too, from the same filtered chunks.
 
     Parameters
     ----------
@@ -209,6 +214,9 @@ def gather(runs: Sequence[LogSource], bw: float,
         Samples the current is taken later.
     reversals : int, optional
         Samples either side of a reversal left out (0: none).
+    also_without : int, optional
+        Samples either side of a reversal left out of the pass's ``without_reversals``
+        (0: not computed).
 
     Returns
     -------
@@ -223,6 +231,11 @@ def gather(runs: Sequence[LogSource], bw: float,
             cols = columns(sig)
             part = build(sig, cols)
             out.data = part if out.data is None else out.data + part
+            if also_without:  # the refit's sums, without filtering the log again
+                cut = without_reversals(sig, also_without)
+                less = build(cut, columns(cut))
+                out.without_reversals = less if out.without_reversals is None \
+                    else out.without_reversals + less
             out.moving += (np.count_nonzero(sig.velocity > 0),
                            np.count_nonzero(sig.velocity < 0))
             keep = mth_of(sig.first, step)
