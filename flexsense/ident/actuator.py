@@ -130,15 +130,17 @@ def _fingerprint(log: LogSource) -> tuple[int, bytes]:
 
 def _allowance(regress: Callable[[float, float], Pass], bw: float,
                lower: list[float | None], sol: LeastSquaresSolution, late: float,
-               width: int, without: Compressed | None, notes: list[Finding]) -> np.ndarray:
+               width: int, without: Compressed | None
+               ) -> tuple[np.ndarray, tuple[Finding, ...]]:
     """The band's, the delay's and the reversals' allowances, in quadrature: how far each
     estimate moves with the band lowered to :data:`ALLOWANCE_BAND` of itself, with the
     current taken ``late`` samples later (the shift the ``input_delay`` check found the
     regression's residual least at; below the check's limit a delay is not undone, but it
     biases the fit), and with the samples around each reversal of the motor left out
     (:func:`without_reversals`, ``width`` samples either side; ``without``: the main
-    pass's sums without them). Each is zeros, said in a note, where its regression is
-    refused."""
+    pass's sums without them); and the notes that say what they hold. Each is zeros, said
+    in its note, where its regression is refused."""
+    notes: list[Finding] = []
     def moved(band: float, shift: float, sums: Compressed | None = None) -> np.ndarray:
         data = whole(regress(band, shift)) if sums is None else sums
         other = solve_bounded(data, lower, remedy=actuator_remedy)
@@ -179,7 +181,7 @@ def _allowance(regress: Callable[[float, float], Pass], bw: float,
             "reversals",
             f"standard errors without the reversals' allowance: the regression "
             f"without the samples around the reversals was refused ({exc})"))
-    return np.asarray(np.sqrt(lowered**2 + shifted**2 + reversed_**2))
+    return np.asarray(np.sqrt(lowered**2 + shifted**2 + reversed_**2)), tuple(notes)
 
 
 def _split(value: Value) -> tuple[float, Directional | None]:
@@ -389,7 +391,8 @@ def identify_actuator(plant: Plant, run: LogSource | Sequence[LogSource], *,  # 
                      bw, lead.dt), chunk, asymmetric)
     if second is None:
         late = 0.0 if found is not None else check.value / lead.dt  # auto: undone
-        fit = _anchored_fit(setup, bw, nominal.torque_constant, lead, late, notes)
+        fit, told = _anchored_fit(setup, bw, nominal.torque_constant, lead, late)
+        notes += told
         method = "anchored"
     else:
         fit = _with_added_inertia(setup, second, bw)
@@ -460,12 +463,12 @@ class _Regression:
     asymmetric: bool
 
 
-def _anchored_fit(setup: _Regression, bw: float, nominal: float, lead: LogSource, late: float,
-                  notes: list[Finding]) -> _Fit:
+def _anchored_fit(setup: _Regression, bw: float, nominal: float, lead: LogSource, late: float
+                  ) -> tuple[_Fit, tuple[Finding, ...]]:
     """J_m, B_m, F_c and the offset with k_t anchored at the plant's ``nominal`` (1 for a
     log of the motor's torque, k_t reported as the plant's), their errors with the
-    allowances (:func:`_allowance`; ``late``: the delay left in the log, in samples); the
-    anchoring said in ``notes``."""
+    allowances (:func:`_allowance`; ``late``: the delay left in the log, in samples), and
+    the notes: the anchoring and the allowances'."""
     kt = 1.0 if lead.input == "torque" else nominal
 
     def regress(band: float, late: float = 0.0, also_without: int = 0) -> Pass:
@@ -482,16 +485,19 @@ def _anchored_fit(setup: _Regression, bw: float, nominal: float, lead: LogSource
     cond = condition_number(data.gram)
     sol = solve_bounded(data, setup.lower, remedy=actuator_remedy)
     values = dict(zip(setup.names, sol.x))
+    notes: list[Finding] = []
     if lead.input != "torque":
-        notes.append(Finding("torque_constant", 
+        notes.append(Finding(
+            "torque_constant",
             f"k_t anchored at the plant's {kt:.6g} N m/A: from current and motion alone "
             f"k_t, J_m, B_m, F_c and the offset share one unknown scale (condition number "
             f"of the homogeneous regressor: {cond:.3g}); give a second run with a "
             f"known added inertia to identify k_t"))
-    errs = dict(zip(setup.names, np.hypot(sol.stderr, _allowance(
-        regress, bw, setup.lower, sol, late, width, one.without_reversals, notes))))
+    allowance, told = _allowance(regress, bw, setup.lower, sol, late, width,
+                                 one.without_reversals)
+    errs = dict(zip(setup.names, np.hypot(sol.stderr, allowance)))
     values["torque_constant"], errs["torque_constant"] = nominal, 0.0
-    return _Fit(one, sol, values, errs, cond)
+    return _Fit(one, sol, values, errs, cond), (*notes, *told)
 
 
 def _with_added_inertia(setup: _Regression, second: LogSource, bw: float) -> _Fit:

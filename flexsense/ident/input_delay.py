@@ -227,8 +227,8 @@ def delay_check(found: DelayTuning, dt: float, *, undone: bool = False,
 
 
 def chain_delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputErrorFit,
-                          nq: int, dt: float, notes: list[Finding], reversals: Check | None
-                          ) -> tuple[np.ndarray, Check]:
+                          nq: int, dt: float, reversals: Check | None
+                          ) -> tuple[np.ndarray, Check, Finding]:
     """The ``input_delay`` check of the chain's output-error fit, and how far each
     log-scale moves toward the delay its residual prefers (:func:`probed_delay`: the fit
     refitted from its optimum with the current half a sample later and earlier); zeros,
@@ -247,8 +247,6 @@ def chain_delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputE
         The log-scales' count.
     dt : float
         The sample interval [s].
-    notes : list of Finding
-        The fit's notes: what the allowance found is appended.
     reversals : Check or None
         The ``rigid_reversals`` check of a rigid-mode log.
 
@@ -257,17 +255,18 @@ def chain_delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputE
     allowance : ndarray, shape (nq,)
     check : Check
         ``input_delay``.
+    note : Finding
+        ``delay``: what the standard errors hold.
     """
     h = PROBE_SAMPLES * dt
     if reversals is not None and reversals.status == "warning":
-        return _without_delay(nq, dt, notes, "the motor reverses on a rigid-mode log: the "
-                                             "friction at the reversals is not told from a "
-                                             "delay")
+        return _without_delay(nq, dt, "the motor reverses on a rigid-mode log: the "
+                                      "friction at the reversals is not told from a delay")
     try:
         early, late = refit(-h), refit(h)
     except IdentificationError as exc:
-        return _without_delay(nq, dt, notes, f"the fit with the current shifted half a "
-                                             f"sample was refused ({exc})")
+        return _without_delay(nq, dt, f"the fit with the current shifted half a sample "
+                                      f"was refused ({exc})")
 
     def cost(f: OutputErrorFit) -> float:
         return 0.5 * float(np.sum(np.log(np.maximum(f.squares, 1e-300) / f.kept)))
@@ -281,16 +280,13 @@ def chain_delay_allowance(refit: Callable[[float], OutputErrorFit], fit: OutputE
     if found.at_bound and delay_check(found, dt, chain=True).status == "warning":
         found = refined_delay(cost_at, found, dt)  # past the probe's reach
     slope = (late.z[:nq] - early.z[:nq]) / (2 * h)
-    notes.append(Finding(
-        "delay",
-        f"standard errors hold the delay's allowance: the residual is least with "
-        f"the current {1e3 * found.delay:.3g} ms later (the fit refitted half a "
-        f"sample either way)"))
-    return np.abs(slope * found.delay), delay_check(found, dt, chain=True)
+    note = Finding("delay", f"standard errors hold the delay's allowance: the residual is "
+                   f"least with the current {1e3 * found.delay:.3g} ms later (the fit "
+                   f"refitted half a sample either way)")
+    return np.abs(slope * found.delay), delay_check(found, dt, chain=True), note
 
 
-def _without_delay(nq: int, dt: float, notes: list[Finding], why: str
-                   ) -> tuple[np.ndarray, Check]:
-    """No delay's allowance, said in a note, and the ``input_delay`` check skipped."""
-    notes.append(Finding("delay", f"standard errors without the delay's allowance: {why}"))
-    return np.zeros(nq), Check("input_delay", "skipped", math.nan, DELAY_SAMPLES * dt, why)
+def _without_delay(nq: int, dt: float, why: str) -> tuple[np.ndarray, Check, Finding]:
+    """No delay's allowance, its note, and the ``input_delay`` check skipped."""
+    return (np.zeros(nq), Check("input_delay", "skipped", math.nan, DELAY_SAMPLES * dt, why),
+            Finding("delay", f"standard errors without the delay's allowance: {why}"))

@@ -256,7 +256,7 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     require_free_chain(plant, gears=True, ground=True)
     free = parse_free(free)
     at = _anchored(full, run, outputs, free, per_spring)
-    notes = at.notes
+    notes = list(at.notes)  # this fit's, each step's added in its order
     anchor, positions, elements, encoder = at.anchor, at.positions, at.elements, at.encoder
     # what needs whole arrays — the band, the starts, the diagnostics — sees the log's first
     # HEAD_ROWS rows (a log of up to that many rows whole); the fit sees every row, chunked
@@ -272,12 +272,13 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     bw = default_bandwidth(run.fs, current=head.current) if bandwidth is None else bandwidth
     sig = motor_signals(head, bw, encoder=encoder)
     reflected = anchor == 0
-    start, reversals = _start(plant, at, head, sig, free, per_spring)
-    sensors = _fit_notes(full, at, free)
-    problem, columns = _problem(plant, at, start, free, sig.dt, run.dt, notes)
+    start, reversals, told = _start(plant, at, head, sig, free, per_spring)
+    sensors, fitted_notes = _fit_notes(full, at, free)
+    problem, columns, substeps = _problem(plant, at, start, free, sig.dt, run.dt)
+    notes += [*told, *fitted_notes, *substeps]
     families, nq, runner, labels = problem.families, problem.nq, problem.runner, problem.labels
 
-    def fit_at(band: float, grid: bool, told: list[Finding], scales: np.ndarray | None = None,
+    def fit_at(band: float, grid: bool, scales: np.ndarray | None = None,
                report: Callable[[int, float], None] | None = None,
                signals: Iterable[MotorSignals] | None = None, late: float = 0.0,
                log: Log | None = None) -> OutputErrorFit:
@@ -294,24 +295,22 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
             first = data.outputs(0, 1)[0][:, 0]
             for slot, m in enumerate(positions):  # each measured twist starts as the log's
                 x0[m - 1] = first[int(reflected) + slot]
-            fit = fit_output_error(data, problem, x0, band, grid=grid, progress=report,
-                                   scales=scales)
-        told.extend(fit.notes)
-        return fit
+            return fit_output_error(data, problem, x0, band, grid=grid, progress=report,
+                                    scales=scales)
 
-    fit = fit_at(bw, "stiffness" in elements, notes, report=progress,
+    fit = fit_at(bw, "stiffness" in elements, report=progress,
                  signals=None if long else [sig])
     del sig
-    moved = _band_allowance(lambda: fit_at(bw * ALLOWANCE_BAND, False, [], fit.z[:nq]).z[:nq],
-                            fit.z[:nq], bw, notes)
-    later, delay = chain_delay_allowance(
-        lambda late: fit_at(bw, False, [], fit.z[:nq], late=late), fit, nq, run.dt, notes,
-        reversals)
+    moved, band_note = _band_allowance(
+        lambda: fit_at(bw * ALLOWANCE_BAND, False, fit.z[:nq]).z[:nq], fit.z[:nq], bw)
+    later, delay, delay_note = chain_delay_allowance(
+        lambda late: fit_at(bw, False, fit.z[:nq], late=late), fit, nq, run.dt, reversals)
     coarse = None if long else coarsened(head, encoder)
-    grain = quantum_allowance(
-        None if coarse is None else lambda: fit_at(bw, False, [], fit.z[:nq],
+    grain, grain_note = quantum_allowance(
+        None if coarse is None else lambda: fit_at(bw, False, fit.z[:nq],
                                                    log=coarse[0]).z[:nq],
-        fit.z[:nq], labels, 0.0 if coarse is None else coarse[1], notes)
+        fit.z[:nq], labels, 0.0 if coarse is None else coarse[1])
+    notes += [*fit.notes, band_note, delay_note, grain_note]
     estimates, errors = estimates_of(families, fit.z, np.sqrt(
         fit.stderr**2 + moved**2 + later**2 + grain**2), full, anchor)
     fitted = dataclasses.replace(full, **estimates)
@@ -349,10 +348,10 @@ def _details(fit: OutputErrorFit, problem: OutputErrorProblem, bw: float, anchor
 
 
 def _problem(plant: Plant, at: _Anchored, start: Chain, free: tuple[str, ...], dt: float,
-             run_dt: float, notes: list[Finding]) -> tuple[OutputErrorProblem, FitColumns]:
+             run_dt: float) -> tuple[OutputErrorProblem, FitColumns, tuple[Finding, ...]]:
     """What every output-error fit of the log shares — the free families from the start,
-    the unknowns' labels, the Runge–Kutta sub-steps (said in ``notes`` where more than
-    one), the chain's runner — and the log's columns it reads."""
+    the unknowns' labels, the Runge–Kutta sub-steps (said in a note where more than one),
+    the chain's runner — the log's columns it reads, and that note."""
     chain, elements, anchor = at.chain, at.elements, at.anchor
     full = require_chain(plant, "chain identification")
     families = families_for(plant, start, elements)
@@ -362,10 +361,8 @@ def _problem(plant: Plant, at: _Anchored, start: Chain, free: tuple[str, ...], d
     labels += [f"the initial state {i + 1}" for i in range(2 * chain.n)]
     ground = any(chain.ground_damping) or "ground_damping" in elements
     substeps = substeps_for(start, dt)
-    if substeps > 1:
-        notes.append(Finding(
-            "substeps",
-            f"{substeps} Runge-Kutta steps per sample (the chain's fastest mode)"))
+    said = (Finding("substeps", f"{substeps} Runge-Kutta steps per sample (the chain's "
+                                f"fastest mode)"),) if substeps > 1 else ()
     # known torques: the logged loads, and the Coulomb friction to the frame in the anchor's
     # direction (the sign through the same low-pass as every other signal)
     torques = sorted(set(at.loads) | {m for m, f in enumerate(chain.ground_coulomb, 1) if f > 0})
@@ -382,7 +379,8 @@ def _problem(plant: Plant, at: _Anchored, start: Chain, free: tuple[str, ...], d
                        float(chain.ground_coulomb[m - 1])) for m in torques),
         ground=ground, coulomb=plant.actuator.coulomb.mean > 0 or chain.has_ground_coulomb)
     return OutputErrorProblem(runner, families, start, labels, reflected, run_dt, substeps,
-                              free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n))), columns
+                              free_remedy(free, dict.fromkeys(FREE_PARAMETERS, full.n))), \
+        columns, said
 
 
 def _diagnostics(plant: Plant, at: _Anchored, problem: OutputErrorProblem, head: Log,
@@ -419,7 +417,7 @@ class _Anchored:
     chain: Chain
     elements: dict[str, list[list[int]]]
     encoder: str
-    notes: list[Finding]
+    notes: tuple[Finding, ...]
 
 
 def _anchored(full: Chain, run: LogSource, outputs: Sequence[str] | None,
@@ -431,7 +429,7 @@ def _anchored(full: Chain, run: LogSource, outputs: Sequence[str] | None,
         raise IdentificationError(
             f"the log has no motor encoder and its first encoder is on the last mass "
             f"({anchor}): no spring downstream of it to identify")
-    notes = []
+    notes: list[Finding] = []
     if anchor:
         notes.append(Finding(
             "anchor",
@@ -449,18 +447,20 @@ def _anchored(full: Chain, run: LogSource, outputs: Sequence[str] | None,
         shafts=[s - anchor for s in pick["shaft_torque"] if s > anchor],
         loads=[m - anchor for m in pick["load_torque"] if m > anchor],
         chain=_sliced(full, anchor), elements=free_elements(free, full.n, anchor, per_spring),
-        encoder=f"position_{anchor}" if anchor else "position", notes=notes)
+        encoder=f"position_{anchor}" if anchor else "position", notes=tuple(notes))
 
 
 def _start(plant: Plant, at: _Anchored, head: Log, sig: MotorSignals, free: tuple[str, ...],
-           per_spring: bool) -> tuple[Chain, Check | None]:
+           per_spring: bool) -> tuple[Chain, Check | None, tuple[Finding, ...]]:
     """Where the fit starts — the corrected rigid-mode fit on a rigid-mode log, the fit to
-    the frequency response, or the plant file's values, said in the notes — and, on a
-    rigid-mode log with the stiffness free, the ``rigid_reversals`` check."""
-    chain, notes = at.chain, at.notes
+    the frequency response, or the plant file's values — on a rigid-mode log with the
+    stiffness free the ``rigid_reversals`` check, and the notes that say which."""
+    chain = at.chain
+    notes: list[Finding] = []
     reflected = at.anchor == 0
     plain = reflected and chain.is_free and not chain.is_geared  # the corrected fit's chain
-    start, rigid_log = (_rigid_start(plant, sig, notes) if plain else (None, False))
+    start, rigid_log, said = _rigid_start(plant, sig) if plain else (None, False, None)
+    notes += [] if said is None else [said]
     reversals = reversal_check(sig.velocity) if rigid_log and "stiffness" in free else None
     if start is None and reflected and "stiffness" in free:
         start, note = _frf_start(plant, head, at.pick["position"], at.pick["shaft_torque"],
@@ -473,13 +473,15 @@ def _start(plant: Plant, at: _Anchored, head: Log, sig: MotorSignals, free: tupl
                     "the frame")
         notes.append(Finding("start", f"started from the plant file's values ({why})"))
         start = chain
-    return start, reversals
+    return start, reversals, tuple(notes)
 
 
-def _fit_notes(full: Chain, at: _Anchored, free: Sequence[str]) -> list[str]:
-    """What is estimated, known and fitted, in the notes; the sensor outputs' names.
+def _fit_notes(full: Chain, at: _Anchored, free: Sequence[str]
+               ) -> tuple[list[str], tuple[Finding, ...]]:
+    """The sensor outputs' names, and the notes of what is estimated, known and fitted.
     Refused: nothing to fit (no motor encoder and no sensor downstream of the anchor)."""
-    chain, notes, anchor = at.chain, at.notes, at.anchor
+    chain, anchor = at.chain, at.anchor
+    notes: list[Finding] = []
     if chain.is_geared:
         notes.append(Finding(
             "gears",
@@ -505,7 +507,7 @@ def _fit_notes(full: Chain, at: _Anchored, free: Sequence[str]) -> list[str]:
         raise IdentificationError(
             f"the log has no motor encoder and no sensor downstream of mass {anchor}'s "
             f"encoder: nothing to fit")
-    return sensors
+    return sensors, tuple(notes)
 
 
 def _sensors(run: LogSource, n: int, outputs: Sequence[str] | None
@@ -530,43 +532,41 @@ def _sensors(run: LogSource, n: int, outputs: Sequence[str] | None
     return pick, anchor
 
 
-def _rigid_start(plant: Plant, sig: MotorSignals, notes: list[Finding]) -> tuple[Chain | None, bool]:
-    """The corrected rigid-mode fit as the start (None where it gives none), and whether
-    the log is a rigid-mode log. A fit whose stiffness lies within its own standard error
-    of 0 (at its bound, ten orders below any right value and beyond the grid's reach) is
-    no start."""
+def _rigid_start(plant: Plant, sig: MotorSignals
+                 ) -> tuple[Chain | None, bool, Finding | None]:
+    """The corrected rigid-mode fit as the start (None where it gives none), whether the
+    log is a rigid-mode log, and the note that says which. A fit whose stiffness lies
+    within its own standard error of 0 (at its bound, ten orders below any right value and
+    beyond the grid's reach) is no start."""
     tau_obs = reflected_torque(plant, sig)
     report = rigid_mode_report(plant, tau_obs, sig.dt)
     if report["energy_above_resonance"] > MAX_RESONANT_ENERGY:
-        return None, False
+        return None, False, None
     try:
         rigid = rigid_fit(plant, sig, method="corrected", tau=tau_obs, report=report)
     except IdentificationError:  # a rigid-mode log that shows no twist
-        return None, True
+        return None, True, None
     k0, e0 = rigid.values("stiffness")[0], rigid.errors("stiffness")[0]
     if not k0 > WARM_START_SIGMAS * e0:
-        notes.append(Finding(
-            "start",
-            f"the corrected rigid-mode fit's stiffness ({k0:.3g} ± {e0:.3g}) is not "
-            f"told from 0: not a start"))
-        return None, True
-    notes.append(Finding("start", "started from the corrected rigid-mode fit"))
-    return require_chain(rigid.plant, "the warm start"), True
+        return None, True, Finding("start", f"the corrected rigid-mode fit's stiffness "
+                                            f"({k0:.3g} ± {e0:.3g}) is not told from 0: "
+                                            f"not a start")
+    return (require_chain(rigid.plant, "the warm start"), True,
+            Finding("start", "started from the corrected rigid-mode fit"))
 
 
-def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: float,
-                    notes: list[Finding]) -> np.ndarray:
+def _band_allowance(refit: Callable[[], np.ndarray], scales: np.ndarray, bw: float
+                    ) -> tuple[np.ndarray, Finding]:
     """How far each log-scale moves with the band lowered to :data:`ALLOWANCE_BAND` of
-    itself, the fit started from the optimum (zeros, said in a note, where that fit is
-    refused): the friction at reversals, the encoder's quantum and a delay bias the fit by
-    what the band lets through, which the sandwich does not see."""
+    itself, the fit started from the optimum (zeros where that fit is refused), and the
+    note that says so: the friction at reversals, the encoder's quantum and a delay bias
+    the fit by what the band lets through, which the sandwich does not see."""
     try:
         moved = np.abs(refit() - scales)
     except IdentificationError as exc:
-        notes.append(Finding("allowance", allowance_note(bw * ALLOWANCE_BAND, exc)))
-        return np.zeros_like(scales)
-    notes.append(Finding("allowance", allowance_note(bw * ALLOWANCE_BAND)))
-    return np.asarray(moved)
+        return (np.zeros_like(scales),
+                Finding("allowance", allowance_note(bw * ALLOWANCE_BAND, exc)))
+    return np.asarray(moved), Finding("allowance", allowance_note(bw * ALLOWANCE_BAND))
 
 
 def _start_dependence(fit: OutputErrorFit, families: list[Family], full: Chain, anchor: int,

@@ -258,8 +258,9 @@ def fit_output_error(data: FitData, problem: OutputErrorProblem, x0: np.ndarray,
                           problem.remedy)
     minima: tuple[float, ...] = ()
     if grid:  # the safety net against a poor start: a global grid
-        z, minima = _grid_scaled(_search_evaluator(evaluate, data, problem, bw, shown), z,
-                                 weights, problem, notes)
+        z, minima, moved = _grid_scaled(_search_evaluator(evaluate, data, problem, bw, shown),
+                                        z, weights, problem)
+        notes += moved
     z, status, total_iters, passes, weights = _weighted_passes(
         evaluate, z, weights, nq, dof, progress, kept)
     if status != "converged":
@@ -354,10 +355,10 @@ class _Evaluator:
 
 
 def _grid_scaled(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray,
-                 problem: OutputErrorProblem, notes: list[Finding]
-                 ) -> tuple[np.ndarray, tuple[float, ...]]:
+                 problem: OutputErrorProblem
+                 ) -> tuple[np.ndarray, tuple[float, ...], tuple[Finding, ...]]:
     """The start moved to the best uniform stiffness scale of the grid where it is
-    :data:`GRID_GAIN` better (said in ``notes``), and the grid's other minima."""
+    :data:`GRID_GAIN` better, the grid's other minima, and the note of the move."""
     nq = problem.nq
 
     def projected(q: np.ndarray) -> float:
@@ -373,15 +374,14 @@ def _grid_scaled(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray,
 
     scale, gain, minima = _grid_start(projected, problem.families, problem.start, problem.dt,
                                       problem.substeps)
-    if scale != 1.0:
-        z = z.copy()
-        z[:nq] = scaled(problem.families, scale)
-        notes.append(Finding(
-            "start",
-            f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
-            f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual "
-            f"{gain:.3g}× smaller than at the plant's values)"))
-    return z, minima
+    if scale == 1.0:
+        return z, minima, ()
+    z = z.copy()
+    z[:nq] = scaled(problem.families, scale)
+    return z, minima, (Finding(
+        "start", f"started from the stiffness × {scale:.3g} (a log-spaced grid of "
+        f"{GRID_POINTS} uniform scales, 0.1–10×, found its residual {gain:.3g}× smaller "
+        f"than at the plant's values)"),)
 
 
 def _weighted_passes(evaluate: _Evaluator, z: np.ndarray, weights: np.ndarray, nq: int,

@@ -63,9 +63,9 @@ def coarsened(log: Log, encoder: str) -> tuple[Log, float] | None:
 
 
 def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray,
-                      labels: Sequence[str], quantum: float, notes: list[Finding]
-                      ) -> np.ndarray:
-    """How far each log-scale moves with the coarser quantum (module notes).
+                      labels: Sequence[str], quantum: float) -> tuple[np.ndarray, Finding]:
+    """How far each log-scale moves with the coarser quantum (module notes), and the note
+    that says so.
 
     Parameters
     ----------
@@ -77,14 +77,14 @@ def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray
     labels : sequence of str
         What each log-scale is, for the refusal.
     quantum : float
-        The encoder's quantum, for the notes.
-    notes : list of Finding
-        Where the note goes.
+        The encoder's quantum, for the note.
 
     Returns
     -------
-    ndarray
+    moves : ndarray
         The moves (log-scale), shape of ``scales``.
+    note : Finding
+        ``quantum``: what the standard errors hold.
 
     Raises
     ------
@@ -92,11 +92,9 @@ def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray
         An estimate the quantum decides.
     """
     if refit is None:
-        notes.append(Finding(
-            "quantum",
-            "standard errors without the quantum's allowance: the encoder shows no "
-            "quantum"))
-        return np.zeros_like(scales)
+        return np.zeros_like(scales), Finding(
+            "quantum", "standard errors without the quantum's allowance: the encoder shows "
+            "no quantum")
     try:
         moved = np.abs(refit() - scales)
     except IdentificationError as exc:
@@ -110,8 +108,6 @@ def quantum_allowance(refit: Callable[[], np.ndarray] | None, scales: np.ndarray
             f"{math.exp(moved[worst]):.3g} with the quantum {COARSER:.3g}x coarser "
             f"({quantum:.3g} -> {COARSER * quantum:.3g}); log a finer encoder, fit the "
             f"uniform profile (no --per-spring), or log a sensor behind the gear")
-    notes.append(Finding(
-        "quantum",
-        f"standard errors hold the quantum's allowance: the change of each estimate "
-        f"with the encoder read at {COARSER:.3g}x its quantum ({quantum:.3g})"))
-    return np.asarray(moved)
+    return np.asarray(moved), Finding(
+        "quantum", f"standard errors hold the quantum's allowance: the change of each "
+        f"estimate with the encoder read at {COARSER:.3g}x its quantum ({quantum:.3g})")
