@@ -166,8 +166,8 @@ def _allowance(regress: Callable[[float, float], Pass], bw: float,
                 f"standard errors without the delay's allowance: the regression "
                 f"with the current {late:.3g} samples later was refused ({exc})"))
     try:
-        if without is None:
-            raise IdentificationError("no rows left around the reversals")
+        if without is None:  # the type's None: gather keeps them whenever width > 0
+            raise IdentificationError("the main pass kept no sums without the reversals")
         reversed_ = moved(bw, 0.0, without)
         notes.append(Finding(
             "reversals",
