@@ -456,11 +456,10 @@ def _start(plant: Plant, at: _Anchored, head: Log, sig: MotorSignals, free: tupl
     the frequency response, or the plant file's values — on a rigid-mode log with the
     stiffness free the ``rigid_reversals`` check, and the notes that say which."""
     chain = at.chain
-    notes: list[Finding] = []
     reflected = at.anchor == 0
     plain = reflected and chain.is_free and not chain.is_geared  # the corrected fit's chain
     start, rigid_log, said = _rigid_start(plant, sig) if plain else (None, False, None)
-    notes += [] if said is None else [said]
+    notes: list[Finding] = [] if said is None else [said]
     reversals = reversal_check(sig.velocity) if rigid_log and "stiffness" in free else None
     if start is None and reflected and "stiffness" in free:
         start, note = _frf_start(plant, head, at.pick["position"], at.pick["shaft_torque"],
