@@ -193,11 +193,10 @@ def without_reversals(sig: MotorSignals, width: int) -> MotorSignals:
 def gather(runs: Sequence[LogSource], bw: float,
             columns: Callable[[MotorSignals], list[np.ndarray]], chunk: int,
             build: Callable[[MotorSignals, list[np.ndarray]], Compressed],
-            late: float = 0.0, reversals: int = 0, also_without: int = 0) -> Pass:
+            late: float = 0.0, also_without: int = 0) -> Pass:
     """The runs' regressors added up over their chunks (the current taken ``late``
-    samples later; the rows within ``reversals`` samples of a reversal left out when it is
-    positive), and with ``also_without`` positive the same sums without the rows within
-    that many samples of a reversal too, from the same filtered chunks.
+    samples later), and with ``also_without`` positive the same sums without the rows
+    within that many samples of a reversal too, from the same filtered chunks.
 
     Parameters
     ----------
@@ -212,8 +211,6 @@ def gather(runs: Sequence[LogSource], bw: float,
         ``build(sig, columns)``: the chunk's :class:`.lsq.Compressed` sums.
     late : float, optional
         Samples the current is taken later.
-    reversals : int, optional
-        Samples either side of a reversal left out (0: none).
     also_without : int, optional
         Samples either side of a reversal left out of the pass's ``without_reversals``
         (0: not computed).
@@ -226,8 +223,6 @@ def gather(runs: Sequence[LogSource], bw: float,
     for run in runs:
         step = max(1, math.ceil(run.n_samples / SERIES_POINTS))
         for sig in motor_signal_chunks(run, bw, chunk=chunk, late=late):
-            if reversals:
-                sig = without_reversals(sig, reversals)
             cols = columns(sig)
             part = build(sig, cols)
             out.data = part if out.data is None else out.data + part
