@@ -25,7 +25,8 @@ from flexsense import (
 )
 from flexsense.errors import ConfigError
 from flexsense.io import Log
-from flexsense.observers import tuning
+from flexsense.observers import TorqueSpec, tuning
+from flexsense.pipeline.from_log import TuningContext
 from flexsense.pipeline.jobs import read_jobs
 from flexsense.pipeline.plausibility import tuning_warnings
 from flexsense.plant import TorqueProfile
@@ -368,3 +369,21 @@ def test_an_intensity_range_bounds_the_search(slow_torque, cli, tmp_path):
     assert r.code == 3 and r.err.startswith("flexsense estimate: error: intensity_range: 1e+12 "
                                             "to 1e+13 N^2 m^2/s^3 lies above the rig's ceiling")
     assert len(r.err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_the_rig_s_ceiling_is_its_largest_torque_within_one_sample():
+    """The ceiling in closed form: the motor's torque (k_t times the 99.9th percentile of
+    |current|) or, on a log that barely drives the rig, the torque that moves its whole
+    inertia by one quantum within one sample — each moving the kind's torque by itself,
+    one standard deviation, within one sample (q dt³ / 3 for the integrated random walk)."""
+    dt, quantum = 1e-3, 1e-6  # the inertia's torque 1.7e-3 N m, under the drive's 0.02
+    design = kalman_design(TRUE, dt)
+    context = TuningContext(TRUE, None, None, 1000, dt, np.zeros((3, 1)), False, quantum)
+    spec = TorqueSpec("integrated-random-walk")
+    current = np.r_[np.linspace(-0.5, 0.5, 9999), 50.0]  # one glitch sample, ignored
+    drive = TRUE.actuator.torque_constant * float(np.quantile(np.abs(current), 0.999))
+    ceiling = context.ceiling(spec, design, current)
+    assert ceiling * dt**3 / 3 == pytest.approx(drive**2, rel=1e-12)
+    still = context.ceiling(spec, design, np.zeros(100))
+    assert still * dt**3 / 3 == pytest.approx((TRUE.total_inertia * quantum / dt**2) ** 2,
+                                              rel=1e-12)
