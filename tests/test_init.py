@@ -129,3 +129,16 @@ def test_init_finds_five_masses_where_the_motor_sees_every_mode():
     assert found.n == 4
     assert np.allclose(found.stiffness, plant.chain.stiffness, rtol=0.022, atol=0)
     assert np.allclose(found.inertias, plant.chain.inertias, rtol=0.02, atol=0)
+
+
+def test_a_weak_mode_s_pair_two_percent_apart_is_not_taken_for_a_spare_order():
+    """The benchmark's 5-mass chain whose pair at 114/118 rad/s lies 3.2 % apart (c =
+    0.002), seed 3: the 5-spring model puts that pair 1.9 % apart (117.9/120.1 rad/s)
+    and its spare order's pair 0.0 % apart; with pairs within 1 % taken as cancelling, not
+    2 %, five masses are found, where four were: every spring within 2 % and every inertia
+    within 1.5 % (measured 1.8 % and 1.2 %)."""
+    plant = Plant(MOTOR, Chain((4e-4, 4e-4, 3e-4, 5e-4), (1.2, 2.0, 1.0, 1.5), 0.002))
+    found = initial_plant(plant, broadband_log(plant, 3)).plant.chain
+    assert found.n == 4
+    assert np.allclose(found.stiffness, plant.chain.stiffness, rtol=0.02, atol=0)
+    assert np.allclose(found.inertias, plant.chain.inertias, rtol=0.015, atol=0)

@@ -48,8 +48,10 @@ FREE_IN_INIT = ("inertias", "stiffness", "damping")
 MAX_MASSES = 6
 #: A spring more is taken only where it lowers the BIC by more than this.
 BIC_MARGIN = 10.0
-#: A resonance and an anti-resonance closer than this share cancel.
-CANCEL = 0.02
+#: A resonance and an anti-resonance closer than this share cancel: a model's spare order
+#: puts its pair nearly on top of each other, while the pair of a weak mode the log does
+#: show can come out only a few percent apart.
+CANCEL = 0.01
 
 
 @dataclass(frozen=True)
