@@ -272,10 +272,10 @@ def identify_chain_model(plant: Plant, run: LogSource, *, per_spring: bool = Fal
     bw = default_bandwidth(run.fs, current=head.current) if bandwidth is None else bandwidth
     sig = motor_signals(head, bw, encoder=encoder)
     reflected = anchor == 0
-    start, reversals, told = _start(plant, at, head, sig, free, per_spring)
+    start, reversals, start_notes = _start(plant, at, head, sig, free, per_spring)
     sensors, fitted_notes = _fit_notes(full, at, free)
-    problem, columns, substeps = _problem(plant, at, start, free, sig.dt, run.dt)
-    notes += [*told, *fitted_notes, *substeps]
+    problem, columns, step_notes = _problem(plant, at, start, free, sig.dt, run.dt)
+    notes += [*start_notes, *fitted_notes, *step_notes]
     families, nq, runner, labels = problem.families, problem.nq, problem.runner, problem.labels
 
     def fit_at(band: float, grid: bool, scales: np.ndarray | None = None,
