@@ -25,6 +25,7 @@ from flexsense import (
     Log,
     Measurement,
     PositionLoop,
+    TorqueProfile,
     estimate_log,
     identify_actuator,
     identify_chain_model,
@@ -38,7 +39,7 @@ from flexsense import (
 )
 from flexsense.ident.agreement import agreement
 from flexsense.ident.anchored import Family
-from flexsense.ident.diagnostics import effective_samples, reversal_check
+from flexsense.ident.diagnostics import Check, effective_samples, reversal_check
 from flexsense.ident.input_delay import delay_check
 from flexsense.ident.levenberg import scaled_inverse
 from flexsense.ident.output_error import probe_starts
@@ -104,6 +105,30 @@ def test_a_clipped_current_sensor_is_named_and_a_saturated_drive_is_not():
     assert _checks(ACTUATOR, sat)["current_clipping"].status == "ok"
 
 
+def test_a_clipped_current_under_a_held_load_is_named_as_undecidable():
+    """A position loop holds 0.05 N·m sin(2t) on Table I's last mass: the current is the
+    load's, the motion asks little of it. Clipped at 90 % of its peak, the plateau holds
+    13.1 % of the samples and piles up what lay beyond it: a warning saying the motor side
+    cannot tell a clipped sensor from a drive at its limit there. The clean log, and the
+    same current quantised to an eighth or a sixteenth of its peak (a peak code that holds
+    the sine's dwell, 7.7 % and 3.0 % of the samples), are not."""
+    run = simulate(preset("table1"), multisine(10.0, 1000.0, 0.05, (1.0, 30.0)), 1000.0,
+                   seed=2, external=[TorqueProfile(3, "sine", 0.05, 2.0)],
+                   loop=PositionLoop.for_plant(preset("table1"), velocity_bias=5.0))
+    log = log_from_simulation(run)[1000:]
+    peak = float(np.abs(log.current).max())
+
+    def clipping(current: np.ndarray) -> Check:
+        return _checks(preset("table1"), dataclasses.replace(log, current=current))[
+            "current_clipping"]
+
+    got = clipping(np.clip(log.current, -0.9 * peak, 0.9 * peak))
+    assert got.status == "warning" and got.value == pytest.approx(0.1308, abs=0.002)
+    assert "cannot tell a clipped current sensor from a drive at its limit" in got.message
+    assert clipping(log.current).status == "ok"
+    for codes in (8, 16):
+        quantised = np.round(log.current * codes / peak) * peak / codes
+        assert clipping(quantised).status == "ok"
 def test_a_reversed_current_is_named_and_a_log_without_motor_encoder_is_skipped():
     log = _actuator_log(3)
     right = _checks(ACTUATOR, log)["current_sign"]

@@ -22,7 +22,12 @@ axis alone), from the motor's encoder.
   :data:`PLATEAU_FRACTION` of the samples, in runs (a plateau), while the motion asks for
   more there than the log holds (by :data:`CLIP_EXCESS` of the level, on average): a
   sensor that clipped, which biases every fit (a drive that saturates gives the motor what
-  it logs, and is not flagged).
+  it logs, and is not flagged). Where the motion asks less than the level by as much (an
+  external torque takes the current there, as when a loop holds a load), the motor side
+  cannot tell a clipped sensor from a drive at its limit; a plateau that stands out from
+  the samples just inside it (:data:`SPIKE`: a clip piles up what lay beyond the level, a
+  coarsely quantised current's peak code does not) is then a warning that says so. A
+  saturated drive whose logged current carries its sensor's noise has no plateau.
 
 - ``encoder_stuck``: the motor's encoder repeats one value on at least
   :data:`STUCK_ROWS` samples although it counted on every one of as many samples before,
@@ -51,11 +56,15 @@ from ..plant import Plant, modes
 from .sign_likelihood import SIGN_Z, SignEvidence
 
 __all__ = ["sensor_checks", "with_likelihood", "PLATEAU_FRACTION", "CLIP_EXCESS",
-           "SAMPLES_PER_PERIOD", "WHITENING_ORDER", "STUCK_ROWS", "CATCH_UP"]
+           "SPIKE", "SAMPLES_PER_PERIOD", "WHITENING_ORDER", "STUCK_ROWS", "CATCH_UP"]
 
 #: The share of samples at an extreme that makes a plateau, and how much more than the
 #: plateau's level the motion must ask there (a fraction of the level) to call it clipped.
 PLATEAU_FRACTION, CLIP_EXCESS = 0.005, 0.1
+#: Where the motion asks less than the plateau (a load takes the current there), the
+#: plateau must hold at least this many times the samples within three steps inside it: a
+#: clip piles up what lay beyond the level, a quantised current's peak code does not.
+SPIKE = 1.0
 #: ``current_sign``: the low-passed signals are taken at this many samples per period of
 #: the band's top, and what the current does not explain is whitened by an autoregressive
 #: model of this many lags.
@@ -237,21 +246,39 @@ def with_likelihood(rigid: Check, evidence: SignEvidence | None) -> Check:
 
 
 def _clipping(current: np.ndarray, seen: np.ndarray, asked: np.ndarray) -> Check:
-    """The worse extreme's plateau, and whether the motion asks for more there."""
+    """The worse extreme's plateau, and what the motion asks there (module notes)."""
     span = float(current.max() - current.min())
-    worst = (0.0, 0.0, "")
+    worst = (0.0, "")
     for level, side in ((float(current.max()), 1.0), (float(current.min()), -1.0)):
         at = np.abs(current - level) <= 1e-9 * max(span, abs(level))
-        runs = at[1:] & at[:-1]
         share = float(at.mean())
-        if share < PLATEAU_FRACTION or runs.sum() < 2 or level * side <= 0:
+        if share < PLATEAU_FRACTION or (at[1:] & at[:-1]).sum() < 2 or level * side <= 0:
             continue
         excess = float(np.mean((asked[at] - seen[at]) * side)) / abs(level)
         rows = np.flatnonzero(at)
-        if excess > CLIP_EXCESS and share > worst[0]:
-            worst = (share, excess, f"the current sits at {level:.6g} on {100 * share:.1f} % "
-                     f"of the samples (rows {rows[0] + 2} to {rows[-1] + 2}) while the motion "
-                     f"asks {100 * excess:.0f} % more there: a clipped current sensor; the "
-                     f"fits and estimates are biased: log with a wider range")
+        where = (f"the current sits at {level:.6g} on {100 * share:.1f} % of the samples "
+                 f"(rows {rows[0] + 2} to {rows[-1] + 2})")
+        if excess > CLIP_EXCESS:
+            why = (f"{where} while the motion asks {100 * excess:.0f} % more there: a clipped "
+                   "current sensor; the fits and estimates are biased: log with a wider range")
+        elif excess < -CLIP_EXCESS and share >= SPIKE * _just_inside(current, level, side):
+            why = (f"{where}, where the motion asks {100 * -excess:.0f} % less than that: an "
+                   "external torque takes the current there, so the motor side cannot tell a "
+                   "clipped current sensor from a drive at its limit; if the sensor clipped, "
+                   "the external torque and the fits are biased on those rows: log with a "
+                   "wider range")
+        else:
+            continue
+        if share > worst[0]:
+            worst = (share, why)
     return Check("current_clipping", "warning" if worst[0] else "ok", worst[0],
-                 PLATEAU_FRACTION, worst[2])
+                 PLATEAU_FRACTION, worst[1])
+
+
+def _just_inside(current: np.ndarray, level: float, side: float) -> float:
+    """The share of samples within three steps inside an extreme (a step: the gap to the
+    next value logged, or the median step between samples, whichever is larger)."""
+    inside = side * (level - current)
+    gap = float(np.min(inside[inside > 0], initial=np.inf))
+    step = max(gap, float(np.median(np.abs(np.diff(current)))))
+    return float(np.mean((inside > 0) & (inside <= 3 * step)))
