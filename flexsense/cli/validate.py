@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from ..errors import ConfigError
 from ..io import load_plant, sampling_report
 from ..io.log import SENSOR_COLUMN
 from ..plant import PRESETS, Directional, Plant, modes
@@ -85,8 +86,11 @@ def _plant_doc(name: str, plant: Plant) -> dict[str, Any]:
                         "ground_coulomb": list(c.ground_coulomb),
                         "gear_ratios": list(c.gear_ratios),
                         "uniform": c.is_uniform}
-        doc["resonances"] = {b: [float(w) for w in modes(plant, boundary=b).omega]
-                             for b in ("free", "clamped")}
+        try:
+            doc["resonances"] = {b: [float(w) for w in modes(plant, boundary=b).omega]
+                                 for b in ("free", "clamped")}
+        except ConfigError as exc:  # modes a double cannot resolve
+            raise ConfigError(f"{name}: {exc}") from None
     return doc
 
 

@@ -22,7 +22,13 @@ from ..errors import ConfigError
 from ..records import Record
 from .parameters import Chain, Plant, require_chain
 
+#: The smallest ratio of a mode's squared frequency to the fastest's that :func:`modes`
+#: takes: below it the eigenvalue's rounding error (about eps times the largest) passes
+#: a hundredth of its value.
+RESOLVED_SPREAD = 100 * float(np.finfo(float).eps)
+
 __all__ = [
+    "RESOLVED_SPREAD",
     "parameter_names",
     "parameter_vector",
     "mass_damping_stiffness",
@@ -358,6 +364,7 @@ def modes(plant: Plant, *, boundary: Boundary = "free") -> Modes:
     lam, phi = scipy.linalg.eigh(kk, mm)
     if boundary == "free":
         lam, phi = lam[1:], phi[:, 1:]
+    _check_resolved(lam, boundary)
     phi = phi * np.sign(phi[-1, :])
     omega = np.sqrt(lam)
 
@@ -385,6 +392,21 @@ def modes(plant: Plant, *, boundary: Boundary = "free") -> Modes:
         )
         sens[:, col] = dlam / (2.0 * omega)
     return Modes(omega=omega, shapes=phi, sensitivity=sens, boundary=boundary)
+
+
+def _check_resolved(lam: np.ndarray, boundary: str) -> None:
+    """Refuse modes a double cannot resolve: an eigenvalue's rounding error is about
+    eps·λ_max, so one below :data:`RESOLVED_SPREAD`·λ_max is known to worse than 1 % (or
+    comes out negative, its frequency NaN): the plant's springs or inertias span more
+    decades than the modes can be computed over."""
+    top = float(np.max(lam, initial=0.0))
+    low = float(np.min(lam, initial=top))
+    if not (math.isfinite(top) and low > RESOLVED_SPREAD * top):
+        raise ConfigError(
+            f"chain: the {boundary} modes' squared frequencies span {low:.3g} to {top:.3g} "
+            f"(rad/s)^2, a ratio beyond the {1 / RESOLVED_SPREAD:.2g} a double resolves; expected "
+            f"springs and inertias whose modes lie within that, e.g. the stiff springs made "
+            f"rigid ('flexsense lump')")
 
 
 @dataclass(frozen=True)
