@@ -188,8 +188,17 @@ def identify_actuator_model(plant: Plant, run: LogSource | Sequence[LogSource], 
 
     t0 = _time.perf_counter()
     z = _start(nominal if start is None else start, names, kt)
+    first = evaluate(z)
+    if not np.isfinite(first[0]).all():  # a start whose motor runs away: the plant's instead
+        z = _start(nominal, names, kt)
+        first = evaluate(z)
+    if not np.isfinite(first[0]).all():
+        raise IdentificationError(
+            f"the output-error fit's motor, simulated from the {lead.input} with the plant's "
+            f"parameters, runs away on the log's segments: the log does not move as the "
+            f"actuator alone (a chain's log?); check the plant, or turn --method lsq")
     dof = max(int(segs.mask.sum()) - len(names) - 2 * segs.n, 1)
-    refuse_unidentifiable(evaluate(z)[1][0], names, "at the start", actuator_remedy)
+    refuse_unidentifiable(first[1][0], names, "at the start", actuator_remedy)
     z, status, iters = levenberg_marquardt(lambda zz: residuals_of(*evaluate(zz)), z,
                                            np.ones(1), len(names) - offset, dof, None, 0)
     elapsed = _time.perf_counter() - t0
@@ -292,6 +301,8 @@ def _projector(fn: ca.Function, segs: _Segments, nz: int
         free = np.asarray(free).reshape(n, length)
         phi = np.asarray(phi).reshape(length, n, 2).transpose(1, 0, 2)
         x0 = np.zeros((n, 2))
+        if not (np.isfinite(free).all() and np.isfinite(phi).all()):  # the motor ran away
+            return np.full((n, length), np.inf), np.zeros((n, length, nz)), x0
         for k in range(n):
             m = segs.mask[k]
             x0[k] = np.linalg.lstsq(phi[k][m], (segs.theta[k] - free[k])[m], rcond=None)[0]
