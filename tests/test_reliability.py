@@ -8,6 +8,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -841,6 +842,23 @@ def test_a_gear_ratio_that_puts_the_chain_beyond_a_double_is_refused(cli, tmp_pa
     _one_line(cli("validate", plant), 3, "chain.gear_ratios[1]: 1e-200 puts inertias[1]")
 
 
+def test_a_plant_whose_modes_a_double_cannot_resolve_is_refused_by_validate(cli, tmp_path):
+    """Stiffness [1e-12, 1.2, 1e12] on Table I passed `validate` printing a clamped
+    resonance of NaN: its squared frequencies span 4.8e-8 to 3.6e15 (rad/s)^2, 23 decades,
+    where a double's eigenvalues hold 13. Table I's own plant, 1.4 decades, is printed."""
+    plant = tmp_path / "s.toml"
+    plant.write_text("[actuator]\ninertia = 2.09e-5\ntorque_constant = 0.0406\n[chain]\n"
+                     "inertias = [5.1529e-4, 5.1529e-4, 6.1927e-4]\n"
+                     "stiffness = [1e-12, 1.2, 1e12]\ndamping = 0.004\n")
+    r = cli("validate", plant)
+    _one_line(r, 3, f"{plant}: chain: the free modes' squared frequencies span 4.78e-08 to "
+                    "3.56e+15 (rad/s)^2")
+    assert r.out == ""
+    ok = cli("validate", "table1")
+    assert ok.code == 0 and "resonances  free 45.62, 82.12, 244.6 rad/s" in ok.out
+    assert re.search(r"\bnan\b", ok.out) is None
+
+
 def test_a_sparse_file_of_nul_bytes_is_refused_within_a_second(cli, tmp_path):
     """A 2 GiB sparse file given as a log took its whole self as one header line, and its
     refusal printed gigabytes; now the header row is read up to 1 MiB."""
@@ -853,3 +871,19 @@ def test_a_sparse_file_of_nul_bytes_is_refused_within_a_second(cli, tmp_path):
     nul = tmp_path / "nul.csv"
     nul.write_bytes(b"time,\x00current,position\n0,0,0\n")
     _one_line(cli("validate", nul), 3, "row 1: NUL bytes")
+
+
+def test_a_chain_s_log_given_to_the_actuator_s_fit_is_warned_not_an_internal_error(cli, tmp_path):
+    """Table I's chain under a 0.5 A multisine, identified as the actuator alone: the
+    regression's start (J 1e-12 kg m²) made the output-error fit's motor run away, and the
+    command ended in "internal error: LinAlgError". The fit now starts from the plant's
+    values there, and its J (the motor and part of the chain) is named as far from the
+    plant file's and as a poor fit."""
+    log, plant = tmp_path / "chain.csv", tmp_path / "p.toml"
+    assert cli("simulate", "--plant", "table1", "--signal", "multisine", "--duration", "5",
+               "--fs", "1000", "--out", log).code == 0
+    r = cli("identify", "actuator", "--plant", "table1-actuator", log, "--out", plant)
+    assert r.code == 0 and "internal error" not in r.err, r.err
+    said = {line.split(":")[1].strip() for line in r.err.splitlines()
+            if line.startswith("warning:")}
+    assert {"fit_variation", "nominal_distance", "frf_agreement"} <= said
