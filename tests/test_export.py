@@ -30,6 +30,10 @@ from flexsense.observers import TorqueModel, kalman_design
 CC = shutil.which("cc") or shutil.which("gcc")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc, gcc) on this machine")
 FLAGS = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2"]
+#: How near the double module's τ̂_ext comes to the Python filter's on the 100 s logs,
+#: relative to its range: the Python side's own rounding, which moves with OpenBLAS's
+#: kernel and threads (see test_the_c_module_is_the_python_filter).
+AGREEMENT = 3e-9
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +83,7 @@ def _run(exe: Path, log_path: Path) -> np.ndarray:
 
 @needs_cc
 @pytest.mark.parametrize("name, real, bound", [
-    ("table1", "double", 3e-9), ("five-mass", "double", 3e-9),
+    ("table1", "double", AGREEMENT), ("five-mass", "double", AGREEMENT),
     ("table1", "float", 1e-4), ("five-mass", "float", 1e-4),
 ])
 def test_the_c_module_is_the_python_filter(cli, logs, tmp_path, name, real, bound):
@@ -88,7 +92,7 @@ def test_the_c_module_is_the_python_filter(cli, logs, tmp_path, name, real, boun
     threads (the motor turns 500 rad, and the states' rounding at that angle reaches the
     torque through the gains): measured 3.1e-10 / 2.7e-10 (Table I / 5-mass) with two
     threads, 1.2e-9 / 2.3e-9 with the suite's one, 4.6e-10 / 9.9e-10 on another machine;
-    the bound 3e-9 holds each. In float 3.4e-5 and 5.8e-5 (goal 1e-4). The friction sign
+    :data:`AGREEMENT` holds each. In float 3.4e-5 and 5.8e-5 (goal 1e-4). The friction sign
     agrees on every sample."""
     plant, log, path = logs[name]
     c = _run(_compiled(cli, tmp_path, "--plant", name, "--fs", "1000", "--float", real), path)
@@ -138,8 +142,8 @@ def test_bad_exports_write_nothing(cli, tmp_path, argv, code, want):
 @needs_cc
 def test_a_wrapping_position_is_unwrapped(cli, logs, tmp_path):
     """The drive reports its angle in [−π, π) (``--wrap 2π``): the module's estimate is
-    the unwrapped log's to 1e-9 of its range (the unwrapped angle differs from the log's
-    by the rounding of the added turns)."""
+    the unwrapped log's to :data:`AGREEMENT` of its range (the unwrapped angle differs from
+    the log's by the rounding of the added turns)."""
     plant, log, _ = logs["table1"]
     span = 2 * np.pi
     wrapped = np.mod(log.position + np.pi, span) - np.pi
@@ -150,7 +154,7 @@ def test_a_wrapping_position_is_unwrapped(cli, logs, tmp_path):
     c = _run(_compiled(cli, tmp_path / "c", "--plant", "table1", "--fs", "1000", "--wrap",
                        repr(span)), path)
     tau, _ = _python(plant, log)
-    assert np.max(np.abs(c[:, 0] - tau)) / np.max(np.abs(tau)) < 1e-9
+    assert np.max(np.abs(c[:, 0] - tau)) / np.max(np.abs(tau)) < AGREEMENT
 
 
 @needs_cc
@@ -198,17 +202,17 @@ def test_the_harness_refuses_a_log_of_another_rate(cli, logs, tmp_path):
 @needs_cc
 def test_the_estimate_saturates_and_the_filter_does_not(cli, logs, tmp_path):
     """``--limit 0.04`` N·m, 80 % of the torque's amplitude: the module's τ̂_ext is the Python's
-    through ``numpy.clip`` to 1e-9 of its range (the state is not clipped, so the estimate
-    leaves the limit with the torque), ``saturated`` set on exactly the samples beyond it
-    (those within 1e-9 of the limit aside), the bounds clipped too."""
+    through ``numpy.clip`` to :data:`AGREEMENT` of its range (the state is not clipped, so
+    the estimate leaves the limit with the torque), ``saturated`` set on exactly the samples
+    beyond it (those within that of the limit aside), the bounds clipped too."""
     plant, log, path = logs["table1"]
     tau, _ = _python(plant, log)
     limit = 0.04
     c = _run(_compiled(cli, tmp_path, "--plant", "table1", "--fs", "1000", "--limit",
                        repr(limit)), path)
     span = np.max(np.abs(tau))
-    assert np.max(np.abs(c[:, 1] - np.clip(tau, -limit, limit))) / span < 1e-9
-    clear = np.abs(np.abs(tau) - limit) > 1e-9 * span
+    assert np.max(np.abs(c[:, 1] - np.clip(tau, -limit, limit))) / span < AGREEMENT
+    clear = np.abs(np.abs(tau) - limit) > AGREEMENT * span
     beyond = np.abs(tau) > limit
     assert 0.2 < beyond.mean() < 0.6  # it does saturate, and recovers (a sine: 41 %)
     np.testing.assert_array_equal(c[clear, 6] == 1, beyond[clear])
