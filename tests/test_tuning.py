@@ -369,6 +369,11 @@ def test_an_intensity_range_bounds_the_search(slow_torque, cli, tmp_path):
     assert r.code == 3 and r.err.startswith("flexsense estimate: error: intensity_range: 1e+12 "
                                             "to 1e+13 N^2 m^2/s^3 lies above the rig's ceiling")
     assert len(r.err.strip().splitlines()) == 1 and not out.exists()
+    # a range of 600 decades (hi / lo overflows: an internal OverflowError before): searched
+    # up to the rig's ceiling, its optimum the slow torque's, the default's place its centre
+    wide = estimate_log(TRUE, slow_torque, EstimateOptions(
+        "smoother", intensity_range=(1e-300, 1e300))).summary["tuning"]
+    assert wide["torque_intensity"] == pytest.approx(free["torque_intensity"], rel=0.02)
 
 
 def test_the_rig_s_ceiling_is_its_largest_torque_within_one_sample():

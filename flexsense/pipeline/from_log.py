@@ -413,8 +413,9 @@ class _Search:
                 raise DataError(f"intensity_range: {lo:g} to {hi:g} {INTENSITY_UNITS[spec.kind]} "
                                 f"lies above the rig's ceiling, {ceiling:.3g} (the torque moving "
                                 f"by the rig's largest within one sample); give a lower range")
-            within = SearchRange(0.5 * math.log10(hi / lo), min(ceiling, hi), lo)
-            default = math.sqrt(lo * hi)
+            low, high = math.log10(lo), math.log10(hi)  # a product of the two may overflow
+            within = SearchRange(0.5 * (high - low), min(ceiling, hi), lo)
+            default = 10.0 ** (0.5 * (low + high))
         tuning = self.scalar(lambda q: c.design_for(spec, q, sigma), default,
                              f"{spec.kind} model's intensity", within) \
             if request.intensity else None
