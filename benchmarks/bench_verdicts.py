@@ -6,7 +6,8 @@ integrator, stiction, a delayed current, coloured noise, a floor-quantised encod
 plant file and one command, run as a user runs it (``flexsense …`` in-process, with
 ``--json``). A *good* case has a plant within 5 % of the rig and a log that excites what
 is asked; a *bad* one has one fault (a plant 3× off, positions in degrees, a single sine,
-a clipped or flipped current, stiction-dominated motion, an unmodelled resonance, the
+a clipped or flipped current, an encoder stuck for 10 ms, stiction-dominated motion, an
+unmodelled resonance, the
 Coulomb friction left out of the fit, a rigid-mode log in open loop whose stiffness hinges
 on the friction at its reversals). Each
 family has six variants (seeds, and for good cases a nuisance each: a coarse encoder, a
@@ -128,6 +129,10 @@ def _actuator_open(v: int, good: bool = True, fault: str = "") -> Case:
         if fault == "clipped":
             peak = np.abs(cols["current"]).max()
             cols["current"] = np.clip(cols["current"], -0.5 * peak, 0.5 * peak)
+        if fault == "stuck encoder":  # 10 ms where the motor turns fastest, mid-log
+            x = cols["position"]
+            mid = x.size // 4 + int(np.argmax(np.abs(np.diff(x[x.size // 4:3 * x.size // 4]))))
+            x[mid - 5:mid + 5] = x[mid - 5]
         return cols, plant_of(r, inertia_scale=1.03)
     name = f"actuator-open{'-' + fault.replace(' ', '-') if fault else ''}-{v}"
     extra = ("--no-coulomb",) if fault == "no coulomb" else ()
@@ -228,23 +233,28 @@ def _estimate(v: int, good: bool = True, fault: str = "") -> Case:
                        "--out", "{out}"), {"tau_ext_nrmse": 0.0})
 
 
-def _estimate_loop(v: int) -> Case:
+def _estimate_loop(v: int, fault: str = "") -> Case:
     """A position loop (5 rad/s, ζ 0.7) holds the last mass against a sine torque while
     the broadband current rides on it as feed-forward: the current follows the external
-    torque it holds."""
+    torque it holds (a bad case: its current sensor clipped at 70 % of its peak)."""
     def make() -> tuple[dict[str, np.ndarray], Plant]:
         u = _broadband(6.0, 0.15, (1.0, 30.0), v)
         total = TABLE1.j_m + sum(TABLE1.inertias)
         gains = (total * 25.0 / TABLE1.k_t, 2 * 0.7 * total * 5.0 / TABLE1.k_t, 5.0)
-        nuis = _variant(v, True)
+        nuis = _variant(v, not fault)
         r = dataclasses.replace(TABLE1, **nuis.get("rig", {}))
         cols = rigs.run(r, u, FS, sensors=rigs.Sensors(**nuis.get("sensors", {})), loop=gains,
                         v0=nuis.get("v0", 0.0), seed=100 + v,
                         external=_sine_torque(3, 0.006, 3.0 + v))
+        if fault == "clipped":
+            peak = np.abs(cols["current"]).max()
+            cols["current"] = np.clip(cols["current"], -0.7 * peak, 0.7 * peak)
         return cols, plant_of(TABLE1)
-    return Case(f"estimate-loop-{v}", True, "estimate, smoother, position loop holding a sine "
-                "on mass 3", make, ("estimate", "--plant", "{plant}", "{log}", "--method",
-                                    "smoother", "--out", "{out}"), {"tau_ext_nrmse": 0.0})
+    tag = f"-{fault}" if fault else ""
+    return Case(f"estimate-loop{tag}-{v}", not fault, "estimate, smoother, position loop "
+                "holding a sine on mass 3" + (f", {fault}" if fault else ""), make,
+                ("estimate", "--plant", "{plant}", "{log}", "--method", "smoother", "--out",
+                 "{out}"), {"tau_ext_nrmse": 0.0})
 
 
 def _estimate_kalman(v: int) -> Case:
@@ -258,7 +268,7 @@ def _estimate_kalman(v: int) -> Case:
 
 
 def corpus() -> list[Case]:
-    """Every case: 48 good, 50 bad."""
+    """Every case: 48 good, 60 bad."""
     six, five = range(6), range(5)
     return [
         *(_actuator_open(v) for v in six), *(_actuator_loop(v) for v in six),
@@ -277,6 +287,8 @@ def corpus() -> list[Case]:
         *(_resonance_as_actuator(v) for v in five),
         *(_estimate(v, False, "stiffness 3x") for v in five),
         *(_estimate(v, False, "flipped current") for v in five),
+        *(_actuator_open(v, False, "stuck encoder") for v in five),
+        *(_estimate_loop(v, "clipped") for v in five),
     ]
 
 

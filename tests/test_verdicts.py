@@ -297,7 +297,8 @@ def test_a_seeded_subset_of_the_verdict_corpus(tmp_path):
                    "chain-rigid-loop-5",
                    "actuator-open-clipped-0", "actuator-open-single-sine-0",
                    "actuator-open-degrees-0", "chain-broadband-inertias-3x-1",
-                   "actuator-open-no-coulomb-0", "estimate-flipped-current-0")
+                   "actuator-open-no-coulomb-0", "estimate-flipped-current-0",
+                   "actuator-open-stuck-encoder-0", "estimate-loop-clipped-0")
     for name in ("chain-broadband-0", "actuator-open-1"):
         assert rows[name]["exit"] == 0 and rows[name]["said"] == [], rows[name]
     # a rigid-mode log in open loop (a bad case: its stiffness hinges on the friction at
@@ -336,6 +337,12 @@ def test_a_seeded_subset_of_the_verdict_corpus(tmp_path):
     # the whitened gain -0.80 ± 0.16 (the plain least-squares one, -1.34 ± 1.51, was
     # skipped as undecided)
     assert rows["estimate-flipped-current-0"]["said"] == ["current_sign"]
+    # the sensor faults: an encoder stuck for 10 ms while the motor turns (J -72 %), and a
+    # loop's current clipped at 70 % of its peak where it holds the load (NRMSE 0.11)
+    stuck = rows["actuator-open-stuck-encoder-0"]
+    assert "encoder_stuck" in stuck["said"] and -0.75 < stuck["error"] < -0.68
+    clipped = rows["estimate-loop-clipped-0"]
+    assert clipped["said"] == ["current_clipping"] and 0.10 < clipped["error"] < 0.13
 
 
 def test_the_probe_reports_another_minimum_that_fits_alike_and_only_then():
