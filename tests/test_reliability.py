@@ -819,6 +819,24 @@ def test_a_repeated_option_or_key_is_refused_not_kept_last(cli, base, tmp_path, 
     assert not out.exists() and not (tmp_path / "again.csv").exists()
 
 
+@pytest.mark.parametrize("command, steps", [
+    ("batch", "estimate,estimate"), ("batch", "estimate,identify-actuator"),
+    ("monitor", "identify-actuator,identify-actuator"),
+])
+def test_a_step_repeated_or_out_of_order_is_refused_as_in_a_jobs_file(cli, base, tmp_path,
+                                                                       command, steps):
+    """``--steps estimate,estimate`` ran the batch as one estimate, exit 0; a jobs file
+    refused it. The command line now takes the jobs file's rule: exit 2, one line, no
+    folder."""
+    _, log, _ = base
+    out = tmp_path / "out"
+    plant = "table1-actuator" if command == "monitor" else "table1"
+    _one_line(cli(command, "--plant", plant, log, "--steps", steps, "--out", out), 2,
+              "argument --steps: expected each step once, in the order identify-actuator -> "
+              f"identify-chain -> estimate; found {steps.replace(',', ', ')}")
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("extra, name", [
     (("--torque-model", "random-walk"), "torque_model"),
     (("--current-noise", "0"), "current_noise"),

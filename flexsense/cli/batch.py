@@ -22,6 +22,7 @@ from ..pipeline import (
     summary_doc,
 )
 from ..pipeline.batch import CONNECT_TIMEOUT
+from ..pipeline.jobs import check_steps
 from ..pipeline.options import CHAIN_METHODS
 from .common import ProgressBar, add_log_options, emit_json, positive_float, say
 from .estimate import add_estimate_options
@@ -64,11 +65,10 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def _steps(text: str) -> list[str]:
-    steps = [s.strip() for s in text.split(",")]
-    bad = [s for s in steps if s not in STEPS]
-    if bad:
-        raise argparse.ArgumentTypeError(f"unknown step {bad[0]!r}; expected any of {', '.join(STEPS)}")
-    return steps
+    try:  # the jobs file's rule: known names, each once, in their order
+        return list(check_steps([s.strip() for s in text.split(",")], "steps"))
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("steps: ")) from None
 
 
 def settings_of(args: argparse.Namespace) -> dict[str, Any]:

@@ -54,8 +54,9 @@ from .estimation import estimate_log
 from .options import EstimateOptions, IdentifyOptions
 from .steps import identify_log
 
-__all__ = ["STEPS", "STEP_OPTIONS", "Job", "JobOutcome", "read_jobs", "jobs_from_logs", "job_hash", "run_job",
-           "check_job_name", "HashInterrupted", "HASH_BLOCK"]
+__all__ = ["STEPS", "STEP_OPTIONS", "check_steps", "Job", "JobOutcome", "read_jobs",
+           "jobs_from_logs", "job_hash", "run_job", "check_job_name", "HashInterrupted",
+           "HASH_BLOCK"]
 
 STEPS = ("identify-actuator", "identify-chain", "estimate")
 RESERVED_NAMES = ("summary",)
@@ -200,7 +201,25 @@ def check_job_name(name: object, where: str) -> str:
     return name
 
 
-def _steps(value: object, where: str) -> tuple[str, ...]:
+def check_steps(value: object, where: str) -> tuple[str, ...]:
+    """A job's steps: names of :data:`STEPS`, each once, in their order.
+
+    Parameters
+    ----------
+    value : object
+        A step name or a list of them.
+    where : str
+        What gave them, for the message (``jobs.toml: job 'a'.steps``).
+
+    Returns
+    -------
+    tuple of str
+
+    Raises
+    ------
+    ConfigError
+        Not a list of step names, an unknown name, a repeat or another order.
+    """
     if isinstance(value, str):
         value = [value]
     if not (isinstance(value, list) and value and all(isinstance(s, str) for s in value)):
@@ -273,7 +292,7 @@ def _layer(doc: Mapping[str, Any], keys: tuple[str, ...], where: str) -> dict[st
                 raise ConfigError(f"{where}.{key}: expected a non-empty string, found {doc[key]!r}")
             out[key] = doc[key]
     if "steps" in doc:
-        out["steps"] = _steps(doc["steps"], f"{where}.steps")
+        out["steps"] = check_steps(doc["steps"], f"{where}.steps")
     for key in ("columns", "units"):
         if key in doc:
             out[key] = _string_map(doc[key], f"{where}.{key}")
