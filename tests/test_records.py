@@ -8,6 +8,7 @@ import inspect
 import json
 import pickle
 import pkgutil
+import warnings
 
 import numpy as np
 import pytest
@@ -19,13 +20,14 @@ from flexsense import (
     DisturbanceObserver,
     Log,
     identify_actuator,
+    identify_chain_model,
     log_from_simulation,
     modes,
     multisine,
     preset,
     simulate,
 )
-from flexsense.errors import ObserverDesignError
+from flexsense.errors import ConfigError, IdentificationError, ObserverDesignError
 from flexsense.io import sampling_report
 from flexsense.pipeline import EstimateOptions, estimate_log
 from flexsense.plant import interaction_run
@@ -126,3 +128,21 @@ def test_an_observer_with_no_inertia_or_a_negative_step_is_refused(args, want):
     """A ``DisturbanceObserver`` with inertia 0 or dt < 0 ran (and said nothing)."""
     with pytest.raises(ObserverDesignError, match=want):
         DisturbanceObserver(*args)
+
+
+def test_options_that_are_not_estimate_options_are_refused_by_name():
+    """``estimate_log(plant, log, "smoother")`` ended in an AttributeError on ``str``."""
+    plant = preset("table1")
+    log = log_from_simulation(simulate(plant, np.zeros(2000), 1000.0, seed=1))
+    with pytest.raises(ConfigError, match="options: expected EstimateOptions, found 'smoother'"):
+        estimate_log(plant, log, "smoother")
+
+
+def test_a_chain_fit_on_a_motor_at_rest_is_refused_without_numpy_warnings():
+    """A log of zeros: the chain's method choice divided by its τ̂_ref's empty spectrum
+    (three RuntimeWarnings) before the fit refused the log."""
+    t = np.arange(2000) / 1000.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(IdentificationError, match="stands still"):
+            identify_chain_model(preset("table1"), Log(t, np.zeros(2000), np.zeros(2000)))

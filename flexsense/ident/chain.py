@@ -132,11 +132,14 @@ def excitation_report(tau: np.ndarray, dt: float, omega_1: float) -> dict[str, f
     x = tau - tau.mean()
     spec = np.abs(np.fft.rfft(x)) ** 2
     w = 2 * math.pi * np.fft.rfftfreq(x.size, dt)
-    total = spec.sum()
-    return {"first_resonance": omega_1,
-            "energy_above_resonance": float(spec[w >= omega_1].sum() / total),
+    total = float(spec.sum())
+
+    def share(above: float) -> float:  # NaN for a τ̂_ref without content
+        return float(spec[w >= above].sum()) / total if total > 0 else math.nan
+
+    return {"first_resonance": omega_1, "energy_above_resonance": share(omega_1),
             "quasi_static_limit": omega_1 / 5,
-            "energy_above_quasi_static_limit": float(spec[w >= omega_1 / 5].sum() / total)}
+            "energy_above_quasi_static_limit": share(omega_1 / 5)}
 
 
 def _profile(chain: Chain) -> tuple[np.ndarray, np.ndarray]:
@@ -181,6 +184,8 @@ def _highpass_corner(tau: np.ndarray, dt: float) -> float:
     """Half the frequency below which 2 % of τ̂_ref's (detrended) energy lies [rad/s]."""
     spec = np.abs(np.fft.rfft(tau)) ** 2
     w = 2 * math.pi * np.fft.rfftfreq(tau.size, dt)
+    if not spec[1:].sum() > 0:  # a constant τ̂_ref: nothing to keep above a corner
+        return 0.0
     cum = np.cumsum(spec[1:]) / spec[1:].sum()
     return float(w[1:][np.searchsorted(cum, 0.02)] / 2)
 

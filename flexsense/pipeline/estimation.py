@@ -217,11 +217,14 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     Raises
     ------
     ConfigError
-        The paper's method on a plant without a chain, an external-torque mass that the
-        plant does not have, or a ``shaft_torque_i`` column of a spring it does not have.
+        Options that are not EstimateOptions, the paper's method on a plant without a
+        chain, an external-torque mass that the plant does not have, or a
+        ``shaft_torque_i`` column of a spring it does not have.
     DataError
         A log whose ``true_*`` columns belong to another chain.
     """
+    if not isinstance(options, EstimateOptions):  # a method's name given for the options
+        raise ConfigError(f"options: expected EstimateOptions, found {options!r}")
     if options.method == "paper":
         chain = require_chain(plant, "the paper's method (for a rigid axis use method kalman "
                               "or smoother)", name=plant_name)
