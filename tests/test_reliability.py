@@ -606,15 +606,17 @@ def test_cr_only_line_ends_are_read(cli, base, tmp_path):
 
 def test_implausible_units_warn(cli, tmp_path):
     """A position in degrees or a time in ms gave J 0.0175x or 1e6x the nominal value and a
-    plant file without a word; an estimate with a plant 10x off exited 0 silently."""
+    plant file without a word; an estimate with a plant 10x off exited 0 silently. A time
+    in ms (1 Hz) is now refused at reading (test_a_time_column_in_ms_is_refused_naming_the_
+    unit); a rate of 20 Hz, outside 50 Hz to 1 MHz, still reads, and warns."""
     plant = preset("table1-actuator")
     run = simulate(plant, multisine(10.0, 1000.0, 0.5, (2.0, 200.0)), 1000.0, seed=0)
     log = log_from_simulation(run)
     for name, cols, want in (
             ("deg", (log.time, log.current, np.degrees(log.position)),
              "nominal_distance: inertia 3.6"),
-            ("ms", (1000 * log.time, log.current, log.position),
-             "sampling_rate: the log is sampled at 1 Hz")):
+            ("slow", (50 * log.time, log.current, log.position),
+             "sampling_rate: the log is sampled at 20 Hz")):
         path = _csv(tmp_path / f"{name}.csv", "time,current,position", np.column_stack(cols))
         r = cli("identify", "actuator", "--plant", "table1-actuator", path, "--method", "lsq")
         assert r.code == 0 and f"warning: {want}" in r.err, r.err
@@ -905,3 +907,27 @@ def test_a_chain_s_log_given_to_the_actuator_s_fit_is_warned_not_an_internal_err
     said = {line.split(":")[1].strip() for line in r.err.splitlines()
             if line.startswith("warning:")}
     assert {"fit_variation", "nominal_distance", "frf_agreement"} <= said
+
+
+def test_a_time_column_in_ms_is_refused_naming_the_unit(cli, tmp_path):
+    """A log's time in ms read as seconds (1 Hz): `identify actuator` said "segment:
+    expected at least 50 samples (50 s), found 0.5 s" and `estimate` named the observer's
+    cutoff. Every command now refuses it at reading, naming --units time=ms; with it the
+    log reads at 1 kHz."""
+    log, ms = tmp_path / "s.csv", tmp_path / "ms.csv"
+    assert cli("simulate", "--plant", "table1-actuator", "--signal", "multisine", "--duration",
+               "2", "--fs", "1000", "--out", log).code == 0
+    head, *rows = log.read_text().splitlines()
+    cells = [row.split(",") for row in rows]
+    ms.write_text(head + "\n" + "\n".join(
+        ",".join([repr(float(c[0]) * 1000), *c[1:]]) for c in cells) + "\n")
+    for argv in (("identify", "actuator", "--plant", "table1-actuator", ms, "--out",
+                  tmp_path / "p.toml"), ("estimate", "--plant", "table1-actuator", ms, "--out",
+                                         tmp_path / "e.csv"), ("validate", ms)):
+        _one_line(cli(*argv), 3, f"{ms}: time: sampled every 1 s (1 Hz), expected a drive's "
+                                 "log at 10 Hz or faster; is the time column in ms or us? "
+                                 "(--units time=ms)")
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["ms.csv", "s.csv"]  # nothing written
+    ok = cli("validate", "--units", "time=ms", ms)
+    assert ok.code == 0 and "1000 Hz" in ok.out, ok.out
+
