@@ -354,7 +354,8 @@ def modes(plant: Plant, *, boundary: Boundary = "free") -> Modes:
     Raises
     ------
     ConfigError
-        A plant without a chain or an unknown boundary.
+        A plant without a chain, an unknown boundary, or modes whose squared frequencies
+        span more than a double resolves (:data:`RESOLVED_SPREAD`).
     """
     chain = _check_boundary(plant, boundary)
     m, _, k = mass_damping_stiffness(plant)
