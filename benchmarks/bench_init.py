@@ -7,10 +7,12 @@ Rigs: the Table I motor with 2, 3, 4 and 5 masses (the motor included), chain da
 at about 40 rad/s without reversing, under a 0.05 A multisine over 1–400 rad/s; the first
 of its three periods dropped), five seeds each. Printed per rig: how often the count was
 right, the worst stiffness and inertia error of ``init`` where it was, the worst of
-``identify chain`` from that file, how often its 95 % intervals held the truth, and the
-time of ``init``.
+``identify chain`` from that file, how often its 95 % intervals held the truth, how far
+(relative) its farthest parameter lies from the same fit started at the simulator's plant
+(near 0: init's start is not what limits the answer, the log's noise is), and the time of
+``init``.
 
-Run: ``python benchmarks/bench_init.py [SEEDS]`` (≈ 2 minutes at 5 seeds).
+Run: ``python benchmarks/bench_init.py [SEEDS]`` (≈ 9 minutes at 5 seeds on 2 cores).
 """
 
 from __future__ import annotations
@@ -79,15 +81,22 @@ def one(plant: Plant, seed: int) -> dict[str, float] | None:
                 "J": _worst(chain.inertias, true.inertias), "refused": 1.0}
     held = all(lo <= v <= hi for name in ("stiffness", "inertias")
                for (lo, hi), v in zip(fit.interval95(name), getattr(true, name)))
+    # the same fit started from the simulator's plant: where both land on one optimum, what
+    # is left of the error is the log's noise, not init's start
+    ideal = identify_chain_model(plant, log, free=("inertias", "stiffness", "damping"),
+                                 per_spring=True)
     return {"masses": chain.n + 1, "seconds": elapsed,
             "k": _worst(chain.stiffness, true.stiffness), "J": _worst(chain.inertias, true.inertias),
             "k_fit": _worst(fit.parameters["stiffness"], true.stiffness),
-            "J_fit": _worst(fit.parameters["inertias"], true.inertias), "held": float(held)}
+            "J_fit": _worst(fit.parameters["inertias"], true.inertias), "held": float(held),
+            "apart": max(_worst(fit.parameters[nm], ideal.parameters[nm])
+                         for nm in ("stiffness", "inertias", "damping"))}
 
 
 def main(seeds: int) -> None:
     print("| rig | closest pole-zero pair | damping | masses right | init: worst k / J error | "
-          "identify chain from it: worst k / J error, intervals holding all | init time |\n"
+          "identify chain from it: worst k / J error, intervals holding all; farthest parameter "
+          "from the same fit started at the truth | init time |\n"
           "|---|---|---|---|---|---|---|")
     for name, (inertias, stiffness) in CHAINS.items():
         for c in (0.004, 0.002):
@@ -100,7 +109,8 @@ def main(seeds: int) -> None:
                         f"{100 * max(r['J'] for r in right):.2f} %" if right else "-")
             fit_err = (f"{100 * max(r['k_fit'] for r in fitted):.2f} % / "
                        f"{100 * max(r['J_fit'] for r in fitted):.2f} %, "
-                       f"{int(sum(r['held'] for r in fitted))} of {len(fitted)}"
+                       f"{int(sum(r['held'] for r in fitted))} of {len(fitted)}; "
+                       f"{max(r['apart'] for r in fitted):.1e}"
                        if fitted else "-")
             secs = max(r["seconds"] for r in rows if r)
             print(f"| {name} | {100 * nearest_pair(plant):.1f} % | {c:g} | {len(right)} of "
