@@ -105,6 +105,20 @@ def test_a_clipped_current_sensor_is_named_and_a_saturated_drive_is_not():
     assert _checks(ACTUATOR, sat)["current_clipping"].status == "ok"
 
 
+def test_a_current_that_never_changes_is_named():
+    """A log whose current column is zero throughout while the rig moves (a current not
+    logged) was estimated as all external torque without a word: ``current_constant``
+    says so, and the other sensor checks are skipped; a log with its current is not."""
+    log = _actuator_log(5)
+    still = _checks(ACTUATOR, dataclasses.replace(log, current=np.zeros(log.n_samples)))
+    assert still["current_constant"].status == "warning"
+    assert still["current_constant"].message.startswith(
+        f"the current is 0 on every one of the {log.n_samples} rows read")
+    assert {still[n].status for n in ("current_sign", "current_clipping", "encoder_stuck")} \
+        == {"skipped"}
+    assert _checks(ACTUATOR, log)["current_constant"].status == "ok"
+
+
 def test_a_clipped_current_under_a_held_load_is_named_as_undecidable():
     """A position loop holds 0.05 N·m sin(2t) on Table I's last mass: the current is the
     load's, the motion asks little of it. Clipped at 90 % of its peak, the plateau holds
@@ -129,6 +143,8 @@ def test_a_clipped_current_under_a_held_load_is_named_as_undecidable():
     for codes in (8, 16):
         quantised = np.round(log.current * codes / peak) * peak / codes
         assert clipping(quantised).status == "ok"
+
+
 def test_a_reversed_current_is_named_and_a_log_without_motor_encoder_is_skipped():
     log = _actuator_log(3)
     right = _checks(ACTUATOR, log)["current_sign"]
@@ -138,7 +154,9 @@ def test_a_reversed_current_is_named_and_a_log_without_motor_encoder_is_skipped(
     chain = log_from_simulation(simulate(TWO_MASS, multisine(4.0, 1000.0, 0.3, (1.0, 30.0)),
                                          1000.0, seed=1), sensors=("position_1",))
     blind = dataclasses.replace(chain, position=None)
-    assert {c.status for c in sensor_checks(TWO_MASS, blind)} == {"skipped"}
+    assert {c.name: c.status for c in sensor_checks(TWO_MASS, blind)} == {
+        "current_constant": "ok", "current_sign": "skipped", "current_clipping": "skipped",
+        "encoder_stuck": "skipped"}
 
 
 def test_a_stuck_encoder_is_named_and_a_motor_that_stops_is_not():

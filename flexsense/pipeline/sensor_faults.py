@@ -1,5 +1,5 @@
-"""Sensor faults a log shows before it is used: a current of the wrong sign, a current
-sensor that clipped, an encoder that stuck.
+"""Sensor faults a log shows before it is used: a current that never changes, a current of
+the wrong sign, a current sensor that clipped, an encoder that stuck.
 
 The two checks of the current compare it with what the motion asks of the motor, through
 the plant's rigid body below its first anti-resonance (where the chain follows the motor
@@ -28,6 +28,11 @@ axis alone), from the motor's encoder.
   the samples just inside it (:data:`SPIKE`: a clip piles up what lay beyond the level, a
   coarsely quantised current's peak code does not) is then a warning that says so. A
   saturated drive whose logged current carries its sensor's noise has no plateau.
+
+- ``current_constant``: the current (or torque) holds one value on every row read: a
+  sensor not logged, or a drive switched off while the rig is driven from outside; either
+  way the estimate reads the whole motion as external torque, which the warning says (the
+  other checks are then skipped).
 
 - ``encoder_stuck``: the motor's encoder repeats one value on at least
   :data:`STUCK_ROWS` samples although it counted on every one of as many samples before,
@@ -100,8 +105,8 @@ def _motion_current(plant: Plant, position: np.ndarray, dt: float, cutoff: float
 
 
 def sensor_checks(plant: Plant, log: LogSource) -> tuple[Check, ...]:
-    """``current_sign``, ``current_clipping`` and ``encoder_stuck`` of the log's head
-    (module notes).
+    """``current_constant``, ``current_sign``, ``current_clipping`` and ``encoder_stuck``
+    of the log's head (module notes).
 
     Parameters
     ----------
@@ -113,18 +118,33 @@ def sensor_checks(plant: Plant, log: LogSource) -> tuple[Check, ...]:
     -------
     tuple of Check
     """
-    if not log.has_motor_encoder:
-        return _skipped("the log has no motor encoder")
     head = log[0:min(log.n_samples, QUANTUM_ROWS)]  # the head, as the other checks
-    if head.n_samples < _MIN_ROWS:
-        return _skipped(f"the log has {head.n_samples} rows, fewer than {_MIN_ROWS}")
-    cutoff = _rigid_band(plant, head.fs)
     current = np.asarray(head.current, dtype=float)
+    constant = _constant(current, head.input)
+    if constant.status == "warning":
+        return (constant, *_skipped(f"the {head.input} is constant"))
+    if not log.has_motor_encoder:
+        return (constant, *_skipped("the log has no motor encoder"))
+    if head.n_samples < _MIN_ROWS:
+        return (constant, *_skipped(f"the log has {head.n_samples} rows, fewer than {_MIN_ROWS}"))
+    cutoff = _rigid_band(plant, head.fs)
     position = np.asarray(head.motor_position("the sensor checks"), dtype=float)
     asked = _motion_current(plant, position, head.dt, cutoff)
     seen = zero_phase_lowpass(current, cutoff, head.dt, order=4)
-    return (_sign(seen, asked, head.dt, cutoff), _clipping(current, seen, asked),
+    return (constant, _sign(seen, asked, head.dt, cutoff), _clipping(current, seen, asked),
             _stuck(position, head.dt))
+
+
+def _constant(current: np.ndarray, kind: str) -> Check:
+    """``current_constant``: one value on every row read (module notes)."""
+    span = float(np.ptp(current)) if current.size else 0.0
+    if span > 0:
+        return Check("current_constant", "ok", span, 0.0)
+    value = float(current[0]) if current.size else math.nan
+    return Check("current_constant", "warning", 0.0, 0.0,
+                 f"the {kind} is {value:g} on every one of the {current.size} rows read: the "
+                 f"motion is read as external torque alone (a {kind} not logged, or a drive "
+                 f"switched off while the rig is driven from outside)")
 
 
 def _skipped(why: str) -> tuple[Check, ...]:
