@@ -930,4 +930,9 @@ def test_a_time_column_in_ms_is_refused_naming_the_unit(cli, tmp_path):
     assert sorted(f.name for f in tmp_path.iterdir()) == ["ms.csv", "s.csv"]  # nothing written
     ok = cli("validate", "--units", "time=ms", ms)
     assert ok.code == 0 and "1000 Hz" in ok.out, ok.out
+    # a batch job fails with the same reason (exit 5: the batch ran, its job did not)
+    folder = tmp_path / "b"
+    r = cli("batch", "--plant", "table1-actuator", "--steps", "identify-actuator", "--out",
+            folder, ms)
+    assert r.code == 5 and "(--units time=ms)" in (folder / "summary.csv").read_text()
 

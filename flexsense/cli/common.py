@@ -12,11 +12,12 @@ from contextlib import contextmanager
 from types import ModuleType
 from typing import Any
 
-from ..errors import ConfigError, DataError, FlexsenseError, UsageError
+from ..errors import ConfigError, FlexsenseError, UsageError
 from ..io.atomic import remove_stale_parts
 from ..io.guard import refuse_outputs_on_inputs
 from ..io.log import Log, read_log
 from ..io.merge import JoinSpec, ResampleSpec
+from ..io.sampling import check_drive_rate
 from ..io.spooled import LogSource, SpooledLog, open_log
 from ..io.window import Window
 from ..observers.torque_model import TorqueSpec
@@ -71,26 +72,13 @@ def add_log_options(parser: argparse.ArgumentParser) -> None:
                         "where it decimates; a rate above the slowest file's needs :upsample)")
 
 
-#: The slowest sampling a drive's log is taken to have [Hz]: slower, its time column is
-#: read as in another unit (ms or µs as seconds), said with the option that reads it.
-SLOWEST_RATE = 10.0
-
-
-def _check_rate(log: LogSource, path: str) -> LogSource:
-    if log.fs < SLOWEST_RATE:
-        raise DataError(f"{path}: time: sampled every {log.dt:g} s ({log.fs:g} Hz), expected a "
-                        f"drive's log at {SLOWEST_RATE:g} Hz or faster; is the time column in "
-                        f"ms or us? (--units time=ms)")
-    return log
-
-
 def read_log_of(args: argparse.Namespace, path: str, *, truth: bool = False,
                 join: bool = True) -> Log:
     """The log at ``path`` read with the command's log options (``join=False``: without
-    ``--join``, for a second run), sampled at :data:`SLOWEST_RATE` or faster."""
+    ``--join``, for a second run), sampled as a drive's (:func:`.check_drive_rate`)."""
     log = read_log(path, columns=args.columns, units=args.units, truth=truth,
                    join=args.join if join else None, resample=args.resample)
-    _check_rate(log, path)
+    check_drive_rate(log.fs, path)
     return log
 
 
@@ -102,7 +90,8 @@ def opened_log(args: argparse.Namespace, path: str, *, truth: bool = False,
     log = open_log(path, columns=args.columns, units=args.units, truth=truth,
                    join=args.join if join else None, resample=args.resample)
     try:
-        yield _check_rate(log, path)
+        check_drive_rate(log.fs, path)
+        yield log
     finally:
         if isinstance(log, SpooledLog):
             log.close()

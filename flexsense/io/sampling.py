@@ -15,10 +15,13 @@ from ..errors import DataError
 from ..records import Record
 from .merge import check_increasing
 
-__all__ = ["MIN_SAMPLES", "MAX_JITTER", "SamplingReport", "sampling_report", "check_jitter",
-           "check_sample_count"]
+__all__ = ["MIN_SAMPLES", "MAX_JITTER", "SLOWEST_RATE", "SamplingReport", "sampling_report",
+           "check_jitter", "check_sample_count", "check_drive_rate"]
 
 MIN_SAMPLES = 100
+#: The slowest sampling a drive's log is taken to have [Hz]: slower, its time column is
+#: read as in another unit (ms or µs as seconds), said with the option that reads it.
+SLOWEST_RATE = 10.0
 MAX_JITTER = 0.01
 
 
@@ -97,6 +100,28 @@ def check_sample_count(n: int, source: str) -> None:
     """
     if n < MIN_SAMPLES:
         raise DataError(f"{source}: expected at least {MIN_SAMPLES} samples, found {n}")
+
+
+def check_drive_rate(fs: float, source: str) -> None:
+    """Refuse a log sampled slower than :data:`SLOWEST_RATE`: a drive's log is not, and a
+    time column in ms read as seconds is (the commands and the batch jobs check it; a
+    :class:`Log` built in the API is not held to it).
+
+    Parameters
+    ----------
+    fs : float
+        The log's sampling rate [Hz].
+    source : str
+
+    Raises
+    ------
+    DataError
+        When it is slower, naming ``--units time=ms``.
+    """
+    if fs < SLOWEST_RATE:
+        raise DataError(f"{source}: time: sampled every {1 / fs:g} s ({fs:g} Hz), expected a "
+                        f"drive's log at {SLOWEST_RATE:g} Hz or faster; is the time column in "
+                        f"ms or us? (--units time=ms)")
 
 
 def check_jitter(source: str, n: int, start: float, end: float, jitter: float, row: int,

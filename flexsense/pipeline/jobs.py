@@ -44,6 +44,7 @@ from ..errors import ConfigError, FlexsenseError
 from ..ident import parse_free
 from ..io import format_table, load_plant, plant_to_toml, read_log, read_toml
 from ..io.merge import JoinSpec, ResampleSpec
+from ..io.sampling import check_drive_rate
 from ..io.tables import check_regular_file
 from ..io.window import Window, windowed
 from ..observers import TorqueSpec
@@ -500,6 +501,7 @@ def run_job(job: Job) -> JobOutcome:
         plant = load_plant(job.plant)
         log = read_log(job.log, columns=job.columns, units=job.units,
                        truth="estimate" in job.steps, join=job.join, resample=job.resample)
+        check_drive_rate(log.fs, job.log)
         log = windowed(log, job.window)
         result: dict[str, Any] = {}
         texts: dict[str, str] = {}

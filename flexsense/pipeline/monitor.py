@@ -20,10 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError
 from ..io import LogSource, SpooledLog, open_log, write_log, write_table
 from ..io.atomic import atomic_write_text
 from ..io.guard import refuse_outputs_on_inputs as guard_outputs
+from ..io.sampling import check_drive_rate
 from ..io.window import Window, windowed
 from ..records import Finding, Record, json_document
 from .batch import run_batch
@@ -76,10 +77,18 @@ def opened(job: Job) -> LogSource:
     Raises
     ------
     DataError, ConfigError
-        The log cannot be read.
+        The log cannot be read, or is sampled slower than a drive's
+        (:func:`flexsense.io.sampling.check_drive_rate`).
     """
-    return open_log(job.log, columns=job.columns, units=job.units, truth=True, join=job.join,
-                    resample=job.resample)
+    log = open_log(job.log, columns=job.columns, units=job.units, truth=True, join=job.join,
+                   resample=job.resample)
+    try:
+        check_drive_rate(log.fs, job.log)
+    except DataError:
+        if isinstance(log, SpooledLog):
+            log.close()
+        raise
+    return log
 
 
 def span_of(path: str, log: LogSource) -> LogSpan:
