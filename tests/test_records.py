@@ -27,8 +27,9 @@ from flexsense import (
     preset,
     simulate,
 )
-from flexsense.errors import ConfigError, IdentificationError, ObserverDesignError
+from flexsense.errors import ConfigError, DataError, IdentificationError, ObserverDesignError
 from flexsense.io import sampling_report
+from flexsense.observers import SteadyStateKalman, kalman_design
 from flexsense.pipeline import EstimateOptions, estimate_log
 from flexsense.plant import interaction_run
 from flexsense.records import Record, plain
@@ -146,3 +147,18 @@ def test_a_chain_fit_on_a_motor_at_rest_is_refused_without_numpy_warnings():
         warnings.simplefilter("error")
         with pytest.raises(IdentificationError, match="stands still"):
             identify_chain_model(preset("table1"), Log(t, np.zeros(2000), np.zeros(2000)))
+
+
+def test_the_filter_s_run_and_the_simulator_refuse_what_step_and_the_cli_refuse():
+    """``SteadyStateKalman.run`` with arrays of different lengths, or a 2-D current, ended in
+    numpy's reshape error; ``simulate(seed=-1)`` in numpy's "expected non-negative
+    integer". Each is now the record's own error, naming the argument."""
+    plant = preset("table1")
+    kf = SteadyStateKalman(plant, kalman_design(plant, 1e-3))
+    n = 3000
+    with pytest.raises(DataError, match=r"position: expected shape \(10,\)"):
+        kf.run(np.zeros(10), np.zeros(n), np.zeros(n))
+    with pytest.raises(DataError, match=r"current: expected shape \(N,\), got \(3000, 2\)"):
+        kf.innovations(np.zeros((n, 2)), np.zeros(n), np.zeros(n))
+    with pytest.raises(ConfigError, match=r"seed: expected an integer in \[0, 2\^63\), found -1"):
+        simulate(plant, np.zeros(100), 1000.0, seed=-1)

@@ -8,16 +8,15 @@ walk, harmonic).
 Inputs: the motor current (held over each sample), and the Coulomb friction and offset as
 known motor torques (``−F_c sign θ̇ − offset``, the sign taken from the data; F_c± per
 direction when the plant's differ, :meth:`flexsense.plant.Actuator.coulomb_torque`; the
-linear model has the viscous friction's mean B_m, and its direction-dependent part
-``−ΔB_m |θ̇_m|`` is a known torque on the motor where the caller has the speed: a load on
-mass 0, as :func:`flexsense.estimate_log` gives it); the chain masses'
-Coulomb friction to the frame likewise, as ``−f_i sign θ̇_m`` (the motor's direction: the
-chain turns with it away from reversals), each with its own uncertainty ``2 f_i`` as the
-motor's. Measurement:
-the encoder position, variance ``q²/12`` for an encoder of resolution q. The current
-sensor's noise σ_i acts as process noise ``k_t σ_i`` on the motor torque, held over the
-sample; the torque states' intensity is ``torque_intensity``. Everything is discretised
-exactly (zero-order hold, Van Loan for the noise).
+linear model has the viscous friction's mean B_m, and its direction-dependent part ``−ΔB_m
+|θ̇_m|`` is a known torque on the motor where the caller has the speed: a load on mass 0,
+as :func:`flexsense.estimate_log` gives it); the chain masses' Coulomb friction to the
+frame likewise, as ``−f_i sign θ̇_m`` (the motor's direction: the chain turns with it away
+from reversals), each with its own uncertainty ``2 f_i`` as the motor's. Measurement: the
+encoder position, variance ``q²/12`` for an encoder of resolution q. The current sensor's
+noise σ_i acts as process noise ``k_t σ_i`` on the motor torque, held over the sample; the
+torque states' intensity is ``torque_intensity``. Everything is discretised exactly
+(zero-order hold, Van Loan for the noise).
 
 Three modes, one model: the steady-state filter (:class:`SteadyStateKalman`, causal, with
 ``step`` and ``run``), the time-varying filter (:func:`kalman_filter`, per-sample
@@ -25,8 +24,7 @@ covariance, a Python loop: meant for short logs and as a reference), and the
 Rauch–Tung–Striebel smoother with the steady-state gains (:func:`rts_smoother`, zero lag,
 offline, :mod:`.smoother`). The steady-state filter and smoother are linear time-invariant
 recursions: they are run in the eigenvector coordinates of their transition matrix, as
-independent first-order recursions through :func:`scipy.signal.lfilter`, not as a Python
-loop.
+independent first-order recursions through :func:`scipy.signal.lfilter`, not a Python loop.
 """
 
 from __future__ import annotations
@@ -367,12 +365,10 @@ class SteadyStateKalman:
 
     def __init__(self, plant: Plant, design: KalmanDesign) -> None:
         self.plant, self.design = plant, design
-        d = design
-        ikc = np.eye(d.a.shape[0]) - d.gain @ d.c
+        self._ikc = ikc = np.eye(design.a.shape[0]) - design.gain @ design.c
         # prediction recursion: x[k+1|k] = A (I−KC) x[k|k−1] + A K y[k] + B u[k]
-        self._pred = ModalRecursion(d.a @ ikc, np.hstack([d.a @ d.gain, d.b]))
-        self._ikc = ikc
-        self._y = np.zeros(d.c.shape[0])
+        self._pred = ModalRecursion(design.a @ ikc, np.hstack([design.a @ design.gain, design.b]))
+        self._y = np.zeros(design.c.shape[0])
 
     @property
     def prediction(self) -> ModalRecursion:
@@ -485,10 +481,13 @@ class SteadyStateKalman:
         -------
         KalmanEstimate
             x[k|k] for every sample, the external torque and its ±σ.
+
+        Raises
+        ------
+        DataError
+            Arrays of shapes that do not fit together or the design's measurements.
         """
-        y = np.asarray(position, dtype=float).reshape(len(position), -1)
-        xp = self._pred.run_rows(input_rows(self.plant, y.shape[1], current, y, friction_sign,
-                                            loads)).T
+        y, xp = self._predicted(current, position, friction_sign, loads)
         xf = xp @ self._ikc.T + y @ self.design.gain.T
         return estimate_of(self.plant, self.design, xf, self.design.p_filt)
 
@@ -508,11 +507,22 @@ class SteadyStateKalman:
         Returns
         -------
         ndarray, shape (N, n_y)
+
+        Raises
+        ------
+        DataError
+            As :meth:`run`.
         """
-        y = np.asarray(position, dtype=float).reshape(len(position), -1)
-        xp = self._pred.run_rows(input_rows(self.plant, y.shape[1], current, y, friction_sign,
-                                            loads)).T
+        y, xp = self._predicted(current, position, friction_sign, loads)
         return np.asarray(y - xp @ self.design.c.T)
+
+    def _predicted(self, current: np.ndarray, position: np.ndarray, friction_sign: np.ndarray,
+                   loads: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """The measurements (N, n_y), checked, and x[k|k−1] over them from the present state."""
+        current, y, friction_sign = checked_signals(current, position, friction_sign,
+                                                    self.design.c.shape[0])
+        rows = input_rows(self.plant, y.shape[1], current, y, friction_sign, loads)
+        return y, self._pred.run_rows(rows).T
 
 
 def estimate_of(plant: Plant, d: KalmanDesign, x: np.ndarray, p: np.ndarray) -> KalmanEstimate:

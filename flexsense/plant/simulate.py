@@ -510,7 +510,8 @@ def simulate(
     Raises
     ------
     ConfigError
-        A plant that is not a Plant, or a sampling rate that is not a finite number > 0.
+        A plant that is not a Plant, a sampling rate that is not a finite number > 0, or a
+        seed that is not an integer in [0, 2^63).
     DataError
         A current that is not a finite array of shape (N,), N >= 2, or external torques of
         the wrong shape.
@@ -525,6 +526,9 @@ def simulate(
     (1000, 4)
     """
     i_ff = _checked_current(plant, current, fs)
+    if seed is not None and not (isinstance(seed, (int, np.integer)) and not isinstance(
+            seed, bool) and 0 <= seed < 2**63):  # numpy's generator refuses it, less clearly
+        raise ConfigError(f"seed: expected an integer in [0, 2^63), found {seed!r}")
     n_samples = i_ff.size
     check_simulation_size(plant, n_samples)
     dt = 1.0 / fs
