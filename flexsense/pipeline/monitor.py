@@ -20,11 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, DataError
+from ..errors import ConfigError
 from ..io import LogSource, SpooledLog, open_log, write_log, write_table
 from ..io.atomic import atomic_write_text
 from ..io.guard import refuse_outputs_on_inputs as guard_outputs
-from ..io.sampling import check_drive_rate
 from ..io.window import Window, windowed
 from ..records import Finding, Record, json_document
 from .batch import run_batch
@@ -77,18 +76,10 @@ def opened(job: Job) -> LogSource:
     Raises
     ------
     DataError, ConfigError
-        The log cannot be read, or is sampled slower than a drive's
-        (:func:`flexsense.io.sampling.check_drive_rate`).
+        The log cannot be read.
     """
-    log = open_log(job.log, columns=job.columns, units=job.units, truth=True, join=job.join,
-                   resample=job.resample)
-    try:
-        check_drive_rate(log.fs, job.log)
-    except DataError:
-        if isinstance(log, SpooledLog):
-            log.close()
-        raise
-    return log
+    return open_log(job.log, columns=job.columns, units=job.units, truth=True, join=job.join,
+                    resample=job.resample)
 
 
 def span_of(path: str, log: LogSource) -> LogSpan:
