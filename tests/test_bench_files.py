@@ -121,6 +121,17 @@ def test_what_a_matlab_file_does_not_have_is_named(tmp_path):
         read_log(tmp_path / "bad.mat")
 
 
+def test_a_damaged_tdms_file_is_one_line(cli, tmp_path):
+    """npTDMS logged "[nptdms.reader WARNING] Unrecognised version number: 0" to stderr
+    before the refusal: two lines. Its log is held below errors while it reads."""
+    pytest.importorskip("nptdms")
+    bad = tmp_path / "bad.tdms"
+    bad.write_bytes(b"TDSm" + bytes(100))
+    r = cli("validate", bad, "--columns", "time=g/t,current=g/i,position=g/q")
+    assert r.code == 3 and r.err.count("\n") == 1, r.err
+    assert r.err.startswith(f"flexsense validate: error: {bad}: not a readable TDMS file")
+
+
 @pytest.mark.skipif(not (EMPS / "DATA_EMPS.mat").exists(), reason=f"no EMPS data in {EMPS}")
 def test_emps_identified_from_its_mat_file_as_from_csv(cli, tmp_path):
     """The published benchmark file itself, ``--columns time=t,current=vir,position=qm``:

@@ -21,6 +21,7 @@ neither.
 from __future__ import annotations
 
 import importlib
+import logging
 import os
 from pathlib import Path
 from typing import Any
@@ -108,11 +109,18 @@ def _hdf5(path: Path, source: str, *, transposed: bool = False) -> dict[str, np.
 
 
 def _tdms(path: Path, source: str) -> dict[str, np.ndarray]:
+    """A TDMS file's channels; npTDMS's own log lines are held below errors while it reads
+    (a damaged file is one refusal line, not its warnings before it)."""
     nptdms = _module("nptdms", source)
+    manager = importlib.import_module("nptdms.log").log_manager
+    level = manager.log_level
+    manager.set_level(logging.ERROR)
     try:
         f = nptdms.TdmsFile.read(path)
     except (ValueError, OSError, KeyError) as exc:
         raise DataError(f"{source}: not a readable TDMS file ({exc})") from None
+    finally:
+        manager.set_level(level)
     out: dict[str, np.ndarray] = {}
     for group in f.groups():
         for channel in group.channels():
