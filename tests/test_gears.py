@@ -151,6 +151,14 @@ def test_what_does_not_model_gears_refuses_them(cli, tmp_path):
     assert not (tmp_path / "e.csv").exists()
     r = cli("identify", "chain", "--plant", plant, log, "--method", "corrected")
     assert r.code == 4 and "has gears" in r.err and "use --method model" in r.err
+    # the paper's chain observer exported as C (it had been written, gears left out); its
+    # motor-side observers alone (dob) model no spring, and are
+    r = cli("export", "--plant", plant, "--fs", "1000", "--method", "paper", "--out",
+            tmp_path / "c")
+    assert r.code == 3 and "the paper's method models a chain without gears" in r.err
+    assert not (tmp_path / "c").exists()
+    assert cli("export", "--plant", plant, "--fs", "1000", "--method", "dob", "--out",
+               tmp_path / "d").code == 0
     r = cli("validate", plant)
     assert r.code == 0 and "gears       1, 4, 1" in r.out
     assert Plant(BASE.actuator, GEARED.chain).chain.is_geared and not BASE.chain.is_geared

@@ -15,11 +15,12 @@ from ..io import atomic_write_text, load_plant
 from ..io.guard import refuse_outputs_on_inputs
 from ..observers import KalmanDesign, TorqueModel, TorqueSpec, kalman_design
 from ..observers.c_export import MAX_INPUT, MAX_POSITION, REALS, export_kalman_c, export_observers_c
-from ..observers.paper import PaperEstimator
+from ..observers.paper import PaperEstimator, check_ungeared
 from ..pipeline import EstimateOptions, estimate_log
 from ..pipeline.estimation import DEFAULT_TORQUE_MODEL
 from ..pipeline.inputs import plant_for_input, torque_input
 from ..plant import DEFAULT_CURRENT_NOISE, DEFAULT_ENCODER_RESOLUTION, PRESETS, Plant
+from ..plant.parameters import require_chain
 from ..records import Finding
 from ..version import __version__
 from .common import (
@@ -250,6 +251,9 @@ def run(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
     if args.torque_input:  # k_t i is the torque the drive gives
         plant = torque_input(plant)
+    if args.method == "paper":  # the chain observer's springs are one to one
+        check_ungeared(require_chain(plant, "the paper's chain observer", name=args.plant),
+                       args.plant, "--method kalman (or dob, the motor's observers alone)")
     if args.method in ("dob", "paper"):
         return _observers(args, plant, 1.0 / args.fs, out)
     made = _without_viscous_part(

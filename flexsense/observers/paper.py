@@ -45,7 +45,7 @@ from .chain import ChainObserver, spring_filter
 from .disturbance import DisturbanceObserver
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
 
-__all__ = ["PaperEstimate", "PaperEstimator", "paper_offline"]
+__all__ = ["PaperEstimate", "PaperEstimator", "paper_offline", "check_ungeared"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,28 @@ class PaperEstimate(Record):
 
 def _chain_of(plant: Plant) -> Chain:
     return require_chain(plant, "the paper's estimator")
+
+
+def check_ungeared(chain: Chain, name: str, instead: str) -> None:
+    """Refuse a chain with gears: the paper's chain observer models springs joined one to
+    one (its τ̂_ext would come out as the gears' reflection left out).
+
+    Parameters
+    ----------
+    chain : Chain
+    name : str
+        The plant's name, for the message.
+    instead : str
+        The methods to use instead, for the message (``"--method smoother or kalman"``).
+
+    Raises
+    ------
+    ConfigError
+        When the chain has a gear ratio other than 1.
+    """
+    if chain.is_geared:
+        raise ConfigError(f"{name}: the paper's method models a chain without gears "
+                          f"(gear_ratios {list(chain.gear_ratios)}); use {instead}")
 
 
 class PaperEstimator:

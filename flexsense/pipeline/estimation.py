@@ -45,6 +45,7 @@ from ..observers import (
 )
 from ..observers.hindsight import HINDSIGHT_ROWS
 from ..observers.kalman import KalmanDesign
+from ..observers.paper import check_ungeared
 from ..observers.riccati import STIFF_ADVICE
 from ..observers.start import START_SECONDS, start_state
 from ..observers.torque_model import GENERIC_KINDS
@@ -228,10 +229,7 @@ def estimate_table(plant: Plant, log: LogSource, options: EstimateOptions, *,
     if options.method == "paper":
         chain = require_chain(plant, "the paper's method (for a rigid axis use method kalman "
                               "or smoother)", name=plant_name)
-        if chain.is_geared:
-            raise ConfigError(f"{plant_name}: the paper's method models a chain without gears "
-                              f"(gear_ratios {list(chain.gear_ratios)}); use --method smoother "
-                              f"or kalman")
+        check_ungeared(chain, plant_name, "--method smoother or kalman")
     check_truth_matches(log, plant)
     if options.ext_mass is not None and options.ext_mass > plant.n_masses:
         raise ConfigError(f"ext_mass: expected a mass 0..{plant.n_masses} (0: the motor), found "
