@@ -159,6 +159,16 @@ def test_what_does_not_model_gears_refuses_them(cli, tmp_path):
     assert not (tmp_path / "c").exists()
     assert cli("export", "--plant", plant, "--fs", "1000", "--method", "dob", "--out",
                tmp_path / "d").code == 0
+    # and in the API: the chain observer's two faces and the offline chain (they had run,
+    # the gears left out)
+    from flexsense.observers.paper import PaperEstimator, paper_offline
+
+    chain = PaperEstimator(GEARED, 1e-3)
+    for run in (lambda: chain.run(np.zeros(100), np.zeros(100)),
+                lambda: chain.step(0.0, 0.0),
+                lambda: paper_offline(GEARED, np.zeros(100), np.zeros(100), 1e-3)):
+        with pytest.raises(ConfigError, match="the paper's method models a chain without gears"):
+            run()
     r = cli("validate", plant)
     assert r.code == 0 and "gears       1, 4, 1" in r.out
     assert Plant(BASE.actuator, GEARED.chain).chain.is_geared and not BASE.chain.is_geared

@@ -15,7 +15,8 @@ from ..io import atomic_write_text, load_plant
 from ..io.guard import refuse_outputs_on_inputs
 from ..observers import KalmanDesign, TorqueModel, TorqueSpec, kalman_design
 from ..observers.c_export import MAX_INPUT, MAX_POSITION, REALS, export_kalman_c, export_observers_c
-from ..observers.paper import PaperEstimator, check_ungeared
+from ..observers.chain import check_ungeared
+from ..observers.paper import PaperEstimator
 from ..pipeline import EstimateOptions, estimate_log
 from ..pipeline.estimation import DEFAULT_TORQUE_MODEL
 from ..pipeline.inputs import plant_for_input, torque_input

@@ -26,10 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dsp import DiscreteFilter, check_gain, check_sample, proper_derivative
+from ..errors import ConfigError
 from ..plant.parameters import Chain
 from ..records import Record
 
-__all__ = ["ChainEstimate", "ChainObserver", "spring_filter"]
+__all__ = ["ChainEstimate", "ChainObserver", "spring_filter", "check_ungeared"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,28 @@ def spring_filter(stiffness: float, damping: float, dt: float) -> DiscreteFilter
     if damping == 0.0:
         return DiscreteFilter([1.0 / stiffness], [1.0])
     return DiscreteFilter.from_tf([1.0], [damping, stiffness], dt, "foh")
+
+
+def check_ungeared(chain: Chain, name: str, instead: str) -> None:
+    """Refuse a chain with gears: the paper's chain observer models springs joined one to
+    one (its τ̂_ext would come out as the gears' reflection left out).
+
+    Parameters
+    ----------
+    chain : Chain
+    name : str
+        The plant's name, for the message.
+    instead : str
+        The methods to use instead, for the message (``"--method smoother or kalman"``).
+
+    Raises
+    ------
+    ConfigError
+        When the chain has a gear ratio other than 1.
+    """
+    if chain.is_geared:
+        raise ConfigError(f"{name}: the paper's method models a chain without gears "
+                          f"(gear_ratios {list(chain.gear_ratios)}); use {instead}")
 
 
 class ChainObserver:
@@ -127,7 +150,14 @@ class ChainObserver:
         theta : ndarray, shape (n,)
         acceleration : ndarray, shape (n,)
         tau_ext : float
+
+        Raises
+        ------
+        ConfigError
+            A chain with gears (:func:`check_ungeared`): the observer's springs join the
+            masses one to one.
         """
+        check_ungeared(self.chain, "chain", "the Kalman filter or the smoother")
         check_sample(theta_m=theta_m, tau_ref=tau_ref)
         n = self.chain.n
         theta = np.empty(n)
@@ -151,7 +181,13 @@ class ChainObserver:
         Returns
         -------
         ChainEstimate
+
+        Raises
+        ------
+        ConfigError
+            A chain with gears (:func:`check_ungeared`), as :meth:`step`.
         """
+        check_ungeared(self.chain, "chain", "the Kalman filter or the smoother")
         n = self.chain.n
         theta_m = np.asarray(theta_m, dtype=float)
         theta = np.empty((theta_m.size, n))

@@ -41,11 +41,11 @@ from ..dsp import (
 from ..errors import ConfigError, DataError
 from ..plant.parameters import Actuator, Chain, Plant, require_chain
 from ..records import Record
-from .chain import ChainObserver, spring_filter
+from .chain import ChainObserver, check_ungeared, spring_filter
 from .disturbance import DisturbanceObserver
 from .reflected import ActuatorVariations, ReflectedTorqueObserver
 
-__all__ = ["PaperEstimate", "PaperEstimator", "paper_offline", "check_ungeared"]
+__all__ = ["PaperEstimate", "PaperEstimator", "paper_offline"]
 
 
 @dataclass(frozen=True)
@@ -95,27 +95,6 @@ class PaperEstimate(Record):
 def _chain_of(plant: Plant) -> Chain:
     return require_chain(plant, "the paper's estimator")
 
-
-def check_ungeared(chain: Chain, name: str, instead: str) -> None:
-    """Refuse a chain with gears: the paper's chain observer models springs joined one to
-    one (its τ̂_ext would come out as the gears' reflection left out).
-
-    Parameters
-    ----------
-    chain : Chain
-    name : str
-        The plant's name, for the message.
-    instead : str
-        The methods to use instead, for the message (``"--method smoother or kalman"``).
-
-    Raises
-    ------
-    ConfigError
-        When the chain has a gear ratio other than 1.
-    """
-    if chain.is_geared:
-        raise ConfigError(f"{name}: the paper's method models a chain without gears "
-                          f"(gear_ratios {list(chain.gear_ratios)}); use {instead}")
 
 
 class PaperEstimator:
@@ -270,7 +249,8 @@ def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: f
     DataError
         Arrays of different shapes.
     ConfigError
-        A plant without a chain or an unknown current timing.
+        A plant without a chain, a chain with gears (the chain observer's springs join
+        the masses one to one) or an unknown current timing.
 
     Examples
     --------
@@ -285,6 +265,7 @@ def paper_offline(plant: Plant, current: np.ndarray, position: np.ndarray, dt: f
     True
     """
     chain = _chain_of(plant)
+    check_ungeared(chain, "plant", "the Kalman filter or the smoother")
     current, position = _check_inputs(current, position)
     wf = plant.observer.g_ref if bandwidth is None else bandwidth
     check_gain("bandwidth", wf, dt, limit=0.9 * math.pi)

@@ -43,9 +43,9 @@ from ..observers import (
     paper_offline,
     smoother_chunks,
 )
+from ..observers.chain import check_ungeared
 from ..observers.hindsight import HINDSIGHT_ROWS
 from ..observers.kalman import KalmanDesign
-from ..observers.paper import check_ungeared
 from ..observers.riccati import STIFF_ADVICE
 from ..observers.start import START_SECONDS, start_state
 from ..observers.torque_model import GENERIC_KINDS
