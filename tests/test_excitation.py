@@ -186,3 +186,12 @@ def test_bad_designs(cli, tmp_path):
     assert doc["schema_version"] == 1 and doc["flexible_content"]["to_rigid"] < 0.01
     t, i = np.loadtxt(out, delimiter=",", skiprows=1, unpack=True)
     assert np.max(np.abs(i)) == pytest.approx(0.5) and t[1] - t[0] == pytest.approx(1e-3)
+
+
+def test_the_crest_factor_of_a_sine_is_root_two_at_any_scale():
+    """A sine's crest factor is √2 (here to 1e-6 over 1000 periods); at 1e300 A its square
+    overflowed and the command printed "crest factor 0". A signal of zeros has none."""
+    x = np.sin(2 * np.pi * np.arange(100_000) / 100)
+    assert crest_factor(x) == pytest.approx(np.sqrt(2), rel=1e-6)
+    assert crest_factor(1e300 * x) == pytest.approx(np.sqrt(2), rel=1e-6)
+    assert np.isnan(crest_factor(np.zeros(10)))

@@ -81,7 +81,7 @@ def harmonics_in_band(duration: float, fs: float, band: tuple[float, float],
 
 
 def crest_factor(x: np.ndarray) -> float:
-    """Peak over RMS of ``x`` (mean included).
+    """Peak over RMS of ``x`` (mean included), taken on ``x`` scaled by its peak.
 
     Parameters
     ----------
@@ -90,9 +90,13 @@ def crest_factor(x: np.ndarray) -> float:
     Returns
     -------
     float
+        NaN for a signal of zeros.
     """
     x = np.asarray(x, dtype=float)
-    return float(np.max(np.abs(x)) / np.sqrt(np.mean(x**2)))
+    peak = float(np.max(np.abs(x)))
+    if not peak > 0:  # a zero signal: no crest to speak of
+        return math.nan
+    return float(1.0 / np.sqrt(np.mean((x / peak) ** 2)))  # scaled: x² overflows past 1e154
 
 
 #: The largest n × m grid summed directly by :func:`multisine_lines` (32 MB of float64);
