@@ -52,7 +52,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect-timeout", type=positive_float("connect-timeout"),
                    default=CONNECT_TIMEOUT, metavar="SECONDS",
                    help=f"how long to wait for the Dask scheduler (default {CONNECT_TIMEOUT:g})")
-    p.add_argument("--steps", type=_steps, default=argparse.SUPPRESS,
+    p.add_argument("--steps", type=steps_option, default=argparse.SUPPRESS,
                    metavar="STEP[,STEP...]", help=f"steps of every job: {', '.join(STEPS)} "
                    "(default estimate)")
     add_estimate_options(p, defaults=False)
@@ -64,8 +64,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.set_defaults(run=run)
 
 
-def _steps(text: str) -> list[str]:
-    try:  # the jobs file's rule: known names, each once, in their order
+def steps_option(text: str) -> list[str]:
+    """``--steps``: names of the jobs' steps, each once, in their order (argparse's type;
+    the jobs file's rule, :func:`flexsense.pipeline.jobs.check_steps`)."""
+    try:
         return list(check_steps([s.strip() for s in text.split(",")], "steps"))
     except ConfigError as exc:
         raise argparse.ArgumentTypeError(str(exc).removeprefix("steps: ")) from None

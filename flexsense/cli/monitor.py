@@ -15,10 +15,9 @@ from ..io import load_plant
 from ..pipeline import STEPS, Job
 from ..pipeline.batch import CONNECT_TIMEOUT
 from ..pipeline.changes import DEFAULT_BASELINE, DEFAULT_RATE
-from ..pipeline.jobs import check_steps
 from ..pipeline.monitor import MonitorResult, monitor_doc, run_monitor
 from ..pipeline.options import CHAIN_METHODS
-from .batch import jobs_of, settings_of, stopped_by_signals
+from .batch import jobs_of, settings_of, steps_option, stopped_by_signals
 from .common import (
     ProgressBar,
     add_log_options,
@@ -120,10 +119,7 @@ def _steps(text: str) -> list[str]:
     if bad:
         raise argparse.ArgumentTypeError(f"unknown step {bad[0]!r}; expected any of "
                                           f"{', '.join(_IDENTIFY)}")
-    try:  # the jobs file's rule: each once, in their order
-        return list(check_steps(steps, "steps"))
-    except ConfigError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("steps: ")) from None
+    return steps_option(text)
 
 
 def _settings(args: argparse.Namespace) -> dict[str, Any]:
