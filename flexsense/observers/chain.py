@@ -113,6 +113,9 @@ class ChainObserver:
     def __init__(self, chain: Chain, dt: float, bandwidth: float, order: int = 2) -> None:
         check_gain("bandwidth", bandwidth, dt, limit=1.0)
         self.chain = chain
+        # refused by step and run, not here: PaperEstimator builds one beside the motor-side
+        # observers that `export --method dob` uses, which model no spring
+        self._geared = chain.is_geared
         self.bandwidth = float(bandwidth)
         self.derivative_order = order
         self._springs = [spring_filter(k, c, dt) for k, c in zip(chain.stiffness, chain.damping)]
@@ -157,7 +160,8 @@ class ChainObserver:
             A chain with gears (:func:`check_ungeared`): the observer's springs join the
             masses one to one.
         """
-        check_ungeared(self.chain, "chain", "the Kalman filter or the smoother")
+        if self._geared:
+            check_ungeared(self.chain, "chain", "the Kalman filter or the smoother")
         check_sample(theta_m=theta_m, tau_ref=tau_ref)
         n = self.chain.n
         theta = np.empty(n)
@@ -187,7 +191,8 @@ class ChainObserver:
         ConfigError
             A chain with gears (:func:`check_ungeared`), as :meth:`step`.
         """
-        check_ungeared(self.chain, "chain", "the Kalman filter or the smoother")
+        if self._geared:
+            check_ungeared(self.chain, "chain", "the Kalman filter or the smoother")
         n = self.chain.n
         theta_m = np.asarray(theta_m, dtype=float)
         theta = np.empty((theta_m.size, n))
